@@ -1,0 +1,37 @@
+// common.glsl: the data layouts every shader shares.
+//
+// Mirrors src/gpu_types.rs, where each struct's size and offsets are asserted at compile time.
+// Every member is a vec4/mat4/uvec4, so std140 and std430 agree. The LIGHT_* and SHADING_*
+// codes arrive as #defines generated from the Rust constants, so the two cannot drift apart.
+
+#ifndef COMMON_GLSL
+#define COMMON_GLSL
+
+struct Light {
+    vec4 position_type;     // xyz: view-space position (point, spot); w: LIGHT_* code
+    vec4 direction_cos;     // xyz: unit direction the light travels (l0 for spots); w: cos(theta)
+    vec4 ambient_exponent;  // rgb: L_a (ambient intensity); w: spot exponent
+    vec4 diffuse_a;         // rgb: L_d; w: attenuation a (d^2 term)
+    vec4 specular_b;        // rgb: L_s; w: attenuation b (d term)
+    vec4 c_pad;             // x: attenuation c (constant term)
+};
+
+struct Material {
+    vec4 ka;                // rgb: k_a
+    vec4 kd;                // rgb: k_d
+    vec4 ks_shininess;      // rgb: k_s; w: shininess alpha
+};
+
+struct Object {
+    mat4 model_view;        // model -> view, built in f64 on the host
+    vec4 normal_matrix[3];  // columns of the inverse transpose of model_view's 3x3
+    uvec4 info;             // x: material; y: SHADING_*; z: object id + 1
+};
+
+struct Frame {
+    mat4 projection;        // view -> clip (Vulkan: depth 0..1, y down)
+    vec4 background;        // rgb: colour of uncovered pixels
+    uvec4 counts;           // x: light count; y: width; z: height
+};
+
+#endif

@@ -1,0 +1,37 @@
+// gbuffer.frag: writes one G-buffer texel per covered pixel (no lighting here).
+//
+// Phong shading needs the interpolated normal renormalized per fragment (seed: "Interpolating
+// Normals"); flat and Gouraud surfaces carry their finished colour from the vertex stage.
+// Attachments (README: "G-buffer"):
+//   0 position  rgba32f   view-space position, w = 1
+//   1 normal    rgba32f   view-space unit normal
+//   2 ids       rgba32ui  object id + 1, primitive id, material, shading model
+//   3 color     rgba32f   vertex-lit colour (flat, Gouraud), 0 for Phong
+
+#version 450
+#extension GL_GOOGLE_include_directive : require
+
+#include "lighting.glsl"
+
+layout(location = 0) in vec3 in_position;
+layout(location = 1) NORMAL_INTERPOLATION in vec3 in_normal;
+layout(location = 2) NORMAL_INTERPOLATION in vec3 in_color;
+
+layout(push_constant) uniform Push {
+    uint object_index;
+    uint object_id;
+    uint material;
+    uint shading;
+} pc;
+
+layout(location = 0) out vec4 g_position;
+layout(location = 1) out vec4 g_normal;
+layout(location = 2) out uvec4 g_ids;
+layout(location = 3) out vec4 g_color;
+
+void main() {
+    g_position = vec4(in_position, 1.0);
+    g_normal = vec4(normalize_or_zero(in_normal), 0.0);
+    g_ids = uvec4(pc.object_id, uint(gl_PrimitiveID), pc.material, pc.shading);
+    g_color = vec4(pc.shading == SHADING_PHONG ? vec3(0.0) : in_color, 1.0);
+}

@@ -1,0 +1,62 @@
+// gbuffer.vert: the raster pass's vertex stage.
+//
+// Transforms positions by the model-view matrix and normals by its inverse transpose (seed:
+// "Transforming Normals", N = (M^-1)^T, built on the host in f64), renormalizing the result.
+// For flat and Gouraud objects it also evaluates the lighting model here (seed: "Shading
+// Models"): at the vertex with the vertex normal (Gouraud), or at the face centroid with the
+// face normal (flat; every vertex of a flat face carries the same centroid and normal, so all
+// three produce the same colour). Phong objects are lit later, per fragment, in lighting.comp.
+//
+// Needs NORMAL_INTERPOLATION (smooth or noperspective) and SPECULAR_BLINN from the host.
+
+#version 450
+#extension GL_GOOGLE_include_directive : require
+
+#include "common.glsl"
+#include "lighting.glsl"
+
+layout(location = 0) in vec3 in_position;     // model space
+layout(location = 1) in vec3 in_normal;       // model space, unit
+layout(location = 2) in vec3 in_shade_point;  // model space: where vertex lighting is evaluated
+
+// binding 0: projection, background, light count
+layout(set = 0, binding = 0, std140) uniform FrameBlock { Frame frame; };
+// binding 1: per-object matrices and ids, indexed by the push constant
+layout(set = 0, binding = 1, std430) readonly buffer Objects { Object objects[]; };
+// binding 2: all materials
+layout(set = 0, binding = 2, std430) readonly buffer Materials { Material materials[]; };
+// binding 3: all lights in view space (vertex lighting walks the whole list)
+layout(set = 0, binding = 3, std430) readonly buffer Lights { Light lights[]; };
+
+layout(push_constant) uniform Push {
+    uint object_index;
+    uint object_id;    // object index + 1
+    uint material;
+    uint shading;
+} pc;
+
+layout(location = 0) out vec3 out_position;                        // view space
+layout(location = 1) NORMAL_INTERPOLATION out vec3 out_normal;     // view space
+layout(location = 2) NORMAL_INTERPOLATION out vec3 out_color;      // vertex lighting result
+
+void main() {
+    Object o = objects[pc.object_index];
+    vec4 p = o.model_view * vec4(in_position, 1.0);
+    mat3 normal_matrix = mat3(o.normal_matrix[0].xyz, o.normal_matrix[1].xyz, o.normal_matrix[2].xyz);
+    vec3 n = normalize_or_zero(normal_matrix * in_normal);
+
+    vec3 color = vec3(0.0);
+    if (pc.shading != SHADING_PHONG) {
+        vec3 ps = (o.model_view * vec4(in_shade_point, 1.0)).xyz;
+        vec3 v = normalize_or_zero(-ps);
+        Material m = materials[pc.material];
+        for (uint i = 0u; i < frame.counts.x; ++i) {
+            color += shade_light(lights[i], m, ps, n, v);
+        }
+    }
+
+    out_position = p.xyz;
+    out_normal = n;
+    out_color = color;
+    gl_Position = frame.projection * p;
+}

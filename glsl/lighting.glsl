@@ -1,0 +1,73 @@
+// lighting.glsl: the classic local lighting model, one light at a time.
+//
+// Every shader that lights anything includes this file (lighting.comp per fragment for Phong
+// shading, gbuffer.vert per vertex for Gouraud and per face for flat shading), and
+// src/lighting.rs implements the same formula in f64 as the reference. In view space (viewer at
+// the origin, v = normalize(-p)), for one light:
+//
+//   I = att * spot * ( k_a L_a  +  k_d max(0, l.n) L_d  +  [l.n > 0] k_s max(0, r.v)^alpha L_s )
+//
+//   att  = 1 / max(a d^2 + b d + c, ATTENUATION_FLOOR)          point and spot lights, else 1
+//   spot = (l0 . -l)^e  inside the cone (l0 . -l >= cos theta), 0 outside;  spot lights, else 1
+//   Phong:        r = 2 (l.n) n - l,        specular term max(0, r.v)^alpha
+//   Blinn-Phong:  h = (l + v) / |l + v|,    specular term max(0, n.h)^alpha
+//
+// An ambient light contributes k_a L_a alone. Guards (same in lighting.rs): x^e is 0 for x <= 0
+// (lavapipe's pow(0,0) is 0, other drivers' 1); normalizing a zero vector gives zero, not NaN;
+// specular needs l.n > 0 so lights behind the surface make no highlight.
+//
+// Needs SPECULAR_BLINN (0 or 1) and the LIGHT_* codes defined by the host.
+
+#ifndef LIGHTING_GLSL
+#define LIGHTING_GLSL
+
+#include "common.glsl"
+
+const float ATTENUATION_FLOOR = 1e-30;
+
+float pow_pos(float x, float e) {
+    return x > 0.0 ? pow(x, e) : 0.0;
+}
+
+vec3 normalize_or_zero(vec3 v) {
+    float len = length(v);
+    return len > 0.0 ? v / len : vec3(0.0);
+}
+
+// Contribution of light L to the surface point p (view space) with unit normal n, seen along
+// the unit vector v towards the viewer.
+vec3 shade_light(Light L, Material m, vec3 p, vec3 n, vec3 v) {
+    uint type = uint(L.position_type.w);
+    if (type == LIGHT_AMBIENT) {
+        return m.ka.rgb * L.ambient_exponent.rgb;                 // seed: R_a = k_a
+    }
+    vec3 l;                                                       // unit vector to the light
+    float att = 1.0;
+    float spot = 1.0;
+    if (type == LIGHT_DIRECTIONAL) {
+        l = -L.direction_cos.xyz;                                 // no position, no falloff
+    } else {
+        vec3 to_light = L.position_type.xyz - p;
+        float d = length(to_light);
+        l = d > 0.0 ? to_light / d : vec3(0.0);
+        // seed: 1 / (a d^2 + b d + c)
+        att = 1.0 / max(L.diffuse_a.w * d * d + L.specular_b.w * d + L.c_pad.x, ATTENUATION_FLOOR);
+        if (type == LIGHT_SPOT) {
+            float cos_phi = dot(L.direction_cos.xyz, -l);         // seed: cos(phi) = l0 . l
+            spot = cos_phi >= L.direction_cos.w ? pow_pos(cos_phi, L.ambient_exponent.w) : 0.0;
+        }
+    }
+    float nl = dot(n, l);                                         // seed: l . n (Lambert)
+#if SPECULAR_BLINN
+    float rv = dot(n, normalize_or_zero(l + v));                  // seed: h = (l+v)/|l+v|
+#else
+    float rv = dot(2.0 * nl * n - l, v);                          // seed: r = 2(l.n)n - l
+#endif
+    float spec = (nl > 0.0 && rv > 0.0) ? pow(rv, m.ks_shininess.w) : 0.0;
+    vec3 I = m.ka.rgb * L.ambient_exponent.rgb                    // k_a L_a
+           + m.kd.rgb * max(nl, 0.0) * L.diffuse_a.rgb            // k_d max(0, l.n) L_d
+           + m.ks_shininess.rgb * spec * L.specular_b.rgb;        // k_s max(0, r.v)^alpha L_s
+    return (att * spot) * I;
+}
+
+#endif

@@ -1,0 +1,167 @@
+//! `check`: the GPU image held against the f64 CPU reference, two ways.
+//!
+//! - End to end: the reference renders the scene itself (visibility, interpolation, lighting)
+//!   and is compared with the GPU image. Pixels where the two disagree on which triangle is
+//!   visible (object id or primitive id differ: silhouettes and shared edges that lie within
+//!   rounding of a pixel centre) are left out and counted; too many of them fail the check.
+//! - Shading only: the reference lighting is applied to the GPU's own read-back G-buffer
+//!   (position, normal, material) for every per-fragment-lit pixel, which isolates the
+//!   lighting pass from rasterization differences.
+
+use serde_json::json;
+
+use crate::error::Result;
+use crate::frame::Frame;
+use crate::lighting::shade_interval;
+use crate::metrics::{exact, ErrorStats, Tolerance};
+use crate::reference::render_reference;
+use crate::render::{render_frame, RenderOptions, RenderOutput};
+use crate::scene::Scene;
+use crate::vk::Context;
+
+/// The tolerances a check applies, derived from the frame (see README, "How `check` measures").
+#[derive(Clone, Copy, Debug)]
+pub struct CheckSettings {
+    pub end_to_end: Tolerance,
+    pub shading_only: Tolerance,
+    /// Half-width of the ambiguity band of discontinuous tests, end to end.
+    pub eps_end_to_end: f64,
+    /// The same for shading only (inputs are identical, only f32 arithmetic differs).
+    pub eps_shading: f64,
+    /// Most pixels that may be excluded, as a fraction of all pixels.
+    pub max_excluded_fraction: f64,
+}
+
+impl CheckSettings {
+    /// Tolerances that follow f32 error growth: a few ulp per light term, `n` lights summed,
+    /// and pow's relative error `ln2 * alpha * 2^-21` allowed by Vulkan's precision rules.
+    pub fn for_frame(frame: &Frame) -> CheckSettings {
+        let n = frame.lights.len().max(1) as f64;
+        let alpha = frame
+            .materials
+            .iter()
+            .map(|m| m.shininess)
+            .fold(0.0f64, f64::max);
+        let f32_eps = f32::EPSILON as f64;
+        let pow_rel = std::f64::consts::LN_2 * alpha * 2f64.powi(-21);
+        CheckSettings {
+            shading_only: Tolerance {
+                atol: 1e-6,
+                rtol: 1e-5 + n * f32_eps + pow_rel,
+            },
+            // End to end also carries rasterization differences: fixed-point vertex snapping and
+            // f32 transforms perturb interpolated normals by ~1e-5, which specular amplifies by
+            // about alpha.
+            end_to_end: Tolerance {
+                atol: 2e-4,
+                rtol: 2e-3 + 1e-4 * alpha + n * f32_eps + pow_rel,
+            },
+            eps_end_to_end: 2e-3,
+            eps_shading: 1e-5,
+            max_excluded_fraction: 0.005,
+        }
+    }
+}
+
+/// The outcome of a check.
+#[derive(Clone, Debug)]
+pub struct CheckReport {
+    pub pass: bool,
+    pub settings: CheckSettings,
+    pub end_to_end: ErrorStats,
+    pub shading_only: ErrorStats,
+    pub excluded_limit: u64,
+    pub gpu_ms: Option<f64>,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl CheckReport {
+    /// The JSON object `check --json` prints.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut v = self.end_to_end.to_json();
+        let mut s = self.shading_only.to_json();
+        s["tolerance"] = json!(self.settings.shading_only);
+        s["pass"] = json!(self.shading_only.pixels_failed == 0);
+        v["pass"] = json!(self.pass);
+        v["tolerance"] = json!(self.settings.end_to_end);
+        v["pixels_excluded_limit"] = json!(self.excluded_limit);
+        v["gpu_ms"] = json!(self.gpu_ms);
+        v["width"] = json!(self.width);
+        v["height"] = json!(self.height);
+        v["shading_only"] = s;
+        v
+    }
+}
+
+/// Render `scene` on the GPU and hold it against the reference.
+pub fn check(ctx: &Context, scene: &Scene) -> Result<CheckReport> {
+    let frame = Frame::new(scene);
+    let out = render_frame(
+        ctx,
+        &frame,
+        &RenderOptions {
+            read_gbuffer: true,
+            lighting_repeats: 1,
+        },
+    )?;
+    Ok(compare(&frame, &out, &CheckSettings::for_frame(&frame)))
+}
+
+/// Compare a GPU render (with its G-buffer) against the reference of the same frame.
+pub fn compare(frame: &Frame, out: &RenderOutput, settings: &CheckSettings) -> CheckReport {
+    let reference = render_reference(frame, settings.eps_end_to_end);
+    let w = frame.width;
+    let mut e2e = ErrorStats::default();
+    let mut sh = ErrorStats::default();
+    let g = out.gbuffer.as_ref();
+    for (i, (gpu, r)) in out.hdr.iter().zip(&reference.pixels).enumerate() {
+        let xy = (i as u32 % w, i as u32 / w);
+        e2e.count_non_finite(*gpu);
+        let ids = g.map(|g| g.ids[i]);
+        let same = ids.is_none_or(|ids| ids[0] == r.object && (r.object == 0 || ids[1] == r.primitive));
+        if same {
+            e2e.compare(xy, *gpu, &r.shaded, settings.end_to_end);
+        } else {
+            e2e.exclude();
+        }
+        // Shading only: relight the GPU's own G-buffer texel.
+        if let (Some(g), Some(ids)) = (g, ids) {
+            if ids[0] != 0 && ids[3] == crate::gpu_types::SHADING_PHONG {
+                let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
+                let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
+                let n = if n.length() > 0.0 { n.normalize() } else { n };
+                let m = &frame.materials[ids[2] as usize % frame.materials.len().max(1)];
+                let want = shade_interval(&frame.lights, m, p, n, frame.specular, settings.eps_shading);
+                sh.count_non_finite(*gpu);
+                sh.compare(xy, *gpu, &want, settings.shading_only);
+            } else if ids[0] != 0 {
+                // Vertex-lit pixels are copied through the lighting pass unchanged.
+                let c = glam::Vec4::from(g.color[i]).truncate().as_dvec3();
+                if glam::Vec4::from(*gpu).truncate() != glam::Vec4::from(g.color[i]).truncate() {
+                    sh.compare(xy, *gpu, &exact(c), Tolerance { atol: 0.0, rtol: 0.0 });
+                }
+            }
+        }
+    }
+    let limit = ((w as u64 * frame.height as u64) as f64 * settings.max_excluded_fraction).ceil() as u64;
+    let limit = limit.max(4);
+    let pass = e2e.pixels_failed == 0
+        && sh.pixels_failed == 0
+        && e2e.nan_count == 0
+        && e2e.inf_count == 0
+        && e2e.pixels_excluded <= limit;
+    CheckReport {
+        pass,
+        settings: *settings,
+        end_to_end: e2e,
+        shading_only: sh,
+        excluded_limit: limit,
+        gpu_ms: out
+            .timings
+            .as_ref()
+            .map(|t| t.gbuffer_ms + t.lighting_ms.iter().sum::<f64>()),
+        width: w,
+        height: frame.height,
+    }
+}

@@ -1,0 +1,72 @@
+//! One error type for the whole library. Library code returns these; only the CLI prints them.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong, each variant saying *where*.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A scene or mesh file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A scene file is malformed or holds a value out of range. `location` is
+    /// `file:line:column` or `file: field` so the user can go straight to it.
+    #[error("{location}: {message}")]
+    Scene { location: String, message: String },
+    /// An OBJ/MTL mesh could not be loaded.
+    #[error("{path}: {message}")]
+    Mesh { path: PathBuf, message: String },
+    /// The Vulkan loader or a driver is missing.
+    #[error("{0}")]
+    NoVulkan(String),
+    /// A Vulkan call failed.
+    #[error("Vulkan error in {call}: {result}")]
+    Vulkan {
+        call: &'static str,
+        result: ash::vk::Result,
+    },
+    /// GPU memory allocation failed.
+    #[error("GPU memory allocation `{name}` failed: {source}")]
+    Allocation {
+        name: String,
+        #[source]
+        source: gpu_allocator::AllocationError,
+    },
+    /// GLSL did not compile; the message names file and line.
+    #[error("GLSL compile error in {file}:\n{message}")]
+    ShaderCompile { file: String, message: String },
+    /// A request the device cannot satisfy (image too large, too many lights for a buffer...).
+    #[error("{0}")]
+    Limit(String),
+    /// An image could not be written.
+    #[error("writing {path}: {message}")]
+    Output { path: PathBuf, message: String },
+    /// Invalid argument to a library call.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Attach the name of the failing Vulkan entry point to a `vk::Result`.
+pub(crate) trait VkContext<T> {
+    fn vk(self, call: &'static str) -> Result<T>;
+}
+
+impl<T> VkContext<T> for std::result::Result<T, ash::vk::Result> {
+    fn vk(self, call: &'static str) -> Result<T> {
+        self.map_err(|result| Error::Vulkan { call, result })
+    }
+}
+
+impl From<ash::vk::Result> for Error {
+    fn from(result: ash::vk::Result) -> Self {
+        Error::Vulkan {
+            call: "vulkan",
+            result,
+        }
+    }
+}

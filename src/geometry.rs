@@ -1,0 +1,149 @@
+//! Geometry on the host, in f64: face normals, vertex normals and the camera matrices.
+
+use glam::{DMat3, DMat4, DVec3};
+
+use crate::scene::{Camera, Mesh, NormalWeighting};
+
+/// Unnormalized face normal `(p1 - p0) x (p2 - p0)`; its length is twice the face area.
+/// Counter-clockwise faces (seen from outside) give an outward normal.
+pub fn face_normal(p0: DVec3, p1: DVec3, p2: DVec3) -> DVec3 {
+    (p1 - p0).cross(p2 - p0)
+}
+
+/// Unit vertex normals: the average of the incident faces' normals, weighted per `weighting`.
+///
+/// - `Unweighted`: each incident face counts once (its unit normal).
+/// - `Area`: each face's unit normal times its area (the raw cross product does exactly that).
+/// - `Angle`: each face's unit normal times the interior angle it makes at the vertex.
+///
+/// Degenerate (zero-area) faces contribute nothing. A vertex whose weighted sum vanishes (no
+/// usable faces, or faces cancelling) falls back to the normal of its first non-degenerate face,
+/// and to +Z if it has none, so no NaN ever reaches the GPU.
+pub fn vertex_normals(mesh: &Mesh, weighting: NormalWeighting) -> Vec<DVec3> {
+    let mut sum = vec![DVec3::ZERO; mesh.positions.len()];
+    let mut fallback = vec![DVec3::ZERO; mesh.positions.len()];
+    for t in &mesh.triangles {
+        let p = t.map(|i| mesh.positions[i as usize]);
+        let n = face_normal(p[0], p[1], p[2]);
+        let len = n.length();
+        if !(len > 0.0 && len.is_finite()) {
+            continue;
+        }
+        let unit = n / len;
+        for k in 0..3 {
+            let w = match weighting {
+                NormalWeighting::Unweighted => 1.0,
+                NormalWeighting::Area => 0.5 * len,
+                NormalWeighting::Angle => {
+                    let a = p[(k + 1) % 3] - p[k];
+                    let b = p[(k + 2) % 3] - p[k];
+                    // atan2(|a x b|, a . b) is accurate for tiny and near-straight angles alike.
+                    a.cross(b).length().atan2(a.dot(b))
+                }
+            };
+            let v = t[k] as usize;
+            sum[v] += w * unit;
+            if fallback[v] == DVec3::ZERO {
+                fallback[v] = unit;
+            }
+        }
+    }
+    sum.iter()
+        .zip(&fallback)
+        .map(|(s, f)| {
+            let len = s.length();
+            if len > 1e-12 && len.is_finite() {
+                *s / len
+            } else if *f != DVec3::ZERO {
+                *f
+            } else {
+                DVec3::Z
+            }
+        })
+        .collect()
+}
+
+/// The normal matrix of a linear map `m`: the inverse transpose `(M^-1)^T` (seed: "Transforming
+/// Normals"), up to a positive scale.
+///
+/// `(M^-1)^T = cof(M) / det(M)`. Since normals are renormalized after the transform, we use
+/// `sign(det) * cof(M)` scaled to unit max-norm: the same directions, with no division by a
+/// possibly tiny determinant. The sign matters: for a mirroring `M` (det < 0) it keeps outward
+/// normals outward.
+pub fn normal_matrix(m: DMat3) -> DMat3 {
+    let (c0, c1, c2) = (m.x_axis, m.y_axis, m.z_axis);
+    // The columns of cof(M) (= det * M^-T) are pairwise cross products of M's columns.
+    let cof = DMat3::from_cols(c1.cross(c2), c2.cross(c0), c0.cross(c1));
+    let sign = if m.determinant() < 0.0 { -1.0 } else { 1.0 };
+    let scale = cof
+        .to_cols_array()
+        .iter()
+        .fold(0.0f64, |a, x| a.max(x.abs()));
+    if scale > 0.0 {
+        cof * (sign / scale)
+    } else {
+        cof
+    }
+}
+
+/// World-to-view matrix: right-handed, camera at the origin looking down -Z, +Y up.
+pub fn view_matrix(c: &Camera) -> DMat4 {
+    DMat4::look_at_rh(c.position, c.target, c.up)
+}
+
+/// View-to-clip matrix for Vulkan: depth in [0, 1], and Y flipped so that +Y (up) lands at the
+/// top row of the image (Vulkan's framebuffer Y points down).
+pub fn projection_matrix(c: &Camera, width: u32, height: u32) -> DMat4 {
+    let aspect = width as f64 / height as f64;
+    let mut p = DMat4::perspective_rh(c.fov_deg.to_radians(), aspect, c.near, c.far);
+    p.y_axis.y = -p.y_axis.y;
+    p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::primitives::cube;
+
+    #[test]
+    fn normal_matrix_is_inverse_transpose_direction() {
+        let m = DMat3::from_cols(
+            DVec3::new(2.0, 0.3, 0.0),
+            DVec3::new(0.1, -0.5, 0.2),
+            DVec3::new(0.0, 0.4, 3.0),
+        );
+        let exact = m.inverse().transpose();
+        let ours = normal_matrix(m);
+        for n in [DVec3::X, DVec3::new(0.3, -0.7, 0.2), DVec3::Z] {
+            let a = (exact * n).normalize();
+            let b = (ours * n).normalize();
+            assert!((a - b).length() < 1e-14, "{a} vs {b}");
+        }
+        // Orthogonality to transformed tangents (the defining property).
+        let n = DVec3::new(0.0, 0.0, 1.0);
+        for t in [DVec3::X, DVec3::Y] {
+            assert!((ours * n).dot(m * t).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn normal_matrix_near_singular_stays_finite() {
+        let m = DMat3::from_diagonal(DVec3::new(1e-200, 1.0, 1.0));
+        let n = normal_matrix(m) * DVec3::X;
+        assert!(n.is_finite() && n.x > 0.0);
+    }
+
+    #[test]
+    fn cube_corner_normals_by_weighting() {
+        let m = cube();
+        // Corner 7 is (+1, +1, +1). Angle weighting is symmetric by construction.
+        let angle = vertex_normals(&m, NormalWeighting::Angle)[7];
+        assert!((angle - DVec3::ONE.normalize()).length() < 1e-12);
+        // Area weighting: all faces have equal area, but the corner touches a different number
+        // of triangles per face, so unweighted differs from area weighting here.
+        let area = vertex_normals(&m, NormalWeighting::Area)[7];
+        let unw = vertex_normals(&m, NormalWeighting::Unweighted)[7];
+        assert!((area.length() - 1.0).abs() < 1e-12 && (unw.length() - 1.0).abs() < 1e-12);
+        assert!((area - unw).length() > 1e-3);
+    }
+}

@@ -1,0 +1,210 @@
+//! GPU-visible data: `#[repr(C)]` Pod twins of the scene types, built from f64 host values.
+//!
+//! Every struct's size and field offsets are asserted at compile time against the GLSL layout
+//! in `glsl/common.glsl` (std140 for uniform blocks, std430 for storage blocks; both are the
+//! same here because every member is a vec4 or mat4). A mismatch fails the build, not the image.
+
+use std::mem::{offset_of, size_of};
+
+use bytemuck::{Pod, Zeroable};
+use glam::{DMat3, DMat4, DVec3};
+
+use crate::scene::{Light, Material};
+
+/// Light type codes: shared with GLSL as `#define`s (see [`glsl_defines`]).
+pub const LIGHT_AMBIENT: u32 = 0;
+pub const LIGHT_POINT: u32 = 1;
+pub const LIGHT_SPOT: u32 = 2;
+pub const LIGHT_DIRECTIONAL: u32 = 3;
+/// Shading model codes stored in the G-buffer.
+pub const SHADING_FLAT: u32 = 0;
+pub const SHADING_GOURAUD: u32 = 1;
+pub const SHADING_PHONG: u32 = 2;
+
+/// `struct Light` in common.glsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuLight {
+    /// xyz: view-space position (point, spot); w: light type code.
+    pub position_type: [f32; 4],
+    /// xyz: view-space unit direction the light travels (spot axis l0, directional); w: cos(theta).
+    pub direction_cos: [f32; 4],
+    /// rgb: ambient intensity (the ambient light's L_a too); w: spot exponent.
+    pub ambient_exponent: [f32; 4],
+    /// rgb: diffuse intensity; w: attenuation a.
+    pub diffuse_a: [f32; 4],
+    /// rgb: specular intensity; w: attenuation b.
+    pub specular_b: [f32; 4],
+    /// x: attenuation c; yzw: unused.
+    pub c_pad: [f32; 4],
+}
+const _: () = assert!(size_of::<GpuLight>() == 96);
+const _: () = assert!(offset_of!(GpuLight, direction_cos) == 16);
+const _: () = assert!(offset_of!(GpuLight, ambient_exponent) == 32);
+const _: () = assert!(offset_of!(GpuLight, diffuse_a) == 48);
+const _: () = assert!(offset_of!(GpuLight, specular_b) == 64);
+const _: () = assert!(offset_of!(GpuLight, c_pad) == 80);
+
+fn v4(v: DVec3, w: f64) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, w as f32]
+}
+
+impl GpuLight {
+    /// From a light already in view space.
+    pub fn from_view(l: &Light) -> GpuLight {
+        let z = DVec3::ZERO;
+        match l {
+            Light::Ambient { intensity } => GpuLight {
+                position_type: v4(z, LIGHT_AMBIENT as f64),
+                direction_cos: [0.0; 4],
+                ambient_exponent: v4(*intensity, 0.0),
+                diffuse_a: [0.0; 4],
+                specular_b: [0.0; 4],
+                c_pad: [1.0, 0.0, 0.0, 0.0],
+            },
+            Light::Point {
+                position,
+                color,
+                attenuation: a,
+            } => GpuLight {
+                position_type: v4(*position, LIGHT_POINT as f64),
+                direction_cos: [0.0; 4],
+                ambient_exponent: v4(color.ambient, 0.0),
+                diffuse_a: v4(color.diffuse, a.a),
+                specular_b: v4(color.specular, a.b),
+                c_pad: [a.c as f32, 0.0, 0.0, 0.0],
+            },
+            Light::Spot {
+                position,
+                direction,
+                color,
+                attenuation: a,
+                cutoff_deg,
+                exponent,
+            } => GpuLight {
+                position_type: v4(*position, LIGHT_SPOT as f64),
+                direction_cos: v4(*direction, cutoff_deg.to_radians().cos()),
+                ambient_exponent: v4(color.ambient, *exponent),
+                diffuse_a: v4(color.diffuse, a.a),
+                specular_b: v4(color.specular, a.b),
+                c_pad: [a.c as f32, 0.0, 0.0, 0.0],
+            },
+            Light::Directional { direction, color } => GpuLight {
+                position_type: v4(z, LIGHT_DIRECTIONAL as f64),
+                direction_cos: v4(*direction, 0.0),
+                ambient_exponent: v4(color.ambient, 0.0),
+                diffuse_a: v4(color.diffuse, 0.0),
+                specular_b: v4(color.specular, 0.0),
+                c_pad: [1.0, 0.0, 0.0, 0.0],
+            },
+        }
+    }
+}
+
+/// `struct Material` in common.glsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuMaterial {
+    pub ka: [f32; 4],
+    pub kd: [f32; 4],
+    /// rgb: k_s; w: shininess alpha.
+    pub ks_shininess: [f32; 4],
+}
+const _: () = assert!(size_of::<GpuMaterial>() == 48);
+const _: () = assert!(offset_of!(GpuMaterial, kd) == 16);
+const _: () = assert!(offset_of!(GpuMaterial, ks_shininess) == 32);
+
+impl From<&Material> for GpuMaterial {
+    fn from(m: &Material) -> Self {
+        GpuMaterial {
+            ka: v4(m.ka, 0.0),
+            kd: v4(m.kd, 0.0),
+            ks_shininess: v4(m.ks, m.shininess),
+        }
+    }
+}
+
+/// `struct Object` in common.glsl: one per draw.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuObject {
+    /// Model-to-view, column-major.
+    pub model_view: [[f32; 4]; 4],
+    /// Normal matrix columns (inverse transpose of the model-view 3x3), padded to vec4.
+    pub normal_matrix: [[f32; 4]; 3],
+    /// x: material index; y: shading model code; z: object id + 1 (0 is background); w: 0.
+    pub info: [u32; 4],
+}
+const _: () = assert!(size_of::<GpuObject>() == 128);
+const _: () = assert!(offset_of!(GpuObject, normal_matrix) == 64);
+const _: () = assert!(offset_of!(GpuObject, info) == 112);
+
+impl GpuObject {
+    pub fn new(model_view: &DMat4, normal: &DMat3, info: [u32; 4]) -> GpuObject {
+        let m = model_view.to_cols_array_2d().map(|c| c.map(|x| x as f32));
+        let n = [normal.x_axis, normal.y_axis, normal.z_axis].map(|c| v4(c, 0.0));
+        GpuObject {
+            model_view: m,
+            normal_matrix: n,
+            info,
+        }
+    }
+}
+
+/// `uniform Frame` in common.glsl (std140).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuFrame {
+    /// View-to-clip, column-major.
+    pub projection: [[f32; 4]; 4],
+    /// rgb: background colour.
+    pub background: [f32; 4],
+    /// x: total light count; y: width; z: height; w: 0.
+    pub counts: [u32; 4],
+}
+const _: () = assert!(size_of::<GpuFrame>() == 96);
+const _: () = assert!(offset_of!(GpuFrame, background) == 64);
+const _: () = assert!(offset_of!(GpuFrame, counts) == 80);
+
+/// One vertex of the raster pass (vertex input, locations 0..2).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuVertex {
+    /// Model-space position.
+    pub position: [f32; 3],
+    /// Model-space normal: the face normal for flat shading, else the averaged vertex normal.
+    pub normal: [f32; 3],
+    /// Model-space point where vertex lighting is evaluated: the face centroid for flat
+    /// shading, the vertex itself otherwise.
+    pub shade_point: [f32; 3],
+}
+const _: () = assert!(size_of::<GpuVertex>() == 36);
+const _: () = assert!(offset_of!(GpuVertex, normal) == 12);
+const _: () = assert!(offset_of!(GpuVertex, shade_point) == 24);
+
+/// Push constants of lighting.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct LightingPush {
+    /// Lights in the bound batch.
+    pub count: u32,
+    /// 1 for the first batch (write), 0 for later ones (accumulate).
+    pub first: u32,
+}
+const _: () = assert!(size_of::<LightingPush>() == 8);
+
+/// The `#define`s that tie GLSL constants to these Rust ones.
+pub fn glsl_defines() -> Vec<(String, String)> {
+    [
+        ("LIGHT_AMBIENT", LIGHT_AMBIENT),
+        ("LIGHT_POINT", LIGHT_POINT),
+        ("LIGHT_SPOT", LIGHT_SPOT),
+        ("LIGHT_DIRECTIONAL", LIGHT_DIRECTIONAL),
+        ("SHADING_FLAT", SHADING_FLAT),
+        ("SHADING_GOURAUD", SHADING_GOURAUD),
+        ("SHADING_PHONG", SHADING_PHONG),
+    ]
+    .iter()
+    .map(|(k, v)| (k.to_string(), v.to_string()))
+    .collect()
+}

@@ -1,0 +1,33 @@
+//! deferred-phong: the classic local lighting model (ambient, point, spot and directional
+//! lights; Phong and Blinn-Phong specular; flat, Gouraud and Phong shading) as a Vulkan
+//! deferred shader, held against an f64 CPU reference.
+//!
+//! Data flows one way: [`scene`] (parse, validate) -> [`frame`] (host geometry in f64) ->
+//! [`render`] (raster pass into the G-buffer, compute lighting pass, readback) -> [`output`]
+//! (PNG / EXR). [`reference`] renders the same [`frame::Frame`] on the CPU and [`check`]
+//! compares the two.
+//!
+//! ```no_run
+//! use deferred_phong::{scene, vk, render};
+//! let ctx = vk::Context::new(&vk::ContextOptions::default())?;
+//! let image = render::render(&ctx, &scene::builtin_scene(), &Default::default())?;
+//! deferred_phong::output::write_image("out.png".as_ref(), image.width, image.height, &image.hdr)?;
+//! # Ok::<(), deferred_phong::Error>(())
+//! ```
+
+pub mod bench;
+pub mod check;
+pub mod error;
+pub mod frame;
+pub mod geometry;
+pub mod gpu_types;
+pub mod lighting;
+pub mod metrics;
+pub mod output;
+pub mod passes;
+pub mod reference;
+pub mod render;
+pub mod scene;
+pub mod vk;
+
+pub use error::{Error, Result};

@@ -1,0 +1,363 @@
+//! The lighting model on the CPU, in f64: the reference every GPU result is held to.
+//!
+//! This is the same formula, with the same guards, as `glsl/lighting.glsl`; README maps each
+//! seed equation to both. Everything is in view space: the viewer sits at the origin, so the
+//! unit vector to the viewer is `v = normalize(-p)`.
+//!
+//! Per light (seed: "Phong Lighting Model", OpenGL's convention that attenuation and the spot
+//! factor scale all three terms):
+//!
+//! ```text
+//! I = att * spot * ( k_a L_a + k_d max(0, l.n) L_d + [l.n > 0] k_s max(0, r.v)^alpha L_s )
+//! att  = 1 / max(a d^2 + b d + c, ATTENUATION_FLOOR)          (point, spot; 1 otherwise)
+//! spot = (l0 . -l)^e if l0 . -l >= cos(theta), else 0          (spot; 1 otherwise)
+//! r.v  = (2 (l.n) n - l) . v     (Phong)     or     n . h, h = (l+v)/|l+v|   (Blinn-Phong)
+//! ```
+//!
+//! Guards: `x^e` is 0 for `x <= 0` (lavapipe's pow(0, 0) is 0, Rust's is 1: neither is relied
+//! on); `normalize(0)` is the zero vector, never NaN; specular is gated on `l.n > 0` so a light
+//! behind the surface gives no highlight.
+
+use glam::{DMat4, DVec3};
+
+use crate::scene::{Light, Material, SpecularModel};
+
+/// Smallest attenuation denominator: keeps `1 / (a d^2 + b d + c)` finite when `c = 0` and
+/// the surface point coincides with the light.
+pub const ATTENUATION_FLOOR: f64 = 1e-30;
+
+/// `x^e` for `x > 0`, else 0 (the one `pow` guard shared with GLSL).
+pub fn pow_pos(x: f64, e: f64) -> f64 {
+    if x > 0.0 {
+        x.powf(e)
+    } else {
+        0.0
+    }
+}
+
+fn normalize_or_zero(v: DVec3) -> DVec3 {
+    let len = v.length();
+    if len > 0.0 {
+        v / len
+    } else {
+        DVec3::ZERO
+    }
+}
+
+/// Move lights into view space (positions by `view`, directions by its rotation).
+pub fn lights_to_view(lights: &[Light], view: &DMat4) -> Vec<Light> {
+    let dir = |d: DVec3| view.transform_vector3(d).normalize();
+    lights
+        .iter()
+        .map(|l| match l.clone() {
+            Light::Ambient { intensity } => Light::Ambient { intensity },
+            Light::Point {
+                position,
+                color,
+                attenuation,
+            } => Light::Point {
+                position: view.transform_point3(position),
+                color,
+                attenuation,
+            },
+            Light::Spot {
+                position,
+                direction,
+                color,
+                attenuation,
+                cutoff_deg,
+                exponent,
+            } => Light::Spot {
+                position: view.transform_point3(position),
+                direction: dir(direction),
+                color,
+                attenuation,
+                cutoff_deg,
+                exponent,
+            },
+            Light::Directional { direction, color } => Light::Directional {
+                direction: dir(direction),
+                color,
+            },
+        })
+        .collect()
+}
+
+/// The reference value of a pixel as an interval `[lo, hi]` per channel, plus the f64 value.
+///
+/// Three tests in the model are discontinuous: inside/outside a spot cone, the specular gate
+/// `l.n > 0`, and `max(0, r.v)^0`. Where a test's argument lies within `eps` of its threshold,
+/// f32 arithmetic may legitimately decide it the other way, so the interval spans both
+/// outcomes. With `eps = 0`, `lo == value == hi`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shaded {
+    pub value: DVec3,
+    pub lo: DVec3,
+    pub hi: DVec3,
+}
+
+/// Lighting of one surface point: the sum of every light's contribution.
+pub fn shade(
+    lights: &[Light],
+    m: &Material,
+    p: DVec3,
+    n: DVec3,
+    model: SpecularModel,
+) -> DVec3 {
+    shade_interval(lights, m, p, n, model, 0.0).value
+}
+
+/// [`shade`] with the interval of [`Shaded`] for tests within `eps` of their thresholds.
+pub fn shade_interval(
+    lights: &[Light],
+    m: &Material,
+    p: DVec3,
+    n: DVec3,
+    model: SpecularModel,
+    eps: f64,
+) -> Shaded {
+    let v = normalize_or_zero(-p);
+    let mut out = Shaded {
+        value: DVec3::ZERO,
+        lo: DVec3::ZERO,
+        hi: DVec3::ZERO,
+    };
+    for light in lights {
+        let c = contribution(light, m, p, n, v, model, eps);
+        out.value += c.value;
+        out.lo += c.lo;
+        out.hi += c.hi;
+    }
+    out
+}
+
+/// Decisions of the three discontinuous tests for one light and surface point.
+#[derive(Clone, Copy)]
+struct Tests {
+    inside_cone: bool,
+    front: bool,
+    spec_positive: bool,
+}
+
+fn contribution(
+    light: &Light,
+    m: &Material,
+    p: DVec3,
+    n: DVec3,
+    v: DVec3,
+    model: SpecularModel,
+    eps: f64,
+) -> Shaded {
+    let (l, att, color, cone) = match light {
+        Light::Ambient { intensity } => {
+            let c = m.ka * *intensity;
+            return Shaded {
+                value: c,
+                lo: c,
+                hi: c,
+            };
+        }
+        Light::Point {
+            position,
+            color,
+            attenuation: a,
+        } => {
+            let to_light = *position - p;
+            let d = to_light.length();
+            let att = 1.0 / (a.a * d * d + a.b * d + a.c).max(ATTENUATION_FLOOR);
+            (normalize_or_zero(to_light), att, color, None)
+        }
+        Light::Spot {
+            position,
+            direction,
+            color,
+            attenuation: a,
+            cutoff_deg,
+            exponent,
+        } => {
+            let to_light = *position - p;
+            let d = to_light.length();
+            let att = 1.0 / (a.a * d * d + a.b * d + a.c).max(ATTENUATION_FLOOR);
+            let l = normalize_or_zero(to_light);
+            let cos_phi = direction.dot(-l);
+            (l, att, color, Some((cos_phi, cutoff_deg.to_radians().cos(), *exponent)))
+        }
+        Light::Directional { direction, color } => (-*direction, 1.0, color, None),
+    };
+    let nl = n.dot(l);
+    let rv = match model {
+        SpecularModel::Phong => (2.0 * nl * n - l).dot(v),
+        SpecularModel::Blinn => n.dot(normalize_or_zero(l + v)),
+    };
+    let eval = |t: Tests| -> DVec3 {
+        let spot = match cone {
+            Some((cos_phi, _, e)) if t.inside_cone => pow_pos(cos_phi, e),
+            Some(_) => 0.0,
+            None => 1.0,
+        };
+        let spec = if t.front && t.spec_positive {
+            rv.max(0.0).powf(m.shininess)
+        } else {
+            0.0
+        };
+        let ambient = m.ka * color.ambient;
+        let diffuse = m.kd * nl.max(0.0) * color.diffuse;
+        let specular = m.ks * spec * color.specular;
+        att * spot * (ambient + diffuse + specular)
+    };
+    let natural = Tests {
+        inside_cone: cone.is_none_or(|(cos_phi, cos_theta, _)| cos_phi >= cos_theta),
+        front: nl > 0.0,
+        spec_positive: rv > 0.0,
+    };
+    let value = eval(natural);
+    let ambiguous = [
+        cone.is_some_and(|(cos_phi, cos_theta, _)| (cos_phi - cos_theta).abs() <= eps),
+        nl.abs() <= eps,
+        // max(0, r.v)^alpha only jumps at r.v = 0 when alpha = 0.
+        m.shininess == 0.0 && rv.abs() <= eps,
+    ];
+    let (mut lo, mut hi) = (value, value);
+    if ambiguous.iter().any(|&a| a) {
+        for bits in 0..8u32 {
+            let pick = |k: usize, nat: bool| {
+                if ambiguous[k] {
+                    bits & (1 << k) != 0
+                } else {
+                    nat
+                }
+            };
+            let c = eval(Tests {
+                inside_cone: pick(0, natural.inside_cone),
+                front: pick(1, natural.front),
+                spec_positive: pick(2, natural.spec_positive),
+            });
+            lo = lo.min(c);
+            hi = hi.max(c);
+        }
+    }
+    Shaded { value, lo, hi }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Attenuation, LightColor};
+
+    fn mat() -> Material {
+        Material {
+            name: "m".into(),
+            ka: DVec3::new(0.1, 0.2, 0.3),
+            kd: DVec3::new(0.5, 0.6, 0.7),
+            ks: DVec3::new(0.9, 0.8, 0.7),
+            shininess: 10.0,
+        }
+    }
+
+    fn white(a: f64) -> LightColor {
+        LightColor {
+            ambient: DVec3::splat(a),
+            diffuse: DVec3::ONE,
+            specular: DVec3::ONE,
+        }
+    }
+
+    #[test]
+    fn ambient_is_ka_times_la() {
+        let l = [Light::Ambient {
+            intensity: DVec3::new(1.0, 2.0, 4.0),
+        }];
+        let c = shade(&l, &mat(), DVec3::new(0.0, 0.0, -1.0), DVec3::Z, SpecularModel::Phong);
+        assert_eq!(c, DVec3::new(0.1, 0.4, 1.2));
+    }
+
+    #[test]
+    fn point_light_hand_computed() {
+        // Surface at (0,0,-2) facing +Z; light at (0,1,-1): l = (0,1,1)/sqrt2, d = sqrt2.
+        let light = Light::Point {
+            position: DVec3::new(0.0, 1.0, -1.0),
+            color: white(0.5),
+            attenuation: Attenuation {
+                a: 1.0,
+                b: 1.0,
+                c: 1.0,
+            },
+        };
+        let p = DVec3::new(0.0, 0.0, -2.0);
+        let s2 = 2f64.sqrt();
+        let att = 1.0 / (2.0 + s2 + 1.0);
+        let nl = 1.0 / s2;
+        // Phong: r = 2 (l.n) n - l = (0, -1, 1)/sqrt2, v = (0, 0, 1): r.v = 1/sqrt2.
+        let spec = (1.0 / s2).powf(10.0);
+        let m = mat();
+        let expect = att * (m.ka * 0.5 + m.kd * nl + m.ks * spec);
+        let got = shade(&[light.clone()], &m, p, DVec3::Z, SpecularModel::Phong);
+        assert!((got - expect).abs().max_element() < 1e-15, "{got} vs {expect}");
+        // Blinn: h = normalize(l + v) = normalize(0, 1/sqrt2, 1 + 1/sqrt2); n.h = h.z.
+        let h = DVec3::new(0.0, 1.0 / s2, 1.0 + 1.0 / s2).normalize();
+        let expect_b = att * (m.ka * 0.5 + m.kd * nl + m.ks * h.z.powf(10.0));
+        let got_b = shade(&[light], &m, p, DVec3::Z, SpecularModel::Blinn);
+        assert!((got_b - expect_b).abs().max_element() < 1e-15);
+    }
+
+    #[test]
+    fn spot_cone_and_falloff() {
+        let spot = |cutoff: f64| Light::Spot {
+            position: DVec3::new(0.0, 0.0, 0.0),
+            direction: DVec3::NEG_Z,
+            color: white(0.0),
+            attenuation: Attenuation::NONE,
+            cutoff_deg: cutoff,
+            exponent: 2.0,
+        };
+        // Point at (1, 0, -1): angle 45 degrees off axis, cos phi = 1/sqrt2.
+        let p = DVec3::new(1.0, 0.0, -1.0);
+        let n = DVec3::new(-1.0, 0.0, 1.0).normalize(); // faces the light: l.n = 1
+        let m = Material {
+            ks: DVec3::ZERO,
+            ..mat()
+        };
+        let inside = shade(&[spot(50.0)], &m, p, n, SpecularModel::Phong);
+        assert!((inside - m.kd * 0.5).abs().max_element() < 1e-15); // (1/sqrt2)^2 = 0.5
+        let outside = shade(&[spot(40.0)], &m, p, n, SpecularModel::Phong);
+        assert_eq!(outside, DVec3::ZERO);
+        // Exactly on the cone (45 deg): the interval spans both sides.
+        let edge = shade_interval(&[spot(45.0)], &m, p, n, SpecularModel::Phong, 1e-9);
+        assert_eq!(edge.lo, DVec3::ZERO);
+        assert!((edge.hi - m.kd * 0.5).abs().max_element() < 1e-12);
+    }
+
+    #[test]
+    fn directional_light_behind_gives_no_specular() {
+        let l = [Light::Directional {
+            direction: DVec3::new(0.0, 0.0, 1.0), // travels towards +Z: hits the back
+            color: white(0.25),
+        }];
+        let c = shade(&l, &mat(), DVec3::new(0.0, 0.0, -1.0), DVec3::Z, SpecularModel::Blinn);
+        assert_eq!(c, mat().ka * 0.25);
+    }
+
+    #[test]
+    fn guards_never_make_nan() {
+        let l = [Light::Point {
+            position: DVec3::ZERO,
+            color: white(1.0),
+            attenuation: Attenuation {
+                a: 1.0,
+                b: 0.0,
+                c: 0.0,
+            },
+        }];
+        // Surface at the light and at the eye: every vector is zero.
+        let m = Material {
+            shininess: 0.0,
+            ..mat()
+        };
+        for model in [SpecularModel::Phong, SpecularModel::Blinn] {
+            let c = shade(&l, &m, DVec3::ZERO, DVec3::Z, model);
+            assert!(c.is_finite(), "{c}");
+        }
+        assert_eq!(pow_pos(0.0, 0.0), 0.0);
+        assert_eq!(pow_pos(-1.0, 2.0), 0.0);
+    }
+}

@@ -1,0 +1,177 @@
+//! Error statistics between a GPU image and the f64 reference.
+//!
+//! Per channel, the error is the distance from the GPU value `g` to the reference interval
+//! `[lo, hi]` (see [`crate::lighting::Shaded`]): `e = max(lo - g, g - hi, 0)`. A channel passes
+//! when `e <= atol + rtol * |ref|`, with `ref` the f64 value.
+
+use glam::DVec3;
+use serde::Serialize;
+
+use crate::lighting::Shaded;
+
+/// `|gpu - ref| <= atol + rtol * |ref|`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Tolerance {
+    pub atol: f64,
+    pub rtol: f64,
+}
+
+/// Channels whose reference is darker than this count towards `max_rel_error` not at all
+/// (a relative error of a near-zero value says nothing); they are still held to `atol`.
+pub const REL_ERROR_FLOOR: f64 = 1e-4;
+
+/// Accumulates statistics pixel by pixel.
+#[derive(Clone, Debug, Default)]
+pub struct ErrorStats {
+    pub pixels_compared: u64,
+    pub pixels_excluded: u64,
+    pub pixels_failed: u64,
+    pub max_abs_error: f64,
+    pub max_rel_error: f64,
+    sum_abs: f64,
+    sum_sq: f64,
+    peak: f64,
+    pub nan_count: u64,
+    pub inf_count: u64,
+    /// (x, y) of the pixel with the largest error relative to its tolerance.
+    pub worst_pixel: Option<(u32, u32)>,
+    worst_ratio: f64,
+}
+
+impl ErrorStats {
+    /// Count NaN and Inf in a GPU pixel from its bit patterns (never trusting the shader).
+    pub fn count_non_finite(&mut self, gpu: [f32; 4]) {
+        for c in &gpu[..3] {
+            if c.is_nan() {
+                self.nan_count += 1;
+            } else if c.is_infinite() {
+                self.inf_count += 1;
+            }
+        }
+    }
+
+    pub fn exclude(&mut self) {
+        self.pixels_excluded += 1;
+    }
+
+    /// Compare one pixel; returns whether it is within tolerance.
+    pub fn compare(&mut self, xy: (u32, u32), gpu: [f32; 4], r: &Shaded, tol: Tolerance) -> bool {
+        self.pixels_compared += 1;
+        let mut ok = true;
+        let refv = r.value.to_array();
+        let (lo, hi) = (r.lo.to_array(), r.hi.to_array());
+        for c in 0..3 {
+            let g = gpu[c] as f64;
+            let e = if g.is_finite() {
+                (lo[c] - g).max(g - hi[c]).max(0.0)
+            } else {
+                f64::INFINITY
+            };
+            let mag = refv[c].abs();
+            let bound = tol.atol + tol.rtol * mag;
+            if e > bound || e.is_nan() {
+                ok = false;
+            }
+            let ratio = if e.is_finite() { e / bound } else { f64::INFINITY };
+            if ratio > self.worst_ratio || self.worst_pixel.is_none() {
+                self.worst_ratio = ratio;
+                self.worst_pixel = Some(xy);
+            }
+            self.max_abs_error = self.max_abs_error.max(e);
+            if mag >= REL_ERROR_FLOOR {
+                self.max_rel_error = self.max_rel_error.max(e / mag);
+            }
+            self.sum_abs += e;
+            self.sum_sq += e * e;
+            self.peak = self.peak.max(mag);
+        }
+        if !ok {
+            self.pixels_failed += 1;
+        }
+        ok
+    }
+
+    pub fn mean_abs_error(&self) -> f64 {
+        if self.pixels_compared == 0 {
+            0.0
+        } else {
+            self.sum_abs / (3 * self.pixels_compared) as f64
+        }
+    }
+
+    /// `10 log10(peak^2 / MSE)` with `peak = max(1, brightest reference channel)`; infinite
+    /// for an exact match.
+    pub fn psnr_db(&self) -> f64 {
+        if self.pixels_compared == 0 {
+            return f64::INFINITY;
+        }
+        let mse = self.sum_sq / (3 * self.pixels_compared) as f64;
+        let peak = self.peak.max(1.0);
+        if mse == 0.0 {
+            f64::INFINITY
+        } else {
+            10.0 * (peak * peak / mse).log10()
+        }
+    }
+
+    /// The statistics as the JSON fields `check` prints.
+    pub fn to_json(&self) -> serde_json::Value {
+        let finite = |x: f64| {
+            if x.is_finite() {
+                serde_json::json!(x)
+            } else if x > 0.0 {
+                serde_json::json!("inf")
+            } else {
+                serde_json::json!(null)
+            }
+        };
+        serde_json::json!({
+            "pixels_compared": self.pixels_compared,
+            "pixels_excluded": self.pixels_excluded,
+            "pixels_failed": self.pixels_failed,
+            "max_abs_error": finite(self.max_abs_error),
+            "max_rel_error": finite(self.max_rel_error),
+            "mean_abs_error": finite(self.mean_abs_error()),
+            "psnr_db": finite(self.psnr_db()),
+            "nan_count": self.nan_count,
+            "inf_count": self.inf_count,
+            "worst_pixel": self.worst_pixel.map(|(x, y)| [x, y]),
+        })
+    }
+}
+
+/// Convenience: a plain value as a degenerate interval.
+pub fn exact(v: DVec3) -> Shaded {
+    Shaded {
+        value: v,
+        lo: v,
+        hi: v,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interval_distance_and_tolerance() {
+        let mut s = ErrorStats::default();
+        let r = Shaded {
+            value: DVec3::splat(1.0),
+            lo: DVec3::splat(0.5),
+            hi: DVec3::splat(1.0),
+        };
+        let tol = Tolerance {
+            atol: 0.0,
+            rtol: 0.01,
+        };
+        assert!(s.compare((0, 0), [0.7, 1.005, 0.5, 1.0], &r, tol));
+        assert!(!s.compare((1, 0), [1.02, 1.0, 1.0, 1.0], &r, tol));
+        assert!((s.max_abs_error - 0.02).abs() < 1e-6);
+        assert_eq!(s.pixels_failed, 1);
+        s.count_non_finite([f32::NAN, f32::INFINITY, 0.0, 0.0]);
+        assert_eq!((s.nan_count, s.inf_count), (1, 1));
+        let mut t = ErrorStats::default();
+        assert!(!t.compare((0, 0), [f32::NAN, 1.0, 1.0, 1.0], &exact(DVec3::ONE), tol));
+    }
+}

@@ -1,0 +1,258 @@
+//! The CPU reference: the whole frame rendered in f64 with the same pipeline as the GPU.
+//!
+//! Visibility is sampled at pixel centres by homogeneous rasterization: for the pixel's NDC
+//! point `(x, y)` the perspective-correct barycentrics `b` of a triangle with clip-space
+//! vertices `c_i` solve `sum b_i (c_i.x - x c_i.w) = 0`, `sum b_i (c_i.y - y c_i.w) = 0`,
+//! `sum b_i = 1`, i.e. `b = A x E / sum(A x E)` with `A_i = c_i.x - x c_i.w` and
+//! `E_i = c_i.y - y c_i.w`. The pixel is covered when every `b_i >= 0`, the point lies in front
+//! (`sum b_i c_i.w > 0`) and its depth `sum b_i c_i.z / sum b_i c_i.w` is in [0, 1]: this clips
+//! against the near and far planes without building clipped polygons. Depth test: strictly
+//! less, objects and triangles in draw order, as on the GPU.
+//!
+//! Interpolation: positions always perspective-correct (weights `b`); normals and vertex colours
+//! use `b`, or the screen-linear weights `s_i = (b_i / w_i) / sum(b_j / w_j)` for
+//! `interpolation = "linear"`.
+
+use glam::{DVec2, DVec3, DVec4};
+use rayon::prelude::*;
+
+use crate::frame::Frame;
+use crate::lighting::{shade_interval, Shaded};
+use crate::scene::{Interpolation, ShadingModel};
+
+/// What the reference saw at one pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RefPixel {
+    /// Object id + 1 (0: background) and primitive id, as in the G-buffer's ids attachment.
+    pub object: u32,
+    pub primitive: u32,
+    pub shaded: Shaded,
+}
+
+/// The reference image, row-major, top row first.
+#[derive(Clone, Debug)]
+pub struct ReferenceImage {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<RefPixel>,
+}
+
+/// A triangle set up for rasterization.
+struct Tri {
+    object: usize,
+    primitive: u32,
+    clip: [DVec4; 3],
+    /// Pixel rows and columns it may cover (inclusive).
+    rows: (u32, u32),
+    cols: (u32, u32),
+}
+
+/// Per-vertex data in view space.
+struct ViewObject {
+    position: Vec<DVec3>,
+    normal: Vec<DVec3>,
+    /// Vertex-lit colour interval (flat, Gouraud).
+    color: Vec<Shaded>,
+}
+
+/// Render `frame` on the CPU. `eps` widens discontinuous lighting tests into intervals
+/// (see [`Shaded`]); 0 gives the plain f64 value.
+pub fn render_reference(frame: &Frame, eps: f64) -> ReferenceImage {
+    let (w, h) = (frame.width, frame.height);
+    let views: Vec<ViewObject> = frame
+        .objects
+        .par_iter()
+        .map(|o| {
+            let position: Vec<DVec3> = o
+                .vertices
+                .iter()
+                .map(|v| o.model_view.transform_point3(v.position))
+                .collect();
+            let normal: Vec<DVec3> = o
+                .vertices
+                .iter()
+                .map(|v| normalize_or_zero(o.normal_matrix * v.normal))
+                .collect();
+            let color = if o.shading == ShadingModel::Phong {
+                Vec::new()
+            } else {
+                let m = &frame.materials[o.material];
+                o.vertices
+                    .iter()
+                    .zip(&normal)
+                    .map(|(v, n)| {
+                        let p = o.model_view.transform_point3(v.shade_point);
+                        shade_interval(&frame.lights, m, p, *n, frame.specular, eps)
+                    })
+                    .collect()
+            };
+            ViewObject {
+                position,
+                normal,
+                color,
+            }
+        })
+        .collect();
+
+    let mut tris = Vec::new();
+    for (k, (o, v)) in frame.objects.iter().zip(&views).enumerate() {
+        for (t, idx) in o.triangles.iter().enumerate() {
+            let clip = idx.map(|i| frame.projection * v.position[i as usize].extend(1.0));
+            let (rows, cols) = if clip.iter().all(|c| c.w > 0.0) {
+                let s = clip.map(|c| ndc_to_pixel(DVec2::new(c.x / c.w, c.y / c.w), w, h));
+                let lo = s[0].min(s[1]).min(s[2]);
+                let hi = s[0].max(s[1]).max(s[2]);
+                // Pixel centres at i + 0.5 inside [lo, hi].
+                let first = |a: f64| (a - 0.5).ceil().max(0.0);
+                let last = |b: f64, n: u32| (b - 0.5).floor().min(n as f64 - 1.0);
+                let (c0, c1) = (first(lo.x), last(hi.x, w));
+                let (r0, r1) = (first(lo.y), last(hi.y, h));
+                if c0 > c1 || r0 > r1 {
+                    continue;
+                }
+                ((r0 as u32, r1 as u32), (c0 as u32, c1 as u32))
+            } else {
+                ((0, h - 1), (0, w - 1))
+            };
+            tris.push(Tri {
+                object: k,
+                primitive: t as u32,
+                clip,
+                rows,
+                cols,
+            });
+        }
+    }
+
+    let background = Shaded {
+        value: frame.background,
+        lo: frame.background,
+        hi: frame.background,
+    };
+    let mut pixels = vec![
+        RefPixel {
+            object: 0,
+            primitive: 0,
+            shaded: background,
+        };
+        (w * h) as usize
+    ];
+    pixels
+        .par_chunks_mut(w as usize)
+        .enumerate()
+        .for_each(|(y, row)| {
+            let y = y as u32;
+            let mut depth = vec![1.0f64; w as usize];
+            let mut hit: Vec<Option<(usize, DVec3)>> = vec![None; w as usize];
+            for (ti, t) in tris.iter().enumerate() {
+                if y < t.rows.0 || y > t.rows.1 {
+                    continue;
+                }
+                for x in t.cols.0..=t.cols.1 {
+                    let ndc = pixel_to_ndc(x, y, w, h);
+                    let Some((b, z)) = cover(&t.clip, ndc) else {
+                        continue;
+                    };
+                    if z < depth[x as usize] {
+                        depth[x as usize] = z;
+                        hit[x as usize] = Some((ti, b));
+                    }
+                }
+            }
+            for (x, px) in row.iter_mut().enumerate() {
+                if let Some((ti, b)) = hit[x] {
+                    *px = shade_pixel(frame, &views, &tris[ti], b, eps);
+                }
+            }
+        });
+    ReferenceImage {
+        width: w,
+        height: h,
+        pixels,
+    }
+}
+
+fn normalize_or_zero(v: DVec3) -> DVec3 {
+    let len = v.length();
+    if len > 0.0 {
+        v / len
+    } else {
+        DVec3::ZERO
+    }
+}
+
+fn ndc_to_pixel(ndc: DVec2, w: u32, h: u32) -> DVec2 {
+    DVec2::new((ndc.x + 1.0) * 0.5 * w as f64, (ndc.y + 1.0) * 0.5 * h as f64)
+}
+
+fn pixel_to_ndc(x: u32, y: u32, w: u32, h: u32) -> DVec2 {
+    DVec2::new(
+        (x as f64 + 0.5) / w as f64 * 2.0 - 1.0,
+        (y as f64 + 0.5) / h as f64 * 2.0 - 1.0,
+    )
+}
+
+/// Perspective-correct barycentrics and depth of the pixel ray's hit, if it covers `clip`.
+fn cover(clip: &[DVec4; 3], ndc: DVec2) -> Option<(DVec3, f64)> {
+    let a = DVec3::new(
+        clip[0].x - ndc.x * clip[0].w,
+        clip[1].x - ndc.x * clip[1].w,
+        clip[2].x - ndc.x * clip[2].w,
+    );
+    let e = DVec3::new(
+        clip[0].y - ndc.y * clip[0].w,
+        clip[1].y - ndc.y * clip[1].w,
+        clip[2].y - ndc.y * clip[2].w,
+    );
+    let c = a.cross(e);
+    let sum = c.x + c.y + c.z;
+    if sum == 0.0 || !sum.is_finite() {
+        return None; // degenerate, or seen edge-on
+    }
+    let b = c / sum;
+    if b.min_element() < 0.0 {
+        return None;
+    }
+    let wsum = b.x * clip[0].w + b.y * clip[1].w + b.z * clip[2].w;
+    if wsum <= 0.0 {
+        return None;
+    }
+    let z = (b.x * clip[0].z + b.y * clip[1].z + b.z * clip[2].z) / wsum;
+    if !(0.0..=1.0).contains(&z) {
+        return None;
+    }
+    Some((b, z))
+}
+
+fn shade_pixel(frame: &Frame, views: &[ViewObject], t: &Tri, b: DVec3, eps: f64) -> RefPixel {
+    let o = &frame.objects[t.object];
+    let v = &views[t.object];
+    let idx = o.triangles[t.primitive as usize].map(|i| i as usize);
+    let weights = match frame.interpolation {
+        Interpolation::Perspective => b,
+        Interpolation::Linear => {
+            let q = DVec3::new(b.x / t.clip[0].w, b.y / t.clip[1].w, b.z / t.clip[2].w);
+            q / (q.x + q.y + q.z)
+        }
+    };
+    let mix = |f: &dyn Fn(usize) -> DVec3, wt: DVec3| {
+        wt.x * f(idx[0]) + wt.y * f(idx[1]) + wt.z * f(idx[2])
+    };
+    let shaded = match o.shading {
+        ShadingModel::Phong => {
+            let p = mix(&|i| v.position[i], b);
+            let n = normalize_or_zero(mix(&|i| v.normal[i], weights));
+            shade_interval(&frame.lights, &frame.materials[o.material], p, n, frame.specular, eps)
+        }
+        ShadingModel::Flat | ShadingModel::Gouraud => Shaded {
+            value: mix(&|i| v.color[i].value, weights),
+            lo: mix(&|i| v.color[i].lo, weights),
+            hi: mix(&|i| v.color[i].hi, weights),
+        },
+    };
+    RefPixel {
+        object: t.object as u32 + 1,
+        primitive: t.primitive,
+        shaded,
+    }
+}

@@ -1,0 +1,545 @@
+//! TOML scene files. Parsing is serde; every value is then range-checked by
+//! [`Scene::validate`], so an error always names the file and the line or field.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::{DMat4, DVec3, DVec4};
+use serde::Deserialize;
+
+use super::primitives::Primitive;
+use super::*;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    render: Option<RenderFile>,
+    camera: Option<CameraFile>,
+    #[serde(default)]
+    material: Vec<MaterialFile>,
+    #[serde(default)]
+    light: Vec<LightFile>,
+    #[serde(default)]
+    light_cloud: Vec<LightCloudFile>,
+    #[serde(default)]
+    object: Vec<ObjectFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RenderFile {
+    width: Option<u32>,
+    height: Option<u32>,
+    specular: Option<SpecularModel>,
+    interpolation: Option<Interpolation>,
+    background: Option<Rgb>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraFile {
+    position: [f64; 3],
+    target: [f64; 3],
+    up: Option<[f64; 3]>,
+    fov_deg: Option<f64>,
+    near: Option<f64>,
+    far: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MaterialFile {
+    name: String,
+    ka: Option<Rgb>,
+    kd: Option<Rgb>,
+    ks: Option<Rgb>,
+    shininess: Option<f64>,
+}
+
+/// A colour written either as `0.5` (grey) or `[r, g, b]`.
+#[derive(Deserialize, Clone, Copy)]
+#[serde(untagged)]
+enum Rgb {
+    Grey(f64),
+    Rgb([f64; 3]),
+}
+
+impl Rgb {
+    fn get(self) -> DVec3 {
+        match self {
+            Rgb::Grey(g) => DVec3::splat(g),
+            Rgb::Rgb(c) => DVec3::from(c),
+        }
+    }
+}
+
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+enum LightType {
+    Ambient,
+    Point,
+    Spot,
+    Directional,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LightFile {
+    #[serde(rename = "type")]
+    kind: LightType,
+    intensity: Option<Rgb>,
+    position: Option<[f64; 3]>,
+    direction: Option<[f64; 3]>,
+    ambient: Option<Rgb>,
+    diffuse: Option<Rgb>,
+    specular: Option<Rgb>,
+    attenuation: Option<[f64; 3]>,
+    cutoff_deg: Option<f64>,
+    exponent: Option<f64>,
+}
+
+/// `count` point (or spot) lights with positions uniform in a box and colours uniform in
+/// ranges, from a seeded generator: the same file always gives the same lights.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LightCloudFile {
+    count: u32,
+    #[serde(default)]
+    seed: u64,
+    #[serde(rename = "type")]
+    kind: Option<LightType>,
+    bounds_min: [f64; 3],
+    bounds_max: [f64; 3],
+    /// `[low, high]` ranges; each channel is drawn independently.
+    ambient: Option<[Rgb; 2]>,
+    diffuse: Option<[Rgb; 2]>,
+    specular: Option<[Rgb; 2]>,
+    attenuation: Option<[f64; 3]>,
+    direction: Option<[f64; 3]>,
+    cutoff_deg: Option<f64>,
+    exponent: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Scale {
+    Uniform(f64),
+    Axes([f64; 3]),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObjectFile {
+    name: Option<String>,
+    mesh: Option<String>,
+    primitive: Option<Primitive>,
+    segments: Option<[u32; 2]>,
+    minor_radius: Option<f64>,
+    material: Option<String>,
+    shading: Option<ShadingModel>,
+    normals: Option<NormalWeighting>,
+    translate: Option<[f64; 3]>,
+    rotate_deg: Option<[f64; 3]>,
+    scale: Option<Scale>,
+    /// Row-major 4x4, applied to column vectors.
+    matrix: Option<[[f64; 4]; 4]>,
+}
+
+/// Largest `segments` product accepted for a primitive (keeps meshes in the millions).
+const MAX_SEGMENTS: u64 = 1 << 22;
+/// Largest light-cloud count.
+const MAX_CLOUD: u32 = MAX_LIGHTS as u32;
+
+/// Read and validate a scene file; meshes are resolved relative to its folder.
+pub fn load_scene(path: &Path) -> Result<Scene> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    parse_scene(&text, &path.display().to_string(), &dir)
+}
+
+/// Parse a scene from TOML text. `origin` names it in errors; `dir` resolves mesh paths.
+pub fn parse_scene(text: &str, origin: &str, dir: &Path) -> Result<Scene> {
+    let file: SceneFile = toml::from_str(text).map_err(|e| {
+        let location = match e.span() {
+            Some(span) => {
+                let (line, col) = line_col(text, span.start);
+                format!("{origin}:{line}:{col}")
+            }
+            None => origin.to_string(),
+        };
+        Error::Scene {
+            location,
+            message: e.message().to_string(),
+        }
+    })?;
+    let scene = build(file, origin, dir)?;
+    scene.validate(origin)?;
+    Ok(scene)
+}
+
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+    (line, col)
+}
+
+fn build(file: SceneFile, origin: &str, dir: &Path) -> Result<Scene> {
+    let err = |field: String, message: String| Error::Scene {
+        location: format!("{origin}: {field}"),
+        message,
+    };
+    let def = super::builtin_scene();
+    let r = file.render.unwrap_or(RenderFile {
+        width: None,
+        height: None,
+        specular: None,
+        interpolation: None,
+        background: None,
+    });
+    let render = RenderSettings {
+        width: r.width.unwrap_or(640),
+        height: r.height.unwrap_or(480),
+        specular: r.specular.unwrap_or(SpecularModel::Blinn),
+        interpolation: r.interpolation.unwrap_or(Interpolation::Perspective),
+        background: r.background.map_or(def.render.background, Rgb::get),
+    };
+    let camera = match file.camera {
+        Some(c) => Camera {
+            position: c.position.into(),
+            target: c.target.into(),
+            up: c.up.map_or(DVec3::Y, DVec3::from),
+            fov_deg: c.fov_deg.unwrap_or(45.0),
+            near: c.near.unwrap_or(0.1),
+            far: c.far.unwrap_or(100.0),
+        },
+        None => def.camera.clone(),
+    };
+
+    let mut materials: Vec<Material> = Vec::new();
+    for (i, m) in file.material.iter().enumerate() {
+        if materials.iter().any(|o| o.name == m.name) {
+            return Err(err(
+                format!("material[{i}].name"),
+                format!("duplicate material name {:?}", m.name),
+            ));
+        }
+        let d = Material::default();
+        materials.push(Material {
+            name: m.name.clone(),
+            ka: m.ka.map_or(d.ka, Rgb::get),
+            kd: m.kd.map_or(d.kd, Rgb::get),
+            ks: m.ks.map_or(d.ks, Rgb::get),
+            shininess: m.shininess.unwrap_or(d.shininess),
+        });
+    }
+
+    let mut lights = Vec::new();
+    for (i, l) in file.light.iter().enumerate() {
+        lights.push(light(l).map_err(|(k, m)| err(format!("light[{i}].{k}"), m))?);
+    }
+    for (i, c) in file.light_cloud.iter().enumerate() {
+        cloud(c, &mut lights).map_err(|(k, m)| err(format!("light_cloud[{i}].{k}"), m))?;
+    }
+
+    let mut objects = Vec::new();
+    for (i, o) in file.object.iter().enumerate() {
+        let f = |k: &str| format!("object[{i}].{k}");
+        let transform = transform(o).map_err(|(k, m)| err(f(k), m))?;
+        let name = o.name.clone().unwrap_or_else(|| format!("object{i}"));
+        let named = match &o.material {
+            Some(n) => Some(
+                materials
+                    .iter()
+                    .position(|m| &m.name == n)
+                    .ok_or_else(|| err(f("material"), format!("no material named {n:?}")))?,
+            ),
+            None => None,
+        };
+        let default_material = |materials: &mut Vec<Material>| {
+            named.unwrap_or_else(|| {
+                materials
+                    .iter()
+                    .position(|m| m.name == "default")
+                    .unwrap_or_else(|| {
+                        materials.push(Material::default());
+                        materials.len() - 1
+                    })
+            })
+        };
+        let shading = o.shading.unwrap_or(ShadingModel::Phong);
+        let normals = o.normals.unwrap_or(NormalWeighting::Angle);
+        match (&o.mesh, o.primitive) {
+            (Some(_), Some(_)) | (None, None) => {
+                return Err(err(
+                    f("mesh"),
+                    "give exactly one of `mesh` and `primitive`".into(),
+                ))
+            }
+            (None, Some(p)) => {
+                let seg = o.segments.unwrap_or(p.default_segments());
+                if seg[0] as u64 * seg[1] as u64 > MAX_SEGMENTS {
+                    return Err(err(
+                        f("segments"),
+                        format!("{seg:?} is more than {MAX_SEGMENTS} cells"),
+                    ));
+                }
+                let minor = o.minor_radius.unwrap_or(0.35);
+                if !(minor.is_finite() && minor > 0.0) {
+                    return Err(err(f("minor_radius"), format!("{minor} must be > 0")));
+                }
+                let material = default_material(&mut materials);
+                objects.push(Object {
+                    name,
+                    mesh: Arc::new(p.mesh(seg, minor)),
+                    material,
+                    shading,
+                    normals,
+                    transform,
+                });
+            }
+            (Some(mesh), None) => {
+                let path: PathBuf = dir.join(mesh);
+                for part in super::obj::load_obj(&path)? {
+                    let material = match (named, part.material) {
+                        (Some(m), _) => m,
+                        (None, Some(mut m)) => {
+                            m.name = format!("{mesh}:{}", m.name);
+                            match materials.iter().position(|o| o.name == m.name) {
+                                Some(k) => k,
+                                None => {
+                                    materials.push(m);
+                                    materials.len() - 1
+                                }
+                            }
+                        }
+                        (None, None) => default_material(&mut materials),
+                    };
+                    objects.push(Object {
+                        name: format!("{name}/{}", part.name),
+                        mesh: Arc::new(part.mesh),
+                        material,
+                        shading,
+                        normals,
+                        transform,
+                    });
+                }
+            }
+        }
+    }
+    if materials.is_empty() {
+        materials.push(Material::default());
+    }
+    Ok(Scene {
+        render,
+        camera,
+        materials,
+        lights,
+        objects,
+    })
+}
+
+type FieldResult<T> = std::result::Result<T, (&'static str, String)>;
+
+fn need<T>(v: Option<T>, field: &'static str, kind: &str) -> FieldResult<T> {
+    v.ok_or((field, format!("a {kind} light needs `{field}`")))
+}
+
+fn unit(d: [f64; 3]) -> FieldResult<DVec3> {
+    let v = DVec3::from(d);
+    let len = v.length();
+    if !(len.is_finite() && len > 0.0) {
+        return Err(("direction", format!("{v} cannot be normalized")));
+    }
+    Ok(v / len)
+}
+
+fn att(a: Option<[f64; 3]>) -> Attenuation {
+    a.map_or(Attenuation::NONE, |[a, b, c]| Attenuation { a, b, c })
+}
+
+fn light(l: &LightFile) -> FieldResult<Light> {
+    let grey = |c: Option<Rgb>, d: f64| c.map_or(DVec3::splat(d), Rgb::get);
+    let color = LightColor {
+        ambient: grey(l.ambient, 0.0),
+        diffuse: grey(l.diffuse, 1.0),
+        specular: grey(l.specular, 1.0),
+    };
+    let only = |ok: &[&str]| -> FieldResult<()> {
+        let given = [
+            ("intensity", l.intensity.is_some()),
+            ("position", l.position.is_some()),
+            ("direction", l.direction.is_some()),
+            ("ambient", l.ambient.is_some()),
+            ("diffuse", l.diffuse.is_some()),
+            ("specular", l.specular.is_some()),
+            ("attenuation", l.attenuation.is_some()),
+            ("cutoff_deg", l.cutoff_deg.is_some()),
+            ("exponent", l.exponent.is_some()),
+        ];
+        for (name, set) in given {
+            if set && !ok.contains(&name) {
+                return Err((
+                    "type",
+                    format!("`{name}` does not apply to this light type"),
+                ));
+            }
+        }
+        Ok(())
+    };
+    const COLOR: [&str; 3] = ["ambient", "diffuse", "specular"];
+    Ok(match l.kind {
+        LightType::Ambient => {
+            only(&["intensity"])?;
+            Light::Ambient {
+                intensity: need(l.intensity, "intensity", "ambient")?.get(),
+            }
+        }
+        LightType::Point => {
+            only(&[&COLOR[..], &["position", "attenuation"]].concat())?;
+            Light::Point {
+                position: need(l.position, "position", "point")?.into(),
+                color,
+                attenuation: att(l.attenuation),
+            }
+        }
+        LightType::Spot => {
+            only(
+                &[
+                    &COLOR[..],
+                    &["position", "direction", "attenuation", "cutoff_deg", "exponent"],
+                ]
+                .concat(),
+            )?;
+            Light::Spot {
+                position: need(l.position, "position", "spot")?.into(),
+                direction: unit(need(l.direction, "direction", "spot")?)?,
+                color,
+                attenuation: att(l.attenuation),
+                cutoff_deg: need(l.cutoff_deg, "cutoff_deg", "spot")?,
+                exponent: l.exponent.unwrap_or(1.0),
+            }
+        }
+        LightType::Directional => {
+            only(&[&COLOR[..], &["direction"]].concat())?;
+            Light::Directional {
+                direction: unit(need(l.direction, "direction", "directional")?)?,
+                color,
+            }
+        }
+    })
+}
+
+/// SplitMix64: tiny, seedable and good enough to scatter lights reproducibly.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn in_box(&mut self, lo: DVec3, hi: DVec3) -> DVec3 {
+        let t = DVec3::new(self.next_f64(), self.next_f64(), self.next_f64());
+        lo + (hi - lo) * t
+    }
+}
+
+fn cloud(c: &LightCloudFile, out: &mut Vec<Light>) -> FieldResult<()> {
+    if c.count > MAX_CLOUD || out.len() + c.count as usize > MAX_LIGHTS {
+        return Err((
+            "count",
+            format!("{} lights; at most {MAX_LIGHTS} in a scene", c.count),
+        ));
+    }
+    let lo = DVec3::from(c.bounds_min);
+    let hi = DVec3::from(c.bounds_max);
+    if !(lo.is_finite() && hi.is_finite() && lo.cmple(hi).all()) {
+        return Err(("bounds_min", "need finite bounds_min <= bounds_max".into()));
+    }
+    let range = |r: Option<[Rgb; 2]>, d: (f64, f64)| {
+        r.map_or((DVec3::splat(d.0), DVec3::splat(d.1)), |[a, b]| (a.get(), b.get()))
+    };
+    let ambient = range(c.ambient, (0.0, 0.0));
+    let diffuse = range(c.diffuse, (0.0, 1.0));
+    let specular = range(c.specular, (0.0, 1.0));
+    for (name, (a, b)) in [("ambient", ambient), ("diffuse", diffuse), ("specular", specular)] {
+        if !a.cmple(b).all() {
+            return Err((name, "range [low, high] needs low <= high".into()));
+        }
+    }
+    let kind = c.kind.unwrap_or(LightType::Point);
+    if !matches!(kind, LightType::Point | LightType::Spot) {
+        return Err(("type", "a light cloud holds point or spot lights".into()));
+    }
+    let direction = match (kind, c.direction) {
+        (LightType::Spot, Some(d)) => unit(d)?,
+        (LightType::Spot, None) => return Err(("direction", "spot clouds need `direction`".into())),
+        (_, Some(_)) => return Err(("direction", "only spot clouds take `direction`".into())),
+        _ => DVec3::NEG_Y,
+    };
+    let mut rng = SplitMix(c.seed);
+    for _ in 0..c.count {
+        let position = rng.in_box(lo, hi);
+        let color = LightColor {
+            ambient: rng.in_box(ambient.0, ambient.1),
+            diffuse: rng.in_box(diffuse.0, diffuse.1),
+            specular: rng.in_box(specular.0, specular.1),
+        };
+        let attenuation = att(c.attenuation.or(Some([1.0, 0.0, 1.0])));
+        out.push(match kind {
+            LightType::Spot => Light::Spot {
+                position,
+                direction,
+                color,
+                attenuation,
+                cutoff_deg: c.cutoff_deg.unwrap_or(30.0),
+                exponent: c.exponent.unwrap_or(1.0),
+            },
+            _ => Light::Point {
+                position,
+                color,
+                attenuation,
+            },
+        });
+    }
+    Ok(())
+}
+
+fn transform(o: &ObjectFile) -> FieldResult<DMat4> {
+    if let Some(m) = o.matrix {
+        if o.translate.is_some() || o.rotate_deg.is_some() || o.scale.is_some() {
+            return Err((
+                "matrix",
+                "give either `matrix` or translate/rotate_deg/scale".into(),
+            ));
+        }
+        let rows = m.map(DVec4::from);
+        return Ok(DMat4::from_cols(rows[0], rows[1], rows[2], rows[3]).transpose());
+    }
+    let t = DVec3::from(o.translate.unwrap_or([0.0; 3]));
+    let r = DVec3::from(o.rotate_deg.unwrap_or([0.0; 3])) * (std::f64::consts::PI / 180.0);
+    let s = match o.scale {
+        None => DVec3::ONE,
+        Some(Scale::Uniform(s)) => DVec3::splat(s),
+        Some(Scale::Axes(a)) => a.into(),
+    };
+    if !(t.is_finite() && r.is_finite() && s.is_finite()) {
+        return Err(("translate", "transform has NaN or Inf".into()));
+    }
+    if s.x * s.y * s.z == 0.0 {
+        return Err(("scale", format!("{s} has a zero axis")));
+    }
+    // Scale, then rotate about X, Y, Z in that order, then translate.
+    Ok(DMat4::from_translation(t)
+        * DMat4::from_rotation_z(r.z)
+        * DMat4::from_rotation_y(r.y)
+        * DMat4::from_rotation_x(r.x)
+        * DMat4::from_scale(s))
+}

@@ -1,0 +1,438 @@
+//! The scene model: what is rendered, after parsing and validation.
+//!
+//! Everything here is f64 and in world space. The renderer and the CPU reference both start
+//! from a validated [`Scene`]; nothing downstream re-checks ranges.
+
+mod builtin;
+mod file;
+mod obj;
+pub mod primitives;
+
+use std::sync::Arc;
+
+use glam::{DMat4, DVec3};
+
+use crate::error::{Error, Result};
+
+pub use builtin::builtin_scene;
+pub use file::{load_scene, parse_scene};
+
+/// Largest image side we accept (lavapipe's maxImageDimension2D; also sane for the reference).
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// Largest pixel count: keeps the G-buffer (60 B/pixel) and its readback under ~2 GiB.
+pub const MAX_PIXELS: u64 = 32 * 1024 * 1024;
+/// Largest light count accepted from a scene (96 B per light on the GPU).
+pub const MAX_LIGHTS: usize = 1 << 20;
+
+/// Scene-wide render settings (`[render]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub specular: SpecularModel,
+    pub interpolation: Interpolation,
+    /// Linear RGB written where no object covers the pixel.
+    pub background: DVec3,
+}
+
+/// Which specular lobe every light uses (seed: "Phong vs. Blinn-Phong").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpecularModel {
+    /// `max(0, r . v)^alpha` with `r = 2 (l . n) n - l`.
+    Phong,
+    /// `max(0, n . h)^alpha` with `h = (l + v) / |l + v|`.
+    Blinn,
+}
+
+/// How normals (and Gouraud colours) are interpolated across a triangle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Interpolation {
+    /// Perspective-correct (linear on the surface in view space). The default.
+    Perspective,
+    /// Linear in screen space (GLSL `noperspective`). Positions stay perspective-correct.
+    Linear,
+}
+
+/// Where a surface's lighting is evaluated (seed: "Shading Models").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShadingModel {
+    /// Once per face, at its centroid, with the face normal `(p1 - p0) x (p2 - p0)`.
+    Flat,
+    /// Once per vertex with the vertex normal; colours interpolated.
+    Gouraud,
+    /// Once per fragment (in the deferred compute pass) with the interpolated normal.
+    Phong,
+}
+
+/// How vertex normals average the normals of incident faces (seed: "Vertex Normals").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NormalWeighting {
+    Unweighted,
+    Area,
+    Angle,
+}
+
+/// A pinhole camera (`[camera]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    pub position: DVec3,
+    pub target: DVec3,
+    pub up: DVec3,
+    /// Vertical field of view in degrees.
+    pub fov_deg: f64,
+    pub near: f64,
+    pub far: f64,
+}
+
+/// Material coefficients, per colour channel (seed: "Phong Lighting Model").
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    pub ka: DVec3,
+    pub kd: DVec3,
+    pub ks: DVec3,
+    /// Shininess exponent alpha.
+    pub shininess: f64,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Material {
+            name: "default".into(),
+            ka: DVec3::splat(0.2),
+            kd: DVec3::splat(0.7),
+            ks: DVec3::splat(0.3),
+            shininess: 32.0,
+        }
+    }
+}
+
+/// The separate ambient, diffuse and specular intensities every non-ambient light carries.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightColor {
+    pub ambient: DVec3,
+    pub diffuse: DVec3,
+    pub specular: DVec3,
+}
+
+/// Distance falloff `1 / (a d^2 + b d + c)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Attenuation {
+    pub a: f64,
+    pub b: f64,
+    pub c: f64,
+}
+
+impl Attenuation {
+    /// No falloff: `c = 1`.
+    pub const NONE: Attenuation = Attenuation {
+        a: 0.0,
+        b: 0.0,
+        c: 1.0,
+    };
+}
+
+/// The four idealized light sources of the seed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Light {
+    /// Contributes `k_a * intensity` everywhere.
+    Ambient { intensity: DVec3 },
+    Point {
+        position: DVec3,
+        color: LightColor,
+        attenuation: Attenuation,
+    },
+    Spot {
+        position: DVec3,
+        /// Unit axis `l0` the spot points along (from the light into the scene).
+        direction: DVec3,
+        color: LightColor,
+        attenuation: Attenuation,
+        /// Cone half-angle theta, in (0, 90] degrees.
+        cutoff_deg: f64,
+        /// Falloff exponent applied to `l0 . (-l)`.
+        exponent: f64,
+    },
+    Directional {
+        /// Unit direction the light travels (from the light into the scene).
+        direction: DVec3,
+        color: LightColor,
+    },
+}
+
+/// A triangle mesh in model space, counter-clockwise faces seen from outside.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    pub positions: Vec<DVec3>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// One drawable: a mesh, its material, how it is shaded and where it is.
+#[derive(Clone, Debug)]
+pub struct Object {
+    pub name: String,
+    pub mesh: Arc<Mesh>,
+    /// Index into [`Scene::materials`].
+    pub material: usize,
+    pub shading: ShadingModel,
+    pub normals: NormalWeighting,
+    /// Model-to-world transform (any invertible affine map; mirroring allowed).
+    pub transform: DMat4,
+}
+
+/// A complete, validated scene.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub render: RenderSettings,
+    pub camera: Camera,
+    pub materials: Vec<Material>,
+    pub lights: Vec<Light>,
+    pub objects: Vec<Object>,
+}
+
+impl Scene {
+    /// What this scene uses, for choosing shader variants and reporting.
+    pub fn features(&self) -> SceneFeatures {
+        let mut f = SceneFeatures::default();
+        for l in &self.lights {
+            match l {
+                Light::Ambient { .. } => f.ambient_lights += 1,
+                Light::Point { .. } => f.point_lights += 1,
+                Light::Spot { .. } => f.spot_lights += 1,
+                Light::Directional { .. } => f.directional_lights += 1,
+            }
+        }
+        for o in &self.objects {
+            match o.shading {
+                ShadingModel::Flat => f.flat_objects += 1,
+                ShadingModel::Gouraud => f.gouraud_objects += 1,
+                ShadingModel::Phong => f.phong_objects += 1,
+            }
+            f.triangles += o.mesh.triangles.len();
+        }
+        f
+    }
+
+    /// Check every value the renderer relies on. `origin` names the scene (a file path or
+    /// "built-in scene") and starts every error location.
+    pub fn validate(&self, origin: &str) -> Result<()> {
+        let err = |field: String, message: String| Error::Scene {
+            location: format!("{origin}: {field}"),
+            message,
+        };
+        let r = &self.render;
+        if r.width == 0 || r.height == 0 || r.width > MAX_IMAGE_SIDE || r.height > MAX_IMAGE_SIDE {
+            return Err(err(
+                "render.width/height".into(),
+                format!(
+                    "{}x{} is out of range: each side must be 1..={MAX_IMAGE_SIDE}",
+                    r.width, r.height
+                ),
+            ));
+        }
+        if r.width as u64 * r.height as u64 > MAX_PIXELS {
+            return Err(err(
+                "render.width/height".into(),
+                format!(
+                    "{}x{} has more than {MAX_PIXELS} pixels",
+                    r.width, r.height
+                ),
+            ));
+        }
+        check_rgb(r.background, false).map_err(|m| err("render.background".into(), m))?;
+
+        let c = &self.camera;
+        for (name, v) in [("position", c.position), ("target", c.target), ("up", c.up)] {
+            check_finite3(v).map_err(|m| err(format!("camera.{name}"), m))?;
+        }
+        let forward = c.target - c.position;
+        if forward.length() == 0.0 {
+            return Err(err(
+                "camera.target".into(),
+                "target equals position: the view direction is undefined".into(),
+            ));
+        }
+        if forward.cross(c.up).length() <= 1e-12 * forward.length() * c.up.length() {
+            return Err(err(
+                "camera.up".into(),
+                "up is zero or parallel to the view direction".into(),
+            ));
+        }
+        if !(c.fov_deg.is_finite() && c.fov_deg > 0.0 && c.fov_deg < 180.0) {
+            return Err(err(
+                "camera.fov_deg".into(),
+                format!("{} must be in (0, 180)", c.fov_deg),
+            ));
+        }
+        if !(c.near.is_finite() && c.far.is_finite() && c.near > 0.0 && c.far > c.near) {
+            return Err(err(
+                "camera.near/far".into(),
+                format!("need 0 < near < far, got near {} far {}", c.near, c.far),
+            ));
+        }
+
+        for (i, m) in self.materials.iter().enumerate() {
+            let f = |k: &str| format!("material[{i}] ({}).{k}", m.name);
+            check_rgb(m.ka, false).map_err(|e| err(f("ka"), e))?;
+            check_rgb(m.kd, false).map_err(|e| err(f("kd"), e))?;
+            check_rgb(m.ks, false).map_err(|e| err(f("ks"), e))?;
+            if !(m.shininess.is_finite() && m.shininess >= 0.0) {
+                return Err(err(
+                    f("shininess"),
+                    format!("{} must be finite and >= 0", m.shininess),
+                ));
+            }
+        }
+
+        if self.lights.len() > MAX_LIGHTS {
+            return Err(err(
+                "light".into(),
+                format!("{} lights; at most {MAX_LIGHTS}", self.lights.len()),
+            ));
+        }
+        for (i, l) in self.lights.iter().enumerate() {
+            validate_light(l).map_err(|(k, m)| err(format!("light[{i}].{k}"), m))?;
+        }
+
+        for (i, o) in self.objects.iter().enumerate() {
+            let f = |k: &str| format!("object[{i}] ({}).{k}", o.name);
+            if o.material >= self.materials.len() {
+                return Err(err(f("material"), "material index out of range".into()));
+            }
+            if !o.transform.to_cols_array().iter().all(|x| x.is_finite()) {
+                return Err(err(f("transform"), "transform has NaN or Inf".into()));
+            }
+            let det = glam::DMat3::from_mat4(o.transform).determinant();
+            if det == 0.0 || !det.is_finite() {
+                return Err(err(
+                    f("transform"),
+                    "transform is singular (a zero scale flattens the object)".into(),
+                ));
+            }
+            let row3 = o.transform.row(3);
+            if row3 != glam::DVec4::new(0.0, 0.0, 0.0, 1.0) {
+                return Err(err(
+                    f("matrix"),
+                    format!("last row must be [0, 0, 0, 1] (affine), got {row3}"),
+                ));
+            }
+            let n = o.mesh.positions.len();
+            for (k, p) in o.mesh.positions.iter().enumerate() {
+                check_finite3(*p).map_err(|m| err(f(&format!("vertex[{k}]")), m))?;
+            }
+            for (k, t) in o.mesh.triangles.iter().enumerate() {
+                if t.iter().any(|&v| v as usize >= n) {
+                    return Err(err(
+                        f(&format!("triangle[{k}]")),
+                        format!("index {t:?} out of range for {n} vertices"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn validate_light(l: &Light) -> std::result::Result<(), (&'static str, String)> {
+    let color = |c: &LightColor| -> std::result::Result<(), (&'static str, String)> {
+        check_rgb(c.ambient, false).map_err(|m| ("ambient", m))?;
+        check_rgb(c.diffuse, false).map_err(|m| ("diffuse", m))?;
+        check_rgb(c.specular, false).map_err(|m| ("specular", m))
+    };
+    let att = |a: &Attenuation| -> std::result::Result<(), (&'static str, String)> {
+        let v = [a.a, a.b, a.c];
+        if !v.iter().all(|x| x.is_finite() && *x >= 0.0) || v.iter().sum::<f64>() <= 0.0 {
+            return Err((
+                "attenuation",
+                format!("{v:?}: a, b, c must be finite, >= 0 and not all zero"),
+            ));
+        }
+        Ok(())
+    };
+    let dir = |d: DVec3| -> std::result::Result<(), (&'static str, String)> {
+        check_finite3(d).map_err(|m| ("direction", m))?;
+        if (d.length() - 1.0).abs() > 1e-9 {
+            return Err(("direction", "must be a unit vector (non-zero)".into()));
+        }
+        Ok(())
+    };
+    match l {
+        Light::Ambient { intensity } => check_rgb(*intensity, false).map_err(|m| ("intensity", m)),
+        Light::Point {
+            position,
+            color: c,
+            attenuation,
+        } => {
+            check_finite3(*position).map_err(|m| ("position", m))?;
+            color(c)?;
+            att(attenuation)
+        }
+        Light::Spot {
+            position,
+            direction,
+            color: c,
+            attenuation,
+            cutoff_deg,
+            exponent,
+        } => {
+            check_finite3(*position).map_err(|m| ("position", m))?;
+            dir(*direction)?;
+            color(c)?;
+            att(attenuation)?;
+            if !(cutoff_deg.is_finite() && *cutoff_deg > 0.0 && *cutoff_deg <= 90.0) {
+                return Err(("cutoff_deg", format!("{cutoff_deg} must be in (0, 90]")));
+            }
+            if !(exponent.is_finite() && *exponent >= 0.0) {
+                return Err(("exponent", format!("{exponent} must be finite and >= 0")));
+            }
+            Ok(())
+        }
+        Light::Directional {
+            direction,
+            color: c,
+        } => {
+            dir(*direction)?;
+            color(c)
+        }
+    }
+}
+
+fn check_finite3(v: DVec3) -> std::result::Result<(), String> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("{v} has NaN or Inf"))
+    }
+}
+
+fn check_rgb(v: DVec3, allow_negative: bool) -> std::result::Result<(), String> {
+    check_finite3(v)?;
+    if !allow_negative && v.min_element() < 0.0 {
+        return Err(format!("{v} has a negative component"));
+    }
+    Ok(())
+}
+
+/// Counts of what a scene uses (roadmap: leave out what it does not need).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SceneFeatures {
+    pub ambient_lights: usize,
+    pub point_lights: usize,
+    pub spot_lights: usize,
+    pub directional_lights: usize,
+    pub flat_objects: usize,
+    pub gouraud_objects: usize,
+    pub phong_objects: usize,
+    pub triangles: usize,
+}
+
+impl SceneFeatures {
+    /// Objects whose lighting runs per vertex in the raster pass.
+    pub fn vertex_lit_objects(&self) -> usize {
+        self.flat_objects + self.gouraud_objects
+    }
+}

@@ -1,0 +1,403 @@
+//! Instance, physical device, logical device, queue, allocator and debug hooks.
+//!
+//! Headless: no surface, no swapchain. Teardown order (see `Drop`): wait idle, free the
+//! allocator's memory blocks (it must go before the device), destroy the device, the debug
+//! messenger, then the instance.
+
+use std::ffi::{c_void, CStr, CString};
+use std::mem::ManuallyDrop;
+use std::sync::{Arc, Mutex};
+
+use ash::vk;
+use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
+use gpu_allocator::{AllocationSizes, AllocatorDebugSettings};
+
+use crate::error::{Error, Result, VkContext};
+
+const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
+
+/// How to open the device.
+#[derive(Clone, Debug, Default)]
+pub struct ContextOptions {
+    /// Enable VK_LAYER_KHRONOS_validation and record its warnings and errors.
+    pub validate: bool,
+    /// Pick the first device whose name contains this (case-insensitive).
+    pub device: Option<String>,
+}
+
+/// An open Vulkan device with one graphics+compute queue.
+pub struct Context {
+    _entry: ash::Entry,
+    pub instance: ash::Instance,
+    pub physical: vk::PhysicalDevice,
+    pub device: ash::Device,
+    pub queue: vk::Queue,
+    pub queue_family: u32,
+    pub properties: vk::PhysicalDeviceProperties,
+    pub device_name: String,
+    /// Whether the queue can write timestamps.
+    pub timestamps: bool,
+    allocator: ManuallyDrop<Mutex<Allocator>>,
+    debug_instance: Option<ash::ext::debug_utils::Instance>,
+    debug_device: Option<ash::ext::debug_utils::Device>,
+    messenger: vk::DebugUtilsMessengerEXT,
+    /// Owned by the messenger callback; freed in `Drop` after the messenger.
+    messages: *const Mutex<Vec<String>>,
+}
+
+unsafe extern "system" fn debug_callback(
+    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
+    _types: vk::DebugUtilsMessageTypeFlagsEXT,
+    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
+    user: *mut c_void,
+) -> vk::Bool32 {
+    let text = data
+        .as_ref()
+        .and_then(|d| d.message_as_c_str())
+        .map_or_else(|| "(no message)".into(), |m| m.to_string_lossy().into_owned());
+    if let Some(sink) = (user as *const Mutex<Vec<String>>).as_ref() {
+        if let Ok(mut v) = sink.lock() {
+            v.push(format!("{severity:?}: {text}"));
+        }
+    }
+    vk::FALSE
+}
+
+fn no_driver(what: &str) -> Error {
+    Error::NoVulkan(format!(
+        "{what}. Install a Vulkan driver and loader; on Debian: \
+         apt-get install libvulkan1 mesa-vulkan-drivers (lavapipe, a CPU driver)"
+    ))
+}
+
+impl Context {
+    pub fn new(options: &ContextOptions) -> Result<Context> {
+        // SAFETY: loading the system Vulkan loader; failure is reported, not assumed.
+        let entry = unsafe { ash::Entry::load() }
+            .map_err(|e| no_driver(&format!("cannot load the Vulkan loader ({e})")))?;
+
+        let layers = unsafe { entry.enumerate_instance_layer_properties() }
+            .vk("vkEnumerateInstanceLayerProperties")?;
+        let has_layer = |name: &CStr| {
+            layers
+                .iter()
+                .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == name))
+        };
+        let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }
+            .vk("vkEnumerateInstanceExtensionProperties")?;
+        let has_debug_utils = extensions
+            .iter()
+            .any(|e| e.extension_name_as_c_str() == Ok(ash::ext::debug_utils::NAME));
+        if options.validate && !has_layer(VALIDATION_LAYER) {
+            return Err(Error::NoVulkan(
+                "--validate needs VK_LAYER_KHRONOS_validation; on Debian: \
+                 apt-get install vulkan-validationlayers"
+                    .into(),
+            ));
+        }
+        if options.validate && !has_debug_utils {
+            return Err(Error::NoVulkan(
+                "--validate needs the VK_EXT_debug_utils instance extension".into(),
+            ));
+        }
+
+        let app = vk::ApplicationInfo::default()
+            .application_name(c"deferred-phong")
+            .engine_name(c"deferred-phong")
+            .api_version(vk::API_VERSION_1_3);
+        let layer_names: Vec<*const i8> = if options.validate {
+            vec![VALIDATION_LAYER.as_ptr()]
+        } else {
+            vec![]
+        };
+        let ext_names: Vec<*const i8> = if has_debug_utils {
+            vec![ash::ext::debug_utils::NAME.as_ptr()]
+        } else {
+            vec![]
+        };
+        let messages = Arc::into_raw(Arc::new(Mutex::new(Vec::<String>::new())));
+        let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
+            .message_severity(
+                vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                    | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+            )
+            .message_type(
+                vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                    | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+                    | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
+            )
+            .pfn_user_callback(Some(debug_callback))
+            .user_data(messages as *mut c_void);
+        let mut create = vk::InstanceCreateInfo::default()
+            .application_info(&app)
+            .enabled_layer_names(&layer_names)
+            .enabled_extension_names(&ext_names);
+        if options.validate {
+            // Also catch messages from vkCreateInstance / vkDestroyInstance themselves.
+            create = create.push_next(&mut messenger_info);
+        }
+        let free_messages = || unsafe { drop(Arc::from_raw(messages)) };
+        let instance = match unsafe { entry.create_instance(&create, None) } {
+            Ok(i) => i,
+            Err(e) => {
+                free_messages();
+                return Err(match e {
+                    vk::Result::ERROR_INCOMPATIBLE_DRIVER => {
+                        no_driver("no Vulkan 1.3 driver is installed")
+                    }
+                    e => Error::Vulkan {
+                        call: "vkCreateInstance",
+                        result: e,
+                    },
+                });
+            }
+        };
+
+        // From here on, a failure must tear down what exists: build a partial context whose
+        // Drop does that.
+        let mut ctx = PartialContext {
+            entry: Some(entry),
+            instance: Some(instance),
+            debug_instance: None,
+            messenger: vk::DebugUtilsMessengerEXT::null(),
+            device: None,
+            messages,
+        };
+        let instance = ctx.instance.clone().expect("just set");
+        let entry = ctx.entry.clone().expect("just set");
+        if options.validate {
+            let di = ash::ext::debug_utils::Instance::new(&entry, &instance);
+            ctx.messenger = unsafe { di.create_debug_utils_messenger(&messenger_info, None) }
+                .vk("vkCreateDebugUtilsMessengerEXT")?;
+            ctx.debug_instance = Some(di);
+        } else if has_debug_utils {
+            ctx.debug_instance = Some(ash::ext::debug_utils::Instance::new(&entry, &instance));
+        }
+
+        let (physical, queue_family, properties) = pick_device(&instance, options)?;
+        let device_name = properties
+            .device_name_as_c_str()
+            .map_or_else(|_| "?".into(), |n| n.to_string_lossy().into_owned());
+
+        let mut f13 = vk::PhysicalDeviceVulkan13Features::default();
+        let geometry_shader = {
+            let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f13);
+            unsafe { instance.get_physical_device_features2(physical, &mut f2) };
+            f2.features.geometry_shader
+        };
+        // geometryShader only for gl_PrimitiveID in the fragment stage (the G-buffer's primitive
+        // id, which the reference comparison uses to match triangles).
+        if f13.dynamic_rendering == vk::FALSE
+            || f13.synchronization2 == vk::FALSE
+            || geometry_shader == vk::FALSE
+        {
+            return Err(Error::NoVulkan(format!(
+                "device {device_name} lacks dynamicRendering, synchronization2 (Vulkan 1.3) \
+                 or geometryShader"
+            )));
+        }
+        let core = vk::PhysicalDeviceFeatures::default().geometry_shader(true);
+        let mut enable13 = vk::PhysicalDeviceVulkan13Features::default()
+            .dynamic_rendering(true)
+            .synchronization2(true);
+        let priorities = [1.0f32];
+        let queue_info = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(queue_family)
+            .queue_priorities(&priorities)];
+        let device_info = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queue_info)
+            .enabled_features(&core)
+            .push_next(&mut enable13);
+        let device = unsafe { instance.create_device(physical, &device_info, None) }
+            .vk("vkCreateDevice")?;
+        ctx.device = Some(device.clone());
+        let queue = unsafe { device.get_device_queue(queue_family, 0) };
+        let qprops =
+            unsafe { instance.get_physical_device_queue_family_properties(physical) };
+        let timestamps = properties.limits.timestamp_compute_and_graphics == vk::TRUE
+            && qprops[queue_family as usize].timestamp_valid_bits > 0;
+
+        let allocator = Allocator::new(&AllocatorCreateDesc {
+            instance: instance.clone(),
+            device: device.clone(),
+            physical_device: physical,
+            debug_settings: {
+                let mut d = AllocatorDebugSettings::default();
+                d.log_leaks_on_shutdown = true;
+                d
+            },
+            buffer_device_address: false,
+            allocation_sizes: AllocationSizes::new(64 << 20, 64 << 20),
+        })
+        .map_err(|source| Error::Allocation {
+            name: "allocator".into(),
+            source,
+        })?;
+
+        let debug_device = ctx
+            .debug_instance
+            .as_ref()
+            .map(|_| ash::ext::debug_utils::Device::new(&instance, &device));
+        let debug_instance = ctx.debug_instance.take();
+        let messenger = std::mem::replace(&mut ctx.messenger, vk::DebugUtilsMessengerEXT::null());
+        ctx.device = None;
+        ctx.instance = None;
+        let entry = ctx.entry.take().expect("set above");
+        std::mem::forget(ctx);
+        let c = Context {
+            _entry: entry,
+            instance,
+            physical,
+            device,
+            queue,
+            queue_family,
+            properties,
+            device_name,
+            timestamps,
+            allocator: ManuallyDrop::new(Mutex::new(allocator)),
+            debug_instance,
+            debug_device,
+            messenger,
+            messages,
+        };
+        c.name(c.queue, "main queue");
+        Ok(c)
+    }
+
+    /// Give a Vulkan object a debug name (shown by the validation layer and by tools).
+    pub fn name<H: vk::Handle>(&self, handle: H, name: &str) {
+        if let Some(d) = &self.debug_device {
+            let Ok(cname) = CString::new(name) else {
+                return;
+            };
+            let info = vk::DebugUtilsObjectNameInfoEXT::default()
+                .object_handle(handle)
+                .object_name(&cname);
+            // Naming is best effort: a failure only loses a label.
+            let _ = unsafe { d.set_debug_utils_object_name(&info) };
+        }
+    }
+
+    pub(crate) fn allocator(&self) -> std::sync::MutexGuard<'_, Allocator> {
+        // A poisoned lock only means another thread panicked mid-allocation; the allocator
+        // itself is still consistent enough to free memory.
+        self.allocator.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Validation-layer warnings and errors recorded so far (empty without `--validate`).
+    pub fn validation_messages(&self) -> Vec<String> {
+        unsafe { &*self.messages }
+            .lock()
+            .map(|v| v.clone())
+            .unwrap_or_default()
+    }
+
+    /// Names of allocations still alive: empty after every render (checked by the tests).
+    pub fn live_allocations(&self) -> Vec<String> {
+        self.allocator()
+            .generate_report()
+            .allocations
+            .iter()
+            .map(|a| a.name.clone())
+            .collect()
+    }
+}
+
+impl Drop for Context {
+    fn drop(&mut self) {
+        unsafe {
+            let _ = self.device.device_wait_idle();
+            // The allocator frees its memory blocks with the device: drop it first.
+            ManuallyDrop::drop(&mut self.allocator);
+            self.device.destroy_device(None);
+            if let Some(d) = &self.debug_instance {
+                if self.messenger != vk::DebugUtilsMessengerEXT::null() {
+                    d.destroy_debug_utils_messenger(self.messenger, None);
+                }
+            }
+            self.instance.destroy_instance(None);
+            drop(Arc::from_raw(self.messages));
+        }
+    }
+}
+
+/// Cleans up a half-built context when `Context::new` fails part-way.
+struct PartialContext {
+    entry: Option<ash::Entry>,
+    instance: Option<ash::Instance>,
+    debug_instance: Option<ash::ext::debug_utils::Instance>,
+    messenger: vk::DebugUtilsMessengerEXT,
+    device: Option<ash::Device>,
+    messages: *const Mutex<Vec<String>>,
+}
+
+impl Drop for PartialContext {
+    fn drop(&mut self) {
+        unsafe {
+            if let Some(d) = self.device.take() {
+                d.destroy_device(None);
+            }
+            if let (Some(d), false) = (
+                &self.debug_instance,
+                self.messenger == vk::DebugUtilsMessengerEXT::null(),
+            ) {
+                d.destroy_debug_utils_messenger(self.messenger, None);
+            }
+            if let Some(i) = self.instance.take() {
+                i.destroy_instance(None);
+            }
+            drop(Arc::from_raw(self.messages));
+        }
+    }
+}
+
+fn pick_device(
+    instance: &ash::Instance,
+    options: &ContextOptions,
+) -> Result<(vk::PhysicalDevice, u32, vk::PhysicalDeviceProperties)> {
+    let devices =
+        unsafe { instance.enumerate_physical_devices() }.vk("vkEnumeratePhysicalDevices")?;
+    if devices.is_empty() {
+        return Err(no_driver("no Vulkan device found"));
+    }
+    let mut candidates = Vec::new();
+    for pd in devices {
+        let props = unsafe { instance.get_physical_device_properties(pd) };
+        let name = props
+            .device_name_as_c_str()
+            .map_or_else(|_| String::new(), |n| n.to_string_lossy().into_owned());
+        let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
+        let want = vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE;
+        let Some(qf) = families.iter().position(|f| f.queue_flags.contains(want)) else {
+            continue;
+        };
+        let rank = match props.device_type {
+            vk::PhysicalDeviceType::DISCRETE_GPU => 0,
+            vk::PhysicalDeviceType::INTEGRATED_GPU => 1,
+            vk::PhysicalDeviceType::VIRTUAL_GPU => 2,
+            vk::PhysicalDeviceType::CPU => 3,
+            _ => 4,
+        };
+        candidates.push((rank, name, pd, qf as u32, props));
+    }
+    if let Some(want) = &options.device {
+        let w = want.to_lowercase();
+        let names: Vec<String> = candidates.iter().map(|c| c.1.clone()).collect();
+        return candidates
+            .into_iter()
+            .find(|c| c.1.to_lowercase().contains(&w))
+            .map(|c| (c.2, c.3, c.4))
+            .ok_or_else(|| {
+                Error::NoVulkan(format!(
+                    "no Vulkan device matches --device {want:?}; available: {}",
+                    names.join(", ")
+                ))
+            });
+    }
+    candidates.sort_by_key(|c| c.0);
+    candidates
+        .into_iter()
+        .next()
+        .map(|c| (c.2, c.3, c.4))
+        .ok_or_else(|| no_driver("no Vulkan device has a graphics+compute queue"))
+}

@@ -1,0 +1,353 @@
+//! Buffers, images and every other Vulkan object a render creates, owned by one list.
+//!
+//! [`Resources`] records objects in creation order and [`Resources::destroy`] frees them in
+//! reverse: views before their images, pipelines before their layouts, each allocation right
+//! after the object bound to it. Every object and allocation carries a debug name.
+
+use ash::vk;
+use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
+use gpu_allocator::MemoryLocation;
+
+use super::Context;
+use crate::error::{Error, Result, VkContext};
+
+/// One owned Vulkan object.
+enum Owned {
+    Buffer(vk::Buffer, Option<Allocation>),
+    Image(vk::Image, Option<Allocation>),
+    ImageView(vk::ImageView),
+    ShaderModule(vk::ShaderModule),
+    Pipeline(vk::Pipeline),
+    PipelineLayout(vk::PipelineLayout),
+    DescriptorSetLayout(vk::DescriptorSetLayout),
+    DescriptorPool(vk::DescriptorPool),
+    QueryPool(vk::QueryPool),
+    CommandPool(vk::CommandPool),
+    Fence(vk::Fence),
+}
+
+/// Everything one render owns, destroyed in reverse creation order.
+#[derive(Default)]
+pub struct Resources {
+    owned: Vec<Owned>,
+}
+
+/// An image and its full view.
+#[derive(Clone, Copy, Debug)]
+pub struct ImageRef {
+    pub image: vk::Image,
+    pub view: vk::ImageView,
+    pub format: vk::Format,
+}
+
+impl Resources {
+    /// Create a buffer, optionally filled with `data` (which needs a host-visible `location`).
+    pub fn buffer(
+        &mut self,
+        ctx: &Context,
+        name: &str,
+        size: u64,
+        usage: vk::BufferUsageFlags,
+        location: MemoryLocation,
+        data: Option<&[u8]>,
+    ) -> Result<vk::Buffer> {
+        let size = size.max(16);
+        let info = vk::BufferCreateInfo::default()
+            .size(size)
+            .usage(usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        let buffer = unsafe { ctx.device.create_buffer(&info, None) }.vk("vkCreateBuffer")?;
+        self.owned.push(Owned::Buffer(buffer, None));
+        ctx.name(buffer, name);
+        let requirements = unsafe { ctx.device.get_buffer_memory_requirements(buffer) };
+        let mut allocation = ctx
+            .allocator()
+            .allocate(&AllocationCreateDesc {
+                name,
+                requirements,
+                location,
+                linear: true,
+                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+            })
+            .map_err(|source| Error::Allocation {
+                name: name.into(),
+                source,
+            })?;
+        let bound = unsafe {
+            ctx.device
+                .bind_buffer_memory(buffer, allocation.memory(), allocation.offset())
+        }
+        .vk("vkBindBufferMemory");
+        if let Some(bytes) = data {
+            match allocation.mapped_slice_mut() {
+                Some(dst) if dst.len() >= bytes.len() => dst[..bytes.len()].copy_from_slice(bytes),
+                _ => {
+                    self.set_allocation(buffer, allocation);
+                    return Err(Error::Invalid(format!(
+                        "buffer {name}: cannot upload {} bytes (not host-visible or too small)",
+                        bytes.len()
+                    )));
+                }
+            }
+        }
+        self.set_allocation(buffer, allocation);
+        bound?;
+        Ok(buffer)
+    }
+
+    fn set_allocation(&mut self, buffer: vk::Buffer, allocation: Allocation) {
+        if let Some(Owned::Buffer(b, slot)) = self.owned.last_mut() {
+            if *b == buffer {
+                *slot = Some(allocation);
+            }
+        }
+    }
+
+    /// The mapped bytes of a host-visible buffer created here.
+    pub fn mapped(&self, buffer: vk::Buffer) -> Option<&[u8]> {
+        self.owned.iter().find_map(|o| match o {
+            Owned::Buffer(b, Some(a)) if *b == buffer => a.mapped_slice(),
+            _ => None,
+        })
+    }
+
+    /// A 2D single-mip image in device memory, with a view of it.
+    pub fn image(
+        &mut self,
+        ctx: &Context,
+        name: &str,
+        format: vk::Format,
+        extent: vk::Extent2D,
+        usage: vk::ImageUsageFlags,
+    ) -> Result<ImageRef> {
+        let aspect = if format == vk::Format::D32_SFLOAT {
+            vk::ImageAspectFlags::DEPTH
+        } else {
+            vk::ImageAspectFlags::COLOR
+        };
+        let info = vk::ImageCreateInfo::default()
+            .image_type(vk::ImageType::TYPE_2D)
+            .format(format)
+            .extent(vk::Extent3D {
+                width: extent.width,
+                height: extent.height,
+                depth: 1,
+            })
+            .mip_levels(1)
+            .array_layers(1)
+            .samples(vk::SampleCountFlags::TYPE_1)
+            .tiling(vk::ImageTiling::OPTIMAL)
+            .usage(usage)
+            .initial_layout(vk::ImageLayout::UNDEFINED);
+        let image = unsafe { ctx.device.create_image(&info, None) }.vk("vkCreateImage")?;
+        self.owned.push(Owned::Image(image, None));
+        ctx.name(image, name);
+        let requirements = unsafe { ctx.device.get_image_memory_requirements(image) };
+        let allocation = ctx
+            .allocator()
+            .allocate(&AllocationCreateDesc {
+                name,
+                requirements,
+                location: MemoryLocation::GpuOnly,
+                linear: false,
+                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+            })
+            .map_err(|source| Error::Allocation {
+                name: name.into(),
+                source,
+            })?;
+        let bound = unsafe {
+            ctx.device
+                .bind_image_memory(image, allocation.memory(), allocation.offset())
+        }
+        .vk("vkBindImageMemory");
+        if let Some(Owned::Image(_, slot)) = self.owned.last_mut() {
+            *slot = Some(allocation);
+        }
+        bound?;
+        let view_info = vk::ImageViewCreateInfo::default()
+            .image(image)
+            .view_type(vk::ImageViewType::TYPE_2D)
+            .format(format)
+            .subresource_range(subresource(aspect));
+        let view =
+            unsafe { ctx.device.create_image_view(&view_info, None) }.vk("vkCreateImageView")?;
+        self.owned.push(Owned::ImageView(view));
+        ctx.name(view, &format!("{name} view"));
+        Ok(ImageRef {
+            image,
+            view,
+            format,
+        })
+    }
+
+    pub fn shader_module(&mut self, ctx: &Context, name: &str, spirv: &[u32]) -> Result<vk::ShaderModule> {
+        let info = vk::ShaderModuleCreateInfo::default().code(spirv);
+        let m = unsafe { ctx.device.create_shader_module(&info, None) }
+            .vk("vkCreateShaderModule")?;
+        self.owned.push(Owned::ShaderModule(m));
+        ctx.name(m, name);
+        Ok(m)
+    }
+
+    pub fn set_layout(
+        &mut self,
+        ctx: &Context,
+        name: &str,
+        bindings: &[vk::DescriptorSetLayoutBinding<'_>],
+    ) -> Result<vk::DescriptorSetLayout> {
+        let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(bindings);
+        let l = unsafe { ctx.device.create_descriptor_set_layout(&info, None) }
+            .vk("vkCreateDescriptorSetLayout")?;
+        self.owned.push(Owned::DescriptorSetLayout(l));
+        ctx.name(l, name);
+        Ok(l)
+    }
+
+    pub fn pipeline_layout(
+        &mut self,
+        ctx: &Context,
+        name: &str,
+        set_layout: vk::DescriptorSetLayout,
+        push_constant_bytes: u32,
+        stages: vk::ShaderStageFlags,
+    ) -> Result<vk::PipelineLayout> {
+        let sets = [set_layout];
+        let ranges = [vk::PushConstantRange::default()
+            .stage_flags(stages)
+            .size(push_constant_bytes)];
+        let info = vk::PipelineLayoutCreateInfo::default()
+            .set_layouts(&sets)
+            .push_constant_ranges(&ranges);
+        let l = unsafe { ctx.device.create_pipeline_layout(&info, None) }
+            .vk("vkCreatePipelineLayout")?;
+        self.owned.push(Owned::PipelineLayout(l));
+        ctx.name(l, name);
+        Ok(l)
+    }
+
+    /// Record a pipeline created by a pass.
+    pub fn pipeline(&mut self, ctx: &Context, name: &str, p: vk::Pipeline) -> vk::Pipeline {
+        self.owned.push(Owned::Pipeline(p));
+        ctx.name(p, name);
+        p
+    }
+
+    /// A pool with room for exactly one set of `layout`, and that set.
+    pub fn descriptor_set(
+        &mut self,
+        ctx: &Context,
+        name: &str,
+        layout: vk::DescriptorSetLayout,
+        bindings: &[vk::DescriptorSetLayoutBinding<'_>],
+    ) -> Result<vk::DescriptorSet> {
+        let sizes: Vec<vk::DescriptorPoolSize> = bindings
+            .iter()
+            .map(|b| vk::DescriptorPoolSize {
+                ty: b.descriptor_type,
+                descriptor_count: b.descriptor_count,
+            })
+            .collect();
+        let info = vk::DescriptorPoolCreateInfo::default()
+            .max_sets(1)
+            .pool_sizes(&sizes);
+        let pool = unsafe { ctx.device.create_descriptor_pool(&info, None) }
+            .vk("vkCreateDescriptorPool")?;
+        self.owned.push(Owned::DescriptorPool(pool));
+        ctx.name(pool, &format!("{name} pool"));
+        let layouts = [layout];
+        let alloc = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(pool)
+            .set_layouts(&layouts);
+        let set = unsafe { ctx.device.allocate_descriptor_sets(&alloc) }
+            .vk("vkAllocateDescriptorSets")?[0];
+        ctx.name(set, name);
+        Ok(set)
+    }
+
+    pub fn query_pool(&mut self, ctx: &Context, name: &str, count: u32) -> Result<vk::QueryPool> {
+        let info = vk::QueryPoolCreateInfo::default()
+            .query_type(vk::QueryType::TIMESTAMP)
+            .query_count(count.max(1));
+        let q = unsafe { ctx.device.create_query_pool(&info, None) }.vk("vkCreateQueryPool")?;
+        self.owned.push(Owned::QueryPool(q));
+        ctx.name(q, name);
+        Ok(q)
+    }
+
+    pub fn command_pool(&mut self, ctx: &Context, name: &str) -> Result<vk::CommandPool> {
+        let info = vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family);
+        let p = unsafe { ctx.device.create_command_pool(&info, None) }
+            .vk("vkCreateCommandPool")?;
+        self.owned.push(Owned::CommandPool(p));
+        ctx.name(p, name);
+        Ok(p)
+    }
+
+    pub fn fence(&mut self, ctx: &Context, name: &str) -> Result<vk::Fence> {
+        let f = unsafe { ctx.device.create_fence(&vk::FenceCreateInfo::default(), None) }
+            .vk("vkCreateFence")?;
+        self.owned.push(Owned::Fence(f));
+        ctx.name(f, name);
+        Ok(f)
+    }
+
+    /// Destroy everything in reverse creation order. Waits for the device first, so it is
+    /// safe on every error path.
+    pub fn destroy(&mut self, ctx: &Context) {
+        let d = &ctx.device;
+        unsafe {
+            let _ = d.device_wait_idle();
+        }
+        while let Some(o) = self.owned.pop() {
+            unsafe {
+                match o {
+                    Owned::Buffer(b, a) => {
+                        d.destroy_buffer(b, None);
+                        if let Some(a) = a {
+                            let _ = ctx.allocator().free(a);
+                        }
+                    }
+                    Owned::Image(i, a) => {
+                        d.destroy_image(i, None);
+                        if let Some(a) = a {
+                            let _ = ctx.allocator().free(a);
+                        }
+                    }
+                    Owned::ImageView(v) => d.destroy_image_view(v, None),
+                    Owned::ShaderModule(m) => d.destroy_shader_module(m, None),
+                    Owned::Pipeline(p) => d.destroy_pipeline(p, None),
+                    Owned::PipelineLayout(l) => d.destroy_pipeline_layout(l, None),
+                    Owned::DescriptorSetLayout(l) => d.destroy_descriptor_set_layout(l, None),
+                    Owned::DescriptorPool(p) => d.destroy_descriptor_pool(p, None),
+                    Owned::QueryPool(q) => d.destroy_query_pool(q, None),
+                    Owned::CommandPool(p) => d.destroy_command_pool(p, None),
+                    Owned::Fence(f) => d.destroy_fence(f, None),
+                }
+            }
+        }
+    }
+}
+
+impl Drop for Resources {
+    fn drop(&mut self) {
+        // `destroy` needs the context; reaching here non-empty is a bug we want to see.
+        if !self.owned.is_empty() {
+            eprintln!(
+                "deferred-phong: {} Vulkan objects leaked (Resources dropped without destroy)",
+                self.owned.len()
+            );
+        }
+    }
+}
+
+/// The whole of a single-mip, single-layer image.
+pub fn subresource(aspect: vk::ImageAspectFlags) -> vk::ImageSubresourceRange {
+    vk::ImageSubresourceRange {
+        aspect_mask: aspect,
+        base_mip_level: 0,
+        level_count: 1,
+        base_array_layer: 0,
+        layer_count: 1,
+    }
+}
