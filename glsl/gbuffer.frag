@@ -14,8 +14,9 @@
 #include "lighting.glsl"
 
 layout(location = 0) in vec3 in_position;
-layout(location = 1) NORMAL_INTERPOLATION in vec3 in_normal;
-layout(location = 2) NORMAL_INTERPOLATION in vec3 in_color;
+layout(location = 1) in vec3 in_normal;  // times w with LINEAR_INTERPOLATION (see gbuffer.vert)
+layout(location = 2) in vec3 in_color;   // likewise
+layout(location = 3) in float in_w;
 
 layout(push_constant) uniform Push {
     uint object_index;
@@ -31,7 +32,8 @@ layout(location = 3) out vec4 g_color;
 
 void main() {
     g_position = vec4(in_position, 1.0);
+    // Dividing by w is only needed for the colour; normalize() removes any scale from the normal.
     g_normal = vec4(normalize_or_zero(in_normal), 0.0);
     g_ids = uvec4(pc.object_id, uint(gl_PrimitiveID), pc.material, pc.shading);
-    g_color = vec4(pc.shading == SHADING_PHONG ? vec3(0.0) : in_color, 1.0);
+    g_color = vec4(pc.shading == SHADING_PHONG ? vec3(0.0) : in_color / in_w, 1.0);
 }

@@ -7,7 +7,8 @@
 // face normal (flat; every vertex of a flat face carries the same centroid and normal, so all
 // three produce the same colour). Phong objects are lit later, per fragment, in lighting.comp.
 //
-// Needs NORMAL_INTERPOLATION (smooth or noperspective) and SPECULAR_BLINN from the host.
+// Needs LINEAR_INTERPOLATION (0: perspective-correct, 1: linear in screen space) and
+// SPECULAR_BLINN from the host.
 
 #version 450
 #extension GL_GOOGLE_include_directive : require
@@ -35,9 +36,14 @@ layout(push_constant) uniform Push {
     uint shading;
 } pc;
 
-layout(location = 0) out vec3 out_position;                        // view space
-layout(location = 1) NORMAL_INTERPOLATION out vec3 out_normal;     // view space
-layout(location = 2) NORMAL_INTERPOLATION out vec3 out_color;      // vertex lighting result
+// With LINEAR_INTERPOLATION, normal and colour are sent premultiplied by clip w, and w itself
+// alongside: the perspective-correct interpolant of (a w) divided by that of w is exactly the
+// screen-linear interpolant of a. (lavapipe's `noperspective` gave NaN at frustum-clipped
+// corners; this identity needs only `smooth` varyings.)
+layout(location = 0) out vec3 out_position;   // view space
+layout(location = 1) out vec3 out_normal;     // view space
+layout(location = 2) out vec3 out_color;      // vertex lighting result
+layout(location = 3) out float out_w;         // clip w (LINEAR_INTERPOLATION), else 1
 
 void main() {
     Object o = objects[pc.object_index];
@@ -55,8 +61,14 @@ void main() {
         }
     }
 
-    out_position = p.xyz;
-    out_normal = n;
-    out_color = color;
     gl_Position = frame.projection * p;
+#if LINEAR_INTERPOLATION
+    float w = gl_Position.w;
+#else
+    float w = 1.0;
+#endif
+    out_position = p.xyz;
+    out_normal = n * w;
+    out_color = color * w;
+    out_w = w;
 }

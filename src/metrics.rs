@@ -69,7 +69,7 @@ impl ErrorStats {
             };
             let mag = refv[c].abs();
             let bound = tol.atol + tol.rtol * mag;
-            if e > bound || e.is_nan() {
+            if !(e <= bound) || !refv[c].is_finite() {
                 ok = false;
             }
             let ratio = if e.is_finite() { e / bound } else { f64::INFINITY };

@@ -10,7 +10,7 @@
 //! less, objects and triangles in draw order, as on the GPU.
 //!
 //! Interpolation: positions always perspective-correct (weights `b`); normals and vertex colours
-//! use `b`, or the screen-linear weights `s_i = (b_i / w_i) / sum(b_j / w_j)` for
+//! use `b`, or the screen-linear weights `s_i = b_i w_i / sum(b_j w_j)` for
 //! `interpolation = "linear"`.
 
 use glam::{DVec2, DVec3, DVec4};
@@ -231,7 +231,9 @@ fn shade_pixel(frame: &Frame, views: &[ViewObject], t: &Tri, b: DVec3, eps: f64)
     let weights = match frame.interpolation {
         Interpolation::Perspective => b,
         Interpolation::Linear => {
-            let q = DVec3::new(b.x / t.clip[0].w, b.y / t.clip[1].w, b.z / t.clip[2].w);
+            // Perspective-correct weights are b_i = (s_i / w_i) / sum(s_j / w_j), so the
+            // screen-space ones are s_i = b_i w_i / sum(b_j w_j).
+            let q = DVec3::new(b.x * t.clip[0].w, b.y * t.clip[1].w, b.z * t.clip[2].w);
             q / (q.x + q.y + q.z)
         }
     };

@@ -90,11 +90,8 @@ pub struct Draw {
 /// The `#define`s that specialise the raster shaders to this frame.
 pub fn defines(frame: &Frame) -> Vec<(String, String)> {
     let mut d = glsl_defines();
-    let interp = match frame.interpolation {
-        Interpolation::Perspective => "smooth",
-        Interpolation::Linear => "noperspective",
-    };
-    d.push(("NORMAL_INTERPOLATION".into(), interp.into()));
+    let linear = (frame.interpolation == Interpolation::Linear) as u32;
+    d.push(("LINEAR_INTERPOLATION".into(), linear.to_string()));
     let blinn = (frame.specular == SpecularModel::Blinn) as u32;
     d.push(("SPECULAR_BLINN".into(), blinn.to_string()));
     d

@@ -51,7 +51,7 @@ pub enum SpecularModel {
 pub enum Interpolation {
     /// Perspective-correct (linear on the surface in view space). The default.
     Perspective,
-    /// Linear in screen space (GLSL `noperspective`). Positions stay perspective-correct.
+    /// Linear in screen space (as GLSL `noperspective` would; see gbuffer.vert). Positions stay perspective-correct.
     Linear,
 }
 
