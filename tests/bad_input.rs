@@ -1,0 +1,154 @@
+//! Bad input gets a clear error that says where, and nothing already written is lost.
+
+use std::path::Path;
+use std::process::Command;
+
+use deferred_phong::scene::{load_scene, parse_scene};
+
+fn scenes() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes"))
+}
+
+fn err(text: &str) -> String {
+    match parse_scene(text, "bad.toml", scenes()) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+const OK_OBJECT: &str = "[[object]]\nprimitive = \"cube\"\n";
+
+#[test]
+fn syntax_error_names_line_and_column() {
+    let e = err("[render]\nwidth = 64\nheight = = 3\n");
+    assert!(e.starts_with("bad.toml:3:"), "{e}");
+}
+
+#[test]
+fn unknown_field_is_refused() {
+    let e = err("[render]\nwidht = 64\n");
+    assert!(e.contains("bad.toml:2") && e.contains("widht"), "{e}");
+}
+
+#[test]
+fn out_of_range_values_name_the_field() {
+    let cases = [
+        ("[[material]]\nname = \"m\"\nshininess = -1\n", "material[0] (m).shininess"),
+        ("[[material]]\nname = \"m\"\nkd = [0.5, nan, 0.5]\n", "material[0] (m).kd"),
+        ("[[light]]\ntype = \"spot\"\nposition = [0,1,0]\ndirection = [0,-1,0]\ncutoff_deg = 120\n", "light[0].cutoff_deg"),
+        ("[[light]]\ntype = \"point\"\nposition = [0,1,0]\nattenuation = [0, 0, 0]\n", "light[0].attenuation"),
+        ("[[light]]\ntype = \"point\"\n", "light[0].position"),
+        ("[[light]]\ntype = \"directional\"\ndirection = [0, 0, 0]\n", "light[0].direction"),
+        ("[[light]]\ntype = \"ambient\"\nintensity = 1\nposition = [0,0,0]\n", "light[0].type"),
+        ("[render]\nwidth = 100000\n", "render.width"),
+        ("[camera]\nposition = [0,1,0]\ntarget = [0,0,0]\nup = [0,1,0]\n", "camera.up"),
+        ("[camera]\nposition = [0,0,5]\ntarget = [0,0,0]\nnear = 2\nfar = 1\n", "camera.near"),
+        ("[[object]]\nprimitive = \"cube\"\nmaterial = \"nope\"\n", "object[0].material"),
+        ("[[object]]\nprimitive = \"cube\"\nscale = [1, 0, 1]\n", "object[0].scale"),
+        ("[[object]]\nprimitive = \"cube\"\nmesh = \"pyramid.obj\"\n", "object[0].mesh"),
+        ("[[object]]\nprimitive = \"cube\"\nmatrix = [[1,0,0,0],[0,1,0,0],[0,0,1,0],[1,0,0,1]]\n", "object[0]"),
+        ("[[light_cloud]]\ncount = 10000000\nbounds_min = [0,0,0]\nbounds_max = [1,1,1]\n", "light_cloud[0].count"),
+    ];
+    for (text, field) in cases {
+        let e = err(&format!("{text}\n{OK_OBJECT}"));
+        assert!(e.contains(field), "expected {field:?} in: {e}");
+    }
+}
+
+#[test]
+fn mesh_errors_name_the_file_and_line() {
+    let dir = std::env::temp_dir().join(format!("dp-bad-mesh-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n").unwrap();
+    let scene = "[[object]]\nmesh = \"bad.obj\"\n";
+    let e = parse_scene(scene, "s.toml", &dir).unwrap_err().to_string();
+    assert!(e.contains("bad.obj") && e.contains("line 4"), "{e}");
+    let e = parse_scene("[[object]]\nmesh = \"missing.obj\"\n", "s.toml", &dir)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("missing.obj"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn missing_scene_file_is_an_io_error_with_its_path() {
+    let e = load_scene(Path::new("/no/such/scene.toml")).unwrap_err().to_string();
+    assert!(e.contains("/no/such/scene.toml"), "{e}");
+}
+
+fn cli() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_deferred-phong"))
+}
+
+#[test]
+fn cli_reports_one_clear_error_and_keeps_existing_output() {
+    let dir = std::env::temp_dir().join(format!("dp-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("keep.png");
+    std::fs::write(&out, b"earlier image").unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[render]\nwidth = -3\n").unwrap();
+    let run = cli()
+        .args(["render"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.starts_with("deferred-phong: error: ") && stderr.contains("bad.toml:2"), "{stderr}");
+    assert_eq!(std::fs::read(&out).unwrap(), b"earlier image");
+    // An unknown output type is refused before any work.
+    let run = cli().args(["render", "--out"]).arg(dir.join("x.jpg")).output().unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&run.stderr).contains(".png or .exr"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn cli_check_json_has_every_field_and_exit_code_follows_pass() {
+    let run = cli()
+        .args(["check", "--width", "48", "--height", "27", "--json", "--validate"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    for k in [
+        "pass", "tolerance", "pixels_compared", "pixels_excluded", "max_abs_error", "max_rel_error",
+        "mean_abs_error", "psnr_db", "nan_count", "inf_count", "gpu_ms", "shading_only",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k} in {v}");
+    }
+    for k in ["pixels_compared", "max_abs_error", "max_rel_error", "mean_abs_error", "psnr_db", "nan_count", "inf_count"] {
+        assert!(v["shading_only"].get(k).is_some(), "missing shading_only.{k}");
+    }
+    assert_eq!(v["pass"], serde_json::json!(true));
+    assert_eq!(run.status.code(), Some(0));
+}
+
+#[test]
+fn cli_renders_png_and_exr() {
+    let dir = std::env::temp_dir().join(format!("dp-out-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for name in ["a.png", "a.exr"] {
+        let path = dir.join(name);
+        let run = cli()
+            .args(["render", "--width", "40", "--height", "30", "--validate", "--out"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        let img = image::open(&path).unwrap();
+        assert_eq!((img.width(), img.height()), (40, 30));
+    }
+    // EXR keeps linear HDR values; PNG is sRGB-encoded and clamped.
+    let exr = image::open(dir.join("a.exr")).unwrap().to_rgb32f();
+    let png = image::open(dir.join("a.png")).unwrap().to_rgb8();
+    let (x, y) = (20, 15);
+    let lin = exr.get_pixel(x, y).0[0];
+    let enc = png.get_pixel(x, y).0[0] as f32 / 255.0;
+    let want = deferred_phong::output::srgb_encode(lin);
+    assert!((enc - want).abs() <= 1.0 / 255.0, "{enc} vs {want}");
+    std::fs::remove_dir_all(&dir).ok();
+}

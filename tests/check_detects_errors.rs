@@ -1,0 +1,97 @@
+//! The check must be able to fail: wrong pixels, lost geometry, NaN and a wrong model are
+//! each caught.
+
+mod common;
+
+use common::*;
+use deferred_phong::check::{compare, CheckSettings};
+use deferred_phong::frame::Frame;
+use deferred_phong::render::{render_frame, RenderOptions, RenderOutput};
+use deferred_phong::scene::SpecularModel;
+
+fn rendered() -> (Frame, RenderOutput) {
+    let s = scene(
+        "specular = \"phong\"",
+        r#"
+[[light]]
+type = "point"
+position = [1, 2, 2]
+[[light]]
+type = "ambient"
+intensity = 0.1
+[[object]]
+primitive = "sphere"
+material = "a"
+shading = "phong"
+"#,
+    );
+    let frame = Frame::new(&s);
+    let ctx = ctx();
+    let out = render_frame(
+        &ctx,
+        &frame,
+        &RenderOptions {
+            read_gbuffer: true,
+            lighting_repeats: 1,
+        },
+    )
+    .unwrap();
+    assert_clean(&ctx);
+    (frame, out)
+}
+
+fn lit_pixel(out: &RenderOutput) -> usize {
+    out.hdr.iter().position(|p| p[0] > 0.2).expect("a lit pixel")
+}
+
+#[test]
+fn unmodified_render_passes() {
+    let (frame, out) = rendered();
+    assert!(compare(&frame, &out, &CheckSettings::for_frame(&frame)).pass);
+}
+
+#[test]
+fn one_percent_error_in_one_pixel_fails() {
+    let (frame, mut out) = rendered();
+    let i = lit_pixel(&out);
+    out.hdr[i][1] *= 1.01;
+    let r = compare(&frame, &out, &CheckSettings::for_frame(&frame));
+    assert!(!r.pass);
+    assert_eq!(r.end_to_end.pixels_failed, 1);
+    assert_eq!(r.shading_only.pixels_failed, 1);
+    let w = frame.width as usize;
+    assert_eq!(r.end_to_end.worst_pixel, Some(((i % w) as u32, (i / w) as u32)));
+}
+
+#[test]
+fn nan_is_counted_and_fails() {
+    let (frame, mut out) = rendered();
+    let i = lit_pixel(&out);
+    out.hdr[i][0] = f32::NAN;
+    let r = compare(&frame, &out, &CheckSettings::for_frame(&frame));
+    assert!(!r.pass);
+    assert_eq!(r.end_to_end.nan_count, 1);
+}
+
+#[test]
+fn lost_geometry_exceeds_the_exclusion_limit() {
+    let (frame, mut out) = rendered();
+    // Pretend the GPU drew nothing over a block of covered pixels.
+    let g = out.gbuffer.as_mut().unwrap();
+    let mut n = 0;
+    for ids in g.ids.iter_mut().filter(|i| i[0] != 0).take(200) {
+        ids[0] = 0;
+        n += 1;
+    }
+    assert_eq!(n, 200);
+    let r = compare(&frame, &out, &CheckSettings::for_frame(&frame));
+    assert!(!r.pass && r.end_to_end.pixels_excluded >= 200);
+}
+
+#[test]
+fn wrong_specular_model_in_the_reference_fails() {
+    let (mut frame, out) = rendered();
+    frame.specular = SpecularModel::Blinn; // the GPU rendered Phong
+    let r = compare(&frame, &out, &CheckSettings::for_frame(&frame));
+    assert!(!r.pass && r.shading_only.pixels_failed > 10);
+}

@@ -1,0 +1,110 @@
+//! Shared helpers for the lavapipe tests: open a validated device, check a scene against the
+//! reference, and insist that the validation layer stayed silent and nothing leaked.
+
+#![allow(dead_code)]
+
+use std::path::Path;
+
+use deferred_phong::check::{check, CheckReport};
+use deferred_phong::render::{render, RenderOptions, RenderOutput};
+use deferred_phong::scene::{parse_scene, Scene};
+use deferred_phong::vk::{Context, ContextOptions};
+
+pub fn ctx() -> Context {
+    Context::new(&ContextOptions {
+        validate: true,
+        device: None,
+    })
+    .expect("a Vulkan device with VK_LAYER_KHRONOS_validation (lavapipe in CI)")
+}
+
+/// After a render: no validation messages, no live allocations.
+pub fn assert_clean(ctx: &Context) {
+    let msgs = ctx.validation_messages();
+    assert!(msgs.is_empty(), "validation layer said:\n{}", msgs.join("\n"));
+    let live = ctx.live_allocations();
+    assert!(live.is_empty(), "allocations left alive: {live:?}");
+}
+
+pub fn scenes_dir() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes"))
+}
+
+pub fn parse(text: &str) -> Scene {
+    parse_scene(text, "test scene", scenes_dir()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A small test scene: camera, two materials, then `body` (lights and objects).
+pub fn scene(render_extra: &str, body: &str) -> Scene {
+    parse(&format!(
+        r#"
+[render]
+width = 64
+height = 48
+{render_extra}
+
+[camera]
+position = [0.3, 1.2, 4.5]
+target = [0, 0.2, 0]
+fov_deg = 40
+near = 0.1
+far = 30
+
+[[material]]
+name = "a"
+ka = [0.2, 0.15, 0.1]
+kd = [0.6, 0.5, 0.4]
+ks = [0.7, 0.7, 0.8]
+shininess = 50
+
+[[material]]
+name = "b"
+ka = 0.1
+kd = [0.2, 0.5, 0.7]
+ks = 0.4
+shininess = 12
+
+{body}
+"#
+    ))
+}
+
+/// Check, print the report (visible with --nocapture), and demand a pass on a clean device.
+pub fn check_passes(s: &Scene) -> CheckReport {
+    let ctx = ctx();
+    let report = check(&ctx, s).unwrap_or_else(|e| panic!("{e}"));
+    println!("{}", report.to_json());
+    assert!(report.pass, "check failed: {}", report.to_json());
+    // A check over almost nothing proves nothing.
+    assert!(
+        report.end_to_end.pixels_compared > 1000,
+        "too few pixels compared"
+    );
+    assert_clean(&ctx);
+    report
+}
+
+pub fn render_image(s: &Scene) -> RenderOutput {
+    let ctx = ctx();
+    let out = render(&ctx, s, &RenderOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_clean(&ctx);
+    out
+}
+
+/// Mean absolute difference of two images' RGB.
+pub fn mean_diff(a: &RenderOutput, b: &RenderOutput) -> f64 {
+    let sum: f64 = a
+        .hdr
+        .iter()
+        .zip(&b.hdr)
+        .map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).abs() as f64).sum::<f64>())
+        .sum();
+    sum / (3 * a.hdr.len()) as f64
+}
+
+pub fn max_channel(a: &RenderOutput) -> f32 {
+    a.hdr
+        .iter()
+        .flat_map(|p| p[..3].iter().copied())
+        .fold(0.0, f32::max)
+}

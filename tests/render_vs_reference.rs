@@ -1,0 +1,237 @@
+//! Every feature of the model rendered on lavapipe and held against the f64 reference, end to
+//! end and shading only, with the validation layer on and no leaks allowed.
+
+mod common;
+
+use common::*;
+
+const SPHERE: &str = r#"
+[[object]]
+primitive = "sphere"
+segments = [20, 10]
+material = "a"
+shading = "phong"
+translate = [0, 0.3, 0]
+[[object]]
+primitive = "plane"
+segments = [2, 2]
+material = "b"
+shading = "phong"
+translate = [0, -0.7, 0]
+scale = 3
+"#;
+
+fn with_light(light: &str) -> String {
+    format!("{light}\n{SPHERE}")
+}
+
+#[test]
+fn ambient_light() {
+    let s = scene("", &with_light("[[light]]\ntype = \"ambient\"\nintensity = [0.5, 0.6, 0.7]"));
+    check_passes(&s);
+}
+
+#[test]
+fn point_light_both_specular_models() {
+    let light = r#"
+[[light]]
+type = "point"
+position = [1.5, 2, 2]
+ambient = 0.05
+diffuse = [1, 0.9, 0.8]
+specular = 1
+attenuation = [0.05, 0.1, 1]
+"#;
+    for model in ["phong", "blinn"] {
+        let s = scene(&format!("specular = \"{model}\""), &with_light(light));
+        let r = check_passes(&s);
+        assert!(r.shading_only.pixels_compared > 1000);
+    }
+    // The two models must give different images (the define reaches the shader).
+    let a = render_image(&scene("specular = \"phong\"", &with_light(light)));
+    let b = render_image(&scene("specular = \"blinn\"", &with_light(light)));
+    assert!(mean_diff(&a, &b) > 1e-4, "Phong and Blinn-Phong rendered the same");
+}
+
+#[test]
+fn spot_light_cone_and_falloff() {
+    let light = r#"
+[[light]]
+type = "spot"
+position = [0, 3, 1]
+direction = [0, -1, -0.2]
+diffuse = 1
+specular = 1
+attenuation = [0, 0.1, 1]
+cutoff_deg = 20
+exponent = 10
+"#;
+    let s = scene("", &with_light(light));
+    check_passes(&s);
+    // The cone must cut: some lit pixels, and plenty of covered pixels left black.
+    let out = render_image(&s);
+    let black = out.hdr.iter().filter(|p| p[0] == 0.0 && p[1] == 0.0).count();
+    assert!(max_channel(&out) > 0.1 && black > 200, "no visible cone");
+}
+
+#[test]
+fn directional_light() {
+    let light = r#"
+[[light]]
+type = "directional"
+direction = [-0.3, -1, -0.5]
+ambient = 0.1
+diffuse = [0.9, 0.9, 1]
+specular = 0.7
+"#;
+    check_passes(&scene("specular = \"blinn\"", &with_light(light)));
+}
+
+const THREE_LIGHTS: &str = r#"
+[[light]]
+type = "ambient"
+intensity = 0.1
+[[light]]
+type = "point"
+position = [-1.5, 2, 2.5]
+attenuation = [0.02, 0.05, 1]
+[[light]]
+type = "directional"
+direction = [1, -1, -1]
+diffuse = 0.3
+specular = 0.3
+"#;
+
+#[test]
+fn each_shading_model() {
+    let mut images = Vec::new();
+    for shading in ["flat", "gouraud", "phong"] {
+        let body = format!(
+            "{THREE_LIGHTS}\n[[object]]\nprimitive = \"sphere\"\nsegments = [10, 6]\nmaterial = \"a\"\nshading = \"{shading}\"\nscale = 1.3\n"
+        );
+        let s = scene("", &body);
+        check_passes(&s);
+        images.push(render_image(&s));
+    }
+    // Coarse sphere: the three models must differ visibly.
+    assert!(mean_diff(&images[0], &images[1]) > 1e-3);
+    assert!(mean_diff(&images[1], &images[2]) > 1e-4);
+}
+
+#[test]
+fn each_normal_weighting() {
+    // A cube with shared corners: the three averages give different corner normals.
+    let mut images = Vec::new();
+    for normals in ["unweighted", "area", "angle"] {
+        let body = format!(
+            "{THREE_LIGHTS}\n[[object]]\nprimitive = \"cube\"\nmaterial = \"a\"\nshading = \"phong\"\nnormals = \"{normals}\"\nrotate_deg = [20, 30, 0]\n"
+        );
+        let s = scene("", &body);
+        check_passes(&s);
+        images.push(render_image(&s));
+    }
+    assert!(mean_diff(&images[0], &images[2]) > 1e-4, "weighting had no effect");
+}
+
+#[test]
+fn non_uniform_and_mirroring_transforms() {
+    let obj = |scale: &str, shading: &str| {
+        format!(
+            "{THREE_LIGHTS}\n[[object]]\nprimitive = \"sphere\"\nsegments = [16, 8]\nmaterial = \"a\"\nshading = \"{shading}\"\nrotate_deg = [10, 0, 20]\nscale = {scale}\n"
+        )
+    };
+    for shading in ["flat", "gouraud", "phong"] {
+        check_passes(&scene("", &obj("[1.6, 0.6, 1.0]", shading)));
+        check_passes(&scene("", &obj("[-1.0, 1.0, 1.0]", shading)));
+    }
+    // The sphere is symmetric under x -> -x, so mirroring it must not change the image: normals
+    // that flipped inward would leave it dark.
+    let plain = render_image(&scene("", &obj("[1.0, 1.0, 1.0]", "phong")));
+    let mirrored = render_image(&scene("", &obj("[-1.0, 1.0, 1.0]", "phong")));
+    assert!(max_channel(&plain) > 0.2);
+    assert!(mean_diff(&plain, &mirrored) < 1e-3, "mirroring changed the lighting");
+    // A general 4x4 matrix with shear.
+    let shear = format!(
+        "{THREE_LIGHTS}\n[[object]]\nprimitive = \"torus\"\nmaterial = \"b\"\nmatrix = [[1, 0.4, 0, 0], [0, 0.7, 0, 0.2], [0.2, 0, 1.1, 0], [0, 0, 0, 1]]\n"
+    );
+    check_passes(&scene("", &shear));
+}
+
+#[test]
+fn screen_linear_interpolation() {
+    let body = format!(
+        "{THREE_LIGHTS}\n[[object]]\nprimitive = \"plane\"\nmaterial = \"a\"\nshading = \"gouraud\"\nscale = 4\n[[object]]\nprimitive = \"sphere\"\nsegments = [8, 5]\nmaterial = \"b\"\nshading = \"phong\"\n"
+    );
+    let persp = scene("interpolation = \"perspective\"", &body);
+    let linear = scene("interpolation = \"linear\"", &body);
+    check_passes(&persp);
+    check_passes(&linear);
+    assert!(
+        mean_diff(&render_image(&persp), &render_image(&linear)) > 1e-5,
+        "interpolation mode had no effect"
+    );
+}
+
+#[test]
+fn obj_mtl_mesh() {
+    let body = format!(
+        "{THREE_LIGHTS}\n[[object]]\nmesh = \"pyramid.obj\"\nshading = \"phong\"\nrotate_deg = [0, 30, 0]\nscale = 1.2\n"
+    );
+    let s = scene("", &body);
+    // Two OBJ models become two objects with the MTL's coefficients.
+    assert_eq!(s.objects.len(), 2);
+    let copper = &s.materials[s.objects[0].material];
+    assert!(copper.name.ends_with("copper"));
+    assert_eq!(copper.kd.to_array().map(|x| (x * 100.0).round()), [70.0, 27.0, 8.0]);
+    assert!((copper.shininess - 12.8).abs() < 1e-5);
+    assert!((copper.ka.x - 0.19).abs() < 1e-6 && (copper.ks.z - 0.09).abs() < 1e-6);
+    check_passes(&s);
+}
+
+#[test]
+fn many_lights_span_several_uniform_batches() {
+    // More lights than one uniform-buffer batch holds: exercises accumulation across dispatches,
+    // and flat/Gouraud objects walking the whole list in the vertex stage.
+    let body = format!(
+        r#"
+[[light_cloud]]
+count = 1500
+seed = 3
+bounds_min = [-3, 0.5, -2]
+bounds_max = [3, 3, 3]
+diffuse = [[0, 0, 0], [0.004, 0.004, 0.004]]
+specular = [[0, 0, 0], [0.004, 0.004, 0.004]]
+attenuation = [0.2, 0, 1]
+{SPHERE}
+[[object]]
+primitive = "cube"
+material = "b"
+shading = "gouraud"
+translate = [-1.3, 0, 0]
+scale = 0.4
+"#
+    );
+    let s = scene("", &body);
+    let r = check_passes(&s);
+    assert!(r.shading_only.pixels_compared > 500);
+    let out = render_image(&s);
+    assert!(out.batches.count >= 2, "{:?}", out.batches);
+}
+
+#[test]
+fn all_features_scene_file() {
+    let s = deferred_phong::scene::load_scene(&scenes_dir().join("all_features.toml"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let f = s.features();
+    assert!(f.ambient_lights > 0 && f.point_lights > 0 && f.spot_lights > 0);
+    assert!(f.directional_lights > 0 && f.flat_objects > 0 && f.gouraud_objects > 0);
+    check_passes(&s);
+}
+
+#[test]
+fn builtin_scene_small() {
+    let mut s = deferred_phong::scene::builtin_scene();
+    s.render.width = 96;
+    s.render.height = 54;
+    check_passes(&s);
+}
