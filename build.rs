@@ -22,7 +22,10 @@ fn main() {
         "SPIRV-Tools",
         "glslang-default-resource-limits",
     ] {
-        if std::path::Path::new(&dir).join(format!("lib{lib}.a")).exists() {
+        if std::path::Path::new(&dir)
+            .join(format!("lib{lib}.a"))
+            .exists()
+        {
             println!("cargo:rustc-link-lib=static={lib}");
         }
     }

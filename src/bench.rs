@@ -67,7 +67,8 @@ pub fn bench_scene(lights: u32, width: u32, height: u32) -> Scene {
         shading: ShadingModel::Phong,
         normals: NormalWeighting::Angle,
         // The plane faces +Y; turn it to face +Z and stretch it past the view.
-        transform: DMat4::from_rotation_x(std::f64::consts::FRAC_PI_2) * DMat4::from_scale(DVec3::new(2.0, 1.0, 2.0)),
+        transform: DMat4::from_rotation_x(std::f64::consts::FRAC_PI_2)
+            * DMat4::from_scale(DVec3::new(2.0, 1.0, 2.0)),
     }];
     let mut rng = 0x2545_F491_4F6C_DD1Du64;
     let mut next = || {
@@ -122,7 +123,12 @@ fn cpu_lighting(frame: &Frame, positions: &[[f32; 4]], normals: &[[f32; 4]], out
         })
         .collect();
     let m = &frame.materials[0];
-    let (ka, kd, ks, alpha) = (m.ka.as_vec3(), m.kd.as_vec3(), m.ks.as_vec3(), m.shininess as f32);
+    let (ka, kd, ks, alpha) = (
+        m.ka.as_vec3(),
+        m.kd.as_vec3(),
+        m.ks.as_vec3(),
+        m.shininess as f32,
+    );
     out.par_iter_mut().enumerate().for_each(|(i, o)| {
         let p = Vec3::from_slice(&positions[i][..3]);
         let n = Vec3::from_slice(&normals[i][..3]).normalize_or_zero();
@@ -135,7 +141,11 @@ fn cpu_lighting(frame: &Frame, positions: &[[f32; 4]], normals: &[[f32; 4]], out
             let att = 1.0 / (l.att[0] * d * d + l.att[1] * d + l.att[2]).max(1e-30);
             let nl = n.dot(dir);
             let nh = n.dot((dir + v).normalize_or_zero());
-            let spec = if nl > 0.0 && nh > 0.0 { nh.powf(alpha) } else { 0.0 };
+            let spec = if nl > 0.0 && nh > 0.0 {
+                nh.powf(alpha)
+            } else {
+                0.0
+            };
             sum += att * (ka * l.a + kd * nl.max(0.0) * l.d + ks * spec * l.s);
         }
         *o = sum;
@@ -143,7 +153,13 @@ fn cpu_lighting(frame: &Frame, positions: &[[f32; 4]], normals: &[[f32; 4]], out
 }
 
 /// Measure one case.
-pub fn run_case(ctx: &Context, lights: u32, width: u32, height: u32, repeats: u32) -> Result<BenchCase> {
+pub fn run_case(
+    ctx: &Context,
+    lights: u32,
+    width: u32,
+    height: u32,
+    repeats: u32,
+) -> Result<BenchCase> {
     let scene = bench_scene(lights, width, height);
     scene.validate("benchmark scene")?;
     let frame = Frame::new(&scene);
@@ -160,8 +176,14 @@ pub fn run_case(ctx: &Context, lights: u32, width: u32, height: u32, repeats: u3
         .timings
         .as_ref()
         .ok_or_else(|| Error::Limit("this device has no timestamp queries".into()))?;
-    let gpu_ms = t.lighting_ms[1..].iter().copied().fold(f64::INFINITY, f64::min);
-    let g = out.gbuffer.as_ref().ok_or_else(|| Error::Invalid("no G-buffer".into()))?;
+    let gpu_ms = t.lighting_ms[1..]
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let g = out
+        .gbuffer
+        .as_ref()
+        .ok_or_else(|| Error::Invalid("no G-buffer".into()))?;
     let lit = g.ids.iter().filter(|i| i[0] != 0).count() as u64;
     let mut cpu = vec![Vec3::ZERO; g.position.len()];
     let mut cpu_ms = f64::INFINITY;

@@ -119,7 +119,8 @@ pub fn compare(frame: &Frame, out: &RenderOutput, settings: &CheckSettings) -> C
         let xy = (i as u32 % w, i as u32 / w);
         e2e.count_non_finite(*gpu);
         let ids = g.map(|g| g.ids[i]);
-        let same = ids.is_none_or(|ids| ids[0] == r.object && (r.object == 0 || ids[1] == r.primitive));
+        let same =
+            ids.is_none_or(|ids| ids[0] == r.object && (r.object == 0 || ids[1] == r.primitive));
         if same {
             e2e.compare(xy, *gpu, &r.shaded, settings.end_to_end);
         } else {
@@ -132,19 +133,29 @@ pub fn compare(frame: &Frame, out: &RenderOutput, settings: &CheckSettings) -> C
                 let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
                 let n = if n.length() > 0.0 { n.normalize() } else { n };
                 let m = &frame.materials[ids[2] as usize % frame.materials.len().max(1)];
-                let want = shade_interval(&frame.lights, m, p, n, frame.specular, settings.eps_shading);
+                let want =
+                    shade_interval(&frame.lights, m, p, n, frame.specular, settings.eps_shading);
                 sh.count_non_finite(*gpu);
                 sh.compare(xy, *gpu, &want, settings.shading_only);
             } else if ids[0] != 0 {
                 // Vertex-lit pixels are copied through the lighting pass unchanged.
                 let c = glam::Vec4::from(g.color[i]).truncate().as_dvec3();
                 if glam::Vec4::from(*gpu).truncate() != glam::Vec4::from(g.color[i]).truncate() {
-                    sh.compare(xy, *gpu, &exact(c), Tolerance { atol: 0.0, rtol: 0.0 });
+                    sh.compare(
+                        xy,
+                        *gpu,
+                        &exact(c),
+                        Tolerance {
+                            atol: 0.0,
+                            rtol: 0.0,
+                        },
+                    );
                 }
             }
         }
     }
-    let limit = ((w as u64 * frame.height as u64) as f64 * settings.max_excluded_fraction).ceil() as u64;
+    let limit =
+        ((w as u64 * frame.height as u64) as f64 * settings.max_excluded_fraction).ceil() as u64;
     let limit = limit.max(4);
     let pass = e2e.pixels_failed == 0
         && sh.pixels_failed == 0

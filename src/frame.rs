@@ -65,7 +65,11 @@ impl Frame {
                         for t in &mesh.triangles {
                             let p = t.map(|i| mesh.positions[i as usize]);
                             let n = face_normal(p[0], p[1], p[2]);
-                            let n = if n.length() > 0.0 { n.normalize() } else { DVec3::Z };
+                            let n = if n.length() > 0.0 {
+                                n.normalize()
+                            } else {
+                                DVec3::Z
+                            };
                             let c = (p[0] + p[1] + p[2]) / 3.0;
                             v.extend(p.iter().map(|&position| Vertex {
                                 position,

@@ -134,16 +134,26 @@ mod tests {
     }
 
     #[test]
-    fn cube_corner_normals_by_weighting() {
+    fn weightings_differ_where_they_should() {
         let m = cube();
-        // Corner 7 is (+1, +1, +1). Angle weighting is symmetric by construction.
-        let angle = vertex_normals(&m, NormalWeighting::Angle)[7];
-        assert!((angle - DVec3::ONE.normalize()).length() < 1e-12);
-        // Area weighting: all faces have equal area, but the corner touches a different number
-        // of triangles per face, so unweighted differs from area weighting here.
-        let area = vertex_normals(&m, NormalWeighting::Area)[7];
-        let unw = vertex_normals(&m, NormalWeighting::Unweighted)[7];
-        assert!((area.length() - 1.0).abs() < 1e-12 && (unw.length() - 1.0).abs() < 1e-12);
-        assert!((area - unw).length() > 1e-3);
+        // Corner 1 is (+1, -1, -1): the +x face's diagonal runs through it, so two +x triangles
+        // touch it but only one of the -y and of the -z face. Angle weighting sees 90 degrees
+        // of each face: symmetric. Unweighted counts +x twice. All triangles have equal area,
+        // so area weighting equals unweighted here.
+        let angle = vertex_normals(&m, NormalWeighting::Angle)[1];
+        let unw = vertex_normals(&m, NormalWeighting::Unweighted)[1];
+        let area = vertex_normals(&m, NormalWeighting::Area)[1];
+        assert!((angle - DVec3::new(1.0, -1.0, -1.0).normalize()).length() < 1e-12);
+        assert!((unw - DVec3::new(2.0, -1.0, -1.0).normalize()).length() < 1e-12);
+        assert!((area - unw).length() < 1e-12);
+        // Two faces of different area meeting at vertex 0: area weighting leans to the big one.
+        let wedge = Mesh {
+            positions: vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(0.0, 0.0, -3.0)],
+            triangles: vec![[0, 1, 2], [0, 2, 3]], // normals +z (area 0.5) and -x (area 1.5)
+        };
+        let unw = vertex_normals(&wedge, NormalWeighting::Unweighted)[0];
+        let area = vertex_normals(&wedge, NormalWeighting::Area)[0];
+        assert!((unw - DVec3::new(-1.0, 0.0, 1.0).normalize()).length() < 1e-12);
+        assert!((area - DVec3::new(-3.0, 0.0, 1.0).normalize()).length() < 1e-12);
     }
 }

@@ -97,13 +97,7 @@ pub struct Shaded {
 }
 
 /// Lighting of one surface point: the sum of every light's contribution.
-pub fn shade(
-    lights: &[Light],
-    m: &Material,
-    p: DVec3,
-    n: DVec3,
-    model: SpecularModel,
-) -> DVec3 {
+pub fn shade(lights: &[Light], m: &Material, p: DVec3, n: DVec3, model: SpecularModel) -> DVec3 {
     shade_interval(lights, m, p, n, model, 0.0).value
 }
 
@@ -180,7 +174,12 @@ fn contribution(
             let att = 1.0 / (a.a * d * d + a.b * d + a.c).max(ATTENUATION_FLOOR);
             let l = normalize_or_zero(to_light);
             let cos_phi = direction.dot(-l);
-            (l, att, color, Some((cos_phi, cutoff_deg.to_radians().cos(), *exponent)))
+            (
+                l,
+                att,
+                color,
+                Some((cos_phi, cutoff_deg.to_radians().cos(), *exponent)),
+            )
         }
         Light::Directional { direction, color } => (-*direction, 1.0, color, None),
     };
@@ -267,7 +266,13 @@ mod tests {
         let l = [Light::Ambient {
             intensity: DVec3::new(1.0, 2.0, 4.0),
         }];
-        let c = shade(&l, &mat(), DVec3::new(0.0, 0.0, -1.0), DVec3::Z, SpecularModel::Phong);
+        let c = shade(
+            &l,
+            &mat(),
+            DVec3::new(0.0, 0.0, -1.0),
+            DVec3::Z,
+            SpecularModel::Phong,
+        );
         assert_eq!(c, DVec3::new(0.1, 0.4, 1.2));
     }
 
@@ -291,8 +296,17 @@ mod tests {
         let spec = (1.0 / s2).powf(10.0);
         let m = mat();
         let expect = att * (m.ka * 0.5 + m.kd * nl + m.ks * spec);
-        let got = shade(&[light.clone()], &m, p, DVec3::Z, SpecularModel::Phong);
-        assert!((got - expect).abs().max_element() < 1e-15, "{got} vs {expect}");
+        let got = shade(
+            std::slice::from_ref(&light),
+            &m,
+            p,
+            DVec3::Z,
+            SpecularModel::Phong,
+        );
+        assert!(
+            (got - expect).abs().max_element() < 1e-15,
+            "{got} vs {expect}"
+        );
         // Blinn: h = normalize(l + v) = normalize(0, 1/sqrt2, 1 + 1/sqrt2); n.h = h.z.
         let h = DVec3::new(0.0, 1.0 / s2, 1.0 + 1.0 / s2).normalize();
         let expect_b = att * (m.ka * 0.5 + m.kd * nl + m.ks * h.z.powf(10.0));
@@ -333,7 +347,13 @@ mod tests {
             direction: DVec3::new(0.0, 0.0, 1.0), // travels towards +Z: hits the back
             color: white(0.25),
         }];
-        let c = shade(&l, &mat(), DVec3::new(0.0, 0.0, -1.0), DVec3::Z, SpecularModel::Blinn);
+        let c = shade(
+            &l,
+            &mat(),
+            DVec3::new(0.0, 0.0, -1.0),
+            DVec3::Z,
+            SpecularModel::Blinn,
+        );
         assert_eq!(c, mat().ka * 0.25);
     }
 

@@ -170,10 +170,21 @@ fn run_check(common: &Common, json: bool) -> Result<bool> {
     Ok(report.pass)
 }
 
-fn run_bench(lights: &[u32], repeats: u32, max_evals: u64, json: bool, validate: bool, device: &Option<String>) -> Result<()> {
+fn run_bench(
+    lights: &[u32],
+    repeats: u32,
+    max_evals: u64,
+    json: bool,
+    validate: bool,
+    device: &Option<String>,
+) -> Result<()> {
     let ctx = open(validate, device)?;
     if !json {
-        println!("lighting pass on {} vs CPU loop ({} rayon threads)", ctx.device_name, rayon::current_num_threads());
+        println!(
+            "lighting pass on {} vs CPU loop ({} rayon threads)",
+            ctx.device_name,
+            rayon::current_num_threads()
+        );
         println!("| lights | image | GPU ms | CPU ms | GPU evals/s | CPU evals/s | GPU/CPU |");
         println!("|---:|---|---:|---:|---:|---:|---:|");
     }

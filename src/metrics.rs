@@ -69,10 +69,16 @@ impl ErrorStats {
             };
             let mag = refv[c].abs();
             let bound = tol.atol + tol.rtol * mag;
-            if !(e <= bound) || !refv[c].is_finite() {
+            // NaN bounds or errors must fail, so test for "within" and negate.
+            let within = e <= bound;
+            if !within || !refv[c].is_finite() {
                 ok = false;
             }
-            let ratio = if e.is_finite() { e / bound } else { f64::INFINITY };
+            let ratio = if e.is_finite() {
+                e / bound
+            } else {
+                f64::INFINITY
+            };
             if ratio > self.worst_ratio || self.worst_pixel.is_none() {
                 self.worst_ratio = ratio;
                 self.worst_pixel = Some(xy);

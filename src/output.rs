@@ -35,7 +35,11 @@ impl ImageFormat {
 
 /// The sRGB transfer function (IEC 61966-2-1) of a linear value in [0, 1].
 pub fn srgb_encode(linear: f32) -> f32 {
-    let x = if linear.is_nan() { 0.0 } else { linear.clamp(0.0, 1.0) };
+    let x = if linear.is_nan() {
+        0.0
+    } else {
+        linear.clamp(0.0, 1.0)
+    };
     if x <= 0.003_130_8 {
         12.92 * x
     } else {

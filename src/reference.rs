@@ -182,7 +182,10 @@ fn normalize_or_zero(v: DVec3) -> DVec3 {
 }
 
 fn ndc_to_pixel(ndc: DVec2, w: u32, h: u32) -> DVec2 {
-    DVec2::new((ndc.x + 1.0) * 0.5 * w as f64, (ndc.y + 1.0) * 0.5 * h as f64)
+    DVec2::new(
+        (ndc.x + 1.0) * 0.5 * w as f64,
+        (ndc.y + 1.0) * 0.5 * h as f64,
+    )
 }
 
 fn pixel_to_ndc(x: u32, y: u32, w: u32, h: u32) -> DVec2 {
@@ -244,7 +247,14 @@ fn shade_pixel(frame: &Frame, views: &[ViewObject], t: &Tri, b: DVec3, eps: f64)
         ShadingModel::Phong => {
             let p = mix(&|i| v.position[i], b);
             let n = normalize_or_zero(mix(&|i| v.normal[i], weights));
-            shade_interval(&frame.lights, &frame.materials[o.material], p, n, frame.specular, eps)
+            shade_interval(
+                &frame.lights,
+                &frame.materials[o.material],
+                p,
+                n,
+                frame.specular,
+                eps,
+            )
         }
         ShadingModel::Flat | ShadingModel::Gouraud => Shaded {
             value: mix(&|i| v.color[i].value, weights),

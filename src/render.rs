@@ -55,7 +55,10 @@ pub struct Timings {
 impl Timings {
     /// The fastest lighting repeat (the least disturbed by other work on a shared machine).
     pub fn lighting_min_ms(&self) -> f64 {
-        self.lighting_ms.iter().copied().fold(f64::INFINITY, f64::min)
+        self.lighting_ms
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -91,7 +94,12 @@ struct Uploaded {
     draws: Vec<Draw>,
 }
 
-fn upload(ctx: &Context, res: &mut Resources, frame: &Frame, batches: &LightBatches) -> Result<Uploaded> {
+fn upload(
+    ctx: &Context,
+    res: &mut Resources,
+    frame: &Frame,
+    batches: &LightBatches,
+) -> Result<Uploaded> {
     let mut vertices: Vec<GpuVertex> = Vec::new();
     let mut indices: Vec<u32> = Vec::new();
     let mut objects: Vec<GpuObject> = Vec::new();
@@ -122,12 +130,16 @@ fn upload(ctx: &Context, res: &mut Resources, frame: &Frame, batches: &LightBatc
         return Err(Error::Limit("scene has more than 2^31 vertices".into()));
     }
     let materials: Vec<GpuMaterial> = frame.materials.iter().map(GpuMaterial::from).collect();
-    let mut lights = vec![<GpuLight as bytemuck::Zeroable>::zeroed(); (batches.buffer_bytes() / 96) as usize];
+    let mut lights =
+        vec![<GpuLight as bytemuck::Zeroable>::zeroed(); (batches.buffer_bytes() / 96) as usize];
     for (slot, l) in lights.iter_mut().zip(&frame.lights) {
         *slot = GpuLight::from_view(l);
     }
     let frame_data = GpuFrame {
-        projection: frame.projection.to_cols_array_2d().map(|c| c.map(|x| x as f32)),
+        projection: frame
+            .projection
+            .to_cols_array_2d()
+            .map(|c| c.map(|x| x as f32)),
         background: [
             frame.background.x as f32,
             frame.background.y as f32,
@@ -143,7 +155,11 @@ fn upload(ctx: &Context, res: &mut Resources, frame: &Frame, batches: &LightBatc
         res.buffer(ctx, name, bytes.len() as u64, usage, host, Some(bytes))
     };
     let inputs = GBufferInputs {
-        frame_ubo: buf("frame uniforms", bytemuck::bytes_of(&frame_data), vk::BufferUsageFlags::UNIFORM_BUFFER)?,
+        frame_ubo: buf(
+            "frame uniforms",
+            bytemuck::bytes_of(&frame_data),
+            vk::BufferUsageFlags::UNIFORM_BUFFER,
+        )?,
         objects: buf("objects", bytemuck::cast_slice(&objects), storage)?,
         materials: buf("materials", bytemuck::cast_slice(&materials), storage)?,
         lights: buf(
@@ -151,8 +167,16 @@ fn upload(ctx: &Context, res: &mut Resources, frame: &Frame, batches: &LightBatc
             bytemuck::cast_slice(&lights),
             storage | vk::BufferUsageFlags::UNIFORM_BUFFER,
         )?,
-        vertices: buf("vertices", bytemuck::cast_slice(&vertices), vk::BufferUsageFlags::VERTEX_BUFFER)?,
-        indices: buf("indices", bytemuck::cast_slice(&indices), vk::BufferUsageFlags::INDEX_BUFFER)?,
+        vertices: buf(
+            "vertices",
+            bytemuck::cast_slice(&vertices),
+            vk::BufferUsageFlags::VERTEX_BUFFER,
+        )?,
+        indices: buf(
+            "indices",
+            bytemuck::cast_slice(&indices),
+            vk::BufferUsageFlags::INDEX_BUFFER,
+        )?,
     };
     Ok(Uploaded { inputs, draws })
 }
@@ -170,7 +194,10 @@ fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<
             "minUniformBufferOffsetAlignment does not divide the light batch size".into(),
         ));
     }
-    let vertex_lit = frame.objects.iter().any(|o| o.shading != ShadingModel::Phong);
+    let vertex_lit = frame
+        .objects
+        .iter()
+        .any(|o| o.shading != ShadingModel::Phong);
     if vertex_lit && batches.buffer_bytes() > limits.max_storage_buffer_range as u64 {
         return Err(Error::Limit(format!(
             "{} lights ({} bytes) exceed maxStorageBufferRange {} needed by flat/Gouraud objects",
@@ -274,18 +301,30 @@ fn render_inner(
         from,
         to,
     };
-    let mut to_general: Vec<ImageBarrier> =
-        g.colors().iter().map(|t| color(t.image, color_out, compute_rw)).collect();
+    let mut to_general: Vec<ImageBarrier> = g
+        .colors()
+        .iter()
+        .map(|t| color(t.image, color_out, compute_rw))
+        .collect();
     to_general.push(color(
         hdr.image,
-        (vk::PipelineStageFlags2::TOP_OF_PIPE, vk::AccessFlags2::NONE, vk::ImageLayout::UNDEFINED),
+        (
+            vk::PipelineStageFlags2::TOP_OF_PIPE,
+            vk::AccessFlags2::NONE,
+            vk::ImageLayout::UNDEFINED,
+        ),
         compute_rw,
     ));
     barriers(ctx, cmd, &to_general);
 
     for r in 0..repeats {
         if r > 0 {
-            commands::memory_barrier(ctx, cmd, (compute_rw.0, compute_rw.1), (compute_rw.0, compute_rw.1));
+            commands::memory_barrier(
+                ctx,
+                cmd,
+                (compute_rw.0, compute_rw.1),
+                (compute_rw.0, compute_rw.1),
+            );
         }
         stamp(2 + 2 * r, vk::PipelineStageFlags2::TOP_OF_PIPE);
         lighting.record(ctx, cmd);
@@ -301,7 +340,10 @@ fn render_inner(
     if let Some(rb) = g_readback {
         copies.extend(g.colors().iter().zip(rb).map(|(t, b)| (t.image, b)));
     }
-    let to_src: Vec<ImageBarrier> = copies.iter().map(|(i, _)| color(*i, compute_rw, transfer_src)).collect();
+    let to_src: Vec<ImageBarrier> = copies
+        .iter()
+        .map(|(i, _)| color(*i, compute_rw, transfer_src))
+        .collect();
     barriers(ctx, cmd, &to_src);
     for (image, buffer) in &copies {
         commands::copy_image_to_buffer(ctx, cmd, *image, extent, *buffer);
@@ -309,7 +351,10 @@ fn render_inner(
     commands::memory_barrier(
         ctx,
         cmd,
-        (vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_WRITE),
+        (
+            vk::PipelineStageFlags2::COPY,
+            vk::AccessFlags2::TRANSFER_WRITE,
+        ),
         (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ),
     );
 
@@ -323,7 +368,9 @@ fn render_inner(
     };
     let hdr_pixels = read_f32(hdr_readback);
     if hdr_pixels.len() != pixels as usize {
-        return Err(Error::Invalid("hdr readback buffer is not host-visible".into()));
+        return Err(Error::Invalid(
+            "hdr readback buffer is not host-visible".into(),
+        ));
     }
     let gbuffer = g_readback.map(|[p, n, i, c]| GBuffer {
         position: read_f32(p),
@@ -338,18 +385,27 @@ fn render_inner(
         Some(pool) => {
             let mut ticks = vec![0u64; queries as usize];
             unsafe {
-                d.get_query_pool_results(pool, 0, &mut ticks, vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT)
+                d.get_query_pool_results(
+                    pool,
+                    0,
+                    &mut ticks,
+                    vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                )
             }
             .map_err(|result| Error::Vulkan {
                 call: "vkGetQueryPoolResults",
                 result,
             })?;
             let ms = |a: usize, b: usize| {
-                ticks[b].saturating_sub(ticks[a]) as f64 * ctx.properties.limits.timestamp_period as f64 * 1e-6
+                ticks[b].saturating_sub(ticks[a]) as f64
+                    * ctx.properties.limits.timestamp_period as f64
+                    * 1e-6
             };
             Some(Timings {
                 gbuffer_ms: ms(0, 1),
-                lighting_ms: (0..repeats as usize).map(|r| ms(2 + 2 * r, 3 + 2 * r)).collect(),
+                lighting_ms: (0..repeats as usize)
+                    .map(|r| ms(2 + 2 * r, 3 + 2 * r))
+                    .collect(),
             })
         }
         None => None,

@@ -72,7 +72,9 @@ fn mesh_errors_name_the_file_and_line() {
 
 #[test]
 fn missing_scene_file_is_an_io_error_with_its_path() {
-    let e = load_scene(Path::new("/no/such/scene.toml")).unwrap_err().to_string();
+    let e = load_scene(Path::new("/no/such/scene.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("/no/such/scene.toml"), "{e}");
 }
 
@@ -97,10 +99,17 @@ fn cli_reports_one_clear_error_and_keeps_existing_output() {
         .unwrap();
     assert_eq!(run.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(stderr.starts_with("deferred-phong: error: ") && stderr.contains("bad.toml:2"), "{stderr}");
+    assert!(
+        stderr.starts_with("deferred-phong: error: ") && stderr.contains("bad.toml:2"),
+        "{stderr}"
+    );
     assert_eq!(std::fs::read(&out).unwrap(), b"earlier image");
     // An unknown output type is refused before any work.
-    let run = cli().args(["render", "--out"]).arg(dir.join("x.jpg")).output().unwrap();
+    let run = cli()
+        .args(["render", "--out"])
+        .arg(dir.join("x.jpg"))
+        .output()
+        .unwrap();
     assert_eq!(run.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&run.stderr).contains(".png or .exr"));
     std::fs::remove_dir_all(&dir).ok();
@@ -109,19 +118,49 @@ fn cli_reports_one_clear_error_and_keeps_existing_output() {
 #[test]
 fn cli_check_json_has_every_field_and_exit_code_follows_pass() {
     let run = cli()
-        .args(["check", "--width", "48", "--height", "27", "--json", "--validate"])
+        .args([
+            "check",
+            "--width",
+            "48",
+            "--height",
+            "27",
+            "--json",
+            "--validate",
+        ])
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&run.stdout);
-    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    let v: serde_json::Value =
+        serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"));
     for k in [
-        "pass", "tolerance", "pixels_compared", "pixels_excluded", "max_abs_error", "max_rel_error",
-        "mean_abs_error", "psnr_db", "nan_count", "inf_count", "gpu_ms", "shading_only",
+        "pass",
+        "tolerance",
+        "pixels_compared",
+        "pixels_excluded",
+        "max_abs_error",
+        "max_rel_error",
+        "mean_abs_error",
+        "psnr_db",
+        "nan_count",
+        "inf_count",
+        "gpu_ms",
+        "shading_only",
     ] {
         assert!(v.get(k).is_some(), "missing {k} in {v}");
     }
-    for k in ["pixels_compared", "max_abs_error", "max_rel_error", "mean_abs_error", "psnr_db", "nan_count", "inf_count"] {
-        assert!(v["shading_only"].get(k).is_some(), "missing shading_only.{k}");
+    for k in [
+        "pixels_compared",
+        "max_abs_error",
+        "max_rel_error",
+        "mean_abs_error",
+        "psnr_db",
+        "nan_count",
+        "inf_count",
+    ] {
+        assert!(
+            v["shading_only"].get(k).is_some(),
+            "missing shading_only.{k}"
+        );
     }
     assert_eq!(v["pass"], serde_json::json!(true));
     assert_eq!(run.status.code(), Some(0));
@@ -134,11 +173,23 @@ fn cli_renders_png_and_exr() {
     for name in ["a.png", "a.exr"] {
         let path = dir.join(name);
         let run = cli()
-            .args(["render", "--width", "40", "--height", "30", "--validate", "--out"])
+            .args([
+                "render",
+                "--width",
+                "40",
+                "--height",
+                "30",
+                "--validate",
+                "--out",
+            ])
             .arg(&path)
             .output()
             .unwrap();
-        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
         let img = image::open(&path).unwrap();
         assert_eq!((img.width(), img.height()), (40, 30));
     }

@@ -41,7 +41,10 @@ shading = "phong"
 }
 
 fn lit_pixel(out: &RenderOutput) -> usize {
-    out.hdr.iter().position(|p| p[0] > 0.2).expect("a lit pixel")
+    out.hdr
+        .iter()
+        .position(|p| p[0] > 0.2)
+        .expect("a lit pixel")
 }
 
 #[test]
@@ -60,7 +63,10 @@ fn one_percent_error_in_one_pixel_fails() {
     assert_eq!(r.end_to_end.pixels_failed, 1);
     assert_eq!(r.shading_only.pixels_failed, 1);
     let w = frame.width as usize;
-    assert_eq!(r.end_to_end.worst_pixel, Some(((i % w) as u32, (i / w) as u32)));
+    assert_eq!(
+        r.end_to_end.worst_pixel,
+        Some(((i % w) as u32, (i / w) as u32))
+    );
 }
 
 #[test]

@@ -27,7 +27,10 @@ fn with_light(light: &str) -> String {
 
 #[test]
 fn ambient_light() {
-    let s = scene("", &with_light("[[light]]\ntype = \"ambient\"\nintensity = [0.5, 0.6, 0.7]"));
+    let s = scene(
+        "",
+        &with_light("[[light]]\ntype = \"ambient\"\nintensity = [0.5, 0.6, 0.7]"),
+    );
     check_passes(&s);
 }
 
@@ -50,7 +53,10 @@ attenuation = [0.05, 0.1, 1]
     // The two models must give different images (the define reaches the shader).
     let a = render_image(&scene("specular = \"phong\"", &with_light(light)));
     let b = render_image(&scene("specular = \"blinn\"", &with_light(light)));
-    assert!(mean_diff(&a, &b) > 1e-4, "Phong and Blinn-Phong rendered the same");
+    assert!(
+        mean_diff(&a, &b) > 1e-4,
+        "Phong and Blinn-Phong rendered the same"
+    );
 }
 
 #[test]
@@ -70,7 +76,11 @@ exponent = 10
     check_passes(&s);
     // The cone must cut: some lit pixels, and plenty of covered pixels left black.
     let out = render_image(&s);
-    let black = out.hdr.iter().filter(|p| p[0] == 0.0 && p[1] == 0.0).count();
+    let black = out
+        .hdr
+        .iter()
+        .filter(|p| p[0] == 0.0 && p[1] == 0.0)
+        .count();
     assert!(max_channel(&out) > 0.1 && black > 200, "no visible cone");
 }
 
@@ -130,7 +140,10 @@ fn each_normal_weighting() {
         check_passes(&s);
         images.push(render_image(&s));
     }
-    assert!(mean_diff(&images[0], &images[2]) > 1e-4, "weighting had no effect");
+    assert!(
+        mean_diff(&images[0], &images[2]) > 1e-4,
+        "weighting had no effect"
+    );
 }
 
 #[test]
@@ -149,7 +162,10 @@ fn non_uniform_and_mirroring_transforms() {
     let plain = render_image(&scene("", &obj("[1.0, 1.0, 1.0]", "phong")));
     let mirrored = render_image(&scene("", &obj("[-1.0, 1.0, 1.0]", "phong")));
     assert!(max_channel(&plain) > 0.2);
-    assert!(mean_diff(&plain, &mirrored) < 1e-3, "mirroring changed the lighting");
+    assert!(
+        mean_diff(&plain, &mirrored) < 1e-3,
+        "mirroring changed the lighting"
+    );
     // A general 4x4 matrix with shear.
     let shear = format!(
         "{THREE_LIGHTS}\n[[object]]\nprimitive = \"torus\"\nmaterial = \"b\"\nmatrix = [[1, 0.4, 0, 0], [0, 0.7, 0, 0.2], [0.2, 0, 1.1, 0], [0, 0, 0, 1]]\n"
@@ -182,7 +198,10 @@ fn obj_mtl_mesh() {
     assert_eq!(s.objects.len(), 2);
     let copper = &s.materials[s.objects[0].material];
     assert!(copper.name.ends_with("copper"));
-    assert_eq!(copper.kd.to_array().map(|x| (x * 100.0).round()), [70.0, 27.0, 8.0]);
+    assert_eq!(
+        copper.kd.to_array().map(|x| (x * 100.0).round()),
+        [70.0, 27.0, 8.0]
+    );
     assert!((copper.shininess - 12.8).abs() < 1e-5);
     assert!((copper.ka.x - 0.19).abs() < 1e-6 && (copper.ks.z - 0.09).abs() < 1e-6);
     check_passes(&s);

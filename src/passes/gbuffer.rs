@@ -132,7 +132,8 @@ pub fn record(
     ];
     let set_layout = res.set_layout(ctx, "gbuffer set layout", &bindings)?;
     let push_stages = vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT;
-    let layout = res.pipeline_layout(ctx, "gbuffer pipeline layout", set_layout, 16, push_stages)?;
+    let layout =
+        res.pipeline_layout(ctx, "gbuffer pipeline layout", set_layout, 16, push_stages)?;
     let set = res.descriptor_set(ctx, "gbuffer set", set_layout, &bindings)?;
     let infos = [
         inputs.frame_ubo,
@@ -140,7 +141,11 @@ pub fn record(
         inputs.materials,
         inputs.lights,
     ]
-    .map(|b| [vk::DescriptorBufferInfo::default().buffer(b).range(vk::WHOLE_SIZE)]);
+    .map(|b| {
+        [vk::DescriptorBufferInfo::default()
+            .buffer(b)
+            .range(vk::WHOLE_SIZE)]
+    });
     let writes: Vec<vk::WriteDescriptorSet> = bindings
         .iter()
         .zip(&infos)
@@ -200,8 +205,8 @@ pub fn record(
         .depth_test_enable(true)
         .depth_write_enable(true)
         .depth_compare_op(vk::CompareOp::LESS);
-    let blend_attachments =
-        [vk::PipelineColorBlendAttachmentState::default().color_write_mask(vk::ColorComponentFlags::RGBA); 4];
+    let blend_attachments = [vk::PipelineColorBlendAttachmentState::default()
+        .color_write_mask(vk::ColorComponentFlags::RGBA); 4];
     let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
     let dynamic = vk::PipelineDynamicStateCreateInfo::default()
         .dynamic_states(&[vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR]);
@@ -279,7 +284,11 @@ pub fn record(
                 .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
                 .load_op(vk::AttachmentLoadOp::CLEAR)
                 .store_op(vk::AttachmentStoreOp::STORE)
-                .clear_value(if t.format == IDS_FORMAT { clear_u } else { clear_f })
+                .clear_value(if t.format == IDS_FORMAT {
+                    clear_u
+                } else {
+                    clear_f
+                })
         })
         .collect();
     let depth_attachment = vk::RenderingAttachmentInfo::default()
@@ -324,7 +333,14 @@ pub fn record(
         d.cmd_bind_index_buffer(cmd, inputs.indices, 0, vk::IndexType::UINT32);
         for draw in draws.iter().filter(|d| d.index_count > 0) {
             d.cmd_push_constants(cmd, layout, push_stages, 0, bytemuck::bytes_of(&draw.push));
-            d.cmd_draw_indexed(cmd, draw.index_count, 1, draw.first_index, draw.vertex_offset, 0);
+            d.cmd_draw_indexed(
+                cmd,
+                draw.index_count,
+                1,
+                draw.first_index,
+                draw.vertex_offset,
+                0,
+            );
         }
         d.cmd_end_rendering(cmd);
     }

@@ -34,7 +34,7 @@ impl LightBatches {
         let range = (limits.max_uniform_buffer_range as u64).min(65536);
         let align = limits.min_uniform_buffer_offset_alignment.max(1);
         let mut per = (range / size).max(1);
-        while per > 1 && (per * size) % align != 0 {
+        while per > 1 && !(per * size).is_multiple_of(align) {
             per -= 1;
         }
         let stride = (per * size).div_ceil(align) * align;
@@ -119,9 +119,14 @@ impl LightingPass {
                 .image_view(i.view)
                 .image_layout(vk::ImageLayout::GENERAL)]
         });
-        let buffer = |b: vk::Buffer, range: u64| [vk::DescriptorBufferInfo::default().buffer(b).range(range)];
+        let buffer = |b: vk::Buffer, range: u64| {
+            [vk::DescriptorBufferInfo::default().buffer(b).range(range)]
+        };
         let materials = buffer(io.materials, vk::WHOLE_SIZE);
-        let lights = buffer(io.lights, batches.per_batch as u64 * std::mem::size_of::<GpuLight>() as u64);
+        let lights = buffer(
+            io.lights,
+            batches.per_batch as u64 * std::mem::size_of::<GpuLight>() as u64,
+        );
         let frame_info = buffer(io.frame_ubo, vk::WHOLE_SIZE);
         let mut writes: Vec<vk::WriteDescriptorSet> = images
             .iter()
@@ -150,7 +155,9 @@ impl LightingPass {
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(module)
             .name(c"main");
-        let info = vk::ComputePipelineCreateInfo::default().stage(stage).layout(layout);
+        let info = vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(layout);
         let pipeline = unsafe {
             ctx.device
                 .create_compute_pipelines(vk::PipelineCache::null(), &[info], None)
@@ -171,12 +178,16 @@ impl LightingPass {
     pub fn record(&self, ctx: &Context, cmd: vk::CommandBuffer) {
         let d = &ctx.device;
         let b = self.batches;
-        let groups = (self.extent.width.div_ceil(TILE), self.extent.height.div_ceil(TILE));
+        let groups = (
+            self.extent.width.div_ceil(TILE),
+            self.extent.height.div_ceil(TILE),
+        );
         unsafe { d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline) };
         for k in 0..b.count {
             if k > 0 {
                 // The previous batch's writes must land before this one reads them back.
-                let rw = vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::SHADER_STORAGE_WRITE;
+                let rw =
+                    vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::SHADER_STORAGE_WRITE;
                 crate::vk::commands::memory_barrier(
                     ctx,
                     cmd,

@@ -410,7 +410,13 @@ fn light(l: &LightFile) -> FieldResult<Light> {
             only(
                 &[
                     &COLOR[..],
-                    &["position", "direction", "attenuation", "cutoff_deg", "exponent"],
+                    &[
+                        "position",
+                        "direction",
+                        "attenuation",
+                        "cutoff_deg",
+                        "exponent",
+                    ],
                 ]
                 .concat(),
             )?;
@@ -464,12 +470,18 @@ fn cloud(c: &LightCloudFile, out: &mut Vec<Light>) -> FieldResult<()> {
         return Err(("bounds_min", "need finite bounds_min <= bounds_max".into()));
     }
     let range = |r: Option<[Rgb; 2]>, d: (f64, f64)| {
-        r.map_or((DVec3::splat(d.0), DVec3::splat(d.1)), |[a, b]| (a.get(), b.get()))
+        r.map_or((DVec3::splat(d.0), DVec3::splat(d.1)), |[a, b]| {
+            (a.get(), b.get())
+        })
     };
     let ambient = range(c.ambient, (0.0, 0.0));
     let diffuse = range(c.diffuse, (0.0, 1.0));
     let specular = range(c.specular, (0.0, 1.0));
-    for (name, (a, b)) in [("ambient", ambient), ("diffuse", diffuse), ("specular", specular)] {
+    for (name, (a, b)) in [
+        ("ambient", ambient),
+        ("diffuse", diffuse),
+        ("specular", specular),
+    ] {
         if !a.cmple(b).all() {
             return Err((name, "range [low, high] needs low <= high".into()));
         }
@@ -480,7 +492,9 @@ fn cloud(c: &LightCloudFile, out: &mut Vec<Light>) -> FieldResult<()> {
     }
     let direction = match (kind, c.direction) {
         (LightType::Spot, Some(d)) => unit(d)?,
-        (LightType::Spot, None) => return Err(("direction", "spot clouds need `direction`".into())),
+        (LightType::Spot, None) => {
+            return Err(("direction", "spot clouds need `direction`".into()))
+        }
         (_, Some(_)) => return Err(("direction", "only spot clouds take `direction`".into())),
         _ => DVec3::NEG_Y,
     };

@@ -237,10 +237,7 @@ impl Scene {
         if r.width as u64 * r.height as u64 > MAX_PIXELS {
             return Err(err(
                 "render.width/height".into(),
-                format!(
-                    "{}x{} has more than {MAX_PIXELS} pixels",
-                    r.width, r.height
-                ),
+                format!("{}x{} has more than {MAX_PIXELS} pixels", r.width, r.height),
             ));
         }
         check_rgb(r.background, false).map_err(|m| err("render.background".into(), m))?;

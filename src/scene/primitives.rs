@@ -105,11 +105,17 @@ pub fn sphere(around: u32, rings: u32) -> Mesh {
     let ring = |j: u32, i: u32| 1 + (j - 1) * around + i % around;
     for i in 0..around {
         m.triangles.push([0, ring(1, i), ring(1, i + 1)]);
-        m.triangles.push([south, ring(rings - 1, i + 1), ring(rings - 1, i)]);
+        m.triangles
+            .push([south, ring(rings - 1, i + 1), ring(rings - 1, i)]);
     }
     for j in 1..rings - 1 {
         for i in 0..around {
-            let (a, b, c, d) = (ring(j, i), ring(j + 1, i), ring(j + 1, i + 1), ring(j, i + 1));
+            let (a, b, c, d) = (
+                ring(j, i),
+                ring(j + 1, i),
+                ring(j + 1, i + 1),
+                ring(j, i + 1),
+            );
             m.triangles.push([a, b, c]);
             m.triangles.push([a, c, d]);
         }
@@ -125,7 +131,8 @@ pub fn torus(around: u32, tube: u32, minor: f64) -> Mesh {
         for j in 0..tube {
             let t = TAU * j as f64 / tube as f64;
             let r = 1.0 + minor * t.cos();
-            m.positions.push(DVec3::new(r * cp, minor * t.sin(), -r * sp));
+            m.positions
+                .push(DVec3::new(r * cp, minor * t.sin(), -r * sp));
         }
     }
     let idx = |i: u32, j: u32| (i % around) * tube + j % tube;

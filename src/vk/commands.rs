@@ -13,11 +13,11 @@ pub fn begin(ctx: &Context, res: &mut Resources, name: &str) -> Result<vk::Comma
         .command_pool(pool)
         .level(vk::CommandBufferLevel::PRIMARY)
         .command_buffer_count(1);
-    let cmd = unsafe { ctx.device.allocate_command_buffers(&info) }
-        .vk("vkAllocateCommandBuffers")?[0];
+    let cmd =
+        unsafe { ctx.device.allocate_command_buffers(&info) }.vk("vkAllocateCommandBuffers")?[0];
     ctx.name(cmd, name);
-    let begin = vk::CommandBufferBeginInfo::default()
-        .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+    let begin =
+        vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
     unsafe { ctx.device.begin_command_buffer(cmd, &begin) }.vk("vkBeginCommandBuffer")?;
     Ok(cmd)
 }

@@ -54,7 +54,10 @@ unsafe extern "system" fn debug_callback(
     let text = data
         .as_ref()
         .and_then(|d| d.message_as_c_str())
-        .map_or_else(|| "(no message)".into(), |m| m.to_string_lossy().into_owned());
+        .map_or_else(
+            || "(no message)".into(),
+            |m| m.to_string_lossy().into_owned(),
+        );
     if let Some(sink) = (user as *const Mutex<Vec<String>>).as_ref() {
         if let Ok(mut v) = sink.lock() {
             v.push(format!("{severity:?}: {text}"));
@@ -156,15 +159,13 @@ impl Context {
         // From here on, a failure must tear down what exists: build a partial context whose
         // Drop does that.
         let mut ctx = PartialContext {
-            entry: Some(entry),
-            instance: Some(instance),
+            instance: instance.clone(),
             debug_instance: None,
             messenger: vk::DebugUtilsMessengerEXT::null(),
             device: None,
             messages,
+            armed: true,
         };
-        let instance = ctx.instance.clone().expect("just set");
-        let entry = ctx.entry.clone().expect("just set");
         if options.validate {
             let di = ash::ext::debug_utils::Instance::new(&entry, &instance);
             ctx.messenger = unsafe { di.create_debug_utils_messenger(&messenger_info, None) }
@@ -208,12 +209,11 @@ impl Context {
             .queue_create_infos(&queue_info)
             .enabled_features(&core)
             .push_next(&mut enable13);
-        let device = unsafe { instance.create_device(physical, &device_info, None) }
-            .vk("vkCreateDevice")?;
+        let device =
+            unsafe { instance.create_device(physical, &device_info, None) }.vk("vkCreateDevice")?;
         ctx.device = Some(device.clone());
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
-        let qprops =
-            unsafe { instance.get_physical_device_queue_family_properties(physical) };
+        let qprops = unsafe { instance.get_physical_device_queue_family_properties(physical) };
         let timestamps = properties.limits.timestamp_compute_and_graphics == vk::TRUE
             && qprops[queue_family as usize].timestamp_valid_bits > 0;
 
@@ -238,12 +238,11 @@ impl Context {
             .debug_instance
             .as_ref()
             .map(|_| ash::ext::debug_utils::Device::new(&instance, &device));
+        // Success: the Context takes over everything the partial context would have freed.
+        ctx.armed = false;
         let debug_instance = ctx.debug_instance.take();
-        let messenger = std::mem::replace(&mut ctx.messenger, vk::DebugUtilsMessengerEXT::null());
-        ctx.device = None;
-        ctx.instance = None;
-        let entry = ctx.entry.take().expect("set above");
-        std::mem::forget(ctx);
+        let messenger = ctx.messenger;
+        drop(ctx);
         let c = Context {
             _entry: entry,
             instance,
@@ -305,9 +304,11 @@ impl Context {
 
 impl Drop for Context {
     fn drop(&mut self) {
+        let before = self.validation_messages().len();
         unsafe {
             let _ = self.device.device_wait_idle();
-            // The allocator frees its memory blocks with the device: drop it first.
+            // The allocator frees its memory blocks with the device: drop it first. It logs
+            // leaked allocations itself (log_leaks_on_shutdown).
             ManuallyDrop::drop(&mut self.allocator);
             self.device.destroy_device(None);
             if let Some(d) = &self.debug_instance {
@@ -316,23 +317,33 @@ impl Drop for Context {
                 }
             }
             self.instance.destroy_instance(None);
+            // Anything the layer said during teardown (objects still alive at vkDestroyDevice)
+            // has no caller left to read it: print it.
+            if let Ok(v) = (*self.messages).lock() {
+                for m in &v[before.min(v.len())..] {
+                    eprintln!("deferred-phong: at teardown: {m}");
+                }
+            }
             drop(Arc::from_raw(self.messages));
         }
     }
 }
 
-/// Cleans up a half-built context when `Context::new` fails part-way.
+/// Cleans up a half-built context when `Context::new` fails part-way (while `armed`).
 struct PartialContext {
-    entry: Option<ash::Entry>,
-    instance: Option<ash::Instance>,
+    instance: ash::Instance,
     debug_instance: Option<ash::ext::debug_utils::Instance>,
     messenger: vk::DebugUtilsMessengerEXT,
     device: Option<ash::Device>,
     messages: *const Mutex<Vec<String>>,
+    armed: bool,
 }
 
 impl Drop for PartialContext {
     fn drop(&mut self) {
+        if !self.armed {
+            return;
+        }
         unsafe {
             if let Some(d) = self.device.take() {
                 d.destroy_device(None);
@@ -343,9 +354,7 @@ impl Drop for PartialContext {
             ) {
                 d.destroy_debug_utils_messenger(self.messenger, None);
             }
-            if let Some(i) = self.instance.take() {
-                i.destroy_instance(None);
-            }
+            self.instance.destroy_instance(None);
             drop(Arc::from_raw(self.messages));
         }
     }

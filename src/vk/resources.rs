@@ -181,10 +181,15 @@ impl Resources {
         })
     }
 
-    pub fn shader_module(&mut self, ctx: &Context, name: &str, spirv: &[u32]) -> Result<vk::ShaderModule> {
+    pub fn shader_module(
+        &mut self,
+        ctx: &Context,
+        name: &str,
+        spirv: &[u32],
+    ) -> Result<vk::ShaderModule> {
         let info = vk::ShaderModuleCreateInfo::default().code(spirv);
-        let m = unsafe { ctx.device.create_shader_module(&info, None) }
-            .vk("vkCreateShaderModule")?;
+        let m =
+            unsafe { ctx.device.create_shader_module(&info, None) }.vk("vkCreateShaderModule")?;
         self.owned.push(Owned::ShaderModule(m));
         ctx.name(m, name);
         Ok(m)
@@ -277,16 +282,18 @@ impl Resources {
 
     pub fn command_pool(&mut self, ctx: &Context, name: &str) -> Result<vk::CommandPool> {
         let info = vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family);
-        let p = unsafe { ctx.device.create_command_pool(&info, None) }
-            .vk("vkCreateCommandPool")?;
+        let p = unsafe { ctx.device.create_command_pool(&info, None) }.vk("vkCreateCommandPool")?;
         self.owned.push(Owned::CommandPool(p));
         ctx.name(p, name);
         Ok(p)
     }
 
     pub fn fence(&mut self, ctx: &Context, name: &str) -> Result<vk::Fence> {
-        let f = unsafe { ctx.device.create_fence(&vk::FenceCreateInfo::default(), None) }
-            .vk("vkCreateFence")?;
+        let f = unsafe {
+            ctx.device
+                .create_fence(&vk::FenceCreateInfo::default(), None)
+        }
+        .vk("vkCreateFence")?;
         self.owned.push(Owned::Fence(f));
         ctx.name(f, name);
         Ok(f)

@@ -38,12 +38,16 @@ pub fn compile_source(file: &str, text: &str, defines: &[(String, String)]) -> R
         Some("vert") => shaderc::ShaderKind::Vertex,
         Some("frag") => shaderc::ShaderKind::Fragment,
         Some("comp") => shaderc::ShaderKind::Compute,
-        _ => return Err(fail("unknown shader stage (want .vert, .frag or .comp)".into())),
+        _ => {
+            return Err(fail(
+                "unknown shader stage (want .vert, .frag or .comp)".into(),
+            ))
+        }
     };
     let compiler = shaderc::Compiler::new()
         .map_err(|e| fail(format!("cannot initialise glslang (shaderc): {e}")))?;
-    let mut options =
-        shaderc::CompileOptions::new().map_err(|e| fail(format!("cannot create compile options: {e}")))?;
+    let mut options = shaderc::CompileOptions::new()
+        .map_err(|e| fail(format!("cannot create compile options: {e}")))?;
     options.set_target_env(
         shaderc::TargetEnv::Vulkan,
         shaderc::EnvVersion::Vulkan1_2 as u32,
@@ -73,15 +77,20 @@ mod tests {
 
     #[test]
     fn compile_error_names_file_and_line() {
-        let src = "#version 450\nlayout(local_size_x = 1) in;\nvoid main() {\n  undefined_thing();\n}\n";
-        let e = compile_source("broken.comp", src, &[]).unwrap_err().to_string();
+        let src =
+            "#version 450\nlayout(local_size_x = 1) in;\nvoid main() {\n  undefined_thing();\n}\n";
+        let e = compile_source("broken.comp", src, &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("broken.comp:4"), "{e}");
     }
 
     #[test]
     fn missing_include_is_an_error() {
         let src = "#version 450\n#extension GL_GOOGLE_include_directive : require\n#include \"nope.glsl\"\nlayout(local_size_x = 1) in;\nvoid main() {}\n";
-        let e = compile_source("inc.comp", src, &[]).unwrap_err().to_string();
+        let e = compile_source("inc.comp", src, &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("nope.glsl"), "{e}");
     }
 }

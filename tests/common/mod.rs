@@ -21,7 +21,11 @@ pub fn ctx() -> Context {
 /// After a render: no validation messages, no live allocations.
 pub fn assert_clean(ctx: &Context) {
     let msgs = ctx.validation_messages();
-    assert!(msgs.is_empty(), "validation layer said:\n{}", msgs.join("\n"));
+    assert!(
+        msgs.is_empty(),
+        "validation layer said:\n{}",
+        msgs.join("\n")
+    );
     let live = ctx.live_allocations();
     assert!(live.is_empty(), "allocations left alive: {live:?}");
 }
