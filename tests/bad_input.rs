@@ -203,3 +203,38 @@ fn cli_renders_png_and_exr() {
     assert!((enc - want).abs() <= 1.0 / 255.0, "{enc} vs {want}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn missing_driver_names_what_to_install() {
+    let run = cli()
+        .args(["render", "--out", "/tmp/never-written.png"])
+        .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("mesa-vulkan-drivers"), "{stderr}");
+}
+
+#[test]
+fn unknown_device_lists_the_available_ones() {
+    let run = cli()
+        .args([
+            "check",
+            "--device",
+            "no-such-gpu",
+            "--width",
+            "8",
+            "--height",
+            "8",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("no-such-gpu") && stderr.contains("available:"),
+        "{stderr}"
+    );
+}
