@@ -68,14 +68,14 @@ pub fn builtin_scene() -> Scene {
             &Arc::new(torus(40, 20, 0.3)),
             4,
             ShadingModel::Phong,
-            at(-1.3, 0.8, -2.6) * DMat4::from_rotation_x(0.9),
+            at(-1.2, 1.1, -3.0) * DMat4::from_rotation_x(1.1),
         ),
         obj(
             "cube",
             &Arc::new(cube()),
             4,
             ShadingModel::Flat,
-            at(1.6, 0.6, -2.6) * DMat4::from_rotation_y(0.6) * DMat4::from_scale(DVec3::splat(0.6)),
+            at(1.3, 0.7, -2.8) * DMat4::from_rotation_y(0.6) * DMat4::from_scale(DVec3::splat(0.7)),
         ),
     ];
     let color = |a: f64, d: [f64; 3], s: f64| LightColor {
@@ -122,8 +122,8 @@ pub fn builtin_scene() -> Scene {
             background: DVec3::new(0.02, 0.02, 0.03),
         },
         camera: Camera {
-            position: DVec3::new(0.0, 3.2, 7.5),
-            target: DVec3::new(0.0, 0.8, -0.5),
+            position: DVec3::new(0.0, 4.2, 9.0),
+            target: DVec3::new(0.0, 0.6, -1.0),
             up: DVec3::Y,
             fov_deg: 40.0,
             near: 0.1,
