@@ -131,7 +131,7 @@ pub fn compare(frame: &Frame, out: &RenderOutput, settings: &CheckSettings) -> C
             if ids[0] != 0 && ids[3] == crate::gpu_types::SHADING_PHONG {
                 let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
                 let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
-                let n = if n.length() > 0.0 { n.normalize() } else { n };
+                let n = crate::lighting::normalize_or_zero(n);
                 let m = &frame.materials[ids[2] as usize % frame.materials.len().max(1)];
                 let want =
                     shade_interval(&frame.lights, m, p, n, frame.specular, settings.eps_shading);

@@ -20,7 +20,7 @@
 
 use glam::{DMat4, DVec3};
 
-use crate::scene::{Light, Material, SpecularModel};
+use crate::scene::{Attenuation, Light, Material, SpecularModel};
 
 /// Smallest attenuation denominator: keeps `1 / (a d^2 + b d + c)` finite when `c = 0` and
 /// the surface point coincides with the light.
@@ -35,7 +35,16 @@ pub fn pow_pos(x: f64, e: f64) -> f64 {
     }
 }
 
-fn normalize_or_zero(v: DVec3) -> DVec3 {
+/// Unit vector from `p` to a light at `position`, and the falloff `1 / (a d^2 + b d + c)`.
+fn towards(position: DVec3, p: DVec3, a: &Attenuation) -> (DVec3, f64) {
+    let to_light = position - p;
+    let d = to_light.length();
+    let att = 1.0 / (a.a * d * d + a.b * d + a.c).max(ATTENUATION_FLOOR);
+    (normalize_or_zero(to_light), att)
+}
+
+/// `v / |v|`, or zero for the zero vector (never NaN), as in GLSL.
+pub fn normalize_or_zero(v: DVec3) -> DVec3 {
     let len = v.length();
     if len > 0.0 {
         v / len
@@ -154,25 +163,20 @@ fn contribution(
         Light::Point {
             position,
             color,
-            attenuation: a,
+            attenuation,
         } => {
-            let to_light = *position - p;
-            let d = to_light.length();
-            let att = 1.0 / (a.a * d * d + a.b * d + a.c).max(ATTENUATION_FLOOR);
-            (normalize_or_zero(to_light), att, color, None)
+            let (l, att) = towards(*position, p, attenuation);
+            (l, att, color, None)
         }
         Light::Spot {
             position,
             direction,
             color,
-            attenuation: a,
+            attenuation,
             cutoff_deg,
             exponent,
         } => {
-            let to_light = *position - p;
-            let d = to_light.length();
-            let att = 1.0 / (a.a * d * d + a.b * d + a.c).max(ATTENUATION_FLOOR);
-            let l = normalize_or_zero(to_light);
+            let (l, att) = towards(*position, p, attenuation);
             let cos_phi = direction.dot(-l);
             (
                 l,
@@ -241,7 +245,7 @@ fn contribution(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::{Attenuation, LightColor};
+    use crate::scene::LightColor;
 
     fn mat() -> Material {
         Material {

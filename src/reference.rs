@@ -17,7 +17,7 @@ use glam::{DVec2, DVec3, DVec4};
 use rayon::prelude::*;
 
 use crate::frame::Frame;
-use crate::lighting::{shade_interval, Shaded};
+use crate::lighting::{normalize_or_zero, shade_interval, Shaded};
 use crate::scene::{Interpolation, ShadingModel};
 
 /// What the reference saw at one pixel.
@@ -169,15 +169,6 @@ pub fn render_reference(frame: &Frame, eps: f64) -> ReferenceImage {
         width: w,
         height: h,
         pixels,
-    }
-}
-
-fn normalize_or_zero(v: DVec3) -> DVec3 {
-    let len = v.length();
-    if len > 0.0 {
-        v / len
-    } else {
-        DVec3::ZERO
     }
 }
 

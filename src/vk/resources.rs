@@ -60,47 +60,27 @@ impl Resources {
         self.owned.push(Owned::Buffer(buffer, None));
         ctx.name(buffer, name);
         let requirements = unsafe { ctx.device.get_buffer_memory_requirements(buffer) };
-        let mut allocation = ctx
-            .allocator()
-            .allocate(&AllocationCreateDesc {
-                name,
-                requirements,
-                location,
-                linear: true,
-                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
-            })
-            .map_err(|source| Error::Allocation {
-                name: name.into(),
-                source,
-            })?;
-        let bound = unsafe {
-            ctx.device
-                .bind_buffer_memory(buffer, allocation.memory(), allocation.offset())
-        }
-        .vk("vkBindBufferMemory");
+        let allocation = allocate(ctx, name, requirements, location, true)?;
+        let (memory, offset) = unsafe { (allocation.memory(), allocation.offset()) };
+        // Owned from here on, so every error path below still frees it.
+        let slot = match self.owned.last_mut() {
+            Some(Owned::Buffer(_, slot)) => slot.insert(allocation),
+            _ => return Err(Error::Invalid("resource list out of order".into())),
+        };
         if let Some(bytes) = data {
-            match allocation.mapped_slice_mut() {
+            match slot.mapped_slice_mut() {
                 Some(dst) if dst.len() >= bytes.len() => dst[..bytes.len()].copy_from_slice(bytes),
                 _ => {
-                    self.set_allocation(buffer, allocation);
                     return Err(Error::Invalid(format!(
                         "buffer {name}: cannot upload {} bytes (not host-visible or too small)",
                         bytes.len()
-                    )));
+                    )))
                 }
             }
         }
-        self.set_allocation(buffer, allocation);
-        bound?;
+        unsafe { ctx.device.bind_buffer_memory(buffer, memory, offset) }
+            .vk("vkBindBufferMemory")?;
         Ok(buffer)
-    }
-
-    fn set_allocation(&mut self, buffer: vk::Buffer, allocation: Allocation) {
-        if let Some(Owned::Buffer(b, slot)) = self.owned.last_mut() {
-            if *b == buffer {
-                *slot = Some(allocation);
-            }
-        }
     }
 
     /// The mapped bytes of a host-visible buffer created here.
@@ -143,28 +123,12 @@ impl Resources {
         self.owned.push(Owned::Image(image, None));
         ctx.name(image, name);
         let requirements = unsafe { ctx.device.get_image_memory_requirements(image) };
-        let allocation = ctx
-            .allocator()
-            .allocate(&AllocationCreateDesc {
-                name,
-                requirements,
-                location: MemoryLocation::GpuOnly,
-                linear: false,
-                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
-            })
-            .map_err(|source| Error::Allocation {
-                name: name.into(),
-                source,
-            })?;
-        let bound = unsafe {
-            ctx.device
-                .bind_image_memory(image, allocation.memory(), allocation.offset())
-        }
-        .vk("vkBindImageMemory");
+        let allocation = allocate(ctx, name, requirements, MemoryLocation::GpuOnly, false)?;
+        let (memory, offset) = unsafe { (allocation.memory(), allocation.offset()) };
         if let Some(Owned::Image(_, slot)) = self.owned.last_mut() {
             *slot = Some(allocation);
         }
-        bound?;
+        unsafe { ctx.device.bind_image_memory(image, memory, offset) }.vk("vkBindImageMemory")?;
         let view_info = vk::ImageViewCreateInfo::default()
             .image(image)
             .view_type(vk::ImageViewType::TYPE_2D)
@@ -346,6 +310,28 @@ impl Drop for Resources {
             );
         }
     }
+}
+
+/// One named sub-allocation from gpu-allocator.
+fn allocate(
+    ctx: &Context,
+    name: &str,
+    requirements: vk::MemoryRequirements,
+    location: MemoryLocation,
+    linear: bool,
+) -> Result<Allocation> {
+    ctx.allocator()
+        .allocate(&AllocationCreateDesc {
+            name,
+            requirements,
+            location,
+            linear,
+            allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+        })
+        .map_err(|source| Error::Allocation {
+            name: name.into(),
+            source,
+        })
 }
 
 /// The whole of a single-mip, single-layer image.
