@@ -36,7 +36,7 @@ shading = "phong"
         },
     )
     .unwrap();
-    assert_clean(&ctx);
+    assert_clean(ctx);
     (frame, out)
 }
 

@@ -1,7 +1,7 @@
 //! Instance, physical device, logical device, queue, allocator and debug hooks.
 //!
-//! Headless: no surface, no swapchain. Teardown order (see `Drop`): wait idle, free the
-//! allocator's memory blocks (it must go before the device), destroy the device, the debug
+//! Headless: no surface, no swapchain. Teardown order (`Context::teardown`): wait idle, free
+//! the allocator's memory blocks (it must go before the device), destroy the device, the debug
 //! messenger, then the instance.
 
 use std::ffi::{c_void, CStr, CString};
@@ -43,6 +43,9 @@ pub struct Context {
     messenger: vk::DebugUtilsMessengerEXT,
     /// Owned by the messenger callback; freed in `Drop` after the messenger.
     messages: *const Mutex<Vec<String>>,
+    /// Messages already handed to a caller (by `finish`) or present before teardown.
+    reported: usize,
+    torn_down: bool,
 }
 
 unsafe extern "system" fn debug_callback(
@@ -258,6 +261,8 @@ impl Context {
             debug_device,
             messenger,
             messages,
+            reported: 0,
+            torn_down: false,
         };
         c.name(c.queue, "main queue");
         Ok(c)
@@ -302,13 +307,26 @@ impl Context {
     }
 }
 
-impl Drop for Context {
-    fn drop(&mut self) {
-        let before = self.validation_messages().len();
+impl Context {
+    /// Tear the device down now and return every validation message, including what the layer
+    /// says at vkDestroyDevice about objects still alive: tests call this to prove that
+    /// teardown leaves nothing behind.
+    pub fn finish(mut self) -> Vec<String> {
+        self.teardown();
+        let all = self.validation_messages();
+        self.reported = all.len();
+        all
+    }
+
+    /// Wait idle; drop the allocator (it frees its memory blocks, and logs leaked allocations,
+    /// so it must go before the device); destroy the device, the messenger, the instance.
+    fn teardown(&mut self) {
+        if self.torn_down {
+            return;
+        }
+        self.torn_down = true;
         unsafe {
             let _ = self.device.device_wait_idle();
-            // The allocator frees its memory blocks with the device: drop it first. It logs
-            // leaked allocations itself (log_leaks_on_shutdown).
             ManuallyDrop::drop(&mut self.allocator);
             self.device.destroy_device(None);
             if let Some(d) = &self.debug_instance {
@@ -317,15 +335,23 @@ impl Drop for Context {
                 }
             }
             self.instance.destroy_instance(None);
-            // Anything the layer said during teardown (objects still alive at vkDestroyDevice)
-            // has no caller left to read it: print it.
-            if let Ok(v) = (*self.messages).lock() {
-                for m in &v[before.min(v.len())..] {
-                    eprintln!("deferred-phong: at teardown: {m}");
-                }
-            }
-            drop(Arc::from_raw(self.messages));
         }
+    }
+}
+
+impl Drop for Context {
+    fn drop(&mut self) {
+        if !self.torn_down {
+            self.reported = self.validation_messages().len();
+            self.teardown();
+        }
+        // Anything the layer said during teardown has no caller left to read it: print it.
+        let msgs = self.validation_messages();
+        for m in &msgs[self.reported.min(msgs.len())..] {
+            eprintln!("deferred-phong: at teardown: {m}");
+        }
+        // SAFETY: the messenger that used this pointer is destroyed.
+        unsafe { drop(Arc::from_raw(self.messages)) };
     }
 }
 

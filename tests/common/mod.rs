@@ -18,16 +18,17 @@ pub fn ctx() -> Context {
     .expect("a Vulkan device with VK_LAYER_KHRONOS_validation (lavapipe in CI)")
 }
 
-/// After a render: no validation messages, no live allocations.
-pub fn assert_clean(ctx: &Context) {
-    let msgs = ctx.validation_messages();
+/// After the last render: no live allocations, then tear the device down and demand that the
+/// validation layer said nothing, during the renders or about objects left at teardown.
+pub fn assert_clean(ctx: Context) {
+    let live = ctx.live_allocations();
+    assert!(live.is_empty(), "allocations left alive: {live:?}");
+    let msgs = ctx.finish();
     assert!(
         msgs.is_empty(),
         "validation layer said:\n{}",
         msgs.join("\n")
     );
-    let live = ctx.live_allocations();
-    assert!(live.is_empty(), "allocations left alive: {live:?}");
 }
 
 pub fn scenes_dir() -> &'static Path {
@@ -84,14 +85,14 @@ pub fn check_passes(s: &Scene) -> CheckReport {
         report.end_to_end.pixels_compared > 1000,
         "too few pixels compared"
     );
-    assert_clean(&ctx);
+    assert_clean(ctx);
     report
 }
 
 pub fn render_image(s: &Scene) -> RenderOutput {
     let ctx = ctx();
     let out = render(&ctx, s, &RenderOptions::default()).unwrap_or_else(|e| panic!("{e}"));
-    assert_clean(&ctx);
+    assert_clean(ctx);
     out
 }
 

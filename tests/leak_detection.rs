@@ -1,0 +1,60 @@
+//! The leak checks the other tests rely on can actually see a leak.
+
+use ash::vk;
+use deferred_phong::vk::{Context, ContextOptions, Resources};
+use gpu_allocator::MemoryLocation;
+
+#[test]
+fn a_leaked_buffer_is_reported_by_allocator_and_layer() {
+    let ctx = Context::new(&ContextOptions {
+        validate: true,
+        device: None,
+    })
+    .unwrap();
+    let mut res = Resources::default();
+    res.buffer(
+        &ctx,
+        "deliberately leaked",
+        256,
+        vk::BufferUsageFlags::STORAGE_BUFFER,
+        MemoryLocation::CpuToGpu,
+        None,
+    )
+    .unwrap();
+    // Forget the owner instead of destroying: the buffer and its memory stay alive.
+    std::mem::forget(res);
+    assert_eq!(
+        ctx.live_allocations(),
+        vec!["deliberately leaked".to_string()]
+    );
+    let msgs = ctx.finish();
+    assert!(
+        msgs.iter()
+            .any(|m| m.contains("VkBuffer") || m.contains("deliberately leaked")),
+        "the layer did not report the leaked buffer: {msgs:?}"
+    );
+}
+
+#[test]
+fn destroyed_resources_leave_nothing() {
+    let ctx = Context::new(&ContextOptions {
+        validate: true,
+        device: None,
+    })
+    .unwrap();
+    let mut res = Resources::default();
+    for k in 0..3 {
+        res.buffer(
+            &ctx,
+            &format!("buffer {k}"),
+            1024,
+            vk::BufferUsageFlags::UNIFORM_BUFFER,
+            MemoryLocation::CpuToGpu,
+            Some(&[7u8; 64]),
+        )
+        .unwrap();
+    }
+    res.destroy(&ctx);
+    assert!(ctx.live_allocations().is_empty());
+    assert!(ctx.finish().is_empty());
+}
