@@ -254,3 +254,17 @@ fn builtin_scene_small() {
     s.render.height = 54;
     check_passes(&s);
 }
+
+#[test]
+fn geometry_crossing_the_near_plane_and_leaving_the_frustum() {
+    // A floor far larger than the view passes under and behind the camera: the GPU clips it,
+    // the reference rasterizes it homogeneously; both interpolation modes must agree.
+    let body = format!(
+        "{THREE_LIGHTS}\n[[object]]\nprimitive = \"plane\"\nsegments = [3, 3]\nmaterial = \"a\"\nshading = \"phong\"\ntranslate = [0, -0.5, 0]\nscale = 40\n[[object]]\nprimitive = \"plane\"\nsegments = [2, 2]\nmaterial = \"b\"\nshading = \"gouraud\"\ntranslate = [0, 2.5, 0]\nrotate_deg = [180, 0, 0]\nscale = 40\n"
+    );
+    for interp in ["perspective", "linear"] {
+        let s = scene(&format!("interpolation = \"{interp}\""), &body);
+        let r = check_passes(&s);
+        assert!(r.end_to_end.nan_count == 0 && r.shading_only.pixels_compared > 800);
+    }
+}
