@@ -132,9 +132,13 @@ pub fn compare(frame: &Frame, out: &RenderOutput, settings: &CheckSettings) -> C
                 let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
                 let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
                 let n = crate::lighting::normalize_or_zero(n);
-                let m = &frame.materials[ids[2] as usize % frame.materials.len().max(1)];
-                let want =
-                    shade_interval(&frame.lights, m, p, n, frame.specular, settings.eps_shading);
+                // A material id the scene does not have is a GPU error: a NaN reference fails.
+                let want = match frame.materials.get(ids[2] as usize) {
+                    Some(m) => {
+                        shade_interval(&frame.lights, m, p, n, frame.specular, settings.eps_shading)
+                    }
+                    None => exact(glam::DVec3::NAN),
+                };
                 sh.count_non_finite(*gpu);
                 sh.compare(xy, *gpu, &want, settings.shading_only);
             } else if ids[0] != 0 {
