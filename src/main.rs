@@ -102,9 +102,9 @@ fn open(validate: bool, device: &Option<String>) -> Result<vk::Context> {
     })
 }
 
-/// Validation messages are failures: report them all.
-fn validation_result(ctx: &vk::Context) -> Result<()> {
-    let msgs = ctx.validation_messages();
+/// Tear the device down; validation messages (teardown's included) are failures.
+fn validation_result(ctx: vk::Context) -> Result<()> {
+    let msgs = ctx.finish();
     if msgs.is_empty() {
         Ok(())
     } else {
@@ -122,7 +122,8 @@ fn run_render(common: &Common, out: &Path) -> Result<()> {
     let s = load(common)?;
     let ctx = open(common.validate, &common.device)?;
     let image = render::render(&ctx, &s, &render::RenderOptions::default())?;
-    validation_result(&ctx)?;
+    let device = ctx.device_name.clone();
+    validation_result(ctx)?;
     output::write_image(out, image.width, image.height, &image.hdr)?;
     let ms = image
         .timings
@@ -135,7 +136,7 @@ fn run_render(common: &Common, out: &Path) -> Result<()> {
         image.height,
         s.objects.len(),
         s.lights.len(),
-        ctx.device_name
+        device
     );
     Ok(())
 }
@@ -144,7 +145,7 @@ fn run_check(common: &Common, json: bool) -> Result<bool> {
     let s = load(common)?;
     let ctx = open(common.validate, &common.device)?;
     let report = check::check(&ctx, &s)?;
-    validation_result(&ctx)?;
+    validation_result(ctx)?;
     if json {
         println!("{}", report.to_json());
     } else {
@@ -207,7 +208,7 @@ fn run_bench(
             );
         }
     }
-    validation_result(&ctx)
+    validation_result(ctx)
 }
 
 fn main() -> ExitCode {

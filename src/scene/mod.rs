@@ -19,7 +19,8 @@ pub use file::{load_scene, parse_scene};
 
 /// Largest image side we accept (lavapipe's maxImageDimension2D; also sane for the reference).
 pub const MAX_IMAGE_SIDE: u32 = 16384;
-/// Largest pixel count: keeps the G-buffer (60 B/pixel) and its readback under ~2 GiB.
+/// Largest pixel count: keeps the G-buffer and output (84 B/pixel) and the readback buffers
+/// (up to 80 B/pixel) under ~6 GiB.
 pub const MAX_PIXELS: u64 = 32 * 1024 * 1024;
 /// Largest light count accepted from a scene (96 B per light on the GPU).
 pub const MAX_LIGHTS: usize = 1 << 20;
