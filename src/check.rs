@@ -50,11 +50,11 @@ impl CheckSettings {
                 rtol: 1e-5 + n * f32_eps + pow_rel,
             },
             // End to end also carries rasterization differences: fixed-point vertex snapping and
-            // f32 transforms perturb interpolated normals by ~1e-5, which specular amplifies by
-            // about alpha.
+            // f32 transforms perturb interpolated normals by a few 1e-6, which specular amplifies
+            // by about alpha (measured: at most 4e-5 absolute, 2e-4 relative on lit pixels).
             end_to_end: Tolerance {
-                atol: 2e-4,
-                rtol: 2e-3 + 1e-4 * alpha + n * f32_eps + pow_rel,
+                atol: 1e-4,
+                rtol: 5e-4 + 2e-5 * alpha + n * f32_eps + pow_rel,
             },
             eps_end_to_end: 2e-3,
             eps_shading: 1e-5,
