@@ -27,7 +27,7 @@ pub struct ContextOptions {
 
 /// An open Vulkan device with one graphics+compute queue.
 pub struct Context {
-    _entry: ash::Entry,
+    pub entry: ash::Entry,
     pub instance: ash::Instance,
     pub physical: vk::PhysicalDevice,
     pub device: ash::Device,
@@ -46,6 +46,24 @@ pub struct Context {
     /// Messages already handed to a caller (by `finish`) or present before teardown.
     reported: usize,
     torn_down: bool,
+    /// False for a host renderer's device ([`Context::from_external`]): teardown then frees only
+    /// what this crate allocated and leaves the device and instance alone.
+    owns_device: bool,
+}
+
+/// A device a host renderer already has, for [`Context::from_external`].
+///
+/// The device must be Vulkan 1.3 with `dynamicRendering`, `synchronization2` and
+/// `geometryShader` enabled, and `queue` (from `queue_family`) must support graphics and
+/// compute. The caller keeps ownership and must keep everything alive while the context lives.
+#[derive(Clone)]
+pub struct ExternalDevice {
+    pub entry: ash::Entry,
+    pub instance: ash::Instance,
+    pub physical: vk::PhysicalDevice,
+    pub device: ash::Device,
+    pub queue: vk::Queue,
+    pub queue_family: u32,
 }
 
 unsafe extern "system" fn debug_callback(
@@ -247,7 +265,7 @@ impl Context {
         let messenger = ctx.messenger;
         drop(ctx);
         let c = Context {
-            _entry: entry,
+            entry,
             instance,
             physical,
             device,
@@ -263,6 +281,7 @@ impl Context {
             messages,
             reported: 0,
             torn_down: false,
+            owns_device: true,
         };
         c.name(c.queue, "main queue");
         Ok(c)
@@ -308,6 +327,74 @@ impl Context {
 }
 
 impl Context {
+    /// Render on a host renderer's device instead of opening one. No debug messenger or object
+    /// names are installed; teardown frees this crate's memory and leaves the device alone.
+    pub fn from_external(ext: &ExternalDevice) -> Result<Context> {
+        let properties = unsafe { ext.instance.get_physical_device_properties(ext.physical) };
+        let device_name = properties
+            .device_name_as_c_str()
+            .map_or_else(|_| "?".into(), |n| n.to_string_lossy().into_owned());
+        let families = unsafe {
+            ext.instance
+                .get_physical_device_queue_family_properties(ext.physical)
+        };
+        let family = families
+            .get(ext.queue_family as usize)
+            .ok_or_else(|| Error::Invalid(format!("no queue family {}", ext.queue_family)))?;
+        let want = vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE;
+        if !family.queue_flags.contains(want) {
+            return Err(Error::Invalid(format!(
+                "queue family {} lacks graphics or compute",
+                ext.queue_family
+            )));
+        }
+        let timestamps = properties.limits.timestamp_compute_and_graphics == vk::TRUE
+            && family.timestamp_valid_bits > 0;
+        let allocator = Allocator::new(&AllocatorCreateDesc {
+            instance: ext.instance.clone(),
+            device: ext.device.clone(),
+            physical_device: ext.physical,
+            debug_settings: Default::default(),
+            buffer_device_address: false,
+            allocation_sizes: AllocationSizes::new(64 << 20, 64 << 20),
+        })
+        .map_err(|source| Error::Allocation {
+            name: "allocator".into(),
+            source,
+        })?;
+        Ok(Context {
+            entry: ext.entry.clone(),
+            instance: ext.instance.clone(),
+            physical: ext.physical,
+            device: ext.device.clone(),
+            queue: ext.queue,
+            queue_family: ext.queue_family,
+            properties,
+            device_name,
+            timestamps,
+            allocator: ManuallyDrop::new(Mutex::new(allocator)),
+            debug_instance: None,
+            debug_device: None,
+            messenger: vk::DebugUtilsMessengerEXT::null(),
+            messages: Arc::into_raw(Arc::new(Mutex::new(Vec::new()))),
+            reported: 0,
+            torn_down: false,
+            owns_device: false,
+        })
+    }
+
+    /// The handles of this context's device, e.g. to share it with other code.
+    pub fn external(&self) -> ExternalDevice {
+        ExternalDevice {
+            entry: self.entry.clone(),
+            instance: self.instance.clone(),
+            physical: self.physical,
+            device: self.device.clone(),
+            queue: self.queue,
+            queue_family: self.queue_family,
+        }
+    }
+
     /// Tear the device down now and return every validation message, including what the layer
     /// says at vkDestroyDevice about objects still alive: tests call this to prove that
     /// teardown leaves nothing behind.
@@ -328,6 +415,9 @@ impl Context {
         unsafe {
             let _ = self.device.device_wait_idle();
             ManuallyDrop::drop(&mut self.allocator);
+            if !self.owns_device {
+                return;
+            }
             self.device.destroy_device(None);
             if let Some(d) = &self.debug_instance {
                 if self.messenger != vk::DebugUtilsMessengerEXT::null() {

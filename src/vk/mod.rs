@@ -7,5 +7,5 @@ pub mod context;
 pub mod resources;
 pub mod shader;
 
-pub use context::{Context, ContextOptions};
+pub use context::{Context, ContextOptions, ExternalDevice};
 pub use resources::Resources;

@@ -1,4 +1,5 @@
-//! The leak checks the other tests rely on can actually see a leak.
+//! The device context: the leak checks other tests rely on can see a leak, and a host
+//! renderer can lend its own device.
 
 use ash::vk;
 use deferred_phong::vk::{Context, ContextOptions, Resources};
@@ -57,4 +58,25 @@ fn destroyed_resources_leave_nothing() {
     res.destroy(&ctx);
     assert!(ctx.live_allocations().is_empty());
     assert!(ctx.finish().is_empty());
+}
+
+#[test]
+fn a_host_renderers_device_is_used_and_left_alive() {
+    let host = Context::new(&ContextOptions {
+        validate: true,
+        device: None,
+    })
+    .unwrap();
+    let mut s = deferred_phong::scene::builtin_scene();
+    s.render.width = 32;
+    s.render.height = 18;
+    let options = deferred_phong::render::RenderOptions::default();
+    let borrowed = Context::from_external(&host.external()).unwrap();
+    let a = deferred_phong::render::render(&borrowed, &s, &options).unwrap();
+    assert!(borrowed.live_allocations().is_empty());
+    drop(borrowed); // frees only its allocator
+                    // The host's device still works, and renders the same image.
+    let b = deferred_phong::render::render(&host, &s, &options).unwrap();
+    assert_eq!(a.hdr, b.hdr);
+    assert!(host.finish().is_empty());
 }
