@@ -557,3 +557,61 @@ fn transform(o: &ObjectFile) -> FieldResult<DMat4> {
         * DMat4::from_rotation_x(r.x)
         * DMat4::from_scale(s))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Scene {
+        parse_scene(text, "t.toml", Path::new(".")).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    const CLOUD: &str = "[[light_cloud]]\ncount = 50\nseed = SEED\nbounds_min = [-1, 0, -1]\nbounds_max = [1, 2, 1]\n";
+
+    #[test]
+    fn light_clouds_are_reproducible_and_inside_their_box() {
+        let a = parse(&CLOUD.replace("SEED", "1"));
+        let b = parse(&CLOUD.replace("SEED", "1"));
+        let c = parse(&CLOUD.replace("SEED", "2"));
+        assert_eq!(a.lights, b.lights);
+        assert_ne!(a.lights, c.lights);
+        assert_eq!(a.lights.len(), 50);
+        for l in &a.lights {
+            let Light::Point {
+                position, color, ..
+            } = l
+            else {
+                panic!("not a point light")
+            };
+            assert!(position.cmpge(DVec3::new(-1.0, 0.0, -1.0)).all());
+            assert!(position.cmple(DVec3::new(1.0, 2.0, 1.0)).all());
+            assert!(color.diffuse.cmple(DVec3::ONE).all() && color.diffuse.min_element() >= 0.0);
+        }
+    }
+
+    #[test]
+    fn defaults_grey_colours_and_transform_order() {
+        let s = parse(
+            "[[material]]\nname = \"m\"\nkd = 0.25\n[[object]]\nprimitive = \"cube\"\nmaterial = \"m\"\ntranslate = [1, 2, 3]\nrotate_deg = [90, 90, 0]\nscale = 2\n",
+        );
+        assert_eq!((s.render.width, s.render.height), (640, 480));
+        assert_eq!(s.render.specular, SpecularModel::Blinn);
+        let m = &s.materials[s.objects[0].material];
+        assert_eq!(m.kd, DVec3::splat(0.25));
+        assert_eq!(m.ks, Material::default().ks);
+        // T * Rz * Ry * Rx * S: +Y scaled to 2, turned by Rx(90) to +Z, by Ry(90) to +X.
+        let p = s.objects[0].transform.transform_point3(DVec3::Y);
+        assert!((p - DVec3::new(3.0, 2.0, 3.0)).length() < 1e-12, "{p}");
+        assert_eq!(s.objects[0].shading, ShadingModel::Phong);
+        assert_eq!(s.objects[0].normals, NormalWeighting::Angle);
+    }
+
+    #[test]
+    fn matrix_is_row_major() {
+        let s = parse(
+            "[[object]]\nprimitive = \"cube\"\nmatrix = [[1, 0, 0, 5], [0, 1, 0, 6], [0, 0, 1, 7], [0, 0, 0, 1]]\n",
+        );
+        let p = s.objects[0].transform.transform_point3(DVec3::ZERO);
+        assert_eq!(p, DVec3::new(5.0, 6.0, 7.0));
+    }
+}
