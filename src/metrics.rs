@@ -26,6 +26,9 @@ pub struct ErrorStats {
     pub pixels_compared: u64,
     pub pixels_excluded: u64,
     pub pixels_failed: u64,
+    /// Compared pixels whose reference is a true interval (a discontinuous test lay within eps
+    /// of its threshold there); a large share would mean the check is weaker than it looks.
+    pub pixels_interval: u64,
     pub max_abs_error: f64,
     pub max_rel_error: f64,
     sum_abs: f64,
@@ -57,6 +60,9 @@ impl ErrorStats {
     /// Compare one pixel; returns whether it is within tolerance.
     pub fn compare(&mut self, xy: (u32, u32), gpu: [f32; 4], r: &Shaded, tol: Tolerance) -> bool {
         self.pixels_compared += 1;
+        if r.lo != r.hi {
+            self.pixels_interval += 1;
+        }
         let mut ok = true;
         let refv = r.value.to_array();
         let (lo, hi) = (r.lo.to_array(), r.hi.to_array());
@@ -135,6 +141,7 @@ impl ErrorStats {
             "pixels_compared": self.pixels_compared,
             "pixels_excluded": self.pixels_excluded,
             "pixels_failed": self.pixels_failed,
+            "pixels_interval": self.pixels_interval,
             "max_abs_error": finite(self.max_abs_error),
             "max_rel_error": finite(self.max_rel_error),
             "mean_abs_error": finite(self.mean_abs_error()),
