@@ -194,13 +194,10 @@ fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<
             "minUniformBufferOffsetAlignment does not divide the light batch size".into(),
         ));
     }
-    let vertex_lit = frame
-        .objects
-        .iter()
-        .any(|o| o.shading != ShadingModel::Phong);
-    if vertex_lit && batches.buffer_bytes() > limits.max_storage_buffer_range as u64 {
+    // The vertex stage binds the whole light list as one storage buffer.
+    if batches.buffer_bytes() > limits.max_storage_buffer_range as u64 {
         return Err(Error::Limit(format!(
-            "{} lights ({} bytes) exceed maxStorageBufferRange {} needed by flat/Gouraud objects",
+            "{} lights ({} bytes) exceed this device's maxStorageBufferRange {}",
             frame.lights.len(),
             batches.buffer_bytes(),
             limits.max_storage_buffer_range
