@@ -92,6 +92,8 @@ pub fn render_frame(ctx: &Context, frame: &Frame, options: &RenderOptions) -> Re
 struct Uploaded {
     inputs: GBufferInputs,
     draws: Vec<Draw>,
+    /// Staging buffer -> device-local buffer copies to record before the passes.
+    copies: Vec<(vk::Buffer, vk::Buffer, u64)>,
 }
 
 fn upload(
@@ -149,17 +151,35 @@ fn upload(
         counts: [frame.lights.len() as u32, frame.width, frame.height, 0],
     };
 
-    let host = MemoryLocation::CpuToGpu;
+    // Scene data goes to device-local memory through host-visible staging buffers: on a
+    // discrete GPU the passes then read VRAM, not system memory across the bus. (On lavapipe
+    // both are host memory and the copy is cheap.) The tiny frame block stays host-visible.
     let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
-    let mut buf = |name: &str, bytes: &[u8], usage| {
-        res.buffer(ctx, name, bytes.len() as u64, usage, host, Some(bytes))
+    let mut copies = Vec::new();
+    let mut buf = |name: &str, bytes: &[u8], usage: vk::BufferUsageFlags| -> Result<vk::Buffer> {
+        let size = bytes.len() as u64;
+        let staging = res.buffer(
+            ctx,
+            &format!("{name} staging"),
+            size,
+            vk::BufferUsageFlags::TRANSFER_SRC,
+            MemoryLocation::CpuToGpu,
+            Some(bytes),
+        )?;
+        let dst = res.buffer(
+            ctx,
+            name,
+            size,
+            usage | vk::BufferUsageFlags::TRANSFER_DST,
+            MemoryLocation::GpuOnly,
+            None,
+        )?;
+        if size > 0 {
+            copies.push((staging, dst, size));
+        }
+        Ok(dst)
     };
     let inputs = GBufferInputs {
-        frame_ubo: buf(
-            "frame uniforms",
-            bytemuck::bytes_of(&frame_data),
-            vk::BufferUsageFlags::UNIFORM_BUFFER,
-        )?,
         objects: buf("objects", bytemuck::cast_slice(&objects), storage)?,
         materials: buf("materials", bytemuck::cast_slice(&materials), storage)?,
         lights: buf(
@@ -177,8 +197,20 @@ fn upload(
             bytemuck::cast_slice(&indices),
             vk::BufferUsageFlags::INDEX_BUFFER,
         )?,
+        frame_ubo: res.buffer(
+            ctx,
+            "frame uniforms",
+            std::mem::size_of::<GpuFrame>() as u64,
+            vk::BufferUsageFlags::UNIFORM_BUFFER,
+            MemoryLocation::CpuToGpu,
+            Some(bytemuck::bytes_of(&frame_data)),
+        )?,
     };
-    Ok(Uploaded { inputs, draws })
+    Ok(Uploaded {
+        inputs,
+        draws,
+        copies,
+    })
 }
 
 fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
@@ -278,6 +310,27 @@ fn render_inner(
     if let Some(pool) = query_pool {
         unsafe { d.cmd_reset_query_pool(cmd, pool, 0, queries) };
     }
+    for (src, dst, size) in &up.copies {
+        let region = [vk::BufferCopy::default().size(*size)];
+        unsafe { d.cmd_copy_buffer(cmd, *src, *dst, &region) };
+    }
+    commands::memory_barrier(
+        ctx,
+        cmd,
+        (
+            vk::PipelineStageFlags2::COPY,
+            vk::AccessFlags2::TRANSFER_WRITE,
+        ),
+        (
+            vk::PipelineStageFlags2::VERTEX_INPUT
+                | vk::PipelineStageFlags2::VERTEX_SHADER
+                | vk::PipelineStageFlags2::COMPUTE_SHADER,
+            vk::AccessFlags2::VERTEX_ATTRIBUTE_READ
+                | vk::AccessFlags2::INDEX_READ
+                | vk::AccessFlags2::UNIFORM_READ
+                | vk::AccessFlags2::SHADER_STORAGE_READ,
+        ),
+    );
     stamp(0, vk::PipelineStageFlags2::TOP_OF_PIPE);
     gbuffer::record(ctx, res, cmd, frame, &up.inputs, &g, &up.draws)?;
     stamp(1, vk::PipelineStageFlags2::ALL_COMMANDS);
