@@ -96,6 +96,7 @@ impl CheckReport {
 
 /// Render `scene` on the GPU and hold it against the reference.
 pub fn check(ctx: &Context, scene: &Scene) -> Result<CheckReport> {
+    scene.validate("scene")?;
     let frame = Frame::new(scene);
     let out = render_frame(
         ctx,

@@ -75,8 +75,9 @@ pub struct RenderOutput {
     pub batches: LightBatches,
 }
 
-/// Render a validated scene.
+/// Render a scene (validated first: a library caller may have built it by hand).
 pub fn render(ctx: &Context, scene: &Scene, options: &RenderOptions) -> Result<RenderOutput> {
+    scene.validate("scene")?;
     render_frame(ctx, &Frame::new(scene), options)
 }
 

@@ -80,3 +80,16 @@ fn a_host_renderers_device_is_used_and_left_alive() {
     assert_eq!(a.hdr, b.hdr);
     assert!(host.finish().is_empty());
 }
+
+#[test]
+fn a_hand_built_invalid_scene_is_an_error_not_a_crash() {
+    let ctx = Context::new(&ContextOptions::default()).unwrap();
+    let mut s = deferred_phong::scene::builtin_scene();
+    s.objects[0].material = 99;
+    let e = deferred_phong::render::render(&ctx, &s, &Default::default()).unwrap_err();
+    assert!(e.to_string().contains("object[0]"), "{e}");
+    s.objects[0].material = 0;
+    s.materials[0].shininess = f64::NAN;
+    let e = deferred_phong::check::check(&ctx, &s).unwrap_err();
+    assert!(e.to_string().contains("shininess"), "{e}");
+}
