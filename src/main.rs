@@ -46,6 +46,10 @@ enum Command {
         /// Output image; the extension (.png or .exr) picks the format.
         #[arg(long, default_value = "deferred-phong.png")]
         out: PathBuf,
+        /// Also write the G-buffer as linear EXR files PREFIX-position.exr, -normal.exr,
+        /// -ids.exr (object id + 1, primitive id, material as floats) and -color.exr.
+        #[arg(long, value_name = "PREFIX")]
+        gbuffer: Option<PathBuf>,
     },
     /// Render on the GPU and compare with the f64 CPU reference; exit 0 exactly when it passes.
     Check {
@@ -116,15 +120,36 @@ fn validation_result(ctx: vk::Context) -> Result<()> {
     }
 }
 
-fn run_render(common: &Common, out: &Path) -> Result<()> {
+fn run_render(common: &Common, out: &Path, gbuffer: Option<&Path>) -> Result<()> {
     // Refuse a bad output name before doing any work.
     output::ImageFormat::from_path(out)?;
     let s = load(common)?;
     let ctx = open(common.validate, &common.device)?;
-    let image = render::render(&ctx, &s, &render::RenderOptions::default())?;
+    let options = render::RenderOptions {
+        read_gbuffer: gbuffer.is_some(),
+        ..Default::default()
+    };
+    let image = render::render(&ctx, &s, &options)?;
     let device = ctx.device_name.clone();
     validation_result(ctx)?;
     output::write_image(out, image.width, image.height, &image.hdr)?;
+    if let (Some(prefix), Some(g)) = (gbuffer, &image.gbuffer) {
+        let ids: Vec<[f32; 4]> = g
+            .ids
+            .iter()
+            .map(|i| [i[0] as f32, i[1] as f32, i[2] as f32, 1.0])
+            .collect();
+        for (name, pixels) in [
+            ("position", &g.position),
+            ("normal", &g.normal),
+            ("ids", &ids),
+            ("color", &g.color),
+        ] {
+            let mut path = prefix.as_os_str().to_owned();
+            path.push(format!("-{name}.exr"));
+            output::write_image(Path::new(&path), image.width, image.height, pixels)?;
+        }
+    }
     let ms = image
         .timings
         .map(|t| format!(", GPU {:.2} ms", t.gbuffer_ms + t.lighting_min_ms()))
@@ -223,9 +248,14 @@ fn main() -> ExitCode {
                 device: None,
             },
             Path::new("deferred-phong.png"),
+            None,
         )
         .map(|_| true),
-        Some(Command::Render { common, out }) => run_render(&common, &out).map(|_| true),
+        Some(Command::Render {
+            common,
+            out,
+            gbuffer,
+        }) => run_render(&common, &out, gbuffer.as_deref()).map(|_| true),
         Some(Command::Check { common, json }) => run_check(&common, json),
         Some(Command::Bench {
             lights,

@@ -162,3 +162,37 @@ fn cli_renders_png_and_exr() {
     assert!((enc - want).abs() <= 1.0 / 255.0, "{enc} vs {want}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn gbuffer_dump_writes_the_attachments() {
+    let dir = std::env::temp_dir().join(format!("dp-gbuf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = cli()
+        .args(["render", "--width", "48", "--height", "27", "--out"])
+        .arg(dir.join("img.exr"))
+        .arg("--gbuffer")
+        .arg(dir.join("g"))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let ids = image::open(dir.join("g-ids.exr")).unwrap().to_rgba32f();
+    let normal = image::open(dir.join("g-normal.exr")).unwrap().to_rgba32f();
+    let mut covered = 0;
+    for (i, n) in ids.pixels().zip(normal.pixels()) {
+        if i.0[0] > 0.0 {
+            covered += 1;
+            let len = (n.0[0].powi(2) + n.0[1].powi(2) + n.0[2].powi(2)).sqrt();
+            assert!((len - 1.0).abs() < 1e-3, "normal length {len}");
+            assert!(i.0[0] <= 6.0 && i.0[0].fract() == 0.0);
+        }
+    }
+    assert!(covered > 300);
+    for name in ["g-position.exr", "g-color.exr"] {
+        assert!(dir.join(name).is_file());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
