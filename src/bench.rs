@@ -17,7 +17,7 @@ use serde::Serialize;
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::render::{render_frame, RenderOptions};
-use crate::scene::{self, *};
+use crate::scene::*;
 use crate::vk::Context;
 
 /// One measured case.
@@ -41,35 +41,6 @@ pub struct BenchCase {
 
 /// The benchmark scene: a 2x2 plane facing the camera, filling the image.
 pub fn bench_scene(lights: u32, width: u32, height: u32) -> Scene {
-    let mut s = scene::builtin_scene();
-    s.render.width = width;
-    s.render.height = height;
-    s.render.specular = SpecularModel::Blinn;
-    s.camera = Camera {
-        position: DVec3::new(0.0, 0.0, 1.0),
-        target: DVec3::ZERO,
-        up: DVec3::Y,
-        fov_deg: 60.0,
-        near: 0.01,
-        far: 10.0,
-    };
-    s.materials = vec![Material {
-        name: "bench".into(),
-        ka: DVec3::splat(0.1),
-        kd: DVec3::splat(0.6),
-        ks: DVec3::splat(0.4),
-        shininess: 32.0,
-    }];
-    s.objects = vec![Object {
-        name: "wall".into(),
-        mesh: Arc::new(primitives::plane(1)),
-        material: 0,
-        shading: ShadingModel::Phong,
-        normals: NormalWeighting::Angle,
-        // The plane faces +Y; turn it to face +Z and stretch it past the view.
-        transform: DMat4::from_rotation_x(std::f64::consts::FRAC_PI_2)
-            * DMat4::from_scale(DVec3::new(2.0, 1.0, 2.0)),
-    }];
     let mut rng = 0x2545_F491_4F6C_DD1Du64;
     let mut next = || {
         rng ^= rng << 13;
@@ -77,7 +48,7 @@ pub fn bench_scene(lights: u32, width: u32, height: u32) -> Scene {
         rng ^= rng << 17;
         (rng >> 11) as f64 / (1u64 << 53) as f64
     };
-    s.lights = (0..lights)
+    let lights = (0..lights)
         .map(|_| Light::Point {
             position: DVec3::new(2.0 * next() - 1.0, 2.0 * next() - 1.0, 0.05 + 0.5 * next()),
             color: LightColor {
@@ -92,7 +63,41 @@ pub fn bench_scene(lights: u32, width: u32, height: u32) -> Scene {
             },
         })
         .collect();
-    s
+    Scene {
+        render: RenderSettings {
+            width,
+            height,
+            specular: SpecularModel::Blinn,
+            interpolation: Interpolation::Perspective,
+            background: DVec3::ZERO,
+        },
+        camera: Camera {
+            position: DVec3::new(0.0, 0.0, 1.0),
+            target: DVec3::ZERO,
+            up: DVec3::Y,
+            fov_deg: 60.0,
+            near: 0.01,
+            far: 10.0,
+        },
+        materials: vec![Material {
+            name: "bench".into(),
+            ka: DVec3::splat(0.1),
+            kd: DVec3::splat(0.6),
+            ks: DVec3::splat(0.4),
+            shininess: 32.0,
+        }],
+        lights,
+        objects: vec![Object {
+            name: "wall".into(),
+            mesh: Arc::new(primitives::plane(1)),
+            material: 0,
+            shading: ShadingModel::Phong,
+            normals: NormalWeighting::Angle,
+            // The plane faces +Y; turn it to face +Z and stretch it past the view.
+            transform: DMat4::from_rotation_x(std::f64::consts::FRAC_PI_2)
+                * DMat4::from_scale(DVec3::new(2.0, 1.0, 2.0)),
+        }],
+    }
 }
 
 /// The CPU baseline: the same point-light Blinn-Phong loop in f32, per pixel, on all cores.
