@@ -238,22 +238,7 @@ impl Context {
         let timestamps = properties.limits.timestamp_compute_and_graphics == vk::TRUE
             && qprops[queue_family as usize].timestamp_valid_bits > 0;
 
-        let allocator = Allocator::new(&AllocatorCreateDesc {
-            instance: instance.clone(),
-            device: device.clone(),
-            physical_device: physical,
-            debug_settings: {
-                let mut d = AllocatorDebugSettings::default();
-                d.log_leaks_on_shutdown = true;
-                d
-            },
-            buffer_device_address: false,
-            allocation_sizes: AllocationSizes::new(64 << 20, 64 << 20),
-        })
-        .map_err(|source| Error::Allocation {
-            name: "allocator".into(),
-            source,
-        })?;
+        let allocator = new_allocator(&instance, &device, physical)?;
 
         let debug_device = ctx
             .debug_instance
@@ -350,18 +335,7 @@ impl Context {
         }
         let timestamps = properties.limits.timestamp_compute_and_graphics == vk::TRUE
             && family.timestamp_valid_bits > 0;
-        let allocator = Allocator::new(&AllocatorCreateDesc {
-            instance: ext.instance.clone(),
-            device: ext.device.clone(),
-            physical_device: ext.physical,
-            debug_settings: Default::default(),
-            buffer_device_address: false,
-            allocation_sizes: AllocationSizes::new(64 << 20, 64 << 20),
-        })
-        .map_err(|source| Error::Allocation {
-            name: "allocator".into(),
-            source,
-        })?;
+        let allocator = new_allocator(&ext.instance, &ext.device, ext.physical)?;
         Ok(Context {
             entry: ext.entry.clone(),
             instance: ext.instance.clone(),
@@ -443,6 +417,28 @@ impl Drop for Context {
         // SAFETY: the messenger that used this pointer is destroyed.
         unsafe { drop(Arc::from_raw(self.messages)) };
     }
+}
+
+/// gpu-allocator with 64 MiB blocks, logging leaked allocations when it is dropped.
+fn new_allocator(
+    instance: &ash::Instance,
+    device: &ash::Device,
+    physical: vk::PhysicalDevice,
+) -> Result<Allocator> {
+    let mut debug_settings = AllocatorDebugSettings::default();
+    debug_settings.log_leaks_on_shutdown = true;
+    Allocator::new(&AllocatorCreateDesc {
+        instance: instance.clone(),
+        device: device.clone(),
+        physical_device: physical,
+        debug_settings,
+        buffer_device_address: false,
+        allocation_sizes: AllocationSizes::new(64 << 20, 64 << 20),
+    })
+    .map_err(|source| Error::Allocation {
+        name: "allocator".into(),
+        source,
+    })
 }
 
 /// Cleans up a half-built context when `Context::new` fails part-way (while `armed`).
