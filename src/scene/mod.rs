@@ -427,10 +427,3 @@ pub struct SceneFeatures {
     pub phong_objects: usize,
     pub triangles: usize,
 }
-
-impl SceneFeatures {
-    /// Objects whose lighting runs per vertex in the raster pass.
-    pub fn vertex_lit_objects(&self) -> usize {
-        self.flat_objects + self.gouraud_objects
-    }
-}
