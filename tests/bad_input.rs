@@ -1,16 +1,15 @@
 //! Bad input gets a clear error that says where, and nothing already written is lost.
 
+mod common;
+
 use std::path::Path;
-use std::process::Command;
+
+use common::{cli, scenes_dir, TempDir};
 
 use deferred_phong::scene::{load_scene, parse_scene};
 
-fn scenes() -> &'static Path {
-    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes"))
-}
-
 fn err(text: &str) -> String {
-    match parse_scene(text, "bad.toml", scenes()) {
+    match parse_scene(text, "bad.toml", scenes_dir()) {
         Ok(_) => panic!("accepted:\n{text}"),
         Err(e) => e.to_string(),
     }
@@ -57,8 +56,7 @@ fn out_of_range_values_name_the_field() {
 
 #[test]
 fn mesh_errors_name_the_file_and_line() {
-    let dir = std::env::temp_dir().join(format!("dp-bad-mesh-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = TempDir::new("bad-mesh");
     std::fs::write(dir.join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n").unwrap();
     let scene = "[[object]]\nmesh = \"bad.obj\"\n";
     let e = parse_scene(scene, "s.toml", &dir).unwrap_err().to_string();
@@ -67,7 +65,6 @@ fn mesh_errors_name_the_file_and_line() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("missing.obj"), "{e}");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -78,14 +75,9 @@ fn missing_scene_file_is_an_io_error_with_its_path() {
     assert!(e.contains("/no/such/scene.toml"), "{e}");
 }
 
-fn cli() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_deferred-phong"))
-}
-
 #[test]
 fn cli_reports_one_clear_error_and_keeps_existing_output() {
-    let dir = std::env::temp_dir().join(format!("dp-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = TempDir::new("cli");
     let out = dir.join("keep.png");
     std::fs::write(&out, b"earlier image").unwrap();
     let bad = dir.join("bad.toml");
@@ -112,7 +104,6 @@ fn cli_reports_one_clear_error_and_keeps_existing_output() {
         .unwrap();
     assert_eq!(run.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&run.stderr).contains(".png or .exr"));
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

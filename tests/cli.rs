@@ -1,15 +1,12 @@
 //! The command line as a user runs it.
 
-use std::process::Command;
+mod common;
 
-fn cli() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_deferred-phong"))
-}
+use common::{cli, TempDir};
 
 #[test]
 fn no_arguments_renders_the_builtin_scene_to_deferred_phong_png() {
-    let dir = std::env::temp_dir().join(format!("dp-noargs-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = TempDir::new("noargs");
     let run = cli().current_dir(&dir).output().unwrap();
     assert!(
         run.status.success(),
@@ -35,7 +32,6 @@ fn no_arguments_renders_the_builtin_scene_to_deferred_phong_png() {
     for c in 0..3 {
         assert!(saturated(c) > 1000, "channel {c} has no sphere");
     }
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -127,8 +123,7 @@ fn cli_check_json_has_every_field_and_exit_code_follows_pass() {
 
 #[test]
 fn cli_renders_png_and_exr() {
-    let dir = std::env::temp_dir().join(format!("dp-out-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = TempDir::new("out");
     for name in ["a.png", "a.exr"] {
         let path = dir.join(name);
         let run = cli()
@@ -160,13 +155,11 @@ fn cli_renders_png_and_exr() {
     let enc = png.get_pixel(x, y).0[0] as f32 / 255.0;
     let want = deferred_phong::output::srgb_encode(lin);
     assert!((enc - want).abs() <= 1.0 / 255.0, "{enc} vs {want}");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn gbuffer_dump_writes_the_attachments() {
-    let dir = std::env::temp_dir().join(format!("dp-gbuf-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = TempDir::new("gbuf");
     let run = cli()
         .args(["render", "--width", "48", "--height", "27", "--out"])
         .arg(dir.join("img.exr"))
@@ -194,5 +187,4 @@ fn gbuffer_dump_writes_the_attachments() {
     for name in ["g-position.exr", "g-color.exr"] {
         assert!(dir.join(name).is_file());
     }
-    std::fs::remove_dir_all(&dir).ok();
 }
