@@ -2,7 +2,7 @@
 // of one batch of lights (lighting.glsl) for the surface the G-buffer recorded there.
 //
 // Light data path: on lavapipe a uniform-buffer array indexed by the loop counter ran ~8x
-// faster than a storage buffer (shared/PLATFORM.md), so lights arrive in batches of
+// faster than a storage buffer (docs/PLATFORM.md), so lights arrive in batches of
 // LIGHTS_PER_BATCH that fit maxUniformBufferRange, bound at a dynamic offset. The host
 // dispatches once per batch: the first batch writes the output, later batches add to it.
 //
@@ -15,7 +15,7 @@
 #include "common.glsl"
 #include "lighting.glsl"
 
-layout(local_size_x = 8, local_size_y = 8) in;
+layout(local_size_x = TILE, local_size_y = TILE) in;
 
 // bindings 0-3: the G-buffer written by the raster pass
 layout(set = 0, binding = 0, rgba32f) uniform readonly image2D g_position;
@@ -28,7 +28,7 @@ layout(set = 0, binding = 4, rgba32f) uniform image2D out_hdr;
 layout(set = 0, binding = 5, std430) readonly buffer Materials { Material materials[]; };
 // binding 6: this batch of lights (dynamic offset into the light buffer)
 layout(set = 0, binding = 6, std140) uniform LightBatch { Light batch[LIGHTS_PER_BATCH]; };
-// binding 7: background colour
+// binding 7: background colour, image size (the targets may be larger than the frame)
 layout(set = 0, binding = 7, std140) uniform FrameBlock { Frame frame; };
 
 layout(push_constant) uniform Push {
@@ -38,7 +38,7 @@ layout(push_constant) uniform Push {
 
 void main() {
     ivec2 px = ivec2(gl_GlobalInvocationID.xy);
-    if (any(greaterThanEqual(px, imageSize(out_hdr)))) {
+    if (any(greaterThanEqual(uvec2(px), frame.counts.yz))) {
         return;
     }
     uvec4 ids = imageLoad(g_ids, px);

@@ -1,6 +1,6 @@
 //! Geometry on the host, in f64: face normals, vertex normals and the camera matrices.
 
-use glam::{DMat3, DMat4, DVec3};
+use glam::{DMat3, DMat4, DVec3, DVec4};
 
 use crate::scene::{Camera, Mesh, NormalWeighting};
 
@@ -88,16 +88,39 @@ pub fn normal_matrix(m: DMat3) -> DMat3 {
 
 /// World-to-view matrix: right-handed, camera at the origin looking down -Z, +Y up.
 pub fn view_matrix(c: &Camera) -> DMat4 {
-    DMat4::look_at_rh(c.position, c.target, c.up)
+    // Camera basis: forward f, right s = f x up, true up u = s x f; the rows of the rotation
+    // are s, u, -f, and the translation moves the eye to the origin.
+    let f = (c.target - c.position).normalize();
+    let s = f.cross(c.up).normalize();
+    let u = s.cross(f);
+    DMat4::from_cols(
+        DVec4::new(s.x, u.x, -f.x, 0.0),
+        DVec4::new(s.y, u.y, -f.y, 0.0),
+        DVec4::new(s.z, u.z, -f.z, 0.0),
+        DVec4::new(
+            -c.position.dot(s),
+            -c.position.dot(u),
+            c.position.dot(f),
+            1.0,
+        ),
+    )
 }
 
 /// View-to-clip matrix for Vulkan: depth in [0, 1], and Y flipped so that +Y (up) lands at the
 /// top row of the image (Vulkan's framebuffer Y points down).
 pub fn projection_matrix(c: &Camera, width: u32, height: u32) -> DMat4 {
     let aspect = width as f64 / height as f64;
-    let mut p = DMat4::perspective_rh(c.fov_deg.to_radians(), aspect, c.near, c.far);
-    p.y_axis.y = -p.y_axis.y;
-    p
+    // Right-handed view space (looking down -Z) to Vulkan clip space: x_ndc = f/aspect x/-z,
+    // y_ndc = -f y/-z (flipped), depth z_ndc = far (z + near) / ((near - far) z), 0 at the
+    // near plane and 1 at the far plane.
+    let f = 1.0 / (0.5 * c.fov_deg.to_radians()).tan();
+    let range = c.near - c.far;
+    DMat4::from_cols(
+        DVec4::new(f / aspect, 0.0, 0.0, 0.0),
+        DVec4::new(0.0, -f, 0.0, 0.0),
+        DVec4::new(0.0, 0.0, c.far / range, -1.0),
+        DVec4::new(0.0, 0.0, c.near * c.far / range, 0.0),
+    )
 }
 
 #[cfg(test)]

@@ -193,7 +193,30 @@ pub struct LightingPush {
 }
 const _: () = assert!(size_of::<LightingPush>() == 8);
 
-/// The `#define`s that tie GLSL constants to these Rust ones.
+/// Workgroup side of lighting.comp (8x8 = 64 invocations).
+pub const LIGHTING_TILE: u32 = 8;
+
+/// Every `#define` any shader sees, in one place so Rust and GLSL cannot drift apart: the
+/// constants below, and the frame's variant (interpolation, specular model) and the device's
+/// light batch size. The pipeline cache keys on this list.
+pub fn shader_defines(frame: &crate::frame::Frame, lights_per_batch: u32) -> Vec<(String, String)> {
+    use crate::scene::{Interpolation, SpecularModel};
+    let mut d = glsl_defines();
+    let flag = |b: bool| (b as u32).to_string();
+    d.push((
+        "LINEAR_INTERPOLATION".into(),
+        flag(frame.interpolation == Interpolation::Linear),
+    ));
+    d.push((
+        "SPECULAR_BLINN".into(),
+        flag(frame.specular == SpecularModel::Blinn),
+    ));
+    d.push(("LIGHTS_PER_BATCH".into(), lights_per_batch.to_string()));
+    d.push(("TILE".into(), LIGHTING_TILE.to_string()));
+    d
+}
+
+/// The constant `#define`s that tie GLSL codes to these Rust ones.
 pub fn glsl_defines() -> Vec<(String, String)> {
     [
         ("LIGHT_AMBIENT", LIGHT_AMBIENT),

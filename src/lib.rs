@@ -27,6 +27,7 @@ pub mod output;
 pub mod passes;
 pub mod reference;
 pub mod render;
+pub mod renderer;
 pub mod scene;
 pub mod vk;
 

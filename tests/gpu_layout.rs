@@ -1,77 +1,76 @@
 //! The Rust `#[repr(C)]` twins in src/gpu_types.rs against the layout glslang actually gave the
-//! GLSL structs: member offsets and array strides read back from the compiled SPIR-V.
+//! GLSL structs: member offsets and array strides reflected from the compiled SPIR-V (spirq).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::collections::HashMap;
 use std::mem::{offset_of, size_of};
 
 use deferred_phong::gpu_types::*;
 use deferred_phong::vk::shader::compile;
+use spirq::prelude::*;
+use spirq::ty::StructType;
 
-/// Member offsets per struct name, and array strides per element struct name.
+/// Member offsets per struct name, and the array stride of arrays of each struct.
+#[derive(Default)]
 struct Layout {
-    offsets: HashMap<String, Vec<(u32, u32)>>,
-    strides: HashMap<String, u32>,
+    offsets: HashMap<String, Vec<usize>>,
+    strides: HashMap<String, usize>,
 }
 
-fn reflect(spirv: &[u32]) -> Layout {
-    let mut names: HashMap<u32, String> = HashMap::new();
-    let mut member_offsets: HashMap<u32, Vec<(u32, u32)>> = HashMap::new();
-    let mut array_stride: HashMap<u32, u32> = HashMap::new();
-    let mut array_elem: HashMap<u32, u32> = HashMap::new();
-    let mut i = 5; // skip the header
-    while i < spirv.len() {
-        let (count, op) = ((spirv[i] >> 16) as usize, spirv[i] & 0xffff);
-        let w = &spirv[i..i + count];
-        match op {
-            5 => {
-                // OpName: target, literal string
-                let bytes: Vec<u8> = w[2..].iter().flat_map(|x| x.to_le_bytes()).collect();
-                let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
-                names.insert(w[1], String::from_utf8_lossy(&bytes[..end]).into_owned());
-            }
-            72 if w[3] == 35 => member_offsets.entry(w[1]).or_default().push((w[2], w[4])), // Offset
-            71 if w[2] == 6 => {
-                array_stride.insert(w[1], w[3]); // ArrayStride
-            }
-            28 | 29 => {
-                array_elem.insert(w[1], w[2]); // OpTypeArray / OpTypeRuntimeArray: result, element
+impl Layout {
+    fn walk(&mut self, ty: &Type) {
+        match ty {
+            Type::Struct(s) => self.add(s),
+            Type::Array(a) => {
+                if let (Type::Struct(s), Some(stride)) = (&*a.element_ty, a.stride) {
+                    if let Some(n) = s.name() {
+                        self.strides.insert(n.to_string(), stride);
+                    }
+                }
+                self.walk(&a.element_ty);
             }
             _ => {}
         }
-        i += count.max(1);
     }
-    let mut offsets = HashMap::new();
-    for (id, mut members) in member_offsets {
-        members.sort();
-        if let Some(n) = names.get(&id) {
-            offsets.insert(n.clone(), members);
+
+    fn add(&mut self, s: &StructType) {
+        if let Some(n) = s.name() {
+            let offsets = s.members.iter().map(|m| m.offset.unwrap()).collect();
+            self.offsets.insert(n.to_string(), offsets);
+        }
+        for m in &s.members {
+            self.walk(&m.ty);
         }
     }
-    let mut strides = HashMap::new();
-    for (arr, stride) in array_stride {
-        if let Some(n) = array_elem.get(&arr).and_then(|e| names.get(e)) {
-            strides.insert(n.clone(), stride);
-        }
-    }
-    Layout { offsets, strides }
 }
 
+/// Reflect every descriptor's type in `file`, compiled with the defines the renderer uses.
 fn shader(file: &str) -> Layout {
-    let mut defs = glsl_defines();
-    defs.push(("LINEAR_INTERPOLATION".into(), "0".into()));
-    defs.push(("SPECULAR_BLINN".into(), "1".into()));
-    defs.push(("LIGHTS_PER_BATCH".into(), "8".into()));
-    // No optimization would strip names; debug info keeps them (set in shader.rs).
-    reflect(&compile(file, &defs).unwrap_or_else(|e| panic!("{e}")))
+    let scene = deferred_phong::scene::builtin_scene();
+    let frame = deferred_phong::frame::Frame::new(&scene);
+    let spirv = compile(file, &shader_defines(&frame, 8)).unwrap_or_else(|e| panic!("{e}"));
+    let entry_points = ReflectConfig::new()
+        .spv(spirv)
+        .ref_all_rscs(true)
+        .reflect()
+        .unwrap();
+    let mut layout = Layout::default();
+    for ep in &entry_points {
+        for var in &ep.vars {
+            if let Variable::Descriptor { ty, .. } = var {
+                layout.walk(ty);
+            }
+        }
+    }
+    layout
 }
 
-fn offsets(l: &Layout, name: &str) -> Vec<u32> {
+fn offsets(l: &Layout, name: &str) -> Vec<usize> {
     l.offsets
         .get(name)
-        .unwrap_or_else(|| panic!("no struct {name} in SPIR-V"))
-        .iter()
-        .map(|m| m.1)
-        .collect()
+        .unwrap_or_else(|| panic!("no struct {name} in SPIR-V: {:?}", l.offsets.keys()))
+        .clone()
 }
 
 #[test]
@@ -80,30 +79,30 @@ fn light_and_material_match_lighting_comp() {
     assert_eq!(
         offsets(&l, "Light"),
         vec![
-            offset_of!(GpuLight, position_type) as u32,
-            offset_of!(GpuLight, direction_cos) as u32,
-            offset_of!(GpuLight, ambient_exponent) as u32,
-            offset_of!(GpuLight, diffuse_a) as u32,
-            offset_of!(GpuLight, specular_b) as u32,
-            offset_of!(GpuLight, c_pad) as u32,
+            offset_of!(GpuLight, position_type),
+            offset_of!(GpuLight, direction_cos),
+            offset_of!(GpuLight, ambient_exponent),
+            offset_of!(GpuLight, diffuse_a),
+            offset_of!(GpuLight, specular_b),
+            offset_of!(GpuLight, c_pad),
         ]
     );
-    assert_eq!(l.strides["Light"], size_of::<GpuLight>() as u32);
+    assert_eq!(l.strides["Light"], size_of::<GpuLight>());
     assert_eq!(
         offsets(&l, "Material"),
         vec![
-            0,
-            offset_of!(GpuMaterial, kd) as u32,
-            offset_of!(GpuMaterial, ks_shininess) as u32
+            offset_of!(GpuMaterial, ka),
+            offset_of!(GpuMaterial, kd),
+            offset_of!(GpuMaterial, ks_shininess)
         ]
     );
-    assert_eq!(l.strides["Material"], size_of::<GpuMaterial>() as u32);
+    assert_eq!(l.strides["Material"], size_of::<GpuMaterial>());
     assert_eq!(
         offsets(&l, "Frame"),
         vec![
-            0,
-            offset_of!(GpuFrame, background) as u32,
-            offset_of!(GpuFrame, counts) as u32
+            offset_of!(GpuFrame, projection),
+            offset_of!(GpuFrame, background),
+            offset_of!(GpuFrame, counts)
         ]
     );
 }
@@ -114,19 +113,19 @@ fn object_light_and_frame_match_gbuffer_vert() {
     assert_eq!(
         offsets(&l, "Object"),
         vec![
-            0,
-            offset_of!(GpuObject, normal_matrix) as u32,
-            offset_of!(GpuObject, info) as u32
+            offset_of!(GpuObject, model_view),
+            offset_of!(GpuObject, normal_matrix),
+            offset_of!(GpuObject, info)
         ]
     );
-    assert_eq!(l.strides["Object"], size_of::<GpuObject>() as u32);
-    assert_eq!(l.strides["Light"], size_of::<GpuLight>() as u32);
+    assert_eq!(l.strides["Object"], size_of::<GpuObject>());
+    assert_eq!(l.strides["Light"], size_of::<GpuLight>());
     assert_eq!(
         offsets(&l, "Frame"),
         vec![
-            0,
-            offset_of!(GpuFrame, background) as u32,
-            offset_of!(GpuFrame, counts) as u32
+            offset_of!(GpuFrame, projection),
+            offset_of!(GpuFrame, background),
+            offset_of!(GpuFrame, counts)
         ]
     );
 }

@@ -1,20 +1,18 @@
 //! Deferred lighting pass: one compute dispatch per light batch (glsl/lighting.comp).
 //!
 //! Lights reach the inner loop through a uniform buffer, LIGHTS_PER_BATCH at a time at a
-//! dynamic offset: on lavapipe that is ~8x faster than a storage buffer (shared/PLATFORM.md).
-//! The first batch writes the HDR image, later ones add to it, with a barrier between them.
+//! dynamic offset: on lavapipe that is ~8x faster than a storage buffer (docs/PLATFORM.md).
+//! The first batch writes the output image, later ones add to it; the dependency between
+//! batches is declared like any other access (read-write of the output after a write).
 
 use ash::vk;
 
-use crate::error::{Result, VkContext};
-use crate::frame::Frame;
-use crate::gpu_types::{GpuLight, LightingPush};
-use crate::passes::gbuffer::{defines, GBufferTargets};
-use crate::vk::resources::ImageRef;
-use crate::vk::{shader, Context, Resources};
-
-/// Workgroup size of lighting.comp (8x8 = 64 invocations).
-pub const TILE: u32 = 8;
+use super::{FrameIo, Pass, Recorder};
+use crate::error::Result;
+use crate::gpu_types::{GpuLight, LightingPush, LIGHTING_TILE};
+use crate::vk::descriptors::{Descriptor, PassLayout};
+use crate::vk::pipelines::PipelineCache;
+use crate::vk::{Access, Context, Use};
 
 /// How the light list is cut into uniform-buffer batches on this device.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -53,147 +51,102 @@ impl LightBatches {
     }
 }
 
-/// What the lighting pass reads and writes.
-pub struct LightingIo<'a> {
-    pub gbuffer: &'a GBufferTargets,
-    pub hdr: ImageRef,
-    pub materials: vk::Buffer,
-    pub lights: vk::Buffer,
-    pub frame_ubo: vk::Buffer,
-}
-
-/// A built lighting pipeline, recorded once per repeat.
+/// The lighting pass: descriptor layout and this frame's pipeline variant.
 pub struct LightingPass {
+    layout: PassLayout,
     pipeline: vk::Pipeline,
-    layout: vk::PipelineLayout,
-    set: vk::DescriptorSet,
-    batches: LightBatches,
-    extent: vk::Extent2D,
 }
 
 impl LightingPass {
-    pub fn new(
-        ctx: &Context,
-        res: &mut Resources,
-        frame: &Frame,
-        io: &LightingIo<'_>,
-        batches: LightBatches,
-    ) -> Result<LightingPass> {
-        // 1. The shader, with the batch size baked in.
-        let mut defs = defines(frame);
-        defs.push(("LIGHTS_PER_BATCH".into(), batches.per_batch.to_string()));
-        let spirv = shader::compile("lighting.comp", &defs)?;
-        let module = res.shader_module(ctx, "lighting.comp", &spirv)?;
-
-        // 2. Descriptors: G-buffer images, output image, materials, light batch, frame.
-        let binding = |b: u32, ty| {
-            vk::DescriptorSetLayoutBinding::default()
-                .binding(b)
-                .descriptor_type(ty)
-                .descriptor_count(1)
-                .stage_flags(vk::ShaderStageFlags::COMPUTE)
-        };
+    pub fn new(ctx: &Context) -> Result<LightingPass> {
+        // Descriptors, as declared in lighting.comp.
         let image = vk::DescriptorType::STORAGE_IMAGE;
         let bindings = [
-            binding(0, image),
-            binding(1, image),
-            binding(2, image),
-            binding(3, image),
-            binding(4, image),
-            binding(5, vk::DescriptorType::STORAGE_BUFFER),
-            binding(6, vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC),
-            binding(7, vk::DescriptorType::UNIFORM_BUFFER),
+            (0, image),                                      // G-buffer position
+            (1, image),                                      // G-buffer normal
+            (2, image),                                      // G-buffer ids
+            (3, image),                                      // G-buffer vertex-lit colour
+            (4, image),                                      // HDR output (accumulated)
+            (5, vk::DescriptorType::STORAGE_BUFFER),         // materials
+            (6, vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC), // one batch of lights
+            (7, vk::DescriptorType::UNIFORM_BUFFER),         // frame: background, size
         ];
-        let set_layout = res.set_layout(ctx, "lighting set layout", &bindings)?;
-        let layout = res.pipeline_layout(
-            ctx,
-            "lighting pipeline layout",
-            set_layout,
-            std::mem::size_of::<LightingPush>() as u32,
-            vk::ShaderStageFlags::COMPUTE,
-        )?;
-        let set = res.descriptor_set(ctx, "lighting set", set_layout, &bindings)?;
-        let g = io.gbuffer;
-        let images = [g.position, g.normal, g.ids, g.color, io.hdr].map(|i| {
-            [vk::DescriptorImageInfo::default()
-                .image_view(i.view)
-                .image_layout(vk::ImageLayout::GENERAL)]
-        });
-        let buffer = |b: vk::Buffer, range: u64| {
-            [vk::DescriptorBufferInfo::default().buffer(b).range(range)]
-        };
-        let materials = buffer(io.materials, vk::WHOLE_SIZE);
-        let lights = buffer(
-            io.lights,
-            batches.per_batch as u64 * std::mem::size_of::<GpuLight>() as u64,
-        );
-        let frame_info = buffer(io.frame_ubo, vk::WHOLE_SIZE);
-        let mut writes: Vec<vk::WriteDescriptorSet> = images
-            .iter()
-            .enumerate()
-            .map(|(k, info)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(set)
-                    .dst_binding(k as u32)
-                    .descriptor_type(image)
-                    .image_info(info)
-            })
-            .collect();
-        for (b, info) in [(5usize, &materials), (6, &lights), (7, &frame_info)] {
-            writes.push(
-                vk::WriteDescriptorSet::default()
-                    .dst_set(set)
-                    .dst_binding(b as u32)
-                    .descriptor_type(bindings[b].descriptor_type)
-                    .buffer_info(info),
-            );
-        }
-        unsafe { ctx.device.update_descriptor_sets(&writes, &[]) };
-
-        // 3. The compute pipeline.
-        let stage = vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::COMPUTE)
-            .module(module)
-            .name(c"main");
-        let info = vk::ComputePipelineCreateInfo::default()
-            .stage(stage)
-            .layout(layout);
-        let pipeline = unsafe {
-            ctx.device
-                .create_compute_pipelines(vk::PipelineCache::null(), &[info], None)
-        }
-        .map_err(|(_, e)| e)
-        .vk("vkCreateComputePipelines")?[0];
-        let pipeline = res.pipeline(ctx, "lighting pipeline", pipeline);
+        let push = std::mem::size_of::<LightingPush>() as u32;
+        let compute = vk::ShaderStageFlags::COMPUTE;
+        let layout = PassLayout::new(ctx, "lighting", &bindings, compute, (compute, push))?;
         Ok(LightingPass {
-            pipeline,
             layout,
-            set,
-            batches,
-            extent: g.extent,
+            pipeline: vk::Pipeline::null(),
         })
     }
+}
 
-    /// Record every batch. Images must be in GENERAL layout.
-    pub fn record(&self, ctx: &Context, cmd: vk::CommandBuffer) {
-        let d = &ctx.device;
-        let b = self.batches;
-        let groups = (
-            self.extent.width.div_ceil(TILE),
-            self.extent.height.div_ceil(TILE),
+impl Pass for LightingPass {
+    fn name(&self) -> &'static str {
+        "lighting"
+    }
+
+    fn prepare(
+        &mut self,
+        ctx: &Context,
+        cache: &mut PipelineCache,
+        io: &FrameIo<'_>,
+    ) -> Result<()> {
+        self.pipeline = cache.compute(
+            ctx,
+            "lighting.comp",
+            io.defines,
+            self.layout.pipeline_layout,
+        )?;
+        let g = io.gbuffer;
+        let img = |v: vk::ImageView| Descriptor::StorageImage(v);
+        let batch_bytes = io.batches.per_batch as u64 * std::mem::size_of::<GpuLight>() as u64;
+        self.layout.write(
+            ctx,
+            &[
+                img(g.position.view),
+                img(g.normal.view),
+                img(g.ids.view),
+                img(g.color.view),
+                img(io.output.view),
+                Descriptor::Buffer(io.scene.materials.handle(), vk::WHOLE_SIZE),
+                Descriptor::Buffer(io.scene.lights.handle(), batch_bytes),
+                Descriptor::Buffer(io.scene.frame_ubo.handle(), vk::WHOLE_SIZE),
+            ],
         );
-        unsafe { d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline) };
+        Ok(())
+    }
+
+    fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
+        let s = io.scene;
+        let mut u = super::reads(&io.gbuffer.colors(), Access::ComputeShaderRead);
+        u.extend([
+            Use::image(&io.output, Access::ComputeShaderReadWrite),
+            Use::buffer(s.materials.handle(), Access::ComputeShaderRead),
+            Use::buffer(s.lights.handle(), Access::ComputeShaderRead),
+            Use::buffer(s.frame_ubo.handle(), Access::ComputeShaderRead),
+        ]);
+        u
+    }
+
+    /// One dispatch per batch, each over every pixel.
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
+        let b = io.batches;
+        let groups = (
+            io.extent.width.div_ceil(LIGHTING_TILE),
+            io.extent.height.div_ceil(LIGHTING_TILE),
+        );
+        let layout = self.layout.pipeline_layout;
+        // SAFETY: `cmd` is recording; the pipeline was prepared for this frame.
+        unsafe {
+            rec.ctx
+                .device
+                .cmd_bind_pipeline(rec.cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline)
+        };
         for k in 0..b.count {
             if k > 0 {
-                // The previous batch's writes must land before this one reads them back.
-                let rw =
-                    vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::SHADER_STORAGE_WRITE;
-                crate::vk::commands::memory_barrier(
-                    ctx,
-                    cmd,
-                    (vk::PipelineStageFlags2::COMPUTE_SHADER, rw),
-                    (vk::PipelineStageFlags2::COMPUTE_SHADER, rw),
-                );
+                // The previous batch's sums must land before this one reads them back.
+                rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
             }
             let first = k * b.per_batch;
             let push = LightingPush {
@@ -201,18 +154,21 @@ impl LightingPass {
                 first: (k == 0) as u32,
             };
             let offset = (k as u64 * b.stride) as u32;
+            let (d, cmd) = (&rec.ctx.device, rec.cmd);
+            // SAFETY: `offset` + the batch range lies inside the light buffer (whole batches);
+            // the push constants match the layout's range.
             unsafe {
                 d.cmd_bind_descriptor_sets(
                     cmd,
                     vk::PipelineBindPoint::COMPUTE,
-                    self.layout,
+                    layout,
                     0,
-                    &[self.set],
+                    &[self.layout.set],
                     &[offset],
                 );
                 d.cmd_push_constants(
                     cmd,
-                    self.layout,
+                    layout,
                     vk::ShaderStageFlags::COMPUTE,
                     0,
                     bytemuck::bytes_of(&push),
@@ -220,5 +176,13 @@ impl LightingPass {
                 d.cmd_dispatch(cmd, groups.0, groups.1, 1);
             }
         }
+    }
+
+    fn destroy(&mut self, ctx: &Context) {
+        self.layout.destroy(ctx);
+    }
+
+    fn repeatable(&self) -> bool {
+        true
     }
 }

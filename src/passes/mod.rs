@@ -1,5 +1,84 @@
-//! The passes of a frame, in the order they run. Each file reads top to bottom like a recipe:
-//! compile, lay out descriptors, build the pipeline, record the commands.
+//! The passes of a frame, in the order they run: [`upload`] (changed scene data to the GPU),
+//! [`gbuffer`] (raster pass), [`lighting`] (compute pass), [`readback`] (results to the host).
+//!
+//! Each pass is an object built once per [`Renderer`](crate::renderer::Renderer): its
+//! constructor creates the descriptor and pipeline layouts, `prepare` picks the pipeline
+//! variant for the frame from the cache and points its descriptors at the frame's resources,
+//! `uses` declares every image and buffer it touches with a named [`Access`], and `record`
+//! only records commands. The renderer derives every barrier and layout transition from the
+//! declarations ([`crate::vk::access::Tracker`]); no pass writes one. Adding a pass: a new file
+//! here implementing [`Pass`], and one line in the renderer's pass list.
+
+use ash::vk;
+
+use crate::error::Result;
+use crate::frame::Frame;
+use crate::vk::pipelines::{Defines, PipelineCache};
+use crate::vk::{Access, Context, ImageRef, Tracker, Use};
 
 pub mod gbuffer;
 pub mod lighting;
+pub mod readback;
+pub mod upload;
+
+pub use gbuffer::{GBufferPass, GBufferTargets};
+pub use lighting::{LightBatches, LightingPass};
+pub use readback::{ReadbackBuffers, ReadbackPass};
+pub use upload::{SceneBuffers, UploadPass};
+
+/// Everything the passes of one frame read and write, resolved for that frame.
+pub struct FrameIo<'a> {
+    pub frame: &'a Frame,
+    /// The rendered area (the top-left corner of targets that may be larger).
+    pub extent: vk::Extent2D,
+    /// The shader variant of this frame (see [`crate::gpu_types::shader_defines`]).
+    pub defines: &'a Defines,
+    pub scene: &'a SceneBuffers,
+    pub gbuffer: &'a GBufferTargets,
+    /// Where the lighting pass writes: the renderer's HDR image or the host's image.
+    pub output: ImageRef,
+    pub batches: LightBatches,
+    /// Host-visible copies to fill (submit-and-read-back mode only).
+    pub readback: Option<&'a ReadbackBuffers>,
+}
+
+/// Records commands and declares accesses: the barrier tracker goes with the command buffer, so
+/// a pass that needs a dependency between its own dispatches declares it too.
+pub struct Recorder<'a> {
+    pub ctx: &'a Context,
+    pub cmd: vk::CommandBuffer,
+    pub tracker: &'a mut Tracker,
+}
+
+impl Recorder<'_> {
+    /// Record the barriers that make `uses` safe after everything recorded so far.
+    pub fn declare(&mut self, uses: &[Use]) {
+        self.tracker.transition(self.ctx, self.cmd, uses);
+    }
+}
+
+/// One pass of the frame.
+pub trait Pass {
+    /// The name its timestamps and debug labels carry.
+    fn name(&self) -> &'static str;
+    /// Fetch (or build, the first time) the pipeline variant for `io.defines`, and point the
+    /// descriptors at this frame's resources. Records nothing.
+    fn prepare(&mut self, ctx: &Context, cache: &mut PipelineCache, io: &FrameIo<'_>)
+        -> Result<()>;
+    /// Every image and buffer the pass touches, and how.
+    fn uses(&self, io: &FrameIo<'_>) -> Vec<Use>;
+    /// Record the pass's commands (its declared uses are already satisfied).
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>);
+    /// Destroy what the constructor created. The GPU must be idle.
+    fn destroy(&mut self, ctx: &Context);
+    /// Whether benchmarks may record this pass several times in a row
+    /// ([`crate::render::RenderOptions::lighting_repeats`]).
+    fn repeatable(&self) -> bool {
+        false
+    }
+}
+
+/// The access a pass that only reads `images` declares, for each of them.
+pub fn reads(images: &[ImageRef], access: Access) -> Vec<Use> {
+    images.iter().map(|i| Use::image(i, access)).collect()
+}

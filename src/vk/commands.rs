@@ -1,85 +1,112 @@
-//! One-shot command buffers and the image barriers the passes need.
+//! The renderer's command buffer and fence, and the copy commands the passes record.
 
 use ash::vk;
 
-use super::resources::subresource;
-use super::{Context, Resources};
+use super::Context;
 use crate::error::{Result, VkContext};
 
-/// Allocate a primary command buffer from a fresh pool and begin recording.
-pub fn begin(ctx: &Context, res: &mut Resources, name: &str) -> Result<vk::CommandBuffer> {
-    let pool = res.command_pool(ctx, &format!("{name} pool"))?;
-    let info = vk::CommandBufferAllocateInfo::default()
-        .command_pool(pool)
-        .level(vk::CommandBufferLevel::PRIMARY)
-        .command_buffer_count(1);
-    let cmd =
-        unsafe { ctx.device.allocate_command_buffers(&info) }.vk("vkAllocateCommandBuffers")?[0];
-    ctx.name(cmd, name);
-    let begin =
-        vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
-    unsafe { ctx.device.begin_command_buffer(cmd, &begin) }.vk("vkBeginCommandBuffer")?;
-    Ok(cmd)
+/// One reusable primary command buffer with its pool and fence: begin, record, submit, wait,
+/// and the next frame records into the same buffer again (the pool is reset, not reallocated).
+pub struct FrameCommands {
+    pool: vk::CommandPool,
+    pub cmd: vk::CommandBuffer,
+    fence: vk::Fence,
 }
 
-/// End, submit and wait for the command buffer.
-pub fn submit_and_wait(ctx: &Context, res: &mut Resources, cmd: vk::CommandBuffer) -> Result<()> {
-    unsafe { ctx.device.end_command_buffer(cmd) }.vk("vkEndCommandBuffer")?;
-    let fence = res.fence(ctx, "frame fence")?;
-    let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(cmd)];
-    let submit = [vk::SubmitInfo2::default().command_buffer_infos(&cmds)];
-    unsafe { ctx.device.queue_submit2(ctx.queue, &submit, fence) }.vk("vkQueueSubmit2")?;
-    unsafe { ctx.device.wait_for_fences(&[fence], true, u64::MAX) }.vk("vkWaitForFences")?;
-    Ok(())
+impl FrameCommands {
+    pub fn new(ctx: &Context, name: &str) -> Result<FrameCommands> {
+        let info = vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family);
+        // SAFETY: valid create infos on this context's device; on error what exists is destroyed.
+        unsafe {
+            let pool = ctx
+                .device
+                .create_command_pool(&info, None)
+                .vk("vkCreateCommandPool")?;
+            ctx.name(pool, &format!("{name} pool"));
+            let mut me = FrameCommands {
+                pool,
+                cmd: vk::CommandBuffer::null(),
+                fence: vk::Fence::null(),
+            };
+            let alloc = vk::CommandBufferAllocateInfo::default()
+                .command_pool(pool)
+                .level(vk::CommandBufferLevel::PRIMARY)
+                .command_buffer_count(1);
+            match ctx.device.allocate_command_buffers(&alloc) {
+                Ok(c) => me.cmd = c[0],
+                Err(e) => {
+                    me.destroy(ctx);
+                    return Err(e).vk("vkAllocateCommandBuffers");
+                }
+            }
+            ctx.name(me.cmd, name);
+            match ctx
+                .device
+                .create_fence(&vk::FenceCreateInfo::default(), None)
+            {
+                Ok(f) => me.fence = f,
+                Err(e) => {
+                    me.destroy(ctx);
+                    return Err(e).vk("vkCreateFence");
+                }
+            }
+            ctx.name(me.fence, &format!("{name} fence"));
+            Ok(me)
+        }
+    }
+
+    /// Reset the pool (the last submission has completed: `submit_and_wait` waited) and begin.
+    pub fn begin(&mut self, ctx: &Context) -> Result<vk::CommandBuffer> {
+        let begin = vk::CommandBufferBeginInfo::default()
+            .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+        // SAFETY: no submission from this pool is pending (every submit is waited for).
+        unsafe {
+            ctx.device
+                .reset_command_pool(self.pool, vk::CommandPoolResetFlags::empty())
+                .vk("vkResetCommandPool")?;
+            ctx.device
+                .begin_command_buffer(self.cmd, &begin)
+                .vk("vkBeginCommandBuffer")?;
+        }
+        Ok(self.cmd)
+    }
+
+    /// End, submit and wait for the command buffer.
+    pub fn submit_and_wait(&mut self, ctx: &Context) -> Result<()> {
+        // SAFETY: `cmd` is in the recording state (begun by `begin`).
+        unsafe { ctx.device.end_command_buffer(self.cmd) }.vk("vkEndCommandBuffer")?;
+        let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(self.cmd)];
+        let submit = [vk::SubmitInfo2::default().command_buffer_infos(&cmds)];
+        ctx.submit(&submit, self.fence)?;
+        // SAFETY: the fence was just submitted with the command buffer; it is reset before
+        // its next use.
+        unsafe {
+            ctx.device
+                .wait_for_fences(&[self.fence], true, u64::MAX)
+                .vk("vkWaitForFences")?;
+            ctx.device.reset_fences(&[self.fence]).vk("vkResetFences")?;
+        }
+        Ok(())
+    }
+
+    /// Destroy the fence and the pool (which frees its command buffer). The GPU must be idle.
+    pub fn destroy(&mut self, ctx: &Context) {
+        // SAFETY: nothing from this pool is pending; each handle is destroyed once.
+        unsafe {
+            if self.fence != vk::Fence::null() {
+                ctx.device.destroy_fence(self.fence, None);
+                self.fence = vk::Fence::null();
+            }
+            if self.pool != vk::CommandPool::null() {
+                ctx.device.destroy_command_pool(self.pool, None);
+                self.pool = vk::CommandPool::null();
+            }
+        }
+    }
 }
 
-/// A layout transition / memory dependency for a whole colour or depth image.
-#[derive(Clone, Copy)]
-pub struct ImageBarrier {
-    pub image: vk::Image,
-    pub aspect: vk::ImageAspectFlags,
-    pub from: (vk::PipelineStageFlags2, vk::AccessFlags2, vk::ImageLayout),
-    pub to: (vk::PipelineStageFlags2, vk::AccessFlags2, vk::ImageLayout),
-}
-
-pub fn barriers(ctx: &Context, cmd: vk::CommandBuffer, images: &[ImageBarrier]) {
-    let b: Vec<vk::ImageMemoryBarrier2> = images
-        .iter()
-        .map(|i| {
-            vk::ImageMemoryBarrier2::default()
-                .src_stage_mask(i.from.0)
-                .src_access_mask(i.from.1)
-                .old_layout(i.from.2)
-                .dst_stage_mask(i.to.0)
-                .dst_access_mask(i.to.1)
-                .new_layout(i.to.2)
-                .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                .image(i.image)
-                .subresource_range(subresource(i.aspect))
-        })
-        .collect();
-    let dep = vk::DependencyInfo::default().image_memory_barriers(&b);
-    unsafe { ctx.device.cmd_pipeline_barrier2(cmd, &dep) };
-}
-
-/// A global memory dependency (buffers, or images already in the right layout).
-pub fn memory_barrier(
-    ctx: &Context,
-    cmd: vk::CommandBuffer,
-    from: (vk::PipelineStageFlags2, vk::AccessFlags2),
-    to: (vk::PipelineStageFlags2, vk::AccessFlags2),
-) {
-    let m = [vk::MemoryBarrier2::default()
-        .src_stage_mask(from.0)
-        .src_access_mask(from.1)
-        .dst_stage_mask(to.0)
-        .dst_access_mask(to.1)];
-    let dep = vk::DependencyInfo::default().memory_barriers(&m);
-    unsafe { ctx.device.cmd_pipeline_barrier2(cmd, &dep) };
-}
-
-/// Copy a whole colour image (in TRANSFER_SRC_OPTIMAL) into a tightly packed buffer.
+/// Copy the top-left `extent` of a colour image (in TRANSFER_SRC_OPTIMAL) into a tightly
+/// packed buffer.
 pub fn copy_image_to_buffer(
     ctx: &Context,
     cmd: vk::CommandBuffer,
@@ -99,6 +126,8 @@ pub fn copy_image_to_buffer(
             height: extent.height,
             depth: 1,
         })];
+    // SAFETY: `cmd` is recording; the image is in TRANSFER_SRC_OPTIMAL (declared by the pass)
+    // and the buffer holds at least extent.width * extent.height texels.
     unsafe {
         ctx.device.cmd_copy_image_to_buffer(
             cmd,
@@ -108,4 +137,17 @@ pub fn copy_image_to_buffer(
             &region,
         )
     };
+}
+
+/// Copy `size` bytes from the start of `src` to the start of `dst`.
+pub fn copy_buffer(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    src: vk::Buffer,
+    dst: vk::Buffer,
+    size: u64,
+) {
+    let region = [vk::BufferCopy::default().size(size)];
+    // SAFETY: `cmd` is recording; both buffers hold at least `size` bytes.
+    unsafe { ctx.device.cmd_copy_buffer(cmd, src, dst, &region) };
 }

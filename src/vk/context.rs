@@ -3,10 +3,19 @@
 //! Headless: no surface, no swapchain. Teardown order (`Context::teardown`): wait idle, free
 //! the allocator's memory blocks (it must go before the device), destroy the device, the debug
 //! messenger, then the instance.
+//!
+//! Threading: `Context` is `Send` and `Sync`. Every handle in it is plain data; the allocator is
+//! behind a mutex; the one thing Vulkan requires to be externally synchronized here, the queue
+//! (`vkQueueSubmit2`), is only reached through [`Context::submit`], which holds `queue_lock`. A
+//! host that shares the queue ([`Context::from_external`]) must not submit to it from another
+//! thread while this crate does.
 
 use std::ffi::{c_void, CStr, CString};
 use std::mem::ManuallyDrop;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+
+use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc};
 
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
@@ -38,11 +47,17 @@ pub struct Context {
     /// Whether the queue can write timestamps.
     pub timestamps: bool,
     allocator: ManuallyDrop<Mutex<Allocator>>,
+    /// Serializes queue submissions (Vulkan: a queue is externally synchronized).
+    queue_lock: Mutex<()>,
+    /// Memory allocations made so far, and bytes of device memory in live allocations.
+    allocations: AtomicU64,
+    live_bytes: AtomicU64,
     debug_instance: Option<ash::ext::debug_utils::Instance>,
     debug_device: Option<ash::ext::debug_utils::Device>,
     messenger: vk::DebugUtilsMessengerEXT,
-    /// Owned by the messenger callback; freed in `Drop` after the messenger.
-    messages: *const Mutex<Vec<String>>,
+    /// Where the messenger callback appends messages (its user data points into this Arc, which
+    /// outlives the messenger: the instance is destroyed before the Arc is dropped).
+    messages: Arc<Mutex<Vec<String>>>,
     /// Messages already handed to a caller (by `finish`) or present before teardown.
     reported: usize,
     torn_down: bool,
@@ -72,14 +87,15 @@ unsafe extern "system" fn debug_callback(
     data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
     user: *mut c_void,
 ) -> vk::Bool32 {
-    let text = data
-        .as_ref()
-        .and_then(|d| d.message_as_c_str())
-        .map_or_else(
-            || "(no message)".into(),
-            |m| m.to_string_lossy().into_owned(),
-        );
-    if let Some(sink) = (user as *const Mutex<Vec<String>>).as_ref() {
+    // SAFETY: the loader passes a valid callback-data pointer (or null, handled by as_ref) that
+    // lives for the duration of the call; its message is a NUL-terminated string.
+    let text = unsafe { data.as_ref().and_then(|d| d.message_as_c_str()) }.map_or_else(
+        || "(no message)".into(),
+        |m| m.to_string_lossy().into_owned(),
+    );
+    // SAFETY: `user` is `Arc::as_ptr` of the context's message sink, alive while the messenger
+    // (and the instance that can call this) exists.
+    if let Some(sink) = unsafe { (user as *const Mutex<Vec<String>>).as_ref() } {
         if let Ok(mut v) = sink.lock() {
             v.push(format!("{severity:?}: {text}"));
         }
@@ -139,7 +155,7 @@ impl Context {
         } else {
             vec![]
         };
-        let messages = Arc::into_raw(Arc::new(Mutex::new(Vec::<String>::new())));
+        let messages = Arc::new(Mutex::new(Vec::<String>::new()));
         let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
             .message_severity(
                 vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
@@ -151,7 +167,7 @@ impl Context {
                     | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
             )
             .pfn_user_callback(Some(debug_callback))
-            .user_data(messages as *mut c_void);
+            .user_data(Arc::as_ptr(&messages) as *mut c_void);
         let mut create = vk::InstanceCreateInfo::default()
             .application_info(&app)
             .enabled_layer_names(&layer_names)
@@ -160,11 +176,10 @@ impl Context {
             // Also catch messages from vkCreateInstance / vkDestroyInstance themselves.
             create = create.push_next(&mut messenger_info);
         }
-        let free_messages = || unsafe { drop(Arc::from_raw(messages)) };
+        // SAFETY: the create info and everything it points to live across the call.
         let instance = match unsafe { entry.create_instance(&create, None) } {
             Ok(i) => i,
             Err(e) => {
-                free_messages();
                 return Err(match e {
                     vk::Result::ERROR_INCOMPATIBLE_DRIVER => {
                         no_driver("no Vulkan 1.3 driver is installed")
@@ -184,7 +199,6 @@ impl Context {
             debug_instance: None,
             messenger: vk::DebugUtilsMessengerEXT::null(),
             device: None,
-            messages,
             armed: true,
         };
         if options.validate {
@@ -260,6 +274,9 @@ impl Context {
             device_name,
             timestamps,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
+            queue_lock: Mutex::new(()),
+            allocations: AtomicU64::new(0),
+            live_bytes: AtomicU64::new(0),
             debug_instance,
             debug_device,
             messenger,
@@ -286,18 +303,58 @@ impl Context {
         }
     }
 
-    pub(crate) fn allocator(&self) -> std::sync::MutexGuard<'_, Allocator> {
+    fn allocator(&self) -> std::sync::MutexGuard<'_, Allocator> {
         // A poisoned lock only means another thread panicked mid-allocation; the allocator
         // itself is still consistent enough to free memory.
         self.allocator.lock().unwrap_or_else(|e| e.into_inner())
     }
 
+    /// One named sub-allocation from gpu-allocator, counted for [`Context::allocation_count`].
+    pub(crate) fn allocate(&self, desc: &AllocationCreateDesc<'_>) -> Result<Allocation> {
+        let a = self
+            .allocator()
+            .allocate(desc)
+            .map_err(|source| Error::Allocation {
+                name: desc.name.into(),
+                source,
+            })?;
+        self.allocations.fetch_add(1, Ordering::Relaxed);
+        self.live_bytes.fetch_add(a.size(), Ordering::Relaxed);
+        log::debug!("allocated {} bytes for {:?}", a.size(), desc.name);
+        Ok(a)
+    }
+
+    /// Return an allocation (its buffer or image must already be destroyed).
+    pub(crate) fn free(&self, allocation: Allocation) {
+        self.live_bytes
+            .fetch_sub(allocation.size(), Ordering::Relaxed);
+        if let Err(e) = self.allocator().free(allocation) {
+            log::error!("freeing GPU memory failed: {e}");
+        }
+    }
+
+    /// How many memory allocations this context has made since it was opened: a renderer's
+    /// steady state makes none.
+    pub fn allocation_count(&self) -> u64 {
+        self.allocations.load(Ordering::Relaxed)
+    }
+
+    /// Bytes of GPU memory in this context's live allocations.
+    pub fn device_bytes(&self) -> u64 {
+        self.live_bytes.load(Ordering::Relaxed)
+    }
+
+    /// Submit to the context's queue; the only place this crate touches the queue.
+    pub fn submit(&self, submits: &[vk::SubmitInfo2<'_>], fence: vk::Fence) -> Result<()> {
+        let _guard = self.queue_lock.lock().unwrap_or_else(|e| e.into_inner());
+        // SAFETY: the queue is externally synchronized by `queue_lock`; the submit infos and the
+        // command buffers they name are valid and fully recorded (the caller's contract).
+        unsafe { self.device.queue_submit2(self.queue, submits, fence) }.vk("vkQueueSubmit2")
+    }
+
     /// Validation-layer warnings and errors recorded so far (empty without `--validate`).
     pub fn validation_messages(&self) -> Vec<String> {
-        unsafe { &*self.messages }
-            .lock()
-            .map(|v| v.clone())
-            .unwrap_or_default()
+        self.messages.lock().map(|v| v.clone()).unwrap_or_default()
     }
 
     /// Names of allocations still alive: empty after every render (checked by the tests).
@@ -347,10 +404,13 @@ impl Context {
             device_name,
             timestamps,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
+            queue_lock: Mutex::new(()),
+            allocations: AtomicU64::new(0),
+            live_bytes: AtomicU64::new(0),
             debug_instance: None,
             debug_device: None,
             messenger: vk::DebugUtilsMessengerEXT::null(),
-            messages: Arc::into_raw(Arc::new(Mutex::new(Vec::new()))),
+            messages: Arc::new(Mutex::new(Vec::new())),
             reported: 0,
             torn_down: false,
             owns_device: false,
@@ -412,10 +472,8 @@ impl Drop for Context {
         // Anything the layer said during teardown has no caller left to read it: print it.
         let msgs = self.validation_messages();
         for m in &msgs[self.reported.min(msgs.len())..] {
-            eprintln!("deferred-phong: at teardown: {m}");
+            log::error!("validation layer at teardown: {m}");
         }
-        // SAFETY: the messenger that used this pointer is destroyed.
-        unsafe { drop(Arc::from_raw(self.messages)) };
     }
 }
 
@@ -447,7 +505,6 @@ struct PartialContext {
     debug_instance: Option<ash::ext::debug_utils::Instance>,
     messenger: vk::DebugUtilsMessengerEXT,
     device: Option<ash::Device>,
-    messages: *const Mutex<Vec<String>>,
     armed: bool,
 }
 
@@ -467,7 +524,6 @@ impl Drop for PartialContext {
                 d.destroy_debug_utils_messenger(self.messenger, None);
             }
             self.instance.destroy_instance(None);
-            drop(Arc::from_raw(self.messages));
         }
     }
 }

@@ -1,11 +1,18 @@
 //! The Vulkan backend, one file per concern: the device and its debug hooks ([`context`]),
-//! buffers and images with their allocations ([`resources`]), GLSL compilation ([`shader`]) and
-//! one-shot command submission ([`commands`]).
+//! buffers and images with their allocations ([`resources`]), named accesses and the barriers
+//! derived from them ([`access`]), timestamp queries with named spans ([`timestamps`]), GLSL
+//! compilation ([`shader`]) and the pipeline cache over it ([`pipelines`]), descriptor sets
+//! ([`descriptors`]) and the frame's command buffer ([`commands`]).
 
+pub mod access;
 pub mod commands;
 pub mod context;
+pub mod descriptors;
+pub mod pipelines;
 pub mod resources;
 pub mod shader;
+pub mod timestamps;
 
+pub use access::{Access, Resource, Tracker, Use};
 pub use context::{Context, ContextOptions, ExternalDevice};
-pub use resources::Resources;
+pub use resources::{Buffer, Image, ImageRef, Resources};

@@ -1,0 +1,151 @@
+//! Readback: copy the HDR image (and, for `check`, the G-buffer) into host-visible buffers,
+//! then decode them on the host. Used in submit-and-read-back mode only; a host that gives
+//! the renderer its own image reads nothing back.
+
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+
+use super::{FrameIo, Pass, Recorder};
+use crate::error::{Error, Result};
+use crate::vk::commands::copy_image_to_buffer;
+use crate::vk::pipelines::PipelineCache;
+use crate::vk::{Access, Buffer, Context, Use};
+
+/// Host-visible buffers for the HDR image and the four G-buffer colour attachments (16 bytes a
+/// pixel each), grown when a frame needs more.
+#[derive(Default)]
+pub struct ReadbackBuffers {
+    pub hdr: Option<Buffer>,
+    /// Position, normal, ids, colour; allocated only once a frame asks for the G-buffer.
+    pub gbuffer: Option<[Buffer; 4]>,
+    /// Whether this frame copies the G-buffer.
+    pub read_gbuffer: bool,
+}
+
+impl ReadbackBuffers {
+    /// Make sure there is room for `pixels` (and the G-buffer if asked).
+    pub fn reserve(&mut self, ctx: &Context, pixels: u64, read_gbuffer: bool) -> Result<()> {
+        let bytes = pixels * 16;
+        let make = |name: &str| {
+            Buffer::new(
+                ctx,
+                name,
+                bytes,
+                vk::BufferUsageFlags::TRANSFER_DST,
+                MemoryLocation::GpuToCpu,
+            )
+        };
+        if self.hdr.as_ref().is_none_or(|b| b.size < bytes) {
+            if let Some(mut b) = self.hdr.take() {
+                b.destroy(ctx);
+            }
+            self.hdr = Some(make("hdr readback")?);
+        }
+        self.read_gbuffer = read_gbuffer;
+        if read_gbuffer && self.gbuffer.as_ref().is_none_or(|g| g[0].size < bytes) {
+            if let Some(g) = self.gbuffer.take() {
+                for mut b in g {
+                    b.destroy(ctx);
+                }
+            }
+            let mut made = Vec::new();
+            for name in ["position", "normal", "ids", "color"] {
+                match make(&format!("{name} readback")) {
+                    Ok(b) => made.push(b),
+                    Err(e) => {
+                        for mut b in made {
+                            b.destroy(ctx);
+                        }
+                        return Err(e);
+                    }
+                }
+            }
+            self.gbuffer = made.try_into().ok();
+        }
+        Ok(())
+    }
+
+    /// The buffers this frame fills, with the images they come from.
+    fn copies(&self, io: &FrameIo<'_>) -> Vec<(vk::Image, vk::Buffer)> {
+        let mut c: Vec<(vk::Image, vk::Buffer)> = Vec::new();
+        if let Some(b) = &self.hdr {
+            c.push((io.output.image, b.handle));
+        }
+        if let (true, Some(g)) = (self.read_gbuffer, &self.gbuffer) {
+            for (img, b) in io.gbuffer.colors().iter().zip(g) {
+                c.push((img.image, b.handle));
+            }
+        }
+        c
+    }
+
+    /// What the host reads once the frame has finished: declared after the last pass.
+    pub fn host_reads(&self, io: &FrameIo<'_>) -> Vec<Use> {
+        self.copies(io)
+            .into_iter()
+            .map(|(_, b)| Use::buffer(b, Access::HostRead))
+            .collect()
+    }
+
+    /// The first `pixels` texels of a read-back buffer.
+    pub fn read<T: bytemuck::Pod>(buffer: Option<&Buffer>, pixels: u64) -> Result<Vec<T>> {
+        let bytes = buffer
+            .and_then(|b| b.mapped())
+            .and_then(|m| m.get(..(pixels * 16) as usize))
+            .ok_or_else(|| {
+                Error::Invalid("readback buffer is missing or not host-visible".into())
+            })?;
+        Ok(bytemuck::pod_collect_to_vec(bytes))
+    }
+
+    pub fn destroy(&mut self, ctx: &Context) {
+        if let Some(g) = self.gbuffer.take() {
+            for mut b in g.into_iter().rev() {
+                b.destroy(ctx);
+            }
+        }
+        if let Some(mut b) = self.hdr.take() {
+            b.destroy(ctx);
+        }
+    }
+}
+
+/// Copies the output (and G-buffer) images to the readback buffers.
+#[derive(Default)]
+pub struct ReadbackPass;
+
+impl Pass for ReadbackPass {
+    fn name(&self) -> &'static str {
+        "readback"
+    }
+
+    fn prepare(&mut self, _: &Context, _: &mut PipelineCache, _: &FrameIo<'_>) -> Result<()> {
+        Ok(())
+    }
+
+    fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
+        let Some(rb) = io.readback else {
+            return Vec::new();
+        };
+        let mut u = vec![Use::image(&io.output, Access::TransferRead)];
+        if rb.read_gbuffer {
+            u.extend(super::reads(&io.gbuffer.colors(), Access::TransferRead));
+        }
+        u.extend(
+            rb.copies(io)
+                .into_iter()
+                .map(|(_, b)| Use::buffer(b, Access::TransferWrite)),
+        );
+        u
+    }
+
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
+        if let Some(rb) = io.readback {
+            for (image, buffer) in rb.copies(io) {
+                copy_image_to_buffer(rec.ctx, rec.cmd, image, io.extent, buffer);
+            }
+        }
+    }
+
+    fn destroy(&mut self, _: &Context) {}
+}

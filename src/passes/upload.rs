@@ -1,0 +1,268 @@
+//! Upload: the scene's data in device-local buffers, sent only when it changed.
+//!
+//! Each stream (frame constants, objects, materials, lights, vertices, indices) has a
+//! host-visible staging buffer and a device-local buffer. Per frame the host builds the bytes,
+//! compares them with what it sent last time, and writes the staging buffer only where they
+//! differ; the [`UploadPass`] then copies just those streams. A buffer is replaced only when
+//! the data outgrows it (by at least half again, so a slowly growing scene reallocates
+//! rarely). On a discrete GPU the passes thus read VRAM; on lavapipe both are host memory.
+
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+
+use super::{FrameIo, Pass, Recorder};
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+use crate::gpu_types::*;
+use crate::passes::gbuffer::Draw;
+use crate::passes::lighting::LightBatches;
+use crate::scene::ShadingModel;
+use crate::vk::commands::copy_buffer;
+use crate::vk::pipelines::PipelineCache;
+use crate::vk::{Access, Buffer, Context, Use};
+
+/// One stream: staging and device buffers, and a copy of the bytes last sent.
+pub struct Staged {
+    name: &'static str,
+    usage: vk::BufferUsageFlags,
+    staging: Option<Buffer>,
+    device: Option<Buffer>,
+    last: Vec<u8>,
+    /// Bytes to copy this frame (0: unchanged).
+    pending: u64,
+}
+
+impl Staged {
+    fn new(name: &'static str, usage: vk::BufferUsageFlags) -> Staged {
+        Staged {
+            name,
+            usage,
+            staging: None,
+            device: None,
+            last: Vec::new(),
+            pending: 0,
+        }
+    }
+
+    /// The device-local buffer (null before the first frame).
+    pub fn handle(&self) -> vk::Buffer {
+        self.device
+            .as_ref()
+            .map_or(vk::Buffer::null(), |b| b.handle)
+    }
+
+    fn capacity(&self) -> u64 {
+        self.device.as_ref().map_or(0, |b| b.size)
+    }
+
+    fn update(&mut self, ctx: &Context, bytes: &[u8]) -> Result<()> {
+        let len = bytes.len() as u64;
+        if self.device.is_some() && !self.last.is_empty() && bytes == self.last.as_slice() {
+            self.pending = 0;
+            return Ok(());
+        }
+        if self.device.is_none() || len > self.capacity() {
+            let size = len.max(self.capacity() + self.capacity() / 2).max(256);
+            self.destroy(ctx);
+            log::debug!("{}: {} byte buffers", self.name, size);
+            self.staging = Some(Buffer::new(
+                ctx,
+                &format!("{} staging", self.name),
+                size,
+                vk::BufferUsageFlags::TRANSFER_SRC,
+                MemoryLocation::CpuToGpu,
+            )?);
+            self.device = Some(Buffer::new(
+                ctx,
+                self.name,
+                size,
+                self.usage | vk::BufferUsageFlags::TRANSFER_DST,
+                MemoryLocation::GpuOnly,
+            )?);
+        }
+        let staging = self
+            .staging
+            .as_mut()
+            .ok_or_else(|| Error::Invalid(format!("{}: no staging buffer", self.name)))?;
+        staging.write(bytes)?;
+        self.last.clear();
+        self.last.extend_from_slice(bytes);
+        self.pending = len;
+        Ok(())
+    }
+
+    fn destroy(&mut self, ctx: &Context) {
+        for b in [self.device.take(), self.staging.take()]
+            .into_iter()
+            .flatten()
+        {
+            let mut b = b;
+            b.destroy(ctx);
+        }
+        self.last.clear();
+    }
+}
+
+/// The scene on the GPU, and the draws that use it.
+pub struct SceneBuffers {
+    pub frame_ubo: Staged,
+    pub objects: Staged,
+    pub materials: Staged,
+    pub lights: Staged,
+    pub vertices: Staged,
+    pub indices: Staged,
+    pub draws: Vec<Draw>,
+    /// Bytes copied to the GPU by the last frame.
+    pub bytes_uploaded: u64,
+}
+
+impl Default for SceneBuffers {
+    fn default() -> Self {
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        SceneBuffers {
+            frame_ubo: Staged::new("frame uniforms", vk::BufferUsageFlags::UNIFORM_BUFFER),
+            objects: Staged::new("objects", storage),
+            materials: Staged::new("materials", storage),
+            lights: Staged::new("lights", storage | vk::BufferUsageFlags::UNIFORM_BUFFER),
+            vertices: Staged::new("vertices", vk::BufferUsageFlags::VERTEX_BUFFER),
+            indices: Staged::new("indices", vk::BufferUsageFlags::INDEX_BUFFER),
+            draws: Vec::new(),
+            bytes_uploaded: 0,
+        }
+    }
+}
+
+impl SceneBuffers {
+    fn all_mut(&mut self) -> [&mut Staged; 6] {
+        [
+            &mut self.frame_ubo,
+            &mut self.objects,
+            &mut self.materials,
+            &mut self.lights,
+            &mut self.vertices,
+            &mut self.indices,
+        ]
+    }
+
+    fn all(&self) -> [&Staged; 6] {
+        [
+            &self.frame_ubo,
+            &self.objects,
+            &self.materials,
+            &self.lights,
+            &self.vertices,
+            &self.indices,
+        ]
+    }
+
+    /// Convert the frame to its GPU form (f64 -> f32) and stage whatever changed.
+    pub fn update(&mut self, ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
+        let mut vertices: Vec<GpuVertex> = Vec::new();
+        let mut indices: Vec<u32> = Vec::new();
+        let mut objects: Vec<GpuObject> = Vec::new();
+        self.draws.clear();
+        let f = |v: glam::DVec3| v.to_array().map(|x| x as f32);
+        for (k, o) in frame.objects.iter().enumerate() {
+            let shading = match o.shading {
+                ShadingModel::Flat => SHADING_FLAT,
+                ShadingModel::Gouraud => SHADING_GOURAUD,
+                ShadingModel::Phong => SHADING_PHONG,
+            };
+            let info = [o.material as u32, shading, k as u32 + 1, 0];
+            objects.push(GpuObject::new(&o.model_view, &o.normal_matrix, info));
+            self.draws.push(Draw {
+                push: [k as u32, k as u32 + 1, o.material as u32, shading],
+                first_index: indices.len() as u32,
+                index_count: 3 * o.triangles.len() as u32,
+                vertex_offset: vertices.len() as i32,
+            });
+            vertices.extend(o.vertices.iter().map(|v| GpuVertex {
+                position: f(v.position),
+                normal: f(v.normal),
+                shade_point: f(v.shade_point),
+            }));
+            indices.extend(o.triangles.iter().flatten());
+            if vertices.len() > i32::MAX as usize || indices.len() > u32::MAX as usize {
+                return Err(Error::Limit("scene has more than 2^31 vertices".into()));
+            }
+        }
+        let materials: Vec<GpuMaterial> = frame.materials.iter().map(GpuMaterial::from).collect();
+        // Whole batches, zero-padded, so every uniform range bound at a batch offset is in bounds.
+        let slots = (batches.buffer_bytes() / std::mem::size_of::<GpuLight>() as u64) as usize;
+        let mut lights = vec![<GpuLight as bytemuck::Zeroable>::zeroed(); slots];
+        for (slot, l) in lights.iter_mut().zip(&frame.lights) {
+            *slot = GpuLight::from_view(l);
+        }
+        let frame_data = GpuFrame {
+            projection: frame
+                .projection
+                .to_cols_array_2d()
+                .map(|c| c.map(|x| x as f32)),
+            background: [
+                frame.background.x as f32,
+                frame.background.y as f32,
+                frame.background.z as f32,
+                1.0,
+            ],
+            counts: [frame.lights.len() as u32, frame.width, frame.height, 0],
+        };
+        self.frame_ubo
+            .update(ctx, bytemuck::bytes_of(&frame_data))?;
+        self.objects.update(ctx, bytemuck::cast_slice(&objects))?;
+        self.materials
+            .update(ctx, bytemuck::cast_slice(&materials))?;
+        self.lights.update(ctx, bytemuck::cast_slice(&lights))?;
+        self.vertices.update(ctx, bytemuck::cast_slice(&vertices))?;
+        self.indices.update(ctx, bytemuck::cast_slice(&indices))?;
+        self.bytes_uploaded = self.all().iter().map(|s| s.pending).sum();
+        Ok(())
+    }
+
+    /// Forget what was sent, so the next frame uploads every stream: called when a frame fails
+    /// after staging data it never copied.
+    pub fn invalidate(&mut self) {
+        for s in self.all_mut() {
+            s.last.clear();
+            s.pending = 0;
+        }
+    }
+
+    pub fn destroy(&mut self, ctx: &Context) {
+        for s in self.all_mut() {
+            s.destroy(ctx);
+        }
+    }
+}
+
+/// Copies the changed streams from staging to device-local memory.
+#[derive(Default)]
+pub struct UploadPass;
+
+impl Pass for UploadPass {
+    fn name(&self) -> &'static str {
+        "upload"
+    }
+
+    fn prepare(&mut self, _: &Context, _: &mut PipelineCache, _: &FrameIo<'_>) -> Result<()> {
+        Ok(())
+    }
+
+    fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
+        io.scene
+            .all()
+            .iter()
+            .filter(|s| s.pending > 0)
+            .map(|s| Use::buffer(s.handle(), Access::TransferWrite))
+            .collect()
+    }
+
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
+        for s in io.scene.all().iter().filter(|s| s.pending > 0) {
+            if let (Some(src), Some(dst)) = (&s.staging, &s.device) {
+                copy_buffer(rec.ctx, rec.cmd, src.handle, dst.handle, s.pending);
+            }
+        }
+    }
+
+    fn destroy(&mut self, _: &Context) {}
+}

@@ -1,0 +1,491 @@
+//! The persistent renderer: created once for a [`Context`], it renders frame after frame,
+//! keeping everything that can be kept.
+//!
+//! What it owns, and when each is replaced:
+//!
+//! | what | kept until |
+//! |---|---|
+//! | SPIR-V and pipelines ([`PipelineCache`]) | never: keyed by (shader, defines), a new variant adds one |
+//! | descriptor and pipeline layouts (one per pass) | never |
+//! | G-buffer and HDR images ([`GBufferTargets`]) | a frame is wider or taller than them |
+//! | scene buffers, staging included ([`SceneBuffers`]) | a stream outgrows its buffer |
+//! | readback buffers | a frame has more pixels, or first asks for the G-buffer |
+//! | command pool, command buffer, fence, timestamp pool | never |
+//!
+//! Per frame it converts the [`Frame`] to its GPU form and uploads only the streams whose bytes
+//! changed; a frame with the same scene and moved lights or camera compiles nothing and
+//! allocates nothing (`tests/renderer.rs` proves it, `bench --frames` measures it).
+//!
+//! Two ways to run a frame:
+//! - [`Renderer::render_frame`]: record, submit, wait, read the image back (the CLI, `check`).
+//! - [`Renderer::record`]: record into the host's command buffer, writing the host's image; the
+//!   host submits and synchronizes (see [`HostImage`] for the exact contract).
+//!
+//! Teardown ([`Renderer::destroy`]): wait for the device; destroy the command pool and fence,
+//! the timestamp pool, every pass's layouts, the cached pipelines, the G-buffer images, the
+//! scene buffers and the readback buffers, each freeing its memory right after its object.
+//!
+//! Threading: `Renderer` is `Send` (move it to a render thread) but every method takes
+//! `&mut self`, so one thread drives it at a time, as Vulkan requires for its command pool.
+
+use ash::vk;
+
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+use crate::gpu_types::{shader_defines, GpuLight};
+use crate::passes::gbuffer::HDR_FORMAT;
+use crate::passes::*;
+use crate::render::{GBuffer, RenderOptions, RenderOutput, Timings};
+use crate::scene::Scene;
+use crate::vk::commands::FrameCommands;
+use crate::vk::pipelines::{Defines, PipelineCache};
+use crate::vk::timestamps::Timestamps;
+use crate::vk::{Access, Context, ImageRef, Resource, Tracker, Use};
+
+/// The host's output image for [`Renderer::record`].
+///
+/// Requirements: `format` [`HDR_FORMAT`] (`R32G32B32A32_SFLOAT`), created with
+/// `STORAGE` usage, one mip level and layer, at least `frame.width x frame.height`, and `view`
+/// a 2D colour view of it. The renderer writes the top-left `frame.width x frame.height`.
+///
+/// Synchronization: the recorded commands begin with a barrier from `before` (the last access
+/// the host made to the image before these commands, with its layout; [`Access::Nothing`]
+/// discards the contents, which the lighting pass overwrites anyway) to compute-shader write
+/// in `GENERAL`, and end with a barrier from compute-shader write to `after` (for example
+/// [`Access::FragmentShaderSampledRead`] to sample it, leaving it in
+/// `SHADER_READ_ONLY_OPTIMAL`, or [`Access::TransferRead`] to copy from it, leaving it in
+/// `TRANSFER_SRC_OPTIMAL`). The host must submit the command buffer to a queue of
+/// `ctx.queue_family`, and must let it complete before calling `record` or `render_frame`
+/// again (one frame in flight: the renderer rewrites its staging buffers and descriptor sets
+/// for the next frame).
+#[derive(Clone, Copy, Debug)]
+pub struct HostImage {
+    pub image: vk::Image,
+    pub view: vk::ImageView,
+    pub format: vk::Format,
+    pub extent: vk::Extent2D,
+    pub before: Access,
+    pub after: Access,
+}
+
+/// Counters over the renderer's life.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RendererStats {
+    pub frames: u64,
+    /// GLSL compilations (a steady state makes none).
+    pub shader_compiles: u64,
+    pub pipelines_built: u64,
+    /// Bytes copied to the GPU by the last frame (0 when nothing changed).
+    pub bytes_uploaded_last: u64,
+}
+
+/// A renderer for one device. See the module documentation.
+pub struct Renderer {
+    device: vk::Device,
+    /// The frame, in order. Adding a pass: one line in [`Renderer::new`].
+    passes: Vec<Box<dyn Pass + Send>>,
+    cache: PipelineCache,
+    scene: SceneBuffers,
+    targets: Option<GBufferTargets>,
+    readback: ReadbackBuffers,
+    timestamps: Option<Timestamps>,
+    commands: FrameCommands,
+    frames: u64,
+    destroyed: bool,
+}
+
+/// Builds one pass.
+type PassBuilder = fn(&Context) -> Result<Box<dyn Pass + Send>>;
+
+impl Renderer {
+    pub fn new(ctx: &Context) -> Result<Renderer> {
+        // The frame's pass list, in the order the passes run.
+        let builders: [PassBuilder; 4] = [
+            |_| Ok(Box::new(UploadPass)),
+            |ctx| Ok(Box::new(GBufferPass::new(ctx)?)),
+            |ctx| Ok(Box::new(LightingPass::new(ctx)?)),
+            |_| Ok(Box::new(ReadbackPass)),
+        ];
+        let commands = FrameCommands::new(ctx, "frame commands")?;
+        let mut r = Renderer {
+            device: ctx.device.handle(),
+            passes: Vec::new(),
+            cache: PipelineCache::default(),
+            scene: SceneBuffers::default(),
+            targets: None,
+            readback: ReadbackBuffers::default(),
+            timestamps: None,
+            commands,
+            frames: 0,
+            destroyed: false,
+        };
+        let built = (|| {
+            for b in builders {
+                r.passes.push(b(ctx)?);
+            }
+            r.timestamps = Timestamps::new(ctx, 32)?;
+            Ok(())
+        })();
+        match built {
+            Ok(()) => Ok(r),
+            Err(e) => {
+                r.destroy(ctx);
+                Err(e)
+            }
+        }
+    }
+
+    /// Validate `scene` and render it (submit, wait, read back).
+    pub fn render(
+        &mut self,
+        ctx: &Context,
+        scene: &Scene,
+        options: &RenderOptions,
+    ) -> Result<RenderOutput> {
+        scene.validate("scene")?;
+        self.render_frame(ctx, &Frame::new(scene), options)
+    }
+
+    /// Render a prepared frame: record every pass, submit, wait, and read the image back.
+    pub fn render_frame(
+        &mut self,
+        ctx: &Context,
+        frame: &Frame,
+        options: &RenderOptions,
+    ) -> Result<RenderOutput> {
+        let out = self.render_frame_inner(ctx, frame, options);
+        if out.is_err() {
+            // Staged data may never have reached the GPU: send everything next time.
+            self.scene.invalidate();
+        }
+        out
+    }
+
+    fn render_frame_inner(
+        &mut self,
+        ctx: &Context,
+        frame: &Frame,
+        options: &RenderOptions,
+    ) -> Result<RenderOutput> {
+        let repeats = options.lighting_repeats.max(1);
+        let (batches, defines) = self.prepare(ctx, frame, Some(options.read_gbuffer), repeats)?;
+        let Some(targets) = self.targets.as_ref() else {
+            return Err(Error::Invalid("no render targets".into()));
+        };
+        let extent = frame_extent(frame);
+        let io = FrameIo {
+            frame,
+            extent,
+            defines: &defines,
+            scene: &self.scene,
+            gbuffer: targets,
+            output: targets.hdr.r(),
+            batches,
+            readback: Some(&self.readback),
+        };
+        for p in self.passes.iter_mut() {
+            p.prepare(ctx, &mut self.cache, &io)?;
+        }
+        let cmd = self.commands.begin(ctx)?;
+        let mut tracker = Tracker::new();
+        record_passes(
+            ctx,
+            cmd,
+            &self.passes,
+            self.timestamps.as_mut(),
+            &mut tracker,
+            &io,
+            repeats,
+        );
+        tracker.transition(ctx, cmd, &self.readback.host_reads(&io));
+        self.commands.submit_and_wait(ctx)?;
+        self.frames += 1;
+
+        // Read everything back.
+        let pixels = extent.width as u64 * extent.height as u64;
+        let hdr = ReadbackBuffers::read(self.readback.hdr.as_ref(), pixels)?;
+        let gbuffer = match (options.read_gbuffer, &self.readback.gbuffer) {
+            (true, Some([p, n, i, c])) => Some(GBuffer {
+                position: ReadbackBuffers::read(Some(p), pixels)?,
+                normal: ReadbackBuffers::read(Some(n), pixels)?,
+                ids: ReadbackBuffers::read(Some(i), pixels)?,
+                color: ReadbackBuffers::read(Some(c), pixels)?,
+            }),
+            _ => None,
+        };
+        Ok(RenderOutput {
+            width: frame.width,
+            height: frame.height,
+            hdr,
+            gbuffer,
+            timings: self.timings(ctx, true)?,
+            batches,
+        })
+    }
+
+    /// Record a frame into the host's command buffer `cmd` (recording, outside a render
+    /// pass), writing `target`. Submission and synchronization are the host's: see
+    /// [`HostImage`]. Timings are available from [`Renderer::last_timings`] once it ran.
+    pub fn record(
+        &mut self,
+        ctx: &Context,
+        frame: &Frame,
+        cmd: vk::CommandBuffer,
+        target: &HostImage,
+    ) -> Result<()> {
+        let out = self.record_inner(ctx, frame, cmd, target);
+        if out.is_err() {
+            self.scene.invalidate();
+        }
+        out
+    }
+
+    fn record_inner(
+        &mut self,
+        ctx: &Context,
+        frame: &Frame,
+        cmd: vk::CommandBuffer,
+        target: &HostImage,
+    ) -> Result<()> {
+        if target.format != HDR_FORMAT {
+            return Err(Error::Invalid(format!(
+                "host image format {:?}: the lighting pass writes {HDR_FORMAT:?}",
+                target.format
+            )));
+        }
+        let extent = frame_extent(frame);
+        if target.extent.width < extent.width || target.extent.height < extent.height {
+            return Err(Error::Invalid(format!(
+                "host image is {}x{}, the frame {}x{}",
+                target.extent.width, target.extent.height, extent.width, extent.height
+            )));
+        }
+        let (batches, defines) = self.prepare(ctx, frame, None, 1)?;
+        let Some(targets) = self.targets.as_ref() else {
+            return Err(Error::Invalid("no render targets".into()));
+        };
+        let output = ImageRef {
+            image: target.image,
+            view: target.view,
+            format: target.format,
+        };
+        let io = FrameIo {
+            frame,
+            extent,
+            defines: &defines,
+            scene: &self.scene,
+            gbuffer: targets,
+            output,
+            batches,
+            readback: None,
+        };
+        for p in self.passes.iter_mut() {
+            p.prepare(ctx, &mut self.cache, &io)?;
+        }
+        let mut tracker = Tracker::new();
+        tracker.assume(Resource::image(&output), target.before);
+        record_passes(
+            ctx,
+            cmd,
+            &self.passes,
+            self.timestamps.as_mut(),
+            &mut tracker,
+            &io,
+            1,
+        );
+        tracker.transition(ctx, cmd, &[Use::image(&output, target.after)]);
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// GPU times of the last frame; `None` without timestamp support, or (after
+    /// [`Renderer::record`]) while the host's submission has not finished.
+    pub fn last_timings(&self, ctx: &Context) -> Result<Option<Timings>> {
+        self.timings(ctx, false)
+    }
+
+    fn timings(&self, ctx: &Context, wait: bool) -> Result<Option<Timings>> {
+        let Some(ts) = &self.timestamps else {
+            return Ok(None);
+        };
+        Ok(ts
+            .read(ctx, wait)?
+            .map(|(passes, frame_ms)| Timings::from_spans(passes, frame_ms)))
+    }
+
+    pub fn stats(&self) -> RendererStats {
+        RendererStats {
+            frames: self.frames,
+            shader_compiles: self.cache.compiles,
+            pipelines_built: self.cache.pipelines_built,
+            bytes_uploaded_last: self.scene.bytes_uploaded,
+        }
+    }
+
+    /// Everything shared by both modes: limits, targets, uploads, readback room, variant.
+    fn prepare(
+        &mut self,
+        ctx: &Context,
+        frame: &Frame,
+        read_gbuffer: Option<bool>,
+        repeats: u32,
+    ) -> Result<(LightBatches, Defines)> {
+        if ctx.device.handle() != self.device {
+            return Err(Error::Invalid(
+                "this renderer was created for another device".into(),
+            ));
+        }
+        let batches = LightBatches::new(ctx, frame.lights.len() as u32);
+        check_limits(ctx, frame, &batches)?;
+        let extent = frame_extent(frame);
+        let fits = |t: &GBufferTargets| {
+            t.capacity.width >= extent.width && t.capacity.height >= extent.height
+        };
+        if !self.targets.as_ref().is_some_and(fits) {
+            // Grow to cover both the old and the new size, so alternating sizes settle.
+            let old = self.targets.as_ref().map_or(extent, |t| t.capacity);
+            let capacity = vk::Extent2D {
+                width: old.width.max(extent.width),
+                height: old.height.max(extent.height),
+            };
+            if let Some(mut t) = self.targets.take() {
+                t.destroy(ctx);
+            }
+            log::debug!("G-buffer {}x{}", capacity.width, capacity.height);
+            self.targets = Some(GBufferTargets::new(ctx, capacity)?);
+        }
+        self.scene.update(ctx, frame, &batches)?;
+        if let Some(g) = read_gbuffer {
+            let pixels = extent.width as u64 * extent.height as u64;
+            self.readback.reserve(ctx, pixels, g)?;
+        }
+        // One span per pass, the repeated lighting pass counted `repeats` times.
+        let spans = self.passes.len() as u32 + repeats;
+        if self
+            .timestamps
+            .as_ref()
+            .is_some_and(|t| t.span_capacity() < spans)
+        {
+            if let Some(mut t) = self.timestamps.take() {
+                t.destroy(ctx);
+            }
+            self.timestamps = Timestamps::new(ctx, 2 * spans)?;
+        }
+        Ok((batches, shader_defines(frame, batches.per_batch)))
+    }
+
+    /// Wait for the device and destroy everything, in the order the module docs give.
+    pub fn destroy(mut self, ctx: &Context) {
+        self.destroy_all(ctx);
+    }
+
+    fn destroy_all(&mut self, ctx: &Context) {
+        if self.destroyed {
+            return;
+        }
+        self.destroyed = true;
+        // SAFETY: waiting for idle has no preconditions; afterwards nothing is in flight.
+        let _ = unsafe { ctx.device.device_wait_idle() };
+        self.commands.destroy(ctx);
+        if let Some(mut t) = self.timestamps.take() {
+            t.destroy(ctx);
+        }
+        for p in self.passes.iter_mut().rev() {
+            p.destroy(ctx);
+        }
+        self.cache.destroy(ctx);
+        if let Some(mut t) = self.targets.take() {
+            t.destroy(ctx);
+        }
+        self.scene.destroy(ctx);
+        self.readback.destroy(ctx);
+    }
+}
+
+impl Drop for Renderer {
+    fn drop(&mut self) {
+        if !self.destroyed {
+            log::error!("Renderer dropped without destroy(ctx): its Vulkan objects leaked");
+        }
+    }
+}
+
+/// Record the frame's passes: for each, the barriers its declared uses need, then its
+/// commands, inside a named timestamp span. A pass that supports benchmark repeats (the
+/// lighting pass) is recorded `repeats` times.
+fn record_passes(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    passes: &[Box<dyn Pass + Send>],
+    mut timestamps: Option<&mut Timestamps>,
+    tracker: &mut Tracker,
+    io: &FrameIo<'_>,
+    repeats: u32,
+) {
+    if let Some(ts) = timestamps.as_deref_mut() {
+        ts.reset(ctx, cmd);
+    }
+    for pass in passes {
+        let times = if pass.repeatable() { repeats } else { 1 };
+        for _ in 0..times {
+            let uses = pass.uses(io);
+            let mut rec = Recorder { ctx, cmd, tracker };
+            rec.declare(&uses);
+            let span = timestamps
+                .as_deref_mut()
+                .and_then(|t| t.begin(ctx, cmd, pass.name()));
+            pass.record(&mut rec, io);
+            if let Some(ts) = timestamps.as_deref_mut() {
+                ts.end(ctx, cmd, span);
+            }
+        }
+    }
+}
+
+fn frame_extent(frame: &Frame) -> vk::Extent2D {
+    vk::Extent2D {
+        width: frame.width,
+        height: frame.height,
+    }
+}
+
+fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
+    let limits = &ctx.properties.limits;
+    if frame.width == 0 || frame.height == 0 {
+        return Err(Error::Limit("the image has no pixels".into()));
+    }
+    if frame.width > limits.max_image_dimension2_d || frame.height > limits.max_image_dimension2_d {
+        return Err(Error::Limit(format!(
+            "{}x{} exceeds this device's maxImageDimension2D {}",
+            frame.width, frame.height, limits.max_image_dimension2_d
+        )));
+    }
+    if batches.stride != batches.per_batch as u64 * std::mem::size_of::<GpuLight>() as u64 {
+        return Err(Error::Limit(
+            "minUniformBufferOffsetAlignment does not divide the light batch size".into(),
+        ));
+    }
+    // The vertex stage binds the whole light list as one storage buffer.
+    if batches.buffer_bytes() > limits.max_storage_buffer_range as u64 {
+        return Err(Error::Limit(format!(
+            "{} lights ({} bytes) exceed this device's maxStorageBufferRange {}",
+            frame.lights.len(),
+            batches.buffer_bytes(),
+            limits.max_storage_buffer_range
+        )));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    fn send<T: Send>() {}
+    fn sync<T: Sync>() {}
+
+    #[test]
+    fn context_is_send_and_sync_and_renderer_is_send() {
+        send::<crate::vk::Context>();
+        sync::<crate::vk::Context>();
+        send::<super::Renderer>();
+    }
+}

@@ -1,0 +1,176 @@
+//! A pass's descriptor set, its layout and pool, and its pipeline layout: created once when
+//! the pass is built, rewritten each frame to point at that frame's buffers and images.
+
+use ash::vk;
+
+use super::Context;
+use crate::error::{Result, VkContext};
+
+/// One binding of a set: its number, type and a one-line comment for readers.
+pub type Binding = (u32, vk::DescriptorType);
+
+/// A descriptor set with its own pool and layout, and a pipeline layout using it.
+pub struct PassLayout {
+    pub set_layout: vk::DescriptorSetLayout,
+    pub pipeline_layout: vk::PipelineLayout,
+    pool: vk::DescriptorPool,
+    pub set: vk::DescriptorSet,
+    pub bindings: Vec<Binding>,
+}
+
+impl PassLayout {
+    pub fn new(
+        ctx: &Context,
+        name: &str,
+        bindings: &[Binding],
+        stages: vk::ShaderStageFlags,
+        push_constants: (vk::ShaderStageFlags, u32),
+    ) -> Result<PassLayout> {
+        let mut me = PassLayout {
+            set_layout: vk::DescriptorSetLayout::null(),
+            pipeline_layout: vk::PipelineLayout::null(),
+            pool: vk::DescriptorPool::null(),
+            set: vk::DescriptorSet::null(),
+            bindings: bindings.to_vec(),
+        };
+        if let Err(e) = me.build(ctx, name, stages, push_constants) {
+            me.destroy(ctx);
+            return Err(e);
+        }
+        Ok(me)
+    }
+
+    fn build(
+        &mut self,
+        ctx: &Context,
+        name: &str,
+        stages: vk::ShaderStageFlags,
+        (push_stages, push_bytes): (vk::ShaderStageFlags, u32),
+    ) -> Result<()> {
+        let layout_bindings: Vec<vk::DescriptorSetLayoutBinding> = self
+            .bindings
+            .iter()
+            .map(|&(b, ty)| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b)
+                    .descriptor_type(ty)
+                    .descriptor_count(1)
+                    .stage_flags(stages)
+            })
+            .collect();
+        let d = &ctx.device;
+        let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings);
+        // SAFETY: valid create infos; each handle is stored at once so `destroy` frees it.
+        unsafe {
+            self.set_layout = d
+                .create_descriptor_set_layout(&info, None)
+                .vk("vkCreateDescriptorSetLayout")?;
+            ctx.name(self.set_layout, &format!("{name} set layout"));
+            let sets = [self.set_layout];
+            let ranges = [vk::PushConstantRange::default()
+                .stage_flags(push_stages)
+                .size(push_bytes)];
+            let mut info = vk::PipelineLayoutCreateInfo::default().set_layouts(&sets);
+            if push_bytes > 0 {
+                info = info.push_constant_ranges(&ranges);
+            }
+            self.pipeline_layout = d
+                .create_pipeline_layout(&info, None)
+                .vk("vkCreatePipelineLayout")?;
+            ctx.name(self.pipeline_layout, &format!("{name} pipeline layout"));
+            let sizes: Vec<vk::DescriptorPoolSize> = self
+                .bindings
+                .iter()
+                .map(|&(_, ty)| vk::DescriptorPoolSize {
+                    ty,
+                    descriptor_count: 1,
+                })
+                .collect();
+            let info = vk::DescriptorPoolCreateInfo::default()
+                .max_sets(1)
+                .pool_sizes(&sizes);
+            self.pool = d
+                .create_descriptor_pool(&info, None)
+                .vk("vkCreateDescriptorPool")?;
+            ctx.name(self.pool, &format!("{name} descriptor pool"));
+            let alloc = vk::DescriptorSetAllocateInfo::default()
+                .descriptor_pool(self.pool)
+                .set_layouts(&sets);
+            self.set = d
+                .allocate_descriptor_sets(&alloc)
+                .vk("vkAllocateDescriptorSets")?[0];
+            ctx.name(self.set, &format!("{name} set"));
+        }
+        Ok(())
+    }
+
+    /// Point every binding at this frame's resources: `buffers[k]` / `images[k]` for binding
+    /// k in declaration order (whichever the binding's type needs). The set must not be in use
+    /// by a pending submission.
+    pub fn write(&self, ctx: &Context, resources: &[Descriptor]) {
+        let infos: Vec<(vk::DescriptorBufferInfo, vk::DescriptorImageInfo)> = resources
+            .iter()
+            .map(|r| match *r {
+                Descriptor::Buffer(buffer, range) => (
+                    vk::DescriptorBufferInfo::default()
+                        .buffer(buffer)
+                        .range(range),
+                    vk::DescriptorImageInfo::default(),
+                ),
+                Descriptor::StorageImage(view) => (
+                    vk::DescriptorBufferInfo::default(),
+                    vk::DescriptorImageInfo::default()
+                        .image_view(view)
+                        .image_layout(vk::ImageLayout::GENERAL),
+                ),
+            })
+            .collect();
+        let writes: Vec<vk::WriteDescriptorSet> = self
+            .bindings
+            .iter()
+            .zip(&infos)
+            .zip(resources)
+            .map(|((&(b, ty), (bi, ii)), r)| {
+                let w = vk::WriteDescriptorSet::default()
+                    .dst_set(self.set)
+                    .dst_binding(b)
+                    .descriptor_type(ty);
+                match r {
+                    Descriptor::Buffer(..) => w.buffer_info(std::slice::from_ref(bi)),
+                    Descriptor::StorageImage(_) => w.image_info(std::slice::from_ref(ii)),
+                }
+            })
+            .collect();
+        // SAFETY: every write names a live buffer or view; the set is not in use (caller).
+        unsafe { ctx.device.update_descriptor_sets(&writes, &[]) };
+    }
+
+    /// Destroy pool (and with it the set), pipeline layout, set layout. The GPU must be idle.
+    pub fn destroy(&mut self, ctx: &Context) {
+        let d = &ctx.device;
+        // SAFETY: no pending work uses these; each is destroyed once and nulled.
+        unsafe {
+            if self.pool != vk::DescriptorPool::null() {
+                d.destroy_descriptor_pool(self.pool, None);
+                self.pool = vk::DescriptorPool::null();
+            }
+            if self.pipeline_layout != vk::PipelineLayout::null() {
+                d.destroy_pipeline_layout(self.pipeline_layout, None);
+                self.pipeline_layout = vk::PipelineLayout::null();
+            }
+            if self.set_layout != vk::DescriptorSetLayout::null() {
+                d.destroy_descriptor_set_layout(self.set_layout, None);
+                self.set_layout = vk::DescriptorSetLayout::null();
+            }
+        }
+    }
+}
+
+/// What one binding points at this frame.
+#[derive(Clone, Copy, Debug)]
+pub enum Descriptor {
+    /// A buffer and the bytes of it the binding sees (`vk::WHOLE_SIZE` for all).
+    Buffer(vk::Buffer, u64),
+    /// A storage image view, in GENERAL layout when used.
+    StorageImage(vk::ImageView),
+}
