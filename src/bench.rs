@@ -41,13 +41,8 @@ pub struct BenchCase {
 
 /// The benchmark scene: a 2x2 plane facing the camera, filling the image.
 pub fn bench_scene(lights: u32, width: u32, height: u32) -> Scene {
-    let mut rng = 0x2545_F491_4F6C_DD1Du64;
-    let mut next = || {
-        rng ^= rng << 13;
-        rng ^= rng >> 7;
-        rng ^= rng << 17;
-        (rng >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = crate::rng::SeededRng::new(0x2545_F491_4F6C_DD1D);
+    let mut next = || rng.unit();
     let lights = (0..lights)
         .map(|_| Light::Point {
             position: DVec3::new(2.0 * next() - 1.0, 2.0 * next() - 1.0, 0.05 + 0.5 * next()),
@@ -97,6 +92,7 @@ pub fn bench_scene(lights: u32, width: u32, height: u32) -> Scene {
             transform: DMat4::from_rotation_x(std::f64::consts::FRAC_PI_2)
                 * DMat4::from_scale(DVec3::new(2.0, 1.0, 2.0)),
         }],
+        animation: None,
     }
 }
 

@@ -14,7 +14,7 @@ use crate::error::Result;
 use crate::frame::Frame;
 use crate::lighting::shade_interval;
 use crate::metrics::{exact, ErrorStats, Tolerance};
-use crate::reference::render_reference;
+use crate::reference::render_reference_with_progress;
 use crate::render::{render_frame, RenderOptions, RenderOutput};
 use crate::scene::Scene;
 use crate::vk::Context;
@@ -94,9 +94,50 @@ impl CheckReport {
     }
 }
 
+impl CheckSettings {
+    /// Both tolerances multiplied by `s` (`check --tolerance-scale`): 0 demands bit-exact
+    /// agreement with f64, which f32 never gives, so such a check fails.
+    pub fn scaled(mut self, s: f64) -> CheckSettings {
+        for t in [&mut self.end_to_end, &mut self.shading_only] {
+            t.atol *= s;
+            t.rtol *= s;
+        }
+        self
+    }
+}
+
+/// How to run a check.
+#[derive(Clone, Copy)]
+pub struct CheckOptions<'a> {
+    /// Multiplies every tolerance (1: the documented ones).
+    pub tolerance_scale: f64,
+    /// Called with (rows done, rows in all) while the f64 reference renders.
+    pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+}
+
+impl Default for CheckOptions<'_> {
+    fn default() -> Self {
+        CheckOptions {
+            tolerance_scale: 1.0,
+            progress: None,
+        }
+    }
+}
+
 /// Render `scene` on the GPU and hold it against the reference.
 pub fn check(ctx: &Context, scene: &Scene) -> Result<CheckReport> {
+    check_with(ctx, scene, &CheckOptions::default())
+}
+
+/// [`check`] with a tolerance scale and a progress callback.
+pub fn check_with(ctx: &Context, scene: &Scene, options: &CheckOptions<'_>) -> Result<CheckReport> {
     scene.validate("scene")?;
+    if !(options.tolerance_scale.is_finite() && options.tolerance_scale >= 0.0) {
+        return Err(crate::Error::Invalid(format!(
+            "tolerance scale {} must be finite and >= 0",
+            options.tolerance_scale
+        )));
+    }
     let frame = Frame::new(scene);
     let out = render_frame(
         ctx,
@@ -106,12 +147,30 @@ pub fn check(ctx: &Context, scene: &Scene) -> Result<CheckReport> {
             lighting_repeats: 1,
         },
     )?;
-    Ok(compare(&frame, &out, &CheckSettings::for_frame(&frame)))
+    let settings = CheckSettings::for_frame(&frame).scaled(options.tolerance_scale);
+    Ok(compare_with_progress(&frame, &out, &settings, options.progress))
 }
 
 /// Compare a GPU render (with its G-buffer) against the reference of the same frame.
 pub fn compare(frame: &Frame, out: &RenderOutput, settings: &CheckSettings) -> CheckReport {
-    let reference = render_reference(frame, settings.eps_end_to_end);
+    compare_with_progress(frame, out, settings, None)
+}
+
+fn compare_with_progress(
+    frame: &Frame,
+    out: &RenderOutput,
+    settings: &CheckSettings,
+    progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+) -> CheckReport {
+    let rows = frame.height as u64;
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let tick = |n: u64| {
+        let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
+        if let Some(p) = progress {
+            p(d, rows);
+        }
+    };
+    let reference = render_reference_with_progress(frame, settings.eps_end_to_end, &tick);
     let w = frame.width;
     let mut e2e = ErrorStats::default();
     let mut sh = ErrorStats::default();

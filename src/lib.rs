@@ -28,7 +28,9 @@ pub mod passes;
 pub mod reference;
 pub mod render;
 pub mod renderer;
+pub mod rng;
 pub mod scene;
+pub mod sequence;
 pub mod vk;
 
 pub use error::{Error, Result};

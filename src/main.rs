@@ -1,97 +1,182 @@
-//! The `deferred-phong` command line: parse arguments, call the library, print. Errors become
-//! one message on stderr and exit code 1 (2 for a failed `check`).
+//! The `deferred-phong` command line: parse arguments, call the library, print.
+//!
+//! Exit status follows diff(1) and grep(1): 0 success (for `check`: it passed), 1 `check` ran
+//! and the images differ beyond tolerance, 2 trouble (bad input, no device, usage error).
+//! Every error is one line on stderr starting `deferred-phong: error:`. Library diagnostics
+//! go through `log` to stderr (`-v`, `-vv`, or `RUST_LOG`); progress bars appear on stderr
+//! only when it is a terminal and `--quiet` is not given.
 
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{ArgAction, Args, Parser, Subcommand};
+use deferred_phong::sequence::{render_sequence, SequenceReport};
 use deferred_phong::{bench, check, output, render, scene, vk, Error, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 #[derive(Parser)]
 #[command(
     name = "deferred-phong",
     version,
     about = "Classic local lighting as a Vulkan compute-shader deferred shader. \
-             With no command, renders the built-in scene to deferred-phong.png."
+             With no command, renders the built-in scene to deferred-phong.png.",
+    after_help = "Exit status: 0 success (check: passed), 1 check found images that differ \
+                  beyond tolerance, 2 trouble (bad input, no device, usage error)."
 )]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// Print nothing but errors and requested JSON; no progress bars.
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    /// More diagnostics on stderr: -v info, -vv debug, -vvv trace (RUST_LOG overrides).
+    #[arg(short, long, global = true, action = ArgAction::Count)]
+    verbose: u8,
 }
 
-#[derive(Args, Clone)]
-struct Common {
+/// The scene and its size.
+#[derive(Args, Clone, Default)]
+struct SceneArgs {
     /// Scene file (TOML); the built-in scene when omitted.
     scene: Option<PathBuf>,
-    /// Override [render] width.
+    /// Override [render] width (pixels).
     #[arg(long)]
     width: Option<u32>,
-    /// Override [render] height.
+    /// Override [render] height (pixels).
     #[arg(long)]
     height: Option<u32>,
-    /// Enable VK_LAYER_KHRONOS_validation; any warning or error fails the command.
+}
+
+/// Which device, and whether to validate.
+#[derive(Args, Clone, Default)]
+struct DeviceArgs {
+    /// Enable VK_LAYER_KHRONOS_validation; any warning or error it reports fails the command.
     #[arg(long)]
     validate: bool,
-    /// Use the first Vulkan device whose name contains this text.
-    #[arg(long)]
+    /// Use the first Vulkan device whose name contains this text (case-insensitive).
+    #[arg(long, value_name = "NAME")]
     device: Option<String>,
 }
 
 #[derive(Subcommand)]
 enum Command {
-    /// Render a scene to a PNG (clamped, sRGB) or EXR (linear float) file.
+    /// Render a scene (or a frame sequence) to PNG (clamped, sRGB) or EXR (linear float).
     Render {
         #[command(flatten)]
-        common: Common,
-        /// Output image; the extension (.png or .exr) picks the format.
+        scene: SceneArgs,
+        #[command(flatten)]
+        device: DeviceArgs,
+        /// Output image; the extension (.png or .exr) picks the format. With --frames, a
+        /// pattern with %d or %0Nd for the frame number, e.g. frames/frame-%04d.png.
         #[arg(long, default_value = "deferred-phong.png")]
         out: PathBuf,
+        /// Render this many frames of the scene's [animation] through one renderer.
+        #[arg(long, value_name = "N")]
+        frames: Option<u32>,
         /// Also write the G-buffer as linear EXR files PREFIX-position.exr, -normal.exr,
         /// -ids.exr (object id + 1, primitive id, material as floats) and -color.exr.
         #[arg(long, value_name = "PREFIX")]
         gbuffer: Option<PathBuf>,
-    },
-    /// Render on the GPU and compare with the f64 CPU reference; exit 0 exactly when it passes.
-    Check {
-        #[command(flatten)]
-        common: Common,
-        /// Print one JSON object instead of a summary.
+        /// Print one JSON object with the timings and counts instead of a summary line.
         #[arg(long)]
         json: bool,
     },
-    /// Benchmark the lighting pass against a CPU loop (light-fragment evaluations per second).
+    /// Render on the GPU and compare with the f64 CPU reference; exit 0 if it passes, 1 if not.
+    Check {
+        #[command(flatten)]
+        scene: SceneArgs,
+        #[command(flatten)]
+        device: DeviceArgs,
+        /// Print one JSON object instead of a summary.
+        #[arg(long)]
+        json: bool,
+        /// Multiply every tolerance by S (0 demands bit-exact agreement with f64).
+        #[arg(long, value_name = "S", default_value_t = 1.0)]
+        tolerance_scale: f64,
+    },
+    /// Benchmark: the lighting pass against a CPU loop, or (with --frames) a frame sequence.
     Bench {
-        /// Light counts to measure.
+        /// Scene for --frames (TOML); the built-in scene when omitted.
+        scene: Option<PathBuf>,
+        /// Render N frames through one renderer and report first/steady frame, GPU and host
+        /// times, compiles and allocations after the first frame, and device memory.
+        #[arg(long, value_name = "N")]
+        frames: Option<u32>,
+        /// Override [render] width for --frames.
+        #[arg(long)]
+        width: Option<u32>,
+        /// Override [render] height for --frames.
+        #[arg(long)]
+        height: Option<u32>,
+        /// Light counts to measure (lighting benchmark).
         #[arg(long, value_delimiter = ',', default_value = "1,16,256,4096")]
         lights: Vec<u32>,
-        /// Timed repeats per case (after one warm-up); the fastest is reported.
+        /// Timed repeats per case, after one warm-up; the fastest is reported (lighting benchmark).
         #[arg(long, default_value_t = 3)]
         repeats: u32,
         /// Cap on light-fragment evaluations per pass; images shrink from 1280x720 to fit.
         #[arg(long, default_value_t = 250_000_000)]
         max_evals: u64,
-        /// Print JSON lines instead of a table.
+        /// Print JSON (one object for --frames, else one line per case) instead of a table.
         #[arg(long)]
         json: bool,
-        #[arg(long)]
-        validate: bool,
-        #[arg(long)]
-        device: Option<String>,
+        #[command(flatten)]
+        device: DeviceArgs,
     },
 }
 
-fn load(common: &Common) -> Result<scene::Scene> {
-    let mut s = match &common.scene {
+/// Output settings every command shares.
+#[derive(Clone, Copy)]
+struct Ui {
+    quiet: bool,
+}
+
+impl Ui {
+    /// A progress bar on stderr, drawn only for a terminal and without --quiet.
+    fn bar(&self, len: u64, what: &str) -> ProgressBar {
+        let target = if self.quiet || !std::io::stderr().is_terminal() {
+            ProgressDrawTarget::hidden()
+        } else {
+            ProgressDrawTarget::stderr()
+        };
+        let bar = ProgressBar::with_draw_target(Some(len), target);
+        let style = ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
+        bar.set_style(style.progress_chars("=> "));
+        bar.set_message(what.to_string());
+        bar
+    }
+
+    /// A spinner for one step of unknown length.
+    fn spinner(&self, what: &str) -> ProgressBar {
+        let bar = self.bar(0, what);
+        bar.set_style(ProgressStyle::with_template("{spinner} {msg} {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()));
+        bar.enable_steady_tick(Duration::from_millis(120));
+        bar
+    }
+
+    fn say(&self, line: &str) {
+        if !self.quiet {
+            println!("{line}");
+        }
+    }
+}
+
+fn load(args: &SceneArgs) -> Result<scene::Scene> {
+    let mut s = match &args.scene {
         Some(path) => scene::load_scene(path)?,
         None => scene::builtin_scene(),
     };
-    if let Some(w) = common.width {
+    if let Some(w) = args.width {
         s.render.width = w;
     }
-    if let Some(h) = common.height {
+    if let Some(h) = args.height {
         s.render.height = h;
     }
-    let origin = common
+    let origin = args
         .scene
         .as_deref()
         .map_or_else(|| "built-in scene".to_string(), |p| p.display().to_string());
@@ -99,10 +184,10 @@ fn load(common: &Common) -> Result<scene::Scene> {
     Ok(s)
 }
 
-fn open(validate: bool, device: &Option<String>) -> Result<vk::Context> {
+fn open(d: &DeviceArgs) -> Result<vk::Context> {
     vk::Context::new(&vk::ContextOptions {
-        validate,
-        device: device.clone(),
+        validate: d.validate,
+        device: d.device.clone(),
     })
 }
 
@@ -113,70 +198,219 @@ fn validation_result(ctx: vk::Context) -> Result<()> {
         Ok(())
     } else {
         Err(Error::Invalid(format!(
-            "the validation layer reported {} message(s):\n{}",
+            "the validation layer reported {} message(s): {}",
             msgs.len(),
-            msgs.join("\n")
+            msgs.join(" | ")
         )))
     }
 }
 
-fn run_render(common: &Common, out: &Path, gbuffer: Option<&Path>) -> Result<()> {
-    // Refuse a bad output name before doing any work.
-    output::ImageFormat::from_path(out)?;
-    let s = load(common)?;
-    let ctx = open(common.validate, &common.device)?;
-    let options = render::RenderOptions {
-        read_gbuffer: gbuffer.is_some(),
-        ..Default::default()
-    };
-    let image = render::render(&ctx, &s, &options)?;
-    let device = ctx.device_name.clone();
-    validation_result(ctx)?;
-    output::write_image(out, image.width, image.height, &image.hdr)?;
-    if let (Some(prefix), Some(g)) = (gbuffer, &image.gbuffer) {
-        let ids: Vec<[f32; 4]> = g
-            .ids
-            .iter()
-            .map(|i| [i[0] as f32, i[1] as f32, i[2] as f32, 1.0])
-            .collect();
-        for (name, pixels) in [
-            ("position", &g.position),
-            ("normal", &g.normal),
-            ("ids", &ids),
-            ("color", &g.color),
-        ] {
-            let mut path = prefix.as_os_str().to_owned();
-            path.push(format!("-{name}.exr"));
-            output::write_image(Path::new(&path), image.width, image.height, pixels)?;
+/// `frame-%04d.png` with k = 7 -> `frame-0007.png`; `%d` -> `7`; `%%` -> `%`.
+fn expand_pattern(pattern: &str, k: u32) -> Option<String> {
+    let mut out = String::new();
+    let mut chars = pattern.chars().peekable();
+    let mut found = false;
+    while let Some(c) = chars.next() {
+        if c != '%' {
+            out.push(c);
+            continue;
         }
+        if chars.peek() == Some(&'%') {
+            chars.next();
+            out.push('%');
+            continue;
+        }
+        let mut spec = String::new();
+        while let Some(&d) = chars.peek() {
+            if d.is_ascii_digit() {
+                spec.push(d);
+                chars.next();
+            } else {
+                break;
+            }
+        }
+        if chars.next() != Some('d') || found {
+            return None;
+        }
+        found = true;
+        let zero = spec.starts_with('0');
+        let width: usize = spec.parse().unwrap_or(0);
+        out.push_str(&if zero {
+            format!("{k:0width$}")
+        } else {
+            format!("{k:width$}")
+        });
     }
-    let ms = image
-        .timings
-        .map(|t| format!(", GPU {:.2} ms", t.gbuffer_ms + t.lighting_min_ms()))
-        .unwrap_or_default();
-    println!(
-        "{}: {}x{}, {} objects, {} lights on {}{ms}",
-        out.display(),
-        image.width,
-        image.height,
-        s.objects.len(),
-        s.lights.len(),
-        device
-    );
+    found.then_some(out)
+}
+
+fn write_gbuffer(prefix: &Path, image: &render::RenderOutput) -> Result<()> {
+    let Some(g) = &image.gbuffer else {
+        return Ok(());
+    };
+    let ids: Vec<[f32; 4]> = g
+        .ids
+        .iter()
+        .map(|i| [i[0] as f32, i[1] as f32, i[2] as f32, 1.0])
+        .collect();
+    for (name, pixels) in [
+        ("position", &g.position),
+        ("normal", &g.normal),
+        ("ids", &ids),
+        ("color", &g.color),
+    ] {
+        let mut path = prefix.as_os_str().to_owned();
+        path.push(format!("-{name}.exr"));
+        output::write_image(Path::new(&path), image.width, image.height, pixels)?;
+    }
     Ok(())
 }
 
-fn run_check(common: &Common, json: bool) -> Result<bool> {
-    let s = load(common)?;
-    let ctx = open(common.validate, &common.device)?;
-    let report = check::check(&ctx, &s)?;
+fn run_render(
+    ui: Ui,
+    args: &SceneArgs,
+    dev: &DeviceArgs,
+    out: &Path,
+    frames: Option<u32>,
+    gbuffer: Option<&Path>,
+    json: bool,
+) -> Result<()> {
+    let s = load(args)?;
+    match frames {
+        None => {
+            // Refuse a bad output name before doing any work.
+            output::ImageFormat::from_path(out)?;
+            let ctx = open(dev)?;
+            let options = render::RenderOptions {
+                read_gbuffer: gbuffer.is_some(),
+                ..Default::default()
+            };
+            let spin = ui.spinner("rendering");
+            let image = render::render(&ctx, &s, &options);
+            spin.finish_and_clear();
+            let image = image?;
+            let device = ctx.device_name.clone();
+            validation_result(ctx)?;
+            output::write_image(out, image.width, image.height, &image.hdr)?;
+            if let Some(prefix) = gbuffer {
+                write_gbuffer(prefix, &image)?;
+            }
+            let t = image.timings.clone().unwrap_or_default();
+            if json {
+                let v = serde_json::json!({
+                    "out": out.display().to_string(),
+                    "width": image.width,
+                    "height": image.height,
+                    "objects": s.objects.len(),
+                    "lights": s.lights.len(),
+                    "light_batches": image.batches.count,
+                    "device": device,
+                    "frames": 1,
+                    "gpu_ms": image.timings.as_ref().map(|t| t.frame_ms),
+                    "gbuffer_ms": image.timings.as_ref().map(|t| t.gbuffer_ms),
+                    "lighting_ms": image.timings.as_ref().map(|t| t.lighting_min_ms()),
+                    "passes": t.passes,
+                });
+                println!("{v}");
+            } else {
+                let ms = image
+                    .timings
+                    .map(|t| format!(", GPU {:.2} ms", t.frame_ms))
+                    .unwrap_or_default();
+                ui.say(&format!(
+                    "{}: {}x{}, {} objects, {} lights on {device}{ms}",
+                    out.display(),
+                    image.width,
+                    image.height,
+                    s.objects.len(),
+                    s.lights.len(),
+                ));
+            }
+        }
+        Some(n) => {
+            if n == 0 {
+                return Err(Error::Invalid("--frames must be at least 1".into()));
+            }
+            if gbuffer.is_some() {
+                return Err(Error::Invalid("--gbuffer writes one frame; drop --frames".into()));
+            }
+            let pattern = out.to_string_lossy().into_owned();
+            let name = |k: u32| {
+                expand_pattern(&pattern, k).map(PathBuf::from).ok_or_else(|| {
+                    Error::Invalid(format!(
+                        "--out {pattern:?}: with --frames it needs one %d or %0Nd for the \
+                         frame number, e.g. frames/frame-%04d.png"
+                    ))
+                })
+            };
+            output::ImageFormat::from_path(&name(0)?)?;
+            if let Some(dir) = name(0)?.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+                    path: dir.to_path_buf(),
+                    source,
+                })?;
+            }
+            let ctx = open(dev)?;
+            let bar = ui.bar(n as u64, "rendering frames");
+            let report = render_sequence(&ctx, &s, n, |k, image| {
+                output::write_image(&name(k)?, image.width, image.height, &image.hdr)?;
+                bar.inc(1);
+                Ok(())
+            });
+            bar.finish_and_clear();
+            let report = report?;
+            validation_result(ctx)?;
+            if json {
+                println!("{}", sequence_json(&report, Some(&pattern)));
+            } else {
+                ui.say(&format!(
+                    "{pattern}: {} frames {}x{}, steady {:.2} ms/frame (GPU {:.2} ms) on {}",
+                    report.frames,
+                    report.width,
+                    report.height,
+                    report.steady_frame_ms,
+                    report.steady_gpu_ms,
+                    report.device
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn sequence_json(report: &SequenceReport, out: Option<&str>) -> serde_json::Value {
+    let mut v = serde_json::to_value(report).unwrap_or_default();
+    if let Some(o) = out {
+        v["out"] = serde_json::json!(o);
+    }
+    v
+}
+
+fn run_check(
+    ui: Ui,
+    args: &SceneArgs,
+    dev: &DeviceArgs,
+    json: bool,
+    tolerance_scale: f64,
+) -> Result<bool> {
+    let s = load(args)?;
+    let ctx = open(dev)?;
+    let bar = ui.bar(s.render.height as u64, "f64 reference rows");
+    let progress = |done: u64, _total: u64| bar.set_position(done);
+    let options = check::CheckOptions {
+        tolerance_scale,
+        progress: Some(&progress),
+    };
+    let report = check::check_with(&ctx, &s, &options);
+    bar.finish_and_clear();
+    let report = report?;
     validation_result(ctx)?;
     if json {
         println!("{}", report.to_json());
     } else {
         let e = &report.end_to_end;
         let sh = &report.shading_only;
-        println!(
+        ui.say(&format!(
             "{}: end to end max abs {:.3e}, max rel {:.3e}, PSNR {:.1} dB over {} pixels ({} excluded, limit {}); \
              shading only max abs {:.3e}, max rel {:.3e} over {} pixels; NaN {}, Inf {}",
             if report.pass { "PASS" } else { "FAIL" },
@@ -191,87 +425,257 @@ fn run_check(common: &Common, json: bool) -> Result<bool> {
             sh.pixels_compared,
             e.nan_count,
             e.inf_count
-        );
+        ));
     }
     Ok(report.pass)
 }
 
-fn run_bench(
-    lights: &[u32],
+struct BenchArgs<'a> {
+    scene: Option<&'a Path>,
+    frames: Option<u32>,
+    width: Option<u32>,
+    height: Option<u32>,
+    lights: &'a [u32],
     repeats: u32,
     max_evals: u64,
     json: bool,
-    validate: bool,
-    device: &Option<String>,
-) -> Result<()> {
-    let ctx = open(validate, device)?;
-    if !json {
-        println!(
+    device: &'a DeviceArgs,
+}
+
+fn run_bench(ui: Ui, a: BenchArgs<'_>) -> Result<()> {
+    if let Some(n) = a.frames {
+        if n < 2 {
+            return Err(Error::Invalid(
+                "--frames needs at least 2 frames (the first is not steady state)".into(),
+            ));
+        }
+        let s = load(&SceneArgs {
+            scene: a.scene.map(Path::to_path_buf),
+            width: a.width,
+            height: a.height,
+        })?;
+        let ctx = open(a.device)?;
+        let bar = ui.bar(n as u64, "frames");
+        let report = render_sequence(&ctx, &s, n, |_, _| {
+            bar.inc(1);
+            Ok(())
+        });
+        bar.finish_and_clear();
+        let report = report?;
+        validation_result(ctx)?;
+        if a.json {
+            println!("{}", sequence_json(&report, None));
+        } else {
+            ui.say(&format!(
+                "{} frames {}x{} on {}: first {:.1} ms; steady {:.2} ms/frame (p10 {:.2}, p90 {:.2}), \
+                 GPU {:.2} ms, host {:.2} ms ({:.1}% of GPU); after the first frame {} compiles, \
+                 {} allocations; device memory {} -> {} bytes",
+                report.frames,
+                report.width,
+                report.height,
+                report.device,
+                report.first_frame_ms,
+                report.steady_frame_ms,
+                report.steady_frame_ms_p10,
+                report.steady_frame_ms_p90,
+                report.steady_gpu_ms,
+                report.steady_host_ms,
+                100.0 * report.host_over_gpu,
+                report.shader_compiles_after_first,
+                report.allocations_after_first,
+                report.device_bytes_first,
+                report.device_bytes_last
+            ));
+        }
+        return Ok(());
+    }
+    if a.scene.is_some() || a.width.is_some() || a.height.is_some() {
+        return Err(Error::Invalid(
+            "a scene, --width and --height apply to bench --frames; the lighting benchmark \
+             uses its own scene"
+                .into(),
+        ));
+    }
+    let ctx = open(a.device)?;
+    if !a.json {
+        ui.say(&format!(
             "lighting pass on {} vs CPU loop ({} rayon threads)",
             ctx.device_name,
             rayon::current_num_threads()
-        );
-        println!("| lights | image | GPU ms | CPU ms | GPU evals/s | CPU evals/s | GPU/CPU |");
-        println!("|---:|---|---:|---:|---:|---:|---:|");
+        ));
+        ui.say("| lights | image | GPU ms | CPU ms | GPU evals/s | CPU evals/s | GPU/CPU |");
+        ui.say("|---:|---|---:|---:|---:|---:|---:|");
     }
-    for &n in lights {
-        let (w, h) = bench::case_size(n, max_evals);
-        let c = bench::run_case(&ctx, n, w, h, repeats)?;
-        if json {
-            println!("{}", serde_json::to_string(&c).unwrap_or_default());
+    let bar = ui.bar(a.lights.len() as u64, "cases");
+    for &n in a.lights {
+        let (w, h) = bench::case_size(n, a.max_evals);
+        let c = bench::run_case(&ctx, n, w, h, a.repeats);
+        bar.inc(1);
+        let c = c?;
+        if a.json {
+            bar.suspend(|| println!("{}", serde_json::to_string(&c).unwrap_or_default()));
         } else {
-            println!(
-                "| {} | {}x{} | {:.2} | {:.2} | {:.1} M | {:.1} M | {:.2} |",
-                c.lights,
-                c.width,
-                c.height,
-                c.gpu_ms,
-                c.cpu_ms,
-                c.gpu_evals_per_s / 1e6,
-                c.cpu_evals_per_s / 1e6,
-                c.gpu_over_cpu
-            );
+            bar.suspend(|| {
+                ui.say(&format!(
+                    "| {} | {}x{} | {:.2} | {:.2} | {:.1} M | {:.1} M | {:.2} |",
+                    c.lights,
+                    c.width,
+                    c.height,
+                    c.gpu_ms,
+                    c.cpu_ms,
+                    c.gpu_evals_per_s / 1e6,
+                    c.cpu_evals_per_s / 1e6,
+                    c.gpu_over_cpu
+                ))
+            });
         }
     }
+    bar.finish_and_clear();
     validation_result(ctx)
 }
 
+/// `env_logger` on stderr, `deferred-phong: LEVEL: message`, at the level -q/-v ask for.
+fn init_logging(quiet: bool, verbose: u8) {
+    let level = match (quiet, verbose) {
+        (true, _) => "error",
+        (false, 0) => "warn",
+        (false, 1) => "info",
+        (false, 2) => "debug",
+        _ => "trace",
+    };
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(level))
+        .format(|buf, record| {
+            let level = record.level().to_string().to_lowercase();
+            writeln!(buf, "deferred-phong: {level}: {}", record.args())
+        })
+        .init();
+}
+
+/// One line: `deferred-phong: error: ...`, with any inner line breaks folded.
+fn print_error(message: &str) {
+    let one_line: Vec<&str> = message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    eprintln!("deferred-phong: error: {}", one_line.join(" | "));
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+                let _ = e.print();
+                return ExitCode::SUCCESS;
+            }
+            // clap's first line is "error: <what>"; the rest is usage and tips.
+            let text = e.render().to_string();
+            let first = text.lines().next().unwrap_or("invalid arguments");
+            let first = first.strip_prefix("error: ").unwrap_or(first);
+            print_error(&format!("{first} (see deferred-phong --help)"));
+            return ExitCode::from(2);
+        }
+    };
+    init_logging(cli.quiet, cli.verbose);
+    let ui = Ui { quiet: cli.quiet };
     let result = match cli.command {
         None => run_render(
-            &Common {
-                scene: None,
-                width: None,
-                height: None,
-                validate: false,
-                device: None,
-            },
+            ui,
+            &SceneArgs::default(),
+            &DeviceArgs::default(),
             Path::new("deferred-phong.png"),
             None,
+            None,
+            false,
         )
         .map(|_| true),
         Some(Command::Render {
-            common,
+            scene,
+            device,
             out,
+            frames,
             gbuffer,
-        }) => run_render(&common, &out, gbuffer.as_deref()).map(|_| true),
-        Some(Command::Check { common, json }) => run_check(&common, json),
+            json,
+        }) => run_render(ui, &scene, &device, &out, frames, gbuffer.as_deref(), json).map(|_| true),
+        Some(Command::Check {
+            scene,
+            device,
+            json,
+            tolerance_scale,
+        }) => run_check(ui, &scene, &device, json, tolerance_scale),
         Some(Command::Bench {
+            scene,
+            frames,
+            width,
+            height,
             lights,
             repeats,
             max_evals,
             json,
-            validate,
             device,
-        }) => run_bench(&lights, repeats, max_evals, json, validate, &device).map(|_| true),
+        }) => run_bench(
+            ui,
+            BenchArgs {
+                scene: scene.as_deref(),
+                frames,
+                width,
+                height,
+                lights: &lights,
+                repeats,
+                max_evals,
+                json,
+                device: &device,
+            },
+        )
+        .map(|_| true),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => ExitCode::from(2),
+        Ok(false) => ExitCode::from(1),
         Err(e) => {
-            eprintln!("deferred-phong: error: {e}");
-            ExitCode::FAILURE
+            print_error(&e.to_string());
+            ExitCode::from(2)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    /// Every flag and positional of every subcommand says what it does in --help.
+    #[test]
+    fn every_argument_has_help_text() {
+        fn walk(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            for a in cmd.get_arguments() {
+                let builtin = matches!(a.get_id().as_str(), "help" | "version");
+                if !builtin && a.get_help().is_none() && a.get_long_help().is_none() {
+                    missing.push(format!("{path} {}", a.get_id()));
+                }
+            }
+            for sub in cmd.get_subcommands() {
+                if sub.get_about().is_none() && sub.get_name() != "help" {
+                    missing.push(format!("{path} {} (about)", sub.get_name()));
+                }
+                walk(sub, &format!("{path} {}", sub.get_name()), missing);
+            }
+        }
+        let mut missing = Vec::new();
+        walk(&Cli::command(), "deferred-phong", &mut missing);
+        assert!(missing.is_empty(), "arguments without help: {missing:?}");
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn frame_patterns() {
+        assert_eq!(expand_pattern("f-%04d.png", 7).as_deref(), Some("f-0007.png"));
+        assert_eq!(expand_pattern("f%d.exr", 12).as_deref(), Some("f12.exr"));
+        assert_eq!(expand_pattern("100%%-%d.png", 3).as_deref(), Some("100%-3.png"));
+        assert_eq!(expand_pattern("f.png", 1), None);
+        assert_eq!(expand_pattern("%d-%d.png", 1), None);
+        assert_eq!(expand_pattern("%s.png", 1), None);
     }
 }

@@ -58,6 +58,16 @@ struct ViewObject {
 /// Render `frame` on the CPU. `eps` widens discontinuous lighting tests into intervals
 /// (see [`Shaded`]); 0 gives the plain f64 value.
 pub fn render_reference(frame: &Frame, eps: f64) -> ReferenceImage {
+    render_reference_with_progress(frame, eps, &|_| {})
+}
+
+/// [`render_reference`], calling `rows_done(1)` as each image row is finished (from rayon's
+/// worker threads), for progress bars.
+pub fn render_reference_with_progress(
+    frame: &Frame,
+    eps: f64,
+    rows_done: &(dyn Fn(u64) + Sync),
+) -> ReferenceImage {
     let (w, h) = (frame.width, frame.height);
     let views: Vec<ViewObject> = frame
         .objects
@@ -164,6 +174,7 @@ pub fn render_reference(frame: &Frame, eps: f64) -> ReferenceImage {
                     *px = shade_pixel(frame, &views, &tris[ti], b, eps);
                 }
             }
+            rows_done(1);
         });
     ReferenceImage {
         width: w,

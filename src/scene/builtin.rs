@@ -132,5 +132,14 @@ pub fn builtin_scene() -> Scene {
         materials,
         lights,
         objects,
+        // For `render --frames` and `bench --frames`: a slow quarter orbit with every point and
+        // spot light circling; frame 0 is the still scene above.
+        animation: Some(Animation {
+            frames: 120,
+            orbit_deg: 90.0,
+            light_radius: 0.8,
+            light_cycles: 1.0,
+            seed: 1,
+        }),
     }
 }

@@ -23,6 +23,17 @@ struct SceneFile {
     light_cloud: Vec<LightCloudFile>,
     #[serde(default)]
     object: Vec<ObjectFile>,
+    animation: Option<AnimationFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AnimationFile {
+    frames: Option<u32>,
+    orbit_deg: Option<f64>,
+    light_radius: Option<f64>,
+    light_cycles: Option<f64>,
+    seed: Option<u64>,
 }
 
 #[derive(Deserialize)]
@@ -333,12 +344,23 @@ fn build(file: SceneFile, origin: &str, dir: &Path) -> Result<Scene> {
     if materials.is_empty() {
         materials.push(Material::default());
     }
+    let animation = file.animation.map(|a| {
+        let d = Animation::default();
+        Animation {
+            frames: a.frames.unwrap_or(d.frames),
+            orbit_deg: a.orbit_deg.unwrap_or(d.orbit_deg),
+            light_radius: a.light_radius.unwrap_or(d.light_radius),
+            light_cycles: a.light_cycles.unwrap_or(d.light_cycles),
+            seed: a.seed.unwrap_or(d.seed),
+        }
+    });
     Ok(Scene {
         render,
         camera,
         materials,
         lights,
         objects,
+        animation,
     })
 }
 
@@ -439,24 +461,6 @@ fn light(l: &LightFile) -> FieldResult<Light> {
     })
 }
 
-/// SplitMix64: tiny, seedable and good enough to scatter lights reproducibly.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn in_box(&mut self, lo: DVec3, hi: DVec3) -> DVec3 {
-        let t = DVec3::new(self.next_f64(), self.next_f64(), self.next_f64());
-        lo + (hi - lo) * t
-    }
-}
-
 fn cloud(c: &LightCloudFile, out: &mut Vec<Light>) -> FieldResult<()> {
     if c.count > MAX_CLOUD || out.len() + c.count as usize > MAX_LIGHTS {
         return Err((
@@ -498,7 +502,7 @@ fn cloud(c: &LightCloudFile, out: &mut Vec<Light>) -> FieldResult<()> {
         (_, Some(_)) => return Err(("direction", "only spot clouds take `direction`".into())),
         _ => DVec3::NEG_Y,
     };
-    let mut rng = SplitMix(c.seed);
+    let mut rng = crate::rng::SeededRng::new(c.seed);
     for _ in 0..c.count {
         let position = rng.in_box(lo, hi);
         let color = LightColor {

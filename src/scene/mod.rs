@@ -3,6 +3,7 @@
 //! Everything here is f64 and in world space. The renderer and the CPU reference both start
 //! from a validated [`Scene`]; nothing downstream re-checks ranges.
 
+mod animation;
 mod builtin;
 mod file;
 mod obj;
@@ -14,6 +15,7 @@ use glam::{DMat4, DVec3};
 
 use crate::error::{Error, Result};
 
+pub use animation::{Animation, MAX_FRAMES};
 pub use builtin::builtin_scene;
 pub use file::{load_scene, parse_scene};
 
@@ -193,9 +195,19 @@ pub struct Scene {
     pub materials: Vec<Material>,
     pub lights: Vec<Light>,
     pub objects: Vec<Object>,
+    /// `[animation]`: how [`Scene::at_frame`] moves camera and lights.
+    pub animation: Option<Animation>,
 }
 
 impl Scene {
+    /// The scene at frame `k` of its animation (itself without one).
+    pub fn at_frame(&self, k: u32) -> Scene {
+        match &self.animation {
+            Some(a) if k > 0 => a.apply(self, k),
+            _ => self.clone(),
+        }
+    }
+
     /// What this scene uses, for choosing shader variants and reporting.
     pub fn features(&self) -> SceneFeatures {
         let mut f = SceneFeatures::default();
@@ -286,6 +298,10 @@ impl Scene {
             }
         }
 
+        if let Some(a) = &self.animation {
+            a.validate()
+                .map_err(|(k, m)| err(format!("animation.{k}"), m))?;
+        }
         if self.lights.len() > MAX_LIGHTS {
             return Err(err(
                 "light".into(),

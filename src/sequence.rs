@@ -1,0 +1,140 @@
+//! Frame sequences through one [`Renderer`]: `render --frames` and `bench --frames`.
+//!
+//! Frame k renders [`Scene::at_frame`]`(k)`. Wall time is measured around building the frame
+//! on the host and rendering it (upload, passes, submit, wait, readback); whatever the caller
+//! does with the image (writing a PNG) is outside it. GPU time is the frame's span from its
+//! first to its last timestamp. After the first frame the renderer should compile nothing and
+//! allocate nothing, and the device memory should stay flat: the report says whether it did.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::error::Result;
+use crate::frame::Frame;
+use crate::render::{RenderOptions, RenderOutput};
+use crate::renderer::Renderer;
+use crate::scene::Scene;
+use crate::vk::Context;
+
+/// What a sequence measured (`bench --frames --json` prints it).
+#[derive(Clone, Debug, Serialize)]
+pub struct SequenceReport {
+    pub frames: u32,
+    pub width: u32,
+    pub height: u32,
+    pub lights: usize,
+    pub objects: usize,
+    pub device: String,
+    /// Wall time of frame 0 (shader compilation, pipelines, allocation included).
+    pub first_frame_ms: f64,
+    /// Median wall time per frame after the first.
+    pub steady_frame_ms: f64,
+    /// Median GPU time (first to last timestamp of the frame) after the first.
+    pub steady_gpu_ms: f64,
+    /// Median of (wall - GPU) per frame after the first: the host's share.
+    pub steady_host_ms: f64,
+    /// steady_host_ms / steady_gpu_ms.
+    pub host_over_gpu: f64,
+    /// 10th and 90th percentile of the steady wall time, for the spread.
+    pub steady_frame_ms_p10: f64,
+    pub steady_frame_ms_p90: f64,
+    pub shader_compiles_first: u64,
+    pub shader_compiles_after_first: u64,
+    pub allocations_first: u64,
+    pub allocations_after_first: u64,
+    pub device_bytes_first: u64,
+    pub device_bytes_last: u64,
+}
+
+/// Render frames `0..frames` of `scene` through one renderer, handing each image to `each`.
+pub fn render_sequence(
+    ctx: &Context,
+    scene: &Scene,
+    frames: u32,
+    mut each: impl FnMut(u32, &RenderOutput) -> Result<()>,
+) -> Result<SequenceReport> {
+    scene.validate("scene")?;
+    let frames = frames.max(1);
+    let allocs0 = ctx.allocation_count();
+    let mut renderer = Renderer::new(ctx)?;
+    let out = run(ctx, &mut renderer, scene, frames, allocs0, &mut each);
+    renderer.destroy(ctx);
+    out
+}
+
+fn run(
+    ctx: &Context,
+    renderer: &mut Renderer,
+    scene: &Scene,
+    frames: u32,
+    allocs0: u64,
+    each: &mut impl FnMut(u32, &RenderOutput) -> Result<()>,
+) -> Result<SequenceReport> {
+    let mut wall = Vec::with_capacity(frames as usize);
+    let mut gpu = Vec::with_capacity(frames as usize);
+    let mut after_first = (0u64, 0u64, 0u64);
+    for k in 0..frames {
+        let t0 = Instant::now();
+        let frame = Frame::new(&scene.at_frame(k));
+        let out = renderer.render_frame(ctx, &frame, &RenderOptions::default())?;
+        wall.push(t0.elapsed().as_secs_f64() * 1e3);
+        gpu.push(out.timings.as_ref().map_or(f64::NAN, |t| t.frame_ms));
+        if k == 0 {
+            after_first = (
+                renderer.stats().shader_compiles,
+                ctx.allocation_count(),
+                ctx.device_bytes(),
+            );
+        }
+        each(k, &out)?;
+    }
+    let steady = |v: &[f64]| if v.len() > 1 { v[1..].to_vec() } else { v.to_vec() };
+    let host: Vec<f64> = wall.iter().zip(&gpu).map(|(w, g)| w - g).collect();
+    let (sw, sg, sh) = (steady(&wall), steady(&gpu), steady(&host));
+    let stats = renderer.stats();
+    Ok(SequenceReport {
+        frames,
+        width: scene.render.width,
+        height: scene.render.height,
+        lights: scene.lights.len(),
+        objects: scene.objects.len(),
+        device: ctx.device_name.clone(),
+        first_frame_ms: wall[0],
+        steady_frame_ms: quantile(&sw, 0.5),
+        steady_gpu_ms: quantile(&sg, 0.5),
+        steady_host_ms: quantile(&sh, 0.5),
+        host_over_gpu: quantile(&sh, 0.5) / quantile(&sg, 0.5),
+        steady_frame_ms_p10: quantile(&sw, 0.1),
+        steady_frame_ms_p90: quantile(&sw, 0.9),
+        shader_compiles_first: after_first.0,
+        shader_compiles_after_first: stats.shader_compiles - after_first.0,
+        allocations_first: after_first.1 - allocs0,
+        allocations_after_first: ctx.allocation_count() - after_first.1,
+        device_bytes_first: after_first.2,
+        device_bytes_last: ctx.device_bytes(),
+    })
+}
+
+/// The q-quantile (nearest rank) of `v`; NaN for an empty list.
+pub fn quantile(v: &[f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let i = ((s.len() - 1) as f64 * q).round() as usize;
+    s[i.min(s.len() - 1)]
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn quantiles() {
+        let v = [5.0, 1.0, 3.0, 2.0, 4.0];
+        assert_eq!(super::quantile(&v, 0.5), 3.0);
+        assert_eq!(super::quantile(&v, 0.0), 1.0);
+        assert_eq!(super::quantile(&v, 1.0), 5.0);
+        assert!(super::quantile(&[], 0.5).is_nan());
+    }
+}
