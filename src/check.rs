@@ -148,7 +148,12 @@ pub fn check_with(ctx: &Context, scene: &Scene, options: &CheckOptions<'_>) -> R
         },
     )?;
     let settings = CheckSettings::for_frame(&frame).scaled(options.tolerance_scale);
-    Ok(compare_with_progress(&frame, &out, &settings, options.progress))
+    Ok(compare_with_progress(
+        &frame,
+        &out,
+        &settings,
+        options.progress,
+    ))
 }
 
 /// Compare a GPU render (with its G-buffer) against the reference of the same frame.

@@ -152,8 +152,10 @@ impl Ui {
     /// A spinner for one step of unknown length.
     fn spinner(&self, what: &str) -> ProgressBar {
         let bar = self.bar(0, what);
-        bar.set_style(ProgressStyle::with_template("{spinner} {msg} {elapsed}")
-            .unwrap_or_else(|_| ProgressStyle::default_spinner()));
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} {msg} {elapsed}")
+                .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        );
         bar.enable_steady_tick(Duration::from_millis(120));
         bar
     }
@@ -332,16 +334,20 @@ fn run_render(
                 return Err(Error::Invalid("--frames must be at least 1".into()));
             }
             if gbuffer.is_some() {
-                return Err(Error::Invalid("--gbuffer writes one frame; drop --frames".into()));
+                return Err(Error::Invalid(
+                    "--gbuffer writes one frame; drop --frames".into(),
+                ));
             }
             let pattern = out.to_string_lossy().into_owned();
             let name = |k: u32| {
-                expand_pattern(&pattern, k).map(PathBuf::from).ok_or_else(|| {
-                    Error::Invalid(format!(
-                        "--out {pattern:?}: with --frames it needs one %d or %0Nd for the \
+                expand_pattern(&pattern, k)
+                    .map(PathBuf::from)
+                    .ok_or_else(|| {
+                        Error::Invalid(format!(
+                            "--out {pattern:?}: with --frames it needs one %d or %0Nd for the \
                          frame number, e.g. frames/frame-%04d.png"
-                    ))
-                })
+                        ))
+                    })
             };
             output::ImageFormat::from_path(&name(0)?)?;
             if let Some(dir) = name(0)?.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -671,9 +677,15 @@ mod tests {
 
     #[test]
     fn frame_patterns() {
-        assert_eq!(expand_pattern("f-%04d.png", 7).as_deref(), Some("f-0007.png"));
+        assert_eq!(
+            expand_pattern("f-%04d.png", 7).as_deref(),
+            Some("f-0007.png")
+        );
         assert_eq!(expand_pattern("f%d.exr", 12).as_deref(), Some("f12.exr"));
-        assert_eq!(expand_pattern("100%%-%d.png", 3).as_deref(), Some("100%-3.png"));
+        assert_eq!(
+            expand_pattern("100%%-%d.png", 3).as_deref(),
+            Some("100%-3.png")
+        );
         assert_eq!(expand_pattern("f.png", 1), None);
         assert_eq!(expand_pattern("%d-%d.png", 1), None);
         assert_eq!(expand_pattern("%s.png", 1), None);

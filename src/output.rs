@@ -4,7 +4,8 @@
 //! The image goes to a temporary file beside the target and is renamed over it only once
 //! complete, so a failed write never destroys an earlier file.
 
-use std::path::{Path, PathBuf};
+use std::io::Write;
+use std::path::Path;
 
 use crate::error::{Error, Result};
 
@@ -57,39 +58,46 @@ pub fn write_image(path: &Path, width: u32, height: u32, hdr: &[[f32; 4]]) -> Re
     if hdr.len() != (width as usize) * (height as usize) {
         return Err(fail("pixel count does not match the image size".into()));
     }
-    let tmp: PathBuf = {
-        let mut name = path.file_name().unwrap_or_default().to_os_string();
-        name.push(format!(".tmp{}", std::process::id()));
-        path.with_file_name(name)
+    // The image is encoded into a temporary file beside the target (same filesystem) and
+    // renamed over it only when complete; on any error the temporary file is removed.
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
     };
-    let written = match format {
-        ImageFormat::Png => {
-            let bytes: Vec<u8> = hdr
-                .iter()
-                .flat_map(|p| {
-                    let e = |c: f32| (srgb_encode(c) * 255.0 + 0.5) as u8;
-                    [e(p[0]), e(p[1]), e(p[2])]
-                })
-                .collect();
-            image::RgbImage::from_raw(width, height, bytes)
-                .ok_or_else(|| fail("bad image buffer".into()))?
-                .save_with_format(&tmp, image::ImageFormat::Png)
-        }
-        ImageFormat::Exr => {
-            let floats: Vec<f32> = hdr.iter().flat_map(|p| [p[0], p[1], p[2], 1.0]).collect();
-            image::Rgba32FImage::from_raw(width, height, floats)
-                .ok_or_else(|| fail("bad image buffer".into()))?
-                .save_with_format(&tmp, image::ImageFormat::OpenExr)
-        }
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".deferred-phong-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(|e| fail(e.to_string()))?;
+    let written = {
+        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
+        let encoded = match format {
+            ImageFormat::Png => {
+                let bytes: Vec<u8> = hdr
+                    .iter()
+                    .flat_map(|p| {
+                        let e = |c: f32| (srgb_encode(c) * 255.0 + 0.5) as u8;
+                        [e(p[0]), e(p[1]), e(p[2])]
+                    })
+                    .collect();
+                image::RgbImage::from_raw(width, height, bytes)
+                    .ok_or_else(|| fail("bad image buffer".into()))?
+                    .write_to(&mut w, image::ImageFormat::Png)
+            }
+            ImageFormat::Exr => {
+                let floats: Vec<f32> = hdr.iter().flat_map(|p| [p[0], p[1], p[2], 1.0]).collect();
+                image::Rgba32FImage::from_raw(width, height, floats)
+                    .ok_or_else(|| fail("bad image buffer".into()))?
+                    .write_to(&mut w, image::ImageFormat::OpenExr)
+            }
+        };
+        encoded
+            .map_err(|e| fail(e.to_string()))
+            .and_then(|()| w.flush().map_err(|e| fail(e.to_string())))
     };
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(fail(e.to_string()));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        fail(e.to_string())
-    })
+    written?;
+    tmp.persist(path).map_err(|e| fail(e.error.to_string()))?;
+    Ok(())
 }
 
 #[cfg(test)]

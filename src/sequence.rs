@@ -89,7 +89,13 @@ fn run(
         }
         each(k, &out)?;
     }
-    let steady = |v: &[f64]| if v.len() > 1 { v[1..].to_vec() } else { v.to_vec() };
+    let steady = |v: &[f64]| {
+        if v.len() > 1 {
+            v[1..].to_vec()
+        } else {
+            v.to_vec()
+        }
+    };
     let host: Vec<f64> = wall.iter().zip(&gpu).map(|(w, g)| w - g).collect();
     let (sw, sg, sh) = (steady(&wall), steady(&gpu), steady(&host));
     let stats = renderer.stats();

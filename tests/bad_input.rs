@@ -1,10 +1,12 @@
 //! Bad input gets a clear error that says where, and nothing already written is lost.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
 use std::path::Path;
 
-use common::{cli, scenes_dir, TempDir};
+use common::{cli, scenes_dir, temp_dir};
 
 use deferred_phong::scene::{load_scene, parse_scene};
 
@@ -46,6 +48,10 @@ fn out_of_range_values_name_the_field() {
         ("[[object]]\nprimitive = \"cube\"\nscale = [1, 0, 1]\n", "object[0].scale"),
         ("[[object]]\nprimitive = \"cube\"\nmesh = \"pyramid.obj\"\n", "object[0].mesh"),
         ("[[object]]\nprimitive = \"cube\"\nmatrix = [[1,0,0,0],[0,1,0,0],[0,0,1,0],[1,0,0,1]]\n", "object[0]"),
+        ("[animation]\nframes = 0\n", "animation.frames"),
+        ("[animation]\nlight_radius = -1\n", "animation.light_radius"),
+        ("[animation]\norbit_deg = nan\n", "animation.orbit_deg"),
+        ("[animation]\nframez = 3\n", "framez"),
         ("[[light_cloud]]\ncount = 10000000\nbounds_min = [0,0,0]\nbounds_max = [1,1,1]\n", "light_cloud[0].count"),
     ];
     for (text, field) in cases {
@@ -56,12 +62,18 @@ fn out_of_range_values_name_the_field() {
 
 #[test]
 fn mesh_errors_name_the_file_and_line() {
-    let dir = TempDir::new("bad-mesh");
-    std::fs::write(dir.join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n").unwrap();
+    let dir = temp_dir("bad-mesh");
+    std::fs::write(
+        dir.path().join("bad.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n",
+    )
+    .unwrap();
     let scene = "[[object]]\nmesh = \"bad.obj\"\n";
-    let e = parse_scene(scene, "s.toml", &dir).unwrap_err().to_string();
+    let e = parse_scene(scene, "s.toml", dir.path())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("bad.obj") && e.contains("line 4"), "{e}");
-    let e = parse_scene("[[object]]\nmesh = \"missing.obj\"\n", "s.toml", &dir)
+    let e = parse_scene("[[object]]\nmesh = \"missing.obj\"\n", "s.toml", dir.path())
         .unwrap_err()
         .to_string();
     assert!(e.contains("missing.obj"), "{e}");
@@ -77,10 +89,10 @@ fn missing_scene_file_is_an_io_error_with_its_path() {
 
 #[test]
 fn cli_reports_one_clear_error_and_keeps_existing_output() {
-    let dir = TempDir::new("cli");
-    let out = dir.join("keep.png");
+    let dir = temp_dir("cli");
+    let out = dir.path().join("keep.png");
     std::fs::write(&out, b"earlier image").unwrap();
-    let bad = dir.join("bad.toml");
+    let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "[render]\nwidth = -3\n").unwrap();
     let run = cli()
         .args(["render"])
@@ -89,7 +101,7 @@ fn cli_reports_one_clear_error_and_keeps_existing_output() {
         .arg(&out)
         .output()
         .unwrap();
-    assert_eq!(run.status.code(), Some(1));
+    assert_eq!(run.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(
         stderr.starts_with("deferred-phong: error: ") && stderr.contains("bad.toml:2"),
@@ -99,10 +111,10 @@ fn cli_reports_one_clear_error_and_keeps_existing_output() {
     // An unknown output type is refused before any work.
     let run = cli()
         .args(["render", "--out"])
-        .arg(dir.join("x.jpg"))
+        .arg(dir.path().join("x.jpg"))
         .output()
         .unwrap();
-    assert_eq!(run.status.code(), Some(1));
+    assert_eq!(run.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&run.stderr).contains(".png or .exr"));
 }
 
@@ -114,7 +126,7 @@ fn missing_driver_names_what_to_install() {
         .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
         .output()
         .unwrap();
-    assert_eq!(run.status.code(), Some(1));
+    assert_eq!(run.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(stderr.contains("mesa-vulkan-drivers"), "{stderr}");
 }
@@ -133,7 +145,7 @@ fn unknown_device_lists_the_available_ones() {
         ])
         .output()
         .unwrap();
-    assert_eq!(run.status.code(), Some(1));
+    assert_eq!(run.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(
         stderr.contains("no-such-gpu") && stderr.contains("available:"),

@@ -1,6 +1,8 @@
 //! The check must be able to fail: wrong pixels, lost geometry, NaN and a wrong model are
 //! each caught.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
 use common::*;

@@ -1,19 +1,21 @@
 //! The command line as a user runs it.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
-use common::{cli, TempDir};
+use common::{cli, temp_dir};
 
 #[test]
 fn no_arguments_renders_the_builtin_scene_to_deferred_phong_png() {
-    let dir = TempDir::new("noargs");
-    let run = cli().current_dir(&dir).output().unwrap();
+    let dir = temp_dir("noargs");
+    let run = cli().current_dir(dir.path()).output().unwrap();
     assert!(
         run.status.success(),
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
-    let img = image::open(dir.join("deferred-phong.png"))
+    let img = image::open(dir.path().join("deferred-phong.png"))
         .unwrap()
         .to_rgb8();
     assert_eq!(img.dimensions(), (960, 540));
@@ -123,9 +125,9 @@ fn cli_check_json_has_every_field_and_exit_code_follows_pass() {
 
 #[test]
 fn cli_renders_png_and_exr() {
-    let dir = TempDir::new("out");
+    let dir = temp_dir("out");
     for name in ["a.png", "a.exr"] {
-        let path = dir.join(name);
+        let path = dir.path().join(name);
         let run = cli()
             .args([
                 "render",
@@ -148,8 +150,8 @@ fn cli_renders_png_and_exr() {
         assert_eq!((img.width(), img.height()), (40, 30));
     }
     // EXR keeps linear HDR values; PNG is sRGB-encoded and clamped.
-    let exr = image::open(dir.join("a.exr")).unwrap().to_rgb32f();
-    let png = image::open(dir.join("a.png")).unwrap().to_rgb8();
+    let exr = image::open(dir.path().join("a.exr")).unwrap().to_rgb32f();
+    let png = image::open(dir.path().join("a.png")).unwrap().to_rgb8();
     let (x, y) = (20, 15);
     let lin = exr.get_pixel(x, y).0[0];
     let enc = png.get_pixel(x, y).0[0] as f32 / 255.0;
@@ -159,12 +161,12 @@ fn cli_renders_png_and_exr() {
 
 #[test]
 fn gbuffer_dump_writes_the_attachments() {
-    let dir = TempDir::new("gbuf");
+    let dir = temp_dir("gbuf");
     let run = cli()
         .args(["render", "--width", "48", "--height", "27", "--out"])
-        .arg(dir.join("img.exr"))
+        .arg(dir.path().join("img.exr"))
         .arg("--gbuffer")
-        .arg(dir.join("g"))
+        .arg(dir.path().join("g"))
         .output()
         .unwrap();
     assert!(
@@ -172,8 +174,12 @@ fn gbuffer_dump_writes_the_attachments() {
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
-    let ids = image::open(dir.join("g-ids.exr")).unwrap().to_rgba32f();
-    let normal = image::open(dir.join("g-normal.exr")).unwrap().to_rgba32f();
+    let ids = image::open(dir.path().join("g-ids.exr"))
+        .unwrap()
+        .to_rgba32f();
+    let normal = image::open(dir.path().join("g-normal.exr"))
+        .unwrap()
+        .to_rgba32f();
     let mut covered = 0;
     for (i, n) in ids.pixels().zip(normal.pixels()) {
         if i.0[0] > 0.0 {
@@ -185,6 +191,191 @@ fn gbuffer_dump_writes_the_attachments() {
     }
     assert!(covered > 300);
     for name in ["g-position.exr", "g-color.exr"] {
-        assert!(dir.join(name).is_file());
+        assert!(dir.path().join(name).is_file());
     }
+}
+
+/// stderr as lines, for the one-line error contract.
+fn stderr_lines(run: &std::process::Output) -> Vec<String> {
+    String::from_utf8_lossy(&run.stderr)
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn usage_errors_exit_2_with_one_error_line() {
+    for args in [
+        &["check", "--no-such-flag"][..],
+        &["render", "--width", "wide"][..],
+        &["no-such-command"][..],
+    ] {
+        let run = cli().args(args).output().unwrap();
+        assert_eq!(run.status.code(), Some(2), "{args:?}");
+        let lines = stderr_lines(&run);
+        assert_eq!(lines.len(), 1, "{args:?}: {lines:?}");
+        assert!(lines[0].starts_with("deferred-phong: error: "), "{lines:?}");
+        assert!(run.stdout.is_empty());
+    }
+    // Help is not an error.
+    let run = cli().args(["bench", "--help"]).output().unwrap();
+    assert_eq!(run.status.code(), Some(0));
+    let help = String::from_utf8_lossy(&run.stdout);
+    assert!(help.contains("--validate") && help.contains("Enable VK_LAYER_KHRONOS_validation"));
+}
+
+#[test]
+fn a_failed_check_exits_1_and_a_passed_one_0() {
+    let base = ["check", "--width", "48", "--height", "27", "--json"];
+    let run = cli()
+        .args(base)
+        .args(["--tolerance-scale", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        run.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(v["pass"], serde_json::json!(false));
+    assert!(v["pixels_failed"].as_u64().unwrap() > 0);
+    let run = cli().args(base).output().unwrap();
+    assert_eq!(run.status.code(), Some(0));
+    // Trouble is 2, not 1.
+    let run = cli()
+        .args(base)
+        .args(["--tolerance-scale", "-1"])
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+}
+
+#[test]
+fn quiet_prints_nothing_on_success() {
+    let dir = temp_dir("quiet");
+    let run = cli()
+        .args(["-q", "render", "--width", "16", "--height", "9", "--out"])
+        .arg(dir.path().join("q.png"))
+        .output()
+        .unwrap();
+    assert!(run.status.success());
+    assert!(run.stdout.is_empty() && run.stderr.is_empty(), "{run:?}");
+    assert!(dir.path().join("q.png").is_file());
+}
+
+#[test]
+fn render_json_reports_timings_and_counts() {
+    let dir = temp_dir("json");
+    let run = cli()
+        .args([
+            "render", "--width", "32", "--height", "18", "--json", "--out",
+        ])
+        .arg(dir.path().join("j.exr"))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    for k in [
+        "width", "height", "objects", "lights", "device", "gpu_ms", "passes",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k} in {v}");
+    }
+    let passes: Vec<&str> = v["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(passes, ["upload", "gbuffer", "lighting", "readback"]);
+}
+
+#[test]
+fn render_frames_writes_a_numbered_sequence() {
+    let dir = temp_dir("frames");
+    let pattern = dir.path().join("seq").join("f-%03d.png");
+    let run = cli()
+        .args([
+            "render",
+            "--width",
+            "48",
+            "--height",
+            "27",
+            "--frames",
+            "3",
+            "--validate",
+        ])
+        .arg("--out")
+        .arg(&pattern)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let frames: Vec<Vec<u8>> = (0..3)
+        .map(|k| {
+            let p = dir.path().join("seq").join(format!("f-{k:03}.png"));
+            image::open(&p).unwrap().to_rgb8().into_raw()
+        })
+        .collect();
+    // The built-in animation moves camera and lights: every frame differs.
+    assert_ne!(frames[0], frames[1]);
+    assert_ne!(frames[1], frames[2]);
+    // Without a %d pattern a sequence has nowhere to go.
+    let run = cli()
+        .args(["render", "--frames", "2", "--out"])
+        .arg(dir.path().join("plain.png"))
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("%d"));
+}
+
+#[test]
+fn bench_frames_reports_steady_state_with_no_compiles_or_allocations() {
+    let run = cli()
+        .args([
+            "bench",
+            "--frames",
+            "4",
+            "--width",
+            "64",
+            "--height",
+            "36",
+            "--json",
+            "--validate",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    for k in [
+        "frames",
+        "first_frame_ms",
+        "steady_frame_ms",
+        "steady_gpu_ms",
+        "steady_host_ms",
+        "shader_compiles_after_first",
+        "allocations_after_first",
+        "device_bytes_first",
+        "device_bytes_last",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k} in {v}");
+    }
+    assert_eq!(v["frames"], 4);
+    assert_eq!(v["shader_compiles_after_first"], 0);
+    assert_eq!(v["allocations_after_first"], 0);
+    assert_eq!(v["device_bytes_first"], v["device_bytes_last"]);
+    assert!(v["steady_gpu_ms"].as_f64().unwrap() > 0.0);
 }

@@ -1,6 +1,8 @@
 //! The device context: the leak checks other tests rely on can see a leak, and a host
 //! renderer can lend its own device.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use ash::vk;
 use deferred_phong::vk::{Context, ContextOptions, Resources};
 use gpu_allocator::MemoryLocation;

@@ -1,6 +1,8 @@
 //! README maps each seed equation to a line of code; this keeps those line numbers true.
 //! When it fails, update the table "The equations, mapped to code" in README.md too.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 fn line(file: &str, n: usize) -> String {
     let path = format!("{}/{file}", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap();

@@ -1,6 +1,8 @@
 //! Every feature of the model rendered on lavapipe and held against the f64 reference, end to
 //! end and shading only, with the validation layer on and no leaks allowed.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
 use common::*;

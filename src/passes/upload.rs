@@ -56,13 +56,23 @@ impl Staged {
     }
 
     fn update(&mut self, ctx: &Context, bytes: &[u8]) -> Result<()> {
+        self.update_in(ctx, bytes, 0)
+    }
+
+    /// Stage `bytes`, in a buffer of at least `min_size` bytes (the rest is never read).
+    fn update_in(&mut self, ctx: &Context, bytes: &[u8], min_size: u64) -> Result<()> {
         let len = bytes.len() as u64;
-        if self.device.is_some() && !self.last.is_empty() && bytes == self.last.as_slice() {
+        let need = len.max(min_size);
+        if self.device.is_some()
+            && need <= self.capacity()
+            && !self.last.is_empty()
+            && bytes == self.last.as_slice()
+        {
             self.pending = 0;
             return Ok(());
         }
-        if self.device.is_none() || len > self.capacity() {
-            let size = len.max(self.capacity() + self.capacity() / 2).max(256);
+        if self.device.is_none() || need > self.capacity() {
+            let size = need.max(self.capacity() + self.capacity() / 2).max(256);
             self.destroy(ctx);
             log::debug!("{}: {} byte buffers", self.name, size);
             self.staging = Some(Buffer::new(
@@ -187,12 +197,7 @@ impl SceneBuffers {
             }
         }
         let materials: Vec<GpuMaterial> = frame.materials.iter().map(GpuMaterial::from).collect();
-        // Whole batches, zero-padded, so every uniform range bound at a batch offset is in bounds.
-        let slots = (batches.buffer_bytes() / std::mem::size_of::<GpuLight>() as u64) as usize;
-        let mut lights = vec![<GpuLight as bytemuck::Zeroable>::zeroed(); slots];
-        for (slot, l) in lights.iter_mut().zip(&frame.lights) {
-            *slot = GpuLight::from_view(l);
-        }
+        let lights: Vec<GpuLight> = frame.lights.iter().map(GpuLight::from_view).collect();
         let frame_data = GpuFrame {
             projection: frame
                 .projection
@@ -211,7 +216,11 @@ impl SceneBuffers {
         self.objects.update(ctx, bytemuck::cast_slice(&objects))?;
         self.materials
             .update(ctx, bytemuck::cast_slice(&materials))?;
-        self.lights.update(ctx, bytemuck::cast_slice(&lights))?;
+        // The buffer holds whole batches, so every uniform range bound at a batch offset is in
+        // bounds; the shader reads only the first `count` lights of the last one, so the tail
+        // is never uploaded.
+        self.lights
+            .update_in(ctx, bytemuck::cast_slice(&lights), batches.buffer_bytes())?;
         self.vertices.update(ctx, bytemuck::cast_slice(&vertices))?;
         self.indices.update(ctx, bytemuck::cast_slice(&indices))?;
         self.bytes_uploaded = self.all().iter().map(|s| s.pending).sum();

@@ -44,7 +44,10 @@ impl Animation {
     /// Range checks, naming the field.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
         if self.frames == 0 || self.frames > MAX_FRAMES {
-            return Err(("frames", format!("{} must be in 1..={MAX_FRAMES}", self.frames)));
+            return Err((
+                "frames",
+                format!("{} must be in 1..={MAX_FRAMES}", self.frames),
+            ));
         }
         for (name, v) in [
             ("orbit_deg", self.orbit_deg),
@@ -78,12 +81,8 @@ impl Animation {
                 // Draw for every light, moving or not, so adding a directional light does not
                 // change the others' paths.
                 let phase = tau * rng.unit();
-                let tilt = DMat3::from_euler(
-                    glam::EulerRot::XYZ,
-                    tau * rng.unit(),
-                    tau * rng.unit(),
-                    0.0,
-                );
+                let tilt =
+                    DMat3::from_euler(glam::EulerRot::XYZ, tau * rng.unit(), tau * rng.unit(), 0.0);
                 let (Light::Point { position, .. } | Light::Spot { position, .. }) = l else {
                     continue;
                 };

@@ -1,0 +1,249 @@
+//! A host renderer that owns submission: it lends its device, gives the renderer its own
+//! command buffer and its own output image, and reads the image back itself.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use ash::vk;
+use common::{assert_clean, ctx, scene};
+use deferred_phong::check::{compare, CheckSettings};
+use deferred_phong::frame::Frame;
+use deferred_phong::passes::gbuffer::HDR_FORMAT;
+use deferred_phong::render::RenderOptions;
+use deferred_phong::renderer::{HostImage, Renderer};
+use deferred_phong::vk::{Access, Buffer, Context, Image};
+use gpu_allocator::MemoryLocation;
+
+const BODY: &str = r#"
+[animation]
+frames = 4
+light_radius = 0.5
+
+[[light]]
+type = "point"
+position = [-1, 2, 2]
+attenuation = [0.05, 0, 1]
+
+[[light]]
+type = "directional"
+direction = [0.3, -1, -0.4]
+diffuse = 0.3
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [0, 0.4, 0]
+scale = 0.7
+
+[[object]]
+primitive = "plane"
+material = "b"
+shading = "flat"
+scale = 3
+"#;
+
+/// What the host owns: its image, a readback buffer, a command pool and buffer, a fence.
+struct Host {
+    image: Image,
+    readback: Buffer,
+    pool: vk::CommandPool,
+    cmd: vk::CommandBuffer,
+    fence: vk::Fence,
+}
+
+impl Host {
+    fn new(ctx: &Context, extent: vk::Extent2D) -> Host {
+        let image = Image::new(
+            ctx,
+            "host output",
+            HDR_FORMAT,
+            extent,
+            vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
+        )
+        .unwrap();
+        let readback = Buffer::new(
+            ctx,
+            "host readback",
+            extent.width as u64 * extent.height as u64 * 16,
+            vk::BufferUsageFlags::TRANSFER_DST,
+            MemoryLocation::GpuToCpu,
+        )
+        .unwrap();
+        // SAFETY: plain object creation on a live device.
+        unsafe {
+            let pool = ctx
+                .device
+                .create_command_pool(
+                    &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family),
+                    None,
+                )
+                .unwrap();
+            let cmd = ctx
+                .device
+                .allocate_command_buffers(
+                    &vk::CommandBufferAllocateInfo::default()
+                        .command_pool(pool)
+                        .command_buffer_count(1),
+                )
+                .unwrap()[0];
+            let fence = ctx
+                .device
+                .create_fence(&vk::FenceCreateInfo::default(), None)
+                .unwrap();
+            Host {
+                image,
+                readback,
+                pool,
+                cmd,
+                fence,
+            }
+        }
+    }
+
+    /// One host frame: the renderer records into the host's buffer, the host copies the image
+    /// (left in TRANSFER_SRC_OPTIMAL by `after`) and waits.
+    fn frame(
+        &mut self,
+        ctx: &Context,
+        borrowed: &Context,
+        r: &mut Renderer,
+        frame: &Frame,
+        before: Access,
+    ) -> Vec<[f32; 4]> {
+        let extent = self.image.extent;
+        let target = HostImage {
+            image: self.image.handle,
+            view: self.image.view,
+            format: HDR_FORMAT,
+            extent,
+            before,
+            after: Access::TransferRead,
+        };
+        let d = &ctx.device;
+        // SAFETY: the previous submission was waited for, so the pool can be reset.
+        unsafe {
+            d.reset_command_pool(self.pool, vk::CommandPoolResetFlags::empty())
+                .unwrap();
+            d.begin_command_buffer(self.cmd, &vk::CommandBufferBeginInfo::default())
+                .unwrap();
+        }
+        r.record(borrowed, frame, self.cmd, &target).unwrap();
+        let region = [vk::BufferImageCopy::default()
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: 1,
+            })
+            .image_extent(vk::Extent3D {
+                width: extent.width,
+                height: extent.height,
+                depth: 1,
+            })];
+        let to_host = [vk::MemoryBarrier2::default()
+            .src_stage_mask(vk::PipelineStageFlags2::COPY)
+            .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+            .dst_stage_mask(vk::PipelineStageFlags2::HOST)
+            .dst_access_mask(vk::AccessFlags2::HOST_READ)];
+        // SAFETY: the image is in TRANSFER_SRC_OPTIMAL, as `after` promised; the buffer fits.
+        unsafe {
+            d.cmd_copy_image_to_buffer(
+                self.cmd,
+                self.image.handle,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                self.readback.handle,
+                &region,
+            );
+            d.cmd_pipeline_barrier2(
+                self.cmd,
+                &vk::DependencyInfo::default().memory_barriers(&to_host),
+            );
+            d.end_command_buffer(self.cmd).unwrap();
+        }
+        let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(self.cmd)];
+        ctx.submit(
+            &[vk::SubmitInfo2::default().command_buffer_infos(&cmds)],
+            self.fence,
+        )
+        .unwrap();
+        // SAFETY: the fence was just submitted.
+        unsafe {
+            d.wait_for_fences(&[self.fence], true, u64::MAX).unwrap();
+            d.reset_fences(&[self.fence]).unwrap();
+        }
+        bytemuck::pod_collect_to_vec(self.readback.mapped().unwrap())
+    }
+
+    fn destroy(mut self, ctx: &Context) {
+        // SAFETY: everything submitted was waited for.
+        unsafe {
+            ctx.device.destroy_fence(self.fence, None);
+            ctx.device.destroy_command_pool(self.pool, None);
+        }
+        self.readback.destroy(ctx);
+        self.image.destroy(ctx);
+    }
+}
+
+#[test]
+fn the_renderer_records_into_the_hosts_command_buffer_and_image() {
+    let host_ctx = ctx();
+    let borrowed = Context::from_external(&host_ctx.external()).unwrap();
+    let s = scene("", BODY);
+    let extent = vk::Extent2D {
+        width: s.render.width,
+        height: s.render.height,
+    };
+    let mut host = Host::new(&host_ctx, extent);
+    let mut r = Renderer::new(&borrowed).unwrap();
+    let mut before = Access::Nothing;
+    let mut after_first = None;
+    for k in 0..3 {
+        let frame = Frame::new(&s.at_frame(k));
+        let hosted = host.frame(&host_ctx, &borrowed, &mut r, &frame, before);
+        // The image left in TRANSFER_SRC_OPTIMAL is where the next frame starts.
+        before = Access::TransferRead;
+        assert!(r.last_timings(&borrowed).unwrap().is_some());
+        let counts = (r.stats().shader_compiles, borrowed.allocation_count());
+        if let Some(first) = after_first {
+            assert_eq!(counts, first, "frame {k} compiled or allocated");
+        }
+        after_first.get_or_insert(counts);
+        // The same frame through the renderer's own submit-and-read-back mode, and its check.
+        let own = r
+            .render_frame(
+                &borrowed,
+                &frame,
+                &RenderOptions {
+                    read_gbuffer: true,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+        assert_eq!(hosted, own.hdr, "frame {k}: host image differs");
+        let report = compare(&frame, &own, &CheckSettings::for_frame(&frame));
+        assert!(report.pass, "frame {k}: {}", report.to_json());
+        if k == 0 {
+            after_first = Some((r.stats().shader_compiles, borrowed.allocation_count()));
+        }
+    }
+    // A wrong format is refused before anything is recorded.
+    let bad = HostImage {
+        image: host.image.handle,
+        view: host.image.view,
+        format: vk::Format::R8G8B8A8_UNORM,
+        extent,
+        before: Access::Nothing,
+        after: Access::TransferRead,
+    };
+    let e = r
+        .record(&borrowed, &Frame::new(&s), vk::CommandBuffer::null(), &bad)
+        .unwrap_err();
+    assert!(e.to_string().contains("format"), "{e}");
+    r.destroy(&borrowed);
+    assert!(borrowed.live_allocations().is_empty());
+    drop(borrowed);
+    host.destroy(&host_ctx);
+    assert_clean(host_ctx);
+}

@@ -1,0 +1,208 @@
+//! The persistent renderer: frames after the first compile and allocate nothing, every frame
+//! still matches the f64 reference, targets are reused or grown as the size asks, and a new
+//! shader variant is built once and then cached.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::{assert_clean, ctx, scene};
+use deferred_phong::check::{compare, CheckSettings};
+use deferred_phong::frame::Frame;
+use deferred_phong::render::{render, RenderOptions};
+use deferred_phong::renderer::Renderer;
+use deferred_phong::scene::{Light, Scene, SpecularModel};
+
+const LIT: &str = r#"
+[animation]
+frames = 3
+orbit_deg = 12
+light_radius = 0.7
+seed = 5
+
+[[light]]
+type = "ambient"
+intensity = 0.05
+
+[[light]]
+type = "point"
+position = [-1.5, 2.5, 2]
+diffuse = [0.9, 0.8, 0.7]
+attenuation = [0.02, 0.1, 1]
+
+[[light]]
+type = "spot"
+position = [1, 3, 1]
+direction = [-0.2, -1, -0.3]
+cutoff_deg = 35
+exponent = 4
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [-0.6, 0.4, 0]
+scale = 0.6
+
+[[object]]
+primitive = "torus"
+material = "b"
+shading = "gouraud"
+translate = [0.8, 0.3, 0]
+scale = 0.5
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 3
+"#;
+
+fn lit_scene() -> Scene {
+    scene("", LIT)
+}
+
+fn with_gbuffer() -> RenderOptions {
+    RenderOptions {
+        read_gbuffer: true,
+        ..Default::default()
+    }
+}
+
+fn light_positions(s: &Scene) -> Vec<glam::DVec3> {
+    s.lights
+        .iter()
+        .filter_map(|l| match l {
+            Light::Point { position, .. } | Light::Spot { position, .. } => Some(*position),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn three_frames_with_moving_lights_match_the_reference_and_reuse_everything() {
+    let ctx = ctx();
+    let s = lit_scene();
+    let mut r = Renderer::new(&ctx).unwrap();
+    let mut after_first = None;
+    let mut images = Vec::new();
+    for k in 0..3 {
+        let sk = s.at_frame(k);
+        if k > 0 {
+            assert_ne!(light_positions(&sk), light_positions(&s.at_frame(k - 1)));
+        }
+        let frame = Frame::new(&sk);
+        let out = r.render_frame(&ctx, &frame, &with_gbuffer()).unwrap();
+        let report = compare(&frame, &out, &CheckSettings::for_frame(&frame));
+        assert!(report.pass, "frame {k}: {}", report.to_json());
+        assert!(report.end_to_end.pixels_compared > 1000);
+        let now = (
+            r.stats().shader_compiles,
+            ctx.allocation_count(),
+            ctx.device_bytes(),
+        );
+        match after_first {
+            None => {
+                assert!(
+                    now.0 > 0 && now.1 > 0,
+                    "the first frame compiles and allocates"
+                );
+                after_first = Some(now);
+            }
+            Some(first) => assert_eq!(now, first, "frame {k} compiled or allocated"),
+        }
+        if k > 0 {
+            // Only the changed streams went up: frame constants, objects (camera), lights.
+            let uploaded = r.stats().bytes_uploaded_last;
+            assert!(
+                uploaded > 0 && uploaded < 16 * 1024,
+                "{uploaded} bytes uploaded"
+            );
+        }
+        images.push(out.hdr);
+    }
+    assert_ne!(images[0], images[1], "moving lights must change the image");
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}
+
+#[test]
+fn an_unchanged_frame_uploads_nothing_and_renders_the_same_image() {
+    let ctx = ctx();
+    let frame = Frame::new(&lit_scene());
+    let mut r = Renderer::new(&ctx).unwrap();
+    let a = r
+        .render_frame(&ctx, &frame, &RenderOptions::default())
+        .unwrap();
+    let b = r
+        .render_frame(&ctx, &frame, &RenderOptions::default())
+        .unwrap();
+    assert_eq!(r.stats().bytes_uploaded_last, 0);
+    assert_eq!(a.hdr, b.hdr);
+    assert_eq!(r.stats().frames, 2);
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}
+
+#[test]
+fn smaller_frames_reuse_the_targets_and_larger_ones_grow_them() {
+    let ctx = ctx();
+    let mut s = lit_scene();
+    let mut r = Renderer::new(&ctx).unwrap();
+    r.render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let allocs = ctx.allocation_count();
+    s.render.width = 40;
+    s.render.height = 30;
+    let small = r.render(&ctx, &s, &RenderOptions::default()).unwrap();
+    assert_eq!(
+        ctx.allocation_count(),
+        allocs,
+        "a smaller frame reallocated"
+    );
+    assert_eq!((small.width, small.height, small.hdr.len()), (40, 30, 1200));
+    // The same pixels as a renderer made for exactly this size.
+    let fresh = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    assert_eq!(small.hdr, fresh.hdr);
+    let allocs = ctx.allocation_count();
+    s.render.width = 100;
+    let big = r.render(&ctx, &s, &RenderOptions::default()).unwrap();
+    assert!(
+        ctx.allocation_count() > allocs,
+        "a wider frame must grow the targets"
+    );
+    assert_eq!(big.hdr.len(), 100 * 30);
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}
+
+#[test]
+fn a_new_shader_variant_is_built_once_then_cached() {
+    let ctx = ctx();
+    let mut s = lit_scene();
+    let mut r = Renderer::new(&ctx).unwrap();
+    r.render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let blinn = r.stats();
+    s.render.specular = SpecularModel::Phong;
+    r.render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let phong = r.stats();
+    assert!(phong.shader_compiles > blinn.shader_compiles);
+    assert!(phong.pipelines_built > blinn.pipelines_built);
+    s.render.specular = SpecularModel::Blinn;
+    r.render(&ctx, &s, &RenderOptions::default()).unwrap();
+    assert_eq!(r.stats().shader_compiles, phong.shader_compiles);
+    assert_eq!(r.stats().pipelines_built, phong.pipelines_built);
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}
+
+#[test]
+fn a_renderer_refuses_another_device() {
+    let a = ctx();
+    let b = ctx();
+    let mut r = Renderer::new(&a).unwrap();
+    let e = r
+        .render(&b, &lit_scene(), &RenderOptions::default())
+        .unwrap_err();
+    assert!(e.to_string().contains("another device"), "{e}");
+    r.destroy(&a);
+    assert_clean(a);
+    assert_clean(b);
+}
