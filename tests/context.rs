@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use ash::vk;
-use deferred_phong::vk::{Context, ContextOptions, Resources};
+use deferred_phong::vk::{Buffer, Context, ContextOptions};
 use gpu_allocator::MemoryLocation;
 
 #[test]
@@ -14,18 +14,16 @@ fn a_leaked_buffer_is_reported_by_allocator_and_layer() {
         device: None,
     })
     .unwrap();
-    let mut res = Resources::default();
-    res.buffer(
+    let leaked = Buffer::new(
         &ctx,
         "deliberately leaked",
         256,
         vk::BufferUsageFlags::STORAGE_BUFFER,
         MemoryLocation::CpuToGpu,
-        None,
     )
     .unwrap();
     // Forget the owner instead of destroying: the buffer and its memory stay alive.
-    std::mem::forget(res);
+    std::mem::forget(leaked);
     assert_eq!(
         ctx.live_allocations(),
         vec!["deliberately leaked".to_string()]
@@ -45,19 +43,27 @@ fn destroyed_resources_leave_nothing() {
         device: None,
     })
     .unwrap();
-    let mut res = Resources::default();
-    for k in 0..3 {
-        res.buffer(
-            &ctx,
-            &format!("buffer {k}"),
-            1024,
-            vk::BufferUsageFlags::UNIFORM_BUFFER,
-            MemoryLocation::CpuToGpu,
-            Some(&[7u8; 64]),
-        )
-        .unwrap();
+    let mut buffers: Vec<Buffer> = (0..3)
+        .map(|k| {
+            let mut b = Buffer::new(
+                &ctx,
+                &format!("buffer {k}"),
+                1024,
+                vk::BufferUsageFlags::UNIFORM_BUFFER,
+                MemoryLocation::CpuToGpu,
+            )
+            .unwrap();
+            b.write(&[7u8; 64]).unwrap();
+            b
+        })
+        .collect();
+    assert_eq!(ctx.live_allocations().len(), 3);
+    assert!(ctx.device_bytes() >= 3 * 1024);
+    for b in buffers.iter_mut().rev() {
+        b.destroy(&ctx);
+        b.destroy(&ctx); // idempotent
     }
-    res.destroy(&ctx);
+    assert_eq!(ctx.device_bytes(), 0);
     assert!(ctx.live_allocations().is_empty());
     assert!(ctx.finish().is_empty());
 }

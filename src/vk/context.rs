@@ -116,6 +116,7 @@ impl Context {
         let entry = unsafe { ash::Entry::load() }
             .map_err(|e| no_driver(&format!("cannot load the Vulkan loader ({e})")))?;
 
+        // SAFETY: the entry points were loaded from the system loader above.
         let layers = unsafe { entry.enumerate_instance_layer_properties() }
             .vk("vkEnumerateInstanceLayerProperties")?;
         let has_layer = |name: &CStr| {
@@ -123,6 +124,7 @@ impl Context {
                 .iter()
                 .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == name))
         };
+        // SAFETY: as above; no layer name is passed.
         let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }
             .vk("vkEnumerateInstanceExtensionProperties")?;
         let has_debug_utils = extensions
@@ -203,6 +205,7 @@ impl Context {
         };
         if options.validate {
             let di = ash::ext::debug_utils::Instance::new(&entry, &instance);
+            // SAFETY: the instance is live; the user data outlives the messenger (see `messages`).
             ctx.messenger = unsafe { di.create_debug_utils_messenger(&messenger_info, None) }
                 .vk("vkCreateDebugUtilsMessengerEXT")?;
             ctx.debug_instance = Some(di);
@@ -218,6 +221,7 @@ impl Context {
         let mut f13 = vk::PhysicalDeviceVulkan13Features::default();
         let geometry_shader = {
             let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f13);
+            // SAFETY: `physical` came from this instance; the chain points at live structs.
             unsafe { instance.get_physical_device_features2(physical, &mut f2) };
             f2.features.geometry_shader
         };
@@ -245,9 +249,12 @@ impl Context {
             .enabled_features(&core)
             .push_next(&mut enable13);
         let device =
+            // SAFETY: the create info and everything it chains live across the call.
             unsafe { instance.create_device(physical, &device_info, None) }.vk("vkCreateDevice")?;
         ctx.device = Some(device.clone());
+        // SAFETY: queue 0 of `queue_family` was requested in the create info.
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
+        // SAFETY: `physical` belongs to this instance.
         let qprops = unsafe { instance.get_physical_device_queue_family_properties(physical) };
         let timestamps = properties.limits.timestamp_compute_and_graphics == vk::TRUE
             && qprops[queue_family as usize].timestamp_valid_bits > 0;
@@ -299,6 +306,7 @@ impl Context {
                 .object_handle(handle)
                 .object_name(&cname);
             // Naming is best effort: a failure only loses a label.
+            // SAFETY: `handle` is a live object of this device; the name is NUL-terminated.
             let _ = unsafe { d.set_debug_utils_object_name(&info) };
         }
     }
@@ -372,10 +380,12 @@ impl Context {
     /// Render on a host renderer's device instead of opening one. No debug messenger or object
     /// names are installed; teardown frees this crate's memory and leaves the device alone.
     pub fn from_external(ext: &ExternalDevice) -> Result<Context> {
+        // SAFETY: the host guarantees its instance and physical device are live.
         let properties = unsafe { ext.instance.get_physical_device_properties(ext.physical) };
         let device_name = properties
             .device_name_as_c_str()
             .map_or_else(|_| "?".into(), |n| n.to_string_lossy().into_owned());
+        // SAFETY: the host guarantees its instance and physical device are live.
         let families = unsafe {
             ext.instance
                 .get_physical_device_queue_family_properties(ext.physical)
@@ -446,6 +456,9 @@ impl Context {
             return;
         }
         self.torn_down = true;
+        // SAFETY: after waiting idle nothing is in flight; the allocator (and every allocation,
+        // freed by their owners before) goes before the device, the device before the
+        // messenger and instance; each is destroyed once (`torn_down`).
         unsafe {
             let _ = self.device.device_wait_idle();
             ManuallyDrop::drop(&mut self.allocator);
@@ -513,6 +526,7 @@ impl Drop for PartialContext {
         if !self.armed {
             return;
         }
+        // SAFETY: the half-built objects are unused and destroyed once, device first.
         unsafe {
             if let Some(d) = self.device.take() {
                 d.destroy_device(None);
@@ -533,16 +547,19 @@ fn pick_device(
     options: &ContextOptions,
 ) -> Result<(vk::PhysicalDevice, u32, vk::PhysicalDeviceProperties)> {
     let devices =
+        // SAFETY: the instance is live.
         unsafe { instance.enumerate_physical_devices() }.vk("vkEnumeratePhysicalDevices")?;
     if devices.is_empty() {
         return Err(no_driver("no Vulkan device found"));
     }
     let mut candidates = Vec::new();
     for pd in devices {
+        // SAFETY: `pd` was enumerated from this instance.
         let props = unsafe { instance.get_physical_device_properties(pd) };
         let name = props
             .device_name_as_c_str()
             .map_or_else(|_| String::new(), |n| n.to_string_lossy().into_owned());
+        // SAFETY: as above.
         let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
         let want = vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE;
         let Some(qf) = families.iter().position(|f| f.queue_flags.contains(want)) else {

@@ -15,4 +15,4 @@ pub mod timestamps;
 
 pub use access::{Access, Resource, Tracker, Use};
 pub use context::{Context, ContextOptions, ExternalDevice};
-pub use resources::{Buffer, Image, ImageRef, Resources};
+pub use resources::{Buffer, Image, ImageRef};
