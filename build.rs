@@ -1,7 +1,7 @@
 //! Link shaderc against Debian's static glslang / SPIRV-Tools archives.
 //!
 //! Debian's `libshaderc.so.1` has undefined glslang symbols and `libshaderc_combined.a` lacks
-//! glslang and SPIRV-Tools (see shared/PLATFORM.md), so with the `prefer-static-linking` feature of
+//! glslang and SPIRV-Tools (see docs/PLATFORM.md), so with the `prefer-static-linking` feature of
 //! the shaderc crate we add the missing archives here. rust-lld does not care about archive order.
 fn main() {
     println!("cargo:rerun-if-env-changed=SHADERC_LIB_DIR");

@@ -2,10 +2,13 @@
 //! lights; Phong and Blinn-Phong specular; flat, Gouraud and Phong shading) as a Vulkan
 //! deferred shader, held against an f64 CPU reference.
 //!
-//! Data flows one way: [`scene`] (parse, validate) -> [`frame`] (host geometry in f64) ->
-//! [`render`] (raster pass into the G-buffer, compute lighting pass, readback) -> [`output`]
-//! (PNG / EXR). [`reference`] renders the same [`frame::Frame`] on the CPU and [`check`]
-//! compares the two.
+//! Data flows one way: [`scene`] (parse, validate, animate) -> [`frame`] (host geometry in
+//! f64) -> [`renderer::Renderer`] (its [`passes`]: upload, raster pass into the G-buffer,
+//! compute lighting pass, readback) -> [`output`] (PNG / EXR). [`reference`] renders the same
+//! [`frame::Frame`] on the CPU and [`check`] compares the two. [`vk`] is the Vulkan backend.
+//!
+//! A host that renders many frames keeps a [`renderer::Renderer`] (README: "Use it as a
+//! library"); [`render::render`] is the one-shot convenience:
 //!
 //! ```no_run
 //! use deferred_phong::{scene, vk, render};
@@ -33,4 +36,11 @@ pub mod scene;
 pub mod sequence;
 pub mod vk;
 
+/// The `ash` this crate is built on, so a host passes handles of the same version.
+pub use ash;
 pub use error::{Error, Result};
+
+// The README's Rust examples are compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+mod readme_examples {}

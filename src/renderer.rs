@@ -68,6 +68,14 @@ pub struct HostImage {
     pub after: Access,
 }
 
+/// Where a frame's lighting pass writes.
+#[derive(Clone, Copy)]
+enum Output {
+    /// The renderer's own HDR image, then read back.
+    Own,
+    Host(HostImage),
+}
+
 /// Counters over the renderer's life.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct RendererStats {
@@ -153,73 +161,33 @@ impl Renderer {
         frame: &Frame,
         options: &RenderOptions,
     ) -> Result<RenderOutput> {
-        let out = self.render_frame_inner(ctx, frame, options);
-        if out.is_err() {
-            // Staged data may never have reached the GPU: send everything next time.
-            self.scene.invalidate();
-        }
-        out
-    }
+        self.guarded(ctx, |r| {
+            let cmd = r.commands.begin(ctx)?;
+            let repeats = options.lighting_repeats.max(1);
+            let read = Some(options.read_gbuffer);
+            let batches = r.record_frame(ctx, frame, cmd, Output::Own, repeats, read)?;
+            r.commands.submit_and_wait(ctx)?;
 
-    fn render_frame_inner(
-        &mut self,
-        ctx: &Context,
-        frame: &Frame,
-        options: &RenderOptions,
-    ) -> Result<RenderOutput> {
-        let repeats = options.lighting_repeats.max(1);
-        let (batches, defines) = self.prepare(ctx, frame, Some(options.read_gbuffer), repeats)?;
-        let Some(targets) = self.targets.as_ref() else {
-            return Err(Error::Invalid("no render targets".into()));
-        };
-        let extent = frame_extent(frame);
-        let io = FrameIo {
-            frame,
-            extent,
-            defines: &defines,
-            scene: &self.scene,
-            gbuffer: targets,
-            output: targets.hdr.r(),
-            batches,
-            readback: Some(&self.readback),
-        };
-        for p in self.passes.iter_mut() {
-            p.prepare(ctx, &mut self.cache, &io)?;
-        }
-        let cmd = self.commands.begin(ctx)?;
-        let mut tracker = Tracker::new();
-        record_passes(
-            ctx,
-            cmd,
-            &self.passes,
-            self.timestamps.as_mut(),
-            &mut tracker,
-            &io,
-            repeats,
-        );
-        tracker.transition(ctx, cmd, &self.readback.host_reads(&io));
-        self.commands.submit_and_wait(ctx)?;
-        self.frames += 1;
-
-        // Read everything back.
-        let pixels = extent.width as u64 * extent.height as u64;
-        let hdr = ReadbackBuffers::read(self.readback.hdr.as_ref(), pixels)?;
-        let gbuffer = match (options.read_gbuffer, &self.readback.gbuffer) {
-            (true, Some([p, n, i, c])) => Some(GBuffer {
-                position: ReadbackBuffers::read(Some(p), pixels)?,
-                normal: ReadbackBuffers::read(Some(n), pixels)?,
-                ids: ReadbackBuffers::read(Some(i), pixels)?,
-                color: ReadbackBuffers::read(Some(c), pixels)?,
-            }),
-            _ => None,
-        };
-        Ok(RenderOutput {
-            width: frame.width,
-            height: frame.height,
-            hdr,
-            gbuffer,
-            timings: self.timings(ctx, true)?,
-            batches,
+            // Read everything back.
+            let pixels = frame.width as u64 * frame.height as u64;
+            let hdr = ReadbackBuffers::read(r.readback.hdr.as_ref(), pixels)?;
+            let gbuffer = match (options.read_gbuffer, &r.readback.gbuffer) {
+                (true, Some([p, n, i, c])) => Some(GBuffer {
+                    position: ReadbackBuffers::read(Some(p), pixels)?,
+                    normal: ReadbackBuffers::read(Some(n), pixels)?,
+                    ids: ReadbackBuffers::read(Some(i), pixels)?,
+                    color: ReadbackBuffers::read(Some(c), pixels)?,
+                }),
+                _ => None,
+            };
+            Ok(RenderOutput {
+                width: frame.width,
+                height: frame.height,
+                hdr,
+                gbuffer,
+                timings: r.timings(ctx, true)?,
+                batches,
+            })
         })
     }
 
@@ -233,69 +201,99 @@ impl Renderer {
         cmd: vk::CommandBuffer,
         target: &HostImage,
     ) -> Result<()> {
-        let out = self.record_inner(ctx, frame, cmd, target);
-        if out.is_err() {
-            self.scene.invalidate();
-        }
-        out
-    }
-
-    fn record_inner(
-        &mut self,
-        ctx: &Context,
-        frame: &Frame,
-        cmd: vk::CommandBuffer,
-        target: &HostImage,
-    ) -> Result<()> {
         if target.format != HDR_FORMAT {
             return Err(Error::Invalid(format!(
                 "host image format {:?}: the lighting pass writes {HDR_FORMAT:?}",
                 target.format
             )));
         }
-        let extent = frame_extent(frame);
-        if target.extent.width < extent.width || target.extent.height < extent.height {
+        if target.extent.width < frame.width || target.extent.height < frame.height {
             return Err(Error::Invalid(format!(
                 "host image is {}x{}, the frame {}x{}",
-                target.extent.width, target.extent.height, extent.width, extent.height
+                target.extent.width, target.extent.height, frame.width, frame.height
             )));
         }
-        let (batches, defines) = self.prepare(ctx, frame, None, 1)?;
+        self.guarded(ctx, |r| {
+            r.record_frame(ctx, frame, cmd, Output::Host(*target), 1, None)
+                .map(|_| ())
+        })
+    }
+
+    /// Run `f`; if it fails, staged data may never have reached the GPU, so the next frame
+    /// uploads everything again.
+    /// Everything a frame touches belongs to one device: refuse any other before using it.
+    fn guarded<T>(&mut self, ctx: &Context, f: impl FnOnce(&mut Self) -> Result<T>) -> Result<T> {
+        self.same_device(ctx)?;
+        let out = f(self);
+        if out.is_err() {
+            self.scene.invalidate();
+        }
+        out
+    }
+
+    /// Prepare every pass for `frame` and record the frame into `cmd`: the passes, and the
+    /// final barrier to the host's reads of the readback buffers (own image) or to the host's
+    /// `after` access (host image).
+    fn record_frame(
+        &mut self,
+        ctx: &Context,
+        frame: &Frame,
+        cmd: vk::CommandBuffer,
+        output: Output,
+        repeats: u32,
+        read_gbuffer: Option<bool>,
+    ) -> Result<LightBatches> {
+        let (batches, defines) = self.prepare(ctx, frame, read_gbuffer, repeats)?;
         let Some(targets) = self.targets.as_ref() else {
             return Err(Error::Invalid("no render targets".into()));
         };
-        let output = ImageRef {
-            image: target.image,
-            view: target.view,
-            format: target.format,
+        let (image, readback) = match output {
+            Output::Own => (targets.hdr.r(), Some(&self.readback)),
+            Output::Host(h) => (
+                ImageRef {
+                    image: h.image,
+                    view: h.view,
+                    format: h.format,
+                },
+                None,
+            ),
         };
         let io = FrameIo {
             frame,
-            extent,
+            extent: frame_extent(frame),
             defines: &defines,
             scene: &self.scene,
             gbuffer: targets,
-            output,
+            output: image,
             batches,
-            readback: None,
+            readback,
         };
         for p in self.passes.iter_mut() {
             p.prepare(ctx, &mut self.cache, &io)?;
         }
         let mut tracker = Tracker::new();
-        tracker.assume(Resource::image(&output), target.before);
-        record_passes(
-            ctx,
-            cmd,
-            &self.passes,
-            self.timestamps.as_mut(),
-            &mut tracker,
-            &io,
-            1,
-        );
-        tracker.transition(ctx, cmd, &[Use::image(&output, target.after)]);
+        let last = match output {
+            Output::Own => self.readback.host_reads(&io),
+            Output::Host(h) => {
+                tracker.assume(Resource::image(&image), h.before);
+                vec![Use::image(&image, h.after)]
+            }
+        };
+        let ts = self.timestamps.as_mut();
+        record_passes(ctx, cmd, &self.passes, ts, &mut tracker, &io, repeats);
+        tracker.transition(ctx, cmd, &last);
         self.frames += 1;
-        Ok(())
+        Ok(batches)
+    }
+
+    fn same_device(&self, ctx: &Context) -> Result<()> {
+        if ctx.device.handle() == self.device {
+            Ok(())
+        } else {
+            Err(Error::Invalid(
+                "this renderer was created for another device".into(),
+            ))
+        }
     }
 
     /// GPU times of the last frame; `None` without timestamp support, or (after
@@ -305,6 +303,7 @@ impl Renderer {
     }
 
     fn timings(&self, ctx: &Context, wait: bool) -> Result<Option<Timings>> {
+        self.same_device(ctx)?;
         let Some(ts) = &self.timestamps else {
             return Ok(None);
         };
@@ -330,11 +329,6 @@ impl Renderer {
         read_gbuffer: Option<bool>,
         repeats: u32,
     ) -> Result<(LightBatches, Defines)> {
-        if ctx.device.handle() != self.device {
-            return Err(Error::Invalid(
-                "this renderer was created for another device".into(),
-            ));
-        }
         let batches = LightBatches::new(ctx, frame.lights.len() as u32);
         check_limits(ctx, frame, &batches)?;
         let extent = frame_extent(frame);
@@ -381,6 +375,11 @@ impl Renderer {
 
     fn destroy_all(&mut self, ctx: &Context) {
         if self.destroyed {
+            return;
+        }
+        if self.same_device(ctx).is_err() {
+            // Destroying through another device would be undefined behaviour: leak instead.
+            log::error!("Renderer::destroy called with another device's context; leaking it");
             return;
         }
         self.destroyed = true;
