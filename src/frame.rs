@@ -3,11 +3,16 @@
 //! This is the one place host-side geometry is computed; the GPU upload converts it to f32 and
 //! the CPU reference uses it as is, so both start from identical inputs.
 
+use std::sync::Arc;
+
 use glam::{DMat3, DMat4, DVec3};
 
 use crate::geometry::{face_normal, normal_matrix, projection_matrix, vertex_normals, view_matrix};
 use crate::lighting::lights_to_view;
-use crate::scene::{Interpolation, Light, Material, Scene, ShadingModel, SpecularModel};
+use crate::scene::{
+    Interpolation, Light, Material, Mesh, NormalWeighting, Object, Scene, ShadingModel,
+    SpecularModel,
+};
 
 /// One vertex of a prepared object, in model space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -28,8 +33,13 @@ pub struct PreparedObject {
     pub model_view: DMat4,
     /// Inverse transpose of `model_view`'s 3x3, up to a positive scale.
     pub normal_matrix: DMat3,
-    pub vertices: Vec<Vertex>,
-    pub triangles: Vec<[u32; 3]>,
+    /// Model-space vertex data: independent of the camera and the transform, so
+    /// [`Frame::update`] keeps it (the same `Arc`) while mesh, shading and weighting stay.
+    pub vertices: Arc<Vec<Vertex>>,
+    pub triangles: Arc<Vec<[u32; 3]>>,
+    /// What `vertices` was built from.
+    mesh: Arc<Mesh>,
+    normals: NormalWeighting,
 }
 
 /// Everything a render needs, derived from a [`Scene`].
@@ -50,51 +60,38 @@ pub struct Frame {
 
 impl Frame {
     pub fn new(scene: &Scene) -> Frame {
+        Frame::build(scene, &[])
+    }
+
+    /// Rebuild this frame for `scene` (typically the next frame of a sequence), keeping each
+    /// object's vertex data where the object at the same index still has the same mesh
+    /// (`Arc`), shading and normal weighting: a moved camera, light or transform costs no
+    /// per-vertex work, and the renderer sees by identity that the geometry did not change.
+    pub fn update(&mut self, scene: &Scene) {
+        let old = std::mem::take(&mut self.objects);
+        *self = Frame::build(scene, &old);
+    }
+
+    fn build(scene: &Scene, previous: &[PreparedObject]) -> Frame {
         let r = &scene.render;
         let view = view_matrix(&scene.camera);
         let objects = scene
             .objects
             .iter()
-            .map(|o| {
+            .enumerate()
+            .map(|(k, o)| {
                 let model_view = view * o.transform;
-                let mesh = &o.mesh;
-                let (vertices, triangles) = match o.shading {
-                    // De-index: every face gets its own three vertices carrying its normal.
-                    ShadingModel::Flat => {
-                        let mut v = Vec::with_capacity(mesh.triangles.len() * 3);
-                        for t in &mesh.triangles {
-                            let p = t.map(|i| mesh.positions[i as usize]);
-                            let n = face_normal(p[0], p[1], p[2]);
-                            let n = if n.length() > 0.0 {
-                                n.normalize()
-                            } else {
-                                DVec3::Z
-                            };
-                            let c = (p[0] + p[1] + p[2]) / 3.0;
-                            v.extend(p.iter().map(|&position| Vertex {
-                                position,
-                                normal: n,
-                                shade_point: c,
-                            }));
-                        }
-                        let t = (0..mesh.triangles.len() as u32)
-                            .map(|k| [3 * k, 3 * k + 1, 3 * k + 2])
-                            .collect();
-                        (v, t)
+                let (vertices, triangles) = match previous.get(k) {
+                    Some(p)
+                        if Arc::ptr_eq(&p.mesh, &o.mesh)
+                            && p.shading == o.shading
+                            && p.normals == o.normals =>
+                    {
+                        (p.vertices.clone(), p.triangles.clone())
                     }
-                    ShadingModel::Gouraud | ShadingModel::Phong => {
-                        let normals = vertex_normals(mesh, o.normals);
-                        let v = mesh
-                            .positions
-                            .iter()
-                            .zip(normals)
-                            .map(|(&position, normal)| Vertex {
-                                position,
-                                normal,
-                                shade_point: position,
-                            })
-                            .collect();
-                        (v, mesh.triangles.clone())
+                    _ => {
+                        let (v, t) = prepare_vertices(o);
+                        (Arc::new(v), Arc::new(t))
                     }
                 };
                 PreparedObject {
@@ -104,6 +101,8 @@ impl Frame {
                     normal_matrix: normal_matrix(DMat3::from_mat4(model_view)),
                     vertices,
                     triangles,
+                    mesh: o.mesh.clone(),
+                    normals: o.normals,
                 }
             })
             .collect();
@@ -119,5 +118,79 @@ impl Frame {
             lights: lights_to_view(&scene.lights, &view),
             objects,
         }
+    }
+}
+
+/// Model-space vertices and triangles of one object: flat objects de-indexed so every face's
+/// three vertices carry its normal and centroid; Gouraud and Phong objects with averaged
+/// vertex normals.
+fn prepare_vertices(o: &Object) -> (Vec<Vertex>, Vec<[u32; 3]>) {
+    let mesh = &o.mesh;
+    match o.shading {
+        ShadingModel::Flat => {
+            let mut v = Vec::with_capacity(mesh.triangles.len() * 3);
+            for t in &mesh.triangles {
+                let p = t.map(|i| mesh.positions[i as usize]);
+                let n = face_normal(p[0], p[1], p[2]);
+                let n = if n.length() > 0.0 {
+                    n.normalize()
+                } else {
+                    DVec3::Z
+                };
+                let c = (p[0] + p[1] + p[2]) / 3.0;
+                v.extend(p.iter().map(|&position| Vertex {
+                    position,
+                    normal: n,
+                    shade_point: c,
+                }));
+            }
+            let t = (0..mesh.triangles.len() as u32)
+                .map(|k| [3 * k, 3 * k + 1, 3 * k + 2])
+                .collect();
+            (v, t)
+        }
+        ShadingModel::Gouraud | ShadingModel::Phong => {
+            let normals = vertex_normals(mesh, o.normals);
+            let v = mesh
+                .positions
+                .iter()
+                .zip(normals)
+                .map(|(&position, normal)| Vertex {
+                    position,
+                    normal,
+                    shade_point: position,
+                })
+                .collect();
+            (v, mesh.triangles.clone())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn update_keeps_vertex_data_only_while_mesh_shading_and_weighting_stay() {
+        let mut s = crate::scene::builtin_scene();
+        let mut f = Frame::new(&s);
+        let before: Vec<_> = f.objects.iter().map(|o| o.vertices.clone()).collect();
+        s.camera.position.x += 1.0;
+        s.objects[1].shading = match s.objects[1].shading {
+            ShadingModel::Flat => ShadingModel::Gouraud,
+            _ => ShadingModel::Flat,
+        };
+        f.update(&s);
+        for (k, (o, b)) in f.objects.iter().zip(&before).enumerate() {
+            assert_eq!(Arc::ptr_eq(&o.vertices, b), k != 1, "object {k}");
+        }
+        // What update builds equals what new builds.
+        let g = Frame::new(&s);
+        for (a, b) in f.objects.iter().zip(&g.objects) {
+            assert_eq!(a.vertices, b.vertices);
+            assert_eq!(a.triangles, b.triangles);
+            assert_eq!(a.model_view, b.model_view);
+        }
+        assert_eq!(f.view, g.view);
     }
 }

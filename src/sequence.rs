@@ -1,6 +1,7 @@
 //! Frame sequences through one [`Renderer`]: `render --frames` and `bench --frames`.
 //!
-//! Frame k renders [`Scene::at_frame`]`(k)`. Wall time is measured around building the frame
+//! Frame k renders [`Scene::at_frame`]`(k)`, through one [`Frame`] updated in place
+//! ([`Frame::update`] keeps the vertex data). Wall time is measured around building the frame
 //! on the host and rendering it (upload, passes, submit, wait, readback); whatever the caller
 //! does with the image (writing a PNG) is outside it. GPU time is the frame's span from its
 //! first to its last timestamp. After the first frame the renderer should compile nothing and
@@ -56,6 +57,9 @@ pub fn render_sequence(
 ) -> Result<SequenceReport> {
     scene.validate("scene")?;
     let frames = frames.max(1);
+    if scene.animation.is_none() && frames > 1 {
+        log::info!("the scene has no [animation]: every frame is the same");
+    }
     let allocs0 = ctx.allocation_count();
     let mut renderer = Renderer::new(ctx)?;
     let out = run(ctx, &mut renderer, scene, frames, allocs0, &mut each);
@@ -74,9 +78,11 @@ fn run(
     let mut wall = Vec::with_capacity(frames as usize);
     let mut gpu = Vec::with_capacity(frames as usize);
     let mut after_first = (0u64, 0u64, 0u64);
+    let mut frame = Frame::new(scene);
     for k in 0..frames {
         let t0 = Instant::now();
-        let frame = Frame::new(&scene.at_frame(k));
+        // Same objects, moved camera and lights: the per-vertex data is kept.
+        frame.update(&scene.at_frame(k));
         let out = renderer.render_frame(ctx, &frame, &RenderOptions::default())?;
         wall.push(t0.elapsed().as_secs_f64() * 1e3);
         gpu.push(out.timings.as_ref().map_or(f64::NAN, |t| t.frame_ms));

@@ -11,7 +11,7 @@ use deferred_phong::check::{compare, CheckSettings};
 use deferred_phong::frame::Frame;
 use deferred_phong::render::{render, RenderOptions};
 use deferred_phong::renderer::Renderer;
-use deferred_phong::scene::{Light, Scene, SpecularModel};
+use deferred_phong::scene::{Light, Scene, ShadingModel, SpecularModel};
 
 const LIT: &str = r#"
 [animation]
@@ -120,6 +120,31 @@ fn three_frames_with_moving_lights_match_the_reference_and_reuse_everything() {
         images.push(out.hdr);
     }
     assert_ne!(images[0], images[1], "moving lights must change the image");
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}
+
+#[test]
+fn an_updated_frame_keeps_geometry_on_the_gpu_until_it_changes() {
+    let ctx = ctx();
+    let mut s = lit_scene();
+    let mut frame = Frame::new(&s);
+    let mut r = Renderer::new(&ctx).unwrap();
+    r.render_frame(&ctx, &frame, &with_gbuffer()).unwrap();
+    // Moved camera and lights: only frame constants, objects and lights go up.
+    frame.update(&s.at_frame(1));
+    let out = r.render_frame(&ctx, &frame, &with_gbuffer()).unwrap();
+    let small = r.stats().bytes_uploaded_last;
+    assert!(small > 0 && small < 2048, "{small} bytes uploaded");
+    assert!(compare(&frame, &out, &CheckSettings::for_frame(&frame)).pass);
+    // A shading change rebuilds that object's vertices: they are uploaded and still right.
+    assert_ne!(s.objects[0].shading, ShadingModel::Flat);
+    s.objects[0].shading = ShadingModel::Flat;
+    frame.update(&s.at_frame(1));
+    let out = r.render_frame(&ctx, &frame, &with_gbuffer()).unwrap();
+    assert!(r.stats().bytes_uploaded_last > 10 * small);
+    let report = compare(&frame, &out, &CheckSettings::for_frame(&frame));
+    assert!(report.pass, "{}", report.to_json());
     r.destroy(&ctx);
     assert_clean(ctx);
 }

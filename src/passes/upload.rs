@@ -3,16 +3,19 @@
 //! Each stream (frame constants, objects, materials, lights, vertices, indices) has a
 //! host-visible staging buffer and a device-local buffer. Per frame the host builds the bytes,
 //! compares them with what it sent last time, and writes the staging buffer only where they
-//! differ; the [`UploadPass`] then copies just those streams. A buffer is replaced only when
+//! differ; vertices and indices are not even rebuilt when every object's vertex data is the
+//! same `Arc` as last frame's (a [`Frame::update`] that kept it); the [`UploadPass`] then copies just those streams. A buffer is replaced only when
 //! the data outgrows it (by at least half again, so a slowly growing scene reallocates
 //! rarely). On a discrete GPU the passes thus read VRAM; on lavapipe both are host memory.
+
+use std::sync::Arc;
 
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
 use super::{FrameIo, Pass, Recorder};
 use crate::error::{Error, Result};
-use crate::frame::Frame;
+use crate::frame::{Frame, Vertex};
 use crate::gpu_types::*;
 use crate::passes::gbuffer::Draw;
 use crate::passes::lighting::LightBatches;
@@ -124,7 +127,12 @@ pub struct SceneBuffers {
     pub draws: Vec<Draw>,
     /// Bytes copied to the GPU by the last frame.
     pub bytes_uploaded: u64,
+    /// The per-object vertex data the vertex and index buffers hold, by identity. Holding the
+    /// `Arc`s keeps their addresses from being reused, so pointer equality means "unchanged".
+    geometry: Vec<Geometry>,
 }
+
+type Geometry = (Arc<Vec<Vertex>>, Arc<Vec<[u32; 3]>>);
 
 impl Default for SceneBuffers {
     fn default() -> Self {
@@ -138,6 +146,7 @@ impl Default for SceneBuffers {
             indices: Staged::new("indices", vk::BufferUsageFlags::INDEX_BUFFER),
             draws: Vec::new(),
             bytes_uploaded: 0,
+            geometry: Vec::new(),
         }
     }
 }
@@ -167,11 +176,9 @@ impl SceneBuffers {
 
     /// Convert the frame to its GPU form (f64 -> f32) and stage whatever changed.
     pub fn update(&mut self, ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
-        let mut vertices: Vec<GpuVertex> = Vec::new();
-        let mut indices: Vec<u32> = Vec::new();
         let mut objects: Vec<GpuObject> = Vec::new();
         self.draws.clear();
-        let f = |v: glam::DVec3| v.to_array().map(|x| x as f32);
+        let (mut vertex_count, mut index_count) = (0usize, 0usize);
         for (k, o) in frame.objects.iter().enumerate() {
             let shading = match o.shading {
                 ShadingModel::Flat => SHADING_FLAT,
@@ -182,20 +189,17 @@ impl SceneBuffers {
             objects.push(GpuObject::new(&o.model_view, &o.normal_matrix, info));
             self.draws.push(Draw {
                 push: [k as u32, k as u32 + 1, o.material as u32, shading],
-                first_index: indices.len() as u32,
+                first_index: index_count as u32,
                 index_count: 3 * o.triangles.len() as u32,
-                vertex_offset: vertices.len() as i32,
+                vertex_offset: vertex_count as i32,
             });
-            vertices.extend(o.vertices.iter().map(|v| GpuVertex {
-                position: f(v.position),
-                normal: f(v.normal),
-                shade_point: f(v.shade_point),
-            }));
-            indices.extend(o.triangles.iter().flatten());
-            if vertices.len() > i32::MAX as usize || indices.len() > u32::MAX as usize {
+            vertex_count += o.vertices.len();
+            index_count += 3 * o.triangles.len();
+            if vertex_count > i32::MAX as usize || index_count > u32::MAX as usize {
                 return Err(Error::Limit("scene has more than 2^31 vertices".into()));
             }
         }
+        self.update_geometry(ctx, frame)?;
         let materials: Vec<GpuMaterial> = frame.materials.iter().map(GpuMaterial::from).collect();
         let lights: Vec<GpuLight> = frame.lights.iter().map(GpuLight::from_view).collect();
         let frame_data = GpuFrame {
@@ -221,15 +225,56 @@ impl SceneBuffers {
         // is never uploaded.
         self.lights
             .update_in(ctx, bytemuck::cast_slice(&lights), batches.buffer_bytes())?;
+        self.bytes_uploaded = self.all().iter().map(|s| s.pending).sum();
+        Ok(())
+    }
+
+    /// Vertex and index streams: skipped outright when every object's vertex data is the very
+    /// same as last frame's (a [`Frame::update`] that kept it), else converted and compared.
+    fn update_geometry(&mut self, ctx: &Context, frame: &Frame) -> Result<()> {
+        let same = self.geometry.len() == frame.objects.len()
+            && self
+                .geometry
+                .iter()
+                .zip(&frame.objects)
+                .all(|((v, t), o)| Arc::ptr_eq(v, &o.vertices) && Arc::ptr_eq(t, &o.triangles))
+            && !self.vertices.last.is_empty();
+        if same {
+            self.vertices.pending = 0;
+            self.indices.pending = 0;
+            return Ok(());
+        }
+        let f = |v: glam::DVec3| v.to_array().map(|x| x as f32);
+        let vertices: Vec<GpuVertex> = frame
+            .objects
+            .iter()
+            .flat_map(|o| o.vertices.iter())
+            .map(|v| GpuVertex {
+                position: f(v.position),
+                normal: f(v.normal),
+                shade_point: f(v.shade_point),
+            })
+            .collect();
+        let indices: Vec<u32> = frame
+            .objects
+            .iter()
+            .flat_map(|o| o.triangles.iter().flatten().copied())
+            .collect();
+        self.geometry.clear();
         self.vertices.update(ctx, bytemuck::cast_slice(&vertices))?;
         self.indices.update(ctx, bytemuck::cast_slice(&indices))?;
-        self.bytes_uploaded = self.all().iter().map(|s| s.pending).sum();
+        self.geometry = frame
+            .objects
+            .iter()
+            .map(|o| (o.vertices.clone(), o.triangles.clone()))
+            .collect();
         Ok(())
     }
 
     /// Forget what was sent, so the next frame uploads every stream: called when a frame fails
     /// after staging data it never copied.
     pub fn invalidate(&mut self) {
+        self.geometry.clear();
         for s in self.all_mut() {
             s.last.clear();
             s.pending = 0;
@@ -237,6 +282,7 @@ impl SceneBuffers {
     }
 
     pub fn destroy(&mut self, ctx: &Context) {
+        self.geometry.clear();
         for s in self.all_mut() {
             s.destroy(ctx);
         }
