@@ -279,8 +279,30 @@ impl Renderer {
                 vec![Use::image(&image, h.after)]
             }
         };
-        let ts = self.timestamps.as_mut();
-        record_passes(ctx, cmd, &self.passes, ts, &mut tracker, &io, repeats);
+        // The frame: for each pass, the barriers its declared uses need, then its commands,
+        // inside a named timestamp span. The lighting pass may repeat for benchmarks.
+        let mut timestamps = self.timestamps.as_mut();
+        if let Some(ts) = timestamps.as_deref_mut() {
+            ts.reset(ctx, cmd);
+        }
+        for pass in &self.passes {
+            let times = if pass.repeatable() { repeats } else { 1 };
+            for _ in 0..times {
+                let mut rec = Recorder {
+                    ctx,
+                    cmd,
+                    tracker: &mut tracker,
+                };
+                rec.declare(&pass.uses(&io));
+                let span = timestamps
+                    .as_deref_mut()
+                    .and_then(|t| t.begin(ctx, cmd, pass.name()));
+                pass.record(&mut rec, &io);
+                if let Some(ts) = timestamps.as_deref_mut() {
+                    ts.end(ctx, cmd, span);
+                }
+            }
+        }
         tracker.transition(ctx, cmd, &last);
         self.frames += 1;
         Ok(batches)
@@ -405,38 +427,6 @@ impl Drop for Renderer {
     fn drop(&mut self) {
         if !self.destroyed {
             log::error!("Renderer dropped without destroy(ctx): its Vulkan objects leaked");
-        }
-    }
-}
-
-/// Record the frame's passes: for each, the barriers its declared uses need, then its
-/// commands, inside a named timestamp span. A pass that supports benchmark repeats (the
-/// lighting pass) is recorded `repeats` times.
-fn record_passes(
-    ctx: &Context,
-    cmd: vk::CommandBuffer,
-    passes: &[Box<dyn Pass + Send>],
-    mut timestamps: Option<&mut Timestamps>,
-    tracker: &mut Tracker,
-    io: &FrameIo<'_>,
-    repeats: u32,
-) {
-    if let Some(ts) = timestamps.as_deref_mut() {
-        ts.reset(ctx, cmd);
-    }
-    for pass in passes {
-        let times = if pass.repeatable() { repeats } else { 1 };
-        for _ in 0..times {
-            let uses = pass.uses(io);
-            let mut rec = Recorder { ctx, cmd, tracker };
-            rec.declare(&uses);
-            let span = timestamps
-                .as_deref_mut()
-                .and_then(|t| t.begin(ctx, cmd, pass.name()));
-            pass.record(&mut rec, io);
-            if let Some(ts) = timestamps.as_deref_mut() {
-                ts.end(ctx, cmd, span);
-            }
         }
     }
 }
