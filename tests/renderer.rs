@@ -231,3 +231,29 @@ fn a_renderer_refuses_another_device() {
     assert_clean(a);
     assert_clean(b);
 }
+
+#[test]
+fn a_hand_edited_frame_with_bad_indices_is_an_error_and_the_renderer_recovers() {
+    let ctx = ctx();
+    let good = Frame::new(&lit_scene());
+    let mut r = Renderer::new(&ctx).unwrap();
+    let mut bad = good.clone();
+    bad.objects[0].material = 99;
+    let e = r
+        .render_frame(&ctx, &bad, &RenderOptions::default())
+        .unwrap_err();
+    assert!(e.to_string().contains("material"), "{e}");
+    let mut bad = good.clone();
+    let mut t = (*bad.objects[1].triangles).clone();
+    t[0][0] = 1_000_000;
+    bad.objects[1].triangles = std::sync::Arc::new(t);
+    let e = r
+        .render_frame(&ctx, &bad, &RenderOptions::default())
+        .unwrap_err();
+    assert!(e.to_string().contains("out of range"), "{e}");
+    // The failed frames staged nothing that sticks: a good frame renders right.
+    let out = r.render_frame(&ctx, &good, &with_gbuffer()).unwrap();
+    assert!(compare(&good, &out, &CheckSettings::for_frame(&good)).pass);
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}

@@ -180,6 +180,14 @@ impl SceneBuffers {
         self.draws.clear();
         let (mut vertex_count, mut index_count) = (0usize, 0usize);
         for (k, o) in frame.objects.iter().enumerate() {
+            // A hand-edited Frame must not make the GPU read out of bounds.
+            if o.material >= frame.materials.len() {
+                return Err(Error::Invalid(format!(
+                    "frame object {k}: material {} of {}",
+                    o.material,
+                    frame.materials.len()
+                )));
+            }
             let shading = match o.shading {
                 ShadingModel::Flat => SHADING_FLAT,
                 ShadingModel::Gouraud => SHADING_GOURAUD,
@@ -243,6 +251,14 @@ impl SceneBuffers {
             self.vertices.pending = 0;
             self.indices.pending = 0;
             return Ok(());
+        }
+        for (k, o) in frame.objects.iter().enumerate() {
+            let n = o.vertices.len() as u32;
+            if o.triangles.iter().flatten().any(|&i| i >= n) {
+                return Err(Error::Invalid(format!(
+                    "frame object {k}: a triangle index is out of range for {n} vertices"
+                )));
+            }
         }
         let f = |v: glam::DVec3| v.to_array().map(|x| x as f32);
         let vertices: Vec<GpuVertex> = frame
