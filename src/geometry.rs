@@ -86,12 +86,26 @@ pub fn normal_matrix(m: DMat3) -> DMat3 {
     }
 }
 
+/// `v / |v|` without overflow or underflow in `|v|`: divides by the largest component first, so
+/// `[1e-320, 0, 0]` and `[1e300, 1e300, 0]` normalize as well as `[1, 0, 0]`. `None` for a zero
+/// or non-finite vector.
+pub fn unit_or_none(v: DVec3) -> Option<DVec3> {
+    // max_element skips NaN, so test finiteness of the whole vector first.
+    let m = v.abs().max_element();
+    if !v.is_finite() || m == 0.0 {
+        return None;
+    }
+    let w = v / m;
+    Some(w / w.length())
+}
+
 /// World-to-view matrix: right-handed, camera at the origin looking down -Z, +Y up.
 pub fn view_matrix(c: &Camera) -> DMat4 {
     // Camera basis: forward f, right s = f x up, true up u = s x f; the rows of the rotation
     // are s, u, -f, and the translation moves the eye to the origin.
-    let f = (c.target - c.position).normalize();
-    let s = f.cross(c.up).normalize();
+    // Validation guarantees both exist; the fallbacks only keep a hand-built camera finite.
+    let f = unit_or_none(c.target - c.position).unwrap_or(DVec3::NEG_Z);
+    let s = unit_or_none(f.cross(c.up)).unwrap_or(DVec3::X);
     let u = s.cross(f);
     DMat4::from_cols(
         DVec4::new(s.x, u.x, -f.x, 0.0),
@@ -126,6 +140,23 @@ pub fn projection_matrix(c: &Camera, width: u32, height: u32) -> DMat4 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn unit_vectors_of_extreme_magnitudes() {
+        for v in [
+            DVec3::new(1e-320, 0.0, 0.0),
+            DVec3::new(3e-310, -4e-310, 0.0),
+            DVec3::new(1e300, 1e300, 0.0),
+            DVec3::new(0.0, 0.0, -7.0),
+        ] {
+            let u = unit_or_none(v).unwrap();
+            assert!((u.length() - 1.0).abs() < 1e-15, "{v} -> {u}");
+            assert!(u.dot(v.signum()) > 0.0);
+        }
+        assert!(unit_or_none(DVec3::ZERO).is_none());
+        assert!(unit_or_none(DVec3::new(f64::INFINITY, 0.0, 0.0)).is_none());
+        assert!(unit_or_none(DVec3::new(f64::NAN, 1.0, 0.0)).is_none());
+    }
     use crate::scene::primitives::cube;
 
     #[test]

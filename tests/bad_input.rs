@@ -152,3 +152,46 @@ fn unknown_device_lists_the_available_ones() {
         "{stderr}"
     );
 }
+
+#[test]
+fn messages_are_short_and_give_the_true_reason() {
+    // Numbers in shortest round-trip form, not hundreds of digits.
+    let e = err(&format!(
+        "[[light]]\ntype = \"directional\"\ndirection = [1e-320, nan, 0]\n{OK_OBJECT}"
+    ));
+    assert!(e.contains("1e-320") && e.len() < 200, "{e}");
+    // A product of scales that leaves f64 is not "a zero scale".
+    let e = err("[[object]]\nprimitive = \"cube\"\nscale = [1e-120, 1e-120, 1e-120]\n");
+    assert!(e.contains("underflows") && e.contains("1e-120"), "{e}");
+    let e = err("[[object]]\nprimitive = \"cube\"\nscale = [1e120, 1e120, 1e120]\n");
+    assert!(e.contains("overflows"), "{e}");
+    let e = err("[[object]]\nprimitive = \"cube\"\nscale = [1, 0, 1]\n");
+    assert!(e.contains("zero y axis"), "{e}");
+    let e = err(
+        "[[object]]\nprimitive = \"cube\"\nmatrix = [[1,1,0,0],[1,1,0,0],[0,0,1,0],[0,0,0,1]]\n",
+    );
+    assert!(e.contains("linearly dependent"), "{e}");
+    let e = err(&format!(
+        "[camera]\nposition = [0, 0, 5]\ntarget = [0, 0, 5]\n{OK_OBJECT}"
+    ));
+    assert!(e.contains("camera.target") && e.len() < 200, "{e}");
+}
+
+#[test]
+fn tiny_but_valid_directions_and_camera_offsets_are_accepted() {
+    let s = parse_scene(
+        &format!(
+            "[camera]\nposition = [0, 1e-200, 1e-200]\ntarget = [0, 0, 0]\n\
+             [[light]]\ntype = \"directional\"\ndirection = [1e-320, -1e-320, 0]\n{OK_OBJECT}"
+        ),
+        "tiny.toml",
+        scenes_dir(),
+    )
+    .unwrap();
+    let deferred_phong::scene::Light::Directional { direction, .. } = &s.lights[0] else {
+        panic!("not directional")
+    };
+    assert!((direction.length() - 1.0).abs() < 1e-12, "{direction}");
+    let frame = deferred_phong::frame::Frame::new(&s);
+    assert!(frame.view.to_cols_array().iter().all(|x| x.is_finite()));
+}

@@ -300,7 +300,8 @@ fn build(file: SceneFile, origin: &str, dir: &Path) -> Result<Scene> {
                 }
                 let minor = o.minor_radius.unwrap_or(0.35);
                 if !(minor.is_finite() && minor > 0.0) {
-                    return Err(err(f("minor_radius"), format!("{minor} must be > 0")));
+                    let m = num(minor);
+                    return Err(err(f("minor_radius"), format!("{m} must be > 0")));
                 }
                 let material = default_material(&mut materials);
                 objects.push(Object {
@@ -372,11 +373,12 @@ fn need<T>(v: Option<T>, field: &'static str, kind: &str) -> FieldResult<T> {
 
 fn unit(d: [f64; 3]) -> FieldResult<DVec3> {
     let v = DVec3::from(d);
-    let len = v.length();
-    if !(len.is_finite() && len > 0.0) {
-        return Err(("direction", format!("{v} cannot be normalized")));
-    }
-    Ok(v / len)
+    crate::geometry::unit_or_none(v).ok_or_else(|| {
+        (
+            "direction",
+            format!("{} cannot be normalized (zero, NaN or Inf)", vec3(v)),
+        )
+    })
 }
 
 fn att(a: Option<[f64; 3]>) -> Attenuation {
@@ -551,8 +553,9 @@ fn transform(o: &ObjectFile) -> FieldResult<DMat4> {
     if !(t.is_finite() && r.is_finite() && s.is_finite()) {
         return Err(("translate", "transform has NaN or Inf".into()));
     }
-    if s.x * s.y * s.z == 0.0 {
-        return Err(("scale", format!("{s} has a zero axis")));
+    if let Some(k) = s.to_array().iter().position(|&x| x == 0.0) {
+        let axis = ["x", "y", "z"][k];
+        return Err(("scale", format!("{} has a zero {axis} axis", vec3(s))));
     }
     // Scale, then rotate about X, Y, Z in that order, then translate.
     Ok(DMat4::from_translation(t)

@@ -259,14 +259,16 @@ impl Scene {
         for (name, v) in [("position", c.position), ("target", c.target), ("up", c.up)] {
             check_finite3(v).map_err(|m| err(format!("camera.{name}"), m))?;
         }
-        let forward = c.target - c.position;
-        if forward.length() == 0.0 {
+        let Some(forward) = crate::geometry::unit_or_none(c.target - c.position) else {
             return Err(err(
                 "camera.target".into(),
-                "target equals position: the view direction is undefined".into(),
+                "target equals position (or their difference is not finite): the view \
+                 direction is undefined"
+                    .into(),
             ));
-        }
-        if forward.cross(c.up).length() <= 1e-12 * forward.length() * c.up.length() {
+        };
+        let up = crate::geometry::unit_or_none(c.up).unwrap_or(DVec3::ZERO);
+        if forward.cross(up).length() <= 1e-12 {
             return Err(err(
                 "camera.up".into(),
                 "up is zero or parallel to the view direction".into(),
@@ -275,13 +277,17 @@ impl Scene {
         if !(c.fov_deg.is_finite() && c.fov_deg > 0.0 && c.fov_deg < 180.0) {
             return Err(err(
                 "camera.fov_deg".into(),
-                format!("{} must be in (0, 180)", c.fov_deg),
+                format!("{} must be in (0, 180)", num(c.fov_deg)),
             ));
         }
         if !(c.near.is_finite() && c.far.is_finite() && c.near > 0.0 && c.far > c.near) {
             return Err(err(
                 "camera.near/far".into(),
-                format!("need 0 < near < far, got near {} far {}", c.near, c.far),
+                format!(
+                    "need 0 < near < far, got near {} far {}",
+                    num(c.near),
+                    num(c.far)
+                ),
             ));
         }
 
@@ -293,7 +299,7 @@ impl Scene {
             if !(m.shininess.is_finite() && m.shininess >= 0.0) {
                 return Err(err(
                     f("shininess"),
-                    format!("{} must be finite and >= 0", m.shininess),
+                    format!("{} must be finite and >= 0", num(m.shininess)),
                 ));
             }
         }
@@ -320,18 +326,52 @@ impl Scene {
             if !o.transform.to_cols_array().iter().all(|x| x.is_finite()) {
                 return Err(err(f("transform"), "transform has NaN or Inf".into()));
             }
-            let det = glam::DMat3::from_mat4(o.transform).determinant();
+            let m3 = glam::DMat3::from_mat4(o.transform);
+            let det = m3.determinant();
             if det == 0.0 || !det.is_finite() {
-                return Err(err(
-                    f("transform"),
-                    "transform is singular (a zero scale flattens the object)".into(),
-                ));
+                // Say why: a column of zeros, columns that are dependent, or a determinant that
+                // only leaves f64's range because the scales multiply to something huge or tiny.
+                let cols = [m3.x_axis, m3.y_axis, m3.z_axis];
+                let reason = if let Some(k) = cols
+                    .iter()
+                    .position(|c| c.max_element() == 0.0 && c.min_element() == 0.0)
+                {
+                    format!("column {k} of the transform is zero: it flattens the object")
+                } else {
+                    let unit = glam::DMat3::from_cols(
+                        cols[0] / cols[0].length(),
+                        cols[1] / cols[1].length(),
+                        cols[2] / cols[2].length(),
+                    );
+                    if unit.determinant().abs() > 1e-12 {
+                        let scales =
+                            DVec3::new(cols[0].length(), cols[1].length(), cols[2].length());
+                        format!(
+                            "the product of the axis scales {} {} f64's range",
+                            vec3(scales),
+                            if det == 0.0 {
+                                "underflows"
+                            } else {
+                                "overflows"
+                            }
+                        )
+                    } else {
+                        "the transform is singular: its axes are linearly dependent".to_string()
+                    }
+                };
+                return Err(err(f("transform"), reason));
             }
             let row3 = o.transform.row(3);
             if row3 != glam::DVec4::new(0.0, 0.0, 0.0, 1.0) {
                 return Err(err(
                     f("matrix"),
-                    format!("last row must be [0, 0, 0, 1] (affine), got {row3}"),
+                    format!(
+                        "last row must be [0, 0, 0, 1] (affine), got [{}, {}, {}, {}]",
+                        num(row3.x),
+                        num(row3.y),
+                        num(row3.z),
+                        num(row3.w)
+                    ),
                 ));
             }
             let n = o.mesh.positions.len();
@@ -362,7 +402,12 @@ fn validate_light(l: &Light) -> std::result::Result<(), (&'static str, String)> 
         if !v.iter().all(|x| x.is_finite() && *x >= 0.0) || v.iter().sum::<f64>() <= 0.0 {
             return Err((
                 "attenuation",
-                format!("{v:?}: a, b, c must be finite, >= 0 and not all zero"),
+                format!(
+                    "[{}, {}, {}]: a, b, c must be finite, >= 0 and not all zero",
+                    num(a.a),
+                    num(a.b),
+                    num(a.c)
+                ),
             ));
         }
         Ok(())
@@ -398,10 +443,12 @@ fn validate_light(l: &Light) -> std::result::Result<(), (&'static str, String)> 
             color(c)?;
             att(attenuation)?;
             if !(cutoff_deg.is_finite() && *cutoff_deg > 0.0 && *cutoff_deg <= 90.0) {
-                return Err(("cutoff_deg", format!("{cutoff_deg} must be in (0, 90]")));
+                let c = num(*cutoff_deg);
+                return Err(("cutoff_deg", format!("{c} must be in (0, 90]")));
             }
             if !(exponent.is_finite() && *exponent >= 0.0) {
-                return Err(("exponent", format!("{exponent} must be finite and >= 0")));
+                let e = num(*exponent);
+                return Err(("exponent", format!("{e} must be finite and >= 0")));
             }
             Ok(())
         }
@@ -415,18 +462,29 @@ fn validate_light(l: &Light) -> std::result::Result<(), (&'static str, String)> 
     }
 }
 
+/// A number as it should appear in a message: the shortest text that reads back as the same
+/// f64, in exponent form when very large or small (`1e-320`, not 320 digits).
+pub fn num(x: f64) -> String {
+    format!("{x:?}")
+}
+
+/// A vector for messages, each component as [`num`] writes it.
+pub fn vec3(v: DVec3) -> String {
+    format!("[{}, {}, {}]", num(v.x), num(v.y), num(v.z))
+}
+
 fn check_finite3(v: DVec3) -> std::result::Result<(), String> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(format!("{v} has NaN or Inf"))
+        Err(format!("{} has NaN or Inf", vec3(v)))
     }
 }
 
 fn check_rgb(v: DVec3, allow_negative: bool) -> std::result::Result<(), String> {
     check_finite3(v)?;
     if !allow_negative && v.min_element() < 0.0 {
-        return Err(format!("{v} has a negative component"));
+        return Err(format!("{} has a negative component", vec3(v)));
     }
     Ok(())
 }
