@@ -10,15 +10,25 @@ pub fn face_normal(p0: DVec3, p1: DVec3, p2: DVec3) -> DVec3 {
     (p1 - p0).cross(p2 - p0)
 }
 
+/// Faces below this quality (twice the area over the longest edge squared) do not vote in
+/// vertex normals: see [`vertex_normals`].
+pub const SLIVER_QUALITY: f64 = 1e-5;
+
 /// Unit vertex normals: the average of the incident faces' normals, weighted per `weighting`.
 ///
 /// - `Unweighted`: each incident face counts once (its unit normal).
 /// - `Area`: each face's unit normal times its area (the raw cross product does exactly that).
 /// - `Angle`: each face's unit normal times the interior angle it makes at the vertex.
 ///
-/// Degenerate (zero-area) faces contribute nothing. A vertex whose weighted sum vanishes (no
-/// usable faces, or faces cancelling) falls back to the normal of its first non-degenerate face,
-/// and to +Z if it has none, so no NaN ever reaches the GPU.
+/// Faces whose normal is numerically undefined do not vote: those with
+/// `|e1 x e2| < SLIVER_QUALITY * l_max^2` (twice the area against the longest edge squared,
+/// which is the smallest height over the longest edge). Moving one vertex of such a face by a
+/// relative `2^-24` (f32 rounding of the positions the GPU draws) turns its normal by more than
+/// about 0.35 degrees, so its direction says nothing; yet angle weighting would give a
+/// near-straight sliver a weight of almost pi at the vertex on its long side and tilt a flat
+/// fan's normal by 26 degrees. A vertex whose weighted sum vanishes (no usable faces, or faces
+/// cancelling) falls back to the normal of its first face with a non-zero cross product, and
+/// to +Z if it has none, so no NaN ever reaches the GPU.
 pub fn vertex_normals(mesh: &Mesh, weighting: NormalWeighting) -> Vec<DVec3> {
     let mut sum = vec![DVec3::ZERO; mesh.positions.len()];
     let mut fallback = vec![DVec3::ZERO; mesh.positions.len()];
@@ -30,7 +40,18 @@ pub fn vertex_normals(mesh: &Mesh, weighting: NormalWeighting) -> Vec<DVec3> {
             continue;
         }
         let unit = n / len;
+        let l_max = (0..3)
+            .map(|k| (p[(k + 1) % 3] - p[k]).length_squared())
+            .fold(0.0f64, f64::max);
+        let sliver = len < SLIVER_QUALITY * l_max;
         for k in 0..3 {
+            let v = t[k] as usize;
+            if fallback[v] == DVec3::ZERO {
+                fallback[v] = unit;
+            }
+            if sliver {
+                continue;
+            }
             let w = match weighting {
                 NormalWeighting::Unweighted => 1.0,
                 NormalWeighting::Area => 0.5 * len,
@@ -41,11 +62,7 @@ pub fn vertex_normals(mesh: &Mesh, weighting: NormalWeighting) -> Vec<DVec3> {
                     a.cross(b).length().atan2(a.dot(b))
                 }
             };
-            let v = t[k] as usize;
             sum[v] += w * unit;
-            if fallback[v] == DVec3::ZERO {
-                fallback[v] = unit;
-            }
         }
     }
     sum.iter()
@@ -140,6 +157,36 @@ pub fn projection_matrix(c: &Camera, width: u32, height: u32) -> DMat4 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_sliver_does_not_tilt_a_flat_fans_normal() {
+        // Six faces around the origin in z = 0 (normal +Z), and a near-straight sliver of area
+        // 1e-9 standing in the XZ plane whose angle at the origin is almost pi.
+        let mut positions = vec![DVec3::ZERO];
+        for k in 0..6 {
+            let a = k as f64 * std::f64::consts::TAU / 6.0;
+            positions.push(DVec3::new(a.cos(), a.sin(), 0.0));
+        }
+        let mut triangles: Vec<[u32; 3]> = (0..6).map(|k| [0, 1 + k, 1 + (k + 1) % 6]).collect();
+        positions.push(DVec3::new(1.0, 0.0, 0.0));
+        positions.push(DVec3::new(-1.0, 0.0, 2e-9));
+        triangles.push([0, 7, 8]);
+        let mesh = Mesh {
+            positions,
+            triangles,
+        };
+        for w in [
+            NormalWeighting::Angle,
+            NormalWeighting::Unweighted,
+            NormalWeighting::Area,
+        ] {
+            let n = vertex_normals(&mesh, w)[0];
+            assert!((n - DVec3::Z).length() < 1e-12, "{w:?}: {n}");
+        }
+        // The sliver's own corners have only the sliver: they keep its normal, not +Z or NaN.
+        let n = vertex_normals(&mesh, NormalWeighting::Angle)[8];
+        assert!((n.length() - 1.0).abs() < 1e-12 && n.z.abs() < 1e-6, "{n}");
+    }
 
     #[test]
     fn unit_vectors_of_extreme_magnitudes() {
