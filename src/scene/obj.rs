@@ -30,7 +30,14 @@ pub fn load_obj(path: &Path) -> Result<Vec<ObjPart>> {
         single_index: true,
         ..Default::default()
     };
-    let (models, materials) = tobj::load_obj(path, &options).map_err(|e| {
+    check_mtl_files(path)?;
+    // tobj is trusted to return errors, but a parser bug must not take the caller down: a
+    // panic inside it becomes an error naming the file (the fuzz test found one, for colour
+    // lines with fewer than three numbers, which `check_mtl_files` now refuses first).
+    let loaded = std::panic::catch_unwind(|| tobj::load_obj(path, &options)).map_err(|_| {
+        mesh_err("the OBJ/MTL parser (tobj) failed on this file: it is malformed".into())
+    })?;
+    let (models, materials) = loaded.map_err(|e| {
         mesh_err(match first_bad_line(path) {
             Some((line, text)) => format!("line {line}: {e} (`{text}`)"),
             None => e.to_string(),
@@ -103,6 +110,43 @@ pub fn load_obj(path: &Path) -> Result<Vec<ObjPart>> {
         });
     }
     Ok(parts)
+}
+
+/// Colour lines (`Ka`, `Kd`, `Ks`, `Ke`, `Tf`) of every MTL file the OBJ names must carry three
+/// numbers: tobj 4 panics on fewer. Refuse them here with the file and line.
+fn check_mtl_files(obj: &Path) -> Result<()> {
+    let Ok(text) = std::fs::read_to_string(obj) else {
+        return Ok(()); // tobj reports the unreadable file itself.
+    };
+    let dir = obj.parent().unwrap_or(Path::new(""));
+    for line in text.lines() {
+        let mut words = line.split_whitespace();
+        if words.next() != Some("mtllib") {
+            continue;
+        }
+        for name in words {
+            let mtl = dir.join(name);
+            let Ok(mtl_text) = std::fs::read_to_string(&mtl) else {
+                continue; // a missing MTL is tobj's error to report
+            };
+            for (i, l) in mtl_text.lines().enumerate() {
+                let mut w = l.split_whitespace();
+                if let Some(key @ ("Ka" | "Kd" | "Ks" | "Ke" | "Tf")) = w.next() {
+                    if w.count() < 3 {
+                        return Err(Error::Mesh {
+                            path: mtl,
+                            message: format!(
+                                "line {}: `{key}` needs three numbers (`{}`)",
+                                i + 1,
+                                l.trim()
+                            ),
+                        });
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// tobj's errors say what failed but not where: find the first `v`/`f` line that does not parse.
