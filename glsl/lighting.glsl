@@ -7,14 +7,16 @@
 //
 //   I = att * spot * ( k_a L_a  +  k_d max(0, l.n) L_d  +  [l.n > 0] k_s max(0, r.v)^alpha L_s )
 //
-//   att  = 1 / max(a d^2 + b d + c, ATTENUATION_FLOOR)          point and spot lights, else 1
+//   att  = 1 / max((a d + b) d + c, ATTENUATION_FLOOR)          point and spot lights, else 1
 //   spot = (l0 . -l)^e  inside the cone (l0 . -l >= cos theta), 0 outside;  spot lights, else 1
 //   Phong:        r = 2 (l.n) n - l,        specular term max(0, r.v)^alpha
 //   Blinn-Phong:  h = (l + v) / |l + v|,    specular term max(0, n.h)^alpha
 //
 // An ambient light contributes k_a L_a alone. Guards (same in lighting.rs): x^e is 0 for x <= 0
 // (lavapipe's pow(0,0) is 0, other drivers' 1); normalizing a zero vector gives zero, not NaN;
-// specular needs l.n > 0 so lights behind the surface make no highlight.
+// specular needs l.n > 0 so lights behind the surface make no highlight. Lengths divide by the
+// largest component before squaring (dir_and_length): length() squares first and overflows
+// above ~1.8e19, underflows below ~1e-19. (a d + b) d + c is 0, not NaN, for a = 0 and huge d.
 //
 // Needs SPECULAR_BLINN (0 or 1) and the LIGHT_* codes defined by the host.
 
@@ -29,9 +31,22 @@ float pow_pos(float x, float e) {
     return x > 0.0 ? pow(x, e) : 0.0;
 }
 
+// v / |v| and |v| without overflow or underflow; (0, 0) for the zero vector.
+vec3 dir_and_length(vec3 v, out float len) {
+    float m = max(max(abs(v.x), abs(v.y)), abs(v.z));
+    if (!(m > 0.0)) {
+        len = 0.0;
+        return vec3(0.0);
+    }
+    vec3 u = v / m;
+    float lu = length(u);                                         // in [1, sqrt 3]
+    len = min(m * lu, 3.4028235e38);                              // finite, so 0 * len is 0
+    return u / lu;
+}
+
 vec3 normalize_or_zero(vec3 v) {
-    float len = length(v);
-    return len > 0.0 ? v / len : vec3(0.0);
+    float len;
+    return dir_and_length(v, len);
 }
 
 // Contribution of light L to the surface point p (view space) with unit normal n, seen along
@@ -47,11 +62,10 @@ vec3 shade_light(Light L, Material m, vec3 p, vec3 n, vec3 v) {
     if (type == LIGHT_DIRECTIONAL) {
         l = -L.direction_cos.xyz;                                 // no position, no falloff
     } else {
-        vec3 to_light = L.position_type.xyz - p;
-        float d = length(to_light);
-        l = d > 0.0 ? to_light / d : vec3(0.0);
-        // seed: 1 / (a d^2 + b d + c)
-        att = 1.0 / max(L.diffuse_a.w * d * d + L.specular_b.w * d + L.c_pad.x, ATTENUATION_FLOOR);
+        float d;
+        l = dir_and_length(L.position_type.xyz - p, d);
+        // seed: 1 / (a d^2 + b d + c), as (a d + b) d + c
+        att = 1.0 / max((L.diffuse_a.w * d + L.specular_b.w) * d + L.c_pad.x, ATTENUATION_FLOOR);
         if (type == LIGHT_SPOT) {
             float cos_phi = dot(L.direction_cos.xyz, -l);         // seed: cos(phi) = l0 . l
             spot = cos_phi >= L.direction_cos.w ? pow_pos(cos_phi, L.ambient_exponent.w) : 0.0;

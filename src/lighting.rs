@@ -9,14 +9,18 @@
 //!
 //! ```text
 //! I = att * spot * ( k_a L_a + k_d max(0, l.n) L_d + [l.n > 0] k_s max(0, r.v)^alpha L_s )
-//! att  = 1 / max(a d^2 + b d + c, ATTENUATION_FLOOR)          (point, spot; 1 otherwise)
+//! att  = 1 / max((a d + b) d + c, ATTENUATION_FLOOR)          (point, spot; 1 otherwise)
 //! spot = (l0 . -l)^e if l0 . -l >= cos(theta), else 0          (spot; 1 otherwise)
 //! r.v  = (2 (l.n) n - l) . v     (Phong)     or     n . h, h = (l+v)/|l+v|   (Blinn-Phong)
 //! ```
 //!
 //! Guards: `x^e` is 0 for `x <= 0` (lavapipe's pow(0, 0) is 0, Rust's is 1: neither is relied
 //! on); `normalize(0)` is the zero vector, never NaN; specular is gated on `l.n > 0` so a light
-//! behind the surface gives no highlight.
+//! behind the surface gives no highlight. Lengths and unit vectors divide by the largest
+//! component before squaring (`dir_and_length`), so nothing overflows or underflows for
+//! vectors f32 can hold (lavapipe's `length()` squares first: it overflows above ~1.8e19 and
+//! underflows below ~1e-19); the falloff is evaluated as `(a d + b) d + c`, which gives 0, not
+//! NaN, when `a = 0` and `d^2` would overflow.
 
 use glam::{DMat4, DVec3};
 
@@ -37,20 +41,27 @@ pub fn pow_pos(x: f64, e: f64) -> f64 {
 
 /// Unit vector from `p` to a light at `position`, and the falloff `1 / (a d^2 + b d + c)`.
 fn towards(position: DVec3, p: DVec3, a: &Attenuation) -> (DVec3, f64) {
-    let to_light = position - p;
-    let d = to_light.length();
-    let att = 1.0 / (a.a * d * d + a.b * d + a.c).max(ATTENUATION_FLOOR);
-    (normalize_or_zero(to_light), att)
+    let (l, d) = dir_and_length(position - p);
+    let att = 1.0 / ((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR);
+    (l, att)
+}
+
+/// `(v / |v|, |v|)` computed by dividing by the largest component first, so `|v|` neither
+/// overflows nor underflows; `(0, 0)` for the zero vector (and for NaN), as in GLSL.
+pub fn dir_and_length(v: DVec3) -> (DVec3, f64) {
+    let m = v.abs().max_element();
+    // max_element skips NaN: a vector with a NaN counts as no direction, as in GLSL.
+    if !v.is_finite() || m == 0.0 {
+        return (DVec3::ZERO, 0.0);
+    }
+    let u = v / m;
+    let len = u.length();
+    (u / len, m * len)
 }
 
 /// `v / |v|`, or zero for the zero vector (never NaN), as in GLSL.
 pub fn normalize_or_zero(v: DVec3) -> DVec3 {
-    let len = v.length();
-    if len > 0.0 {
-        v / len
-    } else {
-        DVec3::ZERO
-    }
+    dir_and_length(v).0
 }
 
 /// Move lights into view space (positions by `view`, directions by its rotation).
@@ -245,6 +256,47 @@ fn contribution(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lengths_neither_overflow_nor_underflow() {
+        for (v, len) in [
+            (DVec3::new(3e300, 4e300, 0.0), 5e300),
+            (DVec3::new(0.0, -3e-300, 4e-300), 5e-300),
+            (DVec3::new(2.0, 0.0, 0.0), 2.0),
+        ] {
+            let (u, d) = dir_and_length(v);
+            assert!((d / len - 1.0).abs() < 1e-15, "{v}: {d}");
+            assert!((u.length() - 1.0).abs() < 1e-15 && (u * d - v).length() <= 1e-15 * len);
+        }
+        assert_eq!(dir_and_length(DVec3::ZERO), (DVec3::ZERO, 0.0));
+        assert_eq!(dir_and_length(DVec3::new(f64::NAN, 0.0, 0.0)).1, 0.0);
+    }
+
+    #[test]
+    fn a_far_light_without_quadratic_term_is_not_nan() {
+        // (a d + b) d + c with a = 0: d^2 never forms, so no 0 * Inf.
+        let far = DVec3::new(0.0, 1e200, 0.0);
+        let (l, att) = towards(
+            far,
+            DVec3::ZERO,
+            &Attenuation {
+                a: 0.0,
+                b: 0.0,
+                c: 1.0,
+            },
+        );
+        assert_eq!((l, att), (DVec3::Y, 1.0));
+        let (_, att) = towards(
+            far,
+            DVec3::ZERO,
+            &Attenuation {
+                a: 1.0,
+                b: 0.0,
+                c: 1.0,
+            },
+        );
+        assert!((0.0..1e-300).contains(&att), "{att}");
+    }
     use crate::scene::LightColor;
 
     fn mat() -> Material {

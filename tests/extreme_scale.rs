@@ -1,0 +1,81 @@
+//! The whole scene scaled by 1e-20 and by 1e20 (camera, near/far, objects, lights; no distance
+//! falloff, so the true image does not change): lavapipe's `length()` would underflow or
+//! overflow there (the Gouraud object lost all but its ambient term at 1e-20, everything went
+//! dark at 1e20). With the overflow-free lengths the image equals the unscaled one within f32
+//! rounding, and `check` passes.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::*;
+use deferred_phong::scene::{Light, Scene};
+use glam::{DMat4, DVec3};
+
+const BODY: &str = r#"
+[[light]]
+type = "point"
+position = [-1.5, 2.5, 2]
+diffuse = [0.9, 0.8, 0.7]
+
+[[light]]
+type = "spot"
+position = [1, 3, 1]
+direction = [-0.2, -1, -0.3]
+cutoff_deg = 40
+exponent = 2
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [-0.6, 0.4, 0]
+scale = 0.6
+
+[[object]]
+primitive = "sphere"
+material = "b"
+shading = "gouraud"
+translate = [0.8, 0.4, 0]
+scale = 0.5
+
+[[object]]
+primitive = "cube"
+material = "b"
+shading = "flat"
+translate = [0, -0.6, -1]
+scale = [2, 0.2, 1]
+"#;
+
+fn scaled(s: &Scene, k: f64) -> Scene {
+    let mut t = s.clone();
+    t.camera.position *= k;
+    t.camera.target *= k;
+    t.camera.near *= k;
+    t.camera.far *= k;
+    for o in &mut t.objects {
+        o.transform = DMat4::from_scale(DVec3::splat(k)) * o.transform;
+    }
+    for l in &mut t.lights {
+        if let Light::Point { position, .. } | Light::Spot { position, .. } = l {
+            *position *= k;
+        }
+    }
+    t
+}
+
+#[test]
+fn a_scene_scaled_by_1e_minus_20_and_1e20_renders_as_unscaled() {
+    let base = scene("", BODY);
+    let reference = render_image(&base);
+    for k in [1e-20, 1e20] {
+        let s = scaled(&base, k);
+        let report = check_passes(&s);
+        assert_eq!(report.end_to_end.nan_count + report.end_to_end.inf_count, 0);
+        let img = render_image(&s);
+        let diff = mean_diff(&img, &reference);
+        let brightest = max_channel(&reference) as f64;
+        // Rasterization of the scaled geometry moves edges by a pixel here and there; the
+        // shading itself agrees to f32 rounding. Lost terms would be a large difference.
+        assert!(diff < 2e-3 * brightest, "scale {k:e}: mean diff {diff:e}");
+    }
+}
