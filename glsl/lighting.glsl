@@ -31,8 +31,16 @@ float pow_pos(float x, float e) {
     return x > 0.0 ? pow(x, e) : 0.0;
 }
 
-// v / |v| and |v| without overflow or underflow; (0, 0) for the zero vector.
+// v / |v| and |v| without overflow or underflow; (0, 0) for the zero vector. The plain
+// formula is exact enough wherever dot(v, v) is a normal f32 well inside its range; elsewhere
+// divide by the largest component before squaring. (The branch is uniform across
+// neighbouring pixels, so it costs next to nothing.)
 vec3 dir_and_length(vec3 v, out float len) {
+    float dd = dot(v, v);
+    if (dd > 1e-30 && dd < 1e30) {
+        len = sqrt(dd);
+        return v / len;
+    }
     float m = max(max(abs(v.x), abs(v.y)), abs(v.z));
     if (!(m > 0.0)) {
         len = 0.0;

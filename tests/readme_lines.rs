@@ -14,28 +14,28 @@ fn equation_lines_quoted_in_readme_hold_those_equations() {
     let expect = [
         (
             "glsl/lighting.glsl",
-            57,
+            65,
             "return m.ka.rgb * L.ambient_exponent.rgb",
         ),
-        ("glsl/lighting.glsl", 63, "l = -L.direction_cos.xyz"),
-        ("glsl/lighting.glsl", 68, "ATTENUATION_FLOOR"),
+        ("glsl/lighting.glsl", 71, "l = -L.direction_cos.xyz"),
+        ("glsl/lighting.glsl", 76, "ATTENUATION_FLOOR"),
         (
             "glsl/lighting.glsl",
-            70,
+            78,
             "float cos_phi = dot(L.direction_cos.xyz, -l)",
         ),
-        ("glsl/lighting.glsl", 71, "pow_pos(cos_phi"),
-        ("glsl/lighting.glsl", 74, "float nl = dot(n, l)"),
-        ("glsl/lighting.glsl", 76, "normalize_or_zero(l + v)"),
-        ("glsl/lighting.glsl", 78, "2.0 * nl * n - l"),
-        ("glsl/lighting.glsl", 80, "pow(rv, m.ks_shininess.w)"),
+        ("glsl/lighting.glsl", 79, "pow_pos(cos_phi"),
+        ("glsl/lighting.glsl", 82, "float nl = dot(n, l)"),
+        ("glsl/lighting.glsl", 84, "normalize_or_zero(l + v)"),
+        ("glsl/lighting.glsl", 86, "2.0 * nl * n - l"),
+        ("glsl/lighting.glsl", 88, "pow(rv, m.ks_shininess.w)"),
         (
             "glsl/lighting.glsl",
-            81,
+            89,
             "m.ka.rgb * L.ambient_exponent.rgb",
         ),
-        ("glsl/lighting.glsl", 82, "m.kd.rgb * max(nl, 0.0)"),
-        ("glsl/lighting.glsl", 83, "m.ks_shininess.rgb * spec"),
+        ("glsl/lighting.glsl", 90, "m.kd.rgb * max(nl, 0.0)"),
+        ("glsl/lighting.glsl", 91, "m.ks_shininess.rgb * spec"),
         ("glsl/lighting.comp", 58, "shade_light(batch[i]"),
         ("glsl/gbuffer.vert", 52, "normal_matrix * in_normal"),
         ("glsl/gbuffer.vert", 60, "shade_light(lights[i]"),
@@ -44,18 +44,55 @@ fn equation_lines_quoted_in_readme_hold_those_equations() {
             45,
             "((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR)",
         ),
-        ("src/lighting.rs", 166, "m.ka * *intensity"),
-        ("src/lighting.rs", 190, "direction.dot(-l)"),
-        ("src/lighting.rs", 198, "Light::Directional"),
-        ("src/lighting.rs", 200, "n.dot(l)"),
-        ("src/lighting.rs", 202, "(2.0 * nl * n - l).dot(v)"),
-        ("src/lighting.rs", 203, "normalize_or_zero(l + v)"),
-        ("src/lighting.rs", 207, "pow_pos(cos_phi, e)"),
-        ("src/lighting.rs", 212, "powf(m.shininess)"),
-        ("src/lighting.rs", 216, "m.ka * color.ambient"),
-        ("src/lighting.rs", 217, "m.kd * nl.max(0.0)"),
-        ("src/lighting.rs", 218, "m.ks * spec"),
+        ("src/lighting.rs", 167, "m.ka * *intensity"),
+        ("src/lighting.rs", 191, "direction.dot(-l)"),
+        ("src/lighting.rs", 199, "Light::Directional"),
+        ("src/lighting.rs", 201, "n.dot(l)"),
+        ("src/lighting.rs", 203, "(2.0 * nl * n - l).dot(v)"),
+        ("src/lighting.rs", 204, "normalize_or_zero(l + v)"),
+        ("src/lighting.rs", 208, "pow_pos(cos_phi, e)"),
+        ("src/lighting.rs", 213, "powf(m.shininess)"),
+        ("src/lighting.rs", 217, "m.ka * color.ambient"),
+        ("src/lighting.rs", 218, "m.kd * nl.max(0.0)"),
+        ("src/lighting.rs", 219, "m.ks * spec"),
     ];
+    // And the README's table quotes exactly these lines: every number in its GLSL and f64
+    // columns is one checked above, and every line checked above is quoted there.
+    let readme =
+        std::fs::read_to_string(format!("{}/README.md", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let table: Vec<&str> = readme
+        .lines()
+        .skip_while(|l| !l.starts_with("| seed equation |"))
+        .take_while(|l| l.starts_with('|'))
+        .collect();
+    assert!(table.len() > 5, "equation table not found in README");
+    let numbers = |cell: &str| -> Vec<usize> {
+        // Line numbers only: skip the `backticked` code and file names.
+        let plain: String = cell.split('`').step_by(2).collect::<Vec<_>>().join(" ");
+        let mut out = Vec::new();
+        let mut digits = String::new();
+        for c in plain.chars().chain([' ']) {
+            if c.is_ascii_digit() {
+                digits.push(c);
+            } else if !digits.is_empty() {
+                out.push(digits.parse().unwrap());
+                digits.clear();
+            }
+        }
+        // "lines 78-79" is a range of two.
+        out
+    };
+    for (column, file) in [(2, "glsl/lighting.glsl"), (3, "src/lighting.rs")] {
+        let quoted: std::collections::BTreeSet<usize> = table[2..]
+            .iter()
+            .filter_map(|row| row.split(" | ").nth(column - 1))
+            .filter(|cell| cell.starts_with("line"))
+            .flat_map(numbers)
+            .collect();
+        let checked: std::collections::BTreeSet<usize> =
+            expect.iter().filter(|e| e.0 == file).map(|e| e.1).collect();
+        assert_eq!(quoted, checked, "README table column for {file}");
+    }
     for (file, n, text) in expect {
         let got = line(file, n);
         assert!(
