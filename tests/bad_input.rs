@@ -164,7 +164,7 @@ fn messages_are_short_and_give_the_true_reason() {
     let e = err("[[object]]\nprimitive = \"cube\"\nscale = [1e-120, 1e-120, 1e-120]\n");
     assert!(e.contains("underflows") && e.contains("1e-120"), "{e}");
     let e = err("[[object]]\nprimitive = \"cube\"\nscale = [1e120, 1e120, 1e120]\n");
-    assert!(e.contains("overflows"), "{e}");
+    assert!(e.contains("does not fit f32") && e.contains("1e120"), "{e}");
     let e = err("[[object]]\nprimitive = \"cube\"\nscale = [1, 0, 1]\n");
     assert!(e.contains("zero y axis"), "{e}");
     let e = err(
@@ -194,4 +194,36 @@ fn tiny_but_valid_directions_and_camera_offsets_are_accepted() {
     assert!((direction.length() - 1.0).abs() < 1e-12, "{direction}");
     let frame = deferred_phong::frame::Frame::new(&s);
     assert!(frame.view.to_cols_array().iter().all(|x| x.is_finite()));
+}
+
+#[test]
+fn values_beyond_f32_are_refused_naming_the_field() {
+    let cases = [
+        ("[[material]]\nname = \"m\"\nkd = [0.5, 1e39, 0.5]\n", "material[0] (m).kd"),
+        ("[[material]]\nname = \"m\"\nshininess = 1e39\n", "material[0] (m).shininess"),
+        ("[[light]]\ntype = \"point\"\nposition = [0, 1, 0]\ndiffuse = 3.5e38\n", "light[0].diffuse"),
+        ("[[light]]\ntype = \"point\"\nposition = [0, 1e39, 0]\n", "light[0].position"),
+        ("[[light]]\ntype = \"point\"\nposition = [0, 1, 0]\nattenuation = [1e39, 0, 1]\n", "light[0].attenuation"),
+        ("[[light]]\ntype = \"spot\"\nposition = [0,1,0]\ndirection = [0,-1,0]\ncutoff_deg = 30\nexponent = 1e39\n", "light[0].exponent"),
+        ("[[light]]\ntype = \"ambient\"\nintensity = 1e39\n", "light[0].intensity"),
+    ];
+    for (text, field) in cases {
+        let e = err(&format!("{text}\n{OK_OBJECT}"));
+        assert!(
+            e.contains(field) && e.contains("does not fit f32"),
+            "expected {field:?}: {e}"
+        );
+    }
+    let e = err("[[object]]\nprimitive = \"cube\"\nscale = 1e39\n");
+    assert!(
+        e.contains("object[0]") && e.contains("does not fit f32"),
+        "{e}"
+    );
+    // Just inside f32 is accepted.
+    parse_scene(
+        &format!("[[light]]\ntype = \"ambient\"\nintensity = 3.4e38\n{OK_OBJECT}"),
+        "ok.toml",
+        scenes_dir(),
+    )
+    .unwrap();
 }

@@ -257,3 +257,23 @@ fn a_hand_edited_frame_with_bad_indices_is_an_error_and_the_renderer_recovers() 
     r.destroy(&ctx);
     assert_clean(ctx);
 }
+
+#[test]
+fn values_that_leave_f32_only_in_view_space_are_an_error() {
+    // Each position fits f32, but the camera sits 3e38 away from the object the other way:
+    // the model-view translation is about 6e38.
+    let ctx = ctx();
+    let mut s = lit_scene();
+    s.camera.position = glam::DVec3::new(0.0, 0.0, 3e38);
+    s.camera.target = glam::DVec3::ZERO;
+    s.objects[0].transform =
+        glam::DMat4::from_translation(glam::DVec3::new(0.0, 0.0, -3e38)) * s.objects[0].transform;
+    let mut r = Renderer::new(&ctx).unwrap();
+    let e = r.render(&ctx, &s, &RenderOptions::default()).unwrap_err();
+    assert!(
+        e.to_string().contains("object[0]") && e.to_string().contains("f32"),
+        "{e}"
+    );
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}

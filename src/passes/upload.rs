@@ -223,6 +223,7 @@ impl SceneBuffers {
             ],
             counts: [frame.lights.len() as u32, frame.width, frame.height, 0],
         };
+        check_fits_f32(&objects, &lights, &frame_data)?;
         self.frame_ubo
             .update(ctx, bytemuck::bytes_of(&frame_data))?;
         self.objects.update(ctx, bytemuck::cast_slice(&objects))?;
@@ -303,6 +304,36 @@ impl SceneBuffers {
             s.destroy(ctx);
         }
     }
+}
+
+/// Values that fit f32 one by one can still leave it once combined on the host (a camera far
+/// from an object makes a model-view translation beyond f32): refuse them before the GPU sees
+/// an Inf, naming what overflowed.
+fn check_fits_f32(objects: &[GpuObject], lights: &[GpuLight], frame: &GpuFrame) -> Result<()> {
+    let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+    for (k, o) in objects.iter().enumerate() {
+        let m: &[f32] = bytemuck::cast_slice(&o.model_view);
+        let n: &[f32] = bytemuck::cast_slice(&o.normal_matrix);
+        if !finite(m) || !finite(n) {
+            return Err(Error::Limit(format!(
+                "object[{k}]: its model-view matrix does not fit f32 (the object is too far \
+                 from the camera or too large)"
+            )));
+        }
+    }
+    for (k, l) in lights.iter().enumerate() {
+        if !finite(bytemuck::cast_slice(std::slice::from_ref(l))) {
+            return Err(Error::Limit(format!(
+                "light[{k}]: its view-space values do not fit f32 (too far from the camera)"
+            )));
+        }
+    }
+    if !finite(bytemuck::cast_slice(&frame.projection)) {
+        return Err(Error::Limit(
+            "camera: the projection does not fit f32 (near/far out of range)".into(),
+        ));
+    }
+    Ok(())
 }
 
 /// Copies the changed streams from staging to device-local memory.

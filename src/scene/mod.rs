@@ -302,6 +302,7 @@ impl Scene {
                     format!("{} must be finite and >= 0", num(m.shininess)),
                 ));
             }
+            check_f32(m.shininess).map_err(|e| err(f("shininess"), e))?;
         }
 
         if let Some(a) = &self.animation {
@@ -325,6 +326,21 @@ impl Scene {
             }
             if !o.transform.to_cols_array().iter().all(|x| x.is_finite()) {
                 return Err(err(f("transform"), "transform has NaN or Inf".into()));
+            }
+            if let Some(x) = o
+                .transform
+                .to_cols_array()
+                .iter()
+                .find(|x| x.abs() > F32_MAX)
+            {
+                return Err(err(
+                    f("transform"),
+                    format!(
+                        "an entry {} does not fit f32 (the GPU computes in f32; at most \
+                         3.4028235e38)",
+                        num(*x)
+                    ),
+                ));
             }
             let m3 = glam::DMat3::from_mat4(o.transform);
             let det = m3.determinant();
@@ -399,6 +415,9 @@ fn validate_light(l: &Light) -> std::result::Result<(), (&'static str, String)> 
     };
     let att = |a: &Attenuation| -> std::result::Result<(), (&'static str, String)> {
         let v = [a.a, a.b, a.c];
+        for x in v {
+            check_f32(x).map_err(|m| ("attenuation", m))?;
+        }
         if !v.iter().all(|x| x.is_finite() && *x >= 0.0) || v.iter().sum::<f64>() <= 0.0 {
             return Err((
                 "attenuation",
@@ -450,6 +469,7 @@ fn validate_light(l: &Light) -> std::result::Result<(), (&'static str, String)> 
                 let e = num(*exponent);
                 return Err(("exponent", format!("{e} must be finite and >= 0")));
             }
+            check_f32(*exponent).map_err(|m| ("exponent", m))?;
             Ok(())
         }
         Light::Directional {
@@ -473,12 +493,34 @@ pub fn vec3(v: DVec3) -> String {
     format!("[{}, {}, {}]", num(v.x), num(v.y), num(v.z))
 }
 
-fn check_finite3(v: DVec3) -> std::result::Result<(), String> {
-    if v.is_finite() {
-        Ok(())
+/// Largest magnitude the GPU can hold: every number reaches the shaders as an f32.
+pub const F32_MAX: f64 = f32::MAX as f64;
+
+/// A finite number that fits f32 (a larger one would reach the GPU as Inf).
+fn check_f32(x: f64) -> std::result::Result<(), String> {
+    if !x.is_finite() {
+        Err(format!("{} is not finite", num(x)))
+    } else if x.abs() > F32_MAX {
+        Err(format!(
+            "{} does not fit f32 (the GPU computes in f32; at most 3.4028235e38)",
+            num(x)
+        ))
     } else {
-        Err(format!("{} has NaN or Inf", vec3(v)))
+        Ok(())
     }
+}
+
+fn check_finite3(v: DVec3) -> std::result::Result<(), String> {
+    if !v.is_finite() {
+        return Err(format!("{} has NaN or Inf", vec3(v)));
+    }
+    if v.abs().max_element() > F32_MAX {
+        return Err(format!(
+            "{} does not fit f32 (the GPU computes in f32; at most 3.4028235e38)",
+            vec3(v)
+        ));
+    }
+    Ok(())
 }
 
 fn check_rgb(v: DVec3, allow_negative: bool) -> std::result::Result<(), String> {
