@@ -137,20 +137,32 @@ pub fn view_matrix(c: &Camera) -> DMat4 {
     )
 }
 
-/// View-to-clip matrix for Vulkan: depth in [0, 1], and Y flipped so that +Y (up) lands at the
-/// top row of the image (Vulkan's framebuffer Y points down).
+/// Beyond this ratio `far / near` the far plane is dropped (infinite far): f32 depth cannot
+/// tell the finite mapping from the infinite one there anyway.
+pub const INFINITE_FAR_RATIO: f64 = (1u64 << 24) as f64;
+
+/// View-to-clip matrix for Vulkan, **reversed-Z**: depth 1 at the near plane falling to 0 at
+/// the far plane (or towards infinity), with Y flipped so that +Y (up) lands at the top row of
+/// the image (Vulkan's framebuffer Y points down).
+///
+/// Reversed-Z with a float depth buffer spends f32's exponent range where perspective
+/// compresses depth, so `near = 1e-6, far = 1e6` resolves a floor under objects that a
+/// conventional [0, 1] mapping z-fights on. Depth is `near (far + z) / ((far - near) (-z))`,
+/// or `near / -z` when `far / near >= INFINITE_FAR_RATIO` (then nothing is clipped by `far`).
 pub fn projection_matrix(c: &Camera, width: u32, height: u32) -> DMat4 {
     let aspect = width as f64 / height as f64;
-    // Right-handed view space (looking down -Z) to Vulkan clip space: x_ndc = f/aspect x/-z,
-    // y_ndc = -f y/-z (flipped), depth z_ndc = far (z + near) / ((near - far) z), 0 at the
-    // near plane and 1 at the far plane.
     let f = 1.0 / (0.5 * c.fov_deg.to_radians()).tan();
-    let range = c.near - c.far;
+    let (zz, zw) = if c.far / c.near >= INFINITE_FAR_RATIO {
+        (0.0, c.near)
+    } else {
+        let k = c.near / (c.far - c.near);
+        (k, k * c.far)
+    };
     DMat4::from_cols(
         DVec4::new(f / aspect, 0.0, 0.0, 0.0),
         DVec4::new(0.0, -f, 0.0, 0.0),
-        DVec4::new(0.0, 0.0, c.far / range, -1.0),
-        DVec4::new(0.0, 0.0, c.near * c.far / range, 0.0),
+        DVec4::new(0.0, 0.0, zz, -1.0),
+        DVec4::new(0.0, 0.0, zw, 0.0),
     )
 }
 
@@ -186,6 +198,30 @@ mod tests {
         // The sliver's own corners have only the sliver: they keep its normal, not +Z or NaN.
         let n = vertex_normals(&mesh, NormalWeighting::Angle)[8];
         assert!((n.length() - 1.0).abs() < 1e-12 && n.z.abs() < 1e-6, "{n}");
+    }
+
+    #[test]
+    fn reversed_z_maps_near_to_1_and_far_to_0() {
+        let cam = |near: f64, far: f64| Camera {
+            position: DVec3::ZERO,
+            target: DVec3::NEG_Z,
+            up: DVec3::Y,
+            fov_deg: 60.0,
+            near,
+            far,
+        };
+        let depth = |p: &DMat4, z: f64| {
+            let c = *p * DVec4::new(0.0, 0.0, z, 1.0);
+            c.z / c.w
+        };
+        let p = projection_matrix(&cam(0.5, 50.0), 4, 3);
+        assert!((depth(&p, -0.5) - 1.0).abs() < 1e-15);
+        assert!(depth(&p, -50.0).abs() < 1e-15);
+        assert!(depth(&p, -5.0) > depth(&p, -6.0), "nearer is larger");
+        // A huge far is infinite: depth = near / distance, never 0, all entries finite.
+        let p = projection_matrix(&cam(1e-6, 1e300), 4, 3);
+        assert!(p.to_cols_array().iter().all(|x| x.is_finite()));
+        assert!((depth(&p, -1e6) - 1e-12).abs() < 1e-27);
     }
 
     #[test]

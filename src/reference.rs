@@ -7,7 +7,8 @@
 //! `E_i = c_i.y - y c_i.w`. The pixel is covered when every `b_i >= 0`, the point lies in front
 //! (`sum b_i c_i.w > 0`) and its depth `sum b_i c_i.z / sum b_i c_i.w` is in [0, 1]: this clips
 //! against the near and far planes without building clipped polygons. Depth test: strictly
-//! less, objects and triangles in draw order, as on the GPU.
+//! greater (reversed-Z: the near plane has depth 1), objects and triangles in draw order, as on
+//! the GPU.
 //!
 //! Interpolation: positions always perspective-correct (weights `b`); normals and vertex colours
 //! use `b`, or the screen-linear weights `s_i = b_i w_i / sum(b_j w_j)` for
@@ -152,7 +153,8 @@ pub fn render_reference_with_progress(
         .enumerate()
         .for_each(|(y, row)| {
             let y = y as u32;
-            let mut depth = vec![1.0f64; w as usize];
+            // Reversed-Z, as on the GPU: cleared to 0, nearer is larger.
+            let mut depth = vec![0.0f64; w as usize];
             let mut hit: Vec<Option<(usize, DVec3)>> = vec![None; w as usize];
             for (ti, t) in tris.iter().enumerate() {
                 if y < t.rows.0 || y > t.rows.1 {
@@ -163,7 +165,7 @@ pub fn render_reference_with_progress(
                     let Some((b, z)) = cover(&t.clip, ndc) else {
                         continue;
                     };
-                    if z < depth[x as usize] {
+                    if z > depth[x as usize] {
                         depth[x as usize] = z;
                         hit[x as usize] = Some((ti, b));
                     }

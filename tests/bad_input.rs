@@ -48,6 +48,7 @@ fn out_of_range_values_name_the_field() {
         ("[[object]]\nprimitive = \"cube\"\nscale = [1, 0, 1]\n", "object[0].scale"),
         ("[[object]]\nprimitive = \"cube\"\nmesh = \"pyramid.obj\"\n", "object[0].mesh"),
         ("[[object]]\nprimitive = \"cube\"\nmatrix = [[1,0,0,0],[0,1,0,0],[0,0,1,0],[1,0,0,1]]\n", "object[0]"),
+        ("[camera]\nposition = [0,0,5]\ntarget = [0,0,0]\nnear = 1e-40\n", "camera.near"),
         ("[animation]\nframes = 0\n", "animation.frames"),
         ("[animation]\nlight_radius = -1\n", "animation.light_radius"),
         ("[animation]\norbit_deg = nan\n", "animation.orbit_deg"),

@@ -79,3 +79,42 @@ fn a_scene_scaled_by_1e_minus_20_and_1e20_renders_as_unscaled() {
         assert!(diff < 2e-3 * brightest, "scale {k:e}: mean diff {diff:e}");
     }
 }
+
+/// near = 1e-6 with far = 1e6 z-fought under a conventional [0, 1] depth mapping (514 of
+/// 14,400 pixels showed the floor through the objects); reversed-Z resolves it, and a far of
+/// 1e300 becomes an infinite far plane.
+#[test]
+fn a_huge_depth_range_does_not_z_fight() {
+    let body = r#"
+[[light]]
+type = "point"
+position = [2, 4, 3]
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [0, 0.5, 0]
+
+[[object]]
+primitive = "cube"
+material = "b"
+translate = [1.2, 0.3, 0.5]
+scale = 0.3
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 4
+"#;
+    for far in [1e6, 1e300] {
+        let mut s = scene("", body);
+        s.camera.near = 1e-6;
+        s.camera.far = far;
+        let report = check_passes(&s);
+        assert!(
+            report.end_to_end.pixels_excluded <= 8,
+            "far {far:e}: {} pixels disagree on the visible surface",
+            report.end_to_end.pixels_excluded
+        );
+    }
+}

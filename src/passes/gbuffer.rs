@@ -6,7 +6,7 @@
 //! | normal | R32G32B32A32_SFLOAT | view-space unit normal | 16 |
 //! | ids | R32G32B32A32_UINT | object id + 1, primitive id, material, shading model | 16 |
 //! | color | R32G32B32A32_SFLOAT | colour lit in the vertex stage (flat, Gouraud) | 16 |
-//! | depth | D32_SFLOAT | depth, cleared to 1, test LESS | 4 |
+//! | depth | D32_SFLOAT | reversed-Z depth (1 at near, 0 at far or infinity), cleared to 0, test GREATER | 4 |
 //!
 //! No back-face culling: mirroring transforms flip the screen-space winding, and open meshes
 //! are seen from both sides; lighting uses the transformed normal, never the winding.
@@ -207,7 +207,8 @@ impl GBufferPass {
         let depth = vk::PipelineDepthStencilStateCreateInfo::default()
             .depth_test_enable(true)
             .depth_write_enable(true)
-            .depth_compare_op(vk::CompareOp::LESS);
+            // Reversed-Z (geometry::projection_matrix): nearer surfaces have larger depth.
+            .depth_compare_op(vk::CompareOp::GREATER);
         let blend_attachments = [vk::PipelineColorBlendAttachmentState::default()
             .color_write_mask(vk::ColorComponentFlags::RGBA); 4];
         let blend =
@@ -320,7 +321,7 @@ impl Pass for GBufferPass {
             .store_op(vk::AttachmentStoreOp::DONT_CARE)
             .clear_value(vk::ClearValue {
                 depth_stencil: vk::ClearDepthStencilValue {
-                    depth: 1.0,
+                    depth: 0.0,
                     stencil: 0,
                 },
             });

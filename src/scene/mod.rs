@@ -290,6 +290,19 @@ impl Scene {
                 ),
             ));
         }
+        // Reversed-Z depth is near / distance (geometry::projection_matrix): a near below f32's
+        // smallest normal number makes every depth 0 (or a denormal the GPU may flush), and one
+        // beyond f32 cannot be uploaded. Any larger far works (huge far = infinite far).
+        if c.near < f32::MIN_POSITIVE as f64 || c.near > F32_MAX {
+            return Err(err(
+                "camera.near".into(),
+                format!(
+                    "{} is outside f32's normal range [1.1754944e-38, 3.4028235e38]: depth is \
+                     near / distance in f32",
+                    num(c.near)
+                ),
+            ));
+        }
 
         for (i, m) in self.materials.iter().enumerate() {
             let f = |k: &str| format!("material[{i}] ({}).{k}", m.name);
