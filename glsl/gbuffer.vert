@@ -59,6 +59,7 @@ void main() {
         for (uint i = 0u; i < frame.counts.x; ++i) {
             color += shade_light(lights[i], m, ps, n, v);
         }
+        color = saturate_f32(color);  // finite: interpolating finite colours makes no NaN
     }
 
     gl_Position = frame.projection * p;

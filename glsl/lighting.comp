@@ -45,7 +45,7 @@ void main() {
     if (ids.x == 0u || ids.w != SHADING_PHONG) {
         if (pc.first == 1u) {
             vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
-            imageStore(out_hdr, px, vec4(c, 1.0));
+            imageStore(out_hdr, px, vec4(saturate_f32(c), 1.0));
         }
         return;
     }
@@ -57,5 +57,5 @@ void main() {
     for (uint i = 0u; i < pc.count; ++i) {
         sum += shade_light(batch[i], m, p, n, v);
     }
-    imageStore(out_hdr, px, vec4(sum, 1.0));
+    imageStore(out_hdr, px, vec4(saturate_f32(sum), 1.0));
 }

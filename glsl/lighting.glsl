@@ -26,6 +26,7 @@
 #include "common.glsl"
 
 const float ATTENUATION_FLOOR = 1e-30;
+const float F32_MAX = 3.4028235e38;
 
 float pow_pos(float x, float e) {
     return x > 0.0 ? pow(x, e) : 0.0;
@@ -89,7 +90,16 @@ vec3 shade_light(Light L, Material m, vec3 p, vec3 n, vec3 v) {
     vec3 I = m.ka.rgb * L.ambient_exponent.rgb                    // k_a L_a
            + m.kd.rgb * max(nl, 0.0) * L.diffuse_a.rgb            // k_d max(0, l.n) L_d
            + m.ks_shininess.rgb * spec * L.specular_b.rgb;        // k_s max(0, r.v)^alpha L_s
-    return (att * spot) * I;
+    float s = att * spot;
+    return s > 0.0 ? s * I : vec3(0.0);                          // never 0 * Inf
+}
+
+// Radiance beyond f32 is written as F32_MAX, and the host counts such pixels (saturated); so
+// is a NaN, which only overflowed products can make. No NaN is ever written.
+vec3 saturate_f32(vec3 c) {
+    return vec3(c.r < F32_MAX ? c.r : F32_MAX,
+                c.g < F32_MAX ? c.g : F32_MAX,
+                c.b < F32_MAX ? c.b : F32_MAX);
 }
 
 #endif

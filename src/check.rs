@@ -207,9 +207,11 @@ fn compare_with_progress(
                 sh.count_non_finite(*gpu);
                 sh.compare(xy, *gpu, &want, settings.shading_only);
             } else if ids[0] != 0 {
-                // Vertex-lit pixels are copied through the lighting pass unchanged.
-                let c = glam::Vec4::from(g.color[i]).truncate().as_dvec3();
-                if glam::Vec4::from(*gpu).truncate() != glam::Vec4::from(g.color[i]).truncate() {
+                // Vertex-lit pixels are copied through the lighting pass unchanged (saturated
+                // at f32's largest value where their radiance overflowed).
+                let copied = g.color[i].map(crate::render::saturate_f32);
+                let c = glam::Vec4::from(copied).truncate().as_dvec3();
+                if glam::Vec4::from(*gpu).truncate() != glam::Vec4::from(copied).truncate() {
                     sh.compare(
                         xy,
                         *gpu,

@@ -217,7 +217,12 @@ fn contribution(
         let ambient = m.ka * color.ambient;
         let diffuse = m.kd * nl.max(0.0) * color.diffuse;
         let specular = m.ks * spec * color.specular;
-        att * spot * (ambient + diffuse + specular)
+        let s = att * spot;
+        if s > 0.0 {
+            s * (ambient + diffuse + specular)
+        } else {
+            DVec3::ZERO
+        }
     };
     let natural = Tests {
         inside_cone: cone.is_none_or(|(cos_phi, cos_theta, _)| cos_phi >= cos_theta),

@@ -312,6 +312,7 @@ fn run_render(
                     "gbuffer_ms": image.timings.as_ref().map(|t| t.gbuffer_ms),
                     "lighting_ms": image.timings.as_ref().map(|t| t.lighting_min_ms()),
                     "passes": t.passes,
+                    "saturated_pixels": image.saturated_pixels,
                 });
                 println!("{v}");
             } else {

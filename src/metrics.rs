@@ -36,6 +36,9 @@ pub struct ErrorStats {
     peak: f64,
     pub nan_count: u64,
     pub inf_count: u64,
+    /// Compared pixels with a channel the GPU saturated at f32's largest value (its radiance
+    /// overflowed f32); they match where the f64 reference is beyond f32 too.
+    pub pixels_saturated: u64,
     /// (x, y) of the pixel with the largest error relative to its tolerance.
     pub worst_pixel: Option<(u32, u32)>,
     worst_ratio: f64,
@@ -66,9 +69,15 @@ impl ErrorStats {
         let mut ok = true;
         let refv = r.value.to_array();
         let (lo, hi) = (r.lo.to_array(), r.hi.to_array());
+        let saturated = (0..3).any(|c| gpu[c] == f32::MAX);
+        if saturated {
+            self.pixels_saturated += 1;
+        }
         for c in 0..3 {
             let g = gpu[c] as f64;
-            let e = if g.is_finite() {
+            let e = if gpu[c] == f32::MAX && hi[c] >= f32::MAX as f64 {
+                0.0 // both beyond f32: the GPU saturated as documented
+            } else if g.is_finite() {
                 (lo[c] - g).max(g - hi[c]).max(0.0)
             } else {
                 f64::INFINITY
@@ -148,6 +157,7 @@ impl ErrorStats {
             "psnr_db": finite(self.psnr_db()),
             "nan_count": self.nan_count,
             "inf_count": self.inf_count,
+            "pixels_saturated": self.pixels_saturated,
             "worst_pixel": self.worst_pixel.map(|(x, y)| [x, y]),
         })
     }

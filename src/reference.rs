@@ -93,7 +93,15 @@ pub fn render_reference_with_progress(
                     .zip(&normal)
                     .map(|(v, n)| {
                         let p = o.model_view.transform_point3(v.shade_point);
-                        shade_interval(&frame.lights, m, p, *n, frame.specular, eps)
+                        let c = shade_interval(&frame.lights, m, p, *n, frame.specular, eps);
+                        // The vertex stage saturates at f32's largest value before the colour
+                        // is interpolated (gbuffer.vert): so does the reference.
+                        let sat = |v: DVec3| v.min(DVec3::splat(f32::MAX as f64));
+                        Shaded {
+                            value: sat(c.value),
+                            lo: sat(c.lo),
+                            hi: sat(c.hi),
+                        }
                     })
                     .collect()
             };

@@ -88,6 +88,23 @@ pub struct RenderOutput {
     /// `None` where the queue cannot write timestamps.
     pub timings: Option<Timings>,
     pub batches: LightBatches,
+    /// Pixels with a channel whose radiance overflowed f32: written as `f32::MAX` (the
+    /// shaders saturate instead of writing Inf or NaN).
+    pub saturated_pixels: u64,
+}
+
+/// Pixels of `hdr` with a channel at `f32::MAX`, the shaders' saturation value.
+pub fn count_saturated(hdr: &[[f32; 4]]) -> u64 {
+    hdr.iter().filter(|p| p[..3].contains(&f32::MAX)).count() as u64
+}
+
+/// The host twin of the shaders' `saturate_f32`: beyond f32 (or NaN) becomes `f32::MAX`.
+pub fn saturate_f32(c: f32) -> f32 {
+    if c < f32::MAX {
+        c
+    } else {
+        f32::MAX
+    }
 }
 
 /// Render a scene once (validated first: a library caller may have built it by hand).

@@ -180,9 +180,16 @@ impl Renderer {
                 }),
                 _ => None,
             };
+            let saturated_pixels = crate::render::count_saturated(&hdr);
+            if saturated_pixels > 0 {
+                log::warn!(
+                    "{saturated_pixels} pixels overflowed f32 and were written as 3.4028235e38"
+                );
+            }
             Ok(RenderOutput {
                 width: frame.width,
                 height: frame.height,
+                saturated_pixels,
                 hdr,
                 gbuffer,
                 timings: r.timings(ctx, true)?,

@@ -118,3 +118,89 @@ scale = 4
         );
     }
 }
+
+/// In-range inputs whose products leave f32 (k_a 1e30 under an ambient light of 1e30; a spot
+/// of 3e38 whose cone misses everything, where `0 * Inf` must give 0): such pixels are written
+/// as f32::MAX and counted, never as Inf or NaN (Gouraud interpolation included), the rest of
+/// the image is untouched, and `check` agrees where the f64 reference is beyond f32 too.
+/// (A huge *diffuse* term would also saturate, but its terminator pixels are ill-conditioned:
+/// f32's error in `l . n` times 1e60 exceeds any fixed tolerance; the conditioning-aware check
+/// of the numerics work is what will pass them.)
+#[test]
+fn radiance_beyond_f32_saturates_and_is_counted_never_nan() {
+    let s = parse(
+        r#"
+[render]
+width = 64
+height = 48
+
+[camera]
+position = [0, 1.2, 4.5]
+target = [0, 0.2, 0]
+fov_deg = 40
+
+[[material]]
+name = "hot"
+ka = 1e30
+kd = 0.5
+ks = 0.5
+
+[[material]]
+name = "plain"
+ka = 0
+kd = [0.6, 0.5, 0.4]
+ks = 0.3
+
+[[light]]
+type = "ambient"
+intensity = 1e30
+
+[[light]]
+type = "point"
+position = [1, 3, 3]
+
+[[light]]
+type = "spot"
+position = [0, 3, 0]
+direction = [0, 1, 0]
+cutoff_deg = 10
+diffuse = 3e38
+specular = 3e38
+
+[[object]]
+primitive = "sphere"
+material = "hot"
+translate = [-0.8, 0.3, 0]
+scale = 0.5
+
+[[object]]
+primitive = "sphere"
+material = "hot"
+shading = "gouraud"
+translate = [0, 0.3, 0]
+scale = 0.5
+
+[[object]]
+primitive = "sphere"
+material = "plain"
+translate = [0.8, 0.3, 0]
+scale = 0.5
+"#,
+    );
+    let ctx = ctx();
+    let out = deferred_phong::render::render(&ctx, &s, &Default::default()).unwrap();
+    assert_clean(ctx);
+    assert!(
+        out.saturated_pixels > 100,
+        "{} saturated",
+        out.saturated_pixels
+    );
+    assert!(
+        out.hdr.iter().all(|p| p[..3].iter().all(|c| c.is_finite())),
+        "Inf or NaN written"
+    );
+    // The plain sphere is lit normally: some pixels are bright but far from f32's limit.
+    assert!(out.hdr.iter().any(|p| p[0] > 0.05 && p[0] < 10.0));
+    let report = check_passes(&s);
+    assert_eq!(report.end_to_end.pixels_saturated, out.saturated_pixels);
+}
