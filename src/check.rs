@@ -33,28 +33,30 @@ pub struct CheckSettings {
 }
 
 impl CheckSettings {
-    /// Tolerances that follow f32 error growth: a few ulp per light term, `n` lights summed,
-    /// and pow's relative error `ln2 * alpha * 2^-21` allowed by Vulkan's precision rules.
+    /// Tolerances that follow f32 error growth: a few ulp per light term with `n` lights
+    /// summed, plus each pixel's own `pow` error bound (its material's shininess on the
+    /// specular terms, each spot light's exponent on that light) and, end to end, its
+    /// highlights' sensitivity to the rasterized normal. No scene-wide exponent enters: one
+    /// shininess-1e6 bead does not loosen the check of the rest of the image.
     pub fn for_frame(frame: &Frame) -> CheckSettings {
         let n = frame.lights.len().max(1) as f64;
-        let alpha = frame
-            .materials
-            .iter()
-            .map(|m| m.shininess)
-            .fold(0.0f64, f64::max);
         let f32_eps = f32::EPSILON as f64;
-        let pow_rel = std::f64::consts::LN_2 * alpha * 2f64.powi(-21);
         CheckSettings {
             shading_only: Tolerance {
                 atol: 1e-6,
-                rtol: 1e-5 + n * f32_eps + pow_rel,
+                rtol: 1e-5 + n * f32_eps,
+                pow_scale: 1.0,
+                spec_alpha_scale: 0.0,
             },
             // End to end also carries rasterization differences: fixed-point vertex snapping and
-            // f32 transforms perturb interpolated normals by a few 1e-6, which specular amplifies
-            // by about alpha (measured: at most 4e-5 absolute, 2e-4 relative on lit pixels).
+            // f32 transforms perturb interpolated normals by a few 1e-6, which a highlight
+            // amplifies by about its shininess (measured: at most 4e-5 absolute, 2e-4 relative
+            // on lit pixels at shininess 40-80).
             end_to_end: Tolerance {
                 atol: 1e-4,
-                rtol: 5e-4 + 2e-5 * alpha + n * f32_eps + pow_rel,
+                rtol: 5e-4 + n * f32_eps,
+                pow_scale: 1.0,
+                spec_alpha_scale: 2e-5,
             },
             eps_end_to_end: 2e-3,
             eps_shading: 1e-5,
@@ -101,6 +103,8 @@ impl CheckSettings {
         for t in [&mut self.end_to_end, &mut self.shading_only] {
             t.atol *= s;
             t.rtol *= s;
+            t.pow_scale *= s;
+            t.spec_alpha_scale *= s;
         }
         self
     }
@@ -212,15 +216,7 @@ fn compare_with_progress(
                 let copied = g.color[i].map(crate::render::saturate_f32);
                 let c = glam::Vec4::from(copied).truncate().as_dvec3();
                 if glam::Vec4::from(*gpu).truncate() != glam::Vec4::from(copied).truncate() {
-                    sh.compare(
-                        xy,
-                        *gpu,
-                        &exact(c),
-                        Tolerance {
-                            atol: 0.0,
-                            rtol: 0.0,
-                        },
-                    );
+                    sh.compare(xy, *gpu, &exact(c), Tolerance::plain(0.0, 0.0));
                 }
             }
         }

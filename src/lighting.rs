@@ -109,11 +109,27 @@ pub fn lights_to_view(lights: &[Light], view: &DMat4) -> Vec<Light> {
 /// `l.n > 0`, and `max(0, r.v)^0`. Where a test's argument lies within `eps` of its threshold,
 /// f32 arithmetic may legitimately decide it the other way, so the interval spans both
 /// outcomes. With `eps = 0`, `lo == value == hi`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+///
+/// It also carries this pixel's own error terms, from which `check` builds the pixel's
+/// tolerance (instead of one tolerance from the whole scene's largest exponent):
+/// - `pow_err`: the absolute error f32's `pow` may add, per Vulkan's precision rules
+///   (`ln2 * e * 2^-21` relative), summed over the terms each `pow` scales: every light's
+///   specular term with the material's shininess, and every spot light's whole contribution
+///   with its exponent;
+/// - `spec_alpha`: the sum of each light's specular term times the shininess, the scale at
+///   which a perturbed normal (rasterization) moves a highlight.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Shaded {
     pub value: DVec3,
     pub lo: DVec3,
     pub hi: DVec3,
+    pub pow_err: DVec3,
+    pub spec_alpha: DVec3,
+}
+
+/// Relative error Vulkan allows f32 `pow(x, e)`: `exp2(e log2 x)` with log2 good to 2^-21.
+pub fn pow_rel_error(e: f64) -> f64 {
+    std::f64::consts::LN_2 * e.abs() * 2f64.powi(-21)
 }
 
 /// Lighting of one surface point: the sum of every light's contribution.
@@ -131,16 +147,14 @@ pub fn shade_interval(
     eps: f64,
 ) -> Shaded {
     let v = normalize_or_zero(-p);
-    let mut out = Shaded {
-        value: DVec3::ZERO,
-        lo: DVec3::ZERO,
-        hi: DVec3::ZERO,
-    };
+    let mut out = Shaded::default();
     for light in lights {
         let c = contribution(light, m, p, n, v, model, eps);
         out.value += c.value;
         out.lo += c.lo;
         out.hi += c.hi;
+        out.pow_err += c.pow_err;
+        out.spec_alpha += c.spec_alpha;
     }
     out
 }
@@ -169,6 +183,7 @@ fn contribution(
                 value: c,
                 lo: c,
                 hi: c,
+                ..Default::default()
             };
         }
         Light::Point {
@@ -236,6 +251,26 @@ fn contribution(
         // max(0, r.v)^alpha only jumps at r.v = 0 when alpha = 0.
         m.shininess == 0.0 && rv.abs() <= eps,
     ];
+    // This light's share of the pixel's own error terms (see `Shaded`), counting a term
+    // wherever it is on, or on at either end of an ambiguous test.
+    let (pow_err, spec_alpha) = {
+        let cone_on = natural.inside_cone || ambiguous[0];
+        let spot = match cone {
+            Some((cos_phi, _, e)) if cone_on => pow_pos(cos_phi, e),
+            Some(_) => 0.0,
+            None => 1.0,
+        };
+        let s = att * spot;
+        let spec_on = (natural.front || ambiguous[1]) && rv > 0.0;
+        let spec = if spec_on { rv.powf(m.shininess) } else { 0.0 };
+        let specular = s * m.ks * spec * color.specular;
+        let all = s * (m.ka * color.ambient + m.kd * nl.abs() * color.diffuse) + specular;
+        let spot_e = cone.map_or(0.0, |(_, _, e)| e);
+        (
+            specular * pow_rel_error(m.shininess) + all * pow_rel_error(spot_e),
+            specular * m.shininess,
+        )
+    };
     let (mut lo, mut hi) = (value, value);
     if ambiguous.iter().any(|&a| a) {
         for bits in 0..8u32 {
@@ -255,7 +290,13 @@ fn contribution(
             hi = hi.max(c);
         }
     }
-    Shaded { value, lo, hi }
+    Shaded {
+        value,
+        lo,
+        hi,
+        pow_err,
+        spec_alpha,
+    }
 }
 
 #[cfg(test)]

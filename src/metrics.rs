@@ -9,11 +9,29 @@ use serde::Serialize;
 
 use crate::lighting::Shaded;
 
-/// `|gpu - ref| <= atol + rtol * |ref|`.
+/// `|gpu - ref| <= atol + rtol * |ref| + pow_scale * pow_err + spec_alpha_scale * spec_alpha`,
+/// the last two from the pixel's own terms (see [`Shaded`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Tolerance {
     pub atol: f64,
     pub rtol: f64,
+    /// Multiplies the pixel's `pow` error bound (1: as Vulkan's precision rules allow).
+    pub pow_scale: f64,
+    /// Multiplies the pixel's specular-times-shininess (rasterization's normal perturbation
+    /// amplified by a highlight); 0 for the shading-only comparison.
+    pub spec_alpha_scale: f64,
+}
+
+impl Tolerance {
+    /// A plain `atol + rtol * |ref|` tolerance.
+    pub fn plain(atol: f64, rtol: f64) -> Tolerance {
+        Tolerance {
+            atol,
+            rtol,
+            pow_scale: 0.0,
+            spec_alpha_scale: 0.0,
+        }
+    }
 }
 
 /// Channels whose reference is darker than this count towards `max_rel_error` not at all
@@ -69,6 +87,7 @@ impl ErrorStats {
         let mut ok = true;
         let refv = r.value.to_array();
         let (lo, hi) = (r.lo.to_array(), r.hi.to_array());
+        let (pow_err, spec_alpha) = (r.pow_err.to_array(), r.spec_alpha.to_array());
         let saturated = (0..3).any(|c| gpu[c] == f32::MAX);
         if saturated {
             self.pixels_saturated += 1;
@@ -83,7 +102,10 @@ impl ErrorStats {
                 f64::INFINITY
             };
             let mag = refv[c].abs();
-            let bound = tol.atol + tol.rtol * mag;
+            let bound = tol.atol
+                + tol.rtol * mag
+                + tol.pow_scale * pow_err[c]
+                + tol.spec_alpha_scale * spec_alpha[c];
             // NaN bounds or errors must fail, so test for "within" and negate.
             let within = e <= bound;
             if !within || !refv[c].is_finite() {
@@ -169,6 +191,7 @@ pub fn exact(v: DVec3) -> Shaded {
         value: v,
         lo: v,
         hi: v,
+        ..Default::default()
     }
 }
 
@@ -183,11 +206,9 @@ mod tests {
             value: DVec3::splat(1.0),
             lo: DVec3::splat(0.5),
             hi: DVec3::splat(1.0),
+            ..Default::default()
         };
-        let tol = Tolerance {
-            atol: 0.0,
-            rtol: 0.01,
-        };
+        let tol = Tolerance::plain(0.0, 0.01);
         assert!(s.compare((0, 0), [0.7, 1.005, 0.5, 1.0], &r, tol));
         assert!(!s.compare((1, 0), [1.02, 1.0, 1.0, 1.0], &r, tol));
         assert!((s.max_abs_error - 0.02).abs() < 1e-6);

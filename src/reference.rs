@@ -101,6 +101,7 @@ pub fn render_reference_with_progress(
                             value: sat(c.value),
                             lo: sat(c.lo),
                             hi: sat(c.hi),
+                            ..c
                         }
                     })
                     .collect()
@@ -143,11 +144,7 @@ pub fn render_reference_with_progress(
         }
     }
 
-    let background = Shaded {
-        value: frame.background,
-        lo: frame.background,
-        hi: frame.background,
-    };
+    let background = crate::metrics::exact(frame.background);
     let mut pixels = vec![
         RefPixel {
             object: 0,
@@ -272,6 +269,8 @@ fn shade_pixel(frame: &Frame, views: &[ViewObject], t: &Tri, b: DVec3, eps: f64)
             value: mix(&|i| v.color[i].value, weights),
             lo: mix(&|i| v.color[i].lo, weights),
             hi: mix(&|i| v.color[i].hi, weights),
+            pow_err: mix(&|i| v.color[i].pow_err, weights),
+            spec_alpha: mix(&|i| v.color[i].spec_alpha, weights),
         },
     };
     RefPixel {

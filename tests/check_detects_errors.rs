@@ -103,3 +103,80 @@ fn wrong_specular_model_in_the_reference_fails() {
     let r = compare(&frame, &out, &CheckSettings::for_frame(&frame));
     assert!(!r.pass && r.shading_only.pixels_failed > 10);
 }
+
+/// The tolerance of a pixel comes from its own terms: a shininess-1e6 bead elsewhere in the
+/// scene (whose highlight f32's pow may get 33% wrong) must not hide a 1% error on a
+/// shininess-32 object, and a spot light with exponent 1e4 on the bead's side does not either.
+#[test]
+fn a_one_percent_error_is_caught_beside_a_shininess_1e6_bead() {
+    let s = parse(
+        r#"
+[render]
+width = 64
+height = 48
+specular = "phong"
+
+[camera]
+position = [0.3, 1.2, 4.5]
+target = [0, 0.2, 0]
+fov_deg = 40
+
+[[material]]
+name = "plain"
+ka = 0.1
+kd = [0.6, 0.5, 0.4]
+ks = 0.5
+shininess = 32
+
+[[material]]
+name = "bead"
+ka = 0.1
+kd = 0.3
+ks = 1
+shininess = 1e6
+
+[[light]]
+type = "point"
+position = [1, 2, 2]
+
+[[light]]
+type = "spot"
+position = [1.5, 2, 0]
+direction = [0, -1, 0]
+cutoff_deg = 30
+exponent = 1e4
+
+[[object]]
+primitive = "sphere"
+material = "plain"
+translate = [-0.5, 0.2, 0]
+scale = 0.8
+
+[[object]]
+primitive = "sphere"
+material = "bead"
+translate = [1.3, 0.2, 0]
+scale = 0.2
+"#,
+    );
+    let frame = Frame::new(&s);
+    let ctx = ctx();
+    let options = RenderOptions {
+        read_gbuffer: true,
+        lighting_repeats: 1,
+    };
+    let mut out = render_frame(&ctx, &frame, &options).unwrap();
+    assert_clean(ctx);
+    let settings = CheckSettings::for_frame(&frame);
+    let report = compare(&frame, &out, &settings);
+    assert!(report.pass, "{}", report.to_json());
+    // A lit pixel of the shininess-32 sphere (object id 1), made 1% too bright.
+    let g = out.gbuffer.as_ref().unwrap();
+    let i = (0..out.hdr.len())
+        .find(|&i| g.ids[i][0] == 1 && out.hdr[i][0] > 0.2)
+        .expect("a lit pixel of the plain sphere");
+    out.hdr[i][0] *= 1.01;
+    let report = compare(&frame, &out, &settings);
+    assert!(!report.pass, "a 1% error passed: {}", report.to_json());
+    assert!(report.end_to_end.pixels_failed >= 1);
+}
