@@ -94,12 +94,13 @@ vec3 shade_light(Light L, Material m, vec3 p, vec3 n, vec3 v) {
     return s > 0.0 ? s * I : vec3(0.0);                          // never 0 * Inf
 }
 
-// Radiance beyond f32 is written as F32_MAX, and the host counts such pixels (saturated); so
-// is a NaN, which only overflowed products can make. No NaN is ever written.
+// Radiance beyond f32 (Inf) is written as F32_MAX, and the host counts such pixels
+// (saturated); so is a NaN, which only overflowed products can make. No NaN is ever written.
+// The test looks at the bits (exponent all ones): without SignedZeroInfNanPreserve the
+// compiler may assume no Inf or NaN exists and drop a float comparison (it did, on lavapipe).
 vec3 saturate_f32(vec3 c) {
-    return vec3(c.r < F32_MAX ? c.r : F32_MAX,
-                c.g < F32_MAX ? c.g : F32_MAX,
-                c.b < F32_MAX ? c.b : F32_MAX);
+    uvec3 exponent = floatBitsToUint(c) & 0x7f800000u;
+    return mix(c, vec3(F32_MAX), equal(exponent, uvec3(0x7f800000u)));
 }
 
 #endif

@@ -34,6 +34,7 @@ pub mod renderer;
 pub mod rng;
 pub mod scene;
 pub mod sequence;
+pub mod stress;
 pub mod vk;
 
 /// The `ash` this crate is built on, so a host passes handles of the same version.

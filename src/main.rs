@@ -96,6 +96,14 @@ enum Command {
         #[arg(long, value_name = "S", default_value_t = 1.0)]
         tolerance_scale: f64,
     },
+    /// Run the catalogue of stiff and extreme inputs; exit 0 if every case behaves, 1 if not.
+    Stress {
+        /// Print one JSON object per case instead of a table.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        device: DeviceArgs,
+    },
     /// Benchmark: the lighting pass against a CPU loop, or (with --frames) a frame sequence.
     Bench {
         /// Scene for --frames (TOML); the built-in scene when omitted.
@@ -437,6 +445,43 @@ fn run_check(
     Ok(report.pass)
 }
 
+fn run_stress(ui: Ui, json: bool, dev: &DeviceArgs) -> Result<bool> {
+    let ctx = open(dev)?;
+    let cases = deferred_phong::stress::catalogue();
+    let bar = ui.bar(cases.len() as u64, "cases");
+    let outcomes = deferred_phong::stress::run(&ctx, &cases, |k| bar.set_position(k as u64));
+    bar.finish_and_clear();
+    let outcomes = outcomes?;
+    validation_result(ctx)?;
+    if json {
+        for o in &outcomes {
+            println!("{}", serde_json::to_string(o).unwrap_or_default());
+        }
+    } else {
+        ui.say("| case | class | expectation | outcome | max abs error | failed px | saturated px | ok |");
+        ui.say("|---|---|---|---|---:|---:|---:|---|");
+        let opt = |x: Option<u64>| x.map_or("-".to_string(), |v| v.to_string());
+        for o in &outcomes {
+            ui.say(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                o.name,
+                o.class,
+                o.expectation,
+                o.outcome.replace('|', "/"),
+                o.max_abs_error.map_or("-".into(), |e| format!("{e:.1e}")),
+                opt(o.pixels_failed),
+                opt(o.pixels_saturated),
+                if o.ok { "yes" } else { "**NO**" }
+            ));
+        }
+    }
+    let bad = outcomes.iter().filter(|o| !o.ok).count();
+    if bad > 0 {
+        log::error!("{bad} of {} stress cases misbehaved", outcomes.len());
+    }
+    Ok(bad == 0)
+}
+
 struct BenchArgs<'a> {
     scene: Option<&'a Path>,
     frames: Option<u32>,
@@ -612,6 +657,7 @@ fn main() -> ExitCode {
             json,
             tolerance_scale,
         }) => run_check(ui, &scene, &device, json, tolerance_scale),
+        Some(Command::Stress { json, device }) => run_stress(ui, json, &device),
         Some(Command::Bench {
             scene,
             frames,

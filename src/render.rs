@@ -98,9 +98,11 @@ pub fn count_saturated(hdr: &[[f32; 4]]) -> u64 {
     hdr.iter().filter(|p| p[..3].contains(&f32::MAX)).count() as u64
 }
 
-/// The host twin of the shaders' `saturate_f32`: beyond f32 (or NaN) becomes `f32::MAX`.
+/// The host twin of the shaders' `saturate_f32`: an Inf of either sign, or a NaN (which only
+/// overflowed products make, e.g. when interpolation weights slightly outside [0, 1] meet
+/// saturated vertex colours), becomes `f32::MAX`.
 pub fn saturate_f32(c: f32) -> f32 {
-    if c < f32::MAX {
+    if c.is_finite() {
         c
     } else {
         f32::MAX

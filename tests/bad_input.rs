@@ -215,6 +215,13 @@ fn values_beyond_f32_are_refused_naming_the_field() {
             "expected {field:?}: {e}"
         );
     }
+    let e = err(&format!(
+        "[[light]]\ntype = \"point\"\nposition = [0, 1, 0]\nattenuation = [0, 0, 1e-320]\n{OK_OBJECT}"
+    ));
+    assert!(
+        e.contains("light[0].attenuation") && e.contains("smallest normal"),
+        "{e}"
+    );
     let e = err("[[object]]\nprimitive = \"cube\"\nscale = 1e39\n");
     assert!(
         e.contains("object[0]") && e.contains("does not fit f32"),

@@ -430,6 +430,18 @@ fn validate_light(l: &Light) -> std::result::Result<(), (&'static str, String)> 
         let v = [a.a, a.b, a.c];
         for x in v {
             check_f32(x).map_err(|m| ("attenuation", m))?;
+            // In the denominator a coefficient that f32 flushes to 0 changes the falloff by
+            // orders of magnitude (1 / 1e-320 against the 1e-30 floor): refuse it.
+            if x > 0.0 && x < f32::MIN_POSITIVE as f64 {
+                return Err((
+                    "attenuation",
+                    format!(
+                        "{} is below f32's smallest normal number 1.1754944e-38 (use 0 or a \
+                         larger value)",
+                        num(x)
+                    ),
+                ));
+            }
         }
         if !v.iter().all(|x| x.is_finite() && *x >= 0.0) || v.iter().sum::<f64>() <= 0.0 {
             return Err((

@@ -1,0 +1,85 @@
+//! The stress catalogue: every stiff and extreme case behaves as it says, on lavapipe with the
+//! validation layer on; and the harness can tell when a case does not.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::{assert_clean, cli, ctx};
+use deferred_phong::stress::{catalogue, run};
+
+#[test]
+fn every_stress_case_behaves() {
+    let ctx = ctx();
+    let cases = catalogue();
+    assert!(cases.len() >= 40, "only {} cases", cases.len());
+    let classes: std::collections::BTreeSet<_> = cases.iter().map(|c| c.class).collect();
+    assert!(classes.len() >= 8, "{classes:?}");
+    let outcomes = run(&ctx, &cases, |_| {}).unwrap();
+    let bad: Vec<_> = outcomes.iter().filter(|o| !o.ok).collect();
+    assert!(bad.is_empty(), "misbehaving cases: {bad:#?}");
+    assert_clean(ctx);
+}
+
+#[test]
+fn the_stress_command_prints_every_case_and_exits_0() {
+    let run = cli()
+        .args(["stress", "--json", "--validate"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        run.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let rows: Vec<serde_json::Value> = String::from_utf8_lossy(&run.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(rows.len(), catalogue().len());
+    assert!(rows.iter().all(|r| r["ok"] == serde_json::json!(true)));
+}
+
+#[test]
+fn a_case_that_misbehaves_is_reported() {
+    use deferred_phong::stress::{Case, Expect, Property};
+    let scene = |body: &str| {
+        format!(
+            "[render]\nwidth = 32\nheight = 24\n[[light]]\ntype = \"point\"\nposition = [1, 2, 3]\n{body}\n[[object]]\nprimitive = \"sphere\"\n"
+        )
+    };
+    let cases = vec![
+        // Valid, but expected to be refused.
+        Case::from_toml(
+            "valid",
+            "t",
+            scene(""),
+            Expect::Refused {
+                field: "light[0]",
+                reason: "",
+            },
+        ),
+        // Refused, but expected to render.
+        Case::from_toml(
+            "invalid",
+            "t",
+            scene("[[material]]\nname = \"m\"\nkd = -1\n"),
+            Expect::Renders(Property::CheckPasses),
+        ),
+        // Renders, but its stated property is false: the sphere is lit.
+        Case::from_toml(
+            "lit",
+            "t",
+            scene(""),
+            Expect::Renders(Property::AtMostLit {
+                pixels: 0,
+                above: 0.05,
+            }),
+        ),
+    ];
+    let ctx = ctx();
+    let outcomes = deferred_phong::stress::run(&ctx, &cases, |_| {}).unwrap();
+    assert!(outcomes.iter().all(|o| !o.ok), "{outcomes:#?}");
+    assert_clean(ctx);
+}
