@@ -43,6 +43,9 @@ struct Tri {
     object: usize,
     primitive: u32,
     clip: [DVec4; 3],
+    /// For each edge (opposite vertex i): whether a pixel centre exactly on it belongs to this
+    /// triangle (the top-left rule, as the device rasterizes).
+    owns: [bool; 3],
     /// Pixel rows and columns it may cover (inclusive).
     rows: (u32, u32),
     cols: (u32, u32),
@@ -118,8 +121,10 @@ pub fn render_reference_with_progress(
     for (k, (o, v)) in frame.objects.iter().zip(&views).enumerate() {
         for (t, idx) in o.triangles.iter().enumerate() {
             let clip = idx.map(|i| frame.projection * v.position[i as usize].extend(1.0));
+            let mut owns = [true; 3];
             let (rows, cols) = if clip.iter().all(|c| c.w > 0.0) {
                 let s = clip.map(|c| ndc_to_pixel(DVec2::new(c.x / c.w, c.y / c.w), w, h));
+                owns = top_left_edges(&s);
                 let lo = s[0].min(s[1]).min(s[2]);
                 let hi = s[0].max(s[1]).max(s[2]);
                 // Pixel centres at i + 0.5 inside [lo, hi].
@@ -138,6 +143,7 @@ pub fn render_reference_with_progress(
                 object: k,
                 primitive: t as u32,
                 clip,
+                owns,
                 rows,
                 cols,
             });
@@ -167,7 +173,7 @@ pub fn render_reference_with_progress(
                 }
                 for x in t.cols.0..=t.cols.1 {
                     let ndc = pixel_to_ndc(x, y, w, h);
-                    let Some((b, z)) = cover(&t.clip, ndc) else {
+                    let Some((b, z)) = cover(&t.clip, &t.owns, ndc) else {
                         continue;
                     };
                     if z > depth[x as usize] {
@@ -204,8 +210,31 @@ fn pixel_to_ndc(x: u32, y: u32, w: u32, h: u32) -> DVec2 {
     )
 }
 
+/// Barycentrics this close to 0 put the pixel centre on the edge (f64 rounding of an exact
+/// tie is around 1e-16).
+const ON_EDGE: f64 = 1e-12;
+
+/// The top-left rule (Vulkan's and D3D's tie rule, with y pointing down): a pixel centre
+/// exactly on an edge shared by two triangles belongs to the one for which that edge is a
+/// *top* edge (horizontal, the triangle below it) or a *left* edge (the triangle to its
+/// right). Edge i is the one opposite vertex i; `s` are screen positions in pixels.
+fn top_left_edges(s: &[DVec2; 3]) -> [bool; 3] {
+    let mut owns = [false; 3];
+    for (i, own) in owns.iter_mut().enumerate() {
+        let (a, b, v) = (s[(i + 1) % 3], s[(i + 2) % 3], s[i]);
+        let d = b - a;
+        *own = if d.y == 0.0 {
+            v.y > a.y
+        } else {
+            v.x > a.x + (v.y - a.y) * d.x / d.y
+        };
+    }
+    owns
+}
+
 /// Perspective-correct barycentrics and depth of the pixel ray's hit, if it covers `clip`.
-fn cover(clip: &[DVec4; 3], ndc: DVec2) -> Option<(DVec3, f64)> {
+/// A centre on an edge counts only where the triangle `owns` that edge.
+fn cover(clip: &[DVec4; 3], owns: &[bool; 3], ndc: DVec2) -> Option<(DVec3, f64)> {
     let a = DVec3::new(
         clip[0].x - ndc.x * clip[0].w,
         clip[1].x - ndc.x * clip[1].w,
@@ -221,9 +250,12 @@ fn cover(clip: &[DVec4; 3], ndc: DVec2) -> Option<(DVec3, f64)> {
     if sum == 0.0 || !sum.is_finite() {
         return None; // degenerate, or seen edge-on
     }
-    let b = c / sum;
-    if b.min_element() < 0.0 {
-        return None;
+    let mut b = c / sum;
+    for (k, own) in owns.iter().enumerate() {
+        if b[k] < -ON_EDGE || (b[k].abs() <= ON_EDGE && !own) {
+            return None;
+        }
+        b[k] = b[k].max(0.0);
     }
     let wsum = b.x * clip[0].w + b.y * clip[1].w + b.z * clip[2].w;
     if wsum <= 0.0 {

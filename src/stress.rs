@@ -9,8 +9,8 @@
 //! prints the table and exits 1 if any case misbehaves.
 //!
 //! Classes still open in the numerics work (a light 1e-7 above a surface that f32 cannot
-//! separate from it, pixel-centre ties, terminator pixels under intensities like 1e30) are not
-//! in the catalogue yet: their defined behaviour needs the conditioning-aware check.
+//! separate from it, faces 2e-9 apart in depth, terminator pixels under intensities like 1e30)
+//! are not in the catalogue yet: their defined behaviour needs the conditioning-aware check.
 
 use std::path::Path;
 
@@ -473,6 +473,17 @@ pub fn catalogue() -> Vec<Case> {
             normal: [0.0, 0.0, 1.0],
             tol: 1e-9,
         }),
+    });
+    c.push(Case {
+        name: "pixel-centre ties (plane straight down, 33 x 33)".into(),
+        class: "geometry",
+        source: Source::Toml(
+            "[render]\nwidth = 33\nheight = 33\n[camera]\nposition = [0, 4, 0]\ntarget = [0, 0, 0]\nup = [0, 0, -1]\nfov_deg = 40\n\
+             [[light]]\ntype = \"point\"\nposition = [0.3, 2, 0.2]\n\
+             [[object]]\nprimitive = \"plane\"\nsegments = [4, 4]\nscale = 2\n"
+                .to_string(),
+        ),
+        expect: Expect::Renders(Property::CheckPasses),
     });
     c.push(renders(
         "degenerate triangles in a primitive (torus, 3 x 3)",

@@ -204,3 +204,33 @@ scale = 0.5
     let report = check_passes(&s);
     assert_eq!(report.end_to_end.pixels_saturated, out.saturated_pixels);
 }
+
+/// A plane seen straight down at odd image sizes: its triangles' diagonals run exactly through
+/// pixel centres. The reference follows the device's top-left rule, so no pixel disagrees on
+/// which triangle it shows (before, 41 of 1,089 did at 33x33 and the check failed).
+#[test]
+fn pixel_centre_ties_follow_the_top_left_rule() {
+    for side in [33u32, 65] {
+        let s = parse(&format!(
+            r#"
+[render]
+width = {side}
+height = {side}
+[camera]
+position = [0, 4, 0]
+target = [0, 0, 0]
+up = [0, 0, -1]
+fov_deg = 40
+[[light]]
+type = "point"
+position = [0.3, 2, 0.2]
+[[object]]
+primitive = "plane"
+segments = [4, 4]
+scale = 2
+"#
+        ));
+        let report = check_passes(&s);
+        assert_eq!(report.end_to_end.pixels_excluded, 0, "{side}x{side}");
+    }
+}
