@@ -8,9 +8,10 @@
 //! a case misbehaves when its outcome differs from its expectation. `deferred-phong stress`
 //! prints the table and exits 1 if any case misbehaves.
 //!
-//! Classes still open in the numerics work (a light 1e-7 above a surface that f32 cannot
-//! separate from it, faces 2e-9 apart in depth, terminator pixels under intensities like 1e30)
-//! are not in the catalogue yet: their defined behaviour needs the conditioning-aware check.
+//! Still open in the numerics work: faces 2e-9 apart in depth (the exclusion limit decides
+//! today), and the classification of out-of-tolerance pixels into ill-conditioned and wrong,
+//! which no case here needs (the lights 1e-7 and 1e-9 above a floor and the terminator under
+//! 1e60 pass the per-pixel tolerances as they are).
 
 use std::path::Path;
 
@@ -389,6 +390,17 @@ pub fn catalogue() -> Vec<Case> {
         Property::Saturates { at_least: 100 },
     ));
     c.push(renders(
+        "terminator under kd 1e30 x light 1e30",
+        "output overflow",
+        base_toml(
+            "",
+            "",
+            "[[material]]\nname = \"hot\"\nka = 0\nkd = 1e30\nks = 0\n",
+            "[[light]]\ntype = \"point\"\nposition = [1, 3, 3]\ndiffuse = 1e30\nspecular = 0\n\n[[object]]\nprimitive = \"sphere\"\nmaterial = \"hot\"\n",
+        ),
+        Property::Saturates { at_least: 50 },
+    ));
+    c.push(renders(
         "spot of 3e38 whose cone misses",
         "output overflow",
         lit("[[light]]\ntype = \"spot\"\nposition = [0, 3, 0]\ndirection = [0, 1, 0]\ncutoff_deg = 10\ndiffuse = 3e38\nspecular = 3e38\n"),
@@ -452,6 +464,8 @@ pub fn catalogue() -> Vec<Case> {
         ("tiny constant 1e-30 with a dim light", "[[light]]\ntype = \"point\"\nposition = [0, 2, 0]\nattenuation = [0, 0, 1e-30]\ndiffuse = 1e-30\nspecular = 1e-30\n"),
         ("intensity 1e-30", "[[light]]\ntype = \"point\"\nposition = [0, 2, 0]\ndiffuse = 1e-30\n"),
         ("coincident lights", "[[light]]\ntype = \"point\"\nposition = [1.5, 2.5, 2]\nattenuation = [0.02, 0.05, 1]\n"),
+        ("light 1e-7 above the floor", "[[light]]\ntype = \"point\"\nposition = [0.2, 1e-7, 0.1]\n"),
+        ("light 1e-9 above the floor", "[[light]]\ntype = \"point\"\nposition = [0.2, 1e-9, 0.1]\n"),
     ] {
         c.push(renders(name, "attenuation", lit(light), Property::CheckPasses));
     }

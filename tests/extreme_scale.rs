@@ -123,9 +123,8 @@ scale = 4
 /// of 3e38 whose cone misses everything, where `0 * Inf` must give 0): such pixels are written
 /// as f32::MAX and counted, never as Inf or NaN (Gouraud interpolation included), the rest of
 /// the image is untouched, and `check` agrees where the f64 reference is beyond f32 too.
-/// (A huge *diffuse* term would also saturate, but its terminator pixels are ill-conditioned:
-/// f32's error in `l . n` times 1e60 exceeds any fixed tolerance; the conditioning-aware check
-/// of the numerics work is what will pass them.)
+/// (The `stress` catalogue also covers a huge diffuse term, whose terminator pixels are the
+/// ill-conditioned ones.)
 #[test]
 fn radiance_beyond_f32_saturates_and_is_counted_never_nan() {
     let s = parse(
