@@ -190,8 +190,19 @@ fn compare_with_progress(
         let ids = g.map(|g| g.ids[i]);
         let same =
             ids.is_none_or(|ids| ids[0] == r.object && (r.object == 0 || ids[1] == r.primitive));
+        // Where surfaces are closer in depth than the depth buffer resolves, the device may
+        // show any of them: compare with the one it shows.
+        let alternative = ids.and_then(|ids| {
+            r.alternatives
+                .iter()
+                .flatten()
+                .find(|(o, p, _)| *o == ids[0] && *p == ids[1])
+        });
         if same {
             e2e.compare(xy, *gpu, &r.shaded, settings.end_to_end);
+        } else if let Some((_, _, shaded)) = alternative {
+            e2e.pixels_depth_ambiguous += 1;
+            e2e.compare(xy, *gpu, shaded, settings.end_to_end);
         } else {
             e2e.exclude();
         }

@@ -57,6 +57,9 @@ pub struct ErrorStats {
     /// Compared pixels with a channel the GPU saturated at f32's largest value (its radiance
     /// overflowed f32); they match where the f64 reference is beyond f32 too.
     pub pixels_saturated: u64,
+    /// Compared pixels where the device showed a surface other than the reference's nearest
+    /// but within the depth buffer's resolution of it (compared against that surface).
+    pub pixels_depth_ambiguous: u64,
     /// (x, y) of the pixel with the largest error relative to its tolerance.
     pub worst_pixel: Option<(u32, u32)>,
     worst_ratio: f64,
@@ -180,6 +183,7 @@ impl ErrorStats {
             "nan_count": self.nan_count,
             "inf_count": self.inf_count,
             "pixels_saturated": self.pixels_saturated,
+            "pixels_depth_ambiguous": self.pixels_depth_ambiguous,
             "worst_pixel": self.worst_pixel.map(|(x, y)| [x, y]),
         })
     }

@@ -28,6 +28,18 @@ pub struct RefPixel {
     pub object: u32,
     pub primitive: u32,
     pub shaded: Shaded,
+    /// Other surfaces at this pixel whose depth is within the depth buffer's resolution of the
+    /// visible one (`DEPTH_AMBIGUITY`): the device may show any of them. At most two kept.
+    pub alternatives: [Option<(u32, u32, Shaded)>; 2],
+}
+
+/// Surfaces whose reversed-Z depths differ by less than this many f32 ulps of the depth are
+/// indistinguishable to a D32_SFLOAT depth buffer (the f32 depth interpolation itself is off by
+/// a few ulps): which one the device shows is ill-conditioned, not wrong.
+pub const DEPTH_AMBIGUITY_ULPS: f64 = 16.0;
+
+fn depth_tolerance(z: f64) -> f64 {
+    DEPTH_AMBIGUITY_ULPS * z.abs().max(f32::MIN_POSITIVE as f64) * f32::EPSILON as f64
 }
 
 /// The reference image, row-major, top row first.
@@ -156,6 +168,7 @@ pub fn render_reference_with_progress(
             object: 0,
             primitive: 0,
             shaded: background,
+            alternatives: [None, None],
         };
         (w * h) as usize
     ];
@@ -167,6 +180,8 @@ pub fn render_reference_with_progress(
             // Reversed-Z, as on the GPU: cleared to 0, nearer is larger.
             let mut depth = vec![0.0f64; w as usize];
             let mut hit: Vec<Option<(usize, DVec3)>> = vec![None; w as usize];
+            // Hits within the depth resolution of the best one so far (see DEPTH_AMBIGUITY_ULPS).
+            let mut near: Vec<Vec<(usize, DVec3, f64)>> = vec![Vec::new(); w as usize];
             for (ti, t) in tris.iter().enumerate() {
                 if y < t.rows.0 || y > t.rows.1 {
                     continue;
@@ -176,15 +191,30 @@ pub fn render_reference_with_progress(
                     let Some((b, z)) = cover(&t.clip, &t.owns, ndc) else {
                         continue;
                     };
-                    if z > depth[x as usize] {
-                        depth[x as usize] = z;
-                        hit[x as usize] = Some((ti, b));
+                    let xi = x as usize;
+                    if z > depth[xi] {
+                        if let Some((pt, pb)) = hit[xi] {
+                            near[xi].push((pt, pb, depth[xi]));
+                        }
+                        depth[xi] = z;
+                        hit[xi] = Some((ti, b));
+                    } else if hit[xi].is_some() && depth[xi] - z <= depth_tolerance(z) {
+                        near[xi].push((ti, b, z));
                     }
                 }
             }
             for (x, px) in row.iter_mut().enumerate() {
                 if let Some((ti, b)) = hit[x] {
                     *px = shade_pixel(frame, &views, &tris[ti], b, eps);
+                    let tol = depth_tolerance(depth[x]);
+                    let mut k = 0;
+                    for &(at, ab, az) in &near[x] {
+                        if k < 2 && depth[x] - az <= tol && at != ti {
+                            let alt = shade_pixel(frame, &views, &tris[at], ab, eps);
+                            px.alternatives[k] = Some((alt.object, alt.primitive, alt.shaded));
+                            k += 1;
+                        }
+                    }
                 }
             }
             rows_done(1);
@@ -309,5 +339,6 @@ fn shade_pixel(frame: &Frame, views: &[ViewObject], t: &Tri, b: DVec3, eps: f64)
         object: t.object as u32 + 1,
         primitive: t.primitive,
         shaded,
+        alternatives: [None, None],
     }
 }

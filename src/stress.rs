@@ -8,10 +8,10 @@
 //! a case misbehaves when its outcome differs from its expectation. `deferred-phong stress`
 //! prints the table and exits 1 if any case misbehaves.
 //!
-//! Still open in the numerics work: faces 2e-9 apart in depth (the exclusion limit decides
-//! today), and the classification of out-of-tolerance pixels into ill-conditioned and wrong,
-//! which no case here needs (the lights 1e-7 and 1e-9 above a floor and the terminator under
-//! 1e60 pass the per-pixel tolerances as they are).
+//! Still open in the numerics work: the classification of out-of-tolerance *shading* into
+//! ill-conditioned and wrong, which no case here needs (the lights 1e-7 and 1e-9 above a floor
+//! and the terminator under 1e60 pass the per-pixel tolerances as they are). Ambiguous
+//! *visibility* (faces closer than the depth buffer resolves) is handled by the reference.
 
 use std::path::Path;
 
@@ -499,6 +499,12 @@ pub fn catalogue() -> Vec<Case> {
         ),
         expect: Expect::Renders(Property::CheckPasses),
     });
+    c.push(renders(
+        "two faces 2e-9 apart",
+        "geometry",
+        lit("[[object]]\nprimitive = \"plane\"\nmaterial = \"a\"\ntranslate = [0, 2e-9, 0]\nscale = 3\n"),
+        Property::CheckPasses,
+    ));
     c.push(renders(
         "degenerate triangles in a primitive (torus, 3 x 3)",
         "geometry",

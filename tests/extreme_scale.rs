@@ -233,3 +233,72 @@ scale = 2
         assert_eq!(report.end_to_end.pixels_excluded, 0, "{side}x{side}");
     }
 }
+
+fn two_faces(gap: f64) -> deferred_phong::scene::Scene {
+    parse(&format!(
+        r#"
+[render]
+width = 64
+height = 48
+[camera]
+position = [0, 2, 3]
+target = [0, 0, 0]
+[[material]]
+name = "red"
+kd = [0.8, 0.1, 0.1]
+[[material]]
+name = "blue"
+kd = [0.1, 0.1, 0.8]
+[[light]]
+type = "point"
+position = [0.5, 2, 1]
+[[object]]
+primitive = "plane"
+material = "red"
+scale = 2
+[[object]]
+primitive = "plane"
+material = "blue"
+translate = [0, {gap}, 0]
+scale = 2
+"#
+    ))
+}
+
+/// Two faces 2e-9 apart: no depth buffer can tell which is in front, so whichever the device
+/// shows is compared against that face (2,188 pixels were excluded before, failing the
+/// check). 0.01 apart nothing is ambiguous, and showing the farther face is still caught.
+#[test]
+fn faces_closer_than_the_depth_resolution_are_ambiguous_not_wrong() {
+    let report = check_passes(&two_faces(2e-9));
+    assert!(report.end_to_end.pixels_depth_ambiguous > 500);
+    assert_eq!(report.end_to_end.pixels_excluded, 0);
+
+    let s = two_faces(0.01);
+    let frame = deferred_phong::frame::Frame::new(&s);
+    let ctx = ctx();
+    let options = deferred_phong::render::RenderOptions {
+        read_gbuffer: true,
+        lighting_repeats: 1,
+    };
+    let mut out = deferred_phong::render::render_frame(&ctx, &frame, &options).unwrap();
+    assert_clean(ctx);
+    let settings = deferred_phong::check::CheckSettings::for_frame(&frame);
+    let report = deferred_phong::check::compare(&frame, &out, &settings);
+    assert!(report.pass && report.end_to_end.pixels_depth_ambiguous == 0);
+    // Pretend the device showed the farther (red, object 1) face in many pixels.
+    let g = out.gbuffer.as_mut().unwrap();
+    let mut changed = 0;
+    for ids in g.ids.iter_mut().filter(|i| i[0] == 2).take(200) {
+        ids[0] = 1;
+        changed += 1;
+    }
+    assert_eq!(changed, 200);
+    let report = deferred_phong::check::compare(&frame, &out, &settings);
+    assert!(
+        !report.pass,
+        "wrong visibility passed: {}",
+        report.to_json()
+    );
+    assert_eq!(report.end_to_end.pixels_depth_ambiguous, 0);
+}
