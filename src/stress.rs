@@ -616,7 +616,7 @@ fn run_case(ctx: &Context, renderer: &mut Renderer, case: &Case) -> Result<Outco
         .flat_map(|p| p[..3].iter())
         .filter(|c| !c.is_finite())
         .count();
-    let (holds, what) = check_property(ctx, renderer, &scene, &frame, &image, property)?;
+    let (holds, what) = check_property(ctx, renderer, &scene, &image, property)?;
     o.ok = report.pass && non_finite == 0 && holds;
     o.outcome = format!(
         "check {}, {non_finite} NaN/Inf, {what}",
@@ -629,7 +629,6 @@ fn check_property(
     ctx: &Context,
     renderer: &mut Renderer,
     scene: &Scene,
-    frame: &Frame,
     image: &RenderOutput,
     property: &Property,
 ) -> Result<(bool, String)> {
@@ -678,7 +677,6 @@ fn check_property(
                 .copied()
                 .unwrap_or(DVec3::ZERO);
             let d = (n - DVec3::from(*normal)).length();
-            let _ = frame;
             (d <= *tol, format!("normal off by {d:.1e}"))
         }
     })
