@@ -172,21 +172,7 @@ mod tests {
 
     #[test]
     fn a_sliver_does_not_tilt_a_flat_fans_normal() {
-        // Six faces around the origin in z = 0 (normal +Z), and a near-straight sliver of area
-        // 1e-9 standing in the XZ plane whose angle at the origin is almost pi.
-        let mut positions = vec![DVec3::ZERO];
-        for k in 0..6 {
-            let a = k as f64 * std::f64::consts::TAU / 6.0;
-            positions.push(DVec3::new(a.cos(), a.sin(), 0.0));
-        }
-        let mut triangles: Vec<[u32; 3]> = (0..6).map(|k| [0, 1 + k, 1 + (k + 1) % 6]).collect();
-        positions.push(DVec3::new(1.0, 0.0, 0.0));
-        positions.push(DVec3::new(-1.0, 0.0, 2e-9));
-        triangles.push([0, 7, 8]);
-        let mesh = Mesh {
-            positions,
-            triangles,
-        };
+        let mesh = crate::stress::sliver_fan_mesh();
         for w in [
             NormalWeighting::Angle,
             NormalWeighting::Unweighted,

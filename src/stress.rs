@@ -153,9 +153,9 @@ fn renders(name: &str, class: &'static str, toml: String, property: Property) ->
     }
 }
 
-/// `scene` with every length (camera, near/far, objects, light positions) times `k`; no
-/// light may have distance falloff, so the true image does not change.
-fn scaled(mut s: Scene, k: f64) -> Scene {
+/// `scene` with every length (camera, near/far, objects, light positions) times `k`; without
+/// distance falloff the true image does not change.
+pub fn scaled(mut s: Scene, k: f64) -> Scene {
     s.camera.position *= k;
     s.camera.target *= k;
     s.camera.near *= k;
@@ -184,9 +184,10 @@ fn unattenuated() -> String {
     )
 }
 
-/// Six faces around the origin in z = 0 and a near-straight sliver of area 1e-9 standing on
-/// the origin; seen from above.
-fn sliver_fan() -> Scene {
+/// Six faces around the origin in z = 0 (normal +Z) and a near-straight sliver of area 1e-9
+/// standing in the XZ plane on the origin, with an angle of almost pi there: angle weighting
+/// would tilt the origin's normal by 26 degrees if the sliver voted.
+pub fn sliver_fan_mesh() -> Mesh {
     let mut positions = vec![DVec3::ZERO];
     for k in 0..6 {
         let a = k as f64 * std::f64::consts::TAU / 6.0;
@@ -196,15 +197,20 @@ fn sliver_fan() -> Scene {
     positions.push(DVec3::new(1.0, 0.0, 0.0));
     positions.push(DVec3::new(-1.0, 0.0, 2e-9));
     triangles.push([0, 7, 8]);
+    Mesh {
+        positions,
+        triangles,
+    }
+}
+
+/// [`sliver_fan_mesh`] seen from above.
+fn sliver_fan() -> Scene {
     let mut s = parse_scene(&lit(""), "stress", Path::new("")).unwrap_or_else(|_| {
         // The base scene is fixed text that parses; an empty scene keeps this total.
         crate::scene::builtin_scene()
     });
     let mut o = s.objects[0].clone();
-    o.mesh = std::sync::Arc::new(Mesh {
-        positions,
-        triangles,
-    });
+    o.mesh = std::sync::Arc::new(sliver_fan_mesh());
     o.normals = NormalWeighting::Angle;
     o.transform = DMat4::from_rotation_x(-std::f64::consts::FRAC_PI_2);
     s.objects = vec![o];

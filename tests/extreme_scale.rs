@@ -47,20 +47,7 @@ scale = [2, 0.2, 1]
 "#;
 
 fn scaled(s: &Scene, k: f64) -> Scene {
-    let mut t = s.clone();
-    t.camera.position *= k;
-    t.camera.target *= k;
-    t.camera.near *= k;
-    t.camera.far *= k;
-    for o in &mut t.objects {
-        o.transform = DMat4::from_scale(DVec3::splat(k)) * o.transform;
-    }
-    for l in &mut t.lights {
-        if let Light::Point { position, .. } | Light::Spot { position, .. } = l {
-            *position *= k;
-        }
-    }
-    t
+    deferred_phong::stress::scaled(s.clone(), k)
 }
 
 #[test]
