@@ -9,8 +9,7 @@
 mod common;
 
 use common::*;
-use deferred_phong::scene::{Light, Scene};
-use glam::{DMat4, DVec3};
+use deferred_phong::scene::Scene;
 
 const BODY: &str = r#"
 [[light]]
