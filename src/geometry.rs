@@ -107,13 +107,8 @@ pub fn normal_matrix(m: DMat3) -> DMat3 {
 /// `[1e-320, 0, 0]` and `[1e300, 1e300, 0]` normalize as well as `[1, 0, 0]`. `None` for a zero
 /// or non-finite vector.
 pub fn unit_or_none(v: DVec3) -> Option<DVec3> {
-    // max_element skips NaN, so test finiteness of the whole vector first.
-    let m = v.abs().max_element();
-    if !v.is_finite() || m == 0.0 {
-        return None;
-    }
-    let w = v / m;
-    Some(w / w.length())
+    let (u, len) = crate::lighting::dir_and_length(v);
+    (len > 0.0).then_some(u)
 }
 
 /// World-to-view matrix: right-handed, camera at the origin looking down -Z, +Y up.

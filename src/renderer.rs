@@ -226,9 +226,9 @@ impl Renderer {
         })
     }
 
-    /// Run `f`; if it fails, staged data may never have reached the GPU, so the next frame
+    /// Run `f` after refusing a context of another device (everything a frame touches belongs
+    /// to one). If `f` fails, staged data may never have reached the GPU, so the next frame
     /// uploads everything again.
-    /// Everything a frame touches belongs to one device: refuse any other before using it.
     fn guarded<T>(&mut self, ctx: &Context, f: impl FnOnce(&mut Self) -> Result<T>) -> Result<T> {
         self.same_device(ctx)?;
         let out = f(self);

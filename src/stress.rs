@@ -70,7 +70,7 @@ pub struct Case {
 
 enum Source {
     Toml(String),
-    Built(Box<dyn Fn() -> Scene + Send + Sync>),
+    Built(Box<dyn Fn() -> Result<Scene> + Send + Sync>),
 }
 
 /// What happened to one case.
@@ -204,17 +204,14 @@ pub fn sliver_fan_mesh() -> Mesh {
 }
 
 /// [`sliver_fan_mesh`] seen from above.
-fn sliver_fan() -> Scene {
-    let mut s = parse_scene(&lit(""), "stress", Path::new("")).unwrap_or_else(|_| {
-        // The base scene is fixed text that parses; an empty scene keeps this total.
-        crate::scene::builtin_scene()
-    });
+fn sliver_fan() -> Result<Scene> {
+    let mut s = parse_scene(&lit(""), "stress", Path::new(""))?;
     let mut o = s.objects[0].clone();
     o.mesh = std::sync::Arc::new(sliver_fan_mesh());
     o.normals = NormalWeighting::Angle;
     o.transform = DMat4::from_rotation_x(-std::f64::consts::FRAC_PI_2);
     s.objects = vec![o];
-    s
+    Ok(s)
 }
 
 /// The catalogue.
@@ -337,9 +334,8 @@ pub fn catalogue() -> Vec<Case> {
             name: format!("scene scaled by {k:e}"),
             class: "scale",
             source: Source::Built(Box::new(move || {
-                let s = parse_scene(&unattenuated(), "stress", Path::new(""))
-                    .unwrap_or_else(|_| crate::scene::builtin_scene());
-                scaled(s, k)
+                let s = parse_scene(&unattenuated(), "stress", Path::new(""))?;
+                Ok(scaled(s, k))
             })),
             expect: Expect::Renders(Property::EqualsUnscaled {
                 scale: k,
@@ -574,10 +570,7 @@ fn run_case(ctx: &Context, renderer: &mut Renderer, case: &Case) -> Result<Outco
     };
     let scene = match &case.source {
         Source::Toml(t) => parse_scene(t, "stress", Path::new("")),
-        Source::Built(f) => {
-            let s = f();
-            s.validate("stress").map(|_| s)
-        }
+        Source::Built(f) => f().and_then(|s| s.validate("stress").map(|_| s)),
     };
     let scene = match (scene, &case.expect) {
         (Err(e), Expect::Refused { field, reason }) => {

@@ -12,6 +12,7 @@ use deferred_phong::frame::Frame;
 use deferred_phong::passes::gbuffer::HDR_FORMAT;
 use deferred_phong::render::RenderOptions;
 use deferred_phong::renderer::{HostImage, Renderer};
+use deferred_phong::vk::commands::copy_image_to_buffer;
 use deferred_phong::vk::{Access, Buffer, Context, Image};
 use gpu_allocator::MemoryLocation;
 
@@ -129,32 +130,21 @@ impl Host {
                 .unwrap();
         }
         r.record(borrowed, frame, self.cmd, &target).unwrap();
-        let region = [vk::BufferImageCopy::default()
-            .image_subresource(vk::ImageSubresourceLayers {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
-                mip_level: 0,
-                base_array_layer: 0,
-                layer_count: 1,
-            })
-            .image_extent(vk::Extent3D {
-                width: extent.width,
-                height: extent.height,
-                depth: 1,
-            })];
         let to_host = [vk::MemoryBarrier2::default()
             .src_stage_mask(vk::PipelineStageFlags2::COPY)
             .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
             .dst_stage_mask(vk::PipelineStageFlags2::HOST)
             .dst_access_mask(vk::AccessFlags2::HOST_READ)];
-        // SAFETY: the image is in TRANSFER_SRC_OPTIMAL, as `after` promised; the buffer fits.
+        // The image is in TRANSFER_SRC_OPTIMAL, as `after` promised; the buffer fits.
+        copy_image_to_buffer(
+            ctx,
+            self.cmd,
+            self.image.handle,
+            extent,
+            self.readback.handle,
+        );
+        // SAFETY: `cmd` is recording; the barrier and end name live objects.
         unsafe {
-            d.cmd_copy_image_to_buffer(
-                self.cmd,
-                self.image.handle,
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                self.readback.handle,
-                &region,
-            );
             d.cmd_pipeline_barrier2(
                 self.cmd,
                 &vk::DependencyInfo::default().memory_barriers(&to_host),

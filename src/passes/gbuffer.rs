@@ -282,7 +282,7 @@ impl Pass for GBufferPass {
             Use::buffer(s.lights.handle(), Access::VertexShaderRead),
             Use::image(&io.gbuffer.depth.r(), Access::DepthAttachmentReadWrite),
         ];
-        u.extend(super::reads(
+        u.extend(super::uses_of(
             &io.gbuffer.colors(),
             Access::ColorAttachmentWrite,
         ));

@@ -119,7 +119,7 @@ impl Pass for LightingPass {
 
     fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
         let s = io.scene;
-        let mut u = super::reads(&io.gbuffer.colors(), Access::ComputeShaderRead);
+        let mut u = super::uses_of(&io.gbuffer.colors(), Access::ComputeShaderRead);
         u.extend([
             Use::image(&io.output, Access::ComputeShaderReadWrite),
             Use::buffer(s.materials.handle(), Access::ComputeShaderRead),

@@ -78,7 +78,7 @@ pub trait Pass {
     }
 }
 
-/// The access a pass that only reads `images` declares, for each of them.
-pub fn reads(images: &[ImageRef], access: Access) -> Vec<Use> {
+/// The same access to each of `images`.
+pub fn uses_of(images: &[ImageRef], access: Access) -> Vec<Use> {
     images.iter().map(|i| Use::image(i, access)).collect()
 }

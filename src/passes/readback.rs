@@ -129,7 +129,7 @@ impl Pass for ReadbackPass {
         };
         let mut u = vec![Use::image(&io.output, Access::TransferRead)];
         if rb.read_gbuffer {
-            u.extend(super::reads(&io.gbuffer.colors(), Access::TransferRead));
+            u.extend(super::uses_of(&io.gbuffer.colors(), Access::TransferRead));
         }
         u.extend(
             rb.copies(io)

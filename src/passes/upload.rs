@@ -105,11 +105,10 @@ impl Staged {
     }
 
     fn destroy(&mut self, ctx: &Context) {
-        for b in [self.device.take(), self.staging.take()]
+        for mut b in [self.device.take(), self.staging.take()]
             .into_iter()
             .flatten()
         {
-            let mut b = b;
             b.destroy(ctx);
         }
         self.last.clear();

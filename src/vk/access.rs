@@ -122,21 +122,8 @@ impl Access {
         }
     }
 
-    /// The access-mask bits that make this a write.
-    fn write_bits(self) -> vk::AccessFlags2 {
-        use vk::AccessFlags2 as A;
-        let writes = A::TRANSFER_WRITE
-            | A::HOST_WRITE
-            | A::COLOR_ATTACHMENT_WRITE
-            | A::DEPTH_STENCIL_ATTACHMENT_WRITE
-            | A::SHADER_STORAGE_WRITE
-            | A::SHADER_WRITE
-            | A::MEMORY_WRITE;
-        self.state().access & writes
-    }
-
     pub fn is_write(self) -> bool {
-        !self.write_bits().is_empty()
+        self.state().access.intersects(write_mask())
     }
 }
 
@@ -316,6 +303,7 @@ impl Tracker {
     }
 }
 
+/// The access-mask bits that make an access a write.
 fn write_mask() -> vk::AccessFlags2 {
     use vk::AccessFlags2 as A;
     A::TRANSFER_WRITE
