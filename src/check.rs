@@ -10,10 +10,11 @@
 
 use serde_json::json;
 
+use crate::conditioning::Classifier;
 use crate::error::Result;
 use crate::frame::Frame;
 use crate::lighting::shade_interval;
-use crate::metrics::{exact, ErrorStats, Tolerance};
+use crate::metrics::{exact, within, ErrorStats, Tolerance};
 use crate::reference::render_reference_with_progress;
 use crate::render::{render_frame, RenderOptions, RenderOutput};
 use crate::scene::Scene;
@@ -30,6 +31,11 @@ pub struct CheckSettings {
     pub eps_shading: f64,
     /// Most pixels that may be excluded, as a fraction of all pixels.
     pub max_excluded_fraction: f64,
+    /// How far the conditioning test moves each input, in f32 ulps, end to end (vertex
+    /// transforms and interpolation round several times) and shading only (the G-buffer holds
+    /// the exact inputs; uploads and the lighting arithmetic round).
+    pub ulps_end_to_end: f64,
+    pub ulps_shading: f64,
 }
 
 impl CheckSettings {
@@ -61,6 +67,8 @@ impl CheckSettings {
             eps_end_to_end: 2e-3,
             eps_shading: 1e-5,
             max_excluded_fraction: 0.005,
+            ulps_end_to_end: 16.0,
+            ulps_shading: 4.0,
         }
     }
 }
@@ -84,7 +92,7 @@ impl CheckReport {
         let mut v = self.end_to_end.to_json();
         let mut s = self.shading_only.to_json();
         s["tolerance"] = json!(self.settings.shading_only);
-        s["pass"] = json!(self.shading_only.pixels_failed == 0);
+        s["pass"] = json!(self.shading_only.pixels_wrong == 0);
         v["pass"] = json!(self.pass);
         v["tolerance"] = json!(self.settings.end_to_end);
         v["pixels_excluded_limit"] = json!(self.excluded_limit);
@@ -106,6 +114,8 @@ impl CheckSettings {
             t.pow_scale *= s;
             t.spec_alpha_scale *= s;
         }
+        self.ulps_end_to_end *= s;
+        self.ulps_shading *= s;
         self
     }
 }
@@ -179,13 +189,20 @@ fn compare_with_progress(
             p(d, rows);
         }
     };
-    let reference = render_reference_with_progress(frame, settings.eps_end_to_end, &tick);
+    let eps_e2e = settings.eps_end_to_end;
+    let reference = render_reference_with_progress(frame, eps_e2e, &tick);
     let w = frame.width;
     let mut e2e = ErrorStats::default();
     let mut sh = ErrorStats::default();
+    // A broken shader fails every pixel: classify at most a few reference renders' worth.
+    let budget = (8 * frame.width as u64 * frame.height as u64 * frame.lights.len().max(1) as u64)
+        .max(10_000_000);
+    let mut classify_e2e = Classifier::new(settings.ulps_end_to_end, budget);
+    let mut classify_sh = Classifier::new(settings.ulps_shading, budget);
     let g = out.gbuffer.as_ref();
     for (i, (gpu, r)) in out.hdr.iter().zip(&reference.pixels).enumerate() {
         let xy = (i as u32 % w, i as u32 / w);
+        let seed = i as u64;
         e2e.count_non_finite(*gpu);
         let ids = g.map(|g| g.ids[i]);
         let same =
@@ -196,13 +213,28 @@ fn compare_with_progress(
             r.alternatives
                 .iter()
                 .flatten()
-                .find(|(o, p, _)| *o == ids[0] && *p == ids[1])
+                .find(|a| a.object == ids[0] && a.primitive == ids[1])
         });
+        let tol = settings.end_to_end;
         if same {
-            e2e.compare(xy, *gpu, &r.shaded, settings.end_to_end);
-        } else if let Some((_, _, shaded)) = alternative {
+            if !e2e.compare(xy, *gpu, &r.shaded, tol) {
+                let range = classify_e2e.surface_range(frame, &r.surface, eps_e2e, seed);
+                e2e.classify(range.map(|r| within(*gpu, &r, tol)));
+            }
+        } else if let Some(alt) = alternative {
             e2e.pixels_depth_ambiguous += 1;
-            e2e.compare(xy, *gpu, shaded, settings.end_to_end);
+            // Out of tolerance of the nearest surface but showing one the depth buffer cannot
+            // separate from it: ill-conditioned (if it matches the one it shows).
+            let differs = !within(*gpu, &r.shaded, tol);
+            if e2e.compare(xy, *gpu, &alt.shaded, tol) {
+                if differs {
+                    e2e.pixels_failed += 1;
+                    e2e.classify(Some(true));
+                }
+            } else {
+                let range = classify_e2e.surface_range(frame, &alt.surface, eps_e2e, seed);
+                e2e.classify(range.map(|r| within(*gpu, &r, tol)));
+            }
         } else {
             e2e.exclude();
         }
@@ -212,15 +244,31 @@ fn compare_with_progress(
                 let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
                 let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
                 let n = crate::lighting::normalize_or_zero(n);
-                // A material id the scene does not have is a GPU error: a NaN reference fails.
-                let want = match frame.materials.get(ids[2] as usize) {
-                    Some(m) => {
-                        shade_interval(&frame.lights, m, p, n, frame.specular, settings.eps_shading)
-                    }
-                    None => exact(glam::DVec3::NAN),
-                };
+                let tol = settings.shading_only;
                 sh.count_non_finite(*gpu);
-                sh.compare(xy, *gpu, &want, settings.shading_only);
+                // A material id the scene does not have is a GPU error: a NaN reference fails.
+                match frame.materials.get(ids[2] as usize) {
+                    Some(m) => {
+                        let (lights, model) = (&frame.lights, frame.specular);
+                        let want = shade_interval(lights, m, p, n, model, settings.eps_shading);
+                        if !sh.compare(xy, *gpu, &want, tol) {
+                            let range = classify_sh.fragment_range(
+                                lights,
+                                m,
+                                p,
+                                n,
+                                model,
+                                settings.eps_shading,
+                                seed,
+                            );
+                            sh.classify(range.map(|r| within(*gpu, &r, tol)));
+                        }
+                    }
+                    None => {
+                        sh.compare(xy, *gpu, &exact(glam::DVec3::NAN), tol);
+                        sh.classify(Some(false));
+                    }
+                }
             } else if ids[0] != 0 {
                 // Vertex-lit pixels are copied through the lighting pass unchanged (saturated
                 // at f32's largest value where their radiance overflowed).
@@ -228,6 +276,7 @@ fn compare_with_progress(
                 let c = glam::Vec4::from(copied).truncate().as_dvec3();
                 if glam::Vec4::from(*gpu).truncate() != glam::Vec4::from(copied).truncate() {
                     sh.compare(xy, *gpu, &exact(c), Tolerance::plain(0.0, 0.0));
+                    sh.classify(Some(false));
                 }
             }
         }
@@ -235,8 +284,8 @@ fn compare_with_progress(
     let limit =
         ((w as u64 * frame.height as u64) as f64 * settings.max_excluded_fraction).ceil() as u64;
     let limit = limit.max(4);
-    let pass = e2e.pixels_failed == 0
-        && sh.pixels_failed == 0
+    let pass = e2e.pixels_wrong == 0
+        && sh.pixels_wrong == 0
         && e2e.nan_count == 0
         && e2e.inf_count == 0
         && e2e.pixels_excluded <= limit;

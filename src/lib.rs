@@ -20,6 +20,7 @@
 
 pub mod bench;
 pub mod check;
+pub mod conditioning;
 pub mod error;
 pub mod frame;
 pub mod geometry;

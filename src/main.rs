@@ -426,8 +426,9 @@ fn run_check(
         let e = &report.end_to_end;
         let sh = &report.shading_only;
         ui.say(&format!(
-            "{}: end to end max abs {:.3e}, max rel {:.3e}, PSNR {:.1} dB over {} pixels ({} excluded, limit {}); \
-             shading only max abs {:.3e}, max rel {:.3e} over {} pixels; NaN {}, Inf {}",
+            "{}: end to end max abs {:.3e}, max rel {:.3e}, PSNR {:.1} dB over {} pixels ({} excluded, limit {}; \
+             {} ill-conditioned, {} wrong); shading only max abs {:.3e}, max rel {:.3e} over {} pixels \
+             ({} ill-conditioned, {} wrong); NaN {}, Inf {}",
             if report.pass { "PASS" } else { "FAIL" },
             e.max_abs_error,
             e.max_rel_error,
@@ -435,9 +436,13 @@ fn run_check(
             e.pixels_compared,
             e.pixels_excluded,
             report.excluded_limit,
+            e.pixels_ill_conditioned,
+            e.pixels_wrong,
             sh.max_abs_error,
             sh.max_rel_error,
             sh.pixels_compared,
+            sh.pixels_ill_conditioned,
+            sh.pixels_wrong,
             e.nan_count,
             e.inf_count
         ));
@@ -458,18 +463,20 @@ fn run_stress(ui: Ui, json: bool, dev: &DeviceArgs) -> Result<bool> {
             println!("{}", serde_json::to_string(o).unwrap_or_default());
         }
     } else {
-        ui.say("| case | class | expectation | outcome | max abs error | failed px | saturated px | ok |");
-        ui.say("|---|---|---|---|---:|---:|---:|---|");
+        ui.say("| case | class | expectation | outcome | max abs error | out-of-tolerance px | ill-conditioned px | wrong px | saturated px | ok |");
+        ui.say("|---|---|---|---|---:|---:|---:|---:|---:|---|");
         let opt = |x: Option<u64>| x.map_or("-".to_string(), |v| v.to_string());
         for o in &outcomes {
             ui.say(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 o.name,
                 o.class,
                 o.expectation,
                 o.outcome.replace('|', "/"),
                 o.max_abs_error.map_or("-".into(), |e| format!("{e:.1e}")),
                 opt(o.pixels_failed),
+                opt(o.pixels_ill_conditioned),
+                opt(o.pixels_wrong),
                 opt(o.pixels_saturated),
                 if o.ok { "yes" } else { "**NO**" }
             ));

@@ -38,12 +38,60 @@ impl Tolerance {
 /// (a relative error of a near-zero value says nothing); they are still held to `atol`.
 pub const REL_ERROR_FLOOR: f64 = 1e-4;
 
+/// One channel of one pixel held against its tolerance.
+#[derive(Clone, Copy, Debug)]
+pub struct Channel {
+    /// Distance from the GPU value to the reference interval (infinite for NaN or Inf).
+    pub error: f64,
+    /// The tolerance of this channel.
+    pub bound: f64,
+    pub within: bool,
+}
+
+/// Each colour channel of `gpu` against the reference `r` under `tol`.
+pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance) -> [Channel; 3] {
+    std::array::from_fn(|c| {
+        let g = gpu[c] as f64;
+        let error = if gpu[c] == f32::MAX && r.hi[c] >= f32::MAX as f64 {
+            0.0 // both beyond f32: the GPU saturated as documented
+        } else if g.is_finite() {
+            (r.lo[c] - g).max(g - r.hi[c]).max(0.0)
+        } else {
+            f64::INFINITY
+        };
+        let bound = tol.atol
+            + tol.rtol * r.value[c].abs()
+            + tol.pow_scale * r.pow_err[c]
+            + tol.spec_alpha_scale * r.spec_alpha[c];
+        // NaN bounds or errors must fail, so test for "within" and negate.
+        Channel {
+            error,
+            bound,
+            within: error <= bound && r.value[c].is_finite(),
+        }
+    })
+}
+
+/// Whether every channel of `gpu` is within tolerance of `r` (no statistics kept).
+pub fn within(gpu: [f32; 4], r: &Shaded, tol: Tolerance) -> bool {
+    channels(gpu, r, tol).iter().all(|c| c.within)
+}
+
 /// Accumulates statistics pixel by pixel.
 #[derive(Clone, Debug, Default)]
 pub struct ErrorStats {
     pub pixels_compared: u64,
     pub pixels_excluded: u64,
+    /// Pixels out of tolerance at face value: `pixels_ill_conditioned + pixels_wrong`.
     pub pixels_failed: u64,
+    /// Out-of-tolerance pixels that f32 rounding of the inputs explains (the perturbed f64
+    /// result reaches the GPU value; see [`crate::conditioning`]), and end to end also those
+    /// whose device-visible surface is another one within the depth resolution.
+    pub pixels_ill_conditioned: u64,
+    /// Out-of-tolerance pixels that nothing explains: any fails the check.
+    pub pixels_wrong: u64,
+    /// Of `pixels_wrong`, those not tested because the classification budget was spent.
+    pub pixels_unclassified: u64,
     /// Compared pixels whose reference is a true interval (a discontinuous test lay within eps
     /// of its threshold there); a large share would mean the check is weaker than it looks.
     pub pixels_interval: u64,
@@ -87,35 +135,16 @@ impl ErrorStats {
         if r.lo != r.hi {
             self.pixels_interval += 1;
         }
-        let mut ok = true;
-        let refv = r.value.to_array();
-        let (lo, hi) = (r.lo.to_array(), r.hi.to_array());
-        let (pow_err, spec_alpha) = (r.pow_err.to_array(), r.spec_alpha.to_array());
-        let saturated = (0..3).any(|c| gpu[c] == f32::MAX);
-        if saturated {
+        if (0..3).any(|c| gpu[c] == f32::MAX) {
             self.pixels_saturated += 1;
         }
-        for c in 0..3 {
-            let g = gpu[c] as f64;
-            let e = if gpu[c] == f32::MAX && hi[c] >= f32::MAX as f64 {
-                0.0 // both beyond f32: the GPU saturated as documented
-            } else if g.is_finite() {
-                (lo[c] - g).max(g - hi[c]).max(0.0)
-            } else {
-                f64::INFINITY
-            };
-            let mag = refv[c].abs();
-            let bound = tol.atol
-                + tol.rtol * mag
-                + tol.pow_scale * pow_err[c]
-                + tol.spec_alpha_scale * spec_alpha[c];
-            // NaN bounds or errors must fail, so test for "within" and negate.
-            let within = e <= bound;
-            if !within || !refv[c].is_finite() {
+        let mut ok = true;
+        for (c, ch) in channels(gpu, r, tol).iter().enumerate() {
+            if !ch.within {
                 ok = false;
             }
-            let ratio = if e.is_finite() {
-                e / bound
+            let ratio = if ch.error.is_finite() {
+                ch.error / ch.bound
             } else {
                 f64::INFINITY
             };
@@ -123,18 +152,33 @@ impl ErrorStats {
                 self.worst_ratio = ratio;
                 self.worst_pixel = Some(xy);
             }
-            self.max_abs_error = self.max_abs_error.max(e);
+            let mag = r.value[c].abs();
+            self.max_abs_error = self.max_abs_error.max(ch.error);
             if mag >= REL_ERROR_FLOOR {
-                self.max_rel_error = self.max_rel_error.max(e / mag);
+                self.max_rel_error = self.max_rel_error.max(ch.error / mag);
             }
-            self.sum_abs += e;
-            self.sum_sq += e * e;
+            self.sum_abs += ch.error;
+            self.sum_sq += ch.error * ch.error;
             self.peak = self.peak.max(mag);
         }
         if !ok {
             self.pixels_failed += 1;
         }
         ok
+    }
+
+    /// Record how an out-of-tolerance pixel was classified (see [`crate::conditioning`]):
+    /// `Some(true)` ill-conditioned, `Some(false)` wrong, `None` wrong because the
+    /// classification budget was spent.
+    pub fn classify(&mut self, ill_conditioned: Option<bool>) {
+        match ill_conditioned {
+            Some(true) => self.pixels_ill_conditioned += 1,
+            Some(false) => self.pixels_wrong += 1,
+            None => {
+                self.pixels_wrong += 1;
+                self.pixels_unclassified += 1;
+            }
+        }
     }
 
     pub fn mean_abs_error(&self) -> f64 {
@@ -175,6 +219,9 @@ impl ErrorStats {
             "pixels_compared": self.pixels_compared,
             "pixels_excluded": self.pixels_excluded,
             "pixels_failed": self.pixels_failed,
+            "pixels_ill_conditioned": self.pixels_ill_conditioned,
+            "pixels_wrong": self.pixels_wrong,
+            "pixels_unclassified": self.pixels_unclassified,
             "pixels_interval": self.pixels_interval,
             "max_abs_error": finite(self.max_abs_error),
             "max_rel_error": finite(self.max_rel_error),

@@ -28,9 +28,62 @@ pub struct RefPixel {
     pub object: u32,
     pub primitive: u32,
     pub shaded: Shaded,
+    /// The inputs `shaded` came from, for `check`'s conditioning test.
+    pub surface: Surface,
     /// Other surfaces at this pixel whose depth is within the depth buffer's resolution of the
     /// visible one (`DEPTH_AMBIGUITY`): the device may show any of them. At most two kept.
-    pub alternatives: [Option<(u32, u32, Shaded)>; 2],
+    pub alternatives: [Option<Alternative>; 2],
+}
+
+/// A surface within the depth resolution of the visible one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Alternative {
+    pub object: u32,
+    pub primitive: u32,
+    pub shaded: Shaded,
+    pub surface: Surface,
+}
+
+/// What a reference pixel's value was computed from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Surface {
+    Background,
+    /// Lit per fragment: view-space point and unit normal, material index.
+    Fragment {
+        p: DVec3,
+        n: DVec3,
+        material: usize,
+    },
+    /// Vertex-lit (flat, Gouraud): the colours of three vertices of `object`, mixed by
+    /// `weights`.
+    Vertices {
+        object: usize,
+        vertices: [usize; 3],
+        weights: DVec3,
+    },
+}
+
+/// The vertex stage saturates at f32's largest value before the colour is interpolated
+/// (gbuffer.vert): so does the reference.
+pub fn saturated(c: Shaded) -> Shaded {
+    let sat = |v: DVec3| v.min(DVec3::splat(f32::MAX as f64));
+    Shaded {
+        value: sat(c.value),
+        lo: sat(c.lo),
+        hi: sat(c.hi),
+        ..c
+    }
+}
+
+/// The view-space shading point and unit normal of vertex `i` of `object`, as the reference
+/// (and the vertex stage) lights it.
+pub fn vertex_inputs(frame: &Frame, object: usize, i: usize) -> (DVec3, DVec3) {
+    let o = &frame.objects[object];
+    let v = &o.vertices[i];
+    (
+        o.model_view.transform_point3(v.shade_point),
+        normalize_or_zero(o.normal_matrix * v.normal),
+    )
 }
 
 /// Surfaces whose reversed-Z depths differ by less than this many f32 ulps of the depth are
@@ -88,7 +141,8 @@ pub fn render_reference_with_progress(
     let views: Vec<ViewObject> = frame
         .objects
         .par_iter()
-        .map(|o| {
+        .enumerate()
+        .map(|(k, o)| {
             let position: Vec<DVec3> = o
                 .vertices
                 .iter()
@@ -103,21 +157,10 @@ pub fn render_reference_with_progress(
                 Vec::new()
             } else {
                 let m = &frame.materials[o.material];
-                o.vertices
-                    .iter()
-                    .zip(&normal)
-                    .map(|(v, n)| {
-                        let p = o.model_view.transform_point3(v.shade_point);
-                        let c = shade_interval(&frame.lights, m, p, *n, frame.specular, eps);
-                        // The vertex stage saturates at f32's largest value before the colour
-                        // is interpolated (gbuffer.vert): so does the reference.
-                        let sat = |v: DVec3| v.min(DVec3::splat(f32::MAX as f64));
-                        Shaded {
-                            value: sat(c.value),
-                            lo: sat(c.lo),
-                            hi: sat(c.hi),
-                            ..c
-                        }
+                (0..o.vertices.len())
+                    .map(|i| {
+                        let (p, n) = vertex_inputs(frame, k, i);
+                        saturated(shade_interval(&frame.lights, m, p, n, frame.specular, eps))
                     })
                     .collect()
             };
@@ -168,6 +211,7 @@ pub fn render_reference_with_progress(
             object: 0,
             primitive: 0,
             shaded: background,
+            surface: Surface::Background,
             alternatives: [None, None],
         };
         (w * h) as usize
@@ -211,7 +255,12 @@ pub fn render_reference_with_progress(
                     for &(at, ab, az) in &near[x] {
                         if k < 2 && depth[x] - az <= tol && at != ti {
                             let alt = shade_pixel(frame, &views, &tris[at], ab, eps);
-                            px.alternatives[k] = Some((alt.object, alt.primitive, alt.shaded));
+                            px.alternatives[k] = Some(Alternative {
+                                object: alt.object,
+                                primitive: alt.primitive,
+                                shaded: alt.shaded,
+                                surface: alt.surface,
+                            });
                             k += 1;
                         }
                     }
@@ -314,31 +363,41 @@ fn shade_pixel(frame: &Frame, views: &[ViewObject], t: &Tri, b: DVec3, eps: f64)
     let mix = |f: &dyn Fn(usize) -> DVec3, wt: DVec3| {
         wt.x * f(idx[0]) + wt.y * f(idx[1]) + wt.z * f(idx[2])
     };
-    let shaded = match o.shading {
+    let (shaded, surface) = match o.shading {
         ShadingModel::Phong => {
             let p = mix(&|i| v.position[i], b);
             let n = normalize_or_zero(mix(&|i| v.normal[i], weights));
-            shade_interval(
+            let shaded = shade_interval(
                 &frame.lights,
                 &frame.materials[o.material],
                 p,
                 n,
                 frame.specular,
                 eps,
-            )
+            );
+            let material = o.material;
+            (shaded, Surface::Fragment { p, n, material })
         }
-        ShadingModel::Flat | ShadingModel::Gouraud => Shaded {
-            value: mix(&|i| v.color[i].value, weights),
-            lo: mix(&|i| v.color[i].lo, weights),
-            hi: mix(&|i| v.color[i].hi, weights),
-            pow_err: mix(&|i| v.color[i].pow_err, weights),
-            spec_alpha: mix(&|i| v.color[i].spec_alpha, weights),
-        },
+        ShadingModel::Flat | ShadingModel::Gouraud => (
+            Shaded {
+                value: mix(&|i| v.color[i].value, weights),
+                lo: mix(&|i| v.color[i].lo, weights),
+                hi: mix(&|i| v.color[i].hi, weights),
+                pow_err: mix(&|i| v.color[i].pow_err, weights),
+                spec_alpha: mix(&|i| v.color[i].spec_alpha, weights),
+            },
+            Surface::Vertices {
+                object: t.object,
+                vertices: idx,
+                weights,
+            },
+        ),
     };
     RefPixel {
         object: t.object as u32 + 1,
         primitive: t.primitive,
         shaded,
+        surface,
         alternatives: [None, None],
     }
 }

@@ -8,10 +8,9 @@
 //! a case misbehaves when its outcome differs from its expectation. `deferred-phong stress`
 //! prints the table and exits 1 if any case misbehaves.
 //!
-//! Still open in the numerics work: the classification of out-of-tolerance *shading* into
-//! ill-conditioned and wrong, which no case here needs (the lights 1e-7 and 1e-9 above a floor
-//! and the terminator under 1e60 pass the per-pixel tolerances as they are). Ambiguous
-//! *visibility* (faces closer than the depth buffer resolves) is handled by the reference.
+//! Each rendered case also reports how `check` classified its out-of-tolerance pixels
+//! (ill-conditioned or wrong, see [`crate::conditioning`]); the "ill-conditioned" class holds
+//! scenes whose f64 image f32 cannot reach, which must pass for that reason.
 
 use std::path::Path;
 
@@ -47,6 +46,9 @@ pub enum Property {
     /// The image equals that of the same scene with every length divided by `scale`, to a
     /// mean difference of `rel` times the brightest channel.
     EqualsUnscaled { scale: f64, rel: f64 },
+    /// `check` passes because at least this many out-of-tolerance pixels are ill-conditioned
+    /// (f32 rounding of their inputs explains them; see `conditioning`), none wrong.
+    IllConditioned { at_least: u64 },
     /// At least this many pixels saturated at f32's largest value.
     Saturates { at_least: u64 },
     /// At most this many pixels brighter than `above`.
@@ -83,6 +85,8 @@ pub struct Outcome {
     pub ok: bool,
     pub max_abs_error: Option<f64>,
     pub pixels_failed: Option<u64>,
+    pub pixels_ill_conditioned: Option<u64>,
+    pub pixels_wrong: Option<u64>,
     pub pixels_saturated: Option<u64>,
 }
 
@@ -507,6 +511,30 @@ pub fn catalogue() -> Vec<Case> {
         lit("[[object]]\nprimitive = \"plane\"\nmaterial = \"a\"\ntranslate = [0, 2e-9, 0]\nscale = 3\n"),
         Property::CheckPasses,
     ));
+    // 11. Ill-conditioned pixels: a light closer to the floor than f32 resolves positions
+    // 1000 units from the eye (ulp 6e-5), seen through a 1e-4-degree lens so that pixels
+    // are 5e-5 apart. The f64 image is unreachable for f32; `check` must say why it differs.
+    let far_floor = |light: &str, shading: &str| {
+        format!(
+            "[render]\nwidth = 33\nheight = 33\n[camera]\nposition = [0, 1000, 0.001]\n\
+             target = [0, 0, 0]\nfov_deg = 0.0001\nnear = 1\nfar = 2000\n\
+             [[material]]\nname = \"a\"\nka = 0\nkd = 0.8\nks = 0.5\nshininess = 32\n\
+             {light}\n[[object]]\nprimitive = \"plane\"\nmaterial = \"a\"\n\
+             shading = \"{shading}\"\nscale = 3\n"
+        )
+    };
+    for (name, light, shading) in [
+        ("point light 1e-5 above a floor 1000 away", "[[light]]\ntype = \"point\"\nposition = [3e-6, 1e-5, 2e-6]\nattenuation = [1, 0, 0]\n", "phong"),
+        ("spot light 1e-5 above a floor 1000 away", "[[light]]\ntype = \"spot\"\nposition = [3e-6, 1e-5, 2e-6]\ndirection = [0.1, -1, 0]\ncutoff_deg = 80\nexponent = 4\nattenuation = [1, 0, 0]\n", "phong"),
+        ("light 1e-5 above a Gouraud vertex 1000 away", "[[light]]\ntype = \"point\"\nposition = [2.99999, 1e-5, 2.999992]\nattenuation = [1, 0, 0]\n", "gouraud"),
+    ] {
+        c.push(renders(
+            name,
+            "ill-conditioned",
+            far_floor(light, shading),
+            Property::IllConditioned { at_least: 1 },
+        ));
+    }
     c.push(renders(
         "degenerate triangles in a primitive (torus, 3 x 3)",
         "geometry",
@@ -544,6 +572,9 @@ fn describe(e: &Expect) -> String {
             Property::EqualsUnscaled { scale, .. } => {
                 format!("renders, check passes, equals the scene unscaled by {scale:e}")
             }
+            Property::IllConditioned { at_least } => {
+                format!("renders, check passes with >= {at_least} pixels ill-conditioned, 0 wrong")
+            }
             Property::Saturates { at_least } => {
                 format!("renders, check passes, >= {at_least} pixels saturated")
             }
@@ -566,6 +597,8 @@ fn run_case(ctx: &Context, renderer: &mut Renderer, case: &Case) -> Result<Outco
         ok: false,
         max_abs_error: None,
         pixels_failed: None,
+        pixels_ill_conditioned: None,
+        pixels_wrong: None,
         pixels_saturated: None,
     };
     let scene = match &case.source {
@@ -607,7 +640,10 @@ fn run_case(ctx: &Context, renderer: &mut Renderer, case: &Case) -> Result<Outco
     let report = compare(&frame, &image, &CheckSettings::for_frame(&frame));
     let e = &report.end_to_end;
     o.max_abs_error = Some(e.max_abs_error);
-    o.pixels_failed = Some(e.pixels_failed + report.shading_only.pixels_failed);
+    let sh = &report.shading_only;
+    o.pixels_failed = Some(e.pixels_failed + sh.pixels_failed);
+    o.pixels_ill_conditioned = Some(e.pixels_ill_conditioned + sh.pixels_ill_conditioned);
+    o.pixels_wrong = Some(e.pixels_wrong + sh.pixels_wrong);
     o.pixels_saturated = Some(image.saturated_pixels);
     let non_finite = image
         .hdr
@@ -615,7 +651,8 @@ fn run_case(ctx: &Context, renderer: &mut Renderer, case: &Case) -> Result<Outco
         .flat_map(|p| p[..3].iter())
         .filter(|c| !c.is_finite())
         .count();
-    let (holds, what) = check_property(ctx, renderer, &scene, &image, property)?;
+    let ill = e.pixels_ill_conditioned + sh.pixels_ill_conditioned;
+    let (holds, what) = check_property(ctx, renderer, &scene, &image, property, ill)?;
     o.ok = report.pass && non_finite == 0 && holds;
     o.outcome = format!(
         "check {}, {non_finite} NaN/Inf, {what}",
@@ -630,9 +667,14 @@ fn check_property(
     scene: &Scene,
     image: &RenderOutput,
     property: &Property,
+    ill_conditioned: u64,
 ) -> Result<(bool, String)> {
     Ok(match property {
         Property::CheckPasses => (true, "as stated".into()),
+        Property::IllConditioned { at_least } => (
+            ill_conditioned >= *at_least,
+            format!("{ill_conditioned} pixels ill-conditioned"),
+        ),
         Property::EqualsUnscaled { scale, rel } => {
             let base = scaled(scene.clone(), 1.0 / scale);
             let b = renderer.render(ctx, &base, &RenderOptions::default())?;

@@ -64,6 +64,10 @@ fn one_percent_error_in_one_pixel_fails() {
     assert!(!r.pass);
     assert_eq!(r.end_to_end.pixels_failed, 1);
     assert_eq!(r.shading_only.pixels_failed, 1);
+    // A well-conditioned pixel: f32 rounding of its inputs does not explain 1%.
+    assert_eq!(r.end_to_end.pixels_wrong, 1);
+    assert_eq!(r.shading_only.pixels_wrong, 1);
+    assert_eq!(r.end_to_end.pixels_ill_conditioned, 0);
     let w = frame.width as usize;
     assert_eq!(
         r.end_to_end.worst_pixel,
@@ -179,4 +183,70 @@ scale = 0.2
     let report = compare(&frame, &out, &settings);
     assert!(!report.pass, "a 1% error passed: {}", report.to_json());
     assert!(report.end_to_end.pixels_failed >= 1);
+    assert!(report.end_to_end.pixels_wrong >= 1 && report.shading_only.pixels_wrong >= 1);
+}
+
+/// A dim light 1e-4 above a floor 1000 units from the eye (f32 resolves 6e-5 there): the
+/// pixels next to it are ill-conditioned and pass as such, while a 2% error on a pixel far
+/// from it (lit by a directional light; the dim one adds < 1e-7 there) is still wrong.
+#[test]
+fn ill_conditioned_pixels_pass_but_do_not_hide_a_wrong_one() {
+    let s = deferred_phong::scene::parse_scene(
+        r#"
+[render]
+width = 33
+height = 33
+[camera]
+position = [0, 1000, 0.001]
+target = [0, 0, 0]
+fov_deg = 0.01
+near = 1
+far = 2000
+[[material]]
+name = "a"
+ka = 0
+kd = 0.8
+ks = 0.5
+shininess = 32
+[[light]]
+type = "point"
+position = [0.00003, 0.0001, 0.00002]
+attenuation = [1, 0, 0]
+diffuse = 1e-6
+specular = 1e-6
+[[light]]
+type = "directional"
+direction = [0.3, -1, 0.2]
+[[object]]
+primitive = "plane"
+material = "a"
+scale = 3
+"#,
+        "ill.toml",
+        std::path::Path::new("."),
+    )
+    .unwrap();
+    let frame = Frame::new(&s);
+    let ctx = ctx();
+    let options = RenderOptions {
+        read_gbuffer: true,
+        lighting_repeats: 1,
+    };
+    let mut out = render_frame(&ctx, &frame, &options).unwrap();
+    assert_clean(ctx);
+    let settings = CheckSettings::for_frame(&frame);
+    let report = compare(&frame, &out, &settings);
+    let e = &report.end_to_end;
+    assert!(report.pass, "{}", report.to_json());
+    assert!(
+        e.pixels_ill_conditioned > 0 && e.pixels_wrong == 0,
+        "{}",
+        report.to_json()
+    );
+    // The corner pixel is 0.12 from the dim light: well conditioned.
+    assert!(out.hdr[0][0] > 0.1, "{:?}", out.hdr[0]);
+    out.hdr[0][0] *= 1.02;
+    let report = compare(&frame, &out, &settings);
+    assert!(!report.pass, "{}", report.to_json());
+    assert_eq!(report.end_to_end.pixels_wrong, 1, "{}", report.to_json());
 }
