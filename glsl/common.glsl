@@ -32,6 +32,18 @@ struct Frame {
     mat4 projection;        // view -> clip (Vulkan: depth 0..1, y down)
     vec4 background;        // rgb: colour of uncovered pixels
     uvec4 counts;           // x: light count; y: width; z: height
+    vec4 ambient;           // rgb: sum of the ambient lights' intensities (culled lighting)
+};
+
+// One tile (or one depth slice of a tile: a cluster) of the culling pass's output.
+struct Tile {
+    uvec4 list;             // x: first index in the light lists; y: count; z: TILE_* flags;
+                            // w: lights tested
+    vec4 box_min;           // xyz: view-space box of the lit surface points; w: nearest depth
+    vec4 box_max;           // xyz: its other corner; w: farthest depth (the tile's, for slices)
+    vec4 dropped_a;         // rgb: sum over dropped lights of the bound of att * spot * L_a
+    vec4 dropped_d;         // rgb: the same for L_d (diffuse factor bounded by 1)
+    vec4 dropped_s;         // rgb: the same for L_s (specular factor bounded by 1)
 };
 
 #endif

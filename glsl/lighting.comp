@@ -6,6 +6,12 @@
 // LIGHTS_PER_BATCH that fit maxUniformBufferRange, bound at a dynamic offset. The host
 // dispatches once per batch: the first batch writes the output, later batches add to it.
 //
+// With CULLING (cull.comp ran first) there is one dispatch: each pixel evaluates only its
+// tile's (or cluster's) list, read from storage buffers, adds the folded ambient term, and
+// writes the certified bound of what culling dropped (k_a ΣA + k_d ΣD + k_s ΣS with its own
+// material) and the number of lights it evaluated to bound_image. A tile whose list
+// overflowed evaluates its parent's list, or every light.
+//
 // Pixels of flat and Gouraud objects were lit in the raster pass: their colour is copied from
 // the G-buffer. Uncovered pixels get the background colour.
 
@@ -31,18 +37,116 @@ layout(set = 0, binding = 6, std140) uniform LightBatch { Light batch[LIGHTS_PER
 // binding 7: background colour, image size (the targets may be larger than the frame)
 layout(set = 0, binding = 7, std140) uniform FrameBlock { Frame frame; };
 
+#if CULLING
+layout(set = 0, binding = 8, std430) readonly buffer Lights { Light lights[]; };
+layout(set = 0, binding = 9, std430) readonly buffer Tiles { Tile tiles[]; };
+layout(set = 0, binding = 10, std430) readonly buffer Lists { uint lists[]; };
+layout(set = 0, binding = 11, r32ui) uniform readonly uimage2D cluster_image;
+// rgb: certified bound of the dropped lights; a: lights evaluated
+layout(set = 0, binding = 12, rgba32f) uniform writeonly image2D bound_image;
+#endif
+
 layout(push_constant) uniform Push {
     uint count;  // lights in this batch
     uint first;  // 1: write; 0: accumulate onto earlier batches
+    uint tiles_x;       // culling: level-2 tiles per row
+    uint tiles_base;    // culling: index of the first level-2 record
+    uint parent_ratio;  // culling: level-2 tiles per level-1 side
+    uint parent_tiles_x;
 } pc;
+
+#if CULLING
+// The lights a tile's pixels evaluate: its own list, else its parent's, else all of them.
+void tile_list(Tile t, out uint first, out uint count, out bool all) {
+    all = false;
+    first = t.list.x;
+    count = t.list.y;
+    if ((t.list.z & TILE_OVERFLOW) != 0u) {
+        uvec2 tile = gl_WorkGroupID.xy * TILE / CULL_TILE;
+        Tile p = tiles[(tile.y / pc.parent_ratio) * pc.parent_tiles_x + tile.x / pc.parent_ratio];
+        first = p.list.x;
+        count = p.list.y;
+        all = (p.list.z & TILE_OVERFLOW) != 0u;
+        if (all) count = frame.counts.x;
+    }
+}
+#endif
+
+#if CULLING
+shared uint s_slices;  // the slices this workgroup's pixels belong to, as bits
+#endif
 
 void main() {
     ivec2 px = ivec2(gl_GlobalInvocationID.xy);
-    if (any(greaterThanEqual(uvec2(px), frame.counts.yz))) {
+    bool inside = all(lessThan(uvec2(px), frame.counts.yz));
+#if !CULLING
+    if (!inside) {
         return;
     }
-    uvec4 ids = imageLoad(g_ids, px);
-    if (ids.x == 0u || ids.w != SHADING_PHONG) {
+#endif
+    uvec4 ids = inside ? imageLoad(g_ids, px) : uvec4(0u);
+    bool lit = ids.x != 0u && ids.w == SHADING_PHONG;
+#if CULLING
+    // Whole workgroups take part in the loops below (the list loads are uniform per tile).
+    uvec2 tile = gl_WorkGroupID.xy * TILE / CULL_TILE;
+    uint base = pc.tiles_base + (tile.y * pc.tiles_x + tile.x) * SLICES;
+    uint my_slice = 0u;
+#if SLICES > 1
+    if (lit) my_slice = imageLoad(cluster_image, px).x;
+    // Only the slices some pixel of this workgroup is in (usually one or two of them).
+    if (gl_LocalInvocationIndex == 0u) s_slices = 0u;
+    barrier();
+    if (lit) atomicOr(s_slices, 1u << my_slice);
+    barrier();
+    uint present = s_slices;
+#else
+    uint present = 1u;
+#endif
+    vec3 p = inside ? imageLoad(g_position, px).xyz : vec3(0.0);
+    vec3 n = inside ? normalize_or_zero(imageLoad(g_normal, px).xyz) : vec3(0.0);
+    vec3 v = normalize_or_zero(-p);
+    Material m = materials[lit ? ids.z : 0u];
+    vec3 sum = m.ka.rgb * frame.ambient.rgb;            // the ambient lights, folded
+    uint evaluated = 0u;
+    for (uint s = 0u; s < SLICES; ++s) {
+        if ((present & (1u << s)) == 0u) continue;
+        uint first, count;
+        bool all;
+        tile_list(tiles[base + s], first, count, all);
+        bool mine = lit && my_slice == s;
+        if (mine) evaluated = count;
+        for (uint i = 0u; i < count; ++i) {
+            uint idx = all ? i : lists[first + i];
+            Light L = lights[idx];
+            if (mine && (!all || uint(L.position_type.w) != LIGHT_AMBIENT)) {
+                sum += shade_light(L, m, p, n, v);
+            }
+        }
+    }
+    if (!inside) {
+        return;
+    }
+    if (!lit) {
+        vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
+        imageStore(out_hdr, px, vec4(saturate_f32(c), 1.0));
+        imageStore(bound_image, px, vec4(0.0));
+        return;
+    }
+    Tile t = tiles[base + my_slice];
+    if ((t.list.z & TILE_OVERFLOW) != 0u) {
+        t = tiles[(tile.y / pc.parent_ratio) * pc.parent_tiles_x + tile.x / pc.parent_ratio];
+        if ((t.list.z & TILE_OVERFLOW) != 0u) {
+            t.dropped_a = vec4(0.0);
+            t.dropped_d = vec4(0.0);
+            t.dropped_s = vec4(0.0);
+        }
+    }
+    vec3 bound = m.ka.rgb * t.dropped_a.rgb + m.kd.rgb * t.dropped_d.rgb
+               + m.ks_shininess.rgb * t.dropped_s.rgb;
+    imageStore(bound_image, px, vec4(bound, float(evaluated)));
+    imageStore(out_hdr, px, vec4(saturate_f32(sum), 1.0));
+#else
+    if (!lit) {
         if (pc.first == 1u) {
             vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
             imageStore(out_hdr, px, vec4(saturate_f32(c), 1.0));
@@ -58,4 +162,5 @@ void main() {
         sum += shade_light(batch[i], m, p, n, v);
     }
     imageStore(out_hdr, px, vec4(saturate_f32(sum), 1.0));
+#endif
 }

@@ -65,6 +65,8 @@ pub fn bench_scene(lights: u32, width: u32, height: u32) -> Scene {
             specular: SpecularModel::Blinn,
             interpolation: Interpolation::Perspective,
             background: DVec3::ZERO,
+            culling: Culling::None,
+            light_budget: LightBudget::default(),
         },
         camera: Camera {
             position: DVec3::new(0.0, 0.0, 1.0),

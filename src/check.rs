@@ -84,6 +84,23 @@ pub struct CheckReport {
     pub gpu_ms: Option<f64>,
     pub width: u32,
     pub height: u32,
+    /// What culling the frame got, and what it certified.
+    pub culling: CullingReport,
+}
+
+/// The culling part of a check: the certified bound against the measured error.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct CullingReport {
+    /// "none", "tiled" or "clustered".
+    pub culling: &'static str,
+    /// Largest certified bound of any pixel and channel (0 without culling).
+    pub bound_max: f64,
+    /// Compared pixels whose error exceeded their tolerance plus their bound, end to end or
+    /// shading only (they are also counted as ill-conditioned or wrong there).
+    pub bound_violations: u64,
+    /// Lights each per-fragment-lit pixel evaluated (every non-ambient light without culling).
+    pub lights_per_pixel_mean: f64,
+    pub lights_per_pixel_max: u64,
 }
 
 impl CheckReport {
@@ -100,6 +117,9 @@ impl CheckReport {
         v["width"] = json!(self.width);
         v["height"] = json!(self.height);
         v["shading_only"] = s;
+        for (k, x) in json!(self.culling).as_object().into_iter().flatten() {
+            v[k] = x.clone();
+        }
         v
     }
 }
@@ -200,9 +220,37 @@ fn compare_with_progress(
     let mut classify_e2e = Classifier::new(settings.ulps_end_to_end, budget);
     let mut classify_sh = Classifier::new(settings.ulps_shading, budget);
     let g = out.gbuffer.as_ref();
+    let mut culling = CullingReport {
+        culling: out.culling.map_or("none", |p| p.culling.name()),
+        ..Default::default()
+    };
+    let (mut lit, mut evaluated) = (0u64, 0u64);
+    let plain_lights = frame
+        .lights
+        .iter()
+        .filter(|l| !matches!(l, crate::scene::Light::Ambient { .. }))
+        .count() as u64;
     for (i, (gpu, r)) in out.hdr.iter().zip(&reference.pixels).enumerate() {
         let xy = (i as u32 % w, i as u32 / w);
         let seed = i as u64;
+        // What culling dropped here is at most `bound` (every term is >= 0): the culled value
+        // may lie that far below the exact one.
+        let bound = out.bound.as_ref().map_or(glam::DVec3::ZERO, |b| {
+            glam::Vec4::from(b[i]).truncate().as_dvec3()
+        });
+        if let Some(ids) = g.map(|g| g.ids[i]) {
+            if ids[0] != 0 && ids[3] == crate::gpu_types::SHADING_PHONG {
+                let n = match &out.bound {
+                    Some(b) => b[i][3] as u64,
+                    None => plain_lights,
+                };
+                lit += 1;
+                evaluated += n;
+                culling.lights_per_pixel_max = culling.lights_per_pixel_max.max(n);
+                culling.bound_max = culling.bound_max.max(bound.max_element());
+            }
+        }
+        let failed_before = e2e.pixels_failed + sh.pixels_failed;
         e2e.count_non_finite(*gpu);
         let ids = g.map(|g| g.ids[i]);
         let same =
@@ -217,23 +265,23 @@ fn compare_with_progress(
         });
         let tol = settings.end_to_end;
         if same {
-            if !e2e.compare(xy, *gpu, &r.shaded, tol) {
+            if !e2e.compare_short(xy, *gpu, &r.shaded, tol, bound) {
                 let range = classify_e2e.surface_range(frame, &r.surface, eps_e2e, seed);
-                e2e.classify(range.map(|r| within(*gpu, &r, tol)));
+                e2e.classify(range.map(|r| within(*gpu, &r, tol, bound)));
             }
         } else if let Some(alt) = alternative {
             e2e.pixels_depth_ambiguous += 1;
             // Out of tolerance of the nearest surface but showing one the depth buffer cannot
             // separate from it: ill-conditioned (if it matches the one it shows).
-            let differs = !within(*gpu, &r.shaded, tol);
-            if e2e.compare(xy, *gpu, &alt.shaded, tol) {
+            let differs = !within(*gpu, &r.shaded, tol, bound);
+            if e2e.compare_short(xy, *gpu, &alt.shaded, tol, bound) {
                 if differs {
                     e2e.pixels_failed += 1;
                     e2e.classify(Some(true));
                 }
             } else {
                 let range = classify_e2e.surface_range(frame, &alt.surface, eps_e2e, seed);
-                e2e.classify(range.map(|r| within(*gpu, &r, tol)));
+                e2e.classify(range.map(|r| within(*gpu, &r, tol, bound)));
             }
         } else {
             e2e.exclude();
@@ -251,7 +299,7 @@ fn compare_with_progress(
                     Some(m) => {
                         let (lights, model) = (&frame.lights, frame.specular);
                         let want = shade_interval(lights, m, p, n, model, settings.eps_shading);
-                        if !sh.compare(xy, *gpu, &want, tol) {
+                        if !sh.compare_short(xy, *gpu, &want, tol, bound) {
                             let range = classify_sh.fragment_range(
                                 lights,
                                 m,
@@ -261,7 +309,7 @@ fn compare_with_progress(
                                 settings.eps_shading,
                                 seed,
                             );
-                            sh.classify(range.map(|r| within(*gpu, &r, tol)));
+                            sh.classify(range.map(|r| within(*gpu, &r, tol, bound)));
                         }
                     }
                     None => {
@@ -280,6 +328,12 @@ fn compare_with_progress(
                 }
             }
         }
+        if out.culling.is_some() && e2e.pixels_failed + sh.pixels_failed > failed_before {
+            culling.bound_violations += 1;
+        }
+    }
+    if lit > 0 {
+        culling.lights_per_pixel_mean = evaluated as f64 / lit as f64;
     }
     let limit =
         ((w as u64 * frame.height as u64) as f64 * settings.max_excluded_fraction).ceil() as u64;
@@ -298,8 +352,9 @@ fn compare_with_progress(
         gpu_ms: out
             .timings
             .as_ref()
-            .map(|t| t.gbuffer_ms + t.lighting_ms.iter().sum::<f64>()),
+            .map(|t| t.gbuffer_ms + t.cull_ms + t.lighting_ms.iter().sum::<f64>()),
         width: w,
         height: frame.height,
+        culling,
     }
 }

@@ -10,8 +10,8 @@ use glam::{DMat3, DMat4, DVec3};
 use crate::geometry::{face_normal, normal_matrix, projection_matrix, vertex_normals, view_matrix};
 use crate::lighting::lights_to_view;
 use crate::scene::{
-    Interpolation, Light, Material, Mesh, NormalWeighting, Object, Scene, ShadingModel,
-    SpecularModel,
+    Culling, Interpolation, Light, LightBudget, Material, Mesh, NormalWeighting, Object, Scene,
+    ShadingModel, SpecularModel,
 };
 
 /// One vertex of a prepared object, in model space.
@@ -50,6 +50,8 @@ pub struct Frame {
     pub specular: SpecularModel,
     pub interpolation: Interpolation,
     pub background: DVec3,
+    pub culling: Culling,
+    pub light_budget: LightBudget,
     pub view: DMat4,
     pub projection: DMat4,
     pub materials: Vec<Material>,
@@ -112,6 +114,8 @@ impl Frame {
             specular: r.specular,
             interpolation: r.interpolation,
             background: r.background,
+            culling: r.culling,
+            light_budget: r.light_budget,
             view,
             projection: projection_matrix(&scene.camera, r.width, r.height),
             materials: scene.materials.clone(),

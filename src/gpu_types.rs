@@ -161,10 +161,62 @@ pub struct GpuFrame {
     pub background: [f32; 4],
     /// x: total light count; y: width; z: height; w: 0.
     pub counts: [u32; 4],
+    /// rgb: sum of the ambient lights' intensities (the culled lighting path folds them).
+    pub ambient: [f32; 4],
 }
-const _: () = assert!(size_of::<GpuFrame>() == 96);
+const _: () = assert!(size_of::<GpuFrame>() == 112);
 const _: () = assert!(offset_of!(GpuFrame, background) == 64);
 const _: () = assert!(offset_of!(GpuFrame, counts) == 80);
+const _: () = assert!(offset_of!(GpuFrame, ambient) == 96);
+
+/// `struct Tile` in common.glsl (std430): one tile or cluster of the culling pass.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuTile {
+    /// x: first list entry; y: count; z: `TILE_*` flags; w: lights tested.
+    pub list: [u32; 4],
+    /// xyz: view-space box of the lit points; w: nearest depth of the tile.
+    pub box_min: [f32; 4],
+    /// xyz: the other corner; w: farthest depth of the tile.
+    pub box_max: [f32; 4],
+    /// rgb: summed bounds of the dropped lights' att * spot * L_a (L_d, L_s below).
+    pub dropped_a: [f32; 4],
+    pub dropped_d: [f32; 4],
+    pub dropped_s: [f32; 4],
+}
+const _: () = assert!(size_of::<GpuTile>() == 96);
+const _: () = assert!(offset_of!(GpuTile, box_min) == 16);
+const _: () = assert!(offset_of!(GpuTile, box_max) == 32);
+const _: () = assert!(offset_of!(GpuTile, dropped_a) == 48);
+const _: () = assert!(offset_of!(GpuTile, dropped_d) == 64);
+const _: () = assert!(offset_of!(GpuTile, dropped_s) == 80);
+
+/// Tile flag: no lit pixel.
+pub const TILE_EMPTY: u32 = 1;
+/// Tile flag: its list did not fit the list buffer; its pixels use the parent's list.
+pub const TILE_OVERFLOW: u32 = 2;
+/// Culling modes of cull.comp.
+pub const CULL_EXACT: u32 = 0;
+pub const CULL_CUTOFF: u32 = 1;
+pub const CULL_BUDGET: u32 = 2;
+
+/// Push constants of cull.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct CullPush {
+    pub mode: u32,
+    /// The cutoff, or this level's budget.
+    pub limit: f32,
+    pub tile_px: u32,
+    pub tiles_x: u32,
+    pub out_base: u32,
+    /// `u32::MAX` at level 1.
+    pub parent_base: u32,
+    pub parent_ratio: u32,
+    pub parent_tiles_x: u32,
+    pub capacity: u32,
+}
+const _: () = assert!(size_of::<CullPush>() == 36);
 
 /// One vertex of the raster pass (vertex input, locations 0..2).
 #[repr(C)]
@@ -190,8 +242,18 @@ pub struct LightingPush {
     pub count: u32,
     /// 1 for the first batch (write), 0 for later ones (accumulate).
     pub first: u32,
+    /// Culled path: level-2 tiles per row, first level-2 record, level-2 tiles per level-1
+    /// side, level-1 tiles per row.
+    pub tiles_x: u32,
+    pub tiles_base: u32,
+    pub parent_ratio: u32,
+    pub parent_tiles_x: u32,
 }
-const _: () = assert!(size_of::<LightingPush>() == 8);
+const _: () = assert!(size_of::<LightingPush>() == 24);
+
+/// Side of a culling tile (level 2) and of a super tile (level 1), in pixels.
+pub const CULL_TILE: u32 = 16;
+pub const CULL_SUPER_TILE: u32 = 128;
 
 /// Workgroup side of lighting.comp (8x8 = 64 invocations).
 pub const LIGHTING_TILE: u32 = 8;
@@ -199,7 +261,13 @@ pub const LIGHTING_TILE: u32 = 8;
 /// Every `#define` any shader sees, in one place so Rust and GLSL cannot drift apart: the
 /// constants below, and the frame's variant (interpolation, specular model) and the device's
 /// light batch size. The pipeline cache keys on this list.
-pub fn shader_defines(frame: &crate::frame::Frame, lights_per_batch: u32) -> Vec<(String, String)> {
+///
+/// `slices`: `None` for unculled lighting, else the depth slices per culling tile (1: tiled).
+pub fn shader_defines(
+    frame: &crate::frame::Frame,
+    lights_per_batch: u32,
+    slices: Option<u32>,
+) -> Vec<(String, String)> {
     use crate::scene::{Interpolation, SpecularModel};
     let mut d = glsl_defines();
     let flag = |b: bool| (b as u32).to_string();
@@ -213,6 +281,8 @@ pub fn shader_defines(frame: &crate::frame::Frame, lights_per_batch: u32) -> Vec
     ));
     d.push(("LIGHTS_PER_BATCH".into(), lights_per_batch.to_string()));
     d.push(("TILE".into(), LIGHTING_TILE.to_string()));
+    d.push(("CULLING".into(), flag(slices.is_some())));
+    d.push(("SLICES".into(), slices.unwrap_or(1).to_string()));
     d
 }
 
@@ -226,6 +296,12 @@ pub fn glsl_defines() -> Vec<(String, String)> {
         ("SHADING_FLAT", SHADING_FLAT),
         ("SHADING_GOURAUD", SHADING_GOURAUD),
         ("SHADING_PHONG", SHADING_PHONG),
+        ("TILE_EMPTY", TILE_EMPTY),
+        ("TILE_OVERFLOW", TILE_OVERFLOW),
+        ("CULL_EXACT", CULL_EXACT),
+        ("CULL_CUTOFF", CULL_CUTOFF),
+        ("CULL_BUDGET", CULL_BUDGET),
+        ("CULL_TILE", CULL_TILE),
     ]
     .iter()
     .map(|(k, v)| (k.to_string(), v.to_string()))

@@ -47,6 +47,25 @@ struct SceneArgs {
     /// Override [render] height (pixels).
     #[arg(long)]
     height: Option<u32>,
+    /// Override [render] culling: auto, none, tiled or clustered.
+    #[arg(long, value_name = "MODE", value_parser = parse_culling)]
+    culling: Option<scene::Culling>,
+    /// Override [render] light_error: certified bound per pixel and channel (linear radiance)
+    /// on what culling drops; 0 drops only lights that contribute exactly nothing.
+    #[arg(long, value_name = "EPS", conflicts_with = "light_cutoff")]
+    light_error: Option<f64>,
+    /// Override [render] light_cutoff: drop each light whose own bound over a tile is below
+    /// TAU (the usual engines' finite light ranges); the bound it costs is still certified.
+    #[arg(long, value_name = "TAU")]
+    light_cutoff: Option<f64>,
+}
+
+fn parse_culling(s: &str) -> std::result::Result<scene::Culling, String> {
+    use scene::Culling::*;
+    [Auto, None, Tiled, Clustered]
+        .into_iter()
+        .find(|c| c.name() == s)
+        .ok_or_else(|| format!("{s:?} is not one of auto, none, tiled, clustered"))
 }
 
 /// Which device, and whether to validate.
@@ -79,6 +98,10 @@ enum Command {
         /// -ids.exr (object id + 1, primitive id, material as floats) and -color.exr.
         #[arg(long, value_name = "PREFIX")]
         gbuffer: Option<PathBuf>,
+        /// Write the per-pixel certified bound of what light culling dropped (rgb, linear
+        /// radiance; alpha: lights evaluated) as a linear EXR file.
+        #[arg(long, value_name = "FILE.exr")]
+        bound: Option<PathBuf>,
         /// Print one JSON object with the timings and counts instead of a summary line.
         #[arg(long)]
         json: bool,
@@ -186,11 +209,20 @@ fn load(args: &SceneArgs) -> Result<scene::Scene> {
     if let Some(h) = args.height {
         s.render.height = h;
     }
+    if let Some(c) = args.culling {
+        s.render.culling = c;
+    }
+    if let Some(e) = args.light_error {
+        s.render.light_budget = scene::LightBudget::Error(e);
+    }
+    if let Some(t) = args.light_cutoff {
+        s.render.light_budget = scene::LightBudget::Cutoff(t);
+    }
     let origin = args
         .scene
         .as_deref()
         .map_or_else(|| "built-in scene".to_string(), |p| p.display().to_string());
-    s.validate(&format!("{origin} (with --width/--height)"))?;
+    s.validate(&format!("{origin} (with the command line's overrides)"))?;
     Ok(s)
 }
 
@@ -254,6 +286,19 @@ fn expand_pattern(pattern: &str, k: u32) -> Option<String> {
     found.then_some(out)
 }
 
+fn culling_name(image: &render::RenderOutput) -> &'static str {
+    image.culling.map_or("none", |p| p.culling.name())
+}
+
+/// The largest certified bound of any pixel and channel (0 without culling).
+fn bound_max(image: &render::RenderOutput) -> f32 {
+    image.bound.as_ref().map_or(0.0, |b| {
+        b.iter()
+            .flat_map(|p| p[..3].iter().copied())
+            .fold(0.0, f32::max)
+    })
+}
+
 fn write_gbuffer(prefix: &Path, image: &render::RenderOutput) -> Result<()> {
     let Some(g) = &image.gbuffer else {
         return Ok(());
@@ -276,6 +321,7 @@ fn write_gbuffer(prefix: &Path, image: &render::RenderOutput) -> Result<()> {
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)] // one per command-line option of `render`
 fn run_render(
     ui: Ui,
     args: &SceneArgs,
@@ -283,6 +329,7 @@ fn run_render(
     out: &Path,
     frames: Option<u32>,
     gbuffer: Option<&Path>,
+    bound: Option<&Path>,
     json: bool,
 ) -> Result<()> {
     let s = load(args)?;
@@ -305,6 +352,12 @@ fn run_render(
             if let Some(prefix) = gbuffer {
                 write_gbuffer(prefix, &image)?;
             }
+            if let Some(path) = bound {
+                // Without culling nothing was dropped: the bound is 0 everywhere.
+                let zero = vec![[0.0f32; 4]; image.hdr.len()];
+                let b = image.bound.as_ref().unwrap_or(&zero);
+                output::write_image(path, image.width, image.height, b)?;
+            }
             let t = image.timings.clone().unwrap_or_default();
             if json {
                 let v = serde_json::json!({
@@ -321,15 +374,28 @@ fn run_render(
                     "lighting_ms": image.timings.as_ref().map(|t| t.lighting_min_ms()),
                     "passes": t.passes,
                     "saturated_pixels": image.saturated_pixels,
+                    "culling": culling_name(&image),
+                    "cull_ms": image.timings.as_ref().map(|t| t.cull_ms),
+                    "bound_max": bound_max(&image),
+                    "lists_overflowed": image.lists_overflowed,
                 });
                 println!("{v}");
             } else {
                 let ms = image
                     .timings
+                    .as_ref()
                     .map(|t| format!(", GPU {:.2} ms", t.frame_ms))
                     .unwrap_or_default();
+                let cull = match image.culling {
+                    Some(_) => format!(
+                        ", culling {} (certified bound {:.3e})",
+                        culling_name(&image),
+                        bound_max(&image)
+                    ),
+                    None => ", culling none".into(),
+                };
                 ui.say(&format!(
-                    "{}: {}x{}, {} objects, {} lights on {device}{ms}",
+                    "{}: {}x{}, {} objects, {} lights on {device}{ms}{cull}",
                     out.display(),
                     image.width,
                     image.height,
@@ -512,6 +578,7 @@ fn run_bench(ui: Ui, a: BenchArgs<'_>) -> Result<()> {
             scene: a.scene.map(Path::to_path_buf),
             width: a.width,
             height: a.height,
+            ..Default::default()
         })?;
         let ctx = open(a.device)?;
         let bar = ui.bar(n as u64, "frames");
@@ -647,6 +714,7 @@ fn main() -> ExitCode {
             Path::new("deferred-phong.png"),
             None,
             None,
+            None,
             false,
         )
         .map(|_| true),
@@ -656,8 +724,19 @@ fn main() -> ExitCode {
             out,
             frames,
             gbuffer,
+            bound,
             json,
-        }) => run_render(ui, &scene, &device, &out, frames, gbuffer.as_deref(), json).map(|_| true),
+        }) => run_render(
+            ui,
+            &scene,
+            &device,
+            &out,
+            frames,
+            gbuffer.as_deref(),
+            bound.as_deref(),
+            json,
+        )
+        .map(|_| true),
         Some(Command::Check {
             scene,
             device,

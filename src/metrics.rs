@@ -48,16 +48,23 @@ pub struct Channel {
     pub within: bool,
 }
 
-/// Each colour channel of `gpu` against the reference `r` under `tol`.
-pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance) -> [Channel; 3] {
+/// Each colour channel of `gpu` against the reference `r` under `tol`, where the GPU value
+/// may also lie up to `shortfall` below the reference (what light culling dropped, by its
+/// certified bound). `error` is always the distance to the reference itself.
+pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance, shortfall: DVec3) -> [Channel; 3] {
     std::array::from_fn(|c| {
         let g = gpu[c] as f64;
-        let error = if gpu[c] == f32::MAX && r.hi[c] >= f32::MAX as f64 {
-            0.0 // both beyond f32: the GPU saturated as documented
+        let (error, beyond) = if gpu[c] == f32::MAX && r.hi[c] >= f32::MAX as f64 {
+            (0.0, 0.0) // both beyond f32: the GPU saturated as documented
         } else if g.is_finite() {
-            (r.lo[c] - g).max(g - r.hi[c]).max(0.0)
+            let below = r.lo[c] - g;
+            let above = g - r.hi[c];
+            (
+                below.max(above).max(0.0),
+                (below - shortfall[c]).max(above).max(0.0),
+            )
         } else {
-            f64::INFINITY
+            (f64::INFINITY, f64::INFINITY)
         };
         let bound = tol.atol
             + tol.rtol * r.value[c].abs()
@@ -67,14 +74,15 @@ pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance) -> [Channel; 3] {
         Channel {
             error,
             bound,
-            within: error <= bound && r.value[c].is_finite(),
+            within: beyond <= bound && r.value[c].is_finite(),
         }
     })
 }
 
-/// Whether every channel of `gpu` is within tolerance of `r` (no statistics kept).
-pub fn within(gpu: [f32; 4], r: &Shaded, tol: Tolerance) -> bool {
-    channels(gpu, r, tol).iter().all(|c| c.within)
+/// Whether every channel of `gpu` is within tolerance of `r`, `shortfall` allowed below it
+/// (no statistics kept).
+pub fn within(gpu: [f32; 4], r: &Shaded, tol: Tolerance, shortfall: DVec3) -> bool {
+    channels(gpu, r, tol, shortfall).iter().all(|c| c.within)
 }
 
 /// Accumulates statistics pixel by pixel.
@@ -131,6 +139,19 @@ impl ErrorStats {
 
     /// Compare one pixel; returns whether it is within tolerance.
     pub fn compare(&mut self, xy: (u32, u32), gpu: [f32; 4], r: &Shaded, tol: Tolerance) -> bool {
+        self.compare_short(xy, gpu, r, tol, DVec3::ZERO)
+    }
+
+    /// [`Self::compare`] allowing the GPU value to lie up to `shortfall` below the reference
+    /// (see [`channels`]); the error statistics are against the reference itself.
+    pub fn compare_short(
+        &mut self,
+        xy: (u32, u32),
+        gpu: [f32; 4],
+        r: &Shaded,
+        tol: Tolerance,
+        shortfall: DVec3,
+    ) -> bool {
         self.pixels_compared += 1;
         if r.lo != r.hi {
             self.pixels_interval += 1;
@@ -139,7 +160,7 @@ impl ErrorStats {
             self.pixels_saturated += 1;
         }
         let mut ok = true;
-        for (c, ch) in channels(gpu, r, tol).iter().enumerate() {
+        for (c, ch) in channels(gpu, r, tol, shortfall).iter().enumerate() {
             if !ch.within {
                 ok = false;
             }

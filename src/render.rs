@@ -47,6 +47,8 @@ pub struct Timings {
     /// From the start of the first pass to the end of the last.
     pub frame_ms: f64,
     pub gbuffer_ms: f64,
+    /// The culling pass (0 without culling).
+    pub cull_ms: f64,
     /// One entry per lighting repeat.
     pub lighting_ms: Vec<f64>,
 }
@@ -62,6 +64,7 @@ impl Timings {
         };
         Timings {
             gbuffer_ms: of("gbuffer").iter().sum(),
+            cull_ms: of("culling").iter().sum(),
             lighting_ms: of("lighting"),
             passes,
             frame_ms,
@@ -91,6 +94,15 @@ pub struct RenderOutput {
     /// Pixels with a channel whose radiance overflowed f32: written as `f32::MAX` (the
     /// shaders saturate instead of writing Inf or NaN).
     pub saturated_pixels: u64,
+    /// The culling this frame got (`None`: every pixel evaluated every light).
+    pub culling: Option<crate::passes::CullPlan>,
+    /// With culling: per pixel the certified bound of what culling dropped (rgb, linear
+    /// radiance) and the lights evaluated (a); 0 for pixels lit in the vertex stage.
+    pub bound: Option<Vec<[f32; 4]>>,
+    /// With culling: light-list entries the frame asked for.
+    pub list_entries: u64,
+    /// With culling: whether some tile's list did not fit (those tiles used their parent's).
+    pub lists_overflowed: bool,
 }
 
 /// Pixels of `hdr` with a channel at `f32::MAX`, the shaders' saturation value.

@@ -96,6 +96,7 @@ pub struct Renderer {
     scene: SceneBuffers,
     targets: Option<GBufferTargets>,
     readback: ReadbackBuffers,
+    cull: CullBuffers,
     timestamps: Option<Timestamps>,
     commands: FrameCommands,
     frames: u64,
@@ -108,9 +109,10 @@ type PassBuilder = fn(&Context) -> Result<Box<dyn Pass + Send>>;
 impl Renderer {
     pub fn new(ctx: &Context) -> Result<Renderer> {
         // The frame's pass list, in the order the passes run.
-        let builders: [PassBuilder; 4] = [
+        let builders: [PassBuilder; 5] = [
             |_| Ok(Box::new(UploadPass)),
             |ctx| Ok(Box::new(GBufferPass::new(ctx)?)),
+            |ctx| Ok(Box::new(CullPass::new(ctx)?)),
             |ctx| Ok(Box::new(LightingPass::new(ctx)?)),
             |_| Ok(Box::new(ReadbackPass)),
         ];
@@ -122,6 +124,7 @@ impl Renderer {
             scene: SceneBuffers::default(),
             targets: None,
             readback: ReadbackBuffers::default(),
+            cull: CullBuffers::default(),
             timestamps: None,
             commands,
             frames: 0,
@@ -162,11 +165,26 @@ impl Renderer {
         options: &RenderOptions,
     ) -> Result<RenderOutput> {
         self.guarded(ctx, |r| {
-            let cmd = r.commands.begin(ctx)?;
             let repeats = options.lighting_repeats.max(1);
             let read = Some(options.read_gbuffer);
-            let batches = r.record_frame(ctx, frame, cmd, Output::Own, repeats, read)?;
-            r.commands.submit_and_wait(ctx)?;
+            // A frame whose light lists overflowed is right (those tiles used their parent's
+            // list) but slower than it needs to be: with the lists grown, it is rendered once
+            // more. The second time they fit (the buffer holds what the first one asked for).
+            let mut attempt = 0;
+            let (batches, culling, list_entries) = loop {
+                let cmd = r.commands.begin(ctx)?;
+                let (batches, culling) =
+                    r.record_frame(ctx, frame, cmd, Output::Own, repeats, read)?;
+                r.commands.submit_and_wait(ctx)?;
+                let entries = match culling {
+                    Some(_) => r.cull.after_frame(ctx)?,
+                    None => 0,
+                };
+                attempt += 1;
+                if !r.cull.overflowed_last || culling.is_none() || attempt == 2 {
+                    break (batches, culling, entries);
+                }
+            };
 
             // Read everything back.
             let pixels = frame.width as u64 * frame.height as u64;
@@ -179,6 +197,10 @@ impl Renderer {
                     color: ReadbackBuffers::read(Some(c), pixels)?,
                 }),
                 _ => None,
+            };
+            let bound = match culling {
+                Some(_) => Some(ReadbackBuffers::read(r.readback.bound.as_ref(), pixels)?),
+                None => None,
             };
             let saturated_pixels = crate::render::count_saturated(&hdr);
             if saturated_pixels > 0 {
@@ -194,6 +216,10 @@ impl Renderer {
                 gbuffer,
                 timings: r.timings(ctx, true)?,
                 batches,
+                culling,
+                bound,
+                list_entries,
+                lists_overflowed: r.cull.overflowed_last,
             })
         })
     }
@@ -249,8 +275,8 @@ impl Renderer {
         output: Output,
         repeats: u32,
         read_gbuffer: Option<bool>,
-    ) -> Result<LightBatches> {
-        let (batches, defines) = self.prepare(ctx, frame, read_gbuffer, repeats)?;
+    ) -> Result<(LightBatches, Option<CullPlan>)> {
+        let (batches, defines, culling) = self.prepare(ctx, frame, read_gbuffer, repeats)?;
         let Some(targets) = self.targets.as_ref() else {
             return Err(Error::Invalid("no render targets".into()));
         };
@@ -273,6 +299,7 @@ impl Renderer {
             gbuffer: targets,
             output: image,
             batches,
+            culling: culling.map(|p| (p, &self.cull)),
             readback,
         };
         for p in self.passes.iter_mut() {
@@ -292,7 +319,7 @@ impl Renderer {
         if let Some(ts) = timestamps.as_deref_mut() {
             ts.reset(ctx, cmd);
         }
-        for pass in &self.passes {
+        for pass in self.passes.iter().filter(|p| p.active(&io)) {
             let times = if pass.repeatable() { repeats } else { 1 };
             for _ in 0..times {
                 let mut rec = Recorder {
@@ -312,7 +339,7 @@ impl Renderer {
         }
         tracker.transition(ctx, cmd, &last);
         self.frames += 1;
-        Ok(batches)
+        Ok((batches, culling))
     }
 
     fn same_device(&self, ctx: &Context) -> Result<()> {
@@ -357,8 +384,15 @@ impl Renderer {
         frame: &Frame,
         read_gbuffer: Option<bool>,
         repeats: u32,
-    ) -> Result<(LightBatches, Defines)> {
+    ) -> Result<(LightBatches, Defines, Option<CullPlan>)> {
         let batches = LightBatches::new(ctx, frame.lights.len() as u32);
+        let culling = crate::passes::culling::plan(frame);
+        if let Some(plan) = &culling {
+            // The previous frame has completed (one frame in flight): grow its lists if they
+            // overflowed, then make room for this one.
+            self.cull.after_frame(ctx)?;
+            self.cull.reserve(ctx, plan, frame.lights.len())?;
+        }
         check_limits(ctx, frame, &batches)?;
         let extent = frame_extent(frame);
         let fits = |t: &GBufferTargets| {
@@ -394,7 +428,12 @@ impl Renderer {
             }
             self.timestamps = Timestamps::new(ctx, 2 * spans)?;
         }
-        Ok((batches, shader_defines(frame, batches.per_batch)))
+        let slices = culling.map(|p| p.slices);
+        Ok((
+            batches,
+            shader_defines(frame, batches.per_batch, slices),
+            culling,
+        ))
     }
 
     /// Wait for the device and destroy everything, in the order the module docs give.
@@ -426,6 +465,7 @@ impl Renderer {
             t.destroy(ctx);
         }
         self.scene.destroy(ctx);
+        self.cull.destroy(ctx);
         self.readback.destroy(ctx);
     }
 }
@@ -445,6 +485,9 @@ fn frame_extent(frame: &Frame) -> vk::Extent2D {
     }
 }
 
+/// The most lights a storage-buffer light read may index (see `check_limits`).
+pub const MAX_STORAGE_LIGHTS: usize = 65_536;
+
 fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
     let limits = &ctx.properties.limits;
     if frame.width == 0 || frame.height == 0 {
@@ -460,6 +503,26 @@ fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<
         return Err(Error::Limit(
             "minUniformBufferOffsetAlignment does not divide the light batch size".into(),
         ));
+    }
+    // Measured on lavapipe: storage-buffer reads of light records past index 65,535 return
+    // wrong data (the vertex stage's and the culled lighting pass's; the uniform-buffer batches
+    // are right). Until the cause is found, refuse what would read them.
+    let vertex_lit = frame
+        .objects
+        .iter()
+        .any(|o| o.shading != crate::scene::ShadingModel::Phong);
+    let culled = crate::passes::culling::plan(frame).is_some();
+    if frame.lights.len() > MAX_STORAGE_LIGHTS && (vertex_lit || culled) {
+        return Err(Error::Limit(format!(
+            "{} lights: at most {MAX_STORAGE_LIGHTS} with {} (lavapipe misreads storage-buffer \
+             light records past that index; unculled Phong-only scenes take up to 2^20)",
+            frame.lights.len(),
+            if culled {
+                "light culling"
+            } else {
+                "flat or Gouraud objects"
+            }
+        )));
     }
     // The vertex stage binds the whole light list as one storage buffer.
     if batches.buffer_bytes() > limits.max_storage_buffer_range as u64 {

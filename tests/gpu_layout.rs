@@ -47,9 +47,15 @@ impl Layout {
 
 /// Reflect every descriptor's type in `file`, compiled with the defines the renderer uses.
 fn shader(file: &str) -> Layout {
+    shader_with(file, None)
+}
+
+/// [`shader`] with the culled lighting variant (`slices` depth slices per tile).
+fn shader_with(file: &str, slices: Option<u32>) -> Layout {
     let scene = deferred_phong::scene::builtin_scene();
     let frame = deferred_phong::frame::Frame::new(&scene);
-    let spirv = compile(file, &shader_defines(&frame, 8)).unwrap_or_else(|e| panic!("{e}"));
+    let defines = shader_defines(&frame, 8, slices);
+    let spirv = compile(file, &defines).unwrap_or_else(|e| panic!("{e}"));
     let entry_points = ReflectConfig::new()
         .spv(spirv)
         .ref_all_rscs(true)
@@ -102,7 +108,8 @@ fn light_and_material_match_lighting_comp() {
         vec![
             offset_of!(GpuFrame, projection),
             offset_of!(GpuFrame, background),
-            offset_of!(GpuFrame, counts)
+            offset_of!(GpuFrame, counts),
+            offset_of!(GpuFrame, ambient)
         ]
     );
 }
@@ -125,7 +132,40 @@ fn object_light_and_frame_match_gbuffer_vert() {
         vec![
             offset_of!(GpuFrame, projection),
             offset_of!(GpuFrame, background),
-            offset_of!(GpuFrame, counts)
+            offset_of!(GpuFrame, counts),
+            offset_of!(GpuFrame, ambient)
         ]
     );
+}
+
+fn tile_offsets() -> Vec<usize> {
+    vec![
+        offset_of!(GpuTile, list),
+        offset_of!(GpuTile, box_min),
+        offset_of!(GpuTile, box_max),
+        offset_of!(GpuTile, dropped_a),
+        offset_of!(GpuTile, dropped_d),
+        offset_of!(GpuTile, dropped_s),
+    ]
+}
+
+#[test]
+fn tile_light_and_frame_match_cull_comp_and_culled_lighting() {
+    for l in [
+        shader_with("cull.comp", Some(4)),
+        shader_with("lighting.comp", Some(4)),
+    ] {
+        assert_eq!(offsets(&l, "Tile"), tile_offsets());
+        assert_eq!(l.strides["Tile"], size_of::<GpuTile>());
+        assert_eq!(l.strides["Light"], size_of::<GpuLight>());
+        assert_eq!(
+            offsets(&l, "Frame"),
+            vec![
+                offset_of!(GpuFrame, projection),
+                offset_of!(GpuFrame, background),
+                offset_of!(GpuFrame, counts),
+                offset_of!(GpuFrame, ambient)
+            ]
+        );
+    }
 }

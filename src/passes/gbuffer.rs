@@ -8,6 +8,10 @@
 //! | color | R32G32B32A32_SFLOAT | colour lit in the vertex stage (flat, Gouraud) | 16 |
 //! | depth | D32_SFLOAT | reversed-Z depth (1 at near, 0 at far or infinity), cleared to 0, test GREATER | 4 |
 //!
+//! With light culling two more storage images (not attachments) live beside them: `cluster`
+//! (R32_UINT, the depth slice cull.comp put each pixel in) and `bound` (RGBA32F, the certified
+//! bound of what culling dropped, rgb, and the lights evaluated, a).
+//!
 //! No back-face culling: mirroring transforms flip the screen-space winding, and open meshes
 //! are seen from both sides; lighting uses the transformed normal, never the winding.
 
@@ -27,6 +31,8 @@ pub const COLOR_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 pub const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
 /// The lighting pass's output (a storage image; a host's own output image must match).
 pub const HDR_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
+pub const CLUSTER_FORMAT: vk::Format = vk::Format::R32_UINT;
+pub const BOUND_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
 /// The G-buffer images and the renderer's own HDR output, `capacity` pixels on each side; a
 /// frame renders into the top-left `extent` of them, so a smaller frame reuses them.
@@ -38,6 +44,8 @@ pub struct GBufferTargets {
     pub color: Image,
     pub depth: Image,
     pub hdr: Image,
+    pub cluster: Image,
+    pub bound: Image,
 }
 
 impl GBufferTargets {
@@ -60,6 +68,12 @@ impl GBufferTargets {
             (
                 "hdr output",
                 HDR_FORMAT,
+                vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
+            ),
+            ("cull cluster", CLUSTER_FORMAT, vk::ImageUsageFlags::STORAGE),
+            (
+                "cull bound",
+                BOUND_FORMAT,
                 vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
             ),
         ];
@@ -87,6 +101,8 @@ impl GBufferTargets {
             color: next()?,
             depth: next()?,
             hdr: next()?,
+            cluster: next()?,
+            bound: next()?,
         })
     }
 
@@ -103,6 +119,8 @@ impl GBufferTargets {
     /// Destroy in reverse creation order.
     pub fn destroy(&mut self, ctx: &Context) {
         for i in [
+            &mut self.bound,
+            &mut self.cluster,
             &mut self.hdr,
             &mut self.depth,
             &mut self.color,

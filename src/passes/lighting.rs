@@ -1,4 +1,5 @@
-//! Deferred lighting pass: one compute dispatch per light batch (glsl/lighting.comp).
+//! Deferred lighting pass: one compute dispatch per light batch (glsl/lighting.comp), or, when
+//! the frame culls, one dispatch over the culling pass's per-tile lists.
 //!
 //! Lights reach the inner loop through a uniform buffer, LIGHTS_PER_BATCH at a time at a
 //! dynamic offset: on lavapipe that is ~8x faster than a storage buffer (docs/PLATFORM.md).
@@ -13,6 +14,7 @@ use crate::gpu_types::{GpuLight, LightingPush, LIGHTING_TILE};
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Context, Use};
+use bytemuck::Zeroable;
 
 /// How the light list is cut into uniform-buffer batches on this device.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -70,6 +72,12 @@ impl LightingPass {
             (5, vk::DescriptorType::STORAGE_BUFFER),         // materials
             (6, vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC), // one batch of lights
             (7, vk::DescriptorType::UNIFORM_BUFFER),         // frame: background, size
+            // culled variant only:
+            (8, vk::DescriptorType::STORAGE_BUFFER), // all lights
+            (9, vk::DescriptorType::STORAGE_BUFFER), // tile records
+            (10, vk::DescriptorType::STORAGE_BUFFER), // light lists
+            (11, image),                             // cluster (slice) per pixel
+            (12, image),                             // bound and lights evaluated
         ];
         let push = std::mem::size_of::<LightingPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
@@ -101,19 +109,31 @@ impl Pass for LightingPass {
         let g = io.gbuffer;
         let img = |v: vk::ImageView| Descriptor::StorageImage(v);
         let batch_bytes = io.batches.per_batch as u64 * std::mem::size_of::<GpuLight>() as u64;
-        self.layout.write(
-            ctx,
-            &[
-                img(g.position.view),
-                img(g.normal.view),
-                img(g.ids.view),
-                img(g.color.view),
-                img(io.output.view),
-                Descriptor::Buffer(io.scene.materials.handle(), vk::WHOLE_SIZE),
-                Descriptor::Buffer(io.scene.lights.handle(), batch_bytes),
-                Descriptor::Buffer(io.scene.frame_ubo.handle(), vk::WHOLE_SIZE),
-            ],
-        );
+        let mut descriptors = vec![
+            img(g.position.view),
+            img(g.normal.view),
+            img(g.ids.view),
+            img(g.color.view),
+            img(io.output.view),
+            Descriptor::Buffer(io.scene.materials.handle(), vk::WHOLE_SIZE),
+            Descriptor::Buffer(io.scene.lights.handle(), batch_bytes),
+            Descriptor::Buffer(io.scene.frame_ubo.handle(), vk::WHOLE_SIZE),
+        ];
+        // Bindings 8-12 are used only by the culled variant (unused descriptors need not be
+        // valid, so an unculled frame leaves them as they were).
+        if let Some((_, b)) = io.culling {
+            let (Some(tiles), Some(lists)) = (&b.tiles, &b.lists) else {
+                return Err(crate::Error::Invalid("culling buffers missing".into()));
+            };
+            descriptors.extend([
+                Descriptor::Buffer(io.scene.lights.handle(), vk::WHOLE_SIZE),
+                Descriptor::Buffer(tiles.handle, vk::WHOLE_SIZE),
+                Descriptor::Buffer(lists.handle, vk::WHOLE_SIZE),
+                img(g.cluster.view),
+                img(g.bound.view),
+            ]);
+        }
+        self.layout.write(ctx, &descriptors);
         Ok(())
     }
 
@@ -126,6 +146,19 @@ impl Pass for LightingPass {
             Use::buffer(s.lights.handle(), Access::ComputeShaderRead),
             Use::buffer(s.frame_ubo.handle(), Access::ComputeShaderRead),
         ]);
+        if let Some((_, b)) = io.culling {
+            for buf in [&b.tiles, &b.lists].into_iter().flatten() {
+                u.push(Use::buffer(buf.handle, Access::ComputeShaderRead));
+            }
+            u.push(Use::image(
+                &io.gbuffer.cluster.r(),
+                Access::ComputeShaderRead,
+            ));
+            u.push(Use::image(
+                &io.gbuffer.bound.r(),
+                Access::ComputeShaderWrite,
+            ));
+        }
         u
     }
 
@@ -143,6 +176,39 @@ impl Pass for LightingPass {
                 .device
                 .cmd_bind_pipeline(rec.cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline)
         };
+        if let Some((plan, _)) = io.culling {
+            // One dispatch: each workgroup reads its tile's list.
+            let push = LightingPush {
+                count: 0,
+                first: 1,
+                tiles_x: plan.level2.0,
+                tiles_base: plan.level1.0 * plan.level1.1,
+                parent_ratio: crate::gpu_types::CULL_SUPER_TILE / crate::gpu_types::CULL_TILE,
+                parent_tiles_x: plan.level1.0,
+            };
+            let (d, cmd) = (&rec.ctx.device, rec.cmd);
+            // SAFETY: offset 0 is in bounds of the light buffer; the push constants match the
+            // layout's range.
+            unsafe {
+                d.cmd_bind_descriptor_sets(
+                    cmd,
+                    vk::PipelineBindPoint::COMPUTE,
+                    layout,
+                    0,
+                    &[self.layout.set],
+                    &[0],
+                );
+                d.cmd_push_constants(
+                    cmd,
+                    layout,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    bytemuck::bytes_of(&push),
+                );
+                d.cmd_dispatch(cmd, groups.0, groups.1, 1);
+            }
+            return;
+        }
         for k in 0..b.count {
             if k > 0 {
                 // The previous batch's sums must land before this one reads them back.
@@ -152,6 +218,7 @@ impl Pass for LightingPass {
             let push = LightingPush {
                 count: b.per_batch.min(b.lights.saturating_sub(first)),
                 first: (k == 0) as u32,
+                ..Zeroable::zeroed()
             };
             let offset = (k as u64 * b.stride) as u32;
             let (d, cmd) = (&rec.ctx.device, rec.cmd);

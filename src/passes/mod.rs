@@ -1,5 +1,6 @@
 //! The passes of a frame, in the order they run: [`upload`] (changed scene data to the GPU),
-//! [`gbuffer`] (raster pass), [`lighting`] (compute pass), [`readback`] (results to the host).
+//! [`gbuffer`] (raster pass), [`culling`] (per-tile light lists, when the frame culls),
+//! [`lighting`] (compute pass), [`readback`] (results to the host).
 //!
 //! Each pass is an object built once per [`Renderer`](crate::renderer::Renderer): its
 //! constructor creates the descriptor and pipeline layouts, `prepare` picks the pipeline
@@ -16,11 +17,13 @@ use crate::frame::Frame;
 use crate::vk::pipelines::{Defines, PipelineCache};
 use crate::vk::{Access, Context, ImageRef, Tracker, Use};
 
+pub mod culling;
 pub mod gbuffer;
 pub mod lighting;
 pub mod readback;
 pub mod upload;
 
+pub use culling::{CullBuffers, CullPass, CullPlan};
 pub use gbuffer::{GBufferPass, GBufferTargets};
 pub use lighting::{LightBatches, LightingPass};
 pub use readback::{ReadbackBuffers, ReadbackPass};
@@ -38,6 +41,9 @@ pub struct FrameIo<'a> {
     /// Where the lighting pass writes: the renderer's HDR image or the host's image.
     pub output: ImageRef,
     pub batches: LightBatches,
+    /// This frame's light culling and the buffers it fills; `None`: every pixel evaluates
+    /// every light.
+    pub culling: Option<(CullPlan, &'a CullBuffers)>,
     /// Host-visible copies to fill (submit-and-read-back mode only).
     pub readback: Option<&'a ReadbackBuffers>,
 }
@@ -71,6 +77,11 @@ pub trait Pass {
     fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>);
     /// Destroy what the constructor created. The GPU must be idle.
     fn destroy(&mut self, ctx: &Context);
+    /// Whether the pass runs in this frame (one that does not gets no commands and no
+    /// timestamp span: the culling pass of a frame that does not cull).
+    fn active(&self, _io: &FrameIo<'_>) -> bool {
+        true
+    }
     /// Whether benchmarks may record this pass several times in a row
     /// ([`crate::render::RenderOptions::lighting_repeats`]).
     fn repeatable(&self) -> bool {

@@ -20,6 +20,8 @@ pub struct ReadbackBuffers {
     pub gbuffer: Option<[Buffer; 4]>,
     /// Whether this frame copies the G-buffer.
     pub read_gbuffer: bool,
+    /// The culling bound image (copied whenever the frame culls).
+    pub bound: Option<Buffer>,
 }
 
 impl ReadbackBuffers {
@@ -40,6 +42,12 @@ impl ReadbackBuffers {
                 b.destroy(ctx);
             }
             self.hdr = Some(make("hdr readback")?);
+        }
+        if self.bound.as_ref().is_none_or(|b| b.size < bytes) {
+            if let Some(mut b) = self.bound.take() {
+                b.destroy(ctx);
+            }
+            self.bound = Some(make("bound readback")?);
         }
         self.read_gbuffer = read_gbuffer;
         if read_gbuffer && self.gbuffer.as_ref().is_none_or(|g| g[0].size < bytes) {
@@ -76,6 +84,9 @@ impl ReadbackBuffers {
                 c.push((img.image, b.handle));
             }
         }
+        if let (Some(_), Some(b)) = (io.culling, &self.bound) {
+            c.push((io.gbuffer.bound.handle, b.handle));
+        }
         c
     }
 
@@ -104,8 +115,10 @@ impl ReadbackBuffers {
                 b.destroy(ctx);
             }
         }
-        if let Some(mut b) = self.hdr.take() {
-            b.destroy(ctx);
+        for b in [&mut self.bound, &mut self.hdr] {
+            if let Some(mut b) = b.take() {
+                b.destroy(ctx);
+            }
         }
     }
 }
@@ -130,6 +143,9 @@ impl Pass for ReadbackPass {
         let mut u = vec![Use::image(&io.output, Access::TransferRead)];
         if rb.read_gbuffer {
             u.extend(super::uses_of(&io.gbuffer.colors(), Access::TransferRead));
+        }
+        if io.culling.is_some() {
+            u.push(Use::image(&io.gbuffer.bound.r(), Access::TransferRead));
         }
         u.extend(
             rb.copies(io)

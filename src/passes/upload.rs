@@ -221,6 +221,17 @@ impl SceneBuffers {
                 1.0,
             ],
             counts: [frame.lights.len() as u32, frame.width, frame.height, 0],
+            ambient: {
+                let a = frame
+                    .lights
+                    .iter()
+                    .filter_map(|l| match l {
+                        crate::scene::Light::Ambient { intensity } => Some(*intensity),
+                        _ => None,
+                    })
+                    .sum::<glam::DVec3>();
+                [a.x as f32, a.y as f32, a.z as f32, 0.0]
+            },
         };
         check_fits_f32(&objects, &lights, &frame_data)?;
         self.frame_ubo

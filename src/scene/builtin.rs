@@ -120,6 +120,8 @@ pub fn builtin_scene() -> Scene {
             specular: SpecularModel::Blinn,
             interpolation: Interpolation::Perspective,
             background: DVec3::new(0.02, 0.02, 0.03),
+            culling: Culling::default(),
+            light_budget: LightBudget::default(),
         },
         camera: Camera {
             position: DVec3::new(0.0, 4.2, 9.0),

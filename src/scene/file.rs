@@ -44,6 +44,9 @@ struct RenderFile {
     specular: Option<SpecularModel>,
     interpolation: Option<Interpolation>,
     background: Option<Rgb>,
+    culling: Option<super::Culling>,
+    light_error: Option<f64>,
+    light_cutoff: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -210,13 +213,29 @@ fn build(file: SceneFile, origin: &str, dir: &Path) -> Result<Scene> {
         specular: None,
         interpolation: None,
         background: None,
+        culling: None,
+        light_error: None,
+        light_cutoff: None,
     });
+    let light_budget = match (r.light_error, r.light_cutoff) {
+        (Some(_), Some(_)) => {
+            return Err(err(
+                "render".into(),
+                "set light_error or light_cutoff, not both".into(),
+            ))
+        }
+        (Some(e), None) => super::LightBudget::Error(e),
+        (None, Some(c)) => super::LightBudget::Cutoff(c),
+        (None, None) => super::LightBudget::default(),
+    };
     let render = RenderSettings {
         width: r.width.unwrap_or(640),
         height: r.height.unwrap_or(480),
         specular: r.specular.unwrap_or(SpecularModel::Blinn),
         interpolation: r.interpolation.unwrap_or(Interpolation::Perspective),
         background: r.background.map_or(def.render.background, Rgb::get),
+        culling: r.culling.unwrap_or_default(),
+        light_budget,
     };
     let camera = match file.camera {
         Some(c) => Camera {

@@ -36,6 +36,53 @@ pub struct RenderSettings {
     pub interpolation: Interpolation,
     /// Linear RGB written where no object covers the pixel.
     pub background: DVec3,
+    /// How the lighting pass picks the lights each pixel evaluates.
+    pub culling: Culling,
+    /// What culling may drop.
+    pub light_budget: LightBudget,
+}
+
+/// Light culling (`[render] culling`): which lights each pixel evaluates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Culling {
+    /// Chosen per frame by the cost model in `passes::culling` (the default).
+    #[default]
+    Auto,
+    /// Every pixel evaluates every light (uniform-buffer batches).
+    None,
+    /// Per 16x16-pixel tile, from the box of the tile's lit surface points.
+    Tiled,
+    /// Per tile and view-depth slice (clusters), for tiles spanning a depth discontinuity.
+    Clustered,
+}
+
+impl Culling {
+    pub fn name(self) -> &'static str {
+        match self {
+            Culling::Auto => "auto",
+            Culling::None => "none",
+            Culling::Tiled => "tiled",
+            Culling::Clustered => "clustered",
+        }
+    }
+}
+
+/// What culling may drop (`[render] light_error` or `light_cutoff`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LightBudget {
+    /// A certified bound per pixel and channel, in linear radiance, on the sum of everything
+    /// dropped; 0 drops only what contributes exactly nothing (the default).
+    Error(f64),
+    /// The anchors' rule: drop each light whose own bound over a tile is below this.
+    Cutoff(f64),
+}
+
+impl Default for LightBudget {
+    fn default() -> Self {
+        LightBudget::Error(0.0)
+    }
 }
 
 /// Which specular lobe every light uses (seed: "Phong vs. Blinn-Phong").
@@ -254,6 +301,16 @@ impl Scene {
             ));
         }
         check_rgb(r.background, false).map_err(|m| err("render.background".into(), m))?;
+        let (field, v) = match r.light_budget {
+            LightBudget::Error(v) => ("render.light_error", v),
+            LightBudget::Cutoff(v) => ("render.light_cutoff", v),
+        };
+        if !(v.is_finite() && (0.0..=F32_MAX).contains(&v)) {
+            return Err(err(
+                field.into(),
+                format!("{} must be finite, >= 0 and fit f32", num(v)),
+            ));
+        }
 
         let c = &self.camera;
         for (name, v) in [("position", c.position), ("target", c.target), ("up", c.up)] {

@@ -13,6 +13,7 @@ pub const SOURCES: &[(&str, &str)] = &[
     ("gbuffer.vert", include_str!("../../glsl/gbuffer.vert")),
     ("gbuffer.frag", include_str!("../../glsl/gbuffer.frag")),
     ("lighting.comp", include_str!("../../glsl/lighting.comp")),
+    ("cull.comp", include_str!("../../glsl/cull.comp")),
 ];
 
 fn source(name: &str) -> Option<&'static str> {

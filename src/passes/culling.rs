@@ -1,0 +1,407 @@
+//! Light culling pass (glsl/cull.comp): per-tile light lists with a certified bound of what
+//! they leave out, built on the GPU from the G-buffer.
+//!
+//! Two dispatches: level 1 over super tiles of `CULL_SUPER_TILE` pixels tests every light,
+//! level 2 over tiles of `CULL_TILE` pixels (times `slices` depth slices when clustered)
+//! tests its super tile's list. Each tile record ([`GpuTile`]) holds its list's place in the
+//! list buffer and the summed bounds of the lights it dropped, from which the lighting pass
+//! writes each pixel's bound. The tile records of both levels share one buffer (level 1 first),
+//! and the lists share another, allocated by an atomic counter.
+//!
+//! No light is ever dropped for want of room: a tile whose list does not fit is flagged and
+//! its pixels evaluate the parent's list (or every light). After the frame the host reads the
+//! counter and, if anything overflowed, grows the list buffer for the next frame
+//! ([`CullBuffers::after_frame`]).
+//!
+//! `auto` ([`plan`]) picks no culling when culling cannot pay: at most
+//! [`AUTO_MIN_LIGHTS`] non-ambient lights (one tile test costs about as much as evaluating the
+//! light at a handful of pixels, and a culled pixel reads its lights from a storage buffer,
+//! ~2.5x slower than the uniform-buffer batches on lavapipe), or an exact budget without spot
+//! lights (exact culling removes cones that miss a tile; "behind every surface of the tile"
+//! rarely holds). Otherwise it picks tiled. Clustered is chosen only on request (see README, "Many lights").
+
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+
+use super::{FrameIo, Pass, Recorder};
+use crate::error::Result;
+use crate::frame::Frame;
+use crate::gpu_types::*;
+use crate::scene::{Culling, Light, LightBudget};
+use crate::vk::descriptors::{Descriptor, PassLayout};
+use crate::vk::pipelines::PipelineCache;
+use crate::vk::{Access, Buffer, Context, Use};
+
+/// `auto` culls only above this many non-ambient lights.
+pub const AUTO_MIN_LIGHTS: usize = 32;
+
+/// Depth slices per tile in clustered mode.
+pub const CLUSTER_SLICES: u32 = 4;
+
+/// What culling a frame gets, resolved from its settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CullPlan {
+    /// `Tiled` or `Clustered` (never `Auto` or `None`).
+    pub culling: Culling,
+    /// Depth slices per level-2 tile (1 when tiled).
+    pub slices: u32,
+    /// `CULL_EXACT`, `CULL_CUTOFF` or `CULL_BUDGET`.
+    pub mode: u32,
+    /// The cutoff, or the whole budget.
+    pub limit: f32,
+    /// Super tiles (level 1) and tiles (level 2) per row and column.
+    pub level1: (u32, u32),
+    pub level2: (u32, u32),
+}
+
+impl CullPlan {
+    /// Records in the tile buffer: level 1, then level 2 times its slices.
+    pub fn records(&self) -> u64 {
+        let (a, b) = self.level1;
+        let (c, d) = self.level2;
+        a as u64 * b as u64 + c as u64 * d as u64 * self.slices as u64
+    }
+}
+
+/// The culling `frame` gets: `None` to light every pixel with every light.
+pub fn plan(frame: &Frame) -> Option<CullPlan> {
+    let culling = match frame.culling {
+        Culling::Auto => auto_choice(frame),
+        c => c,
+    };
+    let slices = match culling {
+        Culling::None | Culling::Auto => return None,
+        Culling::Tiled => 1,
+        Culling::Clustered => CLUSTER_SLICES,
+    };
+    let (mode, limit) = match frame.light_budget {
+        LightBudget::Error(0.0) => (CULL_EXACT, 0.0),
+        LightBudget::Error(e) => (CULL_BUDGET, e as f32),
+        LightBudget::Cutoff(t) => (CULL_CUTOFF, t as f32),
+    };
+    let tiles = |px: u32| (frame.width.div_ceil(px), frame.height.div_ceil(px));
+    Some(CullPlan {
+        culling,
+        slices,
+        mode,
+        limit,
+        level1: tiles(CULL_SUPER_TILE),
+        level2: tiles(CULL_TILE),
+    })
+}
+
+/// The cost model of `culling = "auto"` (module documentation).
+pub fn auto_choice(frame: &Frame) -> Culling {
+    let lights = frame
+        .lights
+        .iter()
+        .filter(|l| !matches!(l, Light::Ambient { .. }))
+        .count();
+    if lights <= AUTO_MIN_LIGHTS {
+        return Culling::None;
+    }
+    // Exactly, only spot cones are worth culling: "behind every surface" rarely holds for a
+    // whole tile, and a culled pixel's storage-buffer loads cost more than the batches.
+    let exact = frame.light_budget == LightBudget::Error(0.0);
+    let spots = frame.lights.iter().any(|l| matches!(l, Light::Spot { .. }));
+    if exact && !spots {
+        Culling::None
+    } else {
+        Culling::Tiled
+    }
+}
+
+/// The buffers culling writes and the lighting pass reads, kept across frames.
+#[derive(Default)]
+pub struct CullBuffers {
+    pub tiles: Option<Buffer>,
+    pub lists: Option<Buffer>,
+    /// Host-visible: x = list entries allocated, y = 1 if a tile overflowed.
+    pub counters: Option<Buffer>,
+    /// List entries the list buffer holds.
+    pub capacity: u32,
+    /// Set after a frame whose lists overflowed (the next frame gets more room).
+    pub overflowed_last: bool,
+}
+
+impl CullBuffers {
+    /// Make room for `plan`'s tile records and at least `entries` list entries.
+    pub fn reserve(&mut self, ctx: &Context, plan: &CullPlan, lights: usize) -> Result<()> {
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let tile_bytes = plan.records() * std::mem::size_of::<GpuTile>() as u64;
+        if self.tiles.as_ref().is_none_or(|b| b.size < tile_bytes) {
+            if let Some(mut b) = self.tiles.take() {
+                b.destroy(ctx);
+            }
+            let b = Buffer::new(
+                ctx,
+                "cull tiles",
+                tile_bytes,
+                storage,
+                MemoryLocation::GpuOnly,
+            )?;
+            self.tiles = Some(b);
+        }
+        if self.counters.is_none() {
+            let usage = storage | vk::BufferUsageFlags::TRANSFER_DST;
+            let b = Buffer::new(ctx, "cull counters", 16, usage, MemoryLocation::GpuToCpu)?;
+            self.counters = Some(b);
+        }
+        // First guess: every tile keeps up to 64 lights (or all of them).
+        let guess = plan.records().saturating_mul(lights.min(64) as u64);
+        let max = ctx.properties.limits.max_storage_buffer_range as u64 / 4;
+        let want = guess.max(self.capacity as u64).clamp(1024, max) as u32;
+        if self.lists.is_none() || want > self.capacity {
+            if let Some(mut b) = self.lists.take() {
+                b.destroy(ctx);
+            }
+            let bytes = want as u64 * 4;
+            let b = Buffer::new(ctx, "cull lists", bytes, storage, MemoryLocation::GpuOnly)?;
+            self.lists = Some(b);
+            self.capacity = want;
+        }
+        Ok(())
+    }
+
+    /// After the frame's fence: if a list overflowed, grow the list buffer (to what the frame
+    /// asked for, and a half more) for the next frame. Returns the entries the frame asked for.
+    pub fn after_frame(&mut self, ctx: &Context) -> Result<u64> {
+        let Some(c) = self.counters.as_ref().and_then(|c| c.mapped()) else {
+            return Ok(0);
+        };
+        let words: &[u32] = bytemuck::cast_slice(&c[..16]);
+        let (asked, overflow) = (words[0] as u64, words[1] != 0);
+        self.overflowed_last = overflow;
+        if overflow {
+            let max = ctx.properties.limits.max_storage_buffer_range as u64 / 4;
+            let want = (asked + asked / 2).min(max) as u32;
+            log::info!(
+                "light lists overflowed ({asked} entries for {}): those tiles used their \
+                 parent's list; growing to {want}",
+                self.capacity
+            );
+            if want > self.capacity {
+                if let Some(mut b) = self.lists.take() {
+                    b.destroy(ctx);
+                }
+                let usage = vk::BufferUsageFlags::STORAGE_BUFFER;
+                let b = Buffer::new(
+                    ctx,
+                    "cull lists",
+                    want as u64 * 4,
+                    usage,
+                    MemoryLocation::GpuOnly,
+                )?;
+                self.lists = Some(b);
+                self.capacity = want;
+            }
+        }
+        Ok(asked)
+    }
+
+    pub fn destroy(&mut self, ctx: &Context) {
+        for b in [&mut self.counters, &mut self.lists, &mut self.tiles] {
+            if let Some(mut b) = b.take() {
+                b.destroy(ctx);
+            }
+        }
+    }
+}
+
+/// The culling pass: one layout, a pipeline per level.
+pub struct CullPass {
+    layout: PassLayout,
+    pipelines: [vk::Pipeline; 2],
+}
+
+impl CullPass {
+    pub fn new(ctx: &Context) -> Result<CullPass> {
+        let image = vk::DescriptorType::STORAGE_IMAGE;
+        let storage = vk::DescriptorType::STORAGE_BUFFER;
+        // Descriptors, as declared in cull.comp.
+        let bindings = [
+            (0, image),                              // G-buffer position
+            (1, image),                              // G-buffer normal
+            (2, image),                              // G-buffer ids
+            (3, storage),                            // materials
+            (4, storage),                            // all lights
+            (5, vk::DescriptorType::UNIFORM_BUFFER), // frame
+            (6, storage),                            // tile records
+            (7, storage),                            // light lists
+            (8, storage),                            // counters
+            (9, image),                              // cluster (slice) per pixel
+        ];
+        let push = std::mem::size_of::<CullPush>() as u32;
+        let compute = vk::ShaderStageFlags::COMPUTE;
+        let layout = PassLayout::new(ctx, "culling", &bindings, compute, (compute, push))?;
+        Ok(CullPass {
+            layout,
+            pipelines: [vk::Pipeline::null(); 2],
+        })
+    }
+}
+
+/// `io`'s defines with SLICES replaced (level 1 is never sliced).
+fn with_slices(io: &FrameIo<'_>, slices: u32) -> Vec<(String, String)> {
+    io.defines
+        .iter()
+        .map(|(k, v)| {
+            if k == "SLICES" {
+                (k.clone(), slices.to_string())
+            } else {
+                (k.clone(), v.clone())
+            }
+        })
+        .collect()
+}
+
+impl Pass for CullPass {
+    fn name(&self) -> &'static str {
+        "culling"
+    }
+
+    fn prepare(
+        &mut self,
+        ctx: &Context,
+        cache: &mut PipelineCache,
+        io: &FrameIo<'_>,
+    ) -> Result<()> {
+        let Some((plan, b)) = io.culling else {
+            return Ok(());
+        };
+        let pl = self.layout.pipeline_layout;
+        self.pipelines[0] = cache.compute(ctx, "cull.comp", &with_slices(io, 1), pl)?;
+        self.pipelines[1] = cache.compute(ctx, "cull.comp", &with_slices(io, plan.slices), pl)?;
+        let (Some(tiles), Some(lists), Some(counters)) = (&b.tiles, &b.lists, &b.counters) else {
+            return Err(crate::Error::Invalid("culling buffers missing".into()));
+        };
+        let g = io.gbuffer;
+        let img = |v: vk::ImageView| Descriptor::StorageImage(v);
+        self.layout.write(
+            ctx,
+            &[
+                img(g.position.view),
+                img(g.normal.view),
+                img(g.ids.view),
+                Descriptor::Buffer(io.scene.materials.handle(), vk::WHOLE_SIZE),
+                Descriptor::Buffer(io.scene.lights.handle(), vk::WHOLE_SIZE),
+                Descriptor::Buffer(io.scene.frame_ubo.handle(), vk::WHOLE_SIZE),
+                Descriptor::Buffer(tiles.handle, vk::WHOLE_SIZE),
+                Descriptor::Buffer(lists.handle, vk::WHOLE_SIZE),
+                Descriptor::Buffer(counters.handle, vk::WHOLE_SIZE),
+                img(g.cluster.view),
+            ],
+        );
+        Ok(())
+    }
+
+    fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
+        let Some((_, b)) = io.culling else {
+            return Vec::new();
+        };
+        let g = io.gbuffer;
+        let read = Access::ComputeShaderRead;
+        let mut u = super::uses_of(&[g.position.r(), g.normal.r(), g.ids.r()], read);
+        u.push(Use::image(&g.cluster.r(), Access::ComputeShaderWrite));
+        u.extend([
+            Use::buffer(io.scene.materials.handle(), read),
+            Use::buffer(io.scene.lights.handle(), read),
+            Use::buffer(io.scene.frame_ubo.handle(), read),
+        ]);
+        for buf in [&b.tiles, &b.lists].into_iter().flatten() {
+            u.push(Use::buffer(buf.handle, Access::ComputeShaderWrite));
+        }
+        if let Some(c) = &b.counters {
+            u.push(Use::buffer(c.handle, Access::TransferWrite));
+        }
+        u
+    }
+
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
+        let Some((plan, b)) = io.culling else {
+            return;
+        };
+        let (Some(tiles), Some(lists), Some(counters)) = (&b.tiles, &b.lists, &b.counters) else {
+            return;
+        };
+        let d = &rec.ctx.device;
+        // SAFETY: the counters buffer is 16 bytes with TRANSFER_DST, declared TransferWrite.
+        unsafe { d.cmd_fill_buffer(rec.cmd, counters.handle, 0, 16, 0) };
+        let rw = Access::ComputeShaderReadWrite;
+        rec.declare(&[Use::buffer(counters.handle, rw)]);
+        let ratio = CULL_SUPER_TILE / CULL_TILE;
+        let levels = [
+            (
+                CullPush {
+                    mode: plan.mode,
+                    limit: if plan.mode == CULL_BUDGET {
+                        plan.limit * 0.5
+                    } else {
+                        plan.limit
+                    },
+                    tile_px: CULL_SUPER_TILE,
+                    tiles_x: plan.level1.0,
+                    out_base: 0,
+                    parent_base: u32::MAX,
+                    parent_ratio: 1,
+                    parent_tiles_x: 0,
+                    capacity: b.capacity,
+                },
+                plan.level1,
+            ),
+            (
+                CullPush {
+                    mode: plan.mode,
+                    limit: plan.limit,
+                    tile_px: CULL_TILE,
+                    tiles_x: plan.level2.0,
+                    out_base: plan.level1.0 * plan.level1.1,
+                    parent_base: 0,
+                    parent_ratio: ratio,
+                    parent_tiles_x: plan.level1.0,
+                    capacity: b.capacity,
+                },
+                plan.level2,
+            ),
+        ];
+        let layout = self.layout.pipeline_layout;
+        for (k, (push, groups)) in levels.iter().enumerate() {
+            if k == 1 {
+                // Level 2 reads level 1's records and lists.
+                rec.declare(&[Use::buffer(tiles.handle, rw), Use::buffer(lists.handle, rw)]);
+            }
+            let (d, cmd) = (&rec.ctx.device, rec.cmd);
+            // SAFETY: `cmd` is recording; the pipelines were prepared for this frame and the
+            // push constants match the layout's range.
+            unsafe {
+                d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipelines[k]);
+                d.cmd_bind_descriptor_sets(
+                    cmd,
+                    vk::PipelineBindPoint::COMPUTE,
+                    layout,
+                    0,
+                    &[self.layout.set],
+                    &[],
+                );
+                d.cmd_push_constants(
+                    cmd,
+                    layout,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    bytemuck::bytes_of(push),
+                );
+                d.cmd_dispatch(cmd, groups.0, groups.1, 1);
+            }
+        }
+        // The host reads the counters after the fence.
+        rec.declare(&[Use::buffer(counters.handle, Access::HostRead)]);
+    }
+
+    fn active(&self, io: &FrameIo<'_>) -> bool {
+        io.culling.is_some()
+    }
+
+    fn destroy(&mut self, ctx: &Context) {
+        self.layout.destroy(ctx);
+    }
+}

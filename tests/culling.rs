@@ -1,0 +1,231 @@
+//! Light culling on lavapipe: tiled and clustered, held against brute force and the f64
+//! reference; the certified bound is never below the measured error, a budget is honoured,
+//! exact culling changes nothing, and a tile holding every light drops none.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::*;
+use deferred_phong::check::check;
+use deferred_phong::render::{render, RenderOptions, RenderOutput};
+use deferred_phong::scene::{Culling, LightBudget, Scene};
+
+/// A floor with a sphere and a torus under `lights` seeded point (or spot) lights.
+fn many(lights: u32, kind: &str) -> Scene {
+    let extra = if kind == "spot" {
+        "direction = [0, -1, 0]\ncutoff_deg = 12\nexponent = 8\n"
+    } else {
+        ""
+    };
+    scene(
+        "",
+        &format!(
+            r#"
+[[light_cloud]]
+count = {lights}
+seed = 11
+type = "{kind}"
+bounds_min = [-4, 0.1, -4]
+bounds_max = [4, 0.8, 3]
+ambient = [0, 0]
+diffuse = [0.02, 0.06]
+specular = [0.01, 0.04]
+attenuation = [4, 0, 1]
+{extra}
+[[light]]
+type = "directional"
+direction = [0.3, -1, -0.2]
+diffuse = 0.1
+specular = 0.05
+
+[[light]]
+type = "ambient"
+intensity = 0.05
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 5
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [0, 0.5, 0]
+scale = 0.5
+
+[[object]]
+primitive = "torus"
+material = "a"
+translate = [1.2, 0.3, 0.4]
+scale = 0.4
+"#
+        ),
+    )
+}
+
+fn with(mut s: Scene, culling: Culling, budget: LightBudget) -> Scene {
+    s.render.culling = culling;
+    s.render.light_budget = budget;
+    s
+}
+
+fn rgb_diff(a: &RenderOutput, b: &RenderOutput) -> f64 {
+    a.hdr
+        .iter()
+        .zip(&b.hdr)
+        .flat_map(|(p, q)| {
+            (0..3).map(move |c| (p[c] - q[c]).abs() as f64 / q[c].abs().max(1e-3) as f64)
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn culled_images_pass_check_and_the_bound_covers_the_error() {
+    let ctx = ctx();
+    for culling in [Culling::Tiled, Culling::Clustered] {
+        for budget in [
+            LightBudget::Cutoff(1.0 / 256.0),
+            LightBudget::Error(1.0 / 256.0),
+        ] {
+            let s = with(many(300, "point"), culling, budget);
+            let r = check(&ctx, &s).unwrap();
+            let c = &r.culling;
+            println!("{culling:?} {budget:?}: {}", r.to_json());
+            assert!(r.pass, "{culling:?} {budget:?}: {}", r.to_json());
+            assert_eq!(c.culling, culling.name());
+            assert_eq!(c.bound_violations, 0);
+            // Something was dropped (else this proves nothing) ...
+            assert!(c.lights_per_pixel_mean < 300.0, "{}", r.to_json());
+            // ... and the bound covers what that cost.
+            assert!(
+                r.end_to_end.max_abs_error <= c.bound_max + 1e-3,
+                "{}",
+                r.to_json()
+            );
+            if let LightBudget::Error(eps) = budget {
+                assert!(c.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+            } else {
+                // the anchors' rule really does lose light here
+                assert!(r.end_to_end.max_abs_error > 1e-3, "{}", r.to_json());
+            }
+        }
+    }
+    assert_clean(ctx);
+}
+
+#[test]
+fn exact_culling_of_spot_lights_equals_brute_force() {
+    let ctx = ctx();
+    let base = many(400, "spot");
+    let brute = render(
+        &ctx,
+        &with(base.clone(), Culling::None, LightBudget::Error(0.0)),
+        &RenderOptions::default(),
+    )
+    .unwrap();
+    for culling in [Culling::Tiled, Culling::Clustered] {
+        let s = with(base.clone(), culling, LightBudget::Error(0.0));
+        let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
+        let bound = out.bound.as_ref().unwrap();
+        assert!(
+            bound.iter().all(|b| b[..3] == [0.0; 3]),
+            "exact culling certified a nonzero bound"
+        );
+        let mean_lights = bound.iter().map(|b| b[3] as f64).sum::<f64>()
+            / bound.iter().filter(|b| b[3] > 0.0).count().max(1) as f64;
+        assert!(
+            mean_lights < 200.0,
+            "{culling:?}: cones were not culled ({mean_lights})"
+        );
+        let d = rgb_diff(&out, &brute);
+        assert!(d < 1e-4, "{culling:?}: differs from brute force by {d}");
+        let r = check(&ctx, &s).unwrap();
+        assert!(r.pass && r.culling.bound_max == 0.0, "{}", r.to_json());
+    }
+    assert_clean(ctx);
+}
+
+/// One 16x16 tile sees 65,535 lights (65,536 with the ambient one) and keeps them all (exact culling of point lights
+/// cannot drop one): the list outgrows the buffer's first guess, the frame is redone with room,
+/// and the image equals brute force. (65,536 is the most lights culling takes: lavapipe
+/// misreads storage-buffer light records past that index; more is refused, not wrong.)
+#[test]
+fn a_tile_holding_every_light_drops_none() {
+    let ctx = ctx();
+    let mut s = many(65_534, "point");
+    s.render.width = 16;
+    s.render.height = 16;
+    let brute = render(
+        &ctx,
+        &with(s.clone(), Culling::None, LightBudget::Error(0.0)),
+        &RenderOptions::default(),
+    )
+    .unwrap();
+    let out = render(
+        &ctx,
+        &with(s, Culling::Tiled, LightBudget::Error(0.0)),
+        &RenderOptions::default(),
+    )
+    .unwrap();
+    let bound = out.bound.as_ref().unwrap();
+    let lit: Vec<_> = bound.iter().filter(|b| b[3] > 0.0).collect();
+    assert!(!lit.is_empty());
+    // every point light and the directional one (the ambient one is folded)
+    assert!(lit.iter().all(|b| b[3] as u32 == 65_535), "{:?}", lit[0]);
+    assert!(out.list_entries >= 65_535);
+    // The same terms summed in another order: f32 rounding, at most n * 2^-23 relative.
+    let d = rgb_diff(&out, &brute);
+    assert!(
+        d < 65_535.0 * f32::EPSILON as f64,
+        "differs from brute force by {d}"
+    );
+    // One light more is refused with the reason, not rendered wrong.
+    let mut over = many(65_535, "point");
+    over.render.width = 16;
+    over.render.height = 16;
+    let e = render(
+        &ctx,
+        &with(over, Culling::Tiled, LightBudget::Error(0.0)),
+        &RenderOptions::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("at most 65536"), "{e}");
+    assert_clean(ctx);
+}
+
+#[test]
+fn auto_says_what_it_picked() {
+    let ctx = ctx();
+    // Few lights: brute force.
+    let few = render(&ctx, &many(8, "point"), &RenderOptions::default()).unwrap();
+    assert!(few.culling.is_none());
+    // Many point lights, exact: nothing to cull exactly, brute force.
+    let exact = render(&ctx, &many(200, "point"), &RenderOptions::default()).unwrap();
+    assert!(exact.culling.is_none());
+    // Spot lights, or a budget: tiled.
+    let spots = render(&ctx, &many(200, "spot"), &RenderOptions::default()).unwrap();
+    assert_eq!(spots.culling.unwrap().culling, Culling::Tiled);
+    let mut b = many(200, "point");
+    b.render.light_budget = LightBudget::Error(1e-3);
+    let budget = render(&ctx, &b, &RenderOptions::default()).unwrap();
+    assert_eq!(budget.culling.unwrap().culling, Culling::Tiled);
+    assert_clean(ctx);
+}
+
+#[test]
+fn both_budgets_at_once_are_refused_with_the_field() {
+    let text = "[render]\nlight_error = 0.01\nlight_cutoff = 0.01\n";
+    let e = deferred_phong::scene::parse_scene(text, "s.toml", std::path::Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("s.toml: render") && e.contains("not both"),
+        "{e}"
+    );
+    let mut s = many(10, "point");
+    s.render.light_budget = LightBudget::Error(f64::NAN);
+    let e = s.validate("x").unwrap_err().to_string();
+    assert!(e.contains("render.light_error"), "{e}");
+}
