@@ -338,6 +338,8 @@ impl Renderer {
             }
         }
         tracker.transition(ctx, cmd, &last);
+        // Its counters are read once, after the frame completes (`CullBuffers::after_frame`).
+        self.cull.pending = culling.is_some();
         self.frames += 1;
         Ok((batches, culling))
     }

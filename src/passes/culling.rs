@@ -122,6 +122,10 @@ pub struct CullBuffers {
     pub capacity: u32,
     /// Set after a frame whose lists overflowed (the next frame gets more room).
     pub overflowed_last: bool,
+    /// A culled frame was recorded whose counters the host has not read yet.
+    pub pending: bool,
+    /// Entries the last read frame asked for.
+    pub asked_last: u64,
 }
 
 impl CullBuffers {
@@ -166,12 +170,17 @@ impl CullBuffers {
     /// After the frame's fence: if a list overflowed, grow the list buffer (to what the frame
     /// asked for, and a half more) for the next frame. Returns the entries the frame asked for.
     pub fn after_frame(&mut self, ctx: &Context) -> Result<u64> {
+        if !self.pending {
+            return Ok(self.asked_last);
+        }
+        self.pending = false;
         let Some(c) = self.counters.as_ref().and_then(|c| c.mapped()) else {
             return Ok(0);
         };
         let words: &[u32] = bytemuck::cast_slice(&c[..16]);
         let (asked, overflow) = (words[0] as u64, words[1] != 0);
         self.overflowed_last = overflow;
+        self.asked_last = asked;
         if overflow {
             let max = ctx.properties.limits.max_storage_buffer_range as u64 / 4;
             let want = (asked + asked / 2).min(max) as u32;
