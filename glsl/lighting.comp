@@ -6,8 +6,10 @@
 // LIGHTS_PER_BATCH that fit maxUniformBufferRange, bound at a dynamic offset. The host
 // dispatches once per batch: the first batch writes the output, later batches add to it.
 //
-// With CULLING (cull.comp ran first) there is one dispatch: each pixel evaluates only its
-// tile's (or cluster's) list, read from storage buffers, adds the folded ambient term, and
+// With CULLING (cull.comp ran first) each pixel evaluates only its tile's (or cluster's) list,
+// read from storage buffers, in runs of pc.count list entries, one dispatch per run (llvmpipe
+// ends any shader loop after 65,535 iterations in all, so no invocation may loop longer; runs
+// past a tile's list return at once). The first run adds the folded ambient term and
 // writes the certified bound of what culling dropped (k_a ΣA + k_d ΣD + k_s ΣS with its own
 // material) and the number of lights it evaluated to bound_image. A tile whose list
 // overflowed evaluates its parent's list, or every light.
@@ -49,6 +51,7 @@ layout(set = 0, binding = 12, rgba32f) uniform writeonly image2D bound_image;
 layout(push_constant) uniform Push {
     uint count;  // lights in this batch
     uint first;  // 1: write; 0: accumulate onto earlier batches
+    uint run_start;     // culling: first list entry of this run
     uint tiles_x;       // culling: level-2 tiles per row
     uint tiles_base;    // culling: index of the first level-2 record
     uint parent_ratio;  // culling: level-2 tiles per level-1 side
@@ -106,7 +109,12 @@ void main() {
     vec3 n = inside ? normalize_or_zero(imageLoad(g_normal, px).xyz) : vec3(0.0);
     vec3 v = normalize_or_zero(-p);
     Material m = materials[lit ? ids.z : 0u];
-    vec3 sum = m.ka.rgb * frame.ambient.rgb;            // the ambient lights, folded
+    uint begin = pc.run_start, end = pc.run_start + pc.count;
+    vec3 sum = vec3(0.0);
+    if (lit) {
+        sum = pc.first == 1u ? m.ka.rgb * frame.ambient.rgb   // the ambient lights, folded
+                             : imageLoad(out_hdr, px).rgb;     // earlier runs
+    }
     uint evaluated = 0u;
     for (uint s = 0u; s < SLICES; ++s) {
         if ((present & (1u << s)) == 0u) continue;
@@ -115,7 +123,7 @@ void main() {
         tile_list(tiles[base + s], first, count, all);
         bool mine = lit && my_slice == s;
         if (mine) evaluated = count;
-        for (uint i = 0u; i < count; ++i) {
+        for (uint i = begin; i < min(count, end); ++i) {
             uint idx = all ? i : lists[first + i];
             Light L = lights[idx];
             if (mine && (!all || uint(L.position_type.w) != LIGHT_AMBIENT)) {
@@ -123,13 +131,17 @@ void main() {
             }
         }
     }
-    if (!inside) {
-        return;
+    if (!inside || (pc.first == 0u && (!lit || evaluated <= begin))) {
+        return;   // outside, or nothing of this pixel's list in this run
     }
     if (!lit) {
         vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
         imageStore(out_hdr, px, vec4(saturate_f32(c), 1.0));
         imageStore(bound_image, px, vec4(0.0));
+        return;
+    }
+    if (pc.first == 0u) {
+        imageStore(out_hdr, px, vec4(saturate_f32(sum), 1.0));
         return;
     }
     Tile t = tiles[base + my_slice];

@@ -242,14 +242,21 @@ pub struct LightingPush {
     pub count: u32,
     /// 1 for the first batch (write), 0 for later ones (accumulate).
     pub first: u32,
-    /// Culled path: level-2 tiles per row, first level-2 record, level-2 tiles per level-1
-    /// side, level-1 tiles per row.
+    /// Culled path: first list entry of this run, level-2 tiles per row, first level-2
+    /// record, level-2 tiles per level-1 side, level-1 tiles per row.
+    pub run_start: u32,
     pub tiles_x: u32,
     pub tiles_base: u32,
     pub parent_ratio: u32,
     pub parent_tiles_x: u32,
+    pub pad: [u32; 1],
 }
-const _: () = assert!(size_of::<LightingPush>() == 24);
+const _: () = assert!(size_of::<LightingPush>() == 32);
+
+/// List entries one culled lighting dispatch evaluates per pixel: llvmpipe ends any shader
+/// loop after 65,535 iterations in all, and a clustered pixel may walk up to `CLUSTER_SLICES`
+/// lists (4 x 15,000 < 65,535).
+pub const LIGHT_RUN: u32 = 15_000;
 
 /// Side of a culling tile (level 2) and of a super tile (level 1), in pixels.
 pub const CULL_TILE: u32 = 16;

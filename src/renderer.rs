@@ -487,8 +487,8 @@ fn frame_extent(frame: &Frame) -> vk::Extent2D {
     }
 }
 
-/// The most lights a storage-buffer light read may index (see `check_limits`).
-pub const MAX_STORAGE_LIGHTS: usize = 65_536;
+/// The most lights with flat or Gouraud objects (see `check_limits`).
+pub const MAX_VERTEX_LIGHTS: usize = 65_535;
 
 fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
     let limits = &ctx.properties.limits;
@@ -506,24 +506,18 @@ fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<
             "minUniformBufferOffsetAlignment does not divide the light batch size".into(),
         ));
     }
-    // Measured on lavapipe: storage-buffer reads of light records past index 65,535 return
-    // wrong data (the vertex stage's and the culled lighting pass's; the uniform-buffer batches
-    // are right). Until the cause is found, refuse what would read them.
+    // llvmpipe ends any shader loop after 65,535 iterations (measured: lights past that were
+    // skipped), and the vertex stage loops over every light for flat and Gouraud objects.
     let vertex_lit = frame
         .objects
         .iter()
         .any(|o| o.shading != crate::scene::ShadingModel::Phong);
-    let culled = crate::passes::culling::plan(frame).is_some();
-    if frame.lights.len() > MAX_STORAGE_LIGHTS && (vertex_lit || culled) {
+    if frame.lights.len() > MAX_VERTEX_LIGHTS && vertex_lit {
         return Err(Error::Limit(format!(
-            "{} lights: at most {MAX_STORAGE_LIGHTS} with {} (lavapipe misreads storage-buffer \
-             light records past that index; unculled Phong-only scenes take up to 2^20)",
-            frame.lights.len(),
-            if culled {
-                "light culling"
-            } else {
-                "flat or Gouraud objects"
-            }
+            "{} lights: at most {MAX_VERTEX_LIGHTS} with flat or Gouraud objects (the vertex \
+             stage loops over every light, and lavapipe ends loops after {MAX_VERTEX_LIGHTS} \
+             iterations); Phong objects take up to 2^20",
+            frame.lights.len()
         )));
     }
     // The vertex stage binds the whole light list as one storage buffer.

@@ -146,14 +146,14 @@ fn exact_culling_of_spot_lights_equals_brute_force() {
     assert_clean(ctx);
 }
 
-/// One 16x16 tile sees 65,535 lights (65,536 with the ambient one) and keeps them all (exact culling of point lights
+/// One 16x16 tile sees 100,000 point lights and keeps them all (exact culling of point lights
 /// cannot drop one): the list outgrows the buffer's first guess, the frame is redone with room,
-/// and the image equals brute force. (65,536 is the most lights culling takes: lavapipe
-/// misreads storage-buffer light records past that index; more is refused, not wrong.)
+/// the pixels walk their list in runs (lavapipe ends a shader loop after 65,535 iterations),
+/// and the image equals brute force.
 #[test]
 fn a_tile_holding_every_light_drops_none() {
     let ctx = ctx();
-    let mut s = many(65_534, "point");
+    let mut s = many(100_000, "point");
     s.render.width = 16;
     s.render.height = 16;
     let brute = render(
@@ -172,26 +172,22 @@ fn a_tile_holding_every_light_drops_none() {
     let lit: Vec<_> = bound.iter().filter(|b| b[3] > 0.0).collect();
     assert!(!lit.is_empty());
     // every point light and the directional one (the ambient one is folded)
-    assert!(lit.iter().all(|b| b[3] as u32 == 65_535), "{:?}", lit[0]);
-    assert!(out.list_entries >= 65_535);
+    assert!(lit.iter().all(|b| b[3] as u32 == 100_001), "{:?}", lit[0]);
+    assert!(out.list_entries >= 100_001);
     // The same terms summed in another order: f32 rounding, at most n * 2^-23 relative.
     let d = rgb_diff(&out, &brute);
     assert!(
-        d < 65_535.0 * f32::EPSILON as f64,
+        d < 100_001.0 * f32::EPSILON as f64,
         "differs from brute force by {d}"
     );
-    // One light more is refused with the reason, not rendered wrong.
-    let mut over = many(65_535, "point");
-    over.render.width = 16;
-    over.render.height = 16;
-    let e = render(
-        &ctx,
-        &with(over, Culling::Tiled, LightBudget::Error(0.0)),
-        &RenderOptions::default(),
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(e.contains("at most 65536"), "{e}");
+    // The vertex stage loops over every light: with a Gouraud object, more than 65,535 lights
+    // are refused with the reason, not rendered wrong.
+    let mut over = many(65_534, "point");
+    over.objects[1].shading = deferred_phong::scene::ShadingModel::Gouraud;
+    let e = render(&ctx, &over, &RenderOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("at most 65535 with flat or Gouraud"), "{e}");
     assert_clean(ctx);
 }
 

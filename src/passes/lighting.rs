@@ -10,7 +10,9 @@ use ash::vk;
 
 use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
-use crate::gpu_types::{GpuLight, LightingPush, LIGHTING_TILE};
+use crate::gpu_types::{
+    GpuLight, LightingPush, CULL_SUPER_TILE, CULL_TILE, LIGHTING_TILE, LIGHT_RUN,
+};
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Context, Use};
@@ -89,6 +91,34 @@ impl LightingPass {
     }
 }
 
+impl LightingPass {
+    /// Bind the set at the light buffer's dynamic `offset`, push `push`, dispatch `groups`.
+    fn dispatch(&self, rec: &Recorder<'_>, offset: u32, push: &LightingPush, groups: (u32, u32)) {
+        let (d, cmd) = (&rec.ctx.device, rec.cmd);
+        let layout = self.layout.pipeline_layout;
+        // SAFETY: `cmd` is recording with this pass's pipeline bound; the caller keeps `offset`
+        // plus the batch range inside the light buffer; the push constants match the layout.
+        unsafe {
+            d.cmd_bind_descriptor_sets(
+                cmd,
+                vk::PipelineBindPoint::COMPUTE,
+                layout,
+                0,
+                &[self.layout.set],
+                &[offset],
+            );
+            d.cmd_push_constants(
+                cmd,
+                layout,
+                vk::ShaderStageFlags::COMPUTE,
+                0,
+                bytemuck::bytes_of(push),
+            );
+            d.cmd_dispatch(cmd, groups.0, groups.1, 1);
+        }
+    }
+}
+
 impl Pass for LightingPass {
     fn name(&self) -> &'static str {
         "lighting"
@@ -162,14 +192,13 @@ impl Pass for LightingPass {
         u
     }
 
-    /// One dispatch per batch, each over every pixel.
+    /// One dispatch per batch, each over every pixel; culled: one per run of list entries.
     fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
         let b = io.batches;
         let groups = (
             io.extent.width.div_ceil(LIGHTING_TILE),
             io.extent.height.div_ceil(LIGHTING_TILE),
         );
-        let layout = self.layout.pipeline_layout;
         // SAFETY: `cmd` is recording; the pipeline was prepared for this frame.
         unsafe {
             rec.ctx
@@ -177,35 +206,24 @@ impl Pass for LightingPass {
                 .cmd_bind_pipeline(rec.cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline)
         };
         if let Some((plan, _)) = io.culling {
-            // One dispatch: each workgroup reads its tile's list.
-            let push = LightingPush {
-                count: 0,
-                first: 1,
-                tiles_x: plan.level2.0,
-                tiles_base: plan.level1.0 * plan.level1.1,
-                parent_ratio: crate::gpu_types::CULL_SUPER_TILE / crate::gpu_types::CULL_TILE,
-                parent_tiles_x: plan.level1.0,
-            };
-            let (d, cmd) = (&rec.ctx.device, rec.cmd);
-            // SAFETY: offset 0 is in bounds of the light buffer; the push constants match the
-            // layout's range.
-            unsafe {
-                d.cmd_bind_descriptor_sets(
-                    cmd,
-                    vk::PipelineBindPoint::COMPUTE,
-                    layout,
-                    0,
-                    &[self.layout.set],
-                    &[0],
-                );
-                d.cmd_push_constants(
-                    cmd,
-                    layout,
-                    vk::ShaderStageFlags::COMPUTE,
-                    0,
-                    bytemuck::bytes_of(&push),
-                );
-                d.cmd_dispatch(cmd, groups.0, groups.1, 1);
+            // Runs of LIGHT_RUN list entries, one dispatch each; a list is at most every light.
+            let runs = b.lights.div_ceil(LIGHT_RUN).max(1);
+            for k in 0..runs {
+                if k > 0 {
+                    // The previous run's sums must land before this one adds to them.
+                    rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
+                }
+                let push = LightingPush {
+                    count: LIGHT_RUN,
+                    first: (k == 0) as u32,
+                    run_start: k * LIGHT_RUN,
+                    tiles_x: plan.level2.0,
+                    tiles_base: plan.level1.0 * plan.level1.1,
+                    parent_ratio: CULL_SUPER_TILE / CULL_TILE,
+                    parent_tiles_x: plan.level1.0,
+                    pad: [0],
+                };
+                self.dispatch(rec, 0, &push, groups);
             }
             return;
         }
@@ -220,28 +238,8 @@ impl Pass for LightingPass {
                 first: (k == 0) as u32,
                 ..Zeroable::zeroed()
             };
-            let offset = (k as u64 * b.stride) as u32;
-            let (d, cmd) = (&rec.ctx.device, rec.cmd);
-            // SAFETY: `offset` + the batch range lies inside the light buffer (whole batches);
-            // the push constants match the layout's range.
-            unsafe {
-                d.cmd_bind_descriptor_sets(
-                    cmd,
-                    vk::PipelineBindPoint::COMPUTE,
-                    layout,
-                    0,
-                    &[self.layout.set],
-                    &[offset],
-                );
-                d.cmd_push_constants(
-                    cmd,
-                    layout,
-                    vk::ShaderStageFlags::COMPUTE,
-                    0,
-                    bytemuck::bytes_of(&push),
-                );
-                d.cmd_dispatch(cmd, groups.0, groups.1, 1);
-            }
+            // Whole batches: `offset` + the batch range lies inside the light buffer.
+            self.dispatch(rec, (k as u64 * b.stride) as u32, &push, groups);
         }
     }
 
