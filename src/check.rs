@@ -15,7 +15,7 @@ use crate::error::Result;
 use crate::frame::Frame;
 use crate::lighting::shade_interval;
 use crate::metrics::{exact, within, ErrorStats, Tolerance};
-use crate::reference::render_reference_with_progress;
+use crate::reference::render_reference_sampled;
 use crate::render::{render_frame, RenderOptions, RenderOutput};
 use crate::scene::Scene;
 use crate::vk::Context;
@@ -86,6 +86,8 @@ pub struct CheckReport {
     pub height: u32,
     /// What culling the frame got, and what it certified.
     pub culling: CullingReport,
+    /// With `--sample N`: the pixels compared (else `None`: all of them).
+    pub sampled: Option<u64>,
 }
 
 /// The culling part of a check: the certified bound against the measured error.
@@ -117,6 +119,10 @@ impl CheckReport {
         v["width"] = json!(self.width);
         v["height"] = json!(self.height);
         v["shading_only"] = s;
+        v["reference"] = json!(match self.sampled {
+            Some(n) => format!("exact f64 at {n} sampled pixels"),
+            None => "exact f64, full image".into(),
+        });
         for (k, x) in json!(self.culling).as_object().into_iter().flatten() {
             v[k] = x.clone();
         }
@@ -147,6 +153,10 @@ pub struct CheckOptions<'a> {
     pub tolerance_scale: f64,
     /// Called with (rows done, rows in all) while the f64 reference renders.
     pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+    /// Compare only this many seeded random per-fragment-lit pixels (`check --sample N`): the
+    /// exact f64 sum over every light at those pixels, for scenes too large for a full
+    /// reference. `None`: every pixel.
+    pub sample: Option<u32>,
 }
 
 impl Default for CheckOptions<'_> {
@@ -154,6 +164,7 @@ impl Default for CheckOptions<'_> {
         CheckOptions {
             tolerance_scale: 1.0,
             progress: None,
+            sample: None,
         }
     }
 }
@@ -182,17 +193,52 @@ pub fn check_with(ctx: &Context, scene: &Scene, options: &CheckOptions<'_>) -> R
         },
     )?;
     let settings = CheckSettings::for_frame(&frame).scaled(options.tolerance_scale);
+    let mask = options.sample.map(|n| sample_mask(&out, n));
     Ok(compare_with_progress(
         &frame,
         &out,
         &settings,
         options.progress,
+        mask.as_deref(),
     ))
+}
+
+/// `n` seeded random pixels among those the GPU lit per fragment (all of them if fewer).
+pub fn sample_mask(out: &RenderOutput, n: u32) -> Vec<bool> {
+    let mut lit: Vec<usize> = match &out.gbuffer {
+        Some(g) => (0..g.ids.len())
+            .filter(|&i| g.ids[i][0] != 0 && g.ids[i][3] == crate::gpu_types::SHADING_PHONG)
+            .collect(),
+        None => (0..out.hdr.len()).collect(),
+    };
+    let mut rng = crate::rng::SeededRng::new(0x5EED_C0DE);
+    let n = (n as usize).min(lit.len());
+    // A partial Fisher-Yates shuffle: the first n are a uniform sample.
+    for k in 0..n {
+        let j = k + (rng.unit() * (lit.len() - k) as f64) as usize;
+        let last = lit.len() - 1;
+        lit.swap(k, j.min(last));
+    }
+    let mut mask = vec![false; out.hdr.len()];
+    for &i in &lit[..n] {
+        mask[i] = true;
+    }
+    mask
+}
+
+/// [`compare`] at the pixels `mask` marks only (see [`sample_mask`]).
+pub fn compare_sampled(
+    frame: &Frame,
+    out: &RenderOutput,
+    settings: &CheckSettings,
+    mask: &[bool],
+) -> CheckReport {
+    compare_with_progress(frame, out, settings, None, Some(mask))
 }
 
 /// Compare a GPU render (with its G-buffer) against the reference of the same frame.
 pub fn compare(frame: &Frame, out: &RenderOutput, settings: &CheckSettings) -> CheckReport {
-    compare_with_progress(frame, out, settings, None)
+    compare_with_progress(frame, out, settings, None, None)
 }
 
 fn compare_with_progress(
@@ -200,6 +246,7 @@ fn compare_with_progress(
     out: &RenderOutput,
     settings: &CheckSettings,
     progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+    sample: Option<&[bool]>,
 ) -> CheckReport {
     let rows = frame.height as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
@@ -210,7 +257,7 @@ fn compare_with_progress(
         }
     };
     let eps_e2e = settings.eps_end_to_end;
-    let reference = render_reference_with_progress(frame, eps_e2e, &tick);
+    let reference = render_reference_sampled(frame, eps_e2e, sample, &tick);
     let w = frame.width;
     let mut e2e = ErrorStats::default();
     let mut sh = ErrorStats::default();
@@ -249,6 +296,10 @@ fn compare_with_progress(
                 culling.lights_per_pixel_max = culling.lights_per_pixel_max.max(n);
                 culling.bound_max = culling.bound_max.max(bound.max_element());
             }
+        }
+        // The culling statistics cover every pixel; the comparison only the sampled ones.
+        if sample.is_some_and(|s| !s[i]) {
+            continue;
         }
         let failed_before = e2e.pixels_failed + sh.pixels_failed;
         e2e.count_non_finite(*gpu);
@@ -335,8 +386,10 @@ fn compare_with_progress(
     if lit > 0 {
         culling.lights_per_pixel_mean = evaluated as f64 / lit as f64;
     }
-    let limit =
-        ((w as u64 * frame.height as u64) as f64 * settings.max_excluded_fraction).ceil() as u64;
+    let pixels = sample.map_or(w as u64 * frame.height as u64, |s| {
+        s.iter().filter(|&&b| b).count() as u64
+    });
+    let limit = (pixels as f64 * settings.max_excluded_fraction).ceil() as u64;
     let limit = limit.max(4);
     let pass = e2e.pixels_wrong == 0
         && sh.pixels_wrong == 0
@@ -356,5 +409,6 @@ fn compare_with_progress(
         width: w,
         height: frame.height,
         culling,
+        sampled: sample.map(|_| pixels),
     }
 }

@@ -26,6 +26,7 @@ pub mod frame;
 pub mod geometry;
 pub mod gpu_types;
 pub mod lighting;
+pub mod many_lights;
 pub mod metrics;
 pub mod output;
 pub mod passes;

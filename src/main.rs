@@ -118,6 +118,10 @@ enum Command {
         /// Multiply every tolerance by S (0 demands bit-exact agreement with f64).
         #[arg(long, value_name = "S", default_value_t = 1.0)]
         tolerance_scale: f64,
+        /// Compare only N seeded random per-fragment-lit pixels against the exact f64 sum over
+        /// every light (for scenes too large for a full reference).
+        #[arg(long, value_name = "N")]
+        sample: Option<u32>,
     },
     /// Run the catalogue of stiff and extreme inputs; exit 0 if every case behaves, 1 if not.
     Stress {
@@ -150,6 +154,20 @@ enum Command {
         /// Cap on light-fragment evaluations per pass; images shrink from 1280x720 to fit.
         #[arg(long, default_value_t = 250_000_000)]
         max_evals: u64,
+        /// Brute force against light culling on the many-lights scene family (README, "Many
+        /// lights"), one JSON line per (count, variant, configuration) with --json.
+        #[arg(long)]
+        many_lights: bool,
+        /// Light counts for --many-lights.
+        #[arg(long, value_delimiter = ',', default_value = "1000,10000,100000")]
+        counts: Vec<u32>,
+        /// Pixels at which --many-lights measures each culled image against the exact sum.
+        #[arg(long, default_value_t = 100)]
+        sample: u32,
+        /// --many-lights runs brute force up to this many light-pixel evaluations and
+        /// extrapolates beyond (from the measured rate).
+        #[arg(long, default_value_t = 2_500_000_000)]
+        brute_max_evals: u64,
         /// Print JSON (one object for --frames, else one line per case) instead of a table.
         #[arg(long)]
         json: bool,
@@ -473,6 +491,7 @@ fn run_check(
     dev: &DeviceArgs,
     json: bool,
     tolerance_scale: f64,
+    sample: Option<u32>,
 ) -> Result<bool> {
     let s = load(args)?;
     let ctx = open(dev)?;
@@ -481,6 +500,7 @@ fn run_check(
     let options = check::CheckOptions {
         tolerance_scale,
         progress: Some(&progress),
+        sample,
     };
     let report = check::check_with(&ctx, &s, &options);
     bar.finish_and_clear();
@@ -553,6 +573,57 @@ fn run_stress(ui: Ui, json: bool, dev: &DeviceArgs) -> Result<bool> {
         log::error!("{bad} of {} stress cases misbehaved", outcomes.len());
     }
     Ok(bad == 0)
+}
+
+fn run_many_lights(
+    ui: Ui,
+    dev: &DeviceArgs,
+    counts: &[u32],
+    sample: u32,
+    brute_max_evals: u64,
+    json: bool,
+) -> Result<bool> {
+    let ctx = open(dev)?;
+    let spin = ui.spinner("many-lights cases");
+    let cases = deferred_phong::many_lights::run(&ctx, counts, sample, brute_max_evals, |c| {
+        spin.set_message(format!("{} {} lights, {}", c.lights, c.variant, c.culling));
+    });
+    spin.finish_and_clear();
+    let cases = cases?;
+    validation_result(ctx)?;
+    if json {
+        for c in &cases {
+            println!("{}", serde_json::to_string(c).unwrap_or_default());
+        }
+    } else {
+        ui.say("| lights | variant | culling | budget | frame ms | cull ms | brute ms | speedup | lights/px mean | max | bound max | measured max err | violations |");
+        ui.say("|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+        for c in &cases {
+            let budget = match (c.light_error, c.light_cutoff) {
+                (Some(e), _) => format!("light_error {e}"),
+                (_, Some(t)) => format!("light_cutoff {t}"),
+                _ => "-".into(),
+            };
+            ui.say(&format!(
+                "| {} | {} | {} | {} | {:.1} | {:.1} | {:.1}{} | {:.1}x | {:.1} | {} | {:.3e} | {:.3e} | {} |",
+                c.lights,
+                c.variant,
+                c.culling,
+                budget,
+                c.frame_ms,
+                c.cull_ms,
+                c.brute_ms,
+                if c.brute_extrapolated { " (extrapolated)" } else { "" },
+                c.speedup,
+                c.lights_per_pixel_mean,
+                c.lights_per_pixel_max,
+                c.bound_max,
+                c.measured_max_abs_error,
+                c.bound_violations
+            ));
+        }
+    }
+    Ok(cases.iter().all(|c| c.bound_violations == 0))
 }
 
 struct BenchArgs<'a> {
@@ -742,8 +813,18 @@ fn main() -> ExitCode {
             device,
             json,
             tolerance_scale,
-        }) => run_check(ui, &scene, &device, json, tolerance_scale),
+            sample,
+        }) => run_check(ui, &scene, &device, json, tolerance_scale, sample),
         Some(Command::Stress { json, device }) => run_stress(ui, json, &device),
+        Some(Command::Bench {
+            json,
+            device,
+            many_lights,
+            counts,
+            sample,
+            brute_max_evals,
+            ..
+        }) if many_lights => run_many_lights(ui, &device, &counts, sample, brute_max_evals, json),
         Some(Command::Bench {
             scene,
             frames,
@@ -754,6 +835,7 @@ fn main() -> ExitCode {
             max_evals,
             json,
             device,
+            ..
         }) => run_bench(
             ui,
             BenchArgs {

@@ -137,6 +137,18 @@ pub fn render_reference_with_progress(
     eps: f64,
     rows_done: &(dyn Fn(u64) + Sync),
 ) -> ReferenceImage {
+    render_reference_sampled(frame, eps, None, rows_done)
+}
+
+/// [`render_reference_with_progress`] that shades only the pixels `sample` marks (row-major;
+/// `None`: all). Visibility is still resolved everywhere (cheap next to shading many lights);
+/// unshaded pixels keep the hit's ids with a NaN value and no surface, and `check` skips them.
+pub fn render_reference_sampled(
+    frame: &Frame,
+    eps: f64,
+    sample: Option<&[bool]>,
+    rows_done: &(dyn Fn(u64) + Sync),
+) -> ReferenceImage {
     let (w, h) = (frame.width, frame.height);
     let views: Vec<ViewObject> = frame
         .objects
@@ -248,6 +260,14 @@ pub fn render_reference_with_progress(
                 }
             }
             for (x, px) in row.iter_mut().enumerate() {
+                let wanted = sample.is_none_or(|s| s[y as usize * w as usize + x]);
+                if let (Some((ti, _)), false) = (hit[x], wanted) {
+                    let t = &tris[ti];
+                    px.object = t.object as u32 + 1;
+                    px.primitive = t.primitive;
+                    px.shaded = crate::metrics::exact(DVec3::NAN);
+                    continue;
+                }
                 if let Some((ti, b)) = hit[x] {
                     *px = shade_pixel(frame, &views, &tris[ti], b, eps);
                     let tol = depth_tolerance(depth[x]);

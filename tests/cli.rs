@@ -379,3 +379,60 @@ fn bench_frames_reports_steady_state_with_no_compiles_or_allocations() {
     assert_eq!(v["device_bytes_first"], v["device_bytes_last"]);
     assert!(v["steady_gpu_ms"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn bench_many_lights_prints_one_line_per_configuration() {
+    let run = cli()
+        .args([
+            "bench",
+            "--many-lights",
+            "--counts",
+            "100,200",
+            "--sample",
+            "20",
+            "--brute-max-evals",
+            "30000000",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&run.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    // point: 3 configurations per count; spot: 1
+    assert_eq!(lines.len(), 8, "{lines:?}");
+    for l in &lines {
+        for k in [
+            "lights",
+            "culling",
+            "light_error",
+            "light_cutoff",
+            "cull_ms",
+            "shade_ms",
+            "frame_ms",
+            "brute_ms",
+            "brute_extrapolated",
+            "speedup",
+            "lights_per_pixel_mean",
+            "lights_per_pixel_max",
+            "bound_max",
+            "measured_max_abs_error",
+        ] {
+            assert!(l.get(k).is_some(), "missing {k} in {l}");
+        }
+        assert_eq!(l["bound_violations"], 0, "{l}");
+        assert!(
+            l["measured_max_abs_error"].as_f64().unwrap()
+                <= l["bound_max"].as_f64().unwrap() + 1e-3,
+            "{l}"
+        );
+        // 100 lights x 640x360 is measured, 200 extrapolated from its rate
+        assert_eq!(l["brute_extrapolated"], l["lights"] == 200, "{l}");
+    }
+}

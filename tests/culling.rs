@@ -225,3 +225,46 @@ fn both_budgets_at_once_are_refused_with_the_field() {
     let e = s.validate("x").unwrap_err().to_string();
     assert!(e.contains("render.light_error"), "{e}");
 }
+
+/// `check --sample N` compares exactly N lit pixels against the exact sum, and still catches a
+/// 1% error at one of them.
+#[test]
+fn a_sampled_check_compares_n_pixels_and_catches_an_error() {
+    use deferred_phong::check::{compare_sampled, sample_mask, CheckSettings};
+    use deferred_phong::frame::Frame;
+    use deferred_phong::render::render_frame;
+    let ctx = ctx();
+    let s = with(
+        many(300, "point"),
+        Culling::Tiled,
+        LightBudget::Cutoff(1.0 / 256.0),
+    );
+    let frame = Frame::new(&s);
+    let options = RenderOptions {
+        read_gbuffer: true,
+        lighting_repeats: 1,
+    };
+    let mut out = render_frame(&ctx, &frame, &options).unwrap();
+    let mask = sample_mask(&out, 40);
+    assert_eq!(mask.iter().filter(|&&m| m).count(), 40);
+    let settings = CheckSettings::for_frame(&frame);
+    let r = compare_sampled(&frame, &out, &settings, &mask);
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.sampled, Some(40));
+    assert_eq!(r.end_to_end.pixels_compared, 40);
+    assert!(r.to_json()["reference"]
+        .as_str()
+        .unwrap()
+        .contains("40 sampled"));
+    // Too bright at a sampled pixel: culling only ever darkens (the bound allows the GPU value
+    // below the exact one, never above), and 0.5 more is above it whatever was dropped.
+    let i = mask.iter().position(|&m| m).unwrap();
+    out.hdr[i][0] += 0.5;
+    let r = compare_sampled(&frame, &out, &settings, &mask);
+    assert!(
+        !r.pass && r.culling.bound_violations >= 1,
+        "{}",
+        r.to_json()
+    );
+    assert_clean(ctx);
+}
