@@ -291,6 +291,9 @@ void main() {
         }
         for (uint k = tid; k < BINS; k += 256u) s_bins[k] = 0u;
         barrier();
+        // Each invocation counts its own kept lights; one shared atomic per invocation at the
+        // end (shared atomics per light were a large part of the pass on lavapipe).
+        uint my_kept = 0u;
         for (uint c = tid; c < candidates; c += 256u) {
             uint idx = all_lights ? c : lists[parent.list.x + c];
             Light L = lights[idx];
@@ -300,14 +303,15 @@ void main() {
             float bound = scalar_bound(A, D, S, t);
             keep = keep || !finite_f32(bound);     // an overflowed bound certifies nothing
             if (keep || (pc.mode == CULL_CUTOFF && bound >= limit)) {
-                atomicAdd(s_kept, 1u);
+                my_kept += 1u;
             } else if (pc.mode == CULL_BUDGET && bound > 0.0) {
-                if (bound >= limit) atomicAdd(s_kept, 1u);
+                if (bound >= limit) my_kept += 1u;
                 else atomicAdd(s_bins[bin_of(bound, limit)], 1u);
             } else if (pc.mode == CULL_EXACT && bound > 0.0) {
-                atomicAdd(s_kept, 1u);
+                my_kept += 1u;
             }
         }
+        atomicAdd(s_kept, my_kept);
         barrier();
         if (tid == 0u) {
             // Budget: drop bins from the smallest up while their summed upper edges fit.
@@ -342,9 +346,10 @@ void main() {
 
         // Pass B: write the kept lights, sum the dropped lights' bounds.
         vec3 da = vec3(0.0), dd = vec3(0.0), ds = vec3(0.0);
-        // In chunks of 256 candidates, so a position within a chunk comes from a small shared
-        // counter and the chunk's base advances once per chunk (a shared counter running past
-        // 65535 returned wrong values on lavapipe: lights above index 65535 went missing).
+        // In chunks of 256 candidates: a position within a chunk comes from a shared counter
+        // that never passes 256, and the chunk's base advances once per chunk. (One counter for
+        // the whole list, without the barriers, ran many times slower on lavapipe at 100,000
+        // lights.)
         uint chunks = overflow ? 0u : (candidates + 255u) / 256u;
         if (tid == 0u) s_cursor = 0u;
         uint base_pos = s_offset;
