@@ -4,7 +4,7 @@
 //!
 //! Data flows one way: [`scene`] (parse, validate, animate) -> [`frame`] (host geometry in
 //! f64) -> [`renderer::Renderer`] (its [`passes`]: upload, raster pass into the G-buffer,
-//! compute lighting pass, readback) -> [`output`] (PNG / EXR). [`reference`](mod@reference) renders the same
+//! light culling when the frame culls, compute lighting pass, readback) -> [`output`] (PNG / EXR). [`reference`](mod@reference) renders the same
 //! [`frame::Frame`] on the CPU and [`check`] compares the two. [`vk`] is the Vulkan backend.
 //!
 //! A host that renders many frames keeps a [`renderer::Renderer`] (README: "Use it as a

@@ -103,15 +103,7 @@ fn light_and_material_match_lighting_comp() {
         ]
     );
     assert_eq!(l.strides["Material"], size_of::<GpuMaterial>());
-    assert_eq!(
-        offsets(&l, "Frame"),
-        vec![
-            offset_of!(GpuFrame, projection),
-            offset_of!(GpuFrame, background),
-            offset_of!(GpuFrame, counts),
-            offset_of!(GpuFrame, ambient)
-        ]
-    );
+    assert_eq!(offsets(&l, "Frame"), frame_offsets());
 }
 
 #[test]
@@ -127,15 +119,16 @@ fn object_light_and_frame_match_gbuffer_vert() {
     );
     assert_eq!(l.strides["Object"], size_of::<GpuObject>());
     assert_eq!(l.strides["Light"], size_of::<GpuLight>());
-    assert_eq!(
-        offsets(&l, "Frame"),
-        vec![
-            offset_of!(GpuFrame, projection),
-            offset_of!(GpuFrame, background),
-            offset_of!(GpuFrame, counts),
-            offset_of!(GpuFrame, ambient)
-        ]
-    );
+    assert_eq!(offsets(&l, "Frame"), frame_offsets());
+}
+
+fn frame_offsets() -> Vec<usize> {
+    vec![
+        offset_of!(GpuFrame, projection),
+        offset_of!(GpuFrame, background),
+        offset_of!(GpuFrame, counts),
+        offset_of!(GpuFrame, ambient),
+    ]
 }
 
 fn tile_offsets() -> Vec<usize> {
@@ -158,14 +151,6 @@ fn tile_light_and_frame_match_cull_comp_and_culled_lighting() {
         assert_eq!(offsets(&l, "Tile"), tile_offsets());
         assert_eq!(l.strides["Tile"], size_of::<GpuTile>());
         assert_eq!(l.strides["Light"], size_of::<GpuLight>());
-        assert_eq!(
-            offsets(&l, "Frame"),
-            vec![
-                offset_of!(GpuFrame, projection),
-                offset_of!(GpuFrame, background),
-                offset_of!(GpuFrame, counts),
-                offset_of!(GpuFrame, ambient)
-            ]
-        );
+        assert_eq!(offsets(&l, "Frame"), frame_offsets());
     }
 }
