@@ -97,6 +97,8 @@ pub struct Renderer {
     targets: Option<GBufferTargets>,
     readback: ReadbackBuffers,
     cull: CullBuffers,
+    /// What `culling = "auto"` learned from earlier frames.
+    auto: crate::passes::culling::AutoMemory,
     timestamps: Option<Timestamps>,
     commands: FrameCommands,
     frames: u64,
@@ -125,6 +127,7 @@ impl Renderer {
             targets: None,
             readback: ReadbackBuffers::default(),
             cull: CullBuffers::default(),
+            auto: Default::default(),
             timestamps: None,
             commands,
             frames: 0,
@@ -198,10 +201,17 @@ impl Renderer {
                 }),
                 _ => None,
             };
-            let bound = match culling {
+            let bound: Option<Vec<[f32; 4]>> = match culling {
                 Some(_) => Some(ReadbackBuffers::read(r.readback.bound.as_ref(), pixels)?),
                 None => None,
             };
+            if let Some(b) = &bound {
+                let lit = b.iter().filter(|p| p[3] > 0.0);
+                let (n, sum) = lit.fold((0u64, 0.0f64), |(n, s), p| (n + 1, s + p[3] as f64));
+                if n > 0 {
+                    r.auto.learn(frame, r.frames - 1, sum / n as f64);
+                }
+            }
             let saturated_pixels = crate::render::count_saturated(&hdr);
             if saturated_pixels > 0 {
                 log::warn!(
@@ -388,7 +398,10 @@ impl Renderer {
         repeats: u32,
     ) -> Result<(LightBatches, Defines, Option<CullPlan>)> {
         let batches = LightBatches::new(ctx, frame.lights.len() as u32);
-        let culling = crate::passes::culling::plan(frame);
+        let culling = match self.auto.says_brute(frame, self.frames) {
+            true => None,
+            false => crate::passes::culling::plan(frame),
+        };
         if let Some(plan) = &culling {
             // The previous frame has completed (one frame in flight): grow its lists if they
             // overflowed, then make room for this one.

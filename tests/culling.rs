@@ -268,3 +268,38 @@ fn a_sampled_check_compares_n_pixels_and_catches_an_error() {
     );
     assert_clean(ctx);
 }
+
+/// `auto` learns: a budget so tight it keeps every light makes culling cost more than brute
+/// force (storage-buffer loads), so the renderer's next frames are not culled; after
+/// AUTO_RETRY_FRAMES it tries again.
+#[test]
+fn auto_stops_culling_where_it_does_not_pay_and_retries_later() {
+    use deferred_phong::frame::Frame;
+    use deferred_phong::passes::culling::AUTO_RETRY_FRAMES;
+    use deferred_phong::renderer::Renderer;
+    let ctx = ctx();
+    let mut s = many(300, "point");
+    s.render.light_budget = LightBudget::Error(1e-9);
+    let frame = Frame::new(&s);
+    let mut r = Renderer::new(&ctx).unwrap();
+    let o = RenderOptions::default();
+    let first = r.render_frame(&ctx, &frame, &o).unwrap();
+    assert_eq!(first.culling.map(|p| p.culling), Some(Culling::Tiled));
+    for _ in 0..AUTO_RETRY_FRAMES {
+        let next = r.render_frame(&ctx, &frame, &o).unwrap();
+        assert!(
+            next.culling.is_none(),
+            "auto kept culling a frame it learned does not pay"
+        );
+        assert_eq!(next.hdr.len(), first.hdr.len());
+    }
+    let retried = r.render_frame(&ctx, &frame, &o).unwrap();
+    assert!(retried.culling.is_some(), "auto never tried culling again");
+    // An explicit choice is never overridden.
+    let mut t = s.clone();
+    t.render.culling = Culling::Tiled;
+    let explicit = r.render_frame(&ctx, &Frame::new(&t), &o).unwrap();
+    assert!(explicit.culling.is_some());
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}

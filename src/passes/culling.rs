@@ -18,7 +18,12 @@
 //! light at a handful of pixels, and a culled pixel reads its lights from a storage buffer,
 //! ~2.5x slower than the uniform-buffer batches on lavapipe), or an exact budget without spot
 //! lights (exact culling removes cones that miss a tile; "behind every surface of the tile"
-//! rarely holds). Otherwise it picks tiled. Clustered is chosen only on request (see README, "Many lights").
+//! rarely holds). Otherwise it picks tiled. Clustered is chosen only on request (see README,
+//! "Many lights"). A renderer also learns: when an `auto` frame it culled made its pixels
+//! evaluate so many lights that the storage-buffer loads cost more than brute force
+//! (`SSBO_PENALTY` times the mean lights per pixel above the light count: a certified budget
+//! over a plane of lights, for one), its next [`AUTO_RETRY_FRAMES`] frames of that light count
+//! and budget are not culled, after which culling is tried again.
 
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -34,6 +39,47 @@ use crate::vk::{Access, Buffer, Context, Use};
 
 /// `auto` culls only above this many non-ambient lights.
 pub const AUTO_MIN_LIGHTS: usize = 32;
+
+/// A culled pixel's light costs this many brute-force light evaluations (storage-buffer loads
+/// against uniform-buffer batches, measured on lavapipe: 145 / 61 M evaluations/s).
+pub const SSBO_PENALTY: f64 = 2.4;
+
+/// Frames an `auto` renderer lights by brute force after a culled frame that did not pay.
+pub const AUTO_RETRY_FRAMES: u64 = 64;
+
+/// What a renderer learned about `auto` for one light count and budget.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AutoMemory {
+    /// (lights, budget) it applies to, and the first frame at which culling is tried again.
+    pub key: Option<(usize, LightBudget)>,
+    pub brute_until_frame: u64,
+}
+
+impl AutoMemory {
+    /// Whether `frame` (the renderer's `frame_number`-th) should skip culling.
+    pub fn says_brute(&self, frame: &Frame, frame_number: u64) -> bool {
+        frame.culling == Culling::Auto
+            && self.key == Some((frame.lights.len(), frame.light_budget))
+            && frame_number < self.brute_until_frame
+    }
+
+    /// Learn from a culled `auto` frame whose pixels evaluated `mean` lights on average.
+    pub fn learn(&mut self, frame: &Frame, frame_number: u64, mean: f64) {
+        let lights = frame
+            .lights
+            .iter()
+            .filter(|l| !matches!(l, Light::Ambient { .. }))
+            .count() as f64;
+        if frame.culling == Culling::Auto && mean * SSBO_PENALTY >= lights {
+            log::info!(
+                "auto culling did not pay ({mean:.0} of {lights} lights per pixel): the next \
+                 {AUTO_RETRY_FRAMES} frames light every light"
+            );
+            self.key = Some((frame.lights.len(), frame.light_budget));
+            self.brute_until_frame = frame_number + 1 + AUTO_RETRY_FRAMES;
+        }
+    }
+}
 
 /// Depth slices per tile in clustered mode.
 pub const CLUSTER_SLICES: u32 = 4;
