@@ -348,8 +348,8 @@ void main() {
         vec3 da = vec3(0.0), dd = vec3(0.0), ds = vec3(0.0);
         // In chunks of 256 candidates: a position within a chunk comes from a shared counter
         // that never passes 256, and the chunk's base advances once per chunk. (One counter for
-        // the whole list, without the barriers, ran many times slower on lavapipe at 100,000
-        // lights.)
+        // the whole list, without the barriers, was slower on lavapipe: 13.3 s of culling at a
+        // million lights against 10.8 s.)
         uint chunks = overflow ? 0u : (candidates + 255u) / 256u;
         if (tid == 0u) s_cursor = 0u;
         uint base_pos = s_offset;
