@@ -157,6 +157,29 @@ float scalar_bound(vec3 A, vec3 D, vec3 S, Bounds t) {
     return max(max(b.x, b.y), b.z);
 }
 
+// What becomes of one candidate light. Passes A and B both ask this, so their counts agree
+// by construction.
+const uint VERDICT_SKIP = 0u;   // an ambient light: folded into frame.ambient
+const uint VERDICT_KEEP = 1u;
+const uint VERDICT_DROP = 2u;   // bound 0, or below the cutoff
+const uint VERDICT_BIN = 3u;    // budget: droppable, in bin (verdict - VERDICT_BIN)
+
+uint bin_of(float b, float limit);
+
+uint verdict(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S) {
+    A = vec3(0.0);
+    D = vec3(0.0);
+    S = vec3(0.0);
+    if (uint(L.position_type.w) == LIGHT_AMBIENT) return VERDICT_SKIP;
+    bool keep = light_bound(L, t, A, D, S);
+    float bound = scalar_bound(A, D, S, t);
+    if (keep || !finite_f32(bound)) return VERDICT_KEEP;  // an overflowed bound certifies nothing
+    if (pc.mode == CULL_CUTOFF) return bound < limit ? VERDICT_DROP : VERDICT_KEEP;
+    if (bound == 0.0) return VERDICT_DROP;
+    if (pc.mode == CULL_BUDGET && bound < limit) return VERDICT_BIN + bin_of(bound, limit);
+    return VERDICT_KEEP;
+}
+
 // Budget bin of a bound b in (0, limit): ceil(log2(b / limit)) counted down from 0.
 uint bin_of(float b, float limit) {
     int e = int(ceil(log2(b / limit)));
@@ -295,27 +318,19 @@ void main() {
         // end (shared atomics per light were a large part of the pass on lavapipe).
         uint my_kept = 0u;
         for (uint c = tid; c < candidates; c += 256u) {
-            uint idx = all_lights ? c : lists[parent.list.x + c];
-            Light L = lights[idx];
-            if (uint(L.position_type.w) == LIGHT_AMBIENT) continue;
             vec3 A, D, S;
-            bool keep = light_bound(L, t, A, D, S);
-            float bound = scalar_bound(A, D, S, t);
-            keep = keep || !finite_f32(bound);     // an overflowed bound certifies nothing
-            if (keep || (pc.mode == CULL_CUTOFF && bound >= limit)) {
+            uint v = verdict(lights[all_lights ? c : lists[parent.list.x + c]], t, limit, A, D, S);
+            if (v == VERDICT_KEEP) {
                 my_kept += 1u;
-            } else if (pc.mode == CULL_BUDGET && bound > 0.0) {
-                if (bound >= limit) my_kept += 1u;
-                else atomicAdd(s_bins[bin_of(bound, limit)], 1u);
-            } else if (pc.mode == CULL_EXACT && bound > 0.0) {
-                my_kept += 1u;
+            } else if (v >= VERDICT_BIN) {
+                atomicAdd(s_bins[v - VERDICT_BIN], 1u);
             }
         }
         atomicAdd(s_kept, my_kept);
         barrier();
         if (tid == 0u) {
             // Budget: drop bins from the smallest up while their summed upper edges fit.
-            float drop_limit = pc.mode == CULL_CUTOFF ? limit : 0.0;
+            float drop_limit = 0.0;   // budget: the largest bin edge dropped
             uint kept = s_kept;
             if (pc.mode == CULL_BUDGET) {
                 float sum = 0.0;
@@ -359,29 +374,17 @@ void main() {
             uint idx = 0u;
             if (c < candidates) {
                 idx = all_lights ? c : lists[parent.list.x + c];
-                Light L = lights[idx];
-                if (uint(L.position_type.w) != LIGHT_AMBIENT) {
-                    vec3 A, D, S;
-                    bool keep = light_bound(L, t, A, D, S);
-                    float bound = scalar_bound(A, D, S, t);
-                    keep = keep || !finite_f32(bound);  // an overflowed bound certifies nothing
-                    bool dropped;
-                    if (keep) {
-                        dropped = false;
-                    } else if (pc.mode == CULL_BUDGET) {
-                        // the same test as pass A's binning, so the counts agree
-                        dropped = bound == 0.0 || (bound < limit &&
-                                  bin_edge(bin_of(bound, limit), limit) <= drop_limit);
-                    } else {
-                        dropped = !(bound > drop_limit) && !(pc.mode == CULL_CUTOFF && bound >= limit);
-                    }
-                    if (dropped) {
-                        da += A;
-                        dd += D;
-                        ds += S;
-                    } else {
-                        write = true;
-                    }
+                vec3 A, D, S;
+                uint v = verdict(lights[idx], t, limit, A, D, S);
+                // a budget drops the bins pass A found room for
+                bool dropped = v == VERDICT_DROP ||
+                               (v >= VERDICT_BIN && bin_edge(v - VERDICT_BIN, limit) <= drop_limit);
+                if (dropped) {
+                    da += A;
+                    dd += D;
+                    ds += S;
+                } else {
+                    write = v != VERDICT_SKIP;
                 }
             }
             barrier();

@@ -59,19 +59,21 @@ layout(push_constant) uniform Push {
 } pc;
 
 #if CULLING
+// The record whose list (and dropped sums) this workgroup's pixels use: their tile's (or
+// cluster's), else, where that list overflowed, its super tile's (level-1 records come first).
+Tile effective_tile(Tile t) {
+    if ((t.list.z & TILE_OVERFLOW) == 0u) return t;
+    uvec2 tile = gl_WorkGroupID.xy * TILE / CULL_TILE;
+    return tiles[(tile.y / pc.parent_ratio) * pc.parent_tiles_x + tile.x / pc.parent_ratio];
+}
+
 // The lights a tile's pixels evaluate: its own list, else its parent's, else all of them.
 void tile_list(Tile t, out uint first, out uint count, out bool all) {
-    all = false;
-    first = t.list.x;
-    count = t.list.y;
-    if ((t.list.z & TILE_OVERFLOW) != 0u) {
-        uvec2 tile = gl_WorkGroupID.xy * TILE / CULL_TILE;
-        Tile p = tiles[(tile.y / pc.parent_ratio) * pc.parent_tiles_x + tile.x / pc.parent_ratio];
-        first = p.list.x;
-        count = p.list.y;
-        all = (p.list.z & TILE_OVERFLOW) != 0u;
-        if (all) count = frame.counts.x;
-    }
+    Tile e = effective_tile(t);
+    first = e.list.x;
+    count = e.list.y;
+    all = (e.list.z & TILE_OVERFLOW) != 0u;
+    if (all) count = frame.counts.x;
 }
 #endif
 
@@ -144,14 +146,11 @@ void main() {
         imageStore(out_hdr, px, vec4(saturate_f32(sum), 1.0));
         return;
     }
-    Tile t = tiles[base + my_slice];
-    if ((t.list.z & TILE_OVERFLOW) != 0u) {
-        t = tiles[(tile.y / pc.parent_ratio) * pc.parent_tiles_x + tile.x / pc.parent_ratio];
-        if ((t.list.z & TILE_OVERFLOW) != 0u) {
-            t.dropped_a = vec4(0.0);
-            t.dropped_d = vec4(0.0);
-            t.dropped_s = vec4(0.0);
-        }
+    Tile t = effective_tile(tiles[base + my_slice]);
+    if ((t.list.z & TILE_OVERFLOW) != 0u) {   // every light was evaluated: nothing dropped
+        t.dropped_a = vec4(0.0);
+        t.dropped_d = vec4(0.0);
+        t.dropped_s = vec4(0.0);
     }
     vec3 bound = m.ka.rgb * t.dropped_a.rgb + m.kd.rgb * t.dropped_d.rgb
                + m.ks_shininess.rgb * t.dropped_s.rgb;

@@ -207,7 +207,7 @@ pub fn check_with(ctx: &Context, scene: &Scene, options: &CheckOptions<'_>) -> R
 pub fn sample_mask(out: &RenderOutput, n: u32) -> Vec<bool> {
     let mut lit: Vec<usize> = match &out.gbuffer {
         Some(g) => (0..g.ids.len())
-            .filter(|&i| g.ids[i][0] != 0 && g.ids[i][3] == crate::gpu_types::SHADING_PHONG)
+            .filter(|&i| g.lit_per_fragment(i))
             .collect(),
         None => (0..out.hdr.len()).collect(),
     };
@@ -272,11 +272,7 @@ fn compare_with_progress(
         ..Default::default()
     };
     let (mut lit, mut evaluated) = (0u64, 0u64);
-    let plain_lights = frame
-        .lights
-        .iter()
-        .filter(|l| !matches!(l, crate::scene::Light::Ambient { .. }))
-        .count() as u64;
+    let plain_lights = frame.non_ambient_lights() as u64;
     for (i, (gpu, r)) in out.hdr.iter().zip(&reference.pixels).enumerate() {
         let xy = (i as u32 % w, i as u32 / w);
         let seed = i as u64;
@@ -285,8 +281,8 @@ fn compare_with_progress(
         let bound = out.bound.as_ref().map_or(glam::DVec3::ZERO, |b| {
             glam::Vec4::from(b[i]).truncate().as_dvec3()
         });
-        if let Some(ids) = g.map(|g| g.ids[i]) {
-            if ids[0] != 0 && ids[3] == crate::gpu_types::SHADING_PHONG {
+        if let Some(g) = g {
+            if g.lit_per_fragment(i) {
                 let n = match &out.bound {
                     Some(b) => b[i][3] as u64,
                     None => plain_lights,
@@ -339,7 +335,7 @@ fn compare_with_progress(
         }
         // Shading only: relight the GPU's own G-buffer texel.
         if let (Some(g), Some(ids)) = (g, ids) {
-            if ids[0] != 0 && ids[3] == crate::gpu_types::SHADING_PHONG {
+            if g.lit_per_fragment(i) {
                 let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
                 let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
                 let n = crate::lighting::normalize_or_zero(n);

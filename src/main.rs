@@ -308,15 +308,6 @@ fn culling_name(image: &render::RenderOutput) -> &'static str {
     image.culling.map_or("none", |p| p.culling.name())
 }
 
-/// The largest certified bound of any pixel and channel (0 without culling).
-fn bound_max(image: &render::RenderOutput) -> f32 {
-    image.bound.as_ref().map_or(0.0, |b| {
-        b.iter()
-            .flat_map(|p| p[..3].iter().copied())
-            .fold(0.0, f32::max)
-    })
-}
-
 fn write_gbuffer(prefix: &Path, image: &render::RenderOutput) -> Result<()> {
     let Some(g) = &image.gbuffer else {
         return Ok(());
@@ -394,7 +385,7 @@ fn run_render(
                     "saturated_pixels": image.saturated_pixels,
                     "culling": culling_name(&image),
                     "cull_ms": image.timings.as_ref().map(|t| t.cull_ms),
-                    "bound_max": bound_max(&image),
+                    "bound_max": image.bound_max(),
                     "lists_overflowed": image.lists_overflowed,
                 });
                 println!("{v}");
@@ -408,7 +399,7 @@ fn run_render(
                     Some(_) => format!(
                         ", culling {} (certified bound {:.3e})",
                         culling_name(&image),
-                        bound_max(&image)
+                        image.bound_max()
                     ),
                     None => ", culling none".into(),
                 };

@@ -182,39 +182,28 @@ pub fn run(
                 let base = scene(n, variant)?;
                 let mut brute = base.clone();
                 brute.render.culling = Culling::None;
-                // Brute force evaluates every light at every per-fragment-lit pixel.
-                let lit = |out: &RenderOutput| {
-                    out.gbuffer.as_ref().map_or(0, |g| {
-                        g.ids
-                            .iter()
-                            .filter(|i| i[0] != 0 && i[3] == crate::gpu_types::SHADING_PHONG)
-                            .count() as u64
-                    })
+                // Brute force evaluates every light at every per-fragment-lit pixel: run it,
+                // or (past the cap, with a rate measured) extrapolate from the first culled
+                // render's lit pixels, which are the same pixels.
+                let evals = |out: &RenderOutput| {
+                    out.gbuffer.as_ref().map_or(0, |g| g.lit_pixels()).max(1) * n as u64
                 };
                 let pixels = (brute.render.width * brute.render.height) as u64;
-                let mut brute_result = None;
-                let evals_of = |out: &RenderOutput| lit(out).max(1) * n as u64;
-                let (brute_ms, extrapolated) = match rate {
-                    Some(rate) if n as u64 * pixels > brute_max_evals => {
-                        brute_result = Some(rate);
-                        (f64::NAN, true) // filled in from the first culled render below
-                    }
-                    _ => {
-                        let (_, out) = measure(ctx, &mut r, &brute)?;
-                        let ms = frame_ms(&out).0;
-                        rate = Some(ms / evals_of(&out) as f64);
-                        (ms, false)
-                    }
-                };
-                let mut brute_ms = brute_ms;
+                let extrapolate = rate.filter(|_| n as u64 * pixels > brute_max_evals);
+                let mut brute_ms = None;
+                if extrapolate.is_none() {
+                    let (_, out) = measure(ctx, &mut r, &brute)?;
+                    let ms = frame_ms(&out).0;
+                    rate = Some(ms / evals(&out) as f64);
+                    brute_ms = Some(ms);
+                }
                 for (culling, budget) in configurations(variant, n) {
                     let mut s = base.clone();
                     s.render.culling = culling;
                     s.render.light_budget = budget;
                     let (frame, out) = measure(ctx, &mut r, &s)?;
-                    if let (Some(rate), true) = (brute_result, brute_ms.is_nan()) {
-                        brute_ms = rate * evals_of(&out) as f64;
-                    }
+                    let brute_ms = *brute_ms
+                        .get_or_insert_with(|| extrapolate.unwrap_or(0.0) * evals(&out) as f64);
                     let mask = sample_mask(&out, sample);
                     let report =
                         compare_sampled(&frame, &out, &CheckSettings::for_frame(&frame), &mask);
@@ -233,7 +222,7 @@ pub fn run(
                         shade_ms: shade,
                         frame_ms: ms,
                         brute_ms,
-                        brute_extrapolated: extrapolated,
+                        brute_extrapolated: extrapolate.is_some(),
                         speedup: brute_ms / ms,
                         lights_per_pixel_mean: report.culling.lights_per_pixel_mean,
                         lights_per_pixel_max: report.culling.lights_per_pixel_max,

@@ -39,6 +39,22 @@ pub struct GBuffer {
     pub color: Vec<[f32; 4]>,
 }
 
+impl GBuffer {
+    /// Whether pixel `i` was lit per fragment (covered, Phong shading): the pixels the lighting
+    /// pass and light culling work on.
+    pub fn lit_per_fragment(&self, i: usize) -> bool {
+        let ids = self.ids[i];
+        ids[0] != 0 && ids[3] == crate::gpu_types::SHADING_PHONG
+    }
+
+    /// How many pixels were lit per fragment.
+    pub fn lit_pixels(&self) -> u64 {
+        (0..self.ids.len())
+            .filter(|&i| self.lit_per_fragment(i))
+            .count() as u64
+    }
+}
+
 /// GPU times from timestamp queries, in milliseconds.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct Timings {
@@ -103,6 +119,17 @@ pub struct RenderOutput {
     pub list_entries: u64,
     /// With culling: whether some tile's list did not fit (those tiles used their parent's).
     pub lists_overflowed: bool,
+}
+
+impl RenderOutput {
+    /// The largest certified bound of any pixel and channel (0 without culling).
+    pub fn bound_max(&self) -> f32 {
+        self.bound.as_ref().map_or(0.0, |b| {
+            b.iter()
+                .flat_map(|p| p[..3].iter().copied())
+                .fold(0.0, f32::max)
+        })
+    }
 }
 
 /// Pixels of `hdr` with a channel at `f32::MAX`, the shaders' saturation value.

@@ -65,11 +65,7 @@ impl AutoMemory {
 
     /// Learn from a culled `auto` frame whose pixels evaluated `mean` lights on average.
     pub fn learn(&mut self, frame: &Frame, frame_number: u64, mean: f64) {
-        let lights = frame
-            .lights
-            .iter()
-            .filter(|l| !matches!(l, Light::Ambient { .. }))
-            .count() as f64;
+        let lights = frame.non_ambient_lights() as f64;
         if frame.culling == Culling::Auto && mean * SSBO_PENALTY >= lights {
             log::info!(
                 "auto culling did not pay ({mean:.0} of {lights} lights per pixel): the next \
@@ -138,12 +134,7 @@ pub fn plan(frame: &Frame) -> Option<CullPlan> {
 
 /// The cost model of `culling = "auto"` (module documentation).
 pub fn auto_choice(frame: &Frame) -> Culling {
-    let lights = frame
-        .lights
-        .iter()
-        .filter(|l| !matches!(l, Light::Ambient { .. }))
-        .count();
-    if lights <= AUTO_MIN_LIGHTS {
+    if frame.non_ambient_lights() <= AUTO_MIN_LIGHTS {
         return Culling::None;
     }
     // Exactly, only spot cones are worth culling: "behind every surface" rarely holds for a
@@ -206,14 +197,20 @@ impl CullBuffers {
         let max = ctx.properties.limits.max_storage_buffer_range as u64 / 4;
         let want = guess.max(self.capacity as u64).clamp(1024, max) as u32;
         if self.lists.is_none() || want > self.capacity {
-            if let Some(mut b) = self.lists.take() {
-                b.destroy(ctx);
-            }
-            let bytes = want as u64 * 4;
-            let b = Buffer::new(ctx, "cull lists", bytes, storage, MemoryLocation::GpuOnly)?;
-            self.lists = Some(b);
-            self.capacity = want;
+            self.replace_lists(ctx, want)?;
         }
+        Ok(())
+    }
+
+    /// A new list buffer of `entries` entries in place of the old one.
+    fn replace_lists(&mut self, ctx: &Context, entries: u32) -> Result<()> {
+        if let Some(mut b) = self.lists.take() {
+            b.destroy(ctx);
+        }
+        let (bytes, usage) = (entries as u64 * 4, vk::BufferUsageFlags::STORAGE_BUFFER);
+        let b = Buffer::new(ctx, "cull lists", bytes, usage, MemoryLocation::GpuOnly)?;
+        self.lists = Some(b);
+        self.capacity = entries;
         Ok(())
     }
 
@@ -240,19 +237,7 @@ impl CullBuffers {
                 self.capacity
             );
             if want > self.capacity {
-                if let Some(mut b) = self.lists.take() {
-                    b.destroy(ctx);
-                }
-                let usage = vk::BufferUsageFlags::STORAGE_BUFFER;
-                let b = Buffer::new(
-                    ctx,
-                    "cull lists",
-                    want as u64 * 4,
-                    usage,
-                    MemoryLocation::GpuOnly,
-                )?;
-                self.lists = Some(b);
-                self.capacity = want;
+                self.replace_lists(ctx, want)?;
             }
         }
         Ok(asked)
