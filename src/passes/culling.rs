@@ -16,9 +16,9 @@
 //! `auto` ([`plan`]) picks no culling when culling cannot pay: at most
 //! [`AUTO_MIN_LIGHTS`] non-ambient lights (one tile test costs about as much as evaluating the
 //! light at a handful of pixels, and a culled pixel reads its lights from a storage buffer,
-//! ~2.5x slower than the uniform-buffer batches on lavapipe), or an exact budget without spot
-//! lights (exact culling removes cones that miss a tile; "behind every surface of the tile"
-//! rarely holds). Otherwise it picks tiled. Clustered is chosen only on request (see README,
+//! ~2.4x slower than the uniform-buffer batches on lavapipe), or an exact budget where spot
+//! lights are at most 58% of the lights (exact culling removes only cones that miss a tile;
+//! "behind every surface of the tile" rarely holds). Otherwise it picks tiled. Clustered is chosen only on request (see README,
 //! "Many lights"). A renderer also learns: when an `auto` frame it culled made its pixels
 //! evaluate so many lights that the storage-buffer loads cost more than brute force
 //! (`SSBO_PENALTY` times the mean lights per pixel above the light count: a certified budget
@@ -137,11 +137,18 @@ pub fn auto_choice(frame: &Frame) -> Culling {
     if frame.non_ambient_lights() <= AUTO_MIN_LIGHTS {
         return Culling::None;
     }
-    // Exactly, only spot cones are worth culling: "behind every surface" rarely holds for a
-    // whole tile, and a culled pixel's storage-buffer loads cost more than the batches.
+    // Exactly, only spot cones are worth culling ("behind every surface" rarely holds for a
+    // whole tile), and a culled pixel's light costs SSBO_PENALTY batch evaluations: even if
+    // every cone missed, culling pays only when spots are more than 1 - 1/SSBO_PENALTY (58%)
+    // of the lights.
     let exact = frame.light_budget == LightBudget::Error(0.0);
-    let spots = frame.lights.iter().any(|l| matches!(l, Light::Spot { .. }));
-    if exact && !spots {
+    let spots = frame
+        .lights
+        .iter()
+        .filter(|l| matches!(l, Light::Spot { .. }))
+        .count() as f64;
+    let lights = frame.non_ambient_lights() as f64;
+    if exact && spots * SSBO_PENALTY <= lights * (SSBO_PENALTY - 1.0) {
         Culling::None
     } else {
         Culling::Tiled
