@@ -35,6 +35,17 @@ struct Frame {
     vec4 ambient;           // rgb: sum of the ambient lights' intensities (culled lighting)
 };
 
+// RUN consecutive lights (of the light buffer, or of a super tile's list) bounded together by
+// the culling pass: every field bounds every member (gpu_types.rs, GpuRun).
+struct Run {
+    vec4 box_min;           // xyz: smallest position; w: 1 if a member has no position
+    vec4 box_max_la;        // xyz: largest position; w: largest L_a (any channel)
+    vec4 att_ld;            // xyz: smallest attenuation a, b, c; w: largest L_d
+    vec4 sum_a_ls;          // rgb: sum of L_a (rounded up); w: largest L_s
+    vec4 sum_d;             // rgb: sum of L_d
+    vec4 sum_s;             // rgb: sum of L_s
+};
+
 // One tile (or one depth slice of a tile: a cluster) of the culling pass's output.
 struct Tile {
     uvec4 list;             // x: first index in the light lists; y: count; z: TILE_* flags;

@@ -51,6 +51,15 @@ layout(set = 0, binding = 7, std430) buffer Lists { uint lists[]; };
 layout(set = 0, binding = 8, std430) buffer Counters { uvec4 counters; };
 // which slice each pixel belongs to (level 2 with SLICES > 1)
 layout(set = 0, binding = 9, r32ui) uniform writeonly uimage2D cluster_image;
+// The culled lighting's work: for each group of LIGHT_WINDOWS light batches (the lights one of
+// its dispatches reads), the tiles whose lists hold a light of the group. Words 4g..4g+3: the
+// indirect dispatch arguments of group g (x = tiles, y = z = 1); from word 4 * groups: group
+// g's tile indices at 4 * groups + g * tiles_total.
+layout(set = 0, binding = 10, std430) buffer Work { uint work[]; };
+// Runs of RUN lights bounded together: of the light buffer (built by the host), and of the
+// super tiles' lists (built by level 1, at list position / RUN: lists start at multiples of RUN).
+layout(set = 0, binding = 11, std430) readonly buffer AllRuns { Run all_runs[]; };
+layout(set = 0, binding = 12, std430) buffer ListRuns { Run list_runs[]; };
 
 layout(push_constant) uniform Push {
     uint mode;          // CULL_EXACT, CULL_CUTOFF or CULL_BUDGET
@@ -62,7 +71,11 @@ layout(push_constant) uniform Push {
     uint parent_ratio;  // level 2: tiles per parent side
     uint parent_tiles_x;
     uint capacity;      // entries the list buffer holds
+    uint tiles_total;   // level-2 tiles (not slices)
 } pc;
+
+const uint GROUP_LIGHTS = LIGHT_WINDOWS * LIGHTS_PER_BATCH;
+const uint MAX_GROUPS = 2048u;   // the host refuses more
 
 const uint BINS = 48u;  // budget bins: upper edges limit * 2^0 .. limit * 2^-47
 
@@ -80,9 +93,17 @@ const uint FIELDS = 22u;
 shared uint s_red[SLICES * FIELDS];
 shared uint s_zmin, s_zmax;
 shared uint s_bins[BINS];
-shared uint s_kept, s_cursor, s_offset, s_flags;
+shared uint s_kept, s_offset, s_flags;
+// Pass B: which invocations write this chunk, as 256 bits; three rotating copies, so one
+// barrier per chunk suffices (see pass B).
+shared uint s_mask[3][8];
 shared float s_drop_limit;
 shared vec3 s_sum[256];
+shared uint s_groups[MAX_GROUPS / 32u];   // level 2: the light groups this tile's lists touch
+// Pass A's verdicts as bits (kept or not), where they suffice for pass B (KEEP_WORDS: what the
+// device's shared memory leaves, set by the host).
+shared uint s_keep[KEEP_WORDS];
+shared uint s_scan[256];   // pass B: kept entries before each invocation's block
 
 struct Bounds {
     vec3 bmin, bmax, nmin, nmax, ka, kd, ks;
@@ -148,6 +169,51 @@ bool light_bound(Light L, Bounds t, out vec3 A, out vec3 D, out vec3 S) {
     return false;
 }
 
+// The bound of a whole run R over the tile: light_bound with the light anywhere in R's box,
+// R's smallest attenuation coefficients and spot factor 1 (>= any spot's). `one`: the scalar
+// bound of its brightest member (largest intensities), which is >= each member's own bound, so
+// `one < cutoff` drops exactly the lights the cutoff would drop one by one. A, D, S: the parts
+// of the sum over its members (from the summed intensities), which add to the dropped bounds.
+// False where R cannot be bounded (a member without position, or an overflow).
+bool finite_f32(float x);
+
+bool run_bound(Run R, Bounds t, out float one, out vec3 A, out vec3 D, out vec3 S) {
+    A = vec3(0.0);
+    D = vec3(0.0);
+    S = vec3(0.0);
+    one = 0.0;
+    if (R.box_min.w != 0.0) return false;
+    vec3 rmin = R.box_min.xyz, rmax = R.box_max_la.xyz;
+    vec3 mag = max(max(abs(rmin), abs(rmax)), max(abs(t.bmin), abs(t.bmax)));
+    float slack = 8.0 * 1.1920929e-7 * max(max(mag.x, mag.y), mag.z);
+    vec3 gap = max(max(t.bmin - rmax, rmin - t.bmax), vec3(0.0));
+    float d;
+    dir_and_length(gap, d);
+    d = max(d - slack, 0.0);
+    vec3 k = R.att_ld.xyz;
+    float att = 1.0 / max((k.x * d + k.y) * d + k.z, ATTENUATION_FLOOR);
+    att *= 1.0 + 1e-5;
+    // n . (P - p) over both boxes and the normals (as in light_bound, P - p in [lo, hi])
+    vec3 lo = rmin - t.bmax, hi = rmax - t.bmin;
+    vec3 m = max(max(t.nmin * lo, t.nmin * hi), max(t.nmax * lo, t.nmax * hi));
+    float upper = m.x + m.y + m.z;
+    vec3 nmag = max(abs(t.nmin), abs(t.nmax));
+    vec3 tmag = max(abs(lo), abs(hi));
+    float margin = 1e-4 * dot(nmag, tmag);
+    bool behind = upper < -margin;
+    float lambert = d > 0.0 ? clamp((max(upper, 0.0) + margin) / d, 0.0, 1.0) : 1.0;
+    float dl = behind ? 0.0 : att * lambert, sl = behind ? 0.0 : att;
+    vec3 ka = t.ka, kd = t.kd, ks = t.ks;
+    float kam = max(max(ka.x, ka.y), ka.z), kdm = max(max(kd.x, kd.y), kd.z);
+    float ksm = max(max(ks.x, ks.y), ks.z);
+    one = kam * att * R.box_max_la.w + kdm * dl * R.att_ld.w + ksm * sl * R.sum_a_ls.w;
+    A = min(att * R.sum_a_ls.rgb, vec3(F32_MAX));
+    D = min(dl * R.sum_d.rgb, vec3(F32_MAX));
+    S = min(sl * R.sum_s.rgb, vec3(F32_MAX));
+    float total = max(max(A.x, A.y), A.z) + max(max(D.x, D.y), D.z) + max(max(S.x, S.y), S.z);
+    return finite_f32(one) && finite_f32(total * (kam + kdm + ksm));
+}
+
 bool finite_f32(float x) {
     return (floatBitsToUint(x) & 0x7f800000u) != 0x7f800000u;  // bits: NaN-safe on lavapipe
 }
@@ -190,6 +256,31 @@ float bin_edge(uint k, float limit) {
     return limit * exp2(-float(k));
 }
 
+uint light_groups() {
+    return max((frame.counts.x + GROUP_LIGHTS - 1u) / GROUP_LIGHTS, 1u);
+}
+
+// Mark in s_groups the light groups a sorted list (or every light, `all`) has lights in.
+void mark_groups(uint first, uint count, bool all) {
+    uint groups = light_groups();
+    for (uint g = gl_LocalInvocationIndex; g < groups; g += 256u) {
+        bool hit = all;
+        if (!all && count > 0u) {
+            uint lo = 0u, hi = count;   // first entry >= g * GROUP_LIGHTS
+            while (lo < hi) {
+                uint mid = (lo + hi) / 2u;
+                if (lists[first + mid] < g * GROUP_LIGHTS) {
+                    lo = mid + 1u;
+                } else {
+                    hi = mid;
+                }
+            }
+            hit = lo < count && lists[first + lo] < (g + 1u) * GROUP_LIGHTS;
+        }
+        if (hit) atomicOr(s_groups[g / 32u], 1u << (g % 32u));
+    }
+}
+
 void main() {
     uint tid = gl_LocalInvocationIndex;
     uvec2 tile = gl_WorkGroupID.xy;
@@ -206,6 +297,15 @@ void main() {
     if (tid == 0u) {
         s_zmin = fkey(F32_MAX);
         s_zmax = fkey(-F32_MAX);
+    }
+    for (uint k = tid; k < MAX_GROUPS / 32u; k += 256u) s_groups[k] = 0u;
+    // Level 1 (which runs first) starts the lighting's indirect dispatch arguments.
+    if (pc.parent_base == ~0u && gl_WorkGroupID.xy == uvec2(0u)) {
+        for (uint g = tid; g < light_groups(); g += 256u) {
+            work[4u * g] = 0u;
+            work[4u * g + 1u] = 1u;
+            work[4u * g + 2u] = 1u;
+        }
     }
     barrier();
 
@@ -308,23 +408,67 @@ void main() {
         }
 
         // Pass A: count the kept lights (and, for a budget, bin the droppable ones).
-        if (tid == 0u) {
-            s_kept = 0u;
-            s_cursor = 0u;
-        }
+        if (tid == 0u) s_kept = 0u;
         for (uint k = tid; k < BINS; k += 256u) s_bins[k] = 0u;
+        for (uint k = tid; k < KEEP_WORDS; k += 256u) s_keep[k] = 0u;
         barrier();
         // Each invocation counts its own kept lights; one shared atomic per invocation at the
         // end (shared atomics per light were a large part of the pass on lavapipe).
         uint my_kept = 0u;
-        for (uint c = tid; c < candidates; c += 256u) {
-            vec3 A, D, S;
-            uint v = verdict(lights[all_lights ? c : lists[parent.list.x + c]], t, limit, A, D, S);
-            if (v == VERDICT_KEEP) {
-                my_kept += 1u;
-            } else if (v >= VERDICT_BIN) {
-                atomicAdd(s_bins[v - VERDICT_BIN], 1u);
+        vec3 da = vec3(0.0), dd = vec3(0.0), ds = vec3(0.0);   // the dropped lights' bounds
+        // Candidates go RUN at a time (run w: candidates w * RUN ..). Against a cutoff a whole
+        // run is dropped at once where its brightest member's bound is below it (run_bound):
+        // the same lights go as one by one, for one test instead of RUN, and the dropped bound
+        // is that of the run's summed intensities. Otherwise every member gets its verdict.
+        // Cutoff and exact decide each light by its own bound, so where the verdicts fit in
+        // s_keep (per_light), pass A keeps them as bits and sums what it drops, and pass B
+        // only copies the kept entries (not computing every verdict twice cut level 2 by ~40%
+        // at 1M lights); else s_keep marks the runs dropped whole (per_run), and pass B gives
+        // the other candidates their verdicts again. Each run belongs to one invocation.
+        bool grouped = pc.mode == CULL_CUTOFF;
+        uint runs = (candidates + RUN - 1u) / RUN;
+        bool per_light = pc.mode != CULL_BUDGET && runs <= KEEP_WORDS;
+        bool per_run = !per_light && grouped && runs <= KEEP_WORDS * 32u;
+        for (uint w = tid; w < runs; w += 256u) {
+            uint n = min(RUN, candidates - w * RUN);
+            if (grouped) {
+                float one;
+                vec3 A, D, S;
+                // (an if, not ?: : selecting between the two buffers' struct types failed
+                // glslang's optimizer)
+                Run R;
+                if (all_lights) {
+                    R = all_runs[w];
+                } else {
+                    R = list_runs[parent.list.x / RUN + w];
+                }
+                if (run_bound(R, t, one, A, D, S) && one < limit) {
+                    da += A;
+                    dd += D;
+                    ds += S;
+                    if (per_light) s_keep[w] = 0u;
+                    if (per_run) atomicOr(s_keep[w / 32u], 1u << (w % 32u));
+                    continue;
+                }
             }
+            uint bits = 0u;
+            for (uint j = 0u; j < n; ++j) {
+                uint c = w * RUN + j;
+                vec3 A, D, S;
+                uint v = verdict(lights[all_lights ? c : lists[parent.list.x + c]], t, limit,
+                                 A, D, S);
+                if (v == VERDICT_KEEP) {
+                    bits |= 1u << j;
+                    my_kept += 1u;
+                } else if (per_light && v == VERDICT_DROP) {
+                    da += A;
+                    dd += D;
+                    ds += S;
+                } else if (v >= VERDICT_BIN) {
+                    atomicAdd(s_bins[v - VERDICT_BIN], 1u);
+                }
+            }
+            if (per_light) s_keep[w] = bits;
         }
         atomicAdd(s_kept, my_kept);
         barrier();
@@ -346,7 +490,8 @@ void main() {
                 drop_limit = first_dropped < BINS ? bin_edge(first_dropped, limit) : 0.0;
             }
             s_drop_limit = drop_limit;
-            uint offset = atomicAdd(counters.x, kept);
+            // Lists start at multiples of RUN, so level 1's runs of a list have a place.
+            uint offset = atomicAdd(counters.x, (kept + RUN - 1u) / RUN * RUN);
             s_flags = 0u;
             if (offset + kept > pc.capacity || offset + kept < offset) {
                 s_flags = TILE_OVERFLOW;
@@ -359,20 +504,59 @@ void main() {
         bool overflow = s_flags != 0u;
         float drop_limit = s_drop_limit;
 
-        // Pass B: write the kept lights, sum the dropped lights' bounds.
-        vec3 da = vec3(0.0), dd = vec3(0.0), ds = vec3(0.0);
-        // In chunks of 256 candidates: a position within a chunk comes from a shared counter
-        // that never passes 256, and the chunk's base advances once per chunk. (One counter for
-        // the whole list, without the barriers, was slower on lavapipe: 13.3 s of culling at a
-        // million lights against 10.8 s.)
-        uint chunks = overflow ? 0u : (candidates + 255u) / 256u;
-        if (tid == 0u) s_cursor = 0u;
+        // Pass B: write the kept lights, sum the dropped lights' bounds (unless pass A did).
+        // Every list is sorted by light index (level 1 takes the lights in order; level 2 a
+        // sorted parent list), which the culled lighting's uniform-buffer windows rely on.
+        //
+        // With the verdicts in s_keep (per_light), invocation k takes the k-th block of its
+        // words and writes their kept entries after those of the blocks before it (a scan of
+        // the 256 block counts): one pass over the kept entries only. (Walking every candidate
+        // in chunks of 256 with a barrier each cost 3.5 s of level 2 at 1M lights, against
+        // 0.2 s for the verdicts themselves once runs are dropped whole.)
+        if (per_light && !overflow) {
+            uint block = (runs + 255u) / 256u;
+            uint w0 = min(tid * block, runs), w1 = min(w0 + block, runs);
+            uint mine = 0u;
+            for (uint w = w0; w < w1; ++w) mine += bitCount(s_keep[w]);
+            s_scan[tid] = mine;
+            barrier();
+            if (tid == 0u) {
+                uint sum = 0u;
+                for (uint k = 0u; k < 256u; ++k) {
+                    uint n = s_scan[k];
+                    s_scan[k] = sum;
+                    sum += n;
+                }
+            }
+            barrier();
+            uint pos = s_offset + s_scan[tid];
+            for (uint w = w0; w < w1; ++w) {
+                uint bits = s_keep[w];
+                while (bits != 0u) {
+                    uint c = w * RUN + uint(findLSB(bits));
+                    bits &= bits - 1u;
+                    lists[pos++] = all_lights ? c : lists[parent.list.x + c];
+                }
+            }
+        }
+        // Otherwise in chunks of 256 candidates, in candidate order: an entry's position is the
+        // number of entries written before it (earlier chunks, then the lower invocations of
+        // its chunk, counted from a 256-bit mask). Chunk c sets bits in mask c % 3 and clears mask
+        // (c + 2) % 3, last read in chunk c - 1 and next set in chunk c + 2: the barriers of
+        // chunks c and c + 1 separate the clear from both, so one barrier per chunk suffices.
+        uint chunks = overflow || per_light ? 0u : (candidates + 255u) / 256u;
+        if (tid < 24u) s_mask[tid / 8u][tid % 8u] = 0u;
+        barrier();
         uint base_pos = s_offset;
+        uint word = tid >> 5, bit = 1u << (tid & 31u);
         for (uint chunk = 0u; chunk < chunks; ++chunk) {
             uint c = chunk * 256u + tid;
             bool write = false;
             uint idx = 0u;
-            if (c < candidates) {
+            if (c < candidates && per_run &&
+                       (s_keep[c / RUN / 32u] & (1u << (c / RUN % 32u))) != 0u) {
+                // dropped with its run in pass A
+            } else if (c < candidates) {
                 idx = all_lights ? c : lists[parent.list.x + c];
                 vec3 A, D, S;
                 uint v = verdict(lights[idx], t, limit, A, D, S);
@@ -387,14 +571,58 @@ void main() {
                     write = v != VERDICT_SKIP;
                 }
             }
+            uint m = chunk % 3u;
+            if (write) atomicOr(s_mask[m][word], bit);
             barrier();
-            if (write) {
-                lists[base_pos + atomicAdd(s_cursor, 1u)] = idx;
+            uint below = bitCount(s_mask[m][word] & (bit - 1u)), total = 0u;
+            for (uint w = 0u; w < 8u; ++w) {
+                uint n = bitCount(s_mask[m][w]);
+                below += w < word ? n : 0u;
+                total += n;
             }
-            barrier();
-            base_pos += s_cursor;
-            barrier();
-            if (tid == 0u) s_cursor = 0u;
+            if (write) lists[base_pos + below] = idx;
+            base_pos += total;
+            if (tid < 8u) s_mask[(chunk + 2u) % 3u][tid] = 0u;
+        }
+        memoryBarrierBuffer();
+        barrier();
+        // Level 1, against a cutoff: the runs of this list, for level 2 (run_bound).
+        if (grouped && pc.parent_base == ~0u && !overflow) {
+            for (uint r = tid; r * RUN < s_kept; r += 256u) {
+                Run R;
+                R.box_min = vec4(vec3(F32_MAX), 0.0);
+                R.box_max_la = vec4(vec3(-F32_MAX), 0.0);
+                R.att_ld = vec4(vec3(F32_MAX), 0.0);
+                R.sum_a_ls = vec4(0.0);
+                R.sum_d = vec4(0.0);
+                R.sum_s = vec4(0.0);
+                for (uint j = 0u; j < min(RUN, s_kept - r * RUN); ++j) {
+                    Light L = lights[lists[s_offset + r * RUN + j]];
+                    uint type = uint(L.position_type.w);
+                    if (type != LIGHT_POINT && type != LIGHT_SPOT) R.box_min.w = 1.0;
+                    R.box_min.xyz = min(R.box_min.xyz, L.position_type.xyz);
+                    R.box_max_la.xyz = max(R.box_max_la.xyz, L.position_type.xyz);
+                    R.att_ld.xyz = min(R.att_ld.xyz, vec3(L.diffuse_a.w, L.specular_b.w, L.c_pad.x));
+                    vec3 la = L.ambient_exponent.rgb, ld = L.diffuse_a.rgb, ls = L.specular_b.rgb;
+                    R.box_max_la.w = max(R.box_max_la.w, max(max(la.x, la.y), la.z));
+                    R.att_ld.w = max(R.att_ld.w, max(max(ld.x, ld.y), ld.z));
+                    R.sum_a_ls.w = max(R.sum_a_ls.w, max(max(ls.x, ls.y), ls.z));
+                    R.sum_a_ls.rgb += la;
+                    R.sum_d.rgb += ld;
+                    R.sum_s.rgb += ls;
+                }
+                // f32 sums of at most RUN terms: a relative 1e-5 more bounds their rounding
+                R.sum_a_ls.rgb *= 1.0 + 1e-5;
+                R.sum_d.rgb *= 1.0 + 1e-5;
+                R.sum_s.rgb *= 1.0 + 1e-5;
+                uint at = s_offset / RUN + r;
+                list_runs[at].box_min = R.box_min;
+                list_runs[at].box_max_la = R.box_max_la;
+                list_runs[at].att_ld = R.att_ld;
+                list_runs[at].sum_a_ls = R.sum_a_ls;
+                list_runs[at].sum_d = R.sum_d;
+                list_runs[at].sum_s = R.sum_s;
+            }
         }
         // Sum the dropped bounds over the workgroup, one part at a time.
         vec3 parts[3] = vec3[3](da, dd, ds);
@@ -421,6 +649,28 @@ void main() {
             r.dropped_s = vec4(ps + (overflow ? vec3(0.0) : total[2]), 0.0);
             tiles[out_index] = r;
         }
+        // Level 2: the light groups the list the lighting will walk touches (this workgroup's
+        // own list entries, written above, must be visible to it first).
+        memoryBarrierBuffer();
         barrier();
+        if (pc.parent_base != ~0u) {
+            if (!overflow) {
+                mark_groups(s_offset, s_kept, false);
+            } else {
+                mark_groups(parent.list.x, parent.list.y, all_lights);
+            }
+        }
+        barrier();
+    }
+    // Level 2: hand this tile to the lighting dispatch of every group it touches.
+    if (pc.parent_base != ~0u) {
+        uint groups = light_groups();
+        uint base = 4u * groups;
+        for (uint g = tid; g < groups; g += 256u) {
+            if ((s_groups[g / 32u] & (1u << (g % 32u))) != 0u) {
+                uint slot = atomicAdd(work[4u * g], 1u);
+                work[base + g * pc.tiles_total + slot] = tile_index;
+            }
+        }
     }
 }

@@ -6,10 +6,19 @@
 // LIGHTS_PER_BATCH that fit maxUniformBufferRange, bound at a dynamic offset. The host
 // dispatches once per batch: the first batch writes the output, later batches add to it.
 //
-// With CULLING (cull.comp ran first) each pixel evaluates only its tile's (or cluster's) list,
-// read from storage buffers, in runs of pc.count list entries, one dispatch per run (llvmpipe
-// ends any shader loop after 65,535 iterations in all, so no invocation may loop longer; runs
-// past a tile's list return at once). The first run adds the folded ambient term and
+// With CULLING (cull.comp ran first) each pixel evaluates only its tile's (or cluster's) list.
+// The list holds light indices in increasing order (cull.comp writes them so), and the lights
+// still come from uniform buffers: a dispatch binds LIGHT_WINDOWS batches of consecutive
+// lights (windows) at dynamic offsets, and each pixel walks the part of its list that falls in
+// them, window by window, each window's loop reading its own block at an index loaded from
+// the list (as fast as the brute-force batches on lavapipe, 2.4x faster than a storage
+// buffer). A group of LIGHT_WINDOWS windows is one dispatch; a binary search finds where the
+// group's lights begin in a list. The first dispatch runs over every tile; each later one is
+// indirect, over just the tiles culling found to have lights in its group (cull.comp's Work):
+// the lights are in spatial order (upload.rs), so a tile's list touches a few groups, and on
+// lavapipe even an empty full-screen dispatch costs ~30 ms at 640x360. (Groups also keep
+// every invocation well below llvmpipe's 65,535 loop iterations.) The first dispatch adds the
+// folded ambient term and
 // writes the certified bound of what culling dropped (k_a ΣA + k_d ΣD + k_s ΣS with its own
 // material) and the number of lights it evaluated to bound_image. A tile whose list
 // overflowed evaluates its parent's list, or every light.
@@ -34,46 +43,92 @@ layout(set = 0, binding = 3, rgba32f) uniform readonly image2D g_color;
 layout(set = 0, binding = 4, rgba32f) uniform image2D out_hdr;
 // binding 5: all materials, indexed by the G-buffer's material id
 layout(set = 0, binding = 5, std430) readonly buffer Materials { Material materials[]; };
-// binding 6: this batch of lights (dynamic offset into the light buffer)
+// binding 6: this batch of lights (dynamic offset into the light buffer); culled: window 0
 layout(set = 0, binding = 6, std140) uniform LightBatch { Light batch[LIGHTS_PER_BATCH]; };
 // binding 7: background colour, image size (the targets may be larger than the frame)
 layout(set = 0, binding = 7, std140) uniform FrameBlock { Frame frame; };
 
 #if CULLING
-layout(set = 0, binding = 8, std430) readonly buffer Lights { Light lights[]; };
 layout(set = 0, binding = 9, std430) readonly buffer Tiles { Tile tiles[]; };
 layout(set = 0, binding = 10, std430) readonly buffer Lists { uint lists[]; };
 layout(set = 0, binding = 11, r32ui) uniform readonly uimage2D cluster_image;
 // rgb: certified bound of the dropped lights; a: lights evaluated
 layout(set = 0, binding = 12, rgba32f) uniform writeonly image2D bound_image;
+// bindings 13-23: windows 1 to 11 (dynamic offsets into the light buffer). One named block
+// each: a loop indexing an array of blocks switched buffers inside the loop, and ran at
+// storage-buffer speed on lavapipe.
+#if LIGHT_WINDOWS != 12
+#error "WINDOW and WALK below name 12 windows"
+#endif
+#define WINDOW(K, B) \
+    layout(set = 0, binding = B, std140) uniform LightWindow##K { Light window##K[LIGHTS_PER_BATCH]; };
+WINDOW(1, 13) WINDOW(2, 14) WINDOW(3, 15) WINDOW(4, 16) WINDOW(5, 17) WINDOW(6, 18)
+WINDOW(7, 19) WINDOW(8, 20) WINDOW(9, 21) WINDOW(10, 22) WINDOW(11, 23)
+// binding 24: per light group, the tiles whose lists touch it (cull.comp's Work)
+layout(set = 0, binding = 24, std430) readonly buffer Work { uint work[]; };
 #endif
 
 layout(push_constant) uniform Push {
     uint count;  // lights in this batch
     uint first;  // 1: write; 0: accumulate onto earlier batches
-    uint run_start;     // culling: first list entry of this run
-    uint tiles_x;       // culling: level-2 tiles per row
+    uint window_base;   // culling: index of the first light of this dispatch's windows
+    uint tiles_x;       // culling: level-2 tiles (workgroups of the first dispatch) per row
     uint tiles_base;    // culling: index of the first level-2 record
     uint parent_ratio;  // culling: level-2 tiles per level-1 side
     uint parent_tiles_x;
+    uint tiles_total;   // culling: level-2 tiles, the stride of the per-group tile lists
 } pc;
 
 #if CULLING
+#if TILE != CULL_TILE
+#error "the culled lighting runs one workgroup per culling tile"
+#endif
+
+// The culling tile this workgroup lights: the first dispatch covers every tile, in a grid;
+// a later one only the tiles culling listed for its light group, from a list.
+uvec2 my_tile() {
+    if (pc.first == 1u) return gl_WorkGroupID.xy;
+    uint groups = max((frame.counts.x + LIGHT_WINDOWS * LIGHTS_PER_BATCH - 1u)
+                      / (LIGHT_WINDOWS * LIGHTS_PER_BATCH), 1u);
+    uint group = pc.window_base / (LIGHT_WINDOWS * LIGHTS_PER_BATCH);
+    uint t = work[4u * groups + group * pc.tiles_total + gl_WorkGroupID.x];
+    return uvec2(t % pc.tiles_x, t / pc.tiles_x);
+}
+
 // The record whose list (and dropped sums) this workgroup's pixels use: their tile's (or
 // cluster's), else, where that list overflowed, its super tile's (level-1 records come first).
-Tile effective_tile(Tile t) {
+Tile effective_tile(Tile t, uvec2 tile) {
     if ((t.list.z & TILE_OVERFLOW) == 0u) return t;
-    uvec2 tile = gl_WorkGroupID.xy * TILE / CULL_TILE;
     return tiles[(tile.y / pc.parent_ratio) * pc.parent_tiles_x + tile.x / pc.parent_ratio];
 }
 
 // The lights a tile's pixels evaluate: its own list, else its parent's, else all of them.
-void tile_list(Tile t, out uint first, out uint count, out bool all) {
-    Tile e = effective_tile(t);
+void tile_list(Tile t, uvec2 tile, out uint first, out uint count, out bool all) {
+    Tile e = effective_tile(t, tile);
     first = e.list.x;
     count = e.list.y;
     all = (e.list.z & TILE_OVERFLOW) != 0u;
     if (all) count = frame.counts.x;
+}
+
+// The light index of list entry i (every light, in order, when the list overflowed).
+uint entry(uint first, uint i, bool all) {
+    return all ? i : lists[first + i];
+}
+
+// The first entry of a sorted list whose light index is >= value.
+uint lower_bound(uint first, uint count, bool all, uint value) {
+    if (all) return min(value, count);
+    uint lo = 0u, hi = count;
+    while (lo < hi) {
+        uint mid = (lo + hi) / 2u;
+        if (lists[first + mid] < value) {
+            lo = mid + 1u;
+        } else {
+            hi = mid;
+        }
+    }
+    return lo;
 }
 #endif
 
@@ -82,7 +137,14 @@ shared uint s_slices;  // the slices this workgroup's pixels belong to, as bits
 #endif
 
 void main() {
+#if CULLING
+    // Whole workgroups take part in the loops below (the list loads are uniform per tile).
+    uvec2 tile = my_tile();
+    uint base = pc.tiles_base + (tile.y * pc.tiles_x + tile.x) * SLICES;
+    ivec2 px = ivec2(tile * TILE + gl_LocalInvocationID.xy);
+#else
     ivec2 px = ivec2(gl_GlobalInvocationID.xy);
+#endif
     bool inside = all(lessThan(uvec2(px), frame.counts.yz));
 #if !CULLING
     if (!inside) {
@@ -92,9 +154,6 @@ void main() {
     uvec4 ids = inside ? imageLoad(g_ids, px) : uvec4(0u);
     bool lit = ids.x != 0u && ids.w == SHADING_PHONG;
 #if CULLING
-    // Whole workgroups take part in the loops below (the list loads are uniform per tile).
-    uvec2 tile = gl_WorkGroupID.xy * TILE / CULL_TILE;
-    uint base = pc.tiles_base + (tile.y * pc.tiles_x + tile.x) * SLICES;
     uint my_slice = 0u;
 #if SLICES > 1
     if (lit) my_slice = imageLoad(cluster_image, px).x;
@@ -111,30 +170,44 @@ void main() {
     vec3 n = inside ? normalize_or_zero(imageLoad(g_normal, px).xyz) : vec3(0.0);
     vec3 v = normalize_or_zero(-p);
     Material m = materials[lit ? ids.z : 0u];
-    uint begin = pc.run_start, end = pc.run_start + pc.count;
     vec3 sum = vec3(0.0);
     if (lit) {
         sum = pc.first == 1u ? m.ka.rgb * frame.ambient.rgb   // the ambient lights, folded
-                             : imageLoad(out_hdr, px).rgb;     // earlier runs
+                             : imageLoad(out_hdr, px).rgb;     // earlier dispatches
     }
     uint evaluated = 0u;
+    bool touched = false;   // some light of this pixel's list lies in this dispatch's windows
     for (uint s = 0u; s < SLICES; ++s) {
         if ((present & (1u << s)) == 0u) continue;
         uint first, count;
         bool all;
-        tile_list(tiles[base + s], first, count, all);
+        tile_list(tiles[base + s], tile, first, count, all);
         bool mine = lit && my_slice == s;
         if (mine) evaluated = count;
-        for (uint i = begin; i < min(count, end); ++i) {
-            uint idx = all ? i : lists[first + i];
-            Light L = lights[idx];
-            if (mine && (!all || uint(L.position_type.w) != LIGHT_AMBIENT)) {
-                sum += shade_light(L, m, p, n, v);
-            }
+        uint i = lower_bound(first, count, all, pc.window_base);
+        // Window K holds lights window_base + K * LIGHTS_PER_BATCH onwards: walk the entries
+        // below its end, reading each light from window K's own block.
+#define WALK(K, BLOCK)                                                                      \
+        {                                                                                   \
+            uint start = pc.window_base + K * LIGHTS_PER_BATCH;                             \
+            uint end = start + LIGHTS_PER_BATCH;                                            \
+            for (; i < count; ++i) {                                                        \
+                uint idx = entry(first, i, all);                                            \
+                if (idx >= end) break;                                                      \
+                Light L = BLOCK[idx - start];                                               \
+                touched = touched || mine;                                                  \
+                if (mine && (!all || uint(L.position_type.w) != LIGHT_AMBIENT)) {           \
+                    sum += shade_light(L, m, p, n, v);                                      \
+                }                                                                           \
+            }                                                                               \
         }
+        WALK(0u, batch) WALK(1u, window1) WALK(2u, window2) WALK(3u, window3)
+        WALK(4u, window4) WALK(5u, window5) WALK(6u, window6) WALK(7u, window7)
+        WALK(8u, window8) WALK(9u, window9) WALK(10u, window10) WALK(11u, window11)
+#undef WALK
     }
-    if (!inside || (pc.first == 0u && (!lit || evaluated <= begin))) {
-        return;   // outside, or nothing of this pixel's list in this run
+    if (!inside || (pc.first == 0u && !touched)) {
+        return;   // outside, or nothing of this pixel's list in this dispatch
     }
     if (!lit) {
         vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
@@ -146,7 +219,7 @@ void main() {
         imageStore(out_hdr, px, vec4(saturate_f32(sum), 1.0));
         return;
     }
-    Tile t = effective_tile(tiles[base + my_slice]);
+    Tile t = effective_tile(tiles[base + my_slice], tile);
     if ((t.list.z & TILE_OVERFLOW) != 0u) {   // every light was evaluated: nothing dropped
         t.dropped_a = vec4(0.0);
         t.dropped_d = vec4(0.0);

@@ -45,6 +45,90 @@ const _: () = assert!(offset_of!(GpuLight, diffuse_a) == 48);
 const _: () = assert!(offset_of!(GpuLight, specular_b) == 64);
 const _: () = assert!(offset_of!(GpuLight, c_pad) == 80);
 
+/// Lights bounded together by the culling pass (cull.comp's `Run`, common.glsl): 32
+/// consecutive candidates, i.e. lights of the spatially ordered light buffer (built here) or
+/// entries of a super tile's list (built by cull.comp). Every field bounds every member: the
+/// box holds their positions, the attenuation coefficients are the smallest, the maxima and the
+/// sums (rounded up) of their intensities are the largest.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuRun {
+    /// xyz: smallest position; w: 1 where a member has no position (directional, ambient):
+    /// such a run is never bounded as a whole.
+    pub box_min: [f32; 4],
+    /// xyz: largest position; w: largest L_a over members and channels.
+    pub box_max_la: [f32; 4],
+    /// xyz: smallest attenuation a, b, c; w: largest L_d.
+    pub att_ld: [f32; 4],
+    /// rgb: sum of L_a; w: largest L_s.
+    pub sum_a_ls: [f32; 4],
+    /// rgb: sum of L_d.
+    pub sum_d: [f32; 4],
+    /// rgb: sum of L_s.
+    pub sum_s: [f32; 4],
+}
+const _: () = assert!(size_of::<GpuRun>() == 96);
+const _: () = assert!(offset_of!(GpuRun, box_max_la) == 16);
+const _: () = assert!(offset_of!(GpuRun, att_ld) == 32);
+const _: () = assert!(offset_of!(GpuRun, sum_a_ls) == 48);
+const _: () = assert!(offset_of!(GpuRun, sum_d) == 64);
+const _: () = assert!(offset_of!(GpuRun, sum_s) == 80);
+
+/// Candidates per [`GpuRun`] (cull.comp's RUN; one 32-bit word of verdict bits).
+pub const RUN: usize = 32;
+
+/// The smallest f32 at or above `x` (sums must stay upper bounds after rounding).
+fn f32_up(x: f64) -> f32 {
+    let f = x as f32;
+    if (f as f64) < x {
+        f.next_up()
+    } else {
+        f
+    }
+}
+
+impl GpuRun {
+    /// The runs of `lights`, [`RUN`] at a time (the last one may be shorter).
+    pub fn of(lights: &[GpuLight]) -> Vec<GpuRun> {
+        lights
+            .chunks(RUN)
+            .map(|c| {
+                let mut lo = [f32::MAX; 3];
+                let mut hi = [f32::MIN; 3];
+                let mut att = [f32::MAX; 3];
+                let mut max = [0.0f32; 3];
+                let mut sums = [[0.0f64; 3]; 3];
+                let mut unbounded = false;
+                for l in c {
+                    let t = l.position_type[3] as u32;
+                    unbounded |= t != LIGHT_POINT && t != LIGHT_SPOT;
+                    let parts = [l.ambient_exponent, l.diffuse_a, l.specular_b];
+                    for a in 0..3 {
+                        lo[a] = lo[a].min(l.position_type[a]);
+                        hi[a] = hi[a].max(l.position_type[a]);
+                        for (k, part) in parts.iter().enumerate() {
+                            max[k] = max[k].max(part[a]);
+                            sums[k][a] += part[a] as f64;
+                        }
+                    }
+                    att[0] = att[0].min(l.diffuse_a[3]);
+                    att[1] = att[1].min(l.specular_b[3]);
+                    att[2] = att[2].min(l.c_pad[0]);
+                }
+                let up = |s: [f64; 3], w: f32| [f32_up(s[0]), f32_up(s[1]), f32_up(s[2]), w];
+                GpuRun {
+                    box_min: [lo[0], lo[1], lo[2], unbounded as u32 as f32],
+                    box_max_la: [hi[0], hi[1], hi[2], max[0]],
+                    att_ld: [att[0], att[1], att[2], max[1]],
+                    sum_a_ls: up(sums[0], max[2]),
+                    sum_d: up(sums[1], 0.0),
+                    sum_s: up(sums[2], 0.0),
+                }
+            })
+            .collect()
+    }
+}
+
 fn v4(v: DVec3, w: f64) -> [f32; 4] {
     [v.x as f32, v.y as f32, v.z as f32, w as f32]
 }
@@ -215,8 +299,10 @@ pub struct CullPush {
     pub parent_ratio: u32,
     pub parent_tiles_x: u32,
     pub capacity: u32,
+    /// Level-2 tiles (not slices): the stride of the lighting's per-group tile lists.
+    pub tiles_total: u32,
 }
-const _: () = assert!(size_of::<CullPush>() == 36);
+const _: () = assert!(size_of::<CullPush>() == 40);
 
 /// One vertex of the raster pass (vertex input, locations 0..2).
 #[repr(C)]
@@ -242,28 +328,35 @@ pub struct LightingPush {
     pub count: u32,
     /// 1 for the first batch (write), 0 for later ones (accumulate).
     pub first: u32,
-    /// Culled path: first list entry of this run, level-2 tiles per row, first level-2
-    /// record, level-2 tiles per level-1 side, level-1 tiles per row.
-    pub run_start: u32,
+    /// Culled path: first light of this dispatch's windows, level-2 tiles per row, first
+    /// level-2 record, level-2 tiles per level-1 side, level-1 tiles per row.
+    pub window_base: u32,
     pub tiles_x: u32,
     pub tiles_base: u32,
     pub parent_ratio: u32,
     pub parent_tiles_x: u32,
-    pub pad: [u32; 1],
+    /// Culled path: level-2 tiles (the stride of the per-group tile lists).
+    pub tiles_total: u32,
 }
 const _: () = assert!(size_of::<LightingPush>() == 32);
 
-/// List entries one culled lighting dispatch evaluates per pixel: llvmpipe ends any shader
-/// loop after 65,535 iterations in all, and a clustered pixel may walk up to `CLUSTER_SLICES`
-/// lists (4 x 15,000 < 65,535).
-pub const LIGHT_RUN: u32 = 15_000;
+/// The most light groups (of `LIGHT_WINDOWS` batches) culling hands out work for (cull.comp's
+/// MAX_GROUPS): 2^20 lights need 129 with 682-light batches.
+pub const MAX_LIGHT_GROUPS: u32 = 2048;
+
+/// Uniform-buffer windows (light batches) one culled lighting dispatch binds (lighting.comp
+/// names 12 blocks): lavapipe allows 15 uniform buffers per stage, and the pass uses one
+/// more. A dispatch thus covers 12 x 682 = 8,184 lights, so a pixel walks at most that many
+/// entries per list and dispatch, 4 lists (`CLUSTER_SLICES`) at most: below llvmpipe's
+/// 65,535 loop iterations.
+pub const LIGHT_WINDOWS: u32 = 12;
 
 /// Side of a culling tile (level 2) and of a super tile (level 1), in pixels.
 pub const CULL_TILE: u32 = 16;
 pub const CULL_SUPER_TILE: u32 = 128;
 
 /// Workgroup side of lighting.comp (8x8 = 64 invocations).
-pub const LIGHTING_TILE: u32 = 8;
+pub const LIGHTING_TILE: u32 = 16;
 
 /// Every `#define` any shader sees, in one place so Rust and GLSL cannot drift apart: the
 /// constants below, and the frame's variant (interpolation, specular model) and the device's
@@ -287,9 +380,17 @@ pub fn shader_defines(
         flag(frame.specular == SpecularModel::Blinn),
     ));
     d.push(("LIGHTS_PER_BATCH".into(), lights_per_batch.to_string()));
-    d.push(("TILE".into(), LIGHTING_TILE.to_string()));
+    // The culled lighting runs one workgroup per culling tile (its indirect dispatches name
+    // tiles).
+    let tile = if slices.is_some() {
+        CULL_TILE
+    } else {
+        LIGHTING_TILE
+    };
+    d.push(("TILE".into(), tile.to_string()));
     d.push(("CULLING".into(), flag(slices.is_some())));
     d.push(("SLICES".into(), slices.unwrap_or(1).to_string()));
+    d.push(("LIGHT_WINDOWS".into(), LIGHT_WINDOWS.to_string()));
     d
 }
 
@@ -309,6 +410,7 @@ pub fn glsl_defines() -> Vec<(String, String)> {
         ("CULL_CUTOFF", CULL_CUTOFF),
         ("CULL_BUDGET", CULL_BUDGET),
         ("CULL_TILE", CULL_TILE),
+        ("RUN", RUN as u32),
     ]
     .iter()
     .map(|(k, v)| (k.to_string(), v.to_string()))

@@ -114,6 +114,40 @@ fn culled_images_pass_check_and_the_bound_covers_the_error() {
     assert_clean(ctx);
 }
 
+/// 250,000 lights: one super tile has more candidates than pass A's verdict bits hold, so
+/// level 1 marks runs dropped whole and gives the rest their verdicts again in pass B (the
+/// 1M-light path). Checked at sampled pixels against the exact f64 sum over every light.
+#[test]
+fn runs_dropped_whole_past_the_shared_memory_verdicts_keep_the_bound() {
+    use deferred_phong::check::{compare_sampled, sample_mask, CheckSettings};
+    use deferred_phong::frame::Frame;
+    use deferred_phong::render::render_frame;
+    let ctx = ctx();
+    let s = with(
+        many(250_000, "point"),
+        Culling::Tiled,
+        LightBudget::Cutoff(1.0 / 256.0),
+    );
+    let frame = Frame::new(&s);
+    let options = RenderOptions {
+        read_gbuffer: true,
+        lighting_repeats: 1,
+    };
+    let out = render_frame(&ctx, &frame, &options).unwrap();
+    let mask = sample_mask(&out, 60);
+    let r = compare_sampled(&frame, &out, &CheckSettings::for_frame(&frame), &mask);
+    println!("{}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0);
+    assert!(
+        r.culling.lights_per_pixel_mean < 250_000.0 / 2.0,
+        "{}",
+        r.to_json()
+    );
+    assert!(r.end_to_end.max_abs_error <= r.culling.bound_max + 1e-3);
+    assert_clean(ctx);
+}
+
 #[test]
 fn exact_culling_of_spot_lights_equals_brute_force() {
     let ctx = ctx();

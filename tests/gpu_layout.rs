@@ -7,6 +7,7 @@ use std::collections::HashMap;
 use std::mem::{offset_of, size_of};
 
 use deferred_phong::gpu_types::*;
+use deferred_phong::passes::culling::cull_defines;
 use deferred_phong::vk::shader::compile;
 use spirq::prelude::*;
 use spirq::ty::StructType;
@@ -54,7 +55,10 @@ fn shader(file: &str) -> Layout {
 fn shader_with(file: &str, slices: Option<u32>) -> Layout {
     let scene = deferred_phong::scene::builtin_scene();
     let frame = deferred_phong::frame::Frame::new(&scene);
-    let defines = shader_defines(&frame, 8, slices);
+    let mut defines = shader_defines(&frame, 8, slices);
+    if file == "cull.comp" {
+        defines = cull_defines(&defines, slices.unwrap_or(1), 32768);
+    }
     let spirv = compile(file, &defines).unwrap_or_else(|e| panic!("{e}"));
     let entry_points = ReflectConfig::new()
         .spv(spirv)
@@ -153,4 +157,21 @@ fn tile_light_and_frame_match_cull_comp_and_culled_lighting() {
         assert_eq!(l.strides["Light"], size_of::<GpuLight>());
         assert_eq!(offsets(&l, "Frame"), frame_offsets());
     }
+}
+
+#[test]
+fn run_matches_cull_comp() {
+    let l = shader_with("cull.comp", Some(1));
+    assert_eq!(
+        offsets(&l, "Run"),
+        vec![
+            offset_of!(GpuRun, box_min),
+            offset_of!(GpuRun, box_max_la),
+            offset_of!(GpuRun, att_ld),
+            offset_of!(GpuRun, sum_a_ls),
+            offset_of!(GpuRun, sum_d),
+            offset_of!(GpuRun, sum_s),
+        ]
+    );
+    assert_eq!(l.strides["Run"], size_of::<GpuRun>());
 }

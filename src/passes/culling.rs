@@ -160,8 +160,16 @@ pub fn auto_choice(frame: &Frame) -> Culling {
 pub struct CullBuffers {
     pub tiles: Option<Buffer>,
     pub lists: Option<Buffer>,
+    /// The runs of level 1's lists ([`GpuRun`]), one per `RUN` list entries.
+    pub list_runs: Option<Buffer>,
     /// Host-visible: x = list entries allocated, y = 1 if a tile overflowed.
     pub counters: Option<Buffer>,
+    /// The culled lighting's indirect dispatches: per light group, its arguments and the
+    /// tiles whose lists touch the group (cull.comp, `Work`).
+    pub work: Option<Buffer>,
+    /// Light groups the work buffer has room for, and level-2 tiles per group.
+    pub groups: u32,
+    pub tiles_total: u32,
     /// List entries the list buffer holds.
     pub capacity: u32,
     /// Set after a frame whose lists overflowed (the next frame gets more room).
@@ -173,9 +181,40 @@ pub struct CullBuffers {
 }
 
 impl CullBuffers {
-    /// Make room for `plan`'s tile records and at least `entries` list entries.
-    pub fn reserve(&mut self, ctx: &Context, plan: &CullPlan, lights: usize) -> Result<()> {
+    /// Make room for `plan`'s tile records, its lighting work for `groups` light groups, and
+    /// lists for `lights` lights.
+    pub fn reserve(
+        &mut self,
+        ctx: &Context,
+        plan: &CullPlan,
+        lights: usize,
+        groups: u32,
+    ) -> Result<()> {
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        if groups > MAX_LIGHT_GROUPS {
+            return Err(crate::Error::Limit(format!(
+                "{lights} lights make {groups} groups of {LIGHT_WINDOWS} uniform-buffer \
+                 batches on this device; culling handles at most {MAX_LIGHT_GROUPS}"
+            )));
+        }
+        let tiles_total = plan.level2.0 * plan.level2.1;
+        let work_bytes = 16 * groups as u64 + 4 * groups as u64 * tiles_total as u64;
+        if self.work.as_ref().is_none_or(|b| b.size < work_bytes) {
+            if let Some(mut b) = self.work.take() {
+                b.destroy(ctx);
+            }
+            let usage = storage | vk::BufferUsageFlags::INDIRECT_BUFFER;
+            let b = Buffer::new(
+                ctx,
+                "cull lighting work",
+                work_bytes,
+                usage,
+                MemoryLocation::GpuOnly,
+            )?;
+            self.work = Some(b);
+        }
+        self.groups = groups;
+        self.tiles_total = tiles_total;
         let tile_bytes = plan.records() * std::mem::size_of::<GpuTile>() as u64;
         if self.tiles.as_ref().is_none_or(|b| b.size < tile_bytes) {
             if let Some(mut b) = self.tiles.take() {
@@ -209,14 +248,19 @@ impl CullBuffers {
         Ok(())
     }
 
-    /// A new list buffer of `entries` entries in place of the old one.
+    /// A new list buffer of `entries` entries (and room for their runs) in place of the old.
     fn replace_lists(&mut self, ctx: &Context, entries: u32) -> Result<()> {
-        if let Some(mut b) = self.lists.take() {
-            b.destroy(ctx);
+        for b in [&mut self.lists, &mut self.list_runs] {
+            if let Some(mut b) = b.take() {
+                b.destroy(ctx);
+            }
         }
         let (bytes, usage) = (entries as u64 * 4, vk::BufferUsageFlags::STORAGE_BUFFER);
         let b = Buffer::new(ctx, "cull lists", bytes, usage, MemoryLocation::GpuOnly)?;
         self.lists = Some(b);
+        let runs = (entries as u64 / RUN as u64 + 1) * std::mem::size_of::<GpuRun>() as u64;
+        let b = Buffer::new(ctx, "cull list runs", runs, usage, MemoryLocation::GpuOnly)?;
+        self.list_runs = Some(b);
         self.capacity = entries;
         Ok(())
     }
@@ -251,7 +295,13 @@ impl CullBuffers {
     }
 
     pub fn destroy(&mut self, ctx: &Context) {
-        for b in [&mut self.counters, &mut self.lists, &mut self.tiles] {
+        for b in [
+            &mut self.work,
+            &mut self.counters,
+            &mut self.list_runs,
+            &mut self.lists,
+            &mut self.tiles,
+        ] {
             if let Some(mut b) = b.take() {
                 b.destroy(ctx);
             }
@@ -281,6 +331,9 @@ impl CullPass {
             (7, storage),                            // light lists
             (8, storage),                            // counters
             (9, image),                              // cluster (slice) per pixel
+            (10, storage),                           // the lighting's indirect work
+            (11, storage),                           // runs of all lights (host)
+            (12, storage),                           // runs of level 1's lists
         ];
         let push = std::mem::size_of::<CullPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
@@ -292,9 +345,16 @@ impl CullPass {
     }
 }
 
-/// `io`'s defines with SLICES replaced (level 1 is never sliced).
-fn with_slices(io: &FrameIo<'_>, slices: u32) -> Vec<(String, String)> {
-    io.defines
+/// cull.comp's defines: the frame's `defines` with SLICES replaced (level 1 is never sliced),
+/// and KEEP_WORDS, the words of pass A's verdict bits: what `shared_memory` bytes leave after
+/// cull.comp's other shared arrays (under 8 KiB), at most 24 KiB.
+pub fn cull_defines(
+    defines: &[(String, String)],
+    slices: u32,
+    shared_memory: u32,
+) -> Vec<(String, String)> {
+    let keep_words = (shared_memory.saturating_sub(8192) / 4).clamp(1, 6144);
+    defines
         .iter()
         .map(|(k, v)| {
             if k == "SLICES" {
@@ -303,7 +363,13 @@ fn with_slices(io: &FrameIo<'_>, slices: u32) -> Vec<(String, String)> {
                 (k.clone(), v.clone())
             }
         })
+        .chain([("KEEP_WORDS".to_string(), keep_words.to_string())])
         .collect()
+}
+
+fn with_slices(ctx: &Context, io: &FrameIo<'_>, slices: u32) -> Vec<(String, String)> {
+    let shared = ctx.properties.limits.max_compute_shared_memory_size;
+    cull_defines(io.defines, slices, shared)
 }
 
 impl Pass for CullPass {
@@ -321,9 +387,12 @@ impl Pass for CullPass {
             return Ok(());
         };
         let pl = self.layout.pipeline_layout;
-        self.pipelines[0] = cache.compute(ctx, "cull.comp", &with_slices(io, 1), pl)?;
-        self.pipelines[1] = cache.compute(ctx, "cull.comp", &with_slices(io, plan.slices), pl)?;
-        let (Some(tiles), Some(lists), Some(counters)) = (&b.tiles, &b.lists, &b.counters) else {
+        self.pipelines[0] = cache.compute(ctx, "cull.comp", &with_slices(ctx, io, 1), pl)?;
+        self.pipelines[1] =
+            cache.compute(ctx, "cull.comp", &with_slices(ctx, io, plan.slices), pl)?;
+        let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs)) =
+            (&b.tiles, &b.lists, &b.counters, &b.work, &b.list_runs)
+        else {
             return Err(crate::Error::Invalid("culling buffers missing".into()));
         };
         let g = io.gbuffer;
@@ -341,6 +410,9 @@ impl Pass for CullPass {
                 Descriptor::Buffer(lists.handle, vk::WHOLE_SIZE),
                 Descriptor::Buffer(counters.handle, vk::WHOLE_SIZE),
                 img(g.cluster.view),
+                Descriptor::Buffer(work.handle, vk::WHOLE_SIZE),
+                Descriptor::Buffer(io.scene.light_runs.handle(), vk::WHOLE_SIZE),
+                Descriptor::Buffer(runs.handle, vk::WHOLE_SIZE),
             ],
         );
         Ok(())
@@ -357,9 +429,13 @@ impl Pass for CullPass {
         u.extend([
             Use::buffer(io.scene.materials.handle(), read),
             Use::buffer(io.scene.lights.handle(), read),
+            Use::buffer(io.scene.light_runs.handle(), read),
             Use::buffer(io.scene.frame_ubo.handle(), read),
         ]);
-        for buf in [&b.tiles, &b.lists].into_iter().flatten() {
+        for buf in [&b.tiles, &b.lists, &b.work, &b.list_runs]
+            .into_iter()
+            .flatten()
+        {
             u.push(Use::buffer(buf.handle, Access::ComputeShaderWrite));
         }
         if let Some(c) = &b.counters {
@@ -372,7 +448,9 @@ impl Pass for CullPass {
         let Some((plan, b)) = io.culling else {
             return;
         };
-        let (Some(tiles), Some(lists), Some(counters)) = (&b.tiles, &b.lists, &b.counters) else {
+        let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs)) =
+            (&b.tiles, &b.lists, &b.counters, &b.work, &b.list_runs)
+        else {
             return;
         };
         let d = &rec.ctx.device;
@@ -397,6 +475,7 @@ impl Pass for CullPass {
                     parent_ratio: 1,
                     parent_tiles_x: 0,
                     capacity: b.capacity,
+                    tiles_total: b.tiles_total,
                 },
                 plan.level1,
             ),
@@ -411,6 +490,7 @@ impl Pass for CullPass {
                     parent_ratio: ratio,
                     parent_tiles_x: plan.level1.0,
                     capacity: b.capacity,
+                    tiles_total: b.tiles_total,
                 },
                 plan.level2,
             ),
@@ -418,8 +498,13 @@ impl Pass for CullPass {
         let layout = self.layout.pipeline_layout;
         for (k, (push, groups)) in levels.iter().enumerate() {
             if k == 1 {
-                // Level 2 reads level 1's records and lists.
-                rec.declare(&[Use::buffer(tiles.handle, rw), Use::buffer(lists.handle, rw)]);
+                // Level 2 reads level 1's records and lists, and adds to the work it started.
+                rec.declare(&[
+                    Use::buffer(tiles.handle, rw),
+                    Use::buffer(lists.handle, rw),
+                    Use::buffer(work.handle, rw),
+                    Use::buffer(runs.handle, rw),
+                ]);
             }
             let (d, cmd) = (&rec.ctx.device, rec.cmd);
             // SAFETY: `cmd` is recording; the pipelines were prepared for this frame and the

@@ -11,7 +11,7 @@ use ash::vk;
 use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
 use crate::gpu_types::{
-    GpuLight, LightingPush, CULL_SUPER_TILE, CULL_TILE, LIGHTING_TILE, LIGHT_RUN,
+    GpuLight, LightingPush, CULL_SUPER_TILE, CULL_TILE, LIGHTING_TILE, LIGHT_WINDOWS,
 };
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
@@ -74,13 +74,19 @@ impl LightingPass {
             (5, vk::DescriptorType::STORAGE_BUFFER),         // materials
             (6, vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC), // one batch of lights
             (7, vk::DescriptorType::UNIFORM_BUFFER),         // frame: background, size
-            // culled variant only:
-            (8, vk::DescriptorType::STORAGE_BUFFER), // all lights
-            (9, vk::DescriptorType::STORAGE_BUFFER), // tile records
-            (10, vk::DescriptorType::STORAGE_BUFFER), // light lists
-            (11, image),                             // cluster (slice) per pixel
-            (12, image),                             // bound and lights evaluated
         ];
+        // Culled variant: windows 1-11 of lights (binding 6 is window 0), always written so
+        // that every dynamic offset is valid, then the culling pass's outputs.
+        let windows =
+            (1..LIGHT_WINDOWS).map(|k| (12 + k, vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC));
+        let culled = [
+            (24, vk::DescriptorType::STORAGE_BUFFER), // per light group, the tiles it lights
+            (9, vk::DescriptorType::STORAGE_BUFFER),  // tile records
+            (10, vk::DescriptorType::STORAGE_BUFFER), // light lists
+            (11, image),                              // cluster (slice) per pixel
+            (12, image),                              // bound and lights evaluated
+        ];
+        let bindings: Vec<_> = bindings.into_iter().chain(windows).chain(culled).collect();
         let push = std::mem::size_of::<LightingPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
         let layout = PassLayout::new(ctx, "lighting", &bindings, compute, (compute, push))?;
@@ -92,12 +98,14 @@ impl LightingPass {
 }
 
 impl LightingPass {
-    /// Bind the set at the light buffer's dynamic `offset`, push `push`, dispatch `groups`.
-    fn dispatch(&self, rec: &Recorder<'_>, offset: u32, push: &LightingPush, groups: (u32, u32)) {
+    /// Bind the set at the light buffer's dynamic `offsets` (binding 6, then windows 1-11) and
+    /// push `push`.
+    fn bind(&self, rec: &Recorder<'_>, offsets: &[u32], push: &LightingPush) {
         let (d, cmd) = (&rec.ctx.device, rec.cmd);
         let layout = self.layout.pipeline_layout;
-        // SAFETY: `cmd` is recording with this pass's pipeline bound; the caller keeps `offset`
-        // plus the batch range inside the light buffer; the push constants match the layout.
+        // SAFETY: `cmd` is recording with this pass's pipeline bound; the caller keeps every
+        // offset plus the batch range inside the light buffer (one offset per dynamic binding);
+        // the push constants match the layout.
         unsafe {
             d.cmd_bind_descriptor_sets(
                 cmd,
@@ -105,7 +113,7 @@ impl LightingPass {
                 layout,
                 0,
                 &[self.layout.set],
-                &[offset],
+                offsets,
             );
             d.cmd_push_constants(
                 cmd,
@@ -114,8 +122,35 @@ impl LightingPass {
                 0,
                 bytemuck::bytes_of(push),
             );
-            d.cmd_dispatch(cmd, groups.0, groups.1, 1);
         }
+    }
+
+    /// Bind as [`Self::bind`] and dispatch `groups`.
+    fn dispatch(
+        &self,
+        rec: &Recorder<'_>,
+        offsets: &[u32],
+        push: &LightingPush,
+        groups: (u32, u32),
+    ) {
+        self.bind(rec, offsets, push);
+        // SAFETY: `cmd` is recording with the pipeline and set bound just above.
+        unsafe { rec.ctx.device.cmd_dispatch(rec.cmd, groups.0, groups.1, 1) };
+    }
+
+    /// Bind as [`Self::bind`] and dispatch with the arguments at `offset` in `args`.
+    fn dispatch_indirect(
+        &self,
+        rec: &Recorder<'_>,
+        offsets: &[u32],
+        push: &LightingPush,
+        args: vk::Buffer,
+        offset: u64,
+    ) {
+        self.bind(rec, offsets, push);
+        // SAFETY: `args` has INDIRECT_BUFFER usage and holds a VkDispatchIndirectCommand at
+        // `offset` (written by the culling pass, declared as read by this pass).
+        unsafe { rec.ctx.device.cmd_dispatch_indirect(rec.cmd, args, offset) };
     }
 }
 
@@ -149,14 +184,17 @@ impl Pass for LightingPass {
             Descriptor::Buffer(io.scene.lights.handle(), batch_bytes),
             Descriptor::Buffer(io.scene.frame_ubo.handle(), vk::WHOLE_SIZE),
         ];
-        // Bindings 8-12 are used only by the culled variant (unused descriptors need not be
+        descriptors.extend(
+            (1..LIGHT_WINDOWS).map(|_| Descriptor::Buffer(io.scene.lights.handle(), batch_bytes)),
+        );
+        // Bindings 9-12 are used only by the culled variant (unused descriptors need not be
         // valid, so an unculled frame leaves them as they were).
         if let Some((_, b)) = io.culling {
-            let (Some(tiles), Some(lists)) = (&b.tiles, &b.lists) else {
+            let (Some(tiles), Some(lists), Some(work)) = (&b.tiles, &b.lists, &b.work) else {
                 return Err(crate::Error::Invalid("culling buffers missing".into()));
             };
             descriptors.extend([
-                Descriptor::Buffer(io.scene.lights.handle(), vk::WHOLE_SIZE),
+                Descriptor::Buffer(work.handle, vk::WHOLE_SIZE),
                 Descriptor::Buffer(tiles.handle, vk::WHOLE_SIZE),
                 Descriptor::Buffer(lists.handle, vk::WHOLE_SIZE),
                 img(g.cluster.view),
@@ -179,6 +217,9 @@ impl Pass for LightingPass {
         if let Some((_, b)) = io.culling {
             for buf in [&b.tiles, &b.lists].into_iter().flatten() {
                 u.push(Use::buffer(buf.handle, Access::ComputeShaderRead));
+            }
+            if let Some(w) = &b.work {
+                u.push(Use::buffer(w.handle, Access::IndirectAndComputeRead));
             }
             u.push(Use::image(
                 &io.gbuffer.cluster.r(),
@@ -205,28 +246,43 @@ impl Pass for LightingPass {
                 .device
                 .cmd_bind_pipeline(rec.cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline)
         };
-        if let Some((plan, _)) = io.culling {
-            // Runs of LIGHT_RUN list entries, one dispatch each; a list is at most every light.
-            let runs = b.lights.div_ceil(LIGHT_RUN).max(1);
-            for k in 0..runs {
+        let offset = |batch: u32| (batch.min(b.count - 1) as u64 * b.stride) as u32;
+        if let Some((plan, cull)) = io.culling {
+            // One dispatch per group of LIGHT_WINDOWS batches: the first over every tile, the
+            // others indirect, over the tiles culling listed for the group. Windows past the
+            // last batch are bound to the last one (a valid range) and never read: no list
+            // entry reaches them.
+            let Some(work) = &cull.work else {
+                return;
+            };
+            let per_group = LIGHT_WINDOWS * b.per_batch;
+            for k in 0..cull.groups {
                 if k > 0 {
-                    // The previous run's sums must land before this one adds to them.
+                    // The previous dispatch's sums must land before this one adds to them.
                     rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
                 }
+                let offsets: Vec<u32> = (0..LIGHT_WINDOWS)
+                    .map(|w| offset(k * LIGHT_WINDOWS + w))
+                    .collect();
                 let push = LightingPush {
-                    count: LIGHT_RUN,
+                    count: 0,
                     first: (k == 0) as u32,
-                    run_start: k * LIGHT_RUN,
+                    window_base: k * per_group,
                     tiles_x: plan.level2.0,
                     tiles_base: plan.level1.0 * plan.level1.1,
                     parent_ratio: CULL_SUPER_TILE / CULL_TILE,
                     parent_tiles_x: plan.level1.0,
-                    pad: [0],
+                    tiles_total: cull.tiles_total,
                 };
-                self.dispatch(rec, 0, &push, groups);
+                if k == 0 {
+                    self.dispatch(rec, &offsets, &push, plan.level2);
+                } else {
+                    self.dispatch_indirect(rec, &offsets, &push, work.handle, 16 * k as u64);
+                }
             }
             return;
         }
+        let mut offsets = vec![0; LIGHT_WINDOWS as usize];
         for k in 0..b.count {
             if k > 0 {
                 // The previous batch's sums must land before this one reads them back.
@@ -239,7 +295,8 @@ impl Pass for LightingPass {
                 ..Zeroable::zeroed()
             };
             // Whole batches: `offset` + the batch range lies inside the light buffer.
-            self.dispatch(rec, (k as u64 * b.stride) as u32, &push, groups);
+            offsets[0] = offset(k);
+            self.dispatch(rec, &offsets, &push, groups);
         }
     }
 

@@ -50,6 +50,8 @@ pub enum Access {
     FragmentShaderSampledRead,
     /// Sampled in a compute shader.
     ComputeShaderSampledRead,
+    /// Indirect dispatch arguments, and the same buffer read by the dispatched shader.
+    IndirectAndComputeRead,
     /// Anything else a host needs, spelled out.
     Other(ImageState),
 }
@@ -117,6 +119,11 @@ impl Access {
                 S::COMPUTE_SHADER,
                 A::SHADER_SAMPLED_READ,
                 L::SHADER_READ_ONLY_OPTIMAL,
+            ),
+            Access::IndirectAndComputeRead => s(
+                S::DRAW_INDIRECT | S::COMPUTE_SHADER,
+                A::INDIRECT_COMMAND_READ | A::SHADER_STORAGE_READ,
+                L::UNDEFINED,
             ),
             Access::Other(state) => state,
         }
