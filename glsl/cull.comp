@@ -98,7 +98,8 @@ shared uint s_kept, s_offset, s_flags;
 // barrier per chunk suffices (see pass B).
 shared uint s_mask[3][8];
 shared float s_drop_limit;
-shared vec3 s_sum[256];
+shared float s_part[9 * 256];   // per invocation: its dropped A, D, S sums
+shared float s_total[9];
 shared uint s_groups[MAX_GROUPS / 32u];   // level 2: the light groups this tile's lists touch
 // Pass A's verdicts as bits (kept or not), where they suffice for pass B (KEEP_WORDS: what the
 // device's shared memory leaves, set by the host).
@@ -420,16 +421,25 @@ void main() {
         // run is dropped at once where its brightest member's bound is below it (run_bound):
         // the same lights go as one by one, for one test instead of RUN, and the dropped bound
         // is that of the run's summed intensities. Otherwise every member gets its verdict.
-        // Cutoff and exact decide each light by its own bound, so where the verdicts fit in
-        // s_keep (per_light), pass A keeps them as bits and sums what it drops, and pass B
-        // only copies the kept entries (not computing every verdict twice cut level 2 by ~40%
-        // at 1M lights); else s_keep marks the runs dropped whole (per_run), and pass B gives
-        // the other candidates their verdicts again. Each run belongs to one invocation.
+        //
+        // Cutoff and exact decide each light by its own bound, so pass A's verdicts are final:
+        // invocation k takes the k-th block of runs, sums what it drops and counts what it
+        // keeps, and pass B writes its kept entries after those of the blocks before it. The
+        // verdicts travel in s_keep as bits where they fit (per_light; pass B only copies),
+        // else s_keep marks the runs dropped whole (per_run) and pass B gives the other runs'
+        // members their verdicts again. (Walking every candidate in chunks of 256 with a
+        // barrier each cost 3.5 s of level 2 at 1M lights, against 0.2 s for the verdicts
+        // once runs are dropped whole.) A budget decides only after pass A: it counts
+        // strided here and writes in chunks below.
         bool grouped = pc.mode == CULL_CUTOFF;
+        bool blockwise = pc.mode != CULL_BUDGET;
         uint runs = (candidates + RUN - 1u) / RUN;
-        bool per_light = pc.mode != CULL_BUDGET && runs <= KEEP_WORDS;
+        bool per_light = blockwise && runs <= KEEP_WORDS;
         bool per_run = !per_light && grouped && runs <= KEEP_WORDS * 32u;
-        for (uint w = tid; w < runs; w += 256u) {
+        uint block = (runs + 255u) / 256u;
+        uint w0 = blockwise ? min(tid * block, runs) : tid;
+        uint w1 = blockwise ? min(w0 + block, runs) : runs;
+        for (uint w = w0; w < w1; w += blockwise ? 1u : 256u) {
             uint n = min(RUN, candidates - w * RUN);
             if (grouped) {
                 float one;
@@ -460,7 +470,7 @@ void main() {
                 if (v == VERDICT_KEEP) {
                     bits |= 1u << j;
                     my_kept += 1u;
-                } else if (per_light && v == VERDICT_DROP) {
+                } else if (blockwise && v == VERDICT_DROP) {
                     da += A;
                     dd += D;
                     ds += S;
@@ -470,6 +480,7 @@ void main() {
             }
             if (per_light) s_keep[w] = bits;
         }
+        s_scan[tid] = my_kept;
         atomicAdd(s_kept, my_kept);
         barrier();
         if (tid == 0u) {
@@ -508,17 +519,8 @@ void main() {
         // Every list is sorted by light index (level 1 takes the lights in order; level 2 a
         // sorted parent list), which the culled lighting's uniform-buffer windows rely on.
         //
-        // With the verdicts in s_keep (per_light), invocation k takes the k-th block of its
-        // words and writes their kept entries after those of the blocks before it (a scan of
-        // the 256 block counts): one pass over the kept entries only. (Walking every candidate
-        // in chunks of 256 with a barrier each cost 3.5 s of level 2 at 1M lights, against
-        // 0.2 s for the verdicts themselves once runs are dropped whole.)
-        if (per_light && !overflow) {
-            uint block = (runs + 255u) / 256u;
-            uint w0 = min(tid * block, runs), w1 = min(w0 + block, runs);
-            uint mine = 0u;
-            for (uint w = w0; w < w1; ++w) mine += bitCount(s_keep[w]);
-            s_scan[tid] = mine;
+        // Blockwise: a scan of the blocks' kept counts places each block's entries.
+        if (blockwise && !overflow) {
             barrier();
             if (tid == 0u) {
                 uint sum = 0u;
@@ -531,7 +533,19 @@ void main() {
             barrier();
             uint pos = s_offset + s_scan[tid];
             for (uint w = w0; w < w1; ++w) {
-                uint bits = s_keep[w];
+                uint n = min(RUN, candidates - w * RUN);
+                uint bits = 0u;
+                if (per_light) {
+                    bits = s_keep[w];
+                } else if (!per_run || (s_keep[w / 32u] & (1u << (w % 32u))) == 0u) {
+                    for (uint j = 0u; j < n; ++j) {   // the same verdicts as in pass A
+                        uint c = w * RUN + j;
+                        vec3 A, D, S;
+                        uint v = verdict(lights[all_lights ? c : lists[parent.list.x + c]], t,
+                                         limit, A, D, S);
+                        if (v == VERDICT_KEEP) bits |= 1u << j;
+                    }
+                }
                 while (bits != 0u) {
                     uint c = w * RUN + uint(findLSB(bits));
                     bits &= bits - 1u;
@@ -539,12 +553,12 @@ void main() {
                 }
             }
         }
-        // Otherwise in chunks of 256 candidates, in candidate order: an entry's position is the
+        // A budget: in chunks of 256 candidates, in candidate order: an entry's position is the
         // number of entries written before it (earlier chunks, then the lower invocations of
         // its chunk, counted from a 256-bit mask). Chunk c sets bits in mask c % 3 and clears mask
         // (c + 2) % 3, last read in chunk c - 1 and next set in chunk c + 2: the barriers of
         // chunks c and c + 1 separate the clear from both, so one barrier per chunk suffices.
-        uint chunks = overflow || per_light ? 0u : (candidates + 255u) / 256u;
+        uint chunks = overflow || blockwise ? 0u : (candidates + 255u) / 256u;
         if (tid < 24u) s_mask[tid / 8u][tid % 8u] = 0u;
         barrier();
         uint base_pos = s_offset;
@@ -553,10 +567,7 @@ void main() {
             uint c = chunk * 256u + tid;
             bool write = false;
             uint idx = 0u;
-            if (c < candidates && per_run &&
-                       (s_keep[c / RUN / 32u] & (1u << (c / RUN % 32u))) != 0u) {
-                // dropped with its run in pass A
-            } else if (c < candidates) {
+            if (c < candidates) {
                 idx = all_lights ? c : lists[parent.list.x + c];
                 vec3 A, D, S;
                 uint v = verdict(lights[idx], t, limit, A, D, S);
@@ -624,19 +635,23 @@ void main() {
                 list_runs[at].sum_s = R.sum_s;
             }
         }
-        // Sum the dropped bounds over the workgroup, one part at a time.
+        // Sum the dropped bounds over the workgroup: invocation k < 9 adds up component k of
+        // all 256 partial sums (two barriers; a tree over 256 took 27, a large part of a
+        // tile's fixed cost on lavapipe). f32 sums of positive terms: relative rounding error
+        // below (terms - 1) * 2^-24 per sum, and every partial and total sum has at most
+        // candidates / 256 + 1 + 256 terms, so that much more keeps the totals upper bounds.
         vec3 parts[3] = vec3[3](da, dd, ds);
-        vec3 total[3];
-        for (uint part = 0u; part < 3u; ++part) {
-            s_sum[tid] = parts[part];
-            barrier();
-            for (uint stride = 128u; stride > 0u; stride >>= 1) {
-                if (tid < stride) s_sum[tid] += s_sum[tid + stride];
-                barrier();
-            }
-            total[part] = s_sum[0];
-            barrier();
+        for (uint k = 0u; k < 9u; ++k) s_part[k * 256u + tid] = parts[k / 3u][k % 3u];
+        barrier();
+        if (tid < 9u) {
+            float sum = 0.0;
+            for (uint k = 0u; k < 256u; ++k) sum += s_part[tid * 256u + k];
+            float terms = float(candidates / 256u + 257u);
+            s_total[tid] = sum * (1.0 + terms * 6e-8);
         }
+        barrier();
+        vec3 total[3];
+        for (uint k = 0u; k < 9u; ++k) total[k / 3u][k % 3u] = s_total[k];
         if (tid == 0u) {
             Tile r;
             r.list = uvec4(s_offset, overflow ? 0u : s_kept, overflow ? TILE_OVERFLOW : 0u,

@@ -587,8 +587,8 @@ fn run_many_lights(
             println!("{}", serde_json::to_string(c).unwrap_or_default());
         }
     } else {
-        ui.say("| lights | variant | culling | budget | frame ms | cull ms | brute ms | speedup | lights/px mean | max | bound max | measured max err | violations |");
-        ui.say("|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+        ui.say("| lights | variant | culling | budget | frame ms | cull ms | brute ms | speedup | lights/px mean | max | needed/px mean | bound max | measured max err | violations |");
+        ui.say("|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
         for c in &cases {
             let budget = match (c.light_error, c.light_cutoff) {
                 (Some(e), _) => format!("light_error {e}"),
@@ -596,7 +596,7 @@ fn run_many_lights(
                 _ => "-".into(),
             };
             ui.say(&format!(
-                "| {} | {} | {} | {} | {:.1} | {:.1} | {:.1}{} | {:.1}x | {:.1} | {} | {:.3e} | {:.3e} | {} |",
+                "| {} | {} | {} | {} | {:.1} | {:.1} | {:.1}{} | {:.1}x | {:.1} | {} | {:.1} | {:.3e} | {:.3e} | {} |",
                 c.lights,
                 c.variant,
                 c.culling,
@@ -608,6 +608,7 @@ fn run_many_lights(
                 c.speedup,
                 c.lights_per_pixel_mean,
                 c.lights_per_pixel_max,
+                c.lights_needed_per_pixel_mean,
                 c.bound_max,
                 c.measured_max_abs_error,
                 c.bound_violations

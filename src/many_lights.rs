@@ -14,6 +14,8 @@
 
 use std::path::Path;
 
+use glam::DVec3;
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::check::{compare_sampled, sample_mask, CheckSettings};
@@ -21,7 +23,7 @@ use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::render::{RenderOptions, RenderOutput};
 use crate::renderer::Renderer;
-use crate::scene::{parse_scene, Culling, LightBudget, Scene};
+use crate::scene::{parse_scene, Culling, Light, LightBudget, Material, Scene};
 use crate::vk::Context;
 
 /// Lights per unit of floor area.
@@ -47,6 +49,10 @@ pub struct ManyLightsCase {
     pub speedup: f64,
     pub lights_per_pixel_mean: f64,
     pub lights_per_pixel_max: u64,
+    /// What a culling unit one pixel wide would keep under the same rule and bound, at the
+    /// sampled pixels ([`lights_needed`]): how far tiles are from the floor of this bound.
+    pub lights_needed_per_pixel_mean: f64,
+    pub lights_needed_per_pixel_max: u64,
     pub bound_max: f64,
     /// Largest |gpu - exact| over the sampled pixels (per channel).
     pub measured_max_abs_error: f64,
@@ -139,15 +145,132 @@ fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget)> {
     c
 }
 
+/// The lights a culling unit of one pixel would keep under `budget`: cull.comp's bound of each
+/// light evaluated at the pixel's own surface point `p`, unit normal `n` and material `m`
+/// (view space), att * spot * (k_a L_a + k_d max(0, l.n) L_d + [l.n > 0] k_s L_s), largest
+/// channel. Ambient lights are folded (not counted), directional ones always kept.
+pub fn lights_needed(frame: &Frame, p: DVec3, n: DVec3, m: &Material, budget: LightBudget) -> u64 {
+    let mut kept = 0u64;
+    let mut droppable: Vec<f64> = Vec::new();
+    for l in &frame.lights {
+        let (position, color, att, cone) = match l {
+            Light::Ambient { .. } => continue,
+            Light::Directional { .. } => {
+                kept += 1;
+                continue;
+            }
+            Light::Point {
+                position,
+                color,
+                attenuation,
+            } => (*position, color, attenuation, None),
+            Light::Spot {
+                position,
+                direction,
+                color,
+                attenuation,
+                cutoff_deg,
+                exponent,
+            } => (
+                *position,
+                color,
+                attenuation,
+                Some((*direction, cutoff_deg.to_radians().cos(), *exponent)),
+            ),
+        };
+        let to = position - p;
+        let d = to.length();
+        let l_dir = if d > 0.0 { to / d } else { DVec3::ZERO };
+        let a = 1.0 / ((att.a * d + att.b) * d + att.c).max(1e-30);
+        let spot = cone.map_or(1.0, |(axis, cos_cut, e)| {
+            let c = axis.dot(-l_dir);
+            if c >= cos_cut && c > 0.0 {
+                c.powf(e)
+            } else {
+                0.0
+            }
+        });
+        let nl = n.dot(l_dir);
+        let facing = if nl > 0.0 { 1.0 } else { 0.0 };
+        let b = (m.ka * color.ambient
+            + m.kd * nl.max(0.0) * color.diffuse
+            + m.ks * facing * color.specular)
+            * (a * spot);
+        let bound = b.max_element();
+        match budget {
+            LightBudget::Cutoff(t) if bound < t => {}
+            LightBudget::Error(_) if bound == 0.0 => {}
+            LightBudget::Error(e) if e > 0.0 => droppable.push(bound),
+            _ => kept += 1,
+        }
+    }
+    if let LightBudget::Error(e) = budget {
+        // the smallest bounds go first while their sum fits
+        droppable.sort_by(f64::total_cmp);
+        let mut sum = 0.0;
+        let fit = droppable
+            .iter()
+            .take_while(|&&b| {
+                sum += b;
+                sum <= e
+            })
+            .count();
+        kept += (droppable.len() - fit) as u64;
+    }
+    kept
+}
+
+/// [`lights_needed`] at the `mask`ed pixels of `out`: (mean, max).
+fn needed_at(frame: &Frame, out: &RenderOutput, mask: &[bool], budget: LightBudget) -> (f64, u64) {
+    let Some(g) = out.gbuffer.as_ref() else {
+        return (0.0, 0);
+    };
+    let v3 = |a: [f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+    let counts: Vec<u64> = (0..mask.len())
+        .into_par_iter()
+        .filter(|&i| mask[i] && g.lit_per_fragment(i))
+        .map(|i| {
+            let m = &frame.materials[(g.ids[i][2] as usize).min(frame.materials.len() - 1)];
+            let n = v3(g.normal[i]).normalize_or_zero();
+            lights_needed(frame, v3(g.position[i]), n, m, budget)
+        })
+        .collect();
+    let max = counts.iter().copied().max().unwrap_or(0);
+    (
+        counts.iter().sum::<u64>() as f64 / counts.len().max(1) as f64,
+        max,
+    )
+}
+
 fn frame_ms(out: &RenderOutput) -> (f64, f64, f64) {
     out.timings.as_ref().map_or((0.0, 0.0, 0.0), |t| {
         (t.frame_ms, t.cull_ms, t.lighting_ms.iter().sum())
     })
 }
 
-/// Render `scene` once through `r`. No warm-up frame: the times are GPU timestamps, which
-/// leave out shader compilation, and the frames are long (seconds) next to any cold start.
+/// Render `scene` once through `r`. Call [`warm_up`] first: llvmpipe compiles a compute
+/// shader at its first dispatch, inside the timestamps (900 ms for the culling pass).
 fn measure(ctx: &Context, r: &mut Renderer, scene: &Scene) -> Result<(Frame, RenderOutput)> {
+    measure_at(ctx, r, scene, None)
+}
+
+/// Render `scene` once at 64x36, so that `measure` finds every shader it runs compiled.
+fn warm_up(ctx: &Context, r: &mut Renderer, scene: &Scene) -> Result<()> {
+    measure_at(ctx, r, scene, Some((64, 36))).map(|_| ())
+}
+
+fn measure_at(
+    ctx: &Context,
+    r: &mut Renderer,
+    scene: &Scene,
+    size: Option<(u32, u32)>,
+) -> Result<(Frame, RenderOutput)> {
+    let mut scene = scene.clone();
+    if let Some((w, h)) = size {
+        scene.render.width = w;
+        scene.render.height = h;
+    }
+    let scene = &scene;
     scene.validate("many-lights bench scene")?;
     let frame = Frame::new(scene);
     let options = RenderOptions {
@@ -192,6 +315,9 @@ pub fn run(
                 let extrapolate = rate.filter(|_| n as u64 * pixels > brute_max_evals);
                 let mut brute_ms = None;
                 if extrapolate.is_none() {
+                    if rate.is_none() {
+                        warm_up(ctx, &mut r, &brute)?;
+                    }
                     let (_, out) = measure(ctx, &mut r, &brute)?;
                     let ms = frame_ms(&out).0;
                     rate = Some(ms / evals(&out) as f64);
@@ -201,6 +327,9 @@ pub fn run(
                     let mut s = base.clone();
                     s.render.culling = culling;
                     s.render.light_budget = budget;
+                    if n == counts[0] {
+                        warm_up(ctx, &mut r, &s)?;
+                    }
                     let (frame, out) = measure(ctx, &mut r, &s)?;
                     let brute_ms = *brute_ms
                         .get_or_insert_with(|| extrapolate.unwrap_or(0.0) * evals(&out) as f64);
@@ -208,6 +337,7 @@ pub fn run(
                     let report =
                         compare_sampled(&frame, &out, &CheckSettings::for_frame(&frame), &mask);
                     let (ms, cull, shade) = frame_ms(&out);
+                    let needed = needed_at(&frame, &out, &mask, budget);
                     let (light_error, light_cutoff) = match budget {
                         LightBudget::Error(e) => (Some(e), None),
                         LightBudget::Cutoff(t) => (None, Some(t)),
@@ -226,6 +356,8 @@ pub fn run(
                         speedup: brute_ms / ms,
                         lights_per_pixel_mean: report.culling.lights_per_pixel_mean,
                         lights_per_pixel_max: report.culling.lights_per_pixel_max,
+                        lights_needed_per_pixel_mean: needed.0,
+                        lights_needed_per_pixel_max: needed.1,
                         bound_max: report.culling.bound_max,
                         measured_max_abs_error: report.end_to_end.max_abs_error,
                         bound_violations: report.culling.bound_violations,
@@ -240,4 +372,33 @@ pub fn run(
     })();
     r.destroy(ctx);
     result
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn lights_needed_follows_the_rule() {
+        let frame = Frame::new(&scene(400, "point").unwrap());
+        let m = &frame.materials[0];
+        // a floor point below the camera's target, normal up (view space)
+        let p = frame.objects[0].model_view.transform_point3(DVec3::ZERO);
+        let n = frame.objects[0]
+            .normal_matrix
+            .mul_vec3(DVec3::Y)
+            .normalize();
+        let all = lights_needed(&frame, p, n, m, LightBudget::Cutoff(0.0));
+        assert_eq!(all, 400);
+        let none = lights_needed(&frame, p, n, m, LightBudget::Cutoff(1e9));
+        assert_eq!(none, 0);
+        let cut = lights_needed(&frame, p, n, m, LightBudget::Cutoff(1.0 / 256.0));
+        assert!(0 < cut && cut < 400, "{cut}");
+        // a budget keeps what it cannot afford to drop, and no more as it loosens
+        let tight = lights_needed(&frame, p, n, m, LightBudget::Error(1e-6));
+        let loose = lights_needed(&frame, p, n, m, LightBudget::Error(1e-1));
+        assert!(loose <= tight && tight <= 400, "{loose} {tight}");
+        assert_eq!(lights_needed(&frame, p, n, m, LightBudget::Error(1e9)), 0);
+    }
 }

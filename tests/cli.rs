@@ -421,6 +421,8 @@ fn bench_many_lights_prints_one_line_per_configuration() {
             "speedup",
             "lights_per_pixel_mean",
             "lights_per_pixel_max",
+            "lights_needed_per_pixel_mean",
+            "lights_needed_per_pixel_max",
             "bound_max",
             "measured_max_abs_error",
         ] {

@@ -14,16 +14,16 @@
 //! ([`CullBuffers::after_frame`]).
 //!
 //! `auto` ([`plan`]) picks no culling when culling cannot pay: at most
-//! [`AUTO_MIN_LIGHTS`] non-ambient lights (one tile test costs about as much as evaluating the
-//! light at a handful of pixels, and a culled pixel reads its lights from a storage buffer,
-//! ~2.4x slower than the uniform-buffer batches on lavapipe), or an exact budget where spot
-//! lights are at most 58% of the lights (exact culling removes only cones that miss a tile;
-//! "behind every surface of the tile" rarely holds). Otherwise it picks tiled. Clustered is chosen only on request (see README,
-//! "Many lights"). A renderer also learns: when an `auto` frame it culled made its pixels
-//! evaluate so many lights that the storage-buffer loads cost more than brute force
-//! (`SSBO_PENALTY` times the mean lights per pixel above the light count: a certified budget
-//! over a plane of lights, for one), its next [`AUTO_RETRY_FRAMES`] frames of that light count
-//! and budget are not culled, after which culling is tried again.
+//! [`AUTO_MIN_LIGHTS`] non-ambient lights (the culling pass's fixed cost per tile is about
+//! that of evaluating 100 lights at every pixel of the tile), or an exact budget where spot
+//! lights are at most 1 - 1/[`CULLED_EVAL_COST`] (9%) of the lights (exact culling removes
+//! only cones that miss a tile; "behind every surface of the tile" rarely holds). Otherwise
+//! it picks tiled. Clustered is chosen only on request (see README, "Many lights"). A renderer
+//! also learns: when an `auto` frame it culled made its pixels evaluate so many lights that
+//! culling cost more than brute force (`CULLED_EVAL_COST` times the mean lights per pixel
+//! above the light count: a certified budget over a plane of lights, for one), its next
+//! [`AUTO_RETRY_FRAMES`] frames of that light count and budget are not culled, after which
+//! culling is tried again.
 
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -37,12 +37,15 @@ use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Buffer, Context, Use};
 
-/// `auto` culls only above this many non-ambient lights.
-pub const AUTO_MIN_LIGHTS: usize = 32;
+/// `auto` culls only above this many non-ambient lights: culling `tests/scenes/all_features.toml`
+/// (43 lights) at 640x480 cost 195 ms, brute force 2 ms per light (lavapipe).
+pub const AUTO_MIN_LIGHTS: usize = 128;
 
-/// A culled pixel's light costs this many brute-force light evaluations (storage-buffer loads
-/// against uniform-buffer batches, measured on lavapipe: 145 / 61 M evaluations/s).
-pub const SSBO_PENALTY: f64 = 2.4;
+/// A culled pixel's light costs this many brute-force light evaluations: both read lights from
+/// uniform-buffer batches; the culled loop also loads a list entry per light (measured on
+/// lavapipe, 10,000 lights: 1.48 against 1.44 ms per light evaluated at every lit pixel; more,
+/// up to 1.7, with tens of lights, where the fixed costs of the list walk show).
+pub const CULLED_EVAL_COST: f64 = 1.1;
 
 /// Frames an `auto` renderer lights by brute force after a culled frame that did not pay.
 pub const AUTO_RETRY_FRAMES: u64 = 64;
@@ -66,7 +69,7 @@ impl AutoMemory {
     /// Learn from a culled `auto` frame whose pixels evaluated `mean` lights on average.
     pub fn learn(&mut self, frame: &Frame, frame_number: u64, mean: f64) {
         let lights = frame.non_ambient_lights() as f64;
-        if frame.culling == Culling::Auto && mean * SSBO_PENALTY >= lights {
+        if frame.culling == Culling::Auto && mean * CULLED_EVAL_COST >= lights {
             log::info!(
                 "auto culling did not pay ({mean:.0} of {lights} lights per pixel): the next \
                  {AUTO_RETRY_FRAMES} frames light every light"
@@ -138,8 +141,8 @@ pub fn auto_choice(frame: &Frame) -> Culling {
         return Culling::None;
     }
     // Exactly, only spot cones are worth culling ("behind every surface" rarely holds for a
-    // whole tile), and a culled pixel's light costs SSBO_PENALTY batch evaluations: even if
-    // every cone missed, culling pays only when spots are more than 1 - 1/SSBO_PENALTY (58%)
+    // whole tile), and a culled pixel's light costs CULLED_EVAL_COST batch evaluations: even if
+    // every cone missed, culling pays only when spots are more than 1 - 1/CULLED_EVAL_COST (9%)
     // of the lights.
     let exact = frame.light_budget == LightBudget::Error(0.0);
     let spots = frame
@@ -148,7 +151,7 @@ pub fn auto_choice(frame: &Frame) -> Culling {
         .filter(|l| matches!(l, Light::Spot { .. }))
         .count() as f64;
     let lights = frame.non_ambient_lights() as f64;
-    if exact && spots * SSBO_PENALTY <= lights * (SSBO_PENALTY - 1.0) {
+    if exact && spots * CULLED_EVAL_COST <= lights * (CULLED_EVAL_COST - 1.0) {
         Culling::None
     } else {
         Culling::Tiled
@@ -347,13 +350,13 @@ impl CullPass {
 
 /// cull.comp's defines: the frame's `defines` with SLICES replaced (level 1 is never sliced),
 /// and KEEP_WORDS, the words of pass A's verdict bits: what `shared_memory` bytes leave after
-/// cull.comp's other shared arrays (under 8 KiB), at most 24 KiB.
+/// cull.comp's other shared arrays (under 12 KiB, with 4 KiB to spare), at most 16 KiB.
 pub fn cull_defines(
     defines: &[(String, String)],
     slices: u32,
     shared_memory: u32,
 ) -> Vec<(String, String)> {
-    let keep_words = (shared_memory.saturating_sub(8192) / 4).clamp(1, 6144);
+    let keep_words = (shared_memory.saturating_sub(16384) / 4).clamp(1, 4096);
     defines
         .iter()
         .map(|(k, v)| {
