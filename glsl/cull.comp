@@ -3,12 +3,15 @@
 //
 // For a light and a tile (or cluster) whose lit surface points lie in the view-space box B,
 // with normals in the box N and materials no brighter than k_a, k_d, k_s (per channel maxima
-// over the tile), the contribution at any pixel of the tile is at most (lighting.glsl's I with
-// max(0, l.n) <= 1 and max(0, r.v)^alpha <= 1):
+// over the tile, shininess at least the tile's smallest), the contribution at any pixel of the
+// tile is at most (lighting.glsl's I term by term):
 //
-//   att(d_min) * spot_max * (k_a L_a + k_d lambert_max L_d + k_s L_s)
+//   att(d_min) * spot_max * (k_a L_a + k_d lambert_max L_d + k_s spec_max L_s)
 //
-// lambert_max = min(1, max over B, N of n . (P - p) / d_min) bounds l.n (unit normals).
+// lambert_max = min(1, max over B, N of n . (P - p) / d_min) bounds l.n (unit normals);
+// spec_max bounds max(0, r.v)^alpha (or max(0, n.h)^alpha) from cones around the directions
+// to the light, to the viewer and of the normals (specular_max): the specular term of a
+// distant light is what kept most lights of a floor above a cutoff before it.
 // d_min: distance from the light to B (att decreases with d since a, b, c >= 0); spot_max:
 // (cos of the smallest angle between the spot axis and B's bounding sphere)^e, and exactly 0
 // when the whole sphere lies outside the cone; a light with L_a = 0 that lies behind every
@@ -88,8 +91,9 @@ float unkey(uint k) {
     return uintBitsToFloat((k & 0x80000000u) != 0u ? k & 0x7fffffffu : ~k);
 }
 
-// Per slice: box of points (0-5), of normals (6-11), material maxima (12-20), pixels (21).
-const uint FIELDS = 22u;
+// Per slice: box of points (0-5), of normals (6-11), material maxima (12-20), pixels (21),
+// smallest shininess (22).
+const uint FIELDS = 23u;
 shared uint s_red[SLICES * FIELDS];
 shared uint s_zmin, s_zmax;
 shared uint s_bins[BINS];
@@ -108,7 +112,61 @@ shared uint s_scan[256];   // pass B: kept entries before each invocation's bloc
 
 struct Bounds {
     vec3 bmin, bmax, nmin, nmax, ka, kd, ks;
+    float shininess;        // the smallest of the tile's materials
+    // Cones for the specular bound: the points' bounding sphere (centre c, radius rb), the
+    // directions to the viewer (axis v0, half-angle thv) and the normals (n0, thn).
+    vec3 c, v0, n0;
+    float rb, thv, thn;
 };
+
+const float PI = 3.14159265;
+
+// The cones of `t` for specular_max (once per tile).
+void specular_cones(inout Bounds t) {
+    t.c = 0.5 * (t.bmin + t.bmax);
+    float mag = max(max(max(abs(t.bmin.x), abs(t.bmin.y)), abs(t.bmin.z)),
+                    max(max(abs(t.bmax.x), abs(t.bmax.y)), abs(t.bmax.z)));
+    t.rb = 0.5 * length(t.bmax - t.bmin) + 8.0 * 1.1920929e-7 * mag;
+    float dc;
+    t.v0 = dir_and_length(-t.c, dc);
+    t.thv = dc > t.rb ? asin(min(t.rb / dc, 1.0)) : PI;
+    // unit normals n in the box: n . n0 >= cN . n0 - |n - cN| >= cN . n0 - (half diagonal)
+    vec3 cn = 0.5 * (t.nmin + t.nmax);
+    float lc;
+    t.n0 = dir_and_length(cn, lc);
+    float cos_n = lc - 0.5 * length(t.nmax - t.nmin);
+    t.thn = cos_n > 0.0 ? acos(min(cos_n, 1.0)) : PI;
+}
+
+// An upper bound of the specular factor max(0, r.v)^alpha (Phong) or max(0, n.h)^alpha
+// (Blinn-Phong) at every point of the tile, for a light anywhere in the sphere (P, rp). The
+// direction to the light lies within thl = asin((rb + rp) / |P - c|) of l0 = (P - c) / |P - c|.
+// Phong: reflecting l about n moves r by at most thl when l moves by thl and by 2 thn when n
+// moves by thn, so angle(r, v) >= angle(r0, v0) - thl - 2 thn - thv. Blinn-Phong: h = (l + v) /
+// |l + v| with |l + v| >= 2 cos(gmax / 2), gmax the largest angle between l and v, and
+// |l + v - (l0 + v0)| <= thl + thv, so h lies within asin((thl + thv) / (2 cos(gmax / 2))) of h0,
+// and angle(n, h) >= angle(n0, h0) - thn - that. 2e-3 rad and 1e-4 on the cosine cover the
+// rounding of acos, asin and the lighting pass. 1 where no cone helps.
+float specular_max(vec3 P, float rp, Bounds t) {
+    float dist;
+    vec3 l0 = dir_and_length(P - t.c, dist);
+    float rr = t.rb + rp;
+    if (!(dist > rr) || t.thv >= PI || t.thn >= PI) return 1.0;
+    float thl = asin(min(rr / dist, 1.0));
+#if SPECULAR_BLINN
+    float gmax = acos(clamp(dot(l0, t.v0), -1.0, 1.0)) + thl + t.thv + 2e-3;
+    if (gmax >= PI) return 1.0;
+    vec3 h0 = normalize_or_zero(l0 + t.v0);
+    float dh = asin(min((thl + t.thv) / (2.0 * cos(0.5 * gmax)), 1.0));
+    float angle = acos(clamp(dot(t.n0, h0), -1.0, 1.0)) - t.thn - dh - 2e-3;
+#else
+    vec3 r0 = reflect(-l0, t.n0);   // 2 (n0 . l0) n0 - l0
+    float angle = acos(clamp(dot(r0, t.v0), -1.0, 1.0)) - thl - 2.0 * t.thn - t.thv - 2e-3;
+#endif
+    if (!(angle > 0.0)) return 1.0;
+    if (angle >= 0.5 * PI) return 0.0;
+    return pow_pos(min(cos(angle) + 1e-4, 1.0), t.shininess);
+}
 
 // The bound of light L over the tile (per channel: ambient, diffuse, specular parts) and
 // whether it must be kept whatever it contributes (directional). Margins cover f32 rounding
@@ -165,7 +223,7 @@ bool light_bound(Light L, Bounds t, out vec3 A, out vec3 D, out vec3 S) {
     A = s * L.ambient_exponent.rgb;
     if (!behind) {
         D = (s * lambert) * L.diffuse_a.rgb;
-        S = s * L.specular_b.rgb;
+        S = (s * specular_max(P, 0.0, t)) * L.specular_b.rgb;
     }
     return false;
 }
@@ -203,7 +261,8 @@ bool run_bound(Run R, Bounds t, out float one, out vec3 A, out vec3 D, out vec3 
     float margin = 1e-4 * dot(nmag, tmag);
     bool behind = upper < -margin;
     float lambert = d > 0.0 ? clamp((max(upper, 0.0) + margin) / d, 0.0, 1.0) : 1.0;
-    float dl = behind ? 0.0 : att * lambert, sl = behind ? 0.0 : att;
+    float spec = specular_max(0.5 * (rmin + rmax), 0.5 * length(rmax - rmin) + slack, t);
+    float dl = behind ? 0.0 : att * lambert, sl = behind ? 0.0 : att * spec;
     vec3 ka = t.ka, kd = t.kd, ks = t.ks;
     float kam = max(max(ka.x, ka.y), ka.z), kdm = max(max(kd.x, kd.y), kd.z);
     float ksm = max(max(ks.x, ks.y), ks.z);
@@ -292,7 +351,7 @@ void main() {
     for (uint k = tid; k < SLICES * FIELDS; k += 256u) {
         uint f = k % FIELDS;
         // minima start at +max, maxima at -max, pixel counts at 0
-        bool is_min = f < 3u || (f >= 6u && f < 9u);
+        bool is_min = f < 3u || (f >= 6u && f < 9u) || f == 22u;
         s_red[k] = f == 21u ? 0u : fkey(is_min ? F32_MAX : -F32_MAX);
     }
     if (tid == 0u) {
@@ -353,6 +412,7 @@ void main() {
             atomicMax(s_red[b + 18u + i], fkey(m.ks_shininess[i]));
         }
         atomicAdd(s_red[b + 21u], 1u);
+        atomicMin(s_red[b + 22u], fkey(m.ks_shininess.w));
     }
     barrier();
 
@@ -379,6 +439,8 @@ void main() {
             t.kd[i] = unkey(s_red[b + 15u + i]);
             t.ks[i] = unkey(s_red[b + 18u + i]);
         }
+        t.shininess = unkey(s_red[b + 22u]);
+        specular_cones(t);
         uint lit = s_red[b + 21u];
         uint out_index = pc.out_base + tile_index * SLICES + slice;
         vec3 pa = vec3(0.0), pd = vec3(0.0), ps = vec3(0.0);

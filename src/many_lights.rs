@@ -21,6 +21,7 @@ use serde::Serialize;
 use crate::check::{compare_sampled, sample_mask, CheckSettings};
 use crate::error::{Error, Result};
 use crate::frame::Frame;
+use crate::lighting::shade;
 use crate::render::{RenderOptions, RenderOutput};
 use crate::renderer::Renderer;
 use crate::scene::{parse_scene, Culling, Light, LightBudget, Material, Scene};
@@ -145,58 +146,24 @@ fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget)> {
     c
 }
 
-/// The lights a culling unit of one pixel would keep under `budget`: cull.comp's bound of each
-/// light evaluated at the pixel's own surface point `p`, unit normal `n` and material `m`
-/// (view space), att * spot * (k_a L_a + k_d max(0, l.n) L_d + [l.n > 0] k_s L_s), largest
-/// channel. Ambient lights are folded (not counted), directional ones always kept.
+/// The lights a culling unit of one pixel would keep under `budget`: at a single surface point
+/// (`p`, unit normal `n`, material `m`, view space) the culling bound of a light is its exact
+/// contribution (largest channel, f64), so this counts the lights that contribute at least the
+/// cutoff there (or, for a budget, all but the smallest whose sum fits). Ambient lights are
+/// folded (not counted), directional ones always kept.
 pub fn lights_needed(frame: &Frame, p: DVec3, n: DVec3, m: &Material, budget: LightBudget) -> u64 {
     let mut kept = 0u64;
     let mut droppable: Vec<f64> = Vec::new();
     for l in &frame.lights {
-        let (position, color, att, cone) = match l {
+        match l {
             Light::Ambient { .. } => continue,
             Light::Directional { .. } => {
                 kept += 1;
                 continue;
             }
-            Light::Point {
-                position,
-                color,
-                attenuation,
-            } => (*position, color, attenuation, None),
-            Light::Spot {
-                position,
-                direction,
-                color,
-                attenuation,
-                cutoff_deg,
-                exponent,
-            } => (
-                *position,
-                color,
-                attenuation,
-                Some((*direction, cutoff_deg.to_radians().cos(), *exponent)),
-            ),
-        };
-        let to = position - p;
-        let d = to.length();
-        let l_dir = if d > 0.0 { to / d } else { DVec3::ZERO };
-        let a = 1.0 / ((att.a * d + att.b) * d + att.c).max(1e-30);
-        let spot = cone.map_or(1.0, |(axis, cos_cut, e)| {
-            let c = axis.dot(-l_dir);
-            if c >= cos_cut && c > 0.0 {
-                c.powf(e)
-            } else {
-                0.0
-            }
-        });
-        let nl = n.dot(l_dir);
-        let facing = if nl > 0.0 { 1.0 } else { 0.0 };
-        let b = (m.ka * color.ambient
-            + m.kd * nl.max(0.0) * color.diffuse
-            + m.ks * facing * color.specular)
-            * (a * spot);
-        let bound = b.max_element();
+            _ => {}
+        }
+        let bound = shade(std::slice::from_ref(l), m, p, n, frame.specular).max_element();
         match budget {
             LightBudget::Cutoff(t) if bound < t => {}
             LightBudget::Error(_) if bound == 0.0 => {}
