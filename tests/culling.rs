@@ -82,17 +82,28 @@ fn rgb_diff(a: &RenderOutput, b: &RenderOutput) -> f64 {
 
 #[test]
 fn culled_images_pass_check_and_the_bound_covers_the_error() {
+    use deferred_phong::scene::SpecularModel;
     let ctx = ctx();
-    for culling in [Culling::Tiled, Culling::Clustered] {
+    // Both specular models: the bound's specular factor has a cone argument for each.
+    for (culling, specular) in [
+        (Culling::Tiled, SpecularModel::Phong),
+        (Culling::Clustered, SpecularModel::Phong),
+        (Culling::Tiled, SpecularModel::Blinn),
+    ] {
         for budget in [
             LightBudget::Cutoff(1.0 / 256.0),
             LightBudget::Error(1.0 / 256.0),
         ] {
-            let s = with(many(300, "point"), culling, budget);
+            let mut s = with(many(300, "point"), culling, budget);
+            s.render.specular = specular;
             let r = check(&ctx, &s).unwrap();
             let c = &r.culling;
-            println!("{culling:?} {budget:?}: {}", r.to_json());
-            assert!(r.pass, "{culling:?} {budget:?}: {}", r.to_json());
+            println!("{culling:?} {specular:?} {budget:?}: {}", r.to_json());
+            assert!(
+                r.pass,
+                "{culling:?} {specular:?} {budget:?}: {}",
+                r.to_json()
+            );
             assert_eq!(c.culling, culling.name());
             assert_eq!(c.bound_violations, 0);
             // Something was dropped (else this proves nothing) ...
