@@ -40,7 +40,10 @@
 #include "common.glsl"
 #include "lighting.glsl"
 
-layout(local_size_x = 256) in;
+// WG invocations (host define: 256 at level 1, one per pixel at level 2, where many small
+// tiles make the barriers' cost, which grows with the invocations, the larger part).
+layout(local_size_x = WG) in;
+const uint MASK_WORDS = WG / 32u;
 
 layout(set = 0, binding = 0, rgba32f) uniform readonly image2D g_position;
 layout(set = 0, binding = 1, rgba32f) uniform readonly image2D g_normal;
@@ -98,17 +101,17 @@ shared uint s_red[SLICES * FIELDS];
 shared uint s_zmin, s_zmax;
 shared uint s_bins[BINS];
 shared uint s_kept, s_offset, s_flags;
-// Pass B: which invocations write this chunk, as 256 bits; three rotating copies, so one
+// Pass B: which invocations write this chunk, as WG bits; three rotating copies, so one
 // barrier per chunk suffices (see pass B).
-shared uint s_mask[3][8];
+shared uint s_mask[3][MASK_WORDS];
 shared float s_drop_limit;
-shared float s_part[9 * 256];   // per invocation: its dropped A, D, S sums
+shared float s_part[9 * WG];   // per invocation: its dropped A, D, S sums
 shared float s_total[9];
 shared uint s_groups[MAX_GROUPS / 32u];   // level 2: the light groups this tile's lists touch
 // Pass A's verdicts as bits (kept or not), where they suffice for pass B (KEEP_WORDS: what the
 // device's shared memory leaves, set by the host).
 shared uint s_keep[KEEP_WORDS];
-shared uint s_scan[256];   // pass B: kept entries before each invocation's block
+shared uint s_scan[WG];   // pass B: kept entries before each invocation's block
 
 struct Bounds {
     vec3 bmin, bmax, nmin, nmax, ka, kd, ks;
@@ -323,7 +326,7 @@ uint light_groups() {
 // Mark in s_groups the light groups a sorted list (or every light, `all`) has lights in.
 void mark_groups(uint first, uint count, bool all) {
     uint groups = light_groups();
-    for (uint g = gl_LocalInvocationIndex; g < groups; g += 256u) {
+    for (uint g = gl_LocalInvocationIndex; g < groups; g += WG) {
         bool hit = all;
         if (!all && count > 0u) {
             uint lo = 0u, hi = count;   // first entry >= g * GROUP_LIGHTS
@@ -348,7 +351,7 @@ void main() {
     uvec2 size = frame.counts.yz;
     uint pixels = pc.tile_px * pc.tile_px;
 
-    for (uint k = tid; k < SLICES * FIELDS; k += 256u) {
+    for (uint k = tid; k < SLICES * FIELDS; k += WG) {
         uint f = k % FIELDS;
         // minima start at +max, maxima at -max, pixel counts at 0
         bool is_min = f < 3u || (f >= 6u && f < 9u) || f == 22u;
@@ -358,10 +361,10 @@ void main() {
         s_zmin = fkey(F32_MAX);
         s_zmax = fkey(-F32_MAX);
     }
-    for (uint k = tid; k < MAX_GROUPS / 32u; k += 256u) s_groups[k] = 0u;
+    for (uint k = tid; k < MAX_GROUPS / 32u; k += WG) s_groups[k] = 0u;
     // Level 1 (which runs first) starts the lighting's indirect dispatch arguments.
     if (pc.parent_base == ~0u && gl_WorkGroupID.xy == uvec2(0u)) {
-        for (uint g = tid; g < light_groups(); g += 256u) {
+        for (uint g = tid; g < light_groups(); g += WG) {
             work[4u * g] = 0u;
             work[4u * g + 1u] = 1u;
             work[4u * g + 2u] = 1u;
@@ -370,7 +373,7 @@ void main() {
     barrier();
 
     // The depth range of the tile's lit points (slices divide it).
-    for (uint k = tid; k < pixels; k += 256u) {
+    for (uint k = tid; k < pixels; k += WG) {
         uvec2 px = origin + uvec2(k % pc.tile_px, k / pc.tile_px);
         if (any(greaterThanEqual(px, size))) continue;
         uvec4 ids = imageLoad(g_ids, ivec2(px));
@@ -383,7 +386,7 @@ void main() {
     float zmin = unkey(s_zmin), zmax = unkey(s_zmax);
 
     // Per slice: the boxes of points and normals, and the brightest material.
-    for (uint k = tid; k < pixels; k += 256u) {
+    for (uint k = tid; k < pixels; k += WG) {
         uvec2 px = origin + uvec2(k % pc.tile_px, k / pc.tile_px);
         if (any(greaterThanEqual(px, size))) continue;
         uvec4 ids = imageLoad(g_ids, ivec2(px));
@@ -472,8 +475,7 @@ void main() {
 
         // Pass A: count the kept lights (and, for a budget, bin the droppable ones).
         if (tid == 0u) s_kept = 0u;
-        for (uint k = tid; k < BINS; k += 256u) s_bins[k] = 0u;
-        for (uint k = tid; k < KEEP_WORDS; k += 256u) s_keep[k] = 0u;
+        for (uint k = tid; k < BINS; k += WG) s_bins[k] = 0u;
         barrier();
         // Each invocation counts its own kept lights; one shared atomic per invocation at the
         // end (shared atomics per light were a large part of the pass on lavapipe).
@@ -498,10 +500,14 @@ void main() {
         uint runs = (candidates + RUN - 1u) / RUN;
         bool per_light = blockwise && runs <= KEEP_WORDS;
         bool per_run = !per_light && grouped && runs <= KEEP_WORDS * 32u;
-        uint block = (runs + 255u) / 256u;
+        uint block = (runs + WG - 1u) / WG;
+        if (per_run) {   // (per_light writes every word it uses)
+            for (uint k = tid; k < (runs + 31u) / 32u; k += WG) s_keep[k] = 0u;
+            barrier();
+        }
         uint w0 = blockwise ? min(tid * block, runs) : tid;
         uint w1 = blockwise ? min(w0 + block, runs) : runs;
-        for (uint w = w0; w < w1; w += blockwise ? 1u : 256u) {
+        for (uint w = w0; w < w1; w += blockwise ? 1u : WG) {
             uint n = min(RUN, candidates - w * RUN);
             if (grouped) {
                 float one;
@@ -586,7 +592,7 @@ void main() {
             barrier();
             if (tid == 0u) {
                 uint sum = 0u;
-                for (uint k = 0u; k < 256u; ++k) {
+                for (uint k = 0u; k < WG; ++k) {
                     uint n = s_scan[k];
                     s_scan[k] = sum;
                     sum += n;
@@ -615,18 +621,18 @@ void main() {
                 }
             }
         }
-        // A budget: in chunks of 256 candidates, in candidate order: an entry's position is the
+        // A budget: in chunks of WG candidates, in candidate order: an entry's position is the
         // number of entries written before it (earlier chunks, then the lower invocations of
-        // its chunk, counted from a 256-bit mask). Chunk c sets bits in mask c % 3 and clears mask
+        // its chunk, counted from a WG-bit mask). Chunk c sets bits in mask c % 3 and clears mask
         // (c + 2) % 3, last read in chunk c - 1 and next set in chunk c + 2: the barriers of
         // chunks c and c + 1 separate the clear from both, so one barrier per chunk suffices.
-        uint chunks = overflow || blockwise ? 0u : (candidates + 255u) / 256u;
-        if (tid < 24u) s_mask[tid / 8u][tid % 8u] = 0u;
+        uint chunks = overflow || blockwise ? 0u : (candidates + WG - 1u) / WG;
+        if (tid < 3u * MASK_WORDS) s_mask[tid / MASK_WORDS][tid % MASK_WORDS] = 0u;
         barrier();
         uint base_pos = s_offset;
         uint word = tid >> 5, bit = 1u << (tid & 31u);
         for (uint chunk = 0u; chunk < chunks; ++chunk) {
-            uint c = chunk * 256u + tid;
+            uint c = chunk * WG + tid;
             bool write = false;
             uint idx = 0u;
             if (c < candidates) {
@@ -648,20 +654,20 @@ void main() {
             if (write) atomicOr(s_mask[m][word], bit);
             barrier();
             uint below = bitCount(s_mask[m][word] & (bit - 1u)), total = 0u;
-            for (uint w = 0u; w < 8u; ++w) {
+            for (uint w = 0u; w < MASK_WORDS; ++w) {
                 uint n = bitCount(s_mask[m][w]);
                 below += w < word ? n : 0u;
                 total += n;
             }
             if (write) lists[base_pos + below] = idx;
             base_pos += total;
-            if (tid < 8u) s_mask[(chunk + 2u) % 3u][tid] = 0u;
+            if (tid < MASK_WORDS) s_mask[(chunk + 2u) % 3u][tid] = 0u;
         }
         memoryBarrierBuffer();
         barrier();
         // Level 1, against a cutoff: the runs of this list, for level 2 (run_bound).
         if (grouped && pc.parent_base == ~0u && !overflow) {
-            for (uint r = tid; r * RUN < s_kept; r += 256u) {
+            for (uint r = tid; r * RUN < s_kept; r += WG) {
                 Run R;
                 R.box_min = vec4(vec3(F32_MAX), 0.0);
                 R.box_max_la = vec4(vec3(-F32_MAX), 0.0);
@@ -698,17 +704,17 @@ void main() {
             }
         }
         // Sum the dropped bounds over the workgroup: invocation k < 9 adds up component k of
-        // all 256 partial sums (two barriers; a tree over 256 took 27, a large part of a
+        // all WG partial sums (two barriers; a tree over 256 took 27, a large part of a
         // tile's fixed cost on lavapipe). f32 sums of positive terms: relative rounding error
         // below (terms - 1) * 2^-24 per sum, and every partial and total sum has at most
-        // candidates / 256 + 1 + 256 terms, so that much more keeps the totals upper bounds.
+        // candidates / WG + 1 + WG terms, so that much more keeps the totals upper bounds.
         vec3 parts[3] = vec3[3](da, dd, ds);
-        for (uint k = 0u; k < 9u; ++k) s_part[k * 256u + tid] = parts[k / 3u][k % 3u];
+        for (uint k = 0u; k < 9u; ++k) s_part[k * WG + tid] = parts[k / 3u][k % 3u];
         barrier();
         if (tid < 9u) {
             float sum = 0.0;
-            for (uint k = 0u; k < 256u; ++k) sum += s_part[tid * 256u + k];
-            float terms = float(candidates / 256u + 257u);
+            for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
+            float terms = float(candidates / WG + 1u + WG);
             s_total[tid] = sum * (1.0 + terms * 6e-8);
         }
         barrier();
@@ -743,7 +749,7 @@ void main() {
     if (pc.parent_base != ~0u) {
         uint groups = light_groups();
         uint base = 4u * groups;
-        for (uint g = tid; g < groups; g += 256u) {
+        for (uint g = tid; g < groups; g += WG) {
             if ((s_groups[g / 32u] & (1u << (g % 32u))) != 0u) {
                 uint slot = atomicAdd(work[4u * g], 1u);
                 work[base + g * pc.tiles_total + slot] = tile_index;

@@ -351,12 +351,21 @@ pub const MAX_LIGHT_GROUPS: u32 = 2048;
 /// 65,535 loop iterations.
 pub const LIGHT_WINDOWS: u32 = 12;
 
-/// Side of a culling tile (level 2) and of a super tile (level 1), in pixels.
-pub const CULL_TILE: u32 = 16;
-pub const CULL_SUPER_TILE: u32 = 128;
+/// Sides of a super tile (level 1) and a tile (level 2) in pixels: tiled 64 and 8, clustered
+/// 128 and 16 (its depth slices already cut a tile's box). Measured at 10,000 and 1M lights
+/// (`bench --many-lights`): 8-pixel tiles halve the lighting of horizon tiles against 16, and
+/// 64-pixel super tiles keep level 2's candidate lists short; clustered with 8-pixel tiles
+/// took 2.4x longer (four slices of fixed per-tile costs).
+pub fn cull_tiles(slices: u32) -> (u32, u32) {
+    if slices > 1 {
+        (128, 16)
+    } else {
+        (64, 8)
+    }
+}
 
-/// Workgroup side of lighting.comp (8x8 = 64 invocations).
-pub const LIGHTING_TILE: u32 = 16;
+/// Workgroup side of lighting.comp without culling (8x8 = 64 invocations).
+pub const LIGHTING_TILE: u32 = 8;
 
 /// Every `#define` any shader sees, in one place so Rust and GLSL cannot drift apart: the
 /// constants below, and the frame's variant (interpolation, specular model) and the device's
@@ -382,12 +391,9 @@ pub fn shader_defines(
     d.push(("LIGHTS_PER_BATCH".into(), lights_per_batch.to_string()));
     // The culled lighting runs one workgroup per culling tile (its indirect dispatches name
     // tiles).
-    let tile = if slices.is_some() {
-        CULL_TILE
-    } else {
-        LIGHTING_TILE
-    };
+    let tile = slices.map_or(LIGHTING_TILE, |s| cull_tiles(s).1);
     d.push(("TILE".into(), tile.to_string()));
+    d.push(("CULL_TILE".into(), tile.to_string()));
     d.push(("CULLING".into(), flag(slices.is_some())));
     d.push(("SLICES".into(), slices.unwrap_or(1).to_string()));
     d.push(("LIGHT_WINDOWS".into(), LIGHT_WINDOWS.to_string()));
@@ -409,7 +415,6 @@ pub fn glsl_defines() -> Vec<(String, String)> {
         ("CULL_EXACT", CULL_EXACT),
         ("CULL_CUTOFF", CULL_CUTOFF),
         ("CULL_BUDGET", CULL_BUDGET),
-        ("CULL_TILE", CULL_TILE),
         ("RUN", RUN as u32),
     ]
     .iter()

@@ -57,7 +57,7 @@ fn shader_with(file: &str, slices: Option<u32>) -> Layout {
     let frame = deferred_phong::frame::Frame::new(&scene);
     let mut defines = shader_defines(&frame, 8, slices);
     if file == "cull.comp" {
-        defines = cull_defines(&defines, slices.unwrap_or(1), 32768);
+        defines = cull_defines(&defines, 2, slices.unwrap_or(1), 32768);
     }
     let spirv = compile(file, &defines).unwrap_or_else(|e| panic!("{e}"));
     let entry_points = ReflectConfig::new()

@@ -1,8 +1,8 @@
 //! Light culling pass (glsl/cull.comp): per-tile light lists with a certified bound of what
 //! they leave out, built on the GPU from the G-buffer.
 //!
-//! Two dispatches: level 1 over super tiles of `CULL_SUPER_TILE` pixels tests every light,
-//! level 2 over tiles of `CULL_TILE` pixels (times `slices` depth slices when clustered)
+//! Two dispatches: level 1 over super tiles tests every light, level 2 over tiles
+//! ([`cull_tiles`]: 64 and 8 pixels tiled, 128 and 16 clustered; times `slices` depth slices)
 //! tests its super tile's list. Each tile record ([`GpuTile`]) holds its list's place in the
 //! list buffer and the summed bounds of the lights it dropped, from which the lighting pass
 //! writes each pixel's bound. The tile records of both levels share one buffer (level 1 first),
@@ -94,6 +94,8 @@ pub struct CullPlan {
     pub mode: u32,
     /// The cutoff, or the whole budget.
     pub limit: f32,
+    /// Sides in pixels of a super tile (level 1) and a tile (level 2): [`cull_tiles`].
+    pub tile_px: (u32, u32),
     /// Super tiles (level 1) and tiles (level 2) per row and column.
     pub level1: (u32, u32),
     pub level2: (u32, u32),
@@ -125,13 +127,15 @@ pub fn plan(frame: &Frame) -> Option<CullPlan> {
         LightBudget::Cutoff(t) => (CULL_CUTOFF, t as f32),
     };
     let tiles = |px: u32| (frame.width.div_ceil(px), frame.height.div_ceil(px));
+    let tile_px = cull_tiles(slices);
     Some(CullPlan {
         culling,
         slices,
         mode,
         limit,
-        level1: tiles(CULL_SUPER_TILE),
-        level2: tiles(CULL_TILE),
+        tile_px,
+        level1: tiles(tile_px.0),
+        level2: tiles(tile_px.1),
     })
 }
 
@@ -349,14 +353,23 @@ impl CullPass {
 }
 
 /// cull.comp's defines: the frame's `defines` with SLICES replaced (level 1 is never sliced),
-/// and KEEP_WORDS, the words of pass A's verdict bits: what `shared_memory` bytes leave after
-/// cull.comp's other shared arrays (under 12 KiB, with 4 KiB to spare), at most 16 KiB.
+/// WG (the workgroup's invocations: 256 at level 1, one per pixel of a tile at level 2; on
+/// lavapipe a barrier costs more the more invocations wait at it, and level 2 has many small
+/// tiles), and KEEP_WORDS, the words of pass A's verdict bits: what `shared_memory` bytes leave
+/// after cull.comp's other shared arrays (under 12 KiB, with 4 KiB to spare), at most 16 KiB.
 pub fn cull_defines(
     defines: &[(String, String)],
+    level: u32,
     slices: u32,
     shared_memory: u32,
 ) -> Vec<(String, String)> {
     let keep_words = (shared_memory.saturating_sub(16384) / 4).clamp(1, 4096);
+    let tile = cull_tiles(slices).1;
+    let threads = if level == 1 {
+        256
+    } else {
+        (tile * tile).max(64)
+    };
     defines
         .iter()
         .map(|(k, v)| {
@@ -366,13 +379,16 @@ pub fn cull_defines(
                 (k.clone(), v.clone())
             }
         })
-        .chain([("KEEP_WORDS".to_string(), keep_words.to_string())])
+        .chain([
+            ("KEEP_WORDS".to_string(), keep_words.to_string()),
+            ("WG".to_string(), threads.to_string()),
+        ])
         .collect()
 }
 
-fn with_slices(ctx: &Context, io: &FrameIo<'_>, slices: u32) -> Vec<(String, String)> {
+fn with_slices(ctx: &Context, io: &FrameIo<'_>, level: u32, slices: u32) -> Vec<(String, String)> {
     let shared = ctx.properties.limits.max_compute_shared_memory_size;
-    cull_defines(io.defines, slices, shared)
+    cull_defines(io.defines, level, slices, shared)
 }
 
 impl Pass for CullPass {
@@ -390,9 +406,9 @@ impl Pass for CullPass {
             return Ok(());
         };
         let pl = self.layout.pipeline_layout;
-        self.pipelines[0] = cache.compute(ctx, "cull.comp", &with_slices(ctx, io, 1), pl)?;
+        self.pipelines[0] = cache.compute(ctx, "cull.comp", &with_slices(ctx, io, 1, 1), pl)?;
         self.pipelines[1] =
-            cache.compute(ctx, "cull.comp", &with_slices(ctx, io, plan.slices), pl)?;
+            cache.compute(ctx, "cull.comp", &with_slices(ctx, io, 2, plan.slices), pl)?;
         let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs)) =
             (&b.tiles, &b.lists, &b.counters, &b.work, &b.list_runs)
         else {
@@ -461,7 +477,7 @@ impl Pass for CullPass {
         unsafe { d.cmd_fill_buffer(rec.cmd, counters.handle, 0, 16, 0) };
         let rw = Access::ComputeShaderReadWrite;
         rec.declare(&[Use::buffer(counters.handle, rw)]);
-        let ratio = CULL_SUPER_TILE / CULL_TILE;
+        let ratio = plan.tile_px.0 / plan.tile_px.1;
         let levels = [
             (
                 CullPush {
@@ -471,7 +487,7 @@ impl Pass for CullPass {
                     } else {
                         plan.limit
                     },
-                    tile_px: CULL_SUPER_TILE,
+                    tile_px: plan.tile_px.0,
                     tiles_x: plan.level1.0,
                     out_base: 0,
                     parent_base: u32::MAX,
@@ -486,7 +502,7 @@ impl Pass for CullPass {
                 CullPush {
                     mode: plan.mode,
                     limit: plan.limit,
-                    tile_px: CULL_TILE,
+                    tile_px: plan.tile_px.1,
                     tiles_x: plan.level2.0,
                     out_base: plan.level1.0 * plan.level1.1,
                     parent_base: 0,

@@ -10,9 +10,7 @@ use ash::vk;
 
 use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
-use crate::gpu_types::{
-    GpuLight, LightingPush, CULL_SUPER_TILE, CULL_TILE, LIGHTING_TILE, LIGHT_WINDOWS,
-};
+use crate::gpu_types::{GpuLight, LightingPush, LIGHTING_TILE, LIGHT_WINDOWS};
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Context, Use};
@@ -270,7 +268,7 @@ impl Pass for LightingPass {
                     window_base: k * per_group,
                     tiles_x: plan.level2.0,
                     tiles_base: plan.level1.0 * plan.level1.1,
-                    parent_ratio: CULL_SUPER_TILE / CULL_TILE,
+                    parent_ratio: plan.tile_px.0 / plan.tile_px.1,
                     parent_tiles_x: plan.level1.0,
                     tiles_total: cull.tiles_total,
                 };
