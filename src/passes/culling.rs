@@ -38,7 +38,7 @@ use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Buffer, Context, Use};
 
 /// `auto` culls only above this many non-ambient lights: culling `tests/scenes/all_features.toml`
-/// (43 lights) at 640x480 cost 195 ms, brute force 2 ms per light (lavapipe).
+/// (43 lights) at 640x480 cost 245 ms, brute force 2 ms per light (lavapipe).
 pub const AUTO_MIN_LIGHTS: usize = 128;
 
 /// A culled pixel's light costs this many brute-force light evaluations: both read lights from
