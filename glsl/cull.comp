@@ -372,6 +372,7 @@ void main() {
     }
     barrier();
 
+#if SLICES > 1
     // The depth range of the tile's lit points (slices divide it).
     for (uint k = tid; k < pixels; k += WG) {
         uvec2 px = origin + uvec2(k % pc.tile_px, k / pc.tile_px);
@@ -384,6 +385,7 @@ void main() {
     }
     barrier();
     float zmin = unkey(s_zmin), zmax = unkey(s_zmax);
+#endif
 
     // Per slice: the boxes of points and normals, and the brightest material.
     for (uint k = tid; k < pixels; k += WG) {
@@ -419,6 +421,10 @@ void main() {
     }
     barrier();
 
+#if SLICES == 1
+    // One slice: its box gives the depth range (view space looks down -z).
+    float zmin = -unkey(s_red[5]), zmax = -unkey(s_red[2]);
+#endif
     uint tile_index = tile.y * pc.tiles_x + tile.x;
     // The candidates: every light (level 1), or the parent's list.
     Tile parent;
@@ -578,6 +584,15 @@ void main() {
             }
             s_offset = offset;
             s_kept = kept;
+            if (blockwise) {
+                // the kept entries before each block (pass B)
+                uint sum = 0u;
+                for (uint k = 0u; k < WG; ++k) {
+                    uint n = s_scan[k];
+                    s_scan[k] = sum;
+                    sum += n;
+                }
+            }
         }
         barrier();
         bool overflow = s_flags != 0u;
@@ -587,18 +602,8 @@ void main() {
         // Every list is sorted by light index (level 1 takes the lights in order; level 2 a
         // sorted parent list), which the culled lighting's uniform-buffer windows rely on.
         //
-        // Blockwise: a scan of the blocks' kept counts places each block's entries.
+        // Blockwise: the scan of the blocks' kept counts (above) places each block's entries.
         if (blockwise && !overflow) {
-            barrier();
-            if (tid == 0u) {
-                uint sum = 0u;
-                for (uint k = 0u; k < WG; ++k) {
-                    uint n = s_scan[k];
-                    s_scan[k] = sum;
-                    sum += n;
-                }
-            }
-            barrier();
             uint pos = s_offset + s_scan[tid];
             for (uint w = w0; w < w1; ++w) {
                 uint n = min(RUN, candidates - w * RUN);
@@ -663,9 +668,12 @@ void main() {
             base_pos += total;
             if (tid < MASK_WORDS) s_mask[(chunk + 2u) % 3u][tid] = 0u;
         }
-        memoryBarrierBuffer();
-        barrier();
-        // Level 1, against a cutoff: the runs of this list, for level 2 (run_bound).
+        // Level 1, against a cutoff: the runs of this list, for level 2 (run_bound), once the
+        // whole list is written.
+        if (grouped && pc.parent_base == ~0u) {
+            memoryBarrierBuffer();
+            barrier();
+        }
         if (grouped && pc.parent_base == ~0u && !overflow) {
             for (uint r = tid; r * RUN < s_kept; r += WG) {
                 Run R;
