@@ -42,8 +42,10 @@ struct Run {
     vec4 box_max_la;        // xyz: largest position; w: largest L_a (any channel)
     vec4 att_ld;            // xyz: smallest attenuation a, b, c; w: largest L_d
     vec4 sum_a_ls;          // rgb: sum of L_a (rounded up); w: largest L_s
-    vec4 sum_d;             // rgb: sum of L_d
+    vec4 sum_d_cos;         // rgb: sum of L_d; w: smallest cos(theta) (-1: a point light)
     vec4 sum_s;             // rgb: sum of L_s
+    vec4 spot_axis_spread;  // xyz: axis of the spot axes; w: largest angle to one (pi: none)
+    vec4 pad;
 };
 
 // One tile (or one depth slice of a tile: a cluster) of the culling pass's output.

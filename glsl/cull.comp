@@ -231,7 +231,8 @@ bool light_bound(Light L, Bounds t, out vec3 A, out vec3 D, out vec3 S) {
     return false;
 }
 
-// The bound of a whole run R over the tile: light_bound with the light anywhere in R's box,
+// The bound of a whole run R over the tile (exactly 0 where every member is a spot whose cone
+// misses the tile): light_bound with the light anywhere in R's box,
 // R's smallest attenuation coefficients and spot factor 1 (>= any spot's). `one`: the scalar
 // bound of its brightest member (largest intensities), which is >= each member's own bound, so
 // `one < cutoff` drops exactly the lights the cutoff would drop one by one. A, D, S: the parts
@@ -248,6 +249,23 @@ bool run_bound(Run R, Bounds t, out float one, out vec3 A, out vec3 D, out vec3 
     vec3 rmin = R.box_min.xyz, rmax = R.box_max_la.xyz;
     vec3 mag = max(max(abs(rmin), abs(rmax)), max(abs(t.bmin), abs(t.bmax)));
     float slack = 8.0 * 1.1920929e-7 * max(max(mag.x, mag.y), mag.z);
+    // Every member a spot whose cone misses the tile: the run adds exactly 0. The direction
+    // from any member to any point of the tile lies within asin((r_t + r_r) / dist) of w, and
+    // each member's axis within the spread of the run's axis, so each member's cone misses
+    // where the run's widest one does at the smallest angle those allow (light_bound's test,
+    // with the spread added).
+    if (R.spot_axis_spread.w < PI) {
+        vec3 ct = 0.5 * (t.bmin + t.bmax), cr = 0.5 * (rmin + rmax);
+        float rr = 0.5 * length(t.bmax - t.bmin) + 0.5 * length(rmax - rmin) + 2.0 * slack;
+        float dist;
+        vec3 w = dir_and_length(ct - cr, dist);
+        if (dist > rr) {
+            float axis = acos(clamp(dot(R.spot_axis_spread.xyz, w), -1.0, 1.0));
+            float spread = asin(clamp(rr / dist, 0.0, 1.0));
+            float cos_max = cos(max(axis - spread - R.spot_axis_spread.w - 1e-3, 0.0));
+            if (cos_max < R.sum_d_cos.w - 1e-4) return true;   // one = 0, A = D = S = 0
+        }
+    }
     vec3 gap = max(max(t.bmin - rmax, rmin - t.bmax), vec3(0.0));
     float d;
     dir_and_length(gap, d);
@@ -271,7 +289,7 @@ bool run_bound(Run R, Bounds t, out float one, out vec3 A, out vec3 D, out vec3 
     float ksm = max(max(ks.x, ks.y), ks.z);
     one = kam * att * R.box_max_la.w + kdm * dl * R.att_ld.w + ksm * sl * R.sum_a_ls.w;
     A = min(att * R.sum_a_ls.rgb, vec3(F32_MAX));
-    D = min(dl * R.sum_d.rgb, vec3(F32_MAX));
+    D = min(dl * R.sum_d_cos.rgb, vec3(F32_MAX));
     S = min(sl * R.sum_s.rgb, vec3(F32_MAX));
     float total = max(max(A.x, A.y), A.z) + max(max(D.x, D.y), D.z) + max(max(S.x, S.y), S.z);
     return finite_f32(one) && finite_f32(total * (kam + kdm + ksm));
@@ -490,7 +508,9 @@ void main() {
         // Candidates go RUN at a time (run w: candidates w * RUN ..). Against a cutoff a whole
         // run is dropped at once where its brightest member's bound is below it (run_bound):
         // the same lights go as one by one, for one test instead of RUN, and the dropped bound
-        // is that of the run's summed intensities. Otherwise every member gets its verdict.
+        // is that of the run's summed intensities; exactly, where the run adds exactly 0
+        // (every member's cone misses, or all lie behind with no ambient term). Otherwise
+        // every member gets its verdict.
         //
         // Cutoff and exact decide each light by its own bound, so pass A's verdicts are final:
         // invocation k takes the k-th block of runs, sums what it drops and counts what it
@@ -501,7 +521,7 @@ void main() {
         // barrier each cost 3.5 s of level 2 at 1M lights, against 0.2 s for the verdicts
         // once runs are dropped whole.) A budget decides only after pass A: it counts
         // strided here and writes in chunks below.
-        bool grouped = pc.mode == CULL_CUTOFF;
+        bool grouped = pc.mode != CULL_BUDGET;
         bool blockwise = pc.mode != CULL_BUDGET;
         uint runs = (candidates + RUN - 1u) / RUN;
         bool per_light = blockwise && runs <= KEEP_WORDS;
@@ -526,7 +546,9 @@ void main() {
                 } else {
                     R = list_runs[parent.list.x / RUN + w];
                 }
-                if (run_bound(R, t, one, A, D, S) && one < limit) {
+                // exact: only a run that adds exactly 0 (cones that miss, behind without ambient)
+                bool ok = run_bound(R, t, one, A, D, S);
+                if (ok && (pc.mode == CULL_CUTOFF ? one < limit : one == 0.0)) {
                     da += A;
                     dd += D;
                     ds += S;
@@ -681,12 +703,18 @@ void main() {
                 R.box_max_la = vec4(vec3(-F32_MAX), 0.0);
                 R.att_ld = vec4(vec3(F32_MAX), 0.0);
                 R.sum_a_ls = vec4(0.0);
-                R.sum_d = vec4(0.0);
+                R.sum_d_cos = vec4(0.0, 0.0, 0.0, 1.0);
                 R.sum_s = vec4(0.0);
-                for (uint j = 0u; j < min(RUN, s_kept - r * RUN); ++j) {
+                vec3 axis = vec3(0.0);
+                bool spots = true;
+                uint n = min(RUN, s_kept - r * RUN);
+                for (uint j = 0u; j < n; ++j) {
                     Light L = lights[lists[s_offset + r * RUN + j]];
                     uint type = uint(L.position_type.w);
                     if (type != LIGHT_POINT && type != LIGHT_SPOT) R.box_min.w = 1.0;
+                    spots = spots && type == LIGHT_SPOT;
+                    axis += L.direction_cos.xyz;
+                    R.sum_d_cos.w = min(R.sum_d_cos.w, L.direction_cos.w);
                     R.box_min.xyz = min(R.box_min.xyz, L.position_type.xyz);
                     R.box_max_la.xyz = max(R.box_max_la.xyz, L.position_type.xyz);
                     R.att_ld.xyz = min(R.att_ld.xyz, vec3(L.diffuse_a.w, L.specular_b.w, L.c_pad.x));
@@ -695,20 +723,36 @@ void main() {
                     R.att_ld.w = max(R.att_ld.w, max(max(ld.x, ld.y), ld.z));
                     R.sum_a_ls.w = max(R.sum_a_ls.w, max(max(ls.x, ls.y), ls.z));
                     R.sum_a_ls.rgb += la;
-                    R.sum_d.rgb += ld;
+                    R.sum_d_cos.rgb += ld;
                     R.sum_s.rgb += ls;
                 }
                 // f32 sums of at most RUN terms: a relative 1e-5 more bounds their rounding
                 R.sum_a_ls.rgb *= 1.0 + 1e-5;
-                R.sum_d.rgb *= 1.0 + 1e-5;
+                R.sum_d_cos.rgb *= 1.0 + 1e-5;
                 R.sum_s.rgb *= 1.0 + 1e-5;
+                // The cone of the spot axes (a second look at the members; run_bound's 1e-3
+                // rad margin covers acos's rounding).
+                float la;
+                vec3 a = dir_and_length(axis, la);
+                R.spot_axis_spread = vec4(a, PI);
+                if (spots && la > 0.0) {
+                    float spread = 0.0;
+                    for (uint j = 0u; j < n; ++j) {
+                        vec3 d = lights[lists[s_offset + r * RUN + j]].direction_cos.xyz;
+                        spread = max(spread, acos(clamp(dot(d, a), -1.0, 1.0)));
+                    }
+                    R.spot_axis_spread.w = spread;
+                } else {
+                    R.sum_d_cos.w = -1.0;
+                }
                 uint at = s_offset / RUN + r;
                 list_runs[at].box_min = R.box_min;
                 list_runs[at].box_max_la = R.box_max_la;
                 list_runs[at].att_ld = R.att_ld;
                 list_runs[at].sum_a_ls = R.sum_a_ls;
-                list_runs[at].sum_d = R.sum_d;
+                list_runs[at].sum_d_cos = R.sum_d_cos;
                 list_runs[at].sum_s = R.sum_s;
+                list_runs[at].spot_axis_spread = R.spot_axis_spread;
             }
         }
         // Sum the dropped bounds over the workgroup: invocation k < 9 adds up component k of

@@ -62,17 +62,22 @@ pub struct GpuRun {
     pub att_ld: [f32; 4],
     /// rgb: sum of L_a; w: largest L_s.
     pub sum_a_ls: [f32; 4],
-    /// rgb: sum of L_d.
-    pub sum_d: [f32; 4],
+    /// rgb: sum of L_d; w: smallest cos(theta) of the members' cones (-1 with a point light).
+    pub sum_d_cos: [f32; 4],
     /// rgb: sum of L_s.
     pub sum_s: [f32; 4],
+    /// xyz: unit axis of the members' spot axes (their normalized sum); w: the largest angle
+    /// between it and a member's axis, rounded up (pi where a member is not a spot).
+    pub spot_axis_spread: [f32; 4],
+    pub pad: [f32; 4],
 }
-const _: () = assert!(size_of::<GpuRun>() == 96);
+const _: () = assert!(size_of::<GpuRun>() == 128);
 const _: () = assert!(offset_of!(GpuRun, box_max_la) == 16);
 const _: () = assert!(offset_of!(GpuRun, att_ld) == 32);
 const _: () = assert!(offset_of!(GpuRun, sum_a_ls) == 48);
-const _: () = assert!(offset_of!(GpuRun, sum_d) == 64);
+const _: () = assert!(offset_of!(GpuRun, sum_d_cos) == 64);
 const _: () = assert!(offset_of!(GpuRun, sum_s) == 80);
+const _: () = assert!(offset_of!(GpuRun, spot_axis_spread) == 96);
 
 /// Candidates per [`GpuRun`] (cull.comp's RUN; one 32-bit word of verdict bits).
 pub const RUN: usize = 32;
@@ -99,9 +104,19 @@ impl GpuRun {
                 let mut max = [0.0f32; 3];
                 let mut sums = [[0.0f64; 3]; 3];
                 let mut unbounded = false;
+                let mut spots = true;
+                let mut cos_min = 1.0f32;
+                let mut axis = DVec3::ZERO;
+                let dir = |l: &GpuLight| {
+                    let d = l.direction_cos;
+                    DVec3::new(d[0] as f64, d[1] as f64, d[2] as f64)
+                };
                 for l in c {
                     let t = l.position_type[3] as u32;
                     unbounded |= t != LIGHT_POINT && t != LIGHT_SPOT;
+                    spots &= t == LIGHT_SPOT;
+                    cos_min = cos_min.min(l.direction_cos[3]);
+                    axis += dir(l);
                     let parts = [l.ambient_exponent, l.diffuse_a, l.specular_b];
                     for a in 0..3 {
                         lo[a] = lo[a].min(l.position_type[a]);
@@ -116,13 +131,28 @@ impl GpuRun {
                     att[2] = att[2].min(l.c_pad[0]);
                 }
                 let up = |s: [f64; 3], w: f32| [f32_up(s[0]), f32_up(s[1]), f32_up(s[2]), w];
+                // The axis cone: every member's axis within `spread` of `axis` (rounded up).
+                let pi = std::f64::consts::PI;
+                let (axis, spread) = match axis.try_normalize() {
+                    Some(a) if spots => {
+                        let s = c
+                            .iter()
+                            .map(|l| dir(l).normalize_or_zero().dot(a).clamp(-1.0, 1.0).acos())
+                            .fold(0.0, f64::max);
+                        (a, (s + 1e-6).min(pi))
+                    }
+                    _ => (DVec3::ZERO, pi),
+                };
+                let cos_min = if spots { cos_min } else { -1.0 };
                 GpuRun {
                     box_min: [lo[0], lo[1], lo[2], unbounded as u32 as f32],
                     box_max_la: [hi[0], hi[1], hi[2], max[0]],
                     att_ld: [att[0], att[1], att[2], max[1]],
                     sum_a_ls: up(sums[0], max[2]),
-                    sum_d: up(sums[1], 0.0),
+                    sum_d_cos: up(sums[1], cos_min),
                     sum_s: up(sums[2], 0.0),
+                    spot_axis_spread: [axis.x as f32, axis.y as f32, axis.z as f32, spread as f32],
+                    pad: [0.0; 4],
                 }
             })
             .collect()

@@ -169,8 +169,10 @@ fn run_matches_cull_comp() {
             offset_of!(GpuRun, box_max_la),
             offset_of!(GpuRun, att_ld),
             offset_of!(GpuRun, sum_a_ls),
-            offset_of!(GpuRun, sum_d),
+            offset_of!(GpuRun, sum_d_cos),
             offset_of!(GpuRun, sum_s),
+            offset_of!(GpuRun, spot_axis_spread),
+            offset_of!(GpuRun, pad),
         ]
     );
     assert_eq!(l.strides["Run"], size_of::<GpuRun>());

@@ -500,6 +500,37 @@ mod tests {
     }
 
     #[test]
+    fn a_run_of_spots_has_a_cone_holding_every_axis() {
+        let lights: Vec<GpuLight> = (0..40)
+            .map(|k| {
+                let mut l = light(LIGHT_SPOT, [k as f32, 0.0, 0.0], 0.5);
+                let a = 0.01 * k as f32;
+                l.direction_cos = [a.sin(), -a.cos(), 0.0, 0.9 + 0.001 * k as f32];
+                l
+            })
+            .collect();
+        let runs = GpuRun::of(&lights);
+        for (r, members) in runs.iter().zip(lights.chunks(RUN)) {
+            let axis = glam::Vec3::from_slice(&r.spot_axis_spread[..3]);
+            assert!((axis.length() - 1.0).abs() < 1e-5);
+            for l in members {
+                let d = glam::Vec3::from_slice(&l.direction_cos[..3]);
+                let angle = d.dot(axis).clamp(-1.0, 1.0).acos();
+                assert!(
+                    angle <= r.spot_axis_spread[3],
+                    "{angle} {:?}",
+                    r.spot_axis_spread
+                );
+                assert!(r.sum_d_cos[3] <= l.direction_cos[3]);
+            }
+        }
+        // a point light among them: no cone
+        let mut mixed = lights.clone();
+        mixed[3].position_type[3] = LIGHT_POINT as f32;
+        assert_eq!(GpuRun::of(&mixed)[0].sum_d_cos[3], -1.0);
+    }
+
+    #[test]
     fn runs_bound_every_member() {
         let lights = spatial_order(cloud(1000));
         let runs = GpuRun::of(&lights);
@@ -509,6 +540,12 @@ mod tests {
                 .iter()
                 .all(|l| l.position_type[3] as u32 == LIGHT_POINT);
             assert_eq!(r.box_min[3] != 0.0, !positioned);
+            // no spots among these: no axis cone
+            assert_eq!(
+                r.spot_axis_spread[3] as f64,
+                std::f64::consts::PI as f32 as f64
+            );
+            assert_eq!(r.sum_d_cos[3], -1.0);
             let mut sums = [[0.0f64; 3]; 3];
             for l in members {
                 let parts = [l.ambient_exponent, l.diffuse_a, l.specular_b];
@@ -531,7 +568,7 @@ mod tests {
             for (a, ((&sa, &sd), &ss)) in r
                 .sum_a_ls
                 .iter()
-                .zip(&r.sum_d)
+                .zip(&r.sum_d_cos)
                 .zip(&r.sum_s)
                 .take(3)
                 .enumerate()
