@@ -80,7 +80,6 @@ layout(push_constant) uniform Push {
     uint tiles_total;   // level-2 tiles (not slices)
 } pc;
 
-const uint GROUP_LIGHTS = LIGHT_WINDOWS * LIGHTS_PER_BATCH;
 const uint MAX_GROUPS = 2048u;   // the host refuses more
 
 const uint BINS = 48u;  // budget bins: upper edges limit * 2^0 .. limit * 2^-47
@@ -98,7 +97,9 @@ float unkey(uint k) {
 // smallest shininess (22).
 const uint FIELDS = 23u;
 shared uint s_red[SLICES * FIELDS];
+#if SLICES > 1
 shared uint s_zmin, s_zmax;
+#endif
 shared uint s_bins[BINS];
 shared uint s_kept, s_offset, s_flags;
 // Pass B: which invocations write this chunk, as WG bits; three rotating copies, so one
@@ -171,6 +172,47 @@ float specular_max(vec3 P, float rp, Bounds t) {
     return pow_pos(min(cos(angle) + 1e-4, 1.0), t.shininess);
 }
 
+// The distance terms of a light anywhere in the box [lo, hi] (a point: lo = hi) over the
+// tile, with attenuation coefficients at most those of every such light (abc = a, b, c):
+// att(d_min), the diffuse factor's bound lambert_max, and whether the light lies behind every
+// surface of the tile (max over the boxes of n . (P - p) < 0, by interval products, for unit
+// normals l . n = n . (P - p) / |P - p| <= that / d_min). `slack` covers the rounding of
+// P - p in the lighting pass.
+void box_terms(vec3 lo, vec3 hi, float slack, vec3 abc, Bounds t, out float att,
+               out float lambert, out bool behind) {
+    vec3 gap = max(max(t.bmin - hi, lo - t.bmax), vec3(0.0));
+    float d;
+    dir_and_length(gap, d);
+    d = max(d - slack, 0.0);
+    att = 1.0 / max((abc.x * d + abc.y) * d + abc.z, ATTENUATION_FLOOR);
+    att *= 1.0 + 1e-5;
+    vec3 plo = lo - t.bmax, phi = hi - t.bmin;   // P - p over both boxes
+    vec3 m = max(max(t.nmin * plo, t.nmin * phi), max(t.nmax * plo, t.nmax * phi));
+    float upper = m.x + m.y + m.z;
+    vec3 nmag = max(abs(t.nmin), abs(t.nmax));
+    vec3 tmag = max(abs(plo), abs(phi));
+    float margin = 1e-4 * dot(nmag, tmag);
+    behind = upper < -margin;
+    lambert = d > 0.0 ? clamp((max(upper, 0.0) + margin) / d, 0.0, 1.0) : 1.0;
+}
+
+// The rounding slack of P - p for lights in [lo, hi] against the tile's box.
+float box_slack(vec3 lo, vec3 hi, Bounds t) {
+    vec3 mag = max(max(abs(lo), abs(hi)), max(abs(t.bmin), abs(t.bmax)));
+    return 8.0 * 1.1920929e-7 * max(max(mag.x, mag.y), mag.z);
+}
+
+// The cosine of the smallest angle between a spot axis (within `spread` of `axis`) and the
+// direction from a light within the sphere around `apex` to a tile point, the two spheres'
+// radii summing to rr: 1 where the spheres overlap. 1e-3 rad covers acos/asin rounding.
+float cone_cos_max(vec3 apex, float rr, vec3 axis, float spread, Bounds t) {
+    float dist;
+    vec3 w = dir_and_length(t.c - apex, dist);
+    if (!(dist > rr)) return 1.0;
+    float angle = acos(clamp(dot(axis, w), -1.0, 1.0));
+    return cos(max(angle - asin(clamp(rr / dist, 0.0, 1.0)) - spread - 1e-3, 0.0));
+}
+
 // The bound of light L over the tile (per channel: ambient, diffuse, specular parts) and
 // whether it must be kept whatever it contributes (directional). Margins cover f32 rounding
 // of the lighting pass, so an "exactly 0" is never wrong.
@@ -183,41 +225,18 @@ bool light_bound(Light L, Bounds t, out vec3 A, out vec3 D, out vec3 S) {
         return true;
     }
     vec3 P = L.position_type.xyz;
-    float scale = max(max(max(abs(P.x), abs(P.y)), abs(P.z)),
-                      max(max(abs(t.bmin.x), abs(t.bmin.y)), abs(t.bmin.z)));
-    scale = max(scale, max(max(abs(t.bmax.x), abs(t.bmax.y)), abs(t.bmax.z)));
-    float slack = 8.0 * 1.1920929e-7 * scale;          // rounding of P - p in the lighting
-    vec3 gap = max(max(t.bmin - P, P - t.bmax), vec3(0.0));
-    float d;
-    dir_and_length(gap, d);
-    d = max(d - slack, 0.0);
-    float att = 1.0 / max((L.diffuse_a.w * d + L.specular_b.w) * d + L.c_pad.x, ATTENUATION_FLOOR);
-    att *= 1.0 + 1e-5;
+    float slack = box_slack(P, P, t);
+    float att, lambert;
+    bool behind;
+    box_terms(P, P, slack, vec3(L.diffuse_a.w, L.specular_b.w, L.c_pad.x), t, att, lambert,
+              behind);
     float spot = 1.0;
     if (type == LIGHT_SPOT) {
-        vec3 c = 0.5 * (t.bmin + t.bmax);
-        float r = 0.5 * length(t.bmax - t.bmin) + slack;
-        float dist;
-        vec3 w = dir_and_length(c - P, dist);
-        float cos_max = 1.0;
-        if (dist > r) {
-            float axis = acos(clamp(dot(L.direction_cos.xyz, w), -1.0, 1.0));
-            float spread = asin(clamp(r / dist, 0.0, 1.0));
-            cos_max = cos(max(axis - spread - 1e-3, 0.0));  // 1e-3 rad: acos/asin rounding
-        }
+        float rr = 0.5 * length(t.bmax - t.bmin) + slack;
+        float cos_max = cone_cos_max(P, rr, L.direction_cos.xyz, 0.0, t);
         spot = cos_max >= L.direction_cos.w - 1e-4 ? pow_pos(min(cos_max + 1e-4, 1.0),
                                                              L.ambient_exponent.w) : 0.0;
     }
-    // Behind every surface point: max over the boxes of n . (P - p) < 0 (interval products).
-    vec3 lo = P - t.bmax, hi = P - t.bmin;
-    vec3 m = max(max(t.nmin * lo, t.nmin * hi), max(t.nmax * lo, t.nmax * hi));
-    float upper = m.x + m.y + m.z;
-    vec3 nmag = max(abs(t.nmin), abs(t.nmax));
-    vec3 tmag = max(abs(lo), abs(hi));
-    float margin = 1e-4 * dot(nmag, tmag);
-    bool behind = upper < -margin;
-    // The diffuse factor: l.n = n.(P - p) / |P - p| <= upper / d_min for unit normals.
-    float lambert = d > 0.0 ? clamp((max(upper, 0.0) + margin) / d, 0.0, 1.0) : 1.0;
     float s = att * spot;
     if (!(s > 0.0)) {
         return false;
@@ -247,42 +266,21 @@ bool run_bound(Run R, Bounds t, out float one, out vec3 A, out vec3 D, out vec3 
     one = 0.0;
     if (R.box_min.w != 0.0) return false;
     vec3 rmin = R.box_min.xyz, rmax = R.box_max_la.xyz;
-    vec3 mag = max(max(abs(rmin), abs(rmax)), max(abs(t.bmin), abs(t.bmax)));
-    float slack = 8.0 * 1.1920929e-7 * max(max(mag.x, mag.y), mag.z);
-    // Every member a spot whose cone misses the tile: the run adds exactly 0. The direction
-    // from any member to any point of the tile lies within asin((r_t + r_r) / dist) of w, and
-    // each member's axis within the spread of the run's axis, so each member's cone misses
-    // where the run's widest one does at the smallest angle those allow (light_bound's test,
-    // with the spread added).
+    float slack = box_slack(rmin, rmax, t);
+    vec3 centre = 0.5 * (rmin + rmax);
+    float radius = 0.5 * length(rmax - rmin) + slack;
+    // Every member a spot whose cone misses the tile: the run adds exactly 0. Each member's
+    // axis lies within the spread of the run's axis, so each member's cone misses where the
+    // run's widest one does at the smallest angle that allows (light_bound's test).
     if (R.spot_axis_spread.w < PI) {
-        vec3 ct = 0.5 * (t.bmin + t.bmax), cr = 0.5 * (rmin + rmax);
-        float rr = 0.5 * length(t.bmax - t.bmin) + 0.5 * length(rmax - rmin) + 2.0 * slack;
-        float dist;
-        vec3 w = dir_and_length(ct - cr, dist);
-        if (dist > rr) {
-            float axis = acos(clamp(dot(R.spot_axis_spread.xyz, w), -1.0, 1.0));
-            float spread = asin(clamp(rr / dist, 0.0, 1.0));
-            float cos_max = cos(max(axis - spread - R.spot_axis_spread.w - 1e-3, 0.0));
-            if (cos_max < R.sum_d_cos.w - 1e-4) return true;   // one = 0, A = D = S = 0
-        }
+        float rr = 0.5 * length(t.bmax - t.bmin) + radius + slack;
+        float cos_max = cone_cos_max(centre, rr, R.spot_axis_spread.xyz, R.spot_axis_spread.w, t);
+        if (cos_max < R.sum_d_cos.w - 1e-4) return true;   // one = 0, A = D = S = 0
     }
-    vec3 gap = max(max(t.bmin - rmax, rmin - t.bmax), vec3(0.0));
-    float d;
-    dir_and_length(gap, d);
-    d = max(d - slack, 0.0);
-    vec3 k = R.att_ld.xyz;
-    float att = 1.0 / max((k.x * d + k.y) * d + k.z, ATTENUATION_FLOOR);
-    att *= 1.0 + 1e-5;
-    // n . (P - p) over both boxes and the normals (as in light_bound, P - p in [lo, hi])
-    vec3 lo = rmin - t.bmax, hi = rmax - t.bmin;
-    vec3 m = max(max(t.nmin * lo, t.nmin * hi), max(t.nmax * lo, t.nmax * hi));
-    float upper = m.x + m.y + m.z;
-    vec3 nmag = max(abs(t.nmin), abs(t.nmax));
-    vec3 tmag = max(abs(lo), abs(hi));
-    float margin = 1e-4 * dot(nmag, tmag);
-    bool behind = upper < -margin;
-    float lambert = d > 0.0 ? clamp((max(upper, 0.0) + margin) / d, 0.0, 1.0) : 1.0;
-    float spec = specular_max(0.5 * (rmin + rmax), 0.5 * length(rmax - rmin) + slack, t);
+    float att, lambert;
+    bool behind;
+    box_terms(rmin, rmax, slack, R.att_ld.xyz, t, att, lambert, behind);
+    float spec = specular_max(centre, radius, t);
     float dl = behind ? 0.0 : att * lambert, sl = behind ? 0.0 : att * spec;
     vec3 ka = t.ka, kd = t.kd, ks = t.ks;
     float kam = max(max(ka.x, ka.y), ka.z), kdm = max(max(kd.x, kd.y), kd.z);
@@ -338,7 +336,7 @@ float bin_edge(uint k, float limit) {
 }
 
 uint light_groups() {
-    return max((frame.counts.x + GROUP_LIGHTS - 1u) / GROUP_LIGHTS, 1u);
+    return light_groups_of(frame.counts.x);
 }
 
 // Mark in s_groups the light groups a sorted list (or every light, `all`) has lights in.
@@ -347,19 +345,77 @@ void mark_groups(uint first, uint count, bool all) {
     for (uint g = gl_LocalInvocationIndex; g < groups; g += WG) {
         bool hit = all;
         if (!all && count > 0u) {
-            uint lo = 0u, hi = count;   // first entry >= g * GROUP_LIGHTS
+            uint lo = 0u, hi = count;   // first entry >= g * LIGHTS_PER_GROUP
             while (lo < hi) {
                 uint mid = (lo + hi) / 2u;
-                if (lists[first + mid] < g * GROUP_LIGHTS) {
+                if (lists[first + mid] < g * LIGHTS_PER_GROUP) {
                     lo = mid + 1u;
                 } else {
                     hi = mid;
                 }
             }
-            hit = lo < count && lists[first + lo] < (g + 1u) * GROUP_LIGHTS;
+            hit = lo < count && lists[first + lo] < (g + 1u) * LIGHTS_PER_GROUP;
         }
         if (hit) atomicOr(s_groups[g / 32u], 1u << (g % 32u));
     }
+}
+
+// Candidate c of a tile: light c (every light is a candidate), or entry c of the parent's list.
+uint candidate(uint c, bool all_lights, Tile parent) {
+    return all_lights ? c : lists[parent.list.x + c];
+}
+
+// The run of the n list entries from `first` (gpu_types.rs builds the light buffer's the same
+// way on the host).
+Run run_of(uint first, uint n) {
+    Run R;
+    R.box_min = vec4(vec3(F32_MAX), 0.0);
+    R.box_max_la = vec4(vec3(-F32_MAX), 0.0);
+    R.att_ld = vec4(vec3(F32_MAX), 0.0);
+    R.sum_a_ls = vec4(0.0);
+    R.sum_d_cos = vec4(0.0, 0.0, 0.0, 1.0);
+    R.sum_s = vec4(0.0);
+    R.pad = vec4(0.0);
+    vec3 axis = vec3(0.0);
+    bool spots = true;
+    for (uint j = 0u; j < n; ++j) {
+        Light L = lights[lists[first + j]];
+        uint type = uint(L.position_type.w);
+        if (type != LIGHT_POINT && type != LIGHT_SPOT) R.box_min.w = 1.0;
+        spots = spots && type == LIGHT_SPOT;
+        axis += L.direction_cos.xyz;
+        R.sum_d_cos.w = min(R.sum_d_cos.w, L.direction_cos.w);
+        R.box_min.xyz = min(R.box_min.xyz, L.position_type.xyz);
+        R.box_max_la.xyz = max(R.box_max_la.xyz, L.position_type.xyz);
+        R.att_ld.xyz = min(R.att_ld.xyz, vec3(L.diffuse_a.w, L.specular_b.w, L.c_pad.x));
+        vec3 la = L.ambient_exponent.rgb, ld = L.diffuse_a.rgb, ls = L.specular_b.rgb;
+        R.box_max_la.w = max(R.box_max_la.w, max(max(la.x, la.y), la.z));
+        R.att_ld.w = max(R.att_ld.w, max(max(ld.x, ld.y), ld.z));
+        R.sum_a_ls.w = max(R.sum_a_ls.w, max(max(ls.x, ls.y), ls.z));
+        R.sum_a_ls.rgb += la;
+        R.sum_d_cos.rgb += ld;
+        R.sum_s.rgb += ls;
+    }
+    // f32 sums of at most RUN terms: a relative 1e-5 more bounds their rounding
+    R.sum_a_ls.rgb *= 1.0 + 1e-5;
+    R.sum_d_cos.rgb *= 1.0 + 1e-5;
+    R.sum_s.rgb *= 1.0 + 1e-5;
+    // The cone of the spot axes (a second look at the members; run_bound's 1e-3 rad margin
+    // covers acos's rounding).
+    float la;
+    vec3 a = dir_and_length(axis, la);
+    R.spot_axis_spread = vec4(a, PI);
+    if (spots && la > 0.0) {
+        float spread = 0.0;
+        for (uint j = 0u; j < n; ++j) {
+            vec3 d = lights[lists[first + j]].direction_cos.xyz;
+            spread = max(spread, acos(clamp(dot(d, a), -1.0, 1.0)));
+        }
+        R.spot_axis_spread.w = spread;
+    } else {
+        R.sum_d_cos.w = -1.0;
+    }
+    return R;
 }
 
 void main() {
@@ -375,10 +431,12 @@ void main() {
         bool is_min = f < 3u || (f >= 6u && f < 9u) || f == 22u;
         s_red[k] = f == 21u ? 0u : fkey(is_min ? F32_MAX : -F32_MAX);
     }
+#if SLICES > 1
     if (tid == 0u) {
         s_zmin = fkey(F32_MAX);
         s_zmax = fkey(-F32_MAX);
     }
+#endif
     for (uint k = tid; k < MAX_GROUPS / 32u; k += WG) s_groups[k] = 0u;
     // Level 1 (which runs first) starts the lighting's indirect dispatch arguments.
     if (pc.parent_base == ~0u && gl_WorkGroupID.xy == uvec2(0u)) {
@@ -521,11 +579,10 @@ void main() {
         // barrier each cost 3.5 s of level 2 at 1M lights, against 0.2 s for the verdicts
         // once runs are dropped whole.) A budget decides only after pass A: it counts
         // strided here and writes in chunks below.
-        bool grouped = pc.mode != CULL_BUDGET;
-        bool blockwise = pc.mode != CULL_BUDGET;
+        bool blockwise = pc.mode != CULL_BUDGET;   // and runs are tested whole
         uint runs = (candidates + RUN - 1u) / RUN;
         bool per_light = blockwise && runs <= KEEP_WORDS;
-        bool per_run = !per_light && grouped && runs <= KEEP_WORDS * 32u;
+        bool per_run = !per_light && blockwise && runs <= KEEP_WORDS * 32u;
         uint block = (runs + WG - 1u) / WG;
         if (per_run) {   // (per_light writes every word it uses)
             for (uint k = tid; k < (runs + 31u) / 32u; k += WG) s_keep[k] = 0u;
@@ -535,7 +592,7 @@ void main() {
         uint w1 = blockwise ? min(w0 + block, runs) : runs;
         for (uint w = w0; w < w1; w += blockwise ? 1u : WG) {
             uint n = min(RUN, candidates - w * RUN);
-            if (grouped) {
+            if (blockwise) {
                 float one;
                 vec3 A, D, S;
                 // (an if, not ?: : selecting between the two buffers' struct types failed
@@ -561,8 +618,7 @@ void main() {
             for (uint j = 0u; j < n; ++j) {
                 uint c = w * RUN + j;
                 vec3 A, D, S;
-                uint v = verdict(lights[all_lights ? c : lists[parent.list.x + c]], t, limit,
-                                 A, D, S);
+                uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit, A, D, S);
                 if (v == VERDICT_KEEP) {
                     bits |= 1u << j;
                     my_kept += 1u;
@@ -636,15 +692,15 @@ void main() {
                     for (uint j = 0u; j < n; ++j) {   // the same verdicts as in pass A
                         uint c = w * RUN + j;
                         vec3 A, D, S;
-                        uint v = verdict(lights[all_lights ? c : lists[parent.list.x + c]], t,
-                                         limit, A, D, S);
+                        uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit,
+                                         A, D, S);
                         if (v == VERDICT_KEEP) bits |= 1u << j;
                     }
                 }
                 while (bits != 0u) {
                     uint c = w * RUN + uint(findLSB(bits));
                     bits &= bits - 1u;
-                    lists[pos++] = all_lights ? c : lists[parent.list.x + c];
+                    lists[pos++] = candidate(c, all_lights, parent);
                 }
             }
         }
@@ -663,7 +719,7 @@ void main() {
             bool write = false;
             uint idx = 0u;
             if (c < candidates) {
-                idx = all_lights ? c : lists[parent.list.x + c];
+                idx = candidate(c, all_lights, parent);
                 vec3 A, D, S;
                 uint v = verdict(lights[idx], t, limit, A, D, S);
                 // a budget drops the bins pass A found room for
@@ -690,69 +746,16 @@ void main() {
             base_pos += total;
             if (tid < MASK_WORDS) s_mask[(chunk + 2u) % 3u][tid] = 0u;
         }
-        // Level 1, against a cutoff: the runs of this list, for level 2 (run_bound), once the
+        // Level 1, cutoff or exact: the runs of this list, for level 2 (run_bound), once the
         // whole list is written.
-        if (grouped && pc.parent_base == ~0u) {
+        if (blockwise && pc.parent_base == ~0u) {
             memoryBarrierBuffer();
             barrier();
-        }
-        if (grouped && pc.parent_base == ~0u && !overflow) {
-            for (uint r = tid; r * RUN < s_kept; r += WG) {
-                Run R;
-                R.box_min = vec4(vec3(F32_MAX), 0.0);
-                R.box_max_la = vec4(vec3(-F32_MAX), 0.0);
-                R.att_ld = vec4(vec3(F32_MAX), 0.0);
-                R.sum_a_ls = vec4(0.0);
-                R.sum_d_cos = vec4(0.0, 0.0, 0.0, 1.0);
-                R.sum_s = vec4(0.0);
-                vec3 axis = vec3(0.0);
-                bool spots = true;
-                uint n = min(RUN, s_kept - r * RUN);
-                for (uint j = 0u; j < n; ++j) {
-                    Light L = lights[lists[s_offset + r * RUN + j]];
-                    uint type = uint(L.position_type.w);
-                    if (type != LIGHT_POINT && type != LIGHT_SPOT) R.box_min.w = 1.0;
-                    spots = spots && type == LIGHT_SPOT;
-                    axis += L.direction_cos.xyz;
-                    R.sum_d_cos.w = min(R.sum_d_cos.w, L.direction_cos.w);
-                    R.box_min.xyz = min(R.box_min.xyz, L.position_type.xyz);
-                    R.box_max_la.xyz = max(R.box_max_la.xyz, L.position_type.xyz);
-                    R.att_ld.xyz = min(R.att_ld.xyz, vec3(L.diffuse_a.w, L.specular_b.w, L.c_pad.x));
-                    vec3 la = L.ambient_exponent.rgb, ld = L.diffuse_a.rgb, ls = L.specular_b.rgb;
-                    R.box_max_la.w = max(R.box_max_la.w, max(max(la.x, la.y), la.z));
-                    R.att_ld.w = max(R.att_ld.w, max(max(ld.x, ld.y), ld.z));
-                    R.sum_a_ls.w = max(R.sum_a_ls.w, max(max(ls.x, ls.y), ls.z));
-                    R.sum_a_ls.rgb += la;
-                    R.sum_d_cos.rgb += ld;
-                    R.sum_s.rgb += ls;
+            if (!overflow) {
+                for (uint r = tid; r * RUN < s_kept; r += WG) {
+                    list_runs[s_offset / RUN + r] =
+                        run_of(s_offset + r * RUN, min(RUN, s_kept - r * RUN));
                 }
-                // f32 sums of at most RUN terms: a relative 1e-5 more bounds their rounding
-                R.sum_a_ls.rgb *= 1.0 + 1e-5;
-                R.sum_d_cos.rgb *= 1.0 + 1e-5;
-                R.sum_s.rgb *= 1.0 + 1e-5;
-                // The cone of the spot axes (a second look at the members; run_bound's 1e-3
-                // rad margin covers acos's rounding).
-                float la;
-                vec3 a = dir_and_length(axis, la);
-                R.spot_axis_spread = vec4(a, PI);
-                if (spots && la > 0.0) {
-                    float spread = 0.0;
-                    for (uint j = 0u; j < n; ++j) {
-                        vec3 d = lights[lists[s_offset + r * RUN + j]].direction_cos.xyz;
-                        spread = max(spread, acos(clamp(dot(d, a), -1.0, 1.0)));
-                    }
-                    R.spot_axis_spread.w = spread;
-                } else {
-                    R.sum_d_cos.w = -1.0;
-                }
-                uint at = s_offset / RUN + r;
-                list_runs[at].box_min = R.box_min;
-                list_runs[at].box_max_la = R.box_max_la;
-                list_runs[at].att_ld = R.att_ld;
-                list_runs[at].sum_a_ls = R.sum_a_ls;
-                list_runs[at].sum_d_cos = R.sum_d_cos;
-                list_runs[at].sum_s = R.sum_s;
-                list_runs[at].spot_axis_spread = R.spot_axis_spread;
             }
         }
         // Sum the dropped bounds over the workgroup: invocation k < 9 adds up component k of

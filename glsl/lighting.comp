@@ -88,9 +88,8 @@ layout(push_constant) uniform Push {
 // a later one only the tiles culling listed for its light group, from a list.
 uvec2 my_tile() {
     if (pc.first == 1u) return gl_WorkGroupID.xy;
-    uint groups = max((frame.counts.x + LIGHT_WINDOWS * LIGHTS_PER_BATCH - 1u)
-                      / (LIGHT_WINDOWS * LIGHTS_PER_BATCH), 1u);
-    uint group = pc.window_base / (LIGHT_WINDOWS * LIGHTS_PER_BATCH);
+    uint groups = light_groups_of(frame.counts.x);
+    uint group = pc.window_base / LIGHTS_PER_GROUP;
     uint t = work[4u * groups + group * pc.tiles_total + gl_WorkGroupID.x];
     return uvec2(t % pc.tiles_x, t / pc.tiles_x);
 }

@@ -218,26 +218,6 @@ fn frame_ms(out: &RenderOutput) -> (f64, f64, f64) {
 /// Render `scene` once through `r`. Call [`warm_up`] first: llvmpipe compiles a compute
 /// shader at its first dispatch, inside the timestamps (900 ms for the culling pass).
 fn measure(ctx: &Context, r: &mut Renderer, scene: &Scene) -> Result<(Frame, RenderOutput)> {
-    measure_at(ctx, r, scene, None)
-}
-
-/// Render `scene` once at 64x36, so that `measure` finds every shader it runs compiled.
-fn warm_up(ctx: &Context, r: &mut Renderer, scene: &Scene) -> Result<()> {
-    measure_at(ctx, r, scene, Some((64, 36))).map(|_| ())
-}
-
-fn measure_at(
-    ctx: &Context,
-    r: &mut Renderer,
-    scene: &Scene,
-    size: Option<(u32, u32)>,
-) -> Result<(Frame, RenderOutput)> {
-    let mut scene = scene.clone();
-    if let Some((w, h)) = size {
-        scene.render.width = w;
-        scene.render.height = h;
-    }
-    let scene = &scene;
     scene.validate("many-lights bench scene")?;
     let frame = Frame::new(scene);
     let options = RenderOptions {
@@ -246,6 +226,14 @@ fn measure_at(
     };
     let out = r.render_frame(ctx, &frame, &options)?;
     Ok((frame, out))
+}
+
+/// Render `scene` once at 64x36, so that `measure` finds every shader it runs compiled.
+fn warm_up(ctx: &Context, r: &mut Renderer, scene: &Scene) -> Result<()> {
+    let mut small = scene.clone();
+    small.render.width = 64;
+    small.render.height = 36;
+    measure(ctx, r, &small).map(|_| ())
 }
 
 /// Run the benchmark for each of `counts` (point lights, then the spot variant), measuring

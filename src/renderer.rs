@@ -32,7 +32,7 @@ use ash::vk;
 
 use crate::error::{Error, Result};
 use crate::frame::Frame;
-use crate::gpu_types::{shader_defines, GpuLight, LIGHT_WINDOWS};
+use crate::gpu_types::{shader_defines, GpuLight};
 use crate::passes::gbuffer::HDR_FORMAT;
 use crate::passes::*;
 use crate::render::{GBuffer, RenderOptions, RenderOutput, Timings};
@@ -406,8 +406,8 @@ impl Renderer {
             // The previous frame has completed (one frame in flight): grow its lists if they
             // overflowed, then make room for this one.
             self.cull.after_frame(ctx)?;
-            let groups = batches.count.div_ceil(LIGHT_WINDOWS);
-            self.cull.reserve(ctx, plan, frame.lights.len(), groups)?;
+            self.cull
+                .reserve(ctx, plan, frame.lights.len(), batches.groups())?;
         }
         check_limits(ctx, frame, &batches)?;
         let extent = frame_extent(frame);

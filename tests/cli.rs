@@ -52,15 +52,7 @@ fn bench_mode_reports_each_case() {
         ])
         .output()
         .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&run.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = json_lines(&run);
     assert_eq!(lines.len(), 2);
     for (case, lights) in lines.iter().zip([1, 700]) {
         assert_eq!(case["lights"], lights);
@@ -196,6 +188,19 @@ fn gbuffer_dump_writes_the_attachments() {
 }
 
 /// stderr as lines, for the one-line error contract.
+/// The JSON object on each stdout line of a run that must have succeeded.
+fn json_lines(run: &std::process::Output) -> Vec<serde_json::Value> {
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    String::from_utf8_lossy(&run.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
 fn stderr_lines(run: &std::process::Output) -> Vec<String> {
     String::from_utf8_lossy(&run.stderr)
         .lines()
@@ -396,15 +401,7 @@ fn bench_many_lights_prints_one_line_per_configuration() {
         ])
         .output()
         .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&run.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = json_lines(&run);
     // point: 3 configurations per count; spot: 1
     assert_eq!(lines.len(), 8, "{lines:?}");
     for l in &lines {

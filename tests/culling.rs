@@ -70,6 +70,30 @@ fn with(mut s: Scene, culling: Culling, budget: LightBudget) -> Scene {
     s
 }
 
+/// A cutoff-1/256 tiled render of `lights` point lights (with the G-buffer read back), its
+/// frame, and a mask of `n` sampled lit pixels.
+fn tiled_cutoff_sampled(
+    ctx: &deferred_phong::vk::Context,
+    lights: u32,
+    n: u32,
+) -> (deferred_phong::frame::Frame, RenderOutput, Vec<bool>) {
+    use deferred_phong::check::sample_mask;
+    use deferred_phong::render::render_frame;
+    let s = with(
+        many(lights, "point"),
+        Culling::Tiled,
+        LightBudget::Cutoff(1.0 / 256.0),
+    );
+    let frame = deferred_phong::frame::Frame::new(&s);
+    let options = RenderOptions {
+        read_gbuffer: true,
+        lighting_repeats: 1,
+    };
+    let out = render_frame(ctx, &frame, &options).unwrap();
+    let mask = sample_mask(&out, n);
+    (frame, out, mask)
+}
+
 fn rgb_diff(a: &RenderOutput, b: &RenderOutput) -> f64 {
     a.hdr
         .iter()
@@ -130,22 +154,9 @@ fn culled_images_pass_check_and_the_bound_covers_the_error() {
 /// 1M-light path). Checked at sampled pixels against the exact f64 sum over every light.
 #[test]
 fn runs_dropped_whole_past_the_shared_memory_verdicts_keep_the_bound() {
-    use deferred_phong::check::{compare_sampled, sample_mask, CheckSettings};
-    use deferred_phong::frame::Frame;
-    use deferred_phong::render::render_frame;
+    use deferred_phong::check::{compare_sampled, CheckSettings};
     let ctx = ctx();
-    let s = with(
-        many(250_000, "point"),
-        Culling::Tiled,
-        LightBudget::Cutoff(1.0 / 256.0),
-    );
-    let frame = Frame::new(&s);
-    let options = RenderOptions {
-        read_gbuffer: true,
-        lighting_repeats: 1,
-    };
-    let out = render_frame(&ctx, &frame, &options).unwrap();
-    let mask = sample_mask(&out, 60);
+    let (frame, out, mask) = tiled_cutoff_sampled(&ctx, 250_000, 60);
     let r = compare_sampled(&frame, &out, &CheckSettings::for_frame(&frame), &mask);
     println!("{}", r.to_json());
     assert!(r.pass, "{}", r.to_json());
@@ -275,22 +286,9 @@ fn both_budgets_at_once_are_refused_with_the_field() {
 /// 1% error at one of them.
 #[test]
 fn a_sampled_check_compares_n_pixels_and_catches_an_error() {
-    use deferred_phong::check::{compare_sampled, sample_mask, CheckSettings};
-    use deferred_phong::frame::Frame;
-    use deferred_phong::render::render_frame;
+    use deferred_phong::check::{compare_sampled, CheckSettings};
     let ctx = ctx();
-    let s = with(
-        many(300, "point"),
-        Culling::Tiled,
-        LightBudget::Cutoff(1.0 / 256.0),
-    );
-    let frame = Frame::new(&s);
-    let options = RenderOptions {
-        read_gbuffer: true,
-        lighting_repeats: 1,
-    };
-    let mut out = render_frame(&ctx, &frame, &options).unwrap();
-    let mask = sample_mask(&out, 40);
+    let (frame, mut out, mask) = tiled_cutoff_sampled(&ctx, 300, 40);
     assert_eq!(mask.iter().filter(|&&m| m).count(), 40);
     let settings = CheckSettings::for_frame(&frame);
     let r = compare_sampled(&frame, &out, &settings, &mask);

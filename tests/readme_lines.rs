@@ -36,8 +36,8 @@ fn equation_lines_quoted_in_readme_hold_those_equations() {
         ),
         ("glsl/lighting.glsl", 91, "m.kd.rgb * max(nl, 0.0)"),
         ("glsl/lighting.glsl", 92, "m.ks_shininess.rgb * spec"),
-        ("glsl/lighting.comp", 246, "shade_light(batch[i]"),
-        ("glsl/lighting.comp", 200, "shade_light(L, m, p, n, v)"),
+        ("glsl/lighting.comp", 245, "shade_light(batch[i]"),
+        ("glsl/lighting.comp", 199, "shade_light(L, m, p, n, v)"),
         ("glsl/gbuffer.vert", 52, "normal_matrix * in_normal"),
         ("glsl/gbuffer.vert", 60, "shade_light(lights[i]"),
         (

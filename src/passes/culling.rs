@@ -102,6 +102,11 @@ pub struct CullPlan {
 }
 
 impl CullPlan {
+    /// Level-2 tiles (not slices): the lighting's workgroups, one per tile.
+    pub fn tiles(&self) -> u32 {
+        self.level2.0 * self.level2.1
+    }
+
     /// Records in the tile buffer: level 1, then level 2 times its slices.
     pub fn records(&self) -> u64 {
         let (a, b) = self.level1;
@@ -174,9 +179,6 @@ pub struct CullBuffers {
     /// The culled lighting's indirect dispatches: per light group, its arguments and the
     /// tiles whose lists touch the group (cull.comp, `Work`).
     pub work: Option<Buffer>,
-    /// Light groups the work buffer has room for, and level-2 tiles per group.
-    pub groups: u32,
-    pub tiles_total: u32,
     /// List entries the list buffer holds.
     pub capacity: u32,
     /// Set after a frame whose lists overflowed (the next frame gets more room).
@@ -204,8 +206,7 @@ impl CullBuffers {
                  batches on this device; culling handles at most {MAX_LIGHT_GROUPS}"
             )));
         }
-        let tiles_total = plan.level2.0 * plan.level2.1;
-        let work_bytes = 16 * groups as u64 + 4 * groups as u64 * tiles_total as u64;
+        let work_bytes = 16 * groups as u64 + 4 * groups as u64 * plan.tiles() as u64;
         if self.work.as_ref().is_none_or(|b| b.size < work_bytes) {
             if let Some(mut b) = self.work.take() {
                 b.destroy(ctx);
@@ -220,8 +221,6 @@ impl CullBuffers {
             )?;
             self.work = Some(b);
         }
-        self.groups = groups;
-        self.tiles_total = tiles_total;
         let tile_bytes = plan.records() * std::mem::size_of::<GpuTile>() as u64;
         if self.tiles.as_ref().is_none_or(|b| b.size < tile_bytes) {
             if let Some(mut b) = self.tiles.take() {
@@ -494,7 +493,7 @@ impl Pass for CullPass {
                     parent_ratio: 1,
                     parent_tiles_x: 0,
                     capacity: b.capacity,
-                    tiles_total: b.tiles_total,
+                    tiles_total: plan.tiles(),
                 },
                 plan.level1,
             ),
@@ -509,7 +508,7 @@ impl Pass for CullPass {
                     parent_ratio: ratio,
                     parent_tiles_x: plan.level1.0,
                     capacity: b.capacity,
-                    tiles_total: b.tiles_total,
+                    tiles_total: plan.tiles(),
                 },
                 plan.level2,
             ),

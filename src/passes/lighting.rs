@@ -47,6 +47,12 @@ impl LightBatches {
         }
     }
 
+    /// Light groups of the culled lighting: `LIGHT_WINDOWS` batches, one dispatch each
+    /// (common.glsl's `light_groups_of`).
+    pub fn groups(&self) -> u32 {
+        self.count.div_ceil(LIGHT_WINDOWS)
+    }
+
     /// Size of the light buffer: whole batches, so every bound range is in bounds.
     pub fn buffer_bytes(&self) -> u64 {
         self.stride * self.count as u64
@@ -254,7 +260,7 @@ impl Pass for LightingPass {
                 return;
             };
             let per_group = LIGHT_WINDOWS * b.per_batch;
-            for k in 0..cull.groups {
+            for k in 0..b.groups() {
                 if k > 0 {
                     // The previous dispatch's sums must land before this one adds to them.
                     rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
@@ -270,7 +276,7 @@ impl Pass for LightingPass {
                     tiles_base: plan.level1.0 * plan.level1.1,
                     parent_ratio: plan.tile_px.0 / plan.tile_px.1,
                     parent_tiles_x: plan.level1.0,
-                    tiles_total: cull.tiles_total,
+                    tiles_total: plan.tiles(),
                 };
                 if k == 0 {
                     self.dispatch(rec, &offsets, &push, plan.level2);
