@@ -22,6 +22,26 @@ struct Material {
     vec4 ks_shininess;      // rgb: k_s; w: shininess alpha
 };
 
+#ifdef LIGHT_REAL
+#if LIGHT_REAL == 64
+// Light and Material in f64, for precision = "f64" (gpu_types.rs: GpuLight64, GpuMaterial64).
+struct Light64 {
+    dvec4 position_type;
+    dvec4 direction_cos;
+    dvec4 ambient_exponent;
+    dvec4 diffuse_a;
+    dvec4 specular_b;
+    dvec4 c_pad;
+};
+
+struct Material64 {
+    dvec4 ka;
+    dvec4 kd;
+    dvec4 ks_shininess;
+};
+#endif
+#endif
+
 struct Object {
     mat4 model_view;        // model -> view, built in f64 on the host
     vec4 normal_matrix[3];  // columns of the inverse transpose of model_view's 3x3
@@ -33,6 +53,7 @@ struct Frame {
     vec4 background;        // rgb: colour of uncovered pixels
     uvec4 counts;           // x: light count; y: width; z: height
     vec4 ambient;           // rgb: sum of the ambient lights' intensities (culled lighting)
+    vec4 unproject;         // the pixel rays of positions = "depth" (gbuffer.glsl)
 };
 
 // RUN consecutive lights (of the light buffer, or of a super tile's list) bounded together by

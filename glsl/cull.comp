@@ -45,12 +45,15 @@
 layout(local_size_x = WG) in;
 const uint MASK_WORDS = WG / 32u;
 
-layout(set = 0, binding = 0, rgba32f) uniform readonly image2D g_position;
-layout(set = 0, binding = 1, rgba32f) uniform readonly image2D g_normal;
+layout(set = 0, binding = 5, std140) uniform FrameBlock { Frame frame; };
+// bindings 0 and 1: positions and normals, stored as the G-buffer knobs say (gbuffer.glsl:
+// the lighting pass decodes them with the same functions, so the boxes hold its inputs)
+#define G_POSITION_BINDING 0
+#define G_NORMAL_BINDING 1
+#include "gbuffer.glsl"
 layout(set = 0, binding = 2, rgba32ui) uniform readonly uimage2D g_ids;
 layout(set = 0, binding = 3, std430) readonly buffer Materials { Material materials[]; };
 layout(set = 0, binding = 4, std430) readonly buffer Lights { Light lights[]; };
-layout(set = 0, binding = 5, std140) uniform FrameBlock { Frame frame; };
 layout(set = 0, binding = 6, std430) buffer Tiles { Tile tiles[]; };
 layout(set = 0, binding = 7, std430) buffer Lists { uint lists[]; };
 // x: list entries allocated; y: 1 if any tile overflowed
@@ -455,7 +458,7 @@ void main() {
         if (any(greaterThanEqual(px, size))) continue;
         uvec4 ids = imageLoad(g_ids, ivec2(px));
         if (ids.x == 0u || ids.w != SHADING_PHONG) continue;
-        float z = -imageLoad(g_position, ivec2(px)).z;
+        float z = -load_position(ivec2(px)).z;
         atomicMin(s_zmin, fkey(z));
         atomicMax(s_zmax, fkey(z));
     }
@@ -469,9 +472,9 @@ void main() {
         if (any(greaterThanEqual(px, size))) continue;
         uvec4 ids = imageLoad(g_ids, ivec2(px));
         if (ids.x == 0u || ids.w != SHADING_PHONG) continue;
-        vec3 p = imageLoad(g_position, ivec2(px)).xyz;
+        vec3 p = load_position(ivec2(px));
         // normalized as the lighting pass does, so the box holds the normals it uses
-        vec3 n = normalize_or_zero(imageLoad(g_normal, ivec2(px)).xyz);
+        vec3 n = normalize_or_zero(load_normal(ivec2(px)));
         uint slice = 0u;
 #if SLICES > 1
         // Slices of equal ratio in depth (zmin > 0: points lie in front of the camera).

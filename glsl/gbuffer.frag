@@ -2,9 +2,10 @@
 //
 // Phong shading needs the interpolated normal renormalized per fragment (seed: "Interpolating
 // Normals"); flat and Gouraud surfaces carry their finished colour from the vertex stage.
-// Attachments (README: "G-buffer"):
-//   0 position  rgba32f   view-space position, w = 1
-//   1 normal    rgba32f   view-space unit normal
+// Attachments (README: "G-buffer"; formats of 0 and 1 per the positions and normals knobs,
+// encodings in gbuffer.glsl):
+//   0 position  rgba32f   view-space position, w = 1      (or r32f: view depth -z)
+//   1 normal    rgba32f   view-space unit normal          (or octahedral r32ui / r16ui)
 //   2 ids       rgba32ui  object id + 1, primitive id, material, shading model
 //   3 color     rgba32f   vertex-lit colour (flat, Gouraud), 0 for Phong
 
@@ -12,6 +13,8 @@
 #extension GL_GOOGLE_include_directive : require
 
 #include "lighting.glsl"
+#define GBUFFER_WRITE
+#include "gbuffer.glsl"
 
 layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec3 in_normal;  // times w with LINEAR_INTERPOLATION (see gbuffer.vert)
@@ -25,15 +28,32 @@ layout(push_constant) uniform Push {
     uint shading;
 } pc;
 
+#if POSITIONS_DEPTH
+layout(location = 0) out float g_position;
+#else
 layout(location = 0) out vec4 g_position;
+#endif
+#if NORMALS_OCT != 0
+layout(location = 1) out uint g_normal;
+#else
 layout(location = 1) out vec4 g_normal;
+#endif
 layout(location = 2) out uvec4 g_ids;
 layout(location = 3) out vec4 g_color;
 
 void main() {
+#if POSITIONS_DEPTH
+    g_position = -in_position.z;
+#else
     g_position = vec4(in_position, 1.0);
+#endif
     // Dividing by w is only needed for the colour; normalize() removes any scale from the normal.
-    g_normal = vec4(normalize_or_zero(in_normal), 0.0);
+    vec3 n = normalize_or_zero(in_normal);
+#if NORMALS_OCT != 0
+    g_normal = pack_normal(n);
+#else
+    g_normal = vec4(n, 0.0);
+#endif
     g_ids = uvec4(pc.object_id, uint(gl_PrimitiveID), pc.material, pc.shading);
     g_color = vec4(pc.shading == SHADING_PHONG ? vec3(0.0) : in_color / in_w, 1.0);
 }

@@ -28,25 +28,57 @@
 
 #version 450
 #extension GL_GOOGLE_include_directive : require
+// PRECISION (the `precision` knob, src/knobs.rs): 32, 64 (f64 surfaces and lighting,
+// surface64.glsl) or 16 (f16 arithmetic in shade_light, summed in f32).
+#if PRECISION == 64
+#extension GL_ARB_gpu_shader_fp64 : require
+#define LIGHT_REAL 64
+#elif PRECISION == 16
+#extension GL_EXT_shader_explicit_arithmetic_types_float16 : require
+#define LIGHT_REAL 16
+#endif
 
 #include "common.glsl"
 #include "lighting.glsl"
 
 layout(local_size_x = TILE, local_size_y = TILE) in;
 
-// bindings 0-3: the G-buffer written by the raster pass
-layout(set = 0, binding = 0, rgba32f) uniform readonly image2D g_position;
-layout(set = 0, binding = 1, rgba32f) uniform readonly image2D g_normal;
+// binding 7: background colour, image size (the targets may be larger than the frame), rays
+layout(set = 0, binding = 7, std140) uniform FrameBlock { Frame frame; };
+// bindings 0-3: the G-buffer written by the raster pass (0 and 1 per the positions and
+// normals knobs: gbuffer.glsl declares them and decodes them)
+#define G_POSITION_BINDING 0
+#define G_NORMAL_BINDING 1
+#include "gbuffer.glsl"
 layout(set = 0, binding = 2, rgba32ui) uniform readonly uimage2D g_ids;
 layout(set = 0, binding = 3, rgba32f) uniform readonly image2D g_color;
-// binding 4: the HDR result, accumulated across light batches
+// binding 4: the HDR result, accumulated across light batches (the `hdr` knob)
+#if HDR_F16
+layout(set = 0, binding = 4, rgba16f) uniform image2D out_hdr;
+#else
 layout(set = 0, binding = 4, rgba32f) uniform image2D out_hdr;
+#endif
 // binding 5: all materials, indexed by the G-buffer's material id
 layout(set = 0, binding = 5, std430) readonly buffer Materials { Material materials[]; };
 // binding 6: this batch of lights (dynamic offset into the light buffer); culled: window 0
 layout(set = 0, binding = 6, std140) uniform LightBatch { Light batch[LIGHTS_PER_BATCH]; };
-// binding 7: background colour, image size (the targets may be larger than the frame)
-layout(set = 0, binding = 7, std140) uniform FrameBlock { Frame frame; };
+
+#if PRECISION == 64
+// bindings 25-29: the scene in f64; the light loops read lights64 instead of the batches
+#include "surface64.glsl"
+#define acc3 dvec3
+#else
+#define acc3 vec3
+#endif
+
+// What the output image stores: f32 saturates at F32_MAX (saturate_f32), f16 at its 65504.
+vec4 output_value(acc3 sum) {
+    vec3 c = saturate_f32(vec3(sum));
+#if HDR_F16
+    c = min(c, vec3(65504.0));
+#endif
+    return vec4(c, 1.0);
+}
 
 #if CULLING
 layout(set = 0, binding = 9, std430) readonly buffer Tiles { Tile tiles[]; };
@@ -71,7 +103,7 @@ layout(set = 0, binding = 24, std430) readonly buffer Work { uint work[]; };
 layout(push_constant) uniform Push {
     uint count;  // lights in this batch
     uint first;  // 1: write; 0: accumulate onto earlier batches
-    uint window_base;   // culling: index of the first light of this dispatch's windows
+    uint window_base;   // index of this dispatch's first light (culling: of its windows)
     uint tiles_x;       // culling: level-2 tiles (workgroups of the first dispatch) per row
     uint tiles_base;    // culling: index of the first level-2 record
     uint parent_ratio;  // culling: level-2 tiles per level-1 side
@@ -165,14 +197,25 @@ void main() {
 #else
     uint present = 1u;
 #endif
-    vec3 p = inside ? imageLoad(g_position, px).xyz : vec3(0.0);
-    vec3 n = inside ? normalize_or_zero(imageLoad(g_normal, px).xyz) : vec3(0.0);
-    vec3 v = normalize_or_zero(-p);
-    Material m = materials[lit ? ids.z : 0u];
-    vec3 sum = vec3(0.0);
+#if PRECISION == 64
+    // Vertex-lit pixels keep their f32 colour here (culling lists cover Phong pixels only).
+    rvec3 p = rvec3(0), n = rvec3(0);
     if (lit) {
-        sum = pc.first == 1u ? m.ka.rgb * frame.ambient.rgb   // the ambient lights, folded
-                             : imageLoad(out_hdr, px).rgb;     // earlier dispatches
+        Surface64 s = surface64(ids, px);
+        p = s.p;
+        n = s.n;
+    }
+    MATERIAL_T m = materials64[lit ? ids.z : 0u];
+#else
+    rvec3 p = rvec3(inside ? load_position(px) : vec3(0.0));
+    rvec3 n = inside ? normalize_or_zero(rvec3(load_normal(px))) : rvec3(0);
+    MATERIAL_T m = materials[lit ? ids.z : 0u];
+#endif
+    rvec3 v = normalize_or_zero(-p);
+    acc3 sum = acc3(0);
+    if (lit) {
+        sum = pc.first == 1u ? acc3(m.ka.rgb) * acc3(frame.ambient.rgb)  // ambient, folded
+                             : acc3(imageLoad(out_hdr, px).rgb);         // earlier dispatches
     }
     uint evaluated = 0u;
     bool touched = false;   // some light of this pixel's list lies in this dispatch's windows
@@ -185,7 +228,12 @@ void main() {
         if (mine) evaluated = count;
         uint i = lower_bound(first, count, all, pc.window_base);
         // Window K holds lights window_base + K * LIGHTS_PER_BATCH onwards: walk the entries
-        // below its end, reading each light from window K's own block.
+        // below its end, reading each light from window K's own block (f64: from lights64).
+#if PRECISION == 64
+#define FETCH(BLOCK, idx, start) lights64[idx]
+#else
+#define FETCH(BLOCK, idx, start) BLOCK[idx - start]
+#endif
 #define WALK(K, BLOCK)                                                                      \
         {                                                                                   \
             uint start = pc.window_base + K * LIGHTS_PER_BATCH;                             \
@@ -193,10 +241,10 @@ void main() {
             for (; i < count; ++i) {                                                        \
                 uint idx = entry(first, i, all);                                            \
                 if (idx >= end) break;                                                      \
-                Light L = BLOCK[idx - start];                                               \
+                LIGHT_T L = FETCH(BLOCK, idx, start);                                       \
                 touched = touched || mine;                                                  \
                 if (mine && (!all || uint(L.position_type.w) != LIGHT_AMBIENT)) {           \
-                    sum += shade_light(L, m, p, n, v);                                      \
+                    sum += acc3(shade_light(L, m, p, n, v));                                \
                 }                                                                           \
             }                                                                               \
         }
@@ -204,18 +252,19 @@ void main() {
         WALK(4u, window4) WALK(5u, window5) WALK(6u, window6) WALK(7u, window7)
         WALK(8u, window8) WALK(9u, window9) WALK(10u, window10) WALK(11u, window11)
 #undef WALK
+#undef FETCH
     }
     if (!inside || (pc.first == 0u && !touched)) {
         return;   // outside, or nothing of this pixel's list in this dispatch
     }
     if (!lit) {
         vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
-        imageStore(out_hdr, px, vec4(saturate_f32(c), 1.0));
+        imageStore(out_hdr, px, output_value(acc3(c)));
         imageStore(bound_image, px, vec4(0.0));
         return;
     }
     if (pc.first == 0u) {
-        imageStore(out_hdr, px, vec4(saturate_f32(sum), 1.0));
+        imageStore(out_hdr, px, output_value(sum));
         return;
     }
     Tile t = effective_tile(tiles[base + my_slice], tile);
@@ -224,26 +273,54 @@ void main() {
         t.dropped_d = vec4(0.0);
         t.dropped_s = vec4(0.0);
     }
-    vec3 bound = m.ka.rgb * t.dropped_a.rgb + m.kd.rgb * t.dropped_d.rgb
-               + m.ks_shininess.rgb * t.dropped_s.rgb;
+    vec3 bound = vec3(m.ka.rgb) * t.dropped_a.rgb + vec3(m.kd.rgb) * t.dropped_d.rgb
+               + vec3(m.ks_shininess.rgb) * t.dropped_s.rgb;
     imageStore(bound_image, px, vec4(bound, float(evaluated)));
-    imageStore(out_hdr, px, vec4(saturate_f32(sum), 1.0));
+    imageStore(out_hdr, px, output_value(sum));
 #else
-    if (!lit) {
+#if PRECISION == 64
+    bool vertex_lit = ids.x != 0u && !lit;   // f64 relights flat and Gouraud pixels too
+#else
+    bool vertex_lit = false;
+#endif
+    if (!lit && !vertex_lit) {
         if (pc.first == 1u) {
             vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
-            imageStore(out_hdr, px, vec4(saturate_f32(c), 1.0));
+            imageStore(out_hdr, px, output_value(acc3(c)));
         }
         return;
     }
-    vec3 p = imageLoad(g_position, px).xyz;
-    vec3 n = normalize_or_zero(imageLoad(g_normal, px).xyz);
-    vec3 v = normalize_or_zero(-p);
-    Material m = materials[ids.z];
-    vec3 sum = pc.first == 1u ? vec3(0.0) : imageLoad(out_hdr, px).rgb;
-    for (uint i = 0u; i < pc.count; ++i) {
-        sum += shade_light(batch[i], m, p, n, v);
+    acc3 sum = pc.first == 1u ? acc3(0) : acc3(imageLoad(out_hdr, px).rgb);
+#if PRECISION == 64
+    // This batch's lights are lights64[window_base, window_base + count).
+    Surface64 s = surface64(ids, px);
+    Material64 m = materials64[ids.z];
+    if (lit) {
+        dvec3 v = normalize_or_zero(-s.p);
+        for (uint i = 0u; i < pc.count; ++i) {
+            sum += shade_light(lights64[pc.window_base + i], m, s.p, s.n, v);
+        }
+    } else {
+        // Flat and Gouraud: the three vertex colours (this batch's share), interpolated.
+        for (int j = 0; j < 3; ++j) {
+            dvec3 pj = s.shade_point[j];
+            dvec3 vj = normalize_or_zero(-pj);
+            dvec3 cj = dvec3(0.0lf);
+            for (uint i = 0u; i < pc.count; ++i) {
+                cj += shade_light(lights64[pc.window_base + i], m, pj, s.vertex_normal[j], vj);
+            }
+            sum += s.weights[j] * cj;
+        }
     }
-    imageStore(out_hdr, px, vec4(saturate_f32(sum), 1.0));
+#else
+    rvec3 p = rvec3(load_position(px));
+    rvec3 n = normalize_or_zero(rvec3(load_normal(px)));
+    rvec3 v = normalize_or_zero(-p);
+    Material m = materials[ids.z];
+    for (uint i = 0u; i < pc.count; ++i) {
+        sum += acc3(shade_light(batch[i], m, p, n, v));
+    }
+#endif
+    imageStore(out_hdr, px, output_value(sum));
 #endif
 }

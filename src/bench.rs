@@ -67,6 +67,7 @@ pub fn bench_scene(lights: u32, width: u32, height: u32) -> Scene {
             background: DVec3::ZERO,
             culling: Culling::None,
             light_budget: LightBudget::default(),
+            knobs: Default::default(),
         },
         camera: Camera {
             position: DVec3::new(0.0, 0.0, 1.0),

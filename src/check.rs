@@ -88,6 +88,8 @@ pub struct CheckReport {
     pub culling: CullingReport,
     /// With `--sample N`: the pixels compared (else `None`: all of them).
     pub sampled: Option<u64>,
+    /// The knobs the frame was rendered with (`crate::knobs`).
+    pub knobs: crate::knobs::Knobs,
 }
 
 /// The culling part of a check: the certified bound against the measured error.
@@ -126,6 +128,7 @@ impl CheckReport {
         for (k, x) in json!(self.culling).as_object().into_iter().flatten() {
             v[k] = x.clone();
         }
+        v["knobs"] = json!(self.knobs);
         v
     }
 }
@@ -333,8 +336,11 @@ fn compare_with_progress(
         } else {
             e2e.exclude();
         }
-        // Shading only: relight the GPU's own G-buffer texel.
-        if let (Some(g), Some(ids)) = (g, ids) {
+        // Shading only: relight the GPU's own G-buffer texel. Not with precision = "f64",
+        // whose lighting never reads the f32 G-buffer (it rebuilds each surface in f64, and
+        // end to end is then the whole comparison).
+        let relit = frame.knobs.precision != crate::knobs::Precision::F64;
+        if let (Some(g), Some(ids), true) = (g, ids, relit) {
             if g.lit_per_fragment(i) {
                 let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
                 let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
@@ -406,5 +412,6 @@ fn compare_with_progress(
         height: frame.height,
         culling,
         sampled: sample.map(|_| pixels),
+        knobs: frame.knobs,
     }
 }

@@ -161,9 +161,43 @@ pub fn projection_matrix(c: &Camera, width: u32, height: u32) -> DMat4 {
     )
 }
 
+/// The view ray through each pixel centre, for positions rebuilt from view depth
+/// (`positions = "depth"`, gbuffer.glsl): `(ax, bx, ay, by)` such that the view-space point at
+/// depth `d = -z` seen through the centre `(X, Y)` (pixels, `X = x + 1/2`) is
+/// `d (ax X + bx, ay Y + by, -1)`. Read off the inverse projection in f64 (x/-z and y/-z are
+/// affine in NDC for any perspective projection without shear in depth).
+pub fn pixel_rays(projection: &DMat4, width: u32, height: u32) -> [f64; 4] {
+    let inv = projection.inverse();
+    let ray = |x: f64, y: f64| {
+        let q = inv * DVec4::new(x, y, 0.5, 1.0);
+        (q.x / -q.z, q.y / -q.z)
+    };
+    let (r0, rx, ry) = (ray(0.0, 0.0), ray(1.0, 0.0), ray(0.0, 1.0));
+    let (alpha_x, alpha_y) = (rx.0 - r0.0, ry.1 - r0.1);
+    [
+        2.0 * alpha_x / width as f64,
+        r0.0 - alpha_x,
+        2.0 * alpha_y / height as f64,
+        r0.1 - alpha_y,
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pixel_rays_hit_the_points_that_project_to_the_pixel_centres() {
+        let c = crate::scene::builtin_scene().camera;
+        let p = projection_matrix(&c, 96, 54);
+        let r = pixel_rays(&p, 96, 54);
+        for (x, y, d) in [(0.5, 0.5, 1.0), (47.5, 20.5, 7.0), (95.5, 53.5, 300.0)] {
+            let v = DVec3::new(d * (r[0] * x + r[1]), d * (r[2] * y + r[3]), -d);
+            let c = p * v.extend(1.0);
+            let px = ((c.x / c.w + 1.0) * 48.0, (c.y / c.w + 1.0) * 27.0);
+            assert!((px.0 - x).abs() < 1e-9 && (px.1 - y).abs() < 1e-9, "{px:?}");
+        }
+    }
 
     #[test]
     fn a_sliver_does_not_tilt_a_flat_fans_normal() {

@@ -163,57 +163,166 @@ fn v4(v: DVec3, w: f64) -> [f32; 4] {
     [v.x as f32, v.y as f32, v.z as f32, w as f32]
 }
 
+fn d4(v: DVec3, w: f64) -> [f64; 4] {
+    [v.x, v.y, v.z, w]
+}
+
+/// The six vec4 fields of a light record (common.glsl's `Light`), in f64: the f32 record and
+/// the f64 one ([`GpuLight64`]) are both made from this, so they cannot disagree.
+fn light_fields(l: &Light) -> [[f64; 4]; 6] {
+    let z = DVec3::ZERO;
+    match l {
+        Light::Ambient { intensity } => [
+            d4(z, LIGHT_AMBIENT as f64),
+            [0.0; 4],
+            d4(*intensity, 0.0),
+            [0.0; 4],
+            [0.0; 4],
+            [1.0, 0.0, 0.0, 0.0],
+        ],
+        Light::Point {
+            position,
+            color,
+            attenuation: a,
+        } => [
+            d4(*position, LIGHT_POINT as f64),
+            [0.0; 4],
+            d4(color.ambient, 0.0),
+            d4(color.diffuse, a.a),
+            d4(color.specular, a.b),
+            [a.c, 0.0, 0.0, 0.0],
+        ],
+        Light::Spot {
+            position,
+            direction,
+            color,
+            attenuation: a,
+            cutoff_deg,
+            exponent,
+        } => [
+            d4(*position, LIGHT_SPOT as f64),
+            d4(*direction, cutoff_deg.to_radians().cos()),
+            d4(color.ambient, *exponent),
+            d4(color.diffuse, a.a),
+            d4(color.specular, a.b),
+            [a.c, 0.0, 0.0, 0.0],
+        ],
+        Light::Directional { direction, color } => [
+            d4(z, LIGHT_DIRECTIONAL as f64),
+            d4(*direction, 0.0),
+            d4(color.ambient, 0.0),
+            d4(color.diffuse, 0.0),
+            d4(color.specular, 0.0),
+            [1.0, 0.0, 0.0, 0.0],
+        ],
+    }
+}
+
 impl GpuLight {
     /// From a light already in view space.
     pub fn from_view(l: &Light) -> GpuLight {
-        let z = DVec3::ZERO;
-        match l {
-            Light::Ambient { intensity } => GpuLight {
-                position_type: v4(z, LIGHT_AMBIENT as f64),
-                direction_cos: [0.0; 4],
-                ambient_exponent: v4(*intensity, 0.0),
-                diffuse_a: [0.0; 4],
-                specular_b: [0.0; 4],
-                c_pad: [1.0, 0.0, 0.0, 0.0],
-            },
-            Light::Point {
-                position,
-                color,
-                attenuation: a,
-            } => GpuLight {
-                position_type: v4(*position, LIGHT_POINT as f64),
-                direction_cos: [0.0; 4],
-                ambient_exponent: v4(color.ambient, 0.0),
-                diffuse_a: v4(color.diffuse, a.a),
-                specular_b: v4(color.specular, a.b),
-                c_pad: [a.c as f32, 0.0, 0.0, 0.0],
-            },
-            Light::Spot {
-                position,
-                direction,
-                color,
-                attenuation: a,
-                cutoff_deg,
-                exponent,
-            } => GpuLight {
-                position_type: v4(*position, LIGHT_SPOT as f64),
-                direction_cos: v4(*direction, cutoff_deg.to_radians().cos()),
-                ambient_exponent: v4(color.ambient, *exponent),
-                diffuse_a: v4(color.diffuse, a.a),
-                specular_b: v4(color.specular, a.b),
-                c_pad: [a.c as f32, 0.0, 0.0, 0.0],
-            },
-            Light::Directional { direction, color } => GpuLight {
-                position_type: v4(z, LIGHT_DIRECTIONAL as f64),
-                direction_cos: v4(*direction, 0.0),
-                ambient_exponent: v4(color.ambient, 0.0),
-                diffuse_a: v4(color.diffuse, 0.0),
-                specular_b: v4(color.specular, 0.0),
-                c_pad: [1.0, 0.0, 0.0, 0.0],
-            },
+        let f = light_fields(l).map(|v| v.map(|x| x as f32));
+        GpuLight {
+            position_type: f[0],
+            direction_cos: f[1],
+            ambient_exponent: f[2],
+            diffuse_a: f[3],
+            specular_b: f[4],
+            c_pad: f[5],
         }
     }
 }
+
+/// `struct Light64` in surface64.glsl (std430): [`GpuLight`] in f64, for `precision = "f64"`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuLight64 {
+    pub position_type: [f64; 4],
+    pub direction_cos: [f64; 4],
+    pub ambient_exponent: [f64; 4],
+    pub diffuse_a: [f64; 4],
+    pub specular_b: [f64; 4],
+    pub c_pad: [f64; 4],
+}
+const _: () = assert!(size_of::<GpuLight64>() == 192);
+const _: () = assert!(offset_of!(GpuLight64, ambient_exponent) == 64);
+const _: () = assert!(offset_of!(GpuLight64, c_pad) == 160);
+
+impl GpuLight64 {
+    pub fn from_view(l: &Light) -> GpuLight64 {
+        let f = light_fields(l);
+        GpuLight64 {
+            position_type: f[0],
+            direction_cos: f[1],
+            ambient_exponent: f[2],
+            diffuse_a: f[3],
+            specular_b: f[4],
+            c_pad: f[5],
+        }
+    }
+}
+
+/// `struct Material64` in surface64.glsl: [`GpuMaterial`] in f64.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuMaterial64 {
+    pub ka: [f64; 4],
+    pub kd: [f64; 4],
+    pub ks_shininess: [f64; 4],
+}
+const _: () = assert!(size_of::<GpuMaterial64>() == 96);
+const _: () = assert!(offset_of!(GpuMaterial64, ks_shininess) == 64);
+
+impl From<&Material> for GpuMaterial64 {
+    fn from(m: &Material) -> Self {
+        GpuMaterial64 {
+            ka: d4(m.ka, 0.0),
+            kd: d4(m.kd, 0.0),
+            ks_shininess: d4(m.ks, m.shininess),
+        }
+    }
+}
+
+/// `struct Object64` in surface64.glsl: what the f64 lighting needs to rebuild a pixel's
+/// surface from its triangle (model-view, projection times model-view, normal matrix, and
+/// where the object's indices and vertices start).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuObject64 {
+    pub model_view: [[f64; 4]; 4],
+    /// Projection times model-view: model space to clip space.
+    pub clip: [[f64; 4]; 4],
+    pub normal_matrix: [[f64; 4]; 3],
+    /// x: first index in the index buffer; y: vertex offset; zw: 0.
+    pub info: [u32; 4],
+    pub pad: [u32; 4],
+}
+const _: () = assert!(size_of::<GpuObject64>() == 384);
+const _: () = assert!(offset_of!(GpuObject64, clip) == 128);
+const _: () = assert!(offset_of!(GpuObject64, normal_matrix) == 256);
+const _: () = assert!(offset_of!(GpuObject64, info) == 352);
+
+impl GpuObject64 {
+    pub fn new(model_view: &DMat4, projection: &DMat4, normal: &DMat3, info: [u32; 4]) -> Self {
+        GpuObject64 {
+            model_view: model_view.to_cols_array_2d(),
+            clip: (*projection * *model_view).to_cols_array_2d(),
+            normal_matrix: [normal.x_axis, normal.y_axis, normal.z_axis].map(|c| d4(c, 0.0)),
+            info,
+            pad: [0; 4],
+        }
+    }
+}
+
+/// `struct Vertex64` in surface64.glsl: a prepared vertex in f64, model space.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuVertex64 {
+    pub position: [f64; 4],
+    pub normal: [f64; 4],
+    pub shade_point: [f64; 4],
+}
+const _: () = assert!(size_of::<GpuVertex64>() == 96);
 
 /// `struct Material` in common.glsl.
 #[repr(C)]
@@ -277,8 +386,12 @@ pub struct GpuFrame {
     pub counts: [u32; 4],
     /// rgb: sum of the ambient lights' intensities (the culled lighting path folds them).
     pub ambient: [f32; 4],
+    /// (ax, bx, ay, by): the view ray through pixel centre (x, y) is
+    /// `(ax x + bx, ay y + by, -1)` per unit of view depth (positions = "depth").
+    pub unproject: [f32; 4],
 }
-const _: () = assert!(size_of::<GpuFrame>() == 112);
+const _: () = assert!(size_of::<GpuFrame>() == 128);
+const _: () = assert!(offset_of!(GpuFrame, unproject) == 112);
 const _: () = assert!(offset_of!(GpuFrame, background) == 64);
 const _: () = assert!(offset_of!(GpuFrame, counts) == 80);
 const _: () = assert!(offset_of!(GpuFrame, ambient) == 96);
@@ -395,7 +508,7 @@ pub fn cull_tiles(slices: u32) -> (u32, u32) {
 }
 
 /// Workgroup side of lighting.comp without culling (8x8 = 64 invocations).
-pub const LIGHTING_TILE: u32 = 8;
+pub const LIGHTING_TILE: u32 = crate::knobs::DEFAULT_TILE;
 
 /// Every `#define` any shader sees, in one place so Rust and GLSL cannot drift apart: the
 /// constants below, and the frame's variant (interpolation, specular model) and the device's
@@ -419,9 +532,35 @@ pub fn shader_defines(
         flag(frame.specular == SpecularModel::Blinn),
     ));
     d.push(("LIGHTS_PER_BATCH".into(), lights_per_batch.to_string()));
+    // The accuracy knobs (src/knobs.rs), each read by the shaders it names.
+    let k = &frame.knobs;
+    use crate::knobs::{Hdr, Normals, Positions, PowMode, Precision};
+    let precision = match k.precision {
+        Precision::F32 => 32,
+        Precision::F64 => 64,
+        Precision::F16 => 16,
+    };
+    d.push(("PRECISION".into(), precision.to_string()));
+    let pow = match k.pow {
+        PowMode::Builtin => 0,
+        PowMode::Squaring => 1,
+        PowMode::Exp2 => 2,
+    };
+    d.push(("POW_MODE".into(), pow.to_string()));
+    d.push((
+        "POSITIONS_DEPTH".into(),
+        flag(k.positions == Positions::Depth),
+    ));
+    let oct = match k.normals {
+        Normals::F32 => 0,
+        Normals::Oct16 => 16,
+        Normals::Oct8 => 8,
+    };
+    d.push(("NORMALS_OCT".into(), oct.to_string()));
+    d.push(("HDR_F16".into(), flag(k.hdr == Hdr::F16)));
     // The culled lighting runs one workgroup per culling tile (its indirect dispatches name
-    // tiles).
-    let tile = slices.map_or(LIGHTING_TILE, |s| cull_tiles(s).1);
+    // tiles); the brute-force one takes the `tile` knob.
+    let tile = slices.map_or(k.tile, |s| cull_tiles(s).1);
     d.push(("TILE".into(), tile.to_string()));
     d.push(("CULL_TILE".into(), tile.to_string()));
     d.push(("CULLING".into(), flag(slices.is_some())));

@@ -21,10 +21,12 @@
 pub mod bench;
 pub mod check;
 pub mod conditioning;
+pub mod encoding;
 pub mod error;
 pub mod frame;
 pub mod geometry;
 pub mod gpu_types;
+pub mod knobs;
 pub mod lighting;
 pub mod many_lights;
 pub mod metrics;

@@ -58,6 +58,12 @@ struct SceneArgs {
     /// TAU (the usual engines' finite light ranges); the bound it costs is still certified.
     #[arg(long, value_name = "TAU")]
     light_cutoff: Option<f64>,
+    /// Set an accuracy/speed knob, as in [render] (repeatable): precision=f32|f64|f16,
+    /// pow=builtin|squaring|exp2, positions=stored|depth, normals=f32|oct16|oct8,
+    /// hdr=f32|f16, tile=4|8|16, culling=..., light_error=EPS, light_cutoff=TAU
+    /// (README, "Knobs").
+    #[arg(long = "set", value_name = "KNOB=VALUE")]
+    set: Vec<String>,
 }
 
 fn parse_culling(s: &str) -> std::result::Result<scene::Culling, String> {
@@ -235,6 +241,9 @@ fn load(args: &SceneArgs) -> Result<scene::Scene> {
     }
     if let Some(t) = args.light_cutoff {
         s.render.light_budget = scene::LightBudget::Cutoff(t);
+    }
+    for a in &args.set {
+        deferred_phong::knobs::apply(&mut s.render, a)?;
     }
     let origin = args
         .scene

@@ -33,7 +33,6 @@ use ash::vk;
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::gpu_types::{shader_defines, GpuLight};
-use crate::passes::gbuffer::HDR_FORMAT;
 use crate::passes::*;
 use crate::render::{GBuffer, RenderOptions, RenderOutput, Timings};
 use crate::scene::Scene;
@@ -44,7 +43,8 @@ use crate::vk::{Access, Context, ImageRef, Resource, Tracker, Use};
 
 /// The host's output image for [`Renderer::record`].
 ///
-/// Requirements: `format` [`HDR_FORMAT`] (`R32G32B32A32_SFLOAT`), created with
+/// Requirements: `format` the `hdr` knob's format ([`crate::passes::gbuffer::formats`]:
+/// [`crate::passes::gbuffer::HDR_FORMAT`], `R32G32B32A32_SFLOAT`, by default), created with
 /// `STORAGE` usage, one mip level and layer, at least `frame.width x frame.height`, and `view`
 /// a 2D colour view of it. The renderer writes the top-left `frame.width x frame.height`.
 ///
@@ -191,14 +191,30 @@ impl Renderer {
 
             // Read everything back.
             let pixels = frame.width as u64 * frame.height as u64;
-            let hdr = ReadbackBuffers::read(r.readback.hdr.as_ref(), pixels)?;
+            // The texels as the knobs stored them, decoded as the lighting pass decodes them.
+            use crate::encoding::{decode_hdr, decode_normals, decode_positions, texel_bytes};
+            let [pf, nf, hf] = crate::passes::gbuffer::formats(&frame.knobs);
+            fn raw(b: Option<&crate::vk::Buffer>, pixels: u64, f: vk::Format) -> Result<&[u8]> {
+                ReadbackBuffers::bytes(b, pixels, texel_bytes(f)?)
+            }
+            let hdr = decode_hdr(raw(r.readback.hdr.as_ref(), pixels, hf)?, hf)?;
             let gbuffer = match (options.read_gbuffer, &r.readback.gbuffer) {
-                (true, Some([p, n, i, c])) => Some(GBuffer {
-                    position: ReadbackBuffers::read(Some(p), pixels)?,
-                    normal: ReadbackBuffers::read(Some(n), pixels)?,
-                    ids: ReadbackBuffers::read(Some(i), pixels)?,
-                    color: ReadbackBuffers::read(Some(c), pixels)?,
-                }),
+                (true, Some([p, n, i, c])) => {
+                    let rays =
+                        crate::geometry::pixel_rays(&frame.projection, frame.width, frame.height)
+                            .map(|x| x as f32);
+                    Some(GBuffer {
+                        position: decode_positions(
+                            raw(Some(p), pixels, pf)?,
+                            pf,
+                            frame.width,
+                            rays,
+                        )?,
+                        normal: decode_normals(raw(Some(n), pixels, nf)?, nf)?,
+                        ids: ReadbackBuffers::read(Some(i), pixels)?,
+                        color: ReadbackBuffers::read(Some(c), pixels)?,
+                    })
+                }
                 _ => None,
             };
             let bound: Option<Vec<[f32; 4]>> = match culling {
@@ -244,9 +260,10 @@ impl Renderer {
         cmd: vk::CommandBuffer,
         target: &HostImage,
     ) -> Result<()> {
-        if target.format != HDR_FORMAT {
+        let want = crate::passes::gbuffer::formats(&frame.knobs)[2];
+        if target.format != want {
             return Err(Error::Invalid(format!(
-                "host image format {:?}: the lighting pass writes {HDR_FORMAT:?}",
+                "host image format {:?}: the lighting pass writes {want:?} (knob hdr)",
                 target.format
             )));
         }
@@ -411,8 +428,11 @@ impl Renderer {
         }
         check_limits(ctx, frame, &batches)?;
         let extent = frame_extent(frame);
+        let formats = crate::passes::gbuffer::formats(&frame.knobs);
         let fits = |t: &GBufferTargets| {
-            t.capacity.width >= extent.width && t.capacity.height >= extent.height
+            t.capacity.width >= extent.width
+                && t.capacity.height >= extent.height
+                && t.formats == formats
         };
         if !self.targets.as_ref().is_some_and(fits) {
             // Grow to cover both the old and the new size, so alternating sizes settle.
@@ -425,7 +445,7 @@ impl Renderer {
                 t.destroy(ctx);
             }
             log::debug!("G-buffer {}x{}", capacity.width, capacity.height);
-            self.targets = Some(GBufferTargets::new(ctx, capacity)?);
+            self.targets = Some(GBufferTargets::new(ctx, capacity, formats)?);
         }
         self.scene.update(ctx, frame, &batches)?;
         if let Some(g) = read_gbuffer {
@@ -508,6 +528,19 @@ fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<
     let limits = &ctx.properties.limits;
     if frame.width == 0 || frame.height == 0 {
         return Err(Error::Limit("the image has no pixels".into()));
+    }
+    use crate::knobs::Precision;
+    let needs = match frame.knobs.precision {
+        Precision::F64 if !ctx.float64 => Some(("f64", "shaderFloat64")),
+        Precision::F16 if !ctx.float16 => Some(("f16", "shaderFloat16")),
+        _ => None,
+    };
+    if let Some((value, feature)) = needs {
+        return Err(Error::Limit(format!(
+            "precision = \"{value}\" needs {feature}, which device {} does not offer (or, for \
+             a host's device, this crate cannot see enabled)",
+            ctx.device_name
+        )));
     }
     if frame.width > limits.max_image_dimension2_d || frame.height > limits.max_image_dimension2_d {
         return Err(Error::Limit(format!(

@@ -132,6 +132,7 @@ fn frame_offsets() -> Vec<usize> {
         offset_of!(GpuFrame, background),
         offset_of!(GpuFrame, counts),
         offset_of!(GpuFrame, ambient),
+        offset_of!(GpuFrame, unproject),
     ]
 }
 

@@ -3,7 +3,10 @@
 //! | attachment | format | contents | bytes/pixel |
 //! |---|---|---|---|
 //! | position | R32G32B32A32_SFLOAT | view-space position (camera at origin), w = 1 | 16 |
+//! | (`positions = "depth"`) | R32_SFLOAT | view depth -z; the point is rebuilt from the pixel's ray | 4 |
 //! | normal | R32G32B32A32_SFLOAT | view-space unit normal | 16 |
+//! | (`normals = "oct16"`) | R32_UINT | octahedral, 2 x 16-bit snorm | 4 |
+//! | (`normals = "oct8"`) | R16_UINT | octahedral, 2 x 8-bit snorm | 2 |
 //! | ids | R32G32B32A32_UINT | object id + 1, primitive id, material, shading model | 16 |
 //! | color | R32G32B32A32_SFLOAT | colour lit in the vertex stage (flat, Gouraud) | 16 |
 //! | depth | D32_SFLOAT | reversed-Z depth (1 at near, 0 at far or infinity), cleared to 0, test GREATER | 4 |
@@ -29,8 +32,37 @@ pub const NORMAL_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 pub const IDS_FORMAT: vk::Format = vk::Format::R32G32B32A32_UINT;
 pub const COLOR_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 pub const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
-/// The lighting pass's output (a storage image; a host's own output image must match).
+/// The lighting pass's output (a storage image; a host's own output image must match), with
+/// the default `hdr = "f32"`; [`formats`] gives it for any knobs.
 pub const HDR_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
+
+/// The position, normal and output formats the G-buffer knobs ask for.
+pub fn formats(k: &crate::knobs::Knobs) -> [vk::Format; 3] {
+    use crate::knobs::{Hdr, Normals, Positions};
+    [
+        match k.positions {
+            Positions::Stored => POSITION_FORMAT,
+            Positions::Depth => vk::Format::R32_SFLOAT,
+        },
+        match k.normals {
+            Normals::F32 => NORMAL_FORMAT,
+            Normals::Oct16 => vk::Format::R32_UINT,
+            Normals::Oct8 => vk::Format::R16_UINT,
+        },
+        match k.hdr {
+            Hdr::F32 => HDR_FORMAT,
+            Hdr::F16 => vk::Format::R16G16B16A16_SFLOAT,
+        },
+    ]
+}
+
+/// Whether `f` is an integer format (cleared with integer values).
+fn is_uint(f: vk::Format) -> bool {
+    matches!(
+        f,
+        vk::Format::R32G32B32A32_UINT | vk::Format::R32_UINT | vk::Format::R16_UINT
+    )
+}
 pub const CLUSTER_FORMAT: vk::Format = vk::Format::R32_UINT;
 pub const BOUND_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
@@ -38,6 +70,8 @@ pub const BOUND_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 /// frame renders into the top-left `extent` of them, so a smaller frame reuses them.
 pub struct GBufferTargets {
     pub capacity: vk::Extent2D,
+    /// Position, normal and output formats ([`formats`]).
+    pub formats: [vk::Format; 3],
     pub position: Image,
     pub normal: Image,
     pub ids: Image,
@@ -49,15 +83,15 @@ pub struct GBufferTargets {
 }
 
 impl GBufferTargets {
-    pub fn new(ctx: &Context, capacity: vk::Extent2D) -> Result<Self> {
+    pub fn new(ctx: &Context, capacity: vk::Extent2D, formats: [vk::Format; 3]) -> Result<Self> {
         let color_usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
             | vk::ImageUsageFlags::STORAGE
             | vk::ImageUsageFlags::TRANSFER_SRC;
         // Build one at a time, destroying what exists if a later one fails.
         let mut made: Vec<Image> = Vec::new();
         let specs = [
-            ("gbuffer position", POSITION_FORMAT, color_usage),
-            ("gbuffer normal", NORMAL_FORMAT, color_usage),
+            ("gbuffer position", formats[0], color_usage),
+            ("gbuffer normal", formats[1], color_usage),
             ("gbuffer ids", IDS_FORMAT, color_usage),
             ("gbuffer color", COLOR_FORMAT, color_usage),
             (
@@ -67,7 +101,7 @@ impl GBufferTargets {
             ),
             (
                 "hdr output",
-                HDR_FORMAT,
+                formats[2],
                 vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
             ),
             ("cull cluster", CLUSTER_FORMAT, vk::ImageUsageFlags::STORAGE),
@@ -95,6 +129,7 @@ impl GBufferTargets {
         };
         Ok(GBufferTargets {
             capacity,
+            formats,
             position: next()?,
             normal: next()?,
             ids: next()?,
@@ -180,6 +215,7 @@ impl GBufferPass {
         ctx: &Context,
         vert: vk::ShaderModule,
         frag: vk::ShaderModule,
+        color_formats: [vk::Format; 4],
     ) -> Result<vk::Pipeline> {
         let stages = [
             vk::PipelineShaderStageCreateInfo::default()
@@ -233,7 +269,6 @@ impl GBufferPass {
             vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
         let dynamic = vk::PipelineDynamicStateCreateInfo::default()
             .dynamic_states(&[vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR]);
-        let color_formats = [POSITION_FORMAT, NORMAL_FORMAT, IDS_FORMAT, COLOR_FORMAT];
         let mut rendering = vk::PipelineRenderingCreateInfo::default()
             .color_attachment_formats(&color_formats)
             .depth_attachment_format(DEPTH_FORMAT);
@@ -272,8 +307,10 @@ impl Pass for GBufferPass {
         io: &FrameIo<'_>,
     ) -> Result<()> {
         let shaders = ("gbuffer.vert", "gbuffer.frag");
+        // The formats follow the knobs, and so do the defines that key the cache.
+        let formats = io.gbuffer.colors().map(|c| c.format);
         self.pipeline = cache.graphics(ctx, "gbuffer", shaders, io.defines, |v, f| {
-            self.build(ctx, v, f)
+            self.build(ctx, v, f, formats)
         })?;
         let s = io.scene;
         let whole = |b: vk::Buffer| Descriptor::Buffer(b, vk::WHOLE_SIZE);
@@ -325,11 +362,7 @@ impl Pass for GBufferPass {
                     .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
                     .load_op(vk::AttachmentLoadOp::CLEAR)
                     .store_op(vk::AttachmentStoreOp::STORE)
-                    .clear_value(if t.format == IDS_FORMAT {
-                        clear_u
-                    } else {
-                        clear_f
-                    })
+                    .clear_value(if is_uint(t.format) { clear_u } else { clear_f })
             })
             .collect();
         let depth_attachment = vk::RenderingAttachmentInfo::default()

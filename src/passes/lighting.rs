@@ -10,7 +10,7 @@ use ash::vk;
 
 use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
-use crate::gpu_types::{GpuLight, LightingPush, LIGHTING_TILE, LIGHT_WINDOWS};
+use crate::gpu_types::{GpuLight, LightingPush, LIGHT_WINDOWS};
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Context, Use};
@@ -59,6 +59,17 @@ impl LightBatches {
     }
 }
 
+/// The f64 scene streams bound at 25-29, in binding order.
+fn f64_buffers(s: &crate::passes::SceneBuffers) -> [vk::Buffer; 5] {
+    [
+        s.objects64.handle(),
+        s.vertices64.handle(),
+        s.indices.handle(),
+        s.lights64.handle(),
+        s.materials64.handle(),
+    ]
+}
+
 /// The lighting pass: descriptor layout and this frame's pipeline variant.
 pub struct LightingPass {
     layout: PassLayout,
@@ -90,7 +101,21 @@ impl LightingPass {
             (11, image),                              // cluster (slice) per pixel
             (12, image),                              // bound and lights evaluated
         ];
-        let bindings: Vec<_> = bindings.into_iter().chain(windows).chain(culled).collect();
+        // precision = "f64" (surface64.glsl): the scene in f64, and the index buffer.
+        let storage = vk::DescriptorType::STORAGE_BUFFER;
+        let f64_scene = [
+            (25, storage),
+            (26, storage),
+            (27, storage),
+            (28, storage),
+            (29, storage),
+        ];
+        let bindings: Vec<_> = bindings
+            .into_iter()
+            .chain(windows)
+            .chain(culled)
+            .chain(f64_scene)
+            .collect();
         let push = std::mem::size_of::<LightingPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
         let layout = PassLayout::new(ctx, "lighting", &bindings, compute, (compute, push))?;
@@ -191,8 +216,8 @@ impl Pass for LightingPass {
         descriptors.extend(
             (1..LIGHT_WINDOWS).map(|_| Descriptor::Buffer(io.scene.lights.handle(), batch_bytes)),
         );
-        // Bindings 9-12 are used only by the culled variant (unused descriptors need not be
-        // valid, so an unculled frame leaves them as they were).
+        // Bindings 9-12 and 24 are used only by the culled variant, 25-29 only by the f64 one
+        // (unused descriptors need not be valid, so other frames leave them as they were).
         if let Some((_, b)) = io.culling {
             let (Some(tiles), Some(lists), Some(work)) = (&b.tiles, &b.lists, &b.work) else {
                 return Err(crate::Error::Invalid("culling buffers missing".into()));
@@ -204,6 +229,14 @@ impl Pass for LightingPass {
                 img(g.cluster.view),
                 img(g.bound.view),
             ]);
+        } else {
+            descriptors.extend([Descriptor::Skip; 5]);
+        }
+        if io.frame.knobs.precision == crate::knobs::Precision::F64 {
+            let s = io.scene;
+            for b in f64_buffers(s) {
+                descriptors.push(Descriptor::Buffer(b, vk::WHOLE_SIZE));
+            }
         }
         self.layout.write(ctx, &descriptors);
         Ok(())
@@ -234,15 +267,21 @@ impl Pass for LightingPass {
                 Access::ComputeShaderWrite,
             ));
         }
+        if io.frame.knobs.precision == crate::knobs::Precision::F64 {
+            for b in f64_buffers(s) {
+                u.push(Use::buffer(b, Access::ComputeShaderRead));
+            }
+        }
         u
     }
 
     /// One dispatch per batch, each over every pixel; culled: one per run of list entries.
     fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
         let b = io.batches;
+        let tile = io.frame.knobs.tile;
         let groups = (
-            io.extent.width.div_ceil(LIGHTING_TILE),
-            io.extent.height.div_ceil(LIGHTING_TILE),
+            io.extent.width.div_ceil(tile),
+            io.extent.height.div_ceil(tile),
         );
         // SAFETY: `cmd` is recording; the pipeline was prepared for this frame.
         unsafe {
@@ -296,6 +335,7 @@ impl Pass for LightingPass {
             let push = LightingPush {
                 count: b.per_batch.min(b.lights.saturating_sub(first)),
                 first: (k == 0) as u32,
+                window_base: first,
                 ..Zeroable::zeroed()
             };
             // Whole batches: `offset` + the batch range lies inside the light buffer.

@@ -98,15 +98,19 @@ impl ReadbackBuffers {
             .collect()
     }
 
-    /// The first `pixels` texels of a read-back buffer.
+    /// The first `pixels` texels of a read-back buffer of a 16-byte-per-texel image.
     pub fn read<T: bytemuck::Pod>(buffer: Option<&Buffer>, pixels: u64) -> Result<Vec<T>> {
-        let bytes = buffer
+        Ok(bytemuck::pod_collect_to_vec(Self::bytes(
+            buffer, pixels, 16,
+        )?))
+    }
+
+    /// The bytes of the first `pixels` texels of `texel` bytes each (see `crate::encoding`).
+    pub fn bytes(buffer: Option<&Buffer>, pixels: u64, texel: usize) -> Result<&[u8]> {
+        buffer
             .and_then(|b| b.mapped())
-            .and_then(|m| m.get(..(pixels * 16) as usize))
-            .ok_or_else(|| {
-                Error::Invalid("readback buffer is missing or not host-visible".into())
-            })?;
-        Ok(bytemuck::pod_collect_to_vec(bytes))
+            .and_then(|m| m.get(..pixels as usize * texel))
+            .ok_or_else(|| Error::Invalid("readback buffer is missing or not host-visible".into()))
     }
 
     pub fn destroy(&mut self, ctx: &Context) {

@@ -125,6 +125,12 @@ pub struct SceneBuffers {
     pub light_runs: Staged,
     pub vertices: Staged,
     pub indices: Staged,
+    /// `precision = "f64"` only (empty otherwise): objects, vertices, lights and materials in
+    /// f64, for the lighting pass to rebuild and light each surface as the reference does.
+    pub objects64: Staged,
+    pub vertices64: Staged,
+    pub lights64: Staged,
+    pub materials64: Staged,
     pub draws: Vec<Draw>,
     /// Bytes copied to the GPU by the last frame.
     pub bytes_uploaded: u64,
@@ -145,7 +151,12 @@ impl Default for SceneBuffers {
             lights: Staged::new("lights", storage | vk::BufferUsageFlags::UNIFORM_BUFFER),
             light_runs: Staged::new("light runs", storage),
             vertices: Staged::new("vertices", vk::BufferUsageFlags::VERTEX_BUFFER),
-            indices: Staged::new("indices", vk::BufferUsageFlags::INDEX_BUFFER),
+            // Also read as a storage buffer by the f64 lighting (its triangles' vertices).
+            indices: Staged::new("indices", vk::BufferUsageFlags::INDEX_BUFFER | storage),
+            objects64: Staged::new("objects f64", storage),
+            vertices64: Staged::new("vertices f64", storage),
+            lights64: Staged::new("lights f64", storage),
+            materials64: Staged::new("materials f64", storage),
             draws: Vec::new(),
             bytes_uploaded: 0,
             geometry: Vec::new(),
@@ -160,6 +171,15 @@ impl Default for SceneBuffers {
 /// uniform-buffer windows holding none of its lights, and both passes read lights that share
 /// cache lines. One scale for all axes, so that a flat cloud of lights is ordered in its plane.
 pub fn spatial_order(lights: Vec<GpuLight>) -> Vec<GpuLight> {
+    spatial_permutation(&lights)
+        .into_iter()
+        .map(|i| lights[i])
+        .collect()
+}
+
+/// The order [`spatial_order`] puts `lights` in, as indices into `lights` (the f64 light
+/// records of `precision = "f64"` follow the same order as the f32 ones).
+pub fn spatial_permutation(lights: &[GpuLight]) -> Vec<usize> {
     const BITS: u32 = 21; // 3 x 21 bits in a u64
     let positioned = |l: &GpuLight| {
         let t = l.position_type[3] as u32;
@@ -175,7 +195,7 @@ pub fn spatial_order(lights: Vec<GpuLight>) -> Vec<GpuLight> {
     }
     let extent = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
     if lights.len() < 2 || !(extent > 0.0 && extent.is_finite()) {
-        return lights;
+        return (0..lights.len()).collect();
     }
     let cells = ((1u64 << BITS) - 1) as f64;
     // Spread the low 21 bits of x to every third bit.
@@ -196,13 +216,17 @@ pub fn spatial_order(lights: Vec<GpuLight>) -> Vec<GpuLight> {
             k | spread(q as u64) << a
         })
     };
-    let mut keyed: Vec<(u64, GpuLight)> = lights.into_iter().map(|l| (key(&l), l)).collect();
-    keyed.sort_by_key(|&(k, _)| k);
-    keyed.into_iter().map(|(_, l)| l).collect()
+    let mut keyed: Vec<(u64, usize)> = lights
+        .iter()
+        .enumerate()
+        .map(|(i, l)| (key(l), i))
+        .collect();
+    keyed.sort_by_key(|&(k, i)| (k, i));
+    keyed.into_iter().map(|(_, i)| i).collect()
 }
 
 impl SceneBuffers {
-    fn all_mut(&mut self) -> [&mut Staged; 7] {
+    fn all_mut(&mut self) -> [&mut Staged; 11] {
         [
             &mut self.frame_ubo,
             &mut self.objects,
@@ -211,10 +235,14 @@ impl SceneBuffers {
             &mut self.light_runs,
             &mut self.vertices,
             &mut self.indices,
+            &mut self.objects64,
+            &mut self.vertices64,
+            &mut self.lights64,
+            &mut self.materials64,
         ]
     }
 
-    fn all(&self) -> [&Staged; 7] {
+    fn all(&self) -> [&Staged; 11] {
         [
             &self.frame_ubo,
             &self.objects,
@@ -223,12 +251,26 @@ impl SceneBuffers {
             &self.light_runs,
             &self.vertices,
             &self.indices,
+            &self.objects64,
+            &self.vertices64,
+            &self.lights64,
+            &self.materials64,
         ]
     }
 
     /// Convert the frame to its GPU form (f64 -> f32) and stage whatever changed.
     pub fn update(&mut self, ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
         let mut objects: Vec<GpuObject> = Vec::new();
+        let mut objects64: Vec<GpuObject64> = Vec::new();
+        let f64_mode = frame.knobs.precision == crate::knobs::Precision::F64;
+        for s in [
+            &mut self.objects64,
+            &mut self.vertices64,
+            &mut self.lights64,
+            &mut self.materials64,
+        ] {
+            s.pending = 0;
+        }
         self.draws.clear();
         let (mut vertex_count, mut index_count) = (0usize, 0usize);
         for (k, o) in frame.objects.iter().enumerate() {
@@ -247,6 +289,15 @@ impl SceneBuffers {
             };
             let info = [o.material as u32, shading, k as u32 + 1, 0];
             objects.push(GpuObject::new(&o.model_view, &o.normal_matrix, info));
+            if f64_mode {
+                let at = [index_count as u32, vertex_count as u32, 0, 0];
+                objects64.push(GpuObject64::new(
+                    &o.model_view,
+                    &frame.projection,
+                    &o.normal_matrix,
+                    at,
+                ));
+            }
             self.draws.push(Draw {
                 push: [k as u32, k as u32 + 1, o.material as u32, shading],
                 first_index: index_count as u32,
@@ -261,7 +312,9 @@ impl SceneBuffers {
         }
         self.update_geometry(ctx, frame)?;
         let materials: Vec<GpuMaterial> = frame.materials.iter().map(GpuMaterial::from).collect();
-        let lights = spatial_order(frame.lights.iter().map(GpuLight::from_view).collect());
+        let lights: Vec<GpuLight> = frame.lights.iter().map(GpuLight::from_view).collect();
+        let order = spatial_permutation(&lights);
+        let lights: Vec<GpuLight> = order.iter().map(|&i| lights[i]).collect();
         let frame_data = GpuFrame {
             projection: frame
                 .projection
@@ -285,6 +338,8 @@ impl SceneBuffers {
                     .sum::<glam::DVec3>();
                 [a.x as f32, a.y as f32, a.z as f32, 0.0]
             },
+            unproject: crate::geometry::pixel_rays(&frame.projection, frame.width, frame.height)
+                .map(|x| x as f32),
         };
         check_fits_f32(&objects, &lights, &frame_data)?;
         self.frame_ubo
@@ -299,6 +354,19 @@ impl SceneBuffers {
             .update_in(ctx, bytemuck::cast_slice(&lights), batches.buffer_bytes())?;
         self.light_runs
             .update(ctx, bytemuck::cast_slice(&GpuRun::of(&lights)))?;
+        if f64_mode {
+            let lights64: Vec<GpuLight64> = order
+                .iter()
+                .map(|&i| GpuLight64::from_view(&frame.lights[i]))
+                .collect();
+            let materials64: Vec<GpuMaterial64> =
+                frame.materials.iter().map(GpuMaterial64::from).collect();
+            self.objects64
+                .update(ctx, bytemuck::cast_slice(&objects64))?;
+            self.lights64.update(ctx, bytemuck::cast_slice(&lights64))?;
+            self.materials64
+                .update(ctx, bytemuck::cast_slice(&materials64))?;
+        }
         self.bytes_uploaded = self.all().iter().map(|s| s.pending).sum();
         Ok(())
     }
@@ -312,7 +380,9 @@ impl SceneBuffers {
                 .iter()
                 .zip(&frame.objects)
                 .all(|((v, t), o)| Arc::ptr_eq(v, &o.vertices) && Arc::ptr_eq(t, &o.triangles))
-            && !self.vertices.last.is_empty();
+            && !self.vertices.last.is_empty()
+            && (frame.knobs.precision != crate::knobs::Precision::F64
+                || !self.vertices64.last.is_empty());
         if same {
             self.vertices.pending = 0;
             self.indices.pending = 0;
@@ -345,6 +415,24 @@ impl SceneBuffers {
         self.geometry.clear();
         self.vertices.update(ctx, bytemuck::cast_slice(&vertices))?;
         self.indices.update(ctx, bytemuck::cast_slice(&indices))?;
+        if frame.knobs.precision == crate::knobs::Precision::F64 {
+            let d = |v: glam::DVec3| [v.x, v.y, v.z, 0.0];
+            let vertices64: Vec<GpuVertex64> = frame
+                .objects
+                .iter()
+                .flat_map(|o| o.vertices.iter())
+                .map(|v| GpuVertex64 {
+                    position: d(v.position),
+                    normal: d(v.normal),
+                    shade_point: d(v.shade_point),
+                })
+                .collect();
+            self.vertices64
+                .update(ctx, bytemuck::cast_slice(&vertices64))?;
+        } else {
+            // Stale from here on: a later f64 frame with this geometry must rebuild it.
+            self.vertices64.last.clear();
+        }
         self.geometry = frame
             .objects
             .iter()

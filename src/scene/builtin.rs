@@ -122,6 +122,7 @@ pub fn builtin_scene() -> Scene {
             background: DVec3::new(0.02, 0.02, 0.03),
             culling: Culling::default(),
             light_budget: LightBudget::default(),
+            knobs: Default::default(),
         },
         camera: Camera {
             position: DVec3::new(0.0, 4.2, 9.0),

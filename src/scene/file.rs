@@ -47,6 +47,12 @@ struct RenderFile {
     culling: Option<super::Culling>,
     light_error: Option<f64>,
     light_cutoff: Option<f64>,
+    precision: Option<crate::knobs::Precision>,
+    pow: Option<crate::knobs::PowMode>,
+    positions: Option<crate::knobs::Positions>,
+    normals: Option<crate::knobs::Normals>,
+    hdr: Option<crate::knobs::Hdr>,
+    tile: Option<u32>,
 }
 
 #[derive(Deserialize)]
@@ -216,7 +222,28 @@ fn build(file: SceneFile, origin: &str, dir: &Path) -> Result<Scene> {
         culling: None,
         light_error: None,
         light_cutoff: None,
+        precision: None,
+        pow: None,
+        positions: None,
+        normals: None,
+        hdr: None,
+        tile: None,
     });
+    let tile = r.tile.unwrap_or(crate::knobs::DEFAULT_TILE);
+    if !crate::knobs::TILES.contains(&tile) {
+        return Err(err(
+            "render.tile".into(),
+            format!("{tile} is not one of {:?}", crate::knobs::TILES),
+        ));
+    }
+    let knobs = crate::knobs::Knobs {
+        precision: r.precision.unwrap_or_default(),
+        pow: r.pow.unwrap_or_default(),
+        positions: r.positions.unwrap_or_default(),
+        normals: r.normals.unwrap_or_default(),
+        hdr: r.hdr.unwrap_or_default(),
+        tile,
+    };
     let light_budget = match (r.light_error, r.light_cutoff) {
         (Some(_), Some(_)) => {
             return Err(err(
@@ -236,6 +263,7 @@ fn build(file: SceneFile, origin: &str, dir: &Path) -> Result<Scene> {
         background: r.background.map_or(def.render.background, Rgb::get),
         culling: r.culling.unwrap_or_default(),
         light_budget,
+        knobs,
     };
     let camera = match file.camera {
         Some(c) => Camera {

@@ -40,6 +40,8 @@ pub struct RenderSettings {
     pub culling: Culling,
     /// What culling may drop.
     pub light_budget: LightBudget,
+    /// Precision, G-buffer layout and dispatch knobs (`crate::knobs`).
+    pub knobs: crate::knobs::Knobs,
 }
 
 /// Light culling (`[render] culling`): which lights each pixel evaluates.
@@ -309,6 +311,13 @@ impl Scene {
             return Err(err(
                 field.into(),
                 format!("{} must be finite, >= 0 and fit f32", num(v)),
+            ));
+        }
+
+        if !crate::knobs::TILES.contains(&r.knobs.tile) {
+            return Err(err(
+                "render.tile".into(),
+                format!("{} is not one of {:?}", r.knobs.tile, crate::knobs::TILES),
             ));
         }
 

@@ -46,6 +46,10 @@ pub struct Context {
     pub device_name: String,
     /// Whether the queue can write timestamps.
     pub timestamps: bool,
+    /// Whether `shaderFloat64` / `shaderFloat16` are enabled (`precision = "f64"` / `"f16"`;
+    /// false for a host's device, whose enabled features this crate cannot see).
+    pub float64: bool,
+    pub float16: bool,
     allocator: ManuallyDrop<Mutex<Allocator>>,
     /// Serializes queue submissions (Vulkan: a queue is externally synchronized).
     queue_lock: Mutex<()>,
@@ -219,12 +223,19 @@ impl Context {
             .map_or_else(|_| "?".into(), |n| n.to_string_lossy().into_owned());
 
         let mut f13 = vk::PhysicalDeviceVulkan13Features::default();
-        let geometry_shader = {
-            let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f13);
+        let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
+        let (geometry_shader, float64) = {
+            let mut f2 = vk::PhysicalDeviceFeatures2::default()
+                .push_next(&mut f13)
+                .push_next(&mut f12);
             // SAFETY: `physical` came from this instance; the chain points at live structs.
             unsafe { instance.get_physical_device_features2(physical, &mut f2) };
-            f2.features.geometry_shader
+            (
+                f2.features.geometry_shader,
+                f2.features.shader_float64 == vk::TRUE,
+            )
         };
+        let float16 = f12.shader_float16 == vk::TRUE;
         // geometryShader only for gl_PrimitiveID in the fragment stage (the G-buffer's primitive
         // id, which the reference comparison uses to match triangles).
         if f13.dynamic_rendering == vk::FALSE
@@ -236,10 +247,14 @@ impl Context {
                  or geometryShader"
             )));
         }
-        let core = vk::PhysicalDeviceFeatures::default().geometry_shader(true);
+        // The f64 and f16 lighting variants (knobs::Precision) where the device has them.
+        let core = vk::PhysicalDeviceFeatures::default()
+            .geometry_shader(true)
+            .shader_float64(float64);
         let mut enable13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)
             .synchronization2(true);
+        let mut enable12 = vk::PhysicalDeviceVulkan12Features::default().shader_float16(float16);
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
@@ -247,7 +262,8 @@ impl Context {
         let device_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
             .enabled_features(&core)
-            .push_next(&mut enable13);
+            .push_next(&mut enable13)
+            .push_next(&mut enable12);
         let device =
             // SAFETY: the create info and everything it chains live across the call.
             unsafe { instance.create_device(physical, &device_info, None) }.vk("vkCreateDevice")?;
@@ -280,6 +296,8 @@ impl Context {
             properties,
             device_name,
             timestamps,
+            float64,
+            float16,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             queue_lock: Mutex::new(()),
             allocations: AtomicU64::new(0),
@@ -413,6 +431,8 @@ impl Context {
             properties,
             device_name,
             timestamps,
+            float64: false,
+            float16: false,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             queue_lock: Mutex::new(()),
             allocations: AtomicU64::new(0),

@@ -123,6 +123,7 @@ impl PassLayout {
                         .image_view(view)
                         .image_layout(vk::ImageLayout::GENERAL),
                 ),
+                Descriptor::Skip => Default::default(),
             })
             .collect();
         let writes: Vec<vk::WriteDescriptorSet> = self
@@ -130,6 +131,7 @@ impl PassLayout {
             .iter()
             .zip(&infos)
             .zip(resources)
+            .filter(|(_, r)| !matches!(r, Descriptor::Skip))
             .map(|((&(b, ty), (bi, ii)), r)| {
                 let w = vk::WriteDescriptorSet::default()
                     .dst_set(self.set)
@@ -138,6 +140,7 @@ impl PassLayout {
                 match r {
                     Descriptor::Buffer(..) => w.buffer_info(std::slice::from_ref(bi)),
                     Descriptor::StorageImage(_) => w.image_info(std::slice::from_ref(ii)),
+                    Descriptor::Skip => w,
                 }
             })
             .collect();
@@ -173,4 +176,7 @@ pub enum Descriptor {
     Buffer(vk::Buffer, u64),
     /// A storage image view, in GENERAL layout when used.
     StorageImage(vk::ImageView),
+    /// Leave the binding as it was (one this frame's shader variant does not use: unused
+    /// descriptors need not be valid).
+    Skip,
 }

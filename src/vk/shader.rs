@@ -10,6 +10,8 @@ use crate::error::{Error, Result};
 pub const SOURCES: &[(&str, &str)] = &[
     ("common.glsl", include_str!("../../glsl/common.glsl")),
     ("lighting.glsl", include_str!("../../glsl/lighting.glsl")),
+    ("gbuffer.glsl", include_str!("../../glsl/gbuffer.glsl")),
+    ("surface64.glsl", include_str!("../../glsl/surface64.glsl")),
     ("gbuffer.vert", include_str!("../../glsl/gbuffer.vert")),
     ("gbuffer.frag", include_str!("../../glsl/gbuffer.frag")),
     ("lighting.comp", include_str!("../../glsl/lighting.comp")),
