@@ -15,7 +15,7 @@ use crate::error::Result;
 use crate::frame::Frame;
 use crate::lighting::shade_interval;
 use crate::metrics::{exact, within, ErrorStats, Tolerance};
-use crate::reference::render_reference_sampled;
+use crate::reference::{render_reference_sampled, ReferenceImage};
 use crate::render::{render_frame, RenderOptions, RenderOutput};
 use crate::scene::Scene;
 use crate::vk::Context;
@@ -251,6 +251,18 @@ fn compare_with_progress(
     progress: Option<&(dyn Fn(u64, u64) + Sync)>,
     sample: Option<&[bool]>,
 ) -> CheckReport {
+    let reference = reference_for(frame, settings, progress, sample);
+    compare_to(frame, out, settings, &reference, sample)
+}
+
+/// The f64 reference a check of `frame` compares with (at the pixels `sample` marks, or all),
+/// for [`compare_to`]: `sweep` computes it once and compares every configuration with it.
+pub fn reference_for(
+    frame: &Frame,
+    settings: &CheckSettings,
+    progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+    sample: Option<&[bool]>,
+) -> ReferenceImage {
     let rows = frame.height as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
     let tick = |n: u64| {
@@ -259,8 +271,20 @@ fn compare_with_progress(
             p(d, rows);
         }
     };
+    render_reference_sampled(frame, settings.eps_end_to_end, sample, &tick)
+}
+
+/// Compare a GPU render (with its G-buffer) against `reference`, made by [`reference_for`]
+/// for the same scene, size and `sample`. The frame's knobs may differ from the reference's
+/// frame (the reference does not depend on them); its scene and camera may not.
+pub fn compare_to(
+    frame: &Frame,
+    out: &RenderOutput,
+    settings: &CheckSettings,
+    reference: &ReferenceImage,
+    sample: Option<&[bool]>,
+) -> CheckReport {
     let eps_e2e = settings.eps_end_to_end;
-    let reference = render_reference_sampled(frame, eps_e2e, sample, &tick);
     let w = frame.width;
     let mut e2e = ErrorStats::default();
     let mut sh = ErrorStats::default();

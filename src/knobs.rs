@@ -1,7 +1,8 @@
 //! The accuracy/speed knobs: every setting that trades error for run time, in one registry.
 //!
 //! Each knob is a `[render]` key of the scene file, a `--set KNOB=VALUE` of the command line
-//! (`render`, `check`, `bench`, `sweep`), and a field of [`RenderSettings`] for library callers.
+//! (`render` and `check`; `sweep --set KNOB=V1,V2,...` sweeps it), and a field of
+//! [`RenderSettings`] for library callers.
 //! `sweep` walks the same registry ([`KNOBS`]), so a knob added here is swept, documented in
 //! `deferred-phong sweep --help` and settable everywhere at once.
 //!

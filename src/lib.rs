@@ -32,6 +32,7 @@ pub mod many_lights;
 pub mod metrics;
 pub mod output;
 pub mod passes;
+pub mod plot;
 pub mod reference;
 pub mod render;
 pub mod renderer;
@@ -39,6 +40,7 @@ pub mod rng;
 pub mod scene;
 pub mod sequence;
 pub mod stress;
+pub mod sweep;
 pub mod vk;
 
 /// The `ash` this crate is built on, so a host passes handles of the same version.

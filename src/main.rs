@@ -129,6 +129,37 @@ enum Command {
         #[arg(long, value_name = "N")]
         sample: Option<u32>,
     },
+    /// Error against run time: render every configuration of the accuracy/speed knobs K times,
+    /// hold each against one f64 reference, and write DIR/sweep.csv, sweep.json, pareto.svg and
+    /// pareto.png, with a Markdown table on stdout (README, "Error against run time").
+    Sweep {
+        /// Scene file (TOML); the built-in scene when omitted.
+        scene: Option<PathBuf>,
+        /// Override [render] width (pixels).
+        #[arg(long)]
+        width: Option<u32>,
+        /// Override [render] height (pixels).
+        #[arg(long)]
+        height: Option<u32>,
+        /// Sweep KNOB over V1,V2,... (repeatable: the cross product is swept). Without any,
+        /// each knob is swept alone through its default values (README, "Knobs").
+        #[arg(long = "set", value_name = "KNOB=V1,V2,...")]
+        set: Vec<String>,
+        /// Timed renders per configuration (median and spread reported).
+        #[arg(long, default_value_t = 5)]
+        repeats: u32,
+        /// Directory for sweep.csv, sweep.json, pareto.svg and pareto.png.
+        #[arg(long, default_value = "sweep")]
+        out: PathBuf,
+        /// Compare only N seeded lit pixels against the f64 reference (large scenes).
+        #[arg(long, value_name = "N")]
+        sample: Option<u32>,
+        /// Print sweep.json to stdout instead of the Markdown table.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        device: DeviceArgs,
+    },
     /// Run the catalogue of stiff and extreme inputs; exit 0 if every case behaves, 1 if not.
     Stress {
         /// Print one JSON object per case instead of a table.
@@ -536,6 +567,63 @@ fn run_check(
     Ok(report.pass)
 }
 
+struct SweepArgs {
+    scene: SceneArgs,
+    set: Vec<String>,
+    repeats: u32,
+    out: PathBuf,
+    sample: Option<u32>,
+    json: bool,
+}
+
+fn run_sweep(ui: Ui, a: &SweepArgs, dev: &DeviceArgs) -> Result<bool> {
+    let s = load(&a.scene)?;
+    // Refuse a bad --set before opening the device or rendering anything.
+    let configs = deferred_phong::sweep::configurations(&s.render, &a.set)?;
+    let ctx = open(dev)?;
+    let bar = ui.bar(configs.len() as u64, "sweep");
+    let progress = |done: usize, _total: usize, what: &str| {
+        bar.set_position(done as u64);
+        bar.set_message(what.to_string());
+    };
+    let options = deferred_phong::sweep::SweepOptions {
+        sets: a.set.clone(),
+        repeats: a.repeats,
+        sample: a.sample,
+        progress: Some(&progress),
+    };
+    let report = deferred_phong::sweep::sweep(&ctx, &s, &options);
+    bar.finish_and_clear();
+    let report = report?;
+    validation_result(ctx)?;
+    let name = a
+        .scene
+        .scene
+        .as_deref()
+        .and_then(|p| p.file_name())
+        .map_or("built-in scene".to_string(), |n| {
+            n.to_string_lossy().into_owned()
+        });
+    let title = format!(
+        "{name}, {}x{}: error against GPU time ({})",
+        report.width, report.height, report.device
+    );
+    let written = report.write(&a.out, &title)?;
+    if a.json {
+        println!("{}", report.to_json());
+    } else {
+        ui.say(&format!(
+            "{title}; {} repeats, reference {}",
+            report.repeats, report.reference
+        ));
+        ui.say("");
+        print!("{}", report.to_markdown());
+        let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+        ui.say(&format!("\nwrote {}", names.join(", ")));
+    }
+    Ok(true)
+}
+
 fn run_stress(ui: Ui, json: bool, dev: &DeviceArgs) -> Result<bool> {
     let ctx = open(dev)?;
     let cases = deferred_phong::stress::catalogue();
@@ -816,6 +904,32 @@ fn main() -> ExitCode {
             tolerance_scale,
             sample,
         }) => run_check(ui, &scene, &device, json, tolerance_scale, sample),
+        Some(Command::Sweep {
+            scene,
+            width,
+            height,
+            set,
+            repeats,
+            out,
+            sample,
+            json,
+            device,
+        }) => {
+            let a = SweepArgs {
+                scene: SceneArgs {
+                    scene,
+                    width,
+                    height,
+                    ..Default::default()
+                },
+                set,
+                repeats,
+                out,
+                sample,
+                json,
+            };
+            run_sweep(ui, &a, &device)
+        }
         Some(Command::Stress { json, device }) => run_stress(ui, json, &device),
         Some(Command::Bench {
             json,

@@ -119,6 +119,8 @@ pub struct ErrorStats {
     /// (x, y) of the pixel with the largest error relative to its tolerance.
     pub worst_pixel: Option<(u32, u32)>,
     worst_ratio: f64,
+    /// Each compared pixel's largest channel error, for percentiles.
+    pixel_errors: Vec<f32>,
 }
 
 impl ErrorStats {
@@ -160,7 +162,9 @@ impl ErrorStats {
             self.pixels_saturated += 1;
         }
         let mut ok = true;
+        let mut pixel_error = 0.0f64;
         for (c, ch) in channels(gpu, r, tol, shortfall).iter().enumerate() {
+            pixel_error = pixel_error.max(ch.error);
             if !ch.within {
                 ok = false;
             }
@@ -185,7 +189,26 @@ impl ErrorStats {
         if !ok {
             self.pixels_failed += 1;
         }
+        // Rounded up, so a percentile never reads lower than the error it stands for.
+        let e = pixel_error as f32;
+        self.pixel_errors.push(if (e as f64) < pixel_error {
+            e.next_up()
+        } else {
+            e
+        });
         ok
+    }
+
+    /// The `q`-quantile (0..=1) of the compared pixels' largest channel errors (nearest rank,
+    /// as f32 rounded up); 0 with nothing compared.
+    pub fn quantile_abs_error(&self, q: f64) -> f64 {
+        if self.pixel_errors.is_empty() {
+            return 0.0;
+        }
+        let mut v = self.pixel_errors.clone();
+        let k = ((q.clamp(0.0, 1.0) * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+        let (_, x, _) = v.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+        *x as f64
     }
 
     /// Record how an out-of-tolerance pixel was classified (see [`crate::conditioning`]):
@@ -247,6 +270,7 @@ impl ErrorStats {
             "max_abs_error": finite(self.max_abs_error),
             "max_rel_error": finite(self.max_rel_error),
             "mean_abs_error": finite(self.mean_abs_error()),
+            "p999_abs_error": finite(self.quantile_abs_error(0.999)),
             "psnr_db": finite(self.psnr_db()),
             "nan_count": self.nan_count,
             "inf_count": self.inf_count,

@@ -58,19 +58,7 @@ pub fn write_image(path: &Path, width: u32, height: u32, hdr: &[[f32; 4]]) -> Re
     if hdr.len() != (width as usize) * (height as usize) {
         return Err(fail("pixel count does not match the image size".into()));
     }
-    // The image is encoded into a temporary file beside the target (same filesystem) and
-    // renamed over it only when complete; on any error the temporary file is removed.
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".deferred-phong-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(|e| fail(e.to_string()))?;
-    let written = {
-        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
+    write_via_temp(path, |w| {
         let encoded = match format {
             ImageFormat::Png => {
                 let bytes: Vec<u8> = hdr
@@ -81,21 +69,50 @@ pub fn write_image(path: &Path, width: u32, height: u32, hdr: &[[f32; 4]]) -> Re
                     })
                     .collect();
                 image::RgbImage::from_raw(width, height, bytes)
-                    .ok_or_else(|| fail("bad image buffer".into()))?
-                    .write_to(&mut w, image::ImageFormat::Png)
+                    .ok_or_else(|| "bad image buffer".to_string())?
+                    .write_to(w, image::ImageFormat::Png)
             }
             ImageFormat::Exr => {
                 let floats: Vec<f32> = hdr.iter().flat_map(|p| [p[0], p[1], p[2], 1.0]).collect();
                 image::Rgba32FImage::from_raw(width, height, floats)
-                    .ok_or_else(|| fail("bad image buffer".into()))?
-                    .write_to(&mut w, image::ImageFormat::OpenExr)
+                    .ok_or_else(|| "bad image buffer".to_string())?
+                    .write_to(w, image::ImageFormat::OpenExr)
             }
         };
-        encoded
-            .map_err(|e| fail(e.to_string()))
-            .and_then(|()| w.flush().map_err(|e| fail(e.to_string())))
+        encoded.map_err(|e| e.to_string())
+    })
+}
+
+/// Write `bytes` to `path` through [`write_via_temp`].
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_via_temp(path, |w| w.write_all(bytes).map_err(|e| e.to_string()))
+}
+
+/// Write a file by `fill`ing a temporary file beside `path` (same filesystem) and renaming it
+/// over `path` only when complete: on any error the temporary file is removed and whatever
+/// `path` held before is left as it was.
+pub fn write_via_temp(
+    path: &Path,
+    fill: impl FnOnce(&mut std::io::BufWriter<&mut std::fs::File>) -> std::result::Result<(), String>,
+) -> Result<()> {
+    let fail = |message: String| Error::Output {
+        path: path.to_path_buf(),
+        message,
     };
-    written?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".deferred-phong-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(|e| fail(e.to_string()))?;
+    {
+        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
+        fill(&mut w).map_err(fail)?;
+        w.flush().map_err(|e| fail(e.to_string()))?;
+    }
     tmp.persist(path).map_err(|e| fail(e.error.to_string()))?;
     Ok(())
 }

@@ -1,0 +1,651 @@
+//! `sweep`: error against run time for the accuracy/speed knobs ([`crate::knobs`]).
+//!
+//! Every configuration (a setting of the knobs) is rendered `repeats` times through one
+//! [`Renderer`] and compared, with `check`'s own comparison ([`crate::check::compare_to`]),
+//! against one f64 reference computed once for the scene (the knobs do not change the exact
+//! image, only how closely the GPU reaches it). A row's error is therefore exactly what
+//! `check --json` reports for the same settings (tests/sweep.rs asserts it).
+//!
+//! Time is the GPU time of the passes that make the image: G-buffer, culling and lighting
+//! (upload and readback are the host's transfers, not the renderer's cost), from timestamps.
+//! Each configuration is first rendered once untimed and compared (so llvmpipe's compilation
+//! at the first dispatch stays out of the timing), then timed `repeats` times in rounds over
+//! all configurations (a slow spell of a shared machine spreads over every row). A row is Pareto-optimal when no other row is
+//! at least as fast and at least as accurate (max abs error) and strictly better in one.
+//!
+//! The CSV and JSON columns are [`COLUMNS`] (README, "Error against run time", documents each).
+
+use std::path::{Path, PathBuf};
+
+use serde_json::json;
+
+use crate::check::{compare_to, reference_for, sample_mask, CheckSettings};
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+use crate::knobs::{knob, Knob, KNOBS};
+use crate::render::RenderOptions;
+use crate::renderer::Renderer;
+use crate::scene::{Culling, RenderSettings, Scene};
+use crate::vk::Context;
+
+/// Progress: (configurations done, configurations in all, what runs now).
+pub type Progress<'a> = &'a (dyn Fn(usize, usize, &str) + Sync);
+
+/// How to sweep.
+pub struct SweepOptions<'a> {
+    /// `KNOB=V1,V2,...` lists: their cross product is swept. Empty: the default sweep (each
+    /// knob through its `sweep` values alone, the others at the scene's; see [`configurations`]).
+    pub sets: Vec<String>,
+    /// Timed renders per configuration (the median and spread are reported).
+    pub repeats: u32,
+    /// Compare only this many seeded lit pixels (as `check --sample`); `None`: every pixel.
+    pub sample: Option<u32>,
+    pub progress: Option<Progress<'a>>,
+}
+
+/// GPU time of one pass over the repeats, in milliseconds.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Spread {
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Spread {
+    fn of(v: Vec<f64>) -> Spread {
+        // + 0.0: an empty f64 sum is -0.0.
+        let mut v: Vec<f64> = v.into_iter().map(|x| x + 0.0).collect();
+        if v.is_empty() {
+            return Spread::default();
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median = if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        };
+        Spread {
+            median,
+            min: v[0],
+            max: v[n - 1],
+        }
+    }
+}
+
+/// One configuration's measurements.
+#[derive(Clone, Debug, Default)]
+pub struct SweepRow {
+    /// The knobs that differ from the scene's own settings, `k=v` joined by spaces, or
+    /// "default".
+    pub label: String,
+    /// Every knob's value, in [`KNOBS`] order.
+    pub knobs: Vec<(&'static str, String)>,
+    /// The scene's own settings (today's default unless the scene sets knobs).
+    pub default: bool,
+    pub pareto: bool,
+    /// The culling that ran ("none", "tiled", "clustered").
+    pub culling_ran: String,
+    /// G-buffer + culling + lighting, per repeat.
+    pub gpu_ms: Spread,
+    pub gbuffer_ms: Spread,
+    pub cull_ms: Spread,
+    pub lighting_ms: Spread,
+    pub max_abs_error: f64,
+    pub max_rel_error: f64,
+    pub mean_abs_error: f64,
+    pub p999_abs_error: f64,
+    pub psnr_db: f64,
+    pub pixels_compared: u64,
+    pub pixels_excluded: u64,
+    pub pixels_wrong: u64,
+    pub pixels_ill_conditioned: u64,
+    /// The certified bound of what culling dropped (0 without culling).
+    pub bound_max: f64,
+    pub bound_violations: u64,
+    pub lights_per_pixel_mean: f64,
+    pub gbuffer_bytes_per_pixel: u32,
+    pub output_bytes_per_pixel: u32,
+    /// Why the configuration could not run (its other fields are then empty).
+    pub error: Option<String>,
+}
+
+/// The CSV header and the JSON row keys, in order (the knobs' columns come after `culling`).
+pub const COLUMNS: [&str; 33] = [
+    "label",
+    "default",
+    "pareto",
+    "culling_ran",
+    // the knobs, KNOBS order
+    "culling",
+    "light_error",
+    "light_cutoff",
+    "precision",
+    "pow",
+    "positions",
+    "normals",
+    "hdr",
+    "tile",
+    // measurements
+    "gpu_ms",
+    "gpu_ms_min",
+    "gpu_ms_max",
+    "gbuffer_ms",
+    "cull_ms",
+    "lighting_ms",
+    "max_abs_error",
+    "max_rel_error",
+    "mean_abs_error",
+    "p999_abs_error",
+    "psnr_db",
+    "pixels_compared",
+    "pixels_excluded",
+    "pixels_wrong",
+    "pixels_ill_conditioned",
+    "bound_max",
+    "bound_violations",
+    "lights_per_pixel_mean",
+    "gbuffer_bytes_per_pixel",
+    "output_bytes_per_pixel",
+];
+
+/// A sweep's rows and what they were measured on.
+#[derive(Clone, Debug)]
+pub struct SweepReport {
+    pub rows: Vec<SweepRow>,
+    pub width: u32,
+    pub height: u32,
+    pub repeats: u32,
+    pub device: String,
+    /// "exact f64, full image" or "exact f64 at N sampled pixels".
+    pub reference: String,
+}
+
+impl SweepRow {
+    /// The row as JSON: [`COLUMNS`] in order (per-pass spreads as `*_min` / `*_max` too), then
+    /// `error`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut m = serde_json::Map::new();
+        for (k, v) in self.values() {
+            m.insert(k.to_string(), v);
+        }
+        for (name, s) in [
+            ("gbuffer_ms", self.gbuffer_ms),
+            ("cull_ms", self.cull_ms),
+            ("lighting_ms", self.lighting_ms),
+        ] {
+            m.insert(format!("{name}_min"), finite(s.min));
+            m.insert(format!("{name}_max"), finite(s.max));
+        }
+        m.insert("error".into(), json!(self.error));
+        serde_json::Value::Object(m)
+    }
+
+    /// (column, value) for every entry of [`COLUMNS`].
+    fn values(&self) -> Vec<(&'static str, serde_json::Value)> {
+        let mut v: Vec<(&'static str, serde_json::Value)> = vec![
+            ("label", json!(self.label)),
+            ("default", json!(self.default)),
+            ("pareto", json!(self.pareto)),
+            ("culling_ran", json!(self.culling_ran)),
+        ];
+        for (k, x) in &self.knobs {
+            v.push((k, json!(x)));
+        }
+        v.extend([
+            ("gpu_ms", finite(self.gpu_ms.median)),
+            ("gpu_ms_min", finite(self.gpu_ms.min)),
+            ("gpu_ms_max", finite(self.gpu_ms.max)),
+            ("gbuffer_ms", finite(self.gbuffer_ms.median)),
+            ("cull_ms", finite(self.cull_ms.median)),
+            ("lighting_ms", finite(self.lighting_ms.median)),
+            ("max_abs_error", finite(self.max_abs_error)),
+            ("max_rel_error", finite(self.max_rel_error)),
+            ("mean_abs_error", finite(self.mean_abs_error)),
+            ("p999_abs_error", finite(self.p999_abs_error)),
+            ("psnr_db", finite(self.psnr_db)),
+            ("pixels_compared", json!(self.pixels_compared)),
+            ("pixels_excluded", json!(self.pixels_excluded)),
+            ("pixels_wrong", json!(self.pixels_wrong)),
+            ("pixels_ill_conditioned", json!(self.pixels_ill_conditioned)),
+            ("bound_max", finite(self.bound_max)),
+            ("bound_violations", json!(self.bound_violations)),
+            ("lights_per_pixel_mean", finite(self.lights_per_pixel_mean)),
+            (
+                "gbuffer_bytes_per_pixel",
+                json!(self.gbuffer_bytes_per_pixel),
+            ),
+            ("output_bytes_per_pixel", json!(self.output_bytes_per_pixel)),
+        ]);
+        v
+    }
+}
+
+/// Infinite values (PSNR of an exact match) as "inf", as `check --json` writes them.
+fn finite(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        json!(x)
+    } else if x > 0.0 {
+        json!("inf")
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+/// The knob and values of one `KNOB=V1,V2,...`.
+fn parse_set(s: &str) -> Result<(&'static Knob, Vec<String>)> {
+    let (name, values) = s
+        .split_once('=')
+        .ok_or_else(|| Error::Invalid(format!("--set {s:?}: expected KNOB=V1,V2,...")))?;
+    let k = knob(name.trim())?;
+    let values: Vec<String> = values
+        .split(',')
+        .map(|v| v.trim().to_string())
+        .filter(|v| !v.is_empty())
+        .collect();
+    if values.is_empty() {
+        return Err(Error::Invalid(format!("--set {s:?}: no values")));
+    }
+    Ok((k, values))
+}
+
+/// The configurations a sweep renders, the scene's own first. With `sets`, the cross product
+/// of their values over the scene's settings (`light_error` and `light_cutoff` both set the
+/// budget: given both, their values are one list); without, each knob through its default sweep
+/// values alone, where the budget knobs (`light_error`, `light_cutoff`) come with
+/// `culling = "tiled"` if the scene does not cull (they change nothing without culling).
+/// Duplicates are dropped, and so are configurations that differ only in the budget of
+/// `culling = "none"`.
+pub fn configurations(base: &RenderSettings, sets: &[String]) -> Result<Vec<RenderSettings>> {
+    let mut out = vec![base.clone()];
+    let mut push = |mut s: RenderSettings| {
+        // Without culling the budget knobs do nothing: such configurations are one.
+        if s.culling == Culling::None {
+            s.light_budget = base.light_budget;
+        }
+        if !out.contains(&s) {
+            out.push(s);
+        }
+    };
+    if sets.is_empty() {
+        for k in &KNOBS {
+            for v in k.sweep {
+                let mut s = base.clone();
+                k.set(&mut s, v)?;
+                let budget = matches!(k.name, "light_error" | "light_cutoff");
+                if budget && matches!(base.culling, Culling::Auto | Culling::None) {
+                    s.culling = Culling::Tiled;
+                }
+                push(s);
+            }
+        }
+        return Ok(out);
+    }
+    // light_error and light_cutoff set one value (the budget): given both, their values form
+    // one list, each configuration taking one of them.
+    let mut dims: Vec<Vec<(&'static Knob, String)>> = Vec::new();
+    let mut budget_dim: Option<usize> = None;
+    for set in sets {
+        let (k, values) = parse_set(set)?;
+        let dim: Vec<(&'static Knob, String)> = values.into_iter().map(|v| (k, v)).collect();
+        if matches!(k.name, "light_error" | "light_cutoff") {
+            if let Some(d) = budget_dim {
+                dims[d].extend(dim);
+                continue;
+            }
+            budget_dim = Some(dims.len());
+        }
+        dims.push(dim);
+    }
+    let mut product = vec![base.clone()];
+    for dim in &dims {
+        let mut next = Vec::new();
+        for s in &product {
+            for (k, v) in dim {
+                let mut t = s.clone();
+                k.set(&mut t, v)?;
+                next.push(t);
+            }
+        }
+        product = next;
+    }
+    for s in product {
+        push(s);
+    }
+    Ok(out)
+}
+
+/// The knobs of `s` that differ from `base`, as `k=v`, or "default".
+fn label(base: &RenderSettings, s: &RenderSettings) -> String {
+    // A budget knob not in force reads "-": the one in force says it.
+    let diff: Vec<String> = KNOBS
+        .iter()
+        .filter(|k| k.get(base) != k.get(s) && k.get(s) != "-")
+        .map(|k| format!("{}={}", k.name, k.get(s)))
+        .collect();
+    if diff.is_empty() {
+        "default".into()
+    } else {
+        diff.join(" ")
+    }
+}
+
+/// Run the sweep of `scene` (validated first).
+pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result<SweepReport> {
+    scene.validate("scene")?;
+    if options.repeats == 0 {
+        return Err(Error::Invalid("--repeats must be at least 1".into()));
+    }
+    let base = scene.render.clone();
+    let configs = configurations(&base, &options.sets)?;
+    let total = configs.len();
+    let say = |done: usize, what: &str| {
+        if let Some(p) = options.progress {
+            p(done, total, what);
+        }
+    };
+    let mut r = Renderer::new(ctx)?;
+    let result = (|| {
+        let frame = Frame::new(scene);
+        let settings = CheckSettings::for_frame(&frame);
+        // The reference's pixels: every one, or a sample of those the scene's own settings lit.
+        say(0, "f64 reference");
+        let mask = match options.sample {
+            Some(n) => {
+                let out = r.render_frame(ctx, &frame, &read_gbuffer())?;
+                Some(sample_mask(&out, n))
+            }
+            None => None,
+        };
+        let reference = reference_for(&frame, &settings, None, mask.as_deref());
+        // First each configuration's error (its first render also compiles its pipelines and
+        // touches its images), then the timed renders in rounds over every configuration, so
+        // that a slow spell of this shared machine spreads over all of them rather than
+        // landing on one.
+        let mut rows = Vec::with_capacity(total);
+        let mut frames = Vec::with_capacity(total);
+        for (i, config) in configs.iter().enumerate() {
+            let label = label(&base, config);
+            say(i, &format!("error: {label}"));
+            let mut s = scene.clone();
+            s.render = config.clone();
+            s.validate("sweep configuration")?;
+            let f = Frame::new(&s);
+            let row = r.render_frame(ctx, &f, &read_gbuffer()).map(|out| {
+                let c = compare_to(&f, &out, &settings, &reference, mask.as_deref());
+                error_row(&c)
+            });
+            let mut row = match row {
+                Ok(row) => row,
+                // A configuration the device cannot run is a row that says why, not the end
+                // of the sweep.
+                Err(e @ (Error::Limit(_) | Error::NoVulkan(_))) => SweepRow {
+                    error: Some(e.to_string()),
+                    ..Default::default()
+                },
+                Err(e) => return Err(e),
+            };
+            row.label = label;
+            row.default = i == 0;
+            row.knobs = KNOBS.iter().map(|k| (k.name, k.get(config))).collect();
+            row.gbuffer_bytes_per_pixel = config.knobs.gbuffer_bytes_per_pixel();
+            row.output_bytes_per_pixel = config.knobs.hdr_bytes_per_pixel();
+            frames.push(row.error.is_none().then_some(f));
+            rows.push(row);
+        }
+        let mut times: Vec<[Vec<f64>; 4]> = vec![Default::default(); total];
+        for round in 0..options.repeats {
+            say(
+                total,
+                &format!("timing, round {} of {}", round + 1, options.repeats),
+            );
+            for (f, t) in frames.iter().zip(times.iter_mut()) {
+                let Some(f) = f else { continue };
+                let out = r.render_frame(ctx, f, &RenderOptions::default())?;
+                if let Some(tm) = &out.timings {
+                    let l: f64 = tm.lighting_ms.iter().sum();
+                    for (v, x) in t.iter_mut().zip([
+                        tm.gbuffer_ms + tm.cull_ms + l,
+                        tm.gbuffer_ms,
+                        tm.cull_ms,
+                        l,
+                    ]) {
+                        v.push(x);
+                    }
+                }
+            }
+        }
+        for (row, [total, gbuffer, cull, lighting]) in rows.iter_mut().zip(times) {
+            row.gpu_ms = Spread::of(total);
+            row.gbuffer_ms = Spread::of(gbuffer);
+            row.cull_ms = Spread::of(cull);
+            row.lighting_ms = Spread::of(lighting);
+        }
+        say(total, "done");
+        mark_pareto(&mut rows);
+        Ok(SweepReport {
+            rows,
+            width: frame.width,
+            height: frame.height,
+            repeats: options.repeats,
+            device: ctx.device_name.clone(),
+            reference: match &mask {
+                Some(m) => format!(
+                    "exact f64 at {} sampled pixels",
+                    m.iter().filter(|&&b| b).count()
+                ),
+                None => "exact f64, full image".into(),
+            },
+        })
+    })();
+    r.destroy(ctx);
+    result
+}
+
+fn read_gbuffer() -> RenderOptions {
+    RenderOptions {
+        read_gbuffer: true,
+        lighting_repeats: 1,
+    }
+}
+
+/// The error columns of a row, from `check`'s comparison.
+fn error_row(c: &crate::check::CheckReport) -> SweepRow {
+    let e = &c.end_to_end;
+    SweepRow {
+        culling_ran: c.culling.culling.to_string(),
+        max_abs_error: e.max_abs_error,
+        max_rel_error: e.max_rel_error,
+        mean_abs_error: e.mean_abs_error(),
+        p999_abs_error: e.quantile_abs_error(0.999),
+        psnr_db: e.psnr_db(),
+        pixels_compared: e.pixels_compared,
+        pixels_excluded: e.pixels_excluded,
+        pixels_wrong: e.pixels_wrong,
+        pixels_ill_conditioned: e.pixels_ill_conditioned,
+        bound_max: c.culling.bound_max,
+        bound_violations: c.culling.bound_violations,
+        lights_per_pixel_mean: c.culling.lights_per_pixel_mean,
+        ..Default::default()
+    }
+}
+
+/// Flag the rows no other row beats in both GPU time (median) and max abs error.
+pub fn mark_pareto(rows: &mut [SweepRow]) {
+    let point = |r: &SweepRow| (r.gpu_ms.median, r.max_abs_error);
+    let ok = |r: &SweepRow| {
+        r.error.is_none() && r.gpu_ms.median.is_finite() && r.max_abs_error.is_finite()
+    };
+    let pts: Vec<Option<(f64, f64)>> = rows.iter().map(|r| ok(r).then(|| point(r))).collect();
+    for (i, r) in rows.iter_mut().enumerate() {
+        r.pareto = pts[i].is_some_and(|(t, e)| {
+            !pts.iter().enumerate().any(|(j, o)| {
+                j != i && o.is_some_and(|(ot, oe)| ot <= t && oe <= e && (ot < t || oe < e))
+            })
+        });
+    }
+}
+
+impl SweepReport {
+    /// The CSV: a header of [`COLUMNS`] and `error`, one line per row (a configuration the
+    /// device could not run has empty measurements and its reason under `error`).
+    pub fn to_csv(&self) -> String {
+        let mut s = COLUMNS.join(",");
+        s.push_str(",error\n");
+        for r in &self.rows {
+            let cells: Vec<String> = r
+                .values()
+                .into_iter()
+                .map(|(_, v)| csv_cell(&v))
+                .chain([csv_cell(&json!(r.error.clone().unwrap_or_default()))])
+                .collect();
+            s.push_str(&cells.join(","));
+            s.push('\n');
+        }
+        s
+    }
+
+    pub fn to_json(&self) -> serde_json::Value {
+        json!({
+            "width": self.width,
+            "height": self.height,
+            "repeats": self.repeats,
+            "device": self.device,
+            "reference": self.reference,
+            "time": "GPU ms of the gbuffer, culling and lighting passes (median of the repeats)",
+            "columns": COLUMNS.to_vec(),
+            "rows": self.rows.iter().map(SweepRow::to_json).collect::<Vec<_>>(),
+        })
+    }
+
+    /// The Markdown table `sweep` prints.
+    pub fn to_markdown(&self) -> String {
+        let mut s = String::from(
+            "| configuration | GPU ms (min-max) | gbuffer | cull | lighting | max abs | p99.9 abs | mean abs | PSNR dB | wrong | G-buffer B/px | |\n\
+             |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n",
+        );
+        for r in &self.rows {
+            if let Some(e) = &r.error {
+                s.push_str(&format!("| {} | — | | | | | | | | | | {e} |\n", r.label));
+                continue;
+            }
+            let flags = match (r.default, r.pareto) {
+                (true, true) => "default, Pareto",
+                (true, false) => "default",
+                (false, true) => "Pareto",
+                _ => "",
+            };
+            s.push_str(&format!(
+                "| {} | {:.1} ({:.1}-{:.1}) | {:.1} | {:.1} | {:.1} | {:.2e} | {:.2e} | {:.2e} | {:.1} | {} | {} | {} |\n",
+                r.label,
+                r.gpu_ms.median,
+                r.gpu_ms.min,
+                r.gpu_ms.max,
+                r.gbuffer_ms.median,
+                r.cull_ms.median,
+                r.lighting_ms.median,
+                r.max_abs_error,
+                r.p999_abs_error,
+                r.mean_abs_error,
+                r.psnr_db,
+                r.pixels_wrong,
+                r.gbuffer_bytes_per_pixel,
+                flags
+            ));
+        }
+        s
+    }
+
+    /// Write `dir/sweep.csv`, `sweep.json`, `pareto.svg` and `pareto.png`, each through a
+    /// temporary file renamed into place (a failure leaves the earlier files whole). Returns
+    /// the paths written.
+    pub fn write(&self, dir: &Path, title: &str) -> Result<Vec<PathBuf>> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::Output {
+            path: dir.to_path_buf(),
+            message: format!("cannot create the directory: {e}"),
+        })?;
+        let mut written = Vec::new();
+        let json = serde_json::to_string_pretty(&self.to_json())
+            .map_err(|e| Error::Invalid(format!("sweep.json: {e}")))?;
+        for (name, text) in [("sweep.csv", self.to_csv()), ("sweep.json", json + "\n")] {
+            let path = dir.join(name);
+            crate::output::write_atomically(&path, text.as_bytes())?;
+            written.push(path);
+        }
+        written.extend(crate::plot::pareto(self, dir, title)?);
+        Ok(written)
+    }
+}
+
+/// A CSV cell: numbers and booleans as JSON writes them, strings quoted where needed.
+fn csv_cell(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::String(s) if s.contains([',', '"', '\n']) => {
+            format!("\"{}\"", s.replace('"', "\"\""))
+        }
+        serde_json::Value::String(s) => s.clone(),
+        serde_json::Value::Null => String::new(),
+        other => other.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn row(t: f64, e: f64) -> SweepRow {
+        SweepRow {
+            gpu_ms: Spread {
+                median: t,
+                min: t,
+                max: t,
+            },
+            max_abs_error: e,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn pareto_keeps_only_the_undominated() {
+        let mut rows = vec![
+            row(10.0, 1e-5),
+            row(5.0, 1e-3),
+            row(12.0, 1e-4),
+            row(5.0, 1e-3),
+            row(20.0, 1e-7),
+        ];
+        rows[3].error = Some("no".into());
+        mark_pareto(&mut rows);
+        let p: Vec<bool> = rows.iter().map(|r| r.pareto).collect();
+        assert_eq!(p, [true, true, false, false, true]);
+    }
+
+    #[test]
+    fn configurations_cross_and_default() {
+        let base = crate::scene::builtin_scene().render;
+        let c = configurations(&base, &["pow=builtin,exp2".into(), "tile=4,8".into()]).unwrap();
+        // base first; (builtin, 8) is the base itself.
+        assert_eq!(c.len(), 4);
+        assert_eq!(c[0], base);
+        let b = [
+            "culling=none,tiled".into(),
+            "light_cutoff=1/256,1/1024".into(),
+        ];
+        assert_eq!(configurations(&base, &b).unwrap().len(), 1 + 1 + 2);
+        let d = configurations(&base, &[]).unwrap();
+        assert!(d.len() > 10 && d[0] == base);
+        assert!(d
+            .iter()
+            .any(|s| s.culling == Culling::Tiled && s.light_budget != base.light_budget));
+        assert!(configurations(&base, &["pow=".into()]).is_err());
+        assert!(configurations(&base, &["nope=1".into()]).is_err());
+        assert!(configurations(&base, &["tile=3".into()]).is_err());
+    }
+
+    #[test]
+    fn spread_median() {
+        let s = Spread::of(vec![3.0, 1.0, 2.0, 10.0]);
+        assert_eq!((s.median, s.min, s.max), (2.5, 1.0, 10.0));
+    }
+}
