@@ -507,9 +507,6 @@ pub fn cull_tiles(slices: u32) -> (u32, u32) {
     }
 }
 
-/// Workgroup side of lighting.comp without culling (8x8 = 64 invocations).
-pub const LIGHTING_TILE: u32 = crate::knobs::DEFAULT_TILE;
-
 /// Every `#define` any shader sees, in one place so Rust and GLSL cannot drift apart: the
 /// constants below, and the frame's variant (interpolation, specular model) and the device's
 /// light batch size. The pipeline cache keys on this list.

@@ -267,7 +267,11 @@ fn sweep_errors_equal_check_and_the_columns_are_the_documented_ones() {
         assert_eq!(r["culling_ran"], c["culling"], "{}", row.label);
     }
     // f64 is exact up to the f32 rounding of the output image (half an ulp, 2^-24 relative).
-    let f64_row = report.rows.iter().find(|r| r.label == "precision=f64").unwrap();
+    let f64_row = report
+        .rows
+        .iter()
+        .find(|r| r.label == "precision=f64")
+        .unwrap();
     assert!(
         f64_row.max_rel_error <= 1.01 * 2f64.powi(-24),
         "f64 max rel {}",
