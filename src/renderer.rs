@@ -7,7 +7,7 @@
 //! |---|---|
 //! | SPIR-V and pipelines ([`PipelineCache`]) | never: keyed by (shader, defines), a new variant adds one |
 //! | descriptor and pipeline layouts (one per pass) | never |
-//! | G-buffer and HDR images ([`GBufferTargets`]) | a frame is wider or taller than them |
+//! | G-buffer and HDR images ([`GBufferTargets`]) | a frame is wider or taller than them, or asks for other formats (knobs) |
 //! | scene buffers, staging included ([`SceneBuffers`]) | a stream outgrows its buffer |
 //! | readback buffers | a frame has more pixels, or first asks for the G-buffer |
 //! | command pool, command buffer, fence, timestamp pool | never |
