@@ -18,7 +18,9 @@
 
 layout(location = 0) in vec3 in_position;     // model space
 layout(location = 1) in vec3 in_normal;       // model space, unit
+#if SHADE_POINTS   // the plan: some vertex-lit object has a light that depends on the point
 layout(location = 2) in vec3 in_shade_point;  // model space: where vertex lighting is evaluated
+#endif
 
 // binding 0: projection, background, light count
 layout(set = 0, binding = 0, std140) uniform FrameBlock { Frame frame; };
@@ -52,8 +54,13 @@ void main() {
     vec3 n = normalize_or_zero(normal_matrix * in_normal);
 
     vec3 color = vec3(0.0);
+#if VERTEX_LIGHTING   // the plan: some object is flat or Gouraud
     if (pc.shading != SHADING_PHONG) {
+#if SHADE_POINTS
         vec3 ps = (o.model_view * vec4(in_shade_point, 1.0)).xyz;
+#else
+        vec3 ps = vec3(0.0);   // no light of this scene reads the point
+#endif
         vec3 v = normalize_or_zero(-ps);
         Material m = materials[pc.material];
         for (uint i = 0u; i < frame.counts.x; ++i) {
@@ -61,6 +68,7 @@ void main() {
         }
         color = saturate_f32(color);  // finite: interpolating finite colours makes no NaN
     }
+#endif
 
     gl_Position = frame.projection * p;
 #if LINEAR_INTERPOLATION

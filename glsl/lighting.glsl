@@ -14,9 +14,10 @@
 //
 // An ambient light contributes k_a L_a alone. Guards (same in lighting.rs): x^e is 0 for x <= 0
 // (lavapipe's pow(0,0) is 0, other drivers' 1); normalizing a zero vector gives zero, not NaN;
-// specular needs l.n > 0 so lights behind the surface make no highlight. Lengths divide by the
-// largest component before squaring (dir_and_length): length() squares first and overflows
-// above ~1.8e19, underflows below ~1e-19. (a d + b) d + c is 0, not NaN, for a = 0 and huge d.
+// specular needs l.n > 0 so lights behind the surface make no highlight. Lengths rescale by a
+// power of two before squaring where needed (dir_and_length): length() squares first and
+// overflows above ~1.8e19, underflows below ~1e-19. (a d + b) d + c is 0, not NaN, for a = 0
+// and huge d.
 //
 // Needs SPECULAR_BLINN (0 or 1) and the LIGHT_* codes defined by the host; POW_MODE and
 // LIGHT_REAL as described below.
@@ -48,7 +49,8 @@
 #define LIGHT_T Light
 #define MATERIAL_T Material
 #endif
-// How x^e is computed (the `pow` knob): 0 GLSL pow, 1 repeated squaring, 2 exp2(e log2 x).
+// How x^e is computed (the `pow` knob): 0 GLSL pow, 1 repeated squaring, 2 exp2(e log2 x),
+// 3 auto (squaring for a folded integer shininess, GLSL pow elsewhere: spec_pow).
 #ifndef POW_MODE
 #define POW_MODE 0
 #endif
@@ -58,13 +60,21 @@ const float F32_MAX = 3.4028235e38;
 // f16: smallest normal and largest finite value (1e-30 and 1e30 do not exist there).
 const real ATTENUATION_FLOOR = real(6.104e-5);
 const real TINY = real(6.104e-5);
-const real HUGE = real(6.0e4);
 const real REAL_MAX = real(65504.0);
+const real SCALE_ABOVE = real(64.0), SCALE_DOWN = real(0.0009765625);   // 2^-10
+const real SCALE_BELOW = real(0.0625), SCALE_UP = real(128.0);          // 2^7
+#elif LIGHT_REAL == 64
+const real ATTENUATION_FLOOR = real(1e-30);
+const real TINY = 1e-300lf;
+const real REAL_MAX = 1.7976931348623157e308lf;
+const real SCALE_ABOVE = 1e150lf, SCALE_DOWN = 2.409919865102884e-181lf;  // 2^-600
+const real SCALE_BELOW = 1e-150lf, SCALE_UP = 4.149515568880993e180lf;    // 2^600
 #else
 const real ATTENUATION_FLOOR = real(1e-30);
-const real TINY = real(1e-30);
-const real HUGE = real(1e30);
+const real TINY = real(1.1754944e-38);                              // smallest normal
 const real REAL_MAX = real(F32_MAX);
+const real SCALE_ABOVE = 1e18, SCALE_DOWN = 7.888609052210118e-31;  // 2^-100
+const real SCALE_BELOW = 1e-18, SCALE_UP = 1.2676506002282294e30;   // 2^100
 #endif
 
 #if LIGHT_REAL == 64
@@ -128,29 +138,138 @@ real pow_real(real x, real e) {
 #endif
 }
 
+// x^alpha of the specular term: the plan's folded shininess where it has one (SHININESS), by
+// repeated squaring if it is an integer (SHININESS_INT, <= 2^16) and POW_MODE is auto (3) or
+// squaring (1): the preprocessor keeps exactly the products the exponent's bits need.
+real spec_pow(real x, MATERIAL_T m) {
+#if defined(SHININESS_INT) && (POW_MODE == 1 || POW_MODE == 3)
+    real r = real(1);
+    real b = x;                                 // x^(2^k) at bit k
+#if (SHININESS_INT & 1) != 0
+    r *= b;
+#endif
+#if SHININESS_INT >= 2
+    b *= b;
+#if (SHININESS_INT & 2) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 4
+    b *= b;
+#if (SHININESS_INT & 4) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 8
+    b *= b;
+#if (SHININESS_INT & 8) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 16
+    b *= b;
+#if (SHININESS_INT & 16) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 32
+    b *= b;
+#if (SHININESS_INT & 32) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 64
+    b *= b;
+#if (SHININESS_INT & 64) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 128
+    b *= b;
+#if (SHININESS_INT & 128) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 256
+    b *= b;
+#if (SHININESS_INT & 256) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 512
+    b *= b;
+#if (SHININESS_INT & 512) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 1024
+    b *= b;
+#if (SHININESS_INT & 1024) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 2048
+    b *= b;
+#if (SHININESS_INT & 2048) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 4096
+    b *= b;
+#if (SHININESS_INT & 4096) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 8192
+    b *= b;
+#if (SHININESS_INT & 8192) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 16384
+    b *= b;
+#if (SHININESS_INT & 16384) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 32768
+    b *= b;
+#if (SHININESS_INT & 32768) != 0
+    r *= b;
+#endif
+#endif
+#if SHININESS_INT >= 65536
+    b *= b;
+#if (SHININESS_INT & 65536) != 0
+    r *= b;
+#endif
+#endif
+    return r;
+#elif defined(SHININESS)
+    return pow_real(x, real(SHININESS));
+#else
+    return pow_real(x, real(m.ks_shininess.w));
+#endif
+}
+
 real pow_pos(real x, real e) {
     return x > real(0) ? pow_real(x, e) : real(0);
 }
 
-// v / |v| and |v| without overflow or underflow; (0, 0) for the zero vector. The plain
-// formula is exact enough wherever dot(v, v) is a normal f32 well inside its range; elsewhere
-// divide by the largest component before squaring. (The branch is uniform across
-// neighbouring pixels, so it costs next to nothing.)
+// v / |v| and |v| without overflow or underflow; (0, 0) for the zero vector. Where the largest
+// component is outside [SCALE_BELOW, SCALE_ABOVE], v is first scaled by a power of two (exact)
+// that keeps dot(v, v) a normal number; then one inverse square root gives both. Selects, no
+// branch: measured on lavapipe, a branch to a rescaling path cost more than the arithmetic
+// (1024 point lights: 1,119-1,139 ms with the branch, 941-956 without; README "Measured").
 rvec3 dir_and_length(rvec3 v, out real len) {
-    real dd = dot(v, v);
-    if (dd > TINY && dd < HUGE) {
-        len = sqrt(dd);
-        return v / len;
-    }
     real m = max(max(abs(v.x), abs(v.y)), abs(v.z));
-    if (!(m > real(0))) {
-        len = real(0);
-        return rvec3(0);
-    }
-    rvec3 u = v / m;
-    real lu = length(u);                                          // in [1, sqrt 3]
-    len = min(m * lu, REAL_MAX);                                  // finite, so 0 * len is 0
-    return u / lu;
+    // A power of two (exact) brings |v|^2 into the normal range where it would leave it.
+    real sc = m > SCALE_ABOVE ? SCALE_DOWN : (m < SCALE_BELOW ? SCALE_UP : real(1));
+    rvec3 u = v * sc;
+    real dd = dot(u, u);
+    real inv = inversesqrt(max(dd, TINY));                      // v = 0: u * inv = 0
+    len = min(dd * inv / sc, REAL_MAX);
+    return u * inv;
 }
 
 rvec3 normalize_or_zero(rvec3 v) {
@@ -158,41 +277,86 @@ rvec3 normalize_or_zero(rvec3 v) {
     return dir_and_length(v, len);
 }
 
+// What the frame's plan (src/plan.rs) leaves out; all 1 (everything in) unless the host says.
+#ifndef HAS_AMBIENT_LIGHTS
+#define HAS_AMBIENT_LIGHTS 1
+#define HAS_POINT 1
+#define HAS_SPOT 1
+#define HAS_DIRECTIONAL 1
+#define AMBIENT_TERM 1
+#define SPECULAR_TERM 1
+#define ATTENUATION_FOLDED 0
+#define VERTEX_LIGHTING 1
+#define SHADE_POINTS 1
+#endif
+
 // Contribution of light L to the surface point p (view space) with unit normal n, seen along
-// the unit vector v towards the viewer.
+// the unit vector v towards the viewer. Only the light types the plan keeps are compiled in.
 rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
     uint type = uint(L.position_type.w);
     rvec3 ka = rvec3(m.ka.rgb);
+#if HAS_AMBIENT_LIGHTS
     if (type == LIGHT_AMBIENT) {
         return ka * rvec3(L.ambient_exponent.rgb);                // seed: R_a = k_a
     }
+#endif
     rvec3 l;                                                      // unit vector to the light
     real att = real(1);
     real spot = real(1);
-    if (type == LIGHT_DIRECTIONAL) {
+#if HAS_DIRECTIONAL
+#if HAS_POINT || HAS_SPOT
+    if (type == LIGHT_DIRECTIONAL)
+#endif
+    {
         l = -rvec3(L.direction_cos.xyz);                          // no position, no falloff
-    } else {
+    }
+#endif
+#if HAS_POINT || HAS_SPOT
+#if HAS_DIRECTIONAL
+    else
+#endif
+    {
         real d;
         l = dir_and_length(rvec3(L.position_type.xyz) - p, d);
-        // seed: 1 / (a d^2 + b d + c), as (a d + b) d + c
+        // seed: 1 / (a d^2 + b d + c), as (a d + b) d + c (folded: the plan's shared a, b, c)
+#if ATTENUATION_FOLDED
+#if ATT_DISTANCE
+        real q = (real(ATT_A) * d + real(ATT_B)) * d + real(ATT_C);
+#else
+        real q = real(ATT_C);
+#endif
+#else
         real q = (real(L.diffuse_a.w) * d + real(L.specular_b.w)) * d + real(L.c_pad.x);
+#endif
         att = real(1) / max(q, ATTENUATION_FLOOR);
-        if (type == LIGHT_SPOT) {
+#if HAS_SPOT
+#if HAS_POINT
+        if (type == LIGHT_SPOT)
+#endif
+        {
             real cos_phi = dot(rvec3(L.direction_cos.xyz), -l);  // seed: cos(phi) = l0 . l
             spot = cos_phi >= real(L.direction_cos.w)
                  ? pow_pos(cos_phi, real(L.ambient_exponent.w)) : real(0);
         }
+#endif
     }
+#endif
     real nl = dot(n, l);                                          // seed: l . n (Lambert)
+#if AMBIENT_TERM
+    rvec3 I = ka * rvec3(L.ambient_exponent.rgb);                 // k_a L_a
+#else
+    rvec3 I = rvec3(0);
+#endif
+    I += rvec3(m.kd.rgb) * max(nl, real(0)) * rvec3(L.diffuse_a.rgb);  // k_d max(0, l.n) L_d
+#if SPECULAR_TERM
 #if SPECULAR_BLINN
     real rv = dot(n, normalize_or_zero(l + v));                   // seed: h = (l+v)/|l+v|
 #else
     real rv = dot(real(2) * nl * n - l, v);                       // seed: r = 2(l.n)n - l
 #endif
-    real spec = (nl > real(0) && rv > real(0)) ? pow_real(rv, real(m.ks_shininess.w)) : real(0);
-    rvec3 I = ka * rvec3(L.ambient_exponent.rgb)                  // k_a L_a
-            + rvec3(m.kd.rgb) * max(nl, real(0)) * rvec3(L.diffuse_a.rgb)  // k_d max(0, l.n) L_d
-            + rvec3(m.ks_shininess.rgb) * spec * rvec3(L.specular_b.rgb); // k_s max(0, r.v)^alpha L_s
+    real spec = (nl > real(0) && rv > real(0)) ? spec_pow(rv, m) : real(0);
+    I += rvec3(m.ks_shininess.rgb) * spec * rvec3(L.specular_b.rgb);  // k_s max(0, r.v)^alpha L_s
+#endif
     real s = att * spot;
     return s > real(0) ? s * I : rvec3(0);                        // never 0 * Inf
 }

@@ -68,6 +68,7 @@ pub fn bench_scene(lights: u32, width: u32, height: u32) -> Scene {
             culling: Culling::None,
             light_budget: LightBudget::default(),
             knobs: Default::default(),
+            specialize: true,
         },
         camera: Camera {
             position: DVec3::new(0.0, 0.0, 1.0),

@@ -53,6 +53,8 @@ pub struct Frame {
     pub culling: Culling,
     pub light_budget: LightBudget,
     pub knobs: crate::knobs::Knobs,
+    /// `RenderSettings::specialize`: whether the frame gets its own plan (`crate::plan`).
+    pub specialize: bool,
     pub view: DMat4,
     pub projection: DMat4,
     pub materials: Vec<Material>,
@@ -127,6 +129,7 @@ impl Frame {
             culling: r.culling,
             light_budget: r.light_budget,
             knobs: r.knobs,
+            specialize: r.specialize,
             view,
             projection: projection_matrix(&scene.camera, r.width, r.height),
             materials: scene.materials.clone(),

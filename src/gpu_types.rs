@@ -514,6 +514,7 @@ pub fn cull_tiles(slices: u32) -> (u32, u32) {
 /// `slices`: `None` for unculled lighting, else the depth slices per culling tile (1: tiled).
 pub fn shader_defines(
     frame: &crate::frame::Frame,
+    plan: &crate::plan::Plan,
     lights_per_batch: u32,
     slices: Option<u32>,
 ) -> Vec<(String, String)> {
@@ -542,6 +543,7 @@ pub fn shader_defines(
         PowMode::Builtin => 0,
         PowMode::Squaring => 1,
         PowMode::Exp2 => 2,
+        PowMode::Auto => 3,
     };
     d.push(("POW_MODE".into(), pow.to_string()));
     d.push((
@@ -555,6 +557,8 @@ pub fn shader_defines(
     };
     d.push(("NORMALS_OCT".into(), oct.to_string()));
     d.push(("HDR_F16".into(), flag(k.hdr == Hdr::F16)));
+    // What the frame's plan leaves out (src/plan.rs).
+    d.extend(plan.defines(k.precision));
     // The culled lighting runs one workgroup per culling tile (its indirect dispatches name
     // tiles); the brute-force one takes the `tile` knob.
     let tile = slices.map_or(k.tile, |s| cull_tiles(s).1);

@@ -12,7 +12,7 @@
 //! | `light_error` | >= 0 (0) | certified error per pixel for fewer lights evaluated |
 //! | `light_cutoff` | > 0 | the engines' per-light cutoff (bound still certified) |
 //! | `precision` | f32, f64, f16 | lighting arithmetic: f64 rebuilds each surface from its triangle in f64 |
-//! | `pow` | builtin, squaring, exp2 | how `x^e` is computed for specular and spot exponents |
+//! | `pow` | auto, builtin, squaring, exp2 | how `x^e` is computed for specular and spot exponents |
 //! | `positions` | stored, depth | 16 B/px RGBA32F view position, or 4 B/px view depth and a ray per pixel |
 //! | `normals` | f32, oct16, oct8 | 16 B/px, or octahedral 2x16 bits (4 B), 2x8 bits (2 B) |
 //! | `hdr` | f32, f16 | the output image: 16 B/px RGBA32F or 8 B/px RGBA16F |
@@ -44,8 +44,11 @@ pub enum Precision {
 )]
 #[serde(rename_all = "lowercase")]
 pub enum PowMode {
-    /// GLSL `pow` (f64: `exp(e log x)` by the shader's own series, GLSL has no double pow).
+    /// Repeated squaring, unrolled at compile time, where the plan folded an integer
+    /// shininess (every material shares it: `crate::plan`); GLSL `pow` elsewhere.
     #[default]
+    Auto,
+    /// GLSL `pow` (f64: `exp(e log x)` by the shader's own series, GLSL has no double pow).
     Builtin,
     /// Repeated squaring for the integer part of `e` (exact up to ~2 log2(e) roundings), times
     /// `pow(x, fract(e))` for the rest (none for integer exponents).
@@ -276,11 +279,11 @@ pub static KNOBS: [Knob; 9] = [
     },
     Knob {
         name: "pow",
-        values: "builtin, squaring, exp2",
+        values: "auto, builtin, squaring, exp2",
         trades: "the cost and rounding of x^e in specular and spot terms",
-        sweep: &["builtin", "squaring", "exp2"],
+        sweep: &["auto", "builtin", "squaring", "exp2"],
         set: |s, v| {
-            s.knobs.pow = parse_enum(v, "builtin, squaring, exp2")?;
+            s.knobs.pow = parse_enum(v, "auto, builtin, squaring, exp2")?;
             Ok(())
         },
         get: |s| name_of(&s.knobs.pow),

@@ -160,6 +160,17 @@ enum Command {
         #[command(flatten)]
         device: DeviceArgs,
     },
+    /// Print the scene's plan: the passes that run, the attachments with formats and bytes per
+    /// pixel, the culling choice, the defines of every shader, and what is left out and why.
+    Plan {
+        #[command(flatten)]
+        scene: SceneArgs,
+        #[command(flatten)]
+        device: DeviceArgs,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Run the catalogue of stiff and extreme inputs; exit 0 if every case behaves, 1 if not.
     Stress {
         /// Print one JSON object per case instead of a table.
@@ -195,6 +206,10 @@ enum Command {
         /// lights"), one JSON line per (count, variant, configuration) with --json.
         #[arg(long)]
         many_lights: bool,
+        /// The general pipeline against each scene's plan on the documented scene set (README,
+        /// "Leave out what a scene does not need"); --repeats timed rounds each.
+        #[arg(long, conflicts_with = "many_lights")]
+        specialization: bool,
         /// Light counts for --many-lights.
         #[arg(long, value_delimiter = ',', default_value = "1000,10000,100000")]
         counts: Vec<u32>,
@@ -624,6 +639,63 @@ fn run_sweep(ui: Ui, a: &SweepArgs, dev: &DeviceArgs) -> Result<bool> {
     Ok(true)
 }
 
+fn run_specialization(ui: Ui, dev: &DeviceArgs, repeats: u32, json: bool) -> Result<bool> {
+    let ctx = open(dev)?;
+    let spin = ui.spinner("specialization");
+    let cases = deferred_phong::specialization::run(&ctx, repeats, |name| {
+        spin.set_message(name.to_string())
+    });
+    spin.finish_and_clear();
+    let cases = cases?;
+    validation_result(ctx)?;
+    if json {
+        for c in &cases {
+            println!("{}", serde_json::json!(c));
+        }
+        return Ok(true);
+    }
+    ui.say("| scene | lights | pipeline | frame ms | GPU ms | gbuffer | cull | lighting | G-buffer B/px | SPIR-V bytes | speedup | max abs diff |");
+    ui.say("|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for c in &cases {
+        for (name, p) in [("general", &c.general), ("plan", &c.planned)] {
+            let (speedup, diff) = if name == "plan" {
+                (
+                    format!("{:.2}x", c.speedup),
+                    format!("{:.1e}", c.max_abs_diff),
+                )
+            } else {
+                (String::new(), String::new())
+            };
+            ui.say(&format!(
+                "| {} | {} | {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} | {} | {speedup} | {diff} |",
+                c.scene,
+                c.lights,
+                p.frame_ms,
+                p.gpu_ms,
+                p.gbuffer_ms,
+                p.cull_ms,
+                p.lighting_ms,
+                p.gbuffer_bytes_per_pixel,
+                p.spirv_bytes
+            ));
+        }
+    }
+    Ok(true)
+}
+
+fn run_plan(ui: Ui, args: &SceneArgs, dev: &DeviceArgs, json: bool) -> Result<bool> {
+    let s = load(args)?;
+    let ctx = open(dev)?;
+    let report = deferred_phong::plan::report(&ctx, &deferred_phong::frame::Frame::new(&s));
+    validation_result(ctx)?;
+    if json {
+        println!("{}", report.to_json());
+    } else {
+        ui.say(report.to_text().trim_end());
+    }
+    Ok(true)
+}
+
 fn run_stress(ui: Ui, json: bool, dev: &DeviceArgs) -> Result<bool> {
     let ctx = open(dev)?;
     let cases = deferred_phong::stress::catalogue();
@@ -930,6 +1002,11 @@ fn main() -> ExitCode {
             };
             run_sweep(ui, &a, &device)
         }
+        Some(Command::Plan {
+            scene,
+            device,
+            json,
+        }) => run_plan(ui, &scene, &device, json),
         Some(Command::Stress { json, device }) => run_stress(ui, json, &device),
         Some(Command::Bench {
             json,
@@ -940,6 +1017,13 @@ fn main() -> ExitCode {
             brute_max_evals,
             ..
         }) if many_lights => run_many_lights(ui, &device, &counts, sample, brute_max_evals, json),
+        Some(Command::Bench {
+            json,
+            device,
+            specialization,
+            repeats,
+            ..
+        }) if specialization => run_specialization(ui, &device, repeats, json),
         Some(Command::Bench {
             scene,
             frames,

@@ -34,6 +34,7 @@ use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::gpu_types::{shader_defines, GpuLight};
 use crate::passes::*;
+use crate::plan::Plan;
 use crate::render::{GBuffer, RenderOptions, RenderOutput, Timings};
 use crate::scene::Scene;
 use crate::vk::commands::FrameCommands;
@@ -303,7 +304,7 @@ impl Renderer {
         repeats: u32,
         read_gbuffer: Option<bool>,
     ) -> Result<(LightBatches, Option<CullPlan>)> {
-        let (batches, defines, culling) = self.prepare(ctx, frame, read_gbuffer, repeats)?;
+        let (batches, plan, defines, culling) = self.prepare(ctx, frame, read_gbuffer, repeats)?;
         let Some(targets) = self.targets.as_ref() else {
             return Err(Error::Invalid("no render targets".into()));
         };
@@ -321,6 +322,7 @@ impl Renderer {
         let io = FrameIo {
             frame,
             extent: frame_extent(frame),
+            plan,
             defines: &defines,
             scene: &self.scene,
             gbuffer: targets,
@@ -413,9 +415,11 @@ impl Renderer {
         frame: &Frame,
         read_gbuffer: Option<bool>,
         repeats: u32,
-    ) -> Result<(LightBatches, Defines, Option<CullPlan>)> {
+    ) -> Result<(LightBatches, Plan, Defines, Option<CullPlan>)> {
         let batches = LightBatches::new(ctx, frame.lights.len() as u32);
-        let culling = match self.auto.says_brute(frame, self.frames) {
+        let plan = Plan::for_frame(frame);
+        // No culling pass for a frame with nothing lit per fragment (the plan's decision).
+        let culling = match self.auto.says_brute(frame, self.frames) || !plan.per_fragment {
             true => None,
             false => crate::passes::culling::plan(frame),
         };
@@ -467,7 +471,8 @@ impl Renderer {
         let slices = culling.map(|p| p.slices);
         Ok((
             batches,
-            shader_defines(frame, batches.per_batch, slices),
+            plan,
+            shader_defines(frame, &plan, batches.per_batch, slices),
             culling,
         ))
     }

@@ -624,8 +624,8 @@ mod tests {
     #[test]
     fn configurations_cross_and_default() {
         let base = crate::scene::builtin_scene().render;
-        let c = configurations(&base, &["pow=builtin,exp2".into(), "tile=4,8".into()]).unwrap();
-        // base first; (builtin, 8) is the base itself.
+        let c = configurations(&base, &["pow=auto,exp2".into(), "tile=4,8".into()]).unwrap();
+        // base first; (auto, 8) is the base itself.
         assert_eq!(c.len(), 4);
         assert_eq!(c[0], base);
         let b = [

@@ -435,3 +435,61 @@ fn bench_many_lights_prints_one_line_per_configuration() {
         assert_eq!(l["brute_extrapolated"], l["lights"] == 200, "{l}");
     }
 }
+
+#[test]
+fn plan_prints_passes_attachments_defines_and_what_is_left_out() {
+    let run = cli()
+        .args(["plan", "--json", "--set", "normals=oct16"])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    for k in [
+        "plan",
+        "passes",
+        "attachments",
+        "culling",
+        "shaders",
+        "left_out",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k} in {v}");
+    }
+    assert_eq!(v["gbuffer_bytes_per_pixel"], 56);
+    let text = cli().args(["plan"]).output().unwrap();
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("left out:") && text.contains("lighting.comp:"),
+        "{text}"
+    );
+}
+
+#[test]
+fn sweep_writes_its_files_and_refuses_a_bad_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = cli()
+        .args(["sweep", "--width", "48", "--height", "32", "--repeats", "1"])
+        .args(["--set", "hdr=f32,f16", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let table = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        table.contains("| default |") && table.contains("| hdr=f16 |"),
+        "{table}"
+    );
+    for f in ["sweep.csv", "sweep.json", "pareto.svg", "pareto.png"] {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+    let bad = cli().args(["sweep", "--set", "tile=5"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("tile"));
+}

@@ -55,7 +55,7 @@ fn shader(file: &str) -> Layout {
 fn shader_with(file: &str, slices: Option<u32>) -> Layout {
     let scene = deferred_phong::scene::builtin_scene();
     let frame = deferred_phong::frame::Frame::new(&scene);
-    let mut defines = shader_defines(&frame, 8, slices);
+    let mut defines = shader_defines(&frame, &deferred_phong::plan::Plan::general(), 8, slices);
     if file == "cull.comp" {
         defines = cull_defines(&defines, 2, slices.unwrap_or(1), 32768);
     }

@@ -80,7 +80,12 @@ fn spirv_of(s: &Scene) -> Vec<Vec<u32>> {
     let frame = Frame::new(s);
     let mut out = Vec::new();
     for slices in [None, Some(1)] {
-        let d = shader_defines(&frame, 682, slices);
+        let d = shader_defines(
+            &frame,
+            &deferred_phong::plan::Plan::for_frame(&frame),
+            682,
+            slices,
+        );
         for file in ["gbuffer.vert", "gbuffer.frag", "lighting.comp"] {
             out.push(compile(file, &d).unwrap_or_else(|e| panic!("{file}: {e}")));
         }
@@ -93,25 +98,33 @@ fn spirv_of(s: &Scene) -> Vec<Vec<u32>> {
 }
 
 /// A knob that changes nothing fails here: every value of every knob that is a shader variant
-/// compiles to SPIR-V different from the default's.
+/// compiles to SPIR-V different from the default's, on the test scene or on the same scene
+/// with one material (where the plan folds the shininess, so `pow = "auto"` differs from
+/// `"builtin"` there, and only there).
 #[test]
 fn every_knob_value_reaches_the_shaders() {
-    let base = scene_with_lights(8);
-    let default = spirv_of(&base);
+    let mut one_material = scene_with_lights(8);
+    one_material.materials.truncate(1);
+    for o in &mut one_material.objects {
+        o.material = 0;
+    }
+    let bases = [scene_with_lights(8), one_material];
+    let defaults: Vec<_> = bases.iter().map(spirv_of).collect();
     for k in KNOBS
         .iter()
         .filter(|k| !matches!(k.name, "culling" | "light_error" | "light_cutoff"))
     {
         for v in k.sweep {
-            let s = set(&base, &[&format!("{}={v}", k.name)]);
-            if s.render == base.render {
+            let a = format!("{}={v}", k.name);
+            if set(&bases[0], &[&a]).render == bases[0].render {
                 continue;
             }
-            assert_ne!(
-                spirv_of(&s),
-                default,
-                "{}={v} compiles to the default's SPIR-V",
-                k.name
+            assert!(
+                bases
+                    .iter()
+                    .zip(&defaults)
+                    .any(|(b, d)| spirv_of(&set(b, &[&a])) != *d),
+                "{a} compiles to the default's SPIR-V"
             );
         }
     }

@@ -216,6 +216,7 @@ impl GBufferPass {
         vert: vk::ShaderModule,
         frag: vk::ShaderModule,
         color_formats: [vk::Format; 4],
+        shade_points: bool,
     ) -> Result<vk::Pipeline> {
         let stages = [
             vk::PipelineShaderStageCreateInfo::default()
@@ -238,14 +239,16 @@ impl GBufferPass {
                 .format(vk::Format::R32G32B32_SFLOAT)
                 .offset(offset as u32)
         };
-        let vattrs = [
+        // Shade points only where the vertex stage reads them (the plan's shade_points).
+        let all_attrs = [
             attr(0, std::mem::offset_of!(GpuVertex, position)),
             attr(1, std::mem::offset_of!(GpuVertex, normal)),
             attr(2, std::mem::offset_of!(GpuVertex, shade_point)),
         ];
+        let vattrs = &all_attrs[..if shade_points { 3 } else { 2 }];
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
             .vertex_binding_descriptions(&vbind)
-            .vertex_attribute_descriptions(&vattrs);
+            .vertex_attribute_descriptions(vattrs);
         let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
             .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
         let viewport_state = vk::PipelineViewportStateCreateInfo::default()
@@ -309,8 +312,9 @@ impl Pass for GBufferPass {
         let shaders = ("gbuffer.vert", "gbuffer.frag");
         // The formats follow the knobs, and so do the defines that key the cache.
         let formats = io.gbuffer.colors().map(|c| c.format);
+        let shade_points = io.plan.shade_points;
         self.pipeline = cache.graphics(ctx, "gbuffer", shaders, io.defines, |v, f| {
-            self.build(ctx, v, f, formats)
+            self.build(ctx, v, f, formats, shade_points)
         })?;
         let s = io.scene;
         let whole = |b: vk::Buffer| Descriptor::Buffer(b, vk::WHOLE_SIZE);

@@ -326,14 +326,17 @@ impl Pass for LightingPass {
             return;
         }
         let mut offsets = vec![0; LIGHT_WINDOWS as usize];
-        for k in 0..b.count {
+        // Nothing lit per fragment (the plan): one dispatch copies colours and background.
+        let dispatches = if io.plan.light_loop { b.count } else { 1 };
+        for k in 0..dispatches {
             if k > 0 {
                 // The previous batch's sums must land before this one reads them back.
                 rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
             }
             let first = k * b.per_batch;
+            let count = b.per_batch.min(b.lights.saturating_sub(first));
             let push = LightingPush {
-                count: b.per_batch.min(b.lights.saturating_sub(first)),
+                count: if io.plan.light_loop { count } else { 0 },
                 first: (k == 0) as u32,
                 window_base: first,
                 ..Zeroable::zeroed()

@@ -34,6 +34,8 @@ pub struct FrameIo<'a> {
     pub frame: &'a Frame,
     /// The rendered area (the top-left corner of targets that may be larger).
     pub extent: vk::Extent2D,
+    /// What this frame leaves out ([`crate::plan`]); its defines are in `defines`.
+    pub plan: crate::plan::Plan,
     /// The shader variant of this frame (see [`crate::gpu_types::shader_defines`]).
     pub defines: &'a Defines,
     pub scene: &'a SceneBuffers,

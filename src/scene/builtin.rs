@@ -123,6 +123,7 @@ pub fn builtin_scene() -> Scene {
             culling: Culling::default(),
             light_budget: LightBudget::default(),
             knobs: Default::default(),
+            specialize: true,
         },
         camera: Camera {
             position: DVec3::new(0.0, 4.2, 9.0),

@@ -53,6 +53,7 @@ struct RenderFile {
     normals: Option<crate::knobs::Normals>,
     hdr: Option<crate::knobs::Hdr>,
     tile: Option<u32>,
+    specialize: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -228,6 +229,7 @@ fn build(file: SceneFile, origin: &str, dir: &Path) -> Result<Scene> {
         normals: None,
         hdr: None,
         tile: None,
+        specialize: None,
     });
     let tile = r.tile.unwrap_or(crate::knobs::DEFAULT_TILE);
     if !crate::knobs::TILES.contains(&tile) {
@@ -264,6 +266,7 @@ fn build(file: SceneFile, origin: &str, dir: &Path) -> Result<Scene> {
         culling: r.culling.unwrap_or_default(),
         light_budget,
         knobs,
+        specialize: r.specialize.unwrap_or(true),
     };
     let camera = match file.camera {
         Some(c) => Camera {

@@ -42,6 +42,9 @@ pub struct RenderSettings {
     pub light_budget: LightBudget,
     /// Precision, G-buffer layout and dispatch knobs (`crate::knobs`).
     pub knobs: crate::knobs::Knobs,
+    /// Compile and run only what the scene needs (`crate::plan`); false: the general
+    /// pipeline, everything compiled in (`bench --specialization` compares the two).
+    pub specialize: bool,
 }
 
 /// Light culling (`[render] culling`): which lights each pixel evaluates.

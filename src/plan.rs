@@ -1,0 +1,463 @@
+//! The plan: what a frame leaves out, derived from the scene alone (issue "leave out what a
+//! scene does not need"). The renderer executes it: its `#define`s are part of every shader
+//! variant ([`crate::gpu_types::shader_defines`] takes them from here, so the pipeline cache
+//! keys on the plan), and the lighting pass dispatches once, without a light loop, when no
+//! pixel is lit per fragment. `deferred-phong plan` prints it.
+//!
+//! What a plan decides today (each with the reason `left_out` gives):
+//! - light types: only those present are compiled into `shade_light`, with no type branch
+//!   when one type remains (`HAS_AMBIENT_LIGHTS`, `HAS_POINT`, `HAS_SPOT`, `HAS_DIRECTIONAL`);
+//! - the ambient term `k_a L_a` when no light has `L_a` (`AMBIENT_TERM`), the specular term when
+//!   every `k_s` or every `L_s` is 0 (`SPECULAR_TERM`);
+//! - attenuation folded to constants when every point and spot light has the same `(a, b, c)`
+//!   (`ATTENUATION_FOLDED`, `ATT_A`, `ATT_B`, `ATT_C`), and the distance terms too when
+//!   `a = b = 0` (`ATT_DISTANCE`);
+//! - the vertex-stage lighting when no object is flat or Gouraud (`VERTEX_LIGHTING`);
+//! - the light loop when nothing is lit per fragment (one dispatch copies the vertex-lit
+//!   colours and the background), and the culling pass when no object is Phong.
+//!
+//! Not yet planned (README "Known limits"): which G-buffer attachments exist, compact light
+//! records per light type, dropping the lighting dispatch entirely.
+
+use serde_json::json;
+
+use crate::frame::Frame;
+use crate::knobs::Precision;
+use crate::scene::{Light, ShadingModel};
+
+/// Which light types the shaders handle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct LightTypes {
+    pub ambient: bool,
+    pub point: bool,
+    pub spot: bool,
+    pub directional: bool,
+}
+
+/// What a frame compiles and runs. [`Plan::general`] has everything in.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Plan {
+    /// False for the general pipeline (every feature compiled in).
+    pub specialized: bool,
+    pub lights: LightTypes,
+    /// Some light can add `k_a L_a`.
+    pub ambient_term: bool,
+    /// Some material and light can add a highlight.
+    pub specular_term: bool,
+    /// The `(a, b, c)` every point and spot light shares, folded into the shaders.
+    pub attenuation: Option<[f64; 3]>,
+    /// The shininess every material shares, folded into the shaders (an integer one is
+    /// computed by unrolled squaring with `pow = "auto"` or `"squaring"`).
+    pub shininess: Option<f64>,
+    /// Some object is flat or Gouraud (lit in the vertex stage).
+    pub vertex_lighting: bool,
+    /// The vertex stage reads shade points (vertex lighting with a light that depends on the
+    /// point: positional, or directional with a highlight); else the attribute is not bound.
+    pub shade_points: bool,
+    /// Some object is Phong (lit per fragment: the culling pass can pay).
+    pub per_fragment: bool,
+    /// The lighting pass runs its light loop: Phong objects, or f64 with vertex-lit ones
+    /// (`precision = "f64"` relights those too). Without it, one dispatch copies the colours.
+    pub light_loop: bool,
+}
+
+impl Plan {
+    /// Everything compiled in: what every frame ran before plans existed.
+    pub fn general() -> Plan {
+        Plan {
+            specialized: false,
+            lights: LightTypes {
+                ambient: true,
+                point: true,
+                spot: true,
+                directional: true,
+            },
+            ambient_term: true,
+            specular_term: true,
+            attenuation: None,
+            shininess: None,
+            vertex_lighting: true,
+            shade_points: true,
+            per_fragment: true,
+            light_loop: true,
+        }
+    }
+
+    /// The plan `frame` gets: [`Plan::specialize`] unless its settings turn plans off.
+    pub fn for_frame(frame: &Frame) -> Plan {
+        if frame.specialize {
+            Plan::specialize(frame)
+        } else {
+            Plan::general()
+        }
+    }
+
+    /// What `frame` needs, from its lights, materials and objects.
+    pub fn specialize(frame: &Frame) -> Plan {
+        let mut t = LightTypes {
+            ambient: false,
+            point: false,
+            spot: false,
+            directional: false,
+        };
+        let (mut la, mut ls) = (false, false);
+        let mut att: Option<Option<[f64; 3]>> = None;
+        for l in &frame.lights {
+            let (color, a) = match l {
+                Light::Ambient { intensity } => {
+                    t.ambient = true;
+                    la |= intensity.max_element() > 0.0;
+                    continue;
+                }
+                Light::Point {
+                    color, attenuation, ..
+                } => {
+                    t.point = true;
+                    (color, Some(attenuation))
+                }
+                Light::Spot {
+                    color, attenuation, ..
+                } => {
+                    t.spot = true;
+                    (color, Some(attenuation))
+                }
+                Light::Directional { color, .. } => {
+                    t.directional = true;
+                    (color, None)
+                }
+            };
+            la |= color.ambient.max_element() > 0.0;
+            ls |= color.specular.max_element() > 0.0;
+            if let Some(a) = a {
+                let this = [a.a, a.b, a.c];
+                att = Some(match att {
+                    None => Some(this),
+                    Some(Some(prev)) if prev == this => Some(prev),
+                    Some(_) => None,
+                });
+            }
+        }
+        let ks = frame.materials.iter().any(|m| m.ks.max_element() > 0.0);
+        let shininess = frame
+            .materials
+            .first()
+            .map(|m| m.shininess)
+            .filter(|&a| frame.materials.iter().all(|m| m.shininess == a));
+        let ka = frame.materials.iter().any(|m| m.ka.max_element() > 0.0);
+        let shading = |s: ShadingModel| frame.objects.iter().any(|o| o.shading == s);
+        let vertex_lighting = shading(ShadingModel::Flat) || shading(ShadingModel::Gouraud);
+        let per_fragment = shading(ShadingModel::Phong);
+        let f64_relit = frame.knobs.precision == Precision::F64 && vertex_lighting;
+        let specular_term = ls && ks;
+        let shade_points =
+            vertex_lighting && (t.point || t.spot || (t.directional && specular_term));
+        Plan {
+            specialized: true,
+            lights: t,
+            ambient_term: la && ka,
+            specular_term,
+            attenuation: att.flatten(),
+            shininess,
+            vertex_lighting,
+            shade_points,
+            per_fragment,
+            light_loop: per_fragment || f64_relit,
+        }
+    }
+
+    /// The `#define`s of this plan (every shader gets them; `precision` picks how the folded
+    /// attenuation is written: f64 literals for the f64 lighting).
+    pub fn defines(&self, precision: Precision) -> Vec<(String, String)> {
+        let flag = |b: bool| (b as u32).to_string();
+        let mut d = vec![
+            ("HAS_AMBIENT_LIGHTS".to_string(), flag(self.lights.ambient)),
+            ("HAS_POINT".to_string(), flag(self.lights.point)),
+            ("HAS_SPOT".to_string(), flag(self.lights.spot)),
+            ("HAS_DIRECTIONAL".to_string(), flag(self.lights.directional)),
+            ("AMBIENT_TERM".to_string(), flag(self.ambient_term)),
+            ("SPECULAR_TERM".to_string(), flag(self.specular_term)),
+            ("VERTEX_LIGHTING".to_string(), flag(self.vertex_lighting)),
+            ("SHADE_POINTS".to_string(), flag(self.shade_points)),
+            (
+                "ATTENUATION_FOLDED".to_string(),
+                flag(self.attenuation.is_some()),
+            ),
+        ];
+        // The exact values the records hold: f32 (shortest round-trip form), or f64 with the
+        // `lf` suffix for the f64 lighting.
+        let lit = |x: f64| match precision {
+            Precision::F64 => format!("{x:?}lf"),
+            _ => format!("{:?}", x as f32),
+        };
+        if let Some(a) = self.shininess {
+            d.push(("SHININESS".into(), lit(a)));
+            // Squaring is unrolled for integers up to 2^16 (at most 32 products).
+            if a.fract() == 0.0 && (0.0..=65536.0).contains(&a) {
+                d.push(("SHININESS_INT".into(), format!("{}", a as u32)));
+            }
+        }
+        if let Some([a, b, c]) = self.attenuation {
+            d.push(("ATT_A".into(), lit(a)));
+            d.push(("ATT_B".into(), lit(b)));
+            d.push(("ATT_C".into(), lit(c)));
+            d.push(("ATT_DISTANCE".into(), flag(a != 0.0 || b != 0.0)));
+        }
+        d
+    }
+
+    /// Every feature this plan leaves out, with the reason (for `plan` and logs).
+    pub fn left_out(&self) -> Vec<String> {
+        if !self.specialized {
+            return vec!["nothing: the general pipeline (specialize = false)".into()];
+        }
+        let mut v = Vec::new();
+        let types = [
+            (self.lights.ambient, "ambient", "the ambient-light branch"),
+            (self.lights.point, "point", "the point-light path"),
+            (self.lights.spot, "spot", "the cone and (l0 . l)^e code"),
+            (
+                self.lights.directional,
+                "directional",
+                "the directional branch",
+            ),
+        ];
+        for (present, name, what) in types {
+            if !present {
+                v.push(format!("no {name} lights: {what} compiled out"));
+            }
+        }
+        let present = types.iter().filter(|t| t.0).count();
+        if present == 1 {
+            v.push("one light type: no type branch per light".into());
+        }
+        if !self.ambient_term {
+            v.push("no light with L_a (or every k_a is 0): the ambient term compiled out".into());
+        }
+        if !self.specular_term {
+            v.push(
+                "every k_s or every L_s is 0: the specular term and its pow compiled out".into(),
+            );
+        }
+        match self.attenuation {
+            Some([a, b, c]) if a == 0.0 && b == 0.0 => v.push(format!(
+                "every point/spot light has a = b = 0: attenuation is the constant 1/{c}"
+            )),
+            Some([a, b, c]) => v.push(format!(
+                "every point/spot light has (a, b, c) = ({a}, {b}, {c}): folded into the shaders"
+            )),
+            None => {}
+        }
+        if let Some(a) = self.shininess {
+            v.push(format!(
+                "every material has shininess {a}: a constant (integer: unrolled squaring with pow = auto)"
+            ));
+        }
+        if !self.vertex_lighting {
+            v.push("no flat or Gouraud object: vertex-stage lighting compiled out".into());
+        }
+        if !self.per_fragment {
+            v.push("no Phong object: no culling pass".into());
+        }
+        if !self.light_loop {
+            v.push(
+                "nothing lit per fragment: the lighting pass is one copy dispatch, no light loop"
+                    .into(),
+            );
+        }
+        v
+    }
+
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut v = json!(self);
+        v["left_out"] = json!(self.left_out());
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_built_in_scene_needs_almost_everything() {
+        let f = Frame::new(&crate::scene::builtin_scene());
+        let p = Plan::specialize(&f);
+        assert!(p.lights.ambient && p.lights.point && p.lights.spot && p.lights.directional);
+        assert!(p.vertex_lighting && p.per_fragment && p.specular_term && p.ambient_term);
+        assert_ne!(p, Plan::general());
+        let g = Plan::general();
+        assert_eq!(g.left_out().len(), 1);
+    }
+
+    #[test]
+    fn a_point_light_scene_folds_its_shared_attenuation() {
+        let s = crate::bench::bench_scene(4, 16, 16);
+        let p = Plan::specialize(&Frame::new(&s));
+        assert_eq!(
+            p.lights,
+            LightTypes {
+                ambient: false,
+                point: true,
+                spot: false,
+                directional: false
+            }
+        );
+        assert_eq!(p.attenuation, Some([4.0, 0.5, 1.0]));
+        assert!(!p.vertex_lighting && p.per_fragment);
+        let d = p.defines(Precision::F32);
+        assert!(d.contains(&("ATT_B".into(), "0.5".into())));
+        assert!(p.left_out().iter().any(|r| r.contains("no spot lights")));
+        let d64 = p.defines(Precision::F64);
+        assert!(d64.contains(&("ATT_A".into(), "4.0lf".into())));
+    }
+}
+
+/// Everything `deferred-phong plan` prints: the plan and what the renderer will run for it.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PlanReport {
+    pub plan: Plan,
+    /// (pass, runs, why).
+    pub passes: Vec<(String, bool, String)>,
+    /// (attachment, Vulkan format, bytes per pixel).
+    pub attachments: Vec<(String, String, u32)>,
+    pub gbuffer_bytes_per_pixel: u32,
+    /// The culling the frame gets, and why.
+    pub culling: String,
+    /// The shaders compiled for the frame, each with the `#define`s it gets.
+    pub shaders: Vec<(String, Vec<(String, String)>)>,
+    pub left_out: Vec<String>,
+}
+
+/// What the renderer runs for `frame` on `ctx`'s device (batch size from its limits).
+pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
+    use crate::passes::culling;
+    let plan = Plan::for_frame(frame);
+    let batches = crate::passes::LightBatches::new(ctx, frame.lights.len() as u32);
+    let cull = if plan.per_fragment {
+        culling::plan(frame)
+    } else {
+        None
+    };
+    let culling_why = match (frame.culling, &cull) {
+        (_, None) if !plan.per_fragment => "none: no Phong object".to_string(),
+        (crate::scene::Culling::Auto, c) => format!(
+            "auto chose {} ({} non-ambient lights; cost model in passes/culling.rs)",
+            c.map_or("none", |c| c.culling.name()),
+            frame.non_ambient_lights()
+        ),
+        (c, _) => format!("{} (set by the scene)", c.name()),
+    };
+    let defines =
+        crate::gpu_types::shader_defines(frame, &plan, batches.per_batch, cull.map(|c| c.slices));
+    let mut shaders = vec![
+        ("gbuffer.vert".to_string(), defines.clone()),
+        ("gbuffer.frag".to_string(), defines.clone()),
+    ];
+    if let Some(c) = &cull {
+        for level in [1, 2] {
+            let d = culling::cull_defines(
+                &defines,
+                level,
+                c.slices,
+                ctx.properties.limits.max_compute_shared_memory_size,
+            );
+            shaders.push((format!("cull.comp (level {level})"), d));
+        }
+    }
+    shaders.push(("lighting.comp".to_string(), defines));
+    let dispatches = match (plan.light_loop, &cull) {
+        (false, _) => "one copy dispatch, no light loop".to_string(),
+        (true, Some(_)) => format!(
+            "{} dispatch(es) over the tile lists ({} lights per group of uniform-buffer windows)",
+            batches.groups(),
+            crate::gpu_types::LIGHT_WINDOWS * batches.per_batch
+        ),
+        (true, None) => format!(
+            "{} dispatch(es), one per batch of {} lights",
+            batches.count, batches.per_batch
+        ),
+    };
+    let passes = vec![
+        ("upload".into(), true, "changed streams only".into()),
+        ("gbuffer".into(), true, "raster pass".into()),
+        ("culling".into(), cull.is_some(), culling_why.clone()),
+        ("lighting".into(), true, dispatches),
+        (
+            "readback".into(),
+            true,
+            "submit-and-read-back mode only".into(),
+        ),
+    ];
+    let [pf, nf, hf] = crate::passes::gbuffer::formats(&frame.knobs);
+    let bytes = |f| crate::encoding::texel_bytes(f).unwrap_or(0) as u32;
+    let attachments = vec![
+        ("position".to_string(), format!("{pf:?}"), bytes(pf)),
+        ("normal".to_string(), format!("{nf:?}"), bytes(nf)),
+        ("ids".to_string(), "R32G32B32A32_UINT".to_string(), 16),
+        ("color".to_string(), "R32G32B32A32_SFLOAT".to_string(), 16),
+        ("depth".to_string(), "D32_SFLOAT".to_string(), 4),
+        ("output".to_string(), format!("{hf:?}"), bytes(hf)),
+    ];
+    PlanReport {
+        plan,
+        passes,
+        attachments,
+        gbuffer_bytes_per_pixel: frame.knobs.gbuffer_bytes_per_pixel(),
+        culling: culling_why,
+        shaders,
+        left_out: plan.left_out(),
+    }
+}
+
+impl PlanReport {
+    pub fn to_json(&self) -> serde_json::Value {
+        let pairs = |d: &[(String, String)]| {
+            d.iter()
+                .map(|(k, v)| (k.clone(), json!(v)))
+                .collect::<serde_json::Map<_, _>>()
+        };
+        json!({
+            "plan": self.plan,
+            "passes": self.passes.iter().map(|(n, r, w)| json!({"pass": n, "runs": r, "why": w})).collect::<Vec<_>>(),
+            "attachments": self.attachments.iter().map(|(n, f, b)| json!({"attachment": n, "format": f, "bytes_per_pixel": b})).collect::<Vec<_>>(),
+            "gbuffer_bytes_per_pixel": self.gbuffer_bytes_per_pixel,
+            "culling": self.culling,
+            "shaders": self.shaders.iter().map(|(n, d)| json!({"shader": n, "defines": pairs(d)})).collect::<Vec<_>>(),
+            "left_out": self.left_out,
+        })
+    }
+
+    /// The text `plan` prints.
+    pub fn to_text(&self) -> String {
+        let mut s = String::from("passes:\n");
+        for (n, runs, why) in &self.passes {
+            let mark = if *runs { "runs   " } else { "skipped" };
+            s.push_str(&format!("  {n:<9} {mark}  {why}\n"));
+        }
+        s.push_str(&format!(
+            "attachments ({} bytes per pixel of G-buffer):\n",
+            self.gbuffer_bytes_per_pixel
+        ));
+        for (n, f, b) in &self.attachments {
+            s.push_str(&format!("  {n:<9} {f:<22} {b:>2} B/px\n"));
+        }
+        s.push_str(&format!("culling: {}\n", self.culling));
+        s.push_str("left out:\n");
+        if self.left_out.is_empty() {
+            s.push_str("  (nothing: the scene uses every feature the plan can leave out)\n");
+        }
+        for r in &self.left_out {
+            s.push_str(&format!("  - {r}\n"));
+        }
+        s.push_str("shaders and their defines:\n");
+        for (n, d) in &self.shaders {
+            let d: Vec<String> = d
+                .iter()
+                .filter(|(k, _)| !crate::gpu_types::glsl_defines().iter().any(|(c, _)| c == k))
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect();
+            s.push_str(&format!("  {n}: {}\n", d.join(" ")));
+        }
+        s
+    }
+}

@@ -1,0 +1,85 @@
+//! Plans: a specialized pipeline renders what the general one renders (within f32 rounding)
+//! on every scene of `bench --specialization`'s set, and leaves out what it says it does.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+use common::*;
+
+use deferred_phong::frame::Frame;
+use deferred_phong::plan::{report, Plan};
+use deferred_phong::render::{render, RenderOptions};
+use deferred_phong::specialization::scenes;
+
+#[test]
+fn planned_and_general_images_agree_on_every_scene_of_the_set() {
+    let ctx = ctx();
+    for (name, mut s) in scenes() {
+        // Small images: the point-light scene keeps its 1,024 lights.
+        s.render.width = 96;
+        s.render.height = 54;
+        let mut general = s.clone();
+        general.render.specialize = false;
+        let opts = RenderOptions::default();
+        let a = render(&ctx, &general, &opts).unwrap();
+        let b = render(&ctx, &s, &opts).unwrap();
+        let mut worst = 0.0f64;
+        for (p, q) in a.hdr.iter().zip(&b.hdr) {
+            for c in 0..3 {
+                let (x, y) = (p[c] as f64, q[c] as f64);
+                worst = worst.max((x - y).abs() / x.abs().max(1e-3));
+            }
+        }
+        // f32 rounding: the folded shininess is computed by squaring instead of pow
+        // (about alpha ulps), everything else in the same order.
+        assert!(
+            worst <= 1e-5,
+            "{name}: planned differs from general by {worst} (relative)"
+        );
+        let plan = Plan::for_frame(&Frame::new(&s));
+        assert!(plan.specialized, "{name}");
+    }
+    assert_clean(ctx);
+}
+
+#[test]
+fn the_plan_says_what_it_leaves_out_and_the_shaders_get_it() {
+    let ctx = ctx();
+    let by_name = |n: &str| scenes().into_iter().find(|(k, _)| *k == n).unwrap().1;
+    let point = report(&ctx, &Frame::new(&by_name("point lights (1024)")));
+    let has = |r: &deferred_phong::plan::PlanReport, what: &str| {
+        r.left_out.iter().any(|l| l.contains(what))
+    };
+    assert!(has(&point, "no spot lights") && has(&point, "one light type"));
+    assert!(has(&point, "every material has shininess 32"));
+    assert!(has(&point, "vertex-stage lighting compiled out"));
+    let lighting = &point
+        .shaders
+        .iter()
+        .find(|(n, _)| n == "lighting.comp")
+        .unwrap()
+        .1;
+    let get = |k: &str| {
+        lighting
+            .iter()
+            .find(|(n, _)| n == k)
+            .map(|(_, v)| v.as_str())
+    };
+    assert_eq!(get("HAS_SPOT"), Some("0"));
+    assert_eq!(get("SHININESS_INT"), Some("32"));
+    assert_eq!(get("ATTENUATION_FOLDED"), Some("1"));
+
+    let gouraud = report(&ctx, &Frame::new(&by_name("Gouraud only")));
+    assert!(has(&gouraud, "no Phong object"));
+    assert!(has(&gouraud, "one copy dispatch"));
+    assert!(gouraud
+        .passes
+        .iter()
+        .any(|(n, runs, _)| n == "culling" && !runs));
+
+    let builtin = report(&ctx, &Frame::new(&by_name("built-in")));
+    assert!(!has(&builtin, "no spot lights"));
+    let text = builtin.to_text();
+    assert!(text.contains("passes:") && text.contains("lighting.comp:"));
+    assert_clean(ctx);
+}
