@@ -7,7 +7,8 @@
 //   0 position  rgba32f   view-space position, w = 1      (or r32f: view depth -z)
 //   1 normal    rgba32f   view-space unit normal          (or octahedral r32ui / r16ui)
 //   2 ids       rgba32ui  object id + 1, primitive id, material, shading model
-//   3 color     rgba32f   vertex-lit colour (flat, Gouraud), 0 for Phong
+//   3 color     rgba32f   vertex-lit colour (flat, Gouraud), 0 for Phong (only with
+//                         VERTEX_LIGHTING: the plan leaves it out otherwise)
 
 #version 450
 #extension GL_GOOGLE_include_directive : require
@@ -18,8 +19,10 @@
 
 layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec3 in_normal;  // times w with LINEAR_INTERPOLATION (see gbuffer.vert)
+#if VERTEX_LIGHTING   // the colour and its w only where something is vertex-lit
 layout(location = 2) in vec3 in_color;   // likewise
 layout(location = 3) in float in_w;
+#endif
 
 layout(push_constant) uniform Push {
     uint object_index;
@@ -39,7 +42,9 @@ layout(location = 1) out uint g_normal;
 layout(location = 1) out vec4 g_normal;
 #endif
 layout(location = 2) out uvec4 g_ids;
+#if VERTEX_LIGHTING   // the plan: some object is flat or Gouraud
 layout(location = 3) out vec4 g_color;
+#endif
 
 void main() {
 #if POSITIONS_DEPTH
@@ -55,5 +60,7 @@ void main() {
     g_normal = vec4(n, 0.0);
 #endif
     g_ids = uvec4(pc.object_id, uint(gl_PrimitiveID), pc.material, pc.shading);
+#if VERTEX_LIGHTING
     g_color = vec4(pc.shading == SHADING_PHONG ? vec3(0.0) : in_color / in_w, 1.0);
+#endif
 }

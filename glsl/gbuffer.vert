@@ -44,8 +44,10 @@ layout(push_constant) uniform Push {
 // corners; this identity needs only `smooth` varyings.)
 layout(location = 0) out vec3 out_position;   // view space
 layout(location = 1) out vec3 out_normal;     // view space
+#if VERTEX_LIGHTING   // the plan: some object is flat or Gouraud
 layout(location = 2) out vec3 out_color;      // vertex lighting result
 layout(location = 3) out float out_w;         // clip w (LINEAR_INTERPOLATION), else 1
+#endif
 
 void main() {
     Object o = objects[pc.object_index];
@@ -78,6 +80,8 @@ void main() {
 #endif
     out_position = p.xyz;
     out_normal = n * w;
+#if VERTEX_LIGHTING
     out_color = color * w;
     out_w = w;
+#endif
 }

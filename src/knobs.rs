@@ -133,8 +133,9 @@ impl Default for Knobs {
 }
 
 impl Knobs {
-    /// G-buffer bytes per pixel (attachments and depth; the output image not included).
-    pub fn gbuffer_bytes_per_pixel(&self) -> u32 {
+    /// G-buffer bytes per pixel (attachments and depth; the output image not included), with
+    /// or without the vertex-lit colour attachment (the plan's `vertex_lighting`).
+    pub fn gbuffer_bytes_per_pixel(&self, color: bool) -> u32 {
         let position = match self.positions {
             Positions::Stored => 16,
             Positions::Depth => 4,
@@ -145,7 +146,7 @@ impl Knobs {
             Normals::Oct8 => 2,
         };
         // ids (RGBA32UI) + vertex-lit colour (RGBA32F) + depth (D32)
-        position + normal + 16 + 16 + 4
+        position + normal + 16 + if color { 16 } else { 0 } + 4
     }
 
     /// Output image bytes per pixel.
@@ -385,9 +386,10 @@ mod tests {
     #[test]
     fn bytes_per_pixel() {
         let mut k = Knobs::default();
-        assert_eq!(k.gbuffer_bytes_per_pixel(), 68);
+        assert_eq!(k.gbuffer_bytes_per_pixel(true), 68);
         k.positions = Positions::Depth;
         k.normals = Normals::Oct8;
-        assert_eq!(k.gbuffer_bytes_per_pixel(), 42);
+        assert_eq!(k.gbuffer_bytes_per_pixel(true), 42);
+        assert_eq!(k.gbuffer_bytes_per_pixel(false), 26);
     }
 }

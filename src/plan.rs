@@ -16,8 +16,10 @@
 //! - the light loop when nothing is lit per fragment (one dispatch copies the vertex-lit
 //!   colours and the background), and the culling pass when no object is Phong.
 //!
-//! Not yet planned (README "Known limits"): which G-buffer attachments exist, compact light
-//! records per light type, dropping the lighting dispatch entirely.
+//! - the vertex-lit colour attachment (16 bytes per pixel) without flat or Gouraud objects.
+//!
+//! Not yet planned (README "Plans"): the material id, compact light records per light type,
+//! dropping the lighting dispatch entirely.
 
 use serde_json::json;
 
@@ -253,7 +255,10 @@ impl Plan {
             ));
         }
         if !self.vertex_lighting {
-            v.push("no flat or Gouraud object: vertex-stage lighting compiled out".into());
+            v.push(
+                "no flat or Gouraud object: vertex-stage lighting compiled out, no colour attachment (16 B/px)"
+                    .into(),
+            );
         }
         if !self.per_fragment {
             v.push("no Phong object: no culling pass".into());
@@ -390,19 +395,21 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
     ];
     let [pf, nf, hf] = crate::passes::gbuffer::formats(&frame.knobs);
     let bytes = |f| crate::encoding::texel_bytes(f).unwrap_or(0) as u32;
-    let attachments = vec![
+    let mut attachments = vec![
         ("position".to_string(), format!("{pf:?}"), bytes(pf)),
         ("normal".to_string(), format!("{nf:?}"), bytes(nf)),
         ("ids".to_string(), "R32G32B32A32_UINT".to_string(), 16),
-        ("color".to_string(), "R32G32B32A32_SFLOAT".to_string(), 16),
-        ("depth".to_string(), "D32_SFLOAT".to_string(), 4),
-        ("output".to_string(), format!("{hf:?}"), bytes(hf)),
     ];
+    if plan.vertex_lighting {
+        attachments.push(("color".to_string(), "R32G32B32A32_SFLOAT".to_string(), 16));
+    }
+    attachments.push(("depth".to_string(), "D32_SFLOAT".to_string(), 4));
+    attachments.push(("output".to_string(), format!("{hf:?}"), bytes(hf)));
     PlanReport {
         plan,
         passes,
         attachments,
-        gbuffer_bytes_per_pixel: frame.knobs.gbuffer_bytes_per_pixel(),
+        gbuffer_bytes_per_pixel: frame.knobs.gbuffer_bytes_per_pixel(plan.vertex_lighting),
         culling: culling_why,
         shaders,
         left_out: plan.left_out(),

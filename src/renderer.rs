@@ -213,7 +213,11 @@ impl Renderer {
                         )?,
                         normal: decode_normals(raw(Some(n), pixels, nf)?, nf)?,
                         ids: ReadbackBuffers::read(Some(i), pixels)?,
-                        color: ReadbackBuffers::read(Some(c), pixels)?,
+                        // Without the attachment (no vertex lighting) every colour is 0.
+                        color: match r.targets.as_ref().is_some_and(|t| t.has_color) {
+                            true => ReadbackBuffers::read(Some(c), pixels)?,
+                            false => vec![[0.0; 4]; pixels as usize],
+                        },
                     })
                 }
                 _ => None,
@@ -437,6 +441,7 @@ impl Renderer {
             t.capacity.width >= extent.width
                 && t.capacity.height >= extent.height
                 && t.formats == formats
+                && t.has_color == plan.vertex_lighting
         };
         if !self.targets.as_ref().is_some_and(fits) {
             // Grow to cover both the old and the new size, so alternating sizes settle.
@@ -449,7 +454,12 @@ impl Renderer {
                 t.destroy(ctx);
             }
             log::debug!("G-buffer {}x{}", capacity.width, capacity.height);
-            self.targets = Some(GBufferTargets::new(ctx, capacity, formats)?);
+            self.targets = Some(GBufferTargets::new(
+                ctx,
+                capacity,
+                formats,
+                plan.vertex_lighting,
+            )?);
         }
         self.scene.update(ctx, frame, &batches)?;
         if let Some(g) = read_gbuffer {

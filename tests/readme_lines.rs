@@ -50,8 +50,8 @@ fn equation_lines_quoted_in_readme_hold_those_equations() {
         ),
         ("glsl/lighting.comp", 321, "shade_light(batch[i]"),
         ("glsl/lighting.comp", 247, "shade_light(L, m, p, n, v)"),
-        ("glsl/gbuffer.vert", 54, "normal_matrix * in_normal"),
-        ("glsl/gbuffer.vert", 67, "shade_light(lights[i]"),
+        ("glsl/gbuffer.vert", 56, "normal_matrix * in_normal"),
+        ("glsl/gbuffer.vert", 69, "shade_light(lights[i]"),
         (
             "src/lighting.rs",
             45,

@@ -8,7 +8,7 @@
 //! | (`normals = "oct16"`) | R32_UINT | octahedral, 2 x 16-bit snorm | 4 |
 //! | (`normals = "oct8"`) | R16_UINT | octahedral, 2 x 8-bit snorm | 2 |
 //! | ids | R32G32B32A32_UINT | object id + 1, primitive id, material, shading model | 16 |
-//! | color | R32G32B32A32_SFLOAT | colour lit in the vertex stage (flat, Gouraud) | 16 |
+//! | color | R32G32B32A32_SFLOAT | colour lit in the vertex stage (flat, Gouraud); only where the plan has vertex lighting | 16 |
 //! | depth | D32_SFLOAT | reversed-Z depth (1 at near, 0 at far or infinity), cleared to 0, test GREATER | 4 |
 //!
 //! With light culling two more storage images (not attachments) live beside them: `cluster`
@@ -72,6 +72,9 @@ pub struct GBufferTargets {
     pub capacity: vk::Extent2D,
     /// Position, normal and output formats ([`formats`]).
     pub formats: [vk::Format; 3],
+    /// Whether the vertex-lit colour is an attachment (the plan's `vertex_lighting`); without
+    /// it `color` is a 1x1 image that only keeps the lighting pass's binding 3 valid.
+    pub has_color: bool,
     pub position: Image,
     pub normal: Image,
     pub ids: Image,
@@ -83,36 +86,54 @@ pub struct GBufferTargets {
 }
 
 impl GBufferTargets {
-    pub fn new(ctx: &Context, capacity: vk::Extent2D, formats: [vk::Format; 3]) -> Result<Self> {
+    pub fn new(
+        ctx: &Context,
+        capacity: vk::Extent2D,
+        formats: [vk::Format; 3],
+        has_color: bool,
+    ) -> Result<Self> {
         let color_usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
             | vk::ImageUsageFlags::STORAGE
             | vk::ImageUsageFlags::TRANSFER_SRC;
         // Build one at a time, destroying what exists if a later one fails.
         let mut made: Vec<Image> = Vec::new();
+        let one = vk::Extent2D {
+            width: 1,
+            height: 1,
+        };
+        let color_extent = if has_color { capacity } else { one };
         let specs = [
-            ("gbuffer position", formats[0], color_usage),
-            ("gbuffer normal", formats[1], color_usage),
-            ("gbuffer ids", IDS_FORMAT, color_usage),
-            ("gbuffer color", COLOR_FORMAT, color_usage),
+            ("gbuffer position", formats[0], color_usage, capacity),
+            ("gbuffer normal", formats[1], color_usage, capacity),
+            ("gbuffer ids", IDS_FORMAT, color_usage, capacity),
+            ("gbuffer color", COLOR_FORMAT, color_usage, color_extent),
             (
                 "gbuffer depth",
                 DEPTH_FORMAT,
                 vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+                capacity,
             ),
             (
                 "hdr output",
                 formats[2],
                 vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
+                capacity,
             ),
-            ("cull cluster", CLUSTER_FORMAT, vk::ImageUsageFlags::STORAGE),
+            (
+                "cull cluster",
+                CLUSTER_FORMAT,
+                vk::ImageUsageFlags::STORAGE,
+                capacity,
+            ),
             (
                 "cull bound",
                 BOUND_FORMAT,
                 vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
+                capacity,
             ),
         ];
-        for (name, format, usage) in specs {
-            match Image::new(ctx, name, format, capacity, usage) {
+        for (name, format, usage, extent) in specs {
+            match Image::new(ctx, name, format, extent, usage) {
                 Ok(i) => made.push(i),
                 Err(e) => {
                     for mut i in made {
@@ -130,6 +151,7 @@ impl GBufferTargets {
         Ok(GBufferTargets {
             capacity,
             formats,
+            has_color,
             position: next()?,
             normal: next()?,
             ids: next()?,
@@ -141,14 +163,14 @@ impl GBufferTargets {
         })
     }
 
-    /// The four colour attachments, in attachment order.
-    pub fn colors(&self) -> [ImageRef; 4] {
-        [
-            self.position.r(),
-            self.normal.r(),
-            self.ids.r(),
-            self.color.r(),
-        ]
+    /// The colour attachments, in attachment order (the vertex-lit colour only where the
+    /// plan has vertex lighting).
+    pub fn colors(&self) -> Vec<ImageRef> {
+        let mut c = vec![self.position.r(), self.normal.r(), self.ids.r()];
+        if self.has_color {
+            c.push(self.color.r());
+        }
+        c
     }
 
     /// Destroy in reverse creation order.
@@ -215,7 +237,7 @@ impl GBufferPass {
         ctx: &Context,
         vert: vk::ShaderModule,
         frag: vk::ShaderModule,
-        color_formats: [vk::Format; 4],
+        color_formats: &[vk::Format],
         shade_points: bool,
     ) -> Result<vk::Pipeline> {
         let stages = [
@@ -266,14 +288,17 @@ impl GBufferPass {
             .depth_write_enable(true)
             // Reversed-Z (geometry::projection_matrix): nearer surfaces have larger depth.
             .depth_compare_op(vk::CompareOp::GREATER);
-        let blend_attachments = [vk::PipelineColorBlendAttachmentState::default()
-            .color_write_mask(vk::ColorComponentFlags::RGBA); 4];
+        let blend_attachments = vec![
+            vk::PipelineColorBlendAttachmentState::default()
+                .color_write_mask(vk::ColorComponentFlags::RGBA);
+            color_formats.len()
+        ];
         let blend =
             vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
         let dynamic = vk::PipelineDynamicStateCreateInfo::default()
             .dynamic_states(&[vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR]);
         let mut rendering = vk::PipelineRenderingCreateInfo::default()
-            .color_attachment_formats(&color_formats)
+            .color_attachment_formats(color_formats)
             .depth_attachment_format(DEPTH_FORMAT);
         let info = vk::GraphicsPipelineCreateInfo::default()
             .stages(&stages)
@@ -311,10 +336,10 @@ impl Pass for GBufferPass {
     ) -> Result<()> {
         let shaders = ("gbuffer.vert", "gbuffer.frag");
         // The formats follow the knobs, and so do the defines that key the cache.
-        let formats = io.gbuffer.colors().map(|c| c.format);
+        let formats: Vec<vk::Format> = io.gbuffer.colors().iter().map(|c| c.format).collect();
         let shade_points = io.plan.shade_points;
         self.pipeline = cache.graphics(ctx, "gbuffer", shaders, io.defines, |v, f| {
-            self.build(ctx, v, f, formats, shade_points)
+            self.build(ctx, v, f, &formats, shade_points)
         })?;
         let s = io.scene;
         let whole = |b: vk::Buffer| Descriptor::Buffer(b, vk::WHOLE_SIZE);

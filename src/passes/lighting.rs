@@ -245,6 +245,11 @@ impl Pass for LightingPass {
     fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
         let s = io.scene;
         let mut u = super::uses_of(&io.gbuffer.colors(), Access::ComputeShaderRead);
+        if !io.gbuffer.has_color {
+            // The 1x1 stand-in bound at 3 (never read: nothing is vertex-lit) must still be in
+            // the layout its descriptor names.
+            u.push(Use::image(&io.gbuffer.color.r(), Access::ComputeShaderRead));
+        }
         u.extend([
             Use::image(&io.output, Access::ComputeShaderReadWrite),
             Use::buffer(s.materials.handle(), Access::ComputeShaderRead),
