@@ -428,10 +428,7 @@ pub fn compare_to(
         end_to_end: e2e,
         shading_only: sh,
         excluded_limit: limit,
-        gpu_ms: out
-            .timings
-            .as_ref()
-            .map(|t| t.gbuffer_ms + t.cull_ms + t.lighting_ms.iter().sum::<f64>()),
+        gpu_ms: out.timings.as_ref().map(|t| t.image_ms()),
         width: w,
         height: frame.height,
         culling,

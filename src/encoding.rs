@@ -6,12 +6,12 @@ use ash::vk;
 
 use crate::error::{Error, Result};
 
-/// Bytes per texel of the formats the renderer reads back.
+/// Bytes per texel of the formats the renderer reads back (and of its depth attachment).
 pub fn texel_bytes(f: vk::Format) -> Result<usize> {
     Ok(match f {
         vk::Format::R32G32B32A32_SFLOAT | vk::Format::R32G32B32A32_UINT => 16,
         vk::Format::R16G16B16A16_SFLOAT => 8,
-        vk::Format::R32_SFLOAT | vk::Format::R32_UINT => 4,
+        vk::Format::R32_SFLOAT | vk::Format::R32_UINT | vk::Format::D32_SFLOAT => 4,
         vk::Format::R16_UINT => 2,
         other => return Err(Error::Invalid(format!("no host decoding for {other:?}"))),
     })

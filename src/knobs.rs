@@ -136,26 +136,31 @@ impl Knobs {
     /// G-buffer bytes per pixel (attachments and depth; the output image not included), with
     /// or without the vertex-lit colour attachment (the plan's `vertex_lighting`).
     pub fn gbuffer_bytes_per_pixel(&self, color: bool) -> u32 {
-        let position = match self.positions {
-            Positions::Stored => 16,
-            Positions::Depth => 4,
-        };
-        let normal = match self.normals {
-            Normals::F32 => 16,
-            Normals::Oct16 => 4,
-            Normals::Oct8 => 2,
-        };
-        // ids (RGBA32UI) + vertex-lit colour (RGBA32F) + depth (D32)
-        position + normal + 16 + if color { 16 } else { 0 } + 4
+        use crate::passes::gbuffer::{formats, COLOR_FORMAT, DEPTH_FORMAT, IDS_FORMAT};
+        let [position, normal, _] = formats(self);
+        let color = color.then_some(COLOR_FORMAT);
+        [
+            Some(position),
+            Some(normal),
+            Some(IDS_FORMAT),
+            color,
+            Some(DEPTH_FORMAT),
+        ]
+        .into_iter()
+        .flatten()
+        .map(texel_bytes)
+        .sum()
     }
 
     /// Output image bytes per pixel.
     pub fn hdr_bytes_per_pixel(&self) -> u32 {
-        match self.hdr {
-            Hdr::F32 => 16,
-            Hdr::F16 => 8,
-        }
+        texel_bytes(crate::passes::gbuffer::formats(self)[2])
     }
+}
+
+/// Bytes per texel of a G-buffer or output format (every format [`Knobs`] choose has a size).
+fn texel_bytes(f: ash::vk::Format) -> u32 {
+    crate::encoding::texel_bytes(f).map_or(0, |b| b as u32)
 }
 
 /// One knob: its name, accepted values, what it trades, its default sweep, and how to read
@@ -173,8 +178,12 @@ pub struct Knob {
 impl Knob {
     /// Set this knob on `s` from its text form (as in `--set` or a scene file).
     pub fn set(&self, s: &mut RenderSettings, value: &str) -> Result<()> {
-        (self.set)(s, value.trim())
-            .map_err(|m| Error::Invalid(format!("knob {}={value}: {m}", self.name)))
+        (self.set)(s, value.trim()).map_err(|m| {
+            Error::Invalid(format!(
+                "knob {}={value}: {m} (values: {})",
+                self.name, self.values
+            ))
+        })
     }
 
     /// This knob's value on `s` as text ("-" for a budget not in force).
@@ -183,13 +192,10 @@ impl Knob {
     }
 }
 
-/// Parse one of a serde enum's lowercase names.
-fn parse_enum<T: serde::de::DeserializeOwned>(
-    v: &str,
-    allowed: &str,
-) -> std::result::Result<T, String> {
+/// Parse one of a serde enum's lowercase names ([`Knob::set`] lists the accepted ones).
+fn parse_enum<T: serde::de::DeserializeOwned>(v: &str) -> std::result::Result<T, String> {
     serde_json::from_value(serde_json::Value::String(v.to_string()))
-        .map_err(|_| format!("{v:?} is not one of {allowed}"))
+        .map_err(|_| format!("{v:?} is not one of the values"))
 }
 
 fn name_of<T: serde::Serialize>(t: &T) -> String {
@@ -230,7 +236,7 @@ pub static KNOBS: [Knob; 9] = [
         trades: "a culling pass (its cost) against the lights each pixel evaluates",
         sweep: &["none", "tiled", "clustered"],
         set: |s, v| {
-            s.culling = parse_enum::<Culling>(v, "auto, none, tiled, clustered")?;
+            s.culling = parse_enum::<Culling>(v)?;
             Ok(())
         },
         get: |s| s.culling.name().into(),
@@ -273,7 +279,7 @@ pub static KNOBS: [Knob; 9] = [
         trades: "lighting arithmetic: f64 rebuilds surfaces in f64 (slow, ~exact), f16 is cheap and coarse",
         sweep: &["f32", "f64", "f16"],
         set: |s, v| {
-            s.knobs.precision = parse_enum(v, "f32, f64, f16")?;
+            s.knobs.precision = parse_enum(v)?;
             Ok(())
         },
         get: |s| name_of(&s.knobs.precision),
@@ -284,7 +290,7 @@ pub static KNOBS: [Knob; 9] = [
         trades: "the cost and rounding of x^e in specular and spot terms",
         sweep: &["auto", "builtin", "squaring", "exp2"],
         set: |s, v| {
-            s.knobs.pow = parse_enum(v, "auto, builtin, squaring, exp2")?;
+            s.knobs.pow = parse_enum(v)?;
             Ok(())
         },
         get: |s| name_of(&s.knobs.pow),
@@ -295,7 +301,7 @@ pub static KNOBS: [Knob; 9] = [
         trades: "12 B/px of G-buffer against rebuilding positions from depth (rounding)",
         sweep: &["stored", "depth"],
         set: |s, v| {
-            s.knobs.positions = parse_enum(v, "stored, depth")?;
+            s.knobs.positions = parse_enum(v)?;
             Ok(())
         },
         get: |s| name_of(&s.knobs.positions),
@@ -306,7 +312,7 @@ pub static KNOBS: [Knob; 9] = [
         trades: "12 or 14 B/px of G-buffer against quantized normals (angle error)",
         sweep: &["f32", "oct16", "oct8"],
         set: |s, v| {
-            s.knobs.normals = parse_enum(v, "f32, oct16, oct8")?;
+            s.knobs.normals = parse_enum(v)?;
             Ok(())
         },
         get: |s| name_of(&s.knobs.normals),
@@ -317,7 +323,7 @@ pub static KNOBS: [Knob; 9] = [
         trades: "8 B/px of output against an 11-bit mantissa and 65504 maximum",
         sweep: &["f32", "f16"],
         set: |s, v| {
-            s.knobs.hdr = parse_enum(v, "f32, f16")?;
+            s.knobs.hdr = parse_enum(v)?;
             Ok(())
         },
         get: |s| name_of(&s.knobs.hdr),
@@ -328,9 +334,9 @@ pub static KNOBS: [Knob; 9] = [
         trades: "workgroup size of the brute-force lighting (scheduling only; same image)",
         sweep: &["4", "8", "16"],
         set: |s, v| {
-            let t: u32 = v.parse().map_err(|_| format!("{v:?} is not one of 4, 8, 16"))?;
+            let t: u32 = v.parse().map_err(|_| format!("{v:?} is not a number"))?;
             if !TILES.contains(&t) {
-                return Err(format!("{t} is not one of 4, 8, 16"));
+                return Err(format!("{t} is not one of the values"));
             }
             s.knobs.tile = t;
             Ok(())

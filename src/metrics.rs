@@ -250,15 +250,7 @@ impl ErrorStats {
 
     /// The statistics as the JSON fields `check` prints.
     pub fn to_json(&self) -> serde_json::Value {
-        let finite = |x: f64| {
-            if x.is_finite() {
-                serde_json::json!(x)
-            } else if x > 0.0 {
-                serde_json::json!("inf")
-            } else {
-                serde_json::json!(null)
-            }
-        };
+        let finite = json_number;
         serde_json::json!({
             "pixels_compared": self.pixels_compared,
             "pixels_excluded": self.pixels_excluded,
@@ -278,6 +270,18 @@ impl ErrorStats {
             "pixels_depth_ambiguous": self.pixels_depth_ambiguous,
             "worst_pixel": self.worst_pixel.map(|(x, y)| [x, y]),
         })
+    }
+}
+
+/// A number for the JSON reports: infinite values (the PSNR of an exact match) as "inf",
+/// NaN and -Inf as null (JSON has no non-finite numbers).
+pub fn json_number(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        serde_json::json!(x)
+    } else if x > 0.0 {
+        serde_json::json!("inf")
+    } else {
+        serde_json::Value::Null
     }
 }
 

@@ -277,6 +277,54 @@ impl Plan {
         v["left_out"] = json!(self.left_out());
         v
     }
+
+    /// The culling `frame` gets under this plan: none without per-fragment pixels, else what
+    /// `passes::culling` decides (the renderer also consults what `auto` learned).
+    pub fn culling(&self, frame: &Frame) -> Option<crate::passes::CullPlan> {
+        self.per_fragment
+            .then(|| crate::passes::culling::plan(frame))
+            .flatten()
+    }
+}
+
+/// One shader a frame compiles: its file, a label (the culling levels share a file) and its
+/// `#define`s.
+pub struct ShaderVariant {
+    pub file: &'static str,
+    pub label: String,
+    pub defines: Vec<(String, String)>,
+}
+
+/// The shaders `frame` runs under `plan` on `ctx`'s device (batch size and shared memory from
+/// its limits), as the passes compile them.
+pub fn shader_variants(ctx: &crate::vk::Context, frame: &Frame, plan: &Plan) -> Vec<ShaderVariant> {
+    let batches = crate::passes::LightBatches::new(ctx, frame.lights.len() as u32);
+    let cull = plan.culling(frame);
+    let defines =
+        crate::gpu_types::shader_defines(frame, plan, batches.per_batch, cull.map(|c| c.slices));
+    let variant =
+        |file: &'static str, label: String, defines: Vec<(String, String)>| ShaderVariant {
+            file,
+            label,
+            defines,
+        };
+    let mut v = vec![
+        variant("gbuffer.vert", "gbuffer.vert".into(), defines.clone()),
+        variant("gbuffer.frag", "gbuffer.frag".into(), defines.clone()),
+    ];
+    if let Some(c) = &cull {
+        let shared = ctx.properties.limits.max_compute_shared_memory_size;
+        for level in [1, 2] {
+            let d = crate::passes::culling::cull_defines(&defines, level, c.slices, shared);
+            v.push(variant(
+                "cull.comp",
+                format!("cull.comp (level {level})"),
+                d,
+            ));
+        }
+    }
+    v.push(variant("lighting.comp", "lighting.comp".into(), defines));
+    v
 }
 
 #[cfg(test)]
@@ -335,14 +383,9 @@ pub struct PlanReport {
 
 /// What the renderer runs for `frame` on `ctx`'s device (batch size from its limits).
 pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
-    use crate::passes::culling;
     let plan = Plan::for_frame(frame);
     let batches = crate::passes::LightBatches::new(ctx, frame.lights.len() as u32);
-    let cull = if plan.per_fragment {
-        culling::plan(frame)
-    } else {
-        None
-    };
+    let cull = plan.culling(frame);
     let culling_why = match (frame.culling, &cull) {
         (_, None) if !plan.per_fragment => "none: no Phong object".to_string(),
         (crate::scene::Culling::Auto, c) => format!(
@@ -352,24 +395,10 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
         ),
         (c, _) => format!("{} (set by the scene)", c.name()),
     };
-    let defines =
-        crate::gpu_types::shader_defines(frame, &plan, batches.per_batch, cull.map(|c| c.slices));
-    let mut shaders = vec![
-        ("gbuffer.vert".to_string(), defines.clone()),
-        ("gbuffer.frag".to_string(), defines.clone()),
-    ];
-    if let Some(c) = &cull {
-        for level in [1, 2] {
-            let d = culling::cull_defines(
-                &defines,
-                level,
-                c.slices,
-                ctx.properties.limits.max_compute_shared_memory_size,
-            );
-            shaders.push((format!("cull.comp (level {level})"), d));
-        }
-    }
-    shaders.push(("lighting.comp".to_string(), defines));
+    let shaders = shader_variants(ctx, frame, &plan)
+        .into_iter()
+        .map(|v| (v.label, v.defines))
+        .collect();
     let dispatches = match (plan.light_loop, &cull) {
         (false, _) => "one copy dispatch, no light loop".to_string(),
         (true, Some(_)) => format!(
@@ -393,18 +422,24 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
             "submit-and-read-back mode only".into(),
         ),
     ];
-    let [pf, nf, hf] = crate::passes::gbuffer::formats(&frame.knobs);
-    let bytes = |f| crate::encoding::texel_bytes(f).unwrap_or(0) as u32;
-    let mut attachments = vec![
-        ("position".to_string(), format!("{pf:?}"), bytes(pf)),
-        ("normal".to_string(), format!("{nf:?}"), bytes(nf)),
-        ("ids".to_string(), "R32G32B32A32_UINT".to_string(), 16),
-    ];
-    if plan.vertex_lighting {
-        attachments.push(("color".to_string(), "R32G32B32A32_SFLOAT".to_string(), 16));
-    }
-    attachments.push(("depth".to_string(), "D32_SFLOAT".to_string(), 4));
-    attachments.push(("output".to_string(), format!("{hf:?}"), bytes(hf)));
+    use crate::passes::gbuffer::{formats, COLOR_FORMAT, DEPTH_FORMAT, IDS_FORMAT};
+    let [pf, nf, hf] = formats(&frame.knobs);
+    let color = plan.vertex_lighting.then_some(("color", COLOR_FORMAT));
+    let attachments = [
+        Some(("position", pf)),
+        Some(("normal", nf)),
+        Some(("ids", IDS_FORMAT)),
+        color,
+        Some(("depth", DEPTH_FORMAT)),
+        Some(("output", hf)),
+    ]
+    .into_iter()
+    .flatten()
+    .map(|(n, f)| {
+        let b = crate::encoding::texel_bytes(f).map_or(0, |b| b as u32);
+        (n.to_string(), format!("{f:?}"), b)
+    })
+    .collect();
     PlanReport {
         plan,
         passes,

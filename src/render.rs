@@ -79,12 +79,24 @@ impl Timings {
                 .collect()
         };
         Timings {
-            gbuffer_ms: of("gbuffer").iter().sum(),
-            cull_ms: of("culling").iter().sum(),
+            // + 0.0: an empty f64 sum is -0.0.
+            gbuffer_ms: of("gbuffer").iter().sum::<f64>() + 0.0,
+            cull_ms: of("culling").iter().sum::<f64>() + 0.0,
             lighting_ms: of("lighting"),
             passes,
             frame_ms,
         }
+    }
+
+    /// All lighting dispatches of the frame (every repeat).
+    pub fn lighting_total_ms(&self) -> f64 {
+        self.lighting_ms.iter().sum::<f64>() + 0.0
+    }
+
+    /// The passes that make the image: G-buffer + culling + lighting (what `check`, `sweep`
+    /// and `bench --specialization` report as GPU time; upload and readback are transfers).
+    pub fn image_ms(&self) -> f64 {
+        self.gbuffer_ms + self.cull_ms + self.lighting_total_ms()
     }
 
     /// The fastest lighting repeat (the least disturbed by other work on a shared machine).

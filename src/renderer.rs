@@ -422,10 +422,9 @@ impl Renderer {
     ) -> Result<(LightBatches, Plan, Defines, Option<CullPlan>)> {
         let batches = LightBatches::new(ctx, frame.lights.len() as u32);
         let plan = Plan::for_frame(frame);
-        // No culling pass for a frame with nothing lit per fragment (the plan's decision).
-        let culling = match self.auto.says_brute(frame, self.frames) || !plan.per_fragment {
+        let culling = match self.auto.says_brute(frame, self.frames) {
             true => None,
-            false => crate::passes::culling::plan(frame),
+            false => plan.culling(frame),
         };
         if let Some(plan) = &culling {
             // The previous frame has completed (one frame in flight): grow its lists if they

@@ -93,39 +93,15 @@ pub struct SpecializationCase {
     pub left_out: Vec<String>,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+fn median(v: Vec<f64>) -> f64 {
+    crate::sweep::Spread::of(v).median
 }
 
 /// SPIR-V bytes of the shaders `frame` runs with `plan` (culling variants included).
 fn spirv_bytes(ctx: &Context, frame: &Frame, plan: &Plan) -> Result<usize> {
-    let batches = crate::passes::LightBatches::new(ctx, frame.lights.len() as u32);
-    let cull = if plan.per_fragment {
-        crate::passes::culling::plan(frame)
-    } else {
-        None
-    };
-    let d =
-        crate::gpu_types::shader_defines(frame, plan, batches.per_batch, cull.map(|c| c.slices));
     let mut bytes = 0;
-    for file in ["gbuffer.vert", "gbuffer.frag", "lighting.comp"] {
-        bytes += 4 * crate::vk::shader::compile(file, &d)?.len();
-    }
-    if let Some(c) = cull {
-        let shared = ctx.properties.limits.max_compute_shared_memory_size;
-        for level in [1, 2] {
-            let cd = crate::passes::culling::cull_defines(&d, level, c.slices, shared);
-            bytes += 4 * crate::vk::shader::compile("cull.comp", &cd)?.len();
-        }
+    for v in crate::plan::shader_variants(ctx, frame, plan) {
+        bytes += 4 * crate::vk::shader::compile(v.file, &v.defines)?.len();
     }
     Ok(bytes)
 }
@@ -157,13 +133,12 @@ pub fn run(
                 for (k, f) in frames.iter().enumerate() {
                     let o = r.render_frame(ctx, f, &RenderOptions::default())?;
                     if let Some(tm) = &o.timings {
-                        let l: f64 = tm.lighting_ms.iter().sum();
                         let v = [
                             tm.frame_ms,
-                            tm.gbuffer_ms + tm.cull_ms + l,
+                            tm.image_ms(),
                             tm.gbuffer_ms,
-                            tm.cull_ms + 0.0,
-                            l,
+                            tm.cull_ms,
+                            tm.lighting_total_ms(),
                         ];
                         for (acc, x) in t[k].iter_mut().zip(v) {
                             acc.push(x);

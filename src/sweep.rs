@@ -23,6 +23,7 @@ use crate::check::{compare_to, reference_for, sample_mask, CheckSettings};
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::knobs::{knob, Knob, KNOBS};
+use crate::metrics::json_number as finite;
 use crate::render::RenderOptions;
 use crate::renderer::Renderer;
 use crate::scene::{Culling, RenderSettings, Scene};
@@ -52,7 +53,8 @@ pub struct Spread {
 }
 
 impl Spread {
-    fn of(v: Vec<f64>) -> Spread {
+    /// Median, smallest and largest of `v` (zeros for none).
+    pub fn of(v: Vec<f64>) -> Spread {
         // + 0.0: an empty f64 sum is -0.0.
         let mut v: Vec<f64> = v.into_iter().map(|x| x + 0.0).collect();
         if v.is_empty() {
@@ -218,17 +220,6 @@ impl SweepRow {
             ("output_bytes_per_pixel", json!(self.output_bytes_per_pixel)),
         ]);
         v
-    }
-}
-
-/// Infinite values (PSNR of an exact match) as "inf", as `check --json` writes them.
-fn finite(x: f64) -> serde_json::Value {
-    if x.is_finite() {
-        json!(x)
-    } else if x > 0.0 {
-        json!("inf")
-    } else {
-        serde_json::Value::Null
     }
 }
 
@@ -405,13 +396,13 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
                 let Some(f) = f else { continue };
                 let out = r.render_frame(ctx, f, &RenderOptions::default())?;
                 if let Some(tm) = &out.timings {
-                    let l: f64 = tm.lighting_ms.iter().sum();
-                    for (v, x) in t.iter_mut().zip([
-                        tm.gbuffer_ms + tm.cull_ms + l,
+                    let x = [
+                        tm.image_ms(),
                         tm.gbuffer_ms,
                         tm.cull_ms,
-                        l,
-                    ]) {
+                        tm.lighting_total_ms(),
+                    ];
+                    for (v, x) in t.iter_mut().zip(x) {
                         v.push(x);
                     }
                 }
