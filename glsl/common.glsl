@@ -7,6 +7,29 @@
 #ifndef COMMON_GLSL
 #define COMMON_GLSL
 
+// The light record: 96 bytes (GpuLight), or, where the plan has no spot light (LIGHT_COMPACT,
+// src/plan.rs), 64 bytes without the cone (GpuLightCompact): a directional light's direction
+// takes the position's place and c the ambient's w. Shaders read the fields that differ
+// through the LIGHT_* accessors below, never by name.
+#ifndef LIGHT_COMPACT
+#define LIGHT_COMPACT 0
+#endif
+#if LIGHT_COMPACT
+struct Light {
+    vec4 position_type;     // xyz: view-space position (point), or the unit direction the
+                            //      light travels (directional); w: LIGHT_* code
+    vec4 ambient_c;         // rgb: L_a (ambient intensity); w: attenuation c (constant term)
+    vec4 diffuse_a;         // rgb: L_d; w: attenuation a (d^2 term)
+    vec4 specular_b;        // rgb: L_s; w: attenuation b (d term)
+};
+#define LIGHT_DIRECTION(L) ((L).position_type.xyz)
+#define LIGHT_LA(L) ((L).ambient_c.rgb)
+#define LIGHT_C(L) ((L).ambient_c.w)
+// No spot light exists in this layout: the cone reads are never reached for one.
+#define LIGHT_SPOT_AXIS(L) vec3(0.0)
+#define LIGHT_COS(L) (-1.0)
+#define LIGHT_EXPONENT(L) 0.0
+#else
 struct Light {
     vec4 position_type;     // xyz: view-space position (point, spot); w: LIGHT_* code
     vec4 direction_cos;     // xyz: unit direction the light travels (l0 for spots); w: cos(theta)
@@ -15,6 +38,13 @@ struct Light {
     vec4 specular_b;        // rgb: L_s; w: attenuation b (d term)
     vec4 c_pad;             // x: attenuation c (constant term)
 };
+#define LIGHT_DIRECTION(L) ((L).direction_cos.xyz)
+#define LIGHT_LA(L) ((L).ambient_exponent.rgb)
+#define LIGHT_C(L) ((L).c_pad.x)
+#define LIGHT_SPOT_AXIS(L) ((L).direction_cos.xyz)
+#define LIGHT_COS(L) ((L).direction_cos.w)
+#define LIGHT_EXPONENT(L) ((L).ambient_exponent.w)
+#endif
 
 struct Material {
     vec4 ka;                // rgb: k_a
@@ -24,7 +54,8 @@ struct Material {
 
 #ifdef LIGHT_REAL
 #if LIGHT_REAL == 64
-// Light and Material in f64, for precision = "f64" (gpu_types.rs: GpuLight64, GpuMaterial64).
+// Light and Material in f64, for precision = "f64" (gpu_types.rs: GpuLight64, GpuMaterial64;
+// always the 96-byte layout: the plan never makes f64 records compact).
 struct Light64 {
     dvec4 position_type;
     dvec4 direction_cos;

@@ -231,21 +231,21 @@ bool light_bound(Light L, Bounds t, out vec3 A, out vec3 D, out vec3 S) {
     float slack = box_slack(P, P, t);
     float att, lambert;
     bool behind;
-    box_terms(P, P, slack, vec3(L.diffuse_a.w, L.specular_b.w, L.c_pad.x), t, att, lambert,
+    box_terms(P, P, slack, vec3(L.diffuse_a.w, L.specular_b.w, LIGHT_C(L)), t, att, lambert,
               behind);
     float spot = 1.0;
     if (type == LIGHT_SPOT) {
         float rr = 0.5 * length(t.bmax - t.bmin) + slack;
-        float cos_max = cone_cos_max(P, rr, L.direction_cos.xyz, 0.0, t);
-        spot = cos_max >= L.direction_cos.w - 1e-4 ? pow_pos(min(cos_max + 1e-4, 1.0),
-                                                             L.ambient_exponent.w) : 0.0;
+        float cos_max = cone_cos_max(P, rr, LIGHT_SPOT_AXIS(L), 0.0, t);
+        spot = cos_max >= LIGHT_COS(L) - 1e-4 ? pow_pos(min(cos_max + 1e-4, 1.0),
+                                                        LIGHT_EXPONENT(L)) : 0.0;
     }
     float s = att * spot;
     if (!(s > 0.0)) {
         return false;
     }
     s = min(s, F32_MAX);
-    A = s * L.ambient_exponent.rgb;
+    A = s * LIGHT_LA(L);
     if (!behind) {
         D = (s * lambert) * L.diffuse_a.rgb;
         S = (s * specular_max(P, 0.0, t)) * L.specular_b.rgb;
@@ -386,12 +386,12 @@ Run run_of(uint first, uint n) {
         uint type = uint(L.position_type.w);
         if (type != LIGHT_POINT && type != LIGHT_SPOT) R.box_min.w = 1.0;
         spots = spots && type == LIGHT_SPOT;
-        axis += L.direction_cos.xyz;
-        R.sum_d_cos.w = min(R.sum_d_cos.w, L.direction_cos.w);
+        axis += LIGHT_SPOT_AXIS(L);
+        R.sum_d_cos.w = min(R.sum_d_cos.w, LIGHT_COS(L));
         R.box_min.xyz = min(R.box_min.xyz, L.position_type.xyz);
         R.box_max_la.xyz = max(R.box_max_la.xyz, L.position_type.xyz);
-        R.att_ld.xyz = min(R.att_ld.xyz, vec3(L.diffuse_a.w, L.specular_b.w, L.c_pad.x));
-        vec3 la = L.ambient_exponent.rgb, ld = L.diffuse_a.rgb, ls = L.specular_b.rgb;
+        R.att_ld.xyz = min(R.att_ld.xyz, vec3(L.diffuse_a.w, L.specular_b.w, LIGHT_C(L)));
+        vec3 la = LIGHT_LA(L), ld = L.diffuse_a.rgb, ls = L.specular_b.rgb;
         R.box_max_la.w = max(R.box_max_la.w, max(max(la.x, la.y), la.z));
         R.att_ld.w = max(R.att_ld.w, max(max(ld.x, ld.y), ld.z));
         R.sum_a_ls.w = max(R.sum_a_ls.w, max(max(ls.x, ls.y), ls.z));
@@ -411,7 +411,7 @@ Run run_of(uint first, uint n) {
     if (spots && la > 0.0) {
         float spread = 0.0;
         for (uint j = 0u; j < n; ++j) {
-            vec3 d = lights[lists[first + j]].direction_cos.xyz;
+            vec3 d = LIGHT_SPOT_AXIS(lights[lists[first + j]]);
             spread = max(spread, acos(clamp(dot(d, a), -1.0, 1.0)));
         }
         R.spot_axis_spread.w = spread;

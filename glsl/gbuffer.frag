@@ -9,6 +9,9 @@
 //   2 ids       rgba32ui  object id + 1, primitive id, material, shading model
 //   3 color     rgba32f   vertex-lit colour (flat, Gouraud), 0 for Phong (only with
 //                         VERTEX_LIGHTING: the plan leaves it out otherwise)
+//                         DIRECT_OUTPUT (nothing lit per fragment: no lighting pass runs):
+//                         attachment 3 is the output image itself, cleared to the background,
+//                         and gets the finished colour (output_value, the `hdr` format)
 
 #version 450
 #extension GL_GOOGLE_include_directive : require
@@ -42,7 +45,7 @@ layout(location = 1) out uint g_normal;
 layout(location = 1) out vec4 g_normal;
 #endif
 layout(location = 2) out uvec4 g_ids;
-#if VERTEX_LIGHTING   // the plan: some object is flat or Gouraud
+#if VERTEX_LIGHTING || DIRECT_OUTPUT   // the plan: some object is flat or Gouraud
 layout(location = 3) out vec4 g_color;
 #endif
 
@@ -60,7 +63,11 @@ void main() {
     g_normal = vec4(n, 0.0);
 #endif
     g_ids = uvec4(pc.object_id, uint(gl_PrimitiveID), pc.material, pc.shading);
-#if VERTEX_LIGHTING
+#if DIRECT_OUTPUT && VERTEX_LIGHTING
+    g_color = output_value(in_color / in_w);   // every drawn object is flat or Gouraud
+#elif DIRECT_OUTPUT
+    g_color = output_value(vec3(0.0));         // no object at all: never runs
+#elif VERTEX_LIGHTING
     g_color = vec4(pc.shading == SHADING_PHONG ? vec3(0.0) : in_color / in_w, 1.0);
 #endif
 }

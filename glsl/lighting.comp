@@ -71,15 +71,6 @@ layout(set = 0, binding = 6, std140) uniform LightBatch { Light batch[LIGHTS_PER
 #define acc3 vec3
 #endif
 
-// What the output image stores: f32 saturates at F32_MAX (saturate_f32), f16 at its 65504.
-vec4 output_value(acc3 sum) {
-    vec3 c = saturate_f32(vec3(sum));
-#if HDR_F16
-    c = min(c, vec3(65504.0));
-#endif
-    return vec4(c, 1.0);
-}
-
 #if CULLING
 layout(set = 0, binding = 9, std430) readonly buffer Tiles { Tile tiles[]; };
 layout(set = 0, binding = 10, std430) readonly buffer Lists { uint lists[]; };
@@ -259,12 +250,12 @@ void main() {
     }
     if (!lit) {
         vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
-        imageStore(out_hdr, px, output_value(acc3(c)));
+        imageStore(out_hdr, px, output_value(c));
         imageStore(bound_image, px, vec4(0.0));
         return;
     }
     if (pc.first == 0u) {
-        imageStore(out_hdr, px, output_value(sum));
+        imageStore(out_hdr, px, output_value(vec3(sum)));
         return;
     }
     Tile t = effective_tile(tiles[base + my_slice], tile);
@@ -276,7 +267,7 @@ void main() {
     vec3 bound = vec3(m.ka.rgb) * t.dropped_a.rgb + vec3(m.kd.rgb) * t.dropped_d.rgb
                + vec3(m.ks_shininess.rgb) * t.dropped_s.rgb;
     imageStore(bound_image, px, vec4(bound, float(evaluated)));
-    imageStore(out_hdr, px, output_value(sum));
+    imageStore(out_hdr, px, output_value(vec3(sum)));
 #else
 #if PRECISION == 64
     bool vertex_lit = ids.x != 0u && !lit;   // f64 relights flat and Gouraud pixels too
@@ -286,7 +277,7 @@ void main() {
     if (!lit && !vertex_lit) {
         if (pc.first == 1u) {
             vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
-            imageStore(out_hdr, px, output_value(acc3(c)));
+            imageStore(out_hdr, px, output_value(c));
         }
         return;
     }
@@ -321,6 +312,6 @@ void main() {
         sum += acc3(shade_light(batch[i], m, p, n, v));
     }
 #endif
-    imageStore(out_hdr, px, output_value(sum));
+    imageStore(out_hdr, px, output_value(vec3(sum)));
 #endif
 }

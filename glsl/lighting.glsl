@@ -63,18 +63,21 @@ const real TINY = real(6.104e-5);
 const real REAL_MAX = real(65504.0);
 const real SCALE_ABOVE = real(64.0), SCALE_DOWN = real(0.0009765625);   // 2^-10
 const real SCALE_BELOW = real(0.0625), SCALE_UP = real(128.0);          // 2^7
+const real UNDO_DOWN = real(1024.0), UNDO_UP = real(0.0078125);        // 2^10, 2^-7
 #elif LIGHT_REAL == 64
 const real ATTENUATION_FLOOR = real(1e-30);
 const real TINY = 1e-300lf;
 const real REAL_MAX = 1.7976931348623157e308lf;
 const real SCALE_ABOVE = 1e150lf, SCALE_DOWN = 2.409919865102884e-181lf;  // 2^-600
 const real SCALE_BELOW = 1e-150lf, SCALE_UP = 4.149515568880993e180lf;    // 2^600
+const real UNDO_DOWN = SCALE_UP, UNDO_UP = SCALE_DOWN;
 #else
 const real ATTENUATION_FLOOR = real(1e-30);
 const real TINY = real(1.1754944e-38);                              // smallest normal
 const real REAL_MAX = real(F32_MAX);
 const real SCALE_ABOVE = 1e18, SCALE_DOWN = 7.888609052210118e-31;  // 2^-100
 const real SCALE_BELOW = 1e-18, SCALE_UP = 1.2676506002282294e30;   // 2^100
+const real UNDO_DOWN = SCALE_UP, UNDO_UP = SCALE_DOWN;              // the inverse scales
 #endif
 
 #if LIGHT_REAL == 64
@@ -260,15 +263,19 @@ real pow_pos(real x, real e) {
 // component is outside [SCALE_BELOW, SCALE_ABOVE], v is first scaled by a power of two (exact)
 // that keeps dot(v, v) a normal number; then one inverse square root gives both. Selects, no
 // branch: measured on lavapipe, a branch to a rescaling path cost more than the arithmetic
-// (1024 point lights: 1,119-1,139 ms with the branch, 941-956 without; README "Measured").
+// (1024 point lights: 1,119-1,139 ms with the branch, 941-956 without), and so did undoing
+// the scale by a division (its exact inverse multiplies: 741-763 ms against 924-952; the
+// same bits, both round the same real number; README "Plans").
 rvec3 dir_and_length(rvec3 v, out real len) {
     real m = max(max(abs(v.x), abs(v.y)), abs(v.z));
     // A power of two (exact) brings |v|^2 into the normal range where it would leave it.
-    real sc = m > SCALE_ABOVE ? SCALE_DOWN : (m < SCALE_BELOW ? SCALE_UP : real(1));
+    bool above = m > SCALE_ABOVE, below = m < SCALE_BELOW;
+    real sc = above ? SCALE_DOWN : (below ? SCALE_UP : real(1));
+    real undo = above ? UNDO_DOWN : (below ? UNDO_UP : real(1));   // 1 / sc, exactly
     rvec3 u = v * sc;
     real dd = dot(u, u);
     real inv = inversesqrt(max(dd, TINY));                      // v = 0: u * inv = 0
-    len = min(dd * inv / sc, REAL_MAX);
+    len = min(dd * inv * undo, REAL_MAX);
     return u * inv;
 }
 
@@ -289,6 +296,9 @@ rvec3 normalize_or_zero(rvec3 v) {
 #define VERTEX_LIGHTING 1
 #define SHADE_POINTS 1
 #endif
+#ifndef DIRECT_OUTPUT
+#define DIRECT_OUTPUT 0   // 1: no lighting pass; the raster pass writes the output (gbuffer.frag)
+#endif
 
 // Contribution of light L to the surface point p (view space) with unit normal n, seen along
 // the unit vector v towards the viewer. Only the light types the plan keeps are compiled in.
@@ -297,7 +307,7 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
     rvec3 ka = rvec3(m.ka.rgb);
 #if HAS_AMBIENT_LIGHTS
     if (type == LIGHT_AMBIENT) {
-        return ka * rvec3(L.ambient_exponent.rgb);                // seed: R_a = k_a
+        return ka * rvec3(LIGHT_LA(L));                      // seed: R_a = k_a
     }
 #endif
     rvec3 l;                                                      // unit vector to the light
@@ -308,7 +318,7 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
     if (type == LIGHT_DIRECTIONAL)
 #endif
     {
-        l = -rvec3(L.direction_cos.xyz);                          // no position, no falloff
+        l = -rvec3(LIGHT_DIRECTION(L));                           // no position, no falloff
     }
 #endif
 #if HAS_POINT || HAS_SPOT
@@ -326,7 +336,7 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
         real q = real(ATT_C);
 #endif
 #else
-        real q = (real(L.diffuse_a.w) * d + real(L.specular_b.w)) * d + real(L.c_pad.x);
+        real q = (real(L.diffuse_a.w) * d + real(L.specular_b.w)) * d + real(LIGHT_C(L));
 #endif
         att = real(1) / max(q, ATTENUATION_FLOOR);
 #if HAS_SPOT
@@ -334,16 +344,16 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
         if (type == LIGHT_SPOT)
 #endif
         {
-            real cos_phi = dot(rvec3(L.direction_cos.xyz), -l);  // seed: cos(phi) = l0 . l
-            spot = cos_phi >= real(L.direction_cos.w)
-                 ? pow_pos(cos_phi, real(L.ambient_exponent.w)) : real(0);
+            real cos_phi = dot(rvec3(LIGHT_SPOT_AXIS(L)), -l);  // seed: cos(phi) = l0 . l
+            spot = cos_phi >= real(LIGHT_COS(L))
+                 ? pow_pos(cos_phi, real(LIGHT_EXPONENT(L))) : real(0);
         }
 #endif
     }
 #endif
     real nl = dot(n, l);                                          // seed: l . n (Lambert)
 #if AMBIENT_TERM
-    rvec3 I = ka * rvec3(L.ambient_exponent.rgb);                 // k_a L_a
+    rvec3 I = ka * rvec3(LIGHT_LA(L));                       // k_a L_a
 #else
     rvec3 I = rvec3(0);
 #endif
@@ -368,6 +378,19 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
 vec3 saturate_f32(vec3 c) {
     uvec3 exponent = floatBitsToUint(c) & 0x7f800000u;
     return mix(c, vec3(F32_MAX), equal(exponent, uvec3(0x7f800000u)));
+}
+
+// What the output image stores (the `hdr` knob, HDR_F16): f32 saturates at F32_MAX
+// (saturate_f32), f16 at its 65504 (a conversion would make Inf).
+#ifndef HDR_F16
+#define HDR_F16 0
+#endif
+vec4 output_value(vec3 radiance) {
+    vec3 c = saturate_f32(radiance);
+#if HDR_F16
+    c = min(c, vec3(65504.0));
+#endif
+    return vec4(c, 1.0);
 }
 
 #endif

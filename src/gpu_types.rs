@@ -45,6 +45,88 @@ const _: () = assert!(offset_of!(GpuLight, diffuse_a) == 48);
 const _: () = assert!(offset_of!(GpuLight, specular_b) == 64);
 const _: () = assert!(offset_of!(GpuLight, c_pad) == 80);
 
+/// `struct Light` in common.glsl with `LIGHT_COMPACT`: [`GpuLight`] without the spot cone,
+/// for plans with no spot light (64 bytes instead of 96: 1,024 lights per 64 KiB batch
+/// instead of 682, and two fewer vec4 loads where a loop reads the whole record).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuLightCompact {
+    /// xyz: view-space position (point), or the unit direction the light travels
+    /// (directional); w: light type code.
+    pub position_type: [f32; 4],
+    /// rgb: ambient intensity; w: attenuation c.
+    pub ambient_c: [f32; 4],
+    /// rgb: diffuse intensity; w: attenuation a.
+    pub diffuse_a: [f32; 4],
+    /// rgb: specular intensity; w: attenuation b.
+    pub specular_b: [f32; 4],
+}
+const _: () = assert!(size_of::<GpuLightCompact>() == 64);
+const _: () = assert!(offset_of!(GpuLightCompact, ambient_c) == 16);
+const _: () = assert!(offset_of!(GpuLightCompact, diffuse_a) == 32);
+const _: () = assert!(offset_of!(GpuLightCompact, specular_b) == 48);
+
+impl GpuLightCompact {
+    /// The same light, without the cone: `None` for a spot light, which needs it.
+    pub fn of(l: &GpuLight) -> Option<GpuLightCompact> {
+        let [p, d, a, df, sp, c] = [
+            l.position_type,
+            l.direction_cos,
+            l.ambient_exponent,
+            l.diffuse_a,
+            l.specular_b,
+            l.c_pad,
+        ];
+        let kind = p[3] as u32;
+        let where_ = match kind {
+            LIGHT_SPOT => return None,
+            LIGHT_DIRECTIONAL => [d[0], d[1], d[2], p[3]],
+            _ => p,
+        };
+        Some(GpuLightCompact {
+            position_type: where_,
+            ambient_c: [a[0], a[1], a[2], c[0]],
+            diffuse_a: df,
+            specular_b: sp,
+        })
+    }
+}
+
+/// The light record layout a plan uploads (common.glsl's `LIGHT_COMPACT`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum LightRecord {
+    /// [`GpuLight`], 96 bytes: every light type.
+    Full,
+    /// [`GpuLightCompact`], 64 bytes: no spot lights.
+    Compact,
+}
+
+impl LightRecord {
+    pub fn bytes(self) -> u64 {
+        match self {
+            LightRecord::Full => size_of::<GpuLight>() as u64,
+            LightRecord::Compact => size_of::<GpuLightCompact>() as u64,
+        }
+    }
+
+    /// `lights` in this layout, as the light buffer holds them.
+    pub fn encode(self, lights: &[GpuLight]) -> crate::error::Result<Vec<u8>> {
+        match self {
+            LightRecord::Full => Ok(bytemuck::cast_slice(lights).to_vec()),
+            LightRecord::Compact => {
+                let c: Option<Vec<GpuLightCompact>> =
+                    lights.iter().map(GpuLightCompact::of).collect();
+                let c = c.ok_or_else(|| {
+                    crate::Error::Invalid(
+                        "a spot light cannot be written as a compact light record".into(),
+                    )
+                })?;
+                Ok(bytemuck::cast_slice(&c).to_vec())
+            }
+        }
+    }
+}
+
 /// Lights bounded together by the culling pass (cull.comp's `Run`, common.glsl): 32
 /// consecutive candidates, i.e. lights of the spatially ordered light buffer (built here) or
 /// entries of a super tile's list (built by cull.comp). Every field bounds every member: the
@@ -590,4 +672,61 @@ pub fn glsl_defines() -> Vec<(String, String)> {
     .iter()
     .map(|(k, v)| (k.to_string(), v.to_string()))
     .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Attenuation, LightColor};
+
+    #[test]
+    fn compact_records_keep_every_field_a_non_spot_light_reads() {
+        let color = LightColor {
+            ambient: DVec3::new(0.1, 0.2, 0.3),
+            diffuse: DVec3::new(1.0, 2.0, 3.0),
+            specular: DVec3::new(4.0, 5.0, 6.0),
+        };
+        let point = GpuLight::from_view(&Light::Point {
+            position: DVec3::new(1.0, 2.0, 3.0),
+            color,
+            attenuation: Attenuation {
+                a: 0.5,
+                b: 0.25,
+                c: 2.0,
+            },
+        });
+        let dir = GpuLight::from_view(&Light::Directional {
+            direction: DVec3::new(0.0, -1.0, 0.0),
+            color,
+        });
+        let bytes = LightRecord::Compact.encode(&[point, dir]).unwrap();
+        assert_eq!(bytes.len() as u64, 2 * LightRecord::Compact.bytes());
+        let c: Vec<GpuLightCompact> = bytemuck::pod_collect_to_vec(&bytes);
+        assert_eq!(c[0].position_type, [1.0, 2.0, 3.0, LIGHT_POINT as f32]);
+        assert_eq!(c[0].ambient_c, [0.1, 0.2, 0.3, 2.0]);
+        assert_eq!(c[0].diffuse_a, [1.0, 2.0, 3.0, 0.5]);
+        assert_eq!(c[0].specular_b, [4.0, 5.0, 6.0, 0.25]);
+        // A directional light's direction takes the position's place.
+        assert_eq!(
+            c[1].position_type,
+            [0.0, -1.0, 0.0, LIGHT_DIRECTIONAL as f32]
+        );
+        assert_eq!(
+            LightRecord::Full.encode(&[point]).unwrap(),
+            bytemuck::bytes_of(&point)
+        );
+        let spot = GpuLight::from_view(&Light::Spot {
+            position: DVec3::ZERO,
+            direction: DVec3::Z,
+            color,
+            attenuation: Attenuation {
+                a: 0.0,
+                b: 0.0,
+                c: 1.0,
+            },
+            cutoff_deg: 30.0,
+            exponent: 2.0,
+        });
+        assert!(LightRecord::Compact.encode(&[spot]).is_err());
+    }
 }

@@ -13,17 +13,19 @@
 //!   (`ATTENUATION_FOLDED`, `ATT_A`, `ATT_B`, `ATT_C`), and the distance terms too when
 //!   `a = b = 0` (`ATT_DISTANCE`);
 //! - the vertex-stage lighting when no object is flat or Gouraud (`VERTEX_LIGHTING`);
-//! - the light loop when nothing is lit per fragment (one dispatch copies the vertex-lit
-//!   colours and the background), and the culling pass when no object is Phong.
-//!
-//! - the vertex-lit colour attachment (16 bytes per pixel) without flat or Gouraud objects.
-//!
-//! Not yet planned (README "Plans"): the material id, compact light records per light type,
-//! dropping the lighting dispatch entirely.
+//! - the lighting pass when nothing is lit per fragment: the raster pass writes the vertex-lit
+//!   colours straight into the output image, cleared to the background (`DIRECT_OUTPUT`), and
+//!   the culling pass when no object is Phong;
+//! - the vertex-lit colour attachment (16 bytes per pixel) without flat or Gouraud objects, or
+//!   where the output image takes its place;
+//! - the spot cone's fields of the light records without spot lights: 64-byte records
+//!   (`LIGHT_COMPACT`, [`LightRecord::Compact`]) instead of 96, so a 64 KiB uniform batch
+//!   holds 1,024 lights instead of 682.
 
 use serde_json::json;
 
 use crate::frame::Frame;
+use crate::gpu_types::LightRecord;
 use crate::knobs::Precision;
 use crate::scene::{Light, ShadingModel};
 
@@ -58,9 +60,12 @@ pub struct Plan {
     pub shade_points: bool,
     /// Some object is Phong (lit per fragment: the culling pass can pay).
     pub per_fragment: bool,
-    /// The lighting pass runs its light loop: Phong objects, or f64 with vertex-lit ones
-    /// (`precision = "f64"` relights those too). Without it, one dispatch copies the colours.
-    pub light_loop: bool,
+    /// No spot light (and not `precision = "f64"`, whose records are f64): the light buffer
+    /// holds 64-byte records without the cone (`LIGHT_COMPACT`, [`LightRecord::Compact`]).
+    pub compact_lights: bool,
+    /// The lighting pass runs: Phong objects, or f64 with vertex-lit ones (`precision =
+    /// "f64"` relights those too). Without it the raster pass writes the output image.
+    pub lighting_pass: bool,
 }
 
 impl Plan {
@@ -81,7 +86,8 @@ impl Plan {
             vertex_lighting: true,
             shade_points: true,
             per_fragment: true,
-            light_loop: true,
+            compact_lights: false,
+            lighting_pass: true,
         }
     }
 
@@ -163,7 +169,8 @@ impl Plan {
             vertex_lighting,
             shade_points,
             per_fragment,
-            light_loop: per_fragment || f64_relit,
+            compact_lights: !t.spot && frame.knobs.precision != Precision::F64,
+            lighting_pass: per_fragment || f64_relit,
         }
     }
 
@@ -180,6 +187,8 @@ impl Plan {
             ("SPECULAR_TERM".to_string(), flag(self.specular_term)),
             ("VERTEX_LIGHTING".to_string(), flag(self.vertex_lighting)),
             ("SHADE_POINTS".to_string(), flag(self.shade_points)),
+            ("DIRECT_OUTPUT".to_string(), flag(!self.lighting_pass)),
+            ("LIGHT_COMPACT".to_string(), flag(self.compact_lights)),
             (
                 "ATTENUATION_FOLDED".to_string(),
                 flag(self.attenuation.is_some()),
@@ -254,6 +263,12 @@ impl Plan {
                 "every material has shininess {a}: a constant (integer: unrolled squaring with pow = auto)"
             ));
         }
+        if self.compact_lights {
+            v.push(
+                "no spot lights: 64-byte light records without the cone (96 with it), more lights per batch"
+                    .into(),
+            );
+        }
         if !self.vertex_lighting {
             v.push(
                 "no flat or Gouraud object: vertex-stage lighting compiled out, no colour attachment (16 B/px)"
@@ -263,13 +278,37 @@ impl Plan {
         if !self.per_fragment {
             v.push("no Phong object: no culling pass".into());
         }
-        if !self.light_loop {
+        if !self.lighting_pass {
             v.push(
-                "nothing lit per fragment: the lighting pass is one copy dispatch, no light loop"
+                "nothing lit per fragment: no lighting pass; the raster pass writes the vertex-lit colours into the output image"
                     .into(),
             );
         }
         v
+    }
+
+    /// The layout of the light buffer's records.
+    pub fn light_record(&self) -> LightRecord {
+        match self.compact_lights {
+            true => LightRecord::Compact,
+            false => LightRecord::Full,
+        }
+    }
+
+    /// How `frame`'s lights are cut into uniform-buffer batches on `ctx`'s device, in this
+    /// plan's record layout.
+    pub fn light_batches(
+        &self,
+        ctx: &crate::vk::Context,
+        frame: &Frame,
+    ) -> crate::passes::LightBatches {
+        crate::passes::LightBatches::new(ctx, frame.lights.len() as u32, self.light_record())
+    }
+
+    /// The G-buffer has the vertex-lit colour attachment: something is vertex-lit and a
+    /// lighting pass reads it (without one the output image is attachment 3).
+    pub fn color_attachment(&self) -> bool {
+        self.vertex_lighting && self.lighting_pass
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -298,7 +337,7 @@ pub struct ShaderVariant {
 /// The shaders `frame` runs under `plan` on `ctx`'s device (batch size and shared memory from
 /// its limits), as the passes compile them.
 pub fn shader_variants(ctx: &crate::vk::Context, frame: &Frame, plan: &Plan) -> Vec<ShaderVariant> {
-    let batches = crate::passes::LightBatches::new(ctx, frame.lights.len() as u32);
+    let batches = plan.light_batches(ctx, frame);
     let cull = plan.culling(frame);
     let defines =
         crate::gpu_types::shader_defines(frame, plan, batches.per_batch, cull.map(|c| c.slices));
@@ -384,7 +423,7 @@ pub struct PlanReport {
 /// What the renderer runs for `frame` on `ctx`'s device (batch size from its limits).
 pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
     let plan = Plan::for_frame(frame);
-    let batches = crate::passes::LightBatches::new(ctx, frame.lights.len() as u32);
+    let batches = plan.light_batches(ctx, frame);
     let cull = plan.culling(frame);
     let culling_why = match (frame.culling, &cull) {
         (_, None) if !plan.per_fragment => "none: no Phong object".to_string(),
@@ -399,8 +438,8 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
         .into_iter()
         .map(|v| (v.label, v.defines))
         .collect();
-    let dispatches = match (plan.light_loop, &cull) {
-        (false, _) => "one copy dispatch, no light loop".to_string(),
+    let dispatches = match (plan.lighting_pass, &cull) {
+        (false, _) => "nothing lit per fragment: the raster pass writes the output".to_string(),
         (true, Some(_)) => format!(
             "{} dispatch(es) over the tile lists ({} lights per group of uniform-buffer windows)",
             batches.groups(),
@@ -415,7 +454,7 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
         ("upload".into(), true, "changed streams only".into()),
         ("gbuffer".into(), true, "raster pass".into()),
         ("culling".into(), cull.is_some(), culling_why.clone()),
-        ("lighting".into(), true, dispatches),
+        ("lighting".into(), plan.lighting_pass, dispatches),
         (
             "readback".into(),
             true,
@@ -424,7 +463,7 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
     ];
     use crate::passes::gbuffer::{formats, COLOR_FORMAT, DEPTH_FORMAT, IDS_FORMAT};
     let [pf, nf, hf] = formats(&frame.knobs);
-    let color = plan.vertex_lighting.then_some(("color", COLOR_FORMAT));
+    let color = plan.color_attachment().then_some(("color", COLOR_FORMAT));
     let attachments = [
         Some(("position", pf)),
         Some(("normal", nf)),
@@ -444,7 +483,7 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
         plan,
         passes,
         attachments,
-        gbuffer_bytes_per_pixel: frame.knobs.gbuffer_bytes_per_pixel(plan.vertex_lighting),
+        gbuffer_bytes_per_pixel: frame.knobs.gbuffer_bytes_per_pixel(plan.color_attachment()),
         culling: culling_why,
         shaders,
         left_out: plan.left_out(),
@@ -482,6 +521,11 @@ impl PlanReport {
         ));
         for (n, f, b) in &self.attachments {
             s.push_str(&format!("  {n:<9} {f:<22} {b:>2} B/px\n"));
+        }
+        if !self.plan.lighting_pass {
+            s.push_str(
+                "  (the output is the raster pass's colour attachment 3: no lighting pass)\n",
+            );
         }
         s.push_str(&format!("culling: {}\n", self.culling));
         s.push_str("left out:\n");

@@ -32,7 +32,7 @@ use ash::vk;
 
 use crate::error::{Error, Result};
 use crate::frame::Frame;
-use crate::gpu_types::{shader_defines, GpuLight};
+use crate::gpu_types::shader_defines;
 use crate::passes::*;
 use crate::plan::Plan;
 use crate::render::{GBuffer, RenderOptions, RenderOutput, Timings};
@@ -46,13 +46,16 @@ use crate::vk::{Access, Context, ImageRef, Resource, Tracker, Use};
 ///
 /// Requirements: `format` the `hdr` knob's format ([`crate::passes::gbuffer::formats`]:
 /// [`crate::passes::gbuffer::HDR_FORMAT`], `R32G32B32A32_SFLOAT`, by default), created with
-/// `STORAGE` usage, one mip level and layer, at least `frame.width x frame.height`, and `view`
-/// a 2D colour view of it. The renderer writes the top-left `frame.width x frame.height`.
+/// `STORAGE` and `COLOR_ATTACHMENT` usage (a scene with nothing lit per fragment has no
+/// lighting pass: the raster pass writes its colours straight into the image), one mip level
+/// and layer, at least `frame.width x frame.height`, and `view` a 2D colour view of it. The
+/// renderer writes the top-left `frame.width x frame.height`.
 ///
 /// Synchronization: the recorded commands begin with a barrier from `before` (the last access
 /// the host made to the image before these commands, with its layout; [`Access::Nothing`]
-/// discards the contents, which the lighting pass overwrites anyway) to compute-shader write
-/// in `GENERAL`, and end with a barrier from compute-shader write to `after` (for example
+/// discards the contents, which the frame overwrites anyway) to the first write (the lighting
+/// pass's compute-shader write in `GENERAL`, or the raster pass's colour-attachment write),
+/// and end with a barrier from that last write to `after` (for example
 /// [`Access::FragmentShaderSampledRead`] to sample it, leaving it in
 /// `SHADER_READ_ONLY_OPTIMAL`, or [`Access::TransferRead`] to copy from it, leaving it in
 /// `TRANSFER_SRC_OPTIMAL`). The host must submit the command buffer to a queue of
@@ -201,6 +204,9 @@ impl Renderer {
             let hdr = decode_hdr(raw(r.readback.hdr.as_ref(), pixels, hf)?, hf)?;
             let gbuffer = match (options.read_gbuffer, &r.readback.gbuffer) {
                 (true, Some([p, n, i, c])) => {
+                    let ids: Vec<[u32; 4]> = ReadbackBuffers::read(Some(i), pixels)?;
+                    let has_color = r.targets.as_ref().is_some_and(|t| t.has_color);
+                    let direct = !crate::plan::Plan::for_frame(frame).lighting_pass;
                     let rays =
                         crate::geometry::pixel_rays(&frame.projection, frame.width, frame.height)
                             .map(|x| x as f32);
@@ -212,12 +218,18 @@ impl Renderer {
                             rays,
                         )?,
                         normal: decode_normals(raw(Some(n), pixels, nf)?, nf)?,
-                        ids: ReadbackBuffers::read(Some(i), pixels)?,
-                        // Without the attachment (no vertex lighting) every colour is 0.
-                        color: match r.targets.as_ref().is_some_and(|t| t.has_color) {
-                            true => ReadbackBuffers::read(Some(c), pixels)?,
-                            false => vec![[0.0; 4]; pixels as usize],
+                        // Without the attachment every colour is 0 (no vertex lighting), or
+                        // the raster pass wrote it into the output (no lighting pass).
+                        color: match (has_color, direct) {
+                            (true, _) => ReadbackBuffers::read(Some(c), pixels)?,
+                            (false, true) => ids
+                                .iter()
+                                .zip(&hdr)
+                                .map(|(i, h)| if i[0] != 0 { *h } else { [0.0; 4] })
+                                .collect(),
+                            (false, false) => vec![[0.0; 4]; pixels as usize],
                         },
+                        ids,
                     })
                 }
                 _ => None,
@@ -420,8 +432,8 @@ impl Renderer {
         read_gbuffer: Option<bool>,
         repeats: u32,
     ) -> Result<(LightBatches, Plan, Defines, Option<CullPlan>)> {
-        let batches = LightBatches::new(ctx, frame.lights.len() as u32);
         let plan = Plan::for_frame(frame);
+        let batches = plan.light_batches(ctx, frame);
         let culling = match self.auto.says_brute(frame, self.frames) {
             true => None,
             false => plan.culling(frame),
@@ -440,7 +452,7 @@ impl Renderer {
             t.capacity.width >= extent.width
                 && t.capacity.height >= extent.height
                 && t.formats == formats
-                && t.has_color == plan.vertex_lighting
+                && t.has_color == plan.color_attachment()
         };
         if !self.targets.as_ref().is_some_and(fits) {
             // Grow to cover both the old and the new size, so alternating sizes settle.
@@ -457,7 +469,7 @@ impl Renderer {
                 ctx,
                 capacity,
                 formats,
-                plan.vertex_lighting,
+                plan.color_attachment(),
             )?);
         }
         self.scene.update(ctx, frame, &batches)?;
@@ -562,7 +574,7 @@ fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<
             frame.width, frame.height, limits.max_image_dimension2_d
         )));
     }
-    if batches.stride != batches.per_batch as u64 * std::mem::size_of::<GpuLight>() as u64 {
+    if batches.stride != batches.per_batch as u64 * batches.record.bytes() {
         return Err(Error::Limit(
             "minUniformBufferOffsetAlignment does not divide the light batch size".into(),
         ));

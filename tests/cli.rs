@@ -42,7 +42,7 @@ fn bench_mode_reports_each_case() {
         .args([
             "bench",
             "--lights",
-            "1,700",
+            "1,1100",
             "--repeats",
             "1",
             "--max-evals",
@@ -54,13 +54,14 @@ fn bench_mode_reports_each_case() {
         .unwrap();
     let lines = json_lines(&run);
     assert_eq!(lines.len(), 2);
-    for (case, lights) in lines.iter().zip([1, 700]) {
+    for (case, lights) in lines.iter().zip([1, 1100]) {
         assert_eq!(case["lights"], lights);
         assert!(case["gpu_evals_per_s"].as_f64().unwrap() > 0.0);
         assert!(case["cpu_evals_per_s"].as_f64().unwrap() > 0.0);
         // The GPU pass and the CPU loop compute the same formula.
         assert!(case["max_rel_diff"].as_f64().unwrap() < 1e-4, "{case}");
     }
+    // Point lights only: 64-byte records, 1,024 per batch on lavapipe (682 with 96 bytes).
     assert_eq!(lines[1]["light_batches"], 2);
 }
 

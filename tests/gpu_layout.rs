@@ -110,6 +110,54 @@ fn light_and_material_match_lighting_comp() {
     assert_eq!(offsets(&l, "Frame"), frame_offsets());
 }
 
+/// The compact record (plans without spot lights) in every shader that reads lights.
+#[test]
+fn compact_light_matches_every_shader_that_reads_lights() {
+    let scene = deferred_phong::scene::builtin_scene();
+    let frame = deferred_phong::frame::Frame::new(&scene);
+    let mut plan = deferred_phong::plan::Plan::general();
+    plan.lights.spot = false;
+    plan.compact_lights = true;
+    for (file, slices) in [
+        ("lighting.comp", None),
+        ("lighting.comp", Some(4)),
+        ("gbuffer.vert", None),
+        ("cull.comp", Some(1)),
+    ] {
+        let mut defines = shader_defines(&frame, &plan, 8, slices);
+        if file == "cull.comp" {
+            defines = cull_defines(&defines, 2, 1, 32768);
+        }
+        let spirv = compile(file, &defines).unwrap_or_else(|e| panic!("{e}"));
+        let entry_points = ReflectConfig::new()
+            .spv(spirv)
+            .ref_all_rscs(true)
+            .reflect()
+            .unwrap();
+        let mut l = Layout::default();
+        for ep in &entry_points {
+            for var in &ep.vars {
+                if let Variable::Descriptor { ty, .. } = var {
+                    l.walk(ty);
+                }
+            }
+        }
+        assert_eq!(l.strides["Light"], size_of::<GpuLightCompact>(), "{file}");
+        if l.offsets.contains_key("Light") {
+            assert_eq!(
+                offsets(&l, "Light"),
+                vec![
+                    offset_of!(GpuLightCompact, position_type),
+                    offset_of!(GpuLightCompact, ambient_c),
+                    offset_of!(GpuLightCompact, diffuse_a),
+                    offset_of!(GpuLightCompact, specular_b),
+                ],
+                "{file}"
+            );
+        }
+    }
+}
+
 #[test]
 fn object_light_and_frame_match_gbuffer_vert() {
     let l = shader("gbuffer.vert");

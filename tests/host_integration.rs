@@ -60,7 +60,9 @@ impl Host {
             "host output",
             HDR_FORMAT,
             extent,
-            vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
+            vk::ImageUsageFlags::STORAGE
+                | vk::ImageUsageFlags::COLOR_ATTACHMENT
+                | vk::ImageUsageFlags::TRANSFER_SRC,
         )
         .unwrap();
         let readback = Buffer::new(
@@ -231,6 +233,57 @@ fn the_renderer_records_into_the_hosts_command_buffer_and_image() {
         .record(&borrowed, &Frame::new(&s), vk::CommandBuffer::null(), &bad)
         .unwrap_err();
     assert!(e.to_string().contains("format"), "{e}");
+    r.destroy(&borrowed);
+    assert!(borrowed.live_allocations().is_empty());
+    drop(borrowed);
+    host.destroy(&host_ctx);
+    assert_clean(host_ctx);
+}
+
+/// A scene with nothing lit per fragment runs no lighting pass: the raster pass writes the
+/// host's image directly (as a colour attachment), and that image equals the renderer's own
+/// and passes `check`, frame after frame.
+#[test]
+fn a_vertex_lit_scene_is_rasterized_straight_into_the_hosts_image() {
+    let host_ctx = ctx();
+    let borrowed = Context::from_external(&host_ctx.external()).unwrap();
+    let (_, mut s) = deferred_phong::specialization::scenes()
+        .into_iter()
+        .find(|(n, _)| *n == "Gouraud only")
+        .unwrap();
+    s.render.width = 96;
+    s.render.height = 54;
+    let frame = Frame::new(&s);
+    assert!(!deferred_phong::plan::Plan::for_frame(&frame).lighting_pass);
+    let extent = vk::Extent2D {
+        width: 96,
+        height: 54,
+    };
+    let mut host = Host::new(&host_ctx, extent);
+    let mut r = Renderer::new(&borrowed).unwrap();
+    let mut before = Access::Nothing;
+    for k in 0..2 {
+        let hosted = host.frame(&host_ctx, &borrowed, &mut r, &frame, before);
+        before = Access::TransferRead;
+        let t = r.last_timings(&borrowed).unwrap().unwrap();
+        assert!(t.lighting_ms.is_empty(), "frame {k} ran a lighting pass");
+        let own = r
+            .render_frame(
+                &borrowed,
+                &frame,
+                &RenderOptions {
+                    read_gbuffer: true,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+        assert_eq!(hosted, own.hdr, "frame {k}: host image differs");
+        let bg = frame.background.as_vec3().to_array();
+        let background = own.hdr.iter().filter(|p| p[..3] == bg).count();
+        assert!(background > 0 && background < own.hdr.len());
+        let report = compare(&frame, &own, &CheckSettings::for_frame(&frame));
+        assert!(report.pass, "frame {k}: {}", report.to_json());
+    }
     r.destroy(&borrowed);
     assert!(borrowed.live_allocations().is_empty());
     drop(borrowed);

@@ -14,7 +14,16 @@ use deferred_phong::specialization::scenes;
 #[test]
 fn planned_and_general_images_agree_on_every_scene_of_the_set() {
     let ctx = ctx();
-    for (name, mut s) in scenes() {
+    // Beside the set: the built-in scene without its spot lights keeps ambient, point and
+    // directional lights (the type branch) in compact 64-byte records.
+    let mut no_spots = deferred_phong::scene::builtin_scene();
+    no_spots
+        .lights
+        .retain(|l| !matches!(l, deferred_phong::scene::Light::Spot { .. }));
+    let no_spots_plan = Plan::for_frame(&Frame::new(&no_spots));
+    assert!(no_spots_plan.compact_lights && no_spots_plan.lights.directional);
+    let extra = [("built-in without spots", no_spots)];
+    for (name, mut s) in scenes().into_iter().chain(extra) {
         // Small images: the point-light scene keeps its 1,024 lights.
         s.render.width = 96;
         s.render.height = 54;
@@ -71,11 +80,14 @@ fn the_plan_says_what_it_leaves_out_and_the_shaders_get_it() {
 
     let gouraud = report(&ctx, &Frame::new(&by_name("Gouraud only")));
     assert!(has(&gouraud, "no Phong object"));
-    assert!(has(&gouraud, "one copy dispatch"));
-    assert!(gouraud
-        .passes
-        .iter()
-        .any(|(n, runs, _)| n == "culling" && !runs));
+    assert!(has(&gouraud, "no lighting pass"));
+    for pass in ["culling", "lighting"] {
+        assert!(gouraud.passes.iter().any(|(n, runs, _)| n == pass && !runs));
+    }
+    // The output image takes the colour attachment's place: 16 bytes per pixel less.
+    assert_eq!(gouraud.gbuffer_bytes_per_pixel + 16, 68);
+    assert!(!gouraud.attachments.iter().any(|(n, _, _)| n == "color"));
+    assert!(gouraud.to_text().contains("colour attachment 3"));
 
     let builtin = report(&ctx, &Frame::new(&by_name("built-in")));
     assert!(!has(&builtin, "no spot lights"));

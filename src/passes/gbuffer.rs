@@ -113,12 +113,9 @@ impl GBufferTargets {
                 vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
                 capacity,
             ),
-            (
-                "hdr output",
-                formats[2],
-                vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
-                capacity,
-            ),
+            // A colour attachment too: where nothing is lit per fragment the raster pass
+            // writes it (the plan's DIRECT_OUTPUT).
+            ("hdr output", formats[2], color_usage, capacity),
             (
                 "cull cluster",
                 CLUSTER_FORMAT,
@@ -188,6 +185,16 @@ impl GBufferTargets {
             i.destroy(ctx);
         }
     }
+}
+
+/// The raster pass's colour attachments, in attachment order: the G-buffer's, then the
+/// output image where the plan runs no lighting pass (it gets the finished colours).
+fn attachments(io: &FrameIo<'_>) -> Vec<ImageRef> {
+    let mut a = io.gbuffer.colors();
+    if !io.plan.lighting_pass {
+        a.push(io.output);
+    }
+    a
 }
 
 /// One draw: push constants and the slice of the shared vertex and index buffers.
@@ -336,7 +343,7 @@ impl Pass for GBufferPass {
     ) -> Result<()> {
         let shaders = ("gbuffer.vert", "gbuffer.frag");
         // The formats follow the knobs, and so do the defines that key the cache.
-        let formats: Vec<vk::Format> = io.gbuffer.colors().iter().map(|c| c.format).collect();
+        let formats: Vec<vk::Format> = attachments(io).iter().map(|c| c.format).collect();
         let shade_points = io.plan.shade_points;
         self.pipeline = cache.graphics(ctx, "gbuffer", shaders, io.defines, |v, f| {
             self.build(ctx, v, f, &formats, shade_points)
@@ -367,7 +374,7 @@ impl Pass for GBufferPass {
             Use::image(&io.gbuffer.depth.r(), Access::DepthAttachmentReadWrite),
         ];
         u.extend(super::uses_of(
-            &io.gbuffer.colors(),
+            &attachments(io),
             Access::ColorAttachmentWrite,
         ));
         u
@@ -381,17 +388,31 @@ impl Pass for GBufferPass {
         let clear_u = vk::ClearValue {
             color: vk::ClearColorValue { uint32: [0; 4] },
         };
-        let color_attachments: Vec<vk::RenderingAttachmentInfo> = io
-            .gbuffer
-            .colors()
+        // The output image, where it is an attachment, starts as the background (clamped as
+        // output_value clamps: an f16 output saturates at 65504, not Inf).
+        let mut b = io.frame.background.as_vec3();
+        if io.output.format == vk::Format::R16G16B16A16_SFLOAT {
+            b = b.min(glam::Vec3::splat(65504.0));
+        }
+        let clear_background = vk::ClearValue {
+            color: vk::ClearColorValue {
+                float32: [b.x, b.y, b.z, 1.0],
+            },
+        };
+        let color_attachments: Vec<vk::RenderingAttachmentInfo> = attachments(io)
             .iter()
             .map(|t| {
+                let clear = match (t.image == io.output.image, is_uint(t.format)) {
+                    (true, _) => clear_background,
+                    (false, true) => clear_u,
+                    (false, false) => clear_f,
+                };
                 vk::RenderingAttachmentInfo::default()
                     .image_view(t.view)
                     .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
                     .load_op(vk::AttachmentLoadOp::CLEAR)
                     .store_op(vk::AttachmentStoreOp::STORE)
-                    .clear_value(if is_uint(t.format) { clear_u } else { clear_f })
+                    .clear_value(clear)
             })
             .collect();
         let depth_attachment = vk::RenderingAttachmentInfo::default()

@@ -10,7 +10,7 @@ use ash::vk;
 
 use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
-use crate::gpu_types::{GpuLight, LightingPush, LIGHT_WINDOWS};
+use crate::gpu_types::{LightRecord, LightingPush, LIGHT_WINDOWS};
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Context, Use};
@@ -20,6 +20,8 @@ use bytemuck::Zeroable;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct LightBatches {
     pub lights: u32,
+    /// The record layout the light buffer holds (the plan's).
+    pub record: LightRecord,
     pub per_batch: u32,
     /// Bytes between batch starts (a multiple of minUniformBufferOffsetAlignment).
     pub stride: u64,
@@ -28,9 +30,9 @@ pub struct LightBatches {
 }
 
 impl LightBatches {
-    pub fn new(ctx: &Context, lights: u32) -> LightBatches {
+    pub fn new(ctx: &Context, lights: u32, record: LightRecord) -> LightBatches {
         let limits = &ctx.properties.limits;
-        let size = std::mem::size_of::<GpuLight>() as u64;
+        let size = record.bytes();
         let range = (limits.max_uniform_buffer_range as u64).min(65536);
         let align = limits.min_uniform_buffer_offset_alignment.max(1);
         let mut per = (range / size).max(1);
@@ -41,6 +43,7 @@ impl LightBatches {
         let count = (lights as u64).div_ceil(per).max(1) as u32;
         LightBatches {
             lights,
+            record,
             per_batch: per as u32,
             stride,
             count,
@@ -202,7 +205,7 @@ impl Pass for LightingPass {
         )?;
         let g = io.gbuffer;
         let img = |v: vk::ImageView| Descriptor::StorageImage(v);
-        let batch_bytes = io.batches.per_batch as u64 * std::mem::size_of::<GpuLight>() as u64;
+        let batch_bytes = io.batches.per_batch as u64 * io.batches.record.bytes();
         let mut descriptors = vec![
             img(g.position.view),
             img(g.normal.view),
@@ -331,9 +334,7 @@ impl Pass for LightingPass {
             return;
         }
         let mut offsets = vec![0; LIGHT_WINDOWS as usize];
-        // Nothing lit per fragment (the plan): one dispatch copies colours and background.
-        let dispatches = if io.plan.light_loop { b.count } else { 1 };
-        for k in 0..dispatches {
+        for k in 0..b.count {
             if k > 0 {
                 // The previous batch's sums must land before this one reads them back.
                 rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
@@ -341,7 +342,7 @@ impl Pass for LightingPass {
             let first = k * b.per_batch;
             let count = b.per_batch.min(b.lights.saturating_sub(first));
             let push = LightingPush {
-                count: if io.plan.light_loop { count } else { 0 },
+                count,
                 first: (k == 0) as u32,
                 window_base: first,
                 ..Zeroable::zeroed()
@@ -354,6 +355,11 @@ impl Pass for LightingPass {
 
     fn destroy(&mut self, ctx: &Context) {
         self.layout.destroy(ctx);
+    }
+
+    /// Not where nothing is lit per fragment: the raster pass wrote the output (the plan).
+    fn active(&self, io: &FrameIo<'_>) -> bool {
+        io.plan.lighting_pass
     }
 
     fn repeatable(&self) -> bool {

@@ -349,9 +349,12 @@ impl SceneBuffers {
             .update(ctx, bytemuck::cast_slice(&materials))?;
         // The buffer holds whole batches, so every uniform range bound at a batch offset is in
         // bounds; the shader reads only the first `count` lights of the last one, so the tail
-        // is never uploaded.
-        self.lights
-            .update_in(ctx, bytemuck::cast_slice(&lights), batches.buffer_bytes())?;
+        // is never uploaded. The records are in the plan's layout (`batches.record`).
+        self.lights.update_in(
+            ctx,
+            &batches.record.encode(&lights)?,
+            batches.buffer_bytes(),
+        )?;
         self.light_runs
             .update(ctx, bytemuck::cast_slice(&GpuRun::of(&lights)))?;
         if f64_mode {
