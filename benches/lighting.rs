@@ -30,14 +30,16 @@ fn main() {
         ctx.device_name,
         rayon::current_num_threads()
     );
-    println!("| lights | image | batches | GPU ms | CPU ms | GPU evals/s | CPU evals/s | GPU/CPU | max rel diff |");
-    println!("|---:|---|---:|---:|---:|---:|---:|---:|---:|");
-    for n in lights {
+    println!("| lights | L_a, L_s | image | batches | GPU ms | CPU ms | GPU evals/s | CPU evals/s | GPU/CPU | max rel diff |");
+    println!("|---:|---|---|---:|---:|---:|---:|---:|---:|---:|");
+    // Shared intensities (the plan folds them) and each light's own (it cannot).
+    for (n, varied) in lights.into_iter().flat_map(|n| [(n, false), (n, true)]) {
         let (w, h) = case_size(n, 250_000_000);
-        match run_case(&ctx, n, w, h, repeats) {
+        match run_case(&ctx, n, w, h, repeats, varied) {
             Ok(c) => println!(
-                "| {} | {}x{} | {} | {:.2} | {:.2} | {:.1} M | {:.1} M | {:.2} | {:.1e} |",
+                "| {} | {} | {}x{} | {} | {:.2} | {:.2} | {:.1} M | {:.1} M | {:.2} | {:.1e} |",
                 c.lights,
+                if varied { "per light" } else { "shared" },
                 c.width,
                 c.height,
                 c.light_batches,

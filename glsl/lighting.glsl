@@ -141,109 +141,128 @@ real pow_real(real x, real e) {
 #endif
 }
 
-// x^alpha of the specular term: the plan's folded shininess where it has one (SHININESS), by
-// repeated squaring if it is an integer (SHININESS_INT, <= 2^16) and POW_MODE is auto (3) or
-// squaring (1): the preprocessor keeps exactly the products the exponent's bits need.
+// The Blinn-Phong highlight may skip its square root where the plan folded an even integer
+// shininess computed by squaring (SHININESS_INT, POW_MODE auto or squaring): with s = l + v,
+// (n.h)^alpha = ((n.s)^2 / s.s)^(alpha/2), one square root and one division fewer per light
+// and one squaring less (shade_light). spec_pow then raises its argument to alpha/2.
+#if SPECULAR_BLINN && defined(SHININESS_INT) && (POW_MODE == 1 || POW_MODE == 3)
+#if SHININESS_INT >= 2 && (SHININESS_INT & 1) == 0
+#define BLINN_SQUARED 1
+#endif
+#endif
+#ifndef BLINN_SQUARED
+#define BLINN_SQUARED 0
+#endif
+#if defined(SHININESS_INT) && BLINN_SQUARED
+#define SPEC_INT (SHININESS_INT / 2)
+#elif defined(SHININESS_INT)
+#define SPEC_INT SHININESS_INT
+#endif
+
+// x^alpha of the specular term (x^(alpha/2) with BLINN_SQUARED): the plan's folded shininess
+// where it has one (SHININESS), by repeated squaring if it is an integer (SPEC_INT, <= 2^16)
+// and POW_MODE is auto (3) or squaring (1): the preprocessor keeps exactly the products the
+// exponent's bits need.
 real spec_pow(real x, MATERIAL_T m) {
-#if defined(SHININESS_INT) && (POW_MODE == 1 || POW_MODE == 3)
+#if defined(SPEC_INT) && (POW_MODE == 1 || POW_MODE == 3)
     real r = real(1);
     real b = x;                                 // x^(2^k) at bit k
-#if (SHININESS_INT & 1) != 0
+#if (SPEC_INT & 1) != 0
     r *= b;
 #endif
-#if SHININESS_INT >= 2
+#if SPEC_INT >= 2
     b *= b;
-#if (SHININESS_INT & 2) != 0
-    r *= b;
-#endif
-#endif
-#if SHININESS_INT >= 4
-    b *= b;
-#if (SHININESS_INT & 4) != 0
+#if (SPEC_INT & 2) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 8
+#if SPEC_INT >= 4
     b *= b;
-#if (SHININESS_INT & 8) != 0
+#if (SPEC_INT & 4) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 16
+#if SPEC_INT >= 8
     b *= b;
-#if (SHININESS_INT & 16) != 0
+#if (SPEC_INT & 8) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 32
+#if SPEC_INT >= 16
     b *= b;
-#if (SHININESS_INT & 32) != 0
+#if (SPEC_INT & 16) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 64
+#if SPEC_INT >= 32
     b *= b;
-#if (SHININESS_INT & 64) != 0
+#if (SPEC_INT & 32) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 128
+#if SPEC_INT >= 64
     b *= b;
-#if (SHININESS_INT & 128) != 0
+#if (SPEC_INT & 64) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 256
+#if SPEC_INT >= 128
     b *= b;
-#if (SHININESS_INT & 256) != 0
+#if (SPEC_INT & 128) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 512
+#if SPEC_INT >= 256
     b *= b;
-#if (SHININESS_INT & 512) != 0
+#if (SPEC_INT & 256) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 1024
+#if SPEC_INT >= 512
     b *= b;
-#if (SHININESS_INT & 1024) != 0
+#if (SPEC_INT & 512) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 2048
+#if SPEC_INT >= 1024
     b *= b;
-#if (SHININESS_INT & 2048) != 0
+#if (SPEC_INT & 1024) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 4096
+#if SPEC_INT >= 2048
     b *= b;
-#if (SHININESS_INT & 4096) != 0
+#if (SPEC_INT & 2048) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 8192
+#if SPEC_INT >= 4096
     b *= b;
-#if (SHININESS_INT & 8192) != 0
+#if (SPEC_INT & 4096) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 16384
+#if SPEC_INT >= 8192
     b *= b;
-#if (SHININESS_INT & 16384) != 0
+#if (SPEC_INT & 8192) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 32768
+#if SPEC_INT >= 16384
     b *= b;
-#if (SHININESS_INT & 32768) != 0
+#if (SPEC_INT & 16384) != 0
     r *= b;
 #endif
 #endif
-#if SHININESS_INT >= 65536
+#if SPEC_INT >= 32768
     b *= b;
-#if (SHININESS_INT & 65536) != 0
+#if (SPEC_INT & 32768) != 0
+    r *= b;
+#endif
+#endif
+#if SPEC_INT >= 65536
+    b *= b;
+#if (SPEC_INT & 65536) != 0
     r *= b;
 #endif
 #endif
@@ -279,10 +298,35 @@ rvec3 dir_and_length(rvec3 v, out real len) {
     return u * inv;
 }
 
+// v times the power of two dir_and_length would scale it by: dot(u, u) neither overflows nor
+// underflows, and u has v's direction exactly.
+rvec3 scaled_for_dot(rvec3 v) {
+    real m = max(max(abs(v.x), abs(v.y)), abs(v.z));
+    return v * (m > SCALE_ABOVE ? SCALE_DOWN : (m < SCALE_BELOW ? SCALE_UP : real(1)));
+}
+
 rvec3 normalize_or_zero(rvec3 v) {
     real len;
     return dir_and_length(v, len);
 }
+
+// The intensities every positional and directional light shares (the plan's LIGHT_*_SHARED:
+// compile-time constants instead of per-light loads); ambient lights keep their own L_a.
+#ifdef LIGHT_LA_SHARED
+#define LIGHT_LA_OF(L) rvec3(LIGHT_LA_SHARED)
+#else
+#define LIGHT_LA_OF(L) rvec3(LIGHT_LA(L))
+#endif
+#ifdef LIGHT_LD_SHARED
+#define LIGHT_LD_OF(L) rvec3(LIGHT_LD_SHARED)
+#else
+#define LIGHT_LD_OF(L) rvec3((L).diffuse_a.rgb)
+#endif
+#ifdef LIGHT_LS_SHARED
+#define LIGHT_LS_OF(L) rvec3(LIGHT_LS_SHARED)
+#else
+#define LIGHT_LS_OF(L) rvec3((L).specular_b.rgb)
+#endif
 
 // What the frame's plan (src/plan.rs) leaves out; all 1 (everything in) unless the host says.
 #ifndef HAS_AMBIENT_LIGHTS
@@ -353,19 +397,31 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
 #endif
     real nl = dot(n, l);                                          // seed: l . n (Lambert)
 #if AMBIENT_TERM
-    rvec3 I = ka * rvec3(LIGHT_LA(L));                       // k_a L_a
+    rvec3 I = ka * LIGHT_LA_OF(L);                                // k_a L_a
 #else
     rvec3 I = rvec3(0);
 #endif
-    I += rvec3(m.kd.rgb) * max(nl, real(0)) * rvec3(L.diffuse_a.rgb);  // k_d max(0, l.n) L_d
+    // precise: the driver may not move a folded intensity (a constant) next to k_d or k_s,
+    // where 1e30 x 1e30 would overflow before the small factor (measured: the stress cases).
+    precise rvec3 kd_nl = rvec3(m.kd.rgb) * max(nl, real(0));
+    I += kd_nl * LIGHT_LD_OF(L);                                  // k_d max(0, l.n) L_d
 #if SPECULAR_TERM
-#if SPECULAR_BLINN
+#if BLINN_SQUARED
+    // seed: h = (l+v)/|l+v|, n.h > 0 iff n.s > 0; spec_pow takes (n.h)^2 = (n.s)^2 / s.s
+    rvec3 s2 = scaled_for_dot(l + v);
+    real ns = dot(n, s2);
+    real rv = ns;
+    real rv_arg = ns * ns / max(dot(s2, s2), TINY);
+#elif SPECULAR_BLINN
     real rv = dot(n, normalize_or_zero(l + v));                   // seed: h = (l+v)/|l+v|
+    real rv_arg = rv;
 #else
     real rv = dot(real(2) * nl * n - l, v);                       // seed: r = 2(l.n)n - l
+    real rv_arg = rv;
 #endif
-    real spec = (nl > real(0) && rv > real(0)) ? spec_pow(rv, m) : real(0);
-    I += rvec3(m.ks_shininess.rgb) * spec * rvec3(L.specular_b.rgb);  // k_s max(0, r.v)^alpha L_s
+    real spec = (nl > real(0) && rv > real(0)) ? spec_pow(rv_arg, m) : real(0);
+    precise rvec3 ks_spec = rvec3(m.ks_shininess.rgb) * spec;
+    I += ks_spec * LIGHT_LS_OF(L);                                // k_s max(0, r.v)^alpha L_s
 #endif
     real s = att * spot;
     return s > real(0) ? s * I : rvec3(0);                        // never 0 * Inf

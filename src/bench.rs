@@ -37,19 +37,36 @@ pub struct BenchCase {
     /// Largest relative difference between the GPU and CPU images (a sanity check).
     pub max_rel_diff: f64,
     pub light_batches: u32,
+    /// Every light had its own L_a and L_s (`--varied-intensities`), else they shared them.
+    pub varied_intensities: bool,
+    /// What the frame's plan left out (`deferred-phong plan`'s list).
+    pub left_out: Vec<String>,
 }
 
 /// The benchmark scene: a 2x2 plane facing the camera, filling the image.
 pub fn bench_scene(lights: u32, width: u32, height: u32) -> Scene {
+    bench_scene_with(lights, width, height, false)
+}
+
+/// [`bench_scene`]; `varied`: each light its own L_a and L_s (else all share them, and
+/// differ in position and L_d only).
+pub fn bench_scene_with(lights: u32, width: u32, height: u32, varied: bool) -> Scene {
     let mut rng = crate::rng::SeededRng::new(0x2545_F491_4F6C_DD1D);
     let mut next = || rng.unit();
+    let n = lights as f64;
     let lights = (0..lights)
         .map(|_| Light::Point {
             position: DVec3::new(2.0 * next() - 1.0, 2.0 * next() - 1.0, 0.05 + 0.5 * next()),
             color: LightColor {
-                ambient: DVec3::splat(0.01),
-                diffuse: DVec3::new(next(), next(), next()) / lights as f64,
-                specular: DVec3::splat(1.0 / lights as f64),
+                diffuse: DVec3::new(next(), next(), next()) / n,
+                ambient: match varied {
+                    true => DVec3::new(next(), next(), next()) * 0.02,
+                    false => DVec3::splat(0.01),
+                },
+                specular: match varied {
+                    true => DVec3::new(next(), next(), next()) * (2.0 / n),
+                    false => DVec3::splat(1.0 / n),
+                },
             },
             attenuation: Attenuation {
                 a: 4.0,
@@ -164,8 +181,9 @@ pub fn run_case(
     width: u32,
     height: u32,
     repeats: u32,
+    varied: bool,
 ) -> Result<BenchCase> {
-    let scene = bench_scene(lights, width, height);
+    let scene = bench_scene_with(lights, width, height, varied);
     scene.validate("benchmark scene")?;
     let frame = Frame::new(&scene);
     // The first repeat is the warm-up (JIT, caches); timing takes the fastest of the rest.
@@ -221,6 +239,8 @@ pub fn run_case(
         gpu_over_cpu: per_s(gpu_ms) / per_s(cpu_ms),
         max_rel_diff: max_rel,
         light_batches: out.batches.count,
+        varied_intensities: varied,
+        left_out: crate::plan::Plan::for_frame(&frame).left_out(),
     })
 }
 

@@ -202,6 +202,10 @@ enum Command {
         /// Cap on light-fragment evaluations per pass; images shrink from 1280x720 to fit.
         #[arg(long, default_value_t = 250_000_000)]
         max_evals: u64,
+        /// Lighting benchmark: every light gets its own L_a and L_s too (by default they share
+        /// them, which the plan folds into constants; README "Plans").
+        #[arg(long)]
+        varied_intensities: bool,
         /// Brute force against light culling on the many-lights scene family (README, "Many
         /// lights"), one JSON line per (count, variant, configuration) with --json.
         #[arg(long)]
@@ -795,6 +799,7 @@ struct BenchArgs<'a> {
     lights: &'a [u32],
     repeats: u32,
     max_evals: u64,
+    varied: bool,
     json: bool,
     device: &'a DeviceArgs,
 }
@@ -867,7 +872,7 @@ fn run_bench(ui: Ui, a: BenchArgs<'_>) -> Result<()> {
     let bar = ui.bar(a.lights.len() as u64, "cases");
     for &n in a.lights {
         let (w, h) = bench::case_size(n, a.max_evals);
-        let c = bench::run_case(&ctx, n, w, h, a.repeats);
+        let c = bench::run_case(&ctx, n, w, h, a.repeats, a.varied);
         bar.inc(1);
         let c = c?;
         if a.json {
@@ -1032,6 +1037,7 @@ fn main() -> ExitCode {
             lights,
             repeats,
             max_evals,
+            varied_intensities,
             json,
             device,
             ..
@@ -1045,6 +1051,7 @@ fn main() -> ExitCode {
                 lights: &lights,
                 repeats,
                 max_evals,
+                varied: varied_intensities,
                 json,
                 device: &device,
             },

@@ -50,6 +50,10 @@ pub struct Plan {
     pub specular_term: bool,
     /// The `(a, b, c)` every point and spot light shares, folded into the shaders.
     pub attenuation: Option<[f64; 3]>,
+    /// The `L_a`, `L_d` and `L_s` every point, spot and directional light shares, each folded
+    /// into the shaders where all of them agree (the loop then loads 3 floats less per light
+    /// for each; on lavapipe every light field is a per-lane load, README "Plans").
+    pub intensities: [Option<[f64; 3]>; 3],
     /// The shininess every material shares, folded into the shaders (an integer one is
     /// computed by unrolled squaring with `pow = "auto"` or `"squaring"`).
     pub shininess: Option<f64>,
@@ -82,6 +86,7 @@ impl Plan {
             ambient_term: true,
             specular_term: true,
             attenuation: None,
+            intensities: [None; 3],
             shininess: None,
             vertex_lighting: true,
             shade_points: true,
@@ -110,6 +115,9 @@ impl Plan {
         };
         let (mut la, mut ls) = (false, false);
         let mut att: Option<Option<[f64; 3]>> = None;
+        // Per intensity (L_a, L_d, L_s): None before the first light, then Some(the shared
+        // value) while every light agrees, Some(None) once two differ.
+        let mut shared: [Option<Option<[f64; 3]>>; 3] = [None; 3];
         for l in &frame.lights {
             let (color, a) = match l {
                 Light::Ambient { intensity } => {
@@ -136,6 +144,17 @@ impl Plan {
             };
             la |= color.ambient.max_element() > 0.0;
             ls |= color.specular.max_element() > 0.0;
+            for (s, v) in shared
+                .iter_mut()
+                .zip([color.ambient, color.diffuse, color.specular])
+            {
+                let this = v.to_array();
+                *s = Some(match *s {
+                    None => Some(this),
+                    Some(Some(prev)) if prev == this => Some(prev),
+                    Some(_) => None,
+                });
+            }
             if let Some(a) = a {
                 let this = [a.a, a.b, a.c];
                 att = Some(match att {
@@ -165,6 +184,7 @@ impl Plan {
             ambient_term: la && ka,
             specular_term,
             attenuation: att.flatten(),
+            intensities: shared.map(Option::flatten),
             shininess,
             vertex_lighting,
             shade_points,
@@ -205,6 +225,20 @@ impl Plan {
             // Squaring is unrolled for integers up to 2^16 (at most 32 products).
             if a.fract() == 0.0 && (0.0..=65536.0).contains(&a) {
                 d.push(("SHININESS_INT".into(), format!("{}", a as u32)));
+            }
+        }
+        // Shared intensities as GLSL vec3 constructors of the exact record values.
+        let names = ["LIGHT_LA_SHARED", "LIGHT_LD_SHARED", "LIGHT_LS_SHARED"];
+        for (name, v) in names.iter().zip(self.intensities) {
+            if let Some([r, g, b]) = v {
+                let ty = match precision {
+                    Precision::F64 => "dvec3",
+                    _ => "vec3",
+                };
+                d.push((
+                    (*name).into(),
+                    format!("{ty}({}, {}, {})", lit(r), lit(g), lit(b)),
+                ));
             }
         }
         if let Some([a, b, c]) = self.attenuation {
@@ -257,6 +291,20 @@ impl Plan {
                 "every point/spot light has (a, b, c) = ({a}, {b}, {c}): folded into the shaders"
             )),
             None => {}
+        }
+        // (Only where the term exists: a folded L_a without an ambient term says nothing.)
+        let terms = [self.ambient_term, true, self.specular_term];
+        for ((v3, what), used) in self
+            .intensities
+            .iter()
+            .zip(["L_a", "L_d", "L_s"])
+            .zip(terms)
+        {
+            if let (Some([r, g, b]), true) = (v3, used) {
+                v.push(format!(
+                    "every point/spot/directional light has {what} = ({r}, {g}, {b}): folded into the shaders, not loaded per light"
+                ));
+            }
         }
         if let Some(a) = self.shininess {
             v.push(format!(
@@ -395,6 +443,11 @@ mod tests {
             }
         );
         assert_eq!(p.attenuation, Some([4.0, 0.5, 1.0]));
+        // L_a and L_s are shared (0.01, 1/4), L_d is not.
+        assert_eq!(p.intensities[0], Some([0.01; 3]));
+        assert_eq!(p.intensities[1], None);
+        assert_eq!(p.intensities[2], Some([0.25; 3]));
+        assert!(p.compact_lights);
         assert!(!p.vertex_lighting && p.per_fragment);
         let d = p.defines(Precision::F32);
         assert!(d.contains(&("ATT_B".into(), "0.5".into())));

@@ -63,6 +63,33 @@ fn bench_mode_reports_each_case() {
     }
     // Point lights only: 64-byte records, 1,024 per batch on lavapipe (682 with 96 bytes).
     assert_eq!(lines[1]["light_batches"], 2);
+    // The lights share L_a and L_s, which the plan folds; with --varied-intensities it cannot.
+    let folded = |case: &serde_json::Value| {
+        case["left_out"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|l| l.as_str().unwrap().contains("has L_s ="))
+    };
+    assert!(folded(&lines[1]), "{}", lines[1]);
+    let run = cli()
+        .args([
+            "bench",
+            "--lights",
+            "64",
+            "--repeats",
+            "1",
+            "--max-evals",
+            "200000",
+            "--varied-intensities",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    let varied = json_lines(&run);
+    assert_eq!(varied[0]["varied_intensities"], true);
+    assert!(!folded(&varied[0]), "{}", varied[0]);
+    assert!(varied[0]["max_rel_diff"].as_f64().unwrap() < 1e-4);
 }
 
 #[test]
