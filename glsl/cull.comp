@@ -50,8 +50,9 @@ layout(set = 0, binding = 5, std140) uniform FrameBlock { Frame frame; };
 // the lighting pass decodes them with the same functions, so the boxes hold its inputs)
 #define G_POSITION_BINDING 0
 #define G_NORMAL_BINDING 1
+#define G_IDS_BINDING 2
+#define G_OBJECTS_BINDING 13
 #include "gbuffer.glsl"
-layout(set = 0, binding = 2, rgba32ui) uniform readonly uimage2D g_ids;
 layout(set = 0, binding = 3, std430) readonly buffer Materials { Material materials[]; };
 layout(set = 0, binding = 4, std430) readonly buffer Lights { Light lights[]; };
 layout(set = 0, binding = 6, std430) buffer Tiles { Tile tiles[]; };
@@ -456,7 +457,7 @@ void main() {
     for (uint k = tid; k < pixels; k += WG) {
         uvec2 px = origin + uvec2(k % pc.tile_px, k / pc.tile_px);
         if (any(greaterThanEqual(px, size))) continue;
-        uvec4 ids = imageLoad(g_ids, ivec2(px));
+        uvec4 ids = load_ids(ivec2(px));
         if (ids.x == 0u || ids.w != SHADING_PHONG) continue;
         float z = -load_position(ivec2(px)).z;
         atomicMin(s_zmin, fkey(z));
@@ -470,7 +471,7 @@ void main() {
     for (uint k = tid; k < pixels; k += WG) {
         uvec2 px = origin + uvec2(k % pc.tile_px, k / pc.tile_px);
         if (any(greaterThanEqual(px, size))) continue;
-        uvec4 ids = imageLoad(g_ids, ivec2(px));
+        uvec4 ids = load_ids(ivec2(px));
         if (ids.x == 0u || ids.w != SHADING_PHONG) continue;
         vec3 p = load_position(ivec2(px));
         // normalized as the lighting pass does, so the box holds the normals it uses

@@ -6,7 +6,8 @@
 // encodings in gbuffer.glsl):
 //   0 position  rgba32f   view-space position, w = 1      (or r32f: view depth -z)
 //   1 normal    rgba32f   view-space unit normal          (or octahedral r32ui / r16ui)
-//   2 ids       rgba32ui  object id + 1, primitive id, material, shading model
+//   2 ids       rg32ui    object id + 1, primitive id (material and shading model are the
+//                         object's: gbuffer.glsl's load_ids reads them from its record)
 //   3 color     rgba32f   vertex-lit colour (flat, Gouraud), 0 for Phong (only with
 //                         VERTEX_LIGHTING: the plan leaves it out otherwise)
 //                         DIRECT_OUTPUT (nothing lit per fragment: no lighting pass runs):
@@ -44,7 +45,7 @@ layout(location = 1) out uint g_normal;
 #else
 layout(location = 1) out vec4 g_normal;
 #endif
-layout(location = 2) out uvec4 g_ids;
+layout(location = 2) out uvec2 g_ids;
 #if VERTEX_LIGHTING || DIRECT_OUTPUT   // the plan: some object is flat or Gouraud
 layout(location = 3) out vec4 g_color;
 #endif
@@ -62,7 +63,7 @@ void main() {
 #else
     g_normal = vec4(n, 0.0);
 #endif
-    g_ids = uvec4(pc.object_id, uint(gl_PrimitiveID), pc.material, pc.shading);
+    g_ids = uvec2(pc.object_id, uint(gl_PrimitiveID));
 #if DIRECT_OUTPUT && VERTEX_LIGHTING
     g_color = output_value(in_color / in_w);   // every drawn object is flat or Gouraud
 #elif DIRECT_OUTPUT

@@ -14,9 +14,13 @@
 //   The zero normal (a degenerate triangle) has its own code, -1 - 1/32767 (resp. 1/127) on
 //   both axes, which packSnorm never produces: it decodes to zero, as the f32 layout stores it.
 //
+//   ids: RG32UI, object id + 1 (0: no surface) and primitive id. The material and the shading
+//        model are the object's (its record in the objects buffer), so no pixel stores them.
+//
 // The includer declares the Frame block as `frame` before including this file (for
-// `unproject`), and binds the position and normal images at G_POSITION_BINDING and
-// G_NORMAL_BINDING (gbuffer.frag includes it for the encoders only, with GBUFFER_WRITE).
+// `unproject`), and binds the position, normal and ids images and the objects buffer at
+// G_POSITION_BINDING, G_NORMAL_BINDING, G_IDS_BINDING and G_OBJECTS_BINDING (gbuffer.frag
+// includes it for the encoders only, with GBUFFER_WRITE).
 
 #ifndef GBUFFER_GLSL
 #define GBUFFER_GLSL
@@ -104,6 +108,19 @@ vec3 load_normal(ivec2 px) {
 #else
     return imageLoad(g_normal, px).xyz;
 #endif
+}
+
+layout(set = 0, binding = G_IDS_BINDING, rg32ui) uniform readonly uimage2D g_ids;
+layout(set = 0, binding = G_OBJECTS_BINDING, std430) readonly buffer GObjects {
+    Object g_objects[];
+};
+
+// The ids at pixel px as (object id + 1, primitive id, material, SHADING_*): the last two from
+// the object's record; all 0 where no surface was drawn.
+uvec4 load_ids(ivec2 px) {
+    uvec2 id = imageLoad(g_ids, px).xy;
+    uvec4 info = g_objects[max(id.x, 1u) - 1u].info;   // in bounds even for id 0
+    return id.x != 0u ? uvec4(id, info.x, info.y) : uvec4(0u);
 }
 #endif
 

@@ -46,11 +46,13 @@ layout(local_size_x = TILE, local_size_y = TILE) in;
 // binding 7: background colour, image size (the targets may be larger than the frame), rays
 layout(set = 0, binding = 7, std140) uniform FrameBlock { Frame frame; };
 // bindings 0-3: the G-buffer written by the raster pass (0 and 1 per the positions and
-// normals knobs: gbuffer.glsl declares them and decodes them)
+// normals knobs; gbuffer.glsl declares 0-2 and decodes them, with the objects at 30 for each
+// pixel's material and shading model)
 #define G_POSITION_BINDING 0
 #define G_NORMAL_BINDING 1
+#define G_IDS_BINDING 2
+#define G_OBJECTS_BINDING 30
 #include "gbuffer.glsl"
-layout(set = 0, binding = 2, rgba32ui) uniform readonly uimage2D g_ids;
 layout(set = 0, binding = 3, rgba32f) uniform readonly image2D g_color;
 // binding 4: the HDR result, accumulated across light batches (the `hdr` knob)
 #if HDR_F16
@@ -173,7 +175,7 @@ void main() {
         return;
     }
 #endif
-    uvec4 ids = inside ? imageLoad(g_ids, px) : uvec4(0u);
+    uvec4 ids = inside ? load_ids(px) : uvec4(0u);
     bool lit = ids.x != 0u && ids.w == SHADING_PHONG;
 #if CULLING
     uint my_slice = 0u;

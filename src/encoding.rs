@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 pub fn texel_bytes(f: vk::Format) -> Result<usize> {
     Ok(match f {
         vk::Format::R32G32B32A32_SFLOAT | vk::Format::R32G32B32A32_UINT => 16,
-        vk::Format::R16G16B16A16_SFLOAT => 8,
+        vk::Format::R16G16B16A16_SFLOAT | vk::Format::R32G32_UINT => 8,
         vk::Format::R32_SFLOAT | vk::Format::R32_UINT | vk::Format::D32_SFLOAT => 4,
         vk::Format::R16_UINT => 2,
         other => return Err(Error::Invalid(format!("no host decoding for {other:?}"))),
@@ -41,6 +41,26 @@ pub const F16_MAX: f32 = 65504.0;
 
 /// Output texels as RGBA f32. An f16 output saturated at [`F16_MAX`] (or Inf) reads as
 /// `f32::MAX`, the saturation value every other path uses, so `saturated_pixels` means the same.
+/// The ids texels (RG32UI: object id + 1, primitive id) as `[object id + 1, primitive id,
+/// material, SHADING_*]`, the last two from `frame`'s object, as gbuffer.glsl's `load_ids`
+/// reads them from the object's record; all 0 where nothing was drawn.
+pub fn decode_ids(bytes: &[u8], frame: &crate::frame::Frame) -> Result<Vec<[u32; 4]>> {
+    let texels: Vec<[u32; 2]> = bytemuck::pod_collect_to_vec(bytes);
+    texels
+        .into_iter()
+        .map(|[id, prim]| {
+            if id == 0 {
+                return Ok([0; 4]);
+            }
+            let o = frame.objects.get(id as usize - 1).ok_or_else(|| {
+                crate::Error::Invalid(format!("G-buffer names object {id}, which does not exist"))
+            })?;
+            let shading = crate::passes::upload::shading_code(o.shading);
+            Ok([id, prim, o.material as u32, shading])
+        })
+        .collect()
+}
+
 pub fn decode_hdr(bytes: &[u8], format: vk::Format) -> Result<Vec<[f32; 4]>> {
     match format {
         vk::Format::R32G32B32A32_SFLOAT => Ok(bytemuck::pod_collect_to_vec(bytes)),
@@ -195,6 +215,21 @@ pub fn unpack_oct8(c: u16) -> [f32; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ids_take_material_and_shading_from_their_object() {
+        let frame = crate::frame::Frame::new(&crate::scene::builtin_scene());
+        let k = frame.objects.len() - 1;
+        let texels: Vec<[u32; 2]> = vec![[0, 0], [k as u32 + 1, 7]];
+        let ids = decode_ids(bytemuck::cast_slice(&texels), &frame).unwrap();
+        assert_eq!(ids[0], [0; 4]);
+        let o = &frame.objects[k];
+        let shading = crate::passes::upload::shading_code(o.shading);
+        assert_eq!(ids[1], [k as u32 + 1, 7, o.material as u32, shading]);
+        // An id past the objects is an error, not a guess.
+        let bad: Vec<[u32; 2]> = vec![[frame.objects.len() as u32 + 1, 0]];
+        assert!(decode_ids(bytemuck::cast_slice(&bad), &frame).is_err());
+    }
 
     /// Angle in degrees between two directions (atan2 of |a x b| and a . b: acos of a dot
     /// product near 1 would turn the f32 rounding of the lengths into ~0.03 degrees).

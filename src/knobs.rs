@@ -392,10 +392,10 @@ mod tests {
     #[test]
     fn bytes_per_pixel() {
         let mut k = Knobs::default();
-        assert_eq!(k.gbuffer_bytes_per_pixel(true), 68);
+        assert_eq!(k.gbuffer_bytes_per_pixel(true), 60);
         k.positions = Positions::Depth;
         k.normals = Normals::Oct8;
-        assert_eq!(k.gbuffer_bytes_per_pixel(true), 42);
-        assert_eq!(k.gbuffer_bytes_per_pixel(false), 26);
+        assert_eq!(k.gbuffer_bytes_per_pixel(true), 34);
+        assert_eq!(k.gbuffer_bytes_per_pixel(false), 18);
     }
 }

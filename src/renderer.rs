@@ -204,7 +204,9 @@ impl Renderer {
             let hdr = decode_hdr(raw(r.readback.hdr.as_ref(), pixels, hf)?, hf)?;
             let gbuffer = match (options.read_gbuffer, &r.readback.gbuffer) {
                 (true, Some([p, n, i, c])) => {
-                    let ids: Vec<[u32; 4]> = ReadbackBuffers::read(Some(i), pixels)?;
+                    use crate::passes::gbuffer::IDS_FORMAT;
+                    let ids =
+                        crate::encoding::decode_ids(raw(Some(i), pixels, IDS_FORMAT)?, frame)?;
                     let has_color = r.targets.as_ref().is_some_and(|t| t.has_color);
                     let direct = !crate::plan::Plan::for_frame(frame).lighting_pass;
                     let rays =

@@ -486,7 +486,7 @@ fn plan_prints_passes_attachments_defines_and_what_is_left_out() {
     ] {
         assert!(v.get(k).is_some(), "missing {k} in {v}");
     }
-    assert_eq!(v["gbuffer_bytes_per_pixel"], 56);
+    assert_eq!(v["gbuffer_bytes_per_pixel"], 48);
     let text = cli().args(["plan"]).output().unwrap();
     let text = String::from_utf8_lossy(&text.stdout);
     assert!(

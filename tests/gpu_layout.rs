@@ -108,6 +108,17 @@ fn light_and_material_match_lighting_comp() {
     );
     assert_eq!(l.strides["Material"], size_of::<GpuMaterial>());
     assert_eq!(offsets(&l, "Frame"), frame_offsets());
+    // The objects the ids texel names (material and shading model per pixel).
+    assert_eq!(offsets(&l, "Object"), object_offsets());
+    assert_eq!(l.strides["Object"], size_of::<GpuObject>());
+}
+
+fn object_offsets() -> Vec<usize> {
+    vec![
+        offset_of!(GpuObject, model_view),
+        offset_of!(GpuObject, normal_matrix),
+        offset_of!(GpuObject, info),
+    ]
 }
 
 /// The compact record (plans without spot lights) in every shader that reads lights.

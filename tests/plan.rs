@@ -85,7 +85,7 @@ fn the_plan_says_what_it_leaves_out_and_the_shaders_get_it() {
         assert!(gouraud.passes.iter().any(|(n, runs, _)| n == pass && !runs));
     }
     // The output image takes the colour attachment's place: 16 bytes per pixel less.
-    assert_eq!(gouraud.gbuffer_bytes_per_pixel + 16, 68);
+    assert_eq!(gouraud.gbuffer_bytes_per_pixel + 16, 60);
     assert!(!gouraud.attachments.iter().any(|(n, _, _)| n == "color"));
     assert!(gouraud.to_text().contains("colour attachment 3"));
 

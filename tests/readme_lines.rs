@@ -41,8 +41,8 @@ fn equation_lines_quoted_in_readme_hold_those_equations() {
             423,
             "ks_spec = rvec3(m.ks_shininess.rgb) * spec",
         ),
-        ("glsl/lighting.comp", 312, "shade_light(batch[i]"),
-        ("glsl/lighting.comp", 238, "shade_light(L, m, p, n, v)"),
+        ("glsl/lighting.comp", 314, "shade_light(batch[i]"),
+        ("glsl/lighting.comp", 240, "shade_light(L, m, p, n, v)"),
         ("glsl/gbuffer.vert", 56, "normal_matrix * in_normal"),
         ("glsl/gbuffer.vert", 69, "shade_light(lights[i]"),
         (

@@ -340,6 +340,7 @@ impl CullPass {
             (10, storage),                           // the lighting's indirect work
             (11, storage),                           // runs of all lights (host)
             (12, storage),                           // runs of level 1's lists
+            (13, storage),                           // objects: material, shading
         ];
         let push = std::mem::size_of::<CullPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
@@ -431,6 +432,7 @@ impl Pass for CullPass {
                 Descriptor::Buffer(work.handle, vk::WHOLE_SIZE),
                 Descriptor::Buffer(io.scene.light_runs.handle(), vk::WHOLE_SIZE),
                 Descriptor::Buffer(runs.handle, vk::WHOLE_SIZE),
+                Descriptor::Buffer(io.scene.objects.handle(), vk::WHOLE_SIZE),
             ],
         );
         Ok(())
@@ -446,6 +448,7 @@ impl Pass for CullPass {
         u.push(Use::image(&g.cluster.r(), Access::ComputeShaderWrite));
         u.extend([
             Use::buffer(io.scene.materials.handle(), read),
+            Use::buffer(io.scene.objects.handle(), read),
             Use::buffer(io.scene.lights.handle(), read),
             Use::buffer(io.scene.light_runs.handle(), read),
             Use::buffer(io.scene.frame_ubo.handle(), read),

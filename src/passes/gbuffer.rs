@@ -29,7 +29,7 @@ use crate::vk::{Access, Context, Image, ImageRef, Use};
 
 pub const POSITION_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 pub const NORMAL_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
-pub const IDS_FORMAT: vk::Format = vk::Format::R32G32B32A32_UINT;
+pub const IDS_FORMAT: vk::Format = vk::Format::R32G32_UINT;
 pub const COLOR_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 pub const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
 /// The lighting pass's output (a storage image; a host's own output image must match), with
@@ -60,7 +60,10 @@ pub fn formats(k: &crate::knobs::Knobs) -> [vk::Format; 3] {
 fn is_uint(f: vk::Format) -> bool {
     matches!(
         f,
-        vk::Format::R32G32B32A32_UINT | vk::Format::R32_UINT | vk::Format::R16_UINT
+        vk::Format::R32G32B32A32_UINT
+            | vk::Format::R32G32_UINT
+            | vk::Format::R32_UINT
+            | vk::Format::R16_UINT
     )
 }
 pub const CLUSTER_FORMAT: vk::Format = vk::Format::R32_UINT;

@@ -92,6 +92,7 @@ impl LightingPass {
             (5, vk::DescriptorType::STORAGE_BUFFER),         // materials
             (6, vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC), // one batch of lights
             (7, vk::DescriptorType::UNIFORM_BUFFER),         // frame: background, size
+            (30, vk::DescriptorType::STORAGE_BUFFER),        // objects: material, shading
         ];
         // Culled variant: windows 1-11 of lights (binding 6 is window 0), always written so
         // that every dynamic offset is valid, then the culling pass's outputs.
@@ -215,6 +216,7 @@ impl Pass for LightingPass {
             Descriptor::Buffer(io.scene.materials.handle(), vk::WHOLE_SIZE),
             Descriptor::Buffer(io.scene.lights.handle(), batch_bytes),
             Descriptor::Buffer(io.scene.frame_ubo.handle(), vk::WHOLE_SIZE),
+            Descriptor::Buffer(io.scene.objects.handle(), vk::WHOLE_SIZE),
         ];
         descriptors.extend(
             (1..LIGHT_WINDOWS).map(|_| Descriptor::Buffer(io.scene.lights.handle(), batch_bytes)),
@@ -258,6 +260,7 @@ impl Pass for LightingPass {
             Use::buffer(s.materials.handle(), Access::ComputeShaderRead),
             Use::buffer(s.lights.handle(), Access::ComputeShaderRead),
             Use::buffer(s.frame_ubo.handle(), Access::ComputeShaderRead),
+            Use::buffer(s.objects.handle(), Access::ComputeShaderRead),
         ]);
         if let Some((_, b)) = io.culling {
             for buf in [&b.tiles, &b.lists].into_iter().flatten() {

@@ -164,6 +164,16 @@ impl Default for SceneBuffers {
     }
 }
 
+/// The `SHADING_*` code of a shading model (objects' records, and the G-buffer's ids as
+/// `encoding::decode_ids` expands them).
+pub fn shading_code(s: ShadingModel) -> u32 {
+    match s {
+        ShadingModel::Flat => SHADING_FLAT,
+        ShadingModel::Gouraud => SHADING_GOURAUD,
+        ShadingModel::Phong => SHADING_PHONG,
+    }
+}
+
 /// The lights in Morton (Z-curve) order of their view-space positions, lights without a
 /// position (directional, ambient) last. The light buffer's order is free (every pass sums over
 /// it), and this one makes a tile's light list a few runs of nearby indices instead of indices
@@ -282,11 +292,7 @@ impl SceneBuffers {
                     frame.materials.len()
                 )));
             }
-            let shading = match o.shading {
-                ShadingModel::Flat => SHADING_FLAT,
-                ShadingModel::Gouraud => SHADING_GOURAUD,
-                ShadingModel::Phong => SHADING_PHONG,
-            };
+            let shading = shading_code(o.shading);
             let info = [o.material as u32, shading, k as u32 + 1, 0];
             objects.push(GpuObject::new(&o.model_view, &o.normal_matrix, info));
             if f64_mode {
