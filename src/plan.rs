@@ -524,6 +524,9 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
         color,
         Some(("depth", DEPTH_FORMAT)),
         Some(("output", hf)),
+        // The culling pass's images exist (full size) only where the frame culls.
+        cull.map(|_| ("cluster", crate::passes::gbuffer::CLUSTER_FORMAT)),
+        cull.map(|_| ("bound", crate::passes::gbuffer::BOUND_FORMAT)),
     ]
     .into_iter()
     .flatten()
@@ -539,7 +542,13 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
         gbuffer_bytes_per_pixel: frame.knobs.gbuffer_bytes_per_pixel(plan.color_attachment()),
         culling: culling_why,
         shaders,
-        left_out: plan.left_out(),
+        left_out: {
+            let mut l = plan.left_out();
+            if cull.is_none() && plan.per_fragment {
+                l.push("brute force (the culling choice): no culling pass, no cluster and bound images (20 B/px)".into());
+            }
+            l
+        },
     }
 }
 
@@ -569,7 +578,8 @@ impl PlanReport {
             s.push_str(&format!("  {n:<9} {mark}  {why}\n"));
         }
         s.push_str(&format!(
-            "attachments ({} bytes per pixel of G-buffer):\n",
+            "attachments ({} bytes per pixel of G-buffer, position to depth; then the images \
+             the lighting and culling passes write):\n",
             self.gbuffer_bytes_per_pixel
         ));
         for (n, f, b) in &self.attachments {

@@ -455,6 +455,7 @@ impl Renderer {
                 && t.capacity.height >= extent.height
                 && t.formats == formats
                 && t.has_color == plan.color_attachment()
+                && t.has_cull == culling.is_some()
         };
         if !self.targets.as_ref().is_some_and(fits) {
             // Grow to cover both the old and the new size, so alternating sizes settle.
@@ -472,6 +473,7 @@ impl Renderer {
                 capacity,
                 formats,
                 plan.color_attachment(),
+                culling.is_some(),
             )?);
         }
         self.scene.update(ctx, frame, &batches)?;

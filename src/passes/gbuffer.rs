@@ -78,6 +78,9 @@ pub struct GBufferTargets {
     /// Whether the vertex-lit colour is an attachment (the plan's `vertex_lighting`); without
     /// it `color` is a 1x1 image that only keeps the lighting pass's binding 3 valid.
     pub has_color: bool,
+    /// Whether the frame culls: the cluster and bound images are full size only then (1x1
+    /// otherwise: no pass binds them; 20 bytes per pixel).
+    pub has_cull: bool,
     pub position: Image,
     pub normal: Image,
     pub ids: Image,
@@ -94,6 +97,7 @@ impl GBufferTargets {
         capacity: vk::Extent2D,
         formats: [vk::Format; 3],
         has_color: bool,
+        has_cull: bool,
     ) -> Result<Self> {
         let color_usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
             | vk::ImageUsageFlags::STORAGE
@@ -105,6 +109,7 @@ impl GBufferTargets {
             height: 1,
         };
         let color_extent = if has_color { capacity } else { one };
+        let cull_extent = if has_cull { capacity } else { one };
         let specs = [
             ("gbuffer position", formats[0], color_usage, capacity),
             ("gbuffer normal", formats[1], color_usage, capacity),
@@ -123,13 +128,13 @@ impl GBufferTargets {
                 "cull cluster",
                 CLUSTER_FORMAT,
                 vk::ImageUsageFlags::STORAGE,
-                capacity,
+                cull_extent,
             ),
             (
                 "cull bound",
                 BOUND_FORMAT,
                 vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
-                capacity,
+                cull_extent,
             ),
         ];
         for (name, format, usage, extent) in specs {
@@ -152,6 +157,7 @@ impl GBufferTargets {
             capacity,
             formats,
             has_color,
+            has_cull,
             position: next()?,
             normal: next()?,
             ids: next()?,
