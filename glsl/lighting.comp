@@ -24,7 +24,7 @@
 // overflowed evaluates its parent's list, or every light.
 //
 // Pixels of flat and Gouraud objects were lit in the raster pass: their colour is copied from
-// the G-buffer. Uncovered pixels get the background colour.
+// the G-buffer (no object Phong: no dispatch at all, DIRECT_OUTPUT). Uncovered: background.
 
 #version 450
 #extension GL_GOOGLE_include_directive : require

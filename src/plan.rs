@@ -11,7 +11,10 @@
 //!   every `k_s` or every `L_s` is 0 (`SPECULAR_TERM`);
 //! - attenuation folded to constants when every point and spot light has the same `(a, b, c)`
 //!   (`ATTENUATION_FOLDED`, `ATT_A`, `ATT_B`, `ATT_C`), and the distance terms too when
-//!   `a = b = 0` (`ATT_DISTANCE`);
+//!   `a = b = 0` (`ATT_DISTANCE`); likewise each of `L_a`, `L_d`, `L_s` every light shares
+//!   (`LIGHT_LA_SHARED`, ...: on lavapipe every light field is a per-lane load);
+//! - the shininess every material shares (`SHININESS`; an even integer one also drops the
+//!   Blinn-Phong square root, `BLINN_SQUARED` in lighting.glsl);
 //! - the vertex-stage lighting when no object is flat or Gouraud (`VERTEX_LIGHTING`);
 //! - the lighting pass when nothing is lit per fragment: the raster pass writes the vertex-lit
 //!   colours straight into the output image, cleared to the background (`DIRECT_OUTPUT`), and
@@ -353,6 +356,12 @@ impl Plan {
         crate::passes::LightBatches::new(ctx, frame.lights.len() as u32, self.light_record())
     }
 
+    /// Bytes per pixel of the G-buffer this plan creates with `knobs`' formats (the one
+    /// figure `plan`, `sweep` and `bench --specialization` report).
+    pub fn gbuffer_bytes_per_pixel(&self, knobs: &crate::knobs::Knobs) -> u32 {
+        knobs.gbuffer_bytes_per_pixel(self.color_attachment())
+    }
+
     /// The G-buffer has the vertex-lit colour attachment: something is vertex-lit and a
     /// lighting pass reads it (without one the output image is attachment 3).
     pub fn color_attachment(&self) -> bool {
@@ -539,7 +548,7 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
         plan,
         passes,
         attachments,
-        gbuffer_bytes_per_pixel: frame.knobs.gbuffer_bytes_per_pixel(plan.color_attachment()),
+        gbuffer_bytes_per_pixel: plan.gbuffer_bytes_per_pixel(&frame.knobs),
         culling: culling_why,
         shaders,
         left_out: {

@@ -157,7 +157,7 @@ pub fn run(
                     gbuffer_ms,
                     cull_ms,
                     lighting_ms,
-                    gbuffer_bytes_per_pixel: f.knobs.gbuffer_bytes_per_pixel(plan.vertex_lighting),
+                    gbuffer_bytes_per_pixel: plan.gbuffer_bytes_per_pixel(&f.knobs),
                     spirv_bytes: spirv_bytes(ctx, f, &plan)?,
                 });
             }

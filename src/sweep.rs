@@ -380,8 +380,7 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
             row.default = i == 0;
             row.knobs = KNOBS.iter().map(|k| (k.name, k.get(config))).collect();
             let plan = crate::plan::Plan::for_frame(&f);
-            row.gbuffer_bytes_per_pixel =
-                config.knobs.gbuffer_bytes_per_pixel(plan.vertex_lighting);
+            row.gbuffer_bytes_per_pixel = plan.gbuffer_bytes_per_pixel(&config.knobs);
             row.output_bytes_per_pixel = config.knobs.hdr_bytes_per_pixel();
             frames.push(row.error.is_none().then_some(f));
             rows.push(row);
