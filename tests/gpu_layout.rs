@@ -53,9 +53,14 @@ fn shader(file: &str) -> Layout {
 
 /// [`shader`] with the culled lighting variant (`slices` depth slices per tile).
 fn shader_with(file: &str, slices: Option<u32>) -> Layout {
+    shader_planned(file, slices, &deferred_phong::plan::Plan::general())
+}
+
+/// [`shader_with`] under `plan`'s defines (the general plan has every feature in).
+fn shader_planned(file: &str, slices: Option<u32>, plan: &deferred_phong::plan::Plan) -> Layout {
     let scene = deferred_phong::scene::builtin_scene();
     let frame = deferred_phong::frame::Frame::new(&scene);
-    let mut defines = shader_defines(&frame, &deferred_phong::plan::Plan::general(), 8, slices);
+    let mut defines = shader_defines(&frame, plan, 8, slices);
     if file == "cull.comp" {
         defines = cull_defines(&defines, 2, slices.unwrap_or(1), 32768);
     }
@@ -124,8 +129,6 @@ fn object_offsets() -> Vec<usize> {
 /// The compact record (plans without spot lights) in every shader that reads lights.
 #[test]
 fn compact_light_matches_every_shader_that_reads_lights() {
-    let scene = deferred_phong::scene::builtin_scene();
-    let frame = deferred_phong::frame::Frame::new(&scene);
     let mut plan = deferred_phong::plan::Plan::general();
     plan.lights.spot = false;
     plan.compact_lights = true;
@@ -135,24 +138,7 @@ fn compact_light_matches_every_shader_that_reads_lights() {
         ("gbuffer.vert", None),
         ("cull.comp", Some(1)),
     ] {
-        let mut defines = shader_defines(&frame, &plan, 8, slices);
-        if file == "cull.comp" {
-            defines = cull_defines(&defines, 2, 1, 32768);
-        }
-        let spirv = compile(file, &defines).unwrap_or_else(|e| panic!("{e}"));
-        let entry_points = ReflectConfig::new()
-            .spv(spirv)
-            .ref_all_rscs(true)
-            .reflect()
-            .unwrap();
-        let mut l = Layout::default();
-        for ep in &entry_points {
-            for var in &ep.vars {
-                if let Variable::Descriptor { ty, .. } = var {
-                    l.walk(ty);
-                }
-            }
-        }
+        let l = shader_planned(file, slices, &plan);
         assert_eq!(l.strides["Light"], size_of::<GpuLightCompact>(), "{file}");
         if l.offsets.contains_key("Light") {
             assert_eq!(

@@ -10,7 +10,7 @@ use common::{assert_clean, ctx, scene};
 use deferred_phong::check::{compare, CheckSettings};
 use deferred_phong::frame::Frame;
 use deferred_phong::passes::gbuffer::HDR_FORMAT;
-use deferred_phong::render::RenderOptions;
+use deferred_phong::render::{RenderOptions, RenderOutput};
 use deferred_phong::renderer::{HostImage, Renderer};
 use deferred_phong::vk::commands::copy_image_to_buffer;
 use deferred_phong::vk::{Access, Buffer, Context, Image};
@@ -178,6 +178,20 @@ impl Host {
     }
 }
 
+/// The same frame through the renderer's own submit-and-read-back mode, G-buffer included
+/// (for `check`).
+fn own_frame(ctx: &Context, r: &mut Renderer, frame: &Frame) -> RenderOutput {
+    r.render_frame(
+        ctx,
+        frame,
+        &RenderOptions {
+            read_gbuffer: true,
+            ..Default::default()
+        },
+    )
+    .unwrap()
+}
+
 #[test]
 fn the_renderer_records_into_the_hosts_command_buffer_and_image() {
     let host_ctx = ctx();
@@ -203,16 +217,7 @@ fn the_renderer_records_into_the_hosts_command_buffer_and_image() {
         }
         after_first.get_or_insert(counts);
         // The same frame through the renderer's own submit-and-read-back mode, and its check.
-        let own = r
-            .render_frame(
-                &borrowed,
-                &frame,
-                &RenderOptions {
-                    read_gbuffer: true,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
+        let own = own_frame(&borrowed, &mut r, &frame);
         assert_eq!(hosted, own.hdr, "frame {k}: host image differs");
         let report = compare(&frame, &own, &CheckSettings::for_frame(&frame));
         assert!(report.pass, "frame {k}: {}", report.to_json());
@@ -267,16 +272,7 @@ fn a_vertex_lit_scene_is_rasterized_straight_into_the_hosts_image() {
         before = Access::TransferRead;
         let t = r.last_timings(&borrowed).unwrap().unwrap();
         assert!(t.lighting_ms.is_empty(), "frame {k} ran a lighting pass");
-        let own = r
-            .render_frame(
-                &borrowed,
-                &frame,
-                &RenderOptions {
-                    read_gbuffer: true,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
+        let own = own_frame(&borrowed, &mut r, &frame);
         assert_eq!(hosted, own.hdr, "frame {k}: host image differs");
         let bg = frame.background.as_vec3().to_array();
         let background = own.hdr.iter().filter(|p| p[..3] == bg).count();
