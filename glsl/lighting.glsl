@@ -19,8 +19,8 @@
 // overflows above ~1.8e19, underflows below ~1e-19. (a d + b) d + c is 0, not NaN, for a = 0
 // and huge d.
 //
-// Needs SPECULAR_BLINN (0 or 1) and the LIGHT_* codes defined by the host; POW_MODE and
-// LIGHT_REAL as described below.
+// Needs SPECULAR_BLINN and the LIGHT_* codes from the host; POW_MODE, LIGHT_REAL and the plan's
+// defines (src/plan.rs: light types, folded constants, BLINN_SQUARED) are optional, see below.
 
 #ifndef LIGHTING_GLSL
 #define LIGHTING_GLSL
