@@ -278,31 +278,35 @@ real pow_pos(real x, real e) {
     return x > real(0) ? pow_real(x, e) : real(0);
 }
 
-// v / |v| and |v| without overflow or underflow; (0, 0) for the zero vector. Where the largest
-// component is outside [SCALE_BELOW, SCALE_ABOVE], v is first scaled by a power of two (exact)
-// that keeps dot(v, v) a normal number; then one inverse square root gives both. Selects, no
-// branch: measured on lavapipe, a branch to a rescaling path cost more than the arithmetic
-// (1024 point lights: 1,119-1,139 ms with the branch, 941-956 without), and so did undoing
-// the scale by a division (its exact inverse multiplies: 741-763 ms against 924-952; the
-// same bits, both round the same real number; README "Plans").
-rvec3 dir_and_length(rvec3 v, out real len) {
+// The power of two (exact) that keeps dot(v, v) a normal number: 1 where the largest component
+// of v is within [SCALE_BELOW, SCALE_ABOVE]. `undo` is its inverse, exactly.
+real length_scale(rvec3 v, out real undo) {
     real m = max(max(abs(v.x), abs(v.y)), abs(v.z));
-    // A power of two (exact) brings |v|^2 into the normal range where it would leave it.
     bool above = m > SCALE_ABOVE, below = m < SCALE_BELOW;
-    real sc = above ? SCALE_DOWN : (below ? SCALE_UP : real(1));
-    real undo = above ? UNDO_DOWN : (below ? UNDO_UP : real(1));   // 1 / sc, exactly
-    rvec3 u = v * sc;
+    undo = above ? UNDO_DOWN : (below ? UNDO_UP : real(1));
+    return above ? SCALE_DOWN : (below ? SCALE_UP : real(1));
+}
+
+// v / |v| and |v| without overflow or underflow; (0, 0) for the zero vector: v scaled by
+// length_scale, then one inverse square root gives both. Selects, no branch: on lavapipe a
+// branch to a rescaling path cost more than the arithmetic (1024 point lights: 1,119-1,139 ms
+// with the branch, 941-956 without), and undoing the scale by its exact inverse rather than a
+// division (the same bits: both round the same real number) saved about 5% (869-877 ms
+// against 910-934; README "Plans").
+rvec3 dir_and_length(rvec3 v, out real len) {
+    real undo;
+    rvec3 u = v * length_scale(v, undo);
     real dd = dot(u, u);
     real inv = inversesqrt(max(dd, TINY));                      // v = 0: u * inv = 0
     len = min(dd * inv * undo, REAL_MAX);
     return u * inv;
 }
 
-// v times the power of two dir_and_length would scale it by: dot(u, u) neither overflows nor
-// underflows, and u has v's direction exactly.
+// v scaled as dir_and_length scales it: dot(u, u) neither overflows nor underflows, and u has
+// v's direction exactly.
 rvec3 scaled_for_dot(rvec3 v) {
-    real m = max(max(abs(v.x), abs(v.y)), abs(v.z));
-    return v * (m > SCALE_ABOVE ? SCALE_DOWN : (m < SCALE_BELOW ? SCALE_UP : real(1)));
+    real undo;
+    return v * length_scale(v, undo);
 }
 
 rvec3 normalize_or_zero(rvec3 v) {

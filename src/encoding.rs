@@ -55,7 +55,7 @@ pub fn decode_ids(bytes: &[u8], frame: &crate::frame::Frame) -> Result<Vec<[u32;
             let o = frame.objects.get(id as usize - 1).ok_or_else(|| {
                 crate::Error::Invalid(format!("G-buffer names object {id}, which does not exist"))
             })?;
-            let shading = crate::passes::upload::shading_code(o.shading);
+            let shading = crate::gpu_types::shading_code(o.shading);
             Ok([id, prim, o.material as u32, shading])
         })
         .collect()
@@ -224,7 +224,7 @@ mod tests {
         let ids = decode_ids(bytemuck::cast_slice(&texels), &frame).unwrap();
         assert_eq!(ids[0], [0; 4]);
         let o = &frame.objects[k];
-        let shading = crate::passes::upload::shading_code(o.shading);
+        let shading = crate::gpu_types::shading_code(o.shading);
         assert_eq!(ids[1], [k as u32 + 1, 7, o.material as u32, shading]);
         // An id past the objects is an error, not a guess.
         let bad: Vec<[u32; 2]> = vec![[frame.objects.len() as u32 + 1, 0]];

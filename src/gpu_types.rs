@@ -21,6 +21,17 @@ pub const SHADING_FLAT: u32 = 0;
 pub const SHADING_GOURAUD: u32 = 1;
 pub const SHADING_PHONG: u32 = 2;
 
+/// The `SHADING_*` code of a shading model (objects' records, and the G-buffer's ids as
+/// `encoding::decode_ids` expands them).
+pub fn shading_code(s: crate::scene::ShadingModel) -> u32 {
+    use crate::scene::ShadingModel;
+    match s {
+        ShadingModel::Flat => SHADING_FLAT,
+        ShadingModel::Gouraud => SHADING_GOURAUD,
+        ShadingModel::Phong => SHADING_PHONG,
+    }
+}
+
 /// `struct Light` in common.glsl.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]

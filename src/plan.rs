@@ -117,62 +117,50 @@ impl Plan {
             directional: false,
         };
         let (mut la, mut ls) = (false, false);
-        let mut att: Option<Option<[f64; 3]>> = None;
-        // Per intensity (L_a, L_d, L_s): None before the first light, then Some(the shared
-        // value) while every light agrees, Some(None) once two differ.
-        let mut shared: [Option<Option<[f64; 3]>>; 3] = [None; 3];
         for l in &frame.lights {
-            let (color, a) = match l {
+            let color = match l {
                 Light::Ambient { intensity } => {
                     t.ambient = true;
                     la |= intensity.max_element() > 0.0;
                     continue;
                 }
-                Light::Point {
-                    color, attenuation, ..
-                } => {
+                Light::Point { color, .. } => {
                     t.point = true;
-                    (color, Some(attenuation))
+                    color
                 }
-                Light::Spot {
-                    color, attenuation, ..
-                } => {
+                Light::Spot { color, .. } => {
                     t.spot = true;
-                    (color, Some(attenuation))
+                    color
                 }
                 Light::Directional { color, .. } => {
                     t.directional = true;
-                    (color, None)
+                    color
                 }
             };
             la |= color.ambient.max_element() > 0.0;
             ls |= color.specular.max_element() > 0.0;
-            for (s, v) in shared
-                .iter_mut()
-                .zip([color.ambient, color.diffuse, color.specular])
-            {
-                let this = v.to_array();
-                *s = Some(match *s {
-                    None => Some(this),
-                    Some(Some(prev)) if prev == this => Some(prev),
-                    Some(_) => None,
-                });
-            }
-            if let Some(a) = a {
-                let this = [a.a, a.b, a.c];
-                att = Some(match att {
-                    None => Some(this),
-                    Some(Some(prev)) if prev == this => Some(prev),
-                    Some(_) => None,
-                });
-            }
         }
+        let attenuation = shared(frame.lights.iter().filter_map(|l| match l {
+            Light::Point { attenuation: a, .. } | Light::Spot { attenuation: a, .. } => {
+                Some([a.a, a.b, a.c])
+            }
+            _ => None,
+        }));
+        let colors = || {
+            frame.lights.iter().filter_map(|l| match l {
+                Light::Ambient { .. } => None,
+                Light::Point { color, .. }
+                | Light::Spot { color, .. }
+                | Light::Directional { color, .. } => Some(color),
+            })
+        };
+        let intensities = [
+            shared(colors().map(|c| c.ambient.to_array())),
+            shared(colors().map(|c| c.diffuse.to_array())),
+            shared(colors().map(|c| c.specular.to_array())),
+        ];
         let ks = frame.materials.iter().any(|m| m.ks.max_element() > 0.0);
-        let shininess = frame
-            .materials
-            .first()
-            .map(|m| m.shininess)
-            .filter(|&a| frame.materials.iter().all(|m| m.shininess == a));
+        let shininess = shared(frame.materials.iter().map(|m| m.shininess));
         let ka = frame.materials.iter().any(|m| m.ka.max_element() > 0.0);
         let shading = |s: ShadingModel| frame.objects.iter().any(|o| o.shading == s);
         let vertex_lighting = shading(ShadingModel::Flat) || shading(ShadingModel::Gouraud);
@@ -186,8 +174,8 @@ impl Plan {
             lights: t,
             ambient_term: la && ka,
             specular_term,
-            attenuation: att.flatten(),
-            intensities: shared.map(Option::flatten),
+            attenuation,
+            intensities,
             shininess,
             vertex_lighting,
             shade_points,
@@ -381,6 +369,13 @@ impl Plan {
             .then(|| crate::passes::culling::plan(frame))
             .flatten()
     }
+}
+
+/// The value every item has, if there is at least one and they all agree (what a plan can
+/// fold into a constant).
+fn shared<T: PartialEq>(mut values: impl Iterator<Item = T>) -> Option<T> {
+    let first = values.next()?;
+    values.all(|v| v == first).then_some(first)
 }
 
 /// One shader a frame compiles: its file, a label (the culling levels share a file) and its

@@ -178,9 +178,9 @@ impl Renderer {
             // list) but slower than it needs to be: with the lists grown, it is rendered once
             // more. The second time they fit (the buffer holds what the first one asked for).
             let mut attempt = 0;
-            let (batches, culling, list_entries) = loop {
+            let (batches, plan, culling, list_entries) = loop {
                 let cmd = r.commands.begin(ctx)?;
-                let (batches, culling) =
+                let (batches, plan, culling) =
                     r.record_frame(ctx, frame, cmd, Output::Own, repeats, read)?;
                 r.commands.submit_and_wait(ctx)?;
                 let entries = match culling {
@@ -189,7 +189,7 @@ impl Renderer {
                 };
                 attempt += 1;
                 if !r.cull.overflowed_last || culling.is_none() || attempt == 2 {
-                    break (batches, culling, entries);
+                    break (batches, plan, culling, entries);
                 }
             };
 
@@ -208,7 +208,7 @@ impl Renderer {
                     let ids =
                         crate::encoding::decode_ids(raw(Some(i), pixels, IDS_FORMAT)?, frame)?;
                     let has_color = r.targets.as_ref().is_some_and(|t| t.has_color);
-                    let direct = !crate::plan::Plan::for_frame(frame).lighting_pass;
+                    let direct = !plan.lighting_pass;
                     let rays =
                         crate::geometry::pixel_rays(&frame.projection, frame.width, frame.height)
                             .map(|x| x as f32);
@@ -321,7 +321,7 @@ impl Renderer {
         output: Output,
         repeats: u32,
         read_gbuffer: Option<bool>,
-    ) -> Result<(LightBatches, Option<CullPlan>)> {
+    ) -> Result<(LightBatches, Plan, Option<CullPlan>)> {
         let (batches, plan, defines, culling) = self.prepare(ctx, frame, read_gbuffer, repeats)?;
         let Some(targets) = self.targets.as_ref() else {
             return Err(Error::Invalid("no render targets".into()));
@@ -388,7 +388,7 @@ impl Renderer {
         // Its counters are read once, after the frame completes (`CullBuffers::after_frame`).
         self.cull.pending = culling.is_some();
         self.frames += 1;
-        Ok((batches, culling))
+        Ok((batches, plan, culling))
     }
 
     fn same_device(&self, ctx: &Context) -> Result<()> {

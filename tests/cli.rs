@@ -229,6 +229,16 @@ fn json_lines(run: &std::process::Output) -> Vec<serde_json::Value> {
         .collect()
 }
 
+/// The one JSON object a successful run printed.
+fn json_object(run: &std::process::Output) -> serde_json::Value {
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    serde_json::from_slice(&run.stdout).unwrap()
+}
+
 fn stderr_lines(run: &std::process::Output) -> Vec<String> {
     String::from_utf8_lossy(&run.stderr)
         .lines()
@@ -308,12 +318,7 @@ fn render_json_reports_timings_and_counts() {
         .arg(dir.path().join("j.exr"))
         .output()
         .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let v = json_object(&run);
     for k in [
         "width", "height", "objects", "lights", "device", "gpu_ms", "passes",
     ] {
@@ -387,12 +392,7 @@ fn bench_frames_reports_steady_state_with_no_compiles_or_allocations() {
         ])
         .output()
         .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let v = json_object(&run);
     for k in [
         "frames",
         "first_frame_ms",
@@ -470,12 +470,7 @@ fn plan_prints_passes_attachments_defines_and_what_is_left_out() {
         .args(["plan", "--json", "--set", "normals=oct16"])
         .output()
         .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let v = json_object(&run);
     for k in [
         "plan",
         "passes",

@@ -19,7 +19,6 @@ use crate::frame::{Frame, Vertex};
 use crate::gpu_types::*;
 use crate::passes::gbuffer::Draw;
 use crate::passes::lighting::LightBatches;
-use crate::scene::ShadingModel;
 use crate::vk::commands::copy_buffer;
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Buffer, Context, Use};
@@ -161,16 +160,6 @@ impl Default for SceneBuffers {
             bytes_uploaded: 0,
             geometry: Vec::new(),
         }
-    }
-}
-
-/// The `SHADING_*` code of a shading model (objects' records, and the G-buffer's ids as
-/// `encoding::decode_ids` expands them).
-pub fn shading_code(s: ShadingModel) -> u32 {
-    match s {
-        ShadingModel::Flat => SHADING_FLAT,
-        ShadingModel::Gouraud => SHADING_GOURAUD,
-        ShadingModel::Phong => SHADING_PHONG,
     }
 }
 
