@@ -7,7 +7,7 @@
 //! `DP_BENCH_SIZE=WxH` (default 960x540) change the run.
 
 use deferred_phong::scene::builtin_scene;
-use deferred_phong::sequence::render_sequence;
+use deferred_phong::tools::sequence::render_sequence;
 use deferred_phong::vk::{Context, ContextOptions};
 
 fn main() {

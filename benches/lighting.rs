@@ -6,7 +6,7 @@
 //! all cores, measured in the same run. `DP_BENCH_LIGHTS=1,64` picks other counts;
 //! `DP_BENCH_REPEATS` sets the timed repeats (fastest reported, after one warm-up).
 
-use deferred_phong::bench::{case_size, run_case};
+use deferred_phong::tools::bench::{case_size, run_case};
 use deferred_phong::vk::{Context, ContextOptions};
 
 fn main() {

@@ -1,6 +1,6 @@
 // common.glsl: the data layouts every shader shares.
 //
-// Mirrors src/gpu_types.rs, where each struct's size and offsets are asserted at compile time.
+// Mirrors src/gpu/layout.rs, where each struct's size and offsets are asserted at compile time.
 // Every member is a vec4/mat4/uvec4, so std140 and std430 agree. The LIGHT_* and SHADING_*
 // codes arrive as #defines generated from the Rust constants, so the two cannot drift apart.
 
@@ -8,7 +8,7 @@
 #define COMMON_GLSL
 
 // The light record: 96 bytes (GpuLight), or, where the plan has no spot light (LIGHT_COMPACT,
-// src/plan.rs), 64 bytes without the cone (GpuLightCompact): a directional light's direction
+// src/plan/frame_plan.rs), 64 bytes without the cone (GpuLightCompact): a directional light's direction
 // takes the position's place and c the ambient's w. Shaders read the fields that differ
 // through the LIGHT_* accessors below, never by name.
 #ifndef LIGHT_COMPACT
@@ -54,7 +54,7 @@ struct Material {
 
 #ifdef LIGHT_REAL
 #if LIGHT_REAL == 64
-// Light and Material in f64, for precision = "f64" (gpu_types.rs: GpuLight64, GpuMaterial64;
+// Light and Material in f64, for precision = "f64" (gpu/layout.rs: GpuLight64, GpuMaterial64;
 // always the 96-byte layout: the plan never makes f64 records compact).
 struct Light64 {
     dvec4 position_type;
@@ -88,7 +88,7 @@ struct Frame {
 };
 
 // RUN consecutive lights (of the light buffer, or of a super tile's list) bounded together by
-// the culling pass: every field bounds every member (gpu_types.rs, GpuRun).
+// the culling pass: every field bounds every member (gpu/layout.rs, GpuRun).
 struct Run {
     vec4 box_min;           // xyz: smallest position; w: 1 if a member has no position
     vec4 box_max_la;        // xyz: largest position; w: largest L_a (any channel)
@@ -112,7 +112,7 @@ struct Tile {
 };
 
 // The culled lighting's light groups: LIGHT_WINDOWS uniform-buffer batches, one dispatch each
-// (gpu_types.rs, LightBatches::groups). Needs LIGHT_WINDOWS and LIGHTS_PER_BATCH.
+// (plan/batches.rs, LightBatches::groups). Needs LIGHT_WINDOWS and LIGHTS_PER_BATCH.
 const uint LIGHTS_PER_GROUP = LIGHT_WINDOWS * LIGHTS_PER_BATCH;
 uint light_groups_of(uint lights) {
     return max((lights + LIGHTS_PER_GROUP - 1u) / LIGHTS_PER_GROUP, 1u);

@@ -369,7 +369,7 @@ uint candidate(uint c, bool all_lights, Tile parent) {
     return all_lights ? c : lists[parent.list.x + c];
 }
 
-// The run of the n list entries from `first` (gpu_types.rs builds the light buffer's the same
+// The run of the n list entries from `first` (gpu/layout.rs builds the light buffer's the same
 // way on the host).
 Run run_of(uint first, uint n) {
     Run R;

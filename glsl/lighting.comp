@@ -28,7 +28,7 @@
 
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// PRECISION (the `precision` knob, src/knobs.rs): 32, 64 (f64 surfaces and lighting,
+// PRECISION (the `precision` knob, src/settings.rs): 32, 64 (f64 surfaces and lighting,
 // surface64.glsl) or 16 (f16 arithmetic in shade_light, summed in f32).
 #if PRECISION == 64
 #extension GL_ARB_gpu_shader_fp64 : require

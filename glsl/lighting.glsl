@@ -20,7 +20,7 @@
 // and huge d.
 //
 // Needs SPECULAR_BLINN and the LIGHT_* codes from the host; POW_MODE, LIGHT_REAL and the plan's
-// defines (src/plan.rs: light types, folded constants, BLINN_SQUARED) are optional, see below.
+// defines (src/plan/frame_plan.rs: light types, folded constants, BLINN_SQUARED) are optional, see below.
 
 #ifndef LIGHTING_GLSL
 #define LIGHTING_GLSL
@@ -332,7 +332,7 @@ rvec3 normalize_or_zero(rvec3 v) {
 #define LIGHT_LS_OF(L) rvec3((L).specular_b.rgb)
 #endif
 
-// What the frame's plan (src/plan.rs) leaves out; all 1 (everything in) unless the host says.
+// What the frame's plan (src/plan/frame_plan.rs) leaves out; all 1 (everything in) unless the host says.
 #ifndef HAS_AMBIENT_LIGHTS
 #define HAS_AMBIENT_LIGHTS 1
 #define HAS_POINT 1

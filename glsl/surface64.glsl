@@ -1,5 +1,5 @@
 // surface64.glsl: the visible surface of a pixel rebuilt in f64 from its triangle, for
-// `precision = "f64"` (src/knobs.rs), exactly as the CPU reference does (src/reference.rs).
+// `precision = "f64"` (src/settings.rs), exactly as the CPU reference does (src/reference.rs).
 //
 // The G-buffer's ids say which triangle the rasterizer saw at the pixel. Its three vertices
 // go to clip space with the f64 matrix c_i = (P MV) v_i; for the pixel centre's NDC point

@@ -16,7 +16,7 @@ use crate::frame::Frame;
 use crate::lighting::shade_interval;
 use crate::metrics::{exact, within, ErrorStats, Tolerance};
 use crate::reference::{render_reference_sampled, ReferenceImage};
-use crate::render::{render_frame, RenderOptions, RenderOutput};
+use crate::renderer::{render_frame, RenderOptions, RenderOutput};
 use crate::scene::Scene;
 use crate::vk::Context;
 
@@ -89,7 +89,7 @@ pub struct CheckReport {
     /// With `--sample N`: the pixels compared (else `None`: all of them).
     pub sampled: Option<u64>,
     /// The knobs the frame was rendered with (`crate::knobs`).
-    pub knobs: crate::knobs::Knobs,
+    pub knobs: crate::settings::Knobs,
 }
 
 /// The culling part of a check: the certified bound against the measured error.
@@ -363,12 +363,12 @@ pub fn compare_to(
         // Shading only: relight the GPU's own G-buffer texel. Not with precision = "f64",
         // whose lighting never reads the f32 G-buffer (it rebuilds each surface in f64, and
         // end to end is then the whole comparison).
-        let relit = frame.knobs.precision != crate::knobs::Precision::F64;
+        let relit = frame.knobs.precision != crate::settings::Precision::F64;
         if let (Some(g), Some(ids), true) = (g, ids, relit) {
             if g.lit_per_fragment(i) {
                 let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
                 let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
-                let n = crate::lighting::normalize_or_zero(n);
+                let n = crate::math::normalize_or_zero(n);
                 let tol = settings.shading_only;
                 sh.count_non_finite(*gpu);
                 // A material id the scene does not have is a GPU error: a NaN reference fails.
@@ -397,7 +397,7 @@ pub fn compare_to(
             } else if ids[0] != 0 {
                 // Vertex-lit pixels are copied through the lighting pass unchanged (saturated
                 // at f32's largest value where their radiance overflowed).
-                let copied = g.color[i].map(crate::render::saturate_f32);
+                let copied = g.color[i].map(crate::renderer::saturate_f32);
                 let c = glam::Vec4::from(copied).truncate().as_dvec3();
                 if glam::Vec4::from(*gpu).truncate() != glam::Vec4::from(copied).truncate() {
                     sh.compare(xy, *gpu, &exact(c), Tolerance::plain(0.0, 0.0));

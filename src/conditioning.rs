@@ -152,14 +152,14 @@ impl Draw<'_> {
                 exponent,
             } => Light::Spot {
                 position: self.light_position(*position),
-                direction: crate::lighting::normalize_or_zero(self.vector(*direction)),
+                direction: crate::math::normalize_or_zero(self.vector(*direction)),
                 color: self.light_color(color),
                 attenuation: self.attenuation(attenuation),
                 cutoff_deg: self.scalar(*cutoff_deg),
                 exponent: self.scalar(*exponent),
             },
             Light::Directional { direction, color } => Light::Directional {
-                direction: crate::lighting::normalize_or_zero(self.vector(*direction)),
+                direction: crate::math::normalize_or_zero(self.vector(*direction)),
                 color: self.light_color(color),
             },
         }
@@ -223,7 +223,7 @@ impl Classifier {
                 Mode::Shrink | Mode::Grow => p,
                 Mode::Corner | Mode::Inside => d.vector(p),
             };
-            let nm = crate::lighting::normalize_or_zero(d.vector(n));
+            let nm = crate::math::normalize_or_zero(d.vector(n));
             let mm = d.material(m);
             let c = shade_interval(&moved, &mm, pm, nm, model, eps);
             out.lo = out.lo.min(c.lo);

@@ -7,8 +7,9 @@ use std::sync::Arc;
 
 use glam::{DMat3, DMat4, DVec3};
 
-use crate::geometry::{face_normal, normal_matrix, projection_matrix, vertex_normals, view_matrix};
+use crate::geometry::{normal_matrix, projection_matrix, vertex_normals, view_matrix};
 use crate::lighting::lights_to_view;
+use crate::math::face_normal;
 use crate::scene::{
     Culling, Interpolation, Light, LightBudget, Material, Mesh, NormalWeighting, Object, Scene,
     ShadingModel, SpecularModel,
@@ -52,7 +53,7 @@ pub struct Frame {
     pub background: DVec3,
     pub culling: Culling,
     pub light_budget: LightBudget,
-    pub knobs: crate::knobs::Knobs,
+    pub knobs: crate::settings::Knobs,
     /// `RenderSettings::specialize`: whether the frame gets its own plan (`crate::plan`).
     pub specialize: bool,
     pub view: DMat4,

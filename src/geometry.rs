@@ -2,13 +2,8 @@
 
 use glam::{DMat3, DMat4, DVec3, DVec4};
 
+use crate::math::{face_normal, unit_or_none};
 use crate::scene::{Camera, Mesh, NormalWeighting};
-
-/// Unnormalized face normal `(p1 - p0) x (p2 - p0)`; its length is twice the face area.
-/// Counter-clockwise faces (seen from outside) give an outward normal.
-pub fn face_normal(p0: DVec3, p1: DVec3, p2: DVec3) -> DVec3 {
-    (p1 - p0).cross(p2 - p0)
-}
 
 /// Faces below this quality (twice the area over the longest edge squared) do not vote in
 /// vertex normals: see [`vertex_normals`].
@@ -103,14 +98,6 @@ pub fn normal_matrix(m: DMat3) -> DMat3 {
     }
 }
 
-/// `v / |v|` without overflow or underflow in `|v|`: divides by the largest component first, so
-/// `[1e-320, 0, 0]` and `[1e300, 1e300, 0]` normalize as well as `[1, 0, 0]`. `None` for a zero
-/// or non-finite vector.
-pub fn unit_or_none(v: DVec3) -> Option<DVec3> {
-    let (u, len) = crate::lighting::dir_and_length(v);
-    (len > 0.0).then_some(u)
-}
-
 /// World-to-view matrix: right-handed, camera at the origin looking down -Z, +Y up.
 pub fn view_matrix(c: &Camera) -> DMat4 {
     // Camera basis: forward f, right s = f x up, true up u = s x f; the rows of the rotation
@@ -201,7 +188,7 @@ mod tests {
 
     #[test]
     fn a_sliver_does_not_tilt_a_flat_fans_normal() {
-        let mesh = crate::stress::sliver_fan_mesh();
+        let mesh = crate::tools::stress::sliver_fan_mesh();
         for w in [
             NormalWeighting::Angle,
             NormalWeighting::Unweighted,

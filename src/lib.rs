@@ -18,31 +18,24 @@
 //! # Ok::<(), deferred_phong::Error>(())
 //! ```
 
-pub mod bench;
 pub mod check;
 pub mod conditioning;
-pub mod encoding;
 pub mod error;
 pub mod frame;
 pub mod geometry;
-pub mod gpu_types;
-pub mod knobs;
+pub mod gpu;
 pub mod lighting;
-pub mod many_lights;
+pub mod math;
 pub mod metrics;
 pub mod output;
 pub mod passes;
 pub mod plan;
-pub mod plot;
 pub mod reference;
-pub mod render;
 pub mod renderer;
 pub mod rng;
 pub mod scene;
-pub mod sequence;
-pub mod specialization;
-pub mod stress;
-pub mod sweep;
+pub mod settings;
+pub mod tools;
 pub mod vk;
 
 /// The `ash` this crate is built on, so a host passes handles of the same version.

@@ -24,6 +24,7 @@
 
 use glam::{DMat4, DVec3};
 
+use crate::math::{dir_and_length, normalize_or_zero};
 use crate::scene::{Attenuation, Light, Material, SpecularModel};
 
 /// Smallest attenuation denominator: keeps `1 / (a d^2 + b d + c)` finite when `c = 0` and
@@ -44,24 +45,6 @@ fn towards(position: DVec3, p: DVec3, a: &Attenuation) -> (DVec3, f64) {
     let (l, d) = dir_and_length(position - p);
     let att = 1.0 / ((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR);
     (l, att)
-}
-
-/// `(v / |v|, |v|)` computed by dividing by the largest component first, so `|v|` neither
-/// overflows nor underflows; `(0, 0)` for the zero vector (and for NaN), as in GLSL.
-pub fn dir_and_length(v: DVec3) -> (DVec3, f64) {
-    let m = v.abs().max_element();
-    // max_element skips NaN: a vector with a NaN counts as no direction, as in GLSL.
-    if !v.is_finite() || m == 0.0 {
-        return (DVec3::ZERO, 0.0);
-    }
-    let u = v / m;
-    let len = u.length();
-    (u / len, m * len)
-}
-
-/// `v / |v|`, or zero for the zero vector (never NaN), as in GLSL.
-pub fn normalize_or_zero(v: DVec3) -> DVec3 {
-    dir_and_length(v).0
 }
 
 /// Move lights into view space (positions by `view`, directions by its rotation).

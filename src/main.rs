@@ -12,8 +12,10 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{ArgAction, Args, Parser, Subcommand};
-use deferred_phong::sequence::{render_sequence, SequenceReport};
-use deferred_phong::{bench, check, output, render, scene, vk, Error, Result};
+use deferred_phong::renderer as render;
+use deferred_phong::tools::bench;
+use deferred_phong::tools::sequence::{render_sequence, SequenceReport};
+use deferred_phong::{check, output, scene, vk, Error, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 #[derive(Parser)]
@@ -293,7 +295,7 @@ fn load(args: &SceneArgs) -> Result<scene::Scene> {
         s.render.light_budget = scene::LightBudget::Cutoff(t);
     }
     for a in &args.set {
-        deferred_phong::knobs::apply(&mut s.render, a)?;
+        deferred_phong::settings::apply(&mut s.render, a)?;
     }
     let origin = args
         .scene
@@ -598,20 +600,20 @@ struct SweepArgs {
 fn run_sweep(ui: Ui, a: &SweepArgs, dev: &DeviceArgs) -> Result<bool> {
     let s = load(&a.scene)?;
     // Refuse a bad --set before opening the device or rendering anything.
-    let configs = deferred_phong::sweep::configurations(&s.render, &a.set)?;
+    let configs = deferred_phong::tools::sweep::configurations(&s.render, &a.set)?;
     let ctx = open(dev)?;
     let bar = ui.bar(configs.len() as u64, "sweep");
     let progress = |done: usize, _total: usize, what: &str| {
         bar.set_position(done as u64);
         bar.set_message(what.to_string());
     };
-    let options = deferred_phong::sweep::SweepOptions {
+    let options = deferred_phong::tools::sweep::SweepOptions {
         sets: a.set.clone(),
         repeats: a.repeats,
         sample: a.sample,
         progress: Some(&progress),
     };
-    let report = deferred_phong::sweep::sweep(&ctx, &s, &options);
+    let report = deferred_phong::tools::sweep::sweep(&ctx, &s, &options);
     bar.finish_and_clear();
     let report = report?;
     validation_result(ctx)?;
@@ -646,7 +648,7 @@ fn run_sweep(ui: Ui, a: &SweepArgs, dev: &DeviceArgs) -> Result<bool> {
 fn run_specialization(ui: Ui, dev: &DeviceArgs, repeats: u32, json: bool) -> Result<bool> {
     let ctx = open(dev)?;
     let spin = ui.spinner("specialization");
-    let cases = deferred_phong::specialization::run(&ctx, repeats, |name| {
+    let cases = deferred_phong::tools::specialization::run(&ctx, repeats, |name| {
         spin.set_message(name.to_string())
     });
     spin.finish_and_clear();
@@ -702,9 +704,9 @@ fn run_plan(ui: Ui, args: &SceneArgs, dev: &DeviceArgs, json: bool) -> Result<bo
 
 fn run_stress(ui: Ui, json: bool, dev: &DeviceArgs) -> Result<bool> {
     let ctx = open(dev)?;
-    let cases = deferred_phong::stress::catalogue();
+    let cases = deferred_phong::tools::stress::catalogue();
     let bar = ui.bar(cases.len() as u64, "cases");
-    let outcomes = deferred_phong::stress::run(&ctx, &cases, |k| bar.set_position(k as u64));
+    let outcomes = deferred_phong::tools::stress::run(&ctx, &cases, |k| bar.set_position(k as u64));
     bar.finish_and_clear();
     let outcomes = outcomes?;
     validation_result(ctx)?;
@@ -749,9 +751,10 @@ fn run_many_lights(
 ) -> Result<bool> {
     let ctx = open(dev)?;
     let spin = ui.spinner("many-lights cases");
-    let cases = deferred_phong::many_lights::run(&ctx, counts, sample, brute_max_evals, |c| {
-        spin.set_message(format!("{} {} lights, {}", c.lights, c.variant, c.culling));
-    });
+    let cases =
+        deferred_phong::tools::many_lights::run(&ctx, counts, sample, brute_max_evals, |c| {
+            spin.set_message(format!("{} {} lights, {}", c.lights, c.variant, c.culling));
+        });
     spin.finish_and_clear();
     let cases = cases?;
     validation_result(ctx)?;

@@ -295,6 +295,37 @@ pub fn exact(v: DVec3) -> Shaded {
     }
 }
 
+/// Median and range of repeated measurements (a pass's GPU time over the repeats, in ms).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Spread {
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Spread {
+    /// Median, smallest and largest of `v` (zeros for none).
+    pub fn of(v: Vec<f64>) -> Spread {
+        // + 0.0: an empty f64 sum is -0.0.
+        let mut v: Vec<f64> = v.into_iter().map(|x| x + 0.0).collect();
+        if v.is_empty() {
+            return Spread::default();
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median = if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        };
+        Spread {
+            median,
+            min: v[0],
+            max: v[n - 1],
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -18,7 +18,8 @@ use glam::{DVec2, DVec3, DVec4};
 use rayon::prelude::*;
 
 use crate::frame::Frame;
-use crate::lighting::{normalize_or_zero, shade_interval, Shaded};
+use crate::lighting::{shade_interval, Shaded};
+use crate::math::normalize_or_zero;
 use crate::scene::{Interpolation, ShadingModel};
 
 /// What the reference saw at one pixel.

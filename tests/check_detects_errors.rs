@@ -8,7 +8,7 @@ mod common;
 use common::*;
 use deferred_phong::check::{compare, CheckSettings};
 use deferred_phong::frame::Frame;
-use deferred_phong::render::{render_frame, RenderOptions, RenderOutput};
+use deferred_phong::renderer::{render_frame, RenderOptions, RenderOutput};
 use deferred_phong::scene::SpecularModel;
 
 fn rendered() -> (Frame, RenderOutput) {

@@ -78,13 +78,13 @@ fn a_host_renderers_device_is_used_and_left_alive() {
     let mut s = deferred_phong::scene::builtin_scene();
     s.render.width = 32;
     s.render.height = 18;
-    let options = deferred_phong::render::RenderOptions::default();
+    let options = deferred_phong::renderer::RenderOptions::default();
     let borrowed = Context::from_external(&host.external()).unwrap();
-    let a = deferred_phong::render::render(&borrowed, &s, &options).unwrap();
+    let a = deferred_phong::renderer::render(&borrowed, &s, &options).unwrap();
     assert!(borrowed.live_allocations().is_empty());
     drop(borrowed); // frees only its allocator
                     // The host's device still works, and renders the same image.
-    let b = deferred_phong::render::render(&host, &s, &options).unwrap();
+    let b = deferred_phong::renderer::render(&host, &s, &options).unwrap();
     assert_eq!(a.hdr, b.hdr);
     assert!(host.finish().is_empty());
 }
@@ -94,7 +94,7 @@ fn a_hand_built_invalid_scene_is_an_error_not_a_crash() {
     let ctx = Context::new(&ContextOptions::default()).unwrap();
     let mut s = deferred_phong::scene::builtin_scene();
     s.objects[0].material = 99;
-    let e = deferred_phong::render::render(&ctx, &s, &Default::default()).unwrap_err();
+    let e = deferred_phong::renderer::render(&ctx, &s, &Default::default()).unwrap_err();
     assert!(e.to_string().contains("object[0]"), "{e}");
     s.objects[0].material = 0;
     s.materials[0].shininess = f64::NAN;

@@ -8,7 +8,7 @@ mod common;
 
 use common::*;
 use deferred_phong::check::check;
-use deferred_phong::render::{render, RenderOptions, RenderOutput};
+use deferred_phong::renderer::{render, RenderOptions, RenderOutput};
 use deferred_phong::scene::{Culling, LightBudget, Scene};
 
 /// A floor with a sphere and a torus under `lights` seeded point (or spot) lights.
@@ -78,7 +78,7 @@ fn tiled_cutoff_sampled(
     n: u32,
 ) -> (deferred_phong::frame::Frame, RenderOutput, Vec<bool>) {
     use deferred_phong::check::sample_mask;
-    use deferred_phong::render::render_frame;
+    use deferred_phong::renderer::render_frame;
     let s = with(
         many(lights, "point"),
         Culling::Tiled,
@@ -318,7 +318,7 @@ fn a_sampled_check_compares_n_pixels_and_catches_an_error() {
 #[test]
 fn auto_stops_culling_where_it_does_not_pay_and_retries_later() {
     use deferred_phong::frame::Frame;
-    use deferred_phong::passes::culling::AUTO_RETRY_FRAMES;
+    use deferred_phong::plan::culling::AUTO_RETRY_FRAMES;
     use deferred_phong::renderer::Renderer;
     let ctx = ctx();
     let mut s = many(300, "point");

@@ -46,7 +46,7 @@ scale = [2, 0.2, 1]
 "#;
 
 fn scaled(s: &Scene, k: f64) -> Scene {
-    deferred_phong::stress::scaled(s.clone(), k)
+    deferred_phong::tools::stress::scaled(s.clone(), k)
 }
 
 #[test]
@@ -173,7 +173,7 @@ scale = 0.5
 "#,
     );
     let ctx = ctx();
-    let out = deferred_phong::render::render(&ctx, &s, &Default::default()).unwrap();
+    let out = deferred_phong::renderer::render(&ctx, &s, &Default::default()).unwrap();
     assert_clean(ctx);
     assert!(
         out.saturated_pixels > 100,
@@ -263,11 +263,11 @@ fn faces_closer_than_the_depth_resolution_are_ambiguous_not_wrong() {
     let s = two_faces(0.01);
     let frame = deferred_phong::frame::Frame::new(&s);
     let ctx = ctx();
-    let options = deferred_phong::render::RenderOptions {
+    let options = deferred_phong::renderer::RenderOptions {
         read_gbuffer: true,
         lighting_repeats: 1,
     };
-    let mut out = deferred_phong::render::render_frame(&ctx, &frame, &options).unwrap();
+    let mut out = deferred_phong::renderer::render_frame(&ctx, &frame, &options).unwrap();
     assert_clean(ctx);
     let settings = deferred_phong::check::CheckSettings::for_frame(&frame);
     let report = deferred_phong::check::compare(&frame, &out, &settings);

@@ -1,4 +1,4 @@
-//! The Rust `#[repr(C)]` twins in src/gpu_types.rs against the layout glslang actually gave the
+//! The Rust `#[repr(C)]` twins in src/gpu/layout.rs against the layout glslang actually gave the
 //! GLSL structs: member offsets and array strides reflected from the compiled SPIR-V (spirq).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -6,8 +6,8 @@
 use std::collections::HashMap;
 use std::mem::{offset_of, size_of};
 
-use deferred_phong::gpu_types::*;
-use deferred_phong::passes::culling::cull_defines;
+use deferred_phong::gpu::layout::*;
+use deferred_phong::plan::defines::{cull_defines, shader_defines};
 use deferred_phong::vk::shader::compile;
 use spirq::prelude::*;
 use spirq::ty::StructType;

@@ -9,9 +9,9 @@ use ash::vk;
 use common::{assert_clean, ctx, scene};
 use deferred_phong::check::{compare, CheckSettings};
 use deferred_phong::frame::Frame;
-use deferred_phong::passes::gbuffer::HDR_FORMAT;
-use deferred_phong::render::{RenderOptions, RenderOutput};
+use deferred_phong::gpu::formats::HDR_FORMAT;
 use deferred_phong::renderer::{HostImage, Renderer};
+use deferred_phong::renderer::{RenderOptions, RenderOutput};
 use deferred_phong::vk::commands::copy_image_to_buffer;
 use deferred_phong::vk::{Access, Buffer, Context, Image};
 use gpu_allocator::MemoryLocation;
@@ -252,7 +252,7 @@ fn the_renderer_records_into_the_hosts_command_buffer_and_image() {
 fn a_vertex_lit_scene_is_rasterized_straight_into_the_hosts_image() {
     let host_ctx = ctx();
     let borrowed = Context::from_external(&host_ctx.external()).unwrap();
-    let (_, mut s) = deferred_phong::specialization::scenes()
+    let (_, mut s) = deferred_phong::tools::specialization::scenes()
         .into_iter()
         .find(|(n, _)| *n == "Gouraud only")
         .unwrap();

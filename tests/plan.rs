@@ -8,8 +8,8 @@ use common::*;
 
 use deferred_phong::frame::Frame;
 use deferred_phong::plan::{report, Plan};
-use deferred_phong::render::{render, RenderOptions};
-use deferred_phong::specialization::scenes;
+use deferred_phong::renderer::{render, RenderOptions};
+use deferred_phong::tools::specialization::scenes;
 
 #[test]
 fn planned_and_general_images_agree_on_every_scene_of_the_set() {

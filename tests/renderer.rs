@@ -9,8 +9,8 @@ mod common;
 use common::{assert_clean, ctx, scene};
 use deferred_phong::check::{compare, CheckSettings};
 use deferred_phong::frame::Frame;
-use deferred_phong::render::{render, RenderOptions};
 use deferred_phong::renderer::Renderer;
+use deferred_phong::renderer::{render, RenderOptions};
 use deferred_phong::scene::{Light, Scene, ShadingModel, SpecularModel};
 
 const LIT: &str = r#"

@@ -6,7 +6,7 @@
 mod common;
 
 use common::{assert_clean, cli, ctx};
-use deferred_phong::stress::{catalogue, run};
+use deferred_phong::tools::stress::{catalogue, run};
 
 #[test]
 fn every_stress_case_behaves() {
@@ -43,7 +43,7 @@ fn the_stress_command_prints_every_case_and_exits_0() {
 
 #[test]
 fn a_case_that_misbehaves_is_reported() {
-    use deferred_phong::stress::{Case, Expect, Property};
+    use deferred_phong::tools::stress::{Case, Expect, Property};
     let scene = |body: &str| {
         format!(
             "[render]\nwidth = 32\nheight = 24\n[[light]]\ntype = \"point\"\nposition = [1, 2, 3]\n{body}\n[[object]]\nprimitive = \"sphere\"\n"
@@ -79,7 +79,7 @@ fn a_case_that_misbehaves_is_reported() {
         ),
     ];
     let ctx = ctx();
-    let outcomes = deferred_phong::stress::run(&ctx, &cases, |_| {}).unwrap();
+    let outcomes = deferred_phong::tools::stress::run(&ctx, &cases, |_| {}).unwrap();
     assert!(outcomes.iter().all(|o| !o.ok), "{outcomes:#?}");
     assert_clean(ctx);
 }

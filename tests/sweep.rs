@@ -9,12 +9,12 @@ use common::*;
 
 use deferred_phong::check::{check_with, CheckOptions};
 use deferred_phong::frame::Frame;
-use deferred_phong::gpu_types::shader_defines;
-use deferred_phong::knobs::{apply, KNOBS};
-use deferred_phong::passes::culling::cull_defines;
-use deferred_phong::render::{render, RenderOptions};
+use deferred_phong::plan::defines::cull_defines;
+use deferred_phong::plan::shader_defines;
+use deferred_phong::renderer::{render, RenderOptions};
 use deferred_phong::scene::Scene;
-use deferred_phong::sweep::{sweep, SweepOptions, COLUMNS};
+use deferred_phong::settings::{apply, KNOBS};
+use deferred_phong::tools::sweep::{sweep, SweepOptions, COLUMNS};
 use deferred_phong::vk::shader::compile;
 
 /// Point lights over a floor, a Phong sphere and a Gouraud torus, a directional and an
@@ -159,7 +159,7 @@ fn knobs_change_the_image_as_documented() {
     };
     let coarse = tiled("light_cutoff=1/64");
     let fine = tiled("light_cutoff=1/4096");
-    let kept = |o: &deferred_phong::render::RenderOutput| {
+    let kept = |o: &deferred_phong::renderer::RenderOutput| {
         o.bound
             .as_ref()
             .unwrap()

@@ -13,159 +13,19 @@
 //! counter and, if anything overflowed, grows the list buffer for the next frame
 //! ([`CullBuffers::after_frame`]).
 //!
-//! `auto` ([`plan`]) picks no culling when culling cannot pay: at most
-//! [`AUTO_MIN_LIGHTS`] non-ambient lights (the culling pass's fixed cost per tile is about
-//! that of evaluating 100 lights at every pixel of the tile), or an exact budget where spot
-//! lights are at most 1 - 1/[`CULLED_EVAL_COST`] (9%) of the lights (exact culling removes
-//! only cones that miss a tile; "behind every surface of the tile" rarely holds). Otherwise
-//! it picks tiled. Clustered is chosen only on request (see README, "Many lights"). A renderer
-//! also learns: when an `auto` frame it culled made its pixels evaluate so many lights that
-//! culling cost more than brute force (`CULLED_EVAL_COST` times the mean lights per pixel
-//! above the light count: a certified budget over a plane of lights, for one), its next
-//! [`AUTO_RETRY_FRAMES`] frames of that light count and budget are not culled, after which
-//! culling is tried again.
+//! What a frame culls, with which tiles and budget, is decided in [`crate::plan::culling`].
 
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
 use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
-use crate::frame::Frame;
-use crate::gpu_types::*;
-use crate::scene::{Culling, Light, LightBudget};
+use crate::gpu::layout::*;
+use crate::plan::defines::cull_defines;
+use crate::plan::CullPlan;
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Buffer, Context, Use};
-
-/// `auto` culls only above this many non-ambient lights: culling `tests/scenes/all_features.toml`
-/// (43 lights) at 640x480 cost 245 ms, brute force 2 ms per light (lavapipe).
-pub const AUTO_MIN_LIGHTS: usize = 128;
-
-/// A culled pixel's light costs this many brute-force light evaluations: both read lights from
-/// uniform-buffer batches; the culled loop also loads a list entry per light (measured on
-/// lavapipe, 10,000 lights: 1.48 against 1.44 ms per light evaluated at every lit pixel; more,
-/// up to 1.7, with tens of lights, where the fixed costs of the list walk show).
-pub const CULLED_EVAL_COST: f64 = 1.1;
-
-/// Frames an `auto` renderer lights by brute force after a culled frame that did not pay.
-pub const AUTO_RETRY_FRAMES: u64 = 64;
-
-/// What a renderer learned about `auto` for one light count and budget.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct AutoMemory {
-    /// (lights, budget) it applies to, and the first frame at which culling is tried again.
-    pub key: Option<(usize, LightBudget)>,
-    pub brute_until_frame: u64,
-}
-
-impl AutoMemory {
-    /// Whether `frame` (the renderer's `frame_number`-th) should skip culling.
-    pub fn says_brute(&self, frame: &Frame, frame_number: u64) -> bool {
-        frame.culling == Culling::Auto
-            && self.key == Some((frame.lights.len(), frame.light_budget))
-            && frame_number < self.brute_until_frame
-    }
-
-    /// Learn from a culled `auto` frame whose pixels evaluated `mean` lights on average.
-    pub fn learn(&mut self, frame: &Frame, frame_number: u64, mean: f64) {
-        let lights = frame.non_ambient_lights() as f64;
-        if frame.culling == Culling::Auto && mean * CULLED_EVAL_COST >= lights {
-            log::info!(
-                "auto culling did not pay ({mean:.0} of {lights} lights per pixel): the next \
-                 {AUTO_RETRY_FRAMES} frames light every light"
-            );
-            self.key = Some((frame.lights.len(), frame.light_budget));
-            self.brute_until_frame = frame_number + 1 + AUTO_RETRY_FRAMES;
-        }
-    }
-}
-
-/// Depth slices per tile in clustered mode.
-pub const CLUSTER_SLICES: u32 = 4;
-
-/// What culling a frame gets, resolved from its settings.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CullPlan {
-    /// `Tiled` or `Clustered` (never `Auto` or `None`).
-    pub culling: Culling,
-    /// Depth slices per level-2 tile (1 when tiled).
-    pub slices: u32,
-    /// `CULL_EXACT`, `CULL_CUTOFF` or `CULL_BUDGET`.
-    pub mode: u32,
-    /// The cutoff, or the whole budget.
-    pub limit: f32,
-    /// Sides in pixels of a super tile (level 1) and a tile (level 2): [`cull_tiles`].
-    pub tile_px: (u32, u32),
-    /// Super tiles (level 1) and tiles (level 2) per row and column.
-    pub level1: (u32, u32),
-    pub level2: (u32, u32),
-}
-
-impl CullPlan {
-    /// Level-2 tiles (not slices): the lighting's workgroups, one per tile.
-    pub fn tiles(&self) -> u32 {
-        self.level2.0 * self.level2.1
-    }
-
-    /// Records in the tile buffer: level 1, then level 2 times its slices.
-    pub fn records(&self) -> u64 {
-        let (a, b) = self.level1;
-        let (c, d) = self.level2;
-        a as u64 * b as u64 + c as u64 * d as u64 * self.slices as u64
-    }
-}
-
-/// The culling `frame` gets: `None` to light every pixel with every light.
-pub fn plan(frame: &Frame) -> Option<CullPlan> {
-    let culling = match frame.culling {
-        Culling::Auto => auto_choice(frame),
-        c => c,
-    };
-    let slices = match culling {
-        Culling::None | Culling::Auto => return None,
-        Culling::Tiled => 1,
-        Culling::Clustered => CLUSTER_SLICES,
-    };
-    let (mode, limit) = match frame.light_budget {
-        LightBudget::Error(0.0) => (CULL_EXACT, 0.0),
-        LightBudget::Error(e) => (CULL_BUDGET, e as f32),
-        LightBudget::Cutoff(t) => (CULL_CUTOFF, t as f32),
-    };
-    let tiles = |px: u32| (frame.width.div_ceil(px), frame.height.div_ceil(px));
-    let tile_px = cull_tiles(slices);
-    Some(CullPlan {
-        culling,
-        slices,
-        mode,
-        limit,
-        tile_px,
-        level1: tiles(tile_px.0),
-        level2: tiles(tile_px.1),
-    })
-}
-
-/// The cost model of `culling = "auto"` (module documentation).
-pub fn auto_choice(frame: &Frame) -> Culling {
-    if frame.non_ambient_lights() <= AUTO_MIN_LIGHTS {
-        return Culling::None;
-    }
-    // Exactly, only spot cones are worth culling ("behind every surface" rarely holds for a
-    // whole tile), and a culled pixel's light costs CULLED_EVAL_COST batch evaluations: even if
-    // every cone missed, culling pays only when spots are more than 1 - 1/CULLED_EVAL_COST (9%)
-    // of the lights.
-    let exact = frame.light_budget == LightBudget::Error(0.0);
-    let spots = frame
-        .lights
-        .iter()
-        .filter(|l| matches!(l, Light::Spot { .. }))
-        .count() as f64;
-    let lights = frame.non_ambient_lights() as f64;
-    if exact && spots * CULLED_EVAL_COST <= lights * (CULLED_EVAL_COST - 1.0) {
-        Culling::None
-    } else {
-        Culling::Tiled
-    }
-}
 
 /// The buffers culling writes and the lighting pass reads, kept across frames.
 #[derive(Default)]
@@ -350,40 +210,6 @@ impl CullPass {
             pipelines: [vk::Pipeline::null(); 2],
         })
     }
-}
-
-/// cull.comp's defines: the frame's `defines` with SLICES replaced (level 1 is never sliced),
-/// WG (the workgroup's invocations: 256 at level 1, one per pixel of a tile at level 2; on
-/// lavapipe a barrier costs more the more invocations wait at it, and level 2 has many small
-/// tiles), and KEEP_WORDS, the words of pass A's verdict bits: what `shared_memory` bytes leave
-/// after cull.comp's other shared arrays (under 12 KiB, with 4 KiB to spare), at most 16 KiB.
-pub fn cull_defines(
-    defines: &[(String, String)],
-    level: u32,
-    slices: u32,
-    shared_memory: u32,
-) -> Vec<(String, String)> {
-    let keep_words = (shared_memory.saturating_sub(16384) / 4).clamp(1, 4096);
-    let tile = cull_tiles(slices).1;
-    let threads = if level == 1 {
-        256
-    } else {
-        (tile * tile).max(64)
-    };
-    defines
-        .iter()
-        .map(|(k, v)| {
-            if k == "SLICES" {
-                (k.clone(), slices.to_string())
-            } else {
-                (k.clone(), v.clone())
-            }
-        })
-        .chain([
-            ("KEEP_WORDS".to_string(), keep_words.to_string()),
-            ("WG".to_string(), threads.to_string()),
-        ])
-        .collect()
 }
 
 fn with_slices(ctx: &Context, io: &FrameIo<'_>, level: u32, slices: u32) -> Vec<(String, String)> {

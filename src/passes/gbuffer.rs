@@ -1,19 +1,7 @@
 //! Raster pass: draws every object into the G-buffer (glsl/gbuffer.vert, glsl/gbuffer.frag).
 //!
-//! | attachment | format | contents | bytes/pixel |
-//! |---|---|---|---|
-//! | position | R32G32B32A32_SFLOAT | view-space position (camera at origin), w = 1 | 16 |
-//! | (`positions = "depth"`) | R32_SFLOAT | view depth -z; the point is rebuilt from the pixel's ray | 4 |
-//! | normal | R32G32B32A32_SFLOAT | view-space unit normal | 16 |
-//! | (`normals = "oct16"`) | R32_UINT | octahedral, 2 x 16-bit snorm | 4 |
-//! | (`normals = "oct8"`) | R16_UINT | octahedral, 2 x 8-bit snorm | 2 |
-//! | ids | R32G32B32A32_UINT | object id + 1, primitive id, material, shading model | 16 |
-//! | color | R32G32B32A32_SFLOAT | colour lit in the vertex stage (flat, Gouraud); only where the plan has vertex lighting | 16 |
-//! | depth | D32_SFLOAT | reversed-Z depth (1 at near, 0 at far or infinity), cleared to 0, test GREATER | 4 |
-//!
-//! With light culling two more storage images (not attachments) live beside them: `cluster`
-//! (R32_UINT, the depth slice cull.comp put each pixel in) and `bound` (RGBA32F, the certified
-//! bound of what culling dropped, rgb, and the lights evaluated, a).
+//! The attachments, their formats for each knob and their sizes are one table in
+//! [`crate::gpu::formats`] (docs/architecture.md prints it).
 //!
 //! No back-face culling: mirroring transforms flip the screen-space winding, and open meshes
 //! are seen from both sides; lighting uses the transformed normal, never the winding.
@@ -22,52 +10,11 @@ use ash::vk;
 
 use super::{FrameIo, Pass, Recorder};
 use crate::error::{Result, VkContext};
-use crate::gpu_types::GpuVertex;
+use crate::gpu::formats::*;
+use crate::gpu::layout::GpuVertex;
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Context, Image, ImageRef, Use};
-
-pub const POSITION_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
-pub const NORMAL_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
-pub const IDS_FORMAT: vk::Format = vk::Format::R32G32_UINT;
-pub const COLOR_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
-pub const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
-/// The lighting pass's output (a storage image; a host's own output image must match), with
-/// the default `hdr = "f32"`; [`formats`] gives it for any knobs.
-pub const HDR_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
-
-/// The position, normal and output formats the G-buffer knobs ask for.
-pub fn formats(k: &crate::knobs::Knobs) -> [vk::Format; 3] {
-    use crate::knobs::{Hdr, Normals, Positions};
-    [
-        match k.positions {
-            Positions::Stored => POSITION_FORMAT,
-            Positions::Depth => vk::Format::R32_SFLOAT,
-        },
-        match k.normals {
-            Normals::F32 => NORMAL_FORMAT,
-            Normals::Oct16 => vk::Format::R32_UINT,
-            Normals::Oct8 => vk::Format::R16_UINT,
-        },
-        match k.hdr {
-            Hdr::F32 => HDR_FORMAT,
-            Hdr::F16 => vk::Format::R16G16B16A16_SFLOAT,
-        },
-    ]
-}
-
-/// Whether `f` is an integer format (cleared with integer values).
-fn is_uint(f: vk::Format) -> bool {
-    matches!(
-        f,
-        vk::Format::R32G32B32A32_UINT
-            | vk::Format::R32G32_UINT
-            | vk::Format::R32_UINT
-            | vk::Format::R16_UINT
-    )
-}
-pub const CLUSTER_FORMAT: vk::Format = vk::Format::R32_UINT;
-pub const BOUND_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
 /// The G-buffer images and the renderer's own HDR output, `capacity` pixels on each side; a
 /// frame renders into the top-left `extent` of them, so a smaller frame reuses them.

@@ -10,57 +10,11 @@ use ash::vk;
 
 use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
-use crate::gpu_types::{LightRecord, LightingPush, LIGHT_WINDOWS};
+use crate::gpu::layout::{LightingPush, LIGHT_WINDOWS};
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Context, Use};
 use bytemuck::Zeroable;
-
-/// How the light list is cut into uniform-buffer batches on this device.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct LightBatches {
-    pub lights: u32,
-    /// The record layout the light buffer holds (the plan's).
-    pub record: LightRecord,
-    pub per_batch: u32,
-    /// Bytes between batch starts (a multiple of minUniformBufferOffsetAlignment).
-    pub stride: u64,
-    /// Number of dispatches (at least 1, so background and vertex-lit pixels are written).
-    pub count: u32,
-}
-
-impl LightBatches {
-    pub fn new(ctx: &Context, lights: u32, record: LightRecord) -> LightBatches {
-        let limits = &ctx.properties.limits;
-        let size = record.bytes();
-        let range = (limits.max_uniform_buffer_range as u64).min(65536);
-        let align = limits.min_uniform_buffer_offset_alignment.max(1);
-        let mut per = (range / size).max(1);
-        while per > 1 && !(per * size).is_multiple_of(align) {
-            per -= 1;
-        }
-        let stride = (per * size).div_ceil(align) * align;
-        let count = (lights as u64).div_ceil(per).max(1) as u32;
-        LightBatches {
-            lights,
-            record,
-            per_batch: per as u32,
-            stride,
-            count,
-        }
-    }
-
-    /// Light groups of the culled lighting: `LIGHT_WINDOWS` batches, one dispatch each
-    /// (common.glsl's `light_groups_of`).
-    pub fn groups(&self) -> u32 {
-        self.count.div_ceil(LIGHT_WINDOWS)
-    }
-
-    /// Size of the light buffer: whole batches, so every bound range is in bounds.
-    pub fn buffer_bytes(&self) -> u64 {
-        self.stride * self.count as u64
-    }
-}
 
 /// The f64 scene streams bound at 25-29, in binding order.
 fn f64_buffers(s: &crate::passes::SceneBuffers) -> [vk::Buffer; 5] {
@@ -237,7 +191,7 @@ impl Pass for LightingPass {
         } else {
             descriptors.extend([Descriptor::Skip; 5]);
         }
-        if io.frame.knobs.precision == crate::knobs::Precision::F64 {
+        if io.frame.knobs.precision == crate::settings::Precision::F64 {
             let s = io.scene;
             for b in f64_buffers(s) {
                 descriptors.push(Descriptor::Buffer(b, vk::WHOLE_SIZE));
@@ -278,7 +232,7 @@ impl Pass for LightingPass {
                 Access::ComputeShaderWrite,
             ));
         }
-        if io.frame.knobs.precision == crate::knobs::Precision::F64 {
+        if io.frame.knobs.precision == crate::settings::Precision::F64 {
             for b in f64_buffers(s) {
                 u.push(Use::buffer(b, Access::ComputeShaderRead));
             }

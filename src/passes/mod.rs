@@ -14,6 +14,7 @@ use ash::vk;
 
 use crate::error::Result;
 use crate::frame::Frame;
+use crate::plan::{CullPlan, LightBatches};
 use crate::vk::pipelines::{Defines, PipelineCache};
 use crate::vk::{Access, Context, ImageRef, Tracker, Use};
 
@@ -23,9 +24,9 @@ pub mod lighting;
 pub mod readback;
 pub mod upload;
 
-pub use culling::{CullBuffers, CullPass, CullPlan};
+pub use culling::{CullBuffers, CullPass};
 pub use gbuffer::{GBufferPass, GBufferTargets};
-pub use lighting::{LightBatches, LightingPass};
+pub use lighting::LightingPass;
 pub use readback::{ReadbackBuffers, ReadbackPass};
 pub use upload::{SceneBuffers, UploadPass};
 
@@ -36,7 +37,7 @@ pub struct FrameIo<'a> {
     pub extent: vk::Extent2D,
     /// What this frame leaves out ([`crate::plan`]); its defines are in `defines`.
     pub plan: crate::plan::Plan,
-    /// The shader variant of this frame (see [`crate::gpu_types::shader_defines`]).
+    /// The shader variant of this frame (see [`crate::plan::shader_defines`]).
     pub defines: &'a Defines,
     pub scene: &'a SceneBuffers,
     pub gbuffer: &'a GBufferTargets,
@@ -85,7 +86,7 @@ pub trait Pass {
         true
     }
     /// Whether benchmarks may record this pass several times in a row
-    /// ([`crate::render::RenderOptions::lighting_repeats`]).
+    /// ([`crate::renderer::RenderOptions::lighting_repeats`]).
     fn repeatable(&self) -> bool {
         false
     }

@@ -16,9 +16,9 @@ use gpu_allocator::MemoryLocation;
 use super::{FrameIo, Pass, Recorder};
 use crate::error::{Error, Result};
 use crate::frame::{Frame, Vertex};
-use crate::gpu_types::*;
+use crate::gpu::layout::*;
 use crate::passes::gbuffer::Draw;
-use crate::passes::lighting::LightBatches;
+use crate::plan::LightBatches;
 use crate::vk::commands::copy_buffer;
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Buffer, Context, Use};
@@ -261,7 +261,7 @@ impl SceneBuffers {
     pub fn update(&mut self, ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
         let mut objects: Vec<GpuObject> = Vec::new();
         let mut objects64: Vec<GpuObject64> = Vec::new();
-        let f64_mode = frame.knobs.precision == crate::knobs::Precision::F64;
+        let f64_mode = frame.knobs.precision == crate::settings::Precision::F64;
         for s in [
             &mut self.objects64,
             &mut self.vertices64,
@@ -379,7 +379,7 @@ impl SceneBuffers {
                 .zip(&frame.objects)
                 .all(|((v, t), o)| Arc::ptr_eq(v, &o.vertices) && Arc::ptr_eq(t, &o.triangles))
             && !self.vertices.last.is_empty()
-            && (frame.knobs.precision != crate::knobs::Precision::F64
+            && (frame.knobs.precision != crate::settings::Precision::F64
                 || !self.vertices64.last.is_empty());
         if same {
             self.vertices.pending = 0;
@@ -413,7 +413,7 @@ impl SceneBuffers {
         self.geometry.clear();
         self.vertices.update(ctx, bytemuck::cast_slice(&vertices))?;
         self.indices.update(ctx, bytemuck::cast_slice(&indices))?;
-        if frame.knobs.precision == crate::knobs::Precision::F64 {
+        if frame.knobs.precision == crate::settings::Precision::F64 {
             let d = |v: glam::DVec3| [v.x, v.y, v.z, 0.0];
             let vertices64: Vec<GpuVertex64> = frame
                 .objects

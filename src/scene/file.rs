@@ -47,11 +47,11 @@ struct RenderFile {
     culling: Option<super::Culling>,
     light_error: Option<f64>,
     light_cutoff: Option<f64>,
-    precision: Option<crate::knobs::Precision>,
-    pow: Option<crate::knobs::PowMode>,
-    positions: Option<crate::knobs::Positions>,
-    normals: Option<crate::knobs::Normals>,
-    hdr: Option<crate::knobs::Hdr>,
+    precision: Option<crate::settings::Precision>,
+    pow: Option<crate::settings::PowMode>,
+    positions: Option<crate::settings::Positions>,
+    normals: Option<crate::settings::Normals>,
+    hdr: Option<crate::settings::Hdr>,
     tile: Option<u32>,
     specialize: Option<bool>,
 }
@@ -231,14 +231,14 @@ fn build(file: SceneFile, origin: &str, dir: &Path) -> Result<Scene> {
         tile: None,
         specialize: None,
     });
-    let tile = r.tile.unwrap_or(crate::knobs::DEFAULT_TILE);
-    if !crate::knobs::TILES.contains(&tile) {
+    let tile = r.tile.unwrap_or(crate::settings::DEFAULT_TILE);
+    if !crate::settings::TILES.contains(&tile) {
         return Err(err(
             "render.tile".into(),
-            format!("{tile} is not one of {:?}", crate::knobs::TILES),
+            format!("{tile} is not one of {:?}", crate::settings::TILES),
         ));
     }
-    let knobs = crate::knobs::Knobs {
+    let knobs = crate::settings::Knobs {
         precision: r.precision.unwrap_or_default(),
         pow: r.pow.unwrap_or_default(),
         positions: r.positions.unwrap_or_default(),
@@ -423,7 +423,7 @@ fn need<T>(v: Option<T>, field: &'static str, kind: &str) -> FieldResult<T> {
 
 fn unit(d: [f64; 3]) -> FieldResult<DVec3> {
     let v = DVec3::from(d);
-    crate::geometry::unit_or_none(v).ok_or_else(|| {
+    crate::math::unit_or_none(v).ok_or_else(|| {
         (
             "direction",
             format!("{} cannot be normalized (zero, NaN or Inf)", vec3(v)),

@@ -18,6 +18,8 @@ use crate::error::{Error, Result};
 pub use animation::{Animation, MAX_FRAMES};
 pub use builtin::builtin_scene;
 pub use file::{load_scene, parse_scene};
+// The `[render]` table's types live with its parser (crate::settings); the scene holds one.
+pub use crate::settings::{Culling, Interpolation, LightBudget, RenderSettings, SpecularModel};
 
 /// Largest image side we accept (lavapipe's maxImageDimension2D; also sane for the reference).
 pub const MAX_IMAGE_SIDE: u32 = 16384;
@@ -26,89 +28,6 @@ pub const MAX_IMAGE_SIDE: u32 = 16384;
 pub const MAX_PIXELS: u64 = 32 * 1024 * 1024;
 /// Largest light count accepted from a scene (96 B per light on the GPU).
 pub const MAX_LIGHTS: usize = 1 << 20;
-
-/// Scene-wide render settings (`[render]`).
-#[derive(Clone, Debug, PartialEq)]
-pub struct RenderSettings {
-    pub width: u32,
-    pub height: u32,
-    pub specular: SpecularModel,
-    pub interpolation: Interpolation,
-    /// Linear RGB written where no object covers the pixel.
-    pub background: DVec3,
-    /// How the lighting pass picks the lights each pixel evaluates.
-    pub culling: Culling,
-    /// What culling may drop.
-    pub light_budget: LightBudget,
-    /// Precision, G-buffer layout and dispatch knobs (`crate::knobs`).
-    pub knobs: crate::knobs::Knobs,
-    /// Compile and run only what the scene needs (`crate::plan`); false: the general
-    /// pipeline, everything compiled in (`bench --specialization` compares the two).
-    pub specialize: bool,
-}
-
-/// Light culling (`[render] culling`): which lights each pixel evaluates.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Culling {
-    /// Chosen per frame by the cost model in `passes::culling` (the default).
-    #[default]
-    Auto,
-    /// Every pixel evaluates every light (uniform-buffer batches).
-    None,
-    /// Per 16x16-pixel tile, from the box of the tile's lit surface points.
-    Tiled,
-    /// Per tile and view-depth slice (clusters), for tiles spanning a depth discontinuity.
-    Clustered,
-}
-
-impl Culling {
-    pub fn name(self) -> &'static str {
-        match self {
-            Culling::Auto => "auto",
-            Culling::None => "none",
-            Culling::Tiled => "tiled",
-            Culling::Clustered => "clustered",
-        }
-    }
-}
-
-/// What culling may drop (`[render] light_error` or `light_cutoff`).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LightBudget {
-    /// A certified bound per pixel and channel, in linear radiance, on the sum of everything
-    /// dropped; 0 drops only what contributes exactly nothing (the default).
-    Error(f64),
-    /// The anchors' rule: drop each light whose own bound over a tile is below this.
-    Cutoff(f64),
-}
-
-impl Default for LightBudget {
-    fn default() -> Self {
-        LightBudget::Error(0.0)
-    }
-}
-
-/// Which specular lobe every light uses (seed: "Phong vs. Blinn-Phong").
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SpecularModel {
-    /// `max(0, r . v)^alpha` with `r = 2 (l . n) n - l`.
-    Phong,
-    /// `max(0, n . h)^alpha` with `h = (l + v) / |l + v|`.
-    Blinn,
-}
-
-/// How normals (and Gouraud colours) are interpolated across a triangle.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Interpolation {
-    /// Perspective-correct (linear on the surface in view space). The default.
-    Perspective,
-    /// Linear in screen space (as GLSL `noperspective` would; see gbuffer.vert). Positions stay perspective-correct.
-    Linear,
-}
 
 /// Where a surface's lighting is evaluated (seed: "Shading Models").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
@@ -317,10 +236,14 @@ impl Scene {
             ));
         }
 
-        if !crate::knobs::TILES.contains(&r.knobs.tile) {
+        if !crate::settings::TILES.contains(&r.knobs.tile) {
             return Err(err(
                 "render.tile".into(),
-                format!("{} is not one of {:?}", r.knobs.tile, crate::knobs::TILES),
+                format!(
+                    "{} is not one of {:?}",
+                    r.knobs.tile,
+                    crate::settings::TILES
+                ),
             ));
         }
 
@@ -328,7 +251,7 @@ impl Scene {
         for (name, v) in [("position", c.position), ("target", c.target), ("up", c.up)] {
             check_finite3(v).map_err(|m| err(format!("camera.{name}"), m))?;
         }
-        let Some(forward) = crate::geometry::unit_or_none(c.target - c.position) else {
+        let Some(forward) = crate::math::unit_or_none(c.target - c.position) else {
             return Err(err(
                 "camera.target".into(),
                 "target equals position (or their difference is not finite): the view \
@@ -336,7 +259,7 @@ impl Scene {
                     .into(),
             ));
         };
-        let up = crate::geometry::unit_or_none(c.up).unwrap_or(DVec3::ZERO);
+        let up = crate::math::unit_or_none(c.up).unwrap_or(DVec3::ZERO);
         if forward.cross(up).length() <= 1e-12 {
             return Err(err(
                 "camera.up".into(),

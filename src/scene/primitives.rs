@@ -149,7 +149,7 @@ pub fn torus(around: u32, tube: u32, minor: f64) -> Mesh {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::face_normal;
+    use crate::math::face_normal;
 
     /// Every face normal of a closed convex-ish primitive points away from its centre.
     fn assert_outward(m: &Mesh, centre_of: impl Fn(DVec3) -> DVec3) {

@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use deferred_phong::check::{check, CheckReport};
-use deferred_phong::render::{render, RenderOptions, RenderOutput};
+use deferred_phong::renderer::{render, RenderOptions, RenderOutput};
 use deferred_phong::scene::{parse_scene, Scene};
 use deferred_phong::vk::{Context, ContextOptions};
 

@@ -22,11 +22,12 @@ use serde_json::json;
 use crate::check::{compare_to, reference_for, sample_mask, CheckSettings};
 use crate::error::{Error, Result};
 use crate::frame::Frame;
-use crate::knobs::{knob, Knob, KNOBS};
 use crate::metrics::json_number as finite;
-use crate::render::RenderOptions;
+pub use crate::metrics::Spread;
+use crate::renderer::RenderOptions;
 use crate::renderer::Renderer;
 use crate::scene::{Culling, RenderSettings, Scene};
+use crate::settings::{knob, Knob, KNOBS};
 use crate::vk::Context;
 
 /// Progress: (configurations done, configurations in all, what runs now).
@@ -42,37 +43,6 @@ pub struct SweepOptions<'a> {
     /// Compare only this many seeded lit pixels (as `check --sample`); `None`: every pixel.
     pub sample: Option<u32>,
     pub progress: Option<Progress<'a>>,
-}
-
-/// GPU time of one pass over the repeats, in milliseconds.
-#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
-pub struct Spread {
-    pub median: f64,
-    pub min: f64,
-    pub max: f64,
-}
-
-impl Spread {
-    /// Median, smallest and largest of `v` (zeros for none).
-    pub fn of(v: Vec<f64>) -> Spread {
-        // + 0.0: an empty f64 sum is -0.0.
-        let mut v: Vec<f64> = v.into_iter().map(|x| x + 0.0).collect();
-        if v.is_empty() {
-            return Spread::default();
-        }
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        let median = if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            0.5 * (v[n / 2 - 1] + v[n / 2])
-        };
-        Spread {
-            median,
-            min: v[0],
-            max: v[n - 1],
-        }
-    }
 }
 
 /// One configuration's measurements.
@@ -381,7 +351,7 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
             row.knobs = KNOBS.iter().map(|k| (k.name, k.get(config))).collect();
             let plan = crate::plan::Plan::for_frame(&f);
             row.gbuffer_bytes_per_pixel = plan.gbuffer_bytes_per_pixel(&config.knobs);
-            row.output_bytes_per_pixel = config.knobs.hdr_bytes_per_pixel();
+            row.output_bytes_per_pixel = crate::gpu::formats::hdr_bytes_per_pixel(&config.knobs);
             frames.push(row.error.is_none().then_some(f));
             rows.push(row);
         }
@@ -510,6 +480,21 @@ impl SweepReport {
         })
     }
 
+    /// The rows that ran, as the points of the Pareto plot.
+    pub fn plot_points(&self) -> Vec<crate::tools::plot::Point> {
+        self.rows
+            .iter()
+            .filter(|r| r.error.is_none() && r.gpu_ms.median.is_finite())
+            .map(|r| crate::tools::plot::Point {
+                time: r.gpu_ms,
+                error: r.max_abs_error,
+                label: r.label.clone(),
+                default: r.default,
+                pareto: r.pareto,
+            })
+            .collect()
+    }
+
     /// The Markdown table `sweep` prints.
     pub fn to_markdown(&self) -> String {
         let mut s = String::from(
@@ -548,24 +533,22 @@ impl SweepReport {
         s
     }
 
-    /// Write `dir/sweep.csv`, `sweep.json`, `pareto.svg` and `pareto.png`, each through a
-    /// temporary file renamed into place (a failure leaves the earlier files whole). Returns
-    /// the paths written.
+    /// Write `dir/sweep.csv`, `sweep.json`, `pareto.svg` and `pareto.png` (the folder created
+    /// if missing), all or none: each through a temporary file, renamed into place once all
+    /// four are complete. Returns the paths written.
     pub fn write(&self, dir: &Path, title: &str) -> Result<Vec<PathBuf>> {
-        std::fs::create_dir_all(dir).map_err(|e| Error::Output {
-            path: dir.to_path_buf(),
-            message: format!("cannot create the directory: {e}"),
-        })?;
-        let mut written = Vec::new();
         let json = serde_json::to_string_pretty(&self.to_json())
             .map_err(|e| Error::Invalid(format!("sweep.json: {e}")))?;
-        for (name, text) in [("sweep.csv", self.to_csv()), ("sweep.json", json + "\n")] {
-            let path = dir.join(name);
-            crate::output::write_atomically(&path, text.as_bytes())?;
-            written.push(path);
-        }
-        written.extend(crate::plot::pareto(self, dir, title)?);
-        Ok(written)
+        let (svg, png) =
+            crate::tools::plot::pareto(&self.plot_points(), &dir.join("pareto.svg"), title)?;
+        let files = vec![
+            (dir.join("sweep.csv"), self.to_csv().into_bytes()),
+            (dir.join("sweep.json"), (json + "\n").into_bytes()),
+            (dir.join("pareto.svg"), svg),
+            (dir.join("pareto.png"), png),
+        ];
+        crate::output::write_all_or_nothing(&files)?;
+        Ok(files.into_iter().map(|(p, _)| p).collect())
     }
 }
 

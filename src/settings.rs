@@ -19,7 +19,90 @@
 //! | `tile` | 8, 4, 16 | workgroup side of the brute-force lighting dispatch |
 
 use crate::error::{Error, Result};
-use crate::scene::{Culling, LightBudget, RenderSettings};
+use glam::DVec3;
+
+/// Scene-wide render settings (`[render]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub specular: SpecularModel,
+    pub interpolation: Interpolation,
+    /// Linear RGB written where no object covers the pixel.
+    pub background: DVec3,
+    /// How the lighting pass picks the lights each pixel evaluates.
+    pub culling: Culling,
+    /// What culling may drop.
+    pub light_budget: LightBudget,
+    /// Precision, G-buffer layout and dispatch knobs ([`Knobs`]).
+    pub knobs: Knobs,
+    /// Compile and run only what the scene needs (`crate::plan`); false: the general
+    /// pipeline, everything compiled in (`bench --specialization` compares the two).
+    pub specialize: bool,
+}
+
+/// Light culling (`[render] culling`): which lights each pixel evaluates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Culling {
+    /// Chosen per frame by the cost model in `plan::culling` (the default).
+    #[default]
+    Auto,
+    /// Every pixel evaluates every light (uniform-buffer batches).
+    None,
+    /// Per 16x16-pixel tile, from the box of the tile's lit surface points.
+    Tiled,
+    /// Per tile and view-depth slice (clusters), for tiles spanning a depth discontinuity.
+    Clustered,
+}
+
+impl Culling {
+    pub fn name(self) -> &'static str {
+        match self {
+            Culling::Auto => "auto",
+            Culling::None => "none",
+            Culling::Tiled => "tiled",
+            Culling::Clustered => "clustered",
+        }
+    }
+}
+
+/// What culling may drop (`[render] light_error` or `light_cutoff`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LightBudget {
+    /// A certified bound per pixel and channel, in linear radiance, on the sum of everything
+    /// dropped; 0 drops only what contributes exactly nothing (the default).
+    Error(f64),
+    /// The anchors' rule: drop each light whose own bound over a tile is below this.
+    Cutoff(f64),
+}
+
+impl Default for LightBudget {
+    fn default() -> Self {
+        LightBudget::Error(0.0)
+    }
+}
+
+/// Which specular lobe every light uses (seed: "Phong vs. Blinn-Phong").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpecularModel {
+    /// `max(0, r . v)^alpha` with `r = 2 (l . n) n - l`.
+    Phong,
+    /// `max(0, n . h)^alpha` with `h = (l + v) / |l + v|`.
+    Blinn,
+}
+
+/// How normals (and Gouraud colours) are interpolated across a triangle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Interpolation {
+    /// Perspective-correct (linear on the surface in view space). The default.
+    Perspective,
+    /// Linear in screen space (as GLSL `noperspective` would; see gbuffer.vert). Positions stay perspective-correct.
+    Linear,
+}
 
 /// Arithmetic of the per-fragment lighting (`[render] precision`).
 #[derive(
@@ -130,37 +213,6 @@ impl Default for Knobs {
             tile: DEFAULT_TILE,
         }
     }
-}
-
-impl Knobs {
-    /// G-buffer bytes per pixel (attachments and depth; the output image not included), with
-    /// or without the vertex-lit colour attachment (the plan's `vertex_lighting`).
-    pub fn gbuffer_bytes_per_pixel(&self, color: bool) -> u32 {
-        use crate::passes::gbuffer::{formats, COLOR_FORMAT, DEPTH_FORMAT, IDS_FORMAT};
-        let [position, normal, _] = formats(self);
-        let color = color.then_some(COLOR_FORMAT);
-        [
-            Some(position),
-            Some(normal),
-            Some(IDS_FORMAT),
-            color,
-            Some(DEPTH_FORMAT),
-        ]
-        .into_iter()
-        .flatten()
-        .map(texel_bytes)
-        .sum()
-    }
-
-    /// Output image bytes per pixel.
-    pub fn hdr_bytes_per_pixel(&self) -> u32 {
-        texel_bytes(crate::passes::gbuffer::formats(self)[2])
-    }
-}
-
-/// Bytes per texel of a G-buffer or output format (every format [`Knobs`] choose has a size).
-fn texel_bytes(f: ash::vk::Format) -> u32 {
-    crate::encoding::texel_bytes(f).map_or(0, |b| b as u32)
 }
 
 /// One knob: its name, accepted values, what it trades, its default sweep, and how to read
@@ -387,15 +439,5 @@ mod tests {
         assert!(apply(&mut s, "light_error=-1").is_err());
         apply(&mut s, "light_cutoff=1/256").unwrap();
         assert_eq!(s.light_budget, LightBudget::Cutoff(1.0 / 256.0));
-    }
-
-    #[test]
-    fn bytes_per_pixel() {
-        let mut k = Knobs::default();
-        assert_eq!(k.gbuffer_bytes_per_pixel(true), 60);
-        k.positions = Positions::Depth;
-        k.normals = Normals::Oct8;
-        assert_eq!(k.gbuffer_bytes_per_pixel(true), 34);
-        assert_eq!(k.gbuffer_bytes_per_pixel(false), 18);
     }
 }

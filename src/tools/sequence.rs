@@ -13,8 +13,8 @@ use serde::Serialize;
 
 use crate::error::Result;
 use crate::frame::Frame;
-use crate::render::{RenderOptions, RenderOutput};
 use crate::renderer::Renderer;
+use crate::renderer::{RenderOptions, RenderOutput};
 use crate::scene::Scene;
 use crate::vk::Context;
 

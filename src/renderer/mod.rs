@@ -30,12 +30,17 @@
 
 use ash::vk;
 
+mod oneshot;
+mod types;
+
+pub use oneshot::{render, render_frame};
+pub use types::{count_saturated, saturate_f32, GBuffer, RenderOptions, RenderOutput, Timings};
+
 use crate::error::{Error, Result};
 use crate::frame::Frame;
-use crate::gpu_types::shader_defines;
 use crate::passes::*;
-use crate::plan::Plan;
-use crate::render::{GBuffer, RenderOptions, RenderOutput, Timings};
+use crate::plan::shader_defines;
+use crate::plan::{AutoMemory, CullPlan, LightBatches, Plan};
 use crate::scene::Scene;
 use crate::vk::commands::FrameCommands;
 use crate::vk::pipelines::{Defines, PipelineCache};
@@ -44,8 +49,8 @@ use crate::vk::{Access, Context, ImageRef, Resource, Tracker, Use};
 
 /// The host's output image for [`Renderer::record`].
 ///
-/// Requirements: `format` the `hdr` knob's format ([`crate::passes::gbuffer::formats`]:
-/// [`crate::passes::gbuffer::HDR_FORMAT`], `R32G32B32A32_SFLOAT`, by default), created with
+/// Requirements: `format` the `hdr` knob's format ([`crate::gpu::formats::formats`]:
+/// [`crate::gpu::formats::HDR_FORMAT`], `R32G32B32A32_SFLOAT`, by default), created with
 /// `STORAGE` and `COLOR_ATTACHMENT` usage (a scene with nothing lit per fragment has no
 /// lighting pass: the raster pass writes its colours straight into the image), one mip level
 /// and layer, at least `frame.width x frame.height`, and `view` a 2D colour view of it. The
@@ -102,7 +107,7 @@ pub struct Renderer {
     readback: ReadbackBuffers,
     cull: CullBuffers,
     /// What `culling = "auto"` learned from earlier frames.
-    auto: crate::passes::culling::AutoMemory,
+    auto: AutoMemory,
     timestamps: Option<Timestamps>,
     commands: FrameCommands,
     frames: u64,
@@ -196,17 +201,18 @@ impl Renderer {
             // Read everything back.
             let pixels = frame.width as u64 * frame.height as u64;
             // The texels as the knobs stored them, decoded as the lighting pass decodes them.
-            use crate::encoding::{decode_hdr, decode_normals, decode_positions, texel_bytes};
-            let [pf, nf, hf] = crate::passes::gbuffer::formats(&frame.knobs);
+            use crate::gpu::encoding::{decode_hdr, decode_normals, decode_positions};
+            use crate::gpu::formats::texel_bytes;
+            let [pf, nf, hf] = crate::gpu::formats::formats(&frame.knobs);
             fn raw(b: Option<&crate::vk::Buffer>, pixels: u64, f: vk::Format) -> Result<&[u8]> {
                 ReadbackBuffers::bytes(b, pixels, texel_bytes(f)?)
             }
             let hdr = decode_hdr(raw(r.readback.hdr.as_ref(), pixels, hf)?, hf)?;
             let gbuffer = match (options.read_gbuffer, &r.readback.gbuffer) {
                 (true, Some([p, n, i, c])) => {
-                    use crate::passes::gbuffer::IDS_FORMAT;
+                    use crate::gpu::formats::IDS_FORMAT;
                     let ids =
-                        crate::encoding::decode_ids(raw(Some(i), pixels, IDS_FORMAT)?, frame)?;
+                        crate::gpu::encoding::decode_ids(raw(Some(i), pixels, IDS_FORMAT)?, frame)?;
                     let has_color = r.targets.as_ref().is_some_and(|t| t.has_color);
                     let direct = !plan.lighting_pass;
                     let rays =
@@ -247,7 +253,7 @@ impl Renderer {
                     r.auto.learn(frame, r.frames - 1, sum / n as f64);
                 }
             }
-            let saturated_pixels = crate::render::count_saturated(&hdr);
+            let saturated_pixels = crate::renderer::count_saturated(&hdr);
             if saturated_pixels > 0 {
                 log::warn!(
                     "{saturated_pixels} pixels overflowed f32 and were written as 3.4028235e38"
@@ -279,7 +285,7 @@ impl Renderer {
         cmd: vk::CommandBuffer,
         target: &HostImage,
     ) -> Result<()> {
-        let want = crate::passes::gbuffer::formats(&frame.knobs)[2];
+        let want = crate::gpu::formats::formats(&frame.knobs)[2];
         if target.format != want {
             return Err(Error::Invalid(format!(
                 "host image format {:?}: the lighting pass writes {want:?} (knob hdr)",
@@ -449,7 +455,7 @@ impl Renderer {
         }
         check_limits(ctx, frame, &batches)?;
         let extent = frame_extent(frame);
-        let formats = crate::passes::gbuffer::formats(&frame.knobs);
+        let formats = crate::gpu::formats::formats(&frame.knobs);
         let fits = |t: &GBufferTargets| {
             t.capacity.width >= extent.width
                 && t.capacity.height >= extent.height
@@ -559,7 +565,7 @@ fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<
     if frame.width == 0 || frame.height == 0 {
         return Err(Error::Limit("the image has no pixels".into()));
     }
-    use crate::knobs::Precision;
+    use crate::settings::Precision;
     let needs = match frame.knobs.precision {
         Precision::F64 if !ctx.float64 => Some(("f64", "shaderFloat64")),
         Precision::F16 if !ctx.float16 => Some(("f16", "shaderFloat16")),

@@ -1,6 +1,6 @@
 //! The plan: what a frame leaves out, derived from the scene alone (issue "leave out what a
 //! scene does not need"). The renderer executes it: its `#define`s are part of every shader
-//! variant ([`crate::gpu_types::shader_defines`] takes them from here, so the pipeline cache
+//! variant ([`crate::plan::defines`] writes them, so the pipeline cache
 //! keys on the plan), and the lighting pass dispatches once, without a light loop, when no
 //! pixel is lit per fragment. `deferred-phong plan` prints it.
 //!
@@ -28,9 +28,9 @@
 use serde_json::json;
 
 use crate::frame::Frame;
-use crate::gpu_types::LightRecord;
-use crate::knobs::Precision;
+use crate::gpu::layout::LightRecord;
 use crate::scene::{Light, ShadingModel};
+use crate::settings::{Knobs, Precision};
 
 /// Which light types the shaders handle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -185,62 +185,6 @@ impl Plan {
         }
     }
 
-    /// The `#define`s of this plan (every shader gets them; `precision` picks how the folded
-    /// attenuation is written: f64 literals for the f64 lighting).
-    pub fn defines(&self, precision: Precision) -> Vec<(String, String)> {
-        let flag = |b: bool| (b as u32).to_string();
-        let mut d = vec![
-            ("HAS_AMBIENT_LIGHTS".to_string(), flag(self.lights.ambient)),
-            ("HAS_POINT".to_string(), flag(self.lights.point)),
-            ("HAS_SPOT".to_string(), flag(self.lights.spot)),
-            ("HAS_DIRECTIONAL".to_string(), flag(self.lights.directional)),
-            ("AMBIENT_TERM".to_string(), flag(self.ambient_term)),
-            ("SPECULAR_TERM".to_string(), flag(self.specular_term)),
-            ("VERTEX_LIGHTING".to_string(), flag(self.vertex_lighting)),
-            ("SHADE_POINTS".to_string(), flag(self.shade_points)),
-            ("DIRECT_OUTPUT".to_string(), flag(!self.lighting_pass)),
-            ("LIGHT_COMPACT".to_string(), flag(self.compact_lights)),
-            (
-                "ATTENUATION_FOLDED".to_string(),
-                flag(self.attenuation.is_some()),
-            ),
-        ];
-        // The exact values the records hold: f32 (shortest round-trip form), or f64 with the
-        // `lf` suffix for the f64 lighting.
-        let lit = |x: f64| match precision {
-            Precision::F64 => format!("{x:?}lf"),
-            _ => format!("{:?}", x as f32),
-        };
-        if let Some(a) = self.shininess {
-            d.push(("SHININESS".into(), lit(a)));
-            // Squaring is unrolled for integers up to 2^16 (at most 32 products).
-            if a.fract() == 0.0 && (0.0..=65536.0).contains(&a) {
-                d.push(("SHININESS_INT".into(), format!("{}", a as u32)));
-            }
-        }
-        // Shared intensities as GLSL vec3 constructors of the exact record values.
-        let names = ["LIGHT_LA_SHARED", "LIGHT_LD_SHARED", "LIGHT_LS_SHARED"];
-        for (name, v) in names.iter().zip(self.intensities) {
-            if let Some([r, g, b]) = v {
-                let ty = match precision {
-                    Precision::F64 => "dvec3",
-                    _ => "vec3",
-                };
-                d.push((
-                    (*name).into(),
-                    format!("{ty}({}, {}, {})", lit(r), lit(g), lit(b)),
-                ));
-            }
-        }
-        if let Some([a, b, c]) = self.attenuation {
-            d.push(("ATT_A".into(), lit(a)));
-            d.push(("ATT_B".into(), lit(b)));
-            d.push(("ATT_C".into(), lit(c)));
-            d.push(("ATT_DISTANCE".into(), flag(a != 0.0 || b != 0.0)));
-        }
-        d
-    }
-
     /// Every feature this plan leaves out, with the reason (for `plan` and logs).
     pub fn left_out(&self) -> Vec<String> {
         if !self.specialized {
@@ -334,20 +278,10 @@ impl Plan {
         }
     }
 
-    /// How `frame`'s lights are cut into uniform-buffer batches on `ctx`'s device, in this
-    /// plan's record layout.
-    pub fn light_batches(
-        &self,
-        ctx: &crate::vk::Context,
-        frame: &Frame,
-    ) -> crate::passes::LightBatches {
-        crate::passes::LightBatches::new(ctx, frame.lights.len() as u32, self.light_record())
-    }
-
     /// Bytes per pixel of the G-buffer this plan creates with `knobs`' formats (the one
     /// figure `plan`, `sweep` and `bench --specialization` report).
-    pub fn gbuffer_bytes_per_pixel(&self, knobs: &crate::knobs::Knobs) -> u32 {
-        knobs.gbuffer_bytes_per_pixel(self.color_attachment())
+    pub fn gbuffer_bytes_per_pixel(&self, knobs: &Knobs) -> u32 {
+        crate::gpu::formats::gbuffer_bytes_per_pixel(knobs, self.color_attachment())
     }
 
     /// The G-buffer has the vertex-lit colour attachment: something is vertex-lit and a
@@ -361,14 +295,6 @@ impl Plan {
         v["left_out"] = json!(self.left_out());
         v
     }
-
-    /// The culling `frame` gets under this plan: none without per-fragment pixels, else what
-    /// `passes::culling` decides (the renderer also consults what `auto` learned).
-    pub fn culling(&self, frame: &Frame) -> Option<crate::passes::CullPlan> {
-        self.per_fragment
-            .then(|| crate::passes::culling::plan(frame))
-            .flatten()
-    }
 }
 
 /// The value every item has, if there is at least one and they all agree (what a plan can
@@ -376,46 +302,6 @@ impl Plan {
 fn shared<T: PartialEq>(mut values: impl Iterator<Item = T>) -> Option<T> {
     let first = values.next()?;
     values.all(|v| v == first).then_some(first)
-}
-
-/// One shader a frame compiles: its file, a label (the culling levels share a file) and its
-/// `#define`s.
-pub struct ShaderVariant {
-    pub file: &'static str,
-    pub label: String,
-    pub defines: Vec<(String, String)>,
-}
-
-/// The shaders `frame` runs under `plan` on `ctx`'s device (batch size and shared memory from
-/// its limits), as the passes compile them.
-pub fn shader_variants(ctx: &crate::vk::Context, frame: &Frame, plan: &Plan) -> Vec<ShaderVariant> {
-    let batches = plan.light_batches(ctx, frame);
-    let cull = plan.culling(frame);
-    let defines =
-        crate::gpu_types::shader_defines(frame, plan, batches.per_batch, cull.map(|c| c.slices));
-    let variant =
-        |file: &'static str, label: String, defines: Vec<(String, String)>| ShaderVariant {
-            file,
-            label,
-            defines,
-        };
-    let mut v = vec![
-        variant("gbuffer.vert", "gbuffer.vert".into(), defines.clone()),
-        variant("gbuffer.frag", "gbuffer.frag".into(), defines.clone()),
-    ];
-    if let Some(c) = &cull {
-        let shared = ctx.properties.limits.max_compute_shared_memory_size;
-        for level in [1, 2] {
-            let d = crate::passes::culling::cull_defines(&defines, level, c.slices, shared);
-            v.push(variant(
-                "cull.comp",
-                format!("cull.comp (level {level})"),
-                d,
-            ));
-        }
-    }
-    v.push(variant("lighting.comp", "lighting.comp".into(), defines));
-    v
 }
 
 #[cfg(test)]
@@ -435,7 +321,7 @@ mod tests {
 
     #[test]
     fn a_point_light_scene_folds_its_shared_attenuation() {
-        let s = crate::bench::bench_scene(4, 16, 16);
+        let s = crate::tools::bench::bench_scene(4, 16, 16);
         let p = Plan::specialize(&Frame::new(&s));
         assert_eq!(
             p.lights,
@@ -458,159 +344,5 @@ mod tests {
         assert!(p.left_out().iter().any(|r| r.contains("no spot lights")));
         let d64 = p.defines(Precision::F64);
         assert!(d64.contains(&("ATT_A".into(), "4.0lf".into())));
-    }
-}
-
-/// Everything `deferred-phong plan` prints: the plan and what the renderer will run for it.
-#[derive(Clone, Debug, serde::Serialize)]
-pub struct PlanReport {
-    pub plan: Plan,
-    /// (pass, runs, why).
-    pub passes: Vec<(String, bool, String)>,
-    /// (attachment, Vulkan format, bytes per pixel).
-    pub attachments: Vec<(String, String, u32)>,
-    pub gbuffer_bytes_per_pixel: u32,
-    /// The culling the frame gets, and why.
-    pub culling: String,
-    /// The shaders compiled for the frame, each with the `#define`s it gets.
-    pub shaders: Vec<(String, Vec<(String, String)>)>,
-    pub left_out: Vec<String>,
-}
-
-/// What the renderer runs for `frame` on `ctx`'s device (batch size from its limits).
-pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
-    let plan = Plan::for_frame(frame);
-    let batches = plan.light_batches(ctx, frame);
-    let cull = plan.culling(frame);
-    let culling_why = match (frame.culling, &cull) {
-        (_, None) if !plan.per_fragment => "none: no Phong object".to_string(),
-        (crate::scene::Culling::Auto, c) => format!(
-            "auto chose {} ({} non-ambient lights; cost model in passes/culling.rs)",
-            c.map_or("none", |c| c.culling.name()),
-            frame.non_ambient_lights()
-        ),
-        (c, _) => format!("{} (set by the scene)", c.name()),
-    };
-    let shaders = shader_variants(ctx, frame, &plan)
-        .into_iter()
-        .map(|v| (v.label, v.defines))
-        .collect();
-    let dispatches = match (plan.lighting_pass, &cull) {
-        (false, _) => "nothing lit per fragment: the raster pass writes the output".to_string(),
-        (true, Some(_)) => format!(
-            "{} dispatch(es) over the tile lists ({} lights per group of uniform-buffer windows)",
-            batches.groups(),
-            crate::gpu_types::LIGHT_WINDOWS * batches.per_batch
-        ),
-        (true, None) => format!(
-            "{} dispatch(es), one per batch of {} lights",
-            batches.count, batches.per_batch
-        ),
-    };
-    let passes = vec![
-        ("upload".into(), true, "changed streams only".into()),
-        ("gbuffer".into(), true, "raster pass".into()),
-        ("culling".into(), cull.is_some(), culling_why.clone()),
-        ("lighting".into(), plan.lighting_pass, dispatches),
-        (
-            "readback".into(),
-            true,
-            "submit-and-read-back mode only".into(),
-        ),
-    ];
-    use crate::passes::gbuffer::{formats, COLOR_FORMAT, DEPTH_FORMAT, IDS_FORMAT};
-    let [pf, nf, hf] = formats(&frame.knobs);
-    let color = plan.color_attachment().then_some(("color", COLOR_FORMAT));
-    let attachments = [
-        Some(("position", pf)),
-        Some(("normal", nf)),
-        Some(("ids", IDS_FORMAT)),
-        color,
-        Some(("depth", DEPTH_FORMAT)),
-        Some(("output", hf)),
-        // The culling pass's images exist (full size) only where the frame culls.
-        cull.map(|_| ("cluster", crate::passes::gbuffer::CLUSTER_FORMAT)),
-        cull.map(|_| ("bound", crate::passes::gbuffer::BOUND_FORMAT)),
-    ]
-    .into_iter()
-    .flatten()
-    .map(|(n, f)| {
-        let b = crate::encoding::texel_bytes(f).map_or(0, |b| b as u32);
-        (n.to_string(), format!("{f:?}"), b)
-    })
-    .collect();
-    PlanReport {
-        plan,
-        passes,
-        attachments,
-        gbuffer_bytes_per_pixel: plan.gbuffer_bytes_per_pixel(&frame.knobs),
-        culling: culling_why,
-        shaders,
-        left_out: {
-            let mut l = plan.left_out();
-            if cull.is_none() && plan.per_fragment {
-                l.push("brute force (the culling choice): no culling pass, no cluster and bound images (20 B/px)".into());
-            }
-            l
-        },
-    }
-}
-
-impl PlanReport {
-    pub fn to_json(&self) -> serde_json::Value {
-        let pairs = |d: &[(String, String)]| {
-            d.iter()
-                .map(|(k, v)| (k.clone(), json!(v)))
-                .collect::<serde_json::Map<_, _>>()
-        };
-        json!({
-            "plan": self.plan,
-            "passes": self.passes.iter().map(|(n, r, w)| json!({"pass": n, "runs": r, "why": w})).collect::<Vec<_>>(),
-            "attachments": self.attachments.iter().map(|(n, f, b)| json!({"attachment": n, "format": f, "bytes_per_pixel": b})).collect::<Vec<_>>(),
-            "gbuffer_bytes_per_pixel": self.gbuffer_bytes_per_pixel,
-            "culling": self.culling,
-            "shaders": self.shaders.iter().map(|(n, d)| json!({"shader": n, "defines": pairs(d)})).collect::<Vec<_>>(),
-            "left_out": self.left_out,
-        })
-    }
-
-    /// The text `plan` prints.
-    pub fn to_text(&self) -> String {
-        let mut s = String::from("passes:\n");
-        for (n, runs, why) in &self.passes {
-            let mark = if *runs { "runs   " } else { "skipped" };
-            s.push_str(&format!("  {n:<9} {mark}  {why}\n"));
-        }
-        s.push_str(&format!(
-            "attachments ({} bytes per pixel of G-buffer, position to depth; then the images \
-             the lighting and culling passes write):\n",
-            self.gbuffer_bytes_per_pixel
-        ));
-        for (n, f, b) in &self.attachments {
-            s.push_str(&format!("  {n:<9} {f:<22} {b:>2} B/px\n"));
-        }
-        if !self.plan.lighting_pass {
-            s.push_str(
-                "  (the output is the raster pass's colour attachment 3: no lighting pass)\n",
-            );
-        }
-        s.push_str(&format!("culling: {}\n", self.culling));
-        s.push_str("left out:\n");
-        if self.left_out.is_empty() {
-            s.push_str("  (nothing: the scene uses every feature the plan can leave out)\n");
-        }
-        for r in &self.left_out {
-            s.push_str(&format!("  - {r}\n"));
-        }
-        s.push_str("shaders and their defines:\n");
-        for (n, d) in &self.shaders {
-            let d: Vec<String> = d
-                .iter()
-                .filter(|(k, _)| !crate::gpu_types::glsl_defines().iter().any(|(c, _)| c == k))
-                .map(|(k, v)| format!("{k}={v}"))
-                .collect();
-            s.push_str(&format!("  {n}: {}\n", d.join(" ")));
-        }
-        s
     }
 }

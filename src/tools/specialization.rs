@@ -13,8 +13,8 @@ use glam::DVec3;
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::plan::Plan;
-use crate::render::{RenderOptions, RenderOutput};
 use crate::renderer::Renderer;
+use crate::renderer::{RenderOptions, RenderOutput};
 use crate::scene::{builtin_scene, Light, LightColor, Scene, ShadingModel};
 use crate::vk::Context;
 
@@ -53,7 +53,7 @@ pub fn scenes() -> Vec<(&'static str, Scene)> {
         ("built-in", builtin),
         (
             "point lights (1024)",
-            crate::bench::bench_scene(1024, 640, 360),
+            crate::tools::bench::bench_scene(1024, 640, 360),
         ),
         ("directional only", directional),
         ("one material", one_material),
@@ -94,7 +94,7 @@ pub struct SpecializationCase {
 }
 
 fn median(v: Vec<f64>) -> f64 {
-    crate::sweep::Spread::of(v).median
+    crate::metrics::Spread::of(v).median
 }
 
 /// SPIR-V bytes of the shaders `frame` runs with `plan` (culling variants included).

@@ -21,8 +21,8 @@ use crate::check::{compare, CheckSettings};
 use crate::error::Result;
 use crate::frame::Frame;
 use crate::geometry::vertex_normals;
-use crate::render::{RenderOptions, RenderOutput};
 use crate::renderer::Renderer;
+use crate::renderer::{RenderOptions, RenderOutput};
 use crate::scene::{parse_scene, Light, Mesh, NormalWeighting, Scene};
 use crate::vk::Context;
 

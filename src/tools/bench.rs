@@ -16,7 +16,7 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::frame::Frame;
-use crate::render::{render_frame, RenderOptions};
+use crate::renderer::{render_frame, RenderOptions};
 use crate::scene::*;
 use crate::vk::Context;
 

@@ -22,8 +22,8 @@ use crate::check::{compare_sampled, sample_mask, CheckSettings};
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::lighting::shade;
-use crate::render::{RenderOptions, RenderOutput};
 use crate::renderer::Renderer;
+use crate::renderer::{RenderOptions, RenderOutput};
 use crate::scene::{parse_scene, Culling, Light, LightBudget, Material, Scene};
 use crate::vk::Context;
 

@@ -6,17 +6,6 @@ use ash::vk;
 
 use crate::error::{Error, Result};
 
-/// Bytes per texel of the formats the renderer reads back (and of its depth attachment).
-pub fn texel_bytes(f: vk::Format) -> Result<usize> {
-    Ok(match f {
-        vk::Format::R32G32B32A32_SFLOAT | vk::Format::R32G32B32A32_UINT => 16,
-        vk::Format::R16G16B16A16_SFLOAT | vk::Format::R32G32_UINT => 8,
-        vk::Format::R32_SFLOAT | vk::Format::R32_UINT | vk::Format::D32_SFLOAT => 4,
-        vk::Format::R16_UINT => 2,
-        other => return Err(Error::Invalid(format!("no host decoding for {other:?}"))),
-    })
-}
-
 /// IEEE binary16 to f32 (exact: every f16 is an f32).
 pub fn f16_to_f32(h: u16) -> f32 {
     let sign = ((h >> 15) as u32) << 31;
@@ -55,7 +44,7 @@ pub fn decode_ids(bytes: &[u8], frame: &crate::frame::Frame) -> Result<Vec<[u32;
             let o = frame.objects.get(id as usize - 1).ok_or_else(|| {
                 crate::Error::Invalid(format!("G-buffer names object {id}, which does not exist"))
             })?;
-            let shading = crate::gpu_types::shading_code(o.shading);
+            let shading = crate::gpu::layout::shading_code(o.shading);
             Ok([id, prim, o.material as u32, shading])
         })
         .collect()
@@ -224,7 +213,7 @@ mod tests {
         let ids = decode_ids(bytemuck::cast_slice(&texels), &frame).unwrap();
         assert_eq!(ids[0], [0; 4]);
         let o = &frame.objects[k];
-        let shading = crate::gpu_types::shading_code(o.shading);
+        let shading = crate::gpu::layout::shading_code(o.shading);
         assert_eq!(ids[1], [k as u32 + 1, 7, o.material as u32, shading]);
         // An id past the objects is an error, not a guess.
         let bad: Vec<[u32; 2]> = vec![[frame.objects.len() as u32 + 1, 0]];
@@ -254,7 +243,7 @@ mod tests {
             .collect()
     }
 
-    /// The documented errors (README, "G-buffer"; knobs.rs), measured here over 200k uniform
+    /// The documented errors (docs/knobs.md; settings.rs), measured here over 200k uniform
     /// directions: oct16 mean 0.0013, worst 0.0037 degrees; oct8 mean 0.34, worst 0.94.
     #[test]
     fn octahedral_normals_stay_within_their_documented_error() {

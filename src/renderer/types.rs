@@ -1,15 +1,8 @@
-//! What a render produces, and the one-shot [`render`]: a [`Renderer`] made for one frame.
-//!
-//! A host that renders more than once keeps a [`Renderer`] instead (see its documentation):
-//! `render` compiles every shader and allocates every buffer each time it is called.
+//! What a render is asked for ([`RenderOptions`]) and what it produces ([`RenderOutput`]: the
+//! image, the G-buffer when asked, timings, the plan's batches and culling).
 
-use crate::error::Result;
-use crate::frame::Frame;
-use crate::passes::LightBatches;
-use crate::renderer::Renderer;
-use crate::scene::Scene;
+use crate::plan::{CullPlan, LightBatches};
 use crate::vk::timestamps::SpanTime;
-use crate::vk::Context;
 
 /// What to do besides producing the image.
 #[derive(Clone, Copy, Debug)]
@@ -44,7 +37,7 @@ impl GBuffer {
     /// pass and light culling work on.
     pub fn lit_per_fragment(&self, i: usize) -> bool {
         let ids = self.ids[i];
-        ids[0] != 0 && ids[3] == crate::gpu_types::SHADING_PHONG
+        ids[0] != 0 && ids[3] == crate::gpu::layout::SHADING_PHONG
     }
 
     /// How many pixels were lit per fragment.
@@ -123,7 +116,7 @@ pub struct RenderOutput {
     /// shaders saturate instead of writing Inf or NaN).
     pub saturated_pixels: u64,
     /// The culling this frame got (`None`: every pixel evaluated every light).
-    pub culling: Option<crate::passes::CullPlan>,
+    pub culling: Option<CullPlan>,
     /// With culling: per pixel the certified bound of what culling dropped (rgb, linear
     /// radiance) and the lights evaluated (a); 0 for pixels lit in the vertex stage.
     pub bound: Option<Vec<[f32; 4]>>,
@@ -158,18 +151,4 @@ pub fn saturate_f32(c: f32) -> f32 {
     } else {
         f32::MAX
     }
-}
-
-/// Render a scene once (validated first: a library caller may have built it by hand).
-pub fn render(ctx: &Context, scene: &Scene, options: &RenderOptions) -> Result<RenderOutput> {
-    scene.validate("scene")?;
-    render_frame(ctx, &Frame::new(scene), options)
-}
-
-/// Render a prepared frame once (lets callers reuse a [`Frame`] for the reference too).
-pub fn render_frame(ctx: &Context, frame: &Frame, options: &RenderOptions) -> Result<RenderOutput> {
-    let mut r = Renderer::new(ctx)?;
-    let out = r.render_frame(ctx, frame, options);
-    r.destroy(ctx);
-    out
 }

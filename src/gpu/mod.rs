@@ -1,0 +1,9 @@
+//! What the GPU sees: the `#[repr(C)]` twins of the shaders' structs with their size and
+//! offset checks ([`layout`]), the texel formats of every image and their sizes, one table
+//! ([`formats`]), and the host decoders of what the shaders encode ([`encoding`]).
+//!
+//! Above the scene and the frame, below the plan and the passes.
+
+pub mod encoding;
+pub mod formats;
+pub mod layout;

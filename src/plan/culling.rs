@@ -1,0 +1,172 @@
+//! What culling a frame gets: the mode, its tiles and its budget, and `culling = "auto"`'s
+//! cost model, as pure functions of the frame (the culling pass executes the result).
+//!
+//! `auto` ([`cull_plan`]) picks no culling when culling cannot pay: at most
+//! [`AUTO_MIN_LIGHTS`] non-ambient lights (the culling pass's fixed cost per tile is about
+//! that of evaluating 100 lights at every pixel of the tile), or an exact budget where spot
+//! lights are at most 1 - 1/[`CULLED_EVAL_COST`] (9%) of the lights (exact culling removes
+//! only cones that miss a tile; "behind every surface of the tile" rarely holds). Otherwise
+//! it picks tiled. Clustered is chosen only on request (see README, "Many lights"). A renderer
+//! also learns: when an `auto` frame it culled made its pixels evaluate so many lights that
+//! culling cost more than brute force (`CULLED_EVAL_COST` times the mean lights per pixel
+//! above the light count: a certified budget over a plane of lights, for one), its next
+//! [`AUTO_RETRY_FRAMES`] frames of that light count and budget are not culled, after which
+//! culling is tried again.
+
+use crate::frame::Frame;
+use crate::gpu::layout::{CULL_BUDGET, CULL_CUTOFF, CULL_EXACT};
+use crate::scene::Light;
+use crate::settings::{Culling, LightBudget};
+
+use super::frame_plan::Plan;
+
+/// `auto` culls only above this many non-ambient lights: culling `tests/scenes/all_features.toml`
+/// (43 lights) at 640x480 cost 245 ms, brute force 2 ms per light (lavapipe).
+pub const AUTO_MIN_LIGHTS: usize = 128;
+
+/// A culled pixel's light costs this many brute-force light evaluations: both read lights from
+/// uniform-buffer batches; the culled loop also loads a list entry per light (measured on
+/// lavapipe, 10,000 lights: 1.48 against 1.44 ms per light evaluated at every lit pixel; more,
+/// up to 1.7, with tens of lights, where the fixed costs of the list walk show).
+pub const CULLED_EVAL_COST: f64 = 1.1;
+
+/// Frames an `auto` renderer lights by brute force after a culled frame that did not pay.
+pub const AUTO_RETRY_FRAMES: u64 = 64;
+
+/// What a renderer learned about `auto` for one light count and budget.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AutoMemory {
+    /// (lights, budget) it applies to, and the first frame at which culling is tried again.
+    pub key: Option<(usize, LightBudget)>,
+    pub brute_until_frame: u64,
+}
+
+impl AutoMemory {
+    /// Whether `frame` (the renderer's `frame_number`-th) should skip culling.
+    pub fn says_brute(&self, frame: &Frame, frame_number: u64) -> bool {
+        frame.culling == Culling::Auto
+            && self.key == Some((frame.lights.len(), frame.light_budget))
+            && frame_number < self.brute_until_frame
+    }
+
+    /// Learn from a culled `auto` frame whose pixels evaluated `mean` lights on average.
+    pub fn learn(&mut self, frame: &Frame, frame_number: u64, mean: f64) {
+        let lights = frame.non_ambient_lights() as f64;
+        if frame.culling == Culling::Auto && mean * CULLED_EVAL_COST >= lights {
+            log::info!(
+                "auto culling did not pay ({mean:.0} of {lights} lights per pixel): the next \
+                 {AUTO_RETRY_FRAMES} frames light every light"
+            );
+            self.key = Some((frame.lights.len(), frame.light_budget));
+            self.brute_until_frame = frame_number + 1 + AUTO_RETRY_FRAMES;
+        }
+    }
+}
+
+/// Depth slices per tile in clustered mode.
+pub const CLUSTER_SLICES: u32 = 4;
+
+/// What culling a frame gets, resolved from its settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CullPlan {
+    /// `Tiled` or `Clustered` (never `Auto` or `None`).
+    pub culling: Culling,
+    /// Depth slices per level-2 tile (1 when tiled).
+    pub slices: u32,
+    /// `CULL_EXACT`, `CULL_CUTOFF` or `CULL_BUDGET`.
+    pub mode: u32,
+    /// The cutoff, or the whole budget.
+    pub limit: f32,
+    /// Sides in pixels of a super tile (level 1) and a tile (level 2): [`cull_tiles`].
+    pub tile_px: (u32, u32),
+    /// Super tiles (level 1) and tiles (level 2) per row and column.
+    pub level1: (u32, u32),
+    pub level2: (u32, u32),
+}
+
+impl CullPlan {
+    /// Level-2 tiles (not slices): the lighting's workgroups, one per tile.
+    pub fn tiles(&self) -> u32 {
+        self.level2.0 * self.level2.1
+    }
+
+    /// Records in the tile buffer: level 1, then level 2 times its slices.
+    pub fn records(&self) -> u64 {
+        let (a, b) = self.level1;
+        let (c, d) = self.level2;
+        a as u64 * b as u64 + c as u64 * d as u64 * self.slices as u64
+    }
+}
+
+/// The culling `frame` gets: `None` to light every pixel with every light.
+pub fn cull_plan(frame: &Frame) -> Option<CullPlan> {
+    let culling = match frame.culling {
+        Culling::Auto => auto_choice(frame),
+        c => c,
+    };
+    let slices = match culling {
+        Culling::None | Culling::Auto => return None,
+        Culling::Tiled => 1,
+        Culling::Clustered => CLUSTER_SLICES,
+    };
+    let (mode, limit) = match frame.light_budget {
+        LightBudget::Error(0.0) => (CULL_EXACT, 0.0),
+        LightBudget::Error(e) => (CULL_BUDGET, e as f32),
+        LightBudget::Cutoff(t) => (CULL_CUTOFF, t as f32),
+    };
+    let tiles = |px: u32| (frame.width.div_ceil(px), frame.height.div_ceil(px));
+    let tile_px = cull_tiles(slices);
+    Some(CullPlan {
+        culling,
+        slices,
+        mode,
+        limit,
+        tile_px,
+        level1: tiles(tile_px.0),
+        level2: tiles(tile_px.1),
+    })
+}
+
+/// The cost model of `culling = "auto"` (module documentation).
+pub fn auto_choice(frame: &Frame) -> Culling {
+    if frame.non_ambient_lights() <= AUTO_MIN_LIGHTS {
+        return Culling::None;
+    }
+    // Exactly, only spot cones are worth culling ("behind every surface" rarely holds for a
+    // whole tile), and a culled pixel's light costs CULLED_EVAL_COST batch evaluations: even if
+    // every cone missed, culling pays only when spots are more than 1 - 1/CULLED_EVAL_COST (9%)
+    // of the lights.
+    let exact = frame.light_budget == LightBudget::Error(0.0);
+    let spots = frame
+        .lights
+        .iter()
+        .filter(|l| matches!(l, Light::Spot { .. }))
+        .count() as f64;
+    let lights = frame.non_ambient_lights() as f64;
+    if exact && spots * CULLED_EVAL_COST <= lights * (CULLED_EVAL_COST - 1.0) {
+        Culling::None
+    } else {
+        Culling::Tiled
+    }
+}
+
+/// Sides of a super tile (level 1) and a tile (level 2) in pixels: tiled 64 and 8, clustered
+/// 128 and 16 (its depth slices already cut a tile's box). Measured at 10,000 and 1M lights
+/// (`bench --many-lights`): 8-pixel tiles halve the lighting of horizon tiles against 16, and
+/// 64-pixel super tiles keep level 2's candidate lists short; clustered with 8-pixel tiles
+/// took 2.4x longer (four slices of fixed per-tile costs).
+pub fn cull_tiles(slices: u32) -> (u32, u32) {
+    if slices > 1 {
+        (128, 16)
+    } else {
+        (64, 8)
+    }
+}
+
+impl Plan {
+    /// The culling `frame` gets under this plan: none without per-fragment pixels, else what
+    /// [`cull_plan`] decides (the renderer also consults what `auto` learned).
+    pub fn culling(&self, frame: &Frame) -> Option<CullPlan> {
+        self.per_fragment.then(|| cull_plan(frame)).flatten()
+    }
+}

@@ -1,0 +1,165 @@
+//! Every `#define` a shader gets, assembled here and nowhere else: the constant codes that tie
+//! GLSL to Rust ([`crate::gpu::layout::glsl_defines`]), the frame's variant (interpolation,
+//! specular model, knobs), what its plan leaves out, its light batch size and culling tiles,
+//! and the culling pass's own ([`cull_defines`]). The pipeline cache keys on these lists, so
+//! a frame with other decisions gets another pipeline and nothing else can tell them apart.
+
+use crate::frame::Frame;
+use crate::gpu::layout::{glsl_defines, LIGHT_WINDOWS};
+use crate::settings::{Hdr, Interpolation, Normals, Positions, PowMode, Precision, SpecularModel};
+
+use super::culling::cull_tiles;
+use super::frame_plan::Plan;
+
+/// Every `#define` any shader sees, in one place so Rust and GLSL cannot drift apart: the
+/// constants below, and the frame's variant (interpolation, specular model) and the device's
+/// light batch size. The pipeline cache keys on this list.
+///
+/// `slices`: `None` for unculled lighting, else the depth slices per culling tile (1: tiled).
+pub fn shader_defines(
+    frame: &Frame,
+    plan: &Plan,
+    lights_per_batch: u32,
+    slices: Option<u32>,
+) -> Vec<(String, String)> {
+    let mut d = glsl_defines();
+    let flag = |b: bool| (b as u32).to_string();
+    d.push((
+        "LINEAR_INTERPOLATION".into(),
+        flag(frame.interpolation == Interpolation::Linear),
+    ));
+    d.push((
+        "SPECULAR_BLINN".into(),
+        flag(frame.specular == SpecularModel::Blinn),
+    ));
+    d.push(("LIGHTS_PER_BATCH".into(), lights_per_batch.to_string()));
+    // The accuracy knobs (src/settings.rs), each read by the shaders it names.
+    let k = &frame.knobs;
+    let precision = match k.precision {
+        Precision::F32 => 32,
+        Precision::F64 => 64,
+        Precision::F16 => 16,
+    };
+    d.push(("PRECISION".into(), precision.to_string()));
+    let pow = match k.pow {
+        PowMode::Builtin => 0,
+        PowMode::Squaring => 1,
+        PowMode::Exp2 => 2,
+        PowMode::Auto => 3,
+    };
+    d.push(("POW_MODE".into(), pow.to_string()));
+    d.push((
+        "POSITIONS_DEPTH".into(),
+        flag(k.positions == Positions::Depth),
+    ));
+    let oct = match k.normals {
+        Normals::F32 => 0,
+        Normals::Oct16 => 16,
+        Normals::Oct8 => 8,
+    };
+    d.push(("NORMALS_OCT".into(), oct.to_string()));
+    d.push(("HDR_F16".into(), flag(k.hdr == Hdr::F16)));
+    // What the frame's plan leaves out (src/plan/frame_plan.rs).
+    d.extend(plan.defines(k.precision));
+    // The culled lighting runs one workgroup per culling tile (its indirect dispatches name
+    // tiles); the brute-force one takes the `tile` knob.
+    let tile = slices.map_or(k.tile, |s| cull_tiles(s).1);
+    d.push(("TILE".into(), tile.to_string()));
+    d.push(("CULL_TILE".into(), tile.to_string()));
+    d.push(("CULLING".into(), flag(slices.is_some())));
+    d.push(("SLICES".into(), slices.unwrap_or(1).to_string()));
+    d.push(("LIGHT_WINDOWS".into(), LIGHT_WINDOWS.to_string()));
+    d
+}
+
+impl Plan {
+    /// The `#define`s of this plan (every shader gets them; `precision` picks how the folded
+    /// attenuation is written: f64 literals for the f64 lighting).
+    pub fn defines(&self, precision: Precision) -> Vec<(String, String)> {
+        let flag = |b: bool| (b as u32).to_string();
+        let mut d = vec![
+            ("HAS_AMBIENT_LIGHTS".to_string(), flag(self.lights.ambient)),
+            ("HAS_POINT".to_string(), flag(self.lights.point)),
+            ("HAS_SPOT".to_string(), flag(self.lights.spot)),
+            ("HAS_DIRECTIONAL".to_string(), flag(self.lights.directional)),
+            ("AMBIENT_TERM".to_string(), flag(self.ambient_term)),
+            ("SPECULAR_TERM".to_string(), flag(self.specular_term)),
+            ("VERTEX_LIGHTING".to_string(), flag(self.vertex_lighting)),
+            ("SHADE_POINTS".to_string(), flag(self.shade_points)),
+            ("DIRECT_OUTPUT".to_string(), flag(!self.lighting_pass)),
+            ("LIGHT_COMPACT".to_string(), flag(self.compact_lights)),
+            (
+                "ATTENUATION_FOLDED".to_string(),
+                flag(self.attenuation.is_some()),
+            ),
+        ];
+        // The exact values the records hold: f32 (shortest round-trip form), or f64 with the
+        // `lf` suffix for the f64 lighting.
+        let lit = |x: f64| match precision {
+            Precision::F64 => format!("{x:?}lf"),
+            _ => format!("{:?}", x as f32),
+        };
+        if let Some(a) = self.shininess {
+            d.push(("SHININESS".into(), lit(a)));
+            // Squaring is unrolled for integers up to 2^16 (at most 32 products).
+            if a.fract() == 0.0 && (0.0..=65536.0).contains(&a) {
+                d.push(("SHININESS_INT".into(), format!("{}", a as u32)));
+            }
+        }
+        // Shared intensities as GLSL vec3 constructors of the exact record values.
+        let names = ["LIGHT_LA_SHARED", "LIGHT_LD_SHARED", "LIGHT_LS_SHARED"];
+        for (name, v) in names.iter().zip(self.intensities) {
+            if let Some([r, g, b]) = v {
+                let ty = match precision {
+                    Precision::F64 => "dvec3",
+                    _ => "vec3",
+                };
+                d.push((
+                    (*name).into(),
+                    format!("{ty}({}, {}, {})", lit(r), lit(g), lit(b)),
+                ));
+            }
+        }
+        if let Some([a, b, c]) = self.attenuation {
+            d.push(("ATT_A".into(), lit(a)));
+            d.push(("ATT_B".into(), lit(b)));
+            d.push(("ATT_C".into(), lit(c)));
+            d.push(("ATT_DISTANCE".into(), flag(a != 0.0 || b != 0.0)));
+        }
+        d
+    }
+}
+
+/// cull.comp's defines: the frame's `defines` with SLICES replaced (level 1 is never sliced),
+/// WG (the workgroup's invocations: 256 at level 1, one per pixel of a tile at level 2; on
+/// lavapipe a barrier costs more the more invocations wait at it, and level 2 has many small
+/// tiles), and KEEP_WORDS, the words of pass A's verdict bits: what `shared_memory` bytes leave
+/// after cull.comp's other shared arrays (under 12 KiB, with 4 KiB to spare), at most 16 KiB.
+pub fn cull_defines(
+    defines: &[(String, String)],
+    level: u32,
+    slices: u32,
+    shared_memory: u32,
+) -> Vec<(String, String)> {
+    let keep_words = (shared_memory.saturating_sub(16384) / 4).clamp(1, 4096);
+    let tile = cull_tiles(slices).1;
+    let threads = if level == 1 {
+        256
+    } else {
+        (tile * tile).max(64)
+    };
+    defines
+        .iter()
+        .map(|(k, v)| {
+            if k == "SLICES" {
+                (k.clone(), slices.to_string())
+            } else {
+                (k.clone(), v.clone())
+            }
+        })
+        .chain([
+            ("KEEP_WORDS".to_string(), keep_words.to_string()),
+            ("WG".to_string(), threads.to_string()),
+        ])
+        .collect()
+}

@@ -1,0 +1,207 @@
+//! What the renderer runs for a frame, as data: the shader list with each one's defines
+//! ([`shader_variants`], which the passes compile and `bench specialization` measures), and
+//! the report `deferred-phong plan` prints ([`report`]).
+
+use serde_json::json;
+
+use crate::frame::Frame;
+use crate::gpu::formats::{
+    bytes_of, formats, BOUND_FORMAT, CLUSTER_FORMAT, COLOR_FORMAT, DEPTH_FORMAT, IDS_FORMAT,
+};
+use crate::gpu::layout::{glsl_defines, LIGHT_WINDOWS};
+use crate::settings::Culling;
+
+use super::defines::{cull_defines, shader_defines};
+use super::frame_plan::Plan;
+
+/// One shader a frame compiles: its file, a label (the culling levels share a file) and its
+/// `#define`s.
+pub struct ShaderVariant {
+    pub file: &'static str,
+    pub label: String,
+    pub defines: Vec<(String, String)>,
+}
+
+/// The shaders `frame` runs under `plan` on `ctx`'s device (batch size and shared memory from
+/// its limits), as the passes compile them.
+pub fn shader_variants(ctx: &crate::vk::Context, frame: &Frame, plan: &Plan) -> Vec<ShaderVariant> {
+    let batches = plan.light_batches(ctx, frame);
+    let cull = plan.culling(frame);
+    let defines = shader_defines(frame, plan, batches.per_batch, cull.map(|c| c.slices));
+    let variant =
+        |file: &'static str, label: String, defines: Vec<(String, String)>| ShaderVariant {
+            file,
+            label,
+            defines,
+        };
+    let mut v = vec![
+        variant("gbuffer.vert", "gbuffer.vert".into(), defines.clone()),
+        variant("gbuffer.frag", "gbuffer.frag".into(), defines.clone()),
+    ];
+    if let Some(c) = &cull {
+        let shared = ctx.properties.limits.max_compute_shared_memory_size;
+        for level in [1, 2] {
+            let d = cull_defines(&defines, level, c.slices, shared);
+            v.push(variant(
+                "cull.comp",
+                format!("cull.comp (level {level})"),
+                d,
+            ));
+        }
+    }
+    v.push(variant("lighting.comp", "lighting.comp".into(), defines));
+    v
+}
+
+/// Everything `deferred-phong plan` prints: the plan and what the renderer will run for it.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PlanReport {
+    pub plan: Plan,
+    /// (pass, runs, why).
+    pub passes: Vec<(String, bool, String)>,
+    /// (attachment, Vulkan format, bytes per pixel).
+    pub attachments: Vec<(String, String, u32)>,
+    pub gbuffer_bytes_per_pixel: u32,
+    /// The culling the frame gets, and why.
+    pub culling: String,
+    /// The shaders compiled for the frame, each with the `#define`s it gets.
+    pub shaders: Vec<(String, Vec<(String, String)>)>,
+    pub left_out: Vec<String>,
+}
+
+/// What the renderer runs for `frame` on `ctx`'s device (batch size from its limits).
+pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
+    let plan = Plan::for_frame(frame);
+    let batches = plan.light_batches(ctx, frame);
+    let cull = plan.culling(frame);
+    let culling_why = match (frame.culling, &cull) {
+        (_, None) if !plan.per_fragment => "none: no Phong object".to_string(),
+        (Culling::Auto, c) => format!(
+            "auto chose {} ({} non-ambient lights; cost model in plan/culling.rs)",
+            c.map_or("none", |c| c.culling.name()),
+            frame.non_ambient_lights()
+        ),
+        (c, _) => format!("{} (set by the scene)", c.name()),
+    };
+    let shaders = shader_variants(ctx, frame, &plan)
+        .into_iter()
+        .map(|v| (v.label, v.defines))
+        .collect();
+    let dispatches = match (plan.lighting_pass, &cull) {
+        (false, _) => "nothing lit per fragment: the raster pass writes the output".to_string(),
+        (true, Some(_)) => format!(
+            "{} dispatch(es) over the tile lists ({} lights per group of uniform-buffer windows)",
+            batches.groups(),
+            LIGHT_WINDOWS * batches.per_batch
+        ),
+        (true, None) => format!(
+            "{} dispatch(es), one per batch of {} lights",
+            batches.count, batches.per_batch
+        ),
+    };
+    let passes = vec![
+        ("upload".into(), true, "changed streams only".into()),
+        ("gbuffer".into(), true, "raster pass".into()),
+        ("culling".into(), cull.is_some(), culling_why.clone()),
+        ("lighting".into(), plan.lighting_pass, dispatches),
+        (
+            "readback".into(),
+            true,
+            "submit-and-read-back mode only".into(),
+        ),
+    ];
+    let [pf, nf, hf] = formats(&frame.knobs);
+    let color = plan.color_attachment().then_some(("color", COLOR_FORMAT));
+    let attachments = [
+        Some(("position", pf)),
+        Some(("normal", nf)),
+        Some(("ids", IDS_FORMAT)),
+        color,
+        Some(("depth", DEPTH_FORMAT)),
+        Some(("output", hf)),
+        // The culling pass's images exist (full size) only where the frame culls.
+        cull.map(|_| ("cluster", CLUSTER_FORMAT)),
+        cull.map(|_| ("bound", BOUND_FORMAT)),
+    ]
+    .into_iter()
+    .flatten()
+    .map(|(n, f)| {
+        let b = bytes_of(f);
+        (n.to_string(), format!("{f:?}"), b)
+    })
+    .collect();
+    PlanReport {
+        plan,
+        passes,
+        attachments,
+        gbuffer_bytes_per_pixel: plan.gbuffer_bytes_per_pixel(&frame.knobs),
+        culling: culling_why,
+        shaders,
+        left_out: {
+            let mut l = plan.left_out();
+            if cull.is_none() && plan.per_fragment {
+                l.push("brute force (the culling choice): no culling pass, no cluster and bound images (20 B/px)".into());
+            }
+            l
+        },
+    }
+}
+
+impl PlanReport {
+    pub fn to_json(&self) -> serde_json::Value {
+        let pairs = |d: &[(String, String)]| {
+            d.iter()
+                .map(|(k, v)| (k.clone(), json!(v)))
+                .collect::<serde_json::Map<_, _>>()
+        };
+        json!({
+            "plan": self.plan,
+            "passes": self.passes.iter().map(|(n, r, w)| json!({"pass": n, "runs": r, "why": w})).collect::<Vec<_>>(),
+            "attachments": self.attachments.iter().map(|(n, f, b)| json!({"attachment": n, "format": f, "bytes_per_pixel": b})).collect::<Vec<_>>(),
+            "gbuffer_bytes_per_pixel": self.gbuffer_bytes_per_pixel,
+            "culling": self.culling,
+            "shaders": self.shaders.iter().map(|(n, d)| json!({"shader": n, "defines": pairs(d)})).collect::<Vec<_>>(),
+            "left_out": self.left_out,
+        })
+    }
+
+    /// The text `plan` prints.
+    pub fn to_text(&self) -> String {
+        let mut s = String::from("passes:\n");
+        for (n, runs, why) in &self.passes {
+            let mark = if *runs { "runs   " } else { "skipped" };
+            s.push_str(&format!("  {n:<9} {mark}  {why}\n"));
+        }
+        s.push_str(&format!(
+            "attachments ({} bytes per pixel of G-buffer, position to depth; then the images \
+             the lighting and culling passes write):\n",
+            self.gbuffer_bytes_per_pixel
+        ));
+        for (n, f, b) in &self.attachments {
+            s.push_str(&format!("  {n:<9} {f:<22} {b:>2} B/px\n"));
+        }
+        if !self.plan.lighting_pass {
+            s.push_str(
+                "  (the output is the raster pass's colour attachment 3: no lighting pass)\n",
+            );
+        }
+        s.push_str(&format!("culling: {}\n", self.culling));
+        s.push_str("left out:\n");
+        if self.left_out.is_empty() {
+            s.push_str("  (nothing: the scene uses every feature the plan can leave out)\n");
+        }
+        for r in &self.left_out {
+            s.push_str(&format!("  - {r}\n"));
+        }
+        s.push_str("shaders and their defines:\n");
+        for (n, d) in &self.shaders {
+            let d: Vec<String> = d
+                .iter()
+                .filter(|(k, _)| !glsl_defines().iter().any(|(c, _)| c == k))
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect();
+            s.push_str(&format!("  {n}: {}\n", d.join(" ")));
+        }
+        s
+    }
+}

@@ -1,0 +1,12 @@
+//! Tools built on the renderer and the CPU reference: benchmarks ([`bench`], [`many_lights`],
+//! [`specialization`], [`sequence`]), the stress catalogue ([`stress`]) and error against run
+//! time ([`sweep`], drawn by [`plot`]). The command line calls them; nothing below imports
+//! them.
+
+pub mod bench;
+pub mod many_lights;
+pub mod plot;
+pub mod sequence;
+pub mod specialization;
+pub mod stress;
+pub mod sweep;
