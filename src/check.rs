@@ -436,3 +436,32 @@ pub fn compare_to(
         knobs: frame.knobs,
     }
 }
+
+impl CheckReport {
+    /// The line `check` prints.
+    pub fn summary(&self) -> String {
+        let e = &self.end_to_end;
+        let sh = &self.shading_only;
+        format!(
+            "{}: end to end max abs {:.3e}, max rel {:.3e}, PSNR {:.1} dB over {} pixels ({} excluded, limit {}; \
+             {} ill-conditioned, {} wrong); shading only max abs {:.3e}, max rel {:.3e} over {} pixels \
+             ({} ill-conditioned, {} wrong); NaN {}, Inf {}",
+            if self.pass { "PASS" } else { "FAIL" },
+            e.max_abs_error,
+            e.max_rel_error,
+            e.psnr_db(),
+            e.pixels_compared,
+            e.pixels_excluded,
+            self.excluded_limit,
+            e.pixels_ill_conditioned,
+            e.pixels_wrong,
+            sh.max_abs_error,
+            sh.max_rel_error,
+            sh.pixels_compared,
+            sh.pixels_ill_conditioned,
+            sh.pixels_wrong,
+            e.nan_count,
+            e.inf_count
+        )
+    }
+}

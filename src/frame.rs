@@ -68,10 +68,7 @@ impl Frame {
     /// Lights other than ambient ones: those that have a position or direction (culling folds
     /// the ambient ones into one term).
     pub fn non_ambient_lights(&self) -> usize {
-        self.lights
-            .iter()
-            .filter(|l| !matches!(l, Light::Ambient { .. }))
-            .count()
+        self.lights.iter().filter(|l| !l.is_ambient()).count()
     }
 
     pub fn new(scene: &Scene) -> Frame {

@@ -7,7 +7,7 @@
 //! missing folders are created, and errors name the destination, never the temporary file.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 
@@ -114,34 +114,46 @@ fn folder_of(path: &Path) -> &Path {
     }
 }
 
-/// Make sure `path` can be written: create its missing folders and try a temporary file beside
-/// it. Commands call this for every destination before rendering, so a bad one fails the
-/// command before anything is computed or written.
+/// Make sure `path` can be written, without writing anything that stays: it is not a folder,
+/// and its folder exists and takes a new file, or the nearest folder above it that exists is
+/// one that takes new folders (the missing ones are created when the file is written).
+/// Commands call this for every destination before rendering, so a bad one fails the command
+/// before anything is computed or written.
 pub fn check_writable(path: &Path) -> Result<()> {
-    let tmp = temp_beside(path)?;
-    drop(tmp);
-    Ok(())
-}
-
-/// A temporary file in `path`'s folder (created if missing), with the mode a new file gets
-/// under the umask: 0666 asked, the umask applied by the OS (tempfile's own default, 0600,
-/// would survive the rename).
-fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile> {
     let fail = |message: String| Error::Output {
         path: path.to_path_buf(),
         message,
     };
-    let dir = folder_of(path);
     if path.is_dir() {
         return Err(fail("is a directory".into()));
     }
-    std::fs::create_dir_all(dir).map_err(|e| {
-        fail(format!(
-            "cannot create its folder {}: {}",
-            dir.display(),
-            reason(&e)
-        ))
-    })?;
+    // The nearest ancestor that exists (the folder itself, usually).
+    let mut dir = folder_of(path).to_path_buf();
+    while !dir.exists() {
+        match dir.parent() {
+            Some(p) if !p.as_os_str().is_empty() => dir = p.to_path_buf(),
+            _ => {
+                dir = ".".into();
+                break;
+            }
+        }
+    }
+    if !dir.is_dir() {
+        return Err(fail(format!("{} is not a folder", dir.display())));
+    }
+    // A probe file, removed when dropped: the only reliable test of write permission.
+    tempfile::Builder::new()
+        .prefix(".deferred-phong-probe-")
+        .tempfile_in(&dir)
+        .map(drop)
+        .map_err(|e| fail(format!("cannot write in {}: {}", dir.display(), reason(&e))))
+}
+
+/// A temporary file in `path`'s folder (which exists), with the mode a new file gets under
+/// the umask: 0666 asked, the umask applied by the OS (tempfile's own default, 0600, would
+/// survive the rename).
+fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile> {
+    let dir = folder_of(path);
     let mut b = tempfile::Builder::new();
     b.prefix(".deferred-phong-").suffix(".tmp");
     #[cfg(unix)]
@@ -149,30 +161,96 @@ fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile> {
         use std::os::unix::fs::PermissionsExt;
         b.permissions(std::fs::Permissions::from_mode(0o666));
     }
-    b.tempfile_in(dir)
-        .map_err(|e| fail(format!("cannot write in {}: {}", dir.display(), reason(&e))))
+    b.tempfile_in(dir).map_err(|e| Error::Output {
+        path: path.to_path_buf(),
+        message: format!("cannot write in {}: {}", dir.display(), reason(&e)),
+    })
+}
+
+/// Create `dir` and its missing parents, appending each folder created to `created`.
+fn create_folders(dir: &Path, created: &mut Vec<PathBuf>) -> std::io::Result<()> {
+    let mut missing = Vec::new();
+    let mut d = dir;
+    while !d.as_os_str().is_empty() && !d.exists() {
+        missing.push(d.to_path_buf());
+        match d.parent() {
+            Some(p) => d = p,
+            None => break,
+        }
+    }
+    for m in missing.into_iter().rev() {
+        std::fs::create_dir(&m)?;
+        created.push(m);
+    }
+    Ok(())
+}
+
+/// Refuse a set of destinations in which one is the folder of another, or is a folder.
+pub fn check_distinct(paths: &[&Path]) -> Result<()> {
+    for p in paths {
+        if let Some(q) = paths.iter().find(|q| q != &p && q.starts_with(p)) {
+            return Err(Error::Output {
+                path: p.to_path_buf(),
+                message: format!("is also the folder of {}", q.display()),
+            });
+        }
+        if p.is_dir() {
+            return Err(Error::Output {
+                path: p.to_path_buf(),
+                message: "is a directory".into(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Write every `(path, bytes)` or none: each goes to a temporary file beside its path first
-/// (folders created as needed); only when all are complete are they renamed into place. On
-/// any error before the renames, every temporary file is removed and every destination is
-/// left as it was. (A rename itself failing after others succeeded, which needs the folder
-/// to change under us, is the one case that leaves some files written.)
-pub fn write_all_or_nothing(files: &[(std::path::PathBuf, Vec<u8>)]) -> Result<()> {
-    let mut pending = Vec::with_capacity(files.len());
-    for (path, bytes) in files {
-        let fail = |message: String| Error::Output {
-            path: path.clone(),
-            message,
-        };
-        let mut tmp = temp_beside(path)?;
-        {
-            let mut w = std::io::BufWriter::new(tmp.as_file_mut());
-            w.write_all(bytes).map_err(|e| fail(reason(&e)))?;
-            w.flush().map_err(|e| fail(reason(&e)))?;
+/// (missing folders created); only when all are complete are they renamed into place. On any
+/// error before the renames, every temporary file and every folder created is removed, and
+/// every destination is left as it was. (A rename itself failing after others succeeded,
+/// which needs the folder to change under us, is the one case that leaves some written.)
+pub fn write_all_or_nothing(files: &[(PathBuf, Vec<u8>)]) -> Result<()> {
+    let paths: Vec<&Path> = files.iter().map(|(p, _)| p.as_path()).collect();
+    check_distinct(&paths)?;
+    let mut created = Vec::new();
+    let pending = (|| {
+        let mut pending = Vec::with_capacity(files.len());
+        for (path, bytes) in files {
+            let fail = |message: String| Error::Output {
+                path: path.clone(),
+                message,
+            };
+            let dir = folder_of(path);
+            if !dir.exists() {
+                check_writable(path)?;
+                create_folders(dir, &mut created).map_err(|e| {
+                    fail(format!(
+                        "cannot create its folder {}: {}",
+                        dir.display(),
+                        reason(&e)
+                    ))
+                })?;
+            }
+            let mut tmp = temp_beside(path)?;
+            {
+                let mut w = std::io::BufWriter::new(tmp.as_file_mut());
+                w.write_all(bytes).map_err(|e| fail(reason(&e)))?;
+                w.flush().map_err(|e| fail(reason(&e)))?;
+            }
+            pending.push((path, tmp));
         }
-        pending.push((path, tmp));
-    }
+        Ok(pending)
+    })();
+    let pending = match pending {
+        Ok(p) => p,
+        Err(e) => {
+            // The temporary files are gone (dropped); so go the folders made for them.
+            for d in created.iter().rev() {
+                let _ = std::fs::remove_dir(d);
+            }
+            return Err(e);
+        }
+    };
     for (path, tmp) in pending {
         tmp.persist(path).map_err(|e| Error::Output {
             path: path.clone(),

@@ -1,22 +1,15 @@
-//! The accuracy/speed knobs: every setting that trades error for run time, in one registry.
+//! The `[render]` table and its one parser: every setting of a frame, in one registry.
 //!
-//! Each knob is a `[render]` key of the scene file, a `--set KNOB=VALUE` of the command line
-//! (`render` and `check`; `sweep --set KNOB=V1,V2,...` sweeps it), and a field of
-//! [`RenderSettings`] for library callers.
-//! `sweep` walks the same registry ([`KNOBS`]), so a knob added here is swept, documented in
-//! `deferred-phong sweep --help` and settable everywhere at once.
+//! Each entry of [`KNOBS`] (the accuracy/speed knobs, which trade error for run time) and of
+//! [`SCENE_KEYS`] (size, specular model, interpolation, background, plans) is a `[render]` key of
+//! the scene file, a `--set KEY=VALUE` of the command line, and a field of [`RenderSettings`]
+//! for library callers. The scene file's `[render]` table ([`apply_table`]) and `--set`
+//! ([`apply`]) go through the same entries' `set`, so a key is parsed, validated and
+//! described once; `sweep` walks [`KNOBS`], and the command line's `--set` help
+//! ([`help`]) and docs/knobs.md's table ([`markdown_table`]) are generated from it. Adding a
+//! knob: a field, an entry here, and the shader or pass that reads it (docs/architecture.md).
 //!
-//! | knob | values (default first) | trades |
-//! |---|---|---|
-//! | `culling` | auto, none, tiled, clustered | a culling pass against lights evaluated per pixel |
-//! | `light_error` | >= 0 (0) | certified error per pixel for fewer lights evaluated |
-//! | `light_cutoff` | > 0 | the engines' per-light cutoff (bound still certified) |
-//! | `precision` | f32, f64, f16 | lighting arithmetic: f64 rebuilds each surface from its triangle in f64 |
-//! | `pow` | auto, builtin, squaring, exp2 | how `x^e` is computed for specular and spot exponents |
-//! | `positions` | stored, depth | 16 B/px RGBA32F view position, or 4 B/px view depth and a ray per pixel |
-//! | `normals` | f32, oct16, oct8 | 16 B/px, or octahedral 2x16 bits (4 B), 2x8 bits (2 B) |
-//! | `hdr` | f32, f16 | the output image: 16 B/px RGBA32F or 8 B/px RGBA16F |
-//! | `tile` | 8, 4, 16 | workgroup side of the brute-force lighting dispatch |
+//! A leaf: imports nothing from the crate but its error type.
 
 use crate::error::{Error, Result};
 use glam::DVec3;
@@ -85,7 +78,7 @@ impl Default for LightBudget {
 }
 
 /// Which specular lobe every light uses (seed: "Phong vs. Blinn-Phong").
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SpecularModel {
     /// `max(0, r . v)^alpha` with `r = 2 (l . n) n - l`.
@@ -95,7 +88,7 @@ pub enum SpecularModel {
 }
 
 /// How normals (and Gouraud colours) are interpolated across a triangle.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Interpolation {
     /// Perspective-correct (linear on the surface in view space). The default.
@@ -215,39 +208,71 @@ impl Default for Knobs {
     }
 }
 
-/// One knob: its name, accepted values, what it trades, its default sweep, and how to read
-/// and set it on [`RenderSettings`].
-pub struct Knob {
+/// One `[render]` key: its name, accepted values, what it does (for a knob: what it trades),
+/// its default sweep (knobs only), and how to read and set it on [`RenderSettings`].
+pub struct Setting {
     pub name: &'static str,
     pub values: &'static str,
     pub trades: &'static str,
-    /// The values `sweep` tries when `--set` does not name this knob's values.
+    /// The values `sweep` tries when `--set` does not name this knob's values (empty for the
+    /// scene keys, which `sweep` does not vary).
     pub sweep: &'static [&'static str],
-    set: fn(&mut RenderSettings, &str) -> std::result::Result<(), String>,
+    set: fn(&mut RenderSettings, &toml::Value) -> std::result::Result<(), String>,
     get: fn(&RenderSettings) -> String,
 }
 
-impl Knob {
-    /// Set this knob on `s` from its text form (as in `--set` or a scene file).
-    pub fn set(&self, s: &mut RenderSettings, value: &str) -> Result<()> {
-        (self.set)(s, value.trim()).map_err(|m| {
-            Error::Invalid(format!(
-                "knob {}={value}: {m} (values: {})",
-                self.name, self.values
-            ))
-        })
+/// The registry's entries used to be called knobs; every knob is a [`Setting`].
+pub type Knob = Setting;
+
+impl Setting {
+    /// Set this key on `s` from its text form (as in `--set`): text that reads as a TOML value
+    /// (`8`, `0.5`, `true`, `[0.1, 0.1, 0.1]`) is that value, anything else a string
+    /// (`f64`, `1/256`).
+    pub fn set(&self, s: &mut RenderSettings, text: &str) -> Result<()> {
+        self.set_value(s, &value_of_text(text.trim()))
+            .map_err(|m| Error::Invalid(format!("{}={}: {m}", self.name, text.trim())))
     }
 
-    /// This knob's value on `s` as text ("-" for a budget not in force).
+    /// Set this key on `s` from a TOML value (as in a scene file); the message says why not.
+    pub fn set_value(
+        &self,
+        s: &mut RenderSettings,
+        v: &toml::Value,
+    ) -> std::result::Result<(), String> {
+        (self.set)(s, v).map_err(|m| format!("{m} (values: {})", self.values))
+    }
+
+    /// This key's value on `s` as text ("-" for a budget not in force).
     pub fn get(&self, s: &RenderSettings) -> String {
         (self.get)(s)
     }
 }
 
-/// Parse one of a serde enum's lowercase names ([`Knob::set`] lists the accepted ones).
-fn parse_enum<T: serde::de::DeserializeOwned>(v: &str) -> std::result::Result<T, String> {
-    serde_json::from_value(serde_json::Value::String(v.to_string()))
-        .map_err(|_| format!("{v:?} is not one of the values"))
+/// `text` as the TOML value it spells, or as a string.
+fn value_of_text(text: &str) -> toml::Value {
+    match toml::from_str::<toml::Table>(&format!("v = {text}")) {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(text.into())),
+        Err(_) => toml::Value::String(text.into()),
+    }
+}
+
+/// A TOML value in words, for messages.
+fn shown(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => format!("{s:?}"),
+        other => other.to_string(),
+    }
+}
+
+/// One of a serde enum's lowercase names ([`Setting::set`] lists the accepted ones).
+fn parse_enum<T: serde::de::DeserializeOwned>(v: &toml::Value) -> std::result::Result<T, String> {
+    match v {
+        toml::Value::String(s) => serde_json::from_value(serde_json::Value::String(s.clone()))
+            .map_err(|_| format!("{s:?} is not one of the values")),
+        other => Err(format!("{} is not one of the values", shown(other))),
+    }
 }
 
 fn name_of<T: serde::Serialize>(t: &T) -> String {
@@ -257,32 +282,71 @@ fn name_of<T: serde::Serialize>(t: &T) -> String {
     }
 }
 
-fn parse_budget(v: &str) -> std::result::Result<f64, String> {
-    let x = match v.split_once('/') {
-        // "1/256" as a convenience for 8-bit steps.
-        Some((a, b)) => {
-            let (a, b): (f64, f64) = (
-                a.trim()
-                    .parse()
-                    .map_err(|_| format!("{v:?} is not a number"))?,
-                b.trim()
-                    .parse()
-                    .map_err(|_| format!("{v:?} is not a number"))?,
-            );
-            a / b
-        }
-        None => v.parse().map_err(|_| format!("{v:?} is not a number"))?,
+/// A number, from a TOML number or from text (`"1/256"` as a convenience for 8-bit steps).
+fn number(v: &toml::Value) -> std::result::Result<f64, String> {
+    let parse = |t: &str| -> std::result::Result<f64, String> {
+        t.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("{t:?} is not a number"))
     };
-    if x.is_finite() && x >= 0.0 {
-        Ok(x)
-    } else {
-        Err(format!("{v:?} must be finite and >= 0"))
+    match v {
+        toml::Value::Integer(i) => Ok(*i as f64),
+        toml::Value::Float(x) => Ok(*x),
+        toml::Value::String(s) => match s.split_once('/') {
+            Some((a, b)) => Ok(parse(a)? / parse(b)?),
+            None => parse(s),
+        },
+        other => Err(format!("{} is not a number", shown(other))),
     }
 }
 
-/// Every knob, in the order `sweep` reports them.
-pub static KNOBS: [Knob; 9] = [
-    Knob {
+fn parse_budget(v: &toml::Value) -> std::result::Result<f64, String> {
+    let x = number(v)?;
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(format!("{} must be finite and >= 0", shown(v)))
+    }
+}
+
+/// A whole number that fits a u32 (pixel counts, tile sides).
+fn whole(v: &toml::Value) -> std::result::Result<u32, String> {
+    let x = number(v)?;
+    if x.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&x) {
+        Ok(x as u32)
+    } else {
+        Err(format!("{} is not a whole number >= 0", shown(v)))
+    }
+}
+
+fn boolean(v: &toml::Value) -> std::result::Result<bool, String> {
+    match v {
+        toml::Value::Boolean(b) => Ok(*b),
+        toml::Value::String(s) if s == "true" || s == "false" => Ok(s == "true"),
+        other => Err(format!("{} is not true or false", shown(other))),
+    }
+}
+
+/// Three numbers: `[r, g, b]` (TOML or `--set`), or `r,g,b` text.
+fn rgb(v: &toml::Value) -> std::result::Result<DVec3, String> {
+    let items: Vec<toml::Value> = match v {
+        toml::Value::Array(a) => a.clone(),
+        toml::Value::String(s) => s.split(',').map(value_of_text).collect(),
+        other => return Err(format!("{} is not [r, g, b]", shown(other))),
+    };
+    match items
+        .iter()
+        .map(number)
+        .collect::<std::result::Result<Vec<f64>, String>>()?
+    {
+        c if c.len() == 3 => Ok(DVec3::new(c[0], c[1], c[2])),
+        c => Err(format!("{} numbers, not [r, g, b]", c.len())),
+    }
+}
+
+/// Every accuracy/speed knob, in the order `sweep` reports them.
+pub static KNOBS: [Setting; 9] = [
+    Setting {
         name: "culling",
         values: "auto, none, tiled, clustered",
         trades: "a culling pass (its cost) against the lights each pixel evaluates",
@@ -293,7 +357,7 @@ pub static KNOBS: [Knob; 9] = [
         },
         get: |s| s.culling.name().into(),
     },
-    Knob {
+    Setting {
         name: "light_error",
         values: "a number >= 0 (or a/b)",
         trades: "a certified error bound per pixel and channel for fewer lights evaluated",
@@ -307,7 +371,7 @@ pub static KNOBS: [Knob; 9] = [
             LightBudget::Cutoff(_) => "-".into(),
         },
     },
-    Knob {
+    Setting {
         name: "light_cutoff",
         values: "a number > 0 (or a/b)",
         trades: "drops each light whose own bound over a tile is below it (bound reported)",
@@ -325,7 +389,7 @@ pub static KNOBS: [Knob; 9] = [
             LightBudget::Error(_) => "-".into(),
         },
     },
-    Knob {
+    Setting {
         name: "precision",
         values: "f32, f64, f16",
         trades: "lighting arithmetic: f64 rebuilds surfaces in f64 (slow, ~exact), f16 is cheap and coarse",
@@ -336,7 +400,7 @@ pub static KNOBS: [Knob; 9] = [
         },
         get: |s| name_of(&s.knobs.precision),
     },
-    Knob {
+    Setting {
         name: "pow",
         values: "auto, builtin, squaring, exp2",
         trades: "the cost and rounding of x^e in specular and spot terms",
@@ -347,7 +411,7 @@ pub static KNOBS: [Knob; 9] = [
         },
         get: |s| name_of(&s.knobs.pow),
     },
-    Knob {
+    Setting {
         name: "positions",
         values: "stored, depth",
         trades: "12 B/px of G-buffer against rebuilding positions from depth (rounding)",
@@ -358,7 +422,7 @@ pub static KNOBS: [Knob; 9] = [
         },
         get: |s| name_of(&s.knobs.positions),
     },
-    Knob {
+    Setting {
         name: "normals",
         values: "f32, oct16, oct8",
         trades: "12 or 14 B/px of G-buffer against quantized normals (angle error)",
@@ -369,7 +433,7 @@ pub static KNOBS: [Knob; 9] = [
         },
         get: |s| name_of(&s.knobs.normals),
     },
-    Knob {
+    Setting {
         name: "hdr",
         values: "f32, f16",
         trades: "8 B/px of output against an 11-bit mantissa and 65504 maximum",
@@ -380,13 +444,13 @@ pub static KNOBS: [Knob; 9] = [
         },
         get: |s| name_of(&s.knobs.hdr),
     },
-    Knob {
+    Setting {
         name: "tile",
-        values: "4, 8, 16",
+        values: "8, 4, 16",
         trades: "workgroup size of the brute-force lighting (scheduling only; same image)",
         sweep: &["4", "8", "16"],
         set: |s, v| {
-            let t: u32 = v.parse().map_err(|_| format!("{v:?} is not a number"))?;
+            let t = whole(v)?;
             if !TILES.contains(&t) {
                 return Err(format!("{t} is not one of the values"));
             }
@@ -397,23 +461,174 @@ pub static KNOBS: [Knob; 9] = [
     },
 ];
 
-/// The knob called `name`.
-pub fn knob(name: &str) -> Result<&'static Knob> {
+/// The `[render]` keys that are not knobs: what the image is, not how it trades error for
+/// time. (Their ranges, e.g. the largest image, are checked with the whole scene:
+/// `Scene::validate`.)
+pub static SCENE_KEYS: [Setting; 6] = [
+    Setting {
+        name: "width",
+        values: "pixels, 1 to 16384",
+        trades: "image width",
+        sweep: &[],
+        set: |s, v| {
+            s.width = whole(v)?;
+            Ok(())
+        },
+        get: |s| s.width.to_string(),
+    },
+    Setting {
+        name: "height",
+        values: "pixels, 1 to 16384",
+        trades: "image height",
+        sweep: &[],
+        set: |s, v| {
+            s.height = whole(v)?;
+            Ok(())
+        },
+        get: |s| s.height.to_string(),
+    },
+    Setting {
+        name: "specular",
+        values: "blinn, phong",
+        trades: "the specular lobe every light uses",
+        sweep: &[],
+        set: |s, v| {
+            s.specular = parse_enum(v)?;
+            Ok(())
+        },
+        get: |s| name_of(&s.specular),
+    },
+    Setting {
+        name: "interpolation",
+        values: "perspective, linear",
+        trades: "how normals and Gouraud colours are interpolated across a triangle",
+        sweep: &[],
+        set: |s, v| {
+            s.interpolation = parse_enum(v)?;
+            Ok(())
+        },
+        get: |s| name_of(&s.interpolation),
+    },
+    Setting {
+        name: "background",
+        values: "[r, g, b], linear",
+        trades: "the colour of pixels no object covers",
+        sweep: &[],
+        set: |s, v| {
+            s.background = rgb(v)?;
+            Ok(())
+        },
+        get: |s| {
+            let b = s.background;
+            format!("[{}, {}, {}]", b.x, b.y, b.z)
+        },
+    },
+    Setting {
+        name: "specialize",
+        values: "true, false",
+        trades: "compile only what the scene needs (false: the general pipeline)",
+        sweep: &[],
+        set: |s, v| {
+            s.specialize = boolean(v)?;
+            Ok(())
+        },
+        get: |s| s.specialize.to_string(),
+    },
+];
+
+/// Every `[render]` key: the knobs, then the scene keys.
+pub fn all() -> impl Iterator<Item = &'static Setting> {
+    KNOBS.iter().chain(SCENE_KEYS.iter())
+}
+
+fn names(list: impl Iterator<Item = &'static Setting>) -> String {
+    list.map(|k| k.name).collect::<Vec<_>>().join(", ")
+}
+
+/// The knob called `name` (what `sweep` varies).
+pub fn knob(name: &str) -> Result<&'static Setting> {
     KNOBS.iter().find(|k| k.name == name).ok_or_else(|| {
-        let names: Vec<&str> = KNOBS.iter().map(|k| k.name).collect();
         Error::Invalid(format!(
             "no knob {name:?}; the knobs are {}",
-            names.join(", ")
+            names(KNOBS.iter())
         ))
     })
 }
 
-/// Apply `KNOB=VALUE` to `s`.
+/// The `[render]` key called `name`.
+pub fn setting(name: &str) -> std::result::Result<&'static Setting, String> {
+    all()
+        .find(|k| k.name == name)
+        .ok_or_else(|| format!("unknown key {name:?}; the keys are {}", names(all())))
+}
+
+/// Apply `KEY=VALUE` (any `[render]` key) to `s`.
 pub fn apply(s: &mut RenderSettings, assignment: &str) -> Result<()> {
     let (name, value) = assignment
         .split_once('=')
-        .ok_or_else(|| Error::Invalid(format!("{assignment:?}: expected KNOB=VALUE")))?;
-    knob(name.trim())?.set(s, value)
+        .ok_or_else(|| Error::Invalid(format!("{assignment:?}: expected KEY=VALUE")))?;
+    setting(name.trim()).map_err(Error::Invalid)?.set(s, value)
+}
+
+/// Apply a scene file's `[render]` table to `s`, key by key through the registry. Errors are
+/// `(key, message)`; the caller adds the file and line. `light_error` and `light_cutoff` are
+/// one budget: a table may name one of them.
+pub fn apply_table<'a>(
+    s: &mut RenderSettings,
+    table: impl IntoIterator<Item = (&'a str, &'a toml::Value)>,
+) -> std::result::Result<(), (String, String)> {
+    let mut budget = None;
+    for (key, value) in table {
+        let entry = setting(key).map_err(|m| (key.to_string(), m))?;
+        if key == "light_error" || key == "light_cutoff" {
+            if let Some(other) = budget.replace(key) {
+                return Err((
+                    key.to_string(),
+                    format!("set light_error or light_cutoff, not both (also {other})"),
+                ));
+            }
+        }
+        entry
+            .set_value(s, value)
+            .map_err(|m| (key.to_string(), m))?;
+    }
+    Ok(())
+}
+
+/// The help of `--set`, generated from the registry: one line per key with its values.
+pub fn help() -> String {
+    let line = |k: &Setting| format!("  {:<14} {}: {}", k.name, k.values, k.trades);
+    let mut s = String::from("knobs (accuracy against speed; `sweep` varies these):\n");
+    for k in &KNOBS {
+        s.push_str(&line(k));
+        s.push('\n');
+    }
+    s.push_str("scene keys:\n");
+    for k in &SCENE_KEYS {
+        s.push_str(&line(k));
+        s.push('\n');
+    }
+    s
+}
+
+/// The registry as a Markdown table (docs/knobs.md holds it between the `settings-table`
+/// anchors; `tests/docs.rs` checks they agree).
+pub fn markdown_table() -> String {
+    let mut s = String::from(
+        "| key | values (default first) | what it does or trades | swept by default |\n|---|---|---|---|\n",
+    );
+    for k in all() {
+        let sweep = if k.sweep.is_empty() {
+            "-".to_string()
+        } else {
+            k.sweep.join(", ")
+        };
+        s.push_str(&format!(
+            "| `{}` | {} | {} | {sweep} |\n",
+            k.name, k.values, k.trades
+        ));
+    }
+    s
 }
 
 #[cfg(test)]
@@ -424,7 +639,7 @@ mod tests {
     #[test]
     fn every_knob_round_trips_its_sweep_values() {
         let mut s = crate::scene::builtin_scene().render;
-        for k in &KNOBS {
+        for k in all() {
             for v in k.sweep {
                 k.set(&mut s, v).unwrap();
                 let back = k.get(&s);
@@ -437,7 +652,55 @@ mod tests {
         assert!(apply(&mut s, "precision=f128").is_err());
         assert!(apply(&mut s, "nothing=1").is_err());
         assert!(apply(&mut s, "light_error=-1").is_err());
+        assert!(apply(&mut s, "width=wide").is_err());
+        apply(&mut s, "width=320").unwrap();
+        apply(&mut s, "background=[0.5, 0.25, 0]").unwrap();
+        assert_eq!(s.background, DVec3::new(0.5, 0.25, 0.0));
+        apply(&mut s, "specialize=false").unwrap();
+        assert!(!s.specialize);
+        assert_eq!(s.width, 320);
         apply(&mut s, "light_cutoff=1/256").unwrap();
         assert_eq!(s.light_budget, LightBudget::Cutoff(1.0 / 256.0));
+    }
+}
+
+#[cfg(test)]
+mod table_tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn a_table_goes_through_the_same_entries_as_set() {
+        let t: toml::Table = toml::from_str(
+            "width = 64\nprecision = \"f16\"\nlight_cutoff = 0.004\nbackground = [0, 0, 1]",
+        )
+        .unwrap();
+        let mut s = crate::scene::builtin_scene().render;
+        apply_table(&mut s, t.iter().map(|(k, v)| (k.as_str(), v))).unwrap();
+        let mut u = crate::scene::builtin_scene().render;
+        for a in [
+            "width=64",
+            "precision=f16",
+            "light_cutoff=0.004",
+            "background=0,0,1",
+        ] {
+            apply(&mut u, a).unwrap();
+        }
+        assert_eq!(s, u);
+        let both: toml::Table = toml::from_str("light_error = 0\nlight_cutoff = 0.1").unwrap();
+        let e = apply_table(&mut s, both.iter().map(|(k, v)| (k.as_str(), v))).unwrap_err();
+        assert!(e.1.contains("not both"), "{e:?}");
+        let bad: toml::Table = toml::from_str("tile = 5").unwrap();
+        let e = apply_table(&mut s, bad.iter().map(|(k, v)| (k.as_str(), v))).unwrap_err();
+        assert_eq!(e.0, "tile");
+    }
+
+    #[test]
+    fn the_help_names_every_key_and_value() {
+        let h = help();
+        for k in all() {
+            assert!(h.contains(k.name) && h.contains(k.values), "{}", k.name);
+        }
+        assert!(h.contains("auto, builtin, squaring, exp2"));
     }
 }

@@ -140,12 +140,12 @@ impl Plan {
             la |= color.ambient.max_element() > 0.0;
             ls |= color.specular.max_element() > 0.0;
         }
-        let attenuation = shared(frame.lights.iter().filter_map(|l| match l {
-            Light::Point { attenuation: a, .. } | Light::Spot { attenuation: a, .. } => {
-                Some([a.a, a.b, a.c])
-            }
-            _ => None,
-        }));
+        let attenuation = shared(
+            frame
+                .lights
+                .iter()
+                .filter_map(|l| l.attenuation().map(|a| [a.a, a.b, a.c])),
+        );
         let colors = || {
             frame.lights.iter().filter_map(|l| match l {
                 Light::Ambient { .. } => None,

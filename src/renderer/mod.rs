@@ -33,7 +33,7 @@ use ash::vk;
 mod oneshot;
 mod types;
 
-pub use oneshot::{render, render_frame};
+pub use oneshot::{render, render_frame, render_warm, FirstUse};
 pub use types::{count_saturated, saturate_f32, GBuffer, RenderOptions, RenderOutput, Timings};
 
 use crate::error::{Error, Result};
@@ -110,6 +110,8 @@ pub struct Renderer {
     auto: AutoMemory,
     timestamps: Option<Timestamps>,
     commands: FrameCommands,
+    /// The decisions `-v` last logged, so a sequence logs each change once.
+    logged: Option<(Plan, Option<CullPlan>, LightBatches)>,
     frames: u64,
     destroyed: bool,
 }
@@ -139,6 +141,7 @@ impl Renderer {
             auto: Default::default(),
             timestamps: None,
             commands,
+            logged: None,
             frames: 0,
             destroyed: false,
         };
@@ -259,13 +262,19 @@ impl Renderer {
                     "{saturated_pixels} pixels overflowed f32 and were written as 3.4028235e38"
                 );
             }
+            let timings = r.timings(ctx, true)?;
+            if let Some(t) = &timings {
+                // The first frame's spans include the driver's first-use compiles.
+                let first = if r.frames == 1 { " (first frame)" } else { "" };
+                log::info!("frame {}{first}: {}", r.frames - 1, t.summary());
+            }
             Ok(RenderOutput {
                 width: frame.width,
                 height: frame.height,
                 saturated_pixels,
                 hdr,
                 gbuffer,
-                timings: r.timings(ctx, true)?,
+                timings,
                 batches,
                 culling,
                 bound,
@@ -454,6 +463,10 @@ impl Renderer {
                 .reserve(ctx, plan, frame.lights.len(), batches.groups())?;
         }
         check_limits(ctx, frame, &batches)?;
+        if self.logged != Some((plan, culling, batches)) {
+            self.logged = Some((plan, culling, batches));
+            log_decisions(frame, &plan, culling.as_ref(), &batches);
+        }
         let extent = frame_extent(frame);
         let formats = crate::gpu::formats::formats(&frame.knobs);
         let fits = |t: &GBufferTargets| {
@@ -548,6 +561,39 @@ impl Drop for Renderer {
             log::error!("Renderer dropped without destroy(ctx): its Vulkan objects leaked");
         }
     }
+}
+
+/// What `-v` says about a frame's plan, culling and light batches.
+fn log_decisions(frame: &Frame, plan: &Plan, culling: Option<&CullPlan>, batches: &LightBatches) {
+    let left_out = match (plan.specialized, plan.left_out()) {
+        (false, _) => "the general pipeline, nothing left out".to_string(),
+        (true, l) if l.is_empty() => "the scene needs every feature".to_string(),
+        (true, l) => format!("left out: {}", l.join("; ")),
+    };
+    log::info!(
+        "plan: {} light(s), {} object(s), {}x{}; {left_out}",
+        frame.lights.len(),
+        frame.objects.len(),
+        frame.width,
+        frame.height,
+    );
+    let why = match (frame.culling, culling) {
+        (_, None) if !plan.per_fragment => "no Phong object".to_string(),
+        (crate::settings::Culling::Auto, _) => format!(
+            "auto's choice for {} non-ambient lights",
+            frame.non_ambient_lights()
+        ),
+        (_, None) if frame.culling != crate::settings::Culling::None => {
+            "auto learned that culling does not pay here".to_string()
+        }
+        _ => "set by the scene".to_string(),
+    };
+    log::info!(
+        "culling: {} ({why}); lights in {} batch(es) of {}",
+        culling.map_or("none", |c| c.culling.name()),
+        batches.count,
+        batches.per_batch
+    );
 }
 
 fn frame_extent(frame: &Frame) -> vk::Extent2D {

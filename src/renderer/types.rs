@@ -81,6 +81,16 @@ impl Timings {
         }
     }
 
+    /// One line: the frame and each pass, in ms (what `-v` logs).
+    pub fn summary(&self) -> String {
+        let passes: Vec<String> = self
+            .passes
+            .iter()
+            .map(|p| format!("{} {:.2}", p.name, p.ms))
+            .collect();
+        format!("GPU {:.2} ms: {}", self.frame_ms, passes.join(", "))
+    }
+
     /// All lighting dispatches of the frame (every repeat).
     pub fn lighting_total_ms(&self) -> f64 {
         self.lighting_ms.iter().sum::<f64>() + 0.0

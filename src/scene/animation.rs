@@ -1,5 +1,6 @@
 //! Frame sequences: the `[animation]` table of a scene. Frame 0 is always the scene as
-//! written; frame k of n turns the camera about its target by `orbit_deg * k / n` (around
+//! written; the sequence is `frames` long and loops (frame k is frame k mod `frames`, so
+//! rendering more frames repeats it); frame k of n turns the camera about its target by `orbit_deg * k / n` (around
 //! the camera's `up`) and moves every point and spot light along its own seeded closed path,
 //! a tilted ellipse of radius `light_radius` traversed `light_cycles` times over the sequence.
 //! Directional and ambient lights, objects and materials stay as they are, so a sequence
@@ -7,7 +8,7 @@
 
 use glam::{DMat3, DVec3};
 
-use super::{Light, Scene};
+use super::Scene;
 use crate::rng::SeededRng;
 
 /// `[animation]`.
@@ -64,9 +65,9 @@ impl Animation {
         Ok(())
     }
 
-    /// The scene at frame `k` (of `self.frames`; any `k` works, the motion is periodic).
+    /// The scene at frame `k` of the looping sequence (`k` mod `self.frames`).
     pub fn apply(&self, scene: &Scene, k: u32) -> Scene {
-        let t = k as f64 / self.frames.max(1) as f64;
+        let t = (k % self.frames.max(1)) as f64 / self.frames.max(1) as f64;
         let mut s = scene.clone();
         let c = &mut s.camera;
         let axis = c.up.normalize_or_zero();
@@ -83,7 +84,8 @@ impl Animation {
                 let phase = tau * rng.unit();
                 let tilt =
                     DMat3::from_euler(glam::EulerRot::XYZ, tau * rng.unit(), tau * rng.unit(), 0.0);
-                let (Light::Point { position, .. } | Light::Spot { position, .. }) = l else {
+                // Positional lights move (`Light::position_mut` names every type).
+                let Some(position) = l.position_mut() else {
                     continue;
                 };
                 let a = phase + tau * self.light_cycles * t;

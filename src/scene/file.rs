@@ -13,7 +13,9 @@ use super::*;
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SceneFile {
-    render: Option<RenderFile>,
+    /// Each key goes through the settings registry (`crate::settings`), the one parser of
+    /// `[render]` and `--set`; spans give errors their line.
+    render: Option<std::collections::BTreeMap<String, toml::Spanned<toml::Value>>>,
     camera: Option<CameraFile>,
     #[serde(default)]
     material: Vec<MaterialFile>,
@@ -34,26 +36,6 @@ struct AnimationFile {
     light_radius: Option<f64>,
     light_cycles: Option<f64>,
     seed: Option<u64>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RenderFile {
-    width: Option<u32>,
-    height: Option<u32>,
-    specular: Option<SpecularModel>,
-    interpolation: Option<Interpolation>,
-    background: Option<Rgb>,
-    culling: Option<super::Culling>,
-    light_error: Option<f64>,
-    light_cutoff: Option<f64>,
-    precision: Option<crate::settings::Precision>,
-    pow: Option<crate::settings::PowMode>,
-    positions: Option<crate::settings::Positions>,
-    normals: Option<crate::settings::Normals>,
-    hdr: Option<crate::settings::Hdr>,
-    tile: Option<u32>,
-    specialize: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -196,7 +178,7 @@ pub fn parse_scene(text: &str, origin: &str, dir: &Path) -> Result<Scene> {
             message: e.message().to_string(),
         }
     })?;
-    let scene = build(file, origin, dir)?;
+    let scene = build(file, text, origin, dir)?;
     scene.validate(origin)?;
     Ok(scene)
 }
@@ -208,66 +190,36 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
-fn build(file: SceneFile, origin: &str, dir: &Path) -> Result<Scene> {
+fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene> {
     let err = |field: String, message: String| Error::Scene {
         location: format!("{origin}: {field}"),
         message,
     };
     let def = super::builtin_scene();
-    let r = file.render.unwrap_or(RenderFile {
-        width: None,
-        height: None,
-        specular: None,
-        interpolation: None,
-        background: None,
-        culling: None,
-        light_error: None,
-        light_cutoff: None,
-        precision: None,
-        pow: None,
-        positions: None,
-        normals: None,
-        hdr: None,
-        tile: None,
-        specialize: None,
-    });
-    let tile = r.tile.unwrap_or(crate::settings::DEFAULT_TILE);
-    if !crate::settings::TILES.contains(&tile) {
-        return Err(err(
-            "render.tile".into(),
-            format!("{tile} is not one of {:?}", crate::settings::TILES),
-        ));
+    // The file's defaults, then each key as `--set` would apply it.
+    let mut render = RenderSettings {
+        width: 640,
+        height: 480,
+        specular: SpecularModel::Blinn,
+        interpolation: Interpolation::Perspective,
+        ..def.render.clone()
+    };
+    if let Some(table) = &file.render {
+        crate::settings::apply_table(
+            &mut render,
+            table.iter().map(|(k, v)| (k.as_str(), v.get_ref())),
+        )
+        .map_err(|(key, message)| {
+            let at = table
+                .get(&key)
+                .map(|v| line_col(text, v.span().start))
+                .map_or(String::new(), |(line, col)| format!(":{line}:{col}"));
+            Error::Scene {
+                location: format!("{origin}{at}: render.{key}"),
+                message,
+            }
+        })?;
     }
-    let knobs = crate::settings::Knobs {
-        precision: r.precision.unwrap_or_default(),
-        pow: r.pow.unwrap_or_default(),
-        positions: r.positions.unwrap_or_default(),
-        normals: r.normals.unwrap_or_default(),
-        hdr: r.hdr.unwrap_or_default(),
-        tile,
-    };
-    let light_budget = match (r.light_error, r.light_cutoff) {
-        (Some(_), Some(_)) => {
-            return Err(err(
-                "render".into(),
-                "set light_error or light_cutoff, not both".into(),
-            ))
-        }
-        (Some(e), None) => super::LightBudget::Error(e),
-        (None, Some(c)) => super::LightBudget::Cutoff(c),
-        (None, None) => super::LightBudget::default(),
-    };
-    let render = RenderSettings {
-        width: r.width.unwrap_or(640),
-        height: r.height.unwrap_or(480),
-        specular: r.specular.unwrap_or(SpecularModel::Blinn),
-        interpolation: r.interpolation.unwrap_or(Interpolation::Perspective),
-        background: r.background.map_or(def.render.background, Rgb::get),
-        culling: r.culling.unwrap_or_default(),
-        light_budget,
-        knobs,
-        specialize: r.specialize.unwrap_or(true),
-    };
     let camera = match file.camera {
         Some(c) => Camera {
             position: c.position.into(),

@@ -138,6 +138,53 @@ pub enum Light {
     },
 }
 
+/// The fields some light types have, each by an exhaustive `match`: a new type fails to
+/// compile here until it says what it has, and the callers (plans, culling, animation,
+/// stress scaling) then handle it without a silent `if let` skip.
+impl Light {
+    /// Where a positional light sits (point, spot).
+    pub fn position(&self) -> Option<DVec3> {
+        match self {
+            Light::Point { position, .. } | Light::Spot { position, .. } => Some(*position),
+            Light::Ambient { .. } | Light::Directional { .. } => None,
+        }
+    }
+
+    /// [`Light::position`], to move it.
+    pub fn position_mut(&mut self) -> Option<&mut DVec3> {
+        match self {
+            Light::Point { position, .. } | Light::Spot { position, .. } => Some(position),
+            Light::Ambient { .. } | Light::Directional { .. } => None,
+        }
+    }
+
+    /// The distance falloff of a positional light.
+    pub fn attenuation(&self) -> Option<&Attenuation> {
+        match self {
+            Light::Point { attenuation, .. } | Light::Spot { attenuation, .. } => Some(attenuation),
+            Light::Ambient { .. } | Light::Directional { .. } => None,
+        }
+    }
+
+    /// The ambient, diffuse and specular intensities (every type but the ambient light).
+    pub fn color(&self) -> Option<&LightColor> {
+        match self {
+            Light::Point { color, .. }
+            | Light::Spot { color, .. }
+            | Light::Directional { color, .. } => Some(color),
+            Light::Ambient { .. } => None,
+        }
+    }
+
+    /// The ambient light (lights everything with `k_a * intensity`).
+    pub fn is_ambient(&self) -> bool {
+        match self {
+            Light::Ambient { .. } => true,
+            Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. } => false,
+        }
+    }
+}
+
 /// A triangle mesh in model space, counter-clockwise faces seen from outside.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Mesh {

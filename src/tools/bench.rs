@@ -141,7 +141,8 @@ fn cpu_lighting(frame: &Frame, positions: &[[f32; 4]], normals: &[[f32; 4]], out
                 s: color.specular.as_vec3(),
                 att: [t.a as f32, t.b as f32, t.c as f32],
             }),
-            _ => None,
+            // The bench scene has point lights only (`bench_scene`).
+            Light::Ambient { .. } | Light::Spot { .. } | Light::Directional { .. } => None,
         })
         .collect();
     let m = &frame.materials[0];
@@ -252,4 +253,24 @@ pub fn case_size(lights: u32, max_evals: u64) -> (u32, u32) {
     let scale = (pixels as f64 / full as f64).sqrt();
     let w = ((1280.0 * scale) as u32).max(16);
     (w, (w * 9 / 16).max(9))
+}
+
+impl BenchCase {
+    /// The Markdown header of [`BenchCase::row`]'s table.
+    pub const HEADER: &'static str = "| lights | image | GPU ms | CPU ms | GPU evals/s | CPU evals/s | GPU/CPU |\n|---:|---|---:|---:|---:|---:|---:|";
+
+    /// This case as a row of the table `bench lighting` prints.
+    pub fn row(&self) -> String {
+        format!(
+            "| {} | {}x{} | {:.2} | {:.2} | {:.1} M | {:.1} M | {:.2} |",
+            self.lights,
+            self.width,
+            self.height,
+            self.gpu_ms,
+            self.cpu_ms,
+            self.gpu_evals_per_s / 1e6,
+            self.cpu_evals_per_s / 1e6,
+            self.gpu_over_cpu
+        )
+    }
 }

@@ -161,7 +161,7 @@ pub fn lights_needed(frame: &Frame, p: DVec3, n: DVec3, m: &Material, budget: Li
                 kept += 1;
                 continue;
             }
-            _ => {}
+            Light::Point { .. } | Light::Spot { .. } => {}
         }
         let bound = shade(std::slice::from_ref(l), m, p, n, frame.specular).max_element();
         match budget {
@@ -356,4 +356,38 @@ mod tests {
         assert!(loose <= tight && tight <= 400, "{loose} {tight}");
         assert_eq!(lights_needed(&frame, p, n, m, LightBudget::Error(1e9)), 0);
     }
+}
+
+/// The Markdown table `bench many-lights` prints.
+pub fn table(cases: &[ManyLightsCase]) -> String {
+    let mut s = String::from(
+        "| lights | variant | culling | budget | frame ms | cull ms | brute ms | speedup | lights/px mean | max | needed/px mean | bound max | measured max err | violations |\n\
+         |---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for c in cases {
+        let budget = match (c.light_error, c.light_cutoff) {
+            (Some(e), _) => format!("light_error {e}"),
+            (_, Some(t)) => format!("light_cutoff {t}"),
+            _ => "-".into(),
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {:.1} | {:.1} | {:.1}{} | {:.1}x | {:.1} | {} | {:.1} | {:.3e} | {:.3e} | {} |\n",
+            c.lights,
+            c.variant,
+            c.culling,
+            budget,
+            c.frame_ms,
+            c.cull_ms,
+            c.brute_ms,
+            if c.brute_extrapolated { " (extrapolated)" } else { "" },
+            c.speedup,
+            c.lights_per_pixel_mean,
+            c.lights_per_pixel_max,
+            c.lights_needed_per_pixel_mean,
+            c.bound_max,
+            c.measured_max_abs_error,
+            c.bound_violations
+        ));
+    }
+    s
 }

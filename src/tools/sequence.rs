@@ -58,7 +58,7 @@ pub fn render_sequence(
     scene.validate("scene")?;
     let frames = frames.max(1);
     if scene.animation.is_none() && frames > 1 {
-        log::info!("the scene has no [animation]: every frame is the same");
+        log::debug!("the scene has no [animation]: every frame is the same");
     }
     let allocs0 = ctx.allocation_count();
     let mut renderer = Renderer::new(ctx)?;
@@ -148,5 +148,113 @@ mod tests {
         assert_eq!(super::quantile(&v, 0.0), 1.0);
         assert_eq!(super::quantile(&v, 1.0), 5.0);
         assert!(super::quantile(&[], 0.5).is_nan());
+    }
+}
+
+impl SequenceReport {
+    /// The line `bench frames` prints.
+    pub fn summary(&self) -> String {
+        format!(
+            "{} frames {}x{} on {}: first {:.1} ms; steady {:.2} ms/frame (p10 {:.2}, p90 {:.2}), \
+             GPU {:.2} ms, host {:.2} ms ({:.1}% of GPU); after the first frame {} compiles, \
+             {} allocations; device memory {} -> {} bytes",
+            self.frames,
+            self.width,
+            self.height,
+            self.device,
+            self.first_frame_ms,
+            self.steady_frame_ms,
+            self.steady_frame_ms_p10,
+            self.steady_frame_ms_p90,
+            self.steady_gpu_ms,
+            self.steady_host_ms,
+            100.0 * self.host_over_gpu,
+            self.shader_compiles_after_first,
+            self.allocations_after_first,
+            self.device_bytes_first,
+            self.device_bytes_last
+        )
+    }
+
+    /// One JSON object; `out` (the frames' file pattern) is added when given.
+    pub fn to_json(&self, out: Option<&str>) -> serde_json::Value {
+        let mut v = serde_json::to_value(self).unwrap_or_default();
+        if let Some(o) = out {
+            v["out"] = serde_json::json!(o);
+        }
+        v
+    }
+}
+
+/// How many frames a `render` writes, and what to warn about: the rules of `--frames` against
+/// the scene's `[animation]` (docs/cli.md, "Frame sequences").
+///
+/// - `--frames N` renders frames 0..N; the animation loops, so frames past its `frames`
+///   repeat it from frame 0 (warned), and without `[animation]` every frame is the same image
+///   (warned).
+/// - Without `--frames`, an `--out` with a frame-number pattern (`%d`, `%04d`) renders the
+///   animation's `frames` (one frame, warned, without `[animation]`); a plain `--out`
+///   renders frame 0 alone.
+pub fn frame_count(
+    animation: Option<&crate::scene::Animation>,
+    requested: Option<u32>,
+    out_is_pattern: bool,
+) -> (Option<u32>, Vec<String>) {
+    let mut warnings = Vec::new();
+    let n = match (requested, animation) {
+        (Some(n), None) if n > 1 => {
+            warnings.push(format!(
+                "the scene has no [animation]: the {n} frames are the same image"
+            ));
+            Some(n)
+        }
+        (Some(n), Some(a)) if n > a.frames => {
+            warnings.push(format!(
+                "the animation has {} frames and loops: frames {}..{} repeat it from frame 0",
+                a.frames,
+                a.frames,
+                n - 1
+            ));
+            Some(n)
+        }
+        (Some(n), _) => Some(n),
+        (None, Some(a)) if out_is_pattern => Some(a.frames),
+        (None, None) if out_is_pattern => {
+            warnings.push(
+                "--out has a frame-number pattern but the scene has no [animation] and no \
+                 --frames was given: writing frame 0 alone"
+                    .into(),
+            );
+            Some(1)
+        }
+        (None, _) => None,
+    };
+    (n, warnings)
+}
+
+#[cfg(test)]
+mod frame_rule_tests {
+    use super::frame_count;
+    use crate::scene::Animation;
+
+    #[test]
+    fn the_rules_of_frames_against_the_animation() {
+        let a = Animation {
+            frames: 5,
+            ..Default::default()
+        };
+        assert_eq!(frame_count(Some(&a), None, true), (Some(5), vec![]));
+        assert_eq!(frame_count(Some(&a), None, false), (None, vec![]));
+        assert_eq!(frame_count(Some(&a), Some(3), true), (Some(3), vec![]));
+        let (n, w) = frame_count(Some(&a), Some(8), true);
+        assert_eq!(n, Some(8));
+        assert!(w[0].contains("loops"), "{w:?}");
+        let (n, w) = frame_count(None, Some(4), true);
+        assert_eq!(n, Some(4));
+        assert!(w[0].contains("no [animation]"), "{w:?}");
+        let (n, w) = frame_count(None, None, true);
+        assert_eq!(n, Some(1));
+        assert_eq!(w.len(), 1);
+        assert_eq!(frame_count(None, None, false), (None, vec![]));
     }
 }

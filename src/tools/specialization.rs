@@ -186,3 +186,37 @@ pub fn run(
     r.destroy(ctx);
     out
 }
+
+/// The Markdown table `bench specialization` prints: each scene's general pipeline, then its
+/// plan with the speedup and the largest difference between the two images.
+pub fn table(cases: &[SpecializationCase]) -> String {
+    let mut s = String::from(
+        "| scene | lights | pipeline | frame ms | GPU ms | gbuffer | cull | lighting | G-buffer B/px | SPIR-V bytes | speedup | max abs diff |\n\
+         |---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for c in cases {
+        for (name, p) in [("general", &c.general), ("plan", &c.planned)] {
+            let (speedup, diff) = if name == "plan" {
+                (
+                    format!("{:.2}x", c.speedup),
+                    format!("{:.1e}", c.max_abs_diff),
+                )
+            } else {
+                (String::new(), String::new())
+            };
+            s.push_str(&format!(
+                "| {} | {} | {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} | {} | {speedup} | {diff} |\n",
+                c.scene,
+                c.lights,
+                p.frame_ms,
+                p.gpu_ms,
+                p.gbuffer_ms,
+                p.cull_ms,
+                p.lighting_ms,
+                p.gbuffer_bytes_per_pixel,
+                p.spirv_bytes
+            ));
+        }
+    }
+    s
+}

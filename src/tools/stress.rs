@@ -23,7 +23,7 @@ use crate::frame::Frame;
 use crate::geometry::vertex_normals;
 use crate::renderer::Renderer;
 use crate::renderer::{RenderOptions, RenderOutput};
-use crate::scene::{parse_scene, Light, Mesh, NormalWeighting, Scene};
+use crate::scene::{parse_scene, Mesh, NormalWeighting, Scene};
 use crate::vk::Context;
 
 /// What a case must do.
@@ -168,7 +168,7 @@ pub fn scaled(mut s: Scene, k: f64) -> Scene {
         o.transform = DMat4::from_scale(DVec3::splat(k)) * o.transform;
     }
     for l in &mut s.lights {
-        if let Light::Point { position, .. } | Light::Spot { position, .. } = l {
+        if let Some(position) = l.position_mut() {
             *position *= k;
         }
     }
@@ -721,4 +721,29 @@ fn check_property(
             (d <= *tol, format!("normal off by {d:.1e}"))
         }
     })
+}
+
+/// The Markdown table `stress` prints.
+pub fn table(outcomes: &[Outcome]) -> String {
+    let mut s = String::from(
+        "| case | class | expectation | outcome | max abs error | out-of-tolerance px | ill-conditioned px | wrong px | saturated px | ok |\n\
+         |---|---|---|---|---:|---:|---:|---:|---:|---|\n",
+    );
+    let opt = |x: Option<u64>| x.map_or("-".to_string(), |v| v.to_string());
+    for o in outcomes {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            o.name,
+            o.class,
+            o.expectation,
+            o.outcome.replace('|', "/"),
+            o.max_abs_error.map_or("-".into(), |e| format!("{e:.1e}")),
+            opt(o.pixels_failed),
+            opt(o.pixels_ill_conditioned),
+            opt(o.pixels_wrong),
+            opt(o.pixels_saturated),
+            if o.ok { "yes" } else { "**NO**" }
+        ));
+    }
+    s
 }

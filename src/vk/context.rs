@@ -286,6 +286,15 @@ impl Context {
         let debug_instance = ctx.debug_instance.take();
         let messenger = ctx.messenger;
         drop(ctx);
+        log::info!(
+            "device: {device_name} (Vulkan {}.{}, driver {}), validation {}, f64 {}, f16 {}",
+            vk::api_version_major(properties.api_version),
+            vk::api_version_minor(properties.api_version),
+            properties.driver_version,
+            if options.validate { "on" } else { "off" },
+            if float64 { "yes" } else { "no" },
+            if float16 { "yes" } else { "no" }
+        );
         let c = Context {
             entry,
             instance,

@@ -29,8 +29,15 @@ impl PipelineCache {
         let key = (file, defines.clone());
         if !self.spirv.contains_key(&key) {
             log::debug!("compiling {file} with {defines:?}");
+            let t0 = std::time::Instant::now();
             let code = shader::compile(file, defines)?;
             self.compiles += 1;
+            log::info!(
+                "compiled {file} ({} defines, {} bytes of SPIR-V) in {:.0} ms",
+                defines.len(),
+                4 * code.len(),
+                t0.elapsed().as_secs_f64() * 1e3
+            );
             self.spirv.insert(key.clone(), code);
         }
         Ok(self.spirv.get(&key).map_or(&[][..], |v| v.as_slice()))
@@ -118,6 +125,7 @@ impl PipelineCache {
     }
 
     fn insert(&mut self, ctx: &Context, key: &'static str, defines: &Defines, p: vk::Pipeline) {
+        log::info!("built the {key} pipeline (the driver compiles it at its first use)");
         ctx.name(p, &format!("{key} pipeline"));
         self.pipelines_built += 1;
         self.pipelines.insert((key, defines.clone()), p);

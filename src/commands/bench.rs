@@ -1,0 +1,308 @@
+//! `bench`: four benchmarks as subcommands (`lighting`, `frames`, `many-lights`,
+//! `specialization`). The flags of the one-command form (`bench --frames N`, `bench
+//! --many-lights`, `bench --specialization`, plain `bench`) still work as aliases.
+
+use std::path::PathBuf;
+
+use clap::{Args as ClapArgs, Subcommand};
+use deferred_phong::tools::{bench, many_lights, sequence, specialization};
+use deferred_phong::{Error, Result};
+
+use super::{finish, print_json, DeviceArgs, SceneArgs, Ui};
+
+#[derive(ClapArgs, Clone)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct Args {
+    #[command(subcommand)]
+    pub which: Option<Bench>,
+    /// The one-command form's flags (kept as aliases of the subcommands).
+    #[command(flatten)]
+    pub legacy: Legacy,
+}
+
+#[derive(Subcommand, Clone)]
+pub enum Bench {
+    /// The lighting pass against a CPU loop of the same formula, per light count.
+    Lighting(Lighting),
+    /// N frames through one renderer: first and steady frame, GPU and host times, compiles
+    /// and allocations after the first frame, device memory.
+    Frames(Frames),
+    /// Brute force against light culling on the many-lights scene family (docs/many-lights.md).
+    ManyLights(ManyLights),
+    /// The general pipeline against each scene's plan on the documented scene set
+    /// (docs/plans.md).
+    Specialization(Specialization),
+}
+
+#[derive(ClapArgs, Clone)]
+pub struct Lighting {
+    /// Light counts to measure.
+    #[arg(long, value_delimiter = ',', default_value = "1,16,256,4096")]
+    pub lights: Vec<u32>,
+    /// Timed repeats per case, after one warm-up; the fastest is reported.
+    #[arg(long, default_value_t = 3)]
+    pub repeats: u32,
+    /// Cap on light-fragment evaluations per pass; images shrink from 1280x720 to fit.
+    #[arg(long, default_value_t = 250_000_000)]
+    pub max_evals: u64,
+    /// Every light gets its own L_a and L_s too (by default they share them, which the plan
+    /// folds into constants; docs/plans.md).
+    #[arg(long)]
+    pub varied_intensities: bool,
+    /// One JSON line per case instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+#[derive(ClapArgs, Clone)]
+pub struct Frames {
+    /// Frames to render (at least 2: the first is not steady state).
+    #[arg(long = "count", short = 'n', value_name = "N", default_value_t = 60)]
+    pub frames: u32,
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// One JSON object instead of a summary line.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+#[derive(ClapArgs, Clone)]
+pub struct ManyLights {
+    /// Light counts.
+    #[arg(long, value_delimiter = ',', default_value = "1000,10000,100000")]
+    pub counts: Vec<u32>,
+    /// Pixels at which each culled image is measured against the exact sum.
+    #[arg(long, default_value_t = 100)]
+    pub sample: u32,
+    /// Brute force runs up to this many light-pixel evaluations and is extrapolated beyond
+    /// (from the measured rate).
+    #[arg(long, default_value_t = 2_500_000_000)]
+    pub brute_max_evals: u64,
+    /// One JSON line per (count, variant, configuration) instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+#[derive(ClapArgs, Clone)]
+pub struct Specialization {
+    /// Timed rounds per scene (each renders the general and the planned pipeline).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: u32,
+    /// One JSON line per scene instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+/// The one-command form: `bench [SCENE] [--frames N | --many-lights | --specialization]`.
+#[derive(ClapArgs, Clone, Default)]
+pub struct Legacy {
+    /// Scene for --frames (TOML); the built-in scene when omitted.
+    pub scene: Option<PathBuf>,
+    /// Alias of `bench frames --count N`.
+    #[arg(long, value_name = "N")]
+    pub frames: Option<u32>,
+    /// Override [render] width for --frames.
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Override [render] height for --frames.
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Light counts to measure (`bench lighting`).
+    #[arg(long, value_delimiter = ',', default_value = "1,16,256,4096")]
+    pub lights: Vec<u32>,
+    /// Timed repeats per case (`bench lighting`, `bench specialization`).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: u32,
+    /// Cap on light-fragment evaluations per pass (`bench lighting`).
+    #[arg(long, default_value_t = 250_000_000)]
+    pub max_evals: u64,
+    /// Every light its own L_a and L_s (`bench lighting`).
+    #[arg(long)]
+    pub varied_intensities: bool,
+    /// Alias of `bench many-lights`.
+    #[arg(long)]
+    pub many_lights: bool,
+    /// Alias of `bench specialization`.
+    #[arg(long, conflicts_with = "many_lights")]
+    pub specialization: bool,
+    /// Light counts (`bench many-lights`).
+    #[arg(long, value_delimiter = ',', default_value = "1000,10000,100000")]
+    pub counts: Vec<u32>,
+    /// Pixels measured against the exact sum (`bench many-lights`).
+    #[arg(long, default_value_t = 100)]
+    pub sample: u32,
+    /// Brute-force evaluations before extrapolating (`bench many-lights`).
+    #[arg(long, default_value_t = 2_500_000_000)]
+    pub brute_max_evals: u64,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+impl Legacy {
+    /// The subcommand these flags stand for.
+    fn resolve(&self) -> Result<Bench> {
+        let device = self.device.clone();
+        let json = self.json;
+        if let Some(frames) = self.frames {
+            return Ok(Bench::Frames(Frames {
+                frames,
+                scene: SceneArgs {
+                    scene: self.scene.clone(),
+                    width: self.width,
+                    height: self.height,
+                    ..Default::default()
+                },
+                json,
+                device,
+            }));
+        }
+        if self.scene.is_some() || self.width.is_some() || self.height.is_some() {
+            return Err(Error::Invalid(
+                "a scene, --width and --height apply to bench frames (or --frames); the \
+                 lighting benchmark uses its own scene"
+                    .into(),
+            ));
+        }
+        Ok(if self.many_lights {
+            Bench::ManyLights(ManyLights {
+                counts: self.counts.clone(),
+                sample: self.sample,
+                brute_max_evals: self.brute_max_evals,
+                json,
+                device,
+            })
+        } else if self.specialization {
+            Bench::Specialization(Specialization {
+                repeats: self.repeats,
+                json,
+                device,
+            })
+        } else {
+            Bench::Lighting(Lighting {
+                lights: self.lights.clone(),
+                repeats: self.repeats,
+                max_evals: self.max_evals,
+                varied_intensities: self.varied_intensities,
+                json,
+                device,
+            })
+        })
+    }
+}
+
+pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
+    let which = match &a.which {
+        Some(b) => b.clone(),
+        None => a.legacy.resolve()?,
+    };
+    match &which {
+        Bench::Lighting(b) => lighting(ui, b),
+        Bench::Frames(b) => frames(ui, b),
+        Bench::ManyLights(b) => run_many_lights(ui, b),
+        Bench::Specialization(b) => run_specialization(ui, b),
+    }
+}
+
+fn lighting(ui: Ui, a: &Lighting) -> Result<bool> {
+    let ctx = a.device.open()?;
+    if !a.json {
+        ui.say(&format!(
+            "lighting pass on {} vs CPU loop ({} rayon threads)",
+            ctx.device_name,
+            rayon::current_num_threads()
+        ));
+        ui.say(bench::BenchCase::HEADER);
+    }
+    let bar = ui.bar(a.lights.len() as u64, "cases");
+    for &n in &a.lights {
+        let (w, h) = bench::case_size(n, a.max_evals);
+        let c = bench::run_case(&ctx, n, w, h, a.repeats, a.varied_intensities);
+        bar.inc(1);
+        let c = c?;
+        bar.suspend(|| {
+            if a.json {
+                print_json(&serde_json::json!(c));
+            } else {
+                ui.say(&c.row());
+            }
+        });
+    }
+    bar.finish_and_clear();
+    finish(ctx)?;
+    Ok(true)
+}
+
+fn frames(ui: Ui, a: &Frames) -> Result<bool> {
+    if a.frames < 2 {
+        return Err(Error::Invalid(
+            "bench frames needs at least 2 frames (the first is not steady state)".into(),
+        ));
+    }
+    let s = a.scene.load()?;
+    let (_, warnings) = sequence::frame_count(s.animation.as_ref(), Some(a.frames), true);
+    for w in &warnings {
+        log::warn!("{w}");
+    }
+    let ctx = a.device.open()?;
+    let bar = ui.bar(a.frames as u64, "frames");
+    let report = sequence::render_sequence(&ctx, &s, a.frames, |_, _| {
+        bar.inc(1);
+        Ok(())
+    });
+    bar.finish_and_clear();
+    let report = report?;
+    finish(ctx)?;
+    if a.json {
+        print_json(&report.to_json(None));
+    } else {
+        ui.say(&report.summary());
+    }
+    Ok(true)
+}
+
+fn run_many_lights(ui: Ui, a: &ManyLights) -> Result<bool> {
+    let ctx = a.device.open()?;
+    let spin = ui.spinner("many-lights cases");
+    let cases = many_lights::run(&ctx, &a.counts, a.sample, a.brute_max_evals, |c| {
+        spin.set_message(format!("{} {} lights, {}", c.lights, c.variant, c.culling));
+    });
+    spin.finish_and_clear();
+    let cases = cases?;
+    finish(ctx)?;
+    if a.json {
+        for c in &cases {
+            print_json(&serde_json::json!(c));
+        }
+    } else {
+        ui.say(&many_lights::table(&cases));
+    }
+    Ok(cases.iter().all(|c| c.bound_violations == 0))
+}
+
+fn run_specialization(ui: Ui, a: &Specialization) -> Result<bool> {
+    let ctx = a.device.open()?;
+    let spin = ui.spinner("specialization");
+    let cases = specialization::run(&ctx, a.repeats, |name| spin.set_message(name.to_string()));
+    spin.finish_and_clear();
+    let cases = cases?;
+    finish(ctx)?;
+    if a.json {
+        for c in &cases {
+            print_json(&serde_json::json!(c));
+        }
+    } else {
+        ui.say(&specialization::table(&cases));
+    }
+    Ok(true)
+}

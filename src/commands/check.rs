@@ -1,0 +1,47 @@
+//! `check`: render on the GPU and compare with the f64 CPU reference; exit 0 if it passes, 1
+//! if not.
+
+use clap::Args as ClapArgs;
+use deferred_phong::{check, Result};
+
+use super::{finish, print_json, DeviceArgs, SceneArgs, Ui};
+
+#[derive(ClapArgs, Clone)]
+pub struct Args {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Multiply every tolerance by S (0 demands bit-exact agreement with f64).
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub tolerance_scale: f64,
+    /// Compare only N seeded random per-fragment-lit pixels against the exact f64 sum over
+    /// every light (for scenes too large for a full reference).
+    #[arg(long, value_name = "N")]
+    pub sample: Option<u32>,
+}
+
+pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
+    let s = a.scene.load()?;
+    let ctx = a.device.open()?;
+    let bar = ui.bar(s.render.height as u64, "f64 reference rows");
+    let progress = |done: u64, _total: u64| bar.set_position(done);
+    let options = check::CheckOptions {
+        tolerance_scale: a.tolerance_scale,
+        progress: Some(&progress),
+        sample: a.sample,
+    };
+    let report = check::check_with(&ctx, &s, &options);
+    bar.finish_and_clear();
+    let report = report?;
+    finish(ctx)?;
+    if a.json {
+        print_json(&report.to_json());
+    } else {
+        ui.say(&report.summary());
+    }
+    Ok(report.pass)
+}

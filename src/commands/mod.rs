@@ -1,0 +1,191 @@
+//! The commands, one module each: a clap `Args` struct and an `exec` that calls the library
+//! and prints what it returns (the library formats its own tables). What they share is here:
+//! the scene and device arguments, progress bars, and the checks that run before any work
+//! (every destination writable, every override valid).
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use clap::Args;
+use deferred_phong::{scene, settings, vk, Error, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+pub mod bench;
+pub mod check;
+pub mod plan;
+pub mod render;
+pub mod stress;
+pub mod sweep;
+
+/// `--set`'s help: every `[render]` key with its values, from the registry.
+pub fn set_help() -> String {
+    format!(
+        "Set a [render] key, as in the scene file (repeatable; later ones win):\n{}\
+         (docs/knobs.md has what each knob trades)",
+        settings::help()
+    )
+}
+
+/// The scene and its overrides.
+#[derive(Args, Clone, Default)]
+pub struct SceneArgs {
+    /// Scene file (TOML); the built-in scene when omitted.
+    pub scene: Option<PathBuf>,
+    /// Override [render] width (pixels).
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Override [render] height (pixels).
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Override [render] culling: auto, none, tiled or clustered (= --set culling=MODE).
+    #[arg(long, value_name = "MODE")]
+    pub culling: Option<String>,
+    /// Override [render] light_error: certified bound per pixel and channel (linear radiance)
+    /// on what culling drops; 0 drops only lights that contribute exactly nothing
+    /// (= --set light_error=EPS).
+    #[arg(long, value_name = "EPS", conflicts_with = "light_cutoff")]
+    pub light_error: Option<String>,
+    /// Override [render] light_cutoff: drop each light whose own bound over a tile is below
+    /// TAU (the usual engines' finite light ranges); the bound it costs is still certified
+    /// (= --set light_cutoff=TAU).
+    #[arg(long, value_name = "TAU")]
+    pub light_cutoff: Option<String>,
+    /// Set a [render] key (repeatable); `--help` lists every key and its values.
+    #[arg(long = "set", value_name = "KEY=VALUE", long_help = set_help())]
+    pub set: Vec<String>,
+}
+
+impl SceneArgs {
+    /// The scene file's name for titles: the file name as given, or "built-in scene".
+    pub fn name(&self) -> String {
+        self.scene
+            .as_deref()
+            .and_then(Path::file_name)
+            .map_or("built-in scene".to_string(), |n| {
+                n.to_string_lossy().into_owned()
+            })
+    }
+
+    /// Load the scene and apply the overrides, every one through the settings registry.
+    pub fn load(&self) -> Result<scene::Scene> {
+        let mut s = match &self.scene {
+            Some(path) => scene::load_scene(path)?,
+            None => scene::builtin_scene(),
+        };
+        let mut sets: Vec<String> = Vec::new();
+        let named = [
+            ("width", self.width.map(|w| w.to_string())),
+            ("height", self.height.map(|h| h.to_string())),
+            ("culling", self.culling.clone()),
+            ("light_error", self.light_error.clone()),
+            ("light_cutoff", self.light_cutoff.clone()),
+        ];
+        for (key, value) in named {
+            if let Some(v) = value {
+                sets.push(format!("{key}={v}"));
+            }
+        }
+        sets.extend(self.set.iter().cloned());
+        for a in &sets {
+            settings::apply(&mut s.render, a)?;
+        }
+        let origin = self
+            .scene
+            .as_deref()
+            .map_or_else(|| "built-in scene".to_string(), |p| p.display().to_string());
+        s.validate(&format!("{origin} (with the command line's overrides)"))?;
+        Ok(s)
+    }
+}
+
+/// Which device, and whether to validate.
+#[derive(Args, Clone, Default)]
+pub struct DeviceArgs {
+    /// Enable VK_LAYER_KHRONOS_validation; any warning or error it reports fails the command.
+    #[arg(long)]
+    pub validate: bool,
+    /// Use the first Vulkan device whose name contains this text (case-insensitive).
+    #[arg(long, value_name = "NAME")]
+    pub device: Option<String>,
+}
+
+impl DeviceArgs {
+    pub fn open(&self) -> Result<vk::Context> {
+        vk::Context::new(&vk::ContextOptions {
+            validate: self.validate,
+            device: self.device.clone(),
+        })
+    }
+}
+
+/// Tear the device down; validation messages (teardown's included) are failures.
+pub fn finish(ctx: vk::Context) -> Result<()> {
+    let msgs = ctx.finish();
+    if msgs.is_empty() {
+        Ok(())
+    } else {
+        Err(Error::Invalid(format!(
+            "the validation layer reported {} message(s): {}",
+            msgs.len(),
+            msgs.join(" | ")
+        )))
+    }
+}
+
+/// Output settings every command shares.
+#[derive(Clone, Copy)]
+pub struct Ui {
+    pub quiet: bool,
+}
+
+impl Ui {
+    /// A progress bar on stderr, drawn only for a terminal and without --quiet.
+    pub fn bar(&self, len: u64, what: &str) -> ProgressBar {
+        let target = if self.quiet || !std::io::stderr().is_terminal() {
+            ProgressDrawTarget::hidden()
+        } else {
+            ProgressDrawTarget::stderr()
+        };
+        let bar = ProgressBar::with_draw_target(Some(len), target);
+        let style = ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
+        bar.set_style(style.progress_chars("=> "));
+        bar.set_message(what.to_string());
+        bar
+    }
+
+    /// A spinner for one step of unknown length.
+    pub fn spinner(&self, what: &str) -> ProgressBar {
+        let bar = self.bar(0, what);
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} {msg} {elapsed}")
+                .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        );
+        bar.enable_steady_tick(Duration::from_millis(120));
+        bar
+    }
+
+    /// A line of the command's report on stdout (nothing with --quiet).
+    pub fn say(&self, text: &str) {
+        if !self.quiet {
+            println!("{}", text.trim_end());
+        }
+    }
+}
+
+/// Requested machine-readable output: printed even with --quiet.
+pub fn print_json(v: &serde_json::Value) {
+    println!("{v}");
+}
+
+/// Every destination must be writable before any work starts (nothing is written when one is
+/// not; missing folders are created only when the files are written).
+pub fn check_destinations<'a>(paths: impl IntoIterator<Item = &'a Path>) -> Result<()> {
+    let paths: Vec<&Path> = paths.into_iter().collect();
+    deferred_phong::output::check_distinct(&paths)?;
+    for p in paths {
+        deferred_phong::output::check_writable(p)?;
+    }
+    Ok(())
+}

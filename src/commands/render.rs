@@ -1,0 +1,309 @@
+//! `render`: one image (or a frame sequence) to PNG or EXR, with optional G-buffer and bound
+//! images. Every destination is checked before rendering and the files of a single frame are
+//! written all or none.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args as ClapArgs;
+use deferred_phong::frame::Frame;
+use deferred_phong::output;
+use deferred_phong::renderer::{self, RenderOptions, RenderOutput};
+use deferred_phong::tools::sequence::{frame_count, render_sequence};
+use deferred_phong::{Error, Result};
+
+use super::{check_destinations, finish, print_json, DeviceArgs, SceneArgs, Ui};
+
+#[derive(ClapArgs, Clone)]
+pub struct Args {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+    /// Output image; the extension (.png or .exr) picks the format. A pattern with %d or %0Nd
+    /// (e.g. frames/frame-%04d.png) writes a frame sequence: --frames frames, or the scene's
+    /// [animation] frames.
+    #[arg(long, default_value = "deferred-phong.png")]
+    pub out: PathBuf,
+    /// Render this many frames of the scene's [animation] (it loops) through one renderer.
+    #[arg(long, value_name = "N")]
+    pub frames: Option<u32>,
+    /// Also write the G-buffer as linear EXR files PREFIX-position.exr, -normal.exr,
+    /// -ids.exr (object id + 1, primitive id, material as floats) and -color.exr.
+    #[arg(long, value_name = "PREFIX")]
+    pub gbuffer: Option<PathBuf>,
+    /// Write the per-pixel certified bound of what light culling dropped (rgb, linear
+    /// radiance; alpha: lights evaluated) as a linear EXR file.
+    #[arg(long, value_name = "FILE.exr")]
+    pub bound: Option<PathBuf>,
+    /// Print one JSON object with the timings and counts instead of a summary line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl Default for Args {
+    /// `deferred-phong` with no command: the built-in scene to deferred-phong.png.
+    fn default() -> Self {
+        Args {
+            scene: SceneArgs::default(),
+            device: DeviceArgs::default(),
+            out: "deferred-phong.png".into(),
+            frames: None,
+            gbuffer: None,
+            bound: None,
+            json: false,
+        }
+    }
+}
+
+pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
+    let s = a.scene.load()?;
+    let pattern = a.out.to_string_lossy().into_owned();
+    let is_pattern = expand_pattern(&pattern, 0).is_some();
+    let (frames, warnings) = frame_count(s.animation.as_ref(), a.frames, is_pattern);
+    for w in &warnings {
+        log::warn!("{w}");
+    }
+    match frames {
+        None => single(ui, a, &s),
+        Some(0) => Err(Error::Invalid("--frames must be at least 1".into())),
+        Some(n) => sequence(ui, a, &s, n, &pattern),
+    }
+    .map(|()| true)
+}
+
+/// The G-buffer files of `prefix`, in the order they are written.
+fn gbuffer_paths(prefix: &Path) -> Vec<(&'static str, PathBuf)> {
+    ["position", "normal", "ids", "color"]
+        .into_iter()
+        .map(|name| {
+            let mut p = prefix.as_os_str().to_owned();
+            p.push(format!("-{name}.exr"));
+            (name, PathBuf::from(p))
+        })
+        .collect()
+}
+
+/// Encode every file `a` asks for from `image`: (path, bytes), nothing written yet.
+fn encode_all(a: &Args, image: &RenderOutput) -> Result<Vec<(PathBuf, Vec<u8>)>> {
+    let (w, h) = (image.width, image.height);
+    let mut files = vec![(
+        a.out.clone(),
+        output::encode_image(&a.out, w, h, &image.hdr)?,
+    )];
+    if let (Some(prefix), Some(g)) = (&a.gbuffer, &image.gbuffer) {
+        let ids: Vec<[f32; 4]> = g
+            .ids
+            .iter()
+            .map(|i| [i[0] as f32, i[1] as f32, i[2] as f32, 1.0])
+            .collect();
+        for (name, path) in gbuffer_paths(prefix) {
+            let pixels = match name {
+                "position" => &g.position,
+                "normal" => &g.normal,
+                "ids" => &ids,
+                _ => &g.color,
+            };
+            files.push((path.clone(), output::encode_image(&path, w, h, pixels)?));
+        }
+    }
+    if let Some(path) = &a.bound {
+        // Without culling nothing was dropped: the bound is 0 everywhere.
+        let zero = vec![[0.0f32; 4]; image.hdr.len()];
+        let b = image.bound.as_ref().unwrap_or(&zero);
+        files.push((path.clone(), output::encode_image(path, w, h, b)?));
+    }
+    Ok(files)
+}
+
+fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
+    // Refuse bad names and unwritable places before doing any work.
+    output::ImageFormat::from_path(&a.out)?;
+    if let Some(b) = &a.bound {
+        output::ImageFormat::from_path(b)?;
+    }
+    let gb = a.gbuffer.as_deref().map(gbuffer_paths).unwrap_or_default();
+    check_destinations(
+        [a.out.as_path()]
+            .into_iter()
+            .chain(gb.iter().map(|(_, p)| p.as_path()))
+            .chain(a.bound.as_deref()),
+    )?;
+    let ctx = a.device.open()?;
+    let options = RenderOptions {
+        read_gbuffer: a.gbuffer.is_some(),
+        ..Default::default()
+    };
+    let spin = ui.spinner("rendering");
+    // A second, warm frame gives the frame's own GPU time; the first one's extra is the
+    // compile time (llvmpipe compiles each shader at its first dispatch).
+    let rendered = renderer::render_warm(&ctx, &Frame::new(s), &options);
+    spin.finish_and_clear();
+    let (image, first) = rendered?;
+    let device = ctx.device_name.clone();
+    finish(ctx)?;
+    output::write_all_or_nothing(&encode_all(a, &image)?)?;
+    let t = image.timings.clone().unwrap_or_default();
+    let culling = image.culling.map_or("none", |p| p.culling.name());
+    if a.json {
+        print_json(&serde_json::json!({
+            "out": a.out.display().to_string(),
+            "width": image.width,
+            "height": image.height,
+            "objects": s.objects.len(),
+            "lights": s.lights.len(),
+            "light_batches": image.batches.count,
+            "device": device,
+            "frames": 1,
+            "gpu_ms": image.timings.as_ref().map(|t| t.frame_ms),
+            "compile_ms": first.compile_ms,
+            "first_frame_gpu_ms": first.first_gpu_ms,
+            "shader_compiles": first.shader_compiles,
+            "gbuffer_ms": image.timings.as_ref().map(|t| t.gbuffer_ms),
+            "lighting_ms": image.timings.as_ref().map(|t| t.lighting_min_ms()),
+            "passes": t.passes,
+            "saturated_pixels": image.saturated_pixels,
+            "culling": culling,
+            "cull_ms": image.timings.as_ref().map(|t| t.cull_ms),
+            "bound_max": image.bound_max(),
+            "lists_overflowed": image.lists_overflowed,
+        }));
+    } else {
+        let ms = image
+            .timings
+            .as_ref()
+            .map(|t| {
+                format!(
+                    ", GPU {:.2} ms (first use: {:.0} ms of compiles)",
+                    t.frame_ms, first.compile_ms
+                )
+            })
+            .unwrap_or_default();
+        let cull = match image.culling {
+            Some(_) => format!(
+                ", culling {culling} (certified bound {:.3e})",
+                image.bound_max()
+            ),
+            None => ", culling none".into(),
+        };
+        ui.say(&format!(
+            "{}: {}x{}, {} objects, {} lights on {device}{ms}{cull}",
+            a.out.display(),
+            image.width,
+            image.height,
+            s.objects.len(),
+            s.lights.len(),
+        ));
+    }
+    Ok(())
+}
+
+fn sequence(
+    ui: Ui,
+    a: &Args,
+    s: &deferred_phong::scene::Scene,
+    n: u32,
+    pattern: &str,
+) -> Result<()> {
+    if a.gbuffer.is_some() || a.bound.is_some() {
+        return Err(Error::Invalid(
+            "--gbuffer and --bound write one frame; drop --frames (or the %d in --out)".into(),
+        ));
+    }
+    let name = |k: u32| {
+        expand_pattern(pattern, k)
+            .map(PathBuf::from)
+            .ok_or_else(|| {
+                Error::Invalid(format!(
+                    "--out {pattern:?}: with --frames it needs one %d or %0Nd for the frame \
+                     number, e.g. frames/frame-%04d.png"
+                ))
+            })
+    };
+    output::ImageFormat::from_path(&name(0)?)?;
+    check_destinations([name(0)?.as_path()])?;
+    let ctx = a.device.open()?;
+    let bar = ui.bar(n as u64, "rendering frames");
+    let report = render_sequence(&ctx, s, n, |k, image| {
+        output::write_image(&name(k)?, image.width, image.height, &image.hdr)?;
+        bar.inc(1);
+        Ok(())
+    });
+    bar.finish_and_clear();
+    let report = report?;
+    finish(ctx)?;
+    if a.json {
+        print_json(&report.to_json(Some(pattern)));
+    } else {
+        ui.say(&format!(
+            "{pattern}: {} frames {}x{}, steady {:.2} ms/frame (GPU {:.2} ms) on {}",
+            report.frames,
+            report.width,
+            report.height,
+            report.steady_frame_ms,
+            report.steady_gpu_ms,
+            report.device
+        ));
+    }
+    Ok(())
+}
+
+/// `frame-%04d.png` with k = 7 -> `frame-0007.png`; `%d` -> `7`; `%%` -> `%`. `None` when the
+/// text has no frame-number pattern (or two).
+pub fn expand_pattern(pattern: &str, k: u32) -> Option<String> {
+    let mut out = String::new();
+    let mut chars = pattern.chars().peekable();
+    let mut found = false;
+    while let Some(c) = chars.next() {
+        if c != '%' {
+            out.push(c);
+            continue;
+        }
+        if chars.peek() == Some(&'%') {
+            chars.next();
+            out.push('%');
+            continue;
+        }
+        let mut spec = String::new();
+        while let Some(&d) = chars.peek() {
+            if d.is_ascii_digit() {
+                spec.push(d);
+                chars.next();
+            } else {
+                break;
+            }
+        }
+        if chars.next() != Some('d') || found {
+            return None;
+        }
+        found = true;
+        let zero = spec.starts_with('0');
+        let width: usize = spec.parse().unwrap_or(0);
+        out.push_str(&if zero {
+            format!("{k:0width$}")
+        } else {
+            format!("{k:width$}")
+        });
+    }
+    found.then_some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::expand_pattern;
+
+    #[test]
+    fn frame_patterns() {
+        assert_eq!(
+            expand_pattern("f-%04d.png", 7).as_deref(),
+            Some("f-0007.png")
+        );
+        assert_eq!(expand_pattern("f%d.exr", 12).as_deref(), Some("f12.exr"));
+        assert_eq!(
+            expand_pattern("100%%-%d.png", 3).as_deref(),
+            Some("100%-3.png")
+        );
+        assert_eq!(expand_pattern("f.png", 1), None);
+        assert_eq!(expand_pattern("%d-%d.png", 1), None);
+        assert_eq!(expand_pattern("%s.png", 1), None);
+    }
+}

@@ -1,0 +1,88 @@
+//! `sweep`: error against run time over the accuracy/speed knobs.
+
+use std::path::PathBuf;
+
+use clap::Args as ClapArgs;
+use deferred_phong::tools::sweep;
+use deferred_phong::Result;
+
+use super::{check_destinations, finish, print_json, DeviceArgs, Ui};
+
+#[derive(ClapArgs, Clone)]
+pub struct Args {
+    /// Scene file (TOML); the built-in scene when omitted.
+    pub scene: Option<PathBuf>,
+    /// Override [render] width (pixels).
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Override [render] height (pixels).
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Sweep KNOB over V1,V2,... (repeatable: the cross product is swept). Without any, each
+    /// knob is swept alone through its default values (docs/knobs.md).
+    #[arg(long = "set", value_name = "KNOB=V1,V2,...")]
+    pub set: Vec<String>,
+    /// Timed renders per configuration (median and spread reported).
+    #[arg(long, default_value_t = 5)]
+    pub repeats: u32,
+    /// Directory for sweep.csv, sweep.json, pareto.svg and pareto.png (created if missing).
+    #[arg(long, default_value = "sweep")]
+    pub out: PathBuf,
+    /// Compare only N seeded lit pixels against the f64 reference (large scenes).
+    #[arg(long, value_name = "N")]
+    pub sample: Option<u32>,
+    /// Print sweep.json to stdout instead of the Markdown table.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
+    let scene = super::SceneArgs {
+        scene: a.scene.clone(),
+        width: a.width,
+        height: a.height,
+        ..Default::default()
+    };
+    let s = scene.load()?;
+    // Refuse a bad --set or an unwritable --out before opening the device.
+    let configs = sweep::configurations(&s.render, &a.set)?;
+    check_destinations([a.out.join("sweep.csv").as_path()])?;
+    let ctx = a.device.open()?;
+    let bar = ui.bar(configs.len() as u64, "sweep");
+    let progress = |done: usize, _total: usize, what: &str| {
+        bar.set_position(done as u64);
+        bar.set_message(what.to_string());
+    };
+    let options = sweep::SweepOptions {
+        sets: a.set.clone(),
+        repeats: a.repeats,
+        sample: a.sample,
+        progress: Some(&progress),
+    };
+    let report = sweep::sweep(&ctx, &s, &options);
+    bar.finish_and_clear();
+    let report = report?;
+    finish(ctx)?;
+    let title = format!(
+        "{}, {}x{}: error against GPU time ({})",
+        scene.name(),
+        report.width,
+        report.height,
+        report.device
+    );
+    let written = report.write(&a.out, &title)?;
+    if a.json {
+        print_json(&report.to_json());
+    } else {
+        ui.say(&format!(
+            "{title}; {} repeats, reference {}\n",
+            report.repeats, report.reference
+        ));
+        ui.say(&report.to_markdown());
+        let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+        ui.say(&format!("\nwrote {}", names.join(", ")));
+    }
+    Ok(true)
+}
