@@ -2,17 +2,17 @@
 //
 // Phong shading needs the interpolated normal renormalized per fragment (seed: "Interpolating
 // Normals"); flat and Gouraud surfaces carry their finished colour from the vertex stage.
-// Attachments (README: "G-buffer"; formats of 0 and 1 per the positions and normals knobs,
-// encodings in gbuffer.glsl):
-//   0 position  rgba32f   view-space position, w = 1      (or r32f: view depth -z)
-//   1 normal    rgba32f   view-space unit normal          (or octahedral r32ui / r16ui)
-//   2 ids       rg32ui    object id + 1, primitive id (material and shading model are the
-//                         object's: gbuffer.glsl's load_ids reads them from its record)
-//   3 color     rgba32f   vertex-lit colour (flat, Gouraud), 0 for Phong (only with
-//                         VERTEX_LIGHTING: the plan leaves it out otherwise)
-//                         DIRECT_OUTPUT (nothing lit per fragment: no lighting pass runs):
-//                         attachment 3 is the output image itself, cleared to the background,
-//                         and gets the finished colour (output_value, the `hdr` format)
+// Attachments, by slot (their formats, per the positions, normals and hdr knobs, and sizes
+// are one table: src/gpu/formats.rs, printed in docs/architecture.md; encodings in
+// gbuffer.glsl):
+//   0 position  view-space position, w = 1 (or the view depth -z)
+//   1 normal    view-space unit normal (or its octahedral code)
+//   2 ids       object id + 1, primitive id (material and shading model are the object's:
+//               gbuffer.glsl's load_ids reads them from its record)
+//   3 color     vertex-lit colour (flat, Gouraud), 0 for Phong (only with VERTEX_LIGHTING: the
+//               plan leaves it out otherwise). With DIRECT_OUTPUT (nothing lit per fragment: no
+//               lighting pass runs) attachment 3 is the output image itself, cleared to the
+//               background, and gets the finished colour (output_value, the `hdr` format)
 
 #version 450
 #extension GL_GOOGLE_include_directive : require

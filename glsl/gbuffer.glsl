@@ -1,5 +1,5 @@
 // gbuffer.glsl: how positions and normals are stored in the G-buffer and read back, per the
-// `positions` and `normals` knobs (src/settings.rs; README, "G-buffer").
+// `positions` and `normals` knobs (src/settings.rs; formats in src/gpu/formats.rs).
 //
 //   POSITIONS_DEPTH 0: position attachment RGBA32F, the interpolated view-space point.
 //   POSITIONS_DEPTH 1: R32F, the view depth d = -z; the point is rebuilt on the ray through

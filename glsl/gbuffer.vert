@@ -53,7 +53,7 @@ void main() {
     Object o = objects[pc.object_index];
     vec4 p = o.model_view * vec4(in_position, 1.0);
     mat3 normal_matrix = mat3(o.normal_matrix[0].xyz, o.normal_matrix[1].xyz, o.normal_matrix[2].xyz);
-    vec3 n = normalize_or_zero(normal_matrix * in_normal);
+    vec3 n = normalize_or_zero(normal_matrix * in_normal);  // eq:normal-transform
 
     vec3 color = vec3(0.0);
 #if VERTEX_LIGHTING   // the plan: some object is flat or Gouraud
@@ -66,7 +66,7 @@ void main() {
         vec3 v = normalize_or_zero(-ps);
         Material m = materials[pc.material];
         for (uint i = 0u; i < frame.counts.x; ++i) {
-            color += shade_light(lights[i], m, ps, n, v);
+            color += shade_light(lights[i], m, ps, n, v);  // eq:light-sum-vertex
         }
         color = saturate_f32(color);  // finite: interpolating finite colours makes no NaN
     }

@@ -237,7 +237,7 @@ void main() {
                 LIGHT_T L = FETCH(BLOCK, idx, start);                                       \
                 touched = touched || mine;                                                  \
                 if (mine && (!all || uint(L.position_type.w) != LIGHT_AMBIENT)) {           \
-                    sum += acc3(shade_light(L, m, p, n, v));                                \
+                    sum += acc3(shade_light(L, m, p, n, v));                                /* eq:light-sum-culled */ \
                 }                                                                           \
             }                                                                               \
         }
@@ -311,7 +311,7 @@ void main() {
     rvec3 v = normalize_or_zero(-p);
     Material m = materials[ids.z];
     for (uint i = 0u; i < pc.count; ++i) {
-        sum += acc3(shade_light(batch[i], m, p, n, v));
+        sum += acc3(shade_light(batch[i], m, p, n, v));  // eq:light-sum
     }
 #endif
     imageStore(out_hdr, px, output_value(vec3(sum)));

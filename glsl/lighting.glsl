@@ -292,7 +292,7 @@ real length_scale(rvec3 v, out real undo) {
 // branch to a rescaling path cost more than the arithmetic (1024 point lights: 1,119-1,139 ms
 // with the branch, 941-956 without), and undoing the scale by its exact inverse rather than a
 // division (the same bits: both round the same real number) saved about 5% (869-877 ms
-// against 910-934; README "Plans").
+// against 910-934; docs/plans.md).
 rvec3 dir_and_length(rvec3 v, out real len) {
     real undo;
     rvec3 u = v * length_scale(v, undo);
@@ -355,7 +355,7 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
     rvec3 ka = rvec3(m.ka.rgb);
 #if HAS_AMBIENT_LIGHTS
     if (type == LIGHT_AMBIENT) {
-        return ka * rvec3(LIGHT_LA(L));                      // seed: R_a = k_a
+        return ka * rvec3(LIGHT_LA(L));                      // seed: R_a = k_a  // eq:ambient-light
     }
 #endif
     rvec3 l;                                                      // unit vector to the light
@@ -366,7 +366,7 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
     if (type == LIGHT_DIRECTIONAL)
 #endif
     {
-        l = -rvec3(LIGHT_DIRECTION(L));                           // no position, no falloff
+        l = -rvec3(LIGHT_DIRECTION(L));                           // no position, no falloff  // eq:directional
     }
 #endif
 #if HAS_POINT || HAS_SPOT
@@ -386,45 +386,45 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
 #else
         real q = (real(L.diffuse_a.w) * d + real(L.specular_b.w)) * d + real(LIGHT_C(L));
 #endif
-        att = real(1) / max(q, ATTENUATION_FLOOR);
+        att = real(1) / max(q, ATTENUATION_FLOOR);  // eq:falloff
 #if HAS_SPOT
 #if HAS_POINT
         if (type == LIGHT_SPOT)
 #endif
         {
-            real cos_phi = dot(rvec3(LIGHT_SPOT_AXIS(L)), -l);  // seed: cos(phi) = l0 . l
+            real cos_phi = dot(rvec3(LIGHT_SPOT_AXIS(L)), -l);  // seed: cos(phi) = l0 . l  // eq:spot-cone
             spot = cos_phi >= real(LIGHT_COS(L))
-                 ? pow_pos(cos_phi, real(LIGHT_EXPONENT(L))) : real(0);
+                 ? pow_pos(cos_phi, real(LIGHT_EXPONENT(L))) : real(0);  // eq:spot-falloff
         }
 #endif
     }
 #endif
-    real nl = dot(n, l);                                          // seed: l . n (Lambert)
+    real nl = dot(n, l);                                          // seed: l . n (Lambert)  // eq:lambert-cos
 #if AMBIENT_TERM
-    rvec3 I = ka * LIGHT_LA_OF(L);                                // k_a L_a
+    rvec3 I = ka * LIGHT_LA_OF(L);                                // k_a L_a  // eq:light-ambient-term
 #else
     rvec3 I = rvec3(0);
 #endif
     // precise: the driver may not move a folded intensity (a constant) next to k_d or k_s,
     // where 1e30 x 1e30 would overflow before the small factor (measured: the stress cases).
-    precise rvec3 kd_nl = rvec3(m.kd.rgb) * max(nl, real(0));
+    precise rvec3 kd_nl = rvec3(m.kd.rgb) * max(nl, real(0));  // eq:lambert
     I += kd_nl * LIGHT_LD_OF(L);                                  // k_d max(0, l.n) L_d
 #if SPECULAR_TERM
 #if BLINN_SQUARED
     // seed: h = (l+v)/|l+v|, n.h > 0 iff n.s > 0; spec_pow takes (n.h)^2 = (n.s)^2 / s.s
-    rvec3 s2 = scaled_for_dot(l + v);
+    rvec3 s2 = scaled_for_dot(l + v);  // eq:blinn-squared
     real ns = dot(n, s2);
     real rv = ns;
     real rv_arg = ns * ns / max(dot(s2, s2), TINY);
 #elif SPECULAR_BLINN
-    real rv = dot(n, normalize_or_zero(l + v));                   // seed: h = (l+v)/|l+v|
+    real rv = dot(n, normalize_or_zero(l + v));                   // seed: h = (l+v)/|l+v|  // eq:blinn
     real rv_arg = rv;
 #else
-    real rv = dot(real(2) * nl * n - l, v);                       // seed: r = 2(l.n)n - l
+    real rv = dot(real(2) * nl * n - l, v);                       // seed: r = 2(l.n)n - l  // eq:reflection
     real rv_arg = rv;
 #endif
-    real spec = (nl > real(0) && rv > real(0)) ? spec_pow(rv_arg, m) : real(0);
-    precise rvec3 ks_spec = rvec3(m.ks_shininess.rgb) * spec;
+    real spec = (nl > real(0) && rv > real(0)) ? spec_pow(rv_arg, m) : real(0);  // eq:specular-pow
+    precise rvec3 ks_spec = rvec3(m.ks_shininess.rgb) * spec;  // eq:specular
     I += ks_spec * LIGHT_LS_OF(L);                                // k_s max(0, r.v)^alpha L_s
 #endif
     real s = att * spot;

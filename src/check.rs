@@ -20,7 +20,7 @@ use crate::renderer::{render_frame, RenderOptions, RenderOutput};
 use crate::scene::Scene;
 use crate::vk::Context;
 
-/// The tolerances a check applies, derived from the frame (see README, "How `check` measures").
+/// The tolerances a check applies, derived from the frame (docs/accuracy.md, "How `check` measures error").
 #[derive(Clone, Copy, Debug)]
 pub struct CheckSettings {
     pub end_to_end: Tolerance,

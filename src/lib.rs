@@ -3,17 +3,26 @@
 //! deferred shader, held against an f64 CPU reference.
 //!
 //! Data flows one way: [`scene`] (parse, validate, animate) -> [`frame`] (host geometry in
-//! f64) -> [`renderer::Renderer`] (its [`passes`]: upload, raster pass into the G-buffer,
-//! light culling when the frame culls, compute lighting pass, readback) -> [`output`] (PNG / EXR). [`reference`](mod@reference) renders the same
-//! [`frame::Frame`] on the CPU and [`check`] compares the two. [`vk`] is the Vulkan backend.
+//! f64) -> [`plan`] (every decision about the frame) -> [`renderer::Renderer`] (its
+//! [`passes`]: upload, raster pass into the G-buffer, light culling when the frame culls,
+//! compute lighting pass, readback) -> [`output`] (PNG / EXR). [`reference`](mod@reference)
+//! renders the same [`frame::Frame`] on the CPU and [`check`] compares the two.
 //!
-//! A host that renders many frames keeps a [`renderer::Renderer`] (README: "Use it as a
-//! library"); [`render::render`] is the one-shot convenience:
+//! The imports run the same way, one layer on the ones below it (docs/architecture.md; `.ci/run`
+//! fails on an import circle):
+//!
+//! ```text
+//! commands (binary) > tools > check, reference, metrics, output > renderer > passes > plan
+//!   > gpu > frame, geometry, lighting > scene > settings > math, vk, error, rng
+//! ```
+//!
+//! A host that renders many frames keeps a [`renderer::Renderer`] (README, "Use it as a
+//! library"); [`renderer::render`] is the one-shot convenience:
 //!
 //! ```no_run
-//! use deferred_phong::{scene, vk, render};
+//! use deferred_phong::{renderer, scene, vk};
 //! let ctx = vk::Context::new(&vk::ContextOptions::default())?;
-//! let image = render::render(&ctx, &scene::builtin_scene(), &Default::default())?;
+//! let image = renderer::render(&ctx, &scene::builtin_scene(), &Default::default())?;
 //! deferred_phong::output::write_image("out.png".as_ref(), image.width, image.height, &image.hdr)?;
 //! # Ok::<(), deferred_phong::Error>(())
 //! ```
@@ -42,7 +51,13 @@ pub mod vk;
 pub use ash;
 pub use error::{Error, Result};
 
-// The README's Rust examples are compiled and run as doctests.
+// The Rust examples of README and docs/ are compiled and run as doctests.
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 mod readme_examples {}
+#[cfg(doctest)]
+#[doc = include_str!("../docs/architecture.md")]
+mod architecture_examples {}
+#[cfg(doctest)]
+#[doc = include_str!("../docs/knobs.md")]
+mod knobs_examples {}

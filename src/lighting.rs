@@ -1,6 +1,6 @@
 //! The lighting model on the CPU, in f64: the reference every GPU result is held to.
 //!
-//! This is the same formula, with the same guards, as `glsl/lighting.glsl`; README maps each
+//! This is the same formula, with the same guards, as `glsl/lighting.glsl`; docs/equations.md maps each
 //! seed equation to both. Everything is in view space: the viewer sits at the origin, so the
 //! unit vector to the viewer is `v = normalize(-p)`.
 //!
@@ -43,7 +43,7 @@ pub fn pow_pos(x: f64, e: f64) -> f64 {
 /// Unit vector from `p` to a light at `position`, and the falloff `1 / (a d^2 + b d + c)`.
 fn towards(position: DVec3, p: DVec3, a: &Attenuation) -> (DVec3, f64) {
     let (l, d) = dir_and_length(position - p);
-    let att = 1.0 / ((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR);
+    let att = 1.0 / ((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR); // eq:falloff
     (l, att)
 }
 
@@ -161,7 +161,7 @@ fn contribution(
 ) -> Shaded {
     let (l, att, color, cone) = match light {
         Light::Ambient { intensity } => {
-            let c = m.ka * *intensity;
+            let c = m.ka * *intensity; // eq:ambient-light
             return Shaded {
                 value: c,
                 lo: c,
@@ -186,7 +186,7 @@ fn contribution(
             exponent,
         } => {
             let (l, att) = towards(*position, p, attenuation);
-            let cos_phi = direction.dot(-l);
+            let cos_phi = direction.dot(-l); // eq:spot-cone
             (
                 l,
                 att,
@@ -194,27 +194,27 @@ fn contribution(
                 Some((cos_phi, cutoff_deg.to_radians().cos(), *exponent)),
             )
         }
-        Light::Directional { direction, color } => (-*direction, 1.0, color, None),
+        Light::Directional { direction, color } => (-*direction, 1.0, color, None), // eq:directional
     };
-    let nl = n.dot(l);
+    let nl = n.dot(l); // eq:lambert-cos
     let rv = match model {
-        SpecularModel::Phong => (2.0 * nl * n - l).dot(v),
-        SpecularModel::Blinn => n.dot(normalize_or_zero(l + v)),
+        SpecularModel::Phong => (2.0 * nl * n - l).dot(v), // eq:reflection
+        SpecularModel::Blinn => n.dot(normalize_or_zero(l + v)), // eq:blinn
     };
     let eval = |t: Tests| -> DVec3 {
         let spot = match cone {
-            Some((cos_phi, _, e)) if t.inside_cone => pow_pos(cos_phi, e),
+            Some((cos_phi, _, e)) if t.inside_cone => pow_pos(cos_phi, e), // eq:spot-falloff
             Some(_) => 0.0,
             None => 1.0,
         };
         let spec = if t.front && t.spec_positive {
-            rv.max(0.0).powf(m.shininess)
+            rv.max(0.0).powf(m.shininess) // eq:specular-pow
         } else {
             0.0
         };
-        let ambient = m.ka * color.ambient;
-        let diffuse = m.kd * nl.max(0.0) * color.diffuse;
-        let specular = m.ks * spec * color.specular;
+        let ambient = m.ka * color.ambient; // eq:light-ambient-term
+        let diffuse = m.kd * nl.max(0.0) * color.diffuse; // eq:lambert
+        let specular = m.ks * spec * color.specular; // eq:specular
         let s = att * spot;
         if s > 0.0 {
             s * (ambient + diffuse + specular)

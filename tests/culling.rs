@@ -273,7 +273,8 @@ fn both_budgets_at_once_are_refused_with_the_field() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("s.toml: render") && e.contains("not both"),
+        // The file, the line and the key: "s.toml:2:15: render.light_error: ... not both".
+        e.contains("s.toml:2:") && e.contains("render.light_") && e.contains("not both"),
         "{e}"
     );
     let mut s = many(10, "point");

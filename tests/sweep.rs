@@ -292,7 +292,7 @@ fn sweep_errors_equal_check_and_the_columns_are_the_documented_ones() {
     );
 
     // The files, and their columns: CSV header and JSON keys are COLUMNS (+ error), each
-    // documented in the README.
+    // documented in docs/knobs.md.
     let dir = tempfile::tempdir().unwrap();
     let written = report.write(dir.path(), "test").unwrap();
     assert_eq!(written.len(), 4);
@@ -314,12 +314,12 @@ fn sweep_errors_equal_check_and_the_columns_are_the_documented_ones() {
     assert_eq!(&png[1..4], b"PNG");
     let svg = std::fs::read_to_string(dir.path().join("pareto.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("Pareto front"));
-    let readme =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let doc =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/knobs.md")).unwrap();
     for c in &want {
         assert!(
-            readme.contains(&format!("| `{c}` |")),
-            "README does not document {c}"
+            doc.contains(&format!("| `{c}` |")),
+            "docs/knobs.md does not document {c}"
         );
     }
     drop(report);
@@ -327,7 +327,7 @@ fn sweep_errors_equal_check_and_the_columns_are_the_documented_ones() {
 }
 
 /// The target on the built-in scene (here at 320x180): f64's max error at least 100x
-/// below f32's (measured at 960x540: 360x, README "Error against run time").
+/// below f32's (measured at 960x540: 360x, docs/measurements.md).
 #[test]
 fn f64_is_a_hundred_times_more_accurate_than_f32_on_the_built_in_scene() {
     let ctx = ctx();

@@ -328,7 +328,9 @@ impl SceneBuffers {
                     .iter()
                     .filter_map(|l| match l {
                         crate::scene::Light::Ambient { intensity } => Some(*intensity),
-                        _ => None,
+                        crate::scene::Light::Point { .. }
+                        | crate::scene::Light::Spot { .. }
+                        | crate::scene::Light::Directional { .. } => None,
                     })
                     .sum::<glam::DVec3>();
                 [a.x as f32, a.y as f32, a.z as f32, 0.0]

@@ -6,7 +6,7 @@
 //! that of evaluating 100 lights at every pixel of the tile), or an exact budget where spot
 //! lights are at most 1 - 1/[`CULLED_EVAL_COST`] (9%) of the lights (exact culling removes
 //! only cones that miss a tile; "behind every surface of the tile" rarely holds). Otherwise
-//! it picks tiled. Clustered is chosen only on request (see README, "Many lights"). A renderer
+//! it picks tiled. Clustered is chosen only on request (docs/many-lights.md). A renderer
 //! also learns: when an `auto` frame it culled made its pixels evaluate so many lights that
 //! culling cost more than brute force (`CULLED_EVAL_COST` times the mean lights per pixel
 //! above the light count: a certified budget over a plane of lights, for one), its next

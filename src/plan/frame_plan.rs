@@ -55,7 +55,7 @@ pub struct Plan {
     pub attenuation: Option<[f64; 3]>,
     /// The `L_a`, `L_d` and `L_s` every point, spot and directional light shares, each folded
     /// into the shaders where all of them agree (the loop then loads 3 floats less per light
-    /// for each; on lavapipe every light field is a per-lane load, README "Plans").
+    /// for each; on lavapipe every light field is a per-lane load, docs/plans.md).
     pub intensities: [Option<[f64; 3]>; 3],
     /// The shininess every material shares, folded into the shaders (an integer one is
     /// computed by unrolled squaring with `pow = "auto"` or `"squaring"`).

@@ -2,7 +2,7 @@
 //! (everything compiled in, `specialize = false`) and by its plan ([`crate::plan`]), in the
 //! same run, through one renderer, timed in alternating rounds.
 //!
-//! The set (README, "Leave out what a scene does not need"): the built-in scene; a
+//! The set (docs/plans.md): the built-in scene; a
 //! point-light-only many-light scene (the lighting benchmark's wall under 1,024 point lights
 //! sharing one attenuation); a directional-only scene; a one-material scene; a Gouraud-only
 //! scene (the last three are the built-in geometry with the lights, materials or shading

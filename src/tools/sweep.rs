@@ -13,7 +13,7 @@
 //! all configurations (a slow spell of a shared machine spreads over every row). A row is Pareto-optimal when no other row is
 //! at least as fast and at least as accurate (max abs error) and strictly better in one.
 //!
-//! The CSV and JSON columns are [`COLUMNS`] (README, "Error against run time", documents each).
+//! The CSV and JSON columns are [`COLUMNS`] (docs/knobs.md documents each).
 
 use std::path::{Path, PathBuf};
 

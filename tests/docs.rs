@@ -1,0 +1,248 @@
+//! The documentation against the code it describes, by named anchors (never line numbers):
+//! the equation markers of docs/equations.md, the generated tables of docs/architecture.md
+//! (texel formats) and docs/knobs.md (the settings registry), the README's size, and every
+//! relative link. `DP_BLESS_DOCS=1 cargo test --test docs` rewrites the generated tables.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::Path;
+
+fn read(rel: &str) -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(rel))
+        .unwrap_or_else(|e| panic!("{rel}: {e}"))
+}
+
+/// (file, marker, text the marked line must still compute).
+const EQUATIONS: [(&str, &str, &str); 29] = [
+    (
+        "glsl/lighting.glsl",
+        "ambient-light",
+        "return ka * rvec3(LIGHT_LA(L))",
+    ),
+    (
+        "glsl/lighting.glsl",
+        "directional",
+        "l = -rvec3(LIGHT_DIRECTION(L))",
+    ),
+    (
+        "glsl/lighting.glsl",
+        "falloff",
+        "att = real(1) / max(q, ATTENUATION_FLOOR)",
+    ),
+    (
+        "glsl/lighting.glsl",
+        "spot-cone",
+        "real cos_phi = dot(rvec3(LIGHT_SPOT_AXIS(L)), -l)",
+    ),
+    ("glsl/lighting.glsl", "spot-falloff", "pow_pos(cos_phi"),
+    ("glsl/lighting.glsl", "lambert-cos", "real nl = dot(n, l)"),
+    (
+        "glsl/lighting.glsl",
+        "blinn-squared",
+        "scaled_for_dot(l + v)",
+    ),
+    ("glsl/lighting.glsl", "blinn", "normalize_or_zero(l + v)"),
+    ("glsl/lighting.glsl", "reflection", "real(2) * nl * n - l"),
+    ("glsl/lighting.glsl", "specular-pow", "spec_pow(rv_arg, m)"),
+    (
+        "glsl/lighting.glsl",
+        "light-ambient-term",
+        "ka * LIGHT_LA_OF(L)",
+    ),
+    (
+        "glsl/lighting.glsl",
+        "lambert",
+        "kd_nl = rvec3(m.kd.rgb) * max(nl, real(0))",
+    ),
+    (
+        "glsl/lighting.glsl",
+        "specular",
+        "ks_spec = rvec3(m.ks_shininess.rgb) * spec",
+    ),
+    ("glsl/lighting.comp", "light-sum", "shade_light(batch[i]"),
+    (
+        "glsl/lighting.comp",
+        "light-sum-culled",
+        "shade_light(L, m, p, n, v)",
+    ),
+    (
+        "glsl/gbuffer.vert",
+        "normal-transform",
+        "normal_matrix * in_normal",
+    ),
+    (
+        "glsl/gbuffer.vert",
+        "light-sum-vertex",
+        "shade_light(lights[i]",
+    ),
+    (
+        "src/lighting.rs",
+        "falloff",
+        "((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR)",
+    ),
+    ("src/lighting.rs", "ambient-light", "m.ka * *intensity"),
+    ("src/lighting.rs", "spot-cone", "direction.dot(-l)"),
+    ("src/lighting.rs", "directional", "Light::Directional"),
+    ("src/lighting.rs", "lambert-cos", "n.dot(l)"),
+    ("src/lighting.rs", "reflection", "(2.0 * nl * n - l).dot(v)"),
+    ("src/lighting.rs", "blinn", "normalize_or_zero(l + v)"),
+    ("src/lighting.rs", "spot-falloff", "pow_pos(cos_phi, e)"),
+    ("src/lighting.rs", "specular-pow", "powf(m.shininess)"),
+    (
+        "src/lighting.rs",
+        "light-ambient-term",
+        "m.ka * color.ambient",
+    ),
+    ("src/lighting.rs", "lambert", "m.kd * nl.max(0.0)"),
+    ("src/lighting.rs", "specular", "m.ks * spec"),
+];
+
+/// Markers `eq:NAME` in `text`, with the line each is on.
+fn markers(text: &str) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let mut rest = line;
+        while let Some(i) = rest.find("eq:") {
+            let name: String = rest[i + 3..]
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '-')
+                .collect();
+            let before = &rest[..i];
+            // A marker is in a comment: `// eq:` or `/* eq:`.
+            if before.trim_end().ends_with("//") || before.trim_end().ends_with("/*") {
+                out.push((name.clone(), line.to_string()));
+            }
+            rest = &rest[i + 3 + name.len()..];
+        }
+    }
+    out
+}
+
+#[test]
+fn equation_markers_hold_their_equations_and_the_doc_names_each() {
+    let doc = read("docs/equations.md");
+    let files: std::collections::BTreeSet<&str> = EQUATIONS.iter().map(|e| e.0).collect();
+    for file in &files {
+        let text = read(file);
+        let found = markers(&text);
+        for (f, name, expect) in EQUATIONS.iter().filter(|e| e.0 == *file) {
+            let lines: Vec<&String> = found
+                .iter()
+                .filter(|(n, _)| n == name)
+                .map(|(_, l)| l)
+                .collect();
+            assert_eq!(
+                lines.len(),
+                1,
+                "{f}: marker eq:{name} found {} times",
+                lines.len()
+            );
+            assert!(
+                lines[0].contains(expect),
+                "{f}: the line marked eq:{name} is `{}`, docs/equations.md expects `{expect}`",
+                lines[0].trim()
+            );
+            assert!(
+                doc.contains(&format!("`eq:{name}`")),
+                "docs/equations.md does not name eq:{name}"
+            );
+        }
+        // Every marker in the file is one of the table's.
+        for (name, _) in &found {
+            assert!(
+                EQUATIONS.iter().any(|e| e.0 == *file && e.1 == name),
+                "{file}: marker eq:{name} is not in the table"
+            );
+        }
+    }
+    // And every marker the doc names exists somewhere.
+    for (name, _) in markers(&doc.replace('`', " // "))
+        .into_iter()
+        .filter(|(n, _)| n != "NAME")
+    {
+        assert!(
+            EQUATIONS.iter().any(|e| e.1 == name),
+            "docs/equations.md names eq:{name}, which no file has"
+        );
+    }
+}
+
+/// The text between `<!-- NAME -->` and `<!-- /NAME -->` in `doc`.
+fn between(doc: &str, name: &str) -> std::ops::Range<usize> {
+    let open = format!("<!-- {name} -->\n");
+    let close = format!("<!-- /{name} -->");
+    let a = doc.find(&open).unwrap_or_else(|| panic!("no {open}")) + open.len();
+    let b = doc.find(&close).unwrap_or_else(|| panic!("no {close}"));
+    a..b
+}
+
+/// Hold a generated table against the doc, or write it there with DP_BLESS_DOCS=1.
+fn generated(rel: &str, name: &str, table: &str) {
+    let mut doc = read(rel);
+    let range = between(&doc, name);
+    if doc[range.clone()] == *table {
+        return;
+    }
+    if std::env::var_os("DP_BLESS_DOCS").is_some() {
+        doc.replace_range(range, table);
+        std::fs::write(Path::new(env!("CARGO_MANIFEST_DIR")).join(rel), doc).unwrap();
+        return;
+    }
+    panic!("{rel}'s {name} differs from the code; rerun with DP_BLESS_DOCS=1. Expected:\n{table}");
+}
+
+#[test]
+fn the_formats_table_is_the_code() {
+    generated(
+        "docs/architecture.md",
+        "formats-table",
+        &deferred_phong::gpu::formats::markdown_table(),
+    );
+}
+
+#[test]
+fn the_settings_table_is_the_registry() {
+    generated(
+        "docs/knobs.md",
+        "settings-table",
+        &deferred_phong::settings::markdown_table(),
+    );
+}
+
+#[test]
+fn the_readme_is_a_front_door_and_every_link_resolves() {
+    let readme = read("README.md");
+    let lines = readme.lines().count();
+    assert!(lines <= 300, "README.md has {lines} lines (at most 300)");
+    for needle in [
+        "## Two commands",
+        "## Use it as a library",
+        "## Known limits",
+        "docs/",
+    ] {
+        assert!(readme.contains(needle), "README lacks {needle}");
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut pages = vec!["README.md".to_string()];
+    for e in std::fs::read_dir(root.join("docs")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "md") {
+            pages.push(format!("docs/{}", p.file_name().unwrap().to_string_lossy()));
+        }
+    }
+    for page in &pages {
+        let text = read(page);
+        let dir = Path::new(page).parent().unwrap();
+        for (i, _) in text.match_indices("](") {
+            let target: String = text[i + 2..].chars().take_while(|c| *c != ')').collect();
+            let file = target.split('#').next().unwrap();
+            if file.is_empty() || file.contains("://") {
+                continue;
+            }
+            assert!(
+                root.join(dir).join(file).exists(),
+                "{page}: link to {target} does not resolve"
+            );
+        }
+    }
+}
