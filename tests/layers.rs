@@ -222,6 +222,22 @@ fn imports_run_one_way_down_the_layers() {
             left.remove(&l);
         }
     }
+    // What remains are the circles and what depends on them; drop the files nothing left
+    // imports, so that the message names the circle.
+    loop {
+        let imported: BTreeSet<String> = left.values().flatten().cloned().collect();
+        let sources: Vec<String> = left
+            .keys()
+            .filter(|f| !imported.contains(*f))
+            .cloned()
+            .collect();
+        if sources.is_empty() {
+            break;
+        }
+        for s in sources {
+            left.remove(&s);
+        }
+    }
     assert!(
         left.is_empty(),
         "import circle(s) among: {:?}",

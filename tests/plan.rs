@@ -95,3 +95,13 @@ fn the_plan_says_what_it_leaves_out_and_the_shaders_get_it() {
     assert!(text.contains("passes:") && text.contains("lighting.comp:"));
     assert_clean(ctx);
 }
+
+#[test]
+fn the_plan_decides_for_every_pass_the_renderer_runs() {
+    let ctx = ctx();
+    let r = deferred_phong::renderer::Renderer::new(&ctx).unwrap();
+    // A pass added to the renderer without its name in plan::PASSES fails here.
+    assert_eq!(r.pass_names(), deferred_phong::plan::PASSES);
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}

@@ -380,10 +380,6 @@ impl Pass for CullPass {
         rec.declare(&[Use::buffer(counters.handle, Access::HostRead)]);
     }
 
-    fn active(&self, io: &FrameIo<'_>) -> bool {
-        io.culling.is_some()
-    }
-
     fn destroy(&mut self, ctx: &Context) {
         self.layout.destroy(ctx);
     }

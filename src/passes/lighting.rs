@@ -315,10 +315,6 @@ impl Pass for LightingPass {
     }
 
     /// Not where nothing is lit per fragment: the raster pass wrote the output (the plan).
-    fn active(&self, io: &FrameIo<'_>) -> bool {
-        io.plan.lighting_pass
-    }
-
     fn repeatable(&self) -> bool {
         true
     }

@@ -7,14 +7,20 @@
 //! variant for the frame from the cache and points its descriptors at the frame's resources,
 //! `uses` declares every image and buffer it touches with a named [`Access`], and `record`
 //! only records commands. The renderer derives every barrier and layout transition from the
-//! declarations ([`crate::vk::access::Tracker`]); no pass writes one. Adding a pass: a new file
-//! here implementing [`Pass`], and one line in the renderer's pass list.
+//! declarations ([`crate::vk::access::Tracker`]); no pass writes one. A pass owns what it
+//! creates: its layouts in its constructor, anything sized by the frame in `prepare` (which
+//! has the frame and `&mut self`), all of it freed in `destroy`; what several passes share
+//! (G-buffer targets, scene buffers, culling lists, readback buffers) the renderer owns and
+//! hands over in [`FrameIo`]. Whether a pass runs is the plan's decision
+//! ([`crate::plan::passes`]), its timestamp span is its `name`. Adding a pass: a new file here
+//! implementing [`Pass`], one line in the renderer's pass list, and its name in
+//! [`crate::plan::PASSES`] (with its decision, if it does not always run).
 
 use ash::vk;
 
 use crate::error::Result;
 use crate::frame::Frame;
-use crate::plan::{CullPlan, LightBatches};
+use crate::plan::{CullPlan, LightBatches, PassDecision};
 use crate::vk::pipelines::{Defines, PipelineCache};
 use crate::vk::{Access, Context, ImageRef, Tracker, Use};
 
@@ -49,6 +55,9 @@ pub struct FrameIo<'a> {
     pub culling: Option<(CullPlan, &'a CullBuffers)>,
     /// Host-visible copies to fill (submit-and-read-back mode only).
     pub readback: Option<&'a ReadbackBuffers>,
+    /// Which passes run this frame ([`crate::plan::passes`]): a pass the plan does not run
+    /// gets no commands and no timestamp span.
+    pub passes: &'a [PassDecision],
 }
 
 /// Records commands and declares accesses: the barrier tracker goes with the command buffer, so
@@ -80,11 +89,6 @@ pub trait Pass {
     fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>);
     /// Destroy what the constructor created. The GPU must be idle.
     fn destroy(&mut self, ctx: &Context);
-    /// Whether the pass runs in this frame (one that does not gets no commands and no
-    /// timestamp span: the culling pass of a frame that does not cull).
-    fn active(&self, _io: &FrameIo<'_>) -> bool {
-        true
-    }
     /// Whether benchmarks may record this pass several times in a row
     /// ([`crate::renderer::RenderOptions::lighting_repeats`]).
     fn repeatable(&self) -> bool {

@@ -7,6 +7,7 @@
 //! - [`culling`]: whether and how it culls (mode, tiles, budget, `auto`'s cost model);
 //! - [`batches`]: how its lights are cut into uniform-buffer batches;
 //! - [`defines`]: every `#define` every shader gets;
+//! - [`passes`]: which passes run and why;
 //! - [`report`]: the shader list and what `deferred-phong plan` prints.
 //!
 //! Depends on the frame, the GPU layouts and formats ([`crate::gpu`]) and the settings; nothing
@@ -16,10 +17,12 @@ pub mod batches;
 pub mod culling;
 pub mod defines;
 pub mod frame_plan;
+pub mod passes;
 pub mod report;
 
 pub use batches::LightBatches;
 pub use culling::{AutoMemory, CullPlan};
 pub use defines::shader_defines;
 pub use frame_plan::{LightTypes, Plan};
+pub use passes::{PassDecision, PASSES};
 pub use report::{report, shader_variants, PlanReport, ShaderVariant};

@@ -8,11 +8,11 @@ use crate::frame::Frame;
 use crate::gpu::formats::{
     bytes_of, formats, BOUND_FORMAT, CLUSTER_FORMAT, COLOR_FORMAT, DEPTH_FORMAT, IDS_FORMAT,
 };
-use crate::gpu::layout::{glsl_defines, LIGHT_WINDOWS};
-use crate::settings::Culling;
+use crate::gpu::layout::glsl_defines;
 
 use super::defines::{cull_defines, shader_defines};
 use super::frame_plan::Plan;
+use super::passes::{culling_reason, decide};
 
 /// One shader a frame compiles: its file, a label (the culling levels share a file) and its
 /// `#define`s.
@@ -74,42 +74,15 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
     let plan = Plan::for_frame(frame);
     let batches = plan.light_batches(ctx, frame);
     let cull = plan.culling(frame);
-    let culling_why = match (frame.culling, &cull) {
-        (_, None) if !plan.per_fragment => "none: no Phong object".to_string(),
-        (Culling::Auto, c) => format!(
-            "auto chose {} ({} non-ambient lights; cost model in plan/culling.rs)",
-            c.map_or("none", |c| c.culling.name()),
-            frame.non_ambient_lights()
-        ),
-        (c, _) => format!("{} (set by the scene)", c.name()),
-    };
+    let culling_why = culling_reason(frame, &plan, cull.as_ref());
     let shaders = shader_variants(ctx, frame, &plan)
         .into_iter()
         .map(|v| (v.label, v.defines))
         .collect();
-    let dispatches = match (plan.lighting_pass, &cull) {
-        (false, _) => "nothing lit per fragment: the raster pass writes the output".to_string(),
-        (true, Some(_)) => format!(
-            "{} dispatch(es) over the tile lists ({} lights per group of uniform-buffer windows)",
-            batches.groups(),
-            LIGHT_WINDOWS * batches.per_batch
-        ),
-        (true, None) => format!(
-            "{} dispatch(es), one per batch of {} lights",
-            batches.count, batches.per_batch
-        ),
-    };
-    let passes = vec![
-        ("upload".into(), true, "changed streams only".into()),
-        ("gbuffer".into(), true, "raster pass".into()),
-        ("culling".into(), cull.is_some(), culling_why.clone()),
-        ("lighting".into(), plan.lighting_pass, dispatches),
-        (
-            "readback".into(),
-            true,
-            "submit-and-read-back mode only".into(),
-        ),
-    ];
+    let passes = decide(frame, &plan, cull.as_ref(), &batches)
+        .into_iter()
+        .map(|d| (d.pass.to_string(), d.runs, d.why))
+        .collect();
     let [pf, nf, hf] = formats(&frame.knobs);
     let color = plan.color_attachment().then_some(("color", COLOR_FORMAT));
     let attachments = [

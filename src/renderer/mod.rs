@@ -40,7 +40,7 @@ use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::passes::*;
 use crate::plan::shader_defines;
-use crate::plan::{AutoMemory, CullPlan, LightBatches, Plan};
+use crate::plan::{AutoMemory, CullPlan, LightBatches, PassDecision, Plan};
 use crate::scene::Scene;
 use crate::vk::commands::FrameCommands;
 use crate::vk::pipelines::{Defines, PipelineCache};
@@ -110,6 +110,8 @@ pub struct Renderer {
     auto: AutoMemory,
     timestamps: Option<Timestamps>,
     commands: FrameCommands,
+    /// Which passes the last frame ran, and which make the image's time.
+    decisions: Vec<PassDecision>,
     /// The decisions `-v` last logged, so a sequence logs each change once.
     logged: Option<(Plan, Option<CullPlan>, LightBatches)>,
     frames: u64,
@@ -142,6 +144,7 @@ impl Renderer {
             timestamps: None,
             commands,
             logged: None,
+            decisions: Vec::new(),
             frames: 0,
             destroyed: false,
         };
@@ -363,6 +366,7 @@ impl Renderer {
             batches,
             culling: culling.map(|p| (p, &self.cull)),
             readback,
+            passes: &self.decisions,
         };
         for p in self.passes.iter_mut() {
             p.prepare(ctx, &mut self.cache, &io)?;
@@ -381,7 +385,8 @@ impl Renderer {
         if let Some(ts) = timestamps.as_deref_mut() {
             ts.reset(ctx, cmd);
         }
-        for pass in self.passes.iter().filter(|p| p.active(&io)) {
+        let runs = |p: &&Box<dyn Pass + Send>| crate::plan::passes::runs(io.passes, p.name());
+        for pass in self.passes.iter().filter(runs) {
             let times = if pass.repeatable() { repeats } else { 1 };
             for _ in 0..times {
                 let mut rec = Recorder {
@@ -429,7 +434,12 @@ impl Renderer {
         };
         Ok(ts
             .read(ctx, wait)?
-            .map(|(passes, frame_ms)| Timings::from_spans(passes, frame_ms)))
+            .map(|(passes, frame_ms)| Timings::from_spans(passes, frame_ms, &self.decisions)))
+    }
+
+    /// The names of the passes, in the order a frame runs them (their timestamp spans).
+    pub fn pass_names(&self) -> Vec<&'static str> {
+        self.passes.iter().map(|p| p.name()).collect()
     }
 
     pub fn stats(&self) -> RendererStats {
@@ -463,6 +473,7 @@ impl Renderer {
                 .reserve(ctx, plan, frame.lights.len(), batches.groups())?;
         }
         check_limits(ctx, frame, &batches)?;
+        self.decisions = crate::plan::passes::decide(frame, &plan, culling.as_ref(), &batches);
         if self.logged != Some((plan, culling, batches)) {
             self.logged = Some((plan, culling, batches));
             log_decisions(frame, &plan, culling.as_ref(), &batches);

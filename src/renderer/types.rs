@@ -1,7 +1,7 @@
 //! What a render is asked for ([`RenderOptions`]) and what it produces ([`RenderOutput`]: the
 //! image, the G-buffer when asked, timings, the plan's batches and culling).
 
-use crate::plan::{CullPlan, LightBatches};
+use crate::plan::{CullPlan, LightBatches, PassDecision};
 use crate::vk::timestamps::SpanTime;
 
 /// What to do besides producing the image.
@@ -60,10 +60,13 @@ pub struct Timings {
     pub cull_ms: f64,
     /// One entry per lighting repeat.
     pub lighting_ms: Vec<f64>,
+    /// The passes that make the image, every repeat ([`Timings::image_ms`]).
+    image_ms: f64,
 }
 
 impl Timings {
-    pub fn from_spans(passes: Vec<SpanTime>, frame_ms: f64) -> Timings {
+    /// The frame's spans, with `decisions` naming the passes whose time is the image's.
+    pub fn from_spans(passes: Vec<SpanTime>, frame_ms: f64, decisions: &[PassDecision]) -> Timings {
         let of = |name: &'static str| -> Vec<f64> {
             passes
                 .iter()
@@ -71,7 +74,14 @@ impl Timings {
                 .map(|p| p.ms)
                 .collect()
         };
+        let image = passes
+            .iter()
+            .filter(|s| decisions.iter().any(|d| d.pass == s.name && d.image_time))
+            .map(|s| s.ms)
+            .sum::<f64>()
+            + 0.0;
         Timings {
+            image_ms: image,
             // + 0.0: an empty f64 sum is -0.0.
             gbuffer_ms: of("gbuffer").iter().sum::<f64>() + 0.0,
             cull_ms: of("culling").iter().sum::<f64>() + 0.0,
@@ -96,10 +106,11 @@ impl Timings {
         self.lighting_ms.iter().sum::<f64>() + 0.0
     }
 
-    /// The passes that make the image: G-buffer + culling + lighting (what `check`, `sweep`
-    /// and `bench --specialization` report as GPU time; upload and readback are transfers).
+    /// The passes that make the image, those the plan marks `image_time`: G-buffer + culling
+    /// + lighting (what `check`, `sweep` and `bench specialization` report as GPU time;
+    /// upload and readback are transfers).
     pub fn image_ms(&self) -> f64 {
-        self.gbuffer_ms + self.cull_ms + self.lighting_total_ms()
+        self.image_ms
     }
 
     /// The fastest lighting repeat (the least disturbed by other work on a shared machine).

@@ -329,35 +329,6 @@ pub fn run(
     result
 }
 
-#[cfg(test)]
-mod tests {
-    #![allow(clippy::unwrap_used)]
-    use super::*;
-
-    #[test]
-    fn lights_needed_follows_the_rule() {
-        let frame = Frame::new(&scene(400, "point").unwrap());
-        let m = &frame.materials[0];
-        // a floor point below the camera's target, normal up (view space)
-        let p = frame.objects[0].model_view.transform_point3(DVec3::ZERO);
-        let n = frame.objects[0]
-            .normal_matrix
-            .mul_vec3(DVec3::Y)
-            .normalize();
-        let all = lights_needed(&frame, p, n, m, LightBudget::Cutoff(0.0));
-        assert_eq!(all, 400);
-        let none = lights_needed(&frame, p, n, m, LightBudget::Cutoff(1e9));
-        assert_eq!(none, 0);
-        let cut = lights_needed(&frame, p, n, m, LightBudget::Cutoff(1.0 / 256.0));
-        assert!(0 < cut && cut < 400, "{cut}");
-        // a budget keeps what it cannot afford to drop, and no more as it loosens
-        let tight = lights_needed(&frame, p, n, m, LightBudget::Error(1e-6));
-        let loose = lights_needed(&frame, p, n, m, LightBudget::Error(1e-1));
-        assert!(loose <= tight && tight <= 400, "{loose} {tight}");
-        assert_eq!(lights_needed(&frame, p, n, m, LightBudget::Error(1e9)), 0);
-    }
-}
-
 /// The Markdown table `bench many-lights` prints.
 pub fn table(cases: &[ManyLightsCase]) -> String {
     let mut s = String::from(
@@ -390,4 +361,33 @@ pub fn table(cases: &[ManyLightsCase]) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn lights_needed_follows_the_rule() {
+        let frame = Frame::new(&scene(400, "point").unwrap());
+        let m = &frame.materials[0];
+        // a floor point below the camera's target, normal up (view space)
+        let p = frame.objects[0].model_view.transform_point3(DVec3::ZERO);
+        let n = frame.objects[0]
+            .normal_matrix
+            .mul_vec3(DVec3::Y)
+            .normalize();
+        let all = lights_needed(&frame, p, n, m, LightBudget::Cutoff(0.0));
+        assert_eq!(all, 400);
+        let none = lights_needed(&frame, p, n, m, LightBudget::Cutoff(1e9));
+        assert_eq!(none, 0);
+        let cut = lights_needed(&frame, p, n, m, LightBudget::Cutoff(1.0 / 256.0));
+        assert!(0 < cut && cut < 400, "{cut}");
+        // a budget keeps what it cannot afford to drop, and no more as it loosens
+        let tight = lights_needed(&frame, p, n, m, LightBudget::Error(1e-6));
+        let loose = lights_needed(&frame, p, n, m, LightBudget::Error(1e-1));
+        assert!(loose <= tight && tight <= 400, "{loose} {tight}");
+        assert_eq!(lights_needed(&frame, p, n, m, LightBudget::Error(1e9)), 0);
+    }
 }

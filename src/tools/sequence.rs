@@ -139,18 +139,6 @@ pub fn quantile(v: &[f64], q: f64) -> f64 {
     s[i.min(s.len() - 1)]
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn quantiles() {
-        let v = [5.0, 1.0, 3.0, 2.0, 4.0];
-        assert_eq!(super::quantile(&v, 0.5), 3.0);
-        assert_eq!(super::quantile(&v, 0.0), 1.0);
-        assert_eq!(super::quantile(&v, 1.0), 5.0);
-        assert!(super::quantile(&[], 0.5).is_nan());
-    }
-}
-
 impl SequenceReport {
     /// The line `bench frames` prints.
     pub fn summary(&self) -> String {
@@ -230,6 +218,18 @@ pub fn frame_count(
         (None, _) => None,
     };
     (n, warnings)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn quantiles() {
+        let v = [5.0, 1.0, 3.0, 2.0, 4.0];
+        assert_eq!(super::quantile(&v, 0.5), 3.0);
+        assert_eq!(super::quantile(&v, 0.0), 1.0);
+        assert_eq!(super::quantile(&v, 1.0), 5.0);
+        assert!(super::quantile(&[], 0.5).is_nan());
+    }
 }
 
 #[cfg(test)]

@@ -1,0 +1,113 @@
+//! Which passes a frame runs, and why: one list, from which the renderer skips passes and
+//! `deferred-phong plan` prints its "passes" part. A pass the list does not name always runs;
+//! `tests/plan.rs` holds the list's names equal to the renderer's pass list, so a new pass
+//! is named here too.
+
+use crate::frame::Frame;
+use crate::gpu::layout::LIGHT_WINDOWS;
+use crate::settings::Culling;
+
+use super::batches::LightBatches;
+use super::culling::CullPlan;
+use super::frame_plan::Plan;
+
+/// The passes of a frame, in the order they run (the renderer's list is the same).
+pub const PASSES: [&str; 5] = ["upload", "gbuffer", "culling", "lighting", "readback"];
+
+/// One pass's decision for a frame.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PassDecision {
+    pub pass: &'static str,
+    pub runs: bool,
+    pub why: String,
+    /// Its GPU time is part of the image's (`Timings::image_ms`: G-buffer + culling +
+    /// lighting; upload and readback are transfers).
+    pub image_time: bool,
+}
+
+/// Why `frame` gets the culling `cull` under `plan`.
+pub fn culling_reason(frame: &Frame, plan: &Plan, cull: Option<&CullPlan>) -> String {
+    match (frame.culling, cull) {
+        (_, None) if !plan.per_fragment => "none: no Phong object".to_string(),
+        (Culling::Auto, c) => format!(
+            "auto chose {} ({} non-ambient lights; cost model in plan/culling.rs)",
+            c.map_or("none", |c| c.culling.name()),
+            frame.non_ambient_lights()
+        ),
+        (c, _) => format!("{} (set by the scene)", c.name()),
+    }
+}
+
+/// Every pass's decision for `frame` under `plan`, with culling `cull` and `batches`.
+pub fn decide(
+    frame: &Frame,
+    plan: &Plan,
+    cull: Option<&CullPlan>,
+    batches: &LightBatches,
+) -> Vec<PassDecision> {
+    let dispatches = match (plan.lighting_pass, cull) {
+        (false, _) => "nothing lit per fragment: the raster pass writes the output".to_string(),
+        (true, Some(_)) => format!(
+            "{} dispatch(es) over the tile lists ({} lights per group of uniform-buffer windows)",
+            batches.groups(),
+            LIGHT_WINDOWS * batches.per_batch
+        ),
+        (true, None) => format!(
+            "{} dispatch(es), one per batch of {} lights",
+            batches.count, batches.per_batch
+        ),
+    };
+    let d = |pass, runs, why: String, image_time| PassDecision {
+        pass,
+        runs,
+        why,
+        image_time,
+    };
+    vec![
+        d("upload", true, "changed streams only".into(), false),
+        d("gbuffer", true, "raster pass".into(), true),
+        d(
+            "culling",
+            cull.is_some(),
+            culling_reason(frame, plan, cull),
+            true,
+        ),
+        d("lighting", plan.lighting_pass, dispatches, true),
+        d(
+            "readback",
+            true,
+            "submit-and-read-back mode only".into(),
+            false,
+        ),
+    ]
+}
+
+/// Whether `pass` runs under `decisions` (a pass they do not name always runs).
+pub fn runs(decisions: &[PassDecision], pass: &str) -> bool {
+    decisions
+        .iter()
+        .find(|d| d.pass == pass)
+        .is_none_or(|d| d.runs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_list_names_every_pass_in_order() {
+        let f = Frame::new(&crate::scene::builtin_scene());
+        let plan = Plan::for_frame(&f);
+        let batches = LightBatches {
+            lights: 4,
+            record: plan.light_record(),
+            per_batch: 682,
+            stride: 682 * 96,
+            count: 1,
+        };
+        let d = decide(&f, &plan, None, &batches);
+        let names: Vec<&str> = d.iter().map(|d| d.pass).collect();
+        assert_eq!(names, PASSES);
+        assert!(!runs(&d, "culling") && runs(&d, "lighting") && runs(&d, "a new pass"));
+    }
+}
