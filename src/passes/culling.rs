@@ -21,7 +21,6 @@ use gpu_allocator::MemoryLocation;
 use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
 use crate::gpu::layout::*;
-use crate::plan::defines::cull_defines;
 use crate::plan::CullPlan;
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
@@ -212,11 +211,6 @@ impl CullPass {
     }
 }
 
-fn with_slices(ctx: &Context, io: &FrameIo<'_>, level: u32, slices: u32) -> Vec<(String, String)> {
-    let shared = ctx.properties.limits.max_compute_shared_memory_size;
-    cull_defines(io.defines, level, slices, shared)
-}
-
 impl Pass for CullPass {
     fn name(&self) -> &'static str {
         "culling"
@@ -228,13 +222,13 @@ impl Pass for CullPass {
         cache: &mut PipelineCache,
         io: &FrameIo<'_>,
     ) -> Result<()> {
-        let Some((plan, b)) = io.culling else {
+        let Some((_, b)) = io.culling else {
             return Ok(());
         };
         let pl = self.layout.pipeline_layout;
-        self.pipelines[0] = cache.compute(ctx, "cull.comp", &with_slices(ctx, io, 1, 1), pl)?;
-        self.pipelines[1] =
-            cache.compute(ctx, "cull.comp", &with_slices(ctx, io, 2, plan.slices), pl)?;
+        let level = |l: u32| io.defines_of(&crate::plan::report::cull_label(l));
+        self.pipelines[0] = cache.compute(ctx, "cull.comp", level(1)?, pl)?;
+        self.pipelines[1] = cache.compute(ctx, "cull.comp", level(2)?, pl)?;
         let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs)) =
             (&b.tiles, &b.lists, &b.counters, &b.work, &b.list_runs)
         else {

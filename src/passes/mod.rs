@@ -20,7 +20,7 @@ use ash::vk;
 
 use crate::error::Result;
 use crate::frame::Frame;
-use crate::plan::{CullPlan, LightBatches, PassDecision};
+use crate::plan::{CullPlan, LightBatches, PassDecision, ShaderVariant};
 use crate::vk::pipelines::{Defines, PipelineCache};
 use crate::vk::{Access, Context, ImageRef, Tracker, Use};
 
@@ -45,6 +45,9 @@ pub struct FrameIo<'a> {
     pub plan: crate::plan::Plan,
     /// The shader variant of this frame (see [`crate::plan::shader_defines`]).
     pub defines: &'a Defines,
+    /// Every shader the frame compiles, with its defines ([`crate::plan::variants`]): a pass
+    /// with more than one variant takes each from here by label, deciding none itself.
+    pub shaders: &'a [ShaderVariant],
     pub scene: &'a SceneBuffers,
     pub gbuffer: &'a GBufferTargets,
     /// Where the lighting pass writes: the renderer's HDR image or the host's image.
@@ -58,6 +61,17 @@ pub struct FrameIo<'a> {
     /// Which passes run this frame ([`crate::plan::passes`]): a pass the plan does not run
     /// gets no commands and no timestamp span.
     pub passes: &'a [PassDecision],
+}
+
+impl FrameIo<'_> {
+    /// The defines of the shader variant labelled `label` (the plan's list).
+    pub fn defines_of(&self, label: &str) -> Result<&Defines> {
+        self.shaders
+            .iter()
+            .find(|v| v.label == label)
+            .map(|v| &v.defines)
+            .ok_or_else(|| crate::Error::Invalid(format!("the plan has no shader {label:?}")))
+    }
 }
 
 /// Records commands and declares accesses: the barrier tracker goes with the command buffer, so

@@ -25,4 +25,4 @@ pub use culling::{AutoMemory, CullPlan};
 pub use defines::shader_defines;
 pub use frame_plan::{LightTypes, Plan};
 pub use passes::{PassDecision, PASSES};
-pub use report::{report, shader_variants, PlanReport, ShaderVariant};
+pub use report::{report, shader_variants, variants, PlanReport, ShaderVariant};

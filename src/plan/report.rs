@@ -9,6 +9,7 @@ use crate::gpu::formats::{
     bytes_of, formats, BOUND_FORMAT, CLUSTER_FORMAT, COLOR_FORMAT, DEPTH_FORMAT, IDS_FORMAT,
 };
 use crate::gpu::layout::glsl_defines;
+use crate::plan::{CullPlan, LightBatches};
 
 use super::defines::{cull_defines, shader_defines};
 use super::frame_plan::Plan;
@@ -27,6 +28,20 @@ pub struct ShaderVariant {
 pub fn shader_variants(ctx: &crate::vk::Context, frame: &Frame, plan: &Plan) -> Vec<ShaderVariant> {
     let batches = plan.light_batches(ctx, frame);
     let cull = plan.culling(frame);
+    let shared = ctx.properties.limits.max_compute_shared_memory_size;
+    variants(frame, plan, &batches, cull.as_ref(), shared)
+}
+
+/// The shaders a frame compiles, each with its `#define`s, given its light batches, its
+/// culling and the device's compute shared memory: the one list the passes take their
+/// variants from (by label) and `plan` prints.
+pub fn variants(
+    frame: &Frame,
+    plan: &Plan,
+    batches: &LightBatches,
+    cull: Option<&CullPlan>,
+    shared_memory: u32,
+) -> Vec<ShaderVariant> {
     let defines = shader_defines(frame, plan, batches.per_batch, cull.map(|c| c.slices));
     let variant =
         |file: &'static str, label: String, defines: Vec<(String, String)>| ShaderVariant {
@@ -38,19 +53,20 @@ pub fn shader_variants(ctx: &crate::vk::Context, frame: &Frame, plan: &Plan) -> 
         variant("gbuffer.vert", "gbuffer.vert".into(), defines.clone()),
         variant("gbuffer.frag", "gbuffer.frag".into(), defines.clone()),
     ];
-    if let Some(c) = &cull {
-        let shared = ctx.properties.limits.max_compute_shared_memory_size;
-        for level in [1, 2] {
-            let d = cull_defines(&defines, level, c.slices, shared);
-            v.push(variant(
-                "cull.comp",
-                format!("cull.comp (level {level})"),
-                d,
-            ));
+    if let Some(c) = cull {
+        // Level 1 (super tiles) is never sliced.
+        for (level, slices) in [(1, 1), (2, c.slices)] {
+            let d = cull_defines(&defines, level, slices, shared_memory);
+            v.push(variant("cull.comp", cull_label(level), d));
         }
     }
     v.push(variant("lighting.comp", "lighting.comp".into(), defines));
     v
+}
+
+/// The label of culling level `level`'s shader variant.
+pub fn cull_label(level: u32) -> String {
+    format!("cull.comp (level {level})")
 }
 
 /// Everything `deferred-phong plan` prints: the plan and what the renderer will run for it.

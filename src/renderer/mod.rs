@@ -39,7 +39,6 @@ pub use types::{count_saturated, saturate_f32, GBuffer, RenderOptions, RenderOut
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::passes::*;
-use crate::plan::shader_defines;
 use crate::plan::{AutoMemory, CullPlan, LightBatches, PassDecision, Plan};
 use crate::scene::Scene;
 use crate::vk::commands::FrameCommands;
@@ -112,6 +111,8 @@ pub struct Renderer {
     commands: FrameCommands,
     /// Which passes the last frame ran, and which make the image's time.
     decisions: Vec<PassDecision>,
+    /// The shaders the last frame compiled, with their defines (the plan's list).
+    shaders: Vec<crate::plan::ShaderVariant>,
     /// The decisions `-v` last logged, so a sequence logs each change once.
     logged: Option<(Plan, Option<CullPlan>, LightBatches)>,
     frames: u64,
@@ -145,6 +146,7 @@ impl Renderer {
             commands,
             logged: None,
             decisions: Vec::new(),
+            shaders: Vec::new(),
             frames: 0,
             destroyed: false,
         };
@@ -367,6 +369,7 @@ impl Renderer {
             culling: culling.map(|p| (p, &self.cull)),
             readback,
             passes: &self.decisions,
+            shaders: &self.shaders,
         };
         for p in self.passes.iter_mut() {
             p.prepare(ctx, &mut self.cache, &io)?;
@@ -523,13 +526,15 @@ impl Renderer {
             }
             self.timestamps = Timestamps::new(ctx, 2 * spans)?;
         }
-        let slices = culling.map(|p| p.slices);
-        Ok((
-            batches,
-            plan,
-            shader_defines(frame, &plan, batches.per_batch, slices),
-            culling,
-        ))
+        let shared = ctx.properties.limits.max_compute_shared_memory_size;
+        self.shaders = crate::plan::variants(frame, &plan, &batches, culling.as_ref(), shared);
+        let defines = self
+            .shaders
+            .iter()
+            .find(|v| v.label == "lighting.comp")
+            .map(|v| v.defines.clone())
+            .ok_or_else(|| Error::Invalid("the plan has no lighting shader".into()))?;
+        Ok((batches, plan, defines, culling))
     }
 
     /// Wait for the device and destroy everything, in the order the module docs give.
