@@ -385,3 +385,39 @@ fn set_help_lists_every_key_from_the_registry() {
     assert_eq!(run.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&run.stderr).contains("blinn, phong"));
 }
+
+#[test]
+fn the_sweep_header_names_the_scene_file_as_given() {
+    let dir = temp_dir("sweep-title");
+    std::fs::copy(
+        common::scenes_dir().join("all_features.toml"),
+        dir.path().join("my.toml"),
+    )
+    .unwrap();
+    let run = cli()
+        .current_dir(dir.path())
+        .args([
+            "sweep",
+            "my.toml",
+            "--width",
+            "24",
+            "--height",
+            "16",
+            "--repeats",
+            "1",
+        ])
+        .args(["--set", "hdr=f32", "--out", "out"])
+        .output()
+        .unwrap();
+    ok(&run);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        stdout.starts_with("my.toml, 24x16: error against GPU time"),
+        "{stdout}"
+    );
+    let svg = std::fs::read_to_string(dir.path().join("out/pareto.svg")).unwrap();
+    assert!(
+        svg.contains("my.toml") && svg.contains("legend"),
+        "svg title or legend"
+    );
+}

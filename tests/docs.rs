@@ -246,3 +246,23 @@ fn the_readme_is_a_front_door_and_every_link_resolves() {
         }
     }
 }
+
+#[test]
+fn the_scene_format_example_is_a_valid_scene() {
+    let doc = read("docs/scene-format.md");
+    let start = doc.find("```toml\n").expect("a toml block") + "```toml\n".len();
+    let end = start + doc[start..].find("```").unwrap();
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes");
+    let scene = deferred_phong::scene::parse_scene(&doc[start..end], "docs/scene-format.md", &dir)
+        .unwrap_or_else(|e| panic!("{e}"));
+    // Every [render] key of the example is one of the registry's, and every key of the
+    // registry is in the example.
+    let example: toml::Table = toml::from_str(&doc[start..end]).unwrap();
+    let render = example["render"].as_table().unwrap();
+    for k in deferred_phong::settings::all() {
+        let listed =
+            render.contains_key(k.name) || doc[start..end].contains(&format!("# {} =", k.name));
+        assert!(listed, "docs/scene-format.md's [render] lacks {}", k.name);
+    }
+    assert!(!scene.lights.is_empty());
+}
