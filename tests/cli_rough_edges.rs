@@ -389,11 +389,7 @@ fn set_help_lists_every_key_from_the_registry() {
 #[test]
 fn the_sweep_header_names_the_scene_file_as_given() {
     let dir = temp_dir("sweep-title");
-    std::fs::copy(
-        common::scenes_dir().join("all_features.toml"),
-        dir.path().join("my.toml"),
-    )
-    .unwrap();
+    std::fs::write(dir.path().join("my.toml"), ANIMATED).unwrap();
     let run = cli()
         .current_dir(dir.path())
         .args([
