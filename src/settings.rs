@@ -327,10 +327,12 @@ fn boolean(v: &toml::Value) -> std::result::Result<bool, String> {
     }
 }
 
-/// Three numbers: `[r, g, b]` (TOML or `--set`), or `r,g,b` text.
+/// A colour: `[r, g, b]` (TOML or `--set`), `r,g,b` text, or one number for grey (as every
+/// colour of a scene file).
 fn rgb(v: &toml::Value) -> std::result::Result<DVec3, String> {
     let items: Vec<toml::Value> = match v {
         toml::Value::Array(a) => a.clone(),
+        toml::Value::Integer(_) | toml::Value::Float(_) => return Ok(DVec3::splat(number(v)?)),
         toml::Value::String(s) => s.split(',').map(value_of_text).collect(),
         other => return Err(format!("{} is not [r, g, b]", shown(other))),
     };
@@ -511,7 +513,7 @@ pub static SCENE_KEYS: [Setting; 6] = [
     },
     Setting {
         name: "background",
-        values: "[r, g, b], linear",
+        values: "[r, g, b] or one number for grey, linear",
         trades: "the colour of pixels no object covers",
         sweep: &[],
         set: |s, v| {
@@ -656,6 +658,9 @@ mod tests {
         apply(&mut s, "width=320").unwrap();
         apply(&mut s, "background=[0.5, 0.25, 0]").unwrap();
         assert_eq!(s.background, DVec3::new(0.5, 0.25, 0.0));
+        apply(&mut s, "background=0.5").unwrap();
+        assert_eq!(s.background, DVec3::splat(0.5));
+        assert!(apply(&mut s, "background=[1, 2]").is_err());
         apply(&mut s, "specialize=false").unwrap();
         assert!(!s.specialize);
         assert_eq!(s.width, 320);
