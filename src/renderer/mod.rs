@@ -388,8 +388,8 @@ impl Renderer {
         if let Some(ts) = timestamps.as_deref_mut() {
             ts.reset(ctx, cmd);
         }
-        let runs = |p: &&Box<dyn Pass + Send>| crate::plan::passes::runs(io.passes, p.name());
-        for pass in self.passes.iter().filter(runs) {
+        let runs = |pass: &(dyn Pass + Send)| crate::plan::passes::runs(io.passes, pass.name());
+        for pass in self.passes.iter().map(|p| p.as_ref()).filter(|p| runs(*p)) {
             let times = if pass.repeatable() { repeats } else { 1 };
             for _ in 0..times {
                 let mut rec = Recorder {

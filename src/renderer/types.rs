@@ -106,8 +106,8 @@ impl Timings {
         self.lighting_ms.iter().sum::<f64>() + 0.0
     }
 
-    /// The passes that make the image, those the plan marks `image_time`: G-buffer + culling
-    /// + lighting (what `check`, `sweep` and `bench specialization` report as GPU time;
+    /// The passes that make the image, those the plan marks `image_time`: G-buffer, culling
+    /// and lighting (what `check`, `sweep` and `bench specialization` report as GPU time;
     /// upload and readback are transfers).
     pub fn image_ms(&self) -> f64 {
         self.image_ms
