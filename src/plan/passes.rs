@@ -34,7 +34,7 @@ pub fn culling_reason(frame: &Frame, plan: &Plan, cull: Option<&CullPlan>) -> St
             c.map_or("none", |c| c.culling.name()),
             frame.non_ambient_lights()
         ),
-        (c, _) => format!("{} (set by the scene)", c.name()),
+        (c, _) => format!("{} (set by [render] culling or --culling)", c.name()),
     }
 }
 

@@ -602,7 +602,7 @@ fn log_decisions(frame: &Frame, plan: &Plan, culling: Option<&CullPlan>, batches
         (_, None) if frame.culling != crate::settings::Culling::None => {
             "auto learned that culling does not pay here".to_string()
         }
-        _ => "set by the scene".to_string(),
+        _ => "set by [render] culling or --culling".to_string(),
     };
     log::info!(
         "culling: {} ({why}); lights in {} batch(es) of {}",
