@@ -56,8 +56,35 @@ pub use error::{Error, Result};
 #[doc = include_str!("../README.md")]
 mod readme_examples {}
 #[cfg(doctest)]
+#[doc = include_str!("../docs/accuracy.md")]
+mod accuracy_examples {}
+#[cfg(doctest)]
 #[doc = include_str!("../docs/architecture.md")]
 mod architecture_examples {}
 #[cfg(doctest)]
+#[doc = include_str!("../docs/cli.md")]
+mod cli_examples {}
+#[cfg(doctest)]
+#[doc = include_str!("../docs/equations.md")]
+mod equations_examples {}
+#[cfg(doctest)]
 #[doc = include_str!("../docs/knobs.md")]
 mod knobs_examples {}
+#[cfg(doctest)]
+#[doc = include_str!("../docs/many-lights.md")]
+mod many_lights_examples {}
+#[cfg(doctest)]
+#[doc = include_str!("../docs/measurements.md")]
+mod measurements_examples {}
+#[cfg(doctest)]
+#[doc = include_str!("../docs/plans.md")]
+mod plans_examples {}
+#[cfg(doctest)]
+#[doc = include_str!("../docs/scene-format.md")]
+mod scene_format_examples {}
+#[cfg(doctest)]
+#[doc = include_str!("../docs/testing.md")]
+mod testing_examples {}
+#[cfg(doctest)]
+#[doc = include_str!("../docs/PLATFORM.md")]
+mod platform_examples {}

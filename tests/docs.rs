@@ -230,6 +230,14 @@ fn the_readme_is_a_front_door_and_every_link_resolves() {
             pages.push(format!("docs/{}", p.file_name().unwrap().to_string_lossy()));
         }
     }
+    // Every page's Rust examples run as doctests (src/lib.rs includes each page).
+    let lib = read("src/lib.rs");
+    for page in &pages {
+        assert!(
+            lib.contains(&format!("include_str!(\"../{page}\")")),
+            "src/lib.rs does not run {page}'s examples as doctests"
+        );
+    }
     for page in &pages {
         let text = read(page);
         let dir = Path::new(page).parent().unwrap();

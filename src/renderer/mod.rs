@@ -31,10 +31,10 @@
 use ash::vk;
 
 mod oneshot;
-mod types;
+mod results;
 
 pub use oneshot::{render, render_frame, render_warm, FirstUse};
-pub use types::{count_saturated, saturate_f32, GBuffer, RenderOptions, RenderOutput, Timings};
+pub use results::{count_saturated, saturate_f32, GBuffer, RenderOptions, RenderOutput, Timings};
 
 use crate::error::{Error, Result};
 use crate::frame::Frame;

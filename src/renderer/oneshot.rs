@@ -8,7 +8,7 @@ use crate::frame::Frame;
 use crate::scene::Scene;
 use crate::vk::Context;
 
-use super::types::{RenderOptions, RenderOutput};
+use super::results::{RenderOptions, RenderOutput};
 use super::Renderer;
 
 /// Render a scene once (validated first: a library caller may have built it by hand).
