@@ -230,7 +230,7 @@ impl Setting {
     /// (`f64`, `1/256`).
     pub fn set(&self, s: &mut RenderSettings, text: &str) -> Result<()> {
         self.set_value(s, &value_of_text(text.trim()))
-            .map_err(|m| Error::Invalid(format!("{}={}: {m}", self.name, text.trim())))
+            .map_err(|m| Error::Invalid(format!("{}: {m}", self.name)))
     }
 
     /// Set this key on `s` from a TOML value (as in a scene file); the message says why not.

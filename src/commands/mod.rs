@@ -73,7 +73,8 @@ impl SceneArgs {
             Some(path) => scene::load_scene(path)?,
             None => scene::builtin_scene(),
         };
-        let mut sets: Vec<String> = Vec::new();
+        // (what the user typed, the registry assignment it stands for)
+        let mut sets: Vec<(String, String)> = Vec::new();
         let named = [
             ("width", self.width.map(|w| w.to_string())),
             ("height", self.height.map(|h| h.to_string())),
@@ -83,12 +84,14 @@ impl SceneArgs {
         ];
         for (key, value) in named {
             if let Some(v) = value {
-                sets.push(format!("{key}={v}"));
+                let flag = key.replace('_', "-");
+                sets.push((format!("--{flag} {v}"), format!("{key}={v}")));
             }
         }
-        sets.extend(self.set.iter().cloned());
-        for a in &sets {
-            settings::apply(&mut s.render, a)?;
+        sets.extend(self.set.iter().map(|a| (format!("--set {a}"), a.clone())));
+        for (typed, a) in &sets {
+            settings::apply(&mut s.render, a)
+                .map_err(|e| Error::Invalid(format!("{typed}: {e}")))?;
         }
         let origin = self
             .scene
