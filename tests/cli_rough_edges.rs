@@ -244,6 +244,20 @@ fn render_json_reports_compile_time_apart_from_the_frame() {
         .map(|p| p["ms"].as_f64().unwrap())
         .sum();
     assert!(passes <= gpu * 1.01 + 0.05, "{passes} > {gpu}");
+    // --once: one frame, no compile time of its own to report.
+    let run = cli()
+        .args([
+            "render", "--width", "32", "--height", "18", "--json", "--once", "--out",
+        ])
+        .arg(temp_dir("once").path().join("c.png"))
+        .output()
+        .unwrap();
+    ok(&run);
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert!(
+        v["compile_ms"].is_null() && v["gpu_ms"] == v["first_frame_gpu_ms"],
+        "{v}"
+    );
 }
 
 const ANIMATED: &str = r#"

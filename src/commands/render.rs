@@ -38,6 +38,11 @@ pub struct Args {
     /// Print one JSON object with the timings and counts instead of a summary line.
     #[arg(long)]
     pub json: bool,
+    /// Render the frame once: no second, warm frame (for scenes whose frame takes long), so
+    /// the GPU time reported includes the driver's first-use compiles and `compile_ms` is
+    /// null.
+    #[arg(long)]
+    pub once: bool,
 }
 
 impl Default for Args {
@@ -51,6 +56,7 @@ impl Default for Args {
             gbuffer: None,
             bound: None,
             json: false,
+            once: false,
         }
     }
 }
@@ -136,7 +142,11 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
     let spin = ui.spinner("rendering");
     // A second, warm frame gives the frame's own GPU time; the first one's extra is the
     // compile time (llvmpipe compiles each shader at its first dispatch).
-    let rendered = renderer::render_warm(&ctx, &Frame::new(s), &options);
+    let frame = Frame::new(s);
+    let rendered = match a.once {
+        false => renderer::render_warm(&ctx, &frame, &options).map(|(i, f)| (i, Some(f))),
+        true => renderer::render_frame(&ctx, &frame, &options).map(|i| (i, None)),
+    };
     spin.finish_and_clear();
     let (image, first) = rendered?;
     let device = ctx.device_name.clone();
@@ -155,9 +165,12 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
             "device": device,
             "frames": 1,
             "gpu_ms": image.timings.as_ref().map(|t| t.frame_ms),
-            "compile_ms": first.compile_ms,
-            "first_frame_gpu_ms": first.first_gpu_ms,
-            "shader_compiles": first.shader_compiles,
+            "compile_ms": first.map(|f| f.compile_ms),
+            "first_frame_gpu_ms": first.map_or(
+                image.timings.as_ref().map(|t| t.frame_ms),
+                |f| f.first_gpu_ms
+            ),
+            "shader_compiles": first.map(|f| f.shader_compiles),
             "gbuffer_ms": image.timings.as_ref().map(|t| t.gbuffer_ms),
             "lighting_ms": image.timings.as_ref().map(|t| t.lighting_min_ms()),
             "passes": t.passes,
@@ -171,11 +184,15 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
         let ms = image
             .timings
             .as_ref()
-            .map(|t| {
-                format!(
+            .map(|t| match first {
+                Some(f) => format!(
                     ", GPU {:.2} ms (first use: {:.0} ms of compiles)",
-                    t.frame_ms, first.compile_ms
-                )
+                    t.frame_ms, f.compile_ms
+                ),
+                None => format!(
+                    ", GPU {:.2} ms (first frame, compiles included)",
+                    t.frame_ms
+                ),
             })
             .unwrap_or_default();
         let cull = match image.culling {
