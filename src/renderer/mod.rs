@@ -98,7 +98,8 @@ pub struct RendererStats {
 /// A renderer for one device. See the module documentation.
 pub struct Renderer {
     device: vk::Device,
-    /// The frame, in order. Adding a pass: one line in [`Renderer::new`].
+    /// The frame, in order: the same names as [`crate::plan::PASSES`]. Adding a pass: one
+    /// line in [`Renderer::new`] and its name there (`tests/plan.rs` holds the two equal).
     passes: Vec<Box<dyn Pass + Send>>,
     cache: PipelineCache,
     scene: SceneBuffers,
