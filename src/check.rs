@@ -88,7 +88,7 @@ pub struct CheckReport {
     pub culling: CullingReport,
     /// With `--sample N`: the pixels compared (else `None`: all of them).
     pub sampled: Option<u64>,
-    /// The knobs the frame was rendered with (`crate::knobs`).
+    /// The knobs the frame was rendered with (`crate::settings::Knobs`).
     pub knobs: crate::settings::Knobs,
 }
 

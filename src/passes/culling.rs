@@ -2,7 +2,7 @@
 //! they leave out, built on the GPU from the G-buffer.
 //!
 //! Two dispatches: level 1 over super tiles tests every light, level 2 over tiles
-//! ([`cull_tiles`]: 64 and 8 pixels tiled, 128 and 16 clustered; times `slices` depth slices)
+//! ([`crate::plan::culling::cull_tiles`]: 64 and 8 pixels tiled, 128 and 16 clustered; times `slices` depth slices)
 //! tests its super tile's list. Each tile record ([`GpuTile`]) holds its list's place in the
 //! list buffer and the summed bounds of the lights it dropped, from which the lighting pass
 //! writes each pixel's bound. The tile records of both levels share one buffer (level 1 first),

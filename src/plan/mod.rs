@@ -8,7 +8,7 @@
 //! - [`batches`]: how its lights are cut into uniform-buffer batches;
 //! - [`defines`]: every `#define` every shader gets;
 //! - [`passes`]: which passes run and why;
-//! - [`report`]: the shader list and what `deferred-phong plan` prints.
+//! - [`report`](mod@report): the shader list and what `deferred-phong plan` prints.
 //!
 //! Depends on the frame, the GPU layouts and formats ([`crate::gpu`]) and the settings; nothing
 //! here imports a pass.

@@ -1,4 +1,4 @@
-//! Tools built on the renderer and the CPU reference: benchmarks ([`bench`], [`many_lights`],
+//! Tools built on the renderer and the CPU reference: benchmarks ([`bench`](mod@bench), [`many_lights`],
 //! [`specialization`], [`sequence`]), the stress catalogue ([`stress`]) and error against run
 //! time ([`sweep`], drawn by [`plot`]). The command line calls them; nothing below imports
 //! them.

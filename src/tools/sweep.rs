@@ -1,4 +1,4 @@
-//! `sweep`: error against run time for the accuracy/speed knobs ([`crate::knobs`]).
+//! `sweep`: error against run time for the accuracy/speed knobs ([`crate::settings`]).
 //!
 //! Every configuration (a setting of the knobs) is rendered `repeats` times through one
 //! [`Renderer`] and compared, with `check`'s own comparison ([`crate::check::compare_to`]),

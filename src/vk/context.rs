@@ -247,7 +247,7 @@ impl Context {
                  or geometryShader"
             )));
         }
-        // The f64 and f16 lighting variants (knobs::Precision) where the device has them.
+        // The f64 and f16 lighting variants (settings::Precision) where the device has them.
         let core = vk::PhysicalDeviceFeatures::default()
             .geometry_shader(true)
             .shader_float64(float64);
