@@ -34,6 +34,10 @@ pub struct Args {
     /// Print sweep.json to stdout instead of the Markdown table.
     #[arg(long)]
     pub json: bool,
+    /// Measure nothing: draw DIR/pareto.svg and pareto.png again from DIR/sweep.json (a
+    /// sweep's saved rows; SCENE names the plot's title).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["set", "json", "sample"])]
+    pub replot: Option<PathBuf>,
     #[command(flatten)]
     pub device: DeviceArgs,
 }
@@ -45,6 +49,20 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
         height: a.height,
         ..Default::default()
     };
+    if let Some(dir) = &a.replot {
+        let saved = std::fs::read_to_string(dir.join("sweep.json")).unwrap_or_default();
+        let v: serde_json::Value = serde_json::from_str(&saved).unwrap_or_default();
+        let title = sweep::title(
+            &scene.name(),
+            v["width"].as_u64().unwrap_or(0),
+            v["height"].as_u64().unwrap_or(0),
+            v["device"].as_str().unwrap_or("?"),
+        );
+        let written = sweep::replot(dir, &title)?;
+        let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+        ui.say(&format!("wrote {}", names.join(", ")));
+        return Ok(true);
+    }
     let s = scene.load()?;
     // Refuse a bad --set or an unwritable --out before opening the device.
     let configs = sweep::configurations(&s.render, &a.set)?;
@@ -65,12 +83,11 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     bar.finish_and_clear();
     let report = report?;
     finish(ctx)?;
-    let title = format!(
-        "{}, {}x{}: error against GPU time ({})",
-        scene.name(),
-        report.width,
-        report.height,
-        report.device
+    let title = sweep::title(
+        &scene.name(),
+        report.width as u64,
+        report.height as u64,
+        &report.device,
     );
     let written = report.write(&a.out, &title)?;
     if a.json {

@@ -552,6 +552,61 @@ impl SweepReport {
     }
 }
 
+/// The points of a saved `sweep.json` (its rows that ran), to draw its plot again without
+/// measuring: `sweep --replot DIR`.
+pub fn plot_points_of_json(v: &serde_json::Value) -> Result<Vec<crate::tools::plot::Point>> {
+    let bad = |m: String| Error::Invalid(format!("sweep.json: {m}"));
+    let rows = v["rows"]
+        .as_array()
+        .ok_or_else(|| bad("no \"rows\" array".into()))?;
+    let mut points = Vec::new();
+    for (i, r) in rows.iter().enumerate() {
+        if r.get("error").is_some_and(|e| !e.is_null() && e != "") {
+            continue;
+        }
+        let num = |k: &str| {
+            r[k].as_f64()
+                .ok_or_else(|| bad(format!("rows[{i}].{k} is not a number")))
+        };
+        let flag = |k: &str| r[k].as_bool().unwrap_or(false);
+        points.push(crate::tools::plot::Point {
+            time: Spread {
+                median: num("gpu_ms")?,
+                min: num("gpu_ms_min")?,
+                max: num("gpu_ms_max")?,
+            },
+            error: num("max_abs_error")?,
+            label: r["label"].as_str().unwrap_or("?").to_string(),
+            default: flag("default"),
+            pareto: flag("pareto"),
+        });
+    }
+    Ok(points)
+}
+
+/// Draw `dir/sweep.json`'s plot again (`dir/pareto.svg` and `.png`), titled `title`.
+pub fn replot(dir: &Path, title: &str) -> Result<Vec<PathBuf>> {
+    let path = dir.join("sweep.json");
+    let text = std::fs::read_to_string(&path).map_err(|source| Error::Io {
+        path: path.clone(),
+        source,
+    })?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Output {
+        path: path.clone(),
+        message: format!("not JSON: {e}"),
+    })?;
+    let points = plot_points_of_json(&v)?;
+    let (svg, png) = crate::tools::plot::pareto(&points, &dir.join("pareto.svg"), title)?;
+    let files = vec![(dir.join("pareto.svg"), svg), (dir.join("pareto.png"), png)];
+    crate::output::write_all_or_nothing(&files)?;
+    Ok(files.into_iter().map(|(p, _)| p).collect())
+}
+
+/// The title `sweep` gives its plot and its text header.
+pub fn title(scene_name: &str, width: u64, height: u64, device: &str) -> String {
+    format!("{scene_name}, {width}x{height}: error against GPU time ({device})")
+}
+
 /// A CSV cell: numbers and booleans as JSON writes them, strings quoted where needed.
 fn csv_cell(v: &serde_json::Value) -> String {
     match v {
