@@ -221,9 +221,6 @@ pub struct Setting {
     get: fn(&RenderSettings) -> String,
 }
 
-/// The registry's entries used to be called knobs; every knob is a [`Setting`].
-pub type Knob = Setting;
-
 impl Setting {
     /// Set this key on `s` from its text form (as in `--set`): text that reads as a TOML value
     /// (`8`, `0.5`, `true`, `[0.1, 0.1, 0.1]`) is that value, anything else a string
@@ -275,7 +272,8 @@ fn parse_enum<T: serde::de::DeserializeOwned>(v: &toml::Value) -> std::result::R
     }
 }
 
-fn name_of<T: serde::Serialize>(t: &T) -> String {
+/// The name a knob value has in a scene file and on the command line (its serde name).
+pub fn name_of<T: serde::Serialize>(t: &T) -> String {
     match serde_json::to_value(t) {
         Ok(serde_json::Value::String(s)) => s,
         _ => "?".into(),

@@ -77,14 +77,16 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     .map(|()| true)
 }
 
-/// The G-buffer files of `prefix`, in the order they are written.
-fn gbuffer_paths(prefix: &Path) -> Vec<(&'static str, PathBuf)> {
-    ["position", "normal", "ids", "color"]
-        .into_iter()
+/// The G-buffer files of `prefix`, in the order [`encode_all`] writes them.
+const GBUFFER_FILES: [&str; 4] = ["position", "normal", "ids", "color"];
+
+fn gbuffer_paths(prefix: &Path) -> Vec<PathBuf> {
+    GBUFFER_FILES
+        .iter()
         .map(|name| {
             let mut p = prefix.as_os_str().to_owned();
             p.push(format!("-{name}.exr"));
-            (name, PathBuf::from(p))
+            PathBuf::from(p)
         })
         .collect()
 }
@@ -102,14 +104,10 @@ fn encode_all(a: &Args, image: &RenderOutput) -> Result<Vec<(PathBuf, Vec<u8>)>>
             .iter()
             .map(|i| [i[0] as f32, i[1] as f32, i[2] as f32, 1.0])
             .collect();
-        for (name, path) in gbuffer_paths(prefix) {
-            let pixels = match name {
-                "position" => &g.position,
-                "normal" => &g.normal,
-                "ids" => &ids,
-                _ => &g.color,
-            };
-            files.push((path.clone(), output::encode_image(&path, w, h, pixels)?));
+        let pixels = [&g.position, &g.normal, &ids, &g.color];
+        for (path, pixels) in gbuffer_paths(prefix).into_iter().zip(pixels) {
+            let bytes = output::encode_image(&path, w, h, pixels)?;
+            files.push((path, bytes));
         }
     }
     if let Some(path) = &a.bound {
@@ -131,7 +129,7 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
     check_destinations(
         [a.out.as_path()]
             .into_iter()
-            .chain(gb.iter().map(|(_, p)| p.as_path()))
+            .chain(gb.iter().map(PathBuf::as_path))
             .chain(a.bound.as_deref()),
     )?;
     let ctx = a.device.open()?;

@@ -50,15 +50,7 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
         ..Default::default()
     };
     if let Some(dir) = &a.replot {
-        let saved = std::fs::read_to_string(dir.join("sweep.json")).unwrap_or_default();
-        let v: serde_json::Value = serde_json::from_str(&saved).unwrap_or_default();
-        let title = sweep::title(
-            &scene.name(),
-            v["width"].as_u64().unwrap_or(0),
-            v["height"].as_u64().unwrap_or(0),
-            v["device"].as_str().unwrap_or("?"),
-        );
-        let written = sweep::replot(dir, &title)?;
+        let written = sweep::replot(dir, &scene.name())?;
         let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
         ui.say(&format!("wrote {}", names.join(", ")));
         return Ok(true);

@@ -6,7 +6,7 @@
 use ash::vk;
 
 use crate::error::{Error, Result};
-use crate::settings::{Hdr, Knobs, Normals, Positions};
+use crate::settings::{name_of, Knobs};
 
 /// The view-space position attachment with `positions = "stored"` (w = 1).
 pub const POSITION_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
@@ -146,7 +146,7 @@ fn target(name: &str) -> &'static Target {
         .unwrap_or(&TARGETS[0])
 }
 
-/// The format `knobs` pick for the target called `name`.
+/// The format the knob value named `value` picks for the target called `name`.
 fn pick(name: &str, value: &str) -> vk::Format {
     let t = target(name);
     t.choices
@@ -158,23 +158,10 @@ fn pick(name: &str, value: &str) -> vk::Format {
 
 /// The position, normal and output formats the G-buffer knobs ask for.
 pub fn formats(k: &Knobs) -> [vk::Format; 3] {
-    let positions = match k.positions {
-        Positions::Stored => "stored",
-        Positions::Depth => "depth",
-    };
-    let normals = match k.normals {
-        Normals::F32 => "f32",
-        Normals::Oct16 => "oct16",
-        Normals::Oct8 => "oct8",
-    };
-    let hdr = match k.hdr {
-        Hdr::F32 => "f32",
-        Hdr::F16 => "f16",
-    };
     [
-        pick("position", positions),
-        pick("normal", normals),
-        pick("output", hdr),
+        pick("position", &name_of(&k.positions)),
+        pick("normal", &name_of(&k.normals)),
+        pick("output", &name_of(&k.hdr)),
     ]
 }
 
@@ -254,6 +241,28 @@ pub fn markdown_table() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::settings::{Hdr, Normals, Positions};
+
+    #[test]
+    fn every_knob_value_names_a_choice() {
+        let named = |target: &str, value: String| {
+            assert!(
+                TARGETS
+                    .iter()
+                    .any(|t| t.name == target && t.choices.iter().any(|c| c.0 == value)),
+                "{target}: {value}"
+            )
+        };
+        for p in [Positions::Stored, Positions::Depth] {
+            named("position", name_of(&p));
+        }
+        for n in [Normals::F32, Normals::Oct16, Normals::Oct8] {
+            named("normal", name_of(&n));
+        }
+        for h in [Hdr::F32, Hdr::F16] {
+            named("output", name_of(&h));
+        }
+    }
 
     #[test]
     fn every_format_in_the_table_has_a_size() {

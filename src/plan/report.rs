@@ -13,7 +13,7 @@ use crate::plan::{CullPlan, LightBatches};
 
 use super::defines::{cull_defines, shader_defines};
 use super::frame_plan::Plan;
-use super::passes::{culling_reason, decide};
+use super::passes::decide;
 
 /// One shader a frame compiles: its file, a label (the culling levels share a file) and its
 /// `#define`s.
@@ -90,12 +90,16 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
     let plan = Plan::for_frame(frame);
     let batches = plan.light_batches(ctx, frame);
     let cull = plan.culling(frame);
-    let culling_why = culling_reason(frame, &plan, cull.as_ref());
     let shaders = shader_variants(ctx, frame, &plan)
         .into_iter()
         .map(|v| (v.label, v.defines))
         .collect();
-    let passes = decide(frame, &plan, cull.as_ref(), &batches)
+    let decisions = decide(frame, &plan, cull.as_ref(), &batches);
+    let culling_why = decisions
+        .iter()
+        .find(|d| d.pass == "culling")
+        .map_or_else(String::new, |d| d.why.clone());
+    let passes = decisions
         .into_iter()
         .map(|d| (d.pass.to_string(), d.runs, d.why))
         .collect();

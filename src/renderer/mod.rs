@@ -42,7 +42,7 @@ use crate::passes::*;
 use crate::plan::{AutoMemory, CullPlan, LightBatches, PassDecision, Plan};
 use crate::scene::Scene;
 use crate::vk::commands::FrameCommands;
-use crate::vk::pipelines::{Defines, PipelineCache};
+use crate::vk::pipelines::PipelineCache;
 use crate::vk::timestamps::Timestamps;
 use crate::vk::{Access, Context, ImageRef, Resource, Tracker, Use};
 
@@ -343,7 +343,14 @@ impl Renderer {
         repeats: u32,
         read_gbuffer: Option<bool>,
     ) -> Result<(LightBatches, Plan, Option<CullPlan>)> {
-        let (batches, plan, defines, culling) = self.prepare(ctx, frame, read_gbuffer, repeats)?;
+        let (batches, plan, culling) = self.prepare(ctx, frame, read_gbuffer, repeats)?;
+        // The frame's common variant (the G-buffer and lighting shaders'), from the plan's list.
+        let defines = self
+            .shaders
+            .iter()
+            .find(|v| v.label == "lighting.comp")
+            .map(|v| &v.defines)
+            .ok_or_else(|| Error::Invalid("the plan has no lighting shader".into()))?;
         let Some(targets) = self.targets.as_ref() else {
             return Err(Error::Invalid("no render targets".into()));
         };
@@ -362,7 +369,7 @@ impl Renderer {
             frame,
             extent: frame_extent(frame),
             plan,
-            defines: &defines,
+            defines,
             scene: &self.scene,
             gbuffer: targets,
             output: image,
@@ -462,7 +469,7 @@ impl Renderer {
         frame: &Frame,
         read_gbuffer: Option<bool>,
         repeats: u32,
-    ) -> Result<(LightBatches, Plan, Defines, Option<CullPlan>)> {
+    ) -> Result<(LightBatches, Plan, Option<CullPlan>)> {
         let plan = Plan::for_frame(frame);
         let batches = plan.light_batches(ctx, frame);
         let culling = match self.auto.says_brute(frame, self.frames) {
@@ -480,7 +487,7 @@ impl Renderer {
         self.decisions = crate::plan::passes::decide(frame, &plan, culling.as_ref(), &batches);
         if self.logged != Some((plan, culling, batches)) {
             self.logged = Some((plan, culling, batches));
-            log_decisions(frame, &plan, culling.as_ref(), &batches);
+            log_decisions(frame, &plan, culling.as_ref(), &batches, &self.decisions);
         }
         let extent = frame_extent(frame);
         let formats = crate::gpu::formats::formats(&frame.knobs);
@@ -529,13 +536,7 @@ impl Renderer {
         }
         let shared = ctx.properties.limits.max_compute_shared_memory_size;
         self.shaders = crate::plan::variants(frame, &plan, &batches, culling.as_ref(), shared);
-        let defines = self
-            .shaders
-            .iter()
-            .find(|v| v.label == "lighting.comp")
-            .map(|v| v.defines.clone())
-            .ok_or_else(|| Error::Invalid("the plan has no lighting shader".into()))?;
-        Ok((batches, plan, defines, culling))
+        Ok((batches, plan, culling))
     }
 
     /// Wait for the device and destroy everything, in the order the module docs give.
@@ -581,7 +582,13 @@ impl Drop for Renderer {
 }
 
 /// What `-v` says about a frame's plan, culling and light batches.
-fn log_decisions(frame: &Frame, plan: &Plan, culling: Option<&CullPlan>, batches: &LightBatches) {
+fn log_decisions(
+    frame: &Frame,
+    plan: &Plan,
+    culling: Option<&CullPlan>,
+    batches: &LightBatches,
+    decisions: &[PassDecision],
+) {
     let left_out = match (plan.specialized, plan.left_out()) {
         (false, _) => "the general pipeline, nothing left out".to_string(),
         (true, l) if l.is_empty() => "the scene needs every feature".to_string(),
@@ -594,17 +601,11 @@ fn log_decisions(frame: &Frame, plan: &Plan, culling: Option<&CullPlan>, batches
         frame.width,
         frame.height,
     );
-    let why = match (frame.culling, culling) {
-        (_, None) if !plan.per_fragment => "no Phong object".to_string(),
-        (crate::settings::Culling::Auto, _) => format!(
-            "auto's choice for {} non-ambient lights",
-            frame.non_ambient_lights()
-        ),
-        (_, None) if frame.culling != crate::settings::Culling::None => {
-            "auto learned that culling does not pay here".to_string()
-        }
-        _ => "set by [render] culling or --culling".to_string(),
-    };
+    // The plan's own reason, as `plan` prints it.
+    let why = decisions
+        .iter()
+        .find(|d| d.pass == "culling")
+        .map_or("", |d| d.why.as_str());
     log::info!(
         "culling: {} ({why}); lights in {} batch(es) of {}",
         culling.map_or("none", |c| c.culling.name()),

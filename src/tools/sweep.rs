@@ -27,7 +27,7 @@ pub use crate::metrics::Spread;
 use crate::renderer::RenderOptions;
 use crate::renderer::Renderer;
 use crate::scene::{Culling, RenderSettings, Scene};
-use crate::settings::{knob, Knob, KNOBS};
+use crate::settings::{knob, Setting, KNOBS};
 use crate::vk::Context;
 
 /// Progress: (configurations done, configurations in all, what runs now).
@@ -194,7 +194,7 @@ impl SweepRow {
 }
 
 /// The knob and values of one `KNOB=V1,V2,...`.
-fn parse_set(s: &str) -> Result<(&'static Knob, Vec<String>)> {
+fn parse_set(s: &str) -> Result<(&'static Setting, Vec<String>)> {
     let (name, values) = s
         .split_once('=')
         .ok_or_else(|| Error::Invalid(format!("--set {s:?}: expected KNOB=V1,V2,...")))?;
@@ -244,11 +244,11 @@ pub fn configurations(base: &RenderSettings, sets: &[String]) -> Result<Vec<Rend
     }
     // light_error and light_cutoff set one value (the budget): given both, their values form
     // one list, each configuration taking one of them.
-    let mut dims: Vec<Vec<(&'static Knob, String)>> = Vec::new();
+    let mut dims: Vec<Vec<(&'static Setting, String)>> = Vec::new();
     let mut budget_dim: Option<usize> = None;
     for set in sets {
         let (k, values) = parse_set(set)?;
-        let dim: Vec<(&'static Knob, String)> = values.into_iter().map(|v| (k, v)).collect();
+        let dim: Vec<(&'static Setting, String)> = values.into_iter().map(|v| (k, v)).collect();
         if matches!(k.name, "light_error" | "light_cutoff") {
             if let Some(d) = budget_dim {
                 dims[d].extend(dim);
@@ -584,8 +584,9 @@ pub fn plot_points_of_json(v: &serde_json::Value) -> Result<Vec<crate::tools::pl
     Ok(points)
 }
 
-/// Draw `dir/sweep.json`'s plot again (`dir/pareto.svg` and `.png`), titled `title`.
-pub fn replot(dir: &Path, title: &str) -> Result<Vec<PathBuf>> {
+/// Draw `dir/sweep.json`'s plot again (`dir/pareto.svg` and `.png`), titled for the scene
+/// called `scene_name` with the size and device the saved sweep names.
+pub fn replot(dir: &Path, scene_name: &str) -> Result<Vec<PathBuf>> {
     let path = dir.join("sweep.json");
     let text = std::fs::read_to_string(&path).map_err(|source| Error::Io {
         path: path.clone(),
@@ -595,8 +596,14 @@ pub fn replot(dir: &Path, title: &str) -> Result<Vec<PathBuf>> {
         path: path.clone(),
         message: format!("not JSON: {e}"),
     })?;
+    let title = title(
+        scene_name,
+        v["width"].as_u64().unwrap_or(0),
+        v["height"].as_u64().unwrap_or(0),
+        v["device"].as_str().unwrap_or("?"),
+    );
     let points = plot_points_of_json(&v)?;
-    let (svg, png) = crate::tools::plot::pareto(&points, &dir.join("pareto.svg"), title)?;
+    let (svg, png) = crate::tools::plot::pareto(&points, &dir.join("pareto.svg"), &title)?;
     let files = vec![(dir.join("pareto.svg"), svg), (dir.join("pareto.png"), png)];
     crate::output::write_all_or_nothing(&files)?;
     Ok(files.into_iter().map(|(p, _)| p).collect())
