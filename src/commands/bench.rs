@@ -10,6 +10,14 @@ use deferred_phong::{Error, Result};
 
 use super::{finish, print_json, DeviceArgs, SceneArgs, Ui};
 
+/// Defaults shared by each subcommand and the one-command form's alias of its flag.
+const LIGHTS: &str = "1,16,256,4096";
+const REPEATS: u32 = 3;
+const MAX_EVALS: u64 = 250_000_000;
+const COUNTS: &str = "1000,10000,100000";
+const SAMPLE: u32 = 100;
+const BRUTE_MAX_EVALS: u64 = 2_500_000_000;
+
 #[derive(ClapArgs, Clone)]
 #[command(args_conflicts_with_subcommands = true)]
 pub struct Args {
@@ -37,13 +45,13 @@ pub enum Bench {
 #[derive(ClapArgs, Clone)]
 pub struct Lighting {
     /// Light counts to measure.
-    #[arg(long, value_delimiter = ',', default_value = "1,16,256,4096")]
+    #[arg(long, value_delimiter = ',', default_value = LIGHTS)]
     pub lights: Vec<u32>,
     /// Timed repeats per case, after one warm-up; the fastest is reported.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = REPEATS)]
     pub repeats: u32,
     /// Cap on light-fragment evaluations per pass; images shrink from 1280x720 to fit.
-    #[arg(long, default_value_t = 250_000_000)]
+    #[arg(long, default_value_t = MAX_EVALS)]
     pub max_evals: u64,
     /// Every light gets its own L_a and L_s too (by default they share them, which the plan
     /// folds into constants; docs/plans.md).
@@ -73,14 +81,14 @@ pub struct Frames {
 #[derive(ClapArgs, Clone)]
 pub struct ManyLights {
     /// Light counts.
-    #[arg(long, value_delimiter = ',', default_value = "1000,10000,100000")]
+    #[arg(long, value_delimiter = ',', default_value = COUNTS)]
     pub counts: Vec<u32>,
     /// Pixels at which each culled image is measured against the exact sum.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = SAMPLE)]
     pub sample: u32,
     /// Brute force runs up to this many light-pixel evaluations and is extrapolated beyond
     /// (from the measured rate).
-    #[arg(long, default_value_t = 2_500_000_000)]
+    #[arg(long, default_value_t = BRUTE_MAX_EVALS)]
     pub brute_max_evals: u64,
     /// One JSON line per (count, variant, configuration) instead of a table.
     #[arg(long)]
@@ -92,7 +100,7 @@ pub struct ManyLights {
 #[derive(ClapArgs, Clone)]
 pub struct Specialization {
     /// Timed rounds per scene (each renders the general and the planned pipeline).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = REPEATS)]
     pub repeats: u32,
     /// One JSON line per scene instead of a table.
     #[arg(long)]
@@ -116,13 +124,13 @@ pub struct Legacy {
     #[arg(long)]
     pub height: Option<u32>,
     /// Light counts to measure (`bench lighting`).
-    #[arg(long, value_delimiter = ',', default_value = "1,16,256,4096")]
+    #[arg(long, value_delimiter = ',', default_value = LIGHTS)]
     pub lights: Vec<u32>,
     /// Timed repeats per case (`bench lighting`, `bench specialization`).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = REPEATS)]
     pub repeats: u32,
     /// Cap on light-fragment evaluations per pass (`bench lighting`).
-    #[arg(long, default_value_t = 250_000_000)]
+    #[arg(long, default_value_t = MAX_EVALS)]
     pub max_evals: u64,
     /// Every light its own L_a and L_s (`bench lighting`).
     #[arg(long)]
@@ -134,13 +142,13 @@ pub struct Legacy {
     #[arg(long, conflicts_with = "many_lights")]
     pub specialization: bool,
     /// Light counts (`bench many-lights`).
-    #[arg(long, value_delimiter = ',', default_value = "1000,10000,100000")]
+    #[arg(long, value_delimiter = ',', default_value = COUNTS)]
     pub counts: Vec<u32>,
     /// Pixels measured against the exact sum (`bench many-lights`).
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = SAMPLE)]
     pub sample: u32,
     /// Brute-force evaluations before extrapolating (`bench many-lights`).
-    #[arg(long, default_value_t = 2_500_000_000)]
+    #[arg(long, default_value_t = BRUTE_MAX_EVALS)]
     pub brute_max_evals: u64,
     /// Print JSON instead of a table.
     #[arg(long)]
