@@ -86,9 +86,10 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
         print_json(&report.to_json());
     } else {
         ui.say(&format!(
-            "{title}; {} repeats, reference {}\n",
+            "{title}; {} repeats, reference {}",
             report.repeats, report.reference
         ));
+        ui.say("");
         ui.say(&report.to_markdown());
         let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
         ui.say(&format!("\nwrote {}", names.join(", ")));
