@@ -29,6 +29,8 @@ struct Light {
 #define LIGHT_SPOT_AXIS(L) vec3(0.0)
 #define LIGHT_COS(L) (-1.0)
 #define LIGHT_EXPONENT(L) 0.0
+// No per-light range either (the plan folds a shared one into ATT_RANGE).
+#define LIGHT_RANGE(L) 0.0
 #else
 struct Light {
     vec4 position_type;     // xyz: view-space position (point, spot); w: LIGHT_* code
@@ -36,7 +38,7 @@ struct Light {
     vec4 ambient_exponent;  // rgb: L_a (ambient intensity); w: spot exponent
     vec4 diffuse_a;         // rgb: L_d; w: attenuation a (d^2 term)
     vec4 specular_b;        // rgb: L_s; w: attenuation b (d term)
-    vec4 c_pad;             // x: attenuation c (constant term)
+    vec4 c_pad;             // x: attenuation c (constant term); y: range R (0: no window)
 };
 #define LIGHT_DIRECTION(L) ((L).direction_cos.xyz)
 #define LIGHT_LA(L) ((L).ambient_exponent.rgb)
@@ -44,6 +46,7 @@ struct Light {
 #define LIGHT_SPOT_AXIS(L) ((L).direction_cos.xyz)
 #define LIGHT_COS(L) ((L).direction_cos.w)
 #define LIGHT_EXPONENT(L) ((L).ambient_exponent.w)
+#define LIGHT_RANGE(L) ((L).c_pad.y)
 #endif
 
 struct Material {
@@ -97,7 +100,7 @@ struct Run {
     vec4 sum_d_cos;         // rgb: sum of L_d; w: smallest cos(theta) (-1: a point light)
     vec4 sum_s;             // rgb: sum of L_s
     vec4 spot_axis_spread;  // xyz: axis of the spot axes; w: largest angle to one (pi: none)
-    vec4 pad;
+    vec4 range_pad;         // x: largest range R of the members (0: a member has none)
 };
 
 // One tile (or one depth slice of a tile: a cluster) of the culling pass's output.

@@ -12,13 +12,15 @@
 // spec_max bounds max(0, r.v)^alpha (or max(0, n.h)^alpha) from cones around the directions
 // to the light, to the viewer and of the normals (specular_max): the specular term of a
 // distant light is what kept most lights of a floor above a cutoff before it.
-// d_min: distance from the light to B (att decreases with d since a, b, c >= 0); spot_max:
+// d_min: distance from the light to B (att decreases with d since a, b, c >= 0, and so does a
+// range window, which makes att exactly 0 from d_min >= R on: window_max); spot_max:
 // (cos of the smallest angle between the spot axis and B's bounding sphere)^e, and exactly 0
 // when the whole sphere lies outside the cone; a light with L_a = 0 that lies behind every
 // surface of the tile (max over B, N of n . (P - p) < 0) contributes exactly 0 as well.
 //
 // Which lights may go (push constant `mode`):
-//   CULL_EXACT   only those whose bound is exactly 0 (cone misses, behind with no ambient);
+//   CULL_EXACT   only those whose bound is exactly 0 (cone misses, beyond range, behind with
+//                no ambient);
 //   CULL_CUTOFF  also any whose own bound is below `limit` (the anchors' finite ranges);
 //   CULL_BUDGET  the smallest bounds first, while their sum stays <= `limit`: the bounds are
 //                binned by powers of two of limit (a bin counts at its upper edge), and every
@@ -176,20 +178,42 @@ float specular_max(vec3 P, float rp, Bounds t) {
     return pow_pos(min(cos(angle) + 1e-4, 1.0), t.shininess);
 }
 
+// An upper bound of the range window W(d') = clamp(1 - (d'/R)^4, 0, 1)^2 over d' >= d (W
+// falls with d'): exactly 0 where d >= R (1 + 1e-5), since the lighting pass then computes
+// d' / R >= 1 (d already has the slack of P - p taken off); else W at d (1 - 1e-4), with a
+// relative and an absolute margin for the rounding of 1 - x^4 near x = 1. 1 without a range.
+float window_max(float d, float range) {
+    if (!(range > 0.0)) return 1.0;
+    if (d >= range * (1.0 + 1e-5)) return 0.0;
+    return min(range_window(d * (1.0 - 1e-4), range) * (1.0 + 1e-4) + 1e-6, 1.0);
+}
+
+// The range of light L's window (0: none), as the lighting pass reads it.
+float light_range(Light L) {
+#if !HAS_RANGE
+    return 0.0;
+#elif RANGE_FOLDED
+    return float(ATT_RANGE);
+#else
+    return LIGHT_RANGE(L);
+#endif
+}
+
 // The distance terms of a light anywhere in the box [lo, hi] (a point: lo = hi) over the
-// tile, with attenuation coefficients at most those of every such light (abc = a, b, c):
+// tile, with attenuation coefficients at most those of every such light (abc = a, b, c) and
+// a range at least theirs (0: some has none):
 // att(d_min), the diffuse factor's bound lambert_max, and whether the light lies behind every
 // surface of the tile (max over the boxes of n . (P - p) < 0, by interval products, for unit
 // normals l . n = n . (P - p) / |P - p| <= that / d_min). `slack` covers the rounding of
 // P - p in the lighting pass.
-void box_terms(vec3 lo, vec3 hi, float slack, vec3 abc, Bounds t, out float att,
+void box_terms(vec3 lo, vec3 hi, float slack, vec3 abc, float range, Bounds t, out float att,
                out float lambert, out bool behind) {
     vec3 gap = max(max(t.bmin - hi, lo - t.bmax), vec3(0.0));
     float d;
     dir_and_length(gap, d);
     d = max(d - slack, 0.0);
     att = 1.0 / max((abc.x * d + abc.y) * d + abc.z, ATTENUATION_FLOOR);
-    att *= 1.0 + 1e-5;
+    att *= (1.0 + 1e-5) * window_max(d, range);
     vec3 plo = lo - t.bmax, phi = hi - t.bmin;   // P - p over both boxes
     vec3 m = max(max(t.nmin * plo, t.nmin * phi), max(t.nmax * plo, t.nmax * phi));
     float upper = m.x + m.y + m.z;
@@ -232,8 +256,8 @@ bool light_bound(Light L, Bounds t, out vec3 A, out vec3 D, out vec3 S) {
     float slack = box_slack(P, P, t);
     float att, lambert;
     bool behind;
-    box_terms(P, P, slack, vec3(L.diffuse_a.w, L.specular_b.w, LIGHT_C(L)), t, att, lambert,
-              behind);
+    box_terms(P, P, slack, vec3(L.diffuse_a.w, L.specular_b.w, LIGHT_C(L)), light_range(L), t,
+              att, lambert, behind);
     float spot = 1.0;
     if (type == LIGHT_SPOT) {
         float rr = 0.5 * length(t.bmax - t.bmin) + slack;
@@ -283,7 +307,7 @@ bool run_bound(Run R, Bounds t, out float one, out vec3 A, out vec3 D, out vec3 
     }
     float att, lambert;
     bool behind;
-    box_terms(rmin, rmax, slack, R.att_ld.xyz, t, att, lambert, behind);
+    box_terms(rmin, rmax, slack, R.att_ld.xyz, R.range_pad.x, t, att, lambert, behind);
     float spec = specular_max(centre, radius, t);
     float dl = behind ? 0.0 : att * lambert, sl = behind ? 0.0 : att * spec;
     vec3 ka = t.ka, kd = t.kd, ks = t.ks;
@@ -379,7 +403,8 @@ Run run_of(uint first, uint n) {
     R.sum_a_ls = vec4(0.0);
     R.sum_d_cos = vec4(0.0, 0.0, 0.0, 1.0);
     R.sum_s = vec4(0.0);
-    R.pad = vec4(0.0);
+    // the largest range, 0 as soon as a member has none (gpu/layout.rs, GpuRun::of)
+    R.range_pad = vec4(n > 0u ? light_range(lights[lists[first]]) : 0.0, 0.0, 0.0, 0.0);
     vec3 axis = vec3(0.0);
     bool spots = true;
     for (uint j = 0u; j < n; ++j) {
@@ -389,6 +414,8 @@ Run run_of(uint first, uint n) {
         spots = spots && type == LIGHT_SPOT;
         axis += LIGHT_SPOT_AXIS(L);
         R.sum_d_cos.w = min(R.sum_d_cos.w, LIGHT_COS(L));
+        float r = light_range(L);
+        R.range_pad.x = R.range_pad.x == 0.0 || r == 0.0 ? 0.0 : max(R.range_pad.x, r);
         R.box_min.xyz = min(R.box_min.xyz, L.position_type.xyz);
         R.box_max_la.xyz = max(R.box_max_la.xyz, L.position_type.xyz);
         R.att_ld.xyz = min(R.att_ld.xyz, vec3(L.diffuse_a.w, L.specular_b.w, LIGHT_C(L)));

@@ -8,6 +8,8 @@
 //   I = att * spot * ( k_a L_a  +  k_d max(0, l.n) L_d  +  [l.n > 0] k_s max(0, r.v)^alpha L_s )
 //
 //   att  = 1 / max((a d + b) d + c, ATTENUATION_FLOOR)          point and spot lights, else 1
+//          times W(d) = clamp(1 - (d/R)^4, 0, 1)^2 for a light with a range R (opt-in, not
+//          the seed's: the window Unreal, Frostbite and Filament use; exactly 0 from d = R)
 //   spot = (l0 . -l)^e  inside the cone (l0 . -l >= cos theta), 0 outside;  spot lights, else 1
 //   Phong:        r = 2 (l.n) n - l,        specular term max(0, r.v)^alpha
 //   Blinn-Phong:  h = (l + v) / |l + v|,    specular term max(0, n.h)^alpha
@@ -341,12 +343,25 @@ rvec3 normalize_or_zero(rvec3 v) {
 #define AMBIENT_TERM 1
 #define SPECULAR_TERM 1
 #define ATTENUATION_FOLDED 0
+#define HAS_RANGE 1
+#define RANGE_FOLDED 0
 #define VERTEX_LIGHTING 1
 #define SHADE_POINTS 1
 #endif
 #ifndef DIRECT_OUTPUT
 #define DIRECT_OUTPUT 0   // 1: no lighting pass; the raster pass writes the output (gbuffer.frag)
 #endif
+
+// The range window W(d) = clamp(1 - (d/R)^4, 0, 1)^2 (1 where R = 0: no range). lighting.rs's
+// range_window is the same in f64.
+real range_window(real d, real R) {
+    if (!(R > real(0))) return real(1);
+    real x = d / R;
+    if (!(x < real(1))) return real(0);   // also d = inf (and NaN)
+    real x2 = x * x;
+    real w = real(1) - x2 * x2;  // eq:range-window
+    return w * w;
+}
 
 // Contribution of light L to the surface point p (view space) with unit normal n, seen along
 // the unit vector v towards the viewer. Only the light types the plan keeps are compiled in.
@@ -387,6 +402,13 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
         real q = (real(L.diffuse_a.w) * d + real(L.specular_b.w)) * d + real(LIGHT_C(L));
 #endif
         att = real(1) / max(q, ATTENUATION_FLOOR);  // eq:falloff
+#if HAS_RANGE
+#if RANGE_FOLDED
+        att *= range_window(d, real(ATT_RANGE));
+#else
+        att *= range_window(d, real(LIGHT_RANGE(L)));
+#endif
+#endif
 #if HAS_SPOT
 #if HAS_POINT
         if (type == LIGHT_SPOT)

@@ -118,6 +118,7 @@ impl Draw<'_> {
             a: self.scalar(a.a),
             b: self.scalar(a.b),
             c: self.scalar(a.c),
+            range: a.range.map(|r| self.scalar(r)),
         }
     }
 
@@ -309,6 +310,7 @@ mod tests {
                 a: 1.0,
                 b: 0.0,
                 c: 0.0,
+                range: None,
             },
         }
     }

@@ -40,11 +40,24 @@ pub fn pow_pos(x: f64, e: f64) -> f64 {
     }
 }
 
-/// Unit vector from `p` to a light at `position`, and the falloff `1 / (a d^2 + b d + c)`.
+/// Unit vector from `p` to a light at `position`, and the falloff `1 / (a d^2 + b d + c)`
+/// (times the range window where the light has a range).
 fn towards(position: DVec3, p: DVec3, a: &Attenuation) -> (DVec3, f64) {
     let (l, d) = dir_and_length(position - p);
     let att = 1.0 / ((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR); // eq:falloff
-    (l, att)
+    (l, att * a.range.map_or(1.0, |r| range_window(d, r)))
+}
+
+/// The range window `W(d) = clamp(1 - (d/R)^4, 0, 1)^2`: 1 at the light, 0 from `d = R` on,
+/// with zero slope there (no visible edge).
+pub fn range_window(d: f64, r: f64) -> f64 {
+    let x = d / r;
+    if x >= 1.0 {
+        return 0.0; // (also for d = inf)
+    }
+    let x2 = x * x;
+    let w = 1.0 - x2 * x2; // eq:range-window
+    w * w
 }
 
 /// Move lights into view space (positions by `view`, directions by its rotation).
@@ -312,6 +325,7 @@ mod tests {
                 a: 0.0,
                 b: 0.0,
                 c: 1.0,
+                range: None,
             },
         );
         assert_eq!((l, att), (DVec3::Y, 1.0));
@@ -322,6 +336,7 @@ mod tests {
                 a: 1.0,
                 b: 0.0,
                 c: 1.0,
+                range: None,
             },
         );
         assert!((0.0..1e-300).contains(&att), "{att}");
@@ -371,6 +386,7 @@ mod tests {
                 a: 1.0,
                 b: 1.0,
                 c: 1.0,
+                range: None,
             },
         };
         let p = DVec3::new(0.0, 0.0, -2.0);
@@ -451,6 +467,7 @@ mod tests {
                 a: 1.0,
                 b: 0.0,
                 c: 0.0,
+                range: None,
             },
         }];
         // Surface at the light and at the eye: every vector is zero.

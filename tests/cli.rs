@@ -430,8 +430,8 @@ fn bench_many_lights_prints_one_line_per_configuration() {
         .output()
         .unwrap();
     let lines = json_lines(&run);
-    // point: 3 configurations per count; spot: 1
-    assert_eq!(lines.len(), 8, "{lines:?}");
+    // point: 3 configurations per count; spot: 1; range: 2 (tiled and clustered, exact)
+    assert_eq!(lines.len(), 12, "{lines:?}");
     for l in &lines {
         for k in [
             "lights",
@@ -461,6 +461,11 @@ fn bench_many_lights_prints_one_line_per_configuration() {
         );
         // 100 lights x 640x360 is measured, 200 extrapolated from its rate
         assert_eq!(l["brute_extrapolated"], l["lights"] == 200, "{l}");
+        if l["variant"] == "range" {
+            // exact culling by range: nothing certified, nothing lost
+            assert_eq!(l["bound_max"], 0.0, "{l}");
+            assert!(l["measured_max_abs_error"].as_f64().unwrap() < 1e-4, "{l}");
+        }
     }
 }
 

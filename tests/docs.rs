@@ -13,7 +13,7 @@ fn read(rel: &str) -> String {
 }
 
 /// (file, marker, text the marked line must still compute).
-const EQUATIONS: [(&str, &str, &str); 29] = [
+const EQUATIONS: [(&str, &str, &str); 31] = [
     (
         "glsl/lighting.glsl",
         "ambient-light",
@@ -81,6 +81,8 @@ const EQUATIONS: [(&str, &str, &str); 29] = [
         "((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR)",
     ),
     ("src/lighting.rs", "ambient-light", "m.ka * *intensity"),
+    ("src/lighting.rs", "range-window", "1.0 - x2 * x2"),
+    ("glsl/lighting.glsl", "range-window", "real(1) - x2 * x2"),
     ("src/lighting.rs", "spot-cone", "direction.dot(-l)"),
     ("src/lighting.rs", "directional", "Light::Directional"),
     ("src/lighting.rs", "lambert-cos", "n.dot(l)"),

@@ -218,7 +218,7 @@ fn run_matches_cull_comp() {
             offset_of!(GpuRun, sum_d_cos),
             offset_of!(GpuRun, sum_s),
             offset_of!(GpuRun, spot_axis_spread),
-            offset_of!(GpuRun, pad),
+            offset_of!(GpuRun, range_pad),
         ]
     );
     assert_eq!(l.strides["Run"], size_of::<GpuRun>());

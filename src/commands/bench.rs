@@ -83,6 +83,10 @@ pub struct ManyLights {
     /// Light counts.
     #[arg(long, value_delimiter = ',', default_value = COUNTS)]
     pub counts: Vec<u32>,
+    /// Scene variants: point (unbounded falloff), spot (15-degree cones), range (point lights
+    /// with the range window, culled exactly).
+    #[arg(long, value_delimiter = ',', default_value = "point,spot,range")]
+    pub variants: Vec<String>,
     /// Pixels at which each culled image is measured against the exact sum.
     #[arg(long, default_value_t = SAMPLE)]
     pub sample: u32,
@@ -185,6 +189,7 @@ impl Legacy {
         Ok(if self.many_lights {
             Bench::ManyLights(ManyLights {
                 counts: self.counts.clone(),
+                variants: many_lights::VARIANTS.map(String::from).to_vec(),
                 sample: self.sample,
                 brute_max_evals: self.brute_max_evals,
                 json,
@@ -282,9 +287,16 @@ fn frames(ui: Ui, a: &Frames) -> Result<bool> {
 fn run_many_lights(ui: Ui, a: &ManyLights) -> Result<bool> {
     let ctx = a.device.open()?;
     let spin = ui.spinner("many-lights cases");
-    let cases = many_lights::run(&ctx, &a.counts, a.sample, a.brute_max_evals, |c| {
-        spin.set_message(format!("{} {} lights, {}", c.lights, c.variant, c.culling));
-    });
+    let cases = many_lights::run(
+        &ctx,
+        &a.counts,
+        &a.variants,
+        a.sample,
+        a.brute_max_evals,
+        |c| {
+            spin.set_message(format!("{} {} lights, {}", c.lights, c.variant, c.culling));
+        },
+    );
     spin.finish_and_clear();
     let cases = cases?;
     finish(ctx)?;

@@ -46,7 +46,7 @@ pub struct GpuLight {
     pub diffuse_a: [f32; 4],
     /// rgb: specular intensity; w: attenuation b.
     pub specular_b: [f32; 4],
-    /// x: attenuation c; yzw: unused.
+    /// x: attenuation c; y: range R of the window (0: none); zw: unused.
     pub c_pad: [f32; 4],
 }
 const _: () = assert!(size_of::<GpuLight>() == 96);
@@ -78,7 +78,9 @@ const _: () = assert!(offset_of!(GpuLightCompact, diffuse_a) == 32);
 const _: () = assert!(offset_of!(GpuLightCompact, specular_b) == 48);
 
 impl GpuLightCompact {
-    /// The same light, without the cone: `None` for a spot light, which needs it.
+    /// The same light, without the cone and the range: `None` for a spot light, which needs
+    /// the cone. (A plan makes records compact only where no light has a range of its own: the
+    /// shaders then take a shared range from the plan's `ATT_RANGE`.)
     pub fn of(l: &GpuLight) -> Option<GpuLightCompact> {
         let [p, d, a, df, sp, c] = [
             l.position_type,
@@ -162,7 +164,8 @@ pub struct GpuRun {
     /// xyz: unit axis of the members' spot axes (their normalized sum); w: the largest angle
     /// between it and a member's axis, rounded up (pi where a member is not a spot).
     pub spot_axis_spread: [f32; 4],
-    pub pad: [f32; 4],
+    /// x: the largest range R of the members' windows (0: a member has none); yzw: unused.
+    pub range_pad: [f32; 4],
 }
 const _: () = assert!(size_of::<GpuRun>() == 128);
 const _: () = assert!(offset_of!(GpuRun, box_max_la) == 16);
@@ -171,6 +174,7 @@ const _: () = assert!(offset_of!(GpuRun, sum_a_ls) == 48);
 const _: () = assert!(offset_of!(GpuRun, sum_d_cos) == 64);
 const _: () = assert!(offset_of!(GpuRun, sum_s) == 80);
 const _: () = assert!(offset_of!(GpuRun, spot_axis_spread) == 96);
+const _: () = assert!(offset_of!(GpuRun, range_pad) == 112);
 
 /// Candidates per [`GpuRun`] (cull.comp's RUN; one 32-bit word of verdict bits).
 pub const RUN: usize = 32;
@@ -200,6 +204,8 @@ impl GpuRun {
                 let mut spots = true;
                 let mut cos_min = 1.0f32;
                 let mut axis = DVec3::ZERO;
+                // 0 (no window) as soon as one member has none: the run bound needs the largest.
+                let mut range = c.first().map_or(0.0, |l| l.c_pad[1]);
                 let dir = |l: &GpuLight| {
                     let d = l.direction_cos;
                     DVec3::new(d[0] as f64, d[1] as f64, d[2] as f64)
@@ -210,6 +216,11 @@ impl GpuRun {
                     spots &= t == LIGHT_SPOT;
                     cos_min = cos_min.min(l.direction_cos[3]);
                     axis += dir(l);
+                    range = if range == 0.0 || l.c_pad[1] == 0.0 {
+                        0.0
+                    } else {
+                        range.max(l.c_pad[1])
+                    };
                     let parts = [l.ambient_exponent, l.diffuse_a, l.specular_b];
                     for a in 0..3 {
                         lo[a] = lo[a].min(l.position_type[a]);
@@ -245,7 +256,7 @@ impl GpuRun {
                     sum_d_cos: up(sums[1], cos_min),
                     sum_s: up(sums[2], 0.0),
                     spot_axis_spread: [axis.x as f32, axis.y as f32, axis.z as f32, spread as f32],
-                    pad: [0.0; 4],
+                    range_pad: [range, 0.0, 0.0, 0.0],
                 }
             })
             .collect()
@@ -283,7 +294,7 @@ fn light_fields(l: &Light) -> [[f64; 4]; 6] {
             d4(color.ambient, 0.0),
             d4(color.diffuse, a.a),
             d4(color.specular, a.b),
-            [a.c, 0.0, 0.0, 0.0],
+            [a.c, a.range.unwrap_or(0.0), 0.0, 0.0],
         ],
         Light::Spot {
             position,
@@ -298,7 +309,7 @@ fn light_fields(l: &Light) -> [[f64; 4]; 6] {
             d4(color.ambient, *exponent),
             d4(color.diffuse, a.a),
             d4(color.specular, a.b),
-            [a.c, 0.0, 0.0, 0.0],
+            [a.c, a.range.unwrap_or(0.0), 0.0, 0.0],
         ],
         Light::Directional { direction, color } => [
             d4(z, LIGHT_DIRECTIONAL as f64),
@@ -628,6 +639,7 @@ mod tests {
                 a: 0.5,
                 b: 0.25,
                 c: 2.0,
+                range: None,
             },
         });
         let dir = GpuLight::from_view(&Light::Directional {
@@ -658,6 +670,7 @@ mod tests {
                 a: 0.0,
                 b: 0.0,
                 c: 1.0,
+                range: None,
             },
             cutoff_deg: 30.0,
             exponent: 2.0,

@@ -9,7 +9,7 @@ use crate::gpu::layout::{glsl_defines, LIGHT_WINDOWS};
 use crate::settings::{Hdr, Interpolation, Normals, Positions, PowMode, Precision, SpecularModel};
 
 use super::culling::cull_tiles;
-use super::frame_plan::Plan;
+use super::frame_plan::{Plan, Ranges};
 
 /// Every `#define` any shader sees, in one place so Rust and GLSL cannot drift apart: the
 /// constants below, and the frame's variant (interpolation, specular model) and the device's
@@ -119,6 +119,16 @@ impl Plan {
                     format!("{ty}({}, {}, {})", lit(r), lit(g), lit(b)),
                 ));
             }
+        }
+        let (has_range, folded) = match self.ranges {
+            Ranges::None => (false, None),
+            Ranges::Shared(r) => (true, Some(r)),
+            Ranges::PerLight => (true, None),
+        };
+        d.push(("HAS_RANGE".into(), flag(has_range)));
+        d.push(("RANGE_FOLDED".into(), flag(folded.is_some())));
+        if let Some(r) = folded {
+            d.push(("ATT_RANGE".into(), lit(r)));
         }
         if let Some([a, b, c]) = self.attenuation {
             d.push(("ATT_A".into(), lit(a)));

@@ -21,6 +21,8 @@
 //!   the culling pass when no object is Phong;
 //! - the vertex-lit colour attachment (16 bytes per pixel) without flat or Gouraud objects, or
 //!   where the output image takes its place;
+//! - the range window when no light has a `range` (`HAS_RANGE`), and the range folded into a
+//!   constant when every point and spot light has the same one (`RANGE_FOLDED`, `ATT_RANGE`);
 //! - the spot cone's fields of the light records without spot lights: 64-byte records
 //!   (`LIGHT_COMPACT`, [`LightRecord::Compact`]) instead of 96, so a 64 KiB uniform batch
 //!   holds 1,024 lights instead of 682.
@@ -41,6 +43,17 @@ pub struct LightTypes {
     pub directional: bool,
 }
 
+/// The range windows of a frame's point and spot lights.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub enum Ranges {
+    /// No light has a range: the window is compiled out.
+    None,
+    /// Every point and spot light has this range: folded into the shaders (`ATT_RANGE`).
+    Shared(f64),
+    /// Ranges differ (or some light has none): read per light from the 96-byte record.
+    PerLight,
+}
+
 /// What a frame compiles and runs. [`Plan::general`] has everything in.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Plan {
@@ -53,6 +66,8 @@ pub struct Plan {
     pub specular_term: bool,
     /// The `(a, b, c)` every point and spot light shares, folded into the shaders.
     pub attenuation: Option<[f64; 3]>,
+    /// The range windows (`range = R`, an opt-in departure from the seed's falloff).
+    pub ranges: Ranges,
     /// The `L_a`, `L_d` and `L_s` every point, spot and directional light shares, each folded
     /// into the shaders where all of them agree (the loop then loads 3 floats less per light
     /// for each; on lavapipe every light field is a per-lane load, docs/plans.md).
@@ -67,7 +82,7 @@ pub struct Plan {
     pub shade_points: bool,
     /// Some object is Phong (lit per fragment: the culling pass can pay).
     pub per_fragment: bool,
-    /// No spot light (and not `precision = "f64"`, whose records are f64): the light buffer
+    /// No spot light, no per-light range (and not `precision = "f64"`, whose records are f64): the light buffer
     /// holds 64-byte records without the cone (`LIGHT_COMPACT`, [`LightRecord::Compact`]).
     pub compact_lights: bool,
     /// The lighting pass runs: Phong objects, or f64 with vertex-lit ones (`precision =
@@ -89,6 +104,7 @@ impl Plan {
             ambient_term: true,
             specular_term: true,
             attenuation: None,
+            ranges: Ranges::PerLight,
             intensities: [None; 3],
             shininess: None,
             vertex_lighting: true,
@@ -146,6 +162,17 @@ impl Plan {
                 .iter()
                 .filter_map(|l| l.attenuation().map(|a| [a.a, a.b, a.c])),
         );
+        let all_ranges = || {
+            frame
+                .lights
+                .iter()
+                .filter_map(|l| l.attenuation().map(|a| a.range))
+        };
+        let ranges = match shared(all_ranges()) {
+            _ if all_ranges().all(|r| r.is_none()) => Ranges::None,
+            Some(Some(r)) => Ranges::Shared(r),
+            _ => Ranges::PerLight,
+        };
         let colors = || {
             frame.lights.iter().filter_map(|l| match l {
                 Light::Ambient { .. } => None,
@@ -175,12 +202,15 @@ impl Plan {
             ambient_term: la && ka,
             specular_term,
             attenuation,
+            ranges,
             intensities,
             shininess,
             vertex_lighting,
             shade_points,
             per_fragment,
-            compact_lights: !t.spot && frame.knobs.precision != Precision::F64,
+            compact_lights: !t.spot
+                && ranges != Ranges::PerLight
+                && frame.knobs.precision != Precision::F64,
             lighting_pass: per_fragment || f64_relit,
         }
     }
@@ -226,6 +256,13 @@ impl Plan {
                 "every point/spot light has (a, b, c) = ({a}, {b}, {c}): folded into the shaders"
             )),
             None => {}
+        }
+        match self.ranges {
+            Ranges::None => v.push("no light has a range: the range window compiled out".into()),
+            Ranges::Shared(r) => v.push(format!(
+                "every point/spot light has range {r}: folded into the shaders"
+            )),
+            Ranges::PerLight => {}
         }
         // (Only where the term exists: a folded L_a without an ambient term says nothing.)
         let terms = [self.ambient_term, true, self.specular_term];

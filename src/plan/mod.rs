@@ -23,6 +23,6 @@ pub mod report;
 pub use batches::LightBatches;
 pub use culling::{AutoMemory, CullPlan};
 pub use defines::shader_defines;
-pub use frame_plan::{LightTypes, Plan};
+pub use frame_plan::{LightTypes, Plan, Ranges};
 pub use passes::{PassDecision, PASSES};
 pub use report::{report, shader_variants, variants, PlanReport, ShaderVariant};

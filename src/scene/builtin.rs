@@ -94,6 +94,7 @@ pub fn builtin_scene() -> Scene {
                 a: 0.02,
                 b: 0.05,
                 c: 1.0,
+                range: None,
             },
         },
         Light::Spot {
@@ -104,6 +105,7 @@ pub fn builtin_scene() -> Scene {
                 a: 0.0,
                 b: 0.05,
                 c: 1.0,
+                range: None,
             },
             cutoff_deg: 30.0,
             exponent: 8.0,

@@ -97,6 +97,8 @@ struct LightFile {
     diffuse: Option<Rgb>,
     specular: Option<Rgb>,
     attenuation: Option<[f64; 3]>,
+    /// The range window's R (point and spot lights).
+    range: Option<f64>,
     cutoff_deg: Option<f64>,
     exponent: Option<f64>,
 }
@@ -118,6 +120,8 @@ struct LightCloudFile {
     diffuse: Option<[Rgb; 2]>,
     specular: Option<[Rgb; 2]>,
     attenuation: Option<[f64; 3]>,
+    /// Every member's range window R (one value: the anchors' setups give all lights one).
+    range: Option<f64>,
     direction: Option<[f64; 3]>,
     cutoff_deg: Option<f64>,
     exponent: Option<f64>,
@@ -383,8 +387,12 @@ fn unit(d: [f64; 3]) -> FieldResult<DVec3> {
     })
 }
 
-fn att(a: Option<[f64; 3]>) -> Attenuation {
-    a.map_or(Attenuation::NONE, |[a, b, c]| Attenuation { a, b, c })
+fn att(a: Option<[f64; 3]>, range: Option<f64>) -> FieldResult<Attenuation> {
+    if let Some(r) = range {
+        crate::scene::check_range(r).map_err(|m| ("range", m))?;
+    }
+    let [a, b, c] = a.unwrap_or([0.0, 0.0, 1.0]);
+    Ok(Attenuation { a, b, c, range })
 }
 
 fn light(l: &LightFile) -> FieldResult<Light> {
@@ -403,6 +411,7 @@ fn light(l: &LightFile) -> FieldResult<Light> {
             ("diffuse", l.diffuse.is_some()),
             ("specular", l.specular.is_some()),
             ("attenuation", l.attenuation.is_some()),
+            ("range", l.range.is_some()),
             ("cutoff_deg", l.cutoff_deg.is_some()),
             ("exponent", l.exponent.is_some()),
         ];
@@ -425,11 +434,11 @@ fn light(l: &LightFile) -> FieldResult<Light> {
             }
         }
         LightType::Point => {
-            only(&[&COLOR[..], &["position", "attenuation"]].concat())?;
+            only(&[&COLOR[..], &["position", "attenuation", "range"]].concat())?;
             Light::Point {
                 position: need(l.position, "position", "point")?.into(),
                 color,
-                attenuation: att(l.attenuation),
+                attenuation: att(l.attenuation, l.range)?,
             }
         }
         LightType::Spot => {
@@ -440,6 +449,7 @@ fn light(l: &LightFile) -> FieldResult<Light> {
                         "position",
                         "direction",
                         "attenuation",
+                        "range",
                         "cutoff_deg",
                         "exponent",
                     ],
@@ -450,7 +460,7 @@ fn light(l: &LightFile) -> FieldResult<Light> {
                 position: need(l.position, "position", "spot")?.into(),
                 direction: unit(need(l.direction, "direction", "spot")?)?,
                 color,
-                attenuation: att(l.attenuation),
+                attenuation: att(l.attenuation, l.range)?,
                 cutoff_deg: need(l.cutoff_deg, "cutoff_deg", "spot")?,
                 exponent: l.exponent.unwrap_or(1.0),
             }
@@ -506,6 +516,7 @@ fn cloud(c: &LightCloudFile, out: &mut Vec<Light>) -> FieldResult<()> {
         (_, Some(_)) => return Err(("direction", "only spot clouds take `direction`".into())),
         _ => DVec3::NEG_Y,
     };
+    let attenuation = att(c.attenuation.or(Some([1.0, 0.0, 1.0])), c.range)?;
     let mut rng = crate::rng::SeededRng::new(c.seed);
     for _ in 0..c.count {
         let position = rng.in_box(lo, hi);
@@ -514,7 +525,6 @@ fn cloud(c: &LightCloudFile, out: &mut Vec<Light>) -> FieldResult<()> {
             diffuse: rng.in_box(diffuse.0, diffuse.1),
             specular: rng.in_box(specular.0, specular.1),
         };
-        let attenuation = att(c.attenuation.or(Some([1.0, 0.0, 1.0])));
         out.push(match kind {
             LightType::Spot => Light::Spot {
                 position,

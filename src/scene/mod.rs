@@ -93,12 +93,17 @@ pub struct LightColor {
     pub specular: DVec3,
 }
 
-/// Distance falloff `1 / (a d^2 + b d + c)`.
+/// Distance falloff `1 / (a d^2 + b d + c)`, times the window `W(d) = clamp(1 - (d/R)^4, 0,
+/// 1)^2` where a `range` R is given (an opt-in departure from the seed's model, the window
+/// Unreal, Frostbite and Filament use: the light is exactly 0 from `d = R` on, so culling
+/// drops it there exactly; docs/equations.md, "Range window").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Attenuation {
     pub a: f64,
     pub b: f64,
     pub c: f64,
+    /// `R > 0`, or `None`: the seed's unbounded falloff.
+    pub range: Option<f64>,
 }
 
 impl Attenuation {
@@ -107,6 +112,7 @@ impl Attenuation {
         a: 0.0,
         b: 0.0,
         c: 1.0,
+        range: None,
     };
 }
 
@@ -482,6 +488,9 @@ fn validate_light(l: &Light) -> std::result::Result<(), (&'static str, String)> 
                 ));
             }
         }
+        if let Some(r) = a.range {
+            check_range(r).map_err(|m| ("range", m))?;
+        }
         if !v.iter().all(|x| x.is_finite() && *x >= 0.0) || v.iter().sum::<f64>() <= 0.0 {
             return Err((
                 "attenuation",
@@ -561,6 +570,18 @@ pub fn vec3(v: DVec3) -> String {
 pub const F32_MAX: f64 = f32::MAX as f64;
 
 /// A finite number that fits f32 (a larger one would reach the GPU as Inf).
+/// A light's `range`: the window divides by it, so zero, negative, NaN, subnormal or beyond
+/// f32 has no meaning.
+pub fn check_range(r: f64) -> std::result::Result<(), String> {
+    if r.is_finite() && r >= f32::MIN_POSITIVE as f64 && r <= f32::MAX as f64 {
+        return Ok(());
+    }
+    Err(format!(
+        "{} must be a positive f32 number (at least 1.1754944e-38, at most 3.4028235e38)",
+        num(r)
+    ))
+}
+
 fn check_f32(x: f64) -> std::result::Result<(), String> {
     if !x.is_finite() {
         Err(format!("{} is not finite", num(x)))

@@ -72,6 +72,7 @@ pub fn bench_scene_with(lights: u32, width: u32, height: u32, varied: bool) -> S
                 a: 4.0,
                 b: 0.5,
                 c: 1.0,
+                range: None,
             },
         })
         .collect();

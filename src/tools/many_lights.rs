@@ -4,7 +4,9 @@
 //! are always [`DENSITY`] lights per unit area, a sphere and a torus near the origin, seeded
 //! point lights 0.1 to 1 above the floor (diffuse 0.02-0.08, specular 0.02-0.05, attenuation
 //! `[1, 0, 1]`, no ambient term), one fixed camera, 640x360. The spot variant aims every light
-//! straight down with a 15-degree cone (exponent 4).
+//! straight down with a 15-degree cone (exponent 4). The range variant gives every point light
+//! the window `range = RANGE` (the anchors' workloads: Forward+ and clustered shading papers
+//! light scenes of 1,024 to 100,000+ lights of finite radius), culled exactly by range.
 //!
 //! Per light count it renders brute force (`culling = "none"`) and the culled configurations,
 //! each once, and measures every culled image against the exact f64 sum
@@ -30,11 +32,19 @@ use crate::vk::Context;
 /// Lights per unit of floor area.
 pub const DENSITY: f64 = 25.0;
 
+/// The range of the range variant's lights: about pi R^2 DENSITY = 79 lights reach a floor
+/// point, whatever the count, as in the published setups, where a light's radius is fixed and
+/// the scene grows with the count.
+pub const RANGE: f64 = 1.0;
+
+/// The variants, in the order `run` measures them.
+pub const VARIANTS: [&str; 3] = ["point", "spot", "range"];
+
 /// One measured configuration.
 #[derive(Clone, Debug, Serialize)]
 pub struct ManyLightsCase {
     pub lights: u32,
-    /// "point" or "spot".
+    /// "point", "spot" or "range".
     pub variant: &'static str,
     pub culling: &'static str,
     pub light_error: Option<f64>,
@@ -62,13 +72,22 @@ pub struct ManyLightsCase {
     pub sampled_pixels: u64,
 }
 
-/// The scene of `lights` lights ("point" or "spot").
+/// The scene of `lights` lights of `variant` (one of [`VARIANTS`]).
 pub fn scene(lights: u32, variant: &str) -> Result<Scene> {
     let half = ((lights as f64 / DENSITY).sqrt() / 2.0).max(3.0);
-    let spot = if variant == "spot" {
-        "direction = [0, -1, 0]\ncutoff_deg = 15\nexponent = 4\n"
-    } else {
-        ""
+    let (kind, extra) = match variant {
+        "point" => ("point", String::new()),
+        "spot" => (
+            "spot",
+            "direction = [0, -1, 0]\ncutoff_deg = 15\nexponent = 4\n".into(),
+        ),
+        "range" => ("point", format!("range = {RANGE}\n")),
+        v => {
+            return Err(Error::Invalid(format!(
+                "many-lights variant `{v}`: expected one of {}",
+                VARIANTS.join(", ")
+            )))
+        }
     };
     let text = format!(
         r#"
@@ -99,14 +118,14 @@ shininess = 48
 [[light_cloud]]
 count = {lights}
 seed = 5
-type = "{variant}"
+type = "{kind}"
 bounds_min = [{lo}, 0.1, {lo}]
 bounds_max = [{half}, 1.0, {half}]
 ambient = [0, 0]
 diffuse = [0.02, 0.08]
 specular = [0.02, 0.05]
 attenuation = [1, 0, 1]
-{spot}
+{extra}
 [[object]]
 primitive = "plane"
 material = "floor"
@@ -131,8 +150,16 @@ scale = 0.8
 /// The configurations measured per light count and variant.
 fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget)> {
     let tau = 1.0 / 256.0;
-    if variant == "spot" {
-        return vec![(Culling::Tiled, LightBudget::Error(0.0))];
+    match variant {
+        "spot" => return vec![(Culling::Tiled, LightBudget::Error(0.0))],
+        // exact: every light beyond its range is exactly 0
+        "range" => {
+            return vec![
+                (Culling::Tiled, LightBudget::Error(0.0)),
+                (Culling::Clustered, LightBudget::Error(0.0)),
+            ]
+        }
+        _ => {}
     }
     let mut c = vec![
         (Culling::Tiled, LightBudget::Cutoff(tau)),
@@ -236,11 +263,12 @@ fn warm_up(ctx: &Context, r: &mut Renderer, scene: &Scene) -> Result<()> {
     measure(ctx, r, &small).map(|_| ())
 }
 
-/// Run the benchmark for each of `counts` (point lights, then the spot variant), measuring
-/// errors at `sample` pixels; `progress` gets a line per finished case.
+/// Run the benchmark for each of `counts` and `variants` (of [`VARIANTS`], in that order),
+/// measuring errors at `sample` pixels; `progress` gets a line per finished case.
 pub fn run(
     ctx: &Context,
     counts: &[u32],
+    variants: &[String],
     sample: u32,
     brute_max_evals: u64,
     mut progress: impl FnMut(&ManyLightsCase),
@@ -250,10 +278,21 @@ pub fn run(
             "--counts needs at least one light count".into(),
         ));
     }
+    for v in variants {
+        if !VARIANTS.contains(&v.as_str()) {
+            return Err(Error::Invalid(format!(
+                "--variants: `{v}` is not one of {}",
+                VARIANTS.join(", ")
+            )));
+        }
+    }
     let mut r = Renderer::new(ctx)?;
     let result = (|| {
         let mut cases = Vec::new();
-        for variant in ["point", "spot"] {
+        for variant in VARIANTS
+            .into_iter()
+            .filter(|v| variants.iter().any(|w| w == v))
+        {
             // ms per light-pixel evaluation of the largest brute-force run so far
             let mut rate: Option<f64> = None;
             for &n in counts {
@@ -299,7 +338,7 @@ pub fn run(
                     };
                     let c = ManyLightsCase {
                         lights: n,
-                        variant: if variant == "spot" { "spot" } else { "point" },
+                        variant,
                         culling: culling.name(),
                         light_error,
                         light_cutoff,

@@ -1,0 +1,215 @@
+//! The range window `range = R` (`att * clamp(1 - (d/R)^4, 0, 1)^2`, an opt-in departure from
+//! the seed's falloff): the GPU against the f64 reference with the same window, exact culling
+//! that drops lights beyond their range and changes nothing, per-light and folded ranges, and
+//! the refusals of a range that means nothing.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::*;
+use deferred_phong::check::check;
+use deferred_phong::plan::{Plan, Ranges};
+use deferred_phong::renderer::{render, RenderOptions, RenderOutput};
+use deferred_phong::scene::{Culling, LightBudget, Scene};
+
+/// A floor, a sphere and a torus under a cloud of point lights with `cloud_range`, plus a spot
+/// and a point light with ranges of their own (`per_light`), a directional and an ambient one.
+fn ranged(cloud_range: f64, per_light: bool, culling: Culling) -> Scene {
+    let own = if per_light {
+        r#"
+[[light]]
+type = "spot"
+position = [0.5, 1.5, 0.5]
+direction = [0, -1, 0]
+cutoff_deg = 35
+exponent = 4
+diffuse = 2.0
+specular = 1.0
+attenuation = [0, 0, 1]
+range = 1.7
+
+[[light]]
+type = "point"
+position = [-1, 0.6, 1]
+diffuse = [1.5, 1.0, 0.5]
+attenuation = [0, 0.2, 1]
+range = 2.5
+"#
+    } else {
+        ""
+    };
+    let mut s = scene(
+        "",
+        &format!(
+            r#"
+[[light_cloud]]
+count = 400
+seed = 3
+bounds_min = [-4, 0.1, -4]
+bounds_max = [4, 0.8, 3]
+diffuse = [0.1, 0.4]
+specular = [0.05, 0.2]
+attenuation = [0, 0, 1]
+range = {cloud_range}
+{own}
+[[light]]
+type = "directional"
+direction = [0.3, -1, -0.2]
+diffuse = 0.1
+specular = 0.05
+
+[[light]]
+type = "ambient"
+intensity = 0.05
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 5
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [0, 0.5, 0]
+scale = 0.5
+
+[[object]]
+primitive = "torus"
+material = "a"
+translate = [1.2, 0.3, 0.4]
+scale = 0.4
+"#
+        ),
+    );
+    s.render.culling = culling;
+    s.render.light_budget = LightBudget::Error(0.0);
+    s
+}
+
+fn max_rel_diff(a: &RenderOutput, b: &RenderOutput) -> f64 {
+    a.hdr
+        .iter()
+        .zip(&b.hdr)
+        .flat_map(|(p, q)| {
+            (0..3).map(move |c| (p[c] - q[c]).abs() as f64 / q[c].abs().max(1e-3) as f64)
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn range_windows_match_the_reference_and_exact_culling_drops_lights_beyond_them() {
+    let ctx = ctx();
+    for per_light in [false, true] {
+        let brute_scene = ranged(0.9, per_light, Culling::None);
+        let plan = Plan::specialize(&deferred_phong::frame::Frame::new(&brute_scene));
+        // one shared range folds into the shaders (and keeps compact records); mixed do not
+        match (per_light, plan.ranges) {
+            (false, Ranges::Shared(r)) => assert_eq!(r, 0.9),
+            (true, Ranges::PerLight) => assert!(!plan.compact_lights),
+            (_, r) => panic!("per_light {per_light}: plan has {r:?}"),
+        }
+        let r = check(&ctx, &brute_scene).unwrap();
+        assert!(
+            r.pass,
+            "brute force, per_light {per_light}: {}",
+            r.to_json()
+        );
+        let brute = render(&ctx, &brute_scene, &RenderOptions::default()).unwrap();
+        let culled_scene = ranged(0.9, per_light, Culling::Tiled);
+        let culled = render(&ctx, &culled_scene, &RenderOptions::default()).unwrap();
+        let bound = culled.bound.as_ref().unwrap();
+        assert!(
+            bound.iter().all(|b| b[..3] == [0.0; 3]),
+            "exact culling certified a nonzero bound"
+        );
+        // A light 0.9 from a point reaches a disc of the floor: a few dozen of the 400.
+        let lit: Vec<f64> = bound
+            .iter()
+            .filter(|b| b[3] > 0.0)
+            .map(|b| b[3] as f64)
+            .collect();
+        let mean = lit.iter().sum::<f64>() / lit.len().max(1) as f64;
+        assert!(
+            mean < 120.0,
+            "per_light {per_light}: {mean} lights per pixel"
+        );
+        let d = max_rel_diff(&culled, &brute);
+        assert!(
+            d < 1e-4,
+            "per_light {per_light}: culled differs from brute force by {d}"
+        );
+        let r = check(&ctx, &culled_scene).unwrap();
+        assert!(r.pass && r.culling.bound_max == 0.0, "{}", r.to_json());
+    }
+    assert_clean(ctx);
+}
+
+#[test]
+fn a_budget_with_ranges_keeps_its_bound() {
+    let ctx = ctx();
+    let mut s = ranged(1.5, true, Culling::Tiled);
+    s.render.light_budget = LightBudget::Error(1.0 / 256.0);
+    let r = check(&ctx, &s).unwrap();
+    println!("{}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0);
+    assert!(r.culling.bound_max <= (1.0 / 256.0) * (1.0 + 1e-4));
+    assert_clean(ctx);
+}
+
+#[test]
+fn the_window_is_one_at_the_light_zero_at_its_range_and_smooth_there() {
+    use deferred_phong::lighting::range_window;
+    assert_eq!(range_window(0.0, 2.0), 1.0);
+    assert_eq!(range_window(2.0, 2.0), 0.0);
+    assert_eq!(range_window(5.0, 2.0), 0.0);
+    assert_eq!(range_window(f64::INFINITY, 2.0), 0.0);
+    assert_eq!(
+        range_window(1.0, 2.0),
+        (1.0 - 1.0 / 16.0) * (1.0 - 1.0 / 16.0)
+    );
+    // zero slope at d = R: no visible edge
+    let h = 1e-6;
+    assert!((range_window(2.0 - h, 2.0) / h) < 1e-5);
+}
+
+#[test]
+fn meaningless_ranges_are_refused_naming_the_field() {
+    let base = |light: &str| {
+        format!("[camera]\nposition = [0, 0, 3]\ntarget = [0, 0, 0]\n{light}\n[[object]]\nprimitive = \"sphere\"\n")
+    };
+    for (light, needle) in [
+        (
+            "[[light]]\ntype = \"point\"\nposition = [0, 1, 0]\nrange = 0\n",
+            "light[0].range",
+        ),
+        (
+            "[[light]]\ntype = \"point\"\nposition = [0, 1, 0]\nrange = -1\n",
+            "light[0].range",
+        ),
+        (
+            "[[light]]\ntype = \"spot\"\nposition = [0, 1, 0]\ndirection = [0, -1, 0]\ncutoff_deg = 20\nrange = nan\n",
+            "light[0].range",
+        ),
+        (
+            "[[light]]\ntype = \"point\"\nposition = [0, 1, 0]\nrange = 1e39\n",
+            "light[0].range",
+        ),
+        (
+            "[[light]]\ntype = \"directional\"\ndirection = [0, -1, 0]\nrange = 2\n",
+            "`range` does not apply",
+        ),
+        (
+            "[[light_cloud]]\ncount = 4\nbounds_min = [0, 0, 0]\nbounds_max = [1, 1, 1]\nrange = -2\n",
+            "light_cloud[0].range",
+        ),
+    ] {
+        let e = deferred_phong::scene::parse_scene(&base(light), "t.toml", scenes_dir())
+            .err()
+            .unwrap_or_else(|| panic!("accepted: {light}"))
+            .to_string();
+        assert!(e.contains(needle), "{light}: {e}");
+        assert!(e.lines().count() == 1, "{e}");
+    }
+}
