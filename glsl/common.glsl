@@ -110,7 +110,8 @@ struct Tile {
     vec4 box_min;           // xyz: view-space box of the lit surface points; w: nearest depth
     vec4 box_max;           // xyz: its other corner; w: farthest depth (the tile's, for slices)
     vec4 dropped_a;         // rgb: sum over dropped lights of the bound of att * spot * L_a
-    vec4 dropped_d;         // rgb: the same for L_d (diffuse factor bounded by 1)
+    vec4 dropped_d;         // rgb: the same for L_d (diffuse factor bounded by 1); w: the
+                            // certified lower bound of its pixels' values (relative budget)
     vec4 dropped_s;         // rgb: the same for L_s (specular factor bounded by 1)
 };
 

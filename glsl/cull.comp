@@ -84,6 +84,7 @@ layout(push_constant) uniform Push {
     uint parent_tiles_x;
     uint capacity;      // entries the list buffer holds
     uint tiles_total;   // level-2 tiles (not slices)
+    float relative;     // light_error_relative (0: none): budget max(limit, relative * lower)
 } pc;
 
 const uint MAX_GROUPS = 2048u;   // the host refuses more
@@ -100,8 +101,8 @@ float unkey(uint k) {
 }
 
 // Per slice: box of points (0-5), of normals (6-11), material maxima (12-20), pixels (21),
-// smallest shininess (22).
-const uint FIELDS = 23u;
+// smallest shininess (22), material minima of k_a (23-25) and k_d (26-28).
+const uint FIELDS = 29u;
 shared uint s_red[SLICES * FIELDS];
 #if SLICES > 1
 shared uint s_zmin, s_zmax;
@@ -122,6 +123,7 @@ shared uint s_scan[WG];   // pass B: kept entries before each invocation's block
 
 struct Bounds {
     vec3 bmin, bmax, nmin, nmax, ka, kd, ks;
+    vec3 ka_min, kd_min;    // the dimmest material's (for lower bounds)
     float shininess;        // the smallest of the tile's materials
     // Cones for the specular bound: the points' bounding sphere (centre c, radius rb), the
     // directions to the viewer (axis v0, half-angle thv) and the normals (n0, thn).
@@ -330,6 +332,44 @@ float scalar_bound(vec3 A, vec3 D, vec3 S, Bounds t) {
     return max(max(b.x, b.y), b.z);
 }
 
+// A lower bound of light L's exact contribution at every lit point of the tile (per channel,
+// the tile's dimmest material): where light_bound takes the nearest point of the box, this
+// takes the farthest, d_max (att, and a range window, fall with d), and the smallest n . l
+// over the boxes of points and normals (interval products: n . (P - p) >= lo > 0 gives
+// l . n >= lo / d_max). A spot light counts 0 (its cone may miss), a directional one
+// k_a L_a + k_d min(n . l) L_d, an ambient one nothing (frame.ambient is added once). Margins
+// cover f32 rounding downwards. The relative budget spends R times the sum of these.
+vec3 light_lower(Light L, Bounds t) {
+    uint type = uint(L.position_type.w);
+    if (type == LIGHT_AMBIENT || type == LIGHT_SPOT) return vec3(0.0);
+    vec3 la = LIGHT_LA(L), ld = L.diffuse_a.rgb;
+    if (type == LIGHT_DIRECTIONAL) {
+        vec3 l = -LIGHT_DIRECTION(L);
+        vec3 m = min(t.nmin * l, t.nmax * l);
+        float nl = m.x + m.y + m.z - 1e-5;
+        return (t.ka_min * la + t.kd_min * ld * max(nl, 0.0)) * (1.0 - 1e-4);
+    }
+    vec3 P = L.position_type.xyz;
+    float slack = box_slack(P, P, t);
+    float d_max;
+    dir_and_length(max(abs(P - t.bmin), abs(P - t.bmax)), d_max);
+    d_max = d_max * (1.0 + 1e-5) + slack;
+    float q = (L.diffuse_a.w * d_max + L.specular_b.w) * d_max + LIGHT_C(L);
+    float att = 1.0 / max(q, ATTENUATION_FLOOR);
+    float range = light_range(L);
+    if (range > 0.0) {
+        att *= max(range_window(d_max * (1.0 + 1e-4), range) * (1.0 - 1e-4) - 1e-6, 0.0);
+    }
+    vec3 plo = P - t.bmax, phi = P - t.bmin;   // P - p over the box
+    vec3 m = min(min(t.nmin * plo, t.nmin * phi), min(t.nmax * plo, t.nmax * phi));
+    vec3 nmag = max(abs(t.nmin), abs(t.nmax));
+    vec3 tmag = max(abs(plo), abs(phi));
+    float lo = m.x + m.y + m.z - 1e-4 * dot(nmag, tmag);
+    float lambert = lo > 0.0 && d_max > 0.0 ? min(lo / d_max, 1.0) : 0.0;
+    vec3 r = att * (t.ka_min * la + t.kd_min * ld * lambert) * (1.0 - 1e-4);
+    return finite_f32(r.x + r.y + r.z) ? r : vec3(0.0);
+}
+
 // What becomes of one candidate light. Passes A and B both ask this, so their counts agree
 // by construction.
 const uint VERDICT_SKIP = 0u;   // an ambient light: folded into frame.ambient
@@ -459,7 +499,7 @@ void main() {
     for (uint k = tid; k < SLICES * FIELDS; k += WG) {
         uint f = k % FIELDS;
         // minima start at +max, maxima at -max, pixel counts at 0
-        bool is_min = f < 3u || (f >= 6u && f < 9u) || f == 22u;
+        bool is_min = f < 3u || (f >= 6u && f < 9u) || f >= 22u;
         s_red[k] = f == 21u ? 0u : fkey(is_min ? F32_MAX : -F32_MAX);
     }
 #if SLICES > 1
@@ -522,6 +562,8 @@ void main() {
             atomicMax(s_red[b + 12u + i], fkey(m.ka[i]));
             atomicMax(s_red[b + 15u + i], fkey(m.kd[i]));
             atomicMax(s_red[b + 18u + i], fkey(m.ks_shininess[i]));
+            atomicMin(s_red[b + 23u + i], fkey(m.ka[i]));
+            atomicMin(s_red[b + 26u + i], fkey(m.kd[i]));
         }
         atomicAdd(s_red[b + 21u], 1u);
         atomicMin(s_red[b + 22u], fkey(m.ks_shininess.w));
@@ -554,6 +596,8 @@ void main() {
             t.ka[i] = unkey(s_red[b + 12u + i]);
             t.kd[i] = unkey(s_red[b + 15u + i]);
             t.ks[i] = unkey(s_red[b + 18u + i]);
+            t.ka_min[i] = unkey(s_red[b + 23u + i]);
+            t.kd_min[i] = unkey(s_red[b + 26u + i]);
         }
         t.shininess = unkey(s_red[b + 22u]);
         specular_cones(t);
@@ -579,11 +623,42 @@ void main() {
             barrier();
             continue;
         }
-        // This level's share of the budget: what the parent's drops left on this tile's
-        // brightest material.
+        // A relative budget: the certified lower bound of every pixel's value, the sum of the
+        // candidates' lower bounds (every term is >= 0, so a sum over any subset of the lights
+        // bounds the whole from below; smallest channel), at level 2 at least its super
+        // tile's (which holds for each of its pixels), and the budget max(E, R * lower).
+        float lower = 0.0;
+        if (pc.mode == CULL_BUDGET && pc.relative > 0.0) {
+            {
+                vec3 lo = vec3(0.0);
+                for (uint c = tid; c < candidates; c += WG) {
+                    lo += light_lower(lights[candidate(c, all_lights, parent)], t);
+                }
+                for (uint k = 0u; k < 3u; ++k) s_part[k * WG + tid] = lo[k];
+                barrier();
+                if (tid < 3u) {
+                    float sum = 0.0;
+                    for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
+                    // f32 sums of positive terms: at most (terms) 2^-24 relative too high
+                    float terms = float(candidates / WG + 1u + WG);
+                    s_total[tid] = sum * max(1.0 - terms * 6e-8, 0.0);
+                }
+                barrier();
+                vec3 total = vec3(s_total[0], s_total[1], s_total[2])
+                           + t.ka_min * frame.ambient.rgb * (1.0 - 1e-5);
+                lower = min(min(total.x, total.y), total.z);
+                barrier();
+            }
+            if (pc.parent_base != ~0u) lower = max(lower, parent.dropped_d.w);
+        }
+        // This level's share of the budget: level 1 half of it (pc.limit is already the half
+        // of E), level 2 what the parent's drops left on this tile's brightest material.
         float limit = pc.limit;
-        if (pc.mode == CULL_BUDGET && pc.parent_base != ~0u) {
-            limit = max(pc.limit - scalar_bound(pa, pd, ps, t), 0.0);
+        if (pc.mode == CULL_BUDGET && pc.parent_base == ~0u) {
+            limit = max(pc.limit, 0.5 * pc.relative * lower);
+        } else if (pc.mode == CULL_BUDGET) {
+            float total = max(pc.limit, pc.relative * lower);
+            limit = max(total - scalar_bound(pa, pd, ps, t), 0.0);
         }
 
         // Pass A: count the kept lights (and, for a budget, bin the droppable ones).
@@ -814,7 +889,8 @@ void main() {
             r.box_max = vec4(t.bmax, zmax);
             // An overflowed tile keeps nothing of its own: only the parent's drops count.
             r.dropped_a = vec4(pa + (overflow ? vec3(0.0) : total[0]), 0.0);
-            r.dropped_d = vec4(pd + (overflow ? vec3(0.0) : total[1]), 0.0);
+            // (w: the certified lower bound of its pixels' values, for a relative budget)
+            r.dropped_d = vec4(pd + (overflow ? vec3(0.0) : total[1]), lower);
             r.dropped_s = vec4(ps + (overflow ? vec3(0.0) : total[2]), 0.0);
             tiles[out_index] = r;
         }

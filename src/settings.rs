@@ -69,6 +69,34 @@ pub enum LightBudget {
     Error(f64),
     /// The anchors' rule: drop each light whose own bound over a tile is below this.
     Cutoff(f64),
+    /// `light_error = E` with `light_error_relative = R`: per pixel and channel the bound is
+    /// at most `max(E, R * lower)`, `lower` a certified lower bound of the pixel's exact
+    /// value (lightcuts' relative criterion, with a certified total). `(E, R)`.
+    Relative(f64, f64),
+}
+
+impl LightBudget {
+    /// The absolute part of a certified budget (`None` for a cutoff).
+    pub fn absolute(self) -> Option<f64> {
+        match self {
+            LightBudget::Error(e) | LightBudget::Relative(e, _) => Some(e),
+            LightBudget::Cutoff(_) => None,
+        }
+    }
+
+    /// The relative part (0 unless `light_error_relative` is set).
+    pub fn relative(self) -> f64 {
+        match self {
+            LightBudget::Relative(_, r) => r,
+            LightBudget::Error(_) | LightBudget::Cutoff(_) => 0.0,
+        }
+    }
+
+    /// Drops only what contributes exactly nothing.
+    pub fn is_exact(self) -> bool {
+        matches!(self, LightBudget::Error(e) if e == 0.0)
+            || matches!(self, LightBudget::Relative(e, r) if e == 0.0 && r == 0.0)
+    }
 }
 
 impl Default for LightBudget {
@@ -345,7 +373,7 @@ fn rgb(v: &toml::Value) -> std::result::Result<DVec3, String> {
 }
 
 /// Every accuracy/speed knob, in the order `sweep` reports them.
-pub static KNOBS: [Setting; 9] = [
+pub static KNOBS: [Setting; 10] = [
     Setting {
         name: "culling",
         values: "auto, none, tiled, clustered",
@@ -363,13 +391,34 @@ pub static KNOBS: [Setting; 9] = [
         trades: "a certified error bound per pixel and channel for fewer lights evaluated",
         sweep: &["0", "1/1024", "1/256"],
         set: |s, v| {
-            s.light_budget = LightBudget::Error(parse_budget(v)?);
+            let e = parse_budget(v)?;
+            s.light_budget = match s.light_budget {
+                LightBudget::Relative(_, r) => LightBudget::Relative(e, r),
+                LightBudget::Error(_) | LightBudget::Cutoff(_) => LightBudget::Error(e),
+            };
             Ok(())
         },
         get: |s| match s.light_budget {
-            LightBudget::Error(e) => format!("{e}"),
+            LightBudget::Error(e) | LightBudget::Relative(e, _) => format!("{e}"),
             LightBudget::Cutoff(_) => "-".into(),
         },
+    },
+    Setting {
+        name: "light_error_relative",
+        values: "a number >= 0 (or a/b)",
+        trades: "a certified bound of max(light_error, R x the pixel's certified lower bound): fewer lights where pixels are bright",
+        sweep: &[],
+        set: |s, v| {
+            let r = parse_budget(v)?;
+            s.light_budget = match s.light_budget {
+                LightBudget::Cutoff(_) => {
+                    return Err("is a certified budget: set it with light_error, not together with light_cutoff".into())
+                }
+                LightBudget::Error(e) | LightBudget::Relative(e, _) => LightBudget::Relative(e, r),
+            };
+            Ok(())
+        },
+        get: |s| format!("{}", s.light_budget.relative()),
     },
     Setting {
         name: "light_cutoff",
@@ -381,12 +430,18 @@ pub static KNOBS: [Setting; 9] = [
             if t <= 0.0 {
                 return Err("must be > 0".into());
             }
+            if s.light_budget.relative() > 0.0 {
+                return Err(
+                    "is the anchors' uncertified rule: it cannot be set together with light_error_relative"
+                        .into(),
+                );
+            }
             s.light_budget = LightBudget::Cutoff(t);
             Ok(())
         },
         get: |s| match s.light_budget {
             LightBudget::Cutoff(t) => format!("{t}"),
-            LightBudget::Error(_) => "-".into(),
+            LightBudget::Error(_) | LightBudget::Relative(..) => "-".into(),
         },
     },
     Setting {

@@ -347,3 +347,67 @@ fn auto_stops_culling_where_it_does_not_pay_and_retries_later() {
     r.destroy(&ctx);
     assert_clean(ctx);
 }
+
+/// `light_error_relative = R`: every pixel's certified bound is at most max(E, R * its exact
+/// value) (the lower bound it is measured against is certified, so the exact value is at least
+/// that), the measured error stays within the bound, and it drops more than E alone would.
+#[test]
+fn a_relative_budget_holds_max_of_absolute_and_relative_per_pixel() {
+    use deferred_phong::check::{compare_to, reference_for, CheckSettings};
+    use deferred_phong::renderer::render_frame;
+    let ctx = ctx();
+    let (e, r) = (1.0 / 4096.0, 0.05);
+    let options = RenderOptions {
+        read_gbuffer: true,
+        lighting_repeats: 1,
+    };
+    let absolute = deferred_phong::frame::Frame::new(&with(
+        many(300, "point"),
+        Culling::Tiled,
+        LightBudget::Error(e),
+    ));
+    let abs_out = render_frame(&ctx, &absolute, &options).unwrap();
+    let frame = deferred_phong::frame::Frame::new(&with(
+        many(300, "point"),
+        Culling::Tiled,
+        LightBudget::Relative(e, r),
+    ));
+    let out = render_frame(&ctx, &frame, &options).unwrap();
+    let settings = CheckSettings::for_frame(&frame);
+    let reference = reference_for(&frame, &settings, None, None);
+    let report = compare_to(&frame, &out, &settings, &reference, None);
+    println!("{}", report.to_json());
+    assert!(report.pass, "{}", report.to_json());
+    assert_eq!(report.culling.bound_violations, 0);
+    let bound = out.bound.as_ref().unwrap();
+    let g = out.gbuffer.as_ref().unwrap();
+    let mut above_absolute = 0;
+    for (i, (b, px)) in bound.iter().zip(&reference.pixels).enumerate() {
+        if !g.lit_per_fragment(i) {
+            continue;
+        }
+        for c in 0..3 {
+            let exact = px.shaded.value[c];
+            let allowed = e.max(r * exact) * (1.0 + 1e-4);
+            assert!(
+                (b[c] as f64) <= allowed,
+                "pixel {i} channel {c}: bound {} above max({e}, {r} x {exact})",
+                b[c]
+            );
+            above_absolute += (b[c] as f64 > e * (1.0 + 1e-4)) as u32;
+        }
+    }
+    // the relative part was used, and paid: fewer lights than the absolute budget alone
+    assert!(above_absolute > 0, "no pixel used its relative budget");
+    let mean = |o: &RenderOutput| {
+        let b = o.bound.as_ref().unwrap();
+        b.iter().map(|x| x[3] as f64).sum::<f64>() / b.iter().filter(|x| x[3] > 0.0).count() as f64
+    };
+    assert!(
+        mean(&out) < mean(&abs_out),
+        "relative {} lights per pixel, absolute {}",
+        mean(&out),
+        mean(&abs_out)
+    );
+    assert_clean(ctx);
+}

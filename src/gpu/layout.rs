@@ -548,8 +548,10 @@ pub struct CullPush {
     pub capacity: u32,
     /// Level-2 tiles (not slices): the stride of the lighting's per-group tile lists.
     pub tiles_total: u32,
+    /// `light_error_relative` (0: none).
+    pub relative: f32,
 }
-const _: () = assert!(size_of::<CullPush>() == 40);
+const _: () = assert!(size_of::<CullPush>() == 44);
 
 /// One vertex of the raster pass (vertex input, locations 0..2).
 #[repr(C)]

@@ -77,6 +77,9 @@ pub struct CullPlan {
     pub mode: u32,
     /// The cutoff, or the whole budget.
     pub limit: f32,
+    /// `light_error_relative` (0: none): a tile's budget is `max(limit, relative * lower)`,
+    /// `lower` the certified lower bound of its pixels' values.
+    pub relative: f32,
     /// Sides in pixels of a super tile (level 1) and a tile (level 2): [`cull_tiles`].
     pub tile_px: (u32, u32),
     /// Super tiles (level 1) and tiles (level 2) per row and column.
@@ -109,10 +112,11 @@ pub fn cull_plan(frame: &Frame) -> Option<CullPlan> {
         Culling::Tiled => 1,
         Culling::Clustered => CLUSTER_SLICES,
     };
-    let (mode, limit) = match frame.light_budget {
-        LightBudget::Error(0.0) => (CULL_EXACT, 0.0),
-        LightBudget::Error(e) => (CULL_BUDGET, e as f32),
-        LightBudget::Cutoff(t) => (CULL_CUTOFF, t as f32),
+    let (mode, limit, relative) = match frame.light_budget {
+        b if b.is_exact() => (CULL_EXACT, 0.0, 0.0),
+        LightBudget::Error(e) => (CULL_BUDGET, e as f32, 0.0),
+        LightBudget::Relative(e, r) => (CULL_BUDGET, e as f32, r as f32),
+        LightBudget::Cutoff(t) => (CULL_CUTOFF, t as f32, 0.0),
     };
     let tiles = |px: u32| (frame.width.div_ceil(px), frame.height.div_ceil(px));
     let tile_px = cull_tiles(slices);
@@ -121,6 +125,7 @@ pub fn cull_plan(frame: &Frame) -> Option<CullPlan> {
         slices,
         mode,
         limit,
+        relative,
         tile_px,
         level1: tiles(tile_px.0),
         level2: tiles(tile_px.1),
@@ -136,7 +141,7 @@ pub fn auto_choice(frame: &Frame) -> Culling {
     // whole tile), and a culled pixel's light costs CULLED_EVAL_COST batch evaluations: even if
     // every cone missed, culling pays only when spots are more than 1 - 1/CULLED_EVAL_COST (9%)
     // of the lights.
-    let exact = frame.light_budget == LightBudget::Error(0.0);
+    let exact = frame.light_budget.is_exact();
     let spots = frame
         .lights
         .iter()

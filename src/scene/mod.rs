@@ -278,15 +278,21 @@ impl Scene {
             ));
         }
         check_rgb(r.background, false).map_err(|m| err("render.background".into(), m))?;
-        let (field, v) = match r.light_budget {
-            LightBudget::Error(v) => ("render.light_error", v),
-            LightBudget::Cutoff(v) => ("render.light_cutoff", v),
+        let values = match r.light_budget {
+            LightBudget::Error(v) => vec![("render.light_error", v)],
+            LightBudget::Cutoff(v) => vec![("render.light_cutoff", v)],
+            LightBudget::Relative(e, r) => vec![
+                ("render.light_error", e),
+                ("render.light_error_relative", r),
+            ],
         };
-        if !(v.is_finite() && (0.0..=F32_MAX).contains(&v)) {
-            return Err(err(
-                field.into(),
-                format!("{} must be finite, >= 0 and fit f32", num(v)),
-            ));
+        for (field, v) in values {
+            if !(v.is_finite() && (0.0..=F32_MAX).contains(&v)) {
+                return Err(err(
+                    field.into(),
+                    format!("{} must be finite, >= 0 and fit f32", num(v)),
+                ));
+            }
         }
 
         if !crate::settings::TILES.contains(&r.knobs.tile) {

@@ -48,6 +48,7 @@ pub struct ManyLightsCase {
     pub variant: &'static str,
     pub culling: &'static str,
     pub light_error: Option<f64>,
+    pub light_error_relative: Option<f64>,
     pub light_cutoff: Option<f64>,
     pub cull_ms: f64,
     pub shade_ms: f64,
@@ -170,6 +171,8 @@ fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget)> {
     if lights <= 10_000 {
         c.push((Culling::Tiled, LightBudget::Error(tau)));
     }
+    // lightcuts' 2% (Weber's law), certified, with the absolute 1/256 as its floor
+    c.push((Culling::Tiled, LightBudget::Relative(tau, 0.02)));
     c
 }
 
@@ -181,6 +184,14 @@ fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget)> {
 pub fn lights_needed(frame: &Frame, p: DVec3, n: DVec3, m: &Material, budget: LightBudget) -> u64 {
     let mut kept = 0u64;
     let mut droppable: Vec<f64> = Vec::new();
+    // A relative budget: max(E, R * the pixel's exact value, its smallest channel).
+    let budget = match budget {
+        LightBudget::Relative(e, r) => {
+            let value = shade(&frame.lights, m, p, n, frame.specular).min_element();
+            LightBudget::Error(e.max(r * value))
+        }
+        b => b,
+    };
     for l in &frame.lights {
         match l {
             Light::Ambient { .. } => continue,
@@ -333,7 +344,7 @@ pub fn run(
                     let (ms, cull, shade) = frame_ms(&out);
                     let needed = needed_at(&frame, &out, &mask, budget);
                     let (light_error, light_cutoff) = match budget {
-                        LightBudget::Error(e) => (Some(e), None),
+                        LightBudget::Error(e) | LightBudget::Relative(e, _) => (Some(e), None),
                         LightBudget::Cutoff(t) => (None, Some(t)),
                     };
                     let c = ManyLightsCase {
@@ -341,6 +352,8 @@ pub fn run(
                         variant,
                         culling: culling.name(),
                         light_error,
+                        light_error_relative: (budget.relative() > 0.0)
+                            .then_some(budget.relative()),
                         light_cutoff,
                         cull_ms: cull,
                         shade_ms: shade,
@@ -375,9 +388,10 @@ pub fn table(cases: &[ManyLightsCase]) -> String {
          |---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for c in cases {
-        let budget = match (c.light_error, c.light_cutoff) {
-            (Some(e), _) => format!("light_error {e}"),
-            (_, Some(t)) => format!("light_cutoff {t}"),
+        let budget = match (c.light_error, c.light_error_relative, c.light_cutoff) {
+            (Some(e), Some(r), _) => format!("light_error {e}, relative {r}"),
+            (Some(e), None, _) => format!("light_error {e}"),
+            (_, _, Some(t)) => format!("light_cutoff {t}"),
             _ => "-".into(),
         };
         s.push_str(&format!(
