@@ -54,6 +54,10 @@ fn out_of_range_values_name_the_field() {
         ("[animation]\norbit_deg = nan\n", "animation.orbit_deg"),
         ("[animation]\nframez = 3\n", "framez"),
         ("[[light_cloud]]\ncount = 10000000\nbounds_min = [0,0,0]\nbounds_max = [1,1,1]\n", "light_cloud[0].count"),
+        ("[render]\nlight_error_relative = -0.1\n", "light_error_relative"),
+        ("[render]\nlight_error_relative = nan\n", "light_error_relative"),
+        ("[render]\nlight_cutoff = 0.01\nlight_error_relative = 0.02\n", "bad.toml:3"),
+        ("[[light]]\ntype = \"point\"\nposition = [0,1,0]\nrange = 0\n", "light[0].range"),
     ];
     for (text, field) in cases {
         let e = err(&format!("{text}\n{OK_OBJECT}"));

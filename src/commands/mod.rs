@@ -46,6 +46,11 @@ pub struct SceneArgs {
     /// (= --set light_error=EPS).
     #[arg(long, value_name = "EPS", conflicts_with = "light_cutoff")]
     pub light_error: Option<String>,
+    /// Override [render] light_error_relative: the bound may grow to R times a certified lower
+    /// bound of each pixel's value where that exceeds light_error (lightcuts' relative rule,
+    /// certified; = --set light_error_relative=R).
+    #[arg(long, value_name = "R", conflicts_with = "light_cutoff")]
+    pub light_error_relative: Option<String>,
     /// Override [render] light_cutoff: drop each light whose own bound over a tile is below
     /// TAU (the usual engines' finite light ranges); the bound it costs is still certified
     /// (= --set light_cutoff=TAU).
@@ -80,6 +85,7 @@ impl SceneArgs {
             ("height", self.height.map(|h| h.to_string())),
             ("culling", self.culling.clone()),
             ("light_error", self.light_error.clone()),
+            ("light_error_relative", self.light_error_relative.clone()),
             ("light_cutoff", self.light_cutoff.clone()),
         ];
         for (key, value) in named {
