@@ -29,7 +29,8 @@
 //
 // Two levels: level 1 culls all lights for super tiles of CULL_TILE_PX pixels, level 2 culls a
 // parent's list for tiles (and, with SLICES > 1, depth slices of a tile: clusters). The dropped
-// sums of level 2 include the parent's. A budget gives level 1 half of itself, level 2 the rest.
+// sums of level 2 include the parent's. A budget gives level 1 LEVEL1_SHARE of itself, level 2
+// the rest; with FAR_FIELD, level 2 may also replace lights by its far-field expansion.
 //
 // No cap: a tile's list is allocated from one counter after counting. Where the list buffer is
 // too small the tile is flagged TILE_OVERFLOW and keeps no list: its pixels evaluate the
@@ -41,6 +42,7 @@
 
 #include "common.glsl"
 #include "lighting.glsl"
+#include "far_field.glsl"
 
 // WG invocations (host define: 256 at level 1, one per pixel at level 2, where many small
 // tiles make the barriers' cost, which grows with the invocations, the larger part).
@@ -72,6 +74,8 @@ layout(set = 0, binding = 10, std430) buffer Work { uint work[]; };
 // super tiles' lists (built by level 1, at list position / RUN: lists start at multiples of RUN).
 layout(set = 0, binding = 11, std430) readonly buffer AllRuns { Run all_runs[]; };
 layout(set = 0, binding = 12, std430) buffer ListRuns { Run list_runs[]; };
+// Level 2 with FAR_FIELD: per level-2 record, its far-field expansion (far_field.glsl).
+layout(set = 0, binding = 14, std430) writeonly buffer Far { vec4 far_records[]; };
 
 layout(push_constant) uniform Push {
     uint mode;          // CULL_EXACT, CULL_CUTOFF or CULL_BUDGET
@@ -90,6 +94,14 @@ layout(push_constant) uniform Push {
 const uint MAX_GROUPS = 2048u;   // the host refuses more
 
 const uint BINS = 48u;  // budget bins: upper edges limit * 2^0 .. limit * 2^-47
+
+// The share of a budget level 1 spends (passes/culling.rs, level1_share: the host halves the
+// absolute part it pushes likewise); with the far field, which only level 2 builds, an eighth.
+#if FAR_FIELD
+const float LEVEL1_SHARE = 0.125;
+#else
+const float LEVEL1_SHARE = 0.5;
+#endif
 
 // Order-preserving map of floats to uints, for atomicMin/atomicMax in shared memory.
 uint fkey(float f) {
@@ -113,7 +125,14 @@ shared uint s_kept, s_offset, s_flags;
 // barrier per chunk suffices (see pass B).
 shared uint s_mask[3][MASK_WORDS];
 shared float s_drop_limit;
-shared float s_part[9 * WG];   // per invocation: its dropped A, D, S sums
+#if FAR_FIELD && CULL_LEVEL == 2
+const uint PARTS = FAR_TERMS;   // the far-field coefficients are reduced one channel at a time
+#else
+const uint PARTS = 9u;
+#endif
+shared float s_part[PARTS * WG];   // per invocation: its dropped A, D, S sums (or far terms)
+shared float s_far[3u * FAR_TERMS];
+shared uint s_far_count;
 shared float s_total[9];
 shared uint s_groups[MAX_GROUPS / 32u];   // level 2: the light groups this tile's lists touch
 // Pass A's verdicts as bits (kept or not), where they suffice for pass B (KEEP_WORDS: what the
@@ -370,6 +389,65 @@ vec3 light_lower(Light L, Bounds t) {
     return finite_f32(r.x + r.y + r.z) ? r : vec3(0.0);
 }
 
+#if FAR_FIELD && CULL_LEVEL == 2
+// Whether light L may join this tile's far field, and if so R, per channel of L_d, the bound
+// of what that costs at any pixel of the tile (the lighting pass multiplies it by k_d): the
+// expansion's remainder (far_field.glsl, eq:far-remainder) plus the rounding of its f32
+// accumulation (partial sums of at most lights / WG + 1 + WG terms), of its evaluation and of
+// p - p0. Eligible: a point light without a range, no nearer than rho0 > 0 and no farther than
+// 1e4 from the tile's box, in front of every tangent plane of the tile (interval products
+// over the boxes of points and normals: n . (y - p) > 0, so max(0, n . l) never clamps).
+bool far_remainder(Light L, Bounds t, out vec3 R) {
+    R = vec3(0.0);
+    if (uint(L.position_type.w) != LIGHT_POINT || light_range(L) > 0.0) return false;
+    vec3 P = L.position_type.xyz;
+    float slack = box_slack(P, P, t);
+    vec3 gap = max(max(t.bmin - P, P - t.bmax), vec3(0.0));
+    float rho0;
+    dir_and_length(gap, rho0);
+    rho0 = rho0 * (1.0 - 1e-5) - slack;
+    float rho1;
+    dir_and_length(max(abs(P - t.bmin), abs(P - t.bmax)), rho1);
+    rho1 = rho1 * (1.0 + 1e-5) + slack;
+    if (!(rho0 > 0.0) || !(rho1 < 1e4)) return false;
+    vec3 plo = P - t.bmax, phi = P - t.bmin;
+    vec3 m = min(min(t.nmin * plo, t.nmin * phi), min(t.nmax * plo, t.nmax * phi));
+    vec3 nmag = max(abs(t.nmin), abs(t.nmax));
+    vec3 tmag = max(abs(plo), abs(phi));
+    if (!(m.x + m.y + m.z > 1e-4 * dot(nmag, tmag))) return false;
+    float a = L.diffuse_a.w, b = L.specular_b.w, c = LIGHT_C(L);
+    float p0 = (a * rho0 + b) * rho0 + c;
+    if (!(p0 > 2.0 * ATTENUATION_FLOOR)) return false;
+    // |g1|, |g2|, |g2'| at rho0 (each falls with rho), as bounded ratios times powers of 1/rho0
+    float u = 1.0 / rho0, v = 1.0 / p0;
+    float s1 = ((3.0 * a * rho0 + 2.0 * b) * rho0 + c) * v;
+    float n2 = ((15.0 * a * a * rho0 + 21.0 * a * b) * rho0 + (10.0 * a * c + 8.0 * b * b)) *
+                   rho0 * rho0 + (9.0 * b * c * rho0 + 3.0 * c * c);
+    float n3 = ((((105.0 * a * a * a * rho0 + 228.0 * a * a * b) * rho0
+                 + (105.0 * a * a * c + 177.0 * a * b * b)) * rho0
+                + (192.0 * a * b * c + 48.0 * b * b * b)) * rho0
+               + (63.0 * a * c * c + 87.0 * b * b * c)) * rho0 * rho0
+             + (60.0 * b * c * c * rho0 + 15.0 * c * c * c);
+    float u3 = u * u * u;
+    float g1 = s1 * u3 * v;
+    float g2 = n2 * v * v * (u3 * u * u) * v;
+    float g3 = n3 * v * v * v * (u3 * u3) * v;
+    float m3 = 3.0 * g1 + 6.0 * g2 * rho1 * rho1 + g3 * rho1 * rho1 * rho1;  // eq:far-remainder
+    float delta = 0.5 * length(t.bmax - t.bmin) * (1.0 + 1e-5) + slack;
+    float remainder = m3 * delta * delta * delta / 6.0;
+    // The Taylor polynomial's terms, for the rounding: |F| <= att, |J| <= h + |g1| rho^2,
+    // |H| <= 3 |g1| rho + |g2| rho^3.
+    float m1 = u * v + g1 * rho1 * rho1;
+    float m2 = 3.0 * g1 * rho1 + g2 * rho1 * rho1 * rho1;
+    float terms = float(frame.counts.x / WG + 1u + WG);
+    float rounding = (v + m1 * delta + 0.5 * m2 * delta * delta) * (2e-5 + terms * 6e-8)
+                   + m1 * box_slack(t.c, t.c, t);
+    float k = (remainder + rounding) * (1.0 + 1e-4);
+    R = k * L.diffuse_a.rgb;
+    return finite_f32(k) && finite_f32(R.x + R.y + R.z);
+}
+#endif
+
 // What becomes of one candidate light. Passes A and B both ask this, so their counts agree
 // by construction.
 const uint VERDICT_SKIP = 0u;   // an ambient light: folded into frame.ambient
@@ -379,13 +457,28 @@ const uint VERDICT_BIN = 3u;    // budget: droppable, in bin (verdict - VERDICT_
 
 uint bin_of(float b, float limit);
 
-uint verdict(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S) {
+uint verdict(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S, out bool far) {
     A = vec3(0.0);
     D = vec3(0.0);
     S = vec3(0.0);
+    far = false;
     if (uint(L.position_type.w) == LIGHT_AMBIENT) return VERDICT_SKIP;
     bool keep = light_bound(L, t, A, D, S);
     float bound = scalar_bound(A, D, S, t);
+#if FAR_FIELD && CULL_LEVEL == 2
+    // Leaving the light out costs its whole bound (dropped), or, where it may join the far
+    // field, the expansion's remainder in place of its diffuse part (ambient and specular
+    // are still dropped with their bounds): whichever is smaller.
+    vec3 R;
+    if (!keep && pc.mode == CULL_BUDGET && far_remainder(L, t, R)) {
+        float f = scalar_bound(A, R, S, t);
+        if (f < bound) {
+            D = R;
+            bound = f;
+            far = true;
+        }
+    }
+#endif
     if (keep || !finite_f32(bound)) return VERDICT_KEEP;  // an overflowed bound certifies nothing
     if (pc.mode == CULL_CUTOFF) return bound < limit ? VERDICT_DROP : VERDICT_KEEP;
     if (bound == 0.0) return VERDICT_DROP;
@@ -619,6 +712,9 @@ void main() {
                 e.dropped_d = vec4(pd, 0.0);
                 e.dropped_s = vec4(ps, 0.0);
                 tiles[out_index] = e;
+#if FAR_FIELD && CULL_LEVEL == 2
+                far_records[(out_index - pc.out_base) * FAR_VEC4S] = vec4(0.0);
+#endif
             }
             barrier();
             continue;
@@ -651,11 +747,12 @@ void main() {
             }
             if (pc.parent_base != ~0u) lower = max(lower, parent.dropped_d.w);
         }
-        // This level's share of the budget: level 1 half of it (pc.limit is already the half
-        // of E), level 2 what the parent's drops left on this tile's brightest material.
+        // This level's share of the budget: level 1 LEVEL1_SHARE of it (pc.limit is already
+        // that share of E), level 2 what the parent's drops left on this tile's brightest
+        // material.
         float limit = pc.limit;
         if (pc.mode == CULL_BUDGET && pc.parent_base == ~0u) {
-            limit = max(pc.limit, 0.5 * pc.relative * lower);
+            limit = max(pc.limit, LEVEL1_SHARE * pc.relative * lower);
         } else if (pc.mode == CULL_BUDGET) {
             float total = max(pc.limit, pc.relative * lower);
             limit = max(total - scalar_bound(pa, pd, ps, t), 0.0);
@@ -724,7 +821,9 @@ void main() {
             for (uint j = 0u; j < n; ++j) {
                 uint c = w * RUN + j;
                 vec3 A, D, S;
-                uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit, A, D, S);
+                bool far;
+                uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit, A, D, S,
+                                 far);
                 if (v == VERDICT_KEEP) {
                     bits |= 1u << j;
                     my_kept += 1u;
@@ -798,8 +897,9 @@ void main() {
                     for (uint j = 0u; j < n; ++j) {   // the same verdicts as in pass A
                         uint c = w * RUN + j;
                         vec3 A, D, S;
+                        bool far;
                         uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit,
-                                         A, D, S);
+                                         A, D, S, far);
                         if (v == VERDICT_KEEP) bits |= 1u << j;
                     }
                 }
@@ -820,6 +920,10 @@ void main() {
         barrier();
         uint base_pos = s_offset;
         uint word = tid >> 5, bit = 1u << (tid & 31u);
+#if FAR_FIELD && CULL_LEVEL == 2
+        FarAcc acc = far_zero();   // this invocation's far lights' expansion terms
+        uint my_far = 0u;
+#endif
         for (uint chunk = 0u; chunk < chunks; ++chunk) {
             uint c = chunk * WG + tid;
             bool write = false;
@@ -827,7 +931,8 @@ void main() {
             if (c < candidates) {
                 idx = candidate(c, all_lights, parent);
                 vec3 A, D, S;
-                uint v = verdict(lights[idx], t, limit, A, D, S);
+                bool far;
+                uint v = verdict(lights[idx], t, limit, A, D, S, far);
                 // a budget drops the bins pass A found room for
                 bool dropped = v == VERDICT_DROP ||
                                (v >= VERDICT_BIN && bin_edge(v - VERDICT_BIN, limit) <= drop_limit);
@@ -835,6 +940,12 @@ void main() {
                     da += A;
                     dd += D;
                     ds += S;
+#if FAR_FIELD && CULL_LEVEL == 2
+                    if (far) {
+                        far_accumulate(lights[idx], t.c, acc);
+                        my_far += 1u;
+                    }
+#endif
                 } else {
                     write = v != VERDICT_SKIP;
                 }
@@ -894,6 +1005,39 @@ void main() {
             r.dropped_s = vec4(ps + (overflow ? vec3(0.0) : total[2]), 0.0);
             tiles[out_index] = r;
         }
+#if FAR_FIELD && CULL_LEVEL == 2
+        // The far field: the sum of the invocations' expansions, one channel at a time
+        // (rounding: partial sums of at most candidates / WG + 1 + WG terms, which
+        // far_remainder's margin covers), written with the expansion centre and the count.
+        if (tid == 0u) s_far_count = 0u;
+        for (uint ch = 0u; ch < 3u; ++ch) {
+            for (uint k = 0u; k < FAR_TERMS; ++k) s_part[k * WG + tid] = acc.c[ch][k];
+            barrier();
+            if (tid < FAR_TERMS) {
+                float sum = 0.0;
+                for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
+                s_far[ch * FAR_TERMS + tid] = sum;
+            }
+            barrier();
+        }
+        atomicAdd(s_far_count, my_far);
+        barrier();
+        {
+            uint rec = (out_index - pc.out_base) * FAR_VEC4S;
+            for (uint k = tid; k < FAR_VEC4S; k += WG) {
+                vec4 v = vec4(0.0);
+                if (k == 0u) {
+                    v = vec4(t.c, float(s_far_count));
+                } else {
+                    for (uint j = 0u; j < 4u; ++j) {
+                        uint i = (k - 1u) * 4u + j;
+                        if (i < 3u * FAR_TERMS) v[j] = s_far[i];
+                    }
+                }
+                far_records[rec + k] = v;
+            }
+        }
+#endif
         // Level 2: the light groups the list the lighting will walk touches (this workgroup's
         // own list entries, written above, must be visible to it first).
         memoryBarrierBuffer();

@@ -91,6 +91,9 @@ WINDOW(1, 13) WINDOW(2, 14) WINDOW(3, 15) WINDOW(4, 16) WINDOW(5, 17) WINDOW(6, 
 WINDOW(7, 19) WINDOW(8, 20) WINDOW(9, 21) WINDOW(10, 22) WINDOW(11, 23)
 // binding 24: per light group, the tiles whose lists touch it (cull.comp's Work)
 layout(set = 0, binding = 24, std430) readonly buffer Work { uint work[]; };
+// binding 31: per level-2 record, the far field's expansion (far_field.glsl)
+layout(set = 0, binding = 31, std430) readonly buffer Far { vec4 far_records[]; };
+#include "far_field.glsl"
 #endif
 
 layout(push_constant) uniform Push {
@@ -266,6 +269,26 @@ void main() {
         t.dropped_d = vec4(0.0);
         t.dropped_s = vec4(0.0);
     }
+#if FAR_FIELD
+    // The far field this tile's culling replaced lights by: k_d n . T(p) per channel, where
+    // the tile kept its own list (an overflowed one evaluates its parent's, far lights
+    // included). Its remainder is part of dropped_d.
+    if ((tiles[base + my_slice].list.z & TILE_OVERFLOW) == 0u) {
+        uint rec = (base - pc.tiles_base + my_slice) * FAR_VEC4S;
+        vec4 head = far_records[rec];
+        if (head.w > 0.0) {
+            float C[3u * FAR_TERMS];
+            for (uint k = 0u; k < 3u * FAR_TERMS; ++k) {
+                C[k] = far_records[rec + 1u + k / 4u][k % 4u];
+            }
+            vec3 d = vec3(p) - head.xyz;
+            vec3 nf = vec3(n);
+            vec3 far = vec3(FAR_DOT(C, 0u, d, nf), FAR_DOT(C, FAR_TERMS, d, nf),
+                            FAR_DOT(C, 2u * FAR_TERMS, d, nf));
+            sum += acc3(vec3(m.kd.rgb) * far);
+        }
+    }
+#endif
     vec3 bound = vec3(m.ka.rgb) * t.dropped_a.rgb + vec3(m.kd.rgb) * t.dropped_d.rgb
                + vec3(m.ks_shininess.rgb) * t.dropped_s.rgb;
     imageStore(bound_image, px, vec4(bound, float(evaluated)));

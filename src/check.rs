@@ -300,6 +300,7 @@ pub fn compare_to(
     };
     let (mut lit, mut evaluated) = (0u64, 0u64);
     let plain_lights = frame.non_ambient_lights() as u64;
+    let far_field = out.culling.is_some_and(|p| p.far_field);
     for (i, (gpu, r)) in out.hdr.iter().zip(&reference.pixels).enumerate() {
         let xy = (i as u32 % w, i as u32 / w);
         let seed = i as u64;
@@ -308,6 +309,11 @@ pub fn compare_to(
         let bound = out.bound.as_ref().map_or(glam::DVec3::ZERO, |b| {
             glam::Vec4::from(b[i]).truncate().as_dvec3()
         });
+        // A certified far field errs either way by up to its share of the bound.
+        let slack = crate::metrics::Slack {
+            below: bound,
+            above: if far_field { bound } else { glam::DVec3::ZERO },
+        };
         if let Some(g) = g {
             if g.lit_per_fragment(i) {
                 let n = match &out.bound {
@@ -339,23 +345,23 @@ pub fn compare_to(
         });
         let tol = settings.end_to_end;
         if same {
-            if !e2e.compare_short(xy, *gpu, &r.shaded, tol, bound) {
+            if !e2e.compare_short(xy, *gpu, &r.shaded, tol, slack) {
                 let range = classify_e2e.surface_range(frame, &r.surface, eps_e2e, seed);
-                e2e.classify(range.map(|r| within(*gpu, &r, tol, bound)));
+                e2e.classify(range.map(|r| within(*gpu, &r, tol, slack)));
             }
         } else if let Some(alt) = alternative {
             e2e.pixels_depth_ambiguous += 1;
             // Out of tolerance of the nearest surface but showing one the depth buffer cannot
             // separate from it: ill-conditioned (if it matches the one it shows).
-            let differs = !within(*gpu, &r.shaded, tol, bound);
-            if e2e.compare_short(xy, *gpu, &alt.shaded, tol, bound) {
+            let differs = !within(*gpu, &r.shaded, tol, slack);
+            if e2e.compare_short(xy, *gpu, &alt.shaded, tol, slack) {
                 if differs {
                     e2e.pixels_failed += 1;
                     e2e.classify(Some(true));
                 }
             } else {
                 let range = classify_e2e.surface_range(frame, &alt.surface, eps_e2e, seed);
-                e2e.classify(range.map(|r| within(*gpu, &r, tol, bound)));
+                e2e.classify(range.map(|r| within(*gpu, &r, tol, slack)));
             }
         } else {
             e2e.exclude();
@@ -376,7 +382,7 @@ pub fn compare_to(
                     Some(m) => {
                         let (lights, model) = (&frame.lights, frame.specular);
                         let want = shade_interval(lights, m, p, n, model, settings.eps_shading);
-                        if !sh.compare_short(xy, *gpu, &want, tol, bound) {
+                        if !sh.compare_short(xy, *gpu, &want, tol, slack) {
                             let range = classify_sh.fragment_range(
                                 lights,
                                 m,
@@ -386,7 +392,7 @@ pub fn compare_to(
                                 settings.eps_shading,
                                 seed,
                             );
-                            sh.classify(range.map(|r| within(*gpu, &r, tol, bound)));
+                            sh.classify(range.map(|r| within(*gpu, &r, tol, slack)));
                         }
                     }
                     None => {

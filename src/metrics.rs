@@ -48,10 +48,26 @@ pub struct Channel {
     pub within: bool,
 }
 
+/// How far beyond its tolerance a GPU value may lie from the reference, per channel: `below`
+/// (what light culling dropped, by its certified bound) and `above` (a certified far field,
+/// whose Taylor remainder has either sign; 0 without one).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Slack {
+    pub below: DVec3,
+    pub above: DVec3,
+}
+
+impl Slack {
+    pub const ZERO: Slack = Slack {
+        below: DVec3::ZERO,
+        above: DVec3::ZERO,
+    };
+}
+
 /// Each colour channel of `gpu` against the reference `r` under `tol`, where the GPU value
-/// may also lie up to `shortfall` below the reference (what light culling dropped, by its
-/// certified bound). `error` is always the distance to the reference itself.
-pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance, shortfall: DVec3) -> [Channel; 3] {
+/// may also lie up to `slack` below (or above) the reference. `error` is always the distance
+/// to the reference itself.
+pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance, slack: Slack) -> [Channel; 3] {
     std::array::from_fn(|c| {
         let g = gpu[c] as f64;
         let (error, beyond) = if gpu[c] == f32::MAX && r.hi[c] >= f32::MAX as f64 {
@@ -61,7 +77,7 @@ pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance, shortfall: DVec3) -> 
             let above = g - r.hi[c];
             (
                 below.max(above).max(0.0),
-                (below - shortfall[c]).max(above).max(0.0),
+                (below - slack.below[c]).max(above - slack.above[c]).max(0.0),
             )
         } else {
             (f64::INFINITY, f64::INFINITY)
@@ -81,8 +97,8 @@ pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance, shortfall: DVec3) -> 
 
 /// Whether every channel of `gpu` is within tolerance of `r`, `shortfall` allowed below it
 /// (no statistics kept).
-pub fn within(gpu: [f32; 4], r: &Shaded, tol: Tolerance, shortfall: DVec3) -> bool {
-    channels(gpu, r, tol, shortfall).iter().all(|c| c.within)
+pub fn within(gpu: [f32; 4], r: &Shaded, tol: Tolerance, slack: Slack) -> bool {
+    channels(gpu, r, tol, slack).iter().all(|c| c.within)
 }
 
 /// Accumulates statistics pixel by pixel.
@@ -141,7 +157,7 @@ impl ErrorStats {
 
     /// Compare one pixel; returns whether it is within tolerance.
     pub fn compare(&mut self, xy: (u32, u32), gpu: [f32; 4], r: &Shaded, tol: Tolerance) -> bool {
-        self.compare_short(xy, gpu, r, tol, DVec3::ZERO)
+        self.compare_short(xy, gpu, r, tol, Slack::ZERO)
     }
 
     /// [`Self::compare`] allowing the GPU value to lie up to `shortfall` below the reference
@@ -152,7 +168,7 @@ impl ErrorStats {
         gpu: [f32; 4],
         r: &Shaded,
         tol: Tolerance,
-        shortfall: DVec3,
+        slack: Slack,
     ) -> bool {
         self.pixels_compared += 1;
         if r.lo != r.hi {
@@ -163,7 +179,7 @@ impl ErrorStats {
         }
         let mut ok = true;
         let mut pixel_error = 0.0f64;
-        for (c, ch) in channels(gpu, r, tol, shortfall).iter().enumerate() {
+        for (c, ch) in channels(gpu, r, tol, slack).iter().enumerate() {
             pixel_error = pixel_error.max(ch.error);
             if !ch.within {
                 ok = false;

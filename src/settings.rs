@@ -221,6 +221,9 @@ pub struct Knobs {
     /// Workgroup side of the brute-force lighting dispatch (the culled one uses the culling
     /// tile): one of [`TILES`].
     pub tile: u32,
+    /// A certified budget may replace lights by the tile's far-field expansion
+    /// (docs/many-lights.md, "Far field"); false: it only drops them.
+    pub far_field: bool,
 }
 
 impl Default for Knobs {
@@ -232,6 +235,7 @@ impl Default for Knobs {
             normals: Normals::default(),
             hdr: Hdr::default(),
             tile: DEFAULT_TILE,
+            far_field: true,
         }
     }
 }
@@ -373,7 +377,7 @@ fn rgb(v: &toml::Value) -> std::result::Result<DVec3, String> {
 }
 
 /// Every accuracy/speed knob, in the order `sweep` reports them.
-pub static KNOBS: [Setting; 10] = [
+pub static KNOBS: [Setting; 11] = [
     Setting {
         name: "culling",
         values: "auto, none, tiled, clustered",
@@ -513,6 +517,17 @@ pub static KNOBS: [Setting; 10] = [
             Ok(())
         },
         get: |s| s.knobs.tile.to_string(),
+    },
+    Setting {
+        name: "far_field",
+        values: "true, false",
+        trades: "a certified budget replaces far lights by a per-tile expansion (its remainder bounded) instead of evaluating them",
+        sweep: &["true", "false"],
+        set: |s, v| {
+            s.knobs.far_field = boolean(v)?;
+            Ok(())
+        },
+        get: |s| s.knobs.far_field.to_string(),
     },
 ];
 

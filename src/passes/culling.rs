@@ -35,6 +35,8 @@ pub struct CullBuffers {
     pub list_runs: Option<Buffer>,
     /// Host-visible: x = list entries allocated, y = 1 if a tile overflowed.
     pub counters: Option<Buffer>,
+    /// Per level-2 record, its far-field expansion (`FAR_VEC4S` vec4s; glsl/far_field.glsl).
+    pub far: Option<Buffer>,
     /// The culled lighting's indirect dispatches: per light group, its arguments and the
     /// tiles whose lists touch the group (cull.comp, `Work`).
     pub work: Option<Buffer>,
@@ -93,6 +95,21 @@ impl CullBuffers {
                 MemoryLocation::GpuOnly,
             )?;
             self.tiles = Some(b);
+        }
+        let level1 = plan.level1.0 as u64 * plan.level1.1 as u64;
+        let far_bytes = (plan.records() - level1).max(1) * FAR_RECORD_BYTES;
+        if self.far.as_ref().is_none_or(|b| b.size < far_bytes) {
+            if let Some(mut b) = self.far.take() {
+                b.destroy(ctx);
+            }
+            let b = Buffer::new(
+                ctx,
+                "cull far field",
+                far_bytes,
+                storage,
+                MemoryLocation::GpuOnly,
+            )?;
+            self.far = Some(b);
         }
         if self.counters.is_none() {
             let usage = storage | vk::BufferUsageFlags::TRANSFER_DST;
@@ -161,6 +178,7 @@ impl CullBuffers {
 
     pub fn destroy(&mut self, ctx: &Context) {
         for b in [
+            &mut self.far,
             &mut self.work,
             &mut self.counters,
             &mut self.list_runs,
@@ -171,6 +189,18 @@ impl CullBuffers {
                 b.destroy(ctx);
             }
         }
+    }
+}
+
+/// The share of a budget level 1 may spend (cull.comp gives level 2 the rest): half, or with
+/// the far field, which only level 2 builds, an eighth (level 1 can only drop lights, and
+/// what it drops is no longer there for level 2 to expand more cheaply). cull.comp's
+/// LEVEL1_SHARE is the same number, for the relative part of a budget.
+fn level1_share(plan: &CullPlan) -> f32 {
+    if plan.far_field {
+        0.125
+    } else {
+        0.5
     }
 }
 
@@ -200,6 +230,7 @@ impl CullPass {
             (11, storage),                           // runs of all lights (host)
             (12, storage),                           // runs of level 1's lists
             (13, storage),                           // objects: material, shading
+            (14, storage),                           // far-field expansions (level 2)
         ];
         let push = std::mem::size_of::<CullPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
@@ -229,8 +260,8 @@ impl Pass for CullPass {
         let level = |l: u32| io.defines_of(&crate::plan::report::cull_label(l));
         self.pipelines[0] = cache.compute(ctx, "cull.comp", level(1)?, pl)?;
         self.pipelines[1] = cache.compute(ctx, "cull.comp", level(2)?, pl)?;
-        let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs)) =
-            (&b.tiles, &b.lists, &b.counters, &b.work, &b.list_runs)
+        let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs), Some(far)) =
+            (&b.tiles, &b.lists, &b.counters, &b.work, &b.list_runs, &b.far)
         else {
             return Err(crate::Error::Invalid("culling buffers missing".into()));
         };
@@ -253,6 +284,7 @@ impl Pass for CullPass {
                 Descriptor::Buffer(io.scene.light_runs.handle(), vk::WHOLE_SIZE),
                 Descriptor::Buffer(runs.handle, vk::WHOLE_SIZE),
                 Descriptor::Buffer(io.scene.objects.handle(), vk::WHOLE_SIZE),
+                Descriptor::Buffer(far.handle, vk::WHOLE_SIZE),
             ],
         );
         Ok(())
@@ -273,7 +305,7 @@ impl Pass for CullPass {
             Use::buffer(io.scene.light_runs.handle(), read),
             Use::buffer(io.scene.frame_ubo.handle(), read),
         ]);
-        for buf in [&b.tiles, &b.lists, &b.work, &b.list_runs]
+        for buf in [&b.tiles, &b.lists, &b.work, &b.list_runs, &b.far]
             .into_iter()
             .flatten()
         {
@@ -305,7 +337,7 @@ impl Pass for CullPass {
                 CullPush {
                     mode: plan.mode,
                     limit: if plan.mode == CULL_BUDGET {
-                        plan.limit * 0.5
+                        plan.limit * level1_share(&plan)
                     } else {
                         plan.limit
                     },

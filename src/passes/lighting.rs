@@ -58,6 +58,7 @@ impl LightingPass {
             (10, vk::DescriptorType::STORAGE_BUFFER), // light lists
             (11, image),                              // cluster (slice) per pixel
             (12, image),                              // bound and lights evaluated
+            (31, vk::DescriptorType::STORAGE_BUFFER), // far-field expansions
         ];
         // precision = "f64" (surface64.glsl): the scene in f64, and the index buffer.
         let storage = vk::DescriptorType::STORAGE_BUFFER;
@@ -175,10 +176,12 @@ impl Pass for LightingPass {
         descriptors.extend(
             (1..LIGHT_WINDOWS).map(|_| Descriptor::Buffer(io.scene.lights.handle(), batch_bytes)),
         );
-        // Bindings 9-12 and 24 are used only by the culled variant, 25-29 only by the f64 one
+        // Bindings 9-12, 24 and 31 are used only by the culled variant, 25-29 only by the f64 one
         // (unused descriptors need not be valid, so other frames leave them as they were).
         if let Some((_, b)) = io.culling {
-            let (Some(tiles), Some(lists), Some(work)) = (&b.tiles, &b.lists, &b.work) else {
+            let (Some(tiles), Some(lists), Some(work), Some(far)) =
+                (&b.tiles, &b.lists, &b.work, &b.far)
+            else {
                 return Err(crate::Error::Invalid("culling buffers missing".into()));
             };
             descriptors.extend([
@@ -187,9 +190,10 @@ impl Pass for LightingPass {
                 Descriptor::Buffer(lists.handle, vk::WHOLE_SIZE),
                 img(g.cluster.view),
                 img(g.bound.view),
+                Descriptor::Buffer(far.handle, vk::WHOLE_SIZE),
             ]);
         } else {
-            descriptors.extend([Descriptor::Skip; 5]);
+            descriptors.extend([Descriptor::Skip; 6]);
         }
         if io.frame.knobs.precision == crate::settings::Precision::F64 {
             let s = io.scene;
@@ -217,7 +221,7 @@ impl Pass for LightingPass {
             Use::buffer(s.objects.handle(), Access::ComputeShaderRead),
         ]);
         if let Some((_, b)) = io.culling {
-            for buf in [&b.tiles, &b.lists].into_iter().flatten() {
+            for buf in [&b.tiles, &b.lists, &b.far].into_iter().flatten() {
                 u.push(Use::buffer(buf.handle, Access::ComputeShaderRead));
             }
             if let Some(w) = &b.work {

@@ -80,6 +80,8 @@ pub struct CullPlan {
     /// `light_error_relative` (0: none): a tile's budget is `max(limit, relative * lower)`,
     /// `lower` the certified lower bound of its pixels' values.
     pub relative: f32,
+    /// Level 2 may replace far lights by the tile's expansion ([`far_field`]).
+    pub far_field: bool,
     /// Sides in pixels of a super tile (level 1) and a tile (level 2): [`cull_tiles`].
     pub tile_px: (u32, u32),
     /// Super tiles (level 1) and tiles (level 2) per row and column.
@@ -99,6 +101,17 @@ impl CullPlan {
         let (c, d) = self.level2;
         a as u64 * b as u64 + c as u64 * d as u64 * self.slices as u64
     }
+}
+
+/// Whether a culled frame's certified budget may use the far field (level-2 tiles replace
+/// far lights by a local expansion whose remainder is bounded; docs/many-lights.md, "Far
+/// field"): a certified budget (not exact, not a cutoff), f32 or f16 lighting (the f64 one
+/// reads its own light records), and the `far_field` knob.
+pub fn far_field(frame: &Frame) -> bool {
+    frame.knobs.far_field
+        && frame.knobs.precision != crate::settings::Precision::F64
+        && !frame.light_budget.is_exact()
+        && frame.light_budget.absolute().is_some()
 }
 
 /// The culling `frame` gets: `None` to light every pixel with every light.
@@ -126,6 +139,7 @@ pub fn cull_plan(frame: &Frame) -> Option<CullPlan> {
         mode,
         limit,
         relative,
+        far_field: far_field(frame),
         tile_px,
         level1: tiles(tile_px.0),
         level2: tiles(tile_px.1),

@@ -67,6 +67,10 @@ pub fn shader_defines(
     d.push(("TILE".into(), tile.to_string()));
     d.push(("CULL_TILE".into(), tile.to_string()));
     d.push(("CULLING".into(), flag(slices.is_some())));
+    d.push((
+        "FAR_FIELD".into(),
+        flag(slices.is_some() && super::culling::far_field(frame)),
+    ));
     d.push(("SLICES".into(), slices.unwrap_or(1).to_string()));
     d.push(("LIGHT_WINDOWS".into(), LIGHT_WINDOWS.to_string()));
     d
@@ -143,21 +147,25 @@ impl Plan {
 /// cull.comp's defines: the frame's `defines` with SLICES replaced (level 1 is never sliced),
 /// WG (the workgroup's invocations: 256 at level 1, one per pixel of a tile at level 2; on
 /// lavapipe a barrier costs more the more invocations wait at it, and level 2 has many small
-/// tiles), and KEEP_WORDS, the words of pass A's verdict bits: what `shared_memory` bytes leave
-/// after cull.comp's other shared arrays (under 12 KiB, with 4 KiB to spare), at most 16 KiB.
+/// tiles), CULL_LEVEL, and KEEP_WORDS, the words of pass A's verdict bits: what
+/// `shared_memory` bytes leave after cull.comp's other shared arrays (under 12 KiB, with 4 KiB
+/// to spare, and at level 2 with FAR_FIELD the far terms' reduction, 10 more floats per
+/// invocation), at most 16 KiB.
 pub fn cull_defines(
     defines: &[(String, String)],
     level: u32,
     slices: u32,
     shared_memory: u32,
 ) -> Vec<(String, String)> {
-    let keep_words = (shared_memory.saturating_sub(16384) / 4).clamp(1, 4096);
     let tile = cull_tiles(slices).1;
     let threads = if level == 1 {
         256
     } else {
         (tile * tile).max(64)
     };
+    let far = level == 2 && defines.iter().any(|(k, v)| k == "FAR_FIELD" && v == "1");
+    let reserved = 16384 + if far { 10 * 4 * threads + 512 } else { 0 };
+    let keep_words = (shared_memory.saturating_sub(reserved) / 4).clamp(1, 4096);
     defines
         .iter()
         .map(|(k, v)| {
@@ -170,6 +178,7 @@ pub fn cull_defines(
         .chain([
             ("KEEP_WORDS".to_string(), keep_words.to_string()),
             ("WG".to_string(), threads.to_string()),
+            ("CULL_LEVEL".to_string(), level.to_string()),
         ])
         .collect()
 }

@@ -12,6 +12,7 @@ pub const SOURCES: &[(&str, &str)] = &[
     ("lighting.glsl", include_str!("../../glsl/lighting.glsl")),
     ("gbuffer.glsl", include_str!("../../glsl/gbuffer.glsl")),
     ("surface64.glsl", include_str!("../../glsl/surface64.glsl")),
+    ("far_field.glsl", include_str!("../../glsl/far_field.glsl")),
     ("gbuffer.vert", include_str!("../../glsl/gbuffer.vert")),
     ("gbuffer.frag", include_str!("../../glsl/gbuffer.frag")),
     ("lighting.comp", include_str!("../../glsl/lighting.comp")),

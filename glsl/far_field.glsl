@@ -1,0 +1,119 @@
+// far_field.glsl: the far field of a culling tile as a second-order local expansion, shared by
+// cull.comp (which accumulates it from the tile's far lights and bounds its remainder) and
+// lighting.comp (which evaluates it per pixel). docs/many-lights.md, "Far field".
+//
+// For a point light at y with diffuse intensity w, in front of every tangent plane of the
+// tile (so max(0, n.l) never clamps), the diffuse term at a surface point p with unit normal
+// n is k_d w n . F(r), r = y - p, F(r) = r h(|r|), h(rho) = att(rho) / rho = 1 / q(rho),
+// q = a rho^3 + b rho^2 + c rho (the seed's 1 / (a d^2 + b d + c); eq:falloff). F is a
+// gradient field, so its derivatives are symmetric tensors; with u = r / rho,
+//
+//   dF_a/dr_j            = h delta_aj + g1 r_a r_j                              (J, 6 terms)
+//   d2F_a/dr_j dr_k      = g1 (delta_aj r_k + delta_ak r_j + delta_jk r_a)
+//                          + g2 r_a r_j r_k                                      (H, 10 terms)
+//   g1 = h' / rho,  g2 = g1' / rho.
+//
+// About the tile's centre p0 (r0 = y - p0, p = p0 + delta), summed over the far lights per
+// channel: T(p) = F0 - J delta + 1/2 H[delta, delta] (eq:far-expansion), and a pixel adds
+// k_d n . T(p). The remainder of one light is at most w M3 |delta|^3 / 6 with
+//
+//   M3 = 3 |g1| + 6 |g2| rho^2 + |g2'| rho^3   (the third derivative's terms, each bounded by
+//                                               the product of its factors' norms)
+//
+// taken over the segment from p0 to p (inside the tile's box, so rho in [rho0, rho1]):
+// |g1|, |g2| and |g2'| are sums of terms C rho^k / (rho^m q^n) with k <= m (sympy, in the
+// docs), each falling with rho, so their values at rho0 bound them; rho^2 and rho^3 are taken
+// at rho1 (eq:far-remainder).
+
+#ifndef FAR_FIELD_GLSL
+#define FAR_FIELD_GLSL
+
+const uint FAR_TERMS = 19u;   // per channel: F0 (3), J (xx yy zz xy xz yz), H (10)
+const uint FAR_VEC4S = 16u;   // per record: (p0, far lights), then 3 x 19 coefficients
+// H's terms: xxx yyy zzz xxy xxz xyy yyz xzz yzz xyz
+
+struct FarAcc {
+    float c[3][FAR_TERMS];
+};
+
+FarAcc far_zero() {
+    FarAcc a;
+    for (uint ch = 0u; ch < 3u; ++ch) {
+        for (uint k = 0u; k < FAR_TERMS; ++k) a.c[ch][k] = 0.0;
+    }
+    return a;
+}
+
+// h, g1 and g2 at rho > 0 for coefficients (a, b, c), written as products of bounded ratios
+// so that nothing overflows for rho up to the far field's limit (1e4).
+void far_kernel(float rho, float a, float b, float c, out float h, out float g1, out float g2) {
+    float u = 1.0 / rho;
+    float p = (a * rho + b) * rho + c;   // a rho^2 + b rho + c
+    float v = 1.0 / p;
+    h = u * v;
+    float s1 = ((3.0 * a * rho + 2.0 * b) * rho + c) * v;        // q' / p
+    g1 = -s1 * (u * u * u) * v;
+    float n2 = ((15.0 * a * a * rho + 21.0 * a * b) * rho + (10.0 * a * c + 8.0 * b * b)) *
+                   rho * rho + (9.0 * b * c * rho + 3.0 * c * c);
+    g2 = n2 * v * v * (u * u * u * u * u) * v;
+}
+
+// Add light L (a point light at y) to the expansion about p0.
+void far_accumulate(Light L, vec3 p0, inout FarAcc acc) {
+    vec3 r = L.position_type.xyz - p0;
+    float rho = length(r);
+    float h, g1, g2;
+    far_kernel(rho, L.diffuse_a.w, L.specular_b.w, LIGHT_C(L), h, g1, g2);
+    float x = r.x, y = r.y, z = r.z;
+    float G[FAR_TERMS];
+    G[0] = x * h;
+    G[1] = y * h;
+    G[2] = z * h;
+    G[3] = h + g1 * x * x;
+    G[4] = h + g1 * y * y;
+    G[5] = h + g1 * z * z;
+    G[6] = g1 * x * y;
+    G[7] = g1 * x * z;
+    G[8] = g1 * y * z;
+    G[9] = 3.0 * g1 * x + g2 * x * x * x;
+    G[10] = 3.0 * g1 * y + g2 * y * y * y;
+    G[11] = 3.0 * g1 * z + g2 * z * z * z;
+    G[12] = g1 * y + g2 * x * x * y;
+    G[13] = g1 * z + g2 * x * x * z;
+    G[14] = g1 * x + g2 * x * y * y;
+    G[15] = g1 * z + g2 * y * y * z;
+    G[16] = g1 * x + g2 * x * z * z;
+    G[17] = g1 * y + g2 * y * z * z;
+    G[18] = g2 * x * y * z;
+    vec3 w = L.diffuse_a.rgb;
+    for (uint k = 0u; k < FAR_TERMS; ++k) {
+        acc.c[0][k] += w.r * G[k];
+        acc.c[1][k] += w.g * G[k];
+        acc.c[2][k] += w.b * G[k];
+    }
+}
+
+// n . T(p0 + d) for one channel's coefficients C (FAR_TERMS floats from `base`).
+#define FAR_DOT(C, base, d, n) far_dot(C[base + 0u], C[base + 1u], C[base + 2u], C[base + 3u], \
+    C[base + 4u], C[base + 5u], C[base + 6u], C[base + 7u], C[base + 8u], C[base + 9u],     \
+    C[base + 10u], C[base + 11u], C[base + 12u], C[base + 13u], C[base + 14u],              \
+    C[base + 15u], C[base + 16u], C[base + 17u], C[base + 18u], d, n)
+
+float far_dot(float f0, float f1, float f2, float jxx, float jyy, float jzz, float jxy,
+              float jxz, float jyz, float hxxx, float hyyy, float hzzz, float hxxy, float hxxz,
+              float hxyy, float hyyz, float hxzz, float hyzz, float hxyz, vec3 d, vec3 n) {
+    float dx = d.x, dy = d.y, dz = d.z;
+    // T_a = F0_a - sum_j J_aj d_j + 1/2 sum_jk H_ajk d_j d_k  // eq:far-expansion
+    float tx = f0 - (jxx * dx + jxy * dy + jxz * dz)
+             + 0.5 * (hxxx * dx * dx + hxyy * dy * dy + hxzz * dz * dz)
+             + (hxxy * dx * dy + hxxz * dx * dz + hxyz * dy * dz);
+    float ty = f1 - (jxy * dx + jyy * dy + jyz * dz)
+             + 0.5 * (hxxy * dx * dx + hyyy * dy * dy + hyzz * dz * dz)
+             + (hxyy * dx * dy + hxyz * dx * dz + hyyz * dy * dz);
+    float tz = f2 - (jxz * dx + jyz * dy + jzz * dz)
+             + 0.5 * (hxxz * dx * dx + hyyz * dy * dy + hzzz * dz * dz)
+             + (hxyz * dx * dy + hxzz * dx * dz + hyzz * dy * dz);
+    return n.x * tx + n.y * ty + n.z * tz;
+}
+
+#endif
