@@ -47,7 +47,6 @@
 // WG invocations (host define: 256 at level 1, one per pixel at level 2, where many small
 // tiles make the barriers' cost, which grows with the invocations, the larger part).
 layout(local_size_x = WG) in;
-const uint MASK_WORDS = WG / 32u;
 
 layout(set = 0, binding = 5, std140) uniform FrameBlock { Frame frame; };
 // bindings 0 and 1: positions and normals, stored as the G-buffer knobs say (gbuffer.glsl:
@@ -121,9 +120,6 @@ shared uint s_zmin, s_zmax;
 #endif
 shared uint s_bins[BINS];
 shared uint s_kept, s_offset, s_flags;
-// Pass B: which invocations write this chunk, as WG bits; three rotating copies, so one
-// barrier per chunk suffices (see pass B).
-shared uint s_mask[3][MASK_WORDS];
 shared float s_drop_limit;
 #if FAR_FIELD && CULL_LEVEL == 2
 const uint PARTS = FAR_TERMS;   // the far-field coefficients are reduced one channel at a time
@@ -133,6 +129,7 @@ const uint PARTS = 9u;
 shared float s_part[PARTS * WG];   // per invocation: its dropped A, D, S sums (or far terms)
 shared float s_far[3u * FAR_TERMS];
 shared uint s_far_count;
+shared uint s_nd, s_dm;   // far field: the tile's largest |n . (p - c)| and |p - c|
 shared float s_total[9];
 shared uint s_groups[MAX_GROUPS / 32u];   // level 2: the light groups this tile's lists touch
 // Pass A's verdicts as bits (kept or not), where they suffice for pass B (KEEP_WORDS: what the
@@ -143,6 +140,7 @@ shared uint s_scan[WG];   // pass B: kept entries before each invocation's block
 struct Bounds {
     vec3 bmin, bmax, nmin, nmax, ka, kd, ks;
     vec3 ka_min, kd_min;    // the dimmest material's (for lower bounds)
+    float nd, dm;           // far field: largest |n . (p - c)| and |p - c| over the pixels
     float shininess;        // the smallest of the tile's materials
     // Cones for the specular bound: the points' bounding sphere (centre c, radius rb), the
     // directions to the viewer (axis v0, half-angle thv) and the normals (n0, thn).
@@ -395,8 +393,8 @@ vec3 light_lower(Light L, Bounds t) {
 // expansion's remainder (far_field.glsl, eq:far-remainder) plus the rounding of its f32
 // accumulation (partial sums of at most lights / WG + 1 + WG terms), of its evaluation and of
 // p - p0. Eligible: a point light without a range, no nearer than rho0 > 0 and no farther than
-// 1e4 from the tile's box, in front of every tangent plane of the tile (interval products
-// over the boxes of points and normals: n . (y - p) > 0, so max(0, n . l) never clamps).
+// 1e4 from the tile's box, in front of every tangent plane of the tile (n . (y - p) > 0 at
+// every pixel, so max(0, n . l) never clamps).
 bool far_remainder(Light L, Bounds t, out vec3 R) {
     R = vec3(0.0);
     if (uint(L.position_type.w) != LIGHT_POINT || light_range(L) > 0.0) return false;
@@ -410,11 +408,16 @@ bool far_remainder(Light L, Bounds t, out vec3 R) {
     dir_and_length(max(abs(P - t.bmin), abs(P - t.bmax)), rho1);
     rho1 = rho1 * (1.0 + 1e-5) + slack;
     if (!(rho0 > 0.0) || !(rho1 < 1e4)) return false;
-    vec3 plo = P - t.bmax, phi = P - t.bmin;
-    vec3 m = min(min(t.nmin * plo, t.nmin * phi), min(t.nmax * plo, t.nmax * phi));
-    vec3 nmag = max(abs(t.nmin), abs(t.nmax));
-    vec3 tmag = max(abs(plo), abs(phi));
-    if (!(m.x + m.y + m.z > 1e-4 * dot(nmag, tmag))) return false;
+    // In front at every pixel: n . (y - p) = n . (y - c) - n . (p - c) >= the smallest
+    // n . (y - c) over the box of normals - nd (which, unlike the box of points, knows that a
+    // flat tile is flat).
+    float slack_c = box_slack(t.c, t.c, t);
+    float nd = t.nd * (1.0 + 1e-5) + 2.0 * slack_c;
+    vec3 vc = P - t.c;
+    vec3 nlo = min(t.nmin * vc, t.nmax * vc), nhi = max(t.nmin * vc, t.nmax * vc);
+    float front = nlo.x + nlo.y + nlo.z - nd;
+    float margin = 1e-4 * (length(vc) + nd) + 2.0 * slack;
+    if (!(front > margin)) return false;
     float a = L.diffuse_a.w, b = L.specular_b.w, c = LIGHT_C(L);
     float p0 = (a * rho0 + b) * rho0 + c;
     if (!(p0 > 2.0 * ATTENUATION_FLOOR)) return false;
@@ -432,9 +435,17 @@ bool far_remainder(Light L, Bounds t, out vec3 R) {
     float g1 = s1 * u3 * v;
     float g2 = n2 * v * v * (u3 * u * u) * v;
     float g3 = n3 * v * v * v * (u3 * u3) * v;
-    float m3 = 3.0 * g1 + 6.0 * g2 * rho1 * rho1 + g3 * rho1 * rho1 * rho1;  // eq:far-remainder
-    float delta = 0.5 * length(t.bmax - t.bmin) * (1.0 + 1e-5) + slack;
-    float remainder = m3 * delta * delta * delta / 6.0;
+    // The third derivative of n . F along delta = p - c, each term bounded by the tile's own
+    // largest |n . delta| (nd) and |delta| (dm), |n . r| <= |n . (y - c)| + nd over the box of
+    // normals, |r . delta| <= rho1 dm (eq:far-remainder):
+    //   |D3| <= 3 |g1| nd dm^2 + 3 |g2| (nd rho1^2 dm^2 + nr rho1 dm^3) + |g2'| / rho0 nr rho1^3 dm^3
+    float delta = t.dm * (1.0 + 1e-5) + 2.0 * slack_c;
+    float nr = max(abs(nlo.x + nlo.y + nlo.z), abs(nhi.x + nhi.y + nhi.z)) * (1.0 + 1e-5)
+             + nd + 1e-5 * length(vc);
+    float d2 = delta * delta, d3 = d2 * delta;
+    float third = 3.0 * g1 * nd * d2 + 3.0 * g2 * (nd * rho1 * rho1 * d2 + nr * rho1 * d3)
+                + g3 * u * nr * rho1 * rho1 * rho1 * d3;
+    float remainder = third / 6.0;
     // The Taylor polynomial's terms, for the rounding: |F| <= att, |J| <= h + |g1| rho^2,
     // |H| <= 3 |g1| rho + |g2| rho^3.
     float m1 = u * v + g1 * rho1 * rho1;
@@ -719,6 +730,38 @@ void main() {
             barrier();
             continue;
         }
+#if FAR_FIELD && CULL_LEVEL == 2
+        // For the far field's remainder: over this slice's lit pixels, the largest distance
+        // from the expansion centre c (the box's) and the largest |n . (p - c)|, each pixel
+        // with its own normal (0 for a flat tile through c: the remainder's largest terms go
+        // with it).
+        if (tid == 0u) {
+            s_nd = fkey(0.0);
+            s_dm = fkey(0.0);
+        }
+        barrier();
+        for (uint k = tid; k < pixels; k += WG) {
+            uvec2 px = origin + uvec2(k % pc.tile_px, k / pc.tile_px);
+            if (any(greaterThanEqual(px, size))) continue;
+            uvec4 ids = load_ids(ivec2(px));
+            if (ids.x == 0u || ids.w != SHADING_PHONG) continue;
+            vec3 p = load_position(ivec2(px));
+            vec3 n = normalize_or_zero(load_normal(ivec2(px)));
+#if SLICES > 1
+            uint own = 0u;   // the slice of the pass that built the boxes
+            if (zmax > zmin && zmin > 0.0) {
+                float ts = log2(-p.z / zmin) / log2(zmax / zmin);
+                own = uint(clamp(int(ts * float(SLICES)), 0, SLICES - 1));
+            }
+            if (own != slice) continue;
+#endif
+            atomicMax(s_nd, fkey(abs(dot(n, p - t.c))));
+            atomicMax(s_dm, fkey(length(p - t.c)));
+        }
+        barrier();
+        t.nd = unkey(s_nd);
+        t.dm = unkey(s_dm);
+#endif
         // A relative budget: the certified lower bound of every pixel's value, the sum of the
         // candidates' lower bounds (every term is >= 0, so a sum over any subset of the lights
         // bounds the whole from below; smallest channel), at level 2 at least its super
@@ -910,26 +953,36 @@ void main() {
                 }
             }
         }
-        // A budget: in chunks of WG candidates, in candidate order: an entry's position is the
-        // number of entries written before it (earlier chunks, then the lower invocations of
-        // its chunk, counted from a WG-bit mask). Chunk c sets bits in mask c % 3 and clears mask
-        // (c + 2) % 3, last read in chunk c - 1 and next set in chunk c + 2: the barriers of
-        // chunks c and c + 1 separate the clear from both, so one barrier per chunk suffices.
-        uint chunks = overflow || blockwise ? 0u : (candidates + WG - 1u) / WG;
-        if (tid < 3u * MASK_WORDS) s_mask[tid / MASK_WORDS][tid % MASK_WORDS] = 0u;
-        barrier();
-        uint base_pos = s_offset;
-        uint word = tid >> 5, bit = 1u << (tid & 31u);
+        // A budget, now that pass A fixed which bins go: every candidate gets its verdict
+        // again (strided, so neighbouring invocations read neighbouring lights), what it
+        // drops is summed (and what joins the far field added to the expansion), and what it
+        // keeps is marked in s_keep where the bits fit (KEEP_WORDS * 32 candidates). Then each
+        // invocation counts the marks of its block of words, a scan places the blocks, and it
+        // writes its entries in candidate order (sorted, as the lighting's windows need).
+        // Where the bits do not fit, invocations take blocks of candidates instead and ask
+        // for the verdicts a third time as they write. (Chunks of WG candidates with a
+        // barrier each, and blocks read by every invocation at once, both cost more.)
 #if FAR_FIELD && CULL_LEVEL == 2
         FarAcc acc = far_zero();   // this invocation's far lights' expansion terms
         uint my_far = 0u;
 #endif
-        for (uint chunk = 0u; chunk < chunks; ++chunk) {
-            uint c = chunk * WG + tid;
-            bool write = false;
-            uint idx = 0u;
-            if (c < candidates) {
-                idx = candidate(c, all_lights, parent);
+        bool budget_walk = !overflow && !blockwise;
+        bool bits_fit = candidates <= KEEP_WORDS * 32u;
+        uint words = (candidates + 31u) / 32u;
+        // blocks: of words (bits fit) or of candidates (else)
+        uint units = bits_fit ? words : candidates;
+        uint per = (units + WG - 1u) / WG;
+        uint u0 = min(tid * per, units), u1 = min(u0 + per, units);
+        if (budget_walk && bits_fit) {
+            for (uint k = tid; k < words; k += WG) s_keep[k] = 0u;
+        }
+        barrier();
+        uint my_kept_b = 0u;
+        if (budget_walk) {
+            uint first = bits_fit ? tid : u0, last = bits_fit ? candidates : u1;
+            uint step = bits_fit ? WG : 1u;
+            for (uint c = first; c < last; c += step) {
+                uint idx = candidate(c, all_lights, parent);
                 vec3 A, D, S;
                 bool far;
                 uint v = verdict(lights[idx], t, limit, A, D, S, far);
@@ -946,22 +999,55 @@ void main() {
                         my_far += 1u;
                     }
 #endif
-                } else {
-                    write = v != VERDICT_SKIP;
+                } else if (v != VERDICT_SKIP) {
+                    my_kept_b += 1u;
+                    if (bits_fit) atomicOr(s_keep[c / 32u], 1u << (c % 32u));
                 }
             }
-            uint m = chunk % 3u;
-            if (write) atomicOr(s_mask[m][word], bit);
-            barrier();
-            uint below = bitCount(s_mask[m][word] & (bit - 1u)), total = 0u;
-            for (uint w = 0u; w < MASK_WORDS; ++w) {
-                uint n = bitCount(s_mask[m][w]);
-                below += w < word ? n : 0u;
-                total += n;
+        }
+        barrier();
+        if (budget_walk) {
+            if (bits_fit) {
+                my_kept_b = 0u;
+                for (uint k = u0; k < u1; ++k) my_kept_b += uint(bitCount(s_keep[k]));
             }
-            if (write) lists[base_pos + below] = idx;
-            base_pos += total;
-            if (tid < MASK_WORDS) s_mask[(chunk + 2u) % 3u][tid] = 0u;
+            s_scan[tid] = my_kept_b;
+        }
+        barrier();
+        if (budget_walk && tid == 0u) {
+            uint sum = 0u;
+            for (uint k = 0u; k < WG; ++k) {
+                uint n = s_scan[k];
+                s_scan[k] = sum;
+                sum += n;
+            }
+        }
+        barrier();
+        if (budget_walk) {
+            uint pos = s_offset + s_scan[tid];
+            if (bits_fit) {
+                for (uint k = u0; k < u1; ++k) {
+                    uint bits = s_keep[k];
+                    while (bits != 0u) {
+                        uint c = k * 32u + uint(findLSB(bits));
+                        bits &= bits - 1u;
+                        lists[pos++] = candidate(c, all_lights, parent);
+                    }
+                }
+            } else {
+                for (uint c = u0; c < u1; ++c) {
+                    vec3 A, D, S;
+                    bool far;
+                    uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit, A, D,
+                                     S, far);
+                    bool dropped = v == VERDICT_DROP ||
+                                   (v >= VERDICT_BIN &&
+                                    bin_edge(v - VERDICT_BIN, limit) <= drop_limit);
+                    if (!dropped && v != VERDICT_SKIP) {
+                        lists[pos++] = candidate(c, all_lights, parent);
+                    }
+                }
+            }
         }
         // Level 1, cutoff or exact: the runs of this list, for level 2 (run_bound), once the
         // whole list is written.

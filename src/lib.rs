@@ -30,6 +30,7 @@
 pub mod check;
 pub mod conditioning;
 pub mod error;
+pub mod far_field;
 pub mod frame;
 pub mod geometry;
 pub mod gpu;

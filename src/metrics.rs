@@ -77,7 +77,9 @@ pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance, slack: Slack) -> [Cha
             let above = g - r.hi[c];
             (
                 below.max(above).max(0.0),
-                (below - slack.below[c]).max(above - slack.above[c]).max(0.0),
+                (below - slack.below[c])
+                    .max(above - slack.above[c])
+                    .max(0.0),
             )
         } else {
             (f64::INFINITY, f64::INFINITY)

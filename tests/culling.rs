@@ -386,15 +386,13 @@ fn a_relative_budget_holds_max_of_absolute_and_relative_per_pixel() {
         if !g.lit_per_fragment(i) {
             continue;
         }
-        for c in 0..3 {
-            let exact = px.shaded.value[c];
+        for (c, (bound, exact)) in b.iter().zip(px.shaded.value.to_array()).enumerate().take(3) {
             let allowed = e.max(r * exact) * (1.0 + 1e-4);
             assert!(
-                (b[c] as f64) <= allowed,
-                "pixel {i} channel {c}: bound {} above max({e}, {r} x {exact})",
-                b[c]
+                (*bound as f64) <= allowed,
+                "pixel {i} channel {c}: bound {bound} above max({e}, {r} x {exact})"
             );
-            above_absolute += (b[c] as f64 > e * (1.0 + 1e-4)) as u32;
+            above_absolute += (*bound as f64 > e * (1.0 + 1e-4)) as u32;
         }
     }
     // the relative part was used, and paid: fewer lights than the absolute budget alone
@@ -408,6 +406,125 @@ fn a_relative_budget_holds_max_of_absolute_and_relative_per_pixel() {
         "relative {} lights per pixel, absolute {}",
         mean(&out),
         mean(&abs_out)
+    );
+    assert_clean(ctx);
+}
+
+/// The far field: with a certified budget, level-2 tiles replace far lights by a local
+/// expansion whose remainder is part of the bound. It must pass check against the exact sum
+/// (the far field may err either way, by at most its bound), keep every bound within the
+/// budget, and evaluate fewer lights per pixel than dropping alone; tiled and clustered,
+/// Phong and Blinn-Phong.
+#[test]
+fn the_far_field_keeps_the_bound_and_evaluates_fewer_lights() {
+    use deferred_phong::scene::SpecularModel;
+    let ctx = ctx();
+    let eps = 1.0 / 512.0;
+    // A wider, denser cloud than `many`: most lights are far from most tiles.
+    let cloud = |far: bool, culling: Culling, specular: SpecularModel, eps: f64| {
+        let mut s = scene(
+            &format!("far_field = {far}"),
+            r#"
+[[light_cloud]]
+count = 3000
+seed = 4
+bounds_min = [-6, 0.1, -6]
+bounds_max = [6, 0.9, 4]
+diffuse = [0.01, 0.04]
+specular = [0.0, 0.01]
+attenuation = [1, 0, 1]
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 6
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [0, 0.5, 0]
+scale = 0.5
+"#,
+        );
+        s.render.culling = culling;
+        s.render.light_budget = LightBudget::Error(eps);
+        s.render.specular = specular;
+        // from above, as a many-lights view of a floor (tiles of small boxes)
+        s.render.width = 128;
+        s.render.height = 96;
+        s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
+        s.camera.target = glam::DVec3::ZERO;
+        s
+    };
+    // (far field off, then on) for tiled Phong; on alone for the others
+    let mut lights = Vec::new();
+    for (culling, specular, far, eps) in [
+        (Culling::Tiled, SpecularModel::Phong, false, eps),
+        (Culling::Tiled, SpecularModel::Phong, true, eps),
+        (Culling::Tiled, SpecularModel::Blinn, true, eps),
+        (Culling::Clustered, SpecularModel::Phong, true, eps),
+    ] {
+        let s = cloud(far, culling, specular, eps);
+        let r = check(&ctx, &s).unwrap();
+        println!("{culling:?} {specular:?} far {far}: {}", r.to_json());
+        assert!(r.pass, "{culling:?} far {far}: {}", r.to_json());
+        assert_eq!(r.culling.bound_violations, 0);
+        assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+        assert!(
+            r.end_to_end.max_abs_error <= r.culling.bound_max + 1e-3,
+            "{}",
+            r.to_json()
+        );
+        lights.push(r.culling.lights_per_pixel_mean);
+    }
+    // measured 2,900 against 900 lights per pixel at 3,000 lights
+    assert!(
+        lights[1] < 0.6 * lights[0],
+        "far field {} lights per pixel, without {}",
+        lights[1],
+        lights[0]
+    );
+    assert_clean(ctx);
+}
+
+/// One bright light over a floor with a loose budget: tiles at a short distance take it into
+/// their far field, where its Taylor error is coherent (over many lights the errors of
+/// different directions cancel, and no measurement could tell a remainder bound a hundred
+/// times too small). The image must still pass check with the far field's two-sided bound.
+#[test]
+fn a_single_far_light_errs_within_its_remainder() {
+    let ctx = ctx();
+    let mut s = scene(
+        "",
+        r#"
+[[light]]
+type = "point"
+position = [0.2, 0.5, -0.3]
+diffuse = 10
+specular = 0
+attenuation = [1, 0, 1]
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 4
+"#,
+    );
+    s.render.width = 128;
+    s.render.height = 96;
+    s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
+    s.camera.target = glam::DVec3::ZERO;
+    s.render.culling = Culling::Tiled;
+    s.render.light_budget = LightBudget::Error(1.0 / 8.0);
+    let r = check(&ctx, &s).unwrap();
+    println!("{}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0);
+    // the far field took the light in some tiles, and kept it in others
+    assert!(
+        r.culling.lights_per_pixel_mean > 0.05 && r.culling.lights_per_pixel_mean < 0.95,
+        "{}",
+        r.to_json()
     );
     assert_clean(ctx);
 }

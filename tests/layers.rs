@@ -9,7 +9,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// Layer of each top-level module, lowest first (docs/architecture.md's picture).
-const LAYERS: [(&str, u32); 19] = [
+const LAYERS: [(&str, u32); 20] = [
     ("math", 0),
     ("error", 0),
     ("rng", 0),
@@ -19,6 +19,7 @@ const LAYERS: [(&str, u32); 19] = [
     ("scene", 2),
     ("geometry", 3),
     ("lighting", 3),
+    ("far_field", 3),
     ("frame", 3),
     ("metrics", 3),
     ("gpu", 4),

@@ -260,9 +260,14 @@ impl Pass for CullPass {
         let level = |l: u32| io.defines_of(&crate::plan::report::cull_label(l));
         self.pipelines[0] = cache.compute(ctx, "cull.comp", level(1)?, pl)?;
         self.pipelines[1] = cache.compute(ctx, "cull.comp", level(2)?, pl)?;
-        let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs), Some(far)) =
-            (&b.tiles, &b.lists, &b.counters, &b.work, &b.list_runs, &b.far)
-        else {
+        let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs), Some(far)) = (
+            &b.tiles,
+            &b.lists,
+            &b.counters,
+            &b.work,
+            &b.list_runs,
+            &b.far,
+        ) else {
             return Err(crate::Error::Invalid("culling buffers missing".into()));
         };
         let g = io.gbuffer;

@@ -1,0 +1,281 @@
+//! The far field's expansion and its remainder bound in f64: the twin of glsl/far_field.glsl
+//! and cull.comp's `far_remainder`, where the tests hold the bound against the exact field
+//! (docs/many-lights.md, "Far field").
+//!
+//! For a point light at `y` with diffuse intensity `w`, in front of every tangent plane of a
+//! tile, the diffuse term at `p` with unit normal `n` is `k_d w n . F(y - p)`, `F(r) = r h(|r|)`,
+//! `h = 1 / q`, `q(rho) = a rho^3 + b rho^2 + c rho`. A tile replaces such lights by the
+//! second-order Taylor polynomial of their summed `F` about its box's centre `p0`; the
+//! remainder of one light at a pixel `p = p0 + delta` with normal `n` is a sixth of the third
+//! derivative of `n . F` along `delta` somewhere on the segment,
+//! `3 g1 (n.delta)|delta|^2 + 3 g2 ((n.delta)(r.delta)^2 + |delta|^2 (n.r)(r.delta))
+//! + (g2'/rho)(n.r)(r.delta)^3` (`g1 = h' / rho`, `g2 = g1' / rho`), which [`remainder`]
+//! bounds term by term from the tile's largest `|n . delta|` and `|delta|`, the light's largest
+//! `|n . r|` and its distances `rho0` (nearest) and `rho1` (farthest) to the tile's box.
+
+use glam::DVec3;
+
+/// Per channel: `F0` (3), `J` (xx yy zz xy xz yz), `H` (xxx yyy zzz xxy xxz xyy yyz xzz yzz
+/// xyz): far_field.glsl's FAR_TERMS.
+pub const TERMS: usize = 19;
+
+/// `h`, `g1` and `g2` at `rho > 0` for attenuation `(a, b, c)` (far_field.glsl's
+/// `far_kernel`).
+pub fn kernel(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64, f64) {
+    let p = (a * rho + b) * rho + c;
+    let h = 1.0 / (rho * p);
+    let q1 = (3.0 * a * rho + 2.0 * b) * rho + c;
+    let g1 = -q1 / (rho.powi(3) * p * p);
+    let n2 = 15.0 * a * a * rho.powi(4)
+        + 21.0 * a * b * rho.powi(3)
+        + (10.0 * a * c + 8.0 * b * b) * rho * rho
+        + 9.0 * b * c * rho
+        + 3.0 * c * c;
+    let g2 = n2 / (rho.powi(5) * p.powi(3));
+    (h, g1, g2)
+}
+
+/// `|g1|`, `|g2|` and `|g2'|` at `rho` (each a sum of terms falling with rho).
+pub fn kernel_magnitudes(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64, f64) {
+    let (_, g1, g2) = kernel(rho, a, b, c);
+    let p = (a * rho + b) * rho + c;
+    let n3 = 105.0 * a.powi(3) * rho.powi(6)
+        + 228.0 * a * a * b * rho.powi(5)
+        + (105.0 * a * a * c + 177.0 * a * b * b) * rho.powi(4)
+        + (192.0 * a * b * c + 48.0 * b.powi(3)) * rho.powi(3)
+        + (63.0 * a * c * c + 87.0 * b * b * c) * rho * rho
+        + 60.0 * b * c * c * rho
+        + 15.0 * c.powi(3);
+    (g1.abs(), g2.abs(), n3 / (rho.powi(6) * p.powi(4)))
+}
+
+/// The remainder bound of one light of unit intensity (cull.comp's `far_remainder` without
+/// its rounding margins, `eq:far-remainder`): `nd` and `dm` the tile's largest `|n . delta|`
+/// and `|delta|`, `nr` the light's largest `|n . r|` over the segments, `rho0`, `rho1` its
+/// nearest and farthest distance to the tile's box.
+pub fn remainder(rho0: f64, rho1: f64, nd: f64, dm: f64, nr: f64, att: (f64, f64, f64)) -> f64 {
+    remainder_parts(rho0, rho1, nd, dm, nr, att).iter().sum()
+}
+
+/// The three terms of [`remainder`] (the `g1`, `g2` and `g2'` ones), for the tests that drop
+/// one.
+fn remainder_parts(
+    rho0: f64,
+    rho1: f64,
+    nd: f64,
+    dm: f64,
+    nr: f64,
+    att: (f64, f64, f64),
+) -> [f64; 3] {
+    let (g1, g2, g3) = kernel_magnitudes(rho0, att.0, att.1, att.2);
+    let (d2, d3) = (dm * dm, dm * dm * dm);
+    [
+        3.0 * g1 * nd * d2 / 6.0,
+        3.0 * g2 * (nd * rho1 * rho1 * d2 + nr * rho1 * d3) / 6.0,
+        g3 / rho0 * nr * rho1.powi(3) * d3 / 6.0,
+    ]
+}
+
+/// The expansion terms of one light at `r0 = y - p0` (far_field.glsl's `far_accumulate`).
+pub fn terms(r: DVec3, a: f64, b: f64, c: f64) -> [f64; TERMS] {
+    let (h, g1, g2) = kernel(r.length(), a, b, c);
+    let (x, y, z) = (r.x, r.y, r.z);
+    [
+        x * h,
+        y * h,
+        z * h,
+        h + g1 * x * x,
+        h + g1 * y * y,
+        h + g1 * z * z,
+        g1 * x * y,
+        g1 * x * z,
+        g1 * y * z,
+        3.0 * g1 * x + g2 * x * x * x,
+        3.0 * g1 * y + g2 * y * y * y,
+        3.0 * g1 * z + g2 * z * z * z,
+        g1 * y + g2 * x * x * y,
+        g1 * z + g2 * x * x * z,
+        g1 * x + g2 * x * y * y,
+        g1 * z + g2 * y * y * z,
+        g1 * x + g2 * x * z * z,
+        g1 * y + g2 * y * z * z,
+        g2 * x * y * z,
+    ]
+}
+
+/// `n . T(p0 + d)` for summed terms `t` (far_field.glsl's `far_dot`, `eq:far-expansion`).
+pub fn evaluate(t: &[f64; TERMS], d: DVec3, n: DVec3) -> f64 {
+    let [f0, f1, f2, jxx, jyy, jzz, jxy, jxz, jyz, hxxx, hyyy, hzzz, hxxy, hxxz, hxyy, hyyz, hxzz, hyzz, hxyz] =
+        *t;
+    let (dx, dy, dz) = (d.x, d.y, d.z);
+    let tx = f0 - (jxx * dx + jxy * dy + jxz * dz)
+        + 0.5 * (hxxx * dx * dx + hxyy * dy * dy + hxzz * dz * dz)
+        + (hxxy * dx * dy + hxxz * dx * dz + hxyz * dy * dz);
+    let ty = f1 - (jxy * dx + jyy * dy + jyz * dz)
+        + 0.5 * (hxxy * dx * dx + hyyy * dy * dy + hyzz * dz * dz)
+        + (hxyy * dx * dy + hxyz * dx * dz + hyyz * dy * dz);
+    let tz = f2 - (jxz * dx + jyz * dy + jzz * dz)
+        + 0.5 * (hxxz * dx * dx + hyyz * dy * dy + hzzz * dz * dz)
+        + (hxyz * dx * dy + hxzz * dx * dz + hyzz * dy * dz);
+    n.x * tx + n.y * ty + n.z * tz
+}
+
+/// The exact `n . F(y - p)` (no clamp: the far field holds only lights in front).
+pub fn exact(y: DVec3, p: DVec3, n: DVec3, a: f64, b: f64, c: f64) -> f64 {
+    let r = y - p;
+    let (h, _, _) = kernel(r.length(), a, b, c);
+    n.dot(r) * h
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::rng::SeededRng;
+
+    /// Random tiles (patches of planes, flat or bent, as a tile's pixels see them), lights in
+    /// front of them and the patches' own points and normals: the largest ratio of the
+    /// measured remainder (f64) to its bound, its three terms scaled by `keep`, over `cases`.
+    fn worst_ratio(keep: [f64; 3], cases: usize) -> f64 {
+        let mut rng = SeededRng::new(7);
+        let mut worst = 0.0f64;
+        let unit = |rng: &mut SeededRng| {
+            rng.in_box(DVec3::splat(-1.0), DVec3::ONE)
+                .try_normalize()
+                .unwrap_or(DVec3::Y)
+        };
+        for k in 0..cases {
+            // a patch: origin o, axes e1, e2 (sides up to 0.5), normal m, bend kappa
+            let o = rng.in_box(DVec3::splat(-3.0), DVec3::splat(3.0));
+            let m = unit(&mut rng);
+            let e1 = m.any_orthonormal_vector();
+            let e2 = m.cross(e1);
+            let (s1, s2) = (0.02 + 0.5 * rng.unit(), 0.02 + 0.5 * rng.unit());
+            let kappa = if k % 3 == 0 { 0.0 } else { 2.0 * rng.unit() };
+            let pixels: Vec<(DVec3, DVec3)> = (0..16)
+                .map(|j| {
+                    // the corners, then random points
+                    let (u, v) = if j < 4 {
+                        ((j % 2) as f64, (j / 2) as f64)
+                    } else {
+                        (rng.unit(), rng.unit())
+                    };
+                    let (x, y) = ((u - 0.5) * s1, (v - 0.5) * s2);
+                    let p = o + x * e1 + y * e2 + 0.5 * kappa * (x * x + y * y) * m;
+                    let n = (m - kappa * (x * e1 + y * e2)).normalize();
+                    (p, n)
+                })
+                .collect();
+            let lo = pixels
+                .iter()
+                .fold(DVec3::splat(f64::MAX), |a, q| a.min(q.0));
+            let hi = pixels
+                .iter()
+                .fold(DVec3::splat(f64::MIN), |a, q| a.max(q.0));
+            let (nlo, nhi) = pixels
+                .iter()
+                .fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |a, q| {
+                    (a.0.min(q.1), a.1.max(q.1))
+                });
+            let c = 0.5 * (lo + hi);
+            let nd = pixels
+                .iter()
+                .map(|q| q.1.dot(q.0 - c).abs())
+                .fold(0.0, f64::max);
+            let dm = pixels
+                .iter()
+                .map(|q| (q.0 - c).length())
+                .fold(0.0, f64::max);
+            let att = [
+                (1.0, 0.0, 0.0),
+                (1.0, 0.0, 1.0),
+                (0.0, 1.0, 1.0),
+                (0.3, 0.7, 0.2),
+            ][k % 4];
+            // a light in front of the patch, at 1 to 8 patch sizes
+            let dir = (m + 0.9 * unit(&mut rng)).normalize();
+            let y = o + dir * (s1.max(s2) * (1.0 + 15.0 * rng.unit()) + 0.2);
+            if pixels.iter().any(|q| q.1.dot(y - q.0) <= 0.0) {
+                continue;
+            }
+            let gap = (lo - y).max(y - hi).max(DVec3::ZERO);
+            let (rho0, rho1) = (gap.length(), (y - lo).abs().max((y - hi).abs()).length());
+            if rho0 <= 0.0 {
+                continue;
+            }
+            let vc = y - c;
+            let (a, b) = (nlo * vc, nhi * vc);
+            let (ilo, ihi) = (a.min(b).element_sum(), a.max(b).element_sum());
+            let nr = ilo.abs().max(ihi.abs()) + nd;
+            let parts = remainder_parts(rho0, rho1, nd, dm, nr, att);
+            let bound: f64 = parts.iter().zip(keep).map(|(p, k)| p * k).sum();
+            let t = terms(y - c, att.0, att.1, att.2);
+            for (p, n) in &pixels {
+                let e = (exact(y, *p, *n, att.0, att.1, att.2) - evaluate(&t, *p - c, *n)).abs();
+                worst = worst.max(e / bound);
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn the_expansion_is_the_taylor_polynomial() {
+        // at the centre it is exact; nearby its error falls like |delta|^3
+        let (y, p0, n) = (
+            DVec3::new(3.0, 1.0, -2.0),
+            DVec3::ZERO,
+            DVec3::new(0.0, 1.0, 0.0),
+        );
+        let t = terms(y - p0, 1.0, 0.0, 1.0);
+        assert!((evaluate(&t, DVec3::ZERO, n) - exact(y, p0, n, 1.0, 0.0, 1.0)).abs() < 1e-15);
+        let d = DVec3::new(0.3, -0.2, 0.1);
+        let e1 = (evaluate(&t, d, n) - exact(y, p0 + d, n, 1.0, 0.0, 1.0)).abs();
+        let e2 = (evaluate(&t, d / 2.0, n) - exact(y, p0 + d / 2.0, n, 1.0, 0.0, 1.0)).abs();
+        let order = (e1 / e2).log2();
+        assert!((2.7..3.3).contains(&order), "error order {order}");
+    }
+
+    #[test]
+    fn the_remainder_bound_holds_and_an_eighth_of_it_does_not() {
+        let r = worst_ratio([1.0; 3], 6000);
+        println!("worst measured remainder / bound: {r}");
+        assert!(r <= 1.0, "measured remainder {r} x its bound");
+        // The bound is not vacuous: an eighth of it is exceeded somewhere (so a slip of a
+        // power of rho, or both large terms lost, fails here). By its triangle inequalities it
+        // is several times the worst measured remainder, so merely halving it, or losing one
+        // of its terms, would not show: each term is derived, not fitted, in the docs.
+        let eighth = worst_ratio([0.125; 3], 6000);
+        assert!(
+            eighth > 1.0,
+            "an eighth of the bound still holds ({eighth})"
+        );
+        let g1_only = worst_ratio([1.0, 0.0, 0.0], 6000);
+        assert!(g1_only > 1.0, "the g1 term alone still holds ({g1_only})");
+    }
+
+    #[test]
+    fn kernel_derivatives_match_finite_differences() {
+        for (a, b, c) in [(1.0, 0.0, 1.0), (0.0, 1.0, 1.0), (0.3, 0.7, 0.2)] {
+            for rho in [0.5, 1.0, 3.0, 10.0] {
+                let eps = 1e-5 * rho;
+                let h = |r: f64| kernel(r, a, b, c).0;
+                let g1 = |r: f64| kernel(r, a, b, c).1;
+                let (_, g1v, g2v) = kernel(rho, a, b, c);
+                let fd1 = (h(rho + eps) - h(rho - eps)) / (2.0 * eps) / rho;
+                let fd2 = (g1(rho + eps) - g1(rho - eps)) / (2.0 * eps) / rho;
+                assert!(
+                    (fd1 - g1v).abs() <= 1e-6 * g1v.abs(),
+                    "g1 {a} {b} {c} {rho}"
+                );
+                assert!(
+                    (fd2 - g2v).abs() <= 1e-5 * g2v.abs(),
+                    "g2 {a} {b} {c} {rho}"
+                );
+                let g2 = |r: f64| kernel(r, a, b, c).2;
+                let fd3 = ((g2(rho + eps) - g2(rho - eps)) / (2.0 * eps)).abs();
+                let (_, _, g3) = kernel_magnitudes(rho, a, b, c);
+                assert!((fd3 - g3).abs() <= 1e-5 * g3, "g2' {a} {b} {c} {rho}");
+            }
+        }
+    }
+}
