@@ -443,7 +443,7 @@ bool far_remainder(Light L, Bounds t, out vec3 R) {
     float nr = max(abs(nlo.x + nlo.y + nlo.z), abs(nhi.x + nhi.y + nhi.z)) * (1.0 + 1e-5)
              + nd + 1e-5 * length(vc);
     float d2 = delta * delta, d3 = d2 * delta;
-    float third = 3.0 * g1 * nd * d2 + 3.0 * g2 * (nd * rho1 * rho1 * d2 + nr * rho1 * d3)
+    float third = 3.0 * g1 * nd * d2 + 3.0 * g2 * (nd * rho1 * rho1 * d2 + nr * rho1 * d3)  // eq:far-remainder
                 + g3 * u * nr * rho1 * rho1 * rho1 * d3;
     float remainder = third / 6.0;
     // The Taylor polynomial's terms, for the rounding: |F| <= att, |J| <= h + |g1| rho^2,

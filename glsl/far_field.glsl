@@ -103,8 +103,8 @@ float far_dot(float f0, float f1, float f2, float jxx, float jyy, float jzz, flo
               float jxz, float jyz, float hxxx, float hyyy, float hzzz, float hxxy, float hxxz,
               float hxyy, float hyyz, float hxzz, float hyzz, float hxyz, vec3 d, vec3 n) {
     float dx = d.x, dy = d.y, dz = d.z;
-    // T_a = F0_a - sum_j J_aj d_j + 1/2 sum_jk H_ajk d_j d_k  // eq:far-expansion
-    float tx = f0 - (jxx * dx + jxy * dy + jxz * dz)
+    // T_a = F0_a - sum_j J_aj d_j + 1/2 sum_jk H_ajk d_j d_k
+    float tx = f0 - (jxx * dx + jxy * dy + jxz * dz)  // eq:far-expansion
              + 0.5 * (hxxx * dx * dx + hxyy * dy * dy + hxzz * dz * dz)
              + (hxxy * dx * dy + hxxz * dx * dz + hxyz * dy * dz);
     float ty = f1 - (jxy * dx + jyy * dy + jyz * dz)

@@ -430,8 +430,9 @@ fn bench_many_lights_prints_one_line_per_configuration() {
         .output()
         .unwrap();
     let lines = json_lines(&run);
-    // point: 3 configurations per count; spot: 1; range: 2 (tiled and clustered, exact)
-    assert_eq!(lines.len(), 12, "{lines:?}");
+    // point: 5 configurations per count (cutoff tiled and clustered, error with and without
+    // the far field, relative); spot: 1; range: 2 (tiled and clustered, exact)
+    assert_eq!(lines.len(), 16, "{lines:?}");
     for l in &lines {
         for k in [
             "lights",
@@ -450,6 +451,8 @@ fn bench_many_lights_prints_one_line_per_configuration() {
             "lights_needed_per_pixel_max",
             "bound_max",
             "measured_max_abs_error",
+            "far_field",
+            "light_error_relative",
         ] {
             assert!(l.get(k).is_some(), "missing {k} in {l}");
         }

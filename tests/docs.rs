@@ -13,7 +13,7 @@ fn read(rel: &str) -> String {
 }
 
 /// (file, marker, text the marked line must still compute).
-const EQUATIONS: [(&str, &str, &str); 31] = [
+const EQUATIONS: [(&str, &str, &str); 33] = [
     (
         "glsl/lighting.glsl",
         "ambient-light",
@@ -83,6 +83,16 @@ const EQUATIONS: [(&str, &str, &str); 31] = [
     ("src/lighting.rs", "ambient-light", "m.ka * *intensity"),
     ("src/lighting.rs", "range-window", "1.0 - x2 * x2"),
     ("glsl/lighting.glsl", "range-window", "real(1) - x2 * x2"),
+    (
+        "glsl/far_field.glsl",
+        "far-expansion",
+        "float tx = f0 - (jxx * dx + jxy * dy + jxz * dz)",
+    ),
+    (
+        "glsl/cull.comp",
+        "far-remainder",
+        "float third = 3.0 * g1 * nd * d2",
+    ),
     ("src/lighting.rs", "spot-cone", "direction.dot(-l)"),
     ("src/lighting.rs", "directional", "Light::Directional"),
     ("src/lighting.rs", "lambert-cos", "n.dot(l)"),

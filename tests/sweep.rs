@@ -110,10 +110,12 @@ fn every_knob_value_reaches_the_shaders() {
     }
     let bases = [scene_with_lights(8), one_material];
     let defaults: Vec<_> = bases.iter().map(spirv_of).collect();
-    for k in KNOBS
-        .iter()
-        .filter(|k| !matches!(k.name, "culling" | "light_error" | "light_cutoff"))
-    {
+    for k in KNOBS.iter().filter(|k| {
+        !matches!(
+            k.name,
+            "culling" | "light_error" | "light_cutoff" | "light_error_relative" | "far_field"
+        )
+    }) {
         for v in k.sweep {
             let a = format!("{}={v}", k.name);
             if set(&bases[0], &[&a]).render == bases[0].render {
@@ -128,6 +130,13 @@ fn every_knob_value_reaches_the_shaders() {
             );
         }
     }
+    // far_field acts on a certified budget only: there it is a shader variant too.
+    let budget = set(&bases[0], &["culling=tiled", "light_error=1/256"]);
+    assert_ne!(
+        spirv_of(&set(&budget, &["far_field=false"])),
+        spirv_of(&budget),
+        "far_field=false compiles to the default's SPIR-V"
+    );
 }
 
 /// The numeric knobs change the image itself (and the budgets what culling keeps), each as

@@ -50,6 +50,8 @@ pub struct ManyLightsCase {
     pub light_error: Option<f64>,
     pub light_error_relative: Option<f64>,
     pub light_cutoff: Option<f64>,
+    /// The certified budget could replace far lights by each tile's expansion.
+    pub far_field: bool,
     pub cull_ms: f64,
     pub shade_ms: f64,
     /// Whole frame on the GPU (first to last timestamp).
@@ -148,31 +150,33 @@ scale = 0.8
     parse_scene(&text, "many-lights bench scene", Path::new("."))
 }
 
-/// The configurations measured per light count and variant.
-fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget)> {
+/// The configurations measured per light count and variant: culling, budget, far field.
+fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget, bool)> {
     let tau = 1.0 / 256.0;
     match variant {
-        "spot" => return vec![(Culling::Tiled, LightBudget::Error(0.0))],
+        "spot" => return vec![(Culling::Tiled, LightBudget::Error(0.0), true)],
         // exact: every light beyond its range is exactly 0
         "range" => {
             return vec![
-                (Culling::Tiled, LightBudget::Error(0.0)),
-                (Culling::Clustered, LightBudget::Error(0.0)),
+                (Culling::Tiled, LightBudget::Error(0.0), true),
+                (Culling::Clustered, LightBudget::Error(0.0), true),
             ]
         }
         _ => {}
     }
     let mut c = vec![
-        (Culling::Tiled, LightBudget::Cutoff(tau)),
-        (Culling::Clustered, LightBudget::Cutoff(tau)),
+        (Culling::Tiled, LightBudget::Cutoff(tau), true),
+        (Culling::Clustered, LightBudget::Cutoff(tau), true),
     ];
-    // A certified budget keeps nearly every light of this family (the far field): run it
-    // only where brute force itself is affordable.
+    // A certified budget tests (and with the far field accumulates) each of a super tile's
+    // lights in each of its tiles: run it only where brute force itself is affordable, with
+    // the far field and without (dropping alone keeps nearly every light of this family).
     if lights <= 10_000 {
-        c.push((Culling::Tiled, LightBudget::Error(tau)));
+        c.push((Culling::Tiled, LightBudget::Error(tau), true));
+        c.push((Culling::Tiled, LightBudget::Error(tau), false));
+        // lightcuts' 2% (Weber's law), certified, with the absolute 1/256 as its floor
+        c.push((Culling::Tiled, LightBudget::Relative(tau, 0.02), true));
     }
-    // lightcuts' 2% (Weber's law), certified, with the absolute 1/256 as its floor
-    c.push((Culling::Tiled, LightBudget::Relative(tau, 0.02)));
     c
 }
 
@@ -328,10 +332,11 @@ pub fn run(
                     rate = Some(ms / evals(&out) as f64);
                     brute_ms = Some(ms);
                 }
-                for (culling, budget) in configurations(variant, n) {
+                for (culling, budget, far_field) in configurations(variant, n) {
                     let mut s = base.clone();
                     s.render.culling = culling;
                     s.render.light_budget = budget;
+                    s.render.knobs.far_field = far_field;
                     if n == counts[0] {
                         warm_up(ctx, &mut r, &s)?;
                     }
@@ -355,6 +360,7 @@ pub fn run(
                         light_error_relative: (budget.relative() > 0.0)
                             .then_some(budget.relative()),
                         light_cutoff,
+                        far_field: far_field && crate::plan::culling::far_field(&frame),
                         cull_ms: cull,
                         shade_ms: shade,
                         frame_ms: ms,
@@ -390,6 +396,8 @@ pub fn table(cases: &[ManyLightsCase]) -> String {
     for c in cases {
         let budget = match (c.light_error, c.light_error_relative, c.light_cutoff) {
             (Some(e), Some(r), _) => format!("light_error {e}, relative {r}"),
+            (Some(e), None, _) if c.far_field => format!("light_error {e}"),
+            (Some(e), None, _) if e > 0.0 => format!("light_error {e}, no far field"),
             (Some(e), None, _) => format!("light_error {e}"),
             (_, _, Some(t)) => format!("light_cutoff {t}"),
             _ => "-".into(),
