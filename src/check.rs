@@ -13,7 +13,6 @@ use serde_json::json;
 use crate::conditioning::Classifier;
 use crate::error::Result;
 use crate::frame::Frame;
-use crate::lighting::shade_interval;
 use crate::metrics::{exact, within, ErrorStats, Tolerance};
 use crate::reference::{render_reference_sampled, ReferenceImage};
 use crate::renderer::{render_frame, RenderOptions, RenderOutput};
@@ -125,6 +124,9 @@ impl CheckReport {
             Some(n) => format!("exact f64 at {n} sampled pixels"),
             None => "exact f64, full image".into(),
         });
+        // The reference sums every light in f64 (lights with a range only where they reach,
+        // which is the same sum: light_grid.rs); it approximates nothing.
+        v["reference_bound"] = json!(0.0);
         for (k, x) in json!(self.culling).as_object().into_iter().flatten() {
             v[k] = x.clone();
         }
@@ -301,6 +303,8 @@ pub fn compare_to(
     let (mut lit, mut evaluated) = (0u64, 0u64);
     let plain_lights = frame.non_ambient_lights() as u64;
     let far_field = out.culling.is_some_and(|p| p.far_field);
+    // Lights with a range are visited only where they reach (exactly the same sum).
+    let grid = crate::light_grid::LightGrid::new(&frame.lights);
     for (i, (gpu, r)) in out.hdr.iter().zip(&reference.pixels).enumerate() {
         let xy = (i as u32 % w, i as u32 / w);
         let seed = i as u64;
@@ -381,7 +385,7 @@ pub fn compare_to(
                 match frame.materials.get(ids[2] as usize) {
                     Some(m) => {
                         let (lights, model) = (&frame.lights, frame.specular);
-                        let want = shade_interval(lights, m, p, n, model, settings.eps_shading);
+                        let want = grid.shade_interval(m, p, n, model, settings.eps_shading);
                         if !sh.compare_short(xy, *gpu, &want, tol, slack) {
                             let range = classify_sh.fragment_range(
                                 lights,

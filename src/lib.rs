@@ -34,6 +34,7 @@ pub mod far_field;
 pub mod frame;
 pub mod geometry;
 pub mod gpu;
+pub mod light_grid;
 pub mod lighting;
 pub mod math;
 pub mod metrics;

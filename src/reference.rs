@@ -18,7 +18,8 @@ use glam::{DVec2, DVec3, DVec4};
 use rayon::prelude::*;
 
 use crate::frame::Frame;
-use crate::lighting::{shade_interval, Shaded};
+use crate::light_grid::LightGrid;
+use crate::lighting::Shaded;
 use crate::math::normalize_or_zero;
 use crate::scene::{Interpolation, ShadingModel};
 
@@ -151,6 +152,8 @@ pub fn render_reference_sampled(
     rows_done: &(dyn Fn(u64) + Sync),
 ) -> ReferenceImage {
     let (w, h) = (frame.width, frame.height);
+    // Lights with a range are visited only where they reach (exactly the same sum).
+    let grid = LightGrid::new(&frame.lights);
     let views: Vec<ViewObject> = frame
         .objects
         .par_iter()
@@ -173,7 +176,7 @@ pub fn render_reference_sampled(
                 (0..o.vertices.len())
                     .map(|i| {
                         let (p, n) = vertex_inputs(frame, k, i);
-                        saturated(shade_interval(&frame.lights, m, p, n, frame.specular, eps))
+                        saturated(grid.shade_interval(m, p, n, frame.specular, eps))
                     })
                     .collect()
             };
@@ -270,12 +273,12 @@ pub fn render_reference_sampled(
                     continue;
                 }
                 if let Some((ti, b)) = hit[x] {
-                    *px = shade_pixel(frame, &views, &tris[ti], b, eps);
+                    *px = shade_pixel(frame, &grid, &views, &tris[ti], b, eps);
                     let tol = depth_tolerance(depth[x]);
                     let mut k = 0;
                     for &(at, ab, az) in &near[x] {
                         if k < 2 && depth[x] - az <= tol && at != ti {
-                            let alt = shade_pixel(frame, &views, &tris[at], ab, eps);
+                            let alt = shade_pixel(frame, &grid, &views, &tris[at], ab, eps);
                             px.alternatives[k] = Some(Alternative {
                                 object: alt.object,
                                 primitive: alt.primitive,
@@ -368,7 +371,14 @@ fn cover(clip: &[DVec4; 3], owns: &[bool; 3], ndc: DVec2) -> Option<(DVec3, f64)
     Some((b, z))
 }
 
-fn shade_pixel(frame: &Frame, views: &[ViewObject], t: &Tri, b: DVec3, eps: f64) -> RefPixel {
+fn shade_pixel(
+    frame: &Frame,
+    grid: &LightGrid<'_>,
+    views: &[ViewObject],
+    t: &Tri,
+    b: DVec3,
+    eps: f64,
+) -> RefPixel {
     let o = &frame.objects[t.object];
     let v = &views[t.object];
     let idx = o.triangles[t.primitive as usize].map(|i| i as usize);
@@ -388,14 +398,8 @@ fn shade_pixel(frame: &Frame, views: &[ViewObject], t: &Tri, b: DVec3, eps: f64)
         ShadingModel::Phong => {
             let p = mix(&|i| v.position[i], b);
             let n = normalize_or_zero(mix(&|i| v.normal[i], weights));
-            let shaded = shade_interval(
-                &frame.lights,
-                &frame.materials[o.material],
-                p,
-                n,
-                frame.specular,
-                eps,
-            );
+            let shaded =
+                grid.shade_interval(&frame.materials[o.material], p, n, frame.specular, eps);
             let material = o.material;
             (shaded, Surface::Fragment { p, n, material })
         }

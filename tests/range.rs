@@ -213,3 +213,44 @@ fn meaningless_ranges_are_refused_naming_the_field() {
         assert!(e.lines().count() == 1, "{e}");
     }
 }
+
+/// A quarter of a million lights with a range, checked over the whole image: the reference
+/// visits only the lights that reach each point (light_grid.rs, the very same f64 sum), so it
+/// takes seconds where summing every light at every pixel would take minutes.
+#[test]
+fn a_full_image_check_of_many_ranged_lights_scales() {
+    let ctx = ctx();
+    let mut s = scene(
+        "",
+        r#"
+[[light_cloud]]
+count = 250000
+seed = 9
+bounds_min = [-50, 0.1, -50]
+bounds_max = [50, 0.8, 50]
+diffuse = [0.02, 0.08]
+specular = [0.01, 0.03]
+attenuation = [1, 0, 1]
+range = 0.8
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 50
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [0, 0.5, 0]
+scale = 0.5
+"#,
+    );
+    s.render.culling = Culling::Tiled;
+    let started = std::time::Instant::now();
+    let r = check(&ctx, &s).unwrap();
+    println!("{} ({:.1} s)", r.to_json(), started.elapsed().as_secs_f64());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.sampled, None);
+    assert_eq!(r.culling.bound_max, 0.0);
+    assert_clean(ctx);
+}
