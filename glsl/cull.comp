@@ -93,6 +93,7 @@ layout(push_constant) uniform Push {
 const uint MAX_GROUPS = 2048u;   // the host refuses more
 
 const uint BINS = 48u;  // budget bins: upper edges limit * 2^0 .. limit * 2^-47
+const uint SAMPLE = 4u; // a budget's first binning looks at every SAMPLE-th candidate
 
 // The share of a budget level 1 spends (passes/culling.rs, level1_share: the host halves the
 // absolute part it pushes likewise); with the far field, which only level 2 builds, an eighth.
@@ -823,8 +824,8 @@ void main() {
         // else s_keep marks the runs dropped whole (per_run) and pass B gives the other runs'
         // members their verdicts again. (Walking every candidate in chunks of 256 with a
         // barrier each cost 3.5 s of level 2 at 1M lights, against 0.2 s for the verdicts
-        // once runs are dropped whole.) A budget decides only after pass A: it counts
-        // strided here and writes in chunks below.
+        // once runs are dropped whole.) A budget bins its candidates in a loop of its own
+        // below.
         bool blockwise = pc.mode != CULL_BUDGET;   // and runs are tested whole
         uint runs = (candidates + RUN - 1u) / RUN;
         bool per_light = blockwise && runs <= KEEP_WORDS;
@@ -834,9 +835,9 @@ void main() {
             for (uint k = tid; k < (runs + 31u) / 32u; k += WG) s_keep[k] = 0u;
             barrier();
         }
-        uint w0 = blockwise ? min(tid * block, runs) : tid;
-        uint w1 = blockwise ? min(w0 + block, runs) : runs;
-        for (uint w = w0; w < w1; w += blockwise ? 1u : WG) {
+        uint w0 = blockwise ? min(tid * block, runs) : 0u;
+        uint w1 = blockwise ? min(w0 + block, runs) : 0u;
+        for (uint w = w0; w < w1; ++w) {
             uint n = min(RUN, candidates - w * RUN);
             if (blockwise) {
                 float one;
@@ -883,25 +884,9 @@ void main() {
         s_scan[tid] = my_kept;
         atomicAdd(s_kept, my_kept);
         barrier();
-        if (tid == 0u) {
-            // Budget: drop bins from the smallest up while their summed upper edges fit.
-            float drop_limit = 0.0;   // budget: the largest bin edge dropped
-            uint kept = s_kept;
-            if (pc.mode == CULL_BUDGET) {
-                float sum = 0.0;
-                uint first_dropped = BINS;   // bins >= this index are dropped
-                for (int k = int(BINS) - 1; k >= 0; --k) {
-                    // 1 + 1e-5: log2's rounding may put a bound a hair above its bin's edge
-                    float next = sum + float(s_bins[k]) * bin_edge(uint(k), limit) * (1.0 + 1e-5);
-                    if (next > limit) break;
-                    sum = next;
-                    first_dropped = uint(k);
-                }
-                for (uint k = 0u; k < first_dropped; ++k) kept += s_bins[k];
-                drop_limit = first_dropped < BINS ? bin_edge(first_dropped, limit) : 0.0;
-            }
-            s_drop_limit = drop_limit;
+        if (tid == 0u && blockwise) {
             // Lists start at multiples of RUN, so level 1's runs of a list have a place.
+            uint kept = s_kept;
             uint offset = atomicAdd(counters.x, (kept + RUN - 1u) / RUN * RUN);
             s_flags = 0u;
             if (offset + kept > pc.capacity || offset + kept < offset) {
@@ -909,20 +894,16 @@ void main() {
                 atomicOr(counters.y, 1u);
             }
             s_offset = offset;
-            s_kept = kept;
-            if (blockwise) {
-                // the kept entries before each block (pass B)
-                uint sum = 0u;
-                for (uint k = 0u; k < WG; ++k) {
-                    uint n = s_scan[k];
-                    s_scan[k] = sum;
-                    sum += n;
-                }
+            // the kept entries before each block (pass B)
+            uint sum = 0u;
+            for (uint k = 0u; k < WG; ++k) {
+                uint n = s_scan[k];
+                s_scan[k] = sum;
+                sum += n;
             }
         }
         barrier();
-        bool overflow = s_flags != 0u;
-        float drop_limit = s_drop_limit;
+        bool overflow = blockwise && s_flags != 0u;
 
         // Pass B: write the kept lights, sum the dropped lights' bounds (unless pass A did).
         // Every list is sorted by light index (level 1 takes the lights in order; level 2 a
@@ -953,32 +934,74 @@ void main() {
                 }
             }
         }
-        // A budget, now that pass A fixed which bins go: every candidate gets its verdict
-        // again (strided, so neighbouring invocations read neighbouring lights), what it
-        // drops is summed (and what joins the far field added to the expansion), and what it
-        // keeps is marked in s_keep where the bits fit (KEEP_WORDS * 32 candidates). Then each
-        // invocation counts the marks of its block of words, a scan places the blocks, and it
-        // writes its entries in candidate order (sorted, as the lighting's windows need).
-        // Where the bits do not fit, invocations take blocks of candidates instead and ask
-        // for the verdicts a third time as they write. (Chunks of WG candidates with a
-        // barrier each, and blocks read by every invocation at once, both cost more.)
+        // A budget. Pass A bins the candidates by what leaving each out would cost (its
+        // bound, or with the far field its far-field cost where smaller), and the bins are
+        // dropped from the smallest up while their summed upper edges fit the limit. To save
+        // most of pass A's verdicts it first bins every SAMPLE-th candidate (counts scaled up)
+        // aiming at 3/4 of the limit, and pass B then sums exactly what that choice leaves
+        // out: where the sum exceeds the limit, both run again over every candidate, whose
+        // exact counts make it fit by construction. So the certified bound never exceeds the
+        // budget, and a sample only costs time when it misjudges.
+        //
+        // Pass B gives every candidate its verdict again (strided, so neighbouring
+        // invocations read neighbouring lights), sums what it drops (and adds what joins the
+        // far field to the expansion) and marks what it keeps in s_keep where the bits fit
+        // (KEEP_WORDS * 32 candidates). Then each invocation counts the marks of its block of
+        // words, a scan places the blocks, the list is allocated, and each invocation writes
+        // its entries in candidate order (sorted, as the lighting's windows need). Where the
+        // bits do not fit, invocations take blocks of candidates and ask for the verdicts a
+        // third time as they write. (Chunks of WG candidates with a barrier each, and blocks
+        // read by every invocation at once, both cost more on lavapipe.)
 #if FAR_FIELD && CULL_LEVEL == 2
         FarAcc acc = far_zero();   // this invocation's far lights' expansion terms
         uint my_far = 0u;
 #endif
-        bool budget_walk = !overflow && !blockwise;
+        bool budget = !blockwise;
         bool bits_fit = candidates <= KEEP_WORDS * 32u;
         uint words = (candidates + 31u) / 32u;
         // blocks: of words (bits fit) or of candidates (else)
         uint units = bits_fit ? words : candidates;
         uint per = (units + WG - 1u) / WG;
         uint u0 = min(tid * per, units), u1 = min(u0 + per, units);
-        if (budget_walk && bits_fit) {
-            for (uint k = tid; k < words; k += WG) s_keep[k] = 0u;
-        }
-        barrier();
         uint my_kept_b = 0u;
-        if (budget_walk) {
+        uint stride = candidates >= 16u * WG ? SAMPLE : 1u;
+        for (uint attempt = 0u; budget && attempt < 2u; ++attempt) {
+            for (uint k = tid; k < BINS; k += WG) s_bins[k] = 0u;
+            barrier();
+            for (uint c = tid * stride; c < candidates; c += WG * stride) {
+                vec3 A, D, S;
+                bool far;
+                uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit, A, D, S,
+                                 far);
+                if (v >= VERDICT_BIN) atomicAdd(s_bins[v - VERDICT_BIN], stride);
+            }
+            barrier();
+            if (tid == 0u) {
+                float target = stride > 1u ? 0.75 * limit : limit;
+                float sum = 0.0;
+                uint first_dropped = BINS;   // bins >= this index are dropped
+                for (int k = int(BINS) - 1; k >= 0; --k) {
+                    // 1 + 1e-5: log2's rounding may put a bound a hair above its bin's edge
+                    float next = sum + float(s_bins[k]) * bin_edge(uint(k), limit) * (1.0 + 1e-5);
+                    if (next > target) break;
+                    sum = next;
+                    first_dropped = uint(k);
+                }
+                s_drop_limit = first_dropped < BINS ? bin_edge(first_dropped, limit) : 0.0;
+            }
+            if (bits_fit) {
+                for (uint k = tid; k < words; k += WG) s_keep[k] = 0u;
+            }
+            barrier();
+            float drop_limit = s_drop_limit;
+            da = vec3(0.0);
+            dd = vec3(0.0);
+            ds = vec3(0.0);
+            my_kept_b = 0u;
+#if FAR_FIELD && CULL_LEVEL == 2
+            acc = far_zero();
+            my_far = 0u;
+#endif
             uint first = bits_fit ? tid : u0, last = bits_fit ? candidates : u1;
             uint step = bits_fit ? WG : 1u;
             for (uint c = first; c < last; c += step) {
@@ -1004,9 +1027,27 @@ void main() {
                     if (bits_fit) atomicOr(s_keep[c / 32u], 1u << (c % 32u));
                 }
             }
+            if (stride == 1u) break;   // exact counts: the choice fits by construction
+            // The exact sum of what the sampled choice leaves out (rounded up as the tile
+            // record's is), against the limit.
+            vec3 parts[3] = vec3[3](da, dd, ds);
+            for (uint k = 0u; k < 9u; ++k) s_part[k * WG + tid] = parts[k / 3u][k % 3u];
+            barrier();
+            if (tid < 9u) {
+                float sum = 0.0;
+                for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
+                float terms = float(candidates / WG + 1u + WG);
+                s_total[tid] = sum * (1.0 + terms * 6e-8);
+            }
+            barrier();
+            vec3 tot[3];
+            for (uint k = 0u; k < 9u; ++k) tot[k / 3u][k % 3u] = s_total[k];
+            bool fits = scalar_bound(tot[0], tot[1], tot[2], t) <= limit;
+            barrier();
+            if (fits) break;
+            stride = 1u;
         }
-        barrier();
-        if (budget_walk) {
+        if (budget) {
             if (bits_fit) {
                 my_kept_b = 0u;
                 for (uint k = u0; k < u1; ++k) my_kept_b += uint(bitCount(s_keep[k]));
@@ -1014,16 +1055,32 @@ void main() {
             s_scan[tid] = my_kept_b;
         }
         barrier();
-        if (budget_walk && tid == 0u) {
-            uint sum = 0u;
+        if (budget && tid == 0u) {
+            uint kept = 0u;
             for (uint k = 0u; k < WG; ++k) {
                 uint n = s_scan[k];
-                s_scan[k] = sum;
-                sum += n;
+                s_scan[k] = kept;
+                kept += n;
             }
+            // Lists start at multiples of RUN, so level 1's runs of a list have a place.
+            uint offset = atomicAdd(counters.x, (kept + RUN - 1u) / RUN * RUN);
+            s_flags = 0u;
+            if (offset + kept > pc.capacity || offset + kept < offset) {
+                s_flags = TILE_OVERFLOW;
+                atomicOr(counters.y, 1u);
+            }
+            s_offset = offset;
+            s_kept = kept;
         }
         barrier();
-        if (budget_walk) {
+        if (budget) overflow = s_flags != 0u;
+#if FAR_FIELD && CULL_LEVEL == 2
+        if (overflow) {   // the tile keeps no list of its own: nothing was left out of it
+            acc = far_zero();
+            my_far = 0u;
+        }
+#endif
+        if (budget && !overflow) {
             uint pos = s_offset + s_scan[tid];
             if (bits_fit) {
                 for (uint k = u0; k < u1; ++k) {
@@ -1035,6 +1092,7 @@ void main() {
                     }
                 }
             } else {
+                float drop_limit = s_drop_limit;
                 for (uint c = u0; c < u1; ++c) {
                     vec3 A, D, S;
                     bool far;
