@@ -95,8 +95,9 @@ const uint MAX_GROUPS = 2048u;   // the host refuses more
 const uint BINS = 48u;  // budget bins: upper edges limit * 2^0 .. limit * 2^-47
 const uint SAMPLE = 4u; // a budget's first binning looks at every SAMPLE-th candidate
 
-// The share of a budget level 1 spends (passes/culling.rs, level1_share: the host halves the
-// absolute part it pushes likewise); with the far field, which only level 2 builds, an eighth.
+// The share of a budget level 1 spends (passes/culling.rs, level1_share: the host scales the
+// absolute part it pushes likewise): half, or with the far field, which only level 2 builds,
+// an eighth.
 #if FAR_FIELD
 const float LEVEL1_SHARE = 0.125;
 #else
