@@ -509,6 +509,13 @@ float bin_edge(uint k, float limit) {
     return limit * exp2(-float(k));
 }
 
+// Whether a budget leaves out the light of verdict v: its bound is 0, or it is in a bin pass A
+// found room for (bins up to drop_limit's edge).
+bool left_out(uint v, float limit, float drop_limit) {
+    return v == VERDICT_DROP ||
+           (v >= VERDICT_BIN && bin_edge(v - VERDICT_BIN, limit) <= drop_limit);
+}
+
 uint light_groups() {
     return light_groups_of(frame.counts.x);
 }
@@ -1010,9 +1017,7 @@ void main() {
                 vec3 A, D, S;
                 bool far;
                 uint v = verdict(lights[idx], t, limit, A, D, S, far);
-                // a budget drops the bins pass A found room for
-                bool dropped = v == VERDICT_DROP ||
-                               (v >= VERDICT_BIN && bin_edge(v - VERDICT_BIN, limit) <= drop_limit);
+                bool dropped = left_out(v, limit, drop_limit);
                 if (dropped) {
                     da += A;
                     dd += D;
@@ -1099,10 +1104,7 @@ void main() {
                     bool far;
                     uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit, A, D,
                                      S, far);
-                    bool dropped = v == VERDICT_DROP ||
-                                   (v >= VERDICT_BIN &&
-                                    bin_edge(v - VERDICT_BIN, limit) <= drop_limit);
-                    if (!dropped && v != VERDICT_SKIP) {
+                    if (!left_out(v, limit, drop_limit) && v != VERDICT_SKIP) {
                         lists[pos++] = candidate(c, all_lights, parent);
                     }
                 }
