@@ -390,6 +390,26 @@ vec3 light_lower(Light L, Bounds t) {
 }
 
 #if FAR_FIELD && CULL_LEVEL == 2
+// |g1|, |g2| and |g2'| at rho (far_field.glsl's header; src/far_field.rs, kernel_magnitudes),
+// as bounded ratios times powers of 1/rho so that nothing overflows below rho = 1e4.
+void far_magnitudes(float rho, float a, float b, float c, out float g1, out float g2,
+                    out float g3) {
+    float u = 1.0 / rho;
+    float v = 1.0 / ((a * rho + b) * rho + c);
+    float s1 = ((3.0 * a * rho + 2.0 * b) * rho + c) * v;
+    float n2 = ((15.0 * a * a * rho + 21.0 * a * b) * rho + (10.0 * a * c + 8.0 * b * b)) *
+                   rho * rho + (9.0 * b * c * rho + 3.0 * c * c);
+    float n3 = ((((105.0 * a * a * a * rho + 228.0 * a * a * b) * rho
+                 + (105.0 * a * a * c + 177.0 * a * b * b)) * rho
+                + (192.0 * a * b * c + 48.0 * b * b * b)) * rho
+               + (63.0 * a * c * c + 87.0 * b * b * c)) * rho * rho
+             + (60.0 * b * c * c * rho + 15.0 * c * c * c);
+    float u3 = u * u * u;
+    g1 = s1 * u3 * v;
+    g2 = n2 * v * v * (u3 * u * u) * v;
+    g3 = n3 * v * v * v * (u3 * u3) * v;
+}
+
 // Whether light L may join this tile's far field, and if so R, per channel of L_d, the bound
 // of what that costs at any pixel of the tile (the lighting pass multiplies it by k_d): the
 // expansion's remainder (far_field.glsl, eq:far-remainder) plus the rounding of its f32
@@ -425,28 +445,30 @@ bool far_remainder(Light L, Bounds t, out vec3 R) {
     if (!(p0 > 2.0 * ATTENUATION_FLOOR)) return false;
     // |g1|, |g2|, |g2'| at rho0 (each falls with rho), as bounded ratios times powers of 1/rho0
     float u = 1.0 / rho0, v = 1.0 / p0;
-    float s1 = ((3.0 * a * rho0 + 2.0 * b) * rho0 + c) * v;
-    float n2 = ((15.0 * a * a * rho0 + 21.0 * a * b) * rho0 + (10.0 * a * c + 8.0 * b * b)) *
-                   rho0 * rho0 + (9.0 * b * c * rho0 + 3.0 * c * c);
-    float n3 = ((((105.0 * a * a * a * rho0 + 228.0 * a * a * b) * rho0
-                 + (105.0 * a * a * c + 177.0 * a * b * b)) * rho0
-                + (192.0 * a * b * c + 48.0 * b * b * b)) * rho0
-               + (63.0 * a * c * c + 87.0 * b * b * c)) * rho0 * rho0
-             + (60.0 * b * c * c * rho0 + 15.0 * c * c * c);
-    float u3 = u * u * u;
-    float g1 = s1 * u3 * v;
-    float g2 = n2 * v * v * (u3 * u * u) * v;
-    float g3 = n3 * v * v * v * (u3 * u3) * v;
-    // The third derivative of n . F along delta = p - c, each term bounded by the tile's own
-    // largest |n . delta| (nd) and |delta| (dm), |n . r| <= |n . (y - c)| + nd over the box of
-    // normals, |r . delta| <= rho1 dm (eq:far-remainder):
-    //   |D3| <= 3 |g1| nd dm^2 + 3 |g2| (nd rho1^2 dm^2 + nr rho1 dm^3) + |g2'| / rho0 nr rho1^3 dm^3
+    float g1, g2, g3, g1f, g2f, g3f;
+    far_magnitudes(rho0, a, b, c, g1, g2, g3);
+    far_magnitudes(rho1, a, b, c, g1f, g2f, g3f);
+    // (rounding: values used as upper bounds up, as lower bounds down)
+    g1 *= 1.0 + 1e-4;
+    g2 *= 1.0 + 1e-4;
+    g3 *= 1.0 + 1e-4;
+    g2f *= 1.0 - 1e-4;
+    g3f *= 1.0 - 1e-4;
+    // The third derivative of n . F along delta = p - c (src/far_field.rs, remainder_parts),
+    // bounded with the tile's own largest |n . delta| (nd) and |delta| (dm), |n . r| <=
+    // |n . (y - c)| + nd over the box of normals, |r . delta| <= rho1 dm, and the two
+    // opposite-signed n . r terms together: |delta|^3 (n.r) sigma rho (3 g2 - C rho^2 sigma^2),
+    // C = |g2'| / rho, |sigma| <= 1, at most rho1 max(sigma* (K1 - K2 sigma*^2),
+    // C(rho0) rho1^2 - 3 g2(rho1)) with K1 = 3 g2(rho0), K2 = C(rho1) rho0^2.
     float delta = t.dm * (1.0 + 1e-5) + 2.0 * slack_c;
     float nr = max(abs(nlo.x + nlo.y + nlo.z), abs(nhi.x + nhi.y + nhi.z)) * (1.0 + 1e-5)
              + nd + 1e-5 * length(vc);
     float d2 = delta * delta, d3 = d2 * delta;
-    float third = 3.0 * g1 * nd * d2 + 3.0 * g2 * (nd * rho1 * rho1 * d2 + nr * rho1 * d3)  // eq:far-remainder
-                + g3 * u * nr * rho1 * rho1 * rho1 * d3;
+    float k1 = 3.0 * g2, k2 = g3f / rho1 * rho0 * rho0;
+    float sigma = k2 > 0.0 ? min(sqrt(k1 / (3.0 * k2)), 1.0) : 1.0;
+    float joint = max(max(sigma * (k1 - k2 * sigma * sigma), g3 * u * rho1 * rho1 - 3.0 * g2f),
+                      0.0) * (1.0 + 1e-4);
+    float third = 3.0 * g1 * nd * d2 + 3.0 * g2 * nd * rho1 * rho1 * d2 + nr * rho1 * joint * d3;  // eq:far-remainder
     float remainder = third / 6.0;
     // The Taylor polynomial's terms, for the rounding: |F| <= att, |J| <= h + |g1| rho^2,
     // |H| <= 3 |g1| rho + |g2| rho^3.

@@ -10,8 +10,9 @@
 //! derivative of `n . F` along `delta` somewhere on the segment,
 //! `3 g1 (n.delta)|delta|^2 + 3 g2 ((n.delta)(r.delta)^2 + |delta|^2 (n.r)(r.delta))
 //! + (g2'/rho)(n.r)(r.delta)^3` (`g1 = h' / rho`, `g2 = g1' / rho`), which [`remainder`]
-//! bounds term by term from the tile's largest `|n . delta|` and `|delta|`, the light's largest
-//! `|n . r|` and its distances `rho0` (nearest) and `rho1` (farthest) to the tile's box.
+//! bounds from the tile's largest `|n . delta|` and `|delta|`, the light's largest `|n . r|`
+//! and its distances `rho0` (nearest) and `rho1` (farthest) to the tile's box, the two `n . r`
+//! terms of opposite sign together.
 
 use glam::DVec3;
 
@@ -57,8 +58,34 @@ pub fn remainder(rho0: f64, rho1: f64, nd: f64, dm: f64, nr: f64, att: (f64, f64
     remainder_parts(rho0, rho1, nd, dm, nr, att).iter().sum()
 }
 
-/// The three terms of [`remainder`] (the `g1`, `g2` and `g2'` ones), for the tests that drop
-/// one.
+/// The bound before the two `n . r` terms were bounded together (each by its own size), for
+/// the test that measures what that gained.
+#[cfg(test)]
+fn remainder_separate(
+    rho0: f64,
+    rho1: f64,
+    nd: f64,
+    dm: f64,
+    nr: f64,
+    att: (f64, f64, f64),
+) -> f64 {
+    let (g1, g2, g3) = kernel_magnitudes(rho0, att.0, att.1, att.2);
+    let (d2, d3) = (dm * dm, dm * dm * dm);
+    (3.0 * g1 * nd * d2
+        + 3.0 * g2 * (nd * rho1 * rho1 * d2 + nr * rho1 * d3)
+        + g3 / rho0 * nr * rho1.powi(3) * d3)
+        / 6.0
+}
+
+/// The three terms of [`remainder`] (the `g1` one, the `g2` one with `n . delta`, and the
+/// `n . r` one), for the tests that scale them.
+///
+/// The `n . r` terms are `(n.r) s (3 g2 |delta|^2 - C s^2)`, `s = r . delta`, `C = |g2'| / rho`
+/// (g2 > 0 > g2'): with `s = sigma rho |delta|`, `|sigma| <= 1`, that is `|delta|^3 (n.r)
+/// sigma rho (3 g2 - C rho^2 sigma^2)`, whose positive part is at most `sigma rho1 (3 g2(rho0)
+/// - C(rho1) rho0^2 sigma^2)` (largest at `sigma* = sqrt(K1 / (3 K2))`) and whose negative
+/// part at most `rho1 (C(rho0) rho1^2 - 3 g2(rho1))` (at sigma = 1): the two opposite-signed
+/// terms are bounded together, not each by its own size.
 fn remainder_parts(
     rho0: f64,
     rho1: f64,
@@ -68,11 +95,22 @@ fn remainder_parts(
     att: (f64, f64, f64),
 ) -> [f64; 3] {
     let (g1, g2, g3) = kernel_magnitudes(rho0, att.0, att.1, att.2);
+    let (_, g2_far, g3_far) = kernel_magnitudes(rho1, att.0, att.1, att.2);
     let (d2, d3) = (dm * dm, dm * dm * dm);
+    let k1 = 3.0 * g2;
+    let k2 = g3_far / rho1 * rho0 * rho0;
+    let sigma = if k2 > 0.0 {
+        (k1 / (3.0 * k2)).sqrt().min(1.0)
+    } else {
+        1.0
+    };
+    let positive = sigma * (k1 - k2 * sigma * sigma);
+    let negative = g3 / rho0 * rho1 * rho1 - 3.0 * g2_far;
+    let t = positive.max(negative).max(0.0);
     [
         3.0 * g1 * nd * d2 / 6.0,
-        3.0 * g2 * (nd * rho1 * rho1 * d2 + nr * rho1 * d3) / 6.0,
-        g3 / rho0 * nr * rho1.powi(3) * d3 / 6.0,
+        3.0 * g2 * nd * rho1 * rho1 * d2 / 6.0,
+        nr * rho1 * t * d3 / 6.0,
     ]
 }
 
@@ -251,6 +289,18 @@ mod tests {
         );
         let g1_only = worst_ratio([1.0, 0.0, 0.0], 6000);
         assert!(g1_only > 1.0, "the g1 term alone still holds ({g1_only})");
+        // Bounding the opposite-signed n . r terms together is tighter than each alone: on a
+        // flat floor tile (nd = 0) under lights 1.5 to 10 away, about half.
+        let (mut joint, mut separate) = (0.0, 0.0);
+        for k in 0..100 {
+            let h = 0.1 + 0.009 * k as f64;
+            let rho = (1.5f64 + 0.085 * k as f64).hypot(h);
+            let (r0, r1) = (rho - 0.18, rho + 0.18);
+            joint += remainder(r0, r1, 0.0, 0.18, h, (1.0, 0.0, 1.0));
+            separate += remainder_separate(r0, r1, 0.0, 0.18, h, (1.0, 0.0, 1.0));
+        }
+        println!("joint / separate on a floor: {}", joint / separate);
+        assert!(joint < 0.7 * separate, "{joint} against {separate}");
     }
 
     #[test]
