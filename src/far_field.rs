@@ -8,8 +8,8 @@
 //! second-order Taylor polynomial of their summed `F` about its box's centre `p0`; the
 //! remainder of one light at a pixel `p = p0 + delta` with normal `n` is a sixth of the third
 //! derivative of `n . F` along `delta` somewhere on the segment,
-//! `3 g1 (n.delta)|delta|^2 + 3 g2 ((n.delta)(r.delta)^2 + |delta|^2 (n.r)(r.delta))
-//! + (g2'/rho)(n.r)(r.delta)^3` (`g1 = h' / rho`, `g2 = g1' / rho`), which [`remainder`]
+//! `3 g1 (n.delta)|delta|^2 + 3 g2 ((n.delta)(r.delta)^2 + |delta|^2 (n.r)(r.delta)) +
+//! (g2'/rho)(n.r)(r.delta)^3` (`g1 = h' / rho`, `g2 = g1' / rho`), which [`remainder`]
 //! bounds from the tile's largest `|n . delta|` and `|delta|`, the light's largest `|n . r|`
 //! and its distances `rho0` (nearest) and `rho1` (farthest) to the tile's box, the two `n . r`
 //! terms of opposite sign together.
@@ -82,8 +82,8 @@ fn remainder_separate(
 ///
 /// The `n . r` terms are `(n.r) s (3 g2 |delta|^2 - C s^2)`, `s = r . delta`, `C = |g2'| / rho`
 /// (g2 > 0 > g2'): with `s = sigma rho |delta|`, `|sigma| <= 1`, that is `|delta|^3 (n.r)
-/// sigma rho (3 g2 - C rho^2 sigma^2)`, whose positive part is at most `sigma rho1 (3 g2(rho0)
-/// - C(rho1) rho0^2 sigma^2)` (largest at `sigma* = sqrt(K1 / (3 K2))`) and whose negative
+/// sigma rho (3 g2 - C rho^2 sigma^2)`, whose positive part is at most
+/// `sigma rho1 (3 g2(rho0) - C(rho1) rho0^2 sigma^2)` (largest at `sigma* = sqrt(K1 / (3 K2))`) and whose negative
 /// part at most `rho1 (C(rho0) rho1^2 - 3 g2(rho1))` (at sigma = 1): the two opposite-signed
 /// terms are bounded together, not each by its own size.
 fn remainder_parts(
