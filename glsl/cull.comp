@@ -95,9 +95,9 @@ const uint MAX_GROUPS = 2048u;   // the host refuses more
 const uint BINS = 48u;  // budget bins: upper edges limit * 2^0 .. limit * 2^-47
 const uint SAMPLE = 4u; // a budget's first binning looks at every SAMPLE-th candidate
 
-// The share of a budget level 1 spends (passes/culling.rs, level1_share: the host scales the
-// absolute part it pushes likewise): half, or with the far field, which only level 2 builds,
-// an eighth.
+// The share of a budget level 1 spends: half, or with the far field, which only level 2
+// builds (level 1 can only drop lights, and what it drops is no longer there for level 2 to
+// expand more cheaply), an eighth. Level 2 spends what level 1 left.
 #if FAR_FIELD
 const float LEVEL1_SHARE = 0.125;
 #else
@@ -346,6 +346,55 @@ bool finite_f32(float x) {
     return (floatBitsToUint(x) & 0x7f800000u) != 0x7f800000u;  // bits: NaN-safe on lavapipe
 }
 
+// The distance from P to the farthest point of the tile's box.
+float farthest(vec3 P, Bounds t) {
+    float d;
+    dir_and_length(max(abs(P - t.bmin), abs(P - t.bmax)), d);
+    return d;
+}
+
+// The sums over the workgroup of every invocation's a, d and s into s_total (0-2, 3-5, 6-8):
+// invocation k < 9 adds up component k of all WG partial sums (two barriers; a tree over 256
+// took 27, a large part of a tile's fixed cost on lavapipe). f32 sums of positive terms err
+// by at most (terms - 1) 2^-24 relative, and every partial and total sum has at most
+// candidates / WG + 1 + WG terms: `up` scales the totals by that much more (upper bounds) or
+// less (lower bounds). Every invocation must call it; s_total may be read until the next
+// barrier that precedes a write to it.
+void workgroup_sums(vec3 a, vec3 d, vec3 s, uint candidates, bool up) {
+    uint tid = gl_LocalInvocationIndex;
+    vec3 parts[3] = vec3[3](a, d, s);
+    for (uint k = 0u; k < 9u; ++k) s_part[k * WG + tid] = parts[k / 3u][k % 3u];
+    barrier();
+    if (tid < 9u) {
+        float sum = 0.0;
+        for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
+        float terms = float(candidates / WG + 1u + WG);
+        s_total[tid] = sum * (up ? 1.0 + terms * 6e-8 : max(1.0 - terms * 6e-8, 0.0));
+    }
+    barrier();
+}
+
+// Invocation 0, once s_scan holds each invocation's kept count: turn it into the entries
+// before each invocation, and allocate the list (s_offset, s_kept), or flag the tile
+// TILE_OVERFLOW (s_flags) where it does not fit. Lists start at multiples of RUN, so level 1's
+// runs of a list have a place.
+void scan_and_allocate() {
+    uint kept = 0u;
+    for (uint k = 0u; k < WG; ++k) {
+        uint n = s_scan[k];
+        s_scan[k] = kept;
+        kept += n;
+    }
+    uint offset = atomicAdd(counters.x, (kept + RUN - 1u) / RUN * RUN);
+    s_flags = 0u;
+    if (offset + kept > pc.capacity || offset + kept < offset) {
+        s_flags = TILE_OVERFLOW;
+        atomicOr(counters.y, 1u);
+    }
+    s_offset = offset;
+    s_kept = kept;
+}
+
 float scalar_bound(vec3 A, vec3 D, vec3 S, Bounds t) {
     vec3 b = t.ka * A + t.kd * D + t.ks * S;
     return max(max(b.x, b.y), b.z);
@@ -370,9 +419,7 @@ vec3 light_lower(Light L, Bounds t) {
     }
     vec3 P = L.position_type.xyz;
     float slack = box_slack(P, P, t);
-    float d_max;
-    dir_and_length(max(abs(P - t.bmin), abs(P - t.bmax)), d_max);
-    d_max = d_max * (1.0 + 1e-5) + slack;
+    float d_max = farthest(P, t) * (1.0 + 1e-5) + slack;
     float q = (L.diffuse_a.w * d_max + L.specular_b.w) * d_max + LIGHT_C(L);
     float att = 1.0 / max(q, ATTENUATION_FLOOR);
     float range = light_range(L);
@@ -426,9 +473,7 @@ bool far_remainder(Light L, Bounds t, out vec3 R) {
     float rho0;
     dir_and_length(gap, rho0);
     rho0 = rho0 * (1.0 - 1e-5) - slack;
-    float rho1;
-    dir_and_length(max(abs(P - t.bmin), abs(P - t.bmax)), rho1);
-    rho1 = rho1 * (1.0 + 1e-5) + slack;
+    float rho1 = farthest(P, t) * (1.0 + 1e-5) + slack;
     if (!(rho0 > 0.0) || !(rho1 < 1e4)) return false;
     // In front at every pixel: n . (y - p) = n . (y - c) - n . (p - c) >= the smallest
     // n . (y - c) over the box of normals - nd (which, unlike the box of points, knows that a
@@ -799,43 +844,28 @@ void main() {
         // tile's (which holds for each of its pixels), and the budget max(E, R * lower).
         float lower = 0.0;
         if (pc.mode == CULL_BUDGET && pc.relative > 0.0) {
-            {
-                vec3 lo = vec3(0.0);
-                for (uint c = tid; c < candidates; c += WG) {
-                    lo += light_lower(lights[candidate(c, all_lights, parent)], t);
-                }
-                for (uint k = 0u; k < 3u; ++k) s_part[k * WG + tid] = lo[k];
-                barrier();
-                if (tid < 3u) {
-                    float sum = 0.0;
-                    for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
-                    // f32 sums of positive terms: at most (terms) 2^-24 relative too high
-                    float terms = float(candidates / WG + 1u + WG);
-                    s_total[tid] = sum * max(1.0 - terms * 6e-8, 0.0);
-                }
-                barrier();
-                vec3 total = vec3(s_total[0], s_total[1], s_total[2])
-                           + t.ka_min * frame.ambient.rgb * (1.0 - 1e-5);
-                lower = min(min(total.x, total.y), total.z);
-                barrier();
+            vec3 lo = vec3(0.0);
+            for (uint c = tid; c < candidates; c += WG) {
+                lo += light_lower(lights[candidate(c, all_lights, parent)], t);
             }
+            workgroup_sums(lo, vec3(0.0), vec3(0.0), candidates, false);
+            vec3 total = vec3(s_total[0], s_total[1], s_total[2])
+                       + t.ka_min * frame.ambient.rgb * (1.0 - 1e-5);
+            lower = min(min(total.x, total.y), total.z);
+            barrier();
             if (pc.parent_base != ~0u) lower = max(lower, parent.dropped_d.w);
         }
-        // This level's share of the budget: level 1 LEVEL1_SHARE of it (pc.limit is already
-        // that share of E), level 2 what the parent's drops left on this tile's brightest
-        // material.
+        // This level's share of the budget: level 1 LEVEL1_SHARE of it, level 2 what the
+        // parent's drops left on this tile's brightest material.
         float limit = pc.limit;
         if (pc.mode == CULL_BUDGET && pc.parent_base == ~0u) {
-            limit = max(pc.limit, LEVEL1_SHARE * pc.relative * lower);
+            limit = LEVEL1_SHARE * max(pc.limit, pc.relative * lower);
         } else if (pc.mode == CULL_BUDGET) {
             float total = max(pc.limit, pc.relative * lower);
             limit = max(total - scalar_bound(pa, pd, ps, t), 0.0);
         }
 
-        // Pass A: count the kept lights (and, for a budget, bin the droppable ones).
-        if (tid == 0u) s_kept = 0u;
-        for (uint k = tid; k < BINS; k += WG) s_bins[k] = 0u;
-        barrier();
+        // Pass A: count the kept lights (a budget bins the droppable ones below).
         // Each invocation counts its own kept lights; one shared atomic per invocation at the
         // end (shared atomics per light were a large part of the pass on lavapipe).
         uint my_kept = 0u;
@@ -912,26 +942,8 @@ void main() {
             if (per_light) s_keep[w] = bits;
         }
         s_scan[tid] = my_kept;
-        atomicAdd(s_kept, my_kept);
         barrier();
-        if (tid == 0u && blockwise) {
-            // Lists start at multiples of RUN, so level 1's runs of a list have a place.
-            uint kept = s_kept;
-            uint offset = atomicAdd(counters.x, (kept + RUN - 1u) / RUN * RUN);
-            s_flags = 0u;
-            if (offset + kept > pc.capacity || offset + kept < offset) {
-                s_flags = TILE_OVERFLOW;
-                atomicOr(counters.y, 1u);
-            }
-            s_offset = offset;
-            // the kept entries before each block (pass B)
-            uint sum = 0u;
-            for (uint k = 0u; k < WG; ++k) {
-                uint n = s_scan[k];
-                s_scan[k] = sum;
-                sum += n;
-            }
-        }
+        if (tid == 0u && blockwise) scan_and_allocate();
         barrier();
         bool overflow = blockwise && s_flags != 0u;
 
@@ -1058,16 +1070,7 @@ void main() {
             if (stride == 1u) break;   // exact counts: the choice fits by construction
             // The exact sum of what the sampled choice leaves out (rounded up as the tile
             // record's is), against the limit.
-            vec3 parts[3] = vec3[3](da, dd, ds);
-            for (uint k = 0u; k < 9u; ++k) s_part[k * WG + tid] = parts[k / 3u][k % 3u];
-            barrier();
-            if (tid < 9u) {
-                float sum = 0.0;
-                for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
-                float terms = float(candidates / WG + 1u + WG);
-                s_total[tid] = sum * (1.0 + terms * 6e-8);
-            }
-            barrier();
+            workgroup_sums(da, dd, ds, candidates, true);
             vec3 tot[3];
             for (uint k = 0u; k < 9u; ++k) tot[k / 3u][k % 3u] = s_total[k];
             bool fits = scalar_bound(tot[0], tot[1], tot[2], t) <= limit;
@@ -1083,23 +1086,7 @@ void main() {
             s_scan[tid] = my_kept_b;
         }
         barrier();
-        if (budget && tid == 0u) {
-            uint kept = 0u;
-            for (uint k = 0u; k < WG; ++k) {
-                uint n = s_scan[k];
-                s_scan[k] = kept;
-                kept += n;
-            }
-            // Lists start at multiples of RUN, so level 1's runs of a list have a place.
-            uint offset = atomicAdd(counters.x, (kept + RUN - 1u) / RUN * RUN);
-            s_flags = 0u;
-            if (offset + kept > pc.capacity || offset + kept < offset) {
-                s_flags = TILE_OVERFLOW;
-                atomicOr(counters.y, 1u);
-            }
-            s_offset = offset;
-            s_kept = kept;
-        }
+        if (budget && tid == 0u) scan_and_allocate();
         barrier();
         if (budget) overflow = s_flags != 0u;
 #if FAR_FIELD && CULL_LEVEL == 2
@@ -1144,21 +1131,8 @@ void main() {
                 }
             }
         }
-        // Sum the dropped bounds over the workgroup: invocation k < 9 adds up component k of
-        // all WG partial sums (two barriers; a tree over 256 took 27, a large part of a
-        // tile's fixed cost on lavapipe). f32 sums of positive terms: relative rounding error
-        // below (terms - 1) * 2^-24 per sum, and every partial and total sum has at most
-        // candidates / WG + 1 + WG terms, so that much more keeps the totals upper bounds.
-        vec3 parts[3] = vec3[3](da, dd, ds);
-        for (uint k = 0u; k < 9u; ++k) s_part[k * WG + tid] = parts[k / 3u][k % 3u];
-        barrier();
-        if (tid < 9u) {
-            float sum = 0.0;
-            for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
-            float terms = float(candidates / WG + 1u + WG);
-            s_total[tid] = sum * (1.0 + terms * 6e-8);
-        }
-        barrier();
+        // Sum the dropped bounds over the workgroup (upper bounds).
+        workgroup_sums(da, dd, ds, candidates, true);
         vec3 total[3];
         for (uint k = 0u; k < 9u; ++k) total[k / 3u][k % 3u] = s_total[k];
         if (tid == 0u) {

@@ -93,15 +93,15 @@ void far_accumulate(Light L, vec3 p0, inout FarAcc acc) {
     }
 }
 
-// n . T(p0 + d) for one channel's coefficients C (FAR_TERMS floats from `base`).
-#define FAR_DOT(C, base, d, n) far_dot(C[base + 0u], C[base + 1u], C[base + 2u], C[base + 3u], \
-    C[base + 4u], C[base + 5u], C[base + 6u], C[base + 7u], C[base + 8u], C[base + 9u],     \
-    C[base + 10u], C[base + 11u], C[base + 12u], C[base + 13u], C[base + 14u],              \
-    C[base + 15u], C[base + 16u], C[base + 17u], C[base + 18u], d, n)
-
-float far_dot(float f0, float f1, float f2, float jxx, float jyy, float jzz, float jxy,
-              float jxz, float jyz, float hxxx, float hyyy, float hzzz, float hxxy, float hxxz,
-              float hxyy, float hyyz, float hxzz, float hyzz, float hxyz, vec3 d, vec3 n) {
+// n . T(p0 + d) for one channel: the FAR_TERMS coefficients of C from `base`.
+float far_dot(float C[3u * FAR_TERMS], uint base, vec3 d, vec3 n) {
+    float f0 = C[base], f1 = C[base + 1u], f2 = C[base + 2u];
+    float jxx = C[base + 3u], jyy = C[base + 4u], jzz = C[base + 5u];
+    float jxy = C[base + 6u], jxz = C[base + 7u], jyz = C[base + 8u];
+    float hxxx = C[base + 9u], hyyy = C[base + 10u], hzzz = C[base + 11u];
+    float hxxy = C[base + 12u], hxxz = C[base + 13u], hxyy = C[base + 14u];
+    float hyyz = C[base + 15u], hxzz = C[base + 16u], hyzz = C[base + 17u];
+    float hxyz = C[base + 18u];
     float dx = d.x, dy = d.y, dz = d.z;
     // T_a = F0_a - sum_j J_aj d_j + 1/2 sum_jk H_ajk d_j d_k
     float tx = f0 - (jxx * dx + jxy * dy + jxz * dz)  // eq:far-expansion

@@ -283,8 +283,8 @@ void main() {
             }
             vec3 d = vec3(p) - head.xyz;
             vec3 nf = vec3(n);
-            vec3 far = vec3(FAR_DOT(C, 0u, d, nf), FAR_DOT(C, FAR_TERMS, d, nf),
-                            FAR_DOT(C, 2u * FAR_TERMS, d, nf));
+            vec3 far = vec3(far_dot(C, 0u, d, nf), far_dot(C, FAR_TERMS, d, nf),
+                            far_dot(C, 2u * FAR_TERMS, d, nf));
             sum += acc3(vec3(m.kd.rgb) * far);
         }
     }

@@ -11,7 +11,7 @@ use std::collections::HashMap;
 
 use glam::DVec3;
 
-use crate::lighting::{shade_interval, Shaded};
+use crate::lighting::{shade_interval, shade_interval_of, Shaded};
 use crate::math::dir_and_length;
 use crate::scene::{Light, Material, SpecularModel};
 
@@ -25,12 +25,16 @@ pub struct LightGrid<'a> {
     cell: f64,
 }
 
+/// The position and range of a light with a range window.
+fn ranged(l: &Light) -> Option<(DVec3, f64)> {
+    match (l.position(), l.attenuation().and_then(|a| a.range)) {
+        (Some(p), Some(r)) if p.is_finite() && r.is_finite() && r > 0.0 => Some((p, r)),
+        _ => None,
+    }
+}
+
 impl<'a> LightGrid<'a> {
     pub fn new(lights: &'a [Light]) -> LightGrid<'a> {
-        let ranged = |l: &Light| match (l.position(), l.attenuation().and_then(|a| a.range)) {
-            (Some(p), Some(r)) if p.is_finite() && r.is_finite() && r > 0.0 => Some((p, r)),
-            _ => None,
-        };
         let cell = lights
             .iter()
             .filter_map(ranged)
@@ -82,10 +86,7 @@ impl<'a> LightGrid<'a> {
                     for z in lo[2]..=hi[2] {
                         if let Some(v) = self.cells.get(&[x, y, z]) {
                             for &i in v {
-                                let l = &self.lights[i as usize];
-                                let (Some(q), Some(r)) =
-                                    (l.position(), l.attenuation().and_then(|a| a.range))
-                                else {
+                                let Some((q, r)) = ranged(&self.lights[i as usize]) else {
                                     continue;
                                 };
                                 // the same distance as the shading's: beyond R it is exactly 0
@@ -116,11 +117,8 @@ impl<'a> LightGrid<'a> {
         }
         let mut idx = Vec::new();
         self.near(p, &mut idx);
-        let near: Vec<Light> = idx
-            .iter()
-            .map(|&i| self.lights[i as usize].clone())
-            .collect();
-        shade_interval(&near, m, p, n, model, eps)
+        let near = idx.iter().map(|&i| &self.lights[i as usize]);
+        shade_interval_of(near, m, p, n, model, eps)
     }
 }
 

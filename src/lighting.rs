@@ -142,6 +142,18 @@ pub fn shade_interval(
     model: SpecularModel,
     eps: f64,
 ) -> Shaded {
+    shade_interval_of(lights, m, p, n, model, eps)
+}
+
+/// [`shade_interval`] over any sequence of lights, summed in its order.
+pub fn shade_interval_of<'a>(
+    lights: impl IntoIterator<Item = &'a Light>,
+    m: &Material,
+    p: DVec3,
+    n: DVec3,
+    model: SpecularModel,
+    eps: f64,
+) -> Shaded {
     let v = normalize_or_zero(-p);
     let mut out = Shaded::default();
     for light in lights {

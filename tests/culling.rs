@@ -94,16 +94,6 @@ fn tiled_cutoff_sampled(
     (frame, out, mask)
 }
 
-fn rgb_diff(a: &RenderOutput, b: &RenderOutput) -> f64 {
-    a.hdr
-        .iter()
-        .zip(&b.hdr)
-        .flat_map(|(p, q)| {
-            (0..3).map(move |c| (p[c] - q[c]).abs() as f64 / q[c].abs().max(1e-3) as f64)
-        })
-        .fold(0.0, f64::max)
-}
-
 #[test]
 fn culled_images_pass_check_and_the_bound_covers_the_error() {
     use deferred_phong::scene::SpecularModel;
@@ -194,7 +184,7 @@ fn exact_culling_of_spot_lights_equals_brute_force() {
             mean_lights < 200.0,
             "{culling:?}: cones were not culled ({mean_lights})"
         );
-        let d = rgb_diff(&out, &brute);
+        let d = max_rel_diff(&out, &brute);
         assert!(d < 1e-4, "{culling:?}: differs from brute force by {d}");
         let r = check(&ctx, &s).unwrap();
         assert!(r.pass && r.culling.bound_max == 0.0, "{}", r.to_json());
@@ -231,7 +221,7 @@ fn a_tile_holding_every_light_drops_none() {
     assert!(lit.iter().all(|b| b[3] as u32 == 100_001), "{:?}", lit[0]);
     assert!(out.list_entries >= 100_001);
     // The same terms summed in another order: f32 rounding, at most n * 2^-23 relative.
-    let d = rgb_diff(&out, &brute);
+    let d = max_rel_diff(&out, &brute);
     assert!(
         d < 100_001.0 * f32::EPSILON as f64,
         "differs from brute force by {d}"

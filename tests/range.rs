@@ -10,7 +10,7 @@ mod common;
 use common::*;
 use deferred_phong::check::check;
 use deferred_phong::plan::{Plan, Ranges};
-use deferred_phong::renderer::{render, RenderOptions, RenderOutput};
+use deferred_phong::renderer::{render, RenderOptions};
 use deferred_phong::scene::{Culling, LightBudget, Scene};
 
 /// A floor, a sphere and a torus under a cloud of point lights with `cloud_range`, plus a spot
@@ -85,16 +85,6 @@ scale = 0.4
     s.render.culling = culling;
     s.render.light_budget = LightBudget::Error(0.0);
     s
-}
-
-fn max_rel_diff(a: &RenderOutput, b: &RenderOutput) -> f64 {
-    a.hdr
-        .iter()
-        .zip(&b.hdr)
-        .flat_map(|(p, q)| {
-            (0..3).map(move |c| (p[c] - q[c]).abs() as f64 / q[c].abs().max(1e-3) as f64)
-        })
-        .fold(0.0, f64::max)
 }
 
 #[test]

@@ -192,18 +192,6 @@ impl CullBuffers {
     }
 }
 
-/// The share of a budget level 1 may spend (cull.comp gives level 2 the rest): half, or with
-/// the far field, which only level 2 builds, an eighth (level 1 can only drop lights, and
-/// what it drops is no longer there for level 2 to expand more cheaply). cull.comp's
-/// LEVEL1_SHARE is the same number, for the relative part of a budget.
-fn level1_share(plan: &CullPlan) -> f32 {
-    if plan.far_field {
-        0.125
-    } else {
-        0.5
-    }
-}
-
 /// The culling pass: one layout, a pipeline per level.
 pub struct CullPass {
     layout: PassLayout,
@@ -341,11 +329,8 @@ impl Pass for CullPass {
             (
                 CullPush {
                     mode: plan.mode,
-                    limit: if plan.mode == CULL_BUDGET {
-                        plan.limit * level1_share(&plan)
-                    } else {
-                        plan.limit
-                    },
+                    // (cull.comp gives level 1 its share of a budget)
+                    limit: plan.limit,
                     tile_px: plan.tile_px.0,
                     tiles_x: plan.level1.0,
                     out_base: 0,

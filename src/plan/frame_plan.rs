@@ -169,9 +169,10 @@ impl Plan {
                 .filter_map(|l| l.attenuation().map(|a| a.range))
         };
         let ranges = match shared(all_ranges()) {
-            _ if all_ranges().all(|r| r.is_none()) => Ranges::None,
             Some(Some(r)) => Ranges::Shared(r),
-            _ => Ranges::PerLight,
+            Some(None) => Ranges::None,
+            None if all_ranges().next().is_none() => Ranges::None,
+            None => Ranges::PerLight,
         };
         let colors = || {
             frame.lights.iter().filter_map(|l| match l {

@@ -126,3 +126,15 @@ pub fn temp_dir(tag: &str) -> tempfile::TempDir {
         .tempdir()
         .unwrap()
 }
+
+/// The largest relative difference between two images, per channel (relative to the second,
+/// floored at 1e-3).
+pub fn max_rel_diff(a: &RenderOutput, b: &RenderOutput) -> f64 {
+    a.hdr
+        .iter()
+        .zip(&b.hdr)
+        .flat_map(|(p, q)| {
+            (0..3).map(move |c| (p[c] - q[c]).abs() as f64 / q[c].abs().max(1e-3) as f64)
+        })
+        .fold(0.0, f64::max)
+}
