@@ -97,7 +97,7 @@ pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance, slack: Slack) -> [Cha
     })
 }
 
-/// Whether every channel of `gpu` is within tolerance of `r`, `shortfall` allowed below it
+/// Whether every channel of `gpu` is within tolerance of `r`, beyond it by up to `slack`
 /// (no statistics kept).
 pub fn within(gpu: [f32; 4], r: &Shaded, tol: Tolerance, slack: Slack) -> bool {
     channels(gpu, r, tol, slack).iter().all(|c| c.within)
@@ -162,7 +162,7 @@ impl ErrorStats {
         self.compare_short(xy, gpu, r, tol, Slack::ZERO)
     }
 
-    /// [`Self::compare`] allowing the GPU value to lie up to `shortfall` below the reference
+    /// [`Self::compare`] allowing the GPU value to lie up to `slack` below (or above) the reference
     /// (see [`channels`]); the error statistics are against the reference itself.
     pub fn compare_short(
         &mut self,

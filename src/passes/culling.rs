@@ -119,7 +119,6 @@ impl CullBuffers {
         // First guess: a super tile may keep every light, a tile up to 1024 of them. A frame
         // that overflows is right but slow (its tiles fall back to the super tile's list or to
         // every light) and is then rendered again, so guess high.
-        let level1 = plan.level1.0 as u64 * plan.level1.1 as u64;
         let guess = (level1 * lights as u64)
             .saturating_add((plan.records() - level1).saturating_mul(lights.min(1024) as u64));
         let max = ctx.properties.limits.max_storage_buffer_range as u64 / 4;
