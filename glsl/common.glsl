@@ -103,6 +103,19 @@ struct Run {
     vec4 range_pad;         // x: largest range R of the members (0: a member has none)
 };
 
+// A node of the light hierarchy (gpu/tree.rs, GpuNode): the Run bound of every light below it
+// and, where centre_flags.w is 1, the moments of their diffuse intensities about the centroid
+// Y, per channel, from which a tile adds the node to its far field (far_field.glsl).
+struct Node {
+    Run run;
+    vec4 centre_flags;      // xyz: Y; w: 1 if the far field may take the node
+    vec4 att;               // xyz: the a, b, c every light below shares
+    uvec4 links;            // x: first child; y: children (0: a leaf); z: first light; w: lights
+    vec4 s1[3];             // per channel: sum w s (s = y - Y)
+    vec4 m2[6];             // per channel, two each: sum w s s^T as xx yy zz xy | xz yz
+    vec4 abs_w[3];          // per channel: sum w |s|, w |s|^2, w |s|^3, sum w (rounded up)
+};
+
 // One tile (or one depth slice of a tile: a cluster) of the culling pass's output.
 struct Tile {
     uvec4 list;             // x: first index in the light lists; y: count; z: TILE_* flags;

@@ -60,7 +60,8 @@ layout(set = 0, binding = 3, std430) readonly buffer Materials { Material materi
 layout(set = 0, binding = 4, std430) readonly buffer Lights { Light lights[]; };
 layout(set = 0, binding = 6, std430) buffer Tiles { Tile tiles[]; };
 layout(set = 0, binding = 7, std430) buffer Lists { uint lists[]; };
-// x: list entries allocated; y: 1 if any tile overflowed
+// x: list entries allocated; y: bit 0, a tile overflowed; bits 1..: records whose hierarchy
+// walk fell back to every light; z: far nodes, w: records that walked the hierarchy
 layout(set = 0, binding = 8, std430) buffer Counters { uvec4 counters; };
 // which slice each pixel belongs to (level 2 with SLICES > 1)
 layout(set = 0, binding = 9, r32ui) uniform writeonly uimage2D cluster_image;
@@ -75,6 +76,8 @@ layout(set = 0, binding = 11, std430) readonly buffer AllRuns { Run all_runs[]; 
 layout(set = 0, binding = 12, std430) buffer ListRuns { Run list_runs[]; };
 // Level 2 with FAR_FIELD: per level-2 record, its far-field expansion (far_field.glsl).
 layout(set = 0, binding = 14, std430) writeonly buffer Far { vec4 far_records[]; };
+// The light hierarchy (gpu/tree.rs): leaves are the light buffer's runs, roots last.
+layout(set = 0, binding = 15, std430) readonly buffer Tree { Node nodes[]; };
 
 layout(push_constant) uniform Push {
     uint mode;          // CULL_EXACT, CULL_CUTOFF or CULL_BUDGET
@@ -88,6 +91,8 @@ layout(push_constant) uniform Push {
     uint capacity;      // entries the list buffer holds
     uint tiles_total;   // level-2 tiles (not slices)
     float relative;     // light_error_relative (0: none): budget max(limit, relative * lower)
+    uint roots_first;   // LIGHT_TREE: the hierarchy's first root node
+    uint roots_count;
 } pc;
 
 const uint MAX_GROUPS = 2048u;   // the host refuses more
@@ -98,6 +103,10 @@ const uint SAMPLE = 4u; // a budget's first binning looks at every SAMPLE-th can
 // The share of a budget level 1 spends: half, or with the far field, which only level 2
 // builds (level 1 can only drop lights, and what it drops is no longer there for level 2 to
 // expand more cheaply), an eighth. Level 2 spends what level 1 left.
+// With the hierarchy, level 1 does nothing and level 2's walk may spend TREE_SHARE of the
+// budget on the nodes it leaves out; the lights of the leaves it opens get the rest.
+const float TREE_SHARE = 0.5;
+const uint TREE_TRIES = 4u;
 #if FAR_FIELD
 const float LEVEL1_SHARE = 0.125;
 #else
@@ -138,6 +147,13 @@ shared uint s_groups[MAX_GROUPS / 32u];   // level 2: the light groups this tile
 // device's shared memory leaves, set by the host).
 shared uint s_keep[KEEP_WORDS];
 shared uint s_scan[WG];   // pass B: kept entries before each invocation's block
+#if LIGHT_TREE && CULL_LEVEL == 2
+shared uint s_wave[2][TREE_WAVE];   // the walk's current and next wave of nodes
+shared uint s_wave_n[2];
+shared uint s_near[TREE_NEAR];      // the leaves it opened (hierarchy walk)
+shared uint s_near_n, s_walk_fail;
+shared float s_tree_far[3u * FAR_TERMS];
+#endif
 
 struct Bounds {
     vec3 bmin, bmax, nmin, nmax, ka, kd, ks;
@@ -528,6 +544,271 @@ bool far_remainder(Light L, Bounds t, out vec3 R) {
 }
 #endif
 
+#if FAR_FIELD && CULL_LEVEL == 2
+// The sum over the workgroup of every invocation's expansion, one channel at a time, into
+// s_far (rounding: partial sums of at most terms / WG + 1 + WG terms, which the remainders'
+// margins cover). Every invocation must call it.
+void reduce_far(FarAcc acc) {
+    uint tid = gl_LocalInvocationIndex;
+    for (uint ch = 0u; ch < 3u; ++ch) {
+        for (uint k = 0u; k < FAR_TERMS; ++k) s_part[k * WG + tid] = acc.c[ch][k];
+        barrier();
+        if (tid < FAR_TERMS) {
+            float sum = 0.0;
+            for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
+            s_far[ch * FAR_TERMS + tid] = sum;
+        }
+        barrier();
+    }
+}
+#endif
+
+#if LIGHT_TREE && CULL_LEVEL == 2
+// Whether hierarchy node N may join this tile's far field as a group, and if so R, per
+// channel of L_d, the bound of what that costs at any pixel (the lighting pass multiplies it
+// by k_d): the group expansion's remainder (eq:far-group-remainder; src/far_field.rs,
+// group_remainder) plus the rounding of its f32 terms, accumulation and evaluation. As for
+// one light (far_remainder): point lights without a range, one attenuation (the host's
+// flag), the node's box no nearer than rho0 > 0 and no farther than 1e4 from the tile's box,
+// and in front of every tangent plane of the tile. The third derivative of n . F along
+// e = s - delta (s = y - Y, delta = p - c) is bounded per light by
+//   |e|^2 ne (3 |g1| + 3 |g2| rho1^2) + |e|^3 nr rho1 (3 |g2| + |g2'| rho1),
+// ne >= |n . e| (ns + nd), |e| <= |s| + dm, summed through the node's moments of |s|.
+// `members`: the bound of expanding each light about its own position instead (s = 0: the
+// per-light remainder over the node's box, summed), for a leaf whose lights are added one by
+// one.
+bool node_remainder(Node N, Bounds t, bool members, out vec3 R) {
+    R = vec3(0.0);
+    if (N.centre_flags.w != 1.0) return false;
+    vec3 lo = N.run.box_min.xyz, hi = N.run.box_max_la.xyz;
+    float slack = box_slack(lo, hi, t);
+    vec3 gap = max(max(t.bmin - hi, lo - t.bmax), vec3(0.0));
+    float rho0;
+    dir_and_length(gap, rho0);
+    rho0 = rho0 * (1.0 - 1e-5) - slack;
+    float rho1;
+    dir_and_length(max(abs(hi - t.bmin), abs(lo - t.bmax)), rho1);
+    rho1 = rho1 * (1.0 + 1e-5) + slack;
+    if (!(rho0 > 0.0) || !(rho1 < 1e4)) return false;
+    float slack_c = box_slack(t.c, t.c, t);
+    float nd = t.nd * (1.0 + 1e-5) + 2.0 * slack_c;
+    // n . (y - c) over the boxes of normals and of the node's lights (interval products)
+    vec3 vlo = lo - t.c, vhi = hi - t.c;
+    vec3 m0 = min(min(t.nmin * vlo, t.nmin * vhi), min(t.nmax * vlo, t.nmax * vhi));
+    vec3 m1 = max(max(t.nmin * vlo, t.nmin * vhi), max(t.nmax * vlo, t.nmax * vhi));
+    float ilo = m0.x + m0.y + m0.z, ihi = m1.x + m1.y + m1.z;
+    float vmag = length(max(abs(vlo), abs(vhi)));
+    float margin = 1e-4 * (vmag + nd) + 2.0 * slack;
+    if (!(ilo - nd > margin)) return false;
+    float nr = max(abs(ilo), abs(ihi)) * (1.0 + 1e-5) + nd + 1e-5 * vmag;
+    // |n . s| over the normals and the offsets s in the node's box about Y
+    vec3 Y = N.centre_flags.xyz;
+    vec3 slo = lo - Y, shi = hi - Y;
+    vec3 s0 = min(min(t.nmin * slo, t.nmin * shi), min(t.nmax * slo, t.nmax * shi));
+    vec3 s1 = max(max(t.nmin * slo, t.nmin * shi), max(t.nmax * slo, t.nmax * shi));
+    float ns = max(abs(s0.x + s0.y + s0.z), abs(s1.x + s1.y + s1.z)) * (1.0 + 1e-5)
+             + 1e-5 * length(max(abs(slo), abs(shi))) + slack;
+    // Members: each light expanded about its own r0 (far_accumulate), s = 0 for each.
+    float ne = members ? nd : ns + nd;
+    float a = N.att.x, b = N.att.y, c = N.att.z;
+    float p0 = (a * rho0 + b) * rho0 + c;
+    if (!(p0 > 2.0 * ATTENUATION_FLOOR)) return false;
+    float u = 1.0 / rho0, v = 1.0 / p0;
+    float g1, g2, g3;
+    far_magnitudes(rho0, a, b, c, g1, g2, g3);
+    g1 *= 1.0 + 1e-4;
+    g2 *= 1.0 + 1e-4;
+    g3 *= 1.0 + 1e-4;
+    float dm = t.dm * (1.0 + 1e-5) + 2.0 * slack_c;
+    float k2 = (3.0 * g1 + 3.0 * g2 * rho1 * rho1) * ne;          // eq:far-group-remainder
+    float k3 = nr * rho1 * (3.0 * g2 + g3 * rho1);
+    // |F|, |J|, |H| at r0 (for the rounding), as in far_remainder
+    float mj = u * v + g1 * rho1 * rho1;
+    float mh = 3.0 * g1 * rho1 + g2 * rho1 * rho1 * rho1;
+    float terms = float(frame.counts.x / WG + 1u + WG);
+    float rel = 2e-5 + terms * 6e-8;
+    for (uint ch = 0u; ch < 3u; ++ch) {
+        vec4 m = N.abs_w[ch];   // sum w |s|, w |s|^2, w |s|^3, w
+        if (members) m.xyz = vec3(0.0);
+        float e2 = m.y + 2.0 * dm * m.x + dm * dm * m.w;
+        float e3 = m.z + 3.0 * dm * m.y + 3.0 * dm * dm * m.x + dm * dm * dm * m.w;
+        float rem = (k2 * e2 + k3 * e3) / 6.0;
+        // the terms' sizes: W (|F| + |J| dm + |H| dm^2 / 2) plus the moments' corrections
+        // |J| |S1| + |H| (|M2| / 2 + |S1| dm), |S1| <= sum w |s|, |M2| <= sum w |s|^2
+        float size = m.w * (v + mj * dm + 0.5 * mh * dm * dm) + mj * m.x
+                   + mh * (0.5 * m.y + m.x * dm);
+        R[ch] = (rem + size * rel + m.w * mj * slack_c) * (1.0 + 1e-4);
+    }
+    return finite_f32(R.x + R.y + R.z);
+}
+
+const uint NODE_ZERO = 0u;   // adds exactly 0 to every pixel of the tile
+const uint NODE_TAKE = 1u;   // left out: dropped with its bound, or into the far field
+const uint NODE_OPEN = 2u;   // its children (or, a leaf, its lights) are looked at
+const uint NODE_MEMBERS = 3u;   // a leaf whose lights each join the far field
+
+// What becomes of node N at threshold tau: as for one light (verdict), leaving it out costs
+// its whole bound (run_bound, dropped) or, where the far field may take it, its remainder in
+// place of its diffuse part (ambient and specular still dropped with their bounds),
+// whichever is smaller; it is left out where that cost is at most tau.
+uint node_verdict(Node N, Bounds t, float tau, out vec3 A, out vec3 D, out vec3 S,
+                  out bool far) {
+    far = false;
+    float one;
+    bool ok = run_bound(N.run, t, one, A, D, S);
+    if (!ok) return NODE_OPEN;
+    float cost = scalar_bound(A, D, S, t);
+    if (cost == 0.0) return NODE_ZERO;
+    vec3 R;
+    if (node_remainder(N, t, false, R)) {
+        float f = scalar_bound(A, R, S, t);
+        if (f < cost) {
+            cost = f;
+            D = R;
+            far = true;
+        }
+    }
+    if (finite_f32(cost) && cost <= tau) return NODE_TAKE;
+    // A leaf may still go whole into the far field light by light (its 32 lights' own
+    // expansions cost less than the group's, and need no verdicts one by one).
+    if (N.links.y == 0u && node_remainder(N, t, true, R)) {
+        float f = scalar_bound(A, R, S, t);
+        if (finite_f32(f) && f <= tau) {
+            D = R;
+            return NODE_MEMBERS;
+        }
+    }
+    return NODE_OPEN;
+}
+
+// What node_verdict decides for node idx, carried out by this invocation: a node left out
+// adds its cost to (da, dd, ds) and, in the far field, to `acc`; an opened leaf goes into
+// s_near. Returns whether its children are to be looked at.
+bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
+               inout FarAcc acc, inout uint far_nodes) {
+    Node N = nodes[idx];
+    vec3 A, D, S;
+    bool far;
+    uint v = node_verdict(N, t, tau, A, D, S, far);
+    if (v == NODE_TAKE || v == NODE_MEMBERS) {
+        da += A;
+        dd += D;
+        ds += S;
+        if (v == NODE_MEMBERS) {
+            for (uint j = 0u; j < N.links.w; ++j) {
+                far_accumulate(lights[N.links.z + j], t.c, acc);
+            }
+            far_nodes += 1u;
+        } else if (far) {
+            far_accumulate_group(N, t.c, acc);
+            far_nodes += 1u;
+        }
+        return false;
+    }
+    if (v == NODE_OPEN && N.links.y == 0u) {
+        uint slot = atomicAdd(s_near_n, 1u);
+        if (slot < TREE_NEAR) {
+            s_near[slot] = idx;
+        } else {
+            s_walk_fail = 1u;
+        }
+        return false;
+    }
+    return v == NODE_OPEN;
+}
+
+// One walk of the hierarchy at threshold tau: waves of nodes from the roots, breadth first,
+// each invocation taking nodes of the wave (walk_node) and putting the children of those it
+// opens into the next wave; where the next wave is full, the invocation walks that node's
+// subtree itself, depth first (a private stack of TREE_STACK). s_walk_fail: s_near or a stack
+// would overflow (the tile then tests every light instead): returned, once every invocation
+// has read it (the next walk resets it).
+const uint TREE_STACK = 40u;
+bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
+               inout FarAcc acc, inout uint far_nodes) {
+    uint tid = gl_LocalInvocationIndex;
+    if (tid == 0u) {
+        s_wave_n[0] = min(pc.roots_count, TREE_WAVE);
+        s_wave_n[1] = 0u;
+        s_near_n = 0u;
+        s_walk_fail = pc.roots_count > TREE_WAVE ? 1u : 0u;
+    }
+    for (uint k = tid; k < min(pc.roots_count, TREE_WAVE); k += WG) {
+        s_wave[0][k] = pc.roots_first + k;
+    }
+    barrier();
+    uint cur = 0u;
+    while (true) {
+        uint n = min(s_wave_n[cur], TREE_WAVE);
+        bool stop = n == 0u || s_walk_fail != 0u;
+        barrier();   // every invocation has read them before any may set s_walk_fail
+        if (stop) break;
+        for (uint i = tid; i < n; i += WG) {
+            uint idx = s_wave[cur][i];
+            if (idx == ~0u) continue;   // a place reserved by a node that did not fit
+            Node N = nodes[idx];
+            if (!walk_node(idx, t, tau, da, dd, ds, acc, far_nodes)) continue;
+            uint base = atomicAdd(s_wave_n[1u - cur], N.links.y);
+            if (base + N.links.y <= TREE_WAVE) {
+                for (uint j = 0u; j < N.links.y; ++j) s_wave[1u - cur][base + j] = N.links.x + j;
+                continue;
+            }
+            for (uint j = base; j < TREE_WAVE; ++j) s_wave[1u - cur][j] = ~0u;
+            // depth first from here
+            uint stack[TREE_STACK];
+            uint top = 0u;
+            for (uint j = 0u; j < N.links.y; ++j) stack[top++] = N.links.x + j;
+            while (top > 0u) {
+                uint m = stack[--top];
+                if (!walk_node(m, t, tau, da, dd, ds, acc, far_nodes)) continue;
+                uvec4 links = nodes[m].links;
+                if (top + links.y > TREE_STACK) {
+                    s_walk_fail = 1u;
+                    break;
+                }
+                for (uint j = 0u; j < links.y; ++j) stack[top++] = links.x + j;
+            }
+        }
+        barrier();
+        if (tid == 0u) s_wave_n[cur] = 0u;
+        barrier();
+        cur = 1u - cur;
+    }
+    barrier();
+    bool failed = s_walk_fail != 0u;
+    uint near = s_near_n;
+    barrier();
+    if (tid == 0u) s_near_n = min(near, TREE_NEAR);
+    return failed;
+}
+
+// Sort s_near's first n entries (bitonic, in place; padded to a power of two with ~0u).
+void sort_near(uint n) {
+    uint tid = gl_LocalInvocationIndex;
+    uint size = 1u;
+    while (size < n) size <<= 1u;
+    for (uint k = n + tid; k < size; k += WG) s_near[k] = ~0u;
+    barrier();
+    for (uint k = 2u; k <= size; k <<= 1u) {
+        for (uint j = k >> 1u; j > 0u; j >>= 1u) {
+            for (uint i = tid; i < size; i += WG) {
+                uint l = i ^ j;
+                if (l > i) {
+                    uint x = s_near[i], y = s_near[l];
+                    bool up = (i & k) == 0u;
+                    if ((x > y) == up) {
+                        s_near[i] = y;
+                        s_near[l] = x;
+                    }
+                }
+            }
+            barrier();
+        }
+    }
+}
+
+#endif
+
 // What becomes of one candidate light. Passes A and B both ask this, so their counts agree
 // by construction.
 const uint VERDICT_SKIP = 0u;   // an ambient light: folded into frame.ambient
@@ -608,9 +889,22 @@ void mark_groups(uint first, uint count, bool all) {
     }
 }
 
-// Candidate c of a tile: light c (every light is a candidate), or entry c of the parent's list.
-uint candidate(uint c, bool all_lights, Tile parent) {
-    return all_lights ? c : lists[parent.list.x + c];
+// Where a tile's candidates come from: every light, the parent's list (from list entry
+// g_first), or the leaves the hierarchy walk opened (s_near, sorted: leaf k holds lights
+// 32k ..).
+const uint FROM_ALL = 0u;
+const uint FROM_PARENT = 1u;
+const uint FROM_TREE = 2u;
+uint g_source = FROM_ALL;
+uint g_first = 0u;
+
+
+// Candidate c of a tile (g_source).
+uint candidate(uint c) {
+#if LIGHT_TREE && CULL_LEVEL == 2
+    if (g_source == FROM_TREE) return s_near[c / RUN] * RUN + c % RUN;
+#endif
+    return g_source == FROM_ALL ? c : lists[g_first + c];
 }
 
 // The run of the n list entries from `first` (gpu/layout.rs builds the light buffer's the same
@@ -698,6 +992,21 @@ void main() {
         }
     }
     barrier();
+#if LIGHT_TREE && CULL_LEVEL == 1
+    // With the hierarchy, level 2 walks it over every light: level 1 only starts the work,
+    // and its records say "every light" (which is what a level-2 tile falls back to).
+    if (tid == 0u) {
+        Tile e;
+        e.list = uvec4(0u, 0u, TILE_OVERFLOW, frame.counts.x);
+        e.box_min = vec4(0.0);
+        e.box_max = vec4(0.0);
+        e.dropped_a = vec4(0.0);
+        e.dropped_d = vec4(0.0);
+        e.dropped_s = vec4(0.0);
+        tiles[pc.out_base + tile.y * pc.tiles_x + tile.x] = e;
+    }
+    return;
+#endif
 
 #if SLICES > 1
     // The depth range of the tile's lit points (slices divide it).
@@ -758,12 +1067,14 @@ void main() {
     // The candidates: every light (level 1), or the parent's list.
     Tile parent;
     bool all_lights = true;
-    if (pc.parent_base != ~0u) {
+    if (pc.parent_base != ~0u && LIGHT_TREE == 0) {
         uvec2 pt = tile / pc.parent_ratio;
         parent = tiles[pc.parent_base + pt.y * pc.parent_tiles_x + pt.x];
         all_lights = (parent.list.z & TILE_OVERFLOW) != 0u;
     }
     uint candidates = all_lights ? frame.counts.x : parent.list.y;
+    g_source = all_lights ? FROM_ALL : FROM_PARENT;
+    g_first = all_lights ? 0u : parent.list.x;
 
     for (uint slice = 0u; slice < SLICES; ++slice) {
         uint b = slice * FIELDS;
@@ -838,6 +1149,86 @@ void main() {
         t.nd = unkey(s_nd);
         t.dm = unkey(s_dm);
 #endif
+#if LIGHT_TREE && CULL_LEVEL == 2
+        // The hierarchy: find the threshold tau at which the nodes left out (dropped or into
+        // the far field as groups) cost at most TREE_SHARE of the budget, walking again with
+        // a smaller tau where they cost more (the cost of a cut falls about like tau^(3/5):
+        // docs/many-lights.md, "Light hierarchy"); the lights of the leaves it opens are this
+        // tile's candidates, tested one by one as before with what the walk left of the
+        // budget. Where no walk fits (or one overflows its arrays), every light is a candidate.
+        g_source = FROM_ALL;
+        candidates = frame.counts.x;
+        uint tree_nodes = 0u;
+        for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = 0.0;
+        if (tid == 0u) s_far_count = 0u;
+        barrier();
+        if (pc.mode == CULL_BUDGET && pc.roots_count > 0u) {
+            float share = TREE_SHARE * pc.limit;
+            // tau brackets: below `opens_too_many` s_near (or a stack) overflows, from
+            // `too_costly` on the cut costs more than the share
+            float tau = share / 64.0, good = 0.0, too_costly = 0.0, opens_too_many = 0.0;
+            // up to TREE_TRIES walks to find tau (the last one again at the best tau that fit
+            // where the last try did not)
+            for (uint attempt = 0u; attempt <= TREE_TRIES; ++attempt) {
+                if (attempt == TREE_TRIES) {
+                    if (!(good > 0.0)) break;
+                    tau = good;
+                }
+                vec3 ta = vec3(0.0), td = vec3(0.0), ts = vec3(0.0);
+                FarAcc tacc = far_zero();
+                uint fn = 0u;
+                if (walk_tree(t, tau, ta, td, ts, tacc, fn)) {
+                    // too many nodes opened: a larger tau takes more of them whole
+                    if (attempt == TREE_TRIES) break;
+                    opens_too_many = max(opens_too_many, tau);
+                    tau = too_costly > 0.0 ? sqrt(tau * too_costly) : tau * 16.0;
+                    continue;
+                }
+                workgroup_sums(ta, td, ts, frame.counts.x, true);
+                vec3 tot[3];
+                for (uint k = 0u; k < 9u; ++k) tot[k / 3u][k % 3u] = s_total[k];
+                float cost = scalar_bound(tot[0], tot[1], tot[2], t);
+                barrier();
+                bool fits = cost <= share;
+                // accept a fit that spends at least half the share (or the last try)
+                if (fits && (cost >= 0.5 * share || attempt + 1u >= TREE_TRIES)) {
+                    pa = tot[0];
+                    pd = tot[1];
+                    ps = tot[2];
+                    reduce_far(tacc);
+                    for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = s_far[k];
+                    atomicAdd(s_far_count, fn);
+                    barrier();
+                    tree_nodes = s_far_count;
+                    uint n = s_near_n;
+                    sort_near(n);
+                    g_source = FROM_TREE;
+                    uint leaves = (frame.counts.x + RUN - 1u) / RUN;
+                    candidates = n * RUN;
+                    if (n > 0u && s_near[n - 1u] == leaves - 1u) {
+                        candidates -= leaves * RUN - frame.counts.x;
+                    }
+                    break;
+                }
+                if (fits) good = max(good, tau);
+                if (!fits) too_costly = too_costly > 0.0 ? min(too_costly, tau) : tau;
+                // the cost of a cut grows about like tau^(3/5) (docs): aim at 0.75 of the share
+                float f = cost > 0.0 ? pow(0.75 * share / cost, 5.0 / 3.0) : 1024.0;
+                float next = tau * clamp(f, 1.0 / 1024.0, 1024.0);
+                // never back above a tau that did not fit, nor below one that did (nor below
+                // one that opened too many nodes)
+                tau = fits ? max(next, tau * 1.5) : min(next, tau * 0.5);
+                if (!fits && opens_too_many > 0.0) tau = sqrt(opens_too_many * too_costly);
+            }
+        }
+        if (tid == 0u && tree_nodes > 0u) {
+            atomicAdd(counters.z, tree_nodes);
+        }
+        if (tid == 0u) atomicAdd(counters.w, 1u);
+        // (y's bit 0 flags an overflow; the rest counts the records that fell back)
+        if (tid == 0u && g_source != FROM_TREE) atomicAdd(counters.y, 2u);
+        barrier();
+#endif
         // A relative budget: the certified lower bound of every pixel's value, the sum of the
         // candidates' lower bounds (every term is >= 0, so a sum over any subset of the lights
         // bounds the whole from below; smallest channel), at level 2 at least its super
@@ -846,14 +1237,14 @@ void main() {
         if (pc.mode == CULL_BUDGET && pc.relative > 0.0) {
             vec3 lo = vec3(0.0);
             for (uint c = tid; c < candidates; c += WG) {
-                lo += light_lower(lights[candidate(c, all_lights, parent)], t);
+                lo += light_lower(lights[candidate(c)], t);
             }
             workgroup_sums(lo, vec3(0.0), vec3(0.0), candidates, false);
             vec3 total = vec3(s_total[0], s_total[1], s_total[2])
                        + t.ka_min * frame.ambient.rgb * (1.0 - 1e-5);
             lower = min(min(total.x, total.y), total.z);
             barrier();
-            if (pc.parent_base != ~0u) lower = max(lower, parent.dropped_d.w);
+            if (g_source == FROM_PARENT) lower = max(lower, parent.dropped_d.w);
         }
         // This level's share of the budget: level 1 LEVEL1_SHARE of it, level 2 what the
         // parent's drops left on this tile's brightest material.
@@ -926,7 +1317,7 @@ void main() {
                 uint c = w * RUN + j;
                 vec3 A, D, S;
                 bool far;
-                uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit, A, D, S,
+                uint v = verdict(lights[candidate(c)], t, limit, A, D, S,
                                  far);
                 if (v == VERDICT_KEEP) {
                     bits |= 1u << j;
@@ -964,7 +1355,7 @@ void main() {
                         uint c = w * RUN + j;
                         vec3 A, D, S;
                         bool far;
-                        uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit,
+                        uint v = verdict(lights[candidate(c)], t, limit,
                                          A, D, S, far);
                         if (v == VERDICT_KEEP) bits |= 1u << j;
                     }
@@ -972,7 +1363,7 @@ void main() {
                 while (bits != 0u) {
                     uint c = w * RUN + uint(findLSB(bits));
                     bits &= bits - 1u;
-                    lists[pos++] = candidate(c, all_lights, parent);
+                    lists[pos++] = candidate(c);
                 }
             }
         }
@@ -1013,7 +1404,7 @@ void main() {
             for (uint c = tid * stride; c < candidates; c += WG * stride) {
                 vec3 A, D, S;
                 bool far;
-                uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit, A, D, S,
+                uint v = verdict(lights[candidate(c)], t, limit, A, D, S,
                                  far);
                 if (v >= VERDICT_BIN) atomicAdd(s_bins[v - VERDICT_BIN], stride);
             }
@@ -1047,7 +1438,7 @@ void main() {
             uint first = bits_fit ? tid : u0, last = bits_fit ? candidates : u1;
             uint step = bits_fit ? WG : 1u;
             for (uint c = first; c < last; c += step) {
-                uint idx = candidate(c, all_lights, parent);
+                uint idx = candidate(c);
                 vec3 A, D, S;
                 bool far;
                 uint v = verdict(lights[idx], t, limit, A, D, S, far);
@@ -1103,7 +1494,7 @@ void main() {
                     while (bits != 0u) {
                         uint c = k * 32u + uint(findLSB(bits));
                         bits &= bits - 1u;
-                        lists[pos++] = candidate(c, all_lights, parent);
+                        lists[pos++] = candidate(c);
                     }
                 }
             } else {
@@ -1111,10 +1502,10 @@ void main() {
                 for (uint c = u0; c < u1; ++c) {
                     vec3 A, D, S;
                     bool far;
-                    uint v = verdict(lights[candidate(c, all_lights, parent)], t, limit, A, D,
+                    uint v = verdict(lights[candidate(c)], t, limit, A, D,
                                      S, far);
                     if (!left_out(v, limit, drop_limit) && v != VERDICT_SKIP) {
-                        lists[pos++] = candidate(c, all_lights, parent);
+                        lists[pos++] = candidate(c);
                     }
                 }
             }
@@ -1149,20 +1540,15 @@ void main() {
             tiles[out_index] = r;
         }
 #if FAR_FIELD && CULL_LEVEL == 2
-        // The far field: the sum of the invocations' expansions, one channel at a time
-        // (rounding: partial sums of at most candidates / WG + 1 + WG terms, which
-        // far_remainder's margin covers), written with the expansion centre and the count.
+        // The far field: the sum of the invocations' expansions (and the hierarchy's groups),
+        // written with the expansion centre and the count of what it holds.
         if (tid == 0u) s_far_count = 0u;
-        for (uint ch = 0u; ch < 3u; ++ch) {
-            for (uint k = 0u; k < FAR_TERMS; ++k) s_part[k * WG + tid] = acc.c[ch][k];
-            barrier();
-            if (tid < FAR_TERMS) {
-                float sum = 0.0;
-                for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
-                s_far[ch * FAR_TERMS + tid] = sum;
-            }
-            barrier();
-        }
+        reduce_far(acc);
+#if LIGHT_TREE
+        for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_far[k] += s_tree_far[k];
+        if (tid == 0u) s_far_count = tree_nodes;
+        barrier();
+#endif
         atomicAdd(s_far_count, my_far);
         barrier();
         {

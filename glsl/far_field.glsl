@@ -58,14 +58,12 @@ void far_kernel(float rho, float a, float b, float c, out float h, out float g1,
     g2 = n2 * v * v * (u * u * u * u * u) * v;
 }
 
-// Add light L (a point light at y) to the expansion about p0.
-void far_accumulate(Light L, vec3 p0, inout FarAcc acc) {
-    vec3 r = L.position_type.xyz - p0;
+// The expansion terms of a unit point light at r = y - p0: F, J and H there (the header).
+void far_terms(vec3 r, float a, float b, float c, out float G[FAR_TERMS]) {
     float rho = length(r);
     float h, g1, g2;
-    far_kernel(rho, L.diffuse_a.w, L.specular_b.w, LIGHT_C(L), h, g1, g2);
+    far_kernel(rho, a, b, c, h, g1, g2);
     float x = r.x, y = r.y, z = r.z;
-    float G[FAR_TERMS];
     G[0] = x * h;
     G[1] = y * h;
     G[2] = z * h;
@@ -85,11 +83,63 @@ void far_accumulate(Light L, vec3 p0, inout FarAcc acc) {
     G[16] = g1 * x + g2 * x * z * z;
     G[17] = g1 * y + g2 * y * z * z;
     G[18] = g2 * x * y * z;
+}
+
+// Add light L (a point light at y) to the expansion about p0.
+void far_accumulate(Light L, vec3 p0, inout FarAcc acc) {
+    float G[FAR_TERMS];
+    far_terms(L.position_type.xyz - p0, L.diffuse_a.w, L.specular_b.w, LIGHT_C(L), G);
     vec3 w = L.diffuse_a.rgb;
     for (uint k = 0u; k < FAR_TERMS; ++k) {
         acc.c[0][k] += w.r * G[k];
         acc.c[1][k] += w.g * G[k];
         acc.c[2][k] += w.b * G[k];
+    }
+}
+
+// Indices of J_aj and H_ajk among the terms (both symmetric).
+const uint FAR_J[9] = uint[9](3u, 6u, 7u, 6u, 4u, 8u, 7u, 8u, 5u);
+const uint FAR_H[27] = uint[27](9u, 12u, 13u, 12u, 14u, 18u, 13u, 18u, 16u,
+                                12u, 14u, 18u, 14u, 10u, 15u, 18u, 15u, 17u,
+                                13u, 18u, 16u, 18u, 15u, 17u, 16u, 17u, 11u);
+
+// Add a group of lights (a hierarchy node) with weight W, first moment S1 and second moment
+// M2 of the offsets s = y - Y about its centre Y, in one channel, to the expansion about p0
+// (eq:far-group; src/far_field.rs, group_terms): the second-order Taylor polynomial of
+// sum_i w_i F(r0 + s_i - delta) in e_i = s_i - delta is the local expansion with
+//   F0 = W F + J S1 + 1/2 H : M2,   J' = W J + H S1,   H' = W H   (F, J, H at r0 = Y - p0).
+void far_group_channel(float G[FAR_TERMS], float W, vec3 S1, float M2[6],
+                       inout float C[FAR_TERMS]) {
+    // M2 in J's order (xx yy zz xy xz yz): M2[FAR_J[3j + k] - 3]
+    for (uint a = 0u; a < 3u; ++a) {
+        float f = W * G[a];
+        for (uint j = 0u; j < 3u; ++j) {
+            f += G[FAR_J[3u * a + j]] * S1[j];
+            for (uint k = 0u; k < 3u; ++k) {
+                f += 0.5 * G[FAR_H[9u * a + 3u * j + k]] * M2[FAR_J[3u * j + k] - 3u];  // eq:far-group
+            }
+        }
+        C[a] += f;
+    }
+    for (uint a = 0u; a < 3u; ++a) {
+        for (uint j = a; j < 3u; ++j) {
+            float v = W * G[FAR_J[3u * a + j]];
+            for (uint k = 0u; k < 3u; ++k) v += G[FAR_H[9u * a + 3u * j + k]] * S1[k];
+            C[FAR_J[3u * a + j]] += v;
+        }
+    }
+    for (uint k = 9u; k < FAR_TERMS; ++k) C[k] += W * G[k];
+}
+
+void far_accumulate_group(Node N, vec3 p0, inout FarAcc acc) {
+    float G[FAR_TERMS];
+    far_terms(N.centre_flags.xyz - p0, N.att.x, N.att.y, N.att.z, G);
+    for (uint ch = 0u; ch < 3u; ++ch) {
+        vec4 m0 = N.m2[2u * ch], m1 = N.m2[2u * ch + 1u];
+        float M2[6] = float[6](m0.x, m0.y, m0.z, m0.w, m1.x, m1.y);
+        float C[FAR_TERMS] = acc.c[ch];
+        far_group_channel(G, N.abs_w[ch].w, N.s1[ch].xyz, M2, C);
+        acc.c[ch] = C;
     }
 }
 

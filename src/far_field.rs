@@ -165,6 +165,129 @@ pub fn exact(y: DVec3, p: DVec3, n: DVec3, a: f64, b: f64, c: f64) -> f64 {
     n.dot(r) * h
 }
 
+/// A group of lights (a node of the light hierarchy) about a centre `Y`: the summed weight
+/// `w`, the first and second moments of the offsets `s_i = y_i - Y`, and the sums of
+/// `|s_i|^k` (k = 1, 2, 3) that bound the remainder ([`group_remainder`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Moments {
+    pub w: f64,
+    pub s1: DVec3,
+    /// `sum w s s^T`: xx yy zz xy xz yz.
+    pub m2: [f64; 6],
+    /// `sum w |s|`, `sum w |s|^2`, `sum w |s|^3`.
+    pub abs: [f64; 3],
+}
+
+impl Moments {
+    /// The moments of the lights `(y_i, w_i)` about `centre`.
+    pub fn of(centre: DVec3, lights: impl IntoIterator<Item = (DVec3, f64)>) -> Moments {
+        let mut m = Moments::default();
+        for (y, w) in lights {
+            let s = y - centre;
+            let l = s.length();
+            m.w += w;
+            m.s1 += w * s;
+            let xx = [
+                s.x * s.x,
+                s.y * s.y,
+                s.z * s.z,
+                s.x * s.y,
+                s.x * s.z,
+                s.y * s.z,
+            ];
+            for (k, v) in xx.iter().enumerate() {
+                m.m2[k] += w * v;
+            }
+            m.abs[0] += w * l;
+            m.abs[1] += w * l * l;
+            m.abs[2] += w * l * l * l;
+        }
+        m
+    }
+}
+
+/// Index of `J_aj` in [`terms`] (symmetric).
+pub fn j_index(a: usize, j: usize) -> usize {
+    const J: [[usize; 3]; 3] = [[3, 6, 7], [6, 4, 8], [7, 8, 5]];
+    J[a][j]
+}
+
+/// Index of `H_ajk` in [`terms`] (symmetric): by how many of each axis it holds.
+pub fn h_index(a: usize, j: usize, k: usize) -> usize {
+    let mut n = [0usize; 3];
+    for i in [a, j, k] {
+        n[i] += 1;
+    }
+    match n {
+        [3, 0, 0] => 9,
+        [0, 3, 0] => 10,
+        [0, 0, 3] => 11,
+        [2, 1, 0] => 12,
+        [2, 0, 1] => 13,
+        [1, 2, 0] => 14,
+        [0, 2, 1] => 15,
+        [1, 0, 2] => 16,
+        [0, 1, 2] => 17,
+        _ => 18,
+    }
+}
+
+/// The expansion terms of a group of lights with moments `m` about its centre `Y`, at
+/// `r0 = Y - p0` (cull.comp's `node_accumulate`, `eq:far-group`): the second-order Taylor
+/// polynomial of `sum_i w_i F(r0 + s_i - delta)` in `e_i = s_i - delta`, which, summed, is
+/// a local expansion with
+/// `F0 = W F + J S1 + 1/2 H : M2`, `J' = W J + H S1`, `H' = W H` (F, J, H at r0).
+pub fn group_terms(r0: DVec3, m: &Moments, a: f64, b: f64, c: f64) -> [f64; TERMS] {
+    let g = terms(r0, a, b, c);
+    let s1 = m.s1.to_array();
+    let m2 = |j: usize, k: usize| m.m2[j_index(j, k) - 3];
+    let mut t = [0.0; TERMS];
+    for a in 0..3 {
+        let mut f = m.w * g[a];
+        for j in 0..3 {
+            f += g[j_index(a, j)] * s1[j];
+            for k in 0..3 {
+                f += 0.5 * g[h_index(a, j, k)] * m2(j, k);
+            }
+        }
+        t[a] = f;
+    }
+    for (a, j) in [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)] {
+        let mut v = m.w * g[j_index(a, j)];
+        for (k, s) in s1.iter().enumerate() {
+            v += g[h_index(a, j, k)] * s;
+        }
+        t[j_index(a, j)] = v;
+    }
+    for k in 9..TERMS {
+        t[k] = m.w * g[k];
+    }
+    t
+}
+
+/// The remainder bound of a group (cull.comp's `node_remainder` without its rounding margins,
+/// `eq:far-group-remainder`). The third derivative of `n . F` along `e` is
+/// `3 g1 (n.e)|e|^2 + 3 g2 ((n.e)(r.e)^2 + |e|^2 (n.r)(r.e)) + (g2'/rho)(n.r)(r.e)^3`, so per
+/// light it is at most `|e|^2 (3 |g1| + 3 |g2| rho1^2) ne + |e|^3 nr rho1 (3 |g2| + |g2'| rho1)`
+/// with `ne >= |n . e|` (`|n . s| + |n . delta|`: `ns + nd`), `|e| <= |s| + dm`; summed with
+/// the weights through the moments `sum w (|s| + dm)^k`. `rho0`, `rho1`: nearest and
+/// farthest distance between the group's box and the tile's.
+pub fn group_remainder(
+    rho0: f64,
+    rho1: f64,
+    ne: f64,
+    dm: f64,
+    nr: f64,
+    m: &Moments,
+    att: (f64, f64, f64),
+) -> f64 {
+    let (g1, g2, g3) = kernel_magnitudes(rho0, att.0, att.1, att.2);
+    let [m1, m2, m3] = m.abs;
+    let e2 = m2 + 2.0 * dm * m1 + dm * dm * m.w;
+    let e3 = m3 + 3.0 * dm * m2 + 3.0 * dm * dm * m1 + dm.powi(3) * m.w;
+    ((3.0 * g1 + 3.0 * g2 * rho1 * rho1) * ne * e2 + nr * rho1 * (3.0 * g2 + g3 * rho1) * e3) / 6.0
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
@@ -301,6 +424,162 @@ mod tests {
         }
         println!("joint / separate on a floor: {}", joint / separate);
         assert!(joint < 0.7 * separate, "{joint} against {separate}");
+    }
+
+    /// Random groups of lights (boxes up to `spread` wide, 1 to 40 lights) in front of random
+    /// patches: the largest ratio of the measured error of [`group_terms`] (against the exact
+    /// sum, f64) to `scale` times [`group_remainder`], over `cases`.
+    fn worst_group_ratio(scale: f64, cases: usize) -> f64 {
+        let mut rng = SeededRng::new(11);
+        let mut worst = 0.0f64;
+        let unit = |rng: &mut SeededRng| {
+            rng.in_box(DVec3::splat(-1.0), DVec3::ONE)
+                .try_normalize()
+                .unwrap_or(DVec3::Y)
+        };
+        for k in 0..cases {
+            let o = rng.in_box(DVec3::splat(-3.0), DVec3::splat(3.0));
+            let m = unit(&mut rng);
+            let e1 = m.any_orthonormal_vector();
+            let e2 = m.cross(e1);
+            let side = 0.02 + 0.4 * rng.unit();
+            let kappa = if k % 2 == 0 { 0.0 } else { 2.0 * rng.unit() };
+            let pixels: Vec<(DVec3, DVec3)> = (0..16)
+                .map(|j| {
+                    let (u, v) = if j < 4 {
+                        ((j % 2) as f64, (j / 2) as f64)
+                    } else {
+                        (rng.unit(), rng.unit())
+                    };
+                    let (x, y) = ((u - 0.5) * side, (v - 0.5) * side);
+                    let p = o + x * e1 + y * e2 + 0.5 * kappa * (x * x + y * y) * m;
+                    (p, (m - kappa * (x * e1 + y * e2)).normalize())
+                })
+                .collect();
+            let lo = pixels
+                .iter()
+                .fold(DVec3::splat(f64::MAX), |a, q| a.min(q.0));
+            let hi = pixels
+                .iter()
+                .fold(DVec3::splat(f64::MIN), |a, q| a.max(q.0));
+            let c = 0.5 * (lo + hi);
+            let nd = pixels
+                .iter()
+                .map(|q| q.1.dot(q.0 - c).abs())
+                .fold(0.0, f64::max);
+            let dm = pixels
+                .iter()
+                .map(|q| (q.0 - c).length())
+                .fold(0.0, f64::max);
+            let att = [
+                (1.0, 0.0, 0.0),
+                (1.0, 0.0, 1.0),
+                (0.0, 1.0, 1.0),
+                (0.3, 0.7, 0.2),
+            ][k % 4];
+            // a group: a box of side up to 1.5 at 1 to 12 of its sizes in front of the patch
+            let spread = 0.05 + 1.5 * rng.unit();
+            let dir = (m + 0.8 * unit(&mut rng)).normalize();
+            let centre = o + dir * (spread * (1.0 + 11.0 * rng.unit()) + side);
+            // few lights most often (one or two heavy ones off the centre err coherently)
+            let count = 1 + (rng.unit().powi(3) * 40.0) as usize;
+            let lights: Vec<(DVec3, f64)> = (0..count)
+                .map(|_| {
+                    let y = centre + rng.in_box(DVec3::splat(-0.5), DVec3::splat(0.5)) * spread;
+                    (y, 0.1 + rng.unit())
+                })
+                .collect();
+            if lights
+                .iter()
+                .any(|(y, _)| pixels.iter().any(|q| q.1.dot(*y - q.0) <= 0.0))
+            {
+                continue;
+            }
+            let (glo, ghi) = lights
+                .iter()
+                .fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |a, l| {
+                    (a.0.min(l.0), a.1.max(l.0))
+                });
+            let wsum: f64 = lights.iter().map(|l| l.1).sum();
+            let y0 = lights.iter().map(|l| l.0 * l.1).sum::<DVec3>() / wsum;
+            let gap = (lo - ghi).max(glo - hi).max(DVec3::ZERO);
+            let rho0 = gap.length();
+            let rho1 = (ghi - lo).abs().max((glo - hi).abs()).length();
+            if rho0 <= 0.0 {
+                continue;
+            }
+            // the exact maxima over the pixels' normals and the lights (the GPU bounds them
+            // by interval products, which are larger)
+            let ns = lights
+                .iter()
+                .flat_map(|l| pixels.iter().map(move |q| q.1.dot(l.0 - y0).abs()))
+                .fold(0.0, f64::max);
+            let nr = lights
+                .iter()
+                .flat_map(|l| pixels.iter().map(move |q| q.1.dot(l.0 - c).abs()))
+                .fold(0.0, f64::max)
+                + nd;
+            let mo = Moments::of(y0, lights.iter().copied());
+            let bound = scale * group_remainder(rho0, rho1, ns + nd, dm, nr, &mo, att);
+            let t = group_terms(y0 - c, &mo, att.0, att.1, att.2);
+            for (p, n) in &pixels {
+                let exact: f64 = lights
+                    .iter()
+                    .map(|(y, w)| w * exact(*y, *p, *n, att.0, att.1, att.2))
+                    .sum();
+                let e = (exact - evaluate(&t, *p - c, *n)).abs();
+                worst = worst.max(e / bound);
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn a_group_is_its_lights_to_second_order() {
+        // one light: the group's terms are the light's
+        let (y, c) = (DVec3::new(2.0, 1.5, -1.0), DVec3::ZERO);
+        let one = Moments::of(y, [(y, 0.7)]);
+        let (g, t) = (
+            group_terms(y - c, &one, 1.0, 0.0, 1.0),
+            terms(y - c, 1.0, 0.0, 1.0),
+        );
+        for k in 0..TERMS {
+            assert!(
+                (g[k] - 0.7 * t[k]).abs() <= 1e-15 * t[k].abs().max(1.0),
+                "term {k}"
+            );
+        }
+        // a pair: at the centre, the error of the group's value falls like spread^3 (the
+        // first and second moments are kept, so the leading error is third order)
+        let n = DVec3::Y;
+        let err = |s: f64| {
+            let lights = [
+                (y + DVec3::new(s, 0.3 * s, 0.0), 1.0),
+                (y - DVec3::new(s, 0.0, 0.5 * s), 2.0),
+            ];
+            let centre = y;
+            let m = Moments::of(centre, lights);
+            let t = group_terms(centre - c, &m, 1.0, 0.0, 1.0);
+            let exact: f64 = lights
+                .iter()
+                .map(|(l, w)| w * exact(*l, c, n, 1.0, 0.0, 1.0))
+                .sum();
+            (evaluate(&t, DVec3::ZERO, n) - exact).abs()
+        };
+        let order = (err(0.2) / err(0.1)).log2();
+        assert!((2.7..3.3).contains(&order), "error order {order}");
+    }
+
+    #[test]
+    fn the_group_remainder_bound_holds_and_an_eighth_of_it_does_not() {
+        let r = worst_group_ratio(1.0, 4000);
+        println!("worst measured group error / bound: {r}");
+        assert!(r <= 1.0, "measured error {r} x its bound");
+        let eighth = worst_group_ratio(0.125, 4000);
+        assert!(
+            eighth > 1.0,
+            "an eighth of the bound still holds ({eighth})"
+        );
     }
 
     #[test]

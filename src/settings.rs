@@ -224,6 +224,10 @@ pub struct Knobs {
     /// A certified budget may replace lights by the tile's far-field expansion
     /// (docs/many-lights.md, "Far field"); false: it only drops them.
     pub far_field: bool,
+    /// With the far field, tiles walk the light hierarchy: far groups of lights join the
+    /// expansion through their moments (docs/many-lights.md, "Light hierarchy"); false (the
+    /// default, measured faster on every bench scene so far): every light is tested one by one.
+    pub light_tree: bool,
 }
 
 impl Default for Knobs {
@@ -236,6 +240,7 @@ impl Default for Knobs {
             hdr: Hdr::default(),
             tile: DEFAULT_TILE,
             far_field: true,
+            light_tree: false,
         }
     }
 }
@@ -377,7 +382,7 @@ fn rgb(v: &toml::Value) -> std::result::Result<DVec3, String> {
 }
 
 /// Every accuracy/speed knob, in the order `sweep` reports them.
-pub static KNOBS: [Setting; 11] = [
+pub static KNOBS: [Setting; 12] = [
     Setting {
         name: "culling",
         values: "auto, none, tiled, clustered",
@@ -528,6 +533,17 @@ pub static KNOBS: [Setting; 11] = [
             Ok(())
         },
         get: |s| s.knobs.far_field.to_string(),
+    },
+    Setting {
+        name: "light_tree",
+        values: "true, false",
+        trades: "with the far field, tiles walk a light hierarchy (far groups join the expansion through their moments, bounded) instead of testing every light",
+        sweep: &["false", "true"],
+        set: |s, v| {
+            s.knobs.light_tree = boolean(v)?;
+            Ok(())
+        },
+        get: |s| s.knobs.light_tree.to_string(),
     },
 ];
 

@@ -477,6 +477,131 @@ scale = 0.5
     assert_clean(ctx);
 }
 
+/// The light hierarchy (`light_tree = true`): level 2 walks it, far groups join the expansion
+/// through their moments and far leaves light by light, each with its remainder in the bound.
+/// The image must pass check, every bound stay within the budget with no violation, the walk
+/// must take far nodes and fit on every tile (no fallback to every light), and the frame agree
+/// with the flat far field's within both bounds.
+#[test]
+fn the_light_hierarchy_keeps_the_bound() {
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let mut s = scene(
+        "far_field = true\nlight_tree = true",
+        r#"
+[[light_cloud]]
+count = 3000
+seed = 4
+bounds_min = [-6, 0.1, -6]
+bounds_max = [6, 0.9, 4]
+diffuse = [0.01, 0.04]
+specular = [0.0, 0.01]
+attenuation = [1, 0, 1]
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 6
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [0, 0.5, 0]
+scale = 0.5
+"#,
+    );
+    s.render.culling = Culling::Tiled;
+    s.render.light_budget = LightBudget::Error(eps);
+    s.render.specular = deferred_phong::scene::SpecularModel::Phong;
+    s.render.width = 128;
+    s.render.height = 96;
+    s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
+    s.camera.target = glam::DVec3::ZERO;
+    let r = check(&ctx, &s).unwrap();
+    println!("tree: {}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0);
+    assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+    assert!(r.end_to_end.max_abs_error <= r.culling.bound_max + 1e-3);
+    let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let tree = out.tree.expect("the frame walked the hierarchy");
+    println!("{tree:?}");
+    assert!(tree.far_nodes_per_tile_mean > 1.0, "{tree:?}");
+    assert_eq!(tree.fallback_tiles, 0, "{tree:?}");
+    assert!(
+        tree.nodes > 94 && tree.tree_bytes == tree.nodes * 368,
+        "{tree:?}"
+    );
+    // the flat far field's image: the two differ by at most both bounds (and f32)
+    s.render.knobs.light_tree = false;
+    let flat = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    assert!(flat.tree.is_none());
+    let (a, b) = (out.bound.as_ref().unwrap(), flat.bound.as_ref().unwrap());
+    for (k, (p, q)) in out.hdr.iter().zip(&flat.hdr).enumerate() {
+        for c in 0..3 {
+            let slack = a[k][c] + b[k][c] + 1e-3 * p[c].abs().max(q[c].abs()) + 1e-5;
+            assert!(
+                (p[c] - q[c]).abs() <= slack,
+                "pixel {k}: {p:?} against {q:?}"
+            );
+        }
+    }
+    assert_clean(ctx);
+}
+
+/// A tight, bright cluster of 640 lights (20 leaves, 3 roots) 20 units over a floor: every tile
+/// takes whole groups into its far field through their moments (about the roots, not the 20
+/// leaves light by light), and the image, whose far field is then all group expansion (its
+/// error coherent), still passes check within the bound.
+#[test]
+fn far_groups_join_by_their_moments_within_the_bound() {
+    let ctx = ctx();
+    let eps = 1.0 / 64.0;
+    let mut s = scene(
+        "far_field = true\nlight_tree = true",
+        r#"
+[[light_cloud]]
+count = 640
+seed = 9
+bounds_min = [-0.4, 19.6, -0.4]
+bounds_max = [0.4, 20.0, 0.4]
+diffuse = [0.1, 0.4]
+specular = [0, 0]
+attenuation = [1, 0, 1]
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 4
+"#,
+    );
+    s.render.culling = Culling::Tiled;
+    s.render.light_budget = LightBudget::Error(eps);
+    s.render.specular = deferred_phong::scene::SpecularModel::Phong;
+    s.render.width = 96;
+    s.render.height = 64;
+    s.camera.position = glam::DVec3::new(0.0, 5.0, 3.0);
+    s.camera.target = glam::DVec3::ZERO;
+    let r = check(&ctx, &s).unwrap();
+    println!("groups: {}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0);
+    assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+    let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let tree = out.tree.expect("the frame walked the hierarchy");
+    println!("{tree:?}");
+    assert_eq!(tree.fallback_tiles, 0, "{tree:?}");
+    assert!(
+        tree.far_nodes_per_tile_mean > 0.5 && tree.far_nodes_per_tile_mean <= 10.0,
+        "{tree:?}"
+    );
+    assert!(r.culling.lights_per_pixel_mean < 320.0, "{}", r.to_json());
+    // The second moments are used, not only bounded: the expansion errs by 1.2e-5 here, and
+    // 9.2e-5 with the M2 term left out of eq:far-group (both well inside the loose bound).
+    assert!(r.end_to_end.max_abs_error < 4e-5, "{}", r.to_json());
+    assert_clean(ctx);
+}
+
 /// One bright light over a floor with a loose budget: tiles at a short distance take it into
 /// their far field, where its Taylor error is coherent (over many lights the errors of
 /// different directions cancel, and no measurement could tell a remainder bound a hundred

@@ -13,7 +13,7 @@ fn read(rel: &str) -> String {
 }
 
 /// (file, marker, text the marked line must still compute).
-const EQUATIONS: [(&str, &str, &str); 33] = [
+const EQUATIONS: [(&str, &str, &str); 35] = [
     (
         "glsl/lighting.glsl",
         "ambient-light",
@@ -92,6 +92,16 @@ const EQUATIONS: [(&str, &str, &str); 33] = [
         "glsl/cull.comp",
         "far-remainder",
         "float third = 3.0 * g1 * nd * d2",
+    ),
+    (
+        "glsl/far_field.glsl",
+        "far-group",
+        "f += 0.5 * G[FAR_H[9u * a + 3u * j + k]] * M2[",
+    ),
+    (
+        "glsl/cull.comp",
+        "far-group-remainder",
+        "float k2 = (3.0 * g1 + 3.0 * g2 * rho1 * rho1) * ne;",
     ),
     ("src/lighting.rs", "spot-cone", "direction.dot(-l)"),
     ("src/lighting.rs", "directional", "Light::Directional"),

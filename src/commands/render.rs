@@ -177,6 +177,7 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
             "cull_ms": image.timings.as_ref().map(|t| t.cull_ms),
             "bound_max": image.bound_max(),
             "lists_overflowed": image.lists_overflowed,
+            "tree": image.tree,
         }));
     } else {
         let ms = image

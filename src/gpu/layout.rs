@@ -180,6 +180,34 @@ const _: () = assert!(offset_of!(GpuRun, range_pad) == 112);
 /// centre and count, then 3 channels x 19 coefficients).
 pub const FAR_RECORD_BYTES: u64 = 16 * 16;
 
+/// A node of the light hierarchy (common.glsl's `Node`; [`crate::gpu::tree`]).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuNode {
+    /// The bound of every light below (`run_bound` tests a node as a run).
+    pub run: GpuRun,
+    /// xyz: the lights' centroid Y (weighted by their summed diffuse channels); w: 1 if the
+    /// far field may take the node (point lights, no range, one attenuation, finite moments).
+    pub centre_flags: [f32; 4],
+    /// xyz: the attenuation a, b, c every light shares (where w of `centre_flags` is 1).
+    pub att: [f32; 4],
+    /// x: first child, y: children (0: a leaf), z: first light, w: lights.
+    pub links: [u32; 4],
+    /// Per channel of L_d: `sum w s` (s = y - Y).
+    pub s1: [[f32; 4]; 3],
+    /// Per channel (two vec4s each): `sum w s s^T` as xx yy zz xy | xz yz.
+    pub m2: [[f32; 4]; 6],
+    /// Per channel: `sum w |s|`, `sum w |s|^2`, `sum w |s|^3`, `sum w` (rounded up).
+    pub abs: [[f32; 4]; 3],
+}
+const _: () = assert!(size_of::<GpuNode>() == 128 + 16 * 15);
+const _: () = assert!(offset_of!(GpuNode, centre_flags) == 128);
+const _: () = assert!(offset_of!(GpuNode, att) == 144);
+const _: () = assert!(offset_of!(GpuNode, links) == 160);
+const _: () = assert!(offset_of!(GpuNode, s1) == 176);
+const _: () = assert!(offset_of!(GpuNode, m2) == 224);
+const _: () = assert!(offset_of!(GpuNode, abs) == 320);
+
 /// Candidates per [`GpuRun`] (cull.comp's RUN; one 32-bit word of verdict bits).
 pub const RUN: usize = 32;
 
@@ -554,8 +582,11 @@ pub struct CullPush {
     pub tiles_total: u32,
     /// `light_error_relative` (0: none).
     pub relative: f32,
+    /// The light hierarchy's roots: first node and count (`LIGHT_TREE`).
+    pub roots_first: u32,
+    pub roots_count: u32,
 }
-const _: () = assert!(size_of::<CullPush>() == 44);
+const _: () = assert!(size_of::<CullPush>() == 52);
 
 /// One vertex of the raster pass (vertex input, locations 0..2).
 #[repr(C)]

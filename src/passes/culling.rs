@@ -33,7 +33,8 @@ pub struct CullBuffers {
     pub lists: Option<Buffer>,
     /// The runs of level 1's lists ([`GpuRun`]), one per `RUN` list entries.
     pub list_runs: Option<Buffer>,
-    /// Host-visible: x = list entries allocated, y = 1 if a tile overflowed.
+    /// Host-visible: x = list entries allocated, y = 1 if a tile overflowed (+ 2 per record whose
+    /// hierarchy walk fell back), z = far nodes, w = records that walked the hierarchy.
     pub counters: Option<Buffer>,
     /// Per level-2 record, its far-field expansion (`FAR_VEC4S` vec4s; glsl/far_field.glsl).
     pub far: Option<Buffer>,
@@ -48,6 +49,12 @@ pub struct CullBuffers {
     pub pending: bool,
     /// Entries the last read frame asked for.
     pub asked_last: u64,
+    /// The last read frame's hierarchy walk: far nodes summed over the level-2 records, and
+    /// the records that walked it.
+    pub tree_far_nodes: u64,
+    pub tree_tiles: u64,
+    /// Records whose walk did not fit its arrays or the budget: they tested every light.
+    pub tree_fallbacks: u64,
 }
 
 impl CullBuffers {
@@ -157,7 +164,16 @@ impl CullBuffers {
             return Ok(0);
         };
         let words: &[u32] = bytemuck::cast_slice(&c[..16]);
-        let (asked, overflow) = (words[0] as u64, words[1] != 0);
+        let (asked, overflow) = (words[0] as u64, words[1] & 1 != 0);
+        self.tree_fallbacks = (words[1] >> 1) as u64;
+        self.tree_far_nodes = words[2] as u64;
+        self.tree_tiles = words[3] as u64;
+        log::debug!(
+            "light tree: {} far nodes over {} records, {} fell back to every light",
+            words[2],
+            words[3],
+            words[1] >> 1
+        );
         self.overflowed_last = overflow;
         self.asked_last = asked;
         if overflow {
@@ -218,6 +234,7 @@ impl CullPass {
             (12, storage),                           // runs of level 1's lists
             (13, storage),                           // objects: material, shading
             (14, storage),                           // far-field expansions (level 2)
+            (15, storage),                           // the light hierarchy (host)
         ];
         let push = std::mem::size_of::<CullPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
@@ -277,6 +294,7 @@ impl Pass for CullPass {
                 Descriptor::Buffer(runs.handle, vk::WHOLE_SIZE),
                 Descriptor::Buffer(io.scene.objects.handle(), vk::WHOLE_SIZE),
                 Descriptor::Buffer(far.handle, vk::WHOLE_SIZE),
+                Descriptor::Buffer(io.scene.light_tree.handle(), vk::WHOLE_SIZE),
             ],
         );
         Ok(())
@@ -295,6 +313,7 @@ impl Pass for CullPass {
             Use::buffer(io.scene.objects.handle(), read),
             Use::buffer(io.scene.lights.handle(), read),
             Use::buffer(io.scene.light_runs.handle(), read),
+            Use::buffer(io.scene.light_tree.handle(), read),
             Use::buffer(io.scene.frame_ubo.handle(), read),
         ]);
         for buf in [&b.tiles, &b.lists, &b.work, &b.list_runs, &b.far]
@@ -339,6 +358,8 @@ impl Pass for CullPass {
                     capacity: b.capacity,
                     tiles_total: plan.tiles(),
                     relative: plan.relative,
+                    roots_first: io.scene.tree_roots.0,
+                    roots_count: io.scene.tree_roots.1,
                 },
                 plan.level1,
             ),
@@ -355,6 +376,8 @@ impl Pass for CullPass {
                     capacity: b.capacity,
                     tiles_total: plan.tiles(),
                     relative: plan.relative,
+                    roots_first: io.scene.tree_roots.0,
+                    roots_count: io.scene.tree_roots.1,
                 },
                 plan.level2,
             ),

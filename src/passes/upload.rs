@@ -122,6 +122,11 @@ pub struct SceneBuffers {
     pub lights: Staged,
     /// The lights bounded [`RUN`] at a time, for culling ([`GpuRun::of`]).
     pub light_runs: Staged,
+    /// The light hierarchy (`gpu::tree`), for frames whose culling walks it (else empty).
+    pub light_tree: Staged,
+    /// Its roots (first node, count), and the host milliseconds the last build took.
+    pub tree_roots: (u32, u32),
+    pub tree_ms: f64,
     pub vertices: Staged,
     pub indices: Staged,
     /// `precision = "f64"` only (empty otherwise): objects, vertices, lights and materials in
@@ -149,6 +154,9 @@ impl Default for SceneBuffers {
             materials: Staged::new("materials", storage),
             lights: Staged::new("lights", storage | vk::BufferUsageFlags::UNIFORM_BUFFER),
             light_runs: Staged::new("light runs", storage),
+            light_tree: Staged::new("light tree", storage),
+            tree_roots: (0, 0),
+            tree_ms: 0.0,
             vertices: Staged::new("vertices", vk::BufferUsageFlags::VERTEX_BUFFER),
             // Also read as a storage buffer by the f64 lighting (its triangles' vertices).
             indices: Staged::new("indices", vk::BufferUsageFlags::INDEX_BUFFER | storage),
@@ -225,13 +233,14 @@ pub fn spatial_permutation(lights: &[GpuLight]) -> Vec<usize> {
 }
 
 impl SceneBuffers {
-    fn all_mut(&mut self) -> [&mut Staged; 11] {
+    fn all_mut(&mut self) -> [&mut Staged; 12] {
         [
             &mut self.frame_ubo,
             &mut self.objects,
             &mut self.materials,
             &mut self.lights,
             &mut self.light_runs,
+            &mut self.light_tree,
             &mut self.vertices,
             &mut self.indices,
             &mut self.objects64,
@@ -241,13 +250,19 @@ impl SceneBuffers {
         ]
     }
 
-    fn all(&self) -> [&Staged; 11] {
+    /// Bytes of the light hierarchy last staged.
+    pub fn light_tree_bytes(&self) -> u64 {
+        self.light_tree.last.len() as u64
+    }
+
+    fn all(&self) -> [&Staged; 12] {
         [
             &self.frame_ubo,
             &self.objects,
             &self.materials,
             &self.lights,
             &self.light_runs,
+            &self.light_tree,
             &self.vertices,
             &self.indices,
             &self.objects64,
@@ -257,8 +272,15 @@ impl SceneBuffers {
         ]
     }
 
-    /// Convert the frame to its GPU form (f64 -> f32) and stage whatever changed.
-    pub fn update(&mut self, ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
+    /// Convert the frame to its GPU form (f64 -> f32) and stage whatever changed; `tree`: build
+    /// the light hierarchy too (the frame's culling walks it).
+    pub fn update(
+        &mut self,
+        ctx: &Context,
+        frame: &Frame,
+        batches: &LightBatches,
+        tree: bool,
+    ) -> Result<()> {
         let mut objects: Vec<GpuObject> = Vec::new();
         let mut objects64: Vec<GpuObject64> = Vec::new();
         let f64_mode = frame.knobs.precision == crate::settings::Precision::F64;
@@ -354,6 +376,22 @@ impl SceneBuffers {
         )?;
         self.light_runs
             .update(ctx, bytemuck::cast_slice(&GpuRun::of(&lights)))?;
+        // Rebuilt every frame it is used (lights move in view space with the camera); the
+        // staging compare then skips the copy when nothing moved.
+        let start = std::time::Instant::now();
+        let t = if tree {
+            crate::gpu::tree::build(&lights)
+        } else {
+            crate::gpu::tree::LightTree::default()
+        };
+        self.tree_ms = if tree {
+            start.elapsed().as_secs_f64() * 1e3
+        } else {
+            0.0
+        };
+        self.tree_roots = t.roots;
+        self.light_tree
+            .update(ctx, bytemuck::cast_slice(&t.nodes))?;
         if f64_mode {
             let lights64: Vec<GpuLight64> = order
                 .iter()

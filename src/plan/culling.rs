@@ -82,6 +82,8 @@ pub struct CullPlan {
     pub relative: f32,
     /// Level 2 may replace far lights by the tile's expansion ([`far_field`]).
     pub far_field: bool,
+    /// With the far field, level 2 walks the light hierarchy ([`light_tree`]).
+    pub tree: bool,
     /// Sides in pixels of a super tile (level 1) and a tile (level 2): [`cull_tiles`].
     pub tile_px: (u32, u32),
     /// Super tiles (level 1) and tiles (level 2) per row and column.
@@ -114,6 +116,14 @@ pub fn far_field(frame: &Frame) -> bool {
         && frame.light_budget.absolute().is_some()
 }
 
+/// Whether a culled frame with the far field walks the light hierarchy (`gpu::tree`): level 2
+/// takes far groups into its expansion through their moments and tests only the lights of the
+/// groups it opens, and level 1 does nothing (docs/many-lights.md, "Light hierarchy"). The
+/// `light_tree` knob (true by default).
+pub fn light_tree(frame: &Frame) -> bool {
+    far_field(frame) && frame.knobs.light_tree
+}
+
 /// The culling `frame` gets: `None` to light every pixel with every light.
 pub fn cull_plan(frame: &Frame) -> Option<CullPlan> {
     let culling = match frame.culling {
@@ -140,6 +150,7 @@ pub fn cull_plan(frame: &Frame) -> Option<CullPlan> {
         limit,
         relative,
         far_field: far_field(frame),
+        tree: light_tree(frame),
         tile_px,
         level1: tiles(tile_px.0),
         level2: tiles(tile_px.1),

@@ -71,6 +71,10 @@ pub fn shader_defines(
         "FAR_FIELD".into(),
         flag(slices.is_some() && super::culling::far_field(frame)),
     ));
+    d.push((
+        "LIGHT_TREE".into(),
+        flag(slices.is_some() && super::culling::light_tree(frame)),
+    ));
     d.push(("SLICES".into(), slices.unwrap_or(1).to_string()));
     d.push(("LIGHT_WINDOWS".into(), LIGHT_WINDOWS.to_string()));
     d
@@ -144,13 +148,18 @@ impl Plan {
     }
 }
 
+/// Nodes one wave of cull.comp's hierarchy walk holds (`TREE_WAVE`), and leaves it may open
+/// (`TREE_NEAR`: 32 lights each); a tile whose walk needs more tests every light instead.
+pub const TREE_WAVE: u32 = 512;
+pub const TREE_NEAR: u32 = 1024;
+
 /// cull.comp's defines: the frame's `defines` with SLICES replaced (level 1 is never sliced),
 /// WG (the workgroup's invocations: 256 at level 1, one per pixel of a tile at level 2; on
 /// lavapipe a barrier costs more the more invocations wait at it, and level 2 has many small
 /// tiles), CULL_LEVEL, and KEEP_WORDS, the words of pass A's verdict bits: what
 /// `shared_memory` bytes leave after cull.comp's other shared arrays (under 12 KiB, with 4 KiB
 /// to spare, and at level 2 with FAR_FIELD the far terms' reduction, 10 more floats per
-/// invocation), at most 16 KiB.
+/// invocation, and with LIGHT_TREE the walk's arrays), at most 16 KiB.
 pub fn cull_defines(
     defines: &[(String, String)],
     level: u32,
@@ -163,8 +172,17 @@ pub fn cull_defines(
     } else {
         (tile * tile).max(64)
     };
-    let far = level == 2 && defines.iter().any(|(k, v)| k == "FAR_FIELD" && v == "1");
-    let reserved = 16384 + if far { 10 * 4 * threads + 512 } else { 0 };
+    let on = |name: &str| defines.iter().any(|(k, v)| k == name && v == "1");
+    let far = level == 2 && on("FAR_FIELD");
+    // the walk's two waves of nodes, the opened leaves and the groups' expansion
+    let tree = level == 2 && on("LIGHT_TREE");
+    let reserved = 16384
+        + if far { 10 * 4 * threads + 512 } else { 0 }
+        + if tree {
+            4 * (2 * TREE_WAVE + TREE_NEAR) + 4 * 64
+        } else {
+            0
+        };
     let keep_words = (shared_memory.saturating_sub(reserved) / 4).clamp(1, 4096);
     defines
         .iter()
@@ -179,6 +197,8 @@ pub fn cull_defines(
             ("KEEP_WORDS".to_string(), keep_words.to_string()),
             ("WG".to_string(), threads.to_string()),
             ("CULL_LEVEL".to_string(), level.to_string()),
+            ("TREE_WAVE".to_string(), TREE_WAVE.to_string()),
+            ("TREE_NEAR".to_string(), TREE_NEAR.to_string()),
         ])
         .collect()
 }

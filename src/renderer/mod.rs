@@ -34,7 +34,9 @@ mod oneshot;
 mod results;
 
 pub use oneshot::{render, render_frame, render_warm, FirstUse};
-pub use results::{count_saturated, saturate_f32, GBuffer, RenderOptions, RenderOutput, Timings};
+pub use results::{
+    count_saturated, saturate_f32, GBuffer, RenderOptions, RenderOutput, Timings, TreeStats,
+};
 
 use crate::error::{Error, Result};
 use crate::frame::Frame;
@@ -286,6 +288,17 @@ impl Renderer {
                 bound,
                 list_entries,
                 lists_overflowed: r.cull.overflowed_last,
+                tree: culling.filter(|c| c.tree).map(|_| {
+                    let bytes = r.scene.light_tree_bytes();
+                    TreeStats {
+                        tree_ms: r.scene.tree_ms,
+                        nodes: bytes / std::mem::size_of::<crate::gpu::layout::GpuNode>() as u64,
+                        tree_bytes: bytes,
+                        far_nodes_per_tile_mean: r.cull.tree_far_nodes as f64
+                            / r.cull.tree_tiles.max(1) as f64,
+                        fallback_tiles: r.cull.tree_fallbacks,
+                    }
+                }),
             })
         })
     }
@@ -517,7 +530,12 @@ impl Renderer {
                 culling.is_some(),
             )?);
         }
-        self.scene.update(ctx, frame, &batches)?;
+        self.scene.update(
+            ctx,
+            frame,
+            &batches,
+            culling.as_ref().is_some_and(|c| c.tree),
+        )?;
         if let Some(g) = read_gbuffer {
             let pixels = extent.width as u64 * extent.height as u64;
             self.readback.reserve(ctx, pixels, g)?;

@@ -145,6 +145,21 @@ pub struct RenderOutput {
     pub list_entries: u64,
     /// With culling: whether some tile's list did not fit (those tiles used their parent's).
     pub lists_overflowed: bool,
+    /// With the light hierarchy (`CullPlan::tree`): its build on the host (ms), its nodes and
+    /// bytes on the device, and the far nodes per level-2 record that walked it (mean).
+    pub tree: Option<TreeStats>,
+}
+
+/// The light hierarchy of a frame ([`RenderOutput::tree`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct TreeStats {
+    pub tree_ms: f64,
+    pub nodes: u64,
+    pub tree_bytes: u64,
+    pub far_nodes_per_tile_mean: f64,
+    /// Level-2 records whose walk fell back to testing every light (its arrays or the budget
+    /// did not fit).
+    pub fallback_tiles: u64,
 }
 
 impl RenderOutput {
