@@ -113,7 +113,12 @@ fn every_knob_value_reaches_the_shaders() {
     for k in KNOBS.iter().filter(|k| {
         !matches!(
             k.name,
-            "culling" | "light_error" | "light_cutoff" | "light_error_relative" | "far_field"
+            "culling"
+                | "light_error"
+                | "light_cutoff"
+                | "light_error_relative"
+                | "far_field"
+                | "light_tree"
         )
     }) {
         for v in k.sweep {
@@ -130,12 +135,19 @@ fn every_knob_value_reaches_the_shaders() {
             );
         }
     }
-    // far_field acts on a certified budget only: there it is a shader variant too.
+    // far_field (and light_tree) act on a certified budget only: there they are shader
+    // variants too.
     let budget = set(&bases[0], &["culling=tiled", "light_error=1/256"]);
     assert_ne!(
         spirv_of(&set(&budget, &["far_field=false"])),
         spirv_of(&budget),
         "far_field=false compiles to the default's SPIR-V"
+    );
+    // and so is light_tree, with the far field
+    assert_ne!(
+        spirv_of(&set(&budget, &["light_tree=true"])),
+        spirv_of(&budget),
+        "light_tree=true compiles to the default's SPIR-V"
     );
 }
 

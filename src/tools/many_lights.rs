@@ -52,6 +52,16 @@ pub struct ManyLightsCase {
     pub light_cutoff: Option<f64>,
     /// The certified budget could replace far lights by each tile's expansion.
     pub far_field: bool,
+    /// Level 2 walked the light hierarchy (`light_tree`), its host build time, the far nodes
+    /// per level-2 record (mean) and the records whose walk fell back to every light.
+    pub light_tree: bool,
+    pub tree_ms: Option<f64>,
+    pub far_nodes_per_tile_mean: Option<f64>,
+    pub tree_fallback_tiles: Option<u64>,
+    /// Device bytes: the light buffer, the hierarchy, and the light lists the frame wrote.
+    pub light_buffer_bytes: u64,
+    pub tree_bytes: u64,
+    pub list_bytes: u64,
     pub cull_ms: f64,
     pub shade_ms: f64,
     /// Whole frame on the GPU (first to last timestamp).
@@ -151,31 +161,38 @@ scale = 0.8
 }
 
 /// The configurations measured per light count and variant: culling, budget, far field.
-fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget, bool)> {
+fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget, bool, bool)> {
     let tau = 1.0 / 256.0;
     match variant {
-        "spot" => return vec![(Culling::Tiled, LightBudget::Error(0.0), true)],
+        "spot" => return vec![(Culling::Tiled, LightBudget::Error(0.0), true, false)],
         // exact: every light beyond its range is exactly 0
         "range" => {
             return vec![
-                (Culling::Tiled, LightBudget::Error(0.0), true),
-                (Culling::Clustered, LightBudget::Error(0.0), true),
+                (Culling::Tiled, LightBudget::Error(0.0), true, false),
+                (Culling::Clustered, LightBudget::Error(0.0), true, false),
             ]
         }
         _ => {}
     }
     let mut c = vec![
-        (Culling::Tiled, LightBudget::Cutoff(tau), true),
-        (Culling::Clustered, LightBudget::Cutoff(tau), true),
+        (Culling::Tiled, LightBudget::Cutoff(tau), true, false),
+        (Culling::Clustered, LightBudget::Cutoff(tau), true, false),
     ];
     // A certified budget tests (and with the far field accumulates) each of a super tile's
     // lights in each of its tiles: run it only where brute force itself is affordable, with
     // the far field and without (dropping alone keeps nearly every light of this family).
     if lights <= 10_000 {
-        c.push((Culling::Tiled, LightBudget::Error(tau), true));
-        c.push((Culling::Tiled, LightBudget::Error(tau), false));
+        c.push((Culling::Tiled, LightBudget::Error(tau), true, false));
+        c.push((Culling::Tiled, LightBudget::Error(tau), false, false));
+        // the light hierarchy against the flat far field (the `light_tree` knob)
+        c.push((Culling::Tiled, LightBudget::Error(tau), true, true));
         // lightcuts' 2% (Weber's law), certified, with the absolute 1/256 as its floor
-        c.push((Culling::Tiled, LightBudget::Relative(tau, 0.02), true));
+        c.push((
+            Culling::Tiled,
+            LightBudget::Relative(tau, 0.02),
+            true,
+            false,
+        ));
     }
     c
 }
@@ -332,11 +349,12 @@ pub fn run(
                     rate = Some(ms / evals(&out) as f64);
                     brute_ms = Some(ms);
                 }
-                for (culling, budget, far_field) in configurations(variant, n) {
+                for (culling, budget, far_field, tree) in configurations(variant, n) {
                     let mut s = base.clone();
                     s.render.culling = culling;
                     s.render.light_budget = budget;
                     s.render.knobs.far_field = far_field;
+                    s.render.knobs.light_tree = tree;
                     if n == counts[0] {
                         warm_up(ctx, &mut r, &s)?;
                     }
@@ -361,6 +379,13 @@ pub fn run(
                             .then_some(budget.relative()),
                         light_cutoff,
                         far_field: far_field && crate::plan::culling::far_field(&frame),
+                        light_tree: out.tree.is_some(),
+                        tree_ms: out.tree.map(|t| t.tree_ms),
+                        far_nodes_per_tile_mean: out.tree.map(|t| t.far_nodes_per_tile_mean),
+                        tree_fallback_tiles: out.tree.map(|t| t.fallback_tiles),
+                        light_buffer_bytes: out.batches.buffer_bytes(),
+                        tree_bytes: out.tree.map_or(0, |t| t.tree_bytes),
+                        list_bytes: 4 * out.list_entries,
                         cull_ms: cull,
                         shade_ms: shade,
                         frame_ms: ms,
@@ -396,6 +421,7 @@ pub fn table(cases: &[ManyLightsCase]) -> String {
     for c in cases {
         let budget = match (c.light_error, c.light_error_relative, c.light_cutoff) {
             (Some(e), Some(r), _) => format!("light_error {e}, relative {r}"),
+            (Some(e), None, _) if c.light_tree => format!("light_error {e}, light tree"),
             (Some(e), None, _) if c.far_field => format!("light_error {e}"),
             (Some(e), None, _) if e > 0.0 => format!("light_error {e}, no far field"),
             (Some(e), None, _) => format!("light_error {e}"),
