@@ -758,7 +758,12 @@ bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
             uint stack[TREE_STACK];
             uint top = 0u;
             for (uint j = 0u; j < N.links.y; ++j) stack[top++] = N.links.x + j;
-            while (top > 0u) {
+            // (llvmpipe ends a loop after 65,535 iterations: a walk that long fails instead)
+            for (uint steps = 0u; top > 0u; ++steps) {
+                if (steps >= 60000u) {
+                    s_walk_fail = 1u;
+                    break;
+                }
                 uint m = stack[--top];
                 if (!walk_node(m, t, tau, da, dd, ds, acc, far_nodes)) continue;
                 uvec4 links = nodes[m].links;

@@ -430,9 +430,10 @@ fn bench_many_lights_prints_one_line_per_configuration() {
         .output()
         .unwrap();
     let lines = json_lines(&run);
-    // point: 5 configurations per count (cutoff tiled and clustered, error with and without
-    // the far field, relative); spot: 1; range: 2 (tiled and clustered, exact)
-    assert_eq!(lines.len(), 16, "{lines:?}");
+    // point: 6 configurations per count (cutoff tiled and clustered, error with and without
+    // the far field and with the light tree, relative); spot: 1; range: 2 (tiled and
+    // clustered, exact)
+    assert_eq!(lines.len(), 18, "{lines:?}");
     for l in &lines {
         for k in [
             "lights",
@@ -453,9 +454,17 @@ fn bench_many_lights_prints_one_line_per_configuration() {
             "measured_max_abs_error",
             "far_field",
             "light_error_relative",
+            "light_tree",
+            "tree_ms",
+            "far_nodes_per_tile_mean",
+            "tree_fallback_tiles",
+            "light_buffer_bytes",
+            "tree_bytes",
+            "list_bytes",
         ] {
             assert!(l.get(k).is_some(), "missing {k} in {l}");
         }
+        assert_eq!(l["light_tree"], l["tree_ms"].is_number(), "{l}");
         assert_eq!(l["bound_violations"], 0, "{l}");
         assert!(
             l["measured_max_abs_error"].as_f64().unwrap()

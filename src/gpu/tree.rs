@@ -174,6 +174,20 @@ fn merge(a: &GpuRun, b: &GpuRun) -> GpuRun {
     }
 }
 
+/// The nodes [`build`] makes for `lights` lights (for the device-limit check before it runs).
+pub fn node_count(lights: usize) -> u64 {
+    if lights == 0 {
+        return 0;
+    }
+    let mut count = lights.div_ceil(RUN);
+    let mut total = count;
+    while count > BRANCH {
+        count = count.div_ceil(BRANCH);
+        total += count;
+    }
+    total as u64
+}
+
 /// The hierarchy over `lights` (in the light buffer's order).
 pub fn build(lights: &[GpuLight]) -> LightTree {
     if lights.is_empty() {
@@ -236,6 +250,7 @@ mod tests {
             })
             .collect();
         let tree = build(&lights);
+        assert_eq!(tree.nodes.len() as u64, node_count(lights.len()));
         let (r0, rn) = tree.roots;
         assert!(rn as usize <= BRANCH);
         let covered: u32 = (r0..r0 + rn).map(|r| tree.nodes[r as usize].links[3]).sum();

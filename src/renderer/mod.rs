@@ -685,6 +685,19 @@ fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<
             frame.lights.len()
         )));
     }
+    // The culling pass binds the light hierarchy as one storage buffer.
+    if crate::plan::culling::light_tree(frame) {
+        let bytes = crate::gpu::tree::node_count(frame.lights.len())
+            * std::mem::size_of::<crate::gpu::layout::GpuNode>() as u64;
+        if bytes > limits.max_storage_buffer_range as u64 {
+            return Err(Error::Limit(format!(
+                "light_tree: {} lights make a {bytes}-byte hierarchy, beyond this device's \
+                 maxStorageBufferRange {}",
+                frame.lights.len(),
+                limits.max_storage_buffer_range
+            )));
+        }
+    }
     // The vertex stage binds the whole light list as one storage buffer.
     if batches.buffer_bytes() > limits.max_storage_buffer_range as u64 {
         return Err(Error::Limit(format!(
