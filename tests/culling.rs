@@ -479,9 +479,9 @@ scale = 0.5
 
 /// The light hierarchy (`light_tree = true`): level 2 walks it, far groups join the expansion
 /// through their moments and far leaves light by light, each with its remainder in the bound.
-/// The image must pass check, every bound stay within the budget with no violation, the walk
-/// must take far nodes and fit on every tile (no fallback to every light), and the frame agree
-/// with the flat far field's within both bounds.
+/// The image must pass check (tiled and clustered), every bound stay within the budget with no
+/// violation, the walk must take far nodes and fit on every tile (no fallback to every light),
+/// and the frame agree with the flat far field's within both bounds.
 #[test]
 fn the_light_hierarchy_keeps_the_bound() {
     let ctx = ctx();
@@ -523,6 +523,17 @@ scale = 0.5
     assert_eq!(r.culling.bound_violations, 0);
     assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
     assert!(r.end_to_end.max_abs_error <= r.culling.bound_max + 1e-3);
+    // clustered: the walk runs per depth slice
+    let mut clustered = s.clone();
+    clustered.render.culling = Culling::Clustered;
+    let rc = check(&ctx, &clustered).unwrap();
+    assert!(rc.pass, "clustered: {}", rc.to_json());
+    assert_eq!(rc.culling.bound_violations, 0);
+    assert!(
+        rc.culling.bound_max <= eps * (1.0 + 1e-4),
+        "{}",
+        rc.to_json()
+    );
     let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
     let tree = out.tree.expect("the frame walked the hierarchy");
     println!("{tree:?}");
