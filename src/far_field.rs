@@ -294,6 +294,70 @@ mod tests {
     use super::*;
     use crate::rng::SeededRng;
 
+    /// A tile's pixels as a patch of a plane (flat or bent) sees them, and what the bounds
+    /// reduce over them.
+    struct Patch {
+        pixels: Vec<(DVec3, DVec3)>,
+        lo: DVec3,
+        hi: DVec3,
+        nlo: DVec3,
+        nhi: DVec3,
+        c: DVec3,
+        nd: f64,
+        dm: f64,
+    }
+
+    /// 16 pixels (the corners, then random points) of the patch at `o` with normal `m`, sides
+    /// `s1`, `s2` and bend `kappa`.
+    fn patch(rng: &mut SeededRng, o: DVec3, m: DVec3, s1: f64, s2: f64, kappa: f64) -> Patch {
+        let e1 = m.any_orthonormal_vector();
+        let e2 = m.cross(e1);
+        let pixels: Vec<(DVec3, DVec3)> = (0..16)
+            .map(|j| {
+                let (u, v) = if j < 4 {
+                    ((j % 2) as f64, (j / 2) as f64)
+                } else {
+                    (rng.unit(), rng.unit())
+                };
+                let (x, y) = ((u - 0.5) * s1, (v - 0.5) * s2);
+                let p = o + x * e1 + y * e2 + 0.5 * kappa * (x * x + y * y) * m;
+                (p, (m - kappa * (x * e1 + y * e2)).normalize())
+            })
+            .collect();
+        let fold = |f: fn(DVec3, DVec3) -> DVec3, start: f64, normals: bool| {
+            pixels.iter().fold(DVec3::splat(start), |a, q| {
+                f(a, if normals { q.1 } else { q.0 })
+            })
+        };
+        let (lo, hi) = (
+            fold(DVec3::min, f64::MAX, false),
+            fold(DVec3::max, f64::MIN, false),
+        );
+        let (nlo, nhi) = (
+            fold(DVec3::min, f64::MAX, true),
+            fold(DVec3::max, f64::MIN, true),
+        );
+        let c = 0.5 * (lo + hi);
+        let nd = pixels
+            .iter()
+            .map(|q| q.1.dot(q.0 - c).abs())
+            .fold(0.0, f64::max);
+        let dm = pixels
+            .iter()
+            .map(|q| (q.0 - c).length())
+            .fold(0.0, f64::max);
+        Patch {
+            pixels,
+            lo,
+            hi,
+            nlo,
+            nhi,
+            c,
+            nd,
+            dm,
+        }
+    }
+
     /// Random tiles (patches of planes, flat or bent, as a tile's pixels see them), lights in
     /// front of them and the patches' own points and normals: the largest ratio of the
     /// measured remainder (f64) to its bound, its three terms scaled by `keep`, over `cases`.
@@ -309,44 +373,18 @@ mod tests {
             // a patch: origin o, axes e1, e2 (sides up to 0.5), normal m, bend kappa
             let o = rng.in_box(DVec3::splat(-3.0), DVec3::splat(3.0));
             let m = unit(&mut rng);
-            let e1 = m.any_orthonormal_vector();
-            let e2 = m.cross(e1);
             let (s1, s2) = (0.02 + 0.5 * rng.unit(), 0.02 + 0.5 * rng.unit());
             let kappa = if k % 3 == 0 { 0.0 } else { 2.0 * rng.unit() };
-            let pixels: Vec<(DVec3, DVec3)> = (0..16)
-                .map(|j| {
-                    // the corners, then random points
-                    let (u, v) = if j < 4 {
-                        ((j % 2) as f64, (j / 2) as f64)
-                    } else {
-                        (rng.unit(), rng.unit())
-                    };
-                    let (x, y) = ((u - 0.5) * s1, (v - 0.5) * s2);
-                    let p = o + x * e1 + y * e2 + 0.5 * kappa * (x * x + y * y) * m;
-                    let n = (m - kappa * (x * e1 + y * e2)).normalize();
-                    (p, n)
-                })
-                .collect();
-            let lo = pixels
-                .iter()
-                .fold(DVec3::splat(f64::MAX), |a, q| a.min(q.0));
-            let hi = pixels
-                .iter()
-                .fold(DVec3::splat(f64::MIN), |a, q| a.max(q.0));
-            let (nlo, nhi) = pixels
-                .iter()
-                .fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |a, q| {
-                    (a.0.min(q.1), a.1.max(q.1))
-                });
-            let c = 0.5 * (lo + hi);
-            let nd = pixels
-                .iter()
-                .map(|q| q.1.dot(q.0 - c).abs())
-                .fold(0.0, f64::max);
-            let dm = pixels
-                .iter()
-                .map(|q| (q.0 - c).length())
-                .fold(0.0, f64::max);
+            let Patch {
+                pixels,
+                lo,
+                hi,
+                nlo,
+                nhi,
+                c,
+                nd,
+                dm,
+            } = patch(&mut rng, o, m, s1, s2, kappa);
             let att = [
                 (1.0, 0.0, 0.0),
                 (1.0, 0.0, 1.0),
@@ -440,37 +478,17 @@ mod tests {
         for k in 0..cases {
             let o = rng.in_box(DVec3::splat(-3.0), DVec3::splat(3.0));
             let m = unit(&mut rng);
-            let e1 = m.any_orthonormal_vector();
-            let e2 = m.cross(e1);
             let side = 0.02 + 0.4 * rng.unit();
             let kappa = if k % 2 == 0 { 0.0 } else { 2.0 * rng.unit() };
-            let pixels: Vec<(DVec3, DVec3)> = (0..16)
-                .map(|j| {
-                    let (u, v) = if j < 4 {
-                        ((j % 2) as f64, (j / 2) as f64)
-                    } else {
-                        (rng.unit(), rng.unit())
-                    };
-                    let (x, y) = ((u - 0.5) * side, (v - 0.5) * side);
-                    let p = o + x * e1 + y * e2 + 0.5 * kappa * (x * x + y * y) * m;
-                    (p, (m - kappa * (x * e1 + y * e2)).normalize())
-                })
-                .collect();
-            let lo = pixels
-                .iter()
-                .fold(DVec3::splat(f64::MAX), |a, q| a.min(q.0));
-            let hi = pixels
-                .iter()
-                .fold(DVec3::splat(f64::MIN), |a, q| a.max(q.0));
-            let c = 0.5 * (lo + hi);
-            let nd = pixels
-                .iter()
-                .map(|q| q.1.dot(q.0 - c).abs())
-                .fold(0.0, f64::max);
-            let dm = pixels
-                .iter()
-                .map(|q| (q.0 - c).length())
-                .fold(0.0, f64::max);
+            let Patch {
+                pixels,
+                lo,
+                hi,
+                c,
+                nd,
+                dm,
+                ..
+            } = patch(&mut rng, o, m, side, side, kappa);
             let att = [
                 (1.0, 0.0, 0.0),
                 (1.0, 0.0, 1.0),

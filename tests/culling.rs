@@ -400,21 +400,18 @@ fn a_relative_budget_holds_max_of_absolute_and_relative_per_pixel() {
     assert_clean(ctx);
 }
 
-/// The far field: with a certified budget, level-2 tiles replace far lights by a local
-/// expansion whose remainder is part of the bound. It must pass check against the exact sum
-/// (the far field may err either way, by at most its bound), keep every bound within the
-/// budget, and evaluate fewer lights per pixel than dropping alone; tiled and clustered,
-/// Phong and Blinn-Phong.
-#[test]
-fn the_far_field_keeps_the_bound_and_evaluates_fewer_lights() {
-    use deferred_phong::scene::SpecularModel;
-    let ctx = ctx();
-    let eps = 1.0 / 512.0;
-    // A wider, denser cloud than `many`: most lights are far from most tiles.
-    let cloud = |far: bool, culling: Culling, specular: SpecularModel, eps: f64| {
-        let mut s = scene(
-            &format!("far_field = {far}"),
-            r#"
+/// A wider, denser cloud than `many` (3,000 lights over a 12x10 floor, a sphere), seen from
+/// above as a many-lights view of a floor (tiles of small boxes): most lights are far from
+/// most tiles. `render_extra`: more `[render]` keys.
+fn far_cloud(
+    render_extra: &str,
+    culling: Culling,
+    specular: deferred_phong::scene::SpecularModel,
+    eps: f64,
+) -> Scene {
+    let mut s = scene(
+        render_extra,
+        r#"
 [[light_cloud]]
 count = 3000
 seed = 4
@@ -435,16 +432,29 @@ material = "a"
 translate = [0, 0.5, 0]
 scale = 0.5
 "#,
-        );
-        s.render.culling = culling;
-        s.render.light_budget = LightBudget::Error(eps);
-        s.render.specular = specular;
-        // from above, as a many-lights view of a floor (tiles of small boxes)
-        s.render.width = 128;
-        s.render.height = 96;
-        s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
-        s.camera.target = glam::DVec3::ZERO;
-        s
+    );
+    s.render.culling = culling;
+    s.render.light_budget = LightBudget::Error(eps);
+    s.render.specular = specular;
+    s.render.width = 128;
+    s.render.height = 96;
+    s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
+    s.camera.target = glam::DVec3::ZERO;
+    s
+}
+
+/// The far field: with a certified budget, level-2 tiles replace far lights by a local
+/// expansion whose remainder is part of the bound. It must pass check against the exact sum
+/// (the far field may err either way, by at most its bound), keep every bound within the
+/// budget, and evaluate fewer lights per pixel than dropping alone; tiled and clustered,
+/// Phong and Blinn-Phong.
+#[test]
+fn the_far_field_keeps_the_bound_and_evaluates_fewer_lights() {
+    use deferred_phong::scene::SpecularModel;
+    let ctx = ctx();
+    let eps = 1.0 / 512.0;
+    let cloud = |far: bool, culling: Culling, specular: SpecularModel, eps: f64| {
+        far_cloud(&format!("far_field = {far}"), culling, specular, eps)
     };
     // (far field off, then on) for tiled Phong; on alone for the others
     let mut lights = Vec::new();
@@ -486,37 +496,12 @@ scale = 0.5
 fn the_light_hierarchy_keeps_the_bound() {
     let ctx = ctx();
     let eps = 1.0 / 256.0;
-    let mut s = scene(
+    let mut s = far_cloud(
         "far_field = true\nlight_tree = true",
-        r#"
-[[light_cloud]]
-count = 3000
-seed = 4
-bounds_min = [-6, 0.1, -6]
-bounds_max = [6, 0.9, 4]
-diffuse = [0.01, 0.04]
-specular = [0.0, 0.01]
-attenuation = [1, 0, 1]
-
-[[object]]
-primitive = "plane"
-material = "b"
-scale = 6
-
-[[object]]
-primitive = "sphere"
-material = "a"
-translate = [0, 0.5, 0]
-scale = 0.5
-"#,
+        Culling::Tiled,
+        deferred_phong::scene::SpecularModel::Phong,
+        eps,
     );
-    s.render.culling = Culling::Tiled;
-    s.render.light_budget = LightBudget::Error(eps);
-    s.render.specular = deferred_phong::scene::SpecularModel::Phong;
-    s.render.width = 128;
-    s.render.height = 96;
-    s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
-    s.camera.target = glam::DVec3::ZERO;
     let r = check(&ctx, &s).unwrap();
     println!("tree: {}", r.to_json());
     assert!(r.pass, "{}", r.to_json());
