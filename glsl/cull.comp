@@ -31,6 +31,9 @@
 // parent's list for tiles (and, with SLICES > 1, depth slices of a tile: clusters). The dropped
 // sums of level 2 include the parent's. A budget gives level 1 LEVEL1_SHARE of itself, level 2
 // the rest; with FAR_FIELD, level 2 may also replace lights by its far-field expansion.
+// With LIGHT_TREE, level 1 does nothing and level 2 walks the light hierarchy instead
+// (walk_tree): a far node joins the expansion through its moments (eq:far-group, its
+// remainder eq:far-group-remainder), the lights of the leaves it opens are tested as above.
 //
 // No cap: a tile's list is allocated from one counter after counting. Where the list buffer is
 // too small the tile is flagged TILE_OVERFLOW and keeps no list: its pixels evaluate the

@@ -24,6 +24,10 @@
 // |g1|, |g2| and |g2'| are sums of terms C rho^k / (rho^m q^n) with k <= m (sympy, in the
 // docs), each falling with rho, so their values at rho0 bound them; rho^2 and rho^3 are taken
 // at rho1 (eq:far-remainder).
+//
+// A group of lights (a node of the light hierarchy, gpu/tree.rs) joins the same expansion
+// through its weight and its first and second moments about its centroid: the fast multipole
+// method's multipole-to-local step (far_group_channel, at eq:far-group).
 
 #ifndef FAR_FIELD_GLSL
 #define FAR_FIELD_GLSL
