@@ -294,6 +294,22 @@ mod tests {
     use super::*;
     use crate::rng::SeededRng;
 
+    /// The attenuations the random cases cycle through (inverse square, the bench's, linear,
+    /// mixed).
+    const ATTENUATIONS: [(f64, f64, f64); 4] = [
+        (1.0, 0.0, 0.0),
+        (1.0, 0.0, 1.0),
+        (0.0, 1.0, 1.0),
+        (0.3, 0.7, 0.2),
+    ];
+
+    /// A random unit vector.
+    fn unit(rng: &mut SeededRng) -> DVec3 {
+        rng.in_box(DVec3::splat(-1.0), DVec3::ONE)
+            .try_normalize()
+            .unwrap_or(DVec3::Y)
+    }
+
     /// A tile's pixels as a patch of a plane (flat or bent) sees them, and what the bounds
     /// reduce over them.
     struct Patch {
@@ -364,11 +380,6 @@ mod tests {
     fn worst_ratio(keep: [f64; 3], cases: usize) -> f64 {
         let mut rng = SeededRng::new(7);
         let mut worst = 0.0f64;
-        let unit = |rng: &mut SeededRng| {
-            rng.in_box(DVec3::splat(-1.0), DVec3::ONE)
-                .try_normalize()
-                .unwrap_or(DVec3::Y)
-        };
         for k in 0..cases {
             // a patch: origin o, axes e1, e2 (sides up to 0.5), normal m, bend kappa
             let o = rng.in_box(DVec3::splat(-3.0), DVec3::splat(3.0));
@@ -385,12 +396,7 @@ mod tests {
                 nd,
                 dm,
             } = patch(&mut rng, o, m, s1, s2, kappa);
-            let att = [
-                (1.0, 0.0, 0.0),
-                (1.0, 0.0, 1.0),
-                (0.0, 1.0, 1.0),
-                (0.3, 0.7, 0.2),
-            ][k % 4];
+            let att = ATTENUATIONS[k % 4];
             // a light in front of the patch, at 1 to 8 patch sizes
             let dir = (m + 0.9 * unit(&mut rng)).normalize();
             let y = o + dir * (s1.max(s2) * (1.0 + 15.0 * rng.unit()) + 0.2);
@@ -470,11 +476,6 @@ mod tests {
     fn worst_group_ratio(scale: f64, cases: usize) -> f64 {
         let mut rng = SeededRng::new(11);
         let mut worst = 0.0f64;
-        let unit = |rng: &mut SeededRng| {
-            rng.in_box(DVec3::splat(-1.0), DVec3::ONE)
-                .try_normalize()
-                .unwrap_or(DVec3::Y)
-        };
         for k in 0..cases {
             let o = rng.in_box(DVec3::splat(-3.0), DVec3::splat(3.0));
             let m = unit(&mut rng);
@@ -489,12 +490,7 @@ mod tests {
                 dm,
                 ..
             } = patch(&mut rng, o, m, side, side, kappa);
-            let att = [
-                (1.0, 0.0, 0.0),
-                (1.0, 0.0, 1.0),
-                (0.0, 1.0, 1.0),
-                (0.3, 0.7, 0.2),
-            ][k % 4];
+            let att = ATTENUATIONS[k % 4];
             // a group: a box of side up to 1.5 at 1 to 12 of its sizes in front of the patch
             let spread = 0.05 + 1.5 * rng.unit();
             let dir = (m + 0.8 * unit(&mut rng)).normalize();

@@ -528,6 +528,21 @@ fn the_light_hierarchy_keeps_the_bound() {
         tree.nodes > 94 && tree.tree_bytes == tree.nodes * 368,
         "{tree:?}"
     );
+    // A renderer keeps the tree while the lights do not change: the second frame is the same.
+    {
+        let frame = deferred_phong::frame::Frame::new(&s);
+        let mut r = deferred_phong::renderer::Renderer::new(&ctx).unwrap();
+        let first = r
+            .render_frame(&ctx, &frame, &RenderOptions::default())
+            .unwrap();
+        let again = r
+            .render_frame(&ctx, &frame, &RenderOptions::default())
+            .unwrap();
+        r.destroy(&ctx);
+        assert_eq!(first.tree, again.tree);
+        assert_eq!(first.hdr, again.hdr);
+        assert_eq!(first.hdr, out.hdr);
+    }
     // the flat far field's image: the two differ by at most both bounds (and f32)
     s.render.knobs.light_tree = false;
     let flat = render(&ctx, &s, &RenderOptions::default()).unwrap();

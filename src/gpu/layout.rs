@@ -212,7 +212,7 @@ const _: () = assert!(offset_of!(GpuNode, abs) == 320);
 pub const RUN: usize = 32;
 
 /// The smallest f32 at or above `x` (sums must stay upper bounds after rounding).
-fn f32_up(x: f64) -> f32 {
+pub(crate) fn f32_up(x: f64) -> f32 {
     let f = x as f32;
     if (f as f64) < x {
         f.next_up()

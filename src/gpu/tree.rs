@@ -13,7 +13,7 @@
 use glam::DVec3;
 
 use crate::far_field::Moments;
-use crate::gpu::layout::{GpuLight, GpuNode, GpuRun, LIGHT_POINT, RUN};
+use crate::gpu::layout::{f32_up as up, GpuLight, GpuNode, GpuRun, LIGHT_POINT, RUN};
 
 /// Children per inner node.
 pub const BRANCH: usize = 8;
@@ -28,16 +28,6 @@ pub struct LightTree {
     pub levels: u32,
 }
 
-/// The smallest f32 at or above `x` (the moments bound the remainder from above).
-fn up(x: f64) -> f32 {
-    let f = x as f32;
-    if (f as f64) < x {
-        f.next_up()
-    } else {
-        f
-    }
-}
-
 fn position(l: &GpuLight) -> DVec3 {
     let p = l.position_type;
     DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
@@ -50,14 +40,9 @@ fn far_kind(l: &GpuLight) -> bool {
         && l.position_type[..3].iter().all(|x| x.is_finite())
 }
 
-/// The node of `lights` (consecutive in the light buffer, from `first`), with `children`.
-fn node(lights: &[GpuLight], first: usize, children: (u32, u32)) -> GpuNode {
-    let run = GpuRun::of(lights)
-        .into_iter()
-        .fold(None, |acc: Option<GpuRun>, r| {
-            Some(acc.map_or(r, |a| merge(&a, &r)))
-        });
-    let run = run.unwrap_or_else(bytemuck::Zeroable::zeroed);
+/// The node of `lights` (consecutive in the light buffer, from `first`), with `children` and
+/// `run`, the bound of those lights (a leaf's run, or its children's merged).
+fn node(lights: &[GpuLight], first: usize, children: (u32, u32), run: GpuRun) -> GpuNode {
     let att = lights
         .first()
         .map_or([0.0; 3], |l| [l.diffuse_a[3], l.specular_b[3], l.c_pad[0]]);
@@ -196,7 +181,8 @@ pub fn build(lights: &[GpuLight]) -> LightTree {
     let mut nodes: Vec<GpuNode> = lights
         .chunks(RUN)
         .enumerate()
-        .map(|(k, c)| node(c, k * RUN, (0, 0)))
+        .zip(GpuRun::of(lights))
+        .map(|((k, c), run)| node(c, k * RUN, (0, 0), run))
         .collect();
     // (first node, count) of the level below
     let (mut below, mut count) = (0usize, nodes.len());
@@ -208,10 +194,15 @@ pub fn build(lights: &[GpuLight]) -> LightTree {
             let c1 = (c0 + BRANCH).min(below + count);
             let first = nodes[c0].links[2] as usize;
             let last = (nodes[c1 - 1].links[2] + nodes[c1 - 1].links[3]) as usize;
+            // the children's bounds merged (not the lights' again)
+            let run = nodes[c0 + 1..c1]
+                .iter()
+                .fold(nodes[c0].run, |a, n| merge(&a, &n.run));
             nodes.push(node(
                 &lights[first..last],
                 first,
                 (c0 as u32, (c1 - c0) as u32),
+                run,
             ));
         }
         below = start;

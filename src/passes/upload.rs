@@ -124,9 +124,11 @@ pub struct SceneBuffers {
     pub light_runs: Staged,
     /// The light hierarchy (`gpu::tree`), for frames whose culling walks it (else empty).
     pub light_tree: Staged,
-    /// Its roots (first node, count), and the host milliseconds the last build took.
+    /// Its roots (first node, count), and the host milliseconds its build took.
     pub tree_roots: (u32, u32),
     pub tree_ms: f64,
+    /// `light_tree` holds the tree of the lights last staged.
+    tree_current: bool,
     pub vertices: Staged,
     pub indices: Staged,
     /// `precision = "f64"` only (empty otherwise): objects, vertices, lights and materials in
@@ -157,6 +159,7 @@ impl Default for SceneBuffers {
             light_tree: Staged::new("light tree", storage),
             tree_roots: (0, 0),
             tree_ms: 0.0,
+            tree_current: false,
             vertices: Staged::new("vertices", vk::BufferUsageFlags::VERTEX_BUFFER),
             // Also read as a storage buffer by the f64 lighting (its triangles' vertices).
             indices: Staged::new("indices", vk::BufferUsageFlags::INDEX_BUFFER | storage),
@@ -376,22 +379,27 @@ impl SceneBuffers {
         )?;
         self.light_runs
             .update(ctx, bytemuck::cast_slice(&GpuRun::of(&lights)))?;
-        // Rebuilt every frame it is used (lights move in view space with the camera); the
-        // staging compare then skips the copy when nothing moved.
-        let start = std::time::Instant::now();
-        let t = if tree {
-            crate::gpu::tree::build(&lights)
+        // Built where the lights changed since the tree last built (they move in view space
+        // with the camera): the light records and runs hold everything the tree reads
+        // (positions, types, intensities, attenuation, ranges: a shared range folded out of
+        // compact records is in the runs), so where neither changed the tree is kept.
+        let unchanged = self.lights.pending == 0 && self.light_runs.pending == 0;
+        if !tree {
+            self.tree_ms = 0.0;
+            self.tree_roots = (0, 0);
+            self.tree_current = false;
+            self.light_tree.update(ctx, &[])?;
+        } else if !(unchanged && self.tree_current) {
+            let start = std::time::Instant::now();
+            let t = crate::gpu::tree::build(&lights);
+            self.tree_ms = start.elapsed().as_secs_f64() * 1e3;
+            self.tree_roots = t.roots;
+            self.tree_current = true;
+            self.light_tree
+                .update(ctx, bytemuck::cast_slice(&t.nodes))?;
         } else {
-            crate::gpu::tree::LightTree::default()
-        };
-        self.tree_ms = if tree {
-            start.elapsed().as_secs_f64() * 1e3
-        } else {
-            0.0
-        };
-        self.tree_roots = t.roots;
-        self.light_tree
-            .update(ctx, bytemuck::cast_slice(&t.nodes))?;
+            self.light_tree.pending = 0;
+        }
         if f64_mode {
             let lights64: Vec<GpuLight64> = order
                 .iter()
