@@ -13,6 +13,7 @@ use serde_json::json;
 use crate::conditioning::Classifier;
 use crate::error::Result;
 use crate::frame::Frame;
+use crate::light_tree::{in_tree, Budget, LightSum, Method};
 use crate::metrics::{exact, within, ErrorStats, Tolerance};
 use crate::reference::{render_reference_sampled, ReferenceImage};
 use crate::renderer::{render_frame, RenderOptions, RenderOutput};
@@ -35,7 +36,29 @@ pub struct CheckSettings {
     /// the exact inputs; uploads and the lighting arithmetic round).
     pub ulps_end_to_end: f64,
     pub ulps_shading: f64,
+    /// How the reference sums the lights (`check --reference`).
+    pub reference: ReferenceChoice,
 }
+
+/// Which f64 reference a check compares with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReferenceChoice {
+    /// The tree where the exact sum would cost more than [`AUTO_TREE_WORK`] light evaluations.
+    Auto,
+    /// Every light at every pixel.
+    Exact,
+    /// Point lights without a range through the hierarchy, within [`REFERENCE_SHARE`] of
+    /// the shading-only tolerance.
+    Tree,
+}
+
+/// The hierarchical reference may spend this fraction of the shading-only tolerance
+/// (`rtol` and `atol`): its enclosure widens the check's by at most 1/16.
+pub const REFERENCE_SHARE: f64 = 1.0 / 16.0;
+
+/// Auto picks the tree above this many exact light evaluations (lights the tree would hold,
+/// times pixels shaded): about a minute of the exact sum on two cores.
+pub const AUTO_TREE_WORK: f64 = 4e8;
 
 impl CheckSettings {
     /// Tolerances that follow f32 error growth: a few ulp per light term with `n` lights
@@ -68,6 +91,7 @@ impl CheckSettings {
             max_excluded_fraction: 0.005,
             ulps_end_to_end: 16.0,
             ulps_shading: 4.0,
+            reference: ReferenceChoice::Auto,
         }
     }
 }
@@ -89,6 +113,20 @@ pub struct CheckReport {
     pub sampled: Option<u64>,
     /// The knobs the frame was rendered with (`crate::settings::Knobs`).
     pub knobs: crate::settings::Knobs,
+    pub reference: ReferenceReport,
+}
+
+/// Which reference the check used, and what its enclosure cost the comparison.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct ReferenceReport {
+    /// "exact" or "tree".
+    pub method: &'static str,
+    /// The tree's budget (`None` for the exact sum).
+    pub budget: Option<Budget>,
+    /// The largest half width of any enclosure, end to end or shading only (0: exact).
+    pub bound_max: f64,
+    /// Lights and nodes evaluated per shaded point, end to end.
+    pub evaluations_per_point: f64,
 }
 
 /// The culling part of a check: the certified bound against the measured error.
@@ -120,13 +158,25 @@ impl CheckReport {
         v["width"] = json!(self.width);
         v["height"] = json!(self.height);
         v["shading_only"] = s;
+        let r = &self.reference;
+        let what = match r.budget {
+            None => "exact f64".to_string(),
+            Some(b) => format!(
+                "hierarchical f64 (light tree, enclosure <= {:.3e} x value + {:.3e})",
+                b.rel, b.abs
+            ),
+        };
         v["reference"] = json!(match self.sampled {
-            Some(n) => format!("exact f64 at {n} sampled pixels"),
-            None => "exact f64, full image".into(),
+            Some(n) => format!("{what} at {n} sampled pixels"),
+            None => format!("{what}, full image"),
         });
-        // The reference sums every light in f64 (lights with a range only where they reach,
-        // which is the same sum: light_grid.rs); it approximates nothing.
-        v["reference_bound"] = json!(0.0);
+        // The exact reference sums every light in f64 (lights with a range only where they
+        // reach, which is the same sum: light_grid.rs); the tree encloses its sum within
+        // `reference_bound`, which widens the comparison's interval.
+        v["reference_method"] = json!(r.method);
+        v["reference_bound"] = json!(r.bound_max);
+        v["reference_budget"] = json!(r.budget);
+        v["reference_evaluations_per_point"] = json!(r.evaluations_per_point);
         for (k, x) in json!(self.culling).as_object().into_iter().flatten() {
             v[k] = x.clone();
         }
@@ -162,6 +212,8 @@ pub struct CheckOptions<'a> {
     /// exact f64 sum over every light at those pixels, for scenes too large for a full
     /// reference. `None`: every pixel.
     pub sample: Option<u32>,
+    /// Which f64 reference (`check --reference`).
+    pub reference: ReferenceChoice,
 }
 
 impl Default for CheckOptions<'_> {
@@ -170,6 +222,7 @@ impl Default for CheckOptions<'_> {
             tolerance_scale: 1.0,
             progress: None,
             sample: None,
+            reference: ReferenceChoice::Auto,
         }
     }
 }
@@ -197,7 +250,8 @@ pub fn check_with(ctx: &Context, scene: &Scene, options: &CheckOptions<'_>) -> R
             lighting_repeats: 1,
         },
     )?;
-    let settings = CheckSettings::for_frame(&frame).scaled(options.tolerance_scale);
+    let mut settings = CheckSettings::for_frame(&frame).scaled(options.tolerance_scale);
+    settings.reference = options.reference;
     let mask = options.sample.map(|n| sample_mask(&out, n));
     Ok(compare_with_progress(
         &frame,
@@ -273,7 +327,36 @@ pub fn reference_for(
             p(d, rows);
         }
     };
-    render_reference_sampled(frame, settings.eps_end_to_end, sample, &tick)
+    let method = reference_method(frame, settings, sample);
+    render_reference_sampled(frame, settings.eps_end_to_end, sample, method, &tick)
+}
+
+/// What `settings.reference` resolves to for `frame` (shading the pixels `sample` marks).
+pub fn reference_method(
+    frame: &Frame,
+    settings: &CheckSettings,
+    sample: Option<&[bool]>,
+) -> Method {
+    let t = settings.shading_only;
+    let tree = Method::Tree(Budget {
+        rel: t.rtol * REFERENCE_SHARE,
+        abs: t.atol * REFERENCE_SHARE,
+    });
+    match settings.reference {
+        ReferenceChoice::Exact => Method::Exact,
+        ReferenceChoice::Tree => tree,
+        ReferenceChoice::Auto => {
+            let held = frame.lights.iter().filter(|l| in_tree(l)).count() as f64;
+            let pixels = sample.map_or(frame.width as f64 * frame.height as f64, |s| {
+                s.iter().filter(|&&b| b).count() as f64
+            });
+            if held * pixels > AUTO_TREE_WORK {
+                tree
+            } else {
+                Method::Exact
+            }
+        }
+    }
 }
 
 /// Compare a GPU render (with its G-buffer) against `reference`, made by [`reference_for`]
@@ -303,8 +386,30 @@ pub fn compare_to(
     let (mut lit, mut evaluated) = (0u64, 0u64);
     let plain_lights = frame.non_ambient_lights() as u64;
     let far_field = out.culling.is_some_and(|p| p.far_field);
-    // Lights with a range are visited only where they reach (exactly the same sum).
-    let grid = crate::light_grid::LightGrid::new(&frame.lights);
+    // Lights with a range are visited only where they reach (exactly the same sum); the
+    // shading-only relight sums the lights as the reference did.
+    let sum = LightSum::new(&frame.lights, reference.method);
+    let mut bound_max = reference.bound_max;
+    // The shading-only relight of every compared texel, on every core (with a million lights
+    // it costs as much as the reference image).
+    let relit = frame.knobs.precision != crate::settings::Precision::F64;
+    let relights: Vec<Option<crate::light_tree::TreeSum>> = {
+        use rayon::prelude::*;
+        (0..out.hdr.len())
+            .into_par_iter()
+            .map(|i| {
+                let g = g.filter(|g| relit && g.lit_per_fragment(i))?;
+                if sample.is_some_and(|s| !s[i]) {
+                    return None;
+                }
+                let m = frame.materials.get(g.ids[i][2] as usize)?;
+                let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
+                let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
+                let n = crate::math::normalize_or_zero(n);
+                Some(sum.shade(m, p, n, frame.specular, settings.eps_shading))
+            })
+            .collect()
+    };
     for (i, (gpu, r)) in out.hdr.iter().zip(&reference.pixels).enumerate() {
         let xy = (i as u32 % w, i as u32 / w);
         let seed = i as u64;
@@ -373,7 +478,6 @@ pub fn compare_to(
         // Shading only: relight the GPU's own G-buffer texel. Not with precision = "f64",
         // whose lighting never reads the f32 G-buffer (it rebuilds each surface in f64, and
         // end to end is then the whole comparison).
-        let relit = frame.knobs.precision != crate::settings::Precision::F64;
         if let (Some(g), Some(ids), true) = (g, ids, relit) {
             if g.lit_per_fragment(i) {
                 let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
@@ -385,7 +489,12 @@ pub fn compare_to(
                 match frame.materials.get(ids[2] as usize) {
                     Some(m) => {
                         let (lights, model) = (&frame.lights, frame.specular);
-                        let want = grid.shade_interval(m, p, n, model, settings.eps_shading);
+                        let t = match &relights[i] {
+                            Some(t) => *t,
+                            None => sum.shade(m, p, n, model, settings.eps_shading),
+                        };
+                        bound_max = bound_max.max(t.bound.max_element());
+                        let want = t.shaded;
                         if !sh.compare_short(xy, *gpu, &want, tol, slack) {
                             let range = classify_sh.fragment_range(
                                 lights,
@@ -444,6 +553,15 @@ pub fn compare_to(
         culling,
         sampled: sample.map(|_| pixels),
         knobs: frame.knobs,
+        reference: ReferenceReport {
+            method: reference.method.name(),
+            budget: match reference.method {
+                Method::Tree(b) => Some(b),
+                Method::Exact => None,
+            },
+            bound_max,
+            evaluations_per_point: reference.evaluations as f64 / reference.shaded.max(1) as f64,
+        },
     }
 }
 

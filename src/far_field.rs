@@ -183,26 +183,30 @@ impl Moments {
     pub fn of(centre: DVec3, lights: impl IntoIterator<Item = (DVec3, f64)>) -> Moments {
         let mut m = Moments::default();
         for (y, w) in lights {
-            let s = y - centre;
-            let l = s.length();
-            m.w += w;
-            m.s1 += w * s;
-            let xx = [
-                s.x * s.x,
-                s.y * s.y,
-                s.z * s.z,
-                s.x * s.y,
-                s.x * s.z,
-                s.y * s.z,
-            ];
-            for (k, v) in xx.iter().enumerate() {
-                m.m2[k] += w * v;
-            }
-            m.abs[0] += w * l;
-            m.abs[1] += w * l * l;
-            m.abs[2] += w * l * l * l;
+            m.add(y - centre, w);
         }
         m
+    }
+
+    /// Adds a light of weight `w` at offset `s` from the centre.
+    pub fn add(&mut self, s: DVec3, w: f64) {
+        let l = s.length();
+        self.w += w;
+        self.s1 += w * s;
+        let xx = [
+            s.x * s.x,
+            s.y * s.y,
+            s.z * s.z,
+            s.x * s.y,
+            s.x * s.z,
+            s.y * s.z,
+        ];
+        for (k, v) in xx.iter().enumerate() {
+            self.m2[k] += w * v;
+        }
+        self.abs[0] += w * l;
+        self.abs[1] += w * l * l;
+        self.abs[2] += w * l * l * l;
     }
 }
 
@@ -281,7 +285,21 @@ pub fn group_remainder(
     m: &Moments,
     att: (f64, f64, f64),
 ) -> f64 {
-    let (g1, g2, g3) = kernel_magnitudes(rho0, att.0, att.1, att.2);
+    let k = kernel_magnitudes(rho0, att.0, att.1, att.2);
+    group_remainder_with(k, rho1, ne, dm, nr, m)
+}
+
+/// [`group_remainder`] with `kernel_magnitudes(rho0, ..)` given (`k`), for callers that
+/// bound several groups (channels) at one distance.
+pub fn group_remainder_with(
+    k: (f64, f64, f64),
+    rho1: f64,
+    ne: f64,
+    dm: f64,
+    nr: f64,
+    m: &Moments,
+) -> f64 {
+    let (g1, g2, g3) = k;
     let [m1, m2, m3] = m.abs;
     let e2 = m2 + 2.0 * dm * m1 + dm * dm * m.w;
     let e3 = m3 + 3.0 * dm * m2 + 3.0 * dm * dm * m1 + dm.powi(3) * m.w;

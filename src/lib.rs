@@ -35,6 +35,7 @@ pub mod frame;
 pub mod geometry;
 pub mod gpu;
 pub mod light_grid;
+pub mod light_tree;
 pub mod lighting;
 pub mod math;
 pub mod metrics;

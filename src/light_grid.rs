@@ -23,6 +23,8 @@ pub struct LightGrid<'a> {
     cells: HashMap<[i64; 3], Vec<u32>>,
     /// The largest range (the cell side), 0 without ranged lights.
     cell: f64,
+    /// Whether it holds every light (none skipped).
+    every: bool,
 }
 
 /// The position and range of a light with a range window.
@@ -35,6 +37,12 @@ fn ranged(l: &Light) -> Option<(DVec3, f64)> {
 
 impl<'a> LightGrid<'a> {
     pub fn new(lights: &'a [Light]) -> LightGrid<'a> {
+        LightGrid::except(lights, |_| false)
+    }
+
+    /// The grid over the lights `skip` does not take (the hierarchical reference sums those
+    /// itself: `light_tree.rs`).
+    pub fn except(lights: &'a [Light], skip: impl Fn(&Light) -> bool) -> LightGrid<'a> {
         let cell = lights
             .iter()
             .filter_map(ranged)
@@ -45,8 +53,13 @@ impl<'a> LightGrid<'a> {
             always: Vec::new(),
             cells: HashMap::new(),
             cell,
+            every: true,
         };
         for (i, l) in lights.iter().enumerate() {
+            if skip(l) {
+                grid.every = false;
+                continue;
+            }
             match ranged(l).and_then(|(p, _)| grid.key(p)) {
                 Some(k) => grid.cells.entry(k).or_default().push(i as u32),
                 None => grid.always.push(i as u32),
@@ -77,8 +90,8 @@ impl<'a> LightGrid<'a> {
                 self.key(p + DVec3::splat(self.cell)),
             ) else {
                 // a point beyond the grid's coordinates: every ranged light
-                out.clear();
-                out.extend(0..self.lights.len() as u32);
+                out.extend(self.cells.values().flatten());
+                out.sort_unstable();
                 return;
             };
             for x in lo[0]..=hi[0] {
@@ -113,7 +126,11 @@ impl<'a> LightGrid<'a> {
         eps: f64,
     ) -> Shaded {
         if !self.culls() {
-            return shade_interval(self.lights, m, p, n, model, eps);
+            if self.every {
+                return shade_interval(self.lights, m, p, n, model, eps);
+            }
+            let kept = self.always.iter().map(|&i| &self.lights[i as usize]);
+            return shade_interval_of(kept, m, p, n, model, eps);
         }
         let mut idx = Vec::new();
         self.near(p, &mut idx);

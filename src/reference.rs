@@ -18,7 +18,7 @@ use glam::{DVec2, DVec3, DVec4};
 use rayon::prelude::*;
 
 use crate::frame::Frame;
-use crate::light_grid::LightGrid;
+use crate::light_tree::{LightSum, Method};
 use crate::lighting::Shaded;
 use crate::math::normalize_or_zero;
 use crate::scene::{Interpolation, ShadingModel};
@@ -103,6 +103,13 @@ pub struct ReferenceImage {
     pub width: u32,
     pub height: u32,
     pub pixels: Vec<RefPixel>,
+    /// How its lights were summed, and what that certified: the largest half width of any
+    /// pixel's (or vertex's) enclosure beyond the exact sum (0 for [`Method::Exact`]).
+    pub method: Method,
+    pub bound_max: f64,
+    /// Light and node evaluations per shaded pixel (vertices of vertex-lit objects included).
+    pub evaluations: u64,
+    pub shaded: u64,
 }
 
 /// A triangle set up for rasterization.
@@ -132,6 +139,16 @@ pub fn render_reference(frame: &Frame, eps: f64) -> ReferenceImage {
     render_reference_with_progress(frame, eps, &|_| {})
 }
 
+/// A light's evaluation count at a shading point, and its enclosure's half width.
+fn cost(t: &crate::light_tree::TreeSum, lights: usize) -> (u64, f64) {
+    let n = if t.nodes + t.lights > 0 {
+        (t.nodes + t.lights) as u64
+    } else {
+        lights as u64
+    };
+    (n, t.bound.max_element())
+}
+
 /// [`render_reference`], calling `rows_done(1)` as each image row is finished (from rayon's
 /// worker threads), for progress bars.
 pub fn render_reference_with_progress(
@@ -139,22 +156,26 @@ pub fn render_reference_with_progress(
     eps: f64,
     rows_done: &(dyn Fn(u64) + Sync),
 ) -> ReferenceImage {
-    render_reference_sampled(frame, eps, None, rows_done)
+    render_reference_sampled(frame, eps, None, Method::Exact, rows_done)
 }
 
 /// [`render_reference_with_progress`] that shades only the pixels `sample` marks (row-major;
-/// `None`: all). Visibility is still resolved everywhere (cheap next to shading many lights);
-/// unshaded pixels keep the hit's ids with a NaN value and no surface, and `check` skips them.
+/// `None`: all), summing the lights by `method`. Visibility is still resolved everywhere
+/// (cheap next to shading many lights); unshaded pixels keep the hit's ids with a NaN value
+/// and no surface, and `check` skips them.
 pub fn render_reference_sampled(
     frame: &Frame,
     eps: f64,
     sample: Option<&[bool]>,
+    method: Method,
     rows_done: &(dyn Fn(u64) + Sync),
 ) -> ReferenceImage {
     let (w, h) = (frame.width, frame.height);
-    // Lights with a range are visited only where they reach (exactly the same sum).
-    let grid = LightGrid::new(&frame.lights);
-    let views: Vec<ViewObject> = frame
+    // Lights with a range are visited only where they reach (exactly the same sum); with the
+    // tree, point lights without one through it.
+    let sum = LightSum::new(&frame.lights, method);
+    let n_lights = frame.lights.len();
+    let views: Vec<(ViewObject, u64, f64)> = frame
         .objects
         .par_iter()
         .enumerate()
@@ -169,6 +190,7 @@ pub fn render_reference_sampled(
                 .iter()
                 .map(|v| normalize_or_zero(o.normal_matrix * v.normal))
                 .collect();
+            let (mut evals, mut bound) = (0, 0.0f64);
             let color = if o.shading == ShadingModel::Phong {
                 Vec::new()
             } else {
@@ -176,17 +198,32 @@ pub fn render_reference_sampled(
                 (0..o.vertices.len())
                     .map(|i| {
                         let (p, n) = vertex_inputs(frame, k, i);
-                        saturated(grid.shade_interval(m, p, n, frame.specular, eps))
+                        let t = sum.shade(m, p, n, frame.specular, eps);
+                        let (e, b) = cost(&t, n_lights);
+                        evals += e;
+                        bound = bound.max(b);
+                        saturated(t.shaded)
                     })
                     .collect()
             };
-            ViewObject {
+            let view = ViewObject {
                 position,
                 normal,
                 color,
-            }
+            };
+            (view, evals, bound)
         })
         .collect();
+    let (mut evaluations, mut bound_max) = (0u64, 0.0f64);
+    let mut shaded = 0u64;
+    for (o, v) in frame.objects.iter().zip(&views) {
+        evaluations += v.1;
+        bound_max = bound_max.max(v.2);
+        if o.shading != ShadingModel::Phong {
+            shaded += o.vertices.len() as u64;
+        }
+    }
+    let views: Vec<ViewObject> = views.into_iter().map(|v| v.0).collect();
 
     let mut tris = Vec::new();
     for (k, (o, v)) in frame.objects.iter().zip(&views).enumerate() {
@@ -232,10 +269,11 @@ pub fn render_reference_sampled(
         };
         (w * h) as usize
     ];
-    pixels
+    let rows = pixels
         .par_chunks_mut(w as usize)
         .enumerate()
-        .for_each(|(y, row)| {
+        .map(|(y, row)| {
+            let (mut evals, mut bound, mut count) = (0u64, 0.0f64, 0u64);
             let y = y as u32;
             // Reversed-Z, as on the GPU: cleared to 0, nearer is larger.
             let mut depth = vec![0.0f64; w as usize];
@@ -273,12 +311,18 @@ pub fn render_reference_sampled(
                     continue;
                 }
                 if let Some((ti, b)) = hit[x] {
-                    *px = shade_pixel(frame, &grid, &views, &tris[ti], b, eps);
+                    let (shaded, e, bd) = shade_pixel(frame, &sum, &views, &tris[ti], b, eps);
+                    *px = shaded;
+                    evals += e;
+                    bound = bound.max(bd);
+                    count += (e > 0) as u64;
                     let tol = depth_tolerance(depth[x]);
                     let mut k = 0;
                     for &(at, ab, az) in &near[x] {
                         if k < 2 && depth[x] - az <= tol && at != ti {
-                            let alt = shade_pixel(frame, &grid, &views, &tris[at], ab, eps);
+                            let (alt, e, bd) = shade_pixel(frame, &sum, &views, &tris[at], ab, eps);
+                            evals += e;
+                            bound = bound.max(bd);
                             px.alternatives[k] = Some(Alternative {
                                 object: alt.object,
                                 primitive: alt.primitive,
@@ -291,11 +335,22 @@ pub fn render_reference_sampled(
                 }
             }
             rows_done(1);
-        });
+            (evals, bound, count)
+        })
+        .collect::<Vec<_>>();
+    for (e, b, c) in rows {
+        evaluations += e;
+        bound_max = bound_max.max(b);
+        shaded += c;
+    }
     ReferenceImage {
         width: w,
         height: h,
         pixels,
+        method,
+        bound_max,
+        evaluations,
+        shaded,
     }
 }
 
@@ -371,14 +426,16 @@ fn cover(clip: &[DVec4; 3], owns: &[bool; 3], ndc: DVec2) -> Option<(DVec3, f64)
     Some((b, z))
 }
 
+/// The pixel, and (for a pixel lit per fragment) its evaluations and enclosure half width.
 fn shade_pixel(
     frame: &Frame,
-    grid: &LightGrid<'_>,
+    sum: &LightSum<'_>,
     views: &[ViewObject],
     t: &Tri,
     b: DVec3,
     eps: f64,
-) -> RefPixel {
+) -> (RefPixel, u64, f64) {
+    let mut cost_of = (0, 0.0);
     let o = &frame.objects[t.object];
     let v = &views[t.object];
     let idx = o.triangles[t.primitive as usize].map(|i| i as usize);
@@ -398,10 +455,10 @@ fn shade_pixel(
         ShadingModel::Phong => {
             let p = mix(&|i| v.position[i], b);
             let n = normalize_or_zero(mix(&|i| v.normal[i], weights));
-            let shaded =
-                grid.shade_interval(&frame.materials[o.material], p, n, frame.specular, eps);
+            let t = sum.shade(&frame.materials[o.material], p, n, frame.specular, eps);
+            cost_of = cost(&t, frame.lights.len());
             let material = o.material;
-            (shaded, Surface::Fragment { p, n, material })
+            (t.shaded, Surface::Fragment { p, n, material })
         }
         ShadingModel::Flat | ShadingModel::Gouraud => (
             Shaded {
@@ -418,11 +475,12 @@ fn shade_pixel(
             },
         ),
     };
-    RefPixel {
+    let px = RefPixel {
         object: t.object as u32 + 1,
         primitive: t.primitive,
         shaded,
         surface,
         alternatives: [None, None],
-    }
+    };
+    (px, cost_of.0, cost_of.1)
 }

@@ -9,7 +9,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// Layer of each top-level module, lowest first (docs/architecture.md's picture).
-const LAYERS: [(&str, u32); 21] = [
+const LAYERS: [(&str, u32); 22] = [
     ("math", 0),
     ("error", 0),
     ("rng", 0),
@@ -21,6 +21,7 @@ const LAYERS: [(&str, u32); 21] = [
     ("lighting", 3),
     ("far_field", 3),
     ("light_grid", 3),
+    ("light_tree", 3),
     ("frame", 3),
     ("metrics", 3),
     ("gpu", 4),

@@ -270,3 +270,114 @@ fn geometry_crossing_the_near_plane_and_leaving_the_frustum() {
         assert!(r.end_to_end.nan_count == 0 && r.shading_only.pixels_compared > 800);
     }
 }
+
+/// The hierarchical f64 reference held against the exact one on the same frame: at every
+/// pixel (lit per fragment or per vertex) the exact interval lies inside the tree's, the
+/// tree's value is within its budget of the exact value, and it evaluates far fewer lights
+/// than there are (a third here; 1.6% at a million lights). A GPU check through it passes, and an error of 2% on one lit pixel still
+/// fails it.
+#[test]
+fn the_hierarchical_reference_encloses_the_exact_one() {
+    use deferred_phong::check::{
+        check_with, compare_to, reference_for, CheckOptions, CheckSettings, ReferenceChoice,
+    };
+    use deferred_phong::frame::Frame;
+    use deferred_phong::light_tree::{Budget, Method};
+    use deferred_phong::reference::render_reference_sampled;
+    use deferred_phong::renderer::{render_frame, RenderOptions};
+    let lights = 6000;
+    let s = floor_sphere_torus(&format!(
+        r#"
+[[light_cloud]]
+count = {lights}
+seed = 21
+type = "point"
+bounds_min = [-30, 0.1, -30]
+bounds_max = [30, 1.2, 30]
+ambient = [0, 0.002]
+diffuse = [0.05, 0.2]
+specular = [0.05, 0.15]
+attenuation = [1, 0, 1]
+"#
+    ));
+    let frame = Frame::new(&s);
+    let eps = 2e-3;
+    // about the check's own budget at a million lights (7.5e-3)
+    let budget = Budget {
+        rel: 1e-2,
+        abs: 1e-8,
+    };
+    let exact = render_reference_sampled(&frame, eps, None, Method::Exact, &|_| {});
+    let tree = render_reference_sampled(&frame, eps, None, Method::Tree(budget), &|_| {});
+    let mut used = 0.0f64;
+    for (k, (e, t)) in exact.pixels.iter().zip(&tree.pixels).enumerate() {
+        assert_eq!((e.object, e.primitive), (t.object, t.primitive));
+        let (e, t) = (&e.shaded, &t.shaded);
+        for c in 0..3 {
+            let tiny = 1e-13 * e.value[c].abs();
+            assert!(
+                t.lo[c] <= e.lo[c] + tiny && e.hi[c] <= t.hi[c] + tiny,
+                "pixel {k}: exact [{}, {}] not inside the tree's [{}, {}]",
+                e.lo[c],
+                e.hi[c],
+                t.lo[c],
+                t.hi[c]
+            );
+            let allowed = budget.rel * e.value[c] + budget.abs;
+            let err = (t.value[c] - e.value[c]).abs();
+            assert!(err <= allowed * 1.0001, "pixel {k}: {err} > {allowed}");
+            used = used.max(err / allowed);
+        }
+    }
+    let per_point = tree.evaluations as f64 / tree.shaded as f64;
+    println!(
+        "tree: {per_point:.0} evaluations per point of {lights} lights, bound max {:.3e}, \
+         error up to {used:.3} of the budget",
+        tree.bound_max
+    );
+    assert!(tree.bound_max > 0.0, "the tree replaced nothing");
+    assert!(
+        per_point < lights as f64 / 2.0,
+        "{per_point} evaluations per point"
+    );
+    // the budget is spent, not wasted: the error is a measurable share of it
+    assert!(used > 1e-3, "error at most {used} of the budget");
+
+    // A GPU check through the tree (at the check's own budget) passes, and says so.
+    let ctx = ctx();
+    let options = CheckOptions {
+        reference: ReferenceChoice::Tree,
+        ..Default::default()
+    };
+    let report = check_with(&ctx, &s, &options).unwrap();
+    let json = report.to_json();
+    println!("{json}");
+    assert!(report.pass, "{json}");
+    assert_eq!(json["reference_method"], "tree");
+    assert!(json["reference"]
+        .as_str()
+        .unwrap()
+        .starts_with("hierarchical f64"));
+    // ... and still catches an error of 2% on a well-lit pixel.
+    let mut out = render_frame(
+        &ctx,
+        &frame,
+        &RenderOptions {
+            read_gbuffer: true,
+            lighting_repeats: 1,
+        },
+    )
+    .unwrap();
+    let mut settings = CheckSettings::for_frame(&frame);
+    settings.reference = ReferenceChoice::Tree;
+    let reference = reference_for(&frame, &settings, None, None);
+    let g = out.gbuffer.as_ref().unwrap();
+    let i = (0..out.hdr.len())
+        .filter(|&i| g.lit_per_fragment(i))
+        .max_by(|&a, &b| out.hdr[a][0].total_cmp(&out.hdr[b][0]))
+        .unwrap();
+    out.hdr[i][0] *= 1.02;
+    let bad = compare_to(&frame, &out, &settings, &reference, None);
+    assert!(!bad.pass, "a 2% error passed: {}", bad.to_json());
+    assert_clean(ctx);
+}

@@ -20,10 +20,8 @@ use deferred_phong::vk::shader::compile;
 /// Point lights over a floor, a Phong sphere and a Gouraud torus, a directional and an
 /// ambient light: every path the knobs touch (per-fragment and vertex-lit pixels, culling).
 fn scene_with_lights(lights: u32) -> Scene {
-    scene(
-        "",
-        &format!(
-            r#"
+    floor_sphere_torus(&format!(
+        r#"
 [[light_cloud]]
 count = {lights}
 seed = 5
@@ -34,37 +32,8 @@ ambient = [0, 0]
 diffuse = [0.05, 0.15]
 specular = [0.05, 0.2]
 attenuation = [2, 0, 1]
-
-[[light]]
-type = "directional"
-direction = [0.3, -1, -0.2]
-diffuse = 0.3
-specular = 0.3
-
-[[light]]
-type = "ambient"
-intensity = 0.05
-
-[[object]]
-primitive = "plane"
-material = "b"
-scale = 4
-
-[[object]]
-primitive = "sphere"
-material = "a"
-translate = [0, 0.5, 0]
-scale = 0.5
-
-[[object]]
-primitive = "torus"
-material = "a"
-shading = "gouraud"
-translate = [1.2, 0.3, 0.4]
-scale = 0.4
 "#
-        ),
-    )
+    ))
 }
 
 fn set(s: &Scene, assignments: &[&str]) -> Scene {

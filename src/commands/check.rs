@@ -22,6 +22,12 @@ pub struct Args {
     /// every light (for scenes too large for a full reference).
     #[arg(long, value_name = "N")]
     pub sample: Option<u32>,
+    /// The f64 reference: `exact` sums every light at every pixel; `tree` sums point lights
+    /// without a range through a light hierarchy whose certified enclosure stays within 1/16
+    /// of the tolerance (for a million such lights); `auto` picks the tree where the exact
+    /// sum would take more than about a minute.
+    #[arg(long, value_enum, value_name = "WHICH", default_value = "auto")]
+    pub reference: check::ReferenceChoice,
 }
 
 pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
@@ -33,6 +39,7 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
         tolerance_scale: a.tolerance_scale,
         progress: Some(&progress),
         sample: a.sample,
+        reference: a.reference,
     };
     let report = check::check_with(&ctx, &s, &options);
     bar.finish_and_clear();

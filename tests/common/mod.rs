@@ -74,6 +74,47 @@ shininess = 12
     ))
 }
 
+/// `cloud` (a `[[light_cloud]]` table, or any lights) with a directional and an ambient light
+/// over a floor, a Phong sphere and a Gouraud torus: per-fragment and vertex-lit pixels.
+pub fn floor_sphere_torus(cloud: &str) -> Scene {
+    scene(
+        "",
+        &format!(
+            r#"
+{cloud}
+
+[[light]]
+type = "directional"
+direction = [0.3, -1, -0.2]
+diffuse = 0.3
+specular = 0.3
+
+[[light]]
+type = "ambient"
+intensity = 0.05
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 4
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [0, 0.5, 0]
+scale = 0.5
+
+[[object]]
+primitive = "torus"
+material = "a"
+shading = "gouraud"
+translate = [1.2, 0.3, 0.4]
+scale = 0.4
+"#
+        ),
+    )
+}
+
 /// Check, print the report (visible with --nocapture), and demand a pass on a clean device.
 pub fn check_passes(s: &Scene) -> CheckReport {
     let ctx = ctx();
