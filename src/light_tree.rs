@@ -13,7 +13,7 @@
 //! reference's discontinuous tests. The enclosure of each term:
 //!
 //! - diffuse: the group's second-order multipole expansion about its centroid (the moments of
-//!   [`far_field::Moments`]) with the Taylor remainder of [`far_field::group_remainder`] at
+//!   [`crate::far_field::Moments`]) with the Taylor remainder of [`crate::far_field::group_remainder`] at
 //!   the point itself (`delta = 0`), plus f64 rounding;
 //! - ambient: `[att(rho1), att(rho0)]` over the box's farthest and nearest distances (the
 //!   falloff is decreasing);
