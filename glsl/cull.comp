@@ -538,7 +538,9 @@ bool far_remainder(Light L, Bounds t, out vec3 R) {
     // |H| <= 3 |g1| rho + |g2| rho^3.
     float m1 = u * v + g1 * rho1 * rho1;
     float m2 = 3.0 * g1 * rho1 + g2 * rho1 * rho1 * rho1;
-    float terms = float(frame.counts.x / WG + 1u + WG);
+    // The additions a term's rounding passes through: its block (FAR_BLOCK), the blocks of
+    // an invocation's at most counts / WG + 1 lights, the tree's groups, the workgroup's WG.
+    float terms = float(FAR_BLOCK + (frame.counts.x / WG + 1u) / FAR_BLOCK + 2u + WG);
     float rounding = (v + m1 * delta + 0.5 * m2 * delta * delta) * (2e-5 + terms * 6e-8)
                    + m1 * box_slack(t.c, t.c, t);
     float k = (remainder + rounding) * (1.0 + 1e-4);
@@ -549,7 +551,7 @@ bool far_remainder(Light L, Bounds t, out vec3 R) {
 
 #if FAR_FIELD && CULL_LEVEL == 2
 // The sum over the workgroup of every invocation's expansion, one channel at a time, into
-// s_far (rounding: partial sums of at most terms / WG + 1 + WG terms, which the remainders'
+// s_far (rounding: a blocked sum per invocation, then WG partial sums, which the remainders'
 // margins cover). Every invocation must call it.
 void reduce_far(FarAcc acc) {
     uint tid = gl_LocalInvocationIndex;
@@ -1394,7 +1396,7 @@ void main() {
         // third time as they write. (Chunks of WG candidates with a barrier each, and blocks
         // read by every invocation at once, both cost more on lavapipe.)
 #if FAR_FIELD && CULL_LEVEL == 2
-        FarAcc acc = far_zero();   // this invocation's far lights' expansion terms
+        FarSum acc = far_sum_zero();   // this invocation's far lights' expansion terms
         uint my_far = 0u;
 #endif
         bool budget = !blockwise;
@@ -1440,7 +1442,7 @@ void main() {
             ds = vec3(0.0);
             my_kept_b = 0u;
 #if FAR_FIELD && CULL_LEVEL == 2
-            acc = far_zero();
+            acc = far_sum_zero();
             my_far = 0u;
 #endif
             uint first = bits_fit ? tid : u0, last = bits_fit ? candidates : u1;
@@ -1457,7 +1459,7 @@ void main() {
                     ds += S;
 #if FAR_FIELD && CULL_LEVEL == 2
                     if (far) {
-                        far_accumulate(lights[idx], t.c, acc);
+                        far_sum_light(lights[idx], t.c, acc);
                         my_far += 1u;
                     }
 #endif
@@ -1490,7 +1492,7 @@ void main() {
         if (budget) overflow = s_flags != 0u;
 #if FAR_FIELD && CULL_LEVEL == 2
         if (overflow) {   // the tile keeps no list of its own: nothing was left out of it
-            acc = far_zero();
+            acc = far_sum_zero();
             my_far = 0u;
         }
 #endif
@@ -1551,7 +1553,7 @@ void main() {
         // The far field: the sum of the invocations' expansions (and the hierarchy's groups),
         // written with the expansion centre and the count of what it holds.
         if (tid == 0u) s_far_count = 0u;
-        reduce_far(acc);
+        reduce_far(far_sum_result(acc));
 #if LIGHT_TREE
         for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_far[k] += s_tree_far[k];
         if (tid == 0u) s_far_count = tree_nodes;

@@ -48,6 +48,45 @@ FarAcc far_zero() {
     return a;
 }
 
+// A blocked sum of expansions: lights join `block`, which joins `total` every FAR_BLOCK
+// lights, so that a term's f32 rounding passes through at most FAR_BLOCK + n / FAR_BLOCK
+// additions instead of n (cull.comp's far_remainder charges exactly that chain). At a
+// million lights, n = 15,625 per invocation: 250 additions instead of 15,625, which would
+// otherwise take about half of a 1/256 budget on a plane of lights (docs/measurements.md,
+// "What bounds the million-light certified frame"). Costs a second set of accumulators.
+const uint FAR_BLOCK = 128u;
+
+struct FarSum {
+    FarAcc total;
+    FarAcc block;
+    uint n;
+};
+
+FarSum far_sum_zero() {
+    FarSum s;
+    s.total = far_zero();
+    s.block = far_zero();
+    s.n = 0u;
+    return s;
+}
+
+// total += block; block = 0.
+void far_fold(inout FarSum s) {
+    for (uint ch = 0u; ch < 3u; ++ch) {
+        for (uint k = 0u; k < FAR_TERMS; ++k) {
+            s.total.c[ch][k] += s.block.c[ch][k];
+            s.block.c[ch][k] = 0.0;
+        }
+    }
+    s.n = 0u;
+}
+
+// The sum so far.
+FarAcc far_sum_result(FarSum s) {
+    far_fold(s);
+    return s.total;
+}
+
 // h, g1 and g2 at rho > 0 for coefficients (a, b, c), written as products of bounded ratios
 // so that nothing overflows for rho up to the far field's limit (1e4).
 void far_kernel(float rho, float a, float b, float c, out float h, out float g1, out float g2) {
@@ -99,6 +138,13 @@ void far_accumulate(Light L, vec3 p0, inout FarAcc acc) {
         acc.c[1][k] += w.g * G[k];
         acc.c[2][k] += w.b * G[k];
     }
+}
+
+// far_accumulate into a blocked sum.
+void far_sum_light(Light L, vec3 p0, inout FarSum s) {
+    far_accumulate(L, p0, s.block);
+    s.n += 1u;
+    if (s.n == FAR_BLOCK) far_fold(s);
 }
 
 // Indices of J_aj and H_ajk among the terms (both symmetric).

@@ -409,11 +409,23 @@ fn far_cloud(
     specular: deferred_phong::scene::SpecularModel,
     eps: f64,
 ) -> Scene {
+    far_cloud_of(3000, render_extra, culling, specular, eps)
+}
+
+/// [`far_cloud`] with `count` lights.
+fn far_cloud_of(
+    count: u32,
+    render_extra: &str,
+    culling: Culling,
+    specular: deferred_phong::scene::SpecularModel,
+    eps: f64,
+) -> Scene {
     let mut s = scene(
         render_extra,
-        r#"
+        &format!(
+            r#"
 [[light_cloud]]
-count = 3000
+count = {count}
 seed = 4
 bounds_min = [-6, 0.1, -6]
 bounds_max = [6, 0.9, 4]
@@ -431,7 +443,8 @@ primitive = "sphere"
 material = "a"
 translate = [0, 0.5, 0]
 scale = 0.5
-"#,
+"#
+        ),
     );
     s.render.culling = culling;
     s.render.light_budget = LightBudget::Error(eps);
@@ -483,6 +496,40 @@ fn the_far_field_keeps_the_bound_and_evaluates_fewer_lights() {
         "far field {} lights per pixel, without {}",
         lights[1],
         lights[0]
+    );
+    assert_clean(ctx);
+}
+
+/// Enough far lights that each invocation's blocked sum of the expansion (FarSum, blocks of
+/// 128 lights) folds several blocks into its total: 20,000 lights over a plane 4x wider than
+/// the floor, whose tiles take most of them far (more than 64 x 128 per tile). The bound must hold with its shorter rounding
+/// chain: check passes, bound <= budget, no violation.
+#[test]
+fn the_blocked_far_sum_keeps_the_bound() {
+    use deferred_phong::scene::SpecularModel;
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let mut s = far_cloud_of(20_000, "", Culling::Tiled, SpecularModel::Phong, eps);
+    s.render.width = 64;
+    s.render.height = 48;
+    // spread the cloud 4x wider (a 48x40 plane of lights around the 12x10 floor): far from
+    // every tile
+    for l in &mut s.lights {
+        if let Some(p) = l.position_mut() {
+            p.x *= 4.0;
+            p.z *= 4.0;
+        }
+    }
+    let r = check(&ctx, &s).unwrap();
+    println!("{}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0);
+    assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+    // most of the 20,000 lights went to the far field (the blocks filled)
+    assert!(
+        r.culling.lights_per_pixel_mean < 20_000.0 - 64.0 * 128.0,
+        "{}",
+        r.to_json()
     );
     assert_clean(ctx);
 }
