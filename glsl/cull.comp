@@ -630,7 +630,11 @@ bool node_remainder(Node N, Bounds t, bool members, out vec3 R) {
     // |F|, |J|, |H| at r0 (for the rounding), as in far_remainder
     float mj = u * v + g1 * rho1 * rho1;
     float mh = 3.0 * g1 * rho1 + g2 * rho1 * rho1 * rho1;
-    float terms = float(frame.counts.x / WG + 1u + WG);
+    // The additions a term's rounding passes through (FarSum): its block, the blocks of what
+    // one invocation's walk takes (depth first it may take any part of the tree: at most
+    // every light and node once), the sum with the flat lights', the workgroup's WG.
+    uint taken = frame.counts.x + uint(nodes.length());
+    float terms = float(FAR_BLOCK + taken / FAR_BLOCK + 2u + WG);
     float rel = 2e-5 + terms * 6e-8;
     for (uint ch = 0u; ch < 3u; ++ch) {
         vec4 m = N.abs_w[ch];   // sum w |s|, w |s|^2, w |s|^3, w
@@ -690,7 +694,7 @@ uint node_verdict(Node N, Bounds t, float tau, out vec3 A, out vec3 D, out vec3 
 // adds its cost to (da, dd, ds) and, in the far field, to `acc`; an opened leaf goes into
 // s_near. Returns whether its children are to be looked at.
 bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
-               inout FarAcc acc, inout uint far_nodes) {
+               inout FarSum acc, inout uint far_nodes) {
     Node N = nodes[idx];
     vec3 A, D, S;
     bool far;
@@ -701,11 +705,11 @@ bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inou
         ds += S;
         if (v == NODE_MEMBERS) {
             for (uint j = 0u; j < N.links.w; ++j) {
-                far_accumulate(lights[N.links.z + j], t.c, acc);
+                far_sum_light(lights[N.links.z + j], t.c, acc);
             }
             far_nodes += 1u;
         } else if (far) {
-            far_accumulate_group(N, t.c, acc);
+            far_sum_group(N, t.c, acc);
             far_nodes += 1u;
         }
         return false;
@@ -730,7 +734,7 @@ bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inou
 // has read it (the next walk resets it).
 const uint TREE_STACK = 40u;
 bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
-               inout FarAcc acc, inout uint far_nodes) {
+               inout FarSum acc, inout uint far_nodes) {
     uint tid = gl_LocalInvocationIndex;
     if (tid == 0u) {
         s_wave_n[0] = min(pc.roots_count, TREE_WAVE);
@@ -1185,7 +1189,7 @@ void main() {
                     tau = good;
                 }
                 vec3 ta = vec3(0.0), td = vec3(0.0), ts = vec3(0.0);
-                FarAcc tacc = far_zero();
+                FarSum tacc = far_sum_zero();
                 uint fn = 0u;
                 if (walk_tree(t, tau, ta, td, ts, tacc, fn)) {
                     // too many nodes opened: a larger tau takes more of them whole
@@ -1205,7 +1209,7 @@ void main() {
                     pa = tot[0];
                     pd = tot[1];
                     ps = tot[2];
-                    reduce_far(tacc);
+                    reduce_far(far_sum_result(tacc));
                     for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = s_far[k];
                     atomicAdd(s_far_count, fn);
                     barrier();

@@ -50,7 +50,7 @@ FarAcc far_zero() {
 
 // A blocked sum of expansions: lights join `block`, which joins `total` every FAR_BLOCK
 // lights, so that a term's f32 rounding passes through at most FAR_BLOCK + n / FAR_BLOCK
-// additions instead of n (cull.comp's far_remainder charges exactly that chain). At a
+// additions instead of n (cull.comp's far_remainder and node_remainder charge that chain). At a
 // million lights, n = 15,625 per invocation: 250 additions instead of 15,625, which would
 // otherwise take about half of a 1/256 budget on a plane of lights (docs/measurements.md,
 // "What bounds the million-light certified frame"). Costs a second set of accumulators.
@@ -191,6 +191,13 @@ void far_accumulate_group(Node N, vec3 p0, inout FarAcc acc) {
         far_group_channel(G, N.abs_w[ch].w, N.s1[ch].xyz, M2, C);
         acc.c[ch] = C;
     }
+}
+
+// far_accumulate_group into a blocked sum.
+void far_sum_group(Node N, vec3 p0, inout FarSum s) {
+    far_accumulate_group(N, p0, s.block);
+    s.n += 1u;
+    if (s.n == FAR_BLOCK) far_fold(s);
 }
 
 // n . T(p0 + d) for one channel: the FAR_TERMS coefficients of C from `base`.
