@@ -486,13 +486,10 @@ pub fn compare_to(
                 let tol = settings.shading_only;
                 sh.count_non_finite(*gpu);
                 // A material id the scene does not have is a GPU error: a NaN reference fails.
-                match frame.materials.get(ids[2] as usize) {
-                    Some(m) => {
+                // (`relights` holds the relight of every compared texel whose material exists.)
+                match (frame.materials.get(ids[2] as usize), relights[i]) {
+                    (Some(m), Some(t)) => {
                         let (lights, model) = (&frame.lights, frame.specular);
-                        let t = match &relights[i] {
-                            Some(t) => *t,
-                            None => sum.shade(m, p, n, model, settings.eps_shading),
-                        };
                         bound_max = bound_max.max(t.bound.max_element());
                         let want = t.shaded;
                         if !sh.compare_short(xy, *gpu, &want, tol, slack) {
@@ -508,7 +505,7 @@ pub fn compare_to(
                             sh.classify(range.map(|r| within(*gpu, &r, tol, slack)));
                         }
                     }
-                    None => {
+                    _ => {
                         sh.compare(xy, *gpu, &exact(glam::DVec3::NAN), tol);
                         sh.classify(Some(false));
                     }
