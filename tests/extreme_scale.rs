@@ -243,10 +243,7 @@ shading = "{shading}"
         assert_eq!(report.end_to_end.pixels_saturated, 0, "{shading}");
         // the lit pixels are as bright as the physics says (about 1e35), not dark
         let brightest = max_channel(&render_image(&s));
-        assert!(
-            brightest > 1e34 && brightest.is_finite(),
-            "{shading}: {brightest}"
-        );
+        assert!(brightest > 1e34 && brightest.is_finite(), "{shading}: {brightest}");
     }
 }
 
