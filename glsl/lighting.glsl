@@ -363,19 +363,6 @@ real range_window(real d, real R) {
     return w * w;
 }
 
-// x * a * b per channel without an intermediate overflow where the product is finite: the
-// smallest factor times the largest first (lo * hi <= MAX whether mid >= 1 or not), then the
-// middle one. precise: the driver must not reassociate it.
-rvec3 product3(real x, rvec3 a, rvec3 b) {
-    rvec3 xv = rvec3(x);
-    rvec3 lo = min(min(xv, a), b);
-    rvec3 hi = max(max(xv, a), b);
-    rvec3 mid = max(min(xv, a), min(max(xv, a), b));
-    precise rvec3 lh = lo * hi;
-    precise rvec3 r = lh * mid;
-    return r;
-}
-
 // Contribution of light L to the surface point p (view space) with unit normal n, seen along
 // the unit vector v towards the viewer. Only the light types the plan keeps are compiled in.
 rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
@@ -463,24 +450,7 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
     I += ks_spec * LIGHT_LS_OF(L);                                // k_s max(0, r.v)^alpha L_s
 #endif
     real s = att * spot;
-    if (!(s > real(0))) return rvec3(0);                          // never 0 * Inf
-#if LIGHT_REAL == 32
-    // The bracket may overflow f32 where the falloff brings the light back into range (three
-    // terms near 1e38, a small s): then each term is s times its two factors, multiplied
-    // smallest with largest first, which overflows only where the term itself does (the
-    // exponent bit test, as in saturate_f32: the driver may drop an isinf).
-    if (any(equal(floatBitsToUint(I) & 0x7f800000u, uvec3(0x7f800000u)))) {
-        rvec3 sum = product3(s, rvec3(kd_nl), LIGHT_LD_OF(L));
-#if AMBIENT_TERM
-        sum += product3(s, ka, LIGHT_LA_OF(L));
-#endif
-#if SPECULAR_TERM
-        sum += product3(s, ks_spec, LIGHT_LS_OF(L));
-#endif
-        return sum;
-    }
-#endif
-    return s * I;
+    return s > real(0) ? s * I : rvec3(0);                        // never 0 * Inf
 }
 
 // Radiance beyond f32 (Inf) is written as F32_MAX, and the host counts such pixels
