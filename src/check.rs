@@ -13,8 +13,9 @@ use serde_json::json;
 use crate::conditioning::Classifier;
 use crate::error::Result;
 use crate::frame::Frame;
+use crate::knob_error::{hdr_f16_error, Needs};
 use crate::light_tree::{in_tree, Budget, LightSum, Method};
-use crate::metrics::{exact, within, ErrorStats, Tolerance};
+use crate::metrics::{exact, within, ErrorStats, Ledger, Slack, Tolerance};
 use crate::reference::{render_reference_sampled, ReferenceImage};
 use crate::renderer::{render_frame, RenderOptions, RenderOutput};
 use crate::scene::Scene;
@@ -38,6 +39,11 @@ pub struct CheckSettings {
     pub ulps_shading: f64,
     /// How the reference sums the lights (`check --reference`).
     pub reference: ReferenceChoice,
+    /// The knob errors the reference computes (the frame's lossy knobs; `sweep`: every
+    /// row's), and what multiplies each knob's model in the ledger (1: as documented; the
+    /// tests shrink it to show that a model too small fails).
+    pub needs: Needs,
+    pub knob_scale: f64,
 }
 
 /// Which f64 reference a check compares with.
@@ -92,6 +98,13 @@ impl CheckSettings {
             ulps_end_to_end: 16.0,
             ulps_shading: 4.0,
             reference: ReferenceChoice::Auto,
+            needs: crate::knob_error::needs_for(
+                &frame.knobs,
+                &frame.projection,
+                frame.width,
+                frame.height,
+            ),
+            knob_scale: 1.0,
         }
     }
 }
@@ -197,6 +210,7 @@ impl CheckSettings {
         }
         self.ulps_end_to_end *= s;
         self.ulps_shading *= s;
+        self.knob_scale *= s;
         self
     }
 }
@@ -328,7 +342,8 @@ pub fn reference_for(
         }
     };
     let method = reference_method(frame, settings, sample);
-    render_reference_sampled(frame, settings.eps_end_to_end, sample, method, &tick)
+    let (eps, needs) = (settings.eps_end_to_end, &settings.needs);
+    render_reference_sampled(frame, eps, sample, method, needs, &tick)
 }
 
 /// What `settings.reference` resolves to for `frame` (shading the pixels `sample` marks).
@@ -393,6 +408,13 @@ pub fn compare_to(
     // The shading-only relight of every compared texel, on every core (with a million lights
     // it costs as much as the reference image).
     let relit = frame.knobs.precision != crate::settings::Precision::F64;
+    // The G-buffer the relight reads is already quantized: of the knobs, only f16 lighting
+    // moves the shading-only value.
+    let relight_needs = Needs {
+        f16: frame.knobs.precision == crate::settings::Precision::F16,
+        ..Needs::NONE
+    };
+    let ledger = LedgerRules::new(frame, out, settings.knob_scale);
     let relights: Vec<Option<crate::light_tree::TreeSum>> = {
         use rayon::prelude::*;
         (0..out.hdr.len())
@@ -406,7 +428,8 @@ pub fn compare_to(
                 let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
                 let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
                 let n = crate::math::normalize_or_zero(n);
-                Some(sum.shade(m, p, n, frame.specular, settings.eps_shading))
+                let eps = settings.eps_shading;
+                Some(sum.shade_with(m, p, n, frame.specular, eps, &relight_needs))
             })
             .collect()
     };
@@ -419,9 +442,10 @@ pub fn compare_to(
             glam::Vec4::from(b[i]).truncate().as_dvec3()
         });
         // A certified far field errs either way by up to its share of the bound.
-        let slack = crate::metrics::Slack {
+        let culled = Slack {
             below: bound,
             above: if far_field { bound } else { glam::DVec3::ZERO },
+            saturation: ledger.saturation,
         };
         if let Some(g) = g {
             if g.lit_per_fragment(i) {
@@ -454,6 +478,8 @@ pub fn compare_to(
         });
         let tol = settings.end_to_end;
         if same {
+            let (l, slack) = ledger.end_to_end(&r.shaded, tol, culled);
+            e2e.ledger.record(&l);
             if !e2e.compare_short(xy, *gpu, &r.shaded, tol, slack) {
                 let range = classify_e2e.surface_range(frame, &r.surface, eps_e2e, seed);
                 e2e.classify(range.map(|r| within(*gpu, &r, tol, slack)));
@@ -462,7 +488,10 @@ pub fn compare_to(
             e2e.pixels_depth_ambiguous += 1;
             // Out of tolerance of the nearest surface but showing one the depth buffer cannot
             // separate from it: ill-conditioned (if it matches the one it shows).
-            let differs = !within(*gpu, &r.shaded, tol, slack);
+            let (_, near_slack) = ledger.end_to_end(&r.shaded, tol, culled);
+            let differs = !within(*gpu, &r.shaded, tol, near_slack);
+            let (l, slack) = ledger.end_to_end(&alt.shaded, tol, culled);
+            e2e.ledger.record(&l);
             if e2e.compare_short(xy, *gpu, &alt.shaded, tol, slack) {
                 if differs {
                     e2e.pixels_failed += 1;
@@ -492,6 +521,8 @@ pub fn compare_to(
                         let (lights, model) = (&frame.lights, frame.specular);
                         bound_max = bound_max.max(t.bound.max_element());
                         let want = t.shaded;
+                        let (l, slack) = ledger.shading_only(&want, tol, culled, t.bound);
+                        sh.ledger.record(&l);
                         if !sh.compare_short(xy, *gpu, &want, tol, slack) {
                             let range = classify_sh.fragment_range(
                                 lights,
@@ -513,11 +544,16 @@ pub fn compare_to(
             } else if ids[0] != 0 {
                 // Vertex-lit pixels are copied through the lighting pass unchanged (saturated
                 // at f32's largest value where their radiance overflowed).
+                // (With hdr = "f16", rounded to f16 on the way: the ledger's hdr term.)
                 let copied = g.color[i].map(crate::renderer::saturate_f32);
-                let c = glam::Vec4::from(copied).truncate().as_dvec3();
+                let c = exact(glam::Vec4::from(copied).truncate().as_dvec3());
+                let plain = Tolerance::plain(0.0, 0.0);
                 if glam::Vec4::from(*gpu).truncate() != glam::Vec4::from(copied).truncate() {
-                    sh.compare(xy, *gpu, &exact(c), Tolerance::plain(0.0, 0.0));
-                    sh.classify(Some(false));
+                    let (l, slack) = ledger.copied(&c);
+                    sh.ledger.record(&l);
+                    if !sh.compare_short(xy, *gpu, &c, plain, slack) {
+                        sh.classify(Some(false));
+                    }
                 }
             }
         }
@@ -588,5 +624,119 @@ impl CheckReport {
             e.nan_count,
             e.inf_count
         )
+    }
+}
+
+/// Which ledger terms a frame's pixels get (docs/accuracy.md, "The error ledger").
+struct LedgerRules {
+    normals: crate::settings::Normals,
+    positions: crate::settings::Positions,
+    f16: bool,
+    hdr_f16: bool,
+    batches: u32,
+    scale: f64,
+    saturation: f64,
+}
+
+impl LedgerRules {
+    fn new(frame: &Frame, out: &RenderOutput, scale: f64) -> LedgerRules {
+        use crate::settings::{Hdr, Normals, Positions, Precision};
+        let f64_lighting = frame.knobs.precision == Precision::F64;
+        let hdr_f16 = frame.knobs.hdr == Hdr::F16;
+        LedgerRules {
+            normals: if f64_lighting {
+                Normals::F32
+            } else {
+                frame.knobs.normals
+            },
+            positions: if f64_lighting {
+                Positions::Stored
+            } else {
+                frame.knobs.positions
+            },
+            f16: frame.knobs.precision == Precision::F16,
+            hdr_f16,
+            batches: out.batches.count,
+            scale,
+            // f16's spacing below 65504 is 32: a value within it may round up to the maximum.
+            saturation: if hdr_f16 {
+                crate::knob_error::F16_MAX - 32.0
+            } else {
+                f32::MAX as f64
+            },
+        }
+    }
+
+    fn hdr(&self, r: &crate::lighting::Shaded) -> glam::DVec3 {
+        if self.hdr_f16 {
+            hdr_f16_error(r.hi.abs().max(r.lo.abs()), self.batches) * self.scale
+        } else {
+            glam::DVec3::ZERO
+        }
+    }
+
+    /// The ledger of an end-to-end pixel and the slack it gives the comparison.
+    fn end_to_end(
+        &self,
+        r: &crate::lighting::Shaded,
+        tol: Tolerance,
+        culled: Slack,
+    ) -> (Ledger, Slack) {
+        use crate::settings::{Normals, Positions};
+        let k = &r.knob;
+        let zero = glam::DVec3::ZERO;
+        let l = Ledger {
+            f32: tol.bound(r),
+            reference: (r.value - r.lo).max(r.hi - r.value),
+            culling: culled.below.max(culled.above),
+            normals: self.scale
+                * match self.normals {
+                    Normals::F32 => zero,
+                    Normals::Oct16 => k.oct16,
+                    Normals::Oct8 => k.oct8,
+                },
+            positions: self.scale
+                * match self.positions {
+                    Positions::Stored => zero,
+                    Positions::Depth => k.depth,
+                },
+            precision: self.scale * if self.f16 { k.f16 } else { zero },
+            hdr: self.hdr(r),
+        };
+        (l, culled.widened(l.knobs()))
+    }
+
+    /// The same for a shading-only relight (the G-buffer's quantization is in its inputs):
+    /// `tree` the hierarchical reference's enclosure half width.
+    fn shading_only(
+        &self,
+        r: &crate::lighting::Shaded,
+        tol: Tolerance,
+        culled: Slack,
+        tree: glam::DVec3,
+    ) -> (Ledger, Slack) {
+        let zero = glam::DVec3::ZERO;
+        let l = Ledger {
+            f32: tol.bound(r),
+            reference: (r.value - r.lo).max(r.hi - r.value).max(tree),
+            culling: culled.below.max(culled.above),
+            precision: self.scale * if self.f16 { r.knob.f16 } else { zero },
+            hdr: self.hdr(r),
+            ..Ledger::default()
+        };
+        (l, culled.widened(l.knobs()))
+    }
+
+    /// A vertex-lit colour copied to the output: only the output's rounding.
+    fn copied(&self, c: &crate::lighting::Shaded) -> (Ledger, Slack) {
+        let l = Ledger {
+            hdr: self.hdr(c),
+            ..Ledger::default()
+        };
+        let slack = Slack {
+            saturation: self.saturation,
+            ..Slack::ZERO
+        };
+        (l, slack.widened(l.hdr))
     }
 }

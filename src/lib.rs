@@ -34,6 +34,7 @@ pub mod far_field;
 pub mod frame;
 pub mod geometry;
 pub mod gpu;
+pub mod knob_error;
 pub mod light_grid;
 pub mod light_tree;
 pub mod lighting;

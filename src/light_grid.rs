@@ -11,7 +11,8 @@ use std::collections::HashMap;
 
 use glam::DVec3;
 
-use crate::lighting::{shade_interval, shade_interval_of, Shaded};
+use crate::knob_error::{shade_of, Needs};
+use crate::lighting::{shade_interval_of, Shaded};
 use crate::math::dir_and_length;
 use crate::scene::{Light, Material, SpecularModel};
 
@@ -125,17 +126,37 @@ impl<'a> LightGrid<'a> {
         model: SpecularModel,
         eps: f64,
     ) -> Shaded {
+        self.shade_with(m, p, n, model, eps, &Needs::NONE)
+    }
+
+    /// [`Self::shade_interval`] with the knob errors `needs` asks for.
+    pub fn shade_with(
+        &self,
+        m: &Material,
+        p: DVec3,
+        n: DVec3,
+        model: SpecularModel,
+        eps: f64,
+        needs: &Needs,
+    ) -> Shaded {
+        let sum = |lights: &mut dyn Iterator<Item = &Light>| {
+            if needs.any() {
+                shade_of(lights, m, p, n, model, eps, needs)
+            } else {
+                shade_interval_of(lights, m, p, n, model, eps)
+            }
+        };
         if !self.culls() {
             if self.every {
-                return shade_interval(self.lights, m, p, n, model, eps);
+                return sum(&mut self.lights.iter());
             }
-            let kept = self.always.iter().map(|&i| &self.lights[i as usize]);
-            return shade_interval_of(kept, m, p, n, model, eps);
+            let mut kept = self.always.iter().map(|&i| &self.lights[i as usize]);
+            return sum(&mut kept);
         }
         let mut idx = Vec::new();
         self.near(p, &mut idx);
-        let near = idx.iter().map(|&i| &self.lights[i as usize]);
-        shade_interval_of(near, m, p, n, model, eps)
+        let mut near = idx.iter().map(|&i| &self.lights[i as usize]);
+        sum(&mut near)
     }
 }
 
@@ -143,6 +164,7 @@ impl<'a> LightGrid<'a> {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+    use crate::lighting::shade_interval;
     use crate::rng::SeededRng;
     use crate::scene::{Attenuation, LightColor};
 

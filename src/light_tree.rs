@@ -30,8 +30,9 @@ use std::collections::BinaryHeap;
 use glam::{DMat3, DVec3};
 
 use crate::far_field::{group_remainder_with, kernel, kernel_magnitudes, Moments};
+use crate::knob_error::{shade_of, Needs, F16_MAX, F16_U};
 use crate::light_grid::LightGrid;
-use crate::lighting::{pow_rel_error, shade_interval_of, Shaded, ATTENUATION_FLOOR};
+use crate::lighting::{pow_rel_error, KnobErrors, Shaded, ATTENUATION_FLOOR};
 use crate::math::normalize_or_zero;
 use crate::scene::{Light, Material, SpecularModel};
 
@@ -113,13 +114,27 @@ impl<'a> LightSum<'a> {
         model: SpecularModel,
         eps: f64,
     ) -> TreeSum {
-        let rest = self.grid.shade_interval(m, p, n, model, eps);
+        self.shade_with(m, p, n, model, eps, &Needs::NONE)
+    }
+
+    /// [`Self::shade`] that also computes the knob errors `needs` asks for (see
+    /// [`crate::knob_error`]).
+    pub fn shade_with(
+        &self,
+        m: &Material,
+        p: DVec3,
+        n: DVec3,
+        model: SpecularModel,
+        eps: f64,
+        needs: &Needs,
+    ) -> TreeSum {
+        let rest = self.grid.shade_with(m, p, n, model, eps, needs);
         match &self.tree {
             None => TreeSum {
                 shaded: rest,
                 ..TreeSum::default()
             },
-            Some((t, b)) => t.shade(self.lights, m, p, n, model, eps, *b, &rest),
+            Some((t, b)) => t.shade(self.lights, m, p, n, model, eps, *b, &rest, needs),
         }
     }
 }
@@ -226,6 +241,7 @@ impl LightTree {
         eps: f64,
         budget: Budget,
         rest: &Shaded,
+        needs: &Needs,
     ) -> TreeSum {
         // The enclosures work in the tree's frame (a rotation: dot products are unchanged);
         // the leaves' exact sums in view space.
@@ -236,6 +252,7 @@ impl LightTree {
             v: normalize_or_zero(-p),
             model,
             eps,
+            needs: *needs,
         };
         let at = At {
             p: self.rot * p,
@@ -323,6 +340,7 @@ impl LightTree {
             out.shaded.hi += e.hi;
             out.shaded.pow_err += e.pow_err;
             out.shaded.spec_alpha += e.spec_alpha;
+            out.shaded.knob.add(&e.knob);
             out.bound += e.bound;
         }
         out.nodes = held.len() as u32;
@@ -333,7 +351,7 @@ impl LightTree {
     fn sum_leaf(&self, node: &Node, lights: &[Light], at: &At, acc: &mut Shaded) {
         let ids = &self.order[node.first as usize..][..node.count as usize];
         let near = ids.iter().map(|&i| &lights[i as usize]);
-        let s = shade_interval_of(near, at.m, at.p, at.n, at.model, at.eps);
+        let s = shade_of(near, at.m, at.p, at.n, at.model, at.eps, &at.needs);
         add(acc, &s);
     }
 
@@ -381,6 +399,7 @@ impl LightTree {
             bound: 0.5 * (amb_hi - amb_lo),
             pow_err: DVec3::ZERO,
             spec_alpha: DVec3::ZERO,
+            knob: group_knob_errors(m, g, w_d, att_near, &at.needs),
         };
         if nmax < -margin {
             return Some(e); // entirely behind: no diffuse or specular term
@@ -469,6 +488,7 @@ impl LightTree {
             v,
             model,
             eps,
+            ..
         } = *at;
         if !(m.ks.max_element() > 0.0 && g.specular.max_element() > 0.0) {
             return None;
@@ -667,6 +687,7 @@ struct At<'a> {
     v: DVec3,
     model: SpecularModel,
     eps: f64,
+    needs: Needs,
 }
 
 /// The range of a node's specular sum for lights in front, and of the lobe's base over it.
@@ -690,6 +711,7 @@ struct Enclosure {
     bound: DVec3,
     pow_err: DVec3,
     spec_alpha: DVec3,
+    knob: KnobErrors,
 }
 
 /// A node of the cut in the heap: its enclosure's summed width, the node, and where its
@@ -717,12 +739,55 @@ impl Ord for Entry {
     }
 }
 
+/// A replaced node's knob errors: at most the most its lights can give under any normal
+/// and position (both the exact and the perturbed sum lie in `[0, most]`), `most` with
+/// every specular base at 1; for f16, with the base up to `1 + 40 u` and Vulkan's pow
+/// error, and infinite where a summed intensity is beyond f16's range. Crude, but only far
+/// nodes are replaced, whose sums are small.
+fn group_knob_errors(
+    m: &Material,
+    g: &Group,
+    w_d: DVec3,
+    att_near: f64,
+    needs: &Needs,
+) -> KnobErrors {
+    if !needs.any() {
+        return KnobErrors::default();
+    }
+    let most = att_near * (m.ka * g.ambient + m.kd * w_d + m.ks * g.specular);
+    let mut k = KnobErrors::default();
+    if needs.oct16 {
+        k.oct16 = most;
+    }
+    if needs.oct8 {
+        k.oct8 = most;
+    }
+    if needs.depth.is_some() {
+        k.depth = most;
+    }
+    if needs.f16 {
+        let beyond = [g.ambient, w_d, g.specular]
+            .iter()
+            .any(|c| c.max_element() > F16_MAX);
+        let spec = crate::lighting::pow_pos(1.0 + 40.0 * F16_U, m.shininess)
+            * 2f64.powf(m.shininess / 64.0);
+        let top = att_near * (m.ka * g.ambient + m.kd * w_d + m.ks * g.specular * spec);
+        k.f16 = if beyond {
+            DVec3::splat(f64::INFINITY)
+        } else {
+            top * (1.0 + 64.0 * F16_U)
+        };
+    }
+    k
+}
+
 fn add(acc: &mut Shaded, s: &Shaded) {
     acc.value += s.value;
     acc.lo += s.lo;
     acc.hi += s.hi;
     acc.pow_err += s.pow_err;
     acc.spec_alpha += s.spec_alpha;
+    acc.knob.add(&s.knob);
 }
 
 /// Builds the node over `order[first..first + count]` (positions `pos`, in the tree's
@@ -988,7 +1053,17 @@ mod tests {
                 let model = [SpecularModel::Phong, SpecularModel::Blinn][(k / 2) % 2];
                 let m = material([1.0, 16.0, 200.0][k % 3]);
                 let exact = shade_interval(&lights, &m, p, n, model, eps);
-                let t = tree.shade(&lights, &m, p, n, model, eps, budget, &Shaded::default());
+                let t = tree.shade(
+                    &lights,
+                    &m,
+                    p,
+                    n,
+                    model,
+                    eps,
+                    budget,
+                    &Shaded::default(),
+                    &Needs::NONE,
+                );
                 evaluated += t.nodes as u64 + t.lights as u64;
                 for c in 0..3 {
                     let err = (t.shaded.value[c] - exact.value[c]).abs();
@@ -1100,6 +1175,7 @@ mod tests {
                 v: tree2.rot * normalize_or_zero(-p),
                 model,
                 eps: 0.0,
+                needs: Needs::NONE,
             };
             let Some(e) = tree2.enclose(root, &at) else {
                 continue;
@@ -1188,6 +1264,7 @@ mod tests {
             0.0,
             none,
             &Shaded::default(),
+            &Needs::NONE,
         );
         // with no budget every light is summed exactly
         assert_eq!(t.bound, DVec3::ZERO);

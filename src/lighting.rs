@@ -113,7 +113,9 @@ pub fn lights_to_view(lights: &[Light], view: &DMat4) -> Vec<Light> {
 ///   specular term with the material's shininess, and every spot light's whole contribution
 ///   with its exponent;
 /// - `spec_alpha`: the sum of each light's specular term times the shininess, the scale at
-///   which a perturbed normal (rasterization) moves a highlight.
+///   which a perturbed normal (rasterization) moves a highlight;
+/// - `knob`: how far each lossy knob may move the value (`crate::knob_error`; zero unless
+///   asked for).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Shaded {
     pub value: DVec3,
@@ -121,6 +123,50 @@ pub struct Shaded {
     pub hi: DVec3,
     pub pow_err: DVec3,
     pub spec_alpha: DVec3,
+    pub knob: KnobErrors,
+}
+
+/// Per channel, the most each lossy knob may move a pixel's value, in output radiance
+/// (docs/accuracy.md, "The error ledger"): what `check` allows beyond f32's tolerance when
+/// the frame uses that knob, and what `max_error` plans with. Zero where not computed.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct KnobErrors {
+    /// `normals = "oct16"` and `"oct8"`: the decoded normal off by up to the format's worst angle.
+    pub oct16: DVec3,
+    pub oct8: DVec3,
+    /// `positions = "depth"`: the point rebuilt on the pixel's ray.
+    pub depth: DVec3,
+    /// `precision = "f16"`: `shade_light` in f16 arithmetic.
+    pub f16: DVec3,
+}
+
+impl KnobErrors {
+    pub fn add(&mut self, o: &KnobErrors) {
+        self.oct16 += o.oct16;
+        self.oct8 += o.oct8;
+        self.depth += o.depth;
+        self.f16 += o.f16;
+    }
+
+    /// Each term times `w` (a vertex colour's interpolation weight).
+    pub fn scaled(&self, w: f64) -> KnobErrors {
+        KnobErrors {
+            oct16: self.oct16 * w,
+            oct8: self.oct8 * w,
+            depth: self.depth * w,
+            f16: self.f16 * w,
+        }
+    }
+
+    /// The larger of each term.
+    pub fn max(&self, o: &KnobErrors) -> KnobErrors {
+        KnobErrors {
+            oct16: self.oct16.max(o.oct16),
+            oct8: self.oct8.max(o.oct8),
+            depth: self.depth.max(o.depth),
+            f16: self.f16.max(o.f16),
+        }
+    }
 }
 
 /// Relative error Vulkan allows f32 `pow(x, e)`: `exp2(e log2 x)` with log2 good to 2^-21.
@@ -165,6 +211,19 @@ pub fn shade_interval_of<'a>(
         out.spec_alpha += c.spec_alpha;
     }
     out
+}
+
+/// One light's contribution at `(p, n)` with its interval (no knob errors): what
+/// [`shade_interval_of`] sums.
+pub fn light_interval(
+    light: &Light,
+    m: &Material,
+    p: DVec3,
+    n: DVec3,
+    model: SpecularModel,
+    eps: f64,
+) -> Shaded {
+    contribution(light, m, p, n, normalize_or_zero(-p), model, eps)
 }
 
 /// Decisions of the three discontinuous tests for one light and surface point.
@@ -304,6 +363,7 @@ fn contribution(
         hi,
         pow_err,
         spec_alpha,
+        knob: KnobErrors::default(),
     }
 }
 

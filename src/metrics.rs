@@ -23,6 +23,14 @@ pub struct Tolerance {
 }
 
 impl Tolerance {
+    /// This tolerance at the reference `r`, per channel.
+    pub fn bound(&self, r: &Shaded) -> DVec3 {
+        DVec3::splat(self.atol)
+            + self.rtol * r.value.abs()
+            + self.pow_scale * r.pow_err
+            + self.spec_alpha_scale * r.spec_alpha
+    }
+
     /// A plain `atol + rtol * |ref|` tolerance.
     pub fn plain(atol: f64, rtol: f64) -> Tolerance {
         Tolerance {
@@ -51,27 +59,154 @@ pub struct Channel {
 /// How far beyond its tolerance a GPU value may lie from the reference, per channel: `below`
 /// (what light culling dropped, by its certified bound) and `above` (a certified far field,
 /// whose Taylor remainder has either sign; 0 without one).
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct Slack {
     pub below: DVec3,
     pub above: DVec3,
+    /// A GPU channel saturated at `f32::MAX` matches a reference at or above this (f32's
+    /// largest value; less for `hdr = "f16"`, which saturates at 65504).
+    pub saturation: f64,
+}
+
+impl Default for Slack {
+    fn default() -> Self {
+        Slack::ZERO
+    }
 }
 
 impl Slack {
     pub const ZERO: Slack = Slack {
         below: DVec3::ZERO,
         above: DVec3::ZERO,
+        saturation: f32::MAX as f64,
     };
+
+    /// Wider by `by` both ways (the ledger's knob terms, which err either way).
+    pub fn widened(self, by: DVec3) -> Slack {
+        Slack {
+            below: self.below + by,
+            above: self.above + by,
+            ..self
+        }
+    }
+}
+
+/// One pixel's error bound per channel, by source, in linear output radiance
+/// (docs/accuracy.md, "The error ledger"): a pixel is wrong only where its error exceeds the
+/// sum (and the inputs' f32 rounding does not explain it).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Ledger {
+    /// f32 arithmetic: the comparison's tolerance at this pixel.
+    pub f32: DVec3,
+    /// The reference's own interval (ambiguous tests, the hierarchical sum's enclosure).
+    pub reference: DVec3,
+    /// What culling certified it dropped or approximated.
+    pub culling: DVec3,
+    /// The lossy knobs (`crate::knob_error`).
+    pub normals: DVec3,
+    pub positions: DVec3,
+    pub precision: DVec3,
+    pub hdr: DVec3,
+}
+
+impl Ledger {
+    /// The sources, in the order of [`Ledger::terms`] (the JSON keys).
+    pub const SOURCES: [&'static str; 7] = [
+        "f32",
+        "reference",
+        "culling",
+        "normals",
+        "positions",
+        "precision",
+        "hdr",
+    ];
+
+    pub fn terms(&self) -> [DVec3; 7] {
+        [
+            self.f32,
+            self.reference,
+            self.culling,
+            self.normals,
+            self.positions,
+            self.precision,
+            self.hdr,
+        ]
+    }
+
+    /// The lossy knobs' share, which may err either way.
+    pub fn knobs(&self) -> DVec3 {
+        self.normals + self.positions + self.precision + self.hdr
+    }
+
+    pub fn total(&self) -> DVec3 {
+        self.terms().iter().copied().sum()
+    }
+}
+
+/// The ledgers of the compared pixels, summarized.
+#[derive(Clone, Debug, Default)]
+pub struct LedgerStats {
+    pixels: u64,
+    /// Per source: the largest bound of any channel, and the sum over pixels and channels.
+    max: [f64; 7],
+    sum: [f64; 7],
+    total_max: f64,
+    total_sum: f64,
+}
+
+impl LedgerStats {
+    pub fn record(&mut self, l: &Ledger) {
+        self.pixels += 1;
+        for (k, t) in l.terms().iter().enumerate() {
+            self.max[k] = self.max[k].max(t.max_element());
+            self.sum[k] += t.element_sum();
+        }
+        let total = l.total();
+        self.total_max = self.total_max.max(total.max_element());
+        self.total_sum += total.element_sum();
+    }
+
+    /// The largest total bound of any compared pixel and channel.
+    pub fn bound_max(&self) -> f64 {
+        self.total_max
+    }
+
+    /// The mean total bound over compared pixels and channels.
+    pub fn bound_mean(&self) -> f64 {
+        if self.pixels == 0 {
+            0.0
+        } else {
+            self.total_sum / (3 * self.pixels) as f64
+        }
+    }
+
+    /// Per source: its largest bound and its share of the summed ledger.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut o = serde_json::Map::new();
+        for (k, name) in Ledger::SOURCES.iter().enumerate() {
+            let share = if self.total_sum > 0.0 {
+                self.sum[k] / self.total_sum
+            } else {
+                0.0
+            };
+            o.insert(
+                name.to_string(),
+                serde_json::json!({"max": json_number(self.max[k]), "share": json_number(share)}),
+            );
+        }
+        serde_json::Value::Object(o)
+    }
 }
 
 /// Each colour channel of `gpu` against the reference `r` under `tol`, where the GPU value
 /// may also lie up to `slack` below (or above) the reference. `error` is always the distance
 /// to the reference itself.
 pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance, slack: Slack) -> [Channel; 3] {
+    let bounds = tol.bound(r);
     std::array::from_fn(|c| {
         let g = gpu[c] as f64;
-        let (error, beyond) = if gpu[c] == f32::MAX && r.hi[c] >= f32::MAX as f64 {
-            (0.0, 0.0) // both beyond f32: the GPU saturated as documented
+        let (error, beyond) = if gpu[c] == f32::MAX && r.hi[c] >= slack.saturation {
+            (0.0, 0.0) // both beyond the output's range: the GPU saturated as documented
         } else if g.is_finite() {
             let below = r.lo[c] - g;
             let above = g - r.hi[c];
@@ -84,10 +219,7 @@ pub fn channels(gpu: [f32; 4], r: &Shaded, tol: Tolerance, slack: Slack) -> [Cha
         } else {
             (f64::INFINITY, f64::INFINITY)
         };
-        let bound = tol.atol
-            + tol.rtol * r.value[c].abs()
-            + tol.pow_scale * r.pow_err[c]
-            + tol.spec_alpha_scale * r.spec_alpha[c];
+        let bound = bounds[c];
         // NaN bounds or errors must fail, so test for "within" and negate.
         Channel {
             error,
@@ -139,6 +271,8 @@ pub struct ErrorStats {
     worst_ratio: f64,
     /// Each compared pixel's largest channel error, for percentiles.
     pixel_errors: Vec<f32>,
+    /// The compared pixels' error ledgers.
+    pub ledger: LedgerStats,
 }
 
 impl ErrorStats {
@@ -287,6 +421,9 @@ impl ErrorStats {
             "pixels_saturated": self.pixels_saturated,
             "pixels_depth_ambiguous": self.pixels_depth_ambiguous,
             "worst_pixel": self.worst_pixel.map(|(x, y)| [x, y]),
+            "error_bound_max": finite(self.ledger.bound_max()),
+            "error_bound_mean": finite(self.ledger.bound_mean()),
+            "ledger": self.ledger.to_json(),
         })
     }
 }

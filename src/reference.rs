@@ -18,6 +18,7 @@ use glam::{DVec2, DVec3, DVec4};
 use rayon::prelude::*;
 
 use crate::frame::Frame;
+use crate::knob_error::Needs;
 use crate::light_tree::{LightSum, Method};
 use crate::lighting::Shaded;
 use crate::math::normalize_or_zero;
@@ -156,18 +157,20 @@ pub fn render_reference_with_progress(
     eps: f64,
     rows_done: &(dyn Fn(u64) + Sync),
 ) -> ReferenceImage {
-    render_reference_sampled(frame, eps, None, Method::Exact, rows_done)
+    render_reference_sampled(frame, eps, None, Method::Exact, &Needs::NONE, rows_done)
 }
 
 /// [`render_reference_with_progress`] that shades only the pixels `sample` marks (row-major;
 /// `None`: all), summing the lights by `method`. Visibility is still resolved everywhere
 /// (cheap next to shading many lights); unshaded pixels keep the hit's ids with a NaN value
-/// and no surface, and `check` skips them.
+/// and no surface, and `check` skips them. Pixels lit per fragment also carry the knob errors
+/// `needs` asks for (`Shaded::knob`).
 pub fn render_reference_sampled(
     frame: &Frame,
     eps: f64,
     sample: Option<&[bool]>,
     method: Method,
+    needs: &Needs,
     rows_done: &(dyn Fn(u64) + Sync),
 ) -> ReferenceImage {
     let (w, h) = (frame.width, frame.height);
@@ -311,7 +314,8 @@ pub fn render_reference_sampled(
                     continue;
                 }
                 if let Some((ti, b)) = hit[x] {
-                    let (shaded, e, bd) = shade_pixel(frame, &sum, &views, &tris[ti], b, eps);
+                    let (shaded, e, bd) =
+                        shade_pixel(frame, &sum, &views, &tris[ti], b, eps, needs);
                     *px = shaded;
                     evals += e;
                     bound = bound.max(bd);
@@ -320,7 +324,8 @@ pub fn render_reference_sampled(
                     let mut k = 0;
                     for &(at, ab, az) in &near[x] {
                         if k < 2 && depth[x] - az <= tol && at != ti {
-                            let (alt, e, bd) = shade_pixel(frame, &sum, &views, &tris[at], ab, eps);
+                            let (alt, e, bd) =
+                                shade_pixel(frame, &sum, &views, &tris[at], ab, eps, needs);
                             evals += e;
                             bound = bound.max(bd);
                             px.alternatives[k] = Some(Alternative {
@@ -434,6 +439,7 @@ fn shade_pixel(
     t: &Tri,
     b: DVec3,
     eps: f64,
+    needs: &Needs,
 ) -> (RefPixel, u64, f64) {
     let mut cost_of = (0, 0.0);
     let o = &frame.objects[t.object];
@@ -455,7 +461,8 @@ fn shade_pixel(
         ShadingModel::Phong => {
             let p = mix(&|i| v.position[i], b);
             let n = normalize_or_zero(mix(&|i| v.normal[i], weights));
-            let t = sum.shade(&frame.materials[o.material], p, n, frame.specular, eps);
+            let m = &frame.materials[o.material];
+            let t = sum.shade_with(m, p, n, frame.specular, eps, needs);
             cost_of = cost(&t, frame.lights.len());
             let material = o.material;
             (t.shaded, Surface::Fragment { p, n, material })
@@ -467,6 +474,9 @@ fn shade_pixel(
                 hi: mix(&|i| v.color[i].hi, weights),
                 pow_err: mix(&|i| v.color[i].pow_err, weights),
                 spec_alpha: mix(&|i| v.color[i].spec_alpha, weights),
+                // The lossy knobs act on what the lighting pass reads; vertex colours are
+                // lit in the vertex stage, in f32, from the vertex data.
+                knob: crate::lighting::KnobErrors::default(),
             },
             Surface::Vertices {
                 object: t.object,

@@ -9,7 +9,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// Layer of each top-level module, lowest first (docs/architecture.md's picture).
-const LAYERS: [(&str, u32); 22] = [
+const LAYERS: [(&str, u32); 23] = [
     ("math", 0),
     ("error", 0),
     ("rng", 0),
@@ -22,6 +22,7 @@ const LAYERS: [(&str, u32); 22] = [
     ("far_field", 3),
     ("light_grid", 3),
     ("light_tree", 3),
+    ("knob_error", 3),
     ("frame", 3),
     ("metrics", 3),
     ("gpu", 4),

@@ -282,6 +282,7 @@ fn the_hierarchical_reference_encloses_the_exact_one() {
         check_with, compare_to, reference_for, CheckOptions, CheckSettings, ReferenceChoice,
     };
     use deferred_phong::frame::Frame;
+    use deferred_phong::knob_error::Needs;
     use deferred_phong::light_tree::{Budget, Method};
     use deferred_phong::reference::render_reference_sampled;
     use deferred_phong::renderer::{render_frame, RenderOptions};
@@ -307,8 +308,15 @@ attenuation = [1, 0, 1]
         rel: 1e-2,
         abs: 1e-8,
     };
-    let exact = render_reference_sampled(&frame, eps, None, Method::Exact, &|_| {});
-    let tree = render_reference_sampled(&frame, eps, None, Method::Tree(budget), &|_| {});
+    let exact = render_reference_sampled(&frame, eps, None, Method::Exact, &Needs::NONE, &|_| {});
+    let tree = render_reference_sampled(
+        &frame,
+        eps,
+        None,
+        Method::Tree(budget),
+        &Needs::NONE,
+        &|_| {},
+    );
     let mut used = 0.0f64;
     for (k, (e, t)) in exact.pixels.iter().zip(&tree.pixels).enumerate() {
         assert_eq!((e.object, e.primitive), (t.object, t.primitive));

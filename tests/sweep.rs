@@ -261,6 +261,7 @@ fn sweep_errors_equal_check_and_the_columns_are_the_documented_ones() {
             "pixels_excluded",
             "pixels_wrong",
             "pixels_ill_conditioned",
+            "error_bound_max",
             "bound_max",
             "bound_violations",
             "lights_per_pixel_mean",

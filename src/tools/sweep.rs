@@ -72,6 +72,8 @@ pub struct SweepRow {
     pub pixels_excluded: u64,
     pub pixels_wrong: u64,
     pub pixels_ill_conditioned: u64,
+    /// The largest error ledger of any compared pixel (docs/accuracy.md, "The error ledger").
+    pub error_bound_max: f64,
     /// The certified bound of what culling dropped (0 without culling).
     pub bound_max: f64,
     pub bound_violations: u64,
@@ -83,7 +85,7 @@ pub struct SweepRow {
 }
 
 /// The CSV header and the JSON row keys, in order (the knobs' columns come after `culling`).
-pub const COLUMNS: [&str; 33] = [
+pub const COLUMNS: [&str; 34] = [
     "label",
     "default",
     "pareto",
@@ -114,6 +116,7 @@ pub const COLUMNS: [&str; 33] = [
     "pixels_excluded",
     "pixels_wrong",
     "pixels_ill_conditioned",
+    "error_bound_max",
     "bound_max",
     "bound_violations",
     "lights_per_pixel_mean",
@@ -180,6 +183,7 @@ impl SweepRow {
             ("pixels_excluded", json!(self.pixels_excluded)),
             ("pixels_wrong", json!(self.pixels_wrong)),
             ("pixels_ill_conditioned", json!(self.pixels_ill_conditioned)),
+            ("error_bound_max", finite(self.error_bound_max)),
             ("bound_max", finite(self.bound_max)),
             ("bound_violations", json!(self.bound_violations)),
             ("lights_per_pixel_mean", finite(self.lights_per_pixel_mean)),
@@ -308,7 +312,17 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
     let mut r = Renderer::new(ctx)?;
     let result = (|| {
         let frame = Frame::new(scene);
-        let settings = CheckSettings::for_frame(&frame);
+        let mut settings = CheckSettings::for_frame(&frame);
+        // One reference for every row: it computes the knob errors of every row's knobs.
+        for config in &configs {
+            let needs = crate::knob_error::needs_for(
+                &config.knobs,
+                &frame.projection,
+                frame.width,
+                frame.height,
+            );
+            settings.needs = settings.needs.union(&needs);
+        }
         // The reference's pixels: every one, or a sample of those the scene's own settings lit.
         say(0, "f64 reference");
         let mask = match options.sample {
@@ -425,6 +439,7 @@ fn error_row(c: &crate::check::CheckReport) -> SweepRow {
         pixels_excluded: e.pixels_excluded,
         pixels_wrong: e.pixels_wrong,
         pixels_ill_conditioned: e.pixels_ill_conditioned,
+        error_bound_max: e.ledger.bound_max(),
         bound_max: c.culling.bound_max,
         bound_violations: c.culling.bound_violations,
         lights_per_pixel_mean: c.culling.lights_per_pixel_mean,

@@ -1,0 +1,597 @@
+//! How far each lossy knob may move a pixel's value: the error models of the ledger
+//! (docs/accuracy.md, "The error ledger", derives each one).
+//!
+//! Every lossy knob perturbs some inputs of one light's contribution
+//!
+//! ```text
+//! C = s (A + D max(0, n.l) + S [n.l > 0] max(0, x)^alpha),   s = att * spot,
+//! A = k_a L_a, D = k_d L_d, S = k_s L_s,   x = r.v (Phong) or n.h (Blinn)
+//! ```
+//!
+//! by a bounded amount: the normal by an angle (`normals = "oct16"`, `"oct8"`), the shading
+//! point by a distance (`positions = "depth"`), every input and operation by f16's rounding
+//! (`precision = "f16"`). C is nondecreasing in each of s, n.l and x (all factors are >= 0),
+//! so the perturbed C lies between C evaluated with each of them at its lowest and at its
+//! highest; the knob's error at this light is the larger distance from the exact C to either
+//! end. A pixel's error is at most the sum over its lights (each light's perturbation is
+//! bounded on its own; the sum's own f32 rounding stays in `check`'s tolerance).
+
+use glam::DVec3;
+
+use crate::lighting::{
+    light_interval, pow_pos, range_window, KnobErrors, Shaded, ATTENUATION_FLOOR,
+};
+use crate::math::dir_and_length;
+use crate::scene::{Attenuation, Light, Material, SpecularModel};
+
+/// Which knob errors a reference computes (each costs about one more light evaluation).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Needs {
+    pub oct16: bool,
+    pub oct8: bool,
+    /// `positions = "depth"`: the frame's ray sum (see [`depth_displacement`]).
+    pub depth: Option<f64>,
+    pub f16: bool,
+}
+
+impl Needs {
+    pub const NONE: Needs = Needs {
+        oct16: false,
+        oct8: false,
+        depth: None,
+        f16: false,
+    };
+
+    pub fn any(&self) -> bool {
+        self.oct16 || self.oct8 || self.depth.is_some() || self.f16
+    }
+
+    /// Both sets of errors.
+    pub fn union(&self, o: &Needs) -> Needs {
+        Needs {
+            oct16: self.oct16 || o.oct16,
+            oct8: self.oct8 || o.oct8,
+            depth: self.depth.or(o.depth),
+            f16: self.f16 || o.f16,
+        }
+    }
+}
+
+/// f16's unit roundoff (half an ulp of 1) and smallest normal number.
+pub const F16_U: f64 = 1.0 / 2048.0;
+pub const F16_MIN_NORMAL: f64 = 6.103515625e-5;
+/// The largest finite f16.
+pub const F16_MAX: f64 = 65504.0;
+/// f32's unit roundoff.
+const F32_U: f64 = 1.0 / 16_777_216.0;
+
+/// The worst angle, in radians, between a unit normal and its octahedral encoding with
+/// `bits` per component, decoded: the snorm step `1 / (2^(bits-1) - 1)` rounds each of the two
+/// coordinates by at most half of it, `h`; the decoded direction is `w / |w|` with
+/// `w = (x, y, 1 - |x| - |y|)` (or its fold, an isometry of the plane), so `|dw| <= sqrt(6) h`
+/// and `|w| >= 1/sqrt(3)`: the angle is at most `sqrt(18) h`, plus the f32 rounding of the
+/// encode and decode (1e-6). oct16: 6.57e-5 (0.0038 degrees), oct8: 0.0167 (0.957 degrees);
+/// measured over 200k directions 0.0037 and 0.94 (`gpu::encoding::tests`).
+pub fn oct_worst_angle(bits: u32) -> f64 {
+    let h = 0.5 / ((1u64 << (bits - 1)) - 1) as f64;
+    18f64.sqrt() * h + 1e-6
+}
+
+/// How far `positions = "depth"` may move the view-space point `p`: the ray through a pixel
+/// centre is `(a_x x + b_x, a_y y + b_y, -1)` from f32 constants, each product and sum
+/// rounded (`2 u (|a_x x| + |b_x|)` per component, `u` f32's roundoff), times the depth
+/// (one more rounding of each coordinate). `ray_sum` bounds `|a_x x| + |b_x| + |a_y y| +
+/// |b_y|` over the image; twice the sum of these terms, for the roundings not modelled
+/// one by one.
+pub fn depth_displacement(p: DVec3, ray_sum: f64) -> f64 {
+    4.0 * F32_U * (p.z.abs() * ray_sum + p.x.abs() + p.y.abs())
+}
+
+/// The frame's `ray_sum` for [`depth_displacement`], from the pixel rays of
+/// `geometry::pixel_rays`, `[a_x, b_x, a_y, b_y]`, over a `width x height` image.
+pub fn ray_sum(rays: [f64; 4], width: u32, height: u32) -> f64 {
+    rays[0].abs() * width as f64 + rays[1].abs() + rays[2].abs() * height as f64 + rays[3].abs()
+}
+
+/// A bounded perturbation of one light's inputs (see the module's comment).
+#[derive(Clone, Copy, Debug, Default)]
+struct Perturb {
+    /// Chord by which the unit normal may turn.
+    dn: f64,
+    /// Distance by which the point may move relative to the light (and relative to the
+    /// viewer: `dp_view`).
+    dp: f64,
+    dp_view: f64,
+    /// Chords by which `l`, `v` (and `h`) may turn beyond what `dp` explains (rounding).
+    dl: f64,
+    dv: f64,
+    /// Error of the spot's `l0 . -l` beyond `dl`.
+    dcos: f64,
+    /// Relative error of the falloff, and of the products that make `C`.
+    rel_att: f64,
+    rel_out: f64,
+    /// f16 `pow`: `Some(u)` for Vulkan's rule `exp2(e log2 x)` at f16 (see [`pow_factor`]).
+    pow_u: Option<f64>,
+    /// Values below this may be flushed to zero (0: none are).
+    floor: f64,
+    /// The largest falloff the arithmetic can represent (the f16 floor of `q`).
+    att_max: f64,
+    /// Whether the perturbed `x` stays <= 1 (exact arithmetic on unit vectors; f16's does not).
+    clamp_unit: bool,
+    /// Inputs or results beyond this are infinite (f16's range).
+    overflow: f64,
+}
+
+/// The relative error bound of f16 `pow(x, e)` by Vulkan's precision rules: `exp2(e log2 x)`
+/// with log2 good to 2^-7 absolute for x in [0.5, 2] (3 ulp elsewhere), the exponent itself
+/// rounded to f16, and exp2 good to `1 + 2|y|` ulp: the result lies within `x^e 2^(+-k)`,
+/// times `1 +- (1 + 2|y|) u`. Returns `(2^-k (1 - ..), 2^k (1 + ..))`.
+fn pow_factor(x: f64, e: f64, u: f64) -> (f64, f64) {
+    if x <= 0.0 {
+        return (0.0, 1.0);
+    }
+    let lg = x.log2().abs();
+    let log_err = if (0.5..=2.0).contains(&x) {
+        1.0 / 128.0
+    } else {
+        3.0 * u * lg
+    };
+    let k = e.abs() * (log_err + u * lg);
+    let y = e.abs() * lg;
+    let ulp = (1.0 + 2.0 * (y + k)) * u;
+    ((-k).exp2() * (1.0 - ulp).max(0.0), k.exp2() * (1.0 + ulp))
+}
+
+/// `1 / max((a d + b) d + c, floor) * W(d)` (lighting.rs's falloff).
+fn falloff(a: &Attenuation, d: f64) -> f64 {
+    let q = ((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR);
+    (1.0 / q) * a.range.map_or(1.0, |r| range_window(d, r))
+}
+
+/// The most one light's contribution moves under `q`, per channel (see the module comment).
+#[allow(clippy::too_many_arguments)]
+fn moved(
+    light: &Light,
+    m: &Material,
+    p: DVec3,
+    n: DVec3,
+    v: DVec3,
+    model: SpecularModel,
+    value: DVec3,
+    q: &Perturb,
+) -> DVec3 {
+    let big = |x: DVec3| x.abs().max_element() > q.overflow;
+    let inf = DVec3::splat(f64::INFINITY);
+    let (l, d, atten, color, cone) = match light {
+        Light::Ambient { intensity } => {
+            // k_a L_a: only the product's rounding (and overflow).
+            let c = m.ka * *intensity;
+            if big(m.ka) || big(*intensity) || big(c) {
+                return inf;
+            }
+            let flushed = DVec3::select(c.cmplt(DVec3::splat(q.floor)), c, DVec3::ZERO);
+            return c * q.rel_out + flushed;
+        }
+        Light::Point {
+            position,
+            color,
+            attenuation,
+        } => {
+            if big(*position) || big(*position - p) {
+                return inf;
+            }
+            let (l, d) = dir_and_length(*position - p);
+            (l, d, Some(attenuation), color, None)
+        }
+        Light::Spot {
+            position,
+            direction,
+            color,
+            attenuation,
+            cutoff_deg,
+            exponent,
+        } => {
+            if big(*position) || big(*position - p) {
+                return inf;
+            }
+            let (l, d) = dir_and_length(*position - p);
+            let cone = (*direction, cutoff_deg.to_radians().cos(), *exponent);
+            (l, d, Some(attenuation), color, Some(cone))
+        }
+        Light::Directional { direction, color } => (-*direction, f64::INFINITY, None, color, None),
+    };
+    if big(color.ambient) || big(color.diffuse) || big(color.specular) {
+        return inf;
+    }
+    // The chords by which l and v may turn: moving the point by dp turns the unit vector
+    // towards a light at distance d by at most 2 dp / d (and never more than 2).
+    let turn = |dp: f64, d: f64| {
+        if dp <= 0.0 {
+            0.0
+        } else {
+            (2.0 * dp / d).min(2.0)
+        }
+    };
+    let dl = (turn(q.dp, d) + q.dl).min(2.0);
+    let dv = (turn(q.dp_view, p.length()) + q.dv).min(2.0);
+    // The falloff at the nearest and farthest distance (it decreases with d).
+    let (mut s_lo, mut s_hi) = match atten {
+        Some(a) => {
+            let (near, far) = ((d - q.dp).max(0.0), d + q.dp);
+            let (x, y) = (falloff(a, far), falloff(a, near));
+            (
+                x.min(y) * (1.0 - q.rel_att).max(0.0),
+                x.max(y) * (1.0 + q.rel_att),
+            )
+        }
+        None => (1.0, 1.0),
+    };
+    s_lo = s_lo.min(q.att_max);
+    s_hi = s_hi.min(q.att_max * (1.0 + q.rel_att));
+    if let Some((axis, cos_theta, e)) = cone {
+        let c = axis.dot(-l);
+        let dc = dl + q.dcos;
+        let spot = |c: f64, hi: bool| {
+            if c < cos_theta {
+                return 0.0;
+            }
+            let f = q.pow_u.map_or((1.0, 1.0), |u| pow_factor(c, e, u));
+            pow_pos(c, e) * if hi { f.1 } else { f.0 }
+        };
+        let top = if q.clamp_unit {
+            (c + dc).min(1.0)
+        } else {
+            c + dc
+        };
+        s_lo *= spot(c - dc, false);
+        s_hi *= spot(top, true);
+    }
+    if s_lo < q.floor {
+        s_lo = 0.0; // a falloff or spot factor below f16's normal range may flush
+    }
+    let nl = n.dot(l);
+    let dnl = dl + q.dn;
+    let (nl_lo, nl_hi) = ((nl - dnl).max(-1.0), (nl + dnl).min(1.0));
+    let x = match model {
+        SpecularModel::Phong => (2.0 * nl * n - l).dot(v),
+        SpecularModel::Blinn => n.dot(crate::math::normalize_or_zero(l + v)),
+    };
+    // r = 2 (n.l) n - l is an isometry of l and turns by 2 theta with n; h = (l + v) / |l + v|
+    // turns by at most 2 |d(l + v)| / |l + v|.
+    let dx = match model {
+        SpecularModel::Phong => dl + dv + 2.0 * q.dn,
+        SpecularModel::Blinn => {
+            let s = (l + v).length();
+            let dh = if dl + dv == 0.0 {
+                0.0
+            } else {
+                (2.0 * (dl + dv) / s).min(2.0)
+            };
+            q.dn + dh + q.dl
+        }
+    };
+    let alpha = m.shininess;
+    let spec = |x: f64, hi: bool| {
+        let f = q.pow_u.map_or((1.0, 1.0), |u| pow_factor(x, alpha, u));
+        pow_pos(x, alpha) * if hi { f.1 } else { f.0 }
+    };
+    let x_top = if q.clamp_unit {
+        (x + dx).min(1.0)
+    } else {
+        x + dx
+    };
+    let spec_hi = if nl_hi > 0.0 { spec(x_top, true) } else { 0.0 };
+    let spec_lo = if nl_lo > 0.0 {
+        spec(x - dx, false)
+    } else {
+        0.0
+    };
+    let a = m.ka * color.ambient;
+    let dd = m.kd * color.diffuse;
+    let ss = m.ks * color.specular;
+    let inner_hi = a + dd * nl_hi.max(0.0) + ss * spec_hi;
+    let inner_lo = a + dd * nl_lo.max(0.0) + ss * spec_lo;
+    if q.overflow.is_finite() && (big(inner_hi) || big(inner_hi * s_hi)) {
+        return inf;
+    }
+    // Products below the floor may flush: each loses at most the floor times its other
+    // factors (k_a L_a, k_d max(0, n.l), the pow result and k_s spec); and s I itself, where
+    // it is below the floor, may become 0.
+    let flush = q.floor * s_hi * (DVec3::ONE + color.diffuse + color.specular * (1.0 + m.ks));
+    let c_hi = s_hi * inner_hi * (1.0 + q.rel_out) + flush;
+    let c_lo = (s_lo * inner_lo * (1.0 - q.rel_out) - flush).max(DVec3::ZERO);
+    let c_lo = DVec3::select(c_hi.cmplt(DVec3::splat(q.floor)), DVec3::ZERO, c_lo);
+    let e = (c_hi - value).max(value - c_lo).max(DVec3::ZERO);
+    // NaN (an infinite intensity times a zero factor) is no bound: infinite.
+    DVec3::select(e.cmpge(DVec3::ZERO), e, inf)
+}
+
+/// The perturbation of `normals = "oct<bits>"`.
+fn oct(bits: u32) -> Perturb {
+    Perturb {
+        dn: oct_worst_angle(bits),
+        clamp_unit: true,
+        att_max: f64::INFINITY,
+        overflow: f64::INFINITY,
+        ..Perturb::default()
+    }
+}
+
+/// The perturbation of `precision = "f16"` at a light `w` away from the point `p` (see
+/// docs/accuracy.md for each constant: the operations of `shade_light` one by one).
+fn f16_perturb(p: DVec3, light_at: Option<DVec3>) -> Perturb {
+    let u = F16_U;
+    // The point and the light rounded to f16, their difference rounded, and the length's
+    // own roundings (normalize: a dot product, an inverse square root, a product).
+    let dp = light_at.map_or(0.0, |lp| {
+        let w = (lp - p).length();
+        u * (lp.length() + p.length()) + 8.0 * u * w
+    });
+    Perturb {
+        dn: 4.0 * u,
+        dp,
+        dp_view: 0.0,
+        dl: 8.0 * u,
+        dv: 8.0 * u,
+        dcos: 4.0 * u,
+        rel_att: 12.0 * u,
+        rel_out: 10.0 * u,
+        pow_u: Some(u),
+        floor: F16_MIN_NORMAL,
+        att_max: 1.0 / F16_MIN_NORMAL,
+        clamp_unit: false,
+        overflow: F16_MAX,
+    }
+}
+
+/// The knob errors of one light at `(p, n)` whose exact contribution is `value`.
+#[allow(clippy::too_many_arguments)]
+pub fn light_errors(
+    light: &Light,
+    m: &Material,
+    p: DVec3,
+    n: DVec3,
+    model: SpecularModel,
+    value: DVec3,
+    needs: &Needs,
+) -> KnobErrors {
+    let v = crate::math::normalize_or_zero(-p);
+    let mut k = KnobErrors::default();
+    if needs.oct16 {
+        k.oct16 = moved(light, m, p, n, v, model, value, &oct(16));
+    }
+    if needs.oct8 {
+        k.oct8 = moved(light, m, p, n, v, model, value, &oct(8));
+    }
+    if let Some(rays) = needs.depth {
+        let dp = depth_displacement(p, rays);
+        let q = Perturb {
+            dp,
+            dp_view: dp,
+            clamp_unit: true,
+            att_max: f64::INFINITY,
+            overflow: f64::INFINITY,
+            ..Perturb::default()
+        };
+        k.depth = moved(light, m, p, n, v, model, value, &q);
+    }
+    if needs.f16 {
+        let q = f16_perturb(p, light.position());
+        if [m.ka, m.kd, m.ks].iter().any(|c| c.max_element() > F16_MAX)
+            || p.abs().max_element() > F16_MAX
+        {
+            k.f16 = DVec3::splat(f64::INFINITY);
+        } else {
+            k.f16 = moved(light, m, p, n, v, model, value, &q);
+        }
+    }
+    k
+}
+
+/// [`crate::lighting::shade_interval_of`] with the knob errors `needs` asks for.
+pub fn shade_of<'a>(
+    lights: impl IntoIterator<Item = &'a Light>,
+    m: &Material,
+    p: DVec3,
+    n: DVec3,
+    model: SpecularModel,
+    eps: f64,
+    needs: &Needs,
+) -> Shaded {
+    let mut out = Shaded::default();
+    for light in lights {
+        let c = light_interval(light, m, p, n, model, eps);
+        out.value += c.value;
+        out.lo += c.lo;
+        out.hi += c.hi;
+        out.pow_err += c.pow_err;
+        out.spec_alpha += c.spec_alpha;
+        if needs.any() {
+            out.knob
+                .add(&light_errors(light, m, p, n, model, c.value, needs));
+        }
+    }
+    out
+}
+
+/// What `hdr = "f16"` may do to a pixel of value `v` written in `batches` light batches
+/// (each batch adds to the stored partial sum and stores it again): each store converts to
+/// f16, which Vulkan lets round to nearest or toward zero, so up to one ulp (2^-10
+/// relative, 2^-24 absolute among the subnormals; measured on lavapipe: 9.66e-4 relative,
+/// so it truncates) of a partial sum no larger than the pixel's value; or saturates at
+/// 65504 (handled by the comparison: a saturated channel matches any reference near or
+/// above f16's maximum).
+pub fn hdr_f16_error(v: DVec3, batches: u32) -> DVec3 {
+    let k = batches.max(1) as f64;
+    k * (v.abs() * 2.0 * F16_U + DVec3::splat(F16_MIN_NORMAL * 2.0 * F16_U))
+}
+
+/// What the reference must compute for a frame with these knobs, rendered `width x height`
+/// through `projection` (`None` for knobs that move nothing the reference sees).
+pub fn needs_for(
+    knobs: &crate::settings::Knobs,
+    projection: &glam::DMat4,
+    width: u32,
+    height: u32,
+) -> Needs {
+    use crate::settings::{Normals, Positions, Precision};
+    // f64 lighting rebuilds each surface from its triangle: it reads neither the G-buffer's
+    // normal nor its position.
+    let gbuffer = knobs.precision != Precision::F64;
+    Needs {
+        oct16: gbuffer && knobs.normals == Normals::Oct16,
+        oct8: gbuffer && knobs.normals == Normals::Oct8,
+        depth: (gbuffer && knobs.positions == Positions::Depth).then(|| {
+            ray_sum(
+                crate::geometry::pixel_rays(projection, width, height),
+                width,
+                height,
+            )
+        }),
+        f16: knobs.precision == Precision::F16,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::LightColor;
+
+    fn material(shininess: f64) -> Material {
+        Material {
+            name: "m".into(),
+            ka: DVec3::splat(0.1),
+            kd: DVec3::new(0.5, 0.6, 0.7),
+            ks: DVec3::new(0.9, 0.8, 0.7),
+            shininess,
+        }
+    }
+
+    fn point(at: DVec3) -> Light {
+        Light::Point {
+            position: at,
+            color: LightColor {
+                ambient: DVec3::splat(0.2),
+                diffuse: DVec3::ONE,
+                specular: DVec3::ONE,
+            },
+            attenuation: Attenuation {
+                a: 0.1,
+                b: 0.2,
+                c: 1.0,
+                range: None,
+            },
+        }
+    }
+
+    /// A unit vector at angle `t` from `n` (in a seeded direction).
+    fn tilt(n: DVec3, t: f64, rng: &mut crate::rng::SeededRng) -> DVec3 {
+        let a = n.any_orthonormal_pair();
+        let phi = std::f64::consts::TAU * rng.unit();
+        let side = a.0 * phi.cos() + a.1 * phi.sin();
+        (n * t.cos() + side * t.sin()).normalize()
+    }
+
+    /// The normal model bounds the change of every light's contribution when the normal
+    /// turns by the format's worst angle, over seeded points, lights and both lobes; and a
+    /// model with half the angle does not (so the test can fail).
+    #[test]
+    fn normal_errors_bound_turned_normals() {
+        let mut rng = crate::rng::SeededRng::new(11);
+        let mut worst = [0.0f64; 2];
+        for model in [SpecularModel::Phong, SpecularModel::Blinn] {
+            for shininess in [1.0, 10.0, 80.0, 1000.0] {
+                let m = material(shininess);
+                for _ in 0..400 {
+                    let p = DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, -2.0 - rng.unit());
+                    let n = tilt(DVec3::Z, 1.4 * rng.unit(), &mut rng);
+                    let light = point(DVec3::new(
+                        4.0 * rng.unit() - 2.0,
+                        4.0 * rng.unit() - 2.0,
+                        -1.0 - 2.0 * rng.unit(),
+                    ));
+                    let exact = light_interval(&light, &m, p, n, model, 0.0).value;
+                    for (bits, slot) in [(8, 0), (16, 1)] {
+                        let t = oct_worst_angle(bits) - 1e-6;
+                        let needs = Needs {
+                            oct8: bits == 8,
+                            oct16: bits == 16,
+                            ..Needs::NONE
+                        };
+                        let k = light_errors(&light, &m, p, n, model, exact, &needs);
+                        let bound = if bits == 8 { k.oct8 } else { k.oct16 };
+                        for _ in 0..8 {
+                            let n2 = tilt(n, t * rng.unit().sqrt(), &mut rng);
+                            let moved = light_interval(&light, &m, p, n2, model, 0.0).value;
+                            let e = (moved - exact).abs();
+                            assert!(
+                                e.cmple(bound * (1.0 + 1e-9) + DVec3::splat(1e-15)).all(),
+                                "{model:?} alpha {shininess} oct{bits}: {e} > {bound}"
+                            );
+                            let ratio = (e / bound.max(DVec3::splat(1e-300))).max_element();
+                            worst[slot] = worst[slot].max(ratio);
+                        }
+                    }
+                }
+            }
+        }
+        // The model is not vacuous: somewhere the turned normal uses most of it.
+        assert!(
+            worst[0] > 0.5 && worst[1] > 0.5,
+            "largest share of the bound {worst:?}"
+        );
+    }
+
+    /// Moving the point by the depth displacement stays within the depth model.
+    #[test]
+    fn depth_errors_bound_moved_points() {
+        let mut rng = crate::rng::SeededRng::new(12);
+        let m = material(40.0);
+        for model in [SpecularModel::Phong, SpecularModel::Blinn] {
+            for _ in 0..2000 {
+                let p = DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, -2.0 - rng.unit());
+                let n = tilt(DVec3::Z, 1.4 * rng.unit(), &mut rng);
+                let light = point(DVec3::new(rng.unit(), rng.unit(), -1.0 - rng.unit()));
+                let exact = light_interval(&light, &m, p, n, model, 0.0).value;
+                // A large ray sum, so the displacement is far above f64's rounding.
+                let needs = Needs {
+                    depth: Some(1e9),
+                    ..Needs::NONE
+                };
+                let k = light_errors(&light, &m, p, n, model, exact, &needs);
+                let dp = depth_displacement(p, 1e9);
+                for _ in 0..4 {
+                    let dir = tilt(DVec3::X, std::f64::consts::PI * rng.unit(), &mut rng);
+                    let moved = light_interval(&light, &m, p + dir * dp, n, model, 0.0).value;
+                    let e = (moved - exact).abs();
+                    assert!(e.cmple(k.depth * (1.0 + 1e-6) + DVec3::splat(1e-15)).all());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn worst_angles_cover_the_measured_ones() {
+        // gpu::encoding::tests measures 0.0037 and 0.94 degrees.
+        assert!(oct_worst_angle(16).to_degrees() > 0.0037);
+        assert!(oct_worst_angle(8).to_degrees() > 0.94);
+        assert!(oct_worst_angle(8).to_degrees() < 0.97);
+    }
+
+    #[test]
+    fn f16_beyond_its_range_is_unbounded() {
+        let m = material(10.0);
+        let mut light = point(DVec3::new(0.0, 0.0, -1.0));
+        if let Light::Point { color, .. } = &mut light {
+            color.diffuse = DVec3::splat(1e5);
+        }
+        let needs = Needs {
+            f16: true,
+            ..Needs::NONE
+        };
+        let p = DVec3::new(0.0, 0.0, -2.0);
+        let value = light_interval(&light, &m, p, DVec3::Z, SpecularModel::Phong, 0.0).value;
+        let k = light_errors(&light, &m, p, DVec3::Z, SpecularModel::Phong, value, &needs);
+        assert!(k.f16.max_element().is_infinite());
+    }
+}
