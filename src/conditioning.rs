@@ -26,7 +26,8 @@
 use glam::DVec3;
 
 use crate::frame::Frame;
-use crate::lighting::{shade_interval, Shaded};
+use crate::knob_error::f32_rounding_error;
+use crate::lighting::{light_interval, shade_interval, Shaded};
 use crate::reference::{saturated, vertex_inputs, Surface};
 use crate::rng::SeededRng;
 use crate::scene::{Attenuation, Light, LightColor, Material, SpecularModel};
@@ -196,7 +197,7 @@ impl Classifier {
         eps: f64,
         seed: u64,
     ) -> Option<Shaded> {
-        let cost = SAMPLES as u64 * lights.len().max(1) as u64;
+        let cost = (SAMPLES as u64 + 1) * lights.len().max(1) as u64;
         if cost > self.budget {
             return None;
         }
@@ -232,6 +233,15 @@ impl Classifier {
             out.pow_err = out.pow_err.max(c.pow_err);
             out.spec_alpha = out.spec_alpha.max(c.spec_alpha);
         }
+        // Values f32 reaches only by rounding its own results (an aligned highlight whose base
+        // rounds to exactly 1): no perturbation of the inputs in f64 gets there.
+        let mut rounding = DVec3::ZERO;
+        for l in lights {
+            let c = light_interval(l, m, p, n, model, 0.0).value;
+            rounding += f32_rounding_error(l, m, p, n, model, c, self.ulps);
+        }
+        out.lo = out.lo.min(out.value - rounding);
+        out.hi = out.hi.max(out.value + rounding);
         Some(out)
     }
 

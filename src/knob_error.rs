@@ -388,6 +388,38 @@ pub fn light_errors(
     k
 }
 
+/// How far f32 arithmetic may move one light's contribution by rounding its own results
+/// (`ulps` f32 ulps on each unit vector, dot product, falloff and product), with the
+/// specular base not capped at 1: f32 can round `r.v` of a mirror seen head on to exactly 1
+/// (or past it), where the f64 base is `1 - 1e-12` and `x^1e30` is 0 (issue 18's aligned
+/// pixels). The conditioning test adds this range to its perturbed inputs'.
+#[allow(clippy::too_many_arguments)]
+pub fn f32_rounding_error(
+    light: &Light,
+    m: &Material,
+    p: DVec3,
+    n: DVec3,
+    model: SpecularModel,
+    value: DVec3,
+    ulps: f64,
+) -> DVec3 {
+    let e = ulps * F32_U * 2.0;
+    let q = Perturb {
+        dn: e,
+        dl: e,
+        dv: e,
+        dcos: e,
+        rel_att: e,
+        rel_out: e,
+        clamp_unit: false,
+        att_max: f64::INFINITY,
+        overflow: f64::INFINITY,
+        ..Perturb::default()
+    };
+    let v = crate::math::normalize_or_zero(-p);
+    moved(light, m, p, n, v, model, value, &q)
+}
+
 /// [`crate::lighting::shade_interval_of`] with the knob errors `needs` asks for.
 pub fn shade_of<'a>(
     lights: impl IntoIterator<Item = &'a Light>,

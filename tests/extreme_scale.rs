@@ -288,3 +288,71 @@ fn faces_closer_than_the_depth_resolution_are_ambiguous_not_wrong() {
     );
     assert_eq!(report.end_to_end.pixels_depth_ambiguous, 0);
 }
+
+/// A mirror of shininess 1e30 seen head on, lit from the eye (issue 18): f32 rounds the
+/// highlight's base `r.v` of the pixels near the axis to exactly 1 (lobe 1) where f64 keeps
+/// `1 - 1e-12` (lobe 0). No perturbation of the inputs reaches 1 in f64; the classifier's
+/// rounding range of f32's own results does, so those pixels are ill-conditioned, not wrong,
+/// and a 2% error on a pixel away from the lobe is still wrong.
+#[test]
+fn a_highlight_f32_aligns_exactly_is_ill_conditioned() {
+    let mirror = |shininess: &str| {
+        parse(&format!(
+            r#"
+[render]
+width = 33
+height = 33
+[camera]
+position = [0, 4, 0]
+target = [0, 0, 0]
+up = [0, 0, -1]
+fov_deg = 0.02
+[[light]]
+type = "point"
+position = [0, 4, 0]
+diffuse = 0.5
+specular = 1
+[[material]]
+name = "mirror"
+ka = 0
+kd = 0.2
+ks = 1
+shininess = {shininess}
+[[object]]
+primitive = "plane"
+material = "mirror"
+scale = 2
+"#
+        ))
+    };
+    let r = check_passes(&mirror("1e30"));
+    let (e, sh) = (&r.end_to_end, &r.shading_only);
+    println!("{}", r.to_json());
+    assert!(e.pixels_ill_conditioned > 100 && sh.pixels_ill_conditioned > 100);
+    assert!(
+        e.max_abs_error > 0.5,
+        "the lobe is there: {}",
+        e.max_abs_error
+    );
+    // Shininess 1e30 makes every pixel of this image aligned; at shininess 1 nothing is
+    // ill-conditioned and an injected 2% is wrong.
+    let s = mirror("1");
+    let ctx = ctx();
+    let frame = deferred_phong::frame::Frame::new(&s);
+    let mut out = deferred_phong::renderer::render_frame(
+        &ctx,
+        &frame,
+        &deferred_phong::renderer::RenderOptions {
+            read_gbuffer: true,
+            lighting_repeats: 1,
+        },
+    )
+    .unwrap();
+    let settings = deferred_phong::check::CheckSettings::for_frame(&frame);
+    assert!(deferred_phong::check::compare(&frame, &out, &settings).pass);
+    out.hdr[16 * 33 + 3][0] *= 1.02;
+    let bad = deferred_phong::check::compare(&frame, &out, &settings);
+    assert_eq!(bad.end_to_end.pixels_wrong, 1, "{}", bad.to_json());
+    drop(out);
+    assert_clean(ctx);
+}
