@@ -117,7 +117,7 @@ impl<'a> LightGrid<'a> {
         }
     }
 
-    /// [`shade_interval`] over every light, visiting only those that can reach `p`.
+    /// [`crate::lighting::shade_interval`] over every light, visiting only those that can reach `p`.
     pub fn shade_interval(
         &self,
         m: &Material,
