@@ -357,7 +357,8 @@ mod tests {
     #[test]
     fn the_budget_is_kept() {
         let lights = vec![point(DVec3::ONE); 10];
-        let mut c = Classifier::new(4.0, SAMPLES as u64 * 10 * 2);
+        // Each classified pixel costs SAMPLES perturbed evaluations and one rounding range.
+        let mut c = Classifier::new(4.0, (SAMPLES as u64 + 1) * 10 * 2);
         let args = (DVec3::new(0.0, 0.0, -1.0), DVec3::Z);
         for expect in [true, true, false] {
             let r = c.fragment_range(
