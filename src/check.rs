@@ -410,11 +410,11 @@ pub fn compare_to(
     let relit = frame.knobs.precision != crate::settings::Precision::F64;
     // The G-buffer the relight reads is already quantized: of the knobs, only f16 lighting
     // moves the shading-only value.
+    let ledger = LedgerRules::new(frame, out, settings.knob_scale);
     let relight_needs = Needs {
-        f16: frame.knobs.precision == crate::settings::Precision::F16,
+        f16: ledger.knobs.f16,
         ..Needs::NONE
     };
-    let ledger = LedgerRules::new(frame, out, settings.knob_scale);
     let relights: Vec<Option<crate::light_tree::TreeSum>> = {
         use rayon::prelude::*;
         (0..out.hdr.len())
@@ -629,9 +629,8 @@ impl CheckReport {
 
 /// Which ledger terms a frame's pixels get (docs/accuracy.md, "The error ledger").
 struct LedgerRules {
-    normals: crate::settings::Normals,
-    positions: crate::settings::Positions,
-    f16: bool,
+    /// The frame's knob models (`knob_error::needs_for`: which the reference computed).
+    knobs: Needs,
     hdr_f16: bool,
     batches: u32,
     scale: f64,
@@ -640,21 +639,10 @@ struct LedgerRules {
 
 impl LedgerRules {
     fn new(frame: &Frame, out: &RenderOutput, scale: f64) -> LedgerRules {
-        use crate::settings::{Hdr, Normals, Positions, Precision};
-        let f64_lighting = frame.knobs.precision == Precision::F64;
-        let hdr_f16 = frame.knobs.hdr == Hdr::F16;
+        let hdr_f16 = frame.knobs.hdr == crate::settings::Hdr::F16;
+        let (w, h) = (frame.width, frame.height);
         LedgerRules {
-            normals: if f64_lighting {
-                Normals::F32
-            } else {
-                frame.knobs.normals
-            },
-            positions: if f64_lighting {
-                Positions::Stored
-            } else {
-                frame.knobs.positions
-            },
-            f16: frame.knobs.precision == Precision::F16,
+            knobs: crate::knob_error::needs_for(&frame.knobs, &frame.projection, w, h),
             hdr_f16,
             batches: out.batches.count,
             scale,
@@ -664,6 +652,15 @@ impl LedgerRules {
             } else {
                 f32::MAX as f64
             },
+        }
+    }
+
+    /// A knob model's term: `x` scaled where the frame uses the knob, else 0.
+    fn term(&self, on: bool, x: glam::DVec3) -> glam::DVec3 {
+        if on {
+            self.scale * x
+        } else {
+            glam::DVec3::ZERO
         }
     }
 
@@ -682,25 +679,15 @@ impl LedgerRules {
         tol: Tolerance,
         culled: Slack,
     ) -> (Ledger, Slack) {
-        use crate::settings::{Normals, Positions};
-        let k = &r.knob;
-        let zero = glam::DVec3::ZERO;
+        // The reference may hold other knobs' models too (`sweep`: every row's).
+        let (k, on) = (&r.knob, &self.knobs);
         let l = Ledger {
             f32: tol.bound(r),
             reference: (r.value - r.lo).max(r.hi - r.value),
             culling: culled.below.max(culled.above),
-            normals: self.scale
-                * match self.normals {
-                    Normals::F32 => zero,
-                    Normals::Oct16 => k.oct16,
-                    Normals::Oct8 => k.oct8,
-                },
-            positions: self.scale
-                * match self.positions {
-                    Positions::Stored => zero,
-                    Positions::Depth => k.depth,
-                },
-            precision: self.scale * if self.f16 { k.f16 } else { zero },
+            normals: self.term(on.oct16, k.oct16) + self.term(on.oct8, k.oct8),
+            positions: self.term(on.depth.is_some(), k.depth),
+            precision: self.term(on.f16, k.f16),
             hdr: self.hdr(r),
         };
         (l, culled.widened(l.knobs()))
@@ -715,12 +702,11 @@ impl LedgerRules {
         culled: Slack,
         tree: glam::DVec3,
     ) -> (Ledger, Slack) {
-        let zero = glam::DVec3::ZERO;
         let l = Ledger {
             f32: tol.bound(r),
             reference: (r.value - r.lo).max(r.hi - r.value).max(tree),
             culling: culled.below.max(culled.above),
-            precision: self.scale * if self.f16 { r.knob.f16 } else { zero },
+            precision: self.term(self.knobs.f16, r.knob.f16),
             hdr: self.hdr(r),
             ..Ledger::default()
         };

@@ -203,7 +203,16 @@ impl Classifier {
         }
         self.budget -= cost;
         let mut rng = SeededRng::new(seed);
-        let mut out = shade_interval(lights, m, p, n, model, eps);
+        // The unperturbed sum, and the range f32 reaches by rounding its own results (an
+        // aligned highlight whose base rounds to exactly 1), which no perturbation of the
+        // inputs in f64 reaches: one pass over the lights.
+        let mut out = Shaded::default();
+        let mut rounding = DVec3::ZERO;
+        for l in lights {
+            let c = light_interval(l, m, p, n, model, eps);
+            rounding += f32_rounding_error(l, m, p, n, model, c.value, self.ulps);
+            out.add(&c);
+        }
         let mut moved = Vec::with_capacity(lights.len());
         for s in 0..SAMPLES {
             let mode = match s {
@@ -232,13 +241,6 @@ impl Classifier {
             out.hi = out.hi.max(c.hi);
             out.pow_err = out.pow_err.max(c.pow_err);
             out.spec_alpha = out.spec_alpha.max(c.spec_alpha);
-        }
-        // Values f32 reaches only by rounding its own results (an aligned highlight whose base
-        // rounds to exactly 1): no perturbation of the inputs in f64 gets there.
-        let mut rounding = DVec3::ZERO;
-        for l in lights {
-            let c = light_interval(l, m, p, n, model, 0.0).value;
-            rounding += f32_rounding_error(l, m, p, n, model, c, self.ulps);
         }
         out.lo = out.lo.min(out.value - rounding);
         out.hi = out.hi.max(out.value + rounding);

@@ -18,11 +18,9 @@
 
 use glam::DVec3;
 
-use crate::lighting::{
-    light_interval, pow_pos, range_window, KnobErrors, Shaded, ATTENUATION_FLOOR,
-};
+use crate::lighting::{falloff, light_interval, pow_pos, KnobErrors, Shaded};
 use crate::math::dir_and_length;
-use crate::scene::{Attenuation, Light, Material, SpecularModel};
+use crate::scene::{Light, Material, SpecularModel};
 
 /// Which knob errors a reference computes (each costs about one more light evaluation).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -142,12 +140,6 @@ fn pow_factor(x: f64, e: f64, u: f64) -> (f64, f64) {
     ((-k).exp2() * (1.0 - ulp).max(0.0), k.exp2() * (1.0 + ulp))
 }
 
-/// `1 / max((a d + b) d + c, floor) * W(d)` (lighting.rs's falloff).
-fn falloff(a: &Attenuation, d: f64) -> f64 {
-    let q = ((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR);
-    (1.0 / q) * a.range.map_or(1.0, |r| range_window(d, r))
-}
-
 /// The most one light's contribution moves under `q`, per channel (see the module comment).
 #[allow(clippy::too_many_arguments)]
 fn moved(
@@ -176,27 +168,27 @@ fn moved(
             position,
             color,
             attenuation,
-        } => {
-            if big(*position) || big(*position - p) {
-                return inf;
-            }
-            let (l, d) = dir_and_length(*position - p);
-            (l, d, Some(attenuation), color, None)
         }
-        Light::Spot {
+        | Light::Spot {
             position,
-            direction,
             color,
             attenuation,
-            cutoff_deg,
-            exponent,
+            ..
         } => {
             if big(*position) || big(*position - p) {
                 return inf;
             }
             let (l, d) = dir_and_length(*position - p);
-            let cone = (*direction, cutoff_deg.to_radians().cos(), *exponent);
-            (l, d, Some(attenuation), color, Some(cone))
+            let cone = match light {
+                Light::Spot {
+                    direction,
+                    cutoff_deg,
+                    exponent,
+                    ..
+                } => Some((*direction, cutoff_deg.to_radians().cos(), *exponent)),
+                _ => None,
+            };
+            (l, d, Some(attenuation), color, cone)
         }
         Light::Directional { direction, color } => (-*direction, f64::INFINITY, None, color, None),
     };
@@ -291,7 +283,7 @@ fn moved(
     let ss = m.ks * color.specular;
     let inner_hi = a + dd * nl_hi.max(0.0) + ss * spec_hi;
     let inner_lo = a + dd * nl_lo.max(0.0) + ss * spec_lo;
-    if q.overflow.is_finite() && (big(inner_hi) || big(inner_hi * s_hi)) {
+    if big(inner_hi) || big(inner_hi * s_hi) {
         return inf;
     }
     // Products below the floor may flush: each loses at most the floor times its other
@@ -432,16 +424,11 @@ pub fn shade_of<'a>(
 ) -> Shaded {
     let mut out = Shaded::default();
     for light in lights {
-        let c = light_interval(light, m, p, n, model, eps);
-        out.value += c.value;
-        out.lo += c.lo;
-        out.hi += c.hi;
-        out.pow_err += c.pow_err;
-        out.spec_alpha += c.spec_alpha;
+        let mut c = light_interval(light, m, p, n, model, eps);
         if needs.any() {
-            out.knob
-                .add(&light_errors(light, m, p, n, model, c.value, needs));
+            c.knob = light_errors(light, m, p, n, model, c.value, needs);
         }
+        out.add(&c);
     }
     out
 }
@@ -487,7 +474,7 @@ pub fn needs_for(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::LightColor;
+    use crate::scene::{Attenuation, LightColor};
 
     fn material(shininess: f64) -> Material {
         Material {

@@ -352,7 +352,7 @@ impl LightTree {
         let ids = &self.order[node.first as usize..][..node.count as usize];
         let near = ids.iter().map(|&i| &lights[i as usize]);
         let s = shade_of(near, at.m, at.p, at.n, at.model, at.eps, &at.needs);
-        add(acc, &s);
+        acc.add(&s);
     }
 
     /// The enclosure of `node`'s exact sum at `(p, n)`, or `None` where it must be opened.
@@ -779,15 +779,6 @@ fn group_knob_errors(
         };
     }
     k
-}
-
-fn add(acc: &mut Shaded, s: &Shaded) {
-    acc.value += s.value;
-    acc.lo += s.lo;
-    acc.hi += s.hi;
-    acc.pow_err += s.pow_err;
-    acc.spec_alpha += s.spec_alpha;
-    acc.knob.add(&s.knob);
 }
 
 /// Builds the node over `order[first..first + count]` (positions `pos`, in the tree's

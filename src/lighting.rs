@@ -44,8 +44,14 @@ pub fn pow_pos(x: f64, e: f64) -> f64 {
 /// (times the range window where the light has a range).
 fn towards(position: DVec3, p: DVec3, a: &Attenuation) -> (DVec3, f64) {
     let (l, d) = dir_and_length(position - p);
+    (l, falloff(a, d))
+}
+
+/// `1 / max((a d + b) d + c, ATTENUATION_FLOOR)` at distance `d`, times the range window
+/// where the light has a range.
+pub fn falloff(a: &Attenuation, d: f64) -> f64 {
     let att = 1.0 / ((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR); // eq:falloff
-    (l, att * a.range.map_or(1.0, |r| range_window(d, r)))
+    att * a.range.map_or(1.0, |r| range_window(d, r))
 }
 
 /// The range window `W(d) = clamp(1 - (d/R)^4, 0, 1)^2`: 1 at the light, 0 from `d = R` on,
@@ -140,32 +146,24 @@ pub struct KnobErrors {
     pub f16: DVec3,
 }
 
+impl Shaded {
+    /// Adds `c` term by term (a sum of lights' contributions).
+    pub fn add(&mut self, c: &Shaded) {
+        self.value += c.value;
+        self.lo += c.lo;
+        self.hi += c.hi;
+        self.pow_err += c.pow_err;
+        self.spec_alpha += c.spec_alpha;
+        self.knob.add(&c.knob);
+    }
+}
+
 impl KnobErrors {
     pub fn add(&mut self, o: &KnobErrors) {
         self.oct16 += o.oct16;
         self.oct8 += o.oct8;
         self.depth += o.depth;
         self.f16 += o.f16;
-    }
-
-    /// Each term times `w` (a vertex colour's interpolation weight).
-    pub fn scaled(&self, w: f64) -> KnobErrors {
-        KnobErrors {
-            oct16: self.oct16 * w,
-            oct8: self.oct8 * w,
-            depth: self.depth * w,
-            f16: self.f16 * w,
-        }
-    }
-
-    /// The larger of each term.
-    pub fn max(&self, o: &KnobErrors) -> KnobErrors {
-        KnobErrors {
-            oct16: self.oct16.max(o.oct16),
-            oct8: self.oct8.max(o.oct8),
-            depth: self.depth.max(o.depth),
-            f16: self.f16.max(o.f16),
-        }
     }
 }
 
@@ -203,12 +201,7 @@ pub fn shade_interval_of<'a>(
     let v = normalize_or_zero(-p);
     let mut out = Shaded::default();
     for light in lights {
-        let c = contribution(light, m, p, n, v, model, eps);
-        out.value += c.value;
-        out.lo += c.lo;
-        out.hi += c.hi;
-        out.pow_err += c.pow_err;
-        out.spec_alpha += c.spec_alpha;
+        out.add(&contribution(light, m, p, n, v, model, eps));
     }
     out
 }

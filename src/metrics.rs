@@ -68,12 +68,6 @@ pub struct Slack {
     pub saturation: f64,
 }
 
-impl Default for Slack {
-    fn default() -> Self {
-        Slack::ZERO
-    }
-}
-
 impl Slack {
     pub const ZERO: Slack = Slack {
         below: DVec3::ZERO,
