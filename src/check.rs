@@ -19,6 +19,7 @@ use crate::metrics::{exact, within, ErrorStats, Ledger, Slack, Tolerance};
 use crate::reference::{render_reference_sampled, ReferenceImage};
 use crate::renderer::{render_frame, RenderOptions, RenderOutput};
 use crate::scene::Scene;
+use crate::settings::MaxError;
 use crate::vk::Context;
 
 /// The tolerances a check applies, derived from the frame (docs/accuracy.md, "How `check` measures error").
@@ -44,6 +45,8 @@ pub struct CheckSettings {
     /// tests shrink it to show that a model too small fails).
     pub needs: Needs,
     pub knob_scale: f64,
+    /// The frame's `max_error`: the report then says whether every compared pixel kept it.
+    pub max_error: Option<MaxError>,
 }
 
 /// Which f64 reference a check compares with.
@@ -105,6 +108,7 @@ impl CheckSettings {
                 frame.height,
             ),
             knob_scale: 1.0,
+            max_error: None,
         }
     }
 }
@@ -127,6 +131,54 @@ pub struct CheckReport {
     /// The knobs the frame was rendered with (`crate::settings::Knobs`).
     pub knobs: crate::settings::Knobs,
     pub reference: ReferenceReport,
+    /// With a `max_error`: the measured error against it (end to end).
+    pub max_error: Option<MaxErrorReport>,
+}
+
+/// The measured error of a frame against its `max_error`, end to end: per compared pixel and
+/// channel the distance from the GPU value to the reference interval over `E` at the
+/// interval's lower end.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct MaxErrorReport {
+    pub asked: MaxError,
+    /// The largest measured error over `E` (<= 1: kept).
+    pub measured_share_max: f64,
+    pub worst_pixel: (u32, u32),
+    pub met: bool,
+}
+
+impl MaxErrorReport {
+    fn new(asked: MaxError) -> MaxErrorReport {
+        MaxErrorReport {
+            asked,
+            measured_share_max: 0.0,
+            worst_pixel: (0, 0),
+            met: true,
+        }
+    }
+
+    /// Hold one pixel's GPU value against `r`.
+    fn record(&mut self, xy: (u32, u32), gpu: [f32; 4], r: &crate::lighting::Shaded) {
+        for (c, &g) in gpu.iter().take(3).enumerate() {
+            let g = g as f64;
+            let (lo, hi) = (r.lo[c].min(r.hi[c]), r.lo[c].max(r.hi[c]));
+            // A channel both saturate is not an error of the frame's.
+            if g == f32::MAX as f64 && lo >= f32::MAX as f64 {
+                continue;
+            }
+            let e = if g.is_finite() {
+                (lo - g).max(g - hi).max(0.0)
+            } else {
+                f64::INFINITY
+            };
+            let share = e / self.asked.at(lo);
+            if share.is_nan() || share > self.measured_share_max {
+                self.measured_share_max = share;
+                self.worst_pixel = xy;
+            }
+        }
+        self.met = self.measured_share_max <= 1.0;
+    }
 }
 
 /// Which reference the check used, and what its enclosure cost the comparison.
@@ -194,6 +246,15 @@ impl CheckReport {
             v[k] = x.clone();
         }
         v["knobs"] = json!(self.knobs);
+        v["max_error"] = match &self.max_error {
+            Some(m) => json!({
+                "asked": m.asked.name(),
+                "measured_share_max": crate::metrics::json_number(m.measured_share_max),
+                "worst_pixel": [m.worst_pixel.0, m.worst_pixel.1],
+                "met": m.met,
+            }),
+            None => serde_json::Value::Null,
+        };
         v
     }
 }
@@ -266,6 +327,7 @@ pub fn check_with(ctx: &Context, scene: &Scene, options: &CheckOptions<'_>) -> R
     )?;
     let mut settings = CheckSettings::for_frame(&frame).scaled(options.tolerance_scale);
     settings.reference = options.reference;
+    settings.max_error = scene.render.max_error;
     let mask = options.sample.map(|n| sample_mask(&out, n));
     Ok(compare_with_progress(
         &frame,
@@ -394,6 +456,7 @@ pub fn compare_to(
     let mut classify_e2e = Classifier::new(settings.ulps_end_to_end, budget);
     let mut classify_sh = Classifier::new(settings.ulps_shading, budget);
     let g = out.gbuffer.as_ref();
+    let mut kept = settings.max_error.map(MaxErrorReport::new);
     let mut culling = CullingReport {
         culling: out.culling.map_or("none", |p| p.culling.name()),
         ..Default::default()
@@ -477,6 +540,13 @@ pub fn compare_to(
                 .find(|a| a.object == ids[0] && a.primitive == ids[1])
         });
         let tol = settings.end_to_end;
+        if let Some(k) = kept.as_mut() {
+            if same {
+                k.record(xy, *gpu, &r.shaded);
+            } else if let Some(alt) = alternative {
+                k.record(xy, *gpu, &alt.shaded);
+            }
+        }
         if same {
             let (l, slack) = ledger.end_to_end(&r.shaded, tol, culled);
             e2e.ledger.record(&l);
@@ -573,7 +643,8 @@ pub fn compare_to(
         && sh.pixels_wrong == 0
         && e2e.nan_count == 0
         && e2e.inf_count == 0
-        && e2e.pixels_excluded <= limit;
+        && e2e.pixels_excluded <= limit
+        && kept.is_none_or(|k| k.met);
     CheckReport {
         pass,
         settings: *settings,
@@ -595,6 +666,7 @@ pub fn compare_to(
             bound_max,
             evaluations_per_point: reference.evaluations as f64 / reference.shaded.max(1) as f64,
         },
+        max_error: kept,
     }
 }
 
@@ -623,7 +695,16 @@ impl CheckReport {
             sh.pixels_wrong,
             e.nan_count,
             e.inf_count
-        )
+        ) + &self.max_error.map_or(String::new(), |m| {
+            format!(
+                "; max_error {} {}: measured at most {:.3} x E (pixel {}, {})",
+                m.asked.name(),
+                if m.met { "kept" } else { "NOT kept" },
+                m.measured_share_max,
+                m.worst_pixel.0,
+                m.worst_pixel.1
+            )
+        })
     }
 }
 

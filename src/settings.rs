@@ -32,6 +32,89 @@ pub struct RenderSettings {
     /// Compile and run only what the scene needs (`crate::plan`); false: the general
     /// pipeline, everything compiled in (`bench --specialization` compares the two).
     pub specialize: bool,
+    /// The largest error the frame may have (`[render] max_error`): the knobs no key set
+    /// explicitly are chosen by `tools::max_error` to keep it at the least predicted time.
+    pub max_error: Option<MaxError>,
+    /// The `[render]` keys the scene file or the command line set, sorted (`max_error`
+    /// leaves these as they are: an explicit knob wins).
+    pub explicit: Vec<&'static str>,
+}
+
+/// `[render] max_error`: how far each output channel may lie from the exact value.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MaxError {
+    /// The same bound everywhere, in linear radiance (`1/256`, `1e-4`).
+    Radiance(f64),
+    /// Half a step of a `bits`-bit sRGB encoding of the channel at its own value (`8bit`,
+    /// `16bit`): the encoded image is what the exact one would encode to, up to ties.
+    Srgb(u32),
+}
+
+impl MaxError {
+    /// Parse `E`: a number > 0 (or `a/b`), `8bit` or `16bit`.
+    pub fn parse(v: &toml::Value) -> std::result::Result<MaxError, String> {
+        if let toml::Value::String(s) = v {
+            match s.trim() {
+                "8bit" => return Ok(MaxError::Srgb(8)),
+                "16bit" => return Ok(MaxError::Srgb(16)),
+                _ => {}
+            }
+        }
+        let e = number(v).map_err(|m| format!("{m}, 8bit or 16bit"))?;
+        if e.is_finite() && e > 0.0 {
+            Ok(MaxError::Radiance(e))
+        } else {
+            Err(format!("{} must be a finite number > 0", shown(v)))
+        }
+    }
+
+    /// How it reads in a scene file (`8bit`, or the number).
+    pub fn name(self) -> String {
+        match self {
+            MaxError::Radiance(e) => format!("{e}"),
+            MaxError::Srgb(b) => format!("{b}bit"),
+        }
+    }
+
+    /// The bound at a channel whose exact value is `v` (linear radiance, >= 0), nondecreasing
+    /// in `v` (docs/plans.md, "max_error"): for `Srgb(b)`, half the linear width of the
+    /// code step at `v`, `0.5 / ((2^b - 1) srgb'(v))`; above 1, where every larger value
+    /// encodes to the top code, the distance to that code's lower edge, `v - 1 + h(1)`.
+    pub fn at(self, v: f64) -> f64 {
+        match self {
+            MaxError::Radiance(e) => e,
+            MaxError::Srgb(bits) => {
+                let steps = (2f64.powi(bits as i32)) - 1.0;
+                let half = |x: f64| {
+                    // d srgb / d x: 12.92 in the linear segment, 1.055/2.4 x^(1/2.4 - 1) above.
+                    let slope = if x <= 0.003_130_8 {
+                        12.92
+                    } else {
+                        1.055 / 2.4 * x.powf(1.0 / 2.4 - 1.0)
+                    };
+                    0.5 / (steps * slope)
+                };
+                let v = if v.is_nan() { 0.0 } else { v.max(0.0) };
+                // (At the knee the power segment's slope, 12.73, is below the linear one's,
+                // 12.92: the bound steps up there, and stays nondecreasing.)
+                if v > 1.0 {
+                    v - 1.0 + half(1.0)
+                } else {
+                    half(v)
+                }
+            }
+        }
+    }
+
+    /// `(a, r)` with `at(v) >= max(a, r v)` for every `v >= 0`: the form of a certified
+    /// culling budget (`light_error = a`, `light_error_relative = r`).
+    pub fn envelope(self) -> (f64, f64) {
+        match self {
+            MaxError::Radiance(e) => (e, 0.0),
+            MaxError::Srgb(_) => (self.at(0.0), self.at(1.0)),
+        }
+    }
 }
 
 /// Light culling (`[render] culling`): which lights each pixel evaluates.
@@ -273,7 +356,17 @@ impl Setting {
         s: &mut RenderSettings,
         v: &toml::Value,
     ) -> std::result::Result<(), String> {
-        (self.set)(s, v).map_err(|m| format!("{m} (values: {})", self.values))
+        (self.set)(s, v).map_err(|m| format!("{m} (values: {})", self.values))?;
+        // Kept sorted: which keys were set, not in what order.
+        if let Err(at) = s.explicit.binary_search(&self.name) {
+            s.explicit.insert(at, self.name);
+        }
+        Ok(())
+    }
+
+    /// Whether the scene file or the command line set this key.
+    pub fn is_explicit(&self, s: &RenderSettings) -> bool {
+        s.explicit.contains(&self.name)
     }
 
     /// This key's value on `s` as text ("-" for a budget not in force).
@@ -550,7 +643,7 @@ pub static KNOBS: [Setting; 12] = [
 /// The `[render]` keys that are not knobs: what the image is, not how it trades error for
 /// time. (Their ranges, e.g. the largest image, are checked with the whole scene:
 /// `Scene::validate`.)
-pub static SCENE_KEYS: [Setting; 6] = [
+pub static SCENE_KEYS: [Setting; 7] = [
     Setting {
         name: "width",
         values: "pixels, 1 to 16384",
@@ -619,6 +712,20 @@ pub static SCENE_KEYS: [Setting; 6] = [
             Ok(())
         },
         get: |s| s.specialize.to_string(),
+    },
+    Setting {
+        name: "max_error",
+        values: "none, a number > 0 (or a/b), 8bit, 16bit",
+        trades: "the largest error per channel: every knob not set explicitly is chosen to keep it in the least predicted time",
+        sweep: &[],
+        set: |s, v| {
+            s.max_error = match v {
+                toml::Value::String(t) if t.trim() == "none" => None,
+                _ => Some(MaxError::parse(v)?),
+            };
+            Ok(())
+        },
+        get: |s| s.max_error.map_or("none".into(), MaxError::name),
     },
 ];
 

@@ -33,6 +33,13 @@ pub struct Args {
 pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     let s = a.scene.load()?;
     let ctx = a.device.open()?;
+    let (s, choice) = match super::planned(ui, &ctx, &s, a.scene.recalibrate) {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = finish(ctx);
+            return Err(e);
+        }
+    };
     let bar = ui.bar(s.render.height as u64, "f64 reference rows");
     let progress = |done: u64, _total: u64| bar.set_position(done);
     let options = check::CheckOptions {
@@ -46,8 +53,19 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     let report = report?;
     finish(ctx)?;
     if a.json {
-        print_json(&report.to_json());
+        let mut v = report.to_json();
+        if let Some(c) = &choice {
+            v["max_error_plan"] = c.to_json();
+        }
+        print_json(&v);
     } else {
+        if let Some(c) = &choice {
+            ui.say(&format!(
+                "max_error {}: {}",
+                c.max_error.name(),
+                c.chosen.label
+            ));
+        }
         ui.say(&report.summary());
     }
     Ok(report.pass)

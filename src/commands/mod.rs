@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use clap::Args;
+use deferred_phong::tools::max_error;
 use deferred_phong::{scene, settings, vk, Error, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -59,6 +60,15 @@ pub struct SceneArgs {
     /// Set a [render] key (repeatable); `--help` lists every key and its values.
     #[arg(long = "set", value_name = "KEY=VALUE", long_help = set_help())]
     pub set: Vec<String>,
+    /// The largest error per channel (= --set max_error=E): a number > 0 (or a/b) in linear
+    /// radiance, 8bit or 16bit (half a step of that sRGB encoding at the pixel's value); the
+    /// knobs not set explicitly are chosen to keep it in the least predicted time (`sweep`:
+    /// a comma-separated list, each a row).
+    #[arg(long, value_name = "E")]
+    pub max_error: Option<String>,
+    /// Calibrate the cost model max_error plans with again, even where one is cached.
+    #[arg(long)]
+    pub recalibrate: bool,
 }
 
 impl SceneArgs {
@@ -87,6 +97,7 @@ impl SceneArgs {
             ("light_error", self.light_error.clone()),
             ("light_error_relative", self.light_error_relative.clone()),
             ("light_cutoff", self.light_cutoff.clone()),
+            ("max_error", self.max_error.clone()),
         ];
         for (key, value) in named {
             if let Some(v) = value {
@@ -106,6 +117,54 @@ impl SceneArgs {
         s.validate(&format!("{origin} (with the command line's overrides)"))?;
         Ok(s)
     }
+}
+
+/// `scene` with the knobs its `max_error` chooses (as it is without one), and the choice;
+/// refused (nothing rendered or written) where no configuration keeps it.
+pub fn planned(
+    ui: Ui,
+    ctx: &vk::Context,
+    scene: &scene::Scene,
+    recalibrate: bool,
+) -> Result<(scene::Scene, Option<max_error::Choice>)> {
+    let Some(e) = scene.render.max_error else {
+        return Ok((scene.clone(), None));
+    };
+    let bar = ui.bar(scene.render.height as u64, "max_error: ledger rows");
+    let progress = |done: u64, _total: u64| bar.set_position(done);
+    let choice = max_error::choose(
+        ctx,
+        scene,
+        &max_error::PlanOptions {
+            max_error: e,
+            cache: deferred_phong::tools::cost_model::default_cache_dir(),
+            recalibrate,
+            progress: Some(&progress),
+        },
+    );
+    bar.finish_and_clear();
+    let choice = choice?;
+    log::info!(
+        "max_error {}: {} (predicted {:.2} ms, worst pixel {:.3} x E){}",
+        e.name(),
+        choice.chosen.label,
+        choice.chosen.predicted.total_ms,
+        choice.chosen.share,
+        if choice.kept {
+            ""
+        } else {
+            "; NOT kept: explicit knobs spend more"
+        }
+    );
+    if !choice.kept {
+        log::warn!(
+            "max_error {} is not kept: the explicit knobs {} spend {:.3} x E (`plan` says where)",
+            e.name(),
+            choice.explicit.join(" "),
+            choice.chosen.share
+        );
+    }
+    Ok((choice.apply(scene), Some(choice)))
 }
 
 /// Which device, and whether to validate.

@@ -21,6 +21,14 @@ pub struct Args {
 pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     let s = a.scene.load()?;
     let ctx = a.device.open()?;
+    let planned = super::planned(ui, &ctx, &s, a.scene.recalibrate);
+    let (s, choice) = match planned {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = finish(ctx);
+            return Err(e);
+        }
+    };
     let report = deferred_phong::plan::report(&ctx, &Frame::new(&s));
     finish(ctx)?;
     log::info!(
@@ -30,8 +38,15 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
         report.culling
     );
     if a.json {
-        print_json(&report.to_json());
+        let mut v = report.to_json();
+        v["max_error"] = choice
+            .as_ref()
+            .map_or(serde_json::Value::Null, |c| c.to_json());
+        print_json(&v);
     } else {
+        if let Some(c) = &choice {
+            ui.say(&c.to_text());
+        }
         ui.say(&report.to_text());
     }
     Ok(true)

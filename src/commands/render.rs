@@ -133,6 +133,14 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
             .chain(a.bound.as_deref()),
     )?;
     let ctx = a.device.open()?;
+    let (planned, choice) = match super::planned(ui, &ctx, s, a.scene.recalibrate) {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = finish(ctx);
+            return Err(e);
+        }
+    };
+    let s = &planned;
     let options = RenderOptions {
         read_gbuffer: a.gbuffer.is_some(),
         ..Default::default()
@@ -178,6 +186,7 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
             "bound_max": image.bound_max(),
             "lists_overflowed": image.lists_overflowed,
             "tree": image.tree,
+            "max_error": choice.as_ref().map(|c| c.to_json()),
         }));
     } else {
         let ms = image
@@ -201,8 +210,20 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
             ),
             None => ", culling none".into(),
         };
+        let planned = choice.as_ref().map_or(String::new(), |c| {
+            format!(
+                "; max_error {}: {}{}",
+                c.max_error.name(),
+                c.chosen.label,
+                if c.kept {
+                    ""
+                } else {
+                    " (NOT kept: explicit knobs)"
+                }
+            )
+        });
         ui.say(&format!(
-            "{}: {}x{}, {} objects, {} lights on {device}{ms}{cull}",
+            "{}: {}x{}, {} objects, {} lights on {device}{ms}{cull}{planned}",
             a.out.display(),
             image.width,
             image.height,
@@ -238,6 +259,15 @@ fn sequence(
     output::ImageFormat::from_path(&name(0)?)?;
     check_destinations([name(0)?.as_path()])?;
     let ctx = a.device.open()?;
+    // One plan for the sequence, made on its first frame.
+    let (planned, _) = match super::planned(ui, &ctx, s, a.scene.recalibrate) {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = finish(ctx);
+            return Err(e);
+        }
+    };
+    let s = &planned;
     let bar = ui.bar(n as u64, "rendering frames");
     let report = render_sequence(&ctx, s, n, |k, image| {
         output::write_image(&name(k)?, image.width, image.height, &image.hdr)?;

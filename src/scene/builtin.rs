@@ -126,6 +126,8 @@ pub fn builtin_scene() -> Scene {
             light_budget: LightBudget::default(),
             knobs: Default::default(),
             specialize: true,
+            max_error: None,
+            explicit: Vec::new(),
         },
         camera: Camera {
             position: DVec3::new(0.0, 4.2, 9.0),

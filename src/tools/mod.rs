@@ -4,7 +4,9 @@
 //! them.
 
 pub mod bench;
+pub mod cost_model;
 pub mod many_lights;
+pub mod max_error;
 pub mod plot;
 pub mod sequence;
 pub mod specialization;

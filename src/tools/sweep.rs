@@ -224,6 +224,8 @@ fn parse_set(s: &str) -> Result<(&'static Setting, Vec<String>)> {
 pub fn configurations(base: &RenderSettings, sets: &[String]) -> Result<Vec<RenderSettings>> {
     let mut out = vec![base.clone()];
     let mut push = |mut s: RenderSettings| {
+        // Which keys were set is not part of a configuration.
+        s.explicit.clone_from(&base.explicit);
         // Without culling the budget knobs do nothing: such configurations are one.
         if s.culling == Culling::None {
             s.light_budget = base.light_budget;

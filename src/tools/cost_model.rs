@@ -1,0 +1,529 @@
+//! The cost model `max_error` plans with (docs/plans.md, "The cost model"): a frame's GPU time
+//! predicted from its work (pixels, lit pixels, lights evaluated per pixel, G-buffer bytes,
+//! culling tiles) and per-device coefficients, which a short calibration measures on the
+//! device and a cache file keeps per device and driver.
+//!
+//! The model, per pass:
+//! - G-buffer: `pixels x (raster + per_byte x bytes per pixel)` (the attachments written);
+//! - lighting, brute force: `tile_factor[tile] x lit x (per_pixel[p] + lights x per_light[p] x
+//!   pow_factor[pow])`, `p` the precision;
+//! - culled: the culling pass `tiles x lights x per_tile_light`, then the lighting pass
+//!   `lit x (per_pixel[p] + kept x per_culled_light x per_light[p] / per_light[f32] x
+//!   pow_factor[pow])`, `kept` the lights a culled pixel evaluates (known only once the
+//!   culling pass ran: the planner measures it on the frame itself, `tools::max_error`).
+//!
+//! The calibration renders the benchmark plane (`tools::bench::bench_scene`, every pixel lit
+//! per fragment) at [`CAL_WIDTH`] x [`CAL_HEIGHT`] with two light counts per precision, each
+//! tile and pow form, a compact G-buffer and a culled frame: about 20 small frames, each
+//! rendered once untimed (shader compilation) and then timed (the fastest of three lighting
+//! dispatches). Its result is cached in `cost-model.json` under the cache folder, one entry
+//! per [`DeviceKey`]: another device, driver version or crate version calibrates again.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+use crate::renderer::{RenderOptions, RenderOutput, Renderer};
+use crate::settings::{Culling, Hdr, LightBudget, Normals, Positions, PowMode, Precision, TILES};
+use crate::vk::Context;
+
+/// The calibration frame's size (every pixel lit per fragment).
+pub const CAL_WIDTH: u32 = 160;
+pub const CAL_HEIGHT: u32 = 120;
+/// The calibration's two light counts: the fixed cost per pixel and the cost per light are the
+/// intercept and slope through them.
+pub const CAL_LIGHTS: [u32; 2] = [8, 136];
+
+/// What a calibration belongs to: it is reused only where all of these are equal.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DeviceKey {
+    pub device: String,
+    pub vendor_id: u32,
+    pub device_id: u32,
+    pub driver_version: u32,
+    pub api_version: u32,
+    /// The crate's version: its shaders are part of what was measured.
+    pub crate_version: String,
+}
+
+impl DeviceKey {
+    pub fn of(ctx: &Context) -> DeviceKey {
+        let p = &ctx.properties;
+        DeviceKey {
+            device: ctx.device_name.clone(),
+            vendor_id: p.vendor_id,
+            device_id: p.device_id,
+            driver_version: p.driver_version,
+            api_version: p.api_version,
+            crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        }
+    }
+}
+
+/// Precisions in [`CostModel::per_light`] order.
+pub const PRECISIONS: [Precision; 3] = [Precision::F32, Precision::F16, Precision::F64];
+/// Pow forms in [`CostModel::pow_factor`] order.
+pub const POWS: [PowMode; 4] = [
+    PowMode::Auto,
+    PowMode::Builtin,
+    PowMode::Squaring,
+    PowMode::Exp2,
+];
+
+/// One device's coefficients (ms). A precision the device lacks has `None`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CostModel {
+    pub key: DeviceKey,
+    /// G-buffer pass per pixel, and per pixel and byte of its attachments.
+    pub raster_per_pixel: f64,
+    pub raster_per_byte: f64,
+    /// Lighting pass per lit pixel and per light evaluated at a lit pixel, by [`PRECISIONS`].
+    pub per_pixel: [Option<f64>; 3],
+    pub per_light: [Option<f64>; 3],
+    /// The lighting pass at each of [`TILES`] against tile 8.
+    pub tile_factor: [f64; 3],
+    /// The per-light cost of each of [`POWS`] against `auto` (on a non-integer shininess,
+    /// where `auto` is GLSL pow).
+    pub pow_factor: [f64; 4],
+    /// The culling pass per tile and light; a light a culled pixel evaluates, against one of
+    /// the brute-force loop.
+    pub per_tile: f64,
+    pub per_tile_light: f64,
+    pub per_culled_light: f64,
+    /// How long the calibration took (wall time, ms).
+    pub calibration_ms: f64,
+}
+
+/// What a frame asks of the device, for [`CostModel::predict`].
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Workload {
+    pub pixels: f64,
+    /// Pixels lit per fragment (the lighting pass's work).
+    pub lit: f64,
+    /// Non-ambient lights.
+    pub lights: f64,
+    /// G-buffer attachments and output image, bytes per pixel.
+    pub bytes_per_pixel: f64,
+    /// With culling: the culling pass's tiles and the lights a lit pixel evaluates.
+    pub tiles: f64,
+    pub kept: f64,
+    /// What the scene's own frame measured against this model (the anchor,
+    /// `tools::max_error`): its light types, materials and plan cost what the calibration
+    /// plane's do not. 1: the plane's costs.
+    pub scale_gbuffer: f64,
+    pub scale_lighting: f64,
+}
+
+impl Workload {
+    pub fn new(pixels: f64, lit: f64, lights: f64, bytes_per_pixel: f64) -> Workload {
+        Workload {
+            pixels,
+            lit,
+            lights,
+            bytes_per_pixel,
+            tiles: 0.0,
+            kept: 0.0,
+            scale_gbuffer: 1.0,
+            scale_lighting: 1.0,
+        }
+    }
+}
+
+/// A predicted frame, per pass (ms).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Prediction {
+    pub gbuffer_ms: f64,
+    pub cull_ms: f64,
+    pub lighting_ms: f64,
+    pub total_ms: f64,
+}
+
+/// The configuration a prediction is for.
+#[derive(Clone, Copy, Debug)]
+pub struct Config {
+    pub precision: Precision,
+    pub pow: PowMode,
+    pub tile: u32,
+    pub culled: bool,
+}
+
+fn index<T: PartialEq>(all: &[T], x: &T) -> usize {
+    all.iter().position(|a| a == x).unwrap_or(0)
+}
+
+impl CostModel {
+    /// The predicted GPU time of `config` on `work`; `None` where the device lacks the
+    /// precision.
+    pub fn predict(&self, config: &Config, work: &Workload) -> Option<Prediction> {
+        let p = index(&PRECISIONS, &config.precision);
+        let (px, light) = (self.per_pixel[p]?, self.per_light[p]?);
+        let (px, light) = (px * work.scale_lighting, light * work.scale_lighting);
+        let pow = self.pow_factor[index(&POWS, &config.pow)];
+        let gbuffer_ms = work.scale_gbuffer
+            * work.pixels
+            * (self.raster_per_pixel + self.raster_per_byte * work.bytes_per_pixel);
+        let (cull_ms, lighting_ms) = if config.culled {
+            let f32_light = self.per_light[0].unwrap_or(light);
+            let culled = self.per_culled_light * light / f32_light.max(1e-30);
+            (
+                work.tiles * (self.per_tile + work.lights * self.per_tile_light),
+                work.lit * (px + work.kept * culled * pow),
+            )
+        } else {
+            let tile = self.tile_factor[index(&TILES, &config.tile)];
+            (0.0, tile * work.lit * (px + work.lights * light * pow))
+        };
+        Some(Prediction {
+            gbuffer_ms,
+            cull_ms,
+            lighting_ms,
+            total_ms: gbuffer_ms + cull_ms + lighting_ms,
+        })
+    }
+
+    /// The cached calibration of this device, or a new one (cached where `cache` is a
+    /// folder that can be written; `refresh`: calibrate even if one is cached).
+    pub fn for_device(
+        ctx: &Context,
+        cache: Option<&Path>,
+        refresh: bool,
+    ) -> Result<(CostModel, Source)> {
+        let key = DeviceKey::of(ctx);
+        let file = cache.map(|d| d.join(CACHE_FILE));
+        let mut cached: Vec<CostModel> = file
+            .as_deref()
+            .and_then(|f| std::fs::read(f).ok())
+            .and_then(|b| serde_json::from_slice(&b).ok())
+            .unwrap_or_default();
+        if !refresh {
+            if let Some(m) = cached_for(&cached, &key) {
+                return Ok((m.clone(), Source::Cached(file.unwrap_or_default())));
+            }
+        }
+        let model = calibrate(ctx)?;
+        // Other devices' entries stay; this device's old one (another driver) goes.
+        cached.retain(|m| m.key.device != key.device || m.key.vendor_id != key.vendor_id);
+        cached.push(model.clone());
+        let source = match (&file, cache) {
+            (Some(f), Some(dir)) => match std::fs::create_dir_all(dir)
+                .map_err(|source| Error::Io {
+                    path: dir.to_path_buf(),
+                    source,
+                })
+                .and_then(|_| {
+                    let bytes = serde_json::to_vec_pretty(&cached)
+                        .map_err(|e| Error::Invalid(format!("cost model: {e}")))?;
+                    crate::output::write_atomically(f, &bytes)
+                }) {
+                Ok(()) => Source::Calibrated(Some(f.clone())),
+                Err(e) => {
+                    log::warn!("cost model: not cached ({e})");
+                    Source::Calibrated(None)
+                }
+            },
+            _ => Source::Calibrated(None),
+        };
+        Ok((model, source))
+    }
+}
+
+/// The cached entry for `key`: only one measured on the same device, driver and crate version.
+pub fn cached_for<'a>(entries: &'a [CostModel], key: &DeviceKey) -> Option<&'a CostModel> {
+    entries.iter().find(|m| m.key == *key)
+}
+
+/// The cache file's name in the cache folder.
+pub const CACHE_FILE: &str = "cost-model.json";
+
+/// Where a cost model came from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Source {
+    Cached(PathBuf),
+    /// Calibrated now (and cached there, if it could be written).
+    Calibrated(Option<PathBuf>),
+}
+
+impl Source {
+    pub fn describe(&self) -> String {
+        match self {
+            Source::Cached(p) => format!("cached calibration ({})", p.display()),
+            Source::Calibrated(Some(p)) => format!("calibrated now, cached in {}", p.display()),
+            Source::Calibrated(None) => "calibrated now (not cached)".into(),
+        }
+    }
+}
+
+/// The default cache folder: `$DEFERRED_PHONG_CACHE`, else `$XDG_CACHE_HOME/deferred-phong`,
+/// else `$HOME/.cache/deferred-phong` (`None` without any of them).
+pub fn default_cache_dir() -> Option<PathBuf> {
+    let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
+    var("DEFERRED_PHONG_CACHE").map(PathBuf::from).or_else(|| {
+        var("XDG_CACHE_HOME")
+            .map(|d| PathBuf::from(d).join("deferred-phong"))
+            .or_else(|| var("HOME").map(|h| PathBuf::from(h).join(".cache/deferred-phong")))
+    })
+}
+
+/// One calibration frame's times (ms): G-buffer, culling, fastest lighting dispatch.
+struct Timed {
+    gbuffer: f64,
+    cull: f64,
+    lighting: f64,
+    out: RenderOutput,
+}
+
+fn timed(r: &mut Renderer, ctx: &Context, frame: &Frame) -> Result<Timed> {
+    // Once untimed: llvmpipe compiles at the first dispatch.
+    r.render_frame(ctx, frame, &RenderOptions::default())?;
+    let mut best: Option<Timed> = None;
+    for _ in 0..2 {
+        let out = r.render_frame(
+            ctx,
+            frame,
+            &RenderOptions {
+                read_gbuffer: false,
+                lighting_repeats: 3,
+            },
+        )?;
+        let t = out
+            .timings
+            .clone()
+            .ok_or_else(|| Error::Limit("the cost model needs timestamp queries".into()))?;
+        let lighting = t.lighting_min_ms();
+        let this = Timed {
+            gbuffer: t.gbuffer_ms,
+            cull: t.cull_ms,
+            lighting: if lighting.is_finite() { lighting } else { 0.0 },
+            out,
+        };
+        best = Some(match best {
+            Some(b)
+                if b.lighting + b.gbuffer + b.cull <= this.lighting + this.gbuffer + this.cull =>
+            {
+                b
+            }
+            _ => this,
+        });
+    }
+    best.ok_or_else(|| Error::Invalid("no calibration frame".into()))
+}
+
+/// Measure the coefficients on `ctx`'s device.
+pub fn calibrate(ctx: &Context) -> Result<CostModel> {
+    let t0 = std::time::Instant::now();
+    let mut r = Renderer::new(ctx)?;
+    let result = calibrate_with(ctx, &mut r);
+    r.destroy(ctx);
+    let mut model = result?;
+    model.calibration_ms = t0.elapsed().as_secs_f64() * 1e3;
+    log::info!(
+        "cost model calibrated in {:.0} ms on {}",
+        model.calibration_ms,
+        model.key.device
+    );
+    Ok(model)
+}
+
+fn calibrate_with(ctx: &Context, r: &mut Renderer) -> Result<CostModel> {
+    let (w, h) = (CAL_WIDTH, CAL_HEIGHT);
+    let px = (w * h) as f64;
+    let [l0, l1] = CAL_LIGHTS;
+    let scene = |lights: u32, edit: &dyn Fn(&mut crate::scene::Scene)| {
+        let mut s = crate::tools::bench::bench_scene(lights, w, h);
+        // A non-integer shininess: `auto` is GLSL pow, as on scenes whose materials differ.
+        for m in &mut s.materials {
+            m.shininess = 31.5;
+        }
+        edit(&mut s);
+        Frame::new(&s)
+    };
+    let none = |_: &mut crate::scene::Scene| {};
+    let mut per_pixel = [None; 3];
+    let mut per_light = [None; 3];
+    for (k, p) in PRECISIONS.iter().enumerate() {
+        let supported = match p {
+            Precision::F32 => true,
+            Precision::F16 => ctx.float16,
+            Precision::F64 => ctx.float64,
+        };
+        if !supported {
+            continue;
+        }
+        let set = |s: &mut crate::scene::Scene| s.render.knobs.precision = *p;
+        let a = timed(r, ctx, &scene(l0, &set))?.lighting;
+        let b = timed(r, ctx, &scene(l1, &set))?.lighting;
+        let slope = ((b - a) / ((l1 - l0) as f64 * px)).max(0.0);
+        per_light[k] = Some(slope);
+        per_pixel[k] = Some((a / px - l0 as f64 * slope).max(0.0));
+    }
+    let base = timed(r, ctx, &scene(l1, &none))?;
+    let mut tile_factor = [1.0; 3];
+    for (k, t) in TILES.iter().enumerate() {
+        let lit = timed(r, ctx, &scene(l1, &|s| s.render.knobs.tile = *t))?.lighting;
+        tile_factor[k] = lit / base.lighting.max(1e-9);
+    }
+    let f32_light = per_light[0].unwrap_or(0.0);
+    let base_light = (base.lighting / px - per_pixel[0].unwrap_or(0.0)).max(1e-12);
+    let mut pow_factor = [1.0; 4];
+    for (k, pw) in POWS.iter().enumerate().skip(1) {
+        let lit = timed(r, ctx, &scene(l1, &|s| s.render.knobs.pow = *pw))?.lighting;
+        pow_factor[k] = ((lit / px - per_pixel[0].unwrap_or(0.0)) / base_light).max(0.0);
+    }
+    // The G-buffer's cost per byte: the default attachments against the most compact ones.
+    let compact = timed(
+        r,
+        ctx,
+        &scene(l1, &|s| {
+            s.render.knobs.normals = Normals::Oct8;
+            s.render.knobs.positions = Positions::Depth;
+            s.render.knobs.hdr = Hdr::F16;
+        }),
+    )?;
+    let bytes = |f: &Frame| {
+        let plan = crate::plan::Plan::for_frame(f);
+        plan.gbuffer_bytes_per_pixel(&f.knobs) as f64 + output_bytes(f.knobs.hdr)
+    };
+    let (b0, b1) = (
+        bytes(&scene(l1, &none)),
+        bytes(&scene(l1, &|s| {
+            s.render.knobs.normals = Normals::Oct8;
+            s.render.knobs.positions = Positions::Depth;
+            s.render.knobs.hdr = Hdr::F16;
+        })),
+    );
+    let per_byte = ((base.gbuffer - compact.gbuffer) / (px * (b0 - b1).max(1.0))).max(0.0);
+    let raster_per_pixel = (base.gbuffer / px - per_byte * b0).max(0.0);
+    // Culling: exact tiled culling of lights that all reach every tile keeps every light,
+    // so the culled loop's cost per light is measured at a known count.
+    let cull = |s: &mut crate::scene::Scene| {
+        s.render.culling = Culling::Tiled;
+        s.render.light_budget = LightBudget::Error(0.0);
+    };
+    let few = timed(r, ctx, &scene(l0, &cull))?;
+    let culled = timed(r, ctx, &scene(l1, &cull))?;
+    let tiles = culled.out.culling.map_or(1.0, |c| c.tiles() as f64);
+    let kept = mean_kept(&culled.out).max(1.0);
+    let per_tile_light = ((culled.cull - few.cull) / (tiles * (l1 - l0) as f64)).max(0.0);
+    let per_tile = (few.cull / tiles - l0 as f64 * per_tile_light).max(0.0);
+    let per_culled_light = ((culled.lighting / px - per_pixel[0].unwrap_or(0.0)) / kept).max(0.0);
+    Ok(CostModel {
+        key: DeviceKey::of(ctx),
+        raster_per_pixel,
+        raster_per_byte: per_byte,
+        per_pixel,
+        per_light,
+        tile_factor,
+        pow_factor,
+        per_tile,
+        per_tile_light,
+        per_culled_light: if f32_light > 0.0 {
+            per_culled_light
+        } else {
+            base_light
+        },
+        calibration_ms: 0.0,
+    })
+}
+
+/// Bytes per pixel of the output image.
+pub fn output_bytes(hdr: Hdr) -> f64 {
+    match hdr {
+        Hdr::F32 => 16.0,
+        Hdr::F16 => 8.0,
+    }
+}
+
+/// The mean lights a culled frame's lit pixels evaluated (0 without culling).
+pub fn mean_kept(out: &RenderOutput) -> f64 {
+    let Some(b) = &out.bound else { return 0.0 };
+    let lit: Vec<f64> = b
+        .iter()
+        .filter(|p| p[3] > 0.0)
+        .map(|p| p[3] as f64)
+        .collect();
+    if lit.is_empty() {
+        0.0
+    } else {
+        lit.iter().sum::<f64>() / lit.len() as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn model() -> CostModel {
+        CostModel {
+            key: DeviceKey {
+                device: "test".into(),
+                vendor_id: 1,
+                device_id: 2,
+                driver_version: 3,
+                api_version: 4,
+                crate_version: "0".into(),
+            },
+            raster_per_pixel: 1e-4,
+            raster_per_byte: 1e-6,
+            per_pixel: [Some(1e-4), None, Some(2e-4)],
+            per_light: [Some(1e-5), None, Some(5e-5)],
+            tile_factor: [1.5, 1.0, 1.2],
+            pow_factor: [1.0, 1.0, 0.9, 1.0],
+            per_tile: 0.0,
+            per_tile_light: 1e-3,
+            per_culled_light: 1.1e-5,
+            calibration_ms: 0.0,
+        }
+    }
+
+    #[test]
+    fn predictions_follow_the_work() {
+        let m = model();
+        let work = Workload {
+            tiles: 4.0,
+            kept: 10.0,
+            ..Workload::new(1000.0, 800.0, 100.0, 60.0)
+        };
+        let cfg = |precision, tile, culled| Config {
+            precision,
+            pow: PowMode::Auto,
+            tile,
+            culled,
+        };
+        let brute = m.predict(&cfg(Precision::F32, 8, false), &work).unwrap();
+        // 1000 (1e-4 + 60e-6) + 800 (1e-4 + 100 x 1e-5)
+        assert!((brute.gbuffer_ms - 0.16).abs() < 1e-12);
+        assert!((brute.lighting_ms - 0.88).abs() < 1e-12);
+        let four = m.predict(&cfg(Precision::F32, 4, false), &work).unwrap();
+        assert!((four.lighting_ms - 1.5 * 0.88).abs() < 1e-12);
+        let culled = m.predict(&cfg(Precision::F32, 8, true), &work).unwrap();
+        assert!((culled.cull_ms - 0.4).abs() < 1e-12);
+        assert!((culled.lighting_ms - 800.0 * (1e-4 + 10.0 * 1.1e-5)).abs() < 1e-12);
+        assert!(m.predict(&cfg(Precision::F16, 8, false), &work).is_none());
+        let f64 = m.predict(&cfg(Precision::F64, 8, false), &work).unwrap();
+        assert!(f64.lighting_ms > brute.lighting_ms);
+    }
+
+    #[test]
+    fn the_cache_is_keyed_by_device_and_driver() {
+        let m = model();
+        let entries = vec![m.clone()];
+        assert_eq!(cached_for(&entries, &m.key), Some(&m));
+        let changed: [fn(&mut DeviceKey); 3] = [
+            |k| k.driver_version += 1,
+            |k| k.device = "another".into(),
+            |k| k.crate_version = "1".into(),
+        ];
+        for change in changed {
+            let mut k = m.key.clone();
+            change(&mut k);
+            assert!(cached_for(&entries, &k).is_none(), "{k:?}");
+        }
+        // What the cache file holds reads back as it was written.
+        let back: Vec<CostModel> =
+            serde_json::from_slice(&serde_json::to_vec(&entries).unwrap()).unwrap();
+        assert_eq!(back, entries);
+    }
+}

@@ -1,0 +1,940 @@
+//! `max_error`: the user states the error, the planner picks the knobs that keep it at the
+//! least predicted time (docs/plans.md, "max_error").
+//!
+//! 1. **The ledger of every candidate, per pixel.** One f64 pass over the frame (the CPU
+//!    reference, [`crate::reference`]) computes at every pixel and channel the exact value's
+//!    interval and each lossy knob's error model (`crate::knob_error`: octahedral normals,
+//!    positions from depth, f16 lighting), to which the f32 tolerance `check` holds the pixel
+//!    to, f64's own rounding and the f16 output's rounding are added. A candidate's G-buffer
+//!    formats (precision, normals, positions, output) fix its ledger: the sum of its terms,
+//!    divided by `E` at the pixel's value ([`MaxError::at`] of the interval's lower end), is
+//!    the share of `E` it spends; its worst pixel is where the share peaks.
+//! 2. **Culling gets what is left.** A candidate whose ledger peaks at a share `R < 1` may
+//!    cull with a certified budget of `(1 - R) x (1 - MARGIN)` of `E`'s envelope
+//!    ([`MaxError::envelope`]: `light_error` and `light_error_relative`), which the culling
+//!    pass guarantees per pixel: the sum stays below `E` everywhere.
+//! 3. **The cheapest that keeps it.** Every candidate's GPU time comes from the device's cost
+//!    model ([`crate::tools::cost_model`]); how many lights a culled pixel evaluates is known
+//!    only once the culling pass has run, so the planner renders the frame once culled (the
+//!    probe) when culling could pay at all, and reads it from the frame itself.
+//!
+//! Knobs the scene file or the command line set explicitly stay as set; where they spend more
+//! than `E` the plan says so ([`Choice::kept`] false) rather than refusing. An `E` that no
+//! configuration keeps is refused before anything is rendered, with the smallest one that is.
+
+use std::fmt::Write as _;
+
+use glam::DVec3;
+use serde_json::json;
+
+use crate::check::{CheckSettings, AUTO_TREE_WORK};
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+use crate::knob_error::{hdr_f16_error, needs_for};
+use crate::light_tree::{in_tree, Budget, Method};
+use crate::reference::{render_reference_sampled, ReferenceImage, Surface};
+use crate::renderer::{RenderOptions, Renderer};
+use crate::scene::Scene;
+use crate::settings::{
+    Culling, Hdr, Knobs, LightBudget, MaxError, Normals, Positions, Precision, RenderSettings,
+    KNOBS, TILES,
+};
+use crate::tools::cost_model::{
+    mean_kept, output_bytes, Config, CostModel, Prediction, Source, Workload, POWS,
+};
+use crate::vk::Context;
+
+/// The share of culling's leftover budget kept back: the f32 tolerance is a model of
+/// f32's error, not a proof, and this keeps a culled frame clear of its edge.
+pub const MARGIN: f64 = 0.125;
+
+/// Predicted times within this fraction of the fastest are a tie, which the smaller ledger
+/// wins (the model's predictions are not finer than this).
+pub const TIE: f64 = 0.02;
+
+/// Most non-ambient lights the anchor frame keeps.
+pub const ANCHOR_LIGHTS: usize = 64;
+
+/// The scene's own frame, at its size, measured once brute force with an even stride of at
+/// most [`ANCHOR_LIGHTS`] of its lights: what its geometry, light types, materials and plan
+/// cost against the calibration plane.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct Anchor {
+    pub lights: usize,
+    pub measured_gbuffer_ms: f64,
+    pub measured_lighting_ms: f64,
+    pub scale_gbuffer: f64,
+    pub scale_lighting: f64,
+}
+
+fn anchor(ctx: &Context, scene: &Scene, model: &CostModel) -> Result<Anchor> {
+    let mut s = scene.clone();
+    s.render.culling = Culling::None;
+    // Every ambient light and an even stride of the others, at most ANCHOR_LIGHTS.
+    let others = s.lights.iter().filter(|l| !l.is_ambient()).count();
+    let stride = others.div_ceil(ANCHOR_LIGHTS).max(1);
+    let mut k = 0;
+    s.lights.retain(|l| {
+        let keep = l.is_ambient() || k % stride == 0;
+        if !l.is_ambient() {
+            k += 1;
+        }
+        keep
+    });
+    let frame = Frame::new(&s);
+    let mut r = Renderer::new(ctx)?;
+    // Once to compile, then the median of three frames (as `sweep` times a row).
+    let measured = (|| {
+        let first = r.render_frame(
+            ctx,
+            &frame,
+            &RenderOptions {
+                read_gbuffer: true,
+                lighting_repeats: 1,
+            },
+        )?;
+        let mut times = Vec::new();
+        for _ in 0..3 {
+            let out = r.render_frame(ctx, &frame, &RenderOptions::default())?;
+            times.push(out.timings.unwrap_or_default());
+        }
+        Ok::<_, Error>((first, times))
+    })();
+    r.destroy(ctx);
+    let (out, times) = measured?;
+    let median = |f: &dyn Fn(&crate::renderer::Timings) -> f64| {
+        let mut v: Vec<f64> = times.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
+    };
+    let gbuffer_ms = median(&|t| t.gbuffer_ms);
+    let lighting = median(&|t| t.lighting_total_ms());
+    let lit = out.gbuffer.as_ref().map_or(0.0, |g| g.lit_pixels() as f64);
+    let plan = crate::plan::Plan::for_frame(&frame);
+    let k = &frame.knobs;
+    let bytes = plan.gbuffer_bytes_per_pixel(k) as f64 + output_bytes(k.hdr);
+    let px = frame.width as f64 * frame.height as f64;
+    let work = Workload::new(px, lit, frame.non_ambient_lights() as f64, bytes);
+    let cfg = Config {
+        precision: k.precision,
+        pow: k.pow,
+        tile: k.tile,
+        culled: false,
+    };
+    let pred = model.predict(&cfg, &work).unwrap_or_default();
+    let ratio = |m: f64, p: f64| if m > 0.0 && p > 0.0 { m / p } else { 1.0 };
+    Ok(Anchor {
+        lights: frame.non_ambient_lights(),
+        measured_gbuffer_ms: gbuffer_ms,
+        measured_lighting_ms: lighting,
+        scale_gbuffer: ratio(gbuffer_ms, pred.gbuffer_ms),
+        scale_lighting: ratio(lighting, pred.lighting_ms),
+    })
+}
+
+/// The ledger sources a plan reports, in order.
+pub const SOURCES: [&str; 6] = [
+    "arithmetic",
+    "culling",
+    "normals",
+    "positions",
+    "precision",
+    "hdr",
+];
+
+/// How to plan.
+pub struct PlanOptions<'a> {
+    pub max_error: MaxError,
+    /// The cost model's cache folder (`None`: calibrate, do not cache).
+    pub cache: Option<std::path::PathBuf>,
+    /// Calibrate even where a calibration is cached.
+    pub recalibrate: bool,
+    /// Called with (rows done, rows) while the ledger pass runs.
+    pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+}
+
+/// One configuration the planner weighed.
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    /// The knobs, culling and budget it renders with.
+    pub knobs: Knobs,
+    pub culling: Culling,
+    pub light_budget: LightBudget,
+    /// The knobs that differ from the scene's, `k=v` (or "scene's own").
+    pub label: String,
+    pub predicted: Prediction,
+    /// The ledger at its worst pixel over `E` there (<= 1 keeps `E`; infinite: a budget
+    /// culling cannot certify).
+    pub share: f64,
+    /// Its worst pixel and channel.
+    pub worst: (u32, u32, usize),
+    /// Each source's share of `E` at the worst pixel ([`SOURCES`] order).
+    pub shares: [f64; 6],
+    /// Each source's largest share of `E` over the image.
+    pub source_max: [f64; 6],
+    pub keeps: bool,
+}
+
+/// The probe: the frame rendered once with culling, for the lights a culled pixel evaluates.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct Probe {
+    pub light_error: f64,
+    pub light_error_relative: f64,
+    pub lights_per_pixel_mean: f64,
+    /// Its GPU time (compilation excluded: rendered twice, the second timed).
+    pub measured_ms: f64,
+}
+
+/// What the planner chose, and why.
+#[derive(Clone, Debug)]
+pub struct Choice {
+    pub max_error: MaxError,
+    pub chosen: Candidate,
+    /// Runners-up: the next fastest that keep `E`, and the fastest of those that do not.
+    pub rejected: Vec<(Candidate, String)>,
+    /// Whether the chosen configuration keeps `E` (false only where explicit knobs spend more).
+    pub kept: bool,
+    /// The explicitly set knobs the planner left as they were.
+    pub explicit: Vec<String>,
+    pub cost_model: Source,
+    pub probe: Option<Probe>,
+    pub anchor: Anchor,
+    /// How the ledger pass summed the lights ("exact" or "tree") and its pixels.
+    pub reference: &'static str,
+    pub pixels: u64,
+    /// Wall time of the planning (ledger pass, probe, calibration if one ran), ms.
+    pub planning_ms: f64,
+    pub candidates: usize,
+}
+
+/// Per pixel and channel: `E` there and each term of the ledger.
+struct PixelLedger {
+    xy: (u32, u32),
+    limit: DVec3,
+    /// f32 lighting: the tolerance `check` holds it to; f64 lighting: its own rounding.
+    f32: DVec3,
+    f64: DVec3,
+    oct16: DVec3,
+    oct8: DVec3,
+    depth: DVec3,
+    f16: DVec3,
+    /// The f16 output's rounding.
+    hdr: DVec3,
+    /// The largest magnitude of the exact value (a relative culling budget's scale).
+    magnitude: DVec3,
+}
+
+/// The G-buffer formats of a candidate: what fixes its ledger.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Formats {
+    precision: Precision,
+    normals: Normals,
+    positions: Positions,
+    hdr: Hdr,
+}
+
+impl PixelLedger {
+    /// The terms of `f` (and the culling term `cull`), [`SOURCES`] order, channel `c`.
+    fn terms(&self, f: &Formats, cull: f64, c: usize) -> [f64; 6] {
+        let f64_lighting = f.precision == Precision::F64;
+        let arithmetic = if f64_lighting {
+            self.f64[c]
+        } else {
+            self.f32[c]
+        };
+        // f64 lighting rebuilds each surface: G-buffer formats move nothing it reads.
+        let normals = match (f64_lighting, f.normals) {
+            (true, _) | (_, Normals::F32) => 0.0,
+            (_, Normals::Oct16) => self.oct16[c],
+            (_, Normals::Oct8) => self.oct8[c],
+        };
+        let positions = match (f64_lighting, f.positions) {
+            (false, Positions::Depth) => self.depth[c],
+            _ => 0.0,
+        };
+        let precision = if f.precision == Precision::F16 {
+            self.f16[c]
+        } else {
+            0.0
+        };
+        let hdr = if f.hdr == Hdr::F16 { self.hdr[c] } else { 0.0 };
+        [arithmetic, cull, normals, positions, precision, hdr]
+    }
+}
+
+/// What culling certifies at a pixel of magnitude `m` under `budget` (infinite for a cutoff:
+/// nothing is promised in advance).
+fn culling_term(budget: LightBudget, m: f64) -> f64 {
+    match budget {
+        LightBudget::Error(e) => e,
+        LightBudget::Relative(e, r) => e.max(r * m),
+        LightBudget::Cutoff(_) => f64::INFINITY,
+    }
+}
+
+/// f64 lighting's own error at a pixel: the output's rounding to f32 (round to nearest:
+/// OpFConvert), the f64 sum (a few ulps per light) and f64 pow (f32's pow bound scaled to
+/// f64's ulp).
+fn f64_error(mag: DVec3, pow_err: DVec3, lights: usize) -> DVec3 {
+    let u64 = f64::EPSILON;
+    mag * (2f64.powi(-24) + 4.0 * (lights as f64 + 4.0) * u64) + pow_err * 2f64.powi(-29)
+}
+
+/// The ledger pass: every pixel's terms (`reference` rendered with every knob model).
+fn ledger_pass(
+    frame: &Frame,
+    reference: &ReferenceImage,
+    settings: &CheckSettings,
+    batches: u32,
+    max_error: MaxError,
+) -> Vec<PixelLedger> {
+    let tol = settings.end_to_end;
+    let w = frame.width;
+    let bg = frame.background.abs();
+    reference
+        .pixels
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let xy = (i as u32 % w, i as u32 / w);
+            let s = &r.shaded;
+            let lo = s.lo.min(s.hi);
+            let mag = s.lo.abs().max(s.hi.abs());
+            let limit = DVec3::new(max_error.at(lo.x), max_error.at(lo.y), max_error.at(lo.z));
+            let hdr = hdr_f16_error(mag, batches);
+            match r.surface {
+                Surface::Background => PixelLedger {
+                    xy,
+                    limit,
+                    // The clear colour, stored in f32.
+                    f32: bg * 2f64.powi(-24),
+                    f64: bg * 2f64.powi(-24),
+                    oct16: DVec3::ZERO,
+                    oct8: DVec3::ZERO,
+                    depth: DVec3::ZERO,
+                    f16: DVec3::ZERO,
+                    hdr,
+                    magnitude: mag,
+                },
+                _ => PixelLedger {
+                    xy,
+                    limit,
+                    // The tolerance at the interval's far end.
+                    f32: tol.bound(s) + tol.rtol * (mag - s.value.abs()).max(DVec3::ZERO),
+                    f64: f64_error(mag, s.pow_err, frame.lights.len()),
+                    oct16: s.knob.oct16,
+                    oct8: s.knob.oct8,
+                    depth: s.knob.depth,
+                    f16: s.knob.f16,
+                    hdr,
+                    magnitude: mag,
+                },
+            }
+        })
+        .collect()
+}
+
+/// A ledger's worst pixel: share of `E`, (x, y, channel), each source's share there, and each
+/// source's largest share anywhere.
+type Worst = (f64, (u32, u32, usize), [f64; 6], [f64; 6]);
+
+/// The worst pixel of formats `f` with culling budget `budget` (`None`: no culling): its
+/// share of `E`, where, its terms there, and each source's largest share.
+fn worst(ledger: &[PixelLedger], f: &Formats, budget: Option<LightBudget>) -> Worst {
+    let mut best = (0.0f64, (0, 0, 0), [0.0; 6]);
+    let mut source_max = [0.0f64; 6];
+    for p in ledger {
+        for c in 0..3 {
+            let cull = budget.map_or(0.0, |b| culling_term(b, p.magnitude[c]));
+            let t = p.terms(f, cull, c);
+            let limit = p.limit[c];
+            let share = t.iter().sum::<f64>() / limit;
+            for (m, x) in source_max.iter_mut().zip(&t) {
+                *m = m.max(x / limit);
+            }
+            // NaN (a non-finite reference) counts as the worst.
+            if share.is_nan() || share > best.0 {
+                best = (share, (p.xy.0, p.xy.1, c), t.map(|x| x / limit));
+            }
+        }
+    }
+    (best.0, best.1, best.2, source_max)
+}
+
+/// Whether the scene file or command line set the `[render]` key `name`.
+fn explicit(s: &RenderSettings, name: &str) -> bool {
+    s.explicit.contains(&name)
+}
+
+/// The label of a candidate: the knobs that differ from `base`.
+fn label_of(base: &RenderSettings, c: &Candidate) -> String {
+    let mut s = base.clone();
+    s.knobs = c.knobs;
+    s.culling = c.culling;
+    s.light_budget = c.light_budget;
+    let diff: Vec<String> = KNOBS
+        .iter()
+        .filter(|k| k.get(base) != k.get(&s) && k.get(&s) != "-")
+        .map(|k| format!("{}={}", k.name, k.get(&s)))
+        .collect();
+    if diff.is_empty() {
+        "the scene's own knobs".into()
+    } else {
+        diff.join(" ")
+    }
+}
+
+/// Plan `scene` for `options.max_error` (the scene's own `max_error` is ignored here).
+pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result<Choice> {
+    scene.validate("scene")?;
+    let t0 = std::time::Instant::now();
+    let e = options.max_error;
+    let base = &scene.render;
+    let frame = Frame::new(scene);
+    let (w, h) = (frame.width, frame.height);
+
+    // Which values each knob may take: the device's precisions; one value where set explicitly.
+    let precisions: Vec<Precision> = [Precision::F32, Precision::F16, Precision::F64]
+        .into_iter()
+        .filter(|p| match p {
+            Precision::F32 => true,
+            Precision::F16 => ctx.float16,
+            Precision::F64 => ctx.float64,
+        })
+        .collect();
+    let dims = |name: &str| explicit(base, name);
+    let precisions = if dims("precision") {
+        vec![base.knobs.precision]
+    } else {
+        precisions
+    };
+    let normals = if dims("normals") {
+        vec![base.knobs.normals]
+    } else {
+        vec![Normals::F32, Normals::Oct16, Normals::Oct8]
+    };
+    let positions = if dims("positions") {
+        vec![base.knobs.positions]
+    } else {
+        vec![Positions::Stored, Positions::Depth]
+    };
+    let hdrs = if dims("hdr") {
+        vec![base.knobs.hdr]
+    } else {
+        vec![Hdr::F32, Hdr::F16]
+    };
+    let pows = if dims("pow") {
+        vec![base.knobs.pow]
+    } else {
+        POWS.to_vec()
+    };
+    let tiles = if dims("tile") {
+        vec![base.knobs.tile]
+    } else {
+        TILES.to_vec()
+    };
+    let budget_explicit = ["light_error", "light_error_relative", "light_cutoff"]
+        .iter()
+        .any(|k| explicit(base, k));
+    let culling_explicit = dims("culling") && base.culling != Culling::Auto;
+    let explicit_knobs: Vec<String> = KNOBS
+        .iter()
+        .filter(|k| explicit(base, k.name) && k.get(base) != "-")
+        .map(|k| format!("{}={}", k.name, k.get(base)))
+        .collect();
+    // Brute force is a candidate unless culling was asked for; culling unless it was ruled out.
+    let brute_ok = !culling_explicit || base.culling == Culling::None;
+    let cull_ok = base.culling != Culling::None || !culling_explicit;
+    let cull_mode = if culling_explicit && base.culling != Culling::None {
+        base.culling
+    } else {
+        Culling::Tiled
+    };
+
+    // The ledger pass: every model any candidate needs.
+    let mut needs = crate::knob_error::Needs::NONE;
+    for f in [Normals::Oct16, Normals::Oct8] {
+        let k = Knobs {
+            normals: f,
+            ..Knobs::default()
+        };
+        needs = needs.union(&needs_for(&k, &frame.projection, w, h));
+    }
+    for (p, pos) in [
+        (Precision::F16, Positions::Stored),
+        (Precision::F32, Positions::Depth),
+    ] {
+        let k = Knobs {
+            precision: p,
+            positions: pos,
+            ..Knobs::default()
+        };
+        needs = needs.union(&needs_for(&k, &frame.projection, w, h));
+    }
+    let mut settings = CheckSettings::for_frame(&frame);
+    settings.needs = needs;
+    let held = frame.lights.iter().filter(|l| in_tree(l)).count() as f64;
+    let (a, r) = e.envelope();
+    // The tree may widen the exact value's interval by a quarter of E: the ledger is
+    // evaluated at the interval's ends, so a wider one only costs budget.
+    let method = if held * (w as f64 * h as f64) > AUTO_TREE_WORK {
+        Method::Tree(Budget {
+            rel: r / 4.0,
+            abs: a / 4.0,
+        })
+    } else {
+        Method::Exact
+    };
+    let rows = h as u64;
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let tick = |n: u64| {
+        let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
+        if let Some(p) = options.progress {
+            p(d, rows);
+        }
+    };
+    let reference = render_reference_sampled(
+        &frame,
+        settings.eps_end_to_end,
+        None,
+        method,
+        &settings.needs,
+        &tick,
+    );
+    let plan = crate::plan::Plan::for_frame(&frame);
+    let batches = plan.light_batches(ctx, &frame).count;
+    let ledger = ledger_pass(&frame, &reference, &settings, batches, e);
+    let lit = reference
+        .pixels
+        .iter()
+        .filter(|p| matches!(p.surface, Surface::Fragment { .. }))
+        .count() as f64;
+
+    let (model, source) =
+        CostModel::for_device(ctx, options.cache.as_deref(), options.recalibrate)?;
+    let lights = frame.non_ambient_lights() as f64;
+    let anchor = anchor(ctx, scene, &model)?;
+    let work_of = |k: &Knobs| {
+        let mut f = frame.clone();
+        f.knobs = *k;
+        let plan = crate::plan::Plan::for_frame(&f);
+        let bytes = plan.gbuffer_bytes_per_pixel(k) as f64 + output_bytes(k.hdr);
+        Workload {
+            scale_gbuffer: anchor.scale_gbuffer,
+            scale_lighting: anchor.scale_lighting,
+            ..Workload::new(w as f64 * h as f64, lit, lights, bytes)
+        }
+    };
+
+    // Every format choice's ledger without culling.
+    let mut formats: Vec<(Formats, Worst)> = Vec::new();
+    for &precision in &precisions {
+        for &n in &normals {
+            for &p in &positions {
+                for &hd in &hdrs {
+                    let f = Formats {
+                        precision,
+                        normals: n,
+                        positions: p,
+                        hdr: hd,
+                    };
+                    formats.push((f, worst(&ledger, &f, None)));
+                }
+            }
+        }
+    }
+    let knobs_of = |f: &Formats, pow, tile| Knobs {
+        precision: f.precision,
+        normals: f.normals,
+        positions: f.positions,
+        hdr: f.hdr,
+        pow,
+        tile,
+        ..base.knobs
+    };
+    let mut candidates: Vec<Candidate> = Vec::new();
+    let candidate = |k: Knobs, culling, budget, pred: Prediction, wst: &Worst| {
+        let mut c = Candidate {
+            knobs: k,
+            culling,
+            light_budget: budget,
+            label: String::new(),
+            predicted: pred,
+            share: wst.0,
+            worst: wst.1,
+            shares: wst.2,
+            source_max: wst.3,
+            keeps: wst.0 <= 1.0,
+        };
+        c.label = label_of(base, &c);
+        c
+    };
+    if brute_ok {
+        for (f, wst) in &formats {
+            for &pow in &pows {
+                for &tile in &tiles {
+                    let k = knobs_of(f, pow, tile);
+                    let cfg = Config {
+                        precision: f.precision,
+                        pow,
+                        tile,
+                        culled: false,
+                    };
+                    if let Some(pred) = model.predict(&cfg, &work_of(&k)) {
+                        candidates.push(candidate(k, Culling::None, base.light_budget, pred, wst));
+                    }
+                }
+            }
+        }
+    }
+
+    // Culling: the f32 or f16 formats that leave it the largest share (the far field needs
+    // one of them), probed once on the frame itself where its pass could pay.
+    let mut probe = None;
+    let cullable = formats
+        .iter()
+        .filter(|(f, _)| f.precision != Precision::F64 || culling_explicit)
+        .min_by(|x, y| x.1 .0.total_cmp(&y.1 .0));
+    if let (true, true, Some((f, wst))) = (cull_ok, lights > 0.0, cullable) {
+        let budget = if budget_explicit {
+            Some(base.light_budget)
+        } else if wst.0 < 1.0 {
+            let s = (1.0 - wst.0) * (1.0 - MARGIN);
+            Some(if r > 0.0 {
+                LightBudget::Relative(s * a, s * r)
+            } else {
+                LightBudget::Error(s * a)
+            })
+        } else {
+            None
+        };
+        let best_brute = candidates
+            .iter()
+            .filter(|c| c.keeps)
+            .map(|c| c.predicted.total_ms)
+            .fold(f64::INFINITY, f64::min);
+        if let Some(budget) = budget {
+            let mut f_frame = frame.clone();
+            f_frame.culling = cull_mode;
+            f_frame.light_budget = budget;
+            f_frame.knobs = knobs_of(f, base.knobs.pow, base.knobs.tile);
+            let tiles_n =
+                crate::plan::culling::cull_plan(&f_frame).map_or(0.0, |c| c.tiles() as f64);
+            let pass = tiles_n * lights * model.per_tile_light;
+            // The culling pass alone costs more than the fastest brute-force frame: skip it.
+            if pass < best_brute || !brute_ok {
+                let mut rd = Renderer::new(ctx)?;
+                let probed = (|| {
+                    rd.render_frame(ctx, &f_frame, &RenderOptions::default())?;
+                    rd.render_frame(ctx, &f_frame, &RenderOptions::default())
+                })();
+                rd.destroy(ctx);
+                let out = probed?;
+                let kept = mean_kept(&out);
+                let cull_ms = out.timings.as_ref().map_or(pass, |t| t.cull_ms);
+                probe = Some(Probe {
+                    light_error: budget.absolute().unwrap_or(f64::NAN),
+                    light_error_relative: budget.relative(),
+                    lights_per_pixel_mean: kept,
+                    measured_ms: out.timings.as_ref().map_or(f64::NAN, |t| t.image_ms()),
+                });
+                let cull_wst = worst(&ledger, f, Some(budget));
+                for &pow in &pows {
+                    let k = knobs_of(f, pow, base.knobs.tile);
+                    let mut work = work_of(&k);
+                    work.tiles = tiles_n;
+                    work.kept = kept;
+                    let cfg = Config {
+                        precision: f.precision,
+                        pow,
+                        tile: base.knobs.tile,
+                        culled: true,
+                    };
+                    if let Some(mut pred) = model.predict(&cfg, &work) {
+                        // The probe measured this very culling pass.
+                        pred.total_ms += cull_ms - pred.cull_ms;
+                        pred.cull_ms = cull_ms;
+                        candidates.push(candidate(k, cull_mode, budget, pred, &cull_wst));
+                    }
+                }
+            }
+        }
+    }
+    if candidates.is_empty() {
+        return Err(Error::Invalid(
+            "max_error: no configuration can run here (the explicit knobs leave none)".into(),
+        ));
+    }
+
+    let by_time =
+        |x: &Candidate, y: &Candidate| x.predicted.total_ms.total_cmp(&y.predicted.total_ms);
+    let mut keeping: Vec<&Candidate> = candidates.iter().filter(|c| c.keeps).collect();
+    keeping.sort_by(|x, y| by_time(x, y));
+    let reachable = |cs: &[Candidate]| {
+        cs.iter()
+            .min_by(|x, y| x.share.total_cmp(&y.share))
+            .cloned()
+    };
+    // Predictions closer than TIE are within the model's resolution: the more accurate wins.
+    let fastest = keeping
+        .first()
+        .map_or(f64::INFINITY, |c| c.predicted.total_ms);
+    let pick = keeping
+        .iter()
+        .filter(|c| c.predicted.total_ms <= fastest * (1.0 + TIE))
+        .min_by(|x, y| x.share.total_cmp(&y.share));
+    if let Some(p) = pick {
+        let at = keeping
+            .iter()
+            .position(|c| std::ptr::eq(*c, *p))
+            .unwrap_or(0);
+        let c = keeping.remove(at);
+        keeping.insert(0, c);
+    }
+    let (chosen, kept) = match keeping.first() {
+        Some(c) => ((*c).clone(), true),
+        None => {
+            let best = reachable(&candidates)
+                .ok_or_else(|| Error::Invalid("max_error: no candidate".into()))?;
+            if explicit_knobs.is_empty() {
+                return Err(refusal(e, &best, &ledger));
+            }
+            // The explicit knobs win: the most accurate configuration they allow.
+            (best, false)
+        }
+    };
+    let mut rejected: Vec<(Candidate, String)> = Vec::new();
+    for c in keeping.iter().skip(1).take(4) {
+        let why = format!(
+            "{}: {:.2} ms predicted ({:+.1}%), {:.3} x E",
+            if c.predicted.total_ms < chosen.predicted.total_ms {
+                "a tie, less accurate"
+            } else {
+                "slower"
+            },
+            c.predicted.total_ms,
+            100.0 * (c.predicted.total_ms / chosen.predicted.total_ms - 1.0),
+            c.share
+        );
+        rejected.push(((*c).clone(), why));
+    }
+    let mut breaking: Vec<&Candidate> = candidates.iter().filter(|c| !c.keeps).collect();
+    breaking.sort_by(|x, y| by_time(x, y));
+    for c in breaking.iter().take(3) {
+        if c.predicted.total_ms < chosen.predicted.total_ms || rejected.len() < 2 {
+            rejected.push(((*c).clone(), format!("breaks E: {}", spent(c))));
+        }
+    }
+    Ok(Choice {
+        max_error: e,
+        chosen,
+        rejected,
+        kept,
+        explicit: explicit_knobs,
+        cost_model: source,
+        probe,
+        anchor,
+        reference: reference.method.name(),
+        pixels: ledger.len() as u64,
+        planning_ms: t0.elapsed().as_secs_f64() * 1e3,
+        candidates: candidates.len(),
+    })
+}
+
+/// Where a candidate's ledger peaks, in words.
+fn spent(c: &Candidate) -> String {
+    let (i, s) = c
+        .shares
+        .iter()
+        .enumerate()
+        .max_by(|x, y| x.1.total_cmp(y.1))
+        .unwrap_or((0, &0.0));
+    format!(
+        "{:.3} x E at pixel ({}, {}) channel {}, {} {:.3} x E",
+        c.share,
+        c.worst.0,
+        c.worst.1,
+        ["r", "g", "b"][c.worst.2],
+        SOURCES[i],
+        s
+    )
+}
+
+/// The refusal of an `E` no configuration keeps: the smallest that one does.
+fn refusal(e: MaxError, best: &Candidate, ledger: &[PixelLedger]) -> Error {
+    let what = match e {
+        MaxError::Radiance(_) => {
+            // The most accurate configuration's largest ledger, in radiance.
+            let f = Formats {
+                precision: best.knobs.precision,
+                normals: best.knobs.normals,
+                positions: best.knobs.positions,
+                hdr: best.knobs.hdr,
+            };
+            let most = ledger
+                .iter()
+                .flat_map(|p| (0..3).map(move |c| p.terms(&f, 0.0, c).iter().sum::<f64>()))
+                .fold(0.0f64, f64::max);
+            format!(
+                "the smallest error any configuration keeps here is {most:.3e} ({})",
+                best.label
+            )
+        }
+        MaxError::Srgb(_) => format!(
+            "the most accurate configuration ({}) spends {}",
+            best.label,
+            spent(best)
+        ),
+    };
+    Error::Invalid(format!(
+        "max_error {}: cannot be kept on this device: {what}",
+        e.name()
+    ))
+}
+
+impl Choice {
+    /// `scene` with the chosen knobs (its `max_error` cleared: the frame is planned).
+    pub fn apply(&self, scene: &Scene) -> Scene {
+        let mut s = scene.clone();
+        s.render.knobs = self.chosen.knobs;
+        s.render.culling = self.chosen.culling;
+        s.render.light_budget = self.chosen.light_budget;
+        s
+    }
+
+    /// The report `plan` prints.
+    pub fn to_text(&self) -> String {
+        let mut s = String::new();
+        let c = &self.chosen;
+        let _ = writeln!(s, "max_error = {}", self.max_error.name());
+        let _ = writeln!(
+            s,
+            "chosen: {} ({} of {} candidates; {})",
+            c.label,
+            if self.kept {
+                "the fastest that keeps it"
+            } else {
+                "NOT kept: explicit knobs"
+            },
+            self.candidates,
+            if self.kept {
+                "predicted"
+            } else {
+                "the most accurate they allow"
+            }
+        );
+        let p = &c.predicted;
+        let _ = writeln!(
+            s,
+            "predicted GPU time: {:.2} ms (G-buffer {:.2}, culling {:.2}, lighting {:.2}); cost model: {}",
+            p.total_ms, p.gbuffer_ms, p.cull_ms, p.lighting_ms, self.cost_model.describe()
+        );
+        let an = &self.anchor;
+        let _ = writeln!(
+            s,
+            "anchor: the scene with {} of its lights measured G-buffer {:.2} ms, lighting {:.2} ms: {:.2} x and {:.2} x the calibration plane's costs",
+            an.lights, an.measured_gbuffer_ms, an.measured_lighting_ms, an.scale_gbuffer, an.scale_lighting
+        );
+        if let Some(pr) = &self.probe {
+            let _ = writeln!(
+                s,
+                "culling probe: budget {:.3e} (relative {:.3e}), {:.1} lights per pixel, measured {:.2} ms",
+                pr.light_error, pr.light_error_relative, pr.lights_per_pixel_mean, pr.measured_ms
+            );
+        }
+        let _ = writeln!(
+            s,
+            "ledger ({} pixels, {} reference): worst pixel ({}, {}) channel {} spends {:.3} x E",
+            self.pixels,
+            self.reference,
+            c.worst.0,
+            c.worst.1,
+            ["r", "g", "b"][c.worst.2],
+            c.share
+        );
+        for (k, name) in SOURCES.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "  {name:<10} {:>9.3e} x E there, at most {:.3e} x E anywhere",
+                c.shares[k], c.source_max[k]
+            );
+        }
+        if !self.explicit.is_empty() {
+            let _ = writeln!(s, "kept as set explicitly: {}", self.explicit.join(" "));
+        }
+        if !self.rejected.is_empty() {
+            let _ = writeln!(s, "rejected:");
+            for (r, why) in &self.rejected {
+                let _ = writeln!(s, "  {}: {why}", r.label);
+            }
+        }
+        let _ = writeln!(s, "planning took {:.0} ms", self.planning_ms);
+        s
+    }
+
+    pub fn to_json(&self) -> serde_json::Value {
+        let cand = |c: &Candidate| {
+            let shares: serde_json::Map<String, serde_json::Value> = SOURCES
+                .iter()
+                .enumerate()
+                .map(|(k, n)| {
+                    (
+                        n.to_string(),
+                        json!({"at_worst": crate::metrics::json_number(c.shares[k]), "max": crate::metrics::json_number(c.source_max[k])}),
+                    )
+                })
+                .collect();
+            json!({
+                "label": c.label,
+                "knobs": c.knobs,
+                "culling": c.culling.name(),
+                "light_budget": c.light_budget,
+                "predicted": c.predicted,
+                "share": crate::metrics::json_number(c.share),
+                "worst_pixel": [c.worst.0, c.worst.1],
+                "worst_channel": c.worst.2,
+                "ledger": shares,
+                "keeps": c.keeps,
+            })
+        };
+        json!({
+            "max_error": self.max_error.name(),
+            "chosen": cand(&self.chosen),
+            "kept": self.kept,
+            "explicit": self.explicit,
+            "rejected": self.rejected.iter().map(|(c, why)| {
+                let mut v = cand(c);
+                v["why"] = json!(why);
+                v
+            }).collect::<Vec<_>>(),
+            "cost_model": self.cost_model.describe(),
+            "probe": self.probe,
+            "anchor": self.anchor,
+            "reference": self.reference,
+            "pixels": self.pixels,
+            "candidates": self.candidates,
+            "planning_ms": self.planning_ms,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_relative_culling_budget_stays_under_the_envelope() {
+        for e in [
+            MaxError::Srgb(8),
+            MaxError::Srgb(16),
+            MaxError::Radiance(1e-3),
+        ] {
+            let (a, r) = e.envelope();
+            for k in 0..2000 {
+                let v = 1e-6 * 1.01f64.powi(k);
+                assert!(e.at(v) >= a.max(r * v) * (1.0 - 1e-12), "{e:?} at {v}");
+                assert!(culling_term(LightBudget::Relative(a, r), v) <= e.at(v) * (1.0 + 1e-12));
+            }
+        }
+    }
+}

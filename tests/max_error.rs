@@ -1,0 +1,327 @@
+//! `max_error` (docs/plans.md, "max_error"): what it accepts and refuses, that a planned frame
+//! keeps its error as `check` measures it (and that the measurement can fail: an explicit knob
+//! that spends more is reported, not hidden), and the cost model's cache.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::*;
+use deferred_phong::check::{check_with, CheckOptions};
+use deferred_phong::scene::{builtin_scene, Scene};
+use deferred_phong::settings::{apply, MaxError, Normals, Precision};
+use deferred_phong::tools::cost_model::{CostModel, Source};
+use deferred_phong::tools::max_error::{choose, PlanOptions};
+
+#[test]
+fn max_error_reads_numbers_and_words_and_refuses_the_rest() {
+    let mut s = builtin_scene().render;
+    for (text, want) in [
+        ("8bit", MaxError::Srgb(8)),
+        ("16bit", MaxError::Srgb(16)),
+        ("1/256", MaxError::Radiance(1.0 / 256.0)),
+        ("1e-4", MaxError::Radiance(1e-4)),
+    ] {
+        apply(&mut s, &format!("max_error={text}")).unwrap();
+        assert_eq!(s.max_error, Some(want), "{text}");
+    }
+    apply(&mut s, "max_error=none").unwrap();
+    assert_eq!(s.max_error, None);
+    for bad in ["0", "-1", "nan", "inf", "1/0", "eightbit", "8 bits", ""] {
+        let e = apply(&mut s, &format!("max_error={bad}")).unwrap_err();
+        assert!(e.to_string().starts_with("max_error:"), "{bad}: {e}");
+    }
+    // In a scene file: the file, line and key.
+    let e = deferred_phong::scene::parse_scene(
+        "[render]\nmax_error = 0\n",
+        "s.toml",
+        std::path::Path::new("."),
+    )
+    .map(|_| ())
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("s.toml:2") && e.contains("max_error"), "{e}");
+}
+
+#[test]
+fn an_srgb_bound_is_half_the_step_at_the_value() {
+    let srgb = |v: f64| {
+        if v <= 0.003_130_8 {
+            12.92 * v
+        } else {
+            1.055 * v.powf(1.0 / 2.4) - 0.055
+        }
+    };
+    let linear = |c: f64| {
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    for bits in [8, 16] {
+        let e = MaxError::Srgb(bits);
+        let steps = 2f64.powi(bits as i32) - 1.0;
+        let mut last = 0.0;
+        for k in 0..4000 {
+            let v = 1e-5 * 1.003f64.powi(k);
+            let at = e.at(v);
+            assert!(at >= last, "{bits} bit: not monotone at {v}");
+            last = at;
+            if v < 1.0 {
+                // Half the width of the code step containing v.
+                let c = (srgb(v) * steps).round().max(1.0);
+                let width = linear((c + 0.5) / steps) - linear((c - 0.5) / steps);
+                let r = at / (0.5 * width);
+                assert!(
+                    (0.9..1.1).contains(&r),
+                    "{bits} bit at {v}: {at} against {}",
+                    0.5 * width
+                );
+            }
+        }
+        // Above 1 every value encodes to the top code: the bound reaches down to its edge.
+        assert!((e.at(3.0) - (2.0 + e.at(1.0))).abs() < 1e-12);
+    }
+}
+
+fn small_builtin() -> Scene {
+    let mut s = builtin_scene();
+    s.render.width = 96;
+    s.render.height = 54;
+    s
+}
+
+/// One calibration for the tests that plan, made before any of them plans (calibrations
+/// running side by side on two cores would measure each other).
+fn shared_cache() -> &'static std::path::Path {
+    static DIR: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("max-error-cost-model");
+        let ctx = ctx();
+        CostModel::for_device(&ctx, Some(&dir), false).unwrap();
+        assert_clean(ctx);
+        dir
+    })
+}
+
+fn plan_options(e: MaxError, cache: &std::path::Path) -> PlanOptions<'static> {
+    PlanOptions {
+        max_error: e,
+        cache: Some(cache.to_path_buf()),
+        recalibrate: false,
+        progress: None,
+    }
+}
+
+/// Plan `s` for `e`, render the choice and measure it against the f64 reference.
+fn planned_check(
+    ctx: &deferred_phong::vk::Context,
+    s: &Scene,
+    e: MaxError,
+    cache: &std::path::Path,
+) -> (
+    deferred_phong::tools::max_error::Choice,
+    deferred_phong::check::CheckReport,
+) {
+    let choice = choose(ctx, s, &plan_options(e, cache)).unwrap();
+    let mut planned = choice.apply(s);
+    planned.render.max_error = Some(e);
+    let report = check_with(ctx, &planned, &CheckOptions::default()).unwrap();
+    println!(
+        "{}: {} -> {}",
+        e.name(),
+        choice.chosen.label,
+        report.summary()
+    );
+    (choice, report)
+}
+
+#[test]
+fn a_planned_frame_keeps_its_error() {
+    let ctx = ctx();
+    let cache = shared_cache();
+    let s = small_builtin();
+    for e in [
+        MaxError::Srgb(8),
+        MaxError::Radiance(1.0 / 64.0),
+        MaxError::Radiance(1.0 / 256.0),
+        MaxError::Radiance(1e-4),
+    ] {
+        let (choice, report) = planned_check(&ctx, &s, e, cache);
+        assert!(choice.kept && choice.chosen.share <= 1.0);
+        let m = report.max_error.unwrap();
+        assert!(m.met, "{}: measured {} x E", e.name(), m.measured_share_max);
+        assert!(report.pass, "{}", report.summary());
+    }
+    // 1e-4 is below f32's end-to-end tolerance (atol 1e-4): only f64 lighting keeps it.
+    let choice = choose(&ctx, &s, &plan_options(MaxError::Radiance(1e-4), cache)).unwrap();
+    assert_eq!(
+        choice.chosen.knobs.precision,
+        deferred_phong::settings::Precision::F64
+    );
+    assert_clean(ctx);
+}
+
+#[test]
+fn many_lights_keep_8bit_with_culling_planned() {
+    let ctx = ctx();
+    let cache = shared_cache();
+    let mut s = deferred_phong::tools::many_lights::scene(1024, "point").unwrap();
+    s.render.width = 128;
+    s.render.height = 72;
+    // The family's scenes cull with a cutoff of their own: here the planner chooses, first
+    // everything, then the budget of the tiled culling asked for.
+    s.render.explicit.clear();
+    let (choice, report) = planned_check(&ctx, &s, MaxError::Srgb(8), cache);
+    println!("{}", choice.to_text());
+    assert!(report.max_error.unwrap().met, "{}", report.summary());
+    assert!(report.pass);
+    apply(&mut s.render, "culling=tiled").unwrap();
+    let (choice, report) = planned_check(&ctx, &s, MaxError::Srgb(8), cache);
+    println!("{}", choice.to_text());
+    let probe = choice.probe.expect("culling asked for: the probe ran");
+    assert!(probe.lights_per_pixel_mean < 1024.0, "{probe:?}");
+    assert!(matches!(
+        choice.chosen.light_budget,
+        deferred_phong::settings::LightBudget::Relative(..)
+    ));
+    assert!(report.culling.bound_max > 0.0, "the budget was spent");
+    assert!(report.max_error.unwrap().met, "{}", report.summary());
+    assert!(report.pass);
+    assert_clean(ctx);
+}
+
+#[test]
+fn an_explicit_knob_wins_and_the_measurement_says_it_breaks_e() {
+    let ctx = ctx();
+    let cache = shared_cache();
+    let mut s = small_builtin();
+    // f64 lighting rebuilds its normals: with it, oct8 would cost nothing.
+    apply(&mut s.render, "normals=oct8").unwrap();
+    apply(&mut s.render, "precision=f32").unwrap();
+    let (choice, report) = planned_check(&ctx, &s, MaxError::Srgb(8), cache);
+    assert!(!choice.kept, "oct8 normals spend more than 8 bits");
+    assert_eq!(choice.chosen.knobs.normals, Normals::Oct8);
+    assert_eq!(
+        choice.explicit,
+        vec!["precision=f32".to_string(), "normals=oct8".to_string()]
+    );
+    assert!(choice.to_text().contains("NOT kept"));
+    // The planner's ledger said so, and the measurement agrees: the check fails on E alone.
+    let m = report.max_error.unwrap();
+    assert!(!m.met && m.measured_share_max > 1.0, "{}", report.summary());
+    assert!(!report.pass);
+    // Without the explicit knobs the planner does not choose oct8 for a G-buffer lighting.
+    let choice = choose(
+        &ctx,
+        &small_builtin(),
+        &plan_options(MaxError::Srgb(8), cache),
+    )
+    .unwrap();
+    let k = choice.chosen.knobs;
+    assert!(
+        k.normals != Normals::Oct8 || k.precision == Precision::F64,
+        "{k:?}"
+    );
+    assert_clean(ctx);
+}
+
+#[test]
+fn an_error_no_configuration_keeps_is_refused_with_the_smallest_that_is() {
+    let ctx = ctx();
+    let cache = shared_cache();
+    let e = choose(
+        &ctx,
+        &small_builtin(),
+        &plan_options(MaxError::Radiance(1e-12), cache),
+    )
+    .map(|_| ())
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.starts_with("max_error 0.000000000001: cannot be kept")
+            && e.contains("the smallest error any configuration keeps here is"),
+        "{e}"
+    );
+    assert_clean(ctx);
+}
+
+#[test]
+fn the_cost_model_is_cached_per_device() {
+    let ctx = ctx();
+    let dir = temp_dir("cost-model-cache");
+    let cache = dir.path();
+    let (m, first) = CostModel::for_device(&ctx, Some(cache), false).unwrap();
+    assert!(matches!(first, Source::Calibrated(Some(_))), "{first:?}");
+    let (again, second) = CostModel::for_device(&ctx, Some(cache), false).unwrap();
+    assert!(matches!(second, Source::Cached(_)), "{second:?}");
+    // (JSON keeps about 16 digits.)
+    assert_eq!(m.key, again.key);
+    for (a, b) in [
+        (m.per_tile, again.per_tile),
+        (m.raster_per_byte, again.raster_per_byte),
+        (m.tile_factor[0], again.tile_factor[0]),
+    ] {
+        assert!((a - b).abs() <= 1e-12 * a.abs(), "{a} {b}");
+    }
+    // Another driver version: calibrated again, and that entry replaces this device's.
+    let file = cache.join(deferred_phong::tools::cost_model::CACHE_FILE);
+    let mut entries: Vec<CostModel> =
+        serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    entries[0].key.driver_version += 1;
+    std::fs::write(&file, serde_json::to_vec(&entries).unwrap()).unwrap();
+    let (_, third) = CostModel::for_device(&ctx, Some(cache), false).unwrap();
+    assert!(matches!(third, Source::Calibrated(Some(_))), "{third:?}");
+    let entries: Vec<CostModel> = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    assert_eq!(entries.len(), 1);
+    // Every coefficient is a finite, non-negative time.
+    for x in [
+        m.raster_per_pixel,
+        m.raster_per_byte,
+        m.per_tile,
+        m.per_tile_light,
+        m.per_culled_light,
+    ]
+    .into_iter()
+    .chain(m.per_pixel.iter().flatten().copied())
+    .chain(m.per_light.iter().flatten().copied())
+    {
+        assert!(x.is_finite() && x >= 0.0, "{m:?}");
+    }
+    assert_clean(ctx);
+}
+
+#[test]
+fn the_command_line_refuses_before_writing() {
+    let dir = temp_dir("max-error-cli");
+    let out = dir.path().join("a.png");
+    for (e, says) in [
+        ("0", "must be a finite number > 0"),
+        ("8bits", "is not a number"),
+        ("1e-12", "cannot be kept on this device"),
+    ] {
+        let run = cli()
+            .args([
+                "render",
+                "--width",
+                "32",
+                "--height",
+                "18",
+                "--max-error",
+                e,
+            ])
+            .arg("--out")
+            .arg(&out)
+            .env("DEFERRED_PHONG_CACHE", shared_cache())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{e}");
+        assert!(
+            err.contains(says) && err.trim().lines().count() == 1,
+            "{e}: {err}"
+        );
+        assert!(!out.exists(), "{e}: nothing is written");
+    }
+}
