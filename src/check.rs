@@ -144,7 +144,6 @@ pub struct MaxErrorReport {
     /// The largest measured error over `E` (<= 1: kept).
     pub measured_share_max: f64,
     pub worst_pixel: (u32, u32),
-    pub met: bool,
 }
 
 impl MaxErrorReport {
@@ -153,8 +152,12 @@ impl MaxErrorReport {
             asked,
             measured_share_max: 0.0,
             worst_pixel: (0, 0),
-            met: true,
         }
+    }
+
+    /// Whether every compared channel kept `E`.
+    pub fn met(&self) -> bool {
+        self.measured_share_max <= 1.0
     }
 
     /// Hold one pixel's GPU value against `r`.
@@ -177,7 +180,6 @@ impl MaxErrorReport {
                 self.worst_pixel = xy;
             }
         }
-        self.met = self.measured_share_max <= 1.0;
     }
 }
 
@@ -251,7 +253,7 @@ impl CheckReport {
                 "asked": m.asked.name(),
                 "measured_share_max": crate::metrics::json_number(m.measured_share_max),
                 "worst_pixel": [m.worst_pixel.0, m.worst_pixel.1],
-                "met": m.met,
+                "met": m.met(),
             }),
             None => serde_json::Value::Null,
         };
@@ -395,6 +397,18 @@ pub fn reference_for(
     progress: Option<&(dyn Fn(u64, u64) + Sync)>,
     sample: Option<&[bool]>,
 ) -> ReferenceImage {
+    let method = reference_method(frame, settings, sample);
+    reference_with(frame, settings, method, progress, sample)
+}
+
+/// [`reference_for`] summing the lights by `method` (`tools::max_error` picks its own).
+pub fn reference_with(
+    frame: &Frame,
+    settings: &CheckSettings,
+    method: Method,
+    progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+    sample: Option<&[bool]>,
+) -> ReferenceImage {
     let rows = frame.height as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
     let tick = |n: u64| {
@@ -403,7 +417,6 @@ pub fn reference_for(
             p(d, rows);
         }
     };
-    let method = reference_method(frame, settings, sample);
     let (eps, needs) = (settings.eps_end_to_end, &settings.needs);
     render_reference_sampled(frame, eps, sample, method, needs, &tick)
 }
@@ -644,7 +657,7 @@ pub fn compare_to(
         && e2e.nan_count == 0
         && e2e.inf_count == 0
         && e2e.pixels_excluded <= limit
-        && kept.is_none_or(|k| k.met);
+        && kept.is_none_or(|k| k.met());
     CheckReport {
         pass,
         settings: *settings,
@@ -699,7 +712,7 @@ impl CheckReport {
             format!(
                 "; max_error {} {}: measured at most {:.3} x E (pixel {}, {})",
                 m.asked.name(),
-                if m.met { "kept" } else { "NOT kept" },
+                if m.met() { "kept" } else { "NOT kept" },
                 m.measured_share_max,
                 m.worst_pixel.0,
                 m.worst_pixel.1

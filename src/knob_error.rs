@@ -120,6 +120,23 @@ struct Perturb {
     overflow: f64,
 }
 
+impl Perturb {
+    /// `x^e` at the low (`hi` false) or high end of what the arithmetic may return for it.
+    fn pow_end(&self, x: f64, e: f64, hi: bool) -> f64 {
+        let f = self.pow_u.map_or((1.0, 1.0), |u| pow_factor(x, e, u));
+        pow_pos(x, e) * if hi { f.1 } else { f.0 }
+    }
+
+    /// The largest a cosine `c` moved by up to `d` may become.
+    fn top(&self, c: f64, d: f64) -> f64 {
+        if self.clamp_unit {
+            (c + d).min(1.0)
+        } else {
+            c + d
+        }
+    }
+}
+
 /// The relative error bound of f16 `pow(x, e)` by Vulkan's precision rules: `exp2(e log2 x)`
 /// with log2 good to 2^-7 absolute for x in [0.5, 2] (3 ulp elsewhere), the exponent itself
 /// rounded to f16, and exp2 good to `1 + 2|y|` ulp: the result lies within `x^e 2^(+-k)`,
@@ -225,18 +242,13 @@ fn moved(
         let dc = dl + q.dcos;
         let spot = |c: f64, hi: bool| {
             if c < cos_theta {
-                return 0.0;
+                0.0
+            } else {
+                q.pow_end(c, e, hi)
             }
-            let f = q.pow_u.map_or((1.0, 1.0), |u| pow_factor(c, e, u));
-            pow_pos(c, e) * if hi { f.1 } else { f.0 }
-        };
-        let top = if q.clamp_unit {
-            (c + dc).min(1.0)
-        } else {
-            c + dc
         };
         s_lo *= spot(c - dc, false);
-        s_hi *= spot(top, true);
+        s_hi *= spot(q.top(c, dc), true);
     }
     if s_lo < q.floor {
         s_lo = 0.0; // a falloff or spot factor below f16's normal range may flush
@@ -263,15 +275,8 @@ fn moved(
         }
     };
     let alpha = m.shininess;
-    let spec = |x: f64, hi: bool| {
-        let f = q.pow_u.map_or((1.0, 1.0), |u| pow_factor(x, alpha, u));
-        pow_pos(x, alpha) * if hi { f.1 } else { f.0 }
-    };
-    let x_top = if q.clamp_unit {
-        (x + dx).min(1.0)
-    } else {
-        x + dx
-    };
+    let spec = |x: f64, hi: bool| q.pow_end(x, alpha, hi);
+    let x_top = q.top(x, dx);
     let spec_hi = if nl_hi > 0.0 { spec(x_top, true) } else { 0.0 };
     let spec_lo = if nl_lo > 0.0 {
         spec(x - dx, false)

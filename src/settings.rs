@@ -35,9 +35,36 @@ pub struct RenderSettings {
     /// The largest error the frame may have (`[render] max_error`): the knobs no key set
     /// explicitly are chosen by `tools::max_error` to keep it at the least predicted time.
     pub max_error: Option<MaxError>,
-    /// The `[render]` keys the scene file or the command line set, sorted (`max_error`
-    /// leaves these as they are: an explicit knob wins).
-    pub explicit: Vec<&'static str>,
+    /// The `[render]` keys the scene file or the command line set (`max_error` leaves these
+    /// as they are: an explicit knob wins).
+    pub explicit: Explicit,
+}
+
+/// Which `[render]` keys were set, sorted. Not a setting: `==` holds between any two, so
+/// settings that differ only in how they were written are the same settings.
+#[derive(Clone, Debug, Default)]
+pub struct Explicit(Vec<&'static str>);
+
+impl PartialEq for Explicit {
+    fn eq(&self, _: &Explicit) -> bool {
+        true
+    }
+}
+
+impl Explicit {
+    pub fn contains(&self, key: &str) -> bool {
+        self.0.contains(&key)
+    }
+
+    pub fn insert(&mut self, key: &'static str) {
+        if let Err(at) = self.0.binary_search(&key) {
+            self.0.insert(at, key);
+        }
+    }
+
+    pub fn clear(&mut self) {
+        self.0.clear();
+    }
 }
 
 /// `[render] max_error`: how far each output channel may lie from the exact value.
@@ -357,16 +384,8 @@ impl Setting {
         v: &toml::Value,
     ) -> std::result::Result<(), String> {
         (self.set)(s, v).map_err(|m| format!("{m} (values: {})", self.values))?;
-        // Kept sorted: which keys were set, not in what order.
-        if let Err(at) = s.explicit.binary_search(&self.name) {
-            s.explicit.insert(at, self.name);
-        }
+        s.explicit.insert(self.name);
         Ok(())
-    }
-
-    /// Whether the scene file or the command line set this key.
-    pub fn is_explicit(&self, s: &RenderSettings) -> bool {
-        s.explicit.contains(&self.name)
     }
 
     /// This key's value on `s` as text ("-" for a budget not in force).
@@ -736,6 +755,16 @@ pub fn all() -> impl Iterator<Item = &'static Setting> {
 
 fn names(list: impl Iterator<Item = &'static Setting>) -> String {
     list.map(|k| k.name).collect::<Vec<_>>().join(", ")
+}
+
+/// The knobs of `s` that differ from `base`, as `k=v` (a budget knob not in force reads "-":
+/// the one in force says it).
+pub fn changed(base: &RenderSettings, s: &RenderSettings) -> Vec<String> {
+    KNOBS
+        .iter()
+        .filter(|k| k.get(base) != k.get(s) && k.get(s) != "-")
+        .map(|k| format!("{}={}", k.name, k.get(s)))
+        .collect()
 }
 
 /// The knob called `name` (what `sweep` varies).

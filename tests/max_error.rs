@@ -151,7 +151,12 @@ fn a_planned_frame_keeps_its_error() {
         let (choice, report) = planned_check(&ctx, &s, e, cache);
         assert!(choice.kept && choice.chosen.share <= 1.0);
         let m = report.max_error.unwrap();
-        assert!(m.met, "{}: measured {} x E", e.name(), m.measured_share_max);
+        assert!(
+            m.met(),
+            "{}: measured {} x E",
+            e.name(),
+            m.measured_share_max
+        );
         assert!(report.pass, "{}", report.summary());
     }
     // 1e-4 is below f32's end-to-end tolerance (atol 1e-4): only f64 lighting keeps it.
@@ -175,7 +180,7 @@ fn many_lights_keep_8bit_with_culling_planned() {
     s.render.explicit.clear();
     let (choice, report) = planned_check(&ctx, &s, MaxError::Srgb(8), cache);
     println!("{}", choice.to_text());
-    assert!(report.max_error.unwrap().met, "{}", report.summary());
+    assert!(report.max_error.unwrap().met(), "{}", report.summary());
     assert!(report.pass);
     apply(&mut s.render, "culling=tiled").unwrap();
     let (choice, report) = planned_check(&ctx, &s, MaxError::Srgb(8), cache);
@@ -187,7 +192,7 @@ fn many_lights_keep_8bit_with_culling_planned() {
         deferred_phong::settings::LightBudget::Relative(..)
     ));
     assert!(report.culling.bound_max > 0.0, "the budget was spent");
-    assert!(report.max_error.unwrap().met, "{}", report.summary());
+    assert!(report.max_error.unwrap().met(), "{}", report.summary());
     assert!(report.pass);
     assert_clean(ctx);
 }
@@ -210,7 +215,11 @@ fn an_explicit_knob_wins_and_the_measurement_says_it_breaks_e() {
     assert!(choice.to_text().contains("NOT kept"));
     // The planner's ledger said so, and the measurement agrees: the check fails on E alone.
     let m = report.max_error.unwrap();
-    assert!(!m.met && m.measured_share_max > 1.0, "{}", report.summary());
+    assert!(
+        !m.met() && m.measured_share_max > 1.0,
+        "{}",
+        report.summary()
+    );
     assert!(!report.pass);
     // Without the explicit knobs the planner does not choose oct8 for a G-buffer lighting.
     let choice = choose(

@@ -92,10 +92,7 @@ fn every_knob_value_reaches_the_shaders() {
     }) {
         for v in k.sweep {
             let a = format!("{}={v}", k.name);
-            // (Which keys were set is not a setting.)
-            let mut r = set(&bases[0], &[&a]).render;
-            r.explicit.clone_from(&bases[0].render.explicit);
-            if r == bases[0].render {
+            if set(&bases[0], &[&a]).render == bases[0].render {
                 continue;
             }
             assert!(

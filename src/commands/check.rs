@@ -33,13 +33,7 @@ pub struct Args {
 pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     let s = a.scene.load()?;
     let ctx = a.device.open()?;
-    let (s, choice) = match super::planned(ui, &ctx, &s, a.scene.recalibrate) {
-        Ok(p) => p,
-        Err(e) => {
-            let _ = finish(ctx);
-            return Err(e);
-        }
-    };
+    let (s, choice) = super::planned(ui, &ctx, &s, a.scene.recalibrate)?;
     let bar = ui.bar(s.render.height as u64, "f64 reference rows");
     let progress = |done: u64, _total: u64| bar.set_position(done);
     let options = check::CheckOptions {

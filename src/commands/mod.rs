@@ -3,6 +3,7 @@
 //! the scene and device arguments, progress bars, and the checks that run before any work
 //! (every destination writable, every override valid).
 
+use std::borrow::Cow;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -121,14 +122,14 @@ impl SceneArgs {
 
 /// `scene` with the knobs its `max_error` chooses (as it is without one), and the choice;
 /// refused (nothing rendered or written) where no configuration keeps it.
-pub fn planned(
+pub fn planned<'a>(
     ui: Ui,
     ctx: &vk::Context,
-    scene: &scene::Scene,
+    scene: &'a scene::Scene,
     recalibrate: bool,
-) -> Result<(scene::Scene, Option<max_error::Choice>)> {
+) -> Result<(Cow<'a, scene::Scene>, Option<max_error::Choice>)> {
     let Some(e) = scene.render.max_error else {
-        return Ok((scene.clone(), None));
+        return Ok((Cow::Borrowed(scene), None));
     };
     let bar = ui.bar(scene.render.height as u64, "max_error: ledger rows");
     let progress = |done: u64, _total: u64| bar.set_position(done);
@@ -164,7 +165,7 @@ pub fn planned(
             choice.chosen.share
         );
     }
-    Ok((choice.apply(scene), Some(choice)))
+    Ok((Cow::Owned(choice.apply(scene)), Some(choice)))
 }
 
 /// Which device, and whether to validate.

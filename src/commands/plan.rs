@@ -21,14 +21,7 @@ pub struct Args {
 pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     let s = a.scene.load()?;
     let ctx = a.device.open()?;
-    let planned = super::planned(ui, &ctx, &s, a.scene.recalibrate);
-    let (s, choice) = match planned {
-        Ok(p) => p,
-        Err(e) => {
-            let _ = finish(ctx);
-            return Err(e);
-        }
-    };
+    let (s, choice) = super::planned(ui, &ctx, &s, a.scene.recalibrate)?;
     let report = deferred_phong::plan::report(&ctx, &Frame::new(&s));
     finish(ctx)?;
     log::info!(

@@ -133,14 +133,8 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
             .chain(a.bound.as_deref()),
     )?;
     let ctx = a.device.open()?;
-    let (planned, choice) = match super::planned(ui, &ctx, s, a.scene.recalibrate) {
-        Ok(p) => p,
-        Err(e) => {
-            let _ = finish(ctx);
-            return Err(e);
-        }
-    };
-    let s = &planned;
+    let (s, choice) = super::planned(ui, &ctx, s, a.scene.recalibrate)?;
+    let s = s.as_ref();
     let options = RenderOptions {
         read_gbuffer: a.gbuffer.is_some(),
         ..Default::default()
@@ -260,14 +254,8 @@ fn sequence(
     check_destinations([name(0)?.as_path()])?;
     let ctx = a.device.open()?;
     // One plan for the sequence, made on its first frame.
-    let (planned, _) = match super::planned(ui, &ctx, s, a.scene.recalibrate) {
-        Ok(p) => p,
-        Err(e) => {
-            let _ = finish(ctx);
-            return Err(e);
-        }
-    };
-    let s = &planned;
+    let (s, _) = super::planned(ui, &ctx, s, a.scene.recalibrate)?;
+    let s = s.as_ref();
     let bar = ui.bar(n as u64, "rendering frames");
     let report = render_sequence(&ctx, s, n, |k, image| {
         output::write_image(&name(k)?, image.width, image.height, &image.hdr)?;

@@ -127,7 +127,7 @@ pub fn builtin_scene() -> Scene {
             knobs: Default::default(),
             specialize: true,
             max_error: None,
-            explicit: Vec::new(),
+            explicit: Default::default(),
         },
         camera: Camera {
             position: DVec3::new(0.0, 4.2, 9.0),

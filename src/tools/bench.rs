@@ -88,7 +88,7 @@ pub fn bench_scene_with(lights: u32, width: u32, height: u32, varied: bool) -> S
             knobs: Default::default(),
             specialize: true,
             max_error: None,
-            explicit: Vec::new(),
+            explicit: Default::default(),
         },
         camera: Camera {
             position: DVec3::new(0.0, 0.0, 1.0),

@@ -14,7 +14,7 @@
 //!
 //! The calibration renders the benchmark plane (`tools::bench::bench_scene`, every pixel lit
 //! per fragment) at [`CAL_WIDTH`] x [`CAL_HEIGHT`] with two light counts per precision, each
-//! tile and pow form, a compact G-buffer and a culled frame: about 20 small frames, each
+//! tile and pow form, a compact G-buffer and two culled frames: 14 small frames, each
 //! rendered once untimed (shader compilation) and then timed (the fastest of three lighting
 //! dispatches). Its result is cached in `cost-model.json` under the cache folder, one entry
 //! per [`DeviceKey`]: another device, driver version or crate version calibrates again.
@@ -165,8 +165,15 @@ impl CostModel {
             * work.pixels
             * (self.raster_per_pixel + self.raster_per_byte * work.bytes_per_pixel);
         let (cull_ms, lighting_ms) = if config.culled {
-            let f32_light = self.per_light[0].unwrap_or(light);
-            let culled = self.per_culled_light * light / f32_light.max(1e-30);
+            // The culled loop's cost per light was measured in f32: other precisions scale it
+            // as their brute-force loops scale.
+            let f32_light = self.per_light[0].map_or(0.0, |l| l * work.scale_lighting);
+            let precision = if f32_light > 0.0 {
+                light / f32_light
+            } else {
+                1.0
+            };
+            let culled = self.per_culled_light * work.scale_lighting * precision;
             (
                 work.tiles * (self.per_tile + work.lights * self.per_tile_light),
                 work.lit * (px + work.kept * culled * pow),
@@ -340,6 +347,9 @@ fn calibrate_with(ctx: &Context, r: &mut Renderer) -> Result<CostModel> {
         Frame::new(&s)
     };
     let none = |_: &mut crate::scene::Scene| {};
+    // The default frame at the larger light count: f32's second point, tile 8's and `auto`'s
+    // time, and the full-size G-buffer, in one measurement.
+    let base = timed(r, ctx, &scene(l1, &none))?;
     let mut per_pixel = [None; 3];
     let mut per_light = [None; 3];
     for (k, p) in PRECISIONS.iter().enumerate() {
@@ -353,18 +363,21 @@ fn calibrate_with(ctx: &Context, r: &mut Renderer) -> Result<CostModel> {
         }
         let set = |s: &mut crate::scene::Scene| s.render.knobs.precision = *p;
         let a = timed(r, ctx, &scene(l0, &set))?.lighting;
-        let b = timed(r, ctx, &scene(l1, &set))?.lighting;
+        let b = match p {
+            Precision::F32 => base.lighting,
+            _ => timed(r, ctx, &scene(l1, &set))?.lighting,
+        };
         let slope = ((b - a) / ((l1 - l0) as f64 * px)).max(0.0);
         per_light[k] = Some(slope);
         per_pixel[k] = Some((a / px - l0 as f64 * slope).max(0.0));
     }
-    let base = timed(r, ctx, &scene(l1, &none))?;
     let mut tile_factor = [1.0; 3];
     for (k, t) in TILES.iter().enumerate() {
-        let lit = timed(r, ctx, &scene(l1, &|s| s.render.knobs.tile = *t))?.lighting;
-        tile_factor[k] = lit / base.lighting.max(1e-9);
+        if *t != crate::settings::DEFAULT_TILE {
+            let lit = timed(r, ctx, &scene(l1, &|s| s.render.knobs.tile = *t))?.lighting;
+            tile_factor[k] = lit / base.lighting.max(1e-9);
+        }
     }
-    let f32_light = per_light[0].unwrap_or(0.0);
     let base_light = (base.lighting / px - per_pixel[0].unwrap_or(0.0)).max(1e-12);
     let mut pow_factor = [1.0; 4];
     for (k, pw) in POWS.iter().enumerate().skip(1) {
@@ -372,27 +385,17 @@ fn calibrate_with(ctx: &Context, r: &mut Renderer) -> Result<CostModel> {
         pow_factor[k] = ((lit / px - per_pixel[0].unwrap_or(0.0)) / base_light).max(0.0);
     }
     // The G-buffer's cost per byte: the default attachments against the most compact ones.
-    let compact = timed(
-        r,
-        ctx,
-        &scene(l1, &|s| {
-            s.render.knobs.normals = Normals::Oct8;
-            s.render.knobs.positions = Positions::Depth;
-            s.render.knobs.hdr = Hdr::F16;
-        }),
-    )?;
+    let compact_frame = scene(l1, &|s| {
+        s.render.knobs.normals = Normals::Oct8;
+        s.render.knobs.positions = Positions::Depth;
+        s.render.knobs.hdr = Hdr::F16;
+    });
+    let compact = timed(r, ctx, &compact_frame)?;
     let bytes = |f: &Frame| {
         let plan = crate::plan::Plan::for_frame(f);
         plan.gbuffer_bytes_per_pixel(&f.knobs) as f64 + output_bytes(f.knobs.hdr)
     };
-    let (b0, b1) = (
-        bytes(&scene(l1, &none)),
-        bytes(&scene(l1, &|s| {
-            s.render.knobs.normals = Normals::Oct8;
-            s.render.knobs.positions = Positions::Depth;
-            s.render.knobs.hdr = Hdr::F16;
-        })),
-    );
+    let (b0, b1) = (bytes(&scene(l1, &none)), bytes(&compact_frame));
     let per_byte = ((base.gbuffer - compact.gbuffer) / (px * (b0 - b1).max(1.0))).max(0.0);
     let raster_per_pixel = (base.gbuffer / px - per_byte * b0).max(0.0);
     // Culling: exact tiled culling of lights that all reach every tile keeps every light,
@@ -418,11 +421,7 @@ fn calibrate_with(ctx: &Context, r: &mut Renderer) -> Result<CostModel> {
         pow_factor,
         per_tile,
         per_tile_light,
-        per_culled_light: if f32_light > 0.0 {
-            per_culled_light
-        } else {
-            base_light
-        },
+        per_culled_light,
         calibration_ms: 0.0,
     })
 }

@@ -27,12 +27,12 @@ use std::fmt::Write as _;
 use glam::DVec3;
 use serde_json::json;
 
-use crate::check::{CheckSettings, AUTO_TREE_WORK};
+use crate::check::{reference_with, CheckSettings, AUTO_TREE_WORK};
 use crate::error::{Error, Result};
 use crate::frame::Frame;
-use crate::knob_error::{hdr_f16_error, needs_for};
+use crate::knob_error::{hdr_f16_error, needs_for, Needs};
 use crate::light_tree::{in_tree, Budget, Method};
-use crate::reference::{render_reference_sampled, ReferenceImage, Surface};
+use crate::reference::{ReferenceImage, Surface};
 use crate::renderer::{RenderOptions, Renderer};
 use crate::scene::Scene;
 use crate::settings::{
@@ -224,18 +224,10 @@ struct PixelLedger {
     magnitude: DVec3,
 }
 
-/// The G-buffer formats of a candidate: what fixes its ledger.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Formats {
-    precision: Precision,
-    normals: Normals,
-    positions: Positions,
-    hdr: Hdr,
-}
-
 impl PixelLedger {
-    /// The terms of `f` (and the culling term `cull`), [`SOURCES`] order, channel `c`.
-    fn terms(&self, f: &Formats, cull: f64, c: usize) -> [f64; 6] {
+    /// The terms of `f`'s formats (precision, normals, positions, output: what fixes a
+    /// candidate's ledger) and the culling term `cull`, [`SOURCES`] order, channel `c`.
+    fn terms(&self, f: &Knobs, cull: f64, c: usize) -> [f64; 6] {
         let f64_lighting = f.precision == Precision::F64;
         let arithmetic = if f64_lighting {
             self.f64[c]
@@ -334,53 +326,46 @@ fn ledger_pass(
         .collect()
 }
 
-/// A ledger's worst pixel: share of `E`, (x, y, channel), each source's share there, and each
-/// source's largest share anywhere.
-type Worst = (f64, (u32, u32, usize), [f64; 6], [f64; 6]);
+/// Where a ledger peaks ([`Candidate`]'s fields of the same names).
+#[derive(Clone, Copy, Debug)]
+struct Worst {
+    share: f64,
+    at: (u32, u32, usize),
+    shares: [f64; 6],
+    source_max: [f64; 6],
+}
 
-/// The worst pixel of formats `f` with culling budget `budget` (`None`: no culling): its
-/// share of `E`, where, its terms there, and each source's largest share.
-fn worst(ledger: &[PixelLedger], f: &Formats, budget: Option<LightBudget>) -> Worst {
-    let mut best = (0.0f64, (0, 0, 0), [0.0; 6]);
-    let mut source_max = [0.0f64; 6];
+/// The worst pixel of formats `f` with culling budget `budget` (`None`: no culling).
+fn worst(ledger: &[PixelLedger], f: &Knobs, budget: Option<LightBudget>) -> Worst {
+    let mut w = Worst {
+        share: 0.0,
+        at: (0, 0, 0),
+        shares: [0.0; 6],
+        source_max: [0.0; 6],
+    };
     for p in ledger {
         for c in 0..3 {
             let cull = budget.map_or(0.0, |b| culling_term(b, p.magnitude[c]));
-            let t = p.terms(f, cull, c);
-            let limit = p.limit[c];
-            let share = t.iter().sum::<f64>() / limit;
-            for (m, x) in source_max.iter_mut().zip(&t) {
-                *m = m.max(x / limit);
+            let t = p.terms(f, cull, c).map(|x| x / p.limit[c]);
+            for (m, x) in w.source_max.iter_mut().zip(&t) {
+                *m = m.max(*x);
             }
+            let share = t.iter().sum::<f64>();
             // NaN (a non-finite reference) counts as the worst.
-            if share.is_nan() || share > best.0 {
-                best = (share, (p.xy.0, p.xy.1, c), t.map(|x| x / limit));
+            if share.is_nan() || share > w.share {
+                (w.share, w.at, w.shares) = (share, (p.xy.0, p.xy.1, c), t);
             }
         }
     }
-    (best.0, best.1, best.2, source_max)
+    w
 }
 
-/// Whether the scene file or command line set the `[render]` key `name`.
-fn explicit(s: &RenderSettings, name: &str) -> bool {
-    s.explicit.contains(&name)
-}
-
-/// The label of a candidate: the knobs that differ from `base`.
-fn label_of(base: &RenderSettings, c: &Candidate) -> String {
-    let mut s = base.clone();
-    s.knobs = c.knobs;
-    s.culling = c.culling;
-    s.light_budget = c.light_budget;
-    let diff: Vec<String> = KNOBS
-        .iter()
-        .filter(|k| k.get(base) != k.get(&s) && k.get(&s) != "-")
-        .map(|k| format!("{}={}", k.name, k.get(&s)))
-        .collect();
-    if diff.is_empty() {
-        "the scene's own knobs".into()
+/// The values a knob may take: `all`, or the scene's `value` where `key` was set explicitly.
+fn allowed<T: Copy>(base: &RenderSettings, key: &str, value: T, all: &[T]) -> Vec<T> {
+    if base.explicit.contains(key) {
+        vec![value]
     } else {
-        diff.join(" ")
+        all.to_vec()
     }
 }
 
@@ -394,7 +379,7 @@ pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result
     let (w, h) = (frame.width, frame.height);
 
     // Which values each knob may take: the device's precisions; one value where set explicitly.
-    let precisions: Vec<Precision> = [Precision::F32, Precision::F16, Precision::F64]
+    let supported: Vec<Precision> = [Precision::F32, Precision::F16, Precision::F64]
         .into_iter()
         .filter(|p| match p {
             Precision::F32 => true,
@@ -402,44 +387,30 @@ pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result
             Precision::F64 => ctx.float64,
         })
         .collect();
-    let dims = |name: &str| explicit(base, name);
-    let precisions = if dims("precision") {
-        vec![base.knobs.precision]
-    } else {
-        precisions
-    };
-    let normals = if dims("normals") {
-        vec![base.knobs.normals]
-    } else {
-        vec![Normals::F32, Normals::Oct16, Normals::Oct8]
-    };
-    let positions = if dims("positions") {
-        vec![base.knobs.positions]
-    } else {
-        vec![Positions::Stored, Positions::Depth]
-    };
-    let hdrs = if dims("hdr") {
-        vec![base.knobs.hdr]
-    } else {
-        vec![Hdr::F32, Hdr::F16]
-    };
-    let pows = if dims("pow") {
-        vec![base.knobs.pow]
-    } else {
-        POWS.to_vec()
-    };
-    let tiles = if dims("tile") {
-        vec![base.knobs.tile]
-    } else {
-        TILES.to_vec()
-    };
+    let k = &base.knobs;
+    let precisions = allowed(base, "precision", k.precision, &supported);
+    let normals = allowed(
+        base,
+        "normals",
+        k.normals,
+        &[Normals::F32, Normals::Oct16, Normals::Oct8],
+    );
+    let positions = allowed(
+        base,
+        "positions",
+        k.positions,
+        &[Positions::Stored, Positions::Depth],
+    );
+    let hdrs = allowed(base, "hdr", k.hdr, &[Hdr::F32, Hdr::F16]);
+    let pows = allowed(base, "pow", k.pow, &POWS);
+    let tiles = allowed(base, "tile", k.tile, &TILES);
     let budget_explicit = ["light_error", "light_error_relative", "light_cutoff"]
         .iter()
-        .any(|k| explicit(base, k));
-    let culling_explicit = dims("culling") && base.culling != Culling::Auto;
+        .any(|key| base.explicit.contains(key));
+    let culling_explicit = base.explicit.contains("culling") && base.culling != Culling::Auto;
     let explicit_knobs: Vec<String> = KNOBS
         .iter()
-        .filter(|k| explicit(base, k.name) && k.get(base) != "-")
+        .filter(|k| base.explicit.contains(k.name) && k.get(base) != "-")
         .map(|k| format!("{}={}", k.name, k.get(base)))
         .collect();
     // Brute force is a candidate unless culling was asked for; culling unless it was ruled out.
@@ -452,27 +423,29 @@ pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result
     };
 
     // The ledger pass: every model any candidate needs.
-    let mut needs = crate::knob_error::Needs::NONE;
-    for f in [Normals::Oct16, Normals::Oct8] {
-        let k = Knobs {
-            normals: f,
-            ..Knobs::default()
-        };
-        needs = needs.union(&needs_for(&k, &frame.projection, w, h));
-    }
-    for (p, pos) in [
-        (Precision::F16, Positions::Stored),
-        (Precision::F32, Positions::Depth),
-    ] {
-        let k = Knobs {
-            precision: p,
-            positions: pos,
-            ..Knobs::default()
-        };
-        needs = needs.union(&needs_for(&k, &frame.projection, w, h));
-    }
+    let d = Knobs::default();
+    let lossy = [
+        Knobs {
+            normals: Normals::Oct16,
+            ..d
+        },
+        Knobs {
+            normals: Normals::Oct8,
+            ..d
+        },
+        Knobs {
+            positions: Positions::Depth,
+            ..d
+        },
+        Knobs {
+            precision: Precision::F16,
+            ..d
+        },
+    ];
     let mut settings = CheckSettings::for_frame(&frame);
-    settings.needs = needs;
+    settings.needs = lossy.iter().fold(Needs::NONE, |n, k| {
+        n.union(&needs_for(k, &frame.projection, w, h))
+    });
     let held = frame.lights.iter().filter(|l| in_tree(l)).count() as f64;
     let (a, r) = e.envelope();
     // The tree may widen the exact value's interval by a quarter of E: the ledger is
@@ -485,22 +458,7 @@ pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result
     } else {
         Method::Exact
     };
-    let rows = h as u64;
-    let done = std::sync::atomic::AtomicU64::new(0);
-    let tick = |n: u64| {
-        let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
-        if let Some(p) = options.progress {
-            p(d, rows);
-        }
-    };
-    let reference = render_reference_sampled(
-        &frame,
-        settings.eps_end_to_end,
-        None,
-        method,
-        &settings.needs,
-        &tick,
-    );
+    let reference = reference_with(&frame, &settings, method, options.progress, None);
     let plan = crate::plan::Plan::for_frame(&frame);
     let batches = plan.light_batches(ctx, &frame).count;
     let ledger = ledger_pass(&frame, &reference, &settings, batches, e);
@@ -514,63 +472,60 @@ pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result
         CostModel::for_device(ctx, options.cache.as_deref(), options.recalibrate)?;
     let lights = frame.non_ambient_lights() as f64;
     let anchor = anchor(ctx, scene, &model)?;
-    let work_of = |k: &Knobs| {
-        let mut f = frame.clone();
-        f.knobs = *k;
-        let plan = crate::plan::Plan::for_frame(&f);
-        let bytes = plan.gbuffer_bytes_per_pixel(k) as f64 + output_bytes(k.hdr);
-        Workload {
-            scale_gbuffer: anchor.scale_gbuffer,
-            scale_lighting: anchor.scale_lighting,
-            ..Workload::new(w as f64 * h as f64, lit, lights, bytes)
-        }
+    let work = |bytes: f64| Workload {
+        scale_gbuffer: anchor.scale_gbuffer,
+        scale_lighting: anchor.scale_lighting,
+        ..Workload::new(w as f64 * h as f64, lit, lights, bytes)
     };
 
-    // Every format choice's ledger without culling.
-    let mut formats: Vec<(Formats, Worst)> = Vec::new();
+    // Every format choice's ledger without culling, and its bytes per pixel (the plan
+    // depends on the precision alone: f64 lighting may leave the colour attachment out).
+    let mut formats: Vec<(Knobs, Worst, f64)> = Vec::new();
     for &precision in &precisions {
+        let mut f = frame.clone();
+        f.knobs.precision = precision;
+        let plan = crate::plan::Plan::for_frame(&f);
         for &n in &normals {
             for &p in &positions {
                 for &hd in &hdrs {
-                    let f = Formats {
+                    let k = Knobs {
                         precision,
                         normals: n,
                         positions: p,
                         hdr: hd,
+                        ..base.knobs
                     };
-                    formats.push((f, worst(&ledger, &f, None)));
+                    let bytes = plan.gbuffer_bytes_per_pixel(&k) as f64 + output_bytes(hd);
+                    formats.push((k, worst(&ledger, &k, None), bytes));
                 }
             }
         }
     }
-    let knobs_of = |f: &Formats, pow, tile| Knobs {
-        precision: f.precision,
-        normals: f.normals,
-        positions: f.positions,
-        hdr: f.hdr,
-        pow,
-        tile,
-        ..base.knobs
-    };
+    let knobs_of = |f: &Knobs, pow, tile| Knobs { pow, tile, ..*f };
     let mut candidates: Vec<Candidate> = Vec::new();
     let candidate = |k: Knobs, culling, budget, pred: Prediction, wst: &Worst| {
-        let mut c = Candidate {
+        let mut s = base.clone();
+        (s.knobs, s.culling, s.light_budget) = (k, culling, budget);
+        let changed = crate::settings::changed(base, &s);
+        Candidate {
             knobs: k,
             culling,
             light_budget: budget,
-            label: String::new(),
+            label: if changed.is_empty() {
+                "the scene's own knobs".into()
+            } else {
+                changed.join(" ")
+            },
             predicted: pred,
-            share: wst.0,
-            worst: wst.1,
-            shares: wst.2,
-            source_max: wst.3,
-            keeps: wst.0 <= 1.0,
-        };
-        c.label = label_of(base, &c);
-        c
+            share: wst.share,
+            worst: wst.at,
+            shares: wst.shares,
+            source_max: wst.source_max,
+            keeps: wst.share <= 1.0,
+        }
     };
     if brute_ok {
-        for (f, wst) in &formats {
+        for (f, wst, bytes) in &formats {
             for &pow in &pows {
                 for &tile in &tiles {
                     let k = knobs_of(f, pow, tile);
@@ -580,7 +535,7 @@ pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result
                         tile,
                         culled: false,
                     };
-                    if let Some(pred) = model.predict(&cfg, &work_of(&k)) {
+                    if let Some(pred) = model.predict(&cfg, &work(*bytes)) {
                         candidates.push(candidate(k, Culling::None, base.light_budget, pred, wst));
                     }
                 }
@@ -593,13 +548,13 @@ pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result
     let mut probe = None;
     let cullable = formats
         .iter()
-        .filter(|(f, _)| f.precision != Precision::F64 || culling_explicit)
-        .min_by(|x, y| x.1 .0.total_cmp(&y.1 .0));
-    if let (true, true, Some((f, wst))) = (cull_ok, lights > 0.0, cullable) {
+        .filter(|(f, ..)| f.precision != Precision::F64 || culling_explicit)
+        .min_by(|x, y| x.1.share.total_cmp(&y.1.share));
+    if let (true, true, Some((f, wst, bytes))) = (cull_ok, lights > 0.0, cullable) {
         let budget = if budget_explicit {
             Some(base.light_budget)
-        } else if wst.0 < 1.0 {
-            let s = (1.0 - wst.0) * (1.0 - MARGIN);
+        } else if wst.share < 1.0 {
+            let s = (1.0 - wst.share) * (1.0 - MARGIN);
             Some(if r > 0.0 {
                 LightBudget::Relative(s * a, s * r)
             } else {
@@ -618,9 +573,20 @@ pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result
             f_frame.culling = cull_mode;
             f_frame.light_budget = budget;
             f_frame.knobs = knobs_of(f, base.knobs.pow, base.knobs.tile);
-            let tiles_n =
-                crate::plan::culling::cull_plan(&f_frame).map_or(0.0, |c| c.tiles() as f64);
-            let pass = tiles_n * lights * model.per_tile_light;
+            let culled = |pow| Config {
+                precision: f.precision,
+                pow,
+                tile: base.knobs.tile,
+                culled: true,
+            };
+            let tiles = crate::plan::culling::cull_plan(&f_frame).map_or(0, |c| c.tiles());
+            let cull_work = Workload {
+                tiles: tiles as f64,
+                ..work(*bytes)
+            };
+            let pass = model
+                .predict(&culled(base.knobs.pow), &cull_work)
+                .map_or(0.0, |p| p.cull_ms);
             // The culling pass alone costs more than the fastest brute-force frame: skip it.
             if pass < best_brute || !brute_ok {
                 let mut rd = Renderer::new(ctx)?;
@@ -641,16 +607,8 @@ pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result
                 let cull_wst = worst(&ledger, f, Some(budget));
                 for &pow in &pows {
                     let k = knobs_of(f, pow, base.knobs.tile);
-                    let mut work = work_of(&k);
-                    work.tiles = tiles_n;
-                    work.kept = kept;
-                    let cfg = Config {
-                        precision: f.precision,
-                        pow,
-                        tile: base.knobs.tile,
-                        culled: true,
-                    };
-                    if let Some(mut pred) = model.predict(&cfg, &work) {
+                    let work = Workload { kept, ..cull_work };
+                    if let Some(mut pred) = model.predict(&culled(pow), &work) {
                         // The probe measured this very culling pass.
                         pred.total_ms += cull_ms - pred.cull_ms;
                         pred.cull_ms = cull_ms;
@@ -670,31 +628,23 @@ pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result
         |x: &Candidate, y: &Candidate| x.predicted.total_ms.total_cmp(&y.predicted.total_ms);
     let mut keeping: Vec<&Candidate> = candidates.iter().filter(|c| c.keeps).collect();
     keeping.sort_by(|x, y| by_time(x, y));
-    let reachable = |cs: &[Candidate]| {
-        cs.iter()
-            .min_by(|x, y| x.share.total_cmp(&y.share))
-            .cloned()
-    };
-    // Predictions closer than TIE are within the model's resolution: the more accurate wins.
+    // Predictions closer than TIE are within the model's resolution: among those, the more
+    // accurate first.
     let fastest = keeping
         .first()
         .map_or(f64::INFINITY, |c| c.predicted.total_ms);
-    let pick = keeping
+    let ties = keeping
         .iter()
-        .filter(|c| c.predicted.total_ms <= fastest * (1.0 + TIE))
-        .min_by(|x, y| x.share.total_cmp(&y.share));
-    if let Some(p) = pick {
-        let at = keeping
-            .iter()
-            .position(|c| std::ptr::eq(*c, *p))
-            .unwrap_or(0);
-        let c = keeping.remove(at);
-        keeping.insert(0, c);
-    }
+        .take_while(|c| c.predicted.total_ms <= fastest * (1.0 + TIE))
+        .count();
+    keeping[..ties].sort_by(|x, y| x.share.total_cmp(&y.share));
     let (chosen, kept) = match keeping.first() {
         Some(c) => ((*c).clone(), true),
         None => {
-            let best = reachable(&candidates)
+            let best = candidates
+                .iter()
+                .min_by(|x, y| x.share.total_cmp(&y.share))
+                .cloned()
                 .ok_or_else(|| Error::Invalid("max_error: no candidate".into()))?;
             if explicit_knobs.is_empty() {
                 return Err(refusal(e, &best, &ledger));
@@ -765,15 +715,10 @@ fn refusal(e: MaxError, best: &Candidate, ledger: &[PixelLedger]) -> Error {
     let what = match e {
         MaxError::Radiance(_) => {
             // The most accurate configuration's largest ledger, in radiance.
-            let f = Formats {
-                precision: best.knobs.precision,
-                normals: best.knobs.normals,
-                positions: best.knobs.positions,
-                hdr: best.knobs.hdr,
-            };
+            let f = &best.knobs;
             let most = ledger
                 .iter()
-                .flat_map(|p| (0..3).map(move |c| p.terms(&f, 0.0, c).iter().sum::<f64>()))
+                .flat_map(|p| (0..3).map(move |c| p.terms(f, 0.0, c).iter().sum::<f64>()))
                 .fold(0.0f64, f64::max);
             format!(
                 "the smallest error any configuration keeps here is {most:.3e} ({})",

@@ -224,8 +224,6 @@ fn parse_set(s: &str) -> Result<(&'static Setting, Vec<String>)> {
 pub fn configurations(base: &RenderSettings, sets: &[String]) -> Result<Vec<RenderSettings>> {
     let mut out = vec![base.clone()];
     let mut push = |mut s: RenderSettings| {
-        // Which keys were set is not part of a configuration.
-        s.explicit.clone_from(&base.explicit);
         // Without culling the budget knobs do nothing: such configurations are one.
         if s.culling == Culling::None {
             s.light_budget = base.light_budget;
@@ -284,12 +282,7 @@ pub fn configurations(base: &RenderSettings, sets: &[String]) -> Result<Vec<Rend
 
 /// The knobs of `s` that differ from `base`, as `k=v`, or "default".
 fn label(base: &RenderSettings, s: &RenderSettings) -> String {
-    // A budget knob not in force reads "-": the one in force says it.
-    let diff: Vec<String> = KNOBS
-        .iter()
-        .filter(|k| k.get(base) != k.get(s) && k.get(s) != "-")
-        .map(|k| format!("{}={}", k.name, k.get(s)))
-        .collect();
+    let diff = crate::settings::changed(base, s);
     if diff.is_empty() {
         "default".into()
     } else {
