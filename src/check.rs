@@ -469,7 +469,11 @@ pub fn compare_to(
     let mut classify_e2e = Classifier::new(settings.ulps_end_to_end, budget);
     let mut classify_sh = Classifier::new(settings.ulps_shading, budget);
     let g = out.gbuffer.as_ref();
-    let mut kept = settings.max_error.map(MaxErrorReport::new);
+    let kept = settings.max_error.and_then(|e| {
+        measured_against(frame, out, reference, sample, &[e])
+            .into_iter()
+            .next()
+    });
     let mut culling = CullingReport {
         culling: out.culling.map_or("none", |p| p.culling.name()),
         ..Default::default()
@@ -553,13 +557,6 @@ pub fn compare_to(
                 .find(|a| a.object == ids[0] && a.primitive == ids[1])
         });
         let tol = settings.end_to_end;
-        if let Some(k) = kept.as_mut() {
-            if same {
-                k.record(xy, *gpu, &r.shaded);
-            } else if let Some(alt) = alternative {
-                k.record(xy, *gpu, &alt.shaded);
-            }
-        }
         if same {
             let (l, slack) = ledger.end_to_end(&r.shaded, tol, culled);
             e2e.ledger.record(&l);
@@ -681,6 +678,52 @@ pub fn compare_to(
         },
         max_error: kept,
     }
+}
+
+/// The reference value a GPU pixel showing surface `ids` is held to: the nearest surface's,
+/// or, where the depth buffer cannot separate surfaces, the one the GPU shows (`None`: it
+/// shows neither, and the pixel is excluded).
+fn shown(
+    ids: Option<[u32; 4]>,
+    r: &crate::reference::RefPixel,
+) -> Option<&crate::lighting::Shaded> {
+    let Some(ids) = ids else {
+        return Some(&r.shaded);
+    };
+    if ids[0] == r.object && (r.object == 0 || ids[1] == r.primitive) {
+        return Some(&r.shaded);
+    }
+    r.alternatives
+        .iter()
+        .flatten()
+        .find(|a| a.object == ids[0] && a.primitive == ids[1])
+        .map(|a| &a.shaded)
+}
+
+/// The frame's measured error against each of `es`, as `check` holds a frame to its own
+/// `max_error` (end to end, over the compared pixels: `sample`'s, or all). `sweep` measures
+/// every row against every `E` it was asked for with it.
+pub fn measured_against(
+    frame: &Frame,
+    out: &RenderOutput,
+    reference: &ReferenceImage,
+    sample: Option<&[bool]>,
+    es: &[MaxError],
+) -> Vec<MaxErrorReport> {
+    let w = frame.width;
+    let mut reports: Vec<MaxErrorReport> = es.iter().map(|&e| MaxErrorReport::new(e)).collect();
+    let g = out.gbuffer.as_ref();
+    for (i, (gpu, r)) in out.hdr.iter().zip(&reference.pixels).enumerate() {
+        if sample.is_some_and(|s| !s[i]) {
+            continue;
+        }
+        if let Some(want) = shown(g.map(|g| g.ids[i]), r) {
+            for k in &mut reports {
+                k.record((i as u32 % w, i as u32 / w), *gpu, want);
+            }
+        }
+    }
+    reports
 }
 
 impl CheckReport {

@@ -96,9 +96,30 @@ impl MaxError {
         }
     }
 
-    /// How it reads in a scene file (`8bit`, or the number).
+    /// Parse a comma-separated list of `E` (`sweep --max-error 1/64,8bit`): each as
+    /// [`MaxError::parse`] reads it; an empty list or a repeated `E` is refused.
+    pub fn parse_list(text: &str) -> std::result::Result<Vec<MaxError>, String> {
+        let mut out: Vec<MaxError> = Vec::new();
+        for item in text.split(',').map(str::trim) {
+            if item.is_empty() {
+                return Err(format!("{text:?}: an empty entry (expected E1,E2,...)"));
+            }
+            let e = MaxError::parse(&value_of_text(item)).map_err(|m| format!("{item}: {m}"))?;
+            if out.contains(&e) {
+                return Err(format!("{item} is listed twice"));
+            }
+            out.push(e);
+        }
+        Ok(out)
+    }
+
+    /// How it reads in a scene file (`8bit`, `1/256` for the reciprocal of a power of two,
+    /// else the number): [`MaxError::parse`] reads it back to the same value.
     pub fn name(self) -> String {
         match self {
+            MaxError::Radiance(e) if e < 1.0 && (1.0 / e).log2().fract() == 0.0 => {
+                format!("1/{}", 1.0 / e)
+            }
             MaxError::Radiance(e) => format!("{e}"),
             MaxError::Srgb(b) => format!("{b}bit"),
         }

@@ -12,6 +12,7 @@ use deferred_phong::scene::{builtin_scene, Scene};
 use deferred_phong::settings::{apply, MaxError, Normals, Precision};
 use deferred_phong::tools::cost_model::{CostModel, Source};
 use deferred_phong::tools::max_error::{choose, PlanOptions};
+use deferred_phong::tools::sweep::{sweep, SweepOptions};
 
 #[test]
 fn max_error_reads_numbers_and_words_and_refuses_the_rest() {
@@ -27,6 +28,28 @@ fn max_error_reads_numbers_and_words_and_refuses_the_rest() {
     }
     apply(&mut s, "max_error=none").unwrap();
     assert_eq!(s.max_error, None);
+    // Its name reads back as the same value; sweep's lists.
+    for e in [
+        MaxError::Radiance(1.0 / 64.0),
+        MaxError::Radiance(1e-4),
+        MaxError::Radiance(3.0),
+        MaxError::Srgb(8),
+    ] {
+        apply(&mut s, &format!("max_error={}", e.name())).unwrap();
+        assert_eq!(s.max_error, Some(e), "{}", e.name());
+    }
+    assert_eq!(MaxError::Radiance(1.0 / 256.0).name(), "1/256");
+    assert_eq!(
+        MaxError::parse_list("1/64, 8bit,1e-4").unwrap(),
+        [
+            MaxError::Radiance(1.0 / 64.0),
+            MaxError::Srgb(8),
+            MaxError::Radiance(1e-4)
+        ]
+    );
+    for bad in ["", "1/64,", "8bit,8bit", "1/64,0", "x"] {
+        assert!(MaxError::parse_list(bad).is_err(), "{bad}");
+    }
     for bad in ["0", "-1", "nan", "inf", "1/0", "eightbit", "8 bits", ""] {
         let e = apply(&mut s, &format!("max_error={bad}")).unwrap_err();
         assert!(e.to_string().starts_with("max_error:"), "{bad}: {e}");
@@ -105,9 +128,8 @@ fn shared_cache() -> &'static std::path::Path {
     })
 }
 
-fn plan_options(e: MaxError, cache: &std::path::Path) -> PlanOptions<'static> {
+fn plan_options(cache: &std::path::Path) -> PlanOptions<'static> {
     PlanOptions {
-        max_error: e,
         cache: Some(cache.to_path_buf()),
         recalibrate: false,
         progress: None,
@@ -124,7 +146,7 @@ fn planned_check(
     deferred_phong::tools::max_error::Choice,
     deferred_phong::check::CheckReport,
 ) {
-    let choice = choose(ctx, s, &plan_options(e, cache)).unwrap();
+    let choice = choose(ctx, s, e, &plan_options(cache)).unwrap();
     let mut planned = choice.apply(s);
     planned.render.max_error = Some(e);
     let report = check_with(ctx, &planned, &CheckOptions::default()).unwrap();
@@ -160,7 +182,7 @@ fn a_planned_frame_keeps_its_error() {
         assert!(report.pass, "{}", report.summary());
     }
     // 1e-4 is below f32's end-to-end tolerance (atol 1e-4): only f64 lighting keeps it.
-    let choice = choose(&ctx, &s, &plan_options(MaxError::Radiance(1e-4), cache)).unwrap();
+    let choice = choose(&ctx, &s, MaxError::Radiance(1e-4), &plan_options(cache)).unwrap();
     assert_eq!(
         choice.chosen.knobs.precision,
         deferred_phong::settings::Precision::F64
@@ -225,7 +247,8 @@ fn an_explicit_knob_wins_and_the_measurement_says_it_breaks_e() {
     let choice = choose(
         &ctx,
         &small_builtin(),
-        &plan_options(MaxError::Srgb(8), cache),
+        MaxError::Srgb(8),
+        &plan_options(cache),
     )
     .unwrap();
     let k = choice.chosen.knobs;
@@ -243,7 +266,8 @@ fn an_error_no_configuration_keeps_is_refused_with_the_smallest_that_is() {
     let e = choose(
         &ctx,
         &small_builtin(),
-        &plan_options(MaxError::Radiance(1e-12), cache),
+        MaxError::Radiance(1e-12),
+        &plan_options(cache),
     )
     .map(|_| ())
     .unwrap_err()
@@ -298,6 +322,103 @@ fn the_cost_model_is_cached_per_device() {
     {
         assert!(x.is_finite() && x >= 0.0, "{m:?}");
     }
+    assert_clean(ctx);
+}
+
+/// `sweep --max-error`: each E's choice is a row that measurably keeps it, every row is
+/// measured against every E as `check` measures it, the choice is held against the fastest
+/// row that meets E, and an E no configuration keeps is a refusal, not the end of the sweep.
+#[test]
+fn sweep_marks_what_max_error_picks() {
+    let ctx = ctx();
+    let cache = shared_cache();
+    let s = small_builtin();
+    let es = [
+        MaxError::Radiance(1.0 / 64.0),
+        MaxError::Srgb(8),
+        MaxError::Radiance(1e-12),
+    ];
+    let options = SweepOptions {
+        sets: vec!["hdr=f32,f16".into(), "normals=f32,oct8".into()],
+        repeats: 2,
+        sample: None,
+        max_errors: es.to_vec(),
+        cache: Some(cache.to_path_buf()),
+        recalibrate: false,
+        progress: None,
+    };
+    let report = sweep(&ctx, &s, &options).unwrap();
+    assert_eq!(report.max_error.len(), 3);
+    for p in &report.max_error[..2] {
+        let i = p
+            .row
+            .unwrap_or_else(|| panic!("{}: {:?}", p.asked.name(), p.refused));
+        let row = &report.rows[i];
+        assert!(row.max_error.contains(&p.asked), "{}", row.label);
+        assert!(p.kept);
+        // Never violated: the planned row meets E as measured.
+        assert!(
+            row.meets(p.asked),
+            "{}: {} x E",
+            row.label,
+            row.share(p.asked)
+        );
+        // The measured share is check's, for the same settings and E.
+        let mut one = s.clone();
+        for (k, v) in &row.knobs {
+            if v != "-" {
+                apply(&mut one.render, &format!("{k}={v}")).unwrap();
+            }
+        }
+        one.render.max_error = Some(p.asked);
+        let c = check_with(&ctx, &one, &CheckOptions::default()).unwrap();
+        let m = c.max_error.unwrap();
+        assert_eq!(m.measured_share_max, row.share(p.asked), "{}", row.label);
+        // Held against the fastest row that meets E (there is one: the choice).
+        let f = &report.rows[p.fastest_meeting.unwrap()];
+        assert!(f.meets(p.asked) && f.gpu_ms.median <= row.gpu_ms.median);
+        assert!(p.ratio >= 1.0 && p.tolerance >= 0.15, "{p:?}");
+    }
+    let refused = &report.max_error[2];
+    assert!(refused.row.is_none());
+    assert!(refused.refused.as_ref().unwrap().contains("cannot be kept"));
+    for row in &report.rows {
+        assert_eq!(row.shares.len(), 3, "{}", row.label);
+    }
+    // 1/64 is looser than 8bit's bound at every value below 1: what meets 8bit meets 1/64.
+    for row in &report.rows {
+        if row.meets(MaxError::Srgb(8)) {
+            assert!(
+                row.share(MaxError::Radiance(1.0 / 64.0)) <= 1.0,
+                "{}",
+                row.label
+            );
+        }
+    }
+    // The files: a share column per E, the picks in the JSON, the marks on the plot (and
+    // drawn again from the JSON).
+    let dir = temp_dir("sweep-max-error");
+    report.write(dir.path(), "test").unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(
+        header.ends_with("share_1/64,share_8bit,share_0.000000000001,error"),
+        "{header}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sweep.json")).unwrap())
+            .unwrap();
+    let picks = json["max_error"].as_array().unwrap();
+    assert_eq!(picks.len(), 3);
+    assert_eq!(picks[1]["max_error"], "8bit");
+    assert!(picks[1]["on_front"].is_boolean());
+    let svg = std::fs::read_to_string(dir.path().join("pareto.svg")).unwrap();
+    assert!(svg.contains("max_error 8bit") && svg.contains("E = 1/64"));
+    let marks = deferred_phong::tools::sweep::plot_marks_of_json(&json);
+    assert_eq!(marks.len(), 2);
+    assert!((marks[0].level - 1.0 / 64.0).abs() < 1e-15);
+    assert!(report.to_markdown().contains("| 8bit |"));
+    drop(report);
     assert_clean(ctx);
 }
 

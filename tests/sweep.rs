@@ -233,6 +233,9 @@ fn sweep_errors_equal_check_and_the_columns_are_the_documented_ones() {
         ],
         repeats: 1,
         sample: None,
+        max_errors: Vec::new(),
+        cache: None,
+        recalibrate: false,
         progress: None,
     };
     let report = sweep(&ctx, &s, &options).unwrap();

@@ -136,8 +136,8 @@ pub fn planned<'a>(
     let choice = max_error::choose(
         ctx,
         scene,
+        e,
         &max_error::PlanOptions {
-            max_error: e,
             cache: deferred_phong::tools::cost_model::default_cache_dir(),
             recalibrate,
             progress: Some(&progress),

@@ -3,8 +3,9 @@
 use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
+use deferred_phong::settings::MaxError;
 use deferred_phong::tools::sweep;
-use deferred_phong::Result;
+use deferred_phong::{Error, Result};
 
 use super::{check_destinations, finish, print_json, DeviceArgs, Ui};
 
@@ -31,12 +32,20 @@ pub struct Args {
     /// Compare only N seeded lit pixels against the f64 reference (large scenes).
     #[arg(long, value_name = "N")]
     pub sample: Option<u32>,
+    /// Plan each E of a comma-separated list (a radiance, a/b, 8bit, 16bit) with max_error
+    /// first: each choice is a row, every row is measured against every E (its share_E
+    /// column), and a table says whether each choice lands on the measured front.
+    #[arg(long = "max-error", value_name = "E1,E2,...")]
+    pub max_error: Option<String>,
+    /// Calibrate the cost model --max-error plans with again, even where one is cached.
+    #[arg(long, requires = "max_error")]
+    pub recalibrate: bool,
     /// Print sweep.json to stdout instead of the Markdown table.
     #[arg(long)]
     pub json: bool,
     /// Measure nothing: draw DIR/pareto.svg and pareto.png again from DIR/sweep.json (a
     /// sweep's saved rows; SCENE names the plot's title).
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["set", "json", "sample"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["set", "json", "sample", "max_error"])]
     pub replot: Option<PathBuf>,
     #[command(flatten)]
     pub device: DeviceArgs,
@@ -58,10 +67,17 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     let s = scene.load()?;
     // Refuse a bad --set or an unwritable --out before opening the device.
     let configs = sweep::configurations(&s.render, &a.set)?;
+    let max_errors = match &a.max_error {
+        Some(v) => {
+            MaxError::parse_list(v).map_err(|m| Error::Invalid(format!("--max-error {v}: {m}")))?
+        }
+        None => Vec::new(),
+    };
     check_destinations([a.out.join("sweep.csv").as_path()])?;
     let ctx = a.device.open()?;
-    let bar = ui.bar(configs.len() as u64, "sweep");
-    let progress = |done: usize, _total: usize, what: &str| {
+    let bar = ui.bar((configs.len() + max_errors.len()) as u64, "sweep");
+    let progress = |done: usize, total: usize, what: &str| {
+        bar.set_length(total as u64);
         bar.set_position(done as u64);
         bar.set_message(what.to_string());
     };
@@ -69,6 +85,9 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
         sets: a.set.clone(),
         repeats: a.repeats,
         sample: a.sample,
+        max_errors,
+        cache: deferred_phong::tools::cost_model::default_cache_dir(),
+        recalibrate: a.recalibrate,
         progress: Some(&progress),
     };
     let report = sweep::sweep(&ctx, &s, &options);

@@ -142,9 +142,8 @@ pub const SOURCES: [&str; 6] = [
     "hdr",
 ];
 
-/// How to plan.
+/// How to plan (for any `E`).
 pub struct PlanOptions<'a> {
-    pub max_error: MaxError,
     /// The cost model's cache folder (`None`: calibrate, do not cache).
     pub cache: Option<std::path::PathBuf>,
     /// Calibrate even where a calibration is cached.
@@ -207,10 +206,11 @@ pub struct Choice {
     pub candidates: usize,
 }
 
-/// Per pixel and channel: `E` there and each term of the ledger.
+/// Per pixel and channel: each term of the ledger, and where `E` is read.
 struct PixelLedger {
     xy: (u32, u32),
-    limit: DVec3,
+    /// The exact value's interval's lower end: `E` is [`MaxError::at`] of it.
+    lo: DVec3,
     /// f32 lighting: the tolerance `check` holds it to; f64 lighting: its own rounding.
     f32: DVec3,
     f64: DVec3,
@@ -278,7 +278,6 @@ fn ledger_pass(
     reference: &ReferenceImage,
     settings: &CheckSettings,
     batches: u32,
-    max_error: MaxError,
 ) -> Vec<PixelLedger> {
     let tol = settings.end_to_end;
     let w = frame.width;
@@ -292,12 +291,11 @@ fn ledger_pass(
             let s = &r.shaded;
             let lo = s.lo.min(s.hi);
             let mag = s.lo.abs().max(s.hi.abs());
-            let limit = DVec3::new(max_error.at(lo.x), max_error.at(lo.y), max_error.at(lo.z));
             let hdr = hdr_f16_error(mag, batches);
             match r.surface {
                 Surface::Background => PixelLedger {
                     xy,
-                    limit,
+                    lo,
                     // The clear colour, stored in f32.
                     f32: bg * 2f64.powi(-24),
                     f64: bg * 2f64.powi(-24),
@@ -310,7 +308,7 @@ fn ledger_pass(
                 },
                 _ => PixelLedger {
                     xy,
-                    limit,
+                    lo,
                     // The tolerance at the interval's far end.
                     f32: tol.bound(s) + tol.rtol * (mag - s.value.abs()).max(DVec3::ZERO),
                     f64: f64_error(mag, s.pow_err, frame.lights.len()),
@@ -335,18 +333,32 @@ struct Worst {
     source_max: [f64; 6],
 }
 
-/// The worst pixel of formats `f` with culling budget `budget` (`None`: no culling).
-fn worst(ledger: &[PixelLedger], f: &Knobs, budget: Option<LightBudget>) -> Worst {
+/// `E` at every pixel of `ledger` (its channels' lower ends).
+fn limits(ledger: &[PixelLedger], e: MaxError) -> Vec<DVec3> {
+    ledger
+        .iter()
+        .map(|p| DVec3::new(e.at(p.lo.x), e.at(p.lo.y), e.at(p.lo.z)))
+        .collect()
+}
+
+/// The worst pixel of formats `f` with culling budget `budget` (`None`: no culling), `E`
+/// being `limits` there.
+fn worst(
+    ledger: &[PixelLedger],
+    limits: &[DVec3],
+    f: &Knobs,
+    budget: Option<LightBudget>,
+) -> Worst {
     let mut w = Worst {
         share: 0.0,
         at: (0, 0, 0),
         shares: [0.0; 6],
         source_max: [0.0; 6],
     };
-    for p in ledger {
+    for (p, limit) in ledger.iter().zip(limits) {
         for c in 0..3 {
             let cull = budget.map_or(0.0, |b| culling_term(b, p.magnitude[c]));
-            let t = p.terms(f, cull, c).map(|x| x / p.limit[c]);
+            let t = p.terms(f, cull, c).map(|x| x / limit[c]);
             for (m, x) in w.source_max.iter_mut().zip(&t) {
                 *m = m.max(*x);
             }
@@ -369,326 +381,431 @@ fn allowed<T: Copy>(base: &RenderSettings, key: &str, value: T, all: &[T]) -> Ve
     }
 }
 
-/// Plan `scene` for `options.max_error` (the scene's own `max_error` is ignored here).
-pub fn choose(ctx: &Context, scene: &Scene, options: &PlanOptions<'_>) -> Result<Choice> {
-    scene.validate("scene")?;
-    let t0 = std::time::Instant::now();
-    let e = options.max_error;
-    let base = &scene.render;
-    let frame = Frame::new(scene);
-    let (w, h) = (frame.width, frame.height);
-
-    // Which values each knob may take: the device's precisions; one value where set explicitly.
-    let supported: Vec<Precision> = [Precision::F32, Precision::F16, Precision::F64]
+/// Plan `scene` for `e` (the scene's own `max_error` is ignored here).
+pub fn choose(
+    ctx: &Context,
+    scene: &Scene,
+    e: MaxError,
+    options: &PlanOptions<'_>,
+) -> Result<Choice> {
+    choose_each(ctx, scene, &[e], options)?
         .into_iter()
-        .filter(|p| match p {
-            Precision::F32 => true,
-            Precision::F16 => ctx.float16,
-            Precision::F64 => ctx.float64,
+        .next()
+        .unwrap_or_else(|| Err(Error::Invalid("max_error: nothing planned".into())))
+}
+
+/// Plan `scene` for each of `es`, sharing what does not depend on `E` (the ledger pass, the
+/// cost model, the anchor frame). The outer error is one every plan would meet; the inner
+/// ones are each `E`'s own (an `E` no configuration keeps is refused, the others planned).
+pub fn choose_each(
+    ctx: &Context,
+    scene: &Scene,
+    es: &[MaxError],
+    options: &PlanOptions<'_>,
+) -> Result<Vec<Result<Choice>>> {
+    let t0 = std::time::Instant::now();
+    let shared = Shared::new(ctx, scene, es, options)?;
+    let shared_ms = t0.elapsed().as_secs_f64() * 1e3;
+    Ok(es
+        .iter()
+        .map(|&e| {
+            let t = std::time::Instant::now();
+            let mut c = shared.choose(ctx, e)?;
+            c.planning_ms = shared_ms + t.elapsed().as_secs_f64() * 1e3;
+            Ok(c)
         })
-        .collect();
-    let k = &base.knobs;
-    let precisions = allowed(base, "precision", k.precision, &supported);
-    let normals = allowed(
-        base,
-        "normals",
-        k.normals,
-        &[Normals::F32, Normals::Oct16, Normals::Oct8],
-    );
-    let positions = allowed(
-        base,
-        "positions",
-        k.positions,
-        &[Positions::Stored, Positions::Depth],
-    );
-    let hdrs = allowed(base, "hdr", k.hdr, &[Hdr::F32, Hdr::F16]);
-    let pows = allowed(base, "pow", k.pow, &POWS);
-    let tiles = allowed(base, "tile", k.tile, &TILES);
-    let budget_explicit = ["light_error", "light_error_relative", "light_cutoff"]
-        .iter()
-        .any(|key| base.explicit.contains(key));
-    let culling_explicit = base.explicit.contains("culling") && base.culling != Culling::Auto;
-    let explicit_knobs: Vec<String> = KNOBS
-        .iter()
-        .filter(|k| base.explicit.contains(k.name) && k.get(base) != "-")
-        .map(|k| format!("{}={}", k.name, k.get(base)))
-        .collect();
-    // Brute force is a candidate unless culling was asked for; culling unless it was ruled out.
-    let brute_ok = !culling_explicit || base.culling == Culling::None;
-    let cull_ok = base.culling != Culling::None || !culling_explicit;
-    let cull_mode = if culling_explicit && base.culling != Culling::None {
-        base.culling
-    } else {
-        Culling::Tiled
-    };
+        .collect())
+}
 
-    // The ledger pass: every model any candidate needs.
-    let d = Knobs::default();
-    let lossy = [
-        Knobs {
-            normals: Normals::Oct16,
-            ..d
-        },
-        Knobs {
-            normals: Normals::Oct8,
-            ..d
-        },
-        Knobs {
-            positions: Positions::Depth,
-            ..d
-        },
-        Knobs {
-            precision: Precision::F16,
-            ..d
-        },
-    ];
-    let mut settings = CheckSettings::for_frame(&frame);
-    settings.needs = lossy.iter().fold(Needs::NONE, |n, k| {
-        n.union(&needs_for(k, &frame.projection, w, h))
-    });
-    let held = frame.lights.iter().filter(|l| in_tree(l)).count() as f64;
-    let (a, r) = e.envelope();
-    // The tree may widen the exact value's interval by a quarter of E: the ledger is
-    // evaluated at the interval's ends, so a wider one only costs budget.
-    let method = if held * (w as f64 * h as f64) > AUTO_TREE_WORK {
-        Method::Tree(Budget {
-            rel: r / 4.0,
-            abs: a / 4.0,
-        })
-    } else {
-        Method::Exact
-    };
-    let reference = reference_with(&frame, &settings, method, options.progress, None);
-    let plan = crate::plan::Plan::for_frame(&frame);
-    let batches = plan.light_batches(ctx, &frame).count;
-    let ledger = ledger_pass(&frame, &reference, &settings, batches, e);
-    let lit = reference
-        .pixels
-        .iter()
-        .filter(|p| matches!(p.surface, Surface::Fragment { .. }))
-        .count() as f64;
+/// What every `E`'s plan of one scene shares.
+struct Shared<'s> {
+    scene: &'s Scene,
+    frame: Frame,
+    ledger: Vec<PixelLedger>,
+    reference: &'static str,
+    lit: f64,
+    model: CostModel,
+    source: Source,
+    anchor: Anchor,
+    /// Every format choice the explicit knobs allow, and its bytes per pixel.
+    formats: Vec<(Knobs, f64)>,
+    pows: Vec<crate::settings::PowMode>,
+    tiles: Vec<u32>,
+    explicit_knobs: Vec<String>,
+    budget_explicit: bool,
+    culling_explicit: bool,
+}
 
-    let (model, source) =
-        CostModel::for_device(ctx, options.cache.as_deref(), options.recalibrate)?;
-    let lights = frame.non_ambient_lights() as f64;
-    let anchor = anchor(ctx, scene, &model)?;
-    let work = |bytes: f64| Workload {
-        scale_gbuffer: anchor.scale_gbuffer,
-        scale_lighting: anchor.scale_lighting,
-        ..Workload::new(w as f64 * h as f64, lit, lights, bytes)
-    };
+impl<'s> Shared<'s> {
+    fn new(
+        ctx: &Context,
+        scene: &'s Scene,
+        es: &[MaxError],
+        options: &PlanOptions<'_>,
+    ) -> Result<Shared<'s>> {
+        scene.validate("scene")?;
+        let base = &scene.render;
+        let frame = Frame::new(scene);
+        let (w, h) = (frame.width, frame.height);
 
-    // Every format choice's ledger without culling, and its bytes per pixel (the plan
-    // depends on the precision alone: f64 lighting may leave the colour attachment out).
-    let mut formats: Vec<(Knobs, Worst, f64)> = Vec::new();
-    for &precision in &precisions {
-        let mut f = frame.clone();
-        f.knobs.precision = precision;
-        let plan = crate::plan::Plan::for_frame(&f);
-        for &n in &normals {
-            for &p in &positions {
-                for &hd in &hdrs {
-                    let k = Knobs {
-                        precision,
-                        normals: n,
-                        positions: p,
-                        hdr: hd,
-                        ..base.knobs
-                    };
-                    let bytes = plan.gbuffer_bytes_per_pixel(&k) as f64 + output_bytes(hd);
-                    formats.push((k, worst(&ledger, &k, None), bytes));
-                }
-            }
-        }
-    }
-    let knobs_of = |f: &Knobs, pow, tile| Knobs { pow, tile, ..*f };
-    let mut candidates: Vec<Candidate> = Vec::new();
-    let candidate = |k: Knobs, culling, budget, pred: Prediction, wst: &Worst| {
-        let mut s = base.clone();
-        (s.knobs, s.culling, s.light_budget) = (k, culling, budget);
-        let changed = crate::settings::changed(base, &s);
-        Candidate {
-            knobs: k,
-            culling,
-            light_budget: budget,
-            label: if changed.is_empty() {
-                "the scene's own knobs".into()
-            } else {
-                changed.join(" ")
+        // Which values each knob may take: the device's precisions; one value where set
+        // explicitly.
+        let supported: Vec<Precision> = [Precision::F32, Precision::F16, Precision::F64]
+            .into_iter()
+            .filter(|p| match p {
+                Precision::F32 => true,
+                Precision::F16 => ctx.float16,
+                Precision::F64 => ctx.float64,
+            })
+            .collect();
+        let k = &base.knobs;
+        let precisions = allowed(base, "precision", k.precision, &supported);
+        let normals = allowed(
+            base,
+            "normals",
+            k.normals,
+            &[Normals::F32, Normals::Oct16, Normals::Oct8],
+        );
+        let positions = allowed(
+            base,
+            "positions",
+            k.positions,
+            &[Positions::Stored, Positions::Depth],
+        );
+        let hdrs = allowed(base, "hdr", k.hdr, &[Hdr::F32, Hdr::F16]);
+        let budget_explicit = ["light_error", "light_error_relative", "light_cutoff"]
+            .iter()
+            .any(|key| base.explicit.contains(key));
+        let culling_explicit = base.explicit.contains("culling") && base.culling != Culling::Auto;
+        let explicit_knobs: Vec<String> = KNOBS
+            .iter()
+            .filter(|k| base.explicit.contains(k.name) && k.get(base) != "-")
+            .map(|k| format!("{}={}", k.name, k.get(base)))
+            .collect();
+
+        // The ledger pass: every model any candidate needs.
+        let d = Knobs::default();
+        let lossy = [
+            Knobs {
+                normals: Normals::Oct16,
+                ..d
             },
-            predicted: pred,
-            share: wst.share,
-            worst: wst.at,
-            shares: wst.shares,
-            source_max: wst.source_max,
-            keeps: wst.share <= 1.0,
-        }
-    };
-    if brute_ok {
-        for (f, wst, bytes) in &formats {
-            for &pow in &pows {
-                for &tile in &tiles {
-                    let k = knobs_of(f, pow, tile);
-                    let cfg = Config {
-                        precision: f.precision,
-                        pow,
-                        tile,
-                        culled: false,
-                    };
-                    if let Some(pred) = model.predict(&cfg, &work(*bytes)) {
-                        candidates.push(candidate(k, Culling::None, base.light_budget, pred, wst));
-                    }
-                }
-            }
-        }
-    }
-
-    // Culling: the f32 or f16 formats that leave it the largest share (the far field needs
-    // one of them), probed once on the frame itself where its pass could pay.
-    let mut probe = None;
-    let cullable = formats
-        .iter()
-        .filter(|(f, ..)| f.precision != Precision::F64 || culling_explicit)
-        .min_by(|x, y| x.1.share.total_cmp(&y.1.share));
-    if let (true, true, Some((f, wst, bytes))) = (cull_ok, lights > 0.0, cullable) {
-        let budget = if budget_explicit {
-            Some(base.light_budget)
-        } else if wst.share < 1.0 {
-            let s = (1.0 - wst.share) * (1.0 - MARGIN);
-            Some(if r > 0.0 {
-                LightBudget::Relative(s * a, s * r)
-            } else {
-                LightBudget::Error(s * a)
+            Knobs {
+                normals: Normals::Oct8,
+                ..d
+            },
+            Knobs {
+                positions: Positions::Depth,
+                ..d
+            },
+            Knobs {
+                precision: Precision::F16,
+                ..d
+            },
+        ];
+        let mut settings = CheckSettings::for_frame(&frame);
+        settings.needs = lossy.iter().fold(Needs::NONE, |n, k| {
+            n.union(&needs_for(k, &frame.projection, w, h))
+        });
+        let held = frame.lights.iter().filter(|l| in_tree(l)).count() as f64;
+        // The tree may widen the exact value's interval by a quarter of the smallest E: the
+        // ledger is evaluated at the interval's ends, so a wider one only costs budget.
+        let (a, r) = es
+            .iter()
+            .map(|e| e.envelope())
+            .fold((f64::INFINITY, f64::INFINITY), |(a, r), (ea, er)| {
+                (a.min(ea), r.min(er))
+            });
+        let method = if held * (w as f64 * h as f64) > AUTO_TREE_WORK && a.is_finite() {
+            Method::Tree(Budget {
+                rel: r / 4.0,
+                abs: a / 4.0,
             })
         } else {
-            None
+            Method::Exact
         };
-        let best_brute = candidates
+        let reference = reference_with(&frame, &settings, method, options.progress, None);
+        let plan = crate::plan::Plan::for_frame(&frame);
+        let batches = plan.light_batches(ctx, &frame).count;
+        let ledger = ledger_pass(&frame, &reference, &settings, batches);
+        let lit = reference
+            .pixels
             .iter()
-            .filter(|c| c.keeps)
-            .map(|c| c.predicted.total_ms)
-            .fold(f64::INFINITY, f64::min);
-        if let Some(budget) = budget {
-            let mut f_frame = frame.clone();
-            f_frame.culling = cull_mode;
-            f_frame.light_budget = budget;
-            f_frame.knobs = knobs_of(f, base.knobs.pow, base.knobs.tile);
-            let culled = |pow| Config {
-                precision: f.precision,
-                pow,
-                tile: base.knobs.tile,
-                culled: true,
-            };
-            let tiles = crate::plan::culling::cull_plan(&f_frame).map_or(0, |c| c.tiles());
-            let cull_work = Workload {
-                tiles: tiles as f64,
-                ..work(*bytes)
-            };
-            let pass = model
-                .predict(&culled(base.knobs.pow), &cull_work)
-                .map_or(0.0, |p| p.cull_ms);
-            // The culling pass alone costs more than the fastest brute-force frame: skip it.
-            if pass < best_brute || !brute_ok {
-                let mut rd = Renderer::new(ctx)?;
-                let probed = (|| {
-                    rd.render_frame(ctx, &f_frame, &RenderOptions::default())?;
-                    rd.render_frame(ctx, &f_frame, &RenderOptions::default())
-                })();
-                rd.destroy(ctx);
-                let out = probed?;
-                let kept = mean_kept(&out);
-                let cull_ms = out.timings.as_ref().map_or(pass, |t| t.cull_ms);
-                probe = Some(Probe {
-                    light_error: budget.absolute().unwrap_or(f64::NAN),
-                    light_error_relative: budget.relative(),
-                    lights_per_pixel_mean: kept,
-                    measured_ms: out.timings.as_ref().map_or(f64::NAN, |t| t.image_ms()),
-                });
-                let cull_wst = worst(&ledger, f, Some(budget));
-                for &pow in &pows {
-                    let k = knobs_of(f, pow, base.knobs.tile);
-                    let work = Workload { kept, ..cull_work };
-                    if let Some(mut pred) = model.predict(&culled(pow), &work) {
-                        // The probe measured this very culling pass.
-                        pred.total_ms += cull_ms - pred.cull_ms;
-                        pred.cull_ms = cull_ms;
-                        candidates.push(candidate(k, cull_mode, budget, pred, &cull_wst));
+            .filter(|p| matches!(p.surface, Surface::Fragment { .. }))
+            .count() as f64;
+        let (model, source) =
+            CostModel::for_device(ctx, options.cache.as_deref(), options.recalibrate)?;
+        let anchor = anchor(ctx, scene, &model)?;
+
+        // Every format choice and its bytes per pixel (the plan depends on the precision
+        // alone: f64 lighting may leave the colour attachment out).
+        let mut formats = Vec::new();
+        for &precision in &precisions {
+            let mut f = frame.clone();
+            f.knobs.precision = precision;
+            let plan = crate::plan::Plan::for_frame(&f);
+            for &n in &normals {
+                for &p in &positions {
+                    for &hd in &hdrs {
+                        let k = Knobs {
+                            precision,
+                            normals: n,
+                            positions: p,
+                            hdr: hd,
+                            ..base.knobs
+                        };
+                        let bytes = plan.gbuffer_bytes_per_pixel(&k) as f64 + output_bytes(hd);
+                        formats.push((k, bytes));
                     }
                 }
             }
         }
-    }
-    if candidates.is_empty() {
-        return Err(Error::Invalid(
-            "max_error: no configuration can run here (the explicit knobs leave none)".into(),
-        ));
+        Ok(Shared {
+            scene,
+            frame,
+            ledger,
+            reference: reference.method.name(),
+            lit,
+            model,
+            source,
+            anchor,
+            formats,
+            pows: allowed(base, "pow", k.pow, &POWS),
+            tiles: allowed(base, "tile", k.tile, &TILES),
+            explicit_knobs,
+            budget_explicit,
+            culling_explicit,
+        })
     }
 
-    let by_time =
-        |x: &Candidate, y: &Candidate| x.predicted.total_ms.total_cmp(&y.predicted.total_ms);
-    let mut keeping: Vec<&Candidate> = candidates.iter().filter(|c| c.keeps).collect();
-    keeping.sort_by(|x, y| by_time(x, y));
-    // Predictions closer than TIE are within the model's resolution: among those, the more
-    // accurate first.
-    let fastest = keeping
-        .first()
-        .map_or(f64::INFINITY, |c| c.predicted.total_ms);
-    let ties = keeping
-        .iter()
-        .take_while(|c| c.predicted.total_ms <= fastest * (1.0 + TIE))
-        .count();
-    keeping[..ties].sort_by(|x, y| x.share.total_cmp(&y.share));
-    let (chosen, kept) = match keeping.first() {
-        Some(c) => ((*c).clone(), true),
-        None => {
-            let best = candidates
-                .iter()
-                .min_by(|x, y| x.share.total_cmp(&y.share))
-                .cloned()
-                .ok_or_else(|| Error::Invalid("max_error: no candidate".into()))?;
-            if explicit_knobs.is_empty() {
-                return Err(refusal(e, &best, &ledger));
+    /// The plan for `e`.
+    fn choose(&self, ctx: &Context, e: MaxError) -> Result<Choice> {
+        let base = &self.scene.render;
+        let frame = &self.frame;
+        let (w, h) = (frame.width, frame.height);
+        let (model, anchor) = (&self.model, &self.anchor);
+        let (a, r) = e.envelope();
+        let limits = limits(&self.ledger, e);
+        let ledger = &self.ledger;
+        let culling_explicit = self.culling_explicit;
+        // Brute force is a candidate unless culling was asked for; culling unless it was
+        // ruled out.
+        let brute_ok = !culling_explicit || base.culling == Culling::None;
+        let cull_ok = base.culling != Culling::None || !culling_explicit;
+        let cull_mode = if culling_explicit && base.culling != Culling::None {
+            base.culling
+        } else {
+            Culling::Tiled
+        };
+        let lights = frame.non_ambient_lights() as f64;
+        let work = |bytes: f64| Workload {
+            scale_gbuffer: anchor.scale_gbuffer,
+            scale_lighting: anchor.scale_lighting,
+            ..Workload::new(w as f64 * h as f64, self.lit, lights, bytes)
+        };
+
+        // Every format choice's ledger without culling.
+        let formats: Vec<(Knobs, Worst, f64)> = self
+            .formats
+            .iter()
+            .map(|&(k, bytes)| (k, worst(ledger, &limits, &k, None), bytes))
+            .collect();
+        let knobs_of = |f: &Knobs, pow, tile| Knobs { pow, tile, ..*f };
+        let mut candidates: Vec<Candidate> = Vec::new();
+        let candidate = |k: Knobs, culling, budget, pred: Prediction, wst: &Worst| {
+            let mut s = base.clone();
+            (s.knobs, s.culling, s.light_budget) = (k, culling, budget);
+            let changed = crate::settings::changed(base, &s);
+            Candidate {
+                knobs: k,
+                culling,
+                light_budget: budget,
+                label: if changed.is_empty() {
+                    "the scene's own knobs".into()
+                } else {
+                    changed.join(" ")
+                },
+                predicted: pred,
+                share: wst.share,
+                worst: wst.at,
+                shares: wst.shares,
+                source_max: wst.source_max,
+                keeps: wst.share <= 1.0,
             }
-            // The explicit knobs win: the most accurate configuration they allow.
-            (best, false)
+        };
+        if brute_ok {
+            for (f, wst, bytes) in &formats {
+                for &pow in &self.pows {
+                    for &tile in &self.tiles {
+                        let k = knobs_of(f, pow, tile);
+                        let cfg = Config {
+                            precision: f.precision,
+                            pow,
+                            tile,
+                            culled: false,
+                        };
+                        if let Some(pred) = model.predict(&cfg, &work(*bytes)) {
+                            candidates.push(candidate(
+                                k,
+                                Culling::None,
+                                base.light_budget,
+                                pred,
+                                wst,
+                            ));
+                        }
+                    }
+                }
+            }
         }
-    };
-    let mut rejected: Vec<(Candidate, String)> = Vec::new();
-    for c in keeping.iter().skip(1).take(4) {
-        let why = format!(
-            "{}: {:.2} ms predicted ({:+.1}%), {:.3} x E",
-            if c.predicted.total_ms < chosen.predicted.total_ms {
-                "a tie, less accurate"
+
+        // Culling: the f32 or f16 formats that leave it the largest share (the far field
+        // needs one of them), probed once on the frame itself where its pass could pay.
+        let mut probe = None;
+        let cullable = formats
+            .iter()
+            .filter(|(f, ..)| f.precision != Precision::F64 || culling_explicit)
+            .min_by(|x, y| x.1.share.total_cmp(&y.1.share));
+        if let (true, true, Some((f, wst, bytes))) = (cull_ok, lights > 0.0, cullable) {
+            let budget = if self.budget_explicit {
+                Some(base.light_budget)
+            } else if wst.share < 1.0 {
+                let s = (1.0 - wst.share) * (1.0 - MARGIN);
+                Some(if r > 0.0 {
+                    LightBudget::Relative(s * a, s * r)
+                } else {
+                    LightBudget::Error(s * a)
+                })
             } else {
-                "slower"
-            },
-            c.predicted.total_ms,
-            100.0 * (c.predicted.total_ms / chosen.predicted.total_ms - 1.0),
-            c.share
-        );
-        rejected.push(((*c).clone(), why));
-    }
-    let mut breaking: Vec<&Candidate> = candidates.iter().filter(|c| !c.keeps).collect();
-    breaking.sort_by(|x, y| by_time(x, y));
-    for c in breaking.iter().take(3) {
-        if c.predicted.total_ms < chosen.predicted.total_ms || rejected.len() < 2 {
-            rejected.push(((*c).clone(), format!("breaks E: {}", spent(c))));
+                None
+            };
+            let best_brute = candidates
+                .iter()
+                .filter(|c| c.keeps)
+                .map(|c| c.predicted.total_ms)
+                .fold(f64::INFINITY, f64::min);
+            if let Some(budget) = budget {
+                let mut f_frame = frame.clone();
+                f_frame.culling = cull_mode;
+                f_frame.light_budget = budget;
+                f_frame.knobs = knobs_of(f, base.knobs.pow, base.knobs.tile);
+                let culled = |pow| Config {
+                    precision: f.precision,
+                    pow,
+                    tile: base.knobs.tile,
+                    culled: true,
+                };
+                let tiles = crate::plan::culling::cull_plan(&f_frame).map_or(0, |c| c.tiles());
+                let cull_work = Workload {
+                    tiles: tiles as f64,
+                    ..work(*bytes)
+                };
+                let pass = model
+                    .predict(&culled(base.knobs.pow), &cull_work)
+                    .map_or(0.0, |p| p.cull_ms);
+                // The culling pass alone costs more than the fastest brute-force frame: skip
+                // it.
+                if pass < best_brute || !brute_ok {
+                    let mut rd = Renderer::new(ctx)?;
+                    let probed = (|| {
+                        rd.render_frame(ctx, &f_frame, &RenderOptions::default())?;
+                        rd.render_frame(ctx, &f_frame, &RenderOptions::default())
+                    })();
+                    rd.destroy(ctx);
+                    let out = probed?;
+                    let kept = mean_kept(&out);
+                    let cull_ms = out.timings.as_ref().map_or(pass, |t| t.cull_ms);
+                    probe = Some(Probe {
+                        light_error: budget.absolute().unwrap_or(f64::NAN),
+                        light_error_relative: budget.relative(),
+                        lights_per_pixel_mean: kept,
+                        measured_ms: out.timings.as_ref().map_or(f64::NAN, |t| t.image_ms()),
+                    });
+                    let cull_wst = worst(ledger, &limits, f, Some(budget));
+                    for &pow in &self.pows {
+                        let k = knobs_of(f, pow, base.knobs.tile);
+                        let work = Workload { kept, ..cull_work };
+                        if let Some(mut pred) = model.predict(&culled(pow), &work) {
+                            // The probe measured this very culling pass.
+                            pred.total_ms += cull_ms - pred.cull_ms;
+                            pred.cull_ms = cull_ms;
+                            candidates.push(candidate(k, cull_mode, budget, pred, &cull_wst));
+                        }
+                    }
+                }
+            }
         }
+        if candidates.is_empty() {
+            return Err(Error::Invalid(
+                "max_error: no configuration can run here (the explicit knobs leave none)".into(),
+            ));
+        }
+
+        let by_time =
+            |x: &Candidate, y: &Candidate| x.predicted.total_ms.total_cmp(&y.predicted.total_ms);
+        let mut keeping: Vec<&Candidate> = candidates.iter().filter(|c| c.keeps).collect();
+        keeping.sort_by(|x, y| by_time(x, y));
+        // Predictions closer than TIE are within the model's resolution: among those, the
+        // more accurate first.
+        let fastest = keeping
+            .first()
+            .map_or(f64::INFINITY, |c| c.predicted.total_ms);
+        let ties = keeping
+            .iter()
+            .take_while(|c| c.predicted.total_ms <= fastest * (1.0 + TIE))
+            .count();
+        keeping[..ties].sort_by(|x, y| x.share.total_cmp(&y.share));
+        let (chosen, kept) = match keeping.first() {
+            Some(c) => ((*c).clone(), true),
+            None => {
+                let best = candidates
+                    .iter()
+                    .min_by(|x, y| x.share.total_cmp(&y.share))
+                    .cloned()
+                    .ok_or_else(|| Error::Invalid("max_error: no candidate".into()))?;
+                if self.explicit_knobs.is_empty() {
+                    return Err(refusal(e, &best, ledger));
+                }
+                // The explicit knobs win: the most accurate configuration they allow.
+                (best, false)
+            }
+        };
+        let mut rejected: Vec<(Candidate, String)> = Vec::new();
+        for c in keeping.iter().skip(1).take(4) {
+            let why = format!(
+                "{}: {:.2} ms predicted ({:+.1}%), {:.3} x E",
+                if c.predicted.total_ms < chosen.predicted.total_ms {
+                    "a tie, less accurate"
+                } else {
+                    "slower"
+                },
+                c.predicted.total_ms,
+                100.0 * (c.predicted.total_ms / chosen.predicted.total_ms - 1.0),
+                c.share
+            );
+            rejected.push(((*c).clone(), why));
+        }
+        let mut breaking: Vec<&Candidate> = candidates.iter().filter(|c| !c.keeps).collect();
+        breaking.sort_by(|x, y| by_time(x, y));
+        for c in breaking.iter().take(3) {
+            if c.predicted.total_ms < chosen.predicted.total_ms || rejected.len() < 2 {
+                rejected.push(((*c).clone(), format!("breaks E: {}", spent(c))));
+            }
+        }
+        Ok(Choice {
+            max_error: e,
+            chosen,
+            rejected,
+            kept,
+            explicit: self.explicit_knobs.clone(),
+            cost_model: self.source.clone(),
+            probe,
+            anchor: self.anchor,
+            reference: self.reference,
+            pixels: ledger.len() as u64,
+            planning_ms: 0.0,
+            candidates: candidates.len(),
+        })
     }
-    Ok(Choice {
-        max_error: e,
-        chosen,
-        rejected,
-        kept,
-        explicit: explicit_knobs,
-        cost_model: source,
-        probe,
-        anchor,
-        reference: reference.method.name(),
-        pixels: ledger.len() as u64,
-        planning_ms: t0.elapsed().as_secs_f64() * 1e3,
-        candidates: candidates.len(),
-    })
 }
 
 /// Where a candidate's ledger peaks, in words.

@@ -1,7 +1,8 @@
 //! The Pareto plot of a sweep (plotters): max abs error (log) against GPU time, every
 //! configuration a point with its time's spread over the repeats as a bar, the
 //! Pareto-optimal ones joined and labelled, the default marked, and half an 8-bit step
-//! (1/510) drawn for reference. Written as SVG and PNG. It takes plain [`Point`]s, so any
+//! (1/510) drawn for reference; with `max_error` [`Mark`]s, each `E` as a horizontal line
+//! and the configuration its plan chose ringed and labelled. Written as SVG and PNG. It takes plain [`Point`]s, so any
 //! error-against-time measurement can be drawn with it.
 //!
 //! The time axis spans the points (never from 0), log where they differ by more than a
@@ -67,10 +68,24 @@ pub struct Point {
     pub label: String,
     pub default: bool,
     pub pareto: bool,
+    /// The `max_error`s (their names) whose plan chose this configuration.
+    pub chosen_for: Vec<String>,
+}
+
+/// A `max_error` drawn on the plot: a horizontal line at `level`, named `label`.
+#[derive(Clone, Debug)]
+pub struct Mark {
+    pub label: String,
+    pub level: f64,
 }
 
 /// The plot as `(SVG text, PNG bytes)`; `path` names the file errors are reported against.
-pub fn pareto(points: &[Point], path: &Path, title: &str) -> Result<(Vec<u8>, Vec<u8>)> {
+pub fn pareto(
+    points: &[Point],
+    marks: &[Mark],
+    path: &Path,
+    title: &str,
+) -> Result<(Vec<u8>, Vec<u8>)> {
     let fail = |message: String| Error::Output {
         path: path.to_path_buf(),
         message,
@@ -79,12 +94,12 @@ pub fn pareto(points: &[Point], path: &Path, title: &str) -> Result<(Vec<u8>, Ve
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        draw(&root, points, title).map_err(fail)?;
+        draw(&root, points, marks, title).map_err(fail)?;
     }
     let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
-        draw(&root, points, title).map_err(fail)?;
+        draw(&root, points, marks, title).map_err(fail)?;
     }
     let image = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb)
         .ok_or_else(|| fail("bad image buffer".into()))?;
@@ -104,6 +119,7 @@ struct Drawn<'a> {
     label: &'a str,
     default: bool,
     pareto: bool,
+    chosen_for: String,
 }
 
 /// Decimals that tell apart ticks `step` apart, the same for every tick of an axis.
@@ -142,6 +158,7 @@ pub fn time_axis(points: &[Point]) -> (f64, f64, bool) {
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     points: &[Point],
+    marks: &[Mark],
     title: &str,
 ) -> std::result::Result<(), String>
 where
@@ -152,6 +169,7 @@ where
     let positive = points
         .iter()
         .map(|p| p.error)
+        .chain(marks.iter().map(|m| m.level))
         .filter(|&e| e > 0.0 && e.is_finite());
     let e_min = positive
         .clone()
@@ -177,6 +195,7 @@ where
             label: &p.label,
             default: p.default,
             pareto: p.pareto,
+            chosen_for: p.chosen_for.join(", "),
         })
         .collect();
     let (t_min, t_max, log) = time_axis(points);
@@ -192,22 +211,25 @@ where
         let chart = builder
             .build_cartesian_2d((t_min..t_max).log_scale(), y)
             .map_err(s)?;
-        series(chart, &drawn, (t_min, t_max), "log")
+        series(chart, &drawn, marks, (t_min, t_max), "log")
     } else {
         let chart = builder.build_cartesian_2d(t_min..t_max, y).map_err(s)?;
-        series(chart, &drawn, (t_min, t_max), "linear")
+        series(chart, &drawn, marks, (t_min, t_max), "linear")
     }?;
-    legend(&legend_area).map_err(s)?;
+    legend(&legend_area, !marks.is_empty()).map_err(s)?;
     root.present().map_err(s)?;
     Ok(())
 }
 
 const GREY: RGBColor = RGBColor(150, 150, 170);
 const STEP_GREY: RGBColor = RGBColor(120, 120, 120);
+const PICK_BLUE: RGBColor = RGBColor(30, 90, 200);
 
-/// The legend, in its own strip: each entry's mark and text.
+/// The legend, in its own strip: each entry's mark and text (`max_error`'s two where the
+/// plot has marks).
 fn legend<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
+    marks: bool,
 ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let font = ("sans-serif", 14).into_font();
     let entries = [
@@ -216,9 +238,12 @@ fn legend<DB: DrawingBackend>(
         "Pareto front",
         "default",
         "half an 8-bit step",
+        "max_error E",
+        "max_error's choice",
     ];
+    let shown = if marks { 7 } else { 5 };
     area.draw(&Text::new("legend", (10, 70), font.clone()))?;
-    for (i, text) in entries.iter().enumerate() {
+    for (i, text) in entries.iter().enumerate().take(shown) {
         let y = 100 + 26 * i as i32;
         let (x0, x1) = (12, 40);
         match i {
@@ -232,6 +257,11 @@ fn legend<DB: DrawingBackend>(
                 [(19, y - 7), (33, y + 7)],
                 BLACK.stroke_width(2),
             ))?,
+            5 => area.draw(&PathElement::new(
+                [(x0, y), (x1, y)],
+                PICK_BLUE.stroke_width(1),
+            ))?,
+            6 => area.draw(&Circle::new((26, y), 9, PICK_BLUE.stroke_width(2)))?,
             _ => area.draw(&PathElement::new(
                 [(x0, y), (x1, y)],
                 STEP_GREY.stroke_width(1),
@@ -246,6 +276,7 @@ fn legend<DB: DrawingBackend>(
 fn series<'a, DB, X>(
     mut chart: ChartContext<'a, DB, Cartesian2d<X, LogCoord<f64>>>,
     points: &[Drawn<'_>],
+    marks: &[Mark],
     (t_min, t_max): (f64, f64),
     axis: &str,
 ) -> std::result::Result<(), String>
@@ -281,6 +312,37 @@ where
             STEP_GREY.stroke_width(1),
         ))
         .map_err(s)?;
+    // Each max_error E, named near the right end of its line; lines closer than a factor
+    // 1.6 have their names side by side, not on top of each other.
+    let mut shown: Vec<&Mark> = marks
+        .iter()
+        .filter(|m| m.level > 0.0 && m.level.is_finite())
+        .collect();
+    shown.sort_by(|x, y| x.level.total_cmp(&y.level));
+    let mut slot = 0;
+    let mut previous = 0.0;
+    for m in shown {
+        slot = if previous > 0.0 && m.level < previous * 1.6 {
+            slot + 1
+        } else {
+            0
+        };
+        previous = m.level;
+        chart
+            .draw_series(LineSeries::new(
+                [(t_min, m.level), (t_max, m.level)],
+                PICK_BLUE.stroke_width(1),
+            ))
+            .map_err(s)?;
+        chart
+            .draw_series([EmptyElement::at((t_max, m.level))
+                + Text::new(
+                    format!("max_error {}", m.label),
+                    (-130 - 140 * slot, -16),
+                    ("sans-serif", 13).into_font().color(&PICK_BLUE),
+                )])
+            .map_err(s)?;
+    }
     // The time's spread over the repeats.
     chart
         .draw_series(points.iter().map(|p| {
@@ -321,6 +383,18 @@ where
                 )
         }))
         .map_err(s)?;
+    // What each max_error chose: ringed, named below the point.
+    chart
+        .draw_series(points.iter().filter(|p| !p.chosen_for.is_empty()).map(|p| {
+            EmptyElement::at((p.t, p.e))
+                + Circle::new((0, 0), 9, PICK_BLUE.stroke_width(2))
+                + Text::new(
+                    format!("E = {}", p.chosen_for),
+                    (8, 6),
+                    ("sans-serif", 13).into_font().color(&PICK_BLUE),
+                )
+        }))
+        .map_err(s)?;
     chart
         .draw_series(points.iter().filter(|p| p.default).map(|p| {
             EmptyElement::at((p.t, p.e)) + Rectangle::new([(-7, -7), (7, 7)], BLACK.stroke_width(2))
@@ -340,6 +414,7 @@ mod tests {
             label: "x".into(),
             default: false,
             pareto: false,
+            chosen_for: Vec::new(),
         }
     }
 

@@ -13,13 +13,20 @@
 //! all configurations (a slow spell of a shared machine spreads over every row). A row is Pareto-optimal when no other row is
 //! at least as fast and at least as accurate (max abs error) and strictly better in one.
 //!
-//! The CSV and JSON columns are [`COLUMNS`] (docs/knobs.md documents each).
+//! With `max_errors` (`sweep --max-error 1/64,8bit`), the planner ([`crate::tools::max_error`])
+//! chooses a configuration for each `E` first; each choice is a row (or marks the row it
+//! equals), every row is measured against every `E` (its `share_E` column: the largest
+//! measured error over `E`, <= 1 meets it), and [`Pick`] holds each choice against the
+//! fastest row that measurably meets its `E`: whether the plan lands on the measured front.
+//!
+//! The CSV and JSON columns are [`COLUMNS`] (docs/knobs.md documents each), then one
+//! `share_E` per `E` asked.
 
 use std::path::{Path, PathBuf};
 
 use serde_json::json;
 
-use crate::check::{compare_to, reference_for, sample_mask, CheckSettings};
+use crate::check::{compare_to, measured_against, reference_for, sample_mask, CheckSettings};
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::metrics::json_number as finite;
@@ -27,7 +34,8 @@ pub use crate::metrics::Spread;
 use crate::renderer::RenderOptions;
 use crate::renderer::Renderer;
 use crate::scene::{Culling, RenderSettings, Scene};
-use crate::settings::{knob, Setting, KNOBS};
+use crate::settings::{knob, MaxError, Setting, KNOBS};
+use crate::tools::max_error::{choose_each, PlanOptions};
 use crate::vk::Context;
 
 /// Progress: (configurations done, configurations in all, what runs now).
@@ -42,7 +50,63 @@ pub struct SweepOptions<'a> {
     pub repeats: u32,
     /// Compare only this many seeded lit pixels (as `check --sample`); `None`: every pixel.
     pub sample: Option<u32>,
+    /// Plan each of these first ([`crate::tools::max_error`]): their choices are rows.
+    pub max_errors: Vec<MaxError>,
+    /// The planner's cost-model cache and whether to calibrate again (with `max_errors`).
+    pub cache: Option<PathBuf>,
+    pub recalibrate: bool,
     pub progress: Option<Progress<'a>>,
+}
+
+/// What `max_error = E` chose, held against the rows' measurements.
+#[derive(Clone, Debug)]
+pub struct Pick {
+    pub asked: MaxError,
+    /// The row of the chosen configuration (`None`: refused, see `refused`).
+    pub row: Option<usize>,
+    /// The planner's own verdict: its ledger keeps `E` (false only for explicit knobs).
+    pub kept: bool,
+    pub predicted_ms: f64,
+    /// Why no configuration was chosen (an `E` below what any configuration keeps).
+    pub refused: Option<String>,
+    /// The fastest row (median GPU time) whose measured error meets `E` at every compared
+    /// pixel.
+    pub fastest_meeting: Option<usize>,
+    /// The chosen row's median time over that row's, and the tolerance it is held to: 15%
+    /// or the larger relative spread (max - min over median) of the two rows.
+    pub ratio: f64,
+    pub tolerance: f64,
+    /// Where the plot draws `E`: [`MaxError::at`] the brightest compared exact value, at
+    /// most 1 (for a radiance `E`, `E` itself; for `8bit`, its loosest bound on screen).
+    pub level: f64,
+}
+
+impl Pick {
+    /// Whether the chosen row's time is within the tolerance of the fastest that meets `E`.
+    pub fn on_front(&self) -> bool {
+        self.ratio <= 1.0 + self.tolerance
+    }
+
+    fn to_json(&self, rows: &[SweepRow]) -> serde_json::Value {
+        let label = |r: Option<usize>| r.map(|i| rows[i].label.clone());
+        json!({
+            "max_error": self.asked.name(),
+            "row": self.row,
+            "label": label(self.row),
+            "kept": self.kept,
+            "predicted_ms": finite(self.predicted_ms),
+            "measured_ms": finite(self.row.map_or(f64::NAN, |i| rows[i].gpu_ms.median)),
+            "measured_share": finite(self.row.map_or(f64::NAN, |i| rows[i].share(self.asked))),
+            "fastest_meeting": self.fastest_meeting,
+            "fastest_meeting_label": label(self.fastest_meeting),
+            "fastest_meeting_ms": finite(self.fastest_meeting.map_or(f64::NAN, |i| rows[i].gpu_ms.median)),
+            "ratio": finite(self.ratio),
+            "tolerance": finite(self.tolerance),
+            "on_front": self.on_front(),
+            "level": finite(self.level),
+            "refused": self.refused,
+        })
+    }
 }
 
 /// One configuration's measurements.
@@ -80,15 +144,21 @@ pub struct SweepRow {
     pub lights_per_pixel_mean: f64,
     pub gbuffer_bytes_per_pixel: u32,
     pub output_bytes_per_pixel: u32,
+    /// The `E`s whose plan chose this configuration.
+    pub max_error: Vec<MaxError>,
+    /// The measured error over each `E` asked (the sweep's `max_errors` order): the largest
+    /// over the compared pixels and channels, as `check` measures it.
+    pub shares: Vec<(MaxError, f64)>,
     /// Why the configuration could not run (its other fields are then empty).
     pub error: Option<String>,
 }
 
 /// The CSV header and the JSON row keys, in order (the knobs' columns come after `culling`).
-pub const COLUMNS: [&str; 34] = [
+pub const COLUMNS: [&str; 35] = [
     "label",
     "default",
     "pareto",
+    "max_error",
     "culling_ran",
     // the knobs, KNOBS order
     "culling",
@@ -128,6 +198,8 @@ pub const COLUMNS: [&str; 34] = [
 #[derive(Clone, Debug)]
 pub struct SweepReport {
     pub rows: Vec<SweepRow>,
+    /// What each `E` asked chose ([`SweepOptions::max_errors`] order).
+    pub max_error: Vec<Pick>,
     pub width: u32,
     pub height: u32,
     pub repeats: u32,
@@ -136,7 +208,25 @@ pub struct SweepReport {
     pub reference: String,
 }
 
+/// The column of a row's measured error over `e`.
+pub fn share_column(e: MaxError) -> String {
+    format!("share_{}", e.name())
+}
+
 impl SweepRow {
+    /// Its measured error over `e` (NaN where it was not measured against `e`).
+    pub fn share(&self, e: MaxError) -> f64 {
+        self.shares
+            .iter()
+            .find(|(x, _)| *x == e)
+            .map_or(f64::NAN, |(_, s)| *s)
+    }
+
+    /// Whether its measured error meets `e` at every compared pixel.
+    pub fn meets(&self, e: MaxError) -> bool {
+        self.error.is_none() && self.share(e) <= 1.0
+    }
+
     /// The row as JSON: [`COLUMNS`] in order (per-pass spreads as `*_min` / `*_max` too), then
     /// `error`.
     pub fn to_json(&self) -> serde_json::Value {
@@ -152,6 +242,9 @@ impl SweepRow {
             m.insert(format!("{name}_min"), finite(s.min));
             m.insert(format!("{name}_max"), finite(s.max));
         }
+        for &(e, x) in &self.shares {
+            m.insert(share_column(e), finite(x));
+        }
         m.insert("error".into(), json!(self.error));
         serde_json::Value::Object(m)
     }
@@ -162,6 +255,15 @@ impl SweepRow {
             ("label", json!(self.label)),
             ("default", json!(self.default)),
             ("pareto", json!(self.pareto)),
+            (
+                "max_error",
+                json!(self
+                    .max_error
+                    .iter()
+                    .map(|e| e.name())
+                    .collect::<Vec<_>>()
+                    .join(" ")),
+            ),
             ("culling_ran", json!(self.culling_ran)),
         ];
         for (k, x) in &self.knobs {
@@ -297,7 +399,48 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
         return Err(Error::Invalid("--repeats must be at least 1".into()));
     }
     let base = scene.render.clone();
-    let configs = configurations(&base, &options.sets)?;
+    let mut configs = configurations(&base, &options.sets)?;
+    // max_error's choices first: each is a row (or marks the row it equals).
+    let mut picks = Vec::new();
+    if !options.max_errors.is_empty() {
+        if let Some(p) = options.progress {
+            p(0, configs.len(), "max_error: planning");
+        }
+        let plan = PlanOptions {
+            cache: options.cache.clone(),
+            recalibrate: options.recalibrate,
+            progress: None,
+        };
+        let choices = choose_each(ctx, scene, &options.max_errors, &plan)?;
+        for (&asked, choice) in options.max_errors.iter().zip(choices) {
+            let mut pick = Pick {
+                asked,
+                row: None,
+                kept: false,
+                predicted_ms: f64::NAN,
+                refused: None,
+                fastest_meeting: None,
+                ratio: f64::NAN,
+                tolerance: f64::NAN,
+                level: f64::NAN,
+            };
+            match choice {
+                Ok(c) => {
+                    let s = c.apply(scene).render;
+                    let row = configs.iter().position(|x| *x == s).unwrap_or_else(|| {
+                        configs.push(s);
+                        configs.len() - 1
+                    });
+                    (pick.row, pick.kept) = (Some(row), c.kept);
+                    pick.predicted_ms = c.chosen.predicted.total_ms;
+                }
+                // An E no configuration keeps: the sweep goes on and says so.
+                Err(Error::Invalid(m)) => pick.refused = Some(m),
+                Err(e) => return Err(e),
+            }
+            picks.push(pick);
+        }
+    }
     let total = configs.len();
     let say = |done: usize, what: &str| {
         if let Some(p) = options.progress {
@@ -343,7 +486,16 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
             let f = Frame::new(&s);
             let row = r.render_frame(ctx, &f, &read_gbuffer()).map(|out| {
                 let c = compare_to(&f, &out, &settings, &reference, mask.as_deref());
-                error_row(&c)
+                let es = &options.max_errors;
+                let measured = measured_against(&f, &out, &reference, mask.as_deref(), es);
+                SweepRow {
+                    shares: es
+                        .iter()
+                        .zip(measured)
+                        .map(|(&e, m)| (e, m.measured_share_max))
+                        .collect(),
+                    ..error_row(&c)
+                }
             });
             let mut row = match row {
                 Ok(row) => row,
@@ -357,6 +509,11 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
             };
             row.label = label;
             row.default = i == 0;
+            row.max_error = picks
+                .iter()
+                .filter(|p| p.row == Some(i))
+                .map(|p| p.asked)
+                .collect();
             row.knobs = KNOBS.iter().map(|k| (k.name, k.get(config))).collect();
             let plan = crate::plan::Plan::for_frame(&f);
             row.gbuffer_bytes_per_pixel = plan.gbuffer_bytes_per_pixel(&config.knobs);
@@ -394,7 +551,22 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
         }
         say(total, "done");
         mark_pareto(&mut rows);
+        // The brightest compared exact value (at most 1), where the plot draws each E.
+        let brightest = reference
+            .pixels
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| mask.as_ref().is_none_or(|m| m[*i]))
+            .map(|(_, p)| p.shaded.lo.min(p.shaded.hi).max_element())
+            .filter(|v| v.is_finite())
+            .fold(0.0f64, f64::max)
+            .min(1.0);
+        for p in &mut picks {
+            p.level = p.asked.at(brightest);
+            hold_to_front(p, &rows);
+        }
         Ok(SweepReport {
+            max_error: picks,
             rows,
             width: frame.width,
             height: frame.height,
@@ -442,6 +614,24 @@ fn error_row(c: &crate::check::CheckReport) -> SweepRow {
     }
 }
 
+/// Hold `pick`'s row against the fastest row that measurably meets its `E`.
+pub fn hold_to_front(pick: &mut Pick, rows: &[SweepRow]) {
+    let Some(chosen) = pick.row.and_then(|i| rows.get(i)) else {
+        return;
+    };
+    let fastest = rows
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.meets(pick.asked) && r.gpu_ms.median.is_finite())
+        .min_by(|x, y| x.1.gpu_ms.median.total_cmp(&y.1.gpu_ms.median));
+    pick.fastest_meeting = fastest.map(|(i, _)| i);
+    let spread = |r: &SweepRow| (r.gpu_ms.max - r.gpu_ms.min) / r.gpu_ms.median;
+    if let Some((_, f)) = fastest {
+        pick.ratio = chosen.gpu_ms.median / f.gpu_ms.median;
+        pick.tolerance = 0.15f64.max(spread(chosen)).max(spread(f));
+    }
+}
+
 /// Flag the rows no other row beats in both GPU time (median) and max abs error.
 pub fn mark_pareto(rows: &mut [SweepRow]) {
     let point = |r: &SweepRow| (r.gpu_ms.median, r.max_abs_error);
@@ -463,12 +653,18 @@ impl SweepReport {
     /// device could not run has empty measurements and its reason under `error`).
     pub fn to_csv(&self) -> String {
         let mut s = COLUMNS.join(",");
+        for p in &self.max_error {
+            s.push(',');
+            s.push_str(&share_column(p.asked));
+        }
         s.push_str(",error\n");
         for r in &self.rows {
             let cells: Vec<String> = r
                 .values()
                 .into_iter()
-                .map(|(_, v)| csv_cell(&v))
+                .map(|(_, v)| v)
+                .chain(self.max_error.iter().map(|p| finite(r.share(p.asked))))
+                .map(|v| csv_cell(&v))
                 .chain([csv_cell(&json!(r.error.clone().unwrap_or_default()))])
                 .collect();
             s.push_str(&cells.join(","));
@@ -487,6 +683,7 @@ impl SweepReport {
             "time": "GPU ms of the gbuffer, culling and lighting passes (median of the repeats)",
             "columns": COLUMNS.to_vec(),
             "rows": self.rows.iter().map(SweepRow::to_json).collect::<Vec<_>>(),
+            "max_error": self.max_error.iter().map(|p| p.to_json(&self.rows)).collect::<Vec<_>>(),
         })
     }
 
@@ -501,6 +698,19 @@ impl SweepReport {
                 label: r.label.clone(),
                 default: r.default,
                 pareto: r.pareto,
+                chosen_for: r.max_error.iter().map(|e| e.name()).collect(),
+            })
+            .collect()
+    }
+
+    /// Each `E` that chose a row, as a mark on the plot.
+    pub fn plot_marks(&self) -> Vec<crate::tools::plot::Mark> {
+        self.max_error
+            .iter()
+            .filter(|p| p.row.is_some())
+            .map(|p| crate::tools::plot::Mark {
+                label: p.asked.name(),
+                level: p.level,
             })
             .collect()
     }
@@ -540,6 +750,54 @@ impl SweepReport {
                 flags
             ));
         }
+        if !self.max_error.is_empty() {
+            s.push_str(&self.picks_markdown());
+        }
+        s
+    }
+
+    /// The table of what each `max_error` chose against the fastest row that meets it.
+    pub fn picks_markdown(&self) -> String {
+        let mut s = String::from(
+            "\n| max_error | chosen | plan | predicted ms | measured ms | measured x E | fastest that meets E | its ms | ratio | on the front |\n\
+             |---|---|---|---:|---:|---:|---|---:|---:|---|\n",
+        );
+        for p in &self.max_error {
+            let Some(row) = p.row.map(|i| &self.rows[i]) else {
+                let why = p.refused.as_deref().unwrap_or("");
+                s.push_str(&format!(
+                    "| {} | refused: {why} | | | | | | | | |\n",
+                    p.asked.name()
+                ));
+                continue;
+            };
+            let fastest = p.fastest_meeting.map(|i| &self.rows[i]);
+            s.push_str(&format!(
+                "| {} | {} | {} | {:.2} | {:.2} | {:.3} | {} | {} | {} | {} |\n",
+                p.asked.name(),
+                row.label,
+                if p.kept {
+                    "keeps E"
+                } else {
+                    "NOT kept (explicit knobs)"
+                },
+                p.predicted_ms,
+                row.gpu_ms.median,
+                row.share(p.asked),
+                fastest.map_or("none".into(), |r| r.label.clone()),
+                fastest.map_or("".into(), |r| format!("{:.2}", r.gpu_ms.median)),
+                if p.ratio.is_finite() {
+                    format!("{:.2}", p.ratio)
+                } else {
+                    String::new()
+                },
+                match (fastest, p.on_front()) {
+                    (None, _) => "no row meets E".to_string(),
+                    (_, true) => format!("yes (within {:.0}%)", 100.0 * p.tolerance),
+                    (_, false) => format!("NO (beyond {:.0}%)", 100.0 * p.tolerance),
+                }
+            ));
+        }
         s
     }
 
@@ -549,8 +807,12 @@ impl SweepReport {
     pub fn write(&self, dir: &Path, title: &str) -> Result<Vec<PathBuf>> {
         let json = serde_json::to_string_pretty(&self.to_json())
             .map_err(|e| Error::Invalid(format!("sweep.json: {e}")))?;
-        let (svg, png) =
-            crate::tools::plot::pareto(&self.plot_points(), &dir.join("pareto.svg"), title)?;
+        let (svg, png) = crate::tools::plot::pareto(
+            &self.plot_points(),
+            &self.plot_marks(),
+            &dir.join("pareto.svg"),
+            title,
+        )?;
         let files = vec![
             (dir.join("sweep.csv"), self.to_csv().into_bytes()),
             (dir.join("sweep.json"), (json + "\n").into_bytes()),
@@ -589,9 +851,34 @@ pub fn plot_points_of_json(v: &serde_json::Value) -> Result<Vec<crate::tools::pl
             label: r["label"].as_str().unwrap_or("?").to_string(),
             default: flag("default"),
             pareto: flag("pareto"),
+            chosen_for: r["max_error"]
+                .as_str()
+                .unwrap_or("")
+                .split_whitespace()
+                .map(str::to_string)
+                .collect(),
         });
     }
     Ok(points)
+}
+
+/// The `max_error` marks of a saved `sweep.json` (each `E` that chose a row).
+pub fn plot_marks_of_json(v: &serde_json::Value) -> Vec<crate::tools::plot::Mark> {
+    v["max_error"]
+        .as_array()
+        .map(|picks| {
+            picks
+                .iter()
+                .filter(|p| !p["row"].is_null())
+                .filter_map(|p| {
+                    Some(crate::tools::plot::Mark {
+                        label: p["max_error"].as_str()?.to_string(),
+                        level: p["level"].as_f64()?,
+                    })
+                })
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 /// Draw `dir/sweep.json`'s plot again (`dir/pareto.svg` and `.png`), titled for the scene
@@ -613,7 +900,8 @@ pub fn replot(dir: &Path, scene_name: &str) -> Result<Vec<PathBuf>> {
         v["device"].as_str().unwrap_or("?"),
     );
     let points = plot_points_of_json(&v)?;
-    let (svg, png) = crate::tools::plot::pareto(&points, &dir.join("pareto.svg"), &title)?;
+    let marks = plot_marks_of_json(&v);
+    let (svg, png) = crate::tools::plot::pareto(&points, &marks, &dir.join("pareto.svg"), &title)?;
     let files = vec![(dir.join("pareto.svg"), svg), (dir.join("pareto.png"), png)];
     crate::output::write_all_or_nothing(&files)?;
     Ok(files.into_iter().map(|(p, _)| p).collect())
