@@ -30,6 +30,10 @@ pub struct Needs {
     /// `positions = "depth"`: the frame's ray sum (see [`depth_displacement`]).
     pub depth: Option<f64>,
     pub f16: bool,
+    /// The inputs' rounding ([`rounding`]), with the magnitude the view-space point is
+    /// rounded relative to at this point (`point_scale`, see [`point_scale`]; 0: `|p|`).
+    pub rounding: bool,
+    pub point_scale: f64,
 }
 
 impl Needs {
@@ -38,10 +42,20 @@ impl Needs {
         oct8: false,
         depth: None,
         f16: false,
+        rounding: false,
+        point_scale: 0.0,
     };
 
     pub fn any(&self) -> bool {
-        self.oct16 || self.oct8 || self.depth.is_some() || self.f16
+        self.oct16 || self.oct8 || self.depth.is_some() || self.f16 || self.rounding
+    }
+
+    /// These needs at a point whose vertex transform's terms reach `scale`.
+    pub fn at_scale(&self, scale: f64) -> Needs {
+        Needs {
+            point_scale: scale,
+            ..*self
+        }
     }
 
     /// Both sets of errors.
@@ -51,6 +65,8 @@ impl Needs {
             oct8: self.oct8 || o.oct8,
             depth: self.depth.or(o.depth),
             f16: self.f16 || o.f16,
+            rounding: self.rounding || o.rounding,
+            point_scale: self.point_scale.max(o.point_scale),
         }
     }
 }
@@ -166,7 +182,7 @@ fn moved(
     n: DVec3,
     v: DVec3,
     model: SpecularModel,
-    value: DVec3,
+    range: (DVec3, DVec3),
     q: &Perturb,
 ) -> DVec3 {
     let big = |x: DVec3| x.abs().max_element() > q.overflow;
@@ -298,9 +314,51 @@ fn moved(
     let c_hi = s_hi * inner_hi * (1.0 + q.rel_out) + flush;
     let c_lo = (s_lo * inner_lo * (1.0 - q.rel_out) - flush).max(DVec3::ZERO);
     let c_lo = DVec3::select(c_hi.cmplt(DVec3::splat(q.floor)), DVec3::ZERO, c_lo);
-    let e = (c_hi - value).max(value - c_lo).max(DVec3::ZERO);
+    // Measured from the exact interval (what `check` and `max_error` measure from): a
+    // discontinuity the interval already spans costs nothing more.
+    let (lo, hi) = range;
+    let e = (c_hi - hi).max(lo - c_lo).max(DVec3::ZERO);
     // NaN (an infinite intensity times a zero factor) is no bound: infinite.
     DVec3::select(e.cmpge(DVec3::ZERO), e, inf)
+}
+
+/// The inputs' rounding at unit roundoff `u` (f32's or f64's): the view-space point, made by
+/// the vertex transform (each coordinate a sum of products whose terms reach `scale`) and
+/// interpolated, is off by up to `8 u scale`; the light's position, rounded from the host's
+/// f64, and the difference `l - p` by `u` of their magnitudes each; the normal (transformed,
+/// interpolated, normalized), `l`, `v` and each dot product by `8 u`; the falloff and the
+/// products by `8 u` relative. Not capped at `x <= 1`: rounding can align a mirror exactly.
+fn rounding_perturb(u: f64, p: DVec3, scale: f64, light_at: Option<DVec3>) -> Perturb {
+    let point = 8.0 * u * scale.max(p.length());
+    let dp = point + light_at.map_or(0.0, |lp| 2.0 * u * (lp.length() + (lp - p).length()));
+    Perturb {
+        dn: 8.0 * u,
+        dp,
+        dp_view: point,
+        dl: 8.0 * u,
+        dv: 8.0 * u,
+        dcos: 8.0 * u,
+        rel_att: 8.0 * u,
+        rel_out: 8.0 * u,
+        clamp_unit: false,
+        att_max: f64::INFINITY,
+        overflow: f64::INFINITY,
+        ..Perturb::default()
+    }
+}
+
+/// The magnitude the vertex transform's terms reach at vertex `x` (model space) under
+/// `model_view`: per view coordinate `sum_j |M_ij x_j| + |M_i3|`, the largest. f32 rounds
+/// the view-space point relative to this, not to `|p|` (a far camera: large terms that
+/// cancel).
+pub fn point_scale(model_view: &glam::DMat4, x: DVec3) -> f64 {
+    let m = model_view;
+    (0..3)
+        .map(|i| {
+            let r = m.row(i);
+            (r.x * x.x).abs() + (r.y * x.y).abs() + (r.z * x.z).abs() + r.w.abs()
+        })
+        .fold(0.0, f64::max)
 }
 
 /// The perturbation of `normals = "oct<bits>"`.
@@ -341,7 +399,8 @@ fn f16_perturb(p: DVec3, light_at: Option<DVec3>) -> Perturb {
     }
 }
 
-/// The knob errors of one light at `(p, n)` whose exact contribution is `value`.
+/// The knob errors of one light at `(p, n)` whose exact contribution lies in `range` (its
+/// interval: `(lo, hi)`), measured from that interval.
 #[allow(clippy::too_many_arguments)]
 pub fn light_errors(
     light: &Light,
@@ -349,16 +408,16 @@ pub fn light_errors(
     p: DVec3,
     n: DVec3,
     model: SpecularModel,
-    value: DVec3,
+    range: (DVec3, DVec3),
     needs: &Needs,
 ) -> KnobErrors {
     let v = crate::math::normalize_or_zero(-p);
     let mut k = KnobErrors::default();
     if needs.oct16 {
-        k.oct16 = moved(light, m, p, n, v, model, value, &oct(16));
+        k.oct16 = moved(light, m, p, n, v, model, range, &oct(16));
     }
     if needs.oct8 {
-        k.oct8 = moved(light, m, p, n, v, model, value, &oct(8));
+        k.oct8 = moved(light, m, p, n, v, model, range, &oct(8));
     }
     if let Some(rays) = needs.depth {
         let dp = depth_displacement(p, rays);
@@ -370,7 +429,14 @@ pub fn light_errors(
             overflow: f64::INFINITY,
             ..Perturb::default()
         };
-        k.depth = moved(light, m, p, n, v, model, value, &q);
+        k.depth = moved(light, m, p, n, v, model, range, &q);
+    }
+    if needs.rounding {
+        let at = light.position();
+        let q32 = rounding_perturb(F32_U, p, needs.point_scale, at);
+        k.rounding32 = moved(light, m, p, n, v, model, range, &q32);
+        let q64 = rounding_perturb(f64::EPSILON / 2.0, p, needs.point_scale, at);
+        k.rounding64 = moved(light, m, p, n, v, model, range, &q64);
     }
     if needs.f16 {
         let q = f16_perturb(p, light.position());
@@ -379,7 +445,7 @@ pub fn light_errors(
         {
             k.f16 = DVec3::splat(f64::INFINITY);
         } else {
-            k.f16 = moved(light, m, p, n, v, model, value, &q);
+            k.f16 = moved(light, m, p, n, v, model, range, &q);
         }
     }
     k
@@ -414,7 +480,7 @@ pub fn f32_rounding_error(
         ..Perturb::default()
     };
     let v = crate::math::normalize_or_zero(-p);
-    moved(light, m, p, n, v, model, value, &q)
+    moved(light, m, p, n, v, model, (value, value), &q)
 }
 
 /// [`crate::lighting::shade_interval_of`] with the knob errors `needs` asks for.
@@ -431,7 +497,15 @@ pub fn shade_of<'a>(
     for light in lights {
         let mut c = light_interval(light, m, p, n, model, eps);
         if needs.any() {
-            c.knob = light_errors(light, m, p, n, model, c.value, needs);
+            c.knob = light_errors(
+                light,
+                m,
+                p,
+                n,
+                model,
+                (c.lo.min(c.hi), c.lo.max(c.hi)),
+                needs,
+            );
         }
         out.add(&c);
     }
@@ -473,6 +547,7 @@ pub fn needs_for(
             )
         }),
         f16: knobs.precision == Precision::F16,
+        ..Needs::NONE
     }
 }
 
@@ -542,7 +617,7 @@ mod tests {
                             oct16: bits == 16,
                             ..Needs::NONE
                         };
-                        let k = light_errors(&light, &m, p, n, model, exact, &needs);
+                        let k = light_errors(&light, &m, p, n, model, (exact, exact), &needs);
                         let bound = if bits == 8 { k.oct8 } else { k.oct16 };
                         for _ in 0..8 {
                             let n2 = tilt(n, t * rng.unit().sqrt(), &mut rng);
@@ -582,7 +657,7 @@ mod tests {
                     depth: Some(1e9),
                     ..Needs::NONE
                 };
-                let k = light_errors(&light, &m, p, n, model, exact, &needs);
+                let k = light_errors(&light, &m, p, n, model, (exact, exact), &needs);
                 let dp = depth_displacement(p, 1e9);
                 for _ in 0..4 {
                     let dir = tilt(DVec3::X, std::f64::consts::PI * rng.unit(), &mut rng);
@@ -592,6 +667,71 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The rounding model bounds the contribution of a light whose inputs are rounded to f32
+    /// (the point, the light's position and the normal, each rounded as the GPU receives
+    /// them: a far camera makes the point's terms large) and moved by the model's own
+    /// perturbation; near a light a few f32 ulps from the surface it is unbounded in effect
+    /// (larger than the value), which is what f32 cannot reach.
+    #[test]
+    fn rounding_errors_bound_rounded_inputs() {
+        let mut rng = crate::rng::SeededRng::new(13);
+        let m = material(40.0);
+        let r32 = |v: DVec3| v.as_vec3().as_dvec3();
+        let mut worst = 0.0f64;
+        for model in [SpecularModel::Phong, SpecularModel::Blinn] {
+            for k in 0..3000 {
+                // Every third point seen by a camera 1000 away (large terms, small p).
+                let scale = if k % 3 == 0 { 1000.0 } else { 0.0 };
+                let p = DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, -2.0 - rng.unit());
+                let n = tilt(DVec3::Z, 1.4 * rng.unit(), &mut rng);
+                let at = DVec3::new(4.0 * rng.unit() - 2.0, 4.0 * rng.unit() - 2.0, -rng.unit());
+                let light = point(at);
+                let c = light_interval(&light, &m, p, n, model, 0.0);
+                let needs = Needs {
+                    rounding: true,
+                    point_scale: scale,
+                    ..Needs::NONE
+                };
+                let bound = light_errors(&light, &m, p, n, model, (c.lo, c.hi), &needs).rounding32;
+                let u = F32_U;
+                let dp = 8.0 * u * p.length().max(scale);
+                for j in 0..4 {
+                    // Rounded as the GPU gets them, then moved as far as the model allows.
+                    let (p2, n2, at2) = if j == 0 {
+                        (r32(p), r32(n).normalize(), r32(at))
+                    } else {
+                        let dir = tilt(DVec3::X, std::f64::consts::PI * rng.unit(), &mut rng);
+                        (p + dir * dp, tilt(n, 8.0 * u * rng.unit(), &mut rng), at)
+                    };
+                    let moved = light_interval(&point(at2), &m, p2, n2, model, 0.0).value;
+                    // Measured from the exact interval, as the ledger is.
+                    let e = (c.lo - moved).max(moved - c.hi).max(DVec3::ZERO);
+                    assert!(
+                        e.cmple(bound * (1.0 + 1e-9) + DVec3::splat(1e-15)).all(),
+                        "{model:?}: {e} > {bound} (j {j}, scale {scale})"
+                    );
+                    worst = worst.max((e / bound.max(DVec3::splat(1e-300))).max_element());
+                }
+            }
+        }
+        // Not vacuous: somewhere a perturbation uses a good part of the bound.
+        assert!(worst > 0.1, "largest share of the bound {worst}");
+        // A light 1e-5 above a point 1000 away: its rounding alone may move the value by
+        // more than the value.
+        let p = DVec3::new(0.0, 0.0, -1000.0);
+        let light = point(p + DVec3::new(0.0, 1e-5, 0.0));
+        let n = DVec3::Y;
+        let c = light_interval(&light, &m, p, n, SpecularModel::Phong, 0.0);
+        let needs = Needs {
+            rounding: true,
+            ..Needs::NONE
+        };
+        let k = light_errors(&light, &m, p, n, SpecularModel::Phong, (c.lo, c.hi), &needs);
+        assert!(k.rounding32.max_element() > c.value.max_element(), "{k:?}");
+        // f64 resolves it.
+        assert!(k.rounding64.max_element() < 1e-6 * c.value.max_element(), "{k:?}");
     }
 
     #[test]
@@ -615,7 +755,15 @@ mod tests {
         };
         let p = DVec3::new(0.0, 0.0, -2.0);
         let value = light_interval(&light, &m, p, DVec3::Z, SpecularModel::Phong, 0.0).value;
-        let k = light_errors(&light, &m, p, DVec3::Z, SpecularModel::Phong, value, &needs);
+        let k = light_errors(
+            &light,
+            &m,
+            p,
+            DVec3::Z,
+            SpecularModel::Phong,
+            (value, value),
+            &needs,
+        );
         assert!(k.f16.max_element().is_infinite());
     }
 }

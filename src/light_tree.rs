@@ -765,6 +765,9 @@ fn group_knob_errors(
     if needs.depth.is_some() {
         k.depth = most;
     }
+    if needs.rounding {
+        (k.rounding32, k.rounding64) = (most, most);
+    }
     if needs.f16 {
         let beyond = [g.ambient, w_d, g.specular]
             .iter()

@@ -144,6 +144,12 @@ pub struct KnobErrors {
     pub depth: DVec3,
     /// `precision = "f16"`: `shade_light` in f16 arithmetic.
     pub f16: DVec3,
+    /// The rounding of the inputs themselves (view-space point, normal, light position) and
+    /// of each operation, in f32 and in f64: what the lighting's own arithmetic may move the
+    /// value by however it sums (`knob_error::rounding`). Near a singular light (one a few
+    /// ulps from the surface) it is what f32 cannot reach.
+    pub rounding32: DVec3,
+    pub rounding64: DVec3,
 }
 
 impl Shaded {
@@ -164,6 +170,8 @@ impl KnobErrors {
         self.oct8 += o.oct8;
         self.depth += o.depth;
         self.f16 += o.f16;
+        self.rounding32 += o.rounding32;
+        self.rounding64 += o.rounding64;
     }
 }
 

@@ -67,13 +67,31 @@ pub enum Surface {
 }
 
 /// The vertex stage saturates at f32's largest value before the colour is interpolated
-/// (gbuffer.vert): so does the reference.
+/// (gbuffer.vert): so does the reference. A knob error of a saturated channel shrinks with
+/// it: what was a relative error of the exact value (`e / lo`) is that of the saturated
+/// one (`e / lo x max`); an unbounded one stays unbounded.
 pub fn saturated(c: Shaded) -> Shaded {
-    let sat = |v: DVec3| v.min(DVec3::splat(f32::MAX as f64));
+    let max = f32::MAX as f64;
+    let sat = |v: DVec3| v.min(DVec3::splat(max));
+    let lo = c.lo.min(c.hi);
+    let scale = DVec3::select(lo.cmpgt(DVec3::splat(max)), max / lo, DVec3::ONE);
+    let shrink = |e: DVec3| DVec3::select(e.cmplt(DVec3::splat(f64::INFINITY)), e * scale, e);
+    let mut knob = c.knob;
+    for e in [
+        &mut knob.oct16,
+        &mut knob.oct8,
+        &mut knob.depth,
+        &mut knob.f16,
+        &mut knob.rounding32,
+        &mut knob.rounding64,
+    ] {
+        *e = shrink(*e);
+    }
     Shaded {
         value: sat(c.value),
         lo: sat(c.lo),
         hi: sat(c.hi),
+        knob,
         ..c
     }
 }
@@ -132,6 +150,9 @@ struct ViewObject {
     normal: Vec<DVec3>,
     /// Vertex-lit colour interval (flat, Gouraud).
     color: Vec<Shaded>,
+    /// Per vertex, what the vertex transform's terms reach (`knob_error::point_scale`; only
+    /// where the inputs' rounding is asked for).
+    scale: Vec<f64>,
 }
 
 /// Render `frame` on the CPU. `eps` widens discontinuous lighting tests into intervals
@@ -193,6 +214,14 @@ pub fn render_reference_sampled(
                 .iter()
                 .map(|v| normalize_or_zero(o.normal_matrix * v.normal))
                 .collect();
+            let scale: Vec<f64> = if needs.rounding {
+                o.vertices
+                    .iter()
+                    .map(|v| crate::knob_error::point_scale(&o.model_view, v.position))
+                    .collect()
+            } else {
+                Vec::new()
+            };
             let (mut evals, mut bound) = (0, 0.0f64);
             let color = if o.shading == ShadingModel::Phong {
                 Vec::new()
@@ -201,7 +230,14 @@ pub fn render_reference_sampled(
                 (0..o.vertices.len())
                     .map(|i| {
                         let (p, n) = vertex_inputs(frame, k, i);
-                        let t = sum.shade(m, p, n, frame.specular, eps);
+                        // Of the knob models only the inputs' rounding acts on the vertex
+                        // stage's own lighting.
+                        let vertex_needs = Needs {
+                            rounding: needs.rounding,
+                            point_scale: scale.get(i).copied().unwrap_or(0.0),
+                            ..Needs::NONE
+                        };
+                        let t = sum.shade_with(m, p, n, frame.specular, eps, &vertex_needs);
                         let (e, b) = cost(&t, n_lights);
                         evals += e;
                         bound = bound.max(b);
@@ -213,6 +249,7 @@ pub fn render_reference_sampled(
                 position,
                 normal,
                 color,
+                scale,
             };
             (view, evals, bound)
         })
@@ -462,7 +499,11 @@ fn shade_pixel(
             let p = mix(&|i| v.position[i], b);
             let n = normalize_or_zero(mix(&|i| v.normal[i], weights));
             let m = &frame.materials[o.material];
-            let t = sum.shade_with(m, p, n, frame.specular, eps, needs);
+            let scale = idx
+                .iter()
+                .filter_map(|&i| v.scale.get(i))
+                .fold(0.0f64, |a, &b| a.max(b));
+            let t = sum.shade_with(m, p, n, frame.specular, eps, &needs.at_scale(scale));
             cost_of = cost(&t, frame.lights.len());
             let material = o.material;
             (t.shaded, Surface::Fragment { p, n, material })
@@ -475,8 +516,13 @@ fn shade_pixel(
                 pow_err: mix(&|i| v.color[i].pow_err, weights),
                 spec_alpha: mix(&|i| v.color[i].spec_alpha, weights),
                 // The lossy knobs act on what the lighting pass reads; vertex colours are
-                // lit in the vertex stage, in f32, from the vertex data.
-                knob: crate::lighting::KnobErrors::default(),
+                // lit in the vertex stage, in f32, from the vertex data: only the inputs'
+                // rounding moves them.
+                knob: crate::lighting::KnobErrors {
+                    rounding32: mix(&|i| v.color[i].knob.rounding32, weights),
+                    rounding64: mix(&|i| v.color[i].knob.rounding64, weights),
+                    ..Default::default()
+                },
             },
             Surface::Vertices {
                 object: t.object,

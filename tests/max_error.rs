@@ -11,7 +11,7 @@ use deferred_phong::check::{check_with, CheckOptions};
 use deferred_phong::scene::{builtin_scene, Scene};
 use deferred_phong::settings::{apply, MaxError, Normals, Precision};
 use deferred_phong::tools::cost_model::{CostModel, Source};
-use deferred_phong::tools::max_error::{choose, PlanOptions};
+use deferred_phong::tools::max_error::{audit, choose, PlanOptions};
 use deferred_phong::tools::sweep::{sweep, SweepOptions};
 
 #[test]
@@ -419,6 +419,72 @@ fn sweep_marks_what_max_error_picks() {
     assert!((marks[0].level - 1.0 / 64.0).abs() < 1e-15);
     assert!(report.to_markdown().contains("| 8bit |"));
     drop(report);
+    assert_clean(ctx);
+}
+
+/// Never violated: on every kind of scene the tests render (the built-in scene, the scene
+/// file with every feature, lights in a cloud over floor, sphere and torus, the many-lights
+/// family's three variants), a plan that claims `E` keeps it as measured, for every `E` the
+/// issue names (1e-7 only with f64, or refused with the smallest reachable). A refusal is
+/// allowed (the plan telling the truth); a claim the frame breaks is not.
+#[test]
+fn a_plan_never_claims_an_error_its_frame_breaks() {
+    let ctx = ctx();
+    let cache = shared_cache();
+    let es = [
+        MaxError::Radiance(1.0 / 64.0),
+        MaxError::Radiance(1.0 / 256.0),
+        MaxError::Srgb(8),
+        MaxError::Radiance(1e-4),
+        MaxError::Radiance(1e-7),
+    ];
+    let small = |mut s: Scene, w: u32, h: u32| {
+        s.render.width = w;
+        s.render.height = h;
+        s.render.explicit.clear();
+        s
+    };
+    let mut scenes: Vec<(String, Scene)> = vec![
+        ("built-in".into(), small_builtin()),
+        (
+            "all_features.toml".into(),
+            small(
+                deferred_phong::scene::load_scene(&scenes_dir().join("all_features.toml")).unwrap(),
+                64,
+                48,
+            ),
+        ),
+        (
+            "light cloud".into(),
+            floor_sphere_torus(
+                "[[light_cloud]]\ncount = 12\nseed = 3\ntype = \"point\"\nbounds_min = [-3, 0.2, -3]\n\
+                 bounds_max = [3, 1.0, 2]\nambient = [0, 0]\ndiffuse = [0.05, 0.15]\nspecular = [0.05, 0.2]\n\
+                 attenuation = [2, 0, 1]\n",
+            ),
+        ),
+    ];
+    for variant in ["point", "spot", "range"] {
+        let s = deferred_phong::tools::many_lights::scene(256, variant).unwrap();
+        scenes.push((format!("many lights, 256 {variant}"), small(s, 64, 36)));
+    }
+    let mut claims = 0;
+    for (name, s) in &scenes {
+        let audits = audit(&ctx, s, &es, &plan_options(cache)).unwrap();
+        for a in &audits {
+            println!(
+                "{name}, {}: {:?} {:?} planned {:.3} measured {:.3}",
+                a.max_error, a.chosen, a.refused, a.planned_share, a.measured_share
+            );
+            assert!(!a.violated(), "{name}, {}: {a:?}", a.max_error);
+            if a.kept {
+                claims += 1;
+                assert!(a.check_passed, "{name}, {}: {a:?}", a.max_error);
+            }
+        }
+        // The loose ones are kept everywhere: a refusal there would make this test vacuous.
+        assert!(audits[0].kept && audits[2].kept, "{name}: {audits:?}");
+    }
+    assert!(claims >= 3 * scenes.len(), "{claims} claims");
     assert_clean(ctx);
 }
 

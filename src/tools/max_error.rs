@@ -291,7 +291,13 @@ fn ledger_pass(
             let s = &r.shaded;
             let lo = s.lo.min(s.hi);
             let mag = s.lo.abs().max(s.hi.abs());
-            let hdr = hdr_f16_error(mag, batches);
+            // f16 output cannot hold a value beyond its range: unbounded there (check
+            // matches saturated channels; max_error asked for the value).
+            let hdr = DVec3::select(
+                mag.cmplt(DVec3::splat(crate::knob_error::F16_MAX)),
+                hdr_f16_error(mag, batches),
+                DVec3::splat(f64::INFINITY),
+            );
             match r.surface {
                 Surface::Background => PixelLedger {
                     xy,
@@ -309,9 +315,13 @@ fn ledger_pass(
                 _ => PixelLedger {
                     xy,
                     lo,
-                    // The tolerance at the interval's far end.
-                    f32: tol.bound(s) + tol.rtol * (mag - s.value.abs()).max(DVec3::ZERO),
-                    f64: f64_error(mag, s.pow_err, frame.lights.len()),
+                    // The tolerance at the interval's far end, and the inputs' rounding (the
+                    // tolerance is fitted to well-conditioned pixels; near a singular light
+                    // the rounding term is what f32 cannot reach).
+                    f32: tol.bound(s)
+                        + tol.rtol * (mag - s.value.abs()).max(DVec3::ZERO)
+                        + s.knob.rounding32,
+                    f64: f64_error(mag, s.pow_err, frame.lights.len()) + s.knob.rounding64,
                     oct16: s.knob.oct16,
                     oct8: s.knob.oct8,
                     depth: s.knob.depth,
@@ -507,6 +517,8 @@ impl<'s> Shared<'s> {
         settings.needs = lossy.iter().fold(Needs::NONE, |n, k| {
             n.union(&needs_for(k, &frame.projection, w, h))
         });
+        // And what the inputs' own rounding may move each value by, in f32 and f64.
+        settings.needs.rounding = true;
         let held = frame.lights.iter().filter(|l| in_tree(l)).count() as f64;
         // The tree may widen the exact value's interval by a quarter of the smallest E: the
         // ledger is evaluated at the interval's ends, so a wider one only costs budget.
@@ -806,6 +818,84 @@ impl<'s> Shared<'s> {
             candidates: candidates.len(),
         })
     }
+}
+
+/// What planning a scene for one `E` did, measured: the plan's claim against the frame it
+/// chose, as `check` measures it.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Audit {
+    pub max_error: String,
+    /// The chosen configuration's label (`None`: refused).
+    pub chosen: Option<String>,
+    /// Why no configuration was chosen.
+    pub refused: Option<String>,
+    /// The plan's claim: its ledger keeps `E` (false where explicit knobs spend more).
+    pub kept: bool,
+    /// The ledger's largest share of `E`, and the measured one (largest error over `E` at
+    /// any compared pixel and channel).
+    pub planned_share: f64,
+    pub measured_share: f64,
+    pub worst_pixel: (u32, u32),
+    /// Whether `check` passed the planned frame (every pixel within its ledger, and `E`).
+    pub check_passed: bool,
+}
+
+impl Audit {
+    /// The plan said it keeps `E` and the frame does not: the one outcome that must never
+    /// happen. (A refusal, or explicit knobs that spend more, is the plan telling the truth.)
+    pub fn violated(&self) -> bool {
+        use std::cmp::Ordering::{Equal, Less};
+        // NaN (nothing measured) counts as violated.
+        self.kept && !matches!(self.measured_share.partial_cmp(&1.0), Some(Less | Equal))
+    }
+}
+
+/// Plan `scene` for each of `es`, render each choice and measure it against its `E`
+/// (`stress --max-error`, and the tests that hold "never violated").
+pub fn audit(
+    ctx: &Context,
+    scene: &Scene,
+    es: &[MaxError],
+    options: &PlanOptions<'_>,
+) -> Result<Vec<Audit>> {
+    let choices = choose_each(ctx, scene, es, options)?;
+    let mut out = Vec::with_capacity(es.len());
+    for (&e, choice) in es.iter().zip(choices) {
+        let mut a = Audit {
+            max_error: e.name(),
+            chosen: None,
+            refused: None,
+            kept: false,
+            planned_share: f64::NAN,
+            measured_share: f64::NAN,
+            worst_pixel: (0, 0),
+            check_passed: false,
+        };
+        match choice {
+            Ok(c) => {
+                let mut planned = c.apply(scene);
+                planned.render.max_error = Some(e);
+                let report = crate::check::check_with(
+                    ctx,
+                    &planned,
+                    &crate::check::CheckOptions::default(),
+                )?;
+                let m = report
+                    .max_error
+                    .ok_or_else(|| Error::Invalid("check measured no max_error".into()))?;
+                a.chosen = Some(c.chosen.label.clone());
+                a.kept = c.kept;
+                a.planned_share = c.chosen.share;
+                a.measured_share = m.measured_share_max;
+                a.worst_pixel = m.worst_pixel;
+                a.check_passed = report.pass;
+            }
+            Err(Error::Invalid(m)) => a.refused = Some(m),
+            Err(err) => return Err(err),
+        }
+        out.push(a);
+    }
+    Ok(out)
 }
 
 /// Where a candidate's ledger peaks, in words.

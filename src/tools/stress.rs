@@ -122,6 +122,14 @@ fn lit(extra: &str) -> String {
 }
 
 impl Case {
+    /// The case's scene, validated (an error for the cases that must be refused).
+    pub fn scene(&self) -> Result<Scene> {
+        match &self.source {
+            Source::Toml(t) => parse_scene(t, "stress", Path::new("")),
+            Source::Built(f) => f().and_then(|s| s.validate("stress").map(|_| s)),
+        }
+    }
+
     /// A case from scene text and its expectation.
     pub fn from_toml(name: &str, class: &'static str, toml: String, expect: Expect) -> Case {
         Case {
@@ -601,11 +609,7 @@ fn run_case(ctx: &Context, renderer: &mut Renderer, case: &Case) -> Result<Outco
         pixels_wrong: None,
         pixels_saturated: None,
     };
-    let scene = match &case.source {
-        Source::Toml(t) => parse_scene(t, "stress", Path::new("")),
-        Source::Built(f) => f().and_then(|s| s.validate("stress").map(|_| s)),
-    };
-    let scene = match (scene, &case.expect) {
+    let scene = match (case.scene(), &case.expect) {
         (Err(e), Expect::Refused { field, reason }) => {
             let m = e.to_string();
             o.ok = m.contains(field) && m.contains(reason) && m.len() < 300;
@@ -721,6 +725,80 @@ fn check_property(
             (d <= *tol, format!("normal off by {d:.1e}"))
         }
     })
+}
+
+/// One case planned for one `E` ([`audit`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct AuditRow {
+    pub name: String,
+    pub class: &'static str,
+    #[serde(flatten)]
+    pub audit: crate::tools::max_error::Audit,
+}
+
+/// `stress --max-error`: plan every case that renders for each of `es`, render the choice
+/// and measure it against its `E` (`max_error` must never claim an `E` the frame breaks).
+pub fn audit(
+    ctx: &Context,
+    cases: &[Case],
+    es: &[crate::settings::MaxError],
+    options: &crate::tools::max_error::PlanOptions<'_>,
+    mut progress: impl FnMut(usize),
+) -> Result<Vec<AuditRow>> {
+    let mut out = Vec::new();
+    for (k, case) in cases.iter().enumerate() {
+        if let (Expect::Renders(_), Ok(scene)) = (&case.expect, case.scene()) {
+            for a in crate::tools::max_error::audit(ctx, &scene, es, options)? {
+                out.push(AuditRow {
+                    name: case.name.clone(),
+                    class: case.class,
+                    audit: a,
+                });
+            }
+        }
+        progress(k + 1);
+    }
+    Ok(out)
+}
+
+/// The Markdown table `stress --max-error` prints.
+pub fn audit_table(rows: &[AuditRow]) -> String {
+    let mut s = String::from(
+        "| case | class | max_error | plan | planned x E | measured x E | check | ok |\n\
+         |---|---|---|---|---:|---:|---|---|\n",
+    );
+    for r in rows {
+        let a = &r.audit;
+        let plan = match (&a.chosen, &a.refused) {
+            (Some(c), _) if a.kept => format!("keeps E: {c}"),
+            (Some(c), _) => format!("NOT kept (explicit knobs): {c}"),
+            (None, Some(why)) => format!("refused: {why}"),
+            (None, None) => "-".into(),
+        };
+        let num = |x: f64| {
+            if x.is_nan() {
+                "-".to_string()
+            } else {
+                format!("{x:.3}")
+            }
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.name,
+            r.class,
+            a.max_error,
+            plan.replace('|', "/"),
+            num(a.planned_share),
+            num(a.measured_share),
+            match (&a.chosen, a.check_passed) {
+                (None, _) => "-",
+                (_, true) => "passes",
+                (_, false) => "FAILS",
+            },
+            if a.violated() { "**VIOLATED**" } else { "yes" }
+        ));
+    }
+    s
 }
 
 /// The Markdown table `stress` prints.
