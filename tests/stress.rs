@@ -21,6 +21,40 @@ fn every_stress_case_behaves() {
     assert_clean(ctx);
 }
 
+/// `stress --max-error`: over the whole catalogue, a plan that claims `E` keeps it as
+/// measured (a refusal is allowed: the smallest reachable error is above `E` where values
+/// are beyond what f32 resolves). Through the command line, which exits 1 on a broken claim.
+#[test]
+fn no_plan_breaks_its_claim_on_the_catalogue() {
+    let cache = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("stress-cost-model");
+    let run = cli()
+        .args(["stress", "--json", "--max-error", "1/256,8bit,1e-7"])
+        .env("DEFERRED_PHONG_CACHE", &cache)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    let rows: Vec<serde_json::Value> = String::from_utf8_lossy(&run.stdout)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let rendered = catalogue()
+        .iter()
+        .filter(|c| matches!(c.expect, deferred_phong::tools::stress::Expect::Renders(_)))
+        .count();
+    assert_eq!(rows.len(), 3 * rendered);
+    let kept = rows.iter().filter(|r| r["kept"] == true).count();
+    // Most cases keep 8 bits: the audit is not vacuous.
+    assert!(kept > rendered, "{kept} kept of {} plans", rows.len());
+    for r in &rows {
+        if r["kept"] == true {
+            let m = r["measured_share"].as_f64().unwrap();
+            assert!(m <= 1.0, "{r}");
+        }
+    }
+}
+
 #[test]
 fn the_stress_command_prints_every_case_and_exits_0() {
     let run = cli()

@@ -69,15 +69,16 @@ fn audit(ui: Ui, a: &Args, list: &str) -> Result<bool> {
         for r in &rows {
             print_json(&serde_json::json!(r));
         }
-    } else {
-        ui.say(&stress::audit_table(&rows));
     }
     let violated = rows.iter().filter(|r| r.audit.violated()).count();
     let refused = rows.iter().filter(|r| r.audit.refused.is_some()).count();
-    ui.say(&format!(
-        "{} plans: {violated} violated, {refused} refused",
-        rows.len()
-    ));
+    if !a.json {
+        ui.say(&stress::audit_table(&rows));
+        ui.say(&format!(
+            "{} plans: {violated} violated, {refused} refused",
+            rows.len()
+        ));
+    }
     if violated > 0 {
         log::error!(
             "{violated} of {} plans broke the E they claimed",
