@@ -450,7 +450,23 @@ rvec3 shade_light(LIGHT_T L, MATERIAL_T m, rvec3 p, rvec3 n, rvec3 v) {
     I += ks_spec * LIGHT_LS_OF(L);                                // k_s max(0, r.v)^alpha L_s
 #endif
     real s = att * spot;
-    return s > real(0) ? s * I : rvec3(0);                        // never 0 * Inf
+    if (!(s > real(0))) return rvec3(0);                          // never 0 * Inf
+#if BRACKET_SCALED
+    // The plan found a light whose bracket can near the arithmetic's largest value (three
+    // terms near 3e38 overflow the sum although its product with a small falloff, s = 1e-3,
+    // is representable): scale each term by s first. Two more products per light, so only
+    // where a scene needs it (plan::Plan::bracket_max).
+    precise rvec3 scaled = (s * kd_nl) * LIGHT_LD_OF(L);
+#if AMBIENT_TERM
+    scaled += (s * ka) * LIGHT_LA_OF(L);
+#endif
+#if SPECULAR_TERM
+    scaled += (s * ks_spec) * LIGHT_LS_OF(L);
+#endif
+    return scaled;
+#else
+    return s * I;
+#endif
 }
 
 // Radiance beyond f32 (Inf) is written as F32_MAX, and the host counts such pixels

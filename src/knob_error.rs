@@ -731,7 +731,10 @@ mod tests {
         let k = light_errors(&light, &m, p, n, SpecularModel::Phong, (c.lo, c.hi), &needs);
         assert!(k.rounding32.max_element() > c.value.max_element(), "{k:?}");
         // f64 resolves it.
-        assert!(k.rounding64.max_element() < 1e-6 * c.value.max_element(), "{k:?}");
+        assert!(
+            k.rounding64.max_element() < 1e-6 * c.value.max_element(),
+            "{k:?}"
+        );
     }
 
     #[test]

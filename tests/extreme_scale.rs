@@ -190,6 +190,66 @@ scale = 0.5
     assert_eq!(report.end_to_end.pixels_saturated, out.saturated_pixels);
 }
 
+/// A light whose three terms each approach f32's largest value under a small falloff
+/// (intensities 3e38, `c = 1e3`): the bracket `k_a L_a + k_d (n.l) L_d + k_s spec L_s`
+/// overflows f32 although the light's contribution (about 1e36) does not. Where the bracket
+/// overflowed, the shader scales each term by the falloff first: no pixel saturates and the
+/// image passes check (without, 94 of 768 pixels at 32x24 saturated and were called wrong:
+/// issue 18's first class). Per fragment and per vertex.
+#[test]
+fn a_bracket_beyond_f32_under_a_small_falloff_is_not_saturated() {
+    for shading in ["phong", "gouraud"] {
+        let s = parse(&format!(
+            r#"
+[render]
+width = 48
+height = 36
+
+[camera]
+position = [0, 1.5, 4]
+target = [0, 0, 0]
+fov_deg = 45
+
+[[material]]
+name = "m"
+ka = 1
+kd = 1
+ks = 1
+shininess = 4
+
+[[light]]
+type = "point"
+position = [0, 2, 1]
+ambient = 3e38
+diffuse = 3e38
+specular = 3e38
+attenuation = [0, 0, 1e3]
+
+[[light]]
+type = "point"
+position = [1, 2, 1]
+ambient = 1e37
+diffuse = 1e37
+specular = 1e37
+attenuation = [0, 0, 2e3]
+
+[[object]]
+primitive = "sphere"
+material = "m"
+shading = "{shading}"
+"#
+        ));
+        let report = check_passes(&s);
+        assert_eq!(report.end_to_end.pixels_saturated, 0, "{shading}");
+        // the lit pixels are as bright as the physics says (about 1e35), not dark
+        let brightest = max_channel(&render_image(&s));
+        assert!(
+            brightest > 1e34 && brightest.is_finite(),
+            "{shading}: {brightest}"
+        );
+    }
+}
+
 /// A plane seen straight down at odd image sizes: its triangles' diagonals run exactly through
 /// pixel centres. The reference follows the device's top-left rule, so no pixel disagrees on
 /// which triangle it shows (before, 41 of 1,089 did at 33x33 and the check failed).

@@ -100,6 +100,16 @@ impl Plan {
                 "ATTENUATION_FOLDED".to_string(),
                 flag(self.attenuation.is_some()),
             ),
+            // Within a quarter of the arithmetic's largest value (f64 never gets there from
+            // f32 intensities... or from any finite one it holds: it is not scaled).
+            (
+                "BRACKET_SCALED".to_string(),
+                flag(match precision {
+                    Precision::F64 => false,
+                    Precision::F16 => self.bracket_max >= crate::knob_error::F16_MAX / 4.0,
+                    _ => self.bracket_max >= f32::MAX as f64 / 4.0,
+                }),
+            ),
         ];
         // The exact values the records hold: f32 (shortest round-trip form), or f64 with the
         // `lf` suffix for the f64 lighting.

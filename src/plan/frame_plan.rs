@@ -88,6 +88,32 @@ pub struct Plan {
     /// The lighting pass runs: Phong objects, or f64 with vertex-lit ones (`precision =
     /// "f64"` relights those too). Without it the raster pass writes the output image.
     pub lighting_pass: bool,
+    /// The largest a light's bracket `k_a L_a + k_d (n.l) L_d + k_s spec L_s` can reach over
+    /// every light and material (`n.l`, `spec` <= 1), per channel: where it nears the
+    /// arithmetic's largest value the shaders scale each term by the falloff first
+    /// (`BRACKET_SCALED`), so a bracket beyond f32 under a small falloff is not saturated;
+    /// elsewhere they multiply the sum once ([`Plan::general`] alone: infinite, always
+    /// scaled; [`Plan::for_frame`] gives the general pipeline the frame's own).
+    pub bracket_max: f64,
+}
+
+/// [`Plan::bracket_max`] of `frame`'s lights and materials.
+fn bracket_max(frame: &Frame) -> f64 {
+    frame
+        .lights
+        .iter()
+        .filter_map(|l| match l {
+            Light::Ambient { .. } => None,
+            Light::Point { color, .. }
+            | Light::Spot { color, .. }
+            | Light::Directional { color, .. } => Some(color),
+        })
+        .flat_map(|c| {
+            frame.materials.iter().map(move |m| {
+                (m.ka * c.ambient + m.kd * c.diffuse + m.ks * c.specular).max_element()
+            })
+        })
+        .fold(0.0f64, f64::max)
 }
 
 impl Plan {
@@ -112,6 +138,7 @@ impl Plan {
             per_fragment: true,
             compact_lights: false,
             lighting_pass: true,
+            bracket_max: f64::INFINITY,
         }
     }
 
@@ -120,7 +147,12 @@ impl Plan {
         if frame.specialize {
             Plan::specialize(frame)
         } else {
-            Plan::general()
+            // Scaling the terms is a guard of the numbers, not a feature: the general
+            // pipeline takes it only where the scene needs it, too.
+            Plan {
+                bracket_max: bracket_max(frame),
+                ..Plan::general()
+            }
         }
     }
 
@@ -195,6 +227,7 @@ impl Plan {
         let per_fragment = shading(ShadingModel::Phong);
         let f64_relit = frame.knobs.precision == Precision::F64 && vertex_lighting;
         let specular_term = ls && ks;
+        let bracket_max = bracket_max(frame);
         let shade_points =
             vertex_lighting && (t.point || t.spot || (t.directional && specular_term));
         Plan {
@@ -213,6 +246,7 @@ impl Plan {
                 && ranges != Ranges::PerLight
                 && frame.knobs.precision != Precision::F64,
             lighting_pass: per_fragment || f64_relit,
+            bracket_max,
         }
     }
 
