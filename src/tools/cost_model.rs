@@ -114,6 +114,9 @@ pub struct Workload {
     /// plane's do not. 1: the plane's costs.
     pub scale_gbuffer: f64,
     pub scale_lighting: f64,
+    /// Per tile size ([`TILES`] order), what the scene's own frame measured of the tile's
+    /// cost against the calibration's tile factor (1: the plane's factor holds).
+    pub tile_scale: [f64; 3],
 }
 
 impl Workload {
@@ -127,6 +130,7 @@ impl Workload {
             kept: 0.0,
             scale_gbuffer: 1.0,
             scale_lighting: 1.0,
+            tile_scale: [1.0; 3],
         }
     }
 }
@@ -179,7 +183,8 @@ impl CostModel {
                 work.lit * (px + work.kept * culled * pow),
             )
         } else {
-            let tile = self.tile_factor[index(&TILES, &config.tile)];
+            let t = index(&TILES, &config.tile);
+            let tile = self.tile_factor[t] * work.tile_scale[t];
             (0.0, tile * work.lit * (px + work.lights * light * pow))
         };
         Some(Prediction {

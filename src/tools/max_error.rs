@@ -65,9 +65,14 @@ pub struct Anchor {
     pub measured_lighting_ms: f64,
     pub scale_gbuffer: f64,
     pub scale_lighting: f64,
+    /// Its lighting measured at each tile size the plan may choose ([`TILES`] order; 0 where
+    /// not measured), and what that makes of the calibration's tile factors (the plane's
+    /// relative tile costs need not hold for the scene's size and coverage).
+    pub measured_tile_ms: [f64; 3],
+    pub tile_scale: [f64; 3],
 }
 
-fn anchor(ctx: &Context, scene: &Scene, model: &CostModel) -> Result<Anchor> {
+fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Result<Anchor> {
     let mut s = scene.clone();
     s.render.culling = Culling::None;
     // Every ambient light and an even stride of the others, at most ANCHOR_LIGHTS.
@@ -82,8 +87,10 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel) -> Result<Anchor> {
         keep
     });
     let frame = Frame::new(&s);
+    let own = frame.knobs.tile;
     let mut r = Renderer::new(ctx)?;
-    // Once to compile, then the median of three frames (as `sweep` times a row).
+    // Once to compile, then the median of three frames (as `sweep` times a row); the scene's
+    // own tile first, then every other tile the plan may choose, lighting only.
     let measured = (|| {
         let first = r.render_frame(
             ctx,
@@ -98,10 +105,23 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel) -> Result<Anchor> {
             let out = r.render_frame(ctx, &frame, &RenderOptions::default())?;
             times.push(out.timings.unwrap_or_default());
         }
-        Ok::<_, Error>((first, times))
+        let mut per_tile = [0.0; 3];
+        for &t in tiles.iter().filter(|&&t| t != own) {
+            let mut f = frame.clone();
+            f.knobs.tile = t;
+            r.render_frame(ctx, &f, &RenderOptions::default())?;
+            let mut v = Vec::new();
+            for _ in 0..3 {
+                let out = r.render_frame(ctx, &f, &RenderOptions::default())?;
+                v.push(out.timings.unwrap_or_default().lighting_total_ms());
+            }
+            v.sort_by(f64::total_cmp);
+            per_tile[TILES.iter().position(|&x| x == t).unwrap_or(0)] = v[1];
+        }
+        Ok::<_, Error>((first, times, per_tile))
     })();
     r.destroy(ctx);
-    let (out, times) = measured?;
+    let (out, times, mut measured_tile_ms) = measured?;
     let median = |f: &dyn Fn(&crate::renderer::Timings) -> f64| {
         let mut v: Vec<f64> = times.iter().map(f).collect();
         v.sort_by(f64::total_cmp);
@@ -109,6 +129,16 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel) -> Result<Anchor> {
     };
     let gbuffer_ms = median(&|t| t.gbuffer_ms);
     let lighting = median(&|t| t.lighting_total_ms());
+    let own_at = TILES.iter().position(|&x| x == own).unwrap_or(1);
+    measured_tile_ms[own_at] = lighting;
+    // Each measured tile's cost relative to the scene's own, over the calibration's ratio.
+    let mut tile_scale = [1.0; 3];
+    for (k, &m) in measured_tile_ms.iter().enumerate() {
+        let model_ratio = model.tile_factor[k] / model.tile_factor[own_at];
+        if m > 0.0 && lighting > 0.0 && model_ratio > 0.0 {
+            tile_scale[k] = (m / lighting) / model_ratio;
+        }
+    }
     let lit = out.gbuffer.as_ref().map_or(0.0, |g| g.lit_pixels() as f64);
     let plan = crate::plan::Plan::for_frame(&frame);
     let k = &frame.knobs;
@@ -129,6 +159,8 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel) -> Result<Anchor> {
         measured_lighting_ms: lighting,
         scale_gbuffer: ratio(gbuffer_ms, pred.gbuffer_ms),
         scale_lighting: ratio(lighting, pred.lighting_ms),
+        measured_tile_ms,
+        tile_scale,
     })
 }
 
@@ -547,7 +579,8 @@ impl<'s> Shared<'s> {
             .count() as f64;
         let (model, source) =
             CostModel::for_device(ctx, options.cache.as_deref(), options.recalibrate)?;
-        let anchor = anchor(ctx, scene, &model)?;
+        let tiles = allowed(base, "tile", k.tile, &TILES);
+        let anchor = anchor(ctx, scene, &model, &tiles)?;
 
         // Every format choice and its bytes per pixel (the plan depends on the precision
         // alone: f64 lighting may leave the colour attachment out).
@@ -583,7 +616,7 @@ impl<'s> Shared<'s> {
             anchor,
             formats,
             pows: allowed(base, "pow", k.pow, &POWS),
-            tiles: allowed(base, "tile", k.tile, &TILES),
+            tiles,
             explicit_knobs,
             budget_explicit,
             culling_explicit,
@@ -613,6 +646,7 @@ impl<'s> Shared<'s> {
         let work = |bytes: f64| Workload {
             scale_gbuffer: anchor.scale_gbuffer,
             scale_lighting: anchor.scale_lighting,
+            tile_scale: anchor.tile_scale,
             ..Workload::new(w as f64 * h as f64, self.lit, lights, bytes)
         };
 
@@ -987,6 +1021,15 @@ impl Choice {
             "anchor: the scene with {} of its lights measured G-buffer {:.2} ms, lighting {:.2} ms: {:.2} x and {:.2} x the calibration plane's costs",
             an.lights, an.measured_gbuffer_ms, an.measured_lighting_ms, an.scale_gbuffer, an.scale_lighting
         );
+        let tiles: Vec<String> = TILES
+            .iter()
+            .zip(an.measured_tile_ms)
+            .filter(|(_, m)| *m > 0.0)
+            .map(|(t, m)| format!("tile {t} {m:.2} ms"))
+            .collect();
+        if tiles.len() > 1 {
+            let _ = writeln!(s, "anchor lighting by tile: {}", tiles.join(", "));
+        }
         if let Some(pr) = &self.probe {
             let _ = writeln!(
                 s,
