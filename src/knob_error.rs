@@ -30,7 +30,7 @@ pub struct Needs {
     /// `positions = "depth"`: the frame's ray sum (see [`depth_displacement`]).
     pub depth: Option<f64>,
     pub f16: bool,
-    /// The inputs' rounding ([`rounding`]), with the magnitude the view-space point is
+    /// The inputs' rounding (`rounding_perturb`), with the magnitude the view-space point is
     /// rounded relative to at this point (`point_scale`, see [`point_scale`]; 0: `|p|`).
     pub rounding: bool,
     pub point_scale: f64,

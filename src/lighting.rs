@@ -146,7 +146,7 @@ pub struct KnobErrors {
     pub f16: DVec3,
     /// The rounding of the inputs themselves (view-space point, normal, light position) and
     /// of each operation, in f32 and in f64: what the lighting's own arithmetic may move the
-    /// value by however it sums (`knob_error::rounding`). Near a singular light (one a few
+    /// value by however it sums (`knob_error::rounding_perturb`). Near a singular light (one a few
     /// ulps from the surface) it is what f32 cannot reach.
     pub rounding32: DVec3,
     pub rounding64: DVec3,
