@@ -701,3 +701,110 @@ scale = 4
     );
     assert_clean(ctx);
 }
+
+/// `render --heatmap` and `render --bound FILE.png`: the pictures many-light users look at.
+/// The lights per pixel are the culling pass's own counts (every light without culling, grey
+/// where no light loop ran); the picture has the image at one pixel per value and a colour
+/// bar beside it; a non-PNG heatmap and a heatmap of a frame sequence are refused before
+/// anything is written.
+#[test]
+fn heatmaps_show_the_lights_each_pixel_evaluated() {
+    use deferred_phong::tools::heatmap::{bound_per_pixel, colour, lights_per_pixel};
+    // The 10,000-light bench scene with 1,024 of them, small.
+    let d = tempfile::tempdir().unwrap();
+    let d = d.path();
+    let file = d.join("ml.toml");
+    std::fs::write(
+        &file,
+        std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/benches/scenes/many-lights-down-10k.toml"
+        ))
+        .unwrap()
+        .replace("count = 10000", "count = 1024"),
+    )
+    .unwrap();
+    let ctx = ctx();
+    let mut s = deferred_phong::scene::load_scene(&file).unwrap();
+    s.render.width = 96;
+    s.render.height = 54;
+    deferred_phong::settings::apply(&mut s.render, "culling=tiled").unwrap();
+    let frame = deferred_phong::frame::Frame::new(&s);
+    let options = RenderOptions {
+        read_gbuffer: true,
+        lighting_repeats: 1,
+    };
+    let out = render(&ctx, &s, &options).unwrap();
+    let counts = lights_per_pixel(&out, frame.non_ambient_lights());
+    let b = out.bound.as_ref().expect("tiled culling ran");
+    let g = out.gbuffer.as_ref().unwrap();
+    for (i, c) in counts.iter().enumerate() {
+        if g.lit_per_fragment(i) {
+            assert_eq!(*c, b[i][3] as f64);
+        } else {
+            assert!(c.is_nan());
+        }
+    }
+    let lit: Vec<f64> = counts.iter().copied().filter(|c| !c.is_nan()).collect();
+    let fewest = lit.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(
+        fewest < 1024.0,
+        "culling leaves lights out somewhere: {fewest}"
+    );
+    assert!(bound_per_pixel(&out).iter().any(|&x| x > 0.0));
+    let mut brute = s.clone();
+    deferred_phong::settings::apply(&mut brute.render, "culling=none").unwrap();
+    let out2 = render(&ctx, &brute, &options).unwrap();
+    let all = lights_per_pixel(&out2, frame.non_ambient_lights());
+    assert!(all.iter().all(|c| c.is_nan() || *c == 1024.0));
+    assert!(bound_per_pixel(&out2).iter().all(|&x| x == 0.0));
+    assert_clean(ctx);
+
+    // The command line.
+    let run = cli()
+        .args(["render", "--width", "48", "--height", "27", "--out"])
+        .arg(d.join("img.png"))
+        .arg("--heatmap")
+        .arg(d.join("heat.png"))
+        .arg("--bound")
+        .arg(d.join("bound.png"))
+        .args(["--culling", "tiled"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    for name in ["heat.png", "bound.png"] {
+        let img = image::open(d.join(name)).unwrap().to_rgb8();
+        assert!(img.width() > 48 && img.height() >= 27, "{name}");
+        // The image part shows more than one colour, all of them the map's or grey.
+        let mut seen = std::collections::BTreeSet::new();
+        for y in 0..27 {
+            for x in 0..48 {
+                seen.insert(img.get_pixel(x, y).0);
+            }
+        }
+        assert!(seen.len() > 2, "{name}: {seen:?}");
+        let near = |a: [u8; 3], b: [u8; 3]| (0..3).all(|k| a[k].abs_diff(b[k]) <= 2);
+        let on_map = |c: [u8; 3]| {
+            c == [128, 128, 128] || (0..=1024).any(|k| near(colour(k as f64 / 1024.0), c))
+        };
+        assert!(seen.iter().all(|&c| on_map(c)), "{name}");
+    }
+    for bad in [
+        vec!["--heatmap", "h.exr"],
+        vec!["--heatmap", "h.png", "--frames", "2", "--out", "f-%d.png"],
+    ] {
+        let run = cli()
+            .current_dir(d)
+            .args(["render", "--width", "16", "--height", "9"])
+            .args(&bad)
+            .output()
+            .unwrap();
+        assert_eq!(run.status.code(), Some(2), "{bad:?}");
+        assert!(!d.join("h.exr").exists() && !d.join("h.png").exists());
+    }
+}

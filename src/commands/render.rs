@@ -8,6 +8,7 @@ use clap::Args as ClapArgs;
 use deferred_phong::frame::Frame;
 use deferred_phong::output;
 use deferred_phong::renderer::{self, RenderOptions, RenderOutput};
+use deferred_phong::tools::heatmap;
 use deferred_phong::tools::sequence::{frame_count, render_sequence};
 use deferred_phong::{Error, Result};
 
@@ -31,10 +32,15 @@ pub struct Args {
     /// -ids.exr (object id + 1, primitive id, material as floats) and -color.exr.
     #[arg(long, value_name = "PREFIX")]
     pub gbuffer: Option<PathBuf>,
-    /// Write the per-pixel certified bound of what light culling dropped (rgb, linear
-    /// radiance; alpha: lights evaluated) as a linear EXR file.
-    #[arg(long, value_name = "FILE.exr")]
+    /// Write the per-pixel certified bound of what light culling dropped: FILE.exr as linear
+    /// radiance (rgb; alpha: lights evaluated), FILE.png as a false-colour picture of its
+    /// largest channel (log scale, with a colour bar).
+    #[arg(long, value_name = "FILE.exr|FILE.png")]
     pub bound: Option<PathBuf>,
+    /// Write the lights each pixel evaluated as a false-colour picture with a colour bar
+    /// (grey: no light loop ran there).
+    #[arg(long, value_name = "FILE.png")]
+    pub heatmap: Option<PathBuf>,
     /// Print one JSON object with the timings and counts instead of a summary line.
     #[arg(long)]
     pub json: bool,
@@ -55,6 +61,7 @@ impl Default for Args {
             frames: None,
             gbuffer: None,
             bound: None,
+            heatmap: None,
             json: false,
             once: false,
         }
@@ -91,8 +98,9 @@ fn gbuffer_paths(prefix: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
-/// Encode every file `a` asks for from `image`: (path, bytes), nothing written yet.
-fn encode_all(a: &Args, image: &RenderOutput) -> Result<Vec<(PathBuf, Vec<u8>)>> {
+/// Encode every file `a` asks for from `image` (of a frame with `lights` non-ambient
+/// lights): (path, bytes), nothing written yet.
+fn encode_all(a: &Args, image: &RenderOutput, lights: usize) -> Result<Vec<(PathBuf, Vec<u8>)>> {
     let (w, h) = (image.width, image.height);
     let mut files = vec![(
         a.out.clone(),
@@ -111,10 +119,28 @@ fn encode_all(a: &Args, image: &RenderOutput) -> Result<Vec<(PathBuf, Vec<u8>)>>
         }
     }
     if let Some(path) = &a.bound {
-        // Without culling nothing was dropped: the bound is 0 everywhere.
-        let zero = vec![[0.0f32; 4]; image.hdr.len()];
-        let b = image.bound.as_ref().unwrap_or(&zero);
-        files.push((path.clone(), output::encode_image(path, w, h, b)?));
+        let bytes = match output::ImageFormat::from_path(path)? {
+            output::ImageFormat::Png => heatmap::picture(
+                &heatmap::bound_per_pixel(image),
+                w,
+                h,
+                heatmap::Scale::Log { decades: 6 },
+                "certified bound (log)",
+            )?,
+            output::ImageFormat::Exr => {
+                // Without culling nothing was dropped: the bound is 0 everywhere.
+                let zero = vec![[0.0f32; 4]; image.hdr.len()];
+                let b = image.bound.as_ref().unwrap_or(&zero);
+                output::encode_image(path, w, h, b)?
+            }
+        };
+        files.push((path.clone(), bytes));
+    }
+    if let Some(path) = &a.heatmap {
+        let values = heatmap::lights_per_pixel(image, lights);
+        let title = "lights per pixel";
+        let bytes = heatmap::picture(&values, w, h, heatmap::Scale::Linear, title)?;
+        files.push((path.clone(), bytes));
     }
     Ok(files)
 }
@@ -125,18 +151,28 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
     if let Some(b) = &a.bound {
         output::ImageFormat::from_path(b)?;
     }
+    if let Some(p) = &a.heatmap {
+        if output::ImageFormat::from_path(p)? != output::ImageFormat::Png {
+            return Err(Error::Invalid(format!(
+                "--heatmap {}: the picture is a PNG (name it .png)",
+                p.display()
+            )));
+        }
+    }
     let gb = a.gbuffer.as_deref().map(gbuffer_paths).unwrap_or_default();
     check_destinations(
         [a.out.as_path()]
             .into_iter()
             .chain(gb.iter().map(PathBuf::as_path))
-            .chain(a.bound.as_deref()),
+            .chain(a.bound.as_deref())
+            .chain(a.heatmap.as_deref()),
     )?;
     let ctx = a.device.open()?;
     let (s, choice) = super::planned(ui, &ctx, s, a.scene.recalibrate)?;
     let s = s.as_ref();
     let options = RenderOptions {
-        read_gbuffer: a.gbuffer.is_some(),
+        // The heatmap greys the pixels no light loop ran at: the G-buffer says which.
+        read_gbuffer: a.gbuffer.is_some() || a.heatmap.is_some(),
         ..Default::default()
     };
     let spin = ui.spinner("rendering");
@@ -151,7 +187,7 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
     let (image, first) = rendered?;
     let device = ctx.device_name.clone();
     finish(ctx)?;
-    output::write_all_or_nothing(&encode_all(a, &image)?)?;
+    output::write_all_or_nothing(&encode_all(a, &image, frame.non_ambient_lights())?)?;
     let t = image.timings.clone().unwrap_or_default();
     let culling = image.culling.map_or("none", |p| p.culling.name());
     if a.json {
@@ -235,9 +271,10 @@ fn sequence(
     n: u32,
     pattern: &str,
 ) -> Result<()> {
-    if a.gbuffer.is_some() || a.bound.is_some() {
+    if a.gbuffer.is_some() || a.bound.is_some() || a.heatmap.is_some() {
         return Err(Error::Invalid(
-            "--gbuffer and --bound write one frame; drop --frames (or the %d in --out)".into(),
+            "--gbuffer, --bound and --heatmap write one frame; drop --frames (or the %d in --out)"
+                .into(),
         ));
     }
     let name = |k: u32| {

@@ -1,10 +1,11 @@
 //! Tools built on the renderer and the CPU reference: benchmarks ([`bench`](mod@bench), [`many_lights`],
 //! [`specialization`], [`sequence`]), the stress catalogue ([`stress`]) and error against run
-//! time ([`sweep`], drawn by [`plot`]). The command line calls them; nothing below imports
-//! them.
+//! time ([`sweep`], drawn by [`plot`]), and false-colour pictures of per-pixel figures
+//! ([`heatmap`]). The command line calls them; nothing below imports them.
 
 pub mod bench;
 pub mod cost_model;
+pub mod heatmap;
 pub mod many_lights;
 pub mod max_error;
 pub mod plot;

@@ -32,7 +32,7 @@ const FONT_PATHS: [&str; 3] = [
 ];
 
 /// Register a font for plotters once per process; the error says what to install.
-fn font() -> std::result::Result<(), String> {
+pub(crate) fn font() -> std::result::Result<(), String> {
     static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
         let env = std::env::var("DEFERRED_PHONG_FONT").ok();
