@@ -165,6 +165,18 @@ impl Shaded {
 }
 
 impl KnobErrors {
+    /// Every term through `f`.
+    pub fn map(&self, f: impl Fn(DVec3) -> DVec3) -> KnobErrors {
+        KnobErrors {
+            oct16: f(self.oct16),
+            oct8: f(self.oct8),
+            depth: f(self.depth),
+            f16: f(self.f16),
+            rounding32: f(self.rounding32),
+            rounding64: f(self.rounding64),
+        }
+    }
+
     pub fn add(&mut self, o: &KnobErrors) {
         self.oct16 += o.oct16;
         self.oct8 += o.oct8;

@@ -76,22 +76,11 @@ pub fn saturated(c: Shaded) -> Shaded {
     let lo = c.lo.min(c.hi);
     let scale = DVec3::select(lo.cmpgt(DVec3::splat(max)), max / lo, DVec3::ONE);
     let shrink = |e: DVec3| DVec3::select(e.cmplt(DVec3::splat(f64::INFINITY)), e * scale, e);
-    let mut knob = c.knob;
-    for e in [
-        &mut knob.oct16,
-        &mut knob.oct8,
-        &mut knob.depth,
-        &mut knob.f16,
-        &mut knob.rounding32,
-        &mut knob.rounding64,
-    ] {
-        *e = shrink(*e);
-    }
     Shaded {
         value: sat(c.value),
         lo: sat(c.lo),
         hi: sat(c.hi),
-        knob,
+        knob: c.knob.map(shrink),
         ..c
     }
 }

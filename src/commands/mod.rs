@@ -120,6 +120,12 @@ impl SceneArgs {
     }
 }
 
+/// `--max-error E1,E2,...` (sweep, stress): the list, or one line saying what is wrong.
+pub fn max_error_list(text: &str) -> Result<Vec<deferred_phong::settings::MaxError>> {
+    deferred_phong::settings::MaxError::parse_list(text)
+        .map_err(|m| Error::Invalid(format!("--max-error {text}: {m}")))
+}
+
 /// `scene` with the knobs its `max_error` chooses (as it is without one), and the choice;
 /// refused (nothing rendered or written) where no configuration keeps it.
 pub fn planned<'a>(

@@ -2,9 +2,8 @@
 //! not.
 
 use clap::Args as ClapArgs;
-use deferred_phong::settings::MaxError;
 use deferred_phong::tools::{max_error, stress};
-use deferred_phong::{Error, Result};
+use deferred_phong::Result;
 
 use super::{finish, print_json, DeviceArgs, Ui};
 
@@ -51,8 +50,7 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
 
 /// `stress --max-error`: every case planned for each E, and measured.
 fn audit(ui: Ui, a: &Args, list: &str) -> Result<bool> {
-    let es = MaxError::parse_list(list)
-        .map_err(|m| Error::Invalid(format!("--max-error {list}: {m}")))?;
+    let es = super::max_error_list(list)?;
     let ctx = a.device.open()?;
     let cases = stress::catalogue();
     let bar = ui.bar(cases.len() as u64, "cases planned");

@@ -3,9 +3,8 @@
 use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
-use deferred_phong::settings::MaxError;
 use deferred_phong::tools::sweep;
-use deferred_phong::{Error, Result};
+use deferred_phong::Result;
 
 use super::{check_destinations, finish, print_json, DeviceArgs, Ui};
 
@@ -68,9 +67,7 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     // Refuse a bad --set or an unwritable --out before opening the device.
     let configs = sweep::configurations(&s.render, &a.set)?;
     let max_errors = match &a.max_error {
-        Some(v) => {
-            MaxError::parse_list(v).map_err(|m| Error::Invalid(format!("--max-error {v}: {m}")))?
-        }
+        Some(v) => super::max_error_list(v)?,
         None => Vec::new(),
     };
     check_destinations([a.out.join("sweep.csv").as_path()])?;

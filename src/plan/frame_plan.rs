@@ -102,12 +102,7 @@ fn bracket_max(frame: &Frame) -> f64 {
     frame
         .lights
         .iter()
-        .filter_map(|l| match l {
-            Light::Ambient { .. } => None,
-            Light::Point { color, .. }
-            | Light::Spot { color, .. }
-            | Light::Directional { color, .. } => Some(color),
-        })
+        .filter_map(Light::color)
         .flat_map(|c| {
             frame.materials.iter().map(move |m| {
                 (m.ka * c.ambient + m.kd * c.diffuse + m.ks * c.specular).max_element()
@@ -206,14 +201,7 @@ impl Plan {
             None if all_ranges().next().is_none() => Ranges::None,
             None => Ranges::PerLight,
         };
-        let colors = || {
-            frame.lights.iter().filter_map(|l| match l {
-                Light::Ambient { .. } => None,
-                Light::Point { color, .. }
-                | Light::Spot { color, .. }
-                | Light::Directional { color, .. } => Some(color),
-            })
-        };
+        let colors = || frame.lights.iter().filter_map(Light::color);
         let intensities = [
             shared(colors().map(|c| c.ambient.to_array())),
             shared(colors().map(|c| c.diffuse.to_array())),

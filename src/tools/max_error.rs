@@ -32,8 +32,9 @@ use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::knob_error::{hdr_f16_error, needs_for, Needs};
 use crate::light_tree::{in_tree, Budget, Method};
+use crate::metrics::Spread;
 use crate::reference::{ReferenceImage, Surface};
-use crate::renderer::{RenderOptions, Renderer};
+use crate::renderer::{RenderOptions, Renderer, Timings};
 use crate::scene::Scene;
 use crate::settings::{
     Culling, Hdr, Knobs, LightBudget, MaxError, Normals, Positions, Precision, RenderSettings,
@@ -91,7 +92,17 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Res
     let mut r = Renderer::new(ctx)?;
     // Once to compile, then the median of three frames (as `sweep` times a row); the scene's
     // own tile first, then every other tile the plan may choose, lighting only.
+    let median =
+        |v: &[Timings], f: fn(&Timings) -> f64| Spread::of(v.iter().map(f).collect()).median;
     let measured = (|| {
+        let three = |r: &mut Renderer, f: &Frame| -> Result<Vec<Timings>> {
+            (0..3)
+                .map(|_| {
+                    let out = r.render_frame(ctx, f, &RenderOptions::default())?;
+                    Ok(out.timings.unwrap_or_default())
+                })
+                .collect()
+        };
         let first = r.render_frame(
             ctx,
             &frame,
@@ -100,35 +111,21 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Res
                 lighting_repeats: 1,
             },
         )?;
-        let mut times = Vec::new();
-        for _ in 0..3 {
-            let out = r.render_frame(ctx, &frame, &RenderOptions::default())?;
-            times.push(out.timings.unwrap_or_default());
-        }
+        let times = three(&mut r, &frame)?;
         let mut per_tile = [0.0; 3];
         for &t in tiles.iter().filter(|&&t| t != own) {
             let mut f = frame.clone();
             f.knobs.tile = t;
-            r.render_frame(ctx, &f, &RenderOptions::default())?;
-            let mut v = Vec::new();
-            for _ in 0..3 {
-                let out = r.render_frame(ctx, &f, &RenderOptions::default())?;
-                v.push(out.timings.unwrap_or_default().lighting_total_ms());
-            }
-            v.sort_by(f64::total_cmp);
-            per_tile[TILES.iter().position(|&x| x == t).unwrap_or(0)] = v[1];
+            r.render_frame(ctx, &f, &RenderOptions::default())?; // compiles its pipeline
+            let at = TILES.iter().position(|&x| x == t).unwrap_or(0);
+            per_tile[at] = median(&three(&mut r, &f)?, Timings::lighting_total_ms);
         }
         Ok::<_, Error>((first, times, per_tile))
     })();
     r.destroy(ctx);
     let (out, times, mut measured_tile_ms) = measured?;
-    let median = |f: &dyn Fn(&crate::renderer::Timings) -> f64| {
-        let mut v: Vec<f64> = times.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied().unwrap_or(0.0)
-    };
-    let gbuffer_ms = median(&|t| t.gbuffer_ms);
-    let lighting = median(&|t| t.lighting_total_ms());
+    let gbuffer_ms = median(&times, |t| t.gbuffer_ms);
+    let lighting = median(&times, Timings::lighting_total_ms);
     let own_at = TILES.iter().position(|&x| x == own).unwrap_or(1);
     measured_tile_ms[own_at] = lighting;
     // Each measured tile's cost relative to the scene's own, over the calibration's ratio.
