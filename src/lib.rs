@@ -49,6 +49,8 @@ pub mod rng;
 pub mod scene;
 pub mod settings;
 pub mod tools;
+#[cfg(feature = "viewer")]
+pub mod viewer;
 pub mod vk;
 
 /// The `ash` this crate is built on, so a host passes handles of the same version.

@@ -55,6 +55,10 @@ enum Command {
     /// Benchmarks: `bench lighting` (the default), `bench frames`, `bench many-lights`,
     /// `bench specialization`.
     Bench(commands::bench::Args),
+    /// Show the scene in a window: orbit and fly, views of the G-buffer and light culling on
+    /// keys, knobs on keys, live figures in the title; scripted with --frames/--keys.
+    #[cfg(feature = "viewer")]
+    View(commands::view::Args),
 }
 
 /// `env_logger` on stderr, `deferred-phong: LEVEL: message`, at the level -q/-v ask for.
@@ -130,6 +134,8 @@ fn main() -> ExitCode {
         Some(Command::Plan(a)) => commands::plan::exec(ui, a),
         Some(Command::Stress(a)) => commands::stress::exec(ui, a),
         Some(Command::Bench(a)) => commands::bench::exec(ui, a),
+        #[cfg(feature = "viewer")]
+        Some(Command::View(a)) => commands::view::exec(ui, a),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

@@ -12,6 +12,7 @@ fn a_leaked_buffer_is_reported_by_allocator_and_layer() {
     let ctx = Context::new(&ContextOptions {
         validate: true,
         device: None,
+        ..Default::default()
     })
     .unwrap();
     let leaked = Buffer::new(
@@ -41,6 +42,7 @@ fn destroyed_resources_leave_nothing() {
     let ctx = Context::new(&ContextOptions {
         validate: true,
         device: None,
+        ..Default::default()
     })
     .unwrap();
     let mut buffers: Vec<Buffer> = (0..3)
@@ -73,6 +75,7 @@ fn a_host_renderers_device_is_used_and_left_alive() {
     let host = Context::new(&ContextOptions {
         validate: true,
         device: None,
+        ..Default::default()
     })
     .unwrap();
     let mut s = deferred_phong::scene::builtin_scene();

@@ -19,6 +19,8 @@ pub mod plan;
 pub mod render;
 pub mod stress;
 pub mod sweep;
+#[cfg(feature = "viewer")]
+pub mod view;
 
 /// `--set`'s help: every `[render]` key with its values, from the registry.
 pub fn set_help() -> String {
@@ -190,6 +192,7 @@ impl DeviceArgs {
         vk::Context::new(&vk::ContextOptions {
             validate: self.validate,
             device: self.device.clone(),
+            ..Default::default()
         })
     }
 }

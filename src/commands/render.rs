@@ -10,6 +10,7 @@ use deferred_phong::output;
 use deferred_phong::renderer::{self, RenderOptions, RenderOutput};
 use deferred_phong::tools::heatmap;
 use deferred_phong::tools::sequence::{frame_count, render_sequence};
+use deferred_phong::tools::views::{self, View};
 use deferred_phong::{Error, Result};
 
 use super::{check_destinations, finish, print_json, DeviceArgs, SceneArgs, Ui};
@@ -41,6 +42,10 @@ pub struct Args {
     /// (grey: no light loop ran there).
     #[arg(long, value_name = "FILE.png")]
     pub heatmap: Option<PathBuf>,
+    /// Write --out as this picture of the frame (PNG): lit (the default), position, normal,
+    /// material, object, lights, bound or tiles, the views `deferred-phong view` shows.
+    #[arg(long, value_name = "NAME", default_value = "lit")]
+    pub view: String,
     /// Print one JSON object with the timings and counts instead of a summary line.
     #[arg(long)]
     pub json: bool,
@@ -62,6 +67,7 @@ impl Default for Args {
             gbuffer: None,
             bound: None,
             heatmap: None,
+            view: "lit".into(),
             json: false,
             once: false,
         }
@@ -102,10 +108,11 @@ fn gbuffer_paths(prefix: &Path) -> Vec<PathBuf> {
 /// lights): (path, bytes), nothing written yet.
 fn encode_all(a: &Args, image: &RenderOutput, lights: usize) -> Result<Vec<(PathBuf, Vec<u8>)>> {
     let (w, h) = (image.width, image.height);
-    let mut files = vec![(
-        a.out.clone(),
-        output::encode_image(&a.out, w, h, &image.hdr)?,
-    )];
+    let out = match View::parse(&a.view)? {
+        View::Lit => output::encode_image(&a.out, w, h, &image.hdr)?,
+        view => views::png(&views::pixels(view, image, lights)?)?,
+    };
+    let mut files = vec![(a.out.clone(), out)];
     if let (Some(prefix), Some(g)) = (&a.gbuffer, &image.gbuffer) {
         let ids: Vec<[f32; 4]> = g
             .ids
@@ -147,7 +154,14 @@ fn encode_all(a: &Args, image: &RenderOutput, lights: usize) -> Result<Vec<(Path
 
 fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
     // Refuse bad names and unwritable places before doing any work.
-    output::ImageFormat::from_path(&a.out)?;
+    let format = output::ImageFormat::from_path(&a.out)?;
+    let view = View::parse(&a.view)?;
+    if view != View::Lit && format != output::ImageFormat::Png {
+        return Err(Error::Invalid(format!(
+            "--view {}: the picture is a PNG (name --out .png)",
+            view.name()
+        )));
+    }
     if let Some(b) = &a.bound {
         output::ImageFormat::from_path(b)?;
     }
@@ -172,7 +186,7 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
     let s = s.as_ref();
     let options = RenderOptions {
         // The heatmap greys the pixels no light loop ran at: the G-buffer says which.
-        read_gbuffer: a.gbuffer.is_some() || a.heatmap.is_some(),
+        read_gbuffer: a.gbuffer.is_some() || a.heatmap.is_some() || view.needs_gbuffer(),
         ..Default::default()
     };
     let spin = ui.spinner("rendering");
@@ -271,9 +285,10 @@ fn sequence(
     n: u32,
     pattern: &str,
 ) -> Result<()> {
-    if a.gbuffer.is_some() || a.bound.is_some() || a.heatmap.is_some() {
+    if a.gbuffer.is_some() || a.bound.is_some() || a.heatmap.is_some() || a.view != "lit" {
         return Err(Error::Invalid(
-            "--gbuffer, --bound and --heatmap write one frame; drop --frames (or the %d in --out)"
+            "--gbuffer, --bound, --heatmap and --view write one frame; drop --frames (or the %d \
+             in --out)"
                 .into(),
         ));
     }

@@ -139,6 +139,7 @@ pub fn builtin_scene() -> Scene {
         },
         materials,
         lights,
+        clouds: Vec::new(),
         objects,
         // For `render --frames` and `bench --frames`: a slow quarter orbit with every point and
         // spot light circling; frame 0 is the still scene above.

@@ -258,8 +258,10 @@ fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene>
     for (i, l) in file.light.iter().enumerate() {
         lights.push(light(l).map_err(|(k, m)| err(format!("light[{i}].{k}"), m))?);
     }
+    let mut clouds = Vec::new();
     for (i, c) in file.light_cloud.iter().enumerate() {
-        cloud(c, &mut lights).map_err(|(k, m)| err(format!("light_cloud[{i}].{k}"), m))?;
+        clouds
+            .push(cloud(c, &mut lights).map_err(|(k, m)| err(format!("light_cloud[{i}].{k}"), m))?);
     }
 
     let mut objects = Vec::new();
@@ -366,6 +368,7 @@ fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene>
         camera,
         materials,
         lights,
+        clouds,
         objects,
         animation,
     })
@@ -475,7 +478,7 @@ fn light(l: &LightFile) -> FieldResult<Light> {
     })
 }
 
-fn cloud(c: &LightCloudFile, out: &mut Vec<Light>) -> FieldResult<()> {
+fn cloud(c: &LightCloudFile, out: &mut Vec<Light>) -> FieldResult<LightCloud> {
     if c.count > MAX_CLOUD || out.len() + c.count as usize > MAX_LIGHTS {
         return Err((
             "count",
@@ -517,31 +520,38 @@ fn cloud(c: &LightCloudFile, out: &mut Vec<Light>) -> FieldResult<()> {
         _ => DVec3::NEG_Y,
     };
     let attenuation = att(c.attenuation.or(Some([1.0, 0.0, 1.0])), c.range)?;
-    let mut rng = crate::rng::SeededRng::new(c.seed);
-    for _ in 0..c.count {
-        let position = rng.in_box(lo, hi);
-        let color = LightColor {
-            ambient: rng.in_box(ambient.0, ambient.1),
-            diffuse: rng.in_box(diffuse.0, diffuse.1),
-            specular: rng.in_box(specular.0, specular.1),
-        };
-        out.push(match kind {
-            LightType::Spot => Light::Spot {
-                position,
-                direction,
-                color,
-                attenuation,
-                cutoff_deg: c.cutoff_deg.unwrap_or(30.0),
-                exponent: c.exponent.unwrap_or(1.0),
-            },
-            _ => Light::Point {
-                position,
-                color,
-                attenuation,
-            },
-        });
-    }
-    Ok(())
+    let color = LightColor {
+        ambient: DVec3::ZERO,
+        diffuse: DVec3::ZERO,
+        specular: DVec3::ZERO,
+    };
+    let template = match kind {
+        LightType::Spot => Light::Spot {
+            position: DVec3::ZERO,
+            direction,
+            color,
+            attenuation,
+            cutoff_deg: c.cutoff_deg.unwrap_or(30.0),
+            exponent: c.exponent.unwrap_or(1.0),
+        },
+        _ => Light::Point {
+            position: DVec3::ZERO,
+            color,
+            attenuation,
+        },
+    };
+    let cloud = LightCloud {
+        first: out.len(),
+        count: c.count,
+        seed: c.seed,
+        template,
+        bounds: (lo, hi),
+        ambient,
+        diffuse,
+        specular,
+    };
+    out.extend(cloud.generate());
+    Ok(cloud)
 }
 
 fn transform(o: &ObjectFile) -> FieldResult<DMat4> {
@@ -606,6 +616,35 @@ mod tests {
             assert!(position.cmple(DVec3::new(1.0, 2.0, 1.0)).all());
             assert!(color.diffuse.cmple(DVec3::ONE).all() && color.diffuse.min_element() >= 0.0);
         }
+    }
+
+    #[test]
+    fn a_cloud_count_changes_in_place_keeping_its_first_members() {
+        let two = format!(
+            "{}{}",
+            CLOUD.replace("SEED", "1"),
+            CLOUD
+                .replace("SEED", "2")
+                .replace("count = 50", "count = 3")
+        );
+        let mut s = parse(&two);
+        let second: Vec<Light> = s.lights[50..].to_vec();
+        assert_eq!((s.clouds[0].first, s.clouds[1].first), (0, 50));
+        let before = s.lights.clone();
+        s.set_cloud_count(0, 100).unwrap();
+        assert_eq!(s.lights.len(), 103);
+        assert_eq!(&s.lights[..50], &before[..50]);
+        assert_eq!(&s.lights[100..], &second[..]);
+        assert_eq!(s.clouds[1].first, 100);
+        s.set_cloud_count(0, 25).unwrap();
+        assert_eq!(&s.lights[..25], &before[..25]);
+        assert_eq!(&s.lights[25..], &second[..]);
+        // Back to the file's count: the file's lights exactly.
+        s.set_cloud_count(0, 50).unwrap();
+        assert_eq!(s.lights, before);
+        assert!(s.set_cloud_count(2, 1).is_err());
+        s.lights.truncate(10);
+        assert!(s.set_cloud_count(1, 6).is_err());
     }
 
     #[test]

@@ -211,6 +211,50 @@ pub struct Object {
     pub transform: DMat4,
 }
 
+/// A `[[light_cloud]]`: `count` copies of `template` with positions uniform in `bounds` and
+/// colours uniform in the ranges, from a generator seeded with `seed` (the same cloud always
+/// gives the same lights, and a larger count keeps the smaller one's lights first).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightCloud {
+    /// Where its lights start in [`Scene::lights`].
+    pub first: usize,
+    pub count: u32,
+    pub seed: u64,
+    /// A point or spot light; its position and colour are drawn per member.
+    pub template: Light,
+    pub bounds: (DVec3, DVec3),
+    /// `(low, high)` per channel.
+    pub ambient: (DVec3, DVec3),
+    pub diffuse: (DVec3, DVec3),
+    pub specular: (DVec3, DVec3),
+}
+
+impl LightCloud {
+    /// The cloud's lights, in order.
+    pub fn generate(&self) -> Vec<Light> {
+        let mut rng = crate::rng::SeededRng::new(self.seed);
+        (0..self.count)
+            .map(|_| {
+                let position = rng.in_box(self.bounds.0, self.bounds.1);
+                let drawn = LightColor {
+                    ambient: rng.in_box(self.ambient.0, self.ambient.1),
+                    diffuse: rng.in_box(self.diffuse.0, self.diffuse.1),
+                    specular: rng.in_box(self.specular.0, self.specular.1),
+                };
+                let mut light = self.template.clone();
+                if let Some(p) = light.position_mut() {
+                    *p = position;
+                }
+                match &mut light {
+                    Light::Point { color, .. } | Light::Spot { color, .. } => *color = drawn,
+                    Light::Ambient { .. } | Light::Directional { .. } => {}
+                }
+                light
+            })
+            .collect()
+    }
+}
+
 /// A complete, validated scene.
 #[derive(Clone, Debug)]
 pub struct Scene {
@@ -218,6 +262,9 @@ pub struct Scene {
     pub camera: Camera,
     pub materials: Vec<Material>,
     pub lights: Vec<Light>,
+    /// The `[[light_cloud]]` tables whose lights are in `lights` (kept so their counts can
+    /// change: [`Scene::set_cloud_count`]).
+    pub clouds: Vec<LightCloud>,
     pub objects: Vec<Object>,
     /// `[animation]`: how [`Scene::at_frame`] moves camera and lights.
     pub animation: Option<Animation>,
@@ -230,6 +277,37 @@ impl Scene {
             Some(a) if k > 0 => a.apply(self, k),
             _ => self.clone(),
         }
+    }
+
+    /// Give light cloud `i` `count` members (the first `min(old, count)` stay as they were);
+    /// the lights after it move along.
+    pub fn set_cloud_count(&mut self, i: usize, count: u32) -> Result<()> {
+        let Some(cloud) = self.clouds.get(i) else {
+            return Err(Error::Invalid(format!(
+                "light cloud {i}: the scene has {}",
+                self.clouds.len()
+            )));
+        };
+        let old = cloud.count as usize;
+        if cloud.first + old > self.lights.len() {
+            return Err(Error::Invalid(format!(
+                "light cloud {i}: the scene's lights changed since it was loaded"
+            )));
+        }
+        if self.lights.len() - old + count as usize > MAX_LIGHTS {
+            return Err(Error::Limit(format!(
+                "light cloud {i} at {count} lights: at most {MAX_LIGHTS} in a scene"
+            )));
+        }
+        let mut resized = cloud.clone();
+        resized.count = count;
+        let first = resized.first;
+        self.lights.splice(first..first + old, resized.generate());
+        self.clouds[i] = resized;
+        for c in &mut self.clouds[i + 1..] {
+            c.first = c.first - old + count as usize;
+        }
+        Ok(())
     }
 
     /// What this scene uses, for choosing shader variants and reporting.

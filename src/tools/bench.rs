@@ -106,6 +106,7 @@ pub fn bench_scene_with(lights: u32, width: u32, height: u32, varied: bool) -> S
             shininess: 32.0,
         }],
         lights,
+        clouds: Vec::new(),
         objects: vec![Object {
             name: "wall".into(),
             mesh: Arc::new(primitives::plane(1)),

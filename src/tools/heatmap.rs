@@ -81,6 +81,17 @@ fn position(v: f64, (lo, hi): (f64, f64), scale: Scale) -> f64 {
     }
 }
 
+/// Each value's colour under `scale`, and the range `(lo, hi)` the bar spans: the image part
+/// of [`picture`], without the bar (the viewer names the range in its title instead).
+pub fn colours(values: &[f64], scale: Scale) -> (Vec<[u8; 3]>, (f64, f64)) {
+    let r = range(values, scale);
+    let c = values
+        .iter()
+        .map(|&v| colour(position(v, r, scale)))
+        .collect();
+    (c, r)
+}
+
 /// Width of the strip right of the image with the bar, its ticks and the title.
 const STRIP: u32 = 120;
 /// Smallest height of the picture (the bar's numbers need room).
@@ -103,12 +114,12 @@ pub fn picture(
         )));
     }
     crate::tools::plot::font().map_err(fail)?;
-    let r = range(values, scale);
+    let (colours, r) = colours(values, scale);
     let (w, h) = (width + STRIP, height.max(MIN_HEIGHT));
     let mut rgb = vec![255u8; (w * h * 3) as usize];
     for y in 0..height {
         for x in 0..width {
-            let c = colour(position(values[(y * width + x) as usize], r, scale));
+            let c = colours[(y * width + x) as usize];
             let at = ((y * w + x) * 3) as usize;
             rgb[at..at + 3].copy_from_slice(&c);
         }

@@ -1,7 +1,8 @@
 //! Tools built on the renderer and the CPU reference: benchmarks ([`bench`](mod@bench), [`many_lights`],
 //! [`specialization`], [`sequence`]), the stress catalogue ([`stress`]) and error against run
 //! time ([`sweep`], drawn by [`plot`]), and false-colour pictures of per-pixel figures
-//! ([`heatmap`]). The command line calls them; nothing below imports them.
+//! ([`heatmap`]) and the frame's pictures by view ([`views`]). The command line and the viewer
+//! call them; nothing below imports them.
 
 pub mod bench;
 pub mod cost_model;
@@ -13,3 +14,4 @@ pub mod sequence;
 pub mod specialization;
 pub mod stress;
 pub mod sweep;
+pub mod views;

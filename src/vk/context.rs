@@ -1,7 +1,8 @@
 //! Instance, physical device, logical device, queue, allocator and debug hooks.
 //!
-//! Headless: no surface, no swapchain. Teardown order (`Context::teardown`): wait idle, free
-//! the allocator's memory blocks (it must go before the device), destroy the device, the debug
+//! Headless unless asked: a window's surface extensions and `VK_KHR_swapchain` come with
+//! [`ContextOptions`]. Teardown order (`Context::teardown`): wait idle, free the allocator's
+//! memory blocks (it must go before the device), destroy the device, the debug
 //! messenger, then the instance.
 //!
 //! Threading: `Context` is `Send` and `Sync`. Every handle in it is plain data; the allocator is
@@ -32,6 +33,11 @@ pub struct ContextOptions {
     pub validate: bool,
     /// Pick the first device whose name contains this (case-insensitive).
     pub device: Option<String>,
+    /// Extra instance extensions (a window's surface: [`super::surface::instance_extensions`]).
+    pub instance_extensions: Vec<&'static CStr>,
+    /// Enable `VK_KHR_swapchain` on the device (presenting to a window); a device without it
+    /// is refused.
+    pub swapchain: bool,
 }
 
 /// An open Vulkan device with one graphics+compute queue.
@@ -50,6 +56,8 @@ pub struct Context {
     /// false for a host's device, whose enabled features this crate cannot see).
     pub float64: bool,
     pub float16: bool,
+    /// Whether `VK_KHR_swapchain` is enabled ([`ContextOptions::swapchain`]).
+    pub swapchain: bool,
     allocator: ManuallyDrop<Mutex<Allocator>>,
     /// Serializes queue submissions (Vulkan: a queue is externally synchronized).
     queue_lock: Mutex<()>,
@@ -131,9 +139,22 @@ impl Context {
         // SAFETY: as above; no layer name is passed.
         let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }
             .vk("vkEnumerateInstanceExtensionProperties")?;
-        let has_debug_utils = extensions
+        let has_extension = |name: &CStr| {
+            extensions
+                .iter()
+                .any(|e| e.extension_name_as_c_str() == Ok(name))
+        };
+        let has_debug_utils = has_extension(ash::ext::debug_utils::NAME);
+        if let Some(missing) = options
+            .instance_extensions
             .iter()
-            .any(|e| e.extension_name_as_c_str() == Ok(ash::ext::debug_utils::NAME));
+            .find(|&&e| !has_extension(e))
+        {
+            return Err(Error::NoVulkan(format!(
+                "the Vulkan loader offers no {} (a driver that presents to this display)",
+                missing.to_string_lossy()
+            )));
+        }
         if options.validate && !has_layer(VALIDATION_LAYER) {
             return Err(Error::NoVulkan(
                 "--validate needs VK_LAYER_KHRONOS_validation; on Debian: \
@@ -156,11 +177,14 @@ impl Context {
         } else {
             vec![]
         };
-        let ext_names: Vec<*const i8> = if has_debug_utils {
-            vec![ash::ext::debug_utils::NAME.as_ptr()]
-        } else {
-            vec![]
-        };
+        let mut ext_names: Vec<*const i8> = options
+            .instance_extensions
+            .iter()
+            .map(|e| e.as_ptr())
+            .collect();
+        if has_debug_utils {
+            ext_names.push(ash::ext::debug_utils::NAME.as_ptr());
+        }
         let messages = Arc::new(Mutex::new(Vec::<String>::new()));
         let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
             .message_severity(
@@ -255,12 +279,30 @@ impl Context {
             .dynamic_rendering(true)
             .synchronization2(true);
         let mut enable12 = vk::PhysicalDeviceVulkan12Features::default().shader_float16(float16);
+        if options.swapchain {
+            // SAFETY: `physical` belongs to this instance.
+            let available = unsafe { instance.enumerate_device_extension_properties(physical) }
+                .vk("vkEnumerateDeviceExtensionProperties")?;
+            let has = available
+                .iter()
+                .any(|e| e.extension_name_as_c_str() == Ok(ash::khr::swapchain::NAME));
+            if !has {
+                return Err(Error::NoVulkan(format!(
+                    "device {device_name} cannot present to a window (no VK_KHR_swapchain)"
+                )));
+            }
+        }
+        let device_extensions: Vec<*const i8> = match options.swapchain {
+            true => vec![ash::khr::swapchain::NAME.as_ptr()],
+            false => vec![],
+        };
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
             .queue_priorities(&priorities)];
         let device_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
+            .enabled_extension_names(&device_extensions)
             .enabled_features(&core)
             .push_next(&mut enable13)
             .push_next(&mut enable12);
@@ -307,6 +349,7 @@ impl Context {
             timestamps,
             float64,
             float16,
+            swapchain: options.swapchain,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             queue_lock: Mutex::new(()),
             allocations: AtomicU64::new(0),
@@ -387,6 +430,19 @@ impl Context {
         unsafe { self.device.queue_submit2(self.queue, submits, fence) }.vk("vkQueueSubmit2")
     }
 
+    /// Present to the context's queue (`VK_KHR_swapchain`), under the same lock as
+    /// [`Context::submit`]. Returns whether the swapchain is suboptimal.
+    pub fn present(
+        &self,
+        swapchain: &ash::khr::swapchain::Device,
+        info: &vk::PresentInfoKHR<'_>,
+    ) -> std::result::Result<bool, vk::Result> {
+        let _guard = self.queue_lock.lock().unwrap_or_else(|e| e.into_inner());
+        // SAFETY: the queue is externally synchronized by `queue_lock`; the present info and
+        // what it names are valid (the caller's contract).
+        unsafe { swapchain.queue_present(self.queue, info) }
+    }
+
     /// Validation-layer warnings and errors recorded so far (empty without `--validate`).
     pub fn validation_messages(&self) -> Vec<String> {
         self.messages.lock().map(|v| v.clone()).unwrap_or_default()
@@ -442,6 +498,8 @@ impl Context {
             timestamps,
             float64: false,
             float16: false,
+            // The host's swapchain is the host's: this crate never presents on its device.
+            swapchain: false,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             queue_lock: Mutex::new(()),
             allocations: AtomicU64::new(0),

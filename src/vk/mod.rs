@@ -2,7 +2,8 @@
 //! buffers and images with their allocations ([`resources`]), named accesses and the barriers
 //! derived from them ([`access`]), timestamp queries with named spans ([`timestamps`]), GLSL
 //! compilation ([`shader`]) and the pipeline cache over it ([`pipelines`]), descriptor sets
-//! ([`descriptors`]) and the frame's command buffer ([`commands`]).
+//! ([`descriptors`]) and the frame's command buffer ([`commands`]); with the `viewer` feature,
+//! a window's surface ([`surface`]) and swapchain ([`swapchain`]).
 
 pub mod access;
 pub mod commands;
@@ -11,6 +12,10 @@ pub mod descriptors;
 pub mod pipelines;
 pub mod resources;
 pub mod shader;
+#[cfg(feature = "viewer")]
+pub mod surface;
+#[cfg(feature = "viewer")]
+pub mod swapchain;
 pub mod timestamps;
 
 pub use access::{Access, Resource, Tracker, Use};

@@ -14,6 +14,7 @@ pub fn ctx() -> Context {
     Context::new(&ContextOptions {
         validate: true,
         device: None,
+        ..Default::default()
     })
     .expect("a Vulkan device with VK_LAYER_KHRONOS_validation (lavapipe in CI)")
 }
