@@ -114,6 +114,19 @@ impl Host {
         frame: &Frame,
         before: Access,
     ) -> Vec<[f32; 4]> {
+        self.submit(ctx, borrowed, r, frame, before);
+        self.wait_read(ctx)
+    }
+
+    /// Record and submit a frame without waiting for it.
+    fn submit(
+        &mut self,
+        ctx: &Context,
+        borrowed: &Context,
+        r: &mut Renderer,
+        frame: &Frame,
+        before: Access,
+    ) {
         let extent = self.image.extent;
         let target = HostImage {
             image: self.image.handle,
@@ -159,7 +172,12 @@ impl Host {
             self.fence,
         )
         .unwrap();
-        // SAFETY: the fence was just submitted.
+    }
+
+    /// Wait for the submitted frame and read its image.
+    fn wait_read(&mut self, ctx: &Context) -> Vec<[f32; 4]> {
+        let d = &ctx.device;
+        // SAFETY: the fence was submitted by `submit`.
         unsafe {
             d.wait_for_fences(&[self.fence], true, u64::MAX).unwrap();
             d.reset_fences(&[self.fence]).unwrap();
@@ -284,5 +302,68 @@ fn a_vertex_lit_scene_is_rasterized_straight_into_the_hosts_image() {
     assert!(borrowed.live_allocations().is_empty());
     drop(borrowed);
     host.destroy(&host_ctx);
+    assert_clean(host_ctx);
+}
+
+/// Two frames in flight: the host records frame k + 1 into its second command buffer and
+/// image before frame k completes (it waits only for frame k - 1's fence, its slot's
+/// previous user); every image equals the one-in-flight renderer's, and validation is silent.
+#[test]
+fn two_frames_in_flight_render_what_one_does() {
+    let host_ctx = ctx();
+    let borrowed = Context::from_external(&host_ctx.external()).unwrap();
+    let s = scene("", BODY);
+    let extent = vk::Extent2D {
+        width: s.render.width,
+        height: s.render.height,
+    };
+    let mut hosts = [Host::new(&host_ctx, extent), Host::new(&host_ctx, extent)];
+    let mut two = Renderer::with_frames_in_flight(&borrowed, 2).unwrap();
+    assert_eq!(two.frames_in_flight(), 2);
+    let mut one = Renderer::new(&borrowed).unwrap();
+    let frames: Vec<Frame> = (0..6).map(|k| Frame::new(&s.at_frame(k % 4))).collect();
+    let expected: Vec<Vec<[f32; 4]>> = frames
+        .iter()
+        .map(|f| {
+            one.render_frame(&borrowed, f, &RenderOptions::default())
+                .unwrap()
+                .hdr
+        })
+        .collect();
+    let mut pending: [Option<usize>; 2] = [None, None];
+    for (k, frame) in frames.iter().enumerate() {
+        let h = k % 2;
+        if let Some(done) = pending[h].take() {
+            let got = hosts[h].wait_read(&host_ctx);
+            assert_eq!(
+                got, expected[done],
+                "frame {done} differs with two in flight"
+            );
+        }
+        let before = if k < 2 {
+            Access::Nothing
+        } else {
+            Access::TransferRead
+        };
+        hosts[h].submit(&host_ctx, &borrowed, &mut two, frame, before);
+        pending[h] = Some(k);
+    }
+    for h in 0..2 {
+        let done = pending[h].take().unwrap();
+        assert_eq!(
+            hosts[h].wait_read(&host_ctx),
+            expected[done],
+            "frame {done}"
+        );
+    }
+    assert!(two.last_timings(&borrowed).unwrap().is_some());
+    assert!(Renderer::with_frames_in_flight(&borrowed, 0).is_err());
+    two.destroy(&borrowed);
+    one.destroy(&borrowed);
+    assert!(borrowed.live_allocations().is_empty());
+    drop(borrowed);
+    for h in hosts {
+        h.destroy(&host_ctx);
+    }
     assert_clean(host_ctx);
 }

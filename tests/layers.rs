@@ -9,7 +9,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// Layer of each top-level module, lowest first (docs/architecture.md's picture).
-const LAYERS: [(&str, u32); 23] = [
+const LAYERS: [(&str, u32); 24] = [
     ("math", 0),
     ("error", 0),
     ("rng", 0),
@@ -33,6 +33,7 @@ const LAYERS: [(&str, u32); 23] = [
     ("conditioning", 8),
     ("check", 8),
     ("tools", 9),
+    ("viewer", 10),
 ];
 
 fn layer(module: &str) -> u32 {

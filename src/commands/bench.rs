@@ -275,11 +275,35 @@ fn frames(ui: Ui, a: &Frames) -> Result<bool> {
     });
     bar.finish_and_clear();
     let report = report?;
+    // The same frames recorded into a host's command buffers with one, then two, frames in
+    // flight: how much of the host's time hides behind the GPU's.
+    let spin = ui.spinner("frames in flight: 1, 2");
+    let in_flight: Result<Vec<_>> = [1, 2]
+        .into_iter()
+        .map(|n| deferred_phong::tools::in_flight::run(&ctx, &s, a.frames, n))
+        .collect();
+    spin.finish_and_clear();
+    let in_flight = in_flight?;
     finish(ctx)?;
     if a.json {
-        print_json(&report.to_json(None));
+        let mut v = report.to_json(None);
+        v["in_flight"] = serde_json::json!(in_flight);
+        print_json(&v);
     } else {
         ui.say(&report.summary());
+        for f in &in_flight {
+            ui.say(&format!(
+                "{} frame(s) in flight (Renderer::record): {:.2} ms/frame, GPU {:.2} ms, frame / \
+                 GPU {:.3}",
+                f.frames_in_flight, f.steady_frame_ms, f.steady_gpu_ms, f.frame_over_gpu
+            ));
+        }
+        if let [one, two] = &in_flight[..] {
+            ui.say(&format!(
+                "two in flight: {:.3} x the frame time of one",
+                two.steady_frame_ms / one.steady_frame_ms
+            ));
+        }
     }
     Ok(true)
 }

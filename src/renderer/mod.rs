@@ -10,7 +10,13 @@
 //! | G-buffer and HDR images ([`GBufferTargets`]) | a frame is wider or taller than them, or asks for other formats (knobs) |
 //! | scene buffers, staging included ([`SceneBuffers`]) | a stream outgrows its buffer |
 //! | readback buffers | a frame has more pixels, or first asks for the G-buffer |
-//! | command pool, command buffer, fence, timestamp pool | never |
+//! | command pool, command buffer, fence | never |
+//!
+//! Per frame in flight ([`Renderer::with_frames_in_flight`]; one with [`Renderer::new`]), a
+//! slot of its own: the passes with their descriptor sets, the scene's staging and device
+//! buffers, the light lists and their counters, and a timestamp pool. Frame `k` uses slot
+//! `k % n`; the G-buffer and readback are shared, and with more than one slot every frame
+//! begins with a barrier on all earlier commands of the queue.
 //!
 //! Per frame it converts the [`Frame`] to its GPU form and uploads only the streams whose bytes
 //! changed; a frame with the same scene and moved lights or camera compiles nothing and
@@ -38,7 +44,7 @@ pub use results::{
     count_saturated, saturate_f32, GBuffer, RenderOptions, RenderOutput, Timings, TreeStats,
 };
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, VkContext};
 use crate::frame::Frame;
 use crate::passes::*;
 use crate::plan::{AutoMemory, CullPlan, LightBatches, PassDecision, Plan};
@@ -65,9 +71,16 @@ use crate::vk::{Access, Context, ImageRef, Resource, Tracker, Use};
 /// [`Access::FragmentShaderSampledRead`] to sample it, leaving it in
 /// `SHADER_READ_ONLY_OPTIMAL`, or [`Access::TransferRead`] to copy from it, leaving it in
 /// `TRANSFER_SRC_OPTIMAL`). The host must submit the command buffer to a queue of
-/// `ctx.queue_family`, and must let it complete before calling `record` or `render_frame`
-/// again (one frame in flight: the renderer rewrites its staging buffers and descriptor sets
-/// for the next frame).
+/// `ctx.queue_family`, in the order the frames were recorded.
+///
+/// Frames in flight: a renderer made with [`Renderer::with_frames_in_flight`]`(ctx, n)`
+/// keeps `n` sets of per-frame resources and uses them in turn, so before recording frame `k`
+/// (or calling `render_frame`) the host must have seen frame `k - n` complete, typically by
+/// waiting for the fence of its own ring slot `k % n`, as `tools::in_flight` and
+/// `tests/host_integration.rs` do. With `n = 1` ([`Renderer::new`]) that is the previous
+/// frame. An image the host keeps per frame needs nothing more; one image shared by frames in
+/// flight is safe too, since each frame begins with a barrier on every earlier command of
+/// the queue.
 #[derive(Clone, Copy, Debug)]
 pub struct HostImage {
     pub image: vk::Image,
@@ -100,20 +113,14 @@ pub struct RendererStats {
 /// A renderer for one device. See the module documentation.
 pub struct Renderer {
     device: vk::Device,
-    /// The frame, in order: the same names as [`crate::plan::PASSES`]. Adding a pass: one
-    /// line in [`Renderer::new`] and its name there (`tests/plan.rs` holds the two equal).
-    passes: Vec<Box<dyn Pass + Send>>,
+    /// The per-frame resources, one set per frame in flight; frame `n` uses `slots[n % len]`.
+    slots: Vec<Slot>,
     cache: PipelineCache,
-    scene: SceneBuffers,
     targets: Option<GBufferTargets>,
     readback: ReadbackBuffers,
-    cull: CullBuffers,
     /// What `culling = "auto"` learned from earlier frames.
     auto: AutoMemory,
-    timestamps: Option<Timestamps>,
     commands: FrameCommands,
-    /// Which passes the last frame ran, and which make the image's time.
-    decisions: Vec<PassDecision>,
     /// The shaders the last frame compiled, with their defines (the plan's list).
     shaders: Vec<crate::plan::ShaderVariant>,
     /// The decisions `-v` last logged, so a sequence logs each change once.
@@ -122,11 +129,45 @@ pub struct Renderer {
     destroyed: bool,
 }
 
+/// What one frame in flight owns: everything the host writes or the GPU reads per frame
+/// (staging and scene buffers, descriptor sets inside the passes, light lists and their
+/// counters, timestamps). The G-buffer images, readback buffers and pipelines are shared.
+struct Slot {
+    /// The frame, in order: the same names as [`crate::plan::PASSES`]. Adding a pass: one
+    /// line in [`Renderer::with_frames_in_flight`] and its name there (`tests/plan.rs` holds
+    /// the two equal).
+    passes: Vec<Box<dyn Pass + Send>>,
+    scene: SceneBuffers,
+    cull: CullBuffers,
+    timestamps: Option<Timestamps>,
+    /// Which passes this slot's last frame ran, and which make the image's time.
+    decisions: Vec<PassDecision>,
+}
+
 /// Builds one pass.
 type PassBuilder = fn(&Context) -> Result<Box<dyn Pass + Send>>;
 
+/// The most frames [`Renderer::with_frames_in_flight`] takes.
+pub const MAX_FRAMES_IN_FLIGHT: usize = 3;
+
 impl Renderer {
+    /// A renderer with one frame in flight (each frame completes before the next is
+    /// recorded: what [`Renderer::render_frame`] does anyway).
     pub fn new(ctx: &Context) -> Result<Renderer> {
+        Renderer::with_frames_in_flight(ctx, 1)
+    }
+
+    /// A renderer whose host may record up to `n` frames (1 to [`MAX_FRAMES_IN_FLIGHT`])
+    /// before the first of them completes: see [`HostImage`] for the contract. Each frame in
+    /// flight has its own staging, scene buffers, descriptor sets, light lists and
+    /// timestamps; with more than one, each frame's commands begin with a barrier on
+    /// everything before them on the queue (frames share the G-buffer).
+    pub fn with_frames_in_flight(ctx: &Context, n: usize) -> Result<Renderer> {
+        if !(1..=MAX_FRAMES_IN_FLIGHT).contains(&n) {
+            return Err(Error::Invalid(format!(
+                "{n} frames in flight: 1 to {MAX_FRAMES_IN_FLIGHT}"
+            )));
+        }
         // The frame's pass list, in the order the passes run.
         let builders: [PassBuilder; 5] = [
             |_| Ok(Box::new(UploadPass)),
@@ -138,26 +179,37 @@ impl Renderer {
         let commands = FrameCommands::new(ctx, "frame commands")?;
         let mut r = Renderer {
             device: ctx.device.handle(),
-            passes: Vec::new(),
+            slots: Vec::new(),
             cache: PipelineCache::default(),
-            scene: SceneBuffers::default(),
             targets: None,
             readback: ReadbackBuffers::default(),
-            cull: CullBuffers::default(),
             auto: Default::default(),
-            timestamps: None,
             commands,
             logged: None,
-            decisions: Vec::new(),
             shaders: Vec::new(),
             frames: 0,
             destroyed: false,
         };
         let built = (|| {
-            for b in builders {
-                r.passes.push(b(ctx)?);
+            for _ in 0..n {
+                let mut slot = Slot {
+                    passes: Vec::new(),
+                    scene: SceneBuffers::default(),
+                    cull: CullBuffers::default(),
+                    timestamps: None,
+                    decisions: Vec::new(),
+                };
+                let made: Result<()> = (|| {
+                    for b in builders {
+                        slot.passes.push(b(ctx)?);
+                    }
+                    slot.timestamps = Timestamps::new(ctx, 32)?;
+                    Ok(())
+                })();
+                // Pushed even when half-built, so `destroy` frees what exists.
+                r.slots.push(slot);
+                made?;
             }
-            r.timestamps = Timestamps::new(ctx, 32)?;
             Ok(())
         })();
         match built {
@@ -199,12 +251,13 @@ impl Renderer {
                 let (batches, plan, culling) =
                     r.record_frame(ctx, frame, cmd, Output::Own, repeats, read)?;
                 r.commands.submit_and_wait(ctx)?;
+                let k = r.last_slot();
                 let entries = match culling {
-                    Some(_) => r.cull.after_frame(ctx)?,
+                    Some(_) => r.slots[k].cull.after_frame(ctx)?,
                     None => 0,
                 };
                 attempt += 1;
-                if !r.cull.overflowed_last || culling.is_none() || attempt == 2 {
+                if !r.slots[k].cull.overflowed_last || culling.is_none() || attempt == 2 {
                     break (batches, plan, culling, entries);
                 }
             };
@@ -271,6 +324,7 @@ impl Renderer {
                 );
             }
             let timings = r.timings(ctx, true)?;
+            let slot = &r.slots[r.last_slot()];
             if let Some(t) = &timings {
                 // The first frame's spans include the driver's first-use compiles.
                 let first = if r.frames == 1 { " (first frame)" } else { "" };
@@ -287,16 +341,16 @@ impl Renderer {
                 culling,
                 bound,
                 list_entries,
-                lists_overflowed: r.cull.overflowed_last,
+                lists_overflowed: slot.cull.overflowed_last,
                 tree: culling.filter(|c| c.tree).map(|_| {
-                    let bytes = r.scene.light_tree_bytes();
+                    let bytes = slot.scene.light_tree_bytes();
                     TreeStats {
-                        tree_ms: r.scene.tree_ms,
+                        tree_ms: slot.scene.tree_ms,
                         nodes: bytes / std::mem::size_of::<crate::gpu::layout::GpuNode>() as u64,
                         tree_bytes: bytes,
-                        far_nodes_per_tile_mean: r.cull.tree_far_nodes as f64
-                            / r.cull.tree_tiles.max(1) as f64,
-                        fallback_tiles: r.cull.tree_fallbacks,
+                        far_nodes_per_tile_mean: slot.cull.tree_far_nodes as f64
+                            / slot.cull.tree_tiles.max(1) as f64,
+                        fallback_tiles: slot.cull.tree_fallbacks,
                     }
                 }),
             })
@@ -339,7 +393,9 @@ impl Renderer {
         self.same_device(ctx)?;
         let out = f(self);
         if out.is_err() {
-            self.scene.invalidate();
+            for s in &mut self.slots {
+                s.scene.invalidate();
+            }
         }
         out
     }
@@ -357,6 +413,8 @@ impl Renderer {
         read_gbuffer: Option<bool>,
     ) -> Result<(LightBatches, Plan, Option<CullPlan>)> {
         let (batches, plan, culling) = self.prepare(ctx, frame, read_gbuffer, repeats)?;
+        let in_flight = self.slots.len();
+        let slot = &mut self.slots[self.frames as usize % in_flight];
         // The frame's common variant (the G-buffer and lighting shaders'), from the plan's list.
         let defines = self
             .shaders
@@ -383,17 +441,34 @@ impl Renderer {
             extent: frame_extent(frame),
             plan,
             defines,
-            scene: &self.scene,
+            scene: &slot.scene,
             gbuffer: targets,
             output: image,
             batches,
-            culling: culling.map(|p| (p, &self.cull)),
+            culling: culling.map(|p| (p, &slot.cull)),
             readback,
-            passes: &self.decisions,
+            passes: &slot.decisions,
             shaders: &self.shaders,
         };
-        for p in self.passes.iter_mut() {
+        for p in slot.passes.iter_mut() {
             p.prepare(ctx, &mut self.cache, &io)?;
+        }
+        if in_flight > 1 {
+            // Frames in flight share the G-buffer: this frame's first writes wait for every
+            // earlier command on the queue (the previous frame's reads among them).
+            let all = vk::MemoryBarrier2::default()
+                .src_stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
+                .src_access_mask(vk::AccessFlags2::MEMORY_WRITE | vk::AccessFlags2::MEMORY_READ)
+                .dst_stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
+                .dst_access_mask(vk::AccessFlags2::MEMORY_WRITE | vk::AccessFlags2::MEMORY_READ);
+            let barriers = [all];
+            // SAFETY: `cmd` is recording, outside a render pass (the host's contract).
+            unsafe {
+                ctx.device.cmd_pipeline_barrier2(
+                    cmd,
+                    &vk::DependencyInfo::default().memory_barriers(&barriers),
+                )
+            };
         }
         let mut tracker = Tracker::new();
         let last = match output {
@@ -405,12 +480,12 @@ impl Renderer {
         };
         // The frame: for each pass, the barriers its declared uses need, then its commands,
         // inside a named timestamp span. The lighting pass may repeat for benchmarks.
-        let mut timestamps = self.timestamps.as_mut();
+        let mut timestamps = slot.timestamps.as_mut();
         if let Some(ts) = timestamps.as_deref_mut() {
             ts.reset(ctx, cmd);
         }
         let runs = |pass: &(dyn Pass + Send)| crate::plan::passes::runs(io.passes, pass.name());
-        for pass in self.passes.iter().map(|p| p.as_ref()).filter(|p| runs(*p)) {
+        for pass in slot.passes.iter().map(|p| p.as_ref()).filter(|p| runs(*p)) {
             let times = if pass.repeatable() { repeats } else { 1 };
             for _ in 0..times {
                 let mut rec = Recorder {
@@ -430,7 +505,7 @@ impl Renderer {
         }
         tracker.transition(ctx, cmd, &last);
         // Its counters are read once, after the frame completes (`CullBuffers::after_frame`).
-        self.cull.pending = culling.is_some();
+        slot.cull.pending = culling.is_some();
         self.frames += 1;
         Ok((batches, plan, culling))
     }
@@ -453,17 +528,37 @@ impl Renderer {
 
     fn timings(&self, ctx: &Context, wait: bool) -> Result<Option<Timings>> {
         self.same_device(ctx)?;
-        let Some(ts) = &self.timestamps else {
-            return Ok(None);
-        };
-        Ok(ts
-            .read(ctx, wait)?
-            .map(|(passes, frame_ms)| Timings::from_spans(passes, frame_ms, &self.decisions)))
+        // The newest frame whose timestamps are there: the last one, or (frames in flight,
+        // not waiting) an earlier one that has completed.
+        let recorded = (self.frames as usize).min(self.slots.len());
+        for back in 0..recorded {
+            let slot = &self.slots[(self.frames as usize - 1 - back) % self.slots.len()];
+            let Some(ts) = &slot.timestamps else {
+                return Ok(None);
+            };
+            if let Some((passes, frame_ms)) = ts.read(ctx, wait)? {
+                return Ok(Some(Timings::from_spans(passes, frame_ms, &slot.decisions)));
+            }
+            if wait {
+                break;
+            }
+        }
+        Ok(None)
+    }
+
+    /// The slot the last recorded frame used.
+    fn last_slot(&self) -> usize {
+        (self.frames.max(1) as usize - 1) % self.slots.len()
+    }
+
+    /// How many frames the host may have in flight ([`Renderer::with_frames_in_flight`]).
+    pub fn frames_in_flight(&self) -> usize {
+        self.slots.len()
     }
 
     /// The names of the passes, in the order a frame runs them (their timestamp spans).
     pub fn pass_names(&self) -> Vec<&'static str> {
-        self.passes.iter().map(|p| p.name()).collect()
+        self.slots[0].passes.iter().map(|p| p.name()).collect()
     }
 
     pub fn stats(&self) -> RendererStats {
@@ -471,7 +566,7 @@ impl Renderer {
             frames: self.frames,
             shader_compiles: self.cache.compiles,
             pipelines_built: self.cache.pipelines_built,
-            bytes_uploaded_last: self.scene.bytes_uploaded,
+            bytes_uploaded_last: self.slots[self.last_slot()].scene.bytes_uploaded,
         }
     }
 
@@ -489,19 +584,22 @@ impl Renderer {
             true => None,
             false => plan.culling(frame),
         };
+        let in_flight = self.slots.len();
+        let k = self.frames as usize % in_flight;
         if let Some(plan) = &culling {
-            // The previous frame has completed (one frame in flight): grow its lists if they
-            // overflowed, then make room for this one.
-            self.cull.after_frame(ctx)?;
-            self.cull
-                .reserve(ctx, plan, frame.lights.len(), batches.groups())?;
+            // This slot's previous frame has completed (the host's contract): grow its lists
+            // if they overflowed, then make room for this one.
+            let cull = &mut self.slots[k].cull;
+            cull.after_frame(ctx)?;
+            cull.reserve(ctx, plan, frame.lights.len(), batches.groups())?;
         }
         check_limits(ctx, frame, &batches)?;
-        self.decisions = crate::plan::passes::decide(frame, &plan, culling.as_ref(), &batches);
+        let decisions = crate::plan::passes::decide(frame, &plan, culling.as_ref(), &batches);
         if self.logged != Some((plan, culling, batches)) {
             self.logged = Some((plan, culling, batches));
-            log_decisions(frame, &plan, culling.as_ref(), &batches, &self.decisions);
+            log_decisions(frame, &plan, culling.as_ref(), &batches, &decisions);
         }
+        self.slots[k].decisions = decisions;
         let extent = frame_extent(frame);
         let formats = crate::gpu::formats::formats(&frame.knobs);
         let fits = |t: &GBufferTargets| {
@@ -519,6 +617,11 @@ impl Renderer {
                 height: old.height.max(extent.height),
             };
             if let Some(mut t) = self.targets.take() {
+                if in_flight > 1 {
+                    // Another frame in flight may still use them.
+                    // SAFETY: waiting for idle has no preconditions.
+                    unsafe { ctx.device.device_wait_idle() }.vk("vkDeviceWaitIdle")?;
+                }
                 t.destroy(ctx);
             }
             log::debug!("G-buffer {}x{}", capacity.width, capacity.height);
@@ -530,7 +633,7 @@ impl Renderer {
                 culling.is_some(),
             )?);
         }
-        self.scene.update(
+        self.slots[k].scene.update(
             ctx,
             frame,
             &batches,
@@ -541,16 +644,17 @@ impl Renderer {
             self.readback.reserve(ctx, pixels, g)?;
         }
         // One span per pass, the repeated lighting pass counted `repeats` times.
-        let spans = self.passes.len() as u32 + repeats;
-        if self
+        let slot = &mut self.slots[k];
+        let spans = slot.passes.len() as u32 + repeats;
+        if slot
             .timestamps
             .as_ref()
             .is_some_and(|t| t.span_capacity() < spans)
         {
-            if let Some(mut t) = self.timestamps.take() {
+            if let Some(mut t) = slot.timestamps.take() {
                 t.destroy(ctx);
             }
-            self.timestamps = Timestamps::new(ctx, 2 * spans)?;
+            slot.timestamps = Timestamps::new(ctx, 2 * spans)?;
         }
         let shared = ctx.properties.limits.max_compute_shared_memory_size;
         self.shaders = crate::plan::variants(frame, &plan, &batches, culling.as_ref(), shared);
@@ -575,18 +679,22 @@ impl Renderer {
         // SAFETY: waiting for idle has no preconditions; afterwards nothing is in flight.
         let _ = unsafe { ctx.device.device_wait_idle() };
         self.commands.destroy(ctx);
-        if let Some(mut t) = self.timestamps.take() {
-            t.destroy(ctx);
-        }
-        for p in self.passes.iter_mut().rev() {
-            p.destroy(ctx);
+        for slot in &mut self.slots {
+            if let Some(mut t) = slot.timestamps.take() {
+                t.destroy(ctx);
+            }
+            for p in slot.passes.iter_mut().rev() {
+                p.destroy(ctx);
+            }
         }
         self.cache.destroy(ctx);
         if let Some(mut t) = self.targets.take() {
             t.destroy(ctx);
         }
-        self.scene.destroy(ctx);
-        self.cull.destroy(ctx);
+        for slot in &mut self.slots {
+            slot.scene.destroy(ctx);
+            slot.cull.destroy(ctx);
+        }
         self.readback.destroy(ctx);
     }
 }

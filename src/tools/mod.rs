@@ -1,5 +1,5 @@
 //! Tools built on the renderer and the CPU reference: benchmarks ([`bench`](mod@bench), [`many_lights`],
-//! [`specialization`], [`sequence`]), the stress catalogue ([`stress`]) and error against run
+//! [`specialization`], [`sequence`], [`in_flight`]), the stress catalogue ([`stress`]) and error against run
 //! time ([`sweep`], drawn by [`plot`]), and false-colour pictures of per-pixel figures
 //! ([`heatmap`]) and the frame's pictures by view ([`views`]). The command line and the viewer
 //! call them; nothing below imports them.
@@ -7,6 +7,7 @@
 pub mod bench;
 pub mod cost_model;
 pub mod heatmap;
+pub mod in_flight;
 pub mod many_lights;
 pub mod max_error;
 pub mod plot;
