@@ -92,5 +92,8 @@ mod scene_format_examples {}
 #[doc = include_str!("../docs/testing.md")]
 mod testing_examples {}
 #[cfg(doctest)]
+#[doc = include_str!("../docs/tutorial.md")]
+mod tutorial_examples {}
+#[cfg(doctest)]
 #[doc = include_str!("../docs/PLATFORM.md")]
 mod platform_examples {}

@@ -296,3 +296,38 @@ fn the_scene_format_example_is_a_valid_scene() {
     }
     assert!(!scene.lights.is_empty());
 }
+
+/// docs/tutorial.md's excerpts are the source: each fenced block starts with `// PATH`, and
+/// each run of its lines between `// ...` lines appears in PATH as consecutive lines.
+#[test]
+fn the_tutorials_excerpts_are_the_source() {
+    let doc = read("docs/tutorial.md");
+    let mut blocks = 0;
+    let mut lines = doc.lines();
+    while let Some(line) = lines.next() {
+        if !(line.starts_with("```rust") || line.starts_with("```glsl")) {
+            continue;
+        }
+        let body: Vec<&str> = lines
+            .by_ref()
+            .take_while(|l| !l.starts_with("```"))
+            .collect();
+        let path = body
+            .first()
+            .and_then(|l| l.strip_prefix("// "))
+            .unwrap_or_else(|| panic!("an excerpt does not name its file: {body:?}"));
+        let source = read(path);
+        let source: Vec<&str> = source.lines().map(str::trim_end).collect();
+        for chunk in body[1..].split(|l| l.trim() == "// ...") {
+            let chunk: Vec<&str> = chunk.iter().map(|l| l.trim_end()).collect();
+            assert!(!chunk.is_empty(), "{path}: an empty excerpt");
+            assert!(
+                source.windows(chunk.len()).any(|w| w == chunk.as_slice()),
+                "docs/tutorial.md: this excerpt is no longer in {path}:\n{}",
+                chunk.join("\n")
+            );
+        }
+        blocks += 1;
+    }
+    assert!(blocks >= 8, "only {blocks} excerpts found");
+}
