@@ -324,13 +324,7 @@ impl Presenter {
                 // The bytes are already sRGB-encoded: a copy (unlike a blit) stores them as
                 // they are, and the sRGB image shows them as the PNG does.
                 staging.write(&bytes)?;
-                let region = [vk::BufferImageCopy::default()
-                    .image_subresource(whole)
-                    .image_extent(vk::Extent3D {
-                        width: extent.width,
-                        height: extent.height,
-                        depth: 1,
-                    })];
+                let region = [copy_region(extent)];
                 // SAFETY: `cmd` is recording; the host wrote the buffer before submission
                 // (made visible by the submit), the image is in TRANSFER_DST_OPTIMAL.
                 unsafe {
@@ -360,13 +354,7 @@ impl Presenter {
                     vk::ImageLayout::TRANSFER_DST_OPTIMAL,
                     vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
                 );
-                let region = [vk::BufferImageCopy::default()
-                    .image_subresource(whole)
-                    .image_extent(vk::Extent3D {
-                        width: extent.width,
-                        height: extent.height,
-                        depth: 1,
-                    })];
+                let region = [copy_region(extent)];
                 // The host reads the buffer after waiting for the fence.
                 let host = vk::MemoryBarrier2::default()
                     .src_stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)
@@ -541,6 +529,21 @@ fn replace(
     };
     *slot = Some(Buffer::new(ctx, name, size, usage, location)?);
     Ok(())
+}
+
+/// The whole colour image of `extent` to or from a tightly packed buffer.
+fn copy_region(extent: vk::Extent2D) -> vk::BufferImageCopy {
+    vk::BufferImageCopy::default()
+        .image_subresource(
+            vk::ImageSubresourceLayers::default()
+                .aspect_mask(vk::ImageAspectFlags::COLOR)
+                .layer_count(1),
+        )
+        .image_extent(vk::Extent3D {
+            width: extent.width,
+            height: extent.height,
+            depth: 1,
+        })
 }
 
 type Scope = (vk::PipelineStageFlags2, vk::AccessFlags2);
