@@ -111,7 +111,8 @@ mod tests {
         let d = c.camera.position - c.camera.target;
         assert!((d.length() - 5.0).abs() < 1e-12);
         assert!(d.y.abs() < 1e-12, "a horizontal drag stays level: {d}");
-        c.orbit(0.0, -1e6);
+        // Dragging down moves the camera up, over the target, and stops short of the pole.
+        c.orbit(0.0, 1e6);
         let d = c.camera.position - c.camera.target;
         let from_up = (d.normalize().dot(DVec3::Y)).acos();
         assert!(
@@ -119,6 +120,13 @@ mod tests {
             "clamped at the pole: {from_up}"
         );
         assert!((d.length() - 5.0).abs() < 1e-9);
+        c.orbit(0.0, -2e6);
+        let d = c.camera.position - c.camera.target;
+        let from_up = (d.normalize().dot(DVec3::Y)).acos();
+        assert!(
+            (from_up - (std::f64::consts::PI - POLE)).abs() < 1e-9,
+            "{from_up}"
+        );
         c.reset();
         assert_eq!(c.camera, home());
     }
