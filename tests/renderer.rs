@@ -6,6 +6,8 @@
 
 mod common;
 
+use ash::vk;
+
 use common::{assert_clean, ctx, scene};
 use deferred_phong::check::{compare, CheckSettings};
 use deferred_phong::frame::Frame;
@@ -194,6 +196,35 @@ fn smaller_frames_reuse_the_targets_and_larger_ones_grow_them() {
         "a wider frame must grow the targets"
     );
     assert_eq!(big.hdr.len(), 100 * 30);
+    // A host whose window shrank lets the larger images go: less device memory, and the next
+    // frame's images are made at its size and render the same pixels.
+    // (Culling fixed: `auto` may choose differently from frame to frame, and culling has
+    // images of its own.)
+    s.render.culling = deferred_phong::settings::Culling::None;
+    s.render.width = 100;
+    r.render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let bytes = ctx.device_bytes();
+    let smaller = vk::Extent2D {
+        width: 40,
+        height: 30,
+    };
+    r.fit_targets(&ctx, smaller).unwrap();
+    assert!(
+        ctx.device_bytes() < bytes,
+        "fit_targets kept the large images"
+    );
+    s.render.width = 40;
+    let refit = r.render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let exact = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    assert_eq!(refit.hdr, exact.hdr);
+    let allocs = ctx.allocation_count();
+    r.fit_targets(&ctx, smaller).unwrap();
+    r.render(&ctx, &s, &RenderOptions::default()).unwrap();
+    assert_eq!(
+        ctx.allocation_count(),
+        allocs,
+        "targets that fit were let go"
+    );
     r.destroy(&ctx);
     assert_clean(ctx);
 }

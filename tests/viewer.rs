@@ -11,6 +11,7 @@ mod common;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 use common::{cli, temp_dir};
 
@@ -51,16 +52,30 @@ impl Xvfb {
         }
     }
 
-    /// `deferred-phong view ARGS` on this display, validated.
+    /// `deferred-phong view ARGS` on this display, validated; killed (and the test failed)
+    /// after two minutes, so a hung window cannot hang the suite.
     fn view(&self, args: &[&str]) -> Output {
-        cli()
+        let mut child = cli()
             .arg("view")
             .args(["--validate", "-q"])
             .args(args)
             .env("DISPLAY", &self.display)
             .env_remove("WAYLAND_DISPLAY")
-            .output()
-            .unwrap()
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let deadline = Instant::now() + Duration::from_secs(120);
+        while child.try_wait().unwrap().is_none() {
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("view {args:?} did not finish within 120 s");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // The outputs are small (a JSON line, an error line): the pipes never filled.
+        child.wait_with_output().unwrap()
     }
 }
 

@@ -7,7 +7,7 @@
 //! |---|---|
 //! | SPIR-V and pipelines ([`PipelineCache`]) | never: keyed by (shader, defines), a new variant adds one |
 //! | descriptor and pipeline layouts (one per pass) | never |
-//! | G-buffer and HDR images ([`GBufferTargets`]) | a frame is wider or taller than them, or asks for other formats (knobs) |
+//! | G-buffer and HDR images ([`GBufferTargets`]) | a frame is wider or taller than them, or asks for other formats (knobs), or the host lets them go ([`Renderer::fit_targets`]) |
 //! | scene buffers, staging included ([`SceneBuffers`]) | a stream outgrows its buffer |
 //! | readback buffers | a frame has more pixels, or first asks for the G-buffer |
 //! | command pool, command buffer, fence | never |
@@ -554,6 +554,34 @@ impl Renderer {
     /// How many frames the host may have in flight ([`Renderer::with_frames_in_flight`]).
     pub fn frames_in_flight(&self) -> usize {
         self.slots.len()
+    }
+
+    /// Let go of G-buffer images larger than `extent` in either dimension (a host's window
+    /// made smaller): the next frame makes them at its own size. Frames otherwise only grow
+    /// the images, so that alternating sizes settle. Waits for the device when it lets go of
+    /// anything (frames in flight may still use them).
+    pub fn fit_targets(&mut self, ctx: &Context, extent: vk::Extent2D) -> Result<()> {
+        self.same_device(ctx)?;
+        let larger = self
+            .targets
+            .as_ref()
+            .is_some_and(|t| t.capacity.width > extent.width || t.capacity.height > extent.height);
+        if !larger {
+            return Ok(());
+        }
+        if let Some(mut t) = self.targets.take() {
+            // SAFETY: waiting for idle has no preconditions; afterwards the images are unused.
+            unsafe { ctx.device.device_wait_idle() }.vk("vkDeviceWaitIdle")?;
+            log::debug!(
+                "G-buffer {}x{} let go for {}x{}",
+                t.capacity.width,
+                t.capacity.height,
+                extent.width,
+                extent.height
+            );
+            t.destroy(ctx);
+        }
+        Ok(())
     }
 
     /// The names of the passes, in the order a frame runs them (their timestamp spans).

@@ -19,8 +19,14 @@
 //! figures (lights per pixel, bound) come from a read-back frame rendered after each change
 //! and every two seconds.
 //!
-//! Teardown: the presenter (swapchain, then surface), the renderer, then the window; the
-//! caller then finishes the context (device, instance).
+//! Frames in flight: [`FRAMES_IN_FLIGHT`], the presenter's ring and the renderer's slots
+//! alike; before the renderer renders a read-back frame of its own, the viewer waits for the
+//! frames in flight. A window made smaller lets the renderer's larger targets go
+//! (`Renderer::fit_targets`).
+//!
+//! Teardown: the presenter (swapchain, then surface), the renderer, then the window, and a
+//! check that no allocation is left; the caller then finishes the context (device, instance),
+//! where the validation layer reports any object left alive.
 
 pub mod camera;
 pub mod input;
@@ -48,6 +54,11 @@ use crate::vk::{Context, ContextOptions};
 use camera::CameraControl;
 use input::Action;
 use present::{Content, Presenter};
+
+/// Frames the viewer records before the first of them completes: the host builds and
+/// records the next frame while the GPU runs this one (`bench frames` measures what that
+/// gains on a device).
+pub const FRAMES_IN_FLIGHT: usize = 2;
 
 /// The windowing system's connection.
 pub struct Display {
@@ -146,7 +157,7 @@ pub fn run(
         }
     }
     scene.validate("scene")?;
-    let renderer = Renderer::new(ctx)?;
+    let renderer = Renderer::with_frames_in_flight(ctx, FRAMES_IN_FLIGHT)?;
     let mut app = App {
         ctx,
         control: CameraControl::new(&scene.camera),
@@ -192,6 +203,15 @@ pub fn run(
     drop(window);
     if let Some(e) = error {
         return Err(e);
+    }
+    // Closing is clean: everything the viewer and its renderer allocated is back.
+    let live = ctx.live_allocations();
+    if !live.is_empty() {
+        return Err(Error::Invalid(format!(
+            "the viewer left {} allocation(s) alive: {}",
+            live.len(),
+            live.join(", ")
+        )));
     }
     ran.map_err(|e| Error::NoVulkan(format!("the window's event loop failed: {e}")))?;
     Ok(report)
@@ -279,7 +299,12 @@ impl App<'_> {
         // SAFETY: the handles come from a live window, which outlives the surface: `run`
         // destroys the presenter (and its surface) before it drops the window.
         let surface = unsafe { crate::vk::surface::Surface::new(self.ctx, display, handle) }?;
-        self.presenter = Some(Presenter::new(self.ctx, surface, self.options.vsync)?);
+        self.presenter = Some(Presenter::new(
+            self.ctx,
+            surface,
+            self.options.vsync,
+            FRAMES_IN_FLIGHT,
+        )?);
         self.window = Some(window);
         Ok(())
     }
@@ -443,6 +468,13 @@ impl App<'_> {
         let Some(extent) = presenter.begin(self.ctx, wanted)? else {
             return Ok(false);
         };
+        if let Some(r) = self.renderer.as_mut() {
+            let before = (self.report.width, self.report.height);
+            if extent.width < before.0 || extent.height < before.1 {
+                // The window shrank: the renderer's targets follow it down.
+                r.fit_targets(self.ctx, extent)?;
+            }
+        }
         let scene = self.scene_now(extent);
         match self.frame.as_mut() {
             Some(f) => f.update(&scene),
@@ -463,7 +495,8 @@ impl App<'_> {
             View::Lit => {
                 if self.measure_at.is_none_or(|t| now >= t) {
                     // The lit view records without reading back: a read-back frame gives
-                    // the figures.
+                    // the figures. The renderer's own frame comes after every frame in flight.
+                    presenter.wait_all(self.ctx)?;
                     let out = renderer.render_frame(self.ctx, frame, &RenderOptions::default())?;
                     self.figures = Figures::of(&out, lights);
                     self.measure_at = Some(now + Duration::from_secs(2));
@@ -476,6 +509,7 @@ impl App<'_> {
                     read_gbuffer: true,
                     ..Default::default()
                 };
+                presenter.wait_all(self.ctx)?;
                 let out = renderer.render_frame(self.ctx, frame, &options)?;
                 self.figures = Figures::of(&out, lights);
                 self.report.timings = out.timings.clone();

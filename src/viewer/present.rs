@@ -2,8 +2,11 @@
 //! the HDR image the [`Renderer`] records into, and the copy of a picture or the blit of the
 //! HDR image into the swapchain image, then present.
 //!
-//! One frame in flight: [`Presenter::begin`] waits for the previous frame's fence before the
-//! renderer is asked to record again ([`crate::renderer::HostImage`]'s contract).
+//! Frames in flight: a ring of slots, each with its command buffer, fence, acquire semaphore
+//! and staging buffer. [`Presenter::begin`] waits for the fence of the slot it takes (the
+//! frame that used it last), which is what [`crate::renderer::HostImage`]'s contract asks of a
+//! renderer made with as many frames in flight; the HDR image is shared (each renderer frame
+//! begins with a barrier on the queue's earlier commands, the previous blit among them).
 //!
 //! A frame's commands, in order (the lit view):
 //! 1. the renderer's passes, writing the HDR image and leaving it in `TRANSFER_SRC_OPTIMAL`;
@@ -18,8 +21,8 @@
 //! Other views copy a picture made on the host ([`crate::tools::views`]) from a staging
 //! buffer instead of steps 1 and 3.
 //!
-//! Teardown ([`Presenter::destroy`]): wait idle; the screenshot and staging buffers, the HDR
-//! image, the fence, semaphore and command pool, the swapchain, then the surface.
+//! Teardown ([`Presenter::destroy`]): wait idle; the screenshot buffer, the HDR image, each
+//! slot's staging buffer, fence, semaphore and command pool, the swapchain, then the surface.
 
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -43,53 +46,21 @@ pub enum Content<'a> {
     Picture(&'a Picture),
 }
 
-pub struct Presenter {
-    surface: Option<Surface>,
-    swapchain: Option<Swapchain>,
-    vsync: bool,
-    /// Set by an out-of-date or suboptimal acquire or present, and by a resize.
-    stale: bool,
+/// One frame in flight's own objects.
+#[derive(Default)]
+struct Slot {
     pool: vk::CommandPool,
     cmd: vk::CommandBuffer,
-    /// Signalled when the last frame's commands completed (created signalled).
+    /// Signalled when this slot's last frame completed (created signalled).
     fence: vk::Fence,
-    /// Signalled when the acquired image may be written.
+    /// Signalled when the image this slot acquired may be written.
     acquired: vk::Semaphore,
-    hdr: Option<Image>,
-    /// The HDR image's last access (its layout), for the renderer's first barrier.
-    hdr_last: Access,
+    /// A host picture for the swapchain image (written while the other slot's frame runs).
     staging: Option<Buffer>,
-    shot: Option<Buffer>,
-    /// The image index between `begin` and `finish`.
-    index: Option<u32>,
 }
 
-impl Presenter {
-    /// Take over `surface` (destroyed with the presenter).
-    pub fn new(ctx: &Context, surface: Surface, vsync: bool) -> Result<Presenter> {
-        let mut p = Presenter {
-            surface: Some(surface),
-            swapchain: None,
-            vsync,
-            stale: true,
-            pool: vk::CommandPool::null(),
-            cmd: vk::CommandBuffer::null(),
-            fence: vk::Fence::null(),
-            acquired: vk::Semaphore::null(),
-            hdr: None,
-            hdr_last: Access::Nothing,
-            staging: None,
-            shot: None,
-            index: None,
-        };
-        if let Err(e) = p.create_sync(ctx) {
-            p.destroy(ctx);
-            return Err(e);
-        }
-        Ok(p)
-    }
-
-    fn create_sync(&mut self, ctx: &Context) -> Result<()> {
+impl Slot {
+    fn create(&mut self, ctx: &Context, k: usize) -> Result<()> {
         let d = &ctx.device;
         let pool_info = vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family);
         // SAFETY: valid create infos on this device; each handle is stored as soon as it
@@ -98,7 +69,7 @@ impl Presenter {
             self.pool = d
                 .create_command_pool(&pool_info, None)
                 .vk("vkCreateCommandPool")?;
-            ctx.name(self.pool, "viewer command pool");
+            ctx.name(self.pool, &format!("viewer command pool {k}"));
             let alloc = vk::CommandBufferAllocateInfo::default()
                 .command_pool(self.pool)
                 .level(vk::CommandBufferLevel::PRIMARY)
@@ -106,16 +77,87 @@ impl Presenter {
             self.cmd = d
                 .allocate_command_buffers(&alloc)
                 .vk("vkAllocateCommandBuffers")?[0];
-            ctx.name(self.cmd, "viewer frame commands");
+            ctx.name(self.cmd, &format!("viewer frame commands {k}"));
             let signalled = vk::FenceCreateInfo::default().flags(vk::FenceCreateFlags::SIGNALED);
             self.fence = d.create_fence(&signalled, None).vk("vkCreateFence")?;
-            ctx.name(self.fence, "viewer frame fence");
+            ctx.name(self.fence, &format!("viewer frame fence {k}"));
             self.acquired = d
                 .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
                 .vk("vkCreateSemaphore")?;
-            ctx.name(self.acquired, "viewer image acquired");
+            ctx.name(self.acquired, &format!("viewer image acquired {k}"));
         }
         Ok(())
+    }
+
+    /// The GPU must be done with the slot.
+    fn destroy(&mut self, ctx: &Context) {
+        if let Some(mut b) = self.staging.take() {
+            b.destroy(ctx);
+        }
+        // SAFETY: nothing of this slot is pending (the caller waited idle); each handle is
+        // destroyed once (nulled).
+        unsafe {
+            if self.fence != vk::Fence::null() {
+                ctx.device.destroy_fence(self.fence, None);
+                self.fence = vk::Fence::null();
+            }
+            if self.acquired != vk::Semaphore::null() {
+                ctx.device.destroy_semaphore(self.acquired, None);
+                self.acquired = vk::Semaphore::null();
+            }
+            if self.pool != vk::CommandPool::null() {
+                ctx.device.destroy_command_pool(self.pool, None);
+                self.pool = vk::CommandPool::null();
+            }
+        }
+    }
+}
+
+pub struct Presenter {
+    surface: Option<Surface>,
+    swapchain: Option<Swapchain>,
+    vsync: bool,
+    /// Set by an out-of-date or suboptimal acquire or present, and by a resize.
+    stale: bool,
+    slots: Vec<Slot>,
+    /// The slot of the frame between `begin` and `finish` (after it, the next frame's).
+    current: usize,
+    hdr: Option<Image>,
+    /// The HDR image's last access (its layout), for the renderer's first barrier.
+    hdr_last: Access,
+    shot: Option<Buffer>,
+    /// The image index between `begin` and `finish`.
+    index: Option<u32>,
+}
+
+impl Presenter {
+    /// Take over `surface` (destroyed with the presenter), with `in_flight` frames at most.
+    pub fn new(
+        ctx: &Context,
+        surface: Surface,
+        vsync: bool,
+        in_flight: usize,
+    ) -> Result<Presenter> {
+        let mut p = Presenter {
+            surface: Some(surface),
+            swapchain: None,
+            vsync,
+            stale: true,
+            slots: Vec::new(),
+            current: 0,
+            hdr: None,
+            hdr_last: Access::Nothing,
+            shot: None,
+            index: None,
+        };
+        for k in 0..in_flight.max(1) {
+            p.slots.push(Slot::default());
+            if let Err(e) = p.slots[k].create(ctx, k) {
+                p.destroy(ctx);
+                return Err(e);
+            }
+        }
+        Ok(p)
     }
 
     /// Whether the swapchain's images can be read back (screenshots).
@@ -128,25 +170,28 @@ impl Presenter {
         self.stale = true;
     }
 
-    /// Wait for the previous frame.
-    pub fn wait(&self, ctx: &Context) -> Result<()> {
-        // SAFETY: the fence belongs to this device.
-        unsafe { ctx.device.wait_for_fences(&[self.fence], true, u64::MAX) }.vk("vkWaitForFences")
+    /// Wait for every frame in flight (before the renderer renders a frame of its own).
+    pub fn wait_all(&self, ctx: &Context) -> Result<()> {
+        let fences: Vec<vk::Fence> = self.slots.iter().map(|s| s.fence).collect();
+        // SAFETY: the fences belong to this device.
+        unsafe { ctx.device.wait_for_fences(&fences, true, u64::MAX) }.vk("vkWaitForFences")
     }
 
-    /// Wait for the previous frame, recreate the swapchain if it is stale (at `wanted`, where
-    /// the surface leaves the size to it), and acquire an image. Returns the extent to render
-    /// at, or `None` when there is nothing to draw into now (a minimized window, or a
-    /// swapchain that went out of date: try again at the next redraw).
+    /// Wait for the frame that last used the next slot, recreate the swapchain if it is stale
+    /// (at `wanted`, where the surface leaves the size to it), and acquire an image. Returns
+    /// the extent to render at, or `None` when there is nothing to draw into now (a
+    /// minimized window, or a swapchain that went out of date: try again at the next redraw).
     pub fn begin(&mut self, ctx: &Context, wanted: vk::Extent2D) -> Result<Option<vk::Extent2D>> {
-        self.wait(ctx)?;
+        let fence = self.slots[self.current].fence;
+        // SAFETY: the fence belongs to this device.
+        unsafe { ctx.device.wait_for_fences(&[fence], true, u64::MAX) }.vk("vkWaitForFences")?;
         if self.stale || self.swapchain.is_none() {
             self.recreate(ctx, wanted)?;
         }
         let Some(swapchain) = &self.swapchain else {
             return Ok(None);
         };
-        match swapchain.acquire(self.acquired)? {
+        match swapchain.acquire(self.slots[self.current].acquired)? {
             Acquired::OutOfDate => {
                 self.stale = true;
                 Ok(None)
@@ -205,20 +250,21 @@ impl Presenter {
                 false,
             )?;
         }
-        // SAFETY: the previous submission completed (`begin` waited for the fence), so the
-        // pool's command buffer may be reset.
+        let slot = &self.slots[self.current];
+        // SAFETY: the slot's previous submission completed (`begin` waited for its fence), so
+        // its pool's command buffer may be reset.
         unsafe {
-            ctx.device.reset_fences(&[self.fence]).vk("vkResetFences")?;
+            ctx.device.reset_fences(&[slot.fence]).vk("vkResetFences")?;
             ctx.device
-                .reset_command_pool(self.pool, vk::CommandPoolResetFlags::empty())
+                .reset_command_pool(slot.pool, vk::CommandPoolResetFlags::empty())
                 .vk("vkResetCommandPool")?;
             let begin = vk::CommandBufferBeginInfo::default()
                 .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
             ctx.device
-                .begin_command_buffer(self.cmd, &begin)
+                .begin_command_buffer(slot.cmd, &begin)
                 .vk("vkBeginCommandBuffer")?;
         }
-        let cmd = self.cmd;
+        let (cmd, fence, acquired) = (slot.cmd, slot.fence, slot.acquired);
         let d = &ctx.device;
         let to_dst = barrier(
             image,
@@ -300,16 +346,11 @@ impl Presenter {
                         p.width, p.height, extent.width, extent.height
                     )));
                 }
-                if self.staging.as_ref().is_none_or(|b| b.size < pixels * 4) {
-                    replace(
-                        ctx,
-                        &mut self.staging,
-                        "view picture staging",
-                        pixels * 4,
-                        true,
-                    )?;
+                let staging = &mut self.slots[self.current].staging;
+                if staging.as_ref().is_none_or(|b| b.size < pixels * 4) {
+                    replace(ctx, staging, "view picture staging", pixels * 4, true)?;
                 }
-                let Some(staging) = self.staging.as_mut() else {
+                let Some(staging) = staging.as_mut() else {
                     return Err(Error::Invalid("no staging buffer".into()));
                 };
                 let bgra = format == vk::Format::B8G8R8A8_SRGB;
@@ -408,7 +449,7 @@ impl Presenter {
         // SAFETY: `cmd` is recording.
         unsafe { d.end_command_buffer(cmd) }.vk("vkEndCommandBuffer")?;
         let waits = [vk::SemaphoreSubmitInfo::default()
-            .semaphore(self.acquired)
+            .semaphore(acquired)
             .stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)];
         let signals = [vk::SemaphoreSubmitInfo::default()
             .semaphore(rendered)
@@ -418,14 +459,16 @@ impl Presenter {
             .wait_semaphore_infos(&waits)
             .command_buffer_infos(&cmds)
             .signal_semaphore_infos(&signals)];
-        ctx.submit(&submit, self.fence)?;
+        ctx.submit(&submit, fence)?;
         if let Some(sc) = &self.swapchain {
             self.stale |= sc.present(ctx, index)?;
         }
+        self.current = (self.current + 1) % self.slots.len();
         if !screenshot {
             return Ok(None);
         }
-        self.wait(ctx)?;
+        // SAFETY: the fence belongs to this device.
+        unsafe { ctx.device.wait_for_fences(&[fence], true, u64::MAX) }.vk("vkWaitForFences")?;
         let Some(bytes) = self.shot.as_ref().and_then(Buffer::mapped) else {
             return Err(Error::Invalid("the screenshot buffer is not mapped".into()));
         };
@@ -453,8 +496,11 @@ impl Presenter {
                 ctx.device_name
             )));
         }
-        // The previous frame has completed (`begin` waited): the old image is unused.
         if let Some(mut old) = self.hdr.take() {
+            // The other frames in flight may still read it. (Not `wait_all`: the current
+            // slot's fence is reset and not yet submitted.)
+            // SAFETY: waiting for idle has no preconditions.
+            unsafe { ctx.device.device_wait_idle() }.vk("vkDeviceWaitIdle")?;
             old.destroy(ctx);
         }
         let usage = vk::ImageUsageFlags::STORAGE
@@ -467,33 +513,18 @@ impl Presenter {
 
     /// Wait for the device, then destroy everything in the order the module docs give.
     pub fn destroy(&mut self, ctx: &Context) {
-        // SAFETY: waiting has no preconditions; afterwards nothing here is in use, and each
-        // handle is destroyed once (nulled or taken).
-        unsafe {
-            let _ = ctx.device.device_wait_idle();
-            for b in [self.shot.take(), self.staging.take()]
-                .into_iter()
-                .flatten()
-            {
-                let mut b = b;
-                b.destroy(ctx);
-            }
-            if let Some(mut i) = self.hdr.take() {
-                i.destroy(ctx);
-            }
-            if self.fence != vk::Fence::null() {
-                ctx.device.destroy_fence(self.fence, None);
-                self.fence = vk::Fence::null();
-            }
-            if self.acquired != vk::Semaphore::null() {
-                ctx.device.destroy_semaphore(self.acquired, None);
-                self.acquired = vk::Semaphore::null();
-            }
-            if self.pool != vk::CommandPool::null() {
-                ctx.device.destroy_command_pool(self.pool, None);
-                self.pool = vk::CommandPool::null();
-            }
+        // SAFETY: waiting has no preconditions; afterwards nothing here is in use.
+        let _ = unsafe { ctx.device.device_wait_idle() };
+        if let Some(mut b) = self.shot.take() {
+            b.destroy(ctx);
         }
+        if let Some(mut i) = self.hdr.take() {
+            i.destroy(ctx);
+        }
+        for s in &mut self.slots {
+            s.destroy(ctx);
+        }
+        self.slots.clear();
         if let Some(mut s) = self.swapchain.take() {
             s.destroy(ctx);
         }
@@ -505,7 +536,7 @@ impl Presenter {
 
 impl Drop for Presenter {
     fn drop(&mut self) {
-        if self.surface.is_some() || self.pool != vk::CommandPool::null() {
+        if self.surface.is_some() || !self.slots.is_empty() {
             log::error!("viewer presenter dropped without destroy(ctx): its objects leaked");
         }
     }
