@@ -181,6 +181,7 @@ pub fn run(
         report: ViewerReport::default(),
         last_frame: None,
         title_at: None,
+        legend: (None, String::new()),
     };
     if app.options.verbose {
         println!("{}", input::HELP);
@@ -267,6 +268,8 @@ struct App<'a> {
     report: ViewerReport,
     last_frame: Option<Instant>,
     title_at: Option<Instant>,
+    /// The last picture's view and what its colours mean (the title shows it).
+    legend: (Option<View>, String),
 }
 
 impl App<'_> {
@@ -514,11 +517,12 @@ impl App<'_> {
                 self.figures = Figures::of(&out, lights);
                 self.report.timings = out.timings.clone();
                 let picture = views::pixels(view, &out, lights)?;
-                let legend = picture.legend.clone();
                 let rgb = presenter.finish(self.ctx, Content::Picture(&picture), shot)?;
-                if self.title_at.is_none() && self.options.verbose {
-                    println!("{}: {legend}", view.name());
+                if self.legend.0 != Some(view) && self.options.verbose {
+                    // What the colours mean, once per view shown.
+                    println!("{}: {}", view.name(), picture.legend);
                 }
+                self.legend = (Some(view), picture.legend);
                 rgb
             }
         };
@@ -569,7 +573,10 @@ impl App<'_> {
             "{} | {} | {} lights | {:.1} ms{gpu} | culling {} ({}) | lights/px {:.0} mean, {:.0} \
              max | bound {:.1e} | {} {}",
             self.options.title,
-            self.view.name(),
+            match &self.legend {
+                (Some(v), legend) if *v == self.view => legend.as_str(),
+                _ => self.view.name(),
+            },
             self.scene.lights.len(),
             frame_ms,
             r.culling.name(),
