@@ -282,4 +282,25 @@ fn no_display_is_one_clear_line() {
         let err = String::from_utf8_lossy(&run.stderr);
         assert!(!err.contains("no display"), "{args:?}: {err}");
     }
+    // render --view: an unknown view, a view to EXR, a view of a sequence, each refused
+    // before anything is written.
+    let dir = temp_dir("viewer-render-view");
+    for args in [
+        &["--view", "depth", "--out", "a.png"][..],
+        &["--view", "normal", "--out", "a.exr"],
+        &["--view", "normal", "--frames", "2", "--out", "f-%d.png"],
+    ] {
+        let run = cli()
+            .arg("render")
+            .args(args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert_eq!(run.status.code(), Some(2), "{args:?}");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            0,
+            "{args:?} wrote"
+        );
+    }
 }
