@@ -267,6 +267,17 @@ fn no_display_is_one_clear_line() {
     let err = String::from_utf8_lossy(&run.stderr);
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(err.contains("no display"), "{err}");
+    // A display that is not there: one line that names it.
+    let run = cli()
+        .args(["view", "--frames", "1"])
+        .env("DISPLAY", ":65000")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("cannot open the X display :65000"), "{err}");
     // Bad scripts and destinations fail before any window opens.
     for args in [
         &["--keys", "v,,v"][..],

@@ -76,8 +76,17 @@ impl Display {
                     .into(),
             ));
         }
-        let event_loop = EventLoop::new()
-            .map_err(|e| Error::NoVulkan(format!("cannot open the display: {e}")))?;
+        let event_loop = EventLoop::new().map_err(|e| {
+            // winit's text starts with the source location of its check: keep the reason.
+            let text = e.to_string();
+            let reason = text.rsplit(": ").next().unwrap_or(&text).to_string();
+            let name = |v: &str| std::env::var(v).ok().filter(|x| !x.is_empty());
+            let which = name("WAYLAND_DISPLAY")
+                .map(|d| format!("Wayland display {d}"))
+                .or_else(|| name("DISPLAY").map(|d| format!("X display {d}")))
+                .unwrap_or_default();
+            Error::NoVulkan(format!("cannot open the {which}: {reason}"))
+        })?;
         Ok(Display { event_loop })
     }
 
