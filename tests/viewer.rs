@@ -203,6 +203,31 @@ fn a_resize_mid_run_renders_at_the_new_size() {
 }
 
 #[test]
+fn closing_mid_run_is_clean_and_writes_nothing() {
+    let x = Xvfb::start();
+    let dir = temp_dir("viewer-close");
+    let shot = dir.path().join("shot.png");
+    let mut args = SIZE.to_vec();
+    // `esc` closes the window after the second frame of five: the run ends there, validation
+    // silent and every allocation back (the viewer checks), and no screenshot of a frame that
+    // was never presented.
+    args.extend([
+        "--frames",
+        "5",
+        "--keys",
+        "v,esc",
+        "--screenshot",
+        shot.to_str().unwrap(),
+        "--json",
+    ]);
+    let run = x.view(&args);
+    ok(&run);
+    let report: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(report["frames"], 2, "{report}");
+    assert!(!shot.exists());
+}
+
+#[test]
 fn knobs_and_the_camera_on_keys() {
     let x = Xvfb::start();
     let dir = temp_dir("viewer-knobs");

@@ -106,6 +106,15 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     let finished = finish(ctx);
     let report = report?;
     finished?;
+    if let (Some(n), Some(path)) = (frames, &a.screenshot) {
+        if report.frames < n as u64 {
+            log::warn!(
+                "the window closed after {} of {n} frames: {} was not written",
+                report.frames,
+                path.display()
+            );
+        }
+    }
     let t = report.timings.as_ref();
     if a.json {
         print_json(&serde_json::json!({
