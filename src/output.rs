@@ -50,6 +50,23 @@ pub fn srgb_encode(linear: f32) -> f32 {
     }
 }
 
+/// A pixel as the PNG holds it: each channel clamped to [0, 1] (NaN as 0), sRGB-encoded, 8 bit.
+pub fn srgb8(linear: [f32; 4]) -> [u8; 3] {
+    let e = |c: f32| (srgb_encode(c) * 255.0 + 0.5) as u8;
+    [e(linear[0]), e(linear[1]), e(linear[2])]
+}
+
+/// 8-bit RGB (row-major, top row first, `width x height` pixels) as PNG bytes.
+pub fn png_rgb(width: u32, height: u32, rgb: Vec<u8>) -> std::result::Result<Vec<u8>, String> {
+    let image = image::RgbImage::from_raw(width, height, rgb)
+        .ok_or_else(|| "bad image buffer".to_string())?;
+    let mut png = Vec::new();
+    image
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| e.to_string())?;
+    Ok(png)
+}
+
 /// Encode `hdr` (RGBA, row-major, top row first) in the format `path`'s extension names.
 pub fn encode_image(path: &Path, width: u32, height: u32, hdr: &[[f32; 4]]) -> Result<Vec<u8>> {
     let format = ImageFormat::from_path(path)?;
@@ -60,30 +77,24 @@ pub fn encode_image(path: &Path, width: u32, height: u32, hdr: &[[f32; 4]]) -> R
     if hdr.len() != (width as usize) * (height as usize) {
         return Err(fail("pixel count does not match the image size".into()));
     }
-    let mut out = Vec::new();
-    let w = &mut std::io::Cursor::new(&mut out);
-    let encoded = match format {
+    match format {
         ImageFormat::Png => {
-            let bytes: Vec<u8> = hdr
-                .iter()
-                .flat_map(|p| {
-                    let e = |c: f32| (srgb_encode(c) * 255.0 + 0.5) as u8;
-                    [e(p[0]), e(p[1]), e(p[2])]
-                })
-                .collect();
-            image::RgbImage::from_raw(width, height, bytes)
-                .ok_or_else(|| fail("bad image buffer".into()))?
-                .write_to(w, image::ImageFormat::Png)
+            let bytes: Vec<u8> = hdr.iter().flat_map(|&p| srgb8(p)).collect();
+            png_rgb(width, height, bytes).map_err(fail)
         }
         ImageFormat::Exr => {
+            let mut out = Vec::new();
             let floats: Vec<f32> = hdr.iter().flat_map(|p| [p[0], p[1], p[2], 1.0]).collect();
             image::Rgba32FImage::from_raw(width, height, floats)
                 .ok_or_else(|| fail("bad image buffer".into()))?
-                .write_to(w, image::ImageFormat::OpenExr)
+                .write_to(
+                    &mut std::io::Cursor::new(&mut out),
+                    image::ImageFormat::OpenExr,
+                )
+                .map_err(|e| fail(e.to_string()))?;
+            Ok(out)
         }
-    };
-    encoded.map_err(|e| fail(e.to_string()))?;
-    Ok(out)
+    }
 }
 
 /// Write `hdr` (RGBA, row-major, top row first) to `path`.

@@ -51,18 +51,6 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
         (None, true) => Some(script.len() as u32 + 1),
         (None, false) => None,
     };
-    if let Some(n) = frames {
-        if n == 0 {
-            return Err(Error::Invalid("--frames must be at least 1".into()));
-        }
-        if script.len() >= n as usize {
-            return Err(Error::Invalid(format!(
-                "--keys has {} entries, each applied after a frame: --frames must be more \
-                 (got {n})",
-                script.len()
-            )));
-        }
-    }
     if let Some(path) = &a.screenshot {
         if output::ImageFormat::from_path(path)? != output::ImageFormat::Png {
             return Err(Error::Invalid(format!(
@@ -77,6 +65,18 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
         }
         check_destinations([path.as_path()])?;
     }
+    let viewer_options = ViewerOptions {
+        title: format!("deferred-phong: {}", a.scene.name()),
+        frames,
+        script,
+        screenshot: a.screenshot.clone(),
+        view,
+        vsync: !a.no_vsync,
+        play: frames.is_none(),
+        verbose: !ui.quiet && !a.json,
+    };
+    // Refused before a window opens.
+    viewer_options.check()?;
     let scene = a.scene.load()?;
     // The display first: the instance needs its surface extensions.
     let display = Display::open()?;
@@ -87,21 +87,7 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     })?;
     let ctx = deferred_phong::vk::Context::new(&options)?;
     let (scene, _) = super::planned(ui, &ctx, &scene, a.scene.recalibrate)?;
-    let report = viewer::run(
-        display,
-        &ctx,
-        scene.into_owned(),
-        ViewerOptions {
-            title: format!("deferred-phong: {}", a.scene.name()),
-            frames,
-            script,
-            screenshot: a.screenshot.clone(),
-            view,
-            vsync: !a.no_vsync,
-            play: frames.is_none(),
-            verbose: !ui.quiet && !a.json,
-        },
-    );
+    let report = viewer::run(display, &ctx, scene.into_owned(), viewer_options);
     // Validation messages count even when the run failed, but the run's error comes first.
     let finished = finish(ctx);
     let report = report?;

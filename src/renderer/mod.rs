@@ -414,7 +414,8 @@ impl Renderer {
     ) -> Result<(LightBatches, Plan, Option<CullPlan>)> {
         let (batches, plan, culling) = self.prepare(ctx, frame, read_gbuffer, repeats)?;
         let in_flight = self.slots.len();
-        let slot = &mut self.slots[self.frames as usize % in_flight];
+        let k = self.next_slot();
+        let slot = &mut self.slots[k];
         // The frame's common variant (the G-buffer and lighting shaders'), from the plan's list.
         let defines = self
             .shaders
@@ -547,6 +548,10 @@ impl Renderer {
     }
 
     /// The slot the last recorded frame used.
+    fn next_slot(&self) -> usize {
+        self.frames as usize % self.slots.len()
+    }
+
     fn last_slot(&self) -> usize {
         (self.frames.max(1) as usize - 1) % self.slots.len()
     }
@@ -613,7 +618,7 @@ impl Renderer {
             false => plan.culling(frame),
         };
         let in_flight = self.slots.len();
-        let k = self.frames as usize % in_flight;
+        let k = self.next_slot();
         if let Some(plan) = &culling {
             // This slot's previous frame has completed (the host's contract): grow its lists
             // if they overflowed, then make room for this one.

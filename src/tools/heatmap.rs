@@ -129,12 +129,7 @@ pub fn picture(
         bar(&root, width, h, r, scale, title).map_err(|e| fail(e.to_string()))?;
         root.present().map_err(|e| fail(e.to_string()))?;
     }
-    let image = image::RgbImage::from_raw(w, h, rgb).ok_or_else(|| fail("bad buffer".into()))?;
-    let mut png = Vec::new();
-    image
-        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| fail(e.to_string()))?;
-    Ok(png)
+    crate::output::png_rgb(w, h, rgb).map_err(fail)
 }
 
 /// The bar at `x0 + 12`, from the bottom colour (below) to the top one (above), ticks at 0,

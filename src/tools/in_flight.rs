@@ -8,7 +8,8 @@
 //! from the renderer's timestamps. With one frame in flight the frame takes GPU + host; with
 //! two, the host's part hides behind the GPU's where the device runs apart from the host.
 //!
-//! Teardown: wait idle; the ring's fences and pools, the output image, then the renderer.
+//! Teardown: wait idle; the ring's command buffers (fences and pools), the output image, then
+//! the renderer.
 
 use std::time::Instant;
 
@@ -20,6 +21,7 @@ use crate::frame::Frame;
 use crate::renderer::{HostImage, Renderer};
 use crate::scene::Scene;
 use crate::tools::sequence::quantile;
+use crate::vk::commands::FrameCommands;
 use crate::vk::{Access, Context, Image};
 
 /// One run with `frames_in_flight` frames in flight.
@@ -38,12 +40,14 @@ pub fn run(ctx: &Context, scene: &Scene, frames: u32, n: usize) -> Result<InFlig
     scene.validate("scene")?;
     let frames = frames.max(2);
     let mut renderer = Renderer::with_frames_in_flight(ctx, n)?;
-    let mut ring = Ring::default();
+    let mut ring = Vec::new();
     let mut image = None;
     let out = measure(ctx, &mut renderer, &mut ring, &mut image, scene, frames, n);
     // SAFETY: waiting has no preconditions; afterwards nothing below is in use.
     let _ = unsafe { ctx.device.device_wait_idle() };
-    ring.destroy(ctx);
+    for mut c in ring {
+        c.destroy(ctx);
+    }
     if let Some(mut i) = image {
         i.destroy(ctx);
     }
@@ -51,69 +55,17 @@ pub fn run(ctx: &Context, scene: &Scene, frames: u32, n: usize) -> Result<InFlig
     out
 }
 
-#[derive(Default)]
-struct Ring {
-    pools: Vec<vk::CommandPool>,
-    cmds: Vec<vk::CommandBuffer>,
-    fences: Vec<vk::Fence>,
-}
-
-impl Ring {
-    fn add(&mut self, ctx: &Context) -> Result<()> {
-        let d = &ctx.device;
-        let k = self.pools.len();
-        // SAFETY: valid create infos on this device; each handle is stored at once so
-        // `destroy` frees what a failure leaves.
-        unsafe {
-            let pool = d
-                .create_command_pool(
-                    &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family),
-                    None,
-                )
-                .vk("vkCreateCommandPool")?;
-            self.pools.push(pool);
-            ctx.name(pool, &format!("in-flight bench pool {k}"));
-            let alloc = vk::CommandBufferAllocateInfo::default()
-                .command_pool(pool)
-                .level(vk::CommandBufferLevel::PRIMARY)
-                .command_buffer_count(1);
-            self.cmds.push(
-                d.allocate_command_buffers(&alloc)
-                    .vk("vkAllocateCommandBuffers")?[0],
-            );
-            let signalled = vk::FenceCreateInfo::default().flags(vk::FenceCreateFlags::SIGNALED);
-            let fence = d.create_fence(&signalled, None).vk("vkCreateFence")?;
-            ctx.name(fence, &format!("in-flight bench fence {k}"));
-            self.fences.push(fence);
-        }
-        Ok(())
-    }
-
-    fn destroy(&mut self, ctx: &Context) {
-        // SAFETY: the caller waited idle; each handle is destroyed once (drained).
-        unsafe {
-            for f in self.fences.drain(..) {
-                ctx.device.destroy_fence(f, None);
-            }
-            for p in self.pools.drain(..) {
-                ctx.device.destroy_command_pool(p, None);
-            }
-        }
-        self.cmds.clear();
-    }
-}
-
 fn measure(
     ctx: &Context,
     renderer: &mut Renderer,
-    ring: &mut Ring,
+    ring: &mut Vec<FrameCommands>,
     image: &mut Option<Image>,
     scene: &Scene,
     frames: u32,
     n: usize,
 ) -> Result<InFlight> {
-    for _ in 0..n {
-        ring.add(ctx)?;
+    for k in 0..n {
+        ring.push(FrameCommands::new(ctx, &format!("in-flight bench {k}"))?);
     }
     let mut frame = Frame::new(scene);
     let extent = vk::Extent2D {
@@ -136,12 +88,8 @@ fn measure(
     let mut start = Instant::now();
     for k in 0..frames {
         let i = k as usize % n;
-        // SAFETY: the fence belongs to this device; once it is signalled, frame k - n (the
-        // ring slot's previous frame) has completed, so its pool may be reset.
-        unsafe {
-            d.wait_for_fences(&[ring.fences[i]], true, u64::MAX)
-                .vk("vkWaitForFences")?;
-        }
+        // Frame k - n, the ring slot's previous frame, has completed.
+        ring[i].wait(ctx)?;
         if k == 1 {
             // The first frame compiled its shaders: time from its completion on.
             // SAFETY: waiting has no preconditions.
@@ -153,16 +101,7 @@ fn measure(
                 gpu.push(t.frame_ms);
             }
         }
-        // SAFETY: as above: nothing from this pool is pending.
-        unsafe {
-            d.reset_fences(&[ring.fences[i]]).vk("vkResetFences")?;
-            d.reset_command_pool(ring.pools[i], vk::CommandPoolResetFlags::empty())
-                .vk("vkResetCommandPool")?;
-            let begin = vk::CommandBufferBeginInfo::default()
-                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
-            d.begin_command_buffer(ring.cmds[i], &begin)
-                .vk("vkBeginCommandBuffer")?;
-        }
+        let cmd = ring[i].begin(ctx)?;
         frame.update(&scene.at_frame(k));
         let target = HostImage {
             image: out.handle,
@@ -176,12 +115,8 @@ fn measure(
             },
             after: Access::TransferRead,
         };
-        renderer.record(ctx, &frame, ring.cmds[i], &target)?;
-        // SAFETY: the command buffer is recording.
-        unsafe { d.end_command_buffer(ring.cmds[i]) }.vk("vkEndCommandBuffer")?;
-        let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(ring.cmds[i])];
-        let submit = [vk::SubmitInfo2::default().command_buffer_infos(&cmds)];
-        ctx.submit(&submit, ring.fences[i])?;
+        renderer.record(ctx, &frame, cmd, &target)?;
+        ring[i].submit(ctx, &[], &[])?;
     }
     // SAFETY: waiting has no preconditions.
     unsafe { d.device_wait_idle() }.vk("vkDeviceWaitIdle")?;

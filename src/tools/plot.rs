@@ -101,12 +101,7 @@ pub fn pareto(
         let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
         draw(&root, points, marks, title).map_err(fail)?;
     }
-    let image = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb)
-        .ok_or_else(|| fail("bad image buffer".into()))?;
-    let mut png = Vec::new();
-    image
-        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| fail(e.to_string()))?;
+    let png = crate::output::png_rgb(SIZE.0, SIZE.1, rgb).map_err(fail)?;
     Ok((svg.into_bytes(), png))
 }
 

@@ -98,12 +98,6 @@ pub struct Picture {
     pub legend: String,
 }
 
-/// The 8-bit sRGB encoding `render` writes to PNG (clamped to [0, 1], NaN as 0).
-pub fn srgb8(linear: [f32; 4]) -> [u8; 3] {
-    let e = |c: f32| (crate::output::srgb_encode(c) * 255.0 + 0.5) as u8;
-    [e(linear[0]), e(linear[1]), e(linear[2])]
-}
-
 /// The picture `view` makes of `out` (a frame with `lights` non-ambient lights). Every view
 /// but [`View::Lit`] needs `out` rendered with the G-buffer read back.
 pub fn pixels(view: View, out: &RenderOutput, lights: usize) -> Result<Picture> {
@@ -118,7 +112,7 @@ pub fn pixels(view: View, out: &RenderOutput, lights: usize) -> Result<Picture> 
     };
     let (rgb, legend) = match view {
         View::Lit => (
-            out.hdr.iter().map(|&p| srgb8(p)).collect(),
+            out.hdr.iter().map(|&p| crate::output::srgb8(p)).collect(),
             "lit image (clamped, sRGB)".to_string(),
         ),
         View::Position => {
@@ -273,13 +267,8 @@ fn draw_grid(rgb: &mut [[u8; 3]], width: u32, tw: u32, th: u32) {
 /// `picture` as PNG bytes.
 pub fn png(picture: &Picture) -> Result<Vec<u8>> {
     let bytes: Vec<u8> = picture.rgb.iter().flatten().copied().collect();
-    let image = image::RgbImage::from_raw(picture.width, picture.height, bytes)
-        .ok_or_else(|| Error::Invalid("view picture: bad buffer".into()))?;
-    let mut out = Vec::new();
-    image
-        .write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)
-        .map_err(|e| Error::Invalid(format!("view picture: {e}")))?;
-    Ok(out)
+    crate::output::png_rgb(picture.width, picture.height, bytes)
+        .map_err(|e| Error::Invalid(format!("view picture: {e}")))
 }
 
 #[cfg(test)]
@@ -312,6 +301,6 @@ mod tests {
         assert_eq!(rgb[2 * 8 + 1], [100; 3]); // row 2
         assert_eq!(unit8(0.0, -1.0, 1.0), 128);
         assert_eq!(unit8(f32::NAN, 0.0, 1.0), 0);
-        assert_eq!(srgb8([1.0, 0.0, 0.5, 1.0]), [255, 0, 188]);
+        assert_eq!(crate::output::srgb8([1.0, 0.0, 0.5, 1.0]), [255, 0, 188]);
     }
 }

@@ -125,6 +125,26 @@ pub struct ViewerOptions {
     pub verbose: bool,
 }
 
+impl ViewerOptions {
+    /// Refuse what cannot run: no frames, or more script entries than frames to apply them
+    /// after (the command calls this before it opens a window).
+    pub fn check(&self) -> Result<()> {
+        if let Some(n) = self.frames {
+            if n == 0 {
+                return Err(Error::Invalid("--frames must be at least 1".into()));
+            }
+            if self.script.len() >= n as usize {
+                return Err(Error::Invalid(format!(
+                    "--keys has {} entries, each applied after a frame: --frames must be more \
+                     (got {n})",
+                    self.script.len()
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// What a run did.
 #[derive(Clone, Debug, Default)]
 pub struct ViewerReport {
@@ -146,40 +166,30 @@ pub fn run(
     display: Display,
     ctx: &Context,
     scene: Scene,
-    options: ViewerOptions,
+    mut options: ViewerOptions,
 ) -> Result<ViewerReport> {
     if !ctx.swapchain {
         return Err(Error::Invalid(
             "the viewer needs a context opened with Display::context_options".into(),
         ));
     }
-    if let Some(n) = options.frames {
-        if n == 0 {
-            return Err(Error::Invalid("--frames must be at least 1".into()));
-        }
-        if options.script.len() >= n as usize {
-            return Err(Error::Invalid(format!(
-                "--keys has {} entries and each is applied after a frame: --frames must be \
-                 more than that (got {n})",
-                options.script.len()
-            )));
-        }
-    }
+    options.check()?;
     scene.validate("scene")?;
     let renderer = Renderer::with_frames_in_flight(ctx, FRAMES_IN_FLIGHT)?;
+    let script = std::mem::take(&mut options.script).into_iter();
     let mut app = App {
         ctx,
         control: CameraControl::new(&scene.camera),
         scene,
-        options: options.clone(),
+        view: options.view,
+        playing: options.play,
+        options,
         renderer: Some(renderer),
         window: None,
         presenter: None,
         frame: None,
-        view: options.view,
-        playing: options.play,
         anim_k: 0,
-        script: options.script.into_iter(),
+        script,
         waiting: None,
         frames: 0,
         cursor: None,
@@ -324,15 +334,14 @@ impl App<'_> {
     /// Apply one action to the viewer's state.
     fn apply(&mut self, event_loop: &ActiveEventLoop, action: Action) -> Result<()> {
         let r = &mut self.scene.render;
-        let changed = |what: String| what;
         let message = match action {
             Action::StepView(forward) => {
                 self.view = self.view.step(forward);
-                changed(format!("view: {}", self.view.name()))
+                format!("view: {}", self.view.name())
             }
             Action::ShowView(v) => {
                 self.view = v;
-                changed(format!("view: {}", v.name()))
+                format!("view: {}", v.name())
             }
             Action::Culling => {
                 r.culling = match r.culling {
@@ -381,7 +390,7 @@ impl App<'_> {
                     .map(|i| order[(at + i) % 3])
                     .find(|&p| offered(p))
                     .unwrap_or(Precision::F32);
-                format!("precision: {}", precision_name(k.precision))
+                format!("precision: {}", crate::settings::name_of(&k.precision))
             }
             Action::Lights(more) => {
                 if self.scene.clouds.is_empty() {
@@ -594,7 +603,7 @@ impl App<'_> {
             f.lights_max,
             f.bound_max,
             specular_name(r.specular),
-            precision_name(r.knobs.precision),
+            crate::settings::name_of(&r.knobs.precision),
         ));
     }
 
@@ -643,14 +652,6 @@ fn specular_name(s: SpecularModel) -> &'static str {
     match s {
         SpecularModel::Phong => "phong",
         SpecularModel::Blinn => "blinn-phong",
-    }
-}
-
-fn precision_name(p: Precision) -> &'static str {
-    match p {
-        Precision::F32 => "f32",
-        Precision::F16 => "f16",
-        Precision::F64 => "f64",
     }
 }
 

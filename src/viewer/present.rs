@@ -31,6 +31,7 @@ use crate::error::{Error, Result, VkContext};
 use crate::frame::Frame;
 use crate::renderer::{HostImage, Renderer};
 use crate::tools::views::Picture;
+use crate::vk::commands::FrameCommands;
 use crate::vk::surface::Surface;
 use crate::vk::swapchain::{Acquired, Swapchain};
 use crate::vk::{Access, Buffer, Context, Image};
@@ -47,12 +48,9 @@ pub enum Content<'a> {
 }
 
 /// One frame in flight's own objects.
-#[derive(Default)]
 struct Slot {
-    pool: vk::CommandPool,
-    cmd: vk::CommandBuffer,
-    /// Signalled when this slot's last frame completed (created signalled).
-    fence: vk::Fence,
+    /// Command pool and buffer, and the fence its last frame signals.
+    commands: FrameCommands,
     /// Signalled when the image this slot acquired may be written.
     acquired: vk::Semaphore,
     /// A host picture for the swapchain image (written while the other slot's frame runs).
@@ -60,33 +58,27 @@ struct Slot {
 }
 
 impl Slot {
-    fn create(&mut self, ctx: &Context, k: usize) -> Result<()> {
-        let d = &ctx.device;
-        let pool_info = vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family);
-        // SAFETY: valid create infos on this device; each handle is stored as soon as it
-        // exists, so `destroy` frees what a failure leaves.
-        unsafe {
-            self.pool = d
-                .create_command_pool(&pool_info, None)
-                .vk("vkCreateCommandPool")?;
-            ctx.name(self.pool, &format!("viewer command pool {k}"));
-            let alloc = vk::CommandBufferAllocateInfo::default()
-                .command_pool(self.pool)
-                .level(vk::CommandBufferLevel::PRIMARY)
-                .command_buffer_count(1);
-            self.cmd = d
-                .allocate_command_buffers(&alloc)
-                .vk("vkAllocateCommandBuffers")?[0];
-            ctx.name(self.cmd, &format!("viewer frame commands {k}"));
-            let signalled = vk::FenceCreateInfo::default().flags(vk::FenceCreateFlags::SIGNALED);
-            self.fence = d.create_fence(&signalled, None).vk("vkCreateFence")?;
-            ctx.name(self.fence, &format!("viewer frame fence {k}"));
-            self.acquired = d
+    fn new(ctx: &Context, k: usize) -> Result<Slot> {
+        let mut commands = FrameCommands::new(ctx, &format!("viewer frame {k}"))?;
+        // SAFETY: a default create info on this device.
+        let made = unsafe {
+            ctx.device
                 .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
-                .vk("vkCreateSemaphore")?;
-            ctx.name(self.acquired, &format!("viewer image acquired {k}"));
+        };
+        match made {
+            Ok(acquired) => {
+                ctx.name(acquired, &format!("viewer image acquired {k}"));
+                Ok(Slot {
+                    commands,
+                    acquired,
+                    staging: None,
+                })
+            }
+            Err(e) => {
+                commands.destroy(ctx);
+                Err(e).vk("vkCreateSemaphore")
+            }
         }
-        Ok(())
     }
 
     /// The GPU must be done with the slot.
@@ -94,21 +86,12 @@ impl Slot {
         if let Some(mut b) = self.staging.take() {
             b.destroy(ctx);
         }
-        // SAFETY: nothing of this slot is pending (the caller waited idle); each handle is
-        // destroyed once (nulled).
-        unsafe {
-            if self.fence != vk::Fence::null() {
-                ctx.device.destroy_fence(self.fence, None);
-                self.fence = vk::Fence::null();
-            }
-            if self.acquired != vk::Semaphore::null() {
-                ctx.device.destroy_semaphore(self.acquired, None);
-                self.acquired = vk::Semaphore::null();
-            }
-            if self.pool != vk::CommandPool::null() {
-                ctx.device.destroy_command_pool(self.pool, None);
-                self.pool = vk::CommandPool::null();
-            }
+        self.commands.destroy(ctx);
+        if self.acquired != vk::Semaphore::null() {
+            // SAFETY: nothing of this slot is pending (the caller waited idle); destroyed
+            // once (nulled).
+            unsafe { ctx.device.destroy_semaphore(self.acquired, None) };
+            self.acquired = vk::Semaphore::null();
         }
     }
 }
@@ -151,10 +134,12 @@ impl Presenter {
             index: None,
         };
         for k in 0..in_flight.max(1) {
-            p.slots.push(Slot::default());
-            if let Err(e) = p.slots[k].create(ctx, k) {
-                p.destroy(ctx);
-                return Err(e);
+            match Slot::new(ctx, k) {
+                Ok(slot) => p.slots.push(slot),
+                Err(e) => {
+                    p.destroy(ctx);
+                    return Err(e);
+                }
             }
         }
         Ok(p)
@@ -172,7 +157,7 @@ impl Presenter {
 
     /// Wait for every frame in flight (before the renderer renders a frame of its own).
     pub fn wait_all(&self, ctx: &Context) -> Result<()> {
-        let fences: Vec<vk::Fence> = self.slots.iter().map(|s| s.fence).collect();
+        let fences: Vec<vk::Fence> = self.slots.iter().map(|s| s.commands.fence()).collect();
         // SAFETY: the fences belong to this device.
         unsafe { ctx.device.wait_for_fences(&fences, true, u64::MAX) }.vk("vkWaitForFences")
     }
@@ -182,9 +167,7 @@ impl Presenter {
     /// the extent to render at, or `None` when there is nothing to draw into now (a
     /// minimized window, or a swapchain that went out of date: try again at the next redraw).
     pub fn begin(&mut self, ctx: &Context, wanted: vk::Extent2D) -> Result<Option<vk::Extent2D>> {
-        let fence = self.slots[self.current].fence;
-        // SAFETY: the fence belongs to this device.
-        unsafe { ctx.device.wait_for_fences(&[fence], true, u64::MAX) }.vk("vkWaitForFences")?;
+        self.slots[self.current].commands.wait(ctx)?;
         if self.stale || self.swapchain.is_none() {
             self.recreate(ctx, wanted)?;
         }
@@ -250,21 +233,11 @@ impl Presenter {
                 false,
             )?;
         }
-        let slot = &self.slots[self.current];
-        // SAFETY: the slot's previous submission completed (`begin` waited for its fence), so
-        // its pool's command buffer may be reset.
-        unsafe {
-            ctx.device.reset_fences(&[slot.fence]).vk("vkResetFences")?;
-            ctx.device
-                .reset_command_pool(slot.pool, vk::CommandPoolResetFlags::empty())
-                .vk("vkResetCommandPool")?;
-            let begin = vk::CommandBufferBeginInfo::default()
-                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
-            ctx.device
-                .begin_command_buffer(slot.cmd, &begin)
-                .vk("vkBeginCommandBuffer")?;
-        }
-        let (cmd, fence, acquired) = (slot.cmd, slot.fence, slot.acquired);
+        let slot = &mut self.slots[self.current];
+        // The slot's previous frame completed (`begin` waited for it).
+        let cmd = slot.commands.begin(ctx)?;
+        let acquired = slot.acquired;
+
         let d = &ctx.device;
         let to_dst = barrier(
             image,
@@ -446,29 +419,22 @@ impl Presenter {
                 }
             }
         }
-        // SAFETY: `cmd` is recording.
-        unsafe { d.end_command_buffer(cmd) }.vk("vkEndCommandBuffer")?;
         let waits = [vk::SemaphoreSubmitInfo::default()
             .semaphore(acquired)
             .stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)];
         let signals = [vk::SemaphoreSubmitInfo::default()
             .semaphore(rendered)
             .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
-        let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(cmd)];
-        let submit = [vk::SubmitInfo2::default()
-            .wait_semaphore_infos(&waits)
-            .command_buffer_infos(&cmds)
-            .signal_semaphore_infos(&signals)];
-        ctx.submit(&submit, fence)?;
+        let done = self.current;
+        self.slots[done].commands.submit(ctx, &waits, &signals)?;
         if let Some(sc) = &self.swapchain {
             self.stale |= sc.present(ctx, index)?;
         }
-        self.current = (self.current + 1) % self.slots.len();
+        self.current = (done + 1) % self.slots.len();
         if !screenshot {
             return Ok(None);
         }
-        // SAFETY: the fence belongs to this device.
-        unsafe { ctx.device.wait_for_fences(&[fence], true, u64::MAX) }.vk("vkWaitForFences")?;
+        self.slots[done].commands.wait(ctx)?;
         let Some(bytes) = self.shot.as_ref().and_then(Buffer::mapped) else {
             return Err(Error::Invalid("the screenshot buffer is not mapped".into()));
         };
@@ -497,10 +463,8 @@ impl Presenter {
             )));
         }
         if let Some(mut old) = self.hdr.take() {
-            // The other frames in flight may still read it. (Not `wait_all`: the current
-            // slot's fence is reset and not yet submitted.)
-            // SAFETY: waiting for idle has no preconditions.
-            unsafe { ctx.device.device_wait_idle() }.vk("vkDeviceWaitIdle")?;
+            // The other frames in flight may still read it.
+            self.wait_all(ctx)?;
             old.destroy(ctx);
         }
         let usage = vk::ImageUsageFlags::STORAGE

@@ -5,8 +5,13 @@ use ash::vk;
 use super::Context;
 use crate::error::{Result, VkContext};
 
-/// One reusable primary command buffer with its pool and fence: begin, record, submit, wait,
-/// and the next frame records into the same buffer again (the pool is reset, not reallocated).
+/// One reusable primary command buffer with its pool and fence: begin (after the last
+/// submission completed), record, submit, and the next frame records into the same buffer
+/// again (the pool is reset, not reallocated). A ring of these is how a host keeps frames in
+/// flight (`tools::in_flight`, the viewer's presenter).
+///
+/// The fence is created signalled and reset only just before a submission, so a frame that
+/// was begun but never submitted (an error while recording) leaves the next `begin` free to go.
 pub struct FrameCommands {
     pool: vk::CommandPool,
     pub cmd: vk::CommandBuffer,
@@ -40,10 +45,8 @@ impl FrameCommands {
                 }
             }
             ctx.name(me.cmd, name);
-            match ctx
-                .device
-                .create_fence(&vk::FenceCreateInfo::default(), None)
-            {
+            let signalled = vk::FenceCreateInfo::default().flags(vk::FenceCreateFlags::SIGNALED);
+            match ctx.device.create_fence(&signalled, None) {
                 Ok(f) => me.fence = f,
                 Err(e) => {
                     me.destroy(ctx);
@@ -55,11 +58,23 @@ impl FrameCommands {
         }
     }
 
-    /// Reset the pool (the last submission has completed: `submit_and_wait` waited) and begin.
+    /// The fence the last submission signals (to wait for several at once).
+    pub fn fence(&self) -> vk::Fence {
+        self.fence
+    }
+
+    /// Wait for the last submission to complete (at once if there was none).
+    pub fn wait(&self, ctx: &Context) -> Result<()> {
+        // SAFETY: the fence belongs to this device.
+        unsafe { ctx.device.wait_for_fences(&[self.fence], true, u64::MAX) }.vk("vkWaitForFences")
+    }
+
+    /// Wait for the last submission, reset the pool and begin recording.
     pub fn begin(&mut self, ctx: &Context) -> Result<vk::CommandBuffer> {
+        self.wait(ctx)?;
         let begin = vk::CommandBufferBeginInfo::default()
             .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
-        // SAFETY: no submission from this pool is pending (every submit is waited for).
+        // SAFETY: no submission from this pool is pending (waited for above).
         unsafe {
             ctx.device
                 .reset_command_pool(self.pool, vk::CommandPoolResetFlags::empty())
@@ -71,22 +86,34 @@ impl FrameCommands {
         Ok(self.cmd)
     }
 
-    /// End, submit and wait for the command buffer.
-    pub fn submit_and_wait(&mut self, ctx: &Context) -> Result<()> {
-        // SAFETY: `cmd` is in the recording state (begun by `begin`).
-        unsafe { ctx.device.end_command_buffer(self.cmd) }.vk("vkEndCommandBuffer")?;
-        let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(self.cmd)];
-        let submit = [vk::SubmitInfo2::default().command_buffer_infos(&cmds)];
-        ctx.submit(&submit, self.fence)?;
-        // SAFETY: the fence was just submitted with the command buffer; it is reset before
-        // its next use.
+    /// End and submit the command buffer, after `waits` and signalling `signals`; the fence
+    /// signals when it completes.
+    pub fn submit(
+        &mut self,
+        ctx: &Context,
+        waits: &[vk::SemaphoreSubmitInfo<'_>],
+        signals: &[vk::SemaphoreSubmitInfo<'_>],
+    ) -> Result<()> {
+        // SAFETY: `cmd` is in the recording state (begun by `begin`), and the fence is
+        // signalled (`begin` waited for it), so it may be reset for this submission.
         unsafe {
             ctx.device
-                .wait_for_fences(&[self.fence], true, u64::MAX)
-                .vk("vkWaitForFences")?;
+                .end_command_buffer(self.cmd)
+                .vk("vkEndCommandBuffer")?;
             ctx.device.reset_fences(&[self.fence]).vk("vkResetFences")?;
         }
-        Ok(())
+        let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(self.cmd)];
+        let submit = [vk::SubmitInfo2::default()
+            .wait_semaphore_infos(waits)
+            .command_buffer_infos(&cmds)
+            .signal_semaphore_infos(signals)];
+        ctx.submit(&submit, self.fence)
+    }
+
+    /// End, submit and wait for the command buffer.
+    pub fn submit_and_wait(&mut self, ctx: &Context) -> Result<()> {
+        self.submit(ctx, &[], &[])?;
+        self.wait(ctx)
     }
 
     /// Destroy the fence and the pool (which frees its command buffer). The GPU must be idle.
