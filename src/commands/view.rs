@@ -102,27 +102,32 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
         }
     }
     let t = report.timings.as_ref();
+    let finite = |x: f64| x.is_finite().then_some(x);
     if a.json {
         print_json(&serde_json::json!({
             "frames": report.frames,
             "width": report.width,
             "height": report.height,
             "view": report.view.map(View::name),
-            "frame_ms": report.frame_ms,
-            "gpu_ms": t.map(|t| t.frame_ms),
+            "frame_ms": finite(report.frame_ms),
+            "gpu_ms": finite(report.gpu_ms),
+            "gpu_frames": report.gpu_frames,
             "passes": t.map(|t| &t.passes),
             "resizes": report.swapchain_recreations,
             "screenshot": a.screenshot.as_ref().map(|p| p.display().to_string()),
         }));
     } else {
+        let ms = |x: f64| finite(x).map_or("-".to_string(), |x| format!("{x:.1}"));
         ui.say(&format!(
-            "view: {} frames, last {}x{} ({}), {:.1} ms/frame{}",
+            "view: {} frames, last {}x{} ({}); means over the run: {} ms/frame, GPU {} ms \
+             ({} frames timed)",
             report.frames,
             report.width,
             report.height,
             report.view.map_or("-", View::name),
-            report.frame_ms,
-            t.map_or(String::new(), |t| format!(" (GPU {:.1} ms)", t.frame_ms)),
+            ms(report.frame_ms),
+            ms(report.gpu_ms),
+            report.gpu_frames,
         ));
     }
     Ok(true)

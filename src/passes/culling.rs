@@ -296,8 +296,7 @@ impl Pass for CullPass {
                 Descriptor::Buffer(far.handle, vk::WHOLE_SIZE),
                 Descriptor::Buffer(io.scene.light_tree.handle(), vk::WHOLE_SIZE),
             ],
-        );
-        Ok(())
+        )
     }
 
     fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {

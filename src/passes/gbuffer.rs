@@ -314,8 +314,7 @@ impl Pass for GBufferPass {
                 whole(s.materials.handle()),
                 whole(s.lights.handle()),
             ],
-        );
-        Ok(())
+        )
     }
 
     fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {

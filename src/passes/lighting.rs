@@ -13,8 +13,9 @@ use crate::error::Result;
 use crate::gpu::layout::{LightingPush, LIGHT_WINDOWS};
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
-use crate::vk::{Access, Context, Use};
+use crate::vk::{Access, Buffer, Context, Use};
 use bytemuck::Zeroable;
+use gpu_allocator::MemoryLocation;
 
 /// The f64 scene streams bound at 25-29, in binding order.
 fn f64_buffers(s: &crate::passes::SceneBuffers) -> [vk::Buffer; 5] {
@@ -31,6 +32,11 @@ fn f64_buffers(s: &crate::passes::SceneBuffers) -> [vk::Buffer; 5] {
 pub struct LightingPass {
     layout: PassLayout,
     pipeline: vk::Pipeline,
+    /// What the bindings this frame's variant does not use point at (the culled variant's
+    /// buffers in a brute-force frame, the f64 scene in an f32 one): every binding is
+    /// written every frame, never left pointing at a buffer that has since been destroyed
+    /// ([`PassLayout::write`] says why).
+    stand_in: Buffer,
 }
 
 impl LightingPass {
@@ -77,11 +83,25 @@ impl LightingPass {
             .collect();
         let push = std::mem::size_of::<LightingPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
-        let layout = PassLayout::new(ctx, "lighting", &bindings, compute, (compute, push))?;
-        Ok(LightingPass {
-            layout,
-            pipeline: vk::Pipeline::null(),
-        })
+        let mut layout = PassLayout::new(ctx, "lighting", &bindings, compute, (compute, push))?;
+        let stand_in = Buffer::new(
+            ctx,
+            "lighting unused-binding stand-in",
+            16,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuOnly,
+        );
+        match stand_in {
+            Ok(stand_in) => Ok(LightingPass {
+                layout,
+                pipeline: vk::Pipeline::null(),
+                stand_in,
+            }),
+            Err(e) => {
+                layout.destroy(ctx);
+                Err(e)
+            }
+        }
     }
 }
 
@@ -176,8 +196,9 @@ impl Pass for LightingPass {
         descriptors.extend(
             (1..LIGHT_WINDOWS).map(|_| Descriptor::Buffer(io.scene.lights.handle(), batch_bytes)),
         );
-        // Bindings 9-12, 24 and 31 are used only by the culled variant, 25-29 only by the f64 one
-        // (unused descriptors need not be valid, so other frames leave them as they were).
+        // Bindings 9-12, 24 and 31 are used only by the culled variant, 25-29 only by the f64
+        // one; other frames point them at stand-ins (the 1x1 cluster and bound images of an
+        // unculled frame's targets, a 16-byte buffer), never at what an earlier frame left.
         if let Some((_, b)) = io.culling {
             let (Some(tiles), Some(lists), Some(work), Some(far)) =
                 (&b.tiles, &b.lists, &b.work, &b.far)
@@ -193,16 +214,22 @@ impl Pass for LightingPass {
                 Descriptor::Buffer(far.handle, vk::WHOLE_SIZE),
             ]);
         } else {
-            descriptors.extend([Descriptor::Skip; 6]);
+            let none = Descriptor::Buffer(self.stand_in.handle, vk::WHOLE_SIZE);
+            descriptors.extend([
+                none,
+                none,
+                none,
+                img(g.cluster.view),
+                img(g.bound.view),
+                none,
+            ]);
         }
-        if io.frame.knobs.precision == crate::settings::Precision::F64 {
-            let s = io.scene;
-            for b in f64_buffers(s) {
-                descriptors.push(Descriptor::Buffer(b, vk::WHOLE_SIZE));
-            }
+        let f64_mode = io.frame.knobs.precision == crate::settings::Precision::F64;
+        for b in f64_buffers(io.scene) {
+            let b = if f64_mode { b } else { self.stand_in.handle };
+            descriptors.push(Descriptor::Buffer(b, vk::WHOLE_SIZE));
         }
-        self.layout.write(ctx, &descriptors);
-        Ok(())
+        self.layout.write(ctx, &descriptors)
     }
 
     fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
@@ -316,6 +343,7 @@ impl Pass for LightingPass {
 
     fn destroy(&mut self, ctx: &Context) {
         self.layout.destroy(ctx);
+        self.stand_in.destroy(ctx);
     }
 
     /// Not where nothing is lit per fragment: the raster pass wrote the output (the plan).

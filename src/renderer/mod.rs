@@ -533,12 +533,15 @@ impl Renderer {
         // not waiting) an earlier one that has completed.
         let recorded = (self.frames as usize).min(self.slots.len());
         for back in 0..recorded {
-            let slot = &self.slots[(self.frames as usize - 1 - back) % self.slots.len()];
+            let frame = self.frames - 1 - back as u64;
+            let slot = &self.slots[frame as usize % self.slots.len()];
             let Some(ts) = &slot.timestamps else {
                 return Ok(None);
             };
             if let Some((passes, frame_ms)) = ts.read(ctx, wait)? {
-                return Ok(Some(Timings::from_spans(passes, frame_ms, &slot.decisions)));
+                let mut t = Timings::from_spans(passes, frame_ms, &slot.decisions);
+                t.frame = frame;
+                return Ok(Some(t));
             }
             if wait {
                 break;
@@ -547,7 +550,7 @@ impl Renderer {
         Ok(None)
     }
 
-    /// The slot the last recorded frame used.
+    /// The slot the next recorded frame uses.
     fn next_slot(&self) -> usize {
         self.frames as usize % self.slots.len()
     }

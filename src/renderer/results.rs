@@ -62,6 +62,9 @@ pub struct Timings {
     pub lighting_ms: Vec<f64>,
     /// The passes that make the image, every repeat ([`Timings::image_ms`]).
     image_ms: f64,
+    /// Which of the renderer's frames these are (0 is its first): with frames in flight the
+    /// newest completed frame may be an earlier one than the last recorded.
+    pub frame: u64,
 }
 
 impl Timings {
@@ -88,6 +91,7 @@ impl Timings {
             lighting_ms: of("lighting"),
             passes,
             frame_ms,
+            frame: 0,
         }
     }
 

@@ -153,11 +153,82 @@ pub struct ViewerReport {
     pub height: u32,
     /// The view of the last frame.
     pub view: Option<View>,
-    /// The last frame's wall time on the host, milliseconds.
+    /// Mean wall time between frames on the host over the run, milliseconds (NaN with one
+    /// frame: there is no interval).
     pub frame_ms: f64,
-    /// The last GPU timings the renderer reported.
+    /// Mean GPU time of the frames whose timings arrived ([`ViewerReport::gpu_frames`]), each
+    /// frame's own (NaN if none did).
+    pub gpu_ms: f64,
+    pub gpu_frames: u64,
+    /// The newest GPU timings of the last view's own frames.
     pub timings: Option<Timings>,
     pub swapchain_recreations: u64,
+}
+
+/// A running mean.
+#[derive(Clone, Copy, Debug, Default)]
+struct Mean {
+    sum: f64,
+    n: u64,
+}
+
+impl Mean {
+    fn add(&mut self, x: f64) {
+        if x.is_finite() {
+            self.sum += x;
+            self.n += 1;
+        }
+    }
+
+    fn get(&self) -> f64 {
+        match self.n {
+            0 => f64::NAN,
+            n => self.sum / n as f64,
+        }
+    }
+}
+
+/// Frame and GPU times, over the run (the report) and since the view shown was chosen (the
+/// title), each GPU time that of the frame that drew the picture shown: a lit frame's record,
+/// or a read-back view's own frame; never the lit view's measuring frames, nor an earlier
+/// view's frame still completing.
+#[derive(Clone, Debug, Default)]
+struct Times {
+    run_frame: Mean,
+    run_gpu: Mean,
+    view_frame: Mean,
+    view_gpu: Mean,
+    /// The renderer's frames that drew this view's pictures and whose timings have not
+    /// arrived yet, oldest first.
+    pending: std::collections::VecDeque<u64>,
+    /// The newest timings of this view's frames.
+    last: Option<Timings>,
+}
+
+impl Times {
+    /// A new view: its own figures start now.
+    fn new_view(&mut self) {
+        self.view_frame = Mean::default();
+        self.view_gpu = Mean::default();
+        self.pending.clear();
+        self.last = None;
+    }
+
+    fn interval(&mut self, ms: f64) {
+        self.run_frame.add(ms);
+        self.view_frame.add(ms);
+    }
+
+    /// Timings the renderer reports: counted once, if they are one of this view's frames.
+    fn offer(&mut self, t: Timings) {
+        if !self.pending.contains(&t.frame) {
+            return;
+        }
+        self.pending.retain(|&f| f > t.frame);
+        self.run_gpu.add(t.frame_ms);
+        self.view_gpu.add(t.frame_ms);
+        self.last = Some(t);
+    }
 }
 
 /// Open a window on `display` and run the viewer on `scene` until it closes or the script
@@ -195,6 +266,7 @@ pub fn run(
         cursor: None,
         buttons: (false, false),
         figures: Figures::default(),
+        times: Times::default(),
         measure_at: None,
         error: None,
         report: ViewerReport::default(),
@@ -211,9 +283,14 @@ pub fn run(
         renderer,
         window,
         error,
-        report,
+        mut report,
+        times,
         ..
     } = app;
+    report.frame_ms = times.run_frame.get();
+    report.gpu_ms = times.run_gpu.get();
+    report.gpu_frames = times.run_gpu.n;
+    report.timings = times.last;
     if let Some(p) = presenter.as_mut() {
         p.destroy(ctx);
     }
@@ -237,11 +314,13 @@ pub fn run(
     Ok(report)
 }
 
-/// The figures of the last read-back frame.
+/// The figures of the last read-back frame (its G-buffer read back, so that brute-force
+/// pixels are known too).
 #[derive(Clone, Copy, Debug, Default)]
 struct Figures {
-    lights_mean: f64,
-    lights_max: f64,
+    /// Mean and largest lights a pixel lit per fragment evaluated; `None` where no pixel ran
+    /// a light loop (everything vertex-lit, or nothing drawn).
+    lights: Option<(f64, f64)>,
     bound_max: f64,
     culling: Option<&'static str>,
 }
@@ -252,11 +331,22 @@ impl Figures {
             .into_iter()
             .filter(|v| v.is_finite())
             .collect();
+        let n = counts.len();
         Figures {
-            lights_mean: counts.iter().sum::<f64>() / counts.len().max(1) as f64,
-            lights_max: counts.iter().copied().fold(0.0, f64::max),
+            lights: (n > 0).then(|| {
+                let mean = counts.iter().sum::<f64>() / n as f64;
+                (mean, counts.iter().copied().fold(0.0, f64::max))
+            }),
             bound_max: out.bound_max() as f64,
             culling: Some(out.culling.map_or("none", |c| c.culling.name())),
+        }
+    }
+
+    /// "lights/px 3 mean, 3 max" (or "lights/px -" without a light loop).
+    fn lights_text(&self) -> String {
+        match self.lights {
+            Some((mean, max)) => format!("lights/px {mean:.1} mean, {max:.0} max"),
+            None => "lights/px - (no pixel lit per fragment)".into(),
         }
     }
 }
@@ -281,6 +371,7 @@ struct App<'a> {
     /// Left, right mouse buttons held.
     buttons: (bool, bool),
     figures: Figures,
+    times: Times,
     /// When the lit view's figures are next measured (`None`: now).
     measure_at: Option<Instant>,
     error: Option<Error>,
@@ -337,9 +428,13 @@ impl App<'_> {
         let message = match action {
             Action::StepView(forward) => {
                 self.view = self.view.step(forward);
+                self.times.new_view();
                 format!("view: {}", self.view.name())
             }
             Action::ShowView(v) => {
+                if v != self.view {
+                    self.times.new_view();
+                }
                 self.view = v;
                 format!("view: {}", v.name())
             }
@@ -516,14 +611,27 @@ impl App<'_> {
             View::Lit => {
                 if self.measure_at.is_none_or(|t| now >= t) {
                     // The lit view records without reading back: a read-back frame gives
-                    // the figures. The renderer's own frame comes after every frame in flight.
+                    // the figures (its G-buffer too, so that brute-force pixels count). The
+                    // renderer's own frame comes after every frame in flight.
                     presenter.wait_all(self.ctx)?;
-                    let out = renderer.render_frame(self.ctx, frame, &RenderOptions::default())?;
+                    let options = RenderOptions {
+                        read_gbuffer: true,
+                        ..Default::default()
+                    };
+                    let out = renderer.render_frame(self.ctx, frame, &options)?;
                     self.figures = Figures::of(&out, lights);
                     self.measure_at = Some(now + Duration::from_secs(2));
                 }
                 let content = Content::Lit { renderer, frame };
-                presenter.finish(self.ctx, content, shot)?
+                let rgb = presenter.finish(self.ctx, content, shot)?;
+                if let (Some(r), Some(last)) = (self.renderer.as_ref(), self.renderer_frame()) {
+                    self.times.pending.push_back(last);
+                    // The newest completed frame's spans: this view's, or nothing.
+                    if let Some(t) = r.last_timings(self.ctx)? {
+                        self.times.offer(t);
+                    }
+                }
+                rgb
             }
             view => {
                 let options = RenderOptions {
@@ -533,7 +641,10 @@ impl App<'_> {
                 presenter.wait_all(self.ctx)?;
                 let out = renderer.render_frame(self.ctx, frame, &options)?;
                 self.figures = Figures::of(&out, lights);
-                self.report.timings = out.timings.clone();
+                if let Some(t) = out.timings.clone() {
+                    self.times.pending.push_back(t.frame);
+                    self.times.offer(t);
+                }
                 let picture = views::pixels(view, &out, lights)?;
                 let rgb = presenter.finish(self.ctx, Content::Picture(&picture), shot)?;
                 if self.legend.0 != Some(view) && self.options.verbose {
@@ -544,12 +655,6 @@ impl App<'_> {
                 rgb
             }
         };
-        if self.view == View::Lit {
-            // The last recorded frame's spans, once its submission completed.
-            if let Some(t) = renderer.last_timings(self.ctx)? {
-                self.report.timings = Some(t);
-            }
-        }
         if let Some(rgb) = rgb {
             self.write_screenshot(extent, rgb)?;
         }
@@ -559,48 +664,60 @@ impl App<'_> {
                 self.anim_k = (self.anim_k + 1) % a.frames.max(1);
             }
         }
-        let frame_ms = self
-            .last_frame
-            .map_or(0.0, |t| now.duration_since(t).as_secs_f64() * 1e3);
+        if let Some(t) = self.last_frame {
+            self.times.interval(now.duration_since(t).as_secs_f64() * 1e3);
+        }
         self.last_frame = Some(now);
         self.report.frames = self.frames;
         self.report.width = extent.width;
         self.report.height = extent.height;
         self.report.view = Some(self.view);
-        self.report.frame_ms = frame_ms;
         if self.title_at.is_none_or(|t| now >= t) {
             self.title_at = Some(now + Duration::from_millis(250));
-            self.set_title(frame_ms);
+            self.set_title();
         }
         Ok(true)
     }
 
-    fn set_title(&self, frame_ms: f64) {
+    /// The number of the renderer's last recorded frame.
+    fn renderer_frame(&self) -> Option<u64> {
+        let n = self.renderer.as_ref()?.stats().frames;
+        n.checked_sub(1)
+    }
+
+    /// The title: what the view's colours mean, then the figures of the view shown (mean
+    /// frame and GPU time since it was chosen, its newest frame's passes).
+    fn set_title(&self) {
         let Some(window) = &self.window else { return };
         let r = &self.scene.render;
         let f = &self.figures;
-        let gpu = self.report.timings.as_ref().map_or(String::new(), |t| {
-            let passes: Vec<String> = t
+        let t = &self.times;
+        let ms = |x: f64| match x.is_finite() {
+            true => format!("{x:.1}"),
+            false => "-".into(),
+        };
+        let passes = t.last.as_ref().map_or(String::new(), |l| {
+            let p: Vec<String> = l
                 .passes
                 .iter()
                 .map(|p| format!("{} {:.1}", p.name, p.ms))
                 .collect();
-            format!(" (GPU {:.1}: {})", t.frame_ms, passes.join(", "))
+            format!(": {}", p.join(", "))
         });
         window.set_title(&format!(
-            "{} | {} | {} lights | {:.1} ms{gpu} | culling {} ({}) | lights/px {:.0} mean, {:.0} \
-             max | bound {:.1e} | {} {}",
+            "{} | {} | {} lights | {} ms/frame (GPU {} ms{passes}) | culling {} ({}) | {} | \
+             bound {:.1e} | {} {}",
             self.options.title,
             match &self.legend {
                 (Some(v), legend) if *v == self.view => legend.as_str(),
                 _ => self.view.name(),
             },
             self.scene.lights.len(),
-            frame_ms,
+            ms(t.view_frame.get()),
+            ms(t.view_gpu.get()),
             r.culling.name(),
             f.culling.unwrap_or("?"),
-            f.lights_mean,
-            f.lights_max,
+            f.lights_text(),
             f.bound_max,
             specular_name(r.specular),
             crate::settings::name_of(&r.knobs.precision),

@@ -4,7 +4,7 @@
 use ash::vk;
 
 use super::Context;
-use crate::error::{Result, VkContext};
+use crate::error::{Error, Result, VkContext};
 
 /// One binding of a set: its number, type and a one-line comment for readers.
 pub type Binding = (u32, vk::DescriptorType);
@@ -16,6 +16,8 @@ pub struct PassLayout {
     pool: vk::DescriptorPool,
     pub set: vk::DescriptorSet,
     pub bindings: Vec<Binding>,
+    /// The pass's name, for errors.
+    name: String,
 }
 
 impl PassLayout {
@@ -32,6 +34,7 @@ impl PassLayout {
             pool: vk::DescriptorPool::null(),
             set: vk::DescriptorSet::null(),
             bindings: bindings.to_vec(),
+            name: name.to_string(),
         };
         if let Err(e) = me.build(ctx, name, stages, push_constants) {
             me.destroy(ctx);
@@ -104,10 +107,24 @@ impl PassLayout {
         Ok(())
     }
 
-    /// Point every binding at this frame's resources: `buffers[k]` / `images[k]` for binding
-    /// k in declaration order (whichever the binding's type needs). The set must not be in use
-    /// by a pending submission.
-    pub fn write(&self, ctx: &Context, resources: &[Descriptor]) {
+    /// Point every binding at this frame's resources: `resources[k]` for binding `k` in
+    /// declaration order, one for each binding, each a live object.
+    ///
+    /// Every binding is written every time, the ones this frame's shader variant does not
+    /// use included (with a stand-in): the spec lets a set hold descriptors of destroyed
+    /// objects where the pipeline does not use them, but lavapipe (Mesa 22.3) takes a
+    /// reference on every descriptor of a set when it is bound, so a stale one writes into
+    /// freed memory (docs/PLATFORM.md, "Stale descriptors"). The set must not be in use by
+    /// a pending submission.
+    pub fn write(&self, ctx: &Context, resources: &[Descriptor]) -> Result<()> {
+        if resources.len() != self.bindings.len() {
+            return Err(Error::Invalid(format!(
+                "{} descriptors for the {} bindings of {}",
+                resources.len(),
+                self.bindings.len(),
+                self.name
+            )));
+        }
         let infos: Vec<(vk::DescriptorBufferInfo, vk::DescriptorImageInfo)> = resources
             .iter()
             .map(|r| match *r {
@@ -123,29 +140,34 @@ impl PassLayout {
                         .image_view(view)
                         .image_layout(vk::ImageLayout::GENERAL),
                 ),
-                Descriptor::Skip => Default::default(),
             })
             .collect();
-        let writes: Vec<vk::WriteDescriptorSet> = self
-            .bindings
-            .iter()
-            .zip(&infos)
-            .zip(resources)
-            .filter(|(_, r)| !matches!(r, Descriptor::Skip))
-            .map(|((&(b, ty), (bi, ii)), r)| {
-                let w = vk::WriteDescriptorSet::default()
-                    .dst_set(self.set)
-                    .dst_binding(b)
-                    .descriptor_type(ty);
-                match r {
-                    Descriptor::Buffer(..) => w.buffer_info(std::slice::from_ref(bi)),
-                    Descriptor::StorageImage(_) => w.image_info(std::slice::from_ref(ii)),
-                    Descriptor::Skip => w,
-                }
-            })
-            .collect();
-        // SAFETY: every write names a live buffer or view; the set is not in use (caller).
+        let mut writes: Vec<vk::WriteDescriptorSet> = Vec::with_capacity(resources.len());
+        for ((&(b, ty), (bi, ii)), r) in self.bindings.iter().zip(&infos).zip(resources) {
+            let image = ty == vk::DescriptorType::STORAGE_IMAGE;
+            let null = match r {
+                Descriptor::Buffer(h, _) => *h == vk::Buffer::null(),
+                Descriptor::StorageImage(v) => *v == vk::ImageView::null(),
+            };
+            if null || image != matches!(r, Descriptor::StorageImage(_)) {
+                return Err(Error::Invalid(format!(
+                    "{} binding {b} ({ty:?}): {r:?} does not fit it",
+                    self.name
+                )));
+            }
+            let w = vk::WriteDescriptorSet::default()
+                .dst_set(self.set)
+                .dst_binding(b)
+                .descriptor_type(ty);
+            writes.push(match r {
+                Descriptor::Buffer(..) => w.buffer_info(std::slice::from_ref(bi)),
+                Descriptor::StorageImage(_) => w.image_info(std::slice::from_ref(ii)),
+            });
+        }
+        // SAFETY: every write names a live, non-null buffer or view of the binding's kind
+        // (checked above); the set is not in use (caller).
         unsafe { ctx.device.update_descriptor_sets(&writes, &[]) };
+        Ok(())
     }
 
     /// Destroy pool (and with it the set), pipeline layout, set layout. The GPU must be idle.
@@ -176,7 +198,4 @@ pub enum Descriptor {
     Buffer(vk::Buffer, u64),
     /// A storage image view, in GENERAL layout when used.
     StorageImage(vk::ImageView),
-    /// Leave the binding as it was (one this frame's shader variant does not use: unused
-    /// descriptors need not be valid).
-    Skip,
 }
