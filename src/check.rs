@@ -52,12 +52,14 @@ pub struct CheckSettings {
 /// Which f64 reference a check compares with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum ReferenceChoice {
-    /// The tree where the exact sum would cost more than [`AUTO_TREE_WORK`] light evaluations.
+    // The doc lines are `check --help`'s text: numbers, not rustdoc links.
+    /// The tree where the exact sum would cost more than 4e8 light evaluations (about a
+    /// minute on two cores; `AUTO_TREE_WORK`), else exact.
     Auto,
     /// Every light at every pixel.
     Exact,
-    /// Point lights without a range through the hierarchy, within [`REFERENCE_SHARE`] of
-    /// the shading-only tolerance.
+    /// Point lights without a range through the hierarchy, its enclosure within 1/16 of the
+    /// shading-only tolerance (`REFERENCE_SHARE`).
     Tree,
 }
 

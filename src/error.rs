@@ -6,7 +6,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A scene or mesh file could not be read.
-    #[error("{path}: {source}")]
+    #[error("{}: {}", path.display(), plain(source))]
     Io {
         path: PathBuf,
         #[source]
@@ -50,6 +50,34 @@ pub enum Error {
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// An I/O error in words a user reads, without Rust's or the OS's wording ("entity not
+/// found", "(os error 2)"); the OS's own text for anything else.
+pub fn plain(e: &std::io::Error) -> String {
+    use std::io::ErrorKind as K;
+    let text = match e.kind() {
+        K::NotFound => "no such file or folder",
+        K::PermissionDenied => "permission denied",
+        K::AlreadyExists => "already exists",
+        K::IsADirectory => "is a folder, not a file",
+        K::NotADirectory => "a part of the path is a file, not a folder",
+        K::DirectoryNotEmpty => "the folder is not empty",
+        K::ReadOnlyFilesystem => "the file system is read-only",
+        K::StorageFull => "no space left on the device",
+        K::InvalidFilename => "the name is too long or not valid",
+        K::UnexpectedEof => "the file ends too early",
+        K::InvalidData => "the file is not valid text (UTF-8)",
+        _ => {
+            // The OS's text, less its "(os error N)".
+            let t = e.to_string();
+            return match t.rfind(" (os error") {
+                Some(i) => t[..i].to_string(),
+                None => t,
+            };
+        }
+    };
+    text.to_string()
+}
 
 /// Attach the name of the failing Vulkan entry point to a `vk::Result`.
 pub(crate) trait VkContext<T> {

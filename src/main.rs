@@ -161,6 +161,23 @@ mod tests {
                 if !builtin && a.get_help().is_none() && a.get_long_help().is_none() {
                     missing.push(format!("{path} {}", a.get_id()));
                 }
+                // Doc comments become help text: no rustdoc link syntax reaches a user.
+                let values = a.get_possible_values();
+                let mut texts: Vec<String> = [a.get_help(), a.get_long_help()]
+                    .into_iter()
+                    .flatten()
+                    .map(|t| t.to_string())
+                    .collect();
+                texts.extend(
+                    values
+                        .iter()
+                        .filter_map(|v| v.get_help().map(|h| h.to_string())),
+                );
+                for t in texts {
+                    if t.contains("[`") {
+                        missing.push(format!("{path} {}: rustdoc link in {t:?}", a.get_id()));
+                    }
+                }
             }
             for sub in cmd.get_subcommands() {
                 if sub.get_about().is_none() && sub.get_name() != "help" {

@@ -19,7 +19,14 @@ pub enum ImageFormat {
 }
 
 impl ImageFormat {
+    /// The format `path`'s extension names (a folder is refused as a folder).
     pub fn from_path(path: &Path) -> Result<ImageFormat> {
+        if path.is_dir() {
+            return Err(Error::Output {
+                path: path.to_path_buf(),
+                message: "is a folder: name the image file (.png or .exr)".into(),
+            });
+        }
         match path
             .extension()
             .and_then(|e| e.to_str())
@@ -111,10 +118,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
 /// An I/O error's reason without the path it names (a temporary file's, which the user never
 /// asked for: every message names the destination instead).
 fn reason(e: &std::io::Error) -> String {
-    match e.raw_os_error() {
-        Some(code) => std::io::Error::from_raw_os_error(code).to_string(),
-        None => e.kind().to_string(),
-    }
+    crate::error::plain(e)
 }
 
 /// The folder `path` goes into ("." for a bare file name).
@@ -196,23 +200,105 @@ fn create_folders(dir: &Path, created: &mut Vec<PathBuf>) -> std::io::Result<()>
     Ok(())
 }
 
-/// Refuse a set of destinations in which one is the folder of another, or is a folder.
-pub fn check_distinct(paths: &[&Path]) -> Result<()> {
-    for p in paths {
-        if let Some(q) = paths.iter().find(|q| q != &p && q.starts_with(p)) {
-            return Err(Error::Output {
-                path: p.to_path_buf(),
-                message: format!("is also the folder of {}", q.display()),
-            });
+/// The file `path` names, as one name for it: absolute, with `.` and `..` resolved and the
+/// symbolic links of the part that exists followed (a link as the last part too: where two
+/// destinations reach one file through links, writing both would lose one). Two
+/// destinations are one file exactly when their resolved paths are equal.
+pub fn resolved(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let absolute = match std::env::current_dir() {
+        Ok(cwd) if path.is_relative() => cwd.join(path),
+        _ => path.to_path_buf(),
+    };
+    // The longest part that exists, with its links followed; then the rest, lexically.
+    let mut base = absolute.clone();
+    let mut rest: Vec<std::ffi::OsString> = Vec::new();
+    let canonical = loop {
+        if let Ok(c) = std::fs::canonicalize(&base) {
+            break c;
         }
+        match (base.file_name(), base.parent()) {
+            (Some(name), Some(parent)) => {
+                rest.push(name.to_os_string());
+                base = parent.to_path_buf();
+            }
+            // `..` as the last part, or the root: resolve lexically.
+            _ => {
+                rest.clear();
+                break lexical(&absolute);
+            }
+        }
+    };
+    let mut out = canonical;
+    for part in rest.iter().rev() {
+        match Path::new(part).components().next() {
+            Some(Component::ParentDir) => {
+                out.pop();
+            }
+            Some(Component::CurDir) | None => {}
+            Some(_) => out.push(part),
+        }
+    }
+    out
+}
+
+/// `path` with `.` and `..` taken out by their names alone.
+fn lexical(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::ParentDir => {
+                out.pop();
+            }
+            Component::CurDir => {}
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// Refuse a set of destinations in which two are one file (after [`resolved`]), one is the
+/// folder of another, or one is a folder. Each comes with what named it (`--out`,
+/// `--heatmap`, ...), which the refusal quotes.
+pub fn check_distinct_named(paths: &[(&str, &Path)]) -> Result<()> {
+    let resolved: Vec<PathBuf> = paths.iter().map(|(_, p)| resolved(p)).collect();
+    for (i, (what, p)) in paths.iter().enumerate() {
         if p.is_dir() {
             return Err(Error::Output {
                 path: p.to_path_buf(),
-                message: "is a directory".into(),
+                message: format!("({what}) is a folder: name a file"),
             });
+        }
+        for (j, (other, q)) in paths.iter().enumerate().skip(i + 1) {
+            let (a, b) = (&resolved[i], &resolved[j]);
+            let same = a == b;
+            if same || b.starts_with(a) || a.starts_with(b) {
+                let how = match same {
+                    true => "are one file".to_string(),
+                    false => ": one is the folder of the other".to_string(),
+                };
+                let both = match what.is_empty() {
+                    true => format!("{} and {}", p.display(), q.display()),
+                    false => format!("{what} {} and {other} {}", p.display(), q.display()),
+                };
+                return Err(Error::Invalid(
+                    format!(
+                        "{both} {how} ({}): give each output its own name",
+                        a.display()
+                    )
+                    .replace(" : ", ": "),
+                ));
+            }
         }
     }
     Ok(())
+}
+
+/// [`check_distinct_named`] for paths without names.
+pub fn check_distinct(paths: &[&Path]) -> Result<()> {
+    let named: Vec<(&str, &Path)> = paths.iter().map(|p| ("", *p)).collect();
+    check_distinct_named(&named)
 }
 
 /// Write every `(path, bytes)` or none: each goes to a temporary file beside its path first

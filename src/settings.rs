@@ -117,10 +117,7 @@ impl MaxError {
     /// else the number): [`MaxError::parse`] reads it back to the same value.
     pub fn name(self) -> String {
         match self {
-            MaxError::Radiance(e) if e < 1.0 && (1.0 / e).log2().fract() == 0.0 => {
-                format!("1/{}", 1.0 / e)
-            }
-            MaxError::Radiance(e) => format!("{e}"),
+            MaxError::Radiance(e) => crate::math::plain(e),
             MaxError::Srgb(b) => format!("{b}bit"),
         }
     }
@@ -541,7 +538,7 @@ pub static KNOBS: [Setting; 12] = [
             Ok(())
         },
         get: |s| match s.light_budget {
-            LightBudget::Error(e) | LightBudget::Relative(e, _) => format!("{e}"),
+            LightBudget::Error(e) | LightBudget::Relative(e, _) => crate::math::plain(e),
             LightBudget::Cutoff(_) => "-".into(),
         },
     },
@@ -560,7 +557,7 @@ pub static KNOBS: [Setting; 12] = [
             };
             Ok(())
         },
-        get: |s| format!("{}", s.light_budget.relative()),
+        get: |s| crate::math::plain(s.light_budget.relative()),
     },
     Setting {
         name: "light_cutoff",
@@ -582,7 +579,7 @@ pub static KNOBS: [Setting; 12] = [
             Ok(())
         },
         get: |s| match s.light_budget {
-            LightBudget::Cutoff(t) => format!("{t}"),
+            LightBudget::Cutoff(t) => crate::math::plain(t),
             LightBudget::Error(_) | LightBudget::Relative(..) => "-".into(),
         },
     },

@@ -231,6 +231,28 @@ fn the_settings_table_is_the_registry() {
     );
 }
 
+/// docs/knobs.md's table of sweep columns names exactly the CSV's columns, in their order:
+/// `tools::sweep::columns`, then `share_E` and `error`.
+#[test]
+fn the_sweep_columns_table_is_the_column_list() {
+    let doc = read("docs/knobs.md");
+    let start = doc
+        .find("| column | meaning |")
+        .expect("knobs.md's column table");
+    let named: Vec<&str> = doc[start..]
+        .lines()
+        .skip(2)
+        .take_while(|l| l.starts_with("| `"))
+        .filter_map(|l| l.strip_prefix("| `")?.split('`').next())
+        .collect();
+    let mut want = deferred_phong::tools::sweep::columns();
+    want.extend(["share_E", "error"]);
+    assert_eq!(
+        named, want,
+        "docs/knobs.md's column table against the CSV's columns"
+    );
+}
+
 #[test]
 fn the_readme_is_a_front_door_and_every_link_resolves() {
     let readme = read("README.md");

@@ -14,7 +14,7 @@ use deferred_phong::plan::shader_defines;
 use deferred_phong::renderer::{render, RenderOptions};
 use deferred_phong::scene::Scene;
 use deferred_phong::settings::{apply, KNOBS};
-use deferred_phong::tools::sweep::{sweep, SweepOptions, COLUMNS};
+use deferred_phong::tools::sweep::{sweep, SweepOptions};
 use deferred_phong::vk::shader::compile;
 
 /// Point lights over a floor, a Phong sphere and a Gouraud torus, a directional and an
@@ -285,17 +285,21 @@ fn sweep_errors_equal_check_and_the_columns_are_the_documented_ones() {
         f64_row.max_rel_error
     );
 
-    // The files, and their columns: CSV header and JSON keys are COLUMNS (+ error), each
-    // documented in docs/knobs.md.
+    // The files, and their columns: CSV header and JSON keys are the one column list (+
+    // error; tests/docs.rs holds docs/knobs.md's table to it), a cell for each in every row.
     let dir = tempfile::tempdir().unwrap();
     let written = report.write(dir.path(), "test").unwrap();
     assert_eq!(written.len(), 4);
     let csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    let mut want: Vec<&str> = COLUMNS.to_vec();
+    let mut want: Vec<&str> = deferred_phong::tools::sweep::columns();
     want.push("error");
     assert_eq!(header, want);
     assert_eq!(csv.lines().count(), 1 + report.rows.len());
+    for line in csv.lines().skip(1) {
+        // No cell here holds a comma (labels are k=v joined by spaces).
+        assert_eq!(line.split(',').count(), header.len(), "{line}");
+    }
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("sweep.json")).unwrap())
             .unwrap();
@@ -308,14 +312,6 @@ fn sweep_errors_equal_check_and_the_columns_are_the_documented_ones() {
     assert_eq!(&png[1..4], b"PNG");
     let svg = std::fs::read_to_string(dir.path().join("pareto.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("Pareto front"));
-    let doc =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/knobs.md")).unwrap();
-    for c in &want {
-        assert!(
-            doc.contains(&format!("| `{c}` |")),
-            "docs/knobs.md does not document {c}"
-        );
-    }
     drop(report);
     assert_clean(ctx);
 }

@@ -122,11 +122,11 @@ pub struct Legacy {
     #[arg(long, value_name = "N")]
     pub frames: Option<u32>,
     /// Override [render] width for --frames.
-    #[arg(long)]
-    pub width: Option<u32>,
+    #[arg(long, allow_hyphen_values = true)]
+    pub width: Option<String>,
     /// Override [render] height for --frames.
-    #[arg(long)]
-    pub height: Option<u32>,
+    #[arg(long, allow_hyphen_values = true)]
+    pub height: Option<String>,
     /// Light counts to measure (`bench lighting`).
     #[arg(long, value_delimiter = ',', default_value = LIGHTS)]
     pub lights: Vec<u32>,
@@ -171,8 +171,8 @@ impl Legacy {
                 frames,
                 scene: SceneArgs {
                     scene: self.scene.clone(),
-                    width: self.width,
-                    height: self.height,
+                    width: self.width.clone(),
+                    height: self.height.clone(),
                     ..Default::default()
                 },
                 json,

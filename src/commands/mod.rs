@@ -37,37 +37,47 @@ pub struct SceneArgs {
     /// Scene file (TOML); the built-in scene when omitted.
     pub scene: Option<PathBuf>,
     /// Override [render] width (pixels).
-    #[arg(long)]
-    pub width: Option<u32>,
+    #[arg(long, allow_hyphen_values = true)]
+    pub width: Option<String>,
     /// Override [render] height (pixels).
-    #[arg(long)]
-    pub height: Option<u32>,
+    #[arg(long, allow_hyphen_values = true)]
+    pub height: Option<String>,
     /// Override [render] culling: auto, none, tiled or clustered (= --set culling=MODE).
     #[arg(long, value_name = "MODE")]
     pub culling: Option<String>,
     /// Override [render] light_error: certified bound per pixel and channel (linear radiance)
     /// on what culling drops; 0 drops only lights that contribute exactly nothing
     /// (= --set light_error=EPS).
-    #[arg(long, value_name = "EPS", conflicts_with = "light_cutoff")]
+    #[arg(
+        long,
+        value_name = "EPS",
+        conflicts_with = "light_cutoff",
+        allow_hyphen_values = true
+    )]
     pub light_error: Option<String>,
     /// Override [render] light_error_relative: the bound may grow to R times a certified lower
     /// bound of each pixel's value where that exceeds light_error (lightcuts' relative rule,
     /// certified; = --set light_error_relative=R).
-    #[arg(long, value_name = "R", conflicts_with = "light_cutoff")]
+    #[arg(
+        long,
+        value_name = "R",
+        conflicts_with = "light_cutoff",
+        allow_hyphen_values = true
+    )]
     pub light_error_relative: Option<String>,
     /// Override [render] light_cutoff: drop each light whose own bound over a tile is below
     /// TAU (the usual engines' finite light ranges); the bound it costs is still certified
     /// (= --set light_cutoff=TAU).
-    #[arg(long, value_name = "TAU")]
+    #[arg(long, value_name = "TAU", allow_hyphen_values = true)]
     pub light_cutoff: Option<String>,
     /// Set a [render] key (repeatable); `--help` lists every key and its values.
-    #[arg(long = "set", value_name = "KEY=VALUE", long_help = set_help())]
+    #[arg(long = "set", value_name = "KEY=VALUE", long_help = set_help(), allow_hyphen_values = true)]
     pub set: Vec<String>,
     /// The largest error per channel (= --set max_error=E): a number > 0 (or a/b) in linear
     /// radiance, 8bit or 16bit (half a step of that sRGB encoding at the pixel's value); the
     /// knobs not set explicitly are chosen to keep it in the least predicted time (`sweep`:
     /// a comma-separated list, each a row).
-    #[arg(long, value_name = "E")]
+    #[arg(long, value_name = "E", allow_hyphen_values = true)]
     pub max_error: Option<String>,
     /// Calibrate the cost model max_error plans with again, even where one is cached.
     #[arg(long)]
@@ -94,8 +104,8 @@ impl SceneArgs {
         // (what the user typed, the registry assignment it stands for)
         let mut sets: Vec<(String, String)> = Vec::new();
         let named = [
-            ("width", self.width.map(|w| w.to_string())),
-            ("height", self.height.map(|h| h.to_string())),
+            ("width", self.width.clone()),
+            ("height", self.height.clone()),
             ("culling", self.culling.clone()),
             ("light_error", self.light_error.clone()),
             ("light_error_relative", self.light_error_relative.clone()),
@@ -109,6 +119,18 @@ impl SceneArgs {
             }
         }
         sets.extend(self.set.iter().map(|a| (format!("--set {a}"), a.clone())));
+        // The command line's budget is one, as a scene file's is: a certified bound or the
+        // anchors' cutoff, never both (the later would silently win).
+        let key = |a: &str| a.split_once('=').map_or(a, |(k, _)| k).trim().to_string();
+        let first = |keys: &[&str]| sets.iter().find(|(_, a)| keys.contains(&key(a).as_str()));
+        if let (Some((certified, _)), Some((cutoff, _))) = (
+            first(&["light_error", "light_error_relative"]),
+            first(&["light_cutoff"]),
+        ) {
+            return Err(Error::Invalid(format!(
+                "{certified} and {cutoff}: set light_error or light_cutoff, not both"
+            )));
+        }
         for (typed, a) in &sets {
             settings::apply(&mut s.render, a)
                 .map_err(|e| Error::Invalid(format!("{typed}: {e}")))?;
@@ -258,11 +280,11 @@ pub fn print_json(v: &serde_json::Value) {
 }
 
 /// Every destination must be writable before any work starts (nothing is written when one is
-/// not; missing folders are created only when the files are written).
-pub fn check_destinations<'a>(paths: impl IntoIterator<Item = &'a Path>) -> Result<()> {
-    let paths: Vec<&Path> = paths.into_iter().collect();
-    deferred_phong::output::check_distinct(&paths)?;
-    for p in paths {
+/// not; missing folders are created only when the files are written), and no two may be one
+/// file. Each comes with the flag that named it, which a refusal quotes.
+pub fn check_destinations(paths: &[(&str, &Path)]) -> Result<()> {
+    deferred_phong::output::check_distinct_named(paths)?;
+    for (_, p) in paths {
         deferred_phong::output::check_writable(p)?;
     }
     Ok(())

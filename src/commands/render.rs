@@ -174,13 +174,13 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
         }
     }
     let gb = a.gbuffer.as_deref().map(gbuffer_paths).unwrap_or_default();
-    check_destinations(
-        [a.out.as_path()]
-            .into_iter()
-            .chain(gb.iter().map(PathBuf::as_path))
-            .chain(a.bound.as_deref())
-            .chain(a.heatmap.as_deref()),
-    )?;
+    let destinations: Vec<(&str, &Path)> = [("--out", a.out.as_path())]
+        .into_iter()
+        .chain(gb.iter().map(|p| ("--gbuffer", p.as_path())))
+        .chain(a.bound.as_deref().map(|p| ("--bound", p)))
+        .chain(a.heatmap.as_deref().map(|p| ("--heatmap", p)))
+        .collect();
+    check_destinations(&destinations)?;
     let ctx = a.device.open()?;
     let (s, choice) = super::planned(ui, &ctx, s, a.scene.recalibrate)?;
     let s = s.as_ref();
@@ -303,7 +303,7 @@ fn sequence(
             })
     };
     output::ImageFormat::from_path(&name(0)?)?;
-    check_destinations([name(0)?.as_path()])?;
+    check_destinations(&[("--out", name(0)?.as_path())])?;
     let ctx = a.device.open()?;
     // One plan for the sequence, made on its first frame.
     let (s, _) = super::planned(ui, &ctx, s, a.scene.recalibrate)?;

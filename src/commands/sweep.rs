@@ -13,11 +13,11 @@ pub struct Args {
     /// Scene file (TOML); the built-in scene when omitted.
     pub scene: Option<PathBuf>,
     /// Override [render] width (pixels).
-    #[arg(long)]
-    pub width: Option<u32>,
+    #[arg(long, allow_hyphen_values = true)]
+    pub width: Option<String>,
     /// Override [render] height (pixels).
-    #[arg(long)]
-    pub height: Option<u32>,
+    #[arg(long, allow_hyphen_values = true)]
+    pub height: Option<String>,
     /// Sweep KNOB over V1,V2,... (repeatable: the cross product is swept). Without any, each
     /// knob is swept alone through its default values (docs/knobs.md).
     #[arg(long = "set", value_name = "KNOB=V1,V2,...")]
@@ -34,7 +34,11 @@ pub struct Args {
     /// Plan each E of a comma-separated list (a radiance, a/b, 8bit, 16bit) with max_error
     /// first: each choice is a row, every row is measured against every E (its share_E
     /// column), and a table says whether each choice lands on the measured front.
-    #[arg(long = "max-error", value_name = "E1,E2,...")]
+    #[arg(
+        long = "max-error",
+        value_name = "E1,E2,...",
+        allow_hyphen_values = true
+    )]
     pub max_error: Option<String>,
     /// Calibrate the cost model --max-error plans with again, even where one is cached.
     #[arg(long, requires = "max_error")]
@@ -53,8 +57,8 @@ pub struct Args {
 pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     let scene = super::SceneArgs {
         scene: a.scene.clone(),
-        width: a.width,
-        height: a.height,
+        width: a.width.clone(),
+        height: a.height.clone(),
         ..Default::default()
     };
     if let Some(dir) = &a.replot {
@@ -70,7 +74,7 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
         Some(v) => super::max_error_list(v)?,
         None => Vec::new(),
     };
-    check_destinations([a.out.join("sweep.csv").as_path()])?;
+    check_destinations(&[("--out", a.out.join("sweep.csv").as_path())])?;
     let ctx = a.device.open()?;
     let bar = ui.bar((configs.len() + max_errors.len()) as u64, "sweep");
     let progress = |done: usize, total: usize, what: &str| {

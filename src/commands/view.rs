@@ -63,7 +63,7 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
                 "--screenshot writes the last frame of a scripted run: give --frames N".into(),
             ));
         }
-        check_destinations([path.as_path()])?;
+        check_destinations(&[("--screenshot", path.as_path())])?;
     }
     let viewer_options = ViewerOptions {
         title: format!("deferred-phong: {}", a.scene.name()),

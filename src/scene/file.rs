@@ -134,13 +134,36 @@ enum Scale {
     Axes([f64; 3]),
 }
 
+/// A primitive's `segments`: `16`, `[16]` (both directions) or `[32, 16]`.
+#[derive(Deserialize, Clone)]
+#[serde(untagged)]
+enum Segments {
+    One(u32),
+    List(Vec<u32>),
+}
+
+impl Segments {
+    fn get(&self) -> std::result::Result<[u32; 2], String> {
+        match self {
+            Segments::One(n) => Ok([*n, *n]),
+            Segments::List(v) if v.len() == 1 => Ok([v[0], v[0]]),
+            Segments::List(v) if v.len() == 2 => Ok([v[0], v[1]]),
+            Segments::List(v) => Err(format!(
+                "{} numbers: give one (both directions) or two ([around, along])",
+                v.len()
+            )),
+        }
+    }
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ObjectFile {
     name: Option<String>,
     mesh: Option<String>,
     primitive: Option<Primitive>,
-    segments: Option<[u32; 2]>,
+    /// One number (both directions) or two.
+    segments: Option<Segments>,
     minor_radius: Option<f64>,
     material: Option<String>,
     shading: Option<ShadingModel>,
@@ -170,17 +193,20 @@ pub fn load_scene(path: &Path) -> Result<Scene> {
 /// Parse a scene from TOML text. `origin` names it in errors; `dir` resolves mesh paths.
 pub fn parse_scene(text: &str, origin: &str, dir: &Path) -> Result<Scene> {
     let file: SceneFile = toml::from_str(text).map_err(|e| {
+        let mut message = e.message().to_string();
         let location = match e.span() {
             Some(span) => {
                 let (line, col) = line_col(text, span.start);
+                // serde's "missing field" points at the table's header: name the table.
+                let header = text.lines().nth(line - 1).unwrap_or("").trim();
+                if header.starts_with('[') && message.starts_with("missing field") {
+                    message = format!("{header} {message}");
+                }
                 format!("{origin}:{line}:{col}")
             }
             None => origin.to_string(),
         };
-        Error::Scene {
-            location,
-            message: e.message().to_string(),
-        }
+        Error::Scene { location, message }
     })?;
     let scene = build(file, text, origin, dir)?;
     scene.validate(origin)?;
@@ -299,7 +325,33 @@ fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene>
                 ))
             }
             (None, Some(p)) => {
-                let seg = o.segments.unwrap_or(p.default_segments());
+                let seg = match &o.segments {
+                    Some(s) => s.get().map_err(|m| err(f("segments"), m))?,
+                    None => p.default_segments(),
+                };
+                if seg.contains(&0) {
+                    return Err(err(
+                        f("segments"),
+                        format!("{seg:?}: each count must be at least 1"),
+                    ));
+                }
+                match p {
+                    Primitive::Plane if seg[0] != seg[1] => {
+                        return Err(err(
+                            f("segments"),
+                            format!(
+                                "{seg:?}: a plane has N x N cells: give one number (N, or [N])"
+                            ),
+                        ))
+                    }
+                    Primitive::Cube if o.segments.is_some() => {
+                        return Err(err(
+                            f("segments"),
+                            "a cube has no segments (its six faces are two triangles each)".into(),
+                        ))
+                    }
+                    _ => {}
+                }
                 if seg[0] as u64 * seg[1] as u64 > MAX_SEGMENTS {
                     return Err(err(
                         f("segments"),
@@ -323,7 +375,10 @@ fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene>
             }
             (Some(mesh), None) => {
                 let path: PathBuf = dir.join(mesh);
-                for part in super::obj::load_obj(&path)? {
+                // The mesh's own error (its path, the line), after where the scene names it.
+                let parts =
+                    super::obj::load_obj(&path).map_err(|e| err(f("mesh"), e.to_string()))?;
+                for part in parts {
                     let material = match (named, part.material) {
                         (Some(m), _) => m,
                         (None, Some(mut m)) => {

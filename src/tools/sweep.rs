@@ -19,8 +19,8 @@
 //! measured error over `E`, <= 1 meets it), and [`Pick`] holds each choice against the
 //! fastest row that measurably meets its `E`: whether the plan lands on the measured front.
 //!
-//! The CSV and JSON columns are [`COLUMNS`] (docs/knobs.md documents each), then one
-//! `share_E` per `E` asked.
+//! The CSV and JSON columns are [`columns`] (docs/knobs.md documents each), then one
+//! `share_E` per `E` asked, then `error`.
 
 use std::path::{Path, PathBuf};
 
@@ -153,24 +153,11 @@ pub struct SweepRow {
     pub error: Option<String>,
 }
 
-/// The CSV header and the JSON row keys, in order (the knobs' columns come after `culling`).
-pub const COLUMNS: [&str; 35] = [
-    "label",
-    "default",
-    "pareto",
-    "max_error",
-    "culling_ran",
-    // the knobs, KNOBS order
-    "culling",
-    "light_error",
-    "light_cutoff",
-    "precision",
-    "pow",
-    "positions",
-    "normals",
-    "hdr",
-    "tile",
-    // measurements
+/// The columns before the knobs'.
+const LEADING: [&str; 5] = ["label", "default", "pareto", "max_error", "culling_ran"];
+
+/// The measured columns, after the knobs'.
+const MEASURED: [&str; 21] = [
     "gpu_ms",
     "gpu_ms_min",
     "gpu_ms_max",
@@ -193,6 +180,18 @@ pub const COLUMNS: [&str; 35] = [
     "gbuffer_bytes_per_pixel",
     "output_bytes_per_pixel",
 ];
+
+/// The CSV header and the JSON row keys, in order: [`LEADING`], every knob of [`KNOBS`] in
+/// its order, then [`MEASURED`]. The one list the header, every row ([`SweepRow::values`]),
+/// `sweep.json`'s `columns` and docs/knobs.md's table (tests/docs.rs) are made from; the
+/// `share_E` columns and `error` follow.
+pub fn columns() -> Vec<&'static str> {
+    LEADING
+        .into_iter()
+        .chain(KNOBS.iter().map(|k| k.name))
+        .chain(MEASURED)
+        .collect()
+}
 
 /// A sweep's rows and what they were measured on.
 #[derive(Clone, Debug)]
@@ -227,7 +226,7 @@ impl SweepRow {
         self.error.is_none() && self.share(e) <= 1.0
     }
 
-    /// The row as JSON: [`COLUMNS`] in order (per-pass spreads as `*_min` / `*_max` too), then
+    /// The row as JSON: [`columns`] in order (per-pass spreads as `*_min` / `*_max` too), then
     /// `error`.
     pub fn to_json(&self) -> serde_json::Value {
         let mut m = serde_json::Map::new();
@@ -249,53 +248,52 @@ impl SweepRow {
         serde_json::Value::Object(m)
     }
 
-    /// (column, value) for every entry of [`COLUMNS`].
+    /// (column, value) for every entry of [`columns`], in its order.
     fn values(&self) -> Vec<(&'static str, serde_json::Value)> {
-        let mut v: Vec<(&'static str, serde_json::Value)> = vec![
-            ("label", json!(self.label)),
-            ("default", json!(self.default)),
-            ("pareto", json!(self.pareto)),
-            (
-                "max_error",
-                json!(self
-                    .max_error
-                    .iter()
-                    .map(|e| e.name())
-                    .collect::<Vec<_>>()
-                    .join(" ")),
-            ),
-            ("culling_ran", json!(self.culling_ran)),
-        ];
-        for (k, x) in &self.knobs {
-            v.push((k, json!(x)));
+        columns().into_iter().map(|c| (c, self.value(c))).collect()
+    }
+
+    /// The value of one of [`columns`] (null for a knob the row does not hold: a
+    /// configuration that could not run).
+    fn value(&self, column: &str) -> serde_json::Value {
+        match column {
+            "label" => json!(self.label),
+            "default" => json!(self.default),
+            "pareto" => json!(self.pareto),
+            "max_error" => json!(self
+                .max_error
+                .iter()
+                .map(|e| e.name())
+                .collect::<Vec<_>>()
+                .join(" ")),
+            "culling_ran" => json!(self.culling_ran),
+            "gpu_ms" => finite(self.gpu_ms.median),
+            "gpu_ms_min" => finite(self.gpu_ms.min),
+            "gpu_ms_max" => finite(self.gpu_ms.max),
+            "gbuffer_ms" => finite(self.gbuffer_ms.median),
+            "cull_ms" => finite(self.cull_ms.median),
+            "lighting_ms" => finite(self.lighting_ms.median),
+            "max_abs_error" => finite(self.max_abs_error),
+            "max_rel_error" => finite(self.max_rel_error),
+            "mean_abs_error" => finite(self.mean_abs_error),
+            "p999_abs_error" => finite(self.p999_abs_error),
+            "psnr_db" => finite(self.psnr_db),
+            "pixels_compared" => json!(self.pixels_compared),
+            "pixels_excluded" => json!(self.pixels_excluded),
+            "pixels_wrong" => json!(self.pixels_wrong),
+            "pixels_ill_conditioned" => json!(self.pixels_ill_conditioned),
+            "error_bound_max" => finite(self.error_bound_max),
+            "bound_max" => finite(self.bound_max),
+            "bound_violations" => json!(self.bound_violations),
+            "lights_per_pixel_mean" => finite(self.lights_per_pixel_mean),
+            "gbuffer_bytes_per_pixel" => json!(self.gbuffer_bytes_per_pixel),
+            "output_bytes_per_pixel" => json!(self.output_bytes_per_pixel),
+            knob => self
+                .knobs
+                .iter()
+                .find(|(k, _)| *k == knob)
+                .map_or(serde_json::Value::Null, |(_, v)| json!(v)),
         }
-        v.extend([
-            ("gpu_ms", finite(self.gpu_ms.median)),
-            ("gpu_ms_min", finite(self.gpu_ms.min)),
-            ("gpu_ms_max", finite(self.gpu_ms.max)),
-            ("gbuffer_ms", finite(self.gbuffer_ms.median)),
-            ("cull_ms", finite(self.cull_ms.median)),
-            ("lighting_ms", finite(self.lighting_ms.median)),
-            ("max_abs_error", finite(self.max_abs_error)),
-            ("max_rel_error", finite(self.max_rel_error)),
-            ("mean_abs_error", finite(self.mean_abs_error)),
-            ("p999_abs_error", finite(self.p999_abs_error)),
-            ("psnr_db", finite(self.psnr_db)),
-            ("pixels_compared", json!(self.pixels_compared)),
-            ("pixels_excluded", json!(self.pixels_excluded)),
-            ("pixels_wrong", json!(self.pixels_wrong)),
-            ("pixels_ill_conditioned", json!(self.pixels_ill_conditioned)),
-            ("error_bound_max", finite(self.error_bound_max)),
-            ("bound_max", finite(self.bound_max)),
-            ("bound_violations", json!(self.bound_violations)),
-            ("lights_per_pixel_mean", finite(self.lights_per_pixel_mean)),
-            (
-                "gbuffer_bytes_per_pixel",
-                json!(self.gbuffer_bytes_per_pixel),
-            ),
-            ("output_bytes_per_pixel", json!(self.output_bytes_per_pixel)),
-        ]);
-        v
     }
 }
 
@@ -649,28 +647,17 @@ pub fn mark_pareto(rows: &mut [SweepRow]) {
 }
 
 impl SweepReport {
-    /// The CSV: a header of [`COLUMNS`] and `error`, one line per row (a configuration the
-    /// device could not run has empty measurements and its reason under `error`).
+    /// Every CSV column, in order: [`columns`], one `share_E` per `E` asked, `error`.
+    pub fn csv_columns(&self) -> Vec<String> {
+        csv_columns(self.max_error.iter().map(|p| p.asked.name()))
+    }
+
+    /// The CSV: [`SweepReport::csv_columns`] as its header, then each row of the JSON
+    /// ([`SweepReport::to_json`]) with a cell for each (a configuration the device could not
+    /// run has empty measurements and its reason under `error`). Made from the JSON, so the
+    /// two files cannot disagree.
     pub fn to_csv(&self) -> String {
-        let mut s = COLUMNS.join(",");
-        for p in &self.max_error {
-            s.push(',');
-            s.push_str(&share_column(p.asked));
-        }
-        s.push_str(",error\n");
-        for r in &self.rows {
-            let cells: Vec<String> = r
-                .values()
-                .into_iter()
-                .map(|(_, v)| v)
-                .chain(self.max_error.iter().map(|p| finite(r.share(p.asked))))
-                .map(|v| csv_cell(&v))
-                .chain([csv_cell(&json!(r.error.clone().unwrap_or_default()))])
-                .collect();
-            s.push_str(&cells.join(","));
-            s.push('\n');
-        }
-        s
+        csv_of_json(&self.to_json())
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -681,7 +668,7 @@ impl SweepReport {
             "device": self.device,
             "reference": self.reference,
             "time": "GPU ms of the gbuffer, culling and lighting passes (median of the repeats)",
-            "columns": COLUMNS.to_vec(),
+            "columns": self.csv_columns(),
             "rows": self.rows.iter().map(SweepRow::to_json).collect::<Vec<_>>(),
             "max_error": self.max_error.iter().map(|p| p.to_json(&self.rows)).collect::<Vec<_>>(),
         })
@@ -824,6 +811,42 @@ impl SweepReport {
     }
 }
 
+/// [`columns`], a `share_E` column for each of `max_errors` (by name), `error`.
+fn csv_columns<'a>(max_errors: impl Iterator<Item = String> + 'a) -> Vec<String> {
+    columns()
+        .into_iter()
+        .map(String::from)
+        .chain(max_errors.map(|e| format!("share_{e}")))
+        .chain(["error".to_string()])
+        .collect()
+}
+
+/// The CSV of a sweep's JSON (a fresh one or a saved `sweep.json`): the header from the one
+/// column list, each row's cell looked up by its column's name (empty where a row lacks it).
+pub fn csv_of_json(v: &serde_json::Value) -> String {
+    let names = v["max_error"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|p| p["max_error"].as_str().map(String::from));
+    let header = csv_columns(names);
+    let mut s = header.join(",");
+    s.push('\n');
+    for r in v["rows"].as_array().into_iter().flatten() {
+        let cells: Vec<String> = header
+            .iter()
+            .map(|c| match (c.as_str(), r.get(c)) {
+                // A row that ran has `error` null: an empty cell.
+                (_, None) => String::new(),
+                (_, Some(x)) => csv_cell(x),
+            })
+            .collect();
+        s.push_str(&cells.join(","));
+        s.push('\n');
+    }
+    s
+}
+
 /// The points of a saved `sweep.json` (its rows that ran), to draw its plot again without
 /// measuring: `sweep --replot DIR`.
 pub fn plot_points_of_json(v: &serde_json::Value) -> Result<Vec<crate::tools::plot::Point>> {
@@ -881,15 +904,23 @@ pub fn plot_marks_of_json(v: &serde_json::Value) -> Vec<crate::tools::plot::Mark
         .unwrap_or_default()
 }
 
-/// Draw `dir/sweep.json`'s plot again (`dir/pareto.svg` and `.png`), titled for the scene
-/// called `scene_name` with the size and device the saved sweep names.
+/// Make `dir`'s files again from `dir/sweep.json` without measuring: `sweep.csv` (through
+/// [`csv_of_json`], the one column list), `sweep.json`'s `columns`, and the plot
+/// (`pareto.svg`, `.png`, titled for the scene called `scene_name` with the size and device the
+/// saved sweep names). All or none are written.
 pub fn replot(dir: &Path, scene_name: &str) -> Result<Vec<PathBuf>> {
     let path = dir.join("sweep.json");
-    let text = std::fs::read_to_string(&path).map_err(|source| Error::Io {
-        path: path.clone(),
-        source,
+    let text = std::fs::read_to_string(&path).map_err(|source| match source.kind() {
+        std::io::ErrorKind::NotFound => Error::Invalid(format!(
+            "{}: no such file (--replot redraws a folder an earlier sweep --out wrote)",
+            path.display()
+        )),
+        _ => Error::Io {
+            path: path.clone(),
+            source,
+        },
     })?;
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Output {
+    let mut v: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Output {
         path: path.clone(),
         message: format!("not JSON: {e}"),
     })?;
@@ -902,7 +933,23 @@ pub fn replot(dir: &Path, scene_name: &str) -> Result<Vec<PathBuf>> {
     let points = plot_points_of_json(&v)?;
     let marks = plot_marks_of_json(&v);
     let (svg, png) = crate::tools::plot::pareto(&points, &marks, &dir.join("pareto.svg"), &title)?;
-    let files = vec![(dir.join("pareto.svg"), svg), (dir.join("pareto.png"), png)];
+    let csv = csv_of_json(&v);
+    let header: Vec<String> = csv
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .split(',')
+        .map(String::from)
+        .collect();
+    v["columns"] = json!(header);
+    let json =
+        serde_json::to_string_pretty(&v).map_err(|e| Error::Invalid(format!("sweep.json: {e}")))?;
+    let files = vec![
+        (dir.join("sweep.csv"), csv.into_bytes()),
+        (path, (json + "\n").into_bytes()),
+        (dir.join("pareto.svg"), svg),
+        (dir.join("pareto.png"), png),
+    ];
     crate::output::write_all_or_nothing(&files)?;
     Ok(files.into_iter().map(|(p, _)| p).collect())
 }
@@ -976,6 +1023,103 @@ mod tests {
         assert!(configurations(&base, &["pow=".into()]).is_err());
         assert!(configurations(&base, &["nope=1".into()]).is_err());
         assert!(configurations(&base, &["tile=3".into()]).is_err());
+    }
+
+    /// A CSV line's cells (quoted cells as `csv_cell` writes them).
+    fn cells(line: &str) -> Vec<String> {
+        let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
+        let mut chars = line.chars().peekable();
+        while let Some(c) = chars.next() {
+            match (c, quoted) {
+                ('"', true) if chars.peek() == Some(&'"') => {
+                    cur.push('"');
+                    chars.next();
+                }
+                ('"', _) => quoted = !quoted,
+                (',', false) => out.push(std::mem::take(&mut cur)),
+                (c, _) => cur.push(c),
+            }
+        }
+        out.push(cur);
+        out
+    }
+
+    #[test]
+    fn every_csv_row_has_a_cell_under_each_header_column_for_every_knob_set() {
+        let base = crate::scene::builtin_scene().render;
+        // Each knob through its sweep values, and crosses of several.
+        let mut sets: Vec<Vec<String>> = KNOBS
+            .iter()
+            .filter(|k| !k.sweep.is_empty())
+            .map(|k| vec![format!("{}={}", k.name, k.sweep.join(","))])
+            .collect();
+        sets.push(vec![
+            "precision=f32,f16".into(),
+            "normals=f32,oct16,oct8".into(),
+        ]);
+        sets.push(vec!["culling=tiled".into(), "far_field=true,false".into()]);
+        for max_errors in [vec![], MaxError::parse_list("1/64,8bit").unwrap()] {
+            for set in &sets {
+                let configs = configurations(&base, set).unwrap();
+                let mut rows: Vec<SweepRow> = configs
+                    .iter()
+                    .map(|c| SweepRow {
+                        label: label(&base, c),
+                        knobs: KNOBS.iter().map(|k| (k.name, k.get(c))).collect(),
+                        error: None,
+                        ..row(1.0, 1e-4)
+                    })
+                    .collect();
+                // A configuration that could not run: no knob values, a reason with a comma.
+                rows.push(SweepRow {
+                    error: Some("refused, \"why\"".into()),
+                    ..Default::default()
+                });
+                let picks: Vec<Pick> = max_errors
+                    .iter()
+                    .map(|e| Pick {
+                        asked: *e,
+                        row: Some(0),
+                        kept: true,
+                        predicted_ms: 1.0,
+                        refused: None,
+                        fastest_meeting: None,
+                        ratio: 1.0,
+                        tolerance: 0.15,
+                        level: 0.01,
+                    })
+                    .collect();
+                let report = SweepReport {
+                    rows,
+                    max_error: picks,
+                    width: 4,
+                    height: 4,
+                    repeats: 1,
+                    device: "test".into(),
+                    reference: "exact".into(),
+                };
+                let csv = report.to_csv();
+                let mut lines = csv.lines();
+                let header = cells(lines.next().unwrap());
+                assert_eq!(header, report.csv_columns(), "{set:?}");
+                let json = report.to_json();
+                assert_eq!(json["columns"], json!(header));
+                for (r, line) in report.rows.iter().zip(lines) {
+                    let c = cells(line);
+                    assert_eq!(c.len(), header.len(), "{set:?}: {line}");
+                    let at = |name: &str| &c[header.iter().position(|h| h == name).unwrap()];
+                    assert_eq!(at("label"), &r.label);
+                    for (k, v) in &r.knobs {
+                        assert_eq!(at(k), v, "{set:?}: {k}");
+                    }
+                    assert_eq!(at("error"), &r.error.clone().unwrap_or_default());
+                    if r.error.is_none() {
+                        assert_eq!(at("gpu_ms"), "1.0");
+                        assert_eq!(at("max_abs_error"), "0.0001");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

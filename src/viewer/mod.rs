@@ -461,8 +461,11 @@ impl App<'_> {
                     LightBudget::Relative(e, k) => LightBudget::Relative(step(e), k),
                 };
                 match r.light_budget {
-                    LightBudget::Cutoff(t) => format!("light_cutoff: {t:e}"),
-                    b => format!("light_error: {:e}", b.absolute().unwrap_or(0.0)),
+                    LightBudget::Cutoff(t) => format!("light_cutoff: {}", crate::math::plain(t)),
+                    b => format!(
+                        "light_error: {}",
+                        crate::math::plain(b.absolute().unwrap_or(0.0))
+                    ),
                 }
             }
             Action::Specular => {
@@ -665,7 +668,8 @@ impl App<'_> {
             }
         }
         if let Some(t) = self.last_frame {
-            self.times.interval(now.duration_since(t).as_secs_f64() * 1e3);
+            self.times
+                .interval(now.duration_since(t).as_secs_f64() * 1e3);
         }
         self.last_frame = Some(now);
         self.report.frames = self.frames;
