@@ -203,6 +203,9 @@ pub struct ReferenceReport {
 pub struct CullingReport {
     /// "none", "tiled" or "clustered".
     pub culling: &'static str,
+    /// The budget culling ran under, as a scene would set it (`light_cutoff = 1/256`,
+    /// `light_error = 1/256`, `light_error = 0`: exact); empty without culling.
+    pub budget: String,
     /// Largest certified bound of any pixel and channel (0 without culling).
     pub bound_max: f64,
     /// Compared pixels whose error exceeded their tolerance plus their bound, end to end or
@@ -320,6 +323,12 @@ pub fn check_with(ctx: &Context, scene: &Scene, options: &CheckOptions<'_>) -> R
             options.tolerance_scale
         )));
     }
+    if options.sample == Some(0) {
+        return Err(crate::Error::Invalid(
+            "--sample 0 compares no pixel: give N >= 1 (or leave it out to compare every pixel)"
+                .into(),
+        ));
+    }
     let frame = Frame::new(scene);
     let out = render_frame(
         ctx,
@@ -333,6 +342,14 @@ pub fn check_with(ctx: &Context, scene: &Scene, options: &CheckOptions<'_>) -> R
     settings.reference = options.reference;
     settings.max_error = scene.render.max_error;
     let mask = options.sample.map(|n| sample_mask(&out, n));
+    if mask.as_ref().is_some_and(|m| !m.contains(&true)) {
+        // A verdict over no pixel would pass anything.
+        return Err(crate::Error::Invalid(
+            "--sample: the frame has no pixel lit per fragment to sample (nothing to compare); \
+             check it without --sample"
+                .into(),
+        ));
+    }
     Ok(compare_with_progress(
         &frame,
         &out,
@@ -478,6 +495,10 @@ pub fn compare_to(
     });
     let mut culling = CullingReport {
         culling: out.culling.map_or("none", |p| p.culling.name()),
+        budget: match out.culling {
+            Some(_) => budget_text(frame.light_budget),
+            None => String::new(),
+        },
         ..Default::default()
     };
     let (mut lit, mut evaluated) = (0u64, 0u64);
@@ -753,7 +774,8 @@ impl CheckReport {
             sh.pixels_wrong,
             e.nan_count,
             e.inf_count
-        ) + &self.max_error.map_or(String::new(), |m| {
+        ) + &self.rests_on()
+            + &self.max_error.map_or(String::new(), |m| {
             format!(
                 "; max_error {} {}: measured at most {:.3} x E (pixel {}, {})",
                 m.asked.name(),
@@ -764,6 +786,61 @@ impl CheckReport {
             )
         })
     }
+}
+
+impl CheckReport {
+    /// What the end-to-end verdict rests on: each source of the error ledger beyond f32's
+    /// arithmetic that reaches a compared pixel, with its largest bound, the settings that
+    /// make it, and how it compares with the f32 tolerance (docs/accuracy.md, "The error
+    /// ledger"). A pass whose ledger is mostly a culling bound says so.
+    pub fn rests_on(&self) -> String {
+        let maxima = self.end_to_end.ledger.source_max();
+        let f32_max = maxima[0].1;
+        let p = |x: f64| crate::math::plain_digits(x, 3);
+        let mut parts = vec![format!("f32 tolerance up to {}", p(f32_max))];
+        for (name, max) in maxima.into_iter().skip(1).filter(|(_, m)| *m > 0.0) {
+            let what = match name {
+                "culling" => format!(
+                    "culling's certified bound ({}, {})",
+                    self.culling.culling, self.culling.budget
+                ),
+                "reference" => "the reference's own interval".to_string(),
+                knob => format!("{knob} = {}", knob_value(&self.knobs, knob)),
+            };
+            let times = match f32_max > 0.0 {
+                true => format!(", {}x the f32 tolerance", p(max / f32_max)),
+                false => String::new(),
+            };
+            parts.push(format!("{what} up to {}{times}", p(max)));
+        }
+        format!("; resting on: {}", parts.join("; "))
+    }
+}
+
+/// A budget as a scene file sets it.
+fn budget_text(b: crate::settings::LightBudget) -> String {
+    use crate::settings::LightBudget;
+    let p = crate::math::plain;
+    match b {
+        b if b.is_exact() => "light_error = 0 (exact)".into(),
+        LightBudget::Error(e) => format!("light_error = {}", p(e)),
+        LightBudget::Relative(e, r) => {
+            format!("light_error = {}, light_error_relative = {}", p(e), p(r))
+        }
+        LightBudget::Cutoff(t) => format!("light_cutoff = {}", p(t)),
+    }
+}
+
+/// A lossy knob's value by its ledger name (the ledger's sources are knob names).
+fn knob_value(knobs: &crate::settings::Knobs, name: &str) -> String {
+    crate::settings::KNOBS
+        .iter()
+        .find(|k| k.name == name)
+        .map_or("?".into(), |k| {
+            let mut s = crate::scene::builtin_scene().render;
+            s.knobs = *knobs;
+            k.get(&s)
+        })
 }
 
 /// Which ledger terms a frame's pixels get (docs/accuracy.md, "The error ledger").

@@ -160,6 +160,12 @@ impl LedgerStats {
         self.total_sum += total.element_sum();
     }
 
+    /// Per source ([`Ledger::SOURCES`] order): its largest bound over compared pixels and
+    /// channels.
+    pub fn source_max(&self) -> [(&'static str, f64); 7] {
+        std::array::from_fn(|k| (Ledger::SOURCES[k], self.max[k]))
+    }
+
     /// The largest total bound of any compared pixel and channel.
     pub fn bound_max(&self) -> f64 {
         self.total_max

@@ -133,6 +133,7 @@ fn plan_options(cache: &std::path::Path) -> PlanOptions<'static> {
         cache: Some(cache.to_path_buf()),
         recalibrate: false,
         progress: None,
+        stage: None,
     }
 }
 
@@ -188,6 +189,46 @@ fn a_planned_frame_keeps_its_error() {
         deferred_phong::settings::Precision::F64
     );
     assert_clean(ctx);
+}
+
+/// Same command, same machine, same image: the planner's choice does not follow timing
+/// noise (every time it rests on is measured until steady, and within noise the fewest
+/// changes win), so three runs of `render --max-error 8bit` write one image.
+#[test]
+fn the_same_command_writes_the_same_image() {
+    let cache = shared_cache();
+    let dir = temp_dir("same-command");
+    let mut images = Vec::new();
+    let mut chosen = Vec::new();
+    for k in 0..3 {
+        let out = dir.path().join(format!("run{k}.png"));
+        let run = cli()
+            .args([
+                "render",
+                "--width",
+                "96",
+                "--height",
+                "54",
+                "--max-error",
+                "8bit",
+            ])
+            .arg("--out")
+            .arg(&out)
+            .arg("--json")
+            .env("DEFERRED_PHONG_CACHE", cache)
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+        chosen.push(v["max_error"]["chosen"]["label"].clone());
+        images.push(std::fs::read(&out).unwrap());
+    }
+    assert!(chosen.iter().all(|c| *c == chosen[0]), "{chosen:?}");
+    assert!(images.iter().all(|i| *i == images[0]), "the images differ");
 }
 
 #[test]

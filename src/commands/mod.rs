@@ -163,6 +163,13 @@ pub fn planned<'a>(
     };
     let bar = ui.bar(scene.render.height as u64, "max_error: ledger rows");
     let progress = |done: u64, _total: u64| bar.set_position(done);
+    // Then the calibration (the first time on a device), the anchor and the probe: the bar
+    // says which runs, so a first plan is never silent.
+    let stage = |what: &str, done: u64, total: u64| {
+        bar.set_message(format!("max_error: {what}"));
+        bar.set_length(total.max(1));
+        bar.set_position(done);
+    };
     let choice = max_error::choose(
         ctx,
         scene,
@@ -171,6 +178,7 @@ pub fn planned<'a>(
             cache: deferred_phong::tools::cost_model::default_cache_dir(),
             recalibrate,
             progress: Some(&progress),
+            stage: Some(&stage),
         },
     );
     bar.finish_and_clear();

@@ -24,6 +24,11 @@ pub fn exec(ui: Ui, a: &Args) -> Result<bool> {
     let (s, choice) = super::planned(ui, &ctx, &s, a.scene.recalibrate)?;
     let report = deferred_phong::plan::report(&ctx, &Frame::new(&s));
     finish(ctx)?;
+    let mut report = report?;
+    if let Some(c) = &choice {
+        let explicit = s.render.explicit.contains("culling");
+        report.planned_by(&c.max_error.name(), explicit);
+    }
     log::info!(
         "plan: {} passes run, {} B/px of G-buffer, culling {}",
         report.passes.iter().filter(|p| p.1).count(),

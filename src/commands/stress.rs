@@ -58,6 +58,7 @@ fn audit(ui: Ui, a: &Args, list: &str) -> Result<bool> {
         cache: deferred_phong::tools::cost_model::default_cache_dir(),
         recalibrate: a.recalibrate,
         progress: None,
+        stage: None,
     };
     let rows = stress::audit(&ctx, &cases, &es, &options, |k| bar.set_position(k as u64));
     bar.finish_and_clear();

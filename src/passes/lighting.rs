@@ -173,6 +173,10 @@ impl Pass for LightingPass {
         cache: &mut PipelineCache,
         io: &FrameIo<'_>,
     ) -> Result<()> {
+        if !crate::plan::passes::runs(io.passes, self.name()) {
+            // Nothing lit per fragment: no pipeline, and the set is not bound this frame.
+            return Ok(());
+        }
         self.pipeline = cache.compute(
             ctx,
             "lighting.comp",

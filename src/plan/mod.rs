@@ -8,6 +8,7 @@
 //! - [`batches`]: how its lights are cut into uniform-buffer batches;
 //! - [`defines`]: every `#define` every shader gets;
 //! - [`passes`]: which passes run and why;
+//! - [`limits`]: what the device cannot render (the renderer and `plan` refuse it alike);
 //! - [`report`](mod@report): the shader list and what `deferred-phong plan` prints.
 //!
 //! Depends on the frame, the GPU layouts and formats ([`crate::gpu`]) and the settings; nothing
@@ -17,6 +18,7 @@ pub mod batches;
 pub mod culling;
 pub mod defines;
 pub mod frame_plan;
+pub mod limits;
 pub mod passes;
 pub mod report;
 

@@ -60,7 +60,10 @@ pub fn variants(
             v.push(variant("cull.comp", cull_label(level), d));
         }
     }
-    v.push(variant("lighting.comp", "lighting.comp".into(), defines));
+    // Where nothing is lit per fragment there is no lighting pass, and no shader for it.
+    if plan.lighting_pass {
+        v.push(variant("lighting.comp", "lighting.comp".into(), defines));
+    }
     v
 }
 
@@ -80,15 +83,22 @@ pub struct PlanReport {
     pub gbuffer_bytes_per_pixel: u32,
     /// The culling the frame gets, and why.
     pub culling: String,
+    /// The culling mode that runs ("none", "tiled", "clustered").
+    pub culling_mode: String,
+    /// The budget culling runs under, as a scene sets it, and what it promises (`None`
+    /// without culling).
+    pub budget: Option<String>,
     /// The shaders compiled for the frame, each with the `#define`s it gets.
     pub shaders: Vec<(String, Vec<(String, String)>)>,
     pub left_out: Vec<String>,
 }
 
-/// What the renderer runs for `frame` on `ctx`'s device (batch size from its limits).
-pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
+/// What the renderer runs for `frame` on `ctx`'s device (batch size from its limits); a
+/// frame the renderer would refuse is refused here with the same line ([`super::limits`]).
+pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> crate::Result<PlanReport> {
     let plan = Plan::for_frame(frame);
     let batches = plan.light_batches(ctx, frame);
+    super::limits::check(ctx, frame, &batches)?;
     let cull = plan.culling(frame);
     let shaders = shader_variants(ctx, frame, &plan)
         .into_iter()
@@ -123,12 +133,15 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
         (n.to_string(), format!("{f:?}"), b)
     })
     .collect();
-    PlanReport {
+    let budget = cull.map(|_| budget_promise(frame.light_budget));
+    Ok(PlanReport {
         plan,
         passes,
         attachments,
         gbuffer_bytes_per_pixel: plan.gbuffer_bytes_per_pixel(&frame.knobs),
         culling: culling_why,
+        culling_mode: cull.map_or("none", |c| c.culling.name()).to_string(),
+        budget,
         shaders,
         left_out: {
             let mut l = plan.left_out();
@@ -137,10 +150,69 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> PlanReport {
             }
             l
         },
+    })
+}
+
+/// A culling budget as a scene sets it, and what it promises per pixel and channel.
+fn budget_promise(b: crate::settings::LightBudget) -> String {
+    use crate::settings::LightBudget;
+    let p = crate::math::plain;
+    match b {
+        b if b.is_exact() => {
+            "light_error = 0: drops only lights that contribute exactly nothing".into()
+        }
+        LightBudget::Error(e) => format!(
+            "light_error = {}: what culling drops or approximates is certified at most {} per \
+             pixel and channel",
+            p(e),
+            p(e)
+        ),
+        LightBudget::Relative(e, r) => format!(
+            "light_error = {}, light_error_relative = {}: certified at most max({}, {} x the \
+             pixel's certified lower bound) per pixel and channel",
+            p(e),
+            p(r),
+            p(e),
+            p(r)
+        ),
+        LightBudget::Cutoff(t) => format!(
+            "light_cutoff = {}: the anchors' rule, each light dropped where its own bound over a \
+             tile is below {}; nothing is promised in advance (the bound of what it dropped is \
+             still certified per pixel: render --bound, check)",
+            p(t),
+            p(t)
+        ),
     }
 }
 
 impl PlanReport {
+    /// The plan a `max_error` planner made: culling's reason names it where the planner
+    /// (not the scene or the command line) chose the culling.
+    pub fn planned_by(&mut self, max_error: &str, culling_explicit: bool) {
+        if culling_explicit {
+            return;
+        }
+        let culling = self
+            .passes
+            .iter()
+            .find(|p| p.0 == "culling")
+            .map_or(false, |p| p.1);
+        let why = format!(
+            "{} (chosen by max_error {max_error})",
+            if culling {
+                self.culling_mode.as_str()
+            } else {
+                "none"
+            }
+        );
+        for p in &mut self.passes {
+            if p.0 == "culling" {
+                p.2 = why.clone();
+            }
+        }
+        self.culling = why;
+    }
+
     pub fn to_json(&self) -> serde_json::Value {
         let pairs = |d: &[(String, String)]| {
             d.iter()
@@ -153,6 +225,7 @@ impl PlanReport {
             "attachments": self.attachments.iter().map(|(n, f, b)| json!({"attachment": n, "format": f, "bytes_per_pixel": b})).collect::<Vec<_>>(),
             "gbuffer_bytes_per_pixel": self.gbuffer_bytes_per_pixel,
             "culling": self.culling,
+            "budget": self.budget,
             "shaders": self.shaders.iter().map(|(n, d)| json!({"shader": n, "defines": pairs(d)})).collect::<Vec<_>>(),
             "left_out": self.left_out,
         })
@@ -179,6 +252,9 @@ impl PlanReport {
             );
         }
         s.push_str(&format!("culling: {}\n", self.culling));
+        if let Some(b) = &self.budget {
+            s.push_str(&format!("budget: {b}\n"));
+        }
         s.push_str("left out:\n");
         if self.left_out.is_empty() {
             s.push_str("  (nothing: the scene uses every feature the plan can leave out)\n");

@@ -420,9 +420,9 @@ impl Renderer {
         let defines = self
             .shaders
             .iter()
-            .find(|v| v.label == "lighting.comp")
+            .find(|v| v.label == "gbuffer.vert")
             .map(|v| &v.defines)
-            .ok_or_else(|| Error::Invalid("the plan has no lighting shader".into()))?;
+            .ok_or_else(|| Error::Invalid("the plan has no G-buffer shader".into()))?;
         let Some(targets) = self.targets.as_ref() else {
             return Err(Error::Invalid("no render targets".into()));
         };
@@ -629,7 +629,7 @@ impl Renderer {
             cull.after_frame(ctx)?;
             cull.reserve(ctx, plan, frame.lights.len(), batches.groups())?;
         }
-        check_limits(ctx, frame, &batches)?;
+        crate::plan::limits::check(ctx, frame, &batches)?;
         let decisions = crate::plan::passes::decide(frame, &plan, culling.as_ref(), &batches);
         if self.logged != Some((plan, culling, batches)) {
             self.logged = Some((plan, culling, batches));
@@ -781,77 +781,6 @@ fn frame_extent(frame: &Frame) -> vk::Extent2D {
         width: frame.width,
         height: frame.height,
     }
-}
-
-/// The most lights with flat or Gouraud objects (see `check_limits`).
-pub const MAX_VERTEX_LIGHTS: usize = 65_535;
-
-fn check_limits(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
-    let limits = &ctx.properties.limits;
-    if frame.width == 0 || frame.height == 0 {
-        return Err(Error::Limit("the image has no pixels".into()));
-    }
-    use crate::settings::Precision;
-    let needs = match frame.knobs.precision {
-        Precision::F64 if !ctx.float64 => Some(("f64", "shaderFloat64")),
-        Precision::F16 if !ctx.float16 => Some(("f16", "shaderFloat16")),
-        _ => None,
-    };
-    if let Some((value, feature)) = needs {
-        return Err(Error::Limit(format!(
-            "precision = \"{value}\" needs {feature}, which device {} does not offer (or, for \
-             a host's device, this crate cannot see enabled)",
-            ctx.device_name
-        )));
-    }
-    if frame.width > limits.max_image_dimension2_d || frame.height > limits.max_image_dimension2_d {
-        return Err(Error::Limit(format!(
-            "{}x{} exceeds this device's maxImageDimension2D {}",
-            frame.width, frame.height, limits.max_image_dimension2_d
-        )));
-    }
-    if batches.stride != batches.per_batch as u64 * batches.record.bytes() {
-        return Err(Error::Limit(
-            "minUniformBufferOffsetAlignment does not divide the light batch size".into(),
-        ));
-    }
-    // llvmpipe ends any shader loop after 65,535 iterations (measured: lights past that were
-    // skipped), and the vertex stage loops over every light for flat and Gouraud objects.
-    let vertex_lit = frame
-        .objects
-        .iter()
-        .any(|o| o.shading != crate::scene::ShadingModel::Phong);
-    if frame.lights.len() > MAX_VERTEX_LIGHTS && vertex_lit {
-        return Err(Error::Limit(format!(
-            "{} lights: at most {MAX_VERTEX_LIGHTS} with flat or Gouraud objects (the vertex \
-             stage loops over every light, and lavapipe ends loops after {MAX_VERTEX_LIGHTS} \
-             iterations); Phong objects take up to 2^20",
-            frame.lights.len()
-        )));
-    }
-    // The culling pass binds the light hierarchy as one storage buffer.
-    if crate::plan::culling::light_tree(frame) {
-        let bytes = crate::gpu::tree::node_count(frame.lights.len())
-            * std::mem::size_of::<crate::gpu::layout::GpuNode>() as u64;
-        if bytes > limits.max_storage_buffer_range as u64 {
-            return Err(Error::Limit(format!(
-                "light_tree: {} lights make a {bytes}-byte hierarchy, beyond this device's \
-                 maxStorageBufferRange {}",
-                frame.lights.len(),
-                limits.max_storage_buffer_range
-            )));
-        }
-    }
-    // The vertex stage binds the whole light list as one storage buffer.
-    if batches.buffer_bytes() > limits.max_storage_buffer_range as u64 {
-        return Err(Error::Limit(format!(
-            "{} lights ({} bytes) exceed this device's maxStorageBufferRange {}",
-            frame.lights.len(),
-            batches.buffer_bytes(),
-            limits.max_storage_buffer_range
-        )));
-    }
-    Ok(())
 }
 
 #[cfg(test)]

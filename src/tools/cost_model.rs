@@ -15,9 +15,12 @@
 //! The calibration renders the benchmark plane (`tools::bench::bench_scene`, every pixel lit
 //! per fragment) at [`CAL_WIDTH`] x [`CAL_HEIGHT`] with two light counts per precision, each
 //! tile and pow form, a compact G-buffer and two culled frames: 14 small frames, each
-//! rendered once untimed (shader compilation) and then timed (the fastest of three lighting
-//! dispatches). Its result is cached in `cost-model.json` under the cache folder, one entry
-//! per [`DeviceKey`]: another device, driver version or crate version calibrates again.
+//! rendered once untimed (shader compilation) and then timed until its time repeats
+//! ([`measure`]: the two fastest of at least three timings within [`STEADY`], at most
+//! [`MAX_TIMINGS`]; each timing the fastest of three lighting dispatches). The largest spread
+//! left is the model's [`CostModel::spread`], which the planner counts as noise. Its result is
+//! cached in `cost-model.json` under the cache folder, one entry per [`DeviceKey`]: another
+//! device, driver version or crate version calibrates again.
 
 use std::path::{Path, PathBuf};
 
@@ -94,6 +97,43 @@ pub struct CostModel {
     pub per_culled_light: f64,
     /// How long the calibration took (wall time, ms).
     pub calibration_ms: f64,
+    /// The largest relative spread of any calibration frame's time ([`measure`]): how far
+    /// the machine let a repeated measurement move. Predictions closer than this are ties.
+    #[serde(default)]
+    pub spread: f64,
+}
+
+/// A measurement is steady when its two fastest timings are this close (relative).
+pub const STEADY: f64 = 0.05;
+/// Timings per measurement at most (at least three).
+pub const MAX_TIMINGS: usize = 9;
+
+/// Progress of a long step: (steps done, steps).
+pub type Progress<'a> = &'a (dyn Fn(u64, u64) + Sync);
+
+/// Time `sample` (each call one timing, ms) until it repeats: at least three timings, then
+/// until the two fastest are within [`STEADY`] of each other, at most [`MAX_TIMINGS`]. On a
+/// CPU device other work only ever adds time, so the fastest is the estimate. Returns (the
+/// fastest's index, the relative spread of the two fastest; above [`STEADY`]: not steady).
+pub fn measure(mut sample: impl FnMut() -> Result<f64>) -> Result<(usize, f64)> {
+    let mut times: Vec<f64> = Vec::new();
+    loop {
+        times.push(sample()?);
+        let mut sorted = times.clone();
+        sorted.sort_by(f64::total_cmp);
+        let spread = match sorted[0] > 0.0 {
+            true => (sorted[1.min(sorted.len() - 1)] - sorted[0]) / sorted[0],
+            false => 0.0,
+        };
+        if (times.len() >= 3 && spread <= STEADY) || times.len() >= MAX_TIMINGS {
+            let best = times
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1.total_cmp(b.1))
+                .map_or(0, |(i, _)| i);
+            return Ok((best, spread));
+        }
+    }
 }
 
 /// What a frame asks of the device, for [`CostModel::predict`].
@@ -202,6 +242,16 @@ impl CostModel {
         cache: Option<&Path>,
         refresh: bool,
     ) -> Result<(CostModel, Source)> {
+        CostModel::for_device_with(ctx, cache, refresh, None)
+    }
+
+    /// [`CostModel::for_device`], reporting the calibration's frames to `progress`.
+    pub fn for_device_with(
+        ctx: &Context,
+        cache: Option<&Path>,
+        refresh: bool,
+        progress: Option<Progress<'_>>,
+    ) -> Result<(CostModel, Source)> {
         let key = DeviceKey::of(ctx);
         let file = cache.map(|d| d.join(CACHE_FILE));
         let mut cached: Vec<CostModel> = file
@@ -214,7 +264,16 @@ impl CostModel {
                 return Ok((m.clone(), Source::Cached(file.unwrap_or_default())));
             }
         }
-        let model = calibrate(ctx)?;
+        let model = calibrate_with_progress(ctx, progress)?;
+        if model.spread > STEADY {
+            log::warn!(
+                "cost model: the calibration's timings did not settle (spread {:.0}% after {} \
+                 timings; the machine is busy?): plans count predictions within that of each \
+                 other as ties; --recalibrate on a quieter machine measures again",
+                100.0 * model.spread,
+                MAX_TIMINGS
+            );
+        }
         // Other devices' entries stay; this device's old one (another driver) goes.
         cached.retain(|m| m.key.device != key.device || m.key.vendor_id != key.vendor_id);
         cached.push(model.clone());
@@ -260,7 +319,10 @@ pub enum Source {
 impl Source {
     pub fn describe(&self) -> String {
         match self {
-            Source::Cached(p) => format!("cached calibration ({})", p.display()),
+            Source::Cached(p) => format!(
+                "cached calibration ({}; --recalibrate measures again)",
+                p.display()
+            ),
             Source::Calibrated(Some(p)) => format!("calibrated now, cached in {}", p.display()),
             Source::Calibrated(None) => "calibrated now (not cached)".into(),
         }
@@ -278,19 +340,21 @@ pub fn default_cache_dir() -> Option<PathBuf> {
     })
 }
 
-/// One calibration frame's times (ms): G-buffer, culling, fastest lighting dispatch.
+/// One calibration frame's times (ms): G-buffer, culling, fastest lighting dispatch; and
+/// the relative spread of its measurement ([`measure`]).
 struct Timed {
     gbuffer: f64,
     cull: f64,
     lighting: f64,
+    spread: f64,
     out: RenderOutput,
 }
 
 fn timed(r: &mut Renderer, ctx: &Context, frame: &Frame) -> Result<Timed> {
     // Once untimed: llvmpipe compiles at the first dispatch.
     r.render_frame(ctx, frame, &RenderOptions::default())?;
-    let mut best: Option<Timed> = None;
-    for _ in 0..2 {
+    let mut runs: Vec<Timed> = Vec::new();
+    let (best, spread) = measure(|| {
         let out = r.render_frame(
             ctx,
             frame,
@@ -308,37 +372,60 @@ fn timed(r: &mut Renderer, ctx: &Context, frame: &Frame) -> Result<Timed> {
             gbuffer: t.gbuffer_ms,
             cull: t.cull_ms,
             lighting: if lighting.is_finite() { lighting } else { 0.0 },
+            spread: 0.0,
             out,
         };
-        best = Some(match best {
-            Some(b)
-                if b.lighting + b.gbuffer + b.cull <= this.lighting + this.gbuffer + this.cull =>
-            {
-                b
-            }
-            _ => this,
-        });
-    }
-    best.ok_or_else(|| Error::Invalid("no calibration frame".into()))
+        let total = this.gbuffer + this.cull + this.lighting;
+        runs.push(this);
+        Ok(total)
+    })?;
+    let mut t = runs.swap_remove(best);
+    t.spread = spread;
+    Ok(t)
 }
+
+/// The calibration's frames (what its progress counts).
+pub const CAL_FRAMES: u64 = 14;
 
 /// Measure the coefficients on `ctx`'s device.
 pub fn calibrate(ctx: &Context) -> Result<CostModel> {
+    calibrate_with_progress(ctx, None)
+}
+
+/// [`calibrate`], reporting each of its [`CAL_FRAMES`] frames to `progress`.
+pub fn calibrate_with_progress(ctx: &Context, progress: Option<Progress<'_>>) -> Result<CostModel> {
     let t0 = std::time::Instant::now();
     let mut r = Renderer::new(ctx)?;
-    let result = calibrate_with(ctx, &mut r);
+    let result = calibrate_with(ctx, &mut r, progress);
     r.destroy(ctx);
     let mut model = result?;
     model.calibration_ms = t0.elapsed().as_secs_f64() * 1e3;
     log::info!(
-        "cost model calibrated in {:.0} ms on {}",
+        "cost model calibrated in {:.0} ms on {} (spread {:.1}%)",
         model.calibration_ms,
-        model.key.device
+        model.key.device,
+        100.0 * model.spread
     );
     Ok(model)
 }
 
-fn calibrate_with(ctx: &Context, r: &mut Renderer) -> Result<CostModel> {
+fn calibrate_with(
+    ctx: &Context,
+    r: &mut Renderer,
+    progress: Option<Progress<'_>>,
+) -> Result<CostModel> {
+    // Every frame measured counts towards the progress and the model's spread.
+    let done = std::cell::Cell::new(0u64);
+    let spread = std::cell::Cell::new(0.0f64);
+    let timed = |r: &mut Renderer, ctx: &Context, frame: &Frame| -> Result<Timed> {
+        let t = timed(r, ctx, frame)?;
+        done.set(done.get() + 1);
+        spread.set(spread.get().max(t.spread));
+        if let Some(p) = progress {
+            p(done.get(), CAL_FRAMES);
+        }
+        Ok(t)
+    };
     let (w, h) = (CAL_WIDTH, CAL_HEIGHT);
     let px = (w * h) as f64;
     let [l0, l1] = CAL_LIGHTS;
@@ -428,6 +515,7 @@ fn calibrate_with(ctx: &Context, r: &mut Renderer) -> Result<CostModel> {
         per_tile_light,
         per_culled_light,
         calibration_ms: 0.0,
+        spread: spread.get(),
     })
 }
 
@@ -479,6 +567,7 @@ mod tests {
             per_tile_light: 1e-3,
             per_culled_light: 1.1e-5,
             calibration_ms: 0.0,
+            spread: 0.01,
         }
     }
 

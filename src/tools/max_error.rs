@@ -18,6 +18,13 @@
 //!    only once the culling pass has run, so the planner renders the frame once culled (the
 //!    probe) when culling could pay at all, and reads it from the frame itself.
 //!
+//! 4. **Not decided by noise.** Every time the plan rests on was measured until it repeats
+//!    ([`crate::tools::cost_model::measure`]), and what spread is left (the calibration's,
+//!    the anchor's, the probe's, at least [`NOISE`]) makes each prediction a band: a candidate
+//!    beats another only where their bands do not overlap. Among those within noise of the
+//!    fastest, the one that changes the fewest knobs wins (then the smaller ledger), so the
+//!    same command on the same machine plans the same frame ([`select`]).
+//!
 //! Knobs the scene file or the command line set explicitly stay as set; where they spend more
 //! than `E` the plan says so ([`Choice::kept`] false) rather than refusing. An `E` that no
 //! configuration keeps is refused before anything is rendered, with the smallest one that is.
@@ -32,7 +39,6 @@ use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::knob_error::{hdr_f16_error, needs_for, Needs};
 use crate::light_tree::{in_tree, Budget, Method};
-use crate::metrics::Spread;
 use crate::reference::{ReferenceImage, Surface};
 use crate::renderer::{RenderOptions, Renderer, Timings};
 use crate::scene::Scene;
@@ -41,7 +47,7 @@ use crate::settings::{
     KNOBS, TILES,
 };
 use crate::tools::cost_model::{
-    mean_kept, output_bytes, Config, CostModel, Prediction, Source, Workload, POWS,
+    mean_kept, measure, output_bytes, Config, CostModel, Prediction, Source, Workload, POWS,
 };
 use crate::vk::Context;
 
@@ -49,9 +55,10 @@ use crate::vk::Context;
 /// f32's error, not a proof, and this keeps a culled frame clear of its edge.
 pub const MARGIN: f64 = 0.125;
 
-/// Predicted times within this fraction of the fastest are a tie, which the smaller ledger
-/// wins (the model's predictions are not finer than this).
-pub const TIE: f64 = 0.02;
+/// The least relative uncertainty of a predicted time: the cost model's own resolution (a
+/// linear model of a few coefficients, calibrated on a plane, predicts other scenes' times no
+/// closer than this), to which the measured spreads are added.
+pub const NOISE: f64 = 0.10;
 
 /// Most non-ambient lights the anchor frame keeps.
 pub const ANCHOR_LIGHTS: usize = 64;
@@ -71,6 +78,8 @@ pub struct Anchor {
     /// relative tile costs need not hold for the scene's size and coverage).
     pub measured_tile_ms: [f64; 3],
     pub tile_scale: [f64; 3],
+    /// The largest relative spread of its measurements ([`crate::tools::cost_model::measure`]).
+    pub spread: f64,
 }
 
 fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Result<Anchor> {
@@ -90,18 +99,21 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Res
     let frame = Frame::new(&s);
     let own = frame.knobs.tile;
     let mut r = Renderer::new(ctx)?;
-    // Once to compile, then the median of three frames (as `sweep` times a row); the scene's
+    // Once to compile, then timed until the time repeats (the fastest timing); the scene's
     // own tile first, then every other tile the plan may choose, lighting only.
-    let median =
-        |v: &[Timings], f: fn(&Timings) -> f64| Spread::of(v.iter().map(f).collect()).median;
     let measured = (|| {
-        let three = |r: &mut Renderer, f: &Frame| -> Result<Vec<Timings>> {
-            (0..3)
-                .map(|_| {
-                    let out = r.render_frame(ctx, f, &RenderOptions::default())?;
-                    Ok(out.timings.unwrap_or_default())
-                })
-                .collect()
+        let steady = |r: &mut Renderer, f: &Frame| -> Result<(Timings, f64)> {
+            let mut runs: Vec<Timings> = Vec::new();
+            let (best, spread) = measure(|| {
+                let t = r
+                    .render_frame(ctx, f, &RenderOptions::default())?
+                    .timings
+                    .unwrap_or_default();
+                let total = t.gbuffer_ms + t.lighting_total_ms();
+                runs.push(t);
+                Ok(total)
+            })?;
+            Ok((runs.swap_remove(best), spread))
         };
         let first = r.render_frame(
             ctx,
@@ -111,21 +123,23 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Res
                 lighting_repeats: 1,
             },
         )?;
-        let times = three(&mut r, &frame)?;
+        let (times, mut spread) = steady(&mut r, &frame)?;
         let mut per_tile = [0.0; 3];
         for &t in tiles.iter().filter(|&&t| t != own) {
             let mut f = frame.clone();
             f.knobs.tile = t;
             r.render_frame(ctx, &f, &RenderOptions::default())?; // compiles its pipeline
             let at = TILES.iter().position(|&x| x == t).unwrap_or(0);
-            per_tile[at] = median(&three(&mut r, &f)?, Timings::lighting_total_ms);
+            let (tt, sp) = steady(&mut r, &f)?;
+            per_tile[at] = tt.lighting_total_ms();
+            spread = spread.max(sp);
         }
-        Ok::<_, Error>((first, times, per_tile))
+        Ok::<_, Error>((first, times, per_tile, spread))
     })();
     r.destroy(ctx);
-    let (out, times, mut measured_tile_ms) = measured?;
-    let gbuffer_ms = median(&times, |t| t.gbuffer_ms);
-    let lighting = median(&times, Timings::lighting_total_ms);
+    let (out, times, mut measured_tile_ms, spread) = measured?;
+    let gbuffer_ms = times.gbuffer_ms;
+    let lighting = times.lighting_total_ms();
     let own_at = TILES.iter().position(|&x| x == own).unwrap_or(1);
     measured_tile_ms[own_at] = lighting;
     // Each measured tile's cost relative to the scene's own, over the calibration's ratio.
@@ -158,6 +172,7 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Res
         scale_lighting: ratio(lighting, pred.lighting_ms),
         measured_tile_ms,
         tile_scale,
+        spread,
     })
 }
 
@@ -179,6 +194,9 @@ pub struct PlanOptions<'a> {
     pub recalibrate: bool,
     /// Called with (rows done, rows) while the ledger pass runs.
     pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+    /// Called with what runs now and (steps done, steps) through the rest: the calibration
+    /// (when one runs), the anchor frame, the culling probe.
+    pub stage: Option<&'a (dyn Fn(&str, u64, u64) + Sync)>,
 }
 
 /// One configuration the planner weighed.
@@ -201,6 +219,11 @@ pub struct Candidate {
     /// Each source's largest share of `E` over the image.
     pub source_max: [f64; 6],
     pub keeps: bool,
+    /// How many knobs (and culling settings) it changes from the scene's: among candidates
+    /// within noise of each other, the fewest wins.
+    pub changes: usize,
+    /// The relative uncertainty of its predicted time (at least [`NOISE`]).
+    pub noise: f64,
 }
 
 /// The probe: the frame rendered once with culling, for the lights a culled pixel evaluates.
@@ -209,8 +232,10 @@ pub struct Probe {
     pub light_error: f64,
     pub light_error_relative: f64,
     pub lights_per_pixel_mean: f64,
-    /// Its GPU time (compilation excluded: rendered twice, the second timed).
+    /// Its GPU time (compilation excluded: rendered once untimed, then timed until steady).
     pub measured_ms: f64,
+    /// The relative spread of that measurement.
+    pub spread: f64,
 }
 
 /// What the planner chose, and why.
@@ -220,11 +245,16 @@ pub struct Choice {
     pub chosen: Candidate,
     /// Runners-up: the next fastest that keep `E`, and the fastest of those that do not.
     pub rejected: Vec<(Candidate, String)>,
+    /// The candidates that keep `E` whose predicted times are within noise of the fastest
+    /// (the chosen one among them): the choice between them was not made by time.
+    pub within_noise: Vec<String>,
     /// Whether the chosen configuration keeps `E` (false only where explicit knobs spend more).
     pub kept: bool,
     /// The explicitly set knobs the planner left as they were.
     pub explicit: Vec<String>,
     pub cost_model: Source,
+    /// The cost model's calibration spread ([`CostModel::spread`]).
+    pub model_spread: f64,
     pub probe: Option<Probe>,
     pub anchor: Anchor,
     /// How the ledger pass summed the lights ("exact" or "tree") and its pixels.
@@ -463,6 +493,7 @@ struct Shared<'s> {
     ledger: Vec<PixelLedger>,
     reference: &'static str,
     lit: f64,
+    stage: Option<&'s (dyn Fn(&str, u64, u64) + Sync)>,
     model: CostModel,
     source: Source,
     anchor: Anchor,
@@ -480,7 +511,7 @@ impl<'s> Shared<'s> {
         ctx: &Context,
         scene: &'s Scene,
         es: &[MaxError],
-        options: &PlanOptions<'_>,
+        options: &PlanOptions<'s>,
     ) -> Result<Shared<'s>> {
         scene.validate("scene")?;
         let base = &scene.render;
@@ -574,9 +605,21 @@ impl<'s> Shared<'s> {
             .iter()
             .filter(|p| matches!(p.surface, Surface::Fragment { .. }))
             .count() as f64;
-        let (model, source) =
-            CostModel::for_device(ctx, options.cache.as_deref(), options.recalibrate)?;
+        let calibrating = |done: u64, total: u64| {
+            if let Some(f) = options.stage {
+                f("calibrating the cost model (once per device)", done, total);
+            }
+        };
+        let (model, source) = CostModel::for_device_with(
+            ctx,
+            options.cache.as_deref(),
+            options.recalibrate,
+            Some(&calibrating),
+        )?;
         let tiles = allowed(base, "tile", k.tile, &TILES);
+        if let Some(f) = options.stage {
+            f("measuring the scene's own frame (the anchor)", 0, 1);
+        }
         let anchor = anchor(ctx, scene, &model, &tiles)?;
 
         // Every format choice and its bytes per pixel (the plan depends on the precision
@@ -608,6 +651,7 @@ impl<'s> Shared<'s> {
             ledger,
             reference: reference.method.name(),
             lit,
+            stage: options.stage,
             model,
             source,
             anchor,
@@ -655,7 +699,17 @@ impl<'s> Shared<'s> {
             .collect();
         let knobs_of = |f: &Knobs, pow, tile| Knobs { pow, tile, ..*f };
         let mut candidates: Vec<Candidate> = Vec::new();
-        let candidate = |k: Knobs, culling, budget, pred: Prediction, wst: &Worst| {
+        // What every prediction rests on was measured: the calibration, the anchor, and (for
+        // culled candidates) the probe; their spreads widen the model's own resolution.
+        let noise = |probe_spread: f64| NOISE + model.spread + anchor.spread + probe_spread;
+        // `auto` resolving to brute force here is the scene's own culling, not a change.
+        let auto_brute = base.culling == Culling::Auto
+            && crate::plan::culling::auto_choice(frame) == Culling::None;
+        let candidate = |k: Knobs, culling, budget, pred: Prediction, wst: &Worst, u: f64| {
+            let culling = match (culling, auto_brute) {
+                (Culling::None, true) => Culling::Auto,
+                (c, _) => c,
+            };
             let mut s = base.clone();
             (s.knobs, s.culling, s.light_budget) = (k, culling, budget);
             let changed = crate::settings::changed(base, &s);
@@ -674,6 +728,8 @@ impl<'s> Shared<'s> {
                 shares: wst.shares,
                 source_max: wst.source_max,
                 keeps: wst.share <= 1.0,
+                changes: changed.len(),
+                noise: u,
             }
         };
         if brute_ok {
@@ -694,6 +750,7 @@ impl<'s> Shared<'s> {
                                 base.light_budget,
                                 pred,
                                 wst,
+                                noise(0.0),
                             ));
                         }
                     }
@@ -748,13 +805,24 @@ impl<'s> Shared<'s> {
                 // The culling pass alone costs more than the fastest brute-force frame: skip
                 // it.
                 if pass < best_brute || !brute_ok {
+                    if let Some(f) = self.stage {
+                        f("probing culling on the scene's frame", 0, 1);
+                    }
                     let mut rd = Renderer::new(ctx)?;
+                    // Once to compile, then timed until steady (the fastest timing).
                     let probed = (|| {
                         rd.render_frame(ctx, &f_frame, &RenderOptions::default())?;
-                        rd.render_frame(ctx, &f_frame, &RenderOptions::default())
+                        let mut runs = Vec::new();
+                        let (best, spread) = measure(|| {
+                            let out = rd.render_frame(ctx, &f_frame, &RenderOptions::default())?;
+                            let ms = out.timings.as_ref().map_or(0.0, |t| t.image_ms());
+                            runs.push(out);
+                            Ok(ms)
+                        })?;
+                        Ok::<_, Error>((runs.swap_remove(best), spread))
                     })();
                     rd.destroy(ctx);
-                    let out = probed?;
+                    let (out, probe_spread) = probed?;
                     let kept = mean_kept(&out);
                     let cull_ms = out.timings.as_ref().map_or(pass, |t| t.cull_ms);
                     probe = Some(Probe {
@@ -762,6 +830,7 @@ impl<'s> Shared<'s> {
                         light_error_relative: budget.relative(),
                         lights_per_pixel_mean: kept,
                         measured_ms: out.timings.as_ref().map_or(f64::NAN, |t| t.image_ms()),
+                        spread: probe_spread,
                     });
                     let cull_wst = worst(ledger, &limits, f, Some(budget));
                     for &pow in &self.pows {
@@ -771,7 +840,14 @@ impl<'s> Shared<'s> {
                             // The probe measured this very culling pass.
                             pred.total_ms += cull_ms - pred.cull_ms;
                             pred.cull_ms = cull_ms;
-                            candidates.push(candidate(k, cull_mode, budget, pred, &cull_wst));
+                            candidates.push(candidate(
+                                k,
+                                cull_mode,
+                                budget,
+                                pred,
+                                &cull_wst,
+                                noise(probe_spread),
+                            ));
                         }
                     }
                 }
@@ -787,16 +863,15 @@ impl<'s> Shared<'s> {
             |x: &Candidate, y: &Candidate| x.predicted.total_ms.total_cmp(&y.predicted.total_ms);
         let mut keeping: Vec<&Candidate> = candidates.iter().filter(|c| c.keeps).collect();
         keeping.sort_by(|x, y| by_time(x, y));
-        // Predictions closer than TIE are within the model's resolution: among those, the
-        // more accurate first.
-        let fastest = keeping
-            .first()
-            .map_or(f64::INFINITY, |c| c.predicted.total_ms);
-        let ties = keeping
-            .iter()
-            .take_while(|c| c.predicted.total_ms <= fastest * (1.0 + TIE))
-            .count();
-        keeping[..ties].sort_by(|x, y| x.share.total_cmp(&y.share));
+        // The chosen one first, then the others within noise of the fastest, then the rest
+        // by time.
+        let (first, near) = select(&keeping);
+        let within_noise: Vec<String> = near.iter().map(|&i| keeping[i].label.clone()).collect();
+        let mut order: Vec<usize> = vec![first];
+        order.extend(near.iter().copied().filter(|&i| i != first));
+        let rest: Vec<usize> = (0..keeping.len()).filter(|i| !order.contains(i)).collect();
+        order.extend(rest);
+        let keeping: Vec<&Candidate> = order.into_iter().map(|i| keeping[i]).collect();
         let (chosen, kept) = match keeping.first() {
             Some(c) => ((*c).clone(), true),
             None => {
@@ -814,17 +889,23 @@ impl<'s> Shared<'s> {
         };
         let mut rejected: Vec<(Candidate, String)> = Vec::new();
         for c in keeping.iter().skip(1).take(4) {
-            let why = format!(
-                "{}: {:.2} ms predicted ({:+.1}%), {:.3} x E",
-                if c.predicted.total_ms < chosen.predicted.total_ms {
-                    "a tie, less accurate"
-                } else {
-                    "slower"
-                },
-                c.predicted.total_ms,
-                100.0 * (c.predicted.total_ms / chosen.predicted.total_ms - 1.0),
-                c.share
-            );
+            let why = match within_noise.contains(&c.label) {
+                true => format!(
+                    "within noise of the chosen one ({:.2} ms predicted, +-{:.0}%; {} \
+                     changed knob(s), {:.3} x E): not chosen on time alone",
+                    c.predicted.total_ms,
+                    100.0 * c.noise,
+                    c.changes,
+                    c.share
+                ),
+                false => format!(
+                    "slower: {:.2} ms predicted ({:+.0}% beyond the noise of +-{:.0}%), {:.3} x E",
+                    c.predicted.total_ms,
+                    100.0 * (c.predicted.total_ms / chosen.predicted.total_ms - 1.0),
+                    100.0 * c.noise,
+                    c.share
+                ),
+            };
             rejected.push(((*c).clone(), why));
         }
         let mut breaking: Vec<&Candidate> = candidates.iter().filter(|c| !c.keeps).collect();
@@ -838,9 +919,11 @@ impl<'s> Shared<'s> {
             max_error: e,
             chosen,
             rejected,
+            within_noise,
             kept,
             explicit: self.explicit_knobs.clone(),
             cost_model: self.source.clone(),
+            model_spread: self.model.spread,
             probe,
             anchor: self.anchor,
             reference: self.reference,
@@ -849,6 +932,40 @@ impl<'s> Shared<'s> {
             candidates: candidates.len(),
         })
     }
+}
+
+/// The noise-aware choice among `keeping` (the candidates that keep `E`, fastest first):
+/// each predicted time is a band of its relative noise; every candidate whose band reaches
+/// the fastest's is within noise of it, and of those the one that changes the fewest knobs
+/// wins, then the smaller ledger, then the label (never the timing noise). Returns the
+/// chosen index and the indices within noise (the chosen included; empty input: `(0, [])`).
+pub fn select(keeping: &[&Candidate]) -> (usize, Vec<usize>) {
+    let Some(fastest) = keeping
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.predicted.total_ms.total_cmp(&b.1.predicted.total_ms))
+    else {
+        return (0, Vec::new());
+    };
+    let top = fastest.1.predicted.total_ms * (1.0 + fastest.1.noise);
+    let near: Vec<usize> = keeping
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.predicted.total_ms * (1.0 - c.noise) <= top)
+        .map(|(i, _)| i)
+        .collect();
+    let chosen = near
+        .iter()
+        .copied()
+        .min_by(|&a, &b| {
+            let (x, y) = (keeping[a], keeping[b]);
+            x.changes
+                .cmp(&y.changes)
+                .then(x.share.total_cmp(&y.share))
+                .then(x.label.cmp(&y.label))
+        })
+        .unwrap_or(fastest.0);
+    (chosen, near)
 }
 
 /// What planning a scene for one `E` did, measured: the plan's claim against the frame it
@@ -994,10 +1111,11 @@ impl Choice {
             s,
             "chosen: {} ({} of {} candidates; {})",
             c.label,
-            if self.kept {
-                "the fastest that keeps it"
-            } else {
-                "NOT kept: explicit knobs"
+            match (self.kept, self.within_noise.len() > 1) {
+                (true, false) => "the fastest that keeps it",
+                (true, true) =>
+                    "of those that keep it and are within noise of the fastest, the fewest changes",
+                (false, _) => "NOT kept: explicit knobs",
             },
             self.candidates,
             if self.kept {
@@ -1006,17 +1124,46 @@ impl Choice {
                 "the most accurate they allow"
             }
         );
+        if self.within_noise.len() > 1 {
+            let others: Vec<&str> = self
+                .within_noise
+                .iter()
+                .filter(|l| **l != c.label)
+                .map(String::as_str)
+                .collect();
+            let _ = writeln!(
+                s,
+                "within noise: {} other candidate(s) predicted within +-{:.0}% of the fastest \
+                 ({}{}); of those, the one that changes the fewest knobs ({}) was chosen",
+                others.len(),
+                100.0 * c.noise,
+                others
+                    .iter()
+                    .take(3)
+                    .copied()
+                    .collect::<Vec<_>>()
+                    .join("; "),
+                if others.len() > 3 { "; ..." } else { "" },
+                c.changes
+            );
+        }
         let p = &c.predicted;
         let _ = writeln!(
             s,
-            "predicted GPU time: {:.2} ms (G-buffer {:.2}, culling {:.2}, lighting {:.2}); cost model: {}",
-            p.total_ms, p.gbuffer_ms, p.cull_ms, p.lighting_ms, self.cost_model.describe()
+            "predicted GPU time: {:.2} ms +-{:.0}% (G-buffer {:.2}, culling {:.2}, lighting {:.2}); cost model: {} (spread {:.1}%)",
+            p.total_ms,
+            100.0 * c.noise,
+            p.gbuffer_ms,
+            p.cull_ms,
+            p.lighting_ms,
+            self.cost_model.describe(),
+            100.0 * self.model_spread
         );
         let an = &self.anchor;
         let _ = writeln!(
             s,
-            "anchor: the scene with {} of its lights measured G-buffer {:.2} ms, lighting {:.2} ms: {:.2} x and {:.2} x the calibration plane's costs",
-            an.lights, an.measured_gbuffer_ms, an.measured_lighting_ms, an.scale_gbuffer, an.scale_lighting
+            "anchor: the scene with {} of its lights measured G-buffer {:.2} ms, lighting {:.2} ms (spread {:.1}%): {:.2} x and {:.2} x the calibration plane's costs",
+            an.lights, an.measured_gbuffer_ms, an.measured_lighting_ms, 100.0 * an.spread, an.scale_gbuffer, an.scale_lighting
         );
         let tiles: Vec<String> = TILES
             .iter()
@@ -1030,8 +1177,12 @@ impl Choice {
         if let Some(pr) = &self.probe {
             let _ = writeln!(
                 s,
-                "culling probe: budget {:.3e} (relative {:.3e}), {:.1} lights per pixel, measured {:.2} ms",
-                pr.light_error, pr.light_error_relative, pr.lights_per_pixel_mean, pr.measured_ms
+                "culling probe: budget {} (relative {}), {:.1} lights per pixel, measured {:.2} ms (spread {:.1}%)",
+                crate::math::plain_digits(pr.light_error, 3),
+                crate::math::plain_digits(pr.light_error_relative, 3),
+                pr.lights_per_pixel_mean,
+                pr.measured_ms,
+                100.0 * pr.spread
             );
         }
         let _ = writeln!(
@@ -1087,6 +1238,8 @@ impl Choice {
                 "worst_channel": c.worst.2,
                 "ledger": shares,
                 "keeps": c.keeps,
+                "changes": c.changes,
+                "noise": crate::metrics::json_number(c.noise),
             })
         };
         json!({
@@ -1094,6 +1247,8 @@ impl Choice {
             "chosen": cand(&self.chosen),
             "kept": self.kept,
             "explicit": self.explicit,
+            "within_noise": self.within_noise,
+            "cost_model_spread": crate::metrics::json_number(self.model_spread),
             "rejected": self.rejected.iter().map(|(c, why)| {
                 let mut v = cand(c);
                 v["why"] = json!(why);
@@ -1113,6 +1268,55 @@ impl Choice {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn candidate(label: &str, ms: f64, changes: usize, share: f64) -> Candidate {
+        Candidate {
+            knobs: Knobs::default(),
+            culling: Culling::None,
+            light_budget: LightBudget::default(),
+            label: label.into(),
+            predicted: Prediction {
+                total_ms: ms,
+                ..Default::default()
+            },
+            share,
+            worst: (0, 0, 0),
+            shares: [0.0; 6],
+            source_max: [0.0; 6],
+            keeps: true,
+            changes,
+            noise: NOISE,
+        }
+    }
+
+    /// Timing noise inside the band never changes the choice; a win beyond it does.
+    #[test]
+    fn the_choice_does_not_follow_noise() {
+        let mut rng = crate::rng::SeededRng::new(7);
+        for _ in 0..500 {
+            // The scene's own knobs and two others, all truly 10 ms, measured with up to 8%
+            // noise each way (inside the 10% band).
+            let mut jitter = || 10.0 * (1.0 + 0.08 * (2.0 * rng.unit() - 1.0));
+            let own = candidate("the scene's own knobs", jitter(), 0, 0.5);
+            let tile = candidate("tile=16", jitter(), 1, 0.5);
+            let both = candidate("normals=oct16 tile=16", jitter(), 2, 0.9);
+            let keeping = [&tile, &both, &own];
+            let (chosen, near) = select(&keeping);
+            assert_eq!(keeping[chosen].label, "the scene's own knobs");
+            assert_eq!(near.len(), 3);
+        }
+        // Clearly faster (bands apart): the faster wins, whatever it changes.
+        let own = candidate("the scene's own knobs", 10.0, 0, 0.5);
+        let culled = candidate("culling=tiled light_error=0.01", 5.0, 2, 0.9);
+        let (chosen, near) = select(&[&own, &culled]);
+        assert_eq!(chosen, 1);
+        assert_eq!(near, vec![1]);
+        // Equal changes within noise: the smaller ledger, then the label.
+        let a = candidate("hdr=f16", 10.0, 1, 0.7);
+        let b = candidate("tile=16", 9.5, 1, 0.3);
+        assert_eq!(select(&[&a, &b]).0, 1);
+        assert_eq!(select(&[]), (0, vec![]));
+    }
 
     #[test]
     fn a_relative_culling_budget_stays_under_the_envelope() {

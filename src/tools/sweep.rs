@@ -396,6 +396,12 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
     if options.repeats == 0 {
         return Err(Error::Invalid("--repeats must be at least 1".into()));
     }
+    if options.sample == Some(0) {
+        return Err(Error::Invalid(
+            "--sample 0 compares no pixel: give N >= 1 (or leave it out to compare every pixel)"
+                .into(),
+        ));
+    }
     let base = scene.render.clone();
     let mut configs = configurations(&base, &options.sets)?;
     // max_error's choices first: each is a row (or marks the row it equals).
@@ -404,10 +410,21 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
         if let Some(p) = options.progress {
             p(0, configs.len(), "max_error: planning");
         }
+        let n = configs.len();
+        let stage = |what: &str, done: u64, total: u64| {
+            if let Some(p) = options.progress {
+                let steps = match total > 1 {
+                    true => format!(" ({done}/{total})"),
+                    false => String::new(),
+                };
+                p(0, n, &format!("max_error: {what}{steps}"));
+            }
+        };
         let plan = PlanOptions {
             cache: options.cache.clone(),
             recalibrate: options.recalibrate,
             progress: None,
+            stage: Some(&stage),
         };
         let choices = choose_each(ctx, scene, &options.max_errors, &plan)?;
         for (&asked, choice) in options.max_errors.iter().zip(choices) {
