@@ -196,7 +196,7 @@ impl PlanReport {
             .passes
             .iter()
             .find(|p| p.0 == "culling")
-            .map_or(false, |p| p.1);
+            .is_some_and(|p| p.1);
         let why = format!(
             "{} (chosen by max_error {max_error})",
             if culling {
