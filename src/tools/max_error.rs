@@ -186,6 +186,9 @@ pub const SOURCES: [&str; 6] = [
     "hdr",
 ];
 
+/// Progress through the planner's stages: (what runs now, steps done, steps).
+pub type Stage<'a> = &'a (dyn Fn(&str, u64, u64) + Sync);
+
 /// How to plan (for any `E`).
 pub struct PlanOptions<'a> {
     /// The cost model's cache folder (`None`: calibrate, do not cache).
@@ -196,7 +199,7 @@ pub struct PlanOptions<'a> {
     pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
     /// Called with what runs now and (steps done, steps) through the rest: the calibration
     /// (when one runs), the anchor frame, the culling probe.
-    pub stage: Option<&'a (dyn Fn(&str, u64, u64) + Sync)>,
+    pub stage: Option<Stage<'a>>,
 }
 
 /// One configuration the planner weighed.
@@ -493,7 +496,7 @@ struct Shared<'s> {
     ledger: Vec<PixelLedger>,
     reference: &'static str,
     lit: f64,
-    stage: Option<&'s (dyn Fn(&str, u64, u64) + Sync)>,
+    stage: Option<Stage<'s>>,
     model: CostModel,
     source: Source,
     anchor: Anchor,
