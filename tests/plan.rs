@@ -55,7 +55,7 @@ fn planned_and_general_images_agree_on_every_scene_of_the_set() {
 fn the_plan_says_what_it_leaves_out_and_the_shaders_get_it() {
     let ctx = ctx();
     let by_name = |n: &str| scenes().into_iter().find(|(k, _)| *k == n).unwrap().1;
-    let point = report(&ctx, &Frame::new(&by_name("point lights (1024)")));
+    let point = report(&ctx, &Frame::new(&by_name("point lights (1024)"))).unwrap();
     let has = |r: &deferred_phong::plan::PlanReport, what: &str| {
         r.left_out.iter().any(|l| l.contains(what))
     };
@@ -78,7 +78,7 @@ fn the_plan_says_what_it_leaves_out_and_the_shaders_get_it() {
     assert_eq!(get("SHININESS_INT"), Some("32"));
     assert_eq!(get("ATTENUATION_FOLDED"), Some("1"));
 
-    let gouraud = report(&ctx, &Frame::new(&by_name("Gouraud only")));
+    let gouraud = report(&ctx, &Frame::new(&by_name("Gouraud only"))).unwrap();
     assert!(has(&gouraud, "no Phong object"));
     assert!(has(&gouraud, "no lighting pass"));
     for pass in ["culling", "lighting"] {
@@ -88,12 +88,40 @@ fn the_plan_says_what_it_leaves_out_and_the_shaders_get_it() {
     assert_eq!(gouraud.gbuffer_bytes_per_pixel + 16, 60);
     assert!(!gouraud.attachments.iter().any(|(n, _, _)| n == "color"));
     assert!(gouraud.to_text().contains("colour attachment 3"));
+    // No lighting pass, no lighting shader in the list.
+    assert!(!gouraud.shaders.iter().any(|(n, _)| n == "lighting.comp"));
 
-    let builtin = report(&ctx, &Frame::new(&by_name("built-in")));
+    let builtin = report(&ctx, &Frame::new(&by_name("built-in"))).unwrap();
     assert!(!has(&builtin, "no spot lights"));
     let text = builtin.to_text();
     assert!(text.contains("passes:") && text.contains("lighting.comp:"));
     assert_clean(ctx);
+}
+
+/// `plan` refuses what `render` refuses, with the same line (plan::limits).
+#[test]
+fn the_plan_refuses_what_the_renderer_refuses() {
+    let ctx = ctx();
+    let mut s = by_name_scene("Gouraud only");
+    let one = s.lights[1].clone();
+    s.lights.resize(70_000, one);
+    let frame = Frame::new(&s);
+    let planned = report(&ctx, &frame).map(|_| ()).unwrap_err().to_string();
+    let rendered = deferred_phong::renderer::render_frame(
+        &ctx,
+        &frame,
+        &deferred_phong::renderer::RenderOptions::default(),
+    )
+    .map(|_| ())
+    .unwrap_err()
+    .to_string();
+    assert!(planned.contains("at most 65535"), "{planned}");
+    assert_eq!(planned, rendered);
+    assert_clean(ctx);
+}
+
+fn by_name_scene(n: &str) -> deferred_phong::scene::Scene {
+    scenes().into_iter().find(|(k, _)| *k == n).unwrap().1
 }
 
 #[test]
