@@ -71,6 +71,12 @@ pub const REFERENCE_SHARE: f64 = 1.0 / 16.0;
 /// times pixels shaded): about a minute of the exact sum on two cores.
 pub const AUTO_TREE_WORK: f64 = 4e8;
 
+/// Ulps of a triangle's largest vertex colour that the rasterizer's f32 interpolation of a
+/// vertex-lit colour may err by (plane-equation setup and evaluation, the perspective divide,
+/// the screen position's magnitude against the triangle's size): a generous bound, which
+/// moves nothing where the colours are of one size (it is then far below `rtol`).
+pub const INTERP_ULPS: f64 = 128.0;
+
 impl CheckSettings {
     /// Tolerances that follow f32 error growth: a few ulp per light term with `n` lights
     /// summed, plus each pixel's own `pow` error bound (its material's shininess on the
@@ -86,16 +92,21 @@ impl CheckSettings {
                 rtol: 1e-5 + n * f32_eps,
                 pow_scale: 1.0,
                 spec_alpha_scale: 0.0,
+                interp_scale: 0.0,
             },
             // End to end also carries rasterization differences: fixed-point vertex snapping and
             // f32 transforms perturb interpolated normals by a few 1e-6, which a highlight
             // amplifies by about its shininess (measured: at most 4e-5 absolute, 2e-4 relative
             // on lit pixels at shininess 40-80).
+            // A vertex-lit pixel's colour is interpolated in f32 from its triangle's vertex
+            // colours: the plane equations' rounding is a few ulps of the largest of them
+            // (INTERP_ULPS), which near a vertex at a light dwarfs the value interpolated.
             end_to_end: Tolerance {
                 atol: 1e-4,
                 rtol: 5e-4 + n * f32_eps,
                 pow_scale: 1.0,
                 spec_alpha_scale: 2e-5,
+                interp_scale: INTERP_ULPS * f32_eps,
             },
             eps_end_to_end: 2e-3,
             eps_shading: 1e-5,
@@ -275,6 +286,7 @@ impl CheckSettings {
             t.rtol *= s;
             t.pow_scale *= s;
             t.spec_alpha_scale *= s;
+            t.interp_scale *= s;
         }
         self.ulps_end_to_end *= s;
         self.ulps_shading *= s;

@@ -130,6 +130,11 @@ pub struct Shaded {
     pub pow_err: DVec3,
     pub spec_alpha: DVec3,
     pub knob: KnobErrors,
+    /// A vertex-lit pixel: the largest magnitude of the vertex colours its triangle
+    /// interpolates (0 where lit per fragment). The rasterizer's f32 interpolation errs by
+    /// a few ulps of it, not of the interpolated value: near a vertex at a light (a colour of
+    /// 1e30 beside ones of 1) that is most of the error (`Tolerance::interp_scale`).
+    pub vertex_max: DVec3,
 }
 
 /// Per channel, the most each lossy knob may move a pixel's value, in output radiance
@@ -161,6 +166,7 @@ impl Shaded {
         self.pow_err += c.pow_err;
         self.spec_alpha += c.spec_alpha;
         self.knob.add(&c.knob);
+        self.vertex_max = self.vertex_max.max(c.vertex_max);
     }
 }
 
@@ -377,6 +383,7 @@ fn contribution(
         pow_err,
         spec_alpha,
         knob: KnobErrors::default(),
+        vertex_max: DVec3::ZERO,
     }
 }
 

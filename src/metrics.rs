@@ -9,7 +9,8 @@ use serde::Serialize;
 
 use crate::lighting::Shaded;
 
-/// `|gpu - ref| <= atol + rtol * |ref| + pow_scale * pow_err + spec_alpha_scale * spec_alpha`,
+/// `|gpu - ref| <= atol + rtol * |ref| + pow_scale * pow_err + spec_alpha_scale * spec_alpha
+/// + interp_scale * vertex_max`,
 /// the last two from the pixel's own terms (see [`Shaded`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Tolerance {
@@ -20,6 +21,9 @@ pub struct Tolerance {
     /// Multiplies the pixel's specular-times-shininess (rasterization's normal perturbation
     /// amplified by a highlight); 0 for the shading-only comparison.
     pub spec_alpha_scale: f64,
+    /// Multiplies a vertex-lit pixel's largest vertex colour (`Shaded::vertex_max`): the
+    /// rasterizer's f32 interpolation of the colours; 0 for the shading-only comparison.
+    pub interp_scale: f64,
 }
 
 impl Tolerance {
@@ -29,6 +33,7 @@ impl Tolerance {
             + self.rtol * r.value.abs()
             + self.pow_scale * r.pow_err
             + self.spec_alpha_scale * r.spec_alpha
+            + self.interp_scale * r.vertex_max
     }
 
     /// A plain `atol + rtol * |ref|` tolerance.
@@ -38,6 +43,7 @@ impl Tolerance {
             rtol,
             pow_scale: 0.0,
             spec_alpha_scale: 0.0,
+            interp_scale: 0.0,
         }
     }
 }

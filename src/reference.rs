@@ -512,6 +512,13 @@ fn shade_pixel(
                     rounding64: mix(&|i| v.color[i].knob.rounding64, weights),
                     ..Default::default()
                 },
+                vertex_max: idx
+                    .iter()
+                    .map(|&i| {
+                        let c = &v.color[i];
+                        c.value.abs().max(c.lo.abs()).max(c.hi.abs())
+                    })
+                    .fold(DVec3::ZERO, DVec3::max),
             },
             Surface::Vertices {
                 object: t.object,

@@ -250,3 +250,91 @@ scale = 3
     assert!(!report.pass, "{}", report.to_json());
     assert_eq!(report.end_to_end.pixels_wrong, 1, "{}", report.to_json());
 }
+
+/// A Gouraud vertex exactly at a point light under pure 1/d^2 falloff, in f32 as in f64
+/// (the camera at the origin, the sphere's pole turned to it): its colour is ~1e31 and the
+/// rasterizer interpolates it over the pole's triangles in f32. A vertex-lit pixel's
+/// end-to-end tolerance scales with the largest vertex colour its triangle interpolates
+/// (issue 29, item 9): without that term 4 of these pixels were beyond their ledger; now none
+/// is, and an error of a fraction of the colour's ulps passes where rtol alone would fail.
+#[test]
+fn a_vertex_lit_pixel_is_held_to_its_largest_vertex_colour() {
+    let s = parse(
+        r#"
+[render]
+width = 200
+height = 150
+[camera]
+position = [0, 0, 0]
+target = [0, 0, -1]
+fov_deg = 10
+[[material]]
+name = "m"
+ka = 0.2
+kd = 0.6
+ks = 0.3
+shininess = 16
+[[light]]
+type = "point"
+position = [0, 0, -4]
+ambient = 0.3
+diffuse = 0.8
+specular = 0.5
+attenuation = [1, 0, 0]
+[[object]]
+primitive = "sphere"
+segments = [12, 6]
+translate = [0, 0, -5]
+rotate_deg = [90, 0, 0]
+material = "m"
+shading = "gouraud"
+"#,
+    );
+    let frame = Frame::new(&s);
+    let ctx = ctx();
+    let mut out = render_frame(
+        &ctx,
+        &frame,
+        &RenderOptions {
+            read_gbuffer: true,
+            lighting_repeats: 1,
+        },
+    )
+    .unwrap();
+    assert_clean(ctx);
+    let settings = CheckSettings::for_frame(&frame);
+    let before = compare(&frame, &out, &settings);
+    assert!(before.pass, "{}", before.summary());
+    assert_eq!(before.end_to_end.pixels_failed, 0, "{}", before.summary());
+    // The reference knows each vertex-lit pixel's largest vertex colour: take the pixel
+    // where it most exceeds the value interpolated.
+    let reference = deferred_phong::reference::render_reference(&frame, 0.0);
+    let (i, v, m) = reference
+        .pixels
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (i, p.shaded.value.x, p.shaded.vertex_max.x))
+        .filter(|&(_, v, m)| v > 0.0 && m.is_finite())
+        .max_by(|a, b| (a.2 / a.1).total_cmp(&(b.2 / b.1)))
+        .unwrap();
+    assert!(m > 1e25 && m > 1e3 * v, "the pole: {m} over a pixel of {v}");
+    let ulps = deferred_phong::check::INTERP_ULPS * f32::EPSILON as f64;
+    let f32_max = before.end_to_end.ledger.source_max()[0].1;
+    assert!(f32_max >= ulps * m, "ledger {f32_max} against {}", ulps * m);
+    // That pixel's interpolated colour moved by a quarter of the interpolation bound (in the
+    // G-buffer and, copied, in the output): beyond rtol of its own value, within the
+    // tolerance of its triangle's colours.
+    let delta = 0.25 * ulps * m;
+    let v = out.hdr[i][0] as f64;
+    assert!(
+        delta > 2.0 * settings.end_to_end.rtol * v,
+        "{delta} against {v}"
+    );
+    out.hdr[i][0] = (v + delta) as f32;
+    if let Some(g) = out.gbuffer.as_mut() {
+        g.color[i][0] = out.hdr[i][0];
+    }
+    let after = compare(&frame, &out, &settings);
+    assert!(after.pass, "{}", after.summary());
+    assert_eq!(after.end_to_end.pixels_failed, 0, "{}", after.summary());
+}

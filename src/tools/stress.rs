@@ -483,6 +483,20 @@ pub fn catalogue() -> Vec<Case> {
     ] {
         c.push(renders(name, "attenuation", lit(light), Property::CheckPasses));
     }
+    // A Gouraud vertex exactly at a point light, in f32 as in f64 (the camera at the origin,
+    // the sphere's pole turned to it), under pure 1/d^2 with an ambient term: a vertex colour
+    // of ~1e31 interpolated over the pole's triangles (the interpolation's f32 rounding is
+    // of that colour, not of the pixel's value: `check::INTERP_ULPS`).
+    c.push(renders(
+        "Gouraud vertex at a point light (1/d^2, ambient)",
+        "attenuation",
+        "[render]\nwidth = 96\nheight = 72\n[camera]\nposition = [0, 0, 0]\ntarget = [0, 0, -1]\nfov_deg = 12\n\
+         [[material]]\nname = \"m\"\nka = 0.2\nkd = 0.6\nks = 0.3\nshininess = 16\n\
+         [[light]]\ntype = \"point\"\nposition = [0, 0, -4]\nambient = 0.3\ndiffuse = 0.8\nspecular = 0.5\nattenuation = [1, 0, 0]\n\
+         [[object]]\nprimitive = \"sphere\"\nsegments = [12, 6]\ntranslate = [0, 0, -5]\nrotate_deg = [90, 0, 0]\nmaterial = \"m\"\nshading = \"gouraud\"\n"
+            .to_string(),
+        Property::CheckPasses,
+    ));
     // 9. Transforms.
     for (name, obj) in [
         ("mirrored", "[[object]]\nprimitive = \"torus\"\nmaterial = \"a\"\nscale = [-0.5, 0.5, 0.5]\ntranslate = [-1.2, 0.4, 0]\n"),
