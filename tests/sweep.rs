@@ -333,3 +333,32 @@ fn f64_is_a_hundred_times_more_accurate_than_f32_on_the_built_in_scene() {
     assert!(e64 * 100.0 <= e32, "f64 {e64} against f32 {e32}");
     assert_clean(ctx);
 }
+
+/// The default sweep renders only what changes the frame it is given: on the built-in scene
+/// (four lights, `auto` culling resolving to none) `culling=none` is its default, and the far
+/// field's and the tree's knobs do nothing without culling; with culling they are rows.
+#[test]
+fn the_default_sweep_renders_only_distinct_frames() {
+    let ctx = ctx();
+    let s = deferred_phong::scene::builtin_scene();
+    let (configs, same) =
+        deferred_phong::tools::sweep::distinct_configurations(&ctx, &s, &[]).unwrap();
+    let left_out: Vec<&str> = same.iter().map(|(a, _)| a.as_str()).collect();
+    for l in ["culling=none", "far_field=false", "light_tree=true"] {
+        assert!(left_out.contains(&l), "{l} rendered: {same:?}");
+    }
+    assert!(same.iter().all(|(_, b)| b == "default"), "{same:?}");
+    assert!(configs.len() > 10 && configs[0] == s.render);
+    let culled = set(&s, &["culling=tiled", "light_error=1/256"]);
+    let (configs, same) = deferred_phong::tools::sweep::distinct_configurations(
+        &ctx,
+        &culled,
+        &[
+            "far_field=true,false".into(),
+            "light_tree=true,false".into(),
+        ],
+    )
+    .unwrap();
+    assert_eq!(configs.len(), 3, "{same:?}");
+    assert_clean(ctx);
+}

@@ -94,11 +94,19 @@ pub fn colours(values: &[f64], scale: Scale) -> (Vec<[u8; 3]>, (f64, f64)) {
 
 /// Width of the strip right of the image with the bar, its ticks and the title.
 const STRIP: u32 = 120;
-/// Smallest height of the picture (the bar's numbers need room).
+/// Smallest height of the picture (the bar's numbers need room): a smaller image is drawn
+/// at an integer number of pixels per value, so the picture has no empty band.
 const MIN_HEIGHT: u32 = 160;
 
+/// Pixels per value on each side: the smallest integer that makes the image at least
+/// [`MIN_HEIGHT`] tall.
+pub fn zoom(height: u32) -> u32 {
+    MIN_HEIGHT.div_ceil(height.max(1)).max(1)
+}
+
 /// The picture of `values` (row-major, `width x height`, NaN: no value) as PNG bytes: the
-/// image at one pixel per value, and right of it a colour bar with its numbers and `title`.
+/// image at [`zoom`] pixels per value (1 from 160 rows up), and right of it a colour bar
+/// with its numbers and `title`.
 pub fn picture(
     values: &[f64],
     width: u32,
@@ -115,25 +123,58 @@ pub fn picture(
     }
     crate::tools::plot::font().map_err(fail)?;
     let (colours, r) = colours(values, scale);
-    let (w, h) = (width + STRIP, height.max(MIN_HEIGHT));
+    let k = zoom(height);
+    let (iw, ih) = (width * k, height * k);
+    let (w, h) = (iw + STRIP, ih);
     let mut rgb = vec![255u8; (w * h * 3) as usize];
-    for y in 0..height {
-        for x in 0..width {
-            let c = colours[(y * width + x) as usize];
+    for y in 0..ih {
+        for x in 0..iw {
+            let c = colours[((y / k) * width + x / k) as usize];
             let at = ((y * w + x) * 3) as usize;
             rgb[at..at + 3].copy_from_slice(&c);
         }
     }
+    // Counts (every value a whole number) get whole-number ticks.
+    let whole = values
+        .iter()
+        .filter(|v| v.is_finite())
+        .all(|v| v.fract() == 0.0);
     {
         let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        bar(&root, width, h, r, scale, title).map_err(|e| fail(e.to_string()))?;
+        bar(&root, iw, h, r, scale, title, whole).map_err(|e| fail(e.to_string()))?;
         root.present().map_err(|e| fail(e.to_string()))?;
     }
     crate::output::png_rgb(w, h, rgb).map_err(fail)
 }
 
-/// The bar at `x0 + 12`, from the bottom colour (below) to the top one (above), ticks at 0,
-/// 1/4, ..., 1 of a linear range or at each decade of a log one, and the title above.
+/// Ticks of a linear bar from 0 to `hi`: multiples of a 1-2-5 step, four to seven of them,
+/// whole numbers for counts (`whole`), and the top value itself.
+pub fn linear_ticks(hi: f64, whole: bool) -> Vec<f64> {
+    if !(hi.is_finite() && hi > 0.0) {
+        return vec![0.0];
+    }
+    let raw = hi / 6.0;
+    let decade = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * decade)
+        .find(|&s| s >= raw)
+        .unwrap_or(10.0 * decade);
+    let step = if whole { step.round().max(1.0) } else { step };
+    let mut t: Vec<f64> = (0..)
+        .map(|k| k as f64 * step)
+        .take_while(|&v| v <= hi * (1.0 + 1e-9))
+        .collect();
+    // The top value, unless a tick is already close to it.
+    if t.last().is_none_or(|&l| hi - l > 0.3 * step) {
+        t.push(hi);
+    }
+    t
+}
+
+/// The bar at `x0 + 12`, from the bottom colour (below) to the top one (above), ticks of a
+/// 1-2-5 step on a linear range ([`linear_ticks`]) or at each decade of a log one, and the
+/// title above; a range with nothing above 0 is one colour, named so.
 fn bar<DB: DrawingBackend>(
     root: &DrawingArea<DB, plotters::coord::Shift>,
     x0: u32,
@@ -141,12 +182,17 @@ fn bar<DB: DrawingBackend>(
     (lo, hi): (f64, f64),
     scale: Scale,
     title: &str,
+    whole: bool,
 ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let (left, right) = (x0 as i32 + 12, x0 as i32 + 32);
     let (top, bottom) = (36, h as i32 - 14);
     let span = (bottom - top).max(1);
+    let flat = !(hi > 0.0);
     for y in top..=bottom {
-        let t = (bottom - y) as f64 / span as f64;
+        let t = match flat {
+            true => 0.0,
+            false => (bottom - y) as f64 / span as f64,
+        };
         let [r, g, b] = colour(t);
         root.draw(&PathElement::new(
             [(left, y), (right, y)],
@@ -160,9 +206,19 @@ fn bar<DB: DrawingBackend>(
         (x0 as i32 + 6, 6),
         font.clone(),
     ))?;
+    if flat {
+        // Nothing above 0 anywhere: one colour, and the words for it.
+        root.draw(&Text::new(
+            "0 everywhere".to_string(),
+            (right + 7, bottom - 6),
+            font.clone(),
+        ))?;
+        return Ok(());
+    }
     let ticks: Vec<(f64, f64)> = match scale {
-        Scale::Linear => (0..=4)
-            .map(|k| (k as f64 / 4.0, lo + (hi - lo) * k as f64 / 4.0))
+        Scale::Linear => linear_ticks(hi, whole)
+            .into_iter()
+            .map(|v| (position(v, (lo, hi), scale), v))
             .collect(),
         Scale::Log { .. } if hi > lo && lo > 0.0 => {
             let (a, b) = (lo.log10().ceil() as i32, hi.log10().floor() as i32);
@@ -181,11 +237,7 @@ fn bar<DB: DrawingBackend>(
     for (t, v) in ticks {
         let y = bottom - (t * span as f64).round() as i32;
         root.draw(&PathElement::new([(right, y), (right + 4, y)], BLACK))?;
-        let label = match scale {
-            Scale::Linear if hi >= 10.0 || v == 0.0 => format!("{v:.0}"),
-            Scale::Linear => format!("{v:.2}"),
-            Scale::Log { .. } => format!("{v:.1e}"),
-        };
+        let label = crate::math::plain_digits(v, 3);
         root.draw(&Text::new(label, (right + 7, y - 6), font.clone()))?;
     }
     Ok(())
@@ -223,6 +275,35 @@ mod tests {
     use super::*;
 
     #[test]
+    fn bars_have_readable_ticks_and_no_empty_band() {
+        // A count of 3: whole-number ticks, not 0.75.
+        assert_eq!(linear_ticks(3.0, true), vec![0.0, 1.0, 2.0, 3.0]);
+        assert_eq!(
+            linear_ticks(9500.0, true),
+            vec![0.0, 2000.0, 4000.0, 6000.0, 8000.0, 9500.0]
+        );
+        assert_eq!(
+            linear_ticks(0.8, false),
+            vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8]
+        );
+        assert_eq!(linear_ticks(0.0, true), vec![0.0]);
+        // 90 rows are drawn at 2 pixels per value: 180 rows, no band below.
+        assert_eq!(zoom(90), 2);
+        assert_eq!(zoom(540), 1);
+        let values = vec![1.0; 160 * 90];
+        let png = picture(&values, 160, 90, Scale::Linear, "t").unwrap();
+        let img = image::load_from_memory(&png).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (320 + STRIP, 180));
+        // Every row of the image part is coloured (no white band).
+        for y in 0..180 {
+            assert_ne!(img.get_pixel(10, y).0, [255, 255, 255], "row {y}");
+        }
+        // A bound of 0 everywhere draws, without a degenerate range.
+        let zeros = vec![0.0; 16 * 9];
+        picture(&zeros, 16, 9, Scale::Log { decades: 6 }, "bound").unwrap();
+    }
+
+    #[test]
     fn the_colour_map_runs_dark_to_light() {
         let lum = |c: [u8; 3]| 0.2126 * c[0] as f64 + 0.7152 * c[1] as f64 + 0.0722 * c[2] as f64;
         let mut last = -1.0;
@@ -258,9 +339,12 @@ mod tests {
         let values: Vec<f64> = (0..w * h).map(|i| (i % w) as f64).collect();
         let png = picture(&values, w, h, Scale::Linear, "lights per pixel").unwrap();
         let img = image::load_from_memory(&png).unwrap().to_rgb8();
-        assert_eq!(img.dimensions(), (w + STRIP, MIN_HEIGHT));
+        // 20 rows at 8 pixels per value: 160 rows.
+        let k = zoom(h);
+        assert_eq!(k, 8);
+        assert_eq!(img.dimensions(), (w * k + STRIP, MIN_HEIGHT));
         assert_eq!(img.get_pixel(0, 0).0, VIRIDIS[0]);
-        assert_eq!(img.get_pixel(w - 1, h - 1).0, VIRIDIS[8]);
+        assert_eq!(img.get_pixel(w * k - 1, h * k - 1).0, VIRIDIS[8]);
         assert!(picture(&values[1..], w, h, Scale::Linear, "x").is_err());
     }
 }

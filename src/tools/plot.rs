@@ -1,13 +1,16 @@
 //! The Pareto plot of a sweep (plotters): max abs error (log) against GPU time, every
-//! configuration a point with its time's spread over the repeats as a bar, the
-//! Pareto-optimal ones joined and labelled, the default marked, and half an 8-bit step
-//! (1/510) drawn for reference; with `max_error` [`Mark`]s, each `E` as a horizontal line
-//! and the configuration its plan chose ringed and labelled. Written as SVG and PNG. It takes plain [`Point`]s, so any
+//! configuration a point with its time's spread over the repeats as a bar, each numbered
+//! (the key right of the chart names every number), the Pareto-optimal ones joined, the
+//! default marked; with `max_error` [`Mark`]s, each `E` as one horizontal line and the
+//! configuration its plan chose ringed; without an `8bit` mark, half an 8-bit step (1/510) is
+//! drawn for reference. Written as SVG and PNG. It takes plain [`Point`]s, so any
 //! error-against-time measurement can be drawn with it.
 //!
 //! The time axis spans the points (never from 0), log where they differ by more than a
-//! decade; every tick label of an axis has the same number of decimals; the legend sits in a
-//! strip right of the chart, where it cannot cover a label.
+//! decade, with ticks at 1-2-5 values so that a log axis of less than two decades still has
+//! several; every tick label of an axis has the same number of decimals; each number is put
+//! where it covers no other number and no point ([`place_labels`]); the legend and the key
+//! sit in a strip right of the chart, where they cannot cover a point.
 //!
 //! plotters lays text out with a TrueType font it is given (its `ab_glyph` backend needs no
 //! system library): DejaVuSans from the Debian package fonts-dejavu-core (installed by
@@ -22,9 +25,12 @@ use plotters::prelude::*;
 use crate::error::{Error, Result};
 use crate::metrics::Spread;
 
-const SIZE: (u32, u32) = (1120, 640);
+const SIZE: (u32, u32) = (1280, 760);
 /// Width of the legend strip right of the chart.
-const LEGEND_WIDTH: u32 = 200;
+const LEGEND_WIDTH: u32 = 380;
+/// The numbers' font size and the width of one digit, in pixels.
+const LABEL_FONT: u32 = 13;
+const DIGIT_WIDTH: i32 = 8;
 const FONT_PATHS: [&str; 3] = [
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
@@ -115,6 +121,8 @@ struct Drawn<'a> {
     default: bool,
     pareto: bool,
     chosen_for: String,
+    /// Its number on the plot and in the key (1-based, in the points' order).
+    number: usize,
 }
 
 /// Decimals that tell apart ticks `step` apart, the same for every tick of an axis.
@@ -191,27 +199,31 @@ where
             default: p.default,
             pareto: p.pareto,
             chosen_for: p.chosen_for.join(", "),
+            number: 0,
         })
+        .enumerate()
+        .map(|(i, d)| Drawn { number: i + 1, ..d })
         .collect();
     let (t_min, t_max, log) = time_axis(points);
     let y = (floor / 2.0..e_max * 4.0).log_scale();
     let (chart_area, legend_area) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
     let mut builder = ChartBuilder::on(&chart_area);
     builder
-        .caption(title, ("sans-serif", 22))
+        .caption(title, ("sans-serif", caption_size(title)))
         .margin(20)
         .x_label_area_size(50)
         .y_label_area_size(80);
     if log {
+        let keys = log_ticks(t_min, t_max);
         let chart = builder
-            .build_cartesian_2d((t_min..t_max).log_scale(), y)
+            .build_cartesian_2d((t_min..t_max).log_scale().with_key_points(keys), y)
             .map_err(s)?;
         series(chart, &drawn, marks, (t_min, t_max), "log")
     } else {
         let chart = builder.build_cartesian_2d(t_min..t_max, y).map_err(s)?;
         series(chart, &drawn, marks, (t_min, t_max), "linear")
     }?;
-    legend(&legend_area, !marks.is_empty()).map_err(s)?;
+    legend(&legend_area, &drawn, !marks.is_empty(), step_line(marks)).map_err(s)?;
     root.present().map_err(s)?;
     Ok(())
 }
@@ -220,15 +232,113 @@ const GREY: RGBColor = RGBColor(150, 150, 170);
 const STEP_GREY: RGBColor = RGBColor(120, 120, 120);
 const PICK_BLUE: RGBColor = RGBColor(30, 90, 200);
 
+/// The title's font size: 22, or less where the title would not fit above the chart (a
+/// character is about 0.55 of the size wide).
+fn caption_size(title: &str) -> u32 {
+    let room = (SIZE.0 - LEGEND_WIDTH) as f64 - 40.0;
+    let fits = room / (0.55 * title.chars().count().max(1) as f64);
+    (fits.floor() as u32).clamp(12, 22)
+}
+
+/// Whether the plot draws the half-8-bit-step reference line: not where a `max_error` of
+/// `8bit` draws its own (one 8-bit line, not two at nearly one height).
+fn step_line(marks: &[Mark]) -> bool {
+    !marks.iter().any(|m| m.label == "8bit")
+}
+
+/// Ticks of a log time axis from `lo` to `hi`: the 1-2-5 values between them (and, where
+/// that leaves fewer than three, 1-1.5-2-3-5-7), so a span of a decade or two has several.
+pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    if !(lo > 0.0 && hi > lo && hi.is_finite()) {
+        return vec![];
+    }
+    let within = |mantissas: &[f64]| -> Vec<f64> {
+        let (a, b) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+        (a..=b)
+            .flat_map(|e| mantissas.iter().map(move |m| m * 10f64.powi(e)))
+            .filter(|&v| v >= lo && v <= hi)
+            .collect()
+    };
+    let t = within(&[1.0, 2.0, 5.0]);
+    if t.len() >= 3 {
+        t
+    } else {
+        within(&[1.0, 1.5, 2.0, 3.0, 5.0, 7.0])
+    }
+}
+
+/// Where each number goes: for point `k` at pixel `at[k]` with a label `widths[k]` pixels
+/// wide and `height` tall, the offset of its text's top-left corner from the point, the
+/// first of a ring of candidates whose box overlaps no label placed before it and no point
+/// (each a 10-pixel square); where every candidate overlaps something, the one that overlaps
+/// least.
+pub fn place_labels(at: &[(i32, i32)], widths: &[i32], height: i32) -> Vec<(i32, i32)> {
+    type Box = (i32, i32, i32, i32);
+    let overlap = |a: &Box, b: &Box| {
+        let w = (a.2.min(b.2) - a.0.max(b.0)).max(0);
+        let h = (a.3.min(b.3) - a.1.max(b.1)).max(0);
+        w * h
+    };
+    // Each point's marker, and each label's box, with a 2-pixel margin: "2" beside "12" must
+    // not read as "212".
+    let points: Vec<Box> = at
+        .iter()
+        .map(|&(x, y)| (x - 6, y - 6, x + 6, y + 6))
+        .collect();
+    let mut placed: Vec<Box> = Vec::new();
+    let mut out = Vec::with_capacity(at.len());
+    for (k, (&(x, y), &w)) in at.iter().zip(widths).enumerate() {
+        let (gap, h) = (7, height);
+        let mut candidates = Vec::new();
+        for ring in 0..4 {
+            let r = ring * (h + 2);
+            candidates.extend([
+                (gap, -h - 2 - r),
+                (gap, 2 + r),
+                (-gap - w, -h - 2 - r),
+                (-gap - w, 2 + r),
+            ]);
+        }
+        candidates.extend([(-w / 2, -h - 8), (-w / 2, 8)]);
+        let cost = |&(dx, dy): &(i32, i32)| {
+            let b = (x + dx, y + dy, x + dx + w, y + dy + h);
+            let labels: i32 = placed.iter().map(|p| overlap(&b, p)).sum();
+            let dots: i32 = points
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != k)
+                .map(|(_, p)| overlap(&b, p))
+                .sum();
+            labels + dots
+        };
+        let best = candidates
+            .iter()
+            .find(|c| cost(c) == 0)
+            .or_else(|| candidates.iter().min_by_key(|c| cost(c)))
+            .copied()
+            .unwrap_or((gap, -h - 2));
+        placed.push((
+            x + best.0 - 3,
+            y + best.1 - 1,
+            x + best.0 + w + 3,
+            y + best.1 + h + 1,
+        ));
+        out.push(best);
+    }
+    out
+}
+
 /// The legend, in its own strip: each entry's mark and text (`max_error`'s two where the
-/// plot has marks).
+/// plot has marks), then the key: every point's number and configuration.
 fn legend<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
+    points: &[Drawn<'_>],
     marks: bool,
+    step_line: bool,
 ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let font = ("sans-serif", 14).into_font();
     let entries = [
-        "configuration",
+        "configuration (numbered: the key)",
         "time min..max",
         "Pareto front",
         "default",
@@ -236,10 +346,13 @@ fn legend<DB: DrawingBackend>(
         "max_error E",
         "max_error's choice",
     ];
-    let shown = if marks { 7 } else { 5 };
-    area.draw(&Text::new("legend", (10, 70), font.clone()))?;
-    for (i, text) in entries.iter().enumerate().take(shown) {
-        let y = 100 + 26 * i as i32;
+    let shown: Vec<usize> = (0..entries.len())
+        .filter(|&i| (i != 4 || step_line) && (i < 5 || marks))
+        .collect();
+    area.draw(&Text::new("legend", (10, 60), font.clone()))?;
+    let mut y = 90;
+    for &i in &shown {
+        let text = entries[i];
         let (x0, x1) = (12, 40);
         match i {
             0 => area.draw(&Circle::new((26, y), 4, GREY.filled()))?,
@@ -262,7 +375,42 @@ fn legend<DB: DrawingBackend>(
                 STEP_GREY.stroke_width(1),
             ))?,
         }
-        area.draw(&Text::new(*text, (48, y - 7), font.clone()))?;
+        area.draw(&Text::new(text, (48, y - 7), font.clone()))?;
+        y += 24;
+    }
+    // The key: as many lines as the strip holds, then how many more.
+    let small = ("sans-serif", 12).into_font();
+    y += 14;
+    area.draw(&Text::new("key", (10, y), font.clone()))?;
+    y += 22;
+    let line = 16;
+    let room = ((SIZE.1 as i32 - 20 - y) / line).max(1) as usize;
+    let chars = 44;
+    for (k, p) in points.iter().enumerate() {
+        if k + 1 == room && points.len() > room {
+            let rest = points.len() - k;
+            area.draw(&Text::new(
+                format!("... {rest} more (sweep.csv, in this order)"),
+                (12, y),
+                small.clone(),
+            ))?;
+            break;
+        }
+        // What max_error chose it first: a long label is cut at its end.
+        let chosen = match p.chosen_for.is_empty() {
+            true => String::new(),
+            false => format!("[E = {}] ", p.chosen_for),
+        };
+        let mut text = format!("{:>2}  {chosen}{}", p.number, p.label);
+        if text.chars().count() > chars {
+            text = text.chars().take(chars - 3).collect::<String>() + "...";
+        }
+        let colour = match (p.pareto, p.default) {
+            (true, _) => RED,
+            _ => BLACK,
+        };
+        area.draw(&Text::new(text, (12, y), small.clone().color(&colour)))?;
+        y += line;
     }
     Ok(())
 }
@@ -300,19 +448,26 @@ where
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(s)?;
-    let step = 1.0 / 510.0;
-    chart
-        .draw_series(LineSeries::new(
-            [(t_min, step), (t_max, step)],
-            STEP_GREY.stroke_width(1),
-        ))
-        .map_err(s)?;
-    // Each max_error E, named near the right end of its line; lines closer than a factor
-    // 1.6 have their names side by side, not on top of each other.
-    let mut shown: Vec<&Mark> = marks
+    if step_line(marks) {
+        let step = 1.0 / 510.0;
+        chart
+            .draw_series(LineSeries::new(
+                [(t_min, step), (t_max, step)],
+                STEP_GREY.stroke_width(1),
+            ))
+            .map_err(s)?;
+    }
+    // Each max_error E once, named near the right end of its line; lines closer than a
+    // factor 1.6 have their names side by side, not on top of each other.
+    let mut shown: Vec<&Mark> = Vec::new();
+    for m in marks
         .iter()
         .filter(|m| m.level > 0.0 && m.level.is_finite())
-        .collect();
+    {
+        if !shown.iter().any(|o| o.label == m.label) {
+            shown.push(m);
+        }
+    }
     shown.sort_by(|x, y| x.level.total_cmp(&y.level));
     let mut slot = 0;
     let mut previous = 0.0;
@@ -368,26 +523,32 @@ where
                 .map(|p| Circle::new((p.t, p.e), 5, RED.filled())),
         )
         .map_err(s)?;
+    // Every point's number, where it covers no other number and no point (the key names
+    // each); the front's in red.
+    let at: Vec<(i32, i32)> = points
+        .iter()
+        .map(|p| chart.backend_coord(&(p.t, p.e)))
+        .collect();
+    let widths: Vec<i32> = points
+        .iter()
+        .map(|p| DIGIT_WIDTH * p.number.to_string().len() as i32)
+        .collect();
+    let offsets = place_labels(&at, &widths, LABEL_FONT as i32);
     chart
-        .draw_series(front.iter().map(|p| {
+        .draw_series(points.iter().zip(&offsets).map(|(p, &off)| {
+            let colour = if p.pareto { RED } else { BLACK };
             EmptyElement::at((p.t, p.e))
                 + Text::new(
-                    p.label.to_string(),
-                    (8, -14),
-                    ("sans-serif", 13).into_font(),
+                    p.number.to_string(),
+                    off,
+                    ("sans-serif", LABEL_FONT).into_font().color(&colour),
                 )
         }))
         .map_err(s)?;
-    // What each max_error chose: ringed, named below the point.
+    // What each max_error chose: ringed (the key says which E).
     chart
         .draw_series(points.iter().filter(|p| !p.chosen_for.is_empty()).map(|p| {
-            EmptyElement::at((p.t, p.e))
-                + Circle::new((0, 0), 9, PICK_BLUE.stroke_width(2))
-                + Text::new(
-                    format!("E = {}", p.chosen_for),
-                    (8, 6),
-                    ("sans-serif", 13).into_font().color(&PICK_BLUE),
-                )
+            EmptyElement::at((p.t, p.e)) + Circle::new((0, 0), 9, PICK_BLUE.stroke_width(2))
         }))
         .map_err(s)?;
     chart
@@ -421,6 +582,38 @@ mod tests {
         assert!(hi > 48.0 && hi < 55.0, "{hi}");
         let (lo, hi, log) = time_axis(&[at(1.0, 1.0, 1.0), at(100.0, 90.0, 110.0)]);
         assert!(log && lo < 1.0 && hi > 110.0);
+    }
+
+    #[test]
+    fn numbers_do_not_overlap_and_log_axes_have_ticks() {
+        // A clump of points a few pixels apart: every number's box clears the others.
+        let at: Vec<(i32, i32)> = (0..6).map(|k| (100 + 3 * k, 200 + 2 * k)).collect();
+        let widths = vec![8; 6];
+        let off = place_labels(&at, &widths, 13);
+        let boxes: Vec<(i32, i32, i32, i32)> = at
+            .iter()
+            .zip(&off)
+            .map(|(&(x, y), &(dx, dy))| (x + dx, y + dy, x + dx + 8, y + dy + 13))
+            .collect();
+        for i in 0..boxes.len() {
+            for j in i + 1..boxes.len() {
+                let (a, b) = (boxes[i], boxes[j]);
+                let apart = a.2 <= b.0 || b.2 <= a.0 || a.3 <= b.1 || b.3 <= a.1;
+                assert!(apart, "labels {i} and {j} overlap: {a:?} {b:?}");
+            }
+        }
+        // 3..200 ms: more than two labelled ticks.
+        let t = log_ticks(3.0, 200.0);
+        assert!(t.len() >= 5, "{t:?}");
+        assert_eq!(t[0], 5.0);
+        assert!(log_ticks(40.0, 70.0).len() >= 2);
+        // One 8-bit line where max_error 8bit draws its own.
+        let m = |l: &str| Mark {
+            label: l.into(),
+            level: 1e-3,
+        };
+        assert!(step_line(&[m("1/64")]));
+        assert!(!step_line(&[m("8bit"), m("1/64")]));
     }
 
     #[test]

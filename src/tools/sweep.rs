@@ -205,6 +205,9 @@ pub struct SweepReport {
     pub device: String,
     /// "exact f64, full image" or "exact f64 at N sampled pixels".
     pub reference: String,
+    /// Configurations not rendered because they make the very frame of a row (the same
+    /// shaders with the same defines, the same culling): (their label, the row's label).
+    pub same_frames: Vec<(String, String)>,
 }
 
 /// The column of a row's measured error over `e`.
@@ -380,6 +383,66 @@ pub fn configurations(base: &RenderSettings, sets: &[String]) -> Result<Vec<Rend
     Ok(out)
 }
 
+/// The configurations of `sets` ([`configurations`]) on `scene` that make distinct frames,
+/// the scene's own first: a knob that does not change this scene's frame (no culling for
+/// the budget to act on, no far field for the tree, `auto` resolving to brute force) is not
+/// a configuration. Also returns each one left out with the label of the one it equals.
+pub fn distinct_configurations(
+    ctx: &Context,
+    scene: &Scene,
+    sets: &[String],
+) -> Result<(Vec<RenderSettings>, Vec<(String, String)>)> {
+    let base = &scene.render;
+    let identity = FrameIdentity::new(ctx, scene);
+    let mut same = Vec::new();
+    let mut kept: Vec<(RenderSettings, String)> = Vec::new();
+    for c in configurations(base, sets)? {
+        let id = identity.of(&c);
+        match kept.iter().find(|(_, k)| *k == id) {
+            Some((first, _)) => same.push((label(base, &c), label(base, first))),
+            None => kept.push((c, id)),
+        }
+    }
+    Ok((kept.into_iter().map(|(c, _)| c).collect(), same))
+}
+
+/// What makes a configuration's frame on one scene: every shader it compiles with its
+/// defines, its culling plan, and whether `auto` may turn the culling off after a frame.
+/// Two configurations with one identity render the same image in the same way.
+struct FrameIdentity<'a> {
+    ctx: &'a Context,
+    scene: Scene,
+    frame: std::cell::RefCell<Frame>,
+}
+
+impl<'a> FrameIdentity<'a> {
+    fn new(ctx: &'a Context, scene: &Scene) -> FrameIdentity<'a> {
+        FrameIdentity {
+            ctx,
+            scene: scene.clone(),
+            frame: std::cell::RefCell::new(Frame::new(scene)),
+        }
+    }
+
+    fn of(&self, settings: &RenderSettings) -> String {
+        let mut s = self.scene.clone();
+        s.render = settings.clone();
+        let mut frame = self.frame.borrow_mut();
+        frame.update(&s);
+        let plan = crate::plan::Plan::for_frame(&frame);
+        let batches = plan.light_batches(self.ctx, &frame);
+        let cull = plan.culling(&frame);
+        let shared = self.ctx.properties.limits.max_compute_shared_memory_size;
+        let shaders: Vec<(String, Vec<(String, String)>)> =
+            crate::plan::variants(&frame, &plan, &batches, cull.as_ref(), shared)
+                .into_iter()
+                .map(|v| (v.label, v.defines))
+                .collect();
+        let learns = frame.culling == Culling::Auto && cull.is_some();
+        format!("{shaders:?} {cull:?} {learns}")
+    }
+}
+
 /// The knobs of `s` that differ from `base`, as `k=v`, or "default".
 fn label(base: &RenderSettings, s: &RenderSettings) -> String {
     let diff = crate::settings::changed(base, s);
@@ -403,7 +466,9 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
         ));
     }
     let base = scene.render.clone();
-    let mut configs = configurations(&base, &options.sets)?;
+    let identity = FrameIdentity::new(ctx, scene);
+    let (mut configs, same_frames) = distinct_configurations(ctx, scene, &options.sets)?;
+    let mut ids: Vec<String> = configs.iter().map(|c| identity.of(c)).collect();
     // max_error's choices first: each is a row (or marks the row it equals).
     let mut picks = Vec::new();
     if !options.max_errors.is_empty() {
@@ -442,8 +507,11 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
             match choice {
                 Ok(c) => {
                     let s = c.apply(scene).render;
-                    let row = configs.iter().position(|x| *x == s).unwrap_or_else(|| {
+                    // The row that makes the same frame, if one does.
+                    let id = identity.of(&s);
+                    let row = ids.iter().position(|x| *x == id).unwrap_or_else(|| {
                         configs.push(s);
+                        ids.push(id);
                         configs.len() - 1
                     });
                     (pick.row, pick.kept) = (Some(row), c.kept);
@@ -583,6 +651,7 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
         Ok(SweepReport {
             max_error: picks,
             rows,
+            same_frames,
             width: frame.width,
             height: frame.height,
             repeats: options.repeats,
@@ -688,6 +757,7 @@ impl SweepReport {
             "columns": self.csv_columns(),
             "rows": self.rows.iter().map(SweepRow::to_json).collect::<Vec<_>>(),
             "max_error": self.max_error.iter().map(|p| p.to_json(&self.rows)).collect::<Vec<_>>(),
+            "same_frames": self.same_frames.iter().map(|(a, b)| json!({"configuration": a, "same_frame_as": b})).collect::<Vec<_>>(),
         })
     }
 
@@ -752,6 +822,18 @@ impl SweepReport {
                 r.pixels_wrong,
                 r.gbuffer_bytes_per_pixel,
                 flags
+            ));
+        }
+        if !self.same_frames.is_empty() {
+            let same: Vec<String> = self
+                .same_frames
+                .iter()
+                .map(|(a, b)| format!("{a} (= {b})"))
+                .collect();
+            s.push_str(&format!(
+                "\nNot rendered, the same frame as a row here (same shaders and defines, same \
+                 culling): {}\n",
+                same.join("; ")
             ));
         }
         if !self.max_error.is_empty() {
@@ -941,6 +1023,7 @@ pub fn replot(dir: &Path, scene_name: &str) -> Result<Vec<PathBuf>> {
         path: path.clone(),
         message: format!("not JSON: {e}"),
     })?;
+    plain_saved(&mut v);
     let title = title(
         scene_name,
         v["width"].as_u64().unwrap_or(0),
@@ -969,6 +1052,72 @@ pub fn replot(dir: &Path, scene_name: &str) -> Result<Vec<PathBuf>> {
     ];
     crate::output::write_all_or_nothing(&files)?;
     Ok(files.into_iter().map(|(p, _)| p).collect())
+}
+
+/// A saved sweep's numbers as this version writes them ([`crate::math::plain`]: `1/1024`,
+/// not `0.0009765625`): the knob cells, the `E` names (and their `share_E` keys), and each
+/// row's label made again from its knobs against the default row's, as [`label`] makes it.
+fn plain_saved(v: &mut serde_json::Value) {
+    let number = |t: &str| -> Option<f64> {
+        match t.split_once('/') {
+            Some((a, b)) => Some(a.trim().parse::<f64>().ok()? / b.trim().parse::<f64>().ok()?),
+            None => t.trim().parse().ok(),
+        }
+    };
+    let plain = |t: &str| number(t).map_or(t.to_string(), crate::math::plain);
+    let e_name = |t: &str| {
+        MaxError::parse_list(t)
+            .ok()
+            .and_then(|l| l.first().map(|e| e.name()))
+            .unwrap_or_else(|| t.to_string())
+    };
+    let mut renamed: Vec<(String, String)> = Vec::new();
+    if let Some(picks) = v["max_error"].as_array_mut() {
+        for p in picks {
+            if let Some(old) = p["max_error"].as_str().map(String::from) {
+                let new = e_name(&old);
+                renamed.push((format!("share_{old}"), format!("share_{new}")));
+                p["max_error"] = json!(new);
+            }
+        }
+    }
+    let Some(rows) = v["rows"].as_array_mut() else {
+        return;
+    };
+    for r in rows.iter_mut() {
+        for k in KNOBS.iter() {
+            if let Some(t) = r[k.name].as_str().map(String::from) {
+                r[k.name] = json!(plain(&t));
+            }
+        }
+        if let Some(t) = r["max_error"].as_str().map(String::from) {
+            let names: Vec<String> = t.split_whitespace().map(e_name).collect();
+            r["max_error"] = json!(names.join(" "));
+        }
+        if let Some(o) = r.as_object_mut() {
+            for (old, new) in &renamed {
+                if let Some(x) = o.remove(old) {
+                    o.insert(new.clone(), x);
+                }
+            }
+        }
+    }
+    let base = rows.iter().find(|r| r["default"] == json!(true)).cloned();
+    if let Some(base) = base {
+        for r in rows.iter_mut().filter(|r| r["error"].is_null()) {
+            let changed: Vec<String> = KNOBS
+                .iter()
+                .filter_map(|k| {
+                    let (b, x) = (base[k.name].as_str()?, r[k.name].as_str()?);
+                    (b != x && x != "-").then(|| format!("{}={x}", k.name))
+                })
+                .collect();
+            r["label"] = json!(match changed.is_empty() {
+                true => "default".to_string(),
+                false => changed.join(" "),
+            });
+        }
+    }
 }
 
 /// The title `sweep` gives its plot and its text header.
@@ -1114,6 +1263,7 @@ mod tests {
                     repeats: 1,
                     device: "test".into(),
                     reference: "exact".into(),
+                    same_frames: vec![],
                 };
                 let csv = report.to_csv();
                 let mut lines = csv.lines();

@@ -210,10 +210,14 @@ pub fn pixels(view: View, out: &RenderOutput, lights: usize) -> Result<Picture> 
             let values = heatmap::bound_per_pixel(out);
             let scale = heatmap::Scale::Log { decades: 6 };
             let (rgb, (lo, hi)) = heatmap::colours(&values, scale);
+            let p = |x: f64| crate::math::plain_digits(x, 3);
             let legend = match out.culling {
-                Some(_) => format!(
-                    "certified bound of what culling dropped {lo:.1e} .. {hi:.1e} (log, viridis)"
+                Some(_) if hi > 0.0 => format!(
+                    "certified bound of what culling dropped {} .. {} (log, viridis)",
+                    p(lo),
+                    p(hi)
                 ),
+                Some(_) => "certified bound of what culling dropped: 0 everywhere".to_string(),
                 None => "certified bound: 0 (no culling, nothing dropped)".to_string(),
             };
             (rgb, legend)
