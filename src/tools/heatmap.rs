@@ -187,7 +187,7 @@ fn bar<DB: DrawingBackend>(
     let (left, right) = (x0 as i32 + 12, x0 as i32 + 32);
     let (top, bottom) = (36, h as i32 - 14);
     let span = (bottom - top).max(1);
-    let flat = !(hi > 0.0);
+    let flat = hi.is_nan() || hi <= 0.0;
     for y in top..=bottom {
         let t = match flat {
             true => 0.0,

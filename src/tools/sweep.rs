@@ -207,7 +207,7 @@ pub struct SweepReport {
     pub reference: String,
     /// Configurations not rendered because they make the very frame of a row (the same
     /// shaders with the same defines, the same culling): (their label, the row's label).
-    pub same_frames: Vec<(String, String)>,
+    pub same_frames: Vec<SameFrame>,
 }
 
 /// The column of a row's measured error over `e`.
@@ -383,6 +383,9 @@ pub fn configurations(base: &RenderSettings, sets: &[String]) -> Result<Vec<Rend
     Ok(out)
 }
 
+/// A configuration left out of a sweep, and the label of the row whose frame it makes.
+pub type SameFrame = (String, String);
+
 /// The configurations of `sets` ([`configurations`]) on `scene` that make distinct frames,
 /// the scene's own first: a knob that does not change this scene's frame (no culling for
 /// the budget to act on, no far field for the tree, `auto` resolving to brute force) is not
@@ -391,7 +394,7 @@ pub fn distinct_configurations(
     ctx: &Context,
     scene: &Scene,
     sets: &[String],
-) -> Result<(Vec<RenderSettings>, Vec<(String, String)>)> {
+) -> Result<(Vec<RenderSettings>, Vec<SameFrame>)> {
     let base = &scene.render;
     let identity = FrameIdentity::new(ctx, scene);
     let mut same = Vec::new();
