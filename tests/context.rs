@@ -104,3 +104,51 @@ fn a_hand_built_invalid_scene_is_an_error_not_a_crash() {
     let e = deferred_phong::check::check(&ctx, &s).unwrap_err();
     assert!(e.to_string().contains("shininess"), "{e}");
 }
+
+/// A pass's descriptor set is written whole every time: a list that leaves a binding out, a
+/// null handle or a descriptor of the wrong kind is refused, so no binding can keep naming an
+/// object destroyed since (lavapipe takes a reference on every binding of a bound set, the
+/// unused ones too: docs/PLATFORM.md, "Stale descriptors").
+#[test]
+fn a_descriptor_list_that_leaves_a_binding_out_is_refused() {
+    use deferred_phong::vk::descriptors::{Descriptor, PassLayout};
+    let ctx = Context::new(&ContextOptions {
+        validate: true,
+        device: None,
+        ..Default::default()
+    })
+    .unwrap();
+    let storage = vk::DescriptorType::STORAGE_BUFFER;
+    let compute = vk::ShaderStageFlags::COMPUTE;
+    let mut layout = PassLayout::new(
+        &ctx,
+        "test",
+        &[(0, storage), (1, vk::DescriptorType::STORAGE_IMAGE)],
+        compute,
+        (compute, 0),
+    )
+    .unwrap();
+    let mut b = Buffer::new(
+        &ctx,
+        "test buffer",
+        64,
+        vk::BufferUsageFlags::STORAGE_BUFFER,
+        MemoryLocation::GpuOnly,
+    )
+    .unwrap();
+    let whole = Descriptor::Buffer(b.handle, vk::WHOLE_SIZE);
+    let e = layout.write(&ctx, &[whole]).unwrap_err().to_string();
+    assert!(
+        e.contains("1 descriptors for the 2 bindings of test"),
+        "{e}"
+    );
+    let null = Descriptor::StorageImage(vk::ImageView::null());
+    assert!(layout.write(&ctx, &[whole, null]).is_err());
+    assert!(
+        layout.write(&ctx, &[whole, whole]).is_err(),
+        "a buffer at an image binding"
+    );
+    layout.destroy(&ctx);
+    b.destroy(&ctx);
+    assert!(ctx.finish().is_empty());
+}

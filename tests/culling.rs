@@ -779,12 +779,14 @@ fn heatmaps_show_the_lights_each_pixel_evaluated() {
     );
     for name in ["heat.png", "bound.png"] {
         let img = image::open(d.join(name)).unwrap().to_rgb8();
-        assert!(img.width() > 48 && img.height() >= 27, "{name}");
+        // Under 160 rows the image is drawn at k pixels per value, filling the picture.
+        let k = deferred_phong::tools::heatmap::zoom(27);
+        assert!(img.width() > 48 * k && img.height() == 27 * k, "{name}");
         // The image part shows more than one colour, all of them the map's or grey.
         let mut seen = std::collections::BTreeSet::new();
         for y in 0..27 {
             for x in 0..48 {
-                seen.insert(img.get_pixel(x, y).0);
+                seen.insert(img.get_pixel(x * k, y * k).0);
             }
         }
         assert!(seen.len() > 2, "{name}: {seen:?}");

@@ -55,10 +55,16 @@ impl Xvfb {
     /// `deferred-phong view ARGS` on this display, validated; killed (and the test failed)
     /// after two minutes, so a hung window cannot hang the suite.
     fn view(&self, args: &[&str]) -> Output {
+        self.view_with(args, &[])
+    }
+
+    /// [`Xvfb::view`] with more environment variables.
+    fn view_with(&self, args: &[&str], env: &[(&str, &str)]) -> Output {
         let mut child = cli()
             .arg("view")
             .args(["--validate", "-q"])
             .args(args)
+            .envs(env.iter().copied())
             .env("DISPLAY", &self.display)
             .env_remove("WAYLAND_DISPLAY")
             .stdout(Stdio::piped())
@@ -338,5 +344,43 @@ fn no_display_is_one_clear_line() {
             0,
             "{args:?} wrote"
         );
+    }
+}
+
+/// The script that aborted with heap corruption in 1 run of 11 (issue 29: culling turned
+/// off under a read-back view, which replaced the targets, then a resize: the lighting
+/// pass's unused bindings still named the destroyed cluster and bound images, and lavapipe
+/// takes a reference on every binding of a bound set, docs/PLATFORM.md), and one through
+/// every knob, view and resize, each run twice with glibc's heap checks on
+/// (`libc_malloc_debug`, `MALLOC_CHECK_=3`, freed memory overwritten): every run exits 0 and
+/// a script's runs write one screenshot. (`tests/lavapipe_stale_descriptor.rs` is the
+/// driver's fault alone; docs/measurements.md, "Viewer soak", the 300-run loop.)
+#[test]
+fn scripted_runs_repeat_without_a_memory_fault() {
+    let x = Xvfb::start();
+    let dir = temp_dir("viewer-soak");
+    let debug = "/lib/x86_64-linux-gnu/libc_malloc_debug.so.0";
+    let mut env = vec![("MALLOC_CHECK_", "3"), ("MALLOC_PERTURB_", "165")];
+    if Path::new(debug).exists() {
+        env.push(("LD_PRELOAD", debug));
+    }
+    for (name, keys) in [
+        ("issue", "v,v,c,c,c,c,resize:320x180,orbit:40:0,view:normal"),
+        (
+            "every",
+            "c,view:bound,c,c,view:tiles,c,],[,b,p,view:lights,resize:200x120,l,k,v,r,view:lit",
+        ),
+    ] {
+        let mut shots = Vec::new();
+        for k in 0..2 {
+            let shot = dir.path().join(format!("{name}-{k}.png"));
+            let mut args = SIZE.to_vec();
+            args.extend(["--frames", "20", "--keys", keys]);
+            args.extend(["--screenshot", shot.to_str().unwrap()]);
+            let run = x.view_with(&args, &env);
+            ok(&run);
+            shots.push(png(&shot));
+        }
+        assert_eq!(max_diff(&shots[0], &shots[1]), 0, "{name}: the runs differ");
     }
 }

@@ -870,8 +870,12 @@ impl<'s> Shared<'s> {
         // by time.
         let (first, near) = select(&keeping);
         let within_noise: Vec<String> = near.iter().map(|&i| keeping[i].label.clone()).collect();
-        let mut order: Vec<usize> = vec![first];
-        order.extend(near.iter().copied().filter(|&i| i != first));
+        // (None keep E: nothing is ordered, and the refusal or the explicit knobs follow.)
+        let mut order: Vec<usize> = Vec::new();
+        if !keeping.is_empty() {
+            order.push(first);
+            order.extend(near.iter().copied().filter(|&i| i != first));
+        }
         let rest: Vec<usize> = (0..keeping.len()).filter(|i| !order.contains(i)).collect();
         order.extend(rest);
         let keeping: Vec<&Candidate> = order.into_iter().map(|i| keeping[i]).collect();

@@ -15,9 +15,10 @@ pub type Defines = Vec<(String, String)>;
 /// Every pipeline a renderer has built, and the SPIR-V they came from.
 #[derive(Default)]
 pub struct PipelineCache {
-    spirv: HashMap<(&'static str, Defines), Vec<u32>>,
+    spirv: HashMap<(&'static str, Defines), std::sync::Arc<Vec<u32>>>,
     pipelines: HashMap<(&'static str, Defines), vk::Pipeline>,
-    /// GLSL compilations so far.
+    /// Shader variants this cache has needed so far (compiled by glslang, or taken from the
+    /// process's SPIR-V cache, [`shader::compiled`]): a steady state needs none.
     pub compiles: u64,
     /// Pipelines created so far.
     pub pipelines_built: u64,
@@ -30,10 +31,15 @@ impl PipelineCache {
         if !self.spirv.contains_key(&key) {
             log::debug!("compiling {file} with {defines:?}");
             let t0 = std::time::Instant::now();
-            let code = shader::compile(file, defines)?;
+            let (code, compiled) = shader::compiled(file, defines)?;
             self.compiles += 1;
             log::info!(
-                "compiled {file} ({} defines, {} bytes of SPIR-V) in {:.0} ms",
+                "{} {file} ({} defines, {} bytes of SPIR-V) in {:.0} ms",
+                if compiled {
+                    "compiled"
+                } else {
+                    "took from the process's SPIR-V cache"
+                },
                 defines.len(),
                 4 * code.len(),
                 t0.elapsed().as_secs_f64() * 1e3

@@ -32,6 +32,47 @@ pub fn compile(file: &str, defines: &[(String, String)]) -> Result<Vec<u32>> {
     compile_source(file, text, defines)
 }
 
+/// Variants the process keeps compiled ([`compiled`]): more than any frame or plan uses at
+/// once, few enough to stay a few megabytes.
+pub const PROCESS_CACHE_VARIANTS: usize = 64;
+
+/// One of [`SOURCES`] with `defines`, compiled once per process: SPIR-V depends on the
+/// embedded source and the defines alone, so every renderer of the process (the planner's
+/// anchor and probe, a host's second renderer, a test's many) shares it. Returns the
+/// SPIR-V and whether glslang ran now. Holds at most [`PROCESS_CACHE_VARIANTS`], the oldest
+/// dropped first.
+pub fn compiled(
+    file: &str,
+    defines: &[(String, String)],
+) -> Result<(std::sync::Arc<Vec<u32>>, bool)> {
+    use std::collections::VecDeque;
+    use std::sync::{Arc, Mutex, OnceLock};
+    type Key = (String, Vec<(String, String)>);
+    static CACHE: OnceLock<Mutex<VecDeque<(Key, Arc<Vec<u32>>)>>> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(VecDeque::new()));
+    let key: Key = (file.to_string(), defines.to_vec());
+    // A poisoned lock only means another thread panicked while holding it: the entries are
+    // whole either way.
+    let found = {
+        let c = cache.lock().unwrap_or_else(|p| p.into_inner());
+        c.iter().find(|(k, _)| *k == key).map(|(_, v)| v.clone())
+    };
+    if let Some(code) = found {
+        return Ok((code, false));
+    }
+    // Compiled outside the lock: two threads may both compile one variant, never wait on
+    // each other's.
+    let code = Arc::new(compile(file, defines)?);
+    let mut c = cache.lock().unwrap_or_else(|p| p.into_inner());
+    if !c.iter().any(|(k, _)| *k == key) {
+        if c.len() >= PROCESS_CACHE_VARIANTS {
+            c.pop_front();
+        }
+        c.push_back((key, code.clone()));
+    }
+    Ok((code, true))
+}
+
 /// Compile GLSL text named `file` (its extension picks the stage).
 pub fn compile_source(file: &str, text: &str, defines: &[(String, String)]) -> Result<Vec<u32>> {
     let fail = |message: String| Error::ShaderCompile {
