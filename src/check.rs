@@ -328,47 +328,174 @@ pub fn check(ctx: &Context, scene: &Scene) -> Result<CheckReport> {
 
 /// [`check`] with a tolerance scale and a progress callback.
 pub fn check_with(ctx: &Context, scene: &Scene, options: &CheckOptions<'_>) -> Result<CheckReport> {
-    scene.validate("scene")?;
-    if !(options.tolerance_scale.is_finite() && options.tolerance_scale >= 0.0) {
-        return Err(crate::Error::Invalid(format!(
-            "tolerance scale {} must be finite and >= 0",
-            options.tolerance_scale
-        )));
+    Checker::default().check(ctx, scene, options)
+}
+
+/// Checks of frames that share one exact image: one scene, size and camera rendered with
+/// other culling, budgets, far field or G-buffer knobs. [`check`] computes the f64 reference
+/// each time; a `Checker` keeps the last one and reuses it while the exact image is the same
+/// (its knob models computed together, a superset serving every knob), so six culling modes
+/// of one scene cost one reference, not six (the tests; `tools::max_error::audit`).
+#[derive(Default)]
+pub struct Checker {
+    last: Option<Kept>,
+    /// References computed so far.
+    pub references: u64,
+}
+
+/// The reference a [`Checker`] keeps, what it was made for, and the last relights of it
+/// (with the key of the G-buffer they read).
+struct Kept {
+    key: u64,
+    needs: Needs,
+    reference: ReferenceImage,
+    relit: Option<(u64, Vec<Option<crate::light_tree::TreeSum>>)>,
+}
+
+impl Checker {
+    /// [`check_with`], with the reference of an earlier call where the exact image is the
+    /// same (the scene as it would be without its culling, budget and knob settings, the
+    /// reference method, the sampled pixels) and it holds every knob model this frame needs.
+    pub fn check(
+        &mut self,
+        ctx: &Context,
+        scene: &Scene,
+        options: &CheckOptions<'_>,
+    ) -> Result<CheckReport> {
+        scene.validate("scene")?;
+        if !(options.tolerance_scale.is_finite() && options.tolerance_scale >= 0.0) {
+            return Err(crate::Error::Invalid(format!(
+                "tolerance scale {} must be finite and >= 0",
+                options.tolerance_scale
+            )));
+        }
+        if options.sample == Some(0) {
+            return Err(crate::Error::Invalid(
+                "--sample 0 compares no pixel: give N >= 1 (or leave it out to compare every \
+                 pixel)"
+                    .into(),
+            ));
+        }
+        let frame = Frame::new(scene);
+        let out = render_frame(
+            ctx,
+            &frame,
+            &RenderOptions {
+                read_gbuffer: true,
+                lighting_repeats: 1,
+            },
+        )?;
+        let mut settings = CheckSettings::for_frame(&frame).scaled(options.tolerance_scale);
+        settings.reference = options.reference;
+        settings.max_error = scene.render.max_error;
+        let mask = options.sample.map(|n| sample_mask(&out, n));
+        if mask.as_ref().is_some_and(|m| !m.contains(&true)) {
+            // A verdict over no pixel would pass anything.
+            return Err(crate::Error::Invalid(
+                "--sample: the frame has no pixel lit per fragment to sample (nothing to \
+                 compare); check it without --sample"
+                    .into(),
+            ));
+        }
+        let mask = mask.as_deref();
+        let method = reference_method(&frame, &settings, mask);
+        let key = exact_image_key(scene, &settings, method, mask);
+        let needed = settings.needs;
+        let reuse = self
+            .last
+            .as_ref()
+            .is_some_and(|k| k.key == key && k.needs.union(&needed) == k.needs);
+        if !reuse {
+            // What the kept one computed too, where the image is the same.
+            let needs = match &self.last {
+                Some(k) if k.key == key => k.needs.union(&needed),
+                _ => needed,
+            };
+            let mut s = settings;
+            s.needs = needs;
+            let reference = reference_with(&frame, &s, method, options.progress, mask);
+            self.references += 1;
+            self.last = Some(Kept {
+                key,
+                needs,
+                reference,
+                relit: None,
+            });
+        }
+        let Some(kept) = self.last.as_mut() else {
+            return Err(crate::Error::Invalid("check: no reference".into()));
+        };
+        // The relights read the G-buffer, which culling does not change: kept while it is
+        // the same (and the lighting precision, which decides whether and how it relights).
+        let g = gbuffer_key(&out, frame.knobs.precision);
+        if kept.relit.as_ref().is_none_or(|(k, _)| *k != g) {
+            let r = relights(&frame, &out, &settings, kept.reference.method, mask);
+            kept.relit = Some((g, r));
+        }
+        let relit = kept.relit.as_ref().map_or(&[][..], |(_, r)| r.as_slice());
+        Ok(compare_relit(
+            &frame,
+            &out,
+            &settings,
+            &kept.reference,
+            mask,
+            relit,
+        ))
     }
-    if options.sample == Some(0) {
-        return Err(crate::Error::Invalid(
-            "--sample 0 compares no pixel: give N >= 1 (or leave it out to compare every pixel)"
-                .into(),
-        ));
+}
+
+/// The G-buffer a relight reads (positions, normals, ids), and the precision, as a key.
+fn gbuffer_key(out: &RenderOutput, precision: crate::settings::Precision) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    if let Some(g) = &out.gbuffer {
+        let bytes =
+            |v: &[[f32; 4]]| -> Vec<u32> { v.iter().flatten().map(|x| x.to_bits()).collect() };
+        bytes(&g.position).hash(&mut h);
+        bytes(&g.normal).hash(&mut h);
+        g.ids.hash(&mut h);
     }
-    let frame = Frame::new(scene);
-    let out = render_frame(
-        ctx,
-        &frame,
-        &RenderOptions {
-            read_gbuffer: true,
-            lighting_repeats: 1,
-        },
-    )?;
-    let mut settings = CheckSettings::for_frame(&frame).scaled(options.tolerance_scale);
-    settings.reference = options.reference;
-    settings.max_error = scene.render.max_error;
-    let mask = options.sample.map(|n| sample_mask(&out, n));
-    if mask.as_ref().is_some_and(|m| !m.contains(&true)) {
-        // A verdict over no pixel would pass anything.
-        return Err(crate::Error::Invalid(
-            "--sample: the frame has no pixel lit per fragment to sample (nothing to compare); \
-             check it without --sample"
-                .into(),
-        ));
+    format!("{precision:?}").hash(&mut h);
+    h.finish()
+}
+
+/// What a frame's exact image depends on, as a key: the scene without the settings that
+/// change only how it is rendered (culling, budget, knobs, `max_error`), the reference's
+/// intervals (`eps`) and method, and the pixels it shades.
+fn exact_image_key(
+    scene: &Scene,
+    settings: &CheckSettings,
+    method: Method,
+    sample: Option<&[bool]>,
+) -> u64 {
+    use std::hash::Hasher;
+    struct Feed(std::collections::hash_map::DefaultHasher);
+    impl std::fmt::Write for Feed {
+        fn write_str(&mut self, s: &str) -> std::fmt::Result {
+            self.0.write(s.as_bytes());
+            Ok(())
+        }
     }
-    Ok(compare_with_progress(
-        &frame,
-        &out,
-        &settings,
-        options.progress,
-        mask.as_deref(),
-    ))
+    let mut s = scene.clone();
+    let r = &mut s.render;
+    let defaults = crate::scene::builtin_scene().render;
+    (r.culling, r.light_budget, r.knobs, r.max_error) = (
+        defaults.culling,
+        defaults.light_budget,
+        defaults.knobs,
+        None,
+    );
+    r.explicit.clear();
+    let mut feed = Feed(std::collections::hash_map::DefaultHasher::new());
+    // Debug writes every f64 exactly (shortest round trip): equal text, equal scenes.
+    let _ = std::fmt::write(
+        &mut feed,
+        format_args!(
+            "{:?} {:?} {:?} {:?}",
+            s, settings.eps_end_to_end, method, sample
+        ),
+    );
+    feed.0.finish()
 }
 
 /// `n` seeded random pixels among those the GPU lit per fragment (all of them if fewer).
@@ -490,6 +617,58 @@ pub fn compare_to(
     reference: &ReferenceImage,
     sample: Option<&[bool]>,
 ) -> CheckReport {
+    let relights = relights(frame, out, settings, reference.method, sample);
+    compare_relit(frame, out, settings, reference, sample, &relights)
+}
+
+/// The shading-only relight of each compared texel lit per fragment (`None` elsewhere): the
+/// f64 lighting of the GPU's own G-buffer position, normal and material, the lights summed
+/// by `method`, on every core (with a million lights it costs as much as the reference).
+/// It depends on the G-buffer, not on culling: a [`Checker`] keeps it.
+pub fn relights(
+    frame: &Frame,
+    out: &RenderOutput,
+    settings: &CheckSettings,
+    method: Method,
+    sample: Option<&[bool]>,
+) -> Vec<Option<crate::light_tree::TreeSum>> {
+    use rayon::prelude::*;
+    let g = out.gbuffer.as_ref();
+    let sum = LightSum::new(&frame.lights, method);
+    // f64 lighting never reads the f32 G-buffer (it rebuilds each surface in f64).
+    let relit = frame.knobs.precision != crate::settings::Precision::F64;
+    // The G-buffer the relight reads is already quantized: of the knobs, only f16 lighting
+    // moves the shading-only value.
+    let relight_needs = Needs {
+        f16: frame.knobs.precision == crate::settings::Precision::F16,
+        ..Needs::NONE
+    };
+    (0..out.hdr.len())
+        .into_par_iter()
+        .map(|i| {
+            let g = g.filter(|g| relit && g.lit_per_fragment(i))?;
+            if sample.is_some_and(|s| !s[i]) {
+                return None;
+            }
+            let m = frame.materials.get(g.ids[i][2] as usize)?;
+            let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
+            let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
+            let n = crate::math::normalize_or_zero(n);
+            let eps = settings.eps_shading;
+            Some(sum.shade_with(m, p, n, frame.specular, eps, &relight_needs))
+        })
+        .collect()
+}
+
+/// [`compare_to`] with the shading-only relights already made ([`relights`]).
+pub fn compare_relit(
+    frame: &Frame,
+    out: &RenderOutput,
+    settings: &CheckSettings,
+    reference: &ReferenceImage,
+    sample: Option<&[bool]>,
+    relights: &[Option<crate::light_tree::TreeSum>],
+) -> CheckReport {
     let eps_e2e = settings.eps_end_to_end;
     let w = frame.width;
     let mut e2e = ErrorStats::default();
@@ -516,38 +695,9 @@ pub fn compare_to(
     let (mut lit, mut evaluated) = (0u64, 0u64);
     let plain_lights = frame.non_ambient_lights() as u64;
     let far_field = out.culling.is_some_and(|p| p.far_field);
-    // Lights with a range are visited only where they reach (exactly the same sum); the
-    // shading-only relight sums the lights as the reference did.
-    let sum = LightSum::new(&frame.lights, reference.method);
     let mut bound_max = reference.bound_max;
-    // The shading-only relight of every compared texel, on every core (with a million lights
-    // it costs as much as the reference image).
     let relit = frame.knobs.precision != crate::settings::Precision::F64;
-    // The G-buffer the relight reads is already quantized: of the knobs, only f16 lighting
-    // moves the shading-only value.
     let ledger = LedgerRules::new(frame, out, settings.knob_scale);
-    let relight_needs = Needs {
-        f16: ledger.knobs.f16,
-        ..Needs::NONE
-    };
-    let relights: Vec<Option<crate::light_tree::TreeSum>> = {
-        use rayon::prelude::*;
-        (0..out.hdr.len())
-            .into_par_iter()
-            .map(|i| {
-                let g = g.filter(|g| relit && g.lit_per_fragment(i))?;
-                if sample.is_some_and(|s| !s[i]) {
-                    return None;
-                }
-                let m = frame.materials.get(g.ids[i][2] as usize)?;
-                let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
-                let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
-                let n = crate::math::normalize_or_zero(n);
-                let eps = settings.eps_shading;
-                Some(sum.shade_with(m, p, n, frame.specular, eps, &relight_needs))
-            })
-            .collect()
-    };
     for (i, (gpu, r)) in out.hdr.iter().zip(&reference.pixels).enumerate() {
         let xy = (i as u32 % w, i as u32 / w);
         let seed = i as u64;

@@ -110,6 +110,22 @@ pub fn write_image(path: &Path, width: u32, height: u32, hdr: &[[f32; 4]]) -> Re
     write_all_or_nothing(&[(path.to_path_buf(), bytes)])
 }
 
+/// The folder the crate keeps what it can compute again (the cost model's calibration,
+/// compiled SPIR-V): `$DEFERRED_PHONG_CACHE`, else `$XDG_CACHE_HOME/deferred-phong`, else
+/// `$HOME/.cache/deferred-phong` (`None` without any of them, or with
+/// `DEFERRED_PHONG_CACHE` set empty: nothing is kept).
+pub fn cache_dir() -> Option<PathBuf> {
+    if std::env::var_os("DEFERRED_PHONG_CACHE").is_some_and(|v| v.is_empty()) {
+        return None;
+    }
+    let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
+    var("DEFERRED_PHONG_CACHE").map(PathBuf::from).or_else(|| {
+        var("XDG_CACHE_HOME")
+            .map(|d| PathBuf::from(d).join("deferred-phong"))
+            .or_else(|| var("HOME").map(|h| PathBuf::from(h).join(".cache/deferred-phong")))
+    })
+}
+
 /// Write `bytes` to `path` through a temporary file (see [`write_all_or_nothing`]).
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     write_all_or_nothing(&[(path.to_path_buf(), bytes.to_vec())])

@@ -7,7 +7,13 @@
 mod common;
 
 use common::*;
-use deferred_phong::check::check;
+use deferred_phong::check::{check, CheckOptions, CheckReport, Checker};
+
+/// `check` through one reference per exact image: the scenes a test checks differ in
+/// their culling, budget and far field, not in the image they approximate.
+fn checked(checker: &mut Checker, ctx: &deferred_phong::vk::Context, s: &Scene) -> CheckReport {
+    checker.check(ctx, s, &CheckOptions::default()).unwrap()
+}
 use deferred_phong::renderer::{render, RenderOptions, RenderOutput};
 use deferred_phong::scene::{Culling, LightBudget, Scene};
 
@@ -98,6 +104,7 @@ fn tiled_cutoff_sampled(
 fn culled_images_pass_check_and_the_bound_covers_the_error() {
     use deferred_phong::scene::SpecularModel;
     let ctx = ctx();
+    let mut checker = Checker::default();
     // Both specular models: the bound's specular factor has a cone argument for each.
     for (culling, specular) in [
         (Culling::Tiled, SpecularModel::Phong),
@@ -110,7 +117,7 @@ fn culled_images_pass_check_and_the_bound_covers_the_error() {
         ] {
             let mut s = with(many(300, "point"), culling, budget);
             s.render.specular = specular;
-            let r = check(&ctx, &s).unwrap();
+            let r = checked(&mut checker, &ctx, &s);
             let c = &r.culling;
             println!("{culling:?} {specular:?} {budget:?}: {}", r.to_json());
             assert!(
@@ -170,6 +177,7 @@ fn exact_culling_of_spot_lights_equals_brute_force() {
         &RenderOptions::default(),
     )
     .unwrap();
+    let mut checker = Checker::default();
     for culling in [Culling::Tiled, Culling::Clustered] {
         let s = with(base.clone(), culling, LightBudget::Error(0.0));
         let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
@@ -186,7 +194,7 @@ fn exact_culling_of_spot_lights_equals_brute_force() {
         );
         let d = max_rel_diff(&out, &brute);
         assert!(d < 1e-4, "{culling:?}: differs from brute force by {d}");
-        let r = check(&ctx, &s).unwrap();
+        let r = checked(&mut checker, &ctx, &s);
         assert!(r.pass && r.culling.bound_max == 0.0, "{}", r.to_json());
     }
     assert_clean(ctx);
@@ -471,14 +479,16 @@ fn the_far_field_keeps_the_bound_and_evaluates_fewer_lights() {
     };
     // (far field off, then on) for tiled Phong; on alone for the others
     let mut lights = Vec::new();
+    let mut checker = Checker::default();
     for (culling, specular, far, eps) in [
+        // The Phong cases together: they share one reference.
         (Culling::Tiled, SpecularModel::Phong, false, eps),
         (Culling::Tiled, SpecularModel::Phong, true, eps),
-        (Culling::Tiled, SpecularModel::Blinn, true, eps),
         (Culling::Clustered, SpecularModel::Phong, true, eps),
+        (Culling::Tiled, SpecularModel::Blinn, true, eps),
     ] {
         let s = cloud(far, culling, specular, eps);
-        let r = check(&ctx, &s).unwrap();
+        let r = checked(&mut checker, &ctx, &s);
         println!("{culling:?} {specular:?} far {far}: {}", r.to_json());
         assert!(r.pass, "{culling:?} far {far}: {}", r.to_json());
         assert_eq!(r.culling.bound_violations, 0);
@@ -549,7 +559,8 @@ fn the_light_hierarchy_keeps_the_bound() {
         deferred_phong::scene::SpecularModel::Phong,
         eps,
     );
-    let r = check(&ctx, &s).unwrap();
+    let mut checker = Checker::default();
+    let r = checked(&mut checker, &ctx, &s);
     println!("tree: {}", r.to_json());
     assert!(r.pass, "{}", r.to_json());
     assert_eq!(r.culling.bound_violations, 0);
@@ -558,7 +569,8 @@ fn the_light_hierarchy_keeps_the_bound() {
     // clustered: the walk runs per depth slice
     let mut clustered = s.clone();
     clustered.render.culling = Culling::Clustered;
-    let rc = check(&ctx, &clustered).unwrap();
+    let rc = checked(&mut checker, &ctx, &clustered);
+    assert_eq!(checker.references, 1, "one reference for both");
     assert!(rc.pass, "clustered: {}", rc.to_json());
     assert_eq!(rc.culling.bound_violations, 0);
     assert!(

@@ -249,8 +249,8 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
             .unwrap_or_default();
         let cull = match image.culling {
             Some(_) => format!(
-                ", culling {culling} (certified bound {:.3e})",
-                image.bound_max()
+                ", culling {culling} (certified bound {})",
+                deferred_phong::math::plain_digits(image.bound_max() as f64, 3)
             ),
             None => ", culling none".into(),
         };

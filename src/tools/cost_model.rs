@@ -329,15 +329,9 @@ impl Source {
     }
 }
 
-/// The default cache folder: `$DEFERRED_PHONG_CACHE`, else `$XDG_CACHE_HOME/deferred-phong`,
-/// else `$HOME/.cache/deferred-phong` (`None` without any of them).
+/// The default cache folder ([`crate::output::cache_dir`]).
 pub fn default_cache_dir() -> Option<PathBuf> {
-    let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
-    var("DEFERRED_PHONG_CACHE").map(PathBuf::from).or_else(|| {
-        var("XDG_CACHE_HOME")
-            .map(|d| PathBuf::from(d).join("deferred-phong"))
-            .or_else(|| var("HOME").map(|h| PathBuf::from(h).join(".cache/deferred-phong")))
-    })
+    crate::output::cache_dir()
 }
 
 /// One calibration frame's times (ms): G-buffer, culling, fastest lighting dispatch; and

@@ -1015,6 +1015,8 @@ pub fn audit(
 ) -> Result<Vec<Audit>> {
     let choices = choose_each(ctx, scene, es, options)?;
     let mut out = Vec::with_capacity(es.len());
+    // Every choice renders the one scene: one f64 reference for all of them.
+    let mut checker = crate::check::Checker::default();
     for (&e, choice) in es.iter().zip(choices) {
         let mut a = Audit {
             max_error: e.name(),
@@ -1030,11 +1032,8 @@ pub fn audit(
             Ok(c) => {
                 let mut planned = c.apply(scene);
                 planned.render.max_error = Some(e);
-                let report = crate::check::check_with(
-                    ctx,
-                    &planned,
-                    &crate::check::CheckOptions::default(),
-                )?;
+                let report =
+                    checker.check(ctx, &planned, &crate::check::CheckOptions::default())?;
                 let m = report
                     .max_error
                     .ok_or_else(|| Error::Invalid("check measured no max_error".into()))?;

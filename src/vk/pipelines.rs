@@ -38,7 +38,7 @@ impl PipelineCache {
                 if compiled {
                     "compiled"
                 } else {
-                    "took from the process's SPIR-V cache"
+                    "took from the SPIR-V cache"
                 },
                 defines.len(),
                 4 * code.len(),

@@ -36,11 +36,13 @@ pub fn compile(file: &str, defines: &[(String, String)]) -> Result<Vec<u32>> {
 /// once, few enough to stay a few megabytes.
 pub const PROCESS_CACHE_VARIANTS: usize = 64;
 
-/// One of [`SOURCES`] with `defines`, compiled once per process: SPIR-V depends on the
-/// embedded source and the defines alone, so every renderer of the process (the planner's
-/// anchor and probe, a host's second renderer, a test's many) shares it. Returns the
-/// SPIR-V and whether glslang ran now. Holds at most [`PROCESS_CACHE_VARIANTS`], the oldest
-/// dropped first.
+/// One of [`SOURCES`] with `defines`, compiled once: SPIR-V depends on the embedded
+/// sources and the defines alone, so every renderer of the process (the planner's anchor
+/// and probe, a host's second renderer, a test's many) shares it, and every later process
+/// reads it from the cache folder (`crate::output::cache_dir`, `spirv/`; each file holds
+/// its whole key, so a changed source or define is a miss). Returns the SPIR-V and whether
+/// glslang ran now. The process keeps at most [`PROCESS_CACHE_VARIANTS`], the folder
+/// [`DISK_CACHE_VARIANTS`], the oldest dropped first.
 pub fn compiled(
     file: &str,
     defines: &[(String, String)],
@@ -61,8 +63,16 @@ pub fn compiled(
         return Ok((code, false));
     }
     // Compiled outside the lock: two threads may both compile one variant, never wait on
-    // each other's.
-    let code = Arc::new(compile(file, defines)?);
+    // each other's. Another process may have compiled it already (the disk cache).
+    let key_text = disk_key(file, defines);
+    let (code, compiled) = match read_disk(&key_text) {
+        Some(code) => (Arc::new(code), false),
+        None => {
+            let code = compile(file, defines)?;
+            write_disk(&key_text, &code);
+            (Arc::new(code), true)
+        }
+    };
     let mut c = cache.lock().unwrap_or_else(|p| p.into_inner());
     if !c.iter().any(|(k, _)| *k == key) {
         if c.len() >= PROCESS_CACHE_VARIANTS {
@@ -70,7 +80,100 @@ pub fn compiled(
         }
         c.push_back((key, code.clone()));
     }
-    Ok((code, true))
+    Ok((code, compiled))
+}
+
+/// SPIR-V files the disk cache keeps at most (the oldest go first): a few megabytes.
+pub const DISK_CACHE_VARIANTS: usize = 256;
+
+/// What a compiled variant depends on, as text: the crate's version, every GLSL source (a
+/// change to any include changes it), the file and its defines. The disk cache stores it in
+/// each file and compares it whole on reading, so a hash collision cannot return another
+/// variant's SPIR-V.
+fn disk_key(file: &str, defines: &[(String, String)]) -> String {
+    let mut sources = 0xcbf2_9ce4_8422_2325u64;
+    for (name, text) in SOURCES {
+        sources = fnv1a(sources, name.as_bytes());
+        sources = fnv1a(sources, text.as_bytes());
+    }
+    let d: Vec<String> = defines.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    format!(
+        "deferred-phong {} glsl {sources:016x} {file} {}",
+        env!("CARGO_PKG_VERSION"),
+        d.join(" ")
+    )
+}
+
+/// 64-bit FNV-1a, continued from `h`: stable across processes and Rust versions (the disk
+/// cache's file names).
+fn fnv1a(mut h: u64, bytes: &[u8]) -> u64 {
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// The disk cache's file for `key` (`None` without a cache folder).
+fn disk_path(key: &str) -> Option<std::path::PathBuf> {
+    let h = fnv1a(0xcbf2_9ce4_8422_2325, key.as_bytes());
+    Some(
+        crate::output::cache_dir()?
+            .join("spirv")
+            .join(format!("{h:016x}.spv")),
+    )
+}
+
+const DISK_MAGIC: &[u8] = b"deferred-phong SPIR-V 1\n";
+
+/// The SPIR-V of `key` from the disk cache, if a file holds exactly that key and whole
+/// SPIR-V (its magic number); anything else is a miss, never an error.
+fn read_disk(key: &str) -> Option<Vec<u32>> {
+    let bytes = std::fs::read(disk_path(key)?).ok()?;
+    let rest = bytes.strip_prefix(DISK_MAGIC)?;
+    let n = u32::from_le_bytes(rest.get(..4)?.try_into().ok()?) as usize;
+    let (stored, code) = (rest.get(4..4 + n)?, rest.get(4 + n..)?);
+    if stored != key.as_bytes() || code.len() % 4 != 0 || code.len() < 20 {
+        return None;
+    }
+    let words: Vec<u32> = code
+        .chunks_exact(4)
+        .map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]))
+        .collect();
+    // SPIR-V's magic number: a truncated or foreign file is a miss.
+    (words[0] == 0x0723_0203).then_some(words)
+}
+
+/// Keep `code` for `key` on disk (written whole or not at all), the oldest files dropped
+/// beyond [`DISK_CACHE_VARIANTS`]. A folder that cannot be written only costs the next
+/// process a compile.
+fn write_disk(key: &str, code: &[u32]) {
+    let Some(path) = disk_path(key) else { return };
+    let mut bytes = DISK_MAGIC.to_vec();
+    bytes.extend_from_slice(&(key.len() as u32).to_le_bytes());
+    bytes.extend_from_slice(key.as_bytes());
+    for w in code {
+        bytes.extend_from_slice(&w.to_le_bytes());
+    }
+    if let Err(e) = crate::output::write_atomically(&path, &bytes) {
+        log::debug!("SPIR-V not cached on disk: {e}");
+        return;
+    }
+    let Some(dir) = path.parent() else { return };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let mut files: Vec<(std::time::SystemTime, std::path::PathBuf)> = entries
+        .flatten()
+        .filter(|e| e.path().extension().is_some_and(|x| x == "spv"))
+        .filter_map(|e| Some((e.metadata().ok()?.modified().ok()?, e.path())))
+        .collect();
+    if files.len() > DISK_CACHE_VARIANTS {
+        files.sort();
+        for (_, p) in &files[..files.len() - DISK_CACHE_VARIANTS] {
+            let _ = std::fs::remove_file(p);
+        }
+    }
 }
 
 /// Compile GLSL text named `file` (its extension picks the stage).
