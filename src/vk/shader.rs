@@ -50,7 +50,8 @@ pub fn compiled(
     use std::collections::VecDeque;
     use std::sync::{Arc, Mutex, OnceLock};
     type Key = (String, Vec<(String, String)>);
-    static CACHE: OnceLock<Mutex<VecDeque<(Key, Arc<Vec<u32>>)>>> = OnceLock::new();
+    type Entries = VecDeque<(Key, Arc<Vec<u32>>)>;
+    static CACHE: OnceLock<Mutex<Entries>> = OnceLock::new();
     let cache = CACHE.get_or_init(|| Mutex::new(VecDeque::new()));
     let key: Key = (file.to_string(), defines.to_vec());
     // A poisoned lock only means another thread panicked while holding it: the entries are
