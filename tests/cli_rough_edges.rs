@@ -192,7 +192,7 @@ fn verbose_says_device_plan_culling_compiles_and_pass_times() {
         "info: device: ",
         "info: plan: ",
         "info: culling: ",
-        "info: compiled ",
+        "info: shader ",
         "gbuffer ",
         "lighting ",
     ] {
@@ -206,7 +206,7 @@ fn verbose_says_device_plan_culling_compiles_and_pass_times() {
         "info: device: ",
         "info: plan: ",
         "info: culling: ",
-        "info: compiled ",
+        "info: shader ",
     ] {
         assert!(err.contains(want), "check -v lacks {want:?}:\n{err}");
     }

@@ -314,7 +314,7 @@ fn an_error_no_configuration_keeps_is_refused_with_the_smallest_that_is() {
     .unwrap_err()
     .to_string();
     assert!(
-        e.starts_with("max_error 0.000000000001: cannot be kept")
+        e.starts_with("max_error 1e-12: cannot be kept")
             && e.contains("the smallest error any configuration keeps here is"),
         "{e}"
     );
@@ -443,7 +443,7 @@ fn sweep_marks_what_max_error_picks() {
     let csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
     let header = csv.lines().next().unwrap();
     assert!(
-        header.ends_with("share_1/64,share_8bit,share_0.000000000001,error"),
+        header.ends_with("share_1/64,share_8bit,share_1e-12,error"),
         "{header}"
     );
     let json: serde_json::Value =

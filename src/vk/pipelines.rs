@@ -33,16 +33,15 @@ impl PipelineCache {
             let t0 = std::time::Instant::now();
             let (code, compiled) = shader::compiled(file, defines)?;
             self.compiles += 1;
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
             log::info!(
-                "{} {file} ({} defines, {} bytes of SPIR-V) in {:.0} ms",
-                if compiled {
-                    "compiled"
-                } else {
-                    "took from the SPIR-V cache"
-                },
+                "shader {file} ({} defines, {} bytes of SPIR-V): {}",
                 defines.len(),
                 4 * code.len(),
-                t0.elapsed().as_secs_f64() * 1e3
+                match compiled {
+                    true => format!("compiled in {ms:.0} ms"),
+                    false => format!("from the SPIR-V cache in {ms:.0} ms"),
+                }
             );
             self.spirv.insert(key.clone(), code);
         }
