@@ -418,13 +418,15 @@ fn bench_many_lights_prints_one_line_per_configuration() {
     let run = cli()
         .args([
             "bench",
-            "--many-lights",
+            "many-lights",
             "--counts",
             "100,200",
             "--sample",
             "20",
             "--brute-max-evals",
-            "30000000",
+            "2000000",
+            "--size",
+            "160x90",
             "--json",
         ])
         .output()
@@ -471,7 +473,7 @@ fn bench_many_lights_prints_one_line_per_configuration() {
                 <= l["bound_max"].as_f64().unwrap() + 1e-3,
             "{l}"
         );
-        // 100 lights x 640x360 is measured, 200 extrapolated from its rate
+        // 100 lights x 160x90 is measured, 200 extrapolated from its rate
         assert_eq!(l["brute_extrapolated"], l["lights"] == 200, "{l}");
         if l["variant"] == "range" {
             // exact culling by range: nothing certified, nothing lost
@@ -504,6 +506,17 @@ fn plan_prints_passes_attachments_defines_and_what_is_left_out() {
     assert!(
         text.contains("left out:") && text.contains("lighting.comp:"),
         "{text}"
+    );
+    // The budget in force, and what it promises.
+    let culled = cli()
+        .args(["plan", "--culling", "tiled", "--light-cutoff", "1/256"])
+        .output()
+        .unwrap();
+    let culled = String::from_utf8_lossy(&culled.stdout);
+    assert!(
+        culled.contains("budget: light_cutoff = 1/256: the anchors' rule")
+            && culled.contains("nothing is promised in advance"),
+        "{culled}"
     );
 }
 

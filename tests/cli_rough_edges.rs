@@ -431,3 +431,109 @@ fn the_sweep_header_names_the_scene_file_as_given() {
         "svg title or legend"
     );
 }
+
+/// What a new user typed (issue 29): each refused in one line that says what is wrong, in
+/// plain words, before anything is rendered or written.
+#[test]
+fn inputs_a_user_types_get_one_plain_line() {
+    let dir = temp_dir("inputs");
+    let d = dir.path();
+    let refused = |args: &[&str], want: &str| {
+        let run = cli().current_dir(d).args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&run.stderr).into_owned();
+        assert_eq!(run.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        for leak in ["os error", "entity not found", "[`", "unexpected argument"] {
+            assert!(!err.contains(leak), "{args:?}: {err}");
+        }
+        err
+    };
+    let small = ["--width", "16", "--height", "9"];
+    let with = |extra: &[&'static str]| -> Vec<&'static str> {
+        let mut v = vec!["render"];
+        v.extend(small);
+        v.extend(extra);
+        v
+    };
+    // Two outputs that are one file, by name, by the G-buffer's naming, through `..` and a
+    // symbolic link.
+    refused(
+        &with(&["--out", "same.png", "--heatmap", "same.png"]),
+        "are one file",
+    );
+    refused(
+        &with(&["--gbuffer", "g2", "--bound", "g2-position.exr"]),
+        "--bound",
+    );
+    std::fs::create_dir(d.join("sub")).unwrap();
+    std::os::unix::fs::symlink(d.join("sub"), d.join("link")).unwrap();
+    refused(
+        &with(&["--out", "sub/a.png", "--heatmap", "link/a.png"]),
+        "are one file",
+    );
+    refused(
+        &with(&["--out", "x/a.png", "--heatmap", "x/b/../a.png"]),
+        "are one file",
+    );
+    assert!(std::fs::read_dir(d.join("sub")).unwrap().next().is_none());
+    assert!(!d.join("same.png").exists() && !d.join("x").exists());
+    // A folder as the image.
+    refused(&["render", "--out", "."], "is a folder");
+    // Budgets that contradict each other, however they are typed.
+    refused(
+        &[
+            "plan",
+            "--set",
+            "light_error=1/256",
+            "--set",
+            "light_cutoff=0.01",
+        ],
+        "not both",
+    );
+    // Negative numbers reach the registry's message, not the argument parser's.
+    refused(&["render", "--width", "-160"], "width: -160");
+    refused(&["plan", "--max-error", "-1"], "max_error: -1 must be");
+    // check over no pixel.
+    refused(
+        &["check", "--sample", "0", "--width", "16", "--height", "9"],
+        "--sample 0",
+    );
+    // sweep --replot of a folder no sweep wrote.
+    refused(&["sweep", "--replot", "nowhere"], "no such file");
+    // Scene files: the table of a missing field, one number of segments, a missing mesh's
+    // object.
+    let scene = |name: &str, text: &str| {
+        std::fs::write(d.join(name), text).unwrap();
+        name.to_string()
+    };
+    let cam = scene(
+        "cam.toml",
+        "[render]\nwidth = 16\nheight = 9\n[camera]\ntarget = [0, 0, 0]\n",
+    );
+    refused(
+        &["plan", &cam],
+        "cam.toml:4:1: [camera] missing field `position`",
+    );
+    let body = "[camera]\nposition = [0, 2, 5]\ntarget = [0, 0, 0]\n[[material]]\nname = \"m\"\n";
+    let mesh = scene(
+        "mesh.toml",
+        &format!("{body}[[object]]\nmesh = \"nope.obj\"\n"),
+    );
+    refused(&["plan", &mesh], "object[0].mesh");
+    let two = scene(
+        "plane.toml",
+        &format!("{body}[[object]]\nprimitive = \"plane\"\nsegments = [4, 8]\n"),
+    );
+    refused(&["plan", &two], "a plane has N x N cells");
+    let one = scene(
+        "one.toml",
+        &format!("{body}[[object]]\nprimitive = \"plane\"\nsegments = 4\n"),
+    );
+    let run = cli().current_dir(d).args(["plan", &one]).output().unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}

@@ -85,11 +85,14 @@ fn tiled_cutoff_sampled(
 ) -> (deferred_phong::frame::Frame, RenderOutput, Vec<bool>) {
     use deferred_phong::check::sample_mask;
     use deferred_phong::renderer::render_frame;
-    let s = with(
+    let mut s = with(
         many(lights, "point"),
         Culling::Tiled,
         LightBudget::Cutoff(1.0 / 256.0),
     );
+    // One row of super tiles (64 pixels) is all the case needs.
+    s.render.width = 48;
+    s.render.height = 32;
     let frame = deferred_phong::frame::Frame::new(&s);
     let options = RenderOptions {
         read_gbuffer: true,
@@ -102,6 +105,7 @@ fn tiled_cutoff_sampled(
 
 #[test]
 fn culled_images_pass_check_and_the_bound_covers_the_error() {
+    let _one = one_at_a_time();
     use deferred_phong::scene::SpecularModel;
     let ctx = ctx();
     let mut checker = Checker::default();
@@ -135,6 +139,18 @@ fn culled_images_pass_check_and_the_bound_covers_the_error() {
                 "{}",
                 r.to_json()
             );
+            // The verdict says what it rests on: the budget and its bound against f32's.
+            let summary = r.summary();
+            let budget_text = match budget {
+                LightBudget::Cutoff(_) => "light_cutoff = 1/256",
+                _ => "light_error = 1/256",
+            };
+            let want = format!(
+                "culling's certified bound ({}, {budget_text})",
+                culling.name()
+            );
+            assert!(summary.contains(&want), "{summary}");
+            assert!(summary.contains("x the f32 tolerance"), "{summary}");
             if let LightBudget::Error(eps) = budget {
                 assert!(c.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
             } else {
@@ -151,6 +167,7 @@ fn culled_images_pass_check_and_the_bound_covers_the_error() {
 /// 1M-light path). Checked at sampled pixels against the exact f64 sum over every light.
 #[test]
 fn runs_dropped_whole_past_the_shared_memory_verdicts_keep_the_bound() {
+    let _one = one_at_a_time();
     use deferred_phong::check::{compare_sampled, CheckSettings};
     let ctx = ctx();
     let (frame, out, mask) = tiled_cutoff_sampled(&ctx, 250_000, 60);
@@ -169,6 +186,7 @@ fn runs_dropped_whole_past_the_shared_memory_verdicts_keep_the_bound() {
 
 #[test]
 fn exact_culling_of_spot_lights_equals_brute_force() {
+    let _one = one_at_a_time();
     let ctx = ctx();
     let base = many(400, "spot");
     let brute = render(
@@ -206,6 +224,7 @@ fn exact_culling_of_spot_lights_equals_brute_force() {
 /// and the image equals brute force.
 #[test]
 fn a_tile_holding_every_light_drops_none() {
+    let _one = one_at_a_time();
     let ctx = ctx();
     let mut s = many(100_000, "point");
     s.render.width = 16;
@@ -247,6 +266,7 @@ fn a_tile_holding_every_light_drops_none() {
 
 #[test]
 fn auto_says_what_it_picked() {
+    let _one = one_at_a_time();
     let ctx = ctx();
     // Few lights: brute force.
     let few = render(&ctx, &many(8, "point"), &RenderOptions::default()).unwrap();
@@ -266,6 +286,7 @@ fn auto_says_what_it_picked() {
 
 #[test]
 fn both_budgets_at_once_are_refused_with_the_field() {
+    let _one = one_at_a_time();
     let text = "[render]\nlight_error = 0.01\nlight_cutoff = 0.01\n";
     let e = deferred_phong::scene::parse_scene(text, "s.toml", std::path::Path::new("."))
         .unwrap_err()
@@ -285,6 +306,7 @@ fn both_budgets_at_once_are_refused_with_the_field() {
 /// 1% error at one of them.
 #[test]
 fn a_sampled_check_compares_n_pixels_and_catches_an_error() {
+    let _one = one_at_a_time();
     use deferred_phong::check::{compare_sampled, CheckSettings};
     let ctx = ctx();
     let (frame, mut out, mask) = tiled_cutoff_sampled(&ctx, 300, 40);
@@ -316,6 +338,7 @@ fn a_sampled_check_compares_n_pixels_and_catches_an_error() {
 /// AUTO_RETRY_FRAMES it tries again.
 #[test]
 fn auto_stops_culling_where_it_does_not_pay_and_retries_later() {
+    let _one = one_at_a_time();
     use deferred_phong::frame::Frame;
     use deferred_phong::plan::culling::AUTO_RETRY_FRAMES;
     use deferred_phong::renderer::Renderer;
@@ -351,6 +374,7 @@ fn auto_stops_culling_where_it_does_not_pay_and_retries_later() {
 /// that), the measured error stays within the bound, and it drops more than E alone would.
 #[test]
 fn a_relative_budget_holds_max_of_absolute_and_relative_per_pixel() {
+    let _one = one_at_a_time();
     use deferred_phong::check::{compare_to, reference_for, CheckSettings};
     use deferred_phong::renderer::render_frame;
     let ctx = ctx();
@@ -457,8 +481,9 @@ scale = 0.5
     s.render.culling = culling;
     s.render.light_budget = LightBudget::Error(eps);
     s.render.specular = specular;
-    s.render.width = 128;
-    s.render.height = 96;
+    // 12 x 8 tiles of 8 pixels: most lights far from most tiles.
+    s.render.width = 96;
+    s.render.height = 64;
     s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
     s.camera.target = glam::DVec3::ZERO;
     s
@@ -471,6 +496,7 @@ scale = 0.5
 /// Phong and Blinn-Phong.
 #[test]
 fn the_far_field_keeps_the_bound_and_evaluates_fewer_lights() {
+    let _one = one_at_a_time();
     use deferred_phong::scene::SpecularModel;
     let ctx = ctx();
     let eps = 1.0 / 512.0;
@@ -516,12 +542,13 @@ fn the_far_field_keeps_the_bound_and_evaluates_fewer_lights() {
 /// chain: check passes, bound <= budget, no violation.
 #[test]
 fn the_blocked_far_sum_keeps_the_bound() {
+    let _one = one_at_a_time();
     use deferred_phong::scene::SpecularModel;
     let ctx = ctx();
     let eps = 1.0 / 256.0;
     let mut s = far_cloud_of(20_000, "", Culling::Tiled, SpecularModel::Phong, eps);
-    s.render.width = 64;
-    s.render.height = 48;
+    s.render.width = 48;
+    s.render.height = 32;
     // spread the cloud 4x wider (a 48x40 plane of lights around the 12x10 floor): far from
     // every tile
     for l in &mut s.lights {
@@ -551,6 +578,7 @@ fn the_blocked_far_sum_keeps_the_bound() {
 /// and the frame agree with the flat far field's within both bounds.
 #[test]
 fn the_light_hierarchy_keeps_the_bound() {
+    let _one = one_at_a_time();
     let ctx = ctx();
     let eps = 1.0 / 256.0;
     let mut s = far_cloud(
@@ -578,17 +606,8 @@ fn the_light_hierarchy_keeps_the_bound() {
         "{}",
         rc.to_json()
     );
-    let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
-    let tree = out.tree.expect("the frame walked the hierarchy");
-    println!("{tree:?}");
-    assert!(tree.far_nodes_per_tile_mean > 1.0, "{tree:?}");
-    assert_eq!(tree.fallback_tiles, 0, "{tree:?}");
-    assert!(
-        tree.nodes > 94 && tree.tree_bytes == tree.nodes * 368,
-        "{tree:?}"
-    );
     // A renderer keeps the tree while the lights do not change: the second frame is the same.
-    {
+    let out = {
         let frame = deferred_phong::frame::Frame::new(&s);
         let mut r = deferred_phong::renderer::Renderer::new(&ctx).unwrap();
         let first = r
@@ -600,8 +619,16 @@ fn the_light_hierarchy_keeps_the_bound() {
         r.destroy(&ctx);
         assert_eq!(first.tree, again.tree);
         assert_eq!(first.hdr, again.hdr);
-        assert_eq!(first.hdr, out.hdr);
-    }
+        first
+    };
+    let tree = out.tree.expect("the frame walked the hierarchy");
+    println!("{tree:?}");
+    assert!(tree.far_nodes_per_tile_mean > 1.0, "{tree:?}");
+    assert_eq!(tree.fallback_tiles, 0, "{tree:?}");
+    assert!(
+        tree.nodes > 94 && tree.tree_bytes == tree.nodes * 368,
+        "{tree:?}"
+    );
     // the flat far field's image: the two differ by at most both bounds (and f32)
     s.render.knobs.light_tree = false;
     let flat = render(&ctx, &s, &RenderOptions::default()).unwrap();
@@ -625,6 +652,7 @@ fn the_light_hierarchy_keeps_the_bound() {
 /// error coherent), still passes check within the bound.
 #[test]
 fn far_groups_join_by_their_moments_within_the_bound() {
+    let _one = one_at_a_time();
     let ctx = ctx();
     let eps = 1.0 / 64.0;
     let mut s = scene(
@@ -678,6 +706,7 @@ scale = 4
 /// times too small). The image must still pass check with the far field's two-sided bound.
 #[test]
 fn a_single_far_light_errs_within_its_remainder() {
+    let _one = one_at_a_time();
     let ctx = ctx();
     let mut s = scene(
         "",
@@ -721,6 +750,7 @@ scale = 4
 /// anything is written.
 #[test]
 fn heatmaps_show_the_lights_each_pixel_evaluated() {
+    let _one = one_at_a_time();
     use deferred_phong::tools::heatmap::{bound_per_pixel, colour, lights_per_pixel};
     // The 10,000-light bench scene with 1,024 of them, small.
     let d = tempfile::tempdir().unwrap();

@@ -5,11 +5,12 @@
 
 mod common;
 
-use common::{assert_clean, cli, ctx};
+use common::{assert_clean, cli, ctx, one_at_a_time};
 use deferred_phong::tools::stress::{catalogue, run};
 
 #[test]
 fn every_stress_case_behaves() {
+    let _one = one_at_a_time();
     let ctx = ctx();
     let cases = catalogue();
     assert!(cases.len() >= 40, "only {} cases", cases.len());
@@ -26,6 +27,7 @@ fn every_stress_case_behaves() {
 /// are beyond what f32 resolves). Through the command line, which exits 1 on a broken claim.
 #[test]
 fn no_plan_breaks_its_claim_on_the_catalogue() {
+    let _one = one_at_a_time();
     let cache = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("stress-cost-model");
     let run = cli()
         .args(["stress", "--json", "--max-error", "1/256,8bit,1e-7"])
@@ -57,6 +59,7 @@ fn no_plan_breaks_its_claim_on_the_catalogue() {
 
 #[test]
 fn the_stress_command_prints_every_case_and_exits_0() {
+    let _one = one_at_a_time();
     let run = cli()
         .args(["stress", "--json", "--validate"])
         .output()
@@ -77,6 +80,7 @@ fn the_stress_command_prints_every_case_and_exits_0() {
 
 #[test]
 fn a_case_that_misbehaves_is_reported() {
+    let _one = one_at_a_time();
     use deferred_phong::tools::stress::{Case, Expect, Property};
     let scene = |body: &str| {
         format!(

@@ -97,8 +97,26 @@ pub struct ManyLights {
     /// One JSON line per (count, variant, configuration) instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// The frame's size, WxH (default the family's 640x360; the documented numbers are
+    /// measured there).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
     #[command(flatten)]
     pub device: DeviceArgs,
+}
+
+/// `WxH`, each side 1 to 16384.
+fn parse_size(text: &str) -> std::result::Result<(u32, u32), String> {
+    let (w, h) = text
+        .split_once('x')
+        .ok_or_else(|| format!("{text:?} is not WxH (e.g. 160x90)"))?;
+    let side = |t: &str| match t.trim().parse::<u32>() {
+        Ok(v) if (1..=16384).contains(&v) => Ok(v),
+        _ => Err(format!(
+            "{text:?}: each side must be a whole number from 1 to 16384"
+        )),
+    };
+    Ok((side(w)?, side(h)?))
 }
 
 #[derive(ClapArgs, Clone)]
@@ -193,6 +211,7 @@ impl Legacy {
                 sample: self.sample,
                 brute_max_evals: self.brute_max_evals,
                 json,
+                size: None,
                 device,
             })
         } else if self.specialization {
@@ -315,6 +334,7 @@ fn run_many_lights(ui: Ui, a: &ManyLights) -> Result<bool> {
         &ctx,
         &a.counts,
         &a.variants,
+        a.size,
         a.sample,
         a.brute_max_evals,
         |c| {

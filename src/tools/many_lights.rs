@@ -295,12 +295,14 @@ fn warm_up(ctx: &Context, r: &mut Renderer, scene: &Scene) -> Result<()> {
     measure(ctx, r, &small).map(|_| ())
 }
 
-/// Run the benchmark for each of `counts` and `variants` (of [`VARIANTS`], in that order),
-/// measuring errors at `sample` pixels; `progress` gets a line per finished case.
+/// Run the benchmark for each of `counts` and `variants` (of [`VARIANTS`], in that order)
+/// at `size` (`None`: the family's 640x360), measuring errors at `sample` pixels;
+/// `progress` gets a line per finished case.
 pub fn run(
     ctx: &Context,
     counts: &[u32],
     variants: &[String],
+    size: Option<(u32, u32)>,
     sample: u32,
     brute_max_evals: u64,
     mut progress: impl FnMut(&ManyLightsCase),
@@ -328,7 +330,10 @@ pub fn run(
             // ms per light-pixel evaluation of the largest brute-force run so far
             let mut rate: Option<f64> = None;
             for &n in counts {
-                let base = scene(n, variant)?;
+                let mut base = scene(n, variant)?;
+                if let Some((w, h)) = size {
+                    (base.render.width, base.render.height) = (w, h);
+                }
                 let mut brute = base.clone();
                 brute.render.culling = Culling::None;
                 // Brute force evaluates every light at every per-fragment-lit pixel: run it,
