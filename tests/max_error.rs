@@ -16,6 +16,8 @@ use deferred_phong::tools::sweep::{sweep, SweepOptions};
 
 #[test]
 fn max_error_reads_numbers_and_words_and_refuses_the_rest() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let mut s = builtin_scene().render;
     for (text, want) in [
         ("8bit", MaxError::Srgb(8)),
@@ -68,6 +70,8 @@ fn max_error_reads_numbers_and_words_and_refuses_the_rest() {
 
 #[test]
 fn an_srgb_bound_is_half_the_step_at_the_value() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let srgb = |v: f64| {
         if v <= 0.003_130_8 {
             12.92 * v
@@ -162,6 +166,8 @@ fn planned_check(
 
 #[test]
 fn a_planned_frame_keeps_its_error() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let ctx = ctx();
     let cache = shared_cache();
     let s = small_builtin();
@@ -196,6 +202,8 @@ fn a_planned_frame_keeps_its_error() {
 /// changes win), so three runs of `render --max-error 8bit` write one image.
 #[test]
 fn the_same_command_writes_the_same_image() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let cache = shared_cache();
     let dir = temp_dir("same-command");
     let mut images = Vec::new();
@@ -233,6 +241,8 @@ fn the_same_command_writes_the_same_image() {
 
 #[test]
 fn many_lights_keep_8bit_with_culling_planned() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let ctx = ctx();
     let cache = shared_cache();
     let mut s = deferred_phong::tools::many_lights::scene(1024, "point").unwrap();
@@ -262,6 +272,8 @@ fn many_lights_keep_8bit_with_culling_planned() {
 
 #[test]
 fn an_explicit_knob_wins_and_the_measurement_says_it_breaks_e() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let ctx = ctx();
     let cache = shared_cache();
     let mut s = small_builtin();
@@ -302,6 +314,8 @@ fn an_explicit_knob_wins_and_the_measurement_says_it_breaks_e() {
 
 #[test]
 fn an_error_no_configuration_keeps_is_refused_with_the_smallest_that_is() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let ctx = ctx();
     let cache = shared_cache();
     let e = choose(
@@ -323,6 +337,8 @@ fn an_error_no_configuration_keeps_is_refused_with_the_smallest_that_is() {
 
 #[test]
 fn the_cost_model_is_cached_per_device() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let ctx = ctx();
     let dir = temp_dir("cost-model-cache");
     let cache = dir.path();
@@ -371,6 +387,8 @@ fn the_cost_model_is_cached_per_device() {
 /// row that meets E, and an E no configuration keeps is a refusal, not the end of the sweep.
 #[test]
 fn sweep_marks_what_max_error_picks() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let ctx = ctx();
     let cache = shared_cache();
     let s = small_builtin();
@@ -470,6 +488,8 @@ fn sweep_marks_what_max_error_picks() {
 /// allowed (the plan telling the truth); a claim the frame breaks is not.
 #[test]
 fn a_plan_never_claims_an_error_its_frame_breaks() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let ctx = ctx();
     let cache = shared_cache();
     let es = [
@@ -531,6 +551,8 @@ fn a_plan_never_claims_an_error_its_frame_breaks() {
 
 #[test]
 fn the_command_line_refuses_before_writing() {
+    // Plans measure times: no other test of this binary beside them.
+    let _one = one_at_a_time();
     let dir = temp_dir("max-error-cli");
     let out = dir.path().join("a.png");
     for (e, says) in [

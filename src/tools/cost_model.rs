@@ -15,10 +15,11 @@
 //! The calibration renders the benchmark plane (`tools::bench::bench_scene`, every pixel lit
 //! per fragment) at [`CAL_WIDTH`] x [`CAL_HEIGHT`] with two light counts per precision, each
 //! tile and pow form, a compact G-buffer and two culled frames: 14 small frames, each
-//! rendered once untimed (shader compilation) and then timed until its time repeats
-//! ([`measure`]: the two fastest of at least three timings within [`STEADY`], at most
-//! [`MAX_TIMINGS`]; each timing the fastest of three lighting dispatches). The largest spread
-//! left is the model's [`CostModel::spread`], which the planner counts as noise. Its result is
+//! rendered once untimed (shader compilation), then all timed in interleaved rounds until
+//! every one's time repeats ([`measure_rounds`]: the two fastest of at least three rounds
+//! within [`STEADY`], at most [`MAX_TIMINGS`]; each timing the fastest of three lighting
+//! dispatches), so a slow spell falls on every frame alike. The largest spread left is the
+//! model's [`CostModel::spread`], which the planner counts as noise. Its result is
 //! cached in `cost-model.json` under the cache folder, one entry per [`DeviceKey`]: another
 //! device, driver version or crate version calibrates again.
 
@@ -334,48 +335,77 @@ pub fn default_cache_dir() -> Option<PathBuf> {
     crate::output::cache_dir()
 }
 
-/// One calibration frame's times (ms): G-buffer, culling, fastest lighting dispatch; and
-/// the relative spread of its measurement ([`measure`]).
+/// Time several items in interleaved rounds (`sample(k)`: one timing of item `k`, ms): a
+/// slow spell of a shared machine then falls on every item alike, instead of on whichever
+/// was being measured (what made a plan choose `tile=16` in one run of three). At least three
+/// rounds, then until every item's two fastest are within [`STEADY`], at most
+/// [`MAX_TIMINGS`]. Returns per item the round of its fastest timing and its spread (the
+/// two fastest's relative difference).
+pub fn measure_rounds(
+    items: usize,
+    mut sample: impl FnMut(usize) -> Result<f64>,
+    mut round_done: impl FnMut(usize),
+) -> Result<Vec<(usize, f64)>> {
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); items];
+    loop {
+        for (k, t) in times.iter_mut().enumerate() {
+            t.push(sample(k)?);
+        }
+        let rounds = times.first().map_or(0, Vec::len);
+        round_done(rounds);
+        let stats: Vec<(usize, f64)> = times
+            .iter()
+            .map(|t| {
+                let mut sorted = t.clone();
+                sorted.sort_by(f64::total_cmp);
+                let spread = match sorted[0] > 0.0 {
+                    true => (sorted[1.min(sorted.len() - 1)] - sorted[0]) / sorted[0],
+                    false => 0.0,
+                };
+                let best = t
+                    .iter()
+                    .enumerate()
+                    .min_by(|a, b| a.1.total_cmp(b.1))
+                    .map_or(0, |(i, _)| i);
+                (best, spread)
+            })
+            .collect();
+        let steady = stats.iter().all(|&(_, s)| s <= STEADY);
+        if (rounds >= 3 && steady) || rounds >= MAX_TIMINGS || items == 0 {
+            return Ok(stats);
+        }
+    }
+}
+
+/// One calibration frame's times (ms): G-buffer, culling, fastest lighting dispatch.
 struct Timed {
     gbuffer: f64,
     cull: f64,
     lighting: f64,
-    spread: f64,
     out: RenderOutput,
 }
 
+/// One timed render of `frame` (its lighting dispatched three times, the fastest kept).
 fn timed(r: &mut Renderer, ctx: &Context, frame: &Frame) -> Result<Timed> {
-    // Once untimed: llvmpipe compiles at the first dispatch.
-    r.render_frame(ctx, frame, &RenderOptions::default())?;
-    let mut runs: Vec<Timed> = Vec::new();
-    let (best, spread) = measure(|| {
-        let out = r.render_frame(
-            ctx,
-            frame,
-            &RenderOptions {
-                read_gbuffer: false,
-                lighting_repeats: 3,
-            },
-        )?;
-        let t = out
-            .timings
-            .clone()
-            .ok_or_else(|| Error::Limit("the cost model needs timestamp queries".into()))?;
-        let lighting = t.lighting_min_ms();
-        let this = Timed {
-            gbuffer: t.gbuffer_ms,
-            cull: t.cull_ms,
-            lighting: if lighting.is_finite() { lighting } else { 0.0 },
-            spread: 0.0,
-            out,
-        };
-        let total = this.gbuffer + this.cull + this.lighting;
-        runs.push(this);
-        Ok(total)
-    })?;
-    let mut t = runs.swap_remove(best);
-    t.spread = spread;
-    Ok(t)
+    let out = r.render_frame(
+        ctx,
+        frame,
+        &RenderOptions {
+            read_gbuffer: false,
+            lighting_repeats: 3,
+        },
+    )?;
+    let t = out
+        .timings
+        .clone()
+        .ok_or_else(|| Error::Limit("the cost model needs timestamp queries".into()))?;
+    let lighting = t.lighting_min_ms();
+    Ok(Timed {
+        gbuffer: t.gbuffer_ms,
+        cull: t.cull_ms,
+        lighting: if lighting.is_finite() { lighting } else { 0.0 },
+        out,
+    })
 }
 
 /// The calibration's frames (what its progress counts).
@@ -408,18 +438,6 @@ fn calibrate_with(
     r: &mut Renderer,
     progress: Option<Progress<'_>>,
 ) -> Result<CostModel> {
-    // Every frame measured counts towards the progress and the model's spread.
-    let done = std::cell::Cell::new(0u64);
-    let spread = std::cell::Cell::new(0.0f64);
-    let timed = |r: &mut Renderer, ctx: &Context, frame: &Frame| -> Result<Timed> {
-        let t = timed(r, ctx, frame)?;
-        done.set(done.get() + 1);
-        spread.set(spread.get().max(t.spread));
-        if let Some(p) = progress {
-            p(done.get(), CAL_FRAMES);
-        }
-        Ok(t)
-    };
     let (w, h) = (CAL_WIDTH, CAL_HEIGHT);
     let px = (w * h) as f64;
     let [l0, l1] = CAL_LIGHTS;
@@ -433,11 +451,17 @@ fn calibrate_with(
         Frame::new(&s)
     };
     let none = |_: &mut crate::scene::Scene| {};
+    // Every frame first, then each compiled (rendered once untimed: llvmpipe compiles at the
+    // first dispatch), then all timed in interleaved rounds (`measure_rounds`).
+    let mut frames: Vec<Frame> = Vec::new();
+    let mut add = |f: Frame| {
+        frames.push(f);
+        frames.len() - 1
+    };
     // The default frame at the larger light count: f32's second point, tile 8's and `auto`'s
     // time, and the full-size G-buffer, in one measurement.
-    let base = timed(r, ctx, &scene(l1, &none))?;
-    let mut per_pixel = [None; 3];
-    let mut per_light = [None; 3];
+    let base = add(scene(l1, &none));
+    let mut precision_frames = Vec::new();
     for (k, p) in PRECISIONS.iter().enumerate() {
         let supported = match p {
             Precision::F32 => true,
@@ -448,55 +472,102 @@ fn calibrate_with(
             continue;
         }
         let set = |s: &mut crate::scene::Scene| s.render.knobs.precision = *p;
-        let a = timed(r, ctx, &scene(l0, &set))?.lighting;
+        let a = add(scene(l0, &set));
         let b = match p {
-            Precision::F32 => base.lighting,
-            _ => timed(r, ctx, &scene(l1, &set))?.lighting,
+            Precision::F32 => base,
+            _ => add(scene(l1, &set)),
         };
-        let slope = ((b - a) / ((l1 - l0) as f64 * px)).max(0.0);
-        per_light[k] = Some(slope);
-        per_pixel[k] = Some((a / px - l0 as f64 * slope).max(0.0));
+        precision_frames.push((k, a, b));
     }
-    let mut tile_factor = [1.0; 3];
-    for (k, t) in TILES.iter().enumerate() {
-        if *t != crate::settings::DEFAULT_TILE {
-            let lit = timed(r, ctx, &scene(l1, &|s| s.render.knobs.tile = *t))?.lighting;
-            tile_factor[k] = lit / base.lighting.max(1e-9);
-        }
-    }
-    let base_light = (base.lighting / px - per_pixel[0].unwrap_or(0.0)).max(1e-12);
-    let mut pow_factor = [1.0; 4];
-    for (k, pw) in POWS.iter().enumerate().skip(1) {
-        let lit = timed(r, ctx, &scene(l1, &|s| s.render.knobs.pow = *pw))?.lighting;
-        pow_factor[k] = ((lit / px - per_pixel[0].unwrap_or(0.0)) / base_light).max(0.0);
-    }
+    let tile_frames: Vec<(usize, usize)> = TILES
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| **t != crate::settings::DEFAULT_TILE)
+        .map(|(k, t)| (k, add(scene(l1, &|s| s.render.knobs.tile = *t))))
+        .collect();
+    let pow_frames: Vec<(usize, usize)> = POWS
+        .iter()
+        .enumerate()
+        .skip(1)
+        .map(|(k, pw)| (k, add(scene(l1, &|s| s.render.knobs.pow = *pw))))
+        .collect();
     // The G-buffer's cost per byte: the default attachments against the most compact ones.
-    let compact_frame = scene(l1, &|s| {
+    let compact = add(scene(l1, &|s| {
         s.render.knobs.normals = Normals::Oct8;
         s.render.knobs.positions = Positions::Depth;
         s.render.knobs.hdr = Hdr::F16;
-    });
-    let compact = timed(r, ctx, &compact_frame)?;
-    let bytes = |f: &Frame| {
-        let plan = crate::plan::Plan::for_frame(f);
-        plan.gbuffer_bytes_per_pixel(&f.knobs) as f64 + output_bytes(f.knobs.hdr)
-    };
-    let (b0, b1) = (bytes(&scene(l1, &none)), bytes(&compact_frame));
-    let per_byte = ((base.gbuffer - compact.gbuffer) / (px * (b0 - b1).max(1.0))).max(0.0);
-    let raster_per_pixel = (base.gbuffer / px - per_byte * b0).max(0.0);
+    }));
     // Culling: exact tiled culling of lights that all reach every tile keeps every light,
     // so the culled loop's cost per light is measured at a known count.
     let cull = |s: &mut crate::scene::Scene| {
         s.render.culling = Culling::Tiled;
         s.render.light_budget = LightBudget::Error(0.0);
     };
-    let few = timed(r, ctx, &scene(l0, &cull))?;
-    let culled = timed(r, ctx, &scene(l1, &cull))?;
-    let tiles = culled.out.culling.map_or(1.0, |c| c.tiles() as f64);
-    let kept = mean_kept(&culled.out).max(1.0);
-    let per_tile_light = ((culled.cull - few.cull) / (tiles * (l1 - l0) as f64)).max(0.0);
-    let per_tile = (few.cull / tiles - l0 as f64 * per_tile_light).max(0.0);
-    let per_culled_light = ((culled.lighting / px - per_pixel[0].unwrap_or(0.0)) / kept).max(0.0);
+    let few = add(scene(l0, &cull));
+    let culled = add(scene(l1, &cull));
+    let n = frames.len() as u64;
+    // Progress: the compiles, then the rounds (at most MAX_TIMINGS).
+    let steps = n + MAX_TIMINGS as u64;
+    for (k, f) in frames.iter().enumerate() {
+        r.render_frame(ctx, f, &RenderOptions::default())?;
+        if let Some(p) = progress {
+            p(k as u64 + 1, steps);
+        }
+    }
+    let mut runs: Vec<Vec<Timed>> = (0..frames.len()).map(|_| Vec::new()).collect();
+    let stats = measure_rounds(
+        frames.len(),
+        |k| {
+            let t = timed(r, ctx, &frames[k])?;
+            let total = t.gbuffer + t.cull + t.lighting;
+            runs[k].push(t);
+            Ok(total)
+        },
+        |round| {
+            if let Some(p) = progress {
+                p(n + round as u64, steps);
+            }
+        },
+    )?;
+    let spread = stats.iter().map(|&(_, s)| s).fold(0.0, f64::max);
+    let mut best: Vec<Timed> = runs
+        .into_iter()
+        .zip(&stats)
+        .map(|(mut v, &(i, _))| v.swap_remove(i))
+        .collect();
+    let t = |k: usize| &best[k];
+    let mut per_pixel = [None; 3];
+    let mut per_light = [None; 3];
+    for &(k, a, b) in &precision_frames {
+        let (a, b) = (t(a).lighting, t(b).lighting);
+        let slope = ((b - a) / ((l1 - l0) as f64 * px)).max(0.0);
+        per_light[k] = Some(slope);
+        per_pixel[k] = Some((a / px - l0 as f64 * slope).max(0.0));
+    }
+    let base_t = t(base);
+    let mut tile_factor = [1.0; 3];
+    for &(k, f) in &tile_frames {
+        tile_factor[k] = t(f).lighting / base_t.lighting.max(1e-9);
+    }
+    let base_light = (base_t.lighting / px - per_pixel[0].unwrap_or(0.0)).max(1e-12);
+    let mut pow_factor = [1.0; 4];
+    for &(k, f) in &pow_frames {
+        pow_factor[k] = ((t(f).lighting / px - per_pixel[0].unwrap_or(0.0)) / base_light).max(0.0);
+    }
+    let bytes = |f: &Frame| {
+        let plan = crate::plan::Plan::for_frame(f);
+        plan.gbuffer_bytes_per_pixel(&f.knobs) as f64 + output_bytes(f.knobs.hdr)
+    };
+    let (b0, b1) = (bytes(&frames[base]), bytes(&frames[compact]));
+    let per_byte = ((base_t.gbuffer - t(compact).gbuffer) / (px * (b0 - b1).max(1.0))).max(0.0);
+    let raster_per_pixel = (base_t.gbuffer / px - per_byte * b0).max(0.0);
+    let (few_t, culled_t) = (t(few), t(culled));
+    let tiles = culled_t.out.culling.map_or(1.0, |c| c.tiles() as f64);
+    let kept = mean_kept(&culled_t.out).max(1.0);
+    let per_tile_light = ((culled_t.cull - few_t.cull) / (tiles * (l1 - l0) as f64)).max(0.0);
+    let per_tile = (few_t.cull / tiles - l0 as f64 * per_tile_light).max(0.0);
+    let per_culled_light = ((culled_t.lighting / px - per_pixel[0].unwrap_or(0.0)) / kept).max(0.0);
+    best.clear();
     Ok(CostModel {
         key: DeviceKey::of(ctx),
         raster_per_pixel,
@@ -509,7 +580,7 @@ fn calibrate_with(
         per_tile_light,
         per_culled_light,
         calibration_ms: 0.0,
-        spread: spread.get(),
+        spread,
     })
 }
 

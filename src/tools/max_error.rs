@@ -47,7 +47,8 @@ use crate::settings::{
     KNOBS, TILES,
 };
 use crate::tools::cost_model::{
-    mean_kept, measure, output_bytes, Config, CostModel, Prediction, Source, Workload, POWS,
+    mean_kept, measure, measure_rounds, output_bytes, Config, CostModel, Prediction, Source,
+    Workload, POWS,
 };
 use crate::vk::Context;
 
@@ -102,19 +103,6 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Res
     // Once to compile, then timed until the time repeats (the fastest timing); the scene's
     // own tile first, then every other tile the plan may choose, lighting only.
     let measured = (|| {
-        let steady = |r: &mut Renderer, f: &Frame| -> Result<(Timings, f64)> {
-            let mut runs: Vec<Timings> = Vec::new();
-            let (best, spread) = measure(|| {
-                let t = r
-                    .render_frame(ctx, f, &RenderOptions::default())?
-                    .timings
-                    .unwrap_or_default();
-                let total = t.gbuffer_ms + t.lighting_total_ms();
-                runs.push(t);
-                Ok(total)
-            })?;
-            Ok((runs.swap_remove(best), spread))
-        };
         let first = r.render_frame(
             ctx,
             &frame,
@@ -123,16 +111,40 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Res
                 lighting_repeats: 1,
             },
         )?;
-        let (times, mut spread) = steady(&mut r, &frame)?;
-        let mut per_tile = [0.0; 3];
+        // The scene's own tile and every other the plan may choose, each compiled first,
+        // then timed in interleaved rounds until each repeats (a slow spell falls on all).
+        let mut variants = vec![(own, frame.clone())];
         for &t in tiles.iter().filter(|&&t| t != own) {
             let mut f = frame.clone();
             f.knobs.tile = t;
             r.render_frame(ctx, &f, &RenderOptions::default())?; // compiles its pipeline
-            let at = TILES.iter().position(|&x| x == t).unwrap_or(0);
-            let (tt, sp) = steady(&mut r, &f)?;
+            variants.push((t, f));
+        }
+        let mut runs: Vec<Vec<Timings>> = variants.iter().map(|_| Vec::new()).collect();
+        let stats = measure_rounds(
+            variants.len(),
+            |k| {
+                let t = r
+                    .render_frame(ctx, &variants[k].1, &RenderOptions::default())?
+                    .timings
+                    .unwrap_or_default();
+                let total = t.gbuffer_ms + t.lighting_total_ms();
+                runs[k].push(t);
+                Ok(total)
+            },
+            |_| {},
+        )?;
+        let spread = stats.iter().map(|&(_, s)| s).fold(0.0, f64::max);
+        let mut best: Vec<Timings> = runs
+            .into_iter()
+            .zip(&stats)
+            .map(|(mut v, &(i, _))| v.swap_remove(i))
+            .collect();
+        let times = best.remove(0);
+        let mut per_tile = [0.0; 3];
+        for ((t, _), tt) in variants.iter().skip(1).zip(&best) {
+            let at = TILES.iter().position(|x| x == t).unwrap_or(0);
             per_tile[at] = tt.lighting_total_ms();
-            spread = spread.max(sp);
         }
         Ok::<_, Error>((first, times, per_tile, spread))
     })();

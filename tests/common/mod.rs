@@ -184,8 +184,9 @@ pub fn max_rel_diff(a: &RenderOutput, b: &RenderOutput) -> f64 {
 /// One test of the binary at a time while the guard lives: for binaries whose every test
 /// keeps both cores busy (lavapipe's rasterizer threads and rayon's pool), where two at
 /// once only contend (measured on two cores: tests/culling.rs 100 s two at a time, 61 s one
-/// at a time; tests/stress.rs 33 s against 21 s). A test that panicked holding it leaves it
-/// usable.
+/// at a time; tests/stress.rs 33 s against 21 s), and for those that time the device
+/// (tests/max_error.rs: a plan must not measure another test's load). A test that panicked
+/// holding it leaves it usable.
 pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     LOCK.lock().unwrap_or_else(|p| p.into_inner())

@@ -1,0 +1,330 @@
+//! The far field and the light hierarchy of a certified culling budget (docs/many-lights.md,
+//! "Far field", "Light hierarchy"): held against the exact f64 sum, every bound within its
+//! budget, no violation, fewer lights per pixel than dropping alone. (Split from
+//! tests/culling.rs, which holds culling itself: one binary each stays under a minute.)
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::*;
+use deferred_phong::check::{check, CheckOptions, CheckReport, Checker};
+use deferred_phong::renderer::{render, RenderOptions};
+use deferred_phong::scene::{Culling, LightBudget, Scene};
+
+/// `check` through one reference per exact image: the scenes a test checks differ in
+/// their culling, budget and far field, not in the image they approximate.
+fn checked(checker: &mut Checker, ctx: &deferred_phong::vk::Context, s: &Scene) -> CheckReport {
+    checker.check(ctx, s, &CheckOptions::default()).unwrap()
+}
+
+/// A wider, denser cloud than `many` (3,000 lights over a 12x10 floor, a sphere), seen from
+/// above as a many-lights view of a floor (tiles of small boxes): most lights are far from
+/// most tiles. `render_extra`: more `[render]` keys.
+fn far_cloud(
+    render_extra: &str,
+    culling: Culling,
+    specular: deferred_phong::scene::SpecularModel,
+    eps: f64,
+) -> Scene {
+    far_cloud_of(3000, render_extra, culling, specular, eps)
+}
+
+/// [`far_cloud`] with `count` lights.
+fn far_cloud_of(
+    count: u32,
+    render_extra: &str,
+    culling: Culling,
+    specular: deferred_phong::scene::SpecularModel,
+    eps: f64,
+) -> Scene {
+    let mut s = scene(
+        render_extra,
+        &format!(
+            r#"
+[[light_cloud]]
+count = {count}
+seed = 4
+bounds_min = [-6, 0.1, -6]
+bounds_max = [6, 0.9, 4]
+diffuse = [0.01, 0.04]
+specular = [0.0, 0.01]
+attenuation = [1, 0, 1]
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 6
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [0, 0.5, 0]
+scale = 0.5
+"#
+        ),
+    );
+    s.render.culling = culling;
+    s.render.light_budget = LightBudget::Error(eps);
+    s.render.specular = specular;
+    // 12 x 8 tiles of 8 pixels: most lights far from most tiles.
+    s.render.width = 96;
+    s.render.height = 64;
+    s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
+    s.camera.target = glam::DVec3::ZERO;
+    s
+}
+
+/// The far field: with a certified budget, level-2 tiles replace far lights by a local
+/// expansion whose remainder is part of the bound. It must pass check against the exact sum
+/// (the far field may err either way, by at most its bound), keep every bound within the
+/// budget, and evaluate fewer lights per pixel than dropping alone; tiled and clustered,
+/// Phong and Blinn-Phong.
+#[test]
+fn the_far_field_keeps_the_bound_and_evaluates_fewer_lights() {
+    let _one = one_at_a_time();
+    use deferred_phong::scene::SpecularModel;
+    let ctx = ctx();
+    let eps = 1.0 / 512.0;
+    let cloud = |far: bool, culling: Culling, specular: SpecularModel, eps: f64| {
+        far_cloud(&format!("far_field = {far}"), culling, specular, eps)
+    };
+    // (far field off, then on) for tiled Phong; on alone for the others
+    let mut lights = Vec::new();
+    let mut checker = Checker::default();
+    for (culling, specular, far, eps) in [
+        // The Phong cases together: they share one reference.
+        (Culling::Tiled, SpecularModel::Phong, false, eps),
+        (Culling::Tiled, SpecularModel::Phong, true, eps),
+        (Culling::Clustered, SpecularModel::Phong, true, eps),
+        (Culling::Tiled, SpecularModel::Blinn, true, eps),
+    ] {
+        let s = cloud(far, culling, specular, eps);
+        let r = checked(&mut checker, &ctx, &s);
+        println!("{culling:?} {specular:?} far {far}: {}", r.to_json());
+        assert!(r.pass, "{culling:?} far {far}: {}", r.to_json());
+        assert_eq!(r.culling.bound_violations, 0);
+        assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+        assert!(
+            r.end_to_end.max_abs_error <= r.culling.bound_max + 1e-3,
+            "{}",
+            r.to_json()
+        );
+        lights.push(r.culling.lights_per_pixel_mean);
+    }
+    // measured 2,900 against 900 lights per pixel at 3,000 lights
+    assert!(
+        lights[1] < 0.6 * lights[0],
+        "far field {} lights per pixel, without {}",
+        lights[1],
+        lights[0]
+    );
+    assert_clean(ctx);
+}
+
+/// Enough far lights that each invocation's blocked sum of the expansion (FarSum, blocks of
+/// 128 lights) folds several blocks into its total: 20,000 lights over a plane 4x wider than
+/// the floor, whose tiles take most of them far (more than 64 x 128 per tile). The bound must hold with its shorter rounding
+/// chain: check passes, bound <= budget, no violation.
+#[test]
+fn the_blocked_far_sum_keeps_the_bound() {
+    let _one = one_at_a_time();
+    use deferred_phong::scene::SpecularModel;
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let mut s = far_cloud_of(20_000, "", Culling::Tiled, SpecularModel::Phong, eps);
+    s.render.width = 48;
+    s.render.height = 32;
+    // spread the cloud 4x wider (a 48x40 plane of lights around the 12x10 floor): far from
+    // every tile
+    for l in &mut s.lights {
+        if let Some(p) = l.position_mut() {
+            p.x *= 4.0;
+            p.z *= 4.0;
+        }
+    }
+    let r = check(&ctx, &s).unwrap();
+    println!("{}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0);
+    assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+    // most of the 20,000 lights went to the far field (the blocks filled)
+    assert!(
+        r.culling.lights_per_pixel_mean < 20_000.0 - 64.0 * 128.0,
+        "{}",
+        r.to_json()
+    );
+    assert_clean(ctx);
+}
+
+/// The light hierarchy (`light_tree = true`): level 2 walks it, far groups join the expansion
+/// through their moments and far leaves light by light, each with its remainder in the bound.
+/// The image must pass check (tiled and clustered), every bound stay within the budget with no
+/// violation, the walk must take far nodes and fit on every tile (no fallback to every light),
+/// and the frame agree with the flat far field's within both bounds.
+#[test]
+fn the_light_hierarchy_keeps_the_bound() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let mut s = far_cloud(
+        "far_field = true\nlight_tree = true",
+        Culling::Tiled,
+        deferred_phong::scene::SpecularModel::Phong,
+        eps,
+    );
+    let mut checker = Checker::default();
+    let r = checked(&mut checker, &ctx, &s);
+    println!("tree: {}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0);
+    assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+    assert!(r.end_to_end.max_abs_error <= r.culling.bound_max + 1e-3);
+    // clustered: the walk runs per depth slice
+    let mut clustered = s.clone();
+    clustered.render.culling = Culling::Clustered;
+    let rc = checked(&mut checker, &ctx, &clustered);
+    assert_eq!(checker.references, 1, "one reference for both");
+    assert!(rc.pass, "clustered: {}", rc.to_json());
+    assert_eq!(rc.culling.bound_violations, 0);
+    assert!(
+        rc.culling.bound_max <= eps * (1.0 + 1e-4),
+        "{}",
+        rc.to_json()
+    );
+    // A renderer keeps the tree while the lights do not change: the second frame is the same.
+    let out = {
+        let frame = deferred_phong::frame::Frame::new(&s);
+        let mut r = deferred_phong::renderer::Renderer::new(&ctx).unwrap();
+        let first = r
+            .render_frame(&ctx, &frame, &RenderOptions::default())
+            .unwrap();
+        let again = r
+            .render_frame(&ctx, &frame, &RenderOptions::default())
+            .unwrap();
+        r.destroy(&ctx);
+        assert_eq!(first.tree, again.tree);
+        assert_eq!(first.hdr, again.hdr);
+        first
+    };
+    let tree = out.tree.expect("the frame walked the hierarchy");
+    println!("{tree:?}");
+    assert!(tree.far_nodes_per_tile_mean > 1.0, "{tree:?}");
+    assert_eq!(tree.fallback_tiles, 0, "{tree:?}");
+    assert!(
+        tree.nodes > 94 && tree.tree_bytes == tree.nodes * 368,
+        "{tree:?}"
+    );
+    // the flat far field's image: the two differ by at most both bounds (and f32)
+    s.render.knobs.light_tree = false;
+    let flat = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    assert!(flat.tree.is_none());
+    let (a, b) = (out.bound.as_ref().unwrap(), flat.bound.as_ref().unwrap());
+    for (k, (p, q)) in out.hdr.iter().zip(&flat.hdr).enumerate() {
+        for c in 0..3 {
+            let slack = a[k][c] + b[k][c] + 1e-3 * p[c].abs().max(q[c].abs()) + 1e-5;
+            assert!(
+                (p[c] - q[c]).abs() <= slack,
+                "pixel {k}: {p:?} against {q:?}"
+            );
+        }
+    }
+    assert_clean(ctx);
+}
+
+/// A tight, bright cluster of 640 lights (20 leaves, 3 roots) 20 units over a floor: every tile
+/// takes whole groups into its far field through their moments (about the roots, not the 20
+/// leaves light by light), and the image, whose far field is then all group expansion (its
+/// error coherent), still passes check within the bound.
+#[test]
+fn far_groups_join_by_their_moments_within_the_bound() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 64.0;
+    let mut s = scene(
+        "far_field = true\nlight_tree = true",
+        r#"
+[[light_cloud]]
+count = 640
+seed = 9
+bounds_min = [-0.4, 19.6, -0.4]
+bounds_max = [0.4, 20.0, 0.4]
+diffuse = [0.1, 0.4]
+specular = [0, 0]
+attenuation = [1, 0, 1]
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 4
+"#,
+    );
+    s.render.culling = Culling::Tiled;
+    s.render.light_budget = LightBudget::Error(eps);
+    s.render.specular = deferred_phong::scene::SpecularModel::Phong;
+    s.render.width = 96;
+    s.render.height = 64;
+    s.camera.position = glam::DVec3::new(0.0, 5.0, 3.0);
+    s.camera.target = glam::DVec3::ZERO;
+    let r = check(&ctx, &s).unwrap();
+    println!("groups: {}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0);
+    assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+    let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let tree = out.tree.expect("the frame walked the hierarchy");
+    println!("{tree:?}");
+    assert_eq!(tree.fallback_tiles, 0, "{tree:?}");
+    assert!(
+        tree.far_nodes_per_tile_mean > 0.5 && tree.far_nodes_per_tile_mean <= 10.0,
+        "{tree:?}"
+    );
+    assert!(r.culling.lights_per_pixel_mean < 320.0, "{}", r.to_json());
+    // The second moments are used, not only bounded: the expansion errs by 1.2e-5 here, and
+    // 9.2e-5 with the M2 term left out of eq:far-group (both well inside the loose bound).
+    assert!(r.end_to_end.max_abs_error < 4e-5, "{}", r.to_json());
+    assert_clean(ctx);
+}
+
+/// One bright light over a floor with a loose budget: tiles at a short distance take it into
+/// their far field, where its Taylor error is coherent (over many lights the errors of
+/// different directions cancel, and no measurement could tell a remainder bound a hundred
+/// times too small). The image must still pass check with the far field's two-sided bound.
+#[test]
+fn a_single_far_light_errs_within_its_remainder() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let mut s = scene(
+        "",
+        r#"
+[[light]]
+type = "point"
+position = [0.2, 0.5, -0.3]
+diffuse = 10
+specular = 0
+attenuation = [1, 0, 1]
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 4
+"#,
+    );
+    s.render.width = 128;
+    s.render.height = 96;
+    s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
+    s.camera.target = glam::DVec3::ZERO;
+    s.render.culling = Culling::Tiled;
+    s.render.light_budget = LightBudget::Error(1.0 / 8.0);
+    let r = check(&ctx, &s).unwrap();
+    println!("{}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0);
+    // the far field took the light in some tiles, and kept it in others
+    assert!(
+        r.culling.lights_per_pixel_mean > 0.05 && r.culling.lights_per_pixel_mean < 0.95,
+        "{}",
+        r.to_json()
+    );
+    assert_clean(ctx);
+}
