@@ -99,7 +99,7 @@ const STRIP: u32 = 120;
 const MIN_HEIGHT: u32 = 160;
 
 /// Pixels per value on each side: the smallest integer that makes the image at least
-/// [`MIN_HEIGHT`] tall.
+/// 160 pixels tall.
 pub fn zoom(height: u32) -> u32 {
     MIN_HEIGHT.div_ceil(height.max(1)).max(1)
 }

@@ -181,8 +181,9 @@ const MEASURED: [&str; 21] = [
     "output_bytes_per_pixel",
 ];
 
-/// The CSV header and the JSON row keys, in order: [`LEADING`], every knob of [`KNOBS`] in
-/// its order, then [`MEASURED`]. The one list the header, every row ([`SweepRow::values`]),
+/// The CSV header and the JSON row keys, in order: the leading columns (label, default,
+/// pareto, max_error, culling_ran), every knob of [`KNOBS`] in its order, then the measured
+/// columns. The one list the header, every row,
 /// `sweep.json`'s `columns` and docs/knobs.md's table (tests/docs.rs) are made from; the
 /// `share_E` columns and `error` follow.
 pub fn columns() -> Vec<&'static str> {
