@@ -42,7 +42,7 @@ pub const PROCESS_CACHE_VARIANTS: usize = 64;
 /// reads it from the cache folder (`crate::output::cache_dir`, `spirv/`; each file holds
 /// its whole key, so a changed source or define is a miss). Returns the SPIR-V and whether
 /// glslang ran now. The process keeps at most [`PROCESS_CACHE_VARIANTS`], the folder
-/// [`DISK_CACHE_VARIANTS`], the oldest dropped first.
+/// [`DISK_CACHE_BYTES`], the least recently used dropped first.
 pub fn compiled(
     file: &str,
     defines: &[(String, String)],
@@ -84,8 +84,11 @@ pub fn compiled(
     Ok((code, compiled))
 }
 
-/// SPIR-V files the disk cache keeps at most (the oldest go first): a few megabytes.
-pub const DISK_CACHE_VARIANTS: usize = 256;
+/// Bytes the disk cache keeps at most (the least recently used files go first). Variants
+/// carry scene constants among their defines (shared light intensities, batch sizes), so a
+/// test suite or a sweep compiles hundreds: its own suite writes about 60 MB. Mesa's own
+/// shader cache defaults to 1 GiB.
+pub const DISK_CACHE_BYTES: u64 = 256 << 20;
 
 /// What a compiled variant depends on, as text: the crate's version, every GLSL source (a
 /// change to any include changes it), the file and its defines. The disk cache stores it in
@@ -142,11 +145,18 @@ fn read_disk(key: &str) -> Option<Vec<u32>> {
         .map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]))
         .collect();
     // SPIR-V's magic number: a truncated or foreign file is a miss.
-    (words[0] == 0x0723_0203).then_some(words)
+    if words[0] != 0x0723_0203 {
+        return None;
+    }
+    // A hit is a use: the eviction in `write_disk` drops the least recently used files.
+    if let Ok(f) = std::fs::File::options().append(true).open(disk_path(key)?) {
+        let _ = f.set_modified(std::time::SystemTime::now());
+    }
+    Some(words)
 }
 
-/// Keep `code` for `key` on disk (written whole or not at all), the oldest files dropped
-/// beyond [`DISK_CACHE_VARIANTS`]. A folder that cannot be written only costs the next
+/// Keep `code` for `key` on disk (written whole or not at all), the least recently used
+/// files dropped beyond [`DISK_CACHE_BYTES`]. A folder that cannot be written only costs the next
 /// process a compile.
 fn write_disk(key: &str, code: &[u32]) {
     let Some(path) = disk_path(key) else { return };
@@ -160,20 +170,33 @@ fn write_disk(key: &str, code: &[u32]) {
         log::debug!("SPIR-V not cached on disk: {e}");
         return;
     }
-    let Some(dir) = path.parent() else { return };
+    if let Some(dir) = path.parent() {
+        evict(dir, DISK_CACHE_BYTES);
+    }
+}
+
+/// Drop the least recently used `.spv` files of `dir` until at most `limit` bytes remain
+/// (a file another process removes first only counts as gone).
+fn evict(dir: &std::path::Path, limit: u64) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
-    let mut files: Vec<(std::time::SystemTime, std::path::PathBuf)> = entries
+    let mut files: Vec<(std::time::SystemTime, u64, std::path::PathBuf)> = entries
         .flatten()
         .filter(|e| e.path().extension().is_some_and(|x| x == "spv"))
-        .filter_map(|e| Some((e.metadata().ok()?.modified().ok()?, e.path())))
+        .filter_map(|e| {
+            let m = e.metadata().ok()?;
+            Some((m.modified().ok()?, m.len(), e.path()))
+        })
         .collect();
-    if files.len() > DISK_CACHE_VARIANTS {
-        files.sort();
-        for (_, p) in &files[..files.len() - DISK_CACHE_VARIANTS] {
-            let _ = std::fs::remove_file(p);
+    let mut total: u64 = files.iter().map(|f| f.1).sum();
+    files.sort();
+    for (_, len, p) in &files {
+        if total <= limit {
+            break;
         }
+        let _ = std::fs::remove_file(p);
+        total -= len;
     }
 }
 
@@ -232,6 +255,34 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("broken.comp:4"), "{e}");
+    }
+
+    #[test]
+    fn the_disk_cache_drops_the_least_recently_used_first() {
+        let dir = tempfile::tempdir().unwrap();
+        let t0 = std::time::SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(1 << 30);
+        // written in the order a, b, c; then a read (a hit refreshes its time)
+        for (i, name) in ["a", "b", "c"].iter().enumerate() {
+            let p = dir.path().join(format!("{name}.spv"));
+            std::fs::write(&p, [0u8; 100]).unwrap();
+            let f = std::fs::File::options().append(true).open(&p).unwrap();
+            f.set_modified(t0 + std::time::Duration::from_secs(i as u64))
+                .unwrap();
+        }
+        let f = std::fs::File::options()
+            .append(true)
+            .open(dir.path().join("a.spv"))
+            .unwrap();
+        f.set_modified(t0 + std::time::Duration::from_secs(10))
+            .unwrap();
+        std::fs::write(dir.path().join("calibration.json"), [0u8; 1000]).unwrap();
+        evict(dir.path(), 300);
+        let left = |n: &str| dir.path().join(n).exists();
+        assert!(left("a.spv") && left("b.spv") && left("c.spv"));
+        evict(dir.path(), 200);
+        assert!(left("a.spv") && !left("b.spv") && left("c.spv"));
+        evict(dir.path(), 0);
+        assert!(!left("a.spv") && !left("c.spv") && left("calibration.json"));
     }
 
     #[test]
