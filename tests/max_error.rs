@@ -342,11 +342,23 @@ fn the_cost_model_is_cached_per_device() {
     let ctx = ctx();
     let dir = temp_dir("cost-model-cache");
     let cache = dir.path();
+    let file = cache.join(deferred_phong::tools::cost_model::CACHE_FILE);
+    // A cache that holds this device under another driver version (the shared calibration's
+    // entry, its version changed): calibrated again, and the new entry replaces the old.
+    let shared = shared_cache().join(deferred_phong::tools::cost_model::CACHE_FILE);
+    let mut entries: Vec<CostModel> =
+        serde_json::from_slice(&std::fs::read(shared).unwrap()).unwrap();
+    assert_eq!(entries.len(), 1);
+    entries[0].key.driver_version = entries[0].key.driver_version.wrapping_add(1);
+    std::fs::write(&file, serde_json::to_vec(&entries).unwrap()).unwrap();
     let (m, first) = CostModel::for_device(&ctx, Some(cache), false).unwrap();
     assert!(matches!(first, Source::Calibrated(Some(_))), "{first:?}");
+    let entries: Vec<CostModel> = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    assert_eq!(entries.len(), 1);
+    assert_eq!(entries[0].key, m.key);
+    // Then read from the cache, the same numbers (JSON keeps about 16 digits).
     let (again, second) = CostModel::for_device(&ctx, Some(cache), false).unwrap();
     assert!(matches!(second, Source::Cached(_)), "{second:?}");
-    // (JSON keeps about 16 digits.)
     assert_eq!(m.key, again.key);
     for (a, b) in [
         (m.per_tile, again.per_tile),
@@ -355,16 +367,6 @@ fn the_cost_model_is_cached_per_device() {
     ] {
         assert!((a - b).abs() <= 1e-12 * a.abs(), "{a} {b}");
     }
-    // Another driver version: calibrated again, and that entry replaces this device's.
-    let file = cache.join(deferred_phong::tools::cost_model::CACHE_FILE);
-    let mut entries: Vec<CostModel> =
-        serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
-    entries[0].key.driver_version += 1;
-    std::fs::write(&file, serde_json::to_vec(&entries).unwrap()).unwrap();
-    let (_, third) = CostModel::for_device(&ctx, Some(cache), false).unwrap();
-    assert!(matches!(third, Source::Calibrated(Some(_))), "{third:?}");
-    let entries: Vec<CostModel> = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
-    assert_eq!(entries.len(), 1);
     // Every coefficient is a finite, non-negative time.
     for x in [
         m.raster_per_pixel,

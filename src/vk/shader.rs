@@ -86,7 +86,7 @@ pub fn compiled(
 
 /// Bytes the disk cache keeps at most (the least recently used files go first). Variants
 /// carry scene constants among their defines (shared light intensities, batch sizes), so a
-/// test suite or a sweep compiles hundreds: its own suite writes about 60 MB. Mesa's own
+/// test suite or a sweep compiles hundreds: its own suite writes 567 (44 MB). Mesa's own
 /// shader cache defaults to 1 GiB.
 pub const DISK_CACHE_BYTES: u64 = 256 << 20;
 
