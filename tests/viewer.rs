@@ -198,9 +198,26 @@ fn a_resize_mid_run_renders_at_the_new_size() {
         shot.to_str().unwrap(),
         "--json",
     ]);
+    let start = std::time::Instant::now();
     let run = x.view(&args);
+    let wall_ms = start.elapsed().as_secs_f64() * 1e3;
     ok(&run);
     let report: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    // The figures are means over the run: the frame interval's over every interval (so the
+    // intervals fit in the run's wall time), the GPU time's over the frames whose timings
+    // arrived, at most one per frame.
+    let frames = report["frames"].as_u64().unwrap();
+    let (frame_ms, gpu_ms) = (report["frame_ms"].as_f64(), report["gpu_ms"].as_f64());
+    let gpu_frames = report["gpu_frames"].as_u64().unwrap();
+    assert!(
+        frames >= 4 && (1..=frames).contains(&gpu_frames),
+        "{report}"
+    );
+    assert!(
+        frame_ms.is_some_and(|f| f > 0.0 && f * (frames - 1) as f64 <= wall_ms),
+        "{report}"
+    );
+    assert!(gpu_ms.is_some_and(|g| g > 0.0 && g.is_finite()), "{report}");
     assert_eq!(report["width"], 120);
     assert_eq!(report["view"], "lit");
     assert!(report["resizes"].as_u64().unwrap() >= 2, "{report}");
