@@ -1216,8 +1216,9 @@ impl Choice {
         for (k, name) in SOURCES.iter().enumerate() {
             let _ = writeln!(
                 s,
-                "  {name:<10} {:>9.3e} x E there, at most {:.3e} x E anywhere",
-                c.shares[k], c.source_max[k]
+                "  {name:<10} {:>9} x E there, at most {} x E anywhere",
+                crate::math::plain_digits(c.shares[k], 4),
+                crate::math::plain_digits(c.source_max[k], 4)
             );
         }
         if !self.explicit.is_empty() {
