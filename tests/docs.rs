@@ -89,7 +89,7 @@ const EQUATIONS: [(&str, &str, &str); 35] = [
         "float tx = f0 - (jxx * dx + jxy * dy + jxz * dz)",
     ),
     (
-        "glsl/cull.comp",
+        "glsl/cull_far.glsl",
         "far-remainder",
         "float third = 3.0 * g1 * nd * d2",
     ),
@@ -99,7 +99,7 @@ const EQUATIONS: [(&str, &str, &str); 35] = [
         "f += 0.5 * G[FAR_H[9u * a + 3u * j + k]] * M2[",
     ),
     (
-        "glsl/cull.comp",
+        "glsl/cull_far.glsl",
         "far-group-remainder",
         "float k2 = (3.0 * g1 + 3.0 * g2 * rho1 * rho1) * ne;",
     ),

@@ -13,6 +13,15 @@ pub const SOURCES: &[(&str, &str)] = &[
     ("gbuffer.glsl", include_str!("../../glsl/gbuffer.glsl")),
     ("surface64.glsl", include_str!("../../glsl/surface64.glsl")),
     ("far_field.glsl", include_str!("../../glsl/far_field.glsl")),
+    (
+        "cull_bounds.glsl",
+        include_str!("../../glsl/cull_bounds.glsl"),
+    ),
+    ("cull_far.glsl", include_str!("../../glsl/cull_far.glsl")),
+    (
+        "cull_lists.glsl",
+        include_str!("../../glsl/cull_lists.glsl"),
+    ),
     ("gbuffer.vert", include_str!("../../glsl/gbuffer.vert")),
     ("gbuffer.frag", include_str!("../../glsl/gbuffer.frag")),
     ("lighting.comp", include_str!("../../glsl/lighting.comp")),

@@ -1,0 +1,374 @@
+// cull_far.glsl: the far field's certified parts of cull.comp (level 2, FAR_FIELD): the
+// remainder of a far light's expansion (eq:far-remainder), the reduction of a tile's far
+// terms, and with LIGHT_TREE the hierarchy walk: a node's group remainder
+// (eq:far-group-remainder), its verdict, the wave-by-wave walk and the sort of the leaves it
+// opened. The expansion itself is far_field.glsl's. Included by cull.comp after
+// cull_bounds.glsl.
+
+#if FAR_FIELD && CULL_LEVEL == 2
+// |g1|, |g2| and |g2'| at rho (far_field.glsl's header; src/far_field.rs, kernel_magnitudes),
+// as bounded ratios times powers of 1/rho so that nothing overflows below rho = 1e4.
+void far_magnitudes(float rho, float a, float b, float c, out float g1, out float g2,
+                    out float g3) {
+    float u = 1.0 / rho;
+    float v = 1.0 / ((a * rho + b) * rho + c);
+    float s1 = ((3.0 * a * rho + 2.0 * b) * rho + c) * v;
+    float n2 = ((15.0 * a * a * rho + 21.0 * a * b) * rho + (10.0 * a * c + 8.0 * b * b)) *
+                   rho * rho + (9.0 * b * c * rho + 3.0 * c * c);
+    float n3 = ((((105.0 * a * a * a * rho + 228.0 * a * a * b) * rho
+                 + (105.0 * a * a * c + 177.0 * a * b * b)) * rho
+                + (192.0 * a * b * c + 48.0 * b * b * b)) * rho
+               + (63.0 * a * c * c + 87.0 * b * b * c)) * rho * rho
+             + (60.0 * b * c * c * rho + 15.0 * c * c * c);
+    float u3 = u * u * u;
+    g1 = s1 * u3 * v;
+    g2 = n2 * v * v * (u3 * u * u) * v;
+    g3 = n3 * v * v * v * (u3 * u3) * v;
+}
+
+// Whether light L may join this tile's far field, and if so R, per channel of L_d, the bound
+// of what that costs at any pixel of the tile (the lighting pass multiplies it by k_d): the
+// expansion's remainder (far_field.glsl, eq:far-remainder) plus the rounding of its f32
+// accumulation (partial sums of at most lights / WG + 1 + WG terms), of its evaluation and of
+// p - p0. Eligible: a point light without a range, no nearer than rho0 > 0 and no farther than
+// 1e4 from the tile's box, in front of every tangent plane of the tile (n . (y - p) > 0 at
+// every pixel, so max(0, n . l) never clamps).
+bool far_remainder(Light L, Bounds t, out vec3 R) {
+    R = vec3(0.0);
+    if (uint(L.position_type.w) != LIGHT_POINT || light_range(L) > 0.0) return false;
+    vec3 P = L.position_type.xyz;
+    float slack = box_slack(P, P, t);
+    vec3 gap = max(max(t.bmin - P, P - t.bmax), vec3(0.0));
+    float rho0;
+    dir_and_length(gap, rho0);
+    rho0 = rho0 * (1.0 - 1e-5) - slack;
+    float rho1 = farthest(P, t) * (1.0 + 1e-5) + slack;
+    if (!(rho0 > 0.0) || !(rho1 < 1e4)) return false;
+    // In front at every pixel: n . (y - p) = n . (y - c) - n . (p - c) >= the smallest
+    // n . (y - c) over the box of normals - nd (which, unlike the box of points, knows that a
+    // flat tile is flat).
+    float slack_c = box_slack(t.c, t.c, t);
+    float nd = t.nd * (1.0 + 1e-5) + 2.0 * slack_c;
+    vec3 vc = P - t.c;
+    vec3 nlo = min(t.nmin * vc, t.nmax * vc), nhi = max(t.nmin * vc, t.nmax * vc);
+    float front = nlo.x + nlo.y + nlo.z - nd;
+    float margin = 1e-4 * (length(vc) + nd) + 2.0 * slack;
+    if (!(front > margin)) return false;
+    float a = L.diffuse_a.w, b = L.specular_b.w, c = LIGHT_C(L);
+    float p0 = (a * rho0 + b) * rho0 + c;
+    if (!(p0 > 2.0 * ATTENUATION_FLOOR)) return false;
+    // |g1|, |g2|, |g2'| at rho0 (each falls with rho), as bounded ratios times powers of 1/rho0
+    float u = 1.0 / rho0, v = 1.0 / p0;
+    float g1, g2, g3, g1f, g2f, g3f;
+    far_magnitudes(rho0, a, b, c, g1, g2, g3);
+    far_magnitudes(rho1, a, b, c, g1f, g2f, g3f);
+    // (rounding: values used as upper bounds up, as lower bounds down)
+    g1 *= 1.0 + 1e-4;
+    g2 *= 1.0 + 1e-4;
+    g3 *= 1.0 + 1e-4;
+    g2f *= 1.0 - 1e-4;
+    g3f *= 1.0 - 1e-4;
+    // The third derivative of n . F along delta = p - c (src/far_field.rs, remainder_parts),
+    // bounded with the tile's own largest |n . delta| (nd) and |delta| (dm), |n . r| <=
+    // |n . (y - c)| + nd over the box of normals, |r . delta| <= rho1 dm, and the two
+    // opposite-signed n . r terms together: |delta|^3 (n.r) sigma rho (3 g2 - C rho^2 sigma^2),
+    // C = |g2'| / rho, |sigma| <= 1, at most rho1 max(sigma* (K1 - K2 sigma*^2),
+    // C(rho0) rho1^2 - 3 g2(rho1)) with K1 = 3 g2(rho0), K2 = C(rho1) rho0^2.
+    float delta = t.dm * (1.0 + 1e-5) + 2.0 * slack_c;
+    float nr = max(abs(nlo.x + nlo.y + nlo.z), abs(nhi.x + nhi.y + nhi.z)) * (1.0 + 1e-5)
+             + nd + 1e-5 * length(vc);
+    float d2 = delta * delta, d3 = d2 * delta;
+    float k1 = 3.0 * g2, k2 = g3f / rho1 * rho0 * rho0;
+    float sigma = k2 > 0.0 ? min(sqrt(k1 / (3.0 * k2)), 1.0) : 1.0;
+    float joint = max(max(sigma * (k1 - k2 * sigma * sigma), g3 * u * rho1 * rho1 - 3.0 * g2f),
+                      0.0) * (1.0 + 1e-4);
+    float third = 3.0 * g1 * nd * d2 + 3.0 * g2 * nd * rho1 * rho1 * d2 + nr * rho1 * joint * d3;  // eq:far-remainder
+    float remainder = third / 6.0;
+    // The Taylor polynomial's terms, for the rounding: |F| <= att, |J| <= h + |g1| rho^2,
+    // |H| <= 3 |g1| rho + |g2| rho^3.
+    float m1 = u * v + g1 * rho1 * rho1;
+    float m2 = 3.0 * g1 * rho1 + g2 * rho1 * rho1 * rho1;
+    // The additions a term's rounding passes through: its block (FAR_BLOCK), the blocks of
+    // an invocation's at most counts / WG + 1 lights, the tree's groups, the workgroup's WG.
+    float terms = float(FAR_BLOCK + (frame.counts.x / WG + 1u) / FAR_BLOCK + 2u + WG);
+    float rounding = (v + m1 * delta + 0.5 * m2 * delta * delta) * (2e-5 + terms * 6e-8)
+                   + m1 * box_slack(t.c, t.c, t);
+    float k = (remainder + rounding) * (1.0 + 1e-4);
+    R = k * L.diffuse_a.rgb;
+    return finite_f32(k) && finite_f32(R.x + R.y + R.z);
+}
+#endif
+
+#if FAR_FIELD && CULL_LEVEL == 2
+// The sum over the workgroup of every invocation's expansion, one channel at a time, into
+// s_far (rounding: a blocked sum per invocation, then WG partial sums, which the remainders'
+// margins cover). Every invocation must call it.
+void reduce_far(FarAcc acc) {
+    uint tid = gl_LocalInvocationIndex;
+    for (uint ch = 0u; ch < 3u; ++ch) {
+        for (uint k = 0u; k < FAR_TERMS; ++k) s_part[k * WG + tid] = acc.c[ch][k];
+        barrier();
+        if (tid < FAR_TERMS) {
+            float sum = 0.0;
+            for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
+            s_far[ch * FAR_TERMS + tid] = sum;
+        }
+        barrier();
+    }
+}
+#endif
+
+#if LIGHT_TREE && CULL_LEVEL == 2
+// Whether hierarchy node N may join this tile's far field as a group, and if so R, per
+// channel of L_d, the bound of what that costs at any pixel (the lighting pass multiplies it
+// by k_d): the group expansion's remainder (eq:far-group-remainder; src/far_field.rs,
+// group_remainder) plus the rounding of its f32 terms, accumulation and evaluation. As for
+// one light (far_remainder): point lights without a range, one attenuation (the host's
+// flag), the node's box no nearer than rho0 > 0 and no farther than 1e4 from the tile's box,
+// and in front of every tangent plane of the tile. The third derivative of n . F along
+// e = s - delta (s = y - Y, delta = p - c) is bounded per light by
+//   |e|^2 ne (3 |g1| + 3 |g2| rho1^2) + |e|^3 nr rho1 (3 |g2| + |g2'| rho1),
+// ne >= |n . e| (ns + nd), |e| <= |s| + dm, summed through the node's moments of |s|.
+// `members`: the bound of expanding each light about its own position instead (s = 0: the
+// per-light remainder over the node's box, summed), for a leaf whose lights are added one by
+// one.
+bool node_remainder(Node N, Bounds t, bool members, out vec3 R) {
+    R = vec3(0.0);
+    if (N.centre_flags.w != 1.0) return false;
+    vec3 lo = N.run.box_min.xyz, hi = N.run.box_max_la.xyz;
+    float slack = box_slack(lo, hi, t);
+    vec3 gap = max(max(t.bmin - hi, lo - t.bmax), vec3(0.0));
+    float rho0;
+    dir_and_length(gap, rho0);
+    rho0 = rho0 * (1.0 - 1e-5) - slack;
+    float rho1;
+    dir_and_length(max(abs(hi - t.bmin), abs(lo - t.bmax)), rho1);
+    rho1 = rho1 * (1.0 + 1e-5) + slack;
+    if (!(rho0 > 0.0) || !(rho1 < 1e4)) return false;
+    float slack_c = box_slack(t.c, t.c, t);
+    float nd = t.nd * (1.0 + 1e-5) + 2.0 * slack_c;
+    // n . (y - c) over the boxes of normals and of the node's lights (interval products)
+    vec3 vlo = lo - t.c, vhi = hi - t.c;
+    vec3 m0 = min(min(t.nmin * vlo, t.nmin * vhi), min(t.nmax * vlo, t.nmax * vhi));
+    vec3 m1 = max(max(t.nmin * vlo, t.nmin * vhi), max(t.nmax * vlo, t.nmax * vhi));
+    float ilo = m0.x + m0.y + m0.z, ihi = m1.x + m1.y + m1.z;
+    float vmag = length(max(abs(vlo), abs(vhi)));
+    float margin = 1e-4 * (vmag + nd) + 2.0 * slack;
+    if (!(ilo - nd > margin)) return false;
+    float nr = max(abs(ilo), abs(ihi)) * (1.0 + 1e-5) + nd + 1e-5 * vmag;
+    // |n . s| over the normals and the offsets s in the node's box about Y
+    vec3 Y = N.centre_flags.xyz;
+    vec3 slo = lo - Y, shi = hi - Y;
+    vec3 s0 = min(min(t.nmin * slo, t.nmin * shi), min(t.nmax * slo, t.nmax * shi));
+    vec3 s1 = max(max(t.nmin * slo, t.nmin * shi), max(t.nmax * slo, t.nmax * shi));
+    float ns = max(abs(s0.x + s0.y + s0.z), abs(s1.x + s1.y + s1.z)) * (1.0 + 1e-5)
+             + 1e-5 * length(max(abs(slo), abs(shi))) + slack;
+    // Members: each light expanded about its own r0 (far_accumulate), s = 0 for each.
+    float ne = members ? nd : ns + nd;
+    float a = N.att.x, b = N.att.y, c = N.att.z;
+    float p0 = (a * rho0 + b) * rho0 + c;
+    if (!(p0 > 2.0 * ATTENUATION_FLOOR)) return false;
+    float u = 1.0 / rho0, v = 1.0 / p0;
+    float g1, g2, g3;
+    far_magnitudes(rho0, a, b, c, g1, g2, g3);
+    g1 *= 1.0 + 1e-4;
+    g2 *= 1.0 + 1e-4;
+    g3 *= 1.0 + 1e-4;
+    float dm = t.dm * (1.0 + 1e-5) + 2.0 * slack_c;
+    float k2 = (3.0 * g1 + 3.0 * g2 * rho1 * rho1) * ne;          // eq:far-group-remainder
+    float k3 = nr * rho1 * (3.0 * g2 + g3 * rho1);
+    // |F|, |J|, |H| at r0 (for the rounding), as in far_remainder
+    float mj = u * v + g1 * rho1 * rho1;
+    float mh = 3.0 * g1 * rho1 + g2 * rho1 * rho1 * rho1;
+    // The additions a term's rounding passes through (FarSum): its block, the blocks of what
+    // one invocation's walk takes (depth first it may take any part of the tree: at most
+    // every light and node once), the sum with the flat lights', the workgroup's WG.
+    uint taken = frame.counts.x + uint(nodes.length());
+    float terms = float(FAR_BLOCK + taken / FAR_BLOCK + 2u + WG);
+    float rel = 2e-5 + terms * 6e-8;
+    for (uint ch = 0u; ch < 3u; ++ch) {
+        vec4 m = N.abs_w[ch];   // sum w |s|, w |s|^2, w |s|^3, w
+        if (members) m.xyz = vec3(0.0);
+        float e2 = m.y + 2.0 * dm * m.x + dm * dm * m.w;
+        float e3 = m.z + 3.0 * dm * m.y + 3.0 * dm * dm * m.x + dm * dm * dm * m.w;
+        float rem = (k2 * e2 + k3 * e3) / 6.0;
+        // the terms' sizes: W (|F| + |J| dm + |H| dm^2 / 2) plus the moments' corrections
+        // |J| |S1| + |H| (|M2| / 2 + |S1| dm), |S1| <= sum w |s|, |M2| <= sum w |s|^2
+        float size = m.w * (v + mj * dm + 0.5 * mh * dm * dm) + mj * m.x
+                   + mh * (0.5 * m.y + m.x * dm);
+        R[ch] = (rem + size * rel + m.w * mj * slack_c) * (1.0 + 1e-4);
+    }
+    return finite_f32(R.x + R.y + R.z);
+}
+
+const uint NODE_ZERO = 0u;   // adds exactly 0 to every pixel of the tile
+const uint NODE_TAKE = 1u;   // left out: dropped with its bound, or into the far field
+const uint NODE_OPEN = 2u;   // its children (or, a leaf, its lights) are looked at
+const uint NODE_MEMBERS = 3u;   // a leaf whose lights each join the far field
+
+// What becomes of node N at threshold tau: as for one light (verdict), leaving it out costs
+// its whole bound (run_bound, dropped) or, where the far field may take it, its remainder in
+// place of its diffuse part (ambient and specular still dropped with their bounds),
+// whichever is smaller; it is left out where that cost is at most tau.
+uint node_verdict(Node N, Bounds t, float tau, out vec3 A, out vec3 D, out vec3 S,
+                  out bool far) {
+    far = false;
+    float one;
+    bool ok = run_bound(N.run, t, one, A, D, S);
+    if (!ok) return NODE_OPEN;
+    float cost = scalar_bound(A, D, S, t);
+    if (cost == 0.0) return NODE_ZERO;
+    vec3 R;
+    if (node_remainder(N, t, false, R)) {
+        float f = scalar_bound(A, R, S, t);
+        if (f < cost) {
+            cost = f;
+            D = R;
+            far = true;
+        }
+    }
+    if (finite_f32(cost) && cost <= tau) return NODE_TAKE;
+    // A leaf may still go whole into the far field light by light (its 32 lights' own
+    // expansions cost less than the group's, and need no verdicts one by one).
+    if (N.links.y == 0u && node_remainder(N, t, true, R)) {
+        float f = scalar_bound(A, R, S, t);
+        if (finite_f32(f) && f <= tau) {
+            D = R;
+            return NODE_MEMBERS;
+        }
+    }
+    return NODE_OPEN;
+}
+
+// What node_verdict decides for node idx, carried out by this invocation: a node left out
+// adds its cost to (da, dd, ds) and, in the far field, to `acc`; an opened leaf goes into
+// s_near. Returns whether its children are to be looked at.
+bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
+               inout FarSum acc, inout uint far_nodes) {
+    Node N = nodes[idx];
+    vec3 A, D, S;
+    bool far;
+    uint v = node_verdict(N, t, tau, A, D, S, far);
+    if (v == NODE_TAKE || v == NODE_MEMBERS) {
+        da += A;
+        dd += D;
+        ds += S;
+        if (v == NODE_MEMBERS) {
+            for (uint j = 0u; j < N.links.w; ++j) {
+                far_sum_light(lights[N.links.z + j], t.c, acc);
+            }
+            far_nodes += 1u;
+        } else if (far) {
+            far_sum_group(N, t.c, acc);
+            far_nodes += 1u;
+        }
+        return false;
+    }
+    if (v == NODE_OPEN && N.links.y == 0u) {
+        uint slot = atomicAdd(s_near_n, 1u);
+        if (slot < TREE_NEAR) {
+            s_near[slot] = idx;
+        } else {
+            s_walk_fail = 1u;
+        }
+        return false;
+    }
+    return v == NODE_OPEN;
+}
+
+// One walk of the hierarchy at threshold tau: waves of nodes from the roots, breadth first,
+// each invocation taking nodes of the wave (walk_node) and putting the children of those it
+// opens into the next wave; where the next wave is full, the invocation walks that node's
+// subtree itself, depth first (a private stack of TREE_STACK). s_walk_fail: s_near or a stack
+// would overflow (the tile then tests every light instead): returned, once every invocation
+// has read it (the next walk resets it).
+const uint TREE_STACK = 40u;
+bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
+               inout FarSum acc, inout uint far_nodes) {
+    uint tid = gl_LocalInvocationIndex;
+    if (tid == 0u) {
+        s_wave_n[0] = min(pc.roots_count, TREE_WAVE);
+        s_wave_n[1] = 0u;
+        s_near_n = 0u;
+        s_walk_fail = pc.roots_count > TREE_WAVE ? 1u : 0u;
+    }
+    for (uint k = tid; k < min(pc.roots_count, TREE_WAVE); k += WG) {
+        s_wave[0][k] = pc.roots_first + k;
+    }
+    barrier();
+    uint cur = 0u;
+    while (true) {
+        uint n = min(s_wave_n[cur], TREE_WAVE);
+        bool stop = n == 0u || s_walk_fail != 0u;
+        barrier();   // every invocation has read them before any may set s_walk_fail
+        if (stop) break;
+        for (uint i = tid; i < n; i += WG) {
+            uint idx = s_wave[cur][i];
+            if (idx == ~0u) continue;   // a place reserved by a node that did not fit
+            Node N = nodes[idx];
+            if (!walk_node(idx, t, tau, da, dd, ds, acc, far_nodes)) continue;
+            uint base = atomicAdd(s_wave_n[1u - cur], N.links.y);
+            if (base + N.links.y <= TREE_WAVE) {
+                for (uint j = 0u; j < N.links.y; ++j) s_wave[1u - cur][base + j] = N.links.x + j;
+                continue;
+            }
+            for (uint j = base; j < TREE_WAVE; ++j) s_wave[1u - cur][j] = ~0u;
+            // depth first from here
+            uint stack[TREE_STACK];
+            uint top = 0u;
+            for (uint j = 0u; j < N.links.y; ++j) stack[top++] = N.links.x + j;
+            // (llvmpipe ends a loop after 65,535 iterations: a walk that long fails instead)
+            for (uint steps = 0u; top > 0u; ++steps) {
+                if (steps >= 60000u) {
+                    s_walk_fail = 1u;
+                    break;
+                }
+                uint m = stack[--top];
+                if (!walk_node(m, t, tau, da, dd, ds, acc, far_nodes)) continue;
+                uvec4 links = nodes[m].links;
+                if (top + links.y > TREE_STACK) {
+                    s_walk_fail = 1u;
+                    break;
+                }
+                for (uint j = 0u; j < links.y; ++j) stack[top++] = links.x + j;
+            }
+        }
+        barrier();
+        if (tid == 0u) s_wave_n[cur] = 0u;
+        barrier();
+        cur = 1u - cur;
+    }
+    barrier();
+    bool failed = s_walk_fail != 0u;
+    uint near = s_near_n;
+    barrier();
+    if (tid == 0u) s_near_n = min(near, TREE_NEAR);
+    return failed;
+}
+
+// Sort s_near's first n entries (bitonic, in place; padded to a power of two with ~0u).
+void sort_near(uint n) {
+    uint tid = gl_LocalInvocationIndex;
+    uint size = 1u;
+    while (size < n) size <<= 1u;
+    for (uint k = n + tid; k < size; k += WG) s_near[k] = ~0u;
+    barrier();
+    for (uint k = 2u; k <= size; k <<= 1u) {
+        for (uint j = k >> 1u; j > 0u; j >>= 1u) {
+            for (uint i = tid; i < size; i += WG) {
+                uint l = i ^ j;
+                if (l > i) {
+                    uint x = s_near[i], y = s_near[l];
+                    bool up = (i & k) == 0u;
+                    if ((x > y) == up) {
+                        s_near[i] = y;
+                        s_near[l] = x;
+                    }
+                }
+            }
+            barrier();
+        }
+    }
+}
+
+#endif
