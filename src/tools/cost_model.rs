@@ -98,7 +98,7 @@ pub struct CostModel {
     pub per_culled_light: f64,
     /// How long the calibration took (wall time, ms).
     pub calibration_ms: f64,
-    /// The largest relative spread of any calibration frame's time ([`measure`]): how far
+    /// The largest relative spread of any calibration frame's time ([`measure_rounds`]): how far
     /// the machine let a repeated measurement move. Predictions closer than this are ties.
     #[serde(default)]
     pub spread: f64,
@@ -111,31 +111,6 @@ pub const MAX_TIMINGS: usize = 9;
 
 /// Progress of a long step: (steps done, steps).
 pub type Progress<'a> = &'a (dyn Fn(u64, u64) + Sync);
-
-/// Time `sample` (each call one timing, ms) until it repeats: at least three timings, then
-/// until the two fastest are within [`STEADY`] of each other, at most [`MAX_TIMINGS`]. On a
-/// CPU device other work only ever adds time, so the fastest is the estimate. Returns (the
-/// fastest's index, the relative spread of the two fastest; above [`STEADY`]: not steady).
-pub fn measure(mut sample: impl FnMut() -> Result<f64>) -> Result<(usize, f64)> {
-    let mut times: Vec<f64> = Vec::new();
-    loop {
-        times.push(sample()?);
-        let mut sorted = times.clone();
-        sorted.sort_by(f64::total_cmp);
-        let spread = match sorted[0] > 0.0 {
-            true => (sorted[1.min(sorted.len() - 1)] - sorted[0]) / sorted[0],
-            false => 0.0,
-        };
-        if (times.len() >= 3 && spread <= STEADY) || times.len() >= MAX_TIMINGS {
-            let best = times
-                .iter()
-                .enumerate()
-                .min_by(|a, b| a.1.total_cmp(b.1))
-                .map_or(0, |(i, _)| i);
-            return Ok((best, spread));
-        }
-    }
-}
 
 /// What a frame asks of the device, for [`CostModel::predict`].
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -339,8 +314,9 @@ pub fn default_cache_dir() -> Option<PathBuf> {
 /// slow spell of a shared machine then falls on every item alike, instead of on whichever
 /// was being measured (what made a plan choose `tile=16` in one run of three). At least three
 /// rounds, then until every item's two fastest are within [`STEADY`], at most
-/// [`MAX_TIMINGS`]. Returns per item the round of its fastest timing and its spread (the
-/// two fastest's relative difference).
+/// [`MAX_TIMINGS`]. On a CPU device other work only ever adds time, so the fastest is the
+/// estimate. Returns per item the round of its fastest timing and its spread (the two
+/// fastest's relative difference; above [`STEADY`]: not steady).
 pub fn measure_rounds(
     items: usize,
     mut sample: impl FnMut(usize) -> Result<f64>,
@@ -375,6 +351,34 @@ pub fn measure_rounds(
             return Ok(stats);
         }
     }
+}
+
+/// [`measure_rounds`] keeping what each timing produced (`sample(k)` renders item `k`,
+/// `ms` reads its time): every item's fastest result, and the largest spread of the items.
+pub fn fastest_rounds<T>(
+    items: usize,
+    mut sample: impl FnMut(usize) -> Result<T>,
+    ms: impl Fn(&T) -> f64,
+    round_done: impl FnMut(usize),
+) -> Result<(Vec<T>, f64)> {
+    let mut runs: Vec<Vec<T>> = (0..items).map(|_| Vec::new()).collect();
+    let stats = measure_rounds(
+        items,
+        |k| {
+            let v = sample(k)?;
+            let t = ms(&v);
+            runs[k].push(v);
+            Ok(t)
+        },
+        round_done,
+    )?;
+    let spread = stats.iter().map(|&(_, s)| s).fold(0.0, f64::max);
+    let best = runs
+        .into_iter()
+        .zip(&stats)
+        .map(|(mut v, &(i, _))| v.swap_remove(i))
+        .collect();
+    Ok((best, spread))
 }
 
 /// One calibration frame's times (ms): G-buffer, culling, fastest lighting dispatch.
@@ -514,27 +518,16 @@ fn calibrate_with(
             p(k as u64 + 1, steps);
         }
     }
-    let mut runs: Vec<Vec<Timed>> = (0..frames.len()).map(|_| Vec::new()).collect();
-    let stats = measure_rounds(
+    let (mut best, spread) = fastest_rounds(
         frames.len(),
-        |k| {
-            let t = timed(r, ctx, &frames[k])?;
-            let total = t.gbuffer + t.cull + t.lighting;
-            runs[k].push(t);
-            Ok(total)
-        },
+        |k| timed(r, ctx, &frames[k]),
+        |t| t.gbuffer + t.cull + t.lighting,
         |round| {
             if let Some(p) = progress {
                 p(n + round as u64, steps);
             }
         },
     )?;
-    let spread = stats.iter().map(|&(_, s)| s).fold(0.0, f64::max);
-    let mut best: Vec<Timed> = runs
-        .into_iter()
-        .zip(&stats)
-        .map(|(mut v, &(i, _))| v.swap_remove(i))
-        .collect();
     let t = |k: usize| &best[k];
     let mut per_pixel = [None; 3];
     let mut per_light = [None; 3];

@@ -19,7 +19,7 @@
 //!    probe) when culling could pay at all, and reads it from the frame itself.
 //!
 //! 4. **Not decided by noise.** Every time the plan rests on was measured until it repeats
-//!    ([`crate::tools::cost_model::measure`]), and what spread is left (the calibration's,
+//!    ([`crate::tools::cost_model::measure_rounds`]), and what spread is left (the calibration's,
 //!    the anchor's, the probe's, at least [`NOISE`]) makes each prediction a band: a candidate
 //!    beats another only where their bands do not overlap. Among those within noise of the
 //!    fastest, the one that changes the fewest knobs wins (then the smaller ledger), so the
@@ -47,8 +47,7 @@ use crate::settings::{
     KNOBS, TILES,
 };
 use crate::tools::cost_model::{
-    mean_kept, measure, measure_rounds, output_bytes, Config, CostModel, Prediction, Source,
-    Workload, POWS,
+    fastest_rounds, mean_kept, output_bytes, Config, CostModel, Prediction, Source, Workload, POWS,
 };
 use crate::vk::Context;
 
@@ -79,7 +78,8 @@ pub struct Anchor {
     /// relative tile costs need not hold for the scene's size and coverage).
     pub measured_tile_ms: [f64; 3],
     pub tile_scale: [f64; 3],
-    /// The largest relative spread of its measurements ([`crate::tools::cost_model::measure`]).
+    /// The largest relative spread of its measurements
+    /// ([`crate::tools::cost_model::measure_rounds`]).
     pub spread: f64,
 }
 
@@ -120,26 +120,15 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Res
             r.render_frame(ctx, &f, &RenderOptions::default())?; // compiles its pipeline
             variants.push((t, f));
         }
-        let mut runs: Vec<Vec<Timings>> = variants.iter().map(|_| Vec::new()).collect();
-        let stats = measure_rounds(
+        let (mut best, spread) = fastest_rounds(
             variants.len(),
             |k| {
-                let t = r
-                    .render_frame(ctx, &variants[k].1, &RenderOptions::default())?
-                    .timings
-                    .unwrap_or_default();
-                let total = t.gbuffer_ms + t.lighting_total_ms();
-                runs[k].push(t);
-                Ok(total)
+                let out = r.render_frame(ctx, &variants[k].1, &RenderOptions::default())?;
+                Ok(out.timings.unwrap_or_default())
             },
+            |t: &Timings| t.gbuffer_ms + t.lighting_total_ms(),
             |_| {},
         )?;
-        let spread = stats.iter().map(|&(_, s)| s).fold(0.0, f64::max);
-        let mut best: Vec<Timings> = runs
-            .into_iter()
-            .zip(&stats)
-            .map(|(mut v, &(i, _))| v.swap_remove(i))
-            .collect();
         let times = best.remove(0);
         let mut per_tile = [0.0; 3];
         for ((t, _), tt) in variants.iter().skip(1).zip(&best) {
@@ -827,14 +816,13 @@ impl<'s> Shared<'s> {
                     // Once to compile, then timed until steady (the fastest timing).
                     let probed = (|| {
                         rd.render_frame(ctx, &f_frame, &RenderOptions::default())?;
-                        let mut runs = Vec::new();
-                        let (best, spread) = measure(|| {
-                            let out = rd.render_frame(ctx, &f_frame, &RenderOptions::default())?;
-                            let ms = out.timings.as_ref().map_or(0.0, |t| t.image_ms());
-                            runs.push(out);
-                            Ok(ms)
-                        })?;
-                        Ok::<_, Error>((runs.swap_remove(best), spread))
+                        let (mut best, spread) = fastest_rounds(
+                            1,
+                            |_| rd.render_frame(ctx, &f_frame, &RenderOptions::default()),
+                            |out| out.timings.as_ref().map_or(0.0, |t| t.image_ms()),
+                            |_| {},
+                        )?;
+                        Ok::<_, Error>((best.swap_remove(0), spread))
                     })();
                     rd.destroy(ctx);
                     let (out, probe_spread) = probed?;
