@@ -18,6 +18,18 @@ fn checked(checker: &mut Checker, ctx: &deferred_phong::vk::Context, s: &Scene) 
     checker.check(ctx, s, &CheckOptions::default()).unwrap()
 }
 
+/// A budget `eps` kept: the check passes, no pixel's error exceeds its certified bound, and
+/// no bound exceeds the budget (f32's rounding of it aside).
+fn keeps_budget(r: &CheckReport, eps: f64, what: &str) {
+    assert!(r.pass, "{what}: {}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0, "{what}: {}", r.to_json());
+    assert!(
+        r.culling.bound_max <= eps * (1.0 + 1e-4),
+        "{what}: {}",
+        r.to_json()
+    );
+}
+
 /// A wider, denser cloud than `many` (3,000 lights over a 12x10 floor, a sphere), seen from
 /// above as a many-lights view of a floor (tiles of small boxes): most lights are far from
 /// most tiles. `render_extra`: more `[render]` keys.
@@ -102,9 +114,7 @@ fn the_far_field_keeps_the_bound_and_evaluates_fewer_lights() {
         let s = cloud(far, culling, specular, eps);
         let r = checked(&mut checker, &ctx, &s);
         println!("{culling:?} {specular:?} far {far}: {}", r.to_json());
-        assert!(r.pass, "{culling:?} far {far}: {}", r.to_json());
-        assert_eq!(r.culling.bound_violations, 0);
-        assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+        keeps_budget(&r, eps, &format!("{culling:?} far {far}"));
         assert!(
             r.end_to_end.max_abs_error <= r.culling.bound_max + 1e-3,
             "{}",
@@ -145,9 +155,7 @@ fn the_blocked_far_sum_keeps_the_bound() {
     }
     let r = check(&ctx, &s).unwrap();
     println!("{}", r.to_json());
-    assert!(r.pass, "{}", r.to_json());
-    assert_eq!(r.culling.bound_violations, 0);
-    assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+    keeps_budget(&r, eps, "blocked far sum");
     // most of the 20,000 lights went to the far field (the blocks filled)
     assert!(
         r.culling.lights_per_pixel_mean < 20_000.0 - 64.0 * 128.0,
@@ -176,22 +184,14 @@ fn the_light_hierarchy_keeps_the_bound() {
     let mut checker = Checker::default();
     let r = checked(&mut checker, &ctx, &s);
     println!("tree: {}", r.to_json());
-    assert!(r.pass, "{}", r.to_json());
-    assert_eq!(r.culling.bound_violations, 0);
-    assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+    keeps_budget(&r, eps, "hierarchy, tiled");
     assert!(r.end_to_end.max_abs_error <= r.culling.bound_max + 1e-3);
     // clustered: the walk runs per depth slice
     let mut clustered = s.clone();
     clustered.render.culling = Culling::Clustered;
     let rc = checked(&mut checker, &ctx, &clustered);
     assert_eq!(checker.references, 1, "one reference for both");
-    assert!(rc.pass, "clustered: {}", rc.to_json());
-    assert_eq!(rc.culling.bound_violations, 0);
-    assert!(
-        rc.culling.bound_max <= eps * (1.0 + 1e-4),
-        "{}",
-        rc.to_json()
-    );
+    keeps_budget(&rc, eps, "clustered");
     // A renderer keeps the tree while the lights do not change: the second frame is the same.
     let out = {
         let frame = deferred_phong::frame::Frame::new(&s);
@@ -268,9 +268,7 @@ scale = 4
     s.camera.target = glam::DVec3::ZERO;
     let r = check(&ctx, &s).unwrap();
     println!("groups: {}", r.to_json());
-    assert!(r.pass, "{}", r.to_json());
-    assert_eq!(r.culling.bound_violations, 0);
-    assert!(r.culling.bound_max <= eps * (1.0 + 1e-4), "{}", r.to_json());
+    keeps_budget(&r, eps, "far groups");
     let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
     let tree = out.tree.expect("the frame walked the hierarchy");
     println!("{tree:?}");
