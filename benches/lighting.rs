@@ -27,7 +27,7 @@ fn main() {
     };
     println!(
         "lighting pass on {} vs CPU loop ({} threads), fastest of {repeats}",
-        ctx.device_name,
+        ctx.device_name(),
         rayon::current_num_threads()
     );
     println!("| lights | L_a, L_s | image | batches | GPU ms | CPU ms | GPU evals/s | CPU evals/s | GPU/CPU | max rel diff |");

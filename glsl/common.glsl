@@ -128,11 +128,4 @@ struct Tile {
     vec4 dropped_s;         // rgb: the same for L_s (specular factor bounded by 1)
 };
 
-// The culled lighting's light groups: LIGHT_WINDOWS uniform-buffer batches, one dispatch each
-// (plan/batches.rs, LightBatches::groups). Needs LIGHT_WINDOWS and LIGHTS_PER_BATCH.
-const uint LIGHTS_PER_GROUP = LIGHT_WINDOWS * LIGHTS_PER_BATCH;
-uint light_groups_of(uint lights) {
-    return max((lights + LIGHTS_PER_GROUP - 1u) / LIGHTS_PER_GROUP, 1u);
-}
-
 #endif

@@ -685,8 +685,8 @@ pub fn compare_relit(
             .next()
     });
     let mut culling = CullingReport {
-        culling: out.culling.map_or("none", |p| p.culling.name()),
-        budget: match out.culling {
+        culling: out.report.culling.map_or("none", |p| p.culling.name()),
+        budget: match out.report.culling {
             Some(_) => budget_text(frame.light_budget),
             None => String::new(),
         },
@@ -694,7 +694,7 @@ pub fn compare_relit(
     };
     let (mut lit, mut evaluated) = (0u64, 0u64);
     let plain_lights = frame.non_ambient_lights() as u64;
-    let far_field = out.culling.is_some_and(|p| p.far_field);
+    let far_field = out.report.culling.is_some_and(|p| p.far_field);
     let mut bound_max = reference.bound_max;
     let relit = frame.knobs.precision != crate::settings::Precision::F64;
     let ledger = LedgerRules::new(frame, out, settings.knob_scale);
@@ -703,7 +703,7 @@ pub fn compare_relit(
         let seed = i as u64;
         // What culling dropped here is at most `bound` (every term is >= 0): the culled value
         // may lie that far below the exact one.
-        let bound = out.bound.as_ref().map_or(glam::DVec3::ZERO, |b| {
+        let bound = out.report.bound.as_ref().map_or(glam::DVec3::ZERO, |b| {
             glam::Vec4::from(b[i]).truncate().as_dvec3()
         });
         // A certified far field errs either way by up to its share of the bound.
@@ -714,7 +714,7 @@ pub fn compare_relit(
         };
         if let Some(g) = g {
             if g.lit_per_fragment(i) {
-                let n = match &out.bound {
+                let n = match &out.report.bound {
                     Some(b) => b[i][3] as u64,
                     None => plain_lights,
                 };
@@ -822,7 +822,7 @@ pub fn compare_relit(
                 }
             }
         }
-        if out.culling.is_some() && e2e.pixels_failed + sh.pixels_failed > failed_before {
+        if out.report.culling.is_some() && e2e.pixels_failed + sh.pixels_failed > failed_before {
             culling.bound_violations += 1;
         }
     }
@@ -1022,7 +1022,7 @@ impl LedgerRules {
         LedgerRules {
             knobs: crate::knob_error::needs_for(&frame.knobs, &frame.projection, w, h),
             hdr_f16,
-            batches: out.batches.count,
+            batches: out.report.batches.count,
             scale,
             // f16's spacing below 65504 is 32: a value within it may round up to the maximum.
             saturation: if hdr_f16 {

@@ -18,10 +18,12 @@ use glam::DVec3;
 
 /// Per channel: `F0` (3), `J` (xx yy zz xy xz yz), `H` (xxx yyy zzz xxy xxz xyy yyz xzz yzz
 /// xyz): far_field.glsl's FAR_TERMS.
+#[cfg(feature = "lab")]
 pub const TERMS: usize = 19;
 
 /// `h`, `g1` and `g2` at `rho > 0` for attenuation `(a, b, c)` (far_field.glsl's
 /// `far_kernel`).
+#[cfg(feature = "lab")]
 pub fn kernel(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64, f64) {
     let p = (a * rho + b) * rho + c;
     let h = 1.0 / (rho * p);
@@ -37,6 +39,7 @@ pub fn kernel(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64, f64) {
 }
 
 /// `|g1|`, `|g2|` and `|g2'|` at `rho` (each a sum of terms falling with rho).
+#[cfg(feature = "lab")]
 pub fn kernel_magnitudes(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64, f64) {
     let (_, g1, g2) = kernel(rho, a, b, c);
     let p = (a * rho + b) * rho + c;
@@ -54,6 +57,7 @@ pub fn kernel_magnitudes(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64, f64) {
 /// its rounding margins, `eq:far-remainder`): `nd` and `dm` the tile's largest `|n . delta|`
 /// and `|delta|`, `nr` the light's largest `|n . r|` over the segments, `rho0`, `rho1` its
 /// nearest and farthest distance to the tile's box.
+#[cfg(feature = "lab")]
 pub fn remainder(rho0: f64, rho1: f64, nd: f64, dm: f64, nr: f64, att: (f64, f64, f64)) -> f64 {
     remainder_parts(rho0, rho1, nd, dm, nr, att).iter().sum()
 }
@@ -86,6 +90,7 @@ fn remainder_separate(
 /// `sigma rho1 (3 g2(rho0) - C(rho1) rho0^2 sigma^2)` (largest at `sigma* = sqrt(K1 / (3 K2))`) and whose negative
 /// part at most `rho1 (C(rho0) rho1^2 - 3 g2(rho1))` (at sigma = 1): the two opposite-signed
 /// terms are bounded together, not each by its own size.
+#[cfg(feature = "lab")]
 fn remainder_parts(
     rho0: f64,
     rho1: f64,
@@ -115,6 +120,7 @@ fn remainder_parts(
 }
 
 /// The expansion terms of one light at `r0 = y - p0` (far_field.glsl's `far_accumulate`).
+#[cfg(feature = "lab")]
 pub fn terms(r: DVec3, a: f64, b: f64, c: f64) -> [f64; TERMS] {
     let (h, g1, g2) = kernel(r.length(), a, b, c);
     let (x, y, z) = (r.x, r.y, r.z);
@@ -142,6 +148,7 @@ pub fn terms(r: DVec3, a: f64, b: f64, c: f64) -> [f64; TERMS] {
 }
 
 /// `n . T(p0 + d)` for summed terms `t` (far_field.glsl's `far_dot`, `eq:far-expansion`).
+#[cfg(feature = "lab")]
 pub fn evaluate(t: &[f64; TERMS], d: DVec3, n: DVec3) -> f64 {
     let [f0, f1, f2, jxx, jyy, jzz, jxy, jxz, jyz, hxxx, hyyy, hzzz, hxxy, hxxz, hxyy, hyyz, hxzz, hyzz, hxyz] =
         *t;
@@ -159,6 +166,7 @@ pub fn evaluate(t: &[f64; TERMS], d: DVec3, n: DVec3) -> f64 {
 }
 
 /// The exact `n . F(y - p)` (no clamp: the far field holds only lights in front).
+#[cfg(feature = "lab")]
 pub fn exact(y: DVec3, p: DVec3, n: DVec3, a: f64, b: f64, c: f64) -> f64 {
     let r = y - p;
     let (h, _, _) = kernel(r.length(), a, b, c);
@@ -211,12 +219,14 @@ impl Moments {
 }
 
 /// Index of `J_aj` in [`terms`] (symmetric).
+#[cfg(feature = "lab")]
 pub fn j_index(a: usize, j: usize) -> usize {
     const J: [[usize; 3]; 3] = [[3, 6, 7], [6, 4, 8], [7, 8, 5]];
     J[a][j]
 }
 
 /// Index of `H_ajk` in [`terms`] (symmetric): by how many of each axis it holds.
+#[cfg(feature = "lab")]
 pub fn h_index(a: usize, j: usize, k: usize) -> usize {
     let mut n = [0usize; 3];
     for i in [a, j, k] {
@@ -241,6 +251,7 @@ pub fn h_index(a: usize, j: usize, k: usize) -> usize {
 /// polynomial of `sum_i w_i F(r0 + s_i - delta)` in `e_i = s_i - delta`, which, summed, is
 /// a local expansion with
 /// `F0 = W F + J S1 + 1/2 H : M2`, `J' = W J + H S1`, `H' = W H` (F, J, H at r0).
+#[cfg(feature = "lab")]
 pub fn group_terms(r0: DVec3, m: &Moments, a: f64, b: f64, c: f64) -> [f64; TERMS] {
     let g = terms(r0, a, b, c);
     let s1 = m.s1.to_array();
@@ -276,6 +287,7 @@ pub fn group_terms(r0: DVec3, m: &Moments, a: f64, b: f64, c: f64) -> [f64; TERM
 /// with `ne >= |n . e|` (`|n . s| + |n . delta|`: `ns + nd`), `|e| <= |s| + dm`; summed with
 /// the weights through the moments `sum w (|s| + dm)^k`. `rho0`, `rho1`: nearest and
 /// farthest distance between the group's box and the tile's.
+#[cfg(feature = "lab")]
 pub fn group_remainder(
     rho0: f64,
     rho1: f64,
@@ -291,6 +303,7 @@ pub fn group_remainder(
 
 /// [`group_remainder`] with `kernel_magnitudes(rho0, ..)` given (`k`), for callers that
 /// bound several groups (channels) at one distance.
+#[cfg(feature = "lab")]
 pub fn group_remainder_with(
     k: (f64, f64, f64),
     rho1: f64,

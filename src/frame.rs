@@ -8,7 +8,6 @@ use std::sync::Arc;
 use glam::{DMat3, DMat4, DVec3};
 
 use crate::geometry::{normal_matrix, projection_matrix, vertex_normals, view_matrix};
-use crate::lighting::lights_to_view;
 use crate::math::face_normal;
 use crate::scene::{
     Culling, Interpolation, Light, LightBudget, Material, Mesh, NormalWeighting, Object, Scene,
@@ -180,6 +179,45 @@ fn prepare_vertices(o: &Object) -> (Vec<Vertex>, Vec<[u32; 3]>) {
             (v, mesh.triangles.clone())
         }
     }
+}
+
+/// Move lights into view space (positions by `view`, directions by its rotation).
+pub fn lights_to_view(lights: &[Light], view: &DMat4) -> Vec<Light> {
+    let dir = |d: DVec3| view.transform_vector3(d).normalize();
+    lights
+        .iter()
+        .map(|l| match l.clone() {
+            Light::Ambient { intensity } => Light::Ambient { intensity },
+            Light::Point {
+                position,
+                color,
+                attenuation,
+            } => Light::Point {
+                position: view.transform_point3(position),
+                color,
+                attenuation,
+            },
+            Light::Spot {
+                position,
+                direction,
+                color,
+                attenuation,
+                cutoff_deg,
+                exponent,
+            } => Light::Spot {
+                position: view.transform_point3(position),
+                direction: dir(direction),
+                color,
+                attenuation,
+                cutoff_deg,
+                exponent,
+            },
+            Light::Directional { direction, color } => Light::Directional {
+                direction: dir(direction),
+                color,
+            },
+        })
+        .collect()
 }
 
 #[cfg(test)]

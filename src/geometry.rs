@@ -170,6 +170,7 @@ pub fn pixel_rays(projection: &DMat4, width: u32, height: u32) -> [f64; 4] {
 }
 
 #[cfg(test)]
+#[cfg(feature = "lab")] // the tests build their scenes with the lab's helpers
 mod tests {
     use super::*;
 

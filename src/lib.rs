@@ -2,60 +2,100 @@
 //! lights; Phong and Blinn-Phong specular; flat, Gouraud and Phong shading) as a Vulkan
 //! deferred shader, held against an f64 CPU reference.
 //!
-//! Data flows one way: [`scene`] (parse, validate, animate) -> [`frame`] (host geometry in
-//! f64) -> [`plan`] (every decision about the frame) -> [`renderer::Renderer`] (its
-//! [`passes`]: upload, raster pass into the G-buffer, light culling when the frame culls,
-//! compute lighting pass, readback) -> [`output`] (PNG / EXR). [`reference`](mod@reference)
-//! renders the same [`frame::Frame`] on the CPU and [`check`] compares the two.
+//! A frame flows one way: a [`Scene`] (built in code, [`load_scene`]d from TOML, or
+//! [`builtin_scene`]) becomes a [`Frame`] (matrices, vertex data and view-space lights in f64),
+//! which a [`Renderer`] draws on a [`Context`]'s device: an upload, a raster pass into the
+//! G-buffer, light culling when the frame culls, the lighting compute pass, and a read-back
+//! ([`RenderOutput`], its diagnostics in a [`FrameReport`]) or a host's own image
+//! ([`Renderer::record`] into the host's command buffer, writing a [`HostImage`]).
 //!
-//! The imports run the same way, one layer on the ones below it (docs/architecture.md; `.ci/run`
-//! fails on an import circle):
+//! This page is the whole API of the core, what a host gets with `default-features = false`.
+//! The `lab` feature (on by default) adds the f64 reference, `check`, the error ledger, the
+//! stress catalogue, sweeps, the planner and the command line, and opens the core's modules
+//! to them (docs/architecture.md, "Core and lab").
 //!
-//! ```text
-//! commands (binary) > tools > check, reference, metrics, output > renderer > passes > plan
-//!   > gpu > frame, geometry, lighting > scene > settings > math, vk, error, rng
-//! ```
-//!
-//! A host that renders many frames keeps a [`renderer::Renderer`] (README, "Use it as a
-//! library"); [`renderer::render`] is the one-shot convenience:
+//! A host that renders many frames keeps a [`Renderer`] (README, "Use it as a library");
+//! [`render`] is the one-shot convenience:
 //!
 //! ```no_run
-//! use deferred_phong::{renderer, scene, vk};
-//! let ctx = vk::Context::new(&vk::ContextOptions::default())?;
-//! let image = renderer::render(&ctx, &scene::builtin_scene(), &Default::default())?;
-//! deferred_phong::output::write_image("out.png".as_ref(), image.width, image.height, &image.hdr)?;
+//! use deferred_phong::{builtin_scene, render, write_image, Context, ContextOptions};
+//! let ctx = Context::new(&ContextOptions::default())?;
+//! let image = render(&ctx, &builtin_scene(), &Default::default())?;
+//! write_image("out.png".as_ref(), image.width, image.height, &image.hdr)?;
 //! # Ok::<(), deferred_phong::Error>(())
 //! ```
 
+/// The core's modules: private behind the facade below for a host (`default-features =
+/// false`); the `lab` feature opens them to the lab's consumers (the binary, the tests, the
+/// benchmarks), which reach into the core as a research bench must.
+macro_rules! core_modules {
+    ($($(#[$attr:meta])* $name:ident),* $(,)?) => {$(
+        $(#[$attr])* #[cfg(feature = "lab")] pub mod $name;
+        $(#[$attr])* #[cfg(not(feature = "lab"))] mod $name;
+    )*};
+}
+
+core_modules!(
+    error, far_field, frame, geometry, gpu, math, output, passes, plan, renderer, rng, scene,
+    settings, vk
+);
+
+// The lab: built only with the `lab` feature, so the core cannot name it (a host's
+// `default-features = false` build would fail).
+#[cfg(feature = "lab")]
 pub mod check;
+#[cfg(feature = "lab")]
 pub mod conditioning;
-pub mod error;
-pub mod far_field;
-pub mod frame;
-pub mod geometry;
-pub mod gpu;
+#[cfg(feature = "lab")]
 pub mod knob_error;
+#[cfg(feature = "lab")]
 pub mod light_grid;
+#[cfg(feature = "lab")]
 pub mod light_tree;
+#[cfg(feature = "lab")]
 pub mod lighting;
-pub mod math;
+#[cfg(feature = "lab")]
 pub mod metrics;
-pub mod output;
-pub mod passes;
-pub mod plan;
+#[cfg(feature = "lab")]
 pub mod reference;
-pub mod renderer;
-pub mod rng;
-pub mod scene;
-pub mod settings;
+#[cfg(feature = "lab")]
 pub mod tools;
 #[cfg(feature = "viewer")]
 pub mod viewer;
-pub mod vk;
+
+// ---- The facade: what a host renderer and a learner use (docs/architecture.md, "Core and
+// lab"). Each item is documented where it is defined.
 
 /// The `ash` this crate is built on, so a host passes handles of the same version.
 pub use ash;
 pub use error::{Error, Result};
+
+// The device.
+pub use vk::{Access, Context, ContextOptions, ExternalDevice};
+
+// The scene: built in code, parsed from TOML (with OBJ meshes), or the built-in one.
+pub use scene::{
+    builtin_scene, load_scene, parse_scene, primitives, Animation, Attenuation, Camera, Light,
+    LightCloud, LightColor, Material, Mesh, NormalWeighting, Object, Scene, ShadingModel,
+};
+// Its `[render]` table.
+pub use settings::{
+    Culling, Hdr, Interpolation, Knobs, LightBudget, MaxError, Normals, Positions, PowMode,
+    Precision, RenderSettings, SpecularModel,
+};
+// A scene made ready to draw (what `Renderer::record` takes).
+pub use frame::Frame;
+
+// Rendering.
+pub use plan::{CullPlan, LightBatches};
+pub use renderer::{
+    render, FrameReport, GBuffer, HostImage, RenderOptions, RenderOutput, Renderer, RendererStats,
+    Timings, TreeStats, MAX_FRAMES_IN_FLIGHT,
+};
+pub use vk::timestamps::SpanTime;
+
+// Writing the image.
+pub use output::write_image;
 
 // The Rust examples of README and docs/ are compiled and run as doctests.
 #[cfg(doctest)]

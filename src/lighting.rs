@@ -22,7 +22,7 @@
 //! underflows below ~1e-19); the falloff is evaluated as `(a d + b) d + c`, which gives 0, not
 //! NaN, when `a = 0` and `d^2` would overflow.
 
-use glam::{DMat4, DVec3};
+use glam::DVec3;
 
 use crate::math::{dir_and_length, normalize_or_zero};
 use crate::scene::{Attenuation, Light, Material, SpecularModel};
@@ -64,45 +64,6 @@ pub fn range_window(d: f64, r: f64) -> f64 {
     let x2 = x * x;
     let w = 1.0 - x2 * x2; // eq:range-window
     w * w
-}
-
-/// Move lights into view space (positions by `view`, directions by its rotation).
-pub fn lights_to_view(lights: &[Light], view: &DMat4) -> Vec<Light> {
-    let dir = |d: DVec3| view.transform_vector3(d).normalize();
-    lights
-        .iter()
-        .map(|l| match l.clone() {
-            Light::Ambient { intensity } => Light::Ambient { intensity },
-            Light::Point {
-                position,
-                color,
-                attenuation,
-            } => Light::Point {
-                position: view.transform_point3(position),
-                color,
-                attenuation,
-            },
-            Light::Spot {
-                position,
-                direction,
-                color,
-                attenuation,
-                cutoff_deg,
-                exponent,
-            } => Light::Spot {
-                position: view.transform_point3(position),
-                direction: dir(direction),
-                color,
-                attenuation,
-                cutoff_deg,
-                exponent,
-            },
-            Light::Directional { direction, color } => Light::Directional {
-                direction: dir(direction),
-                color,
-            },
-        })
-        .collect()
 }
 
 /// The reference value of a pixel as an interval `[lo, hi]` per channel, plus the f64 value.

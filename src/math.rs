@@ -24,6 +24,7 @@ pub fn dir_and_length(v: DVec3) -> (DVec3, f64) {
 }
 
 /// `v / |v|`, or zero for the zero vector (never NaN), as in GLSL.
+#[cfg(feature = "lab")]
 pub fn normalize_or_zero(v: DVec3) -> DVec3 {
     dir_and_length(v).0
 }
@@ -56,6 +57,7 @@ pub fn plain(x: f64) -> String {
 
 /// `x` to `digits` significant digits in the form [`plain`] would choose, trailing zeros
 /// dropped (`15.5`, `0.0823`, `2.4e22`): for measured values, not for settings.
+#[cfg(feature = "lab")]
 pub fn plain_digits(x: f64, digits: usize) -> String {
     if !x.is_finite() || x == 0.0 {
         return format!("{x}");

@@ -347,7 +347,7 @@ pub struct Knobs {
     pub normals: Normals,
     pub hdr: Hdr,
     /// Workgroup side of the brute-force lighting dispatch (the culled one uses the culling
-    /// tile): one of [`TILES`].
+    /// tile): 4, 8 or 16 (`TILES`).
     pub tile: u32,
     /// A certified budget may replace lights by the tile's far-field expansion
     /// (docs/many-lights.md, "Far field"); false: it only drops them.
@@ -375,6 +375,7 @@ impl Default for Knobs {
 
 /// One `[render]` key: its name, accepted values, what it does (for a knob: what it trades),
 /// its default sweep (knobs only), and how to read and set it on [`RenderSettings`].
+#[cfg_attr(not(feature = "lab"), allow(dead_code))] // read by the lab
 pub struct Setting {
     pub name: &'static str,
     pub values: &'static str,
@@ -386,6 +387,7 @@ pub struct Setting {
     get: fn(&RenderSettings) -> String,
 }
 
+#[cfg_attr(not(feature = "lab"), allow(dead_code))] // read by the lab
 impl Setting {
     /// Set this key on `s` from its text form (as in `--set`): text that reads as a TOML value
     /// (`8`, `0.5`, `true`, `[0.1, 0.1, 0.1]`) is that value, anything else a string
@@ -777,6 +779,7 @@ fn names(list: impl Iterator<Item = &'static Setting>) -> String {
 
 /// The knobs of `s` that differ from `base`, as `k=v` (a budget knob not in force reads "-":
 /// the one in force says it).
+#[cfg(feature = "lab")]
 pub fn changed(base: &RenderSettings, s: &RenderSettings) -> Vec<String> {
     KNOBS
         .iter()
@@ -786,6 +789,7 @@ pub fn changed(base: &RenderSettings, s: &RenderSettings) -> Vec<String> {
 }
 
 /// The knob called `name` (what `sweep` varies).
+#[cfg(feature = "lab")]
 pub fn knob(name: &str) -> Result<&'static Setting> {
     KNOBS.iter().find(|k| k.name == name).ok_or_else(|| {
         Error::Invalid(format!(
@@ -803,6 +807,7 @@ pub fn setting(name: &str) -> std::result::Result<&'static Setting, String> {
 }
 
 /// Apply `KEY=VALUE` (any `[render]` key) to `s`.
+#[cfg(feature = "lab")]
 pub fn apply(s: &mut RenderSettings, assignment: &str) -> Result<()> {
     let (name, value) = assignment
         .split_once('=')
@@ -836,6 +841,7 @@ pub fn apply_table<'a>(
 }
 
 /// The help of `--set`, generated from the registry: one line per key with its values.
+#[cfg(feature = "lab")]
 pub fn help() -> String {
     let line = |k: &Setting| format!("  {:<14} {}: {}", k.name, k.values, k.trades);
     let mut s = String::from("knobs (accuracy against speed; `sweep` varies these):\n");
@@ -853,6 +859,7 @@ pub fn help() -> String {
 
 /// The registry as a Markdown table (docs/knobs.md holds it between the `settings-table`
 /// anchors; `tests/docs.rs` checks they agree).
+#[cfg(feature = "lab")]
 pub fn markdown_table() -> String {
     let mut s = String::from(
         "| key | values (default first) | what it does or trades | swept by default |\n|---|---|---|---|\n",

@@ -199,7 +199,7 @@ fn exact_culling_of_spot_lights_equals_brute_force() {
     for culling in [Culling::Tiled, Culling::Clustered] {
         let s = with(base.clone(), culling, LightBudget::Error(0.0));
         let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
-        let bound = out.bound.as_ref().unwrap();
+        let bound = out.report.bound.as_ref().unwrap();
         assert!(
             bound.iter().all(|b| b[..3] == [0.0; 3]),
             "exact culling certified a nonzero bound"
@@ -241,12 +241,12 @@ fn a_tile_holding_every_light_drops_none() {
         &RenderOptions::default(),
     )
     .unwrap();
-    let bound = out.bound.as_ref().unwrap();
+    let bound = out.report.bound.as_ref().unwrap();
     let lit: Vec<_> = bound.iter().filter(|b| b[3] > 0.0).collect();
     assert!(!lit.is_empty());
     // every point light and the directional one (the ambient one is folded)
     assert!(lit.iter().all(|b| b[3] as u32 == 100_001), "{:?}", lit[0]);
-    assert!(out.list_entries >= 100_001);
+    assert!(out.report.list_entries >= 100_001);
     // The same terms summed in another order: f32 rounding, at most n * 2^-23 relative.
     let d = max_rel_diff(&out, &brute);
     assert!(
@@ -270,17 +270,17 @@ fn auto_says_what_it_picked() {
     let ctx = ctx();
     // Few lights: brute force.
     let few = render(&ctx, &many(8, "point"), &RenderOptions::default()).unwrap();
-    assert!(few.culling.is_none());
+    assert!(few.report.culling.is_none());
     // Many point lights, exact: nothing to cull exactly, brute force.
     let exact = render(&ctx, &many(200, "point"), &RenderOptions::default()).unwrap();
-    assert!(exact.culling.is_none());
+    assert!(exact.report.culling.is_none());
     // Spot lights, or a budget: tiled.
     let spots = render(&ctx, &many(200, "spot"), &RenderOptions::default()).unwrap();
-    assert_eq!(spots.culling.unwrap().culling, Culling::Tiled);
+    assert_eq!(spots.report.culling.unwrap().culling, Culling::Tiled);
     let mut b = many(200, "point");
     b.render.light_budget = LightBudget::Error(1e-3);
     let budget = render(&ctx, &b, &RenderOptions::default()).unwrap();
-    assert_eq!(budget.culling.unwrap().culling, Culling::Tiled);
+    assert_eq!(budget.report.culling.unwrap().culling, Culling::Tiled);
     assert_clean(ctx);
 }
 
@@ -349,22 +349,28 @@ fn auto_stops_culling_where_it_does_not_pay_and_retries_later() {
     let mut r = Renderer::new(&ctx).unwrap();
     let o = RenderOptions::default();
     let first = r.render_frame(&ctx, &frame, &o).unwrap();
-    assert_eq!(first.culling.map(|p| p.culling), Some(Culling::Tiled));
+    assert_eq!(
+        first.report.culling.map(|p| p.culling),
+        Some(Culling::Tiled)
+    );
     for _ in 0..AUTO_RETRY_FRAMES {
         let next = r.render_frame(&ctx, &frame, &o).unwrap();
         assert!(
-            next.culling.is_none(),
+            next.report.culling.is_none(),
             "auto kept culling a frame it learned does not pay"
         );
         assert_eq!(next.hdr.len(), first.hdr.len());
     }
     let retried = r.render_frame(&ctx, &frame, &o).unwrap();
-    assert!(retried.culling.is_some(), "auto never tried culling again");
+    assert!(
+        retried.report.culling.is_some(),
+        "auto never tried culling again"
+    );
     // An explicit choice is never overridden.
     let mut t = s.clone();
     t.render.culling = Culling::Tiled;
     let explicit = r.render_frame(&ctx, &Frame::new(&t), &o).unwrap();
-    assert!(explicit.culling.is_some());
+    assert!(explicit.report.culling.is_some());
     r.destroy(&ctx);
     assert_clean(ctx);
 }
@@ -401,7 +407,7 @@ fn a_relative_budget_holds_max_of_absolute_and_relative_per_pixel() {
     println!("{}", report.to_json());
     assert!(report.pass, "{}", report.to_json());
     assert_eq!(report.culling.bound_violations, 0);
-    let bound = out.bound.as_ref().unwrap();
+    let bound = out.report.bound.as_ref().unwrap();
     let g = out.gbuffer.as_ref().unwrap();
     let mut above_absolute = 0;
     for (i, (b, px)) in bound.iter().zip(&reference.pixels).enumerate() {
@@ -420,7 +426,7 @@ fn a_relative_budget_holds_max_of_absolute_and_relative_per_pixel() {
     // the relative part was used, and paid: fewer lights than the absolute budget alone
     assert!(above_absolute > 0, "no pixel used its relative budget");
     let mean = |o: &RenderOutput| {
-        let b = o.bound.as_ref().unwrap();
+        let b = o.report.bound.as_ref().unwrap();
         b.iter().map(|x| x[3] as f64).sum::<f64>() / b.iter().filter(|x| x[3] > 0.0).count() as f64
     };
     assert!(
@@ -467,7 +473,7 @@ fn heatmaps_show_the_lights_each_pixel_evaluated() {
     };
     let out = render(&ctx, &s, &options).unwrap();
     let counts = lights_per_pixel(&out, frame.non_ambient_lights());
-    let b = out.bound.as_ref().expect("tiled culling ran");
+    let b = out.report.bound.as_ref().expect("tiled culling ran");
     let g = out.gbuffer.as_ref().unwrap();
     for (i, c) in counts.iter().enumerate() {
         if g.lit_per_fragment(i) {

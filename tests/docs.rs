@@ -61,7 +61,7 @@ const EQUATIONS: [(&str, &str, &str); 35] = [
     ),
     ("glsl/lighting.comp", "light-sum", "shade_light(batch[i]"),
     (
-        "glsl/lighting.comp",
+        "glsl/lighting_culled.comp",
         "light-sum-culled",
         "shade_light(L, m, p, n, v)",
     ),

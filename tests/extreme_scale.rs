@@ -176,9 +176,9 @@ scale = 0.5
     let out = deferred_phong::renderer::render(&ctx, &s, &Default::default()).unwrap();
     assert_clean(ctx);
     assert!(
-        out.saturated_pixels > 100,
+        out.report.saturated_pixels > 100,
         "{} saturated",
-        out.saturated_pixels
+        out.report.saturated_pixels
     );
     assert!(
         out.hdr.iter().all(|p| p[..3].iter().all(|c| c.is_finite())),
@@ -187,7 +187,10 @@ scale = 0.5
     // The plain sphere is lit normally: some pixels are bright but far from f32's limit.
     assert!(out.hdr.iter().any(|p| p[0] > 0.05 && p[0] < 10.0));
     let report = check_passes(&s);
-    assert_eq!(report.end_to_end.pixels_saturated, out.saturated_pixels);
+    assert_eq!(
+        report.end_to_end.pixels_saturated,
+        out.report.saturated_pixels
+    );
 }
 
 /// A light whose three terms each approach f32's largest value under a small falloff

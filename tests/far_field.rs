@@ -203,11 +203,11 @@ fn the_light_hierarchy_keeps_the_bound() {
             .render_frame(&ctx, &frame, &RenderOptions::default())
             .unwrap();
         r.destroy(&ctx);
-        assert_eq!(first.tree, again.tree);
+        assert_eq!(first.report.tree, again.report.tree);
         assert_eq!(first.hdr, again.hdr);
         first
     };
-    let tree = out.tree.expect("the frame walked the hierarchy");
+    let tree = out.report.tree.expect("the frame walked the hierarchy");
     println!("{tree:?}");
     assert!(tree.far_nodes_per_tile_mean > 1.0, "{tree:?}");
     assert_eq!(tree.fallback_tiles, 0, "{tree:?}");
@@ -218,8 +218,11 @@ fn the_light_hierarchy_keeps_the_bound() {
     // the flat far field's image: the two differ by at most both bounds (and f32)
     s.render.knobs.light_tree = false;
     let flat = render(&ctx, &s, &RenderOptions::default()).unwrap();
-    assert!(flat.tree.is_none());
-    let (a, b) = (out.bound.as_ref().unwrap(), flat.bound.as_ref().unwrap());
+    assert!(flat.report.tree.is_none());
+    let (a, b) = (
+        out.report.bound.as_ref().unwrap(),
+        flat.report.bound.as_ref().unwrap(),
+    );
     for (k, (p, q)) in out.hdr.iter().zip(&flat.hdr).enumerate() {
         for c in 0..3 {
             let slack = a[k][c] + b[k][c] + 1e-3 * p[c].abs().max(q[c].abs()) + 1e-5;
@@ -270,7 +273,7 @@ scale = 4
     println!("groups: {}", r.to_json());
     keeps_budget(&r, eps, "far groups");
     let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
-    let tree = out.tree.expect("the frame walked the hierarchy");
+    let tree = out.report.tree.expect("the frame walked the hierarchy");
     println!("{tree:?}");
     assert_eq!(tree.fallback_tiles, 0, "{tree:?}");
     assert!(

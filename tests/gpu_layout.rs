@@ -64,6 +64,11 @@ fn shader_planned(file: &str, slices: Option<u32>, plan: &deferred_phong::plan::
     if file == "cull.comp" {
         defines = cull_defines(&defines, 2, slices.unwrap_or(1), 32768);
     }
+    // The lighting pass's variants are three files (plan::Shader::lighting).
+    let file = match (file, slices) {
+        ("lighting.comp", Some(_)) => "lighting_culled.comp",
+        _ => file,
+    };
     let spirv = compile(file, &defines).unwrap_or_else(|e| panic!("{e}"));
     let entry_points = ReflectConfig::new()
         .spv(spirv)

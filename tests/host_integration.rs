@@ -76,14 +76,14 @@ impl Host {
         // SAFETY: plain object creation on a live device.
         unsafe {
             let pool = ctx
-                .device
+                .device()
                 .create_command_pool(
-                    &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family),
+                    &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family()),
                     None,
                 )
                 .unwrap();
             let cmd = ctx
-                .device
+                .device()
                 .allocate_command_buffers(
                     &vk::CommandBufferAllocateInfo::default()
                         .command_pool(pool)
@@ -91,7 +91,7 @@ impl Host {
                 )
                 .unwrap()[0];
             let fence = ctx
-                .device
+                .device()
                 .create_fence(&vk::FenceCreateInfo::default(), None)
                 .unwrap();
             Host {
@@ -136,7 +136,7 @@ impl Host {
             before,
             after: Access::TransferRead,
         };
-        let d = &ctx.device;
+        let d = &ctx.device();
         // SAFETY: the previous submission was waited for, so the pool can be reset.
         unsafe {
             d.reset_command_pool(self.pool, vk::CommandPoolResetFlags::empty())
@@ -176,7 +176,7 @@ impl Host {
 
     /// Wait for the submitted frame and read its image.
     fn wait_read(&mut self, ctx: &Context) -> Vec<[f32; 4]> {
-        let d = &ctx.device;
+        let d = &ctx.device();
         // SAFETY: the fence was submitted by `submit`.
         unsafe {
             d.wait_for_fences(&[self.fence], true, u64::MAX).unwrap();
@@ -188,8 +188,8 @@ impl Host {
     fn destroy(mut self, ctx: &Context) {
         // SAFETY: everything submitted was waited for.
         unsafe {
-            ctx.device.destroy_fence(self.fence, None);
-            ctx.device.destroy_command_pool(self.pool, None);
+            ctx.device().destroy_fence(self.fence, None);
+            ctx.device().destroy_command_pool(self.pool, None);
         }
         self.readback.destroy(ctx);
         self.image.destroy(ctx);

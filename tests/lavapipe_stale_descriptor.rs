@@ -81,7 +81,7 @@ fn dispatch_with_binding_1(stale_left: bool) {
     let info = vk::ShaderModuleCreateInfo::default().code(&spirv);
     // SAFETY: SPIR-V from glslang; the module goes once the pipeline exists.
     let pipeline = unsafe {
-        let module = ctx.device.create_shader_module(&info, None).unwrap();
+        let module = ctx.device().create_shader_module(&info, None).unwrap();
         let stage = vk::PipelineShaderStageCreateInfo::default()
             .stage(compute)
             .module(module)
@@ -90,10 +90,10 @@ fn dispatch_with_binding_1(stale_left: bool) {
             .stage(stage)
             .layout(layout.pipeline_layout);
         let p = ctx
-            .device
+            .device()
             .create_compute_pipelines(vk::PipelineCache::null(), &[info], None)
             .unwrap()[0];
-        ctx.device.destroy_shader_module(module, None);
+        ctx.device().destroy_shader_module(module, None);
         p
     };
     let mut used = image(&ctx, "used");
@@ -129,9 +129,9 @@ fn dispatch_with_binding_1(stale_left: bool) {
         // SAFETY: `cmd` is recording; the pipeline and set are live; binding 0 is a live
         // image (its layout is never transitioned: the shader's write is discarded content).
         unsafe {
-            ctx.device
+            ctx.device()
                 .cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
-            ctx.device.cmd_bind_descriptor_sets(
+            ctx.device().cmd_bind_descriptor_sets(
                 cmd,
                 vk::PipelineBindPoint::COMPUTE,
                 layout.pipeline_layout,
@@ -139,7 +139,7 @@ fn dispatch_with_binding_1(stale_left: bool) {
                 &[layout.set],
                 &[],
             );
-            ctx.device.cmd_dispatch(cmd, 1, 1, 1);
+            ctx.device().cmd_dispatch(cmd, 1, 1, 1);
         }
         commands.submit(&ctx, &[], &[]).unwrap();
         // While the driver's queue thread runs the dispatch (and takes, then drops, its
@@ -156,7 +156,7 @@ fn dispatch_with_binding_1(stale_left: bool) {
     }
     commands.destroy(&ctx);
     // SAFETY: the last submission completed (`submit_and_wait`).
-    unsafe { ctx.device.destroy_pipeline(pipeline, None) };
+    unsafe { ctx.device().destroy_pipeline(pipeline, None) };
     layout.destroy(&ctx);
     used.destroy(&ctx);
     stand_in.destroy(&ctx);

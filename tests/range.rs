@@ -108,7 +108,7 @@ fn range_windows_match_the_reference_and_exact_culling_drops_lights_beyond_them(
         let brute = render(&ctx, &brute_scene, &RenderOptions::default()).unwrap();
         let culled_scene = ranged(0.9, per_light, Culling::Tiled);
         let culled = render(&ctx, &culled_scene, &RenderOptions::default()).unwrap();
-        let bound = culled.bound.as_ref().unwrap();
+        let bound = culled.report.bound.as_ref().unwrap();
         assert!(
             bound.iter().all(|b| b[..3] == [0.0; 3]),
             "exact culling certified a nonzero bound"

@@ -236,7 +236,7 @@ scale = 0.4
     let r = check_passes(&s);
     assert!(r.shading_only.pixels_compared > 500);
     let out = render_image(&s);
-    assert!(out.batches.count >= 2, "{:?}", out.batches);
+    assert!(out.report.batches.count >= 2, "{:?}", out.report.batches);
 }
 
 #[test]

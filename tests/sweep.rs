@@ -10,7 +10,7 @@ use common::*;
 use deferred_phong::check::{check_with, CheckOptions};
 use deferred_phong::frame::Frame;
 use deferred_phong::plan::defines::cull_defines;
-use deferred_phong::plan::shader_defines;
+use deferred_phong::plan::{shader_defines, Shader};
 use deferred_phong::renderer::{render, RenderOptions};
 use deferred_phong::scene::Scene;
 use deferred_phong::settings::{apply, KNOBS};
@@ -55,7 +55,8 @@ fn spirv_of(s: &Scene) -> Vec<Vec<u32>> {
             682,
             slices,
         );
-        for file in ["gbuffer.vert", "gbuffer.frag", "lighting.comp"] {
+        let lighting = Shader::lighting(frame.knobs.precision, slices.is_some()).file();
+        for file in ["gbuffer.vert", "gbuffer.frag", lighting] {
             out.push(compile(file, &d).unwrap_or_else(|e| panic!("{file}: {e}")));
         }
         if slices.is_some() {
@@ -150,7 +151,8 @@ fn knobs_change_the_image_as_documented() {
     let coarse = tiled("light_cutoff=1/64");
     let fine = tiled("light_cutoff=1/4096");
     let kept = |o: &deferred_phong::renderer::RenderOutput| {
-        o.bound
+        o.report
+            .bound
             .as_ref()
             .unwrap()
             .iter()
@@ -158,7 +160,7 @@ fn knobs_change_the_image_as_documented() {
             .sum::<f64>()
     };
     assert!(kept(&coarse) < kept(&fine), "light_cutoff changed no list");
-    assert!(coarse.bound_max() > fine.bound_max());
+    assert!(coarse.report.bound_max() > fine.report.bound_max());
     drop((reference, coarse, fine));
     assert_clean(ctx);
 }

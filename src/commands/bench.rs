@@ -251,7 +251,7 @@ fn lighting(ui: Ui, a: &Lighting) -> Result<bool> {
     if !a.json {
         ui.say(&format!(
             "lighting pass on {} vs CPU loop ({} rayon threads)",
-            ctx.device_name,
+            ctx.device_name(),
             rayon::current_num_threads()
         ));
         ui.say(bench::BenchCase::HEADER);

@@ -137,7 +137,7 @@ fn encode_all(a: &Args, image: &RenderOutput, lights: usize) -> Result<Vec<(Path
             output::ImageFormat::Exr => {
                 // Without culling nothing was dropped: the bound is 0 everywhere.
                 let zero = vec![[0.0f32; 4]; image.hdr.len()];
-                let b = image.bound.as_ref().unwrap_or(&zero);
+                let b = image.report.bound.as_ref().unwrap_or(&zero);
                 output::encode_image(path, w, h, b)?
             }
         };
@@ -199,11 +199,11 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
     };
     spin.finish_and_clear();
     let (image, first) = rendered?;
-    let device = ctx.device_name.clone();
+    let device = ctx.device_name().to_string();
     finish(ctx)?;
     output::write_all_or_nothing(&encode_all(a, &image, frame.non_ambient_lights())?)?;
     let t = image.timings.clone().unwrap_or_default();
-    let culling = image.culling.map_or("none", |p| p.culling.name());
+    let culling = image.report.culling.map_or("none", |p| p.culling.name());
     if a.json {
         print_json(&serde_json::json!({
             "out": a.out.display().to_string(),
@@ -211,7 +211,7 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
             "height": image.height,
             "objects": s.objects.len(),
             "lights": s.lights.len(),
-            "light_batches": image.batches.count,
+            "light_batches": image.report.batches.count,
             "device": device,
             "frames": 1,
             "gpu_ms": image.timings.as_ref().map(|t| t.frame_ms),
@@ -224,12 +224,12 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
             "gbuffer_ms": image.timings.as_ref().map(|t| t.gbuffer_ms),
             "lighting_ms": image.timings.as_ref().map(|t| t.lighting_min_ms()),
             "passes": t.passes,
-            "saturated_pixels": image.saturated_pixels,
+            "saturated_pixels": image.report.saturated_pixels,
             "culling": culling,
             "cull_ms": image.timings.as_ref().map(|t| t.cull_ms),
-            "bound_max": image.bound_max(),
-            "lists_overflowed": image.lists_overflowed,
-            "tree": image.tree,
+            "bound_max": image.report.bound_max(),
+            "lists_overflowed": image.report.lists_overflowed,
+            "tree": image.report.tree,
             "max_error": choice.as_ref().map(|c| c.to_json()),
         }));
     } else {
@@ -247,10 +247,10 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
                 ),
             })
             .unwrap_or_default();
-        let cull = match image.culling {
+        let cull = match image.report.culling {
             Some(_) => format!(
                 ", culling {culling} (certified bound {})",
-                deferred_phong::math::plain_digits(image.bound_max() as f64, 3)
+                deferred_phong::math::plain_digits(image.report.bound_max() as f64, 3)
             ),
             None => ", culling none".into(),
         };

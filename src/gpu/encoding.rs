@@ -119,6 +119,7 @@ pub fn decode_normals(bytes: &[u8], format: vk::Format) -> Result<Vec<[f32; 4]>>
 }
 
 /// Whether `n` has a direction (NaN and zero do not).
+#[cfg(feature = "lab")]
 fn has_direction(n: [f32; 3]) -> bool {
     (n[0].abs() + n[1].abs() + n[2].abs()).partial_cmp(&0.0) == Some(std::cmp::Ordering::Greater)
 }
@@ -132,6 +133,7 @@ fn sign_not_zero(x: f32) -> f32 {
 }
 
 /// gbuffer.glsl's `oct_encode`: a unit vector onto [-1, 1]^2.
+#[cfg(feature = "lab")]
 pub fn oct_encode(n: [f32; 3]) -> [f32; 2] {
     let s = n[0].abs() + n[1].abs() + n[2].abs();
     let (px, py) = (n[0] / s, n[1] / s);
@@ -158,6 +160,7 @@ pub fn oct_decode(e: [f32; 2]) -> [f32; 3] {
 }
 
 /// GLSL packSnorm: round(clamp(x, -1, 1) * m).
+#[cfg(feature = "lab")]
 fn snorm(x: f32, m: f32) -> i32 {
     (x.clamp(-1.0, 1.0) * m).round() as i32
 }
@@ -166,6 +169,7 @@ const OCT16_ZERO: u32 = 0x8000_8000;
 const OCT8_ZERO: u16 = 0x8080;
 
 /// gbuffer.glsl's `pack_normal` with NORMALS_OCT 16.
+#[cfg(feature = "lab")]
 pub fn pack_oct16(n: [f32; 3]) -> u32 {
     if !has_direction(n) {
         return OCT16_ZERO;
@@ -184,6 +188,7 @@ pub fn unpack_oct16(c: u32) -> [f32; 3] {
 }
 
 /// gbuffer.glsl's `pack_normal` with NORMALS_OCT 8.
+#[cfg(feature = "lab")]
 pub fn pack_oct8(n: [f32; 3]) -> u16 {
     if !has_direction(n) {
         return OCT8_ZERO;

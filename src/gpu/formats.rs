@@ -27,6 +27,7 @@ pub const CLUSTER_FORMAT: vk::Format = vk::Format::R32_UINT;
 pub const BOUND_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
 /// One image of a frame: its name, the knob that picks its format (if any) and each choice.
+#[cfg_attr(not(feature = "lab"), allow(dead_code))] // read by the lab
 pub struct Target {
     pub name: &'static str,
     /// `(knob value, format, what a texel holds)`, the default first; one entry for images
@@ -177,6 +178,7 @@ pub fn texel_bytes(f: vk::Format) -> Result<usize> {
 }
 
 /// [`texel_bytes`] for formats known to be in [`TARGETS`] (0 for any other).
+#[cfg(feature = "lab")]
 pub fn bytes_of(f: vk::Format) -> u32 {
     texel_bytes(f).map_or(0, |b| b as u32)
 }
@@ -194,6 +196,7 @@ pub fn is_uint(f: vk::Format) -> bool {
 
 /// G-buffer bytes per pixel (attachments and depth; the output image not included), with or
 /// without the vertex-lit colour attachment (the plan's `color_attachment`).
+#[cfg(feature = "lab")]
 pub fn gbuffer_bytes_per_pixel(knobs: &Knobs, color: bool) -> u32 {
     let [position, normal, _] = formats(knobs);
     let color = color.then_some(COLOR_FORMAT);
@@ -211,12 +214,14 @@ pub fn gbuffer_bytes_per_pixel(knobs: &Knobs, color: bool) -> u32 {
 }
 
 /// Output image bytes per pixel.
+#[cfg(feature = "lab")]
 pub fn hdr_bytes_per_pixel(knobs: &Knobs) -> u32 {
     bytes_of(formats(knobs)[2])
 }
 
 /// The table of [`TARGETS`] as Markdown (docs/architecture.md holds it between the
 /// `formats-table` anchors; `tests/docs.rs` checks they agree).
+#[cfg(feature = "lab")]
 pub fn markdown_table() -> String {
     let mut s = String::from(
         "| image | knob value | format | bytes/pixel | contents | present |\n|---|---|---|---:|---|---|\n",

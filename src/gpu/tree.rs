@@ -25,6 +25,7 @@ pub struct LightTree {
     /// Index of the first root and the number of roots.
     pub roots: (u32, u32),
     /// Levels, leaves included.
+    #[cfg_attr(not(feature = "lab"), allow(dead_code))] // read by the lab
     pub levels: u32,
 }
 

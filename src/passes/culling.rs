@@ -21,7 +21,7 @@ use gpu_allocator::MemoryLocation;
 use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
 use crate::gpu::layout::*;
-use crate::plan::CullPlan;
+use crate::plan::{CullPlan, Shader};
 use crate::vk::descriptors::{Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Buffer, Context, Use};
@@ -261,9 +261,10 @@ impl Pass for CullPass {
             return Ok(());
         };
         let pl = self.layout.pipeline_layout;
-        let level = |l: u32| io.defines_of(&crate::plan::report::cull_label(l));
-        self.pipelines[0] = cache.compute(ctx, "cull.comp", level(1)?, pl)?;
-        self.pipelines[1] = cache.compute(ctx, "cull.comp", level(2)?, pl)?;
+        for (k, level) in [Shader::CullLevel1, Shader::CullLevel2].into_iter().enumerate() {
+            let v = io.variant(|s| s == level)?;
+            self.pipelines[k] = cache.compute(ctx, v.file, &v.defines, pl)?;
+        }
         let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs), Some(far)) = (
             &b.tiles,
             &b.lists,

@@ -9,6 +9,7 @@
 use ash::vk;
 
 use super::{FrameIo, Pass, Recorder};
+use crate::plan::Shader;
 use crate::error::Result;
 use crate::gpu::layout::{LightingPush, LIGHT_WINDOWS};
 use crate::vk::descriptors::{Descriptor, PassLayout};
@@ -177,12 +178,8 @@ impl Pass for LightingPass {
             // Nothing lit per fragment: no pipeline, and the set is not bound this frame.
             return Ok(());
         }
-        self.pipeline = cache.compute(
-            ctx,
-            "lighting.comp",
-            io.defines,
-            self.layout.pipeline_layout,
-        )?;
+        let v = io.variant(Shader::is_lighting)?;
+        self.pipeline = cache.compute(ctx, v.file, &v.defines, self.layout.pipeline_layout)?;
         let g = io.gbuffer;
         let img = |v: vk::ImageView| Descriptor::StorageImage(v);
         let batch_bytes = io.batches.per_batch as u64 * io.batches.record.bytes();

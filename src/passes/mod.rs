@@ -20,7 +20,7 @@ use ash::vk;
 
 use crate::error::Result;
 use crate::frame::Frame;
-use crate::plan::{CullPlan, LightBatches, PassDecision, ShaderVariant};
+use crate::plan::{CullPlan, LightBatches, PassDecision, Shader, ShaderVariant};
 use crate::vk::pipelines::{Defines, PipelineCache};
 use crate::vk::{Access, Context, ImageRef, Tracker, Use};
 
@@ -43,7 +43,7 @@ pub struct FrameIo<'a> {
     pub extent: vk::Extent2D,
     /// What this frame leaves out ([`crate::plan`]); its defines are in `defines`.
     pub plan: crate::plan::Plan,
-    /// The shader variant of this frame (see [`crate::plan::shader_defines`]).
+    /// The G-buffer shaders' defines (the plan's list, [`crate::plan::variants`]).
     pub defines: &'a Defines,
     /// Every shader the frame compiles, with its defines ([`crate::plan::variants`]): a pass
     /// with more than one variant takes each from here by label, deciding none itself.
@@ -64,13 +64,12 @@ pub struct FrameIo<'a> {
 }
 
 impl FrameIo<'_> {
-    /// The defines of the shader variant labelled `label` (the plan's list).
-    pub fn defines_of(&self, label: &str) -> Result<&Defines> {
+    /// The plan's variant of the shader `which` picks (the first that matches).
+    pub fn variant(&self, which: impl Fn(Shader) -> bool) -> Result<&ShaderVariant> {
         self.shaders
             .iter()
-            .find(|v| v.label == label)
-            .map(|v| &v.defines)
-            .ok_or_else(|| crate::Error::Invalid(format!("the plan has no shader {label:?}")))
+            .find(|v| which(v.shader))
+            .ok_or_else(|| crate::Error::Invalid("the plan has no such shader".into()))
     }
 }
 

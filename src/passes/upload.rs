@@ -180,6 +180,7 @@ impl Default for SceneBuffers {
 /// scattered over the whole buffer: the culled lighting then skips, per tile, every dispatch of
 /// uniform-buffer windows holding none of its lights, and both passes read lights that share
 /// cache lines. One scale for all axes, so that a flat cloud of lights is ordered in its plane.
+#[cfg(feature = "lab")]
 pub fn spatial_order(lights: Vec<GpuLight>) -> Vec<GpuLight> {
     spatial_permutation(&lights)
         .into_iter()

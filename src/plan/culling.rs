@@ -80,11 +80,11 @@ pub struct CullPlan {
     /// `light_error_relative` (0: none): a tile's budget is `max(limit, relative * lower)`,
     /// `lower` the certified lower bound of its pixels' values.
     pub relative: f32,
-    /// Level 2 may replace far lights by the tile's expansion ([`far_field`]).
+    /// Level 2 may replace far lights by the tile's expansion (the `far_field` knob).
     pub far_field: bool,
-    /// With the far field, level 2 walks the light hierarchy ([`light_tree`]).
+    /// With the far field, level 2 walks the light hierarchy (the `light_tree` knob).
     pub tree: bool,
-    /// Sides in pixels of a super tile (level 1) and a tile (level 2): [`cull_tiles`].
+    /// Sides in pixels of a super tile (level 1) and a tile (level 2), as `cull_tiles` picks them.
     pub tile_px: (u32, u32),
     /// Super tiles (level 1) and tiles (level 2) per row and column.
     pub level1: (u32, u32),

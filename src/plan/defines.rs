@@ -106,7 +106,7 @@ impl Plan {
                 "BRACKET_SCALED".to_string(),
                 flag(match precision {
                     Precision::F64 => false,
-                    Precision::F16 => self.bracket_max >= crate::knob_error::F16_MAX / 4.0,
+                    Precision::F16 => self.bracket_max >= f64::from(crate::gpu::encoding::F16_MAX) / 4.0,
                     _ => self.bracket_max >= f32::MAX as f64 / 4.0,
                 }),
             ),

@@ -27,12 +27,15 @@
 //!   (`LIGHT_COMPACT`, [`LightRecord::Compact`]) instead of 96, so a 64 KiB uniform batch
 //!   holds 1,024 lights instead of 682.
 
+#[cfg(feature = "lab")]
 use serde_json::json;
 
 use crate::frame::Frame;
 use crate::gpu::layout::LightRecord;
 use crate::scene::{Light, ShadingModel};
-use crate::settings::{Knobs, Precision};
+#[cfg(feature = "lab")]
+use crate::settings::Knobs;
+use crate::settings::Precision;
 
 /// Which light types the shaders handle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -340,6 +343,7 @@ impl Plan {
 
     /// Bytes per pixel of the G-buffer this plan creates with `knobs`' formats (the one
     /// figure `plan`, `sweep` and `bench --specialization` report).
+    #[cfg(feature = "lab")]
     pub fn gbuffer_bytes_per_pixel(&self, knobs: &Knobs) -> u32 {
         crate::gpu::formats::gbuffer_bytes_per_pixel(knobs, self.color_attachment())
     }
@@ -350,6 +354,7 @@ impl Plan {
         self.vertex_lighting && self.lighting_pass
     }
 
+    #[cfg(feature = "lab")]
     pub fn to_json(&self) -> serde_json::Value {
         let mut v = json!(self);
         v["left_out"] = json!(self.left_out());
@@ -365,6 +370,7 @@ fn shared<T: PartialEq>(mut values: impl Iterator<Item = T>) -> Option<T> {
 }
 
 #[cfg(test)]
+#[cfg(feature = "lab")] // the tests build their scenes with the lab's helpers
 mod tests {
     use super::*;
 

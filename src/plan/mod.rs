@@ -24,7 +24,15 @@ pub mod report;
 
 pub use batches::LightBatches;
 pub use culling::{AutoMemory, CullPlan};
+pub use frame_plan::Plan;
+pub use passes::PassDecision;
+pub use report::{variants, Shader, ShaderVariant};
+// What the lab reads of the plan besides what the renderer does.
+#[cfg(feature = "lab")]
 pub use defines::shader_defines;
-pub use frame_plan::{LightTypes, Plan, Ranges};
-pub use passes::{PassDecision, PASSES};
-pub use report::{report, shader_variants, variants, PlanReport, ShaderVariant};
+#[cfg(feature = "lab")]
+pub use frame_plan::{LightTypes, Ranges};
+#[cfg(feature = "lab")]
+pub use passes::PASSES;
+#[cfg(feature = "lab")]
+pub use report::{report, shader_variants, PlanReport};

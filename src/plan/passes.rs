@@ -12,6 +12,7 @@ use super::culling::CullPlan;
 use super::frame_plan::Plan;
 
 /// The passes of a frame, in the order they run (the renderer's list is the same).
+#[cfg(feature = "lab")]
 pub const PASSES: [&str; 5] = ["upload", "gbuffer", "culling", "lighting", "readback"];
 
 /// One pass's decision for a frame.

@@ -2,11 +2,16 @@
 //! ([`shader_variants`], which the passes compile and `bench specialization` measures), and
 //! the report `deferred-phong plan` prints ([`report`]).
 
+// The `deferred-phong plan` report is the lab's; the shader list is the core's.
+#![cfg_attr(not(feature = "lab"), allow(unused_imports))]
+
 use serde_json::json;
 
 use crate::frame::Frame;
+#[cfg(feature = "lab")]
+use crate::gpu::formats::bytes_of;
 use crate::gpu::formats::{
-    bytes_of, formats, BOUND_FORMAT, CLUSTER_FORMAT, COLOR_FORMAT, DEPTH_FORMAT, IDS_FORMAT,
+    formats, BOUND_FORMAT, CLUSTER_FORMAT, COLOR_FORMAT, DEPTH_FORMAT, IDS_FORMAT,
 };
 use crate::gpu::layout::glsl_defines;
 use crate::plan::{CullPlan, LightBatches};
@@ -15,9 +20,69 @@ use super::defines::{cull_defines, shader_defines};
 use super::frame_plan::Plan;
 use super::passes::decide;
 
-/// One shader a frame compiles: its file, a label (the culling levels share a file) and its
-/// `#define`s.
+/// Every shader the renderer runs, one variant of the frame each: the file it is compiled
+/// from, and the label `plan` prints and the passes look it up by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Shader {
+    /// The raster pass's vertex stage (and vertex or face lighting).
+    GBufferVert,
+    /// The raster pass's fragment stage: the G-buffer.
+    GBufferFrag,
+    /// Light culling, level 1 (super tiles) and level 2 (tiles or clusters).
+    CullLevel1,
+    CullLevel2,
+    /// The brute-force lighting pass (f32, or f16 arithmetic).
+    Lighting,
+    /// The brute-force lighting pass in f64.
+    LightingF64,
+    /// The lighting pass after culling (f32, f16 or f64).
+    LightingCulled,
+}
+
+impl Shader {
+    /// Its file in `glsl/`.
+    pub fn file(self) -> &'static str {
+        match self {
+            Shader::GBufferVert => "gbuffer.vert",
+            Shader::GBufferFrag => "gbuffer.frag",
+            Shader::CullLevel1 | Shader::CullLevel2 => "cull.comp",
+            Shader::Lighting => "lighting.comp",
+            Shader::LightingF64 => "lighting_f64.comp",
+            Shader::LightingCulled => "lighting_culled.comp",
+        }
+    }
+
+    /// How `plan` names it: the file, with the level for the two culling variants.
+    pub fn label(self) -> String {
+        match self {
+            Shader::CullLevel1 => cull_label(1),
+            Shader::CullLevel2 => cull_label(2),
+            s => s.file().to_string(),
+        }
+    }
+
+    /// The lighting pass's shader for a frame of `precision`, culled or not.
+    pub fn lighting(precision: crate::settings::Precision, culled: bool) -> Shader {
+        match (culled, precision) {
+            (true, _) => Shader::LightingCulled,
+            (false, crate::settings::Precision::F64) => Shader::LightingF64,
+            (false, _) => Shader::Lighting,
+        }
+    }
+
+    /// Whether it is one of the lighting pass's shaders.
+    pub fn is_lighting(self) -> bool {
+        matches!(
+            self,
+            Shader::Lighting | Shader::LightingF64 | Shader::LightingCulled
+        )
+    }
+}
+
+/// One shader a frame compiles: which, its file, its label (the culling levels share a
+/// file) and its `#define`s.
 pub struct ShaderVariant {
+    pub shader: Shader,
     pub file: &'static str,
     pub label: String,
     pub defines: Vec<(String, String)>,
@@ -25,6 +90,7 @@ pub struct ShaderVariant {
 
 /// The shaders `frame` runs under `plan` on `ctx`'s device (batch size and shared memory from
 /// its limits), as the passes compile them.
+#[cfg(feature = "lab")]
 pub fn shader_variants(ctx: &crate::vk::Context, frame: &Frame, plan: &Plan) -> Vec<ShaderVariant> {
     let batches = plan.light_batches(ctx, frame);
     let cull = plan.culling(frame);
@@ -32,9 +98,33 @@ pub fn shader_variants(ctx: &crate::vk::Context, frame: &Frame, plan: &Plan) -> 
     variants(frame, plan, &batches, cull.as_ref(), shared)
 }
 
+/// Defines only the culling pass and the culled lighting read: the G-buffer shaders and the
+/// brute-force lighting do not get them, so toggling culling (or a culling knob) recompiles
+/// neither (`shader_defines` makes the full list).
+const CULL_ONLY: [&str; 6] = [
+    "CULL_TILE",
+    "CULLING",
+    "FAR_FIELD",
+    "LIGHT_TREE",
+    "SLICES",
+    "LIGHT_WINDOWS",
+];
+
+/// Defines the G-buffer shaders do not read (besides [`CULL_ONLY`]): the lighting
+/// dispatch's workgroup side and batch size.
+const LIGHTING_ONLY: [&str; 2] = ["TILE", "LIGHTS_PER_BATCH"];
+
+fn without(defines: &[(String, String)], names: &[&str]) -> Vec<(String, String)> {
+    defines
+        .iter()
+        .filter(|(k, _)| !names.contains(&k.as_str()))
+        .cloned()
+        .collect()
+}
+
 /// The shaders a frame compiles, each with its `#define`s, given its light batches, its
 /// culling and the device's compute shared memory: the one list the passes take their
-/// variants from (by label) and `plan` prints.
+/// variants from and `plan` prints. Each shader gets the defines it reads.
 pub fn variants(
     frame: &Frame,
     plan: &Plan,
@@ -43,26 +133,32 @@ pub fn variants(
     shared_memory: u32,
 ) -> Vec<ShaderVariant> {
     let defines = shader_defines(frame, plan, batches.per_batch, cull.map(|c| c.slices));
-    let variant =
-        |file: &'static str, label: String, defines: Vec<(String, String)>| ShaderVariant {
-            file,
-            label,
-            defines,
-        };
+    let variant = |shader: Shader, defines: Vec<(String, String)>| ShaderVariant {
+        shader,
+        file: shader.file(),
+        label: shader.label(),
+        defines,
+    };
+    let raster = without(&without(&defines, &CULL_ONLY), &LIGHTING_ONLY);
     let mut v = vec![
-        variant("gbuffer.vert", "gbuffer.vert".into(), defines.clone()),
-        variant("gbuffer.frag", "gbuffer.frag".into(), defines.clone()),
+        variant(Shader::GBufferVert, raster.clone()),
+        variant(Shader::GBufferFrag, raster),
     ];
     if let Some(c) = cull {
         // Level 1 (super tiles) is never sliced.
-        for (level, slices) in [(1, 1), (2, c.slices)] {
-            let d = cull_defines(&defines, level, slices, shared_memory);
-            v.push(variant("cull.comp", cull_label(level), d));
+        for (shader, level, slices) in [(Shader::CullLevel1, 1, 1), (Shader::CullLevel2, 2, c.slices)] {
+            let d = cull_defines(&without(&defines, &["CULLING"]), level, slices, shared_memory);
+            v.push(variant(shader, d));
         }
     }
     // Where nothing is lit per fragment there is no lighting pass, and no shader for it.
     if plan.lighting_pass {
-        v.push(variant("lighting.comp", "lighting.comp".into(), defines));
+        let shader = Shader::lighting(frame.knobs.precision, cull.is_some());
+        let d = match shader {
+            Shader::LightingCulled => without(&defines, &["CULLING"]),
+            _ => without(&defines, &CULL_ONLY),
+        };
+        v.push(variant(shader, d));
     }
     v
 }
@@ -73,6 +169,7 @@ pub fn cull_label(level: u32) -> String {
 }
 
 /// Everything `deferred-phong plan` prints: the plan and what the renderer will run for it.
+#[cfg(feature = "lab")]
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct PlanReport {
     pub plan: Plan,
@@ -95,6 +192,7 @@ pub struct PlanReport {
 
 /// What the renderer runs for `frame` on `ctx`'s device (batch size from its limits); a
 /// frame the renderer would refuse is refused here with the same line ([`super::limits`]).
+#[cfg(feature = "lab")]
 pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> crate::Result<PlanReport> {
     let plan = Plan::for_frame(frame);
     let batches = plan.light_batches(ctx, frame);
@@ -154,6 +252,7 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> crate::Result<PlanRepo
 }
 
 /// A culling budget as a scene sets it, and what it promises per pixel and channel.
+#[cfg(feature = "lab")]
 fn budget_promise(b: crate::settings::LightBudget) -> String {
     use crate::settings::LightBudget;
     let p = crate::math::plain;
@@ -185,6 +284,7 @@ fn budget_promise(b: crate::settings::LightBudget) -> String {
     }
 }
 
+#[cfg(feature = "lab")]
 impl PlanReport {
     /// The plan a `max_error` planner made: culling's reason names it where the planner
     /// (not the scene or the command line) chose the culling.

@@ -39,10 +39,13 @@ use ash::vk;
 mod oneshot;
 mod results;
 
-pub use oneshot::{render, render_frame, render_warm, FirstUse};
-pub use results::{
-    count_saturated, saturate_f32, GBuffer, RenderOptions, RenderOutput, Timings, TreeStats,
-};
+pub use oneshot::render;
+pub use results::{count_saturated, FrameReport, GBuffer, RenderOptions, RenderOutput, Timings, TreeStats};
+// The lab's ways to run one frame (`check`, the benchmarks).
+#[cfg(feature = "lab")]
+pub use oneshot::{render_frame, render_warm, FirstUse};
+#[cfg(feature = "lab")]
+pub use results::saturate_f32;
 
 use crate::error::{Error, Result, VkContext};
 use crate::frame::Frame;
@@ -56,8 +59,8 @@ use crate::vk::{Access, Context, ImageRef, Resource, Tracker, Use};
 
 /// The host's output image for [`Renderer::record`].
 ///
-/// Requirements: `format` the `hdr` knob's format ([`crate::gpu::formats::formats`]:
-/// [`crate::gpu::formats::HDR_FORMAT`], `R32G32B32A32_SFLOAT`, by default), created with
+/// Requirements: `format` the `hdr` knob's format ([`Renderer::output_format`]:
+/// `R32G32B32A32_SFLOAT` by default), created with
 /// `STORAGE` and `COLOR_ATTACHMENT` usage (a scene with nothing lit per fragment has no
 /// lighting pass: the raster pass writes its colours straight into the image), one mip level
 /// and layer, at least `frame.width x frame.height`, and `view` a 2D colour view of it. The
@@ -330,13 +333,8 @@ impl Renderer {
                 let first = if r.frames == 1 { " (first frame)" } else { "" };
                 log::info!("frame {}{first}: {}", r.frames - 1, t.summary());
             }
-            Ok(RenderOutput {
-                width: frame.width,
-                height: frame.height,
+            let report = FrameReport {
                 saturated_pixels,
-                hdr,
-                gbuffer,
-                timings,
                 batches,
                 culling,
                 bound,
@@ -353,8 +351,22 @@ impl Renderer {
                         fallback_tiles: slot.cull.tree_fallbacks,
                     }
                 }),
+            };
+            Ok(RenderOutput {
+                width: frame.width,
+                height: frame.height,
+                hdr,
+                gbuffer,
+                timings,
+                report,
             })
         })
+    }
+
+    /// The format [`Renderer::record`] needs of the host's image for a frame with `knobs` (the
+    /// `hdr` knob's; `R32G32B32A32_SFLOAT` by default).
+    pub fn output_format(knobs: &crate::settings::Knobs) -> vk::Format {
+        crate::gpu::formats::formats(knobs)[2]
     }
 
     /// Record a frame into the host's command buffer `cmd` (recording, outside a render
@@ -367,7 +379,7 @@ impl Renderer {
         cmd: vk::CommandBuffer,
         target: &HostImage,
     ) -> Result<()> {
-        let want = crate::gpu::formats::formats(&frame.knobs)[2];
+        let want = Renderer::output_format(&frame.knobs);
         if target.format != want {
             return Err(Error::Invalid(format!(
                 "host image format {:?}: the lighting pass writes {want:?} (knob hdr)",
@@ -420,7 +432,7 @@ impl Renderer {
         let defines = self
             .shaders
             .iter()
-            .find(|v| v.label == "gbuffer.vert")
+            .find(|v| v.shader == crate::plan::Shader::GBufferVert)
             .map(|v| &v.defines)
             .ok_or_else(|| Error::Invalid("the plan has no G-buffer shader".into()))?;
         let Some(targets) = self.targets.as_ref() else {

@@ -26,6 +26,7 @@ pub fn render_frame(ctx: &Context, frame: &Frame, options: &RenderOptions) -> Re
 }
 
 /// What a one-shot render spent on first use, measured against a second, warm frame.
+#[cfg(feature = "lab")]
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct FirstUse {
     /// The first frame's wall time minus the warm frame's: GLSL compiles, pipeline builds,
@@ -41,6 +42,7 @@ pub struct FirstUse {
 /// Render `frame` twice through one renderer and return the second (warm) frame, whose
 /// timings are the steady frame's, with what the first use cost. The two frames are the same
 /// image; a caller that only wants pixels uses [`render_frame`].
+#[cfg(feature = "lab")]
 pub fn render_warm(
     ctx: &Context,
     frame: &Frame,

@@ -126,16 +126,30 @@ impl Timings {
     }
 }
 
-/// The rendered frame.
+/// The rendered frame: its image, the G-buffer when asked for, its timings, and what it did
+/// ([`FrameReport`]).
 #[derive(Clone, Debug)]
+#[non_exhaustive]
 pub struct RenderOutput {
     pub width: u32,
     pub height: u32,
     /// Linear HDR RGBA, row-major, top row first.
     pub hdr: Vec<[f32; 4]>,
+    /// With [`RenderOptions::read_gbuffer`].
     pub gbuffer: Option<GBuffer>,
     /// `None` where the queue cannot write timestamps.
     pub timings: Option<Timings>,
+    /// The frame's diagnostics.
+    pub report: FrameReport,
+}
+
+/// What a frame did besides its image: how its lights were batched, what overflowed, and
+/// with culling the choice it made and the certified bound of what it dropped. A host logs
+/// it or ignores it; `check` and the lab read it all.
+#[derive(Clone, Debug)]
+#[non_exhaustive]
+pub struct FrameReport {
+    /// How the lights were split into dispatches.
     pub batches: LightBatches,
     /// Pixels with a channel whose radiance overflowed f32: written as `f32::MAX` (the
     /// shaders saturate instead of writing Inf or NaN).
@@ -154,7 +168,7 @@ pub struct RenderOutput {
     pub tree: Option<TreeStats>,
 }
 
-/// The light hierarchy of a frame ([`RenderOutput::tree`]).
+/// The light hierarchy of a frame ([`FrameReport::tree`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct TreeStats {
     pub tree_ms: f64,
@@ -166,7 +180,7 @@ pub struct TreeStats {
     pub fallback_tiles: u64,
 }
 
-impl RenderOutput {
+impl FrameReport {
     /// The largest certified bound of any pixel and channel (0 without culling).
     pub fn bound_max(&self) -> f32 {
         self.bound.as_ref().map_or(0.0, |b| {
@@ -185,6 +199,7 @@ pub fn count_saturated(hdr: &[[f32; 4]]) -> u64 {
 /// The host twin of the shaders' `saturate_f32`: an Inf of either sign, or a NaN (which only
 /// overflowed products make, e.g. when interpolation weights slightly outside [0, 1] meet
 /// saturated vertex colours), becomes `f32::MAX`.
+#[cfg(feature = "lab")]
 pub fn saturate_f32(c: f32) -> f32 {
     if c.is_finite() {
         c

@@ -15,7 +15,9 @@ use glam::{DMat4, DVec3};
 
 use crate::error::{Error, Result};
 
-pub use animation::{Animation, MAX_FRAMES};
+pub use animation::Animation;
+#[cfg(feature = "lab")]
+pub use animation::MAX_FRAMES;
 pub use builtin::builtin_scene;
 pub use file::{load_scene, parse_scene};
 // The `[render]` table's types live with its parser (crate::settings); the scene holds one.

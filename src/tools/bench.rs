@@ -243,7 +243,7 @@ pub fn run_case(
         cpu_evals_per_s: per_s(cpu_ms),
         gpu_over_cpu: per_s(gpu_ms) / per_s(cpu_ms),
         max_rel_diff: max_rel,
-        light_batches: out.batches.count,
+        light_batches: out.report.batches.count,
         varied_intensities: varied,
         left_out: crate::plan::Plan::for_frame(&frame).left_out(),
     })

@@ -555,7 +555,11 @@ fn calibrate_with(
     let per_byte = ((base_t.gbuffer - t(compact).gbuffer) / (px * (b0 - b1).max(1.0))).max(0.0);
     let raster_per_pixel = (base_t.gbuffer / px - per_byte * b0).max(0.0);
     let (few_t, culled_t) = (t(few), t(culled));
-    let tiles = culled_t.out.culling.map_or(1.0, |c| c.tiles() as f64);
+    let tiles = culled_t
+        .out
+        .report
+        .culling
+        .map_or(1.0, |c| c.tiles() as f64);
     let kept = mean_kept(&culled_t.out).max(1.0);
     let per_tile_light = ((culled_t.cull - few_t.cull) / (tiles * (l1 - l0) as f64)).max(0.0);
     let per_tile = (few_t.cull / tiles - l0 as f64 * per_tile_light).max(0.0);
@@ -587,7 +591,9 @@ pub fn output_bytes(hdr: Hdr) -> f64 {
 
 /// The mean lights a culled frame's lit pixels evaluated (0 without culling).
 pub fn mean_kept(out: &RenderOutput) -> f64 {
-    let Some(b) = &out.bound else { return 0.0 };
+    let Some(b) = &out.report.bound else {
+        return 0.0;
+    };
     let lit: Vec<f64> = b
         .iter()
         .filter(|p| p[3] > 0.0)

@@ -249,7 +249,7 @@ fn bar<DB: DrawingBackend>(
 pub fn lights_per_pixel(out: &RenderOutput, non_ambient_lights: usize) -> Vec<f64> {
     let lit = |i: usize| out.gbuffer.as_ref().map(|g| g.lit_per_fragment(i));
     (0..out.hdr.len())
-        .map(|i| match (lit(i), &out.bound) {
+        .map(|i| match (lit(i), &out.report.bound) {
             (Some(false), _) => f64::NAN,
             (_, Some(b)) => b[i][3] as f64,
             (Some(true), None) => non_ambient_lights as f64,
@@ -261,7 +261,7 @@ pub fn lights_per_pixel(out: &RenderOutput, non_ambient_lights: usize) -> Vec<f6
 /// The certified bound of what culling dropped per pixel: its largest channel (0 without
 /// culling).
 pub fn bound_per_pixel(out: &RenderOutput) -> Vec<f64> {
-    match &out.bound {
+    match &out.report.bound {
         Some(b) => b
             .iter()
             .map(|p| p[..3].iter().fold(0.0f64, |m, &c| m.max(c as f64)))

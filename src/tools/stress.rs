@@ -662,7 +662,7 @@ fn run_case(ctx: &Context, renderer: &mut Renderer, case: &Case) -> Result<Outco
     o.pixels_failed = Some(e.pixels_failed + sh.pixels_failed);
     o.pixels_ill_conditioned = Some(e.pixels_ill_conditioned + sh.pixels_ill_conditioned);
     o.pixels_wrong = Some(e.pixels_wrong + sh.pixels_wrong);
-    o.pixels_saturated = Some(image.saturated_pixels);
+    o.pixels_saturated = Some(image.report.saturated_pixels);
     let non_finite = image
         .hdr
         .iter()
@@ -714,8 +714,8 @@ fn check_property(
             )
         }
         Property::Saturates { at_least } => (
-            image.saturated_pixels >= *at_least,
-            format!("{} pixels saturated", image.saturated_pixels),
+            image.report.saturated_pixels >= *at_least,
+            format!("{} pixels saturated", image.report.saturated_pixels),
         ),
         Property::AtMostLit { pixels, above } => {
             let lit = image

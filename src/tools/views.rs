@@ -187,7 +187,7 @@ pub fn pixels(view: View, out: &RenderOutput, lights: usize) -> Result<Picture> 
             let (mut rgb, (_, hi)) = heatmap::colours(&values, heatmap::Scale::Linear);
             let mut legend = format!("lights per pixel 0 .. {hi:.0} (viridis; grey: no loop)");
             if view == View::Tiles {
-                match out.culling {
+                match out.report.culling {
                     Some(c) => {
                         // Level-2 tiles: the lighting's workgroups, each with its light list.
                         let side = c.tile_px.1.max(1);
@@ -211,7 +211,7 @@ pub fn pixels(view: View, out: &RenderOutput, lights: usize) -> Result<Picture> 
             let scale = heatmap::Scale::Log { decades: 6 };
             let (rgb, (lo, hi)) = heatmap::colours(&values, scale);
             let p = |x: f64| crate::math::plain_digits(x, 3);
-            let legend = match out.culling {
+            let legend = match out.report.culling {
                 Some(_) if hi > 0.0 => format!(
                     "certified bound of what culling dropped {} .. {} (log, viridis)",
                     p(lo),

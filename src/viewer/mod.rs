@@ -337,8 +337,8 @@ impl Figures {
                 let mean = counts.iter().sum::<f64>() / n as f64;
                 (mean, counts.iter().copied().fold(0.0, f64::max))
             }),
-            bound_max: out.bound_max() as f64,
-            culling: Some(out.culling.map_or("none", |c| c.culling.name())),
+            bound_max: out.report.bound_max() as f64,
+            culling: Some(out.report.culling.map_or("none", |c| c.culling.name())),
         }
     }
 

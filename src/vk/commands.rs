@@ -59,6 +59,7 @@ impl FrameCommands {
     }
 
     /// The fence the last submission signals (to wait for several at once).
+    #[cfg_attr(not(feature = "lab"), allow(dead_code))] // read by the lab
     pub fn fence(&self) -> vk::Fence {
         self.fence
     }

@@ -33,7 +33,7 @@ pub struct ContextOptions {
     pub validate: bool,
     /// Pick the first device whose name contains this (case-insensitive).
     pub device: Option<String>,
-    /// Extra instance extensions (a window's surface: [`super::surface::instance_extensions`]).
+    /// Extra instance extensions (a window's surface, as the viewer's `vk::surface::instance_extensions`).
     pub instance_extensions: Vec<&'static CStr>,
     /// Enable `VK_KHR_swapchain` on the device (presenting to a window); a device without it
     /// is refused.
@@ -41,26 +41,32 @@ pub struct ContextOptions {
 }
 
 /// An open Vulkan device with one graphics+compute queue.
+///
+/// Its fields are the crate's: a host reads them through the methods below, and reaches the
+/// queue only through [`Context::submit`] (or, with a device of its own, through the lock it
+/// shares in [`ExternalDevice::queue_lock`]).
 pub struct Context {
-    pub entry: ash::Entry,
-    pub instance: ash::Instance,
-    pub physical: vk::PhysicalDevice,
-    pub device: ash::Device,
-    pub queue: vk::Queue,
-    pub queue_family: u32,
-    pub properties: vk::PhysicalDeviceProperties,
-    pub device_name: String,
+    pub(crate) entry: ash::Entry,
+    pub(crate) instance: ash::Instance,
+    pub(crate) physical: vk::PhysicalDevice,
+    pub(crate) device: ash::Device,
+    pub(crate) queue: vk::Queue,
+    pub(crate) queue_family: u32,
+    pub(crate) properties: vk::PhysicalDeviceProperties,
+    pub(crate) device_name: String,
     /// Whether the queue can write timestamps.
-    pub timestamps: bool,
+    pub(crate) timestamps: bool,
     /// Whether `shaderFloat64` / `shaderFloat16` are enabled (`precision = "f64"` / `"f16"`;
-    /// false for a host's device, whose enabled features this crate cannot see).
-    pub float64: bool,
-    pub float16: bool,
+    /// for a host's device, what its [`ExternalDevice`] declares).
+    pub(crate) float64: bool,
+    pub(crate) float16: bool,
     /// Whether `VK_KHR_swapchain` is enabled ([`ContextOptions::swapchain`]).
-    pub swapchain: bool,
+    #[cfg_attr(not(feature = "lab"), allow(dead_code))] // read by the lab
+    pub(crate) swapchain: bool,
     allocator: ManuallyDrop<Mutex<Allocator>>,
-    /// Serializes queue submissions (Vulkan: a queue is externally synchronized).
-    queue_lock: Mutex<()>,
+    /// Serializes queue submissions (Vulkan: a queue is externally synchronized); shared with
+    /// every other context on the same queue ([`ExternalDevice::queue_lock`]).
+    queue_lock: Arc<Mutex<()>>,
     /// Memory allocations made so far, and bytes of device memory in live allocations.
     allocations: AtomicU64,
     live_bytes: AtomicU64,
@@ -83,7 +89,10 @@ pub struct Context {
 /// The device must be Vulkan 1.3 with `dynamicRendering`, `synchronization2` and
 /// `geometryShader` enabled, and `queue` (from `queue_family`) must support graphics and
 /// compute. The caller keeps ownership and must keep everything alive while the context lives.
+/// [`ExternalDevice::new`] declares no optional feature; set `shader_float64` /
+/// `shader_float16` where the host enabled them, so `precision = "f64"` / `"f16"` can run.
 #[derive(Clone)]
+#[non_exhaustive]
 pub struct ExternalDevice {
     pub entry: ash::Entry,
     pub instance: ash::Instance,
@@ -91,6 +100,37 @@ pub struct ExternalDevice {
     pub device: ash::Device,
     pub queue: vk::Queue,
     pub queue_family: u32,
+    /// The host enabled `shaderFloat64` (Vulkan 1.0 features) on `device`.
+    pub shader_float64: bool,
+    /// The host enabled `shaderFloat16` (Vulkan 1.2 features) on `device`.
+    pub shader_float16: bool,
+    /// The lock every submission to `queue` holds: the host takes it around its own
+    /// `vkQueueSubmit`/`vkQueuePresentKHR` when it submits from more than one thread.
+    pub queue_lock: Arc<Mutex<()>>,
+}
+
+impl ExternalDevice {
+    /// A host's device with no optional feature declared and a new queue lock.
+    pub fn new(
+        entry: ash::Entry,
+        instance: ash::Instance,
+        physical: vk::PhysicalDevice,
+        device: ash::Device,
+        queue: vk::Queue,
+        queue_family: u32,
+    ) -> ExternalDevice {
+        ExternalDevice {
+            entry,
+            instance,
+            physical,
+            device,
+            queue,
+            queue_family,
+            shader_float64: false,
+            shader_float16: false,
+            queue_lock: Arc::new(Mutex::new(())),
+        }
+    }
 }
 
 unsafe extern "system" fn debug_callback(
@@ -351,7 +391,7 @@ impl Context {
             float16,
             swapchain: options.swapchain,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
-            queue_lock: Mutex::new(()),
+            queue_lock: Arc::new(Mutex::new(())),
             allocations: AtomicU64::new(0),
             live_bytes: AtomicU64::new(0),
             debug_instance,
@@ -496,12 +536,12 @@ impl Context {
             properties,
             device_name,
             timestamps,
-            float64: false,
-            float16: false,
+            float64: ext.shader_float64,
+            float16: ext.shader_float16,
             // The host's swapchain is the host's: this crate never presents on its device.
             swapchain: false,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
-            queue_lock: Mutex::new(()),
+            queue_lock: ext.queue_lock.clone(),
             allocations: AtomicU64::new(0),
             live_bytes: AtomicU64::new(0),
             debug_instance: None,
@@ -523,7 +563,36 @@ impl Context {
             device: self.device.clone(),
             queue: self.queue,
             queue_family: self.queue_family,
+            shader_float64: self.float64,
+            shader_float16: self.float16,
+            queue_lock: self.queue_lock.clone(),
         }
+    }
+
+    /// The logical device (to create the host's own objects on it).
+    pub fn device(&self) -> &ash::Device {
+        &self.device
+    }
+
+    /// The instance the device was created from.
+    pub fn instance(&self) -> &ash::Instance {
+        &self.instance
+    }
+
+    /// The physical device.
+    pub fn physical_device(&self) -> vk::PhysicalDevice {
+        self.physical
+    }
+
+    /// The family of the one queue: [`crate::Renderer::record`]'s command buffers must be
+    /// submitted to a queue of it.
+    pub fn queue_family(&self) -> u32 {
+        self.queue_family
+    }
+
+    /// The device's name, as the driver reports it.
+    pub fn device_name(&self) -> &str {
+        &self.device_name
     }
 
     /// Tear the device down now and return every validation message, including what the layer

@@ -128,6 +128,7 @@ pub struct Image {
     pub handle: vk::Image,
     pub view: vk::ImageView,
     pub format: vk::Format,
+    #[cfg_attr(not(feature = "lab"), allow(dead_code))] // read by the lab
     pub extent: vk::Extent2D,
     allocation: Option<Allocation>,
     name: String,

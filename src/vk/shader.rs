@@ -24,7 +24,13 @@ pub const SOURCES: &[(&str, &str)] = &[
     ),
     ("gbuffer.vert", include_str!("../../glsl/gbuffer.vert")),
     ("gbuffer.frag", include_str!("../../glsl/gbuffer.frag")),
+    ("light_groups.glsl", include_str!("../../glsl/light_groups.glsl")),
     ("lighting.comp", include_str!("../../glsl/lighting.comp")),
+    ("lighting_f64.comp", include_str!("../../glsl/lighting_f64.comp")),
+    (
+        "lighting_culled.comp",
+        include_str!("../../glsl/lighting_culled.comp"),
+    ),
     ("cull.comp", include_str!("../../glsl/cull.comp")),
 ];
 
@@ -209,21 +215,25 @@ fn evict(dir: &std::path::Path, limit: u64) {
     }
 }
 
-/// Compile GLSL text named `file` (its extension picks the stage).
-pub fn compile_source(file: &str, text: &str, defines: &[(String, String)]) -> Result<Vec<u32>> {
+/// The stage of a GLSL file, from its extension.
+fn stage_of(file: &str) -> Option<shaderc::ShaderKind> {
+    match file.rsplit('.').next() {
+        Some("vert") => Some(shaderc::ShaderKind::Vertex),
+        Some("frag") => Some(shaderc::ShaderKind::Fragment),
+        Some("comp") => Some(shaderc::ShaderKind::Compute),
+        _ => None,
+    }
+}
+
+/// glslang and the options every compile uses: Vulkan 1.2, optimized, with debug names,
+/// `defines`, and `#include` over [`SOURCES`].
+fn compiler_with(
+    file: &str,
+    defines: &[(String, String)],
+) -> Result<(shaderc::Compiler, shaderc::CompileOptions<'static>)> {
     let fail = |message: String| Error::ShaderCompile {
         file: file.into(),
         message,
-    };
-    let kind = match file.rsplit('.').next() {
-        Some("vert") => shaderc::ShaderKind::Vertex,
-        Some("frag") => shaderc::ShaderKind::Fragment,
-        Some("comp") => shaderc::ShaderKind::Compute,
-        _ => {
-            return Err(fail(
-                "unknown shader stage (want .vert, .frag or .comp)".into(),
-            ))
-        }
     };
     let compiler = shaderc::Compiler::new()
         .map_err(|e| fail(format!("cannot initialise glslang (shaderc): {e}")))?;
@@ -246,10 +256,52 @@ pub fn compile_source(file: &str, text: &str, defines: &[(String, String)]) -> R
             })
             .ok_or_else(|| format!("no GLSL file named {requested:?} in glsl/"))
     });
+    Ok((compiler, options))
+}
+
+/// Compile GLSL text named `file` (its extension picks the stage).
+pub fn compile_source(file: &str, text: &str, defines: &[(String, String)]) -> Result<Vec<u32>> {
+    let fail = |message: String| Error::ShaderCompile {
+        file: file.into(),
+        message,
+    };
+    let kind = stage_of(file)
+        .ok_or_else(|| fail("unknown shader stage (want .vert, .frag or .comp)".into()))?;
+    let (compiler, options) = compiler_with(file, defines)?;
     let artifact = compiler
         .compile_into_spirv(text, kind, file, "main", Some(&options))
         .map_err(|e| fail(e.to_string()))?;
     Ok(artifact.as_binary().to_vec())
+}
+
+/// One of [`SOURCES`] with `defines` after glslang's preprocessor: every `#include`
+/// expanded, every `#if` decided, every macro replaced and the comments gone, so exactly the
+/// code [`compile`] compiles (`deferred-phong plan --dump-glsl`). `#line` directives are
+/// dropped and blank lines squeezed, so the text reads top to bottom.
+pub fn preprocess(file: &str, defines: &[(String, String)]) -> Result<String> {
+    let fail = |message: String| Error::ShaderCompile {
+        file: file.into(),
+        message,
+    };
+    let text = source(file).ok_or_else(|| fail("no such GLSL file".into()))?;
+    let (compiler, options) = compiler_with(file, defines)?;
+    let artifact = compiler
+        .preprocess(text, file, "main", Some(&options))
+        .map_err(|e| fail(e.to_string()))?;
+    let mut out = String::new();
+    let mut blank = false;
+    for line in artifact.as_text().lines() {
+        if line.trim_start().starts_with("#line") {
+            continue;
+        }
+        let empty = line.trim().is_empty();
+        if !(empty && blank) {
+            out.push_str(line.trim_end());
+            out.push('\n');
+        }
+        blank = empty;
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
