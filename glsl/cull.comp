@@ -1,6 +1,22 @@
 // cull.comp: light culling with a certified bound. One workgroup per tile builds the list of
 // lights its pixels evaluate, and the bound of what the dropped lights would have added.
 //
+// Glossary (docs/architecture.md, "Glossary", has the same words):
+//   batch       LIGHTS_PER_BATCH consecutive lights, one uniform block (the brute-force pass
+//               dispatches once per batch)
+//   window      one of the LIGHT_WINDOWS batches a culled lighting dispatch binds
+//   group       LIGHT_WINDOWS windows: one culled lighting dispatch (light_groups.glsl)
+//   run         RUN (32) consecutive candidates of a list, with their merged bound (GpuRun);
+//               one word of verdict bits
+//   record      the Tile struct of one super tile, tile or slice (tiles[]): its list and
+//               the sums of what it dropped
+//   super tile  a level-1 tile (64x64 pixels; 128x128 clustered)
+//   tile        a level-2 tile, CULL_TILE x CULL_TILE pixels: one workgroup here and in the
+//               culled lighting
+//   slice       one of a tile's SLICES depth ranges; a tile's slice is a cluster
+//   node, leaf  the light hierarchy (gpu/tree.rs): a leaf is a run of the light buffer, a node
+//               BRANCH consecutive nodes of the level below, with its bound and moments
+//
 // For a light and a tile (or cluster) whose lit surface points lie in the view-space box B,
 // with normals in the box N and materials no brighter than k_a, k_d, k_s (per channel maxima
 // over the tile, shininess at least the tile's smallest), the contribution at any pixel of the
@@ -27,7 +43,8 @@
 //                bin is dropped whose cumulative sum fits.
 // Directional lights are always kept; ambient lights are folded into frame.ambient.
 //
-// Two levels: level 1 culls all lights for super tiles of CULL_TILE_PX pixels, level 2 culls a
+// Two levels: level 1 culls all lights for super tiles (64x64 pixels tiled, 128x128 clustered:
+// plan/culling.rs, cull_tiles), level 2 culls a
 // parent's list for tiles (and, with SLICES > 1, depth slices of a tile: clusters). The dropped
 // sums of level 2 include the parent's. A budget gives level 1 LEVEL1_SHARE of itself, level 2
 // the rest; with FAR_FIELD, level 2 may also replace lights by its far-field expansion.

@@ -143,131 +143,24 @@ real pow_real(real x, real e) {
 #endif
 }
 
-// The Blinn-Phong highlight may skip its square root where the plan folded an even integer
-// shininess computed by squaring (SHININESS_INT, POW_MODE auto or squaring): with s = l + v,
-// (n.h)^alpha = ((n.s)^2 / s.s)^(alpha/2), one square root and one division fewer per light
-// and one squaring less (shade_light). spec_pow then raises its argument to alpha/2.
-#if SPECULAR_BLINN && defined(SHININESS_INT) && (POW_MODE == 1 || POW_MODE == 3)
-#if SHININESS_INT >= 2 && (SHININESS_INT & 1) == 0
-#define BLINN_SQUARED 1
-#endif
-#endif
+// How spec_pow raises the specular term, decided on the host (plan/defines.rs,
+// spec_pow_defines): BLINN_SQUARED 1 where the plan folded an even integer shininess computed
+// by squaring, so that with s = l + v, (n.h)^alpha = ((n.s)^2 / s.s)^(alpha/2): one square
+// root and one division fewer per light (shade_light), and spec_pow raises its argument to
+// alpha/2. SPEC_POW_CHAIN, where the folded shininess is an integer squared by the `pow`
+// knob, is that exponent's repeated squaring as straight-line code: b is x^(2^k) at bit k,
+// r the product of the bits set (at most 32 products).
 #ifndef BLINN_SQUARED
 #define BLINN_SQUARED 0
 #endif
-#if defined(SHININESS_INT) && BLINN_SQUARED
-#define SPEC_INT (SHININESS_INT / 2)
-#elif defined(SHININESS_INT)
-#define SPEC_INT SHININESS_INT
-#endif
 
-// x^alpha of the specular term (x^(alpha/2) with BLINN_SQUARED): the plan's folded shininess
-// where it has one (SHININESS), by repeated squaring if it is an integer (SPEC_INT, <= 2^16)
-// and POW_MODE is auto (3) or squaring (1): the preprocessor keeps exactly the products the
-// exponent's bits need.
+// x^alpha of the specular term (x^(alpha/2) with BLINN_SQUARED): the host's unrolled
+// squaring, else the plan's folded shininess (SHININESS), else the material's.
 real spec_pow(real x, MATERIAL_T m) {
-#if defined(SPEC_INT) && (POW_MODE == 1 || POW_MODE == 3)
+#if defined(SPEC_POW_CHAIN)
     real r = real(1);
-    real b = x;                                 // x^(2^k) at bit k
-#if (SPEC_INT & 1) != 0
-    r *= b;
-#endif
-#if SPEC_INT >= 2
-    b *= b;
-#if (SPEC_INT & 2) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 4
-    b *= b;
-#if (SPEC_INT & 4) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 8
-    b *= b;
-#if (SPEC_INT & 8) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 16
-    b *= b;
-#if (SPEC_INT & 16) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 32
-    b *= b;
-#if (SPEC_INT & 32) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 64
-    b *= b;
-#if (SPEC_INT & 64) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 128
-    b *= b;
-#if (SPEC_INT & 128) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 256
-    b *= b;
-#if (SPEC_INT & 256) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 512
-    b *= b;
-#if (SPEC_INT & 512) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 1024
-    b *= b;
-#if (SPEC_INT & 1024) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 2048
-    b *= b;
-#if (SPEC_INT & 2048) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 4096
-    b *= b;
-#if (SPEC_INT & 4096) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 8192
-    b *= b;
-#if (SPEC_INT & 8192) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 16384
-    b *= b;
-#if (SPEC_INT & 16384) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 32768
-    b *= b;
-#if (SPEC_INT & 32768) != 0
-    r *= b;
-#endif
-#endif
-#if SPEC_INT >= 65536
-    b *= b;
-#if (SPEC_INT & 65536) != 0
-    r *= b;
-#endif
-#endif
+    real b = x;
+    SPEC_POW_CHAIN
     return r;
 #elif defined(SHININESS)
     return pow_real(x, real(SHININESS));

@@ -376,7 +376,8 @@ impl Checker {
                     .into(),
             ));
         }
-        let frame = Frame::new(scene);
+        // check measures the scene's own knobs (against its max_error, where it has one).
+        let frame = Frame::new(scene).with_knobs_as_given();
         let out = render_frame(
             ctx,
             &frame,

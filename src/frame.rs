@@ -55,6 +55,9 @@ pub struct Frame {
     pub knobs: crate::settings::Knobs,
     /// `RenderSettings::specialize`: whether the frame gets its own plan (`crate::plan`).
     pub specialize: bool,
+    /// The scene's `max_error` where its knobs were not planned for it: the renderer
+    /// refuses such a frame (`RenderSettings::max_error_planned`).
+    pub(crate) unplanned_max_error: Option<crate::settings::MaxError>,
     pub view: DMat4,
     pub projection: DMat4,
     pub materials: Vec<Material>,
@@ -72,6 +75,14 @@ impl Frame {
 
     pub fn new(scene: &Scene) -> Frame {
         Frame::build(scene, &[])
+    }
+
+    /// This frame rendered with its knobs as they are, whatever its `max_error`: for the lab's
+    /// planner, its audit (`check`) and sweeps, which render candidate knobs on purpose.
+    #[cfg(feature = "lab")]
+    pub(crate) fn with_knobs_as_given(mut self) -> Frame {
+        self.unplanned_max_error = None;
+        self
     }
 
     /// Rebuild this frame for `scene` (typically the next frame of a sequence), keeping each
@@ -127,6 +138,7 @@ impl Frame {
             light_budget: r.light_budget,
             knobs: r.knobs,
             specialize: r.specialize,
+            unplanned_max_error: r.max_error.filter(|_| !r.max_error_planned),
             view,
             projection: projection_matrix(&scene.camera, r.width, r.height),
             materials: scene.materials.clone(),

@@ -71,7 +71,7 @@ pub struct Budget {
 pub enum Method {
     /// Every light, in f64 (lights with a range only where they reach: the same sum).
     Exact,
-    /// Point lights without a range through the [`LightTree`], within the budget.
+    /// Point lights without a range through the [`ReferenceTree`], within the budget.
     Tree(Budget),
 }
 
@@ -89,14 +89,14 @@ impl Method {
 pub struct LightSum<'a> {
     lights: &'a [Light],
     grid: LightGrid<'a>,
-    tree: Option<(LightTree, Budget)>,
+    tree: Option<(ReferenceTree, Budget)>,
 }
 
 impl<'a> LightSum<'a> {
     pub fn new(lights: &'a [Light], method: Method) -> LightSum<'a> {
         let tree = match method {
             Method::Exact => None,
-            Method::Tree(b) => LightTree::build(lights).map(|t| (t, b)),
+            Method::Tree(b) => ReferenceTree::build(lights).map(|t| (t, b)),
         };
         let grid = match tree {
             Some(_) => LightGrid::except(lights, in_tree),
@@ -168,7 +168,7 @@ struct Node {
 
 /// A k-d tree over the point lights without a range of a scene (indices into its light list).
 #[derive(Clone, Debug)]
-pub struct LightTree {
+pub struct ReferenceTree {
     nodes: Vec<Node>,
     order: Vec<u32>,
     /// From view space into the tree's frame: the principal axes of the light positions, so
@@ -196,9 +196,9 @@ pub struct TreeSum {
     pub lights: u32,
 }
 
-impl LightTree {
+impl ReferenceTree {
     /// The tree over `lights`' members that [`in_tree`] accepts (`None` if there are none).
-    pub fn build(lights: &[Light]) -> Option<LightTree> {
+    pub fn build(lights: &[Light]) -> Option<ReferenceTree> {
         let mut order: Vec<u32> = (0..lights.len() as u32)
             .filter(|&i| in_tree(&lights[i as usize]))
             .collect();
@@ -211,7 +211,7 @@ impl LightTree {
         let mut nodes = Vec::with_capacity(2 * order.len() / LEAF + 2);
         let n = order.len();
         build_node(lights, &pos, &mut order, 0, n, &mut nodes);
-        Some(LightTree { nodes, order, rot })
+        Some(ReferenceTree { nodes, order, rot })
     }
 
     /// How many lights it holds, and nodes it has.
@@ -1034,7 +1034,7 @@ mod tests {
         let mut evaluated = 0u64;
         for ambient in [0.0, 0.01] {
             let lights = cloud(&mut rng, st.lights, ambient);
-            let tree = LightTree::build(&lights).unwrap();
+            let tree = ReferenceTree::build(&lights).unwrap();
             assert_eq!(tree.len(), lights.len());
             for k in 0..cases {
                 let eps = [2e-3, 0.0][k % 2];
@@ -1154,7 +1154,7 @@ mod tests {
                     })
                     .collect::<Vec<_>>(),
             );
-            let tree2 = LightTree::build(&lights).unwrap();
+            let tree2 = ReferenceTree::build(&lights).unwrap();
             let root = &tree2.nodes[0];
             // only boxes wholly in front (the expansions; a straddling box is [0, largest])
             let (rp, rn) = (tree2.rot * p, tree2.rot * n);
@@ -1242,7 +1242,7 @@ mod tests {
         lights.push(Light::Ambient {
             intensity: DVec3::ONE,
         });
-        let tree = LightTree::build(&lights).unwrap();
+        let tree = ReferenceTree::build(&lights).unwrap();
         assert_eq!(tree.len(), 100 - 1);
         // the root mixes two attenuations: it is never replaced
         assert!(tree.nodes[0].group.is_none());

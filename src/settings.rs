@@ -35,6 +35,11 @@ pub struct RenderSettings {
     /// The largest error the frame may have (`[render] max_error`): the knobs no key set
     /// explicitly are chosen by `tools::max_error` to keep it at the least predicted time.
     pub max_error: Option<MaxError>,
+    /// Whether the knobs were chosen for `max_error` (the lab's planner, `deferred-phong
+    /// plan`, sets it). The core does not plan: a frame with a `max_error` whose knobs were
+    /// not planned is refused, with the command that plans it, instead of rendered with
+    /// knobs that may not keep it.
+    pub max_error_planned: bool,
     /// The `[render]` keys the scene file or the command line set (`max_error` leaves these
     /// as they are: an explicit knob wins).
     pub explicit: Explicit,

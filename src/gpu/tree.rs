@@ -20,7 +20,7 @@ pub const BRANCH: usize = 8;
 
 /// The hierarchy as uploaded: nodes bottom-up, and where the roots are.
 #[derive(Clone, Debug, Default)]
-pub struct LightTree {
+pub struct GpuLightTree {
     pub nodes: Vec<GpuNode>,
     /// Index of the first root and the number of roots.
     pub roots: (u32, u32),
@@ -175,9 +175,9 @@ pub fn node_count(lights: usize) -> u64 {
 }
 
 /// The hierarchy over `lights` (in the light buffer's order).
-pub fn build(lights: &[GpuLight]) -> LightTree {
+pub fn build(lights: &[GpuLight]) -> GpuLightTree {
     if lights.is_empty() {
-        return LightTree::default();
+        return GpuLightTree::default();
     }
     let mut nodes: Vec<GpuNode> = lights
         .chunks(RUN)
@@ -210,7 +210,7 @@ pub fn build(lights: &[GpuLight]) -> LightTree {
         count = nodes.len() - start;
         levels += 1;
     }
-    LightTree {
+    GpuLightTree {
         nodes,
         roots: (below as u32, count as u32),
         levels,

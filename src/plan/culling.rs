@@ -119,7 +119,8 @@ pub fn far_field(frame: &Frame) -> bool {
 /// Whether a culled frame with the far field walks the light hierarchy (`gpu::tree`): level 2
 /// takes far groups into its expansion through their moments and tests only the lights of the
 /// groups it opens, and level 1 does nothing (docs/many-lights.md, "Light hierarchy"). The
-/// `light_tree` knob (true by default).
+/// `light_tree` knob (false by default: every light tested one by one measured faster on the
+/// bench scenes so far; `Knobs::light_tree`).
 pub fn light_tree(frame: &Frame) -> bool {
     far_field(frame) && frame.knobs.light_tree
 }

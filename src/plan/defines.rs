@@ -61,6 +61,7 @@ pub fn shader_defines(
     d.push(("HDR_F16".into(), flag(k.hdr == Hdr::F16)));
     // What the frame's plan leaves out (src/plan/frame_plan.rs).
     d.extend(plan.defines(k.precision));
+    d.extend(spec_pow_defines(plan.shininess, frame.specular, k.pow));
     // The culled lighting runs one workgroup per culling tile (its indirect dispatches name
     // tiles); the brute-force one takes the `tile` knob.
     let tile = slices.map_or(k.tile, |s| cull_tiles(s).1);
@@ -77,6 +78,45 @@ pub fn shader_defines(
     ));
     d.push(("SLICES".into(), slices.unwrap_or(1).to_string()));
     d.push(("LIGHT_WINDOWS".into(), LIGHT_WINDOWS.to_string()));
+    d
+}
+
+/// How `spec_pow` raises the specular term to the shininess, decided here instead of by the
+/// preprocessor: `BLINN_SQUARED` (1: Blinn-Phong takes `(n.h)^2 = (n.s)^2 / s.s` and raises it
+/// to alpha/2, one square root and one division fewer per light) where an even integer
+/// shininess >= 2 is folded and `pow` squares (squaring or auto); and `SPEC_POW_CHAIN`, the
+/// repeated squaring for a folded integer exponent (<= 2^16) as straight-line GLSL: `b` holds
+/// `x^(2^k)` at bit `k`, `r` the product of the bits set.
+pub fn spec_pow_defines(
+    shininess: Option<f64>,
+    specular: SpecularModel,
+    pow: PowMode,
+) -> Vec<(String, String)> {
+    let squares = matches!(pow, PowMode::Squaring | PowMode::Auto);
+    let int = shininess
+        .filter(|a| a.fract() == 0.0 && (0.0..=65536.0).contains(a))
+        .map(|a| a as u32);
+    let blinn_squared = specular == SpecularModel::Blinn
+        && squares
+        && int.is_some_and(|n| n >= 2 && n % 2 == 0);
+    let mut d = vec![("BLINN_SQUARED".to_string(), (blinn_squared as u32).to_string())];
+    if let (Some(n), true) = (int, squares) {
+        let e = if blinn_squared { n / 2 } else { n };
+        let mut chain = Vec::new();
+        for k in 0..=16 {
+            let bit = 1u32 << k;
+            if k > 0 {
+                if e < bit {
+                    break;
+                }
+                chain.push("b *= b;");
+            }
+            if e & bit != 0 {
+                chain.push("r *= b;");
+            }
+        }
+        d.push(("SPEC_POW_CHAIN".into(), chain.join(" ")));
+    }
     d
 }
 

@@ -16,6 +16,14 @@ pub const MAX_VERTEX_LIGHTS: usize = 65_535;
 /// printed for a frame `render` refuses.
 pub fn check(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()> {
     let limits = &ctx.properties.limits;
+    if let Some(e) = frame.unplanned_max_error {
+        return Err(Error::Invalid(format!(
+            "the scene asks max_error = {}, and only the planner chooses knobs that keep it: \
+             run `deferred-phong plan SCENE` and set the knobs it chooses in [render] (or, with \
+             the `lab` feature, apply `tools::max_error::choose`), or remove max_error",
+            e.name()
+        )));
+    }
     if frame.width == 0 || frame.height == 0 {
         return Err(Error::Limit("the image has no pixels".into()));
     }
@@ -28,7 +36,7 @@ pub fn check(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()>
     if let Some((value, feature)) = needs {
         return Err(Error::Limit(format!(
             "precision = \"{value}\" needs {feature}, which device {} does not offer (or, for \
-             a host's device, this crate cannot see enabled)",
+             a host's device, its ExternalDevice does not declare enabled)",
             ctx.device_name
         )));
     }

@@ -84,6 +84,7 @@ impl Shader {
 pub struct ShaderVariant {
     pub shader: Shader,
     pub file: &'static str,
+    #[cfg_attr(not(feature = "lab"), allow(dead_code))] // read by the lab
     pub label: String,
     pub defines: Vec<(String, String)>,
 }

@@ -105,6 +105,8 @@ enum Output {
 /// Counters over the renderer's life.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct RendererStats {
+    /// Frames rendered ([`Renderer::render_frame`]) or recorded ([`Renderer::record`]); a
+    /// frame rendered again after its light lists overflowed counts once.
     pub frames: u64,
     /// GLSL compilations (a steady state makes none).
     pub shader_compiles: u64,
@@ -128,7 +130,10 @@ pub struct Renderer {
     shaders: Vec<crate::plan::ShaderVariant>,
     /// The decisions `-v` last logged, so a sequence logs each change once.
     logged: Option<(Plan, Option<CullPlan>, LightBatches)>,
+    /// Frames recorded, overflow retries included: frame `k` uses slot `k % n`.
     frames: u64,
+    /// Frames rendered or recorded for the caller (`stats().frames`; no retries).
+    rendered: u64,
     destroyed: bool,
 }
 
@@ -191,6 +196,7 @@ impl Renderer {
             logged: None,
             shaders: Vec::new(),
             frames: 0,
+            rendered: 0,
             destroyed: false,
         };
         let built = (|| {
@@ -247,7 +253,11 @@ impl Renderer {
             let read = Some(options.read_gbuffer);
             // A frame whose light lists overflowed is right (those tiles used their parent's
             // list) but slower than it needs to be: with the lists grown, it is rendered once
-            // more. The second time they fit (the buffer holds what the first one asked for).
+            // more. With one frame in flight the second time they fit (the slot's buffer now
+            // holds what the first one asked for); with more, the retry records into the next
+            // slot, whose lists grew only if its own last frame overflowed, so it may overflow
+            // again (still right, and that slot grows for its next frame). A retry is not
+            // another frame in `stats().frames`.
             let mut attempt = 0;
             let (batches, plan, culling, list_entries) = loop {
                 let cmd = r.commands.begin(ctx)?;
@@ -264,6 +274,7 @@ impl Renderer {
                     break (batches, plan, culling, entries);
                 }
             };
+            r.rendered += 1;
 
             // Read everything back.
             let pixels = frame.width as u64 * frame.height as u64;
@@ -393,8 +404,9 @@ impl Renderer {
             )));
         }
         self.guarded(ctx, |r| {
-            r.record_frame(ctx, frame, cmd, Output::Host(*target), 1, None)
-                .map(|_| ())
+            r.record_frame(ctx, frame, cmd, Output::Host(*target), 1, None)?;
+            r.rendered += 1;
+            Ok(())
         })
     }
 
@@ -611,7 +623,7 @@ impl Renderer {
 
     pub fn stats(&self) -> RendererStats {
         RendererStats {
-            frames: self.frames,
+            frames: self.rendered,
             shader_compiles: self.cache.compiles,
             pipelines_built: self.cache.pipelines_built,
             bytes_uploaded_last: self.slots[self.last_slot()].scene.bytes_uploaded,

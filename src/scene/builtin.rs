@@ -127,6 +127,7 @@ pub fn builtin_scene() -> Scene {
             knobs: Default::default(),
             specialize: true,
             max_error: None,
+            max_error_planned: false,
             explicit: Default::default(),
         },
         camera: Camera {

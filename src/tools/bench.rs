@@ -88,6 +88,7 @@ pub fn bench_scene_with(lights: u32, width: u32, height: u32, varied: bool) -> S
             knobs: Default::default(),
             specialize: true,
             max_error: None,
+            max_error_planned: false,
             explicit: Default::default(),
         },
         camera: Camera {

@@ -97,7 +97,7 @@ fn anchor(ctx: &Context, scene: &Scene, model: &CostModel, tiles: &[u32]) -> Res
         }
         keep
     });
-    let frame = Frame::new(&s);
+    let frame = Frame::new(&s).with_knobs_as_given();
     let own = frame.knobs.tile;
     let mut r = Renderer::new(ctx)?;
     // Once to compile, then timed until the time repeats (the fastest timing); the scene's
@@ -519,7 +519,8 @@ impl<'s> Shared<'s> {
     ) -> Result<Shared<'s>> {
         scene.validate("scene")?;
         let base = &scene.render;
-        let frame = Frame::new(scene);
+        // The planner renders candidate knobs: the scene's max_error is what it plans for.
+        let frame = Frame::new(scene).with_knobs_as_given();
         let (w, h) = (frame.width, frame.height);
 
         // Which values each knob may take: the device's precisions; one value where set
@@ -1105,6 +1106,7 @@ impl Choice {
         s.render.knobs = self.chosen.knobs;
         s.render.culling = self.chosen.culling;
         s.render.light_budget = self.chosen.light_budget;
+        s.render.max_error_planned = true;
         s
     }
 

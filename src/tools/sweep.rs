@@ -424,7 +424,7 @@ impl<'a> FrameIdentity<'a> {
         FrameIdentity {
             ctx,
             scene: scene.clone(),
-            frame: std::cell::RefCell::new(Frame::new(scene)),
+            frame: std::cell::RefCell::new(Frame::new(scene).with_knobs_as_given()),
         }
     }
 
@@ -536,7 +536,7 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
     };
     let mut r = Renderer::new(ctx)?;
     let result = (|| {
-        let frame = Frame::new(scene);
+        let frame = Frame::new(scene).with_knobs_as_given();
         let mut settings = CheckSettings::for_frame(&frame);
         // One reference for every row: it computes the knob errors of every row's knobs.
         for config in &configs {
@@ -570,7 +570,7 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
             let mut s = scene.clone();
             s.render = config.clone();
             s.validate("sweep configuration")?;
-            let f = Frame::new(&s);
+            let f = Frame::new(&s).with_knobs_as_given();
             let row = r.render_frame(ctx, &f, &read_gbuffer()).map(|out| {
                 let c = compare_to(&f, &out, &settings, &reference, mask.as_deref());
                 let es = &options.max_errors;

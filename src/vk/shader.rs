@@ -278,6 +278,7 @@ pub fn compile_source(file: &str, text: &str, defines: &[(String, String)]) -> R
 /// expanded, every `#if` decided, every macro replaced and the comments gone, so exactly the
 /// code [`compile`] compiles (`deferred-phong plan --dump-glsl`). `#line` directives are
 /// dropped and blank lines squeezed, so the text reads top to bottom.
+#[cfg(feature = "lab")]
 pub fn preprocess(file: &str, defines: &[(String, String)]) -> Result<String> {
     let fail = |message: String| Error::ShaderCompile {
         file: file.into(),
