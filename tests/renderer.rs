@@ -308,3 +308,34 @@ fn values_that_leave_f32_only_in_view_space_are_an_error() {
     r.destroy(&ctx);
     assert_clean(ctx);
 }
+
+/// The core does not plan: a scene's `max_error` is refused, with the command that plans it,
+/// on every path a host has (a scene, a frame, a recorded frame), and nothing is left behind;
+/// once planned (the planner's `Choice::apply`, or a host that set the knobs and says so) it
+/// renders.
+#[test]
+fn an_unplanned_max_error_is_refused_on_every_path() {
+    let ctx = ctx();
+    let mut s = lit_scene();
+    s.render.max_error = Some(deferred_phong::settings::MaxError::Srgb(8));
+    let mut r = Renderer::new(&ctx).unwrap();
+    let says = |e: deferred_phong::Error| {
+        let m = e.to_string();
+        assert!(
+            m.contains("max_error = 8bit") && m.contains("deferred-phong plan"),
+            "{m}"
+        );
+    };
+    says(r.render(&ctx, &s, &RenderOptions::default()).unwrap_err());
+    says(render(&ctx, &s, &RenderOptions::default()).unwrap_err());
+    says(
+        r.render_frame(&ctx, &Frame::new(&s), &RenderOptions::default())
+            .unwrap_err(),
+    );
+    assert_eq!(r.stats().frames, 0, "a refused frame is no frame");
+    s.render.max_error_planned = true;
+    r.render(&ctx, &s, &RenderOptions::default()).unwrap();
+    assert_eq!(r.stats().frames, 1);
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}
