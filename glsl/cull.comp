@@ -116,7 +116,7 @@ layout(push_constant) uniform Push {
     uint roots_count;
 } pc;
 
-const uint MAX_GROUPS = 2048u;   // the host refuses more
+// MAX_GROUPS: the most light groups (the host's MAX_LIGHT_GROUPS; it refuses more).
 
 const uint BINS = 48u;  // budget bins: upper edges limit * 2^0 .. limit * 2^-47
 const uint SAMPLE = 4u; // a budget's first binning looks at every SAMPLE-th candidate

@@ -32,8 +32,8 @@
 #ifndef FAR_FIELD_GLSL
 #define FAR_FIELD_GLSL
 
-const uint FAR_TERMS = 19u;   // per channel: F0 (3), J (xx yy zz xy xz yz), H (10)
-const uint FAR_VEC4S = 16u;   // per record: (p0, far lights), then 3 x 19 coefficients
+// FAR_TERMS (19: per channel F0 (3), J (xx yy zz xy xz yz), H (10)) and FAR_VEC4S (16: per
+// record (p0, far lights), then 3 x 19 coefficients) are the host's (gpu::layout::glsl_defines).
 // H's terms: xxx yyy zzz xxy xxz xyy yyz xzz yzz xyz
 
 struct FarAcc {

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 /// Everything that can go wrong, each variant saying *where*.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Error {
     /// A scene or mesh file could not be read.
     #[error("{}: {}", path.display(), plain(source))]
@@ -47,6 +48,10 @@ pub enum Error {
     /// Invalid argument to a library call.
     #[error("{0}")]
     Invalid(String),
+    /// A broken invariant of this crate (a pass without the resource its plan gave it): a
+    /// bug to report, never the caller's input.
+    #[error("internal error (a bug in deferred-phong, please report it): {0}")]
+    Internal(String),
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -17,8 +17,7 @@
 use glam::DVec3;
 
 /// Per channel: `F0` (3), `J` (xx yy zz xy xz yz), `H` (xxx yyy zzz xxy xxz xyy yyz xzz yzz
-/// xyz): far_field.glsl's FAR_TERMS.
-#[cfg(feature = "lab")]
+/// xyz): the shaders' FAR_TERMS (a define, `gpu::layout::glsl_defines`).
 pub const TERMS: usize = 19;
 
 /// `h`, `g1` and `g2` at `rho > 0` for attenuation `(a, b, c)` (far_field.glsl's

@@ -111,19 +111,18 @@ fn a_hand_built_invalid_scene_is_an_error_not_a_crash() {
 /// unused ones too: docs/PLATFORM.md, "Stale descriptors").
 #[test]
 fn a_descriptor_list_that_leaves_a_binding_out_is_refused() {
-    use deferred_phong::vk::descriptors::{Descriptor, PassLayout};
+    use deferred_phong::vk::descriptors::{Binding, Descriptor, PassLayout};
     let ctx = Context::new(&ContextOptions {
         validate: true,
         device: None,
         ..Default::default()
     })
     .unwrap();
-    let storage = vk::DescriptorType::STORAGE_BUFFER;
     let compute = vk::ShaderStageFlags::COMPUTE;
     let mut layout = PassLayout::new(
         &ctx,
         "test",
-        &[(0, storage), (1, vk::DescriptorType::STORAGE_IMAGE)],
+        &[Binding::storage(0, "b"), Binding::image(1, "i")],
         compute,
         (compute, 0),
     )

@@ -31,6 +31,7 @@
 
 use ash::vk;
 use deferred_phong::vk::commands::FrameCommands;
+use deferred_phong::vk::descriptors::Binding;
 use deferred_phong::vk::descriptors::{Descriptor, PassLayout};
 use deferred_phong::vk::{Context, ContextOptions, Image};
 
@@ -72,8 +73,7 @@ fn an_unused_descriptor_rewritten_to_a_stand_in() {
 
 fn dispatch_with_binding_1(stale_left: bool) {
     let ctx = Context::new(&ContextOptions::default()).unwrap();
-    let image_type = vk::DescriptorType::STORAGE_IMAGE;
-    let bindings = [(0, image_type), (1, image_type)];
+    let bindings = [Binding::image(0, "used"), Binding::image(1, "unused")];
     let compute = vk::ShaderStageFlags::COMPUTE;
     let mut layout =
         PassLayout::new(&ctx, "repro", &bindings, compute, (compute, 0)).expect("layout");

@@ -128,8 +128,9 @@ fn by_name_scene(n: &str) -> deferred_phong::scene::Scene {
 fn the_plan_decides_for_every_pass_the_renderer_runs() {
     let ctx = ctx();
     let r = deferred_phong::renderer::Renderer::new(&ctx).unwrap();
-    // A pass added to the renderer without its name in plan::PASSES fails here.
-    assert_eq!(r.pass_names(), deferred_phong::plan::PASSES);
+    // A pass added to the renderer without its id in plan::passes::PassId fails here.
+    let ids = deferred_phong::plan::passes::PassId::ALL.map(|p| p.name());
+    assert_eq!(r.pass_names(), ids);
     r.destroy(&ctx);
     assert_clean(ctx);
 }

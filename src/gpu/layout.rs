@@ -654,8 +654,20 @@ pub fn glsl_defines() -> Vec<(String, String)> {
     ]
     .iter()
     .map(|(k, v)| (k.to_string(), v.to_string()))
+    // Sizes the shaders declare arrays with, as unsigned literals.
+    .chain(
+        [
+            ("FAR_TERMS", crate::far_field::TERMS as u32),
+            ("FAR_VEC4S", (FAR_RECORD_BYTES / 16) as u32),
+            ("MAX_GROUPS", MAX_LIGHT_GROUPS),
+        ]
+        .map(|(k, v)| (k.to_string(), format!("{v}u"))),
+    )
     .collect()
 }
+
+// A far-field record: (p0, far lights), then 3 channels x FAR_TERMS coefficients, in vec4s.
+const _: () = assert!(FAR_RECORD_BYTES == 16 * (1 + (3 * crate::far_field::TERMS as u64).div_ceil(4)));
 
 #[cfg(test)]
 mod tests {

@@ -22,7 +22,7 @@ use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
 use crate::gpu::layout::*;
 use crate::plan::{CullPlan, Shader};
-use crate::vk::descriptors::{Descriptor, PassLayout};
+use crate::vk::descriptors::{Binding, Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Buffer, Context, Use};
 
@@ -213,32 +213,31 @@ pub struct CullPass {
     pipelines: [vk::Pipeline; 2],
 }
 
+/// The culling pass's set, as cull.comp declares it.
+pub const BINDINGS: [Binding; 16] = [
+    Binding::image(0, "g_position"),    // G-buffer position
+    Binding::image(1, "g_normal"),      // G-buffer normal
+    Binding::image(2, "g_ids"),         // G-buffer ids
+    Binding::storage(3, "Materials"),   // materials
+    Binding::storage(4, "Lights"),      // all lights
+    Binding::uniform(5, "FrameBlock"),  // frame
+    Binding::storage(6, "Tiles"),       // tile records
+    Binding::storage(7, "Lists"),       // light lists
+    Binding::storage(8, "Counters"),    // counters
+    Binding::image(9, "cluster_image"), // cluster (slice) per pixel
+    Binding::storage(10, "Work"),       // the lighting's indirect work
+    Binding::storage(11, "AllRuns"),    // runs of all lights (host)
+    Binding::storage(12, "ListRuns"),   // runs of level 1's lists
+    Binding::storage(13, "GObjects"),   // objects: material, shading
+    Binding::storage(14, "Far"),        // far-field expansions (level 2)
+    Binding::storage(15, "Tree"),       // the light hierarchy (host)
+];
+
 impl CullPass {
     pub fn new(ctx: &Context) -> Result<CullPass> {
-        let image = vk::DescriptorType::STORAGE_IMAGE;
-        let storage = vk::DescriptorType::STORAGE_BUFFER;
-        // Descriptors, as declared in cull.comp.
-        let bindings = [
-            (0, image),                              // G-buffer position
-            (1, image),                              // G-buffer normal
-            (2, image),                              // G-buffer ids
-            (3, storage),                            // materials
-            (4, storage),                            // all lights
-            (5, vk::DescriptorType::UNIFORM_BUFFER), // frame
-            (6, storage),                            // tile records
-            (7, storage),                            // light lists
-            (8, storage),                            // counters
-            (9, image),                              // cluster (slice) per pixel
-            (10, storage),                           // the lighting's indirect work
-            (11, storage),                           // runs of all lights (host)
-            (12, storage),                           // runs of level 1's lists
-            (13, storage),                           // objects: material, shading
-            (14, storage),                           // far-field expansions (level 2)
-            (15, storage),                           // the light hierarchy (host)
-        ];
         let push = std::mem::size_of::<CullPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
-        let layout = PassLayout::new(ctx, "culling", &bindings, compute, (compute, push))?;
+        let layout = PassLayout::new(ctx, "culling", &BINDINGS, compute, (compute, push))?;
         Ok(CullPass {
             layout,
             pipelines: [vk::Pipeline::null(); 2],
@@ -247,8 +246,8 @@ impl CullPass {
 }
 
 impl Pass for CullPass {
-    fn name(&self) -> &'static str {
-        "culling"
+    fn id(&self) -> crate::plan::passes::PassId {
+        crate::plan::passes::PassId::Culling
     }
 
     fn prepare(
@@ -328,14 +327,13 @@ impl Pass for CullPass {
         u
     }
 
-    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
-        let Some((plan, b)) = io.culling else {
-            return;
-        };
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) -> Result<()> {
+        let missing = || crate::Error::Internal("the culling pass runs without its buffers".into());
+        let (plan, b) = io.culling.ok_or_else(missing)?;
         let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs)) =
             (&b.tiles, &b.lists, &b.counters, &b.work, &b.list_runs)
         else {
-            return;
+            return Err(missing());
         };
         let d = &rec.ctx.device;
         // SAFETY: the counters buffer is 16 bytes with TRANSFER_DST, declared TransferWrite.
@@ -418,6 +416,7 @@ impl Pass for CullPass {
         }
         // The host reads the counters after the fence.
         rec.declare(&[Use::buffer(counters.handle, Access::HostRead)]);
+        Ok(())
     }
 
     fn destroy(&mut self, ctx: &Context) {

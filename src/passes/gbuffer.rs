@@ -12,7 +12,7 @@ use super::{FrameIo, Pass, Recorder};
 use crate::error::{Result, VkContext};
 use crate::gpu::formats::*;
 use crate::gpu::layout::GpuVertex;
-use crate::vk::descriptors::{Descriptor, PassLayout};
+use crate::vk::descriptors::{Binding, Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Context, Image, ImageRef, Use};
 
@@ -172,19 +172,20 @@ const PUSH_STAGES: vk::ShaderStageFlags = vk::ShaderStageFlags::from_raw(
     vk::ShaderStageFlags::VERTEX.as_raw() | vk::ShaderStageFlags::FRAGMENT.as_raw(),
 );
 
+/// The raster pass's set, as gbuffer.vert declares it.
+pub const BINDINGS: [Binding; 4] = [
+    Binding::uniform(0, "FrameBlock"), // frame: projection, light count
+    Binding::storage(1, "Objects"),    // objects: matrices, ids
+    Binding::storage(2, "Materials"),  // materials
+    Binding::storage(3, "Lights"),     // lights (vertex lighting)
+];
+
 impl GBufferPass {
     pub fn new(ctx: &Context) -> Result<GBufferPass> {
-        // Descriptors, as declared in gbuffer.vert.
-        let bindings = [
-            (0, vk::DescriptorType::UNIFORM_BUFFER), // frame: projection, light count
-            (1, vk::DescriptorType::STORAGE_BUFFER), // objects: matrices, ids
-            (2, vk::DescriptorType::STORAGE_BUFFER), // materials
-            (3, vk::DescriptorType::STORAGE_BUFFER), // lights (vertex lighting)
-        ];
         let layout = PassLayout::new(
             ctx,
             "gbuffer",
-            &bindings,
+            &BINDINGS,
             vk::ShaderStageFlags::VERTEX,
             (PUSH_STAGES, 16),
         )?;
@@ -287,8 +288,8 @@ impl GBufferPass {
 }
 
 impl Pass for GBufferPass {
-    fn name(&self) -> &'static str {
-        "gbuffer"
+    fn id(&self) -> crate::plan::passes::PassId {
+        crate::plan::passes::PassId::GBuffer
     }
 
     fn prepare(
@@ -336,7 +337,7 @@ impl Pass for GBufferPass {
     }
 
     /// Clear, draw every object, end.
-    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) -> Result<()> {
         let clear_f = vk::ClearValue {
             color: vk::ClearColorValue { float32: [0.0; 4] },
         };
@@ -433,6 +434,7 @@ impl Pass for GBufferPass {
             }
             d.cmd_end_rendering(cmd);
         }
+        Ok(())
     }
 
     fn destroy(&mut self, ctx: &Context) {

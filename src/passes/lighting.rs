@@ -12,7 +12,7 @@ use super::{FrameIo, Pass, Recorder};
 use crate::plan::Shader;
 use crate::error::Result;
 use crate::gpu::layout::{LightingPush, LIGHT_WINDOWS};
-use crate::vk::descriptors::{Descriptor, PassLayout};
+use crate::vk::descriptors::{Binding, Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Buffer, Context, Use};
 use bytemuck::Zeroable;
@@ -29,6 +29,49 @@ fn f64_buffers(s: &crate::passes::SceneBuffers) -> [vk::Buffer; 5] {
     ]
 }
 
+/// The lighting pass's set, as its three shaders declare it: the brute-force pass
+/// (lighting.comp) uses the first nine; the culled one (lighting_culled.comp) also windows
+/// 1-11 of the lights (binding 6 is window 0; every window is written, so every dynamic
+/// offset is valid) and the culling pass's outputs; the f64 one (lighting_f64.comp, and the
+/// culled one in f64) the scene in f64 (surface64.glsl).
+pub const BINDINGS: [Binding; 31] = [
+    Binding::image(0, "g_position"),         // G-buffer position
+    Binding::image(1, "g_normal"),           // G-buffer normal
+    Binding::image(2, "g_ids"),              // G-buffer ids
+    Binding::image(3, "g_color"),            // G-buffer vertex-lit colour
+    Binding::image(4, "out_hdr"),            // HDR output (accumulated)
+    Binding::storage(5, "Materials"),        // materials
+    Binding::uniform_dynamic(6, "LightBatch"), // one batch of lights (culled: window 0)
+    Binding::uniform(7, "FrameBlock"),       // frame: background, size
+    Binding::storage(30, "GObjects"),        // objects: material, shading
+    // Culled: windows 1-11.
+    Binding::uniform_dynamic(13, "LightWindow1"),
+    Binding::uniform_dynamic(14, "LightWindow2"),
+    Binding::uniform_dynamic(15, "LightWindow3"),
+    Binding::uniform_dynamic(16, "LightWindow4"),
+    Binding::uniform_dynamic(17, "LightWindow5"),
+    Binding::uniform_dynamic(18, "LightWindow6"),
+    Binding::uniform_dynamic(19, "LightWindow7"),
+    Binding::uniform_dynamic(20, "LightWindow8"),
+    Binding::uniform_dynamic(21, "LightWindow9"),
+    Binding::uniform_dynamic(22, "LightWindow10"),
+    Binding::uniform_dynamic(23, "LightWindow11"),
+    // Culled: the culling pass's outputs.
+    Binding::storage(24, "Work"),            // per light group, the tiles it lights
+    Binding::storage(9, "Tiles"),            // tile records
+    Binding::storage(10, "Lists"),           // light lists
+    Binding::image(11, "cluster_image"),     // cluster (slice) per pixel
+    Binding::image(12, "bound_image"),       // bound and lights evaluated
+    Binding::storage(31, "Far"),             // far-field expansions
+    // f64: the scene in f64, and the index buffer.
+    Binding::storage(25, "Objects64"),
+    Binding::storage(26, "Vertices64"),
+    Binding::storage(27, "Indices"),
+    Binding::storage(28, "Lights64"),
+    Binding::storage(29, "Materials64"),
+];
+const _: () = assert!(LIGHT_WINDOWS == 12, "BINDINGS lists windows 1-11");
+
 /// The lighting pass: descriptor layout and this frame's pipeline variant.
 pub struct LightingPass {
     layout: PassLayout,
@@ -42,49 +85,9 @@ pub struct LightingPass {
 
 impl LightingPass {
     pub fn new(ctx: &Context) -> Result<LightingPass> {
-        // Descriptors, as declared in lighting.comp.
-        let image = vk::DescriptorType::STORAGE_IMAGE;
-        let bindings = [
-            (0, image),                                      // G-buffer position
-            (1, image),                                      // G-buffer normal
-            (2, image),                                      // G-buffer ids
-            (3, image),                                      // G-buffer vertex-lit colour
-            (4, image),                                      // HDR output (accumulated)
-            (5, vk::DescriptorType::STORAGE_BUFFER),         // materials
-            (6, vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC), // one batch of lights
-            (7, vk::DescriptorType::UNIFORM_BUFFER),         // frame: background, size
-            (30, vk::DescriptorType::STORAGE_BUFFER),        // objects: material, shading
-        ];
-        // Culled variant: windows 1-11 of lights (binding 6 is window 0), always written so
-        // that every dynamic offset is valid, then the culling pass's outputs.
-        let windows =
-            (1..LIGHT_WINDOWS).map(|k| (12 + k, vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC));
-        let culled = [
-            (24, vk::DescriptorType::STORAGE_BUFFER), // per light group, the tiles it lights
-            (9, vk::DescriptorType::STORAGE_BUFFER),  // tile records
-            (10, vk::DescriptorType::STORAGE_BUFFER), // light lists
-            (11, image),                              // cluster (slice) per pixel
-            (12, image),                              // bound and lights evaluated
-            (31, vk::DescriptorType::STORAGE_BUFFER), // far-field expansions
-        ];
-        // precision = "f64" (surface64.glsl): the scene in f64, and the index buffer.
-        let storage = vk::DescriptorType::STORAGE_BUFFER;
-        let f64_scene = [
-            (25, storage),
-            (26, storage),
-            (27, storage),
-            (28, storage),
-            (29, storage),
-        ];
-        let bindings: Vec<_> = bindings
-            .into_iter()
-            .chain(windows)
-            .chain(culled)
-            .chain(f64_scene)
-            .collect();
         let push = std::mem::size_of::<LightingPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
-        let mut layout = PassLayout::new(ctx, "lighting", &bindings, compute, (compute, push))?;
+        let mut layout = PassLayout::new(ctx, "lighting", &BINDINGS, compute, (compute, push))?;
         let stand_in = Buffer::new(
             ctx,
             "lighting unused-binding stand-in",
@@ -164,8 +167,8 @@ impl LightingPass {
 }
 
 impl Pass for LightingPass {
-    fn name(&self) -> &'static str {
-        "lighting"
+    fn id(&self) -> crate::plan::passes::PassId {
+        crate::plan::passes::PassId::Lighting
     }
 
     fn prepare(
@@ -174,7 +177,7 @@ impl Pass for LightingPass {
         cache: &mut PipelineCache,
         io: &FrameIo<'_>,
     ) -> Result<()> {
-        if !crate::plan::passes::runs(io.passes, self.name()) {
+        if !crate::plan::passes::runs(io.passes, self.id()) {
             // Nothing lit per fragment: no pipeline, and the set is not bound this frame.
             return Ok(());
         }
@@ -273,7 +276,7 @@ impl Pass for LightingPass {
     }
 
     /// One dispatch per batch, each over every pixel; culled: one per run of list entries.
-    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) -> Result<()> {
         let b = io.batches;
         let tile = io.frame.knobs.tile;
         let groups = (
@@ -293,7 +296,9 @@ impl Pass for LightingPass {
             // last batch are bound to the last one (a valid range) and never read: no list
             // entry reaches them.
             let Some(work) = &cull.work else {
-                return;
+                return Err(crate::Error::Internal(
+                    "the culled lighting runs without the culling pass's work lists".into(),
+                ));
             };
             let per_group = LIGHT_WINDOWS * b.per_batch;
             for k in 0..b.groups() {
@@ -320,7 +325,7 @@ impl Pass for LightingPass {
                     self.dispatch_indirect(rec, &offsets, &push, work.handle, 16 * k as u64);
                 }
             }
-            return;
+            return Ok(());
         }
         let mut offsets = vec![0; LIGHT_WINDOWS as usize];
         for k in 0..b.count {
@@ -340,6 +345,7 @@ impl Pass for LightingPass {
             offsets[0] = offset(k);
             self.dispatch(rec, &offsets, &push, groups);
         }
+        Ok(())
     }
 
     fn destroy(&mut self, ctx: &Context) {

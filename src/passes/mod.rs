@@ -13,13 +13,14 @@
 //! (G-buffer targets, scene buffers, culling lists, readback buffers) the renderer owns and
 //! hands over in [`FrameIo`]. Whether a pass runs is the plan's decision
 //! ([`crate::plan::passes`]), its timestamp span is its `name`. Adding a pass: a new file here
-//! implementing [`Pass`], one line in the renderer's pass list, and its name in
-//! [`crate::plan::PASSES`] (with its decision, if it does not always run).
+//! implementing [`Pass`], one line in the renderer's pass list, and its id in
+//! [`crate::plan::passes::PassId`] (with its decision in `decide`).
 
 use ash::vk;
 
 use crate::error::Result;
 use crate::frame::Frame;
+use crate::plan::passes::PassId;
 use crate::plan::{CullPlan, LightBatches, PassDecision, Shader, ShaderVariant};
 use crate::vk::pipelines::{Defines, PipelineCache};
 use crate::vk::{Access, Context, ImageRef, Tracker, Use};
@@ -90,16 +91,22 @@ impl Recorder<'_> {
 
 /// One pass of the frame.
 pub trait Pass {
+    /// Which pass it is (the plan decides by it whether the pass runs).
+    fn id(&self) -> PassId;
     /// The name its timestamps and debug labels carry.
-    fn name(&self) -> &'static str;
+    fn name(&self) -> &'static str {
+        self.id().name()
+    }
     /// Fetch (or build, the first time) the pipeline variant for `io.defines`, and point the
     /// descriptors at this frame's resources. Records nothing.
     fn prepare(&mut self, ctx: &Context, cache: &mut PipelineCache, io: &FrameIo<'_>)
         -> Result<()>;
     /// Every image and buffer the pass touches, and how.
     fn uses(&self, io: &FrameIo<'_>) -> Vec<Use>;
-    /// Record the pass's commands (its declared uses are already satisfied).
-    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>);
+    /// Record the pass's commands (its declared uses are already satisfied). An error (a
+    /// resource the frame should have and does not) fails the frame instead of leaving the
+    /// pass out.
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) -> Result<()>;
     /// Destroy what the constructor created. The GPU must be idle.
     fn destroy(&mut self, ctx: &Context);
     /// Whether benchmarks may record this pass several times in a row

@@ -132,8 +132,8 @@ impl ReadbackBuffers {
 pub struct ReadbackPass;
 
 impl Pass for ReadbackPass {
-    fn name(&self) -> &'static str {
-        "readback"
+    fn id(&self) -> crate::plan::passes::PassId {
+        crate::plan::passes::PassId::Readback
     }
 
     fn prepare(&mut self, _: &Context, _: &mut PipelineCache, _: &FrameIo<'_>) -> Result<()> {
@@ -159,12 +159,13 @@ impl Pass for ReadbackPass {
         u
     }
 
-    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) -> Result<()> {
         if let Some(rb) = io.readback {
             for (image, buffer) in rb.copies(io) {
                 copy_image_to_buffer(rec.ctx, rec.cmd, image, io.extent, buffer);
             }
         }
+        Ok(())
     }
 
     fn destroy(&mut self, _: &Context) {}

@@ -541,8 +541,8 @@ fn check_fits_f32(objects: &[GpuObject], lights: &[GpuLight], frame: &GpuFrame) 
 pub struct UploadPass;
 
 impl Pass for UploadPass {
-    fn name(&self) -> &'static str {
-        "upload"
+    fn id(&self) -> crate::plan::passes::PassId {
+        crate::plan::passes::PassId::Upload
     }
 
     fn prepare(&mut self, _: &Context, _: &mut PipelineCache, _: &FrameIo<'_>) -> Result<()> {
@@ -558,12 +558,13 @@ impl Pass for UploadPass {
             .collect()
     }
 
-    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) {
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) -> Result<()> {
         for s in io.scene.all().iter().filter(|s| s.pending > 0) {
             if let (Some(src), Some(dst)) = (&s.staging, &s.device) {
                 copy_buffer(rec.ctx, rec.cmd, src.handle, dst.handle, s.pending);
             }
         }
+        Ok(())
     }
 
     fn destroy(&mut self, _: &Context) {}

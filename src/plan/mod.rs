@@ -33,6 +33,4 @@ pub use defines::shader_defines;
 #[cfg(feature = "lab")]
 pub use frame_plan::{LightTypes, Ranges};
 #[cfg(feature = "lab")]
-pub use passes::PASSES;
-#[cfg(feature = "lab")]
 pub use report::{report, shader_variants, PlanReport};

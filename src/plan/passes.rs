@@ -11,14 +11,48 @@ use super::batches::LightBatches;
 use super::culling::CullPlan;
 use super::frame_plan::Plan;
 
-/// The passes of a frame, in the order they run (the renderer's list is the same).
-#[cfg(feature = "lab")]
-pub const PASSES: [&str; 5] = ["upload", "gbuffer", "culling", "lighting", "readback"];
+/// The passes of a frame, in the order they run (the renderer builds its list from these).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum PassId {
+    Upload,
+    GBuffer,
+    Culling,
+    Lighting,
+    Readback,
+}
+
+impl PassId {
+    /// Every pass, in the order a frame runs them.
+    pub const ALL: [PassId; 5] = [
+        PassId::Upload,
+        PassId::GBuffer,
+        PassId::Culling,
+        PassId::Lighting,
+        PassId::Readback,
+    ];
+
+    /// The name its timestamps, debug labels and `plan` carry.
+    pub fn name(self) -> &'static str {
+        match self {
+            PassId::Upload => "upload",
+            PassId::GBuffer => "gbuffer",
+            PassId::Culling => "culling",
+            PassId::Lighting => "lighting",
+            PassId::Readback => "readback",
+        }
+    }
+}
+
+impl serde::Serialize for PassId {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
 
 /// One pass's decision for a frame.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct PassDecision {
-    pub pass: &'static str,
+    pub pass: PassId,
     pub runs: bool,
     pub why: String,
     /// Its GPU time is part of the image's (`Timings::image_ms`: G-buffer + culling +
@@ -65,17 +99,17 @@ pub fn decide(
         image_time,
     };
     vec![
-        d("upload", true, "changed streams only".into(), false),
-        d("gbuffer", true, "raster pass".into(), true),
+        d(PassId::Upload, true, "changed streams only".into(), false),
+        d(PassId::GBuffer, true, "raster pass".into(), true),
         d(
-            "culling",
+            PassId::Culling,
             cull.is_some(),
             culling_reason(frame, plan, cull),
             true,
         ),
-        d("lighting", plan.lighting_pass, dispatches, true),
+        d(PassId::Lighting, plan.lighting_pass, dispatches, true),
         d(
-            "readback",
+            PassId::Readback,
             true,
             "submit-and-read-back mode only".into(),
             false,
@@ -83,12 +117,10 @@ pub fn decide(
     ]
 }
 
-/// Whether `pass` runs under `decisions` (a pass they do not name always runs).
-pub fn runs(decisions: &[PassDecision], pass: &str) -> bool {
-    decisions
-        .iter()
-        .find(|d| d.pass == pass)
-        .is_none_or(|d| d.runs)
+/// Whether `pass` runs under `decisions` ([`decide`] decides every pass; one it did not
+/// decide does not run).
+pub fn runs(decisions: &[PassDecision], pass: PassId) -> bool {
+    decisions.iter().any(|d| d.pass == pass && d.runs)
 }
 
 #[cfg(test)]
@@ -107,8 +139,10 @@ mod tests {
             count: 1,
         };
         let d = decide(&f, &plan, None, &batches);
-        let names: Vec<&str> = d.iter().map(|d| d.pass).collect();
-        assert_eq!(names, PASSES);
-        assert!(!runs(&d, "culling") && runs(&d, "lighting") && runs(&d, "a new pass"));
+        let ids: Vec<PassId> = d.iter().map(|d| d.pass).collect();
+        assert_eq!(ids, PassId::ALL);
+        assert!(!runs(&d, PassId::Culling) && runs(&d, PassId::Lighting));
+        // A pass the plan did not decide does not run.
+        assert!(!runs(&d[..2], PassId::Lighting));
     }
 }

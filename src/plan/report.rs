@@ -206,11 +206,11 @@ pub fn report(ctx: &crate::vk::Context, frame: &Frame) -> crate::Result<PlanRepo
     let decisions = decide(frame, &plan, cull.as_ref(), &batches);
     let culling_why = decisions
         .iter()
-        .find(|d| d.pass == "culling")
+        .find(|d| d.pass == super::passes::PassId::Culling)
         .map_or_else(String::new, |d| d.why.clone());
     let passes = decisions
         .into_iter()
-        .map(|d| (d.pass.to_string(), d.runs, d.why))
+        .map(|d| (d.pass.name().to_string(), d.runs, d.why))
         .collect();
     let [pf, nf, hf] = formats(&frame.knobs);
     let color = plan.color_attachment().then_some(("color", COLOR_FORMAT));

@@ -141,9 +141,9 @@ pub struct Renderer {
 /// (staging and scene buffers, descriptor sets inside the passes, light lists and their
 /// counters, timestamps). The G-buffer images, readback buffers and pipelines are shared.
 struct Slot {
-    /// The frame, in order: the same names as [`crate::plan::PASSES`]. Adding a pass: one
-    /// line in [`Renderer::with_frames_in_flight`] and its name there (`tests/plan.rs` holds
-    /// the two equal).
+    /// The frame, in order: [`crate::plan::passes::PassId::ALL`]. Adding a pass: one line in
+    /// [`Renderer::with_frames_in_flight`] and its id there (`tests/plan.rs` holds the two
+    /// equal).
     passes: Vec<Box<dyn Pass + Send>>,
     scene: SceneBuffers,
     cull: CullBuffers,
@@ -509,7 +509,7 @@ impl Renderer {
         if let Some(ts) = timestamps.as_deref_mut() {
             ts.reset(ctx, cmd);
         }
-        let runs = |pass: &(dyn Pass + Send)| crate::plan::passes::runs(io.passes, pass.name());
+        let runs = |pass: &(dyn Pass + Send)| crate::plan::passes::runs(io.passes, pass.id());
         for pass in slot.passes.iter().map(|p| p.as_ref()).filter(|p| runs(*p)) {
             let times = if pass.repeatable() { repeats } else { 1 };
             for _ in 0..times {
@@ -522,7 +522,7 @@ impl Renderer {
                 let span = timestamps
                     .as_deref_mut()
                     .and_then(|t| t.begin(ctx, cmd, pass.name()));
-                pass.record(&mut rec, &io);
+                pass.record(&mut rec, &io)?;
                 if let Some(ts) = timestamps.as_deref_mut() {
                     ts.end(ctx, cmd, span);
                 }
@@ -790,7 +790,7 @@ fn log_decisions(
     // The plan's own reason, as `plan` prints it.
     let why = decisions
         .iter()
-        .find(|d| d.pass == "culling")
+        .find(|d| d.pass == crate::plan::passes::PassId::Culling)
         .map_or("", |d| d.why.as_str());
     log::info!(
         "culling: {} ({why}); lights in {} batch(es) of {}",

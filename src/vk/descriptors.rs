@@ -6,8 +6,43 @@ use ash::vk;
 use super::Context;
 use crate::error::{Error, Result, VkContext};
 
-/// One binding of a set: its number, type and a one-line comment for readers.
-pub type Binding = (u32, vk::DescriptorType);
+/// One binding of a set: its number, its type, and the name the GLSL gives it (an image's
+/// variable, a block's block name). A pass's table of these is the one place its set is
+/// declared: the set layout is made from it, the descriptor writes are checked against it, and
+/// `tests/bindings.rs` reflects every shader variant's SPIR-V and fails on any binding whose
+/// number, type or name differs from the table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Binding {
+    pub number: u32,
+    pub kind: vk::DescriptorType,
+    pub name: &'static str,
+}
+
+impl Binding {
+    pub const fn new(number: u32, kind: vk::DescriptorType, name: &'static str) -> Binding {
+        Binding { number, kind, name }
+    }
+
+    /// A storage image.
+    pub const fn image(number: u32, name: &'static str) -> Binding {
+        Binding::new(number, vk::DescriptorType::STORAGE_IMAGE, name)
+    }
+
+    /// A storage buffer.
+    pub const fn storage(number: u32, name: &'static str) -> Binding {
+        Binding::new(number, vk::DescriptorType::STORAGE_BUFFER, name)
+    }
+
+    /// A uniform buffer.
+    pub const fn uniform(number: u32, name: &'static str) -> Binding {
+        Binding::new(number, vk::DescriptorType::UNIFORM_BUFFER, name)
+    }
+
+    /// A uniform buffer bound at a dynamic offset.
+    pub const fn uniform_dynamic(number: u32, name: &'static str) -> Binding {
+        Binding::new(number, vk::DescriptorType::UNIFORM_BUFFER_DYNAMIC, name)
+    }
+}
 
 /// A descriptor set with its own pool and layout, and a pipeline layout using it.
 pub struct PassLayout {
@@ -53,10 +88,10 @@ impl PassLayout {
         let layout_bindings: Vec<vk::DescriptorSetLayoutBinding> = self
             .bindings
             .iter()
-            .map(|&(b, ty)| {
+            .map(|b| {
                 vk::DescriptorSetLayoutBinding::default()
-                    .binding(b)
-                    .descriptor_type(ty)
+                    .binding(b.number)
+                    .descriptor_type(b.kind)
                     .descriptor_count(1)
                     .stage_flags(stages)
             })
@@ -84,8 +119,8 @@ impl PassLayout {
             let sizes: Vec<vk::DescriptorPoolSize> = self
                 .bindings
                 .iter()
-                .map(|&(_, ty)| vk::DescriptorPoolSize {
-                    ty,
+                .map(|b| vk::DescriptorPoolSize {
+                    ty: b.kind,
                     descriptor_count: 1,
                 })
                 .collect();
@@ -143,7 +178,8 @@ impl PassLayout {
             })
             .collect();
         let mut writes: Vec<vk::WriteDescriptorSet> = Vec::with_capacity(resources.len());
-        for ((&(b, ty), (bi, ii)), r) in self.bindings.iter().zip(&infos).zip(resources) {
+        for ((binding, (bi, ii)), r) in self.bindings.iter().zip(&infos).zip(resources) {
+            let (b, ty) = (binding.number, binding.kind);
             let image = ty == vk::DescriptorType::STORAGE_IMAGE;
             let null = match r {
                 Descriptor::Buffer(h, _) => *h == vk::Buffer::null(),
@@ -151,8 +187,8 @@ impl PassLayout {
             };
             if null || image != matches!(r, Descriptor::StorageImage(_)) {
                 return Err(Error::Invalid(format!(
-                    "{} binding {b} ({ty:?}): {r:?} does not fit it",
-                    self.name
+                    "{} binding {b} ({}, {ty:?}): {r:?} does not fit it",
+                    self.name, binding.name
                 )));
             }
             let w = vk::WriteDescriptorSet::default()

@@ -9,6 +9,10 @@ use crate::error::{Error, Result};
 /// Every GLSL file, by the name shaders and errors use.
 pub const SOURCES: &[(&str, &str)] = &[
     ("common.glsl", include_str!("../../glsl/common.glsl")),
+    ("real.glsl", include_str!("../../glsl/real.glsl")),
+    ("math64.glsl", include_str!("../../glsl/math64.glsl")),
+    ("powers.glsl", include_str!("../../glsl/powers.glsl")),
+    ("vectors.glsl", include_str!("../../glsl/vectors.glsl")),
     ("lighting.glsl", include_str!("../../glsl/lighting.glsl")),
     ("gbuffer.glsl", include_str!("../../glsl/gbuffer.glsl")),
     ("surface64.glsl", include_str!("../../glsl/surface64.glsl")),
