@@ -339,3 +339,52 @@ fn an_unplanned_max_error_is_refused_on_every_path() {
     r.destroy(&ctx);
     assert_clean(ctx);
 }
+
+/// A host animating a value the plan folds into the shaders (the one light's colour, the one
+/// material's shininess) compiles for the first change and then never again: the renderer
+/// stops folding what changes, and every frame still matches the reference.
+#[test]
+fn a_folded_value_that_changes_is_loaded_instead_of_compiled_per_frame() {
+    const ONE: &str = r#"
+[[light]]
+type = "point"
+position = [-1.5, 2.5, 2]
+diffuse = [0.9, 0.8, 0.7]
+attenuation = [0.02, 0.1, 1]
+
+[[object]]
+primitive = "sphere"
+material = "a"
+translate = [0, 0.4, 0]
+
+[[object]]
+primitive = "plane"
+material = "a"
+scale = 3
+"#;
+    let ctx = ctx();
+    let mut s = scene("", ONE);
+    let mut r = Renderer::new(&ctx).unwrap();
+    let mut compiles = Vec::new();
+    for k in 0..5 {
+        if let Light::Point { color, .. } = &mut s.lights[0] {
+            color.diffuse = glam::DVec3::splat(0.5 + 0.1 * k as f64);
+        }
+        s.materials[0].shininess = 20.0 + k as f64;
+        let frame = Frame::new(&s);
+        let out = r.render_frame(&ctx, &frame, &with_gbuffer()).unwrap();
+        assert!(
+            compare(&frame, &out, &CheckSettings::for_frame(&frame)).pass,
+            "frame {k}"
+        );
+        compiles.push(r.stats().shader_compiles);
+    }
+    // Frame 0 folds both; frame 1 sees them change and compiles once more without them.
+    assert_eq!(compiles[1], 2 * compiles[0], "{compiles:?}");
+    assert!(
+        compiles[2..].iter().all(|&c| c == compiles[1]),
+        "{compiles:?}"
+    );
+    r.destroy(&ctx);
+    assert_clean(ctx);
+}

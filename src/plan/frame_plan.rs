@@ -369,6 +369,68 @@ fn shared<T: PartialEq>(mut values: impl Iterator<Item = T>) -> Option<T> {
     values.all(|v| v == first).then_some(first)
 }
 
+/// What a renderer has seen change between frames among the values a plan folds into the
+/// shaders (the shared `(a, b, c)`, each shared intensity, the shared shininess). Folding a
+/// value that changes compiles a shader per value, and the pipeline cache keeps each: a host
+/// animating one light colour would compile every frame. Once a folded value changes, the
+/// renderer stops folding it and the shaders load it per light or material, as they do where
+/// lights disagree (the records always hold it), so the image is the same.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Varying {
+    last: Folds,
+    attenuation: bool,
+    intensities: [bool; 3],
+    shininess: bool,
+}
+
+/// The folded values of one plan.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Folds {
+    attenuation: Option<[f64; 3]>,
+    intensities: [Option<[f64; 3]>; 3],
+    shininess: Option<f64>,
+}
+
+impl Varying {
+    /// Learn from `plan` (the next frame's) which folded values changed since the last value
+    /// folded, and return `plan` without the folds that vary.
+    pub fn apply(&mut self, mut plan: Plan) -> Plan {
+        fn changed<T: PartialEq + Copy>(last: &mut Option<T>, now: Option<T>) -> bool {
+            let moved = matches!((*last, now), (Some(a), Some(b)) if a != b);
+            if now.is_some() {
+                *last = now;
+            }
+            moved
+        }
+        if changed(&mut self.last.attenuation, plan.attenuation) && !self.attenuation {
+            log::info!("the shared attenuation changes between frames: no longer folded");
+            self.attenuation = true;
+        }
+        for k in 0..3 {
+            if changed(&mut self.last.intensities[k], plan.intensities[k]) && !self.intensities[k] {
+                log::info!("a shared light intensity changes between frames: no longer folded");
+                self.intensities[k] = true;
+            }
+        }
+        if changed(&mut self.last.shininess, plan.shininess) && !self.shininess {
+            log::info!("the shared shininess changes between frames: no longer folded");
+            self.shininess = true;
+        }
+        if self.attenuation {
+            plan.attenuation = None;
+        }
+        for k in 0..3 {
+            if self.intensities[k] {
+                plan.intensities[k] = None;
+            }
+        }
+        if self.shininess {
+            plan.shininess = None;
+        }
+        plan
+    }
+}
+
 #[cfg(test)]
 #[cfg(feature = "lab")] // the tests build their scenes with the lab's helpers
 mod tests {

@@ -24,7 +24,7 @@ pub mod report;
 
 pub use batches::LightBatches;
 pub use culling::{AutoMemory, CullPlan};
-pub use frame_plan::Plan;
+pub use frame_plan::{Plan, Varying};
 pub use passes::PassDecision;
 pub use report::{variants, Shader, ShaderVariant};
 // What the lab reads of the plan besides what the renderer does.

@@ -50,7 +50,7 @@ pub use results::saturate_f32;
 use crate::error::{Error, Result, VkContext};
 use crate::frame::Frame;
 use crate::passes::*;
-use crate::plan::{AutoMemory, CullPlan, LightBatches, PassDecision, Plan};
+use crate::plan::{AutoMemory, CullPlan, LightBatches, PassDecision, Plan, Varying};
 use crate::scene::Scene;
 use crate::vk::commands::FrameCommands;
 use crate::vk::pipelines::PipelineCache;
@@ -125,6 +125,8 @@ pub struct Renderer {
     readback: ReadbackBuffers,
     /// What `culling = "auto"` learned from earlier frames.
     auto: AutoMemory,
+    /// Which folded values changed between frames (no longer folded: `plan::Varying`).
+    varying: Varying,
     commands: FrameCommands,
     /// The shaders the last frame compiled, with their defines (the plan's list).
     shaders: Vec<crate::plan::ShaderVariant>,
@@ -192,6 +194,7 @@ impl Renderer {
             targets: None,
             readback: ReadbackBuffers::default(),
             auto: Default::default(),
+            varying: Varying::default(),
             commands,
             logged: None,
             shaders: Vec::new(),
@@ -638,7 +641,8 @@ impl Renderer {
         read_gbuffer: Option<bool>,
         repeats: u32,
     ) -> Result<(LightBatches, Plan, Option<CullPlan>)> {
-        let plan = Plan::for_frame(frame);
+        // A value folded into the shaders that changes between frames is loaded instead.
+        let plan = self.varying.apply(Plan::for_frame(frame));
         let batches = plan.light_batches(ctx, frame);
         let culling = match self.auto.says_brute(frame, self.frames) {
             true => None,
