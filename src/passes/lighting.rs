@@ -1,5 +1,7 @@
-//! Deferred lighting pass: one compute dispatch per light batch (glsl/lighting.comp), or, when
-//! the frame culls, one dispatch over the culling pass's per-tile lists.
+//! Deferred lighting pass, brute force: one compute dispatch per light batch
+//! (glsl/lighting.comp). Its other variants sit beside it: after culling, one dispatch per
+//! group of batches over the tiles' lists (lighting_culled.rs, the many-lights part), and in
+//! f64 (lighting_f64.rs).
 //!
 //! Lights reach the inner loop through a uniform buffer, LIGHTS_PER_BATCH at a time at a
 //! dynamic offset: on lavapipe that is ~8x faster than a storage buffer (docs/PLATFORM.md).
@@ -17,17 +19,6 @@ use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Buffer, Context, Use};
 use bytemuck::Zeroable;
 use gpu_allocator::MemoryLocation;
-
-/// The f64 scene streams bound at 25-29, in binding order.
-fn f64_buffers(s: &crate::passes::SceneBuffers) -> [vk::Buffer; 5] {
-    [
-        s.objects64.handle(),
-        s.vertices64.handle(),
-        s.indices.handle(),
-        s.lights64.handle(),
-        s.materials64.handle(),
-    ]
-}
 
 /// The lighting pass's set, as its three shaders declare it: the brute-force pass
 /// (lighting.comp) uses the first nine; the culled one (lighting_culled.comp) also windows
@@ -112,7 +103,7 @@ impl LightingPass {
 impl LightingPass {
     /// Bind the set at the light buffer's dynamic `offsets` (binding 6, then windows 1-11) and
     /// push `push`.
-    fn bind(&self, rec: &Recorder<'_>, offsets: &[u32], push: &LightingPush) {
+    pub(super) fn bind(&self, rec: &Recorder<'_>, offsets: &[u32], push: &LightingPush) {
         let (d, cmd) = (&rec.ctx.device, rec.cmd);
         let layout = self.layout.pipeline_layout;
         // SAFETY: `cmd` is recording with this pass's pipeline bound; the caller keeps every
@@ -138,7 +129,7 @@ impl LightingPass {
     }
 
     /// Bind as [`Self::bind`] and dispatch `groups`.
-    fn dispatch(
+    pub(super) fn dispatch(
         &self,
         rec: &Recorder<'_>,
         offsets: &[u32],
@@ -151,7 +142,7 @@ impl LightingPass {
     }
 
     /// Bind as [`Self::bind`] and dispatch with the arguments at `offset` in `args`.
-    fn dispatch_indirect(
+    pub(super) fn dispatch_indirect(
         &self,
         rec: &Recorder<'_>,
         offsets: &[u32],
@@ -197,42 +188,10 @@ impl Pass for LightingPass {
             Descriptor::Buffer(io.scene.frame_ubo.handle(), vk::WHOLE_SIZE),
             Descriptor::Buffer(io.scene.objects.handle(), vk::WHOLE_SIZE),
         ];
-        descriptors.extend(
-            (1..LIGHT_WINDOWS).map(|_| Descriptor::Buffer(io.scene.lights.handle(), batch_bytes)),
-        );
-        // Bindings 9-12, 24 and 31 are used only by the culled variant, 25-29 only by the f64
-        // one; other frames point them at stand-ins (the 1x1 cluster and bound images of an
-        // unculled frame's targets, a 16-byte buffer), never at what an earlier frame left.
-        if let Some((_, b)) = io.culling {
-            let (Some(tiles), Some(lists), Some(work), Some(far)) =
-                (&b.tiles, &b.lists, &b.work, &b.far)
-            else {
-                return Err(crate::Error::Invalid("culling buffers missing".into()));
-            };
-            descriptors.extend([
-                Descriptor::Buffer(work.handle, vk::WHOLE_SIZE),
-                Descriptor::Buffer(tiles.handle, vk::WHOLE_SIZE),
-                Descriptor::Buffer(lists.handle, vk::WHOLE_SIZE),
-                img(g.cluster.view),
-                img(g.bound.view),
-                Descriptor::Buffer(far.handle, vk::WHOLE_SIZE),
-            ]);
-        } else {
-            let none = Descriptor::Buffer(self.stand_in.handle, vk::WHOLE_SIZE);
-            descriptors.extend([
-                none,
-                none,
-                none,
-                img(g.cluster.view),
-                img(g.bound.view),
-                none,
-            ]);
-        }
-        let f64_mode = io.frame.knobs.precision == crate::settings::Precision::F64;
-        for b in f64_buffers(io.scene) {
-            let b = if f64_mode { b } else { self.stand_in.handle };
-            descriptors.push(Descriptor::Buffer(b, vk::WHOLE_SIZE));
-        }
+        // The culled and f64 variants' bindings, stand-ins where this frame's variant does not
+        // use them (lighting_culled.rs, lighting_f64.rs).
+        descriptors.extend(super::lighting_culled::descriptors(io, &self.stand_in, batch_bytes)?);
+        descriptors.extend(super::lighting_f64::descriptors(io, &self.stand_in));
         self.layout.write(ctx, &descriptors)
     }
 
@@ -251,27 +210,8 @@ impl Pass for LightingPass {
             Use::buffer(s.frame_ubo.handle(), Access::ComputeShaderRead),
             Use::buffer(s.objects.handle(), Access::ComputeShaderRead),
         ]);
-        if let Some((_, b)) = io.culling {
-            for buf in [&b.tiles, &b.lists, &b.far].into_iter().flatten() {
-                u.push(Use::buffer(buf.handle, Access::ComputeShaderRead));
-            }
-            if let Some(w) = &b.work {
-                u.push(Use::buffer(w.handle, Access::IndirectAndComputeRead));
-            }
-            u.push(Use::image(
-                &io.gbuffer.cluster.r(),
-                Access::ComputeShaderRead,
-            ));
-            u.push(Use::image(
-                &io.gbuffer.bound.r(),
-                Access::ComputeShaderWrite,
-            ));
-        }
-        if io.frame.knobs.precision == crate::settings::Precision::F64 {
-            for b in f64_buffers(s) {
-                u.push(Use::buffer(b, Access::ComputeShaderRead));
-            }
-        }
+        u.extend(super::lighting_culled::uses(io));
+        u.extend(super::lighting_f64::uses(io));
         u
     }
 
@@ -291,41 +231,7 @@ impl Pass for LightingPass {
         };
         let offset = |batch: u32| (batch.min(b.count - 1) as u64 * b.stride) as u32;
         if let Some((plan, cull)) = io.culling {
-            // One dispatch per group of LIGHT_WINDOWS batches: the first over every tile, the
-            // others indirect, over the tiles culling listed for the group. Windows past the
-            // last batch are bound to the last one (a valid range) and never read: no list
-            // entry reaches them.
-            let Some(work) = &cull.work else {
-                return Err(crate::Error::Internal(
-                    "the culled lighting runs without the culling pass's work lists".into(),
-                ));
-            };
-            let per_group = LIGHT_WINDOWS * b.per_batch;
-            for k in 0..b.groups() {
-                if k > 0 {
-                    // The previous dispatch's sums must land before this one adds to them.
-                    rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
-                }
-                let offsets: Vec<u32> = (0..LIGHT_WINDOWS)
-                    .map(|w| offset(k * LIGHT_WINDOWS + w))
-                    .collect();
-                let push = LightingPush {
-                    count: 0,
-                    first: (k == 0) as u32,
-                    window_base: k * per_group,
-                    tiles_x: plan.level2.0,
-                    tiles_base: plan.level1.0 * plan.level1.1,
-                    parent_ratio: plan.tile_px.0 / plan.tile_px.1,
-                    parent_tiles_x: plan.level1.0,
-                    tiles_total: plan.tiles(),
-                };
-                if k == 0 {
-                    self.dispatch(rec, &offsets, &push, plan.level2);
-                } else {
-                    self.dispatch_indirect(rec, &offsets, &push, work.handle, 16 * k as u64);
-                }
-            }
-            return Ok(());
+            return super::lighting_culled::record(self, rec, io, &plan, cull);
         }
         let mut offsets = vec![0; LIGHT_WINDOWS as usize];
         for k in 0..b.count {

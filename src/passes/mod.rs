@@ -28,6 +28,8 @@ use crate::vk::{Access, Context, ImageRef, Tracker, Use};
 pub mod culling;
 pub mod gbuffer;
 pub mod lighting;
+mod lighting_culled;
+mod lighting_f64;
 pub mod readback;
 pub mod upload;
 

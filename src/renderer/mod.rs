@@ -36,7 +36,9 @@
 
 use ash::vk;
 
+mod many_lights;
 mod oneshot;
+mod read;
 mod results;
 
 pub use oneshot::render;
@@ -252,88 +254,15 @@ impl Renderer {
         options: &RenderOptions,
     ) -> Result<RenderOutput> {
         self.guarded(ctx, |r| {
-            let repeats = options.lighting_repeats.max(1);
-            let read = Some(options.read_gbuffer);
-            // A frame whose light lists overflowed is right (those tiles used their parent's
-            // list) but slower than it needs to be: with the lists grown, it is rendered once
-            // more. With one frame in flight the second time they fit (the slot's buffer now
-            // holds what the first one asked for); with more, the retry records into the next
-            // slot, whose lists grew only if its own last frame overflowed, so it may overflow
-            // again (still right, and that slot grows for its next frame). A retry is not
-            // another frame in `stats().frames`.
-            let mut attempt = 0;
-            let (batches, plan, culling, list_entries) = loop {
-                let cmd = r.commands.begin(ctx)?;
-                let (batches, plan, culling) =
-                    r.record_frame(ctx, frame, cmd, Output::Own, repeats, read)?;
-                r.commands.submit_and_wait(ctx)?;
-                let k = r.last_slot();
-                let entries = match culling {
-                    Some(_) => r.slots[k].cull.after_frame(ctx)?,
-                    None => 0,
-                };
-                attempt += 1;
-                if !r.slots[k].cull.overflowed_last || culling.is_none() || attempt == 2 {
-                    break (batches, plan, culling, entries);
-                }
-            };
+            // Record, submit, wait (again where light lists overflowed: many_lights.rs).
+            let (batches, plan, culling, list_entries) = r.submit_and_wait(ctx, frame, options)?;
             r.rendered += 1;
-
-            // Read everything back.
-            let pixels = frame.width as u64 * frame.height as u64;
-            // The texels as the knobs stored them, decoded as the lighting pass decodes them.
-            use crate::gpu::encoding::{decode_hdr, decode_normals, decode_positions};
-            use crate::gpu::formats::texel_bytes;
-            let [pf, nf, hf] = crate::gpu::formats::formats(&frame.knobs);
-            fn raw(b: Option<&crate::vk::Buffer>, pixels: u64, f: vk::Format) -> Result<&[u8]> {
-                ReadbackBuffers::bytes(b, pixels, texel_bytes(f)?)
-            }
-            let hdr = decode_hdr(raw(r.readback.hdr.as_ref(), pixels, hf)?, hf)?;
-            let gbuffer = match (options.read_gbuffer, &r.readback.gbuffer) {
-                (true, Some([p, n, i, c])) => {
-                    use crate::gpu::formats::IDS_FORMAT;
-                    let ids =
-                        crate::gpu::encoding::decode_ids(raw(Some(i), pixels, IDS_FORMAT)?, frame)?;
-                    let has_color = r.targets.as_ref().is_some_and(|t| t.has_color);
-                    let direct = !plan.lighting_pass;
-                    let rays =
-                        crate::geometry::pixel_rays(&frame.projection, frame.width, frame.height)
-                            .map(|x| x as f32);
-                    Some(GBuffer {
-                        position: decode_positions(
-                            raw(Some(p), pixels, pf)?,
-                            pf,
-                            frame.width,
-                            rays,
-                        )?,
-                        normal: decode_normals(raw(Some(n), pixels, nf)?, nf)?,
-                        // Without the attachment every colour is 0 (no vertex lighting), or
-                        // the raster pass wrote it into the output (no lighting pass).
-                        color: match (has_color, direct) {
-                            (true, _) => ReadbackBuffers::read(Some(c), pixels)?,
-                            (false, true) => ids
-                                .iter()
-                                .zip(&hdr)
-                                .map(|(i, h)| if i[0] != 0 { *h } else { [0.0; 4] })
-                                .collect(),
-                            (false, false) => vec![[0.0; 4]; pixels as usize],
-                        },
-                        ids,
-                    })
-                }
-                _ => None,
+            // Read the image (and the G-buffer where asked) back, decoded as the knobs say.
+            let hdr = r.read_hdr(frame)?;
+            let gbuffer = match options.read_gbuffer {
+                true => Some(r.read_gbuffer(frame, &plan, &hdr)?),
+                false => None,
             };
-            let bound: Option<Vec<[f32; 4]>> = match culling {
-                Some(_) => Some(ReadbackBuffers::read(r.readback.bound.as_ref(), pixels)?),
-                None => None,
-            };
-            if let Some(b) = &bound {
-                let lit = b.iter().filter(|p| p[3] > 0.0);
-                let (n, sum) = lit.fold((0u64, 0.0f64), |(n, s), p| (n + 1, s + p[3] as f64));
-                if n > 0 {
-                    r.auto.learn(frame, r.frames - 1, sum / n as f64);
-                }
-            }
             let saturated_pixels = crate::renderer::count_saturated(&hdr);
             if saturated_pixels > 0 {
                 log::warn!(
@@ -341,31 +270,23 @@ impl Renderer {
                 );
             }
             let timings = r.timings(ctx, true)?;
-            let slot = &r.slots[r.last_slot()];
             if let Some(t) = &timings {
                 // The first frame's spans include the driver's first-use compiles.
                 let first = if r.frames == 1 { " (first frame)" } else { "" };
                 log::info!("frame {}{first}: {}", r.frames - 1, t.summary());
             }
-            let report = FrameReport {
+            let mut report = FrameReport {
                 saturated_pixels,
                 batches,
-                culling,
-                bound,
-                list_entries,
-                lists_overflowed: slot.cull.overflowed_last,
-                tree: culling.filter(|c| c.tree).map(|_| {
-                    let bytes = slot.scene.light_tree_bytes();
-                    TreeStats {
-                        tree_ms: slot.scene.tree_ms,
-                        nodes: bytes / std::mem::size_of::<crate::gpu::layout::GpuNode>() as u64,
-                        tree_bytes: bytes,
-                        far_nodes_per_tile_mean: slot.cull.tree_far_nodes as f64
-                            / slot.cull.tree_tiles.max(1) as f64,
-                        fallback_tiles: slot.cull.tree_fallbacks,
-                    }
-                }),
+                culling: None,
+                bound: None,
+                list_entries: 0,
+                lists_overflowed: false,
+                tree: None,
             };
+            if let Some(c) = culling {
+                r.culled_report(frame, c, list_entries, &mut report)?;
+            }
             Ok(RenderOutput {
                 width: frame.width,
                 height: frame.height,

@@ -1,0 +1,122 @@
+//! The lighting pass's culled variant (glsl/lighting_culled.comp; the many-lights part,
+//! docs/many-lights.md): its bindings after the brute-force pass's nine (windows 1-11 of the
+//! lights, the culling pass's outputs), their uses, and its dispatches, one per group of
+//! LIGHT_WINDOWS batches over the tiles' light lists.
+
+use ash::vk;
+
+use super::lighting::LightingPass;
+use super::{CullBuffers, FrameIo, Recorder};
+use crate::error::{Error, Result};
+use crate::gpu::layout::{LightingPush, LIGHT_WINDOWS};
+use crate::plan::CullPlan;
+use crate::vk::descriptors::Descriptor;
+use crate::vk::{Access, Buffer, Use};
+
+/// Windows 1-11, then bindings 24, 9-12 and 31 (the table's order): this frame's culling
+/// buffers, or, in a frame that does not cull, stand-ins (the 1x1 cluster and bound images of
+/// its targets, a 16-byte buffer), never what an earlier frame left.
+pub(super) fn descriptors(
+    io: &FrameIo<'_>,
+    stand_in: &Buffer,
+    batch_bytes: u64,
+) -> Result<Vec<Descriptor>> {
+    let g = io.gbuffer;
+    let img = |v: vk::ImageView| Descriptor::StorageImage(v);
+    let mut d: Vec<Descriptor> = (1..LIGHT_WINDOWS)
+        .map(|_| Descriptor::Buffer(io.scene.lights.handle(), batch_bytes))
+        .collect();
+    if let Some((_, b)) = io.culling {
+        let (Some(tiles), Some(lists), Some(work), Some(far)) =
+            (&b.tiles, &b.lists, &b.work, &b.far)
+        else {
+            return Err(Error::Internal("culling buffers missing".into()));
+        };
+        d.extend([
+            Descriptor::Buffer(work.handle, vk::WHOLE_SIZE),
+            Descriptor::Buffer(tiles.handle, vk::WHOLE_SIZE),
+            Descriptor::Buffer(lists.handle, vk::WHOLE_SIZE),
+            img(g.cluster.view),
+            img(g.bound.view),
+            Descriptor::Buffer(far.handle, vk::WHOLE_SIZE),
+        ]);
+    } else {
+        let none = Descriptor::Buffer(stand_in.handle, vk::WHOLE_SIZE);
+        d.extend([
+            none,
+            none,
+            none,
+            img(g.cluster.view),
+            img(g.bound.view),
+            none,
+        ]);
+    }
+    Ok(d)
+}
+
+/// What the culled variant reads and writes besides the brute-force pass's uses.
+pub(super) fn uses(io: &FrameIo<'_>) -> Vec<Use> {
+    let mut u = Vec::new();
+    if let Some((_, b)) = io.culling {
+        for buf in [&b.tiles, &b.lists, &b.far].into_iter().flatten() {
+            u.push(Use::buffer(buf.handle, Access::ComputeShaderRead));
+        }
+        if let Some(w) = &b.work {
+            u.push(Use::buffer(w.handle, Access::IndirectAndComputeRead));
+        }
+        u.push(Use::image(
+            &io.gbuffer.cluster.r(),
+            Access::ComputeShaderRead,
+        ));
+        u.push(Use::image(
+            &io.gbuffer.bound.r(),
+            Access::ComputeShaderWrite,
+        ));
+    }
+    u
+}
+
+/// One dispatch per group of LIGHT_WINDOWS batches: the first over every tile, the others
+/// indirect, over the tiles culling listed for the group. Windows past the last batch are
+/// bound to the last one (a valid range) and never read: no list entry reaches them.
+pub(super) fn record(
+    pass: &LightingPass,
+    rec: &mut Recorder<'_>,
+    io: &FrameIo<'_>,
+    plan: &CullPlan,
+    cull: &CullBuffers,
+) -> Result<()> {
+    let b = io.batches;
+    let offset = |batch: u32| (batch.min(b.count - 1) as u64 * b.stride) as u32;
+    let Some(work) = &cull.work else {
+        return Err(Error::Internal(
+            "the culled lighting runs without the culling pass's work lists".into(),
+        ));
+    };
+    let per_group = LIGHT_WINDOWS * b.per_batch;
+    for k in 0..b.groups() {
+        if k > 0 {
+            // The previous dispatch's sums must land before this one adds to them.
+            rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
+        }
+        let offsets: Vec<u32> = (0..LIGHT_WINDOWS)
+            .map(|w| offset(k * LIGHT_WINDOWS + w))
+            .collect();
+        let push = LightingPush {
+            count: 0,
+            first: (k == 0) as u32,
+            window_base: k * per_group,
+            tiles_x: plan.level2.0,
+            tiles_base: plan.level1.0 * plan.level1.1,
+            parent_ratio: plan.tile_px.0 / plan.tile_px.1,
+            parent_tiles_x: plan.level1.0,
+            tiles_total: plan.tiles(),
+        };
+        if k == 0 {
+            pass.dispatch(rec, &offsets, &push, plan.level2);
+        } else {
+            pass.dispatch_indirect(rec, &offsets, &push, work.handle, 16 * k as u64);
+        }
+    }
+    Ok(())
+}

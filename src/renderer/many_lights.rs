@@ -1,0 +1,85 @@
+//! What the renderer's frame loop does for light culling (the many-lights part,
+//! docs/many-lights.md): render a frame again once where its light lists overflowed, and
+//! read back what culling did (the certified bound, the lists, the light hierarchy), from
+//! which `culling = "auto"` learns.
+
+use super::{FrameReport, Output, RenderOptions, Renderer, TreeStats};
+use crate::error::Result;
+use crate::frame::Frame;
+use crate::passes::ReadbackBuffers;
+use crate::plan::{CullPlan, LightBatches, Plan};
+use crate::vk::Context;
+
+impl Renderer {
+    /// Record the frame into the renderer's command buffer, submit and wait; returns the
+    /// frame's batches, plan, culling and the light-list entries it asked for.
+    ///
+    /// A frame whose light lists overflowed is right (those tiles used their parent's list)
+    /// but slower than it needs to be: with the lists grown, it is rendered once more. With
+    /// one frame in flight the second time they fit (the slot's buffer now holds what the
+    /// first one asked for); with more, the retry records into the next slot, whose lists
+    /// grew only if its own last frame overflowed, so it may overflow again (still right,
+    /// and that slot grows for its next frame). A retry is not another frame in
+    /// `stats().frames`.
+    pub(super) fn submit_and_wait(
+        &mut self,
+        ctx: &Context,
+        frame: &Frame,
+        options: &RenderOptions,
+    ) -> Result<(LightBatches, Plan, Option<CullPlan>, u64)> {
+        let repeats = options.lighting_repeats.max(1);
+        let read = Some(options.read_gbuffer);
+        let mut attempt = 0;
+        loop {
+            let cmd = self.commands.begin(ctx)?;
+            let (batches, plan, culling) =
+                self.record_frame(ctx, frame, cmd, Output::Own, repeats, read)?;
+            self.commands.submit_and_wait(ctx)?;
+            let k = self.last_slot();
+            let entries = match culling {
+                Some(_) => self.slots[k].cull.after_frame(ctx)?,
+                None => 0,
+            };
+            attempt += 1;
+            if !self.slots[k].cull.overflowed_last || culling.is_none() || attempt == 2 {
+                return Ok((batches, plan, culling, entries));
+            }
+        }
+    }
+
+    /// Fill `report` with what culling `c` did in the last frame (after its fence): the
+    /// certified bound per pixel, the list entries, overflow, the hierarchy's figures; and
+    /// let `auto` learn whether culling paid.
+    pub(super) fn culled_report(
+        &mut self,
+        frame: &Frame,
+        c: CullPlan,
+        list_entries: u64,
+        report: &mut FrameReport,
+    ) -> Result<()> {
+        let pixels = frame.width as u64 * frame.height as u64;
+        let bound: Vec<[f32; 4]> = ReadbackBuffers::read(self.readback.bound.as_ref(), pixels)?;
+        let lit = bound.iter().filter(|p| p[3] > 0.0);
+        let (n, sum) = lit.fold((0u64, 0.0f64), |(n, s), p| (n + 1, s + p[3] as f64));
+        if n > 0 {
+            self.auto.learn(frame, self.frames - 1, sum / n as f64);
+        }
+        let slot = &self.slots[self.last_slot()];
+        report.culling = Some(c);
+        report.bound = Some(bound);
+        report.list_entries = list_entries;
+        report.lists_overflowed = slot.cull.overflowed_last;
+        report.tree = c.tree.then(|| {
+            let bytes = slot.scene.light_tree_bytes();
+            TreeStats {
+                tree_ms: slot.scene.tree_ms,
+                nodes: bytes / std::mem::size_of::<crate::gpu::layout::GpuNode>() as u64,
+                tree_bytes: bytes,
+                far_nodes_per_tile_mean: slot.cull.tree_far_nodes as f64
+                    / slot.cull.tree_tiles.max(1) as f64,
+                fallback_tiles: slot.cull.tree_fallbacks,
+            }
+        });
+        Ok(())
+    }
+}
