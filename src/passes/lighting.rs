@@ -103,7 +103,7 @@ impl LightingPass {
 impl LightingPass {
     /// Bind the set at the light buffer's dynamic `offsets` (binding 6, then windows 1-11) and
     /// push `push`.
-    pub(super) fn bind(&self, rec: &Recorder<'_>, offsets: &[u32], push: &LightingPush) {
+    fn bind(&self, rec: &Recorder<'_>, offsets: &[u32], push: &LightingPush) {
         let (d, cmd) = (&rec.ctx.device, rec.cmd);
         let layout = self.layout.pipeline_layout;
         // SAFETY: `cmd` is recording with this pass's pipeline bound; the caller keeps every
@@ -129,7 +129,7 @@ impl LightingPass {
     }
 
     /// Bind as [`Self::bind`] and dispatch `groups`.
-    pub(super) fn dispatch(
+    fn dispatch(
         &self,
         rec: &Recorder<'_>,
         offsets: &[u32],
@@ -142,7 +142,7 @@ impl LightingPass {
     }
 
     /// Bind as [`Self::bind`] and dispatch with the arguments at `offset` in `args`.
-    pub(super) fn dispatch_indirect(
+    fn dispatch_indirect(
         &self,
         rec: &Recorder<'_>,
         offsets: &[u32],
@@ -231,7 +231,17 @@ impl Pass for LightingPass {
         };
         let offset = |batch: u32| (batch.min(b.count - 1) as u64 * b.stride) as u32;
         if let Some((plan, cull)) = io.culling {
-            return super::lighting_culled::record(self, rec, io, &plan, cull);
+            for (k, d) in super::lighting_culled::dispatches(io, &plan, cull)?.iter().enumerate() {
+                if k > 0 {
+                    // The previous dispatch's sums must land before this one adds to them.
+                    rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
+                }
+                match d.indirect {
+                    None => self.dispatch(rec, &d.offsets, &d.push, plan.level2),
+                    Some((args, at)) => self.dispatch_indirect(rec, &d.offsets, &d.push, args, at),
+                }
+            }
+            return Ok(());
         }
         let mut offsets = vec![0; LIGHT_WINDOWS as usize];
         for k in 0..b.count {

@@ -5,8 +5,7 @@
 
 use ash::vk;
 
-use super::lighting::LightingPass;
-use super::{CullBuffers, FrameIo, Recorder};
+use super::{CullBuffers, FrameIo};
 use crate::error::{Error, Result};
 use crate::gpu::layout::{LightingPush, LIGHT_WINDOWS};
 use crate::plan::CullPlan;
@@ -76,16 +75,25 @@ pub(super) fn uses(io: &FrameIo<'_>) -> Vec<Use> {
     u
 }
 
+/// One dispatch of the culled lighting: the dynamic offsets of its windows, its push
+/// constants, and where its workgroups come from.
+pub(super) struct Dispatch {
+    pub offsets: Vec<u32>,
+    pub push: LightingPush,
+    /// `None`: one workgroup per level-2 tile; `Some((buffer, offset))`: the indirect
+    /// arguments the culling pass wrote for this group.
+    pub indirect: Option<(vk::Buffer, u64)>,
+}
+
 /// One dispatch per group of LIGHT_WINDOWS batches: the first over every tile, the others
 /// indirect, over the tiles culling listed for the group. Windows past the last batch are
-/// bound to the last one (a valid range) and never read: no list entry reaches them.
-pub(super) fn record(
-    pass: &LightingPass,
-    rec: &mut Recorder<'_>,
+/// bound to the last one (a valid range) and never read: no list entry reaches them. Each
+/// dispatch after the first adds to the output the one before it wrote.
+pub(super) fn dispatches(
     io: &FrameIo<'_>,
     plan: &CullPlan,
     cull: &CullBuffers,
-) -> Result<()> {
+) -> Result<Vec<Dispatch>> {
     let b = io.batches;
     let offset = |batch: u32| (batch.min(b.count - 1) as u64 * b.stride) as u32;
     let Some(work) = &cull.work else {
@@ -94,29 +102,22 @@ pub(super) fn record(
         ));
     };
     let per_group = LIGHT_WINDOWS * b.per_batch;
-    for k in 0..b.groups() {
-        if k > 0 {
-            // The previous dispatch's sums must land before this one adds to them.
-            rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
-        }
-        let offsets: Vec<u32> = (0..LIGHT_WINDOWS)
-            .map(|w| offset(k * LIGHT_WINDOWS + w))
-            .collect();
-        let push = LightingPush {
-            count: 0,
-            first: (k == 0) as u32,
-            window_base: k * per_group,
-            tiles_x: plan.level2.0,
-            tiles_base: plan.level1.0 * plan.level1.1,
-            parent_ratio: plan.tile_px.0 / plan.tile_px.1,
-            parent_tiles_x: plan.level1.0,
-            tiles_total: plan.tiles(),
-        };
-        if k == 0 {
-            pass.dispatch(rec, &offsets, &push, plan.level2);
-        } else {
-            pass.dispatch_indirect(rec, &offsets, &push, work.handle, 16 * k as u64);
-        }
-    }
-    Ok(())
+    Ok((0..b.groups())
+        .map(|k| Dispatch {
+            offsets: (0..LIGHT_WINDOWS)
+                .map(|w| offset(k * LIGHT_WINDOWS + w))
+                .collect(),
+            push: LightingPush {
+                count: 0,
+                first: (k == 0) as u32,
+                window_base: k * per_group,
+                tiles_x: plan.level2.0,
+                tiles_base: plan.level1.0 * plan.level1.1,
+                parent_ratio: plan.tile_px.0 / plan.tile_px.1,
+                parent_tiles_x: plan.level1.0,
+                tiles_total: plan.tiles(),
+            },
+            indirect: (k > 0).then_some((work.handle, 16 * k as u64)),
+        })
+        .collect())
 }

@@ -162,105 +162,220 @@ fn no_driver(what: &str) -> Error {
     ))
 }
 
+/// Step 1: check that the loader offers what `options` ask (the window's instance
+/// extensions, the validation layer); returns whether VK_EXT_debug_utils is there (object
+/// names and, with validation, its messages).
+fn instance_support(entry: &ash::Entry, options: &ContextOptions) -> Result<bool> {
+    // SAFETY: the entry points were loaded from the system loader above.
+    let layers = unsafe { entry.enumerate_instance_layer_properties() }
+        .vk("vkEnumerateInstanceLayerProperties")?;
+    let has_layer = |name: &CStr| {
+        layers
+            .iter()
+            .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == name))
+    };
+    // SAFETY: as above; no layer name is passed.
+    let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }
+        .vk("vkEnumerateInstanceExtensionProperties")?;
+    let has_extension = |name: &CStr| {
+        extensions
+            .iter()
+            .any(|e| e.extension_name_as_c_str() == Ok(name))
+    };
+    let has_debug_utils = has_extension(ash::ext::debug_utils::NAME);
+    if let Some(missing) = options
+        .instance_extensions
+        .iter()
+        .find(|&&e| !has_extension(e))
+    {
+        return Err(Error::NoVulkan(format!(
+            "the Vulkan loader offers no {} (a driver that presents to this display)",
+            missing.to_string_lossy()
+        )));
+    }
+    if options.validate && !has_layer(VALIDATION_LAYER) {
+        return Err(Error::NoVulkan(
+            "--validate needs VK_LAYER_KHRONOS_validation; on Debian: \
+             apt-get install vulkan-validationlayers"
+                .into(),
+        ));
+    }
+    if options.validate && !has_debug_utils {
+        return Err(Error::NoVulkan(
+            "--validate needs the VK_EXT_debug_utils instance extension".into(),
+        ));
+    }
+    Ok(has_debug_utils)
+}
+
+/// The messenger that records validation warnings and errors into `messages` (its user
+/// data points into the Arc, which outlives the messenger).
+fn messenger_info(
+    messages: &Arc<Mutex<Vec<String>>>,
+) -> vk::DebugUtilsMessengerCreateInfoEXT<'static> {
+    vk::DebugUtilsMessengerCreateInfoEXT::default()
+        .message_severity(
+            vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+        )
+        .message_type(
+            vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+                | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
+        )
+        .pfn_user_callback(Some(debug_callback))
+        .user_data(Arc::as_ptr(messages) as *mut c_void)
+}
+
+/// Step 2: the Vulkan 1.3 instance, with the validation layer and its messenger where asked.
+fn create_instance(
+    entry: &ash::Entry,
+    options: &ContextOptions,
+    has_debug_utils: bool,
+    messenger_info: vk::DebugUtilsMessengerCreateInfoEXT<'static>,
+) -> Result<ash::Instance> {
+    let app = vk::ApplicationInfo::default()
+        .application_name(c"deferred-phong")
+        .engine_name(c"deferred-phong")
+        .api_version(vk::API_VERSION_1_3);
+    let layer_names: Vec<*const i8> = if options.validate {
+        vec![VALIDATION_LAYER.as_ptr()]
+    } else {
+        vec![]
+    };
+    let mut ext_names: Vec<*const i8> = options
+        .instance_extensions
+        .iter()
+        .map(|e| e.as_ptr())
+        .collect();
+    if has_debug_utils {
+        ext_names.push(ash::ext::debug_utils::NAME.as_ptr());
+    }
+    let mut create = vk::InstanceCreateInfo::default()
+        .application_info(&app)
+        .enabled_layer_names(&layer_names)
+        .enabled_extension_names(&ext_names);
+    let mut messenger_info = messenger_info;
+    if options.validate {
+        // Also catch messages from vkCreateInstance / vkDestroyInstance themselves.
+        create = create.push_next(&mut messenger_info);
+    }
+    // SAFETY: the create info and everything it points to live across the call.
+    match unsafe { entry.create_instance(&create, None) } {
+        Ok(i) => Ok(i),
+        Err(e) => Err(match e {
+                vk::Result::ERROR_INCOMPATIBLE_DRIVER => {
+                    no_driver("no Vulkan 1.3 driver is installed")
+                }
+                e => Error::Vulkan {
+                    call: "vkCreateInstance",
+                    result: e,
+                },
+        }),
+    }
+}
+
+/// Step 4: check the features the renderer needs (dynamicRendering, synchronization2,
+/// geometryShader) and return the optional ones it uses where offered (shaderFloat64,
+/// shaderFloat16: the `precision` knob's f64 and f16).
+fn optional_features(
+    instance: &ash::Instance,
+    physical: vk::PhysicalDevice,
+    device_name: &str,
+) -> Result<(bool, bool)> {
+    let mut f13 = vk::PhysicalDeviceVulkan13Features::default();
+    let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
+    let (geometry_shader, float64) = {
+        let mut f2 = vk::PhysicalDeviceFeatures2::default()
+            .push_next(&mut f13)
+            .push_next(&mut f12);
+        // SAFETY: `physical` came from this instance; the chain points at live structs.
+        unsafe { instance.get_physical_device_features2(physical, &mut f2) };
+        (
+            f2.features.geometry_shader,
+            f2.features.shader_float64 == vk::TRUE,
+        )
+    };
+    let float16 = f12.shader_float16 == vk::TRUE;
+    // geometryShader only for gl_PrimitiveID in the fragment stage (the G-buffer's primitive
+    // id, which the reference comparison uses to match triangles).
+    if f13.dynamic_rendering == vk::FALSE
+        || f13.synchronization2 == vk::FALSE
+        || geometry_shader == vk::FALSE
+    {
+        return Err(Error::NoVulkan(format!(
+            "device {device_name} lacks dynamicRendering, synchronization2 (Vulkan 1.3) \
+             or geometryShader"
+        )));
+    }
+    Ok((float64, float16))
+}
+
+/// Step 5: the logical device with its one queue, the required features and the optional
+/// ones offered, and VK_KHR_swapchain where a window asks.
+fn create_device(
+    instance: &ash::Instance,
+    physical: vk::PhysicalDevice,
+    queue_family: u32,
+    options: &ContextOptions,
+    float64: bool,
+    float16: bool,
+) -> Result<ash::Device> {
+    // The f64 and f16 lighting variants (settings::Precision) where the device has them.
+    let core = vk::PhysicalDeviceFeatures::default()
+        .geometry_shader(true)
+        .shader_float64(float64);
+    let mut enable13 = vk::PhysicalDeviceVulkan13Features::default()
+        .dynamic_rendering(true)
+        .synchronization2(true);
+    let mut enable12 = vk::PhysicalDeviceVulkan12Features::default().shader_float16(float16);
+    if options.swapchain {
+        // SAFETY: `physical` belongs to this instance.
+        let available = unsafe { instance.enumerate_device_extension_properties(physical) }
+            .vk("vkEnumerateDeviceExtensionProperties")?;
+        let has = available
+            .iter()
+            .any(|e| e.extension_name_as_c_str() == Ok(ash::khr::swapchain::NAME));
+        if !has {
+            return Err(Error::NoVulkan(
+                "cannot present to a window (no VK_KHR_swapchain)".into(),
+            ));
+        }
+    }
+    let device_extensions: Vec<*const i8> = match options.swapchain {
+        true => vec![ash::khr::swapchain::NAME.as_ptr()],
+        false => vec![],
+    };
+    let priorities = [1.0f32];
+    let queue_info = [vk::DeviceQueueCreateInfo::default()
+        .queue_family_index(queue_family)
+        .queue_priorities(&priorities)];
+    let device_info = vk::DeviceCreateInfo::default()
+        .queue_create_infos(&queue_info)
+        .enabled_extension_names(&device_extensions)
+        .enabled_features(&core)
+        .push_next(&mut enable13)
+        .push_next(&mut enable12);
+    let device =
+        // SAFETY: the create info and everything it chains live across the call.
+        unsafe { instance.create_device(physical, &device_info, None) }.vk("vkCreateDevice")?;
+    Ok(device)
+}
+
 impl Context {
+    /// Open a device, in named steps: load the loader, check what `options` ask of it
+    /// (`instance_support`), create the instance (`create_instance`) and the validation
+    /// messenger, pick the device and its queue family (`pick_device`), check its features
+    /// (`optional_features`), create the device (`create_device`) and the allocator.
     pub fn new(options: &ContextOptions) -> Result<Context> {
         // SAFETY: loading the system Vulkan loader; failure is reported, not assumed.
         let entry = unsafe { ash::Entry::load() }
             .map_err(|e| no_driver(&format!("cannot load the Vulkan loader ({e})")))?;
 
-        // SAFETY: the entry points were loaded from the system loader above.
-        let layers = unsafe { entry.enumerate_instance_layer_properties() }
-            .vk("vkEnumerateInstanceLayerProperties")?;
-        let has_layer = |name: &CStr| {
-            layers
-                .iter()
-                .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == name))
-        };
-        // SAFETY: as above; no layer name is passed.
-        let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }
-            .vk("vkEnumerateInstanceExtensionProperties")?;
-        let has_extension = |name: &CStr| {
-            extensions
-                .iter()
-                .any(|e| e.extension_name_as_c_str() == Ok(name))
-        };
-        let has_debug_utils = has_extension(ash::ext::debug_utils::NAME);
-        if let Some(missing) = options
-            .instance_extensions
-            .iter()
-            .find(|&&e| !has_extension(e))
-        {
-            return Err(Error::NoVulkan(format!(
-                "the Vulkan loader offers no {} (a driver that presents to this display)",
-                missing.to_string_lossy()
-            )));
-        }
-        if options.validate && !has_layer(VALIDATION_LAYER) {
-            return Err(Error::NoVulkan(
-                "--validate needs VK_LAYER_KHRONOS_validation; on Debian: \
-                 apt-get install vulkan-validationlayers"
-                    .into(),
-            ));
-        }
-        if options.validate && !has_debug_utils {
-            return Err(Error::NoVulkan(
-                "--validate needs the VK_EXT_debug_utils instance extension".into(),
-            ));
-        }
-
-        let app = vk::ApplicationInfo::default()
-            .application_name(c"deferred-phong")
-            .engine_name(c"deferred-phong")
-            .api_version(vk::API_VERSION_1_3);
-        let layer_names: Vec<*const i8> = if options.validate {
-            vec![VALIDATION_LAYER.as_ptr()]
-        } else {
-            vec![]
-        };
-        let mut ext_names: Vec<*const i8> = options
-            .instance_extensions
-            .iter()
-            .map(|e| e.as_ptr())
-            .collect();
-        if has_debug_utils {
-            ext_names.push(ash::ext::debug_utils::NAME.as_ptr());
-        }
+        let has_debug_utils = instance_support(&entry, options)?;
         let messages = Arc::new(Mutex::new(Vec::<String>::new()));
-        let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
-            .message_severity(
-                vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
-                    | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
-            )
-            .message_type(
-                vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
-                    | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
-                    | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
-            )
-            .pfn_user_callback(Some(debug_callback))
-            .user_data(Arc::as_ptr(&messages) as *mut c_void);
-        let mut create = vk::InstanceCreateInfo::default()
-            .application_info(&app)
-            .enabled_layer_names(&layer_names)
-            .enabled_extension_names(&ext_names);
-        if options.validate {
-            // Also catch messages from vkCreateInstance / vkDestroyInstance themselves.
-            create = create.push_next(&mut messenger_info);
-        }
-        // SAFETY: the create info and everything it points to live across the call.
-        let instance = match unsafe { entry.create_instance(&create, None) } {
-            Ok(i) => i,
-            Err(e) => {
-                return Err(match e {
-                    vk::Result::ERROR_INCOMPATIBLE_DRIVER => {
-                        no_driver("no Vulkan 1.3 driver is installed")
-                    }
-                    e => Error::Vulkan {
-                        call: "vkCreateInstance",
-                        result: e,
-                    },
-                });
-            }
-        };
+        let messenger_info = messenger_info(&messages);
+        let instance = create_instance(&entry, options, has_debug_utils, messenger_info)?;
 
         // From here on, a failure must tear down what exists: build a partial context whose
         // Drop does that.
@@ -286,69 +401,12 @@ impl Context {
             .device_name_as_c_str()
             .map_or_else(|_| "?".into(), |n| n.to_string_lossy().into_owned());
 
-        let mut f13 = vk::PhysicalDeviceVulkan13Features::default();
-        let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
-        let (geometry_shader, float64) = {
-            let mut f2 = vk::PhysicalDeviceFeatures2::default()
-                .push_next(&mut f13)
-                .push_next(&mut f12);
-            // SAFETY: `physical` came from this instance; the chain points at live structs.
-            unsafe { instance.get_physical_device_features2(physical, &mut f2) };
-            (
-                f2.features.geometry_shader,
-                f2.features.shader_float64 == vk::TRUE,
-            )
-        };
-        let float16 = f12.shader_float16 == vk::TRUE;
-        // geometryShader only for gl_PrimitiveID in the fragment stage (the G-buffer's primitive
-        // id, which the reference comparison uses to match triangles).
-        if f13.dynamic_rendering == vk::FALSE
-            || f13.synchronization2 == vk::FALSE
-            || geometry_shader == vk::FALSE
-        {
-            return Err(Error::NoVulkan(format!(
-                "device {device_name} lacks dynamicRendering, synchronization2 (Vulkan 1.3) \
-                 or geometryShader"
-            )));
-        }
-        // The f64 and f16 lighting variants (settings::Precision) where the device has them.
-        let core = vk::PhysicalDeviceFeatures::default()
-            .geometry_shader(true)
-            .shader_float64(float64);
-        let mut enable13 = vk::PhysicalDeviceVulkan13Features::default()
-            .dynamic_rendering(true)
-            .synchronization2(true);
-        let mut enable12 = vk::PhysicalDeviceVulkan12Features::default().shader_float16(float16);
-        if options.swapchain {
-            // SAFETY: `physical` belongs to this instance.
-            let available = unsafe { instance.enumerate_device_extension_properties(physical) }
-                .vk("vkEnumerateDeviceExtensionProperties")?;
-            let has = available
-                .iter()
-                .any(|e| e.extension_name_as_c_str() == Ok(ash::khr::swapchain::NAME));
-            if !has {
-                return Err(Error::NoVulkan(format!(
-                    "device {device_name} cannot present to a window (no VK_KHR_swapchain)"
-                )));
-            }
-        }
-        let device_extensions: Vec<*const i8> = match options.swapchain {
-            true => vec![ash::khr::swapchain::NAME.as_ptr()],
-            false => vec![],
-        };
-        let priorities = [1.0f32];
-        let queue_info = [vk::DeviceQueueCreateInfo::default()
-            .queue_family_index(queue_family)
-            .queue_priorities(&priorities)];
-        let device_info = vk::DeviceCreateInfo::default()
-            .queue_create_infos(&queue_info)
-            .enabled_extension_names(&device_extensions)
-            .enabled_features(&core)
-            .push_next(&mut enable13)
-            .push_next(&mut enable12);
-        let device =
-            // SAFETY: the create info and everything it chains live across the call.
-            unsafe { instance.create_device(physical, &device_info, None) }.vk("vkCreateDevice")?;
+        let (float64, float16) = optional_features(&instance, physical, &device_name)?;
+        let device = create_device(&instance, physical, queue_family, options, float64, float16)
+            .map_err(|e| match e {
+                Error::NoVulkan(m) => Error::NoVulkan(format!("device {device_name} {m}")),
+                e => e,
+            })?;
         ctx.device = Some(device.clone());
         // SAFETY: queue 0 of `queue_family` was requested in the create info.
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
