@@ -6,7 +6,7 @@
 use ash::vk;
 
 use crate::error::{Error, Result};
-use crate::settings::{name_of, Knobs};
+use crate::settings::{Hdr, Knobs, Normals, Positions};
 
 /// The view-space position attachment with `positions = "stored"` (w = 1).
 pub const POSITION_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
@@ -40,7 +40,9 @@ pub struct Target {
 }
 
 /// Every image of a frame, in attachment order (position, normal, ids, color, depth), then
-/// the storage images the lighting and culling passes write.
+/// the storage images the lighting and culling passes write: the table docs/architecture.md
+/// prints and `plan` sums, held equal to [`formats`] by a test.
+#[cfg_attr(not(feature = "lab"), allow(dead_code))] // read by the lab
 pub static TARGETS: [Target; 8] = [
     Target {
         name: "position",
@@ -138,32 +140,23 @@ pub static TARGETS: [Target; 8] = [
     },
 ];
 
-/// The target called `name`.
-fn target(name: &str) -> &'static Target {
-    // Every caller names an entry of TARGETS (the tests walk them all).
-    TARGETS
-        .iter()
-        .find(|t| t.name == name)
-        .unwrap_or(&TARGETS[0])
-}
-
-/// The format the knob value named `value` picks for the target called `name`.
-fn pick(name: &str, value: &str) -> vk::Format {
-    let t = target(name);
-    t.choices
-        .iter()
-        .find(|c| c.0 == value)
-        .unwrap_or(&t.choices[0])
-        .1
-}
-
-/// The position, normal and output formats the G-buffer knobs ask for.
+/// The position, normal and output formats the G-buffer knobs ask for, by value (a test
+/// holds [`TARGETS`]' rows, which the docs are made from, equal to these).
 pub fn formats(k: &Knobs) -> [vk::Format; 3] {
-    [
-        pick("position", &name_of(&k.positions)),
-        pick("normal", &name_of(&k.normals)),
-        pick("output", &name_of(&k.hdr)),
-    ]
+    let position = match k.positions {
+        Positions::Stored => POSITION_FORMAT,
+        Positions::Depth => vk::Format::R32_SFLOAT,
+    };
+    let normal = match k.normals {
+        Normals::F32 => NORMAL_FORMAT,
+        Normals::Oct16 => vk::Format::R32_UINT,
+        Normals::Oct8 => vk::Format::R16_UINT,
+    };
+    let output = match k.hdr {
+        Hdr::F32 => HDR_FORMAT,
+        Hdr::F16 => vk::Format::R16G16B16A16_SFLOAT,
+    };
+    [position, normal, output]
 }
 
 /// Bytes per texel of every format a frame uses (the one `match` over formats).
@@ -246,27 +239,36 @@ pub fn markdown_table() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::settings::{Hdr, Normals, Positions};
+    use crate::settings::name_of;
 
+    /// Every knob value's format is the one the table (and so docs/architecture.md) lists
+    /// for it, and every row of the table is a value's.
     #[test]
-    fn every_knob_value_names_a_choice() {
-        let named = |target: &str, value: String| {
-            assert!(
-                TARGETS
-                    .iter()
-                    .any(|t| t.name == target && t.choices.iter().any(|c| c.0 == value)),
-                "{target}: {value}"
-            )
+    fn the_table_lists_the_format_of_every_knob_value() {
+        let mut listed = 0;
+        let mut check = |target: &str, value: String, format: vk::Format| {
+            let row = TARGETS.iter().find(|t| t.name == target).unwrap_or_else(|| panic!("{target}"));
+            let choice = row.choices.iter().find(|c| c.0 == value);
+            assert_eq!(choice.map(|c| c.1), Some(format), "{target} = {value}");
+            listed += 1;
         };
         for p in [Positions::Stored, Positions::Depth] {
-            named("position", name_of(&p));
+            let k = Knobs { positions: p, ..Knobs::default() };
+            check("position", name_of(&p), formats(&k)[0]);
         }
         for n in [Normals::F32, Normals::Oct16, Normals::Oct8] {
-            named("normal", name_of(&n));
+            let k = Knobs { normals: n, ..Knobs::default() };
+            check("normal", name_of(&n), formats(&k)[1]);
         }
         for h in [Hdr::F32, Hdr::F16] {
-            named("output", name_of(&h));
+            let k = Knobs { hdr: h, ..Knobs::default() };
+            check("output", name_of(&h), formats(&k)[2]);
         }
+        let rows: usize = ["position", "normal", "output"]
+            .iter()
+            .map(|n| TARGETS.iter().find(|t| t.name == *n).map_or(0, |t| t.choices.len()))
+            .sum();
+        assert_eq!(listed, rows, "a row of the table no knob value picks");
     }
 
     #[test]

@@ -272,7 +272,7 @@ impl Pass for CullPass {
             &b.list_runs,
             &b.far,
         ) else {
-            return Err(crate::Error::Invalid("culling buffers missing".into()));
+            return Err(crate::Error::Internal("culling buffers missing".into()));
         };
         let g = io.gbuffer;
         let img = |v: vk::ImageView| Descriptor::StorageImage(v);

@@ -98,7 +98,7 @@ impl GBufferTargets {
         let mut it = made.into_iter();
         let mut next = || {
             it.next()
-                .ok_or_else(|| crate::Error::Invalid("targets".into()))
+                .ok_or_else(|| crate::Error::Internal("the G-buffer targets were not made".into()))
         };
         Ok(GBufferTargets {
             capacity,
@@ -302,7 +302,8 @@ impl Pass for GBufferPass {
         // The formats follow the knobs, and so do the defines that key the cache.
         let formats: Vec<vk::Format> = attachments(io).iter().map(|c| c.format).collect();
         let shade_points = io.plan.shade_points;
-        self.pipeline = cache.graphics(ctx, "gbuffer", shaders, io.defines, |v, f| {
+        let layout = self.layout.pipeline_layout;
+        self.pipeline = cache.graphics(ctx, "gbuffer", shaders, io.defines, layout, |v, f| {
             self.build(ctx, v, f, &formats, shade_points)
         })?;
         let s = io.scene;

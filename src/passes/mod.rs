@@ -72,7 +72,7 @@ impl FrameIo<'_> {
         self.shaders
             .iter()
             .find(|v| which(v.shader))
-            .ok_or_else(|| crate::Error::Invalid("the plan has no such shader".into()))
+            .ok_or_else(|| crate::Error::Internal("the plan has no such shader".into()))
     }
 }
 

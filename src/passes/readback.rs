@@ -110,7 +110,7 @@ impl ReadbackBuffers {
         buffer
             .and_then(|b| b.mapped())
             .and_then(|m| m.get(..pixels as usize * texel))
-            .ok_or_else(|| Error::Invalid("readback buffer is missing or not host-visible".into()))
+            .ok_or_else(|| Error::Internal("readback buffer is missing or not host-visible".into()))
     }
 
     pub fn destroy(&mut self, ctx: &Context) {

@@ -370,9 +370,9 @@ impl Renderer {
             .iter()
             .find(|v| v.shader == crate::plan::Shader::GBufferVert)
             .map(|v| &v.defines)
-            .ok_or_else(|| Error::Invalid("the plan has no G-buffer shader".into()))?;
+            .ok_or_else(|| Error::Internal("the plan has no G-buffer shader".into()))?;
         let Some(targets) = self.targets.as_ref() else {
-            return Err(Error::Invalid("no render targets".into()));
+            return Err(Error::Internal("no render targets".into()));
         };
         let (image, readback) = match output {
             Output::Own => (targets.hdr.r(), Some(&self.readback)),

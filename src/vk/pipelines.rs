@@ -16,7 +16,9 @@ pub type Defines = Vec<(String, String)>;
 #[derive(Default)]
 pub struct PipelineCache {
     spirv: HashMap<(&'static str, Defines), std::sync::Arc<Vec<u32>>>,
-    pipelines: HashMap<(&'static str, Defines), vk::Pipeline>,
+    /// Keyed by (shader or pipeline name, defines, pipeline layout): a pass that made a new
+    /// layout gets a new pipeline, never one built against a destroyed layout.
+    pipelines: HashMap<(&'static str, Defines, vk::PipelineLayout), vk::Pipeline>,
     /// Shader variants this cache has needed so far (compiled by glslang, or taken from the
     /// process's SPIR-V cache, [`shader::compiled`]): a steady state needs none.
     pub compiles: u64,
@@ -72,7 +74,7 @@ impl PipelineCache {
         defines: &Defines,
         layout: vk::PipelineLayout,
     ) -> Result<vk::Pipeline> {
-        if let Some(&p) = self.pipelines.get(&(file, defines.clone())) {
+        if let Some(&p) = self.pipelines.get(&(file, defines.clone(), layout)) {
             return Ok(p);
         }
         let module = self.module(ctx, file, defines)?;
@@ -92,21 +94,22 @@ impl PipelineCache {
             p
         };
         let p = made.map_err(|(_, e)| e).vk("vkCreateComputePipelines")?[0];
-        self.insert(ctx, file, defines, p);
+        self.insert(ctx, file, defines, layout, p);
         Ok(p)
     }
 
-    /// A graphics pipeline from a vertex and a fragment shader; `build` fills in the fixed
-    /// function state and creates it from the two modules.
+    /// A graphics pipeline from a vertex and a fragment shader on `layout`; `build` fills in
+    /// the fixed function state and creates it from the two modules.
     pub fn graphics(
         &mut self,
         ctx: &Context,
         key: &'static str,
         (vert, frag): (&'static str, &'static str),
         defines: &Defines,
+        layout: vk::PipelineLayout,
         build: impl FnOnce(vk::ShaderModule, vk::ShaderModule) -> Result<vk::Pipeline>,
     ) -> Result<vk::Pipeline> {
-        if let Some(&p) = self.pipelines.get(&(key, defines.clone())) {
+        if let Some(&p) = self.pipelines.get(&(key, defines.clone(), layout)) {
             return Ok(p);
         }
         let v = self.module(ctx, vert, defines)?;
@@ -125,15 +128,22 @@ impl PipelineCache {
             ctx.device.destroy_shader_module(f, None);
         }
         let p = made?;
-        self.insert(ctx, key, defines, p);
+        self.insert(ctx, key, defines, layout, p);
         Ok(p)
     }
 
-    fn insert(&mut self, ctx: &Context, key: &'static str, defines: &Defines, p: vk::Pipeline) {
+    fn insert(
+        &mut self,
+        ctx: &Context,
+        key: &'static str,
+        defines: &Defines,
+        layout: vk::PipelineLayout,
+        p: vk::Pipeline,
+    ) {
         log::info!("built the {key} pipeline (the driver compiles it at its first use)");
         ctx.name(p, &format!("{key} pipeline"));
         self.pipelines_built += 1;
-        self.pipelines.insert((key, defines.clone()), p);
+        self.pipelines.insert((key, defines.clone(), layout), p);
     }
 
     /// Destroy every pipeline (the GPU must be idle).
