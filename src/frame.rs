@@ -58,6 +58,8 @@ pub struct Frame {
     /// The scene's `max_error` where its knobs were not planned for it: the renderer
     /// refuses such a frame (`RenderSettings::max_error_planned`).
     pub(crate) unplanned_max_error: Option<crate::settings::MaxError>,
+    /// Which sequence of frames this one belongs to ([`Frame::update`] keeps it).
+    pub(crate) sequence: u64,
     pub view: DMat4,
     pub projection: DMat4,
     pub materials: Vec<Material>,
@@ -89,9 +91,16 @@ impl Frame {
     /// object's vertex data where the object at the same index still has the same mesh
     /// (`Arc`), shading and normal weighting: a moved camera, light or transform costs no
     /// per-vertex work, and the renderer sees by identity that the geometry did not change.
+    ///
+    /// The updated frame continues this frame's sequence: a renderer that sees a value the
+    /// plan folds into the shaders change within a sequence stops folding it
+    /// (`plan::Varying`), so animating a light's colour compiles once, not per frame. A frame
+    /// from [`Frame::new`] starts a sequence of its own.
     pub fn update(&mut self, scene: &Scene) {
         let old = std::mem::take(&mut self.objects);
+        let sequence = self.sequence;
         *self = Frame::build(scene, &old);
+        self.sequence = sequence;
     }
 
     fn build(scene: &Scene, previous: &[PreparedObject]) -> Frame {
@@ -139,6 +148,10 @@ impl Frame {
             knobs: r.knobs,
             specialize: r.specialize,
             unplanned_max_error: r.max_error.filter(|_| !r.max_error_planned),
+            sequence: {
+                static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+                NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+            },
             view,
             projection: projection_matrix(&scene.camera, r.width, r.height),
             materials: scene.materials.clone(),

@@ -341,8 +341,9 @@ fn an_unplanned_max_error_is_refused_on_every_path() {
 }
 
 /// A host animating a value the plan folds into the shaders (the one light's colour, the one
-/// material's shininess) compiles for the first change and then never again: the renderer
-/// stops folding what changes, and every frame still matches the reference.
+/// material's shininess) through one frame sequence (`Frame::update`) compiles for the first
+/// change and then never again: the renderer stops folding what changes, and every frame
+/// still matches the reference. A frame of another sequence is planned afresh.
 #[test]
 fn a_folded_value_that_changes_is_loaded_instead_of_compiled_per_frame() {
     const ONE: &str = r#"
@@ -366,12 +367,13 @@ scale = 3
     let mut s = scene("", ONE);
     let mut r = Renderer::new(&ctx).unwrap();
     let mut compiles = Vec::new();
+    let mut frame = Frame::new(&s);
     for k in 0..5 {
         if let Light::Point { color, .. } = &mut s.lights[0] {
             color.diffuse = glam::DVec3::splat(0.5 + 0.1 * k as f64);
         }
         s.materials[0].shininess = 20.0 + k as f64;
-        let frame = Frame::new(&s);
+        frame.update(&s);
         let out = r.render_frame(&ctx, &frame, &with_gbuffer()).unwrap();
         assert!(
             compare(&frame, &out, &CheckSettings::for_frame(&frame)).pass,
@@ -385,6 +387,14 @@ scale = 3
         compiles[2..].iter().all(|&c| c == compiles[1]),
         "{compiles:?}"
     );
+    // A new sequence folds its values again: frame 0's variants, from the cache.
+    s.materials[0].shininess = 20.0;
+    if let Light::Point { color, .. } = &mut s.lights[0] {
+        color.diffuse = glam::DVec3::splat(0.5);
+    }
+    r.render_frame(&ctx, &Frame::new(&s), &with_gbuffer())
+        .unwrap();
+    assert_eq!(r.stats().shader_compiles, compiles[1], "{compiles:?}");
     r.destroy(&ctx);
     assert_clean(ctx);
 }

@@ -369,14 +369,19 @@ fn shared<T: PartialEq>(mut values: impl Iterator<Item = T>) -> Option<T> {
     values.all(|v| v == first).then_some(first)
 }
 
-/// What a renderer has seen change between frames among the values a plan folds into the
-/// shaders (the shared `(a, b, c)`, each shared intensity, the shared shininess). Folding a
-/// value that changes compiles a shader per value, and the pipeline cache keeps each: a host
-/// animating one light colour would compile every frame. Once a folded value changes, the
-/// renderer stops folding it and the shaders load it per light or material, as they do where
-/// lights disagree (the records always hold it), so the image is the same.
+/// What a renderer has seen change between the frames of one sequence (a frame and its
+/// `Frame::update`s) among the values a plan folds into the shaders (the shared `(a, b, c)`,
+/// each shared intensity, the shared shininess). Folding a value that changes compiles a
+/// shader per value, and the pipeline cache keeps each: a host animating one light colour
+/// would compile every frame. Once a folded value changes within a sequence, the renderer
+/// stops folding it and the shaders load it per light or material, as they do where lights
+/// disagree (the records always hold it; with `pow = "auto"` an integer shininess is then
+/// raised by GLSL's pow instead of unrolled squaring). A frame of another sequence (another
+/// `Frame::new`) starts afresh, so a frame's image never depends on what unrelated frames the
+/// renderer drew before it.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Varying {
+    sequence: Option<u64>,
     last: Folds,
     attenuation: bool,
     intensities: [bool; 3],
@@ -392,9 +397,15 @@ struct Folds {
 }
 
 impl Varying {
-    /// Learn from `plan` (the next frame's) which folded values changed since the last value
-    /// folded, and return `plan` without the folds that vary.
-    pub fn apply(&mut self, mut plan: Plan) -> Plan {
+    /// Learn from `plan` (the plan of `frame`, the next frame) which folded values changed
+    /// since the sequence's last value folded, and return `plan` without the folds that vary.
+    pub fn apply(&mut self, frame: &Frame, mut plan: Plan) -> Plan {
+        if self.sequence != Some(frame.sequence) {
+            *self = Varying {
+                sequence: Some(frame.sequence),
+                ..Varying::default()
+            };
+        }
         fn changed<T: PartialEq + Copy>(last: &mut Option<T>, now: Option<T>) -> bool {
             let moved = matches!((*last, now), (Some(a), Some(b)) if a != b);
             if now.is_some() {

@@ -563,7 +563,7 @@ impl Renderer {
         repeats: u32,
     ) -> Result<(LightBatches, Plan, Option<CullPlan>)> {
         // A value folded into the shaders that changes between frames is loaded instead.
-        let plan = self.varying.apply(Plan::for_frame(frame));
+        let plan = self.varying.apply(frame, Plan::for_frame(frame));
         let batches = plan.light_batches(ctx, frame);
         let culling = match self.auto.says_brute(frame, self.frames) {
             true => None,
