@@ -341,114 +341,12 @@ impl Scene {
             location: format!("{origin}: {field}"),
             message,
         };
-        let r = &self.render;
-        if r.width == 0 || r.height == 0 || r.width > MAX_IMAGE_SIDE || r.height > MAX_IMAGE_SIDE {
-            return Err(err(
-                "render.width/height".into(),
-                format!(
-                    "{}x{} is out of range: each side must be 1..={MAX_IMAGE_SIDE}",
-                    r.width, r.height
-                ),
-            ));
-        }
-        if r.width as u64 * r.height as u64 > MAX_PIXELS {
-            return Err(err(
-                "render.width/height".into(),
-                format!("{}x{} has more than {MAX_PIXELS} pixels", r.width, r.height),
-            ));
-        }
-        check_rgb(r.background, false).map_err(|m| err("render.background".into(), m))?;
-        let values = match r.light_budget {
-            LightBudget::Error(v) => vec![("render.light_error", v)],
-            LightBudget::Cutoff(v) => vec![("render.light_cutoff", v)],
-            LightBudget::Relative(e, r) => vec![
-                ("render.light_error", e),
-                ("render.light_error_relative", r),
-            ],
-        };
-        for (field, v) in values {
-            if !(v.is_finite() && (0.0..=F32_MAX).contains(&v)) {
-                return Err(err(
-                    field.into(),
-                    format!("{} must be finite, >= 0 and fit f32", num(v)),
-                ));
-            }
-        }
-
-        if !crate::settings::TILES.contains(&r.knobs.tile) {
-            return Err(err(
-                "render.tile".into(),
-                format!(
-                    "{} is not one of {:?}",
-                    r.knobs.tile,
-                    crate::settings::TILES
-                ),
-            ));
-        }
-
-        let c = &self.camera;
-        for (name, v) in [("position", c.position), ("target", c.target), ("up", c.up)] {
-            check_finite3(v).map_err(|m| err(format!("camera.{name}"), m))?;
-        }
-        let Some(forward) = crate::math::unit_or_none(c.target - c.position) else {
-            return Err(err(
-                "camera.target".into(),
-                "target equals position (or their difference is not finite): the view \
-                 direction is undefined"
-                    .into(),
-            ));
-        };
-        let up = crate::math::unit_or_none(c.up).unwrap_or(DVec3::ZERO);
-        if forward.cross(up).length() <= 1e-12 {
-            return Err(err(
-                "camera.up".into(),
-                "up is zero or parallel to the view direction".into(),
-            ));
-        }
-        if !(c.fov_deg.is_finite() && c.fov_deg > 0.0 && c.fov_deg < 180.0) {
-            return Err(err(
-                "camera.fov_deg".into(),
-                format!("{} must be in (0, 180)", num(c.fov_deg)),
-            ));
-        }
-        if !(c.near.is_finite() && c.far.is_finite() && c.near > 0.0 && c.far > c.near) {
-            return Err(err(
-                "camera.near/far".into(),
-                format!(
-                    "need 0 < near < far, got near {} far {}",
-                    num(c.near),
-                    num(c.far)
-                ),
-            ));
-        }
-        // Reversed-Z depth is near / distance (geometry::projection_matrix): a near below f32's
-        // smallest normal number makes every depth 0 (or a denormal the GPU may flush), and one
-        // beyond f32 cannot be uploaded. Any larger far works (huge far = infinite far).
-        if c.near < f32::MIN_POSITIVE as f64 || c.near > F32_MAX {
-            return Err(err(
-                "camera.near".into(),
-                format!(
-                    "{} is outside f32's normal range [1.1754944e-38, 3.4028235e38]: depth is \
-                     near / distance in f32",
-                    num(c.near)
-                ),
-            ));
-        }
-
+        validate_render(&self.render).map_err(|(k, m)| err(k, m))?;
+        validate_camera(&self.camera).map_err(|(k, m)| err(k, m))?;
         for (i, m) in self.materials.iter().enumerate() {
-            let f = |k: &str| format!("material[{i}] ({}).{k}", m.name);
-            check_rgb(m.ka, false).map_err(|e| err(f("ka"), e))?;
-            check_rgb(m.kd, false).map_err(|e| err(f("kd"), e))?;
-            check_rgb(m.ks, false).map_err(|e| err(f("ks"), e))?;
-            if !(m.shininess.is_finite() && m.shininess >= 0.0) {
-                return Err(err(
-                    f("shininess"),
-                    format!("{} must be finite and >= 0", num(m.shininess)),
-                ));
-            }
-            check_f32(m.shininess).map_err(|e| err(f("shininess"), e))?;
+            validate_material(m)
+                .map_err(|(k, e)| err(format!("material[{i}] ({}).{k}", m.name), e))?;
         }
-
         if let Some(a) = &self.animation {
             a.validate()
                 .map_err(|(k, m)| err(format!("animation.{k}"), m))?;
@@ -464,91 +362,217 @@ impl Scene {
         }
 
         for (i, o) in self.objects.iter().enumerate() {
-            let f = |k: &str| format!("object[{i}] ({}).{k}", o.name);
-            if o.material >= self.materials.len() {
-                return Err(err(f("material"), "material index out of range".into()));
-            }
-            if !o.transform.to_cols_array().iter().all(|x| x.is_finite()) {
-                return Err(err(f("transform"), "transform has NaN or Inf".into()));
-            }
-            if let Some(x) = o
-                .transform
-                .to_cols_array()
-                .iter()
-                .find(|x| x.abs() > F32_MAX)
-            {
-                return Err(err(
-                    f("transform"),
-                    format!(
-                        "an entry {} does not fit f32 (the GPU computes in f32; at most \
-                         3.4028235e38)",
-                        num(*x)
-                    ),
-                ));
-            }
-            let m3 = glam::DMat3::from_mat4(o.transform);
-            let det = m3.determinant();
-            if det == 0.0 || !det.is_finite() {
-                // Say why: a column of zeros, columns that are dependent, or a determinant that
-                // only leaves f64's range because the scales multiply to something huge or tiny.
-                let cols = [m3.x_axis, m3.y_axis, m3.z_axis];
-                let reason = if let Some(k) = cols
-                    .iter()
-                    .position(|c| c.max_element() == 0.0 && c.min_element() == 0.0)
-                {
-                    format!("column {k} of the transform is zero: it flattens the object")
-                } else {
-                    let unit = glam::DMat3::from_cols(
-                        cols[0] / cols[0].length(),
-                        cols[1] / cols[1].length(),
-                        cols[2] / cols[2].length(),
-                    );
-                    if unit.determinant().abs() > 1e-12 {
-                        let scales =
-                            DVec3::new(cols[0].length(), cols[1].length(), cols[2].length());
-                        format!(
-                            "the product of the axis scales {} {} f64's range",
-                            vec3(scales),
-                            if det == 0.0 {
-                                "underflows"
-                            } else {
-                                "overflows"
-                            }
-                        )
-                    } else {
-                        "the transform is singular: its axes are linearly dependent".to_string()
-                    }
-                };
-                return Err(err(f("transform"), reason));
-            }
-            let row3 = o.transform.row(3);
-            if row3 != glam::DVec4::new(0.0, 0.0, 0.0, 1.0) {
-                return Err(err(
-                    f("matrix"),
-                    format!(
-                        "last row must be [0, 0, 0, 1] (affine), got [{}, {}, {}, {}]",
-                        num(row3.x),
-                        num(row3.y),
-                        num(row3.z),
-                        num(row3.w)
-                    ),
-                ));
-            }
-            let n = o.mesh.positions.len();
-            for (k, p) in o.mesh.positions.iter().enumerate() {
-                check_finite3(*p).map_err(|m| err(f(&format!("vertex[{k}]")), m))?;
-            }
-            for (k, t) in o.mesh.triangles.iter().enumerate() {
-                if t.iter().any(|&v| v as usize >= n) {
-                    return Err(err(
-                        f(&format!("triangle[{k}]")),
-                        format!("index {t:?} out of range for {n} vertices"),
-                    ));
-                }
-            }
+            validate_object(o, self.materials.len())
+                .map_err(|(k, e)| err(format!("object[{i}] ({}).{k}", o.name), e))?;
         }
         Ok(())
     }
+}
+
+/// The `[render]` table's values: size, background, budget, tile. Errors name the field.
+fn validate_render(r: &RenderSettings) -> std::result::Result<(), (String, String)> {
+    if r.width == 0 || r.height == 0 || r.width > MAX_IMAGE_SIDE || r.height > MAX_IMAGE_SIDE {
+        return Err((
+            "render.width/height".into(),
+            format!(
+                "{}x{} is out of range: each side must be 1..={MAX_IMAGE_SIDE}",
+                r.width, r.height
+            ),
+        ));
+    }
+    if r.width as u64 * r.height as u64 > MAX_PIXELS {
+        return Err((
+            "render.width/height".into(),
+            format!("{}x{} has more than {MAX_PIXELS} pixels", r.width, r.height),
+        ));
+    }
+    check_rgb(r.background, false).map_err(|m| ("render.background".into(), m))?;
+    let values = match r.light_budget {
+        LightBudget::Error(v) => vec![("render.light_error", v)],
+        LightBudget::Cutoff(v) => vec![("render.light_cutoff", v)],
+        LightBudget::Relative(e, r) => vec![
+            ("render.light_error", e),
+            ("render.light_error_relative", r),
+        ],
+    };
+    for (field, v) in values {
+        if !(v.is_finite() && (0.0..=F32_MAX).contains(&v)) {
+            return Err((
+                field.into(),
+                format!("{} must be finite, >= 0 and fit f32", num(v)),
+            ));
+        }
+    }
+
+    if !crate::settings::TILES.contains(&r.knobs.tile) {
+        return Err((
+            "render.tile".into(),
+            format!(
+                "{} is not one of {:?}",
+                r.knobs.tile,
+                crate::settings::TILES
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The camera: finite, a view direction, an up not along it, a field of view, near and far.
+fn validate_camera(c: &Camera) -> std::result::Result<(), (String, String)> {
+    for (name, v) in [("position", c.position), ("target", c.target), ("up", c.up)] {
+        check_finite3(v).map_err(|m| (format!("camera.{name}"), m))?;
+    }
+    let Some(forward) = crate::math::unit_or_none(c.target - c.position) else {
+        return Err((
+            "camera.target".into(),
+            "target equals position (or their difference is not finite): the view \
+             direction is undefined"
+                .into(),
+        ));
+    };
+    let up = crate::math::unit_or_none(c.up).unwrap_or(DVec3::ZERO);
+    if forward.cross(up).length() <= 1e-12 {
+        return Err((
+            "camera.up".into(),
+            "up is zero or parallel to the view direction".into(),
+        ));
+    }
+    if !(c.fov_deg.is_finite() && c.fov_deg > 0.0 && c.fov_deg < 180.0) {
+        return Err((
+            "camera.fov_deg".into(),
+            format!("{} must be in (0, 180)", num(c.fov_deg)),
+        ));
+    }
+    if !(c.near.is_finite() && c.far.is_finite() && c.near > 0.0 && c.far > c.near) {
+        return Err((
+            "camera.near/far".into(),
+            format!(
+                "need 0 < near < far, got near {} far {}",
+                num(c.near),
+                num(c.far)
+            ),
+        ));
+    }
+    // Reversed-Z depth is near / distance (geometry::projection_matrix): a near below f32's
+    // smallest normal number makes every depth 0 (or a denormal the GPU may flush), and one
+    // beyond f32 cannot be uploaded. Any larger far works (huge far = infinite far).
+    if c.near < f32::MIN_POSITIVE as f64 || c.near > F32_MAX {
+        return Err((
+            "camera.near".into(),
+            format!(
+                "{} is outside f32's normal range [1.1754944e-38, 3.4028235e38]: depth is \
+                 near / distance in f32",
+                num(c.near)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// One material: coefficients in range, a finite shininess >= 0 that fits f32. Errors name
+/// the key.
+fn validate_material(m: &Material) -> std::result::Result<(), (String, String)> {
+    let f = |k: &str| k.to_string();
+    check_rgb(m.ka, false).map_err(|e| (f("ka"), e))?;
+    check_rgb(m.kd, false).map_err(|e| (f("kd"), e))?;
+    check_rgb(m.ks, false).map_err(|e| (f("ks"), e))?;
+    if !(m.shininess.is_finite() && m.shininess >= 0.0) {
+        return Err((
+            f("shininess"),
+            format!("{} must be finite and >= 0", num(m.shininess)),
+        ));
+    }
+    check_f32(m.shininess).map_err(|e| (f("shininess"), e))?;
+    Ok(())
+}
+
+/// One object: a material of the scene's `materials`, a finite affine transform that fits f32
+/// and is invertible (saying why not), finite vertices and triangles within them. Errors name
+/// the key.
+fn validate_object(o: &Object, materials: usize) -> std::result::Result<(), (String, String)> {
+    let f = |k: &str| k.to_string();
+    if o.material >= materials {
+        return Err((f("material"), "material index out of range".into()));
+    }
+    if !o.transform.to_cols_array().iter().all(|x| x.is_finite()) {
+        return Err((f("transform"), "transform has NaN or Inf".into()));
+    }
+    if let Some(x) = o
+        .transform
+        .to_cols_array()
+        .iter()
+        .find(|x| x.abs() > F32_MAX)
+    {
+        return Err((
+            f("transform"),
+            format!(
+                "an entry {} does not fit f32 (the GPU computes in f32; at most \
+                 3.4028235e38)",
+                num(*x)
+            ),
+        ));
+    }
+    let m3 = glam::DMat3::from_mat4(o.transform);
+    let det = m3.determinant();
+    if det == 0.0 || !det.is_finite() {
+        // Say why: a column of zeros, columns that are dependent, or a determinant that
+        // only leaves f64's range because the scales multiply to something huge or tiny.
+        let cols = [m3.x_axis, m3.y_axis, m3.z_axis];
+        let reason = if let Some(k) = cols
+            .iter()
+            .position(|c| c.max_element() == 0.0 && c.min_element() == 0.0)
+        {
+            format!("column {k} of the transform is zero: it flattens the object")
+        } else {
+            let unit = glam::DMat3::from_cols(
+                cols[0] / cols[0].length(),
+                cols[1] / cols[1].length(),
+                cols[2] / cols[2].length(),
+            );
+            if unit.determinant().abs() > 1e-12 {
+                let scales =
+                    DVec3::new(cols[0].length(), cols[1].length(), cols[2].length());
+                format!(
+                    "the product of the axis scales {} {} f64's range",
+                    vec3(scales),
+                    if det == 0.0 {
+                        "underflows"
+                    } else {
+                        "overflows"
+                    }
+                )
+            } else {
+                "the transform is singular: its axes are linearly dependent".to_string()
+            }
+        };
+        return Err((f("transform"), reason));
+    }
+    let row3 = o.transform.row(3);
+    if row3 != glam::DVec4::new(0.0, 0.0, 0.0, 1.0) {
+        return Err((
+            f("matrix"),
+            format!(
+                "last row must be [0, 0, 0, 1] (affine), got [{}, {}, {}, {}]",
+                num(row3.x),
+                num(row3.y),
+                num(row3.z),
+                num(row3.w)
+            ),
+        ));
+    }
+    let n = o.mesh.positions.len();
+    for (k, p) in o.mesh.positions.iter().enumerate() {
+        check_finite3(*p).map_err(|m| (f(&format!("vertex[{k}]")), m))?;
+    }
+    for (k, t) in o.mesh.triangles.iter().enumerate() {
+        if t.iter().any(|&v| v as usize >= n) {
+            return Err((
+                f(&format!("triangle[{k}]")),
+                format!("index {t:?} out of range for {n} vertices"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn validate_light(l: &Light) -> std::result::Result<(), (&'static str, String)> {
