@@ -251,14 +251,7 @@ fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene>
         })?;
     }
     let camera = match file.camera {
-        Some(c) => Camera {
-            position: c.position.into(),
-            target: c.target.into(),
-            up: c.up.map_or(DVec3::Y, DVec3::from),
-            fov_deg: c.fov_deg.unwrap_or(45.0),
-            near: c.near.unwrap_or(0.1),
-            far: c.far.unwrap_or(100.0),
-        },
+        Some(c) => camera_of(c),
         None => def.camera.clone(),
     };
 
@@ -325,48 +318,11 @@ fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene>
                 ))
             }
             (None, Some(p)) => {
-                let seg = match &o.segments {
-                    Some(s) => s.get().map_err(|m| err(f("segments"), m))?,
-                    None => p.default_segments(),
-                };
-                if seg.contains(&0) {
-                    return Err(err(
-                        f("segments"),
-                        format!("{seg:?}: each count must be at least 1"),
-                    ));
-                }
-                match p {
-                    Primitive::Plane if seg[0] != seg[1] => {
-                        return Err(err(
-                            f("segments"),
-                            format!(
-                                "{seg:?}: a plane has N x N cells: give one number (N, or [N])"
-                            ),
-                        ))
-                    }
-                    Primitive::Cube if o.segments.is_some() => {
-                        return Err(err(
-                            f("segments"),
-                            "a cube has no segments (its six faces are two triangles each)".into(),
-                        ))
-                    }
-                    _ => {}
-                }
-                if seg[0] as u64 * seg[1] as u64 > MAX_SEGMENTS {
-                    return Err(err(
-                        f("segments"),
-                        format!("{seg:?} is more than {MAX_SEGMENTS} cells"),
-                    ));
-                }
-                let minor = o.minor_radius.unwrap_or(0.35);
-                if !(minor.is_finite() && minor > 0.0) {
-                    let m = num(minor);
-                    return Err(err(f("minor_radius"), format!("{m} must be > 0")));
-                }
+                let mesh = primitive_mesh(o, p).map_err(|(k, m)| err(f(k), m))?;
                 let material = default_material(&mut materials);
                 objects.push(Object {
                     name,
-                    mesh: Arc::new(p.mesh(seg, minor)),
+                    mesh: Arc::new(mesh),
                     material,
                     shading,
                     normals,
@@ -408,16 +364,7 @@ fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene>
     if materials.is_empty() {
         materials.push(Material::default());
     }
-    let animation = file.animation.map(|a| {
-        let d = Animation::default();
-        Animation {
-            frames: a.frames.unwrap_or(d.frames),
-            orbit_deg: a.orbit_deg.unwrap_or(d.orbit_deg),
-            light_radius: a.light_radius.unwrap_or(d.light_radius),
-            light_cycles: a.light_cycles.unwrap_or(d.light_cycles),
-            seed: a.seed.unwrap_or(d.seed),
-        }
-    });
+    let animation = file.animation.map(animation_of);
     Ok(Scene {
         render,
         camera,
@@ -430,6 +377,72 @@ fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene>
 }
 
 type FieldResult<T> = std::result::Result<T, (&'static str, String)>;
+
+/// `[camera]`, with its defaults.
+fn camera_of(c: CameraFile) -> Camera {
+    Camera {
+        position: c.position.into(),
+        target: c.target.into(),
+        up: c.up.map_or(DVec3::Y, DVec3::from),
+        fov_deg: c.fov_deg.unwrap_or(45.0),
+        near: c.near.unwrap_or(0.1),
+        far: c.far.unwrap_or(100.0),
+    }
+}
+
+/// `[animation]`, with its defaults (validated with the scene).
+fn animation_of(a: AnimationFile) -> Animation {
+    let d = Animation::default();
+    Animation {
+        frames: a.frames.unwrap_or(d.frames),
+        orbit_deg: a.orbit_deg.unwrap_or(d.orbit_deg),
+        light_radius: a.light_radius.unwrap_or(d.light_radius),
+        light_cycles: a.light_cycles.unwrap_or(d.light_cycles),
+        seed: a.seed.unwrap_or(d.seed),
+    }
+}
+
+/// The mesh of an object given as `primitive = p`: its `segments` (each at least 1, a
+/// plane's square, none for a cube, at most MAX_SEGMENTS cells) and a torus's
+/// `minor_radius` (> 0). Errors name the key.
+fn primitive_mesh(o: &ObjectFile, p: Primitive) -> FieldResult<Mesh> {
+    let seg = match &o.segments {
+        Some(s) => s.get().map_err(|m| ("segments", m))?,
+        None => p.default_segments(),
+    };
+    if seg.contains(&0) {
+        return Err((
+            "segments",
+            format!("{seg:?}: each count must be at least 1"),
+        ));
+    }
+    match p {
+        Primitive::Plane if seg[0] != seg[1] => {
+            return Err((
+                "segments",
+                format!("{seg:?}: a plane has N x N cells: give one number (N, or [N])"),
+            ))
+        }
+        Primitive::Cube if o.segments.is_some() => {
+            return Err((
+                "segments",
+                "a cube has no segments (its six faces are two triangles each)".into(),
+            ))
+        }
+        _ => {}
+    }
+    if seg[0] as u64 * seg[1] as u64 > MAX_SEGMENTS {
+        return Err((
+            "segments",
+            format!("{seg:?} is more than {MAX_SEGMENTS} cells"),
+        ));
+    }
+    let minor = o.minor_radius.unwrap_or(0.35);
+    if !(minor.is_finite() && minor > 0.0) {
+        return Err(("minor_radius", format!("{} must be > 0", num(minor))));
+    }
+    Ok(p.mesh(seg, minor))
+}
 
 fn need<T>(v: Option<T>, field: &'static str, kind: &str) -> FieldResult<T> {
     v.ok_or((field, format!("a {kind} light needs `{field}`")))
