@@ -255,23 +255,7 @@ fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene>
         None => def.camera.clone(),
     };
 
-    let mut materials: Vec<Material> = Vec::new();
-    for (i, m) in file.material.iter().enumerate() {
-        if materials.iter().any(|o| o.name == m.name) {
-            return Err(err(
-                format!("material[{i}].name"),
-                format!("duplicate material name {:?}", m.name),
-            ));
-        }
-        let d = Material::default();
-        materials.push(Material {
-            name: m.name.clone(),
-            ka: m.ka.map_or(d.ka, Rgb::get),
-            kd: m.kd.map_or(d.kd, Rgb::get),
-            ks: m.ks.map_or(d.ks, Rgb::get),
-            shininess: m.shininess.unwrap_or(d.shininess),
-        });
-    }
+    let mut materials = materials_of(&file.material).map_err(|(k, m)| err(k, m))?;
 
     let mut lights = Vec::new();
     for (i, l) in file.light.iter().enumerate() {
@@ -377,6 +361,28 @@ fn build(file: SceneFile, text: &str, origin: &str, dir: &Path) -> Result<Scene>
 }
 
 type FieldResult<T> = std::result::Result<T, (&'static str, String)>;
+
+/// The `[[material]]`s, with their defaults; a name given twice is an error.
+fn materials_of(file: &[MaterialFile]) -> std::result::Result<Vec<Material>, (String, String)> {
+    let mut materials: Vec<Material> = Vec::new();
+    for (i, m) in file.iter().enumerate() {
+        if materials.iter().any(|o| o.name == m.name) {
+            return Err((
+                format!("material[{i}].name"),
+                format!("duplicate material name {:?}", m.name),
+            ));
+        }
+        let d = Material::default();
+        materials.push(Material {
+            name: m.name.clone(),
+            ka: m.ka.map_or(d.ka, Rgb::get),
+            kd: m.kd.map_or(d.kd, Rgb::get),
+            ks: m.ks.map_or(d.ks, Rgb::get),
+            shininess: m.shininess.unwrap_or(d.shininess),
+        });
+    }
+    Ok(materials)
+}
 
 /// `[camera]`, with its defaults.
 fn camera_of(c: CameraFile) -> Camera {
