@@ -58,6 +58,9 @@ fn out_of_range_values_name_the_field() {
         ("[render]\nlight_error_relative = nan\n", "light_error_relative"),
         ("[render]\nlight_cutoff = 0.01\nlight_error_relative = 0.02\n", "bad.toml:3"),
         ("[[light]]\ntype = \"point\"\nposition = [0,1,0]\nrange = 0\n", "light[0].range"),
+        ("[[material]]\nname = \"m\"\n[[material]]\nname = \"m\"\n", "material[1].name"),
+        ("[[object]]\nprimitive = \"plane\"\nsegments = [2, 3]\n", "object[0].segments"),
+        ("[[object]]\nprimitive = \"torus\"\nminor_radius = 0\n", "object[0].minor_radius"),
     ];
     for (text, field) in cases {
         let e = err(&format!("{text}\n{OK_OBJECT}"));
