@@ -87,7 +87,7 @@ pub use settings::{
 pub use frame::Frame;
 
 // Rendering.
-pub use plan::{CullPlan, LightBatches};
+pub use plan::{CullMode, CullPlan, LightBatches};
 pub use renderer::{
     render, FrameReport, GBuffer, HostImage, RenderOptions, RenderOutput, Renderer, RendererStats,
     Timings, TreeStats, MAX_FRAMES_IN_FLIGHT,

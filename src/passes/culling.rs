@@ -344,7 +344,7 @@ impl Pass for CullPass {
         let levels = [
             (
                 CullPush {
-                    mode: plan.mode,
+                    mode: plan.mode.code(),
                     // (cull.comp gives level 1 its share of a budget)
                     limit: plan.limit,
                     tile_px: plan.tile_px.0,
@@ -363,7 +363,7 @@ impl Pass for CullPass {
             ),
             (
                 CullPush {
-                    mode: plan.mode,
+                    mode: plan.mode.code(),
                     limit: plan.limit,
                     tile_px: plan.tile_px.1,
                     tiles_x: plan.level2.0,

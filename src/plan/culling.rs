@@ -66,6 +66,29 @@ impl AutoMemory {
 /// Depth slices per tile in clustered mode.
 pub const CLUSTER_SLICES: u32 = 4;
 
+/// Which lights culling may drop (cull.comp's `mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CullMode {
+    /// Only those whose bound is exactly 0 (a cone that misses, beyond range, behind with no
+    /// ambient term).
+    Exact,
+    /// Also any whose own bound is below the cutoff (`light_cutoff`).
+    Cutoff,
+    /// The smallest bounds first, while their sum stays within the budget (`light_error`).
+    Budget,
+}
+
+impl CullMode {
+    /// The code cull.comp reads (`CULL_EXACT`, `CULL_CUTOFF`, `CULL_BUDGET`).
+    pub fn code(self) -> u32 {
+        match self {
+            CullMode::Exact => CULL_EXACT,
+            CullMode::Cutoff => CULL_CUTOFF,
+            CullMode::Budget => CULL_BUDGET,
+        }
+    }
+}
+
 /// What culling a frame gets, resolved from its settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CullPlan {
@@ -73,8 +96,8 @@ pub struct CullPlan {
     pub culling: Culling,
     /// Depth slices per level-2 tile (1 when tiled).
     pub slices: u32,
-    /// `CULL_EXACT`, `CULL_CUTOFF` or `CULL_BUDGET`.
-    pub mode: u32,
+    /// Which lights may go.
+    pub mode: CullMode,
     /// The cutoff, or the whole budget.
     pub limit: f32,
     /// `light_error_relative` (0: none): a tile's budget is `max(limit, relative * lower)`,
@@ -137,10 +160,10 @@ pub fn cull_plan(frame: &Frame) -> Option<CullPlan> {
         Culling::Clustered => CLUSTER_SLICES,
     };
     let (mode, limit, relative) = match frame.light_budget {
-        b if b.is_exact() => (CULL_EXACT, 0.0, 0.0),
-        LightBudget::Error(e) => (CULL_BUDGET, e as f32, 0.0),
-        LightBudget::Relative(e, r) => (CULL_BUDGET, e as f32, r as f32),
-        LightBudget::Cutoff(t) => (CULL_CUTOFF, t as f32, 0.0),
+        b if b.is_exact() => (CullMode::Exact, 0.0, 0.0),
+        LightBudget::Error(e) => (CullMode::Budget, e as f32, 0.0),
+        LightBudget::Relative(e, r) => (CullMode::Budget, e as f32, r as f32),
+        LightBudget::Cutoff(t) => (CullMode::Cutoff, t as f32, 0.0),
     };
     let tiles = |px: u32| (frame.width.div_ceil(px), frame.height.div_ceil(px));
     let tile_px = cull_tiles(slices);

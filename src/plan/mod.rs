@@ -23,7 +23,7 @@ pub mod passes;
 pub mod report;
 
 pub use batches::LightBatches;
-pub use culling::{AutoMemory, CullPlan};
+pub use culling::{AutoMemory, CullMode, CullPlan};
 pub use frame_plan::{Plan, Varying};
 pub use passes::PassDecision;
 pub use report::{variants, Shader, ShaderVariant};
