@@ -136,17 +136,22 @@ fn a_descriptor_list_that_leaves_a_binding_out_is_refused() {
     )
     .unwrap();
     let whole = Descriptor::Buffer(b.handle, vk::WHOLE_SIZE);
-    let e = layout.write(&ctx, &[whole]).unwrap_err().to_string();
+    let e = layout.write(&ctx, &[("b", whole)]).unwrap_err().to_string();
     assert!(
         e.contains("1 descriptors for the 2 bindings of test"),
         "{e}"
     );
     let null = Descriptor::StorageImage(vk::ImageView::null());
-    assert!(layout.write(&ctx, &[whole, null]).is_err());
+    assert!(layout.write(&ctx, &[("b", whole), ("i", null)]).is_err());
     assert!(
-        layout.write(&ctx, &[whole, whole]).is_err(),
+        layout.write(&ctx, &[("b", whole), ("i", whole)]).is_err(),
         "a buffer at an image binding"
     );
+    let e = layout
+        .write(&ctx, &[("i", whole), ("b", whole)])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("a descriptor for i at binding 0 (b)"), "{e}");
     layout.destroy(&ctx);
     b.destroy(&ctx);
     assert!(ctx.finish().is_empty());

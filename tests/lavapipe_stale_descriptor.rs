@@ -102,8 +102,8 @@ fn dispatch_with_binding_1(stale_left: bool) {
         .write(
             &ctx,
             &[
-                Descriptor::StorageImage(used.view),
-                Descriptor::StorageImage(stale.view),
+                ("used", Descriptor::StorageImage(used.view)),
+                ("unused", Descriptor::StorageImage(stale.view)),
             ],
         )
         .unwrap();
@@ -116,8 +116,8 @@ fn dispatch_with_binding_1(stale_left: bool) {
             .write(
                 &ctx,
                 &[
-                    Descriptor::StorageImage(used.view),
-                    Descriptor::StorageImage(stand_in.view),
+                    ("used", Descriptor::StorageImage(used.view)),
+                    ("unused", Descriptor::StorageImage(stand_in.view)),
                 ],
             )
             .unwrap();

@@ -276,25 +276,26 @@ impl Pass for CullPass {
         };
         let g = io.gbuffer;
         let img = |v: vk::ImageView| Descriptor::StorageImage(v);
+        let whole = |b: vk::Buffer| Descriptor::Buffer(b, vk::WHOLE_SIZE);
         self.layout.write(
             ctx,
             &[
-                img(g.position.view),
-                img(g.normal.view),
-                img(g.ids.view),
-                Descriptor::Buffer(io.scene.materials.handle(), vk::WHOLE_SIZE),
-                Descriptor::Buffer(io.scene.lights.handle(), vk::WHOLE_SIZE),
-                Descriptor::Buffer(io.scene.frame_ubo.handle(), vk::WHOLE_SIZE),
-                Descriptor::Buffer(tiles.handle, vk::WHOLE_SIZE),
-                Descriptor::Buffer(lists.handle, vk::WHOLE_SIZE),
-                Descriptor::Buffer(counters.handle, vk::WHOLE_SIZE),
-                img(g.cluster.view),
-                Descriptor::Buffer(work.handle, vk::WHOLE_SIZE),
-                Descriptor::Buffer(io.scene.light_runs.handle(), vk::WHOLE_SIZE),
-                Descriptor::Buffer(runs.handle, vk::WHOLE_SIZE),
-                Descriptor::Buffer(io.scene.objects.handle(), vk::WHOLE_SIZE),
-                Descriptor::Buffer(far.handle, vk::WHOLE_SIZE),
-                Descriptor::Buffer(io.scene.light_tree.handle(), vk::WHOLE_SIZE),
+                ("g_position", img(g.position.view)),
+                ("g_normal", img(g.normal.view)),
+                ("g_ids", img(g.ids.view)),
+                ("Materials", whole(io.scene.materials.handle())),
+                ("Lights", whole(io.scene.lights.handle())),
+                ("FrameBlock", whole(io.scene.frame_ubo.handle())),
+                ("Tiles", whole(tiles.handle)),
+                ("Lists", whole(lists.handle)),
+                ("Counters", whole(counters.handle)),
+                ("cluster_image", img(g.cluster.view)),
+                ("Work", whole(work.handle)),
+                ("AllRuns", whole(io.scene.light_runs.handle())),
+                ("ListRuns", whole(runs.handle)),
+                ("GObjects", whole(io.scene.objects.handle())),
+                ("Far", whole(far.handle)),
+                ("Tree", whole(io.scene.light_tree.handle())),
             ],
         )
     }

@@ -311,10 +311,10 @@ impl Pass for GBufferPass {
         self.layout.write(
             ctx,
             &[
-                whole(s.frame_ubo.handle()),
-                whole(s.objects.handle()),
-                whole(s.materials.handle()),
-                whole(s.lights.handle()),
+                ("FrameBlock", whole(s.frame_ubo.handle())),
+                ("Objects", whole(s.objects.handle())),
+                ("Materials", whole(s.materials.handle())),
+                ("Lights", whole(s.lights.handle())),
             ],
         )
     }

@@ -177,16 +177,20 @@ impl Pass for LightingPass {
         let g = io.gbuffer;
         let img = |v: vk::ImageView| Descriptor::StorageImage(v);
         let batch_bytes = io.batches.per_batch as u64 * io.batches.record.bytes();
+        let whole = |b: vk::Buffer| Descriptor::Buffer(b, vk::WHOLE_SIZE);
         let mut descriptors = vec![
-            img(g.position.view),
-            img(g.normal.view),
-            img(g.ids.view),
-            img(g.color.view),
-            img(io.output.view),
-            Descriptor::Buffer(io.scene.materials.handle(), vk::WHOLE_SIZE),
-            Descriptor::Buffer(io.scene.lights.handle(), batch_bytes),
-            Descriptor::Buffer(io.scene.frame_ubo.handle(), vk::WHOLE_SIZE),
-            Descriptor::Buffer(io.scene.objects.handle(), vk::WHOLE_SIZE),
+            ("g_position", img(g.position.view)),
+            ("g_normal", img(g.normal.view)),
+            ("g_ids", img(g.ids.view)),
+            ("g_color", img(g.color.view)),
+            ("out_hdr", img(io.output.view)),
+            ("Materials", whole(io.scene.materials.handle())),
+            (
+                "LightBatch",
+                Descriptor::Buffer(io.scene.lights.handle(), batch_bytes),
+            ),
+            ("FrameBlock", whole(io.scene.frame_ubo.handle())),
+            ("GObjects", whole(io.scene.objects.handle())),
         ];
         // The culled and f64 variants' bindings, stand-ins where this frame's variant does not
         // use them (lighting_culled.rs, lighting_f64.rs).

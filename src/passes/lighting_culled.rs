@@ -12,6 +12,22 @@ use crate::plan::CullPlan;
 use crate::vk::descriptors::Descriptor;
 use crate::vk::{Access, Buffer, Use};
 
+/// The blocks of windows 1-11 (binding 6 is window 0, the brute-force pass's batch).
+const WINDOWS: [&str; 11] = [
+    "LightWindow1",
+    "LightWindow2",
+    "LightWindow3",
+    "LightWindow4",
+    "LightWindow5",
+    "LightWindow6",
+    "LightWindow7",
+    "LightWindow8",
+    "LightWindow9",
+    "LightWindow10",
+    "LightWindow11",
+];
+const _: () = assert!(WINDOWS.len() == LIGHT_WINDOWS as usize - 1);
+
 /// Windows 1-11, then bindings 24, 9-12 and 31 (the table's order): this frame's culling
 /// buffers, or, in a frame that does not cull, stand-ins (the 1x1 cluster and bound images of
 /// its targets, a 16-byte buffer), never what an earlier frame left.
@@ -19,11 +35,12 @@ pub(super) fn descriptors(
     io: &FrameIo<'_>,
     stand_in: &Buffer,
     batch_bytes: u64,
-) -> Result<Vec<Descriptor>> {
+) -> Result<Vec<(&'static str, Descriptor)>> {
     let g = io.gbuffer;
     let img = |v: vk::ImageView| Descriptor::StorageImage(v);
-    let mut d: Vec<Descriptor> = (1..LIGHT_WINDOWS)
-        .map(|_| Descriptor::Buffer(io.scene.lights.handle(), batch_bytes))
+    let mut d: Vec<(&'static str, Descriptor)> = WINDOWS
+        .iter()
+        .map(|&w| (w, Descriptor::Buffer(io.scene.lights.handle(), batch_bytes)))
         .collect();
     if let Some((_, b)) = io.culling {
         let (Some(tiles), Some(lists), Some(work), Some(far)) =
@@ -31,23 +48,24 @@ pub(super) fn descriptors(
         else {
             return Err(Error::Internal("culling buffers missing".into()));
         };
+        let whole = |b: vk::Buffer| Descriptor::Buffer(b, vk::WHOLE_SIZE);
         d.extend([
-            Descriptor::Buffer(work.handle, vk::WHOLE_SIZE),
-            Descriptor::Buffer(tiles.handle, vk::WHOLE_SIZE),
-            Descriptor::Buffer(lists.handle, vk::WHOLE_SIZE),
-            img(g.cluster.view),
-            img(g.bound.view),
-            Descriptor::Buffer(far.handle, vk::WHOLE_SIZE),
+            ("Work", whole(work.handle)),
+            ("Tiles", whole(tiles.handle)),
+            ("Lists", whole(lists.handle)),
+            ("cluster_image", img(g.cluster.view)),
+            ("bound_image", img(g.bound.view)),
+            ("Far", whole(far.handle)),
         ]);
     } else {
         let none = Descriptor::Buffer(stand_in.handle, vk::WHOLE_SIZE);
         d.extend([
-            none,
-            none,
-            none,
-            img(g.cluster.view),
-            img(g.bound.view),
-            none,
+            ("Work", none),
+            ("Tiles", none),
+            ("Lists", none),
+            ("cluster_image", img(g.cluster.view)),
+            ("bound_image", img(g.bound.view)),
+            ("Far", none),
         ]);
     }
     Ok(d)

@@ -8,23 +8,26 @@ use crate::settings::Precision;
 use crate::vk::descriptors::Descriptor;
 use crate::vk::{Access, Buffer, Use};
 
-/// The f64 scene streams bound at 25-29, in binding order.
-fn buffers(s: &SceneBuffers) -> [vk::Buffer; 5] {
+/// The f64 scene streams bound at 25-29, in binding order, with their blocks' names.
+fn buffers(s: &SceneBuffers) -> [(&'static str, vk::Buffer); 5] {
     [
-        s.objects64.handle(),
-        s.vertices64.handle(),
-        s.indices.handle(),
-        s.lights64.handle(),
-        s.materials64.handle(),
+        ("Objects64", s.objects64.handle()),
+        ("Vertices64", s.vertices64.handle()),
+        ("Indices", s.indices.handle()),
+        ("Lights64", s.lights64.handle()),
+        ("Materials64", s.materials64.handle()),
     ]
 }
 
 /// Bindings 25-29: the f64 scene, or the stand-in in a frame of another precision.
-pub(super) fn descriptors(io: &FrameIo<'_>, stand_in: &Buffer) -> Vec<Descriptor> {
+pub(super) fn descriptors(io: &FrameIo<'_>, stand_in: &Buffer) -> Vec<(&'static str, Descriptor)> {
     let f64_mode = io.frame.knobs.precision == Precision::F64;
     buffers(io.scene)
         .into_iter()
-        .map(|b| Descriptor::Buffer(if f64_mode { b } else { stand_in.handle }, vk::WHOLE_SIZE))
+        .map(|(name, b)| {
+            let b = if f64_mode { b } else { stand_in.handle };
+            (name, Descriptor::Buffer(b, vk::WHOLE_SIZE))
+        })
         .collect()
 }
 
@@ -33,7 +36,7 @@ pub(super) fn uses(io: &FrameIo<'_>) -> Vec<Use> {
     match io.frame.knobs.precision {
         Precision::F64 => buffers(io.scene)
             .into_iter()
-            .map(|b| Use::buffer(b, Access::ComputeShaderRead))
+            .map(|(_, b)| Use::buffer(b, Access::ComputeShaderRead))
             .collect(),
         _ => Vec::new(),
     }

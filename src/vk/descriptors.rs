@@ -151,7 +151,20 @@ impl PassLayout {
     /// reference on every descriptor of a set when it is bound, so a stale one writes into
     /// freed memory (docs/PLATFORM.md, "Stale descriptors"). The set must not be in use by
     /// a pending submission.
-    pub fn write(&self, ctx: &Context, resources: &[Descriptor]) -> Result<()> {
+    ///
+    /// Each descriptor comes with the name of the binding it is for: one out of the table's
+    /// order is an error here, not a buffer silently bound where another was meant.
+    pub fn write(&self, ctx: &Context, named: &[(&str, Descriptor)]) -> Result<()> {
+        for ((name, _), b) in named.iter().zip(&self.bindings) {
+            if *name != b.name {
+                return Err(Error::Internal(format!(
+                    "{}: a descriptor for {name} at binding {} ({})",
+                    self.name, b.number, b.name
+                )));
+            }
+        }
+        let resources: Vec<Descriptor> = named.iter().map(|(_, d)| *d).collect();
+        let resources = &resources[..];
         if resources.len() != self.bindings.len() {
             return Err(Error::Invalid(format!(
                 "{} descriptors for the {} bindings of {}",
