@@ -75,49 +75,14 @@ impl CullBuffers {
             )));
         }
         let work_bytes = 16 * groups as u64 + 4 * groups as u64 * plan.tiles() as u64;
-        if self.work.as_ref().is_none_or(|b| b.size < work_bytes) {
-            if let Some(mut b) = self.work.take() {
-                b.destroy(ctx);
-            }
-            let usage = storage | vk::BufferUsageFlags::INDIRECT_BUFFER;
-            let b = Buffer::new(
-                ctx,
-                "cull lighting work",
-                work_bytes,
-                usage,
-                MemoryLocation::GpuOnly,
-            )?;
-            self.work = Some(b);
-        }
+        let gpu = MemoryLocation::GpuOnly;
+        let indirect = storage | vk::BufferUsageFlags::INDIRECT_BUFFER;
+        Buffer::ensure(&mut self.work, ctx, "cull lighting work", work_bytes, indirect, gpu)?;
         let tile_bytes = plan.records() * std::mem::size_of::<GpuTile>() as u64;
-        if self.tiles.as_ref().is_none_or(|b| b.size < tile_bytes) {
-            if let Some(mut b) = self.tiles.take() {
-                b.destroy(ctx);
-            }
-            let b = Buffer::new(
-                ctx,
-                "cull tiles",
-                tile_bytes,
-                storage,
-                MemoryLocation::GpuOnly,
-            )?;
-            self.tiles = Some(b);
-        }
+        Buffer::ensure(&mut self.tiles, ctx, "cull tiles", tile_bytes, storage, gpu)?;
         let level1 = plan.level1.0 as u64 * plan.level1.1 as u64;
         let far_bytes = (plan.records() - level1).max(1) * FAR_RECORD_BYTES;
-        if self.far.as_ref().is_none_or(|b| b.size < far_bytes) {
-            if let Some(mut b) = self.far.take() {
-                b.destroy(ctx);
-            }
-            let b = Buffer::new(
-                ctx,
-                "cull far field",
-                far_bytes,
-                storage,
-                MemoryLocation::GpuOnly,
-            )?;
-            self.far = Some(b);
-        }
+        Buffer::ensure(&mut self.far, ctx, "cull far field", far_bytes, storage, gpu)?;
         if self.counters.is_none() {
             let usage = storage | vk::BufferUsageFlags::TRANSFER_DST;
             let b = Buffer::new(ctx, "cull counters", 16, usage, MemoryLocation::GpuToCpu)?;

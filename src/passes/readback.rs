@@ -37,18 +37,9 @@ impl ReadbackBuffers {
                 MemoryLocation::GpuToCpu,
             )
         };
-        if self.hdr.as_ref().is_none_or(|b| b.size < bytes) {
-            if let Some(mut b) = self.hdr.take() {
-                b.destroy(ctx);
-            }
-            self.hdr = Some(make("hdr readback")?);
-        }
-        if self.bound.as_ref().is_none_or(|b| b.size < bytes) {
-            if let Some(mut b) = self.bound.take() {
-                b.destroy(ctx);
-            }
-            self.bound = Some(make("bound readback")?);
-        }
+        let (dst, host) = (vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu);
+        Buffer::ensure(&mut self.hdr, ctx, "hdr readback", bytes, dst, host)?;
+        Buffer::ensure(&mut self.bound, ctx, "bound readback", bytes, dst, host)?;
         self.read_gbuffer = read_gbuffer;
         if read_gbuffer && self.gbuffer.as_ref().is_none_or(|g| g[0].size < bytes) {
             if let Some(g) = self.gbuffer.take() {

@@ -29,6 +29,28 @@ pub struct Buffer {
 }
 
 impl Buffer {
+    /// Make `slot` hold a buffer of at least `size` bytes: kept where it has one that large,
+    /// else the old one is destroyed and a new one made (so `slot` is `None` if that fails).
+    /// The one "grow this buffer if too small" of the passes; the caller makes sure the GPU
+    /// no longer uses the old buffer.
+    pub fn ensure(
+        slot: &mut Option<Buffer>,
+        ctx: &Context,
+        name: &str,
+        size: u64,
+        usage: vk::BufferUsageFlags,
+        location: MemoryLocation,
+    ) -> Result<()> {
+        if slot.as_ref().is_some_and(|b| b.size >= size) {
+            return Ok(());
+        }
+        if let Some(mut b) = slot.take() {
+            b.destroy(ctx);
+        }
+        *slot = Some(Buffer::new(ctx, name, size, usage, location)?);
+        Ok(())
+    }
+
     pub fn new(
         ctx: &Context,
         name: &str,
