@@ -116,114 +116,24 @@ layout(push_constant) uniform Push {
     uint roots_count;
 } pc;
 
-// MAX_GROUPS: the most light groups (the host's MAX_LIGHT_GROUPS; it refuses more).
 
-const uint BINS = 48u;  // budget bins: upper edges limit * 2^0 .. limit * 2^-47
-const uint SAMPLE = 4u; // a budget's first binning looks at every SAMPLE-th candidate
-
-// The share of a budget level 1 spends: half, or with the far field, which only level 2
-// builds (level 1 can only drop lights, and what it drops is no longer there for level 2 to
-// expand more cheaply), an eighth. Level 2 spends what level 1 left.
-// With the hierarchy, level 1 does nothing and level 2's walk may spend TREE_SHARE of the
-// budget on the nodes it leaves out; the lights of the leaves it opens get the rest.
-const float TREE_SHARE = 0.5;
-const uint TREE_TRIES = 4u;
-#if FAR_FIELD
-const float LEVEL1_SHARE = 0.125;
-#else
-const float LEVEL1_SHARE = 0.5;
-#endif
-
-// Order-preserving map of floats to uints, for atomicMin/atomicMax in shared memory.
-uint fkey(float f) {
-    uint b = floatBitsToUint(f);
-    return (b & 0x80000000u) != 0u ? ~b : b | 0x80000000u;
-}
-float unkey(uint k) {
-    return uintBitsToFloat((k & 0x80000000u) != 0u ? k & 0x7fffffffu : ~k);
-}
-
-// Per slice: box of points (0-5), of normals (6-11), material maxima (12-20), pixels (21),
-// smallest shininess (22), material minima of k_a (23-25) and k_d (26-28).
-const uint FIELDS = 29u;
-shared uint s_red[SLICES * FIELDS];
-#if SLICES > 1
-shared uint s_zmin, s_zmax;
-#endif
-shared uint s_bins[BINS];
-shared uint s_kept, s_offset, s_flags;
-shared float s_drop_limit;
-#if FAR_FIELD && CULL_LEVEL == 2
-const uint PARTS = FAR_TERMS;   // the far-field coefficients are reduced one channel at a time
-#else
-const uint PARTS = 9u;
-#endif
-shared float s_part[PARTS * WG];   // per invocation: its dropped A, D, S sums (or far terms)
-shared float s_far[3u * FAR_TERMS];
-shared uint s_far_count;
-shared uint s_nd, s_dm;   // far field: the tile's largest |n . (p - c)| and |p - c|
-shared float s_total[9];
-shared uint s_groups[MAX_GROUPS / 32u];   // level 2: the light groups this tile's lists touch
-// Pass A's verdicts as bits (kept or not), where they suffice for pass B (KEEP_WORDS: what the
-// device's shared memory leaves, set by the host).
-shared uint s_keep[KEEP_WORDS];
-shared uint s_scan[WG];   // pass B: kept entries before each invocation's block
-#if LIGHT_TREE && CULL_LEVEL == 2
-shared uint s_wave[2][TREE_WAVE];   // the walk's current and next wave of nodes
-shared uint s_wave_n[2];
-shared uint s_near[TREE_NEAR];      // the leaves it opened (hierarchy walk)
-shared uint s_near_n, s_walk_fail;
-shared float s_tree_far[3u * FAR_TERMS];
-#endif
-
-struct Bounds {
-    vec3 bmin, bmax, nmin, nmax, ka, kd, ks;
-    vec3 ka_min, kd_min;    // the dimmest material's (for lower bounds)
-    float nd, dm;           // far field: largest |n . (p - c)| and |p - c| over the pixels
-    float shininess;        // the smallest of the tile's materials
-    // Cones for the specular bound: the points' bounding sphere (centre c, radius rb), the
-    // directions to the viewer (axis v0, half-angle thv) and the normals (n0, thn).
-    vec3 c, v0, n0;
-    float rb, thv, thn;
-};
-
-const float PI = 3.14159265;
-
-// The per-light and per-run bounds, the far field and hierarchy walk, and the verdicts:
-// one file per concern, in the order each needs the one before.
+// The workgroup's shared memory and a tile's bounds (cull_shared.glsl), the per-light and
+// per-run bounds, the far field and hierarchy walk, the verdicts, and the tile's own phases
+// (its pixels' boxes, the far field's extents, the hierarchy's cut): one file per concern, in
+// the order each needs the one before.
+#include "cull_shared.glsl"
 #include "cull_bounds.glsl"
 #include "cull_far.glsl"
 #include "cull_lists.glsl"
+#include "cull_tile.glsl"
 
 void main() {
     uint tid = gl_LocalInvocationIndex;
     uvec2 tile = gl_WorkGroupID.xy;
     uvec2 origin = tile * pc.tile_px;
-    uvec2 size = frame.counts.yz;
     uint pixels = pc.tile_px * pc.tile_px;
 
-    for (uint k = tid; k < SLICES * FIELDS; k += WG) {
-        uint f = k % FIELDS;
-        // minima start at +max, maxima at -max, pixel counts at 0
-        bool is_min = f < 3u || (f >= 6u && f < 9u) || f >= 22u;
-        s_red[k] = f == 21u ? 0u : fkey(is_min ? F32_MAX : -F32_MAX);
-    }
-#if SLICES > 1
-    if (tid == 0u) {
-        s_zmin = fkey(F32_MAX);
-        s_zmax = fkey(-F32_MAX);
-    }
-#endif
-    for (uint k = tid; k < MAX_GROUPS / 32u; k += WG) s_groups[k] = 0u;
-    // Level 1 (which runs first) starts the lighting's indirect dispatch arguments.
-    if (pc.parent_base == ~0u && gl_WorkGroupID.xy == uvec2(0u)) {
-        for (uint g = tid; g < light_groups(); g += WG) {
-            work[4u * g] = 0u;
-            work[4u * g + 1u] = 1u;
-            work[4u * g + 2u] = 1u;
-        }
-    }
-    barrier();
+    start_tile(tid);
 #if LIGHT_TREE && CULL_LEVEL == 1
     // With the hierarchy, level 2 walks it over every light: level 1 only starts the work,
     // and its records say "every light" (which is what a level-2 tile falls back to).
@@ -240,60 +150,18 @@ void main() {
     return;
 #endif
 
+    // The depth range of the tile's lit points (slices divide it; one slice's is its box's).
+    float zmin = 0.0, zmax = 0.0;
 #if SLICES > 1
-    // The depth range of the tile's lit points (slices divide it).
-    for (uint k = tid; k < pixels; k += WG) {
-        uvec2 px = origin + uvec2(k % pc.tile_px, k / pc.tile_px);
-        if (any(greaterThanEqual(px, size))) continue;
-        uvec4 ids = load_ids(ivec2(px));
-        if (ids.x == 0u || ids.w != SHADING_PHONG) continue;
-        float z = -load_position(ivec2(px)).z;
-        atomicMin(s_zmin, fkey(z));
-        atomicMax(s_zmax, fkey(z));
-    }
-    barrier();
-    float zmin = unkey(s_zmin), zmax = unkey(s_zmax);
+    depth_range(origin, pixels, tid, zmin, zmax);
 #endif
-
     // Per slice: the boxes of points and normals, and the brightest material.
-    for (uint k = tid; k < pixels; k += WG) {
-        uvec2 px = origin + uvec2(k % pc.tile_px, k / pc.tile_px);
-        if (any(greaterThanEqual(px, size))) continue;
-        uvec4 ids = load_ids(ivec2(px));
-        if (ids.x == 0u || ids.w != SHADING_PHONG) continue;
-        vec3 p = load_position(ivec2(px));
-        // normalized as the lighting pass does, so the box holds the normals it uses
-        vec3 n = normalize_or_zero(load_normal(ivec2(px)));
-        uint slice = 0u;
-#if SLICES > 1
-        // Slices of equal ratio in depth (zmin > 0: points lie in front of the camera).
-        if (zmax > zmin && zmin > 0.0) {
-            float t = log2(-p.z / zmin) / log2(zmax / zmin);
-            slice = uint(clamp(int(t * float(SLICES)), 0, SLICES - 1));
-        }
-        imageStore(cluster_image, ivec2(px), uvec4(slice));
-#endif
-        Material m = materials[ids.z];
-        uint b = slice * FIELDS;
-        for (uint i = 0u; i < 3u; ++i) {
-            atomicMin(s_red[b + i], fkey(p[i]));
-            atomicMax(s_red[b + 3u + i], fkey(p[i]));
-            atomicMin(s_red[b + 6u + i], fkey(n[i]));
-            atomicMax(s_red[b + 9u + i], fkey(n[i]));
-            atomicMax(s_red[b + 12u + i], fkey(m.ka[i]));
-            atomicMax(s_red[b + 15u + i], fkey(m.kd[i]));
-            atomicMax(s_red[b + 18u + i], fkey(m.ks_shininess[i]));
-            atomicMin(s_red[b + 23u + i], fkey(m.ka[i]));
-            atomicMin(s_red[b + 26u + i], fkey(m.kd[i]));
-        }
-        atomicAdd(s_red[b + 21u], 1u);
-        atomicMin(s_red[b + 22u], fkey(m.ks_shininess.w));
-    }
-    barrier();
+    reduce_boxes(origin, pixels, tid, zmin, zmax);
 
 #if SLICES == 1
     // One slice: its box gives the depth range (view space looks down -z).
-    float zmin = -unkey(s_red[5]), zmax = -unkey(s_red[2]);
+    zmin = -unkey(s_red[5]);
+    zmax = -unkey(s_red[2]);
 #endif
     uint tile_index = tile.y * pc.tiles_x + tile.x;
     // The candidates: every light (level 1), or the parent's list.
@@ -310,20 +178,7 @@ void main() {
 
     for (uint slice = 0u; slice < SLICES; ++slice) {
         uint b = slice * FIELDS;
-        Bounds t;
-        for (uint i = 0u; i < 3u; ++i) {
-            t.bmin[i] = unkey(s_red[b + i]);
-            t.bmax[i] = unkey(s_red[b + 3u + i]);
-            t.nmin[i] = unkey(s_red[b + 6u + i]);
-            t.nmax[i] = unkey(s_red[b + 9u + i]);
-            t.ka[i] = unkey(s_red[b + 12u + i]);
-            t.kd[i] = unkey(s_red[b + 15u + i]);
-            t.ks[i] = unkey(s_red[b + 18u + i]);
-            t.ka_min[i] = unkey(s_red[b + 23u + i]);
-            t.kd_min[i] = unkey(s_red[b + 26u + i]);
-        }
-        t.shininess = unkey(s_red[b + 22u]);
-        specular_cones(t);
+        Bounds t = slice_bounds(slice);
         uint lit = s_red[b + 21u];
         uint out_index = pc.out_base + tile_index * SLICES + slice;
         vec3 pa = vec3(0.0), pd = vec3(0.0), ps = vec3(0.0);
@@ -350,143 +205,17 @@ void main() {
             continue;
         }
 #if FAR_FIELD && CULL_LEVEL == 2
-        // For the far field's remainder: over this slice's lit pixels, the largest distance
-        // from the expansion centre c (the box's) and the largest |n . (p - c)|, each pixel
-        // with its own normal (0 for a flat tile through c: the remainder's largest terms go
-        // with it).
-        if (tid == 0u) {
-            s_nd = fkey(0.0);
-            s_dm = fkey(0.0);
-        }
-        barrier();
-        for (uint k = tid; k < pixels; k += WG) {
-            uvec2 px = origin + uvec2(k % pc.tile_px, k / pc.tile_px);
-            if (any(greaterThanEqual(px, size))) continue;
-            uvec4 ids = load_ids(ivec2(px));
-            if (ids.x == 0u || ids.w != SHADING_PHONG) continue;
-            vec3 p = load_position(ivec2(px));
-            vec3 n = normalize_or_zero(load_normal(ivec2(px)));
-#if SLICES > 1
-            uint own = 0u;   // the slice of the pass that built the boxes
-            if (zmax > zmin && zmin > 0.0) {
-                float ts = log2(-p.z / zmin) / log2(zmax / zmin);
-                own = uint(clamp(int(ts * float(SLICES)), 0, SLICES - 1));
-            }
-            if (own != slice) continue;
-#endif
-            atomicMax(s_nd, fkey(abs(dot(n, p - t.c))));
-            atomicMax(s_dm, fkey(length(p - t.c)));
-        }
-        barrier();
-        t.nd = unkey(s_nd);
-        t.dm = unkey(s_dm);
+        // For the far field's remainder: the extents of this slice's pixels around c.
+        far_extents(t, slice, origin, pixels, tid, zmin, zmax);
 #endif
 #if LIGHT_TREE && CULL_LEVEL == 2
-        // The hierarchy: find the threshold tau at which the nodes left out (dropped or into
-        // the far field as groups) cost at most TREE_SHARE of the budget, walking again with
-        // a smaller tau where they cost more (the cost of a cut falls about like tau^(3/5):
-        // docs/many-lights.md, "Light hierarchy"); the lights of the leaves it opens are this
-        // tile's candidates, tested one by one as before with what the walk left of the
-        // budget. Where no walk fits (or one overflows its arrays), every light is a candidate.
-        g_source = FROM_ALL;
-        candidates = frame.counts.x;
-        uint tree_nodes = 0u;
-        for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = 0.0;
-        if (tid == 0u) s_far_count = 0u;
-        barrier();
-        if (pc.mode == CULL_BUDGET && pc.roots_count > 0u) {
-            float share = TREE_SHARE * pc.limit;
-            // tau brackets: below `opens_too_many` s_near (or a stack) overflows, from
-            // `too_costly` on the cut costs more than the share
-            float tau = share / 64.0, good = 0.0, too_costly = 0.0, opens_too_many = 0.0;
-            // up to TREE_TRIES walks to find tau (the last one again at the best tau that fit
-            // where the last try did not)
-            for (uint attempt = 0u; attempt <= TREE_TRIES; ++attempt) {
-                if (attempt == TREE_TRIES) {
-                    if (!(good > 0.0)) break;
-                    tau = good;
-                }
-                vec3 ta = vec3(0.0), td = vec3(0.0), ts = vec3(0.0);
-                FarSum tacc = far_sum_zero();
-                uint fn = 0u;
-                if (walk_tree(t, tau, ta, td, ts, tacc, fn)) {
-                    // too many nodes opened: a larger tau takes more of them whole
-                    if (attempt == TREE_TRIES) break;
-                    opens_too_many = max(opens_too_many, tau);
-                    tau = too_costly > 0.0 ? sqrt(tau * too_costly) : tau * 16.0;
-                    continue;
-                }
-                workgroup_sums(ta, td, ts, frame.counts.x, true);
-                vec3 tot[3];
-                for (uint k = 0u; k < 9u; ++k) tot[k / 3u][k % 3u] = s_total[k];
-                float cost = scalar_bound(tot[0], tot[1], tot[2], t);
-                barrier();
-                bool fits = cost <= share;
-                // accept a fit that spends at least half the share (or the last try)
-                if (fits && (cost >= 0.5 * share || attempt + 1u >= TREE_TRIES)) {
-                    pa = tot[0];
-                    pd = tot[1];
-                    ps = tot[2];
-                    reduce_far(far_sum_result(tacc));
-                    for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = s_far[k];
-                    atomicAdd(s_far_count, fn);
-                    barrier();
-                    tree_nodes = s_far_count;
-                    uint n = s_near_n;
-                    sort_near(n);
-                    g_source = FROM_TREE;
-                    uint leaves = (frame.counts.x + RUN - 1u) / RUN;
-                    candidates = n * RUN;
-                    if (n > 0u && s_near[n - 1u] == leaves - 1u) {
-                        candidates -= leaves * RUN - frame.counts.x;
-                    }
-                    break;
-                }
-                if (fits) good = max(good, tau);
-                if (!fits) too_costly = too_costly > 0.0 ? min(too_costly, tau) : tau;
-                // the cost of a cut grows about like tau^(3/5) (docs): aim at 0.75 of the share
-                float f = cost > 0.0 ? pow(0.75 * share / cost, 5.0 / 3.0) : 1024.0;
-                float next = tau * clamp(f, 1.0 / 1024.0, 1024.0);
-                // never back above a tau that did not fit, nor below one that did (nor below
-                // one that opened too many nodes)
-                tau = fits ? max(next, tau * 1.5) : min(next, tau * 0.5);
-                if (!fits && opens_too_many > 0.0) tau = sqrt(opens_too_many * too_costly);
-            }
-        }
-        if (tid == 0u && tree_nodes > 0u) {
-            atomicAdd(counters.z, tree_nodes);
-        }
-        if (tid == 0u) atomicAdd(counters.w, 1u);
-        // (y's bit 0 flags an overflow; the rest counts the records that fell back)
-        if (tid == 0u && g_source != FROM_TREE) atomicAdd(counters.y, 2u);
-        barrier();
+        // The hierarchy's cut: what it leaves out, and the leaves' lights as candidates.
+        uint tree_nodes = cut_hierarchy(t, tid, pa, pd, ps, candidates);
 #endif
-        // A relative budget: the certified lower bound of every pixel's value, the sum of the
-        // candidates' lower bounds (every term is >= 0, so a sum over any subset of the lights
-        // bounds the whole from below; smallest channel), at level 2 at least its super
-        // tile's (which holds for each of its pixels), and the budget max(E, R * lower).
-        float lower = 0.0;
-        if (pc.mode == CULL_BUDGET && pc.relative > 0.0) {
-            vec3 lo = vec3(0.0);
-            for (uint c = tid; c < candidates; c += WG) {
-                lo += light_lower(lights[candidate(c)], t);
-            }
-            workgroup_sums(lo, vec3(0.0), vec3(0.0), candidates, false);
-            vec3 total = vec3(s_total[0], s_total[1], s_total[2])
-                       + t.ka_min * frame.ambient.rgb * (1.0 - 1e-5);
-            lower = min(min(total.x, total.y), total.z);
-            barrier();
-            if (g_source == FROM_PARENT) lower = max(lower, parent.dropped_d.w);
-        }
-        // This level's share of the budget: level 1 LEVEL1_SHARE of it, level 2 what the
-        // parent's drops left on this tile's brightest material.
-        float limit = pc.limit;
-        if (pc.mode == CULL_BUDGET && pc.parent_base == ~0u) {
-            limit = LEVEL1_SHARE * max(pc.limit, pc.relative * lower);
-        } else if (pc.mode == CULL_BUDGET) {
-            float total = max(pc.limit, pc.relative * lower);
-            limit = max(total - scalar_bound(pa, pd, ps, t), 0.0);
-        }
+        // This level's share of the budget, and the tiles' certified lower bound (relative
+        // budgets).
+        float lower;
+        float limit = tile_limit(t, tid, candidates, parent, pa, pd, ps, lower);
 
         // Pass A: count the kept lights (a budget bins the droppable ones below).
         // Each invocation counts its own kept lights; one shared atomic per invocation at the

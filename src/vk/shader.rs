@@ -22,6 +22,8 @@ pub const SOURCES: &[(&str, &str)] = &[
         include_str!("../../glsl/cull_bounds.glsl"),
     ),
     ("cull_far.glsl", include_str!("../../glsl/cull_far.glsl")),
+    ("cull_shared.glsl", include_str!("../../glsl/cull_shared.glsl")),
+    ("cull_tile.glsl", include_str!("../../glsl/cull_tile.glsl")),
     (
         "cull_lists.glsl",
         include_str!("../../glsl/cull_lists.glsl"),

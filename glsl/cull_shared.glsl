@@ -1,0 +1,81 @@
+// cull_shared.glsl: cull.comp's constants, its workgroup's shared memory, and the Bounds of a
+// tile (or slice) every test reads. Needs the push constants `pc`, WG, SLICES, CULL_LEVEL,
+// FAR_FIELD, LIGHT_TREE, KEEP_WORDS, TREE_WAVE, TREE_NEAR and FAR_TERMS.
+
+#ifndef CULL_SHARED_GLSL
+#define CULL_SHARED_GLSL
+
+// MAX_GROUPS: the most light groups (the host's MAX_LIGHT_GROUPS; it refuses more).
+
+const uint BINS = 48u;  // budget bins: upper edges limit * 2^0 .. limit * 2^-47
+const uint SAMPLE = 4u; // a budget's first binning looks at every SAMPLE-th candidate
+
+// The share of a budget level 1 spends: half, or with the far field, which only level 2
+// builds (level 1 can only drop lights, and what it drops is no longer there for level 2 to
+// expand more cheaply), an eighth. Level 2 spends what level 1 left.
+// With the hierarchy, level 1 does nothing and level 2's walk may spend TREE_SHARE of the
+// budget on the nodes it leaves out; the lights of the leaves it opens get the rest.
+const float TREE_SHARE = 0.5;
+const uint TREE_TRIES = 4u;
+#if FAR_FIELD
+const float LEVEL1_SHARE = 0.125;
+#else
+const float LEVEL1_SHARE = 0.5;
+#endif
+
+// Order-preserving map of floats to uints, for atomicMin/atomicMax in shared memory.
+uint fkey(float f) {
+    uint b = floatBitsToUint(f);
+    return (b & 0x80000000u) != 0u ? ~b : b | 0x80000000u;
+}
+float unkey(uint k) {
+    return uintBitsToFloat((k & 0x80000000u) != 0u ? k & 0x7fffffffu : ~k);
+}
+
+// Per slice: box of points (0-5), of normals (6-11), material maxima (12-20), pixels (21),
+// smallest shininess (22), material minima of k_a (23-25) and k_d (26-28).
+const uint FIELDS = 29u;
+shared uint s_red[SLICES * FIELDS];
+#if SLICES > 1
+shared uint s_zmin, s_zmax;
+#endif
+shared uint s_bins[BINS];
+shared uint s_kept, s_offset, s_flags;
+shared float s_drop_limit;
+#if FAR_FIELD && CULL_LEVEL == 2
+const uint PARTS = FAR_TERMS;   // the far-field coefficients are reduced one channel at a time
+#else
+const uint PARTS = 9u;
+#endif
+shared float s_part[PARTS * WG];   // per invocation: its dropped A, D, S sums (or far terms)
+shared float s_far[3u * FAR_TERMS];
+shared uint s_far_count;
+shared uint s_nd, s_dm;   // far field: the tile's largest |n . (p - c)| and |p - c|
+shared float s_total[9];
+shared uint s_groups[MAX_GROUPS / 32u];   // level 2: the light groups this tile's lists touch
+// Pass A's verdicts as bits (kept or not), where they suffice for pass B (KEEP_WORDS: what the
+// device's shared memory leaves, set by the host).
+shared uint s_keep[KEEP_WORDS];
+shared uint s_scan[WG];   // pass B: kept entries before each invocation's block
+#if LIGHT_TREE && CULL_LEVEL == 2
+shared uint s_wave[2][TREE_WAVE];   // the walk's current and next wave of nodes
+shared uint s_wave_n[2];
+shared uint s_near[TREE_NEAR];      // the leaves it opened (hierarchy walk)
+shared uint s_near_n, s_walk_fail;
+shared float s_tree_far[3u * FAR_TERMS];
+#endif
+
+struct Bounds {
+    vec3 bmin, bmax, nmin, nmax, ka, kd, ks;
+    vec3 ka_min, kd_min;    // the dimmest material's (for lower bounds)
+    float nd, dm;           // far field: largest |n . (p - c)| and |p - c| over the pixels
+    float shininess;        // the smallest of the tile's materials
+    // Cones for the specular bound: the points' bounding sphere (centre c, radius rb), the
+    // directions to the viewer (axis v0, half-angle thv) and the normals (n0, thn).
+    vec3 c, v0, n0;
+    float rb, thv, thn;
+};
+
+const float PI = 3.14159265;
+
+#endif
