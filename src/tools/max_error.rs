@@ -40,7 +40,7 @@ use crate::frame::Frame;
 use crate::knob_error::{hdr_f16_error, needs_for, Needs};
 use crate::light_tree::{in_tree, Budget, Method};
 use crate::reference::{ReferenceImage, Surface};
-use crate::renderer::{RenderOptions, Renderer, Timings};
+use crate::renderer::{RenderOptions, RenderOutput, Renderer, Timings};
 use crate::scene::Scene;
 use crate::settings::{
     Culling, Hdr, Knobs, LightBudget, MaxError, Normals, Positions, Precision, RenderSettings,
@@ -490,6 +490,103 @@ pub fn choose_each(
         .collect())
 }
 
+/// The ledger pass over `frame`: every model any candidate needs, with what the inputs' own
+/// rounding may move each value by; the reference method's name and the lit pixels.
+fn ledger(
+    ctx: &Context,
+    frame: &Frame,
+    es: &[MaxError],
+    options: &PlanOptions<'_>,
+) -> (Vec<PixelLedger>, &'static str, f64) {
+    let (w, h) = (frame.width, frame.height);
+    let d = Knobs::default();
+    let lossy = [
+        Knobs {
+            normals: Normals::Oct16,
+            ..d
+        },
+        Knobs {
+            normals: Normals::Oct8,
+            ..d
+        },
+        Knobs {
+            positions: Positions::Depth,
+            ..d
+        },
+        Knobs {
+            precision: Precision::F16,
+            ..d
+        },
+    ];
+    let mut settings = CheckSettings::for_frame(frame);
+    settings.needs = lossy.iter().fold(Needs::NONE, |n, k| {
+        n.union(&needs_for(k, &frame.projection, w, h))
+    });
+    // And what the inputs' own rounding may move each value by, in f32 and f64.
+    settings.needs.rounding = true;
+    let held = frame.lights.iter().filter(|l| in_tree(l)).count() as f64;
+    // The tree may widen the exact value's interval by a quarter of the smallest E: the
+    // ledger is evaluated at the interval's ends, so a wider one only costs budget.
+    let (a, r) = es
+        .iter()
+        .map(|e| e.envelope())
+        .fold((f64::INFINITY, f64::INFINITY), |(a, r), (ea, er)| {
+            (a.min(ea), r.min(er))
+        });
+    let method = if held * (w as f64 * h as f64) > AUTO_TREE_WORK && a.is_finite() {
+        Method::Tree(Budget {
+            rel: r / 4.0,
+            abs: a / 4.0,
+        })
+    } else {
+        Method::Exact
+    };
+    let reference = reference_with(frame, &settings, method, options.progress, None);
+    let plan = crate::plan::Plan::for_frame(frame);
+    let batches = plan.light_batches(ctx, frame).count;
+    let ledger = ledger_pass(frame, &reference, &settings, batches);
+    let lit = reference
+        .pixels
+        .iter()
+        .filter(|p| matches!(p.surface, Surface::Fragment { .. }))
+        .count() as f64;
+    (ledger, reference.method.name(), lit)
+}
+
+/// Every format choice the knobs allow and its bytes per pixel (the plan depends on the
+/// precision alone: f64 lighting may leave the colour attachment out).
+fn format_choices(
+    frame: &Frame,
+    knobs: &Knobs,
+    precisions: &[Precision],
+    normals: &[Normals],
+    positions: &[Positions],
+    hdrs: &[Hdr],
+) -> Vec<(Knobs, f64)> {
+    let mut formats = Vec::new();
+    for &precision in precisions {
+        let mut f = frame.clone();
+        f.knobs.precision = precision;
+        let plan = crate::plan::Plan::for_frame(&f);
+        for &n in normals {
+            for &p in positions {
+                for &hd in hdrs {
+                    let k = Knobs {
+                        precision,
+                        normals: n,
+                        positions: p,
+                        hdr: hd,
+                        ..*knobs
+                    };
+                    let bytes = plan.gbuffer_bytes_per_pixel(&k) as f64 + output_bytes(hd);
+                    formats.push((k, bytes));
+                }
+            }
+        }
+    }
+    formats
+}
+
 /// What every `E`'s plan of one scene shares.
 struct Shared<'s> {
     scene: &'s Scene,
@@ -521,7 +618,6 @@ impl<'s> Shared<'s> {
         let base = &scene.render;
         // The planner renders candidate knobs: the scene's max_error is what it plans for.
         let frame = Frame::new(scene).with_knobs_as_given();
-        let (w, h) = (frame.width, frame.height);
 
         // Which values each knob may take: the device's precisions; one value where set
         // explicitly.
@@ -558,58 +654,7 @@ impl<'s> Shared<'s> {
             .map(|k| format!("{}={}", k.name, k.get(base)))
             .collect();
 
-        // The ledger pass: every model any candidate needs.
-        let d = Knobs::default();
-        let lossy = [
-            Knobs {
-                normals: Normals::Oct16,
-                ..d
-            },
-            Knobs {
-                normals: Normals::Oct8,
-                ..d
-            },
-            Knobs {
-                positions: Positions::Depth,
-                ..d
-            },
-            Knobs {
-                precision: Precision::F16,
-                ..d
-            },
-        ];
-        let mut settings = CheckSettings::for_frame(&frame);
-        settings.needs = lossy.iter().fold(Needs::NONE, |n, k| {
-            n.union(&needs_for(k, &frame.projection, w, h))
-        });
-        // And what the inputs' own rounding may move each value by, in f32 and f64.
-        settings.needs.rounding = true;
-        let held = frame.lights.iter().filter(|l| in_tree(l)).count() as f64;
-        // The tree may widen the exact value's interval by a quarter of the smallest E: the
-        // ledger is evaluated at the interval's ends, so a wider one only costs budget.
-        let (a, r) = es
-            .iter()
-            .map(|e| e.envelope())
-            .fold((f64::INFINITY, f64::INFINITY), |(a, r), (ea, er)| {
-                (a.min(ea), r.min(er))
-            });
-        let method = if held * (w as f64 * h as f64) > AUTO_TREE_WORK && a.is_finite() {
-            Method::Tree(Budget {
-                rel: r / 4.0,
-                abs: a / 4.0,
-            })
-        } else {
-            Method::Exact
-        };
-        let reference = reference_with(&frame, &settings, method, options.progress, None);
-        let plan = crate::plan::Plan::for_frame(&frame);
-        let batches = plan.light_batches(ctx, &frame).count;
-        let ledger = ledger_pass(&frame, &reference, &settings, batches);
-        let lit = reference
-            .pixels
-            .iter()
-            .filter(|p| matches!(p.surface, Surface::Fragment { .. }))
-            .count() as f64;
+        let (ledger, reference, lit) = ledger(ctx, &frame, es, options);
         let calibrating = |done: u64, total: u64| {
             if let Some(f) = options.stage {
                 f("calibrating the cost model (once per device)", done, total);
@@ -627,34 +672,19 @@ impl<'s> Shared<'s> {
         }
         let anchor = anchor(ctx, scene, &model, &tiles)?;
 
-        // Every format choice and its bytes per pixel (the plan depends on the precision
-        // alone: f64 lighting may leave the colour attachment out).
-        let mut formats = Vec::new();
-        for &precision in &precisions {
-            let mut f = frame.clone();
-            f.knobs.precision = precision;
-            let plan = crate::plan::Plan::for_frame(&f);
-            for &n in &normals {
-                for &p in &positions {
-                    for &hd in &hdrs {
-                        let k = Knobs {
-                            precision,
-                            normals: n,
-                            positions: p,
-                            hdr: hd,
-                            ..base.knobs
-                        };
-                        let bytes = plan.gbuffer_bytes_per_pixel(&k) as f64 + output_bytes(hd);
-                        formats.push((k, bytes));
-                    }
-                }
-            }
-        }
+        let formats = format_choices(
+            &frame,
+            &base.knobs,
+            &precisions,
+            &normals,
+            &positions,
+            &hdrs,
+        );
         Ok(Shared {
             scene,
             frame,
             ledger,
-            reference: reference.method.name(),
+            reference,
             lit,
             stage: options.stage,
             model,
@@ -669,200 +699,39 @@ impl<'s> Shared<'s> {
         })
     }
 
-    /// The plan for `e`.
+    /// The plan for `e`: every candidate's predicted time and ledger, then the ranking.
     fn choose(&self, ctx: &Context, e: MaxError) -> Result<Choice> {
         let base = &self.scene.render;
-        let frame = &self.frame;
-        let (w, h) = (frame.width, frame.height);
-        let (model, anchor) = (&self.model, &self.anchor);
-        let (a, r) = e.envelope();
-        let limits = limits(&self.ledger, e);
-        let ledger = &self.ledger;
-        let culling_explicit = self.culling_explicit;
+        let round = Round::new(self, e);
         // Brute force is a candidate unless culling was asked for; culling unless it was
         // ruled out.
-        let brute_ok = !culling_explicit || base.culling == Culling::None;
-        let cull_ok = base.culling != Culling::None || !culling_explicit;
-        let cull_mode = if culling_explicit && base.culling != Culling::None {
-            base.culling
-        } else {
-            Culling::Tiled
-        };
-        let lights = frame.non_ambient_lights() as f64;
-        let work = |bytes: f64| Workload {
-            scale_gbuffer: anchor.scale_gbuffer,
-            scale_lighting: anchor.scale_lighting,
-            tile_scale: anchor.tile_scale,
-            ..Workload::new(w as f64 * h as f64, self.lit, lights, bytes)
-        };
-
-        // Every format choice's ledger without culling.
-        let formats: Vec<(Knobs, Worst, f64)> = self
-            .formats
-            .iter()
-            .map(|&(k, bytes)| (k, worst(ledger, &limits, &k, None), bytes))
-            .collect();
-        let knobs_of = |f: &Knobs, pow, tile| Knobs { pow, tile, ..*f };
+        let brute_ok = !self.culling_explicit || base.culling == Culling::None;
+        let cull_ok = base.culling != Culling::None || !self.culling_explicit;
         let mut candidates: Vec<Candidate> = Vec::new();
-        // What every prediction rests on was measured: the calibration, the anchor, and (for
-        // culled candidates) the probe; their spreads widen the model's own resolution.
-        let noise = |probe_spread: f64| NOISE + model.spread + anchor.spread + probe_spread;
-        // `auto` resolving to brute force here is the scene's own culling, not a change.
-        let auto_brute = base.culling == Culling::Auto
-            && crate::plan::culling::auto_choice(frame) == Culling::None;
-        let candidate = |k: Knobs, culling, budget, pred: Prediction, wst: &Worst, u: f64| {
-            let culling = match (culling, auto_brute) {
-                (Culling::None, true) => Culling::Auto,
-                (c, _) => c,
-            };
-            let mut s = base.clone();
-            (s.knobs, s.culling, s.light_budget) = (k, culling, budget);
-            let changed = crate::settings::changed(base, &s);
-            Candidate {
-                knobs: k,
-                culling,
-                light_budget: budget,
-                label: if changed.is_empty() {
-                    "the scene's own knobs".into()
-                } else {
-                    changed.join(" ")
-                },
-                predicted: pred,
-                share: wst.share,
-                worst: wst.at,
-                shares: wst.shares,
-                source_max: wst.source_max,
-                keeps: wst.share <= 1.0,
-                changes: changed.len(),
-                noise: u,
-            }
-        };
         if brute_ok {
-            for (f, wst, bytes) in &formats {
-                for &pow in &self.pows {
-                    for &tile in &self.tiles {
-                        let k = knobs_of(f, pow, tile);
-                        let cfg = Config {
-                            precision: f.precision,
-                            pow,
-                            tile,
-                            culled: false,
-                        };
-                        if let Some(pred) = model.predict(&cfg, &work(*bytes)) {
-                            candidates.push(candidate(
-                                k,
-                                Culling::None,
-                                base.light_budget,
-                                pred,
-                                wst,
-                                noise(0.0),
-                            ));
-                        }
-                    }
-                }
-            }
+            round.brute_force(&mut candidates);
         }
-
-        // Culling: the f32 or f16 formats that leave it the largest share (the far field
-        // needs one of them), probed once on the frame itself where its pass could pay.
-        let mut probe = None;
-        let cullable = formats
-            .iter()
-            .filter(|(f, ..)| f.precision != Precision::F64 || culling_explicit)
-            .min_by(|x, y| x.1.share.total_cmp(&y.1.share));
-        if let (true, true, Some((f, wst, bytes))) = (cull_ok, lights > 0.0, cullable) {
-            let budget = if self.budget_explicit {
-                Some(base.light_budget)
-            } else if wst.share < 1.0 {
-                let s = (1.0 - wst.share) * (1.0 - MARGIN);
-                Some(if r > 0.0 {
-                    LightBudget::Relative(s * a, s * r)
-                } else {
-                    LightBudget::Error(s * a)
-                })
-            } else {
-                None
-            };
-            let best_brute = candidates
-                .iter()
-                .filter(|c| c.keeps)
-                .map(|c| c.predicted.total_ms)
-                .fold(f64::INFINITY, f64::min);
-            if let Some(budget) = budget {
-                let mut f_frame = frame.clone();
-                f_frame.culling = cull_mode;
-                f_frame.light_budget = budget;
-                f_frame.knobs = knobs_of(f, base.knobs.pow, base.knobs.tile);
-                let culled = |pow| Config {
-                    precision: f.precision,
-                    pow,
-                    tile: base.knobs.tile,
-                    culled: true,
-                };
-                let tiles = crate::plan::culling::cull_plan(&f_frame).map_or(0, |c| c.tiles());
-                let cull_work = Workload {
-                    tiles: tiles as f64,
-                    ..work(*bytes)
-                };
-                let pass = model
-                    .predict(&culled(base.knobs.pow), &cull_work)
-                    .map_or(0.0, |p| p.cull_ms);
-                // The culling pass alone costs more than the fastest brute-force frame: skip
-                // it.
-                if pass < best_brute || !brute_ok {
-                    if let Some(f) = self.stage {
-                        f("probing culling on the scene's frame", 0, 1);
-                    }
-                    let mut rd = Renderer::new(ctx)?;
-                    // Once to compile, then timed until steady (the fastest timing).
-                    let probed = (|| {
-                        rd.render_frame(ctx, &f_frame, &RenderOptions::default())?;
-                        let (mut best, spread) = fastest_rounds(
-                            1,
-                            |_| rd.render_frame(ctx, &f_frame, &RenderOptions::default()),
-                            |out| out.timings.as_ref().map_or(0.0, |t| t.image_ms()),
-                            |_| {},
-                        )?;
-                        Ok::<_, Error>((best.swap_remove(0), spread))
-                    })();
-                    rd.destroy(ctx);
-                    let (out, probe_spread) = probed?;
-                    let kept = mean_kept(&out);
-                    let cull_ms = out.timings.as_ref().map_or(pass, |t| t.cull_ms);
-                    probe = Some(Probe {
-                        light_error: budget.absolute().unwrap_or(f64::NAN),
-                        light_error_relative: budget.relative(),
-                        lights_per_pixel_mean: kept,
-                        measured_ms: out.timings.as_ref().map_or(f64::NAN, |t| t.image_ms()),
-                        spread: probe_spread,
-                    });
-                    let cull_wst = worst(ledger, &limits, f, Some(budget));
-                    for &pow in &self.pows {
-                        let k = knobs_of(f, pow, base.knobs.tile);
-                        let work = Workload { kept, ..cull_work };
-                        if let Some(mut pred) = model.predict(&culled(pow), &work) {
-                            // The probe measured this very culling pass.
-                            pred.total_ms += cull_ms - pred.cull_ms;
-                            pred.cull_ms = cull_ms;
-                            candidates.push(candidate(
-                                k,
-                                cull_mode,
-                                budget,
-                                pred,
-                                &cull_wst,
-                                noise(probe_spread),
-                            ));
-                        }
-                    }
-                }
-            }
-        }
+        let probe = match cull_ok && round.lights > 0.0 {
+            true => round.culled(ctx, brute_ok, &mut candidates)?,
+            false => None,
+        };
         if candidates.is_empty() {
             return Err(Error::Invalid(
                 "max_error: no configuration can run here (the explicit knobs leave none)".into(),
             ));
         }
+        self.rank(e, candidates, probe)
+    }
 
+    /// The choice among `candidates`: the fastest that keeps `e` (noise-aware, [`select`]),
+    /// the runners-up with why each lost, or the refusal.
+    fn rank(
+        &self,
+        e: MaxError,
+        candidates: Vec<Candidate>,
+        probe: Option<Probe>,
+    ) -> Result<Choice> {
+        let ledger = &self.ledger;
         let by_time =
             |x: &Candidate, y: &Candidate| x.predicted.total_ms.total_cmp(&y.predicted.total_ms);
         let mut keeping: Vec<&Candidate> = candidates.iter().filter(|c| c.keeps).collect();
@@ -940,6 +809,264 @@ impl<'s> Shared<'s> {
             candidates: candidates.len(),
         })
     }
+}
+
+/// One `E`'s planning: the limits its ledger is read against and what its candidates share.
+struct Round<'a, 's> {
+    shared: &'a Shared<'s>,
+    limits: Vec<DVec3>,
+    /// `E`'s absolute and relative envelope ([`MaxError::envelope`]).
+    envelope: (f64, f64),
+    /// Every format choice, its ledger without culling and its bytes per pixel.
+    formats: Vec<(Knobs, Worst, f64)>,
+    lights: f64,
+    /// `auto` resolving to brute force here is the scene's own culling, not a change.
+    auto_brute: bool,
+}
+
+impl<'a, 's> Round<'a, 's> {
+    fn new(shared: &'a Shared<'s>, e: MaxError) -> Round<'a, 's> {
+        let limits = limits(&shared.ledger, e);
+        let formats = shared
+            .formats
+            .iter()
+            .map(|&(k, bytes)| (k, worst(&shared.ledger, &limits, &k, None), bytes))
+            .collect();
+        let frame = &shared.frame;
+        Round {
+            shared,
+            limits,
+            envelope: e.envelope(),
+            formats,
+            lights: frame.non_ambient_lights() as f64,
+            auto_brute: shared.scene.render.culling == Culling::Auto
+                && crate::plan::culling::auto_choice(frame) == Culling::None,
+        }
+    }
+
+    /// The frame's work at `bytes` per pixel, scaled by what the anchor measured.
+    fn work(&self, bytes: f64) -> Workload {
+        let (frame, anchor) = (&self.shared.frame, &self.shared.anchor);
+        Workload {
+            scale_gbuffer: anchor.scale_gbuffer,
+            scale_lighting: anchor.scale_lighting,
+            tile_scale: anchor.tile_scale,
+            ..Workload::new(
+                frame.width as f64 * frame.height as f64,
+                self.shared.lit,
+                self.lights,
+                bytes,
+            )
+        }
+    }
+
+    /// What every prediction rests on was measured: the calibration, the anchor, and (for
+    /// culled candidates) the probe; their spreads widen the model's own resolution.
+    fn noise(&self, probe_spread: f64) -> f64 {
+        NOISE + self.shared.model.spread + self.shared.anchor.spread + probe_spread
+    }
+
+    fn candidate(
+        &self,
+        knobs: Knobs,
+        culling: Culling,
+        light_budget: LightBudget,
+        predicted: Prediction,
+        wst: &Worst,
+        noise: f64,
+    ) -> Candidate {
+        let base = &self.shared.scene.render;
+        let culling = match (culling, self.auto_brute) {
+            (Culling::None, true) => Culling::Auto,
+            (c, _) => c,
+        };
+        let mut s = base.clone();
+        (s.knobs, s.culling, s.light_budget) = (knobs, culling, light_budget);
+        let changed = crate::settings::changed(base, &s);
+        Candidate {
+            knobs,
+            culling,
+            light_budget,
+            label: if changed.is_empty() {
+                "the scene's own knobs".into()
+            } else {
+                changed.join(" ")
+            },
+            predicted,
+            share: wst.share,
+            worst: wst.at,
+            shares: wst.shares,
+            source_max: wst.source_max,
+            keeps: wst.share <= 1.0,
+            changes: changed.len(),
+            noise,
+        }
+    }
+
+    /// Every brute-force candidate: each format choice, `pow` and tile size.
+    fn brute_force(&self, out: &mut Vec<Candidate>) {
+        let base = &self.shared.scene.render;
+        for (f, wst, bytes) in &self.formats {
+            for &pow in &self.shared.pows {
+                for &tile in &self.shared.tiles {
+                    let cfg = Config {
+                        precision: f.precision,
+                        pow,
+                        tile,
+                        culled: false,
+                    };
+                    if let Some(pred) = self.shared.model.predict(&cfg, &self.work(*bytes)) {
+                        let k = Knobs { pow, tile, ..*f };
+                        let c = self.candidate(
+                            k,
+                            Culling::None,
+                            base.light_budget,
+                            pred,
+                            wst,
+                            self.noise(0.0),
+                        );
+                        out.push(c);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The light budget culling gets: the scene's where explicit, else what the format's
+    /// ledger leaves of `E` less the margin (`None`: it leaves nothing).
+    fn cull_budget(&self, wst: &Worst) -> Option<LightBudget> {
+        let (a, r) = self.envelope;
+        if self.shared.budget_explicit {
+            Some(self.shared.scene.render.light_budget)
+        } else if wst.share < 1.0 {
+            let s = (1.0 - wst.share) * (1.0 - MARGIN);
+            Some(if r > 0.0 {
+                LightBudget::Relative(s * a, s * r)
+            } else {
+                LightBudget::Error(s * a)
+            })
+        } else {
+            None
+        }
+    }
+
+    /// Culling: the f32 or f16 formats that leave it the largest share (the far field needs
+    /// one of them), probed once on the frame itself where its pass could pay; its
+    /// candidates go to `out`.
+    fn culled(
+        &self,
+        ctx: &Context,
+        brute_ok: bool,
+        out: &mut Vec<Candidate>,
+    ) -> Result<Option<Probe>> {
+        let shared = self.shared;
+        let base = &shared.scene.render;
+        let cull_mode = if shared.culling_explicit && base.culling != Culling::None {
+            base.culling
+        } else {
+            Culling::Tiled
+        };
+        let Some((f, wst, bytes)) = self
+            .formats
+            .iter()
+            .filter(|(f, ..)| f.precision != Precision::F64 || shared.culling_explicit)
+            .min_by(|x, y| x.1.share.total_cmp(&y.1.share))
+        else {
+            return Ok(None);
+        };
+        let Some(budget) = self.cull_budget(wst) else {
+            return Ok(None);
+        };
+        let best_brute = out
+            .iter()
+            .filter(|c| c.keeps)
+            .map(|c| c.predicted.total_ms)
+            .fold(f64::INFINITY, f64::min);
+        let mut f_frame = shared.frame.clone();
+        f_frame.culling = cull_mode;
+        f_frame.light_budget = budget;
+        f_frame.knobs = Knobs {
+            pow: base.knobs.pow,
+            tile: base.knobs.tile,
+            ..*f
+        };
+        let culled = |pow| Config {
+            precision: f.precision,
+            pow,
+            tile: base.knobs.tile,
+            culled: true,
+        };
+        let tiles = crate::plan::culling::cull_plan(&f_frame).map_or(0, |c| c.tiles());
+        let cull_work = Workload {
+            tiles: tiles as f64,
+            ..self.work(*bytes)
+        };
+        let pass = shared
+            .model
+            .predict(&culled(base.knobs.pow), &cull_work)
+            .map_or(0.0, |p| p.cull_ms);
+        // The culling pass alone costs more than the fastest brute-force frame: skip it.
+        if pass >= best_brute && brute_ok {
+            return Ok(None);
+        }
+        if let Some(f) = shared.stage {
+            f("probing culling on the scene's frame", 0, 1);
+        }
+        let (out_frame, probe_spread) = probe(ctx, &f_frame)?;
+        let kept = mean_kept(&out_frame);
+        let cull_ms = out_frame.timings.as_ref().map_or(pass, |t| t.cull_ms);
+        let probe = Probe {
+            light_error: budget.absolute().unwrap_or(f64::NAN),
+            light_error_relative: budget.relative(),
+            lights_per_pixel_mean: kept,
+            measured_ms: out_frame
+                .timings
+                .as_ref()
+                .map_or(f64::NAN, |t| t.image_ms()),
+            spread: probe_spread,
+        };
+        let cull_wst = worst(&shared.ledger, &self.limits, f, Some(budget));
+        for &pow in &shared.pows {
+            let k = Knobs {
+                pow,
+                tile: base.knobs.tile,
+                ..*f
+            };
+            let work = Workload { kept, ..cull_work };
+            if let Some(mut pred) = shared.model.predict(&culled(pow), &work) {
+                // The probe measured this very culling pass.
+                pred.total_ms += cull_ms - pred.cull_ms;
+                pred.cull_ms = cull_ms;
+                out.push(self.candidate(
+                    k,
+                    cull_mode,
+                    budget,
+                    pred,
+                    &cull_wst,
+                    self.noise(probe_spread),
+                ));
+            }
+        }
+        Ok(Some(probe))
+    }
+}
+
+/// `frame` rendered once to compile, then timed until steady: the fastest frame and the
+/// timings' relative spread.
+fn probe(ctx: &Context, frame: &Frame) -> Result<(RenderOutput, f64)> {
+    let mut rd = Renderer::new(ctx)?;
+    let probed = (|| {
+        rd.render_frame(ctx, frame, &RenderOptions::default())?;
+        let (mut best, spread) = fastest_rounds(
+            1,
+            |_| rd.render_frame(ctx, frame, &RenderOptions::default()),
+            |out| out.timings.as_ref().map_or(0.0, |t| t.image_ms()),
+            |_| {},
+        )?;
+        Ok::<_, Error>((best.swap_remove(0), spread))
+    })();
+    rd.destroy(ctx);
+    probed
 }
 
 /// The noise-aware choice among `keeping` (the candidates that keep `E`, fastest first):

@@ -47,6 +47,42 @@ pub enum Content<'a> {
     Picture(&'a Picture),
 }
 
+/// The swapchain image a frame's commands write, and the command buffer recording them.
+struct Target {
+    cmd: vk::CommandBuffer,
+    image: vk::Image,
+    extent: vk::Extent2D,
+    format: vk::Format,
+}
+
+/// The colour image's one mip level and layer.
+const WHOLE: vk::ImageSubresourceLayers = vk::ImageSubresourceLayers {
+    aspect_mask: vk::ImageAspectFlags::COLOR,
+    mip_level: 0,
+    base_array_layer: 0,
+    layer_count: 1,
+};
+
+/// Step 2: the swapchain image from `UNDEFINED` to `TRANSFER_DST_OPTIMAL`, at the transfer
+/// stage the acquire semaphore is waited at.
+fn to_dst(image: vk::Image) -> vk::ImageMemoryBarrier2<'static> {
+    barrier(
+        image,
+        (
+            vk::PipelineStageFlags2::ALL_TRANSFER,
+            vk::AccessFlags2::NONE,
+        ),
+        (
+            vk::PipelineStageFlags2::ALL_TRANSFER,
+            vk::AccessFlags2::TRANSFER_WRITE,
+        ),
+        (
+            vk::ImageLayout::UNDEFINED,
+            vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+        ),
+    )
+}
+
 /// One frame in flight's own objects.
 struct Slot {
     /// Command pool and buffer, and the fence its last frame signals.
@@ -237,122 +273,163 @@ impl Presenter {
         // The slot's previous frame completed (`begin` waited for it).
         let cmd = slot.commands.begin(ctx)?;
         let acquired = slot.acquired;
-
-        let d = &ctx.device;
-        let to_dst = barrier(
+        let target = Target {
+            cmd,
             image,
-            (
-                vk::PipelineStageFlags2::ALL_TRANSFER,
-                vk::AccessFlags2::NONE,
-            ),
-            (
-                vk::PipelineStageFlags2::ALL_TRANSFER,
-                vk::AccessFlags2::TRANSFER_WRITE,
-            ),
-            (
-                vk::ImageLayout::UNDEFINED,
-                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-            ),
-        );
-        let whole = vk::ImageSubresourceLayers::default()
-            .aspect_mask(vk::ImageAspectFlags::COLOR)
-            .layer_count(1);
+            extent,
+            format,
+        };
         match content {
-            Content::Lit { renderer, frame } => {
-                let want = crate::gpu::formats::formats(&frame.knobs)[2];
-                if self
-                    .hdr
-                    .as_ref()
-                    .is_none_or(|i| i.extent != extent || i.format != want)
-                {
-                    self.new_hdr(ctx, extent, want)?;
-                }
-                let Some(hdr) = &self.hdr else {
-                    return Err(Error::Invalid("no HDR image".into()));
-                };
-                renderer.record(
-                    ctx,
-                    frame,
-                    cmd,
-                    &HostImage {
-                        image: hdr.handle,
-                        view: hdr.view,
-                        format: hdr.format,
-                        extent,
-                        before: self.hdr_last,
-                        after: Access::TransferRead,
-                    },
-                )?;
-                self.hdr_last = Access::TransferRead;
-                let corner = [
-                    vk::Offset3D::default(),
-                    vk::Offset3D {
-                        x: extent.width as i32,
-                        y: extent.height as i32,
-                        z: 1,
-                    },
-                ];
-                let blit = vk::ImageBlit2::default()
-                    .src_subresource(whole)
-                    .src_offsets(corner)
-                    .dst_subresource(whole)
-                    .dst_offsets(corner);
-                let blits = [blit];
-                let info = vk::BlitImageInfo2::default()
-                    .src_image(hdr.handle)
-                    .src_image_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL)
-                    .dst_image(image)
-                    .dst_image_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
-                    .regions(&blits)
-                    .filter(vk::Filter::NEAREST);
-                // SAFETY: `cmd` is recording; both images are in the layouts named (the
-                // renderer's last barrier, `to_dst`), and the regions lie inside both.
-                unsafe {
-                    d.cmd_pipeline_barrier2(cmd, &dependency(&[to_dst]));
-                    d.cmd_blit_image2(cmd, &info);
-                }
-            }
-            Content::Picture(p) => {
-                if (p.width, p.height) != (extent.width, extent.height) {
-                    return Err(Error::Invalid(format!(
-                        "a {}x{} picture for a {}x{} window",
-                        p.width, p.height, extent.width, extent.height
-                    )));
-                }
-                let staging = &mut self.slots[self.current].staging;
-                if staging.as_ref().is_none_or(|b| b.size < pixels * 4) {
-                    replace(ctx, staging, "view picture staging", pixels * 4, true)?;
-                }
-                let Some(staging) = staging.as_mut() else {
-                    return Err(Error::Invalid("no staging buffer".into()));
-                };
-                let bgra = format == vk::Format::B8G8R8A8_SRGB;
-                let bytes: Vec<u8> = p
-                    .rgb
-                    .iter()
-                    .flat_map(|c| match bgra {
-                        true => [c[2], c[1], c[0], 255],
-                        false => [c[0], c[1], c[2], 255],
-                    })
-                    .collect();
-                // The bytes are already sRGB-encoded: a copy (unlike a blit) stores them as
-                // they are, and the sRGB image shows them as the PNG does.
-                staging.write(&bytes)?;
-                let region = [copy_region(extent)];
-                // SAFETY: `cmd` is recording; the host wrote the buffer before submission
-                // (made visible by the submit), the image is in TRANSFER_DST_OPTIMAL.
-                unsafe {
-                    d.cmd_pipeline_barrier2(cmd, &dependency(&[to_dst]));
-                    d.cmd_copy_buffer_to_image(
-                        cmd,
-                        staging.handle,
-                        image,
-                        vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                        &region,
-                    );
-                }
-            }
+            Content::Lit { renderer, frame } => self.record_lit(ctx, &target, renderer, frame)?,
+            Content::Picture(p) => self.record_picture(ctx, &target, p)?,
         }
+        self.record_to_present(ctx, &target, screenshot);
+        let waits = [vk::SemaphoreSubmitInfo::default()
+            .semaphore(acquired)
+            .stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)];
+        let signals = [vk::SemaphoreSubmitInfo::default()
+            .semaphore(rendered)
+            .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
+        let done = self.current;
+        self.slots[done].commands.submit(ctx, &waits, &signals)?;
+        if let Some(sc) = &self.swapchain {
+            self.stale |= sc.present(ctx, index)?;
+        }
+        self.current = (done + 1) % self.slots.len();
+        if !screenshot {
+            return Ok(None);
+        }
+        self.slots[done].commands.wait(ctx)?;
+        let Some(bytes) = self.shot.as_ref().and_then(Buffer::mapped) else {
+            return Err(Error::Invalid("the screenshot buffer is not mapped".into()));
+        };
+        let bgra = format == vk::Format::B8G8R8A8_SRGB;
+        let rgb = bytes[..(pixels * 4) as usize]
+            .chunks_exact(4)
+            .map(|t| match bgra {
+                true => [t[2], t[1], t[0]],
+                false => [t[0], t[1], t[2]],
+            })
+            .collect();
+        Ok(Some(rgb))
+    }
+
+    /// Steps 1 to 3: the renderer's passes into the HDR image, then its blit into the
+    /// swapchain image.
+    fn record_lit(
+        &mut self,
+        ctx: &Context,
+        t: &Target,
+        renderer: &mut Renderer,
+        frame: &Frame,
+    ) -> Result<()> {
+        let want = crate::gpu::formats::formats(&frame.knobs)[2];
+        if self
+            .hdr
+            .as_ref()
+            .is_none_or(|i| i.extent != t.extent || i.format != want)
+        {
+            self.new_hdr(ctx, t.extent, want)?;
+        }
+        let Some(hdr) = &self.hdr else {
+            return Err(Error::Invalid("no HDR image".into()));
+        };
+        renderer.record(
+            ctx,
+            frame,
+            t.cmd,
+            &HostImage {
+                image: hdr.handle,
+                view: hdr.view,
+                format: hdr.format,
+                extent: t.extent,
+                before: self.hdr_last,
+                after: Access::TransferRead,
+            },
+        )?;
+        self.hdr_last = Access::TransferRead;
+        let corner = [
+            vk::Offset3D::default(),
+            vk::Offset3D {
+                x: t.extent.width as i32,
+                y: t.extent.height as i32,
+                z: 1,
+            },
+        ];
+        let blit = vk::ImageBlit2::default()
+            .src_subresource(WHOLE)
+            .src_offsets(corner)
+            .dst_subresource(WHOLE)
+            .dst_offsets(corner);
+        let blits = [blit];
+        let info = vk::BlitImageInfo2::default()
+            .src_image(hdr.handle)
+            .src_image_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL)
+            .dst_image(t.image)
+            .dst_image_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+            .regions(&blits)
+            .filter(vk::Filter::NEAREST);
+        // SAFETY: `cmd` is recording; both images are in the layouts named (the renderer's
+        // last barrier, `to_dst`), and the regions lie inside both.
+        unsafe {
+            ctx.device
+                .cmd_pipeline_barrier2(t.cmd, &dependency(&[to_dst(t.image)]));
+            ctx.device.cmd_blit_image2(t.cmd, &info);
+        }
+        Ok(())
+    }
+
+    /// A picture made on the host, through the slot's staging buffer into the swapchain
+    /// image (in place of steps 1 and 3).
+    fn record_picture(&mut self, ctx: &Context, t: &Target, p: &Picture) -> Result<()> {
+        let extent = t.extent;
+        if (p.width, p.height) != (extent.width, extent.height) {
+            return Err(Error::Invalid(format!(
+                "a {}x{} picture for a {}x{} window",
+                p.width, p.height, extent.width, extent.height
+            )));
+        }
+        let bytes_needed = extent.width as u64 * extent.height as u64 * 4;
+        let staging = &mut self.slots[self.current].staging;
+        if staging.as_ref().is_none_or(|b| b.size < bytes_needed) {
+            replace(ctx, staging, "view picture staging", bytes_needed, true)?;
+        }
+        let Some(staging) = staging.as_mut() else {
+            return Err(Error::Invalid("no staging buffer".into()));
+        };
+        let bgra = t.format == vk::Format::B8G8R8A8_SRGB;
+        let bytes: Vec<u8> = p
+            .rgb
+            .iter()
+            .flat_map(|c| match bgra {
+                true => [c[2], c[1], c[0], 255],
+                false => [c[0], c[1], c[2], 255],
+            })
+            .collect();
+        // The bytes are already sRGB-encoded: a copy (unlike a blit) stores them as they
+        // are, and the sRGB image shows them as the PNG does.
+        staging.write(&bytes)?;
+        let region = [copy_region(extent)];
+        // SAFETY: `cmd` is recording; the host wrote the buffer before submission (made
+        // visible by the submit), the image is in TRANSFER_DST_OPTIMAL.
+        unsafe {
+            let d = &ctx.device;
+            d.cmd_pipeline_barrier2(t.cmd, &dependency(&[to_dst(t.image)]));
+            d.cmd_copy_buffer_to_image(
+                t.cmd,
+                staging.handle,
+                t.image,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &region,
+            );
+        }
+        Ok(())
+    }
+
+    /// Steps 4 and 5: for a screenshot the copy into the host buffer, then the barrier to
+    /// `PRESENT_SRC_KHR`.
+    fn record_to_present(&self, ctx: &Context, t: &Target, screenshot: bool) {
+        let (d, cmd, image) = (&ctx.device, t.cmd, t.image);
         let written = (
             vk::PipelineStageFlags2::ALL_TRANSFER,
             vk::AccessFlags2::TRANSFER_WRITE,
@@ -368,7 +445,7 @@ impl Presenter {
                     vk::ImageLayout::TRANSFER_DST_OPTIMAL,
                     vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
                 );
-                let region = [copy_region(extent)];
+                let region = [copy_region(t.extent)];
                 // The host reads the buffer after waiting for the fence.
                 let host = vk::MemoryBarrier2::default()
                     .src_stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)
@@ -419,34 +496,6 @@ impl Presenter {
                 }
             }
         }
-        let waits = [vk::SemaphoreSubmitInfo::default()
-            .semaphore(acquired)
-            .stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)];
-        let signals = [vk::SemaphoreSubmitInfo::default()
-            .semaphore(rendered)
-            .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
-        let done = self.current;
-        self.slots[done].commands.submit(ctx, &waits, &signals)?;
-        if let Some(sc) = &self.swapchain {
-            self.stale |= sc.present(ctx, index)?;
-        }
-        self.current = (done + 1) % self.slots.len();
-        if !screenshot {
-            return Ok(None);
-        }
-        self.slots[done].commands.wait(ctx)?;
-        let Some(bytes) = self.shot.as_ref().and_then(Buffer::mapped) else {
-            return Err(Error::Invalid("the screenshot buffer is not mapped".into()));
-        };
-        let bgra = format == vk::Format::B8G8R8A8_SRGB;
-        let rgb = bytes[..(pixels * 4) as usize]
-            .chunks_exact(4)
-            .map(|t| match bgra {
-                true => [t[2], t[1], t[0]],
-                false => [t[0], t[1], t[2]],
-            })
-            .collect();
-        Ok(Some(rgb))
     }
 
     fn new_hdr(&mut self, ctx: &Context, extent: vk::Extent2D, format: vk::Format) -> Result<()> {
