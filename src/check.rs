@@ -16,8 +16,8 @@ use crate::frame::Frame;
 use crate::knob_error::{hdr_f16_error, Needs};
 use crate::light_tree::{in_tree, Budget, LightSum, Method};
 use crate::metrics::{exact, within, ErrorStats, Ledger, Slack, Tolerance};
-use crate::reference::{render_reference_sampled, ReferenceImage};
-use crate::renderer::{render_frame, RenderOptions, RenderOutput};
+use crate::reference::{render_reference_sampled, RefPixel, ReferenceImage};
+use crate::renderer::{render_frame, GBuffer, RenderOptions, RenderOutput};
 use crate::scene::Scene;
 use crate::settings::MaxError;
 use crate::vk::Context;
@@ -670,15 +670,20 @@ pub fn compare_relit(
     sample: Option<&[bool]>,
     relights: &[Option<crate::light_tree::TreeSum>],
 ) -> CheckReport {
-    let eps_e2e = settings.eps_end_to_end;
     let w = frame.width;
-    let mut e2e = ErrorStats::default();
-    let mut sh = ErrorStats::default();
     // A broken shader fails every pixel: classify at most a few reference renders' worth.
     let budget = (8 * frame.width as u64 * frame.height as u64 * frame.lights.len().max(1) as u64)
         .max(10_000_000);
-    let mut classify_e2e = Classifier::new(settings.ulps_end_to_end, budget);
-    let mut classify_sh = Classifier::new(settings.ulps_shading, budget);
+    let mut cmp = Comparison {
+        frame,
+        settings,
+        ledger: LedgerRules::new(frame, out, settings.knob_scale),
+        classify_e2e: Classifier::new(settings.ulps_end_to_end, budget),
+        classify_sh: Classifier::new(settings.ulps_shading, budget),
+        e2e: ErrorStats::default(),
+        sh: ErrorStats::default(),
+        bound_max: reference.bound_max,
+    };
     let g = out.gbuffer.as_ref();
     let kept = settings.max_error.and_then(|e| {
         measured_against(frame, out, reference, sample, &[e])
@@ -696,12 +701,13 @@ pub fn compare_relit(
     let (mut lit, mut evaluated) = (0u64, 0u64);
     let plain_lights = frame.non_ambient_lights() as u64;
     let far_field = out.report.culling.is_some_and(|p| p.far_field);
-    let mut bound_max = reference.bound_max;
     let relit = frame.knobs.precision != crate::settings::Precision::F64;
-    let ledger = LedgerRules::new(frame, out, settings.knob_scale);
     for (i, (gpu, r)) in out.hdr.iter().zip(&reference.pixels).enumerate() {
-        let xy = (i as u32 % w, i as u32 / w);
-        let seed = i as u64;
+        let at = At {
+            xy: (i as u32 % w, i as u32 / w),
+            seed: i as u64,
+            gpu: *gpu,
+        };
         // What culling dropped here is at most `bound` (every term is >= 0): the culled value
         // may lie that far below the exact one.
         let bound = out.report.bound.as_ref().map_or(glam::DVec3::ZERO, |b| {
@@ -711,7 +717,7 @@ pub fn compare_relit(
         let culled = Slack {
             below: bound,
             above: if far_field { bound } else { glam::DVec3::ZERO },
-            saturation: ledger.saturation,
+            saturation: cmp.ledger.saturation,
         };
         if let Some(g) = g {
             if g.lit_per_fragment(i) {
@@ -729,101 +735,18 @@ pub fn compare_relit(
         if sample.is_some_and(|s| !s[i]) {
             continue;
         }
-        let failed_before = e2e.pixels_failed + sh.pixels_failed;
-        e2e.count_non_finite(*gpu);
+        let failed_before = cmp.e2e.pixels_failed + cmp.sh.pixels_failed;
         let ids = g.map(|g| g.ids[i]);
-        let same =
-            ids.is_none_or(|ids| ids[0] == r.object && (r.object == 0 || ids[1] == r.primitive));
-        // Where surfaces are closer in depth than the depth buffer resolves, the device may
-        // show any of them: compare with the one it shows.
-        let alternative = ids.and_then(|ids| {
-            r.alternatives
-                .iter()
-                .flatten()
-                .find(|a| a.object == ids[0] && a.primitive == ids[1])
-        });
-        let tol = settings.end_to_end;
-        if same {
-            let (l, slack) = ledger.end_to_end(&r.shaded, tol, culled);
-            e2e.ledger.record(&l);
-            if !e2e.compare_short(xy, *gpu, &r.shaded, tol, slack) {
-                let range = classify_e2e.surface_range(frame, &r.surface, eps_e2e, seed);
-                e2e.classify(range.map(|r| within(*gpu, &r, tol, slack)));
-            }
-        } else if let Some(alt) = alternative {
-            e2e.pixels_depth_ambiguous += 1;
-            // Out of tolerance of the nearest surface but showing one the depth buffer cannot
-            // separate from it: ill-conditioned (if it matches the one it shows).
-            let (_, near_slack) = ledger.end_to_end(&r.shaded, tol, culled);
-            let differs = !within(*gpu, &r.shaded, tol, near_slack);
-            let (l, slack) = ledger.end_to_end(&alt.shaded, tol, culled);
-            e2e.ledger.record(&l);
-            if e2e.compare_short(xy, *gpu, &alt.shaded, tol, slack) {
-                if differs {
-                    e2e.pixels_failed += 1;
-                    e2e.classify(Some(true));
-                }
-            } else {
-                let range = classify_e2e.surface_range(frame, &alt.surface, eps_e2e, seed);
-                e2e.classify(range.map(|r| within(*gpu, &r, tol, slack)));
-            }
-        } else {
-            e2e.exclude();
-        }
+        cmp.end_to_end(&at, r, ids, culled);
         // Shading only: relight the GPU's own G-buffer texel. Not with precision = "f64",
         // whose lighting never reads the f32 G-buffer (it rebuilds each surface in f64, and
         // end to end is then the whole comparison).
         if let (Some(g), Some(ids), true) = (g, ids, relit) {
-            if g.lit_per_fragment(i) {
-                let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
-                let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
-                let n = crate::math::normalize_or_zero(n);
-                let tol = settings.shading_only;
-                sh.count_non_finite(*gpu);
-                // A material id the scene does not have is a GPU error: a NaN reference fails.
-                // (`relights` holds the relight of every compared texel whose material exists.)
-                match (frame.materials.get(ids[2] as usize), relights[i]) {
-                    (Some(m), Some(t)) => {
-                        let (lights, model) = (&frame.lights, frame.specular);
-                        bound_max = bound_max.max(t.bound.max_element());
-                        let want = t.shaded;
-                        let (l, slack) = ledger.shading_only(&want, tol, culled, t.bound);
-                        sh.ledger.record(&l);
-                        if !sh.compare_short(xy, *gpu, &want, tol, slack) {
-                            let range = classify_sh.fragment_range(
-                                lights,
-                                m,
-                                p,
-                                n,
-                                model,
-                                settings.eps_shading,
-                                seed,
-                            );
-                            sh.classify(range.map(|r| within(*gpu, &r, tol, slack)));
-                        }
-                    }
-                    _ => {
-                        sh.compare(xy, *gpu, &exact(glam::DVec3::NAN), tol);
-                        sh.classify(Some(false));
-                    }
-                }
-            } else if ids[0] != 0 {
-                // Vertex-lit pixels are copied through the lighting pass unchanged (saturated
-                // at f32's largest value where their radiance overflowed).
-                // (With hdr = "f16", rounded to f16 on the way: the ledger's hdr term.)
-                let copied = g.color[i].map(crate::renderer::saturate_f32);
-                let c = exact(glam::Vec4::from(copied).truncate().as_dvec3());
-                let plain = Tolerance::plain(0.0, 0.0);
-                if glam::Vec4::from(*gpu).truncate() != glam::Vec4::from(copied).truncate() {
-                    let (l, slack) = ledger.copied(&c);
-                    sh.ledger.record(&l);
-                    if !sh.compare_short(xy, *gpu, &c, plain, slack) {
-                        sh.classify(Some(false));
-                    }
-                }
-            }
+            cmp.shading_only(&at, g, i, ids, relights[i], culled);
         }
-        if out.report.culling.is_some() && e2e.pixels_failed + sh.pixels_failed > failed_before {
+        if out.report.culling.is_some()
+            && cmp.e2e.pixels_failed + cmp.sh.pixels_failed > failed_before
+        {
             culling.bound_violations += 1;
         }
     }
@@ -835,6 +758,7 @@ pub fn compare_relit(
     });
     let limit = (pixels as f64 * settings.max_excluded_fraction).ceil() as u64;
     let limit = limit.max(4);
+    let (e2e, sh) = (cmp.e2e, cmp.sh);
     let pass = e2e.pixels_wrong == 0
         && sh.pixels_wrong == 0
         && e2e.nan_count == 0
@@ -859,10 +783,147 @@ pub fn compare_relit(
                 Method::Tree(b) => Some(b),
                 Method::Exact => None,
             },
-            bound_max,
+            bound_max: cmp.bound_max,
             evaluations_per_point: reference.evaluations as f64 / reference.shaded.max(1) as f64,
         },
         max_error: kept,
+    }
+}
+
+/// One compared pixel: where, its classifier seed and the GPU's value.
+struct At {
+    xy: (u32, u32),
+    seed: u64,
+    gpu: [f32; 4],
+}
+
+/// A comparison's running state: the rules, the classifiers and both statistics.
+struct Comparison<'a> {
+    frame: &'a Frame,
+    settings: &'a CheckSettings,
+    ledger: LedgerRules,
+    classify_e2e: Classifier,
+    classify_sh: Classifier,
+    e2e: ErrorStats,
+    sh: ErrorStats,
+    /// The largest enclosure half width of the reference and the relights.
+    bound_max: f64,
+}
+
+impl Comparison<'_> {
+    /// End to end: the GPU pixel against the reference surface it shows (`ids`: the
+    /// G-buffer's, where read back).
+    fn end_to_end(&mut self, at: &At, r: &RefPixel, ids: Option<[u32; 4]>, culled: Slack) {
+        let (frame, eps, tol) = (
+            self.frame,
+            self.settings.eps_end_to_end,
+            self.settings.end_to_end,
+        );
+        let (gpu, e2e) = (at.gpu, &mut self.e2e);
+        e2e.count_non_finite(gpu);
+        let same =
+            ids.is_none_or(|ids| ids[0] == r.object && (r.object == 0 || ids[1] == r.primitive));
+        // Where surfaces are closer in depth than the depth buffer resolves, the device may
+        // show any of them: compare with the one it shows.
+        let alternative = ids.and_then(|ids| {
+            r.alternatives
+                .iter()
+                .flatten()
+                .find(|a| a.object == ids[0] && a.primitive == ids[1])
+        });
+        if same {
+            let (l, slack) = self.ledger.end_to_end(&r.shaded, tol, culled);
+            e2e.ledger.record(&l);
+            if !e2e.compare_short(at.xy, gpu, &r.shaded, tol, slack) {
+                let range = self
+                    .classify_e2e
+                    .surface_range(frame, &r.surface, eps, at.seed);
+                e2e.classify(range.map(|r| within(gpu, &r, tol, slack)));
+            }
+        } else if let Some(alt) = alternative {
+            e2e.pixels_depth_ambiguous += 1;
+            // Out of tolerance of the nearest surface but showing one the depth buffer cannot
+            // separate from it: ill-conditioned (if it matches the one it shows).
+            let (_, near_slack) = self.ledger.end_to_end(&r.shaded, tol, culled);
+            let differs = !within(gpu, &r.shaded, tol, near_slack);
+            let (l, slack) = self.ledger.end_to_end(&alt.shaded, tol, culled);
+            e2e.ledger.record(&l);
+            if e2e.compare_short(at.xy, gpu, &alt.shaded, tol, slack) {
+                if differs {
+                    e2e.pixels_failed += 1;
+                    e2e.classify(Some(true));
+                }
+            } else {
+                let range = self
+                    .classify_e2e
+                    .surface_range(frame, &alt.surface, eps, at.seed);
+                e2e.classify(range.map(|r| within(gpu, &r, tol, slack)));
+            }
+        } else {
+            e2e.exclude();
+        }
+    }
+
+    /// Shading only: the GPU pixel against the relight of its own G-buffer texel `i`
+    /// (`relight`), or, for a vertex-lit pixel, against the colour it copied.
+    fn shading_only(
+        &mut self,
+        at: &At,
+        g: &GBuffer,
+        i: usize,
+        ids: [u32; 4],
+        relight: Option<crate::light_tree::TreeSum>,
+        culled: Slack,
+    ) {
+        let (frame, gpu, sh) = (self.frame, at.gpu, &mut self.sh);
+        if g.lit_per_fragment(i) {
+            let p = glam::Vec4::from(g.position[i]).truncate().as_dvec3();
+            let n = glam::Vec4::from(g.normal[i]).truncate().as_dvec3();
+            let n = crate::math::normalize_or_zero(n);
+            let tol = self.settings.shading_only;
+            sh.count_non_finite(gpu);
+            // A material id the scene does not have is a GPU error: a NaN reference fails.
+            // (`relights` holds the relight of every compared texel whose material exists.)
+            match (frame.materials.get(ids[2] as usize), relight) {
+                (Some(m), Some(t)) => {
+                    let (lights, model) = (&frame.lights, frame.specular);
+                    self.bound_max = self.bound_max.max(t.bound.max_element());
+                    let want = t.shaded;
+                    let (l, slack) = self.ledger.shading_only(&want, tol, culled, t.bound);
+                    sh.ledger.record(&l);
+                    if !sh.compare_short(at.xy, gpu, &want, tol, slack) {
+                        let range = self.classify_sh.fragment_range(
+                            lights,
+                            m,
+                            p,
+                            n,
+                            model,
+                            self.settings.eps_shading,
+                            at.seed,
+                        );
+                        sh.classify(range.map(|r| within(gpu, &r, tol, slack)));
+                    }
+                }
+                _ => {
+                    sh.compare(at.xy, gpu, &exact(glam::DVec3::NAN), tol);
+                    sh.classify(Some(false));
+                }
+            }
+        } else if ids[0] != 0 {
+            // Vertex-lit pixels are copied through the lighting pass unchanged (saturated at
+            // f32's largest value where their radiance overflowed).
+            // (With hdr = "f16", rounded to f16 on the way: the ledger's hdr term.)
+            let copied = g.color[i].map(crate::renderer::saturate_f32);
+            let c = exact(glam::Vec4::from(copied).truncate().as_dvec3());
+            let plain = Tolerance::plain(0.0, 0.0);
+            if glam::Vec4::from(gpu).truncate() != glam::Vec4::from(copied).truncate() {
+                let (l, slack) = self.ledger.copied(&c);
+                sh.ledger.record(&l);
+                if !sh.compare_short(at.xy, gpu, &c, plain, slack) {
+                    sh.classify(Some(false));
+                }
+            }
+        }
     }
 }
 

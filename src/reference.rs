@@ -187,75 +187,146 @@ pub fn render_reference_sampled(
     // Lights with a range are visited only where they reach (exactly the same sum); with the
     // tree, point lights without one through it.
     let sum = LightSum::new(&frame.lights, method);
-    let n_lights = frame.lights.len();
-    let views: Vec<(ViewObject, u64, f64)> = frame
+    let mut work = Work::default();
+    let views: Vec<ViewObject> = frame
         .objects
         .par_iter()
         .enumerate()
-        .map(|(k, o)| {
-            let position: Vec<DVec3> = o
-                .vertices
-                .iter()
-                .map(|v| o.model_view.transform_point3(v.position))
-                .collect();
-            let normal: Vec<DVec3> = o
-                .vertices
-                .iter()
-                .map(|v| normalize_or_zero(o.normal_matrix * v.normal))
-                .collect();
-            let scale: Vec<f64> = if needs.rounding {
-                o.vertices
-                    .iter()
-                    .map(|v| crate::knob_error::point_scale(&o.model_view, v.position))
-                    .collect()
-            } else {
-                Vec::new()
-            };
-            let (mut evals, mut bound) = (0, 0.0f64);
-            let color = if o.shading == ShadingModel::Phong {
-                Vec::new()
-            } else {
-                let m = &frame.materials[o.material];
-                (0..o.vertices.len())
-                    .map(|i| {
-                        let (p, n) = vertex_inputs(frame, k, i);
-                        // Of the knob models only the inputs' rounding acts on the vertex
-                        // stage's own lighting.
-                        let vertex_needs = Needs {
-                            rounding: needs.rounding,
-                            point_scale: scale.get(i).copied().unwrap_or(0.0),
-                            ..Needs::NONE
-                        };
-                        let t = sum.shade_with(m, p, n, frame.specular, eps, &vertex_needs);
-                        let (e, b) = cost(&t, n_lights);
-                        evals += e;
-                        bound = bound.max(b);
-                        saturated(t.shaded)
-                    })
-                    .collect()
-            };
-            let view = ViewObject {
-                position,
-                normal,
-                color,
-                scale,
-            };
-            (view, evals, bound)
+        .map(|(k, _)| view_object(frame, k, &sum, eps, needs))
+        .collect::<Vec<_>>()
+        .into_iter()
+        .map(|(v, w)| {
+            work.add(w);
+            v
         })
         .collect();
-    let (mut evaluations, mut bound_max) = (0u64, 0.0f64);
-    let mut shaded = 0u64;
-    for (o, v) in frame.objects.iter().zip(&views) {
-        evaluations += v.1;
-        bound_max = bound_max.max(v.2);
-        if o.shading != ShadingModel::Phong {
-            shaded += o.vertices.len() as u64;
-        }
+    let tris = triangles(frame, &views);
+    let background = crate::metrics::exact(frame.background);
+    let mut pixels = vec![
+        RefPixel {
+            object: 0,
+            primitive: 0,
+            shaded: background,
+            surface: Surface::Background,
+            alternatives: [None, None],
+        };
+        (w * h) as usize
+    ];
+    let scene = Rasterized {
+        frame,
+        sum: &sum,
+        views: &views,
+        tris: &tris,
+        eps,
+        needs,
+    };
+    let rows = pixels
+        .par_chunks_mut(w as usize)
+        .enumerate()
+        .map(|(y, row)| {
+            let work = scene.row(y as u32, row, sample);
+            rows_done(1);
+            work
+        })
+        .collect::<Vec<_>>();
+    for r in rows {
+        work.add(r);
     }
-    let views: Vec<ViewObject> = views.into_iter().map(|v| v.0).collect();
+    ReferenceImage {
+        width: w,
+        height: h,
+        pixels,
+        method,
+        bound_max: work.bound,
+        evaluations: work.evaluations,
+        shaded: work.shaded,
+    }
+}
 
+/// What shading cost and certified: light and node evaluations, the largest enclosure half
+/// width, the points shaded.
+#[derive(Clone, Copy, Default)]
+struct Work {
+    evaluations: u64,
+    bound: f64,
+    shaded: u64,
+}
+
+impl Work {
+    fn add(&mut self, o: Work) {
+        self.evaluations += o.evaluations;
+        self.bound = self.bound.max(o.bound);
+        self.shaded += o.shaded;
+    }
+}
+
+/// Object `k`'s vertices in view space, and, for a vertex-lit object, their colours (the
+/// vertex stage's lighting).
+fn view_object(
+    frame: &Frame,
+    k: usize,
+    sum: &LightSum,
+    eps: f64,
+    needs: &Needs,
+) -> (ViewObject, Work) {
+    let o = &frame.objects[k];
+    let position: Vec<DVec3> = o
+        .vertices
+        .iter()
+        .map(|v| o.model_view.transform_point3(v.position))
+        .collect();
+    let normal: Vec<DVec3> = o
+        .vertices
+        .iter()
+        .map(|v| normalize_or_zero(o.normal_matrix * v.normal))
+        .collect();
+    let scale: Vec<f64> = if needs.rounding {
+        o.vertices
+            .iter()
+            .map(|v| crate::knob_error::point_scale(&o.model_view, v.position))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut work = Work::default();
+    let color = if o.shading == ShadingModel::Phong {
+        Vec::new()
+    } else {
+        let m = &frame.materials[o.material];
+        work.shaded = o.vertices.len() as u64;
+        (0..o.vertices.len())
+            .map(|i| {
+                let (p, n) = vertex_inputs(frame, k, i);
+                // Of the knob models only the inputs' rounding acts on the vertex stage's
+                // own lighting.
+                let vertex_needs = Needs {
+                    rounding: needs.rounding,
+                    point_scale: scale.get(i).copied().unwrap_or(0.0),
+                    ..Needs::NONE
+                };
+                let t = sum.shade_with(m, p, n, frame.specular, eps, &vertex_needs);
+                let (e, b) = cost(&t, frame.lights.len());
+                work.evaluations += e;
+                work.bound = work.bound.max(b);
+                saturated(t.shaded)
+            })
+            .collect()
+    };
+    let view = ViewObject {
+        position,
+        normal,
+        color,
+        scale,
+    };
+    (view, work)
+}
+
+/// Every triangle set up for rasterization, in draw order, with the pixel rows and columns it
+/// may cover (all of them where a vertex lies behind the eye).
+fn triangles(frame: &Frame, views: &[ViewObject]) -> Vec<Tri> {
+    let (w, h) = (frame.width, frame.height);
     let mut tris = Vec::new();
-    for (k, (o, v)) in frame.objects.iter().zip(&views).enumerate() {
+    for (k, (o, v)) in frame.objects.iter().zip(views).enumerate() {
         for (t, idx) in o.triangles.iter().enumerate() {
             let clip = idx.map(|i| frame.projection * v.position[i as usize].extend(1.0));
             let mut owns = [true; 3];
@@ -286,102 +357,95 @@ pub fn render_reference_sampled(
             });
         }
     }
+    tris
+}
 
-    let background = crate::metrics::exact(frame.background);
-    let mut pixels = vec![
-        RefPixel {
-            object: 0,
-            primitive: 0,
-            shaded: background,
-            surface: Surface::Background,
-            alternatives: [None, None],
+/// What rasterizing and shading a row reads.
+struct Rasterized<'a> {
+    frame: &'a Frame,
+    sum: &'a LightSum<'a>,
+    views: &'a [ViewObject],
+    tris: &'a [Tri],
+    eps: f64,
+    needs: &'a Needs,
+}
+
+impl Rasterized<'_> {
+    /// Row `y`: the depth test over every triangle, then the visible surface (and up to two
+    /// within the depth resolution of it) shaded where `sample` wants the pixel.
+    fn row(&self, y: u32, row: &mut [RefPixel], sample: Option<&[bool]>) -> Work {
+        let (w, h) = (self.frame.width, self.frame.height);
+        let mut work = Work::default();
+        // Reversed-Z, as on the GPU: cleared to 0, nearer is larger.
+        let mut depth = vec![0.0f64; w as usize];
+        let mut hit: Vec<Option<(usize, DVec3)>> = vec![None; w as usize];
+        // Hits within the depth resolution of the best one so far (see DEPTH_AMBIGUITY_ULPS).
+        let mut near: Vec<Vec<(usize, DVec3, f64)>> = vec![Vec::new(); w as usize];
+        for (ti, t) in self.tris.iter().enumerate() {
+            if y < t.rows.0 || y > t.rows.1 {
+                continue;
+            }
+            for x in t.cols.0..=t.cols.1 {
+                let ndc = pixel_to_ndc(x, y, w, h);
+                let Some((b, z)) = cover(&t.clip, &t.owns, ndc) else {
+                    continue;
+                };
+                let xi = x as usize;
+                if z > depth[xi] {
+                    if let Some((pt, pb)) = hit[xi] {
+                        near[xi].push((pt, pb, depth[xi]));
+                    }
+                    depth[xi] = z;
+                    hit[xi] = Some((ti, b));
+                } else if hit[xi].is_some() && depth[xi] - z <= depth_tolerance(z) {
+                    near[xi].push((ti, b, z));
+                }
+            }
+        }
+        let shade = |ti: usize, b: DVec3| {
+            shade_pixel(
+                self.frame,
+                self.sum,
+                self.views,
+                &self.tris[ti],
+                b,
+                self.eps,
+                self.needs,
+            )
         };
-        (w * h) as usize
-    ];
-    let rows = pixels
-        .par_chunks_mut(w as usize)
-        .enumerate()
-        .map(|(y, row)| {
-            let (mut evals, mut bound, mut count) = (0u64, 0.0f64, 0u64);
-            let y = y as u32;
-            // Reversed-Z, as on the GPU: cleared to 0, nearer is larger.
-            let mut depth = vec![0.0f64; w as usize];
-            let mut hit: Vec<Option<(usize, DVec3)>> = vec![None; w as usize];
-            // Hits within the depth resolution of the best one so far (see DEPTH_AMBIGUITY_ULPS).
-            let mut near: Vec<Vec<(usize, DVec3, f64)>> = vec![Vec::new(); w as usize];
-            for (ti, t) in tris.iter().enumerate() {
-                if y < t.rows.0 || y > t.rows.1 {
-                    continue;
-                }
-                for x in t.cols.0..=t.cols.1 {
-                    let ndc = pixel_to_ndc(x, y, w, h);
-                    let Some((b, z)) = cover(&t.clip, &t.owns, ndc) else {
-                        continue;
-                    };
-                    let xi = x as usize;
-                    if z > depth[xi] {
-                        if let Some((pt, pb)) = hit[xi] {
-                            near[xi].push((pt, pb, depth[xi]));
-                        }
-                        depth[xi] = z;
-                        hit[xi] = Some((ti, b));
-                    } else if hit[xi].is_some() && depth[xi] - z <= depth_tolerance(z) {
-                        near[xi].push((ti, b, z));
-                    }
+        for (x, px) in row.iter_mut().enumerate() {
+            let wanted = sample.is_none_or(|s| s[y as usize * w as usize + x]);
+            if let (Some((ti, _)), false) = (hit[x], wanted) {
+                let t = &self.tris[ti];
+                px.object = t.object as u32 + 1;
+                px.primitive = t.primitive;
+                px.shaded = crate::metrics::exact(DVec3::NAN);
+                continue;
+            }
+            let Some((ti, b)) = hit[x] else { continue };
+            let (shaded, e, bd) = shade(ti, b);
+            *px = shaded;
+            work.evaluations += e;
+            work.bound = work.bound.max(bd);
+            work.shaded += (e > 0) as u64;
+            let tol = depth_tolerance(depth[x]);
+            let mut k = 0;
+            for &(at, ab, az) in &near[x] {
+                if k < 2 && depth[x] - az <= tol && at != ti {
+                    let (alt, e, bd) = shade(at, ab);
+                    work.evaluations += e;
+                    work.bound = work.bound.max(bd);
+                    px.alternatives[k] = Some(Alternative {
+                        object: alt.object,
+                        primitive: alt.primitive,
+                        shaded: alt.shaded,
+                        surface: alt.surface,
+                    });
+                    k += 1;
                 }
             }
-            for (x, px) in row.iter_mut().enumerate() {
-                let wanted = sample.is_none_or(|s| s[y as usize * w as usize + x]);
-                if let (Some((ti, _)), false) = (hit[x], wanted) {
-                    let t = &tris[ti];
-                    px.object = t.object as u32 + 1;
-                    px.primitive = t.primitive;
-                    px.shaded = crate::metrics::exact(DVec3::NAN);
-                    continue;
-                }
-                if let Some((ti, b)) = hit[x] {
-                    let (shaded, e, bd) =
-                        shade_pixel(frame, &sum, &views, &tris[ti], b, eps, needs);
-                    *px = shaded;
-                    evals += e;
-                    bound = bound.max(bd);
-                    count += (e > 0) as u64;
-                    let tol = depth_tolerance(depth[x]);
-                    let mut k = 0;
-                    for &(at, ab, az) in &near[x] {
-                        if k < 2 && depth[x] - az <= tol && at != ti {
-                            let (alt, e, bd) =
-                                shade_pixel(frame, &sum, &views, &tris[at], ab, eps, needs);
-                            evals += e;
-                            bound = bound.max(bd);
-                            px.alternatives[k] = Some(Alternative {
-                                object: alt.object,
-                                primitive: alt.primitive,
-                                shaded: alt.shaded,
-                                surface: alt.surface,
-                            });
-                            k += 1;
-                        }
-                    }
-                }
-            }
-            rows_done(1);
-            (evals, bound, count)
-        })
-        .collect::<Vec<_>>();
-    for (e, b, c) in rows {
-        evaluations += e;
-        bound_max = bound_max.max(b);
-        shaded += c;
-    }
-    ReferenceImage {
-        width: w,
-        height: h,
-        pixels,
-        method,
-        bound_max,
-        evaluations,
-        shaded,
+        }
+        work
     }
 }
 

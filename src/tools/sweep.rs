@@ -469,64 +469,13 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
                 .into(),
         ));
     }
-    let base = scene.render.clone();
     let identity = FrameIdentity::new(ctx, scene);
     let (mut configs, same_frames) = distinct_configurations(ctx, scene, &options.sets)?;
     let mut ids: Vec<String> = configs.iter().map(|c| identity.of(c)).collect();
     // max_error's choices first: each is a row (or marks the row it equals).
     let mut picks = Vec::new();
     if !options.max_errors.is_empty() {
-        if let Some(p) = options.progress {
-            p(0, configs.len(), "max_error: planning");
-        }
-        let n = configs.len();
-        let stage = |what: &str, done: u64, total: u64| {
-            if let Some(p) = options.progress {
-                let steps = match total > 1 {
-                    true => format!(" ({done}/{total})"),
-                    false => String::new(),
-                };
-                p(0, n, &format!("max_error: {what}{steps}"));
-            }
-        };
-        let plan = PlanOptions {
-            cache: options.cache.clone(),
-            recalibrate: options.recalibrate,
-            progress: None,
-            stage: Some(&stage),
-        };
-        let choices = choose_each(ctx, scene, &options.max_errors, &plan)?;
-        for (&asked, choice) in options.max_errors.iter().zip(choices) {
-            let mut pick = Pick {
-                asked,
-                row: None,
-                kept: false,
-                predicted_ms: f64::NAN,
-                refused: None,
-                fastest_meeting: None,
-                ratio: f64::NAN,
-                tolerance: f64::NAN,
-                level: f64::NAN,
-            };
-            match choice {
-                Ok(c) => {
-                    let s = c.apply(scene).render;
-                    // The row that makes the same frame, if one does.
-                    let id = identity.of(&s);
-                    let row = ids.iter().position(|x| *x == id).unwrap_or_else(|| {
-                        configs.push(s);
-                        ids.push(id);
-                        configs.len() - 1
-                    });
-                    (pick.row, pick.kept) = (Some(row), c.kept);
-                    pick.predicted_ms = c.chosen.predicted.total_ms;
-                }
-                // An E no configuration keeps: the sweep goes on and says so.
-                Err(Error::Invalid(m)) => pick.refused = Some(m),
-                Err(e) => return Err(e),
-            }
-            picks.push(pick);
-        }
+        picks = max_error_picks(ctx, scene, options, &identity, &mut configs, &mut ids)?;
     }
     let total = configs.len();
     let say = |done: usize, what: &str| {
@@ -558,6 +507,12 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
             None => None,
         };
         let reference = reference_for(&frame, &settings, None, mask.as_deref());
+        let against = Against {
+            settings: &settings,
+            reference: &reference,
+            mask: mask.as_deref(),
+            max_errors: &options.max_errors,
+        };
         // First each configuration's error (its first render also compiles its pipelines and
         // touches its images), then the timed renders in rounds over every configuration, so
         // that a slow spell of this shared machine spreads over all of them rather than
@@ -565,35 +520,9 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
         let mut rows = Vec::with_capacity(total);
         let mut frames = Vec::with_capacity(total);
         for (i, config) in configs.iter().enumerate() {
-            let label = label(&base, config);
+            let label = label(&scene.render, config);
             say(i, &format!("error: {label}"));
-            let mut s = scene.clone();
-            s.render = config.clone();
-            s.validate("sweep configuration")?;
-            let f = Frame::new(&s).with_knobs_as_given();
-            let row = r.render_frame(ctx, &f, &read_gbuffer()).map(|out| {
-                let c = compare_to(&f, &out, &settings, &reference, mask.as_deref());
-                let es = &options.max_errors;
-                let measured = measured_against(&f, &out, &reference, mask.as_deref(), es);
-                SweepRow {
-                    shares: es
-                        .iter()
-                        .zip(measured)
-                        .map(|(&e, m)| (e, m.measured_share_max))
-                        .collect(),
-                    ..error_row(&c)
-                }
-            });
-            let mut row = match row {
-                Ok(row) => row,
-                // A configuration the device cannot run is a row that says why, not the end
-                // of the sweep.
-                Err(e @ (Error::Limit(_) | Error::NoVulkan(_))) => SweepRow {
-                    error: Some(e.to_string()),
-                    ..Default::default()
-                },
-                Err(e) => return Err(e),
-            };
+            let (mut row, f) = error_of(ctx, &mut r, scene, config, &against)?;
             row.label = label;
             row.default = i == 0;
             row.max_error = picks
@@ -601,11 +530,7 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
                 .filter(|p| p.row == Some(i))
                 .map(|p| p.asked)
                 .collect();
-            row.knobs = KNOBS.iter().map(|k| (k.name, k.get(config))).collect();
-            let plan = crate::plan::Plan::for_frame(&f);
-            row.gbuffer_bytes_per_pixel = plan.gbuffer_bytes_per_pixel(&config.knobs);
-            row.output_bytes_per_pixel = crate::gpu::formats::hdr_bytes_per_pixel(&config.knobs);
-            frames.push(row.error.is_none().then_some(f));
+            frames.push(f);
             rows.push(row);
         }
         let mut times: Vec<[Vec<f64>; 4]> = vec![Default::default(); total];
@@ -614,21 +539,7 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
                 total,
                 &format!("timing, round {} of {}", round + 1, options.repeats),
             );
-            for (f, t) in frames.iter().zip(times.iter_mut()) {
-                let Some(f) = f else { continue };
-                let out = r.render_frame(ctx, f, &RenderOptions::default())?;
-                if let Some(tm) = &out.timings {
-                    let x = [
-                        tm.image_ms(),
-                        tm.gbuffer_ms,
-                        tm.cull_ms,
-                        tm.lighting_total_ms(),
-                    ];
-                    for (v, x) in t.iter_mut().zip(x) {
-                        v.push(x);
-                    }
-                }
-            }
+            time_round(ctx, &mut r, &frames, &mut times)?;
         }
         for (row, [total, gbuffer, cull, lighting]) in rows.iter_mut().zip(times) {
             row.gpu_ms = Spread::of(total);
@@ -671,6 +582,149 @@ pub fn sweep(ctx: &Context, scene: &Scene, options: &SweepOptions<'_>) -> Result
     })();
     r.destroy(ctx);
     result
+}
+
+/// Each `max_error`'s plan: the row of the configuration it chose, added to `configs` (and
+/// its identity to `ids`) unless a row already makes the same frame.
+fn max_error_picks(
+    ctx: &Context,
+    scene: &Scene,
+    options: &SweepOptions<'_>,
+    identity: &FrameIdentity<'_>,
+    configs: &mut Vec<RenderSettings>,
+    ids: &mut Vec<String>,
+) -> Result<Vec<Pick>> {
+    if let Some(p) = options.progress {
+        p(0, configs.len(), "max_error: planning");
+    }
+    let n = configs.len();
+    let stage = |what: &str, done: u64, total: u64| {
+        if let Some(p) = options.progress {
+            let steps = match total > 1 {
+                true => format!(" ({done}/{total})"),
+                false => String::new(),
+            };
+            p(0, n, &format!("max_error: {what}{steps}"));
+        }
+    };
+    let plan = PlanOptions {
+        cache: options.cache.clone(),
+        recalibrate: options.recalibrate,
+        progress: None,
+        stage: Some(&stage),
+    };
+    let choices = choose_each(ctx, scene, &options.max_errors, &plan)?;
+    let mut picks = Vec::new();
+    for (&asked, choice) in options.max_errors.iter().zip(choices) {
+        let mut pick = Pick {
+            asked,
+            row: None,
+            kept: false,
+            predicted_ms: f64::NAN,
+            refused: None,
+            fastest_meeting: None,
+            ratio: f64::NAN,
+            tolerance: f64::NAN,
+            level: f64::NAN,
+        };
+        match choice {
+            Ok(c) => {
+                let s = c.apply(scene).render;
+                // The row that makes the same frame, if one does.
+                let id = identity.of(&s);
+                let row = ids.iter().position(|x| *x == id).unwrap_or_else(|| {
+                    configs.push(s);
+                    ids.push(id);
+                    configs.len() - 1
+                });
+                (pick.row, pick.kept) = (Some(row), c.kept);
+                pick.predicted_ms = c.chosen.predicted.total_ms;
+            }
+            // An E no configuration keeps: the sweep goes on and says so.
+            Err(Error::Invalid(m)) => pick.refused = Some(m),
+            Err(e) => return Err(e),
+        }
+        picks.push(pick);
+    }
+    Ok(picks)
+}
+
+/// What every row is compared against: the one reference, its pixels and the `E`s.
+struct Against<'a> {
+    settings: &'a CheckSettings,
+    reference: &'a crate::reference::ReferenceImage,
+    mask: Option<&'a [bool]>,
+    max_errors: &'a [MaxError],
+}
+
+/// One configuration's row (its error columns, knobs and bytes) and its frame for the timed
+/// rounds (`None`: the device cannot run it, and the row says why).
+fn error_of(
+    ctx: &Context,
+    r: &mut Renderer,
+    scene: &Scene,
+    config: &RenderSettings,
+    against: &Against<'_>,
+) -> Result<(SweepRow, Option<Frame>)> {
+    let mut s = scene.clone();
+    s.render = config.clone();
+    s.validate("sweep configuration")?;
+    let f = Frame::new(&s).with_knobs_as_given();
+    let (mask, es) = (against.mask, against.max_errors);
+    let row = r.render_frame(ctx, &f, &read_gbuffer()).map(|out| {
+        let c = compare_to(&f, &out, against.settings, against.reference, mask);
+        let measured = measured_against(&f, &out, against.reference, mask, es);
+        SweepRow {
+            shares: es
+                .iter()
+                .zip(measured)
+                .map(|(&e, m)| (e, m.measured_share_max))
+                .collect(),
+            ..error_row(&c)
+        }
+    });
+    let mut row = match row {
+        Ok(row) => row,
+        // A configuration the device cannot run is a row that says why, not the end of the
+        // sweep.
+        Err(e @ (Error::Limit(_) | Error::NoVulkan(_))) => SweepRow {
+            error: Some(e.to_string()),
+            ..Default::default()
+        },
+        Err(e) => return Err(e),
+    };
+    row.knobs = KNOBS.iter().map(|k| (k.name, k.get(config))).collect();
+    let plan = crate::plan::Plan::for_frame(&f);
+    row.gbuffer_bytes_per_pixel = plan.gbuffer_bytes_per_pixel(&config.knobs);
+    row.output_bytes_per_pixel = crate::gpu::formats::hdr_bytes_per_pixel(&config.knobs);
+    let runs = row.error.is_none();
+    Ok((row, runs.then_some(f)))
+}
+
+/// One timed round: every frame that runs rendered once, its image, G-buffer, culling and
+/// lighting times added to its `times`.
+fn time_round(
+    ctx: &Context,
+    r: &mut Renderer,
+    frames: &[Option<Frame>],
+    times: &mut [[Vec<f64>; 4]],
+) -> Result<()> {
+    for (f, t) in frames.iter().zip(times.iter_mut()) {
+        let Some(f) = f else { continue };
+        let out = r.render_frame(ctx, f, &RenderOptions::default())?;
+        if let Some(tm) = &out.timings {
+            let x = [
+                tm.image_ms(),
+                tm.gbuffer_ms,
+                tm.cull_ms,
+                tm.lighting_total_ms(),
+            ];
+            for (v, x) in t.iter_mut().zip(x) {
+                v.push(x);
+            }
+        }
+    }
+    Ok(())
 }
 
 fn read_gbuffer() -> RenderOptions {
