@@ -105,13 +105,13 @@ fn all_variants() -> Vec<(Shader, Vec<u32>)> {
 
 /// The pass a shader belongs to, and that pass's table.
 fn table_of(shader: Shader) -> (&'static str, &'static [Binding]) {
-    use deferred_phong::passes::{culling, gbuffer, lighting};
+    use deferred_phong::passes::{culling, gbuffer, lighting, lighting_culled, lighting_f64};
     match shader {
         Shader::GBufferVert | Shader::GBufferFrag => ("gbuffer", &gbuffer::BINDINGS),
         Shader::CullLevel1 | Shader::CullLevel2 => ("culling", &culling::BINDINGS),
-        Shader::Lighting | Shader::LightingF64 | Shader::LightingCulled => {
-            ("lighting", &lighting::BINDINGS)
-        }
+        Shader::Lighting => ("lighting", &lighting::BINDINGS),
+        Shader::LightingF64 => ("lighting f64", &lighting_f64::BINDINGS),
+        Shader::LightingCulled => ("lighting culled", &lighting_culled::BINDINGS),
     }
 }
 
@@ -154,7 +154,13 @@ fn every_variant_declares_exactly_its_pass_table() {
             used.insert((pass, number), true);
         }
     }
-    for shader in [Shader::GBufferVert, Shader::CullLevel1, Shader::Lighting] {
+    for shader in [
+        Shader::GBufferVert,
+        Shader::CullLevel1,
+        Shader::Lighting,
+        Shader::LightingF64,
+        Shader::LightingCulled,
+    ] {
         let (pass, table) = table_of(shader);
         for b in table {
             assert!(

@@ -1,117 +1,120 @@
-//! The lighting pass's culled variant (glsl/lighting_culled.comp; the many-lights part,
-//! docs/many-lights.md): its bindings after the brute-force pass's nine (windows 1-11 of the
-//! lights, the culling pass's outputs), their uses, and its dispatches, one per group of
-//! LIGHT_WINDOWS batches over the tiles' light lists.
+//! The lighting pass over the tiles' light lists (glsl/lighting_culled.comp; the many-lights
+//! part, docs/many-lights.md), where the frame culls: one dispatch per group of LIGHT_WINDOWS
+//! batches, the first over every tile, the others indirect over the tiles culling listed for
+//! the group. Its set is the brute-force pass's nine bindings (lighting.rs), windows 1-11 of
+//! the lights, the culling pass's outputs and, in f64, the f64 scene (lighting_f64.rs).
 
 use ash::vk;
+use gpu_allocator::MemoryLocation;
 
-use super::{CullBuffers, FrameIo};
+use super::{CullBuffers, FrameIo, Pass, Recorder};
 use crate::error::{Error, Result};
 use crate::gpu::layout::{LightingPush, LIGHT_WINDOWS};
-use crate::plan::CullPlan;
-use crate::vk::descriptors::Descriptor;
-use crate::vk::{Access, Buffer, Use};
+use crate::plan::passes::PassId;
+use crate::plan::{CullPlan, Shader};
+use crate::settings::Precision;
+use crate::vk::descriptors::{Binding, Descriptor, PassLayout};
+use crate::vk::pipelines::PipelineCache;
+use crate::vk::{Access, Buffer, Context, Use};
 
-/// The blocks of windows 1-11 (binding 6 is window 0, the brute-force pass's batch).
-const WINDOWS: [&str; 11] = [
-    "LightWindow1",
-    "LightWindow2",
-    "LightWindow3",
-    "LightWindow4",
-    "LightWindow5",
-    "LightWindow6",
-    "LightWindow7",
-    "LightWindow8",
-    "LightWindow9",
-    "LightWindow10",
-    "LightWindow11",
+/// The culled pass's set, in the order its descriptors are written: the brute-force nine
+/// (binding 6, `LightBatch`, is window 0), windows 1-11 (every window is written, so every
+/// dynamic offset is valid), the culling pass's outputs, the f64 scene.
+pub const BINDINGS: [Binding; 31] = [
+    Binding::image(0, "g_position"),
+    Binding::image(1, "g_normal"),
+    Binding::image(2, "g_ids"),
+    Binding::image(3, "g_color"),
+    Binding::image(4, "out_hdr"),
+    Binding::storage(5, "Materials"),
+    Binding::uniform_dynamic(6, "LightBatch"),
+    Binding::uniform(7, "FrameBlock"),
+    Binding::storage(30, "GObjects"),
+    Binding::uniform_dynamic(13, "LightWindow1"),
+    Binding::uniform_dynamic(14, "LightWindow2"),
+    Binding::uniform_dynamic(15, "LightWindow3"),
+    Binding::uniform_dynamic(16, "LightWindow4"),
+    Binding::uniform_dynamic(17, "LightWindow5"),
+    Binding::uniform_dynamic(18, "LightWindow6"),
+    Binding::uniform_dynamic(19, "LightWindow7"),
+    Binding::uniform_dynamic(20, "LightWindow8"),
+    Binding::uniform_dynamic(21, "LightWindow9"),
+    Binding::uniform_dynamic(22, "LightWindow10"),
+    Binding::uniform_dynamic(23, "LightWindow11"),
+    Binding::storage(24, "Work"),        // per light group, the tiles it lights
+    Binding::storage(9, "Tiles"),        // tile records
+    Binding::storage(10, "Lists"),       // light lists
+    Binding::image(11, "cluster_image"), // cluster (slice) per pixel
+    Binding::image(12, "bound_image"),   // bound and lights evaluated
+    Binding::storage(31, "Far"),         // far-field expansions
+    Binding::storage(25, "Objects64"),
+    Binding::storage(26, "Vertices64"),
+    Binding::storage(27, "Indices"),
+    Binding::storage(28, "Lights64"),
+    Binding::storage(29, "Materials64"),
 ];
-const _: () = assert!(WINDOWS.len() == LIGHT_WINDOWS as usize - 1);
+const _: () = assert!(LIGHT_WINDOWS == 12, "BINDINGS lists windows 1-11");
 
-/// Windows 1-11, then bindings 24, 9-12 and 31 (the table's order): this frame's culling
-/// buffers, or, in a frame that does not cull, stand-ins (the 1x1 cluster and bound images of
-/// its targets, a 16-byte buffer), never what an earlier frame left.
-pub(super) fn descriptors(
-    io: &FrameIo<'_>,
-    stand_in: &Buffer,
-    batch_bytes: u64,
-) -> Result<Vec<(&'static str, Descriptor)>> {
-    let g = io.gbuffer;
-    let img = |v: vk::ImageView| Descriptor::StorageImage(v);
-    let mut d: Vec<(&'static str, Descriptor)> = WINDOWS
-        .iter()
-        .map(|&w| (w, Descriptor::Buffer(io.scene.lights.handle(), batch_bytes)))
-        .collect();
-    if let Some((_, b)) = io.culling {
-        let (Some(tiles), Some(lists), Some(work), Some(far)) =
-            (&b.tiles, &b.lists, &b.work, &b.far)
-        else {
-            return Err(Error::Internal("culling buffers missing".into()));
-        };
-        let whole = |b: vk::Buffer| Descriptor::Buffer(b, vk::WHOLE_SIZE);
-        d.extend([
-            ("Work", whole(work.handle)),
-            ("Tiles", whole(tiles.handle)),
-            ("Lists", whole(lists.handle)),
-            ("cluster_image", img(g.cluster.view)),
-            ("bound_image", img(g.bound.view)),
-            ("Far", whole(far.handle)),
-        ]);
-    } else {
-        let none = Descriptor::Buffer(stand_in.handle, vk::WHOLE_SIZE);
-        d.extend([
-            ("Work", none),
-            ("Tiles", none),
-            ("Lists", none),
-            ("cluster_image", img(g.cluster.view)),
-            ("bound_image", img(g.bound.view)),
-            ("Far", none),
-        ]);
-    }
-    Ok(d)
+/// The culled lighting pass: its layout, this frame's pipeline, and what the f64 bindings
+/// point at in an f32 or f16 frame.
+pub struct CulledLightingPass {
+    layout: PassLayout,
+    pipeline: vk::Pipeline,
+    /// Every binding is written every frame, never left pointing at a buffer that has since
+    /// been destroyed ([`PassLayout::write`] says why): outside f64 the f64 scene's bindings
+    /// point here.
+    stand_in: Buffer,
 }
 
-/// What the culled variant reads and writes besides the brute-force pass's uses.
-pub(super) fn uses(io: &FrameIo<'_>) -> Vec<Use> {
-    let mut u = Vec::new();
-    if let Some((_, b)) = io.culling {
-        for buf in [&b.tiles, &b.lists, &b.far].into_iter().flatten() {
-            u.push(Use::buffer(buf.handle, Access::ComputeShaderRead));
+impl CulledLightingPass {
+    pub fn new(ctx: &Context) -> Result<CulledLightingPass> {
+        let push = std::mem::size_of::<LightingPush>() as u32;
+        let compute = vk::ShaderStageFlags::COMPUTE;
+        let mut layout =
+            PassLayout::new(ctx, "lighting culled", &BINDINGS, compute, (compute, push))?;
+        let stand_in = Buffer::new(
+            ctx,
+            "lighting culled f64 stand-in",
+            16,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuOnly,
+        );
+        match stand_in {
+            Ok(stand_in) => Ok(CulledLightingPass {
+                layout,
+                pipeline: vk::Pipeline::null(),
+                stand_in,
+            }),
+            Err(e) => {
+                layout.destroy(ctx);
+                Err(e)
+            }
         }
-        if let Some(w) = &b.work {
-            u.push(Use::buffer(w.handle, Access::IndirectAndComputeRead));
-        }
-        u.push(Use::image(
-            &io.gbuffer.cluster.r(),
-            Access::ComputeShaderRead,
-        ));
-        u.push(Use::image(
-            &io.gbuffer.bound.r(),
-            Access::ComputeShaderWrite,
-        ));
     }
-    u
+}
+
+/// The culling pass's outputs this frame, or the error a frame that culls without them is.
+fn culled<'a>(io: &FrameIo<'a>) -> Result<(CullPlan, &'a CullBuffers)> {
+    io.culling.ok_or_else(|| {
+        Error::Internal("the culled lighting runs in a frame that does not cull".into())
+    })
 }
 
 /// One dispatch of the culled lighting: the dynamic offsets of its windows, its push
 /// constants, and where its workgroups come from.
-pub(super) struct Dispatch {
-    pub offsets: Vec<u32>,
-    pub push: LightingPush,
+struct Dispatch {
+    offsets: Vec<u32>,
+    push: LightingPush,
     /// `None`: one workgroup per level-2 tile; `Some((buffer, offset))`: the indirect
     /// arguments the culling pass wrote for this group.
-    pub indirect: Option<(vk::Buffer, u64)>,
+    indirect: Option<(vk::Buffer, u64)>,
 }
 
 /// One dispatch per group of LIGHT_WINDOWS batches: the first over every tile, the others
 /// indirect, over the tiles culling listed for the group. Windows past the last batch are
 /// bound to the last one (a valid range) and never read: no list entry reaches them. Each
 /// dispatch after the first adds to the output the one before it wrote.
-pub(super) fn dispatches(
-    io: &FrameIo<'_>,
-    plan: &CullPlan,
-    cull: &CullBuffers,
-) -> Result<Vec<Dispatch>> {
+fn dispatches(io: &FrameIo<'_>, plan: &CullPlan, cull: &CullBuffers) -> Result<Vec<Dispatch>> {
     let b = io.batches;
     let offset = |batch: u32| (batch.min(b.count - 1) as u64 * b.stride) as u32;
     let Some(work) = &cull.work else {
@@ -138,4 +141,102 @@ pub(super) fn dispatches(
             indirect: (k > 0).then_some((work.handle, 16 * k as u64)),
         })
         .collect())
+}
+
+impl Pass for CulledLightingPass {
+    fn id(&self) -> PassId {
+        PassId::LightingCulled
+    }
+
+    fn prepare(
+        &mut self,
+        ctx: &Context,
+        cache: &mut PipelineCache,
+        io: &FrameIo<'_>,
+    ) -> Result<()> {
+        if !crate::plan::passes::runs(io.passes, self.id()) {
+            return Ok(());
+        }
+        let v = io.variant(|s| s == Shader::LightingCulled)?;
+        self.pipeline = cache.compute(ctx, v.file, &v.defines, self.layout.pipeline_layout)?;
+        let (_, b) = culled(io)?;
+        let (Some(tiles), Some(lists), Some(work), Some(far)) =
+            (&b.tiles, &b.lists, &b.work, &b.far)
+        else {
+            return Err(Error::Internal("culling buffers missing".into()));
+        };
+        let (g, img) = (io.gbuffer, Descriptor::StorageImage);
+        let whole = |b: vk::Buffer| Descriptor::Buffer(b, vk::WHOLE_SIZE);
+        let mut d = super::lighting::descriptors(io);
+        let batch_bytes = io.batches.per_batch as u64 * io.batches.record.bytes();
+        let window = Descriptor::Buffer(io.scene.lights.handle(), batch_bytes);
+        d.extend(BINDINGS[9..20].iter().map(|w| (w.name, window)));
+        d.extend([
+            ("Work", whole(work.handle)),
+            ("Tiles", whole(tiles.handle)),
+            ("Lists", whole(lists.handle)),
+            ("cluster_image", img(g.cluster.view)),
+            ("bound_image", img(g.bound.view)),
+            ("Far", whole(far.handle)),
+        ]);
+        let f64_mode = io.frame.knobs.precision == Precision::F64;
+        d.extend(
+            super::lighting_f64::scene64(io.scene).map(|(name, b)| match f64_mode {
+                true => (name, whole(b)),
+                false => (name, whole(self.stand_in.handle)),
+            }),
+        );
+        self.layout.write(ctx, &d)
+    }
+
+    fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
+        let mut u = super::lighting::uses(io);
+        let Some((_, b)) = io.culling else {
+            return u;
+        };
+        for buf in [&b.tiles, &b.lists, &b.far].into_iter().flatten() {
+            u.push(Use::buffer(buf.handle, Access::ComputeShaderRead));
+        }
+        if let Some(w) = &b.work {
+            u.push(Use::buffer(w.handle, Access::IndirectAndComputeRead));
+        }
+        let g = io.gbuffer;
+        u.push(Use::image(&g.cluster.r(), Access::ComputeShaderRead));
+        u.push(Use::image(&g.bound.r(), Access::ComputeShaderWrite));
+        if io.frame.knobs.precision == Precision::F64 {
+            let read = Access::ComputeShaderRead;
+            u.extend(super::lighting_f64::scene64(io.scene).map(|(_, b)| Use::buffer(b, read)));
+        }
+        u
+    }
+
+    fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) -> Result<()> {
+        let (plan, cull) = culled(io)?;
+        for (k, d) in dispatches(io, &plan, cull)?.iter().enumerate() {
+            if k > 0 {
+                // The previous dispatch's sums must land before this one adds to them.
+                rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
+            }
+            super::lighting::bind(rec, &self.layout, self.pipeline, &d.offsets, &d.push);
+            let (device, cmd) = (&rec.ctx.device, rec.cmd);
+            match d.indirect {
+                // SAFETY: `cmd` is recording with the pipeline and set bound just above.
+                None => unsafe { device.cmd_dispatch(cmd, plan.level2.0, plan.level2.1, 1) },
+                // SAFETY: as above; `args` has INDIRECT_BUFFER usage and holds a
+                // VkDispatchIndirectCommand at `at` (written by the culling pass, declared as
+                // read by this pass).
+                Some((args, at)) => unsafe { device.cmd_dispatch_indirect(cmd, args, at) },
+            }
+        }
+        Ok(())
+    }
+
+    fn destroy(&mut self, ctx: &Context) {
+        self.layout.destroy(ctx);
+        self.stand_in.destroy(ctx);
+    }
+
+    fn repeatable(&self) -> bool {
+        true
+    }
 }

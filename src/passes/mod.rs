@@ -28,14 +28,16 @@ use crate::vk::{Access, Context, ImageRef, Tracker, Use};
 pub mod culling;
 pub mod gbuffer;
 pub mod lighting;
-mod lighting_culled;
-mod lighting_f64;
+pub mod lighting_culled;
+pub mod lighting_f64;
 pub mod readback;
 pub mod upload;
 
 pub use culling::{CullBuffers, CullPass};
 pub use gbuffer::{GBufferPass, GBufferTargets};
 pub use lighting::LightingPass;
+pub use lighting_culled::CulledLightingPass;
+pub use lighting_f64::F64LightingPass;
 pub use readback::{ReadbackBuffers, ReadbackPass};
 pub use upload::{SceneBuffers, UploadPass};
 
@@ -95,9 +97,9 @@ impl Recorder<'_> {
 pub trait Pass {
     /// Which pass it is (the plan decides by it whether the pass runs).
     fn id(&self) -> PassId;
-    /// The name its timestamps and debug labels carry.
+    /// The name its timestamp span carries ([`PassId::span`]).
     fn name(&self) -> &'static str {
-        self.id().name()
+        self.id().span()
     }
     /// Fetch (or build, the first time) the pipeline variant for `io.defines`, and point the
     /// descriptors at this frame's resources. Records nothing.

@@ -17,28 +17,46 @@ pub enum PassId {
     Upload,
     GBuffer,
     Culling,
+    /// Brute force (glsl/lighting.comp): the core frame's.
     Lighting,
+    /// Over the tiles' light lists (glsl/lighting_culled.comp), where the frame culls.
+    LightingCulled,
+    /// In f64 (glsl/lighting_f64.comp), for `precision = "f64"` without culling.
+    LightingF64,
     Readback,
 }
 
 impl PassId {
     /// Every pass, in the order a frame runs them.
-    pub const ALL: [PassId; 5] = [
+    pub const ALL: [PassId; 7] = [
         PassId::Upload,
         PassId::GBuffer,
         PassId::Culling,
         PassId::Lighting,
+        PassId::LightingCulled,
+        PassId::LightingF64,
         PassId::Readback,
     ];
 
-    /// The name its timestamps, debug labels and `plan` carry.
+    /// The name `plan` and the debug labels carry.
     pub fn name(self) -> &'static str {
         match self {
             PassId::Upload => "upload",
             PassId::GBuffer => "gbuffer",
             PassId::Culling => "culling",
             PassId::Lighting => "lighting",
+            PassId::LightingCulled => "lighting culled",
+            PassId::LightingF64 => "lighting f64",
             PassId::Readback => "readback",
+        }
+    }
+
+    /// The name of its timestamp span: every lighting variant's is "lighting" (at most one
+    /// runs in a frame, and `Timings::lighting_ms` is the frame's lighting whichever it is).
+    pub fn span(self) -> &'static str {
+        match self {
+            PassId::Lighting | PassId::LightingCulled | PassId::LightingF64 => "lighting",
+            other => other.name(),
         }
     }
 }
@@ -80,16 +98,44 @@ pub fn decide(
     cull: Option<&CullPlan>,
     batches: &LightBatches,
 ) -> Vec<PassDecision> {
-    let dispatches = match (plan.lighting_pass, cull) {
-        (false, _) => "nothing lit per fragment: the raster pass writes the output".to_string(),
-        (true, Some(_)) => format!(
-            "{} dispatch(es) over the tile lists ({} lights per group of uniform-buffer windows)",
-            batches.groups(),
-            LIGHT_WINDOWS * batches.per_batch
+    let f64_lighting = frame.knobs.precision == crate::settings::Precision::F64;
+    let unlit = "nothing lit per fragment: the raster pass writes the output";
+    // Each lighting variant: whether it runs, and why (or which variant runs instead).
+    let brute = match (plan.lighting_pass, cull, f64_lighting) {
+        (false, ..) => (false, unlit.to_string()),
+        (true, Some(_), _) => (false, "the frame culls: lighting culled runs".into()),
+        (true, None, true) => (false, "precision = \"f64\": lighting f64 runs".into()),
+        (true, None, false) => (
+            true,
+            format!(
+                "{} dispatch(es), one per batch of {} lights",
+                batches.count, batches.per_batch
+            ),
         ),
-        (true, None) => format!(
-            "{} dispatch(es), one per batch of {} lights",
-            batches.count, batches.per_batch
+    };
+    let culled = match (plan.lighting_pass, cull) {
+        (false, _) => (false, unlit.to_string()),
+        (true, None) => (false, "the frame does not cull".into()),
+        (true, Some(_)) => (
+            true,
+            format!(
+                "{} dispatch(es) over the tile lists ({} lights per group of uniform-buffer \
+                 windows)",
+                batches.groups(),
+                LIGHT_WINDOWS * batches.per_batch
+            ),
+        ),
+    };
+    let in_f64 = match (plan.lighting_pass, cull, f64_lighting) {
+        (false, ..) => (false, unlit.to_string()),
+        (true, Some(_), _) => (false, "the frame culls: lighting culled runs".into()),
+        (true, None, false) => (false, "precision is not f64".into()),
+        (true, None, true) => (
+            true,
+            format!(
+                "{} dispatch(es), one per batch of {} lights, in f64",
+                batches.count, batches.per_batch
+            ),
         ),
     };
     let d = |pass, runs, why: String, image_time| PassDecision {
@@ -107,7 +153,9 @@ pub fn decide(
             culling_reason(frame, plan, cull),
             true,
         ),
-        d(PassId::Lighting, plan.lighting_pass, dispatches, true),
+        d(PassId::Lighting, brute.0, brute.1, true),
+        d(PassId::LightingCulled, culled.0, culled.1, true),
+        d(PassId::LightingF64, in_f64.0, in_f64.1, true),
         d(
             PassId::Readback,
             true,

@@ -181,11 +181,13 @@ impl Renderer {
             )));
         }
         // The frame's pass list, in the order the passes run.
-        let builders: [PassBuilder; 5] = [
+        let builders: [PassBuilder; 7] = [
             |_| Ok(Box::new(UploadPass)),
             |ctx| Ok(Box::new(GBufferPass::new(ctx)?)),
             |ctx| Ok(Box::new(CullPass::new(ctx)?)),
             |ctx| Ok(Box::new(LightingPass::new(ctx)?)),
+            |ctx| Ok(Box::new(CulledLightingPass::new(ctx)?)),
+            |ctx| Ok(Box::new(F64LightingPass::new(ctx)?)),
             |_| Ok(Box::new(ReadbackPass)),
         ];
         let commands = FrameCommands::new(ctx, "frame commands")?;
@@ -540,9 +542,9 @@ impl Renderer {
         Ok(())
     }
 
-    /// The names of the passes, in the order a frame runs them (their timestamp spans).
+    /// The names of the passes, in the order a frame runs them ([`crate::plan::passes::PassId::name`]).
     pub fn pass_names(&self) -> Vec<&'static str> {
-        self.slots[0].passes.iter().map(|p| p.name()).collect()
+        self.slots[0].passes.iter().map(|p| p.id().name()).collect()
     }
 
     pub fn stats(&self) -> RendererStats {

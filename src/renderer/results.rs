@@ -79,7 +79,7 @@ impl Timings {
         };
         let image = passes
             .iter()
-            .filter(|s| decisions.iter().any(|d| d.pass.name() == s.name && d.image_time))
+            .filter(|s| decisions.iter().any(|d| d.pass.span() == s.name && d.image_time))
             .map(|s| s.ms)
             .sum::<f64>()
             + 0.0;
