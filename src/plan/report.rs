@@ -69,14 +69,6 @@ impl Shader {
             (false, _) => Shader::Lighting,
         }
     }
-
-    /// Whether it is one of the lighting pass's shaders.
-    pub fn is_lighting(self) -> bool {
-        matches!(
-            self,
-            Shader::Lighting | Shader::LightingF64 | Shader::LightingCulled
-        )
-    }
 }
 
 /// One shader a frame compiles: which, its file, its label (the culling levels share a
