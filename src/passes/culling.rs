@@ -24,7 +24,57 @@ use crate::gpu::layout::*;
 use crate::plan::{CullPlan, Shader};
 use crate::vk::descriptors::{Binding, Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
-use crate::vk::{Access, Buffer, Context, Use};
+use crate::vk::{Access, Buffer, Context, Image, Use};
+
+/// A culled frame's culling, for the passes: its plan, the buffers (this frame in flight's)
+/// and the per-pixel images.
+#[derive(Clone, Copy)]
+pub struct CullIo<'a> {
+    pub plan: CullPlan,
+    pub buffers: &'a CullBuffers,
+    pub targets: &'a CullTargets,
+}
+
+/// The per-pixel images culling and the culled lighting write: the depth slice each pixel is
+/// in, and the certified bound of what culling dropped (rgb) with the lights evaluated (a),
+/// 20 bytes per pixel. Made on the first frame that culls, `capacity` pixels on each side
+/// like the G-buffer, and kept (a frame renders into their top-left corner).
+pub struct CullTargets {
+    pub capacity: vk::Extent2D,
+    pub cluster: Image,
+    pub bound: Image,
+}
+
+impl CullTargets {
+    pub fn new(ctx: &Context, capacity: vk::Extent2D) -> Result<CullTargets> {
+        use crate::gpu::formats::{BOUND_FORMAT, CLUSTER_FORMAT};
+        let storage = vk::ImageUsageFlags::STORAGE;
+        let mut cluster = Image::new(ctx, "cull cluster", CLUSTER_FORMAT, capacity, storage)?;
+        let read = storage | vk::ImageUsageFlags::TRANSFER_SRC;
+        match Image::new(ctx, "cull bound", BOUND_FORMAT, capacity, read) {
+            Ok(bound) => Ok(CullTargets {
+                capacity,
+                cluster,
+                bound,
+            }),
+            Err(e) => {
+                cluster.destroy(ctx);
+                Err(e)
+            }
+        }
+    }
+
+    /// Whether they cover `extent`.
+    pub fn covers(&self, extent: vk::Extent2D) -> bool {
+        self.capacity.width >= extent.width && self.capacity.height >= extent.height
+    }
+
+    /// Destroy in reverse creation order.
+    pub fn destroy(&mut self, ctx: &Context) {
+        self.bound.destroy(ctx);
+        self.cluster.destroy(ctx);
+    }
+}
 
 /// The buffers culling writes and the lighting pass reads, kept across frames.
 #[derive(Default)]
@@ -221,7 +271,12 @@ impl Pass for CullPass {
         cache: &mut PipelineCache,
         io: &FrameIo<'_>,
     ) -> Result<()> {
-        let Some((_, b)) = io.culling else {
+        let Some(CullIo {
+            buffers: b,
+            targets: t,
+            ..
+        }) = io.culling
+        else {
             return Ok(());
         };
         let pl = self.layout.pipeline_layout;
@@ -254,7 +309,7 @@ impl Pass for CullPass {
                 ("Tiles", whole(tiles.handle)),
                 ("Lists", whole(lists.handle)),
                 ("Counters", whole(counters.handle)),
-                ("cluster_image", img(g.cluster.view)),
+                ("cluster_image", img(t.cluster.view)),
                 ("Work", whole(work.handle)),
                 ("AllRuns", whole(io.scene.light_runs.handle())),
                 ("ListRuns", whole(runs.handle)),
@@ -266,13 +321,18 @@ impl Pass for CullPass {
     }
 
     fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
-        let Some((_, b)) = io.culling else {
+        let Some(CullIo {
+            buffers: b,
+            targets: t,
+            ..
+        }) = io.culling
+        else {
             return Vec::new();
         };
         let g = io.gbuffer;
         let read = Access::ComputeShaderRead;
         let mut u = super::uses_of(&[g.position.r(), g.normal.r(), g.ids.r()], read);
-        u.push(Use::image(&g.cluster.r(), Access::ComputeShaderWrite));
+        u.push(Use::image(&t.cluster.r(), Access::ComputeShaderWrite));
         u.extend([
             Use::buffer(io.scene.materials.handle(), read),
             Use::buffer(io.scene.objects.handle(), read),
@@ -295,7 +355,9 @@ impl Pass for CullPass {
 
     fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) -> Result<()> {
         let missing = || crate::Error::Internal("the culling pass runs without its buffers".into());
-        let (plan, b) = io.culling.ok_or_else(missing)?;
+        let CullIo {
+            plan, buffers: b, ..
+        } = io.culling.ok_or_else(missing)?;
         let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs)) =
             (&b.tiles, &b.lists, &b.counters, &b.work, &b.list_runs)
         else {

@@ -25,17 +25,12 @@ pub struct GBufferTargets {
     /// Whether the vertex-lit colour is an attachment (the plan's `vertex_lighting`); without
     /// it `color` is a 1x1 image that only keeps the lighting pass's binding 3 valid.
     pub has_color: bool,
-    /// Whether the frame culls: the cluster and bound images are full size only then (1x1
-    /// otherwise: no pass binds them; 20 bytes per pixel).
-    pub has_cull: bool,
     pub position: Image,
     pub normal: Image,
     pub ids: Image,
     pub color: Image,
     pub depth: Image,
     pub hdr: Image,
-    pub cluster: Image,
-    pub bound: Image,
 }
 
 impl GBufferTargets {
@@ -44,7 +39,6 @@ impl GBufferTargets {
         capacity: vk::Extent2D,
         formats: [vk::Format; 3],
         has_color: bool,
-        has_cull: bool,
     ) -> Result<Self> {
         let color_usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
             | vk::ImageUsageFlags::STORAGE
@@ -56,7 +50,6 @@ impl GBufferTargets {
             height: 1,
         };
         let color_extent = if has_color { capacity } else { one };
-        let cull_extent = if has_cull { capacity } else { one };
         let specs = [
             ("gbuffer position", formats[0], color_usage, capacity),
             ("gbuffer normal", formats[1], color_usage, capacity),
@@ -71,18 +64,6 @@ impl GBufferTargets {
             // A colour attachment too: where nothing is lit per fragment the raster pass
             // writes it (the plan's DIRECT_OUTPUT).
             ("hdr output", formats[2], color_usage, capacity),
-            (
-                "cull cluster",
-                CLUSTER_FORMAT,
-                vk::ImageUsageFlags::STORAGE,
-                cull_extent,
-            ),
-            (
-                "cull bound",
-                BOUND_FORMAT,
-                vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
-                cull_extent,
-            ),
         ];
         for (name, format, usage, extent) in specs {
             match Image::new(ctx, name, format, extent, usage) {
@@ -104,15 +85,12 @@ impl GBufferTargets {
             capacity,
             formats,
             has_color,
-            has_cull,
             position: next()?,
             normal: next()?,
             ids: next()?,
             color: next()?,
             depth: next()?,
             hdr: next()?,
-            cluster: next()?,
-            bound: next()?,
         })
     }
 
@@ -129,8 +107,6 @@ impl GBufferTargets {
     /// Destroy in reverse creation order.
     pub fn destroy(&mut self, ctx: &Context) {
         for i in [
-            &mut self.bound,
-            &mut self.cluster,
             &mut self.hdr,
             &mut self.depth,
             &mut self.color,

@@ -7,7 +7,7 @@
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
-use super::{CullBuffers, FrameIo, Pass, Recorder};
+use super::{CullBuffers, CullIo, FrameIo, Pass, Recorder};
 use crate::error::{Error, Result};
 use crate::gpu::layout::{LightingPush, LIGHT_WINDOWS};
 use crate::plan::passes::PassId;
@@ -94,7 +94,7 @@ impl CulledLightingPass {
 }
 
 /// The culling pass's outputs this frame, or the error a frame that culls without them is.
-fn culled<'a>(io: &FrameIo<'a>) -> Result<(CullPlan, &'a CullBuffers)> {
+fn culled<'a>(io: &FrameIo<'a>) -> Result<CullIo<'a>> {
     io.culling.ok_or_else(|| {
         Error::Internal("the culled lighting runs in a frame that does not cull".into())
     })
@@ -159,13 +159,17 @@ impl Pass for CulledLightingPass {
         }
         let v = io.variant(|s| s == Shader::LightingCulled)?;
         self.pipeline = cache.compute(ctx, v.file, &v.defines, self.layout.pipeline_layout)?;
-        let (_, b) = culled(io)?;
+        let CullIo {
+            buffers: b,
+            targets: t,
+            ..
+        } = culled(io)?;
         let (Some(tiles), Some(lists), Some(work), Some(far)) =
             (&b.tiles, &b.lists, &b.work, &b.far)
         else {
             return Err(Error::Internal("culling buffers missing".into()));
         };
-        let (g, img) = (io.gbuffer, Descriptor::StorageImage);
+        let img = Descriptor::StorageImage;
         let whole = |b: vk::Buffer| Descriptor::Buffer(b, vk::WHOLE_SIZE);
         let mut d = super::lighting::descriptors(io);
         let batch_bytes = io.batches.per_batch as u64 * io.batches.record.bytes();
@@ -175,8 +179,8 @@ impl Pass for CulledLightingPass {
             ("Work", whole(work.handle)),
             ("Tiles", whole(tiles.handle)),
             ("Lists", whole(lists.handle)),
-            ("cluster_image", img(g.cluster.view)),
-            ("bound_image", img(g.bound.view)),
+            ("cluster_image", img(t.cluster.view)),
+            ("bound_image", img(t.bound.view)),
             ("Far", whole(far.handle)),
         ]);
         let f64_mode = io.frame.knobs.precision == Precision::F64;
@@ -191,7 +195,12 @@ impl Pass for CulledLightingPass {
 
     fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
         let mut u = super::lighting::uses(io);
-        let Some((_, b)) = io.culling else {
+        let Some(CullIo {
+            buffers: b,
+            targets: t,
+            ..
+        }) = io.culling
+        else {
             return u;
         };
         for buf in [&b.tiles, &b.lists, &b.far].into_iter().flatten() {
@@ -200,9 +209,8 @@ impl Pass for CulledLightingPass {
         if let Some(w) = &b.work {
             u.push(Use::buffer(w.handle, Access::IndirectAndComputeRead));
         }
-        let g = io.gbuffer;
-        u.push(Use::image(&g.cluster.r(), Access::ComputeShaderRead));
-        u.push(Use::image(&g.bound.r(), Access::ComputeShaderWrite));
+        u.push(Use::image(&t.cluster.r(), Access::ComputeShaderRead));
+        u.push(Use::image(&t.bound.r(), Access::ComputeShaderWrite));
         if io.frame.knobs.precision == Precision::F64 {
             let read = Access::ComputeShaderRead;
             u.extend(super::lighting_f64::scene64(io.scene).map(|(_, b)| Use::buffer(b, read)));
@@ -211,7 +219,11 @@ impl Pass for CulledLightingPass {
     }
 
     fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) -> Result<()> {
-        let (plan, cull) = culled(io)?;
+        let CullIo {
+            plan,
+            buffers: cull,
+            ..
+        } = culled(io)?;
         for (k, d) in dispatches(io, &plan, cull)?.iter().enumerate() {
             if k > 0 {
                 // The previous dispatch's sums must land before this one adds to them.

@@ -21,7 +21,7 @@ use ash::vk;
 use crate::error::Result;
 use crate::frame::Frame;
 use crate::plan::passes::PassId;
-use crate::plan::{CullPlan, LightBatches, PassDecision, Shader, ShaderVariant};
+use crate::plan::{LightBatches, PassDecision, Shader, ShaderVariant};
 use crate::vk::pipelines::{Defines, PipelineCache};
 use crate::vk::{Access, Context, ImageRef, Tracker, Use};
 
@@ -33,7 +33,7 @@ pub mod lighting_f64;
 pub mod readback;
 pub mod upload;
 
-pub use culling::{CullBuffers, CullPass};
+pub use culling::{CullBuffers, CullIo, CullPass, CullTargets};
 pub use gbuffer::{GBufferPass, GBufferTargets};
 pub use lighting::LightingPass;
 pub use lighting_culled::CulledLightingPass;
@@ -58,9 +58,9 @@ pub struct FrameIo<'a> {
     /// Where the lighting pass writes: the renderer's HDR image or the host's image.
     pub output: ImageRef,
     pub batches: LightBatches,
-    /// This frame's light culling and the buffers it fills; `None`: every pixel evaluates
-    /// every light.
-    pub culling: Option<(CullPlan, &'a CullBuffers)>,
+    /// This frame's light culling and what it fills; `None`: every pixel evaluates every
+    /// light.
+    pub culling: Option<CullIo<'a>>,
     /// Host-visible copies to fill (submit-and-read-back mode only).
     pub readback: Option<&'a ReadbackBuffers>,
     /// Which passes run this frame ([`crate::plan::passes`]): a pass the plan does not run

@@ -75,8 +75,8 @@ impl ReadbackBuffers {
                 c.push((img.image, b.handle));
             }
         }
-        if let (Some(_), Some(b)) = (io.culling, &self.bound) {
-            c.push((io.gbuffer.bound.handle, b.handle));
+        if let (Some(cull), Some(b)) = (io.culling, &self.bound) {
+            c.push((cull.targets.bound.handle, b.handle));
         }
         c
     }
@@ -139,8 +139,8 @@ impl Pass for ReadbackPass {
         if rb.read_gbuffer {
             u.extend(super::uses_of(&io.gbuffer.colors(), Access::TransferRead));
         }
-        if io.culling.is_some() {
-            u.push(Use::image(&io.gbuffer.bound.r(), Access::TransferRead));
+        if let Some(cull) = io.culling {
+            u.push(Use::image(&cull.targets.bound.r(), Access::TransferRead));
         }
         u.extend(
             rb.copies(io)

@@ -4,13 +4,34 @@
 //! which `culling = "auto"` learns.
 
 use super::{FrameReport, Output, RenderOptions, Renderer, TreeStats};
-use crate::error::Result;
+use crate::error::{Result, VkContext};
 use crate::frame::Frame;
-use crate::passes::ReadbackBuffers;
+use crate::passes::{CullTargets, ReadbackBuffers};
 use crate::plan::{CullPlan, LightBatches, Plan};
 use crate::vk::Context;
 
 impl Renderer {
+    /// Make the culling images cover the G-buffer's capacity (made by the first frame that
+    /// culls; kept while frames stop culling, so toggling culling allocates nothing).
+    pub(super) fn fit_cull_targets(&mut self, ctx: &Context) -> Result<()> {
+        let Some(capacity) = self.targets.as_ref().map(|t| t.capacity) else {
+            return Err(crate::Error::Internal("culling targets before the G-buffer".into()));
+        };
+        if self.cull_targets.as_ref().is_some_and(|t| t.covers(capacity)) {
+            return Ok(());
+        }
+        if let Some(mut t) = self.cull_targets.take() {
+            if self.slots.len() > 1 {
+                // Another frame in flight may still use them.
+                // SAFETY: waiting for idle has no preconditions.
+                unsafe { ctx.device.device_wait_idle() }.vk("vkDeviceWaitIdle")?;
+            }
+            t.destroy(ctx);
+        }
+        self.cull_targets = Some(CullTargets::new(ctx, capacity)?);
+        Ok(())
+    }
+
     /// Record the frame into the renderer's command buffer, submit and wait; returns the
     /// frame's batches, plan, culling and the light-list entries it asked for.
     ///

@@ -124,6 +124,8 @@ pub struct Renderer {
     slots: Vec<Slot>,
     cache: PipelineCache,
     targets: Option<GBufferTargets>,
+    /// The culling images, made by the first frame that culls (the many-lights part).
+    cull_targets: Option<CullTargets>,
     readback: ReadbackBuffers,
     /// What `culling = "auto"` learned from earlier frames.
     auto: AutoMemory,
@@ -196,6 +198,7 @@ impl Renderer {
             slots: Vec::new(),
             cache: PipelineCache::default(),
             targets: None,
+            cull_targets: None,
             readback: ReadbackBuffers::default(),
             auto: Default::default(),
             varying: Varying::default(),
@@ -396,7 +399,15 @@ impl Renderer {
             gbuffer: targets,
             output: image,
             batches,
-            culling: culling.map(|p| (p, &slot.cull)),
+            culling: match (culling, &self.cull_targets) {
+                (Some(plan), Some(targets)) => Some(CullIo {
+                    plan,
+                    buffers: &slot.cull,
+                    targets,
+                }),
+                (None, _) => None,
+                (Some(_), None) => return Err(Error::Internal("no culling targets".into())),
+            },
             readback,
             passes: &slot.decisions,
             shaders: &self.shaders,
@@ -594,7 +605,6 @@ impl Renderer {
                 && t.capacity.height >= extent.height
                 && t.formats == formats
                 && t.has_color == plan.color_attachment()
-                && t.has_cull == culling.is_some()
         };
         if !self.targets.as_ref().is_some_and(fits) {
             // Grow to cover both the old and the new size, so alternating sizes settle.
@@ -617,8 +627,10 @@ impl Renderer {
                 capacity,
                 formats,
                 plan.color_attachment(),
-                culling.is_some(),
             )?);
+        }
+        if culling.is_some() {
+            self.fit_cull_targets(ctx)?;
         }
         self.slots[k].scene.update(
             ctx,
@@ -675,6 +687,9 @@ impl Renderer {
             }
         }
         self.cache.destroy(ctx);
+        if let Some(mut t) = self.cull_targets.take() {
+            t.destroy(ctx);
+        }
         if let Some(mut t) = self.targets.take() {
             t.destroy(ctx);
         }
