@@ -33,11 +33,11 @@ pub const BINDINGS: [Binding; 9] = [
 /// The f64 scene streams bound at 25-29, in binding order, with their blocks' names.
 pub(super) fn scene64(s: &SceneBuffers) -> [(&'static str, vk::Buffer); 5] {
     [
-        ("Objects64", s.objects64.handle()),
-        ("Vertices64", s.vertices64.handle()),
+        ("Objects64", s.f64.objects64.handle()),
+        ("Vertices64", s.f64.vertices64.handle()),
         ("Indices", s.indices.handle()),
-        ("Lights64", s.lights64.handle()),
-        ("Materials64", s.materials64.handle()),
+        ("Lights64", s.f64.lights64.handle()),
+        ("Materials64", s.f64.materials64.handle()),
     ]
 }
 

@@ -31,7 +31,10 @@ pub mod lighting;
 pub mod lighting_culled;
 pub mod lighting_f64;
 pub mod readback;
+mod staged;
 pub mod upload;
+mod upload_culling;
+mod upload_f64;
 
 pub use culling::{CullBuffers, CullIo, CullPass, CullTargets};
 pub use gbuffer::{GBufferPass, GBufferTargets};

@@ -1,7 +1,8 @@
 //! Upload: the scene's data in device-local buffers, sent only when it changed.
 //!
-//! Each stream (frame constants, objects, materials, lights, vertices, indices) has a
-//! host-visible staging buffer and a device-local buffer. Per frame the host builds the bytes,
+//! Each stream (frame constants, objects, materials, lights, vertices, indices; culling's
+//! runs and light tree in upload_culling.rs, the f64 scene in upload_f64.rs) has a
+//! host-visible staging buffer and a device-local buffer ([`Staged`]). Per frame the host builds the bytes,
 //! compares them with what it sent last time, and writes the staging buffer only where they
 //! differ; vertices and indices are not even rebuilt when every object's vertex data is the
 //! same `Arc` as last frame's (a [`Frame::update`] that kept it); the [`UploadPass`] then copies just those streams. A buffer is replaced only when
@@ -11,8 +12,10 @@
 use std::sync::Arc;
 
 use ash::vk;
-use gpu_allocator::MemoryLocation;
 
+pub use super::staged::Staged;
+use super::upload_culling::CullStreams;
+use super::upload_f64::F64Streams;
 use super::{FrameIo, Pass, Recorder};
 use crate::error::{Error, Result};
 use crate::frame::{Frame, Vertex};
@@ -21,98 +24,7 @@ use crate::passes::gbuffer::Draw;
 use crate::plan::LightBatches;
 use crate::vk::commands::copy_buffer;
 use crate::vk::pipelines::PipelineCache;
-use crate::vk::{Access, Buffer, Context, Use};
-
-/// One stream: staging and device buffers, and a copy of the bytes last sent.
-pub struct Staged {
-    name: &'static str,
-    usage: vk::BufferUsageFlags,
-    staging: Option<Buffer>,
-    device: Option<Buffer>,
-    last: Vec<u8>,
-    /// Bytes to copy this frame (0: unchanged).
-    pending: u64,
-}
-
-impl Staged {
-    fn new(name: &'static str, usage: vk::BufferUsageFlags) -> Staged {
-        Staged {
-            name,
-            usage,
-            staging: None,
-            device: None,
-            last: Vec::new(),
-            pending: 0,
-        }
-    }
-
-    /// The device-local buffer (null before the first frame).
-    pub fn handle(&self) -> vk::Buffer {
-        self.device
-            .as_ref()
-            .map_or(vk::Buffer::null(), |b| b.handle)
-    }
-
-    fn capacity(&self) -> u64 {
-        self.device.as_ref().map_or(0, |b| b.size)
-    }
-
-    fn update(&mut self, ctx: &Context, bytes: &[u8]) -> Result<()> {
-        self.update_in(ctx, bytes, 0)
-    }
-
-    /// Stage `bytes`, in a buffer of at least `min_size` bytes (the rest is never read).
-    fn update_in(&mut self, ctx: &Context, bytes: &[u8], min_size: u64) -> Result<()> {
-        let len = bytes.len() as u64;
-        let need = len.max(min_size);
-        if self.device.is_some()
-            && need <= self.capacity()
-            && !self.last.is_empty()
-            && bytes == self.last.as_slice()
-        {
-            self.pending = 0;
-            return Ok(());
-        }
-        if self.device.is_none() || need > self.capacity() {
-            let size = need.max(self.capacity() + self.capacity() / 2).max(256);
-            self.destroy(ctx);
-            log::debug!("{}: {} byte buffers", self.name, size);
-            self.staging = Some(Buffer::new(
-                ctx,
-                &format!("{} staging", self.name),
-                size,
-                vk::BufferUsageFlags::TRANSFER_SRC,
-                MemoryLocation::CpuToGpu,
-            )?);
-            self.device = Some(Buffer::new(
-                ctx,
-                self.name,
-                size,
-                self.usage | vk::BufferUsageFlags::TRANSFER_DST,
-                MemoryLocation::GpuOnly,
-            )?);
-        }
-        let staging = self
-            .staging
-            .as_mut()
-            .ok_or_else(|| Error::Invalid(format!("{}: no staging buffer", self.name)))?;
-        staging.write(bytes)?;
-        self.last.clear();
-        self.last.extend_from_slice(bytes);
-        self.pending = len;
-        Ok(())
-    }
-
-    fn destroy(&mut self, ctx: &Context) {
-        for mut b in [self.device.take(), self.staging.take()]
-            .into_iter()
-            .flatten()
-        {
-            b.destroy(ctx);
-        }
-        self.last.clear();
-    }
-}
+use crate::vk::{Access, Context, Use};
 
 /// The scene on the GPU, and the draws that use it.
 pub struct SceneBuffers {
@@ -120,23 +32,12 @@ pub struct SceneBuffers {
     pub objects: Staged,
     pub materials: Staged,
     pub lights: Staged,
-    /// The lights bounded [`RUN`] at a time, for culling ([`GpuRun::of`]).
-    pub light_runs: Staged,
-    /// The light hierarchy (`gpu::tree`), for frames whose culling walks it (else empty).
-    pub light_tree: Staged,
-    /// Its roots (first node, count), and the host milliseconds its build took.
-    pub tree_roots: (u32, u32),
-    pub tree_ms: f64,
-    /// `light_tree` holds the tree of the lights last staged.
-    tree_current: bool,
     pub vertices: Staged,
     pub indices: Staged,
-    /// `precision = "f64"` only (empty otherwise): objects, vertices, lights and materials in
-    /// f64, for the lighting pass to rebuild and light each surface as the reference does.
-    pub objects64: Staged,
-    pub vertices64: Staged,
-    pub lights64: Staged,
-    pub materials64: Staged,
+    /// Culling's streams (the many-lights part): empty in frames that do not cull.
+    pub culling: CullStreams,
+    /// `precision = "f64"`'s streams: empty in frames of other precisions.
+    pub f64: F64Streams,
     pub draws: Vec<Draw>,
     /// Bytes copied to the GPU by the last frame.
     pub bytes_uploaded: u64,
@@ -155,18 +56,11 @@ impl Default for SceneBuffers {
             objects: Staged::new("objects", storage),
             materials: Staged::new("materials", storage),
             lights: Staged::new("lights", storage | vk::BufferUsageFlags::UNIFORM_BUFFER),
-            light_runs: Staged::new("light runs", storage),
-            light_tree: Staged::new("light tree", storage),
-            tree_roots: (0, 0),
-            tree_ms: 0.0,
-            tree_current: false,
             vertices: Staged::new("vertices", vk::BufferUsageFlags::VERTEX_BUFFER),
             // Also read as a storage buffer by the f64 lighting (its triangles' vertices).
             indices: Staged::new("indices", vk::BufferUsageFlags::INDEX_BUFFER | storage),
-            objects64: Staged::new("objects f64", storage),
-            vertices64: Staged::new("vertices f64", storage),
-            lights64: Staged::new("lights f64", storage),
-            materials64: Staged::new("materials f64", storage),
+            culling: CullStreams::default(),
+            f64: F64Streams::default(),
             draws: Vec::new(),
             bytes_uploaded: 0,
             geometry: Vec::new(),
@@ -237,43 +131,31 @@ pub fn spatial_permutation(lights: &[GpuLight]) -> Vec<usize> {
 }
 
 impl SceneBuffers {
-    fn all_mut(&mut self) -> [&mut Staged; 12] {
-        [
-            &mut self.frame_ubo,
-            &mut self.objects,
-            &mut self.materials,
-            &mut self.lights,
-            &mut self.light_runs,
-            &mut self.light_tree,
-            &mut self.vertices,
-            &mut self.indices,
-            &mut self.objects64,
-            &mut self.vertices64,
-            &mut self.lights64,
-            &mut self.materials64,
-        ]
-    }
-
-    /// Bytes of the light hierarchy last staged.
-    pub fn light_tree_bytes(&self) -> u64 {
-        self.light_tree.last.len() as u64
-    }
-
-    fn all(&self) -> [&Staged; 12] {
-        [
+    /// Every stream, the core's first.
+    fn all(&self) -> Vec<&Staged> {
+        let core = [
             &self.frame_ubo,
             &self.objects,
             &self.materials,
             &self.lights,
-            &self.light_runs,
-            &self.light_tree,
             &self.vertices,
             &self.indices,
-            &self.objects64,
-            &self.vertices64,
-            &self.lights64,
-            &self.materials64,
-        ]
+        ];
+        let (culling, f64) = (self.culling.all(), self.f64.all());
+        core.into_iter().chain(culling).chain(f64).collect()
+    }
+
+    fn all_mut(&mut self) -> Vec<&mut Staged> {
+        let core = [
+            &mut self.frame_ubo,
+            &mut self.objects,
+            &mut self.materials,
+            &mut self.lights,
+            &mut self.vertices,
+            &mut self.indices,
+        ];
+        let (culling, f64) = (self.culling.all_mut(), self.f64.all_mut());
+        core.into_iter().chain(culling).chain(f64).collect()
     }
 
     /// Convert the frame to its GPU form (f64 -> f32) and stage whatever changed; `tree`: build
@@ -286,16 +168,8 @@ impl SceneBuffers {
         tree: bool,
     ) -> Result<()> {
         let mut objects: Vec<GpuObject> = Vec::new();
-        let mut objects64: Vec<GpuObject64> = Vec::new();
         let f64_mode = frame.knobs.precision == crate::settings::Precision::F64;
-        for s in [
-            &mut self.objects64,
-            &mut self.vertices64,
-            &mut self.lights64,
-            &mut self.materials64,
-        ] {
-            s.pending = 0;
-        }
+        self.f64.clear_pending();
         self.draws.clear();
         let (mut vertex_count, mut index_count) = (0usize, 0usize);
         for (k, o) in frame.objects.iter().enumerate() {
@@ -310,15 +184,6 @@ impl SceneBuffers {
             let shading = shading_code(o.shading);
             let info = [o.material as u32, shading, k as u32 + 1, 0];
             objects.push(GpuObject::new(&o.model_view, &o.normal_matrix, info));
-            if f64_mode {
-                let at = [index_count as u32, vertex_count as u32, 0, 0];
-                objects64.push(GpuObject64::new(
-                    &o.model_view,
-                    &frame.projection,
-                    &o.normal_matrix,
-                    at,
-                ));
-            }
             self.draws.push(Draw {
                 push: [k as u32, k as u32 + 1, o.material as u32, shading],
                 first_index: index_count as u32,
@@ -378,41 +243,10 @@ impl SceneBuffers {
             &batches.record.encode(&lights)?,
             batches.buffer_bytes(),
         )?;
-        self.light_runs
-            .update(ctx, bytemuck::cast_slice(&GpuRun::of(&lights)))?;
-        // Built where the lights changed since the tree last built (they move in view space
-        // with the camera): the light records and runs hold everything the tree reads
-        // (positions, types, intensities, attenuation, ranges: a shared range folded out of
-        // compact records is in the runs), so where neither changed the tree is kept.
-        let unchanged = self.lights.pending == 0 && self.light_runs.pending == 0;
-        if !tree {
-            self.tree_ms = 0.0;
-            self.tree_roots = (0, 0);
-            self.tree_current = false;
-            self.light_tree.update(ctx, &[])?;
-        } else if !(unchanged && self.tree_current) {
-            let start = std::time::Instant::now();
-            let t = crate::gpu::tree::build(&lights);
-            self.tree_ms = start.elapsed().as_secs_f64() * 1e3;
-            self.tree_roots = t.roots;
-            self.tree_current = true;
-            self.light_tree
-                .update(ctx, bytemuck::cast_slice(&t.nodes))?;
-        } else {
-            self.light_tree.pending = 0;
-        }
+        let lights_unchanged = self.lights.pending == 0;
+        self.culling.update(ctx, &lights, lights_unchanged, tree)?;
         if f64_mode {
-            let lights64: Vec<GpuLight64> = order
-                .iter()
-                .map(|&i| GpuLight64::from_view(&frame.lights[i]))
-                .collect();
-            let materials64: Vec<GpuMaterial64> =
-                frame.materials.iter().map(GpuMaterial64::from).collect();
-            self.objects64
-                .update(ctx, bytemuck::cast_slice(&objects64))?;
-            self.lights64.update(ctx, bytemuck::cast_slice(&lights64))?;
-            self.materials64
-                .update(ctx, bytemuck::cast_slice(&materials64))?;
+            self.f64.update(ctx, frame, &order)?;
         }
         self.bytes_uploaded = self.all().iter().map(|s| s.pending).sum();
         Ok(())
@@ -429,7 +263,7 @@ impl SceneBuffers {
                 .all(|((v, t), o)| Arc::ptr_eq(v, &o.vertices) && Arc::ptr_eq(t, &o.triangles))
             && !self.vertices.last.is_empty()
             && (frame.knobs.precision != crate::settings::Precision::F64
-                || !self.vertices64.last.is_empty());
+                || self.f64.has_vertices());
         if same {
             self.vertices.pending = 0;
             self.indices.pending = 0;
@@ -462,24 +296,7 @@ impl SceneBuffers {
         self.geometry.clear();
         self.vertices.update(ctx, bytemuck::cast_slice(&vertices))?;
         self.indices.update(ctx, bytemuck::cast_slice(&indices))?;
-        if frame.knobs.precision == crate::settings::Precision::F64 {
-            let d = |v: glam::DVec3| [v.x, v.y, v.z, 0.0];
-            let vertices64: Vec<GpuVertex64> = frame
-                .objects
-                .iter()
-                .flat_map(|o| o.vertices.iter())
-                .map(|v| GpuVertex64 {
-                    position: d(v.position),
-                    normal: d(v.normal),
-                    shade_point: d(v.shade_point),
-                })
-                .collect();
-            self.vertices64
-                .update(ctx, bytemuck::cast_slice(&vertices64))?;
-        } else {
-            // Stale from here on: a later f64 frame with this geometry must rebuild it.
-            self.vertices64.last.clear();
-        }
+        self.f64.update_vertices(ctx, frame)?;
         self.geometry = frame
             .objects
             .iter()
@@ -493,8 +310,7 @@ impl SceneBuffers {
     pub fn invalidate(&mut self) {
         self.geometry.clear();
         for s in self.all_mut() {
-            s.last.clear();
-            s.pending = 0;
+            s.forget();
         }
     }
 

@@ -91,9 +91,9 @@ impl Renderer {
         report.list_entries = list_entries;
         report.lists_overflowed = slot.cull.overflowed_last;
         report.tree = c.tree.then(|| {
-            let bytes = slot.scene.light_tree_bytes();
+            let bytes = slot.scene.culling.light_tree_bytes();
             TreeStats {
-                tree_ms: slot.scene.tree_ms,
+                tree_ms: slot.scene.culling.tree_ms,
                 nodes: bytes / std::mem::size_of::<crate::gpu::layout::GpuNode>() as u64,
                 tree_bytes: bytes,
                 far_nodes_per_tile_mean: slot.cull.tree_far_nodes as f64
