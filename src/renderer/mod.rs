@@ -553,7 +553,7 @@ impl Renderer {
         Ok(())
     }
 
-    /// The names of the passes, in the order a frame runs them ([`crate::plan::passes::PassId::name`]).
+    /// The names of the passes, in the order a frame runs them (as `plan` prints them).
     pub fn pass_names(&self) -> Vec<&'static str> {
         self.slots[0].passes.iter().map(|p| p.id().name()).collect()
     }

@@ -11,7 +11,7 @@
 //! host that shares the queue ([`Context::from_external`]) must not submit to it from another
 //! thread while this crate does.
 
-use std::ffi::{c_void, CStr, CString};
+use std::ffi::{CStr, CString};
 use std::mem::ManuallyDrop;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -22,6 +22,7 @@ use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use gpu_allocator::{AllocationSizes, AllocatorDebugSettings};
 
+use super::debug::messenger_info;
 use crate::error::{Error, Result, VkContext};
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
@@ -44,7 +45,7 @@ pub struct ContextOptions {
 ///
 /// Its fields are the crate's: a host reads them through the methods below, and reaches the
 /// queue only through [`Context::submit`] (or, with a device of its own, through the lock it
-/// shares in [`ExternalDevice::queue_lock`]).
+/// shares in [`ExternalDevice::queue_lock`](crate::ExternalDevice::queue_lock)).
 pub struct Context {
     pub(crate) entry: ash::Entry,
     pub(crate) instance: ash::Instance,
@@ -57,102 +58,31 @@ pub struct Context {
     /// Whether the queue can write timestamps.
     pub(crate) timestamps: bool,
     /// Whether `shaderFloat64` / `shaderFloat16` are enabled (`precision = "f64"` / `"f16"`;
-    /// for a host's device, what its [`ExternalDevice`] declares).
+    /// for a host's device, what its [`ExternalDevice`](crate::ExternalDevice) declares).
     pub(crate) float64: bool,
     pub(crate) float16: bool,
     /// Whether `VK_KHR_swapchain` is enabled ([`ContextOptions::swapchain`]).
     #[cfg_attr(not(feature = "lab"), allow(dead_code))] // read by the lab
     pub(crate) swapchain: bool,
-    allocator: ManuallyDrop<Mutex<Allocator>>,
+    pub(super) allocator: ManuallyDrop<Mutex<Allocator>>,
     /// Serializes queue submissions (Vulkan: a queue is externally synchronized); shared with
-    /// every other context on the same queue ([`ExternalDevice::queue_lock`]).
-    queue_lock: Arc<Mutex<()>>,
+    /// every other context on the same queue ([`ExternalDevice::queue_lock`](crate::ExternalDevice::queue_lock)).
+    pub(super) queue_lock: Arc<Mutex<()>>,
     /// Memory allocations made so far, and bytes of device memory in live allocations.
-    allocations: AtomicU64,
-    live_bytes: AtomicU64,
-    debug_instance: Option<ash::ext::debug_utils::Instance>,
-    debug_device: Option<ash::ext::debug_utils::Device>,
-    messenger: vk::DebugUtilsMessengerEXT,
+    pub(super) allocations: AtomicU64,
+    pub(super) live_bytes: AtomicU64,
+    pub(super) debug_instance: Option<ash::ext::debug_utils::Instance>,
+    pub(super) debug_device: Option<ash::ext::debug_utils::Device>,
+    pub(super) messenger: vk::DebugUtilsMessengerEXT,
     /// Where the messenger callback appends messages (its user data points into this Arc, which
     /// outlives the messenger: the instance is destroyed before the Arc is dropped).
-    messages: Arc<Mutex<Vec<String>>>,
+    pub(super) messages: Arc<Mutex<Vec<String>>>,
     /// Messages already handed to a caller (by `finish`) or present before teardown.
-    reported: usize,
-    torn_down: bool,
-    /// False for a host renderer's device ([`Context::from_external`]): teardown then frees only
+    pub(super) reported: usize,
+    pub(super) torn_down: bool,
+    /// False for a host renderer's device ([`Context::from_external`](crate::Context::from_external)): teardown then frees only
     /// what this crate allocated and leaves the device and instance alone.
-    owns_device: bool,
-}
-
-/// A device a host renderer already has, for [`Context::from_external`].
-///
-/// The device must be Vulkan 1.3 with `dynamicRendering`, `synchronization2` and
-/// `geometryShader` enabled, and `queue` (from `queue_family`) must support graphics and
-/// compute. The caller keeps ownership and must keep everything alive while the context lives.
-/// [`ExternalDevice::new`] declares no optional feature; set `shader_float64` /
-/// `shader_float16` where the host enabled them, so `precision = "f64"` / `"f16"` can run.
-#[derive(Clone)]
-#[non_exhaustive]
-pub struct ExternalDevice {
-    pub entry: ash::Entry,
-    pub instance: ash::Instance,
-    pub physical: vk::PhysicalDevice,
-    pub device: ash::Device,
-    pub queue: vk::Queue,
-    pub queue_family: u32,
-    /// The host enabled `shaderFloat64` (Vulkan 1.0 features) on `device`.
-    pub shader_float64: bool,
-    /// The host enabled `shaderFloat16` (Vulkan 1.2 features) on `device`.
-    pub shader_float16: bool,
-    /// The lock every submission to `queue` holds: the host takes it around its own
-    /// `vkQueueSubmit`/`vkQueuePresentKHR` when it submits from more than one thread.
-    pub queue_lock: Arc<Mutex<()>>,
-}
-
-impl ExternalDevice {
-    /// A host's device with no optional feature declared and a new queue lock.
-    pub fn new(
-        entry: ash::Entry,
-        instance: ash::Instance,
-        physical: vk::PhysicalDevice,
-        device: ash::Device,
-        queue: vk::Queue,
-        queue_family: u32,
-    ) -> ExternalDevice {
-        ExternalDevice {
-            entry,
-            instance,
-            physical,
-            device,
-            queue,
-            queue_family,
-            shader_float64: false,
-            shader_float16: false,
-            queue_lock: Arc::new(Mutex::new(())),
-        }
-    }
-}
-
-unsafe extern "system" fn debug_callback(
-    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
-    _types: vk::DebugUtilsMessageTypeFlagsEXT,
-    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
-    user: *mut c_void,
-) -> vk::Bool32 {
-    // SAFETY: the loader passes a valid callback-data pointer (or null, handled by as_ref) that
-    // lives for the duration of the call; its message is a NUL-terminated string.
-    let text = unsafe { data.as_ref().and_then(|d| d.message_as_c_str()) }.map_or_else(
-        || "(no message)".into(),
-        |m| m.to_string_lossy().into_owned(),
-    );
-    // SAFETY: `user` is `Arc::as_ptr` of the context's message sink, alive while the messenger
-    // (and the instance that can call this) exists.
-    if let Some(sink) = unsafe { (user as *const Mutex<Vec<String>>).as_ref() } {
-        if let Ok(mut v) = sink.lock() {
-            v.push(format!("{severity:?}: {text}"));
-        }
-    }
-    vk::FALSE
+    pub(super) owns_device: bool,
 }
 
 fn no_driver(what: &str) -> Error {
@@ -206,25 +136,6 @@ fn instance_support(entry: &ash::Entry, options: &ContextOptions) -> Result<bool
         ));
     }
     Ok(has_debug_utils)
-}
-
-/// The messenger that records validation warnings and errors into `messages` (its user
-/// data points into the Arc, which outlives the messenger).
-fn messenger_info(
-    messages: &Arc<Mutex<Vec<String>>>,
-) -> vk::DebugUtilsMessengerCreateInfoEXT<'static> {
-    vk::DebugUtilsMessengerCreateInfoEXT::default()
-        .message_severity(
-            vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
-                | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
-        )
-        .message_type(
-            vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
-                | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
-                | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
-        )
-        .pfn_user_callback(Some(debug_callback))
-        .user_data(Arc::as_ptr(messages) as *mut c_void)
 }
 
 /// Step 2: the Vulkan 1.3 instance, with the validation layer and its messenger where asked.
@@ -479,6 +390,11 @@ impl Context {
         }
     }
 
+    /// Validation-layer warnings and errors recorded so far (empty without `--validate`).
+    pub fn validation_messages(&self) -> Vec<String> {
+        self.messages.lock().map(|v| v.clone()).unwrap_or_default()
+    }
+
     fn allocator(&self) -> std::sync::MutexGuard<'_, Allocator> {
         // A poisoned lock only means another thread panicked mid-allocation; the allocator
         // itself is still consistent enough to free memory.
@@ -541,11 +457,6 @@ impl Context {
         unsafe { swapchain.queue_present(self.queue, info) }
     }
 
-    /// Validation-layer warnings and errors recorded so far (empty without `--validate`).
-    pub fn validation_messages(&self) -> Vec<String> {
-        self.messages.lock().map(|v| v.clone()).unwrap_or_default()
-    }
-
     /// Names of allocations still alive: empty after every render (checked by the tests).
     pub fn live_allocations(&self) -> Vec<String> {
         self.allocator()
@@ -558,75 +469,6 @@ impl Context {
 }
 
 impl Context {
-    /// Render on a host renderer's device instead of opening one. No debug messenger or object
-    /// names are installed; teardown frees this crate's memory and leaves the device alone.
-    pub fn from_external(ext: &ExternalDevice) -> Result<Context> {
-        // SAFETY: the host guarantees its instance and physical device are live.
-        let properties = unsafe { ext.instance.get_physical_device_properties(ext.physical) };
-        let device_name = properties
-            .device_name_as_c_str()
-            .map_or_else(|_| "?".into(), |n| n.to_string_lossy().into_owned());
-        // SAFETY: the host guarantees its instance and physical device are live.
-        let families = unsafe {
-            ext.instance
-                .get_physical_device_queue_family_properties(ext.physical)
-        };
-        let family = families
-            .get(ext.queue_family as usize)
-            .ok_or_else(|| Error::Invalid(format!("no queue family {}", ext.queue_family)))?;
-        let want = vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE;
-        if !family.queue_flags.contains(want) {
-            return Err(Error::Invalid(format!(
-                "queue family {} lacks graphics or compute",
-                ext.queue_family
-            )));
-        }
-        let timestamps = properties.limits.timestamp_compute_and_graphics == vk::TRUE
-            && family.timestamp_valid_bits > 0;
-        let allocator = new_allocator(&ext.instance, &ext.device, ext.physical)?;
-        Ok(Context {
-            entry: ext.entry.clone(),
-            instance: ext.instance.clone(),
-            physical: ext.physical,
-            device: ext.device.clone(),
-            queue: ext.queue,
-            queue_family: ext.queue_family,
-            properties,
-            device_name,
-            timestamps,
-            float64: ext.shader_float64,
-            float16: ext.shader_float16,
-            // The host's swapchain is the host's: this crate never presents on its device.
-            swapchain: false,
-            allocator: ManuallyDrop::new(Mutex::new(allocator)),
-            queue_lock: ext.queue_lock.clone(),
-            allocations: AtomicU64::new(0),
-            live_bytes: AtomicU64::new(0),
-            debug_instance: None,
-            debug_device: None,
-            messenger: vk::DebugUtilsMessengerEXT::null(),
-            messages: Arc::new(Mutex::new(Vec::new())),
-            reported: 0,
-            torn_down: false,
-            owns_device: false,
-        })
-    }
-
-    /// The handles of this context's device, e.g. to share it with other code.
-    pub fn external(&self) -> ExternalDevice {
-        ExternalDevice {
-            entry: self.entry.clone(),
-            instance: self.instance.clone(),
-            physical: self.physical,
-            device: self.device.clone(),
-            queue: self.queue,
-            queue_family: self.queue_family,
-            shader_float64: self.float64,
-            shader_float16: self.float16,
-            queue_lock: self.queue_lock.clone(),
-        }
-    }
-
     /// The logical device (to create the host's own objects on it).
     pub fn device(&self) -> &ash::Device {
         &self.device
@@ -705,7 +547,7 @@ impl Drop for Context {
 }
 
 /// gpu-allocator with 64 MiB blocks, logging leaked allocations when it is dropped.
-fn new_allocator(
+pub(super) fn new_allocator(
     instance: &ash::Instance,
     device: &ash::Device,
     physical: vk::PhysicalDevice,
