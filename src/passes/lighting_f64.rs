@@ -2,7 +2,7 @@
 //! culling: each surface rebuilt in f64 from its triangle and lit from the f64 scene at
 //! bindings 25-29 (surface64.glsl), one dispatch per batch of lights as the brute-force pass
 //! does (lighting.rs). The culled variant in f64 binds the same five streams
-//! ([`scene64`]).
+//! (`scene64`).
 
 use ash::vk;
 
