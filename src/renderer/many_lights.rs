@@ -6,11 +6,35 @@
 use super::{FrameReport, Output, RenderOptions, Renderer, TreeStats};
 use crate::error::{Result, VkContext};
 use crate::frame::Frame;
-use crate::passes::{CullTargets, ReadbackBuffers};
+use crate::passes::{CullBuffers, CullIo, CullTargets, ReadbackBuffers};
 use crate::plan::{CullPlan, LightBatches, Plan};
 use crate::vk::Context;
 
 impl Renderer {
+    /// This frame's culling: the plan's, unless `auto` learned that brute force is faster
+    /// here; the next slot's lists are grown if they overflowed and reserved for it.
+    pub(super) fn plan_culling(
+        &mut self,
+        ctx: &Context,
+        frame: &Frame,
+        plan: &Plan,
+        batches: &LightBatches,
+    ) -> Result<Option<CullPlan>> {
+        let culling = match self.auto.says_brute(frame, self.frames) {
+            true => None,
+            false => plan.culling(frame),
+        };
+        if let Some(plan) = &culling {
+            // This slot's previous frame has completed (the host's contract): grow its lists
+            // if they overflowed, then make room for this one.
+            let k = self.next_slot();
+            let cull = &mut self.slots[k].cull;
+            cull.after_frame(ctx)?;
+            cull.reserve(ctx, plan, frame.lights.len(), batches.groups())?;
+        }
+        Ok(culling)
+    }
+
     /// Make the culling images cover the G-buffer's capacity (made by the first frame that
     /// culls; kept while frames stop culling, so toggling culling allocates nothing).
     pub(super) fn fit_cull_targets(&mut self, ctx: &Context) -> Result<()> {
@@ -102,5 +126,22 @@ impl Renderer {
             }
         });
         Ok(())
+    }
+}
+
+/// What the passes get of a frame's culling: its plan, the slot's buffers, the images.
+pub(super) fn cull_io<'a>(
+    culling: Option<CullPlan>,
+    buffers: &'a CullBuffers,
+    targets: Option<&'a CullTargets>,
+) -> Result<Option<CullIo<'a>>> {
+    match (culling, targets) {
+        (None, _) => Ok(None),
+        (Some(plan), Some(targets)) => Ok(Some(CullIo {
+            plan,
+            buffers,
+            targets,
+        })),
+        (Some(_), None) => Err(crate::Error::Internal("no culling targets".into())),
     }
 }

@@ -8,6 +8,7 @@
 //! | SPIR-V and pipelines ([`PipelineCache`]) | never: keyed by (shader, defines), a new variant adds one |
 //! | descriptor and pipeline layouts (one per pass) | never |
 //! | G-buffer and HDR images ([`GBufferTargets`]) | a frame is wider or taller than them, or asks for other formats (knobs), or the host lets them go ([`Renderer::fit_targets`]) |
+//! | culling images ([`CullTargets`], the many-lights part) | made by the first frame that culls; replaced when the G-buffer grows past them |
 //! | scene buffers, staging included ([`SceneBuffers`]) | a stream outgrows its buffer |
 //! | readback buffers | a frame has more pixels, or first asks for the G-buffer |
 //! | command pool, command buffer, fence | never |
@@ -28,8 +29,12 @@
 //!   host submits and synchronizes (see [`HostImage`] for the exact contract).
 //!
 //! Teardown ([`Renderer::destroy`]): wait for the device; destroy the command pool and fence,
-//! the timestamp pool, every pass's layouts, the cached pipelines, the G-buffer images, the
-//! scene buffers and the readback buffers, each freeing its memory right after its object.
+//! the timestamp pool, every pass's layouts, the cached pipelines, the culling images, the
+//! G-buffer images, the scene buffers (and light lists) and the readback buffers, each freeing
+//! its memory right after its object.
+//!
+//! What the frame loop does for culling (whether a frame culls, its lists, the overflow retry,
+//! the report) is in `many_lights.rs`; the read-back decoding in `read.rs`.
 //!
 //! Threading: `Renderer` is `Send` (move it to a render thread) but every method takes
 //! `&mut self`, so one thread drives it at a time, as Vulkan requires for its command pool.
@@ -399,15 +404,7 @@ impl Renderer {
             gbuffer: targets,
             output: image,
             batches,
-            culling: match (culling, &self.cull_targets) {
-                (Some(plan), Some(targets)) => Some(CullIo {
-                    plan,
-                    buffers: &slot.cull,
-                    targets,
-                }),
-                (None, _) => None,
-                (Some(_), None) => return Err(Error::Internal("no culling targets".into())),
-            },
+            culling: many_lights::cull_io(culling, &slot.cull, self.cull_targets.as_ref())?,
             readback,
             passes: &slot.decisions,
             shaders: &self.shaders,
@@ -578,19 +575,10 @@ impl Renderer {
         // A value folded into the shaders that changes between frames is loaded instead.
         let plan = self.varying.apply(frame, Plan::for_frame(frame));
         let batches = plan.light_batches(ctx, frame);
-        let culling = match self.auto.says_brute(frame, self.frames) {
-            true => None,
-            false => plan.culling(frame),
-        };
+        // Whether and how it culls (the many-lights part, many_lights.rs).
+        let culling = self.plan_culling(ctx, frame, &plan, &batches)?;
         let in_flight = self.slots.len();
         let k = self.next_slot();
-        if let Some(plan) = &culling {
-            // This slot's previous frame has completed (the host's contract): grow its lists
-            // if they overflowed, then make room for this one.
-            let cull = &mut self.slots[k].cull;
-            cull.after_frame(ctx)?;
-            cull.reserve(ctx, plan, frame.lights.len(), batches.groups())?;
-        }
         crate::plan::limits::check(ctx, frame, &batches)?;
         let decisions = crate::plan::passes::decide(frame, &plan, culling.as_ref(), &batches);
         if self.logged != Some((plan, culling, batches)) {
