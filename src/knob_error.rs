@@ -19,7 +19,6 @@
 use glam::DVec3;
 
 use crate::lighting::{falloff, light_interval, pow_pos, KnobErrors, Shaded};
-use crate::math::dir_and_length;
 use crate::scene::{Light, Material, SpecularModel};
 
 /// Which knob errors a reference computes (each costs about one more light evaluation).
@@ -187,44 +186,24 @@ fn moved(
 ) -> DVec3 {
     let big = |x: DVec3| x.abs().max_element() > q.overflow;
     let inf = DVec3::splat(f64::INFINITY);
-    let (l, d, atten, color, cone) = match light {
-        Light::Ambient { intensity } => {
+    let at = match crate::lighting::arrival(light, p) {
+        crate::lighting::Arrival::Ambient(intensity) => {
             // k_a L_a: only the product's rounding (and overflow).
-            let c = m.ka * *intensity;
-            if big(m.ka) || big(*intensity) || big(c) {
+            let c = m.ka * intensity;
+            if big(m.ka) || big(intensity) || big(c) {
                 return inf;
             }
             let flushed = DVec3::select(c.cmplt(DVec3::splat(q.floor)), c, DVec3::ZERO);
             return c * q.rel_out + flushed;
         }
-        Light::Point {
-            position,
-            color,
-            attenuation,
-        }
-        | Light::Spot {
-            position,
-            color,
-            attenuation,
-            ..
-        } => {
-            if big(*position) || big(*position - p) {
-                return inf;
-            }
-            let (l, d) = dir_and_length(*position - p);
-            let cone = match light {
-                Light::Spot {
-                    direction,
-                    cutoff_deg,
-                    exponent,
-                    ..
-                } => Some((*direction, cutoff_deg.to_radians().cos(), *exponent)),
-                _ => None,
-            };
-            (l, d, Some(attenuation), color, cone)
-        }
-        Light::Directional { direction, color } => (-*direction, f64::INFINITY, None, color, None),
+        crate::lighting::Arrival::Incident(at) => at,
     };
+    if let Some(position) = at.position {
+        if big(position) || big(position - p) {
+            return inf;
+        }
+    }
+    let (l, d, atten, color, cone) = (at.l, at.d, at.attenuation, at.color, at.cone);
     if big(color.ambient) || big(color.diffuse) || big(color.specular) {
         return inf;
     }
@@ -272,10 +251,7 @@ fn moved(
     let nl = n.dot(l);
     let dnl = dl + q.dn;
     let (nl_lo, nl_hi) = ((nl - dnl).max(-1.0), (nl + dnl).min(1.0));
-    let x = match model {
-        SpecularModel::Phong => (2.0 * nl * n - l).dot(v),
-        SpecularModel::Blinn => n.dot(crate::math::normalize_or_zero(l + v)),
-    };
+    let x = crate::lighting::specular_cosine(model, n, l, v, nl);
     // r = 2 (n.l) n - l is an isometry of l and turns by 2 theta with n; h = (l + v) / |l + v|
     // turns by at most 2 |d(l + v)| / |l + v|.
     let dx = match model {

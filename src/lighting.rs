@@ -25,7 +25,7 @@
 use glam::DVec3;
 
 use crate::math::{dir_and_length, normalize_or_zero};
-use crate::scene::{Attenuation, Light, Material, SpecularModel};
+use crate::scene::{Attenuation, Light, LightColor, Material, SpecularModel};
 
 /// Smallest attenuation denominator: keeps `1 / (a d^2 + b d + c)` finite when `c = 0` and
 /// the surface point coincides with the light.
@@ -40,11 +40,96 @@ pub fn pow_pos(x: f64, e: f64) -> f64 {
     }
 }
 
-/// Unit vector from `p` to a light at `position`, and the falloff `1 / (a d^2 + b d + c)`
-/// (times the range window where the light has a range).
-fn towards(position: DVec3, p: DVec3, a: &Attenuation) -> (DVec3, f64) {
-    let (l, d) = dir_and_length(position - p);
-    (l, falloff(a, d))
+/// What one light sends towards a surface point: the per-light part of the model that the
+/// reference's value ([`light_interval`]) and the error ledger's bounds
+/// (`knob_error::moved`) share, so the two cannot drift apart. (The GPU twin is
+/// glsl/lighting.glsl; the far field's kernel is an expansion of the same falloff,
+/// `far_field.rs`.)
+pub enum Arrival<'a> {
+    /// An ambient light: `k_a I` everywhere.
+    Ambient(DVec3),
+    Incident(Incident<'a>),
+}
+
+/// A point, spot or directional light as seen from the surface point.
+pub struct Incident<'a> {
+    /// Where the light sits (point, spot; `None`: directional).
+    pub position: Option<DVec3>,
+    /// Unit vector from the point towards the light, and the distance (infinite for a
+    /// directional light).
+    pub l: DVec3,
+    pub d: f64,
+    /// The falloff's coefficients (point, spot).
+    pub attenuation: Option<&'a Attenuation>,
+    pub color: &'a LightColor,
+    /// Spot: its unit axis `l0`, `cos(theta)` and the exponent.
+    pub cone: Option<(DVec3, f64, f64)>,
+}
+
+impl Incident<'_> {
+    /// The falloff at the light's distance (1 without one).
+    pub fn falloff(&self) -> f64 {
+        self.attenuation.map_or(1.0, |a| falloff(a, self.d))
+    }
+}
+
+/// What `light` sends towards the view-space point `p`.
+pub fn arrival(light: &Light, p: DVec3) -> Arrival<'_> {
+    match light {
+        Light::Ambient { intensity } => Arrival::Ambient(*intensity),
+        Light::Point {
+            position,
+            color,
+            attenuation,
+        } => {
+            let (l, d) = dir_and_length(*position - p);
+            Arrival::Incident(Incident {
+                position: Some(*position),
+                l,
+                d,
+                attenuation: Some(attenuation),
+                color,
+                cone: None,
+            })
+        }
+        Light::Spot {
+            position,
+            direction,
+            color,
+            attenuation,
+            cutoff_deg,
+            exponent,
+        } => {
+            let (l, d) = dir_and_length(*position - p);
+            let cone = (*direction, cutoff_deg.to_radians().cos(), *exponent);
+            Arrival::Incident(Incident {
+                position: Some(*position),
+                l,
+                d,
+                attenuation: Some(attenuation),
+                color,
+                cone: Some(cone),
+            })
+        }
+        // eq:directional
+        Light::Directional { direction, color } => Arrival::Incident(Incident {
+            position: None,
+            l: -*direction,
+            d: f64::INFINITY,
+            attenuation: None,
+            color,
+            cone: None,
+        }),
+    }
+}
+
+/// The cosine the specular term raises to the shininess: `r.v` with `r = 2 (n.l) n - l`
+/// (Phong, `nl` = `n.l`) or `n.h` with `h = (l + v) / |l + v|` (Blinn-Phong).
+pub fn specular_cosine(model: SpecularModel, n: DVec3, l: DVec3, v: DVec3, nl: f64) -> f64 {
+    match model {
+        SpecularModel::Phong => (2.0 * nl * n - l).dot(v), // eq:reflection
+        SpecularModel::Blinn => n.dot(normalize_or_zero(l + v)), // eq:blinn
+    }
 }
 
 /// `1 / max((a d + b) d + c, ATTENUATION_FLOOR)` at distance `d`, times the range window
@@ -223,9 +308,9 @@ fn contribution(
     model: SpecularModel,
     eps: f64,
 ) -> Shaded {
-    let (l, att, color, cone) = match light {
-        Light::Ambient { intensity } => {
-            let c = m.ka * *intensity; // eq:ambient-light
+    let at = match arrival(light, p) {
+        Arrival::Ambient(intensity) => {
+            let c = m.ka * intensity; // eq:ambient-light
             return Shaded {
                 value: c,
                 lo: c,
@@ -233,38 +318,13 @@ fn contribution(
                 ..Default::default()
             };
         }
-        Light::Point {
-            position,
-            color,
-            attenuation,
-        } => {
-            let (l, att) = towards(*position, p, attenuation);
-            (l, att, color, None)
-        }
-        Light::Spot {
-            position,
-            direction,
-            color,
-            attenuation,
-            cutoff_deg,
-            exponent,
-        } => {
-            let (l, att) = towards(*position, p, attenuation);
-            let cos_phi = direction.dot(-l); // eq:spot-cone
-            (
-                l,
-                att,
-                color,
-                Some((cos_phi, cutoff_deg.to_radians().cos(), *exponent)),
-            )
-        }
-        Light::Directional { direction, color } => (-*direction, 1.0, color, None), // eq:directional
+        Arrival::Incident(at) => at,
     };
+    let (l, att, color) = (at.l, at.falloff(), at.color);
+    // eq:spot-cone
+    let cone = at.cone.map(|(axis, cos_theta, e)| (axis.dot(-l), cos_theta, e));
     let nl = n.dot(l); // eq:lambert-cos
-    let rv = match model {
-        SpecularModel::Phong => (2.0 * nl * n - l).dot(v), // eq:reflection
-        SpecularModel::Blinn => n.dot(normalize_or_zero(l + v)), // eq:blinn
-    };
+    let rv = specular_cosine(model, n, l, v, nl);
     let eval = |t: Tests| -> DVec3 {
         let spot = match cone {
             Some((cos_phi, _, e)) if t.inside_cone => pow_pos(cos_phi, e), // eq:spot-falloff
@@ -371,27 +431,34 @@ mod tests {
     fn a_far_light_without_quadratic_term_is_not_nan() {
         // (a d + b) d + c with a = 0: d^2 never forms, so no 0 * Inf.
         let far = DVec3::new(0.0, 1e200, 0.0);
-        let (l, att) = towards(
-            far,
-            DVec3::ZERO,
-            &Attenuation {
-                a: 0.0,
-                b: 0.0,
-                c: 1.0,
-                range: None,
-            },
-        );
+        let towards = |a: Attenuation| {
+            let light = Light::Point {
+                position: far,
+                color: LightColor {
+                    ambient: DVec3::ONE,
+                    diffuse: DVec3::ONE,
+                    specular: DVec3::ONE,
+                },
+                attenuation: a,
+            };
+            match arrival(&light, DVec3::ZERO) {
+                Arrival::Incident(at) => (at.l, at.falloff()),
+                Arrival::Ambient(_) => unreachable!(),
+            }
+        };
+        let (l, att) = towards(Attenuation {
+            a: 0.0,
+            b: 0.0,
+            c: 1.0,
+            range: None,
+        });
         assert_eq!((l, att), (DVec3::Y, 1.0));
-        let (_, att) = towards(
-            far,
-            DVec3::ZERO,
-            &Attenuation {
-                a: 1.0,
-                b: 0.0,
-                c: 1.0,
-                range: None,
-            },
-        );
+        let (_, att) = towards(Attenuation {
+            a: 1.0,
+            b: 0.0,
+            c: 1.0,
+            range: None,
+        });
         assert!((0.0..1e-300).contains(&att), "{att}");
     }
     use crate::scene::LightColor;
