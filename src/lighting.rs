@@ -322,7 +322,9 @@ fn contribution(
     };
     let (l, att, color) = (at.l, at.falloff(), at.color);
     // eq:spot-cone
-    let cone = at.cone.map(|(axis, cos_theta, e)| (axis.dot(-l), cos_theta, e));
+    let cone = at
+        .cone
+        .map(|(axis, cos_theta, e)| (axis.dot(-l), cos_theta, e));
     let nl = n.dot(l); // eq:lambert-cos
     let rv = specular_cosine(model, n, l, v, nl);
     let eval = |t: Tests| -> DVec3 {
