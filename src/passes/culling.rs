@@ -24,6 +24,7 @@ use crate::gpu::layout::*;
 use crate::plan::{CullPlan, Shader};
 use crate::vk::descriptors::{Binding, Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
+use crate::vk::resources::destroy_reverse;
 use crate::vk::{Access, Buffer, Context, Image, Use};
 
 /// A culled frame's culling, for the passes: its plan, the buffers (this frame in flight's)
@@ -71,8 +72,7 @@ impl CullTargets {
 
     /// Destroy in reverse creation order.
     pub fn destroy(&mut self, ctx: &Context) {
-        self.bound.destroy(ctx);
-        self.cluster.destroy(ctx);
+        destroy_reverse(ctx, [&mut self.cluster, &mut self.bound].into_iter());
     }
 }
 
@@ -206,19 +206,18 @@ impl CullBuffers {
         Ok(asked)
     }
 
+    /// Destroy newest first (`reserve`'s order: the work, the records, the far field, the
+    /// counters, then the lists and their runs).
     pub fn destroy(&mut self, ctx: &Context) {
-        for b in [
-            &mut self.far,
+        let made = [
             &mut self.work,
-            &mut self.counters,
-            &mut self.list_runs,
-            &mut self.lists,
             &mut self.tiles,
-        ] {
-            if let Some(mut b) = b.take() {
-                b.destroy(ctx);
-            }
-        }
+            &mut self.far,
+            &mut self.counters,
+            &mut self.lists,
+            &mut self.list_runs,
+        ];
+        destroy_reverse(ctx, made.into_iter());
     }
 }
 

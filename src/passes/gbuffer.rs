@@ -14,6 +14,7 @@ use crate::gpu::formats::*;
 use crate::gpu::layout::GpuVertex;
 use crate::vk::descriptors::{Binding, Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
+use crate::vk::resources::{destroy_reverse, make_all};
 use crate::vk::{Access, Context, Image, ImageRef, Use};
 
 /// The G-buffer images and the renderer's own HDR output, `capacity` pixels on each side; a
@@ -43,8 +44,6 @@ impl GBufferTargets {
         let color_usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
             | vk::ImageUsageFlags::STORAGE
             | vk::ImageUsageFlags::TRANSFER_SRC;
-        // Build one at a time, destroying what exists if a later one fails.
-        let mut made: Vec<Image> = Vec::new();
         let one = vk::Extent2D {
             width: 1,
             height: 1,
@@ -65,17 +64,10 @@ impl GBufferTargets {
             // writes it (the plan's DIRECT_OUTPUT).
             ("hdr output", formats[2], color_usage, capacity),
         ];
-        for (name, format, usage, extent) in specs {
-            match Image::new(ctx, name, format, extent, usage) {
-                Ok(i) => made.push(i),
-                Err(e) => {
-                    for mut i in made {
-                        i.destroy(ctx);
-                    }
-                    return Err(e);
-                }
-            }
-        }
+        // One at a time, destroying what exists if a later one fails.
+        let made = make_all(ctx, specs, |(name, format, usage, extent)| {
+            Image::new(ctx, name, format, extent, usage)
+        })?;
         let mut it = made.into_iter();
         let mut next = || {
             it.next()
@@ -106,16 +98,15 @@ impl GBufferTargets {
 
     /// Destroy in reverse creation order.
     pub fn destroy(&mut self, ctx: &Context) {
-        for i in [
-            &mut self.hdr,
-            &mut self.depth,
-            &mut self.color,
-            &mut self.ids,
-            &mut self.normal,
+        let made = [
             &mut self.position,
-        ] {
-            i.destroy(ctx);
-        }
+            &mut self.normal,
+            &mut self.ids,
+            &mut self.color,
+            &mut self.depth,
+            &mut self.hdr,
+        ];
+        destroy_reverse(ctx, made.into_iter());
     }
 }
 

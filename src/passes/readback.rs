@@ -9,6 +9,7 @@ use super::{FrameIo, Pass, Recorder};
 use crate::error::{Error, Result};
 use crate::vk::commands::copy_image_to_buffer;
 use crate::vk::pipelines::PipelineCache;
+use crate::vk::resources::{destroy_reverse, make_all};
 use crate::vk::{Access, Buffer, Context, Use};
 
 /// Host-visible buffers for the HDR image and the four G-buffer colour attachments (16 bytes a
@@ -25,8 +26,15 @@ pub struct ReadbackBuffers {
 }
 
 impl ReadbackBuffers {
-    /// Make sure there is room for `pixels` (and the G-buffer if asked).
-    pub fn reserve(&mut self, ctx: &Context, pixels: u64, read_gbuffer: bool) -> Result<()> {
+    /// Make sure there is room for `pixels` (and the G-buffer if asked, the culling bound
+    /// where the frame culls).
+    pub fn reserve(
+        &mut self,
+        ctx: &Context,
+        pixels: u64,
+        read_gbuffer: bool,
+        culls: bool,
+    ) -> Result<()> {
         let bytes = pixels * 16;
         let make = |name: &str| {
             Buffer::new(
@@ -39,26 +47,16 @@ impl ReadbackBuffers {
         };
         let (dst, host) = (vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu);
         Buffer::ensure(&mut self.hdr, ctx, "hdr readback", bytes, dst, host)?;
-        Buffer::ensure(&mut self.bound, ctx, "bound readback", bytes, dst, host)?;
+        if culls {
+            Buffer::ensure(&mut self.bound, ctx, "bound readback", bytes, dst, host)?;
+        }
         self.read_gbuffer = read_gbuffer;
         if read_gbuffer && self.gbuffer.as_ref().is_none_or(|g| g[0].size < bytes) {
-            if let Some(g) = self.gbuffer.take() {
-                for mut b in g {
-                    b.destroy(ctx);
-                }
+            if let Some(mut g) = self.gbuffer.take() {
+                destroy_reverse(ctx, g.iter_mut());
             }
-            let mut made = Vec::new();
-            for name in ["position", "normal", "ids", "color"] {
-                match make(&format!("{name} readback")) {
-                    Ok(b) => made.push(b),
-                    Err(e) => {
-                        for mut b in made {
-                            b.destroy(ctx);
-                        }
-                        return Err(e);
-                    }
-                }
-            }
+            let names = ["position", "normal", "ids", "color"];
+            let made = make_all(ctx, names, |name| make(&format!("{name} readback")))?;
             self.gbuffer = made.try_into().ok();
         }
         Ok(())
@@ -104,17 +102,12 @@ impl ReadbackBuffers {
             .ok_or_else(|| Error::Internal("readback buffer is missing or not host-visible".into()))
     }
 
+    /// Destroy newest first: the G-buffer's copies, then the bound's and the output's.
     pub fn destroy(&mut self, ctx: &Context) {
-        if let Some(g) = self.gbuffer.take() {
-            for mut b in g.into_iter().rev() {
-                b.destroy(ctx);
-            }
+        if let Some(mut g) = self.gbuffer.take() {
+            destroy_reverse(ctx, g.iter_mut());
         }
-        for b in [&mut self.bound, &mut self.hdr] {
-            if let Some(mut b) = b.take() {
-                b.destroy(ctx);
-            }
-        }
+        destroy_reverse(ctx, [&mut self.hdr, &mut self.bound].into_iter());
     }
 }
 

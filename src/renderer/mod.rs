@@ -575,7 +575,7 @@ impl Renderer {
         )?;
         if let Some(g) = read_gbuffer {
             let pixels = extent.width as u64 * extent.height as u64;
-            self.readback.reserve(ctx, pixels, g)?;
+            self.readback.reserve(ctx, pixels, g, culling.is_some())?;
         }
         // One span per pass, the repeated lighting pass counted `repeats` times.
         let slot = &mut self.slots[k];

@@ -291,3 +291,60 @@ pub fn subresource(aspect: vk::ImageAspectFlags) -> vk::ImageSubresourceRange {
         layer_count: 1,
     }
 }
+
+/// A resource freed through the context (its `destroy` is idempotent): what the helpers
+/// below build and tear down.
+pub trait Destroy {
+    fn destroy(&mut self, ctx: &Context);
+}
+
+impl Destroy for Buffer {
+    fn destroy(&mut self, ctx: &Context) {
+        Buffer::destroy(self, ctx);
+    }
+}
+
+impl Destroy for Image {
+    fn destroy(&mut self, ctx: &Context) {
+        Image::destroy(self, ctx);
+    }
+}
+
+impl<T: Destroy> Destroy for Option<T> {
+    fn destroy(&mut self, ctx: &Context) {
+        if let Some(mut t) = self.take() {
+            t.destroy(ctx);
+        }
+    }
+}
+
+/// Make one resource per spec, in order; where one fails, destroy those already made (newest
+/// first) and return its error, so a half-built set leaves nothing behind.
+pub fn make_all<S, T: Destroy>(
+    ctx: &Context,
+    specs: impl IntoIterator<Item = S>,
+    mut make: impl FnMut(S) -> Result<T>,
+) -> Result<Vec<T>> {
+    let mut made: Vec<T> = Vec::new();
+    for spec in specs {
+        match make(spec) {
+            Ok(t) => made.push(t),
+            Err(e) => {
+                destroy_reverse(ctx, made.iter_mut());
+                return Err(e);
+            }
+        }
+    }
+    Ok(made)
+}
+
+/// Destroy `items` newest first: `items` in the order they were made, so the teardown order
+/// is written once, as the creation order.
+pub fn destroy_reverse<'a, T: Destroy + 'a>(
+    ctx: &Context,
+    items: impl DoubleEndedIterator<Item = &'a mut T>,
+) {
+    for t in items.rev() {
+        t.destroy(ctx);
+    }
+}
