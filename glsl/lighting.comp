@@ -4,10 +4,11 @@
 //   I(p) = sum over the batch's lights L of shade_light(L)       (docs/equations.md, "per-light
 //                                                                  sum"; shade_light: lighting.glsl)
 //
-// Lights arrive in batches of LIGHTS_PER_BATCH that fit maxUniformBufferRange, bound at a
-// dynamic offset (on lavapipe a uniform-buffer array indexed by the loop counter ran ~8x
-// faster than a storage buffer: docs/PLATFORM.md). The host dispatches once per batch: the
-// first batch writes the output, later ones add to it.
+// On a CPU driver lights arrive in batches of LIGHTS_PER_BATCH that fit
+// maxUniformBufferRange, bound at a dynamic offset (on lavapipe a uniform-buffer array indexed
+// by the loop counter ran 2.4-8x faster than a storage buffer: docs/PLATFORM.md); on a GPU
+// (LIGHTS_STORAGE) they are read from one storage buffer. The host dispatches once per batch:
+// the first batch writes the output, later ones add to it.
 //
 // Pixels of flat and Gouraud objects were lit in the raster pass: their colour is copied from
 // the G-buffer. Uncovered pixels get the background.
@@ -51,13 +52,26 @@ layout(set = 0, binding = 4, rgba32f) uniform image2D out_hdr;
 #endif
 // binding 5: all materials, indexed by the G-buffer's material id
 layout(set = 0, binding = 5, std430) readonly buffer Materials { Material materials[]; };
-// binding 6: this batch of lights (dynamic offset into the light buffer)
+// Where the lights come from (the plan's choice per device, plan/batches.rs):
+#ifndef LIGHTS_STORAGE
+#define LIGHTS_STORAGE 0
+#endif
+#if LIGHTS_STORAGE
+// binding 8: every light, in one storage buffer (a GPU's fast path); this dispatch's are
+// lights[window_base, window_base + count)
+layout(set = 0, binding = 8, std430) readonly buffer Lights { Light lights[]; };
+#define BATCH_LIGHT(i) lights[pc.window_base + (i)]
+#else
+// binding 6: this batch of lights, a uniform buffer at a dynamic offset (a CPU driver's)
 layout(set = 0, binding = 6, std140) uniform LightBatch { Light batch[LIGHTS_PER_BATCH]; };
+#define BATCH_LIGHT(i) batch[i]
+#endif
 
 // The first three words of the pass's push constants (gpu::layout::LightingPush).
 layout(push_constant) uniform Push {
-    uint count;  // lights in this batch
-    uint first;  // 1: write; 0: accumulate onto earlier batches
+    uint count;        // lights in this dispatch
+    uint first;        // 1: write; 0: accumulate onto earlier dispatches
+    uint window_base;  // the storage path: index of this dispatch's first light
 } pc;
 
 void main() {
@@ -80,7 +94,7 @@ void main() {
     rvec3 v = normalize_or_zero(-p);                     // towards the viewer
     Material m = materials[ids.z];
     for (uint i = 0u; i < pc.count; ++i) {
-        sum += vec3(shade_light(batch[i], m, p, n, v));  // eq:light-sum
+        sum += vec3(shade_light(BATCH_LIGHT(i), m, p, n, v));  // eq:light-sum
     }
     imageStore(out_hdr, px, output_value(sum));
 }

@@ -111,10 +111,9 @@ pub fn arrival(light: &Light, p: DVec3) -> Arrival<'_> {
                 cone: Some(cone),
             })
         }
-        // eq:directional
         Light::Directional { direction, color } => Arrival::Incident(Incident {
             position: None,
-            l: -*direction,
+            l: -*direction, // eq:directional
             d: f64::INFINITY,
             attenuation: None,
             color,
@@ -321,10 +320,10 @@ fn contribution(
         Arrival::Incident(at) => at,
     };
     let (l, att, color) = (at.l, at.falloff(), at.color);
-    // eq:spot-cone
+    let spot_cos = |axis: DVec3| axis.dot(-l); // eq:spot-cone
     let cone = at
         .cone
-        .map(|(axis, cos_theta, e)| (axis.dot(-l), cos_theta, e));
+        .map(|(axis, cos_theta, e)| (spot_cos(axis), cos_theta, e));
     let nl = n.dot(l); // eq:lambert-cos
     let rv = specular_cosine(model, n, l, v, nl);
     let eval = |t: Tests| -> DVec3 {

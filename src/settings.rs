@@ -338,6 +338,23 @@ pub enum Hdr {
     F16,
 }
 
+/// Where the brute-force lighting reads its lights from (`[render] light_buffer`).
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Deserialize, serde::Serialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum LightBuffer {
+    /// The device's fast path: `uniform` on a CPU driver (lavapipe, where a storage-buffer
+    /// light load measured 2.4-8x slower: docs/PLATFORM.md), `storage` on a GPU.
+    #[default]
+    Auto,
+    /// Uniform-buffer batches of at most 64 KiB at a dynamic offset, one dispatch each.
+    Uniform,
+    /// The whole light buffer as one storage buffer, `STORAGE_BATCH_LIGHTS` lights per
+    /// dispatch (culled frames always read uniform-buffer windows).
+    Storage,
+}
+
 /// Workgroup sides `tile` accepts.
 pub const TILES: [u32; 3] = [4, 8, 16];
 /// The default workgroup side of the brute-force lighting dispatch.
@@ -361,6 +378,8 @@ pub struct Knobs {
     /// expansion through their moments (docs/many-lights.md, "Light hierarchy"); false (the
     /// default, measured faster on every bench scene so far): every light is tested one by one.
     pub light_tree: bool,
+    /// Where the brute-force lighting reads its lights from.
+    pub light_buffer: LightBuffer,
 }
 
 impl Default for Knobs {
@@ -374,6 +393,7 @@ impl Default for Knobs {
             tile: DEFAULT_TILE,
             far_field: true,
             light_tree: false,
+            light_buffer: LightBuffer::Auto,
         }
     }
 }
@@ -519,7 +539,7 @@ fn rgb(v: &toml::Value) -> std::result::Result<DVec3, String> {
 }
 
 /// Every accuracy/speed knob, in the order `sweep` reports them.
-pub static KNOBS: [Setting; 12] = [
+pub static KNOBS: [Setting; 13] = [
     Setting {
         name: "culling",
         values: "auto, none, tiled, clustered",
@@ -681,6 +701,17 @@ pub static KNOBS: [Setting; 12] = [
             Ok(())
         },
         get: |s| s.knobs.light_tree.to_string(),
+    },
+    Setting {
+        name: "light_buffer",
+        values: "auto, uniform, storage",
+        trades: "where the brute-force lighting reads lights: uniform-buffer batches (a CPU driver's fast path) or one storage buffer (a GPU's); the same image with hdr = f32",
+        sweep: &[],
+        set: |s, v| {
+            s.knobs.light_buffer = parse_enum(v)?;
+            Ok(())
+        },
+        get: |s| name_of(&s.knobs.light_buffer),
     },
 ];
 

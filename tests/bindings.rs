@@ -64,13 +64,14 @@ fn reflect(spirv: Vec<u32>) -> BTreeMap<u32, (vk::DescriptorType, String)> {
 /// Every shader the plan compiles for the built-in scene under each of `settings`, with its
 /// defines (brute force and culled, f32, f16 and f64, far field and light tree).
 fn all_variants() -> Vec<(Shader, Vec<u32>)> {
-    let settings: [&[&str]; 6] = [
+    let settings: [&[&str]; 7] = [
         &[],
         &["precision=f64"],
         &["precision=f16"],
         &["culling=tiled", "light_error=0.001", "light_tree=true"],
         &["culling=clustered", "precision=f64"],
         &["culling=tiled", "far_field=false", "light_cutoff=0.01"],
+        &["light_buffer=storage"],
     ];
     let mut out = Vec::new();
     for set in settings {
@@ -86,6 +87,7 @@ fn all_variants() -> Vec<(Shader, Vec<u32>)> {
             per_batch: 682,
             stride: 682 * 96,
             count: 1,
+            storage: set.contains(&"light_buffer=storage"),
         };
         let cull = plan.culling(&frame);
         for v in variants(&frame, &plan, &batches, cull.as_ref(), 32768) {

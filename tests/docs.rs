@@ -59,7 +59,11 @@ const EQUATIONS: [(&str, &str, &str); 35] = [
         "specular",
         "ks_spec = rvec3(m.ks_shininess.rgb) * spec",
     ),
-    ("glsl/lighting.comp", "light-sum", "shade_light(batch[i]"),
+    (
+        "glsl/lighting.comp",
+        "light-sum",
+        "shade_light(BATCH_LIGHT(i)",
+    ),
     (
         "glsl/lighting_culled.comp",
         "light-sum-culled",
@@ -80,7 +84,7 @@ const EQUATIONS: [(&str, &str, &str); 35] = [
         "falloff",
         "((a.a * d + a.b) * d + a.c).max(ATTENUATION_FLOOR)",
     ),
-    ("src/lighting.rs", "ambient-light", "m.ka * *intensity"),
+    ("src/lighting.rs", "ambient-light", "m.ka * intensity"),
     ("src/lighting.rs", "range-window", "1.0 - x2 * x2"),
     ("glsl/lighting.glsl", "range-window", "real(1) - x2 * x2"),
     (
@@ -103,8 +107,8 @@ const EQUATIONS: [(&str, &str, &str); 35] = [
         "far-group-remainder",
         "float k2 = (3.0 * g1 + 3.0 * g2 * rho1 * rho1) * ne;",
     ),
-    ("src/lighting.rs", "spot-cone", "direction.dot(-l)"),
-    ("src/lighting.rs", "directional", "Light::Directional"),
+    ("src/lighting.rs", "spot-cone", "axis.dot(-l)"),
+    ("src/lighting.rs", "directional", "l: -*direction"),
     ("src/lighting.rs", "lambert-cos", "n.dot(l)"),
     ("src/lighting.rs", "reflection", "(2.0 * nl * n - l).dot(v)"),
     ("src/lighting.rs", "blinn", "normalize_or_zero(l + v)"),

@@ -398,3 +398,56 @@ scale = 3
     r.destroy(&ctx);
     assert_clean(ctx);
 }
+
+/// The storage-buffer light path (`light_buffer = "storage"`, a GPU's; lavapipe's `auto` is
+/// the uniform path) sums the same lights in the same order: with hdr = f32 the image is the
+/// uniform path's bit for bit, over 1,500 lights (three uniform batches, one storage dispatch,
+/// Phong and Gouraud pixels), and `check` passes. With hdr = f16 the one dispatch rounds
+/// once where two batches rounded twice: `check` holds it too.
+#[test]
+fn the_storage_light_path_is_the_uniform_path_bit_for_bit() {
+    let cloud = r#"
+[[light_cloud]]
+count = 1500
+seed = 3
+bounds_min = [-3, 0.2, -3]
+bounds_max = [3, 1.5, 3]
+ambient = [0, 0]
+"#;
+    let with = |extra: &str| {
+        let mut s = common::floor_sphere_torus(cloud);
+        for a in extra.split_whitespace() {
+            deferred_phong::settings::apply(&mut s.render, a).unwrap();
+        }
+        s
+    };
+    let ctx = ctx();
+    let mut r = Renderer::new(&ctx).unwrap();
+    let mut image = |s: &Scene| {
+        let f = Frame::new(s);
+        let out = r.render_frame(&ctx, &f, &RenderOptions::default()).unwrap();
+        (out.report.batches, out.hdr)
+    };
+    let (ub, uniform) = image(&with("light_buffer=uniform culling=none"));
+    let (sb, storage) = image(&with("light_buffer=storage culling=none"));
+    assert!(!ub.storage && sb.storage);
+    assert!(ub.brute_dispatches().1 >= 2, "{ub:?}");
+    assert_eq!(sb.brute_dispatches().1, 1, "{sb:?}");
+    assert!(
+        uniform
+            .iter()
+            .map(|p| p[0].to_bits())
+            .collect::<std::collections::HashSet<_>>()
+            .len()
+            > 64
+    );
+    assert!(uniform == storage, "the storage path's image differs");
+    r.destroy(&ctx);
+    assert_clean(ctx);
+    for extra in [
+        "light_buffer=storage culling=none",
+        "light_buffer=storage culling=none hdr=f16",
+    ] {
+        common::check_passes(&with(extra));
+    }
+}

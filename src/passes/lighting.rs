@@ -3,10 +3,12 @@
 //! dispatch per group of batches over the tiles' lists (lighting_culled.rs, the many-lights
 //! part), and in f64 (lighting_f64.rs); the plan runs one of the three.
 //!
-//! Lights reach the inner loop through a uniform buffer, LIGHTS_PER_BATCH at a time at a
-//! dynamic offset: on lavapipe that is ~8x faster than a storage buffer (docs/PLATFORM.md).
-//! The first batch writes the output image, later ones add to it; the dependency between
-//! batches is declared like any other access (read-write of the output after a write).
+//! On a CPU driver lights reach the inner loop through a uniform buffer, LIGHTS_PER_BATCH at a
+//! time at a dynamic offset: on lavapipe that is 2.4-8x faster than a storage buffer
+//! (docs/PLATFORM.md); on a GPU the plan has the shader read one storage buffer instead
+//! (`LIGHTS_STORAGE`, `plan::batches`), a dispatch per `STORAGE_BATCH_LIGHTS`. The first
+//! dispatch writes the output image, later ones add to it; the dependency between them is
+//! declared like any other access (read-write of the output after a write).
 
 use ash::vk;
 
@@ -20,9 +22,10 @@ use crate::vk::pipelines::PipelineCache;
 use crate::vk::{Access, Context, Use};
 use bytemuck::Zeroable;
 
-/// The brute-force pass's set, as glsl/lighting.comp declares it (the culled variant's table
-/// begins with the same nine).
-pub const BINDINGS: [Binding; 9] = [
+/// The brute-force pass's set, as glsl/lighting.comp declares it: the culled variant's table
+/// begins with the same nine; the tenth is the whole light buffer, which the storage path
+/// reads instead of binding 6.
+pub const BINDINGS: [Binding; 10] = [
     Binding::image(0, "g_position"),           // G-buffer position
     Binding::image(1, "g_normal"),             // G-buffer normal
     Binding::image(2, "g_ids"),                // G-buffer ids
@@ -32,6 +35,7 @@ pub const BINDINGS: [Binding; 9] = [
     Binding::uniform_dynamic(6, "LightBatch"), // one batch of lights
     Binding::uniform(7, "FrameBlock"),         // frame: background, size
     Binding::storage(30, "GObjects"),          // objects: material, shading
+    Binding::storage(8, "Lights"),             // every light (the storage path)
 ];
 
 /// The lighting pass: descriptor layout and this frame's pipeline variant.
@@ -52,8 +56,8 @@ impl LightingPass {
     }
 }
 
-/// What [`BINDINGS`] point at this frame, in table order: the G-buffer, the output, the
-/// materials, one batch of the light buffer, the frame block and the objects.
+/// What the first nine of [`BINDINGS`] point at this frame, in table order: the G-buffer, the
+/// output, the materials, one batch of the light buffer, the frame block and the objects.
 pub(super) fn descriptors(io: &FrameIo<'_>) -> Vec<(&'static str, Descriptor)> {
     let g = io.gbuffer;
     let img = |v: vk::ImageView| Descriptor::StorageImage(v);
@@ -128,13 +132,13 @@ pub(super) fn bind(
     }
 }
 
-/// Batch `k`'s push constants: its lights `[k per_batch, + count)`; the first batch writes
-/// the output, the others add to it.
-pub(super) fn batch_push(io: &FrameIo<'_>, k: u32) -> LightingPush {
+/// Dispatch `k`'s push constants, `per` lights each: its lights `[k per, + count)`; the first
+/// dispatch writes the output, the others add to it.
+pub(super) fn batch_push(io: &FrameIo<'_>, k: u32, per: u32) -> LightingPush {
     let b = io.batches;
-    let first = k * b.per_batch;
+    let first = k * per;
     LightingPush {
-        count: b.per_batch.min(b.lights.saturating_sub(first)),
+        count: per.min(b.lights.saturating_sub(first)),
         first: (k == 0) as u32,
         window_base: first,
         ..Zeroable::zeroed()
@@ -168,25 +172,34 @@ impl Pass for LightingPass {
         }
         let v = io.variant(|s| s == Shader::Lighting)?;
         self.pipeline = cache.compute(ctx, v.file, &v.defines, self.layout.pipeline_layout)?;
-        self.layout.write(ctx, &descriptors(io))
+        let mut d = descriptors(io);
+        let all = io.scene.lights.handle();
+        d.push(("Lights", Descriptor::Buffer(all, vk::WHOLE_SIZE)));
+        self.layout.write(ctx, &d)
     }
 
     fn uses(&self, io: &FrameIo<'_>) -> Vec<Use> {
         uses(io)
     }
 
-    /// One dispatch per batch, each over every pixel, its window at the batch's offset.
+    /// One dispatch per batch, each over every pixel: on the uniform path its window at the
+    /// batch's offset, on the storage path its first light in the push constants.
     fn record(&self, rec: &mut Recorder<'_>, io: &FrameIo<'_>) -> Result<()> {
         let b = io.batches;
         let groups = tile_groups(io);
-        for k in 0..b.count {
+        let (per, dispatches) = b.brute_dispatches();
+        for k in 0..dispatches {
             if k > 0 {
                 // The previous batch's sums must land before this one reads them back.
                 rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
             }
-            // Whole batches: the offset + the batch range lies inside the light buffer.
-            let offset = (k as u64 * b.stride) as u32;
-            bind(rec, &self.layout, self.pipeline, &[offset], &batch_push(io, k));
+            // Whole batches: the offset + the batch range lies inside the light buffer (the
+            // storage path reads binding 8 and leaves the window at the first batch).
+            let offset = match b.storage {
+                true => 0,
+                false => (k as u64 * b.stride) as u32,
+            };
+            bind(rec, &self.layout, self.pipeline, &[offset], &batch_push(io, k, per));
             // SAFETY: `cmd` is recording with the pipeline and set bound just above.
             unsafe { rec.ctx.device.cmd_dispatch(rec.cmd, groups.0, groups.1, 1) };
         }

@@ -108,7 +108,7 @@ impl Pass for F64LightingPass {
                 // The previous batch's sums must land before this one reads them back.
                 rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
             }
-            let push = super::lighting::batch_push(io, k);
+            let push = super::lighting::batch_push(io, k, io.batches.per_batch);
             super::lighting::bind(rec, &self.layout, self.pipeline, &[], &push);
             // SAFETY: `cmd` is recording with the pipeline and set bound just above.
             unsafe { rec.ctx.device.cmd_dispatch(rec.cmd, groups.0, groups.1, 1) };

@@ -105,13 +105,14 @@ pub fn decide(
         (false, ..) => (false, unlit.to_string()),
         (true, Some(_), _) => (false, "the frame culls: lighting culled runs".into()),
         (true, None, true) => (false, "precision = \"f64\": lighting f64 runs".into()),
-        (true, None, false) => (
-            true,
-            format!(
-                "{} dispatch(es), one per batch of {} lights",
-                batches.count, batches.per_batch
-            ),
-        ),
+        (true, None, false) => {
+            let (per, n) = batches.brute_dispatches();
+            let from = match batches.storage {
+                true => "of a storage buffer",
+                false => "of uniform-buffer batches",
+            };
+            (true, format!("{n} dispatch(es) of up to {per} lights {from}"))
+        }
     };
     let culled = match (plan.lighting_pass, cull) {
         (false, _) => (false, unlit.to_string()),
@@ -185,6 +186,7 @@ mod tests {
             per_batch: 682,
             stride: 682 * 96,
             count: 1,
+            storage: false,
         };
         let d = decide(&f, &plan, None, &batches);
         let ids: Vec<PassId> = d.iter().map(|d| d.pass).collect();

@@ -147,10 +147,14 @@ pub fn variants(
     // Where nothing is lit per fragment there is no lighting pass, and no shader for it.
     if plan.lighting_pass {
         let shader = Shader::lighting(frame.knobs.precision, cull.is_some());
-        let d = match shader {
+        let mut d = match shader {
             Shader::LightingCulled => without(&defines, &["CULLING"]),
             _ => without(&defines, &CULL_ONLY),
         };
+        if shader == Shader::Lighting && batches.storage {
+            // The brute-force pass reads every light from one storage buffer (plan::batches).
+            d.push(("LIGHTS_STORAGE".into(), "1".into()));
+        }
         v.push(variant(shader, d));
     }
     v
