@@ -61,6 +61,7 @@
 #extension GL_GOOGLE_include_directive : require
 
 #include "common.glsl"
+#include "cull_records.glsl"
 #include "light_groups.glsl"
 #include "lighting.glsl"
 #include "far_field.glsl"

@@ -41,6 +41,7 @@
 #endif
 
 #include "common.glsl"
+#include "cull_records.glsl"
 #include "lighting.glsl"
 #include "light_groups.glsl"
 

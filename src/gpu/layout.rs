@@ -140,7 +140,7 @@ impl LightRecord {
     }
 }
 
-/// Lights bounded together by the culling pass (cull.comp's `Run`, common.glsl): 32
+/// Lights bounded together by the culling pass (cull.comp's `Run`, cull_records.glsl): 32
 /// consecutive candidates, i.e. lights of the spatially ordered light buffer (built here) or
 /// entries of a super tile's list (built by cull.comp). Every field bounds every member: the
 /// box holds their positions, the attenuation coefficients are the smallest, the maxima and the
@@ -180,7 +180,7 @@ const _: () = assert!(offset_of!(GpuRun, range_pad) == 112);
 /// centre and count, then 3 channels x 19 coefficients).
 pub const FAR_RECORD_BYTES: u64 = 16 * 16;
 
-/// A node of the light hierarchy (common.glsl's `Node`; [`crate::gpu::tree`]).
+/// A node of the light hierarchy (cull_records.glsl's `Node`; [`crate::gpu::tree`]).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct GpuNode {
@@ -532,7 +532,7 @@ const _: () = assert!(offset_of!(GpuFrame, background) == 64);
 const _: () = assert!(offset_of!(GpuFrame, counts) == 80);
 const _: () = assert!(offset_of!(GpuFrame, ambient) == 96);
 
-/// `struct Tile` in common.glsl (std430): one tile or cluster of the culling pass.
+/// `struct Tile` in cull_records.glsl (std430): one tile or cluster of the culling pass.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct GpuTile {

@@ -18,6 +18,10 @@ pub const SOURCES: &[(&str, &str)] = &[
     ("surface64.glsl", include_str!("../../glsl/surface64.glsl")),
     ("far_field.glsl", include_str!("../../glsl/far_field.glsl")),
     (
+        "cull_records.glsl",
+        include_str!("../../glsl/cull_records.glsl"),
+    ),
+    (
         "cull_bounds.glsl",
         include_str!("../../glsl/cull_bounds.glsl"),
     ),
