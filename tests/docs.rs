@@ -357,3 +357,42 @@ fn the_tutorials_excerpts_are_the_source() {
     }
     assert!(blocks >= 8, "only {blocks} excerpts found");
 }
+
+/// docs/architecture.md's learner's path: each row's line count is its files' lines before
+/// their `#[cfg(test)]` module, and the total is their sum.
+#[test]
+fn the_learners_path_counts_are_the_files() {
+    let doc = read("docs/architecture.md");
+    let start = doc.find("### The learner's path").expect("the section");
+    let section = &doc[start..];
+    let mut total = 0;
+    let mut rows = 0;
+    for line in section.lines().skip_while(|l| !l.starts_with("| step")).skip(2) {
+        if !line.starts_with('|') {
+            break;
+        }
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        let (files, stated) = (cells[2], cells[3]);
+        let counted: usize = files
+            .split('`')
+            .skip(1)
+            .step_by(2)
+            .filter(|f| f.starts_with("src/") || f.starts_with("glsl/"))
+            .map(|f| {
+                read(f)
+                    .lines()
+                    .take_while(|l| !l.starts_with("#[cfg(test)]"))
+                    .count()
+            })
+            .sum();
+        assert_eq!(stated, counted.to_string(), "docs/architecture.md, row {line}");
+        total += counted;
+        rows += 1;
+    }
+    assert_eq!(rows, 6, "the six steps");
+    let stated_total = format!("{},{:03} lines in all", total / 1000, total % 1000);
+    assert!(
+        section.contains(&stated_total),
+        "docs/architecture.md: the learner's path is {total} lines in all"
+    );
+}
