@@ -9,6 +9,8 @@
 #
 # Build the old binary from a worktree of the old commit (`git worktree add ../old COMMIT &&
 # cd ../old && cargo build`), or copy target/debug/deferred-phong aside before the change.
+# DP_ADDED_KEYS=a,b: report keys the new build added (a new knob's column) are left out of
+# both sides' reports, so an added field is not counted as changed behaviour.
 set -uo pipefail
 old=$1
 new=$2
@@ -99,11 +101,13 @@ done
 echo "render: $((images - differ)) of $images cases the same byte for byte"
 
 # check and stress reports, timings left out.
-strip='import json,sys
+strip='import json,os,sys
+added = [k for k in os.environ.get("DP_ADDED_KEYS", "").split(",") if k]
 def s(o):
     if isinstance(o, dict):
         return {k: s(v) for k, v in o.items()
-                if not any(t in k for t in ("ms", "time", "gpu", "device", "cache"))}
+                if not any(t in k for t in ("ms", "time", "gpu", "device", "cache"))
+                and k not in added}
     if isinstance(o, list):
         return [s(x) for x in o]
     return o
@@ -133,6 +137,9 @@ echo "check: $((checks - cdiffer)) of $checks reports the same"
 "$old" stress --json -q > "$work/old-stress.json" 2>/dev/null
 "$new" stress --json -q > "$work/new-stress.json" 2>/dev/null
 drop_ms='s/"[a-z_]*ms[a-z_]*": *[0-9.e+-]*//g'
+for k in ${DP_ADDED_KEYS//,/ }; do
+    drop_ms="$drop_ms; s/\"$k\": *\"[a-z0-9_]*\",\?//g"
+done
 if diff <(sed "$drop_ms" "$work/old-stress.json") <(sed "$drop_ms" "$work/new-stress.json") > /dev/null; then
     echo "stress: the same ($(wc -l < "$work/new-stress.json") cases)"
 else

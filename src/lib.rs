@@ -80,8 +80,8 @@ pub use scene::{
 };
 // Its `[render]` table.
 pub use settings::{
-    Culling, Hdr, Interpolation, Knobs, LightBudget, MaxError, Normals, Positions, PowMode,
-    Precision, RenderSettings, SpecularModel,
+    Culling, Hdr, Interpolation, Knobs, LightBudget, LightBuffer, MaxError, Normals, Positions,
+    PowMode, Precision, RenderSettings, SpecularModel,
 };
 // A scene made ready to draw (what `Renderer::record` takes).
 pub use frame::Frame;

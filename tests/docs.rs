@@ -367,7 +367,11 @@ fn the_learners_path_counts_are_the_files() {
     let section = &doc[start..];
     let mut total = 0;
     let mut rows = 0;
-    for line in section.lines().skip_while(|l| !l.starts_with("| step")).skip(2) {
+    for line in section
+        .lines()
+        .skip_while(|l| !l.starts_with("| step"))
+        .skip(2)
+    {
         if !line.starts_with('|') {
             break;
         }
@@ -385,7 +389,11 @@ fn the_learners_path_counts_are_the_files() {
                     .count()
             })
             .sum();
-        assert_eq!(stated, counted.to_string(), "docs/architecture.md, row {line}");
+        assert_eq!(
+            stated,
+            counted.to_string(),
+            "docs/architecture.md, row {line}"
+        );
         total += counted;
         rows += 1;
     }

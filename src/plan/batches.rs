@@ -32,7 +32,7 @@ pub struct LightBatches {
     /// written).
     pub count: u32,
     /// The brute-force pass reads the light buffer as one storage buffer
-    /// ([`LightBuffer`], resolved for the device).
+    /// ([`crate::LightBuffer`], resolved for the device).
     pub storage: bool,
 }
 
