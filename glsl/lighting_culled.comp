@@ -159,6 +159,12 @@ uint lower_bound(uint first, uint count, bool all, uint value) {
     return lo;
 }
 shared uint s_slices;  // the slices this workgroup's pixels belong to, as bits
+// binding 32: the lights this frame's lit pixels evaluated (x, y: the sum, low and high word;
+// z: the pixels that evaluated any), from which `culling = "auto"` learns whether culling
+// paid (renderer/many_lights.rs), on the `record` path too, where nothing else is read back
+layout(set = 0, binding = 32, std430) buffer Evaluated { uvec4 evaluated_sum; };
+shared uint s_evaluated;
+shared uint s_evaluating;
 
 void main() {
     // Whole workgroups take part in the loops below (the list loads are uniform per tile).
@@ -236,6 +242,25 @@ void main() {
         WALK(8u, window8) WALK(9u, window9) WALK(10u, window10) WALK(11u, window11)
 #undef WALK
 #undef FETCH
+    }
+    if (pc.first == 1u) {
+        // Each workgroup sums its pixels' counts in shared memory, then adds them once; a
+        // 64-bit sum: the adder whose add wrapped the low word carries into the high one.
+        if (gl_LocalInvocationIndex == 0u) {
+            s_evaluated = 0u;
+            s_evaluating = 0u;
+        }
+        barrier();
+        if (lit && evaluated > 0u) {
+            atomicAdd(s_evaluated, evaluated);
+            atomicAdd(s_evaluating, 1u);
+        }
+        barrier();
+        if (gl_LocalInvocationIndex == 0u && s_evaluating > 0u) {
+            uint before = atomicAdd(evaluated_sum.x, s_evaluated);
+            if (before > 0xFFFFFFFFu - s_evaluated) atomicAdd(evaluated_sum.y, 1u);
+            atomicAdd(evaluated_sum.z, s_evaluating);
+        }
     }
     if (!inside || (pc.first == 0u && !touched)) {
         return;   // outside, or nothing of this pixel's list in this dispatch

@@ -367,3 +367,51 @@ fn two_frames_in_flight_render_what_one_does() {
     }
     assert_clean(host_ctx);
 }
+
+/// `culling = "auto"` learns on the `record` path too: a budget so tight it keeps every light
+/// makes a culled frame cost more than brute force; once the host's fence has passed, the
+/// renderer's next recorded frames light by brute force (no culling span), as
+/// `render_frame`'s do (tests/culling.rs).
+#[test]
+fn auto_learns_from_a_hosts_recorded_frames() {
+    let host_ctx = ctx();
+    let borrowed = Context::from_external(&host_ctx.external()).unwrap();
+    let mut s = common::floor_sphere_torus(
+        r#"
+[[light_cloud]]
+count = 300
+seed = 5
+bounds_min = [-4, 0.2, -4]
+bounds_max = [4, 1.5, 4]
+ambient = [0, 0]
+"#,
+    );
+    s.render.light_budget = deferred_phong::settings::LightBudget::Error(1e-9);
+    let frame = Frame::new(&s);
+    let extent = vk::Extent2D {
+        width: s.render.width,
+        height: s.render.height,
+    };
+    let mut host = Host::new(&host_ctx, extent);
+    let mut r = Renderer::new(&borrowed).unwrap();
+    let culled = |r: &Renderer| {
+        let t = r.last_timings(&borrowed).unwrap().expect("timings");
+        t.passes.iter().any(|p| p.name == "culling")
+    };
+    let mut before = Access::Nothing;
+    let mut images = Vec::new();
+    for k in 0..3 {
+        images.push(host.frame(&host_ctx, &borrowed, &mut r, &frame, before));
+        before = Access::TransferRead;
+        assert_eq!(
+            culled(&r),
+            k == 0,
+            "frame {k}: culled only before auto learned"
+        );
+    }
+    assert!(images[1] == images[2]);
+    r.destroy(&borrowed);
+    host.destroy(&host_ctx);
+    drop(borrowed);
+    assert_clean(host_ctx);
+}

@@ -105,6 +105,13 @@ pub struct CullBuffers {
     pub tree_tiles: u64,
     /// Records whose walk did not fit its arrays or the budget: they tested every light.
     pub tree_fallbacks: u64,
+    /// Host-visible, written by the culled lighting's first dispatch: x, y the lights the lit
+    /// pixels evaluated, summed (low and high word), z the pixels that evaluated any (what
+    /// `auto` learns from on the `record` path, where nothing else is read back).
+    pub evaluated: Option<Buffer>,
+    /// A host's culled frame ([`crate::Renderer::record`]) to learn from once its fence
+    /// passed: its key and frame number.
+    pub learn: Option<(crate::plan::culling::AutoKey, u64)>,
 }
 
 impl CullBuffers {
@@ -137,6 +144,11 @@ impl CullBuffers {
             let usage = storage | vk::BufferUsageFlags::TRANSFER_DST;
             let b = Buffer::new(ctx, "cull counters", 16, usage, MemoryLocation::GpuToCpu)?;
             self.counters = Some(b);
+        }
+        if self.evaluated.is_none() {
+            let usage = storage | vk::BufferUsageFlags::TRANSFER_DST;
+            let host = MemoryLocation::GpuToCpu;
+            self.evaluated = Some(Buffer::new(ctx, "lights evaluated", 16, usage, host)?);
         }
         // First guess: a super tile may keep every light, a tile up to 1024 of them. A frame
         // that overflows is right but slow (its tiles fall back to the super tile's list or to
@@ -206,14 +218,24 @@ impl CullBuffers {
         Ok(asked)
     }
 
+    /// The mean lights a lit pixel of the last culled frame evaluated, from `evaluated` (after
+    /// its fence; `None`: no pixel evaluated any).
+    pub fn evaluated_mean(&self) -> Option<f64> {
+        let bytes = self.evaluated.as_ref().and_then(|b| b.mapped())?;
+        let w: &[u32] = bytemuck::cast_slice(bytes.get(..16)?);
+        let sum = w[0] as f64 + w[1] as f64 * 4294967296.0;
+        (w[2] > 0).then(|| sum / w[2] as f64)
+    }
+
     /// Destroy newest first (`reserve`'s order: the work, the records, the far field, the
-    /// counters, then the lists and their runs).
+    /// counters, the evaluated sum, then the lists and their runs).
     pub fn destroy(&mut self, ctx: &Context) {
         let made = [
             &mut self.work,
             &mut self.tiles,
             &mut self.far,
             &mut self.counters,
+            &mut self.evaluated,
             &mut self.lists,
             &mut self.list_runs,
         ];

@@ -19,8 +19,8 @@ use crate::vk::{Access, Buffer, Context, Use};
 
 /// The culled pass's set, in the order its descriptors are written: the brute-force nine
 /// (binding 6, `LightBatch`, is window 0), windows 1-11 (every window is written, so every
-/// dynamic offset is valid), the culling pass's outputs, the f64 scene.
-pub const BINDINGS: [Binding; 31] = [
+/// dynamic offset is valid), the culling pass's outputs, the f64 scene, the evaluated sum.
+pub const BINDINGS: [Binding; 32] = [
     Binding::image(0, "g_position"),
     Binding::image(1, "g_normal"),
     Binding::image(2, "g_ids"),
@@ -52,6 +52,7 @@ pub const BINDINGS: [Binding; 31] = [
     Binding::storage(27, "Indices"),
     Binding::storage(28, "Lights64"),
     Binding::storage(29, "Materials64"),
+    Binding::storage(32, "Evaluated"), // lights the lit pixels evaluated (auto's memory)
 ];
 const _: () = assert!(LIGHT_WINDOWS == 12, "BINDINGS lists windows 1-11");
 
@@ -164,8 +165,8 @@ impl Pass for CulledLightingPass {
             targets: t,
             ..
         } = culled(io)?;
-        let (Some(tiles), Some(lists), Some(work), Some(far)) =
-            (&b.tiles, &b.lists, &b.work, &b.far)
+        let (Some(tiles), Some(lists), Some(work), Some(far), Some(evaluated)) =
+            (&b.tiles, &b.lists, &b.work, &b.far, &b.evaluated)
         else {
             return Err(Error::Internal("culling buffers missing".into()));
         };
@@ -190,6 +191,7 @@ impl Pass for CulledLightingPass {
                 false => (name, whole(self.stand_in.handle)),
             }),
         );
+        d.push(("Evaluated", whole(evaluated.handle)));
         self.layout.write(ctx, &d)
     }
 
@@ -209,6 +211,10 @@ impl Pass for CulledLightingPass {
         if let Some(w) = &b.work {
             u.push(Use::buffer(w.handle, Access::IndirectAndComputeRead));
         }
+        if let Some(e) = &b.evaluated {
+            // Zeroed by `record` before the first dispatch adds to it.
+            u.push(Use::buffer(e.handle, Access::TransferWrite));
+        }
         u.push(Use::image(&t.cluster.r(), Access::ComputeShaderRead));
         u.push(Use::image(&t.bound.r(), Access::ComputeShaderWrite));
         if io.frame.knobs.precision == Precision::F64 {
@@ -224,6 +230,13 @@ impl Pass for CulledLightingPass {
             buffers: cull,
             ..
         } = culled(io)?;
+        let Some(evaluated) = &cull.evaluated else {
+            return Err(Error::Internal("the culled lighting runs without its sum".into()));
+        };
+        // SAFETY: the buffer is 16 bytes with TRANSFER_DST, declared TransferWrite.
+        unsafe { rec.ctx.device.cmd_fill_buffer(rec.cmd, evaluated.handle, 0, 16, 0) };
+        let rw = Access::ComputeShaderReadWrite;
+        rec.declare(&[Use::buffer(evaluated.handle, rw)]);
         for (k, d) in dispatches(io, &plan, cull)?.iter().enumerate() {
             if k > 0 {
                 // The previous dispatch's sums must land before this one adds to them.
@@ -240,6 +253,8 @@ impl Pass for CulledLightingPass {
                 Some((args, at)) => unsafe { device.cmd_dispatch_indirect(cmd, args, at) },
             }
         }
+        // The host reads the sum after the fence.
+        rec.declare(&[Use::buffer(evaluated.handle, Access::HostRead)]);
         Ok(())
     }
 

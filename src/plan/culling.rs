@@ -11,7 +11,8 @@
 //! culling cost more than brute force (`CULLED_EVAL_COST` times the mean lights per pixel
 //! above the light count: a certified budget over a plane of lights, for one), its next
 //! [`AUTO_RETRY_FRAMES`] frames of that light count and budget are not culled, after which
-//! culling is tried again.
+//! culling is tried again. It learns from `render_frame`'s read-back and from a host's
+//! recorded frames alike (`renderer/many_lights.rs`).
 
 use crate::frame::Frame;
 use crate::gpu::layout::{CULL_BUDGET, CULL_CUTOFF, CULL_EXACT};
@@ -41,6 +42,28 @@ pub struct AutoMemory {
     pub brute_until_frame: u64,
 }
 
+/// What `auto`'s memory keys a frame by, taken when it is recorded (a host's frame is learned
+/// from once its fence has passed, when the frame itself is gone).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AutoKey {
+    /// The frame asked for `auto` (only then is anything learned).
+    pub auto: bool,
+    pub lights: usize,
+    pub non_ambient: usize,
+    pub budget: LightBudget,
+}
+
+impl AutoKey {
+    pub fn of(frame: &Frame) -> AutoKey {
+        AutoKey {
+            auto: frame.culling == Culling::Auto,
+            lights: frame.lights.len(),
+            non_ambient: frame.non_ambient_lights(),
+            budget: frame.light_budget,
+        }
+    }
+}
+
 impl AutoMemory {
     /// Whether `frame` (the renderer's `frame_number`-th) should skip culling.
     pub fn says_brute(&self, frame: &Frame, frame_number: u64) -> bool {
@@ -51,13 +74,18 @@ impl AutoMemory {
 
     /// Learn from a culled `auto` frame whose pixels evaluated `mean` lights on average.
     pub fn learn(&mut self, frame: &Frame, frame_number: u64, mean: f64) {
-        let lights = frame.non_ambient_lights() as f64;
-        if frame.culling == Culling::Auto && mean * CULLED_EVAL_COST >= lights {
+        self.learn_key(AutoKey::of(frame), frame_number, mean);
+    }
+
+    /// [`AutoMemory::learn`] from the frame's key.
+    pub fn learn_key(&mut self, key: AutoKey, frame_number: u64, mean: f64) {
+        let lights = key.non_ambient as f64;
+        if key.auto && mean * CULLED_EVAL_COST >= lights {
             log::info!(
                 "auto culling did not pay ({mean:.0} of {lights} lights per pixel): the next \
                  {AUTO_RETRY_FRAMES} frames light every light"
             );
-            self.key = Some((frame.lights.len(), frame.light_budget));
+            self.key = Some((key.lights, key.budget));
             self.brute_until_frame = frame_number + 1 + AUTO_RETRY_FRAMES;
         }
     }

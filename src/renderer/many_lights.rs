@@ -20,6 +20,18 @@ impl Renderer {
         plan: &Plan,
         batches: &LightBatches,
     ) -> Result<Option<CullPlan>> {
+        // A host's culled frame on this slot has completed (the host's contract): learn from
+        // what its pixels evaluated, as `render_frame` does from its read-back.
+        let k = self.next_slot();
+        if let Some((key, number)) = self.slots[k].cull.learn.take() {
+            let cull = &mut self.slots[k].cull;
+            // Its counters first (once): a frame whose lists overflowed evaluated its parents'
+            // lists, which says nothing about culling that fits.
+            cull.after_frame(ctx)?;
+            if let (Some(mean), false) = (cull.evaluated_mean(), cull.overflowed_last) {
+                self.auto.learn_key(key, number, mean);
+            }
+        }
         let culling = match self.auto.says_brute(frame, self.frames) {
             true => None,
             false => plan.culling(frame),
@@ -27,7 +39,6 @@ impl Renderer {
         if let Some(plan) = &culling {
             // This slot's previous frame has completed (the host's contract): grow its lists
             // if they overflowed, then make room for this one.
-            let k = self.next_slot();
             let cull = &mut self.slots[k].cull;
             cull.after_frame(ctx)?;
             cull.reserve(ctx, plan, frame.lights.len(), batches.groups())?;

@@ -328,8 +328,14 @@ impl Renderer {
             )));
         }
         self.guarded(ctx, |r| {
-            r.record_frame(ctx, frame, cmd, Output::Host(*target), 1, None)?;
+            let (_, _, culling) = r.record_frame(ctx, frame, cmd, Output::Host(*target), 1, None)?;
             r.rendered += 1;
+            // `auto` learns from this frame once the host's fence passed (many_lights.rs).
+            if culling.is_some() {
+                let k = r.last_slot();
+                let key = crate::plan::culling::AutoKey::of(frame);
+                r.slots[k].cull.learn = Some((key, r.frames - 1));
+            }
             Ok(())
         })
     }
