@@ -99,7 +99,8 @@ layout(set = 0, binding = 31, std430) readonly buffer Far { vec4 far_records[]; 
 #include "far_field.glsl"
 
 layout(push_constant) uniform Push {
-    uint count;         // unused here (the brute-force pass's batch size)
+    uint count;         // the brute-force pass's batch size; here 1: sum the lights evaluated
+                        // (binding 32; only a host's `auto` frame, which has no read-back)
     uint first;         // 1: the first dispatch (writes); 0: a later group (accumulates)
     uint window_base;   // index of this dispatch's first light (of its windows)
     uint tiles_x;       // level-2 tiles (workgroups of the first dispatch) per row
@@ -243,9 +244,10 @@ void main() {
 #undef WALK
 #undef FETCH
     }
-    if (pc.first == 1u) {
+    if (pc.first == 1u && pc.count == 1u) {
         // Each workgroup sums its pixels' counts in shared memory, then adds them once; a
         // 64-bit sum: the adder whose add wrapped the low word carries into the high one.
+        // (A uniform branch: every invocation of the workgroup reaches both barriers.)
         if (gl_LocalInvocationIndex == 0u) {
             s_evaluated = 0u;
             s_evaluating = 0u;

@@ -608,7 +608,8 @@ const _: () = assert!(offset_of!(GpuVertex, shade_point) == 24);
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct LightingPush {
-    /// Lights in the bound batch.
+    /// Lights in the bound batch (brute force); the culled path: 1 to sum the lights its
+    /// pixels evaluated (lighting_culled.comp, binding 32).
     pub count: u32,
     /// 1 for the first batch (write), 0 for later ones (accumulate).
     pub first: u32,

@@ -124,13 +124,17 @@ fn dispatches(io: &FrameIo<'_>, plan: &CullPlan, cull: &CullBuffers) -> Result<V
         ));
     };
     let per_group = LIGHT_WINDOWS * b.per_batch;
+    // The sum `auto` learns from where nothing is read back: a host's frame (no read-back)
+    // that asked for `auto` (render_frame learns from the bound image; the sum's barriers
+    // cost ~4% of this pass on lavapipe, so only where it is read).
+    let sum = io.readback.is_none() && io.frame.culling == crate::settings::Culling::Auto;
     Ok((0..b.groups())
         .map(|k| Dispatch {
             offsets: (0..LIGHT_WINDOWS)
                 .map(|w| offset(k * LIGHT_WINDOWS + w))
                 .collect(),
             push: LightingPush {
-                count: 0,
+                count: sum as u32,
                 first: (k == 0) as u32,
                 window_base: k * per_group,
                 tiles_x: plan.level2.0,
