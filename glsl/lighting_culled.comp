@@ -164,8 +164,6 @@ shared uint s_slices;  // the slices this workgroup's pixels belong to, as bits
 // z: the pixels that evaluated any), from which `culling = "auto"` learns whether culling
 // paid (renderer/many_lights.rs), on the `record` path too, where nothing else is read back
 layout(set = 0, binding = 32, std430) buffer Evaluated { uvec4 evaluated_sum; };
-shared uint s_evaluated;
-shared uint s_evaluating;
 
 void main() {
     // Whole workgroups take part in the loops below (the list loads are uniform per tile).
@@ -244,25 +242,14 @@ void main() {
 #undef WALK
 #undef FETCH
     }
-    if (pc.first == 1u && pc.count == 1u) {
-        // Each workgroup sums its pixels' counts in shared memory, then adds them once; a
-        // 64-bit sum: the adder whose add wrapped the low word carries into the high one.
-        // (A uniform branch: every invocation of the workgroup reaches both barriers.)
-        if (gl_LocalInvocationIndex == 0u) {
-            s_evaluated = 0u;
-            s_evaluating = 0u;
-        }
-        barrier();
-        if (lit && evaluated > 0u) {
-            atomicAdd(s_evaluated, evaluated);
-            atomicAdd(s_evaluating, 1u);
-        }
-        barrier();
-        if (gl_LocalInvocationIndex == 0u && s_evaluating > 0u) {
-            uint before = atomicAdd(evaluated_sum.x, s_evaluated);
-            if (before > 0xFFFFFFFFu - s_evaluated) atomicAdd(evaluated_sum.y, 1u);
-            atomicAdd(evaluated_sum.z, s_evaluating);
-        }
+    if (pc.first == 1u && pc.count == 1u && lit && evaluated > 0u) {
+        // A 64-bit sum: the adder whose add wrapped the low word carries into the high one.
+        // Atomics per pixel, not a workgroup sum: a barrier anywhere in the shader makes
+        // llvmpipe run every invocation as a coroutine (measured: 5% of this pass even where
+        // the branch is not taken).
+        uint before = atomicAdd(evaluated_sum.x, evaluated);
+        if (before > 0xFFFFFFFFu - evaluated) atomicAdd(evaluated_sum.y, 1u);
+        atomicAdd(evaluated_sum.z, 1u);
     }
     if (!inside || (pc.first == 0u && !touched)) {
         return;   // outside, or nothing of this pixel's list in this dispatch

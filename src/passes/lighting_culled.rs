@@ -125,8 +125,8 @@ fn dispatches(io: &FrameIo<'_>, plan: &CullPlan, cull: &CullBuffers) -> Result<V
     };
     let per_group = LIGHT_WINDOWS * b.per_batch;
     // The sum `auto` learns from where nothing is read back: a host's frame (no read-back)
-    // that asked for `auto` (render_frame learns from the bound image; the sum's barriers
-    // cost ~4% of this pass on lavapipe, so only where it is read).
+    // that asked for `auto` (render_frame learns from the bound image; the sum's atomics are
+    // paid only where it is read).
     let sum = io.readback.is_none() && io.frame.culling == crate::settings::Culling::Auto;
     Ok((0..b.groups())
         .map(|k| Dispatch {
