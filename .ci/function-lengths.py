@@ -18,8 +18,6 @@ LIMIT = 150
 EXEMPT = {
     # A data table: one entry per stress case, each a few lines of settings.
     ("src/tools/stress.rs", "catalogue"),
-    # The culling shader's phases are rewritten by the light-cut issue (31), which splits it.
-    ("glsl/cull.comp", "main"),
 }
 RUST_FN = re.compile(r"^\s*(pub(\([^)]*\))?\s+)?(const\s+)?(unsafe\s+)?(extern\s+\"\w+\"\s+)?fn\s+(\w+)")
 GLSL_FN = re.compile(r"^[A-Za-z_]\w*\s+(\w+)\s*\([^;]*$")

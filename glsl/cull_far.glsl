@@ -372,3 +372,35 @@ void sort_near(uint n) {
 }
 
 #endif
+
+#if FAR_FIELD && CULL_LEVEL == 2
+// The tile's far-field record: the sum of the invocations' expansions (acc; and with the
+// hierarchy the groups' it took, s_tree_far), written with the expansion centre and the count
+// of what it holds (my_far lights per invocation, tree_nodes nodes). Every invocation must
+// call it.
+void write_far_record(uint tid, uint out_index, Bounds t, FarSum acc, uint my_far,
+                      uint tree_nodes) {
+    if (tid == 0u) s_far_count = 0u;
+    reduce_far(far_sum_result(acc));
+#if LIGHT_TREE
+    for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_far[k] += s_tree_far[k];
+    if (tid == 0u) s_far_count = tree_nodes;
+    barrier();
+#endif
+    atomicAdd(s_far_count, my_far);
+    barrier();
+    uint rec = (out_index - pc.out_base) * FAR_VEC4S;
+    for (uint k = tid; k < FAR_VEC4S; k += WG) {
+        vec4 v = vec4(0.0);
+        if (k == 0u) {
+            v = vec4(t.c, float(s_far_count));
+        } else {
+            for (uint j = 0u; j < 4u; ++j) {
+                uint i = (k - 1u) * 4u + j;
+                if (i < 3u * FAR_TERMS) v[j] = s_far[i];
+            }
+        }
+        far_records[rec + k] = v;
+    }
+}
+#endif

@@ -156,3 +156,16 @@ Run run_of(uint first, uint n) {
     }
     return R;
 }
+
+// Level 2, once every slice marked its groups (s_groups): hand this tile to the lighting
+// dispatch of every light group it touches (Work's layout: cull.comp, binding 10).
+void hand_to_groups(uint tid, uint tile_index) {
+    uint groups = light_groups();
+    uint base = 4u * groups;
+    for (uint g = tid; g < groups; g += WG) {
+        if ((s_groups[g / 32u] & (1u << (g % 32u))) != 0u) {
+            uint slot = atomicAdd(work[4u * g], 1u);
+            work[base + g * pc.tiles_total + slot] = tile_index;
+        }
+    }
+}

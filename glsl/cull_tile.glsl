@@ -1,8 +1,8 @@
 // cull_tile.glsl: the phases of cull.comp that concern one tile (or slice) before its lights
 // are tested: clearing the workgroup's shared memory, the depth range and the per-slice boxes
 // of its lit pixels, the Bounds read from them, the extents the far field's remainder needs,
-// and the light hierarchy's cut (LIGHT_TREE). cull.comp's main calls them in this order; its
-// own body is the light tests (passes A and B) and the records they write.
+// and the light hierarchy's cut (LIGHT_TREE). cull.comp's main calls them in this order, then
+// the light tests of cull_tests.glsl.
 
 #ifndef CULL_TILE_GLSL
 #define CULL_TILE_GLSL

@@ -161,7 +161,7 @@ scale = 0.8
 }
 
 /// The configurations measured per light count and variant: culling, budget, far field.
-fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget, bool, bool)> {
+fn configurations(variant: &str) -> Vec<(Culling, LightBudget, bool, bool)> {
     let tau = 1.0 / 256.0;
     match variant {
         "spot" => return vec![(Culling::Tiled, LightBudget::Error(0.0), true, false)],
@@ -178,22 +178,20 @@ fn configurations(variant: &str, lights: u32) -> Vec<(Culling, LightBudget, bool
         (Culling::Tiled, LightBudget::Cutoff(tau), true, false),
         (Culling::Clustered, LightBudget::Cutoff(tau), true, false),
     ];
-    // A certified budget tests (and with the far field accumulates) each of a super tile's
-    // lights in each of its tiles: run it only where brute force itself is affordable, with
-    // the far field and without (dropping alone keeps nearly every light of this family).
-    if lights <= 10_000 {
-        c.push((Culling::Tiled, LightBudget::Error(tau), true, false));
-        c.push((Culling::Tiled, LightBudget::Error(tau), false, false));
-        // the light hierarchy against the flat far field (the `light_tree` knob)
-        c.push((Culling::Tiled, LightBudget::Error(tau), true, true));
-        // lightcuts' 2% (Weber's law), certified, with the absolute 1/256 as its floor
-        c.push((
-            Culling::Tiled,
-            LightBudget::Relative(tau, 0.02),
-            true,
-            false,
-        ));
-    }
+    // Every rule at every count (issue 31: the table shows error against run time for each),
+    // brute force extrapolated past `--brute-max-evals`: a certified budget with the far field
+    // and without (dropping alone keeps nearly every light of this family), the light
+    // hierarchy against the flat far field (the `light_tree` knob), and lightcuts' 2% (Weber's
+    // law), certified, with the absolute 1/256 as its floor.
+    c.push((Culling::Tiled, LightBudget::Error(tau), true, false));
+    c.push((Culling::Tiled, LightBudget::Error(tau), false, false));
+    c.push((Culling::Tiled, LightBudget::Error(tau), true, true));
+    c.push((
+        Culling::Tiled,
+        LightBudget::Relative(tau, 0.02),
+        true,
+        false,
+    ));
     c
 }
 
@@ -354,7 +352,7 @@ pub fn run(
                     rate = Some(ms / evals(&out) as f64);
                     brute_ms = Some(ms);
                 }
-                for (culling, budget, far_field, tree) in configurations(variant, n) {
+                for (culling, budget, far_field, tree) in configurations(variant) {
                     let mut s = base.clone();
                     s.render.culling = culling;
                     s.render.light_budget = budget;
