@@ -39,7 +39,8 @@
 //                no ambient);
 //   CULL_CUTOFF  also any whose own bound is below `limit` (the anchors' finite ranges);
 //   CULL_BUDGET  the smallest bounds first, while their sum stays <= `limit`: the bounds are
-//                binned by powers of two of limit (a bin counts at its upper edge), and every
+//                binned by eighths of an octave below limit (a bin counts at its upper edge:
+//                BINS_PER_OCTAVE, cull_shared.glsl), and every
 //                bin is dropped whose cumulative sum fits.
 // Directional lights are always kept; ambient lights are folded into frame.ambient.
 //

@@ -41,14 +41,15 @@ uint verdict(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S,
     return VERDICT_KEEP;
 }
 
-// Budget bin of a bound b in (0, limit): ceil(log2(b / limit)) counted down from 0.
+// Budget bin of a bound b in (0, limit): ceil(BINS_PER_OCTAVE log2(b / limit)) counted down
+// from 0.
 uint bin_of(float b, float limit) {
-    int e = int(ceil(log2(b / limit)));
+    int e = int(ceil(float(BINS_PER_OCTAVE) * log2(b / limit)));
     return uint(clamp(-e, 0, int(BINS) - 1));
 }
 
 float bin_edge(uint k, float limit) {
-    return limit * exp2(-float(k));
+    return limit * exp2(-float(k) / float(BINS_PER_OCTAVE));
 }
 
 // Whether a budget leaves out the light of verdict v: its bound is 0, or it is in a bin pass A

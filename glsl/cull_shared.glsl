@@ -7,7 +7,12 @@
 
 // MAX_GROUPS: the most light groups (the host's MAX_LIGHT_GROUPS; it refuses more).
 
-const uint BINS = 48u;  // budget bins: upper edges limit * 2^0 .. limit * 2^-47
+// Budget bins: upper edges limit * 2^(-k / BINS_PER_OCTAVE), k = 0 .. BINS - 1 (48 octaves).
+// A bin counts at its upper edge, so bins an octave wide could waste up to half the budget
+// (measured: 74% of 1/256 spent on the bench's down scene); an eighth of an octave wastes at
+// most 8% (98% spent, 13% fewer lights per pixel kept; docs/measurements.md, "Many lights").
+const uint BINS_PER_OCTAVE = 8u;
+const uint BINS = 48u * BINS_PER_OCTAVE;
 const uint SAMPLE = 4u; // a budget's first binning looks at every SAMPLE-th candidate
 
 // The share of a budget level 1 spends: half, or with the far field, which only level 2

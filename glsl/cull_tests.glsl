@@ -184,8 +184,9 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
             float sum = 0.0;
             uint first_dropped = BINS;   // bins >= this index are dropped
             for (int k = int(BINS) - 1; k >= 0; --k) {
-                // 1 + 1e-5: log2's rounding may put a bound a hair above its bin's edge
-                float next = sum + float(s_bins[k]) * bin_edge(uint(k), limit) * (1.0 + 1e-5);
+                // 1 + 1e-4: the rounding of log2 and of exp2 at a fractional exponent may put
+                // a bound a hair above its bin's edge
+                float next = sum + float(s_bins[k]) * bin_edge(uint(k), limit) * (1.0 + 1e-4);
                 if (next > target) break;
                 sum = next;
                 first_dropped = uint(k);
