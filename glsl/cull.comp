@@ -221,15 +221,17 @@ void main() {
         // budgets).
         float lower;
         float limit = tile_limit(t, tid, candidates, parent, pa, pd, ps, lower);
+        t.cubic_below = 0.125 * limit / float(max(candidates, 1u));
 
         // The tests: which candidates are kept and written to the tile's list
         // (cull_tests.glsl), with this invocation's part of what the rest could add.
         vec3 da = vec3(0.0), dd = vec3(0.0), ds = vec3(0.0);
         FarSum acc = far_sum_zero();   // the far lights' expansion terms (far field)
+        FarK kacc = far_k_zero();      // and the K terms of those joining to third order
         uint my_far = 0u;
         bool overflow;
         if (pc.mode == CULL_BUDGET) {
-            overflow = budget_tests(tid, t, limit, candidates, da, dd, ds, acc, my_far);
+            overflow = budget_tests(tid, t, limit, candidates, da, dd, ds, acc, kacc, my_far);
         } else {
             overflow = blockwise_tests(tid, t, limit, candidates, all_lights, parent.list.x,
                                        da, dd, ds);
@@ -237,7 +239,7 @@ void main() {
         write_record(tid, out_index, overflow, candidates, t, zmin, zmax, da, dd, ds, pa, pd,
                      ps, lower);
 #if FAR_FIELD && CULL_LEVEL == 2
-        write_far_record(tid, out_index, t, acc, my_far, tree_nodes);
+        write_far_record(tid, out_index, t, acc, kacc, my_far, tree_nodes);
 #endif
         // Level 2: the light groups the list the lighting will walk touches (this workgroup's
         // own list entries, written above, must be visible to it first).

@@ -26,6 +26,33 @@ void far_magnitudes(float rho, float a, float b, float c, out float g1, out floa
     g3 = n3 * v * v * v * (u3 * u3) * v;
 }
 
+// N4 / rho^8 at u = 1 / rho: g4 = g3' / rho = N4 / (rho^9 p^5) (sympy; src/far_field.rs,
+// n3_n4), a polynomial in u with coefficients >= 0.
+float far_n4(float u, float a, float b, float c) {
+    float a2 = a * a, b2 = b * b, c2 = c * c;
+    return (((((((105.0 * c2 * c2 * u + 525.0 * b * c2 * c) * u
+                 + (540.0 * a * c2 * c + 1035.0 * b2 * c2)) * u
+                + (2175.0 * a * b * c2 + 975.0 * b2 * b * c)) * u
+               + (1134.0 * a2 * c2 + 3198.0 * a * b2 * c + 384.0 * b2 * b2)) * u
+              + (3495.0 * a2 * b * c + 1815.0 * a * b2 * b)) * u
+             + (1260.0 * a2 * a * c + 3315.0 * a2 * b2)) * u
+            + 2805.0 * a2 * a * b) * u + 945.0 * a2 * a2;
+}
+
+// |g2|, |g3| and |g4| at rho (each falls with rho; src/far_field.rs, kernel_magnitudes_4),
+// for the third-order expansion's remainder.
+void far_magnitudes_4(float rho, float a, float b, float c, out float m2, out float m3,
+                      out float m4) {
+    float u = 1.0 / rho;
+    float v = 1.0 / ((a * rho + b) * rho + c);
+    float n2 = ((15.0 * a * a * rho + 21.0 * a * b) * rho + (10.0 * a * c + 8.0 * b * b)) *
+                   rho * rho + (9.0 * b * c * rho + 3.0 * c * c);
+    float v2 = v * v;
+    m2 = n2 * v2 * (u * u * u * u * u) * v;
+    m3 = far_n3(u, a, b, c) * u * v2 * v2;
+    m4 = far_n4(u, a, b, c) * u * v2 * v2 * v;
+}
+
 // Whether light L may join this tile's far field, and if so R, per channel of L_d, the bound
 // of what that costs at any pixel of the tile (the lighting pass multiplies it by k_d): the
 // expansion's remainder (far_field.glsl, eq:far-remainder) plus the rounding of its f32
@@ -33,8 +60,15 @@ void far_magnitudes(float rho, float a, float b, float c, out float g1, out floa
 // p - p0. Eligible: a point light without a range, no nearer than rho0 > 0 and no farther than
 // 1e4 from the tile's box, in front of every tangent plane of the tile (n . (y - p) > 0 at
 // every pixel, so max(0, n . l) never clamps).
-bool far_remainder(Light L, Bounds t, out vec3 R) {
+//
+// A light joins to second order (F, J, H) or to third (with K), whichever costs less, except
+// that where the second order's bound is below t.cubic_below (a 1/8 of the tile's limit
+// shared among its candidates) it stays at second order: K costs 45 more accumulations per
+// light, and a distant light's second-order remainder is already negligible. `cubic`: it
+// joins with K.
+bool far_remainder(Light L, Bounds t, out vec3 R, out bool cubic) {
     R = vec3(0.0);
+    cubic = false;
     if (uint(L.position_type.w) != LIGHT_POINT || light_range(L) > 0.0) return false;
     vec3 P = L.position_type.xyz;
     float slack = box_slack(P, P, t);
@@ -68,32 +102,73 @@ bool far_remainder(Light L, Bounds t, out vec3 R) {
     g3 *= 1.0 + 1e-4;
     g2f *= 1.0 - 1e-4;
     g3f *= 1.0 - 1e-4;
-    // The third derivative of n . F along delta = p - c (src/far_field.rs, remainder_parts),
-    // bounded with the tile's own largest |n . delta| (nd) and |delta| (dm), |n . r| <=
-    // |n . (y - c)| + nd over the box of normals, |r . delta| <= rho1 dm, and the two
-    // opposite-signed n . r terms together: |delta|^3 (n.r) sigma rho (3 g2 - C rho^2 sigma^2),
-    // C = |g2'| / rho, |sigma| <= 1, at most rho1 max(sigma* (K1 - K2 sigma*^2),
-    // C(rho0) rho1^2 - 3 g2(rho1)) with K1 = 3 g2(rho0), K2 = C(rho1) rho0^2.
     float delta = t.dm * (1.0 + 1e-5) + 2.0 * slack_c;
     float nr = max(abs(nlo.x + nlo.y + nlo.z), abs(nhi.x + nhi.y + nhi.z)) * (1.0 + 1e-5)
              + nd + 1e-5 * length(vc);
     float d2 = delta * delta, d3 = d2 * delta;
-    float k1 = 3.0 * g2, k2 = g3f / rho1 * rho0 * rho0;
+    float r0s = rho0 * rho0, r1s = rho1 * rho1;
+
+    // Second order: the third derivative of n . F along delta = p - c (src/far_field.rs,
+    // group_remainder with one light), bounded with the tile's own largest |n . delta| (nd)
+    // and |delta| (dm), |n . r| <= |n . (y - c)| + nd over the box of normals,
+    // |r . delta| <= rho1 dm, and the two opposite-signed n . r terms together:
+    // |delta|^3 (n.r) sigma rho (3 g2 - C rho^2 sigma^2), C = |g2'| / rho, |sigma| <= 1, at
+    // most rho1 max(sigma* (K1 - K2 sigma*^2), C(rho0) rho1^2 - 3 g2(rho1)) with
+    // K1 = 3 g2(rho0), K2 = C(rho1) rho0^2.
+    float k1 = 3.0 * g2, k2 = g3f / rho1 * r0s;
     float sigma = k2 > 0.0 ? min(sqrt(k1 / (3.0 * k2)), 1.0) : 1.0;
-    float joint = max(max(sigma * (k1 - k2 * sigma * sigma), g3 * u * rho1 * rho1 - 3.0 * g2f),
+    float joint = max(max(sigma * (k1 - k2 * sigma * sigma), g3 * u * r1s - 3.0 * g2f),
                       0.0) * (1.0 + 1e-4);
-    float third = 3.0 * g1 * nd * d2 + 3.0 * g2 * nd * rho1 * rho1 * d2 + nr * rho1 * joint * d3;  // eq:far-remainder
-    float remainder = third / 6.0;
+    float third = 3.0 * g1 * nd * d2 + 3.0 * g2 * nd * r1s * d2 + nr * rho1 * joint * d3;  // eq:far-remainder
     // The Taylor polynomial's terms, for the rounding: |F| <= att, |J| <= h + |g1| rho^2,
-    // |H| <= 3 |g1| rho + |g2| rho^3.
-    float m1 = u * v + g1 * rho1 * rho1;
-    float m2 = 3.0 * g1 * rho1 + g2 * rho1 * rho1 * rho1;
+    // |H| <= 3 |g1| rho + |g2| rho^3 (and with K, |K| <= 3 |g1| + 6 |g2| rho^2 + |g3| rho^4).
+    float m1 = u * v + g1 * r1s;
+    float m2 = 3.0 * g1 * rho1 + g2 * r1s * rho1;
     // The additions a term's rounding passes through: its block (FAR_BLOCK), the blocks of
     // an invocation's at most counts / WG + 1 lights, the tree's groups, the workgroup's WG.
     float terms = float(FAR_BLOCK + (frame.counts.x / WG + 1u) / FAR_BLOCK + 2u + WG);
-    float rounding = (v + m1 * delta + 0.5 * m2 * delta * delta) * (2e-5 + terms * 6e-8)
-                   + m1 * box_slack(t.c, t.c, t);
-    float k = (remainder + rounding) * (1.0 + 1e-4);
+    float per_add = 2e-5 + terms * 6e-8;
+    float base = (v + m1 * delta + 0.5 * m2 * d2) * per_add + m1 * box_slack(t.c, t.c, t);
+    float k = (third / 6.0 + base) * (1.0 + 1e-4);
+    float ld = max(max(L.diffuse_a.r, L.diffuse_a.g), L.diffuse_a.b);
+    float kdm = max(max(t.kd.x, t.kd.y), t.kd.z);
+    if (k * ld * kdm >= t.cubic_below) {
+        // Third order: the fourth derivative of n . F along delta (src/far_field.rs,
+        // remainder_parts_4): with r . delta = sigma rho |delta|, it is (n.r) |delta|^4 B +
+        // (n.delta) |delta|^3 rho C, B = 3 g2 + 6 g3 rho^2 sigma^2 + g4 rho^4 sigma^4,
+        // C = sigma (12 g2 + 4 g3 rho^2 sigma^2) (g3 = g2' / rho, g4 = g3' / rho; g3 < 0 <
+        // g2, g4), each bounded as a whole over sigma (quartic_factors).
+        float e2, e3, e4, f2, f3, f4;   // |g2|, |g3|, |g4| at rho0 (largest), rho1 (smallest)
+        far_magnitudes_4(rho0, a, b, c, e2, e3, e4);
+        far_magnitudes_4(rho1, a, b, c, f2, f3, f4);
+        e2 *= 1.0 + 1e-4;
+        e3 *= 1.0 + 1e-4;
+        e4 *= 1.0 + 1e-4;
+        f2 *= 1.0 - 1e-4;
+        f3 *= 1.0 - 1e-4;
+        f4 *= 1.0 - 1e-4;
+        float q0 = 3.0 * e2, q1 = 6.0 * f3 * r0s, q2 = e4 * r1s * r1s;
+        float positive = max(q0, q0 - q1 + q2);
+        float s0 = 3.0 * f2, s1 = 6.0 * e3 * r1s, s2 = f4 * r0s * r0s;
+        float x = s2 > 0.0 ? min(s1 / (2.0 * s2), 1.0) : 1.0;
+        float negative = s1 * x - s0 - s2 * x * x;
+        // (the cancellations' rounding: 1e-6 of the terms)
+        float B = max(max(positive, negative), 0.0) * (1.0 + 1e-4)
+                + 1e-6 * (q0 + q1 + q2 + s0 + s1 + s2);
+        float c1 = 12.0 * e2, c2 = 4.0 * f3 * r0s;
+        float sg = c2 > 0.0 ? min(sqrt(c1 / (3.0 * c2)), 1.0) : 1.0;
+        float C = max(max(sg * (c1 - c2 * sg * sg), 4.0 * e3 * r1s - 12.0 * f2), 0.0)
+                * (1.0 + 1e-4) + 1e-6 * (c1 + c2 + 4.0 * e3 * r1s + 12.0 * f2);
+        float fourth = nr * d3 * delta * B + nd * d3 * rho1 * C;  // eq:far-remainder-3
+        float m3 = 3.0 * g1 + 6.0 * g2 * r1s + e3 * r1s * r1s;
+        // (K's sums are not blocked: their chain is an invocation's lights and the WG sums)
+        float k_add = 2e-5 + float(frame.counts.x / WG + 1u + WG) * 6e-8;
+        float k3 = (fourth / 24.0 + base + m3 * d3 / 6.0 * k_add) * (1.0 + 1e-4);
+        if (finite_f32(k3) && k3 < k) {
+            k = k3;
+            cubic = true;
+        }
+    }
     R = k * L.diffuse_a.rgb;
     return finite_f32(k) && finite_f32(R.x + R.y + R.z);
 }
@@ -106,12 +181,29 @@ bool far_remainder(Light L, Bounds t, out vec3 R) {
 void reduce_far(FarAcc acc) {
     uint tid = gl_LocalInvocationIndex;
     for (uint ch = 0u; ch < 3u; ++ch) {
-        for (uint k = 0u; k < FAR_TERMS; ++k) s_part[k * WG + tid] = acc.c[ch][k];
+        for (uint k = 0u; k < FAR_TERMS_2; ++k) s_part[k * WG + tid] = acc.c[ch][k];
         barrier();
         if (tid < FAR_TERMS) {
             float sum = 0.0;
+            if (tid < FAR_TERMS_2) {
+                for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
+            }
+            s_far[ch * FAR_TERMS + tid] = sum;   // (K's 0 until reduce_far_k)
+        }
+        barrier();
+    }
+}
+
+// The K terms likewise, into their places after H in s_far.
+void reduce_far_k(FarK acc) {
+    uint tid = gl_LocalInvocationIndex;
+    for (uint ch = 0u; ch < 3u; ++ch) {
+        for (uint k = 0u; k < 15u; ++k) s_part[k * WG + tid] = acc.c[ch][k];
+        barrier();
+        if (tid < 15u) {
+            float sum = 0.0;
             for (uint k = 0u; k < WG; ++k) sum += s_part[tid * WG + k];
-            s_far[ch * FAR_TERMS + tid] = sum;
+            s_far[ch * FAR_TERMS + FAR_TERMS_2 + tid] = sum;
         }
         barrier();
     }
@@ -378,10 +470,11 @@ void sort_near(uint n) {
 // hierarchy the groups' it took, s_tree_far), written with the expansion centre and the count
 // of what it holds (my_far lights per invocation, tree_nodes nodes). Every invocation must
 // call it.
-void write_far_record(uint tid, uint out_index, Bounds t, FarSum acc, uint my_far,
+void write_far_record(uint tid, uint out_index, Bounds t, FarSum acc, FarK kacc, uint my_far,
                       uint tree_nodes) {
     if (tid == 0u) s_far_count = 0u;
     reduce_far(far_sum_result(acc));
+    reduce_far_k(kacc);
 #if LIGHT_TREE
     for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_far[k] += s_tree_far[k];
     if (tid == 0u) s_far_count = tree_nodes;

@@ -12,11 +12,15 @@ const uint VERDICT_BIN = 3u;    // budget: droppable, in bin (verdict - VERDICT_
 
 uint bin_of(float b, float limit);
 
-uint verdict(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S, out bool far) {
+// `far`: the light may join the far field at that cost; `cubic`: to third order
+// (far_remainder).
+uint verdict_order(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S,
+                   out bool far, out bool cubic) {
     A = vec3(0.0);
     D = vec3(0.0);
     S = vec3(0.0);
     far = false;
+    cubic = false;
     if (uint(L.position_type.w) == LIGHT_AMBIENT) return VERDICT_SKIP;
     bool keep = light_bound(L, t, A, D, S);
     float bound = scalar_bound(A, D, S, t);
@@ -25,12 +29,14 @@ uint verdict(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S,
     // field, the expansion's remainder in place of its diffuse part (ambient and specular
     // are still dropped with their bounds): whichever is smaller.
     vec3 R;
-    if (!keep && pc.mode == CULL_BUDGET && far_remainder(L, t, R)) {
+    bool third;
+    if (!keep && pc.mode == CULL_BUDGET && far_remainder(L, t, R, third)) {
         float f = scalar_bound(A, R, S, t);
         if (f < bound) {
             D = R;
             bound = f;
             far = true;
+            cubic = third;
         }
     }
 #endif
@@ -39,6 +45,12 @@ uint verdict(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S,
     if (bound == 0.0) return VERDICT_DROP;
     if (pc.mode == CULL_BUDGET && bound < limit) return VERDICT_BIN + bin_of(bound, limit);
     return VERDICT_KEEP;
+}
+
+// verdict_order without the order, for the passes that only count, bin or list.
+uint verdict(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S, out bool far) {
+    bool cubic;
+    return verdict_order(L, t, limit, A, D, S, far, cubic);
 }
 
 // Budget bin of a bound b in (0, limit): ceil(BINS_PER_OCTAVE log2(b / limit)) counted down

@@ -48,7 +48,7 @@ shared uint s_bins[BINS];
 shared uint s_kept, s_offset, s_flags;
 shared float s_drop_limit;
 #if FAR_FIELD && CULL_LEVEL == 2
-const uint PARTS = FAR_TERMS;   // the far-field coefficients are reduced one channel at a time
+const uint PARTS = FAR_TERMS_2;   // the far-field coefficients are reduced a channel (and F/J/H or K) at a time
 #else
 const uint PARTS = 9u;
 #endif
@@ -75,6 +75,9 @@ struct Bounds {
     vec3 ka_min, kd_min;    // the dimmest material's (for lower bounds)
     float nd, dm;           // far field: largest |n . (p - c)| and |p - c| over the pixels
     float shininess;        // the smallest of the tile's materials
+    // Far field: a light whose second-order cost is below this stays at second order
+    // (far_remainder): an eighth of the tile's limit over its candidates.
+    float cubic_below;
     // Cones for the specular bound: the points' bounding sphere (centre c, radius rb), the
     // directions to the viewer (axis v0, half-angle thv) and the normals (n0, thn).
     vec3 c, v0, n0;

@@ -141,7 +141,8 @@ bool blockwise_tests(uint tid, Bounds t, float limit, uint candidates, bool all_
 // returns whether it overflowed; da, dd, ds: this invocation's part of the bounds of what it
 // left out; acc, my_far: with the far field, the expansion of the far lights it took.
 bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 da,
-                  inout vec3 dd, inout vec3 ds, inout FarSum acc, inout uint my_far) {
+                  inout vec3 dd, inout vec3 ds, inout FarSum acc, inout FarK kacc,
+                  inout uint my_far) {
     // Pass A bins the candidates by what leaving each out would cost (its
     // bound, or with the far field its far-field cost where smaller), and the bins are
     // dropped from the smallest up while their summed upper edges fit the limit. To save
@@ -204,6 +205,7 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
         my_kept_b = 0u;
 #if FAR_FIELD && CULL_LEVEL == 2
         acc = far_sum_zero();
+        kacc = far_k_zero();
         my_far = 0u;
 #endif
         uint first = bits_fit ? tid : u0, last = bits_fit ? candidates : u1;
@@ -211,8 +213,8 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
         for (uint c = first; c < last; c += step) {
             uint idx = candidate(c);
             vec3 A, D, S;
-            bool far;
-            uint v = verdict(lights[idx], t, limit, A, D, S, far);
+            bool far, cubic;
+            uint v = verdict_order(lights[idx], t, limit, A, D, S, far, cubic);
             bool dropped = left_out(v, limit, drop_limit);
             if (dropped) {
                 da += A;
@@ -221,6 +223,7 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
 #if FAR_FIELD && CULL_LEVEL == 2
                 if (far) {
                     far_sum_light(lights[idx], t.c, acc);
+                    if (cubic) far_k_accumulate(lights[idx], t.c, kacc);
                     my_far += 1u;
                 }
 #endif
@@ -252,6 +255,7 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
 #if FAR_FIELD && CULL_LEVEL == 2
     if (overflow) {   // the tile keeps no list of its own: nothing was left out of it
         acc = far_sum_zero();
+        kacc = far_k_zero();
         my_far = 0u;
     }
 #endif

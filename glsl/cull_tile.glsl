@@ -121,6 +121,7 @@ Bounds slice_bounds(uint slice) {
         t.kd_min[i] = unkey(s_red[b + 26u + i]);
     }
     t.shininess = unkey(s_red[b + 22u]);
+    t.cubic_below = 0.0;
     specular_cones(t);
     return t;
 }

@@ -5,20 +5,27 @@
 //! For a point light at `y` with diffuse intensity `w`, in front of every tangent plane of a
 //! tile, the diffuse term at `p` with unit normal `n` is `k_d w n . F(y - p)`, `F(r) = r h(|r|)`,
 //! `h = 1 / q`, `q(rho) = a rho^3 + b rho^2 + c rho`. A tile replaces such lights by the
-//! second-order Taylor polynomial of their summed `F` about its box's centre `p0`; the
-//! remainder of one light at a pixel `p = p0 + delta` with normal `n` is a sixth of the third
+//! third-order Taylor polynomial of their summed `F` about its box's centre `p0`; the
+//! remainder of one light at a pixel `p = p0 + delta` with normal `n` is a 24th of the fourth
 //! derivative of `n . F` along `delta` somewhere on the segment,
-//! `3 g1 (n.delta)|delta|^2 + 3 g2 ((n.delta)(r.delta)^2 + |delta|^2 (n.r)(r.delta)) +
-//! (g2'/rho)(n.r)(r.delta)^3` (`g1 = h' / rho`, `g2 = g1' / rho`), which [`remainder`]
-//! bounds from the tile's largest `|n . delta|` and `|delta|`, the light's largest `|n . r|`
-//! and its distances `rho0` (nearest) and `rho1` (farthest) to the tile's box, the two `n . r`
-//! terms of opposite sign together.
+//! `3 g2 (n.r)|delta|^4 + 12 g2 (n.delta)|delta|^2 (r.delta) + 4 g3 (n.delta)(r.delta)^3 +
+//! 6 g3 (n.r)|delta|^2 (r.delta)^2 + g4 (n.r)(r.delta)^4` (`g1 = h' / rho`, `g2 = g1' / rho`,
+//! `g3 = g2' / rho`, `g4 = g3' / rho`), which [`remainder`] bounds from the tile's largest
+//! `|n . delta|` and `|delta|`, the light's largest `|n . r|` and its distances `rho0`
+//! (nearest) and `rho1` (farthest) to the tile's box. (The second-order expansion before it,
+//! whose remainder was a sixth of the third derivative, kept 1.6x the lights per pixel on the
+//! bench's floor: docs/measurements.md, "What bounds the certified rows".)
 
 use glam::DVec3;
 
 /// Per channel: `F0` (3), `J` (xx yy zz xy xz yz), `H` (xxx yyy zzz xxy xxz xyy yyz xzz yzz
-/// xyz): the shaders' FAR_TERMS (a define, `gpu::layout::glsl_defines`).
-pub const TERMS: usize = 19;
+/// xyz), `K` (the third derivative of `F`: xxxx yyyy zzzz xxxy xxxz xyyy yyyz xzzz yzzz xxyy
+/// xxzz yyzz xxyz xyyz xyzz): the shaders' FAR_TERMS (a define, `gpu::layout::glsl_defines`).
+pub const TERMS: usize = 34;
+
+/// The terms up to `H` (the second-order part): a group of lights (a hierarchy node) joins
+/// the expansion to second order only ([`group_terms`]), with its own remainder.
+pub const TERMS_2: usize = 19;
 
 /// `h`, `g1` and `g2` at `rho > 0` for attenuation `(a, b, c)` (far_field.glsl's
 /// `far_kernel`).
@@ -37,6 +44,54 @@ pub fn kernel(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64, f64) {
     (h, g1, g2)
 }
 
+/// `N3 / rho^6` and `N4 / rho^8`: `g3 = g2' / rho = -N3 / (rho^7 p^4)` and
+/// `g4 = g3' / rho = N4 / (rho^9 p^5)` (`p = a rho^2 + b rho + c`; sympy), as polynomials in
+/// `u = 1 / rho` with coefficients >= 0, so every term of `|g3|` and `|g4|` falls with rho.
+#[cfg(feature = "lab")]
+fn n3_n4(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64) {
+    let u = 1.0 / rho;
+    let n3 = [
+        105.0 * a.powi(3),
+        228.0 * a * a * b,
+        105.0 * a * a * c + 177.0 * a * b * b,
+        192.0 * a * b * c + 48.0 * b.powi(3),
+        63.0 * a * c * c + 87.0 * b * b * c,
+        60.0 * b * c * c,
+        15.0 * c.powi(3),
+    ];
+    let n4 = [
+        945.0 * a.powi(4),
+        2805.0 * a.powi(3) * b,
+        1260.0 * a.powi(3) * c + 3315.0 * a * a * b * b,
+        3495.0 * a * a * b * c + 1815.0 * a * b.powi(3),
+        1134.0 * a * a * c * c + 3198.0 * a * b * b * c + 384.0 * b.powi(4),
+        2175.0 * a * b * c * c + 975.0 * b.powi(3) * c,
+        540.0 * a * c.powi(3) + 1035.0 * b * b * c * c,
+        525.0 * b * c.powi(3),
+        105.0 * c.powi(4),
+    ];
+    // (listed from rho's highest power, which is u's lowest)
+    let horner = |k: &[f64]| k.iter().rev().fold(0.0, |acc, x| acc * u + x);
+    (horner(&n3), horner(&n4))
+}
+
+/// `g3 = g2' / rho` at `rho` (signed, < 0), for the third-order terms.
+#[cfg(feature = "lab")]
+pub fn kernel_g3(rho: f64, a: f64, b: f64, c: f64) -> f64 {
+    let p = (a * rho + b) * rho + c;
+    -n3_n4(rho, a, b, c).0 / (rho * p.powi(4))
+}
+
+/// `|g2|`, `|g3|` and `|g4|` at `rho` (each a sum of terms falling with rho), for the
+/// third-order remainder.
+#[cfg(feature = "lab")]
+pub fn kernel_magnitudes_4(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64, f64) {
+    let (_, _, g2) = kernel(rho, a, b, c);
+    let p = (a * rho + b) * rho + c;
+    let (n3, n4) = n3_n4(rho, a, b, c);
+    (g2.abs(), n3 / (rho * p.powi(4)), n4 / (rho * p.powi(5)))
+}
+
 /// `|g1|`, `|g2|` and `|g2'|` at `rho` (each a sum of terms falling with rho).
 #[cfg(feature = "lab")]
 pub fn kernel_magnitudes(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64, f64) {
@@ -52,12 +107,23 @@ pub fn kernel_magnitudes(rho: f64, a: f64, b: f64, c: f64) -> (f64, f64, f64) {
     (g1.abs(), g2.abs(), n3 / (rho.powi(6) * p.powi(4)))
 }
 
-/// The remainder bound of one light of unit intensity (cull.comp's `far_remainder` without
-/// its rounding margins, `eq:far-remainder`): `nd` and `dm` the tile's largest `|n . delta|`
+/// The remainder bound of one light of unit intensity joined to third order (cull_far.glsl's
+/// `far_remainder` without its rounding margins, `eq:far-remainder-3`): `nd` and `dm` the tile's largest `|n . delta|`
 /// and `|delta|`, `nr` the light's largest `|n . r|` over the segments, `rho0`, `rho1` its
 /// nearest and farthest distance to the tile's box.
 #[cfg(feature = "lab")]
 pub fn remainder(rho0: f64, rho1: f64, nd: f64, dm: f64, nr: f64, att: (f64, f64, f64)) -> f64 {
+    remainder_parts_4(rho0, rho1, nd, dm, nr, att).iter().sum()
+}
+
+/// The remainder bound of one light of unit intensity joined to second order (F, J, H: its
+/// K left out; cull_far.glsl's `far_remainder`, its second-order part, without the rounding
+/// margins): a sixth of the third derivative of `n . F` along `delta`,
+/// `3 g1 (n.delta)|delta|^2 + 3 g2 ((n.delta)(r.delta)^2 + |delta|^2 (n.r)(r.delta)) +
+/// (g2'/rho)(n.r)(r.delta)^3`, bounded like [`remainder`]'s, the two `n . r` terms of opposite
+/// sign together.
+#[cfg(feature = "lab")]
+pub fn remainder_2(rho0: f64, rho1: f64, nd: f64, dm: f64, nr: f64, att: (f64, f64, f64)) -> f64 {
     remainder_parts(rho0, rho1, nd, dm, nr, att).iter().sum()
 }
 
@@ -118,12 +184,71 @@ fn remainder_parts(
     ]
 }
 
-/// The expansion terms of one light at `r0 = y - p0` (far_field.glsl's `far_accumulate`).
+/// The two terms of [`remainder`]: the fourth derivative's `n . r` terms and its
+/// `n . delta` terms. With `r . delta = sigma rho |delta|`, `|sigma| <= 1`, they are
+/// `(n.r) |delta|^4 B` and `(n.delta) |delta|^3 rho C`,
+/// `B = 3 g2 + 6 g3 rho^2 sigma^2 + g4 rho^4 sigma^4`, `C = sigma (12 g2 + 4 g3 rho^2 sigma^2)`,
+/// and since `g3 < 0 < g2, g4` the terms of each partly cancel: each is bounded as a whole over
+/// `sigma`, its positive and negative parts with the magnitudes at `rho0` (largest) or
+/// `rho1` (smallest) as each sign needs and the powers of rho at `rho1` or `rho0`. For inverse
+/// square falloff, `|B| <= 360 / rho^7` where its terms' sizes sum to 1,620 (`far_max_b`).
+/// Factor: `(nr dm^4 max|B| + nd dm^3 rho1 max|C|) / 24`.
+#[cfg(feature = "lab")]
+fn remainder_parts_4(
+    rho0: f64,
+    rho1: f64,
+    nd: f64,
+    dm: f64,
+    nr: f64,
+    att: (f64, f64, f64),
+) -> [f64; 2] {
+    let near = kernel_magnitudes_4(rho0, att.0, att.1, att.2);
+    let far = kernel_magnitudes_4(rho1, att.0, att.1, att.2);
+    let (b, c) = quartic_factors(near, far, rho0, rho1);
+    let d3 = dm * dm * dm;
+    [nr * d3 * dm * b / 24.0, nd * d3 * rho1 * c / 24.0]
+}
+
+/// `max |B|` and `max |C|` of [`remainder_parts_4`] from `(|g2|, |g3|, |g4|)` at `rho0`
+/// (`near`) and `rho1` (`far`) (cull_far.glsl's `far_max_b`, `far_max_c`).
+#[cfg(feature = "lab")]
+pub fn quartic_factors(
+    near: (f64, f64, f64),
+    far: (f64, f64, f64),
+    rho0: f64,
+    rho1: f64,
+) -> (f64, f64) {
+    let (r0s, r1s) = (rho0 * rho0, rho1 * rho1);
+    // B <= P(x) = 3 g2(rho0) - 6 |g3(rho1)| rho0^2 x + g4(rho0) rho1^4 x^2 (x = sigma^2, convex:
+    // largest at x = 0 or 1); -B <= N(x) = 6 |g3(rho0)| rho1^2 x - 3 g2(rho1) - g4(rho1) rho0^4 x^2
+    // (concave: largest at its vertex or x = 1)
+    let (p0, p1, p2) = (3.0 * near.0, 6.0 * far.1 * r0s, near.2 * r1s * r1s);
+    let positive = p0.max(p0 - p1 + p2);
+    let (n0, n1, n2) = (3.0 * far.0, 6.0 * near.1 * r1s, far.2 * r0s * r0s);
+    let x = if n2 > 0.0 { (n1 / (2.0 * n2)).min(1.0) } else { 1.0 };
+    let negative = n1 * x - n0 - n2 * x * x;
+    let b = positive.max(negative).max(0.0);
+    // C <= sigma (12 g2(rho0) - 4 |g3(rho1)| rho0^2 sigma^2) (largest at sigma* or 1);
+    // -C <= sigma (4 |g3(rho0)| rho1^2 sigma^2 - 12 g2(rho1)) (largest at sigma = 1)
+    let (k1, k2) = (12.0 * near.0, 4.0 * far.1 * r0s);
+    let sigma = if k2 > 0.0 { (k1 / (3.0 * k2)).sqrt().min(1.0) } else { 1.0 };
+    let c_pos = sigma * (k1 - k2 * sigma * sigma);
+    let c_neg = 4.0 * near.1 * r1s - 12.0 * far.0;
+    (b, c_pos.max(c_neg).max(0.0))
+}
+
+/// The expansion terms of one light at `r0 = y - p0` (far_field.glsl's `far_accumulate`):
+/// `F`, `J`, `H` and `K`, the third derivative of `F`,
+/// `K_ajkl = g1 (d_aj d_kl + d_ak d_jl + d_al d_jk) + g2 (d_aj r_k r_l + ..., 6 terms) +
+/// g3 r_a r_j r_k r_l` (`d` Kronecker's delta; fully symmetric, as `F` is a gradient).
 #[cfg(feature = "lab")]
 pub fn terms(r: DVec3, a: f64, b: f64, c: f64) -> [f64; TERMS] {
-    let (h, g1, g2) = kernel(r.length(), a, b, c);
+    let rho = r.length();
+    let (h, g1, g2) = kernel(rho, a, b, c);
+    let g3 = kernel_g3(rho, a, b, c);
     let (x, y, z) = (r.x, r.y, r.z);
-    [
+    let mut t = [0.0; TERMS];
+    t[..TERMS_2].copy_from_slice(&[
         x * h,
         y * h,
         z * h,
@@ -143,14 +268,73 @@ pub fn terms(r: DVec3, a: f64, b: f64, c: f64) -> [f64; TERMS] {
         g1 * x + g2 * x * z * z,
         g1 * y + g2 * y * z * z,
         g2 * x * y * z,
-    ]
+    ]);
+    let r = [x, y, z];
+    for (k, idx) in K_COMPONENTS.iter().enumerate() {
+        t[TERMS_2 + k] = k_component(*idx, r, g1, g2, g3);
+    }
+    t
+}
+
+/// The axes of `K`'s 15 components, in [`terms`]' order.
+#[cfg(feature = "lab")]
+const K_COMPONENTS: [[usize; 4]; 15] = [
+    [0, 0, 0, 0],
+    [1, 1, 1, 1],
+    [2, 2, 2, 2],
+    [0, 0, 0, 1],
+    [0, 0, 0, 2],
+    [0, 1, 1, 1],
+    [1, 1, 1, 2],
+    [0, 2, 2, 2],
+    [1, 2, 2, 2],
+    [0, 0, 1, 1],
+    [0, 0, 2, 2],
+    [1, 1, 2, 2],
+    [0, 0, 1, 2],
+    [0, 1, 1, 2],
+    [0, 1, 2, 2],
+];
+
+/// `K_ijkl` at `r` ([`terms`]).
+#[cfg(feature = "lab")]
+fn k_component([i, j, k, l]: [usize; 4], r: [f64; 3], g1: f64, g2: f64, g3: f64) -> f64 {
+    let d = |p: usize, q: usize| if p == q { 1.0 } else { 0.0 };
+    g1 * (d(i, j) * d(k, l) + d(i, k) * d(j, l) + d(i, l) * d(j, k))
+        + g2 * (d(i, j) * r[k] * r[l]
+            + d(i, k) * r[j] * r[l]
+            + d(i, l) * r[j] * r[k]
+            + d(j, k) * r[i] * r[l]
+            + d(j, l) * r[i] * r[k]
+            + d(k, l) * r[i] * r[j])
+        + g3 * r[i] * r[j] * r[k] * r[l]
+}
+
+/// Index of `K_ajkl` in [`terms`] (symmetric): by how many of each axis it holds.
+#[cfg(feature = "lab")]
+pub fn k_index(a: usize, j: usize, k: usize, l: usize) -> usize {
+    let mut n = [0usize; 3];
+    for i in [a, j, k, l] {
+        n[i] += 1;
+    }
+    let at = K_COMPONENTS
+        .iter()
+        .position(|c| {
+            let mut m = [0usize; 3];
+            for i in c {
+                m[*i] += 1;
+            }
+            m == n
+        })
+        .unwrap_or(0);
+    TERMS_2 + at
 }
 
 /// `n . T(p0 + d)` for summed terms `t` (far_field.glsl's `far_dot`, `eq:far-expansion`).
 #[cfg(feature = "lab")]
 pub fn evaluate(t: &[f64; TERMS], d: DVec3, n: DVec3) -> f64 {
     let [f0, f1, f2, jxx, jyy, jzz, jxy, jxz, jyz, hxxx, hyyy, hzzz, hxxy, hxxz, hxyy, hyyz, hxzz, hyzz, hxyz] =
-        *t;
+        [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18].map(|k| t[k]);
     let (dx, dy, dz) = (d.x, d.y, d.z);
     let tx = f0 - (jxx * dx + jxy * dy + jxz * dz)
         + 0.5 * (hxxx * dx * dx + hxyy * dy * dy + hxzz * dz * dz)
@@ -161,7 +345,19 @@ pub fn evaluate(t: &[f64; TERMS], d: DVec3, n: DVec3) -> f64 {
     let tz = f2 - (jxz * dx + jyz * dy + jzz * dz)
         + 0.5 * (hxxz * dx * dx + hyyz * dy * dy + hzzz * dz * dz)
         + (hxyz * dx * dy + hxzz * dx * dz + hyzz * dy * dz);
-    n.x * tx + n.y * ty + n.z * tz
+    // - 1/6 K[n, d, d, d]
+    let (nv, dv) = (n.to_array(), d.to_array());
+    let mut cubic = 0.0;
+    for a in 0..3 {
+        for j in 0..3 {
+            for k in 0..3 {
+                for l in 0..3 {
+                    cubic += t[k_index(a, j, k, l)] * nv[a] * dv[j] * dv[k] * dv[l];
+                }
+            }
+        }
+    }
+    n.x * tx + n.y * ty + n.z * tz - cubic / 6.0
 }
 
 /// The exact `n . F(y - p)` (no clamp: the far field holds only lights in front).
@@ -273,7 +469,7 @@ pub fn group_terms(r0: DVec3, m: &Moments, a: f64, b: f64, c: f64) -> [f64; TERM
         }
         t[j_index(a, j)] = v;
     }
-    for k in 9..TERMS {
+    for k in 9..TERMS_2 {
         t[k] = m.w * g[k];
     }
     t
@@ -407,7 +603,13 @@ mod tests {
     /// Random tiles (patches of planes, flat or bent, as a tile's pixels see them), lights in
     /// front of them and the patches' own points and normals: the largest ratio of the
     /// measured remainder (f64) to its bound, its three terms scaled by `keep`, over `cases`.
-    fn worst_ratio(keep: [f64; 3], cases: usize) -> f64 {
+    fn worst_ratio(keep: [f64; 2], cases: usize) -> f64 {
+        worst_ratio_of(3, &keep, cases)
+    }
+
+    /// [`worst_ratio`] for the expansion to `order` 2 (K left out, [`remainder_parts`]'s three
+    /// terms) or 3 ([`remainder_parts_4`]'s two).
+    fn worst_ratio_of(order: u32, keep: &[f64], cases: usize) -> f64 {
         let mut rng = SeededRng::new(7);
         let mut worst = 0.0f64;
         for k in 0..cases {
@@ -442,9 +644,16 @@ mod tests {
             let (a, b) = (nlo * vc, nhi * vc);
             let (ilo, ihi) = (a.min(b).element_sum(), a.max(b).element_sum());
             let nr = ilo.abs().max(ihi.abs()) + nd;
-            let parts = remainder_parts(rho0, rho1, nd, dm, nr, att);
+            let parts: Vec<f64> = if order == 2 {
+                remainder_parts(rho0, rho1, nd, dm, nr, att).to_vec()
+            } else {
+                remainder_parts_4(rho0, rho1, nd, dm, nr, att).to_vec()
+            };
             let bound: f64 = parts.iter().zip(keep).map(|(p, k)| p * k).sum();
-            let t = terms(y - c, att.0, att.1, att.2);
+            let mut t = terms(y - c, att.0, att.1, att.2);
+            if order == 2 {
+                t[TERMS_2..].fill(0.0);
+            }
             for (p, n) in &pixels {
                 let e = (exact(y, *p, *n, att.0, att.1, att.2) - evaluate(&t, *p - c, *n)).abs();
                 worst = worst.max(e / bound);
@@ -455,36 +664,49 @@ mod tests {
 
     #[test]
     fn the_expansion_is_the_taylor_polynomial() {
-        // at the centre it is exact; nearby its error falls like |delta|^3
-        let (y, p0, n) = (
-            DVec3::new(3.0, 1.0, -2.0),
-            DVec3::ZERO,
-            DVec3::new(0.0, 1.0, 0.0),
-        );
-        let t = terms(y - p0, 1.0, 0.0, 1.0);
-        assert!((evaluate(&t, DVec3::ZERO, n) - exact(y, p0, n, 1.0, 0.0, 1.0)).abs() < 1e-15);
-        let d = DVec3::new(0.3, -0.2, 0.1);
-        let e1 = (evaluate(&t, d, n) - exact(y, p0 + d, n, 1.0, 0.0, 1.0)).abs();
-        let e2 = (evaluate(&t, d / 2.0, n) - exact(y, p0 + d / 2.0, n, 1.0, 0.0, 1.0)).abs();
-        let order = (e1 / e2).log2();
-        assert!((2.7..3.3).contains(&order), "error order {order}");
+        // at the centre it is exact; nearby its error falls like |delta|^4 (third order)
+        let (y, p0) = (DVec3::new(3.0, 1.0, -2.0), DVec3::ZERO);
+        for n in [DVec3::Y, DVec3::new(0.48, 0.6, 0.64)] {
+            for (a, b, c) in ATTENUATIONS {
+                let t = terms(y - p0, a, b, c);
+                let e0 = (evaluate(&t, DVec3::ZERO, n) - exact(y, p0, n, a, b, c)).abs();
+                assert!(e0 < 1e-15, "{e0}");
+                let d = DVec3::new(0.3, -0.2, 0.1);
+                let e1 = (evaluate(&t, d, n) - exact(y, p0 + d, n, a, b, c)).abs();
+                let e2 = (evaluate(&t, d / 2.0, n) - exact(y, p0 + d / 2.0, n, a, b, c)).abs();
+                let order = (e1 / e2).log2();
+                assert!((3.7..4.3).contains(&order), "error order {order} ({a} {b} {c})");
+            }
+        }
     }
 
     #[test]
     fn the_remainder_bound_holds_and_an_eighth_of_it_does_not() {
-        let r = worst_ratio([1.0; 3], 6000);
+        let r = worst_ratio([1.0; 2], 6000);
         println!("worst measured remainder / bound: {r}");
         assert!(r <= 1.0, "measured remainder {r} x its bound");
-        // The bound is not vacuous: an eighth of it is exceeded somewhere (so a slip of a
-        // power of rho, or both large terms lost, fails here). By its triangle inequalities it
-        // is several times the worst measured remainder, so merely halving it, or losing one
-        // of its terms, would not show: each term is derived, not fitted, in the docs.
-        let eighth = worst_ratio([0.125; 3], 6000);
-        assert!(
-            eighth > 1.0,
-            "an eighth of the bound still holds ({eighth})"
-        );
-        let g1_only = worst_ratio([1.0, 0.0, 0.0], 6000);
+        // The bound is not vacuous: a fraction of it is exceeded somewhere (so a slip of a
+        // power of rho, or a large term lost, fails here). By its triangle inequalities it
+        // is several times the worst measured remainder, so merely halving it would not
+        // show: each term is derived, not fitted, in the docs.
+        let tenth = worst_ratio([0.1; 2], 6000);
+        assert!(tenth > 1.0, "a tenth of the bound still holds ({tenth})");
+        // The n . r terms carry it (the n . delta ones are derived, and small on these
+        // patches: without them the worst ratio moves from 0.145 to 0.149).
+        let nd_only = worst_ratio([0.0, 1.0], 6000);
+        assert!(nd_only > 1.0, "the n . delta terms alone still hold ({nd_only})");
+    }
+
+    #[test]
+    fn the_second_order_remainder_bound_holds_and_an_eighth_of_it_does_not() {
+        // (the bound of a light that joins without its K terms: cull_far.glsl takes the
+        // cheaper of the two orders)
+        let r = worst_ratio_of(2, &[1.0; 3], 6000);
+        println!("worst measured remainder / bound (second order): {r}");
+        assert!(r <= 1.0, "measured remainder {r} x its bound");
+        let eighth = worst_ratio_of(2, &[0.125; 3], 6000);
+        assert!(eighth > 1.0, "an eighth of the bound still holds ({eighth})");
+        let g1_only = worst_ratio_of(2, &[1.0, 0.0, 0.0], 6000);
         assert!(g1_only > 1.0, "the g1 term alone still holds ({g1_only})");
         // Bounding the opposite-signed n . r terms together is tighter than each alone: on a
         // flat floor tile (nd = 0) under lights 1.5 to 10 away, about half.
@@ -493,11 +715,21 @@ mod tests {
             let h = 0.1 + 0.009 * k as f64;
             let rho = (1.5f64 + 0.085 * k as f64).hypot(h);
             let (r0, r1) = (rho - 0.18, rho + 0.18);
-            joint += remainder(r0, r1, 0.0, 0.18, h, (1.0, 0.0, 1.0));
+            joint += remainder_2(r0, r1, 0.0, 0.18, h, (1.0, 0.0, 1.0));
             separate += remainder_separate(r0, r1, 0.0, 0.18, h, (1.0, 0.0, 1.0));
         }
         println!("joint / separate on a floor: {}", joint / separate);
         assert!(joint < 0.7 * separate, "{joint} against {separate}");
+        // On the same floor (half size 0.18, a light 0.5 above it) the third order's bound is
+        // about a third of the second's at 1.5, a sixth at 3 and a 26th at 10: it falls like
+        // dm / rho, one order more.
+        for (rho, most) in [(1.5f64, 0.5), (3.0, 0.25), (10.0, 0.06)] {
+            let (r0, r1) = (rho - 0.18, rho + 0.18);
+            let ratio = remainder(r0, r1, 0.0, 0.18, 0.5, (1.0, 0.0, 1.0))
+                / remainder_2(r0, r1, 0.0, 0.18, 0.5, (1.0, 0.0, 1.0));
+            println!("third / second order at {rho}: {ratio}");
+            assert!(ratio < most, "at {rho}: {ratio}");
+        }
     }
 
     /// Random groups of lights (boxes up to `spread` wide, 1 to 40 lights) in front of random
@@ -587,12 +819,14 @@ mod tests {
             group_terms(y - c, &one, 1.0, 0.0, 1.0),
             terms(y - c, 1.0, 0.0, 1.0),
         );
-        for k in 0..TERMS {
+        for k in 0..TERMS_2 {
             assert!(
                 (g[k] - 0.7 * t[k]).abs() <= 1e-15 * t[k].abs().max(1.0),
                 "term {k}"
             );
         }
+        // (to second order only: its remainder bounds the rest)
+        assert!(g[TERMS_2..].iter().all(|k| *k == 0.0));
         // a pair: at the centre, the error of the group's value falls like spread^3 (the
         // first and second moments are kept, so the leading error is third order)
         let n = DVec3::Y;
@@ -648,6 +882,16 @@ mod tests {
                 let fd3 = ((g2(rho + eps) - g2(rho - eps)) / (2.0 * eps)).abs();
                 let (_, _, g3) = kernel_magnitudes(rho, a, b, c);
                 assert!((fd3 - g3).abs() <= 1e-5 * g3, "g2' {a} {b} {c} {rho}");
+                // the third-order kernel: g3 = g2' / rho, |g4| = |g3'| / rho
+                let k3 = kernel_g3(rho, a, b, c);
+                let fd_g3 = (g2(rho + eps) - g2(rho - eps)) / (2.0 * eps) / rho;
+                assert!((fd_g3 - k3).abs() <= 1e-5 * k3.abs(), "g3 {a} {b} {c} {rho}");
+                let g3f = |r: f64| kernel_g3(r, a, b, c);
+                let fd_g4 = ((g3f(rho + eps) - g3f(rho - eps)) / (2.0 * eps) / rho).abs();
+                let (m2, m3, m4) = kernel_magnitudes_4(rho, a, b, c);
+                assert!((m2 - g2v.abs()).abs() <= 1e-12 * m2, "|g2| {a} {b} {c} {rho}");
+                assert!((m3 - k3.abs()).abs() <= 1e-12 * m3, "|g3| {a} {b} {c} {rho}");
+                assert!((fd_g4 - m4).abs() <= 1e-4 * m4, "|g4| {a} {b} {c} {rho}");
             }
         }
     }

@@ -13,7 +13,7 @@ fn read(rel: &str) -> String {
 }
 
 /// (file, marker, text the marked line must still compute).
-const EQUATIONS: [(&str, &str, &str); 35] = [
+const EQUATIONS: [(&str, &str, &str); 36] = [
     (
         "glsl/lighting.glsl",
         "ambient-light",
@@ -96,6 +96,11 @@ const EQUATIONS: [(&str, &str, &str); 35] = [
         "glsl/cull_far.glsl",
         "far-remainder",
         "float third = 3.0 * g1 * nd * d2",
+    ),
+    (
+        "glsl/cull_far.glsl",
+        "far-remainder-3",
+        "float fourth = nr * d3 * delta * B + nd * d3 * rho1 * C",
     ),
     (
         "glsl/far_field.glsl",

@@ -177,8 +177,8 @@ const _: () = assert!(offset_of!(GpuRun, spot_axis_spread) == 96);
 const _: () = assert!(offset_of!(GpuRun, range_pad) == 112);
 
 /// Bytes of one level-2 record's far-field expansion (far_field.glsl's FAR_VEC4S vec4s: the
-/// centre and count, then 3 channels x 19 coefficients).
-pub const FAR_RECORD_BYTES: u64 = 16 * 16;
+/// centre and count, then 3 channels x 34 coefficients).
+pub const FAR_RECORD_BYTES: u64 = 16 * 27;
 
 /// A node of the light hierarchy (cull_records.glsl's `Node`; [`crate::gpu::tree`]).
 #[repr(C)]

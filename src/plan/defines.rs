@@ -207,9 +207,10 @@ pub const TREE_NEAR: u32 = 1024;
 /// WG (the workgroup's invocations: 256 at level 1, one per pixel of a tile at level 2; on
 /// lavapipe a barrier costs more the more invocations wait at it, and level 2 has many small
 /// tiles), CULL_LEVEL, and KEEP_WORDS, the words of pass A's verdict bits: what
-/// `shared_memory` bytes leave after cull.comp's other shared arrays (under 12 KiB, with 4 KiB
-/// to spare, and at level 2 with FAR_FIELD the far terms' reduction, 10 more floats per
-/// invocation, and with LIGHT_TREE the walk's arrays), at most 16 KiB.
+/// `shared_memory` bytes leave after cull.comp's other shared arrays (12.2 KiB at level 1 with
+/// the budget's 384 bins, 3.8 KiB to spare, and at level 2 with FAR_FIELD the far terms'
+/// reduction, 10 more floats per invocation, and with LIGHT_TREE the walk's arrays), at most
+/// 16 KiB.
 pub fn cull_defines(
     defines: &[(String, String)],
     level: u32,
@@ -227,7 +228,14 @@ pub fn cull_defines(
     // the walk's two waves of nodes, the opened leaves and the groups' expansion
     let tree = level == 2 && on("LIGHT_TREE");
     let reserved = 16384
-        + if far { 10 * 4 * threads + 512 } else { 0 }
+        + if far {
+            // s_part holds the 19 second-order terms per invocation instead of 9; s_far and
+            // s_tree_far all 34 per channel
+            let (terms, terms_2) = (crate::far_field::TERMS as u32, crate::far_field::TERMS_2 as u32);
+            (terms_2 - 9) * 4 * threads + 2 * 3 * terms * 4 + 256
+        } else {
+            0
+        }
         + if tree {
             4 * (2 * TREE_WAVE + TREE_NEAR) + 4 * 64
         } else {
