@@ -146,7 +146,7 @@ fn remainder_separate(
         / 6.0
 }
 
-/// The three terms of [`remainder`] (the `g1` one, the `g2` one with `n . delta`, and the
+/// The three terms of [`remainder_2`] (the `g1` one, the `g2` one with `n . delta`, and the
 /// `n . r` one), for the tests that scale them.
 ///
 /// The `n . r` terms are `(n.r) s (3 g2 |delta|^2 - C s^2)`, `s = r . delta`, `C = |g2'| / rho`
@@ -209,7 +209,7 @@ fn remainder_parts_4(
     [nr * d3 * dm * b / 24.0, nd * d3 * rho1 * c / 24.0]
 }
 
-/// `max |B|` and `max |C|` of [`remainder_parts_4`] from `(|g2|, |g3|, |g4|)` at `rho0`
+/// `max |B|` and `max |C|` of `remainder_parts_4` from `(|g2|, |g3|, |g4|)` at `rho0`
 /// (`near`) and `rho1` (`far`) (cull_far.glsl's `far_max_b`, `far_max_c`).
 #[cfg(feature = "lab")]
 pub fn quartic_factors(
