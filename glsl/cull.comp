@@ -84,8 +84,9 @@ layout(set = 0, binding = 4, std430) readonly buffer Lights { Light lights[]; };
 layout(set = 0, binding = 6, std430) buffer Tiles { Tile tiles[]; };
 layout(set = 0, binding = 7, std430) buffer Lists { uint lists[]; };
 // x: list entries allocated; y: bit 0, a tile overflowed; bits 1..: records whose hierarchy
-// walk fell back to every light; z: far nodes, w: records that walked the hierarchy
-layout(set = 0, binding = 8, std430) buffer Counters { uvec4 counters; };
+// walk fell back to every light; z: far nodes, w: records that walked the hierarchy;
+// counters_b.x: records cut short by the driver's loop limit (cull_shared.glsl, LOOP_LIMIT)
+layout(set = 0, binding = 8, std430) buffer Counters { uvec4 counters; uvec4 counters_b; };
 // which slice each pixel belongs to (level 2 with SLICES > 1)
 layout(set = 0, binding = 9, r32ui) uniform writeonly uimage2D cluster_image;
 // The culled lighting's work: for each group of LIGHT_WINDOWS light batches (the lights one of
@@ -138,6 +139,7 @@ void main() {
     uint pixels = pc.tile_px * pc.tile_px;
 
     start_tile(tid);
+    g_loops = 0u;
 #if LIGHT_TREE && CULL_LEVEL == 1
     // With the hierarchy, level 2 walks it over every light: level 1 only starts the work,
     // and its records say "every light" (which is what a level-2 tile falls back to).
@@ -181,6 +183,7 @@ void main() {
     g_first = all_lights ? 0u : parent.list.x;
 
     for (uint slice = 0u; slice < SLICES; ++slice) {
+        g_loops += LOOP_SLICE;   // this slice's loops of fixed length (cull_shared.glsl)
         uint b = slice * FIELDS;
         Bounds t = slice_bounds(slice);
         uint lit = s_red[b + 21u];

@@ -31,7 +31,7 @@ void specular_cones(inout Bounds t) {
 // |l + v - (l0 + v0)| <= thl + thv, so h lies within asin((thl + thv) / (2 cos(gmax / 2))) of h0,
 // and angle(n, h) >= angle(n0, h0) - thn - that. 2e-3 rad and 1e-4 on the cosine cover the
 // rounding of acos, asin and the lighting pass. 1 where no cone helps.
-float specular_max(vec3 P, float rp, Bounds t) {
+float specular_cap(vec3 P, float rp, Bounds t) {
     float dist;
     vec3 l0 = dir_and_length(P - t.c, dist);
     float rr = t.rb + rp;
@@ -50,6 +50,12 @@ float specular_max(vec3 P, float rp, Bounds t) {
     if (!(angle > 0.0)) return 1.0;
     if (angle >= 0.5 * PI) return 0.0;
     return pow_pos(min(cos(angle) + 1e-4, 1.0), t.shininess);
+}
+
+// specular_cap, scaled by SABOTAGE_SPECULAR (1 in every real frame; a lab test shrinks it to
+// show the checker catches an unsound specular bound: tests/sabotage.rs).
+float specular_max(vec3 P, float rp, Bounds t) {
+    return specular_cap(P, rp, t) * SABOTAGE_SPECULAR;
 }
 
 // An upper bound of the range window W(d') = clamp(1 - (d'/R)^4, 0, 1)^2 over d' >= d (W

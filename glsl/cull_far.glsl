@@ -1,8 +1,8 @@
 // cull_far.glsl: the far field's certified parts of cull.comp (level 2, FAR_FIELD): the
 // remainder of a far light's expansion (eq:far-remainder), the reduction of a tile's far
 // terms, and with LIGHT_TREE the hierarchy walk: a node's group remainder
-// (eq:far-group-remainder), its verdict, the wave-by-wave walk and the sort of the leaves it
-// opened. The expansion itself is far_field.glsl's. Included by cull.comp after
+// (eq:far-group-remainder), its verdict and the wave-by-wave walk (the sort of the leaves it
+// opened is cull_tile.glsl's). The expansion itself is far_field.glsl's. Included by cull.comp after
 // cull_bounds.glsl.
 
 #if FAR_FIELD && CULL_LEVEL == 2
@@ -169,6 +169,7 @@ bool far_remainder(Light L, Bounds t, out vec3 R, out bool cubic) {
             cubic = true;
         }
     }
+    k *= SABOTAGE_REMAINDER;   // 1 in every real frame (cull_shared.glsl)
     R = k * L.diffuse_a.rgb;
     return finite_f32(k) && finite_f32(R.x + R.y + R.z);
 }
@@ -288,7 +289,7 @@ bool node_remainder(Node N, Bounds t, bool members, out vec3 R) {
         // |J| |S1| + |H| (|M2| / 2 + |S1| dm), |S1| <= sum w |s|, |M2| <= sum w |s|^2
         float size = m.w * (v + mj * dm + 0.5 * mh * dm * dm) + mj * m.x
                    + mh * (0.5 * m.y + m.x * dm);
-        R[ch] = (rem + size * rel + m.w * mj * slack_c) * (1.0 + 1e-4);
+        R[ch] = (rem + size * rel + m.w * mj * slack_c) * (1.0 + 1e-4) * SABOTAGE_REMAINDER;
     }
     return finite_f32(R.x + R.y + R.z);
 }
@@ -346,6 +347,7 @@ bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inou
         dd += D;
         ds += S;
         if (v == NODE_MEMBERS) {
+            g_walk += N.links.w;
             for (uint j = 0u; j < N.links.w; ++j) {
                 far_sum_light(lights[N.links.z + j], t.c, acc);
             }
@@ -372,9 +374,16 @@ bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inou
 // each invocation taking nodes of the wave (walk_node) and putting the children of those it
 // opens into the next wave; where the next wave is full, the invocation walks that node's
 // subtree itself, depth first (a private stack of TREE_STACK). s_walk_fail: s_near or a stack
-// would overflow (the tile then tests every light instead): returned, once every invocation
-// has read it (the next walk resets it).
+// would overflow, or the walks' loops would spend more of the driver's loop limit than
+// g_walk_allowance (the tile then tests every light instead): returned, once every invocation
+// has read it (the next walk resets it). g_walk: this invocation's loop iterations in every
+// walk so far (cut_hierarchy charges them to g_loops).
 const uint TREE_STACK = 40u;
+
+// Whether this invocation's walks are still within their share of the loop limit.
+bool walk_within() {
+    return uint(LOOP_LIMIT) == 0u || g_walk <= g_walk_allowance;
+}
 bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
                inout FarSum acc, inout uint far_nodes) {
     uint tid = gl_LocalInvocationIndex;
@@ -388,30 +397,39 @@ bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
         s_wave[0][k] = pc.roots_first + k;
     }
     barrier();
+    g_walk += loops_of(min(pc.roots_count, TREE_WAVE), WG);
     uint cur = 0u;
     while (true) {
+        g_walk += 1u;
         uint n = min(s_wave_n[cur], TREE_WAVE);
         bool stop = n == 0u || s_walk_fail != 0u;
         barrier();   // every invocation has read them before any may set s_walk_fail
         if (stop) break;
         for (uint i = tid; i < n; i += WG) {
+            g_walk += 1u;
+            if (!walk_within()) {
+                s_walk_fail = 1u;
+                break;
+            }
             uint idx = s_wave[cur][i];
             if (idx == ~0u) continue;   // a place reserved by a node that did not fit
             Node N = nodes[idx];
             if (!walk_node(idx, t, tau, da, dd, ds, acc, far_nodes)) continue;
             uint base = atomicAdd(s_wave_n[1u - cur], N.links.y);
+            g_walk += N.links.y;
             if (base + N.links.y <= TREE_WAVE) {
                 for (uint j = 0u; j < N.links.y; ++j) s_wave[1u - cur][base + j] = N.links.x + j;
                 continue;
             }
+            g_walk += TREE_WAVE - min(base, TREE_WAVE);
             for (uint j = base; j < TREE_WAVE; ++j) s_wave[1u - cur][j] = ~0u;
             // depth first from here
             uint stack[TREE_STACK];
             uint top = 0u;
             for (uint j = 0u; j < N.links.y; ++j) stack[top++] = N.links.x + j;
-            // (llvmpipe ends a loop after 65,535 iterations: a walk that long fails instead)
-            for (uint steps = 0u; top > 0u; ++steps) {
-                if (steps >= 60000u) {
+            while (top > 0u) {
+                g_walk += 1u;
+                if (!walk_within()) {
                     s_walk_fail = 1u;
                     break;
                 }
@@ -422,6 +440,7 @@ bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
                     s_walk_fail = 1u;
                     break;
                 }
+                g_walk += links.y;
                 for (uint j = 0u; j < links.y; ++j) stack[top++] = links.x + j;
             }
         }
@@ -436,31 +455,6 @@ bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
     barrier();
     if (tid == 0u) s_near_n = min(near, TREE_NEAR);
     return failed;
-}
-
-// Sort s_near's first n entries (bitonic, in place; padded to a power of two with ~0u).
-void sort_near(uint n) {
-    uint tid = gl_LocalInvocationIndex;
-    uint size = 1u;
-    while (size < n) size <<= 1u;
-    for (uint k = n + tid; k < size; k += WG) s_near[k] = ~0u;
-    barrier();
-    for (uint k = 2u; k <= size; k <<= 1u) {
-        for (uint j = k >> 1u; j > 0u; j >>= 1u) {
-            for (uint i = tid; i < size; i += WG) {
-                uint l = i ^ j;
-                if (l > i) {
-                    uint x = s_near[i], y = s_near[l];
-                    bool up = (i & k) == 0u;
-                    if ((x > y) == up) {
-                        s_near[i] = y;
-                        s_near[l] = x;
-                    }
-                }
-            }
-            barrier();
-        }
-    }
 }
 
 #endif

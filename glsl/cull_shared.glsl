@@ -28,6 +28,66 @@ const float LEVEL1_SHARE = 0.125;
 const float LEVEL1_SHARE = 0.5;
 #endif
 
+// Lab-only sabotage (Knobs::lab, tests/sabotage.rs): factors below 1 on the far field's
+// remainders and on the specular bound make the certificate unsound on purpose, to show that
+// `check` catches it. Every real frame leaves them undefined: 1.
+#ifndef SABOTAGE_REMAINDER
+#define SABOTAGE_REMAINDER 1.0
+#endif
+#ifndef SABOTAGE_SPECULAR
+#define SABOTAGE_SPECULAR 1.0
+#endif
+
+// The driver's loop limit (LOOP_LIMIT, set by the host: plan/defines.rs, loop_limit).
+// llvmpipe gives each SIMD vector of invocations 65,535 loop passes in all: gallivm keeps one
+// loop limiter per shader function, set at its entry and decremented at the end of every pass
+// of every loop (a loop's exit pass too), never reset, and where it reaches 0 every loop
+// stops, silently (tests/driver_loop_limit.rs; a million-light culling pass once wrote lists
+// it never filled: docs/many-lights.md, "The driver's loop limit"). So the culling pass keeps
+// an account, g_loops, uniform over the workgroup: before a phase whose passes grow with the
+// candidates runs, it charges that phase's worst case for one vector (loops_fit); a record
+// whose next phase would not fit is cut short and falls back as an overflowed one does (its
+// pixels evaluate the parent's list, or every light: nothing is dropped), counted in
+// counters_b.x. Every slice first charges LOOP_SLICE for the loops of fixed length (boxes,
+// workgroup sums, the budget's bins, groups, the sort of opened leaves: about 3,700 passes
+// at level 2, 2,000 at level 1). The hierarchy walk's loops differ per invocation: each
+// counts its own and charges LOOP_LANES times the largest (llvmpipe runs at most 16
+// invocations in one vector). 0: no limit (every other driver).
+#ifndef LOOP_LIMIT
+#define LOOP_LIMIT 0
+#endif
+const uint LOOP_SLICE = 6144u;
+const uint LOOP_LANES = 16u;
+uint g_loops = 0u;
+
+// Whether a phase of at most n loop iterations (per vector) still fits the driver's limit.
+bool loops_fit(uint n) {
+    return uint(LOOP_LIMIT) == 0u || (g_loops <= uint(LOOP_LIMIT) && n <= uint(LOOP_LIMIT) - g_loops);
+}
+
+// A strided loop's passes for one invocation over n items, d apart, at most: ceil(n / d)
+// and the exit pass.
+uint loops_of(uint n, uint d) {
+    return n / d + 2u;
+}
+
+// A budget's tests over n candidates (cull_tests.glsl, budget_tests), in loop passes at most:
+// the sampled binning, pass B, and the list's writing (with the verdict bits: a word's set
+// bits, up to 32 each, and their count); budget_refit_loops(n) more where the sampled choice
+// does not fit and every candidate is binned again.
+uint budget_refit_loops(uint n) {
+    bool bits_fit = n <= KEEP_WORDS * 32u;
+    uint pass_b = bits_fit ? loops_of(n, WG) : n / WG + 2u;
+    return loops_of(n, WG) + pass_b;
+}
+uint budget_loops(uint n) {
+    bool bits_fit = n <= KEEP_WORDS * 32u;
+    uint stride = n >= 16u * WG ? SAMPLE : 1u;
+    uint per = bits_fit ? (n + 31u) / 32u / WG + 1u : n / WG + 1u;
+    uint write = bits_fit ? (per + 1u) * 34u + loops_of((n + 31u) / 32u, WG) : per + 1u;
+    return loops_of(n, WG * stride) + budget_refit_loops(n) - loops_of(n, WG) + write;
+}
+
 // Order-preserving map of floats to uints, for atomicMin/atomicMax in shared memory.
 uint fkey(float f) {
     uint b = floatBitsToUint(f);
@@ -67,6 +127,9 @@ shared uint s_wave[2][TREE_WAVE];   // the walk's current and next wave of nodes
 shared uint s_wave_n[2];
 shared uint s_near[TREE_NEAR];      // the leaves it opened (hierarchy walk)
 shared uint s_near_n, s_walk_fail;
+shared uint s_walk_loops;   // the largest invocation's walk loops (cut_hierarchy)
+uint g_walk = 0u;            // this invocation's walk loops, and their share of the limit
+uint g_walk_allowance = 0u;
 shared float s_tree_far[3u * FAR_TERMS];
 #endif
 

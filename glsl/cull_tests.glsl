@@ -12,6 +12,13 @@
 #ifndef CULL_TESTS_GLSL
 #define CULL_TESTS_GLSL
 
+// A record whose tests the driver's loop limit left no room for (cull_shared.glsl): counted
+// (counters_b.x); the caller flags it TILE_OVERFLOW, so its pixels evaluate the parent's list,
+// or every light, and nothing is dropped.
+void cut_short() {
+    atomicAdd(counters_b.x, 1u);
+}
+
 // Exact and cutoff (`mode` CULL_EXACT, CULL_CUTOFF): each light's verdict is its own, so
 // pass A's are final. Fills the tile's list (s_offset, s_kept) and returns whether it
 // overflowed; da, dd, ds: this invocation's part of the dropped lights' bounds.
@@ -46,6 +53,14 @@ bool blockwise_tests(uint tid, Bounds t, float limit, uint candidates, bool all_
     }
     uint w0 = min(tid * block, runs);
     uint w1 = min(w0 + block, runs);
+    // The driver's loop limit (cull_shared.glsl): passes A and B, each up to block runs of
+    // RUN members (and level 1's runs of its list); where they would not fit, nothing is
+    // tested and the record falls back as an overflowed one.
+    uint planned = 2u * (block + 1u) * (RUN + 1u) + loops_of(candidates / RUN, WG)
+                 + loops_of((runs + 31u) / 32u, WG);
+    bool cut = !loops_fit(planned);
+    if (cut) w1 = w0;
+    if (!cut) g_loops += planned;
     for (uint w = w0; w < w1; ++w) {
         uint n = min(RUN, candidates - w * RUN);
         float one;
@@ -88,9 +103,10 @@ bool blockwise_tests(uint tid, Bounds t, float limit, uint candidates, bool all_
     }
     s_scan[tid] = my_kept;
     barrier();
-    if (tid == 0u) scan_and_allocate();
+    if (tid == 0u && !cut) scan_and_allocate();
     barrier();
-    bool overflow = s_flags != 0u;
+    bool overflow = cut || s_flags != 0u;
+    if (cut && tid == 0u) cut_short();
 
     // Pass B: write the kept lights, sum the dropped lights' bounds (unless pass A did).
     // Every list is sorted by light index (level 1 takes the lights in order; level 2 a
@@ -169,7 +185,9 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
     uint u0 = min(tid * per, units), u1 = min(u0 + per, units);
     uint my_kept_b = 0u;
     uint stride = candidates >= 16u * WG ? SAMPLE : 1u;
-    for (uint attempt = 0u; attempt < 2u; ++attempt) {
+    bool cut = !loops_fit(budget_loops(candidates));   // the loop limit's: cut_short
+    if (!cut) g_loops += budget_loops(candidates);
+    for (uint attempt = 0u; attempt < 2u && !cut; ++attempt) {
         for (uint k = tid; k < BINS; k += WG) s_bins[k] = 0u;
         barrier();
         for (uint c = tid * stride; c < candidates; c += WG * stride) {
@@ -242,6 +260,8 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
         barrier();
         if (fits) break;
         stride = 1u;
+        cut = !loops_fit(budget_refit_loops(candidates));
+        if (!cut) g_loops += budget_refit_loops(candidates);
     }
     if (bits_fit) {
         my_kept_b = 0u;
@@ -249,9 +269,10 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
     }
     s_scan[tid] = my_kept_b;
     barrier();
-    if (tid == 0u) scan_and_allocate();
+    if (tid == 0u && !cut) scan_and_allocate();
     barrier();
-    bool overflow = s_flags != 0u;
+    bool overflow = cut || s_flags != 0u;
+    if (cut && tid == 0u) cut_short();
 #if FAR_FIELD && CULL_LEVEL == 2
     if (overflow) {   // the tile keeps no list of its own: nothing was left out of it
         acc = far_sum_zero();

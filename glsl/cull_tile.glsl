@@ -1,7 +1,8 @@
 // cull_tile.glsl: the phases of cull.comp that concern one tile (or slice) before its lights
 // are tested: clearing the workgroup's shared memory, the depth range and the per-slice boxes
 // of its lit pixels, the Bounds read from them, the extents the far field's remainder needs,
-// and the light hierarchy's cut (LIGHT_TREE). cull.comp's main calls them in this order, then
+// and the light hierarchy's cut (LIGHT_TREE, with the sort of the leaves it opened).
+// cull.comp's main calls them in this order, then
 // the light tests of cull_tests.glsl.
 
 #ifndef CULL_TILE_GLSL
@@ -159,6 +160,31 @@ void far_extents(inout Bounds t, uint slice, uvec2 origin, uint pixels, uint tid
 #endif
 
 #if LIGHT_TREE && CULL_LEVEL == 2
+// Sort s_near's first n entries (bitonic, in place; padded to a power of two with ~0u).
+void sort_near(uint n) {
+    uint tid = gl_LocalInvocationIndex;
+    uint size = 1u;
+    while (size < n) size <<= 1u;
+    for (uint k = n + tid; k < size; k += WG) s_near[k] = ~0u;
+    barrier();
+    for (uint k = 2u; k <= size; k <<= 1u) {
+        for (uint j = k >> 1u; j > 0u; j >>= 1u) {
+            for (uint i = tid; i < size; i += WG) {
+                uint l = i ^ j;
+                if (l > i) {
+                    uint x = s_near[i], y = s_near[l];
+                    bool up = (i & k) == 0u;
+                    if ((x > y) == up) {
+                        s_near[i] = y;
+                        s_near[l] = x;
+                    }
+                }
+            }
+            barrier();
+        }
+    }
+}
+
 // The hierarchy's cut for the tile: where it fits, the budget's share the nodes it leaves out
 // cost (added to pa, pd, ps), its far groups' expansion (s_tree_far), and the lights of the
 // leaves it opened as the candidates (g_source = FROM_TREE); else every light. Returns the
@@ -176,8 +202,17 @@ uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 
     uint tree_nodes = 0u;
     for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = 0.0;
     if (tid == 0u) s_far_count = 0u;
+    // The walks' share of the driver's loop limit (cull_shared.glsl): what is left once the
+    // tests over every light (where every walk fails) and the walks' workgroup sums are
+    // reserved, over LOOP_LANES (a vector runs each loop as long as its longest invocation).
+    uint reserve = budget_loops(frame.counts.x) + (TREE_TRIES + 1u) * loops_of(WG, 1u)
+                 + 4096u;   // (walk_within is checked between steps: their overshoot)
+    bool room = loops_fit(reserve);
+    g_walk = 0u;
+    g_walk_allowance = room ? (uint(LOOP_LIMIT) - g_loops - reserve) / LOOP_LANES : 0u;
+    if (tid == 0u) s_walk_loops = 0u;
     barrier();
-    if (pc.mode == CULL_BUDGET && pc.roots_count > 0u) {
+    if (pc.mode == CULL_BUDGET && pc.roots_count > 0u && (room || uint(LOOP_LIMIT) == 0u)) {
         float share = TREE_SHARE * pc.limit;
         // tau brackets: below `opens_too_many` s_near (or a stack) overflows, from
         // `too_costly` on the cut costs more than the share
@@ -236,6 +271,10 @@ uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 
             if (!fits && opens_too_many > 0.0) tau = sqrt(opens_too_many * too_costly);
         }
     }
+    // The walks' loops, charged for the longest invocation in a vector (uniform again).
+    atomicMax(s_walk_loops, g_walk);
+    barrier();
+    g_loops += LOOP_LANES * s_walk_loops + (TREE_TRIES + 1u) * loops_of(WG, 1u);
     if (tid == 0u && tree_nodes > 0u) {
         atomicAdd(counters.z, tree_nodes);
     }
@@ -257,7 +296,11 @@ float tile_limit(Bounds t, uint tid, uint candidates, Tile parent, vec3 pa, vec3
     // bounds the whole from below; smallest channel), at level 2 at least its super
     // tile's (which holds for each of its pixels), and the budget max(E, R * lower).
     lower = 0.0;
-    if (pc.mode == CULL_BUDGET && pc.relative > 0.0) {
+    // (0 is a lower bound too: where the driver's loop limit leaves no room for the sum)
+    bool room = pc.mode == CULL_BUDGET && pc.relative > 0.0
+             && loops_fit(loops_of(candidates, WG) + budget_loops(candidates));
+    if (room) {
+        g_loops += loops_of(candidates, WG);
         vec3 lo = vec3(0.0);
         for (uint c = tid; c < candidates; c += WG) {
             lo += light_lower(lights[candidate(c)], t);
@@ -267,7 +310,9 @@ float tile_limit(Bounds t, uint tid, uint candidates, Tile parent, vec3 pa, vec3
                    + t.ka_min * frame.ambient.rgb * (1.0 - 1e-5);
         lower = min(min(total.x, total.y), total.z);
         barrier();
-        if (g_source == FROM_PARENT) lower = max(lower, parent.dropped_d.w);
+    }
+    if (pc.mode == CULL_BUDGET && pc.relative > 0.0 && g_source == FROM_PARENT) {
+        lower = max(lower, parent.dropped_d.w);
     }
     // This level's share of the budget: level 1 LEVEL1_SHARE of it, level 2 what the
     // parent's drops left on this tile's brightest material.

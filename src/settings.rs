@@ -380,6 +380,44 @@ pub struct Knobs {
     pub light_tree: bool,
     /// Where the brute-force lighting reads its lights from.
     pub light_buffer: LightBuffer,
+    /// Lab only, never set by a scene: conditions tests force on the culling shaders.
+    #[cfg(feature = "lab")]
+    #[serde(skip)]
+    pub lab: LabHooks,
+}
+
+/// What tests force on the culling shaders (lab only), each compiled in only where set, so
+/// every real frame compiles the shader it would anyway:
+/// - bounds made unsound on purpose, to show `check` catches them (tests/sabotage.rs): the
+///   divisors `remainder_divisor` (the far field's remainders, one light's and a group's:
+///   `SABOTAGE_REMAINDER`) and `specular_divisor` (the specular factor's bound:
+///   `SABOTAGE_SPECULAR`); 0 and 1 leave a bound as it is;
+/// - `loop_limit`: a loop account smaller than the driver's (`plan::defines::loop_limit`),
+///   so that records are cut short and their fall-back can be held against the reference
+///   without a million lights (tests/far_field.rs).
+#[cfg(feature = "lab")]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct LabHooks {
+    pub remainder_divisor: u32,
+    pub specular_divisor: u32,
+    pub loop_limit: Option<u32>,
+}
+
+#[cfg(feature = "lab")]
+impl LabHooks {
+    /// The culling shaders' sabotage defines (none for a sound frame).
+    pub fn defines(&self) -> Vec<(String, String)> {
+        let mut d = Vec::new();
+        for (name, div) in [
+            ("SABOTAGE_REMAINDER", self.remainder_divisor),
+            ("SABOTAGE_SPECULAR", self.specular_divisor),
+        ] {
+            if div > 1 {
+                d.push((name.to_string(), format!("{:?}", 1.0 / div as f32)));
+            }
+        }
+        d
+    }
 }
 
 impl Default for Knobs {
@@ -394,6 +432,8 @@ impl Default for Knobs {
             far_field: true,
             light_tree: false,
             light_buffer: LightBuffer::Auto,
+            #[cfg(feature = "lab")]
+            lab: LabHooks::default(),
         }
     }
 }

@@ -90,7 +90,11 @@ fn all_variants() -> Vec<(Shader, Vec<u32>)> {
             storage: set.contains(&"light_buffer=storage"),
         };
         let cull = plan.culling(&frame);
-        for v in variants(&frame, &plan, &batches, cull.as_ref(), 32768) {
+        let device = deferred_phong::plan::DeviceLimits {
+            shared_memory: 32768,
+            loop_limit: 65_534,
+        };
+        for v in variants(&frame, &plan, &batches, cull.as_ref(), device) {
             let spirv = compile(v.file, &v.defines).unwrap_or_else(|e| panic!("{e}"));
             out.push((v.shader, spirv));
         }

@@ -329,3 +329,57 @@ scale = 4
     );
     assert_clean(ctx);
 }
+
+/// The driver's loop limit (docs/many-lights.md, "The driver's loop limit"): a record whose
+/// tests would run past it is cut short and falls back as an overflowed one (its pixels
+/// evaluate the parent's list, or every light; nothing dropped), counted in
+/// `loop_limited_records`. Forced here with a smaller account than llvmpipe's: without the far
+/// field at a limit where only level 2 is cut (level 1's lists, and their drops, stand), and
+/// through the light hierarchy at one where every level-2 record is; the image passes check
+/// within its bound, with no violation.
+#[test]
+fn records_cut_short_by_the_loop_limit_fall_back_soundly() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let mut checker = Checker::default();
+    for (tree, limit) in [(false, LIMIT_LEVEL2_CUT), (true, 100)] {
+        let mut s = far_cloud_of(
+            3000,
+            // flat without the far field: level 1 then spends half the budget, not an eighth
+            &format!("far_field = {tree}\nlight_tree = {tree}"),
+            Culling::Tiled,
+            deferred_phong::scene::SpecularModel::Phong,
+            eps,
+        );
+        s.render.knobs.lab.loop_limit = Some(limit);
+        // 6 x 4 tiles (every pixel of a record cut short evaluates every light)
+        s.render.width = 48;
+        s.render.height = 32;
+        let r = checked(&mut checker, &ctx, &s);
+        let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
+        println!(
+            "tree {tree}, loop limit {limit}: {} records cut short; {}",
+            out.report.loop_limited_records,
+            r.to_json()
+        );
+        keeps_budget(&r, eps, &format!("tree {tree}, loop limit {limit}"));
+        let level2 = 6 * 4;
+        if tree {
+            // every record: nothing dropped anywhere
+            assert!(out.report.loop_limited_records >= level2, "{}", r.to_json());
+            assert_eq!(r.culling.bound_max, 0.0, "{}", r.to_json());
+        } else {
+            // level 2 only: level 1's lists (and their drops) stand
+            assert_eq!(out.report.loop_limited_records, level2, "{}", r.to_json());
+            assert!(r.culling.bound_max > 0.0, "{}", r.to_json());
+        }
+    }
+    assert_clean(ctx);
+}
+
+/// A loop account level 1's tests fit and level 2's do not: past the fixed LOOP_SLICE (6,144),
+/// a budget over 3,000 lights takes about 90 passes with 256 invocations (level 1) and about
+/// 160 over a super tile's list of some 2,500 with 64 (level 2; cull_shared.glsl,
+/// budget_loops).
+const LIMIT_LEVEL2_CUT: u32 = 6_144 + 120;

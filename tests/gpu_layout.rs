@@ -62,7 +62,15 @@ fn shader_planned(file: &str, slices: Option<u32>, plan: &deferred_phong::plan::
     let frame = deferred_phong::frame::Frame::new(&scene);
     let mut defines = shader_defines(&frame, plan, 8, slices);
     if file == "cull.comp" {
-        defines = cull_defines(&defines, 2, slices.unwrap_or(1), 32768);
+        defines = cull_defines(
+            &defines,
+            2,
+            slices.unwrap_or(1),
+            deferred_phong::plan::DeviceLimits {
+                shared_memory: 32768,
+                loop_limit: 65_535,
+            },
+        );
     }
     // The lighting pass's variants are three files (plan::Shader::lighting).
     let file = match (file, slices) {

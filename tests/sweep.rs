@@ -60,7 +60,15 @@ fn spirv_of(s: &Scene) -> Vec<Vec<u32>> {
             out.push(compile(file, &d).unwrap_or_else(|e| panic!("{file}: {e}")));
         }
         if slices.is_some() {
-            let c = cull_defines(&d, 2, 1, 32768);
+            let c = cull_defines(
+                &d,
+                2,
+                1,
+                deferred_phong::plan::DeviceLimits {
+                    shared_memory: 32768,
+                    loop_limit: 65_535,
+                },
+            );
             out.push(compile("cull.comp", &c).unwrap());
         }
     }

@@ -229,6 +229,7 @@ fn single(ui: Ui, a: &Args, s: &deferred_phong::scene::Scene) -> Result<()> {
             "cull_ms": image.timings.as_ref().map(|t| t.cull_ms),
             "bound_max": image.report.bound_max(),
             "lists_overflowed": image.report.lists_overflowed,
+            "loop_limited_records": image.report.loop_limited_records,
             "tree": image.report.tree,
             "max_error": choice.as_ref().map(|c| c.to_json()),
         }));

@@ -105,6 +105,8 @@ pub struct CullBuffers {
     pub tree_tiles: u64,
     /// Records whose walk did not fit its arrays or the budget: they tested every light.
     pub tree_fallbacks: u64,
+    /// Records the driver's loop limit left no room to cull (cull.comp's `counters_b.x`).
+    pub loop_limited: u64,
     /// Host-visible, written by the culled lighting's first dispatch: x, y the lights the lit
     /// pixels evaluated, summed (low and high word), z the pixels that evaluated any (what
     /// `auto` learns from on the `record` path, where nothing else is read back).
@@ -142,7 +144,7 @@ impl CullBuffers {
         Buffer::ensure(&mut self.far, ctx, "cull far field", far_bytes, storage, gpu)?;
         if self.counters.is_none() {
             let usage = storage | vk::BufferUsageFlags::TRANSFER_DST;
-            let b = Buffer::new(ctx, "cull counters", 16, usage, MemoryLocation::GpuToCpu)?;
+            let b = Buffer::new(ctx, "cull counters", COUNTER_BYTES, usage, MemoryLocation::GpuToCpu)?;
             self.counters = Some(b);
         }
         if self.evaluated.is_none() {
@@ -190,7 +192,15 @@ impl CullBuffers {
         let Some(c) = self.counters.as_ref().and_then(|c| c.mapped()) else {
             return Ok(0);
         };
-        let words: &[u32] = bytemuck::cast_slice(&c[..16]);
+        let words: &[u32] = bytemuck::cast_slice(&c[..COUNTER_BYTES as usize]);
+        self.loop_limited = words[4] as u64;
+        if self.loop_limited > 0 {
+            log::info!(
+                "{} culling records fell back to their parent's list (or every light): the \
+                 driver's loop limit left no room to cull them",
+                self.loop_limited
+            );
+        }
         let (asked, overflow) = (words[0] as u64, words[1] & 1 != 0);
         self.tree_fallbacks = (words[1] >> 1) as u64;
         self.tree_far_nodes = words[2] as u64;
@@ -242,6 +252,9 @@ impl CullBuffers {
         destroy_reverse(ctx, made.into_iter());
     }
 }
+
+/// cull.comp's Counters block: two uvec4s (`counters`, `counters_b`).
+const COUNTER_BYTES: u64 = 32;
 
 /// The culling pass: one layout, a pipeline per level.
 pub struct CullPass {
@@ -385,8 +398,8 @@ impl Pass for CullPass {
             return Err(missing());
         };
         let d = &rec.ctx.device;
-        // SAFETY: the counters buffer is 16 bytes with TRANSFER_DST, declared TransferWrite.
-        unsafe { d.cmd_fill_buffer(rec.cmd, counters.handle, 0, 16, 0) };
+        // SAFETY: the counters buffer is COUNTER_BYTES with TRANSFER_DST, declared TransferWrite.
+        unsafe { d.cmd_fill_buffer(rec.cmd, counters.handle, 0, COUNTER_BYTES, 0) };
         let rw = Access::ComputeShaderReadWrite;
         rec.declare(&[Use::buffer(counters.handle, rw)]);
         let ratio = plan.tile_px.0 / plan.tile_px.1;

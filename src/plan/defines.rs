@@ -198,6 +198,45 @@ impl Plan {
     }
 }
 
+/// What the culling shaders are compiled for besides the frame: the device's compute shared
+/// memory (bytes) and its loop limit (`LOOP_LIMIT`: the loop iterations one shader invocation
+/// may run in all, 0 for none; [`loop_limit`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DeviceLimits {
+    pub shared_memory: u32,
+    pub loop_limit: u32,
+}
+
+impl DeviceLimits {
+    pub fn of(ctx: &crate::vk::Context) -> DeviceLimits {
+        DeviceLimits {
+            shared_memory: ctx.properties.limits.max_compute_shared_memory_size,
+            loop_limit: loop_limit(ctx),
+        }
+    }
+}
+
+/// llvmpipe's loop limit, as the loop passes a shader invocation runs in all: gallivm gives
+/// each shader function one loop limiter, set to 65,535 at its entry and decremented at every
+/// back edge of every loop, never reset; where it reaches 0 every loop stops, silently
+/// (measured by tests/driver_loop_limit.rs: a loop's exit pass takes one too, so two loops
+/// ran 40,000 and 25,534 iterations) (Mesa, gallivm/lp_bld_ir_common.c, `loop_limiter`;
+/// measured here: a million-light culling pass whose hierarchy walk spent it wrote lists it
+/// never filled, 3.1 of error against a certified 2.2e-3; docs/many-lights.md, "The driver's
+/// loop limit").
+pub const CPU_LOOP_LIMIT: u32 = 65_534;
+
+/// The loop limit the culling pass keeps to on `ctx`'s device: [`CPU_LOOP_LIMIT`] on a CPU
+/// driver (llvmpipe; another CPU driver only loses some culling to the account), 0 (none) on
+/// a GPU.
+pub fn loop_limit(ctx: &crate::vk::Context) -> u32 {
+    if ctx.properties.device_type == ash::vk::PhysicalDeviceType::CPU {
+        CPU_LOOP_LIMIT
+    } else {
+        0
+    }
+}
+
 /// Nodes one wave of cull.comp's hierarchy walk holds (`TREE_WAVE`), and leaves it may open
 /// (`TREE_NEAR`: 32 lights each); a tile whose walk needs more tests every light instead.
 pub const TREE_WAVE: u32 = 512;
@@ -215,8 +254,9 @@ pub fn cull_defines(
     defines: &[(String, String)],
     level: u32,
     slices: u32,
-    shared_memory: u32,
+    device: DeviceLimits,
 ) -> Vec<(String, String)> {
+    let shared_memory = device.shared_memory;
     let tile = cull_tiles(slices).1;
     let threads = if level == 1 {
         256
@@ -257,6 +297,7 @@ pub fn cull_defines(
             ("CULL_LEVEL".to_string(), level.to_string()),
             ("TREE_WAVE".to_string(), TREE_WAVE.to_string()),
             ("TREE_NEAR".to_string(), TREE_NEAR.to_string()),
+            ("LOOP_LIMIT".to_string(), device.loop_limit.to_string()),
         ])
         .collect()
 }

@@ -26,6 +26,7 @@ pub use batches::LightBatches;
 pub use culling::{AutoMemory, CullMode, CullPlan};
 pub use frame_plan::{Plan, Varying};
 pub use passes::PassDecision;
+pub use defines::DeviceLimits;
 pub use report::{variants, Shader, ShaderVariant};
 // What the lab reads of the plan besides what the renderer does.
 #[cfg(feature = "lab")]

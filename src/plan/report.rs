@@ -16,7 +16,7 @@ use crate::gpu::formats::{
 use crate::gpu::layout::glsl_defines;
 use crate::plan::{CullPlan, LightBatches};
 
-use super::defines::{cull_defines, shader_defines};
+use super::defines::{cull_defines, shader_defines, DeviceLimits};
 use super::frame_plan::Plan;
 use super::passes::decide;
 
@@ -87,8 +87,7 @@ pub struct ShaderVariant {
 pub fn shader_variants(ctx: &crate::vk::Context, frame: &Frame, plan: &Plan) -> Vec<ShaderVariant> {
     let batches = plan.light_batches(ctx, frame);
     let cull = plan.culling(frame);
-    let shared = ctx.properties.limits.max_compute_shared_memory_size;
-    variants(frame, plan, &batches, cull.as_ref(), shared)
+    variants(frame, plan, &batches, cull.as_ref(), DeviceLimits::of(ctx))
 }
 
 /// Defines only the culling pass and the culled lighting read: the G-buffer shaders and the
@@ -123,8 +122,13 @@ pub fn variants(
     plan: &Plan,
     batches: &LightBatches,
     cull: Option<&CullPlan>,
-    shared_memory: u32,
+    device: DeviceLimits,
 ) -> Vec<ShaderVariant> {
+    #[cfg(feature = "lab")]
+    let device = DeviceLimits {
+        loop_limit: frame.knobs.lab.loop_limit.unwrap_or(device.loop_limit),
+        ..device
+    };
     let defines = shader_defines(frame, plan, batches.per_batch, cull.map(|c| c.slices));
     let variant = |shader: Shader, defines: Vec<(String, String)>| ShaderVariant {
         shader,
@@ -140,7 +144,10 @@ pub fn variants(
     if let Some(c) = cull {
         // Level 1 (super tiles) is never sliced.
         for (shader, level, slices) in [(Shader::CullLevel1, 1, 1), (Shader::CullLevel2, 2, c.slices)] {
-            let d = cull_defines(&without(&defines, &["CULLING"]), level, slices, shared_memory);
+            #[allow(unused_mut)] // the lab's sabotage (tests/sabotage.rs) adds to it
+            let mut d = cull_defines(&without(&defines, &["CULLING"]), level, slices, device);
+            #[cfg(feature = "lab")]
+            d.extend(frame.knobs.lab.defines());
             v.push(variant(shader, d));
         }
     }

@@ -125,6 +125,7 @@ impl Renderer {
         report.bound = Some(bound);
         report.list_entries = list_entries;
         report.lists_overflowed = slot.cull.overflowed_last;
+        report.loop_limited_records = slot.cull.loop_limited;
         report.tree = c.tree.then(|| {
             let bytes = slot.scene.culling.light_tree_bytes();
             TreeStats {

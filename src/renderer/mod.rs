@@ -282,6 +282,7 @@ impl Renderer {
                 bound: None,
                 list_entries: 0,
                 lists_overflowed: false,
+                loop_limited_records: 0,
                 tree: None,
             };
             if let Some(c) = culling {
@@ -596,8 +597,8 @@ impl Renderer {
             }
             slot.timestamps = Timestamps::new(ctx, 2 * spans)?;
         }
-        let shared = ctx.properties.limits.max_compute_shared_memory_size;
-        self.shaders = crate::plan::variants(frame, &plan, &batches, culling.as_ref(), shared);
+        let device = crate::plan::DeviceLimits::of(ctx);
+        self.shaders = crate::plan::variants(frame, &plan, &batches, culling.as_ref(), device);
         Ok((batches, plan, culling))
     }
 

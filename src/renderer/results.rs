@@ -163,6 +163,10 @@ pub struct FrameReport {
     pub list_entries: u64,
     /// With culling: whether some tile's list did not fit (those tiles used their parent's).
     pub lists_overflowed: bool,
+    /// With culling: records the driver's loop limit left no room to cull (llvmpipe's 65,535
+    /// loop iterations per shader: `plan::DeviceLimits`); their pixels evaluated their
+    /// parent's list, or every light, with nothing dropped.
+    pub loop_limited_records: u64,
     /// With the light hierarchy (`CullPlan::tree`): its build on the host (ms), its nodes and
     /// bytes on the device, and the far nodes per level-2 record that walked it (mean).
     pub tree: Option<TreeStats>,

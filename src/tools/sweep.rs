@@ -436,9 +436,9 @@ impl<'a> FrameIdentity<'a> {
         let plan = crate::plan::Plan::for_frame(&frame);
         let batches = plan.light_batches(self.ctx, &frame);
         let cull = plan.culling(&frame);
-        let shared = self.ctx.properties.limits.max_compute_shared_memory_size;
+        let device = crate::plan::DeviceLimits::of(self.ctx);
         let shaders: Vec<(String, Vec<(String, String)>)> =
-            crate::plan::variants(&frame, &plan, &batches, cull.as_ref(), shared)
+            crate::plan::variants(&frame, &plan, &batches, cull.as_ref(), device)
                 .into_iter()
                 .map(|v| (v.label, v.defines))
                 .collect();
