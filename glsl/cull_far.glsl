@@ -1,9 +1,8 @@
 // cull_far.glsl: the far field's certified parts of cull.comp (level 2, FAR_FIELD): the
 // remainder of a far light's expansion (eq:far-remainder), the reduction of a tile's far
-// terms, and with LIGHT_TREE the hierarchy walk: a node's group remainder
-// (eq:far-group-remainder), its verdict and the wave-by-wave walk (the sort of the leaves it
-// opened is cull_tile.glsl's). The expansion itself is far_field.glsl's. Included by cull.comp after
-// cull_bounds.glsl.
+// terms; with LIGHT_TREE the hierarchy walk (any mode): a node's group remainder
+// (eq:far-group-remainder, FAR_FIELD), its verdict and the wave-by-wave walk. The expansion
+// is far_field.glsl's. Included by cull.comp after cull_bounds.glsl.
 
 #if FAR_FIELD && CULL_LEVEL == 2
 // |g1|, |g2| and |g2'| at rho (far_field.glsl's header; src/far_field.rs, kernel_magnitudes),
@@ -212,6 +211,7 @@ void reduce_far_k(FarK acc) {
 #endif
 
 #if LIGHT_TREE && CULL_LEVEL == 2
+#if FAR_FIELD
 // Whether hierarchy node N may join this tile's far field as a group, and if so R, per
 // channel of L_d, the bound of what that costs at any pixel (the lighting pass multiplies it
 // by k_d): the group expansion's remainder (eq:far-group-remainder; src/far_field.rs,
@@ -222,9 +222,8 @@ void reduce_far_k(FarK acc) {
 // e = s - delta (s = y - Y, delta = p - c) is bounded per light by
 //   |e|^2 ne (3 |g1| + 3 |g2| rho1^2) + |e|^3 nr rho1 (3 |g2| + |g2'| rho1),
 // ne >= |n . e| (ns + nd), |e| <= |s| + dm, summed through the node's moments of |s|.
-// `members`: the bound of expanding each light about its own position instead (s = 0: the
-// per-light remainder over the node's box, summed), for a leaf whose lights are added one by
-// one.
+// `members`: each light expanded about its own position instead (s = 0), for a leaf whose
+// lights join one by one.
 bool node_remainder(Node N, Bounds t, bool members, out vec3 R) {
     R = vec3(0.0);
     if (N.centre_flags.w != 1.0) return false;
@@ -293,6 +292,7 @@ bool node_remainder(Node N, Bounds t, bool members, out vec3 R) {
     }
     return finite_f32(R.x + R.y + R.z);
 }
+#endif
 
 const uint NODE_ZERO = 0u;   // adds exactly 0 to every pixel of the tile
 const uint NODE_TAKE = 1u;   // left out: dropped with its bound, or into the far field
@@ -302,7 +302,10 @@ const uint NODE_MEMBERS = 3u;   // a leaf whose lights each join the far field
 // What becomes of node N at threshold tau: as for one light (verdict), leaving it out costs
 // its whole bound (run_bound, dropped) or, where the far field may take it, its remainder in
 // place of its diffuse part (ambient and specular still dropped with their bounds),
-// whichever is smaller; it is left out where that cost is at most tau.
+// whichever is smaller; it is left out where that cost is at most tau. Exact and cutoff
+// (mode CULL_EXACT, CULL_CUTOFF) decide as for a run of lights (blockwise_tests): a node goes
+// whole where it adds exactly 0, or against a cutoff tau where its brightest light's own
+// bound is below it.
 uint node_verdict(Node N, Bounds t, float tau, out vec3 A, out vec3 D, out vec3 S,
                   out bool far) {
     far = false;
@@ -311,6 +314,10 @@ uint node_verdict(Node N, Bounds t, float tau, out vec3 A, out vec3 D, out vec3 
     if (!ok) return NODE_OPEN;
     float cost = scalar_bound(A, D, S, t);
     if (cost == 0.0) return NODE_ZERO;
+    if (pc.mode != CULL_BUDGET) {
+        return pc.mode == CULL_CUTOFF && one < tau ? NODE_TAKE : NODE_OPEN;
+    }
+#if FAR_FIELD
     vec3 R;
     if (node_remainder(N, t, false, R)) {
         float f = scalar_bound(A, R, S, t);
@@ -331,6 +338,9 @@ uint node_verdict(Node N, Bounds t, float tau, out vec3 A, out vec3 D, out vec3 
         }
     }
     return NODE_OPEN;
+#else
+    return finite_f32(cost) && cost <= tau ? NODE_TAKE : NODE_OPEN;
+#endif
 }
 
 // What node_verdict decides for node idx, carried out by this invocation: a node left out
@@ -346,6 +356,7 @@ bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inou
         da += A;
         dd += D;
         ds += S;
+#if FAR_FIELD
         if (v == NODE_MEMBERS) {
             g_walk += N.links.w;
             for (uint j = 0u; j < N.links.w; ++j) {
@@ -356,6 +367,7 @@ bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inou
             far_sum_group(N, t.c, acc);
             far_nodes += 1u;
         }
+#endif
         return false;
     }
     if (v == NODE_OPEN && N.links.y == 0u) {
@@ -379,11 +391,6 @@ bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inou
 // has read it (the next walk resets it). g_walk: this invocation's loop iterations in every
 // walk so far (cut_hierarchy charges them to g_loops).
 const uint TREE_STACK = 40u;
-
-// Whether this invocation's walks are still within their share of the loop limit.
-bool walk_within() {
-    return uint(LOOP_LIMIT) == 0u || g_walk <= g_walk_allowance;
-}
 bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
                inout FarSum acc, inout uint far_nodes) {
     uint tid = gl_LocalInvocationIndex;

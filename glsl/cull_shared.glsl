@@ -88,6 +88,20 @@ uint budget_loops(uint n) {
     return loops_of(n, WG * stride) + budget_refit_loops(n) - loops_of(n, WG) + write;
 }
 
+// Exact and cutoff tests over n candidates (cull_tests.glsl, blockwise_tests), in loop passes
+// at most: passes A and B, each up to a block of runs of RUN members per invocation, and at
+// level 1 the runs of its list and the verdict words.
+uint blockwise_loops(uint n) {
+    uint runs = (n + RUN - 1u) / RUN;
+    uint block = (runs + WG - 1u) / WG;
+    return 2u * (block + 1u) * (RUN + 1u) + loops_of(n / RUN, WG) + loops_of((runs + 31u) / 32u, WG);
+}
+
+// The tests of this frame's mode over n candidates, at most.
+uint tests_loops(uint n) {
+    return pc.mode == CULL_BUDGET ? budget_loops(n) : blockwise_loops(n);
+}
+
 // Order-preserving map of floats to uints, for atomicMin/atomicMax in shared memory.
 uint fkey(float f) {
     uint b = floatBitsToUint(f);
@@ -130,6 +144,9 @@ shared uint s_near_n, s_walk_fail;
 shared uint s_walk_loops;   // the largest invocation's walk loops (cut_hierarchy)
 uint g_walk = 0u;            // this invocation's walk loops, and their share of the limit
 uint g_walk_allowance = 0u;
+bool walk_within() {
+    return uint(LOOP_LIMIT) == 0u || g_walk <= g_walk_allowance;
+}
 shared float s_tree_far[3u * FAR_TERMS];
 #endif
 

@@ -56,8 +56,7 @@ bool blockwise_tests(uint tid, Bounds t, float limit, uint candidates, bool all_
     // The driver's loop limit (cull_shared.glsl): passes A and B, each up to block runs of
     // RUN members (and level 1's runs of its list); where they would not fit, nothing is
     // tested and the record falls back as an overflowed one.
-    uint planned = 2u * (block + 1u) * (RUN + 1u) + loops_of(candidates / RUN, WG)
-                 + loops_of((runs + 31u) / 32u, WG);
+    uint planned = blockwise_loops(candidates);
     bool cut = !loops_fit(planned);
     if (cut) w1 = w0;
     if (!cut) g_loops += planned;
@@ -68,6 +67,11 @@ bool blockwise_tests(uint tid, Bounds t, float limit, uint candidates, bool all_
         // (an if, not ?: : selecting between the two buffers' struct types failed
         // glslang's optimizer)
         Run R;
+#if LIGHT_TREE && CULL_LEVEL == 2
+        if (g_source == FROM_TREE) {   // run w: the w-th opened leaf (a run of the buffer)
+            R = all_runs[s_near[w]];
+        } else
+#endif
         if (all_lights) {
             R = all_runs[w];
         } else {

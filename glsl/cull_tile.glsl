@@ -185,6 +185,32 @@ void sort_near(uint n) {
     }
 }
 
+// A walk's cut, taken: what its nodes left out cost (tot: A, D, S, summed over the workgroup)
+// into pa, pd, ps, its far groups' expansion into s_tree_far, and the lights of the leaves it
+// opened (sorted) as the candidates. Returns the far nodes it took.
+uint take_cut(uint tid, vec3 tot[3], FarSum tacc, uint fn, inout vec3 pa, inout vec3 pd,
+              inout vec3 ps, inout uint candidates) {
+    pa = tot[0];
+    pd = tot[1];
+    ps = tot[2];
+#if FAR_FIELD
+    reduce_far(far_sum_result(tacc));
+    for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = s_far[k];
+#endif
+    atomicAdd(s_far_count, fn);
+    barrier();
+    uint tree_nodes = s_far_count;
+    uint n = s_near_n;
+    sort_near(n);
+    g_source = FROM_TREE;
+    uint leaves = (frame.counts.x + RUN - 1u) / RUN;
+    candidates = n * RUN;
+    if (n > 0u && s_near[n - 1u] == leaves - 1u) {
+        candidates -= leaves * RUN - frame.counts.x;
+    }
+    return tree_nodes;
+}
+
 // The hierarchy's cut for the tile: where it fits, the budget's share the nodes it leaves out
 // cost (added to pa, pd, ps), its far groups' expansion (s_tree_far), and the lights of the
 // leaves it opened as the candidates (g_source = FROM_TREE); else every light. Returns the
@@ -197,6 +223,9 @@ uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 
     // docs/many-lights.md, "Light hierarchy"); the lights of the leaves it opens are this
     // tile's candidates, tested one by one as before with what the walk left of the
     // budget. Where no walk fits (or one overflows its arrays), every light is a candidate.
+    // Exact and cutoff walk once: the nodes that add exactly 0, or (a cutoff) whose every
+    // light's own bound is below it, go whole (node_verdict); what a cutoff drops so is
+    // certified as for a run of lights.
     g_source = FROM_ALL;
     candidates = frame.counts.x;
     uint tree_nodes = 0u;
@@ -205,14 +234,26 @@ uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 
     // The walks' share of the driver's loop limit (cull_shared.glsl): what is left once the
     // tests over every light (where every walk fails) and the walks' workgroup sums are
     // reserved, over LOOP_LANES (a vector runs each loop as long as its longest invocation).
-    uint reserve = budget_loops(frame.counts.x) + (TREE_TRIES + 1u) * loops_of(WG, 1u)
+    uint reserve = tests_loops(frame.counts.x) + (TREE_TRIES + 1u) * loops_of(WG, 1u)
                  + 4096u;   // (walk_within is checked between steps: their overshoot)
     bool room = loops_fit(reserve);
     g_walk = 0u;
     g_walk_allowance = room ? (uint(LOOP_LIMIT) - g_loops - reserve) / LOOP_LANES : 0u;
     if (tid == 0u) s_walk_loops = 0u;
     barrier();
-    if (pc.mode == CULL_BUDGET && pc.roots_count > 0u && (room || uint(LOOP_LIMIT) == 0u)) {
+    if (pc.mode != CULL_BUDGET && pc.roots_count > 0u && room) {
+        vec3 ta = vec3(0.0), td = vec3(0.0), ts = vec3(0.0);
+        FarSum tacc = far_sum_zero();
+        uint fn = 0u;
+        if (!walk_tree(t, pc.mode == CULL_CUTOFF ? pc.limit : 0.0, ta, td, ts, tacc, fn)) {
+            workgroup_sums(ta, td, ts, frame.counts.x, true);
+            vec3 tot[3];
+            for (uint k = 0u; k < 9u; ++k) tot[k / 3u][k % 3u] = s_total[k];
+            barrier();
+            tree_nodes = take_cut(tid, tot, tacc, fn, pa, pd, ps, candidates);
+        }
+    }
+    if (pc.mode == CULL_BUDGET && pc.roots_count > 0u && room) {
         float share = TREE_SHARE * pc.limit;
         // tau brackets: below `opens_too_many` s_near (or a stack) overflows, from
         // `too_costly` on the cut costs more than the share
@@ -242,22 +283,7 @@ uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 
             bool fits = cost <= share;
             // accept a fit that spends at least half the share (or the last try)
             if (fits && (cost >= 0.5 * share || attempt + 1u >= TREE_TRIES)) {
-                pa = tot[0];
-                pd = tot[1];
-                ps = tot[2];
-                reduce_far(far_sum_result(tacc));
-                for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = s_far[k];
-                atomicAdd(s_far_count, fn);
-                barrier();
-                tree_nodes = s_far_count;
-                uint n = s_near_n;
-                sort_near(n);
-                g_source = FROM_TREE;
-                uint leaves = (frame.counts.x + RUN - 1u) / RUN;
-                candidates = n * RUN;
-                if (n > 0u && s_near[n - 1u] == leaves - 1u) {
-                    candidates -= leaves * RUN - frame.counts.x;
-                }
+                tree_nodes = take_cut(tid, tot, tacc, fn, pa, pd, ps, candidates);
                 break;
             }
             if (fits) good = max(good, tau);

@@ -374,9 +374,10 @@ pub struct Knobs {
     /// A certified budget may replace lights by the tile's far-field expansion
     /// (docs/many-lights.md, "Far field"); false: it only drops them.
     pub far_field: bool,
-    /// With the far field, tiles walk the light hierarchy: far groups of lights join the
-    /// expansion through their moments (docs/many-lights.md, "Light hierarchy"); false (the
-    /// default, measured faster on every bench scene so far): every light is tested one by one.
+    /// Tiles walk the light hierarchy: whole nodes are left out where they add exactly 0, lie
+    /// below the cutoff, or (far field) join the expansion through their moments
+    /// (docs/many-lights.md, "Light hierarchy"); false (the default): every light is tested
+    /// one by one.
     pub light_tree: bool,
     /// Where the brute-force lighting reads its lights from.
     pub light_buffer: LightBuffer,
@@ -734,7 +735,7 @@ pub static KNOBS: [Setting; 13] = [
     Setting {
         name: "light_tree",
         values: "true, false",
-        trades: "with the far field, tiles walk a light hierarchy (far groups join the expansion through their moments, bounded) instead of testing every light",
+        trades: "tiles walk a light hierarchy instead of testing every light: nodes go whole where they add exactly 0, lie below the cutoff, or (far field) join the expansion through their moments, bounded",
         sweep: &["false", "true"],
         set: |s, v| {
             s.knobs.light_tree = boolean(v)?;

@@ -432,10 +432,10 @@ fn bench_many_lights_prints_one_line_per_configuration() {
         .output()
         .unwrap();
     let lines = json_lines(&run);
-    // point: 6 configurations per count (cutoff tiled and clustered, error with and without
-    // the far field and with the light tree, relative); spot: 1; range: 2 (tiled and
-    // clustered, exact)
-    assert_eq!(lines.len(), 18, "{lines:?}");
+    // point: 7 configurations per count (cutoff tiled, clustered and through the light tree,
+    // error with and without the far field and with the light tree, relative); spot: 1;
+    // range: 3 (exact, tiled, clustered and through the light tree)
+    assert_eq!(lines.len(), 22, "{lines:?}");
     for l in &lines {
         for k in [
             "lights",

@@ -244,3 +244,49 @@ scale = 0.5
     assert_eq!(r.culling.bound_max, 0.0);
     assert_clean(ctx);
 }
+
+/// Exact culling and a cutoff through the light hierarchy (`light_tree = true`): the walk
+/// leaves out whole nodes that add exactly 0 (every light beyond its range of the tile) or
+/// whose every light is below the cutoff, and tests the lights of the leaves it opens as the
+/// flat pass tests its super tile's list, so each pixel evaluates the same lights: the same
+/// counts, the same image (f32 summation aside), exact culling's bound 0, a cutoff's within
+/// its certificate; every tile walks the tree (no fall-back).
+#[test]
+fn the_light_hierarchy_culls_ranged_lights_as_the_flat_pass_does() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    for (per_light, budget) in [
+        (false, LightBudget::Error(0.0)),
+        (true, LightBudget::Error(0.0)),
+        (true, LightBudget::Cutoff(1.0 / 64.0)),
+    ] {
+        let mut s = ranged(0.9, per_light, Culling::Tiled);
+        s.render.light_budget = budget;
+        let flat = render(&ctx, &s, &RenderOptions::default()).unwrap();
+        s.render.knobs.light_tree = true;
+        let tree = render(&ctx, &s, &RenderOptions::default()).unwrap();
+        let stats = tree.report.tree.expect("the frame walked the hierarchy");
+        let what = format!("per_light {per_light}, {budget:?}");
+        println!("{what}: {stats:?}");
+        assert_eq!(stats.fallback_tiles, 0, "{what}: {stats:?}");
+        let (a, b) = (
+            flat.report.bound.as_ref().unwrap(),
+            tree.report.bound.as_ref().unwrap(),
+        );
+        for (k, (p, q)) in a.iter().zip(b).enumerate() {
+            assert_eq!(p[3], q[3], "{what}: pixel {k} evaluates other lights");
+            if budget.is_exact() {
+                assert_eq!(q[..3], [0.0; 3], "{what}: pixel {k}");
+            }
+        }
+        let d = max_rel_diff(&tree, &flat);
+        assert!(d < 1e-5, "{what}: the tree's image differs by {d}");
+        let r = check(&ctx, &s).unwrap();
+        assert!(
+            r.pass && r.culling.bound_violations == 0,
+            "{what}: {}",
+            r.to_json()
+        );
+    }
+    assert_clean(ctx);
+}

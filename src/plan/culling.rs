@@ -167,13 +167,14 @@ pub fn far_field(frame: &Frame) -> bool {
         && frame.light_budget.absolute().is_some()
 }
 
-/// Whether a culled frame with the far field walks the light hierarchy (`gpu::tree`): level 2
-/// takes far groups into its expansion through their moments and tests only the lights of the
-/// groups it opens, and level 1 does nothing (docs/many-lights.md, "Light hierarchy"). The
-/// `light_tree` knob (false by default: every light tested one by one measured faster on the
-/// bench scenes so far; `Knobs::light_tree`).
+/// Whether a culled frame walks the light hierarchy (`gpu::tree`): level 2 leaves out whole
+/// nodes (with a certified budget and the far field, far groups join its expansion through
+/// their moments; exact and cutoff, nodes that add exactly 0 or whose every light is below
+/// the cutoff) and tests only the lights of the leaves it opens, and level 1 does nothing
+/// (docs/many-lights.md, "Light hierarchy"). The `light_tree` knob (false by default;
+/// `Knobs::light_tree`), for f32 and f16 lighting (the f64 one reads its own light records).
 pub fn light_tree(frame: &Frame) -> bool {
-    far_field(frame) && frame.knobs.light_tree
+    frame.knobs.light_tree && frame.knobs.precision != crate::settings::Precision::F64
 }
 
 /// The culling `frame` gets: `None` to light every pixel with every light.

@@ -165,11 +165,13 @@ fn configurations(variant: &str) -> Vec<(Culling, LightBudget, bool, bool)> {
     let tau = 1.0 / 256.0;
     match variant {
         "spot" => return vec![(Culling::Tiled, LightBudget::Error(0.0), true, false)],
-        // exact: every light beyond its range is exactly 0
+        // exact: every light beyond its range is exactly 0 (through the light hierarchy:
+        // whole nodes beyond their range go at once)
         "range" => {
             return vec![
                 (Culling::Tiled, LightBudget::Error(0.0), true, false),
                 (Culling::Clustered, LightBudget::Error(0.0), true, false),
+                (Culling::Tiled, LightBudget::Error(0.0), true, true),
             ]
         }
         _ => {}
@@ -177,6 +179,7 @@ fn configurations(variant: &str) -> Vec<(Culling, LightBudget, bool, bool)> {
     let mut c = vec![
         (Culling::Tiled, LightBudget::Cutoff(tau), true, false),
         (Culling::Clustered, LightBudget::Cutoff(tau), true, false),
+        (Culling::Tiled, LightBudget::Cutoff(tau), true, true),
     ];
     // Every rule at every count (issue 31: the table shows error against run time for each),
     // brute force extrapolated past `--brute-max-evals`: a certified budget with the far field
@@ -428,6 +431,7 @@ pub fn table(cases: &[ManyLightsCase]) -> String {
             (Some(e), None, _) if c.far_field => format!("light_error {e}"),
             (Some(e), None, _) if e > 0.0 => format!("light_error {e}, no far field"),
             (Some(e), None, _) => format!("light_error {e}"),
+            (_, _, Some(t)) if c.light_tree => format!("light_cutoff {t}, light tree"),
             (_, _, Some(t)) => format!("light_cutoff {t}"),
             _ => "-".into(),
         };
