@@ -346,7 +346,8 @@ fn f64_is_a_hundred_times_more_accurate_than_f32_on_the_built_in_scene() {
 
 /// The default sweep renders only what changes the frame it is given: on the built-in scene
 /// (four lights, `auto` culling resolving to none) `culling=none` is its default, and the far
-/// field's and the tree's knobs do nothing without culling; with culling they are rows.
+/// field's and the tree's knobs do nothing without culling; with culling each pair of them is
+/// a row (the tree walks with or without the far field).
 #[test]
 fn the_default_sweep_renders_only_distinct_frames() {
     let ctx = ctx();
@@ -369,6 +370,7 @@ fn the_default_sweep_renders_only_distinct_frames() {
         ],
     )
     .unwrap();
-    assert_eq!(configs.len(), 3, "{same:?}");
+    // every pair is its own frame: the tree walks with or without the far field
+    assert_eq!(configs.len(), 4, "{same:?}");
     assert_clean(ctx);
 }
