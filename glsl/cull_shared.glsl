@@ -45,7 +45,7 @@ const float LEVEL1_SHARE = 0.5;
 // stops, silently (tests/driver_loop_limit.rs; a million-light culling pass once wrote lists
 // it never filled: docs/many-lights.md, "The driver's loop limit"). So the culling pass keeps
 // an account, g_loops, uniform over the workgroup: before a phase whose passes grow with the
-// candidates runs, it charges that phase's worst case for one vector (loops_fit); a record
+// candidates runs, it charges that phase's worst case for one vector (loops_take); a record
 // whose next phase would not fit is cut short and falls back as an overflowed one does (its
 // pixels evaluate the parent's list, or every light: nothing is dropped), counted in
 // counters_b.x. Every slice first charges LOOP_SLICE for the loops of fixed length (boxes,
@@ -63,6 +63,13 @@ uint g_loops = 0u;
 // Whether a phase of at most n loop iterations (per vector) still fits the driver's limit.
 bool loops_fit(uint n) {
     return uint(LOOP_LIMIT) == 0u || (g_loops <= uint(LOOP_LIMIT) && n <= uint(LOOP_LIMIT) - g_loops);
+}
+
+// Charge a phase of at most n passes where it fits (true), else charge nothing (false).
+bool loops_take(uint n) {
+    bool fit = loops_fit(n);
+    if (fit) g_loops += n;
+    return fit;
 }
 
 // A strided loop's passes for one invocation over n items, d apart, at most: ceil(n / d)

@@ -56,10 +56,8 @@ bool blockwise_tests(uint tid, Bounds t, float limit, uint candidates, bool all_
     // The driver's loop limit (cull_shared.glsl): passes A and B, each up to block runs of
     // RUN members (and level 1's runs of its list); where they would not fit, nothing is
     // tested and the record falls back as an overflowed one.
-    uint planned = blockwise_loops(candidates);
-    bool cut = !loops_fit(planned);
+    bool cut = !loops_take(blockwise_loops(candidates));
     if (cut) w1 = w0;
-    if (!cut) g_loops += planned;
     for (uint w = w0; w < w1; ++w) {
         uint n = min(RUN, candidates - w * RUN);
         float one;
@@ -189,8 +187,7 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
     uint u0 = min(tid * per, units), u1 = min(u0 + per, units);
     uint my_kept_b = 0u;
     uint stride = candidates >= 16u * WG ? SAMPLE : 1u;
-    bool cut = !loops_fit(budget_loops(candidates));   // the loop limit's: cut_short
-    if (!cut) g_loops += budget_loops(candidates);
+    bool cut = !loops_take(budget_loops(candidates));   // the loop limit's: cut_short
     for (uint attempt = 0u; attempt < 2u && !cut; ++attempt) {
         for (uint k = tid; k < BINS; k += WG) s_bins[k] = 0u;
         barrier();
@@ -264,8 +261,7 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
         barrier();
         if (fits) break;
         stride = 1u;
-        cut = !loops_fit(budget_refit_loops(candidates));
-        if (!cut) g_loops += budget_refit_loops(candidates);
+        cut = !loops_take(budget_refit_loops(candidates));
     }
     if (bits_fit) {
         my_kept_b = 0u;

@@ -10,7 +10,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use ash::vk;
+use common::{compute_pipeline, record_dispatch};
 use deferred_phong::vk::commands::FrameCommands;
 use deferred_phong::vk::descriptors::Binding;
 use deferred_phong::vk::descriptors::{Descriptor, PassLayout};
@@ -39,25 +42,7 @@ fn run(first: u32, second: u32) -> (u32, u32, String) {
     let compute = vk::ShaderStageFlags::COMPUTE;
     let mut layout =
         PassLayout::new(&ctx, "loop limit", &bindings, compute, (compute, 0)).expect("layout");
-    let spirv = deferred_phong::vk::shader::compile_source("loop_limit.comp", SHADER, &[]).unwrap();
-    let info = vk::ShaderModuleCreateInfo::default().code(&spirv);
-    // SAFETY: SPIR-V from glslang; the module goes once the pipeline exists.
-    let pipeline = unsafe {
-        let module = ctx.device().create_shader_module(&info, None).unwrap();
-        let stage = vk::PipelineShaderStageCreateInfo::default()
-            .stage(compute)
-            .module(module)
-            .name(c"main");
-        let info = vk::ComputePipelineCreateInfo::default()
-            .stage(stage)
-            .layout(layout.pipeline_layout);
-        let p = ctx
-            .device()
-            .create_compute_pipelines(vk::PipelineCache::null(), &[info], None)
-            .unwrap()[0];
-        ctx.device().destroy_shader_module(module, None);
-        p
-    };
+    let pipeline = compute_pipeline(&ctx, &layout, "loop_limit.comp", SHADER);
     let mut io = Buffer::new(
         &ctx,
         "loop limit io",
@@ -76,20 +61,7 @@ fn run(first: u32, second: u32) -> (u32, u32, String) {
         .unwrap();
     let mut commands = FrameCommands::new(&ctx, "loop limit").unwrap();
     let cmd = commands.begin(&ctx).unwrap();
-    // SAFETY: `cmd` is recording; the pipeline and set are live.
-    unsafe {
-        ctx.device()
-            .cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
-        ctx.device().cmd_bind_descriptor_sets(
-            cmd,
-            vk::PipelineBindPoint::COMPUTE,
-            layout.pipeline_layout,
-            0,
-            &[layout.set],
-            &[],
-        );
-        ctx.device().cmd_dispatch(cmd, 1, 1, 1);
-    }
+    record_dispatch(&ctx, cmd, pipeline, &layout);
     commands.submit(&ctx, &[], &[]).unwrap();
     commands.wait(&ctx).unwrap();
     let words: Vec<u32> = bytemuck::cast_slice(io.mapped().unwrap()).to_vec();

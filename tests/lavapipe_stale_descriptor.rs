@@ -29,7 +29,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use ash::vk;
+use common::{compute_pipeline, record_dispatch};
 use deferred_phong::vk::commands::FrameCommands;
 use deferred_phong::vk::descriptors::Binding;
 use deferred_phong::vk::descriptors::{Descriptor, PassLayout};
@@ -77,25 +80,7 @@ fn dispatch_with_binding_1(stale_left: bool) {
     let compute = vk::ShaderStageFlags::COMPUTE;
     let mut layout =
         PassLayout::new(&ctx, "repro", &bindings, compute, (compute, 0)).expect("layout");
-    let spirv = deferred_phong::vk::shader::compile_source("repro.comp", SHADER, &[]).unwrap();
-    let info = vk::ShaderModuleCreateInfo::default().code(&spirv);
-    // SAFETY: SPIR-V from glslang; the module goes once the pipeline exists.
-    let pipeline = unsafe {
-        let module = ctx.device().create_shader_module(&info, None).unwrap();
-        let stage = vk::PipelineShaderStageCreateInfo::default()
-            .stage(compute)
-            .module(module)
-            .name(c"main");
-        let info = vk::ComputePipelineCreateInfo::default()
-            .stage(stage)
-            .layout(layout.pipeline_layout);
-        let p = ctx
-            .device()
-            .create_compute_pipelines(vk::PipelineCache::null(), &[info], None)
-            .unwrap()[0];
-        ctx.device().destroy_shader_module(module, None);
-        p
-    };
+    let pipeline = compute_pipeline(&ctx, &layout, "repro.comp", SHADER);
     let mut used = image(&ctx, "used");
     let mut stale = image(&ctx, "stale");
     layout
@@ -126,21 +111,9 @@ fn dispatch_with_binding_1(stale_left: bool) {
     let mut kept: Vec<Vec<u8>> = Vec::new();
     for round in 0..2000usize {
         let cmd = commands.begin(&ctx).unwrap();
-        // SAFETY: `cmd` is recording; the pipeline and set are live; binding 0 is a live
-        // image (its layout is never transitioned: the shader's write is discarded content).
-        unsafe {
-            ctx.device()
-                .cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
-            ctx.device().cmd_bind_descriptor_sets(
-                cmd,
-                vk::PipelineBindPoint::COMPUTE,
-                layout.pipeline_layout,
-                0,
-                &[layout.set],
-                &[],
-            );
-            ctx.device().cmd_dispatch(cmd, 1, 1, 1);
-        }
+        // (binding 0 is a live image; its layout is never transitioned: the shader's write
+        // is discarded content)
+        record_dispatch(&ctx, cmd, pipeline, &layout);
         commands.submit(&ctx, &[], &[]).unwrap();
         // While the driver's queue thread runs the dispatch (and takes, then drops, its
         // reference on the destroyed image), this thread allocates and frees as a frame's

@@ -144,10 +144,10 @@ pub fn variants(
     if let Some(c) = cull {
         // Level 1 (super tiles) is never sliced.
         for (shader, level, slices) in [(Shader::CullLevel1, 1, 1), (Shader::CullLevel2, 2, c.slices)] {
-            #[allow(unused_mut)] // the lab's sabotage (tests/sabotage.rs) adds to it
-            let mut d = cull_defines(&without(&defines, &["CULLING"]), level, slices, device);
+            let d = cull_defines(&without(&defines, &["CULLING"]), level, slices, device);
+            // the lab's sabotage (tests/sabotage.rs), compiled in only where set
             #[cfg(feature = "lab")]
-            d.extend(frame.knobs.lab.defines());
+            let d = [d, frame.knobs.lab.defines()].concat();
             v.push(variant(shader, d));
         }
     }

@@ -191,3 +191,58 @@ pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     LOCK.lock().unwrap_or_else(|p| p.into_inner())
 }
+
+/// A compute pipeline of GLSL `source` (entry `main`) on `layout`, for the tests that pin a
+/// driver fact with a shader of their own (tests/driver_loop_limit.rs,
+/// tests/lavapipe_stale_descriptor.rs).
+pub fn compute_pipeline(
+    ctx: &Context,
+    layout: &deferred_phong::vk::descriptors::PassLayout,
+    file: &str,
+    source: &str,
+) -> ash::vk::Pipeline {
+    use ash::vk;
+    let spirv = deferred_phong::vk::shader::compile_source(file, source, &[]).unwrap();
+    let info = vk::ShaderModuleCreateInfo::default().code(&spirv);
+    // SAFETY: SPIR-V from glslang; the module goes once the pipeline exists.
+    unsafe {
+        let module = ctx.device().create_shader_module(&info, None).unwrap();
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(module)
+            .name(c"main");
+        let info = vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(layout.pipeline_layout);
+        let p = ctx
+            .device()
+            .create_compute_pipelines(vk::PipelineCache::null(), &[info], None)
+            .unwrap()[0];
+        ctx.device().destroy_shader_module(module, None);
+        p
+    }
+}
+
+/// Record one 1x1x1 dispatch of `pipeline` with `layout`'s set into the recording `cmd`.
+pub fn record_dispatch(
+    ctx: &Context,
+    cmd: ash::vk::CommandBuffer,
+    pipeline: ash::vk::Pipeline,
+    layout: &deferred_phong::vk::descriptors::PassLayout,
+) {
+    use ash::vk;
+    // SAFETY: `cmd` is recording; the pipeline and set are live.
+    unsafe {
+        ctx.device()
+            .cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
+        ctx.device().cmd_bind_descriptor_sets(
+            cmd,
+            vk::PipelineBindPoint::COMPUTE,
+            layout.pipeline_layout,
+            0,
+            &[layout.set],
+            &[],
+        );
+        ctx.device().cmd_dispatch(cmd, 1, 1, 1);
+    }
+}
