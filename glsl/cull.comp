@@ -49,9 +49,11 @@
 // parent's list for tiles (and, with SLICES > 1, depth slices of a tile: clusters). The dropped
 // sums of level 2 include the parent's. A budget gives level 1 LEVEL1_SHARE of itself, level 2
 // the rest; with FAR_FIELD, level 2 may also replace lights by its far-field expansion.
-// With LIGHT_TREE, level 1 does nothing and level 2 walks the light hierarchy instead
-// (walk_tree): a far node joins the expansion through its moments (eq:far-group, its
-// remainder eq:far-group-remainder), the lights of the leaves it opens are tested as above.
+// With LIGHT_TREE, level 1 does nothing and level 2 finds a light cut of the hierarchy
+// instead (cull_cut.glsl): a budget refines the node of largest cost first until the nodes
+// left out fit TREE_SHARE of it (a far node joins the expansion through its moments,
+// eq:far-group, its remainder eq:far-group-remainder); the lights of the leaves it opens are
+// tested as above.
 //
 // No cap: a tile's list is allocated from one counter after counting. Where the list buffer is
 // too small the tile is flagged TILE_OVERFLOW and keeps no list: its pixels evaluate the
@@ -85,7 +87,8 @@ layout(set = 0, binding = 6, std430) buffer Tiles { Tile tiles[]; };
 layout(set = 0, binding = 7, std430) buffer Lists { uint lists[]; };
 // x: list entries allocated; y: bit 0, a tile overflowed; bits 1..: records whose hierarchy
 // walk fell back to every light; z: far nodes, w: records that walked the hierarchy;
-// counters_b.x: records cut short by the driver's loop limit (cull_shared.glsl, LOOP_LIMIT)
+// counters_b.x: records cut short by the driver's loop limit (cull_shared.glsl, LOOP_LIMIT);
+// y, z: the light cuts' nodes and opened leaves, summed over the records that took one
 layout(set = 0, binding = 8, std430) buffer Counters { uvec4 counters; uvec4 counters_b; };
 // which slice each pixel belongs to (level 2 with SLICES > 1)
 layout(set = 0, binding = 9, r32ui) uniform writeonly uimage2D cluster_image;
@@ -122,14 +125,15 @@ layout(push_constant) uniform Push {
 
 // The workgroup's shared memory and a tile's bounds (cull_shared.glsl), the per-light and
 // per-run bounds, the far field and hierarchy walk, the verdicts, and the tile's own phases
-// (its pixels' boxes, the far field's extents, the hierarchy's cut), then its light tests and
-// record (cull_tests.glsl): one file per concern, in the order each needs the one before.
+// (its pixels' boxes, the far field's extents), the hierarchy's light cut (cull_cut.glsl),
+// then its light tests and record (cull_tests.glsl): one file per concern, in the order each needs the one before.
 // main below is the recipe: per slice, bounds, limit, tests, records, the groups to hand on.
 #include "cull_shared.glsl"
 #include "cull_bounds.glsl"
 #include "cull_far.glsl"
 #include "cull_lists.glsl"
 #include "cull_tile.glsl"
+#include "cull_cut.glsl"
 #include "cull_tests.glsl"
 
 void main() {

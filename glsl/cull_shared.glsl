@@ -18,10 +18,10 @@ const uint SAMPLE = 4u; // a budget's first binning looks at every SAMPLE-th can
 // The share of a budget level 1 spends: half, or with the far field, which only level 2
 // builds (level 1 can only drop lights, and what it drops is no longer there for level 2 to
 // expand more cheaply), an eighth. Level 2 spends what level 1 left.
-// With the hierarchy, level 1 does nothing and level 2's walk may spend TREE_SHARE of the
-// budget on the nodes it leaves out; the lights of the leaves it opens get the rest.
+// With the hierarchy, level 1 does nothing and level 2's cut may spend TREE_SHARE of the
+// budget on the nodes it leaves out (cull_cut.glsl); the lights of the leaves it opens get
+// the rest.
 const float TREE_SHARE = 0.5;
-const uint TREE_TRIES = 4u;
 #if FAR_FIELD
 const float LEVEL1_SHARE = 0.125;
 #else
@@ -144,11 +144,16 @@ shared uint s_groups[MAX_GROUPS / 32u];   // level 2: the light groups this tile
 shared uint s_keep[KEEP_WORDS];
 shared uint s_scan[WG];   // pass B: kept entries before each invocation's block
 #if LIGHT_TREE && CULL_LEVEL == 2
-shared uint s_wave[2][TREE_WAVE];   // the walk's current and next wave of nodes
+// the walk's current and next wave of nodes; a budget's descent: the frontier's nodes and
+// their costs (as bits)
+shared uint s_wave[2][TREE_WAVE];
 shared uint s_wave_n[2];
 shared uint s_near[TREE_NEAR];      // the leaves it opened (hierarchy walk)
 shared uint s_near_n, s_walk_fail;
 shared uint s_walk_loops;   // the largest invocation's walk loops (cut_hierarchy)
+#if WG < 64
+#error "the descent's blocks (cull_cut.glsl, CUT_BLOCK) need at least 64 invocations"
+#endif
 uint g_walk = 0u;            // this invocation's walk loops, and their share of the limit
 uint g_walk_allowance = 0u;
 bool walk_within() {

@@ -211,6 +211,15 @@ fn the_light_hierarchy_keeps_the_bound() {
     println!("{tree:?}");
     assert!(tree.far_nodes_per_tile_mean > 1.0, "{tree:?}");
     assert_eq!(tree.fallback_tiles, 0, "{tree:?}");
+    // The cut's size: its far nodes are among the nodes it left out whole, and it opened
+    // some leaves but not all of them (the cloud's far lights went as nodes).
+    let leaves = (3000f64 / 32.0).ceil(); // far_cloud's lights
+    assert!(
+        tree.cut_nodes_per_tile_mean >= tree.far_nodes_per_tile_mean
+            && tree.opened_leaves_per_tile_mean > 0.0
+            && tree.opened_leaves_per_tile_mean < leaves,
+        "{tree:?}"
+    );
     assert!(
         tree.nodes > 94 && tree.tree_bytes == tree.nodes * 368,
         "{tree:?}"

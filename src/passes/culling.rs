@@ -105,6 +105,10 @@ pub struct CullBuffers {
     pub tree_tiles: u64,
     /// Records whose walk did not fit its arrays or the budget: they tested every light.
     pub tree_fallbacks: u64,
+    /// The light cuts of the records that took one: their nodes (left out whole, those that
+    /// add exactly 0 included) and the leaves they opened, summed (`counters_b.y`, `.z`).
+    pub tree_cut_nodes: u64,
+    pub tree_opened_leaves: u64,
     /// Records the driver's loop limit left no room to cull (cull.comp's `counters_b.x`).
     pub loop_limited: u64,
     /// Host-visible, written by the culled lighting's first dispatch: x, y the lights the lit
@@ -205,6 +209,8 @@ impl CullBuffers {
         self.tree_fallbacks = (words[1] >> 1) as u64;
         self.tree_far_nodes = words[2] as u64;
         self.tree_tiles = words[3] as u64;
+        self.tree_cut_nodes = words[5] as u64;
+        self.tree_opened_leaves = words[6] as u64;
         log::debug!(
             "light tree: {} far nodes over {} records, {} fell back to every light",
             words[2],

@@ -128,6 +128,7 @@ impl Renderer {
         report.loop_limited_records = slot.cull.loop_limited;
         report.tree = c.tree.then(|| {
             let bytes = slot.scene.culling.light_tree_bytes();
+            let cut_tiles = slot.cull.tree_tiles.saturating_sub(slot.cull.tree_fallbacks).max(1);
             TreeStats {
                 tree_ms: slot.scene.culling.tree_ms,
                 nodes: bytes / std::mem::size_of::<crate::gpu::layout::GpuNode>() as u64,
@@ -135,6 +136,9 @@ impl Renderer {
                 far_nodes_per_tile_mean: slot.cull.tree_far_nodes as f64
                     / slot.cull.tree_tiles.max(1) as f64,
                 fallback_tiles: slot.cull.tree_fallbacks,
+                cut_nodes_per_tile_mean: slot.cull.tree_cut_nodes as f64 / cut_tiles as f64,
+                opened_leaves_per_tile_mean: slot.cull.tree_opened_leaves as f64
+                    / cut_tiles as f64,
             }
         });
         Ok(())

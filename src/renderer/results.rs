@@ -182,6 +182,11 @@ pub struct TreeStats {
     /// Level-2 records whose walk fell back to testing every light (its arrays or the budget
     /// did not fit).
     pub fallback_tiles: u64,
+    /// The light cut of a record that took one (mean over those records): the nodes it left
+    /// out whole (dropped, into the far field, or adding exactly 0), and the leaves it opened,
+    /// whose lights (32 each) were then tested one by one.
+    pub cut_nodes_per_tile_mean: f64,
+    pub opened_leaves_per_tile_mean: f64,
 }
 
 impl FrameReport {

@@ -53,11 +53,15 @@ pub struct ManyLightsCase {
     /// The certified budget could replace far lights by each tile's expansion.
     pub far_field: bool,
     /// Level 2 walked the light hierarchy (`light_tree`), its host build time, the far nodes
-    /// per level-2 record (mean) and the records whose walk fell back to every light.
+    /// per level-2 record (mean), the records whose walk fell back to every light, and the
+    /// size of a light cut (mean over the records that took one: nodes left out whole, leaves
+    /// opened, whose 32 lights each were tested one by one).
     pub light_tree: bool,
     pub tree_ms: Option<f64>,
     pub far_nodes_per_tile_mean: Option<f64>,
     pub tree_fallback_tiles: Option<u64>,
+    pub cut_nodes_per_tile_mean: Option<f64>,
+    pub opened_leaves_per_tile_mean: Option<f64>,
     /// Device bytes: the light buffer, the hierarchy, and the light lists the frame wrote.
     pub light_buffer_bytes: u64,
     pub tree_bytes: u64,
@@ -389,6 +393,11 @@ pub fn run(
                         tree_ms: out.report.tree.map(|t| t.tree_ms),
                         far_nodes_per_tile_mean: out.report.tree.map(|t| t.far_nodes_per_tile_mean),
                         tree_fallback_tiles: out.report.tree.map(|t| t.fallback_tiles),
+                        cut_nodes_per_tile_mean: out.report.tree.map(|t| t.cut_nodes_per_tile_mean),
+                        opened_leaves_per_tile_mean: out
+                            .report
+                            .tree
+                            .map(|t| t.opened_leaves_per_tile_mean),
                         light_buffer_bytes: out.report.batches.buffer_bytes(),
                         tree_bytes: out.report.tree.map_or(0, |t| t.tree_bytes),
                         list_bytes: 4 * out.report.list_entries,

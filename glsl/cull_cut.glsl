@@ -1,0 +1,496 @@
+// cull_cut.glsl: the light cut of a tile (LIGHT_TREE, level 2): which nodes of the light
+// hierarchy (gpu/tree.rs) the tile leaves out whole, and which leaves it opens, whose lights
+// cull_tests.glsl then tests one by one. Included by cull.comp after cull_far.glsl (the group
+// remainder, eq:far-group-remainder) and before cull_tests.glsl.
+//
+// Words (cull.comp's glossary has the rest):
+//   cost      what leaving a node out adds to the tile's certified bound at its brightest
+//             material (scalar_bound): its summed bound dropped (run_bound), or with the far
+//             field its group's remainder in place of its diffuse part (eq:far-group), or a
+//             leaf's lights each joined with their own remainders, whichever is least
+//   frontier  the nodes the cut holds so far (s_wave[0]: index, s_wave[1]: cost as bits)
+//   open      replace a node of the frontier by its children, or a leaf by its lights
+//
+// A budget refines the largest cost first (lightcuts' rule) until the frontier's summed cost
+// fits TREE_SHARE of the tile's budget: in rounds, each opening every node of the frontier
+// within a factor CUT_REFINE of the largest cost (a node that cannot be left out costs
+// F32_MAX and is opened first). So the cut is found in one descent, each node's bound
+// computed once, and the certificate is the cost the cut actually took (the A, D, S sums of
+// its nodes, read again after the descent: take_cut). Exact culling and cutoffs walk the tree
+// breadth first (walk_tree): a node goes whole where it adds exactly 0 or, against a cutoff,
+// where its brightest light's own bound is below it.
+//
+// Where a frontier, the opened leaves (TREE_NEAR) or the driver's loop limit would overflow,
+// the tile tests every light instead (counted: counters.y).
+
+#if LIGHT_TREE && CULL_LEVEL == 2
+
+const uint NODE_ZERO = 0u;      // adds exactly 0 to every pixel of the tile
+const uint NODE_TAKE = 1u;      // left out, dropped with its bound
+const uint NODE_OPEN = 2u;      // its children (or, a leaf, its lights) are looked at
+const uint NODE_MEMBERS = 3u;   // a leaf whose lights each join the far field
+const uint NODE_FAR = 4u;       // joins the far field as a group, through its moments
+
+// A budget's descent opens, each round, every node costing more than CUT_REFINE times the
+// frontier's largest (lightcuts open the one largest; a factor of 2 keeps the cut within
+// twice the coarsest that fits while the rounds stay few: one per octave of cost).
+const float CUT_REFINE = 0.5;
+// Frontier entries one invocation holds in a round: TREE_WAVE over the smallest level-2
+// workgroup (64 invocations).
+const uint CUT_BLOCK = TREE_WAVE / 64u;
+
+// The cheapest way to leave node N out of the tile under a budget, and its cost (F32_MAX:
+// it cannot be left out, `how` = NODE_OPEN). A, D, S: what the pixels may then miss, per
+// channel of the light (D the group's or members' remainder where the far field takes it).
+float node_cost(Node N, Bounds t, out vec3 A, out vec3 D, out vec3 S, out uint how) {
+    how = NODE_OPEN;
+    float one;
+    if (!run_bound(N.run, t, one, A, D, S)) return F32_MAX;
+    float cost = scalar_bound(A, D, S, t);
+    if (cost == 0.0) {
+        how = NODE_ZERO;
+        return 0.0;
+    }
+    if (finite_f32(cost) && cost < F32_MAX) {
+        how = NODE_TAKE;
+    } else {
+        cost = F32_MAX;
+    }
+#if FAR_FIELD
+    vec3 R;
+    if (node_remainder(N, t, false, R)) {
+        float f = scalar_bound(A, R, S, t);
+        if (finite_f32(f) && f < cost) {
+            cost = f;
+            D = R;
+            how = NODE_FAR;
+        }
+    }
+    // A leaf may go whole light by light (its lights' own expansions cost less than the
+    // group's where the leaf is wide against its distance).
+    if (N.links.y == 0u && node_remainder(N, t, true, R)) {
+        float f = scalar_bound(A, R, S, t);
+        if (finite_f32(f) && f < cost) {
+            cost = f;
+            D = R;
+            how = NODE_MEMBERS;
+        }
+    }
+#endif
+    return cost;
+}
+
+// Node idx of the final cut, read again: its A, D, S into (da, dd, ds), and with the far
+// field its expansion (as a group, or its lights one by one) into acc.
+void take_node(uint idx, Bounds t, inout vec3 da, inout vec3 dd, inout vec3 ds,
+               inout FarSum acc, inout uint far_nodes) {
+    Node N = nodes[idx];
+    vec3 A, D, S;
+    uint how;
+    node_cost(N, t, A, D, S, how);
+    if (how == NODE_ZERO || how == NODE_OPEN) return;
+    da += A;
+    dd += D;
+    ds += S;
+#if FAR_FIELD
+    if (how == NODE_MEMBERS) {
+        g_walk += N.links.w + 1u;
+        for (uint j = 0u; j < N.links.w; ++j) far_sum_light(lights[N.links.z + j], t.c, acc);
+        far_nodes += 1u;
+    } else if (how == NODE_FAR) {
+        far_sum_group(N, t.c, acc);
+        far_nodes += 1u;
+    }
+#endif
+}
+
+// Opened leaf idx: its lights become candidates (s_near), or the walk fails where s_near is
+// full.
+void open_leaf(uint idx) {
+    uint slot = atomicAdd(s_near_n, 1u);
+    if (slot < TREE_NEAR) {
+        s_near[slot] = idx;
+    } else {
+        s_walk_fail = 1u;
+    }
+}
+
+// The frontier's summed and largest cost from each invocation's part (s_part's first 2 WG
+// floats), into s_total[0] and s_total[1], and its size into s_wave_n[0]. Every invocation
+// must call it; ends with a barrier.
+void cut_sums(float sum, float most, uint n) {
+    uint tid = gl_LocalInvocationIndex;
+    s_part[tid] = sum;
+    s_part[WG + tid] = most;
+    barrier();
+    for (uint w = WG / 2u; w > 0u; w >>= 1u) {
+        g_walk += 1u;
+        if (tid < w) {
+            s_part[tid] += s_part[tid + w];
+            s_part[WG + tid] = max(s_part[WG + tid], s_part[WG + tid + w]);
+        }
+        barrier();
+    }
+    if (tid == 0u) {
+        // (f32 partial sums of at most TREE_WAVE positive terms; the certificate is summed
+        // again after the descent)
+        s_total[0] = s_part[0] * (1.0 + 1e-4);
+        s_total[1] = s_part[WG];
+        s_wave_n[0] = n;
+    }
+    barrier();
+}
+
+// A budget's light cut: refine the largest cost first until the frontier's cost fits
+// `share` (the file's header). Where it fits, the cut's nodes are taken (take_node: their
+// A, D, S into da, dd, ds, their expansions into acc) and its opened leaves are in s_near;
+// cut_nodes: the nodes this invocation took (those that add exactly 0 included). Returns
+// whether the descent failed (a frontier over TREE_WAVE, s_near full, or the walk's share of
+// the loop limit spent): the tile then tests every light.
+bool descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec3 ds,
+                  inout FarSum acc, inout uint far_nodes, inout uint cut_nodes) {
+    uint tid = gl_LocalInvocationIndex;
+    if (tid == 0u) {
+        s_near_n = 0u;
+        s_walk_fail = pc.roots_count > TREE_WAVE ? 1u : 0u;
+    }
+    // The roots, one per invocation.
+    float sum = 0.0, most = 0.0;
+    uint roots = min(pc.roots_count, TREE_WAVE);
+    g_walk += loops_of(roots, WG);
+    for (uint k = tid; k < roots; k += WG) {
+        vec3 A, D, S;
+        uint how;
+        float c = node_cost(nodes[pc.roots_first + k], t, A, D, S, how);
+        bool zero = how == NODE_ZERO;
+        cut_nodes += zero ? 1u : 0u;
+        s_wave[0][k] = zero ? ~0u : pc.roots_first + k;
+        s_wave[1][k] = floatBitsToUint(c);
+        sum += c;
+        most = max(most, c);
+    }
+    cut_sums(sum, most, roots);
+    while (true) {
+        g_walk += 1u;
+        uint n = s_wave_n[0];
+        bool done = s_total[0] <= share;
+        bool fail = s_walk_fail != 0u;
+        float tau = s_total[1] * CUT_REFINE;
+        barrier();   // every invocation has read them before any writes them again
+        if (done || fail) break;
+        // This invocation's block of the frontier, read before any entry is rewritten: each
+        // entry kept, or opened (an inner node's children take its place, a leaf's lights go
+        // to s_near).
+        uint per = (n + WG - 1u) / WG;
+        uint idx[CUT_BLOCK];
+        float cost[CUT_BLOCK];
+        uint outs = 0u;
+        g_walk += per + 1u;
+        for (uint k = 0u; k < per; ++k) {
+            uint i = tid * per + k;
+            idx[k] = i < n ? s_wave[0][i] : ~0u;
+            cost[k] = i < n ? uintBitsToFloat(s_wave[1][i]) : 0.0;
+            if (idx[k] == ~0u) continue;
+            if (!(cost[k] > tau)) {
+                outs += 1u;
+                continue;
+            }
+            uint children = nodes[idx[k]].links.y;
+            if (children == 0u) {
+                open_leaf(idx[k]);
+                idx[k] = ~0u;
+            }
+            outs += children;
+        }
+        // Where each invocation's entries go: an inclusive scan of the counts (s_scan).
+        s_scan[tid] = outs;
+        barrier();
+        for (uint d = 1u; d < WG; d <<= 1u) {
+            g_walk += 1u;
+            uint v = tid >= d ? s_scan[tid - d] : 0u;
+            barrier();
+            s_scan[tid] += v;
+            barrier();
+        }
+        uint total = s_scan[WG - 1u];
+        uint at = s_scan[tid] - outs;
+        if (total > TREE_WAVE) {
+            if (tid == 0u) s_walk_fail = 1u;
+            barrier();
+            break;
+        }
+        if (!walk_within()) s_walk_fail = 1u;
+        sum = 0.0;
+        most = 0.0;
+        g_walk += per + 1u;
+        for (uint k = 0u; k < per; ++k) {
+            if (idx[k] == ~0u) continue;
+            if (!(cost[k] > tau)) {
+                s_wave[0][at] = idx[k];
+                s_wave[1][at] = floatBitsToUint(cost[k]);
+                at += 1u;
+                sum += cost[k];
+                most = max(most, cost[k]);
+                continue;
+            }
+            uvec4 links = nodes[idx[k]].links;
+            g_walk += links.y + 1u;
+            for (uint j = 0u; j < links.y; ++j) {
+                vec3 A, D, S;
+                uint how;
+                float c = node_cost(nodes[links.x + j], t, A, D, S, how);
+                bool zero = how == NODE_ZERO;
+                cut_nodes += zero ? 1u : 0u;
+                s_wave[0][at] = zero ? ~0u : links.x + j;
+                s_wave[1][at] = floatBitsToUint(c);
+                at += 1u;
+                sum += c;
+                most = max(most, c);
+            }
+        }
+        cut_sums(sum, most, total);
+    }
+    bool failed = s_walk_fail != 0u;
+    uint near = s_near_n;
+    uint n = s_wave_n[0];
+    barrier();
+    if (tid == 0u) s_near_n = min(near, TREE_NEAR);
+    if (failed) return true;
+    // The cut: its nodes read again, one per invocation.
+    g_walk += loops_of(n, WG);
+    for (uint i = tid; i < n; i += WG) {
+        uint k = s_wave[0][i];
+        if (k == ~0u) continue;
+        take_node(k, t, da, dd, ds, acc, far_nodes);
+        cut_nodes += 1u;
+    }
+    barrier();
+    return false;
+}
+
+// What becomes of node N under exact culling (tau = 0) or a cutoff tau, decided as for a run
+// of lights (blockwise_tests): it goes whole where it adds exactly 0, or against a cutoff
+// where its brightest light's own bound is below tau (dropped with its summed bound A, D, S).
+uint node_verdict(Node N, Bounds t, float tau, out vec3 A, out vec3 D, out vec3 S) {
+    float one;
+    bool ok = run_bound(N.run, t, one, A, D, S);
+    if (!ok) return NODE_OPEN;
+    if (scalar_bound(A, D, S, t) == 0.0) return NODE_ZERO;
+    return pc.mode == CULL_CUTOFF && one < tau ? NODE_TAKE : NODE_OPEN;
+}
+
+// What node_verdict decides for node idx, carried out by this invocation: a node left out
+// adds its bound to (da, dd, ds); an opened leaf goes into s_near. Returns whether its
+// children are to be looked at.
+bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
+               inout uint cut_nodes) {
+    Node N = nodes[idx];
+    vec3 A, D, S;
+    uint v = node_verdict(N, t, tau, A, D, S);
+    if (v == NODE_TAKE) {
+        da += A;
+        dd += D;
+        ds += S;
+    }
+    if (v != NODE_OPEN) {
+        cut_nodes += 1u;
+        return false;
+    }
+    if (N.links.y == 0u) {
+        open_leaf(idx);
+        return false;
+    }
+    return true;
+}
+
+// Exact culling's or a cutoff's walk of the hierarchy: waves of nodes from the roots, breadth
+// first, each invocation taking nodes of the wave (walk_node) and putting the children of
+// those it opens into the next wave; where the next wave is full, the invocation walks that
+// node's subtree itself, depth first (a private stack of TREE_STACK). Returns whether it
+// failed (s_near or a stack would overflow, or the walk's loops would spend more of the
+// driver's loop limit than g_walk_allowance), once every invocation has read it.
+const uint TREE_STACK = 40u;
+bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
+               inout uint cut_nodes) {
+    uint tid = gl_LocalInvocationIndex;
+    if (tid == 0u) {
+        s_wave_n[0] = min(pc.roots_count, TREE_WAVE);
+        s_wave_n[1] = 0u;
+        s_near_n = 0u;
+        s_walk_fail = pc.roots_count > TREE_WAVE ? 1u : 0u;
+    }
+    for (uint k = tid; k < min(pc.roots_count, TREE_WAVE); k += WG) {
+        s_wave[0][k] = pc.roots_first + k;
+    }
+    barrier();
+    g_walk += loops_of(min(pc.roots_count, TREE_WAVE), WG);
+    uint cur = 0u;
+    while (true) {
+        g_walk += 1u;
+        uint n = min(s_wave_n[cur], TREE_WAVE);
+        bool stop = n == 0u || s_walk_fail != 0u;
+        barrier();   // every invocation has read them before any may set s_walk_fail
+        if (stop) break;
+        for (uint i = tid; i < n; i += WG) {
+            g_walk += 1u;
+            if (!walk_within()) {
+                s_walk_fail = 1u;
+                break;
+            }
+            uint idx = s_wave[cur][i];
+            if (idx == ~0u) continue;   // a place reserved by a node that did not fit
+            if (!walk_node(idx, t, tau, da, dd, ds, cut_nodes)) continue;
+            uvec4 links = nodes[idx].links;
+            uint base = atomicAdd(s_wave_n[1u - cur], links.y);
+            g_walk += links.y;
+            if (base + links.y <= TREE_WAVE) {
+                for (uint j = 0u; j < links.y; ++j) s_wave[1u - cur][base + j] = links.x + j;
+                continue;
+            }
+            g_walk += TREE_WAVE - min(base, TREE_WAVE);
+            for (uint j = base; j < TREE_WAVE; ++j) s_wave[1u - cur][j] = ~0u;
+            // depth first from here
+            uint stack[TREE_STACK];
+            uint top = 0u;
+            for (uint j = 0u; j < links.y; ++j) stack[top++] = links.x + j;
+            while (top > 0u) {
+                g_walk += 1u;
+                if (!walk_within()) {
+                    s_walk_fail = 1u;
+                    break;
+                }
+                uint m = stack[--top];
+                if (!walk_node(m, t, tau, da, dd, ds, cut_nodes)) continue;
+                uvec4 below = nodes[m].links;
+                if (top + below.y > TREE_STACK) {
+                    s_walk_fail = 1u;
+                    break;
+                }
+                g_walk += below.y;
+                for (uint j = 0u; j < below.y; ++j) stack[top++] = below.x + j;
+            }
+        }
+        barrier();
+        if (tid == 0u) s_wave_n[cur] = 0u;
+        barrier();
+        cur = 1u - cur;
+    }
+    barrier();
+    bool failed = s_walk_fail != 0u;
+    uint near = s_near_n;
+    barrier();
+    if (tid == 0u) s_near_n = min(near, TREE_NEAR);
+    return failed;
+}
+
+// Sort s_near's first n entries (bitonic, in place; padded to a power of two with ~0u), so
+// the candidates run through the light buffer in order.
+void sort_near(uint n) {
+    uint tid = gl_LocalInvocationIndex;
+    uint size = 1u;
+    while (size < n) size <<= 1u;
+    for (uint k = n + tid; k < size; k += WG) s_near[k] = ~0u;
+    barrier();
+    for (uint k = 2u; k <= size; k <<= 1u) {
+        for (uint j = k >> 1u; j > 0u; j >>= 1u) {
+            for (uint i = tid; i < size; i += WG) {
+                uint l = i ^ j;
+                if (l > i) {
+                    uint x = s_near[i], y = s_near[l];
+                    bool up = (i & k) == 0u;
+                    if ((x > y) == up) {
+                        s_near[i] = y;
+                        s_near[l] = x;
+                    }
+                }
+            }
+            barrier();
+        }
+    }
+}
+
+// A cut, taken: what its nodes left out cost (ta, td, ts: this invocation's part, summed over
+// the workgroup here) into pa, pd, ps, its far groups' expansion into s_tree_far, the lights
+// of the leaves it opened (sorted) as the candidates, and its size in counters_b (y: nodes,
+// z: opened leaves). Returns the far nodes it took. Every invocation must call it.
+uint take_cut(uint tid, vec3 ta, vec3 td, vec3 ts, FarSum tacc, uint fn, uint cut_nodes,
+              inout vec3 pa, inout vec3 pd, inout vec3 ps, inout uint candidates) {
+    workgroup_sums(ta, td, ts, frame.counts.x, true);
+    pa = vec3(s_total[0], s_total[1], s_total[2]);
+    pd = vec3(s_total[3], s_total[4], s_total[5]);
+    ps = vec3(s_total[6], s_total[7], s_total[8]);
+    barrier();
+#if FAR_FIELD
+    reduce_far(far_sum_result(tacc));
+    for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = s_far[k];
+#endif
+    atomicAdd(s_far_count, fn);
+    atomicAdd(counters_b.y, cut_nodes);
+    barrier();
+    uint tree_nodes = s_far_count;
+    uint n = s_near_n;
+    if (tid == 0u) atomicAdd(counters_b.z, n);
+    sort_near(n);
+    g_source = FROM_TREE;
+    uint leaves = (frame.counts.x + RUN - 1u) / RUN;
+    candidates = n * RUN;
+    if (n > 0u && s_near[n - 1u] == leaves - 1u) {
+        candidates -= leaves * RUN - frame.counts.x;
+    }
+    return tree_nodes;
+}
+
+// The hierarchy's cut for the tile: where it fits, what the nodes it leaves out cost (added
+// to pa, pd, ps), its far groups' expansion (s_tree_far), and the lights of the leaves it
+// opened as the candidates (g_source = FROM_TREE); else every light. A budget's cut spends at
+// most TREE_SHARE of the tile's budget (descend_tree), the lights of its opened leaves are
+// tested one by one with what it left; exact culling and cutoffs walk once (walk_tree).
+// Returns the far nodes it took.
+uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 ps,
+                   inout uint candidates) {
+    g_source = FROM_ALL;
+    candidates = frame.counts.x;
+    uint tree_nodes = 0u;
+    for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = 0.0;
+    if (tid == 0u) s_far_count = 0u;
+    // The walk's share of the driver's loop limit (cull_shared.glsl): what is left once the
+    // tests over every light (where the walk fails) and the cut's workgroup sums are
+    // reserved, over LOOP_LANES (a vector runs each loop as long as its longest invocation).
+    uint reserve = tests_loops(frame.counts.x) + 2u * loops_of(WG, 1u)
+                 + 4096u;   // (walk_within is checked between steps: their overshoot)
+    bool room = loops_fit(reserve);
+    g_walk = 0u;
+    g_walk_allowance = room ? (uint(LOOP_LIMIT) - g_loops - reserve) / LOOP_LANES : 0u;
+    if (tid == 0u) s_walk_loops = 0u;
+    barrier();
+    if (pc.roots_count > 0u && room) {
+        vec3 ta = vec3(0.0), td = vec3(0.0), ts = vec3(0.0);
+        FarSum tacc = far_sum_zero();
+        uint fn = 0u, cut_nodes = 0u;
+        bool failed;
+        if (pc.mode == CULL_BUDGET) {
+            failed = descend_tree(t, TREE_SHARE * pc.limit, ta, td, ts, tacc, fn, cut_nodes);
+        } else {
+            float tau = pc.mode == CULL_CUTOFF ? pc.limit : 0.0;
+            failed = walk_tree(t, tau, ta, td, ts, cut_nodes);
+        }
+        if (!failed) {
+            tree_nodes = take_cut(tid, ta, td, ts, tacc, fn, cut_nodes, pa, pd, ps,
+                                  candidates);
+        }
+    }
+    // The walk's loops, charged for the longest invocation in a vector (uniform again).
+    atomicMax(s_walk_loops, g_walk);
+    barrier();
+    g_loops += LOOP_LANES * s_walk_loops + 2u * loops_of(WG, 1u);
+    if (tid == 0u && tree_nodes > 0u) {
+        atomicAdd(counters.z, tree_nodes);
+    }
+    if (tid == 0u) atomicAdd(counters.w, 1u);
+    // (y's bit 0 flags an overflow; the rest counts the records that fell back)
+    if (tid == 0u && g_source != FROM_TREE) atomicAdd(counters.y, 2u);
+    barrier();
+    return tree_nodes;
+}
+
+#endif
