@@ -115,30 +115,68 @@ void open_leaf(uint idx) {
     }
 }
 
-// The frontier's summed and largest cost from each invocation's part (s_part's first 2 WG
-// floats), into s_total[0] and s_total[1], and its size into s_wave_n[0]. Every invocation
-// must call it; ends with a barrier.
-void cut_sums(float sum, float most, uint n) {
+// The descent's reductions go in two levels, CUT_GROUPS groups of WG / CUT_GROUPS
+// invocations, so that a round waits at four barriers (a barrier costs more than a short
+// loop on lavapipe; a tree of log2(WG) steps took 22 per round).
+const uint CUT_GROUPS = 8u;
+const uint CUT_GROUP = WG / CUT_GROUPS;
+shared float s_cut_sum[CUT_GROUPS], s_cut_most[CUT_GROUPS];
+shared uint s_cut_count[CUT_GROUPS];
+
+// The frontier's summed and largest cost from each invocation's part, as every invocation
+// reads them (the same sums in the same order: uniform), and whether the descent failed
+// (s_walk_fail, read where no invocation may be setting it). Every invocation must call it.
+void cut_sums(float sum, float most, out float total, out float largest, out bool failed) {
     uint tid = gl_LocalInvocationIndex;
     s_part[tid] = sum;
     s_part[WG + tid] = most;
     barrier();
-    for (uint w = WG / 2u; w > 0u; w >>= 1u) {
-        g_walk += 1u;
-        if (tid < w) {
-            s_part[tid] += s_part[tid + w];
-            s_part[WG + tid] = max(s_part[WG + tid], s_part[WG + tid + w]);
+    failed = s_walk_fail != 0u;
+    if (tid < CUT_GROUPS) {
+        float a = 0.0, b = 0.0;
+        g_walk += CUT_GROUP + 1u;
+        for (uint k = tid * CUT_GROUP; k < (tid + 1u) * CUT_GROUP; ++k) {
+            a += s_part[k];
+            b = max(b, s_part[WG + k]);
         }
-        barrier();
-    }
-    if (tid == 0u) {
-        // (f32 partial sums of at most TREE_WAVE positive terms; the certificate is summed
-        // again after the descent)
-        s_total[0] = s_part[0] * (1.0 + 1e-4);
-        s_total[1] = s_part[WG];
-        s_wave_n[0] = n;
+        s_cut_sum[tid] = a;
+        s_cut_most[tid] = b;
     }
     barrier();
+    total = 0.0;
+    largest = 0.0;
+    g_walk += CUT_GROUPS + 1u;
+    for (uint g = 0u; g < CUT_GROUPS; ++g) {
+        total += s_cut_sum[g];
+        largest = max(largest, s_cut_most[g]);
+    }
+    // (f32 partial sums of at most TREE_WAVE positive terms; the certificate is summed
+    // again after the descent)
+    total *= 1.0 + 1e-4;
+}
+
+// Where each invocation's `outs` entries go: the entries of the invocations before it
+// (returned), and all of them (`total`). Every invocation must call it.
+uint cut_scan(uint outs, out uint total) {
+    uint tid = gl_LocalInvocationIndex;
+    s_scan[tid] = outs;
+    barrier();
+    if (tid < CUT_GROUPS) {
+        uint a = 0u;
+        g_walk += CUT_GROUP + 1u;
+        for (uint k = tid * CUT_GROUP; k < (tid + 1u) * CUT_GROUP; ++k) a += s_scan[k];
+        s_cut_count[tid] = a;
+    }
+    barrier();
+    uint mine = tid / CUT_GROUP, before = 0u;
+    total = 0u;
+    g_walk += CUT_GROUPS + CUT_GROUP + 2u;
+    for (uint g = 0u; g < CUT_GROUPS; ++g) {
+        before += g < mine ? s_cut_count[g] : 0u;
+        total += s_cut_count[g];
+    }
+    for (uint k = mine * CUT_GROUP; k < tid; ++k) before += s_scan[k];
+    return before;
 }
 
 // A budget's light cut: refine the largest cost first until the frontier's cost fits
@@ -156,9 +194,9 @@ bool descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
     }
     // The roots, one per invocation.
     float sum = 0.0, most = 0.0;
-    uint roots = min(pc.roots_count, TREE_WAVE);
-    g_walk += loops_of(roots, WG);
-    for (uint k = tid; k < roots; k += WG) {
+    uint n = min(pc.roots_count, TREE_WAVE);
+    g_walk += loops_of(n, WG);
+    for (uint k = tid; k < n; k += WG) {
         vec3 A, D, S;
         uint how;
         float c = node_cost(nodes[pc.roots_first + k], t, A, D, S, how);
@@ -169,15 +207,14 @@ bool descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
         sum += c;
         most = max(most, c);
     }
-    cut_sums(sum, most, roots);
+    bool failed = false;
     while (true) {
         g_walk += 1u;
-        uint n = s_wave_n[0];
-        bool done = s_total[0] <= share;
-        bool fail = s_walk_fail != 0u;
-        float tau = s_total[1] * CUT_REFINE;
-        barrier();   // every invocation has read them before any writes them again
-        if (done || fail) break;
+        // (its first barrier: the entries written, s_walk_fail set, before they are read)
+        float total_cost, largest;
+        cut_sums(sum, most, total_cost, largest, failed);
+        if (failed || total_cost <= share) break;
+        float tau = largest * CUT_REFINE;
         // This invocation's block of the frontier, read before any entry is rewritten: each
         // entry kept, or opened (an inner node's children take its place, a leaf's lights go
         // to s_near).
@@ -202,21 +239,10 @@ bool descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
             }
             outs += children;
         }
-        // Where each invocation's entries go: an inclusive scan of the counts (s_scan).
-        s_scan[tid] = outs;
-        barrier();
-        for (uint d = 1u; d < WG; d <<= 1u) {
-            g_walk += 1u;
-            uint v = tid >= d ? s_scan[tid - d] : 0u;
-            barrier();
-            s_scan[tid] += v;
-            barrier();
-        }
-        uint total = s_scan[WG - 1u];
-        uint at = s_scan[tid] - outs;
-        if (total > TREE_WAVE) {
-            if (tid == 0u) s_walk_fail = 1u;
-            barrier();
+        // (its first barrier: every block read before any entry is written)
+        uint at = cut_scan(outs, n);
+        if (n > TREE_WAVE) {
+            failed = true;
             break;
         }
         if (!walk_within()) s_walk_fail = 1u;
@@ -248,11 +274,10 @@ bool descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
                 most = max(most, c);
             }
         }
-        cut_sums(sum, most, total);
     }
-    bool failed = s_walk_fail != 0u;
+    barrier();   // (every invocation has read s_walk_fail and s_near_n's last writes)
     uint near = s_near_n;
-    uint n = s_wave_n[0];
+    failed = failed || s_walk_fail != 0u;
     barrier();
     if (tid == 0u) s_near_n = min(near, TREE_NEAR);
     if (failed) return true;
