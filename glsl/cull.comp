@@ -88,8 +88,14 @@ layout(set = 0, binding = 7, std430) buffer Lists { uint lists[]; };
 // x: list entries allocated; y: bit 0, a tile overflowed; bits 1..: records whose hierarchy
 // walk fell back to every light; z: far nodes, w: records that walked the hierarchy;
 // counters_b.x: records cut short by the driver's loop limit (cull_shared.glsl, LOOP_LIMIT);
-// y, z: the light cuts' nodes and opened leaves, summed over the records that took one
-layout(set = 0, binding = 8, std430) buffer Counters { uvec4 counters; uvec4 counters_b; };
+// y, z: the light cuts' nodes and opened leaves, summed over the records that took one;
+// counters_c x, y, z: records whose cut failed for a full frontier, for too many opened
+// leaves, for the loop limit (cull_cut.glsl, CUT_FULL ..)
+layout(set = 0, binding = 8, std430) buffer Counters {
+    uvec4 counters;
+    uvec4 counters_b;
+    uvec4 counters_c;
+};
 // which slice each pixel belongs to (level 2 with SLICES > 1)
 layout(set = 0, binding = 9, r32ui) uniform writeonly uimage2D cluster_image;
 // The culled lighting's work: for each group of LIGHT_WINDOWS light batches (the lights one of

@@ -31,6 +31,13 @@ const uint NODE_OPEN = 2u;      // its children (or, a leaf, its lights) are loo
 const uint NODE_MEMBERS = 3u;   // a leaf whose lights each join the far field
 const uint NODE_FAR = 4u;       // joins the far field as a group, through its moments
 
+// Why a cut failed (bits of s_walk_fail, counted per record in counters_c): a frontier, wave
+// or stack would overflow; the opened leaves would not fit TREE_NEAR; the walk's share of the
+// driver's loop limit was spent (or there was none).
+const uint CUT_FULL = 1u;
+const uint CUT_LEAVES = 2u;
+const uint CUT_LOOPS = 4u;
+
 // A budget's descent opens, each round, every node costing more than CUT_REFINE times the
 // frontier's largest (lightcuts open the one largest; a factor of 2 keeps the cut within
 // twice the coarsest that fits while the rounds stay few: one per octave of cost).
@@ -80,8 +87,9 @@ float node_cost(Node N, Bounds t, out vec3 A, out vec3 D, out vec3 S, out uint h
     return cost;
 }
 
-// Node idx of the final cut, read again: its A, D, S into (da, dd, ds), and with the far
-// field its expansion (as a group, or its lights one by one) into acc.
+// Node idx of the cut, costed again and left out as node_cost decides: its A, D, S into
+// (da, dd, ds), and with the far field its expansion (as a group, or its lights one by one)
+// into acc.
 void take_node(uint idx, Bounds t, inout vec3 da, inout vec3 dd, inout vec3 ds,
                inout FarSum acc, inout uint far_nodes) {
     Node N = nodes[idx];
@@ -111,7 +119,7 @@ void open_leaf(uint idx) {
     if (slot < TREE_NEAR) {
         s_near[slot] = idx;
     } else {
-        s_walk_fail = 1u;
+        atomicOr(s_walk_fail, CUT_LEAVES);
     }
 }
 
@@ -179,35 +187,46 @@ uint cut_scan(uint outs, out uint total) {
     return before;
 }
 
+// Node id entering the frontier: its cost (node_cost), or -1 where it adds exactly 0 (it
+// leaves the frontier at once, counted in cut_nodes).
+float enter_cut(uint id, Bounds t, inout uint cut_nodes) {
+    vec3 A, D, S;
+    uint how;
+    float c = node_cost(nodes[id], t, A, D, S, how);
+    if (how == NODE_ZERO) {
+        cut_nodes += 1u;
+        return -1.0;
+    }
+    return c;
+}
+
 // A budget's light cut: refine the largest cost first until the frontier's cost fits
 // `share` (the file's header). Where it fits, the cut's nodes are taken (take_node: their
 // A, D, S into da, dd, ds, their expansions into acc) and its opened leaves are in s_near;
 // cut_nodes: the nodes this invocation took (those that add exactly 0 included). Returns
-// whether the descent failed (a frontier over TREE_WAVE, s_near full, or the walk's share of
-// the loop limit spent): the tile then tests every light.
-bool descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec3 ds,
+// why the descent failed, 0 where it did not (CUT_FULL: a frontier over TREE_WAVE,
+// CUT_LEAVES: s_near full, CUT_LOOPS: the walk's share of the loop limit spent): the tile
+// then tests every light.
+uint descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec3 ds,
                   inout FarSum acc, inout uint far_nodes, inout uint cut_nodes) {
     uint tid = gl_LocalInvocationIndex;
     if (tid == 0u) {
         s_near_n = 0u;
-        s_walk_fail = pc.roots_count > TREE_WAVE ? 1u : 0u;
+        s_walk_fail = pc.roots_count > TREE_WAVE ? CUT_FULL : 0u;
     }
     // The roots, one per invocation.
     float sum = 0.0, most = 0.0;
     uint n = min(pc.roots_count, TREE_WAVE);
     g_walk += loops_of(n, WG);
     for (uint k = tid; k < n; k += WG) {
-        vec3 A, D, S;
-        uint how;
-        float c = node_cost(nodes[pc.roots_first + k], t, A, D, S, how);
-        bool zero = how == NODE_ZERO;
-        cut_nodes += zero ? 1u : 0u;
-        s_wave[0][k] = zero ? ~0u : pc.roots_first + k;
-        s_wave[1][k] = floatBitsToUint(c);
-        sum += c;
+        uint id = pc.roots_first + k;
+        float c = enter_cut(id, t, cut_nodes);
+        s_wave[0][k] = c < 0.0 ? ~0u : id;
+        s_wave[1][k] = floatBitsToUint(max(c, 0.0));
+        sum += max(c, 0.0);
         most = max(most, c);
     }
-    bool failed = false;
+    bool failed = false, full = false;
     while (true) {
         g_walk += 1u;
         // (its first barrier: the entries written, s_walk_fail set, before they are read)
@@ -242,10 +261,10 @@ bool descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
         // (its first barrier: every block read before any entry is written)
         uint at = cut_scan(outs, n);
         if (n > TREE_WAVE) {
-            failed = true;
+            full = true;
             break;
         }
-        if (!walk_within()) s_walk_fail = 1u;
+        if (!walk_within()) atomicOr(s_walk_fail, CUT_LOOPS);
         sum = 0.0;
         most = 0.0;
         g_walk += per + 1u;
@@ -262,26 +281,23 @@ bool descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
             uvec4 links = nodes[idx[k]].links;
             g_walk += links.y + 1u;
             for (uint j = 0u; j < links.y; ++j) {
-                vec3 A, D, S;
-                uint how;
-                float c = node_cost(nodes[links.x + j], t, A, D, S, how);
-                bool zero = how == NODE_ZERO;
-                cut_nodes += zero ? 1u : 0u;
-                s_wave[0][at] = zero ? ~0u : links.x + j;
-                s_wave[1][at] = floatBitsToUint(c);
+                uint id = links.x + j;
+                float c = enter_cut(id, t, cut_nodes);
+                s_wave[0][at] = c < 0.0 ? ~0u : id;
+                s_wave[1][at] = floatBitsToUint(max(c, 0.0));
                 at += 1u;
-                sum += c;
+                sum += max(c, 0.0);
                 most = max(most, c);
             }
         }
     }
     barrier();   // (every invocation has read s_walk_fail and s_near_n's last writes)
     uint near = s_near_n;
-    failed = failed || s_walk_fail != 0u;
+    uint why = s_walk_fail | (full ? CUT_FULL : 0u);
     barrier();
     if (tid == 0u) s_near_n = min(near, TREE_NEAR);
-    if (failed) return true;
-    // The cut: its nodes read again, one per invocation.
+    if (why != 0u) return why;
+    // The cut: the frontier's nodes, costed again, one per invocation.
     g_walk += loops_of(n, WG);
     for (uint i = tid; i < n; i += WG) {
         uint k = s_wave[0][i];
@@ -290,7 +306,7 @@ bool descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
         cut_nodes += 1u;
     }
     barrier();
-    return false;
+    return 0u;
 }
 
 // What becomes of node N under exact culling (tau = 0) or a cutoff tau, decided as for a run
@@ -331,18 +347,19 @@ bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inou
 // Exact culling's or a cutoff's walk of the hierarchy: waves of nodes from the roots, breadth
 // first, each invocation taking nodes of the wave (walk_node) and putting the children of
 // those it opens into the next wave; where the next wave is full, the invocation walks that
-// node's subtree itself, depth first (a private stack of TREE_STACK). Returns whether it
-// failed (s_near or a stack would overflow, or the walk's loops would spend more of the
-// driver's loop limit than g_walk_allowance), once every invocation has read it.
+// node's subtree itself, depth first (a private stack of TREE_STACK). Returns why it failed
+// (descend_tree's bits: a stack would overflow, s_near would, or the walk's loops would spend
+// more of the driver's loop limit than g_walk_allowance), 0 where it did not, once every
+// invocation has read it.
 const uint TREE_STACK = 40u;
-bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
+uint walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
                inout uint cut_nodes) {
     uint tid = gl_LocalInvocationIndex;
     if (tid == 0u) {
         s_wave_n[0] = min(pc.roots_count, TREE_WAVE);
         s_wave_n[1] = 0u;
         s_near_n = 0u;
-        s_walk_fail = pc.roots_count > TREE_WAVE ? 1u : 0u;
+        s_walk_fail = pc.roots_count > TREE_WAVE ? CUT_FULL : 0u;
     }
     for (uint k = tid; k < min(pc.roots_count, TREE_WAVE); k += WG) {
         s_wave[0][k] = pc.roots_first + k;
@@ -359,7 +376,7 @@ bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
         for (uint i = tid; i < n; i += WG) {
             g_walk += 1u;
             if (!walk_within()) {
-                s_walk_fail = 1u;
+                atomicOr(s_walk_fail, CUT_LOOPS);
                 break;
             }
             uint idx = s_wave[cur][i];
@@ -381,14 +398,14 @@ bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
             while (top > 0u) {
                 g_walk += 1u;
                 if (!walk_within()) {
-                    s_walk_fail = 1u;
+                    atomicOr(s_walk_fail, CUT_LOOPS);
                     break;
                 }
                 uint m = stack[--top];
                 if (!walk_node(m, t, tau, da, dd, ds, cut_nodes)) continue;
                 uvec4 below = nodes[m].links;
                 if (top + below.y > TREE_STACK) {
-                    s_walk_fail = 1u;
+                    atomicOr(s_walk_fail, CUT_FULL);
                     break;
                 }
                 g_walk += below.y;
@@ -401,11 +418,11 @@ bool walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
         cur = 1u - cur;
     }
     barrier();
-    bool failed = s_walk_fail != 0u;
+    uint why = s_walk_fail;
     uint near = s_near_n;
     barrier();
     if (tid == 0u) s_near_n = min(near, TREE_NEAR);
-    return failed;
+    return why;
 }
 
 // Sort s_near's first n entries (bitonic, in place; padded to a power of two with ~0u), so
@@ -488,18 +505,18 @@ uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 
     g_walk_allowance = room ? (uint(LOOP_LIMIT) - g_loops - reserve) / LOOP_LANES : 0u;
     if (tid == 0u) s_walk_loops = 0u;
     barrier();
+    uint why = room ? 0u : CUT_LOOPS;
     if (pc.roots_count > 0u && room) {
         vec3 ta = vec3(0.0), td = vec3(0.0), ts = vec3(0.0);
         FarSum tacc = far_sum_zero();
         uint fn = 0u, cut_nodes = 0u;
-        bool failed;
         if (pc.mode == CULL_BUDGET) {
-            failed = descend_tree(t, TREE_SHARE * pc.limit, ta, td, ts, tacc, fn, cut_nodes);
+            why = descend_tree(t, TREE_SHARE * pc.limit, ta, td, ts, tacc, fn, cut_nodes);
         } else {
             float tau = pc.mode == CULL_CUTOFF ? pc.limit : 0.0;
-            failed = walk_tree(t, tau, ta, td, ts, cut_nodes);
+            why = walk_tree(t, tau, ta, td, ts, cut_nodes);
         }
-        if (!failed) {
+        if (why == 0u) {
             tree_nodes = take_cut(tid, ta, td, ts, tacc, fn, cut_nodes, pa, pd, ps,
                                   candidates);
         }
@@ -513,7 +530,12 @@ uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 
     }
     if (tid == 0u) atomicAdd(counters.w, 1u);
     // (y's bit 0 flags an overflow; the rest counts the records that fell back)
-    if (tid == 0u && g_source != FROM_TREE) atomicAdd(counters.y, 2u);
+    if (tid == 0u && g_source != FROM_TREE) {
+        atomicAdd(counters.y, 2u);
+        if ((why & CUT_FULL) != 0u) atomicAdd(counters_c.x, 1u);
+        if ((why & CUT_LEAVES) != 0u) atomicAdd(counters_c.y, 1u);
+        if ((why & CUT_LOOPS) != 0u) atomicAdd(counters_c.z, 1u);
+    }
     barrier();
     return tree_nodes;
 }

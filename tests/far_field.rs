@@ -378,12 +378,60 @@ fn records_cut_short_by_the_loop_limit_fall_back_soundly() {
             // every record: nothing dropped anywhere
             assert!(out.report.loop_limited_records >= level2, "{}", r.to_json());
             assert_eq!(r.culling.bound_max, 0.0, "{}", r.to_json());
+            // and every walk fell back for the loop limit, and for nothing else
+            let t = out.report.tree.expect("the frame walked the hierarchy");
+            assert!(
+                t.fallback_tiles == level2 as u64
+                    && t.fallback_loop_limit == t.fallback_tiles
+                    && t.fallback_full == 0
+                    && t.fallback_leaves == 0,
+                "{t:?}"
+            );
         } else {
             // level 2 only: level 1's lists (and their drops) stand
             assert_eq!(out.report.loop_limited_records, level2, "{}", r.to_json());
             assert!(r.culling.bound_max > 0.0, "{}", r.to_json());
         }
     }
+    assert_clean(ctx);
+}
+
+/// A light cut too large for the workgroup: 40,000 lights (1,250 leaves) over the cloud's
+/// floor, where the cut would need more frontier places than the shared arrays hold
+/// (TREE_WAVE). Every tile falls back to testing every light, says why
+/// (`fallback_full`), and the frame passes check within its budget.
+#[test]
+fn a_cut_too_large_for_the_workgroup_falls_back_soundly() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let mut s = far_cloud_of(
+        40_000,
+        "far_field = true\nlight_tree = true",
+        Culling::Tiled,
+        deferred_phong::scene::SpecularModel::Phong,
+        eps,
+    );
+    s.render.width = 48;
+    s.render.height = 32;
+    s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
+    s.camera.target = glam::DVec3::ZERO;
+    let r = check(&ctx, &s).unwrap();
+    println!("{}", r.to_json());
+    keeps_budget(&r, eps, "a cut too large");
+    let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let t = out.report.tree.expect("the frame walked the hierarchy");
+    println!("{t:?}");
+    assert!(
+        t.fallback_tiles == 6 * 4 && t.fallback_full == t.fallback_tiles,
+        "{t:?}"
+    );
+    // (a fallen-back tile tests every light: it still drops and expands them one by one)
+    assert!(
+        r.culling.lights_per_pixel_mean < 40_000.0,
+        "{}",
+        r.to_json()
+    );
     assert_clean(ctx);
 }
 

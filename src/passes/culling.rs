@@ -109,6 +109,9 @@ pub struct CullBuffers {
     /// add exactly 0 included) and the leaves they opened, summed (`counters_b.y`, `.z`).
     pub tree_cut_nodes: u64,
     pub tree_opened_leaves: u64,
+    /// Why records fell back (`counters_c`; a record may count under several): a full
+    /// frontier, too many opened leaves, the driver's loop limit.
+    pub tree_fallback_why: [u64; 3],
     /// Records the driver's loop limit left no room to cull (cull.comp's `counters_b.x`).
     pub loop_limited: u64,
     /// Host-visible, written by the culled lighting's first dispatch: x, y the lights the lit
@@ -211,6 +214,7 @@ impl CullBuffers {
         self.tree_tiles = words[3] as u64;
         self.tree_cut_nodes = words[5] as u64;
         self.tree_opened_leaves = words[6] as u64;
+        self.tree_fallback_why = [words[8] as u64, words[9] as u64, words[10] as u64];
         log::debug!(
             "light tree: {} far nodes over {} records, {} fell back to every light",
             words[2],
@@ -259,8 +263,8 @@ impl CullBuffers {
     }
 }
 
-/// cull.comp's Counters block: two uvec4s (`counters`, `counters_b`).
-const COUNTER_BYTES: u64 = 32;
+/// cull.comp's Counters block: three uvec4s (`counters`, `counters_b`, `counters_c`).
+const COUNTER_BYTES: u64 = 48;
 
 /// The culling pass: one layout, a pipeline per level.
 pub struct CullPass {

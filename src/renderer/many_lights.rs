@@ -139,6 +139,9 @@ impl Renderer {
                 cut_nodes_per_tile_mean: slot.cull.tree_cut_nodes as f64 / cut_tiles as f64,
                 opened_leaves_per_tile_mean: slot.cull.tree_opened_leaves as f64
                     / cut_tiles as f64,
+                fallback_full: slot.cull.tree_fallback_why[0],
+                fallback_leaves: slot.cull.tree_fallback_why[1],
+                fallback_loop_limit: slot.cull.tree_fallback_why[2],
             }
         });
         Ok(())

@@ -187,6 +187,12 @@ pub struct TreeStats {
     /// whose lights (32 each) were then tested one by one.
     pub cut_nodes_per_tile_mean: f64,
     pub opened_leaves_per_tile_mean: f64,
+    /// Of the fallen-back records, why (one may count under several): a frontier of the
+    /// cut (or a wave or stack of the walk) over its array, more opened leaves than the
+    /// workgroup holds (`TREE_NEAR`), the driver's loop limit.
+    pub fallback_full: u64,
+    pub fallback_leaves: u64,
+    pub fallback_loop_limit: u64,
 }
 
 impl FrameReport {
