@@ -181,7 +181,15 @@ void main() {
 #endif
     uint tile_index = tile.y * pc.tiles_x + tile.x;
     // The candidates: every light (level 1), or the parent's list.
+    // (zero where there is no parent: level 1, and level 2 with the hierarchy, whose records
+    // read no field of it)
     Tile parent;
+    parent.list = uvec4(0u, 0u, TILE_OVERFLOW, 0u);
+    parent.box_min = vec4(0.0);
+    parent.box_max = vec4(0.0);
+    parent.dropped_a = vec4(0.0);
+    parent.dropped_d = vec4(0.0);
+    parent.dropped_s = vec4(0.0);
     bool all_lights = true;
     if (pc.parent_base != ~0u && LIGHT_TREE == 0) {
         uvec2 pt = tile / pc.parent_ratio;
