@@ -381,7 +381,7 @@ fn records_cut_short_by_the_loop_limit_fall_back_soundly() {
             // and every walk fell back for the loop limit, and for nothing else
             let t = out.report.tree.expect("the frame walked the hierarchy");
             assert!(
-                t.fallback_tiles == level2 as u64
+                t.fallback_tiles == level2
                     && t.fallback_loop_limit == t.fallback_tiles
                     && t.fallback_full == 0
                     && t.fallback_leaves == 0,
