@@ -514,6 +514,125 @@ pub fn group_remainder_with(
     ((3.0 * g1 + 3.0 * g2 * rho1 * rho1) * ne * e2 + nr * rho1 * (3.0 * g2 + g3 * rho1) * e3) / 6.0
 }
 
+/// The axes of `H`'s 10 components, in [`terms`]' order (xxx yyy zzz xxy xxz xyy yyz xzz yzz
+/// xyz): also the order of [`Moments3::m3`].
+#[cfg(feature = "lab")]
+const H_COMPONENTS: [[usize; 3]; 10] = [
+    [0, 0, 0],
+    [1, 1, 1],
+    [2, 2, 2],
+    [0, 0, 1],
+    [0, 0, 2],
+    [0, 1, 1],
+    [1, 1, 2],
+    [0, 2, 2],
+    [1, 2, 2],
+    [0, 1, 2],
+];
+
+/// A group's moments to third order (a study for the light cut's tighter group bounds,
+/// docs/many-lights.md, "Light hierarchy"; not yet on the GPU): its [`Moments`], the third
+/// moments `sum w s_j s_k s_l` (in `H`'s order, [`H_COMPONENTS`]) and `sum w |s|^4`.
+#[cfg(feature = "lab")]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Moments3 {
+    pub m: Moments,
+    pub m3: [f64; 10],
+    pub abs4: f64,
+}
+
+#[cfg(feature = "lab")]
+impl Moments3 {
+    /// The moments of the lights `(y_i, w_i)` about `centre`.
+    pub fn of(centre: DVec3, lights: impl IntoIterator<Item = (DVec3, f64)>) -> Moments3 {
+        let mut m = Moments3::default();
+        for (y, w) in lights {
+            let s = y - centre;
+            m.m.add(s, w);
+            let v = s.to_array();
+            for (k, [a, j, l]) in H_COMPONENTS.iter().enumerate() {
+                m.m3[k] += w * v[*a] * v[*j] * v[*l];
+            }
+            m.abs4 += w * s.length_squared() * s.length_squared();
+        }
+        m
+    }
+}
+
+/// The third-order expansion terms of a group with moments `mo` about its centre `Y`, at
+/// `r0 = Y - p0`: the Taylor polynomial of `sum_i w_i F(r0 + s_i - delta)` to third order in
+/// `e_i = s_i - delta`, collected in `delta` (the multipole-to-local step of [`group_terms`]
+/// one order up): `F0 = W F + J S1 + 1/2 H : M2 + 1/6 K : M3`, `J' = W J + H S1 + 1/2 K : M2`,
+/// `H' = W H + K S1`, `K' = W K` ([`evaluate`] reads them as one light's).
+#[cfg(feature = "lab")]
+pub fn group_terms_3(r0: DVec3, mo: &Moments3, a: f64, b: f64, c: f64) -> [f64; TERMS] {
+    let g = terms(r0, a, b, c);
+    let m = &mo.m;
+    let s1 = m.s1.to_array();
+    let m2 = |j: usize, k: usize| m.m2[j_index(j, k) - 3];
+    let m3 = |j: usize, k: usize, l: usize| mo.m3[h_index(j, k, l) - 9];
+    let mut t = [0.0; TERMS];
+    for a in 0..3 {
+        let mut f = m.w * g[a];
+        for j in 0..3 {
+            f += g[j_index(a, j)] * s1[j];
+            for k in 0..3 {
+                f += 0.5 * g[h_index(a, j, k)] * m2(j, k);
+                for l in 0..3 {
+                    f += g[k_index(a, j, k, l)] * m3(j, k, l) / 6.0;
+                }
+            }
+        }
+        t[a] = f;
+    }
+    for (a, j) in [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)] {
+        let mut v = m.w * g[j_index(a, j)];
+        for k in 0..3 {
+            v += g[h_index(a, j, k)] * s1[k];
+            for l in 0..3 {
+                v += 0.5 * g[k_index(a, j, k, l)] * m2(k, l);
+            }
+        }
+        t[j_index(a, j)] = v;
+    }
+    for [a, j, k] in H_COMPONENTS {
+        let mut v = m.w * g[h_index(a, j, k)];
+        for (l, s) in s1.iter().enumerate() {
+            v += g[k_index(a, j, k, l)] * s;
+        }
+        t[h_index(a, j, k)] = v;
+    }
+    for k in TERMS_2..TERMS {
+        t[k] = m.w * g[k];
+    }
+    t
+}
+
+/// The remainder bound of [`group_terms_3`]: a 24th of the fourth derivative of `n . F` along
+/// `e`, per light `|e|^4 nr max|B| + |e|^3 ne rho1 max|C|` (one light's
+/// [`quartic_factors`], `e` in place of `delta`: every point `r0 + t e` lies between the
+/// group's box and the tile's), `|e| <= |s| + dm`, summed through the moments
+/// `sum w (|s| + dm)^k` (k = 3, 4).
+#[cfg(feature = "lab")]
+pub fn group_remainder_3(
+    rho0: f64,
+    rho1: f64,
+    ne: f64,
+    dm: f64,
+    nr: f64,
+    mo: &Moments3,
+    att: (f64, f64, f64),
+) -> f64 {
+    let near = kernel_magnitudes_4(rho0, att.0, att.1, att.2);
+    let far = kernel_magnitudes_4(rho1, att.0, att.1, att.2);
+    let (b, c) = quartic_factors(near, far, rho0, rho1);
+    let m = &mo.m;
+    let [a1, a2, a3] = m.abs;
+    let e3 = a3 + 3.0 * dm * a2 + 3.0 * dm * dm * a1 + dm.powi(3) * m.w;
+    let e4 = mo.abs4 + 4.0 * dm * a3 + 6.0 * dm * dm * a2 + 4.0 * dm.powi(3) * a1 + dm.powi(4) * m.w;
+    (nr * e4 * b + ne * e3 * rho1 * c) / 24.0
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
@@ -736,6 +855,12 @@ mod tests {
     /// patches: the largest ratio of the measured error of [`group_terms`] (against the exact
     /// sum, f64) to `scale` times [`group_remainder`], over `cases`.
     fn worst_group_ratio(scale: f64, cases: usize) -> f64 {
+        worst_group_ratio_of(2, scale, cases)
+    }
+
+    /// [`worst_group_ratio`] for the group expansion to `order` 2 ([`group_terms`]) or 3
+    /// ([`group_terms_3`], its bound [`group_remainder_3`]).
+    fn worst_group_ratio_of(order: u32, scale: f64, cases: usize) -> f64 {
         let mut rng = SeededRng::new(11);
         let mut worst = 0.0f64;
         for k in 0..cases {
@@ -795,9 +920,19 @@ mod tests {
                 .flat_map(|l| pixels.iter().map(move |q| q.1.dot(l.0 - c).abs()))
                 .fold(0.0, f64::max)
                 + nd;
-            let mo = Moments::of(y0, lights.iter().copied());
-            let bound = scale * group_remainder(rho0, rho1, ns + nd, dm, nr, &mo, att);
-            let t = group_terms(y0 - c, &mo, att.0, att.1, att.2);
+            let (bound, t) = if order == 3 {
+                let mo = Moments3::of(y0, lights.iter().copied());
+                (
+                    scale * group_remainder_3(rho0, rho1, ns + nd, dm, nr, &mo, att),
+                    group_terms_3(y0 - c, &mo, att.0, att.1, att.2),
+                )
+            } else {
+                let mo = Moments::of(y0, lights.iter().copied());
+                (
+                    scale * group_remainder(rho0, rho1, ns + nd, dm, nr, &mo, att),
+                    group_terms(y0 - c, &mo, att.0, att.1, att.2),
+                )
+            };
             for (p, n) in &pixels {
                 let exact: f64 = lights
                     .iter()
@@ -858,6 +993,81 @@ mod tests {
             eighth > 1.0,
             "an eighth of the bound still holds ({eighth})"
         );
+    }
+
+    #[test]
+    fn the_third_order_group_remainder_bound_holds_and_an_eighth_of_it_does_not() {
+        let r = worst_group_ratio_of(3, 1.0, 4000);
+        println!("worst measured group error / bound, third order: {r}");
+        assert!(r <= 1.0, "measured error {r} x its bound");
+        let eighth = worst_group_ratio_of(3, 0.125, 4000);
+        assert!(eighth > 1.0, "an eighth of the bound still holds ({eighth})");
+    }
+
+    #[test]
+    fn a_group_to_third_order_is_its_lights_to_fourth() {
+        // a pair: at the centre the error of the third-order group falls like spread^4 (its
+        // third moments are kept), where the second order's falls like spread^3
+        let (y, c, n) = (DVec3::new(2.0, 1.5, -1.0), DVec3::ZERO, DVec3::Y);
+        let err = |s: f64, order: u32| {
+            let lights = [
+                (y + DVec3::new(s, 0.3 * s, 0.0), 1.0),
+                (y - DVec3::new(0.4 * s, 0.0, 0.5 * s), 2.0),
+                (y + DVec3::new(0.0, -0.7 * s, 0.2 * s), 0.5),
+            ];
+            let wsum: f64 = lights.iter().map(|l| l.1).sum();
+            let centre = lights.iter().map(|l| l.0 * l.1).sum::<DVec3>() / wsum;
+            let t = if order == 3 {
+                group_terms_3(centre - c, &Moments3::of(centre, lights), 1.0, 0.0, 1.0)
+            } else {
+                group_terms(centre - c, &Moments::of(centre, lights), 1.0, 0.0, 1.0)
+            };
+            let exact: f64 = lights
+                .iter()
+                .map(|(l, w)| w * exact(*l, c, n, 1.0, 0.0, 1.0))
+                .sum();
+            (evaluate(&t, DVec3::ZERO, n) - exact).abs()
+        };
+        let (o2, o3) = (
+            (err(0.2, 2) / err(0.1, 2)).log2(),
+            (err(0.2, 3) / err(0.1, 3)).log2(),
+        );
+        assert!((2.7..3.3).contains(&o2), "second order's error order {o2}");
+        assert!((3.7..4.3).contains(&o3), "third order's error order {o3}");
+    }
+
+    /// What the third order would buy the light cut: a leaf of the bench family (32 lights in
+    /// a 1.1 x 0.9 x 1.1 box, 0.1-1 above a floor) against an 8x8 tile of its floor 0.5 wide,
+    /// at horizontal distances rho: the third-order group bound against the second's.
+    /// Measured: 0.49 of it at 6 units, 0.16 at 12, 0.06 at 24 (and 2x at 3, where neither
+    /// bound is below the leaf's own contribution: a node would take the lesser).
+    #[test]
+    fn the_third_order_group_bound_is_tighter_for_the_bench_leaves_beyond_a_few_units() {
+        let mut rng = SeededRng::new(3);
+        let att = (1.0, 0.0, 1.0);
+        let (dm, nd) = (0.25 * 2f64.sqrt(), 0.0); // a flat tile through its centre, half 0.25
+        for (rho, most) in [(6.0, 0.6), (12.0, 0.25), (24.0, 0.1)] {
+            let centre = DVec3::new(rho, 0.55, 0.0);
+            let lights: Vec<(DVec3, f64)> = (0..32)
+                .map(|_| {
+                    let o = rng.in_box(DVec3::new(-0.55, -0.45, -0.55), DVec3::new(0.55, 0.45, 0.55));
+                    (centre + o, 0.02 + 0.06 * rng.unit())
+                })
+                .collect();
+            let wsum: f64 = lights.iter().map(|l| l.1).sum();
+            let y0 = lights.iter().map(|l| l.0 * l.1).sum::<DVec3>() / wsum;
+            let (lo, hi) = (centre - DVec3::new(0.55, 0.45, 0.55), centre + DVec3::new(0.55, 0.45, 0.55));
+            let (tlo, thi) = (DVec3::new(-0.25, 0.0, -0.25), DVec3::new(0.25, 0.0, 0.25));
+            let rho0 = (tlo - hi).max(lo - thi).max(DVec3::ZERO).length();
+            let rho1 = (hi - tlo).abs().max((lo - thi).abs()).length();
+            // floor normals: |n . s| <= 0.45 + the centroid's offset, |n . r| <= 1
+            let ns = 0.45 + (y0.y - centre.y).abs();
+            let nr = hi.y + nd;
+            let two = group_remainder(rho0, rho1, ns + nd, dm, nr, &Moments::of(y0, lights.iter().copied()), att);
+            let three = group_remainder_3(rho0, rho1, ns + nd, dm, nr, &Moments3::of(y0, lights.iter().copied()), att);
+            println!("rho {rho}: second-order bound {two:.3e}, third {three:.3e}, ratio {:.3}", three / two);
+            assert!(three < most * two, "at {rho}: {three} against {two}");
+        }
     }
 
     #[test]
