@@ -130,9 +130,11 @@ layout(push_constant) uniform Push {
 
 
 // The workgroup's shared memory and a tile's bounds (cull_shared.glsl), the per-light and
-// per-run bounds, the far field and hierarchy walk, the verdicts, and the tile's own phases
-// (its pixels' boxes, the far field's extents), the hierarchy's light cut (cull_cut.glsl),
-// then its light tests and record (cull_tests.glsl): one file per concern, in the order each needs the one before.
+// per-run bounds (cull_bounds.glsl), the far field's remainders (cull_far.glsl), the lists'
+// helpers (cull_lists.glsl), the tile's own phases (cull_tile.glsl: its pixels' boxes, the
+// far field's extents, its budget), the hierarchy's light cut (cull_cut.glsl, the budget's
+// descent; cull_hierarchy.glsl, the exact walk and the cut taken), then its light tests and
+// record (cull_tests.glsl): one file per concern, in the order each needs the one before.
 // main below is the recipe: per slice, bounds, limit, tests, records, the groups to hand on.
 #include "cull_shared.glsl"
 #include "cull_bounds.glsl"
@@ -140,6 +142,7 @@ layout(push_constant) uniform Push {
 #include "cull_lists.glsl"
 #include "cull_tile.glsl"
 #include "cull_cut.glsl"
+#include "cull_hierarchy.glsl"
 #include "cull_tests.glsl"
 
 void main() {

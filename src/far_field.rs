@@ -532,7 +532,8 @@ const H_COMPONENTS: [[usize; 3]; 10] = [
 
 /// A group's moments to third order (a study for the light cut's tighter group bounds,
 /// docs/many-lights.md, "Light hierarchy"; not yet on the GPU): its [`Moments`], the third
-/// moments `sum w s_j s_k s_l` (in `H`'s order, [`H_COMPONENTS`]) and `sum w |s|^4`.
+/// moments `sum w s_j s_k s_l` (in `H`'s order: xxx yyy zzz xxy xxz xyy yyz xzz yzz xyz) and
+/// `sum w |s|^4`.
 #[cfg(feature = "lab")]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Moments3 {

@@ -29,6 +29,10 @@ pub const SOURCES: &[(&str, &str)] = &[
     ("cull_shared.glsl", include_str!("../../glsl/cull_shared.glsl")),
     ("cull_tile.glsl", include_str!("../../glsl/cull_tile.glsl")),
     ("cull_cut.glsl", include_str!("../../glsl/cull_cut.glsl")),
+    (
+        "cull_hierarchy.glsl",
+        include_str!("../../glsl/cull_hierarchy.glsl"),
+    ),
     ("cull_tests.glsl", include_str!("../../glsl/cull_tests.glsl")),
     (
         "cull_lists.glsl",

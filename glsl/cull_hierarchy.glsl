@@ -1,0 +1,240 @@
+// cull_hierarchy.glsl: the light hierarchy's phase of a tile (LIGHT_TREE, level 2):
+// exact culling's and a cutoff's breadth-first walk (walk_tree), the cut taken (take_cut: its
+// sums, its far groups, the opened leaves sorted as the candidates) and cut_hierarchy, which
+// cull.comp's main calls: a budget's descent (cull_cut.glsl) or the walk, then the cut, or
+// every light where it failed. Included by cull.comp after cull_cut.glsl.
+
+#if LIGHT_TREE && CULL_LEVEL == 2
+
+// What becomes of node N under exact culling (tau = 0) or a cutoff tau, decided as for a run
+// of lights (blockwise_tests): it goes whole where it adds exactly 0, or against a cutoff
+// where its brightest light's own bound is below tau (dropped with its summed bound A, D, S).
+uint node_verdict(Node N, Bounds t, float tau, out vec3 A, out vec3 D, out vec3 S) {
+    float one;
+    bool ok = run_bound(N.run, t, one, A, D, S);
+    if (!ok) return NODE_OPEN;
+    if (scalar_bound(A, D, S, t) == 0.0) return NODE_ZERO;
+    return pc.mode == CULL_CUTOFF && one < tau ? NODE_TAKE : NODE_OPEN;
+}
+
+// What node_verdict decides for node idx, carried out by this invocation: a node left out
+// adds its bound to (da, dd, ds); an opened leaf goes into s_near. Returns whether its
+// children are to be looked at.
+bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
+               inout uint cut_nodes) {
+    Node N = nodes[idx];
+    vec3 A, D, S;
+    uint v = node_verdict(N, t, tau, A, D, S);
+    if (v == NODE_TAKE) {
+        da += A;
+        dd += D;
+        ds += S;
+    }
+    if (v != NODE_OPEN) {
+        cut_nodes += 1u;
+        return false;
+    }
+    if (N.links.y == 0u) {
+        open_leaf(idx);
+        return false;
+    }
+    return true;
+}
+
+// Exact culling's or a cutoff's walk of the hierarchy: waves of nodes from the roots, breadth
+// first, each invocation taking nodes of the wave (walk_node) and putting the children of
+// those it opens into the next wave; where the next wave is full, the invocation walks that
+// node's subtree itself, depth first (a private stack of TREE_STACK). Returns why it failed
+// (descend_tree's bits: a stack would overflow, s_near would, or the walk's loops would spend
+// more of the driver's loop limit than g_walk_allowance), 0 where it did not, once every
+// invocation has read it.
+const uint TREE_STACK = 40u;
+uint walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
+               inout uint cut_nodes) {
+    uint tid = gl_LocalInvocationIndex;
+    if (tid == 0u) {
+        s_wave_n[0] = min(pc.roots_count, TREE_WAVE);
+        s_wave_n[1] = 0u;
+        s_near_n = 0u;
+        s_walk_fail = pc.roots_count > TREE_WAVE ? CUT_FULL : 0u;
+    }
+    for (uint k = tid; k < min(pc.roots_count, TREE_WAVE); k += WG) {
+        s_wave[0][k] = pc.roots_first + k;
+    }
+    barrier();
+    g_walk += loops_of(min(pc.roots_count, TREE_WAVE), WG);
+    uint cur = 0u;
+    while (true) {
+        g_walk += 1u;
+        uint n = min(s_wave_n[cur], TREE_WAVE);
+        bool stop = n == 0u || s_walk_fail != 0u;
+        barrier();   // every invocation has read them before any may set s_walk_fail
+        if (stop) break;
+        for (uint i = tid; i < n; i += WG) {
+            g_walk += 1u;
+            if (!walk_within()) {
+                atomicOr(s_walk_fail, CUT_LOOPS);
+                break;
+            }
+            uint idx = s_wave[cur][i];
+            if (idx == ~0u) continue;   // a place reserved by a node that did not fit
+            if (!walk_node(idx, t, tau, da, dd, ds, cut_nodes)) continue;
+            uvec4 links = nodes[idx].links;
+            uint base = atomicAdd(s_wave_n[1u - cur], links.y);
+            g_walk += links.y;
+            if (base + links.y <= TREE_WAVE) {
+                for (uint j = 0u; j < links.y; ++j) s_wave[1u - cur][base + j] = links.x + j;
+                continue;
+            }
+            g_walk += TREE_WAVE - min(base, TREE_WAVE);
+            for (uint j = base; j < TREE_WAVE; ++j) s_wave[1u - cur][j] = ~0u;
+            // depth first from here
+            uint stack[TREE_STACK];
+            uint top = 0u;
+            for (uint j = 0u; j < links.y; ++j) stack[top++] = links.x + j;
+            while (top > 0u) {
+                g_walk += 1u;
+                if (!walk_within()) {
+                    atomicOr(s_walk_fail, CUT_LOOPS);
+                    break;
+                }
+                uint m = stack[--top];
+                if (!walk_node(m, t, tau, da, dd, ds, cut_nodes)) continue;
+                uvec4 below = nodes[m].links;
+                if (top + below.y > TREE_STACK) {
+                    atomicOr(s_walk_fail, CUT_FULL);
+                    break;
+                }
+                g_walk += below.y;
+                for (uint j = 0u; j < below.y; ++j) stack[top++] = below.x + j;
+            }
+        }
+        barrier();
+        if (tid == 0u) s_wave_n[cur] = 0u;
+        barrier();
+        cur = 1u - cur;
+    }
+    barrier();
+    uint why = s_walk_fail;
+    uint near = s_near_n;
+    barrier();
+    if (tid == 0u) s_near_n = min(near, TREE_NEAR);
+    return why;
+}
+
+// Sort s_near's first n entries (bitonic, in place; padded to a power of two with ~0u), so
+// the candidates run through the light buffer in order.
+void sort_near(uint n) {
+    uint tid = gl_LocalInvocationIndex;
+    uint size = 1u;
+    while (size < n) size <<= 1u;
+    for (uint k = n + tid; k < size; k += WG) s_near[k] = ~0u;
+    barrier();
+    for (uint k = 2u; k <= size; k <<= 1u) {
+        for (uint j = k >> 1u; j > 0u; j >>= 1u) {
+            for (uint i = tid; i < size; i += WG) {
+                uint l = i ^ j;
+                if (l > i) {
+                    uint x = s_near[i], y = s_near[l];
+                    bool up = (i & k) == 0u;
+                    if ((x > y) == up) {
+                        s_near[i] = y;
+                        s_near[l] = x;
+                    }
+                }
+            }
+            barrier();
+        }
+    }
+}
+
+// A cut, taken: what its nodes left out cost (ta, td, ts: this invocation's part, summed over
+// the workgroup here) into pa, pd, ps, its far groups' expansion into s_tree_far, the lights
+// of the leaves it opened (sorted) as the candidates, and its size in counters_b (y: nodes,
+// z: opened leaves). Returns the far nodes it took. Every invocation must call it.
+uint take_cut(uint tid, vec3 ta, vec3 td, vec3 ts, FarSum tacc, uint fn, uint cut_nodes,
+              inout vec3 pa, inout vec3 pd, inout vec3 ps, inout uint candidates) {
+    workgroup_sums(ta, td, ts, frame.counts.x, true);
+    pa = vec3(s_total[0], s_total[1], s_total[2]);
+    pd = vec3(s_total[3], s_total[4], s_total[5]);
+    ps = vec3(s_total[6], s_total[7], s_total[8]);
+    barrier();
+#if FAR_FIELD
+    reduce_far(far_sum_result(tacc));
+    for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = s_far[k];
+#endif
+    atomicAdd(s_far_count, fn);
+    atomicAdd(counters_b.y, cut_nodes);
+    barrier();
+    uint tree_nodes = s_far_count;
+    uint n = s_near_n;
+    if (tid == 0u) atomicAdd(counters_b.z, n);
+    sort_near(n);
+    g_source = FROM_TREE;
+    uint leaves = (frame.counts.x + RUN - 1u) / RUN;
+    candidates = n * RUN;
+    if (n > 0u && s_near[n - 1u] == leaves - 1u) {
+        candidates -= leaves * RUN - frame.counts.x;
+    }
+    return tree_nodes;
+}
+
+// The hierarchy's cut for the tile: where it fits, what the nodes it leaves out cost (added
+// to pa, pd, ps), its far groups' expansion (s_tree_far), and the lights of the leaves it
+// opened as the candidates (g_source = FROM_TREE); else every light. A budget's cut spends at
+// most TREE_SHARE of the tile's budget (descend_tree), the lights of its opened leaves are
+// tested one by one with what it left; exact culling and cutoffs walk once (walk_tree).
+// Returns the far nodes it took.
+uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 ps,
+                   inout uint candidates) {
+    g_source = FROM_ALL;
+    candidates = frame.counts.x;
+    uint tree_nodes = 0u;
+    for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = 0.0;
+    if (tid == 0u) s_far_count = 0u;
+    // The walk's share of the driver's loop limit (cull_shared.glsl): what is left once the
+    // tests over every light (where the walk fails) and the cut's workgroup sums are
+    // reserved, over LOOP_LANES (a vector runs each loop as long as its longest invocation).
+    uint reserve = tests_loops(frame.counts.x) + 2u * loops_of(WG, 1u)
+                 + 4096u;   // (walk_within is checked between steps: their overshoot)
+    bool room = loops_fit(reserve);
+    g_walk = 0u;
+    g_walk_allowance = room ? (uint(LOOP_LIMIT) - g_loops - reserve) / LOOP_LANES : 0u;
+    if (tid == 0u) s_walk_loops = 0u;
+    barrier();
+    uint why = room ? 0u : CUT_LOOPS;
+    if (pc.roots_count > 0u && room) {
+        vec3 ta = vec3(0.0), td = vec3(0.0), ts = vec3(0.0);
+        FarSum tacc = far_sum_zero();
+        uint fn = 0u, cut_nodes = 0u;
+        if (pc.mode == CULL_BUDGET) {
+            why = descend_tree(t, TREE_SHARE * pc.limit, ta, td, ts, tacc, fn, cut_nodes);
+        } else {
+            float tau = pc.mode == CULL_CUTOFF ? pc.limit : 0.0;
+            why = walk_tree(t, tau, ta, td, ts, cut_nodes);
+        }
+        if (why == 0u) {
+            tree_nodes = take_cut(tid, ta, td, ts, tacc, fn, cut_nodes, pa, pd, ps,
+                                  candidates);
+        }
+    }
+    // The walk's loops, charged for the longest invocation in a vector (uniform again).
+    atomicMax(s_walk_loops, g_walk);
+    barrier();
+    g_loops += LOOP_LANES * s_walk_loops + 2u * loops_of(WG, 1u);
+    if (tid == 0u && tree_nodes > 0u) {
+        atomicAdd(counters.z, tree_nodes);
+    }
+    if (tid == 0u) atomicAdd(counters.w, 1u);
+    // (y's bit 0 flags an overflow; the rest counts the records that fell back)
+    if (tid == 0u && g_source != FROM_TREE) {
+        atomicAdd(counters.y, 2u);
+        if ((why & CUT_FULL) != 0u) atomicAdd(counters_c.x, 1u);
+        if ((why & CUT_LEAVES) != 0u) atomicAdd(counters_c.y, 1u);
+        if ((why & CUT_LOOPS) != 0u) atomicAdd(counters_c.z, 1u);
+    }
+    barrier();
+    return tree_nodes;
+}
+
+#endif
