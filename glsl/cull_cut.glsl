@@ -189,17 +189,20 @@ uint cut_scan(uint outs, out uint total) {
     return before;
 }
 
-// Node id entering the frontier: its cost (node_cost), or -1 where it adds exactly 0 (it
-// leaves the frontier at once, counted in cut_nodes).
-float enter_cut(uint id, Bounds t, inout uint cut_nodes) {
+// Node id entering the frontier at place `at`: costed (node_cost), its cost added to this
+// invocation's sum and largest; where it adds exactly 0 it leaves at once (a dead place,
+// counted in cut_nodes).
+void enter_cut(uint id, uint at, Bounds t, inout uint cut_nodes, inout float sum,
+               inout float most) {
     vec3 A, D, S;
     uint how;
     float c = node_cost(nodes[id], t, A, D, S, how);
-    if (how == NODE_ZERO) {
-        cut_nodes += 1u;
-        return -1.0;
-    }
-    return c;
+    bool zero = how == NODE_ZERO;
+    cut_nodes += zero ? 1u : 0u;
+    s_wave[0][at] = zero ? ~0u : id;
+    s_wave[1][at] = floatBitsToUint(c);
+    sum += c;
+    most = max(most, c);
 }
 
 // A budget's light cut: refine the largest cost first until the frontier's cost fits
@@ -220,14 +223,7 @@ uint descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
     float sum = 0.0, most = 0.0;
     uint n = min(pc.roots_count, TREE_WAVE);
     g_walk += loops_of(n, WG);
-    for (uint k = tid; k < n; k += WG) {
-        uint id = pc.roots_first + k;
-        float c = enter_cut(id, t, cut_nodes);
-        s_wave[0][k] = c < 0.0 ? ~0u : id;
-        s_wave[1][k] = floatBitsToUint(max(c, 0.0));
-        sum += max(c, 0.0);
-        most = max(most, c);
-    }
+    for (uint k = tid; k < n; k += WG) enter_cut(pc.roots_first + k, k, t, cut_nodes, sum, most);
     bool failed = false, full = false;
     while (true) {
         g_walk += 1u;
@@ -283,13 +279,8 @@ uint descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
             uvec4 links = nodes[idx[k]].links;
             g_walk += links.y + 1u;
             for (uint j = 0u; j < links.y; ++j) {
-                uint id = links.x + j;
-                float c = enter_cut(id, t, cut_nodes);
-                s_wave[0][at] = c < 0.0 ? ~0u : id;
-                s_wave[1][at] = floatBitsToUint(max(c, 0.0));
+                enter_cut(links.x + j, at, t, cut_nodes, sum, most);
                 at += 1u;
-                sum += max(c, 0.0);
-                most = max(most, c);
             }
         }
     }

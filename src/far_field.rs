@@ -567,41 +567,34 @@ impl Moments3 {
 /// `H' = W H + K S1`, `K' = W K` ([`evaluate`] reads them as one light's).
 #[cfg(feature = "lab")]
 pub fn group_terms_3(r0: DVec3, mo: &Moments3, a: f64, b: f64, c: f64) -> [f64; TERMS] {
+    // The second order's terms, and what K adds to each: K : M3 / 6 to F0, K : M2 / 2 to J',
+    // K S1 to H', and W K itself.
+    let mut t = group_terms(r0, &mo.m, a, b, c);
     let g = terms(r0, a, b, c);
     let m = &mo.m;
     let s1 = m.s1.to_array();
     let m2 = |j: usize, k: usize| m.m2[j_index(j, k) - 3];
     let m3 = |j: usize, k: usize, l: usize| mo.m3[h_index(j, k, l) - 9];
-    let mut t = [0.0; TERMS];
     for a in 0..3 {
-        let mut f = m.w * g[a];
         for j in 0..3 {
-            f += g[j_index(a, j)] * s1[j];
             for k in 0..3 {
-                f += 0.5 * g[h_index(a, j, k)] * m2(j, k);
                 for l in 0..3 {
-                    f += g[k_index(a, j, k, l)] * m3(j, k, l) / 6.0;
+                    t[a] += g[k_index(a, j, k, l)] * m3(j, k, l) / 6.0;
                 }
             }
         }
-        t[a] = f;
     }
     for (a, j) in [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)] {
-        let mut v = m.w * g[j_index(a, j)];
         for k in 0..3 {
-            v += g[h_index(a, j, k)] * s1[k];
             for l in 0..3 {
-                v += 0.5 * g[k_index(a, j, k, l)] * m2(k, l);
+                t[j_index(a, j)] += 0.5 * g[k_index(a, j, k, l)] * m2(k, l);
             }
         }
-        t[j_index(a, j)] = v;
     }
     for [a, j, k] in H_COMPONENTS {
-        let mut v = m.w * g[h_index(a, j, k)];
         for (l, s) in s1.iter().enumerate() {
-            v += g[k_index(a, j, k, l)] * s;
+            t[h_index(a, j, k)] += g[k_index(a, j, k, l)] * s;
         }
-        t[h_index(a, j, k)] = v;
     }
     for k in TERMS_2..TERMS {
         t[k] = m.w * g[k];
