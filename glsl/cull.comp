@@ -90,7 +90,8 @@ layout(set = 0, binding = 7, std430) buffer Lists { uint lists[]; };
 // counters_b.x: records cut short by the driver's loop limit (cull_shared.glsl, LOOP_LIMIT);
 // y, z: the light cuts' nodes and opened leaves, summed over the records that took one;
 // counters_c x, y, z: records whose cut failed for a full frontier, for too many opened
-// leaves, for the loop limit (cull_cut.glsl, CUT_FULL ..)
+// leaves, for the loop limit (cull_cut.glsl, CUT_FULL ..); w: of the far nodes, those taken
+// to third order
 layout(set = 0, binding = 8, std430) buffer Counters {
     uvec4 counters;
     uvec4 counters_b;

@@ -32,6 +32,8 @@ const uint NODE_TAKE = 1u;      // left out, dropped with its bound
 const uint NODE_OPEN = 2u;      // its children (or, a leaf, its lights) are looked at
 const uint NODE_MEMBERS = 3u;   // a leaf whose lights each join the far field
 const uint NODE_FAR = 4u;       // joins the far field as a group, through its moments
+const uint NODE_FAR3 = 5u;      // the same to third order (with its third moments)
+const uint NODE_MEMBERS3 = 6u;  // a leaf whose lights each join to third order
 
 // Why a cut failed (bits of s_walk_fail, counted per record in counters_c): a frontier, wave
 // or stack would overflow; the opened leaves would not fit TREE_NEAR; the walk's share of the
@@ -66,23 +68,21 @@ float node_cost(Node N, Bounds t, out vec3 A, out vec3 D, out vec3 S, out uint h
         cost = F32_MAX;
     }
 #if FAR_FIELD
-    vec3 R;
-    if (node_remainder(N, t, false, R)) {
-        float f = scalar_bound(A, R, S, t);
-        if (finite_f32(f) && f < cost) {
-            cost = f;
-            D = R;
-            how = NODE_FAR;
-        }
-    }
-    // A leaf may go whole light by light (its lights' own expansions cost less than the
-    // group's where the leaf is wide against its distance).
-    if (N.links.y == 0u && node_remainder(N, t, true, R)) {
-        float f = scalar_bound(A, R, S, t);
-        if (finite_f32(f) && f < cost) {
-            cost = f;
-            D = R;
-            how = NODE_MEMBERS;
+    // As a group, or (a leaf) light by light: each light's own expansion costs less than
+    // the group's where the leaf is wide against its distance; each to second or third
+    // order, whichever bound is less.
+    vec3 R2, R3;
+    for (uint m = 0u; m < (N.links.y == 0u ? 2u : 1u); ++m) {
+        if (!node_remainder(N, t, m == 1u, R2, R3)) continue;
+        for (uint order = 2u; order <= 3u; ++order) {
+            vec3 R = order == 2u ? R2 : R3;
+            float f = scalar_bound(A, R, S, t);
+            if (finite_f32(f) && f < cost) {
+                cost = f;
+                D = R;
+                how = m == 1u ? (order == 2u ? NODE_MEMBERS : NODE_MEMBERS3)
+                              : (order == 2u ? NODE_FAR : NODE_FAR3);
+            }
         }
     }
 #endif
@@ -93,7 +93,8 @@ float node_cost(Node N, Bounds t, out vec3 A, out vec3 D, out vec3 S, out uint h
 // (da, dd, ds), and with the far field its expansion (as a group, or its lights one by one)
 // into acc.
 void take_node(uint idx, Bounds t, inout vec3 da, inout vec3 dd, inout vec3 ds,
-               inout FarSum acc, inout uint far_nodes) {
+               inout FarSum acc, inout FarK kacc, inout uint far_nodes,
+               inout uint far_nodes_3) {
     Node N = nodes[idx];
     vec3 A, D, S;
     uint how;
@@ -103,13 +104,22 @@ void take_node(uint idx, Bounds t, inout vec3 da, inout vec3 dd, inout vec3 ds,
     dd += D;
     ds += S;
 #if FAR_FIELD
-    if (how == NODE_MEMBERS) {
+    if (how == NODE_MEMBERS || how == NODE_MEMBERS3) {
         g_walk += N.links.w + 1u;
-        for (uint j = 0u; j < N.links.w; ++j) far_sum_light(lights[N.links.z + j], t.c, acc);
+        for (uint j = 0u; j < N.links.w; ++j) {
+            Light L = lights[N.links.z + j];
+            far_sum_light(L, t.c, acc);
+            if (how == NODE_MEMBERS3) far_k_accumulate(L, t.c, kacc);
+        }
         far_nodes += 1u;
+        far_nodes_3 += how == NODE_MEMBERS3 ? 1u : 0u;
     } else if (how == NODE_FAR) {
         far_sum_group(N, t.c, acc);
         far_nodes += 1u;
+    } else if (how == NODE_FAR3) {
+        far_sum_group_3(N, t.c, acc, kacc);
+        far_nodes += 1u;
+        far_nodes_3 += 1u;
     }
 #endif
 }
@@ -207,13 +217,14 @@ void enter_cut(uint id, uint at, Bounds t, inout uint cut_nodes, inout float sum
 
 // A budget's light cut: refine the largest cost first until the frontier's cost fits
 // `share` (the file's header). Where it fits, the cut's nodes are taken (take_node: their
-// A, D, S into da, dd, ds, their expansions into acc) and its opened leaves are in s_near;
+// A, D, S into da, dd, ds, their expansions into acc, K terms into kacc) and its opened leaves are in s_near;
 // cut_nodes: the nodes this invocation took (those that add exactly 0 included). Returns
 // why the descent failed, 0 where it did not (CUT_FULL: a frontier over TREE_WAVE,
 // CUT_LEAVES: s_near full, CUT_LOOPS: the walk's share of the loop limit spent): the tile
 // then tests every light.
 uint descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec3 ds,
-                  inout FarSum acc, inout uint far_nodes, inout uint cut_nodes) {
+                  inout FarSum acc, inout FarK kacc, inout uint far_nodes,
+                  inout uint cut_nodes) {
     uint tid = gl_LocalInvocationIndex;
     if (tid == 0u) {
         s_near_n = 0u;
@@ -292,12 +303,14 @@ uint descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
     if (why != 0u) return why;
     // The cut: the frontier's nodes, costed again, one per invocation.
     g_walk += loops_of(n, WG);
+    uint far_nodes_3 = 0u;
     for (uint i = tid; i < n; i += WG) {
         uint k = s_wave[0][i];
         if (k == ~0u) continue;
-        take_node(k, t, da, dd, ds, acc, far_nodes);
+        take_node(k, t, da, dd, ds, acc, kacc, far_nodes, far_nodes_3);
         cut_nodes += 1u;
     }
+    if (far_nodes_3 > 0u) atomicAdd(counters_c.w, far_nodes_3);
     barrier();
     return 0u;
 }

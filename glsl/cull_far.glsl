@@ -52,6 +52,53 @@ void far_magnitudes_4(float rho, float a, float b, float c, out float m2, out fl
     m4 = far_n4(u, a, b, c) * u * v2 * v2 * v;
 }
 
+// The fourth derivative's factors over rho in [rho0, rho1] (src/far_field.rs,
+// quartic_factors): with r . e = sigma rho |e|, the fourth derivative of n . F along e is
+// (n.r) |e|^4 B + (n.e) |e|^3 rho C, B = 3 g2 + 6 g3 rho^2 sigma^2 + g4 rho^4 sigma^4,
+// C = sigma (12 g2 + 4 g3 rho^2 sigma^2) (g3 = g2' / rho, g4 = g3' / rho; g3 < 0 < g2, g4),
+// each bounded as a whole over sigma in [-1, 1]; and |g3| at rho0 (e3), rounded up.
+//
+// That bound keeps the terms' cancellation but takes each magnitude at the end of the range
+// that makes it largest, which costs far more than the cancellation saves where rho1 / rho0
+// is not near 1 (a node's box against a tile's: at 1.5 about 13x). So each is also bounded
+// termwise, |B| <= 3 |g2| + 6 |g3| rho^2 + |g4| rho^4 and |C| <= 12 |g2| + 4 |g3| rho^2, at
+// rho0, where every term falls with rho on [rho0, oo) (src/far_field.rs,
+// quartic_factors_termwise, quartic_bounds): |g2| always; |g3| rho^2 = n3(u) rho / p^4 and
+// |g4| rho^4 = n4(u) rho^3 / p^5 (p = a rho^2 + b rho + c; n3, n4 polynomials in u = 1 / rho
+// with coefficients >= 0) fall where 7 a rho^2 + 3 b rho - c > 0 and 7 a rho^2 + 2 b rho
+// - 3 c > 0 (the second implies the first, and both hold from rho0 on once they hold there).
+// The smaller of the two bounds is taken.
+void far_quartic(float rho0, float rho1, float a, float b, float c, out float B, out float C,
+                 out float e3) {
+    float e2, e4, f2, f3, f4;   // |g2|, |g3|, |g4| at rho0 (largest), rho1 (smallest)
+    far_magnitudes_4(rho0, a, b, c, e2, e3, e4);
+    far_magnitudes_4(rho1, a, b, c, f2, f3, f4);
+    e2 *= 1.0 + 1e-4;
+    e3 *= 1.0 + 1e-4;
+    e4 *= 1.0 + 1e-4;
+    f2 *= 1.0 - 1e-4;
+    f3 *= 1.0 - 1e-4;
+    f4 *= 1.0 - 1e-4;
+    float r0s = rho0 * rho0, r1s = rho1 * rho1;
+    float q0 = 3.0 * e2, q1 = 6.0 * f3 * r0s, q2 = e4 * r1s * r1s;
+    float positive = max(q0, q0 - q1 + q2);
+    float s0 = 3.0 * f2, s1 = 6.0 * e3 * r1s, s2 = f4 * r0s * r0s;
+    float x = s2 > 0.0 ? min(s1 / (2.0 * s2), 1.0) : 1.0;
+    float negative = s1 * x - s0 - s2 * x * x;
+    // (the cancellations' rounding: 1e-6 of the terms)
+    B = max(max(positive, negative), 0.0) * (1.0 + 1e-4)
+      + 1e-6 * (q0 + q1 + q2 + s0 + s1 + s2);
+    float c1 = 12.0 * e2, c2 = 4.0 * f3 * r0s;
+    float sg = c2 > 0.0 ? min(sqrt(c1 / (3.0 * c2)), 1.0) : 1.0;
+    C = max(max(sg * (c1 - c2 * sg * sg), 4.0 * e3 * r1s - 12.0 * f2), 0.0) * (1.0 + 1e-4)
+      + 1e-6 * (c1 + c2 + 4.0 * e3 * r1s + 12.0 * f2);
+    float falls = (7.0 * a * rho0 + 2.0 * b) * rho0 - 3.0 * c;
+    if (falls > 1e-4 * ((7.0 * a * rho0 + 2.0 * b) * rho0 + 3.0 * c)) {
+        B = min(B, (3.0 * e2 + 6.0 * e3 * r0s + e4 * r0s * r0s) * (1.0 + 1e-4));
+        C = min(C, (12.0 * e2 + 4.0 * e3 * r0s) * (1.0 + 1e-4));
+    }
+}
+
 // Whether light L may join this tile's far field, and if so R, per channel of L_d, the bound
 // of what that costs at any pixel of the tile (the lighting pass multiplies it by k_d): the
 // expansion's remainder (far_field.glsl, eq:far-remainder) plus the rounding of its f32
@@ -133,31 +180,9 @@ bool far_remainder(Light L, Bounds t, out vec3 R, out bool cubic) {
     float kdm = max(max(t.kd.x, t.kd.y), t.kd.z);
     if (k * ld * kdm >= t.cubic_below) {
         // Third order: the fourth derivative of n . F along delta (src/far_field.rs,
-        // remainder_parts_4): with r . delta = sigma rho |delta|, it is (n.r) |delta|^4 B +
-        // (n.delta) |delta|^3 rho C, B = 3 g2 + 6 g3 rho^2 sigma^2 + g4 rho^4 sigma^4,
-        // C = sigma (12 g2 + 4 g3 rho^2 sigma^2) (g3 = g2' / rho, g4 = g3' / rho; g3 < 0 <
-        // g2, g4), each bounded as a whole over sigma (quartic_factors).
-        float e2, e3, e4, f2, f3, f4;   // |g2|, |g3|, |g4| at rho0 (largest), rho1 (smallest)
-        far_magnitudes_4(rho0, a, b, c, e2, e3, e4);
-        far_magnitudes_4(rho1, a, b, c, f2, f3, f4);
-        e2 *= 1.0 + 1e-4;
-        e3 *= 1.0 + 1e-4;
-        e4 *= 1.0 + 1e-4;
-        f2 *= 1.0 - 1e-4;
-        f3 *= 1.0 - 1e-4;
-        f4 *= 1.0 - 1e-4;
-        float q0 = 3.0 * e2, q1 = 6.0 * f3 * r0s, q2 = e4 * r1s * r1s;
-        float positive = max(q0, q0 - q1 + q2);
-        float s0 = 3.0 * f2, s1 = 6.0 * e3 * r1s, s2 = f4 * r0s * r0s;
-        float x = s2 > 0.0 ? min(s1 / (2.0 * s2), 1.0) : 1.0;
-        float negative = s1 * x - s0 - s2 * x * x;
-        // (the cancellations' rounding: 1e-6 of the terms)
-        float B = max(max(positive, negative), 0.0) * (1.0 + 1e-4)
-                + 1e-6 * (q0 + q1 + q2 + s0 + s1 + s2);
-        float c1 = 12.0 * e2, c2 = 4.0 * f3 * r0s;
-        float sg = c2 > 0.0 ? min(sqrt(c1 / (3.0 * c2)), 1.0) : 1.0;
-        float C = max(max(sg * (c1 - c2 * sg * sg), 4.0 * e3 * r1s - 12.0 * f2), 0.0)
-                * (1.0 + 1e-4) + 1e-6 * (c1 + c2 + 4.0 * e3 * r1s + 12.0 * f2);
+        // remainder_parts_4), far_quartic's B and C with e = delta.
+        float B, C, e3;
+        far_quartic(rho0, rho1, a, b, c, B, C, e3);
         float fourth = nr * d3 * delta * B + nd * d3 * rho1 * C;  // eq:far-remainder-3
         float m3 = 3.0 * g1 + 6.0 * g2 * r1s + e3 * r1s * r1s;
         // (K's sums are not blocked: their chain is an invocation's lights and the WG sums)
@@ -212,20 +237,42 @@ void reduce_far_k(FarK acc) {
 
 #if LIGHT_TREE && CULL_LEVEL == 2
 #if FAR_FIELD
-// Whether hierarchy node N may join this tile's far field as a group, and if so R, per
-// channel of L_d, the bound of what that costs at any pixel (the lighting pass multiplies it
-// by k_d): the group expansion's remainder (eq:far-group-remainder; src/far_field.rs,
-// group_remainder) plus the rounding of its f32 terms, accumulation and evaluation. As for
-// one light (far_remainder): point lights without a range, one attenuation (the host's
-// flag), the node's box no nearer than rho0 > 0 and no farther than 1e4 from the tile's box,
-// and in front of every tangent plane of the tile. The third derivative of n . F along
-// e = s - delta (s = y - Y, delta = p - c) is bounded per light by
-//   |e|^2 ne (3 |g1| + 3 |g2| rho1^2) + |e|^3 nr rho1 (3 |g2| + |g2'| rho1),
-// ne >= |n . e| (ns + nd), |e| <= |s| + dm, summed through the node's moments of |s|.
-// `members`: each light expanded about its own position instead (s = 0), for a leaf whose
-// lights join one by one.
-bool node_remainder(Node N, Bounds t, bool members, out vec3 R) {
-    R = vec3(0.0);
+// Whether hierarchy node N may join this tile's far field as a group, and if so, per channel
+// of L_d, the bound of what that costs at any pixel (the lighting pass multiplies it by k_d),
+// to second order (R2) and to third (R3; F32_MAX where it does not hold): the group
+// expansion's remainder (eq:far-group-remainder, eq:far-group-remainder-3; src/far_field.rs,
+// group_remainder, group_remainder_3) plus the rounding of its f32 terms, accumulation and
+// evaluation. As for one light (far_remainder): point lights without a range, one
+// attenuation (the host's flag), the node's box no nearer than rho0 > 0 and no farther than
+// 1e4 from the tile's box, and in front of every tangent plane of the tile. Per light, with
+// e = s - delta (s = y - Y, delta = p - c), |e| <= |s| + dm and ne >= |n . e| (ns + nd):
+//   second order, the third derivative of n . F along e:
+//     |e|^2 ne (3 |g1| + 3 |g2| rho1^2) + |e|^3 nr rho1 (3 |g2| + |g2'| rho1),
+//   third order, the fourth (far_quartic): |e|^4 nr B + |e|^3 ne rho1 C,
+// summed through the node's moments of |s|. `members`: each light expanded about its own
+// position instead (s = 0), for a leaf whose lights join one by one.
+// n . (y - q) over node N's oriented box (gpu/tree.rs, oriented_box) and the tile's box of
+// normals, as [lo, hi] (interval products: n . (o - q) + sum_k t_k n . a_k, |t_k| <= h_k);
+// `mag`, the size of what was summed (for the rounding margins).
+void obb_dot(Node N, vec3 q, Bounds t, out float lo, out float hi, out float mag) {
+    vec3 d = N.obb[3].xyz - q;
+    vec3 m0 = min(t.nmin * d, t.nmax * d), m1 = max(t.nmin * d, t.nmax * d);
+    lo = m0.x + m0.y + m0.z;
+    hi = m1.x + m1.y + m1.z;
+    mag = length(d);
+    for (uint k = 0u; k < 3u; ++k) {
+        vec3 a = N.obb[k].xyz;
+        vec3 p0 = min(t.nmin * a, t.nmax * a), p1 = max(t.nmin * a, t.nmax * a);
+        float r = max(abs(p0.x + p0.y + p0.z), abs(p1.x + p1.y + p1.z)) * N.obb[k].w;
+        lo -= r;
+        hi += r;
+        mag += N.obb[k].w;
+    }
+}
+
+bool node_remainder(Node N, Bounds t, bool members, out vec3 R2, out vec3 R3) {
+    R2 = vec3(0.0);
+    R3 = vec3(F32_MAX);
     if (N.centre_flags.w != 1.0) return false;
     vec3 lo = N.run.box_min.xyz, hi = N.run.box_max_la.xyz;
     float slack = box_slack(lo, hi, t);
@@ -245,6 +292,14 @@ bool node_remainder(Node N, Bounds t, bool members, out vec3 R) {
     vec3 m1 = max(max(t.nmin * vlo, t.nmin * vhi), max(t.nmax * vlo, t.nmax * vhi));
     float ilo = m0.x + m0.y + m0.z, ihi = m1.x + m1.y + m1.z;
     float vmag = length(max(abs(vlo), abs(vhi)));
+    // The same over the node's oriented box, where tighter: a slab of lights over a floor
+    // seen at an angle has a view-space box that reaches through the floor, and without it
+    // the far field could take almost no leaf of the bench's plane (docs/many-lights.md).
+    float olo, ohi, omag;
+    obb_dot(N, t.c, t, olo, ohi, omag);
+    ilo = max(ilo, olo);
+    ihi = min(ihi, ohi);
+    vmag = max(vmag, omag);
     float margin = 1e-4 * (vmag + nd) + 2.0 * slack;
     if (!(ilo - nd > margin)) return false;
     float nr = max(abs(ilo), abs(ihi)) * (1.0 + 1e-5) + nd + 1e-5 * vmag;
@@ -255,6 +310,9 @@ bool node_remainder(Node N, Bounds t, bool members, out vec3 R) {
     vec3 s1 = max(max(t.nmin * slo, t.nmin * shi), max(t.nmax * slo, t.nmax * shi));
     float ns = max(abs(s0.x + s0.y + s0.z), abs(s1.x + s1.y + s1.z)) * (1.0 + 1e-5)
              + 1e-5 * length(max(abs(slo), abs(shi))) + slack;
+    float slo_o, shi_o, smag;
+    obb_dot(N, Y, t, slo_o, shi_o, smag);
+    ns = min(ns, max(abs(slo_o), abs(shi_o)) * (1.0 + 1e-5) + 1e-5 * smag + slack);
     // Members: each light expanded about its own r0 (far_accumulate), s = 0 for each.
     float ne = members ? nd : ns + nd;
     float a = N.att.x, b = N.att.y, c = N.att.z;
@@ -266,31 +324,74 @@ bool node_remainder(Node N, Bounds t, bool members, out vec3 R) {
     g1 *= 1.0 + 1e-4;
     g2 *= 1.0 + 1e-4;
     g3 *= 1.0 + 1e-4;
+    float B, C, e3;
+    far_quartic(rho0, rho1, a, b, c, B, C, e3);
     float dm = t.dm * (1.0 + 1e-5) + 2.0 * slack_c;
-    float k2 = (3.0 * g1 + 3.0 * g2 * rho1 * rho1) * ne;          // eq:far-group-remainder
+    float r1s = rho1 * rho1;
+    float k2 = (3.0 * g1 + 3.0 * g2 * r1s) * ne;          // eq:far-group-remainder
     float k3 = nr * rho1 * (3.0 * g2 + g3 * rho1);
-    // |F|, |J|, |H| at r0 (for the rounding), as in far_remainder
-    float mj = u * v + g1 * rho1 * rho1;
-    float mh = 3.0 * g1 * rho1 + g2 * rho1 * rho1 * rho1;
+    float q4 = nr * B, q3 = ne * rho1 * C;                // eq:far-group-remainder-3
+    // |F|, |J|, |H|, |K| where the terms are computed (for their rounding): |F| <= att,
+    // |J| <= h + |g1| rho^2, |H| <= 3 |g1| rho + |g2| rho^3, |K| <= 3 |g1| + 6 |g2| rho^2 +
+    // |g3| rho^4. A group's are computed once, at its centre (rho_c = |Y - c|: there, not
+    // the worst over [rho0, rho1]). A leaf's lights each at their own r in the range: h and
+    // |g1| rho^2 = q' / (rho p^2) fall with rho for the whole family (the sign of the
+    // derivative is that of -(b rho p + p^2 + 2 rho^2 p'^2)), so at rho0; the rest at rho0
+    // with rho1's powers.
+    float vt = v, mj = u * v + g1 * rho0 * rho0, mh = 3.0 * g1 * rho0 + g2 * r1s * rho1,
+          mk = 3.0 * g1 + 6.0 * g2 * r1s + e3 * r1s * r1s;
+    if (!members) {
+        float rc = length(Y - t.c) * (1.0 - 1e-5);
+        rc = max(rc, rho0);   // (the centroid lies in the node's box, c in the tile's)
+        float c1, c2, c3, d2_, d3_, d4_;
+        far_magnitudes(rc, a, b, c, c1, c2, c3);
+        far_magnitudes_4(rc, a, b, c, d2_, d3_, d4_);
+        float pc = (a * rc + b) * rc + c;
+        float rcs = rc * rc;
+        vt = (1.0 / pc) * (1.0 + 1e-4);
+        mj = (vt / rc + c1 * rcs) * (1.0 + 1e-4);
+        mh = (3.0 * c1 * rc + c2 * rcs * rc) * (1.0 + 1e-4);
+        mk = (3.0 * c1 + 6.0 * c2 * rcs + d3_ * rcs * rcs) * (1.0 + 1e-4);
+    }
     // The additions a term's rounding passes through (FarSum): its block, the blocks of what
-    // one invocation's walk takes (depth first it may take any part of the tree: at most
-    // every light and node once), the sum with the flat lights', the workgroup's WG.
+    // one invocation's walk takes (at most every light and node once), the sum with the flat
+    // lights', the workgroup's WG. The K terms W K (FarK) are not blocked: one invocation
+    // takes at most TREE_WAVE / WG + 1 nodes of a cut (descend_tree), each one group or a
+    // leaf's RUN lights, then the workgroup's WG and the flat lights' sum.
     uint taken = frame.counts.x + uint(nodes.length());
-    float terms = float(FAR_BLOCK + taken / FAR_BLOCK + 2u + WG);
-    float rel = 2e-5 + terms * 6e-8;
+    float rel = 2e-5 + float(FAR_BLOCK + taken / FAR_BLOCK + 2u + WG) * 6e-8;
+    float rel_k = 2e-5 + float((TREE_WAVE / WG + 1u) * RUN + 2u + WG) * 6e-8;
+    bool third = finite_f32(q4 + q3 + mk);
     for (uint ch = 0u; ch < 3u; ++ch) {
         vec4 m = N.abs_w[ch];   // sum w |s|, w |s|^2, w |s|^3, w
-        if (members) m.xyz = vec3(0.0);
-        float e2 = m.y + 2.0 * dm * m.x + dm * dm * m.w;
-        float e3 = m.z + 3.0 * dm * m.y + 3.0 * dm * dm * m.x + dm * dm * dm * m.w;
-        float rem = (k2 * e2 + k3 * e3) / 6.0;
+        float m4 = N.m3[3u * ch + 2u].z;   // sum w |s|^4
+        if (members) {
+            m.xyz = vec3(0.0);
+            m4 = 0.0;
+        }
+        float d2 = dm * dm, d3 = d2 * dm;
+        float e2 = m.y + 2.0 * dm * m.x + d2 * m.w;
+        float e3s = m.z + 3.0 * dm * m.y + 3.0 * d2 * m.x + d3 * m.w;
+        float e4 = m4 + 4.0 * dm * m.z + 6.0 * d2 * m.y + 4.0 * d3 * m.x + d3 * dm * m.w;
         // the terms' sizes: W (|F| + |J| dm + |H| dm^2 / 2) plus the moments' corrections
-        // |J| |S1| + |H| (|M2| / 2 + |S1| dm), |S1| <= sum w |s|, |M2| <= sum w |s|^2
-        float size = m.w * (v + mj * dm + 0.5 * mh * dm * dm) + mj * m.x
+        // |J| |S1| + |H| (|M2| / 2 + |S1| dm), |S1| <= sum w |s|, |M2| <= sum w |s|^2; to
+        // third order K's corrections |K| (|S1| dm^2 / 2 + |M2| dm / 2 + |M3| / 6) join
+        // those (blocked), and W K, |K| W dm^3 / 6, sums apart (FarK)
+        float size = m.w * (vt + mj * dm + 0.5 * mh * d2) + mj * m.x
                    + mh * (0.5 * m.y + m.x * dm);
-        R[ch] = (rem + size * rel + m.w * mj * slack_c) * (1.0 + 1e-4) * SABOTAGE_REMAINDER;
+        float size3 = (size + mk * (3.0 * m.x * d2 + 3.0 * m.y * dm + m.z) / 6.0) * rel
+                    + mk * m.w * d3 / 6.0 * rel_k;
+        float edge = m.w * (u * v + g1 * r1s) * slack_c;   // (p - p0's rounding: |J| anywhere)
+        float rem2 = (k2 * e2 + k3 * e3s) / 6.0;
+        float rem3 = (q4 * e4 + q3 * e3s) / 24.0;
+        R2[ch] = (rem2 + size * rel + edge) * (1.0 + 1e-4) * SABOTAGE_REMAINDER;
+        if (third) {
+            R3[ch] = (rem3 + size3 + edge) * (1.0 + 1e-4) * SABOTAGE_REMAINDER;
+        }
     }
-    return finite_f32(R.x + R.y + R.z);
+    if (!finite_f32(R2.x + R2.y + R2.z)) R2 = vec3(F32_MAX);
+    if (!finite_f32(R3.x + R3.y + R3.z)) R3 = vec3(F32_MAX);
+    return R2.x < F32_MAX || R3.x < F32_MAX;
 }
 #endif
 

@@ -152,8 +152,9 @@ void sort_near(uint n) {
 // the workgroup here) into pa, pd, ps, its far groups' expansion into s_tree_far, the lights
 // of the leaves it opened (sorted) as the candidates, and its size in counters_b (y: nodes,
 // z: opened leaves). Returns the far nodes it took. Every invocation must call it.
-uint take_cut(uint tid, vec3 ta, vec3 td, vec3 ts, FarSum tacc, uint fn, uint cut_nodes,
-              inout vec3 pa, inout vec3 pd, inout vec3 ps, inout uint candidates) {
+uint take_cut(uint tid, vec3 ta, vec3 td, vec3 ts, FarSum tacc, FarK tkacc, uint fn,
+              uint cut_nodes, inout vec3 pa, inout vec3 pd, inout vec3 ps,
+              inout uint candidates) {
     workgroup_sums(ta, td, ts, frame.counts.x, true);
     pa = vec3(s_total[0], s_total[1], s_total[2]);
     pd = vec3(s_total[3], s_total[4], s_total[5]);
@@ -161,6 +162,7 @@ uint take_cut(uint tid, vec3 ta, vec3 td, vec3 ts, FarSum tacc, uint fn, uint cu
     barrier();
 #if FAR_FIELD
     reduce_far(far_sum_result(tacc));
+    reduce_far_k(tkacc);
     for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = s_far[k];
 #endif
     atomicAdd(s_far_count, fn);
@@ -206,15 +208,17 @@ uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 
     if (pc.roots_count > 0u && room) {
         vec3 ta = vec3(0.0), td = vec3(0.0), ts = vec3(0.0);
         FarSum tacc = far_sum_zero();
+        FarK tkacc = far_k_zero();
         uint fn = 0u, cut_nodes = 0u;
         if (pc.mode == CULL_BUDGET) {
-            why = descend_tree(t, TREE_SHARE * pc.limit, ta, td, ts, tacc, fn, cut_nodes);
+            why = descend_tree(t, TREE_SHARE * pc.limit, ta, td, ts, tacc, tkacc, fn,
+                               cut_nodes);
         } else {
             float tau = pc.mode == CULL_CUTOFF ? pc.limit : 0.0;
             why = walk_tree(t, tau, ta, td, ts, cut_nodes);
         }
         if (why == 0u) {
-            tree_nodes = take_cut(tid, ta, td, ts, tacc, fn, cut_nodes, pa, pd, ps,
+            tree_nodes = take_cut(tid, ta, td, ts, tacc, tkacc, fn, cut_nodes, pa, pd, ps,
                                   candidates);
         }
     }

@@ -29,6 +29,10 @@ struct Node {
     vec4 s1[3];             // per channel: sum w s (s = y - Y)
     vec4 m2[6];             // per channel, two each: sum w s s^T as xx yy zz xy | xz yz
     vec4 abs_w[3];          // per channel: sum w |s|, w |s|^2, w |s|^3, sum w (rounded up)
+    vec4 m3[9];             // per channel, three each: sum w s s s as xxx yyy zzz xxy |
+                            // xxz xyy yyz xzz | yzz xyz, sum w |s|^4 (rounded up), 0
+    vec4 obb[4];            // the lights' oriented box: axes a_k (xyz) with half extents
+                            // h_k (w), then the centre o (xyz)
 };
 
 // One tile (or one depth slice of a tile: a cluster) of the culling pass's output.

@@ -27,9 +27,9 @@
 // docs/measurements.md, "What bounds the certified rows"). The K terms sum apart (FarK).
 //
 // A group of lights (a node of the light hierarchy, gpu/tree.rs) joins the same expansion to
-// second order, through its weight and its first and second moments about its centroid: the
-// fast multipole method's multipole-to-local step (far_group_channel, at eq:far-group), with
-// its own remainder.
+// second or third order, through its weight and its moments about its centroid: the fast
+// multipole method's multipole-to-local step (far_group_channel, at eq:far-group;
+// far_group_channel_3, at eq:far-group-3), with its own remainder.
 
 #ifndef FAR_FIELD_GLSL
 #define FAR_FIELD_GLSL
@@ -266,6 +266,74 @@ void far_accumulate_group(Node N, vec3 p0, inout FarAcc acc) {
 // far_accumulate_group into a blocked sum.
 void far_sum_group(Node N, vec3 p0, inout FarSum s) {
     far_accumulate_group(N, p0, s.block);
+    s.n += 1u;
+    if (s.n == FAR_BLOCK) far_fold(s);
+}
+
+// Index among K's 15 terms of K_ajkl (symmetric), by how many x (5 nx) and y it holds.
+const uint FAR_KI[25] = uint[25](2u, 8u, 11u, 6u, 1u, 7u, 14u, 13u, 5u, 0u, 10u, 12u, 9u, 0u,
+                                 0u, 4u, 3u, 0u, 0u, 0u, 0u, 0u, 0u, 0u, 0u);
+uint far_k_index(uint a, uint j, uint k, uint l) {
+    uint nx = uint(a == 0u) + uint(j == 0u) + uint(k == 0u) + uint(l == 0u);
+    uint ny = uint(a == 1u) + uint(j == 1u) + uint(k == 1u) + uint(l == 1u);
+    return FAR_KI[5u * nx + ny];
+}
+
+// What a group's third moments add, in one channel (eq:far-group-3; src/far_field.rs,
+// group_terms_3): the third-order Taylor polynomial of sum_i w_i F(r0 + s_i - delta) in
+// e_i = s_i - delta adds to far_group_channel's expansion
+//   F0 += 1/6 K : M3,   J' += 1/2 K : M2,   H' += K S1,   K' = W K   (K at r0 = Y - p0).
+// (Each group once per tile: the loops are over constant indices, unrolled.)
+void far_group_channel_3(float K[15], float W, vec3 S1, float M2[6], float M3[10],
+                         inout float C[FAR_TERMS_2], inout float CK[15]) {
+    for (uint a = 0u; a < 3u; ++a) {
+        float f = 0.0;
+        for (uint j = 0u; j < 3u; ++j) {
+            for (uint k = 0u; k < 3u; ++k) {
+                for (uint l = 0u; l < 3u; ++l) {
+                    f += K[far_k_index(a, j, k, l)] * M3[FAR_H[9u * j + 3u * k + l] - 9u];
+                }
+            }
+        }
+        C[a] += f / 6.0;   // eq:far-group-3
+    }
+    for (uint a = 0u; a < 3u; ++a) {
+        for (uint j = a; j < 3u; ++j) {
+            float v = 0.0;
+            for (uint k = 0u; k < 3u; ++k) {
+                for (uint l = 0u; l < 3u; ++l) {
+                    v += K[far_k_index(a, j, k, l)] * M2[FAR_J[3u * k + l] - 3u];
+                }
+            }
+            C[FAR_J[3u * a + j]] += 0.5 * v;
+            for (uint k = j; k < 3u; ++k) {
+                float h = 0.0;
+                for (uint l = 0u; l < 3u; ++l) h += K[far_k_index(a, j, k, l)] * S1[l];
+                C[FAR_H[9u * a + 3u * j + k]] += h;
+            }
+        }
+    }
+    for (uint i = 0u; i < 15u; ++i) CK[i] += W * K[i];
+}
+
+// Add node N as a group to third order: its F, J, H into the blocked sum s, its K apart.
+void far_sum_group_3(Node N, vec3 p0, inout FarSum s, inout FarK kacc) {
+    vec3 r0 = N.centre_flags.xyz - p0;
+    float G[FAR_TERMS_2], K[15];
+    far_terms(r0, N.att.x, N.att.y, N.att.z, G);
+    far_terms_k(r0, N.att.x, N.att.y, N.att.z, K);
+    for (uint ch = 0u; ch < 3u; ++ch) {
+        vec4 m0 = N.m2[2u * ch], m1 = N.m2[2u * ch + 1u];
+        float M2[6] = float[6](m0.x, m0.y, m0.z, m0.w, m1.x, m1.y);
+        vec4 t0 = N.m3[3u * ch], t1 = N.m3[3u * ch + 1u], t2 = N.m3[3u * ch + 2u];
+        float M3[10] = float[10](t0.x, t0.y, t0.z, t0.w, t1.x, t1.y, t1.z, t1.w, t2.x, t2.y);
+        float C[FAR_TERMS_2] = s.block.c[ch];
+        float CK[15] = kacc.c[ch];
+        far_group_channel(G, N.abs_w[ch].w, N.s1[ch].xyz, M2, C);
+        far_group_channel_3(K, N.abs_w[ch].w, N.s1[ch].xyz, M2, M3, C, CK);
+        s.block.c[ch] = C;
+        kacc.c[ch] = CK;
+    }
     s.n += 1u;
     if (s.n == FAR_BLOCK) far_fold(s);
 }

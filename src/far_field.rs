@@ -23,8 +23,8 @@ use glam::DVec3;
 /// xxzz yyzz xxyz xyyz xyzz): the shaders' FAR_TERMS (a define, `gpu::layout::glsl_defines`).
 pub const TERMS: usize = 34;
 
-/// The terms up to `H` (the second-order part): a group of lights (a hierarchy node) joins
-/// the expansion to second order only ([`group_terms`]), with its own remainder.
+/// The terms up to `H` (the second-order part): what a group of lights (a hierarchy node)
+/// adds to second order ([`group_terms`]; to third, [`group_terms_3`], also `K`).
 pub const TERMS_2: usize = 19;
 
 /// `h`, `g1` and `g2` at `rho > 0` for attenuation `(a, b, c)` (far_field.glsl's
@@ -202,9 +202,7 @@ fn remainder_parts_4(
     nr: f64,
     att: (f64, f64, f64),
 ) -> [f64; 2] {
-    let near = kernel_magnitudes_4(rho0, att.0, att.1, att.2);
-    let far = kernel_magnitudes_4(rho1, att.0, att.1, att.2);
-    let (b, c) = quartic_factors(near, far, rho0, rho1);
+    let (b, c) = quartic_bounds(rho0, rho1, att);
     let d3 = dm * dm * dm;
     [nr * d3 * dm * b / 24.0, nd * d3 * rho1 * c / 24.0]
 }
@@ -235,6 +233,36 @@ pub fn quartic_factors(
     let c_pos = sigma * (k1 - k2 * sigma * sigma);
     let c_neg = 4.0 * near.1 * r1s - 12.0 * far.0;
     (b, c_pos.max(c_neg).max(0.0))
+}
+
+/// `max |B|` and `max |C|` termwise, `3 |g2| + 6 |g3| rho^2 + |g4| rho^4` and
+/// `12 |g2| + 4 |g3| rho^2` at `rho0`, which bound them over all of `[rho0, oo)` where each
+/// term falls with rho: `|g2|` always, `|g3| rho^2 = n3(u) rho / p^4` and
+/// `|g4| rho^4 = n4(u) rho^3 / p^5` where `7 a rho^2 + 2 b rho - 3 c > 0` (cull_far.glsl's
+/// `far_quartic`); `None` elsewhere. Far tighter than [`quartic_factors`] where `rho1 / rho0`
+/// is not near 1, as for a node's box against a tile's.
+#[cfg(feature = "lab")]
+pub fn quartic_factors_termwise(rho0: f64, att: (f64, f64, f64)) -> Option<(f64, f64)> {
+    let (a, b, c) = att;
+    let falls = (7.0 * a * rho0 + 2.0 * b) * rho0 - 3.0 * c;
+    if falls.is_nan() || falls <= 0.0 {
+        return None;
+    }
+    let (g2, g3, g4) = kernel_magnitudes_4(rho0, a, b, c);
+    let r2 = rho0 * rho0;
+    Some((3.0 * g2 + 6.0 * g3 * r2 + g4 * r2 * r2, 12.0 * g2 + 4.0 * g3 * r2))
+}
+
+/// The least of [`quartic_factors`] and [`quartic_factors_termwise`] over `[rho0, rho1]`.
+#[cfg(feature = "lab")]
+pub fn quartic_bounds(rho0: f64, rho1: f64, att: (f64, f64, f64)) -> (f64, f64) {
+    let near = kernel_magnitudes_4(rho0, att.0, att.1, att.2);
+    let far = kernel_magnitudes_4(rho1, att.0, att.1, att.2);
+    let (b, c) = quartic_factors(near, far, rho0, rho1);
+    match quartic_factors_termwise(rho0, att) {
+        Some((tb, tc)) => (b.min(tb), c.min(tc)),
+        None => (b, c),
+    }
 }
 
 /// The expansion terms of one light at `r0 = y - p0` (far_field.glsl's `far_accumulate`):
@@ -383,6 +411,7 @@ pub struct Moments {
 
 impl Moments {
     /// The moments of the lights `(y_i, w_i)` about `centre`.
+    #[cfg(feature = "lab")]
     pub fn of(centre: DVec3, lights: impl IntoIterator<Item = (DVec3, f64)>) -> Moments {
         let mut m = Moments::default();
         for (y, w) in lights {
@@ -514,9 +543,8 @@ pub fn group_remainder_with(
     ((3.0 * g1 + 3.0 * g2 * rho1 * rho1) * ne * e2 + nr * rho1 * (3.0 * g2 + g3 * rho1) * e3) / 6.0
 }
 
-/// The axes of `H`'s 10 components, in [`terms`]' order (xxx yyy zzz xxy xxz xyy yyz xzz yzz
+/// The axes of `H`'s 10 components, in the terms' order (xxx yyy zzz xxy xxz xyy yyz xzz yzz
 /// xyz): also the order of [`Moments3::m3`].
-#[cfg(feature = "lab")]
 const H_COMPONENTS: [[usize; 3]; 10] = [
     [0, 0, 0],
     [1, 1, 1],
@@ -530,11 +558,9 @@ const H_COMPONENTS: [[usize; 3]; 10] = [
     [0, 1, 2],
 ];
 
-/// A group's moments to third order (a study for the light cut's tighter group bounds,
-/// docs/many-lights.md, "Light hierarchy"; not yet on the GPU): its [`Moments`], the third
-/// moments `sum w s_j s_k s_l` (in `H`'s order: xxx yyy zzz xxy xxz xyy yyz xzz yzz xyz) and
-/// `sum w |s|^4`.
-#[cfg(feature = "lab")]
+/// A group's moments to third order (a hierarchy node's, gpu/tree.rs, for the third-order
+/// group expansion, `eq:far-group-3`): its [`Moments`], the third moments `sum w s_j s_k s_l`
+/// (in `H`'s order: xxx yyy zzz xxy xxz xyy yyz xzz yzz xyz) and `sum w |s|^4`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Moments3 {
     pub m: Moments,
@@ -542,7 +568,6 @@ pub struct Moments3 {
     pub abs4: f64,
 }
 
-#[cfg(feature = "lab")]
 impl Moments3 {
     /// The moments of the lights `(y_i, w_i)` about `centre`.
     pub fn of(centre: DVec3, lights: impl IntoIterator<Item = (DVec3, f64)>) -> Moments3 {
@@ -617,9 +642,7 @@ pub fn group_remainder_3(
     mo: &Moments3,
     att: (f64, f64, f64),
 ) -> f64 {
-    let near = kernel_magnitudes_4(rho0, att.0, att.1, att.2);
-    let far = kernel_magnitudes_4(rho1, att.0, att.1, att.2);
-    let (b, c) = quartic_factors(near, far, rho0, rho1);
+    let (b, c) = quartic_bounds(rho0, rho1, att);
     let m = &mo.m;
     let [a1, a2, a3] = m.abs;
     let e3 = a3 + 3.0 * dm * a2 + 3.0 * dm * dm * a1 + dm.powi(3) * m.w;
@@ -1062,6 +1085,41 @@ mod tests {
             println!("rho {rho}: second-order bound {two:.3e}, third {three:.3e}, ratio {:.3}", three / two);
             assert!(three < most * two, "at {rho}: {three} against {two}");
         }
+    }
+
+    /// The termwise factors at rho0 bound B and C at every rho >= rho0 and sigma in [-1, 1]
+    /// (each term falls with rho there; sampled out to 30 rho0), for the whole family, and
+    /// beat the mixed factors where the range is wide.
+    #[test]
+    fn the_termwise_quartic_factors_bound_the_whole_range() {
+        let mut tighter = 0;
+        for att in ATTENUATIONS {
+            for rho0 in [0.3, 0.7, 1.0, 2.0, 5.0, 20.0] {
+                let Some((tb, tc)) = quartic_factors_termwise(rho0, att) else {
+                    continue;
+                };
+                for i in 0..=200 {
+                    let rho = rho0 * (1.0 + 29.0 * (i as f64 / 200.0).powi(2));
+                    let (g2, g3, g4) = kernel_magnitudes_4(rho, att.0, att.1, att.2);
+                    let r2 = rho * rho;
+                    for j in 0..=20 {
+                        let sigma = -1.0 + j as f64 / 10.0;
+                        let s2 = sigma * sigma;
+                        // (signs: g2 > 0 > g3, g4 > 0)
+                        let b = 3.0 * g2 - 6.0 * g3 * r2 * s2 + g4 * r2 * r2 * s2 * s2;
+                        let c = sigma * (12.0 * g2 - 4.0 * g3 * r2 * s2);
+                        assert!(b.abs() <= tb * (1.0 + 1e-12), "{att:?} {rho0} {rho}: B");
+                        assert!(c.abs() <= tc * (1.0 + 1e-12), "{att:?} {rho0} {rho}: C");
+                    }
+                }
+                let rho1 = 1.5 * rho0;
+                let near = kernel_magnitudes_4(rho0, att.0, att.1, att.2);
+                let far = kernel_magnitudes_4(rho1, att.0, att.1, att.2);
+                let (mb, _) = quartic_factors(near, far, rho0, rho1);
+                tighter += (tb < mb) as u32;
+            }
+        }
+        assert!(tighter >= 12, "the termwise B was the tighter {tighter} times");
     }
 
     #[test]

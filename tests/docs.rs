@@ -13,7 +13,7 @@ fn read(rel: &str) -> String {
 }
 
 /// (file, marker, text the marked line must still compute).
-const EQUATIONS: [(&str, &str, &str); 36] = [
+const EQUATIONS: [(&str, &str, &str); 38] = [
     (
         "glsl/lighting.glsl",
         "ambient-light",
@@ -110,7 +110,13 @@ const EQUATIONS: [(&str, &str, &str); 36] = [
     (
         "glsl/cull_far.glsl",
         "far-group-remainder",
-        "float k2 = (3.0 * g1 + 3.0 * g2 * rho1 * rho1) * ne;",
+        "float k2 = (3.0 * g1 + 3.0 * g2 * r1s) * ne;",
+    ),
+    ("glsl/far_field.glsl", "far-group-3", "C[a] += f / 6.0;"),
+    (
+        "glsl/cull_far.glsl",
+        "far-group-remainder-3",
+        "float q4 = nr * B, q3 = ne * rho1 * C;",
     ),
     ("src/lighting.rs", "spot-cone", "axis.dot(-l)"),
     ("src/lighting.rs", "directional", "l: -*direction"),

@@ -221,7 +221,7 @@ fn the_light_hierarchy_keeps_the_bound() {
         "{tree:?}"
     );
     assert!(
-        tree.nodes > 94 && tree.tree_bytes == tree.nodes * 368,
+        tree.nodes > 94 && tree.tree_bytes == tree.nodes * 576, // (GpuNode: 576 bytes)
         "{tree:?}"
     );
     // the flat far field's image: the two differ by at most both bounds (and f32)
@@ -246,8 +246,9 @@ fn the_light_hierarchy_keeps_the_bound() {
 
 /// A tight, bright cluster of 640 lights (20 leaves, 3 roots) 20 units over a floor: every tile
 /// takes whole groups into its far field through their moments (about the roots, not the 20
-/// leaves light by light), and the image, whose far field is then all group expansion (its
-/// error coherent), still passes check within the bound.
+/// leaves light by light), to third order (eq:far-group-3: its bound is the smaller there), and
+/// the image, whose far field is then all group expansion (its error coherent), still passes
+/// check within the bound.
 #[test]
 fn far_groups_join_by_their_moments_within_the_bound() {
     let _one = one_at_a_time();
@@ -289,10 +290,16 @@ scale = 4
         tree.far_nodes_per_tile_mean > 0.5 && tree.far_nodes_per_tile_mean <= 10.0,
         "{tree:?}"
     );
+    assert!(
+        tree.far_nodes_third_order_per_tile_mean == tree.far_nodes_per_tile_mean,
+        "{tree:?}"
+    );
     assert!(r.culling.lights_per_pixel_mean < 320.0, "{}", r.to_json());
-    // The second moments are used, not only bounded: the expansion errs by 1.2e-5 here, and
-    // 9.2e-5 with the M2 term left out of eq:far-group (both well inside the loose bound).
-    assert!(r.end_to_end.max_abs_error < 4e-5, "{}", r.to_json());
+    // The third-order terms are used, not only bounded: the expansion errs by 5.1e-7 here; to
+    // second order it erred by 1.2e-5, and by 9.2e-5 with the M2 term left out of
+    // eq:far-group (all well inside the loose bound). (This cluster's third moments are
+    // small: with M3 left out it errs by 6.4e-7.)
+    assert!(r.end_to_end.max_abs_error < 2e-6, "{}", r.to_json());
     assert_clean(ctx);
 }
 
@@ -440,3 +447,85 @@ fn a_cut_too_large_for_the_workgroup_falls_back_soundly() {
 /// 160 over a super tile's list of some 2,500 with 64 (level 2; cull_shared.glsl,
 /// budget_loops).
 const LIMIT_LEVEL2_CUT: u32 = 6_144 + 120;
+
+/// The layouts a far field gets wrong first, through the hierarchy and its third-order groups,
+/// seen at a grazing angle (docs/many-lights.md, "Light hierarchy"): a tight clump of lights
+/// touching the floor, a sheet of lights straddling a wall's plane (half of them behind it:
+/// tiles whose horizon cuts a node), a wall meeting the floor, clouds of three attenuations
+/// (nodes that mix them may not join as groups), a dense cloud over the floor, a tight clump
+/// a little over it and a cloud high over the room (groups near and far). Under a
+/// budget, Phong and Blinn-Phong: check passes with no violation and every bound within the
+/// budget, and the frames took whole nodes, third order among them.
+#[test]
+fn adversarial_layouts_keep_the_bound_through_the_hierarchy() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let cloud = |count: u32, seed: u32, lo: [f64; 3], hi: [f64; 3], att: &str| {
+        format!(
+            "[[light_cloud]]\ncount = {count}\nseed = {seed}\nbounds_min = {lo:?}\n\
+             bounds_max = {hi:?}\ndiffuse = [0.02, 0.1]\nspecular = [0.0, 0.02]\n\
+             attenuation = {att}\n\n"
+        )
+    };
+    let body = [
+        // touching the floor: a clump 0.005 to 0.05 over it
+        cloud(256, 1, [0.5, 0.005, 0.2], [1.1, 0.05, 0.8], "[1, 0, 1]"),
+        // straddling the wall's plane (z = -1.5): half behind it
+        cloud(256, 2, [-2.0, 0.2, -1.56], [2.0, 1.6, -1.44], "[1, 0, 1]"),
+        // mixed attenuations over the room
+        cloud(384, 3, [-3.0, 0.1, -1.4], [3.0, 1.5, 3.0], "[0, 1, 1]"),
+        cloud(
+            384,
+            4,
+            [-3.0, 0.1, -1.4],
+            [3.0, 1.5, 3.0],
+            "[0.3, 0.7, 0.2]",
+        ),
+        // a dense cloud over the floor
+        cloud(1024, 5, [-3.0, 0.1, -1.4], [3.0, 1.5, 3.0], "[1, 0, 1]"),
+        // a tight clump 0.3 over the floor: a small group at a short distance
+        cloud(64, 6, [-1.02, 0.28, 0.48], [-0.98, 0.32, 0.52], "[1, 0, 1]"),
+        // a cloud high over the room: whole groups, third order
+        cloud(1024, 7, [-2.0, 6.0, -1.0], [2.0, 7.0, 3.0], "[1, 0, 1]"),
+    ]
+    .concat()
+        + r#"
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 3
+
+[[object]]
+primitive = "plane"
+material = "a"
+rotate_deg = [90, 0, 0]
+translate = [0, 1.5, -1.5]
+scale = 3
+"#;
+    let mut checker = Checker::default();
+    for specular in [
+        deferred_phong::scene::SpecularModel::Phong,
+        deferred_phong::scene::SpecularModel::Blinn,
+    ] {
+        let mut s = scene("far_field = true\nlight_tree = true", &body);
+        s.render.culling = Culling::Tiled;
+        s.render.light_budget = LightBudget::Error(eps);
+        s.render.specular = specular;
+        s.render.width = 64;
+        s.render.height = 40;
+        // grazing: 0.35 over the floor, looking along it at the wall
+        s.camera.position = glam::DVec3::new(0.4, 0.35, 2.8);
+        s.camera.target = glam::DVec3::new(0.0, 0.3, -1.5);
+        let r = checked(&mut checker, &ctx, &s);
+        println!("{specular:?}: {}", r.to_json());
+        keeps_budget(&r, eps, &format!("adversarial, {specular:?}"));
+        let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
+        let tree = out.report.tree.expect("the frame walked the hierarchy");
+        println!("{tree:?}");
+        assert!(tree.fallback_tiles < 8 * 5, "{tree:?}");
+        assert!(tree.far_nodes_per_tile_mean > 0.0, "{tree:?}");
+        assert!(tree.far_nodes_third_order_per_tile_mean > 0.0, "{tree:?}");
+    }
+    assert_clean(ctx);
+}

@@ -199,14 +199,24 @@ pub struct GpuNode {
     pub m2: [[f32; 4]; 6],
     /// Per channel: `sum w |s|`, `sum w |s|^2`, `sum w |s|^3`, `sum w` (rounded up).
     pub abs: [[f32; 4]; 3],
+    /// Per channel (three vec4s each): `sum w s_j s_k s_l` as xxx yyy zzz xxy | xxz xyy yyz
+    /// xzz | yzz xyz, then `sum w |s|^4` (rounded up) and 0: the third-order group expansion
+    /// (`far_field::Moments3`, `eq:far-group-3`).
+    pub m3: [[f32; 4]; 9],
+    /// The lights' oriented box (`gpu::tree`, principal axes): three unit axes a_k (xyz) with
+    /// half extents h_k (w), then the centre o (xyz); every light lies in
+    /// `o + sum t_k a_k`, `|t_k| <= h_k`.
+    pub obb: [[f32; 4]; 4],
 }
-const _: () = assert!(size_of::<GpuNode>() == 128 + 16 * 15);
+const _: () = assert!(size_of::<GpuNode>() == 128 + 16 * 28);
 const _: () = assert!(offset_of!(GpuNode, centre_flags) == 128);
 const _: () = assert!(offset_of!(GpuNode, att) == 144);
 const _: () = assert!(offset_of!(GpuNode, links) == 160);
 const _: () = assert!(offset_of!(GpuNode, s1) == 176);
 const _: () = assert!(offset_of!(GpuNode, m2) == 224);
 const _: () = assert!(offset_of!(GpuNode, abs) == 320);
+const _: () = assert!(offset_of!(GpuNode, m3) == 368);
+const _: () = assert!(offset_of!(GpuNode, obb) == 512);
 
 /// Candidates per [`GpuRun`] (cull.comp's RUN; one 32-bit word of verdict bits).
 pub const RUN: usize = 32;

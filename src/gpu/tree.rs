@@ -7,12 +7,13 @@
 //! (leaves first, roots last), each with the [`GpuRun`] bound of its lights (a box, the
 //! smallest attenuation, summed intensities and the spot cone: `run_bound` culls a node
 //! exactly as it culls a run) and, for a node the far field may take, the moments of its
-//! lights' diffuse intensities about their centroid (`far_field::Moments`, per channel), from
-//! which cull.comp adds the node to a tile's expansion in O(1) (`eq:far-group`).
+//! lights' diffuse intensities about their centroid to third order (`far_field::Moments3`,
+//! per channel), from which cull.comp adds the node to a tile's expansion in O(1)
+//! (`eq:far-group`, `eq:far-group-3`).
 
-use glam::DVec3;
+use glam::{DMat3, DVec3};
 
-use crate::far_field::Moments;
+use crate::far_field::Moments3;
 use crate::gpu::layout::{f32_up as up, GpuLight, GpuNode, GpuRun, LIGHT_POINT, RUN};
 
 /// Children per inner node.
@@ -43,7 +44,13 @@ fn far_kind(l: &GpuLight) -> bool {
 
 /// The node of `lights` (consecutive in the light buffer, from `first`), with `children` and
 /// `run`, the bound of those lights (a leaf's run, or its children's merged).
-fn node(lights: &[GpuLight], first: usize, children: (u32, u32), run: GpuRun) -> GpuNode {
+fn node(
+    lights: &[GpuLight],
+    first: usize,
+    children: (u32, u32),
+    run: GpuRun,
+    frame: DMat3,
+) -> GpuNode {
     let att = lights
         .first()
         .map_or([0.0; 3], |l| [l.diffuse_a[3], l.specular_b[3], l.c_pad[0]]);
@@ -83,10 +90,11 @@ fn node(lights: &[GpuLight], first: usize, children: (u32, u32), run: GpuRun) ->
         n.centre_flags[2] as f64,
     );
     for ch in 0..3 {
-        let m = Moments::of(
+        let m3 = Moments3::of(
             c32,
             lights.iter().map(|l| (position(l), l.diffuse_a[ch] as f64)),
         );
+        let m = m3.m;
         n.s1[ch] = [m.s1.x as f32, m.s1.y as f32, m.s1.z as f32, 0.0];
         n.m2[2 * ch] = [
             m.m2[0] as f32,
@@ -96,12 +104,56 @@ fn node(lights: &[GpuLight], first: usize, children: (u32, u32), run: GpuRun) ->
         ];
         n.m2[2 * ch + 1] = [m.m2[4] as f32, m.m2[5] as f32, 0.0, 0.0];
         n.abs[ch] = [up(m.abs[0]), up(m.abs[1]), up(m.abs[2]), up(m.w)];
+        let t = &m3.m3;
+        n.m3[3 * ch] = [t[0] as f32, t[1] as f32, t[2] as f32, t[3] as f32];
+        n.m3[3 * ch + 1] = [t[4] as f32, t[5] as f32, t[6] as f32, t[7] as f32];
+        n.m3[3 * ch + 2] = [t[8] as f32, t[9] as f32, up(m3.abs4), 0.0];
         let finite = n.abs[ch].iter().chain(&n.s1[ch]).all(|x| x.is_finite())
-            && n.m2[2 * ch].iter().all(|x| x.is_finite());
+            && n.m2[2 * ch..2 * ch + 2].iter().flatten().all(|x| x.is_finite())
+            && n.m3[3 * ch..3 * ch + 3].iter().flatten().all(|x| x.is_finite());
         far &= finite;
     }
     n.centre_flags[3] = far as u32 as f32;
+    let points: Vec<DVec3> = lights.iter().map(position).collect();
+    n.obb = oriented_box(&points, frame);
     n
+}
+
+/// The box of `points` along `frame`'s axes ([`GpuNode::obb`]; the scene's world axes as the
+/// view sees them): a slab of lights over a floor, seen at an angle, has a view-space box that
+/// reaches through the floor, its box in the frame the scene was laid out in does not (scenes
+/// are built of floors and walls along their axes; a surface along no axis gains nothing, and
+/// loses nothing: the GPU takes the tighter of both boxes). The axes are stored in f32 and the
+/// extents computed against the stored axes and centre (in f64, rounded up), so that every
+/// light lies in the box the GPU reads.
+fn oriented_box(points: &[DVec3], frame: DMat3) -> [[f32; 4]; 4] {
+    let n = points.len().max(1) as f64;
+    let mean = points.iter().sum::<DVec3>() / n;
+    let r = frame;
+    let f32_of = |v: DVec3| DVec3::new(v.x as f32 as f64, v.y as f32 as f64, v.z as f32 as f64);
+    let axes = DMat3::from_cols(f32_of(r.x_axis), f32_of(r.y_axis), f32_of(r.z_axis));
+    let inverse = axes.inverse();
+    let extent = |o: DVec3| {
+        points.iter().fold((DVec3::MAX, DVec3::MIN), |(lo, hi), p| {
+            let t = inverse * (*p - o);
+            (lo.min(t), hi.max(t))
+        })
+    };
+    let (lo, hi) = extent(mean);
+    let o = f32_of(mean + axes * (0.5 * (lo + hi)));
+    let (lo, hi) = extent(o);
+    let h = lo.abs().max(hi.abs()) * (1.0 + 1e-9);
+    let mut obb = [[0.0f32; 4]; 4];
+    for (k, a) in [axes.x_axis, axes.y_axis, axes.z_axis].into_iter().enumerate() {
+        obb[k] = [a.x as f32, a.y as f32, a.z as f32, up(h[k])];
+    }
+    obb[3] = [o.x as f32, o.y as f32, o.z as f32, 0.0];
+    let sound = inverse.is_finite() && obb.iter().flatten().all(|x| x.is_finite());
+    if !sound || points.is_empty() {
+        // (no box: every light anywhere; the test then reads only the axis-aligned one)
+        return [[1.0, 0.0, 0.0, f32::MAX], [0.0, 1.0, 0.0, f32::MAX], [0.0, 0.0, 1.0, f32::MAX], [0.0; 4]];
+    }
+    obb
 }
 
 /// The bound of two runs' lights together (every field of [`GpuRun`] bounds every member).
@@ -174,8 +226,10 @@ pub fn node_count(lights: usize) -> u64 {
     total as u64
 }
 
-/// The hierarchy over `lights` (in the light buffer's order).
-pub fn build(lights: &[GpuLight]) -> GpuLightTree {
+/// The hierarchy over `lights` (in the light buffer's order); `frame`: the scene's world axes
+/// in the lights' (view) space, the columns of the view's rotation, along which each node
+/// also bounds its lights ([`GpuNode::obb`]).
+pub fn build(lights: &[GpuLight], frame: DMat3) -> GpuLightTree {
     if lights.is_empty() {
         return GpuLightTree::default();
     }
@@ -183,7 +237,7 @@ pub fn build(lights: &[GpuLight]) -> GpuLightTree {
         .chunks(RUN)
         .enumerate()
         .zip(GpuRun::of(lights))
-        .map(|((k, c), run)| node(c, k * RUN, (0, 0), run))
+        .map(|((k, c), run)| node(c, k * RUN, (0, 0), run, frame))
         .collect();
     // (first node, count) of the level below
     let (mut below, mut count) = (0usize, nodes.len());
@@ -204,6 +258,7 @@ pub fn build(lights: &[GpuLight]) -> GpuLightTree {
                 first,
                 (c0 as u32, (c1 - c0) as u32),
                 run,
+                frame,
             ));
         }
         below = start;
@@ -241,7 +296,7 @@ mod tests {
                 light([t.sin() * 9.0, (t * 0.7).cos(), t.cos() * 9.0], 0.05)
             })
             .collect();
-        let tree = build(&lights);
+        let tree = build(&lights, DMat3::IDENTITY);
         assert_eq!(tree.nodes.len() as u64, node_count(lights.len()));
         let (r0, rn) = tree.roots;
         assert!(rn as usize <= BRANCH);
@@ -276,19 +331,69 @@ mod tests {
         }
     }
 
+    /// A slab of lights 0.1 to 0.3 over a floor, in the view space of a camera tilted 30
+    /// degrees: every light lies in its node's box along the world axes (the GPU's reading:
+    /// the stored f32 axes, centre and extents), whose extent along the floor's normal is the
+    /// slab's, while the view-space box reaches below the floor.
+    #[test]
+    fn a_nodes_world_axis_box_holds_its_lights_and_is_thin_where_they_are() {
+        let view = DMat3::from_rotation_x(30f64.to_radians());
+        let lights: Vec<GpuLight> = (0..256)
+            .map(|i| {
+                let t = i as f64 * 0.618;
+                let world = DVec3::new((t * 7.1).sin() * 2.0, 0.2 + 0.1 * (t * 3.3).cos(), t.cos());
+                let v = view * world;
+                light([v.x as f32, v.y as f32, v.z as f32], 0.05)
+            })
+            .collect();
+        let tree = build(&lights, view);
+        let up = view * DVec3::Y;
+        for n in &tree.nodes {
+            let axes: Vec<DVec3> = (0..3)
+                .map(|k| DVec3::new(n.obb[k][0] as f64, n.obb[k][1] as f64, n.obb[k][2] as f64))
+                .collect();
+            let o = DVec3::new(n.obb[3][0] as f64, n.obb[3][1] as f64, n.obb[3][2] as f64);
+            let inverse = DMat3::from_cols(axes[0], axes[1], axes[2]).inverse();
+            let (first, count) = (n.links[2] as usize, n.links[3] as usize);
+            for l in &lights[first..first + count] {
+                let t = inverse * (position(l) - o);
+                for k in 0..3 {
+                    assert!(t[k].abs() <= n.obb[k][3] as f64, "{k}: {t:?} {:?}", n.obb);
+                }
+            }
+            // along the floor's normal (the world's y): at most the slab's half thickness
+            // (0.1, and a little for f32); the lowest light of the box is over the floor
+            assert!(n.obb[1][3] <= 0.1 + 1e-5, "{:?}", n.obb);
+            let lowest = up.dot(o) - n.obb[1][3] as f64 * up.dot(axes[1]).abs();
+            assert!(lowest > 0.09, "{lowest}");
+        }
+        // the view-space box of the root level reaches below the floor
+        let r = &tree.nodes[tree.roots.0 as usize].run;
+        let lowest_corner = (0..8)
+            .map(|i| {
+                let pick = |k: usize| {
+                    let (lo, hi) = (r.box_min[k] as f64, r.box_max_la[k] as f64);
+                    if i >> k & 1 == 0 { lo } else { hi }
+                };
+                up.dot(DVec3::new(pick(0), pick(1), pick(2)))
+            })
+            .fold(f64::MAX, f64::min);
+        assert!(lowest_corner < 0.0, "{lowest_corner}");
+    }
+
     #[test]
     fn mixed_nodes_are_not_far_candidates() {
         let mut lights: Vec<GpuLight> = (0..64).map(|i| light([i as f32, 0.0, 0.0], 0.1)).collect();
         lights[3].position_type[3] = LIGHT_SPOT as f32;
         lights[40].c_pad[1] = 2.0; // a range
-        let tree = build(&lights);
+        let tree = build(&lights, DMat3::IDENTITY);
         assert_eq!(tree.nodes[0].centre_flags[3], 0.0);
         assert_eq!(tree.nodes[1].centre_flags[3], 0.0);
         let mut l2 = lights.clone();
         l2[3] = light([3.0, 0.0, 0.0], 0.1);
         l2[40] = light([40.0, 0.0, 0.0], 0.1);
         l2[50].c_pad[0] = 2.0; // another attenuation
-        let t2 = build(&l2);
+        let t2 = build(&l2, DMat3::IDENTITY);
         assert_eq!(t2.nodes[0].centre_flags[3], 1.0);
         assert_eq!(t2.nodes[1].centre_flags[3], 0.0);
     }

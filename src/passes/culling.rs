@@ -112,6 +112,8 @@ pub struct CullBuffers {
     /// Why records fell back (`counters_c`; a record may count under several): a full
     /// frontier, too many opened leaves, the driver's loop limit.
     pub tree_fallback_why: [u64; 3],
+    /// Of the far nodes, those taken to third order (`counters_c.w`).
+    pub tree_far_nodes_3: u64,
     /// Records the driver's loop limit left no room to cull (cull.comp's `counters_b.x`).
     pub loop_limited: u64,
     /// Host-visible, written by the culled lighting's first dispatch: x, y the lights the lit
@@ -215,6 +217,7 @@ impl CullBuffers {
         self.tree_cut_nodes = words[5] as u64;
         self.tree_opened_leaves = words[6] as u64;
         self.tree_fallback_why = [words[8] as u64, words[9] as u64, words[10] as u64];
+        self.tree_far_nodes_3 = words[11] as u64;
         log::debug!(
             "light tree: {} far nodes over {} records, {} fell back to every light",
             words[2],

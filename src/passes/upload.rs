@@ -184,7 +184,9 @@ impl SceneBuffers {
             batches.buffer_bytes(),
         )?;
         let lights_unchanged = self.lights.pending == 0;
-        self.culling.update(ctx, &lights, lights_unchanged, tree)?;
+        let world_axes = glam::DMat3::from_mat4(frame.view);
+        self.culling
+            .update(ctx, &lights, lights_unchanged, tree, world_axes)?;
         if f64_mode {
             self.f64.update(ctx, frame, &order)?;
         }

@@ -52,13 +52,14 @@ impl CullStreams {
 
     /// Stage the runs of `lights` (the light buffer's records, in its order) and, with
     /// `tree`, their hierarchy; `lights_unchanged`: the light records were the same as last
-    /// frame's.
+    /// frame's; `world_axes`: the scene's axes in view space (the tree's second boxes).
     pub(super) fn update(
         &mut self,
         ctx: &Context,
         lights: &[GpuLight],
         lights_unchanged: bool,
         tree: bool,
+        world_axes: glam::DMat3,
     ) -> Result<()> {
         self.light_runs
             .update(ctx, bytemuck::cast_slice(&GpuRun::of(lights)))?;
@@ -74,7 +75,7 @@ impl CullStreams {
             self.light_tree.update(ctx, &[])?;
         } else if !(unchanged && self.tree_current) {
             let start = std::time::Instant::now();
-            let t = crate::gpu::tree::build(lights);
+            let t = crate::gpu::tree::build(lights, world_axes);
             self.tree_ms = start.elapsed().as_secs_f64() * 1e3;
             self.tree_roots = t.roots;
             self.tree_current = true;

@@ -135,6 +135,8 @@ impl Renderer {
                 tree_bytes: bytes,
                 far_nodes_per_tile_mean: slot.cull.tree_far_nodes as f64
                     / slot.cull.tree_tiles.max(1) as f64,
+                far_nodes_third_order_per_tile_mean: slot.cull.tree_far_nodes_3 as f64
+                    / slot.cull.tree_tiles.max(1) as f64,
                 fallback_tiles: slot.cull.tree_fallbacks,
                 cut_nodes_per_tile_mean: slot.cull.tree_cut_nodes as f64 / cut_tiles as f64,
                 opened_leaves_per_tile_mean: slot.cull.tree_opened_leaves as f64

@@ -179,6 +179,9 @@ pub struct TreeStats {
     pub nodes: u64,
     pub tree_bytes: u64,
     pub far_nodes_per_tile_mean: f64,
+    /// Of those, the nodes whose expansion went to third order (the group's third moments,
+    /// or a leaf's lights each with their K terms), where that bound was the smaller.
+    pub far_nodes_third_order_per_tile_mean: f64,
     /// Level-2 records whose walk fell back to testing every light (its arrays or the budget
     /// did not fit).
     pub fallback_tiles: u64,
