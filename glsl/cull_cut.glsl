@@ -71,11 +71,12 @@ float node_cost(Node N, Bounds t, out vec3 A, out vec3 D, out vec3 S, out uint h
     // As a group, or (a leaf) light by light: each light's own expansion costs less than
     // the group's where the leaf is wide against its distance; each to second or third
     // order, whichever bound is less.
-    vec3 R2, R3;
-    for (uint m = 0u; m < (N.links.y == 0u ? 2u : 1u); ++m) {
-        if (!node_remainder(N, t, m == 1u, R2, R3)) continue;
+    vec3 R2[2], R3[2];
+    bool leaf = N.links.y == 0u;
+    if (!node_remainder(N, t, leaf, R2, R3)) return cost;
+    for (uint m = 0u; m < (leaf ? 2u : 1u); ++m) {
         for (uint order = 2u; order <= 3u; ++order) {
-            vec3 R = order == 2u ? R2 : R3;
+            vec3 R = order == 2u ? R2[m] : R3[m];
             float f = scalar_bound(A, R, S, t);
             if (finite_f32(f) && f < cost) {
                 cost = f;

@@ -249,8 +249,9 @@ void reduce_far_k(FarK acc) {
 //   second order, the third derivative of n . F along e:
 //     |e|^2 ne (3 |g1| + 3 |g2| rho1^2) + |e|^3 nr rho1 (3 |g2| + |g2'| rho1),
 //   third order, the fourth (far_quartic): |e|^4 nr B + |e|^3 ne rho1 C,
-// summed through the node's moments of |s|. `members`: each light expanded about its own
-// position instead (s = 0), for a leaf whose lights join one by one.
+// summed through the node's moments of |s|; for a `leaf` also (index 1) each light expanded
+// about its own position instead (s = 0), its lights joining one by one (index 0: the
+// group). The distances, the front test and the kernel's bounds are shared by both.
 // n . (y - q) over node N's oriented box (gpu/tree.rs, oriented_box) and the tile's box of
 // normals, as [lo, hi] (interval products: n . (o - q) + sum_k t_k n . a_k, |t_k| <= h_k);
 // `mag`, the size of what was summed (for the rounding margins).
@@ -270,9 +271,11 @@ void obb_dot(Node N, vec3 q, Bounds t, out float lo, out float hi, out float mag
     }
 }
 
-bool node_remainder(Node N, Bounds t, bool members, out vec3 R2, out vec3 R3) {
-    R2 = vec3(0.0);
-    R3 = vec3(F32_MAX);
+bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2]) {
+    for (uint mode = 0u; mode < 2u; ++mode) {
+        R2[mode] = vec3(F32_MAX);
+        R3[mode] = vec3(F32_MAX);
+    }
     if (N.centre_flags.w != 1.0) return false;
     vec3 lo = N.run.box_min.xyz, hi = N.run.box_max_la.xyz;
     float slack = box_slack(lo, hi, t);
@@ -313,8 +316,6 @@ bool node_remainder(Node N, Bounds t, bool members, out vec3 R2, out vec3 R3) {
     float slo_o, shi_o, smag;
     obb_dot(N, Y, t, slo_o, shi_o, smag);
     ns = min(ns, max(abs(slo_o), abs(shi_o)) * (1.0 + 1e-5) + 1e-5 * smag + slack);
-    // Members: each light expanded about its own r0 (far_accumulate), s = 0 for each.
-    float ne = members ? nd : ns + nd;
     float a = N.att.x, b = N.att.y, c = N.att.z;
     float p0 = (a * rho0 + b) * rho0 + c;
     if (!(p0 > 2.0 * ATTENUATION_FLOOR)) return false;
@@ -328,9 +329,8 @@ bool node_remainder(Node N, Bounds t, bool members, out vec3 R2, out vec3 R3) {
     far_quartic(rho0, rho1, a, b, c, B, C, e3);
     float dm = t.dm * (1.0 + 1e-5) + 2.0 * slack_c;
     float r1s = rho1 * rho1;
-    float k2 = (3.0 * g1 + 3.0 * g2 * r1s) * ne;          // eq:far-group-remainder
     float k3 = nr * rho1 * (3.0 * g2 + g3 * rho1);
-    float q4 = nr * B, q3 = ne * rho1 * C;                // eq:far-group-remainder-3
+    float q4 = nr * B;
     // |F|, |J|, |H|, |K| where the terms are computed (for their rounding): |F| <= att,
     // |J| <= h + |g1| rho^2, |H| <= 3 |g1| rho + |g2| rho^3, |K| <= 3 |g1| + 6 |g2| rho^2 +
     // |g3| rho^4. A group's are computed once, at its centre (rho_c = |Y - c|: there, not
@@ -338,21 +338,12 @@ bool node_remainder(Node N, Bounds t, bool members, out vec3 R2, out vec3 R3) {
     // |g1| rho^2 = q' / (rho p^2) fall with rho for the whole family (the sign of the
     // derivative is that of -(b rho p + p^2 + 2 rho^2 p'^2)), so at rho0; the rest at rho0
     // with rho1's powers.
-    float vt = v, mj = u * v + g1 * rho0 * rho0, mh = 3.0 * g1 * rho0 + g2 * r1s * rho1,
-          mk = 3.0 * g1 + 6.0 * g2 * r1s + e3 * r1s * r1s;
-    if (!members) {
-        float rc = length(Y - t.c) * (1.0 - 1e-5);
-        rc = max(rc, rho0);   // (the centroid lies in the node's box, c in the tile's)
-        float c1, c2, c3, d2_, d3_, d4_;
-        far_magnitudes(rc, a, b, c, c1, c2, c3);
-        far_magnitudes_4(rc, a, b, c, d2_, d3_, d4_);
-        float pc = (a * rc + b) * rc + c;
-        float rcs = rc * rc;
-        vt = (1.0 / pc) * (1.0 + 1e-4);
-        mj = (vt / rc + c1 * rcs) * (1.0 + 1e-4);
-        mh = (3.0 * c1 * rc + c2 * rcs * rc) * (1.0 + 1e-4);
-        mk = (3.0 * c1 + 6.0 * c2 * rcs + d3_ * rcs * rcs) * (1.0 + 1e-4);
-    }
+    float rc = max(length(Y - t.c) * (1.0 - 1e-5), rho0);   // (Y in the node's box, c in
+    float c1, c2, c3, d2_, d3_, d4_;                           // the tile's)
+    far_magnitudes(rc, a, b, c, c1, c2, c3);
+    far_magnitudes_4(rc, a, b, c, d2_, d3_, d4_);
+    float rcs = rc * rc;
+    float vc = (1.0 / ((a * rc + b) * rc + c)) * (1.0 + 1e-4);
     // The additions a term's rounding passes through (FarSum): its block, the blocks of what
     // one invocation's walk takes (at most every light and node once), the sum with the flat
     // lights', the workgroup's WG. The K terms W K (FarK) are not blocked: one invocation
@@ -361,37 +352,52 @@ bool node_remainder(Node N, Bounds t, bool members, out vec3 R2, out vec3 R3) {
     uint taken = frame.counts.x + uint(nodes.length());
     float rel = 2e-5 + float(FAR_BLOCK + taken / FAR_BLOCK + 2u + WG) * 6e-8;
     float rel_k = 2e-5 + float((TREE_WAVE / WG + 1u) * RUN + 2u + WG) * 6e-8;
-    bool third = finite_f32(q4 + q3 + mk);
-    for (uint ch = 0u; ch < 3u; ++ch) {
-        vec4 m = N.abs_w[ch];   // sum w |s|, w |s|^2, w |s|^3, w
-        float m4 = N.m3[3u * ch + 2u].z;   // sum w |s|^4
-        if (members) {
-            m.xyz = vec3(0.0);
-            m4 = 0.0;
+    // Mode 0: the group; mode 1 (a leaf): each light expanded about its own r0
+    // (far_accumulate), s = 0 for each.
+    for (uint mode = 0u; mode < (leaf ? 2u : 1u); ++mode) {
+        bool members = mode == 1u;
+        float ne = members ? nd : ns + nd;
+        float k2 = (3.0 * g1 + 3.0 * g2 * r1s) * ne;          // eq:far-group-remainder
+        float q3 = ne * rho1 * C;                             // eq:far-group-remainder-3
+        float vt = members ? v : vc;
+        float mj = members ? u * v + g1 * rho0 * rho0 : (vc / rc + c1 * rcs) * (1.0 + 1e-4);
+        float mh = members ? 3.0 * g1 * rho0 + g2 * r1s * rho1
+                           : (3.0 * c1 * rc + c2 * rcs * rc) * (1.0 + 1e-4);
+        float mk = members ? 3.0 * g1 + 6.0 * g2 * r1s + e3 * r1s * r1s
+                           : (3.0 * c1 + 6.0 * c2 * rcs + d3_ * rcs * rcs) * (1.0 + 1e-4);
+        bool third = finite_f32(q4 + q3 + mk);
+        vec3 r2, r3 = vec3(F32_MAX);
+        for (uint ch = 0u; ch < 3u; ++ch) {
+            vec4 m = N.abs_w[ch];   // sum w |s|, w |s|^2, w |s|^3, w
+            float m4 = N.m3[3u * ch + 2u].z;   // sum w |s|^4
+            if (members) {
+                m.xyz = vec3(0.0);
+                m4 = 0.0;
+            }
+            float d2 = dm * dm, d3 = d2 * dm;
+            float e2 = m.y + 2.0 * dm * m.x + d2 * m.w;
+            float e3s = m.z + 3.0 * dm * m.y + 3.0 * d2 * m.x + d3 * m.w;
+            float e4 = m4 + 4.0 * dm * m.z + 6.0 * d2 * m.y + 4.0 * d3 * m.x + d3 * dm * m.w;
+            // the terms' sizes: W (|F| + |J| dm + |H| dm^2 / 2) plus the moments' corrections
+            // |J| |S1| + |H| (|M2| / 2 + |S1| dm), |S1| <= sum w |s|, |M2| <= sum w |s|^2; to
+            // third order K's corrections |K| (|S1| dm^2 / 2 + |M2| dm / 2 + |M3| / 6) join
+            // those (blocked), and W K, |K| W dm^3 / 6, sums apart (FarK)
+            float size = m.w * (vt + mj * dm + 0.5 * mh * d2) + mj * m.x
+                       + mh * (0.5 * m.y + m.x * dm);
+            float size3 = (size + mk * (3.0 * m.x * d2 + 3.0 * m.y * dm + m.z) / 6.0) * rel
+                        + mk * m.w * d3 / 6.0 * rel_k;
+            float edge = m.w * (u * v + g1 * r1s) * slack_c;   // p - p0's rounding, |J| anywhere
+            float rem2 = (k2 * e2 + k3 * e3s) / 6.0;
+            float rem3 = (q4 * e4 + q3 * e3s) / 24.0;
+            r2[ch] = (rem2 + size * rel + edge) * (1.0 + 1e-4) * SABOTAGE_REMAINDER;
+            if (third) {
+                r3[ch] = (rem3 + size3 + edge) * (1.0 + 1e-4) * SABOTAGE_REMAINDER;
+            }
         }
-        float d2 = dm * dm, d3 = d2 * dm;
-        float e2 = m.y + 2.0 * dm * m.x + d2 * m.w;
-        float e3s = m.z + 3.0 * dm * m.y + 3.0 * d2 * m.x + d3 * m.w;
-        float e4 = m4 + 4.0 * dm * m.z + 6.0 * d2 * m.y + 4.0 * d3 * m.x + d3 * dm * m.w;
-        // the terms' sizes: W (|F| + |J| dm + |H| dm^2 / 2) plus the moments' corrections
-        // |J| |S1| + |H| (|M2| / 2 + |S1| dm), |S1| <= sum w |s|, |M2| <= sum w |s|^2; to
-        // third order K's corrections |K| (|S1| dm^2 / 2 + |M2| dm / 2 + |M3| / 6) join
-        // those (blocked), and W K, |K| W dm^3 / 6, sums apart (FarK)
-        float size = m.w * (vt + mj * dm + 0.5 * mh * d2) + mj * m.x
-                   + mh * (0.5 * m.y + m.x * dm);
-        float size3 = (size + mk * (3.0 * m.x * d2 + 3.0 * m.y * dm + m.z) / 6.0) * rel
-                    + mk * m.w * d3 / 6.0 * rel_k;
-        float edge = m.w * (u * v + g1 * r1s) * slack_c;   // (p - p0's rounding: |J| anywhere)
-        float rem2 = (k2 * e2 + k3 * e3s) / 6.0;
-        float rem3 = (q4 * e4 + q3 * e3s) / 24.0;
-        R2[ch] = (rem2 + size * rel + edge) * (1.0 + 1e-4) * SABOTAGE_REMAINDER;
-        if (third) {
-            R3[ch] = (rem3 + size3 + edge) * (1.0 + 1e-4) * SABOTAGE_REMAINDER;
-        }
+        if (finite_f32(r2.x + r2.y + r2.z)) R2[mode] = r2;
+        if (finite_f32(r3.x + r3.y + r3.z)) R3[mode] = r3;
     }
-    if (!finite_f32(R2.x + R2.y + R2.z)) R2 = vec3(F32_MAX);
-    if (!finite_f32(R3.x + R3.y + R3.z)) R3 = vec3(F32_MAX);
-    return R2.x < F32_MAX || R3.x < F32_MAX;
+    return true;
 }
 #endif
 

@@ -116,7 +116,7 @@ const EQUATIONS: [(&str, &str, &str); 38] = [
     (
         "glsl/cull_far.glsl",
         "far-group-remainder-3",
-        "float q4 = nr * B, q3 = ne * rho1 * C;",
+        "float q3 = ne * rho1 * C;",
     ),
     ("src/lighting.rs", "spot-cone", "axis.dot(-l)"),
     ("src/lighting.rs", "directional", "l: -*direction"),
