@@ -74,7 +74,8 @@ float node_cost(Node N, Bounds t, out vec3 A, out vec3 D, out vec3 S, out uint h
     vec3 R2[2], R3[2];
     bool leaf = N.links.y == 0u;
     if (!node_remainder(N, t, leaf, R2, R3)) return cost;
-    for (uint m = 0u; m < (leaf ? 2u : 1u); ++m) {
+    for (uint m = 0u; m < 2u; ++m) {   // (constant bounds: unrolled)
+        if (m == 1u && !leaf) break;
         for (uint order = 2u; order <= 3u; ++order) {
             vec3 R = order == 2u ? R2[m] : R3[m];
             float f = scalar_bound(A, R, S, t);

@@ -353,8 +353,10 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
     float rel = 2e-5 + float(FAR_BLOCK + taken / FAR_BLOCK + 2u + WG) * 6e-8;
     float rel_k = 2e-5 + float((TREE_WAVE / WG + 1u) * RUN + 2u + WG) * 6e-8;
     // Mode 0: the group; mode 1 (a leaf): each light expanded about its own r0
-    // (far_accumulate), s = 0 for each.
-    for (uint mode = 0u; mode < (leaf ? 2u : 1u); ++mode) {
+    // (far_accumulate), s = 0 for each. (A constant count, so that the loop unrolls and
+    // R2, R3 keep constant indices: llvmpipe puts a dynamically indexed array in memory.)
+    for (uint mode = 0u; mode < 2u; ++mode) {
+        if (mode == 1u && !leaf) break;
         bool members = mode == 1u;
         float ne = members ? nd : ns + nd;
         float k2 = (3.0 * g1 + 3.0 * g2 * r1s) * ne;          // eq:far-group-remainder
