@@ -115,13 +115,10 @@ void take_node(uint idx, Bounds t, inout vec3 da, inout vec3 dd, inout vec3 ds,
         }
         far_nodes += 1u;
         far_nodes_3 += how == NODE_MEMBERS3 ? 1u : 0u;
-    } else if (how == NODE_FAR) {
-        far_sum_group(N, t.c, acc);
+    } else if (how == NODE_FAR || how == NODE_FAR3) {
+        far_sum_group(N, t.c, how == NODE_FAR3, acc, kacc);
         far_nodes += 1u;
-    } else if (how == NODE_FAR3) {
-        far_sum_group_3(N, t.c, acc, kacc);
-        far_nodes += 1u;
-        far_nodes_3 += 1u;
+        far_nodes_3 += how == NODE_FAR3 ? 1u : 0u;
     }
 #endif
 }
@@ -219,7 +216,8 @@ void enter_cut(uint id, uint at, Bounds t, inout uint cut_nodes, inout float sum
 
 // A budget's light cut: refine the largest cost first until the frontier's cost fits
 // `share` (the file's header). Where it fits, the cut's nodes are taken (take_node: their
-// A, D, S into da, dd, ds, their expansions into acc, K terms into kacc) and its opened leaves are in s_near;
+// A, D, S into da, dd, ds, their expansions into acc and kacc) and its opened leaves are in
+// s_near;
 // cut_nodes: the nodes this invocation took (those that add exactly 0 included). Returns
 // why the descent failed, 0 where it did not (CUT_FULL: a frontier over TREE_WAVE,
 // CUT_LEAVES: s_near full, CUT_LOOPS: the walk's share of the loop limit spent): the tile

@@ -237,21 +237,6 @@ void reduce_far_k(FarK acc) {
 
 #if LIGHT_TREE && CULL_LEVEL == 2
 #if FAR_FIELD
-// Whether hierarchy node N may join this tile's far field as a group, and if so, per channel
-// of L_d, the bound of what that costs at any pixel (the lighting pass multiplies it by k_d),
-// to second order (R2) and to third (R3; F32_MAX where it does not hold): the group
-// expansion's remainder (eq:far-group-remainder, eq:far-group-remainder-3; src/far_field.rs,
-// group_remainder, group_remainder_3) plus the rounding of its f32 terms, accumulation and
-// evaluation. As for one light (far_remainder): point lights without a range, one
-// attenuation (the host's flag), the node's box no nearer than rho0 > 0 and no farther than
-// 1e4 from the tile's box, and in front of every tangent plane of the tile. Per light, with
-// e = s - delta (s = y - Y, delta = p - c), |e| <= |s| + dm and ne >= |n . e| (ns + nd):
-//   second order, the third derivative of n . F along e:
-//     |e|^2 ne (3 |g1| + 3 |g2| rho1^2) + |e|^3 nr rho1 (3 |g2| + |g2'| rho1),
-//   third order, the fourth (far_quartic): |e|^4 nr B + |e|^3 ne rho1 C,
-// summed through the node's moments of |s|; for a `leaf` also (index 1) each light expanded
-// about its own position instead (s = 0), its lights joining one by one (index 0: the
-// group). The distances, the front test and the kernel's bounds are shared by both.
 // n . (y - q) over node N's oriented box (gpu/tree.rs, oriented_box) and the tile's box of
 // normals, as [lo, hi] (interval products: n . (o - q) + sum_k t_k n . a_k, |t_k| <= h_k);
 // `mag`, the size of what was summed (for the rounding margins).
@@ -271,6 +256,21 @@ void obb_dot(Node N, vec3 q, Bounds t, out float lo, out float hi, out float mag
     }
 }
 
+// Whether hierarchy node N may join this tile's far field as a group, and if so, per channel
+// of L_d, the bound of what that costs at any pixel (the lighting pass multiplies it by k_d),
+// to second order (R2) and to third (R3; F32_MAX where it does not hold): the group
+// expansion's remainder (eq:far-group-remainder, eq:far-group-remainder-3; src/far_field.rs,
+// group_remainder, group_remainder_3) plus the rounding of its f32 terms, accumulation and
+// evaluation. As for one light (far_remainder): point lights without a range, one
+// attenuation (the host's flag), the node's box no nearer than rho0 > 0 and no farther than
+// 1e4 from the tile's box, and in front of every tangent plane of the tile. Per light, with
+// e = s - delta (s = y - Y, delta = p - c), |e| <= |s| + dm and ne >= |n . e| (ns + nd):
+//   second order, the third derivative of n . F along e:
+//     |e|^2 ne (3 |g1| + 3 |g2| rho1^2) + |e|^3 nr rho1 (3 |g2| + |g2'| rho1),
+//   third order, the fourth (far_quartic): |e|^4 nr B + |e|^3 ne rho1 C,
+// summed through the node's moments of |s|; for a `leaf` also (index 1) each light expanded
+// about its own position instead (s = 0), its lights joining one by one (index 0: the
+// group). The distances, the front test and the kernel's bounds are shared by both.
 bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2]) {
     for (uint mode = 0u; mode < 2u; ++mode) {
         R2[mode] = vec3(F32_MAX);
@@ -339,9 +339,9 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
     // derivative is that of -(b rho p + p^2 + 2 rho^2 p'^2)), so at rho0; the rest at rho0
     // with rho1's powers.
     float rc = max(length(Y - t.c) * (1.0 - 1e-5), rho0);   // (Y in the node's box, c in
-    float c1, c2, c3, d2_, d3_, d4_;                           // the tile's)
+    float c1, c2, c3, unused2, c4, unused4;                    // the tile's)
     far_magnitudes(rc, a, b, c, c1, c2, c3);
-    far_magnitudes_4(rc, a, b, c, d2_, d3_, d4_);
+    far_magnitudes_4(rc, a, b, c, unused2, c4, unused4);   // c4: |g3| = |g2'| / rho at rc
     float rcs = rc * rc;
     float vc = (1.0 / ((a * rc + b) * rc + c)) * (1.0 + 1e-4);
     // The additions a term's rounding passes through (FarSum): its block, the blocks of what
@@ -352,6 +352,8 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
     uint taken = frame.counts.x + uint(nodes.length());
     float rel = 2e-5 + float(FAR_BLOCK + taken / FAR_BLOCK + 2u + WG) * 6e-8;
     float rel_k = 2e-5 + float((TREE_WAVE / WG + 1u) * RUN + 2u + WG) * 6e-8;
+    float d2 = dm * dm, d3 = d2 * dm;
+    float j_any = u * v + g1 * r1s;   // |J| anywhere in the range (p - p0's rounding)
     // Mode 0: the group; mode 1 (a leaf): each light expanded about its own r0
     // (far_accumulate), s = 0 for each. (A constant count, so that the loop unrolls and
     // R2, R3 keep constant indices: llvmpipe puts a dynamically indexed array in memory.)
@@ -366,7 +368,7 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
         float mh = members ? 3.0 * g1 * rho0 + g2 * r1s * rho1
                            : (3.0 * c1 * rc + c2 * rcs * rc) * (1.0 + 1e-4);
         float mk = members ? 3.0 * g1 + 6.0 * g2 * r1s + e3 * r1s * r1s
-                           : (3.0 * c1 + 6.0 * c2 * rcs + d3_ * rcs * rcs) * (1.0 + 1e-4);
+                           : (3.0 * c1 + 6.0 * c2 * rcs + c4 * rcs * rcs) * (1.0 + 1e-4);
         bool third = finite_f32(q4 + q3 + mk);
         vec3 r2, r3 = vec3(F32_MAX);
         for (uint ch = 0u; ch < 3u; ++ch) {
@@ -376,7 +378,6 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
                 m.xyz = vec3(0.0);
                 m4 = 0.0;
             }
-            float d2 = dm * dm, d3 = d2 * dm;
             float e2 = m.y + 2.0 * dm * m.x + d2 * m.w;
             float e3s = m.z + 3.0 * dm * m.y + 3.0 * d2 * m.x + d3 * m.w;
             float e4 = m4 + 4.0 * dm * m.z + 6.0 * d2 * m.y + 4.0 * d3 * m.x + d3 * dm * m.w;
@@ -388,7 +389,7 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
                        + mh * (0.5 * m.y + m.x * dm);
             float size3 = (size + mk * (3.0 * m.x * d2 + 3.0 * m.y * dm + m.z) / 6.0) * rel
                         + mk * m.w * d3 / 6.0 * rel_k;
-            float edge = m.w * (u * v + g1 * r1s) * slack_c;   // p - p0's rounding, |J| anywhere
+            float edge = m.w * j_any * slack_c;
             float rem2 = (k2 * e2 + k3 * e3s) / 6.0;
             float rem3 = (q4 * e4 + q3 * e3s) / 24.0;
             r2[ch] = (rem2 + size * rel + edge) * (1.0 + 1e-4) * SABOTAGE_REMAINDER;

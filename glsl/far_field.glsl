@@ -251,25 +251,6 @@ void far_group_channel(float G[FAR_TERMS_2], float W, vec3 S1, float M2[6],
     for (uint k = 9u; k < FAR_TERMS_2; ++k) C[k] += W * G[k];
 }
 
-void far_accumulate_group(Node N, vec3 p0, inout FarAcc acc) {
-    float G[FAR_TERMS_2];
-    far_terms(N.centre_flags.xyz - p0, N.att.x, N.att.y, N.att.z, G);
-    for (uint ch = 0u; ch < 3u; ++ch) {
-        vec4 m0 = N.m2[2u * ch], m1 = N.m2[2u * ch + 1u];
-        float M2[6] = float[6](m0.x, m0.y, m0.z, m0.w, m1.x, m1.y);
-        float C[FAR_TERMS_2] = acc.c[ch];
-        far_group_channel(G, N.abs_w[ch].w, N.s1[ch].xyz, M2, C);
-        acc.c[ch] = C;
-    }
-}
-
-// far_accumulate_group into a blocked sum.
-void far_sum_group(Node N, vec3 p0, inout FarSum s) {
-    far_accumulate_group(N, p0, s.block);
-    s.n += 1u;
-    if (s.n == FAR_BLOCK) far_fold(s);
-}
-
 // Index among K's 15 terms of K_ajkl (symmetric), by how many x (5 nx) and y it holds.
 const uint FAR_KI[25] = uint[25](2u, 8u, 11u, 6u, 1u, 7u, 14u, 13u, 5u, 0u, 10u, 12u, 9u, 0u,
                                  0u, 4u, 3u, 0u, 0u, 0u, 0u, 0u, 0u, 0u, 0u);
@@ -316,23 +297,27 @@ void far_group_channel_3(float K[15], float W, vec3 S1, float M2[6], float M3[10
     for (uint i = 0u; i < 15u; ++i) CK[i] += W * K[i];
 }
 
-// Add node N as a group to third order: its F, J, H into the blocked sum s, its K apart.
-void far_sum_group_3(Node N, vec3 p0, inout FarSum s, inout FarK kacc) {
+// Add node N as a group (eq:far-group) into the blocked sum s, and with `third` to third
+// order (eq:far-group-3): its K terms into kacc.
+void far_sum_group(Node N, vec3 p0, bool third, inout FarSum s, inout FarK kacc) {
     vec3 r0 = N.centre_flags.xyz - p0;
     float G[FAR_TERMS_2], K[15];
     far_terms(r0, N.att.x, N.att.y, N.att.z, G);
-    far_terms_k(r0, N.att.x, N.att.y, N.att.z, K);
+    if (third) far_terms_k(r0, N.att.x, N.att.y, N.att.z, K);
     for (uint ch = 0u; ch < 3u; ++ch) {
         vec4 m0 = N.m2[2u * ch], m1 = N.m2[2u * ch + 1u];
         float M2[6] = float[6](m0.x, m0.y, m0.z, m0.w, m1.x, m1.y);
-        vec4 t0 = N.m3[3u * ch], t1 = N.m3[3u * ch + 1u], t2 = N.m3[3u * ch + 2u];
-        float M3[10] = float[10](t0.x, t0.y, t0.z, t0.w, t1.x, t1.y, t1.z, t1.w, t2.x, t2.y);
         float C[FAR_TERMS_2] = s.block.c[ch];
-        float CK[15] = kacc.c[ch];
         far_group_channel(G, N.abs_w[ch].w, N.s1[ch].xyz, M2, C);
-        far_group_channel_3(K, N.abs_w[ch].w, N.s1[ch].xyz, M2, M3, C, CK);
+        if (third) {
+            vec4 t0 = N.m3[3u * ch], t1 = N.m3[3u * ch + 1u], t2 = N.m3[3u * ch + 2u];
+            float M3[10] = float[10](t0.x, t0.y, t0.z, t0.w, t1.x, t1.y, t1.z, t1.w, t2.x,
+                                     t2.y);
+            float CK[15] = kacc.c[ch];
+            far_group_channel_3(K, N.abs_w[ch].w, N.s1[ch].xyz, M2, M3, C, CK);
+            kacc.c[ch] = CK;
+        }
         s.block.c[ch] = C;
-        kacc.c[ch] = CK;
     }
     s.n += 1u;
     if (s.n == FAR_BLOCK) far_fold(s);

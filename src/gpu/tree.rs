@@ -127,11 +127,13 @@ fn node(
 /// extents computed against the stored axes and centre (in f64, rounded up), so that every
 /// light lies in the box the GPU reads.
 fn oriented_box(points: &[DVec3], frame: DMat3) -> [[f32; 4]; 4] {
-    let n = points.len().max(1) as f64;
-    let mean = points.iter().sum::<DVec3>() / n;
-    let r = frame;
+    let mean = points.iter().sum::<DVec3>() / points.len().max(1) as f64;
     let f32_of = |v: DVec3| DVec3::new(v.x as f32 as f64, v.y as f32 as f64, v.z as f32 as f64);
-    let axes = DMat3::from_cols(f32_of(r.x_axis), f32_of(r.y_axis), f32_of(r.z_axis));
+    let axes = DMat3::from_cols(
+        f32_of(frame.x_axis),
+        f32_of(frame.y_axis),
+        f32_of(frame.z_axis),
+    );
     let inverse = axes.inverse();
     let extent = |o: DVec3| {
         points.iter().fold((DVec3::MAX, DVec3::MIN), |(lo, hi), p| {
@@ -148,12 +150,15 @@ fn oriented_box(points: &[DVec3], frame: DMat3) -> [[f32; 4]; 4] {
         obb[k] = [a.x as f32, a.y as f32, a.z as f32, up(h[k])];
     }
     obb[3] = [o.x as f32, o.y as f32, o.z as f32, 0.0];
-    let sound = inverse.is_finite() && obb.iter().flatten().all(|x| x.is_finite());
-    if !sound || points.is_empty() {
-        // (no box: every light anywhere; the test then reads only the axis-aligned one)
-        return [[1.0, 0.0, 0.0, f32::MAX], [0.0, 1.0, 0.0, f32::MAX], [0.0, 0.0, 1.0, f32::MAX], [0.0; 4]];
+    if inverse.is_finite() && obb.iter().flatten().all(|x| x.is_finite()) {
+        obb
+    } else if frame != DMat3::IDENTITY {
+        // a singular frame: the view's own axes (the axis-aligned box again)
+        oriented_box(points, DMat3::IDENTITY)
+    } else {
+        // non-finite lights: no far node holds one (`far_kind`), so no test reads this
+        [[0.0; 4]; 4]
     }
-    obb
 }
 
 /// The bound of two runs' lights together (every field of [`GpuRun`] bounds every member).
