@@ -137,6 +137,8 @@ layout(push_constant) uniform Push {
 // descent; cull_hierarchy.glsl, the exact walk and the cut taken), then its light tests and
 // record (cull_tests.glsl): one file per concern, in the order each needs the one before.
 // main below is the recipe: per slice, bounds, limit, tests, records, the groups to hand on.
+#include "light_bounds.glsl"
+#include "far_bounds.glsl"
 #include "cull_shared.glsl"
 #include "cull_bounds.glsl"
 #include "cull_far.glsl"
@@ -152,6 +154,9 @@ void main() {
     uvec2 origin = tile * pc.tile_px;
     uint pixels = pc.tile_px * pc.tile_px;
 
+#if PIXEL_CUT && CULL_LEVEL == 2
+    return;   // each pixel walks the hierarchy itself (pixel_cut.glsl): no tile records
+#endif
     start_tile(tid);
     g_loops = 0u;
 #if LIGHT_TREE && CULL_LEVEL == 1

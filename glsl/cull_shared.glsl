@@ -1,6 +1,7 @@
-// cull_shared.glsl: cull.comp's constants, its workgroup's shared memory, and the Bounds of a
-// tile (or slice) every test reads. Needs the push constants `pc`, WG, SLICES, CULL_LEVEL,
-// FAR_FIELD, LIGHT_TREE, KEEP_WORDS, TREE_WAVE, TREE_NEAR and FAR_TERMS.
+// cull_shared.glsl: cull.comp's constants and its workgroup's shared memory (the Bounds of a
+// tile, or slice, every test reads are light_bounds.glsl's). Needs the push constants `pc`,
+// WG, SLICES, CULL_LEVEL, FAR_FIELD, LIGHT_TREE, KEEP_WORDS, TREE_WAVE, TREE_NEAR and
+// FAR_TERMS.
 
 #ifndef CULL_SHARED_GLSL
 #define CULL_SHARED_GLSL
@@ -28,15 +29,6 @@ const float LEVEL1_SHARE = 0.125;
 const float LEVEL1_SHARE = 0.5;
 #endif
 
-// Lab-only sabotage (Knobs::lab, tests/sabotage.rs): factors below 1 on the far field's
-// remainders and on the specular bound make the certificate unsound on purpose, to show that
-// `check` catches it. Every real frame leaves them undefined: 1.
-#ifndef SABOTAGE_REMAINDER
-#define SABOTAGE_REMAINDER 1.0
-#endif
-#ifndef SABOTAGE_SPECULAR
-#define SABOTAGE_SPECULAR 1.0
-#endif
 
 // The driver's loop limit (LOOP_LIMIT, set by the host: plan/defines.rs, loop_limit).
 // llvmpipe gives each SIMD vector of invocations 65,535 loop passes in all: gallivm keeps one
@@ -161,21 +153,5 @@ bool walk_within() {
 }
 shared float s_tree_far[3u * FAR_TERMS];
 #endif
-
-struct Bounds {
-    vec3 bmin, bmax, nmin, nmax, ka, kd, ks;
-    vec3 ka_min, kd_min;    // the dimmest material's (for lower bounds)
-    float nd, dm;           // far field: largest |n . (p - c)| and |p - c| over the pixels
-    float shininess;        // the smallest of the tile's materials
-    // Far field: a light whose second-order cost is below this stays at second order
-    // (far_remainder): an eighth of the tile's limit over its candidates.
-    float cubic_below;
-    // Cones for the specular bound: the points' bounding sphere (centre c, radius rb), the
-    // directions to the viewer (axis v0, half-angle thv) and the normals (n0, thn).
-    vec3 c, v0, n0;
-    float rb, thv, thn;
-};
-
-const float PI = 3.14159265;
 
 #endif

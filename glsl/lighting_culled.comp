@@ -108,7 +108,21 @@ layout(push_constant) uniform Push {
     uint parent_ratio;  // level-2 tiles per level-1 side
     uint parent_tiles_x;
     uint tiles_total;   // level-2 tiles, the stride of the per-group tile lists
+    float limit;        // PIXEL_CUT: each pixel's budget
+    uint roots_first;   // PIXEL_CUT: the hierarchy's first root node, and its roots
+    uint roots_count;
 } pc;
+
+#if PIXEL_CUT
+#extension GL_KHR_shader_subgroup_vote : require
+// The per-pixel cut (pixel_cut.glsl) reads the light hierarchy and every light (a storage
+// buffer: the lights a walk reaches are not in one window), not the tiles' lists.
+layout(set = 0, binding = 33, std430) readonly buffer Tree { Node nodes[]; };
+layout(set = 0, binding = 34, std430) readonly buffer AllLights { Light all_lights[]; };
+#include "light_bounds.glsl"
+#include "far_bounds.glsl"
+#include "pixel_cut.glsl"
+#endif
 
 #if TILE != CULL_TILE
 #error "the culled lighting runs one workgroup per culling tile"
@@ -205,6 +219,23 @@ void main() {
         sum = pc.first == 1u ? acc3(m.ka.rgb) * acc3(frame.ambient.rgb)  // ambient, folded
                              : acc3(imageLoad(out_hdr, px).rgb);         // earlier dispatches
     }
+#if PIXEL_CUT
+    // Every light through this pixel's own cut of the hierarchy, in the first dispatch (the
+    // culling pass lists no tile for a later one).
+    if (!inside) return;
+    if (!lit) {
+        vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
+        imageStore(out_hdr, px, output_value(c));
+        imageStore(bound_image, px, vec4(0.0));
+        return;
+    }
+    vec3 certified;
+    uint lights, groups;
+    pixel_cut(p, n, v, m, pc.limit, sum, certified, lights, groups);
+    imageStore(bound_image, px, vec4(certified, float(lights + groups)));
+    imageStore(out_hdr, px, output_value(sum));
+    return;
+#endif
     uint evaluated = 0u;
     bool touched = false;   // some light of this pixel's list lies in this dispatch's windows
     for (uint s = 0u; s < SLICES; ++s) {

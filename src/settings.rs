@@ -379,6 +379,10 @@ pub struct Knobs {
     /// (docs/many-lights.md, "Light hierarchy"); false (the default): every light is tested
     /// one by one.
     pub light_tree: bool,
+    /// With the light hierarchy and a certified absolute budget (`light_error`, f32): each
+    /// pixel walks the hierarchy itself instead of its tile's cut, taking far nodes as groups
+    /// at its own point and certifying its own bound (docs/many-lights.md, "Per-pixel cut").
+    pub pixel_cut: bool,
     /// Where the brute-force lighting reads its lights from.
     pub light_buffer: LightBuffer,
     /// Lab only, never set by a scene: conditions tests force on the culling shaders.
@@ -432,6 +436,7 @@ impl Default for Knobs {
             tile: DEFAULT_TILE,
             far_field: true,
             light_tree: false,
+            pixel_cut: false,
             light_buffer: LightBuffer::Auto,
             #[cfg(feature = "lab")]
             lab: LabHooks::default(),
@@ -580,7 +585,7 @@ fn rgb(v: &toml::Value) -> std::result::Result<DVec3, String> {
 }
 
 /// Every accuracy/speed knob, in the order `sweep` reports them.
-pub static KNOBS: [Setting; 13] = [
+pub static KNOBS: [Setting; 14] = [
     Setting {
         name: "culling",
         values: "auto, none, tiled, clustered",
@@ -742,6 +747,17 @@ pub static KNOBS: [Setting; 13] = [
             Ok(())
         },
         get: |s| s.knobs.light_tree.to_string(),
+    },
+    Setting {
+        name: "pixel_cut",
+        values: "true, false",
+        trades: "with light_tree and a light_error budget, each pixel walks the light hierarchy itself (far nodes as groups at its own point, its own certified bound) instead of its tile's cut",
+        sweep: &["false", "true"],
+        set: |s, v| {
+            s.knobs.pixel_cut = boolean(v)?;
+            Ok(())
+        },
+        get: |s| s.knobs.pixel_cut.to_string(),
     },
     Setting {
         name: "light_buffer",

@@ -13,7 +13,7 @@ fn read(rel: &str) -> String {
 }
 
 /// (file, marker, text the marked line must still compute).
-const EQUATIONS: [(&str, &str, &str); 38] = [
+const EQUATIONS: [(&str, &str, &str); 40] = [
     (
         "glsl/lighting.glsl",
         "ambient-light",
@@ -118,6 +118,12 @@ const EQUATIONS: [(&str, &str, &str); 38] = [
         "far-group-remainder-3",
         "float q3 = ne * rho1 * C;",
     ),
+    (
+        "glsl/pixel_cut.glsl",
+        "pixel-group",
+        "float f = h * (N.abs_w[ch].w * nr + dot(n, S1))",
+    ),
+    ("glsl/pixel_cut.glsl", "pixel-group-remainder", "k2 *= ns;"),
     ("src/lighting.rs", "spot-cone", "axis.dot(-l)"),
     ("src/lighting.rs", "directional", "l: -*direction"),
     ("src/lighting.rs", "lambert-cos", "n.dot(l)"),

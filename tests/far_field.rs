@@ -448,19 +448,10 @@ fn a_cut_too_large_for_the_workgroup_falls_back_soundly() {
 /// budget_loops).
 const LIMIT_LEVEL2_CUT: u32 = 6_144 + 120;
 
-/// The layouts a far field gets wrong first, through the hierarchy and its third-order groups,
-/// seen at a grazing angle (docs/many-lights.md, "Light hierarchy"): a tight clump of lights
-/// touching the floor, a sheet of lights straddling a wall's plane (half of them behind it:
-/// tiles whose horizon cuts a node), a wall meeting the floor, clouds of three attenuations
-/// (nodes that mix them may not join as groups), a dense cloud over the floor, a tight clump
-/// a little over it and a cloud high over the room (groups near and far). Under a
-/// budget, Phong and Blinn-Phong: check passes with no violation and every bound within the
-/// budget, and the frames took whole nodes, third order among them.
-#[test]
-fn adversarial_layouts_keep_the_bound_through_the_hierarchy() {
-    let _one = one_at_a_time();
-    let ctx = ctx();
-    let eps = 1.0 / 256.0;
+/// The adversarial layouts' scene body: clumps touching the floor, a sheet straddling the
+/// wall's plane, mixed attenuations, a dense cloud, a tight clump a little over the floor and
+/// a cloud high over the room, with a floor and a wall.
+fn adversarial_body() -> String {
     let cloud = |count: u32, seed: u32, lo: [f64; 3], hi: [f64; 3], att: &str| {
         format!(
             "[[light_cloud]]\ncount = {count}\nseed = {seed}\nbounds_min = {lo:?}\n\
@@ -468,7 +459,7 @@ fn adversarial_layouts_keep_the_bound_through_the_hierarchy() {
              attenuation = {att}\n\n"
         )
     };
-    let body = [
+    [
         // touching the floor: a clump 0.005 to 0.05 over it
         cloud(256, 1, [0.5, 0.005, 0.2], [1.1, 0.05, 0.8], "[1, 0, 1]"),
         // straddling the wall's plane (z = -1.5): half behind it
@@ -502,7 +493,23 @@ material = "a"
 rotate_deg = [90, 0, 0]
 translate = [0, 1.5, -1.5]
 scale = 3
-"#;
+"#
+}
+
+/// The layouts a far field gets wrong first, through the hierarchy and its third-order groups,
+/// seen at a grazing angle (docs/many-lights.md, "Light hierarchy"): a tight clump of lights
+/// touching the floor, a sheet of lights straddling a wall's plane (half of them behind it:
+/// tiles whose horizon cuts a node), a wall meeting the floor, clouds of three attenuations
+/// (nodes that mix them may not join as groups), a dense cloud over the floor, a tight clump
+/// a little over it and a cloud high over the room (groups near and far). Under a
+/// budget, Phong and Blinn-Phong: check passes with no violation and every bound within the
+/// budget, and the frames took whole nodes, third order among them.
+#[test]
+fn adversarial_layouts_keep_the_bound_through_the_hierarchy() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let body = adversarial_body();
     let mut checker = Checker::default();
     for specular in [
         deferred_phong::scene::SpecularModel::Phong,
@@ -527,5 +534,71 @@ scale = 3
         assert!(tree.far_nodes_per_tile_mean > 0.0, "{tree:?}");
         assert!(tree.far_nodes_third_order_per_tile_mean > 0.0, "{tree:?}");
     }
+    assert_clean(ctx);
+}
+
+/// The per-pixel cut (`pixel_cut`: each pixel walks the hierarchy itself, glsl/pixel_cut.glsl)
+/// on the adversarial layouts, grazing, Phong and Blinn-Phong: check passes with no violation
+/// and every bound within the budget (there, every light is near some pixel: the cut leaves
+/// out few, measured 3,303 of 3,392 lights per pixel evaluated). Then a diffuse cloud far over
+/// a floor, where groups must go whole: fewer than half the lights (plus groups) per pixel
+/// (measured 477 of 2,048, error 7.5e-6 against a bound of 3.9e-3; with a specular part the
+/// lobe's nodes must open, 1,869: there is no specular expansion).
+#[test]
+fn the_per_pixel_cut_keeps_its_bound_on_adversarial_layouts() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let body = adversarial_body();
+    let mut checker = Checker::default();
+    let knobs = "far_field = true\nlight_tree = true\npixel_cut = true";
+    for specular in [
+        deferred_phong::scene::SpecularModel::Phong,
+        deferred_phong::scene::SpecularModel::Blinn,
+    ] {
+        let mut s = scene(knobs, &body);
+        s.render.culling = Culling::Tiled;
+        s.render.light_budget = LightBudget::Error(eps);
+        s.render.specular = specular;
+        s.render.width = 48;
+        s.render.height = 30;
+        s.camera.position = glam::DVec3::new(0.4, 0.35, 2.8);
+        s.camera.target = glam::DVec3::new(0.0, 0.3, -1.5);
+        let r = checked(&mut checker, &ctx, &s);
+        println!("{specular:?}: {}", r.to_json());
+        keeps_budget(&r, eps, &format!("per-pixel cut, {specular:?}"));
+    }
+    let far = r#"
+[[light_cloud]]
+count = 2048
+seed = 9
+bounds_min = [-3.0, 10.0, -3.0]
+bounds_max = [3.0, 12.0, 3.0]
+ambient = [0, 0]
+diffuse = [0.02, 0.1]
+specular = [0, 0]
+attenuation = [1, 0, 1]
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 3
+"#;
+    let mut s = scene(knobs, far);
+    s.render.culling = Culling::Tiled;
+    s.render.light_budget = LightBudget::Error(eps);
+    s.render.width = 24;
+    s.render.height = 24;
+    s.camera.position = glam::DVec3::new(0.0, 4.0, 0.0);
+    s.camera.target = glam::DVec3::ZERO;
+    s.camera.up = glam::DVec3::new(0.0, 0.0, -1.0);
+    let r = checked(&mut checker, &ctx, &s);
+    println!("far cloud: {}", r.to_json());
+    keeps_budget(&r, eps, "per-pixel cut, far cloud");
+    assert!(
+        r.culling.lights_per_pixel_mean < 0.5 * 2048.0,
+        "the per-pixel cut took no far group: {}",
+        r.to_json()
+    );
     assert_clean(ctx);
 }

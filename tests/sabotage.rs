@@ -156,6 +156,50 @@ fn shrunk_far_field_remainders_are_caught() {
     assert_clean(ctx);
 }
 
+/// The per-pixel cut's group remainders (eq:pixel-group-remainder) shrunk: pixels take nearer
+/// groups than they may, and check fails with violations; sound, the same frame passes.
+/// Measured here: 100x, no violation (error 2.5e-4); 1000x, 2 violations (error 2.7e-3
+/// against a bound of 3.9e-3); 10000x, 757: the per-pixel remainder's slack on this floor is
+/// between 100x and 1000x (docs/many-lights.md, "Per-pixel cut"). The test holds 10000x.
+#[test]
+fn shrunk_per_pixel_remainders_are_caught() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let mut checker = Checker::default();
+    let mut s = far_floor(FAR_LIGHTS, eps);
+    s.render.knobs.light_tree = true;
+    s.render.knobs.pixel_cut = true;
+    s.render.width = 32;
+    s.render.height = 32;
+    let sound = checked(&mut checker, &ctx, &s);
+    println!("sound: {}", sound.to_json());
+    assert!(sound.pass, "{}", sound.to_json());
+    assert_eq!(sound.culling.bound_violations, 0, "{}", sound.to_json());
+    for divisor in [100u32, 1000, 10000] {
+        s.render.knobs.lab = LabHooks {
+            remainder_divisor: divisor,
+            ..LabHooks::default()
+        };
+        let bad = checked(&mut checker, &ctx, &s);
+        println!(
+            "remainders / {divisor}: violations {}, error {} against bound {}, lights {}",
+            bad.culling.bound_violations,
+            bad.end_to_end.max_abs_error,
+            bad.culling.bound_max,
+            bad.culling.lights_per_pixel_mean
+        );
+        if divisor == 10000 {
+            assert!(
+                !bad.pass && bad.culling.bound_violations > 0,
+                "per-pixel remainders shrunk {divisor}x passed: {}",
+                bad.to_json()
+            );
+        }
+    }
+    assert_clean(ctx);
+}
+
 /// 200 lights, 0.6 to 1.2 over the floor, a tenth to three tenths bright: most of a tile's
 /// lights go into its far field.
 const FAR_LIGHTS: u32 = 200;

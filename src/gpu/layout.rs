@@ -632,8 +632,14 @@ pub struct LightingPush {
     pub parent_tiles_x: u32,
     /// Culled path: level-2 tiles (the stride of the per-group tile lists).
     pub tiles_total: u32,
+    /// The per-pixel cut (`pixel_cut`): each pixel's budget, and the hierarchy's first root
+    /// node and roots.
+    pub limit: f32,
+    pub roots_first: u32,
+    pub roots_count: u32,
+    pub pad: u32,
 }
-const _: () = assert!(size_of::<LightingPush>() == 32);
+const _: () = assert!(size_of::<LightingPush>() == 48);
 
 /// The most light groups (of `LIGHT_WINDOWS` batches) culling hands out work for (cull.comp's
 /// MAX_GROUPS): 2^20 lights need 129 with 682-light batches.

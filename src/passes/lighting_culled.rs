@@ -20,7 +20,7 @@ use crate::vk::{Access, Buffer, Context, Use};
 /// The culled pass's set, in the order its descriptors are written: the brute-force nine
 /// (binding 6, `LightBatch`, is window 0), windows 1-11 (every window is written, so every
 /// dynamic offset is valid), the culling pass's outputs, the f64 scene, the evaluated sum.
-pub const BINDINGS: [Binding; 32] = [
+pub const BINDINGS: [Binding; 34] = [
     Binding::image(0, "g_position"),
     Binding::image(1, "g_normal"),
     Binding::image(2, "g_ids"),
@@ -53,6 +53,8 @@ pub const BINDINGS: [Binding; 32] = [
     Binding::storage(28, "Lights64"),
     Binding::storage(29, "Materials64"),
     Binding::storage(32, "Evaluated"), // lights the lit pixels evaluated (auto's memory)
+    Binding::storage(33, "Tree"),      // the light hierarchy (the per-pixel cut)
+    Binding::storage(34, "AllLights"), // every light, for the per-pixel cut's walk
 ];
 const _: () = assert!(LIGHT_WINDOWS == 12, "BINDINGS lists windows 1-11");
 
@@ -142,6 +144,10 @@ fn dispatches(io: &FrameIo<'_>, plan: &CullPlan, cull: &CullBuffers) -> Result<V
                 parent_ratio: plan.tile_px.0 / plan.tile_px.1,
                 parent_tiles_x: plan.level1.0,
                 tiles_total: plan.tiles(),
+                limit: plan.limit,
+                roots_first: io.scene.culling.tree_roots.0,
+                roots_count: io.scene.culling.tree_roots.1,
+                pad: 0,
             },
             indirect: (k > 0).then_some((work.handle, 16 * k as u64)),
         })
@@ -196,6 +202,8 @@ impl Pass for CulledLightingPass {
             }),
         );
         d.push(("Evaluated", whole(evaluated.handle)));
+        d.push(("Tree", whole(io.scene.culling.light_tree.handle())));
+        d.push(("AllLights", whole(io.scene.lights.handle())));
         self.layout.write(ctx, &d)
     }
 
@@ -219,6 +227,8 @@ impl Pass for CulledLightingPass {
             // Zeroed by `record` before the first dispatch adds to it.
             u.push(Use::buffer(e.handle, Access::TransferWrite));
         }
+        let read = Access::ComputeShaderRead;
+        u.push(Use::buffer(io.scene.culling.light_tree.handle(), read));
         u.push(Use::image(&t.cluster.r(), Access::ComputeShaderRead));
         u.push(Use::image(&t.bound.r(), Access::ComputeShaderWrite));
         if io.frame.knobs.precision == Precision::F64 {

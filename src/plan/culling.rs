@@ -177,6 +177,19 @@ pub fn light_tree(frame: &Frame) -> bool {
     frame.knobs.light_tree && frame.knobs.precision != crate::settings::Precision::F64
 }
 
+/// Whether each pixel walks the light hierarchy itself (the `pixel_cut` knob; glsl/pixel_cut.glsl):
+/// with [`light_tree`] and the far field, an absolute certified budget (`light_error`; a
+/// relative one needs the tiles' lower bounds) and f32 lighting (the walk's light evaluations
+/// are f32). The culling pass then writes no tile records, and the culled lighting's first
+/// dispatch does everything.
+pub fn pixel_cut(frame: &Frame) -> bool {
+    frame.knobs.pixel_cut
+        && light_tree(frame)
+        && far_field(frame)
+        && frame.knobs.precision == crate::settings::Precision::F32
+        && matches!(frame.light_budget, LightBudget::Error(e) if e > 0.0)
+}
+
 /// The culling `frame` gets: `None` to light every pixel with every light.
 pub fn cull_plan(frame: &Frame) -> Option<CullPlan> {
     let culling = match frame.culling {

@@ -76,6 +76,15 @@ pub fn shader_defines(
         "LIGHT_TREE".into(),
         flag(slices.is_some() && super::culling::light_tree(frame)),
     ));
+    // The hierarchy's children per node (the per-pixel cut's unrolled loops).
+    d.push((
+        "TREE_BRANCH".into(),
+        format!("{}u", crate::gpu::tree::BRANCH),
+    ));
+    d.push((
+        "PIXEL_CUT".into(),
+        flag(slices == Some(1) && super::culling::pixel_cut(frame)),
+    ));
     d.push(("SLICES".into(), slices.unwrap_or(1).to_string()));
     d.push(("LIGHT_WINDOWS".into(), LIGHT_WINDOWS.to_string()));
     d

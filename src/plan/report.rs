@@ -93,11 +93,12 @@ pub fn shader_variants(ctx: &crate::vk::Context, frame: &Frame, plan: &Plan) -> 
 /// Defines only the culling pass and the culled lighting read: the G-buffer shaders and the
 /// brute-force lighting do not get them, so toggling culling (or a culling knob) recompiles
 /// neither (`shader_defines` makes the full list).
-const CULL_ONLY: [&str; 6] = [
+const CULL_ONLY: [&str; 7] = [
     "CULL_TILE",
     "CULLING",
     "FAR_FIELD",
     "LIGHT_TREE",
+    "PIXEL_CUT",
     "SLICES",
     "LIGHT_WINDOWS",
 ];
@@ -161,6 +162,11 @@ pub fn variants(
         if shader == Shader::Lighting && batches.storage {
             // The brute-force pass reads every light from one storage buffer (plan::batches).
             d.push(("LIGHTS_STORAGE".into(), "1".into()));
+        }
+        // The per-pixel cut bounds what it leaves out in the lighting pass itself.
+        #[cfg(feature = "lab")]
+        if cull.is_some() && crate::plan::culling::pixel_cut(frame) {
+            d.extend(frame.knobs.lab.defines());
         }
         v.push(variant(shader, d));
     }

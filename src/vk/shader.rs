@@ -17,6 +17,12 @@ pub const SOURCES: &[(&str, &str)] = &[
     ("gbuffer.glsl", include_str!("../../glsl/gbuffer.glsl")),
     ("surface64.glsl", include_str!("../../glsl/surface64.glsl")),
     ("far_field.glsl", include_str!("../../glsl/far_field.glsl")),
+    ("far_bounds.glsl", include_str!("../../glsl/far_bounds.glsl")),
+    (
+        "light_bounds.glsl",
+        include_str!("../../glsl/light_bounds.glsl"),
+    ),
+    ("pixel_cut.glsl", include_str!("../../glsl/pixel_cut.glsl")),
     (
         "cull_records.glsl",
         include_str!("../../glsl/cull_records.glsl"),
