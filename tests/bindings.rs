@@ -62,13 +62,19 @@ fn reflect(spirv: Vec<u32>) -> BTreeMap<u32, (vk::DescriptorType, String)> {
 }
 
 /// Every shader the plan compiles for the built-in scene under each of `settings`, with its
-/// defines (brute force and culled, f32, f16 and f64, far field and light tree).
+/// defines (brute force and culled, f32, f16 and f64, far field, light tree, per-pixel cut).
 fn all_variants() -> Vec<(Shader, Vec<u32>)> {
-    let settings: [&[&str]; 7] = [
+    let settings: [&[&str]; 8] = [
         &[],
         &["precision=f64"],
         &["precision=f16"],
         &["culling=tiled", "light_error=0.001", "light_tree=true"],
+        &[
+            "culling=tiled",
+            "light_error=0.001",
+            "light_tree=true",
+            "pixel_cut=true",
+        ],
         &["culling=clustered", "precision=f64"],
         &["culling=tiled", "far_field=false", "light_cutoff=0.01"],
         &["light_buffer=storage"],
