@@ -432,10 +432,10 @@ fn bench_many_lights_prints_one_line_per_configuration() {
         .output()
         .unwrap();
     let lines = json_lines(&run);
-    // point: 7 configurations per count (cutoff tiled, clustered and through the light tree,
-    // error with and without the far field and with the light tree, relative); spot: 1;
-    // range: 3 (exact, tiled, clustered and through the light tree)
-    assert_eq!(lines.len(), 22, "{lines:?}");
+    // point: 8 configurations per count (cutoff tiled, clustered and through the light tree,
+    // error with and without the far field, with the light tree and with its per-pixel cut,
+    // relative); spot: 1; range: 3 (exact, tiled, clustered and through the light tree)
+    assert_eq!(lines.len(), 24, "{lines:?}");
     for l in &lines {
         for k in [
             "lights",
@@ -457,6 +457,7 @@ fn bench_many_lights_prints_one_line_per_configuration() {
             "far_field",
             "light_error_relative",
             "light_tree",
+            "pixel_cut",
             "tree_ms",
             "far_nodes_per_tile_mean",
             "tree_fallback_tiles",

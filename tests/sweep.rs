@@ -97,6 +97,7 @@ fn every_knob_value_reaches_the_shaders() {
                 | "light_error_relative"
                 | "far_field"
                 | "light_tree"
+                | "pixel_cut"
         )
     }) {
         for v in k.sweep {
@@ -121,11 +122,17 @@ fn every_knob_value_reaches_the_shaders() {
         spirv_of(&budget),
         "far_field=false compiles to the default's SPIR-V"
     );
-    // and so is light_tree, with the far field
+    // and so is light_tree, with the far field, and pixel_cut, with the light tree
+    let tree = set(&budget, &["light_tree=true"]);
     assert_ne!(
-        spirv_of(&set(&budget, &["light_tree=true"])),
+        spirv_of(&tree),
         spirv_of(&budget),
         "light_tree=true compiles to the default's SPIR-V"
+    );
+    assert_ne!(
+        spirv_of(&set(&tree, &["pixel_cut=true"])),
+        spirv_of(&tree),
+        "pixel_cut=true compiles to the light tree's SPIR-V"
     );
 }
 

@@ -57,6 +57,9 @@ pub struct ManyLightsCase {
     /// size of a light cut (mean over the records that took one: nodes left out whole, leaves
     /// opened, whose 32 lights each were tested one by one).
     pub light_tree: bool,
+    /// Each pixel walked the hierarchy itself (`pixel_cut`; docs/many-lights.md, "Per-pixel
+    /// cut"): no tile cut, and `light_tree`'s cut sizes are 0.
+    pub pixel_cut: bool,
     pub tree_ms: Option<f64>,
     pub far_nodes_per_tile_mean: Option<f64>,
     pub tree_fallback_tiles: Option<u64>,
@@ -164,39 +167,55 @@ scale = 0.8
     parse_scene(&text, "many-lights bench scene", Path::new("."))
 }
 
-/// The configurations measured per light count and variant: culling, budget, far field.
-fn configurations(variant: &str) -> Vec<(Culling, LightBudget, bool, bool)> {
+/// The configurations measured per light count and variant: culling, budget, far field,
+/// light tree, per-pixel cut.
+fn configurations(variant: &str) -> Vec<(Culling, LightBudget, bool, bool, bool)> {
     let tau = 1.0 / 256.0;
     match variant {
-        "spot" => return vec![(Culling::Tiled, LightBudget::Error(0.0), true, false)],
+        "spot" => return vec![(Culling::Tiled, LightBudget::Error(0.0), true, false, false)],
         // exact: every light beyond its range is exactly 0 (through the light hierarchy:
         // whole nodes beyond their range go at once)
         "range" => {
             return vec![
-                (Culling::Tiled, LightBudget::Error(0.0), true, false),
-                (Culling::Clustered, LightBudget::Error(0.0), true, false),
-                (Culling::Tiled, LightBudget::Error(0.0), true, true),
+                (Culling::Tiled, LightBudget::Error(0.0), true, false, false),
+                (
+                    Culling::Clustered,
+                    LightBudget::Error(0.0),
+                    true,
+                    false,
+                    false,
+                ),
+                (Culling::Tiled, LightBudget::Error(0.0), true, true, false),
             ]
         }
         _ => {}
     }
     let mut c = vec![
-        (Culling::Tiled, LightBudget::Cutoff(tau), true, false),
-        (Culling::Clustered, LightBudget::Cutoff(tau), true, false),
-        (Culling::Tiled, LightBudget::Cutoff(tau), true, true),
+        (Culling::Tiled, LightBudget::Cutoff(tau), true, false, false),
+        (
+            Culling::Clustered,
+            LightBudget::Cutoff(tau),
+            true,
+            false,
+            false,
+        ),
+        (Culling::Tiled, LightBudget::Cutoff(tau), true, true, false),
     ];
     // Every rule at every count (issue 31: the table shows error against run time for each),
     // brute force extrapolated past `--brute-max-evals`: a certified budget with the far field
     // and without (dropping alone keeps nearly every light of this family), the light
-    // hierarchy against the flat far field (the `light_tree` knob), and lightcuts' 2% (Weber's
-    // law), certified, with the absolute 1/256 as its floor.
-    c.push((Culling::Tiled, LightBudget::Error(tau), true, false));
-    c.push((Culling::Tiled, LightBudget::Error(tau), false, false));
-    c.push((Culling::Tiled, LightBudget::Error(tau), true, true));
+    // hierarchy against the flat far field (the `light_tree` knob), its cut per pixel instead
+    // of per tile (`pixel_cut`), and lightcuts' 2% (Weber's law), certified, with the
+    // absolute 1/256 as its floor.
+    c.push((Culling::Tiled, LightBudget::Error(tau), true, false, false));
+    c.push((Culling::Tiled, LightBudget::Error(tau), false, false, false));
+    c.push((Culling::Tiled, LightBudget::Error(tau), true, true, false));
+    c.push((Culling::Tiled, LightBudget::Error(tau), true, true, true));
     c.push((
         Culling::Tiled,
         LightBudget::Relative(tau, 0.02),
         true,
+        false,
         false,
     ));
     c
@@ -359,12 +378,13 @@ pub fn run(
                     rate = Some(ms / evals(&out) as f64);
                     brute_ms = Some(ms);
                 }
-                for (culling, budget, far_field, tree) in configurations(variant) {
+                for (culling, budget, far_field, tree, pixel) in configurations(variant) {
                     let mut s = base.clone();
                     s.render.culling = culling;
                     s.render.light_budget = budget;
                     s.render.knobs.far_field = far_field;
                     s.render.knobs.light_tree = tree;
+                    s.render.knobs.pixel_cut = pixel;
                     if n == counts[0] {
                         warm_up(ctx, &mut r, &s)?;
                     }
@@ -390,6 +410,7 @@ pub fn run(
                         light_cutoff,
                         far_field: far_field && crate::plan::culling::far_field(&frame),
                         light_tree: out.report.tree.is_some(),
+                        pixel_cut: crate::plan::culling::pixel_cut(&frame),
                         tree_ms: out.report.tree.map(|t| t.tree_ms),
                         far_nodes_per_tile_mean: out.report.tree.map(|t| t.far_nodes_per_tile_mean),
                         tree_fallback_tiles: out.report.tree.map(|t| t.fallback_tiles),
@@ -436,6 +457,7 @@ pub fn table(cases: &[ManyLightsCase]) -> String {
     for c in cases {
         let budget = match (c.light_error, c.light_error_relative, c.light_cutoff) {
             (Some(e), Some(r), _) => format!("light_error {e}, relative {r}"),
+            (Some(e), None, _) if c.pixel_cut => format!("light_error {e}, per-pixel cut"),
             (Some(e), None, _) if c.light_tree => format!("light_error {e}, light tree"),
             (Some(e), None, _) if c.far_field => format!("light_error {e}"),
             (Some(e), None, _) if e > 0.0 => format!("light_error {e}, no far field"),
