@@ -45,6 +45,20 @@ const float PIXEL_PIECE_RATIO = 1.3;
 // CPU_LOOP_LIMIT), less a margin for the shader's other loops. What is still on the stack
 // then is dropped with its bound (sound, and it shows in the bound). Harmless elsewhere.
 const uint PIXEL_PASSES = 62000u;
+// What one look may pass through besides the walk's own loop, where the driver does not unroll
+// a loop (a large body is not unrolled, and counts; at 100,000 lights an uncounted look ran
+// the walk past the limit, its lights silently unevaluated: 83 pixels past their bound): the
+// children's (TREE_BRANCH + 1), the remainder's pieces (PIXEL_PIECES + 1), its channels and the
+// value's (3 + 1 each), the boxes' axes (2 x (3 + 1)), and with `pow = "squaring"` (POW_MODE 1)
+// each power's squarings (33) in every child's specular bound; a leaf adds its lights' loop
+// (RUN + 1) and their powers.
+#if POW_MODE == 1
+const uint PIXEL_POW = 34u;
+#else
+const uint PIXEL_POW = 0u;
+#endif
+const uint PIXEL_LOOK = 1u + (TREE_BRANCH + 1u) * (1u + PIXEL_POW) + (PIXEL_PIECES + 1u) + 16u;
+const uint PIXEL_LEAF_PASSES = (RUN + 1u) + RUN * 2u * PIXEL_POW;
 // What the walk does with the node it looks at.
 const uint PIXEL_OPEN = 0u;    // its children go on the stack
 const uint PIXEL_DROP = 1u;    // left out, at the midpoint of [0, U]
@@ -263,8 +277,8 @@ void pixel_cut(vec3 p, vec3 n, vec3 v, Material m, float budget, inout vec3 sum,
     // `passes`: the loop passes this invocation's vector has run (every lane of it counts the
     // same: a leaf's loop runs once for the vector where any lane opens a leaf).
     uint passes = 0u;
-    while (top > 0u && passes + RUN + 3u <= PIXEL_PASSES) {
-        passes += 1u;
+    while (top > 0u && passes + PIXEL_LOOK + PIXEL_LEAF_PASSES <= PIXEL_PASSES) {
+        passes += PIXEL_LOOK;
         PixelEntry e = stack[--top];
         float u = max3(e.drop);
         float share = pending > 0.0 ? min(e.w / pending, 1.0) : 0.0;
@@ -284,7 +298,7 @@ void pixel_cut(vec3 p, vec3 n, vec3 v, Material m, float budget, inout vec3 sum,
             if (max3(cost) <= allow) action = PIXEL_GROUP;
         }
         if (action == PIXEL_OPEN && N.links.y == 0u) action = PIXEL_LEAF;
-        if (subgroupAny(action == PIXEL_LEAF)) passes += RUN + 1u;
+        if (subgroupAny(action == PIXEL_LEAF)) passes += PIXEL_LEAF_PASSES;
         if (action == PIXEL_DROP) {   // at its midpoint
             sum += e.drop;
             bound += e.drop;
