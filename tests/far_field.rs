@@ -602,3 +602,37 @@ scale = 3
     );
     assert_clean(ctx);
 }
+
+/// A per-pixel walk that runs out of llvmpipe's loop passes stays certified: 100,000 lights of
+/// the bench's down scene, whose walks need more than the driver's 65,535 passes at many
+/// pixels. What is left on the stack then goes with its bound (so the bound may pass the
+/// budget), and no pixel errs past it. Counting one pass a look (before `PIXEL_LOOK` charged
+/// the loops the driver does not unroll) this frame had 327 pixels past their bound.
+#[test]
+fn a_per_pixel_walk_past_the_loop_limit_stays_certified() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/benches/scenes/many-lights-down-100k.toml"
+    ))
+    .unwrap();
+    let mut s =
+        deferred_phong::scene::parse_scene(&text, "down 100k", std::path::Path::new(".")).unwrap();
+    s.render.width = 24;
+    s.render.height = 14;
+    for a in [
+        "light_error=1/256",
+        "specular=phong",
+        "light_tree=true",
+        "pixel_cut=true",
+    ] {
+        deferred_phong::settings::apply(&mut s.render, a).unwrap();
+    }
+    let mut checker = Checker::default();
+    let r = checked(&mut checker, &ctx, &s);
+    println!("{}", r.to_json());
+    assert!(r.pass, "{}", r.to_json());
+    assert_eq!(r.culling.bound_violations, 0, "{}", r.to_json());
+    assert_clean(ctx);
+}
