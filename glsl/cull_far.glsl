@@ -177,32 +177,14 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
     float slack_c = box_slack(t.c, t.c, t);
     float nd = t.nd * (1.0 + 1e-5) + 2.0 * slack_c;
     // n . (y - c) over the boxes of normals and of the node's lights (interval products)
-    vec3 vlo = lo - t.c, vhi = hi - t.c;
-    vec3 m0 = min(min(t.nmin * vlo, t.nmin * vhi), min(t.nmax * vlo, t.nmax * vhi));
-    vec3 m1 = max(max(t.nmin * vlo, t.nmin * vhi), max(t.nmax * vlo, t.nmax * vhi));
-    float ilo = m0.x + m0.y + m0.z, ihi = m1.x + m1.y + m1.z;
-    float vmag = length(max(abs(vlo), abs(vhi)));
-    // The same over the node's oriented box, where tighter: a slab of lights over a floor
-    // seen at an angle has a view-space box that reaches through the floor, and without it
-    // the far field could take almost no leaf of the bench's plane (docs/many-lights.md).
-    float olo, ohi, omag;
-    obb_dot(N, t.c, t, olo, ohi, omag);
-    ilo = max(ilo, olo);
-    ihi = min(ihi, ohi);
-    vmag = max(vmag, omag);
+    float ilo, ihi, vmag;
+    node_dot(N, t.c, t, ilo, ihi, vmag);
     float margin = 1e-4 * (vmag + nd) + 2.0 * slack;
     if (!(ilo - nd > margin)) return false;
     float nr = max(abs(ilo), abs(ihi)) * (1.0 + 1e-5) + nd + 1e-5 * vmag;
     // |n . s| over the normals and the offsets s in the node's box about Y
     vec3 Y = N.centre_flags.xyz;
-    vec3 slo = lo - Y, shi = hi - Y;
-    vec3 s0 = min(min(t.nmin * slo, t.nmin * shi), min(t.nmax * slo, t.nmax * shi));
-    vec3 s1 = max(max(t.nmin * slo, t.nmin * shi), max(t.nmax * slo, t.nmax * shi));
-    float ns = max(abs(s0.x + s0.y + s0.z), abs(s1.x + s1.y + s1.z)) * (1.0 + 1e-5)
-             + 1e-5 * length(max(abs(slo), abs(shi))) + slack;
-    float slo_o, shi_o, smag;
-    obb_dot(N, Y, t, slo_o, shi_o, smag);
-    ns = min(ns, max(abs(slo_o), abs(shi_o)) * (1.0 + 1e-5) + 1e-5 * smag + slack);
+    float ns = node_abs_ns(N, t, slack);
     float a = N.att.x, b = N.att.y, c = N.att.z;
     float p0 = (a * rho0 + b) * rho0 + c;
     if (!(p0 > 2.0 * ATTENUATION_FLOOR)) return false;
@@ -226,11 +208,8 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
     // derivative is that of -(b rho p + p^2 + 2 rho^2 p'^2)), so at rho0; the rest at rho0
     // with rho1's powers.
     float rc = max(length(Y - t.c) * (1.0 - 1e-5), rho0);   // (Y in the node's box, c in
-    float c1, c2, c3, unused2, c4, unused4;                    // the tile's)
-    far_magnitudes(rc, a, b, c, c1, c2, c3);
-    far_magnitudes_4(rc, a, b, c, unused2, c4, unused4);   // c4: |g3| = |g2'| / rho at rc
-    float rcs = rc * rc;
-    float vc = (1.0 / ((a * rc + b) * rc + c)) * (1.0 + 1e-4);
+    float vc, gj, gh, gk;                                      // the tile's)
+    term_sizes(rc, a, b, c, vc, gj, gh, gk);
     // The additions a term's rounding passes through (FarSum): its block, the blocks of what
     // one invocation's walk takes (at most every light and node once), the sum with the flat
     // lights', the workgroup's WG. The K terms W K (FarK) are not blocked: one invocation
@@ -251,11 +230,9 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
         float k2 = (3.0 * g1 + 3.0 * g2 * r1s) * ne;          // eq:far-group-remainder
         float q3 = ne * rho1 * C;                             // eq:far-group-remainder-3
         float vt = members ? v : vc;
-        float mj = members ? u * v + g1 * rho0 * rho0 : (vc / rc + c1 * rcs) * (1.0 + 1e-4);
-        float mh = members ? 3.0 * g1 * rho0 + g2 * r1s * rho1
-                           : (3.0 * c1 * rc + c2 * rcs * rc) * (1.0 + 1e-4);
-        float mk = members ? 3.0 * g1 + 6.0 * g2 * r1s + e3 * r1s * r1s
-                           : (3.0 * c1 + 6.0 * c2 * rcs + c4 * rcs * rcs) * (1.0 + 1e-4);
+        float mj = members ? u * v + g1 * rho0 * rho0 : gj;
+        float mh = members ? 3.0 * g1 * rho0 + g2 * r1s * rho1 : gh;
+        float mk = members ? 3.0 * g1 + 6.0 * g2 * r1s + e3 * r1s * r1s : gk;
         bool third = finite_f32(q4 + q3 + mk);
         vec3 r2, r3 = vec3(F32_MAX);
         for (uint ch = 0u; ch < 3u; ++ch) {

@@ -100,4 +100,19 @@ void far_quartic(float rho0, float rho1, float a, float b, float c, out float B,
     }
 }
 
+// Bounds of a group's terms where they are computed, at distance rc from the expansion centre
+// (for their f32 rounding): |F| <= att (vc), |J| <= h + |g1| rc^2 (mj), |H| <= 3 |g1| rc +
+// |g2| rc^3 (mh), |K| <= 3 |g1| + 6 |g2| rc^2 + |g2'| rc^4 (mk), each rounded up.
+void term_sizes(float rc, float a, float b, float c, out float vc, out float mj, out float mh,
+                out float mk) {
+    float c1, c2, c3, unused2, c4, unused4;
+    far_magnitudes(rc, a, b, c, c1, c2, c3);
+    far_magnitudes_4(rc, a, b, c, unused2, c4, unused4);   // c4: |g3| = |g2'| / rho at rc
+    float rcs = rc * rc;
+    vc = (1.0 / ((a * rc + b) * rc + c)) * (1.0 + 1e-4);
+    mj = (vc / rc + c1 * rcs) * (1.0 + 1e-4);
+    mh = (3.0 * c1 * rc + c2 * rcs * rc) * (1.0 + 1e-4);
+    mk = (3.0 * c1 + 6.0 * c2 * rcs + c4 * rcs * rcs) * (1.0 + 1e-4);
+}
+
 #endif

@@ -303,4 +303,37 @@ void obb_dot(Node N, vec3 q, Bounds t, out float lo, out float hi, out float mag
     }
 }
 
+// n . (y - q) over both of node N's boxes (its run's, along the view's axes, and the oriented
+// one, obb_dot's) and the box of normals, as [lo, hi]: the tighter end of each. A slab of
+// lights over a floor seen at an angle has a view-space box that reaches through the floor,
+// and without the second box the far field could take almost no leaf of the bench's plane
+// (docs/many-lights.md). `mag`, the size of what was summed (for the rounding margins).
+void node_dot(Node N, vec3 q, Bounds t, out float lo, out float hi, out float mag) {
+    vec3 vlo = N.run.box_min.xyz - q, vhi = N.run.box_max_la.xyz - q;
+    vec3 m0 = min(min(t.nmin * vlo, t.nmin * vhi), min(t.nmax * vlo, t.nmax * vhi));
+    vec3 m1 = max(max(t.nmin * vlo, t.nmin * vhi), max(t.nmax * vlo, t.nmax * vhi));
+    lo = m0.x + m0.y + m0.z;
+    hi = m1.x + m1.y + m1.z;
+    mag = length(max(abs(vlo), abs(vhi)));
+    float olo, ohi, omag;
+    obb_dot(N, q, t, olo, ohi, omag);
+    lo = max(lo, olo);
+    hi = min(hi, ohi);
+    mag = max(mag, omag);
+}
+
+// |n . s| over the box of normals and the offsets s = y - Y of node N's lights about its
+// centre Y: the smaller of the bounds over its two boxes, rounded up, plus `slack`.
+float node_abs_ns(Node N, Bounds t, float slack) {
+    vec3 Y = N.centre_flags.xyz;
+    vec3 slo = N.run.box_min.xyz - Y, shi = N.run.box_max_la.xyz - Y;
+    vec3 s0 = min(min(t.nmin * slo, t.nmin * shi), min(t.nmax * slo, t.nmax * shi));
+    vec3 s1 = max(max(t.nmin * slo, t.nmin * shi), max(t.nmax * slo, t.nmax * shi));
+    float ns = max(abs(s0.x + s0.y + s0.z), abs(s1.x + s1.y + s1.z)) * (1.0 + 1e-5)
+             + 1e-5 * length(max(abs(slo), abs(shi))) + slack;
+    float olo, ohi, omag;
+    obb_dot(N, Y, t, olo, ohi, omag);
+    return min(ns, max(abs(olo), abs(ohi)) * (1.0 + 1e-5) + 1e-5 * omag + slack);
+}
+
 #endif

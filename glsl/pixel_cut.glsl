@@ -141,25 +141,13 @@ bool pixel_remainder(Node N, Bounds t, out vec3 R2, out vec3 R3) {
     rho1 = rho1 * (1.0 + 1e-5) + slack;
     if (!(rho0 > 0.0) || !(rho1 < 1e4)) return false;
     // n . (y - p) over the node's two boxes, the tighter of each end
-    vec3 n = t.nmin, vlo = lo - p, vhi = hi - p;
-    vec3 m0 = min(n * vlo, n * vhi), m1 = max(n * vlo, n * vhi);
-    float ilo = m0.x + m0.y + m0.z, ihi = m1.x + m1.y + m1.z;
-    float vmag = length(max(abs(vlo), abs(vhi)));
-    float olo, ohi, omag;
-    obb_dot(N, p, t, olo, ohi, omag);
-    ilo = max(ilo, olo);
-    ihi = min(ihi, ohi);
-    vmag = max(vmag, omag);
+    float ilo, ihi, vmag;
+    node_dot(N, p, t, ilo, ihi, vmag);
     if (!(ilo > 1e-4 * vmag + 2.0 * slack)) return false;
     float nr = max(abs(ilo), abs(ihi)) * (1.0 + 1e-5) + 1e-5 * vmag;
     // |n . s| over the offsets s in the node's boxes about Y
-    vec3 Y = N.centre_flags.xyz, slo = lo - Y, shi = hi - Y;
-    vec3 s0 = min(n * slo, n * shi), s1 = max(n * slo, n * shi);
-    float ns = max(abs(s0.x + s0.y + s0.z), abs(s1.x + s1.y + s1.z)) * (1.0 + 1e-5)
-             + 1e-5 * length(max(abs(slo), abs(shi))) + slack;
-    float so_lo, so_hi, smag;
-    obb_dot(N, Y, t, so_lo, so_hi, smag);
-    ns = min(ns, max(abs(so_lo), abs(so_hi)) * (1.0 + 1e-5) + 1e-5 * smag + slack);
+    vec3 Y = N.centre_flags.xyz;
+    float ns = node_abs_ns(N, t, slack);
     float a = N.att.x, b = N.att.y, c = N.att.z;
     if (!((a * rho0 + b) * rho0 + c > 2.0 * ATTENUATION_FLOOR)) return false;
     // The derivatives' factors, each the largest over [rho0, rho1] taken piecewise over
@@ -192,19 +180,11 @@ bool pixel_remainder(Node N, Bounds t, out vec3 R2, out vec3 R3) {
     k2 *= ns;                                                 // eq:pixel-group-remainder
     k3 *= nr;
     float q4 = nr * B, q3 = ns * rC;
-    // The terms' sizes where they are computed (rho_c = |Y - p|), for their f32 rounding:
-    // |F| <= att, |J| <= h + |g1| rho^2, |H| <= 3 |g1| rho + |g2| rho^3, |K| <= 3 |g1| +
-    // 6 |g2| rho^2 + |g2'| rho^4 (cull_far.glsl's node_remainder); and r's own rounding
-    // (slack) through |J| anywhere in the range.
+    // The terms' sizes where they are computed (rho_c = |Y - p|), for their f32 rounding
+    // (term_sizes); and r's own rounding (slack) through |J| anywhere in the range.
     float rc = max(length(Y - p) * (1.0 - 1e-5), rho0);
-    float c1, c2, c3, unused2, c4, unused4;
-    far_magnitudes(rc, a, b, c, c1, c2, c3);
-    far_magnitudes_4(rc, a, b, c, unused2, c4, unused4);
-    float rcs = rc * rc;
-    float vc = (1.0 / ((a * rc + b) * rc + c)) * (1.0 + 1e-4);
-    float mj = (vc / rc + c1 * rcs) * (1.0 + 1e-4);
-    float mh = (3.0 * c1 * rc + c2 * rcs * rc) * (1.0 + 1e-4);
-    float mk = (3.0 * c1 + 6.0 * c2 * rcs + c4 * rcs * rcs) * (1.0 + 1e-4);
+    float vc, mj, mh, mk;
+    term_sizes(rc, a, b, c, vc, mj, mh, mk);
     float j_any = 1.0 / (rho0 * ((a * rho0 + b) * rho0 + c)) + g1 * r1s;
     const float rel = 2e-5;   // a group's few dozen operations, and its sum into the pixel's
     bool third = finite_f32(q4 + q3 + mk);
