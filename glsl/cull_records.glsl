@@ -33,6 +33,8 @@ struct Node {
                             // xxz xyy yyz xzz | yzz xyz, sum w |s|^4 (rounded up), 0
     vec4 obb[4];            // the lights' oriented box: axes a_k (xyz) with half extents
                             // h_k (w), then the centre o (xyz)
+    uvec4 walk;             // x: the node after this one and its subtree, depth first
+                            // (WALK_END after the last root; pixel_cut.glsl); yzw: 0
 };
 
 // One tile (or one depth slice of a tile: a cluster) of the culling pass's output.

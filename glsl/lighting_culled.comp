@@ -111,6 +111,7 @@ layout(push_constant) uniform Push {
     float limit;        // PIXEL_CUT: each pixel's budget
     uint roots_first;   // PIXEL_CUT: the hierarchy's first root node, and its roots
     uint roots_count;
+    uint walk_pass;     // PIXEL_CUT: which of the walk's dispatches this is (0: the first)
 } pc;
 
 #if PIXEL_CUT
@@ -122,6 +123,12 @@ layout(set = 0, binding = 34, std430) readonly buffer AllLights { Light all_ligh
 #include "light_bounds.glsl"
 #include "far_bounds.glsl"
 #include "pixel_cut.glsl"
+// binding 35: each pixel's walk between dispatches (slot: tile-major, as the workgroups go);
+// binding 36: the walk's dispatches, [k] the indirect arguments of dispatch k (written by the
+// walks still going at the end of dispatch k - 1; zeroed by the host), and [0].x the pixels
+// whose walk the last dispatch cut short (the host reads both after the frame).
+layout(set = 0, binding = 35, std430) buffer PixelWalks { PixelWalk walks[]; };
+layout(set = 0, binding = 36, std430) buffer WalkArgs { uvec4 walk_args[PIXEL_WALK_DISPATCHES]; };
 #endif
 
 #if TILE != CULL_TILE
@@ -173,6 +180,52 @@ uint lower_bound(uint first, uint count, bool all, uint value) {
     }
     return lo;
 }
+#if PIXEL_CUT
+// One of the per-pixel cut's dispatches (pc.walk_pass: the first direct, over every tile; each
+// later one indirect, run only where some walk went on past the one before): each lit pixel
+// walks the hierarchy (pixel_cut.glsl) as far as one dispatch's loop passes go, keeps where it
+// stopped in `walks` and asks for the next dispatch; the pixel is written in the dispatch its
+// walk ends in, and the last one (PIXEL_WALK_DISPATCHES) drops what is left with its bound.
+void pixel_main() {
+    ivec2 px = ivec2(gl_WorkGroupID.xy * TILE + gl_LocalInvocationID.xy);
+    if (!all(lessThan(uvec2(px), frame.counts.yz))) return;
+    uint slot = (gl_WorkGroupID.y * pc.tiles_x + gl_WorkGroupID.x) * (TILE * TILE)
+              + gl_LocalInvocationIndex;
+    PixelWalk w;
+    if (pc.walk_pass > 0u) {
+        w = walks[slot];
+        if (w.state.x == WALK_END) return;   // over in an earlier dispatch
+    }
+    uvec4 ids = load_ids(px);
+    if (ids.x == 0u || ids.w != SHADING_PHONG) {   // background, or lit per vertex
+        vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
+        imageStore(out_hdr, px, output_value(c));
+        imageStore(bound_image, px, vec4(0.0));
+        walks[slot].state.x = WALK_END;
+        return;
+    }
+    vec3 p = load_position(px);
+    vec3 n = normalize_or_zero(load_normal(px));
+    Material m = materials[ids.z];
+    vec3 v = normalize_or_zero(-p);
+    Bounds t = pixel_bounds(p, n, m);
+    if (pc.walk_pass == 0u) w = pixel_walk_start(t, m.ka.rgb * frame.ambient.rgb);  // folded
+    bool last = pc.walk_pass + 1u >= PIXEL_WALK_DISPATCHES;
+    if (pixel_walk(p, n, v, m, t, pc.limit, last, w)) atomicAdd(walk_args[0].x, 1u);
+    walks[slot] = w;
+    if (w.state.x != WALK_END) {   // on in the next dispatch, over every tile
+        uint next = pc.walk_pass + 1u;
+        atomicMax(walk_args[next].x, pc.tiles_x);
+        atomicMax(walk_args[next].y, (frame.counts.z + TILE - 1u) / TILE);
+        atomicMax(walk_args[next].z, 1u);
+        return;
+    }
+    vec3 bound = w.state.w != 0u ? vec3(F32_MAX) : w.bound_pending.rgb;
+    imageStore(bound_image, px, vec4(bound, float(w.state.y + w.state.z)));
+    imageStore(out_hdr, px, output_value(w.sum_spent.rgb));
+}
+#endif
+
 shared uint s_slices;  // the slices this workgroup's pixels belong to, as bits
 // binding 32: the lights this frame's lit pixels evaluated (x, y: the sum, low and high word;
 // z: the pixels that evaluated any), from which `culling = "auto"` learns whether culling
@@ -180,6 +233,12 @@ shared uint s_slices;  // the slices this workgroup's pixels belong to, as bits
 layout(set = 0, binding = 32, std430) buffer Evaluated { uvec4 evaluated_sum; };
 
 void main() {
+#if PIXEL_CUT
+    // Every light through this pixel's own cut of the hierarchy (the culling pass lists no
+    // tile for the light groups' dispatches).
+    pixel_main();
+    return;
+#endif
     // Whole workgroups take part in the loops below (the list loads are uniform per tile).
     uvec2 tile = my_tile();
     uint base = pc.tiles_base + (tile.y * pc.tiles_x + tile.x) * SLICES;
@@ -219,23 +278,6 @@ void main() {
         sum = pc.first == 1u ? acc3(m.ka.rgb) * acc3(frame.ambient.rgb)  // ambient, folded
                              : acc3(imageLoad(out_hdr, px).rgb);         // earlier dispatches
     }
-#if PIXEL_CUT
-    // Every light through this pixel's own cut of the hierarchy, in the first dispatch (the
-    // culling pass lists no tile for a later one).
-    if (!inside) return;
-    if (!lit) {
-        vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
-        imageStore(out_hdr, px, output_value(c));
-        imageStore(bound_image, px, vec4(0.0));
-        return;
-    }
-    vec3 certified;
-    uint lights, groups;
-    pixel_cut(p, n, v, m, pc.limit, sum, certified, lights, groups);
-    imageStore(bound_image, px, vec4(certified, float(lights + groups)));
-    imageStore(out_hdr, px, output_value(sum));
-    return;
-#endif
     uint evaluated = 0u;
     bool touched = false;   // some light of this pixel's list lies in this dispatch's windows
     for (uint s = 0u; s < SLICES; ++s) {

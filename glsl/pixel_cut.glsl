@@ -5,12 +5,15 @@
 // third order or the second, eq:pixel-group; its remainder eq:pixel-group-remainder), or
 // opens it: its children, or a leaf's lights evaluated exactly (shade_light). So a pixel's
 // work grows with its cut, not with the light count, and its certificate is its own: the sum
-// of what it actually spent, written to bound_image.
+// of what it actually spent, written to bound_image. The walk is depth first in index order
+// without a stack (each node names the one after its subtree, Node.walk), so where it stands
+// is one node index: a walk the driver's loop limit stops goes on in the next dispatch from
+// its PixelWalk (lighting_culled.comp, pixel_main).
 //
 // Words: U, a node's bound at this pixel (light_bounds.glsl's run_bound, with this pixel's
 // point, normal and material as the box: per channel k_a A + k_d D + k_s S); w, its weight,
-// the summed intensities of its lights under this material (max over channels of k_a sum L_a
-// + k_d sum L_d + k_s sum L_s: additive, so opening a node keeps the sum, where U is far
+// the summed intensities of its lights under this material (k_a . sum L_a + k_d . sum L_d +
+// k_s . sum L_s over the channels: additive, so opening a node keeps the sum, where U is far
 // larger for a big node than for its children together); `pending`, the sum of w over the
 // nodes not yet looked at; `allow`, what a node may cost: (budget - spent) * w / pending.
 // Each allowance is at most what is left, so spent never passes the budget, whatever the
@@ -28,39 +31,47 @@
 // (dm = nd = 0): (n_r B sum w |s|^4 + n_s rho1 C sum w |s|^3) / 24, second order (k2 sum w
 // |s|^2 + k3 sum w |s|^3) / 6, plus the rounding of the terms (eq:pixel-group-remainder).
 // Needs Node, Bounds, run_bound (light_bounds.glsl), far_kernel (far_field.glsl),
-// far_bounds.glsl, shade_light, the `nodes` and `all_lights` buffers and pc.roots_*.
+// far_bounds.glsl, shade_light, the `nodes` and `all_lights` buffers, pc.roots_*, and
+// LOOP_LIMIT (the host's plan::DeviceLimits: 0 where the driver has none).
 
 #ifndef PIXEL_CUT_GLSL
 #define PIXEL_CUT_GLSL
 
-// The stack of nodes still to look at: a depth-first walk holds at most (TREE_BRANCH - 1)
-// per level below the roots plus the roots (a million lights: 5 levels, 43 entries).
-const uint PIXEL_STACK = 64u;
+// The nodes still to look at where a walk stops are the chain node, node.walk, ...: at most
+// (TREE_BRANCH - 1) per level below the roots plus the roots (a million lights: 5 levels,
+// 43), which the last dispatch drops with their bounds.
+const uint PIXEL_CHAIN = 64u;
 // pixel_remainder's pieces of [rho0, rho1]: up to 8, each rho1 / rho0 <= 1.3 (the last takes
 // the rest, up to a ratio of 8.2 covered at 1.3).
 const uint PIXEL_PIECES = 8u;
 const float PIXEL_PIECE_RATIO = 1.3;
-// Loop passes the walk may run: llvmpipe stops every loop of an invocation's vector after
-// 65,535 passes in all (docs/many-lights.md, "The driver's loop limit"; the host's
-// CPU_LOOP_LIMIT), less a margin for the shader's other loops. What is still on the stack
-// then is dropped with its bound (sound, and it shows in the bound). Harmless elsewhere.
-const uint PIXEL_PASSES = 62000u;
+// Loop passes the walk may run in one dispatch: llvmpipe stops every loop of an invocation's
+// vector after 65,535 passes in all (docs/many-lights.md, "The driver's loop limit"; the
+// host's LOOP_LIMIT), less a margin for the shader's other loops; where the walk is not over
+// by then, it goes on in the next dispatch (up to PIXEL_WALK_DISPATCHES), and the last drops
+// what is left with its bound (sound, and it shows in the bound). No limit where LOOP_LIMIT
+// is 0 (a GPU): one dispatch.
+#if LOOP_LIMIT == 0
+const uint PIXEL_PASSES = 0xF0000000u;
+#else
+const uint PIXEL_PASSES = uint(LOOP_LIMIT) - min(3534u, uint(LOOP_LIMIT) / 2u);
+#endif
 // What one look may pass through besides the walk's own loop, where the driver does not unroll
 // a loop (a large body is not unrolled, and counts; at 100,000 lights an uncounted look ran
 // the walk past the limit, its lights silently unevaluated: 83 pixels past their bound): the
-// children's (TREE_BRANCH + 1), the remainder's pieces (PIXEL_PIECES + 1), its channels and the
-// value's (3 + 1 each), the boxes' axes (2 x (3 + 1)), and with `pow = "squaring"` (POW_MODE 1)
-// each power's squarings (33) in every child's specular bound; a leaf adds its lights' loop
-// (RUN + 1) and their powers.
+// remainder's pieces (PIXEL_PIECES + 1), its channels and the value's (3 + 1 each), the
+// boxes' axes (2 x (3 + 1)), and with `pow = "squaring"` (POW_MODE 1) the squarings (33, and
+// the exit) of the node's specular bound; a leaf adds its lights' loop (RUN + 1) and their
+// powers.
 #if POW_MODE == 1
 const uint PIXEL_POW = 34u;
 #else
 const uint PIXEL_POW = 0u;
 #endif
-const uint PIXEL_LOOK = 1u + (TREE_BRANCH + 1u) * (1u + PIXEL_POW) + (PIXEL_PIECES + 1u) + 16u;
+const uint PIXEL_LOOK = 2u + PIXEL_POW + (PIXEL_PIECES + 1u) + 16u;
 const uint PIXEL_LEAF_PASSES = (RUN + 1u) + RUN * 2u * PIXEL_POW;
 // What the walk does with the node it looks at.
-const uint PIXEL_OPEN = 0u;    // its children go on the stack
+const uint PIXEL_OPEN = 0u;    // the walk goes on to its first child
 const uint PIXEL_DROP = 1u;    // left out, at the midpoint of [0, U]
 const uint PIXEL_GROUP = 2u;   // its diffuse field as one group (eq:pixel-group)
 const uint PIXEL_LEAF = 3u;    // a leaf's lights, each exactly
@@ -206,73 +217,90 @@ bool pixel_remainder(Node N, Bounds t, out vec3 R2, out vec3 R3) {
     return true;
 }
 
-// One entry of the walk's stack: a node, and half its bound at this pixel per channel (all
-// of it: `drop`, what dropping it at its midpoint adds; its ambient and specular parts:
-// `rest`, what a group drops beside its diffuse field), or drop.x < 0: it cannot be bounded
-// (a member without a position) and must be opened.
-struct PixelEntry {
-    uint node;
-    vec3 drop;
-    vec3 rest;
-    float w;
+// One pixel's walk between dispatches (lighting_culled.comp's `walks`; gpu::layout's
+// PIXEL_WALK_BYTES): everything the walk carries, so that the next dispatch goes on where
+// this one stopped. The walk has no stack: the nodes still to look at are `node` and what
+// follows it in depth-first order (Node.walk), so where it stands is one index.
+struct PixelWalk {
+    vec4 sum_spent;       // rgb: what the pixel has summed so far (its ambient term
+                          // included); a: the budget spent
+    vec4 bound_pending;   // rgb: the bound certified so far; a: `pending`
+    uvec4 state;          // x: the next node (WALK_END: the walk is over); y: lights
+                          // evaluated; z: groups taken; w: 1 once a node that could not be
+                          // bounded was left out (the bound is then infinite)
 };
 
-// The entry of node i at this pixel, and whether it adds anything at all (a node that adds
-// exactly 0, its cones missing or every light behind or beyond range, is never pushed).
-bool pixel_entry(uint i, Bounds t, out PixelEntry e) {
-    e.node = i;
-    float one;
-    vec3 A, D, S;
-    Run R = nodes[i].run;
-    e.w = max3(t.ka * R.sum_a_ls.rgb + t.kd * R.sum_d_cos.rgb + t.ks * R.sum_s.rgb);
-    if (!run_bound(R, t, one, A, D, S)) {
-        e.drop = vec3(-1.0);
-        e.rest = vec3(0.0);
-        return true;
-    }
-    e.rest = 0.5 * (t.ka * A + t.ks * S);
-    e.drop = e.rest + 0.5 * t.kd * D;
-    return max3(e.drop) > 0.0;
+// Node N's weight w at this pixel (t: pixel_bounds): its lights' summed intensities under the
+// material, summed over the channels, so that a node's weight is its children's together
+// (the walk opens a node without looking at its children; `pending` stays what it was).
+float node_weight(Run R, Bounds t) {
+    return dot(t.ka, R.sum_a_ls.rgb) + dot(t.kd, R.sum_d_cos.rgb) + dot(t.ks, R.sum_s.rgb);
 }
 
-// The light at p (normal n, towards the viewer v, material m) from every light of the
-// hierarchy, to within `budget` (largest channel): what this pixel adds to `sum`, the bound
-// it certifies per channel, and the lights it evaluated and groups it took.
-void pixel_cut(vec3 p, vec3 n, vec3 v, Material m, float budget, inout vec3 sum,
-               out vec3 bound, out uint lights, out uint groups) {
-    Bounds t = pixel_bounds(p, n, m);
-    PixelEntry stack[PIXEL_STACK];
-    uint top = 0u;
-    float pending = 0.0, spent = 0.0;
-    bound = vec3(0.0);
-    lights = 0u;
-    groups = 0u;
-    bool unbounded = false;   // a node that could not be bounded was left unopened
+// A new walk from the roots: the pixel's sum starts at `start` (its ambient term).
+PixelWalk pixel_walk_start(Bounds t, vec3 start) {
+    PixelWalk w;
+    float pending = 0.0;
     for (uint k = 0u; k < TREE_BRANCH; ++k) {   // (constant bounds: unrolled)
-        if (k < pc.roots_count && pixel_entry(pc.roots_first + k, t, stack[top])) {
-            pending += stack[top].w;
-            ++top;
-        }
+        if (k < pc.roots_count) pending += node_weight(nodes[pc.roots_first + k].run, t);
     }
+    w.sum_spent = vec4(start, 0.0);
+    w.bound_pending = vec4(vec3(0.0), pending);
+    w.state = uvec4(pc.roots_count > 0u ? pc.roots_first : WALK_END, 0u, 0u, 0u);
+    return w;
+}
+
+// Half of node R's bound at this pixel per channel (all of it: `drop`, what dropping it at its
+// midpoint adds; its ambient and specular parts: `rest`, what a group drops beside its diffuse
+// field); false where it cannot be bounded (a member without a position: it must be opened).
+bool pixel_drop(Run R, Bounds t, out vec3 drop, out vec3 rest) {
+    float one;
+    vec3 A, D, S;
+    if (!run_bound(R, t, one, A, D, S)) {
+        drop = vec3(-1.0);
+        rest = vec3(0.0);
+        return false;
+    }
+    rest = 0.5 * (t.ka * A + t.ks * S);
+    drop = rest + 0.5 * t.kd * D;
+    return true;
+}
+
+// What the loop passes of the pass that ends the walk must leave for dropping what is left:
+// the chain of nodes after the one it stopped at (PIXEL_CHAIN), one bound each.
+const uint PIXEL_FINAL = (PIXEL_CHAIN + 1u) * PIXEL_LOOK;
+
+// Walk on from where `w` stands, to within `budget` (largest channel), as far as this
+// dispatch's loop passes go (PIXEL_PASSES); `last`: no dispatch follows, so what is left is
+// dropped with its bound. Returns whether it was (the walk was cut short).
+bool pixel_walk(vec3 p, vec3 n, vec3 v, Material m, Bounds t, float budget, bool last,
+                inout PixelWalk w) {
+    uint node = w.state.x, lights = w.state.y, groups = w.state.z;
+    vec3 sum = w.sum_spent.rgb, bound = w.bound_pending.rgb;
+    float spent = w.sum_spent.a, pending = w.bound_pending.a;
+    bool unbounded = w.state.w != 0u;
+    uint reserve = last ? PIXEL_FINAL : 0u;
     // `passes`: the loop passes this invocation's vector has run (every lane of it counts the
-    // same: a leaf's loop runs once for the vector where any lane opens a leaf).
+    // same: a leaf's loop runs once for the vector where any lane opens a leaf, and every lane
+    // still walking reaches the subgroupAny below in every pass).
     uint passes = 0u;
-    while (top > 0u && passes + PIXEL_LOOK + PIXEL_LEAF_PASSES <= PIXEL_PASSES) {
+    while (node != WALK_END && passes + PIXEL_LOOK + PIXEL_LEAF_PASSES + reserve <= PIXEL_PASSES) {
         passes += PIXEL_LOOK;
-        PixelEntry e = stack[--top];
-        float u = max3(e.drop);
-        float share = pending > 0.0 ? min(e.w / pending, 1.0) : 0.0;
-        pending = max(pending - e.w, 0.0);
+        Node N = nodes[node];
+        float wt = node_weight(N.run, t);
+        float share = pending > 0.0 ? min(wt / pending, 1.0) : 0.0;
         float allow = max(budget - spent, 0.0) * share;
-        Node N = nodes[e.node];
+        vec3 drop, rest;
+        bool bounded = pixel_drop(N.run, t, drop, rest);
+        float u = max3(drop);
         uint action = PIXEL_OPEN;
-        vec3 cost = e.drop;
+        vec3 cost = drop;
         bool third = false;
         vec3 R2, R3;
-        if (u >= 0.0 && u <= allow) {
+        if (bounded && u <= allow) {   // (a node that adds exactly 0 goes here too)
             action = PIXEL_DROP;
-        } else if (u >= 0.0 && pixel_remainder(N, t, R2, R3)) {
-            vec3 c2 = t.kd * R2 + e.rest, c3 = t.kd * R3 + e.rest;
+        } else if (bounded && pixel_remainder(N, t, R2, R3)) {
+            vec3 c2 = t.kd * R2 + rest, c3 = t.kd * R3 + rest;
             third = max3(c3) < max3(c2);
             cost = third ? c3 : c2;
             if (max3(cost) <= allow) action = PIXEL_GROUP;
@@ -280,11 +308,11 @@ void pixel_cut(vec3 p, vec3 n, vec3 v, Material m, float budget, inout vec3 sum,
         if (action == PIXEL_OPEN && N.links.y == 0u) action = PIXEL_LEAF;
         if (subgroupAny(action == PIXEL_LEAF)) passes += PIXEL_LEAF_PASSES;
         if (action == PIXEL_DROP) {   // at its midpoint
-            sum += e.drop;
-            bound += e.drop;
+            sum += drop;
+            bound += drop;
             spent += u;
         } else if (action == PIXEL_GROUP) {   // one group at this pixel
-            sum += t.kd * group_value(N, p, n, third) + e.rest;
+            sum += t.kd * group_value(N, p, n, third) + rest;
             bound += cost;
             spent += max3(cost);
             ++groups;
@@ -295,36 +323,35 @@ void pixel_cut(vec3 p, vec3 n, vec3 v, Material m, float budget, inout vec3 sum,
                 sum += shade_light(L, m, p, n, v);
                 ++lights;
             }
+        }
+        if (action == PIXEL_OPEN) {
+            node = N.links.x;   // its first child; its weight is its children's
         } else {
-            for (uint k = 0u; k < TREE_BRANCH; ++k) {   // its children (unrolled)
-                if (k < N.links.y) {
-                    PixelEntry c;
-                    if (!pixel_entry(N.links.x + k, t, c)) continue;
-                    if (top < PIXEL_STACK) {
-                        stack[top++] = c;
-                        pending += c.w;
-                    } else if (c.drop.x >= 0.0) {   // (no tree is that deep: dropped, bounded)
-                        sum += c.drop;
-                        bound += c.drop;
-                    } else {
-                        unbounded = true;
-                    }
-                }
-            }
+            pending = max(pending - wt, 0.0);
+            node = N.walk.x;
         }
     }
-    // Past the loop limit: what is left goes at its midpoint.
-    for (uint k = 0u; k < PIXEL_STACK; ++k) {   // (unrolled)
-        if (k < top) {
-            if (stack[k].drop.x < 0.0) {
-                unbounded = true;
+    bool cut_short = last && node != WALK_END;
+    if (cut_short) {
+        // Past the last dispatch's loop passes: what is left goes at its midpoint.
+        for (uint k = 0u; k < PIXEL_CHAIN && node != WALK_END; ++k) {
+            Node N = nodes[node];
+            vec3 drop, rest;
+            if (pixel_drop(N.run, t, drop, rest)) {
+                sum += drop;
+                bound += drop;
             } else {
-                sum += stack[k].drop;
-                bound += stack[k].drop;
+                unbounded = true;
             }
+            node = N.walk.x;
         }
+        unbounded = unbounded || node != WALK_END;   // (no tree is that deep)
+        node = WALK_END;
     }
-    if (unbounded) bound = vec3(F32_MAX);
+    w.sum_spent = vec4(sum, spent);
+    w.bound_pending = vec4(bound, pending);
+    w.state = uvec4(node, lights, groups, unbounded ? 1u : 0u);
+    return cut_short;
 }
 
 #endif

@@ -603,13 +603,14 @@ scale = 3
     assert_clean(ctx);
 }
 
-/// A per-pixel walk that runs out of llvmpipe's loop passes stays certified: 100,000 lights of
-/// the bench's down scene, whose walks need more than the driver's 65,535 passes at many
-/// pixels. What is left on the stack then goes with its bound (so the bound may pass the
-/// budget), and no pixel errs past it. Counting one pass a look (before `PIXEL_LOOK` charged
-/// the loops the driver does not unroll) this frame had 327 pixels past their bound.
+/// A per-pixel walk goes on where the driver's loop limit stops it: 100,000 lights of the
+/// bench's down scene, whose walks need more than one dispatch's loop passes at many pixels.
+/// Before walks resumed in a later dispatch, what was left at the limit went with its bound,
+/// and bounds reached 1,830 at some pixels of this scene at 80x45 (and, counting one pass a
+/// look, before `PIXEL_LOOK`, 327 pixels of this frame erred past their bound). Now every
+/// walk ends within the budget and no pixel errs past its bound.
 #[test]
-fn a_per_pixel_walk_past_the_loop_limit_stays_certified() {
+fn a_per_pixel_walk_past_the_loop_limit_goes_on_in_the_next_dispatch() {
     let _one = one_at_a_time();
     let ctx = ctx();
     let text = std::fs::read_to_string(concat!(
@@ -631,7 +632,64 @@ fn a_per_pixel_walk_past_the_loop_limit_stays_certified() {
     }
     let mut checker = Checker::default();
     let r = checked(&mut checker, &ctx, &s);
-    println!("{}", r.to_json());
+    let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let t = out.report.tree.expect("the frame walked the hierarchy");
+    println!("{t:?}\n{}", r.to_json());
+    keeps_budget(&r, 1.0 / 256.0, "100k down, per-pixel cut");
+    assert!(
+        t.pixel_walk_dispatches > 1,
+        "no walk needed a second dispatch: {t:?}"
+    );
+    assert_eq!(t.pixel_walks_cut_short, 0, "{t:?}");
+    assert_clean(ctx);
+}
+
+/// Resuming changes nothing: the far cloud through the per-pixel cut in one dispatch, and
+/// with a loop account small enough that each walk takes several (the lab's `loop_limit`),
+/// gives the same image and bounds to the bit (the walk carries everything it needs in its
+/// PixelWalk). With an account that lets a dispatch look at one node, the walks run out of
+/// dispatches (PIXEL_WALK_DISPATCHES), are cut short, and stay certified.
+#[test]
+fn a_resumed_per_pixel_walk_is_the_same_walk() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let mut s = far_cloud_of(
+        3000,
+        "far_field = true\nlight_tree = true\npixel_cut = true",
+        Culling::Tiled,
+        deferred_phong::scene::SpecularModel::Phong,
+        eps,
+    );
+    s.render.width = 32;
+    s.render.height = 24;
+    let whole = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let t = whole.report.tree.expect("the frame walked the hierarchy");
+    assert_eq!(
+        (t.pixel_walk_dispatches, t.pixel_walks_cut_short),
+        (1, 0),
+        "{t:?}"
+    );
+    // About 100 node looks a dispatch (PIXEL_PASSES = 6,000 - 3,000).
+    s.render.knobs.lab.loop_limit = Some(6000);
+    let split = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let t = split.report.tree.expect("the frame walked the hierarchy");
+    println!("split: {t:?}");
+    assert!(t.pixel_walk_dispatches >= 3, "{t:?}");
+    assert_eq!(t.pixel_walks_cut_short, 0, "{t:?}");
+    assert!(whole.hdr == split.hdr, "the split walks' image differs");
+    assert!(
+        whole.report.bound == split.report.bound,
+        "the split walks' bounds differ"
+    );
+    // One look a dispatch (PIXEL_PASSES 65 against a look's 27 and a leaf's 33): cut short.
+    s.render.knobs.lab.loop_limit = Some(130);
+    let mut checker = Checker::default();
+    let r = checked(&mut checker, &ctx, &s);
+    let out = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let t = out.report.tree.expect("the frame walked the hierarchy");
+    println!("cut short: {t:?}\n{}", r.to_json());
+    assert!(t.pixel_walks_cut_short > 0, "{t:?}");
     assert!(r.pass, "{}", r.to_json());
     assert_eq!(r.culling.bound_violations, 0, "{}", r.to_json());
     assert_clean(ctx);

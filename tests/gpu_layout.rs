@@ -236,3 +236,83 @@ fn run_matches_cull_comp() {
     );
     assert_eq!(l.strides["Run"], size_of::<GpuRun>());
 }
+
+/// The light hierarchy's nodes and the per-pixel cut's walks against the variant that reads
+/// both: the culled lighting with `pixel_cut` (its `Node` is cull_records.glsl's, which the
+/// culling pass shares).
+#[test]
+fn node_and_pixel_walk_match_the_per_pixel_cut() {
+    use deferred_phong::gpu::layout::LightRecord;
+    use deferred_phong::plan::{variants, LightBatches, Plan, Shader};
+    let mut s = deferred_phong::scene::builtin_scene();
+    for a in [
+        "culling=tiled",
+        "light_error=0.001",
+        "light_tree=true",
+        "pixel_cut=true",
+    ] {
+        deferred_phong::settings::apply(&mut s.render, a).unwrap();
+    }
+    let frame = deferred_phong::frame::Frame::new(&s);
+    let plan = Plan::for_frame(&frame);
+    let batches = LightBatches {
+        lights: frame.lights.len() as u32,
+        record: LightRecord::Full,
+        per_batch: 682,
+        stride: 682 * 96,
+        count: 1,
+        storage: false,
+    };
+    let cull = plan.culling(&frame);
+    assert!(
+        cull.is_some_and(|c| c.pixel_cut),
+        "the frame takes the per-pixel cut"
+    );
+    let device = deferred_phong::plan::DeviceLimits {
+        shared_memory: 32768,
+        loop_limit: 65_534,
+    };
+    let v = variants(&frame, &plan, &batches, cull.as_ref(), device)
+        .into_iter()
+        .find(|v| v.shader == Shader::LightingCulled)
+        .expect("a culled lighting variant");
+    let spirv = compile(v.file, &v.defines).unwrap_or_else(|e| panic!("{e}"));
+    let mut l = Layout::default();
+    for ep in &ReflectConfig::new()
+        .spv(spirv)
+        .ref_all_rscs(true)
+        .reflect()
+        .unwrap()
+    {
+        for var in &ep.vars {
+            if let Variable::Descriptor { ty, .. } = var {
+                l.walk(ty);
+            }
+        }
+    }
+    assert_eq!(
+        offsets(&l, "Node"),
+        vec![
+            offset_of!(GpuNode, run),
+            offset_of!(GpuNode, centre_flags),
+            offset_of!(GpuNode, att),
+            offset_of!(GpuNode, links),
+            offset_of!(GpuNode, s1),
+            offset_of!(GpuNode, m2),
+            offset_of!(GpuNode, abs),
+            offset_of!(GpuNode, m3),
+            offset_of!(GpuNode, obb),
+            offset_of!(GpuNode, walk),
+        ]
+    );
+    assert_eq!(l.strides["Node"], size_of::<GpuNode>());
+    assert_eq!(
+        offsets(&l, "PixelWalk"),
+        vec![
+            offset_of!(GpuPixelWalk, sum_spent),
+            offset_of!(GpuPixelWalk, bound_pending),
+            offset_of!(GpuPixelWalk, state),
+        ]
+    );
+    assert_eq!(l.strides["PixelWalk"], size_of::<GpuPixelWalk>());
+}

@@ -207,8 +207,13 @@ pub struct GpuNode {
     /// half extents h_k (w), then the centre o (xyz); every light lies in
     /// `o + sum t_k a_k`, `|t_k| <= h_k`.
     pub obb: [[f32; 4]; 4],
+    /// x: the node the per-pixel walk looks at after this one and everything below it (its
+    /// next sibling, else its parent's `walk.x`; [`WALK_END`] after the last root): depth
+    /// first in index order, with no stack, so that a walk is one index and resumes in the
+    /// next dispatch (glsl/pixel_cut.glsl). y, z, w: 0.
+    pub walk: [u32; 4],
 }
-const _: () = assert!(size_of::<GpuNode>() == 128 + 16 * 28);
+const _: () = assert!(size_of::<GpuNode>() == 128 + 16 * 29);
 const _: () = assert!(offset_of!(GpuNode, centre_flags) == 128);
 const _: () = assert!(offset_of!(GpuNode, att) == 144);
 const _: () = assert!(offset_of!(GpuNode, links) == 160);
@@ -217,6 +222,35 @@ const _: () = assert!(offset_of!(GpuNode, m2) == 224);
 const _: () = assert!(offset_of!(GpuNode, abs) == 320);
 const _: () = assert!(offset_of!(GpuNode, m3) == 368);
 const _: () = assert!(offset_of!(GpuNode, obb) == 512);
+const _: () = assert!(offset_of!(GpuNode, walk) == 576);
+
+/// [`GpuNode::walk`] after the last root: the walk is over (pixel_cut.glsl's WALK_END).
+pub const WALK_END: u32 = u32::MAX;
+
+/// One pixel's per-pixel-cut walk between dispatches (pixel_cut.glsl's `PixelWalk`, in
+/// lighting_culled.comp's `walks`): written and read only by the GPU; the host sizes the
+/// buffer by it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuPixelWalk {
+    /// rgb: what the pixel has summed so far; a: the budget spent.
+    pub sum_spent: [f32; 4],
+    /// rgb: the bound certified so far; a: the weight of the nodes not yet looked at.
+    pub bound_pending: [f32; 4],
+    /// x: the next node ([`WALK_END`]: over); y: lights evaluated; z: groups taken; w: 1 once
+    /// a node that could not be bounded was left out.
+    pub state: [u32; 4],
+}
+const _: () = assert!(size_of::<GpuPixelWalk>() == 48);
+const _: () = assert!(offset_of!(GpuPixelWalk, bound_pending) == 16);
+const _: () = assert!(offset_of!(GpuPixelWalk, state) == 32);
+
+/// The most dispatches the per-pixel cut's walk takes in a frame (`PIXEL_WALK_DISPATCHES`;
+/// on llvmpipe each goes about 1,000 to 2,300 node looks: docs/many-lights.md, "Per-pixel
+/// cut"): the first over every tile, each later one only where a walk went on past the one
+/// before (indirect, so that unneeded ones cost an empty dispatch). The last drops what a walk
+/// still has left with its bound.
+pub const PIXEL_WALK_DISPATCHES: u32 = 64;
 
 /// Candidates per [`GpuRun`] (cull.comp's RUN; one 32-bit word of verdict bits).
 pub const RUN: usize = 32;
@@ -632,12 +666,12 @@ pub struct LightingPush {
     pub parent_tiles_x: u32,
     /// Culled path: level-2 tiles (the stride of the per-group tile lists).
     pub tiles_total: u32,
-    /// The per-pixel cut (`pixel_cut`): each pixel's budget, and the hierarchy's first root
-    /// node and roots.
+    /// The per-pixel cut (`pixel_cut`): each pixel's budget, the hierarchy's first root node
+    /// and roots, and which of the walk's dispatches this is (0: the first).
     pub limit: f32,
     pub roots_first: u32,
     pub roots_count: u32,
-    pub pad: u32,
+    pub walk_pass: u32,
 }
 const _: () = assert!(size_of::<LightingPush>() == 48);
 
@@ -677,6 +711,8 @@ pub fn glsl_defines() -> Vec<(String, String)> {
             ("FAR_TERMS", crate::far_field::TERMS as u32),
             ("FAR_VEC4S", (FAR_RECORD_BYTES / 16) as u32),
             ("MAX_GROUPS", MAX_LIGHT_GROUPS),
+            ("WALK_END", WALK_END),
+            ("PIXEL_WALK_DISPATCHES", PIXEL_WALK_DISPATCHES),
         ]
         .map(|(k, v)| (k.to_string(), format!("{v}u"))),
     )

@@ -14,7 +14,7 @@
 use glam::{DMat3, DVec3};
 
 use crate::far_field::Moments3;
-use crate::gpu::layout::{f32_up as up, GpuLight, GpuNode, GpuRun, LIGHT_POINT, RUN};
+use crate::gpu::layout::{f32_up as up, GpuLight, GpuNode, GpuRun, LIGHT_POINT, RUN, WALK_END};
 
 /// Children per inner node.
 pub const BRANCH: usize = 8;
@@ -231,6 +231,23 @@ pub fn node_count(lights: usize) -> u64 {
     total as u64
 }
 
+/// Each node's [`GpuNode::walk`]: the node after it and its subtree in a depth-first walk of
+/// `roots` (first, count), children in index order. Parents come after their children in
+/// `nodes`, so going from the last node down visits every parent before its children.
+fn link_walk(nodes: &mut [GpuNode], roots: (usize, usize)) {
+    let (r0, rn) = roots;
+    for (k, root) in nodes[r0..r0 + rn].iter_mut().enumerate() {
+        root.walk[0] = if k + 1 < rn { (r0 + k + 1) as u32 } else { WALK_END };
+    }
+    for i in (0..nodes.len()).rev() {
+        let [c0, cn, ..] = nodes[i].links;
+        let after = nodes[i].walk[0];
+        for c in c0..c0 + cn {
+            nodes[c as usize].walk[0] = if c + 1 < c0 + cn { c + 1 } else { after };
+        }
+    }
+}
+
 /// The hierarchy over `lights` (in the light buffer's order); `frame`: the scene's world axes
 /// in the lights' (view) space, the columns of the view's rotation, along which each node
 /// also bounds its lights ([`GpuNode::obb`]).
@@ -270,6 +287,7 @@ pub fn build(lights: &[GpuLight], frame: DMat3) -> GpuLightTree {
         count = nodes.len() - start;
         levels += 1;
     }
+    link_walk(&mut nodes, (below, count));
     GpuLightTree {
         nodes,
         roots: (below as u32, count as u32),
@@ -290,6 +308,45 @@ mod tests {
             specular_b: [0.1, 0.1, 0.1, 0.0],
             c_pad: [1.0, 0.0, 0.0, 0.0],
             ..bytemuck::Zeroable::zeroed()
+        }
+    }
+
+    /// The stackless walk (pixel_cut.glsl) from the first root: opening every node visits
+    /// each node once, parents before children, every leaf's lights in buffer order; opening
+    /// none visits the roots alone.
+    #[test]
+    fn the_walk_links_visit_every_node_once_depth_first() {
+        for count in [1usize, 31, 33, 256, 257, 5000, 40_000] {
+            let lights: Vec<GpuLight> = (0..count)
+                .map(|i| light([i as f32 * 0.01, 0.5, (i % 7) as f32], 0.05))
+                .collect();
+            let tree = build(&lights, DMat3::IDENTITY);
+            let walk = |open: bool| {
+                let mut seen = Vec::new();
+                let mut i = tree.roots.0;
+                while i != WALK_END {
+                    seen.push(i);
+                    assert!(seen.len() <= tree.nodes.len(), "{count}: the walk loops");
+                    let n = &tree.nodes[i as usize];
+                    i = if open && n.links[1] > 0 { n.links[0] } else { n.walk[0] };
+                }
+                seen
+            };
+            let all = walk(true);
+            let mut sorted = all.clone();
+            sorted.sort_unstable();
+            sorted.dedup();
+            assert_eq!(sorted.len(), tree.nodes.len(), "{count}: every node once");
+            assert_eq!(all.len(), tree.nodes.len(), "{count}: every node once");
+            let leaves: Vec<u32> = all
+                .iter()
+                .map(|&i| tree.nodes[i as usize].links)
+                .filter(|l| l[1] == 0)
+                .map(|l| l[2])
+                .collect();
+            assert!(leaves.windows(2).all(|w| w[0] + RUN as u32 == w[1]), "{count}");
+            let (r0, rn) = tree.roots;
+            assert_eq!(walk(false), (r0..r0 + rn).collect::<Vec<u32>>(), "{count}");
         }
     }
 

@@ -116,6 +116,16 @@ pub struct CullBuffers {
     pub tree_far_nodes_3: u64,
     /// Records the driver's loop limit left no room to cull (cull.comp's `counters_b.x`).
     pub loop_limited: u64,
+    /// The per-pixel cut (`CullPlan::pixel_cut`): each pixel's walk between the lighting's
+    /// dispatches ([`GpuPixelWalk`], one per pixel of every level-2 tile; 16 bytes otherwise),
+    /// and, host-visible, the walk's dispatches ([`PIXEL_WALK_DISPATCHES`] indirect
+    /// arguments, the first's x the walks cut short).
+    pub walks: Option<Buffer>,
+    pub walk_args: Option<Buffer>,
+    /// The last read frame's per-pixel walk: the dispatches it took, and the pixels whose walk
+    /// the last of them cut short (what was left dropped with its bound).
+    pub walk_dispatches: u64,
+    pub walks_cut_short: u64,
     /// Host-visible, written by the culled lighting's first dispatch: x, y the lights the lit
     /// pixels evaluated, summed (low and high word), z the pixels that evaluated any (what
     /// `auto` learns from on the `record` path, where nothing else is read back).
@@ -160,6 +170,19 @@ impl CullBuffers {
             let usage = storage | vk::BufferUsageFlags::TRANSFER_DST;
             let host = MemoryLocation::GpuToCpu;
             self.evaluated = Some(Buffer::new(ctx, "lights evaluated", 16, usage, host)?);
+        }
+        let walk_bytes = if plan.pixel_cut {
+            let pixels = plan.tiles() as u64 * plan.tile_px.1 as u64 * plan.tile_px.1 as u64;
+            pixels * std::mem::size_of::<GpuPixelWalk>() as u64
+        } else {
+            16
+        };
+        Buffer::ensure(&mut self.walks, ctx, "pixel walks", walk_bytes, storage, gpu)?;
+        if self.walk_args.is_none() {
+            let usage = indirect | vk::BufferUsageFlags::TRANSFER_DST;
+            let bytes = 16 * PIXEL_WALK_DISPATCHES as u64;
+            let host = MemoryLocation::GpuToCpu;
+            self.walk_args = Some(Buffer::new(ctx, "pixel walk dispatches", bytes, usage, host)?);
         }
         // First guess: a super tile may keep every light, a tile up to 1024 of them. A frame
         // that overflows is right but slow (its tiles fall back to the super tile's list or to
@@ -226,6 +249,11 @@ impl CullBuffers {
         );
         self.overflowed_last = overflow;
         self.asked_last = asked;
+        if let Some(a) = self.walk_args.as_ref().and_then(|b| b.mapped()) {
+            let args: &[[u32; 4]] = bytemuck::cast_slice(&a[..16 * PIXEL_WALK_DISPATCHES as usize]);
+            self.walk_dispatches = 1 + args[1..].iter().filter(|d| d[0] > 0).count() as u64;
+            self.walks_cut_short = args[0][0] as u64;
+        }
         if overflow {
             let max = ctx.properties.limits.max_storage_buffer_range as u64 / 4;
             let want = (asked + asked / 2).min(max) as u32;
@@ -251,7 +279,8 @@ impl CullBuffers {
     }
 
     /// Destroy newest first (`reserve`'s order: the work, the records, the far field, the
-    /// counters, the evaluated sum, then the lists and their runs).
+    /// counters, the evaluated sum, the pixel walks and their dispatches, then the lists and
+    /// their runs).
     pub fn destroy(&mut self, ctx: &Context) {
         let made = [
             &mut self.work,
@@ -259,6 +288,8 @@ impl CullBuffers {
             &mut self.far,
             &mut self.counters,
             &mut self.evaluated,
+            &mut self.walks,
+            &mut self.walk_args,
             &mut self.lists,
             &mut self.list_runs,
         ];

@@ -1,7 +1,8 @@
 //! The lighting pass over the tiles' light lists (glsl/lighting_culled.comp; the many-lights
 //! part, docs/many-lights.md), where the frame culls: one dispatch per group of LIGHT_WINDOWS
 //! batches, the first over every tile, the others indirect over the tiles culling listed for
-//! the group. Its set is the brute-force pass's nine bindings (lighting.rs), windows 1-11 of
+//! the group. With the per-pixel cut, the walk's dispatches instead: the first over every
+//! tile, each later one indirect, with the arguments the walks still going wrote. Its set is the brute-force pass's nine bindings (lighting.rs), windows 1-11 of
 //! the lights, the culling pass's outputs and, in f64, the f64 scene (lighting_f64.rs).
 
 use ash::vk;
@@ -9,7 +10,7 @@ use gpu_allocator::MemoryLocation;
 
 use super::{CullBuffers, CullIo, FrameIo, Pass, Recorder};
 use crate::error::{Error, Result};
-use crate::gpu::layout::{LightingPush, LIGHT_WINDOWS};
+use crate::gpu::layout::{LightingPush, LIGHT_WINDOWS, PIXEL_WALK_DISPATCHES};
 use crate::plan::passes::PassId;
 use crate::plan::{CullPlan, Shader};
 use crate::settings::Precision;
@@ -20,7 +21,7 @@ use crate::vk::{Access, Buffer, Context, Use};
 /// The culled pass's set, in the order its descriptors are written: the brute-force nine
 /// (binding 6, `LightBatch`, is window 0), windows 1-11 (every window is written, so every
 /// dynamic offset is valid), the culling pass's outputs, the f64 scene, the evaluated sum.
-pub const BINDINGS: [Binding; 34] = [
+pub const BINDINGS: [Binding; 36] = [
     Binding::image(0, "g_position"),
     Binding::image(1, "g_normal"),
     Binding::image(2, "g_ids"),
@@ -55,6 +56,8 @@ pub const BINDINGS: [Binding; 34] = [
     Binding::storage(32, "Evaluated"), // lights the lit pixels evaluated (auto's memory)
     Binding::storage(33, "Tree"),      // the light hierarchy (the per-pixel cut)
     Binding::storage(34, "AllLights"), // every light, for the per-pixel cut's walk
+    Binding::storage(35, "PixelWalks"), // each pixel's walk between dispatches
+    Binding::storage(36, "WalkArgs"),   // the walk's dispatches
 ];
 const _: () = assert!(LIGHT_WINDOWS == 12, "BINDINGS lists windows 1-11");
 
@@ -116,7 +119,9 @@ struct Dispatch {
 /// One dispatch per group of LIGHT_WINDOWS batches: the first over every tile, the others
 /// indirect, over the tiles culling listed for the group. Windows past the last batch are
 /// bound to the last one (a valid range) and never read: no list entry reaches them. Each
-/// dispatch after the first adds to the output the one before it wrote.
+/// dispatch after the first adds to the output the one before it wrote. With the per-pixel
+/// cut, PIXEL_WALK_DISPATCHES of the walk (`walk_pass` k), each after the first indirect
+/// from the walk's own arguments (written by the walks the one before did not finish).
 fn dispatches(io: &FrameIo<'_>, plan: &CullPlan, cull: &CullBuffers) -> Result<Vec<Dispatch>> {
     let b = io.batches;
     let offset = |batch: u32| (batch.min(b.count - 1) as u64 * b.stride) as u32;
@@ -125,6 +130,31 @@ fn dispatches(io: &FrameIo<'_>, plan: &CullPlan, cull: &CullBuffers) -> Result<V
             "the culled lighting runs without the culling pass's work lists".into(),
         ));
     };
+    if plan.pixel_cut {
+        let Some(args) = &cull.walk_args else {
+            return Err(Error::Internal("the per-pixel cut runs without its dispatches".into()));
+        };
+        return Ok((0..PIXEL_WALK_DISPATCHES)
+            .map(|k| Dispatch {
+                offsets: vec![offset(0); LIGHT_WINDOWS as usize],
+                push: LightingPush {
+                    count: 0,
+                    first: 1,
+                    window_base: 0,
+                    tiles_x: plan.level2.0,
+                    tiles_base: plan.level1.0 * plan.level1.1,
+                    parent_ratio: plan.tile_px.0 / plan.tile_px.1,
+                    parent_tiles_x: plan.level1.0,
+                    tiles_total: plan.tiles(),
+                    limit: plan.limit,
+                    roots_first: io.scene.culling.tree_roots.0,
+                    roots_count: io.scene.culling.tree_roots.1,
+                    walk_pass: k,
+                },
+                indirect: (k > 0).then_some((args.handle, 16 * k as u64)),
+            })
+            .collect());
+    }
     let per_group = LIGHT_WINDOWS * b.per_batch;
     // The sum `auto` learns from where nothing is read back: a host's frame (no read-back)
     // that asked for `auto` (render_frame learns from the bound image; the sum's atomics are
@@ -147,7 +177,7 @@ fn dispatches(io: &FrameIo<'_>, plan: &CullPlan, cull: &CullBuffers) -> Result<V
                 limit: plan.limit,
                 roots_first: io.scene.culling.tree_roots.0,
                 roots_count: io.scene.culling.tree_roots.1,
-                pad: 0,
+                walk_pass: 0,
             },
             indirect: (k > 0).then_some((work.handle, 16 * k as u64)),
         })
@@ -180,6 +210,9 @@ impl Pass for CulledLightingPass {
         else {
             return Err(Error::Internal("culling buffers missing".into()));
         };
+        let (Some(walks), Some(walk_args)) = (&b.walks, &b.walk_args) else {
+            return Err(Error::Internal("culling buffers missing".into()));
+        };
         let img = Descriptor::StorageImage;
         let whole = |b: vk::Buffer| Descriptor::Buffer(b, vk::WHOLE_SIZE);
         let mut d = super::lighting::descriptors(io);
@@ -204,6 +237,8 @@ impl Pass for CulledLightingPass {
         d.push(("Evaluated", whole(evaluated.handle)));
         d.push(("Tree", whole(io.scene.culling.light_tree.handle())));
         d.push(("AllLights", whole(io.scene.lights.handle())));
+        d.push(("PixelWalks", whole(walks.handle)));
+        d.push(("WalkArgs", whole(walk_args.handle)));
         self.layout.write(ctx, &d)
     }
 
@@ -223,9 +258,12 @@ impl Pass for CulledLightingPass {
         if let Some(w) = &b.work {
             u.push(Use::buffer(w.handle, Access::IndirectAndComputeRead));
         }
-        if let Some(e) = &b.evaluated {
-            // Zeroed by `record` before the first dispatch adds to it.
+        // Zeroed by `record` before the first dispatch adds to them.
+        for e in [&b.evaluated, &b.walk_args].into_iter().flatten() {
             u.push(Use::buffer(e.handle, Access::TransferWrite));
+        }
+        if let Some(w) = &b.walks {
+            u.push(Use::buffer(w.handle, Access::ComputeShaderReadWrite));
         }
         let read = Access::ComputeShaderRead;
         u.push(Use::buffer(io.scene.culling.light_tree.handle(), read));
@@ -244,17 +282,29 @@ impl Pass for CulledLightingPass {
             buffers: cull,
             ..
         } = culled(io)?;
-        let Some(evaluated) = &cull.evaluated else {
-            return Err(Error::Internal("the culled lighting runs without its sum".into()));
+        let (Some(evaluated), Some(walk_args), Some(walks)) =
+            (&cull.evaluated, &cull.walk_args, &cull.walks)
+        else {
+            return Err(Error::Internal("the culled lighting runs without its sums".into()));
         };
-        // SAFETY: the buffer is 16 bytes with TRANSFER_DST, declared TransferWrite.
-        unsafe { rec.ctx.device.cmd_fill_buffer(rec.cmd, evaluated.handle, 0, 16, 0) };
+        for b in [evaluated, walk_args] {
+            // SAFETY: the buffer has TRANSFER_DST, declared TransferWrite; WHOLE_SIZE fills it.
+            unsafe { rec.ctx.device.cmd_fill_buffer(rec.cmd, b.handle, 0, vk::WHOLE_SIZE, 0) };
+        }
         let rw = Access::ComputeShaderReadWrite;
         rec.declare(&[Use::buffer(evaluated.handle, rw)]);
+        rec.declare(&[Use::buffer(walk_args.handle, Access::IndirectAndComputeReadWrite)]);
         for (k, d) in dispatches(io, &plan, cull)?.iter().enumerate() {
             if k > 0 {
-                // The previous dispatch's sums must land before this one adds to them.
+                // The previous dispatch's sums must land before this one adds to them (and its
+                // walks and arguments before this one goes on from them).
                 rec.declare(&[Use::image(&io.output, Access::ComputeShaderReadWrite)]);
+                if plan.pixel_cut {
+                    rec.declare(&[
+                        Use::buffer(walks.handle, rw),
+                        Use::buffer(walk_args.handle, Access::IndirectAndComputeReadWrite),
+                    ]);
+                }
             }
             super::lighting::bind(rec, &self.layout, self.pipeline, &d.offsets, &d.push);
             let (device, cmd) = (&rec.ctx.device, rec.cmd);
@@ -267,8 +317,11 @@ impl Pass for CulledLightingPass {
                 Some((args, at)) => unsafe { device.cmd_dispatch_indirect(cmd, args, at) },
             }
         }
-        // The host reads the sum after the fence.
-        rec.declare(&[Use::buffer(evaluated.handle, Access::HostRead)]);
+        // The host reads the sums after the fence.
+        rec.declare(&[
+            Use::buffer(evaluated.handle, Access::HostRead),
+            Use::buffer(walk_args.handle, Access::HostRead),
+        ]);
         Ok(())
     }
 

@@ -135,6 +135,8 @@ pub struct CullPlan {
     pub far_field: bool,
     /// With the far field, level 2 walks the light hierarchy (the `light_tree` knob).
     pub tree: bool,
+    /// Each pixel walks the hierarchy itself instead ([`pixel_cut`]; tiled only).
+    pub pixel_cut: bool,
     /// Sides in pixels of a super tile (level 1) and a tile (level 2), as `cull_tiles` picks them.
     pub tile_px: (u32, u32),
     /// Super tiles (level 1) and tiles (level 2) per row and column.
@@ -180,8 +182,9 @@ pub fn light_tree(frame: &Frame) -> bool {
 /// Whether each pixel walks the light hierarchy itself (the `pixel_cut` knob; glsl/pixel_cut.glsl):
 /// with [`light_tree`] and the far field, an absolute certified budget (`light_error`; a
 /// relative one needs the tiles' lower bounds) and f32 lighting (the walk's light evaluations
-/// are f32). The culling pass then writes no tile records, and the culled lighting's first
-/// dispatch does everything.
+/// are f32). The culling pass then writes no tile records, and the culled lighting's walk
+/// dispatches do everything (as many as the driver's loop limit makes a walk need, up to
+/// `gpu::layout::PIXEL_WALK_DISPATCHES`).
 pub fn pixel_cut(frame: &Frame) -> bool {
     frame.knobs.pixel_cut
         && light_tree(frame)
@@ -217,6 +220,7 @@ pub fn cull_plan(frame: &Frame) -> Option<CullPlan> {
         relative,
         far_field: far_field(frame),
         tree: light_tree(frame),
+        pixel_cut: slices == 1 && pixel_cut(frame),
         tile_px,
         level1: tiles(tile_px.0),
         level2: tiles(tile_px.1),

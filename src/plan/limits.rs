@@ -78,6 +78,18 @@ pub fn check(ctx: &Context, frame: &Frame, batches: &LightBatches) -> Result<()>
             )));
         }
     }
+    // The per-pixel cut keeps each pixel's walk between dispatches in one storage buffer.
+    if let Some(c) = crate::plan::culling::cull_plan(frame).filter(|c| c.pixel_cut) {
+        let pixels = c.tiles() as u64 * c.tile_px.1 as u64 * c.tile_px.1 as u64;
+        let bytes = pixels * std::mem::size_of::<crate::gpu::layout::GpuPixelWalk>() as u64;
+        if bytes > limits.max_storage_buffer_range as u64 {
+            return Err(Error::Limit(format!(
+                "pixel_cut: a {}x{} image keeps {bytes} bytes of walks, beyond this device's \
+                 maxStorageBufferRange {}; render it smaller, or without pixel_cut",
+                frame.width, frame.height, limits.max_storage_buffer_range
+            )));
+        }
+    }
     // The vertex stage binds the whole light list as one storage buffer.
     if batches.buffer_bytes() > limits.max_storage_buffer_range as u64 {
         return Err(Error::Limit(format!(

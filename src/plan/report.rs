@@ -163,9 +163,12 @@ pub fn variants(
             // The brute-force pass reads every light from one storage buffer (plan::batches).
             d.push(("LIGHTS_STORAGE".into(), "1".into()));
         }
-        // The per-pixel cut bounds what it leaves out in the lighting pass itself.
-        #[cfg(feature = "lab")]
-        if cull.is_some() && crate::plan::culling::pixel_cut(frame) {
+        if cull.is_some_and(|c| c.pixel_cut) {
+            // The per-pixel cut walks in the lighting pass, in as many dispatches as the
+            // driver's loop limit makes it need.
+            d.push(("LOOP_LIMIT".into(), device.loop_limit.to_string()));
+            // It bounds what it leaves out there itself.
+            #[cfg(feature = "lab")]
             d.extend(frame.knobs.lab.defines());
         }
         v.push(variant(shader, d));

@@ -144,6 +144,8 @@ impl Renderer {
                 fallback_full: slot.cull.tree_fallback_why[0],
                 fallback_leaves: slot.cull.tree_fallback_why[1],
                 fallback_loop_limit: slot.cull.tree_fallback_why[2],
+                pixel_walk_dispatches: if c.pixel_cut { slot.cull.walk_dispatches } else { 0 },
+                pixel_walks_cut_short: if c.pixel_cut { slot.cull.walks_cut_short } else { 0 },
             }
         });
         Ok(())

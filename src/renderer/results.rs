@@ -196,6 +196,12 @@ pub struct TreeStats {
     pub fallback_full: u64,
     pub fallback_leaves: u64,
     pub fallback_loop_limit: u64,
+    /// The per-pixel cut (`pixel_cut`; else 0): the dispatches its walks took (the driver's
+    /// loop limit stops a walk after about 1,000 to 2,300 nodes, and the next dispatch goes
+    /// on), and the pixels whose walk was still going at the last of them
+    /// (`gpu::layout::PIXEL_WALK_DISPATCHES`; what was left went at its bound).
+    pub pixel_walk_dispatches: u64,
+    pub pixel_walks_cut_short: u64,
 }
 
 impl FrameReport {

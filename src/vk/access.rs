@@ -52,6 +52,9 @@ pub enum Access {
     ComputeShaderSampledRead,
     /// Indirect dispatch arguments, and the same buffer read by the dispatched shader.
     IndirectAndComputeRead,
+    /// Indirect dispatch arguments that the dispatched shader also reads and writes (the
+    /// arguments of the dispatches after it: the per-pixel cut's walk).
+    IndirectAndComputeReadWrite,
     /// Anything else a host needs, spelled out.
     Other(ImageState),
 }
@@ -123,6 +126,11 @@ impl Access {
             Access::IndirectAndComputeRead => s(
                 S::DRAW_INDIRECT | S::COMPUTE_SHADER,
                 A::INDIRECT_COMMAND_READ | A::SHADER_STORAGE_READ,
+                L::UNDEFINED,
+            ),
+            Access::IndirectAndComputeReadWrite => s(
+                S::DRAW_INDIRECT | S::COMPUTE_SHADER,
+                A::INDIRECT_COMMAND_READ | A::SHADER_STORAGE_READ | A::SHADER_STORAGE_WRITE,
                 L::UNDEFINED,
             ),
             Access::Other(state) => state,
