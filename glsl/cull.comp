@@ -233,6 +233,7 @@ void main() {
                 tiles[out_index] = e;
 #if FAR_FIELD && CULL_LEVEL == 2
                 far_records[(out_index - pc.out_base) * FAR_VEC4S] = vec4(0.0);
+                far_records[(out_index - pc.out_base + 1u) * FAR_VEC4S - 1u] = vec4(0.0);
 #endif
             }
             barrier();
@@ -259,9 +260,11 @@ void main() {
         FarSum acc = far_sum_zero();   // the far lights' expansion terms (far field)
         FarK kacc = far_k_zero();      // and the K terms of those joining to third order
         uint my_far = 0u;
+        vec3 sm = vec3(0.0);           // the specular midpoints of what it leaves out
         bool overflow;
         if (pc.mode == CULL_BUDGET) {
-            overflow = budget_tests(tid, t, limit, candidates, da, dd, ds, acc, kacc, my_far);
+            overflow = budget_tests(tid, t, limit, candidates, da, dd, ds, acc, kacc, my_far,
+                                    sm);
         } else {
             overflow = blockwise_tests(tid, t, limit, candidates, all_lights, parent.list.x,
                                        da, dd, ds);
@@ -269,7 +272,7 @@ void main() {
         write_record(tid, out_index, overflow, candidates, t, zmin, zmax, da, dd, ds, pa, pd,
                      ps, lower);
 #if FAR_FIELD && CULL_LEVEL == 2
-        write_far_record(tid, out_index, t, acc, kacc, my_far, tree_nodes);
+        write_far_record(tid, out_index, t, acc, kacc, my_far, tree_nodes, sm, candidates);
 #endif
         // Level 2: the light groups the list the lighting will walk touches (this workgroup's
         // own list entries, written above, must be visible to it first).

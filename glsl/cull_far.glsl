@@ -273,10 +273,15 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
 #if FAR_FIELD && CULL_LEVEL == 2
 // The tile's far-field record: the sum of the invocations' expansions (acc; and with the
 // hierarchy the groups' it took, s_tree_far), written with the expansion centre and the count
-// of what it holds (my_far lights per invocation, tree_nodes nodes). Every invocation must
-// call it.
+// of what it holds (my_far lights per invocation, tree_nodes nodes), and last the specular
+// midpoints of what it left out (sm per invocation, summed rounded down: xyz; w the relative
+// rounding of that sum, which the lighting adds to the bound). Every invocation must call it.
 void write_far_record(uint tid, uint out_index, Bounds t, FarSum acc, FarK kacc, uint my_far,
-                      uint tree_nodes) {
+                      uint tree_nodes, vec3 sm, uint candidates) {
+    // (s_total: read here, before the barriers of the reductions below)
+    workgroup_sums(sm, vec3(0.0), vec3(0.0), candidates, false);
+    vec4 spec = vec4(s_total[0], s_total[1], s_total[2],
+                     2.0 * float(candidates / WG + 1u + WG) * 6e-8);
     if (tid == 0u) s_far_count = 0u;
     reduce_far(far_sum_result(acc));
     reduce_far_k(kacc);
@@ -292,6 +297,8 @@ void write_far_record(uint tid, uint out_index, Bounds t, FarSum acc, FarK kacc,
         vec4 v = vec4(0.0);
         if (k == 0u) {
             v = vec4(t.c, float(s_far_count));
+        } else if (k == FAR_VEC4S - 1u) {
+            v = spec;
         } else {
             for (uint j = 0u; j < 4u; ++j) {
                 uint i = (k - 1u) * 4u + j;

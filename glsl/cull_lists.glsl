@@ -13,16 +13,28 @@ const uint VERDICT_BIN = 3u;    // budget: droppable, in bin (verdict - VERDICT_
 uint bin_of(float b, float limit);
 
 // `far`: the light may join the far field at that cost; `cubic`: to third order
-// (far_remainder).
+// (far_remainder). `M`: with the far field, where the light goes (dropped or far) its
+// specular part is shaded at the midpoint M of its interval [specular_lower, S] (the tile adds
+// k_s M to its pixels, FarSpec in far_field.glsl), and S is then half the interval's width:
+// what that costs. (Blinn-Phong seen near normal incidence keeps (n . h)^alpha ~ 0.015 for
+// distant lights, real light that dropping whole charged in full.)
 uint verdict_order(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S,
-                   out bool far, out bool cubic) {
+                   out bool far, out bool cubic, out vec3 M) {
     A = vec3(0.0);
     D = vec3(0.0);
     S = vec3(0.0);
+    M = vec3(0.0);
     far = false;
     cubic = false;
     if (uint(L.position_type.w) == LIGHT_AMBIENT) return VERDICT_SKIP;
     bool keep = light_bound(L, t, A, D, S);
+#if FAR_FIELD && CULL_LEVEL == 2
+    if (!keep && pc.mode == CULL_BUDGET && max(S.x, max(S.y, S.z)) > 0.0) {
+        vec3 lo = min(specular_lower(L, t), S);
+        M = 0.5 * (S + lo);
+        S = 0.5 * (S - lo);
+    }
+#endif
     float bound = scalar_bound(A, D, S, t);
 #if FAR_FIELD && CULL_LEVEL == 2
     // Leaving the light out costs its whole bound (dropped), or, where it may join the far
@@ -50,7 +62,8 @@ uint verdict_order(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out v
 // verdict_order without the order, for the passes that only count, bin or list.
 uint verdict(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S, out bool far) {
     bool cubic;
-    return verdict_order(L, t, limit, A, D, S, far, cubic);
+    vec3 M;
+    return verdict_order(L, t, limit, A, D, S, far, cubic, M);
 }
 
 // Budget bin of a bound b in (0, limit): ceil(BINS_PER_OCTAVE log2(b / limit)) counted down

@@ -157,10 +157,11 @@ bool blockwise_tests(uint tid, Bounds t, float limit, uint candidates, bool all_
 // A budget (`mode` CULL_BUDGET): the candidates are binned by what leaving each out costs, and
 // the cheapest bins go while they fit the limit. Fills the tile's list (s_offset, s_kept) and
 // returns whether it overflowed; da, dd, ds: this invocation's part of the bounds of what it
-// left out; acc, my_far: with the far field, the expansion of the far lights it took.
+// left out; acc, my_far: with the far field, the expansion of the far lights it took, and sm
+// the specular midpoints of what it left out (verdict_order's M).
 bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 da,
                   inout vec3 dd, inout vec3 ds, inout FarSum acc, inout FarK kacc,
-                  inout uint my_far) {
+                  inout uint my_far, inout vec3 sm) {
     // Pass A bins the candidates by what leaving each out would cost (its
     // bound, or with the far field its far-field cost where smaller), and the bins are
     // dropped from the smallest up while their summed upper edges fit the limit. To save
@@ -226,20 +227,22 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
         acc = far_sum_zero();
         kacc = far_k_zero();
         my_far = 0u;
+        sm = vec3(0.0);
 #endif
         uint first = bits_fit ? tid : u0, last = bits_fit ? candidates : u1;
         uint step = bits_fit ? WG : 1u;
         for (uint c = first; c < last; c += step) {
             uint idx = candidate(c);
-            vec3 A, D, S;
+            vec3 A, D, S, M;
             bool far, cubic;
-            uint v = verdict_order(lights[idx], t, limit, A, D, S, far, cubic);
+            uint v = verdict_order(lights[idx], t, limit, A, D, S, far, cubic, M);
             bool dropped = left_out(v, limit, drop_limit);
             if (dropped) {
                 da += A;
                 dd += D;
                 ds += S;
 #if FAR_FIELD && CULL_LEVEL == 2
+                sm += M;
                 if (far) {
                     far_sum_light(lights[idx], t.c, acc);
                     if (cubic) far_k_accumulate(lights[idx], t.c, kacc);
@@ -278,6 +281,7 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
         acc = far_sum_zero();
         kacc = far_k_zero();
         my_far = 0u;
+        sm = vec3(0.0);
     }
 #endif
     if (!overflow) {

@@ -13,7 +13,7 @@ void start_tile(uint tid) {
     for (uint k = tid; k < SLICES * FIELDS; k += WG) {
         uint f = k % FIELDS;
         // minima start at +max, maxima at -max, pixel counts at 0
-        bool is_min = f < 3u || (f >= 6u && f < 9u) || f >= 22u;
+        bool is_min = f < 3u || (f >= 6u && f < 9u) || (f >= 22u && f < 29u);
         s_red[k] = f == 21u ? 0u : fkey(is_min ? F32_MAX : -F32_MAX);
     }
 #if SLICES > 1
@@ -101,6 +101,7 @@ void reduce_boxes(uvec2 origin, uint pixels, uint tid, float zmin, float zmax) {
         }
         atomicAdd(s_red[b + 21u], 1u);
         atomicMin(s_red[b + 22u], fkey(m.ks_shininess.w));
+        atomicMax(s_red[b + 29u], fkey(m.ks_shininess.w));
     }
     barrier();
 }
@@ -121,6 +122,7 @@ Bounds slice_bounds(uint slice) {
         t.kd_min[i] = unkey(s_red[b + 26u + i]);
     }
     t.shininess = unkey(s_red[b + 22u]);
+    t.shininess_max = unkey(s_red[b + 29u]);
     t.cubic_below = 0.0;
     specular_cones(t);
     return t;

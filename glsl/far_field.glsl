@@ -34,8 +34,9 @@
 #ifndef FAR_FIELD_GLSL
 #define FAR_FIELD_GLSL
 
-// FAR_TERMS (34: per channel F0 (3), J (xx yy zz xy xz yz), H (10), K (15)) and FAR_VEC4S (27:
-// per record (p0, far lights), then 3 x 34 coefficients) are the host's
+// FAR_TERMS (34: per channel F0 (3), J (xx yy zz xy xz yz), H (10), K (15)) and FAR_VEC4S (28:
+// per record (p0, far lights), then 3 x 34 coefficients, then the specular midpoints of the
+// lights the tile left out with their sum's rounding; cull_lists.glsl) are the host's
 // (gpu::layout::glsl_defines). H's terms: xxx yyy zzz xxy xxz xyy yyz xzz yzz xyz; K's: xxxx
 // yyyy zzzz xxxy xxxz xyyy yyyz xzzz yzzz xxyy xxzz yyzz xxyz xyyz xyzz.
 const uint FAR_TERMS_2 = 19u;   // the terms up to H: what a group of lights adds

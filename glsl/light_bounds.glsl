@@ -9,13 +9,17 @@
 #define LIGHT_BOUNDS_GLSL
 
 // Lab-only sabotage (Knobs::lab, tests/sabotage.rs): factors below 1 on the far field's
-// remainders and on the specular bound make the certificate unsound on purpose, to show that
-// `check` catches it. Every real frame leaves them undefined: 1.
+// remainders and on the specular bound, and above 1 on the specular factor's lower bound, make
+// the certificate unsound on purpose, to show that `check` catches it. Every real frame leaves
+// them undefined: 1.
 #ifndef SABOTAGE_REMAINDER
 #define SABOTAGE_REMAINDER 1.0
 #endif
 #ifndef SABOTAGE_SPECULAR
 #define SABOTAGE_SPECULAR 1.0
+#endif
+#ifndef SABOTAGE_SPECULAR_FLOOR
+#define SABOTAGE_SPECULAR_FLOOR 1.0
 #endif
 
 // The surface points a bound holds for: a box of points and normals, the brightest and
@@ -25,6 +29,7 @@ struct Bounds {
     vec3 ka_min, kd_min;    // the dimmest material's (for lower bounds)
     float nd, dm;           // far field: largest |n . (p - c)| and |p - c| over the pixels
     float shininess;        // the smallest of the tile's materials
+    float shininess_max;    // and the largest (the specular factor's lower bound)
     // Far field: a light whose second-order cost is below this stays at second order
     // (far_remainder): an eighth of the tile's limit over its candidates.
     float cubic_below;
@@ -81,6 +86,31 @@ float specular_cap(vec3 P, float rp, Bounds t) {
     if (!(angle > 0.0)) return 1.0;
     if (angle >= 0.5 * PI) return 0.0;
     return pow_pos(min(cos(angle) + 1e-4, 1.0), t.shininess);
+}
+
+// A lower bound of the same factor at every point of the tile, for a light at P, from the same
+// cones the other way: Blinn-Phong, angle(n, h) <= angle(n0, h0) + thn + dh; Phong,
+// angle(r, v) <= angle(r0, v0) + thl + 2 thn + thv; then cos of that, less 1e-4 for the
+// rounding, to the tile's largest shininess. 0 where the angle may reach 90 degrees. (Whether
+// the light is in front of every surface, which the highlight needs, is the caller's.)
+float specular_floor(vec3 P, Bounds t) {
+    float dist;
+    vec3 l0 = dir_and_length(P - t.c, dist);
+    if (!(dist > t.rb) || t.thv >= PI || t.thn >= PI) return 0.0;
+    float thl = asin(min(t.rb / dist, 1.0));
+#if SPECULAR_BLINN
+    float gmax = acos(clamp(dot(l0, t.v0), -1.0, 1.0)) + thl + t.thv + 2e-3;
+    if (gmax >= PI) return 0.0;
+    vec3 h0 = normalize_or_zero(l0 + t.v0);
+    float dh = asin(min((thl + t.thv) / (2.0 * cos(0.5 * gmax)), 1.0));
+    float angle = acos(clamp(dot(t.n0, h0), -1.0, 1.0)) + t.thn + dh + 2e-3;
+#else
+    vec3 r0 = reflect(-l0, t.n0);
+    float angle = acos(clamp(dot(r0, t.v0), -1.0, 1.0)) + thl + 2.0 * t.thn + t.thv + 2e-3;
+#endif
+    if (!(angle < 0.5 * PI)) return 0.0;
+    return min(pow_pos(max(cos(angle) - 1e-4, 0.0), t.shininess_max) * (1.0 - 1e-4)
+               * SABOTAGE_SPECULAR_FLOOR, 1.0);
 }
 
 // specular_cap, scaled by SABOTAGE_SPECULAR (1 in every real frame; a lab test shrinks it to
@@ -187,6 +217,30 @@ bool light_bound(Light L, Bounds t, out vec3 A, out vec3 D, out vec3 S) {
         S = (s * specular_max(P, 0.0, t)) * L.specular_b.rgb;
     }
     return false;
+}
+
+// A lower bound of light L's specular part over the tile, per channel as light_bound's S
+// (att * factor * L_s): for a point light without a range in front of every surface of the
+// tile (n . (P - p) > 0 over both boxes, so that every pixel has its highlight term), its
+// falloff at the tile's farthest point times specular_floor; 0 for any other light. With
+// light_bound's S it makes the interval whose midpoint a left-out light is shaded at
+// (cull_lists.glsl, verdict_order).
+vec3 specular_lower(Light L, Bounds t) {
+    vec3 abc = vec3(L.diffuse_a.w, L.specular_b.w, LIGHT_C(L));
+    if (uint(L.position_type.w) != LIGHT_POINT || light_range(L) > 0.0 || !(abc.x >= 0.0)
+        || !(abc.y >= 0.0)) {
+        return vec3(0.0);
+    }
+    vec3 P = L.position_type.xyz;
+    float slack = box_slack(P, P, t);
+    vec3 plo = P - t.bmax, phi = P - t.bmin;   // P - p over the tile's box
+    vec3 m = min(min(t.nmin * plo, t.nmin * phi), min(t.nmax * plo, t.nmax * phi));
+    vec3 nmag = max(abs(t.nmin), abs(t.nmax));
+    vec3 tmag = max(abs(plo), abs(phi));
+    if (!(m.x + m.y + m.z > 1e-4 * dot(nmag, tmag) + 2.0 * slack)) return vec3(0.0);
+    float d = length(tmag) + slack;   // the farthest pixel
+    float att = (1.0 - 1e-5) / max((abc.x * d + abc.y) * d + abc.z, ATTENUATION_FLOOR);
+    return (att * specular_floor(P, t)) * L.specular_b.rgb;
 }
 
 // The bound of a whole run R over the tile (exactly 0 where every member is a spot whose cone

@@ -361,6 +361,11 @@ void main() {
                             far_dot(C, 2u * FAR_TERMS, d, nf));
             sum += acc3(vec3(m.kd.rgb) * far);
         }
+        // The specular parts of what it left out, at their midpoints (cull_lists.glsl,
+        // verdict_order; dropped_s holds their half widths), and the rounding of their sum.
+        vec4 spec = far_records[rec + FAR_VEC4S - 1u];
+        sum += acc3(vec3(m.ks_shininess.rgb) * spec.rgb);
+        t.dropped_s.rgb += spec.rgb * spec.w;
     }
 #endif
     vec3 bound = vec3(m.ka.rgb) * t.dropped_a.rgb + vec3(m.kd.rgb) * t.dropped_d.rgb

@@ -70,6 +70,7 @@ const uint PIXEL_POW = 0u;
 #endif
 const uint PIXEL_LOOK = 2u + PIXEL_POW + (PIXEL_PIECES + 1u) + 16u;
 const uint PIXEL_LEAF_PASSES = (RUN + 1u) + RUN * 2u * PIXEL_POW;
+const float PIXEL_GREED = 4.0;
 // What the walk does with the node it looks at.
 const uint PIXEL_OPEN = 0u;    // the walk goes on to its first child
 const uint PIXEL_DROP = 1u;    // left out, at the midpoint of [0, U]
@@ -95,6 +96,7 @@ Bounds pixel_bounds(vec3 p, vec3 n, Material m) {
     t.nd = 0.0;
     t.dm = 0.0;
     t.shininess = m.ks_shininess.w;
+    t.shininess_max = t.shininess;
     t.cubic_below = 0.0;
     specular_cones(t);
     return t;
@@ -289,7 +291,7 @@ bool pixel_walk(vec3 p, vec3 n, vec3 v, Material m, Bounds t, float budget, bool
         Node N = nodes[node];
         float wt = node_weight(N.run, t);
         float share = pending > 0.0 ? min(wt / pending, 1.0) : 0.0;
-        float allow = max(budget - spent, 0.0) * share;
+        float allow = max(budget - spent, 0.0) * min(PIXEL_GREED * share, 1.0);
         vec3 drop, rest;
         bool bounded = pixel_drop(N.run, t, drop, rest);
         float u = max3(drop);

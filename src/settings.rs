@@ -396,7 +396,9 @@ pub struct Knobs {
 /// - bounds made unsound on purpose, to show `check` catches them (tests/sabotage.rs): the
 ///   divisors `remainder_divisor` (the far field's remainders, one light's and a group's:
 ///   `SABOTAGE_REMAINDER`) and `specular_divisor` (the specular factor's bound:
-///   `SABOTAGE_SPECULAR`); 0 and 1 leave a bound as it is;
+///   `SABOTAGE_SPECULAR`), and the factor `specular_floor_factor` on its lower bound (the
+///   midpoint a left-out light's highlight is shaded at: `SABOTAGE_SPECULAR_FLOOR`); 0 and 1
+///   leave a bound as it is;
 /// - `loop_limit`: a loop account smaller than the driver's (`plan::defines::loop_limit`),
 ///   so that records are cut short and their fall-back can be held against the reference
 ///   without a million lights (tests/far_field.rs).
@@ -405,6 +407,7 @@ pub struct Knobs {
 pub struct LabHooks {
     pub remainder_divisor: u32,
     pub specular_divisor: u32,
+    pub specular_floor_factor: u32,
     pub loop_limit: Option<u32>,
 }
 
@@ -420,6 +423,10 @@ impl LabHooks {
             if div > 1 {
                 d.push((name.to_string(), format!("{:?}", 1.0 / div as f32)));
             }
+        }
+        if self.specular_floor_factor > 1 {
+            let f = self.specular_floor_factor as f32;
+            d.push(("SABOTAGE_SPECULAR_FLOOR".to_string(), format!("{f:?}")));
         }
         d
     }

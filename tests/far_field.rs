@@ -221,7 +221,9 @@ fn the_light_hierarchy_keeps_the_bound() {
         "{tree:?}"
     );
     assert!(
-        tree.nodes > 94 && tree.tree_bytes == tree.nodes * 576, // (GpuNode: 576 bytes)
+        tree.nodes > 94
+            && tree.tree_bytes
+                == tree.nodes * std::mem::size_of::<deferred_phong::gpu::layout::GpuNode>() as u64,
         "{tree:?}"
     );
     // the flat far field's image: the two differ by at most both bounds (and f32)

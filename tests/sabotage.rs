@@ -203,3 +203,65 @@ fn shrunk_per_pixel_remainders_are_caught() {
 /// 200 lights, 0.6 to 1.2 over the floor, a tenth to three tenths bright: most of a tile's
 /// lights go into its far field.
 const FAR_LIGHTS: u32 = 200;
+
+/// A floor seen from above under a cloud of specular-only lights (Blinn-Phong), with a loose
+/// certified budget and the far field: most lights are left out, each shaded at the midpoint
+/// of its highlight's interval over the tile ([specular_lower, S], cull_lists.glsl). That
+/// lower bound doubled (`SABOTAGE_SPECULAR_FLOOR`) moves every midpoint up past what the half
+/// widths in the bound cover: check fails with violations (measured: 238 at 2x, 2,072 at 4x),
+/// where the sound frame passes with none (error 0.088 against a bound of 0.104) and leaves
+/// more than half the lights out.
+#[test]
+fn a_raised_specular_floor_is_caught() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 8.0;
+    let mut s = scene(
+        "culling = \"tiled\"\nspecular = \"blinn\"",
+        r#"
+[[light_cloud]]
+count = 600
+seed = 3
+bounds_min = [-2, 0.8, -2]
+bounds_max = [2, 1.4, 2]
+ambient = [0, 0]
+diffuse = [0, 0]
+specular = [0.05, 0.1]
+attenuation = [1, 0, 1]
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 5
+"#,
+    );
+    s.render.light_budget = LightBudget::Error(eps);
+    s.render.width = 48;
+    s.render.height = 48;
+    s.camera.position = glam::DVec3::new(0.0, 4.0, 0.0);
+    s.camera.target = glam::DVec3::ZERO;
+    s.camera.up = glam::DVec3::new(0.0, 0.0, -1.0);
+    let mut checker = Checker::default();
+    let sound = checked(&mut checker, &ctx, &s);
+    println!("sound: {}", sound.to_json());
+    assert!(sound.pass, "{}", sound.to_json());
+    assert_eq!(sound.culling.bound_violations, 0, "{}", sound.to_json());
+    assert!(
+        sound.culling.lights_per_pixel_mean < 300.0,
+        "most lights must be left out: {}",
+        sound.to_json()
+    );
+    s.render.knobs.lab = LabHooks {
+        specular_floor_factor: 2,
+        ..LabHooks::default()
+    };
+    let bad = checked(&mut checker, &ctx, &s);
+    println!("specular floor x 2: {}", bad.to_json());
+    assert!(
+        !bad.pass,
+        "a doubled specular floor passed: {}",
+        bad.to_json()
+    );
+    assert!(bad.culling.bound_violations > 0, "{}", bad.to_json());
+    assert_clean(ctx);
+}

@@ -177,8 +177,9 @@ const _: () = assert!(offset_of!(GpuRun, spot_axis_spread) == 96);
 const _: () = assert!(offset_of!(GpuRun, range_pad) == 112);
 
 /// Bytes of one level-2 record's far-field expansion (far_field.glsl's FAR_VEC4S vec4s: the
-/// centre and count, then 3 channels x 34 coefficients).
-pub const FAR_RECORD_BYTES: u64 = 16 * 27;
+/// centre and count, then 3 channels x 34 coefficients, then the specular midpoints of what
+/// the tile left out and their sum's relative rounding).
+pub const FAR_RECORD_BYTES: u64 = 16 * 28;
 
 /// A node of the light hierarchy (cull_records.glsl's `Node`; [`crate::gpu::tree`]).
 #[repr(C)]
@@ -719,8 +720,10 @@ pub fn glsl_defines() -> Vec<(String, String)> {
     .collect()
 }
 
-// A far-field record: (p0, far lights), then 3 channels x FAR_TERMS coefficients, in vec4s.
-const _: () = assert!(FAR_RECORD_BYTES == 16 * (1 + (3 * crate::far_field::TERMS as u64).div_ceil(4)));
+// A far-field record: (p0, far lights), then 3 channels x FAR_TERMS coefficients, in vec4s,
+// then (specular midpoints rgb, their rounding).
+const _: () =
+    assert!(FAR_RECORD_BYTES == 16 * (2 + (3 * crate::far_field::TERMS as u64).div_ceil(4)));
 
 #[cfg(test)]
 mod tests {
