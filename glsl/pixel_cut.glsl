@@ -15,11 +15,12 @@
 // the summed intensities of its lights under this material (k_a . sum L_a + k_d . sum L_d +
 // k_s . sum L_s over the channels: additive, so opening a node keeps the sum, where U is far
 // larger for a big node than for its children together); `pending`, the sum of w over the
-// nodes not yet looked at; `allow`, what a node may cost: (budget - spent) * w / pending.
+// nodes not yet looked at; `allow`, what a node may cost: (budget - spent) * min(PIXEL_GREED
+// * w / pending, 1).
 // Each allowance is at most what is left, so spent never passes the budget, whatever the
 // order; a node that goes exactly (a leaf's lights) spends nothing and leaves its share to
-// the nodes after it. (Weighting by U instead starved every node looked at while a near one's
-// loose bound was still pending: 8,700 of 10,000 lights per pixel on the down scene.)
+// the nodes after it. (Weighting by U instead starved every node looked at while a near
+// one's loose bound was still pending: 8,700 of 10,000 lights per pixel on the down scene.)
 //
 // Node N's diffuse field at p (F(r) = r h(|r|), far_field.glsl's header), r = Y - p, with
 // the node's weight W, moments S1, M2, M3 about its centre Y (per channel), to third order:
@@ -70,6 +71,11 @@ const uint PIXEL_POW = 0u;
 #endif
 const uint PIXEL_LOOK = 2u + PIXEL_POW + (PIXEL_PIECES + 1u) + 16u;
 const uint PIXEL_LEAF_PASSES = (RUN + 1u) + RUN * 2u * PIXEL_POW;
+// A node may spend up to PIXEL_GREED times its fair share w / pending of what is left: one that
+// goes spends only part of its allowance, so the fair share starves the early nodes (4x took
+// 13-21% fewer lights per pixel than 1x on four scenes, 8x the same as 4x, 16x and 64x more:
+// docs/many-lights.md, "Per-pixel cut"). Any factor keeps the budget: an allowance never
+// exceeds what is left.
 const float PIXEL_GREED = 4.0;
 // What the walk does with the node it looks at.
 const uint PIXEL_OPEN = 0u;    // the walk goes on to its first child

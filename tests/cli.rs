@@ -413,6 +413,39 @@ fn bench_frames_reports_steady_state_with_no_compiles_or_allocations() {
     assert!(v["steady_gpu_ms"].as_f64().unwrap() > 0.0);
 }
 
+/// `--rules` keeps only the rules named, in every variant that measures them, and names
+/// each row's rule; an unknown rule is refused with the list.
+#[test]
+fn bench_many_lights_runs_only_the_rules_asked_for() {
+    let run = cli()
+        .args([
+            "bench",
+            "many-lights",
+            "--counts",
+            "100",
+            "--sample",
+            "10",
+            "--size",
+            "64x36",
+            "--rules",
+            "certified,exact",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    let lines = json_lines(&run);
+    // point: certified; spot: exact; range: exact
+    let rules: Vec<&str> = lines.iter().map(|l| l["rule"].as_str().unwrap()).collect();
+    assert_eq!(rules, ["certified", "exact", "exact"], "{lines:?}");
+    let bad = cli()
+        .args(["bench", "many-lights", "--counts", "100", "--rules", "fastest"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("`fastest` is not one of cutoff"), "{err}");
+}
+
 #[test]
 fn bench_many_lights_prints_one_line_per_configuration() {
     let run = cli()

@@ -87,6 +87,11 @@ pub struct ManyLights {
     /// with the range window, culled exactly).
     #[arg(long, value_delimiter = ',', default_value = "point,spot,range")]
     pub variants: Vec<String>,
+    /// Only these rules (default: every rule each variant measures): cutoff,
+    /// cutoff-clustered, cutoff-tree, exact, exact-clustered, exact-tree, certified,
+    /// certified-no-far, certified-tree, certified-pixel, relative.
+    #[arg(long, value_delimiter = ',')]
+    pub rules: Vec<String>,
     /// Pixels at which each culled image is measured against the exact sum.
     #[arg(long, default_value_t = SAMPLE)]
     pub sample: u32,
@@ -208,6 +213,7 @@ impl Legacy {
             Bench::ManyLights(ManyLights {
                 counts: self.counts.clone(),
                 variants: many_lights::VARIANTS.map(String::from).to_vec(),
+                rules: Vec::new(),
                 sample: self.sample,
                 brute_max_evals: self.brute_max_evals,
                 json,
@@ -334,6 +340,7 @@ fn run_many_lights(ui: Ui, a: &ManyLights) -> Result<bool> {
         &ctx,
         &a.counts,
         &a.variants,
+        &a.rules,
         a.size,
         a.sample,
         a.brute_max_evals,

@@ -46,6 +46,8 @@ pub struct ManyLightsCase {
     pub lights: u32,
     /// "point", "spot" or "range".
     pub variant: &'static str,
+    /// Which of [`RULES`] this row measured.
+    pub rule: &'static str,
     pub culling: &'static str,
     pub light_error: Option<f64>,
     pub light_error_relative: Option<f64>,
@@ -165,6 +167,49 @@ scale = 0.8
         lo = -half,
     );
     parse_scene(&text, "many-lights bench scene", Path::new("."))
+}
+
+/// The rules `--rules` picks from (each variant measures some of them: [`configurations`]):
+/// a cutoff tiled, clustered and through the light tree; exact culling the same three ways
+/// (spot and range variants); a certified `light_error` with the far field, without it,
+/// through the light tree (one cut per tile), and per pixel (`pixel_cut`); and the certified
+/// budget with a relative 2%.
+pub const RULES: [&str; 11] = [
+    "cutoff",
+    "cutoff-clustered",
+    "cutoff-tree",
+    "exact",
+    "exact-clustered",
+    "exact-tree",
+    "certified",
+    "certified-no-far",
+    "certified-tree",
+    "certified-pixel",
+    "relative",
+];
+
+/// The name in [`RULES`] of one configuration of [`configurations`].
+fn rule_of(
+    culling: Culling,
+    budget: LightBudget,
+    far: bool,
+    tree: bool,
+    pixel: bool,
+) -> &'static str {
+    let clustered = culling == Culling::Clustered;
+    match budget {
+        LightBudget::Cutoff(_) if tree => "cutoff-tree",
+        LightBudget::Cutoff(_) if clustered => "cutoff-clustered",
+        LightBudget::Cutoff(_) => "cutoff",
+        LightBudget::Relative(..) => "relative",
+        b if b.is_exact() && tree => "exact-tree",
+        b if b.is_exact() && clustered => "exact-clustered",
+        b if b.is_exact() => "exact",
+        _ if pixel => "certified-pixel",
+        _ if tree => "certified-tree",
+        _ if far => "certified",
+        _ => "certified-no-far",
+    }
 }
 
 /// The configurations measured per light count and variant: culling, budget, far field,
@@ -320,12 +365,15 @@ fn warm_up(ctx: &Context, r: &mut Renderer, scene: &Scene) -> Result<()> {
 }
 
 /// Run the benchmark for each of `counts` and `variants` (of [`VARIANTS`], in that order)
-/// at `size` (`None`: the family's 640x360), measuring errors at `sample` pixels;
-/// `progress` gets a line per finished case.
+/// and each of `rules` a variant measures (of [`RULES`]; empty: all), at `size` (`None`: the
+/// family's 640x360), measuring errors at `sample` pixels; `progress` gets a line per finished
+/// case.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     ctx: &Context,
     counts: &[u32],
     variants: &[String],
+    rules: &[String],
     size: Option<(u32, u32)>,
     sample: u32,
     brute_max_evals: u64,
@@ -344,6 +392,15 @@ pub fn run(
             )));
         }
     }
+    for w in rules {
+        if !RULES.contains(&w.as_str()) {
+            return Err(Error::Invalid(format!(
+                "--rules: `{w}` is not one of {}",
+                RULES.join(", ")
+            )));
+        }
+    }
+    let chosen = |rule: &str| rules.is_empty() || rules.iter().any(|w| w == rule);
     let mut r = Renderer::new(ctx)?;
     let result = (|| {
         let mut cases = Vec::new();
@@ -379,6 +436,10 @@ pub fn run(
                     brute_ms = Some(ms);
                 }
                 for (culling, budget, far_field, tree, pixel) in configurations(variant) {
+                    let rule = rule_of(culling, budget, far_field, tree, pixel);
+                    if !chosen(rule) {
+                        continue;
+                    }
                     let mut s = base.clone();
                     s.render.culling = culling;
                     s.render.light_budget = budget;
@@ -403,6 +464,7 @@ pub fn run(
                     let c = ManyLightsCase {
                         lights: n,
                         variant,
+                        rule,
                         culling: culling.name(),
                         light_error,
                         light_error_relative: (budget.relative() > 0.0)
