@@ -31,7 +31,7 @@ uint verdict_order(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out v
 #if FAR_FIELD && CULL_LEVEL == 2
     if (!keep && pc.mode == CULL_BUDGET && max(S.x, max(S.y, S.z)) > 0.0) {
         vec3 lo = min(specular_lower(L, t), S);
-        M = 0.5 * (S + lo);
+        M = 0.5 * (S + lo);   // eq:specular-midpoint
         S = 0.5 * (S - lo);
     }
 #endif

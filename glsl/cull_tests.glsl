@@ -195,8 +195,7 @@ bool budget_tests(uint tid, Bounds t, float limit, uint candidates, inout vec3 d
         for (uint c = tid * stride; c < candidates; c += WG * stride) {
             vec3 A, D, S;
             bool far;
-            uint v = verdict(lights[candidate(c)], t, limit, A, D, S,
-                             far);
+            uint v = verdict(lights[candidate(c)], t, limit, A, D, S, far);
             if (v >= VERDICT_BIN) atomicAdd(s_bins[v - VERDICT_BIN], stride);
         }
         barrier();

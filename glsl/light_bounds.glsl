@@ -108,7 +108,7 @@ float specular_floor(vec3 P, Bounds t) {
     vec3 r0 = reflect(-l0, t.n0);
     float angle = acos(clamp(dot(r0, t.v0), -1.0, 1.0)) + thl + 2.0 * t.thn + t.thv + 2e-3;
 #endif
-    if (!(angle < 0.5 * PI)) return 0.0;
+    if (!(angle < 0.5 * PI)) return 0.0;   // eq:specular-floor
     return min(pow_pos(max(cos(angle) - 1e-4, 0.0), t.shininess_max) * (1.0 - 1e-4)
                * SABOTAGE_SPECULAR_FLOOR, 1.0);
 }

@@ -438,7 +438,14 @@ fn bench_many_lights_runs_only_the_rules_asked_for() {
     let rules: Vec<&str> = lines.iter().map(|l| l["rule"].as_str().unwrap()).collect();
     assert_eq!(rules, ["certified", "exact", "exact"], "{lines:?}");
     let bad = cli()
-        .args(["bench", "many-lights", "--counts", "100", "--rules", "fastest"])
+        .args([
+            "bench",
+            "many-lights",
+            "--counts",
+            "100",
+            "--rules",
+            "fastest",
+        ])
         .output()
         .unwrap();
     assert!(!bad.status.success());

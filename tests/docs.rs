@@ -13,7 +13,7 @@ fn read(rel: &str) -> String {
 }
 
 /// (file, marker, text the marked line must still compute).
-const EQUATIONS: [(&str, &str, &str); 40] = [
+const EQUATIONS: [(&str, &str, &str); 42] = [
     (
         "glsl/lighting.glsl",
         "ambient-light",
@@ -124,6 +124,16 @@ const EQUATIONS: [(&str, &str, &str); 40] = [
         "float f = h * (N.abs_w[ch].w * nr + dot(n, S1))",
     ),
     ("glsl/pixel_cut.glsl", "pixel-group-remainder", "k2 *= ns;"),
+    (
+        "glsl/light_bounds.glsl",
+        "specular-floor",
+        "if (!(angle < 0.5 * PI)) return 0.0;",
+    ),
+    (
+        "glsl/cull_lists.glsl",
+        "specular-midpoint",
+        "M = 0.5 * (S + lo);",
+    ),
     ("src/lighting.rs", "spot-cone", "axis.dot(-l)"),
     ("src/lighting.rs", "directional", "l: -*direction"),
     ("src/lighting.rs", "lambert-cos", "n.dot(l)"),
