@@ -135,7 +135,8 @@ pub struct CullPlan {
     pub far_field: bool,
     /// With the far field, level 2 walks the light hierarchy (the `light_tree` knob).
     pub tree: bool,
-    /// Each pixel walks the hierarchy itself instead ([`pixel_cut`]; tiled only).
+    /// Each pixel walks the hierarchy itself instead (the `pixel_cut` knob and conditions;
+    /// tiled only).
     pub pixel_cut: bool,
     /// Sides in pixels of a super tile (level 1) and a tile (level 2), as `cull_tiles` picks them.
     pub tile_px: (u32, u32),

@@ -169,7 +169,7 @@ scale = 0.8
     parse_scene(&text, "many-lights bench scene", Path::new("."))
 }
 
-/// The rules `--rules` picks from (each variant measures some of them: [`configurations`]):
+/// The rules `--rules` picks from (each variant measures some of them: `configurations`):
 /// a cutoff tiled, clustered and through the light tree; exact culling the same three ways
 /// (spot and range variants); a certified `light_error` with the far field, without it,
 /// through the light tree (one cut per tile), and per pixel (`pixel_cut`); and the certified
