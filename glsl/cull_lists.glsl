@@ -15,9 +15,9 @@ uint bin_of(float b, float limit);
 // `far`: the light may join the far field at that cost; `cubic`: to third order
 // (far_remainder). `M`: with the far field, where the light goes (dropped or far) its
 // specular part is shaded at the midpoint M of its interval [specular_lower, S] (the tile adds
-// k_s M to its pixels, FarSpec in far_field.glsl), and S is then half the interval's width:
-// what that costs. (Blinn-Phong seen near normal incidence keeps (n . h)^alpha ~ 0.015 for
-// distant lights, real light that dropping whole charged in full.)
+// k_s M to its pixels: the far record's last vec4, cull_far.glsl's write_far_record), and S
+// is then half the interval's width: what that costs. (Blinn-Phong seen near normal incidence
+// keeps (n . h)^alpha ~ 0.015 for distant lights, real light that dropping charged in full.)
 uint verdict_order(Light L, Bounds t, float limit, out vec3 A, out vec3 D, out vec3 S,
                    out bool far, out bool cubic, out vec3 M) {
     A = vec3(0.0);

@@ -58,55 +58,67 @@ void specular_cones(inout Bounds t) {
     t.thn = cos_n > 0.0 ? acos(min(cos_n, 1.0)) : PI;
 }
 
-// An upper bound of the specular factor max(0, r.v)^alpha (Phong) or max(0, n.h)^alpha
-// (Blinn-Phong) at every point of the tile, for a light anywhere in the sphere (P, rp). The
+// The specular cones at a light anywhere in the sphere (P, rp), for the factor max(0, r.v)^alpha
+// (Phong) or max(0, n.h)^alpha (Blinn-Phong) over the tile: the angle at the cones' axes
+// (Phong angle(r0, v0), Blinn-Phong angle(n0, h0)) and `dev`, how far the light's direction
+// moves it (Phong thl, Blinn-Phong dh), to which the tile's normals and views add. The
 // direction to the light lies within thl = asin((rb + rp) / |P - c|) of l0 = (P - c) / |P - c|.
 // Phong: reflecting l about n moves r by at most thl when l moves by thl and by 2 thn when n
-// moves by thn, so angle(r, v) >= angle(r0, v0) - thl - 2 thn - thv. Blinn-Phong: h = (l + v) /
-// |l + v| with |l + v| >= 2 cos(gmax / 2), gmax the largest angle between l and v, and
-// |l + v - (l0 + v0)| <= thl + thv, so h lies within asin((thl + thv) / (2 cos(gmax / 2))) of h0,
-// and angle(n, h) >= angle(n0, h0) - thn - that. 2e-3 rad and 1e-4 on the cosine cover the
-// rounding of acos, asin and the lighting pass. 1 where no cone helps.
-float specular_cap(vec3 P, float rp, Bounds t) {
+// moves by thn, so angle(r, v) is within thl + 2 thn + thv of angle(r0, v0). Blinn-Phong:
+// h = (l + v) / |l + v| with |l + v| >= 2 cos(gmax / 2), gmax the largest angle between l and
+// v, and |l + v - (l0 + v0)| <= thl + thv, so h lies within dh = asin((thl + thv) / (2 cos(gmax
+// / 2))) of h0, and angle(n, h) within thn + dh of angle(n0, h0). False where no cone helps.
+// (specular_cap and specular_floor add 2e-3 rad for the rounding of acos, asin and the lighting
+// pass.)
+bool specular_axis(vec3 P, float rp, Bounds t, out float axis, out float dev) {
+    axis = 0.0;
+    dev = PI;
     float dist;
     vec3 l0 = dir_and_length(P - t.c, dist);
     float rr = t.rb + rp;
-    if (!(dist > rr) || t.thv >= PI || t.thn >= PI) return 1.0;
+    if (!(dist > rr) || t.thv >= PI || t.thn >= PI) return false;
     float thl = asin(min(rr / dist, 1.0));
 #if SPECULAR_BLINN
     float gmax = acos(clamp(dot(l0, t.v0), -1.0, 1.0)) + thl + t.thv + 2e-3;
-    if (gmax >= PI) return 1.0;
+    if (gmax >= PI) return false;
     vec3 h0 = normalize_or_zero(l0 + t.v0);
-    float dh = asin(min((thl + t.thv) / (2.0 * cos(0.5 * gmax)), 1.0));
-    float angle = acos(clamp(dot(t.n0, h0), -1.0, 1.0)) - t.thn - dh - 2e-3;
+    dev = asin(min((thl + t.thv) / (2.0 * cos(0.5 * gmax)), 1.0));
+    axis = acos(clamp(dot(t.n0, h0), -1.0, 1.0));
 #else
     vec3 r0 = reflect(-l0, t.n0);   // 2 (n0 . l0) n0 - l0
-    float angle = acos(clamp(dot(r0, t.v0), -1.0, 1.0)) - thl - 2.0 * t.thn - t.thv - 2e-3;
+    dev = thl;
+    axis = acos(clamp(dot(r0, t.v0), -1.0, 1.0));
+#endif
+    return true;
+}
+
+// An upper bound of the specular factor at every point of the tile, for a light anywhere in
+// the sphere (P, rp): the cosine of the smallest angle the cones allow (specular_axis), plus
+// 1e-4 for the rounding, to the tile's smallest shininess. 1 where no cone helps.
+float specular_cap(vec3 P, float rp, Bounds t) {
+    float axis, dev;
+    if (!specular_axis(P, rp, t, axis, dev)) return 1.0;
+#if SPECULAR_BLINN
+    float angle = axis - t.thn - dev - 2e-3;
+#else
+    float angle = axis - dev - 2.0 * t.thn - t.thv - 2e-3;
 #endif
     if (!(angle > 0.0)) return 1.0;
     if (angle >= 0.5 * PI) return 0.0;
     return pow_pos(min(cos(angle) + 1e-4, 1.0), t.shininess);
 }
 
-// A lower bound of the same factor at every point of the tile, for a light at P, from the same
-// cones the other way: Blinn-Phong, angle(n, h) <= angle(n0, h0) + thn + dh; Phong,
-// angle(r, v) <= angle(r0, v0) + thl + 2 thn + thv; then cos of that, less 1e-4 for the
-// rounding, to the tile's largest shininess. 0 where the angle may reach 90 degrees. (Whether
-// the light is in front of every surface, which the highlight needs, is the caller's.)
+// A lower bound of the same factor at every point of the tile, for a light at P: the cosine of
+// the largest angle the cones allow, less 1e-4 for the rounding, to the tile's largest
+// shininess. 0 where the angle may reach 90 degrees. (Whether the light is in front of every
+// surface, which the highlight needs, is the caller's.)
 float specular_floor(vec3 P, Bounds t) {
-    float dist;
-    vec3 l0 = dir_and_length(P - t.c, dist);
-    if (!(dist > t.rb) || t.thv >= PI || t.thn >= PI) return 0.0;
-    float thl = asin(min(t.rb / dist, 1.0));
+    float axis, dev;
+    if (!specular_axis(P, 0.0, t, axis, dev)) return 0.0;
 #if SPECULAR_BLINN
-    float gmax = acos(clamp(dot(l0, t.v0), -1.0, 1.0)) + thl + t.thv + 2e-3;
-    if (gmax >= PI) return 0.0;
-    vec3 h0 = normalize_or_zero(l0 + t.v0);
-    float dh = asin(min((thl + t.thv) / (2.0 * cos(0.5 * gmax)), 1.0));
-    float angle = acos(clamp(dot(t.n0, h0), -1.0, 1.0)) + t.thn + dh + 2e-3;
+    float angle = axis + t.thn + dev + 2e-3;
 #else
-    vec3 r0 = reflect(-l0, t.n0);
-    float angle = acos(clamp(dot(r0, t.v0), -1.0, 1.0)) + thl + 2.0 * t.thn + t.thv + 2e-3;
+    float angle = axis + dev + 2.0 * t.thn + t.thv + 2e-3;
 #endif
     if (!(angle < 0.5 * PI)) return 0.0;   // eq:specular-floor
     return min(pow_pos(max(cos(angle) - 1e-4, 0.0), t.shininess_max) * (1.0 - 1e-4)

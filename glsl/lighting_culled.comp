@@ -180,6 +180,14 @@ uint lower_bound(uint first, uint count, bool all, uint value) {
     }
     return lo;
 }
+// A pixel this pass does not light (ids.x: object + 1, 0 for the background; else lit per
+// vertex in the raster pass): its colour as it is, and no bound.
+void write_unlit(ivec2 px, uvec4 ids) {
+    vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
+    imageStore(out_hdr, px, output_value(c));
+    imageStore(bound_image, px, vec4(0.0));
+}
+
 #if PIXEL_CUT
 // One of the per-pixel cut's dispatches (pc.walk_pass: the first direct, over every tile; each
 // later one indirect, run only where some walk went on past the one before): each lit pixel
@@ -198,9 +206,7 @@ void pixel_main() {
     }
     uvec4 ids = load_ids(px);
     if (ids.x == 0u || ids.w != SHADING_PHONG) {   // background, or lit per vertex
-        vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
-        imageStore(out_hdr, px, output_value(c));
-        imageStore(bound_image, px, vec4(0.0));
+        write_unlit(px, ids);
         walks[slot].state.x = WALK_END;
         return;
     }
@@ -328,9 +334,7 @@ void main() {
         return;   // outside, or nothing of this pixel's list in this dispatch
     }
     if (!lit) {
-        vec3 c = ids.x == 0u ? frame.background.rgb : imageLoad(g_color, px).rgb;
-        imageStore(out_hdr, px, output_value(c));
-        imageStore(bound_image, px, vec4(0.0));
+        write_unlit(px, ids);
         return;
     }
     if (pc.first == 0u) {

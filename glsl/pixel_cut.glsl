@@ -226,7 +226,7 @@ bool pixel_remainder(Node N, Bounds t, out vec3 R2, out vec3 R3) {
 }
 
 // One pixel's walk between dispatches (lighting_culled.comp's `walks`; gpu::layout's
-// PIXEL_WALK_BYTES): everything the walk carries, so that the next dispatch goes on where
+// GpuPixelWalk): everything the walk carries, so that the next dispatch goes on where
 // this one stopped. The walk has no stack: the nodes still to look at are `node` and what
 // follows it in depth-first order (Node.walk), so where it stands is one index.
 struct PixelWalk {

@@ -2,8 +2,9 @@
 //! part, docs/many-lights.md), where the frame culls: one dispatch per group of LIGHT_WINDOWS
 //! batches, the first over every tile, the others indirect over the tiles culling listed for
 //! the group. With the per-pixel cut, the walk's dispatches instead: the first over every
-//! tile, each later one indirect, with the arguments the walks still going wrote. Its set is the brute-force pass's nine bindings (lighting.rs), windows 1-11 of
-//! the lights, the culling pass's outputs and, in f64, the f64 scene (lighting_f64.rs).
+//! tile, each later one indirect, with the arguments the walks still going wrote. Its set is
+//! the brute-force pass's nine bindings (lighting.rs), windows 1-11 of the lights, the
+//! culling pass's outputs and, in f64, the f64 scene (lighting_f64.rs).
 
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -130,6 +131,21 @@ fn dispatches(io: &FrameIo<'_>, plan: &CullPlan, cull: &CullBuffers) -> Result<V
             "the culled lighting runs without the culling pass's work lists".into(),
         ));
     };
+    // What every dispatch shares: the tiles, the budget, the hierarchy's roots.
+    let push = LightingPush {
+        count: 0,
+        first: 1,
+        window_base: 0,
+        tiles_x: plan.level2.0,
+        tiles_base: plan.level1.0 * plan.level1.1,
+        parent_ratio: plan.tile_px.0 / plan.tile_px.1,
+        parent_tiles_x: plan.level1.0,
+        tiles_total: plan.tiles(),
+        limit: plan.limit,
+        roots_first: io.scene.culling.tree_roots.0,
+        roots_count: io.scene.culling.tree_roots.1,
+        walk_pass: 0,
+    };
     if plan.pixel_cut {
         let Some(args) = &cull.walk_args else {
             return Err(Error::Internal("the per-pixel cut runs without its dispatches".into()));
@@ -138,18 +154,8 @@ fn dispatches(io: &FrameIo<'_>, plan: &CullPlan, cull: &CullBuffers) -> Result<V
             .map(|k| Dispatch {
                 offsets: vec![offset(0); LIGHT_WINDOWS as usize],
                 push: LightingPush {
-                    count: 0,
-                    first: 1,
-                    window_base: 0,
-                    tiles_x: plan.level2.0,
-                    tiles_base: plan.level1.0 * plan.level1.1,
-                    parent_ratio: plan.tile_px.0 / plan.tile_px.1,
-                    parent_tiles_x: plan.level1.0,
-                    tiles_total: plan.tiles(),
-                    limit: plan.limit,
-                    roots_first: io.scene.culling.tree_roots.0,
-                    roots_count: io.scene.culling.tree_roots.1,
                     walk_pass: k,
+                    ..push
                 },
                 indirect: (k > 0).then_some((args.handle, 16 * k as u64)),
             })
@@ -169,15 +175,7 @@ fn dispatches(io: &FrameIo<'_>, plan: &CullPlan, cull: &CullBuffers) -> Result<V
                 count: sum as u32,
                 first: (k == 0) as u32,
                 window_base: k * per_group,
-                tiles_x: plan.level2.0,
-                tiles_base: plan.level1.0 * plan.level1.1,
-                parent_ratio: plan.tile_px.0 / plan.tile_px.1,
-                parent_tiles_x: plan.level1.0,
-                tiles_total: plan.tiles(),
-                limit: plan.limit,
-                roots_first: io.scene.culling.tree_roots.0,
-                roots_count: io.scene.culling.tree_roots.1,
-                walk_pass: 0,
+                ..push
             },
             indirect: (k > 0).then_some((work.handle, 16 * k as u64)),
         })

@@ -188,82 +188,52 @@ pub const RULES: [&str; 11] = [
     "relative",
 ];
 
-/// The name in [`RULES`] of one configuration of [`configurations`].
-fn rule_of(
-    culling: Culling,
-    budget: LightBudget,
-    far: bool,
-    tree: bool,
-    pixel: bool,
-) -> &'static str {
-    let clustered = culling == Culling::Clustered;
-    match budget {
-        LightBudget::Cutoff(_) if tree => "cutoff-tree",
-        LightBudget::Cutoff(_) if clustered => "cutoff-clustered",
-        LightBudget::Cutoff(_) => "cutoff",
-        LightBudget::Relative(..) => "relative",
-        b if b.is_exact() && tree => "exact-tree",
-        b if b.is_exact() && clustered => "exact-clustered",
-        b if b.is_exact() => "exact",
-        _ if pixel => "certified-pixel",
-        _ if tree => "certified-tree",
-        _ if far => "certified",
-        _ => "certified-no-far",
-    }
-}
-
-/// The configurations measured per light count and variant: culling, budget, far field,
+/// One configuration a variant measures: its name in [`RULES`], culling, budget, far field,
 /// light tree, per-pixel cut.
-fn configurations(variant: &str) -> Vec<(Culling, LightBudget, bool, bool, bool)> {
+type Configuration = (&'static str, Culling, LightBudget, bool, bool, bool);
+
+/// The configurations measured per light count and variant.
+fn configurations(variant: &str) -> Vec<Configuration> {
+    use Culling::{Clustered, Tiled};
     let tau = 1.0 / 256.0;
+    let exact = LightBudget::Error(0.0);
     match variant {
-        "spot" => return vec![(Culling::Tiled, LightBudget::Error(0.0), true, false, false)],
+        "spot" => return vec![("exact", Tiled, exact, true, false, false)],
         // exact: every light beyond its range is exactly 0 (through the light hierarchy:
         // whole nodes beyond their range go at once)
         "range" => {
             return vec![
-                (Culling::Tiled, LightBudget::Error(0.0), true, false, false),
-                (
-                    Culling::Clustered,
-                    LightBudget::Error(0.0),
-                    true,
-                    false,
-                    false,
-                ),
-                (Culling::Tiled, LightBudget::Error(0.0), true, true, false),
+                ("exact", Tiled, exact, true, false, false),
+                ("exact-clustered", Clustered, exact, true, false, false),
+                ("exact-tree", Tiled, exact, true, true, false),
             ]
         }
         _ => {}
     }
-    let mut c = vec![
-        (Culling::Tiled, LightBudget::Cutoff(tau), true, false, false),
+    let (cutoff, certified) = (LightBudget::Cutoff(tau), LightBudget::Error(tau));
+    // Every rule at every count (issue 31: the table shows error against run time for each),
+    // brute force extrapolated past `--brute-max-evals`: the cutoff three ways, a certified
+    // budget with the far field and without (dropping alone keeps nearly every light of this
+    // family), the light hierarchy against the flat far field (the `light_tree` knob), its cut
+    // per pixel instead of per tile (`pixel_cut`), and lightcuts' 2% (Weber's law), certified,
+    // with the absolute 1/256 as its floor.
+    vec![
+        ("cutoff", Tiled, cutoff, true, false, false),
+        ("cutoff-clustered", Clustered, cutoff, true, false, false),
+        ("cutoff-tree", Tiled, cutoff, true, true, false),
+        ("certified", Tiled, certified, true, false, false),
+        ("certified-no-far", Tiled, certified, false, false, false),
+        ("certified-tree", Tiled, certified, true, true, false),
+        ("certified-pixel", Tiled, certified, true, true, true),
         (
-            Culling::Clustered,
-            LightBudget::Cutoff(tau),
+            "relative",
+            Tiled,
+            LightBudget::Relative(tau, 0.02),
             true,
             false,
             false,
         ),
-        (Culling::Tiled, LightBudget::Cutoff(tau), true, true, false),
-    ];
-    // Every rule at every count (issue 31: the table shows error against run time for each),
-    // brute force extrapolated past `--brute-max-evals`: a certified budget with the far field
-    // and without (dropping alone keeps nearly every light of this family), the light
-    // hierarchy against the flat far field (the `light_tree` knob), its cut per pixel instead
-    // of per tile (`pixel_cut`), and lightcuts' 2% (Weber's law), certified, with the
-    // absolute 1/256 as its floor.
-    c.push((Culling::Tiled, LightBudget::Error(tau), true, false, false));
-    c.push((Culling::Tiled, LightBudget::Error(tau), false, false, false));
-    c.push((Culling::Tiled, LightBudget::Error(tau), true, true, false));
-    c.push((Culling::Tiled, LightBudget::Error(tau), true, true, true));
-    c.push((
-        Culling::Tiled,
-        LightBudget::Relative(tau, 0.02),
-        true,
-        false,
-        false,
-    ));
-    c
+    ]
 }
 
 /// The lights a culling unit of one pixel would keep under `budget`: at a single surface point
@@ -435,8 +405,7 @@ pub fn run(
                     rate = Some(ms / evals(&out) as f64);
                     brute_ms = Some(ms);
                 }
-                for (culling, budget, far_field, tree, pixel) in configurations(variant) {
-                    let rule = rule_of(culling, budget, far_field, tree, pixel);
+                for (rule, culling, budget, far_field, tree, pixel) in configurations(variant) {
                     if !chosen(rule) {
                         continue;
                     }
@@ -554,6 +523,21 @@ pub fn table(cases: &[ManyLightsCase]) -> String {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    /// `--rules` names every configuration some variant measures, and only those.
+    #[test]
+    fn every_rule_names_one_configuration() {
+        let mut named: Vec<&str> = VARIANTS
+            .iter()
+            .flat_map(|v| configurations(v))
+            .map(|c| c.0)
+            .collect();
+        named.sort_unstable();
+        named.dedup();
+        let mut rules = RULES.to_vec();
+        rules.sort_unstable();
+        assert_eq!(named, rules);
+    }
 
     #[test]
     fn lights_needed_follows_the_rule() {
