@@ -88,7 +88,8 @@ layout(set = 0, binding = 7, std430) buffer Lists { uint lists[]; };
 // x: list entries allocated; y: bit 0, a tile overflowed; bits 1..: records whose hierarchy
 // walk fell back to every light; z: far nodes, w: records that walked the hierarchy;
 // counters_b.x: records cut short by the driver's loop limit (cull_shared.glsl, LOOP_LIMIT);
-// y, z: the light cuts' nodes and opened leaves, summed over the records that took one;
+// y, z: the light cuts' nodes and opened leaves, summed over the records that took one; w:
+// with the lab's LOOP_CANARY, invocations that passed more loops than their account;
 // counters_c x, y, z: records whose cut failed for a full frontier, for too many opened
 // leaves, for the loop limit (cull_cut.glsl, CUT_FULL ..); w: of the far nodes, those taken
 // to third order
@@ -112,6 +113,8 @@ layout(set = 0, binding = 12, std430) buffer ListRuns { Run list_runs[]; };
 layout(set = 0, binding = 14, std430) writeonly buffer Far { vec4 far_records[]; };
 // The light hierarchy (gpu/tree.rs): leaves are the light buffer's runs, roots last.
 layout(set = 0, binding = 15, std430) readonly buffer Tree { Node nodes[]; };
+// Level 2 with LIGHT_TREE: each workgroup's region for its walk (cull_shared.glsl).
+layout(set = 0, binding = 16, std430) coherent buffer TreeScratch { uint tree_scratch[]; };
 
 layout(push_constant) uniform Push {
     uint mode;          // CULL_EXACT, CULL_CUTOFF or CULL_BUDGET
@@ -127,6 +130,7 @@ layout(push_constant) uniform Push {
     float relative;     // light_error_relative (0: none): budget max(limit, relative * lower)
     uint roots_first;   // LIGHT_TREE: the hierarchy's first root node
     uint roots_count;
+    uint row_base;      // level 2: the first row of tiles of this dispatch (the host's chunks)
 } pc;
 
 
@@ -150,7 +154,7 @@ layout(push_constant) uniform Push {
 
 void main() {
     uint tid = gl_LocalInvocationIndex;
-    uvec2 tile = gl_WorkGroupID.xy;
+    uvec2 tile = gl_WorkGroupID.xy + uvec2(0u, pc.row_base);
     uvec2 origin = tile * pc.tile_px;
     uint pixels = pc.tile_px * pc.tile_px;
 
@@ -159,6 +163,9 @@ void main() {
 #endif
     start_tile(tid);
     g_loops = 0u;
+#if LIGHT_TREE && CULL_LEVEL == 2
+    g_scratch = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * scratch_words();
+#endif
 #if LIGHT_TREE && CULL_LEVEL == 1
     // With the hierarchy, level 2 walks it over every light: level 1 only starts the work,
     // and its records say "every light" (which is what a level-2 tile falls back to).
@@ -288,4 +295,7 @@ void main() {
         barrier();
     }
     if (pc.parent_base != ~0u) hand_to_groups(tid, tile_index);
+#if defined(LOOP_CANARY) && LOOP_LIMIT > 0
+    loop_canary();
+#endif
 }

@@ -10,7 +10,7 @@
 //             material (scalar_bound): its summed bound dropped (run_bound), or with the far
 //             field its group's remainder in place of its diffuse part (eq:far-group), or a
 //             leaf's lights each joined with their own remainders, whichever is least
-//   frontier  the nodes the cut holds so far (s_wave[0]: index, s_wave[1]: cost as bits)
+//   frontier  the nodes the cut holds so far (a wave of tree_scratch: indices and costs)
 //   open      replace a node of the frontier by its children, or a leaf by its lights
 //
 // A budget refines the largest cost first (lightcuts' rule) until the frontier's summed cost
@@ -46,9 +46,6 @@ const uint CUT_LOOPS = 4u;
 // frontier's largest (lightcuts open the one largest; a factor of 2 keeps the cut within
 // twice the coarsest that fits while the rounds stay few: one per octave of cost).
 const float CUT_REFINE = 0.5;
-// Frontier entries one invocation holds in a round: TREE_WAVE over the smallest level-2
-// workgroup (64 invocations).
-const uint CUT_BLOCK = TREE_WAVE / 64u;
 
 // The cheapest way to leave node N out of the tile under a budget, and its cost (F32_MAX:
 // it cannot be left out, `how` = NODE_OPEN). A, D, S: what the pixels may then miss, per
@@ -107,12 +104,14 @@ void take_node(uint idx, Bounds t, inout vec3 da, inout vec3 dd, inout vec3 ds,
     ds += S;
 #if FAR_FIELD
     if (how == NODE_MEMBERS || how == NODE_MEMBERS3) {
-        g_walk += N.links.w + 1u;
-        for (uint j = 0u; j < N.links.w; ++j) {
+        // (the leaf's K terms sum apart and join kacc once: node_remainder's chain)
+        FarK leaf_k = far_k_zero();
+        for (uint j = 0u; j < N.links.w; ++j) {   // (descend_tree charges RUN + 1)
             Light L = lights[N.links.z + j];
             far_sum_light(L, t.c, acc);
-            if (how == NODE_MEMBERS3) far_k_accumulate(L, t.c, kacc);
+            if (how == NODE_MEMBERS3) far_k_accumulate(L, t.c, leaf_k);
         }
+        if (how == NODE_MEMBERS3) far_k_add(leaf_k, kacc);
         far_nodes += 1u;
         far_nodes_3 += how == NODE_MEMBERS3 ? 1u : 0u;
     } else if (how == NODE_FAR || how == NODE_FAR3) {
@@ -123,12 +122,14 @@ void take_node(uint idx, Bounds t, inout vec3 da, inout vec3 dd, inout vec3 ds,
 #endif
 }
 
-// Opened leaf idx: its lights become candidates (s_near), or the walk fails where s_near is
-// full.
+// Opened leaf idx: its bit is set (compact_near lists the opened leaves in light order), or
+// the walk fails where more than TREE_NEAR leaves open.
 void open_leaf(uint idx) {
     uint slot = atomicAdd(s_near_n, 1u);
-    if (slot < TREE_NEAR) {
-        s_near[slot] = idx;
+    if (slot < near_cap()) {
+        uint leaf = idx;   // (leaves are the first nodes: node k is leaf k)
+        atomicOr(tree_scratch[g_scratch + 4u * wave_cap() + near_cap() + leaf / 32u],
+                 1u << (leaf % 32u));
     } else {
         atomicOr(s_walk_fail, CUT_LEAVES);
     }
@@ -141,10 +142,20 @@ const uint CUT_GROUPS = 8u;
 const uint CUT_GROUP = WG / CUT_GROUPS;
 shared float s_cut_sum[CUT_GROUPS], s_cut_most[CUT_GROUPS];
 shared uint s_cut_count[CUT_GROUPS];
+const uint CUT_SUMS_PASSES = CUT_GROUP + CUT_GROUPS + 2u;
+// The descent counts the passes of its own loops, the same in every invocation; a node's
+// cost (node_cost, at every child entered) passes through loops of its own that the driver
+// keeps (node_remainder's per mode and channel), not counted one by one: on the million-light
+// down scene the descents of the tiles that ran longest passed about 1.27 times what they
+// counted (the lab's loop canary, cull.comp, short by up to 3,119 passes after 20,473
+// counted), so the account charges twice the count.
+const uint DESCENT_SAFETY = 2u;
+const uint CUT_SCAN_PASSES = 2u * CUT_GROUP + CUT_GROUPS + 3u;
 
 // The frontier's summed and largest cost from each invocation's part, as every invocation
 // reads them (the same sums in the same order: uniform), and whether the descent failed
-// (s_walk_fail, read where no invocation may be setting it). Every invocation must call it.
+// (s_walk_fail, read where no invocation may be setting it). Every invocation must call it;
+// its loop passes (CUT_SUMS_PASSES) are the caller's to charge.
 void cut_sums(float sum, float most, out float total, out float largest, out bool failed) {
     uint tid = gl_LocalInvocationIndex;
     s_part[tid] = sum;
@@ -153,7 +164,6 @@ void cut_sums(float sum, float most, out float total, out float largest, out boo
     failed = s_walk_fail != 0u;
     if (tid < CUT_GROUPS) {
         float a = 0.0, b = 0.0;
-        g_walk += CUT_GROUP + 1u;
         for (uint k = tid * CUT_GROUP; k < (tid + 1u) * CUT_GROUP; ++k) {
             a += s_part[k];
             b = max(b, s_part[WG + k]);
@@ -164,7 +174,6 @@ void cut_sums(float sum, float most, out float total, out float largest, out boo
     barrier();
     total = 0.0;
     largest = 0.0;
-    g_walk += CUT_GROUPS + 1u;
     for (uint g = 0u; g < CUT_GROUPS; ++g) {
         total += s_cut_sum[g];
         largest = max(largest, s_cut_most[g]);
@@ -175,21 +184,20 @@ void cut_sums(float sum, float most, out float total, out float largest, out boo
 }
 
 // Where each invocation's `outs` entries go: the entries of the invocations before it
-// (returned), and all of them (`total`). Every invocation must call it.
+// (returned), and all of them (`total`). Every invocation must call it; its loop passes
+// (CUT_SCAN_PASSES) are the caller's to charge.
 uint cut_scan(uint outs, out uint total) {
     uint tid = gl_LocalInvocationIndex;
     s_scan[tid] = outs;
     barrier();
     if (tid < CUT_GROUPS) {
         uint a = 0u;
-        g_walk += CUT_GROUP + 1u;
         for (uint k = tid * CUT_GROUP; k < (tid + 1u) * CUT_GROUP; ++k) a += s_scan[k];
         s_cut_count[tid] = a;
     }
     barrier();
     uint mine = tid / CUT_GROUP, before = 0u;
     total = 0u;
-    g_walk += CUT_GROUPS + CUT_GROUP + 2u;
     for (uint g = 0u; g < CUT_GROUPS; ++g) {
         before += g < mine ? s_cut_count[g] : 0u;
         total += s_cut_count[g];
@@ -198,114 +206,124 @@ uint cut_scan(uint outs, out uint total) {
     return before;
 }
 
-// Node id entering the frontier at place `at`: costed (node_cost), its cost added to this
-// invocation's sum and largest; where it adds exactly 0 it leaves at once (a dead place,
-// counted in cut_nodes).
-void enter_cut(uint id, uint at, Bounds t, inout uint cut_nodes, inout float sum,
+// Node id entering the frontier at place `at` of wave `plane`: costed (node_cost), its cost
+// added to this invocation's sum and largest; where it adds exactly 0 it leaves at once (a
+// dead place, counted in cut_nodes).
+void enter_cut(uint id, uint plane, uint at, Bounds t, inout uint cut_nodes, inout float sum,
                inout float most) {
     vec3 A, D, S;
     uint how;
     float c = node_cost(nodes[id], t, A, D, S, how);
     bool zero = how == NODE_ZERO;
     cut_nodes += zero ? 1u : 0u;
-    s_wave[0][at] = zero ? ~0u : id;
-    s_wave[1][at] = floatBitsToUint(c);
+    set_wave(plane, at, zero ? ~0u : id, c);
     sum += c;
     most = max(most, c);
 }
 
 // A budget's light cut: refine the largest cost first until the frontier's cost fits
-// `share` (the file's header). Where it fits, the cut's nodes are taken (take_node: their
-// A, D, S into da, dd, ds, their expansions into acc and kacc) and its opened leaves are in
-// s_near;
-// cut_nodes: the nodes this invocation took (those that add exactly 0 included). Returns
-// why the descent failed, 0 where it did not (CUT_FULL: a frontier over TREE_WAVE,
-// CUT_LEAVES: s_near full, CUT_LOOPS: the walk's share of the loop limit spent): the tile
-// then tests every light.
+// `share` (the file's header). The frontier is one wave of tree_scratch, rewritten into the
+// other each round (cull_shared.glsl): each invocation takes a block of it, counts what its
+// entries become (kept: one; opened: its children; a leaf: none, its bit set), and after a
+// scan of the counts writes them in the same order. Every loop of the descent runs alike in
+// every invocation (a block's length, at most TREE_BRANCH children an entry), so its passes
+// are charged for the workgroup (walk_fits, times DESCENT_SAFETY), not for the longest of 16
+// lanes.
+// Where it fits, the cut's nodes are taken (take_node: their A, D, S into da, dd, ds, their
+// expansions into acc and kacc) and its opened leaves' bits are set; cut_nodes: the nodes
+// this invocation took (those that add exactly 0 included). Returns why the descent failed, 0
+// where it did not (CUT_FULL: a frontier over TREE_WAVE, CUT_LEAVES: more than TREE_NEAR
+// leaves, CUT_LOOPS: the walk's share of the loop limit spent): the tile then tests every
+// light.
 uint descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec3 ds,
                   inout FarSum acc, inout FarK kacc, inout uint far_nodes,
                   inout uint cut_nodes) {
     uint tid = gl_LocalInvocationIndex;
     if (tid == 0u) {
         s_near_n = 0u;
-        s_walk_fail = pc.roots_count > TREE_WAVE ? CUT_FULL : 0u;
+        s_walk_fail = pc.roots_count > wave_cap() ? CUT_FULL : 0u;
     }
     // The roots, one per invocation.
     float sum = 0.0, most = 0.0;
-    uint n = min(pc.roots_count, TREE_WAVE);
+    uint n = min(pc.roots_count, wave_cap());
+    uint cur = 0u;
     g_walk += loops_of(n, WG);
-    for (uint k = tid; k < n; k += WG) enter_cut(pc.roots_first + k, k, t, cut_nodes, sum, most);
-    bool failed = false, full = false;
+    for (uint k = tid; k < n; k += WG) enter_cut(pc.roots_first + k, cur, k, t, cut_nodes, sum, most);
+    bool full = false, spent = false;
     while (true) {
-        g_walk += 1u;
+        g_walk += CUT_SUMS_PASSES + 1u;
         // (its first barrier: the entries written, s_walk_fail set, before they are read)
+        memoryBarrierBuffer();
         float total_cost, largest;
+        bool failed;
         cut_sums(sum, most, total_cost, largest, failed);
         if (failed || total_cost <= share) break;
         float tau = largest * CUT_REFINE;
-        // This invocation's block of the frontier, read before any entry is rewritten: each
-        // entry kept, or opened (an inner node's children take its place, a leaf's lights go
-        // to s_near).
         uint per = (n + WG - 1u) / WG;
-        uint idx[CUT_BLOCK];
-        float cost[CUT_BLOCK];
+        // this round's passes: the count, the scan, the writing with each entry's children
+        uint passes = (per + 1u) * (TREE_BRANCH + 3u) + CUT_SCAN_PASSES;
+        if (!walk_fits(passes)) {
+            spent = true;
+            break;
+        }
+        g_walk += passes;
+        uint first = min(tid * per, n), last = min(first + per, n);
         uint outs = 0u;
-        g_walk += per + 1u;
-        for (uint k = 0u; k < per; ++k) {
-            uint i = tid * per + k;
-            idx[k] = i < n ? s_wave[0][i] : ~0u;
-            cost[k] = i < n ? uintBitsToFloat(s_wave[1][i]) : 0.0;
-            if (idx[k] == ~0u) continue;
-            if (!(cost[k] > tau)) {
+        for (uint i = first; i < last; ++i) {
+            uint id = wave_node(cur, i);
+            if (id == ~0u) continue;
+            if (!(wave_cost(cur, i) > tau)) {
                 outs += 1u;
                 continue;
             }
-            uint children = nodes[idx[k]].links.y;
-            if (children == 0u) {
-                open_leaf(idx[k]);
-                idx[k] = ~0u;
-            }
+            uint children = nodes[id].links.y;
+            if (children == 0u) open_leaf(id);
             outs += children;
         }
-        // (its first barrier: every block read before any entry is written)
-        uint at = cut_scan(outs, n);
-        if (n > TREE_WAVE) {
+        // (its first barrier: every count made before the scan reads them)
+        uint total;
+        uint at = cut_scan(outs, total);
+        if (total > wave_cap()) {
             full = true;
             break;
         }
-        if (!walk_within()) atomicOr(s_walk_fail, CUT_LOOPS);
+        uint next = 1u - cur;
         sum = 0.0;
         most = 0.0;
-        g_walk += per + 1u;
-        for (uint k = 0u; k < per; ++k) {
-            if (idx[k] == ~0u) continue;
-            if (!(cost[k] > tau)) {
-                s_wave[0][at] = idx[k];
-                s_wave[1][at] = floatBitsToUint(cost[k]);
+        for (uint i = first; i < last; ++i) {
+            uint id = wave_node(cur, i);
+            if (id == ~0u) continue;
+            float c = wave_cost(cur, i);
+            if (!(c > tau)) {
+                set_wave(next, at, id, c);
                 at += 1u;
-                sum += cost[k];
-                most = max(most, cost[k]);
+                sum += c;
+                most = max(most, c);
                 continue;
             }
-            uvec4 links = nodes[idx[k]].links;
-            g_walk += links.y + 1u;
-            for (uint j = 0u; j < links.y; ++j) {
-                enter_cut(links.x + j, at, t, cut_nodes, sum, most);
+            uvec4 links = nodes[id].links;   // (a leaf: no children)
+            for (uint j = 0u; j < TREE_BRANCH; ++j) {
+                if (j >= links.y) break;
+                enter_cut(links.x + j, next, at, t, cut_nodes, sum, most);
                 at += 1u;
             }
         }
+        n = total;
+        cur = next;
     }
-    barrier();   // (every invocation has read s_walk_fail and s_near_n's last writes)
+    scratch_barrier();   // (every invocation has read s_walk_fail and s_near_n's last writes)
     uint near = s_near_n;
-    uint why = s_walk_fail | (full ? CUT_FULL : 0u);
+    uint why = s_walk_fail | (full ? CUT_FULL : 0u) | (spent ? CUT_LOOPS : 0u);
+    // The cut: the frontier's nodes, costed again, one per invocation (a leaf's lights each).
+    uint take = loops_of(n, WG) * (RUN + 2u);
+    if (why == 0u && !walk_fits(take)) why = CUT_LOOPS;
     barrier();
-    if (tid == 0u) s_near_n = min(near, TREE_NEAR);
+    if (tid == 0u) s_near_n = min(near, near_cap());
     if (why != 0u) return why;
-    // The cut: the frontier's nodes, costed again, one per invocation.
-    g_walk += loops_of(n, WG);
+    g_walk += take;
     uint far_nodes_3 = 0u;
     for (uint i = tid; i < n; i += WG) {
-        uint k = s_wave[0][i];
+        uint k = wave_node(cur, i);
         if (k == ~0u) continue;
         take_node(k, t, da, dd, ds, acc, kacc, far_nodes, far_nodes_3);
         cut_nodes += 1u;

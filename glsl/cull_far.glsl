@@ -211,13 +211,17 @@ bool node_remainder(Node N, Bounds t, bool leaf, out vec3 R2[2], out vec3 R3[2])
     float vc, gj, gh, gk;                                      // the tile's)
     term_sizes(rc, a, b, c, vc, gj, gh, gk);
     // The additions a term's rounding passes through (FarSum): its block, the blocks of what
-    // one invocation's walk takes (at most every light and node once), the sum with the flat
-    // lights', the workgroup's WG. The K terms W K (FarK) are not blocked: one invocation
-    // takes at most TREE_WAVE / WG + 1 nodes of a cut (descend_tree), each one group or a
-    // leaf's RUN lights, then the workgroup's WG and the flat lights' sum.
-    uint taken = frame.counts.x + uint(nodes.length());
+    // one invocation takes of the cut, the sum with the flat lights', the workgroup's WG. One
+    // invocation takes at most wave_cap() / WG + 1 nodes of a cut (descend_tree's last loop),
+    // each one group or a leaf's RUN lights (counting every light and node instead, as for a
+    // depth-first walk that may take any part of the tree, charged 5e-4 of every group's
+    // terms at a million lights: about the whole of the tree's share of a 1/256 budget, so
+    // that no cut fitted). The K terms W K (FarK) are not blocked: a leaf's lights sum apart
+    // (RUN additions) and join the invocation's sum once, each of its nodes one addition,
+    // then the workgroup's WG and the flat lights' sum.
+    uint taken = min(frame.counts.x + uint(nodes.length()), (wave_cap() / WG + 1u) * RUN);
     float rel = 2e-5 + float(FAR_BLOCK + taken / FAR_BLOCK + 2u + WG) * 6e-8;
-    float rel_k = 2e-5 + float((TREE_WAVE / WG + 1u) * RUN + 2u + WG) * 6e-8;
+    float rel_k = 2e-5 + float(wave_cap() / WG + 1u + RUN + 2u + WG) * 6e-8;
     float d2 = dm * dm, d3 = d2 * dm;
     float j_any = u * v + g1 * r1s;   // |J| anywhere in the range (p - p0's rounding)
     // Mode 0: the group; mode 1 (a leaf): each light expanded about its own r0

@@ -18,7 +18,7 @@ uint node_verdict(Node N, Bounds t, float tau, out vec3 A, out vec3 D, out vec3 
 }
 
 // What node_verdict decides for node idx, carried out by this invocation: a node left out
-// adds its bound to (da, dd, ds); an opened leaf goes into s_near. Returns whether its
+// adds its bound to (da, dd, ds); an opened leaf's bit is set (open_leaf). Returns whether its
 // children are to be looked at.
 bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
                inout uint cut_nodes) {
@@ -45,7 +45,7 @@ bool walk_node(uint idx, Bounds t, float tau, inout vec3 da, inout vec3 dd, inou
 // first, each invocation taking nodes of the wave (walk_node) and putting the children of
 // those it opens into the next wave; where the next wave is full, the invocation walks that
 // node's subtree itself, depth first (a private stack of TREE_STACK). Returns why it failed
-// (descend_tree's bits: a stack would overflow, s_near would, or the walk's loops would spend
+// (descend_tree's bits: a stack would overflow, the opened leaves would, or the walk's loops would spend
 // more of the driver's loop limit than g_walk_allowance), 0 where it did not, once every
 // invocation has read it.
 const uint TREE_STACK = 40u;
@@ -53,20 +53,20 @@ uint walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
                inout uint cut_nodes) {
     uint tid = gl_LocalInvocationIndex;
     if (tid == 0u) {
-        s_wave_n[0] = min(pc.roots_count, TREE_WAVE);
+        s_wave_n[0] = min(pc.roots_count, wave_cap());
         s_wave_n[1] = 0u;
         s_near_n = 0u;
-        s_walk_fail = pc.roots_count > TREE_WAVE ? CUT_FULL : 0u;
+        s_walk_fail = pc.roots_count > wave_cap() ? CUT_FULL : 0u;
     }
-    for (uint k = tid; k < min(pc.roots_count, TREE_WAVE); k += WG) {
-        s_wave[0][k] = pc.roots_first + k;
+    for (uint k = tid; k < min(pc.roots_count, wave_cap()); k += WG) {
+        set_wave(0u, k, pc.roots_first + k, 0.0);
     }
-    barrier();
-    g_walk += loops_of(min(pc.roots_count, TREE_WAVE), WG);
+    scratch_barrier();
+    g_walk += loops_of(min(pc.roots_count, wave_cap()), WG);
     uint cur = 0u;
     while (true) {
         g_walk += 1u;
-        uint n = min(s_wave_n[cur], TREE_WAVE);
+        uint n = min(s_wave_n[cur], wave_cap());
         bool stop = n == 0u || s_walk_fail != 0u;
         barrier();   // every invocation has read them before any may set s_walk_fail
         if (stop) break;
@@ -76,18 +76,18 @@ uint walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
                 atomicOr(s_walk_fail, CUT_LOOPS);
                 break;
             }
-            uint idx = s_wave[cur][i];
+            uint idx = wave_node(cur, i);
             if (idx == ~0u) continue;   // a place reserved by a node that did not fit
             if (!walk_node(idx, t, tau, da, dd, ds, cut_nodes)) continue;
             uvec4 links = nodes[idx].links;
             uint base = atomicAdd(s_wave_n[1u - cur], links.y);
             g_walk += links.y;
-            if (base + links.y <= TREE_WAVE) {
-                for (uint j = 0u; j < links.y; ++j) s_wave[1u - cur][base + j] = links.x + j;
+            if (base + links.y <= wave_cap()) {
+                for (uint j = 0u; j < links.y; ++j) set_wave(1u - cur, base + j, links.x + j, 0.0);
                 continue;
             }
-            g_walk += TREE_WAVE - min(base, TREE_WAVE);
-            for (uint j = base; j < TREE_WAVE; ++j) s_wave[1u - cur][j] = ~0u;
+            g_walk += wave_cap() - min(base, wave_cap());
+            for (uint j = base; j < wave_cap(); ++j) set_wave(1u - cur, j, ~0u, 0.0);
             // depth first from here
             uint stack[TREE_STACK];
             uint top = 0u;
@@ -109,43 +109,54 @@ uint walk_tree(Bounds t, float tau, inout vec3 da, inout vec3 dd, inout vec3 ds,
                 for (uint j = 0u; j < below.y; ++j) stack[top++] = below.x + j;
             }
         }
-        barrier();
+        scratch_barrier();
         if (tid == 0u) s_wave_n[cur] = 0u;
         barrier();
         cur = 1u - cur;
     }
-    barrier();
+    scratch_barrier();
     uint why = s_walk_fail;
     uint near = s_near_n;
     barrier();
-    if (tid == 0u) s_near_n = min(near, TREE_NEAR);
+    if (tid == 0u) s_near_n = min(near, near_cap());
     return why;
 }
 
-// Sort s_near's first n entries (bitonic, in place; padded to a power of two with ~0u), so
-// the candidates run through the light buffer in order.
-void sort_near(uint n) {
+// The opened leaves' bits (open_leaf) into the near list, in light order, so that the
+// candidates run through the light buffer in order: each invocation takes a block of the bit
+// words, counts their bits, and after a scan writes its leaves (where a bitonic sort of up
+// to TREE_NEAR entries would take thousands of loop passes). Every invocation must call it;
+// its passes are at most compact_loops().
+uint compact_loops() {
+    uint per = (leaf_words() + WG - 1u) / WG;
+    return 2u * (per + 1u) + per * 33u + CUT_SCAN_PASSES + 2u;
+}
+void compact_near() {
     uint tid = gl_LocalInvocationIndex;
-    uint size = 1u;
-    while (size < n) size <<= 1u;
-    for (uint k = n + tid; k < size; k += WG) s_near[k] = ~0u;
-    barrier();
-    for (uint k = 2u; k <= size; k <<= 1u) {
-        for (uint j = k >> 1u; j > 0u; j >>= 1u) {
-            for (uint i = tid; i < size; i += WG) {
-                uint l = i ^ j;
-                if (l > i) {
-                    uint x = s_near[i], y = s_near[l];
-                    bool up = (i & k) == 0u;
-                    if ((x > y) == up) {
-                        s_near[i] = y;
-                        s_near[l] = x;
-                    }
-                }
-            }
-            barrier();
+    uint words = leaf_words(), bits_at = g_scratch + 4u * wave_cap() + near_cap();
+    uint per = (words + WG - 1u) / WG;
+    uint first = min(tid * per, words), last = min(first + per, words);
+    uint count = 0u;
+    for (uint w = first; w < last; ++w) count += uint(bitCount(tree_scratch[bits_at + w]));
+    uint total;
+    uint at = cut_scan(count, total);
+    for (uint w = first; w < last; ++w) {
+        uint bits = tree_scratch[bits_at + w];
+        while (bits != 0u) {
+            uint b = uint(findLSB(bits));
+            bits &= bits - 1u;
+            if (at < near_cap()) tree_scratch[g_scratch + 4u * wave_cap() + at] = w * 32u + b;
+            at += 1u;
         }
     }
+    scratch_barrier();
+}
+
+// The opened leaves' bits cleared, before a walk sets them.
+void clear_near() {
+    uint bits_at = g_scratch + 4u * wave_cap() + near_cap();
+    for (uint w = gl_LocalInvocationIndex; w < leaf_words(); w += WG) tree_scratch[bits_at + w] = 0u;
+    scratch_barrier();
 }
 
 // A cut, taken: what its nodes left out cost (ta, td, ts: this invocation's part, summed over
@@ -171,11 +182,11 @@ uint take_cut(uint tid, vec3 ta, vec3 td, vec3 ts, FarSum tacc, FarK tkacc, uint
     uint tree_nodes = s_far_count;
     uint n = s_near_n;
     if (tid == 0u) atomicAdd(counters_b.z, n);
-    sort_near(n);
+    compact_near();
     g_source = FROM_TREE;
     uint leaves = (frame.counts.x + RUN - 1u) / RUN;
     candidates = n * RUN;
-    if (n > 0u && s_near[n - 1u] == leaves - 1u) {
+    if (n > 0u && near_leaf(n - 1u) == leaves - 1u) {
         candidates -= leaves * RUN - frame.counts.x;
     }
     return tree_nodes;
@@ -195,17 +206,26 @@ uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 
     for (uint k = tid; k < 3u * FAR_TERMS; k += WG) s_tree_far[k] = 0.0;
     if (tid == 0u) s_far_count = 0u;
     // The walk's share of the driver's loop limit (cull_shared.glsl): what is left once the
-    // tests over every light (where the walk fails) and the cut's workgroup sums are
-    // reserved, over LOOP_LANES (a vector runs each loop as long as its longest invocation).
-    uint reserve = tests_loops(frame.counts.x) + 2u * loops_of(WG, 1u)
+    // tests over the most candidates a cut may leave (TREE_NEAR leaves), the compaction of
+    // its leaves and the cut's workgroup sums are reserved; an exact walk's over LOOP_LANES
+    // (a vector runs each loop as long as its longest invocation), a budget's descent's loops
+    // (the same in every invocation) times DESCENT_SAFETY (cull_cut.glsl). Where a walk
+    // fails, the tests over every light run if they still fit, else the record is cut short
+    // (its pixels evaluate every light).
+    uint most = min(frame.counts.x, near_cap() * RUN);
+    uint reserve = tests_loops(most) + 2u * loops_of(WG, 1u) + compact_loops()
+                 + loops_of(leaf_words(), WG)
                  + 4096u;   // (walk_within is checked between steps: their overshoot)
     bool room = loops_fit(reserve);
+    uint lanes = pc.mode == CULL_BUDGET ? DESCENT_SAFETY : LOOP_LANES;
     g_walk = 0u;
-    g_walk_allowance = room ? (uint(LOOP_LIMIT) - g_loops - reserve) / LOOP_LANES : 0u;
+    g_walk_allowance = room ? (uint(LOOP_LIMIT) - g_loops - reserve) / lanes : 0u;
     if (tid == 0u) s_walk_loops = 0u;
     barrier();
     uint why = room ? 0u : CUT_LOOPS;
     if (pc.roots_count > 0u && room) {
+        g_loops += loops_of(leaf_words(), WG);
+        clear_near();
         vec3 ta = vec3(0.0), td = vec3(0.0), ts = vec3(0.0);
         FarSum tacc = far_sum_zero();
         FarK tkacc = far_k_zero();
@@ -225,7 +245,7 @@ uint cut_hierarchy(Bounds t, uint tid, inout vec3 pa, inout vec3 pd, inout vec3 
     // The walk's loops, charged for the longest invocation in a vector (uniform again).
     atomicMax(s_walk_loops, g_walk);
     barrier();
-    g_loops += LOOP_LANES * s_walk_loops + 2u * loops_of(WG, 1u);
+    g_loops += lanes * s_walk_loops + 2u * loops_of(WG, 1u) + (why == 0u ? compact_loops() : 0u);
     if (tid == 0u && tree_nodes > 0u) {
         atomicAdd(counters.z, tree_nodes);
     }

@@ -110,7 +110,7 @@ void mark_groups(uint first, uint count, bool all) {
 }
 
 // Where a tile's candidates come from: every light, the parent's list (from list entry
-// g_first), or the leaves the hierarchy walk opened (s_near, sorted: leaf k holds lights
+// g_first), or the leaves the hierarchy walk opened (near_leaf, in order: leaf k holds lights
 // 32k ..).
 const uint FROM_ALL = 0u;
 const uint FROM_PARENT = 1u;
@@ -122,7 +122,7 @@ uint g_first = 0u;
 // Candidate c of a tile (g_source).
 uint candidate(uint c) {
 #if LIGHT_TREE && CULL_LEVEL == 2
-    if (g_source == FROM_TREE) return s_near[c / RUN] * RUN + c % RUN;
+    if (g_source == FROM_TREE) return near_leaf(c / RUN) * RUN + c % RUN;
 #endif
     return g_source == FROM_ALL ? c : lists[g_first + c];
 }

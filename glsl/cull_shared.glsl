@@ -41,16 +41,31 @@ const float LEVEL1_SHARE = 0.5;
 // whose next phase would not fit is cut short and falls back as an overflowed one does (its
 // pixels evaluate the parent's list, or every light: nothing is dropped), counted in
 // counters_b.x. Every slice first charges LOOP_SLICE for the loops of fixed length (boxes,
-// workgroup sums, the budget's bins, groups, the sort of opened leaves: about 3,700 passes
-// at level 2, 2,000 at level 1). The hierarchy walk's loops differ per invocation: each
-// counts its own and charges LOOP_LANES times the largest (llvmpipe runs at most 16
-// invocations in one vector). 0: no limit (every other driver).
+// workgroup sums, the budget's bins, groups: about 3,700 passes
+// at level 2, 2,000 at level 1). An exact or cutoff hierarchy walk's loops differ per
+// invocation: each counts its own and charges LOOP_LANES times the largest (llvmpipe runs at
+// most 16 invocations in one vector); a budget's descent runs the same loops in every
+// invocation and charges them with a safety factor (cull_cut.glsl, DESCENT_SAFETY). 0: no
+// limit (every other driver).
 #ifndef LOOP_LIMIT
 #define LOOP_LIMIT 0
 #endif
 const uint LOOP_SLICE = 6144u;
 const uint LOOP_LANES = 16u;
 uint g_loops = 0u;
+
+#if defined(LOOP_CANARY) && LOOP_LIMIT > 0
+// The lab's check of the account (cull.comp's last step): the passes it says are left must
+// all run. A vector that passed more loops than the account charged stops this one early
+// (the driver's limiter), and counts itself in counters_b.w (an invocation each).
+void loop_canary() {
+    uint left = g_loops < uint(LOOP_LIMIT) ? uint(LOOP_LIMIT) - g_loops : 0u;
+    uint want = left > 64u ? left - 64u : 0u;
+    uint ran = 0u;
+    for (uint i = 0u; i < want; ++i) ran += 1u;
+    if (ran < want) atomicAdd(counters_b.w, 1u);
+}
+#endif
 
 // Whether a phase of at most n loop iterations (per vector) still fits the driver's limit.
 bool loops_fit(uint n) {
@@ -137,20 +152,62 @@ shared uint s_groups[MAX_GROUPS / 32u];   // level 2: the light groups this tile
 shared uint s_keep[KEEP_WORDS];
 shared uint s_scan[WG];   // pass B: kept entries before each invocation's block
 #if LIGHT_TREE && CULL_LEVEL == 2
-// the walk's current and next wave of nodes; a budget's descent: the frontier's nodes and
-// their costs (as bits)
-shared uint s_wave[2][TREE_WAVE];
+// The walk's waves of nodes (a budget's descent: the frontier's nodes and their costs) and
+// the leaves it opened live in device memory, one region per workgroup of the dispatch
+// (tree_scratch, cull.comp; the host dispatches level 2 in chunks of at most SCRATCH_SLOTS
+// tiles): lavapipe's 32 KiB of shared memory held a frontier of 512 nodes, and from 100,000
+// lights on no tile's cut fitted it (docs/many-lights.md, "Light hierarchy"). A region:
+//   [0, 2 TREE_WAVE)            the two planes of node indices (current wave, next)
+//   [2 TREE_WAVE, 4 TREE_WAVE)  their costs, as bits
+//   [4 TREE_WAVE, + TREE_NEAR)  the opened leaves, in light order once compacted
+//   then one bit per leaf of the hierarchy: the opened leaves as they are found
+// Its entries are written and read by different invocations between barriers: the buffer is
+// coherent and each barrier is preceded by memoryBarrierBuffer (scratch_barrier).
 shared uint s_wave_n[2];
-shared uint s_near[TREE_NEAR];      // the leaves it opened (hierarchy walk)
 shared uint s_near_n, s_walk_fail;
 shared uint s_walk_loops;   // the largest invocation's walk loops (cut_hierarchy)
-#if WG < 64
-#error "the descent's blocks (cull_cut.glsl, CUT_BLOCK) need at least 64 invocations"
-#endif
+uint g_scratch = 0u;        // this workgroup's region (cull.comp's main)
+// A wave's places and the opened leaves a region holds: TREE_WAVE and TREE_NEAR, or fewer
+// where the hierarchy has fewer nodes (roots last) or leaves, so that a small tree's scratch
+// is small (plan::defines::tree_scratch_words).
+uint wave_cap() {
+    return min(uint(TREE_WAVE), pc.roots_first + pc.roots_count);
+}
+uint near_cap() {
+    return min(uint(TREE_NEAR), (frame.counts.x + RUN - 1u) / RUN);
+}
+uint leaf_words() {
+    return ((frame.counts.x + RUN - 1u) / RUN + 31u) / 32u;
+}
+// Words of one region: the host's plan::defines::tree_scratch_words computes the same.
+uint scratch_words() {
+    return 4u * wave_cap() + near_cap() + leaf_words();
+}
+uint wave_node(uint plane, uint i) {
+    return tree_scratch[g_scratch + plane * wave_cap() + i];
+}
+float wave_cost(uint plane, uint i) {
+    return uintBitsToFloat(tree_scratch[g_scratch + (2u + plane) * wave_cap() + i]);
+}
+void set_wave(uint plane, uint i, uint node, float cost) {
+    tree_scratch[g_scratch + plane * wave_cap() + i] = node;
+    tree_scratch[g_scratch + (2u + plane) * wave_cap() + i] = floatBitsToUint(cost);
+}
+uint near_leaf(uint i) {
+    return tree_scratch[g_scratch + 4u * wave_cap() + i];
+}
+void scratch_barrier() {
+    memoryBarrierBuffer();
+    barrier();
+}
 uint g_walk = 0u;            // this invocation's walk loops, and their share of the limit
 uint g_walk_allowance = 0u;
 bool walk_within() {
     return uint(LOOP_LIMIT) == 0u || g_walk <= g_walk_allowance;
+}
+// Whether n more passes of loops every invocation runs alike fit the walk's share.
+bool walk_fits(uint n) {
+    return uint(LOOP_LIMIT) == 0u || (g_walk <= g_walk_allowance && n <= g_walk_allowance - g_walk);
 }
 shared float s_tree_far[3u * FAR_TERMS];
 #endif

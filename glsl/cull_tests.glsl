@@ -67,7 +67,7 @@ bool blockwise_tests(uint tid, Bounds t, float limit, uint candidates, bool all_
         Run R;
 #if LIGHT_TREE && CULL_LEVEL == 2
         if (g_source == FROM_TREE) {   // run w: the w-th opened leaf (a run of the buffer)
-            R = all_runs[s_near[w]];
+            R = all_runs[near_leaf(w)];
         } else
 #endif
         if (all_lights) {

@@ -187,6 +187,14 @@ FarK far_k_zero() {
     return k;
 }
 
+// Add the K terms `part` to `acc` (a leaf's lights summed apart first: one addition each in
+// acc's chain instead of RUN).
+void far_k_add(FarK part, inout FarK acc) {
+    for (uint ch = 0u; ch < 3u; ++ch) {
+        for (uint i = 0u; i < 15u; ++i) acc.c[ch][i] += part.c[ch][i];
+    }
+}
+
 // Add light L's K terms to the expansion about p0 (a light joining to third order).
 void far_k_accumulate(Light L, vec3 p0, inout FarK acc) {
     float K[15];

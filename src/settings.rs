@@ -401,7 +401,14 @@ pub struct Knobs {
 ///   leave a bound as it is;
 /// - `loop_limit`: a loop account smaller than the driver's (`plan::defines::loop_limit`),
 ///   so that records are cut short and their fall-back can be held against the reference
-///   without a million lights (tests/far_field.rs).
+///   without a million lights (tests/far_field.rs);
+/// - `tree_wave`: a tile cut's frontier smaller than `TREE_WAVE`, so that a cut too large for
+///   it falls back without a million lights, and `scratch_slots`: fewer tiles per level-2
+///   dispatch than `SCRATCH_SLOTS`, so that the chunks' reuse of the scratch is held to one
+///   dispatch's image (`plan::defines`; tests/far_field.rs);
+/// - `loop_canary`: the culling pass checks its own loop account at its end (a loop of the
+///   passes the account says are left must run whole; `FrameReport::loop_account_overruns`
+///   counts the invocations where the driver's limiter stopped it).
 #[cfg(feature = "lab")]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct LabHooks {
@@ -409,11 +416,15 @@ pub struct LabHooks {
     pub specular_divisor: u32,
     pub specular_floor_factor: u32,
     pub loop_limit: Option<u32>,
+    pub tree_wave: Option<u32>,
+    pub scratch_slots: Option<u32>,
+    pub loop_canary: bool,
 }
 
 #[cfg(feature = "lab")]
 impl LabHooks {
-    /// The culling shaders' sabotage defines (none for a sound frame).
+    /// The culling shaders' defines (none for a sound frame), each in place of the host's
+    /// own where it sets one (TREE_WAVE).
     pub fn defines(&self) -> Vec<(String, String)> {
         let mut d = Vec::new();
         for (name, div) in [
@@ -427,6 +438,12 @@ impl LabHooks {
         if self.specular_floor_factor > 1 {
             let f = self.specular_floor_factor as f32;
             d.push(("SABOTAGE_SPECULAR_FLOOR".to_string(), format!("{f:?}")));
+        }
+        if let Some(n) = self.tree_wave {
+            d.push(("TREE_WAVE".to_string(), n.to_string()));
+        }
+        if self.loop_canary {
+            d.push(("LOOP_CANARY".to_string(), "1".to_string()));
         }
         d
     }

@@ -405,26 +405,34 @@ fn records_cut_short_by_the_loop_limit_fall_back_soundly() {
     assert_clean(ctx);
 }
 
-/// A light cut too large for the workgroup: 40,000 lights (1,250 leaves) over the cloud's
-/// floor, where the cut would need more frontier places than the shared arrays hold
-/// (TREE_WAVE). Every tile falls back to testing every light, says why
-/// (`fallback_full`), and the frame passes check within its budget.
-#[test]
-fn a_cut_too_large_for_the_workgroup_falls_back_soundly() {
-    let _one = one_at_a_time();
-    let ctx = ctx();
-    let eps = 1.0 / 256.0;
+/// The 40,000-light cloud (1,250 leaves) over its floor seen from above at 48x32, whose tile
+/// cuts need more frontier places than the 512 the workgroup's shared memory held
+/// (`fallback_full` on every tile before the frontier moved to device memory).
+fn forty_thousand_from_above() -> deferred_phong::scene::Scene {
     let mut s = far_cloud_of(
         40_000,
         "far_field = true\nlight_tree = true",
         Culling::Tiled,
         deferred_phong::scene::SpecularModel::Phong,
-        eps,
+        1.0 / 256.0,
     );
     s.render.width = 48;
     s.render.height = 32;
     s.camera.position = glam::DVec3::new(0.0, 5.0, 1.5);
     s.camera.target = glam::DVec3::ZERO;
+    s
+}
+
+/// A light cut too large for its frontier: the 40,000-light cloud with the lab's frontier of
+/// 64 places. Every tile falls back to testing every light, says why (`fallback_full`), and
+/// the frame passes check within its budget.
+#[test]
+fn a_cut_too_large_for_its_frontier_falls_back_soundly() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let mut s = forty_thousand_from_above();
+    s.render.knobs.lab.tree_wave = Some(64);
     let r = check(&ctx, &s).unwrap();
     println!("{}", r.to_json());
     keeps_budget(&r, eps, "a cut too large");
@@ -440,6 +448,45 @@ fn a_cut_too_large_for_the_workgroup_falls_back_soundly() {
         r.culling.lights_per_pixel_mean < 40_000.0,
         "{}",
         r.to_json()
+    );
+    assert_clean(ctx);
+}
+
+/// The same 40,000 lights with the frontier in device memory: every tile takes its cut, with
+/// more opened leaves than the 1,024 shared memory held (the cloud lies close under the
+/// camera: most leaves are near some tile), the frame passes check within its budget, and
+/// dispatching level 2 a row of
+/// tiles at a time (the lab's `scratch_slots`: four dispatches reusing the scratch) gives the
+/// same image and bounds to the bit. The descent charges its loops once for the workgroup
+/// (not for the longest of 16 lanes): the lab's canary holds the account to the driver's
+/// limiter in every workgroup.
+#[test]
+fn a_large_cut_fits_the_device_frontier_in_any_chunks() {
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let eps = 1.0 / 256.0;
+    let mut s = forty_thousand_from_above();
+    s.render.knobs.lab.loop_canary = true;
+    let r = check(&ctx, &s).unwrap();
+    println!("{}", r.to_json());
+    keeps_budget(&r, eps, "a large cut");
+    let whole = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    let t = whole.report.tree.expect("the frame walked the hierarchy");
+    println!("{t:?}");
+    assert_eq!(t.fallback_tiles, 0, "{t:?}");
+    assert!(t.opened_leaves_per_tile_mean > 1024.0, "{t:?}");
+    assert_eq!(whole.report.loop_account_overruns, 0, "{t:?}");
+    assert!(
+        r.culling.lights_per_pixel_mean < 40_000.0,
+        "{}",
+        r.to_json()
+    );
+    s.render.knobs.lab.scratch_slots = Some(1);
+    let rows = render(&ctx, &s, &RenderOptions::default()).unwrap();
+    assert!(whole.hdr == rows.hdr, "the chunked cut's image differs");
+    assert!(
+        whole.report.bound == rows.report.bound,
+        "the chunked cut's bounds differ"
     );
     assert_clean(ctx);
 }

@@ -630,8 +630,11 @@ pub struct CullPush {
     /// The light hierarchy's roots: first node and count (`LIGHT_TREE`).
     pub roots_first: u32,
     pub roots_count: u32,
+    /// Level 2: the first row of tiles of this dispatch (level 2 runs in chunks of rows,
+    /// one scratch region per tile of a chunk: `plan::defines::SCRATCH_SLOTS`).
+    pub row_base: u32,
 }
-const _: () = assert!(size_of::<CullPush>() == 52);
+const _: () = assert!(size_of::<CullPush>() == 56);
 
 /// One vertex of the raster pass (vertex input, locations 0..2).
 #[repr(C)]

@@ -21,6 +21,7 @@ use gpu_allocator::MemoryLocation;
 use super::{FrameIo, Pass, Recorder};
 use crate::error::Result;
 use crate::gpu::layout::*;
+use crate::plan::defines::tree_scratch_words;
 use crate::plan::{CullPlan, Shader};
 use crate::vk::descriptors::{Binding, Descriptor, PassLayout};
 use crate::vk::pipelines::PipelineCache;
@@ -116,12 +117,19 @@ pub struct CullBuffers {
     pub tree_far_nodes_3: u64,
     /// Records the driver's loop limit left no room to cull (cull.comp's `counters_b.x`).
     pub loop_limited: u64,
+    /// With the lab's `loop_canary`: invocations that passed more loops than their account
+    /// (`counters_b.w`).
+    pub loop_overruns: u64,
     /// The per-pixel cut (`CullPlan::pixel_cut`): each pixel's walk between the lighting's
     /// dispatches ([`GpuPixelWalk`], one per pixel of every level-2 tile; 16 bytes otherwise),
     /// and, host-visible, the walk's dispatches ([`PIXEL_WALK_DISPATCHES`] indirect
     /// arguments, the first's x the walks cut short).
     pub walks: Option<Buffer>,
     pub walk_args: Option<Buffer>,
+    /// The hierarchy walk's device-memory waves and opened leaves, one region
+    /// ([`tree_scratch_words`]) per level-2 tile of a dispatch chunk (16 bytes without the
+    /// tile cut).
+    pub tree_scratch: Option<Buffer>,
     /// The last read frame's per-pixel walk: the dispatches it took, and the pixels whose walk
     /// the last of them cut short (what was left dropped with its bound).
     pub walk_dispatches: u64,
@@ -178,6 +186,22 @@ impl CullBuffers {
             16
         };
         Buffer::ensure(&mut self.walks, ctx, "pixel walks", walk_bytes, storage, gpu)?;
+        let scratch_bytes = if plan.tree && !plan.pixel_cut {
+            let slots = scratch_rows(plan) as u64 * plan.level2.0 as u64;
+            slots * tree_scratch_words(lights) * 4
+        } else {
+            16
+        };
+        let max = ctx.properties.limits.max_storage_buffer_range as u64;
+        if scratch_bytes > max {
+            return Err(crate::Error::Limit(format!(
+                "the light tree's walk needs {scratch_bytes} bytes of scratch for {} tiles a \
+                 row and {lights} lights; this device binds at most {max}",
+                plan.level2.0
+            )));
+        }
+        let name = "tree walk scratch";
+        Buffer::ensure(&mut self.tree_scratch, ctx, name, scratch_bytes, storage, gpu)?;
         if self.walk_args.is_none() {
             let usage = indirect | vk::BufferUsageFlags::TRANSFER_DST;
             let bytes = 16 * PIXEL_WALK_DISPATCHES as u64;
@@ -226,6 +250,7 @@ impl CullBuffers {
         };
         let words: &[u32] = bytemuck::cast_slice(&c[..COUNTER_BYTES as usize]);
         self.loop_limited = words[4] as u64;
+        self.loop_overruns = words[7] as u64;
         if self.loop_limited > 0 {
             log::info!(
                 "{} culling records fell back to their parent's list (or every light): the \
@@ -279,8 +304,8 @@ impl CullBuffers {
     }
 
     /// Destroy newest first (`reserve`'s order: the work, the records, the far field, the
-    /// counters, the evaluated sum, the pixel walks and their dispatches, then the lists and
-    /// their runs).
+    /// counters, the evaluated sum, the pixel walks and their dispatches, the tree walk's
+    /// scratch, then the lists and their runs).
     pub fn destroy(&mut self, ctx: &Context) {
         let made = [
             &mut self.work,
@@ -290,11 +315,18 @@ impl CullBuffers {
             &mut self.evaluated,
             &mut self.walks,
             &mut self.walk_args,
+            &mut self.tree_scratch,
             &mut self.lists,
             &mut self.list_runs,
         ];
         destroy_reverse(ctx, made.into_iter());
     }
+}
+
+/// Rows of level-2 tiles one dispatch of the tile cut covers: as many as the plan's
+/// `scratch_slots` tiles hold, at least one.
+fn scratch_rows(plan: &CullPlan) -> u32 {
+    (plan.scratch_slots / plan.level2.0.max(1)).clamp(1, plan.level2.1.max(1))
 }
 
 /// cull.comp's Counters block: three uvec4s (`counters`, `counters_b`, `counters_c`).
@@ -307,7 +339,7 @@ pub struct CullPass {
 }
 
 /// The culling pass's set, as cull.comp declares it.
-pub const BINDINGS: [Binding; 16] = [
+pub const BINDINGS: [Binding; 17] = [
     Binding::image(0, "g_position"),    // G-buffer position
     Binding::image(1, "g_normal"),      // G-buffer normal
     Binding::image(2, "g_ids"),         // G-buffer ids
@@ -324,6 +356,7 @@ pub const BINDINGS: [Binding; 16] = [
     Binding::storage(13, "GObjects"),   // objects: material, shading
     Binding::storage(14, "Far"),        // far-field expansions (level 2)
     Binding::storage(15, "Tree"),       // the light hierarchy (host)
+    Binding::storage(16, "TreeScratch"), // the tree walk's waves and opened leaves
 ];
 
 impl CullPass {
@@ -362,13 +395,14 @@ impl Pass for CullPass {
             let v = io.variant(|s| s == level)?;
             self.pipelines[k] = cache.compute(ctx, v.file, &v.defines, pl)?;
         }
-        let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs), Some(far)) = (
+        let (Some(tiles), Some(lists), Some(counters), Some(work), Some(runs), Some(far), Some(sc)) = (
             &b.tiles,
             &b.lists,
             &b.counters,
             &b.work,
             &b.list_runs,
             &b.far,
+            &b.tree_scratch,
         ) else {
             return Err(crate::Error::Internal("culling buffers missing".into()));
         };
@@ -394,6 +428,7 @@ impl Pass for CullPass {
                 ("GObjects", whole(io.scene.objects.handle())),
                 ("Far", whole(far.handle)),
                 ("Tree", whole(io.scene.culling.light_tree.handle())),
+                ("TreeScratch", whole(sc.handle)),
             ],
         )
     }
@@ -419,7 +454,7 @@ impl Pass for CullPass {
             Use::buffer(io.scene.culling.light_tree.handle(), read),
             Use::buffer(io.scene.frame_ubo.handle(), read),
         ]);
-        for buf in [&b.tiles, &b.lists, &b.work, &b.list_runs, &b.far]
+        for buf in [&b.tiles, &b.lists, &b.work, &b.list_runs, &b.far, &b.tree_scratch]
             .into_iter()
             .flatten()
         {
@@ -464,6 +499,7 @@ impl Pass for CullPass {
                     relative: plan.relative,
                     roots_first: io.scene.culling.tree_roots.0,
                     roots_count: io.scene.culling.tree_roots.1,
+                    row_base: 0,
                 },
                 plan.level1,
             ),
@@ -482,6 +518,7 @@ impl Pass for CullPass {
                     relative: plan.relative,
                     roots_first: io.scene.culling.tree_roots.0,
                     roots_count: io.scene.culling.tree_roots.1,
+                    row_base: 0,
                 },
                 plan.level2,
             ),
@@ -497,27 +534,48 @@ impl Pass for CullPass {
                     Use::buffer(runs.handle, rw),
                 ]);
             }
-            let (d, cmd) = (&rec.ctx.device, rec.cmd);
-            // SAFETY: `cmd` is recording; the pipelines were prepared for this frame and the
-            // push constants match the layout's range.
-            unsafe {
-                d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipelines[k]);
-                d.cmd_bind_descriptor_sets(
-                    cmd,
-                    vk::PipelineBindPoint::COMPUTE,
-                    layout,
-                    0,
-                    &[self.layout.set],
-                    &[],
-                );
-                d.cmd_push_constants(
-                    cmd,
-                    layout,
-                    vk::ShaderStageFlags::COMPUTE,
-                    0,
-                    bytemuck::bytes_of(push),
-                );
-                d.cmd_dispatch(cmd, groups.0, groups.1, 1);
+            // Level 2 with the tile cut: in chunks of rows, each tile of a chunk with its own
+            // scratch region; the next chunk reuses them once this one is done.
+            let rows = if k == 1 && plan.tree && !plan.pixel_cut {
+                scratch_rows(&plan)
+            } else {
+                groups.1.max(1)
+            };
+            let mut row = 0;
+            while row < groups.1 {
+                if row > 0 {
+                    if let Some(sc) = &b.tree_scratch {
+                        rec.declare(&[Use::buffer(sc.handle, rw)]);
+                    }
+                }
+                let chunk = rows.min(groups.1 - row);
+                let push = CullPush {
+                    row_base: row,
+                    ..*push
+                };
+                let (d, cmd) = (&rec.ctx.device, rec.cmd);
+                // SAFETY: `cmd` is recording; the pipelines were prepared for this frame and
+                // the push constants match the layout's range.
+                unsafe {
+                    d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipelines[k]);
+                    d.cmd_bind_descriptor_sets(
+                        cmd,
+                        vk::PipelineBindPoint::COMPUTE,
+                        layout,
+                        0,
+                        &[self.layout.set],
+                        &[],
+                    );
+                    d.cmd_push_constants(
+                        cmd,
+                        layout,
+                        vk::ShaderStageFlags::COMPUTE,
+                        0,
+                        bytemuck::bytes_of(&push),
+                    );
+                    d.cmd_dispatch(cmd, groups.0, chunk, 1);
+                }
+                row += chunk;
             }
         }
         // The host reads the counters after the fence.

@@ -143,6 +143,9 @@ pub struct CullPlan {
     /// Super tiles (level 1) and tiles (level 2) per row and column.
     pub level1: (u32, u32),
     pub level2: (u32, u32),
+    /// With the tile cut (`tree`, not `pixel_cut`): the level-2 tiles one culling dispatch
+    /// covers, one scratch region each (`SCRATCH_SLOTS`; a whole row at least).
+    pub scratch_slots: u32,
 }
 
 impl CullPlan {
@@ -225,7 +228,22 @@ pub fn cull_plan(frame: &Frame) -> Option<CullPlan> {
         tile_px,
         level1: tiles(tile_px.0),
         level2: tiles(tile_px.1),
+        scratch_slots: scratch_slots(frame),
     })
+}
+
+/// Level-2 tiles one culling dispatch walks the hierarchy for: the scratch holds one region
+/// each (`plan::defines::tree_scratch_words`), and the host dispatches level 2 in chunks of
+/// rows of at most this many tiles (at least one row).
+pub const SCRATCH_SLOTS: u32 = 128;
+
+fn scratch_slots(frame: &Frame) -> u32 {
+    #[cfg(feature = "lab")]
+    if let Some(n) = frame.knobs.lab.scratch_slots {
+        return n.max(1);
+    }
+    let _ = frame;
+    SCRATCH_SLOTS
 }
 
 /// The cost model of `culling = "auto"` (module documentation).

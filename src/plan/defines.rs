@@ -248,8 +248,19 @@ pub fn loop_limit(ctx: &crate::vk::Context) -> u32 {
 
 /// Nodes one wave of cull.comp's hierarchy walk holds (`TREE_WAVE`), and leaves it may open
 /// (`TREE_NEAR`: 32 lights each); a tile whose walk needs more tests every light instead.
-pub const TREE_WAVE: u32 = 512;
-pub const TREE_NEAR: u32 = 1024;
+/// They live in device memory (`tree_scratch_words` a tile, glsl/cull_shared.glsl), so they
+/// are not bounded by the 32 KiB of shared memory that held 512 and 1,024.
+pub const TREE_WAVE: u32 = 32768;
+pub const TREE_NEAR: u32 = 8192;
+
+/// Words of one tile's scratch region for the hierarchy walk of `lights` lights (cull_shared.glsl's
+/// `scratch_words`): two waves of node indices and costs, the opened leaves, a bit per leaf;
+/// a wave holds at most the tree's nodes, the opened leaves at most its leaves.
+pub fn tree_scratch_words(lights: usize) -> u64 {
+    let leaves = lights.div_ceil(crate::gpu::layout::RUN) as u64;
+    let wave = crate::gpu::tree::node_count(lights).min(TREE_WAVE as u64);
+    4 * wave + leaves.min(TREE_NEAR as u64) + leaves.div_ceil(32)
+}
 
 /// cull.comp's defines: the frame's `defines` with SLICES replaced (level 1 is never sliced),
 /// WG (the workgroup's invocations: 256 at level 1, one per pixel of a tile at level 2; on
@@ -257,7 +268,7 @@ pub const TREE_NEAR: u32 = 1024;
 /// tiles), CULL_LEVEL, and KEEP_WORDS, the words of pass A's verdict bits: what
 /// `shared_memory` bytes leave after cull.comp's other shared arrays (12.2 KiB at level 1 with
 /// the budget's 384 bins, 3.8 KiB to spare, and at level 2 with FAR_FIELD the far terms'
-/// reduction, 10 more floats per invocation, and with LIGHT_TREE the walk's arrays), at most
+/// reduction, 10 more floats per invocation, and with LIGHT_TREE the walk's counters), at most
 /// 16 KiB.
 pub fn cull_defines(
     defines: &[(String, String)],
@@ -274,7 +285,7 @@ pub fn cull_defines(
     };
     let on = |name: &str| defines.iter().any(|(k, v)| k == name && v == "1");
     let far = level == 2 && on("FAR_FIELD");
-    // the walk's two waves of nodes, the opened leaves and the groups' expansion
+    // the walk's counters and the groups' expansion (its waves live in device memory)
     let tree = level == 2 && on("LIGHT_TREE");
     let reserved = 16384
         + if far {
@@ -285,11 +296,7 @@ pub fn cull_defines(
         } else {
             0
         }
-        + if tree {
-            4 * (2 * TREE_WAVE + TREE_NEAR) + 4 * 64
-        } else {
-            0
-        };
+        + if tree { 4 * 64 } else { 0 };
     let keep_words = (shared_memory.saturating_sub(reserved) / 4).clamp(1, 4096);
     defines
         .iter()

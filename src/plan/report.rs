@@ -148,7 +148,11 @@ pub fn variants(
             let d = cull_defines(&without(&defines, &["CULLING"]), level, slices, device);
             // the lab's sabotage (tests/sabotage.rs), compiled in only where set
             #[cfg(feature = "lab")]
-            let d = [d, frame.knobs.lab.defines()].concat();
+            let d = {
+                let lab = frame.knobs.lab.defines();
+                let own = d.into_iter().filter(|(k, _)| lab.iter().all(|(l, _)| l != k));
+                own.chain(lab.iter().cloned()).collect()
+            };
             v.push(variant(shader, d));
         }
     }

@@ -126,6 +126,7 @@ impl Renderer {
         report.list_entries = list_entries;
         report.lists_overflowed = slot.cull.overflowed_last;
         report.loop_limited_records = slot.cull.loop_limited;
+        report.loop_account_overruns = slot.cull.loop_overruns;
         report.tree = c.tree.then(|| {
             let bytes = slot.scene.culling.light_tree_bytes();
             let cut_tiles = slot.cull.tree_tiles.saturating_sub(slot.cull.tree_fallbacks).max(1);

@@ -283,6 +283,7 @@ impl Renderer {
                 list_entries: 0,
                 lists_overflowed: false,
                 loop_limited_records: 0,
+                loop_account_overruns: 0,
                 tree: None,
             };
             if let Some(c) = culling {

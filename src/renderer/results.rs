@@ -167,6 +167,9 @@ pub struct FrameReport {
     /// loop iterations per shader: `plan::DeviceLimits`); their pixels evaluated their
     /// parent's list, or every light, with nothing dropped.
     pub loop_limited_records: u64,
+    /// With the lab's `loop_canary`: culling invocations whose loops passed more than their
+    /// loop account charged (0 otherwise, and whenever the account is sound).
+    pub loop_account_overruns: u64,
     /// With the light hierarchy (`CullPlan::tree`): its build on the host (ms), its nodes and
     /// bytes on the device, and the far nodes per level-2 record that walked it (mean).
     pub tree: Option<TreeStats>,
