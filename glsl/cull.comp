@@ -130,7 +130,8 @@ layout(push_constant) uniform Push {
     float relative;     // light_error_relative (0: none): budget max(limit, relative * lower)
     uint roots_first;   // LIGHT_TREE: the hierarchy's first root node
     uint roots_count;
-    uint row_base;      // level 2: the first row of tiles of this dispatch (the host's chunks)
+    uint row_base;      // level 2: the first row and column of tiles of this dispatch (the
+    uint col_base;      // host's chunks)
 } pc;
 
 
@@ -154,7 +155,7 @@ layout(push_constant) uniform Push {
 
 void main() {
     uint tid = gl_LocalInvocationIndex;
-    uvec2 tile = gl_WorkGroupID.xy + uvec2(0u, pc.row_base);
+    uvec2 tile = gl_WorkGroupID.xy + uvec2(pc.col_base, pc.row_base);
     uvec2 origin = tile * pc.tile_px;
     uint pixels = pc.tile_px * pc.tile_px;
 

@@ -455,9 +455,9 @@ fn a_cut_too_large_for_its_frontier_falls_back_soundly() {
 /// The same 40,000 lights with the frontier in device memory: every tile takes its cut, with
 /// more opened leaves than the 1,024 shared memory held (the cloud lies close under the
 /// camera: most leaves are near some tile), the frame passes check within its budget, and
-/// dispatching level 2 a row of
-/// tiles at a time (the lab's `scratch_slots`: four dispatches reusing the scratch) gives the
-/// same image and bounds to the bit. The descent charges its loops once for the workgroup
+/// dispatching level 2 in chunks (the lab's `scratch_slots`: a tile at a time, 24
+/// dispatches reusing the scratch, or two rows at a time) gives the same image and bounds to
+/// the bit. The descent charges its loops once for the workgroup
 /// (not for the longest of 16 lanes): the lab's canary holds the account to the driver's
 /// limiter in every workgroup.
 #[test]
@@ -481,13 +481,20 @@ fn a_large_cut_fits_the_device_frontier_in_any_chunks() {
         "{}",
         r.to_json()
     );
-    s.render.knobs.lab.scratch_slots = Some(1);
-    let rows = render(&ctx, &s, &RenderOptions::default()).unwrap();
-    assert!(whole.hdr == rows.hdr, "the chunked cut's image differs");
-    assert!(
-        whole.report.bound == rows.report.bound,
-        "the chunked cut's bounds differ"
-    );
+    // one tile a dispatch (24), and two rows of six a dispatch (2)
+    for slots in [1, 12] {
+        s.render.knobs.lab.scratch_slots = Some(slots);
+        let chunked = render(&ctx, &s, &RenderOptions::default()).unwrap();
+        assert!(
+            whole.hdr == chunked.hdr,
+            "{slots} a chunk: the image differs"
+        );
+        assert!(
+            whole.report.bound == chunked.report.bound,
+            "{slots} a chunk: the bounds differ"
+        );
+        assert_eq!(chunked.report.loop_account_overruns, 0);
+    }
     assert_clean(ctx);
 }
 

@@ -630,11 +630,12 @@ pub struct CullPush {
     /// The light hierarchy's roots: first node and count (`LIGHT_TREE`).
     pub roots_first: u32,
     pub roots_count: u32,
-    /// Level 2: the first row of tiles of this dispatch (level 2 runs in chunks of rows,
-    /// one scratch region per tile of a chunk: `plan::defines::SCRATCH_SLOTS`).
+    /// Level 2: the first row and column of tiles of this dispatch (with the tile cut level 2
+    /// runs in chunks, one scratch region per tile of a chunk: `plan::culling::SCRATCH_SLOTS`).
     pub row_base: u32,
+    pub col_base: u32,
 }
-const _: () = assert!(size_of::<CullPush>() == 56);
+const _: () = assert!(size_of::<CullPush>() == 60);
 
 /// One vertex of the raster pass (vertex input, locations 0..2).
 #[repr(C)]

@@ -187,7 +187,8 @@ impl CullBuffers {
         };
         Buffer::ensure(&mut self.walks, ctx, "pixel walks", walk_bytes, storage, gpu)?;
         let scratch_bytes = if plan.tree && !plan.pixel_cut {
-            let slots = scratch_rows(plan) as u64 * plan.level2.0 as u64;
+            let (cols, rows) = scratch_chunk(plan);
+            let slots = cols as u64 * rows as u64;
             slots * tree_scratch_words(lights) * 4
         } else {
             16
@@ -195,9 +196,8 @@ impl CullBuffers {
         let max = ctx.properties.limits.max_storage_buffer_range as u64;
         if scratch_bytes > max {
             return Err(crate::Error::Limit(format!(
-                "the light tree's walk needs {scratch_bytes} bytes of scratch for {} tiles a \
-                 row and {lights} lights; this device binds at most {max}",
-                plan.level2.0
+                "the light tree's walk needs {scratch_bytes} bytes of scratch for {lights} \
+                 lights; this device binds at most {max}"
             )));
         }
         let name = "tree walk scratch";
@@ -323,10 +323,16 @@ impl CullBuffers {
     }
 }
 
-/// Rows of level-2 tiles one dispatch of the tile cut covers: as many as the plan's
-/// `scratch_slots` tiles hold, at least one.
-fn scratch_rows(plan: &CullPlan) -> u32 {
-    (plan.scratch_slots / plan.level2.0.max(1)).clamp(1, plan.level2.1.max(1))
+/// The columns and rows of level-2 tiles one dispatch of the tile cut covers: as many whole
+/// rows as the plan's `scratch_slots` tiles hold, else part of one row.
+fn scratch_chunk(plan: &CullPlan) -> (u32, u32) {
+    let (x, y) = (plan.level2.0.max(1), plan.level2.1.max(1));
+    let slots = plan.scratch_slots.max(1);
+    if slots >= x {
+        (x, (slots / x).min(y))
+    } else {
+        (slots, 1)
+    }
 }
 
 /// cull.comp's Counters block: three uvec4s (`counters`, `counters_b`, `counters_c`).
@@ -360,6 +366,27 @@ pub const BINDINGS: [Binding; 17] = [
 ];
 
 impl CullPass {
+    /// Record one dispatch of level `k` (0: level 1) over `size` workgroups with `push`.
+    fn dispatch(&self, rec: &Recorder<'_>, k: usize, push: &CullPush, size: (u32, u32)) {
+        let (d, cmd, layout) = (&rec.ctx.device, rec.cmd, self.layout.pipeline_layout);
+        // SAFETY: `cmd` is recording; the pipelines were prepared for this frame and the push
+        // constants match the layout's range.
+        unsafe {
+            d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipelines[k]);
+            d.cmd_bind_descriptor_sets(
+                cmd,
+                vk::PipelineBindPoint::COMPUTE,
+                layout,
+                0,
+                &[self.layout.set],
+                &[],
+            );
+            let bytes = bytemuck::bytes_of(push);
+            d.cmd_push_constants(cmd, layout, vk::ShaderStageFlags::COMPUTE, 0, bytes);
+            d.cmd_dispatch(cmd, size.0, size.1, 1);
+        }
+    }
+
     pub fn new(ctx: &Context) -> Result<CullPass> {
         let push = std::mem::size_of::<CullPush>() as u32;
         let compute = vk::ShaderStageFlags::COMPUTE;
@@ -500,6 +527,7 @@ impl Pass for CullPass {
                     roots_first: io.scene.culling.tree_roots.0,
                     roots_count: io.scene.culling.tree_roots.1,
                     row_base: 0,
+                    col_base: 0,
                 },
                 plan.level1,
             ),
@@ -519,11 +547,11 @@ impl Pass for CullPass {
                     roots_first: io.scene.culling.tree_roots.0,
                     roots_count: io.scene.culling.tree_roots.1,
                     row_base: 0,
+                    col_base: 0,
                 },
                 plan.level2,
             ),
         ];
-        let layout = self.layout.pipeline_layout;
         for (k, (push, groups)) in levels.iter().enumerate() {
             if k == 1 {
                 // Level 2 reads level 1's records and lists, and adds to the work it started.
@@ -534,48 +562,31 @@ impl Pass for CullPass {
                     Use::buffer(runs.handle, rw),
                 ]);
             }
-            // Level 2 with the tile cut: in chunks of rows, each tile of a chunk with its own
-            // scratch region; the next chunk reuses them once this one is done.
-            let rows = if k == 1 && plan.tree && !plan.pixel_cut {
-                scratch_rows(&plan)
+            // Level 2 with the tile cut: in chunks of rows (or of part of a row), each tile
+            // of a chunk with its own scratch region; the next chunk reuses them once this
+            // one is done.
+            let (cols, rows) = if k == 1 && plan.tree && !plan.pixel_cut {
+                scratch_chunk(&plan)
             } else {
-                groups.1.max(1)
+                (groups.0.max(1), groups.1.max(1))
             };
-            let mut row = 0;
-            while row < groups.1 {
-                if row > 0 {
-                    if let Some(sc) = &b.tree_scratch {
-                        rec.declare(&[Use::buffer(sc.handle, rw)]);
+            let mut first = true;
+            for row in (0..groups.1).step_by(rows as usize) {
+                for col in (0..groups.0).step_by(cols as usize) {
+                    if !first {
+                        if let Some(sc) = &b.tree_scratch {
+                            rec.declare(&[Use::buffer(sc.handle, rw)]);
+                        }
                     }
+                    first = false;
+                    let push = CullPush {
+                        row_base: row,
+                        col_base: col,
+                        ..*push
+                    };
+                    let size = (cols.min(groups.0 - col), rows.min(groups.1 - row));
+                    self.dispatch(rec, k, &push, size);
                 }
-                let chunk = rows.min(groups.1 - row);
-                let push = CullPush {
-                    row_base: row,
-                    ..*push
-                };
-                let (d, cmd) = (&rec.ctx.device, rec.cmd);
-                // SAFETY: `cmd` is recording; the pipelines were prepared for this frame and
-                // the push constants match the layout's range.
-                unsafe {
-                    d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipelines[k]);
-                    d.cmd_bind_descriptor_sets(
-                        cmd,
-                        vk::PipelineBindPoint::COMPUTE,
-                        layout,
-                        0,
-                        &[self.layout.set],
-                        &[],
-                    );
-                    d.cmd_push_constants(
-                        cmd,
-                        layout,
-                        vk::ShaderStageFlags::COMPUTE,
-                        0,
-                        bytemuck::bytes_of(&push),
-                    );
-                    d.cmd_dispatch(cmd, groups.0, chunk, 1);
-                }
-                row += chunk;
             }
         }
         // The host reads the counters after the fence.
