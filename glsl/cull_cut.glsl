@@ -126,10 +126,8 @@ void take_node(uint idx, Bounds t, inout vec3 da, inout vec3 dd, inout vec3 ds,
 // the walk fails where more than TREE_NEAR leaves open.
 void open_leaf(uint idx) {
     uint slot = atomicAdd(s_near_n, 1u);
-    if (slot < near_cap()) {
-        uint leaf = idx;   // (leaves are the first nodes: node k is leaf k)
-        atomicOr(tree_scratch[g_scratch + 4u * wave_cap() + near_cap() + leaf / 32u],
-                 1u << (leaf % 32u));
+    if (slot < near_cap()) {   // (leaves are the first nodes: node k is leaf k)
+        atomicOr(tree_scratch[near_bits_at() + idx / 32u], 1u << (idx % 32u));
     } else {
         atomicOr(s_walk_fail, CUT_LEAVES);
     }
@@ -302,8 +300,7 @@ uint descend_tree(Bounds t, float share, inout vec3 da, inout vec3 dd, inout vec
                 continue;
             }
             uvec4 links = nodes[id].links;   // (a leaf: no children)
-            for (uint j = 0u; j < TREE_BRANCH; ++j) {
-                if (j >= links.y) break;
+            for (uint j = 0u; j < links.y; ++j) {
                 enter_cut(links.x + j, next, at, t, cut_nodes, sum, most);
                 at += 1u;
             }

@@ -133,7 +133,7 @@ uint compact_loops() {
 }
 void compact_near() {
     uint tid = gl_LocalInvocationIndex;
-    uint words = leaf_words(), bits_at = g_scratch + 4u * wave_cap() + near_cap();
+    uint words = leaf_words(), bits_at = near_bits_at();
     uint per = (words + WG - 1u) / WG;
     uint first = min(tid * per, words), last = min(first + per, words);
     uint count = 0u;
@@ -145,7 +145,7 @@ void compact_near() {
         while (bits != 0u) {
             uint b = uint(findLSB(bits));
             bits &= bits - 1u;
-            if (at < near_cap()) tree_scratch[g_scratch + 4u * wave_cap() + at] = w * 32u + b;
+            if (at < near_cap()) tree_scratch[near_at() + at] = w * 32u + b;
             at += 1u;
         }
     }
@@ -154,7 +154,7 @@ void compact_near() {
 
 // The opened leaves' bits cleared, before a walk sets them.
 void clear_near() {
-    uint bits_at = g_scratch + 4u * wave_cap() + near_cap();
+    uint bits_at = near_bits_at();
     for (uint w = gl_LocalInvocationIndex; w < leaf_words(); w += WG) tree_scratch[bits_at + w] = 0u;
     scratch_barrier();
 }

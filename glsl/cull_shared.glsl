@@ -193,8 +193,15 @@ void set_wave(uint plane, uint i, uint node, float cost) {
     tree_scratch[g_scratch + plane * wave_cap() + i] = node;
     tree_scratch[g_scratch + (2u + plane) * wave_cap() + i] = floatBitsToUint(cost);
 }
+// Where the region's opened leaves start, and its bit per leaf.
+uint near_at() {
+    return g_scratch + 4u * wave_cap();
+}
+uint near_bits_at() {
+    return near_at() + near_cap();
+}
 uint near_leaf(uint i) {
-    return tree_scratch[g_scratch + 4u * wave_cap() + i];
+    return tree_scratch[near_at() + i];
 }
 void scratch_barrier() {
     memoryBarrierBuffer();

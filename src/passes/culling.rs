@@ -570,15 +570,11 @@ impl Pass for CullPass {
             } else {
                 (groups.0.max(1), groups.1.max(1))
             };
-            let mut first = true;
             for row in (0..groups.1).step_by(rows as usize) {
                 for col in (0..groups.0).step_by(cols as usize) {
-                    if !first {
-                        if let Some(sc) = &b.tree_scratch {
-                            rec.declare(&[Use::buffer(sc.handle, rw)]);
-                        }
+                    if let (Some(sc), true) = (&b.tree_scratch, row + col > 0) {
+                        rec.declare(&[Use::buffer(sc.handle, rw)]);
                     }
-                    first = false;
                     let push = CullPush {
                         row_base: row,
                         col_base: col,
