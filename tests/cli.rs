@@ -504,10 +504,24 @@ fn bench_many_lights_prints_one_line_per_configuration() {
             "light_buffer_bytes",
             "tree_bytes",
             "list_bytes",
+            "specular_floor_per_tile_mean",
+            "specular_floor_per_tile_max",
         ] {
             assert!(l.get(k).is_some(), "missing {k} in {l}");
         }
         assert_eq!(l["light_tree"], l["tree_ms"].is_number(), "{l}");
+        // the specular floor: in the rows certified per tile by an absolute budget, and no
+        // more than the lights
+        let floor = &l["specular_floor_per_tile_max"];
+        let per_tile = ["certified", "certified-no-far", "certified-tree"];
+        assert_eq!(
+            floor.is_number(),
+            per_tile.contains(&l["rule"].as_str().unwrap()),
+            "{l}"
+        );
+        if let Some(f) = floor.as_u64() {
+            assert!(f <= l["lights"].as_u64().unwrap(), "{l}");
+        }
         assert_eq!(l["bound_violations"], 0, "{l}");
         assert!(
             l["measured_max_abs_error"].as_f64().unwrap()

@@ -547,3 +547,61 @@ fn heatmaps_show_the_lights_each_pixel_evaluated() {
         assert!(!d.join("h.exr").exists() && !d.join("h.png").exists());
     }
 }
+
+/// No tile keeps fewer lights than its specular floor (tools::specular_floor): each light a
+/// tile leaves out is certified by its own bound, one value for the tile, so a certificate
+/// within the budget leaves out at most the floor's lights, through the flat tests and
+/// through the light cut alike. The floor is not vacuous here: a floor lit by 1,500 lights
+/// with a broad highlight (shininess 12) keeps hundreds per tile.
+#[test]
+fn no_tile_keeps_fewer_lights_than_its_specular_floor() {
+    use deferred_phong::tools::specular_floor::{sampled_tiles, tile_floor};
+    let _one = one_at_a_time();
+    let ctx = ctx();
+    let e = 1.0 / 256.0;
+    for tree in [false, true] {
+        let mut s = with(many(1500, "point"), Culling::Tiled, LightBudget::Error(e));
+        s.render.knobs.light_tree = tree;
+        let frame = deferred_phong::frame::Frame::new(&s);
+        let options = RenderOptions {
+            read_gbuffer: true,
+            ..Default::default()
+        };
+        let out = render(&ctx, &s, &options).unwrap();
+        let plan = out.report.culling.expect("tiled culling");
+        assert!(out.report.tree.is_some() == tree);
+        let bound = out.report.bound.as_ref().expect("a culled frame's bound");
+        // (the floor's argument needs the certificate within the budget)
+        assert!(bound
+            .iter()
+            .all(|b| b[..3].iter().all(|&c| c as f64 <= e * (1.0 + 1e-6))));
+        let mask = vec![true; out.hdr.len()];
+        let (mut tiles, mut floors) = (0, 0);
+        for ((tx, ty), pixels) in sampled_tiles(&out, &mask, plan.tile_px.1, usize::MAX) {
+            if pixels.is_empty() {
+                continue;
+            }
+            let floor = tile_floor(&frame, &pixels, e);
+            let t = plan.tile_px.1;
+            let kept = (ty * t..((ty + 1) * t).min(out.height))
+                .flat_map(|y| (tx * t..((tx + 1) * t).min(out.width)).map(move |x| (x, y)))
+                .map(|(x, y)| (y * out.width + x) as usize)
+                .filter(|&i| out.gbuffer.as_ref().unwrap().lit_per_fragment(i))
+                .map(|i| bound[i][3] as u64)
+                .min()
+                .unwrap();
+            assert!(
+                kept >= floor,
+                "tree {tree}: tile ({tx}, {ty}) keeps {kept} lights, below its floor {floor}"
+            );
+            tiles += 1;
+            floors += floor;
+        }
+        println!("tree {tree}: {tiles} tiles, floor mean {}", floors / tiles);
+        assert!(
+            tiles > 20 && floors / tiles > 100,
+            "{tiles} tiles, floors {floors}"
+        );
+    }
+    assert_clean(ctx);
+}

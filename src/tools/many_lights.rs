@@ -27,6 +27,7 @@ use crate::lighting::shade;
 use crate::renderer::Renderer;
 use crate::renderer::{RenderOptions, RenderOutput};
 use crate::scene::{parse_scene, Culling, Light, LightBudget, Material, Scene};
+use crate::tools::specular_floor::{specular_floor, FloorSummary};
 use crate::vk::Context;
 
 /// Lights per unit of floor area.
@@ -36,6 +37,10 @@ pub const DENSITY: f64 = 25.0;
 /// point, whatever the count, as in the published setups, where a light's radius is fixed and
 /// the scene grows with the count.
 pub const RANGE: f64 = 1.0;
+
+/// The sampled tiles the specular floor is measured at (each costs lights x 64 exact
+/// evaluations: 6.4 s a tile at a million lights on two cores).
+pub const FLOOR_TILES: usize = 16;
 
 /// The variants, in the order `run` measures them.
 pub const VARIANTS: [&str; 3] = ["point", "spot", "range"];
@@ -86,6 +91,12 @@ pub struct ManyLightsCase {
     /// sampled pixels ([`lights_needed`]): how far tiles are from the floor of this bound.
     pub lights_needed_per_pixel_mean: f64,
     pub lights_needed_per_pixel_max: u64,
+    /// The certified rows with tiles (an absolute `light_error`): the lights a tile's list
+    /// must hold whatever leaves out the rest, where each light left out is certified by its
+    /// own bound, one value per tile ([`crate::tools::specular_floor`]), mean and max over
+    /// up to [`FLOOR_TILES`] sampled tiles. `lights / mean` bounds the lighting's speedup.
+    pub specular_floor_per_tile_mean: Option<f64>,
+    pub specular_floor_per_tile_max: Option<u64>,
     pub bound_max: f64,
     /// Largest |gpu - exact| over the sampled pixels (per channel).
     pub measured_max_abs_error: f64,
@@ -307,6 +318,30 @@ fn needed_at(frame: &Frame, out: &RenderOutput, mask: &[bool], budget: LightBudg
     )
 }
 
+/// The specular floor of an absolute `light_error` per tile (not the per-pixel cut, `pixel`)
+/// at the sampled tiles of `out`, measured once per budget in `cache`: it depends on the scene
+/// and the budget, not the rule.
+fn floor_of(
+    cache: &mut Vec<(u64, Option<FloorSummary>)>,
+    frame: &Frame,
+    out: &RenderOutput,
+    mask: &[bool],
+    budget: LightBudget,
+    pixel: bool,
+) -> Option<FloorSummary> {
+    let e = match budget {
+        LightBudget::Error(e) if e > 0.0 && !pixel => e,
+        _ => return None,
+    };
+    if let Some(f) = cache.iter().find(|f| f.0 == e.to_bits()) {
+        return f.1;
+    }
+    let tile = out.report.culling.map_or(1, |c| c.tile_px.1);
+    let f = specular_floor(frame, out, mask, tile, e, FLOOR_TILES);
+    cache.push((e.to_bits(), f));
+    f
+}
+
 fn frame_ms(out: &RenderOutput) -> (f64, f64, f64) {
     out.timings.as_ref().map_or((0.0, 0.0, 0.0), |t| {
         (t.frame_ms, t.cull_ms, t.lighting_ms.iter().sum())
@@ -381,6 +416,7 @@ pub fn run(
             // ms per light-pixel evaluation of the largest brute-force run so far
             let mut rate: Option<f64> = None;
             for &n in counts {
+                let mut floors: Vec<(u64, Option<FloorSummary>)> = Vec::new();
                 let mut base = scene(n, variant)?;
                 if let Some((w, h)) = size {
                     (base.render.width, base.render.height) = (w, h);
@@ -426,6 +462,7 @@ pub fn run(
                         compare_sampled(&frame, &out, &CheckSettings::for_frame(&frame), &mask);
                     let (ms, cull, shade) = frame_ms(&out);
                     let needed = needed_at(&frame, &out, &mask, budget);
+                    let floor = floor_of(&mut floors, &frame, &out, &mask, budget, pixel);
                     let (light_error, light_cutoff) = match budget {
                         LightBudget::Error(e) | LightBudget::Relative(e, _) => (Some(e), None),
                         LightBudget::Cutoff(t) => (None, Some(t)),
@@ -463,6 +500,8 @@ pub fn run(
                         lights_per_pixel_max: report.culling.lights_per_pixel_max,
                         lights_needed_per_pixel_mean: needed.0,
                         lights_needed_per_pixel_max: needed.1,
+                        specular_floor_per_tile_mean: floor.map(|f| f.mean),
+                        specular_floor_per_tile_max: floor.map(|f| f.max),
                         bound_max: report.culling.bound_max,
                         measured_max_abs_error: report.end_to_end.max_abs_error,
                         bound_violations: report.culling.bound_violations,
@@ -482,8 +521,8 @@ pub fn run(
 /// The Markdown table `bench many-lights` prints.
 pub fn table(cases: &[ManyLightsCase]) -> String {
     let mut s = String::from(
-        "| lights | variant | culling | budget | frame ms | cull ms | brute ms | speedup | lights/px mean | max | needed/px mean | bound max | measured max err | violations |\n\
-         |---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| lights | variant | culling | budget | frame ms | cull ms | brute ms | speedup | lights/px mean | max | needed/px mean | specular floor/tile | bound max | measured max err | violations |\n\
+         |---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for c in cases {
         let budget = match (c.light_error, c.light_error_relative, c.light_cutoff) {
@@ -498,7 +537,7 @@ pub fn table(cases: &[ManyLightsCase]) -> String {
             _ => "-".into(),
         };
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {:.1} | {:.1} | {:.1}{} | {:.1}x | {:.1} | {} | {:.1} | {:.3e} | {:.3e} | {} |\n",
+            "| {} | {} | {} | {} | {:.1} | {:.1} | {:.1}{} | {:.1}x | {:.1} | {} | {:.1} | {} | {:.3e} | {:.3e} | {} |\n",
             c.lights,
             c.variant,
             c.culling,
@@ -511,6 +550,8 @@ pub fn table(cases: &[ManyLightsCase]) -> String {
             c.lights_per_pixel_mean,
             c.lights_per_pixel_max,
             c.lights_needed_per_pixel_mean,
+            c.specular_floor_per_tile_mean
+                .map_or("-".into(), |m| format!("{m:.1}")),
             c.bound_max,
             c.measured_max_abs_error,
             c.bound_violations
