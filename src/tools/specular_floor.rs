@@ -6,8 +6,11 @@
 //! this many lights (docs/many-lights.md, "The specular floor").
 //!
 //! Per light and channel, the least it can cost to leave out is half the range of its exact
-//! specular term over the tile's lit pixels (f64, [`crate::lighting::shade`] with `k_a = k_d =
-//! 0`): no constant is nearer to every pixel's value, and a bound must cover the worst pixel.
+//! specular factor `att (n . h)^alpha` over the tile's lit pixels (their `k_s`, and the
+//! pixel's own shininess, divided out; f64, [`crate::lighting::shade`] with `k_a = k_d = 0`)
+//! times the tile's largest `k_s`: the culling pass shades a left-out light at one factor for
+//! the tile (each pixel times its own `k_s`) and charges the tile's largest `k_s` times half
+//! an interval that holds every pixel's factor (the midpoint), or times its top (dropped).
 //! The budget may spend all of itself on them (nothing on ambient, diffuse, rounding or the
 //! cut), so the count is a floor, not an estimate: the smallest half ranges go first while
 //! their sum fits, per channel, and the floor is the largest channel's count of what is left.
@@ -40,7 +43,9 @@ pub fn tile_floor(frame: &Frame, pixels: &[TilePixel], e: f64) -> u64 {
         })
         .collect();
     let material = |k: usize| &specular[k.min(specular.len() - 1)];
-    // Half of each light's range per channel (infinite: it is always kept).
+    // What leaving each light out costs at least, per channel (infinite: it is always kept):
+    // the largest k_s times half the range of the factor over the pixels with k_s > 0 (a
+    // pixel without a specular term costs nothing whatever the light).
     let halves: Vec<[f64; 3]> = frame
         .lights
         .par_iter()
@@ -49,13 +54,26 @@ pub fn tile_floor(frame: &Frame, pixels: &[TilePixel], e: f64) -> u64 {
             Light::Directional { .. } => Some([f64::INFINITY; 3]),
             Light::Point { .. } | Light::Spot { .. } => {
                 let one = std::slice::from_ref(l);
-                let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(0.0));
+                let (mut lo, mut hi, mut ks) = ([f64::INFINITY; 3], [0.0f64; 3], [0.0f64; 3]);
                 for &(p, n, m) in pixels {
-                    let s = shade(one, material(m), p, n, frame.specular);
-                    lo = lo.min(s);
-                    hi = hi.max(s);
+                    let m = material(m);
+                    let c = shade(one, m, p, n, frame.specular);
+                    for ch in 0..3 {
+                        if m.ks[ch] > 0.0 {
+                            let f = c[ch] / m.ks[ch];
+                            lo[ch] = lo[ch].min(f);
+                            hi[ch] = hi[ch].max(f);
+                            ks[ch] = ks[ch].max(m.ks[ch]);
+                        }
+                    }
                 }
-                Some((0.5 * (hi - lo)).to_array())
+                Some(std::array::from_fn(|ch| {
+                    if ks[ch] > 0.0 {
+                        0.5 * ks[ch] * (hi[ch] - lo[ch])
+                    } else {
+                        0.0
+                    }
+                }))
             }
         })
         .collect();
@@ -218,6 +236,27 @@ attenuation = [1, 0, 1]
         assert!(tight > loose && loose > 0, "{all} {tight} {loose}");
         assert_eq!(tile_floor(&f, &px, 1e9), 0);
         assert_eq!(tile_floor(&f, &[], 1e-6), 0);
+    }
+
+    /// Where pixels of one factor differ only in k_s, one factor shades them all exactly: the
+    /// floor charges the factor's range, not the contributions' (the same patch with two
+    /// materials keeps no more than with the brighter one alone).
+    #[test]
+    fn mixed_materials_charge_the_factor_not_the_contribution() {
+        let mut f = frame(0.3, CLOUD);
+        let mut dim = f.materials[0].clone();
+        dim.ks *= 0.5;
+        f.materials.push(dim);
+        let one: Vec<TilePixel> = patch(&f);
+        let mut mixed = one.clone();
+        for px in mixed.iter_mut().step_by(2) {
+            px.2 = 1;
+        }
+        let e = 1.0 / 256.0;
+        // two pixels at one point, the two materials: nothing to charge
+        let (p, n, _) = one[5];
+        assert_eq!(tile_floor(&f, &[(p, n, 0), (p, n, 1)], e), 0);
+        assert!(tile_floor(&f, &mixed, e) <= tile_floor(&f, &one, e));
     }
 
     /// A directional light is always kept; an ambient one never counts.
