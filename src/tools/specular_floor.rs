@@ -6,8 +6,8 @@
 //! this many lights (docs/many-lights.md, "The specular floor").
 //!
 //! Per light and channel, the least it can cost to leave out is half the range of its exact
-//! specular factor `att (n . h)^alpha` over the tile's lit pixels (their `k_s`, and the
-//! pixel's own shininess, divided out; f64, [`crate::lighting::shade`] with `k_a = k_d = 0`)
+//! specular factor `att (n . h)^alpha` over the tile's lit pixels (each pixel's `k_s` divided
+//! out, its own shininess kept; f64, [`crate::lighting::shade`] with `k_a = k_d = 0`)
 //! times the tile's largest `k_s`: the culling pass shades a left-out light at one factor for
 //! the tile (each pixel times its own `k_s`) and charges the tile's largest `k_s` times half
 //! an interval that holds every pixel's factor (the midpoint), or times its top (dropped).
