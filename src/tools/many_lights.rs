@@ -27,7 +27,7 @@ use crate::lighting::shade;
 use crate::renderer::Renderer;
 use crate::renderer::{RenderOptions, RenderOutput};
 use crate::scene::{parse_scene, Culling, Light, LightBudget, Material, Scene};
-use crate::tools::specular_floor::{specular_floor, FloorSummary};
+use crate::tools::specular_floor::{left_out_within, specular_floor, FloorSummary};
 use crate::vk::Context;
 
 /// Lights per unit of floor area.
@@ -281,17 +281,7 @@ pub fn lights_needed(frame: &Frame, p: DVec3, n: DVec3, m: &Material, budget: Li
         }
     }
     if let LightBudget::Error(e) = budget {
-        // the smallest bounds go first while their sum fits
-        droppable.sort_by(f64::total_cmp);
-        let mut sum = 0.0;
-        let fit = droppable
-            .iter()
-            .take_while(|&&b| {
-                sum += b;
-                sum <= e
-            })
-            .count();
-        kept += (droppable.len() - fit) as u64;
+        kept += (droppable.len() - left_out_within(&mut droppable, e)) as u64;
     }
     kept
 }

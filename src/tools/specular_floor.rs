@@ -46,7 +46,7 @@ pub fn tile_floor(frame: &Frame, pixels: &[TilePixel], e: f64) -> u64 {
     // What leaving each light out costs at least, per channel (infinite: it is always kept):
     // the largest k_s times half the range of the factor over the pixels with k_s > 0 (a
     // pixel without a specular term costs nothing whatever the light).
-    let halves: Vec<[f64; 3]> = frame
+    let costs: Vec<[f64; 3]> = frame
         .lights
         .par_iter()
         .filter_map(|l| match l {
@@ -79,20 +79,26 @@ pub fn tile_floor(frame: &Frame, pixels: &[TilePixel], e: f64) -> u64 {
         .collect();
     (0..3)
         .map(|ch| {
-            let mut v: Vec<f64> = halves.iter().map(|h| h[ch]).collect();
-            v.sort_by(f64::total_cmp);
-            let mut sum = 0.0;
-            let left_out = v
-                .iter()
-                .take_while(|&&x| {
-                    sum += x;
-                    sum <= e
-                })
-                .count();
-            (v.len() - left_out) as u64
+            let mut v: Vec<f64> = costs.iter().map(|c| c[ch]).collect();
+            (v.len() - left_out_within(&mut v, e)) as u64
         })
         .max()
         .unwrap_or(0)
+}
+
+/// How many of `costs` a budget `e` leaves out, the smallest first while their sum fits
+/// (sorts `costs`; culling's rule, which [`crate::tools::many_lights::lights_needed`] also
+/// counts with).
+pub fn left_out_within(costs: &mut [f64], e: f64) -> usize {
+    costs.sort_by(f64::total_cmp);
+    let mut sum = 0.0;
+    costs
+        .iter()
+        .take_while(|&&x| {
+            sum += x;
+            sum <= e
+        })
+        .count()
 }
 
 /// The tiles of `tile` x `tile` pixels that hold a `mask`ed pixel of `out`, at most
