@@ -220,7 +220,7 @@ void main() {
     for (uint slice = 0u; slice < SLICES; ++slice) {
         g_loops += LOOP_SLICE;   // this slice's loops of fixed length (cull_shared.glsl)
         uint b = slice * FIELDS;
-        Bounds t = slice_bounds(slice);
+        Bounds t = slice_bounds(slice, origin);
         uint lit = s_red[b + 21u];
         uint out_index = pc.out_base + tile_index * SLICES + slice;
         vec3 pa = vec3(0.0), pd = vec3(0.0), ps = vec3(0.0);

@@ -127,8 +127,8 @@ float unkey(uint k) {
 
 // Per slice: box of points (0-5), of normals (6-11), material maxima (12-20), pixels (21),
 // smallest shininess (22), material minima of k_a (23-25) and k_d (26-28), largest
-// shininess (29).
-const uint FIELDS = 30u;
+// shininess (29), the largest m . p of the wedge's four planes (30-33; cull_tile.glsl).
+const uint FIELDS = 34u;
 shared uint s_red[SLICES * FIELDS];
 #if SLICES > 1
 shared uint s_zmin, s_zmax;

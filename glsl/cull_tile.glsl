@@ -70,10 +70,36 @@ void depth_range(uvec2 origin, uint pixels, uint tid, out float zmin, out float 
 }
 #endif
 
+// The tile's wedge: the unit normals (x, y and z components of the four, as Bounds holds
+// them) of the planes through the eye and the outer pixel centres' rays of the tile's left,
+// right, bottom and top edges (frame.unproject, gbuffer.glsl: the ray through pixel centre
+// (X, Y) is (ax X + bx, ay Y + by, -1)), oriented so that the tile's points lie on their
+// negative side. Only the directions come from here: reduce_boxes takes each plane's offset
+// as the largest m . p over the decoded points, so the half-spaces hold every point whatever
+// the positions' layout or rounding. All zero where the rays are not finite.
+void wedge_planes(uvec2 origin, out vec4 wx, out vec4 wy, out vec4 wz) {
+    vec4 u = frame.unproject;
+    vec2 lo = vec2(origin) + 0.5, hi = vec2(origin + pc.tile_px) - 0.5;
+    float sx = u.x < 0.0 ? -1.0 : 1.0, sy = u.z < 0.0 ? -1.0 : 1.0;
+    // plane through the eye containing the rays of column X: normal (-1, 0, -(ax X + bx))
+    vec3 l = sx * normalize(vec3(-1.0, 0.0, -(u.x * lo.x + u.y)));
+    vec3 r = sx * normalize(vec3(1.0, 0.0, u.x * hi.x + u.y));
+    vec3 b = sy * normalize(vec3(0.0, -1.0, -(u.z * lo.y + u.w)));
+    vec3 t = sy * normalize(vec3(0.0, 1.0, u.z * hi.y + u.w));
+    wx = vec4(l.x, r.x, b.x, t.x);
+    wy = vec4(l.y, r.y, b.y, t.y);
+    wz = vec4(l.z, r.z, b.z, t.z);
+    bool finite = !any(isnan(wx)) && !any(isinf(wx)) && !any(isnan(wz)) && !any(isinf(wz))
+               && !any(isnan(wy)) && !any(isinf(wy));
+    if (!finite) wx = wy = wz = vec4(0.0);
+}
+
 // Per slice: the boxes of points and normals, the brightest and dimmest material, the lit
-// pixels (s_red; with SLICES > 1 each pixel's slice also goes to cluster_image). Ends with a
-// barrier.
+// pixels, the wedge's offsets (s_red; with SLICES > 1 each pixel's slice also goes to
+// cluster_image). Ends with a barrier.
 void reduce_boxes(uvec2 origin, uint pixels, uint tid, float zmin, float zmax) {
+    vec4 wx, wy, wz;
+    wedge_planes(origin, wx, wy, wz);
     for (uint k = tid; k < pixels; k += WG) {
         ivec2 px;
         uvec4 ids;
@@ -102,14 +128,23 @@ void reduce_boxes(uvec2 origin, uint pixels, uint tid, float zmin, float zmax) {
         atomicAdd(s_red[b + 21u], 1u);
         atomicMin(s_red[b + 22u], fkey(m.ks_shininess.w));
         atomicMax(s_red[b + 29u], fkey(m.ks_shininess.w));
+        vec4 w = wx * p.x + wy * p.y + wz * p.z;   // no loop: the driver counts its passes
+        atomicMax(s_red[b + 30u], fkey(w.x));
+        atomicMax(s_red[b + 31u], fkey(w.y));
+        atomicMax(s_red[b + 32u], fkey(w.z));
+        atomicMax(s_red[b + 33u], fkey(w.w));
     }
     barrier();
 }
 
-// The Bounds of slice `slice` from its reductions, with its specular cones.
-Bounds slice_bounds(uint slice) {
+// The Bounds of slice `slice` of the tile at `origin` from its reductions, with its specular
+// cones and its wedge.
+Bounds slice_bounds(uint slice, uvec2 origin) {
     uint b = slice * FIELDS;
     Bounds t;
+    wedge_planes(origin, t.wx, t.wy, t.wz);
+    t.wh = vec4(unkey(s_red[b + 30u]), unkey(s_red[b + 31u]), unkey(s_red[b + 32u]),
+                unkey(s_red[b + 33u]));
     for (uint i = 0u; i < 3u; ++i) {
         t.bmin[i] = unkey(s_red[b + i]);
         t.bmax[i] = unkey(s_red[b + 3u + i]);

@@ -37,6 +37,11 @@ struct Bounds {
     // directions to the viewer (axis v0, half-angle thv) and the normals (n0, thn).
     vec3 c, v0, n0;
     float rb, thv, thn;
+    // The tile's wedge (eq:wedge-distance): four unit plane normals through the eye, one per
+    // column (wx, wy, wz hold their x, y and z), and wh the largest m . p over the tile's
+    // pixels, so every point lies in m . p <= wh. All zero where there is no wedge (a pixel's
+    // bounds, or a frame without pixel rays): then it adds nothing.
+    vec4 wx, wy, wz, wh;
 };
 
 const float PI = 3.14159265;
@@ -152,6 +157,22 @@ float light_range(Light L) {
 #endif
 }
 
+// A lower bound of the distance from any point of the box [lo, hi] to the tile's points from
+// its wedge: the points lie in the four half-spaces m . p <= wh, so none is nearer than
+// min over the box of m . x - wh to it (eq:wedge-distance). Beside a deep tile off the
+// screen's centre the view-space box is far wider than the thin pyramid of pixel rays that
+// holds the points, which is what this recovers. The margin covers the f32 rounding of both
+// dot products and of the normals' length (a few ulps of the magnitudes; 1e-5 of them).
+// 0 without a wedge. Written without a loop: the driver counts loop passes (cull_shared.glsl).
+float wedge_gap(vec3 lo, vec3 hi, Bounds t) {
+    vec4 near = min(t.wx * lo.x, t.wx * hi.x) + min(t.wy * lo.y, t.wy * hi.y)
+              + min(t.wz * lo.z, t.wz * hi.z);
+    vec3 q = max(max(abs(lo), abs(hi)), max(abs(t.bmin), abs(t.bmax)));
+    vec4 mag = abs(t.wx) * q.x + abs(t.wy) * q.y + abs(t.wz) * q.z + abs(t.wh);
+    vec4 gap = (near - t.wh) * (1.0 - 1e-5) - 1e-5 * mag;
+    return max(max(max(gap.x, gap.y), max(gap.z, gap.w)), 0.0);
+}
+
 // The distance terms of a light anywhere in the box [lo, hi] (a point: lo = hi) over the
 // tile, with attenuation coefficients at most those of every such light (abc = a, b, c) and
 // a range at least theirs (0: some has none):
@@ -164,7 +185,8 @@ void box_terms(vec3 lo, vec3 hi, float slack, vec3 abc, float range, Bounds t, o
     vec3 gap = max(max(t.bmin - hi, lo - t.bmax), vec3(0.0));
     float d;
     dir_and_length(gap, d);
-    d = max(d - slack, 0.0);
+    // the points lie in the box and in the wedge: no nearer than either says
+    d = max(max(d, wedge_gap(lo, hi, t)) - slack, 0.0);  // eq:wedge-distance
     att = 1.0 / max((abc.x * d + abc.y) * d + abc.z, ATTENUATION_FLOOR);
     att *= (1.0 + 1e-5) * window_max(d, range);
     vec3 plo = lo - t.bmax, phi = hi - t.bmin;   // P - p over both boxes

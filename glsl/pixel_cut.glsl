@@ -104,6 +104,7 @@ Bounds pixel_bounds(vec3 p, vec3 n, Material m) {
     t.shininess = m.ks_shininess.w;
     t.shininess_max = t.shininess;
     t.cubic_below = 0.0;
+    t.wx = t.wy = t.wz = t.wh = vec4(0.0);   // one point: its box is already tight
     specular_cones(t);
     return t;
 }

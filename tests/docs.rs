@@ -13,7 +13,7 @@ fn read(rel: &str) -> String {
 }
 
 /// (file, marker, text the marked line must still compute).
-const EQUATIONS: [(&str, &str, &str); 42] = [
+const EQUATIONS: [(&str, &str, &str); 43] = [
     (
         "glsl/lighting.glsl",
         "ambient-light",
@@ -128,6 +128,11 @@ const EQUATIONS: [(&str, &str, &str); 42] = [
         "glsl/light_bounds.glsl",
         "specular-floor",
         "if (!(angle < 0.5 * PI)) return 0.0;",
+    ),
+    (
+        "glsl/light_bounds.glsl",
+        "wedge-distance",
+        "max(d, wedge_gap(lo, hi, t))",
     ),
     (
         "glsl/cull_lists.glsl",

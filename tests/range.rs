@@ -290,3 +290,126 @@ fn the_light_hierarchy_culls_ranged_lights_as_the_flat_pass_does() {
     }
     assert_clean(ctx);
 }
+
+/// A floor seen towards its horizon under 3,000 lights of range 0.6, for the wedge test.
+fn horizon(culling: Culling) -> Scene {
+    let mut s = parse(
+        r#"
+[render]
+width = 64
+height = 48
+
+[camera]
+position = [0, 0.5, 8]
+target = [0, 0.1, -20]
+fov_deg = 60
+near = 0.1
+far = 80
+
+[[material]]
+name = "b"
+ka = 0.1
+kd = [0.2, 0.5, 0.7]
+ks = 0.4
+shininess = 12
+
+[[light_cloud]]
+count = 3000
+seed = 11
+bounds_min = [-20, 0.1, -20]
+bounds_max = [20, 0.5, 8]
+diffuse = [0.1, 0.4]
+specular = [0.05, 0.2]
+attenuation = [0, 0, 1]
+range = 0.6
+
+[[object]]
+primitive = "plane"
+material = "b"
+scale = 20
+"#,
+    );
+    s.render.culling = culling;
+    s.render.light_budget = LightBudget::Error(0.0);
+    s
+}
+
+/// Exact culling holds a tile to the pyramid of its pixel rays, not only to its view-space
+/// box (eq:wedge-distance): towards the horizon and off the screen's centre a tile's points
+/// are a thin diagonal strip whose box is far wider. Per tile, from the G-buffer's points in
+/// f64: every light that reaches one of its pixels is kept, none beyond the lights that reach
+/// its box, and the tiles together keep under half of the box's count (a third here; all of
+/// it without the wedge); the image is brute force's.
+#[test]
+fn exact_culling_holds_a_deep_tile_to_its_wedge() {
+    use deferred_phong::scene::Light;
+    use glam::DVec3;
+    let ctx = ctx();
+    let s = horizon(Culling::Tiled);
+    let frame = deferred_phong::frame::Frame::new(&s);
+    let options = RenderOptions {
+        read_gbuffer: true,
+        lighting_repeats: 1,
+    };
+    let out = render(&ctx, &s, &options).unwrap();
+    let brute = render(&ctx, &horizon(Culling::None), &RenderOptions::default()).unwrap();
+    let d = max_rel_diff(&out, &brute);
+    assert!(d < 1e-4, "culled differs from brute force by {d}");
+    let g = out.gbuffer.as_ref().unwrap();
+    let bound = out.report.bound.as_ref().unwrap();
+    let tile = out.report.culling.as_ref().unwrap().tile_px.1 as usize;
+    let range = 0.6;
+    let lights: Vec<DVec3> = frame
+        .lights
+        .iter()
+        .filter_map(|l| match l {
+            Light::Point { position, .. } => Some(*position),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(lights.len(), 3000);
+    let (w, h) = (s.render.width as usize, s.render.height as usize);
+    let (mut kept_sum, mut box_sum, mut tiles) = (0.0, 0.0, 0);
+    for ty in 0..h.div_ceil(tile) {
+        for tx in 0..w.div_ceil(tile) {
+            let mut points = Vec::new();
+            let mut kept = None;
+            for y in ty * tile..((ty + 1) * tile).min(h) {
+                for x in tx * tile..((tx + 1) * tile).min(w) {
+                    let i = y * w + x;
+                    if g.lit_per_fragment(i) {
+                        let p = g.position[i];
+                        points.push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+                        let k = bound[i][3] as f64;
+                        assert!(kept.is_none_or(|c| c == k), "one list a tile");
+                        kept = Some(k);
+                    }
+                }
+            }
+            let Some(kept) = kept else { continue };
+            let lo = points.iter().fold(DVec3::splat(f64::MAX), |a, p| a.min(*p));
+            let hi = points.iter().fold(DVec3::splat(f64::MIN), |a, p| a.max(*p));
+            let reach_pixel = lights
+                .iter()
+                .filter(|l| points.iter().any(|p| l.distance(*p) < range * (1.0 - 1e-3)))
+                .count() as f64;
+            let reach_box = lights
+                .iter()
+                .filter(|l| (l.clamp(lo, hi) - **l).length() < range * (1.0 + 1e-3))
+                .count() as f64;
+            assert!(
+                kept >= reach_pixel && kept <= reach_box,
+                "tile ({tx}, {ty}): kept {kept}, reaching a pixel {reach_pixel}, its box {reach_box}"
+            );
+            kept_sum += kept;
+            box_sum += reach_box;
+            tiles += 1;
+        }
+    }
+    assert!(tiles > 20, "{tiles} lit tiles");
+    assert!(
+        kept_sum < 0.5 * box_sum,
+        "the tiles keep {kept_sum} lights, their boxes reach {box_sum}"
+    );
+    assert_clean(ctx);
+}
