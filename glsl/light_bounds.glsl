@@ -170,7 +170,8 @@ float wedge_gap(vec3 lo, vec3 hi, Bounds t) {
     vec3 q = max(max(abs(lo), abs(hi)), max(abs(t.bmin), abs(t.bmax)));
     vec4 mag = abs(t.wx) * q.x + abs(t.wy) * q.y + abs(t.wz) * q.z + abs(t.wh);
     vec4 gap = (near - t.wh) * (1.0 - 1e-5) - 1e-5 * mag;
-    return max(max(max(gap.x, gap.y), max(gap.z, gap.w)), 0.0);
+    float g = max(max(gap.x, gap.y), max(gap.z, gap.w));
+    return g > 0.0 ? g : 0.0;   // NaN (an overflowed product) adds nothing, on any driver
 }
 
 // The distance terms of a light anywhere in the box [lo, hi] (a point: lo = hi) over the
