@@ -89,9 +89,8 @@ void wedge_planes(uvec2 origin, out vec4 wx, out vec4 wy, out vec4 wz) {
     wx = vec4(l.x, r.x, b.x, t.x);
     wy = vec4(l.y, r.y, b.y, t.y);
     wz = vec4(l.z, r.z, b.z, t.z);
-    bool finite = !any(isnan(wx)) && !any(isinf(wx)) && !any(isnan(wz)) && !any(isinf(wz))
-               && !any(isnan(wy)) && !any(isinf(wy));
-    if (!finite) wx = wy = wz = vec4(0.0);
+    vec4 s = wx + wy + wz;   // components of at most 1: non-finite only where one is
+    if (any(isnan(s)) || any(isinf(s))) wx = wy = wz = vec4(0.0);
 }
 
 // Per slice: the boxes of points and normals, the brightest and dimmest material, the lit

@@ -293,26 +293,9 @@ fn the_light_hierarchy_culls_ranged_lights_as_the_flat_pass_does() {
 
 /// A floor seen towards its horizon under 3,000 lights of range 0.6, for the wedge test.
 fn horizon(culling: Culling) -> Scene {
-    let mut s = parse(
+    let mut s = scene(
+        "",
         r#"
-[render]
-width = 64
-height = 48
-
-[camera]
-position = [0, 0.5, 8]
-target = [0, 0.1, -20]
-fov_deg = 60
-near = 0.1
-far = 80
-
-[[material]]
-name = "b"
-ka = 0.1
-kd = [0.2, 0.5, 0.7]
-ks = 0.4
-shininess = 12
-
 [[light_cloud]]
 count = 3000
 seed = 11
@@ -329,6 +312,12 @@ material = "b"
 scale = 20
 "#,
     );
+    let c = &mut s.camera;
+    (c.position, c.target) = (
+        glam::DVec3::new(0.0, 0.5, 8.0),
+        glam::DVec3::new(0.0, 0.1, -20.0),
+    );
+    (c.fov_deg, c.far) = (60.0, 80.0);
     s.render.culling = culling;
     s.render.light_budget = LightBudget::Error(0.0);
     s
